@@ -1,0 +1,84 @@
+"""What every command shares: the stderr console, error handling, progress, JSON output.
+
+Commands raise :class:`mvcap.errors.MvcapInputError` for bad input; ``entry``
+in :mod:`mvcap.cli.main` turns it into one paragraph on stderr and exit code 2.
+Logs and progress go to stderr; only ``--json`` output goes to stdout.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from contextlib import contextmanager
+from typing import Iterator
+
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+from mvcap.io.atomic import _json_default
+
+console = Console(stderr=True, highlight=False)
+STATE = {"debug": False}
+
+
+def log(message: str) -> None:
+    """One log line on stderr."""
+    console.print(message, markup=False)
+
+
+def print_json(obj) -> None:
+    """The single JSON summary of ``--json``, on stdout."""
+    sys.stdout.write(json.dumps(obj, default=_json_default) + "\n")
+    sys.stdout.flush()
+
+
+class _PlainProgress:
+    """Progress as occasional plain lines, for logs and pipes (no terminal)."""
+
+    def __init__(self, description: str, total: int | None, unit: str) -> None:
+        self.description, self.total, self.unit = description, total, unit
+        self.done = 0
+        self.start = time.perf_counter()
+        self._last = 0.0
+
+    def advance(self, n: int = 1) -> None:
+        self.done += n
+        now = time.perf_counter()
+        if now - self._last >= 5.0 or (self.total is not None and self.done >= self.total):
+            self._last = now
+            rate = self.done / max(now - self.start, 1e-9)
+            tot = f"/{self.total}" if self.total else ""
+            eta = f", ETA {max(self.total - self.done, 0) / max(rate, 1e-9):.0f} s" if self.total else ""
+            log(f"{self.description}: {self.done}{tot} {self.unit} ({rate:.1f} {self.unit}/s{eta})")
+
+
+class _RichProgress:
+    def __init__(self, progress: Progress, task) -> None:
+        self._p, self._task = progress, task
+
+    def advance(self, n: int = 1) -> None:
+        self._p.advance(self._task, n)
+        speed = self._p.tasks[self._task].speed
+        self._p.update(self._task, rate=f"{speed:.1f}/s" if speed else "")
+
+
+@contextmanager
+def progress(description: str, total: int | None, unit: str = "frames") -> Iterator[_PlainProgress | _RichProgress]:
+    """A progress reporter with ``.advance(n)``: a rich bar (count, rate, ETA) on a
+    terminal, plain lines every few seconds elsewhere."""
+    if console.is_terminal:
+        columns = [
+            TextColumn("{task.description}"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TextColumn("{task.fields[unit]}"),
+            TextColumn("[cyan]{task.fields[rate]}"),
+            TimeElapsedColumn(),
+            TimeRemainingColumn(),
+        ]
+        with Progress(*columns, console=console, transient=False) as p:
+            task = p.add_task(description, total=total, unit=unit, rate="")
+            yield _RichProgress(p, task)
+    else:
+        yield _PlainProgress(description, total, unit)

@@ -1,0 +1,93 @@
+"""The ``mvcap`` command: a Typer app that gathers one module per command group.
+
+Exit codes: 0 success, 2 bad input or usage, 1 internal error. ``--debug``
+shows tracebacks; without it a bad-input error is one paragraph on stderr.
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+
+import click
+import typer
+
+from mvcap import __version__
+from mvcap.cli.common import STATE, console
+from mvcap.errors import MvcapInputError
+
+app = typer.Typer(
+    name="mvcap",
+    help="Multi-camera video to 3D bodies: per-frame SMPL pose and shape, meshes, overlays and quality figures.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+    context_settings={"help_option_names": ["-h", "--help"]},
+)
+
+# (module, attribute, kind, name): "group" attributes are Typer apps added as
+# sub-command groups; "command" attributes are functions registered as commands.
+_COMMANDS = [
+    ("mvcap.cli.calib", "app", "group", "calib"),
+    ("mvcap.cli.sync", "sync", "command", "sync"),
+    ("mvcap.cli.run", "run", "command", "run"),
+]
+
+
+def _version(value: bool) -> None:
+    if value:
+        typer.echo(f"mvcap {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def main(
+    version: bool = typer.Option(False, "--version", callback=_version, is_eager=True, help="Print the version and exit."),
+    debug: bool = typer.Option(False, "--debug", help="Show full tracebacks for errors."),
+) -> None:
+    """mvcap: multi-camera markerless motion capture with SMPL bodies."""
+    STATE["debug"] = debug
+
+
+for _module, _attr, _kind, _name in _COMMANDS:
+    _obj = getattr(importlib.import_module(_module), _attr)
+    if _kind == "group":
+        app.add_typer(_obj, name=_name)
+    else:
+        app.command(_name)(_obj)
+
+
+def entry(argv: list[str] | None = None) -> None:
+    """Console-script entry point with mvcap's exit-code contract."""
+    argv = sys.argv[1:] if argv is None else argv
+    STATE["debug"] = "--debug" in argv
+    try:
+        rv = app(args=argv, standalone_mode=False)
+        code = rv if isinstance(rv, int) else 0
+    except MvcapInputError as e:
+        if STATE["debug"]:
+            console.print_exception()
+        console.print(f"[bold red]error:[/] {e}", markup=True, highlight=False, soft_wrap=True)
+        code = 2
+    except click.exceptions.Exit as e:
+        code = e.exit_code
+    except click.exceptions.Abort:
+        console.print("aborted")
+        code = 130
+    except click.ClickException as e:  # usage errors: exit 2
+        e.show(file=sys.stderr)
+        code = 2
+    except KeyboardInterrupt:
+        console.print("interrupted")
+        code = 130
+    except Exception as e:  # noqa: BLE001 - the last line of defence: exit 1
+        if STATE["debug"]:
+            console.print_exception()
+        else:
+            console.print(f"[bold red]internal error:[/] {type(e).__name__}: {e} (run with --debug for the traceback)", soft_wrap=True)
+        code = 1
+    sys.exit(code)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    entry()

@@ -1,0 +1,1 @@
+"""mvcap.estimator"""
