@@ -16,6 +16,7 @@ from typing import Iterator
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
+from mvcap.errors import MvcapInputError
 from mvcap.io.atomic import _json_default
 
 console = Console(stderr=True, highlight=False)
@@ -82,3 +83,17 @@ def progress(description: str, total: int | None, unit: str = "frames") -> Itera
             yield _RichProgress(p, task)
     else:
         yield _PlainProgress(description, total, unit)
+
+
+def parse_assignments(values: list[str] | None, option: str, convert=str) -> dict:
+    """Parse repeated ``NAME=VALUE`` options (``--offset cam1=0.25``) into a dict."""
+    out = {}
+    for item in values or []:
+        name, sep, value = item.partition("=")
+        if not sep or not name:
+            raise MvcapInputError(f"{option} {item!r}: expected NAME=VALUE")
+        try:
+            out[name] = convert(value)
+        except ValueError:
+            raise MvcapInputError(f"{option} {item!r}: the value {value!r} is not a valid {getattr(convert, '__name__', 'value')}") from None
+    return out

@@ -1,0 +1,169 @@
+"""The run directory: the manifest (run.json), input fingerprints and the stage cache.
+
+``run.json`` records the inputs (path, size, sha256), the calibration as
+loaded, the settings, the versions of mvcap and its main dependencies, and each
+stage's status, cache key and timing. A stage whose key (inputs + settings +
+upstream keys) is unchanged and whose outputs exist is skipped on a re-run;
+``force`` redoes it. A stage killed mid-way is left "running" and is redone
+next time; stages finished before it are kept. Every write is atomic.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import platform
+import time
+from contextlib import contextmanager
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Iterator
+
+from mvcap import __version__
+from mvcap.errors import MvcapInputError
+from mvcap.io.atomic import atomic_write_json
+
+MANIFEST = "run.json"
+FORMAT_VERSION = 1
+
+
+def sha256_file(path: str | Path, chunk: int = 1 << 22) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        while block := fh.read(chunk):
+            h.update(block)
+    return h.hexdigest()
+
+
+def key_of(obj) -> str:
+    """Stable sha256 of a JSON-serialisable object (the stage cache key)."""
+    return hashlib.sha256(json.dumps(obj, sort_keys=True, default=str).encode()).hexdigest()
+
+
+def dependency_versions() -> dict[str, str]:
+    from importlib.metadata import PackageNotFoundError, version
+
+    out = {"python": platform.python_version()}
+    for name in ("numpy", "torch", "av", "opencv-python-headless", "scipy", "typer", "ai-edge-litert"):
+        try:
+            out[name] = version(name)
+        except PackageNotFoundError:
+            continue
+    return out
+
+
+class RunDir:
+    """A run directory on disk. Create with :meth:`open`."""
+
+    def __init__(self, path: Path, manifest: dict) -> None:
+        self.path = path
+        self.manifest = manifest
+
+    @classmethod
+    def open(cls, path: str | Path) -> "RunDir":
+        """Open (or create) a run directory.
+
+        A folder that holds files but no run.json is refused (so mvcap never
+        writes into someone else's folder), as is a run.json from an
+        incompatible mvcap version.
+        """
+        p = Path(path)
+        if p.exists() and not p.is_dir():
+            raise MvcapInputError(f"{p}: exists and is not a folder (expected an output folder for the run)")
+        mpath = p / MANIFEST
+        if mpath.is_file():
+            try:
+                manifest = json.loads(mpath.read_text(encoding="utf-8"))
+            except (OSError, json.JSONDecodeError) as e:
+                raise MvcapInputError(f"{mpath}: unreadable run manifest ({e}); move the folder aside or choose another -o") from None
+            fv = manifest.get("format_version")
+            if fv != FORMAT_VERSION:
+                raise MvcapInputError(
+                    f"{mpath}: written by an incompatible mvcap (run format {fv}, expected {FORMAT_VERSION}); "
+                    "nothing was changed; choose another -o for a new run"
+                )
+            return cls(p, manifest)
+        if p.is_dir() and any(p.iterdir()):
+            raise MvcapInputError(f"{p}: folder is not empty and holds no {MANIFEST} (expected a new or an earlier mvcap run folder); nothing was changed")
+        p.mkdir(parents=True, exist_ok=True)
+        manifest = {
+            "format_version": FORMAT_VERSION,
+            "created": _now(),
+            "mvcap_version": __version__,
+            "versions": dependency_versions(),
+            "platform": platform.platform(),
+            "inputs": {},
+            "settings": {},
+            "stages": {},
+        }
+        run = cls(p, manifest)
+        run.save()
+        return run
+
+    # --- manifest -------------------------------------------------------------------
+    def save(self) -> None:
+        atomic_write_json(self.path / MANIFEST, self.manifest)
+
+    def file(self, name: str) -> Path:
+        return self.path / name
+
+    def fingerprint(self, role: str, path: str | Path) -> dict:
+        """Record an input file (path, size, sha256) under ``role``; the hash is
+        reused while size and mtime are unchanged."""
+        p = Path(path).resolve()
+        st = p.stat()
+        old = self.manifest["inputs"].get(role)
+        if old and old.get("path") == str(p) and old.get("size") == st.st_size and old.get("mtime_ns") == st.st_mtime_ns:
+            return old
+        rec = {"path": str(p), "size": st.st_size, "mtime_ns": st.st_mtime_ns, "sha256": sha256_file(p)}
+        self.manifest["inputs"][role] = rec
+        return rec
+
+    def set(self, section: str, value) -> None:
+        self.manifest[section] = value
+        self.save()
+
+    # --- stages ---------------------------------------------------------------------
+    def stage_key(self, name: str) -> str | None:
+        st = self.manifest["stages"].get(name)
+        return st.get("key") if st else None
+
+    def is_fresh(self, name: str, key: str, outputs: list[str]) -> bool:
+        """True when stage ``name`` finished with this key and its outputs exist."""
+        st = self.manifest["stages"].get(name)
+        return bool(
+            st and st.get("status") == "done" and st.get("key") == key and all((self.path / o).exists() for o in outputs)
+        )
+
+    @contextmanager
+    def running(self, name: str, key: str, outputs: list[str]) -> Iterator[dict]:
+        """Mark stage ``name`` running; on success done (with timing), on error failed.
+
+        Yields a dict the stage may fill with extra facts (counts, warnings)
+        that are stored in run.json.
+        """
+        info: dict = {}
+        self.manifest["stages"][name] = {"status": "running", "key": key, "started": _now(), "outputs": outputs}
+        self.save()
+        t0 = time.perf_counter()
+        try:
+            yield info
+        except BaseException as e:
+            self.manifest["stages"][name].update(status="failed", error=f"{type(e).__name__}: {e}", seconds=round(time.perf_counter() - t0, 3))
+            self.save()
+            raise
+        self.manifest["stages"][name].update(status="done", seconds=round(time.perf_counter() - t0, 3), finished=_now(), **info)
+        self.save()
+
+    def require(self, *names: str) -> None:
+        """Raise unless each stage is done (for commands that read a finished run)."""
+        for n in names:
+            st = self.manifest["stages"].get(n)
+            if not st or st.get("status") != "done":
+                state = st.get("status") if st else "missing"
+                raise MvcapInputError(f"{self.path}: stage '{n}' is {state} (expected a finished run; re-run 'mvcap run')")
+
+
+def _now() -> str:
+    return datetime.now(timezone.utc).isoformat(timespec="seconds")
+

@@ -1,0 +1,222 @@
+"""Video decoding with PyAV: probing, timestamps and streaming RGB frames.
+
+This is the only module that talks to the decoder. Frames are streamed (never
+all in memory) and decoded with FFmpeg's own threads. Times are seconds from
+the stream's first frame: ``(pts - first_pts) * time_base``.
+
+A damaged file does not stop a run: the frames before the fault are used and
+the fault (file name and frame number) is kept in :attr:`VideoReader.fault`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from fractions import Fraction
+from pathlib import Path
+from typing import Iterator
+
+import av
+import numpy as np
+
+from mvcap.errors import MvcapInputError
+
+
+@dataclass(frozen=True)
+class VideoInfo:
+    """What a video stream declares.
+
+    fps: average frame rate (frames/s); n_frames: frames as counted from packet
+    timestamps (exact, no decoding); duration: seconds from first to last frame
+    plus one frame period.
+    """
+
+    path: str
+    width: int
+    height: int
+    fps: float
+    n_frames: int
+    duration: float
+    codec: str
+
+    @property
+    def size(self) -> tuple[int, int]:
+        return (self.width, self.height)
+
+
+@dataclass(frozen=True)
+class Frame:
+    """One decoded frame. index: position in presentation order; time: seconds; image: (H, W, 3) uint8 RGB."""
+
+    index: int
+    time: float
+    image: np.ndarray
+
+
+def _open(path: str | Path) -> av.container.InputContainer:
+    p = Path(path)
+    if not p.is_file():
+        raise MvcapInputError(f"{p}: video file not found")
+    try:
+        container = av.open(str(p), mode="r")
+    except av.error.FFmpegError as e:
+        raise MvcapInputError(f"{p}: cannot open as video ({e.__class__.__name__}: {e}); expected a video file PyAV/FFmpeg can read") from None
+    if not container.streams.video:
+        container.close()
+        raise MvcapInputError(f"{p}: contains no video stream (expected one video stream)")
+    return container
+
+
+def _packet_pts(path: str | Path) -> tuple[np.ndarray, Fraction]:
+    """Sorted distinct packet pts (int64) of the video stream, and its time base."""
+    with _open(path) as container:
+        stream = container.streams.video[0]
+        tb = stream.time_base or Fraction(1, 1)
+        pts: list[int] = []
+        try:
+            for packet in container.demux(stream):
+                if packet.pts is not None and packet.size > 0:
+                    pts.append(packet.pts)
+        except av.error.FFmpegError:
+            pass  # truncated tail: keep the timestamps read so far; decoding reports the fault
+    return np.unique(np.asarray(pts, dtype=np.int64)), tb
+
+
+def packet_timestamps(path: str | Path) -> np.ndarray:
+    """(N,) float64 presentation times, seconds from the first frame, sorted and
+    de-duplicated, read from the packets without decoding them.
+
+    Frame ``i`` of :class:`VideoReader` has time ``packet_timestamps(path)[i]``.
+    """
+    pts, tb = _packet_pts(path)
+    if not len(pts):
+        raise MvcapInputError(f"{path}: the video stream has no timestamped frames (expected at least one frame)")
+    return ((pts - pts[0]) * float(tb)).astype(np.float64)
+
+
+def probe(path: str | Path) -> VideoInfo:
+    """Read a video's size, frame rate and frame count (from packet timestamps)."""
+    with _open(path) as container:
+        stream = container.streams.video[0]
+        ctx = stream.codec_context
+        width, height, codec = int(ctx.width), int(ctx.height), stream.codec_context.name
+        rate = stream.average_rate or stream.guessed_rate
+    times = packet_timestamps(path)
+    if rate:
+        fps = float(rate)
+    elif len(times) > 1:
+        fps = 1.0 / float(np.median(np.diff(times)))
+    else:
+        raise MvcapInputError(f"{path}: cannot tell the frame rate (one frame and no declared rate)")
+    if width <= 0 or height <= 0:
+        raise MvcapInputError(f"{path}: video stream has no frame size (got {width}x{height})")
+    duration = float(times[-1] + 1.0 / fps) if len(times) else 0.0
+    return VideoInfo(str(path), width, height, fps, int(len(times)), duration, codec)
+
+
+class VideoReader:
+    """Stream RGB frames from one video.
+
+    Iterating yields :class:`Frame` in presentation order. ``index`` counts the
+    distinct timestamps, as :func:`packet_timestamps` does, so indices agree with
+    a sync table built from those timestamps. After iteration, :attr:`fault` is
+    None or a message naming the file and the frame where decoding failed.
+    """
+
+    def __init__(self, path: str | Path, threads: int = 0) -> None:
+        self.path = str(path)
+        self.threads = threads
+        self.fault: str | None = None
+
+    def __iter__(self) -> Iterator[Frame]:
+        self.fault = None
+        table, tb = _packet_pts(self.path)
+        container = _open(self.path)
+        try:
+            stream = container.streams.video[0]
+            stream.thread_type = "AUTO"
+            if self.threads:
+                stream.thread_count = self.threads
+            declared = int(stream.frames or 0)
+            rate = float(stream.average_rate or stream.guessed_rate or 0)
+            # seconds the container says it lasts (Matroska declares no frame count)
+            declared_end = container.duration / 1e6 if container.duration and rate else None
+            last = -1
+            frames = container.decode(stream)
+            while True:
+                try:
+                    frame = next(frames)
+                except StopIteration:
+                    expected = max(len(table), declared)
+                    end = float((table[last] - table[0]) * tb) + 1.0 / rate if last >= 0 and rate else 0.0
+                    short_time = declared_end is not None and end < declared_end - 1.5 / rate
+                    if last + 1 < expected or short_time:
+                        if short_time and last + 1 >= expected:
+                            expected = int(round(declared_end * rate))
+                        self.fault = (
+                            f"{self.path}: the file ends early, after frame {last} ({last + 1} of {expected} frames decoded); "
+                            "it may be truncated or damaged; using the frames before the fault"
+                        )
+                    return
+                except (av.error.FFmpegError, EOFError) as e:
+                    self.fault = (
+                        f"{self.path}: decoding failed after frame {last} ({e.__class__.__name__}: {e}); "
+                        f"using the {last + 1} frames before the fault"
+                    )
+                    return
+                if frame.pts is None:
+                    index = last + 1
+                else:
+                    index = int(np.searchsorted(table, frame.pts))
+                    if index >= len(table) or table[index] != frame.pts:
+                        continue  # a frame the packet table does not know (should not happen)
+                if index <= last:
+                    continue  # duplicated timestamp: keep the first frame only
+                last = index
+                t = float((table[index] - table[0]) * tb) if index < len(table) else float("nan")
+                yield Frame(index, t, frame.to_ndarray(format="rgb24"))
+        finally:
+            container.close()
+
+
+def iter_frames(path: str | Path, threads: int = 0) -> Iterator[Frame]:
+    """Yield the frames of ``path`` (see :class:`VideoReader`); faults end the stream quietly."""
+    yield from VideoReader(path, threads)
+
+
+def write_video(path: str | Path, frames, fps: float, codec: str = "libx264", crf: int = 20, pix_fmt: str = "yuv420p", timestamps=None) -> None:
+    """Encode an iterable of (H, W, 3) uint8 RGB frames to ``path`` with PyAV.
+
+    timestamps: optional seconds per frame (for variable frame rate / dropped
+    frames); default is a constant ``fps``. Written atomically.
+    """
+    from mvcap.io.atomic import atomic_path
+
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        rate = Fraction(fps).limit_denominator(1001)
+        fmt = _format_for(path)
+        opts = {"movflags": "faststart"} if fmt in ("mp4", "mov") else {}
+        with av.open(str(tmp), mode="w", format=fmt, options=opts) as out:
+            stream = out.add_stream(codec, rate=rate)
+            stream.pix_fmt = pix_fmt
+            if codec in ("libx264", "h264"):
+                stream.options = {"crf": str(crf), "preset": "veryfast"}
+            tb = Fraction(1, 90000) if timestamps is not None else 1 / rate
+            stream.time_base = tb
+            opened = False
+            for i, img in enumerate(frames):
+                img = np.ascontiguousarray(img, dtype=np.uint8)
+                if not opened:
+                    stream.width, stream.height = img.shape[1], img.shape[0]
+                    opened = True
+                vf = av.VideoFrame.from_ndarray(img, format="rgb24")
+                vf.pts = int(round(timestamps[i] / tb)) if timestamps is not None else i
+                vf.time_base = tb
+                for packet in stream.encode(vf):
+                    out.mux(packet)
+            for packet in stream.encode():
+                out.mux(packet)
+
+
+def _format_for(path: Path) -> str | None:
+    return {".mp4": "mp4", ".mkv": "matroska", ".avi": "avi", ".mov": "mov", ".webm": "webm"}.get(path.suffix.lower())

@@ -1,0 +1,75 @@
+"""Shared fixtures: a synthetic 4-camera rig and tiny videos written with PyAV."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mvcap.calib.camera import Camera, Rig
+from mvcap.io.video import write_video
+
+
+def look_at(center: np.ndarray, target: np.ndarray, up: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """World->camera R, t for a camera at ``center`` looking at ``target`` (OpenCV axes)."""
+    z = target - center
+    z = z / np.linalg.norm(z)
+    x = np.cross(z, up)
+    x = x / np.linalg.norm(x)
+    y = np.cross(z, x)
+    R = np.stack([x, y, z])
+    return R, -R @ center
+
+
+def circle_rig(n: int = 4, radius: float = 3.0, height: float = 1.5, size=(64, 48), f: float = 60.0) -> Rig:
+    """n cameras on a circle of ``radius`` m at ``height`` m (+z up), facing a point 1 m up."""
+    cams = []
+    for i in range(n):
+        a = 2 * np.pi * i / n
+        c = np.array([radius * np.cos(a), radius * np.sin(a), height])
+        R, t = look_at(c, np.array([0.0, 0.0, 1.0]), np.array([0.0, 0.0, 1.0]))
+        K = np.array([[f, 0, size[0] / 2 - 0.5], [0, f, size[1] / 2 - 0.5], [0, 0, 1]])
+        cams.append(Camera(f"cam{i + 1:02d}", size, K, np.array([0.01, -0.005, 0.001, 0.0005, 0.0]), R, t))
+    return Rig(tuple(cams), source="<circle_rig>")
+
+
+def counter_frames(n: int, size=(64, 48), start: int = 0) -> list[np.ndarray]:
+    """Frames whose mean grey level encodes the frame number (for checking sync)."""
+    w, h = size
+    return [np.full((h, w, 3), (8 * (start + i)) % 256, np.uint8) for i in range(n)]
+
+
+def frame_number(image: np.ndarray, start: int = 0) -> int:
+    return int(round(float(image.mean()) / 8.0)) - start
+
+
+@pytest.fixture
+def rig() -> Rig:
+    return circle_rig()
+
+
+@pytest.fixture
+def write_rig_yaml(tmp_path: Path):
+    """Write a Rig as rig.yaml (via the calibration writer) and return the path."""
+
+    def _write(r: Rig, name: str = "rig.yaml") -> Path:
+        from mvcap.calib.io import save_rig
+
+        path = tmp_path / name
+        save_rig(r, path)
+        return path
+
+    return _write
+
+
+@pytest.fixture
+def capture(tmp_path: Path, rig: Rig, write_rig_yaml):
+    """Four 20-frame 25 fps videos (64x48) named after the cameras, and rig.yaml."""
+    paths = []
+    for cam in rig:
+        p = tmp_path / "videos" / f"{cam.name}.mp4"
+        p.parent.mkdir(exist_ok=True)
+        write_video(p, counter_frames(20), fps=25)
+        paths.append(p)
+    return {"videos": paths, "calib": write_rig_yaml(rig), "rig": rig, "dir": tmp_path}
