@@ -1,0 +1,82 @@
+"""Run directory: manifest, stage cache, resume, refusal to clobber, atomic writes."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from mvcap.errors import MvcapInputError
+from mvcap.io.atomic import atomic_write_text
+from mvcap.io.rundir import MANIFEST, RunDir, key_of
+
+
+def test_new_run_records_versions_and_stage_status(tmp_path):
+    run = RunDir.open(tmp_path / "out")
+    m = json.loads((tmp_path / "out" / MANIFEST).read_text())
+    assert m["format_version"] == 1 and "numpy" in m["versions"] and "torch" in m["versions"]
+    with run.running("a", key_of({"x": 1}), ["a.txt"]) as info:
+        atomic_write_text(run.file("a.txt"), "hello")
+        info["count"] = 3
+    m = json.loads((tmp_path / "out" / MANIFEST).read_text())
+    assert m["stages"]["a"]["status"] == "done" and m["stages"]["a"]["count"] == 3
+    assert m["stages"]["a"]["seconds"] >= 0
+    assert run.is_fresh("a", key_of({"x": 1}), ["a.txt"])
+    assert not run.is_fresh("a", key_of({"x": 2}), ["a.txt"])
+    run.file("a.txt").unlink()
+    assert not run.is_fresh("a", key_of({"x": 1}), ["a.txt"])
+
+
+def test_failed_stage_is_recorded_and_not_fresh(tmp_path):
+    run = RunDir.open(tmp_path)
+    with pytest.raises(RuntimeError):
+        with run.running("b", "k", []):
+            raise RuntimeError("boom")
+    reopened = RunDir.open(tmp_path)
+    assert reopened.manifest["stages"]["b"]["status"] == "failed"
+    assert "boom" in reopened.manifest["stages"]["b"]["error"]
+    assert not reopened.is_fresh("b", "k", [])
+
+
+def test_killed_stage_stays_running_and_is_redone(tmp_path):
+    run = RunDir.open(tmp_path)
+    run.manifest["stages"]["c"] = {"status": "running", "key": "k", "outputs": []}
+    run.save()
+    assert not RunDir.open(tmp_path).is_fresh("c", "k", [])
+
+
+def test_refuses_foreign_folder_and_incompatible_manifest(tmp_path):
+    (tmp_path / "precious.txt").write_text("keep me")
+    with pytest.raises(MvcapInputError, match="not empty"):
+        RunDir.open(tmp_path)
+    assert (tmp_path / "precious.txt").read_text() == "keep me"
+    other = tmp_path / "old"
+    other.mkdir()
+    (other / MANIFEST).write_text(json.dumps({"format_version": 999}))
+    with pytest.raises(MvcapInputError, match="incompatible"):
+        RunDir.open(other)
+    assert json.loads((other / MANIFEST).read_text()) == {"format_version": 999}
+
+
+def test_atomic_write_keeps_old_file_on_error(tmp_path):
+    from mvcap.io.atomic import atomic_path
+
+    p = tmp_path / "x.txt"
+    p.write_text("old")
+    with pytest.raises(ValueError):
+        with atomic_path(p) as tmp:
+            tmp.write_text("half")
+            raise ValueError("writer crashed")
+    assert p.read_text() == "old"
+    assert [q.name for q in tmp_path.iterdir()] == ["x.txt"]
+
+
+def test_fingerprint_reuses_hash_until_file_changes(tmp_path):
+    run = RunDir.open(tmp_path / "run")
+    f = tmp_path / "in.bin"
+    f.write_bytes(b"abc")
+    r1 = run.fingerprint("video:a", f)
+    assert r1["sha256"] == "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad"
+    f.write_bytes(b"abcd")
+    r2 = run.fingerprint("video:a", f)
+    assert r2["sha256"] != r1["sha256"] and r2["size"] == 4
