@@ -131,6 +131,7 @@ def run_pipeline(
 ) -> dict:
     """Run every stage that exists, skipping those already done; returns a summary."""
     inputs = load_inputs(video_paths, calib_path, mapping)
+    camera_offsets(inputs.rig, settings.offsets)  # check the settings before anything is written
     run = RunDir.open(out)
     run.manifest["settings"] = {"sync": asdict(settings), "mapping": mapping or {}}
     run.save()

@@ -9,7 +9,6 @@ from __future__ import annotations
 import importlib
 import sys
 
-import click
 import typer
 
 from mvcap import __version__
@@ -31,6 +30,8 @@ _COMMANDS = [
     ("mvcap.cli.calib", "app", "group", "calib"),
     ("mvcap.cli.sync", "sync", "command", "sync"),
     ("mvcap.cli.run", "run", "command", "run"),
+    ("mvcap.cli.models", "app", "group", "models"),
+    ("mvcap.cli.detect", "detect", "command", "detect"),
 ]
 
 
@@ -58,24 +59,23 @@ for _module, _attr, _kind, _name in _COMMANDS:
 
 
 def entry(argv: list[str] | None = None) -> None:
-    """Console-script entry point with mvcap's exit-code contract."""
+    """Console-script entry point with mvcap's exit-code contract.
+
+    Typer/Click handle usage errors themselves (exit 2) in standalone mode;
+    bad input raised by mvcap is one paragraph and exit 2; anything else is an
+    internal error, exit 1.
+    """
     argv = sys.argv[1:] if argv is None else argv
     STATE["debug"] = "--debug" in argv
     try:
-        rv = app(args=argv, standalone_mode=False)
-        code = rv if isinstance(rv, int) else 0
+        app(args=argv, prog_name="mvcap", standalone_mode=True)
+        code = 0
+    except SystemExit as e:
+        code = e.code if isinstance(e.code, int) else (0 if e.code is None else 1)
     except MvcapInputError as e:
         if STATE["debug"]:
             console.print_exception()
         console.print(f"[bold red]error:[/] {e}", markup=True, highlight=False, soft_wrap=True)
-        code = 2
-    except click.exceptions.Exit as e:
-        code = e.exit_code
-    except click.exceptions.Abort:
-        console.print("aborted")
-        code = 130
-    except click.ClickException as e:  # usage errors: exit 2
-        e.show(file=sys.stderr)
         code = 2
     except KeyboardInterrupt:
         console.print("interrupted")
@@ -84,7 +84,7 @@ def entry(argv: list[str] | None = None) -> None:
         if STATE["debug"]:
             console.print_exception()
         else:
-            console.print(f"[bold red]internal error:[/] {type(e).__name__}: {e} (run with --debug for the traceback)", soft_wrap=True)
+            console.print(f"[bold red]internal error:[/] {type(e).__name__}: {e} (run with --debug for the traceback)", soft_wrap=True, markup=True)
         code = 1
     sys.exit(code)
 

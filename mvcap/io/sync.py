@@ -12,6 +12,7 @@ output's: a dropped frame, a gap) gets -1 for that output frame.
 from __future__ import annotations
 
 import queue
+from fractions import Fraction
 import threading
 from dataclasses import dataclass
 from pathlib import Path
@@ -97,7 +98,8 @@ def estimate_fps(times: np.ndarray) -> float:
     step = float(np.median(np.diff(times)))
     if step <= 0:
         raise MvcapInputError("frame times do not increase")
-    return 1.0 / step
+    # snap to the nearest simple rational (25, 30000/1001, ...) to undo timestamp rounding
+    return float(Fraction(1.0 / step).limit_denominator(1001))
 
 
 def build_sync_table(

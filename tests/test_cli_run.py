@@ -1,0 +1,154 @@
+"""End to end through the CLI: `mvcap sync` and `mvcap run` on tiny captures."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from conftest import circle_rig, counter_frames, frame_number
+from mvcap.cli.main import entry
+from mvcap.io.sync import SyncTable, iter_synced_frames
+from mvcap.io.video import write_video
+
+
+def run_cli(args, capsys):
+    with pytest.raises(SystemExit) as exc:
+        entry([str(a) for a in args])
+    out, err = capsys.readouterr()
+    return exc.value.code, out, err
+
+
+@pytest.fixture
+def staggered_capture(tmp_path, write_rig_yaml):
+    """Four cameras that started at global frames 0, 3, 1, 5 (offsets in rig.yaml); cam03 dropped global frame 12."""
+    fps = 25.0
+    starts = [0, 3, 1, 5]
+    rig = circle_rig()
+    rig = type(rig)(tuple(c.with_(time_offset=s / fps) for c, s in zip(rig, starts)), source=rig.source)
+    videos = []
+    for cam, s in zip(rig, starts):
+        imgs, times = counter_frames(24, start=s), np.arange(24) / fps
+        if cam.name == "cam03":
+            drop = 12 - s
+            imgs, times = imgs[:drop] + imgs[drop + 1 :], np.delete(times, drop)
+        p = tmp_path / "videos" / f"{cam.name}.mp4"
+        p.parent.mkdir(exist_ok=True)
+        write_video(p, imgs, fps=fps, timestamps=times)
+        videos.append(p)
+    return {"videos": videos, "calib": write_rig_yaml(rig), "starts": starts, "fps": fps, "dir": tmp_path}
+
+
+def test_sync_command_gives_the_right_table(staggered_capture, capsys):
+    cap = staggered_capture
+    out = cap["dir"] / "sync.npz"
+    code, stdout, err = run_cli(["sync", *cap["videos"], "--calib", cap["calib"], "-o", out, "--json"], capsys)
+    assert code == 0, err
+    summary = json.loads(stdout)
+    assert summary["frames"] == 19 and summary["fps"] == pytest.approx(25.0)
+    table = SyncTable.load(out)
+    glob = np.arange(5, 24)  # global frames every camera covers: 5 .. 23
+    np.testing.assert_allclose(table.times, glob / cap["fps"], atol=1e-9)
+    for v, s in enumerate(cap["starts"]):
+        expected = glob - s
+        if v == 2:
+            expected = np.where(glob < 12, expected, expected - 1)
+            expected[glob == 12] = -1
+        np.testing.assert_array_equal(table.source_index[:, v], expected)
+    # the images delivered for each output frame all show the same global frame
+    for t, images in iter_synced_frames(cap["videos"], table):
+        for img in images:
+            assert img is None or frame_number(img) == glob[t]
+    assert [r["missing"] for r in summary["cameras"]] == [0, 0, 1, 0]
+
+
+def test_sync_offset_option_overrides_calibration(staggered_capture, capsys):
+    cap = staggered_capture
+    out = cap["dir"] / "s2.npz"
+    code, _, err = run_cli(["sync", *cap["videos"], "--calib", cap["calib"], "-o", out, "--offset", "cam02=0.2"], capsys)
+    assert code == 0, err
+    assert SyncTable.load(out).offsets[1] == pytest.approx(0.2)
+
+
+def test_run_records_stages_and_skips_them_on_rerun(staggered_capture, capsys):
+    cap = staggered_capture
+    out = cap["dir"] / "run"
+    code, stdout, err = run_cli(["run", *cap["videos"], "--calib", cap["calib"], "-o", out, "--json"], capsys)
+    assert code == 0, err
+    assert json.loads(stdout)["stages"] == {"inputs": "done", "sync": "done"}
+    manifest = json.loads((out / "run.json").read_text())
+    assert set(manifest["inputs"]) == {"calibration", "video:cam01", "video:cam02", "video:cam03", "video:cam04"}
+    assert len(manifest["inputs"]["video:cam01"]["sha256"]) == 64
+    assert [c["name"] for c in manifest["calibration"]["cameras"]] == ["cam01", "cam02", "cam03", "cam04"]
+    mtime = (out / "sync.npz").stat().st_mtime_ns
+    code, _, err = run_cli(["run", *cap["videos"], "--calib", cap["calib"], "-o", out], capsys)
+    assert code == 0 and "unchanged" in err
+    assert (out / "sync.npz").stat().st_mtime_ns == mtime
+    code, _, err = run_cli(["run", *cap["videos"], "--calib", cap["calib"], "-o", out, "--force"], capsys)
+    assert code == 0 and "unchanged" not in err
+    # a run killed during sync resumes there
+    manifest = json.loads((out / "run.json").read_text())
+    manifest["stages"]["sync"]["status"] = "running"
+    (out / "run.json").write_text(json.dumps(manifest))
+    code, _, err = run_cli(["run", *cap["videos"], "--calib", cap["calib"], "-o", out], capsys)
+    assert code == 0 and "unchanged" not in err
+    assert json.loads((out / "run.json").read_text())["stages"]["sync"]["status"] == "done"
+
+
+def test_changed_setting_redoes_sync(staggered_capture, capsys):
+    cap = staggered_capture
+    out = cap["dir"] / "run"
+    assert run_cli(["run", *cap["videos"], "--calib", cap["calib"], "-o", out], capsys)[0] == 0
+    code, _, err = run_cli(["run", *cap["videos"], "--calib", cap["calib"], "-o", out, "--fps", "12.5"], capsys)
+    assert code == 0 and "unchanged" not in err and "12.500 fps" in err
+
+
+@pytest.mark.parametrize(
+    "mutate, message",
+    [
+        (lambda c: c["videos"][:3], "unmatched cameras: cam04"),
+        (lambda c: c["videos"] + [c["dir"] / "videos" / "extra.mp4"], "extra.mp4"),
+    ],
+)
+def test_unmatched_inputs_exit_2_and_write_nothing(staggered_capture, capsys, mutate, message):
+    cap = staggered_capture
+    (cap["dir"] / "videos" / "extra.mp4").write_bytes(cap["videos"][0].read_bytes())
+    out = cap["dir"] / "never"
+    code, _, err = run_cli(["run", *mutate(cap), "--calib", cap["calib"], "-o", out], capsys)
+    assert code == 2 and message in err and "Traceback" not in err
+    assert not out.exists()
+
+
+def test_bad_inputs_exit_2_with_one_paragraph(staggered_capture, capsys, tmp_path):
+    cap = staggered_capture
+    code, _, err = run_cli(["run", *cap["videos"], "--calib", tmp_path / "none.yaml"], capsys)
+    assert code == 2 and "none.yaml" in err and "Traceback" not in err
+    code, _, err = run_cli(["run", *cap["videos"], "--calib", cap["calib"], "-o", tmp_path / "o", "--offset", "cam9=1"], capsys)
+    assert code == 2 and "cam9" in err and not (tmp_path / "o").exists()
+    code, _, err = run_cli(["run", *cap["videos"], "--calib", cap["calib"], "-o", tmp_path / "o", "--offset", "cam01"], capsys)
+    assert code == 2 and "NAME=VALUE" in err
+    code, _, _ = run_cli(["run", "--calib", cap["calib"]], capsys)  # usage error: no videos
+    assert code == 2
+
+
+def test_version_and_help(capsys):
+    code, out, _ = run_cli(["--version"], capsys)
+    assert code == 0 and out.startswith("mvcap ")
+    for cmd in (["--help"], ["run", "--help"], ["sync", "--help"], ["calib", "--help"], ["calib", "show", "--help"], ["calib", "convert", "--help"]):
+        code, out, _ = run_cli(cmd, capsys)
+        assert code == 0 and "Usage" in out, cmd
+
+
+def test_internal_error_exits_1_without_traceback_unless_debug(staggered_capture, capsys, monkeypatch):
+    import mvcap.cli.run as cli_run
+
+    def boom(*a, **k):
+        raise RuntimeError("simulated bug")
+
+    monkeypatch.setattr(cli_run, "run_pipeline", boom)
+    cap = staggered_capture
+    code, _, err = run_cli(["run", *cap["videos"], "--calib", cap["calib"]], capsys)
+    assert code == 1 and "simulated bug" in err and "Traceback" not in err
+    code, _, err = run_cli(["--debug", "run", *cap["videos"], "--calib", cap["calib"]], capsys)
+    assert code == 1 and "Traceback" in err
