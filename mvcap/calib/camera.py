@@ -129,7 +129,7 @@ class Camera:
 
     def torch_params(self, dtype=torch.float32, device=None) -> dict[str, torch.Tensor]:
         """K, R, t, dist as tensors, for :func:`mvcap.calib.distortion.project_points`."""
-        return {k: torch.as_tensor(getattr(self, k), dtype=dtype, device=device) for k in ("K", "R", "t", "dist")}
+        return {k: torch.tensor(np.array(getattr(self, k)), dtype=dtype, device=device) for k in ("K", "R", "t", "dist")}
 
     def with_(self, **changes) -> "Camera":
         """A copy with some fields changed (cameras are never edited in place)."""

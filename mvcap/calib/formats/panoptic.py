@@ -1,0 +1,111 @@
+"""CMU Panoptic Studio ``calibration_<seq>.json``.
+
+```json
+{"calibDataSource": "...",
+ "cameras": [{"name": "00_00", "type": "hd", "resolution": [1920, 1080], "panel": 0, "node": 0,
+              "K": [[fx, 0, cx], [0, fy, cy], [0, 0, 1]], "distCoef": [k1, k2, p1, p2, k3],
+              "R": [[...], [...], [...]], "t": [[tx], [ty], [tz]]}]}
+```
+
+R, t are world->camera with t in **centimetres**; distCoef is in OpenCV order.
+Camera selection: when any camera has ``"type": "hd"`` only the hd cameras are
+kept (the VGA and Kinect cameras of the dome are dropped, and a note says how
+many); a file without hd cameras keeps all of them. Order is file order.
+The writer emits hd cameras with panel 0 and node = index.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from mvcap.calib.camera import Rig
+from mvcap.calib.formats._common import (
+    Where,
+    check_writable,
+    dropped_notes,
+    integer,
+    make_camera,
+    make_rig,
+    numbers,
+    read_text,
+    require,
+    scale_for,
+    string,
+    type_name,
+)
+from mvcap.calib.formats._json import load_json
+
+NAME = "panoptic"
+TITLE = "CMU Panoptic calibration JSON"
+EXTENSIONS = (".json",)
+
+
+def sniff(text: str) -> bool:
+    s = text.lstrip()
+    return s.startswith("{") and '"cameras"' in s and '"K"' in s
+
+
+def read(path: Path, units: str | None = None) -> Rig:
+    where = Where(path)
+    doc = load_json(read_text(path), where)
+    if not isinstance(doc, dict):
+        raise where.error(f"expected a JSON object with a 'cameras' list, got {type_name(doc)}")
+    scale, _ = scale_for(units, where, "cm")
+    items = require(doc, "cameras", where, "a list of cameras")
+    if not isinstance(items, list) or not items:
+        raise where.error(f"expected a non-empty list of cameras, got {type_name(items)}", "cameras")
+    for i, c in enumerate(items):
+        if not isinstance(c, dict):
+            raise Where(path, f"#{i + 1}").error(f"expected a camera object, got {type_name(c)}")
+    notes = []
+    if any(c.get("type") == "hd" for c in items):
+        dropped = len(items) - sum(c.get("type") == "hd" for c in items)
+        items = [c for c in items if c.get("type") == "hd"]
+        if dropped:
+            notes.append(f"kept the {len(items)} hd cameras; dropped {dropped} others (vga, kinect)")
+    cameras = []
+    for i, c in enumerate(items):
+        w0 = Where(path, f"#{i + 1}")
+        name = string(require(c, "name", w0, "the camera name, e.g. '00_03'"), w0, "name")
+        w = where.cam(name)
+        res = numbers(require(c, "resolution", w, "[width, height] in pixels"), w, "resolution", shape=(2,))
+        cameras.append(
+            make_camera(
+                where,
+                name=name,
+                size=(integer(float(res[0]), w, "resolution"), integer(float(res[1]), w, "resolution")),
+                K=numbers(require(c, "K", w, "the 3x3 intrinsic matrix"), w, "K", shape=(3, 3)),
+                dist=numbers(require(c, "distCoef", w, "OpenCV distortion coefficients"), w, "distCoef"),
+                R=numbers(require(c, "R", w, "the 3x3 world->camera rotation"), w, "R", shape=(3, 3)),
+                t=numbers(require(c, "t", w, "the 3x1 world->camera translation in cm"), w, "t", shape=(3,)) * scale,
+            )
+        )
+    return make_rig(where, cameras, NAME, notes)
+
+
+def dumps(rig: Rig) -> str:
+    cams = []
+    for i, c in enumerate(rig):
+        cams.append(
+            {
+                "name": c.name,
+                "type": "hd",
+                "resolution": [c.width, c.height],
+                "panel": 0,
+                "node": i,
+                "K": c.K.tolist(),
+                "distCoef": c.dist.tolist(),
+                "R": c.R.tolist(),
+                "t": (c.t * 100.0).reshape(3, 1).tolist(),
+            }
+        )
+    return json.dumps({"calibDataSource": "mvcap", "cameras": cams}, indent=1) + "\n"
+
+
+def write(rig: Rig, path: Path) -> list[str]:
+    from mvcap.io.atomic import atomic_write_text
+
+    check_writable(rig, "Panoptic JSON", fisheye=False)
+    atomic_write_text(path, dumps(rig))
+    return dropped_notes(rig, "Panoptic JSON")

@@ -1,0 +1,133 @@
+"""Shelf / Campus calibration JSON, as VoxelPose (calibration_shelf.json) and its followers use it.
+
+A JSON object keyed by camera id, in one of two layouts:
+
+* VoxelPose: ``{"0": {"R": 3x3, "T": 3x1, "fx", "fy", "cx", "cy", "k": 3x1, "p": 2x1}}``
+  where R is world->camera and **T is the camera centre in world coordinates, in mm**
+  (VoxelPose projects with ``R @ (X - T)``). k = (k1, k2, k3) and p = (p1, p2) are
+  OpenCV's radial and tangential terms (VoxelPose's p[0] multiplies 2xy in x, as OpenCV's p1).
+* Panoptic-like: ``{"0": {"K": 3x3, "distCoef": [...], "R": 3x3, "t": 3x1}}`` with t the
+  world->camera translation. Its units are not fixed: metres are assumed and a rig whose
+  cameras then lie more than 100 m apart is refused with the reason (pass ``units``).
+
+Neither layout stores the image size: mvcap reads optional ``"width"``/``"height"``
+(or ``"resolution": [w, h]``) keys, which it also writes, and otherwise takes
+twice the principal point, with a note. Cameras are named by their key, in file order.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from mvcap.calib.camera import Rig
+from mvcap.calib.formats._common import (
+    Where,
+    check_spread,
+    check_writable,
+    dropped_notes,
+    integer,
+    make_camera,
+    make_rig,
+    number,
+    numbers,
+    read_text,
+    require,
+    scale_for,
+    type_name,
+)
+from mvcap.calib.formats._json import load_json
+
+NAME = "shelf"
+TITLE = "Shelf/Campus (VoxelPose) calibration JSON"
+EXTENSIONS = (".json",)
+
+
+def sniff(text: str) -> bool:
+    s = text.lstrip()
+    return s.startswith("{") and '"cameras"' not in s and '"R"' in s and ('"T"' in s or '"t"' in s)
+
+
+def _size(c: dict, K: np.ndarray, w: Where, guessed: list[str]) -> tuple[int, int]:
+    if "resolution" in c:
+        r = numbers(c["resolution"], w, "resolution", shape=(2,))
+        return integer(float(r[0]), w, "resolution"), integer(float(r[1]), w, "resolution")
+    if "width" in c or "height" in c:
+        return integer(require(c, "width", w, "the image width"), w, "width"), integer(require(c, "height", w, "the image height"), w, "height")
+    guessed.append(w.camera)
+    return int(round(2 * K[0, 2])), int(round(2 * K[1, 2]))
+
+
+def read(path: Path, units: str | None = None) -> Rig:
+    where = Where(path)
+    doc = load_json(read_text(path), where)
+    if not isinstance(doc, dict) or not doc:
+        raise where.error(f"expected a JSON object keyed by camera id, got {type_name(doc)}")
+    cameras, guessed, centres, layouts = [], [], [], set()
+    for key, c in doc.items():
+        w = where.cam(key)
+        if not isinstance(c, dict):
+            raise w.error(f"expected a camera object, got {type_name(c)}")
+        R = numbers(require(c, "R", w, "the 3x3 world->camera rotation"), w, "R", shape=(3, 3))
+        if "fx" in c or "T" in c:
+            layouts.add("voxelpose")
+            K = np.array(
+                [
+                    [number(require(c, "fx", w, "the focal length in pixels"), w, "fx"), 0.0, number(require(c, "cx", w, "the principal point x"), w, "cx")],
+                    [0.0, number(require(c, "fy", w, "the focal length in pixels"), w, "fy"), number(require(c, "cy", w, "the principal point y"), w, "cy")],
+                    [0.0, 0.0, 1.0],
+                ]
+            )
+            k = numbers(require(c, "k", w, "[k1, k2, k3]"), w, "k", shape=(3,))
+            p = numbers(require(c, "p", w, "[p1, p2]"), w, "p", shape=(2,))
+            dist = [k[0], k[1], p[0], p[1], k[2]]
+            centre = numbers(require(c, "T", w, "the 3x1 camera centre in mm"), w, "T", shape=(3,))
+            scale, u = scale_for(units, where, "mm")
+            t = -R @ (centre * scale)
+        else:
+            layouts.add("k-r-t")
+            K = numbers(require(c, "K", w, "the 3x3 intrinsic matrix (or fx, fy, cx, cy)"), w, "K", shape=(3, 3))
+            dist = numbers(require(c, "distCoef", w, "OpenCV distortion coefficients"), w, "distCoef")
+            scale, u = scale_for(units, where, "m")
+            t = numbers(require(c, "t", w, "the 3x1 world->camera translation"), w, "t", shape=(3,)) * scale
+        cam = make_camera(where, name=str(key), size=_size(c, K, w, guessed), K=K, dist=dist, R=R, t=t)
+        cameras.append(cam)
+        centres.append(cam.center)
+    if len(layouts) > 1:
+        raise where.error("mixes the VoxelPose layout (fx, T) and the K/R/t layout; expected one layout for all cameras")
+    if units is None and layouts == {"k-r-t"}:
+        check_spread(centres, where, "m", "this layout does not state its units; metres assumed")
+    notes = []
+    if guessed:
+        notes.append(f"no image size for {guessed}: taken as twice the principal point; check it against the videos")
+    return make_rig(where, cameras, NAME, notes)
+
+
+def dumps(rig: Rig) -> str:
+    out = {}
+    for c in rig:
+        d = np.zeros(5)
+        d[: min(5, c.dist.size)] = c.dist[:5]
+        out[c.name] = {
+            "R": c.R.tolist(),
+            "T": (c.center * 1000.0).reshape(3, 1).tolist(),
+            "fx": float(c.K[0, 0]),
+            "fy": float(c.K[1, 1]),
+            "cx": float(c.K[0, 2]),
+            "cy": float(c.K[1, 2]),
+            "k": [[d[0]], [d[1]], [d[4]]],
+            "p": [[d[2]], [d[3]]],
+            "width": c.width,
+            "height": c.height,
+        }
+    return json.dumps(out, indent=1) + "\n"
+
+
+def write(rig: Rig, path: Path) -> list[str]:
+    from mvcap.io.atomic import atomic_write_text
+
+    check_writable(rig, "Shelf/Campus JSON", fisheye=False, max_dist=5, skew=False)
+    atomic_write_text(path, dumps(rig))
+    return dropped_notes(rig, "Shelf/Campus JSON")

@@ -1,0 +1,66 @@
+"""Rigs for the calibration tests: a plausible 4-camera rig (the one calib/examples/ holds)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from mvcap.calib.camera import Camera, Rig
+
+REPO = Path(__file__).resolve().parents[1]
+EXAMPLES = REPO / "calib" / "examples"
+#: example file (or folder) per format
+EXAMPLE_FILES = {
+    "rig": EXAMPLES / "rig.yaml",
+    "easymocap": EXAMPLES / "easymocap",
+    "toml": EXAMPLES / "calibration.toml",
+    "qualisys": EXAMPLES / "calibration.qca.txt",
+    "panoptic": EXAMPLES / "calibration_panoptic.json",
+    "shelf": EXAMPLES / "calibration_shelf.json",
+}
+
+
+def look_at(centre, target=(0.0, 0.0, 1.0), up=(0.0, 0.0, 1.0)) -> tuple[np.ndarray, np.ndarray]:
+    """World->camera (R, t) of a camera at ``centre`` looking at ``target`` (world +z up)."""
+    c, tg, up = (np.asarray(v, dtype=np.float64) for v in (centre, target, up))
+    z = tg - c
+    z /= np.linalg.norm(z)
+    x = np.cross(z, up)
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    R = np.stack([x, y, z])
+    return R, -R @ c
+
+
+def example_rig(time_offsets: bool = True) -> Rig:
+    """4 cameras on a 3.5 m circle at 1.6-2.4 m height, 1920x1080, mild distortion."""
+    cams = []
+    specs = [
+        (0.0, 1.8, 1452.3, 1450.9, 961.2, 538.7, [-0.112, 0.0871, 0.00031, -0.00042, -0.0213]),
+        (92.0, 2.1, 1498.7, 1497.2, 955.8, 544.1, [-0.098, 0.0712, -0.00018, 0.00027, -0.0154]),
+        (181.0, 1.6, 1475.1, 1476.0, 963.9, 541.3, [-0.121, 0.0934, 0.00052, 0.00011, -0.0257]),
+        (268.0, 2.4, 1461.8, 1460.4, 958.4, 536.2, [-0.105, 0.0803, -0.00036, -0.00021, -0.0188]),
+    ]
+    for i, (deg, height, fx, fy, cx, cy, dist) in enumerate(specs):
+        a = np.deg2rad(deg)
+        R, t = look_at([3.5 * np.cos(a), 3.5 * np.sin(a), height])
+        cams.append(
+            Camera(
+                name=f"cam{i + 1:02d}",
+                size=(1920, 1080),
+                K=[[fx, 0, cx], [0, fy, cy], [0, 0, 1]],
+                dist=dist,
+                R=R,
+                t=t,
+                time_offset=(0.0, 0.0125, -0.0083, 0.0217)[i] if time_offsets else 0.0,
+                video=f"cam{i + 1:02d}.mp4" if time_offsets else None,
+            )
+        )
+    return Rig(tuple(cams), source="example", format="rig")
+
+
+def without_extras(cam: Camera) -> Camera:
+    """The fields every format carries (no time offset, no video name)."""
+    return cam.with_(time_offset=0.0, video=None)
+
