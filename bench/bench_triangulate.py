@@ -1,0 +1,58 @@
+"""Benchmark: triangulating 100 frames x 33 keypoints x 4 views (target <= 20 ms).
+
+    python bench/bench_triangulate.py [--runs 30]
+
+Reports medians of several runs for: a plain vectorised DLT (baseline, one
+batched solve), the robust core (pair hypotheses + inlier refit), and the whole
+stage (undistortion, swap test, pelvis, per-view errors), on clean data and with
+10% of the observations 200 px off.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from mvcap.detect.synthetic import project_detections, ring_rig, walking_body
+from mvcap.detect.store import Detections
+from mvcap.geometry import triangulation as tri
+
+
+def median_ms(fn, runs):
+    fn()
+    ts = []
+    for _ in range(runs):
+        t0 = time.perf_counter()
+        fn()
+        ts.append(time.perf_counter() - t0)
+    return 1000 * float(np.median(ts))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--runs", type=int, default=30)
+    args = ap.parse_args()
+    rig = ring_rig(4)
+    P = walking_body(100)
+    for label, frac in (("clean (0.5 px noise)", 0.0), ("10% outliers (200 px)", 0.1)):
+        dets = project_detections(rig, P, noise_px=0.5)
+        rng = np.random.default_rng(0)
+        for n, d in list(dets.items()):
+            kp = d.keypoints.copy()
+            bad = rng.random(kp.shape[:2]) < frac
+            kp[bad, 0] += 200
+            dets[n] = Detections(n, kp, d.box, d.present, d.keypoint_set, d.times)
+        kp = np.stack([dets[n].keypoints for n in rig.names]).astype(np.float64)
+        xy, w = tri._observations(rig, rig.names, kp, 0.3)
+        _, Rt, f = tri._camera_arrays(rig, rig.names)
+        xy, w = xy.reshape(-1, 4, 2), w.reshape(-1, 4)
+        base = median_ms(lambda: tri.dlt(Rt, xy, w), args.runs)
+        robust = median_ms(lambda: tri.triangulate_robust(Rt, f, xy, w), args.runs)
+        stage = median_ms(lambda: tri.triangulate_sequence(rig, dets), max(5, args.runs // 3))
+        print(f"{label}: plain DLT {base:.2f} ms | robust core {robust:.2f} ms ({robust / base:.1f}x) | whole stage {stage:.2f} ms ({stage / base:.1f}x)")
+
+
+if __name__ == "__main__":
+    main()

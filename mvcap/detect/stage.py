@@ -1,0 +1,153 @@
+"""The detection stage: BlazePose on every view of every synced frame.
+
+Decoding runs in :func:`mvcap.io.sync.iter_synced_frames`'s background threads
+while the detector works. All views of a frame go through the models in one
+batch; with ``tracking`` each view's crop follows the previous frame's
+landmarks and the person detector runs only when the person is lost. Without
+tracking, ``batch_frames`` frames x all views are batched together.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Callable, Iterable, Sequence
+
+import numpy as np
+
+from mvcap.detect.blazepose import N_KEYPOINTS, BlazePose, PoseResult, Roi
+from mvcap.detect.keypoints import BLAZEPOSE33
+from mvcap.detect.store import Detections
+
+Log = Callable[[str], None]
+
+
+@dataclass(frozen=True)
+class DetectConfig:
+    """Settings of the detection stage (see :func:`detect_frames`)."""
+
+    tracking: bool = True
+    batch_frames: int = 4
+    num_threads: int | None = None
+    detection_threshold: float = 0.5
+    presence_threshold: float = 0.5
+    lost_warning_s: float = 0.5
+
+    def kwargs(self) -> dict:
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+def detect_frames(
+    frames: Iterable[tuple[int, Sequence[np.ndarray | None]]],
+    camera_names: Sequence[str],
+    times: np.ndarray,
+    detector: BlazePose,
+    tracking: bool = True,
+    batch_frames: int = 4,
+    on_frame: Callable[[int], None] | None = None,
+) -> dict[str, Detections]:
+    """Detect one person per view in a stream of synced frames.
+
+    frames: iterable of (t, images) with one (H, W, 3) uint8 RGB image or None per
+      camera (as :func:`mvcap.io.sync.iter_synced_frames` yields), t = 0..T-1.
+    times: (T,) seconds of the output frames.
+    Returns {camera name: Detections} (BlazePose-33 keypoints in the views' pixels).
+    """
+    V, T = len(camera_names), len(times)
+    kp = np.zeros((T, V, N_KEYPOINTS, 3), np.float32)
+    box = np.full((T, V, 4), np.nan, np.float32)
+    present = np.zeros((T, V), bool)
+    score = np.zeros((T, V), np.float32)
+
+    def store(t: int, res: list[PoseResult]) -> None:
+        for v, r in enumerate(res):
+            kp[t, v], box[t, v], present[t, v], score[t, v] = r.keypoints, r.box, r.present, r.score
+
+    rois: list[Roi | None] = [None] * V
+    pending: list[tuple[int, Sequence[np.ndarray | None]]] = []
+
+    def flush() -> None:
+        """No tracking: all views of the pending frames through the models at once."""
+        if not pending:
+            return
+        flat = [img for _, imgs in pending for img in imgs]
+        res = detector.process(flat)
+        for i, (t, _) in enumerate(pending):
+            store(t, res[i * V : (i + 1) * V])
+        pending.clear()
+
+    for t, images in frames:
+        if t >= T:
+            break
+        if len(images) != V:
+            raise ValueError(f"frame {t}: {len(images)} images for {V} cameras")
+        if tracking:
+            res = detector.process(list(images), rois)
+            rois = [r.next_roi if r.present else None for r in res]
+            store(t, res)
+        else:
+            pending.append((t, images))
+            if len(pending) >= max(1, batch_frames):
+                flush()
+        if on_frame is not None:
+            on_frame(t)
+    flush()
+    return {
+        n: Detections(n, kp[:, v], box[:, v], present[:, v], BLAZEPOSE33.name, np.asarray(times, np.float64), score[:, v])
+        for v, n in enumerate(camera_names)
+    }
+
+
+def lost_warnings(detections: dict[str, Detections], fps: float, min_seconds: float = 0.5) -> list[str]:
+    """Messages for views that lose the person for at least ``min_seconds``."""
+    out = []
+    for name, d in detections.items():
+        long = [(a, b) for a, b in d.lost_runs if (b - a) / fps >= min_seconds]
+        if len(long) and (~d.present).all():
+            out.append(f"camera '{name}': no person found in any of its {d.n_frames} frames")
+        elif long:
+            spans = ", ".join(f"{a}-{b - 1}" for a, b in long[:5]) + (" ..." if len(long) > 5 else "")
+            out.append(f"camera '{name}': no person for {sum(b - a for a, b in long)} frames (frames {spans}); the other views carry on")
+    return out
+
+
+def detect_videos(
+    video_paths: Sequence[str | Path],
+    table,
+    *,
+    detector: BlazePose | None = None,
+    tracking: bool = True,
+    batch_frames: int = 4,
+    num_threads: int | None = None,
+    detection_threshold: float = 0.5,
+    presence_threshold: float = 0.5,
+    log: Log = lambda s: None,
+    progress=None,
+) -> dict[str, Detections]:
+    """The detection stage on videos: {camera name: Detections} over the sync table's frames.
+
+    video_paths: one per camera, in ``table.camera_names`` order.
+    table: :class:`mvcap.io.sync.SyncTable`. detector: a BlazePose (default: built
+    from the installed models, fetched first if missing, which ``log`` reports).
+    progress: an object with ``.advance(n)`` (e.g. mvcap.cli.common.progress).
+    """
+    from mvcap.io.sync import iter_synced_frames
+
+    if detector is None:
+        from mvcap.detect.models import ensure_models
+
+        detector = BlazePose(ensure_models(log), num_threads, detection_threshold, presence_threshold)
+    faults: list[str] = []
+    on_frame = (lambda t: progress.advance(1)) if progress is not None else None
+    dets = detect_frames(
+        iter_synced_frames(list(video_paths), table, faults=faults),
+        table.camera_names,
+        table.times,
+        detector,
+        tracking=tracking,
+        batch_frames=batch_frames,
+        on_frame=on_frame,
+    )
+    for f in faults:
+        log(f"warning: decoding: {f}")
+    return dets

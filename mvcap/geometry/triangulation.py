@@ -1,0 +1,546 @@
+"""Multi-view triangulation: confidence-weighted DLT, robust view selection,
+left/right swap repair, and the per-sequence stage (pelvis + keypoints3d).
+
+Convention: world points in metres; observations are undistorted *normalised*
+image coordinates (x/z, y/z) with the camera matrices ``[R | t]`` (world->camera),
+which keeps the linear systems well conditioned. Reprojection errors are in
+pixels (normalised errors scaled by fx, fy; the stage output uses the full
+distorted projection).
+
+The DLT fixes the homogeneous coordinate to 1 and solves the 3x3 normal
+equations of the weighted algebraic error for every point in one batched
+solve (no Python loop over points). With no noise it is exact; a second solve
+reweights every row by f/z so that the algebraic error approximates the pixel
+error.
+
+Robustness (:func:`triangulate_robust`): every pair of views is a hypothesis
+(all pairs: an exhaustive RANSAC over minimal samples), scored by a truncated
+quadratic of the pixel reprojection error of all views (MSAC); the best is
+refitted on its inliers twice. A point needs ``min_views`` inlier views.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass, field, fields
+from itertools import combinations
+from pathlib import Path
+
+import numpy as np
+
+from mvcap.calib.camera import Rig
+from mvcap.errors import MvcapInputError
+from mvcap.io.atomic import atomic_savez
+
+# Per-frame flag bits in Triangulation.flags.
+FLAG_INTERPOLATED = 1  # pelvis interpolated across a short gap
+FLAG_GAP = 2  # pelvis missing: fewer than min_views agreeing views, gap too long to interpolate
+FLAG_SWAP_FIXED = 4  # a left/right swap was undone in at least one view
+FLAG_SWAP_UNSTABLE = 8  # a view's swap decision toggled for a single frame (check the detector)
+FLAG_NAMES = {FLAG_INTERPOLATED: "interpolated", FLAG_GAP: "gap", FLAG_SWAP_FIXED: "swap_fixed", FLAG_SWAP_UNSTABLE: "swap_unstable"}
+
+_MAX_HYPOTHESES = 45  # view pairs tried per point (all pairs up to 10 views)
+_CHUNK_ELEMENTS = 4_000_000  # points x hypotheses x views per block (memory bound)
+
+
+# --------------------------------------------------------------------------- linear core
+
+
+def _nanmedian(a: np.ndarray, axis: int) -> np.ndarray:
+    """np.nanmedian without the all-NaN warning (all-NaN gives NaN)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return np.nanmedian(a, axis=axis)
+
+
+def _dlt_basis(Rt: np.ndarray) -> np.ndarray:
+    """(V, 3, 4) [R | t] -> (V, 4, 16) per-view basis of the DLT normal matrix.
+
+    For a view with rows ``r1 = x P3 - P1`` and ``r2 = y P3 - P2`` (weight w), the
+    normal matrix ``w² (r1 r1ᵀ + r2 r2ᵀ)`` is ``Σ_c coeff_c B_c`` with coefficients
+    ``(w²(x²+y²), -w² x, -w² y, w²)`` and basis ``P3P3ᵀ, P3P1ᵀ+P1P3ᵀ, P3P2ᵀ+P2P3ᵀ,
+    P1P1ᵀ+P2P2ᵀ``. Sums over views are then one matrix product.
+    """
+    P1, P2, P3 = Rt[:, 0], Rt[:, 1], Rt[:, 2]
+    o = lambda a, b: a[:, :, None] * b[:, None, :]  # noqa: E731
+    B = np.stack([o(P3, P3), o(P3, P1) + o(P1, P3), o(P3, P2) + o(P2, P3), o(P1, P1) + o(P2, P2)], 1)
+    return B.reshape(len(Rt), 4, 16)
+
+
+def _dlt_coeffs(xy: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """(..., V, 2), (..., V) -> (..., V, 4) coefficients for :func:`_dlt_basis`."""
+    w2 = w * w
+    x, y = xy[..., 0], xy[..., 1]
+    return np.stack([w2 * (x * x + y * y), -w2 * x, -w2 * y, w2], -1)
+
+
+def _normal_sum(coeffs: np.ndarray, basis: np.ndarray) -> np.ndarray:
+    """(..., V, 4) coefficients, (V, 4, 16) basis -> (..., 4, 4) normal matrices summed over views."""
+    lead = coeffs.shape[:-2]
+    M = coeffs.reshape(-1, basis.shape[0] * 4) @ basis.reshape(-1, 16)
+    return M.reshape(*lead, 4, 4)
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], -1)
+
+
+def _solve_normal(M: np.ndarray) -> np.ndarray:
+    """(..., 4, 4) summed normal matrices -> (..., 3) points with X4 = 1.
+
+    Solves ``M[:3,:3] X = -M[:3,3]`` by the adjugate (M is symmetric), all at once.
+    Singular systems (fewer than 2 usable views) give NaN.
+    """
+    a = M[..., :3, :3]
+    b = -M[..., :3, 3]
+    c0 = _cross(a[..., 1, :], a[..., 2, :])
+    c1 = _cross(a[..., 2, :], a[..., 0, :])
+    c2 = _cross(a[..., 0, :], a[..., 1, :])
+    det = (a[..., 0, :] * c0).sum(-1)
+    tr = a[..., 0, 0] + a[..., 1, 1] + a[..., 2, 2]
+    ok = np.abs(det) > 1e-12 * np.maximum(tr**3, 1e-300)
+    safe = np.where(ok, det, 1.0)
+    X = (c0 * b[..., 0:1] + c1 * b[..., 1:2] + c2 * b[..., 2:3]) / safe[..., None]
+    return np.where(ok[..., None], X, np.nan)
+
+
+def _camera_arrays(rig: Rig, names: list[str]):
+    cams = [rig[n] for n in names]
+    Rt = np.stack([np.hstack([c.R, c.t[:, None]]) for c in cams])  # (V, 3, 4)
+    f = np.stack([[c.K[0, 0], c.K[1, 1]] for c in cams])  # (V, 2)
+    return cams, Rt, f
+
+
+def _project_normalised(Rt: np.ndarray, X: np.ndarray):
+    """(V, 3, 4), (..., 3) -> normalised xy (..., V, 2), depth (..., V)."""
+    V = len(Rt)
+    Rcat = Rt[:, :, :3].transpose(2, 0, 1).reshape(3, V * 3)  # X @ Rcat = (R_v X) for all v
+    Xc = (X.reshape(-1, 3) @ Rcat).reshape(*X.shape[:-1], V, 3) + Rt[:, :, 3]
+    z = Xc[..., 2]
+    zs = np.where(np.abs(z) < 1e-12, 1e-12, z)
+    return Xc[..., :2] / zs[..., None], z
+
+
+def _pixel_errors(Rt, f, X, xy, w) -> np.ndarray:
+    """Pixel reprojection error (..., V) of points X (..., 3) against xy (..., V, 2);
+    inf where the point is behind the camera or X is NaN, NaN where w == 0."""
+    proj, z = _project_normalised(Rt, X)
+    d = (proj - xy) * f
+    err = np.sqrt((d * d).sum(-1))
+    err = np.where((z > 1e-6) & np.isfinite(err), err, np.inf)
+    return np.where(w > 0, err, np.nan)
+
+
+def dlt(Rt: np.ndarray, xy: np.ndarray, w: np.ndarray, focal: np.ndarray | None = None) -> np.ndarray:
+    """Confidence-weighted linear triangulation of many points at once.
+
+    Rt: (V, 3, 4) world->camera [R | t] (metres).
+    xy: (N, V, 2) undistorted normalised coordinates of each point in each view.
+    w: (N, V) weights (confidences; 0 = not seen).
+    focal: (V,) or (V, 2) focal lengths in pixels; when given, a second solve
+      reweights rows by f/z so the error minimised approximates pixels.
+    Returns (N, 3) metres; NaN where fewer than 2 views have weight > 0.
+    """
+    Rt = np.asarray(Rt, np.float64)
+    xy = np.asarray(xy, np.float64)
+    w = np.asarray(w, np.float64)
+    w = np.where(np.isfinite(xy).all(-1), w, 0.0)
+    xy = np.nan_to_num(xy)
+    basis = _dlt_basis(Rt)
+    X = _solve_normal(_normal_sum(_dlt_coeffs(xy, w), basis))
+    if focal is not None:
+        fv = np.asarray(focal, np.float64).reshape(len(Rt), -1).mean(-1)
+        _, z = _project_normalised(Rt, np.nan_to_num(X))
+        scale = np.where(z > 1e-6, fv / np.maximum(z, 1e-6), 0.0)
+        scale = scale / np.maximum(scale.max(-1, keepdims=True), 1e-300)
+        X2 = _solve_normal(_normal_sum(_dlt_coeffs(xy, w * scale), basis))
+        X = np.where(np.isfinite(X).all(-1, keepdims=True) & np.isfinite(X2).all(-1, keepdims=True), X2, X)
+    return X
+
+
+@dataclass(frozen=True)
+class RobustResult:
+    """Result of :func:`triangulate_robust` for N points and V views.
+
+    points: (N, 3) metres, NaN where invalid. valid: (N,) bool.
+    inliers: (N, V) bool views used. errors: (N, V) pixel reprojection error
+    (NaN where the view has no observation). n_views: (N,) inlier count.
+    """
+
+    points: np.ndarray
+    valid: np.ndarray
+    inliers: np.ndarray
+    errors: np.ndarray
+    n_views: np.ndarray
+
+
+def triangulate_robust(
+    Rt: np.ndarray,
+    focal: np.ndarray,
+    xy: np.ndarray,
+    w: np.ndarray,
+    threshold_px: float = 20.0,
+    min_views: int = 2,
+) -> RobustResult:
+    """Triangulate N points with outlier views rejected.
+
+    Rt: (V, 3, 4) world->camera; focal: (V, 2) fx, fy pixels;
+    xy: (N, V, 2) undistorted normalised coordinates; w: (N, V) confidences (0 = unseen).
+    threshold_px: reprojection error (pixels) under which a view is an inlier.
+    min_views: inlier views a valid point needs (>= 2).
+    """
+    Rt = np.asarray(Rt, np.float64)
+    f = np.asarray(focal, np.float64).reshape(len(Rt), 2)
+    xy = np.asarray(xy, np.float64)
+    w = np.asarray(w, np.float64)
+    N, V = w.shape
+    H = max(1, min(_MAX_HYPOTHESES, V * (V - 1) // 2))
+    chunk = max(1, _CHUNK_ELEMENTS // (H * V))
+    if N > chunk:  # bound memory: (N, H, V) temporaries
+        parts = [triangulate_robust(Rt, f, xy[s : s + chunk], w[s : s + chunk], threshold_px, min_views) for s in range(0, N, chunk)]
+        return RobustResult(*(np.concatenate([getattr(p, k) for p in parts]) for k in ("points", "valid", "inliers", "errors", "n_views")))
+    seen = (w > 0) & np.isfinite(xy).all(-1)
+    w = np.where(seen, w, 0.0)
+    xy = np.where(seen[..., None], xy, 0.0)
+    min_views = max(2, int(min_views))
+    pairs = list(combinations(range(V), 2))
+    if len(pairs) > _MAX_HYPOTHESES:
+        rng = np.random.default_rng(0)
+        pairs = [pairs[i] for i in sorted(rng.choice(len(pairs), _MAX_HYPOTHESES, replace=False))]
+    if not pairs:
+        nan = np.full((N, 3), np.nan)
+        return RobustResult(nan, np.zeros(N, bool), np.zeros((N, V), bool), np.full((N, V), np.nan), np.zeros(N, np.int64))
+    thr = float(threshold_px)
+    basis = _dlt_basis(Rt)
+    coeffs = _dlt_coeffs(xy, w)  # (N, V, 4)
+    # Fast path: the all-view solution, kept where every observing view agrees.
+    X_all = _solve_normal(_normal_sum(coeffs, basis))
+    err = _pixel_errors(Rt, f, X_all, xy, w)
+    with np.errstate(invalid="ignore"):
+        agree = np.where(seen, err < thr, True).all(-1) & np.isfinite(X_all).all(-1)
+    hard = np.flatnonzero(~agree & (seen.sum(-1) >= 2))
+    if len(hard):
+        i_idx = np.array([p[0] for p in pairs])
+        j_idx = np.array([p[1] for p in pairs])
+        mask = np.zeros((len(pairs), V))
+        mask[np.arange(len(pairs)), i_idx] = 1.0
+        mask[np.arange(len(pairs)), j_idx] = 1.0
+        sh, xh, wh = seen[hard], xy[hard], w[hard]
+        Xh = _solve_normal(_normal_sum(coeffs[hard][:, None] * mask[None, :, :, None], basis))  # (n, H, 3)
+        pair_ok = sh[:, i_idx] & sh[:, j_idx] & np.isfinite(Xh).all(-1)
+        err_h = _pixel_errors(Rt, f, Xh, xh[:, None], wh[:, None])  # (n, H, V)
+        with np.errstate(invalid="ignore"):
+            gain = np.where(err_h < thr, wh[:, None] * (1.0 - (err_h / thr) ** 2), 0.0)
+        score = np.where(pair_ok, np.nan_to_num(gain).sum(-1), -1.0)
+        best = np.argmax(score, axis=1)
+        err_b = np.take_along_axis(err_h, best[:, None, None], 1)[:, 0]  # (n, V)
+        with np.errstate(invalid="ignore"):
+            inl = sh & (err_b < thr)
+        Xr = dlt(Rt, xh, wh * inl)
+        err[hard] = _pixel_errors(Rt, f, Xr, xh, wh)
+    # Final refit of every point on its inliers, rows reweighted towards pixel error.
+    with np.errstate(invalid="ignore"):
+        inl = seen & (err < thr)
+    X = dlt(Rt, xy, w * inl, f)
+    err = _pixel_errors(Rt, f, X, xy, w)
+    with np.errstate(invalid="ignore"):
+        inl = seen & (err < thr)
+    n = inl.sum(-1)
+    valid = (n >= min_views) & np.isfinite(X).all(-1)
+    X = np.where(valid[:, None], X, np.nan)
+    return RobustResult(X, valid, inl & valid[:, None], err, n * valid)
+
+
+# --------------------------------------------------------------------------- the stage
+
+
+@dataclass(frozen=True)
+class TriangulationConfig:
+    """Settings of the triangulation stage (see :func:`triangulate_sequence`)."""
+
+    threshold_px: float = 20.0
+    min_views: int = 2
+    min_confidence: float = 0.3
+    max_gap: int = 10
+    fix_swaps: bool = True
+    swap_ratio: float = 1.5
+
+    def kwargs(self) -> dict:
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+@dataclass(frozen=True)
+class Triangulation:
+    """The triangulation stage's output for T frames, V views, K keypoints.
+
+    pelvis: (T, 3) float64 metres, world frame (midpoint of the hips); NaN where invalid.
+    pelvis_valid: (T,) bool (True also for interpolated frames, see flags).
+    keypoints3d: (T, K, 4) float64: x, y, z metres (NaN where invalid) and a quality in [0, 1].
+    reproj_error_px: (T, V) float64 median distorted-pixel reprojection error of keypoints3d
+      over the keypoints seen in that view; NaN where the view saw none.
+    views_used: (T,) int64 views that agreed on the pelvis.
+    flags: (T,) uint8 bit mask (FLAG_* constants).
+    swapped: (T, V) bool: the view's left/right labels were swapped back in that frame.
+    camera_names: (V,); keypoint_set: name; frame_times: (T,) seconds.
+    """
+
+    pelvis: np.ndarray
+    pelvis_valid: np.ndarray
+    keypoints3d: np.ndarray
+    reproj_error_px: np.ndarray
+    views_used: np.ndarray
+    flags: np.ndarray
+    swapped: np.ndarray
+    camera_names: tuple[str, ...]
+    keypoint_set: str
+    frame_times: np.ndarray
+    settings: dict = field(default_factory=dict)
+
+    @property
+    def n_frames(self) -> int:
+        return len(self.pelvis)
+
+    def save(self, path: str | Path) -> None:
+        atomic_savez(
+            path,
+            pelvis=self.pelvis,
+            pelvis_valid=self.pelvis_valid,
+            keypoints3d=self.keypoints3d,
+            reproj_error_px=self.reproj_error_px,
+            views_used=self.views_used,
+            flags=self.flags,
+            swapped=self.swapped,
+            camera_names=np.array(self.camera_names),
+            keypoint_set=np.array(self.keypoint_set),
+            frame_times=self.frame_times,
+            settings=np.array(repr(sorted(self.settings.items()))),
+        )
+
+    @classmethod
+    def load(cls, path: str | Path) -> "Triangulation":
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                return cls(
+                    z["pelvis"], z["pelvis_valid"].astype(bool), z["keypoints3d"], z["reproj_error_px"],
+                    z["views_used"], z["flags"], z["swapped"].astype(bool),
+                    tuple(str(n) for n in z["camera_names"]), str(z["keypoint_set"]), z["frame_times"],
+                )
+        except (OSError, KeyError, ValueError) as e:
+            raise MvcapInputError(f"{path}: not a readable triangulation file ({e}); expected the triangulation.npz of a run") from None
+
+    def summary(self) -> dict:
+        """Counts for logs and --json."""
+        flags = self.flags
+        return {
+            "frames": int(self.n_frames),
+            "pelvis_valid": int(self.pelvis_valid.sum()),
+            "interpolated": int(((flags & FLAG_INTERPOLATED) > 0).sum()),
+            "gap_frames": int(((flags & FLAG_GAP) > 0).sum()),
+            "swaps_fixed": int(self.swapped.sum()),
+            "swap_unstable_frames": int(((flags & FLAG_SWAP_UNSTABLE) > 0).sum()),
+            "median_reproj_error_px": float(np.nanmedian(self.reproj_error_px)) if np.isfinite(self.reproj_error_px).any() else None,
+        }
+
+
+def _interpolate_gaps(x: np.ndarray, valid: np.ndarray, max_gap: int):
+    """Linear interpolation of (T, D) over runs of invalid frames of length <= max_gap
+    that have valid frames on both sides. Returns (x, filled mask)."""
+    x = x.copy()
+    filled = np.zeros(len(valid), bool)
+    idx = np.flatnonzero(valid)
+    if len(idx) < 2 or max_gap <= 0:
+        return x, filled
+    for a, b in zip(idx[:-1], idx[1:]):
+        gap = b - a - 1
+        if 0 < gap <= max_gap:
+            s = (np.arange(a + 1, b) - a) / (b - a)
+            x[a + 1 : b] = x[a] + s[:, None] * (x[b] - x[a])
+            filled[a + 1 : b] = True
+    return x, filled
+
+
+def _swap_decisions(evidence: np.ndarray, strong: float, window: int = 2):
+    """Per view, per frame swap decisions from log-ratio evidence (T, V).
+
+    evidence > strong: swapped; < -strong: not swapped; weak or missing (NaN):
+    swapped only when the nearest decided frames before and after (within
+    ``window``) both say swapped. Returns (swapped (T, V), unstable (T, V)) where
+    unstable marks a decided frame whose decision differs from both neighbours'.
+    """
+    T, V = evidence.shape
+    e = np.nan_to_num(evidence, nan=0.0)
+    decided = np.where(e > strong, 1, np.where(e < -strong, -1, 0))
+    swapped = decided == 1
+    unstable = np.zeros_like(swapped)
+    for v in range(V):
+        d = decided[:, v]
+        for t in np.flatnonzero(d == 0):
+            lo, hi = max(0, t - window), min(T, t + window + 1)
+            before = d[lo:t][d[lo:t] != 0]
+            after = d[t + 1 : hi][d[t + 1 : hi] != 0]
+            if len(before) and len(after) and before[-1] == 1 and after[0] == 1:
+                swapped[t, v] = True
+        dec_idx = np.flatnonzero(d != 0)
+        for a, b, c in zip(dec_idx[:-2], dec_idx[1:-1], dec_idx[2:]):
+            if d[b] != d[a] and d[b] != d[c] and c - a <= 2 * window + 2:
+                unstable[b, v] = True
+    return swapped, unstable
+
+
+def _observations(rig: Rig, names: list[str], kp: np.ndarray, min_conf: float):
+    """(V, T, K, 3) pixels + confidence -> normalised xy (T, K, V, 2), weights (T, K, V)."""
+    V, T, K, _ = kp.shape
+    xy = np.zeros((T, K, V, 2))
+    w = np.zeros((T, K, V))
+    for v, n in enumerate(names):
+        px = kp[v, ..., :2].astype(np.float64)
+        c = kp[v, ..., 2].astype(np.float64)
+        ok = np.isfinite(px).all(-1) & np.isfinite(c) & (c >= min_conf)
+        und = rig[n].undistort_points(np.where(ok[..., None], px, 0.0), normalized=True)
+        xy[:, :, v] = np.where(ok[..., None], und, 0.0)
+        w[:, :, v] = np.where(ok, c, 0.0)
+    return xy, w
+
+
+def triangulate_sequence(
+    rig: Rig,
+    detections: dict,
+    *,
+    threshold_px: float = 20.0,
+    min_views: int = 2,
+    min_confidence: float = 0.3,
+    max_gap: int = 10,
+    fix_swaps: bool = True,
+    swap_ratio: float = 1.5,
+) -> Triangulation:
+    """The triangulation stage: pelvis and keypoints3d for every frame.
+
+    rig: the calibration. detections: {camera name: Detections} (see
+    :mod:`mvcap.detect.store`), all with the same frames and keypoint set; views
+    are taken in rig order. threshold_px: inlier reprojection threshold (pixels).
+    min_views: agreeing views a point needs. min_confidence: 2D keypoints below it
+    are ignored. max_gap: pelvis gaps up to this many frames are interpolated.
+    fix_swaps: test each view's swapped left/right labelling per frame and keep
+    the one the other views explain better (by a factor ``swap_ratio``).
+
+    The pelvis is the midpoint of the two robustly triangulated hips; in frames
+    where only one hip is found, it is triangulated from each view's 2D hip
+    midpoint (which a left/right swap cannot move).
+    """
+    if not detections:
+        raise MvcapInputError("triangulation: no detections given (expected one set per camera)")
+    unknown = [n for n in detections if n not in rig.names]
+    if unknown:
+        raise MvcapInputError(f"triangulation: detections for camera(s) {', '.join(unknown)} that the calibration lacks (it has: {', '.join(rig.names)})")
+    names = [n for n in rig.names if n in detections]
+    if len(names) < 2:
+        raise MvcapInputError(f"triangulation: detections for {len(names)} camera(s) ({', '.join(names)}); at least 2 are needed")
+    dets = [detections[n] for n in names]
+    counts = {n: d.keypoints.shape[0] for n, d in zip(names, dets)}
+    if len(set(counts.values())) != 1:
+        raise MvcapInputError("triangulation: cameras have different frame counts (" + ", ".join(f"{n}: {c}" for n, c in counts.items()) + "); expected one synced timeline")
+    sets = {d.keypoint_set for d in dets}
+    if len(sets) != 1:
+        raise MvcapInputError(f"triangulation: cameras use different keypoint sets ({', '.join(sorted(sets))}); expected one")
+    from mvcap.detect.keypoints import get_keypoint_set
+
+    kset = get_keypoint_set(dets[0].keypoint_set)
+    kp = np.stack([np.asarray(d.keypoints, np.float64) for d in dets])  # (V, T, K, 3)
+    kp = np.where(np.asarray([d.present for d in dets])[:, :, None, None], kp, np.nan)
+    V, T, K, _ = kp.shape
+    cams, Rt, f = _camera_arrays(rig, names)
+    settings = dict(threshold_px=threshold_px, min_views=min_views, min_confidence=min_confidence, max_gap=max_gap, fix_swaps=fix_swaps, swap_ratio=swap_ratio)
+
+    xy, w = _observations(rig, names, kp, min_confidence)
+
+    def solve(xy_, w_):
+        r = triangulate_robust(Rt, f, xy_.reshape(T * K, V, 2), w_.reshape(T * K, V), threshold_px, min_views)
+        return r
+
+    res = solve(xy, w)
+    swapped = np.zeros((T, V), bool)
+    unstable = np.zeros((T, V), bool)
+    perm = kset.flip_permutation
+    lr = kset.flip_pairs.reshape(-1)
+    if fix_swaps and len(lr):
+        X = res.points.reshape(T, K, 3)
+        err_keep = _pixel_errors(Rt, f, X, xy, w)  # (T, K, V)
+        xy_f, w_f = xy[:, perm], w[:, perm]
+        err_flip = _pixel_errors(Rt, f, X, xy_f, w_f)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            ek = _nanmedian(np.where(np.isfinite(err_keep[:, lr]), err_keep[:, lr], np.nan), axis=1)
+            ef = _nanmedian(np.where(np.isfinite(err_flip[:, lr]), err_flip[:, lr], np.nan), axis=1)
+            evidence = np.log(ek + 1.0) - np.log(ef + 1.0)  # (T, V), +1 px keeps it sane near zero
+        swapped, unstable = _swap_decisions(evidence, np.log(swap_ratio))
+        if swapped.any():
+            sw = swapped[:, None, :, None]
+            xy = np.where(sw, xy_f, xy)
+            w = np.where(swapped[:, None, :], w_f, w)
+            res = solve(xy, w)
+
+    X = res.points.reshape(T, K, 3)
+    errs = res.errors.reshape(T, K, V)
+    inl = res.inliers.reshape(T, K, V)
+    with np.errstate(invalid="ignore"):
+        conf_in = np.where(inl, w, 0.0).sum(-1) / np.maximum(inl.sum(-1), 1)
+        med_in = _nanmedian(np.where(inl, errs, np.nan), axis=-1)
+    med_in = np.nan_to_num(med_in, nan=threshold_px)
+    quality = np.where(res.valid.reshape(T, K), conf_in * np.exp(-((med_in / threshold_px) ** 2)) * np.minimum(1.0, inl.sum(-1) / 3.0), 0.0)
+    keypoints3d = np.concatenate([X, quality[..., None]], -1)
+
+    # pelvis: midpoint of the two robust 3D hips; where only one hip is found,
+    # the robust triangulation of each view's 2D hip midpoint (swap-invariant).
+    li, ri = kset.hip_indices
+    valid_k = res.valid.reshape(T, K)
+    n_k = res.n_views.reshape(T, K)
+    both = valid_k[:, li] & valid_k[:, ri]
+    pelvis = np.where(both[:, None], 0.5 * (X[:, li] + X[:, ri]), np.nan)
+    views_used = np.where(both, np.minimum(n_k[:, li], n_k[:, ri]), 0)
+    if not both.all():
+        hip_xy = 0.5 * (xy[:, li] + xy[:, ri])
+        hip_w = np.minimum(w[:, li], w[:, ri])
+        pr = triangulate_robust(Rt, f, hip_xy, hip_w, threshold_px, min_views)
+        use = ~both & pr.valid
+        pelvis[use] = pr.points[use]
+        views_used[use] = pr.n_views[use]
+    pvalid = np.isfinite(pelvis).all(-1)
+    pelvis, filled = _interpolate_gaps(pelvis, pvalid, max_gap)
+    flags = np.zeros(T, np.uint8)
+    flags[filled] |= FLAG_INTERPOLATED
+    flags[~(pvalid | filled)] |= FLAG_GAP
+    flags[swapped.any(1)] |= FLAG_SWAP_FIXED
+    flags[unstable.any(1)] |= FLAG_SWAP_UNSTABLE
+
+    # per-view reprojection error in distorted pixels (the detector's own image)
+    reproj = np.full((T, V), np.nan)
+    for v, cam in enumerate(cams):
+        obs_w = w[:, :, v] > 0
+        ok = obs_w & res.valid.reshape(T, K)
+        if not ok.any():
+            continue
+        Xs = np.where(ok[..., None], X, 0.0)
+        uv = cam.project(Xs)
+        raw = kp[v, ..., :2]
+        if swapped[:, v].any():
+            raw = np.where(swapped[:, v, None, None], raw[:, perm], raw)
+        e = np.linalg.norm(uv - raw, axis=-1)
+        e = np.where(ok & (cam.depth(Xs) > 0), e, np.nan)
+        has = np.isfinite(e).any(1)
+        reproj[has, v] = _nanmedian(e[has], axis=1)
+
+    times = np.asarray(getattr(dets[0], "times", np.arange(T, dtype=np.float64)), np.float64)
+    return Triangulation(
+        pelvis=pelvis,
+        pelvis_valid=pvalid | filled,
+        keypoints3d=keypoints3d,
+        reproj_error_px=reproj,
+        views_used=views_used.astype(np.int64),
+        flags=flags,
+        swapped=swapped,
+        camera_names=tuple(names),
+        keypoint_set=kset.name,
+        frame_times=times,
+        settings=settings,
+    )

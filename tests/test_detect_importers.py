@@ -1,0 +1,105 @@
+"""--keypoints import: OpenPose JSON folders and mvcap NPZ, keypoint-set recognition, bad input."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mvcap.detect.importers import import_keypoints
+from mvcap.detect.keypoints import get_keypoint_set
+from mvcap.detect.synthetic import project_detections, ring_rig, walking_body
+from mvcap.errors import MvcapInputError
+from mvcap.geometry.triangulation import triangulate_sequence
+
+
+@pytest.fixture(scope="module")
+def rig():
+    return ring_rig(3)
+
+
+def _write_openpose(root: Path, dets, names=None, decoy_frames=(), folder_suffix=""):
+    for name, d in dets.items():
+        folder = root / f"{(names or {}).get(name, name)}{folder_suffix}"
+        folder.mkdir(parents=True)
+        for t in range(d.n_frames):
+            people = [{"person_id": [-1], "pose_keypoints_2d": d.keypoints[t].astype(float).ravel().tolist()}]
+            if t in decoy_frames:  # another person first in the list, 300 px to the right
+                other = d.keypoints[t].astype(float).copy()
+                other[:, 0] += 300
+                people.insert(0, {"pose_keypoints_2d": other.ravel().tolist()})
+            (folder / f"video_{t:012d}_keypoints.json").write_text(json.dumps({"version": 1.3, "people": people}))
+
+
+@pytest.mark.parametrize("kset", ["body25", "body25b", "openpose_coco18"])
+def test_openpose_json_import_recognises_the_set(tmp_path, rig, kset):
+    P = walking_body(8, keypoint_set=kset)
+    dets = project_detections(rig, P, keypoint_set=kset)
+    _write_openpose(tmp_path, dets)
+    got = import_keypoints(tmp_path, rig, fps=25)
+    assert list(got) == rig.names
+    for name, d in got.items():
+        assert d.keypoint_set == get_keypoint_set(kset).name
+        np.testing.assert_allclose(d.keypoints, dets[name].keypoints, atol=1e-4)
+        np.testing.assert_allclose(d.times, np.arange(8) / 25)
+    tri = triangulate_sequence(rig, got)
+    li, ri = get_keypoint_set(kset).hip_indices
+    assert np.abs(tri.pelvis - 0.5 * (P[:, li] + P[:, ri])).max() < 1e-3
+
+
+def test_several_people_pick_the_one_at_the_pelvis(tmp_path, rig):
+    P = walking_body(10, keypoint_set="body25")
+    dets = project_detections(rig, P, keypoint_set="body25")
+    _write_openpose(tmp_path, {"cam01": dets["cam01"]}, decoy_frames={2, 5, 6}, folder_suffix="_json")
+    _write_openpose(tmp_path, {k: v for k, v in dets.items() if k != "cam01"})
+    got = import_keypoints(tmp_path, rig, keypoint_set="BODY_25", fps=30)
+    np.testing.assert_allclose(got["cam01"].keypoints, dets["cam01"].keypoints, atol=1e-4)
+
+
+def test_npz_import_and_mixed(tmp_path, rig):
+    P = walking_body(6)
+    dets = project_detections(rig, P)
+    for name, d in dets.items():
+        d.save(tmp_path / f"{name.upper().replace('CAM', 'cam_')}.npz")  # cam_01.npz: normalised-name match
+    got = import_keypoints(tmp_path, rig)  # times come from the files
+    assert list(got) == rig.names and got["cam02"].keypoint_set == "blazepose33"
+    np.testing.assert_array_equal(got["cam02"].keypoints, dets["cam02"].keypoints)
+    np.testing.assert_allclose(got["cam02"].times, dets["cam02"].times)
+
+
+def test_bad_input_messages(tmp_path, rig):
+    dets = project_detections(rig, walking_body(5, keypoint_set="body25"), keypoint_set="body25")
+    # folder names that match no camera
+    _write_openpose(tmp_path / "a", dets, names={"cam03": "side_view"})
+    with pytest.raises(MvcapInputError, match="unmatched cameras: cam03.*side_view"):
+        import_keypoints(tmp_path / "a", rig, fps=25)
+    # keypoint count that does not fit the set given
+    _write_openpose(tmp_path / "b", dets)
+    with pytest.raises(MvcapInputError, match="25 keypoints per person but --keypoint-set openpose_coco18 has 18"):
+        import_keypoints(tmp_path / "b", rig, keypoint_set="coco18", fps=25)
+    # frame counts that disagree
+    next((tmp_path / "b" / "cam02").glob("*.json")).unlink()
+    with pytest.raises(MvcapInputError, match="different frame counts.*cam02: 4"):
+        import_keypoints(tmp_path / "b", rig, fps=25)
+    # JSON without a frame rate
+    _write_openpose(tmp_path / "c", dets)
+    with pytest.raises(MvcapInputError, match="--fps"):
+        import_keypoints(tmp_path / "c", rig)
+    # a truncated keypoint list
+    f = next((tmp_path / "c" / "cam01").glob("*.json"))
+    f.write_text(json.dumps({"people": [{"pose_keypoints_2d": [1.0, 2.0]}]}))
+    with pytest.raises(MvcapInputError, match=r"_keypoints.json: people\[0\].pose_keypoints_2d has 2 values"):
+        import_keypoints(tmp_path / "c", rig, fps=25)
+    # 25 keypoints that cannot be told apart (no confident hips)
+    blind = {k: v for k, v in dets.items()}
+    for name, d in blind.items():
+        kp = d.keypoints.copy()
+        kp[:, [8, 9, 12], 2] = 0
+        blind[name] = type(d)(d.camera, kp, d.box, d.present, d.keypoint_set, d.times)
+    _write_openpose(tmp_path / "d", blind)
+    with pytest.raises(MvcapInputError, match="BODY_25 or BODY_25B"):
+        import_keypoints(tmp_path / "d", rig, fps=25)
+    with pytest.raises(MvcapInputError, match="not a folder"):
+        import_keypoints(tmp_path / "nothing", rig, fps=25)
