@@ -1,0 +1,98 @@
+"""One function per export format with one signature: ``export_<fmt>(result, body, out_path)``.
+
+``result`` is a :class:`~mvcap.export.smpl_npz.SmplResult`. ``body`` is any
+object with the SMPL-format arrays (numpy, or anything ``np.asarray`` takes):
+``v_template`` (N, 3) metres, ``shapedirs`` (N, 3, n), ``J_regressor`` (24, N)
+(dense or scipy.sparse), ``weights`` (N, 24), ``faces`` (F, 3) and ``parents``
+(24,). Only those attributes are read; nothing else of ``mvcap.body`` is assumed.
+
+The shaped rest pose is ``v_shaped = v_template + shapedirs[..., :B] @ betas``
+and ``J = J_regressor @ v_shaped``. Pose blend shapes are not used: glTF and
+BVH carry the skeleton's rigid motion. Per-frame OBJ meshes need the posed
+mesh from the body model, so they are written with
+:func:`mvcap.export.obj.write_obj_sequence` by the caller.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from mvcap.detect.keypoints import SMPL24
+from mvcap.errors import MvcapInputError
+from mvcap.export.bvh import write_bvh
+from mvcap.export.easymocap import write_easymocap
+from mvcap.export.gltf import write_glb
+from mvcap.export.smpl_npz import SmplResult, save_smpl_npz
+from mvcap.export.trc import write_trc
+from mvcap.geometry.rotations import axis_angle_to_matrix_np
+
+
+def shaped_rest(body, betas: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(v_shaped (N, 3), joints (J, 3)) metres in the model frame, for shape ``betas`` (B,)."""
+    v_template = np.asarray(body.v_template, dtype=np.float64)
+    shapedirs = np.asarray(body.shapedirs, dtype=np.float64)
+    betas = np.asarray(betas, dtype=np.float64).reshape(-1)
+    if shapedirs.ndim != 3 or shapedirs.shape[:2] != v_template.shape:
+        raise MvcapInputError(f"body.shapedirs: expected shape ({v_template.shape[0]}, 3, n), got {shapedirs.shape}")
+    n = min(betas.size, shapedirs.shape[2])
+    if np.any(betas[n:] != 0):
+        raise MvcapInputError(f"betas has {betas.size} non-zero coefficients but the body model has {shapedirs.shape[2]} shape directions")
+    v_shaped = v_template + shapedirs[..., :n] @ betas[:n]
+    joints = np.asarray(body.J_regressor @ v_shaped, dtype=np.float64)
+    return v_shaped, joints
+
+
+def local_rotations(result: SmplResult) -> np.ndarray:
+    """(T, 24, 3, 3) from ``poses`` (T, 72) axis-angle."""
+    return axis_angle_to_matrix_np(result.poses.reshape(result.n_frames, 24, 3))
+
+
+def export_npz(result: SmplResult, body, out_path: str | os.PathLike) -> Path:
+    """OUT/smpl.npz (``body`` is not used)."""
+    return save_smpl_npz(out_path, result)
+
+
+def export_glb(result: SmplResult, body, out_path: str | os.PathLike) -> Path:
+    """OUT/body.glb: the shaped body skinned to the 24 joints, animated by ``poses`` and ``trans``."""
+    v_shaped, joints = shaped_rest(body, result.betas)
+    return write_glb(
+        out_path, v_shaped, np.asarray(body.faces), np.asarray(body.weights), joints, np.asarray(body.parents),
+        local_rotations(result), result.trans, result.mocap_framerate, up_axis=result.up_axis,
+    )
+
+
+def export_bvh(result: SmplResult, body, out_path: str | os.PathLike) -> Path:
+    """OUT/body.bvh: the shaped skeleton (centimetres, Y-up) and its motion."""
+    _, joints = shaped_rest(body, result.betas)
+    return write_bvh(out_path, joints, np.asarray(body.parents), local_rotations(result), result.trans, result.mocap_framerate, up_axis=result.up_axis)
+
+
+def export_trc(result: SmplResult, body, out_path: str | os.PathLike, source: str = "model") -> Path:
+    """OUT/keypoints.trc (``body`` is not used).
+
+    source "model": the fitted body's keypoints (``model_keypoints``), NaN on
+    frames not ``valid``; "triangulated": ``keypoints3d``, NaN where its
+    quality is not > 0; "joints": the 24 SMPL joints named as SMPL24.
+    """
+    if source == "model":
+        names, X = result.keypoint_names, np.where(result.valid[:, None, None], result.model_keypoints, np.nan)
+    elif source == "triangulated":
+        q = result.keypoints3d[..., 3]
+        names, X = result.keypoint_names, np.where((q > 0)[..., None], result.keypoints3d[..., :3], np.nan)
+    elif source == "joints":
+        names, X = np.array(SMPL24.names), np.where(result.valid[:, None, None], result.joints, np.nan)
+    else:
+        raise MvcapInputError(f"export_trc: source '{source}': expected model, triangulated or joints")
+    return write_trc(out_path, names, X, frame_times=result.frame_times, fps=result.mocap_framerate, up_axis=result.up_axis)
+
+
+def export_easymocap(result: SmplResult, body, out_path: str | os.PathLike) -> list[Path]:
+    """``out_path/000000.json`` ... (EasyMocap's output/smpl layout); frames not ``valid`` are ``[]``."""
+    _, joints = shaped_rest(body, result.betas)
+    return write_easymocap(out_path, result.global_orient, result.body_pose, result.trans, result.betas, joints[0], valid=result.valid)
+
+
+EXPORTERS = {"npz": export_npz, "glb": export_glb, "bvh": export_bvh, "trc": export_trc, "easymocap": export_easymocap}

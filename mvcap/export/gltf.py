@@ -1,0 +1,328 @@
+"""OUT/body.glb: one animated, skinned glTF 2.0 binary (GLB) of the fitted body.
+
+What the file holds
+-------------------
+* a mesh with POSITION (the shaped rest pose, metres), NORMAL, JOINTS_0
+  (UNSIGNED_BYTE, or UNSIGNED_SHORT past 256 joints), WEIGHTS_0 (float; the 4
+  largest skin weights per vertex, renormalised to sum 1) and triangle indices;
+* a skin over the J joint nodes (SMPL's 24, named as ``mvcap.detect.keypoints.SMPL24``),
+  with inverse bind matrices ``translate(-J_j)``;
+* one animation: per joint a rotation channel (quaternions x, y, z, w), and for
+  the root a translation channel; LINEAR interpolation; key times are
+  ``frame index / fps`` seconds.
+
+This is SMPL's forward kinematics, without pose blend shapes:
+``G_0 = [R_0 | J_0 + transl]``, ``G_j = G_parent(j) [R_j | J_j - J_parent(j)]`` and
+``v' = sum_j w_j G_j (v - J_j)``. So a joint node's translation is
+``J_j - J_parent`` (the root's is ``J_0 + transl_t``) and its rotation is
+``R_j``; glTF's skinning ``jointMatrix_j = globalTransform_j @ inverseBind_j``
+then reproduces SMPL's vertices exactly.
+
+Axes and units
+--------------
+glTF is Y-up and metres. The skeleton's numbers stay the world's (the
+calibration frame, metres); a top-level node ``mvcap_world_to_gltf`` above the
+root joint carries the rotation ``C = up_to_y_matrix(up_axis)`` of
+:mod:`mvcap.export.axes` (for a +z world: glTF (X, Y, Z) = world (y, z, x)),
+so the world's up axis becomes glTF's +Y. This file is the only place that
+converts to glTF's axes. The skinned mesh node sits at the scene root, as the
+glTF spec asks (its own transform is ignored by skinning).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import struct
+from pathlib import Path
+
+import numpy as np
+
+from mvcap import __version__
+from mvcap.detect.keypoints import SMPL24
+from mvcap.errors import MvcapInputError
+from mvcap.export._checks import as_faces, as_float, as_parents, as_rotations, frame_rate
+from mvcap.export.axes import normalize_up_axis, up_to_y_matrix
+from mvcap.geometry.rotations import matrix_to_quaternion_np
+from mvcap.io.atomic import atomic_write_bytes
+
+GLB_MAGIC = 0x46546C67  # b"glTF"
+CHUNK_JSON = 0x4E4F534A  # b"JSON"
+CHUNK_BIN = 0x004E4942  # b"BIN\0"
+
+_FLOAT, _UBYTE, _USHORT, _UINT = 5126, 5121, 5123, 5125
+_ARRAY_BUFFER, _ELEMENT_ARRAY_BUFFER = 34962, 34963
+_TYPES = {1: "SCALAR", 3: "VEC3", 4: "VEC4", 16: "MAT4"}
+
+
+def write_glb(
+    path: str | os.PathLike,
+    rest_vertices: np.ndarray,
+    faces: np.ndarray,
+    skin_weights: np.ndarray,
+    rest_joints: np.ndarray,
+    parents,
+    local_rotations: np.ndarray,
+    transl: np.ndarray,
+    fps: float,
+    up_axis: str = "unknown",
+    joint_names=None,
+    max_influences: int = 4,
+) -> Path:
+    """Write the animated skinned body to ``path`` (atomically). See :func:`glb_bytes` for the arguments."""
+    data = glb_bytes(rest_vertices, faces, skin_weights, rest_joints, parents, local_rotations, transl, fps, up_axis, joint_names, max_influences)
+    atomic_write_bytes(path, data)
+    return Path(path)
+
+
+def glb_bytes(
+    rest_vertices: np.ndarray,
+    faces: np.ndarray,
+    skin_weights: np.ndarray,
+    rest_joints: np.ndarray,
+    parents,
+    local_rotations: np.ndarray,
+    transl: np.ndarray,
+    fps: float,
+    up_axis: str = "unknown",
+    joint_names=None,
+    max_influences: int = 4,
+) -> bytes:
+    """Build the GLB file in memory.
+
+    rest_vertices: (N, 3) metres, the body model's own frame: the shaped
+        T-pose (``v_template + shapedirs @ betas``), not posed. Posing with
+        joint 0's rotation and ``transl`` puts the body in the world.
+    faces: (F, 3) 0-based vertex indices.
+    skin_weights: (N, J) non-negative; the ``max_influences`` (<= 4) largest are
+        kept per vertex and renormalised.
+    rest_joints: (J, 3) metres, model frame: the shaped rest joints (``J_regressor @ v_shaped``).
+    parents: (J,) parent index per joint, -1 for joint 0, parents before children.
+    local_rotations: (T, J, 3, 3) SMPL's local rotations: joint j relative to its
+        parent; joint 0's is the global orientation (world frame).
+    transl: (T, 3) metres, SMPL's root translation in the world frame.
+    fps: frames per second; frame t is keyed at t / fps seconds.
+    up_axis: the world's up axis ("+z", "-y", ..., "unknown": no rotation).
+    joint_names: (J,) node names; SMPL24's names by default when J == 24.
+    """
+    v = as_float("rest_vertices", rest_vertices, (None, 3))
+    N = v.shape[0]
+    f = as_faces("faces", faces, N)
+    J_rest = as_float("rest_joints", rest_joints, (None, 3))
+    J = J_rest.shape[0]
+    par = as_parents("parents", parents, J)
+    w = as_float("skin_weights", skin_weights, (N, J))
+    R = as_rotations("local_rotations", local_rotations, (None, J, 3, 3))
+    T = R.shape[0]
+    if T == 0:
+        raise MvcapInputError("local_rotations: expected at least one frame, got T = 0")
+    tr = as_float("transl", transl, (T, 3))
+    fps = frame_rate("fps", fps)
+    up = normalize_up_axis(up_axis)
+    names = _joint_names(joint_names, J)
+    joints_idx, weights4 = top_weights(w, max_influences)
+
+    buf = _BinBuilder()
+    acc = buf.accessors
+    # mesh
+    pos = v.astype(np.float32)
+    a_pos = buf.add(pos, "VEC3", _ARRAY_BUFFER, minmax=True)
+    a_nrm = buf.add(vertex_normals(v, f).astype(np.float32), "VEC3", _ARRAY_BUFFER)
+    j_dtype = np.uint8 if J <= 256 else np.uint16
+    a_jnt = buf.add(joints_idx.astype(j_dtype), "VEC4", _ARRAY_BUFFER)
+    a_wgt = buf.add(weights4.astype(np.float32), "VEC4", _ARRAY_BUFFER)
+    i_dtype = np.uint16 if N <= 65535 else np.uint32
+    a_idx = buf.add(f.reshape(-1).astype(i_dtype), "SCALAR", _ELEMENT_ARRAY_BUFFER)
+    # skin: inverse bind matrices translate(-J_j), column-major
+    ibm = np.tile(np.eye(4), (J, 1, 1))
+    ibm[:, :3, 3] = -J_rest
+    a_ibm = buf.add(np.ascontiguousarray(np.swapaxes(ibm, 1, 2)).reshape(J, 16).astype(np.float32), "MAT4", None)
+    # animation
+    times = (np.arange(T, dtype=np.float64) / fps).astype(np.float32)
+    a_time = buf.add(times, "SCALAR", None, minmax=True)
+    root_t = J_rest[0] + tr  # (T, 3)
+    a_root = buf.add(root_t.astype(np.float32), "VEC3", None)
+    quats = continuous_quaternions_xyzw(R)  # (T, J, 4)
+    a_rot = [buf.add(np.ascontiguousarray(quats[:, j]).astype(np.float32), "VEC4", None) for j in range(J)]
+
+    # nodes: 0 = world->glTF rotation, 1..J = joints, J+1 = skinned mesh
+    C = up_to_y_matrix(up)
+    q_up = _xyzw(matrix_to_quaternion_np(C))
+    joint_node = [1 + j for j in range(J)]
+    offsets = J_rest - np.where(par[:, None] < 0, 0.0, J_rest[np.maximum(par, 0)])
+    nodes: list[dict] = [{"name": "mvcap_world_to_gltf", "rotation": _floats(q_up), "children": [joint_node[0]]}]
+    for j in range(J):
+        node = {
+            "name": names[j],
+            "translation": _floats(root_t[0] if j == 0 else offsets[j]),
+            "rotation": _floats(quats[0, j]),
+        }
+        kids = [joint_node[c] for c in range(J) if par[c] == j]
+        if kids:
+            node["children"] = kids
+        nodes.append(node)
+    mesh_node = J + 1
+    nodes.append({"name": "body", "mesh": 0, "skin": 0})
+
+    samplers = [{"input": a_time, "output": a_root, "interpolation": "LINEAR"}]
+    channels = [{"sampler": 0, "target": {"node": joint_node[0], "path": "translation"}}]
+    for j in range(J):
+        samplers.append({"input": a_time, "output": a_rot[j], "interpolation": "LINEAR"})
+        channels.append({"sampler": len(samplers) - 1, "target": {"node": joint_node[j], "path": "rotation"}})
+
+    bin_data = buf.data()
+    doc = {
+        "asset": {
+            "version": "2.0",
+            "generator": f"mvcap {__version__}",
+            "extras": {"units": "m", "world_up_axis": up, "note": "node 'mvcap_world_to_gltf' rotates the capture world into glTF's Y-up frame"},
+        },
+        "scene": 0,
+        "scenes": [{"name": "mvcap", "nodes": [0, mesh_node]}],
+        "nodes": nodes,
+        "meshes": [
+            {
+                "name": "body",
+                "primitives": [
+                    {
+                        "attributes": {"POSITION": a_pos, "NORMAL": a_nrm, "JOINTS_0": a_jnt, "WEIGHTS_0": a_wgt},
+                        "indices": a_idx,
+                        "material": 0,
+                        "mode": 4,
+                    }
+                ],
+            }
+        ],
+        "materials": [
+            {"name": "skin", "pbrMetallicRoughness": {"baseColorFactor": [0.8, 0.8, 0.8, 1.0], "metallicFactor": 0.0, "roughnessFactor": 0.7}}
+        ],
+        "skins": [{"name": "smpl", "joints": joint_node, "inverseBindMatrices": a_ibm, "skeleton": joint_node[0]}],
+        "animations": [{"name": "motion", "samplers": samplers, "channels": channels}],
+        "accessors": acc,
+        "bufferViews": buf.views,
+        "buffers": [{"byteLength": len(bin_data)}],
+    }
+    return pack_glb(doc, bin_data)
+
+
+def pack_glb(doc: dict, bin_data: bytes) -> bytes:
+    """The GLB container: 12-byte header, JSON chunk (padded with spaces), BIN chunk (padded with zeros)."""
+    js = json.dumps(doc, separators=(",", ":"), ensure_ascii=True).encode("ascii")
+    js += b" " * (-len(js) % 4)
+    bn = bin_data + b"\x00" * (-len(bin_data) % 4)
+    total = 12 + 8 + len(js) + 8 + len(bn)
+    return b"".join(
+        [struct.pack("<III", GLB_MAGIC, 2, total), struct.pack("<II", len(js), CHUNK_JSON), js, struct.pack("<II", len(bn), CHUNK_BIN), bn]
+    )
+
+
+def top_weights(weights: np.ndarray, k: int = 4) -> tuple[np.ndarray, np.ndarray]:
+    """(N, J) skin weights -> (N, 4) joint indices, (N, 4) weights summing to 1.
+
+    Keeps the ``k`` (<= 4) largest weights per vertex; unused slots get joint 0
+    and weight 0. Raises MvcapInputError for negative weights or a vertex whose
+    weights are all zero.
+    """
+    w = np.asarray(weights, dtype=np.float64)
+    if not 1 <= k <= 4:
+        raise MvcapInputError(f"max_influences: expected 1..4 joints per vertex, got {k}")
+    if w.size and w.min() < -1e-6:
+        raise MvcapInputError(f"skin_weights: expected non-negative weights, smallest is {w.min():.3g}")
+    w = np.clip(w, 0.0, None)
+    N, J = w.shape
+    kk = min(k, J)
+    idx = np.argsort(-w, axis=1, kind="stable")[:, :kk]
+    top = np.take_along_axis(w, idx, axis=1)
+    total = top.sum(axis=1, keepdims=True)
+    if N and total.min() <= 0:
+        bad = int(np.argmin(total[:, 0]))
+        raise MvcapInputError(f"skin_weights: vertex {bad} has no positive weight; every vertex needs at least one joint")
+    top = top / total
+    idx = np.where(top > 0, idx, 0)
+    out_idx = np.zeros((N, 4), dtype=np.int64)
+    out_w = np.zeros((N, 4), dtype=np.float64)
+    out_idx[:, :kk] = idx
+    out_w[:, :kk] = top
+    return out_idx, out_w
+
+
+def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(N, 3) unit area-weighted vertex normals; +y for vertices no face uses."""
+    v = np.asarray(vertices, dtype=np.float64)
+    f = np.asarray(faces, dtype=np.int64)
+    fn = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])  # length = 2 * area
+    n = np.zeros_like(v)
+    for c in range(3):
+        np.add.at(n, f[:, c], fn)
+    length = np.linalg.norm(n, axis=1, keepdims=True)
+    return np.where(length > 1e-12, n / np.maximum(length, 1e-12), np.array([0.0, 1.0, 0.0]))
+
+
+def continuous_quaternions_xyzw(R: np.ndarray) -> np.ndarray:
+    """(T, J, 3, 3) rotations -> (T, J, 4) unit quaternions (x, y, z, w), signs chosen so consecutive keys are within 180 deg."""
+    q = _xyzw(matrix_to_quaternion_np(R))
+    if q.shape[0] > 1:
+        dots = np.sum(q[1:] * q[:-1], axis=-1)  # (T-1, J)
+        flips = np.concatenate([np.ones((1,) + dots.shape[1:]), np.cumprod(np.where(dots < 0, -1.0, 1.0), axis=0)], axis=0)
+        q = q * flips[..., None]
+    return q
+
+
+# --- helpers ------------------------------------------------------------------
+
+
+class _BinBuilder:
+    """Collects arrays into one little-endian buffer; one bufferView + accessor per array, 4-byte aligned."""
+
+    def __init__(self) -> None:
+        self._chunks: list[bytes] = []
+        self._length = 0
+        self.views: list[dict] = []
+        self.accessors: list[dict] = []
+
+    def add(self, array: np.ndarray, type_: str, target: int | None, minmax: bool = False) -> int:
+        arr = np.ascontiguousarray(array)
+        comp = {np.dtype(np.float32): _FLOAT, np.dtype(np.uint8): _UBYTE, np.dtype(np.uint16): _USHORT, np.dtype(np.uint32): _UINT}[arr.dtype]
+        width = {"SCALAR": 1, "VEC3": 3, "VEC4": 4, "MAT4": 16}[type_]
+        count = arr.shape[0]
+        if arr.size != count * width:
+            raise ValueError(f"array of shape {arr.shape} is not {count} x {type_}")
+        pad = -self._length % 4
+        if pad:
+            self._chunks.append(b"\x00" * pad)
+            self._length += pad
+        raw = arr.astype(arr.dtype.newbyteorder("<"), copy=False).tobytes()
+        view = {"buffer": 0, "byteOffset": self._length, "byteLength": len(raw)}
+        if target is not None:
+            view["target"] = target
+        self._chunks.append(raw)
+        self._length += len(raw)
+        self.views.append(view)
+        accessor = {"bufferView": len(self.views) - 1, "componentType": comp, "count": count, "type": type_}
+        if minmax:
+            flat = arr.reshape(count, width)
+            accessor["min"] = _floats(flat.min(axis=0))
+            accessor["max"] = _floats(flat.max(axis=0))
+        self.accessors.append(accessor)
+        return len(self.accessors) - 1
+
+    def data(self) -> bytes:
+        return b"".join(self._chunks)
+
+
+def _xyzw(q_wxyz: np.ndarray) -> np.ndarray:
+    return np.concatenate([q_wxyz[..., 1:], q_wxyz[..., :1]], axis=-1)
+
+
+def _floats(a) -> list[float]:
+    # exact: a float32 input (accessor min/max) gives the float64 of that very float32 value
+    return [float(x) for x in np.asarray(a).reshape(-1)]
+
+
+def _joint_names(joint_names, J: int) -> list[str]:
+    if joint_names is None:
+        return list(SMPL24.names) if J == len(SMPL24) else [f"joint_{j:02d}" for j in range(J)]
+    names = [str(n) for n in joint_names]
+    if len(names) != J:
+        raise MvcapInputError(f"joint_names: expected {J} names, got {len(names)}")
+    return names

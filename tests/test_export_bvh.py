@@ -1,0 +1,162 @@
+"""body.bvh: parsed back (own parser, and the `bvh` package) and posed by FK from the Euler angles."""
+
+from __future__ import annotations
+
+import bvh
+import numpy as np
+import pytest
+
+from mvcap.detect.keypoints import SMPL24
+from mvcap.errors import MvcapInputError
+from mvcap.export.axes import up_to_y_matrix
+from mvcap.export.bvh import bvh_text, write_bvh
+from test_export_fixtures import posed_joints, toy_motion
+
+
+def rot(axis: str, deg: float) -> np.ndarray:
+    a = np.radians(deg)
+    c, s = np.cos(a), np.sin(a)
+    return {
+        "X": np.array([[1, 0, 0], [0, c, -s], [0, s, c]]),
+        "Y": np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]]),
+        "Z": np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]),
+    }[axis]
+
+
+def parse_bvh(text: str):
+    """Minimal BVH reader: joints (name, parent, offset, channels) in file order, End Sites, motion rows."""
+    tokens = text.split()
+    i = 0
+    joints: list[dict] = []
+    stack: list[int] = []
+    end_sites: dict[int, np.ndarray] = {}
+    assert tokens[0] == "HIERARCHY"
+    i = 1
+    pending = None
+    while tokens[i] != "MOTION":
+        tok = tokens[i]
+        if tok in ("ROOT", "JOINT"):
+            pending = {"name": tokens[i + 1], "parent": stack[-1] if stack else -1}
+            i += 2
+        elif tok == "End":
+            assert tokens[i + 1] == "Site"
+            pending = {"end_of": stack[-1]}
+            i += 2
+        elif tok == "{":
+            if "end_of" in pending:
+                stack.append(-1 - pending["end_of"])  # marker for an End Site block
+            else:
+                joints.append(pending)
+                stack.append(len(joints) - 1)
+            i += 1
+        elif tok == "}":
+            stack.pop()
+            i += 1
+        elif tok == "OFFSET":
+            off = np.array([float(x) for x in tokens[i + 1 : i + 4]])
+            if stack[-1] < 0:
+                end_sites[-1 - stack[-1]] = off
+            else:
+                joints[stack[-1]]["offset"] = off
+            i += 4
+        elif tok == "CHANNELS":
+            n = int(tokens[i + 1])
+            joints[stack[-1]]["channels"] = tokens[i + 2 : i + 2 + n]
+            i += 2 + n
+        else:
+            raise AssertionError(f"unexpected token {tok}")
+    assert tokens[i + 1] == "Frames:" and tokens[i + 3 : i + 5] == ["Frame", "Time:"]
+    n_frames, frame_time = int(tokens[i + 2]), float(tokens[i + 5])
+    values = np.array([float(x) for x in tokens[i + 6 :]])
+    n_ch = sum(len(j["channels"]) for j in joints)
+    return joints, end_sites, values.reshape(n_frames, n_ch), frame_time
+
+
+def bvh_fk(joints, motion: np.ndarray) -> np.ndarray:
+    """(T, J, 3) joint positions in the file's frame and units: parent @ T(offset [+ position]) @ R(channels in order)."""
+    T = motion.shape[0]
+    out = np.zeros((T, len(joints), 3))
+    for t in range(T):
+        col = 0
+        world = []
+        for j, jt in enumerate(joints):
+            pos = jt["offset"].copy()
+            R = np.eye(3)
+            for ch in jt["channels"]:
+                v = motion[t, col]
+                col += 1
+                if ch.endswith("position"):
+                    pos[" XYZ".index(ch[0]) - 1] += v
+                else:
+                    R = R @ rot(ch[0], v)
+            M = np.eye(4)
+            M[:3, :3], M[:3, 3] = R, pos
+            if jt["parent"] >= 0:
+                M = world[jt["parent"]] @ M
+            world.append(M)
+            out[t, j] = M[:3, 3]
+    return out
+
+
+@pytest.fixture(scope="module")
+def motion():
+    m = toy_motion(T=4, seed=5)
+    C = up_to_y_matrix("+z")
+    # frame 1, left knee: x = 90 deg in the file's frame (gimbal lock of Z-X-Y Euler angles)
+    m.rotations[1, 4] = C.T @ rot("Z", 30) @ rot("X", 90) @ rot("Y", -40) @ C
+    return m
+
+
+@pytest.mark.parametrize("up", ["+z", "-y", "unknown"])
+def test_fk_of_parsed_euler_angles_matches_numpy_fk(motion, up):
+    m = motion
+    text = bvh_text(m.joints, m.parents, m.rotations, m.transl, m.fps, up_axis=up)
+    joints, _, values, frame_time = parse_bvh(text)
+    names = [j["name"] for j in joints]
+    assert sorted(names) == sorted(SMPL24.names) and names[0] == "pelvis"
+    order = [SMPL24.names.index(n) for n in names]
+    assert [names.index(SMPL24.names[m.parents[k]]) if m.parents[k] >= 0 else -1 for k in order] == [j["parent"] for j in joints]
+    assert frame_time == pytest.approx(1 / 30, abs=1e-8)
+    got_m = bvh_fk(joints, values) / 100.0  # cm -> m, file (Y-up) frame
+    expected = posed_joints(m)[:, order] @ up_to_y_matrix(up).T
+    np.testing.assert_allclose(got_m, expected, atol=1e-6)
+
+
+def test_layout_channels_and_end_sites(motion):
+    m = motion
+    text = bvh_text(m.joints, m.parents, m.rotations, m.transl, m.fps, up_axis="+z")
+    joints, end_sites, values, _ = parse_bvh(text)
+    assert joints[0]["channels"] == ["Xposition", "Yposition", "Zposition", "Zrotation", "Xrotation", "Yrotation"]
+    assert all(j["channels"] == ["Zrotation", "Xrotation", "Yrotation"] for j in joints[1:])
+    np.testing.assert_array_equal(joints[0]["offset"], [0, 0, 0])
+    leaves = sorted(joints[k]["name"] for k in end_sites)
+    assert leaves == sorted(["head", "left_foot", "right_foot", "left_hand", "right_hand"])
+    C = up_to_y_matrix("+z")
+    knee = next(j for j in joints if j["name"] == "left_knee")
+    np.testing.assert_allclose(knee["offset"], 100 * C @ (m.joints[4] - m.joints[1]), atol=1e-6)  # centimetres, Y-up
+    np.testing.assert_allclose(values[:, :3], 100 * (m.joints[0] + m.transl) @ C.T, atol=1e-6)
+    assert text.splitlines()[0] == "HIERARCHY" and "MOTION\nFrames: 4\nFrame Time: 0.03333333\n" in text
+
+
+def test_bvh_package_reads_it(tmp_path, motion):
+    m = motion
+    path = write_bvh(tmp_path / "body.bvh", m.joints, m.parents, m.rotations, m.transl, m.fps, up_axis="+z")
+    mocap = bvh.Bvh(path.read_text())
+    assert mocap.nframes == 4 and mocap.frame_time == pytest.approx(1 / 30, abs=1e-8)
+    assert sorted(mocap.get_joints_names()) == sorted(SMPL24.names)
+    assert mocap.joint_parent("left_knee").name == "left_hip"
+    assert mocap.joint_channels("left_knee") == ["Zrotation", "Xrotation", "Yrotation"]
+    angles = np.array(mocap.frames_joint_channels("left_elbow", ["Zrotation", "Xrotation", "Yrotation"]), dtype=float)
+    C = up_to_y_matrix("+z")
+    R = np.stack([rot("Z", a) @ rot("X", b) @ rot("Y", c) for a, b, c in angles])
+    np.testing.assert_allclose(R, C @ m.rotations[:, 18] @ C.T, atol=1e-7)
+
+
+def test_bad_inputs(motion):
+    m = motion
+    with pytest.raises(MvcapInputError, match=r"joint 3 has parent 5"):
+        bvh_text(m.joints, [-1, 0, 0, 5] + list(m.parents[4:]), m.rotations, m.transl, 30)
+    with pytest.raises(MvcapInputError, match="not a valid BVH joint name"):
+        bvh_text(m.joints, m.parents, m.rotations, m.transl, 30, joint_names=["left hip"] * 24)
+    with pytest.raises(MvcapInputError, match="fps"):
+        bvh_text(m.joints, m.parents, m.rotations, m.transl, 0)

@@ -1,0 +1,91 @@
+"""keypoints.trc: golden text (Pose2Sim's header, OpenSim's rows), read back, up-axis mapping."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from mvcap.errors import MvcapInputError
+from mvcap.export.axes import UP_AXES, up_to_y_matrix
+from mvcap.export.trc import read_trc, trc_text, write_trc
+
+GOLDEN = Path(__file__).parent / "golden"
+NAMES = ["RHip", "RKnee"]
+WORLD = np.array(  # (T=3, M=2, 3) metres, +z up
+    [
+        [[0.1, 0.2, 0.9], [0.1, 0.25, 0.5]],
+        [[0.2, 0.2, 0.9], [np.nan, np.nan, np.nan]],
+        [[0.3, 0.2, 0.9], [0.3, 0.25, 0.5]],
+    ]
+)
+
+
+def opensim_tokens(line: str) -> list[str]:
+    """OpenSim 4's FileAdapter::tokenize on tabs: a field per tab, a trailing empty field dropped."""
+    parts = line.split("\t")
+    return parts[:-1] if parts and parts[-1] == "" else parts
+
+
+def test_two_markers_match_golden_text(tmp_path):
+    path = write_trc(tmp_path / "keypoints.trc", NAMES, WORLD, fps=30, up_axis="+z")
+    assert path.read_text() == (GOLDEN / "two_markers.trc").read_text()
+
+
+def test_rows_have_the_width_opensim_expects():
+    lines = trc_text(NAMES, WORLD, fps=30, up_axis="+z").splitlines()
+    assert lines[5] == ""  # blank line between header and data
+    for row in lines[6:]:
+        assert len(opensim_tokens(row)) == 2 + 3 * len(NAMES)  # also the row whose last marker is missing
+    labels = [t for t in lines[3].split("\t") if t]
+    assert labels == ["Frame#", "Time", *NAMES]
+    assert lines[3].split("\t")[2::3][: len(NAMES)] == NAMES  # Pose2Sim's reader: names every third column
+
+
+def test_read_back_gives_the_y_up_positions(tmp_path):
+    path = write_trc(tmp_path / "k.trc", NAMES, WORLD, frame_times=np.array([0.5, 0.55, 0.6]), up_axis="+z")
+    trc = read_trc(path)
+    assert trc.marker_names == tuple(NAMES)
+    assert trc.units == "m" and trc.data_rate == pytest.approx(20.0)
+    np.testing.assert_allclose(trc.times, [0.5, 0.55, 0.6])
+    assert trc.frame_numbers.tolist() == [1, 2, 3]
+    expected = WORLD[..., [1, 2, 0]]  # Pose2Sim's zup2yup: (X, Y, Z) = (y, z, x)
+    np.testing.assert_allclose(trc.positions, expected, atol=1e-6)
+    assert np.isnan(trc.positions[1, 1]).all() and not np.isnan(trc.positions[1, 0]).any()
+
+
+def test_pandas_reads_it_like_pose2sim(tmp_path):
+    path = write_trc(tmp_path / "k.trc", NAMES, WORLD, fps=30, up_axis="+z")
+    df = pd.read_csv(path, sep="\t", skiprows=4)
+    assert df.iloc[:, 0].tolist() == [1, 2, 3]  # Frame# stays the first column
+    coords = df.drop(df.columns[[0, 1]], axis=1)
+    coords = coords.loc[:, ~coords.columns.str.startswith("Unnamed")]
+    np.testing.assert_allclose(coords.to_numpy().reshape(3, 2, 3), WORLD[..., [1, 2, 0]], atol=1e-6)
+
+
+@pytest.mark.parametrize("up", [u for u in UP_AXES if u != "unknown"])
+def test_every_up_axis_becomes_y(up, tmp_path):
+    C = up_to_y_matrix(up)
+    axis = np.zeros(3)
+    axis["xyz".index(up[1])] = 1.0 if up[0] == "+" else -1.0
+    np.testing.assert_array_equal(C @ axis, [0, 1, 0])
+    assert np.allclose(C @ C.T, np.eye(3)) and np.linalg.det(C) == pytest.approx(1.0)
+    path = write_trc(tmp_path / "up.trc", ["a"], axis[None, None] * 1.7, fps=10, up_axis=up)
+    np.testing.assert_allclose(read_trc(path).positions[0, 0], [0, 1.7, 0], atol=1e-6)
+
+
+def test_bad_inputs(tmp_path):
+    with pytest.raises(MvcapInputError, match="give frame_times"):
+        trc_text(NAMES, WORLD)
+    with pytest.raises(MvcapInputError, match="tab"):
+        trc_text(["a\tb", "c"], WORLD, fps=30)
+    with pytest.raises(MvcapInputError, match="duplicate"):
+        trc_text(["a", "a"], WORLD, fps=30)
+    with pytest.raises(MvcapInputError, match=r"positions: expected shape \(\*, 3, 3\)"):
+        trc_text(["a", "b", "c"], WORLD, fps=30)
+    bad = tmp_path / "bad.trc"
+    bad.write_text((GOLDEN / "two_markers.trc").read_text().replace("0.300000\t0.250000\t", "0.300000\t", 1))
+    with pytest.raises(MvcapInputError, match=r"bad.trc: line 9: expected 8 tab-separated fields"):
+        read_trc(bad)
