@@ -1,26 +1,49 @@
 """The one module that joins the stages into ``mvcap run``.
 
 Stages are plain functions over plain data; this module decides their order,
-their cache keys and where their outputs go in the run directory. Stages in
-order: ``inputs`` (calibration + video matching + size checks), ``sync``
-(the common timeline, sync.npz). Later stages plug in after these.
+their cache keys and where their outputs go in the run directory:
+
+1. ``inputs``: calibration, video (or keypoint-folder) matching, size checks;
+2. ``sync``: the common timeline (sync.npz);
+3. ``detect``: 2D keypoints per view (detections/CAM.npz), from the bundled
+   detector or imported with ``--keypoints``;
+4. ``triangulate``: pelvis and keypoints3d (triangulation.npz).
+
+Each stage's cache key covers its settings and the key of the stage before it,
+so a change anywhere redoes everything downstream and nothing upstream.
 """
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Callable
+from typing import Callable, ContextManager
 
 import numpy as np
 
 from mvcap.calib.camera import Rig
+from mvcap.detect.stage import DetectConfig
+from mvcap.detect.store import DETECTIONS_DIR, Detections, load_detections, save_detections
 from mvcap.errors import MvcapInputError
+from mvcap.geometry.triangulation import Triangulation, TriangulationConfig, triangulate_sequence
 from mvcap.io.rundir import RunDir, key_of
 from mvcap.io.sync import SyncTable, build_sync_table
 from mvcap.io.video import packet_timestamps, probe
 
 Log = Callable[[str], None]
+Progress = Callable[[str, int, str], ContextManager]
+STAGES = ("inputs", "sync", "detect", "triangulate")
+
+
+@contextlib.contextmanager
+def _no_progress(description: str, total: int, unit: str):
+    class _Bar:
+        def advance(self, n: int = 1) -> None:
+            pass
+
+    yield _Bar()
 
 
 @dataclass(frozen=True)
@@ -33,8 +56,41 @@ class SyncSettings:
 
 
 @dataclass(frozen=True)
+class RunConfig:
+    """Everything ``mvcap run`` needs. Paths as given; settings per stage.
+
+    videos: one per camera (may be empty when ``keypoints`` is given).
+    keypoints: folder of precomputed 2D keypoints (``--keypoints``), or None to detect.
+    keypoint_set: the set of imported keypoints (None: recognised from the data).
+    until: the last stage to run (None: all).
+    """
+
+    calib: Path
+    out: Path
+    videos: tuple[Path, ...] = ()
+    sync: SyncSettings = SyncSettings()
+    mapping: dict[str, str] = field(default_factory=dict)
+    keypoints: Path | None = None
+    keypoint_set: str | None = None
+    detect: DetectConfig = DetectConfig()
+    triangulation: TriangulationConfig = TriangulationConfig()
+    force: bool = False
+    until: str | None = None
+
+    def settings_record(self) -> dict:
+        return {
+            "sync": asdict(self.sync),
+            "mapping": dict(self.mapping),
+            "keypoints": str(self.keypoints) if self.keypoints else None,
+            "keypoint_set": self.keypoint_set,
+            "detect": asdict(self.detect),
+            "triangulation": asdict(self.triangulation),
+        }
+
+
+@dataclass(frozen=True)
 class Inputs:
-    """The matched inputs of a run: the rig (cameras in order) and one video per camera."""
+    """The matched inputs of a run: the rig (cameras in order) and one video per camera (or none)."""
 
     rig: Rig
     videos: tuple[Path, ...]
@@ -51,6 +107,8 @@ def load_inputs(video_paths: list[str | Path], calib_path: str | Path, mapping: 
     from mvcap.calib.matching import check_image_size, match_videos
 
     rig = load_rig(calib_path)
+    if not video_paths:
+        return Inputs(rig, (), tuple(rig.warnings()))
     matched = match_videos(rig, [Path(v) for v in video_paths], mapping or {})
     rig = rig.subset([name for name, _ in matched])
     warnings = list(rig.warnings())
@@ -76,6 +134,16 @@ def compute_sync(inputs: Inputs, settings: SyncSettings) -> SyncTable:
     return build_sync_table(stamps, inputs.rig.names, camera_offsets(inputs.rig, settings.offsets), settings.fps)
 
 
+def table_from_detections(dets: dict[str, Detections], rig: Rig) -> SyncTable:
+    """The sync table of imported keypoints: every camera's frame t is output frame t."""
+    first = next(iter(dets.values()))
+    T, V = first.n_frames, len(rig)
+    fps = 1.0 / float(np.median(np.diff(first.times))) if T > 1 else 1.0
+    return SyncTable(
+        tuple(rig.names), first.times.copy(), np.repeat(np.arange(T)[:, None], V, 1), np.zeros((T, V)), fps, np.zeros(V), np.full(V, fps)
+    )
+
+
 def rig_record(rig: Rig) -> dict:
     """The calibration as loaded, for run.json (metres, world->camera)."""
     return {
@@ -91,57 +159,134 @@ def rig_record(rig: Rig) -> dict:
     }
 
 
-def stage_inputs(run: RunDir, inputs: Inputs, calib_path: str | Path, log: Log) -> str:
-    """Fingerprint the inputs and record the calibration; returns the stage key."""
-    records = {"calibration": run.fingerprint("calibration", calib_path)}
-    for cam, video in zip(inputs.rig.names, inputs.videos):
-        records[f"video:{cam}"] = run.fingerprint(f"video:{cam}", video)
-    key = key_of({k: v["sha256"] for k, v in records.items()})
-    run.manifest["calibration"] = rig_record(inputs.rig)
-    run.manifest["warnings"] = list(inputs.warnings)
-    for w in inputs.warnings:
-        log(f"warning: {w}")
-    with run.running("inputs", key, []) as info:
-        info["cameras"] = inputs.rig.names
-    return key
+def _folder_sha256(folder: Path) -> str:
+    h = hashlib.sha256()
+    for p in sorted(q for q in folder.rglob("*") if q.is_file()):
+        h.update(str(p.relative_to(folder)).encode())
+        h.update(p.read_bytes())
+    return h.hexdigest()
 
 
-def stage_sync(run: RunDir, inputs: Inputs, settings: SyncSettings, upstream: str, force: bool, log: Log) -> tuple[SyncTable, str]:
-    key = key_of({"upstream": upstream, "settings": asdict(settings)})
-    out = "sync.npz"
-    if not force and run.is_fresh("sync", key, [out]):
-        log("sync: unchanged, reusing sync.npz")
-        return SyncTable.load(run.file(out)), key
-    with run.running("sync", key, [out]) as info:
-        table = compute_sync(inputs, settings)
-        table.save(run.file(out))
-        info.update(frames=table.n_frames, fps=table.fps, missing={r["camera"]: r["missing"] for r in table.summary()})
-    log(f"sync: {table.n_frames} frames at {table.fps:.3f} fps over {len(inputs.rig)} cameras -> {run.file(out)}")
-    return table, key
+class Pipeline:
+    """One run of the stages into a run directory."""
+
+    def __init__(self, config: RunConfig, log: Log = print, progress: Progress = _no_progress) -> None:
+        if config.until is not None and config.until not in STAGES:
+            raise MvcapInputError(f"unknown stage '{config.until}' (expected one of {', '.join(STAGES)})")
+        if not config.videos and config.keypoints is None:
+            raise MvcapInputError("no videos given (expected one video per camera, or --keypoints DIR with --fps)")
+        self.config, self.log, self.progress = config, log, progress
+        self.inputs = load_inputs(list(config.videos), config.calib, config.mapping)
+        camera_offsets(self.inputs.rig, config.sync.offsets)  # check the settings before anything is written
+        self.run = RunDir.open(config.out)
+        self.keys: dict[str, str] = {}
+
+    def _fresh(self, name: str, key: str, outputs: list[str]) -> bool:
+        self.keys[name] = key
+        if not self.config.force and self.run.is_fresh(name, key, outputs):
+            self.log(f"{name}: unchanged, reusing {', '.join(outputs) or 'earlier result'}")
+            return True
+        return False
+
+    def _wanted(self, name: str) -> bool:
+        until = self.config.until
+        return until is None or STAGES.index(name) <= STAGES.index(until)
+
+    # --- stages -----------------------------------------------------------------
+    def stage_inputs(self) -> None:
+        cfg, run, inputs = self.config, self.run, self.inputs
+        records = {"calibration": run.fingerprint("calibration", cfg.calib)}
+        for cam, video in zip(inputs.rig.names, inputs.videos):
+            records[f"video:{cam}"] = run.fingerprint(f"video:{cam}", video)
+        if cfg.keypoints is not None:
+            kp = Path(cfg.keypoints)
+            if not kp.is_dir():
+                raise MvcapInputError(f"--keypoints {kp}: not a folder (expected one OpenPose JSON folder or CAM.npz per camera)")
+            records["keypoints"] = {"path": str(kp.resolve()), "sha256": _folder_sha256(kp)}
+            run.manifest["inputs"]["keypoints"] = records["keypoints"]
+        run.manifest["calibration"] = rig_record(inputs.rig)
+        run.manifest["settings"] = cfg.settings_record()
+        run.manifest["warnings"] = list(inputs.warnings)
+        for w in inputs.warnings:
+            self.log(f"warning: {w}")
+        key = key_of({k: v["sha256"] for k, v in records.items()})
+        self.keys["inputs"] = key
+        with run.running("inputs", key, []) as info:
+            info["cameras"] = inputs.rig.names
+
+    def stage_sync_and_detect(self) -> tuple[SyncTable, dict[str, Detections]]:
+        cfg, run = self.config, self.run
+        names = self.inputs.rig.names
+        det_outputs = [f"{DETECTIONS_DIR}/{n}.npz" for n in names]
+        if cfg.keypoints is not None:  # imported 2D: the keypoints define the timeline
+            from mvcap.detect.importers import import_keypoints
+
+            key = key_of({"up": self.keys["inputs"], "fps": cfg.sync.fps, "set": cfg.keypoint_set, "map": cfg.mapping})
+            self.keys["sync"] = key
+            if not self._fresh("detect", key, det_outputs + ["sync.npz"]):
+                with run.running("detect", key, det_outputs + ["sync.npz"]) as info:
+                    dets = import_keypoints(cfg.keypoints, self.inputs.rig, cfg.keypoint_set, cfg.sync.fps, cfg.mapping)
+                    table = table_from_detections(dets, self.inputs.rig)
+                    table.save(run.file("sync.npz"))
+                    save_detections(run.path, dets)
+                    info.update(source="imported", frames=table.n_frames, keypoint_set=next(iter(dets.values())).keypoint_set)
+                self.log(f"detect: imported {table.n_frames} frames x {len(dets)} views from {cfg.keypoints}")
+            return SyncTable.load(run.file("sync.npz")), load_detections(run.path, names)
+
+        key = key_of({"up": self.keys["inputs"], "settings": asdict(cfg.sync)})
+        if not self._fresh("sync", key, ["sync.npz"]):
+            with run.running("sync", key, ["sync.npz"]) as info:
+                table = compute_sync(self.inputs, cfg.sync)
+                table.save(run.file("sync.npz"))
+                info.update(frames=table.n_frames, fps=table.fps, missing={r["camera"]: r["missing"] for r in table.summary()})
+            self.log(f"sync: {table.n_frames} frames at {table.fps:.3f} fps over {len(names)} cameras")
+        table = SyncTable.load(run.file("sync.npz"))
+        if not self._wanted("detect"):
+            return table, {}
+        dkey = key_of({"up": key, "settings": asdict(cfg.detect)})
+        if not self._fresh("detect", dkey, det_outputs):
+            from mvcap.detect.blazepose import BlazePose
+            from mvcap.detect.models import ensure_models
+            from mvcap.detect.stage import detect_videos, lost_warnings
+
+            with run.running("detect", dkey, det_outputs) as info:
+                d = cfg.detect
+                detector = BlazePose(ensure_models(self.log), d.num_threads, d.detection_threshold, d.presence_threshold)
+                with self.progress("detecting", table.n_frames, "frames") as bar:
+                    dets = detect_videos(self.inputs.videos, table, detector=detector, tracking=d.tracking, batch_frames=d.batch_frames, log=self.log, progress=bar)
+                save_detections(run.path, dets)
+                warnings = lost_warnings(dets, table.fps, d.lost_warning_s)
+                for w in warnings:
+                    self.log(f"warning: {w}")
+                info.update(source="blazepose", frames=table.n_frames, warnings=warnings, present={n: int(x.present.sum()) for n, x in dets.items()})
+        return table, load_detections(run.path, names)
+
+    def stage_triangulate(self, dets: dict[str, Detections]) -> Triangulation:
+        cfg, run = self.config, self.run
+        key = key_of({"up": self.keys["detect"], "settings": asdict(cfg.triangulation)})
+        out = "triangulation.npz"
+        if not self._fresh("triangulate", key, [out]):
+            with run.running("triangulate", key, [out]) as info:
+                tri = triangulate_sequence(self.inputs.rig, dets, **cfg.triangulation.kwargs())
+                tri.save(run.file(out))
+                info.update(tri.summary())
+            s = tri.summary()
+            self.log(f"triangulate: pelvis in {s['pelvis_valid']}/{s['frames']} frames, median reprojection error {s['median_reproj_error_px'] or float('nan'):.2f} px")
+        return Triangulation.load(run.file(out))
+
+    # --- driver -------------------------------------------------------------------
+    def run_all(self) -> dict:
+        self.stage_inputs()
+        table, dets = self.stage_sync_and_detect()
+        summary = {"out": str(self.run.path), "cameras": self.inputs.rig.names, "frames": table.n_frames, "fps": table.fps}
+        if dets and self._wanted("triangulate"):
+            summary["triangulation"] = self.stage_triangulate(dets).summary()
+        summary["stages"] = {n: s["status"] for n, s in self.run.manifest["stages"].items()}
+        summary["warnings"] = list(self.inputs.warnings)
+        return summary
 
 
-def run_pipeline(
-    video_paths: list[str | Path],
-    calib_path: str | Path,
-    out: str | Path,
-    settings: SyncSettings = SyncSettings(),
-    mapping: dict[str, str] | None = None,
-    force: bool = False,
-    log: Log = print,
-) -> dict:
-    """Run every stage that exists, skipping those already done; returns a summary."""
-    inputs = load_inputs(video_paths, calib_path, mapping)
-    camera_offsets(inputs.rig, settings.offsets)  # check the settings before anything is written
-    run = RunDir.open(out)
-    run.manifest["settings"] = {"sync": asdict(settings), "mapping": mapping or {}}
-    run.save()
-    key = stage_inputs(run, inputs, calib_path, log)
-    table, key = stage_sync(run, inputs, settings, key, force, log)
-    return {
-        "out": str(run.path),
-        "cameras": inputs.rig.names,
-        "frames": table.n_frames,
-        "fps": table.fps,
-        "stages": {n: s["status"] for n, s in run.manifest["stages"].items()},
-        "warnings": list(inputs.warnings),
-    }
+def run_pipeline(config: RunConfig, log: Log = print, progress: Progress = _no_progress) -> dict:
+    """Run every stage up to ``config.until``, skipping those already done; returns a summary."""
+    return Pipeline(config, log, progress).run_all()
+

@@ -76,7 +76,7 @@ def test_run_records_stages_and_skips_them_on_rerun(staggered_capture, capsys):
     out = cap["dir"] / "run"
     code, stdout, err = run_cli(["run", *cap["videos"], "--calib", cap["calib"], "-o", out, "--json"], capsys)
     assert code == 0, err
-    assert json.loads(stdout)["stages"] == {"inputs": "done", "sync": "done"}
+    assert json.loads(stdout)["stages"] == {"inputs": "done", "sync": "done", "detect": "done", "triangulate": "done"}
     manifest = json.loads((out / "run.json").read_text())
     assert set(manifest["inputs"]) == {"calibration", "video:cam01", "video:cam02", "video:cam03", "video:cam04"}
     assert len(manifest["inputs"]["video:cam01"]["sha256"]) == 64
@@ -87,13 +87,13 @@ def test_run_records_stages_and_skips_them_on_rerun(staggered_capture, capsys):
     assert (out / "sync.npz").stat().st_mtime_ns == mtime
     code, _, err = run_cli(["run", *cap["videos"], "--calib", cap["calib"], "-o", out, "--force"], capsys)
     assert code == 0 and "unchanged" not in err
-    # a run killed during sync resumes there
+    # a run killed during triangulation resumes there: earlier stages are kept
     manifest = json.loads((out / "run.json").read_text())
-    manifest["stages"]["sync"]["status"] = "running"
+    manifest["stages"]["triangulate"]["status"] = "running"
     (out / "run.json").write_text(json.dumps(manifest))
     code, _, err = run_cli(["run", *cap["videos"], "--calib", cap["calib"], "-o", out], capsys)
-    assert code == 0 and "unchanged" not in err
-    assert json.loads((out / "run.json").read_text())["stages"]["sync"]["status"] == "done"
+    assert code == 0 and "sync: unchanged" in err and "detect: unchanged" in err and "triangulate: unchanged" not in err
+    assert json.loads((out / "run.json").read_text())["stages"]["triangulate"]["status"] == "done"
 
 
 def test_changed_setting_redoes_sync(staggered_capture, capsys):

@@ -6,24 +6,39 @@ from pathlib import Path
 
 import typer
 
-from mvcap.cli.common import log, parse_assignments, print_json
-from mvcap.pipeline import SyncSettings, run_pipeline
+from mvcap.cli.common import log, parse_assignments, print_json, progress
+from mvcap.detect.stage import DetectConfig
+from mvcap.pipeline import RunConfig, SyncSettings, run_pipeline
 
 
 def run(
-    videos: list[Path] = typer.Argument(..., help="One video per camera (matched to calibration cameras by name)."),
+    videos: list[Path] = typer.Argument(None, help="One video per camera (matched to calibration cameras by name). Optional with --keypoints."),
     calib: Path = typer.Option(..., "--calib", help="Calibration file (any supported format)."),
     out: Path = typer.Option(Path("mvcap_out"), "-o", "--out", help="Run directory (created; an earlier run there is resumed)."),
+    keypoints: Path = typer.Option(None, "--keypoints", help="Folder of precomputed 2D keypoints (OpenPose JSON or mvcap NPZ per camera) instead of detecting."),
+    keypoint_set: str = typer.Option(None, "--keypoint-set", help="Keypoint set of --keypoints (default: recognised from the data)."),
     offset: list[str] = typer.Option(None, "--offset", help="CAM=SECONDS time offset (overrides the calibration). Repeatable."),
-    fps: float = typer.Option(None, "--fps", help="Output frame rate (default: the slowest camera's)."),
-    mapping: list[str] = typer.Option(None, "--map", help="NAME=FILE: pair a camera with a video explicitly. Repeatable."),
+    fps: float = typer.Option(None, "--fps", help="Output frame rate (default: the slowest camera's; required with --keypoints JSON)."),
+    mapping: list[str] = typer.Option(None, "--map", help="NAME=FILE: pair a camera with a video (or keypoint folder) explicitly. Repeatable."),
+    tracking: bool = typer.Option(True, "--tracking/--no-tracking", help="Detector follows the person between frames."),
+    threads: int = typer.Option(None, "--threads", help="Detector inference threads."),
     force: bool = typer.Option(False, "--force", help="Redo every stage even if its inputs are unchanged."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
 ) -> None:
     """Run the pipeline on VIDEOS with the calibration, writing into OUT."""
-    settings = SyncSettings(parse_assignments(offset, "--offset", float), fps)
-    summary = run_pipeline(videos, calib, out, settings, parse_assignments(mapping, "--map"), force, log)
+    config = RunConfig(
+        calib=calib,
+        out=out,
+        videos=tuple(videos or ()),
+        sync=SyncSettings(parse_assignments(offset, "--offset", float), fps),
+        mapping=parse_assignments(mapping, "--map"),
+        keypoints=keypoints,
+        keypoint_set=keypoint_set,
+        detect=DetectConfig(tracking=tracking, num_threads=threads),
+        force=force,
+    )
+    summary = run_pipeline(config, log, progress)
     if as_json:
         print_json(summary)
     else:
-        log(f"done: {summary['frames']} frames, stages: " + ", ".join(f"{k}={v}" for k, v in summary["stages"].items()))
+        log(f"done: {summary['frames']} frames in {out}; stages: " + ", ".join(f"{k}={v}" for k, v in summary["stages"].items()))
