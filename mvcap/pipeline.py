@@ -134,6 +134,29 @@ def compute_sync(inputs: Inputs, settings: SyncSettings) -> SyncTable:
     return build_sync_table(stamps, inputs.rig.names, camera_offsets(inputs.rig, settings.offsets), settings.fps)
 
 
+def auto_sync(inputs: Inputs, settings: SyncSettings, log: Log = print, progress: Progress = _no_progress, plot_path: Path | None = None):
+    """Estimate the cameras' time offsets from the person's motion.
+
+    Detects the person in every view on the timeline of ``settings`` (the
+    calibration's or given offsets), estimates the residual offsets from the
+    detections (keypoint-speed cross-correlation refined by reprojection
+    error), and returns (table built with the corrected offsets, SyncEstimate).
+    """
+    from mvcap.detect.autosync import estimate_offsets
+    from mvcap.detect.blazepose import BlazePose
+    from mvcap.detect.models import ensure_models
+    from mvcap.detect.stage import detect_videos
+
+    base = camera_offsets(inputs.rig, settings.offsets)
+    table = compute_sync(inputs, settings)
+    detector = BlazePose(ensure_models(log))
+    with progress("detecting for auto sync", table.n_frames, "frames") as bar:
+        dets = detect_videos(inputs.videos, table, detector=detector, log=log, progress=bar)
+    est = estimate_offsets(dets, inputs.rig, table.fps, plot_path=plot_path)
+    offsets = {name: float(base[v] + est.offsets[v]) for v, name in enumerate(inputs.rig.names)}
+    return compute_sync(inputs, SyncSettings(offsets, settings.fps)), est
+
+
 def table_from_detections(dets: dict[str, Detections], rig: Rig) -> SyncTable:
     """The sync table of imported keypoints: every camera's frame t is output frame t."""
     first = next(iter(dets.values()))

@@ -152,3 +152,21 @@ def test_internal_error_exits_1_without_traceback_unless_debug(staggered_capture
     assert code == 1 and "simulated bug" in err and "Traceback" not in err
     code, _, err = run_cli(["--debug", "run", *cap["videos"], "--calib", cap["calib"]], capsys)
     assert code == 1 and "Traceback" in err
+
+
+@pytest.mark.slow
+def test_sync_auto_on_the_sample_reports_offsets_confidence_and_plot(tmp_path, capsys):
+    from pathlib import Path
+
+    sample = Path(__file__).resolve().parents[1] / "samples" / "walk4"
+    out = tmp_path / "auto.npz"
+    code, stdout, err = run_cli(["sync", *sorted(sample.glob("*.mp4")), "--calib", sample / "rig.yaml", "-o", out, "--auto", "--json"], capsys)
+    assert code == 0, err
+    auto = json.loads(stdout)["auto"]
+    assert list(auto) == ["cam01", "cam02", "cam03", "cam04"]
+    assert auto["cam01"]["method"] == "reference" and auto["cam01"]["offset_s"] == 0.0
+    assert all(np.isfinite(r["offset_s"]) and 0 <= r["confidence"] <= 1 for r in auto.values())
+    assert (tmp_path / "auto_auto.png").stat().st_size > 1000
+    # the saved table carries the corrected offsets
+    table = SyncTable.load(out)
+    assert table.offsets[1] == pytest.approx(0.12 + auto["cam02"]["offset_s"])

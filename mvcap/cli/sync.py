@@ -7,8 +7,11 @@ from pathlib import Path
 import typer
 from rich.table import Table
 
-from mvcap.cli.common import console, log, parse_assignments, print_json
-from mvcap.pipeline import SyncSettings, compute_sync, load_inputs
+from mvcap.cli.common import console, log, parse_assignments, print_json, progress
+from mvcap.pipeline import SyncSettings, auto_sync, compute_sync, load_inputs
+
+
+LOW_CONFIDENCE = 0.5
 
 
 def sync(
@@ -18,6 +21,7 @@ def sync(
     offset: list[str] = typer.Option(None, "--offset", help="CAM=SECONDS added to that camera's times (overrides the calibration). Repeatable."),
     fps: float = typer.Option(None, "--fps", help="Output frame rate (default: the slowest camera's)."),
     mapping: list[str] = typer.Option(None, "--map", help="NAME=FILE: pair a camera with a video explicitly. Repeatable."),
+    auto: bool = typer.Option(False, "--auto", help="Estimate the offsets from the person's motion (detects the person in every view first)."),
     rows: int = typer.Option(10, "--rows", help="How many table rows to print (first and last)."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
 ) -> None:
@@ -26,12 +30,30 @@ def sync(
     inputs = load_inputs(videos, calib, parse_assignments(mapping, "--map"))
     for w in inputs.warnings:
         log(f"warning: {w}")
-    table = compute_sync(inputs, settings)
     path = out / "sync.npz" if (out.is_dir() or out.suffix == "") else out
+    estimate = None
+    if auto:
+        plot = path.with_name(path.stem + "_auto.png")
+        table, estimate = auto_sync(inputs, settings, log, progress, plot)
+        for name, rec in estimate.as_dict().items():
+            log(f"auto sync: {name}: {rec['offset_s']:+.4f} s relative to the start offsets (confidence {rec['confidence']:.2f}, {rec['method']})")
+            if rec["confidence"] < LOW_CONFIDENCE:
+                log(
+                    f"warning: auto sync: camera '{name}' has low confidence ({rec['confidence']:.2f} < {LOW_CONFIDENCE}); "
+                    "the motion may be too short or too periodic to tell; check the correlation plot or pass --offset"
+                )
+        log(f"wrote the correlation curves to {plot}")
+    else:
+        table = compute_sync(inputs, settings)
     table.save(path)
     summary = table.summary()
     if as_json:
-        print_json({"out": str(path), "frames": table.n_frames, "fps": table.fps, "cameras": summary, "warnings": list(inputs.warnings)})
+        print_json(
+            {
+                "out": str(path), "frames": table.n_frames, "fps": table.fps, "cameras": summary, "warnings": list(inputs.warnings),
+                "auto": estimate.as_dict() if estimate is not None else None,
+            }
+        )
         return
     cams = Table(title=f"{table.n_frames} output frames at {table.fps:.3f} fps")
     for col in ("camera", "offset (s)", "fps", "frames", "missing", "max |Δt| (ms)"):
