@@ -1,1 +1,13 @@
-"""mvcap.body"""
+"""mvcap.body: the SMPL-format body model M(theta, beta) -> vertices, joints, keypoints.
+
+- :func:`load_body_model` (mvcap.body.loading): --body-model PATH, $MVCAP_BODY_MODEL,
+  or the embedded default built from Anny (see assets/README.md).
+- :class:`BodyModel` (mvcap.body.model): the torch module; :class:`BodyModelData` its arrays.
+- mvcap.body.lbs: the batched skinning math; mvcap.body.regressors: keypoint regressors;
+  mvcap.body.priors: pose and shape priors; mvcap.body.safe_pickle: the restricted unpickler.
+"""
+
+from mvcap.body.loading import load_body_model
+from mvcap.body.model import BodyModel, BodyModelData, BodyOutput
+
+__all__ = ["BodyModel", "BodyModelData", "BodyOutput", "load_body_model"]

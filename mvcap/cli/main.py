@@ -32,6 +32,7 @@ _COMMANDS = [
     ("mvcap.cli.run", "run", "command", "run"),
     ("mvcap.cli.models", "app", "group", "models"),
     ("mvcap.cli.detect", "detect", "command", "detect"),
+    ("mvcap.cli.body", "app", "group", "body"),
 ]
 
 

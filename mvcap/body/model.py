@@ -1,0 +1,301 @@
+"""The body model M(theta, beta) -> vertices, joints, keypoints, as a torch module.
+
+Convention (SMPL's): metres; right-handed model frame with +y up, the rest
+body facing +z and its left side at +x; joint 1 is the left hip. Rotations are
+local (relative to the parent joint), axis-angle in radians unless given as 6D
+or matrices. ``transl`` is added to every output point after posing, so the
+root joint ends up at ``J_0(beta) + transl`` (as in smplx).
+
+The module holds only constant model data (buffers); every call takes the
+full pose and shape and returns new tensors.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from mvcap.body.lbs import forward_kinematics, kinematic_levels, lbs, pose_feature, shape_blend, skin
+from mvcap.body.regressors import KeypointRegressor, LandmarkTable, build_regressor
+from mvcap.detect.keypoints import KeypointSet, get_keypoint_set
+from mvcap.errors import MvcapInputError
+from mvcap.geometry.rotations import axis_angle_to_matrix, rot6d_to_matrix
+
+
+@dataclass(frozen=True)
+class BodyModelData:
+    """SMPL-format model data (numpy, float64 unless noted).
+
+    v_template: (V, 3) rest (T-pose) mesh of the mean shape, metres.
+    shapedirs: (V, 3, n) shape directions (metres per unit beta).
+    posedirs: (V, 3, 9 * (J - 1)) pose-corrective directions, or None when the model has none.
+    J_regressor: (J, V) joint regressor (dense).
+    weights: (V, J) skinning weights, rows summing to 1.
+    parents: (J,) parent joint, -1 for the root (from kintree_table[0]).
+    faces: (F, 3) int64 triangle vertex indices.
+    landmarks: named keypoint landmarks (see :mod:`mvcap.body.regressors`), or None.
+    name: display name; source: the file it came from; sha256: of that file.
+    """
+
+    name: str
+    v_template: np.ndarray
+    shapedirs: np.ndarray
+    posedirs: np.ndarray | None
+    J_regressor: np.ndarray
+    weights: np.ndarray
+    parents: tuple[int, ...]
+    faces: np.ndarray
+    gender: str = "neutral"
+    sha256: str = ""
+    source: str = ""
+    landmarks: LandmarkTable | None = field(default=None, repr=False)
+
+    @property
+    def num_vertices(self) -> int:
+        return int(self.v_template.shape[0])
+
+    @property
+    def num_joints(self) -> int:
+        return len(self.parents)
+
+    @property
+    def num_betas(self) -> int:
+        return int(self.shapedirs.shape[2])
+
+
+@dataclass
+class BodyOutput:
+    """What :meth:`BodyModel.forward` returns (model dtype and device).
+
+    vertices: (B, V, 3) posed mesh, metres. joints: (B, J, 3) posed joints.
+    keypoints: (B, K, 3) in the requested keypoint set, or None.
+    keypoint_mask: (K,) bool, False for points this model cannot place (zeros there).
+    """
+
+    vertices: torch.Tensor | None
+    joints: torch.Tensor
+    keypoints: torch.Tensor | None = None
+    keypoint_mask: torch.Tensor | None = None
+
+
+def rotations_to_matrices(x: torch.Tensor, num: int, name: str) -> torch.Tensor:
+    """(B, num, 3) axis-angle, (B, num*3) flat axis-angle, (B, num, 6) 6D or
+    (B, num, 3, 3) matrices -> (B, num, 3, 3). For num == 1 the joint axis may be
+    left out: (B, 3), (B, 6), (B, 3, 3)."""
+    shape = tuple(x.shape)
+    if num == 1 and len(shape) in (2, 3) and shape[1:] in ((3,), (6,), (3, 3)):
+        x = x.unsqueeze(1)
+        shape = tuple(x.shape)
+    if len(shape) == 2 and shape[1] == 3 * num:
+        x = x.reshape(shape[0], num, 3)
+        shape = tuple(x.shape)
+    if len(shape) == 3 and shape[1] == num and shape[2] == 3:
+        return axis_angle_to_matrix(x)
+    if len(shape) == 3 and shape[1] == num and shape[2] == 6:
+        return rot6d_to_matrix(x)
+    if len(shape) == 4 and shape[1] == num and shape[2:] == (3, 3):
+        return x
+    forms = f"(B, {num}, 3) or (B, {3 * num}) axis-angle, (B, {num}, 6) 6D, or (B, {num}, 3, 3) matrices"
+    if num == 1:
+        forms = "(B, 3) axis-angle, (B, 6) 6D or (B, 3, 3) matrix (a joint axis of 1 may be added)"
+    raise MvcapInputError(f"{name}: expected {forms}, got shape {shape}")
+
+
+class BodyModel(torch.nn.Module):
+    """A differentiable SMPL-format body model.
+
+    ``BodyModel(data)`` keeps the arrays of ``data`` as float32 buffers on the
+    CPU; move and cast it like any module (``.to('cuda', torch.float64)``).
+    Inputs are cast to the model's dtype and must be on its device.
+    """
+
+    def __init__(self, data: BodyModelData, dtype: torch.dtype = torch.float32) -> None:
+        super().__init__()
+        self.data = data
+        self.parents = tuple(int(p) for p in data.parents)
+        self.levels = kinematic_levels(self.parents)
+        J, V, n = data.num_joints, data.num_vertices, data.num_betas
+
+        def buf(name: str, a: np.ndarray) -> None:
+            self.register_buffer(name, torch.as_tensor(np.ascontiguousarray(a), dtype=dtype), persistent=False)
+
+        buf("v_template", data.v_template)
+        buf("shapedirs", data.shapedirs)
+        buf("J_template", data.J_regressor @ data.v_template)
+        buf("J_shapedirs", np.einsum("jv,vck->jck", data.J_regressor, data.shapedirs))
+        buf("lbs_weights", data.weights)
+        self.register_buffer("faces", torch.as_tensor(data.faces.astype(np.int64)), persistent=False)
+        self.posedirs: torch.Tensor | None
+        if data.posedirs is not None:
+            P = data.posedirs.shape[2]
+            buf("posedirs", data.posedirs.reshape(V * 3, P).T)  # (P, V*3)
+        else:
+            self.posedirs = None
+        self._regressors: dict[str, KeypointRegressor] = {}
+        self._subsets: dict[tuple, dict] = {}
+        self._num = (J, V, n)
+
+    # --- sizes -------------------------------------------------------------
+
+    @property
+    def num_joints(self) -> int:
+        return self._num[0]
+
+    @property
+    def num_vertices(self) -> int:
+        return self._num[1]
+
+    @property
+    def num_betas(self) -> int:
+        return self._num[2]
+
+    @property
+    def dtype(self) -> torch.dtype:
+        return self.v_template.dtype
+
+    @property
+    def device(self) -> torch.device:
+        return self.v_template.device
+
+    # --- inputs ------------------------------------------------------------
+
+    def _inputs(self, global_orient, body_pose, betas, transl) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]:
+        dt, dev = self.dtype, self.device
+        go = rotations_to_matrices(torch.as_tensor(global_orient).to(dtype=dt), 1, "global_orient")
+        bp = rotations_to_matrices(torch.as_tensor(body_pose).to(dtype=dt), self.num_joints - 1, "body_pose")
+        B = go.shape[0]
+        if bp.shape[0] != B:
+            raise MvcapInputError(f"body_pose: batch size {bp.shape[0]} differs from global_orient's {B}")
+        rot = torch.cat([go, bp], dim=1)
+        if betas is None:
+            betas = torch.zeros(B, 0, dtype=dt, device=dev)
+        betas = torch.as_tensor(betas).to(dtype=dt)
+        if betas.ndim != 2 or betas.shape[0] != B or betas.shape[1] > self.num_betas:
+            raise MvcapInputError(f"betas: expected shape (B={B}, n) with n <= {self.num_betas} for {self.data.name}, got {tuple(betas.shape)}")
+        if transl is not None:
+            transl = torch.as_tensor(transl).to(dtype=dt)
+            if tuple(transl.shape) != (B, 3):
+                raise MvcapInputError(f"transl: expected shape ({B}, 3), got {tuple(transl.shape)}")
+        if rot.device != dev or betas.device != dev or (transl is not None and transl.device != dev):
+            raise MvcapInputError(f"inputs must be on the body model's device ({dev})")
+        return rot, betas, transl
+
+    # --- forward -----------------------------------------------------------
+
+    def forward(
+        self,
+        global_orient: torch.Tensor,
+        body_pose: torch.Tensor,
+        betas: torch.Tensor | None = None,
+        transl: torch.Tensor | None = None,
+        keypoint_set: KeypointSet | str | None = None,
+    ) -> BodyOutput:
+        """Pose the model.
+
+        global_orient: (B, 3) axis-angle | (B, 6) | (B, 3, 3). body_pose: (B, 23, 3)
+        | (B, 69) | (B, 23, 6) | (B, 23, 3, 3). betas: (B, n), n <= num_betas, or None
+        (mean shape). transl: (B, 3) metres or None. keypoint_set: a name or
+        KeypointSet to also regress keypoints. Returns :class:`BodyOutput`.
+        """
+        rot, betas, transl = self._inputs(global_orient, body_pose, betas, transl)
+        verts, joints = lbs(betas, rot, self.v_template, self.shapedirs, self.posedirs, self.J_template, self.J_shapedirs, self.lbs_weights, self.parents, self.levels)
+        if transl is not None:
+            verts = verts + transl[:, None]
+            joints = joints + transl[:, None]
+        out = BodyOutput(verts, joints)
+        if keypoint_set is not None:
+            reg = self.regressor(keypoint_set)
+            idx = torch.as_tensor(reg.vertex_index, device=self.device)
+            out.keypoints = reg.apply(verts[:, idx], joints)
+            out.keypoint_mask = torch.as_tensor(reg.available, device=self.device)
+        return out
+
+    def keypoints(
+        self,
+        global_orient: torch.Tensor,
+        body_pose: torch.Tensor,
+        betas: torch.Tensor | None,
+        transl: torch.Tensor | None,
+        keypoint_set: KeypointSet | str,
+    ) -> torch.Tensor:
+        """(B, K, 3) keypoints only: shapes, pose-corrects and skins just the vertices the regressor reads.
+
+        Same inputs and result as ``forward(...).keypoints``, much faster.
+        """
+        rot, betas, transl = self._inputs(global_orient, body_pose, betas, transl)
+        sub = self._subset(keypoint_set)
+        joints_rest = shape_blend(self.J_template, self.J_shapedirs, betas)
+        joints, transforms = forward_kinematics(rot, joints_rest, self.parents, self.levels)
+        if sub["v_template"].shape[0]:
+            v = shape_blend(sub["v_template"], sub["shapedirs"], betas)
+            if sub["posedirs"] is not None:
+                v = v + (pose_feature(rot) @ sub["posedirs"]).reshape(rot.shape[0], -1, 3)
+            v = skin(v, sub["weights"], transforms)
+        else:
+            v = joints[:, :0]
+        if transl is not None:  # translate before regressing, exactly as forward() does
+            v = v + transl[:, None]
+            joints = joints + transl[:, None]
+        out = torch.einsum("kj,bjc->bkc", sub["joint_weights"], joints)
+        if v.shape[1]:
+            out = out + torch.einsum("ks,bsc->bkc", sub["vertex_weights"], v)
+        return out
+
+    def _subset(self, keypoint_set: KeypointSet | str) -> dict:
+        """The model rows a keypoint regressor reads, cached per set, dtype and device."""
+        reg = self.regressor(keypoint_set)
+        key = (reg.keypoint_set.name, self.dtype, self.device, self.v_template.data_ptr())
+        sub = self._subsets.get(key)
+        if sub is None:
+            with torch.inference_mode(False), torch.no_grad():  # usable later with autograd too
+                sub = self._make_subset(reg)
+            self._subsets[key] = sub
+        return sub
+
+    def _make_subset(self, reg: KeypointRegressor) -> dict:
+        idx = torch.as_tensor(reg.vertex_index, device=self.device)
+        cols = (idx[:, None] * 3 + torch.arange(3, device=self.device)).reshape(-1)
+        return {
+            "v_template": self.v_template[idx],
+            "shapedirs": self.shapedirs[idx],
+            "weights": self.lbs_weights[idx],
+            "posedirs": None if self.posedirs is None else self.posedirs[:, cols].contiguous(),
+            "vertex_weights": torch.as_tensor(reg.vertex_weights, dtype=self.dtype, device=self.device),
+            "joint_weights": torch.as_tensor(reg.joint_weights, dtype=self.dtype, device=self.device),
+        }
+
+    # --- helpers -----------------------------------------------------------
+
+    def regressor(self, keypoint_set: KeypointSet | str) -> KeypointRegressor:
+        """The :class:`KeypointRegressor` of a keypoint set for this model (built once, then reused)."""
+        kset = get_keypoint_set(keypoint_set) if isinstance(keypoint_set, str) else keypoint_set
+        key = kset.name
+        if key not in self._regressors:
+            self._regressors[key] = build_regressor(self.data.landmarks, kset, self.num_vertices, self.num_joints, self.data.name)
+        return self._regressors[key]
+
+    def rest_vertices(self, betas: torch.Tensor) -> torch.Tensor:
+        """(B, n) betas -> (B, V, 3) shaped mesh in the rest (T) pose, metres."""
+        betas = torch.as_tensor(betas).to(dtype=self.dtype, device=self.device)
+        return shape_blend(self.v_template, self.shapedirs, betas)
+
+    def rest_joints(self, betas: torch.Tensor) -> torch.Tensor:
+        """(B, n) betas -> (B, J, 3) rest joints, metres."""
+        betas = torch.as_tensor(betas).to(dtype=self.dtype, device=self.device)
+        return shape_blend(self.J_template, self.J_shapedirs, betas)
+
+    def stature(self, betas: torch.Tensor) -> torch.Tensor:
+        """(B, n) betas -> (B,) standing height in the rest pose (mesh extent along +y), metres."""
+        y = self.rest_vertices(betas)[..., 1]
+        return y.amax(dim=1) - y.amin(dim=1)
+
+
+def sha256_of(path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
