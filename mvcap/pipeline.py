@@ -7,7 +7,9 @@ their cache keys and where their outputs go in the run directory:
 2. ``sync``: the common timeline (sync.npz);
 3. ``detect``: 2D keypoints per view (detections/CAM.npz), from the bundled
    detector or imported with ``--keypoints``;
-4. ``triangulate``: pelvis and keypoints3d (triangulation.npz).
+4. ``triangulate``: pelvis and keypoints3d (triangulation.npz);
+5. ``fit``: the SMPL body over the whole sequence (smpl.npz);
+6. ``export``: the other files asked for with ``--export`` (body.glb, ...).
 
 Each stage's cache key covers its settings and the key of the stage before it,
 so a change anywhere redoes everything downstream and nothing upstream.
@@ -27,6 +29,7 @@ from mvcap.calib.camera import Rig
 from mvcap.detect.stage import DetectConfig
 from mvcap.detect.store import DETECTIONS_DIR, Detections, load_detections, save_detections
 from mvcap.errors import MvcapInputError
+from mvcap.fit.refine import RefineConfig, max_evaluations
 from mvcap.geometry.triangulation import Triangulation, TriangulationConfig, triangulate_sequence
 from mvcap.io.rundir import RunDir, key_of
 from mvcap.io.sync import SyncTable, build_sync_table
@@ -34,7 +37,10 @@ from mvcap.io.video import packet_timestamps, probe
 
 Log = Callable[[str], None]
 Progress = Callable[[str, int, str], ContextManager]
-STAGES = ("inputs", "sync", "detect", "triangulate")
+STAGES = ("inputs", "sync", "detect", "triangulate", "fit", "export")
+EXPORTS = ("npz", "glb", "trc", "bvh", "obj", "easymocap")
+DEFAULT_EXPORTS = ("npz", "glb", "trc", "bvh")
+EXPORT_FILES = {"npz": "smpl.npz", "glb": "body.glb", "trc": "keypoints.trc", "bvh": "body.bvh", "obj": "meshes", "easymocap": "smpl"}
 
 
 @contextlib.contextmanager
@@ -74,6 +80,11 @@ class RunConfig:
     keypoint_set: str | None = None
     detect: DetectConfig = DetectConfig()
     triangulation: TriangulationConfig = TriangulationConfig()
+    body_model: Path | None = None
+    pose_prior: Path | None = None
+    refine: bool = True
+    fit: RefineConfig = RefineConfig()
+    exports: tuple[str, ...] = DEFAULT_EXPORTS
     force: bool = False
     until: str | None = None
 
@@ -85,6 +96,11 @@ class RunConfig:
             "keypoint_set": self.keypoint_set,
             "detect": asdict(self.detect),
             "triangulation": asdict(self.triangulation),
+            "body_model": str(self.body_model) if self.body_model else None,
+            "pose_prior": str(self.pose_prior) if self.pose_prior else None,
+            "refine": self.refine,
+            "fit": asdict(self.fit),
+            "exports": list(self.exports),
         }
 
 
@@ -196,6 +212,9 @@ class Pipeline:
     def __init__(self, config: RunConfig, log: Log = print, progress: Progress = _no_progress) -> None:
         if config.until is not None and config.until not in STAGES:
             raise MvcapInputError(f"unknown stage '{config.until}' (expected one of {', '.join(STAGES)})")
+        unknown = sorted(set(config.exports) - set(EXPORTS))
+        if unknown:
+            raise MvcapInputError(f"--export {','.join(unknown)}: unknown format (expected a comma-separated list of {', '.join(EXPORTS)})")
         if not config.videos and config.keypoints is None:
             raise MvcapInputError("no videos given (expected one video per camera, or --keypoints DIR with --fps)")
         self.config, self.log, self.progress = config, log, progress
@@ -297,13 +316,77 @@ class Pipeline:
             self.log(f"triangulate: pelvis in {s['pelvis_valid']}/{s['frames']} frames, median reprojection error {s['median_reproj_error_px'] or float('nan'):.2f} px")
         return Triangulation.load(run.file(out))
 
+    def body(self):
+        """The body model (loaded once), its record for run.json and the cache key part."""
+        if not hasattr(self, "_body"):
+            from mvcap.body import BodyModel, load_body_model
+
+            data = load_body_model(self.config.body_model)
+            self._body = BodyModel(data)
+        return self._body
+
+    def stage_fit(self, dets: dict[str, Detections], tri: Triangulation, fps: float):
+        from mvcap.body.priors import load_pose_prior
+        from mvcap.estimator.canonical import estimate_canonical_frame
+        from mvcap.export.smpl_npz import load_smpl_npz, save_smpl_npz
+        from mvcap.fit.stage import fit_sequence, make_result
+        from mvcap.detect.keypoints import get_keypoint_set
+
+        cfg, run = self.config, self.run
+        model = self.body()
+        prior_sha = run.fingerprint("pose_prior", cfg.pose_prior)["sha256"] if cfg.pose_prior else None
+        key = key_of({"up": self.keys["triangulate"], "body": model.data.sha256, "prior": prior_sha, "refine": cfg.refine, "fit": asdict(cfg.fit)})
+        out = "smpl.npz"
+        if not self._fresh("fit", key, [out]):
+            if not tri.pelvis_valid.any():
+                seen = ", ".join(f"'{n}': {int(d.present.sum())}" for n, d in dets.items())
+                raise MvcapInputError(
+                    f"{run.path}: no frame in which at least two views see the person (frames with a person per camera: {seen}); "
+                    "nothing to fit. The detections and triangulation are kept in the run folder"
+                )
+            with run.running("fit", key, [out]) as info:
+                prior = load_pose_prior(cfg.pose_prior)
+                steps = max_evaluations(cfg.fit.iterations_3d) + (max_evaluations(cfg.fit.iterations) if cfg.refine else 0)
+                with self.progress("fitting", steps, "evaluations") as bar:
+                    params, valid, reproj = fit_sequence(model, self.inputs.rig, dets, tri, prior, cfg.fit, cfg.refine, on_step=bar.advance)
+                frame = estimate_canonical_frame(list(self.inputs.rig), tri.keypoints3d, get_keypoint_set(tri.keypoint_set))
+                result = make_result(model, params, valid, reproj, tri, fps, frame.up_axis)
+                save_smpl_npz(run.file(out), result)
+                med = float(np.nanmedian(reproj)) if np.isfinite(reproj).any() else None
+                info.update(valid=int(valid.sum()), frames=int(len(valid)), median_reproj_error_px=med, up_axis=frame.up_axis, refined=cfg.refine, body_model=model.data.name)
+            self.log(f"fit: {int(valid.sum())}/{len(valid)} frames, median reprojection error {med if med is not None else float('nan'):.2f} px, up axis {frame.up_axis}")
+        return load_smpl_npz(run.file(out))
+
+    def stage_export(self, result) -> list[str]:
+        from mvcap.export.from_result import export_bvh, export_easymocap, export_glb, export_trc, write_posed_obj
+
+        cfg, run = self.config, self.run
+        wanted = [e for e in cfg.exports if e != "npz"]
+        outputs = [EXPORT_FILES[e] for e in wanted]
+        key = key_of({"up": self.keys["fit"], "exports": wanted})
+        if not self._fresh("export", key, outputs):
+            writers = {"glb": export_glb, "trc": export_trc, "bvh": export_bvh, "easymocap": export_easymocap, "obj": write_posed_obj}
+            with run.running("export", key, outputs):
+                for e in wanted:
+                    body = self.body() if e == "obj" else self.body().data
+                    writers[e](result, body, run.file(EXPORT_FILES[e]))
+            if outputs:
+                self.log(f"export: wrote {', '.join(outputs)}")
+        return outputs
+
     # --- driver -------------------------------------------------------------------
     def run_all(self) -> dict:
         self.stage_inputs()
         table, dets = self.stage_sync_and_detect()
         summary = {"out": str(self.run.path), "cameras": self.inputs.rig.names, "frames": table.n_frames, "fps": table.fps}
         if dets and self._wanted("triangulate"):
-            summary["triangulation"] = self.stage_triangulate(dets).summary()
+            tri = self.stage_triangulate(dets)
+            summary["triangulation"] = tri.summary()
+            if self._wanted("fit"):
+                result = self.stage_fit(dets, tri, table.fps)
+                summary["fit"] = {"valid_frames": int(result.valid.sum()), "up_axis": result.up_axis, "smpl": str(self.run.file("smpl.npz"))}
+                if self._wanted("export"):
+                    summary["exports"] = [str(self.run.file(o)) for o in self.stage_export(result)]
         summary["stages"] = {n: s["status"] for n, s in self.run.manifest["stages"].items()}
         summary["warnings"] = list(self.inputs.warnings)
         return summary

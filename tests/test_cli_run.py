@@ -71,37 +71,79 @@ def test_sync_offset_option_overrides_calibration(staggered_capture, capsys):
     assert SyncTable.load(out).offsets[1] == pytest.approx(0.2)
 
 
-def test_run_records_stages_and_skips_them_on_rerun(staggered_capture, capsys):
+@pytest.fixture(scope="module")
+def keypoint_capture(tmp_path_factory):
+    """A synthetic body's true 2D keypoints in 4 views, as a --keypoints folder of CAM.npz files."""
+    from mvcap.body import BodyModel, load_body_model
+    from mvcap.calib.io import save_rig
+    from mvcap.detect.synthetic import ring_rig
+    from mvcap.fit.synthetic import make_capture
+
+    root = tmp_path_factory.mktemp("kpcap")
+    rig = ring_rig()
+    cap = make_capture(BodyModel(load_body_model()), rig, T=8, noise_px=1.0, seed=3)
+    for name, det in cap.detections.items():
+        det.save(root / "keypoints" / f"{name}.npz")
+    save_rig(rig, root / "rig.yaml")
+    return {"calib": root / "rig.yaml", "keypoints": root / "keypoints", "joints": cap.joints, "dir": root}
+
+
+def test_run_from_keypoints_writes_every_output_and_skips_on_rerun(keypoint_capture, capsys, tmp_path):
+    from mvcap.eval.metrics import evaluate_joints
+    from mvcap.export.smpl_npz import load_smpl_npz
+
+    cap = keypoint_capture
+    out = tmp_path / "run"
+    args = ["run", "--calib", cap["calib"], "--keypoints", cap["keypoints"], "--fps", "30", "-o", out]
+    code, stdout, err = run_cli([*args, "--export", "npz,glb,trc,bvh,obj,easymocap", "--json"], capsys)
+    assert code == 0, err
+    summary = json.loads(stdout)
+    assert summary["stages"] == {"inputs": "done", "detect": "done", "triangulate": "done", "fit": "done", "export": "done"}
+    for name in ("smpl.npz", "body.glb", "keypoints.trc", "body.bvh", "triangulation.npz", "sync.npz", "detections/cam01.npz"):
+        assert (out / name).is_file(), name
+    assert len(list((out / "meshes").glob("*.obj"))) == 8 and len(list((out / "smpl").glob("*.json"))) == 8
+    result = load_smpl_npz(out / "smpl.npz")
+    assert result.valid.all() and result.up_axis == "+z"
+    assert evaluate_joints(result.joints, cap["joints"])["mpjpe"] < 0.03
+    manifest = json.loads((out / "run.json").read_text())
+    assert "keypoints" in manifest["inputs"] and len(manifest["inputs"]["calibration"]["sha256"]) == 64
+    mtime = (out / "smpl.npz").stat().st_mtime_ns
+    code, _, err = run_cli([*args, "--export", "npz,glb,trc,bvh,obj,easymocap"], capsys)
+    assert code == 0 and "fit: unchanged" in err and "export: unchanged" in err
+    assert (out / "smpl.npz").stat().st_mtime_ns == mtime
+    # a run killed during export resumes there: the fit is kept
+    manifest["stages"]["export"]["status"] = "running"
+    (out / "run.json").write_text(json.dumps(manifest))
+    code, _, err = run_cli([*args, "--export", "npz,glb,trc,bvh,obj,easymocap"], capsys)
+    assert code == 0 and "fit: unchanged" in err and "export: unchanged" not in err
+    code, _, err = run_cli([*args, "--export", "npz,glb,trc,bvh,obj,easymocap", "--force"], capsys)
+    assert code == 0 and "unchanged" not in err
+
+
+def test_run_on_videos_without_a_person_exits_2_and_keeps_earlier_stages(staggered_capture, capsys):
     cap = staggered_capture
     out = cap["dir"] / "run"
-    code, stdout, err = run_cli(["run", *cap["videos"], "--calib", cap["calib"], "-o", out, "--json"], capsys)
-    assert code == 0, err
-    assert json.loads(stdout)["stages"] == {"inputs": "done", "sync": "done", "detect": "done", "triangulate": "done"}
-    manifest = json.loads((out / "run.json").read_text())
-    assert set(manifest["inputs"]) == {"calibration", "video:cam01", "video:cam02", "video:cam03", "video:cam04"}
-    assert len(manifest["inputs"]["video:cam01"]["sha256"]) == 64
-    assert [c["name"] for c in manifest["calibration"]["cameras"]] == ["cam01", "cam02", "cam03", "cam04"]
-    mtime = (out / "sync.npz").stat().st_mtime_ns
     code, _, err = run_cli(["run", *cap["videos"], "--calib", cap["calib"], "-o", out], capsys)
-    assert code == 0 and "unchanged" in err
-    assert (out / "sync.npz").stat().st_mtime_ns == mtime
-    code, _, err = run_cli(["run", *cap["videos"], "--calib", cap["calib"], "-o", out, "--force"], capsys)
-    assert code == 0 and "unchanged" not in err
-    # a run killed during triangulation resumes there: earlier stages are kept
-    manifest = json.loads((out / "run.json").read_text())
-    manifest["stages"]["triangulate"]["status"] = "running"
-    (out / "run.json").write_text(json.dumps(manifest))
+    assert code == 2 and "no frame in which at least two views see the person" in err and "Traceback" not in err
+    assert (out / "sync.npz").is_file() and (out / "detections" / "cam01.npz").is_file()
+    stages = json.loads((out / "run.json").read_text())["stages"]
+    assert stages["sync"]["status"] == "done" and stages["detect"]["status"] == "done" and "fit" not in stages
     code, _, err = run_cli(["run", *cap["videos"], "--calib", cap["calib"], "-o", out], capsys)
-    assert code == 0 and "sync: unchanged" in err and "detect: unchanged" in err and "triangulate: unchanged" not in err
-    assert json.loads((out / "run.json").read_text())["stages"]["triangulate"]["status"] == "done"
+    assert code == 2 and "sync: unchanged" in err and "detect: unchanged" in err
+
+
+def test_unknown_export_format_exits_2(staggered_capture, capsys):
+    cap = staggered_capture
+    code, _, err = run_cli(["run", *cap["videos"], "--calib", cap["calib"], "-o", cap["dir"] / "x", "--export", "npz,fbx"], capsys)
+    assert code == 2 and "fbx" in err and not (cap["dir"] / "x").exists()
 
 
 def test_changed_setting_redoes_sync(staggered_capture, capsys):
     cap = staggered_capture
-    out = cap["dir"] / "run"
-    assert run_cli(["run", *cap["videos"], "--calib", cap["calib"], "-o", out], capsys)[0] == 0
-    code, _, err = run_cli(["run", *cap["videos"], "--calib", cap["calib"], "-o", out, "--fps", "12.5"], capsys)
-    assert code == 0 and "unchanged" not in err and "12.500 fps" in err
+    out = cap["dir"] / "s.npz"
+    assert run_cli(["sync", *cap["videos"], "--calib", cap["calib"], "-o", out], capsys)[0] == 0
+    code, _, err = run_cli(["sync", *cap["videos"], "--calib", cap["calib"], "-o", out, "--fps", "12.5", "--json"], capsys)
+    assert code == 0 and SyncTable.load(out).fps == pytest.approx(12.5)
 
 
 @pytest.mark.parametrize(

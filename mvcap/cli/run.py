@@ -8,7 +8,7 @@ import typer
 
 from mvcap.cli.common import log, parse_assignments, print_json, progress
 from mvcap.detect.stage import DetectConfig
-from mvcap.pipeline import RunConfig, SyncSettings, run_pipeline
+from mvcap.pipeline import DEFAULT_EXPORTS, EXPORTS, RunConfig, SyncSettings, run_pipeline
 
 
 def run(
@@ -22,6 +22,10 @@ def run(
     mapping: list[str] = typer.Option(None, "--map", help="NAME=FILE: pair a camera with a video (or keypoint folder) explicitly. Repeatable."),
     tracking: bool = typer.Option(True, "--tracking/--no-tracking", help="Detector follows the person between frames."),
     threads: int = typer.Option(None, "--threads", help="Detector inference threads."),
+    body_model: Path = typer.Option(None, "--body-model", help="SMPL-format model file (.pkl/.npz) or folder; default $MVCAP_BODY_MODEL, else the embedded model."),
+    pose_prior: Path = typer.Option(None, "--pose-prior", help="SMPLify GMM pose prior (gmm_08.pkl); default: built-in joint limits."),
+    refine: bool = typer.Option(True, "--refine/--no-refine", help="Multi-view refinement of the body (off: fit to the triangulated keypoints only)."),
+    export: str = typer.Option(",".join(DEFAULT_EXPORTS), "--export", help=f"Comma-separated outputs: {', '.join(EXPORTS)}."),
     force: bool = typer.Option(False, "--force", help="Redo every stage even if its inputs are unchanged."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
 ) -> None:
@@ -35,6 +39,10 @@ def run(
         keypoints=keypoints,
         keypoint_set=keypoint_set,
         detect=DetectConfig(tracking=tracking, num_threads=threads),
+        body_model=body_model,
+        pose_prior=pose_prior,
+        refine=refine,
+        exports=tuple(e.strip() for e in export.split(",") if e.strip()),
         force=force,
     )
     summary = run_pipeline(config, log, progress)

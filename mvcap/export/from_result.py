@@ -25,6 +25,7 @@ from mvcap.errors import MvcapInputError
 from mvcap.export.bvh import write_bvh
 from mvcap.export.easymocap import write_easymocap
 from mvcap.export.gltf import write_glb
+from mvcap.export.obj import write_obj_sequence
 from mvcap.export.smpl_npz import SmplResult, save_smpl_npz
 from mvcap.export.trc import write_trc
 from mvcap.geometry.rotations import axis_angle_to_matrix_np
@@ -93,6 +94,25 @@ def export_easymocap(result: SmplResult, body, out_path: str | os.PathLike) -> l
     """``out_path/000000.json`` ... (EasyMocap's output/smpl layout); frames not ``valid`` are ``[]``."""
     _, joints = shaped_rest(body, result.betas)
     return write_easymocap(out_path, result.global_orient, result.body_pose, result.trans, result.betas, joints[0], valid=result.valid)
+
+
+def write_posed_obj(result: SmplResult, model, out_dir: str | os.PathLike, chunk: int = 64) -> list[Path]:
+    """``out_dir/NNNNNN.obj`` for every valid frame: the posed mesh from the body
+    model ``model`` (a :class:`mvcap.body.BodyModel`, pose blend shapes included)."""
+    import torch
+
+    paths: list[Path] = []
+    frames = np.flatnonzero(result.valid)
+    faces = model.faces.cpu().numpy()
+    for start in range(0, len(frames), chunk):
+        idx = frames[start : start + chunk]
+        f = lambda a: torch.as_tensor(np.ascontiguousarray(a[idx]), dtype=model.dtype)  # noqa: E731
+        with torch.no_grad():
+            betas = torch.as_tensor(np.repeat(result.betas[None], len(idx), 0), dtype=model.dtype)
+            verts = model(f(result.global_orient), f(result.body_pose), betas, f(result.trans)).vertices.double().numpy()
+        for i, t in enumerate(idx):
+            paths += write_obj_sequence(out_dir, verts[i : i + 1], faces, start=int(t))
+    return paths
 
 
 EXPORTERS = {"npz": export_npz, "glb": export_glb, "bvh": export_bvh, "trc": export_trc, "easymocap": export_easymocap}

@@ -1,0 +1,89 @@
+"""Body parameters of a sequence, and their initialisation from 3D keypoints.
+
+Axis-angle in radians, metres, world frame. SMPL's rest pose faces +z with +y
+up and the body's left at +x; ``global_orient`` rotates that frame into the
+world about the root joint, and the root joint ends at ``J_0(β) + transl``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from mvcap.detect.keypoints import KeypointSet
+from mvcap.geometry.rotations import matrix_to_axis_angle_np
+
+
+@dataclass(frozen=True)
+class BodyParams:
+    """SMPL parameters of one subject over T frames.
+
+    global_orient: (T, 3) axis-angle, world frame. body_pose: (T, 23, 3) axis-angle, local.
+    betas: (n,) one shape for the subject. transl: (T, 3) metres.
+    """
+
+    global_orient: np.ndarray
+    body_pose: np.ndarray
+    betas: np.ndarray
+    transl: np.ndarray
+
+    @property
+    def n_frames(self) -> int:
+        return int(self.global_orient.shape[0])
+
+    @property
+    def poses(self) -> np.ndarray:
+        """(T, 72) axis-angle, global orientation first (the AMASS layout)."""
+        return np.concatenate([self.global_orient, self.body_pose.reshape(self.n_frames, -1)], axis=1)
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    n = np.linalg.norm(v, axis=-1, keepdims=True)
+    return v / np.where(n > 1e-9, n, 1.0)
+
+
+def _midpoint(kp: np.ndarray, kset: KeypointSet, a: str, b: str) -> np.ndarray:
+    return 0.5 * (kp[:, kset.index(a), :3] + kp[:, kset.index(b), :3])
+
+
+def orientation_from_keypoints(keypoints3d: np.ndarray, kset: KeypointSet) -> np.ndarray:
+    """(T, K, 4) keypoints -> (T, 3, 3) body orientation (columns: left, up, forward).
+
+    left = right hip -> left hip; up = hips' midpoint -> shoulders' midpoint,
+    made orthogonal to left; forward = left x up. Frames whose hips or
+    shoulders are missing (NaN) give NaN.
+    """
+    left = _unit(keypoints3d[:, kset.index("left_hip"), :3] - keypoints3d[:, kset.index("right_hip"), :3])
+    up = _midpoint(keypoints3d, kset, "left_shoulder", "right_shoulder") - _midpoint(keypoints3d, kset, "left_hip", "right_hip")
+    up = _unit(up - (up * left).sum(-1, keepdims=True) * left)
+    fwd = np.cross(left, up)
+    return np.stack([left, up, fwd], axis=-1)
+
+
+def init_from_keypoints3d(keypoints3d: np.ndarray, kset: KeypointSet, root_rest: np.ndarray, n_betas: int) -> tuple[BodyParams, np.ndarray]:
+    """A starting point for the refinement from triangulated keypoints.
+
+    keypoints3d: (T, K, 4) metres + quality (NaN where missing).
+    root_rest: (3,) the model's rest root joint J_0 for the mean shape.
+    Returns (params, ok (T,) bool); frames without hips and shoulders are filled
+    from the nearest good frame (they stay flagged as not ok).
+    """
+    T = keypoints3d.shape[0]
+    R = orientation_from_keypoints(keypoints3d, kset)
+    pelvis = _midpoint(keypoints3d, kset, "left_hip", "right_hip")
+    ok = np.isfinite(R).all(axis=(1, 2)) & np.isfinite(pelvis).all(axis=1)
+    if not ok.any():
+        R = np.broadcast_to(np.eye(3), (T, 3, 3)).copy()
+        pelvis = np.zeros((T, 3))
+    else:
+        good = np.flatnonzero(ok)
+        nearest = good[np.abs(np.arange(T)[:, None] - good[None]).argmin(axis=1)]
+        R, pelvis = R[nearest], pelvis[nearest]
+    params = BodyParams(
+        global_orient=matrix_to_axis_angle_np(R),
+        body_pose=np.zeros((T, 23, 3)),
+        betas=np.zeros(n_betas),
+        transl=pelvis - root_rest,
+    )
+    return params, ok

@@ -1,0 +1,97 @@
+"""The fit stage: from detections and triangulation to one SMPL result.
+
+Starting point: the body placed on the triangulated keypoints (orientation
+from hips and shoulders, translation from the pelvis). Then the multi-view
+refinement of :mod:`mvcap.fit.refine` (or, with ``refine=False``, only its
+first stage, the fit to the triangulated keypoints). Frames seen by fewer than
+two views are flagged invalid, never invented.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import torch
+
+from mvcap.body.model import BodyModel
+from mvcap.calib.camera import Rig
+from mvcap.detect.keypoints import get_keypoint_set
+from mvcap.detect.store import Detections
+from mvcap.export.smpl_npz import SmplResult
+from mvcap.fit.params import BodyParams, init_from_keypoints3d
+from mvcap.fit.refine import RefineConfig, refine
+from mvcap.geometry.triangulation import Triangulation
+
+N_BETAS = 10
+
+
+def stack_keypoints(rig: Rig, detections: dict[str, Detections]) -> np.ndarray:
+    """(T, V, K, 3) pixels + confidence in rig order; confidence 0 where no person."""
+    kp = np.stack([detections[n].keypoints for n in rig.names], axis=1).astype(np.float64)
+    present = np.stack([detections[n].present for n in rig.names], axis=1)
+    kp[..., 2] = np.where(present[..., None], kp[..., 2], 0.0)
+    return kp
+
+
+def fit_sequence(
+    model: BodyModel,
+    rig: Rig,
+    detections: dict[str, Detections],
+    tri: Triangulation,
+    pose_prior: torch.nn.Module,
+    config: RefineConfig = RefineConfig(),
+    refine_2d: bool = True,
+    on_step=None,
+) -> tuple[BodyParams, np.ndarray, np.ndarray]:
+    """Fit one body to the whole sequence.
+
+    on_step: called with 1 after every optimiser iteration (for progress).
+    Returns (params, valid (T,) bool, reproj_error_px (T, V)).
+    """
+    kset = get_keypoint_set(tri.keypoint_set)
+    kp2d = stack_keypoints(rig, detections)
+    root_rest = model.rest_joints(torch.zeros(1, N_BETAS))[0, 0].double().numpy()
+    init, ok = init_from_keypoints3d(tri.keypoints3d, kset, root_rest, N_BETAS)
+    cfg = config if refine_2d else replace(config, iterations=0)
+    params, quality = refine(model, rig, kp2d, kset, init, pose_prior, tri.keypoints3d, cfg, on_step)
+    valid = quality.valid & ok & tri.pelvis_valid
+    return params, valid, np.where(valid[:, None], quality.reproj_error_px, np.nan)
+
+
+def make_result(
+    model: BodyModel,
+    params: BodyParams,
+    valid: np.ndarray,
+    reproj_error_px: np.ndarray,
+    tri: Triangulation,
+    fps: float,
+    up_axis: str,
+) -> SmplResult:
+    """Everything smpl.npz holds; invalid frames get NaN joints and keypoints."""
+    T = params.n_frames
+    f = lambda a: torch.as_tensor(np.asarray(a), dtype=model.dtype)  # noqa: E731
+    with torch.no_grad():
+        betas = f(np.repeat(params.betas[None], T, 0))
+        out = model(f(params.global_orient), f(params.body_pose), betas, f(params.transl), keypoint_set=tri.keypoint_set)
+    nan = np.where(valid[:, None, None], 1.0, np.nan)
+    kset = get_keypoint_set(tri.keypoint_set)
+    return SmplResult(
+        poses=params.poses,
+        trans=params.transl,
+        betas=params.betas,
+        joints=out.joints.double().numpy() * nan,
+        model_keypoints=out.keypoints.double().numpy() * nan,
+        keypoints3d=tri.keypoints3d,
+        keypoint_set=kset.name,
+        keypoint_names=np.array(kset.names),
+        camera_names=np.array(tri.camera_names),
+        frame_times=tri.frame_times,
+        valid=valid,
+        reproj_error_px=reproj_error_px,
+        mocap_framerate=float(fps),
+        body_model=model.data.name,
+        body_model_sha256=model.data.sha256,
+        gender=model.data.gender,
+        up_axis=up_axis,
+    )

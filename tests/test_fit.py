@@ -1,0 +1,71 @@
+"""Refinement on synthetic captures with known ground truth (4 views, 2D from the true keypoints)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from mvcap.body import BodyModel, load_body_model
+from mvcap.body.priors import load_pose_prior
+from mvcap.detect.synthetic import ring_rig
+from mvcap.eval.metrics import evaluate_joints
+from mvcap.fit.stage import fit_sequence, make_result
+from mvcap.fit.synthetic import make_capture
+from mvcap.geometry.triangulation import triangulate_sequence
+
+
+@pytest.fixture(scope="module")
+def model():
+    return BodyModel(load_body_model())
+
+
+def _fit(model, capture, refine_2d=True):
+    rig = ring_rig()
+    tri = triangulate_sequence(rig, capture.detections)
+    params, valid, reproj = fit_sequence(model, rig, capture.detections, tri, load_pose_prior(), refine_2d=refine_2d)
+    res = make_result(model, params, valid, reproj, tri, 30.0, "+z")
+    return res, evaluate_joints(res.joints, capture.joints)
+
+
+@pytest.mark.slow
+def test_noise_free_2d_converges_to_the_truth(model):
+    cap = make_capture(model, ring_rig(), T=16)
+    res, m = _fit(model, cap)
+    assert res.valid.all()
+    assert m["mpjpe"] < 0.005 and m["pa_mpjpe"] < 0.005, (m["mpjpe"], m["pa_mpjpe"])
+    assert np.nanmedian(res.reproj_error_px) < 1.0
+
+
+@pytest.mark.slow
+def test_realistic_noise_stays_within_targets(model):
+    cap = make_capture(model, ring_rig(), T=16, noise_px=3.0, miss_rate=0.05, swap_rate=0.01, seed=1)
+    res, m = _fit(model, cap)
+    assert m["mpjpe"] < 0.025 and m["pa_mpjpe"] < 0.018, (m["mpjpe"], m["pa_mpjpe"])
+
+
+def test_frames_without_two_views_are_flagged_not_invented(model):
+    cap = make_capture(model, ring_rig(), T=6, seed=2)
+    dets = dict(cap.detections)
+    names = list(dets)
+    for n in names[1:]:  # frame 3 seen by one view only
+        d = dets[n]
+        kp = d.keypoints.copy()
+        kp[3, :, 2] = 0
+        present = d.present.copy()
+        present[3] = False
+        dets[n] = type(d)(d.camera, kp, d.box, present, d.keypoint_set, d.times)
+    rig = ring_rig()
+    tri = triangulate_sequence(rig, dets)
+    params, valid, reproj = fit_sequence(model, rig, dets, tri, load_pose_prior(), refine_2d=False)
+    assert not valid[3] and valid[[0, 1, 2, 4, 5]].all()
+    res = make_result(model, params, valid, reproj, tri, 30.0, "+z")
+    assert np.isnan(res.joints[3]).all() and np.isnan(res.reproj_error_px[3]).all()
+
+
+def test_geman_mcclure_is_bounded_and_quadratic_near_zero():
+    from mvcap.fit.refine import geman_mcclure
+
+    sq = torch.tensor([0.0, 1e-4, 1e6])
+    out = geman_mcclure(sq, 10.0)
+    assert out[0] == 0 and out[1] == pytest.approx(1e-4, rel=1e-3) and out[2] < 100.0
