@@ -29,6 +29,7 @@ from mvcap.calib.camera import Rig
 from mvcap.detect.stage import DetectConfig
 from mvcap.detect.store import DETECTIONS_DIR, Detections, load_detections, save_detections
 from mvcap.errors import MvcapInputError
+from mvcap.fit.filters import FILTERS
 from mvcap.fit.refine import RefineConfig, max_evaluations
 from mvcap.geometry.triangulation import Triangulation, TriangulationConfig, triangulate_sequence
 from mvcap.io.rundir import RunDir, key_of
@@ -84,6 +85,7 @@ class RunConfig:
     pose_prior: Path | None = None
     refine: bool = True
     fit: RefineConfig = RefineConfig()
+    filter: str = "none"
     exports: tuple[str, ...] = DEFAULT_EXPORTS
     force: bool = False
     until: str | None = None
@@ -99,6 +101,7 @@ class RunConfig:
             "body_model": str(self.body_model) if self.body_model else None,
             "pose_prior": str(self.pose_prior) if self.pose_prior else None,
             "refine": self.refine,
+            "filter": self.filter,
             "fit": asdict(self.fit),
             "exports": list(self.exports),
         }
@@ -212,6 +215,8 @@ class Pipeline:
     def __init__(self, config: RunConfig, log: Log = print, progress: Progress = _no_progress) -> None:
         if config.until is not None and config.until not in STAGES:
             raise MvcapInputError(f"unknown stage '{config.until}' (expected one of {', '.join(STAGES)})")
+        if config.filter not in FILTERS:
+            raise MvcapInputError(f"--filter {config.filter}: expected one of {', '.join(FILTERS)}")
         unknown = sorted(set(config.exports) - set(EXPORTS))
         if unknown:
             raise MvcapInputError(f"--export {','.join(unknown)}: unknown format (expected a comma-separated list of {', '.join(EXPORTS)})")
@@ -335,7 +340,7 @@ class Pipeline:
         cfg, run = self.config, self.run
         model = self.body()
         prior_sha = run.fingerprint("pose_prior", cfg.pose_prior)["sha256"] if cfg.pose_prior else None
-        key = key_of({"up": self.keys["triangulate"], "body": model.data.sha256, "prior": prior_sha, "refine": cfg.refine, "fit": asdict(cfg.fit)})
+        key = key_of({"up": self.keys["triangulate"], "body": model.data.sha256, "prior": prior_sha, "refine": cfg.refine, "fit": asdict(cfg.fit), "filter": cfg.filter})
         out = "smpl.npz"
         if not self._fresh("fit", key, [out]):
             if not tri.pelvis_valid.any():
@@ -348,12 +353,17 @@ class Pipeline:
                 prior = load_pose_prior(cfg.pose_prior)
                 steps = max_evaluations(cfg.fit.iterations_3d) + (max_evaluations(cfg.fit.iterations) if cfg.refine else 0)
                 with self.progress("fitting", steps, "evaluations") as bar:
-                    params, valid, reproj = fit_sequence(model, self.inputs.rig, dets, tri, prior, cfg.fit, cfg.refine, on_step=bar.advance)
+                    params, valid, reproj, jit = fit_sequence(
+                        model, self.inputs.rig, dets, tri, prior, cfg.fit, cfg.refine, on_step=bar.advance, filter_method=cfg.filter, fps=fps
+                    )
                 frame = estimate_canonical_frame(list(self.inputs.rig), tri.keypoints3d, get_keypoint_set(tri.keypoint_set))
                 result = make_result(model, params, valid, reproj, tri, fps, frame.up_axis)
                 save_smpl_npz(run.file(out), result)
                 med = float(np.nanmedian(reproj)) if np.isfinite(reproj).any() else None
-                info.update(valid=int(valid.sum()), frames=int(len(valid)), median_reproj_error_px=med, up_axis=frame.up_axis, refined=cfg.refine, body_model=model.data.name)
+                info.update(
+                    valid=int(valid.sum()), frames=int(len(valid)), median_reproj_error_px=med, up_axis=frame.up_axis,
+                    refined=cfg.refine, filter=cfg.filter, jitter_m_s2=jit, body_model=model.data.name,
+                )
             self.log(f"fit: {int(valid.sum())}/{len(valid)} frames, median reprojection error {med if med is not None else float('nan'):.2f} px, up axis {frame.up_axis}")
         return load_smpl_npz(run.file(out))
 

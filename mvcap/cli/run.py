@@ -25,6 +25,7 @@ def run(
     body_model: Path = typer.Option(None, "--body-model", help="SMPL-format model file (.pkl/.npz) or folder; default $MVCAP_BODY_MODEL, else the embedded model."),
     pose_prior: Path = typer.Option(None, "--pose-prior", help="SMPLify GMM pose prior (gmm_08.pkl); default: built-in joint limits."),
     refine: bool = typer.Option(True, "--refine/--no-refine", help="Multi-view refinement of the body (off: fit to the triangulated keypoints only)."),
+    filter_: str = typer.Option("none", "--filter", help="Temporal filter of the fitted body: none, butterworth (6 Hz, zero-phase) or one-euro."),
     export: str = typer.Option(",".join(DEFAULT_EXPORTS), "--export", help=f"Comma-separated outputs: {', '.join(EXPORTS)}."),
     force: bool = typer.Option(False, "--force", help="Redo every stage even if its inputs are unchanged."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
@@ -42,6 +43,7 @@ def run(
         body_model=body_model,
         pose_prior=pose_prior,
         refine=refine,
+        filter=filter_,
         exports=tuple(e.strip() for e in export.split(",") if e.strip()),
         force=force,
     )

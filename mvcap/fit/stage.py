@@ -16,9 +16,10 @@ import torch
 
 from mvcap.body.model import BodyModel
 from mvcap.calib.camera import Rig
-from mvcap.detect.keypoints import get_keypoint_set
+from mvcap.detect.keypoints import SMPL24, get_keypoint_set
 from mvcap.detect.store import Detections
 from mvcap.export.smpl_npz import SmplResult
+from mvcap.fit.filters import jitter, smooth_params
 from mvcap.fit.params import BodyParams, init_from_keypoints3d
 from mvcap.fit.refine import RefineConfig, refine
 from mvcap.geometry.triangulation import Triangulation
@@ -43,11 +44,14 @@ def fit_sequence(
     config: RefineConfig = RefineConfig(),
     refine_2d: bool = True,
     on_step=None,
-) -> tuple[BodyParams, np.ndarray, np.ndarray]:
+    filter_method: str = "none",
+    fps: float = 30.0,
+) -> tuple[BodyParams, np.ndarray, np.ndarray, dict]:
     """Fit one body to the whole sequence.
 
-    on_step: called with 1 after every optimiser iteration (for progress).
-    Returns (params, valid (T,) bool, reproj_error_px (T, V)).
+    on_step: called with 1 after every loss evaluation (for progress).
+    filter_method: temporal filter of the fitted body (see :mod:`mvcap.fit.filters`); fps: the true frame rate.
+    Returns (params, valid (T,) bool, reproj_error_px (T, V), jitter {"fit", "filtered"} in m/s²).
     """
     kset = get_keypoint_set(tri.keypoint_set)
     kp2d = stack_keypoints(rig, detections)
@@ -56,7 +60,31 @@ def fit_sequence(
     cfg = config if refine_2d else replace(config, iterations=0)
     params, quality = refine(model, rig, kp2d, kset, init, pose_prior, tri.keypoints3d, cfg, on_step)
     valid = quality.valid & ok & tri.pelvis_valid
-    return params, valid, np.where(valid[:, None], quality.reproj_error_px, np.nan)
+    reproj = np.where(valid[:, None], quality.reproj_error_px, np.nan)
+    jit = {"fit": jitter(body_joints(model, params) * np.where(valid[:, None, None], 1, np.nan), fps)}
+    if filter_method != "none":
+        params = smooth_params(params, fps, filter_method, valid)
+        jit["filtered"] = jitter(body_joints(model, params) * np.where(valid[:, None, None], 1, np.nan), fps)
+        with torch.no_grad():  # the reprojection error of what is reported
+            out = model.keypoints(*_tensors(model, params), kset)
+        uv = np.stack([cam.project(out.double().numpy()) for cam in rig], 1)  # (T, V, K, 2)
+        err = np.linalg.norm(uv - kp2d[..., :2], axis=-1)
+        seen = kp2d[..., 2] >= config.min_confidence
+        with np.errstate(all="ignore"):
+            reproj = np.where(valid[:, None] & seen.any(-1), np.nanmedian(np.where(seen, err, np.nan), axis=-1), np.nan)
+    return params, valid, reproj, jit
+
+
+def _tensors(model: BodyModel, params: BodyParams):
+    f = lambda a: torch.as_tensor(np.ascontiguousarray(a), dtype=model.dtype)  # noqa: E731
+    T = params.n_frames
+    return f(params.global_orient), f(params.body_pose), f(np.repeat(params.betas[None], T, 0)), f(params.transl)
+
+
+def body_joints(model: BodyModel, params: BodyParams) -> np.ndarray:
+    """(T, 24, 3) SMPL joints of ``params``, metres."""
+    with torch.no_grad():
+        return model.keypoints(*_tensors(model, params), SMPL24).double().numpy()
 
 
 def make_result(
@@ -69,11 +97,8 @@ def make_result(
     up_axis: str,
 ) -> SmplResult:
     """Everything smpl.npz holds; invalid frames get NaN joints and keypoints."""
-    T = params.n_frames
-    f = lambda a: torch.as_tensor(np.asarray(a), dtype=model.dtype)  # noqa: E731
     with torch.no_grad():
-        betas = f(np.repeat(params.betas[None], T, 0))
-        out = model(f(params.global_orient), f(params.body_pose), betas, f(params.transl), keypoint_set=tri.keypoint_set)
+        out = model(*_tensors(model, params), keypoint_set=tri.keypoint_set)
     nan = np.where(valid[:, None, None], 1.0, np.nan)
     kset = get_keypoint_set(tri.keypoint_set)
     return SmplResult(
