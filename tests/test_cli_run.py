@@ -212,3 +212,29 @@ def test_sync_auto_on_the_sample_reports_offsets_confidence_and_plot(tmp_path, c
     # the saved table carries the corrected offsets
     table = SyncTable.load(out)
     assert table.offsets[1] == pytest.approx(0.12 + auto["cam02"]["offset_s"])
+
+
+def test_export_command_rewrites_from_a_finished_run_and_refuses_unfinished(keypoint_capture, capsys, tmp_path):
+    import trimesh
+
+    cap = keypoint_capture
+    out = tmp_path / "run"
+    assert run_cli(["run", "--calib", cap["calib"], "--keypoints", cap["keypoints"], "--fps", "30", "-o", out, "--export", "npz"], capsys)[0] == 0
+    assert not (out / "body.glb").exists()
+    code, stdout, err = run_cli(["export", out, "--format", "glb,trc", "--json"], capsys)
+    assert code == 0, err
+    assert json.loads(stdout)["written"] == [str(out / "body.glb"), str(out / "keypoints.trc")]
+    scene = trimesh.load(out / "body.glb")
+    assert sum(len(g.vertices) for g in scene.geometry.values()) > 1000
+    code, _, err = run_cli(["export", out, "--format", "bvh", "-o", tmp_path / "other.bvh"], capsys)
+    assert code == 0 and (tmp_path / "other.bvh").read_text().startswith("HIERARCHY")
+    # an unfinished run: clear message naming the stage, nothing written
+    manifest = json.loads((out / "run.json").read_text())
+    del manifest["stages"]["fit"]
+    (out / "run.json").write_text(json.dumps(manifest))
+    before = sorted(p.name for p in out.iterdir())
+    code, _, err = run_cli(["export", out, "--format", "bvh"], capsys)
+    assert code == 2 and "stage 'fit' is missing" in err
+    assert sorted(p.name for p in out.iterdir()) == before
+    code, _, err = run_cli(["export", tmp_path / "nothing", "--format", "glb"], capsys)
+    assert code == 2 and "not an mvcap run folder" in err

@@ -33,6 +33,7 @@ _COMMANDS = [
     ("mvcap.cli.models", "app", "group", "models"),
     ("mvcap.cli.detect", "detect", "command", "detect"),
     ("mvcap.cli.body", "app", "group", "body"),
+    ("mvcap.cli.export", "export", "command", "export"),
 ]
 
 

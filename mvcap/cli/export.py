@@ -1,0 +1,54 @@
+"""``mvcap export``: write an export format again from a finished run directory."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from mvcap.cli.common import log, print_json
+from mvcap.errors import MvcapInputError
+
+
+def export(
+    run: Path = typer.Argument(..., help="A finished run directory (from 'mvcap run')."),
+    format_: str = typer.Option(..., "--format", "-f", help="npz, glb, trc, bvh, obj or easymocap (comma-separated for several)."),
+    out: Path = typer.Option(None, "-o", "--out", help="Output path (one format only; default: the usual name inside RUN)."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
+) -> None:
+    """Re-export the fitted body of RUN (smpl.npz + the body model recorded in run.json)."""
+    from mvcap.body import BodyModel, load_body_model
+    from mvcap.export.from_result import EXPORTERS, write_posed_obj
+    from mvcap.export.smpl_npz import load_smpl_npz
+    from mvcap.io.rundir import MANIFEST, RunDir
+    from mvcap.pipeline import EXPORT_FILES, EXPORTS
+
+    formats = [f.strip() for f in format_.split(",") if f.strip()]
+    unknown = [f for f in formats if f not in EXPORTS]
+    if unknown or not formats:
+        raise MvcapInputError(f"--format {format_}: expected one or more of {', '.join(EXPORTS)}")
+    if out is not None and len(formats) > 1:
+        raise MvcapInputError("-o names one output; give one --format with it")
+    if not (run / MANIFEST).is_file():
+        raise MvcapInputError(f"{run}: not an mvcap run folder (no {MANIFEST}); expected the -o folder of 'mvcap run'")
+    rd = RunDir.open(run)
+    rd.require("fit")
+    result = load_smpl_npz(rd.file("smpl.npz"))
+    model_path = rd.manifest.get("settings", {}).get("body_model")
+    data = load_body_model(model_path)
+    if result.body_model_sha256 and data.sha256 != result.body_model_sha256:
+        raise MvcapInputError(
+            f"{rd.file('smpl.npz')}: was fitted with body model '{result.body_model}' (sha256 {result.body_model_sha256[:12]}…) "
+            f"but {data.source or 'the model found now'} has sha256 {data.sha256[:12]}…; set --body-model/MVCAP_BODY_MODEL to the original model"
+        )
+    written = []
+    for f in formats:
+        target = out if out is not None else rd.file(EXPORT_FILES[f])
+        if f == "obj":
+            write_posed_obj(result, BodyModel(data), target)
+        else:
+            EXPORTERS[f](result, data, target)
+        written.append(str(target))
+        log(f"export: wrote {target}")
+    if as_json:
+        print_json({"run": str(run), "written": written})
