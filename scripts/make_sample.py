@@ -18,22 +18,13 @@ import numpy as np
 
 from mvcap.calib.camera import Camera, Rig
 from mvcap.calib.io import save_rig
+from mvcap.calib.synthetic import look_at
 from mvcap.io.video import write_video
 
 FPS = 25.0
 SECONDS = 3.0
 SIZE = (480, 272)
 OFFSETS = (0.0, 0.12, -0.08, 0.2)  # seconds each camera's clock lags the common clock
-
-
-def look_at(center, target, up=(0.0, 0.0, 1.0)):
-    z = np.asarray(target, float) - center
-    z /= np.linalg.norm(z)
-    x = np.cross(z, up)
-    x /= np.linalg.norm(x)
-    y = np.cross(z, x)
-    R = np.stack([x, y, z])
-    return R, -R @ center
 
 
 def make_rig() -> Rig:

@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from mvcap.calib.camera import Camera, Rig
+from mvcap.calib.synthetic import look_at
 
 REPO = Path(__file__).resolve().parents[1]
 EXAMPLES = REPO / "calib" / "examples"
@@ -21,18 +22,6 @@ EXAMPLE_FILES = {
 }
 
 
-def look_at(centre, target=(0.0, 0.0, 1.0), up=(0.0, 0.0, 1.0)) -> tuple[np.ndarray, np.ndarray]:
-    """World->camera (R, t) of a camera at ``centre`` looking at ``target`` (world +z up)."""
-    c, tg, up = (np.asarray(v, dtype=np.float64) for v in (centre, target, up))
-    z = tg - c
-    z /= np.linalg.norm(z)
-    x = np.cross(z, up)
-    x /= np.linalg.norm(x)
-    y = np.cross(z, x)
-    R = np.stack([x, y, z])
-    return R, -R @ c
-
-
 def example_rig(time_offsets: bool = True) -> Rig:
     """4 cameras on a 3.5 m circle at 1.6-2.4 m height, 1920x1080, mild distortion."""
     cams = []
@@ -44,7 +33,7 @@ def example_rig(time_offsets: bool = True) -> Rig:
     ]
     for i, (deg, height, fx, fy, cx, cy, dist) in enumerate(specs):
         a = np.deg2rad(deg)
-        R, t = look_at([3.5 * np.cos(a), 3.5 * np.sin(a), height])
+        R, t = look_at([3.5 * np.cos(a), 3.5 * np.sin(a), height], [0.0, 0.0, 1.0])
         cams.append(
             Camera(
                 name=f"cam{i + 1:02d}",

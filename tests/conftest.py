@@ -8,18 +8,8 @@ import numpy as np
 import pytest
 
 from mvcap.calib.camera import Camera, Rig
+from mvcap.calib.synthetic import look_at
 from mvcap.io.video import write_video
-
-
-def look_at(center: np.ndarray, target: np.ndarray, up: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """World->camera R, t for a camera at ``center`` looking at ``target`` (OpenCV axes)."""
-    z = target - center
-    z = z / np.linalg.norm(z)
-    x = np.cross(z, up)
-    x = x / np.linalg.norm(x)
-    y = np.cross(z, x)
-    R = np.stack([x, y, z])
-    return R, -R @ center
 
 
 def circle_rig(n: int = 4, radius: float = 3.0, height: float = 1.5, size=(64, 48), f: float = 60.0) -> Rig:
