@@ -257,7 +257,7 @@ def test_qualisys_portrait_camera_sees_the_turned_image(tmp_path, degrees):
     sensor = rig[0]
     W, H = sensor.size
     assert turned.size == ((H, W) if degrees != 180 else (W, H))
-    R, t = look_at([3.5, 0, 1.8])
+    R, t = look_at([3.5, 0, 1.8], [0.0, 0.0, 1.0])
     X = np.random.default_rng(1).uniform([-0.8, -0.8, 0.2], [0.8, 0.8, 2.0], (50, 3))
     u, v = sensor.project(X).T
     expect = {90: (H - 1 - v, u), 180: (W - 1 - u, H - 1 - v), 270: (v, W - 1 - u)}[degrees]
