@@ -1,1 +1,26 @@
-"""mvcap.estimator"""
+"""mvcap.estimator: learnable volumetric aggregation (Shin & Halilaj) for multi-view SMPL.
+
+- :mod:`~mvcap.estimator.config`: :class:`EstimatorConfig`, the one frozen config.
+- :mod:`~mvcap.estimator.cameras`: :class:`CameraBatch` (B x V cameras as tensors) and the
+  intrinsics of crops and resizes (:func:`crop_intrinsics`, :func:`crop_affine`).
+- :mod:`~mvcap.estimator.canonical`: "up" from the rig and the person (:func:`estimate_canonical_frame`).
+- :mod:`~mvcap.estimator.heatmaps`: person crops and keypoint heatmaps (:func:`heatmap_inputs`).
+- :mod:`~mvcap.estimator.volume`: the cuboid, :func:`back_project` and :func:`aggregate`.
+- :mod:`~mvcap.estimator.encoders`, :mod:`~mvcap.estimator.regressor`, :mod:`~mvcap.estimator.network`:
+  e2D (heatmap CNN / ResNet-50), e3D, the iterative regressor and :class:`VolumetricEstimator`.
+- :mod:`~mvcap.estimator.losses`: L3D, L2D, LΘ and the priors.
+- :mod:`~mvcap.estimator.synthetic`, :mod:`~mvcap.estimator.train`: synthetic data and training.
+"""
+
+from mvcap.estimator.cameras import CameraBatch, crop_affine, crop_intrinsics, resize_intrinsics
+from mvcap.estimator.canonical import CanonicalFrame, estimate_canonical_frame
+from mvcap.estimator.config import EstimatorConfig
+from mvcap.estimator.heatmaps import heatmap_inputs, person_boxes, render_heatmaps
+from mvcap.estimator.network import EstimatorOutput, VolumetricEstimator
+from mvcap.estimator.volume import aggregate, back_project, cuboid_points
+
+__all__ = [
+    "CameraBatch", "CanonicalFrame", "EstimatorConfig", "EstimatorOutput", "VolumetricEstimator",
+    "aggregate", "back_project", "crop_affine", "crop_intrinsics", "cuboid_points", "estimate_canonical_frame",
+    "heatmap_inputs", "person_boxes", "render_heatmaps", "resize_intrinsics",
+]

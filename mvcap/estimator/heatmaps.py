@@ -1,0 +1,103 @@
+"""Keypoint heatmaps: the e2D input of the default "heatmaps" mode.
+
+The detector's 2D keypoints and confidences become one Gaussian per keypoint,
+scaled by its confidence, in a square crop around the person. The crop's
+camera is the image camera with K updated for the crop (see
+:mod:`mvcap.estimator.cameras`), so the network never needs the image.
+"""
+
+from __future__ import annotations
+
+import torch
+
+from mvcap.errors import check_shape
+from mvcap.estimator.cameras import CameraBatch, crop_affine
+
+
+def person_boxes(
+    keypoints: torch.Tensor,
+    image_size: torch.Tensor | tuple[int, int] | None = None,
+    scale: float = 1.25,
+    min_side_px: float = 32.0,
+    min_confidence: float = 0.1,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Square crop boxes around the person's 2D keypoints.
+
+    keypoints: (..., J, 3) float; u, v in image pixels, confidence in [0, 1]
+        (NaN or confidence < ``min_confidence`` = not seen).
+    image_size: (w, h) or (..., 2), used for views without keypoints (the box is
+        then the centred square of side max(w, h)); None gives a unit box there.
+    Returns boxes (..., 4) (u0, v0, u1, v1) edges in pixels, square, side =
+    ``scale`` x the larger side of the keypoints' bounding box (at least
+    ``min_side_px``), and present (...,) bool: at least two keypoints seen.
+    """
+    check_shape("keypoints", keypoints, (..., None, 3))
+    uv, conf = keypoints[..., :2], keypoints[..., 2]
+    seen = torch.isfinite(uv).all(-1) & torch.isfinite(conf) & (conf >= min_confidence)
+    big = torch.finfo(keypoints.dtype).max
+    lo = torch.where(seen[..., None], uv, torch.full_like(uv, big)).amin(-2)
+    hi = torch.where(seen[..., None], uv, torch.full_like(uv, -big)).amax(-2)
+    present = seen.sum(-1) >= 2
+    centre = (lo + hi) / 2
+    side = ((hi - lo).amax(-1) * scale).clamp_min(min_side_px)
+    if image_size is not None:
+        size = torch.as_tensor(image_size, dtype=keypoints.dtype, device=keypoints.device).expand(*present.shape, 2)
+        fallback_centre = (size - 1) / 2
+        fallback_side = size.amax(-1)
+    else:
+        fallback_centre = torch.zeros_like(centre)
+        fallback_side = torch.ones_like(side)
+    centre = torch.where(present[..., None], centre, fallback_centre)
+    side = torch.where(present, side, fallback_side)
+    half = side[..., None] / 2
+    return torch.cat([centre - half, centre + half], -1), present
+
+
+def render_heatmaps(keypoints: torch.Tensor, boxes: torch.Tensor, size: int = 64, sigma_px: float = 2.0) -> torch.Tensor:
+    """One Gaussian per keypoint, scaled by its confidence, in each crop.
+
+    keypoints: (..., J, 3) u, v image pixels + confidence in [0, 1] (NaN = not seen).
+    boxes: (..., 4) (u0, v0, u1, v1) crop edges in image pixels.
+    size: side of the square output, pixels; sigma_px: Gaussian sigma in output pixels.
+    Returns (..., J, size, size) float, peak value = confidence at the keypoint's
+    crop position (pixel centres at integer coordinates).
+    """
+    check_shape("keypoints", keypoints, (..., None, 3))
+    check_shape("boxes", boxes, (*keypoints.shape[:-2], 4))
+    A = crop_affine(boxes, (size, size)).to(keypoints.dtype)  # (..., 3, 3)
+    u = A[..., 0:1, 0] * keypoints[..., 0] + A[..., 0:1, 2]  # (..., J)
+    v = A[..., 1:2, 1] * keypoints[..., 1] + A[..., 1:2, 2]
+    conf = keypoints[..., 2]
+    ok = torch.isfinite(u) & torch.isfinite(v) & torch.isfinite(conf)
+    conf = torch.where(ok, conf.clamp(0.0, 1.0), torch.zeros_like(conf))
+    u = torch.where(ok, u, torch.full_like(u, -1e4))
+    v = torch.where(ok, v, torch.full_like(v, -1e4))
+    grid = torch.arange(size, dtype=keypoints.dtype, device=keypoints.device)
+    gx = torch.exp(-((grid - u[..., None]) ** 2) / (2 * sigma_px**2))  # (..., J, S)
+    gy = torch.exp(-((grid - v[..., None]) ** 2) / (2 * sigma_px**2))
+    return conf[..., None, None] * gy[..., :, None] * gx[..., None, :]
+
+
+def heatmap_inputs(
+    keypoints: torch.Tensor,
+    cameras: CameraBatch,
+    image_size: torch.Tensor | tuple[int, int],
+    size: int = 64,
+    sigma_px: float = 2.0,
+    scale: float = 1.25,
+    min_side_px: float = 32.0,
+    min_confidence: float = 0.1,
+) -> tuple[torch.Tensor, CameraBatch, torch.Tensor]:
+    """Detections -> the heatmap network's inputs.
+
+    keypoints: (B, V, J, 3) u, v image pixels + confidence (NaN = not seen).
+    cameras: the B x V image cameras (K in image pixels).
+    image_size: (w, h) or (B, V, 2) image sizes in pixels.
+    Returns heatmaps (B, V, J, size, size), the crops' cameras (K in heatmap
+    pixels) and present (B, V) bool (views where the person was detected).
+    """
+    check_shape("keypoints", keypoints, (cameras.batch_size, cameras.num_views, None, 3))
+    kp = keypoints.to(cameras.K.dtype)
+    boxes, present = person_boxes(kp, image_size, scale, min_side_px, min_confidence)
+    heat = render_heatmaps(kp, boxes, size, sigma_px)
+    return heat, cameras.cropped(boxes, (size, size)), present

@@ -1,0 +1,303 @@
+"""A minimal training loop for the estimator on synthetic data.
+
+    python -m mvcap.estimator.train CONFIG.yaml [KEY=VALUE ...]
+
+CONFIG is YAML with up to four sections, each mapping onto one frozen
+dataclass: ``estimator`` (:class:`~mvcap.estimator.config.EstimatorConfig`),
+``synthetic`` (:class:`~mvcap.estimator.synthetic.SyntheticConfig`), ``loss``
+(:class:`~mvcap.estimator.losses.LossWeights`) and ``train``
+(:class:`TrainConfig`). Overrides use dotted keys (``train.lr=3e-4``,
+``estimator.aggregation=mean``); values are parsed as YAML. An unknown section
+or key is an error that names it.
+
+Outputs in ``train.out``: ``config.json`` (the resolved configuration),
+``metrics.jsonl`` (one JSON object per logged step), ``last.pt`` (model,
+optimiser, step, random states; written atomically) and ``step_NNNNNN.pt``
+every ``checkpoint_every`` steps. A run whose ``last.pt`` exists resumes from
+it (``train.resume=false`` starts afresh).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import sys
+import time
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from mvcap.errors import MvcapInputError
+from mvcap.estimator.canonical import body_yaw
+from mvcap.estimator.config import EstimatorConfig
+from mvcap.estimator.heatmaps import heatmap_inputs
+from mvcap.estimator.losses import LossTargets, LossWeights, estimator_loss
+from mvcap.estimator.network import VolumetricEstimator
+from mvcap.estimator.synthetic import SyntheticBatch, SyntheticConfig, SyntheticSampler
+from mvcap.geometry.rotations import axis_angle_to_matrix, matrix_to_rot6d
+from mvcap.io.atomic import atomic_path, atomic_write_json
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """out: run directory. steps: optimiser steps in total. batch_size: samples per step.
+    views: V per batch (None: drawn per batch from the synthetic config's range).
+    lr: Adam learning rate (the paper's 1e-4); e2d_lr_factor: multiplier for e2D's rate.
+    log_every, checkpoint_every: in steps. val_size: samples in the fixed validation batch.
+    threads: torch CPU threads. seed: for the model, sampler and validation batch.
+    body_model: path to a body model (None: mvcap's default). resume: continue from out/last.pt.
+    """
+
+    out: str = "runs/estimator"
+    steps: int = 20000
+    batch_size: int = 16
+    views: int | None = None
+    lr: float = 1e-4
+    e2d_lr_factor: float = 1.0
+    log_every: int = 10
+    checkpoint_every: int = 500
+    val_size: int = 32
+    threads: int = 1
+    seed: int = 0
+    body_model: str | None = None
+    resume: bool = True
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
+    synthetic: SyntheticConfig = field(default_factory=SyntheticConfig)
+    loss: LossWeights = field(default_factory=LossWeights)
+    train: TrainConfig = field(default_factory=TrainConfig)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {f.name: dataclasses.asdict(getattr(self, f.name)) for f in fields(self)}
+
+
+def _coerce(f: dataclasses.Field, value: Any, where: str) -> Any:
+    """Check a value against the field's default type (YAML reads 3e-4 as a string)."""
+    default = f.default if f.default is not dataclasses.MISSING else None
+    if isinstance(value, list):
+        value = tuple(value)
+    try:
+        if isinstance(default, bool):
+            if not isinstance(value, bool):
+                raise ValueError
+        elif isinstance(default, float):
+            value = float(value)
+        elif isinstance(default, int) and not isinstance(value, bool):
+            if isinstance(value, float) and value.is_integer():
+                value = int(value)
+            value = int(value) if isinstance(value, str) else value
+            if not isinstance(value, int):
+                raise ValueError
+        elif isinstance(default, tuple) and not isinstance(value, tuple):
+            raise ValueError
+    except (TypeError, ValueError):
+        raise MvcapInputError(f"{where}: key '{f.name}' = {value!r} (expected a {type(default).__name__})") from None
+    return value
+
+
+def _section(cls, data: dict[str, Any], where: str):
+    if not isinstance(data, dict):
+        raise MvcapInputError(f"{where}: expected a mapping of keys to values, got {type(data).__name__}")
+    known = {f.name: f for f in fields(cls)}
+    unknown = sorted(set(data) - set(known))
+    if unknown:
+        raise MvcapInputError(f"{where}: unknown key(s) {', '.join(unknown)} (expected some of: {', '.join(sorted(known))})")
+    values = {k: _coerce(known[k], v, where) for k, v in data.items()}
+    if cls is EstimatorConfig:
+        return EstimatorConfig.from_dict(values, where)
+    return cls(**values)
+
+
+def load_run_config(path: str | Path | None, overrides: list[str] = ()) -> RunConfig:
+    """Read the YAML config (None: defaults) and apply ``section.key=value`` overrides."""
+    import yaml
+
+    data: dict[str, Any] = {}
+    source = "<defaults>"
+    if path is not None:
+        source = str(path)
+        try:
+            data = yaml.safe_load(Path(path).read_text(encoding="utf-8")) or {}
+        except OSError as e:
+            raise MvcapInputError(f"{path}: cannot read the training config ({e.strerror})") from None
+        except yaml.YAMLError as e:
+            raise MvcapInputError(f"{path}: not valid YAML ({e})") from None
+        if not isinstance(data, dict):
+            raise MvcapInputError(f"{path}: expected sections estimator/synthetic/loss/train at the top level")
+    sections = {f.name: f for f in fields(RunConfig)}
+    for item in overrides:
+        key, sep, value = item.partition("=")
+        sec, dot, name = key.partition(".")
+        if not sep or not dot:
+            raise MvcapInputError(f"override '{item}': expected SECTION.KEY=VALUE (e.g. train.lr=3e-4)")
+        if sec not in sections:
+            raise MvcapInputError(f"override '{item}': unknown section '{sec}' (expected one of {', '.join(sections)})")
+        data.setdefault(sec, {})[name] = yaml.safe_load(value)
+    unknown = sorted(set(data) - set(sections))
+    if unknown:
+        raise MvcapInputError(f"{source}: unknown section(s) {', '.join(unknown)} (expected: {', '.join(sections)})")
+    parts = {}
+    for name, f in sections.items():
+        cls = {"estimator": EstimatorConfig, "synthetic": SyntheticConfig, "loss": LossWeights, "train": TrainConfig}[name]
+        parts[name] = _section(cls, data.get(name, {}), f"{source} [{name}]")
+    return RunConfig(**parts)
+
+
+class Trainer:
+    """Holds the model, body model, sampler and optimiser of one run."""
+
+    def __init__(self, config: RunConfig):
+        from mvcap.body import BodyModel, load_body_model
+        from mvcap.body.priors import JointLimitPrior
+
+        self.config = config
+        tc = config.train
+        torch.manual_seed(tc.seed)
+        self.body = BodyModel(load_body_model(tc.body_model))
+        self.prior = JointLimitPrior()
+        limits = (self.prior.lower.numpy(), self.prior.upper.numpy(), self.prior.mean_pose.numpy())
+        ec = config.estimator
+        self.net = VolumetricEstimator.from_config(ec)
+        self.net.set_rest_pelvis_from_body_model(self.body)
+        # start the regressor from the prior's mean pose (arms down) rather than the T-pose
+        self.net.regressor.set_initial(body_pose_6d=matrix_to_rot6d(axis_angle_to_matrix(self.prior.mean_pose.float())))
+        self.sampler = SyntheticSampler(self.body, limits, config.synthetic, ec.num_betas, seed=tc.seed)
+        e2d = list(self.net.e2d.parameters())
+        e2d_ids = {id(p) for p in e2d}
+        rest = [p for p in self.net.parameters() if id(p) not in e2d_ids]
+        self.opt = torch.optim.Adam([{"params": e2d, "lr": tc.lr * tc.e2d_lr_factor}, {"params": rest, "lr": tc.lr}])
+        self.step = 0
+        self.yaw_noise = torch.Generator().manual_seed(tc.seed + 7)
+        val_sampler = SyntheticSampler(self.body, limits, config.synthetic, ec.num_betas, seed=tc.seed + 1_000_003)
+        self.val = val_sampler.sample(tc.val_size, tc.views if tc.views else 4)
+
+    # --- one batch ------------------------------------------------------------------
+
+    def forward(self, batch: SyntheticBatch):
+        ec = self.config.estimator
+        heat, crop_cams, present = heatmap_inputs(
+            batch.keypoints2d, batch.cameras, batch.image_size, ec.heatmap_size, ec.heatmap_sigma_px,
+            ec.crop_scale, ec.min_crop_px, ec.min_confidence,
+        )
+        valid = present & batch.view_valid
+        conf = torch.nan_to_num(batch.keypoints2d[..., 2]).mean(-1)
+        yaw = None
+        if ec.align_yaw:  # the pipeline uses the triangulated hips; the truth + triangulation-like noise stands in
+            noise = torch.randn(batch.keypoints3d.shape, generator=self.yaw_noise) * self.config.synthetic.centre_noise_m
+            kp_can = (batch.keypoints3d + noise.to(batch.keypoints3d)) @ batch.world_to_canonical.transpose(1, 2)
+            yaw = torch.as_tensor(body_yaw(kp_can.numpy(), self.sampler.kset), dtype=heat.dtype)
+        out = self.net(heat, crop_cams, batch.center, batch.world_to_canonical, valid, conf, yaw)
+        posed = self.body(out.global_orient, out.body_pose, out.betas, out.transl, keypoint_set=self.sampler.kset)
+        targets = LossTargets(
+            joints3d=batch.joints3d, keypoints3d=batch.keypoints3d, keypoints2d=batch.keypoints2d,
+            cameras=batch.cameras, body_pose=batch.body_pose, global_orient=batch.global_orient, betas=batch.betas,
+            view_valid=valid,
+        )
+        terms = estimator_loss(out.body_pose, out.global_orient, out.betas, posed.joints, posed.keypoints, targets, self.config.loss, self.prior)
+        mpjpe = torch.linalg.norm(posed.joints - batch.joints3d, dim=-1).mean().detach()
+        pelvis = torch.linalg.norm(out.pelvis - batch.joints3d[:, 0], dim=-1).mean().detach()
+        return terms, {"mpjpe_mm": mpjpe.item() * 1000, "pelvis_mm": pelvis.item() * 1000}
+
+    def train_step(self) -> dict[str, float]:
+        tc = self.config.train
+        self.net.train()
+        batch = self.sampler.sample(tc.batch_size, tc.views)
+        terms, metrics = self.forward(batch)
+        self.opt.zero_grad(set_to_none=True)
+        terms["total"].backward()
+        torch.nn.utils.clip_grad_norm_(self.net.parameters(), 10.0)
+        self.opt.step()
+        self.step += 1
+        return {**{k: float(v.detach()) for k, v in terms.items()}, **metrics, "views": batch.cameras.num_views}
+
+    @torch.no_grad()
+    def validate(self) -> dict[str, float]:
+        self.net.eval()
+        terms, metrics = self.forward(self.val)
+        return {"val_" + k: v for k, v in {**{k: float(v) for k, v in terms.items()}, **metrics}.items()}
+
+    # --- checkpoints ------------------------------------------------------------------
+
+    def state(self) -> dict[str, Any]:
+        return {
+            "step": self.step, "model": self.net.state_dict(), "optimizer": self.opt.state_dict(),
+            "config": self.config.to_dict(), "sampler_rng": self.sampler.rng.bit_generator.state,
+            "torch_rng": torch.get_rng_state(),
+        }
+
+    def save(self, path: Path) -> None:
+        with atomic_path(path) as tmp:
+            torch.save(self.state(), tmp)
+
+    def load(self, path: Path) -> None:
+        ckpt = torch.load(path, map_location="cpu", weights_only=False)
+        if ckpt["config"]["estimator"] != self.config.to_dict()["estimator"]:
+            raise MvcapInputError(f"{path}: the checkpoint's estimator config differs from this run's (start afresh with train.resume=false)")
+        self.net.load_state_dict(ckpt["model"])
+        self.opt.load_state_dict(ckpt["optimizer"])
+        self.step = int(ckpt["step"])
+        self.sampler.rng.bit_generator.state = ckpt["sampler_rng"]
+        torch.set_rng_state(ckpt["torch_rng"])
+
+
+def train(config: RunConfig, log=lambda s: print(s, file=sys.stderr)) -> Path:
+    """Run (or resume) training; returns the run directory."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(config.train.threads)
+    try:
+        return _train(config, log)
+    finally:
+        torch.set_num_threads(threads)
+
+
+def _train(config: RunConfig, log) -> Path:
+    tc = config.train
+    out = Path(tc.out)
+    out.mkdir(parents=True, exist_ok=True)
+    trainer = Trainer(config)
+    last = out / "last.pt"
+    if tc.resume and last.exists():
+        trainer.load(last)
+        log(f"resumed from {last} at step {trainer.step}")
+    atomic_write_json(out / "config.json", config.to_dict())
+    metrics_path = out / "metrics.jsonl"
+    t0 = time.perf_counter()
+    while trainer.step < tc.steps:
+        m = trainer.train_step()
+        s = trainer.step
+        if s % tc.log_every == 0 or s == tc.steps:
+            rec = {"step": s, "time_s": round(time.perf_counter() - t0, 2), **{k: round(v, 6) for k, v in m.items()}}
+            if s % tc.checkpoint_every == 0 or s == tc.steps:
+                rec.update({k: round(v, 6) for k, v in trainer.validate().items()})
+            with open(metrics_path, "a", encoding="utf-8") as fh:
+                fh.write(json.dumps(rec) + "\n")
+            log(" ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in rec.items()))
+        if s % tc.checkpoint_every == 0 or s == tc.steps:
+            trainer.save(last)
+            trainer.save(out / f"step_{s:06d}.pt")
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = list(sys.argv[1:] if argv is None else argv)
+    if not args or args[0] in ("-h", "--help"):
+        print(__doc__)
+        return 0 if args else 2
+    path = None if args[0] in ("-", "none") else args[0]
+    try:
+        config = load_run_config(path, args[1:])
+        train(config)
+    except MvcapInputError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
