@@ -225,47 +225,34 @@ class BodyModel(torch.nn.Module):
 
         Same inputs and result as ``forward(...).keypoints``, much faster.
         """
+        return self.keypoints_and_joints(global_orient, body_pose, betas, transl, keypoint_set)[0]
+
+    def keypoints_and_joints(
+        self,
+        global_orient: torch.Tensor,
+        body_pose: torch.Tensor,
+        betas: torch.Tensor | None,
+        transl: torch.Tensor | None,
+        keypoint_set: KeypointSet | str,
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """((B, K, 3) keypoints, (B, J, 3) joints) from one forward-kinematics pass (no full mesh)."""
         rot, betas, transl = self._inputs(global_orient, body_pose, betas, transl)
-        sub = self._subset(keypoint_set)
+        reg = self.regressor(keypoint_set)
         joints_rest = shape_blend(self.J_template, self.J_shapedirs, betas)
         joints, transforms = forward_kinematics(rot, joints_rest, self.parents, self.levels)
-        if sub["v_template"].shape[0]:
-            v = shape_blend(sub["v_template"], sub["shapedirs"], betas)
-            if sub["posedirs"] is not None:
-                v = v + (pose_feature(rot) @ sub["posedirs"]).reshape(rot.shape[0], -1, 3)
-            v = skin(v, sub["weights"], transforms)
+        if len(reg.vertex_index):
+            idx = torch.as_tensor(reg.vertex_index, device=self.device)
+            v = shape_blend(self.v_template[idx], self.shapedirs[idx], betas)
+            if self.posedirs is not None:
+                cols = (idx[:, None] * 3 + torch.arange(3, device=self.device)).reshape(-1)
+                v = v + (pose_feature(rot) @ self.posedirs[:, cols]).reshape(rot.shape[0], -1, 3)
+            v = skin(v, self.lbs_weights[idx], transforms)
         else:
             v = joints[:, :0]
         if transl is not None:  # translate before regressing, exactly as forward() does
             v = v + transl[:, None]
             joints = joints + transl[:, None]
-        out = torch.einsum("kj,bjc->bkc", sub["joint_weights"], joints)
-        if v.shape[1]:
-            out = out + torch.einsum("ks,bsc->bkc", sub["vertex_weights"], v)
-        return out
-
-    def _subset(self, keypoint_set: KeypointSet | str) -> dict:
-        """The model rows a keypoint regressor reads, cached per set, dtype and device."""
-        reg = self.regressor(keypoint_set)
-        key = (reg.keypoint_set.name, self.dtype, self.device, self.v_template.data_ptr())
-        sub = self._subsets.get(key)
-        if sub is None:
-            with torch.inference_mode(False), torch.no_grad():  # usable later with autograd too
-                sub = self._make_subset(reg)
-            self._subsets[key] = sub
-        return sub
-
-    def _make_subset(self, reg: KeypointRegressor) -> dict:
-        idx = torch.as_tensor(reg.vertex_index, device=self.device)
-        cols = (idx[:, None] * 3 + torch.arange(3, device=self.device)).reshape(-1)
-        return {
-            "v_template": self.v_template[idx],
-            "shapedirs": self.shapedirs[idx],
-            "weights": self.lbs_weights[idx],
-            "posedirs": None if self.posedirs is None else self.posedirs[:, cols].contiguous(),
-            "vertex_weights": torch.as_tensor(reg.vertex_weights, dtype=self.dtype, device=self.device),
-            "joint_weights": torch.as_tensor(reg.joint_weights, dtype=self.dtype, device=self.device),
-        }
+        return reg.apply(v, joints), joints
 
     # --- helpers -----------------------------------------------------------
 

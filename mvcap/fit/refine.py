@@ -28,7 +28,7 @@ import torch
 from mvcap.body.model import BodyModel
 from mvcap.calib.camera import Rig
 from mvcap.calib.distortion import project_points
-from mvcap.detect.keypoints import SMPL24, KeypointSet
+from mvcap.detect.keypoints import KeypointSet
 from mvcap.errors import MvcapInputError
 from mvcap.fit.params import BodyParams
 
@@ -99,9 +99,10 @@ class _Problem:
         self.tr = torch.nn.Parameter(t(init.transl))
         self.betas = torch.nn.Parameter(t(init.betas))
 
-    def keypoints(self) -> torch.Tensor:
+    def keypoints_and_joints(self) -> tuple[torch.Tensor, torch.Tensor]:
+        """((T, K, 3) model keypoints, (T, 24, 3) SMPL joints), metres, from one FK pass."""
         T = self.go.shape[0]
-        return self.model.keypoints(self.go, self.bp, self.betas.expand(T, -1), self.tr, self.kset)
+        return self.model.keypoints_and_joints(self.go, self.bp, self.betas.expand(T, -1), self.tr, self.kset)
 
     def project(self, pts: torch.Tensor) -> torch.Tensor:
         """(T, K, 3) world -> (T, V, K, 2) pixels in every view."""
@@ -112,11 +113,6 @@ class _Problem:
         else:
             uv = torch.stack([project_points(flat[0], self.K[v], self.R[v], self.tc[v], self.dist[v], f) for v, f in enumerate(self.fisheye)])
         return uv.reshape(-1, T, K, 2).transpose(0, 1)
-
-    def joints(self) -> torch.Tensor:
-        """(T, 24, 3) SMPL joints through the keypoints-only path (no mesh)."""
-        T = self.go.shape[0]
-        return self.model.keypoints(self.go, self.bp, self.betas.expand(T, -1), self.tr, SMPL24)
 
 
 def max_evaluations(iterations: int) -> int:
@@ -187,10 +183,10 @@ def refine(
         w3 = torch.as_tensor(np.where(ok, k3[..., 3], 0.0), dtype=dtype, device=P.go.device)
         w3 = w3 * torch.as_tensor(np.asarray(model.regressor(kset).available, dtype=np.float64), dtype=dtype, device=w3.device)
 
-    def priors() -> torch.Tensor:
+    def priors(J: torch.Tensor) -> torch.Tensor:
+        """Pose and shape priors and the joint-acceleration term; J (T, 24, 3)."""
         loss = config.w_pose_prior * pose_prior(P.bp).mean() + config.w_shape * (P.betas**2).sum()
         if T >= 3:
-            J = P.joints()
             acc = J[2:] - 2 * J[1:-1] + J[:-2]
             loss = loss + config.w_smooth * (acc**2).sum(-1).mean()
         return loss
@@ -199,12 +195,16 @@ def refine(
         return ((kp - kp3) ** 2).sum(-1).mul(w3).sum() / w3.sum().clamp_min(1.0)
 
     if kp3 is not None and config.iterations_3d > 0:
-        _minimise([P.go, P.bp, P.tr, P.betas], lambda: config.w_init_3d * term_3d(P.keypoints()) + priors(), config, config.iterations_3d, on_step)
+        def loss_3d() -> torch.Tensor:
+            kp, J = P.keypoints_and_joints()
+            return config.w_init_3d * term_3d(kp) + priors(J)
+
+        _minimise([P.go, P.bp, P.tr, P.betas], loss_3d, config, config.iterations_3d, on_step)
 
     def full_loss() -> torch.Tensor:
-        kp = P.keypoints()
+        kp, J = P.keypoints_and_joints()
         err2 = ((P.project(kp) - P.uv) ** 2).sum(-1)  # (T, V, K)
-        loss = config.w_reproj * (obs_w * geman_mcclure(err2, config.robust_sigma_px)).sum() / n_obs + priors()
+        loss = config.w_reproj * (obs_w * geman_mcclure(err2, config.robust_sigma_px)).sum() / n_obs + priors(J)
         if kp3 is not None and config.w_3d > 0:
             loss = loss + config.w_3d * term_3d(kp)
         return loss
@@ -212,7 +212,7 @@ def refine(
     if config.iterations > 0:
         _minimise([P.go, P.bp, P.tr, P.betas], full_loss, config, config.iterations, on_step)
     with torch.no_grad():
-        err = torch.sqrt(((P.project(P.keypoints()) - P.uv) ** 2).sum(-1)).cpu().numpy()  # (T, V, K)
+        err = torch.sqrt(((P.project(P.keypoints_and_joints()[0]) - P.uv) ** 2).sum(-1)).cpu().numpy()  # (T, V, K)
     seen = obs_w.cpu().numpy() > 0
     masked = np.where(seen, err, np.nan)
     counts = seen.sum(-1)
