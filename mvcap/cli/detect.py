@@ -17,7 +17,7 @@ def detect(
     fps: float = typer.Option(None, "--fps", help="Output frame rate (default: the slowest camera's)."),
     mapping: list[str] = typer.Option(None, "--map", help="NAME=FILE: pair a camera with a video explicitly. Repeatable."),
     tracking: bool = typer.Option(True, "--tracking/--no-tracking", help="Follow the person from frame to frame (the person detector runs only when lost)."),
-    threads: int = typer.Option(None, "--threads", help="Inference threads (default: 1 on machines with 2 cores or fewer)."),
+    threads: int = typer.Option(None, "--threads", help="Inference threads (default: every core on machines with up to 4 cores, else all but 2)."),
     force: bool = typer.Option(False, "--force", help="Detect again even if the inputs are unchanged."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
 ) -> None:

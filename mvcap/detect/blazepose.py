@@ -250,10 +250,11 @@ def _absent(detected: bool) -> PoseResult:
 
 
 def default_threads() -> int:
-    """Inference threads: leave cores to the video-decoding threads (on 2 cores,
-    1 inference thread measured faster end to end than 2: bench/RESULTS-detect.md)."""
+    """Inference threads: every core on small machines (on an idle 2-core machine,
+    2 threads gave 18.5-20.3 four-view frames/s against 13.8 with 1, see
+    bench/RESULTS.md); on larger ones leave two cores to the video decoders."""
     n = os.cpu_count() or 1
-    return 1 if n <= 2 else n - 2
+    return n if n <= 4 else n - 2
 
 
 class _Model:
