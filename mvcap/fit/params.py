@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mvcap.detect.keypoints import KeypointSet
-from mvcap.geometry.rotations import matrix_to_axis_angle_np
+from mvcap.geometry.rotations import axis_angle_to_matrix_np, matrix_to_axis_angle_np
 
 
 @dataclass(frozen=True)
@@ -61,11 +61,61 @@ def orientation_from_keypoints(keypoints3d: np.ndarray, kset: KeypointSet) -> np
     return np.stack([left, up, fwd], axis=-1)
 
 
-def init_from_keypoints3d(keypoints3d: np.ndarray, kset: KeypointSet, root_rest: np.ndarray, n_betas: int) -> tuple[BodyParams, np.ndarray]:
+#: limb bones placed by inverse kinematics: (SMPL joint, its child joint, keypoint at the joint, keypoint at the child),
+#: parents before children
+IK_LIMBS = (
+    (1, 4, "left_hip", "left_knee"), (4, 7, "left_knee", "left_ankle"),
+    (2, 5, "right_hip", "right_knee"), (5, 8, "right_knee", "right_ankle"),
+    (16, 18, "left_shoulder", "left_elbow"), (18, 20, "left_elbow", "left_wrist"),
+    (17, 19, "right_shoulder", "right_elbow"), (19, 21, "right_elbow", "right_wrist"),
+)
+
+
+def _rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(..., 3) unit vectors -> (..., 3) axis-angle of the smallest rotation taking a to b."""
+    axis = np.cross(a, b)
+    s = np.linalg.norm(axis, axis=-1, keepdims=True)
+    c = (a * b).sum(-1, keepdims=True)
+    angle = np.arctan2(s, c)
+    return np.where(s > 1e-9, axis / np.where(s > 1e-9, s, 1.0) * angle, 0.0)
+
+
+def limb_pose_from_keypoints(keypoints3d: np.ndarray, kset: KeypointSet, R_root: np.ndarray, rest_joints: np.ndarray, parents) -> np.ndarray:
+    """(T, 23, 3) body pose that points the thighs, shanks, upper arms and forearms
+    along the triangulated bones (smallest rotations; no twist). Spine, neck,
+    collars, head, hands and feet stay at rest; bones with a missing keypoint too.
+
+    keypoints3d: (T, K, 4); R_root: (T, 3, 3) global orientation; rest_joints: (24, 3).
+    """
+    T = keypoints3d.shape[0]
+    world = {0: R_root}
+    pose = np.zeros((T, 24, 3))
+
+    def world_of(j: int) -> np.ndarray:
+        if j not in world:
+            world[j] = world_of(parents[j]) @ axis_angle_to_matrix_np(pose[:, j])
+        return world[j]
+
+    for j, child, a, b in IK_LIMBS:
+        if not (kset.has(a) and kset.has(b)):
+            continue
+        rest = _unit(rest_joints[child] - rest_joints[j])
+        target = _unit(keypoints3d[:, kset.index(b), :3] - keypoints3d[:, kset.index(a), :3])
+        G = world_of(parents[j])
+        local = np.einsum("tji,tj->ti", G, target)  # Gᵀ target
+        ok = np.isfinite(local).all(-1)
+        pose[:, j] = np.where(ok[:, None], _rotation_between(np.broadcast_to(rest, local.shape), np.where(ok[:, None], local, rest)), 0.0)
+        world.pop(j, None)
+    return pose[:, 1:]
+
+
+def init_from_keypoints3d(keypoints3d: np.ndarray, kset: KeypointSet, rest_joints: np.ndarray, parents, n_betas: int) -> tuple[BodyParams, np.ndarray]:
     """A starting point for the refinement from triangulated keypoints.
 
     keypoints3d: (T, K, 4) metres + quality (NaN where missing).
-    root_rest: (3,) the model's rest root joint J_0 for the mean shape.
+    rest_joints: (24, 3) the model's rest joints for the mean shape; parents: (24,).
+    Orientation from hips and shoulders, translation from the pelvis, limbs by
+    inverse kinematics (:func:`limb_pose_from_keypoints`).
     Returns (params, ok (T,) bool); frames without hips and shoulders are filled
     from the nearest good frame (they stay flagged as not ok).
     """
@@ -76,14 +126,15 @@ def init_from_keypoints3d(keypoints3d: np.ndarray, kset: KeypointSet, root_rest:
     if not ok.any():
         R = np.broadcast_to(np.eye(3), (T, 3, 3)).copy()
         pelvis = np.zeros((T, 3))
+        nearest = np.arange(T)
     else:
         good = np.flatnonzero(ok)
         nearest = good[np.abs(np.arange(T)[:, None] - good[None]).argmin(axis=1)]
         R, pelvis = R[nearest], pelvis[nearest]
     params = BodyParams(
         global_orient=matrix_to_axis_angle_np(R),
-        body_pose=np.zeros((T, 23, 3)),
+        body_pose=limb_pose_from_keypoints(keypoints3d[nearest], kset, R, rest_joints, parents),
         betas=np.zeros(n_betas),
-        transl=pelvis - root_rest,
+        transl=pelvis - rest_joints[0],
     )
     return params, ok

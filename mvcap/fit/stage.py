@@ -55,8 +55,8 @@ def fit_sequence(
     """
     kset = get_keypoint_set(tri.keypoint_set)
     kp2d = stack_keypoints(rig, detections)
-    root_rest = model.rest_joints(torch.zeros(1, N_BETAS))[0, 0].double().numpy()
-    init, ok = init_from_keypoints3d(tri.keypoints3d, kset, root_rest, N_BETAS)
+    rest = model.rest_joints(torch.zeros(1, N_BETAS))[0].double().numpy()
+    init, ok = init_from_keypoints3d(tri.keypoints3d, kset, rest, model.parents, N_BETAS)
     cfg = config if refine_2d else replace(config, iterations=0)
     params, quality = refine(model, rig, kp2d, kset, init, pose_prior, tri.keypoints3d, cfg, on_step)
     valid = quality.valid & ok & tri.pelvis_valid
