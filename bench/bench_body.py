@@ -14,28 +14,21 @@ from __future__ import annotations
 
 import argparse
 import platform
-import statistics
 import sys
-import time
 from pathlib import Path
 
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from functools import partial  # noqa: E402
+
+import common  # noqa: E402
+
+median_ms = partial(common.median_ms, warmup=3)
 
 from mvcap.body.loading import load_body_model, read_npz, resolve_body_model_path  # noqa: E402
 from mvcap.body.model import BodyModel  # noqa: E402
-
-
-def median_ms(fn, runs: int, warmup: int = 3) -> float:
-    for _ in range(warmup):
-        fn()
-    times = []
-    for _ in range(runs):
-        t0 = time.perf_counter()
-        fn()
-        times.append((time.perf_counter() - t0) * 1000)
-    return statistics.median(times)
 
 
 def inputs(B: int, n: int):

@@ -15,7 +15,7 @@ import av
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
-from common import header, median_time  # noqa: E402
+from common import emit, header, median_time  # noqa: E402
 
 from mvcap.io.sync import build_sync_table, iter_synced_frames  # noqa: E402
 from mvcap.io.video import packet_timestamps, write_video  # noqa: E402
@@ -73,10 +73,7 @@ def main() -> None:
         + f"- mvcap sync layer (packet-timestamp table + iter_synced_frames): median {t_sync:.2f} s = {n / t_sync:.1f} frames/s\n"
         + f"- overhead vs bare: {100 * overhead:+.1f}% (target: at most +10%)\n"
     )
-    print(text)
-    if args.out:
-        with open(args.out, "a", encoding="utf-8") as fh:
-            fh.write("\n" + text)
+    emit(text, args.out)
 
 
 if __name__ == "__main__":

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -23,11 +24,14 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from mvcap.detect.blazepose import BlazePose
-from mvcap.detect.models import ensure_models
-from mvcap.detect.stage import detect_videos
-from mvcap.io.sync import build_sync_table
-from mvcap.io.video import packet_timestamps, write_video
+sys.path.insert(0, str(Path(__file__).parent))
+from common import median_ms  # noqa: E402
+
+from mvcap.detect.blazepose import BlazePose  # noqa: E402
+from mvcap.detect.models import ensure_models  # noqa: E402
+from mvcap.detect.stage import detect_videos  # noqa: E402
+from mvcap.io.sync import build_sync_table  # noqa: E402
+from mvcap.io.video import packet_timestamps, write_video  # noqa: E402
 
 
 def photo() -> np.ndarray:
@@ -51,16 +55,6 @@ def frame(person: np.ndarray, t: int, view: int) -> np.ndarray:
     x0 = 300 + 6 * t + 100 * view
     img[200:968, x0 : x0 + 768] = p
     return img
-
-
-def median_ms(fn, runs=15):
-    fn()
-    ts = []
-    for _ in range(runs):
-        t0 = time.perf_counter()
-        fn()
-        ts.append(time.perf_counter() - t0)
-    return 1000 * float(np.median(ts))
 
 
 def main() -> None:

@@ -23,7 +23,7 @@ import numpy as np
 import torch
 
 sys.path.insert(0, str(Path(__file__).parent))
-from common import header  # noqa: E402
+from common import emit, header  # noqa: E402
 
 from mvcap.body import BodyModel, load_body_model  # noqa: E402
 from mvcap.body.priors import load_pose_prior  # noqa: E402
@@ -83,10 +83,7 @@ def main() -> None:
         + f"batched over the sequence: {ours_ms:.1f} ms / frame ({base_ms / ours_ms:.1f}x faster)\n"
         + "- targets (issue 6): MPJPE ≤ 25 mm and PA-MPJPE ≤ 18 mm with noise, ≤ 5 mm noise-free; ≤ 5 ms per frame\n"
     )
-    print(text)
-    if args.out:
-        with open(args.out, "a", encoding="utf-8") as fh:
-            fh.write("\n" + text)
+    emit(text, args.out)
 
 
 if __name__ == "__main__":

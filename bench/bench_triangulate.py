@@ -11,23 +11,18 @@ stage (undistortion, swap test, pelvis, per-view errors), on clean data and with
 from __future__ import annotations
 
 import argparse
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
-from mvcap.detect.synthetic import project_detections, ring_rig, walking_body
-from mvcap.detect.store import Detections
-from mvcap.geometry import triangulation as tri
+sys.path.insert(0, str(Path(__file__).parent))
+from common import median_ms  # noqa: E402
 
-
-def median_ms(fn, runs):
-    fn()
-    ts = []
-    for _ in range(runs):
-        t0 = time.perf_counter()
-        fn()
-        ts.append(time.perf_counter() - t0)
-    return 1000 * float(np.median(ts))
+from mvcap.detect.synthetic import project_detections, ring_rig, walking_body  # noqa: E402
+from mvcap.detect.store import Detections  # noqa: E402
+from mvcap.geometry import triangulation as tri  # noqa: E402
 
 
 def main() -> None:

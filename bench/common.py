@@ -36,3 +36,16 @@ def median_time(fn, repeats: int = 5, warmup: int = 1) -> tuple[float, list[floa
 
 def header(title: str, command: str) -> str:
     return f"## {title}\n\n- machine: {machine()}\n- date: {date.today().isoformat()}\n- command: `{command}`\n"
+
+
+def median_ms(fn, runs: int = 15, warmup: int = 1) -> float:
+    """Median wall time of ``fn()`` in milliseconds."""
+    return 1000 * median_time(fn, runs, warmup)[0]
+
+
+def emit(text: str, out) -> None:
+    """Print a result section and append it to the markdown file ``out`` (if given)."""
+    print(text)
+    if out:
+        with open(out, "a", encoding="utf-8") as fh:
+            fh.write("\n" + text)
