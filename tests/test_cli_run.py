@@ -177,7 +177,10 @@ def test_bad_inputs_exit_2_with_one_paragraph(staggered_capture, capsys, tmp_pat
 def test_version_and_help(capsys):
     code, out, _ = run_cli(["--version"], capsys)
     assert code == 0 and out.startswith("mvcap ")
-    for cmd in (["--help"], ["run", "--help"], ["sync", "--help"], ["calib", "--help"], ["calib", "show", "--help"], ["calib", "convert", "--help"]):
+    commands = [["--help"], ["run", "--help"], ["sync", "--help"], ["detect", "--help"], ["export", "--help"], ["calib", "--help"],
+                ["calib", "show", "--help"], ["calib", "convert", "--help"], ["models", "--help"], ["models", "fetch", "--help"],
+                ["models", "import", "--help"], ["models", "list", "--help"], ["body", "--help"], ["body", "show", "--help"]]
+    for cmd in commands:
         code, out, _ = run_cli(cmd, capsys)
         assert code == 0 and "Usage" in out, cmd
 
