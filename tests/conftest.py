@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -10,6 +12,10 @@ import pytest
 from mvcap.calib.camera import Camera, Rig
 from mvcap.calib.synthetic import look_at
 from mvcap.io.video import write_video
+
+
+# Model files and other caches go to a test folder, never the user's own cache.
+os.environ.setdefault("MVCAP_HOME", os.environ.get("MVCAP_TEST_HOME", str(Path(tempfile.gettempdir()) / "mvcap-test-home")))
 
 
 def circle_rig(n: int = 4, radius: float = 3.0, height: float = 1.5, size=(64, 48), f: float = 60.0) -> Rig:

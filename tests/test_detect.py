@@ -25,7 +25,6 @@ from mvcap.detect import models as M
 from mvcap.errors import MvcapInputError
 
 TEST_HOME = Path(os.environ.get("MVCAP_TEST_HOME", Path(tempfile.gettempdir()) / "mvcap-test-home"))
-LOCAL_WHEELS = [Path("/tmp/mp") / f"mediapipe-{M.MEDIAPIPE_VERSION}-cp311-cp311-manylinux_2_28_x86_64.whl"]
 
 
 @pytest.fixture(scope="session")
@@ -35,9 +34,8 @@ def model_paths():
     try:
         paths = M.installed_paths()
         if paths is None:
-            wheel = next((w for w in LOCAL_WHEELS + sorted((Path("/tmp/mp")).glob("mediapipe-*.whl")) if w.is_file()), None)
             try:
-                paths = M.import_wheel(wheel) if wheel else M.fetch()
+                paths = M.fetch()
             except MvcapInputError as e:
                 pytest.skip(f"BlazePose model files are absent and could not be fetched: {e}")
         yield paths
