@@ -34,6 +34,7 @@ _COMMANDS = [
     ("mvcap.cli.detect", "detect", "command", "detect"),
     ("mvcap.cli.body", "app", "group", "body"),
     ("mvcap.cli.export", "export", "command", "export"),
+    ("mvcap.cli.eval", "eval_", "command", "eval"),
 ]
 
 

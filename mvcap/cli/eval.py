@@ -1,0 +1,56 @@
+"""``mvcap eval``: accuracy of a result against ground truth."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+from rich.table import Table
+
+from mvcap.cli.common import console, print_json
+from mvcap.errors import MvcapInputError
+
+
+def _smpl_path(p: Path) -> Path:
+    return p / "smpl.npz" if p.is_dir() else p
+
+
+def eval_(
+    pred: Path = typer.Argument(..., help="The result: a run folder or its smpl.npz."),
+    gt: Path = typer.Argument(..., help="Ground truth: a smpl.npz (e.g. from 'mvcap synth')."),
+    body_model: Path = typer.Option(None, "--body-model", help="Model to pose both sides for PVE (default: the one both were made with, when it is found)."),
+    as_json: bool = typer.Option(False, "--json", help="Print everything, per joint and per frame, as one JSON object on stdout."),
+) -> None:
+    """MPJPE, PA-MPJPE, PCK@150 mm, AUC, PVE and joint-angle errors of PRED against GT."""
+    from mvcap.body import BodyModel, load_body_model
+    from mvcap.eval.compare import compare
+    from mvcap.export.smpl_npz import load_smpl_npz
+
+    p, g = load_smpl_npz(_smpl_path(pred)), load_smpl_npz(_smpl_path(gt))
+    model = None
+    if p.body_model_sha256 and p.body_model_sha256 == g.body_model_sha256:
+        try:
+            data = load_body_model(body_model)
+        except MvcapInputError:
+            data = None
+        if data is not None and data.sha256 == p.body_model_sha256:
+            model = BodyModel(data)
+    report = compare(p, g, model)
+    if as_json:
+        print_json(report)
+        return
+    t = Table(title=f"{pred} vs {gt}: {report['frames_compared']} frames compared")
+    t.add_column("metric")
+    t.add_column("value", justify="right")
+    t.add_row("MPJPE", f"{1000 * report['mpjpe_m']:.1f} mm")
+    t.add_row("PA-MPJPE", f"{1000 * report['pa_mpjpe_m']:.1f} mm")
+    t.add_row("PCK@150 mm", f"{100 * report['pck150']:.1f} %")
+    t.add_row("AUC 0-150 mm", f"{report['auc_0_150mm']:.3f}")
+    t.add_row("PVE", f"{1000 * report['pve_m']:.1f} mm" if report["pve_m"] is not None else "n/a (different or unknown body models)")
+    console.print(t)
+    a = Table(title="joint-angle errors (degrees, mean absolute)")
+    for col in ("joint", "flexion", "ab/adduction", "rotation"):
+        a.add_column(col, justify="left" if col == "joint" else "right")
+    for name, e in report["joint_angle_error_deg"].items():
+        a.add_row(name, *(f"{e[c]:.1f}" for c in ("flexion", "abduction", "rotation")))
+    console.print(a)
