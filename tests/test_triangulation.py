@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import time
 
 import numpy as np
 import pytest
@@ -169,19 +168,3 @@ def test_bad_input_is_reported(rig):
         tri.triangulate_sequence(rig, {"nope": d, "cam01": dets["cam01"]})
     with pytest.raises(MvcapInputError, match="at least 2"):
         tri.triangulate_sequence(rig, {"cam01": dets["cam01"]})
-
-
-def test_vectorised_speed(rig):
-    """100 frames x 33 keypoints x 4 views: the robust core must be fast (bench has the real figure)."""
-    P = walking_body(100)
-    dets = project_detections(rig, P, noise_px=0.5)
-    kp = np.stack([dets[n].keypoints for n in rig.names]).astype(np.float64)
-    xy, w = tri._observations(rig, rig.names, kp, 0.3)
-    _, Rt, f = tri._camera_arrays(rig, rig.names)
-    xy, w = xy.reshape(-1, 4, 2), w.reshape(-1, 4)
-    times = []
-    for _ in range(5):
-        t0 = time.perf_counter()
-        tri.triangulate_robust(Rt, f, xy, w)
-        times.append(time.perf_counter() - t0)
-    assert np.median(times) < 0.1  # target 0.02 s, checked in bench/bench_triangulate.py; loose here for busy CI
