@@ -9,7 +9,8 @@ their cache keys and where their outputs go in the run directory:
    detector or imported with ``--keypoints``;
 4. ``triangulate``: pelvis and keypoints3d (triangulation.npz);
 5. ``fit``: the SMPL body over the whole sequence (smpl.npz);
-6. ``export``: the other files asked for with ``--export`` (body.glb, ...).
+6. ``export``: the other files asked for with ``--export`` (body.glb, ...);
+7. ``report``: quality.json and the self-contained report.html.
 
 Each stage's cache key covers its settings and the key of the stage before it,
 so a change anywhere redoes everything downstream and nothing upstream.
@@ -38,7 +39,7 @@ from mvcap.io.video import packet_timestamps, probe
 
 Log = Callable[[str], None]
 Progress = Callable[[str, int, str], ContextManager]
-STAGES = ("inputs", "sync", "detect", "triangulate", "fit", "export")
+STAGES = ("inputs", "sync", "detect", "triangulate", "fit", "export", "report")
 EXPORTS = ("npz", "glb", "trc", "bvh", "obj", "easymocap")
 DEFAULT_EXPORTS = ("npz", "glb", "trc", "bvh")
 EXPORT_FILES = {"npz": "smpl.npz", "glb": "body.glb", "trc": "keypoints.trc", "bvh": "body.bvh", "obj": "meshes", "easymocap": "smpl"}
@@ -384,6 +385,23 @@ class Pipeline:
                 self.log(f"export: wrote {', '.join(outputs)}")
         return outputs
 
+    def stage_report(self) -> list[str]:
+        """quality.json and report.html (always rewritten: they are cheap and carry the warnings)."""
+        from mvcap.eval.report import write_report
+
+        outputs = ["quality.json", "report.html"]
+        key = key_of({"up": self.keys["fit"]})
+        with self.run.running("report", key, outputs):
+            paths = write_report(self.run.path, list(self.inputs.warnings) + self._stage_warnings())
+        self.log(f"report: wrote {', '.join(outputs)}")
+        return list(paths)
+
+    def _stage_warnings(self) -> list[str]:
+        out = []
+        for st in self.run.manifest["stages"].values():
+            out += [w for w in st.get("warnings", []) if isinstance(w, str)]
+        return out
+
     # --- driver -------------------------------------------------------------------
     def run_all(self) -> dict:
         self.stage_inputs()
@@ -397,6 +415,8 @@ class Pipeline:
                 summary["fit"] = {"valid_frames": int(result.valid.sum()), "up_axis": result.up_axis, "smpl": str(self.run.file("smpl.npz"))}
                 if self._wanted("export"):
                     summary["exports"] = [str(self.run.file(o)) for o in self.stage_export(result)]
+                if self._wanted("report"):
+                    summary["report"] = self.stage_report()
         summary["stages"] = {n: s["status"] for n, s in self.run.manifest["stages"].items()}
         summary["warnings"] = list(self.inputs.warnings)
         return summary

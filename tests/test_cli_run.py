@@ -98,9 +98,19 @@ def test_run_from_keypoints_writes_every_output_and_skips_on_rerun(keypoint_capt
     code, stdout, err = run_cli([*args, "--export", "npz,glb,trc,bvh,obj,easymocap", "--json"], capsys)
     assert code == 0, err
     summary = json.loads(stdout)
-    assert summary["stages"] == {"inputs": "done", "detect": "done", "triangulate": "done", "fit": "done", "export": "done"}
-    for name in ("smpl.npz", "body.glb", "keypoints.trc", "body.bvh", "triangulation.npz", "sync.npz", "detections/cam01.npz"):
+    assert summary["stages"] == {"inputs": "done", "detect": "done", "triangulate": "done", "fit": "done", "export": "done", "report": "done"}
+    for name in ("smpl.npz", "body.glb", "keypoints.trc", "body.bvh", "triangulation.npz", "sync.npz", "detections/cam01.npz", "quality.json", "report.html"):
         assert (out / name).is_file(), name
+    quality = json.loads((out / "quality.json").read_text())
+    assert quality["valid_frames"] == 8 and set(quality["cameras"]) == {"cam01", "cam02", "cam03", "cam04"}
+    assert quality["median_reproj_error_px"] < 3.0
+    html = (out / "report.html").read_text()
+    import re
+    import xml.etree.ElementTree as ET
+
+    svgs = re.findall(r"<svg.*?</svg>", html, re.S)
+    assert len(svgs) == 8 and all(ET.fromstring(s).tag.endswith("svg") for s in svgs)
+    assert "cam04" in html and "http" not in html.replace("http://www.w3.org/2000/svg", "")  # self-contained
     assert len(list((out / "meshes").glob("*.obj"))) == 8 and len(list((out / "smpl").glob("*.json"))) == 8
     result = load_smpl_npz(out / "smpl.npz")
     assert result.valid.all() and result.up_axis == "+z"

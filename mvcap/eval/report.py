@@ -1,0 +1,138 @@
+"""The per-run quality figures (quality.json) and the self-contained report.html.
+
+Everything comes from the run directory's own files: sync.npz, the
+detections, triangulation.npz and smpl.npz. Units: pixels, seconds, metres,
+degrees (joint angles).
+"""
+
+from __future__ import annotations
+
+from datetime import datetime, timezone
+from html import escape
+
+import numpy as np
+
+from mvcap import __version__
+from mvcap.detect.store import Detections
+from mvcap.eval.angles import joint_angles
+from mvcap.eval.svg import line_plot
+from mvcap.export.smpl_npz import SmplResult
+from mvcap.fit.filters import jitter
+from mvcap.geometry.triangulation import Triangulation
+from mvcap.io.sync import SyncTable
+
+
+def _f(x) -> float | None:
+    x = float(x)
+    return x if np.isfinite(x) else None
+
+
+def _nanmedian(a) -> float | None:
+    a = np.asarray(a, float)
+    return _f(np.nanmedian(a)) if np.isfinite(a).any() else None
+
+
+def quality(table: SyncTable, detections: dict[str, Detections], tri: Triangulation, result: SmplResult, warnings: list[str]) -> dict:
+    """The numbers a lab reads first, per camera and overall."""
+    names = list(result.camera_names)
+    cams = {}
+    for v, n in enumerate(names):
+        d = detections[n]
+        conf = np.where(d.present[:, None], d.keypoints[..., 2], np.nan)
+        cams[n] = {
+            "frames_with_person": int(d.present.sum()),
+            "mean_keypoint_confidence": _f(np.nanmean(conf)) if np.isfinite(conf).any() else None,
+            "sync_offset_s": _f(table.offsets[v]),
+            "max_sync_error_ms": _f(1000 * np.nanmax(table.dt[:, v])) if np.isfinite(table.dt[:, v]).any() else None,
+            "missing_frames": int((table.source_index[:, v] < 0).sum()),
+            "swaps_fixed": int(tri.swapped[:, v].sum()),
+            "median_reproj_error_px": _nanmedian(result.reproj_error_px[:, v]),
+            "p95_reproj_error_px": _f(np.nanpercentile(result.reproj_error_px[:, v], 95)) if np.isfinite(result.reproj_error_px[:, v]).any() else None,
+        }
+    valid = np.asarray(result.valid, bool)
+    return {
+        "mvcap_version": __version__,
+        "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "frames": int(result.n_frames),
+        "valid_frames": int(valid.sum()),
+        "fps": float(result.mocap_framerate),
+        "duration_s": float(result.frame_times[-1] - result.frame_times[0]) if result.n_frames > 1 else 0.0,
+        "median_reproj_error_px": _nanmedian(result.reproj_error_px),
+        "jitter_m_s2": _f(jitter(result.joints, result.mocap_framerate)),
+        "up_axis": result.up_axis,
+        "body_model": result.body_model,
+        "betas": [float(b) for b in result.betas],
+        "triangulation": tri.summary(),
+        "cameras": cams,
+        "warnings": list(warnings),
+    }
+
+
+def report_html(q: dict, table: SyncTable, detections: dict[str, Detections], result: SmplResult) -> str:
+    """One HTML page with inline SVG plots; no external files or scripts."""
+    t = np.asarray(result.frame_times)
+    names = list(result.camera_names)
+    plots = [
+        line_plot({n: (t, result.reproj_error_px[:, v]) for v, n in enumerate(names)}, "Reprojection error of the fitted body per camera", "time (s)", "median error (px)"),
+        line_plot(
+            {n: (detections[n].times, np.where(detections[n].present, detections[n].keypoints[..., 2].mean(-1), np.nan)) for n in names},
+            "Detection confidence per camera (mean over keypoints)", "time (s)", "confidence",
+        ),
+        line_plot({n: (table.times, 1000 * table.dt[:, v]) for v, n in enumerate(names)}, "Sync: |Δt| between each output frame and the camera frame used", "time (s)", "|Δt| (ms)"),
+    ]
+    ang = joint_angles(np.where(result.valid[:, None], result.poses, np.nan))
+    for joint in ("hip", "knee", "ankle", "shoulder", "elbow"):
+        plots.append(
+            line_plot(
+                {f"{side} {c}": (t, ang[f"{side}_{joint}"][:, i]) for side in ("left", "right") for i, c in enumerate(("flexion", "ab/adduction", "rotation"))},
+                f"{joint.capitalize()} angles", "time (s)", "degrees",
+            )
+        )
+    rows = "".join(
+        f"<tr><td>{escape(n)}</td><td>{c['frames_with_person']}</td><td>{_fmt(c['mean_keypoint_confidence'], '.2f')}</td>"
+        f"<td>{_fmt(c['sync_offset_s'], '+.3f')}</td><td>{_fmt(c['max_sync_error_ms'], '.1f')}</td><td>{c['missing_frames']}</td>"
+        f"<td>{c['swaps_fixed']}</td><td>{_fmt(c['median_reproj_error_px'], '.2f')}</td><td>{_fmt(c['p95_reproj_error_px'], '.2f')}</td></tr>"
+        for n, c in q["cameras"].items()
+    )
+    warnings = "".join(f"<li>{escape(w)}</li>" for w in q["warnings"]) or "<li>none</li>"
+    return f"""<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8"><title>mvcap quality report</title>
+<style>body{{font-family:sans-serif;margin:24px;max-width:1000px}} table{{border-collapse:collapse}} td,th{{border:1px solid #ccc;padding:3px 8px;text-align:right}} td:first-child,th:first-child{{text-align:left}} svg{{display:block;margin:12px 0}}</style>
+</head><body>
+<h1>mvcap quality report</h1>
+<p>mvcap {escape(q['mvcap_version'])}, {escape(q['created'])}. {q['frames']} frames at {q['fps']:.3f} fps ({q['duration_s']:.2f} s), {q['valid_frames']} fitted;
+median reprojection error {_fmt(q['median_reproj_error_px'], '.2f')} px; jitter {_fmt(q['jitter_m_s2'], '.2f')} m/s²; up axis {escape(q['up_axis'])}; body model {escape(q['body_model'])}.</p>
+<h2>Cameras</h2>
+<table><tr><th>camera</th><th>frames with person</th><th>mean confidence</th><th>sync offset (s)</th><th>max |Δt| (ms)</th><th>missing frames</th><th>swaps fixed</th><th>median reproj (px)</th><th>p95 reproj (px)</th></tr>{rows}</table>
+<h2>Warnings</h2><ul>{warnings}</ul>
+<h2>Plots</h2>
+{''.join(plots)}
+<p>Joint angles: Cardan angles of SMPL's local rotations (flexion first), signs mirrored so positive means the same motion on both sides; shoulders measured from the T-pose.</p>
+</body></html>
+"""
+
+
+def _fmt(x, spec: str) -> str:
+    return "n/a" if x is None else format(x, spec)
+
+
+def write_report(run_path, warnings: list[str]) -> tuple[str, str]:
+    """Write RUN/quality.json and RUN/report.html from a run's files (atomically).
+
+    Returns the two paths. Needs sync.npz, detections/, triangulation.npz and smpl.npz.
+    """
+    from pathlib import Path
+
+    from mvcap.detect.store import load_detections
+    from mvcap.export.smpl_npz import load_smpl_npz
+    from mvcap.io.atomic import atomic_write_json, atomic_write_text
+
+    run = Path(run_path)
+    result = load_smpl_npz(run / "smpl.npz")
+    table = SyncTable.load(run / "sync.npz")
+    detections = load_detections(run, list(result.camera_names))
+    tri = Triangulation.load(run / "triangulation.npz")
+    q = quality(table, detections, tri, result, warnings)
+    atomic_write_json(run / "quality.json", q)
+    atomic_write_text(run / "report.html", report_html(q, table, detections, result))
+    return str(run / "quality.json"), str(run / "report.html")
