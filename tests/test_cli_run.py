@@ -210,22 +210,25 @@ def test_internal_error_exits_1_without_traceback_unless_debug(staggered_capture
 
 
 @pytest.mark.slow
-def test_sync_auto_on_the_sample_reports_offsets_confidence_and_plot(tmp_path, capsys):
+def test_sync_auto_recovers_the_sample_offsets(tmp_path, capsys):
+    """samples/synth4's cameras started -0.04, +0.16 and -0.12 s after cam01; --auto finds that from the motion alone."""
     from pathlib import Path
 
-    sample = Path(__file__).resolve().parents[1] / "samples" / "walk4"
+    from mvcap.calib.io import load_rig
+
+    sample = Path(__file__).resolve().parents[1] / "samples" / "synth4"
+    truth = [c.time_offset for c in load_rig(sample / "rig.yaml")]
     out = tmp_path / "auto.npz"
-    code, stdout, err = run_cli(["sync", *sorted(sample.glob("*.mp4")), "--calib", sample / "rig.yaml", "-o", out, "--auto", "--json"], capsys)
+    zero = [a for n in ("cam02", "cam03", "cam04") for a in ("--offset", f"{n}=0")]
+    code, stdout, err = run_cli(["sync", *sorted(sample.glob("*.mp4")), "--calib", sample / "rig.yaml", *zero, "-o", out, "--auto", "--json"], capsys)
     assert code == 0, err
     auto = json.loads(stdout)["auto"]
-    assert list(auto) == ["cam01", "cam02", "cam03", "cam04"]
-    assert auto["cam01"]["method"] == "reference" and auto["cam01"]["offset_s"] == 0.0
-    assert all(np.isfinite(r["offset_s"]) and 0 <= r["confidence"] <= 1 for r in auto.values())
+    assert list(auto) == ["cam01", "cam02", "cam03", "cam04"] and auto["cam01"]["method"] == "reference"
+    for name, t in zip(auto, truth):
+        assert abs(auto[name]["offset_s"] - t) < 0.25 / 25.0, (name, auto[name], t)  # within a quarter frame
+        assert 0 <= auto[name]["confidence"] <= 1
     assert (tmp_path / "auto_auto.png").stat().st_size > 1000
-    # the saved table carries the corrected offsets
-    table = SyncTable.load(out)
-    assert table.offsets[1] == pytest.approx(0.12 + auto["cam02"]["offset_s"])
-
+    np.testing.assert_allclose(SyncTable.load(out).offsets, [auto[n]["offset_s"] for n in auto])
 
 def test_export_command_rewrites_from_a_finished_run_and_refuses_unfinished(keypoint_capture, capsys, tmp_path):
     import trimesh

@@ -35,6 +35,8 @@ _COMMANDS = [
     ("mvcap.cli.body", "app", "group", "body"),
     ("mvcap.cli.export", "export", "command", "export"),
     ("mvcap.cli.eval", "eval_", "command", "eval"),
+    ("mvcap.cli.synth", "synth", "command", "synth"),
+    ("mvcap.cli.render", "render", "command", "render"),
 ]
 
 

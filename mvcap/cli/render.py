@@ -1,0 +1,33 @@
+"""``mvcap render``: overlay videos of a finished run (the fitted mesh drawn over every view)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from mvcap.cli.common import log, print_json, progress
+
+
+def render(
+    run: Path = typer.Argument(..., help="A finished run directory (from 'mvcap run')."),
+    out: Path = typer.Option(None, "-o", "--out", help="Output folder (default: RUN/overlays)."),
+    views: str = typer.Option(None, "--views", help="Comma-separated camera names (default: every camera)."),
+    with_mosaic: bool = typer.Option(False, "--mosaic", help="Also write mosaic.mp4, a grid of all views."),
+    keypoints: bool = typer.Option(False, "--keypoints", help="Draw the fitted model keypoints and their skeleton."),
+    parts: bool = typer.Option(False, "--parts", help="Colour the mesh by body part (the skinning weights' main joint)."),
+    alpha: float = typer.Option(0.6, "--alpha", help="Mesh opacity, 0-1."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
+) -> None:
+    """Write RUN/overlays/CAM.mp4 (and mosaic.mp4): each view's video with the fitted body drawn over it."""
+    from mvcap.render.overlays import prepare_render, render_job
+
+    names = [v.strip() for v in views.split(",") if v.strip()] if views else None
+    job = prepare_render(run, out, names, with_mosaic, keypoints, parts, alpha)
+    with progress("rendering", job.n_frames, "frames") as bar:
+        summary = render_job(job, advance=bar.advance)
+    for fault in summary.faults:
+        log(f"warning: {fault}")
+    log(f"render: wrote {len(summary.videos)} video(s) of {summary.frames} frames to {summary.out_dir}")
+    if as_json:
+        print_json({"run": str(run), "out": str(summary.out_dir), "frames": summary.frames, "videos": {k: str(v) for k, v in summary.videos.items()}})

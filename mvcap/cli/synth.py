@@ -1,0 +1,42 @@
+"""``mvcap synth``: render a synthetic multi-camera capture with known ground truth."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from mvcap.cli.common import log, print_json, progress
+from mvcap.errors import MvcapInputError
+
+
+def synth(
+    out: Path = typer.Argument(..., help="Folder to write: CAM.mp4 per camera, rig.yaml, gt_smpl.npz."),
+    cameras: int = typer.Option(4, "--cameras", min=2, help="Number of cameras on the ring."),
+    seconds: float = typer.Option(4.0, "--seconds", help="Length of the capture."),
+    fps: float = typer.Option(25.0, "--fps", help="Frame rate of every camera."),
+    size: str = typer.Option("640x360", "--size", help="Image size WIDTHxHEIGHT."),
+    motion: str = typer.Option("mix", "--motion", help="mix (walk, squat, arm raise), gait, squat or arm_raise."),
+    offsets: bool = typer.Option(True, "--offsets/--no-offsets", help="Cameras start recording at different times (recorded in rig.yaml)."),
+    seed: int = typer.Option(0, "--seed", help="Random seed (body shape, rig, texture)."),
+    body_model: Path = typer.Option(None, "--body-model", help="Body model to render (default: $MVCAP_BODY_MODEL or the embedded model)."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
+) -> None:
+    """A body doing everyday motions in a room, seen by calibrated cameras, with its ground truth."""
+    from mvcap.body import BodyModel, load_body_model
+    from mvcap.render.capture import SynthConfig, synthesize
+
+    try:
+        w, h = (int(v) for v in size.lower().split("x"))
+    except ValueError:
+        raise MvcapInputError(f"--size {size!r}: expected WIDTHxHEIGHT, e.g. 640x360") from None
+    if w < 64 or h < 64 or w % 2 or h % 2:
+        raise MvcapInputError(f"--size {size}: expected even width and height of at least 64 px")
+    config = SynthConfig(cameras=cameras, seconds=seconds, fps=fps, size=(w, h), motion=motion, offsets=offsets, seed=seed)
+    model = BodyModel(load_body_model(body_model))
+    frames = int(round(seconds * fps)) * cameras
+    with progress("rendering", frames, "view-frames") as bar:
+        summary = synthesize(out, model, config, bar.advance)
+    log(f"wrote {summary['frames']} frames x {cameras} cameras to {out}")
+    if as_json:
+        print_json(summary)

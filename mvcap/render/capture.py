@@ -1,0 +1,203 @@
+"""``mvcap synth``: a synthetic multi-camera capture with known ground truth.
+
+A body from the body model (random adult shape) performs everyday motions in a
+room (checkered floor, striped walls) seen by a ring of calibrated, distorted
+cameras that started recording at different times. The body is "clothed" by
+colouring its vertices by body part (skin, shirt, trousers, shoes) with a
+procedural texture, shaded by a light at each camera. Written: one mp4 per
+camera, rig.yaml (with the time offsets) and gt_smpl.npz, the ground truth in
+smpl.npz form (joints, BlazePose-33 model keypoints, the true poses).
+
+World: metres, +z up, floor at z = 0.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import torch
+
+from mvcap.body import BodyModel
+from mvcap.body.motions import MOTIONS, to_world
+from mvcap.calib.camera import Camera, Rig
+from mvcap.calib.io import save_rig
+from mvcap.calib.synthetic import look_at
+from mvcap.detect.keypoints import BLAZEPOSE33, SMPL24
+from mvcap.errors import MvcapInputError
+from mvcap.export.smpl_npz import SmplResult, save_smpl_npz
+from mvcap.fit.synthetic import Y_UP_TO_Z_UP
+from mvcap.io.video import write_video
+from mvcap.render.overlay import field_of_view, render_mesh
+from mvcap.render.shading import vertex_normals
+
+SKIN, SHIRT, TROUSERS, SHOES, HAIR = (0.85, 0.66, 0.55), (0.20, 0.35, 0.70), (0.18, 0.18, 0.22), (0.45, 0.28, 0.15), (0.20, 0.13, 0.08)
+_PART_OF_JOINT = {  # SMPL joint -> clothing
+    "pelvis": TROUSERS, "left_hip": TROUSERS, "right_hip": TROUSERS, "left_knee": TROUSERS, "right_knee": TROUSERS,
+    "left_ankle": SHOES, "right_ankle": SHOES, "left_foot": SHOES, "right_foot": SHOES,
+    "spine1": SHIRT, "spine2": SHIRT, "spine3": SHIRT, "left_collar": SHIRT, "right_collar": SHIRT,
+    "left_shoulder": SHIRT, "right_shoulder": SHIRT, "left_elbow": SKIN, "right_elbow": SKIN,
+    "neck": SKIN, "head": SKIN, "left_wrist": SKIN, "right_wrist": SKIN, "left_hand": SKIN, "right_hand": SKIN,
+}
+
+
+@dataclass(frozen=True)
+class SynthConfig:
+    """cameras: count on a 3.6 m circle; seconds, fps: length; size: (width, height) px;
+    motion: a name of :data:`mvcap.body.motions.MOTIONS` or "mix" (gait, then squat, then arm raise);
+    offsets: whether the cameras start at different times; seed: shape, rig jitter and texture."""
+
+    cameras: int = 4
+    seconds: float = 4.0
+    fps: float = 25.0
+    size: tuple[int, int] = (640, 360)
+    motion: str = "mix"
+    offsets: bool = True
+    seed: int = 0
+    crf: int = 26
+
+
+def make_rig(config: SynthConfig) -> Rig:
+    """The ring of cameras (mild distortion, varied focal lengths and heights)."""
+    rng = np.random.default_rng(config.seed)
+    w, h = config.size
+    cams = []
+    for i in range(config.cameras):
+        a = 2 * np.pi * i / config.cameras + np.pi / 4 + rng.uniform(-0.15, 0.15)
+        c = np.array([3.6 * np.cos(a), 3.6 * np.sin(a), rng.uniform(1.3, 2.0)])
+        R, t = look_at(c, [0.0, 0.0, 0.9])
+        f = w * rng.uniform(0.62, 0.75)
+        K = np.array([[f, 0, (w - 1) / 2 + rng.uniform(-4, 4)], [0, f, (h - 1) / 2 + rng.uniform(-4, 4)], [0, 0, 1]])
+        dist = np.array([rng.uniform(-0.15, -0.05), rng.uniform(0.0, 0.05), 0.0005, -0.0003, 0.0])
+        offset = float(np.round(rng.uniform(-0.2, 0.2) * config.fps) / config.fps) if (config.offsets and i) else 0.0
+        cams.append(Camera(f"cam{i + 1:02d}", (w, h), K, dist, R, t, time_offset=offset, video=f"cam{i + 1:02d}.mp4"))
+    return Rig(tuple(cams), source="<synth>")
+
+
+def motion(config: SynthConfig, T: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(global_orient (T, 3), body_pose (T, 23, 3), root (T, 3)) in the model frame."""
+    if config.motion != "mix":
+        if config.motion not in MOTIONS:
+            raise MvcapInputError(f"--motion {config.motion}: expected one of mix, {', '.join(MOTIONS)}")
+        fn = MOTIONS[config.motion]
+        return fn(T, config.fps, **({"radius": 1.0} if config.motion == "gait" else {}))
+    parts = [T // 2, T // 4, T - T // 2 - T // 4]
+    g = MOTIONS["gait"](parts[0], config.fps, radius=1.0)
+    end = g[2][-1]
+    rest = []
+    for name, n in (("squat", parts[1]), ("arm_raise", parts[2])):
+        go, bp, root = MOTIONS[name](n, config.fps)
+        root = root + [end[0], 0.0, end[2]]
+        go = np.tile(g[0][-1], (n, 1))  # keep facing where the walk ended
+        rest.append((go, bp, root))
+    return tuple(np.concatenate([g[k]] + [r[k] for r in rest]) for k in range(3))  # type: ignore[return-value]
+
+
+def clothing_colors(model: BodyModel, rng: np.random.Generator) -> np.ndarray:
+    """(N, 3) float32 RGB per vertex: clothing by skinning part, with a procedural texture."""
+    w = model.lbs_weights.cpu().numpy()
+    part = np.argmax(w, axis=1)
+    base = np.array([_PART_OF_JOINT[SMPL24.names[j]] for j in part], dtype=np.float32)
+    v = model.v_template.cpu().numpy()
+    head = part == SMPL24.index("head")
+    if head.any():
+        y, z = v[:, 1], v[:, 2]
+        hair = (y > np.percentile(y[head], 78)) | ((y > np.percentile(y[head], 40)) & (z < np.median(z[head]) - 0.02))
+        base[head & hair] = HAIR
+    shirt = (base == np.array(SHIRT, np.float32)).all(1)
+    stripes = 0.5 + 0.5 * np.sin(v[:, 1] * 60.0)  # horizontal stripes on the shirt
+    base[shirt] *= (0.75 + 0.25 * stripes[shirt])[:, None]
+    noise = rng.normal(0, 0.03, (len(v), 1)).astype(np.float32)  # fabric and skin variation
+    return np.clip(base + noise, 0, 1)
+
+
+def room(extent: float = 4.5, tiles: int = 18) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A checkered floor and four striped walls: (vertices (N, 3), faces (F, 3), colours (N, 3))."""
+    verts, faces, cols = [], [], []
+
+    def quad(p0, du, dv, colour):
+        base = sum(len(x) for x in verts)
+        verts.append(np.array([p0, p0 + du, p0 + du + dv, p0 + dv]))
+        faces.append(np.array([[base, base + 1, base + 2], [base, base + 2, base + 3]]))
+        cols.append(np.tile(colour, (4, 1)))
+
+    step = 2 * extent / tiles
+    for i in range(tiles):
+        for j in range(tiles):
+            c = (0.62, 0.60, 0.55) if (i + j) % 2 else (0.35, 0.33, 0.30)
+            quad(np.array([-extent + i * step, -extent + j * step, 0.0]), np.array([step, 0, 0]), np.array([0, step, 0]), c)
+    height, bands = 3.0, 6
+    walls = [
+        (np.array([-extent, extent, 0.0]), np.array([2 * extent, 0, 0])),
+        (np.array([extent, extent, 0.0]), np.array([0, -2 * extent, 0])),
+        (np.array([extent, -extent, 0.0]), np.array([-2 * extent, 0, 0])),
+        (np.array([-extent, -extent, 0.0]), np.array([0, 2 * extent, 0])),
+    ]
+    for k, (p0, along) in enumerate(walls):
+        for b in range(bands):
+            for s in range(tiles):
+                shade = 0.55 + 0.08 * ((b + k) % 2) + 0.04 * ((s // 3) % 2)
+                c = (shade, shade * 0.95, shade * 0.88)
+                quad(p0 + along * s / tiles + np.array([0, 0, height * b / bands]), along / tiles, np.array([0, 0, height / bands]), c)
+    return np.concatenate(verts), np.concatenate(faces), np.concatenate(cols).astype(np.float32)
+
+
+def synthesize(out: str | Path, model: BodyModel, config: SynthConfig = SynthConfig(), progress: Callable[[int], None] | None = None) -> dict:
+    """Write the capture into ``out``; returns a summary (paths, frames, offsets)."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    rng = np.random.default_rng(config.seed)
+    rig = make_rig(config)
+    T_world = int(round(config.seconds * config.fps))
+    if T_world < 4:
+        raise MvcapInputError(f"--seconds {config.seconds}: expected at least 4 frames at {config.fps:g} fps")
+    offsets = np.array([c.time_offset for c in rig])
+    margin = int(np.ceil(np.abs(offsets).max() * config.fps)) + 1
+    T = T_world + 2 * margin  # world frames covering every camera's recording
+    betas = rng.normal(0, 1, 10)
+    go, bp, root = motion(config, T)
+    f = lambda a: torch.as_tensor(np.ascontiguousarray(a), dtype=model.dtype)  # noqa: E731
+    J0 = model.rest_joints(f(betas[None]))[0, 0].double().numpy()
+    go_w, transl = to_world(go, root, Y_UP_TO_Z_UP, np.array([-0.5, 0.0, 0.0]) if config.motion in ("mix", "gait") else np.zeros(3), J0)
+    world_times = (np.arange(T) - margin) / config.fps
+    with torch.no_grad():
+        outp = model(f(go_w), f(bp), f(np.repeat(betas[None], T, 0)), f(transl), keypoint_set=BLAZEPOSE33)
+    verts = outp.vertices.double().numpy()
+    faces = model.faces.cpu().numpy().astype(np.int64)
+    body_rgb = clothing_colors(model, rng)
+    rv, rf, rc = room()
+    all_faces = np.concatenate([faces, rf + verts.shape[1]])
+    all_rgb = np.concatenate([body_rgb, rc])
+    w, h = config.size
+    sky = np.linspace(200, 150, h, dtype=np.float32)[:, None, None] * np.array([0.9, 0.95, 1.0], np.float32)
+    background = np.broadcast_to(sky, (h, w, 3)).astype(np.uint8)
+    for cam in rig:
+        fov = field_of_view(cam)
+        local = np.arange(T_world) / config.fps  # this camera's own clock
+        idx = np.rint((local + cam.time_offset) * config.fps).astype(int) + margin  # world frame it sees
+
+        def frames(cam=cam, fov=fov, idx=idx):
+            for t in idx:
+                V = np.concatenate([verts[t], rv])
+                n = vertex_normals(V, all_faces)
+                yield render_mesh(background, cam, V, all_faces, n, all_rgb, alpha=1.0, ambient=0.45, fov=fov)
+                if progress is not None:
+                    progress(1)
+
+        write_video(out / f"{cam.name}.mp4", frames(), config.fps, crf=config.crf, timestamps=local)
+    save_rig(rig, out / "rig.yaml")
+    # ground truth on the common timeline of the first camera's clock (offset 0)
+    gt_idx = np.arange(margin, margin + T_world)
+    kp = outp.keypoints.double().numpy()[gt_idx]
+    gt = SmplResult(
+        poses=np.concatenate([go_w, bp.reshape(T, -1)], 1)[gt_idx], trans=transl[gt_idx], betas=betas,
+        joints=outp.joints.double().numpy()[gt_idx], model_keypoints=kp,
+        keypoints3d=np.concatenate([kp, np.ones((*kp.shape[:2], 1))], -1), keypoint_set=BLAZEPOSE33.name,
+        keypoint_names=np.array(BLAZEPOSE33.names), camera_names=np.array(rig.names), frame_times=world_times[gt_idx],
+        valid=np.ones(T_world, bool), reproj_error_px=np.zeros((T_world, len(rig))), mocap_framerate=config.fps,
+        body_model=model.data.name, body_model_sha256=model.data.sha256, gender=model.data.gender, up_axis="+z",
+    )
+    save_smpl_npz(out / "gt_smpl.npz", gt)
+    return {"out": str(out), "cameras": rig.names, "frames": T_world, "fps": config.fps, "offsets_s": offsets.tolist(), "betas": betas.tolist()}

@@ -1,0 +1,278 @@
+"""Overlay videos of a finished run: every view's video with the fitted mesh drawn over it.
+
+Reads RUN/run.json (calibration as loaded, the videos), RUN/sync.npz (which
+source frame each output frame uses) and RUN/smpl.npz (the fit), and writes
+one h264 video per view (CAM.mp4) and optionally a grid of all views
+(mosaic.mp4), T frames each at the sync table's frame rate. Frames where the
+fit is not valid show the video without a mesh; a view with no source frame
+at some time shows black.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import TYPE_CHECKING, Callable, Iterator
+
+import numpy as np
+import torch
+
+from mvcap.calib.camera import Camera
+from mvcap.errors import MvcapInputError
+from mvcap.render.overlay import draw_keypoints, field_of_view, mosaic, mosaic_tile_size, render_mesh
+from mvcap.render.shading import part_colors, uniform_colors, vertex_normals
+from mvcap.render.sink import VideoSink
+
+if TYPE_CHECKING:
+    from mvcap.body.model import BodyModelData
+    from mvcap.export.smpl_npz import SmplResult
+    from mvcap.io.sync import SyncTable
+    from mvcap.io.video import VideoInfo
+
+OVERLAYS_DIR = "overlays"
+MOSAIC_FILE = "mosaic.mp4"
+
+
+@dataclass(frozen=True)
+class RenderSummary:
+    """What :func:`render_run` wrote. videos: view name (or "mosaic") -> path; frames: T per video;
+    faults: decoder messages (frames missing at the end of a damaged video)."""
+
+    out_dir: Path
+    videos: dict[str, Path]
+    frames: int
+    fps: float
+    faults: tuple[str, ...]
+
+
+def cameras_from_manifest(manifest: dict, where: str) -> list[Camera]:
+    """The cameras recorded in run.json's ``calibration`` section (metres, world->camera)."""
+    try:
+        cams = manifest["calibration"]["cameras"]
+        return [
+            Camera(c["name"], tuple(c["size"]), np.array(c["K"]), np.array(c["dist"]), np.array(c["R"]), np.array(c["t"]),
+                   bool(c.get("fisheye", False)), float(c.get("time_offset", 0.0)))
+            for c in cams
+        ]
+    except (KeyError, TypeError) as e:
+        raise MvcapInputError(f"{where}: run.json has no usable 'calibration' section ({e!r}); re-run 'mvcap run'") from None
+
+
+def view_videos(manifest: dict, names: list[str], where: str) -> list[VideoInfo]:
+    """The video of each named camera, from run.json ``inputs`` (``video:CAM``), probed:
+    a list of :class:`mvcap.io.video.VideoInfo`. A camera without a readable video is an error naming it."""
+    from mvcap.io.video import probe
+
+    inputs = manifest.get("inputs", {})
+    out = []
+    for n in names:
+        rec = inputs.get(f"video:{n}")
+        if not rec or not rec.get("path"):
+            made_from = " (it was made from imported keypoints)" if "keypoints" in inputs else ""
+            raise MvcapInputError(
+                f"{where}: camera '{n}' has no video recorded in run.json{made_from}; 'mvcap render' draws over the videos, "
+                "so re-run 'mvcap run' with the videos"
+            )
+        try:
+            out.append(probe(rec["path"]))
+        except MvcapInputError as e:
+            raise MvcapInputError(f"camera '{n}': cannot read its video: {e}") from None
+    return out
+
+
+def iter_vertices(model, result, chunk: int = 32) -> Iterator[np.ndarray | None]:
+    """Yield per frame the posed mesh, (N, 3) float32 world metres, or None where ``result.valid`` is False.
+
+    model: :class:`mvcap.body.BodyModel`; result: :class:`mvcap.export.smpl_npz.SmplResult`.
+    The body is posed ``chunk`` frames at a time.
+    """
+    T = result.n_frames
+    betas = torch.tensor(np.array(result.betas)[None], dtype=model.dtype)
+    for s in range(0, T, chunk):
+        e = min(s + chunk, T)
+        with torch.no_grad():
+            n = e - s
+            out = model(
+                torch.tensor(np.array(result.global_orient[s:e]), dtype=model.dtype),
+                torch.tensor(np.array(result.body_pose[s:e]), dtype=model.dtype),
+                betas.expand(n, -1),
+                torch.tensor(np.array(result.transl[s:e]), dtype=model.dtype),
+            )
+        verts = out.vertices.numpy().astype(np.float32)
+        for i in range(n):
+            yield verts[i] if result.valid[s + i] else None
+
+
+@dataclass(frozen=True, eq=False)
+class RenderJob:
+    """A checked render of one run, ready for :func:`render_job`.
+
+    names: the views, in order; cameras: their :class:`Camera`; videos: their
+    :class:`mvcap.io.video.VideoInfo`. table: the sync table restricted to these
+    views (T output frames). result: the fit (SmplResult); body: BodyModelData.
+    targets: output name (view or "mosaic") -> path. keypoint_edges: (E, 2) int or
+    None (no keypoints drawn). parts, alpha, crf: see :func:`prepare_render`.
+    """
+
+    run_path: Path
+    names: tuple[str, ...]
+    cameras: tuple[Camera, ...]
+    videos: tuple[VideoInfo, ...]
+    table: SyncTable
+    result: SmplResult
+    body: BodyModelData
+    targets: dict[str, Path]
+    keypoint_edges: np.ndarray | None
+    parts: bool
+    alpha: float
+    crf: int
+
+    @property
+    def n_frames(self) -> int:
+        return int(self.table.n_frames)
+
+
+def prepare_render(
+    run_path: str | Path,
+    out_dir: str | Path | None = None,
+    views: list[str] | None = None,
+    with_mosaic: bool = False,
+    keypoints: bool = False,
+    parts: bool = False,
+    alpha: float = 0.6,
+    crf: int = 20,
+) -> RenderJob:
+    """Check a finished run and what to render from it; nothing is written.
+
+    run_path: the run folder. out_dir: default RUN/overlays. views: camera names
+    (default all, in calibration order). with_mosaic: also write mosaic.mp4.
+    keypoints: draw the model keypoints' reprojection with the set's edges.
+    parts: colour the mesh by body part (argmax skinning joint). alpha: mesh
+    opacity in [0, 1]. crf: x264 quality (lower is better).
+    Raises MvcapInputError for an unfinished run, unknown views, or videos that
+    are not recorded (runs from imported keypoints) or cannot be read.
+    """
+    from mvcap.body import load_body_model
+    from mvcap.detect.keypoints import get_keypoint_set
+    from mvcap.export.smpl_npz import load_smpl_npz
+    from mvcap.io.rundir import MANIFEST, RunDir
+    from mvcap.io.sync import SyncTable
+
+    run_path = Path(run_path)
+    if not (run_path / MANIFEST).is_file():
+        raise MvcapInputError(f"{run_path}: not an mvcap run folder (no {MANIFEST}); expected the -o folder of 'mvcap run'")
+    if not 0.0 <= alpha <= 1.0:
+        raise MvcapInputError(f"--alpha {alpha}: expected a value in [0, 1]")
+    rd = RunDir.open(run_path)
+    rd.require("fit")
+    where = str(run_path)
+    by_name = {c.name: c for c in cameras_from_manifest(rd.manifest, where)}
+    names = list(views) if views else list(by_name)
+    unknown = [n for n in names if n not in by_name]
+    if unknown:
+        raise MvcapInputError(f"--views {','.join(unknown)}: no such camera in {where} (cameras: {', '.join(by_name)})")
+    videos = view_videos(rd.manifest, names, where)
+    table = SyncTable.load(rd.file("sync.npz"))
+    missing = [n for n in names if n not in table.camera_names]
+    if missing:
+        raise MvcapInputError(f"{rd.file('sync.npz')}: has no column for camera(s) {', '.join(missing)}; re-run 'mvcap run --force'")
+    cols = [table.camera_names.index(n) for n in names]
+    sub = replace(
+        table, camera_names=tuple(names), source_index=table.source_index[:, cols], dt=table.dt[:, cols],
+        offsets=table.offsets[cols], camera_fps=table.camera_fps[cols],
+    )
+    result = load_smpl_npz(rd.file("smpl.npz"))
+    if result.n_frames != sub.n_frames:
+        raise MvcapInputError(f"{where}: smpl.npz has {result.n_frames} frames but sync.npz {sub.n_frames}; re-run 'mvcap run --force'")
+    body = load_body_model(rd.manifest.get("settings", {}).get("body_model"))
+    if result.body_model_sha256 and body.sha256 != result.body_model_sha256:
+        raise MvcapInputError(
+            f"{rd.file('smpl.npz')}: was fitted with body model '{result.body_model}' but {body.source or 'the model found now'} "
+            "has another sha256; set MVCAP_BODY_MODEL to the original model"
+        )
+    out = Path(out_dir) if out_dir is not None else run_path / OVERLAYS_DIR
+    targets = {n: out / f"{n}.mp4" for n in names}
+    if with_mosaic:
+        targets["mosaic"] = out / MOSAIC_FILE
+    edges = get_keypoint_set(result.keypoint_set).edges if keypoints else None
+    return RenderJob(
+        run_path, tuple(names), tuple(by_name[n] for n in names), tuple(videos), sub, result, body, targets, edges, parts, alpha, crf,
+    )
+
+
+def render_job(job: RenderJob, torch_threads: int | None = 1, advance: Callable[[int], None] | None = None) -> RenderSummary:
+    """Decode the views in sync, draw the fitted body over each frame and encode the videos.
+
+    torch_threads: torch CPU threads while posing the body (restored afterwards;
+    None leaves them; 1 is fastest beside the decoder and encoder threads).
+    advance: called with 1 per output frame (progress).
+    """
+    from mvcap.body import BodyModel
+    from mvcap.io.sync import iter_synced_frames
+
+    data, result, sub = job.body, job.result, job.table
+    faces = np.ascontiguousarray(data.faces, dtype=np.int32)
+    colors = part_colors(data.weights) if job.parts else uniform_colors(data.num_vertices)
+    sizes = [v.size for v in job.videos]
+    tile = mosaic_tile_size(sizes)
+    fovs = [field_of_view(c) for c in job.cameras]
+    with_mosaic = "mosaic" in job.targets
+    faults: list[str] = []
+    old_threads = torch.get_num_threads()
+    if torch_threads:
+        torch.set_num_threads(torch_threads)
+    sinks = {k: VideoSink(p, sub.fps, job.crf) for k, p in job.targets.items()}
+    try:
+        model = BodyModel(data)
+        frames = iter_synced_frames([v.path for v in job.videos], sub, faults=faults)
+        for (t, images), verts in zip(frames, iter_vertices(model, result)):
+            normals = vertex_normals(verts, faces) if verts is not None else None
+            drawn = []
+            for v, (name, cam, img) in enumerate(zip(job.names, job.cameras, images)):
+                if img is None:
+                    w, h = sizes[v]
+                    img = np.zeros((h, w, 3), dtype=np.uint8)
+                elif verts is not None:
+                    img = render_mesh(img, cam, verts, faces, normals, colors, job.alpha, fov=fovs[v])
+                    if job.keypoint_edges is not None:
+                        img = draw_keypoints(img, cam, result.model_keypoints[t], job.keypoint_edges)
+                sinks[name].put(_even(img))
+                drawn.append(img)
+            if with_mosaic:
+                sinks["mosaic"].put(mosaic(drawn, tile))  # tile sizes are even
+            if advance is not None:
+                advance(1)
+        for s in sinks.values():
+            s.close()
+    except BaseException:
+        for s in sinks.values():
+            s.abort()
+        raise
+    finally:
+        torch.set_num_threads(old_threads)
+    out_dir = next(iter(job.targets.values())).parent
+    return RenderSummary(out_dir, dict(job.targets), sub.n_frames, float(sub.fps), tuple(faults))
+
+
+def render_run(
+    run_path: str | Path,
+    out_dir: str | Path | None = None,
+    views: list[str] | None = None,
+    with_mosaic: bool = False,
+    keypoints: bool = False,
+    parts: bool = False,
+    alpha: float = 0.6,
+    crf: int = 20,
+    advance: Callable[[int], None] | None = None,
+) -> RenderSummary:
+    """:func:`prepare_render` then :func:`render_job` (same arguments)."""
+    job = prepare_render(run_path, out_dir, views, with_mosaic, keypoints, parts, alpha, crf)
+    return render_job(job, advance=advance)
+
+
+def _even(image: np.ndarray) -> np.ndarray:
+    """Pad an odd width or height by one edge pixel (h264 yuv420p needs even sizes)."""
+    h, w = image.shape[:2]
+    if h % 2 == 0 and w % 2 == 0:
+        return image
+    return np.pad(image, ((0, h % 2), (0, w % 2), (0, 0)), mode="edge")
