@@ -93,6 +93,30 @@ def test_near_triangle_hides_far_one():
         np.testing.assert_allclose(full_depth[far_only], 5.0, atol=1e-5)
 
 
+def test_interpenetrating_triangles_are_resolved_per_pixel():
+    # camera at the origin looking along world +y; A leans one way, B the other: they cross at x = 0
+    cam = camera(size=(64, 48), f=40.0, center=(0.0, 0.0, 0.0), target=(0.0, 1.0, 0.0))
+    a = np.array([[-1.0, 3.0 - 0.5, -1.0], [1.0, 3.0 + 0.5, -1.0], [0.0, 3.0, 1.0]])  # depth 3 + x / 2
+    b = np.array([[-1.0, 3.0 + 0.5, -1.2], [1.0, 3.0 - 0.5, -1.2], [0.0, 3.0, 1.2]])  # depth 3 - x / 2
+    verts = np.concatenate([a, b])
+    frags = rasterize(cam.project(verts), cam.depth(verts), np.array([[0, 1, 2], [3, 4, 5]]), cam.size)
+    face = np.full((48, 64), -1)
+    face[frags.y0 : frags.y0 + frags.face.shape[0], frags.x0 : frags.x0 + frags.face.shape[1]] = frags.face
+    row = int(round(cam.project(np.array([[0.0, 3.0, 0.0]]))[0, 1]))
+    cx = cam.K[0, 2]
+    left, right = face[row, : int(cx) - 1], face[row, int(cx) + 2 :]
+    assert set(left[left >= 0]) == {0} and set(right[right >= 0]) == {1}
+    assert (left >= 0).sum() > 5 and (right >= 0).sum() > 5
+
+
+def test_bad_shapes_and_indices_are_refused():
+    uv, z = np.zeros((3, 2)), np.ones(3)
+    with pytest.raises(MvcapInputError, match="faces index"):
+        rasterize(uv, z, np.array([[0, 1, 3]]), (8, 8))
+    with pytest.raises(MvcapInputError, match=r"expected \(N, 2\)"):
+        rasterize(np.zeros((3, 3)), z, np.array([[0, 1, 2]]), (8, 8))
+
+
 def test_triangles_behind_the_camera_are_skipped():
     cam = camera(size=(64, 48), f=50.0, center=(0.0, -5.0, 0.0), target=(0.0, 0.0, 0.0))
     verts = np.array([[-1.0, -6.0, -1.0], [1.0, -6.0, -1.0], [0.0, -6.0, 1.0]])  # 1 m behind

@@ -5,7 +5,8 @@ top-left pixel at (0, 0). A pixel belongs to a triangle when its centre lies
 inside it (edges included, to within 1e-7 of the area). Depth is the camera-frame
 z in metres (+z forward, OpenCV camera); the buffer keeps the largest 1/z, which
 is the nearest surface, and 1/z is interpolated linearly in image space (exact
-for a pinhole camera). No OpenGL, no GPU, no display.
+for a pinhole camera). No OpenGL, no GPU, no display, and no OpenGL-style axis
+flips: everything stays in OpenCV's camera and pixel conventions.
 
 Distortion: callers project the vertices with the calibrated lens model
 (:meth:`mvcap.calib.camera.Camera.project`) and the triangles are filled with
@@ -78,6 +79,8 @@ def rasterize(uv: np.ndarray, z: np.ndarray, faces: np.ndarray, size: tuple[int,
         raise MvcapInputError(f"rasterize: z has shape {z.shape}, expected ({uv.shape[0]},)")
     if faces.ndim != 2 or faces.shape[1] != 3:
         raise MvcapInputError(f"rasterize: faces has shape {faces.shape}, expected (F, 3)")
+    if len(faces) and (faces.min() < 0 or faces.max() >= uv.shape[0]):
+        raise MvcapInputError(f"rasterize: faces index vertices {faces.min()}..{faces.max()}, expected 0..{uv.shape[0] - 1}")
     W, H = (int(s) for s in size)
     ok = np.isfinite(uv).all(axis=1) & np.isfinite(z) & (z >= NEAR_M)
     x0, y0, x1, y1 = _box(uv[ok], W, H)
