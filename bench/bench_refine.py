@@ -48,16 +48,21 @@ def main() -> None:
     ap.add_argument("--frames", type=int, default=300)
     ap.add_argument("--baseline-frames", type=int, default=10)
     ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     model = BodyModel(load_body_model())
     rig = ring_rig()
     cfg = RefineConfig()
+    warm = make_capture(model, rig, T=20)  # one-time costs (regressors, allocator) out of the timings
+    run_fit(model, rig, warm.detections, cfg, "butterworth")
     lines = []
     for label, kw in (("noise-free", {}), ("σ=3 px, 5% missed, 1% swaps", {"noise_px": 3.0, "miss_rate": 0.05, "swap_rate": 0.01, "seed": 1})):
         cap = make_capture(model, rig, T=args.frames, **kw)
-        secs, res, jit = run_fit(model, rig, cap.detections, cfg, "butterworth")
+        runs = [run_fit(model, rig, cap.detections, cfg, "butterworth") for _ in range(args.repeats)]
+        secs = float(np.median([r[0] for r in runs]))
+        _, res, jit = runs[0]
         m = evaluate_joints(res.joints, cap.joints)
         truth_jitter = jitter(cap.joints, 30.0)
         lines.append(
@@ -75,8 +80,8 @@ def main() -> None:
     base_ms = 1000 * (time.perf_counter() - t0) / args.baseline_frames
     ours_ms = float(lines[0].split("|")[6])
     text = (
-        header("Refinement on synthetic 4-view captures", f"python bench/bench_refine.py --frames {args.frames} --threads {args.threads}")
-        + "- one run each (the fit is deterministic); triangulation + 3D stage + multi-view refinement + Butterworth filter\n\n"
+        header("Refinement on synthetic 4-view captures", f"python bench/bench_refine.py --frames {args.frames} --threads {args.threads} --repeats {args.repeats}")
+        + f"- median of {args.repeats} runs after a warm-up fit; timed: triangulation + 3D stage + multi-view refinement + Butterworth filter\n\n"
         + "| 2D | frames | MPJPE mm | PA-MPJPE mm | median reproj px | ms / frame | jitter m/s² fit / filtered |\n|---|---|---|---|---|---|---|\n"
         + "\n".join(lines)
         + f"\n\n- baseline (each frame fitted alone, no batching): {base_ms:.1f} ms / frame over {args.baseline_frames} frames; "
