@@ -71,6 +71,9 @@ class RunConfig:
     keypoints: folder of precomputed 2D keypoints (``--keypoints``), or None to detect.
     keypoint_set: the set of imported keypoints (None: recognised from the data).
     until: the last stage to run (None: all).
+    estimator: weights of the learned estimator (``mvcap train``) to start the fit from
+      (None: the body placed on the triangulated keypoints); estimator_batch_size frames
+      per forward pass on estimator_device ("cpu" or "cuda").
     """
 
     calib: Path
@@ -90,6 +93,9 @@ class RunConfig:
     exports: tuple[str, ...] = DEFAULT_EXPORTS
     force: bool = False
     until: str | None = None
+    estimator: Path | None = None
+    estimator_batch_size: int = 16
+    estimator_device: str = "cpu"
 
     def settings_record(self) -> dict:
         return {
@@ -105,6 +111,7 @@ class RunConfig:
             "filter": self.filter,
             "fit": asdict(self.fit),
             "exports": list(self.exports),
+            "estimator": str(self.estimator) if self.estimator else None,
         }
 
 
@@ -341,7 +348,16 @@ class Pipeline:
         cfg, run = self.config, self.run
         model = self.body()
         prior_sha = run.fingerprint("pose_prior", cfg.pose_prior)["sha256"] if cfg.pose_prior else None
-        key = key_of({"up": self.keys["triangulate"], "body": model.data.sha256, "prior": prior_sha, "refine": cfg.refine, "fit": asdict(cfg.fit), "filter": cfg.filter})
+        parts = {"up": self.keys["triangulate"], "body": model.data.sha256, "prior": prior_sha, "refine": cfg.refine, "fit": asdict(cfg.fit), "filter": cfg.filter}
+        weights = None
+        if cfg.estimator is not None:  # only then: runs without an estimator keep their keys
+            from mvcap.estimator.weights import resolve_weights
+
+            weights = resolve_weights(cfg.estimator)
+            if not weights.is_file():
+                raise MvcapInputError(f"{cfg.estimator}: no such estimator weights file (--estimator)")
+            parts["estimator"] = run.fingerprint("estimator", weights)["sha256"]
+        key = key_of(parts)
         out = "smpl.npz"
         if not self._fresh("fit", key, [out]):
             if not tri.pelvis_valid.any():
@@ -352,10 +368,18 @@ class Pipeline:
                 )
             with run.running("fit", key, [out]) as info:
                 prior = load_pose_prior(cfg.pose_prior)
+                init = None
+                if weights is not None:
+                    from mvcap.estimator.inference import estimate_sequence, load_estimator
+
+                    net, est_cfg = load_estimator(weights, keypoint_set=tri.keypoint_set, mode="heatmaps")
+                    init = estimate_sequence(net, est_cfg, self.inputs.rig, dets, tri, cfg.estimator_batch_size, cfg.estimator_device)
+                    self.log(f"fit: starting from the estimator {cfg.estimator}")
                 steps = max_evaluations(cfg.fit.iterations_3d) + (max_evaluations(cfg.fit.iterations) if cfg.refine else 0)
                 with self.progress("fitting", steps, "evaluations") as bar:
                     params, valid, reproj, jit = fit_sequence(
-                        model, self.inputs.rig, dets, tri, prior, cfg.fit, cfg.refine, on_step=bar.advance, filter_method=cfg.filter, fps=fps
+                        model, self.inputs.rig, dets, tri, prior, cfg.fit, cfg.refine, on_step=bar.advance, filter_method=cfg.filter, fps=fps,
+                        init=init,
                     )
                 frame = estimate_canonical_frame(list(self.inputs.rig), tri.keypoints3d, get_keypoint_set(tri.keypoint_set))
                 result = make_result(model, params, valid, reproj, tri, fps, frame.up_axis)
@@ -364,6 +388,7 @@ class Pipeline:
                 info.update(
                     valid=int(valid.sum()), frames=int(len(valid)), median_reproj_error_px=med, up_axis=frame.up_axis,
                     refined=cfg.refine, filter=cfg.filter, jitter_m_s2=jit, body_model=model.data.name,
+                    init="estimator" if init is not None else "keypoints3d",
                 )
             self.log(f"fit: {int(valid.sum())}/{len(valid)} frames, median reprojection error {med if med is not None else float('nan'):.2f} px, up axis {frame.up_axis}")
         return load_smpl_npz(run.file(out))

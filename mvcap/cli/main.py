@@ -10,6 +10,7 @@ import importlib
 import sys
 
 import typer
+from rich.markup import escape
 
 from mvcap import __version__
 from mvcap.cli.common import STATE, console
@@ -36,6 +37,7 @@ _COMMANDS = [
     ("mvcap.cli.export", "export", "command", "export"),
     ("mvcap.cli.eval", "eval_", "command", "eval"),
     ("mvcap.cli.synth", "synth", "command", "synth"),
+    ("mvcap.cli.train", "train", "command", "train"),
     ("mvcap.cli.render", "render", "command", "render"),
 ]
 
@@ -80,7 +82,7 @@ def entry(argv: list[str] | None = None) -> None:
     except MvcapInputError as e:
         if STATE["debug"]:
             console.print_exception()
-        console.print(f"[bold red]error:[/] {e}", markup=True, highlight=False, soft_wrap=True)
+        console.print(f"[bold red]error:[/] {escape(str(e))}", markup=True, highlight=False, soft_wrap=True)
         code = 2
     except KeyboardInterrupt:
         console.print("interrupted")
@@ -89,7 +91,7 @@ def entry(argv: list[str] | None = None) -> None:
         if STATE["debug"]:
             console.print_exception()
         else:
-            console.print(f"[bold red]internal error:[/] {type(e).__name__}: {e} (run with --debug for the traceback)", soft_wrap=True, markup=True)
+            console.print(f"[bold red]internal error:[/] {type(e).__name__}: {escape(str(e))} (run with --debug for the traceback)", soft_wrap=True, markup=True)
         code = 1
     sys.exit(code)
 

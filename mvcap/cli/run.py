@@ -27,6 +27,9 @@ def run(
     refine: bool = typer.Option(True, "--refine/--no-refine", help="Multi-view refinement of the body (off: fit to the triangulated keypoints only)."),
     filter_: str = typer.Option("none", "--filter", help="Temporal filter of the fitted body: none, butterworth (6 Hz, zero-phase) or one-euro."),
     export: str = typer.Option(",".join(DEFAULT_EXPORTS), "--export", help=f"Comma-separated outputs: {', '.join(EXPORTS)}."),
+    estimator: Path = typer.Option(None, "--estimator", help="Weights of the learned estimator (from mvcap train; 'default': the shipped ones) to start the fit from (without it: the body placed on the triangulated keypoints)."),
+    batch_size: int = typer.Option(16, "--batch-size", min=1, help="Frames per estimator forward pass (with --estimator)."),
+    device: str = typer.Option("cpu", "--device", help="Where the estimator runs: cpu or cuda (with --estimator)."),
     force: bool = typer.Option(False, "--force", help="Redo every stage even if its inputs are unchanged."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
 ) -> None:
@@ -46,6 +49,9 @@ def run(
         filter=filter_,
         exports=tuple(e.strip() for e in export.split(",") if e.strip()),
         force=force,
+        estimator=estimator,
+        estimator_batch_size=batch_size,
+        estimator_device=device,
     )
     summary = run_pipeline(config, log, progress)
     if as_json:

@@ -9,7 +9,11 @@
 - :mod:`~mvcap.estimator.encoders`, :mod:`~mvcap.estimator.regressor`, :mod:`~mvcap.estimator.network`:
   e2D (heatmap CNN / ResNet-50), e3D, the iterative regressor and :class:`VolumetricEstimator`.
 - :mod:`~mvcap.estimator.losses`: L3D, L2D, LΘ and the priors.
-- :mod:`~mvcap.estimator.synthetic`, :mod:`~mvcap.estimator.train`: synthetic data and training.
+- :mod:`~mvcap.estimator.synthetic`, :mod:`~mvcap.estimator.train`: synthetic data and training
+  (single process or torchrun / DistributedDataParallel); ``configs/heatmaps_cpu.yaml`` is the recipe.
+- :mod:`~mvcap.estimator.weights`: weights files (:func:`load_estimator`, :func:`save_estimator`).
+- :mod:`~mvcap.estimator.inference`: :func:`~mvcap.estimator.inference.estimate_sequence`, the
+  estimator over a synchronised sequence (the fit's optional starting point).
 """
 
 from mvcap.estimator.cameras import CameraBatch, crop_affine, crop_intrinsics, resize_intrinsics
@@ -18,9 +22,10 @@ from mvcap.estimator.config import EstimatorConfig
 from mvcap.estimator.heatmaps import heatmap_inputs, person_boxes, render_heatmaps
 from mvcap.estimator.network import EstimatorOutput, VolumetricEstimator
 from mvcap.estimator.volume import aggregate, back_project, cuboid_points
+from mvcap.estimator.weights import load_estimator, save_estimator
 
 __all__ = [
     "CameraBatch", "CanonicalFrame", "EstimatorConfig", "EstimatorOutput", "VolumetricEstimator",
     "aggregate", "back_project", "crop_affine", "crop_intrinsics", "cuboid_points", "estimate_canonical_frame",
-    "heatmap_inputs", "person_boxes", "render_heatmaps", "resize_intrinsics",
+    "heatmap_inputs", "load_estimator", "person_boxes", "render_heatmaps", "resize_intrinsics", "save_estimator",
 ]

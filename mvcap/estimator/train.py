@@ -14,13 +14,25 @@ Outputs in ``train.out``: ``config.json`` (the resolved configuration),
 ``metrics.jsonl`` (one JSON object per logged step), ``last.pt`` (model,
 optimiser, step, random states; written atomically) and ``step_NNNNNN.pt``
 every ``checkpoint_every`` steps. A run whose ``last.pt`` exists resumes from
-it (``train.resume=false`` starts afresh).
+it (``train.resume=false`` starts afresh). Checkpoints carry the weights-file
+header of :mod:`mvcap.estimator.weights` (format version, mode, keypoint set,
+estimator config), so ``last.pt`` loads with
+:func:`~mvcap.estimator.weights.load_estimator`.
+
+Several processes: ``torchrun --nproc_per_node N -m mvcap.estimator.train ...``
+trains with DistributedDataParallel (gloo on CPU, NCCL with
+``train.device=cuda``, one GPU per process). Each rank draws its own synthetic
+samples (seed + rank), ``train.batch_size`` is per rank, gradients are averaged
+and only rank 0 validates and writes checkpoints and ``metrics.jsonl``.
 """
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import json
+import os
+import re
 import sys
 import time
 from dataclasses import dataclass, field, fields
@@ -37,6 +49,7 @@ from mvcap.estimator.heatmaps import heatmap_inputs
 from mvcap.estimator.losses import LossTargets, LossWeights, estimator_loss
 from mvcap.estimator.network import VolumetricEstimator
 from mvcap.estimator.synthetic import SyntheticBatch, SyntheticConfig, SyntheticSampler
+from mvcap.estimator.weights import weights_header
 from mvcap.geometry.rotations import axis_angle_to_matrix, matrix_to_rot6d
 from mvcap.io.atomic import atomic_path, atomic_write_json
 
@@ -49,6 +62,7 @@ class TrainConfig:
     log_every, checkpoint_every: in steps. val_size: samples in the fixed validation batch.
     threads: torch CPU threads. seed: for the model, sampler and validation batch.
     body_model: path to a body model (None: mvcap's default). resume: continue from out/last.pt.
+    device: "cpu", "cuda" or "cuda:N" (with torchrun, each rank uses cuda:LOCAL_RANK).
     """
 
     out: str = "runs/estimator"
@@ -64,6 +78,19 @@ class TrainConfig:
     seed: int = 0
     body_model: str | None = None
     resume: bool = True
+    device: str = "cpu"
+
+    def __post_init__(self) -> None:
+        for name in ("steps", "batch_size", "log_every", "checkpoint_every", "val_size", "threads"):
+            low = 0 if name == "steps" else 1
+            if getattr(self, name) < low:
+                raise MvcapInputError(f"train config: key '{name}' = {getattr(self, name)} (expected >= {low})")
+        if self.views is not None and (not isinstance(self.views, int) or isinstance(self.views, bool) or self.views < 1):
+            raise MvcapInputError(f"train config: key 'views' = {self.views!r} (expected a number of views >= 1, or null)")
+        if self.lr <= 0:
+            raise MvcapInputError(f"train config: key 'lr' = {self.lr} (expected > 0)")
+        if not isinstance(self.device, str) or not (self.device == "cpu" or re.fullmatch(r"cuda(:\d+)?", self.device)):
+            raise MvcapInputError(f"train config: key 'device' = {self.device!r} (expected cpu, cuda or cuda:N)")
 
 
 @dataclass(frozen=True)
@@ -109,9 +136,12 @@ def _section(cls, data: dict[str, Any], where: str):
     if unknown:
         raise MvcapInputError(f"{where}: unknown key(s) {', '.join(unknown)} (expected some of: {', '.join(sorted(known))})")
     values = {k: _coerce(known[k], v, where) for k, v in data.items()}
-    if cls is EstimatorConfig:
-        return EstimatorConfig.from_dict(values, where)
-    return cls(**values)
+    try:
+        if cls is EstimatorConfig:
+            return EstimatorConfig.from_dict(values, where)
+        return cls(**values)
+    except MvcapInputError as e:  # a bad value: say which file and section it came from
+        raise MvcapInputError(str(e) if str(e).startswith(where) else f"{where}: {e}") from None
 
 
 def load_run_config(path: str | Path | None, overrides: list[str] = ()) -> RunConfig:
@@ -145,18 +175,62 @@ def load_run_config(path: str | Path | None, overrides: list[str] = ()) -> RunCo
     parts = {}
     for name, f in sections.items():
         cls = {"estimator": EstimatorConfig, "synthetic": SyntheticConfig, "loss": LossWeights, "train": TrainConfig}[name]
-        parts[name] = _section(cls, data.get(name, {}), f"{source} [{name}]")
+        parts[name] = _section(cls, data.get(name, {}), f"{source}, section '{name}'")
     return RunConfig(**parts)
 
 
-class Trainer:
-    """Holds the model, body model, sampler and optimiser of one run."""
+@dataclass(frozen=True)
+class DistInfo:
+    """Where this process stands in a torchrun job (rank 0 of 1 without one)."""
 
-    def __init__(self, config: RunConfig):
+    rank: int = 0
+    world_size: int = 1
+    local_rank: int = 0
+
+    @property
+    def is_main(self) -> bool:
+        return self.rank == 0
+
+    @classmethod
+    def from_env(cls) -> "DistInfo":
+        """Read torchrun's RANK, WORLD_SIZE and LOCAL_RANK."""
+        try:
+            world = int(os.environ.get("WORLD_SIZE", "1"))
+            rank = int(os.environ.get("RANK", "0"))
+            local = int(os.environ.get("LOCAL_RANK", str(rank)))
+        except ValueError:
+            raise MvcapInputError("WORLD_SIZE, RANK and LOCAL_RANK must be integers (as torchrun sets them)") from None
+        if world < 1 or not 0 <= rank < world:
+            raise MvcapInputError(f"RANK {rank} / WORLD_SIZE {world}: expected 0 <= RANK < WORLD_SIZE")
+        return cls(rank, world, local)
+
+
+def _batch_to(batch: SyntheticBatch, device: torch.device) -> SyntheticBatch:
+    if device.type == "cpu":
+        return batch
+    moved = {
+        f.name: (getattr(batch, f.name).to(device) if isinstance(getattr(batch, f.name), torch.Tensor) else getattr(batch, f.name))
+        for f in fields(batch)
+    }
+    moved["cameras"] = batch.cameras.to(device=device)
+    return SyntheticBatch(**moved)
+
+
+class Trainer:
+    """Holds the model, body model, sampler and optimiser of one run (one rank of a distributed run).
+
+    dist: this process's rank (samples are drawn with seed + rank; the model starts
+    from the same seed on every rank and DDP keeps the ranks identical).
+    device: where the network and the losses run; samples are drawn on the CPU.
+    """
+
+    def __init__(self, config: RunConfig, dist: DistInfo = DistInfo(), device: str | torch.device = "cpu"):
         from mvcap.body import BodyModel, load_body_model
         from mvcap.body.priors import JointLimitPrior
 
         self.config = config
+        self.dist = dist
+        self.device = torch.device(device)
         tc = config.train
         torch.manual_seed(tc.seed)
         self.body = BodyModel(load_body_model(tc.body_model))
@@ -167,50 +241,71 @@ class Trainer:
         self.net.set_rest_pelvis_from_body_model(self.body)
         # start the regressor from the prior's mean pose (arms down) rather than the T-pose
         self.net.regressor.set_initial(body_pose_6d=matrix_to_rot6d(axis_angle_to_matrix(self.prior.mean_pose.float())))
-        self.sampler = SyntheticSampler(self.body, limits, config.synthetic, ec.num_betas, seed=tc.seed)
+        self.net.to(self.device)
+        # the sampler keeps the CPU body model; the losses use a copy on the device
+        self.body_dev = copy.deepcopy(self.body).to(self.device) if self.device.type != "cpu" else self.body
+        self.prior_dev = copy.deepcopy(self.prior).to(self.device) if self.device.type != "cpu" else self.prior
+        self.sampler = SyntheticSampler(self.body, limits, config.synthetic, ec.num_betas, seed=self._sampler_seed(0))
+        self.model = self.net
+        if dist.world_size > 1:
+            from torch.nn.parallel import DistributedDataParallel
+
+            ids = [self.device.index] if self.device.type == "cuda" else None
+            self.model = DistributedDataParallel(self.net, device_ids=ids)  # broadcasts rank 0's parameters
         e2d = list(self.net.e2d.parameters())
         e2d_ids = {id(p) for p in e2d}
         rest = [p for p in self.net.parameters() if id(p) not in e2d_ids]
         self.opt = torch.optim.Adam([{"params": e2d, "lr": tc.lr * tc.e2d_lr_factor}, {"params": rest, "lr": tc.lr}])
         self.step = 0
-        self.yaw_noise = torch.Generator().manual_seed(tc.seed + 7)
-        val_sampler = SyntheticSampler(self.body, limits, config.synthetic, ec.num_betas, seed=tc.seed + 1_000_003)
-        self.val = val_sampler.sample(tc.val_size, tc.views if tc.views else 4)
+        self.yaw_noise = torch.Generator().manual_seed(tc.seed + 7 + 7919 * dist.rank)
+        self.val = None
+        if dist.is_main:
+            val_sampler = SyntheticSampler(self.body, limits, config.synthetic, ec.num_betas, seed=tc.seed + 1_000_003)
+            self.val = val_sampler.sample(tc.val_size, tc.views if tc.views else 4)
+
+    def _sampler_seed(self, step: int):
+        """Rank 0 of a fresh run keeps the single-process seed; other ranks (and resumed ranks > 0) get their own."""
+        seed = self.config.train.seed
+        if self.dist.rank == 0 and step == 0:
+            return seed
+        return [seed, self.dist.rank, step]
 
     # --- one batch ------------------------------------------------------------------
 
-    def forward(self, batch: SyntheticBatch):
+    def forward(self, batch: SyntheticBatch, model: torch.nn.Module | None = None):
         ec = self.config.estimator
+        model = self.model if model is None else model
+        yaw = None
+        if ec.align_yaw:  # the pipeline uses the triangulated hips; the truth + triangulation-like noise stands in
+            noise = torch.randn(batch.keypoints3d.shape, generator=self.yaw_noise) * self.config.synthetic.centre_noise_m
+            kp_can = (batch.keypoints3d + noise.to(batch.keypoints3d)) @ batch.world_to_canonical.transpose(1, 2)
+            yaw = torch.as_tensor(body_yaw(kp_can.numpy(), self.sampler.kset), dtype=batch.keypoints2d.dtype, device=self.device)
+        batch = _batch_to(batch, self.device)
         heat, crop_cams, present = heatmap_inputs(
             batch.keypoints2d, batch.cameras, batch.image_size, ec.heatmap_size, ec.heatmap_sigma_px,
             ec.crop_scale, ec.min_crop_px, ec.min_confidence,
         )
         valid = present & batch.view_valid
         conf = torch.nan_to_num(batch.keypoints2d[..., 2]).mean(-1)
-        yaw = None
-        if ec.align_yaw:  # the pipeline uses the triangulated hips; the truth + triangulation-like noise stands in
-            noise = torch.randn(batch.keypoints3d.shape, generator=self.yaw_noise) * self.config.synthetic.centre_noise_m
-            kp_can = (batch.keypoints3d + noise.to(batch.keypoints3d)) @ batch.world_to_canonical.transpose(1, 2)
-            yaw = torch.as_tensor(body_yaw(kp_can.numpy(), self.sampler.kset), dtype=heat.dtype)
-        out = self.net(heat, crop_cams, batch.center, batch.world_to_canonical, valid, conf, yaw)
-        posed = self.body(out.global_orient, out.body_pose, out.betas, out.transl, keypoint_set=self.sampler.kset)
+        out = model(heat, crop_cams, batch.center, batch.world_to_canonical, valid, conf, yaw)
+        posed = self.body_dev(out.global_orient, out.body_pose, out.betas, out.transl, keypoint_set=self.sampler.kset)
         targets = LossTargets(
             joints3d=batch.joints3d, keypoints3d=batch.keypoints3d, keypoints2d=batch.keypoints2d,
             cameras=batch.cameras, body_pose=batch.body_pose, global_orient=batch.global_orient, betas=batch.betas,
             view_valid=valid,
         )
-        terms = estimator_loss(out.body_pose, out.global_orient, out.betas, posed.joints, posed.keypoints, targets, self.config.loss, self.prior)
+        terms = estimator_loss(out.body_pose, out.global_orient, out.betas, posed.joints, posed.keypoints, targets, self.config.loss, self.prior_dev)
         mpjpe = torch.linalg.norm(posed.joints - batch.joints3d, dim=-1).mean().detach()
         pelvis = torch.linalg.norm(out.pelvis - batch.joints3d[:, 0], dim=-1).mean().detach()
-        return terms, {"mpjpe_mm": mpjpe.item() * 1000, "pelvis_mm": pelvis.item() * 1000}
+        return terms, {"mpjpe_mm": mpjpe.item() * 1000, "pelvis_mm": pelvis.item() * 1000}, posed.joints.detach()
 
     def train_step(self) -> dict[str, float]:
         tc = self.config.train
-        self.net.train()
+        self.model.train()
         batch = self.sampler.sample(tc.batch_size, tc.views)
-        terms, metrics = self.forward(batch)
+        terms, metrics, _ = self.forward(batch)
         self.opt.zero_grad(set_to_none=True)
-        terms["total"].backward()
+        terms["total"].backward()  # DDP averages the gradients over the ranks here
         torch.nn.utils.clip_grad_norm_(self.net.parameters(), 10.0)
         self.opt.step()
         self.step += 1
@@ -218,17 +313,23 @@ class Trainer:
 
     @torch.no_grad()
     def validate(self) -> dict[str, float]:
+        """Losses, MPJPE and PA-MPJPE (mm, the 24 SMPL joints) on the fixed validation batch (rank 0 only)."""
+        from mvcap.eval.metrics import joint_errors, pa_aligned
+
         self.net.eval()
-        terms, metrics = self.forward(self.val)
+        terms, metrics, joints = self.forward(self.val, self.net)  # the bare module: no collective calls
+        pred = joints.double().cpu().numpy()
+        gt = self.val.joints3d.double().numpy()
+        metrics["pa_mpjpe_mm"] = float(joint_errors(pa_aligned(pred, gt), gt).mean() * 1000)
         return {"val_" + k: v for k, v in {**{k: float(v) for k, v in terms.items()}, **metrics}.items()}
 
     # --- checkpoints ------------------------------------------------------------------
 
     def state(self) -> dict[str, Any]:
         return {
-            "step": self.step, "model": self.net.state_dict(), "optimizer": self.opt.state_dict(),
-            "config": self.config.to_dict(), "sampler_rng": self.sampler.rng.bit_generator.state,
-            "torch_rng": torch.get_rng_state(),
+            **weights_header(self.config.estimator), "step": self.step, "model": self.net.state_dict(),
+            "optimizer": self.opt.state_dict(), "config": self.config.to_dict(),
+            "sampler_rng": self.sampler.rng.bit_generator.state, "torch_rng": torch.get_rng_state(),
         }
 
     def save(self, path: Path) -> None:
@@ -236,52 +337,109 @@ class Trainer:
             torch.save(self.state(), tmp)
 
     def load(self, path: Path) -> None:
-        ckpt = torch.load(path, map_location="cpu", weights_only=False)
-        if ckpt["config"]["estimator"] != self.config.to_dict()["estimator"]:
+        try:
+            ckpt = torch.load(path, map_location="cpu", weights_only=False)
+        except Exception as e:  # noqa: BLE001 - any unreadable file is bad input here
+            raise MvcapInputError(f"{path}: cannot read the checkpoint ({type(e).__name__}: {e}); start afresh with train.resume=false") from None
+        if not isinstance(ckpt, dict) or "model" not in ckpt or "config" not in ckpt:
+            raise MvcapInputError(f"{path}: not an mvcap training checkpoint (start afresh with train.resume=false)")
+        if dict(ckpt["config"]["estimator"]) != self.config.to_dict()["estimator"]:
             raise MvcapInputError(f"{path}: the checkpoint's estimator config differs from this run's (start afresh with train.resume=false)")
         self.net.load_state_dict(ckpt["model"])
         self.opt.load_state_dict(ckpt["optimizer"])
+        tc = self.config.train
+        for group, lr in zip(self.opt.param_groups, (tc.lr * tc.e2d_lr_factor, tc.lr)):
+            group["lr"] = lr  # this run's rates (train.lr=... on resume lowers them), not the checkpoint's
         self.step = int(ckpt["step"])
-        self.sampler.rng.bit_generator.state = ckpt["sampler_rng"]
-        torch.set_rng_state(ckpt["torch_rng"])
+        if self.dist.is_main:
+            self.sampler.rng.bit_generator.state = ckpt["sampler_rng"]
+            torch.set_rng_state(ckpt["torch_rng"])
+        else:
+            self.sampler.rng = np.random.default_rng(self._sampler_seed(self.step))
+
+
+def resolve_device(device: str, dist: DistInfo = DistInfo()) -> torch.device:
+    """"cpu" / "cuda" / "cuda:N" -> a torch device; under torchrun "cuda" is cuda:LOCAL_RANK."""
+    if device == "cpu":
+        return torch.device("cpu")
+    if not torch.cuda.is_available():
+        raise MvcapInputError(f"train device '{device}': CUDA is not available on this machine (use --device cpu)")
+    index = dist.local_rank if device == "cuda" and dist.world_size > 1 else (int(device.split(":")[1]) if ":" in device else 0)
+    if index >= torch.cuda.device_count():
+        raise MvcapInputError(f"train device '{device}': cuda:{index} requested but only {torch.cuda.device_count()} GPU(s) are visible")
+    return torch.device("cuda", index)
 
 
 def train(config: RunConfig, log=lambda s: print(s, file=sys.stderr)) -> Path:
-    """Run (or resume) training; returns the run directory."""
+    """Run (or resume) training; returns the run directory.
+
+    Under torchrun (WORLD_SIZE > 1) this joins the process group (gloo for
+    ``device="cpu"``, NCCL for CUDA) unless the caller already did, and leaves
+    it again at the end if it joined it.
+    """
+    import torch.distributed as tdist
+
+    dist = DistInfo.from_env()
+    if tdist.is_available() and tdist.is_initialized():
+        dist = DistInfo(tdist.get_rank(), tdist.get_world_size(), dist.local_rank if dist.world_size > 1 else tdist.get_rank())
+    device = resolve_device(config.train.device, dist)
+    joined = False
+    if dist.world_size > 1 and not tdist.is_initialized():
+        if device.type == "cuda":
+            torch.cuda.set_device(device)
+        tdist.init_process_group(backend="nccl" if device.type == "cuda" else "gloo")
+        joined = True
     threads = torch.get_num_threads()
     torch.set_num_threads(config.train.threads)
     try:
-        return _train(config, log)
+        _train(config, log if dist.is_main else (lambda s: None), dist, device)
+        return Path(config.train.out)
     finally:
         torch.set_num_threads(threads)
+        if joined:
+            tdist.destroy_process_group()
 
 
-def _train(config: RunConfig, log) -> Path:
+def _train(config: RunConfig, log, dist: DistInfo, device: torch.device) -> Trainer:
+    """The loop of :func:`train` in a process that has joined its process group; returns the trainer."""
     tc = config.train
     out = Path(tc.out)
-    out.mkdir(parents=True, exist_ok=True)
-    trainer = Trainer(config)
+    if dist.is_main:
+        out.mkdir(parents=True, exist_ok=True)
+    trainer = Trainer(config, dist, device)
     last = out / "last.pt"
     if tc.resume and last.exists():
         trainer.load(last)
         log(f"resumed from {last} at step {trainer.step}")
-    atomic_write_json(out / "config.json", config.to_dict())
+    if dist.world_size > 1:
+        log(f"distributed: {dist.world_size} processes, batch {tc.batch_size} per process, device {device.type}")
+    if dist.is_main:
+        atomic_write_json(out / "config.json", {**config.to_dict(), "world_size": dist.world_size})
     metrics_path = out / "metrics.jsonl"
     t0 = time.perf_counter()
     while trainer.step < tc.steps:
         m = trainer.train_step()
         s = trainer.step
-        if s % tc.log_every == 0 or s == tc.steps:
+        at_checkpoint = s % tc.checkpoint_every == 0 or s == tc.steps
+        if dist.is_main and (s % tc.log_every == 0 or at_checkpoint):  # every checkpoint gets its validation line
             rec = {"step": s, "time_s": round(time.perf_counter() - t0, 2), **{k: round(v, 6) for k, v in m.items()}}
-            if s % tc.checkpoint_every == 0 or s == tc.steps:
+            if at_checkpoint:
                 rec.update({k: round(v, 6) for k, v in trainer.validate().items()})
             with open(metrics_path, "a", encoding="utf-8") as fh:
                 fh.write(json.dumps(rec) + "\n")
             log(" ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in rec.items()))
-        if s % tc.checkpoint_every == 0 or s == tc.steps:
+        if dist.is_main and at_checkpoint:
             trainer.save(last)
             trainer.save(out / f"step_{s:06d}.pt")
-    return out
+    if dist.world_size > 1:
+        import torch.distributed as tdist
+
+        # parameters agree already (averaged gradients); batch-norm statistics are per rank: take rank 0's,
+        # so every rank ends with the model of the checkpoint
+        for buf in trainer.net.buffers():
+            tdist.broadcast(buf, src=0)
+        tdist.barrier()  # rank 0's last checkpoint is on disk before anyone returns
+    return trainer
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,7 +1,8 @@
 """The fit stage: from detections and triangulation to one SMPL result.
 
 Starting point: the body placed on the triangulated keypoints (orientation
-from hips and shoulders, translation from the pelvis). Then the multi-view
+from hips and shoulders, translation from the pelvis), or, when given, the
+learned estimator's per-frame estimate (:mod:`mvcap.estimator.inference`). Then the multi-view
 refinement of :mod:`mvcap.fit.refine` (or, with ``refine=False``, only its
 first stage, the fit to the triangulated keypoints). Frames seen by fewer than
 two views are flagged invalid, never invented.
@@ -18,6 +19,7 @@ from mvcap.body.model import BodyModel
 from mvcap.calib.camera import Rig
 from mvcap.detect.keypoints import SMPL24, get_keypoint_set
 from mvcap.detect.store import Detections
+from mvcap.errors import MvcapInputError
 from mvcap.export.smpl_npz import SmplResult
 from mvcap.fit.filters import jitter, smooth_params
 from mvcap.fit.params import BodyParams, init_from_keypoints3d
@@ -46,17 +48,27 @@ def fit_sequence(
     on_step=None,
     filter_method: str = "none",
     fps: float = 30.0,
+    init: BodyParams | None = None,
 ) -> tuple[BodyParams, np.ndarray, np.ndarray, dict]:
     """Fit one body to the whole sequence.
 
     on_step: called with 1 after every loss evaluation (for progress).
     filter_method: temporal filter of the fitted body (see :mod:`mvcap.fit.filters`); fps: the true frame rate.
+    init: starting parameters for the T frames (e.g. the estimator's); None: placed on the triangulated keypoints.
     Returns (params, valid (T,) bool, reproj_error_px (T, V), jitter {"fit", "filtered"} in m/s²).
     """
     kset = get_keypoint_set(tri.keypoint_set)
     kp2d = stack_keypoints(rig, detections)
     rest = model.rest_joints(torch.zeros(1, N_BETAS))[0].double().numpy()
-    init, ok = init_from_keypoints3d(tri.keypoints3d, kset, rest, model.parents, N_BETAS)
+    start, ok = init_from_keypoints3d(tri.keypoints3d, kset, rest, model.parents, N_BETAS)
+    if init is not None:
+        if init.n_frames != tri.n_frames:
+            raise MvcapInputError(f"fit: the starting parameters have {init.n_frames} frames, the triangulation {tri.n_frames}")
+        betas = np.zeros(N_BETAS)
+        n = min(N_BETAS, init.betas.shape[0])
+        betas[:n] = init.betas[:n]
+        start = replace(init, betas=betas)
+    init = start
     cfg = config if refine_2d else replace(config, iterations=0)
     params, quality = refine(model, rig, kp2d, kset, init, pose_prior, tri.keypoints3d, cfg, on_step)
     valid = quality.valid & ok & tri.pelvis_valid

@@ -1,0 +1,148 @@
+"""Running a trained estimator over a sequence: detections + triangulation -> SMPL parameters.
+
+Per frame, the cuboid is centred on the triangulated pelvis (the midpoint of
+the hips, as in training) and aligned with the canonical frame estimated once
+for the sequence from the rig and the triangulated keypoints. Frames are
+independent; they are batched only for speed.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from mvcap.calib.camera import Rig
+from mvcap.detect.keypoints import get_keypoint_set
+from mvcap.detect.store import Detections
+from mvcap.errors import MvcapInputError
+from mvcap.estimator.cameras import CameraBatch
+from mvcap.estimator.canonical import body_yaw, estimate_canonical_frame
+from mvcap.estimator.config import EstimatorConfig
+from mvcap.estimator.heatmaps import heatmap_inputs
+from mvcap.estimator.network import VolumetricEstimator
+from mvcap.estimator.weights import load_estimator
+from mvcap.fit.params import BodyParams
+from mvcap.geometry.rotations import matrix_to_axis_angle
+from mvcap.geometry.triangulation import Triangulation
+
+__all__ = ["estimate_sequence", "load_estimator"]
+
+
+def _stack_detections(rig: Rig, detections: dict[str, Detections], keypoint_set: str) -> np.ndarray:
+    """(T, V, K, 3) pixels + confidence in rig order; NaN / confidence 0 where the person is absent."""
+    missing = [n for n in rig.names if n not in detections]
+    if missing:
+        raise MvcapInputError(f"estimate_sequence: no detections for camera(s) {', '.join(missing)}")
+    for n in rig.names:
+        if detections[n].keypoint_set != keypoint_set:
+            raise MvcapInputError(
+                f"estimate_sequence: camera '{n}' has '{detections[n].keypoint_set}' keypoints; the estimator reads '{keypoint_set}'"
+            )
+    lengths = {n: len(detections[n].keypoints) for n in rig.names}
+    if len(set(lengths.values())) != 1:
+        raise MvcapInputError(f"estimate_sequence: cameras have different frame counts {lengths} (sync them first)")
+    kp = np.stack([np.asarray(detections[n].keypoints, np.float64) for n in rig.names], 1)
+    present = np.stack([np.asarray(detections[n].present, bool) for n in rig.names], 1)
+    kp[~present] = np.nan
+    return kp
+
+
+def _nearest_fill(values: np.ndarray, ok: np.ndarray) -> np.ndarray:
+    good = np.flatnonzero(ok)
+    nearest = good[np.abs(np.arange(len(ok))[:, None] - good[None]).argmin(axis=1)]
+    return values[nearest]
+
+
+def _device(device: str | torch.device) -> torch.device:
+    try:
+        dev = torch.device(device)
+    except (RuntimeError, TypeError):
+        raise MvcapInputError(f"estimator device '{device}' (expected cpu or cuda)") from None
+    if dev.type not in ("cpu", "cuda"):
+        raise MvcapInputError(f"estimator device '{device}' (expected cpu or cuda)")
+    if dev.type == "cuda" and not torch.cuda.is_available():
+        raise MvcapInputError(f"estimator device '{device}': CUDA is not available on this machine (use cpu)")
+    return dev
+
+
+@torch.no_grad()
+def estimate_sequence(
+    network: VolumetricEstimator,
+    config: EstimatorConfig,
+    rig: Rig,
+    detections: dict[str, Detections],
+    triangulation: Triangulation,
+    batch_size: int = 16,
+    device: str | torch.device = "cpu",
+) -> BodyParams:
+    """Estimate SMPL parameters for every frame of a synchronised sequence.
+
+    network, config: from :func:`load_estimator` (mode "heatmaps"; the "rgb" mode needs images).
+    rig: the V calibrated cameras; detections: camera name -> its synchronised 2D keypoints (T frames).
+    triangulation: the triangulation stage's output for the same T frames (pelvis, keypoints3d).
+    batch_size: frames per forward pass; device: "cpu" or "cuda".
+    Returns world-frame BodyParams: global_orient (T, 3), body_pose (T, 23, 3) axis-angle,
+    betas (num_betas,) (the median over frames with a triangulated pelvis), transl (T, 3)
+    metres for those betas. Frames without a triangulated pelvis repeat the nearest frame
+    that has one (the fit flags them invalid).
+    """
+    if config.mode != "heatmaps":
+        raise MvcapInputError(f"estimate_sequence: the estimator's mode is '{config.mode}'; only 'heatmaps' runs from detections")
+    if triangulation.keypoint_set != config.keypoint_set:
+        raise MvcapInputError(
+            f"estimate_sequence: the estimator was trained on keypoint set '{config.keypoint_set}', the triangulation "
+            f"has '{triangulation.keypoint_set}'"
+        )
+    if int(batch_size) < 1:
+        raise MvcapInputError(f"estimate_sequence: batch_size {batch_size} (expected >= 1)")
+    kset = get_keypoint_set(config.keypoint_set)
+    kp2d = _stack_detections(rig, detections, config.keypoint_set)
+    T = triangulation.n_frames
+    if kp2d.shape[0] != T:
+        raise MvcapInputError(f"estimate_sequence: {kp2d.shape[0]} frames of detections but {T} triangulated frames")
+    ok = np.asarray(triangulation.pelvis_valid, bool) & np.isfinite(triangulation.pelvis).all(1)
+    if not ok.any():
+        raise MvcapInputError("estimate_sequence: no frame has a triangulated pelvis (the person is seen by fewer than two views throughout)")
+    centre = _nearest_fill(np.asarray(triangulation.pelvis, np.float64), ok)
+    kp3 = np.asarray(triangulation.keypoints3d, np.float64)
+    frame = estimate_canonical_frame(list(rig), kp3, kset, config.up_axis_tolerance_deg, config.snap_up)
+    w2c = frame.world_to_canonical
+    yaw_all = None
+    if config.align_yaw:
+        kp_can = kp3[..., :3] @ w2c.T
+        hips = np.isfinite(kp_can[:, list(kset.hip_indices)]).all((1, 2))
+        yaw_all = body_yaw(kp_can, kset)
+        if hips.any():
+            yaw_all = _nearest_fill(yaw_all, hips)
+
+    device = _device(device)
+    dt = torch.float32
+    network = network.to(device).eval()
+    sizes = torch.tensor([cam.size for cam in rig], dtype=dt)  # (V, 2)
+    w2c_t = torch.tensor(w2c, dtype=dt, device=device)
+    rots, betas, pelvis = [], [], []
+    for start in range(0, T, int(batch_size)):
+        sl = slice(start, min(start + int(batch_size), T))
+        B = sl.stop - sl.start
+        cams = CameraBatch.from_cameras(list(rig), B, dtype=dt)
+        kp = torch.tensor(kp2d[sl], dtype=dt)
+        heat, crop_cams, present = heatmap_inputs(
+            kp, cams, sizes.expand(B, -1, -1), config.heatmap_size, config.heatmap_sigma_px, config.crop_scale,
+            config.min_crop_px, config.min_confidence,
+        )
+        conf = torch.nan_to_num(kp[..., 2]).mean(-1)
+        yaw = torch.tensor(yaw_all[sl], dtype=dt, device=device) if yaw_all is not None else None
+        out = network(
+            heat.to(device), crop_cams.to(device=device), torch.tensor(centre[sl], dtype=dt, device=device), w2c_t,
+            present.to(device), conf.to(device), yaw,
+        )
+        rots.append(torch.cat([out.global_orient[:, None], out.body_pose], 1).double().cpu())
+        betas.append(out.betas.double().cpu())
+        pelvis.append(out.pelvis.double().cpu())
+    rot = torch.cat(rots)  # (T, 24, 3, 3)
+    aa = matrix_to_axis_angle(rot.reshape(-1, 3, 3)).reshape(T, 24, 3).numpy()
+    beta_all = torch.cat(betas).numpy()
+    shape = np.median(beta_all[ok], axis=0)
+    rest = (network.rest_pelvis.double().cpu() + network.rest_pelvis_dirs.double().cpu() @ torch.tensor(shape)).numpy()
+    transl = torch.cat(pelvis).numpy() - rest
+    return BodyParams(global_orient=aa[:, 0].copy(), body_pose=aa[:, 1:].copy(), betas=shape, transl=transl)

@@ -1,0 +1,113 @@
+"""``mvcap run --estimator``: the fit starts from the learned estimator's output."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from mvcap.cli.main import entry
+from mvcap.errors import MvcapInputError
+from mvcap.estimator.config import EstimatorConfig
+from mvcap.estimator.network import VolumetricEstimator
+from mvcap.estimator.weights import save_estimator
+
+SMALL = dict(encoder2d_widths=(4, 8), feature_channels=4, volume_size=8, encoder3d_widths=(4, 8), regressor_hidden=32)
+
+
+def run_cli(args, capsys):
+    with pytest.raises(SystemExit) as exc:
+        entry([str(a) for a in args])
+    out, err = capsys.readouterr()
+    return exc.value.code, out, err
+
+
+@pytest.fixture(scope="module")
+def capture(tmp_path_factory):
+    from mvcap.body import BodyModel, load_body_model
+    from mvcap.calib.io import save_rig
+    from mvcap.detect.synthetic import ring_rig
+    from mvcap.fit.synthetic import make_capture
+
+    root = tmp_path_factory.mktemp("estcap")
+    body = BodyModel(load_body_model())
+    rig = ring_rig()
+    cap = make_capture(body, rig, T=4, noise_px=1.0, seed=5)
+    for name, det in cap.detections.items():
+        det.save(root / "keypoints" / f"{name}.npz")
+    save_rig(rig, root / "rig.yaml")
+    torch.manual_seed(0)
+    config = EstimatorConfig(**SMALL)
+    net = VolumetricEstimator.from_config(config)
+    net.set_rest_pelvis_from_body_model(body)
+    save_estimator(root / "est.pt", net, config)
+    coco = EstimatorConfig(keypoint_set="coco17", **SMALL)
+    save_estimator(root / "coco.pt", VolumetricEstimator.from_config(coco), coco)
+    return {"calib": root / "rig.yaml", "keypoints": root / "keypoints", "joints": cap.joints, "dir": root}
+
+
+def test_run_with_estimator_init(capture, capsys, tmp_path):
+    from mvcap.eval.metrics import evaluate_joints
+    from mvcap.export.smpl_npz import load_smpl_npz
+
+    out = tmp_path / "run"
+    base = ["run", "--calib", capture["calib"], "--keypoints", capture["keypoints"], "--fps", "30", "-o", out, "--export", "npz"]
+    code, _, err = run_cli([*base, "--estimator", capture["dir"] / "est.pt", "--batch-size", "3", "--device", "cpu"], capsys)
+    assert code == 0, err
+    assert "starting from the estimator" in err
+    manifest = json.loads((out / "run.json").read_text())
+    assert manifest["stages"]["fit"]["init"] == "estimator"
+    assert len(manifest["inputs"]["estimator"]["sha256"]) == 64
+    assert manifest["settings"]["estimator"].endswith("est.pt")
+    result = load_smpl_npz(out / "smpl.npz")
+    assert result.valid.all() and np.isfinite(result.poses).all()
+    # an untrained estimator is a poor start, yet the refinement still lands on the body
+    assert evaluate_joints(result.joints, capture["joints"])["mpjpe"] < 0.1
+    # without --estimator the fit is redone from the keypoints3d start
+    code, _, err = run_cli(base, capsys)
+    assert code == 0, err
+    assert "fit: unchanged" not in err
+    assert json.loads((out / "run.json").read_text())["stages"]["fit"]["init"] == "keypoints3d"
+
+
+@pytest.mark.parametrize(
+    "weights, message",
+    [("missing.pt", "no such estimator weights file"), ("coco.pt", "trained on keypoint set 'coco17'")],
+)
+def test_run_with_bad_estimator_exits_2(capture, capsys, tmp_path, weights, message):
+    out = tmp_path / "run"
+    args = ["run", "--calib", capture["calib"], "--keypoints", capture["keypoints"], "--fps", "30", "-o", out, "--export", "npz"]
+    code, _, err = run_cli([*args, "--estimator", capture["dir"] / weights], capsys)
+    assert code == 2
+    assert message in " ".join(err.split())
+    assert (out / "triangulation.npz").is_file() and not (out / "smpl.npz").exists()
+
+
+def test_fit_sequence_starts_from_the_given_init():
+    """With no optimiser iterations the fit returns its starting point: the estimator's, when given."""
+    from mvcap.body import BodyModel, load_body_model
+    from mvcap.body.priors import JointLimitPrior
+    from mvcap.detect.synthetic import ring_rig
+    from mvcap.fit.params import BodyParams
+    from mvcap.fit.refine import RefineConfig
+    from mvcap.fit.stage import fit_sequence
+    from mvcap.fit.synthetic import make_capture
+    from mvcap.geometry.triangulation import triangulate_sequence
+
+    body = BodyModel(load_body_model())
+    rig = ring_rig()
+    cap = make_capture(body, rig, T=3, seed=2)
+    tri = triangulate_sequence(rig, cap.detections)
+    rng = np.random.default_rng(0)
+    init = BodyParams(rng.normal(0, 0.3, (3, 3)), rng.normal(0, 0.2, (3, 23, 3)), rng.normal(0, 1, 8), rng.normal(0, 0.1, (3, 3)))
+    none = RefineConfig(iterations_3d=0, iterations=0)
+    params, *_ = fit_sequence(body, rig, cap.detections, tri, JointLimitPrior(), none, init=init)
+    np.testing.assert_allclose(params.body_pose, init.body_pose, atol=1e-6)
+    np.testing.assert_allclose(params.transl, init.transl, atol=1e-6)
+    np.testing.assert_allclose(params.betas, np.r_[init.betas, 0.0, 0.0], atol=1e-6)  # padded to 10
+    default, *_ = fit_sequence(body, rig, cap.detections, tri, JointLimitPrior(), none)
+    assert not np.allclose(default.body_pose, init.body_pose)
+    with pytest.raises(MvcapInputError, match="2 frames, the triangulation 3"):
+        fit_sequence(body, rig, cap.detections, tri, JointLimitPrior(), none, init=BodyParams(init.global_orient[:2], init.body_pose[:2], init.betas, init.transl[:2]))
