@@ -51,8 +51,8 @@ class RefineConfig:
     w_smooth: float = 100.0
     w_3d: float = 0.0
     w_init_3d: float = 1.0e4
-    iterations_3d: int = 30
-    iterations: int = 30
+    iterations_3d: int = 25
+    iterations: int = 25
     optimizer: str = "lbfgs"
     device: str = "cpu"
 
