@@ -34,7 +34,7 @@ from mvcap.fit.filters import FILTERS
 from mvcap.fit.refine import RefineConfig, max_evaluations
 from mvcap.geometry.triangulation import Triangulation, TriangulationConfig, triangulate_sequence
 from mvcap.io.rundir import RunDir, key_of
-from mvcap.io.sync import SyncTable, build_sync_table
+from mvcap.io.sync import SyncTable, build_sync_table, estimate_fps
 from mvcap.io.video import packet_timestamps, probe
 
 Log = Callable[[str], None]
@@ -188,7 +188,7 @@ def table_from_detections(dets: dict[str, Detections], rig: Rig) -> SyncTable:
     """The sync table of imported keypoints: every camera's frame t is output frame t."""
     first = next(iter(dets.values()))
     T, V = first.n_frames, len(rig)
-    fps = 1.0 / float(np.median(np.diff(first.times))) if T > 1 else 1.0
+    fps = estimate_fps(first.times) if T > 1 else 1.0
     return SyncTable(
         tuple(rig.names), first.times.copy(), np.repeat(np.arange(T)[:, None], V, 1), np.zeros((T, V)), fps, np.zeros(V), np.full(V, fps)
     )
@@ -230,6 +230,8 @@ class Pipeline:
             raise MvcapInputError(f"--export {','.join(unknown)}: unknown format (expected a comma-separated list of {', '.join(EXPORTS)})")
         if not config.videos and config.keypoints is None:
             raise MvcapInputError("no videos given (expected one video per camera, or --keypoints DIR with --fps)")
+        if config.keypoints is not None and not Path(config.keypoints).is_dir():
+            raise MvcapInputError(f"--keypoints {config.keypoints}: not a folder (expected one OpenPose JSON folder or CAM.npz per camera)")
         self.config, self.log, self.progress = config, log, progress
         self.inputs = load_inputs(list(config.videos), config.calib, config.mapping)
         camera_offsets(self.inputs.rig, config.sync.offsets)  # check the settings before anything is written
@@ -255,8 +257,6 @@ class Pipeline:
             records[f"video:{cam}"] = run.fingerprint(f"video:{cam}", video)
         if cfg.keypoints is not None:
             kp = Path(cfg.keypoints)
-            if not kp.is_dir():
-                raise MvcapInputError(f"--keypoints {kp}: not a folder (expected one OpenPose JSON folder or CAM.npz per camera)")
             records["keypoints"] = {"path": str(kp.resolve()), "sha256": _folder_sha256(kp)}
             run.manifest["inputs"]["keypoints"] = records["keypoints"]
         run.manifest["calibration"] = rig_record(inputs.rig)

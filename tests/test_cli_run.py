@@ -254,3 +254,9 @@ def test_export_command_rewrites_from_a_finished_run_and_refuses_unfinished(keyp
     assert sorted(p.name for p in out.iterdir()) == before
     code, _, err = run_cli(["export", tmp_path / "nothing", "--format", "glb"], capsys)
     assert code == 2 and "not an mvcap run folder" in err
+
+
+def test_keypoints_that_are_not_a_folder_exit_2_and_write_nothing(keypoint_capture, capsys, tmp_path):
+    out = tmp_path / "never"
+    code, _, err = run_cli(["run", "--calib", keypoint_capture["calib"], "--keypoints", tmp_path / "nope", "--fps", "30", "-o", out], capsys)
+    assert code == 2 and "not a folder" in err and not out.exists()
