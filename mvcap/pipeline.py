@@ -237,6 +237,7 @@ class Pipeline:
         camera_offsets(self.inputs.rig, config.sync.offsets)  # check the settings before anything is written
         self.run = RunDir.open(config.out)
         self.keys: dict[str, str] = {}
+        self._body = None  # the body model, loaded on first use by body()
 
     def _fresh(self, name: str, key: str, outputs: list[str]) -> bool:
         self.keys[name] = key
@@ -331,11 +332,10 @@ class Pipeline:
 
     def body(self):
         """The body model (loaded once), its record for run.json and the cache key part."""
-        if not hasattr(self, "_body"):
+        if self._body is None:
             from mvcap.body import BodyModel, load_body_model
 
-            data = load_body_model(self.config.body_model)
-            self._body = BodyModel(data)
+            self._body = BodyModel(load_body_model(self.config.body_model))
         return self._body
 
     def stage_fit(self, dets: dict[str, Detections], tri: Triangulation, fps: float):

@@ -70,6 +70,13 @@ class FitQuality:
     valid: np.ndarray
 
 
+def median_error_per_view(err: np.ndarray, seen: np.ndarray) -> np.ndarray:
+    """(T, V, K) pixel errors and bool ``seen`` -> (T, V) median over the seen keypoints, NaN where none."""
+    counts = seen.sum(-1)
+    rows = np.where(counts[..., None] > 0, np.where(seen, err, np.nan), 0.0)  # no all-NaN rows for nanmedian
+    return np.where(counts > 0, np.nanmedian(rows, axis=-1), np.nan)
+
+
 def geman_mcclure(sq: torch.Tensor, sigma: float) -> torch.Tensor:
     """ρ applied to squared residuals (pixels²), bounded by σ²."""
     s2 = sigma * sigma
@@ -214,11 +221,8 @@ def refine(
     with torch.no_grad():
         err = torch.sqrt(((P.project(P.keypoints_and_joints()[0]) - P.uv) ** 2).sum(-1)).cpu().numpy()  # (T, V, K)
     seen = obs_w.cpu().numpy() > 0
-    masked = np.where(seen, err, np.nan)
-    counts = seen.sum(-1)
-    with np.errstate(all="ignore"):
-        reproj = np.where(counts > 0, np.nanmedian(np.where(counts[..., None] > 0, masked, 0.0), axis=-1), np.nan)
-    views_used = (counts >= 3).sum(-1)
+    reproj = median_error_per_view(err, seen)
+    views_used = (seen.sum(-1) >= 3).sum(-1)
     result = BodyParams(
         P.go.detach().cpu().double().numpy(),
         P.bp.detach().cpu().double().numpy().reshape(T, -1, 3),

@@ -23,7 +23,7 @@ from mvcap.errors import MvcapInputError
 from mvcap.export.smpl_npz import SmplResult
 from mvcap.fit.filters import jitter, smooth_params
 from mvcap.fit.params import BodyParams, init_from_keypoints3d
-from mvcap.fit.refine import RefineConfig, refine
+from mvcap.fit.refine import RefineConfig, median_error_per_view, refine
 from mvcap.geometry.triangulation import Triangulation
 
 N_BETAS = 10
@@ -81,9 +81,7 @@ def fit_sequence(
             out = model.keypoints(*_tensors(model, params), kset)
         uv = np.stack([cam.project(out.double().numpy()) for cam in rig], 1)  # (T, V, K, 2)
         err = np.linalg.norm(uv - kp2d[..., :2], axis=-1)
-        seen = kp2d[..., 2] >= config.min_confidence
-        with np.errstate(all="ignore"):
-            reproj = np.where(valid[:, None] & seen.any(-1), np.nanmedian(np.where(seen, err, np.nan), axis=-1), np.nan)
+        reproj = np.where(valid[:, None], median_error_per_view(err, kp2d[..., 2] >= config.min_confidence), np.nan)
     return params, valid, reproj, jit
 
 
