@@ -73,7 +73,8 @@ class RunConfig:
     until: the last stage to run (None: all).
     estimator: weights of the learned estimator (``mvcap train``) to start the fit from
       (None: the body placed on the triangulated keypoints); estimator_batch_size frames
-      per forward pass on estimator_device ("cpu" or "cuda").
+      per forward pass on estimator_device ("cpu" or "cuda"), under bfloat16 autocast
+      when estimator_bf16.
     """
 
     calib: Path
@@ -96,6 +97,7 @@ class RunConfig:
     estimator: Path | None = None
     estimator_batch_size: int = 16
     estimator_device: str = "cpu"
+    estimator_bf16: bool = False
 
     def settings_record(self) -> dict:
         return {
@@ -112,6 +114,7 @@ class RunConfig:
             "fit": asdict(self.fit),
             "exports": list(self.exports),
             "estimator": str(self.estimator) if self.estimator else None,
+            "estimator_bf16": self.estimator_bf16,
         }
 
 
@@ -357,6 +360,8 @@ class Pipeline:
             if not weights.is_file():
                 raise MvcapInputError(f"{cfg.estimator}: no such estimator weights file (--estimator)")
             parts["estimator"] = run.fingerprint("estimator", weights)["sha256"]
+            if cfg.estimator_bf16:
+                parts["estimator_bf16"] = True
         key = key_of(parts)
         out = "smpl.npz"
         if not self._fresh("fit", key, [out]):
@@ -373,7 +378,9 @@ class Pipeline:
                     from mvcap.estimator.inference import estimate_sequence, load_estimator
 
                     net, est_cfg = load_estimator(weights, keypoint_set=tri.keypoint_set, mode="heatmaps")
-                    init = estimate_sequence(net, est_cfg, self.inputs.rig, dets, tri, cfg.estimator_batch_size, cfg.estimator_device)
+                    init = estimate_sequence(
+                        net, est_cfg, self.inputs.rig, dets, tri, cfg.estimator_batch_size, cfg.estimator_device, cfg.estimator_bf16
+                    )
                     self.log(f"fit: starting from the estimator {cfg.estimator}")
                 steps = max_evaluations(cfg.fit.iterations_3d) + (max_evaluations(cfg.fit.iterations) if cfg.refine else 0)
                 with self.progress("fitting", steps, "evaluations") as bar:

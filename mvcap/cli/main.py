@@ -38,6 +38,7 @@ _COMMANDS = [
     ("mvcap.cli.eval", "eval_", "command", "eval"),
     ("mvcap.cli.synth", "synth", "command", "synth"),
     ("mvcap.cli.train", "train", "command", "train"),
+    ("mvcap.cli.train", "validate", "command", "validate"),
     ("mvcap.cli.render", "render", "command", "render"),
 ]
 

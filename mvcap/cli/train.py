@@ -15,7 +15,7 @@ from mvcap.cli.common import log, print_json
 
 
 def train(
-    config: Path = typer.Argument(..., help="Training config (YAML with sections estimator, synthetic, loss, train); e.g. mvcap/estimator/configs/heatmaps_cpu.yaml."),
+    config: Path = typer.Argument(..., help="Training config (YAML with sections estimator, synthetic, loss, train), e.g. mvcap/estimator/configs/heatmaps_cpu.yaml; '-' for the defaults."),
     overrides: list[str] = typer.Argument(None, help="SECTION.KEY=VALUE overrides, values parsed as YAML (e.g. train.steps=2000 estimator.aggregation=mean)."),
     out: Path = typer.Option(None, "-o", "--out", help="Run directory for checkpoints and metrics.jsonl (overrides train.out)."),
     steps: int = typer.Option(None, "--steps", help="Total optimiser steps (overrides train.steps)."),
@@ -34,7 +34,7 @@ def train(
     for key, value in (("out", out), ("steps", steps), ("device", device), ("threads", threads), ("resume", resume)):
         if value is not None:
             extra.append(f"train.{key}={json.dumps(str(value) if isinstance(value, Path) else value)}")
-    run_config = load_run_config(config, extra)
+    run_config = load_run_config(None if str(config) == "-" else config, extra)
     run_dir = run_training(run_config, log)
     if not DistInfo.from_env().is_main:
         return  # under torchrun only rank 0 reports
@@ -52,3 +52,50 @@ def _last_record(path: Path) -> dict:
         return {}
     lines = [ln for ln in path.read_text(encoding="utf-8").splitlines() if ln.strip()]
     return json.loads(lines[-1]) if lines else {}
+
+
+def validate(
+    weights: str = typer.Argument("default", help="Estimator weights file or training checkpoint ('default': the shipped weights)."),
+    samples: int = typer.Option(512, "--samples", help="Held-out synthetic samples to score."),
+    views: int = typer.Option(4, "--views", help="Cameras per sample."),
+    seed: int = typer.Option(None, "--seed", help="Seed of the held-out draw (default: mvcap's validation seed, never used in training)."),
+    method: str = typer.Option("multiview", "--method", help="multiview (all views at once) or per_view_average (the paper's averaging baseline: one view at a time, parameters averaged)."),
+    batch_size: int = typer.Option(32, "--batch-size", help="Samples per forward pass."),
+    threads: int = typer.Option(None, "--threads", help="Torch CPU threads (default: torch's)."),
+    bf16: bool = typer.Option(False, "--bf16", help="Run the network's CNNs under bfloat16 autocast (the geometry stays float32)."),
+    as_json: bool = typer.Option(False, "--json", help="Print the scores as JSON on stdout."),
+) -> None:
+    """Score estimator weights on held-out synthetic multi-view samples: MPJPE / PA-MPJPE (mm, 24 joints), per pose source."""
+    import torch
+
+    from mvcap.cli.common import console, progress
+    from mvcap.estimator.validation import VALIDATION_SEED
+    from mvcap.estimator.validation import validate as run_validation
+    from mvcap.estimator.weights import load_estimator
+
+    if threads is not None:
+        torch.set_num_threads(max(1, threads))
+    net, config = load_estimator(weights)
+    with progress(f"validating ({method})", samples, "samples") as bar:
+        state = {"done": 0}
+
+        def advance(done: int) -> None:
+            bar.advance(done - state["done"])
+            state["done"] = done
+
+        result = run_validation(
+            net, config, samples, views, VALIDATION_SEED if seed is None else seed, method, batch_size, progress=advance, bf16=bf16
+        )
+    if as_json:
+        print_json({"weights": str(weights), **result.to_dict()})
+        return
+    from rich.table import Table
+
+    table = Table(title=f"{weights}: {method}, {views} views, seed {result.seed}, {result.precision}")
+    for col in ("poses", "samples", "MPJPE mm", "PA-MPJPE mm"):
+        table.add_column(col, justify="right" if col != "poses" else "left")
+    for name, s in result.per_source.items():
+        table.add_row(name, str(s["samples"]), f"{s['mpjpe_mm']:.1f}", f"{s['pa_mpjpe_mm']:.1f}")
+    table.add_row("[bold]all", str(result.samples), f"[bold]{result.mpjpe_mm:.1f}", f"[bold]{result.pa_mpjpe_mm:.1f}")
+    console.print(table)
+    log(f"pelvis error {result.pelvis_mm:.1f} mm")

@@ -74,13 +74,14 @@ def estimate_sequence(
     triangulation: Triangulation,
     batch_size: int = 16,
     device: str | torch.device = "cpu",
+    bf16: bool = False,
 ) -> BodyParams:
     """Estimate SMPL parameters for every frame of a synchronised sequence.
 
     network, config: from :func:`load_estimator` (mode "heatmaps"; the "rgb" mode needs images).
     rig: the V calibrated cameras; detections: camera name -> its synchronised 2D keypoints (T frames).
     triangulation: the triangulation stage's output for the same T frames (pelvis, keypoints3d).
-    batch_size: frames per forward pass; device: "cpu" or "cuda".
+    batch_size: frames per forward pass; device: "cpu" or "cuda"; bf16: bfloat16 autocast of the CNNs.
     Returns world-frame BodyParams: global_orient (T, 3), body_pose (T, 23, 3) axis-angle,
     betas (num_betas,) (the median over frames with a triangulated pelvis), transl (T, 3)
     metres for those betas. Frames without a triangulated pelvis repeat the nearest frame
@@ -134,7 +135,7 @@ def estimate_sequence(
         yaw = torch.tensor(yaw_all[sl], dtype=dt, device=device) if yaw_all is not None else None
         out = network(
             heat.to(device), crop_cams.to(device=device), torch.tensor(centre[sl], dtype=dt, device=device), w2c_t,
-            present.to(device), conf.to(device), yaw,
+            present.to(device), conf.to(device), yaw, bf16,
         )
         rots.append(torch.cat([out.global_orient[:, None], out.body_pose], 1).double().cpu())
         betas.append(out.betas.double().cpu())

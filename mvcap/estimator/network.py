@@ -187,6 +187,7 @@ class VolumetricEstimator(nn.Module):
         view_valid: torch.Tensor | None = None,
         view_confidence: torch.Tensor | None = None,
         yaw: torch.Tensor | None = None,
+        bf16: bool = False,
     ) -> EstimatorOutput:
         """Estimate SMPL parameters for B multi-view samples.
 
@@ -197,6 +198,8 @@ class VolumetricEstimator(nn.Module):
         view_valid: (B, V) bool, views where the person was detected (others are masked).
         view_confidence: (B, V) weights for aggregation "confidence".
         yaw: (B,) body heading about canonical +y, radians (only with align_yaw).
+        bf16: run the CNNs and the regressor under bfloat16 autocast; the geometry
+            (projection, sampling positions, the cuboid and world frames) stays float32.
         """
         check_shape("images", images, (None, None, self.in_channels, None, None))
         B, V, _, H, W = images.shape
@@ -206,7 +209,8 @@ class VolumetricEstimator(nn.Module):
         dtype = images.dtype
         cams = cameras.to(dtype=dtype)
         center = center.to(dtype)
-        feats = self.features(images)  # (B, V, K, h, w)
+        with torch.autocast(images.device.type, dtype=torch.bfloat16, enabled=bf16):
+            feats = self.features(images).to(dtype)  # (B, V, K, h, w)
         h, w = feats.shape[-2:]
         cams_f = cams.resized((W, H), (w, h))
         c2w = self.cuboid_frame(world_to_canonical.to(dtype), B, yaw)
@@ -216,8 +220,9 @@ class VolumetricEstimator(nn.Module):
             raise MvcapInputError("VolumetricEstimator: aggregation 'confidence' needs view_confidence (B, V)")
         conf = view_confidence if self.aggregation == "confidence" else None
         volume = aggregate(values, mask, self.aggregation, conf, masked_are_zero=True)
-        code = self.e3d(volume).flatten(1)
-        thetas = self.regressor(code)
+        with torch.autocast(images.device.type, dtype=torch.bfloat16, enabled=bf16):
+            code = self.e3d(volume).flatten(1)
+            thetas = [t.to(dtype) for t in self.regressor(code)]
         th = Theta.split(thetas[-1], self.regressor.layout)
         global_orient = c2w @ th.global_orient
         pelvis = center + (c2w @ th.offset[..., None])[..., 0]

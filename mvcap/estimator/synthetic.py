@@ -90,6 +90,9 @@ class SyntheticBatch:
     Ground truth: global_orient (B, 3, 3) world, body_pose (B, 23, 3, 3), betas (B, n),
     transl (B, 3), joints3d (B, 24, 3), keypoints3d (B, K, 3), motion: B names ("limits" or a motion),
     scene_to_world: (B, 3, 3) Q of ``X_world = Q X_scene + o`` (its second column is the true up).
+    images: (B, V, 3, S, S) RGB person crops in [0, 1] for the "rgb" mode, or None;
+    image_cameras: their crops' cameras (see :mod:`mvcap.estimator.rgb`).
+    A real dataset (:class:`mvcap.estimator.rgb.MultiViewDataset`) fills the same fields.
     """
 
     keypoints2d: torch.Tensor
@@ -107,6 +110,8 @@ class SyntheticBatch:
     keypoints3d: torch.Tensor
     motion: list[str]
     scene_to_world: torch.Tensor
+    images: torch.Tensor | None = None
+    image_cameras: CameraBatch | None = None
 
 
 def _mirror(pose: np.ndarray) -> np.ndarray:

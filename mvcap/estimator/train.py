@@ -31,6 +31,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import json
+import math
 import os
 import re
 import sys
@@ -43,12 +44,11 @@ import numpy as np
 import torch
 
 from mvcap.errors import MvcapInputError
-from mvcap.estimator.canonical import body_yaw
 from mvcap.estimator.config import EstimatorConfig
-from mvcap.estimator.heatmaps import heatmap_inputs
 from mvcap.estimator.losses import LossTargets, LossWeights, estimator_loss
 from mvcap.estimator.network import VolumetricEstimator
 from mvcap.estimator.synthetic import SyntheticBatch, SyntheticConfig, SyntheticSampler
+from mvcap.estimator.validation import network_forward, synthetic_yaw
 from mvcap.estimator.weights import weights_header
 from mvcap.geometry.rotations import axis_angle_to_matrix, matrix_to_rot6d
 from mvcap.io.atomic import atomic_path, atomic_write_json
@@ -59,6 +59,12 @@ class TrainConfig:
     """out: run directory. steps: optimiser steps in total. batch_size: samples per step.
     views: V per batch (None: drawn per batch from the synthetic config's range).
     lr: Adam learning rate (the paper's 1e-4); e2d_lr_factor: multiplier for e2D's rate.
+    lr_final_factor: the rate follows a cosine from ``lr`` at step 0 to ``lr * lr_final_factor``
+        at ``steps`` (1.0: constant).
+    dataset: "rgb" mode only: a Human3.6M-style folder (:class:`mvcap.estimator.rgb.MultiViewDataset`);
+        None renders the synthetic samples' bodies into the crops instead.
+    init_weights: a weights file or checkpoint whose network starts a fresh run (fine-tuning;
+        ignored when the run resumes from its own last.pt). The estimator configs must agree.
     log_every, checkpoint_every: in steps. val_size: samples in the fixed validation batch.
     threads: torch CPU threads. seed: for the model, sampler and validation batch.
     body_model: path to a body model (None: mvcap's default). resume: continue from out/last.pt.
@@ -71,6 +77,9 @@ class TrainConfig:
     views: int | None = None
     lr: float = 1e-4
     e2d_lr_factor: float = 1.0
+    lr_final_factor: float = 1.0
+    dataset: str | None = None
+    init_weights: str | None = None
     log_every: int = 10
     checkpoint_every: int = 500
     val_size: int = 32
@@ -89,6 +98,8 @@ class TrainConfig:
             raise MvcapInputError(f"train config: key 'views' = {self.views!r} (expected a number of views >= 1, or null)")
         if self.lr <= 0:
             raise MvcapInputError(f"train config: key 'lr' = {self.lr} (expected > 0)")
+        if not 0 <= self.lr_final_factor <= 1:
+            raise MvcapInputError(f"train config: key 'lr_final_factor' = {self.lr_final_factor} (expected 0 to 1)")
         if not isinstance(self.device, str) or not (self.device == "cpu" or re.fullmatch(r"cuda(:\d+)?", self.device)):
             raise MvcapInputError(f"train config: key 'device' = {self.device!r} (expected cpu, cuda or cuda:N)")
 
@@ -213,6 +224,8 @@ def _batch_to(batch: SyntheticBatch, device: torch.device) -> SyntheticBatch:
         for f in fields(batch)
     }
     moved["cameras"] = batch.cameras.to(device=device)
+    if batch.image_cameras is not None:
+        moved["image_cameras"] = batch.image_cameras.to(device=device)
     return SyntheticBatch(**moved)
 
 
@@ -258,10 +271,36 @@ class Trainer:
         self.opt = torch.optim.Adam([{"params": e2d, "lr": tc.lr * tc.e2d_lr_factor}, {"params": rest, "lr": tc.lr}])
         self.step = 0
         self.yaw_noise = torch.Generator().manual_seed(tc.seed + 7 + 7919 * dist.rank)
+        self.dataset = None
+        if tc.dataset is not None:
+            if ec.mode != "rgb":
+                raise MvcapInputError(f"train config: dataset '{tc.dataset}' is for the rgb mode (the heatmap mode trains on synthetic samples)")
+            from mvcap.estimator.rgb import MultiViewDataset
+
+            self.dataset = MultiViewDataset(tc.dataset, self.body, ec.keypoint_set, ec.num_betas, ec.rgb_size, ec.crop_scale,
+                                            config.synthetic.centre_noise_m, seed=tc.seed + dist.rank)
         self.val = None
         if dist.is_main:
-            val_sampler = SyntheticSampler(self.body, limits, config.synthetic, ec.num_betas, seed=tc.seed + 1_000_003)
-            self.val = val_sampler.sample(tc.val_size, tc.views if tc.views else 4)
+            if self.dataset is not None:  # an even spread of the dataset's samples
+                self.val = self.dataset.batch(np.linspace(0, len(self.dataset) - 1, min(tc.val_size, len(self.dataset))).round())
+            else:
+                val_sampler = SyntheticSampler(self.body, limits, config.synthetic, ec.num_betas, seed=tc.seed + 1_000_003)
+                self.val = self._rendered(val_sampler.sample(tc.val_size, tc.views if tc.views else 4), val_sampler.rng)
+
+    def _rendered(self, batch: SyntheticBatch, rng: np.random.Generator) -> SyntheticBatch:
+        """Synthetic samples get their bodies rendered into crops in rgb mode."""
+        if self.config.estimator.mode != "rgb":
+            return batch
+        from mvcap.estimator.rgb import render_crops
+
+        return render_crops(self.body, batch, self.config.estimator.rgb_size, rng, self.config.estimator.crop_scale)
+
+    def draw(self) -> SyntheticBatch:
+        """One training batch: synthetic (rendered in rgb mode) or from the dataset."""
+        tc = self.config.train
+        if self.dataset is not None:
+            return self.dataset.sample(tc.batch_size)
+        return self._rendered(self.sampler.sample(tc.batch_size, tc.views), self.sampler.rng)
 
     def _sampler_seed(self, step: int):
         """Rank 0 of a fresh run keeps the single-process seed; other ranks (and resumed ranks > 0) get their own."""
@@ -277,17 +316,9 @@ class Trainer:
         model = self.model if model is None else model
         yaw = None
         if ec.align_yaw:  # the pipeline uses the triangulated hips; the truth + triangulation-like noise stands in
-            noise = torch.randn(batch.keypoints3d.shape, generator=self.yaw_noise) * self.config.synthetic.centre_noise_m
-            kp_can = (batch.keypoints3d + noise.to(batch.keypoints3d)) @ batch.world_to_canonical.transpose(1, 2)
-            yaw = torch.as_tensor(body_yaw(kp_can.numpy(), self.sampler.kset), dtype=batch.keypoints2d.dtype, device=self.device)
+            yaw = synthetic_yaw(batch, self.sampler.kset, self.config.synthetic.centre_noise_m, self.yaw_noise).to(self.device)
         batch = _batch_to(batch, self.device)
-        heat, crop_cams, present = heatmap_inputs(
-            batch.keypoints2d, batch.cameras, batch.image_size, ec.heatmap_size, ec.heatmap_sigma_px,
-            ec.crop_scale, ec.min_crop_px, ec.min_confidence,
-        )
-        valid = present & batch.view_valid
-        conf = torch.nan_to_num(batch.keypoints2d[..., 2]).mean(-1)
-        out = model(heat, crop_cams, batch.center, batch.world_to_canonical, valid, conf, yaw)
+        out, valid = network_forward(model, ec, batch, yaw)
         posed = self.body_dev(out.global_orient, out.body_pose, out.betas, out.transl, keypoint_set=self.sampler.kset)
         targets = LossTargets(
             joints3d=batch.joints3d, keypoints3d=batch.keypoints3d, keypoints2d=batch.keypoints2d,
@@ -299,17 +330,35 @@ class Trainer:
         pelvis = torch.linalg.norm(out.pelvis - batch.joints3d[:, 0], dim=-1).mean().detach()
         return terms, {"mpjpe_mm": mpjpe.item() * 1000, "pelvis_mm": pelvis.item() * 1000}, posed.joints.detach()
 
+    def learning_rate(self, step: int) -> float:
+        """The rate of the step after ``step`` steps: a cosine from lr to lr * lr_final_factor."""
+        tc = self.config.train
+        frac = min(step / tc.steps, 1.0) if tc.steps else 1.0
+        return tc.lr * (tc.lr_final_factor + (1 - tc.lr_final_factor) * 0.5 * (1 + math.cos(math.pi * frac)))
+
+    def init_from(self, path: str) -> None:
+        """Start from the network of a weights file or checkpoint (same estimator config)."""
+        from mvcap.estimator.weights import load_estimator
+
+        net, config = load_estimator(path)
+        if config != self.config.estimator:
+            raise MvcapInputError(f"{path}: train.init_weights has another estimator config than this run's")
+        self.net.load_state_dict(net.state_dict())
+
     def train_step(self) -> dict[str, float]:
         tc = self.config.train
         self.model.train()
-        batch = self.sampler.sample(tc.batch_size, tc.views)
+        batch = self.draw()
         terms, metrics, _ = self.forward(batch)
         self.opt.zero_grad(set_to_none=True)
         terms["total"].backward()  # DDP averages the gradients over the ranks here
         torch.nn.utils.clip_grad_norm_(self.net.parameters(), 10.0)
+        lr = self.learning_rate(self.step)
+        for group, factor in zip(self.opt.param_groups, (tc.e2d_lr_factor, 1.0)):
+            group["lr"] = lr * factor
         self.opt.step()
         self.step += 1
-        return {**{k: float(v.detach()) for k, v in terms.items()}, **metrics, "views": batch.cameras.num_views}
+        return {**{k: float(v.detach()) for k, v in terms.items()}, **metrics, "views": batch.cameras.num_views, "lr": lr}
 
     @torch.no_grad()
     def validate(self) -> dict[str, float]:
@@ -411,6 +460,9 @@ def _train(config: RunConfig, log, dist: DistInfo, device: torch.device) -> Trai
     if tc.resume and last.exists():
         trainer.load(last)
         log(f"resumed from {last} at step {trainer.step}")
+    elif tc.init_weights:
+        trainer.init_from(tc.init_weights)
+        log(f"started from the weights in {tc.init_weights}")
     if dist.world_size > 1:
         log(f"distributed: {dist.world_size} processes, batch {tc.batch_size} per process, device {device.type}")
     if dist.is_main:

@@ -16,6 +16,7 @@ estimator:
   volume_size: 16
   cuboid_side_m: 2.5
   aggregation: softmax
+  align_yaw: true
   encoder3d_widths: [16, 32, 64, 128]
   regressor_hidden: 512
   regressor_iterations: 3
@@ -27,9 +28,10 @@ synthetic:
   keypoint_set: blazepose33
 train:
   out: runs/heatmaps_cpu
-  steps: 20000
+  steps: 14000
   batch_size: 16
   lr: 3.0e-4
+  lr_final_factor: 0.05
   log_every: 20
   checkpoint_every: 250
   val_size: 64

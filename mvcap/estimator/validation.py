@@ -1,0 +1,200 @@
+"""Held-out synthetic validation of estimator weights, and the paper's baselines.
+
+:func:`validate` draws multi-view samples with :class:`SyntheticSampler` from a
+seed that training never uses (poses, motion phases and amplitudes, bodies and
+rigs are continuous random draws, so none of them was seen in training), runs
+the network and scores the 24 SMPL joints of the posed body model against the
+truth: MPJPE and PA-MPJPE in mm, overall and per pose source ("limits" =
+random poses within the joint limits, or the name of a procedural motion).
+
+``method`` selects what is scored:
+
+* ``"multiview"``: the network sees all V views at once (its own aggregation).
+* ``"per_view_average"``: the averaging baseline of the paper (its SPIN⁴): the
+  same network fed one view at a time, the V per-view parameter sets averaged
+  (rotations by the chordal mean, betas and pelvis arithmetically).
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+import torch
+
+from mvcap.detect.keypoints import KeypointSet, get_keypoint_set
+from mvcap.errors import MvcapInputError
+from mvcap.estimator.canonical import body_yaw
+from mvcap.estimator.cameras import CameraBatch
+from mvcap.estimator.config import EstimatorConfig
+from mvcap.estimator.heatmaps import heatmap_inputs
+from mvcap.estimator.network import EstimatorOutput, VolumetricEstimator
+from mvcap.estimator.synthetic import SyntheticBatch, SyntheticConfig, SyntheticSampler
+
+METHODS = ("multiview", "per_view_average")
+VALIDATION_SEED = 20_261_213  # training draws with train.seed (+ rank, step); never this one
+
+
+def synthetic_yaw(batch: SyntheticBatch, keypoint_set: KeypointSet, noise_m: float, generator: torch.Generator) -> torch.Tensor:
+    """(B,) body heading for the yaw-aligned cuboid, from the true 3D keypoints plus
+    triangulation-like Gaussian noise of ``noise_m`` metres (the pipeline uses the
+    triangulated keypoints)."""
+    noise = torch.randn(batch.keypoints3d.shape, generator=generator, dtype=torch.float64) * noise_m
+    kp_can = (batch.keypoints3d.double() + noise) @ batch.world_to_canonical.double().transpose(1, 2)
+    return torch.as_tensor(body_yaw(kp_can.numpy(), keypoint_set), dtype=batch.keypoints2d.dtype)
+
+
+def select_views(batch: SyntheticBatch, views: list[int]) -> SyntheticBatch:
+    """The same samples seen by a subset of their views (indices into V)."""
+    cams = batch.cameras
+    idx = torch.as_tensor(views, dtype=torch.long)
+    sub = CameraBatch(cams.K[:, idx], cams.R[:, idx], cams.t[:, idx], cams.dist[:, idx], tuple(cams.fisheye[i] for i in views))
+    parts = {k: v for k, v in batch.__dict__.items()}
+    parts.update(keypoints2d=batch.keypoints2d[:, idx], cameras=sub, image_size=batch.image_size[:, idx], view_valid=batch.view_valid[:, idx])
+    if batch.images is not None:
+        ic = batch.image_cameras
+        parts.update(images=batch.images[:, idx], image_cameras=CameraBatch(ic.K[:, idx], ic.R[:, idx], ic.t[:, idx], ic.dist[:, idx], sub.fisheye))
+    return SyntheticBatch(**parts)
+
+
+def network_forward(
+    model: torch.nn.Module, config: EstimatorConfig, batch: SyntheticBatch, yaw: torch.Tensor | None = None, bf16: bool = False
+) -> tuple[EstimatorOutput, torch.Tensor]:
+    """Heatmaps from the batch's 2D detections -> the network's estimate.
+
+    model: a :class:`VolumetricEstimator` (or its DistributedDataParallel wrapper);
+    yaw: (B,) headings when ``config.align_yaw``; bf16: bfloat16 autocast of the CNNs. Returns the output and the views
+    used (B, V) bool (detected and with a crop).
+    In "rgb" mode the batch must carry its crops (``images``, ``image_cameras``).
+    """
+    conf = torch.nan_to_num(batch.keypoints2d[..., 2]).mean(-1)
+    if config.mode == "rgb":
+        if batch.images is None or batch.image_cameras is None:
+            raise MvcapInputError("the rgb-mode estimator needs person crops (images) with their cameras in the batch")
+        valid = batch.view_valid
+        return model(batch.images, batch.image_cameras, batch.center, batch.world_to_canonical, valid, conf, yaw, bf16), valid
+    heat, crop_cams, present = heatmap_inputs(
+        batch.keypoints2d, batch.cameras, batch.image_size, config.heatmap_size, config.heatmap_sigma_px,
+        config.crop_scale, config.min_crop_px, config.min_confidence,
+    )
+    valid = present & batch.view_valid
+    return model(heat, crop_cams, batch.center, batch.world_to_canonical, valid, conf, yaw, bf16), valid
+
+
+def chordal_mean(rotations: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:
+    """Weighted chordal L2 mean of rotations: (V, ..., 3, 3), weights (V, ...) -> (..., 3, 3).
+
+    The weighted mean matrix projected onto SO(3) with an SVD (determinant +1).
+    """
+    w = weights.to(rotations.dtype)[..., None, None]
+    M = (rotations * w).sum(0) / w.sum(0).clamp_min(1e-9)
+    U, _, Vh = torch.linalg.svd(M)
+    d = torch.sign(torch.linalg.det(U @ Vh))
+    D = torch.diag_embed(torch.stack([torch.ones_like(d), torch.ones_like(d), d], -1))
+    return U @ D @ Vh
+
+
+@dataclass
+class ValidationResult:
+    """Scores of one validation run (mm; the 24 SMPL joints).
+
+    per_source: pose source -> {"samples", "mpjpe_mm", "pa_mpjpe_mm"}.
+    """
+
+    method: str
+    precision: str
+    samples: int
+    views: int
+    seed: int
+    mpjpe_mm: float
+    pa_mpjpe_mm: float
+    pelvis_mm: float
+    per_source: dict[str, dict[str, float]] = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+@torch.no_grad()
+def validate(
+    network: VolumetricEstimator,
+    config: EstimatorConfig,
+    samples: int = 512,
+    views: int = 4,
+    seed: int = VALIDATION_SEED,
+    method: str = "multiview",
+    batch_size: int = 32,
+    synthetic: SyntheticConfig | None = None,
+    body_model: torch.nn.Module | None = None,
+    progress=None,
+    bf16: bool = False,
+) -> ValidationResult:
+    """Score ``network`` on ``samples`` held-out synthetic samples of ``views`` views each.
+
+    synthetic: how samples are drawn (default: the training defaults for the
+    network's keypoint set). body_model: an mvcap BodyModel (default: mvcap's).
+    progress: called with the number of samples done after each batch.
+    bf16: run the network's CNNs under bfloat16 autocast.
+    """
+    from mvcap.body import BodyModel, load_body_model
+    from mvcap.body.priors import JointLimitPrior
+    from mvcap.eval.metrics import joint_errors, pa_aligned
+
+    if method not in METHODS:
+        raise MvcapInputError(f"validation method '{method}' (expected one of {', '.join(METHODS)})")
+    if config.mode != "heatmaps":
+        raise MvcapInputError(f"validation draws 2D keypoints; the weights are for mode '{config.mode}' (expected 'heatmaps')")
+    if samples < 1 or views < 1 or batch_size < 1:
+        raise MvcapInputError(f"validation: samples {samples}, views {views}, batch size {batch_size} (expected >= 1 each)")
+    if views < 2 and method == "multiview":
+        raise MvcapInputError("validation: the multi-view estimate needs at least 2 views (the cuboid centre is triangulated)")
+    body = body_model if body_model is not None else BodyModel(load_body_model(None))
+    prior = JointLimitPrior()
+    limits = (prior.lower.numpy(), prior.upper.numpy(), prior.mean_pose.numpy())
+    synthetic = synthetic if synthetic is not None else SyntheticConfig(keypoint_set=config.keypoint_set)
+    if synthetic.keypoint_set != config.keypoint_set:
+        raise MvcapInputError(
+            f"validation: samples drawn for keypoint set '{synthetic.keypoint_set}', the weights want '{config.keypoint_set}'"
+        )
+    kset = get_keypoint_set(config.keypoint_set)
+    sampler = SyntheticSampler(body, limits, synthetic, config.num_betas, seed=seed)
+    yaw_noise = torch.Generator().manual_seed(seed + 1)
+    network = network.eval()
+    errors, pa_errors, pelvis_errors, sources = [], [], [], []
+    done = 0
+    while done < samples:
+        n = min(batch_size, samples - done)
+        batch = sampler.sample(n, views)
+        yaw = synthetic_yaw(batch, kset, synthetic.centre_noise_m, yaw_noise) if config.align_yaw else None
+        if method == "multiview":
+            out, _ = network_forward(network, config, batch, yaw, bf16)
+            go, pose, betas, pelvis = out.global_orient, out.body_pose, out.betas, out.pelvis
+        else:
+            per = [network_forward(network, config, select_views(batch, [v]), yaw, bf16) for v in range(views)]
+            used = torch.stack([valid[:, 0] for _, valid in per])  # (V, B)
+            used = torch.where(used.any(0, keepdim=True), used, torch.ones_like(used))  # nobody seen: plain mean
+            w = used.to(batch.center.dtype)
+            go = chordal_mean(torch.stack([o.global_orient for o, _ in per]), w)
+            pose = chordal_mean(torch.stack([o.body_pose for o, _ in per]), w[..., None].expand(-1, -1, 23))
+            betas = (torch.stack([o.betas for o, _ in per]) * w[..., None]).sum(0) / w.sum(0)[:, None]
+            pelvis = (torch.stack([o.pelvis for o, _ in per]) * w[..., None]).sum(0) / w.sum(0)[:, None]
+        rest = network.rest_pelvis + betas @ network.rest_pelvis_dirs.T
+        joints = body(go, pose, betas, pelvis - rest, keypoint_set=kset).joints
+        pred, gt = joints.double().numpy(), batch.joints3d.double().numpy()
+        errors.append(joint_errors(pred, gt).mean(1) * 1000)
+        pa_errors.append(joint_errors(pa_aligned(pred, gt), gt).mean(1) * 1000)
+        pelvis_errors.append(np.linalg.norm(pelvis.double().numpy() - gt[:, 0], axis=-1) * 1000)
+        sources += batch.motion
+        done += n
+        if progress is not None:
+            progress(done)
+    e, pa, pe = np.concatenate(errors), np.concatenate(pa_errors), np.concatenate(pelvis_errors)
+    groups: dict[str, list[int]] = defaultdict(list)
+    for i, s in enumerate(sources):
+        groups[s].append(i)
+    per_source = {
+        s: {"samples": len(ix), "mpjpe_mm": float(e[ix].mean()), "pa_mpjpe_mm": float(pa[ix].mean())}
+        for s, ix in sorted(groups.items())
+    }
+    return ValidationResult(method, "bf16" if bf16 else "fp32", samples, views, seed, float(e.mean()), float(pa.mean()), float(pe.mean()), per_source)
