@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Callable, ContextManager
 
@@ -74,7 +74,7 @@ class RunConfig:
     estimator: weights of the learned estimator (``mvcap train``) to start the fit from
       (None: the body placed on the triangulated keypoints); estimator_batch_size frames
       per forward pass on estimator_device ("cpu" or "cuda"), under bfloat16 autocast
-      when estimator_bf16.
+      when estimator_bf16. estimator_only: report the estimate as it is (no fitting).
     """
 
     calib: Path
@@ -98,6 +98,7 @@ class RunConfig:
     estimator_batch_size: int = 16
     estimator_device: str = "cpu"
     estimator_bf16: bool = False
+    estimator_only: bool = False
 
     def settings_record(self) -> dict:
         return {
@@ -115,6 +116,7 @@ class RunConfig:
             "exports": list(self.exports),
             "estimator": str(self.estimator) if self.estimator else None,
             "estimator_bf16": self.estimator_bf16,
+            "estimator_only": self.estimator_only,
         }
 
 
@@ -228,6 +230,8 @@ class Pipeline:
             raise MvcapInputError(f"unknown stage '{config.until}' (expected one of {', '.join(STAGES)})")
         if config.filter not in FILTERS:
             raise MvcapInputError(f"--filter {config.filter}: expected one of {', '.join(FILTERS)}")
+        if config.estimator_only and config.estimator is None:
+            raise MvcapInputError("--estimator-only reports the estimator's output: give the weights with --estimator (e.g. --estimator default)")
         unknown = sorted(set(config.exports) - set(EXPORTS))
         if unknown:
             raise MvcapInputError(f"--export {','.join(unknown)}: unknown format (expected a comma-separated list of {', '.join(EXPORTS)})")
@@ -362,6 +366,9 @@ class Pipeline:
             parts["estimator"] = run.fingerprint("estimator", weights)["sha256"]
             if cfg.estimator_bf16:
                 parts["estimator_bf16"] = True
+            if cfg.estimator_only:
+                parts["estimator_only"] = True
+        fit_cfg, refine_2d = (replace(cfg.fit, iterations_3d=0), False) if cfg.estimator_only else (cfg.fit, cfg.refine)
         key = key_of(parts)
         out = "smpl.npz"
         if not self._fresh("fit", key, [out]):
@@ -382,10 +389,10 @@ class Pipeline:
                         net, est_cfg, self.inputs.rig, dets, tri, cfg.estimator_batch_size, cfg.estimator_device, cfg.estimator_bf16
                     )
                     self.log(f"fit: starting from the estimator {cfg.estimator}")
-                steps = max_evaluations(cfg.fit.iterations_3d) + (max_evaluations(cfg.fit.iterations) if cfg.refine else 0)
+                steps = max_evaluations(fit_cfg.iterations_3d) + (max_evaluations(fit_cfg.iterations) if refine_2d else 0)
                 with self.progress("fitting", steps, "evaluations") as bar:
                     params, valid, reproj, jit = fit_sequence(
-                        model, self.inputs.rig, dets, tri, prior, cfg.fit, cfg.refine, on_step=bar.advance, filter_method=cfg.filter, fps=fps,
+                        model, self.inputs.rig, dets, tri, prior, fit_cfg, refine_2d, on_step=bar.advance, filter_method=cfg.filter, fps=fps,
                         init=init,
                     )
                 frame = estimate_canonical_frame(list(self.inputs.rig), tri.keypoints3d, get_keypoint_set(tri.keypoint_set))
@@ -394,8 +401,8 @@ class Pipeline:
                 med = float(np.nanmedian(reproj)) if np.isfinite(reproj).any() else None
                 info.update(
                     valid=int(valid.sum()), frames=int(len(valid)), median_reproj_error_px=med, up_axis=frame.up_axis,
-                    refined=cfg.refine, filter=cfg.filter, jitter_m_s2=jit, body_model=model.data.name,
-                    init="estimator" if init is not None else "keypoints3d",
+                    refined=refine_2d, filter=cfg.filter, jitter_m_s2=jit, body_model=model.data.name,
+                    init="estimator" if init is not None else "keypoints3d", fitted=not cfg.estimator_only,
                 )
             self.log(f"fit: {int(valid.sum())}/{len(valid)} frames, median reprojection error {med if med is not None else float('nan'):.2f} px, up axis {frame.up_axis}")
         return load_smpl_npz(run.file(out))

@@ -185,3 +185,22 @@ def test_default_weights():
     net, config = load_estimator("default", keypoint_set="blazepose33", mode="heatmaps")
     assert config.mode == "heatmaps" and not net.training
     assert float(net.rest_pelvis.abs().sum()) > 0  # the body model's rest pelvis came with the weights
+
+
+@pytest.mark.parametrize("motion", ["squat", "gait"])
+def test_shipped_weights_estimate_a_capture(body, motion):
+    """The shipped weights, run as `mvcap run --estimator default` runs them, land near the true body
+    on a synthetic 4-camera capture with 2 px detector noise, in a +z-up world."""
+    from mvcap.fit.synthetic import make_capture
+    from mvcap.eval.metrics import joint_errors
+
+    rig = ring_rig(4, size=(1280, 720), f=900.0)
+    cap = make_capture(body, rig, 12, motion=motion, noise_px=2.0, seed=3)
+    tri = triangulate_sequence(rig, cap.detections)
+    net, config = load_estimator("default")
+    params = estimate_sequence(net, config, rig, cap.detections, tri, batch_size=6)
+    f = lambda a: torch.as_tensor(np.asarray(a), dtype=torch.float32)  # noqa: E731
+    T = params.transl.shape[0]
+    joints = body(f(params.global_orient), f(params.body_pose), f(np.repeat(params.betas[None], T, 0)), f(params.transl)).joints
+    mpjpe = joint_errors(joints.double().numpy(), cap.joints).mean() * 1000
+    assert mpjpe < 100.0, mpjpe

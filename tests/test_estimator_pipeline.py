@@ -111,3 +111,26 @@ def test_fit_sequence_starts_from_the_given_init():
     assert not np.allclose(default.body_pose, init.body_pose)
     with pytest.raises(MvcapInputError, match="2 frames, the triangulation 3"):
         fit_sequence(body, rig, cap.detections, tri, JointLimitPrior(), none, init=BodyParams(init.global_orient[:2], init.body_pose[:2], init.betas, init.transl[:2]))
+
+
+def test_run_estimator_only_reports_the_shipped_estimate(capture, capsys, tmp_path):
+    """`--estimator default --estimator-only` writes the shipped network's estimate, unfitted, and `--bf16`
+    gives nearly the same body; `--estimator-only` without weights is refused before anything runs."""
+    from mvcap.eval.metrics import evaluate_joints
+    from mvcap.export.smpl_npz import load_smpl_npz
+
+    base = ["run", "--calib", capture["calib"], "--keypoints", capture["keypoints"], "--fps", "30", "--export", "npz"]
+    results = {}
+    for name, extra in (("fp32", []), ("bf16", ["--bf16"])):
+        out = tmp_path / name
+        code, _, err = run_cli([*base, "-o", out, "--estimator", "default", "--estimator-only", *extra], capsys)
+        assert code == 0, err
+        fit = json.loads((out / "run.json").read_text())["stages"]["fit"]
+        assert fit["init"] == "estimator" and fit["fitted"] is False and fit["refined"] is False
+        results[name] = load_smpl_npz(out / "smpl.npz")
+    mpjpe = evaluate_joints(results["fp32"].joints, capture["joints"])["mpjpe"]
+    assert mpjpe < 0.12  # the estimate alone: a start, not a fit (see bench/RESULTS.md for the validation figures)
+    assert np.abs(results["bf16"].joints - results["fp32"].joints).max() < 0.03
+    code, _, err = run_cli([*base, "-o", tmp_path / "none", "--estimator-only"], capsys)
+    assert code == 2 and "give the weights with --estimator" in err
+    assert not (tmp_path / "none").exists()

@@ -30,6 +30,7 @@ def run(
     estimator: Path = typer.Option(None, "--estimator", help="Weights of the learned estimator (from mvcap train; 'default': the shipped ones) to start the fit from (without it: the body placed on the triangulated keypoints)."),
     batch_size: int = typer.Option(16, "--batch-size", min=1, help="Frames per estimator forward pass (with --estimator)."),
     device: str = typer.Option("cpu", "--device", help="Where the estimator runs: cpu or cuda (with --estimator)."),
+    estimator_only: bool = typer.Option(False, "--estimator-only", help="Report the estimator's output as the result, without fitting (with --estimator): the fast path, and the way to judge the estimator on your data."),
     bf16: bool = typer.Option(False, "--bf16", help="Run the estimator's CNNs under bfloat16 autocast (with --estimator; same accuracy, see bench/RESULTS.md)."),
     force: bool = typer.Option(False, "--force", help="Redo every stage even if its inputs are unchanged."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
@@ -54,6 +55,7 @@ def run(
         estimator_batch_size=batch_size,
         estimator_device=device,
         estimator_bf16=bf16,
+        estimator_only=estimator_only,
     )
     summary = run_pipeline(config, log, progress)
     if as_json:

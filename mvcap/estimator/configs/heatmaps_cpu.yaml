@@ -28,7 +28,7 @@ synthetic:
   keypoint_set: blazepose33
 train:
   out: runs/heatmaps_cpu
-  steps: 14000
+  steps: 10000
   batch_size: 16
   lr: 3.0e-4
   lr_final_factor: 0.05
