@@ -48,15 +48,15 @@ def main() -> None:
         rows.append((name, path, config, r))
         sources = sorted(set(sources) | set(r.per_source))
         print(f"  {name}: {r.mpjpe_mm:.1f} / {r.pa_mpjpe_mm:.1f} mm", file=sys.stderr, flush=True)
-    print("| estimator | weights | aggregation | yaw-aligned cuboid | method | MPJPE mm | PA-MPJPE mm | pelvis mm | " + " | ".join(f"{s} MPJPE / PA" for s in sources) + " |")
-    print("|" + "---|" * (8 + len(sources)))
+    print("| estimator | weights | aggregation | yaw-aligned cuboid | method | MPJPE mm | PA-MPJPE mm | pelvis mm | motions MPJPE / PA | " + " | ".join(f"{s} MPJPE / PA" for s in sources) + " |")
+    print("|" + "---|" * (9 + len(sources)))
     for name, path, config, r in rows:
         per = " | ".join(
             f"{r.per_source[s]['mpjpe_mm']:.0f} / {r.per_source[s]['pa_mpjpe_mm']:.0f}" if s in r.per_source else "-" for s in sources
         )
         method = r.method + (" (bf16)" if r.precision == "bf16" else "")
         print(f"| {name} | {path} | {config.aggregation} | {'yes' if config.align_yaw else 'no'} | {method} | "
-              f"{r.mpjpe_mm:.1f} | {r.pa_mpjpe_mm:.1f} | {r.pelvis_mm:.1f} | {per} |")
+              f"{r.mpjpe_mm:.1f} | {r.pa_mpjpe_mm:.1f} | {r.pelvis_mm:.1f} | {r.motions_mpjpe_mm:.1f} / {r.motions_pa_mpjpe_mm:.1f} | {per} |")
     counts = ", ".join(f"{s} {v['samples']}" for s, v in rows[0][3].per_source.items())
     print(f"\nSamples per pose source (the same draw for every row): {counts}.")
 

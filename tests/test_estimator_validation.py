@@ -45,6 +45,9 @@ def test_validation_scores_the_shipped_weights(shipped):
     assert a.mpjpe_mm == b.mpjpe_mm  # the held-out draw is fixed by its seed
     assert a.pa_mpjpe_mm <= a.mpjpe_mm
     assert sum(s["samples"] for s in a.per_source.values()) == 12
+    motions = {k: v for k, v in a.per_source.items() if k != "limits"}
+    n = sum(v["samples"] for v in motions.values())
+    assert a.motions_mpjpe_mm == pytest.approx(sum(v["mpjpe_mm"] * v["samples"] for v in motions.values()) / n)
     assert a.mpjpe_mm < 150.0  # trained weights; an untrained network of the same config is far off (next test)
     untrained = VolumetricEstimator.from_config(config)
     untrained.set_rest_pelvis(net.rest_pelvis, net.rest_pelvis_dirs)

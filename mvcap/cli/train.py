@@ -98,4 +98,4 @@ def validate(
         table.add_row(name, str(s["samples"]), f"{s['mpjpe_mm']:.1f}", f"{s['pa_mpjpe_mm']:.1f}")
     table.add_row("[bold]all", str(result.samples), f"[bold]{result.mpjpe_mm:.1f}", f"[bold]{result.pa_mpjpe_mm:.1f}")
     console.print(table)
-    log(f"pelvis error {result.pelvis_mm:.1f} mm")
+    log(f"everyday motions only: {result.motions_mpjpe_mm:.1f} / {result.motions_pa_mpjpe_mm:.1f} mm; pelvis error {result.pelvis_mm:.1f} mm")

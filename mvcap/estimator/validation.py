@@ -100,6 +100,8 @@ class ValidationResult:
     """Scores of one validation run (mm; the 24 SMPL joints).
 
     per_source: pose source -> {"samples", "mpjpe_mm", "pa_mpjpe_mm"}.
+    motions_mpjpe_mm, motions_pa_mpjpe_mm: over the procedural everyday motions only
+        (every source but "limits"; NaN when the draw has none).
     """
 
     method: str
@@ -110,6 +112,8 @@ class ValidationResult:
     mpjpe_mm: float
     pa_mpjpe_mm: float
     pelvis_mm: float
+    motions_mpjpe_mm: float
+    motions_pa_mpjpe_mm: float
     per_source: dict[str, dict[str, float]] = field(default_factory=dict)
 
     def to_dict(self) -> dict:
@@ -197,4 +201,10 @@ def validate(
         s: {"samples": len(ix), "mpjpe_mm": float(e[ix].mean()), "pa_mpjpe_mm": float(pa[ix].mean())}
         for s, ix in sorted(groups.items())
     }
-    return ValidationResult(method, "bf16" if bf16 else "fp32", samples, views, seed, float(e.mean()), float(pa.mean()), float(pe.mean()), per_source)
+    motion = np.array([s != "limits" for s in sources])
+    m_e = float(e[motion].mean()) if motion.any() else float("nan")
+    m_pa = float(pa[motion].mean()) if motion.any() else float("nan")
+    return ValidationResult(
+        method, "bf16" if bf16 else "fp32", samples, views, seed, float(e.mean()), float(pa.mean()), float(pe.mean()),
+        m_e, m_pa, per_source,
+    )
