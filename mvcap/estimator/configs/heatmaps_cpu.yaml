@@ -1,5 +1,7 @@
 # The recipe of mvcap's shipped heatmap-mode estimator weights: a CPU-sized
-# network trained on synthetic multi-view BlazePose-33 detections.
+# network trained on synthetic multi-view BlazePose-33 detections (about 110 min
+# on one CPU thread; 42.2 mm MPJPE / 33.1 mm PA-MPJPE on 512 held-out 4-view
+# samples, `mvcap validate`; see bench/RESULTS.md for how the run went).
 #
 #   mvcap train mvcap/estimator/configs/heatmaps_cpu.yaml -o runs/heatmaps_cpu
 #   torchrun --nproc_per_node 4 -m mvcap.cli.main train mvcap/estimator/configs/heatmaps_cpu.yaml
@@ -28,7 +30,7 @@ synthetic:
   keypoint_set: blazepose33
 train:
   out: runs/heatmaps_cpu
-  steps: 10000
+  steps: 9000
   batch_size: 16
   lr: 3.0e-4
   lr_final_factor: 0.05
