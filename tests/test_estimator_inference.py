@@ -203,4 +203,4 @@ def test_shipped_weights_estimate_a_capture(body, motion):
     T = params.transl.shape[0]
     joints = body(f(params.global_orient), f(params.body_pose), f(np.repeat(params.betas[None], T, 0)), f(params.transl)).joints
     mpjpe = joint_errors(joints.double().numpy(), cap.joints).mean() * 1000
-    assert mpjpe < 100.0, mpjpe
+    assert mpjpe < 60.0, mpjpe  # measured 29 (squat) and 30 mm (gait) with the shipped weights
