@@ -77,14 +77,8 @@ def validate(
         torch.set_num_threads(max(1, threads))
     net, config = load_estimator(weights)
     with progress(f"validating ({method})", samples, "samples") as bar:
-        state = {"done": 0}
-
-        def advance(done: int) -> None:
-            bar.advance(done - state["done"])
-            state["done"] = done
-
         result = run_validation(
-            net, config, samples, views, VALIDATION_SEED if seed is None else seed, method, batch_size, progress=advance, bf16=bf16
+            net, config, samples, views, VALIDATION_SEED if seed is None else seed, method, batch_size, progress=bar.advance, bf16=bf16
         )
     if as_json:
         print_json({"weights": str(weights), **result.to_dict()})

@@ -153,6 +153,11 @@ class CameraBatch:
     def to(self, dtype: torch.dtype | None = None, device=None) -> "CameraBatch":
         return CameraBatch(*(x.to(dtype=dtype, device=device) for x in (self.K, self.R, self.t, self.dist)), self.fisheye)
 
+    def views(self, indices: Sequence[int]) -> "CameraBatch":
+        """The same samples' cameras restricted to the views ``indices`` (into V), in that order."""
+        idx = torch.as_tensor(list(indices), dtype=torch.long, device=self.K.device)
+        return CameraBatch(self.K[:, idx], self.R[:, idx], self.t[:, idx], self.dist[:, idx], tuple(self.fisheye[i] for i in indices))
+
     def with_K(self, K: torch.Tensor) -> "CameraBatch":
         return CameraBatch(K, self.R, self.t, self.dist, self.fisheye)
 

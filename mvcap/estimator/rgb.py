@@ -76,7 +76,7 @@ def render_crops(body: torch.nn.Module, batch: SyntheticBatch, size: int, rng: n
     crop_cams = batch.cameras.cropped(boxes, (size, size))
     with torch.no_grad():
         verts = body(batch.global_orient, batch.body_pose, batch.betas, batch.transl).vertices.double().numpy()
-    faces = np.asarray(body.faces if hasattr(body, "faces") else body.data.faces, np.int64)
+    faces = body.faces.cpu().numpy()
     B, V = boxes.shape[:2]
     out = np.zeros((B, V, size, size, 3), np.uint8)
     K, R, t, dist = (x.double().numpy() for x in (crop_cams.K, crop_cams.R, crop_cams.t, crop_cams.dist))

@@ -395,10 +395,7 @@ class Trainer:
         if dict(ckpt["config"]["estimator"]) != self.config.to_dict()["estimator"]:
             raise MvcapInputError(f"{path}: the checkpoint's estimator config differs from this run's (start afresh with train.resume=false)")
         self.net.load_state_dict(ckpt["model"])
-        self.opt.load_state_dict(ckpt["optimizer"])
-        tc = self.config.train
-        for group, lr in zip(self.opt.param_groups, (tc.lr * tc.e2d_lr_factor, tc.lr)):
-            group["lr"] = lr  # this run's rates (train.lr=... on resume lowers them), not the checkpoint's
+        self.opt.load_state_dict(ckpt["optimizer"])  # each step sets this run's rate (learning_rate), not the checkpoint's
         self.step = int(ckpt["step"])
         if self.dist.is_main:
             self.sampler.rng.bit_generator.state = ckpt["sampler_rng"]

@@ -18,7 +18,7 @@ random poses within the joint limits, or the name of a procedural motion).
 from __future__ import annotations
 
 from collections import defaultdict
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 import torch
@@ -26,7 +26,6 @@ import torch
 from mvcap.detect.keypoints import KeypointSet, get_keypoint_set
 from mvcap.errors import MvcapInputError
 from mvcap.estimator.canonical import body_yaw
-from mvcap.estimator.cameras import CameraBatch
 from mvcap.estimator.config import EstimatorConfig
 from mvcap.estimator.heatmaps import heatmap_inputs
 from mvcap.estimator.network import EstimatorOutput, VolumetricEstimator
@@ -47,15 +46,14 @@ def synthetic_yaw(batch: SyntheticBatch, keypoint_set: KeypointSet, noise_m: flo
 
 def select_views(batch: SyntheticBatch, views: list[int]) -> SyntheticBatch:
     """The same samples seen by a subset of their views (indices into V)."""
-    cams = batch.cameras
     idx = torch.as_tensor(views, dtype=torch.long)
-    sub = CameraBatch(cams.K[:, idx], cams.R[:, idx], cams.t[:, idx], cams.dist[:, idx], tuple(cams.fisheye[i] for i in views))
-    parts = {k: v for k, v in batch.__dict__.items()}
-    parts.update(keypoints2d=batch.keypoints2d[:, idx], cameras=sub, image_size=batch.image_size[:, idx], view_valid=batch.view_valid[:, idx])
+    sub = replace(
+        batch, keypoints2d=batch.keypoints2d[:, idx], cameras=batch.cameras.views(views),
+        image_size=batch.image_size[:, idx], view_valid=batch.view_valid[:, idx],
+    )
     if batch.images is not None:
-        ic = batch.image_cameras
-        parts.update(images=batch.images[:, idx], image_cameras=CameraBatch(ic.K[:, idx], ic.R[:, idx], ic.t[:, idx], ic.dist[:, idx], sub.fisheye))
-    return SyntheticBatch(**parts)
+        sub = replace(sub, images=batch.images[:, idx], image_cameras=batch.image_cameras.views(views))
+    return sub
 
 
 def network_forward(
@@ -138,7 +136,7 @@ def validate(
 
     synthetic: how samples are drawn (default: the training defaults for the
     network's keypoint set). body_model: an mvcap BodyModel (default: mvcap's).
-    progress: called with the number of samples done after each batch.
+    progress: called with the number of samples of each finished batch.
     bf16: run the network's CNNs under bfloat16 autocast.
     """
     from mvcap.body import BodyModel, load_body_model
@@ -184,7 +182,7 @@ def validate(
             betas = (torch.stack([o.betas for o, _ in per]) * w[..., None]).sum(0) / w.sum(0)[:, None]
             pelvis = (torch.stack([o.pelvis for o, _ in per]) * w[..., None]).sum(0) / w.sum(0)[:, None]
         rest = network.rest_pelvis + betas @ network.rest_pelvis_dirs.T
-        joints = body(go, pose, betas, pelvis - rest, keypoint_set=kset).joints
+        joints = body(go, pose, betas, pelvis - rest).joints
         pred, gt = joints.double().numpy(), batch.joints3d.double().numpy()
         errors.append(joint_errors(pred, gt).mean(1) * 1000)
         pa_errors.append(joint_errors(pa_aligned(pred, gt), gt).mean(1) * 1000)
@@ -192,7 +190,7 @@ def validate(
         sources += batch.motion
         done += n
         if progress is not None:
-            progress(done)
+            progress(n)
     e, pa, pe = np.concatenate(errors), np.concatenate(pa_errors), np.concatenate(pelvis_errors)
     groups: dict[str, list[int]] = defaultdict(list)
     for i, s in enumerate(sources):
