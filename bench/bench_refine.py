@@ -39,8 +39,8 @@ from mvcap.geometry.triangulation import triangulate_sequence  # noqa: E402
 def run_fit(model, rig, dets, config, filter_method="none"):
     t0 = time.perf_counter()
     tri = triangulate_sequence(rig, dets)
-    params, valid, reproj, jit = fit_sequence(model, rig, dets, tri, load_pose_prior(), config, filter_method=filter_method, fps=30.0)
-    return time.perf_counter() - t0, make_result(model, params, valid, reproj, tri, 30.0, "+z"), jit
+    fit = fit_sequence(model, rig, dets, tri, load_pose_prior(), config, filter_method=filter_method, fps=30.0)
+    return time.perf_counter() - t0, make_result(model, fit.params, fit.valid, fit.reproj_error_px, tri, 30.0, "+z", fit.calibration), fit.jitter
 
 
 def main() -> None:

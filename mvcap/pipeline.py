@@ -31,7 +31,7 @@ from mvcap.detect.stage import DetectConfig
 from mvcap.detect.store import DETECTIONS_DIR, Detections, load_detections, save_detections
 from mvcap.errors import MvcapInputError
 from mvcap.fit.filters import FILTERS
-from mvcap.fit.refine import RefineConfig, max_evaluations
+from mvcap.fit.refine import RefineConfig, evaluation_budget
 from mvcap.geometry.triangulation import Triangulation, TriangulationConfig, triangulate_sequence
 from mvcap.io.rundir import RunDir, key_of
 from mvcap.io.sync import SyncTable, build_sync_table, estimate_fps
@@ -71,6 +71,7 @@ class RunConfig:
     keypoints: folder of precomputed 2D keypoints (``--keypoints``), or None to detect.
     keypoint_set: the set of imported keypoints (None: recognised from the data).
     until: the last stage to run (None: all).
+    up: the world's up axis ("+z", "-y", ...) as given with ``--up``; None: found from the data.
     estimator: weights of the learned estimator (``mvcap train``) to start the fit from
       (None: the body placed on the triangulated keypoints); estimator_batch_size frames
       per forward pass on estimator_device ("cpu" or "cuda"), under bfloat16 autocast
@@ -91,6 +92,7 @@ class RunConfig:
     refine: bool = True
     fit: RefineConfig = RefineConfig()
     filter: str = "none"
+    up: str | None = None
     exports: tuple[str, ...] = DEFAULT_EXPORTS
     force: bool = False
     until: str | None = None
@@ -112,6 +114,7 @@ class RunConfig:
             "pose_prior": str(self.pose_prior) if self.pose_prior else None,
             "refine": self.refine,
             "filter": self.filter,
+            "up": self.up,
             "fit": asdict(self.fit),
             "exports": list(self.exports),
             "estimator": str(self.estimator) if self.estimator else None,
@@ -232,6 +235,11 @@ class Pipeline:
             raise MvcapInputError(f"--filter {config.filter}: expected one of {', '.join(FILTERS)}")
         if config.estimator_only and config.estimator is None:
             raise MvcapInputError("--estimator-only reports the estimator's output: give the weights with --estimator (e.g. --estimator default)")
+        if config.up is not None:
+            from mvcap.export.axes import normalize_up_axis
+
+            if normalize_up_axis(config.up) == "unknown":
+                raise MvcapInputError("--up unknown: expected +x, -x, +y, -y, +z or -z (or auto to find it from the data)")
         unknown = sorted(set(config.exports) - set(EXPORTS))
         if unknown:
             raise MvcapInputError(f"--export {','.join(unknown)}: unknown format (expected a comma-separated list of {', '.join(EXPORTS)})")
@@ -347,7 +355,7 @@ class Pipeline:
 
     def stage_fit(self, dets: dict[str, Detections], tri: Triangulation, fps: float):
         from mvcap.body.priors import load_pose_prior
-        from mvcap.estimator.canonical import estimate_canonical_frame
+        from mvcap.geometry.up_axis import find_up
         from mvcap.export.smpl_npz import load_smpl_npz, save_smpl_npz
         from mvcap.fit.stage import fit_sequence, make_result
         from mvcap.detect.keypoints import get_keypoint_set
@@ -356,6 +364,8 @@ class Pipeline:
         model = self.body()
         prior_sha = run.fingerprint("pose_prior", cfg.pose_prior)["sha256"] if cfg.pose_prior else None
         parts = {"up": self.keys["triangulate"], "body": model.data.sha256, "prior": prior_sha, "refine": cfg.refine, "fit": asdict(cfg.fit), "filter": cfg.filter}
+        if cfg.up is not None:  # only then: runs that find up from the data keep their keys
+            parts["up_axis"] = cfg.up
         weights = None
         if cfg.estimator is not None:  # only then: runs without an estimator keep their keys
             from mvcap.estimator.weights import resolve_weights
@@ -389,22 +399,32 @@ class Pipeline:
                         net, est_cfg, self.inputs.rig, dets, tri, cfg.estimator_batch_size, cfg.estimator_device, cfg.estimator_bf16
                     )
                     self.log(f"fit: starting from the estimator {cfg.estimator}")
-                steps = max_evaluations(fit_cfg.iterations_3d) + (max_evaluations(fit_cfg.iterations) if refine_2d else 0)
+                steps = evaluation_budget(fit_cfg, refine_2d)
                 with self.progress("fitting", steps, "evaluations") as bar:
-                    params, valid, reproj, jit = fit_sequence(
+                    fit = fit_sequence(
                         model, self.inputs.rig, dets, tri, prior, fit_cfg, refine_2d, on_step=bar.advance, filter_method=cfg.filter, fps=fps,
                         init=init,
                     )
-                frame = estimate_canonical_frame(list(self.inputs.rig), tri.keypoints3d, get_keypoint_set(tri.keypoint_set))
-                result = make_result(model, params, valid, reproj, tri, fps, frame.up_axis)
+                valid, reproj, jit = fit.valid, fit.reproj_error_px, fit.jitter
+                found = find_up(list(self.inputs.rig), tri.keypoints3d, get_keypoint_set(tri.keypoint_set))
+                up_axis, up_record = found.up_axis, found.record()
+                if cfg.up is not None:
+                    from mvcap.export.axes import normalize_up_axis
+
+                    up_axis = normalize_up_axis(cfg.up)
+                    up_record = {"up_axis": up_axis, "evidence": "--up", "found": up_record}
+                    if found.up_axis not in ("unknown", up_axis):
+                        self.log(f"warning: --up {up_axis} overrides the up axis found from the data ({found.up_axis})")
+                result = make_result(model, fit.params, valid, reproj, tri, fps, up_axis, fit.calibration)
                 save_smpl_npz(run.file(out), result)
                 med = float(np.nanmedian(reproj)) if np.isfinite(reproj).any() else None
                 info.update(
-                    valid=int(valid.sum()), frames=int(len(valid)), median_reproj_error_px=med, up_axis=frame.up_axis,
+                    valid=int(valid.sum()), frames=int(len(valid)), median_reproj_error_px=med, up_axis=up_axis, up=up_record,
+                    keypoint_calibration=fit.calibration.record(),
                     refined=refine_2d, filter=cfg.filter, jitter_m_s2=jit, body_model=model.data.name,
                     init="estimator" if init is not None else "keypoints3d", fitted=not cfg.estimator_only,
                 )
-            self.log(f"fit: {int(valid.sum())}/{len(valid)} frames, median reprojection error {med if med is not None else float('nan'):.2f} px, up axis {frame.up_axis}")
+            self.log(f"fit: {int(valid.sum())}/{len(valid)} frames, median reprojection error {med if med is not None else float('nan'):.2f} px, up axis {up_axis}")
         return load_smpl_npz(run.file(out))
 
     def stage_export(self, result) -> list[str]:

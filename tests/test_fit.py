@@ -23,8 +23,8 @@ def model():
 def _fit(model, capture, refine_2d=True):
     rig = ring_rig()
     tri = triangulate_sequence(rig, capture.detections)
-    params, valid, reproj, _ = fit_sequence(model, rig, capture.detections, tri, load_pose_prior(), refine_2d=refine_2d)
-    res = make_result(model, params, valid, reproj, tri, 30.0, "+z")
+    fit = fit_sequence(model, rig, capture.detections, tri, load_pose_prior(), refine_2d=refine_2d)
+    res = make_result(model, fit.params, fit.valid, fit.reproj_error_px, tri, 30.0, "+z", fit.calibration)
     return res, evaluate_joints(res.joints, capture.joints)
 
 
@@ -57,9 +57,9 @@ def test_frames_without_two_views_are_flagged_not_invented(model):
         dets[n] = type(d)(d.camera, kp, d.box, present, d.keypoint_set, d.times)
     rig = ring_rig()
     tri = triangulate_sequence(rig, dets)
-    params, valid, reproj, _ = fit_sequence(model, rig, dets, tri, load_pose_prior(), refine_2d=False)
-    assert not valid[3] and valid[[0, 1, 2, 4, 5]].all()
-    res = make_result(model, params, valid, reproj, tri, 30.0, "+z")
+    fit = fit_sequence(model, rig, dets, tri, load_pose_prior(), refine_2d=False)
+    assert not fit.valid[3] and fit.valid[[0, 1, 2, 4, 5]].all()
+    res = make_result(model, fit.params, fit.valid, fit.reproj_error_px, tri, 30.0, "+z")
     assert np.isnan(res.joints[3]).all() and np.isnan(res.reproj_error_px[3]).all()
 
 

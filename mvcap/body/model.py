@@ -236,6 +236,20 @@ class BodyModel(torch.nn.Module):
         keypoint_set: KeypointSet | str,
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """((B, K, 3) keypoints, (B, J, 3) joints) from one forward-kinematics pass (no full mesh)."""
+        kp, joints, _ = self.keypoints_joints_rotations(global_orient, body_pose, betas, transl, keypoint_set)
+        return kp, joints
+
+    def keypoints_joints_rotations(
+        self,
+        global_orient: torch.Tensor,
+        body_pose: torch.Tensor,
+        betas: torch.Tensor | None,
+        transl: torch.Tensor | None,
+        keypoint_set: KeypointSet | str,
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """((B, K, 3) keypoints, (B, J, 3) joints, (B, J, 3, 3) world rotations of the joints' frames),
+        from one forward-kinematics pass (no full mesh). Rotation j maps a direction fixed to joint j's
+        bone in the rest pose to the world."""
         rot, betas, transl = self._inputs(global_orient, body_pose, betas, transl)
         reg = self.regressor(keypoint_set)
         joints_rest = shape_blend(self.J_template, self.J_shapedirs, betas)
@@ -252,7 +266,7 @@ class BodyModel(torch.nn.Module):
         if transl is not None:  # translate before regressing, exactly as forward() does
             v = v + transl[:, None]
             joints = joints + transl[:, None]
-        return reg.apply(v, joints), joints
+        return reg.apply(v, joints), joints, transforms[..., :3]
 
     # --- helpers -----------------------------------------------------------
 

@@ -8,6 +8,7 @@ import typer
 
 from mvcap.cli.common import log, parse_assignments, print_json, progress
 from mvcap.detect.stage import DetectConfig
+from mvcap.fit.refine import RefineConfig
 from mvcap.pipeline import DEFAULT_EXPORTS, EXPORTS, RunConfig, SyncSettings, run_pipeline
 
 
@@ -25,6 +26,8 @@ def run(
     body_model: Path = typer.Option(None, "--body-model", help="SMPL-format model file (.pkl/.npz) or folder; default $MVCAP_BODY_MODEL, else the embedded model."),
     pose_prior: Path = typer.Option(None, "--pose-prior", help="SMPLify GMM pose prior (gmm_08.pkl); default: built-in joint limits."),
     refine: bool = typer.Option(True, "--refine/--no-refine", help="Multi-view refinement of the body (off: fit to the triangulated keypoints only)."),
+    up: str = typer.Option("auto", "--up", help="The world's up axis (+x, -x, +y, -y, +z, -z); auto: found from the cameras, the person and the floor (run.json records the evidence)."),
+    keypoint_calibration: bool = typer.Option(True, "--keypoint-calibration/--no-keypoint-calibration", help="Estimate per-keypoint offsets and segment scales of this detector on this subject (kept when they explain the 3D markedly better)."),
     filter_: str = typer.Option("none", "--filter", help="Temporal filter of the fitted body: none, butterworth (6 Hz, zero-phase) or one-euro."),
     export: str = typer.Option(",".join(DEFAULT_EXPORTS), "--export", help=f"Comma-separated outputs: {', '.join(EXPORTS)}."),
     estimator: Path = typer.Option(None, "--estimator", help="Weights of the learned estimator (from mvcap train; 'default': the shipped ones) to start the fit from (without it: the body placed on the triangulated keypoints)."),
@@ -48,6 +51,8 @@ def run(
         body_model=body_model,
         pose_prior=pose_prior,
         refine=refine,
+        fit=RefineConfig(calibrate_keypoints=keypoint_calibration),
+        up=None if up.strip().lower() == "auto" else up,
         filter=filter_,
         exports=tuple(e.strip() for e in export.split(",") if e.strip()),
         force=force,

@@ -72,10 +72,38 @@ class KeypointSet:
             perm[l], perm[r] = r, l
         return perm
 
+    @cached_property
+    def flip_groups(self) -> dict[str, np.ndarray]:
+        """{group: (P_g, 2) (left, right) index pairs} for the groups of :data:`SWAP_GROUPS`, in that order.
+
+        A detector can swap left and right for the legs alone or the arms alone (seen from behind, or when
+        the legs cross), as well as for the whole body; each group is tested on its own.
+        """
+        groups: dict[str, list] = {g: [] for g in SWAP_GROUPS}
+        for l, r in self.flip_pairs:
+            groups["legs" if any(w in self.names[l][5:] for w in _LEG_WORDS) else "upper_body"].append((l, r))
+        return {g: np.array(p, dtype=np.int64).reshape(-1, 2) for g, p in groups.items()}
+
+    def group_flip_permutation(self, groups: int) -> np.ndarray:
+        """(K,) index array that swaps left and right within the groups whose bits are set in ``groups``
+        (bit i: ``SWAP_GROUPS[i]``; all bits: :attr:`flip_permutation`)."""
+        perm = np.arange(len(self.names))
+        for bit, pairs in enumerate(self.flip_groups.values()):
+            if groups >> bit & 1:
+                perm[pairs[:, 0]], perm[pairs[:, 1]] = pairs[:, 1], pairs[:, 0]
+        return perm
+
     @property
     def hip_indices(self) -> tuple[int, int]:
         """(left_hip, right_hip) indices; the pelvis is their midpoint."""
         return self.index("left_hip"), self.index("right_hip")
+
+
+#: the body parts whose left/right labels are tested for swaps separately (bit i of a swap mask is group i):
+#: the legs (hips down) and the upper body (arms and face: a face's left/right is too small to test alone)
+SWAP_GROUPS = ("legs", "upper_body")
+# words in a keypoint's name (after "left_") that put it in the legs; every other pair is upper body
+_LEG_WORDS = ("hip", "knee", "ankle", "heel", "toe", "foot")
 
 
 def _limbs(prefixes=("left", "right")) -> list[tuple[str, str]]:

@@ -48,6 +48,13 @@ _DERIVED_KEYS: dict[str, tuple[tuple, str]] = {
     "body_pose": (("T", 69), "poses[:, 3:]"),
     "transl": (("T", 3), "trans"),
 }
+# the keypoint calibration (mvcap.fit.keypoint_calibration); absent in files written before it
+_CALIBRATION_KEYS: dict[str, tuple[tuple, str]] = {
+    "keypoint_offsets": (("K", 3), "per-keypoint offset, metres, in the frame of its bone"),
+    "keypoint_bones": (("K",), "SMPL joint each keypoint rides on"),
+    "segment_scales": (("S",), "length scale per segment, on top of betas"),
+    "segment_names": (("S",), "segment names"),
+}
 _STRING_KEYS = ("gender", "keypoint_set", "body_model", "body_model_sha256", "units", "up_axis")
 _FLOAT_KEYS = ("mocap_framerate",)
 SMPL_NPZ_KEYS: tuple[str, ...] = tuple(_ARRAY_KEYS) + tuple(_DERIVED_KEYS) + _STRING_KEYS + _FLOAT_KEYS
@@ -72,6 +79,9 @@ class SmplResult:
     mocap_framerate: frames per second of the output timeline.
     gender: "neutral" | "male" | "female". body_model, body_model_sha256: which
     model file produced the mesh. units: "m". up_axis: the world's up axis.
+    keypoint_offsets (K, 3) float64 metres, keypoint_bones (K,) str, segment_scales (S,) float64,
+    segment_names (S,) str: the subject's keypoint calibration, already applied to ``model_keypoints``
+    (None in files written without one).
 
     Arrays are stored as read-only float64/bool/str copies. ``global_orient``,
     ``body_pose`` and ``transl`` are the smplx-named views of ``poses``/``trans``.
@@ -95,6 +105,10 @@ class SmplResult:
     gender: str = "neutral"
     units: str = "m"
     up_axis: str = "unknown"
+    keypoint_offsets: np.ndarray | None = None
+    keypoint_bones: np.ndarray | None = None
+    segment_scales: np.ndarray | None = None
+    segment_names: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         clean = _validate({f.name: getattr(self, f.name) for f in fields(self)}, "SmplResult")
@@ -130,6 +144,9 @@ class SmplResult:
         for k in _STRING_KEYS:
             out[k] = np.array(getattr(self, k), dtype=np.str_)
         out["mocap_framerate"] = np.array(self.mocap_framerate, dtype=np.float64)
+        for k in _CALIBRATION_KEYS:
+            if getattr(self, k) is not None:
+                out[k] = np.asarray(getattr(self, k))
         return out
 
 
@@ -156,6 +173,7 @@ def load_smpl_npz(path: str | os.PathLike) -> SmplResult:
                     f"{where}: missing key(s) {', '.join(missing)}; an mvcap smpl.npz has {', '.join(SMPL_NPZ_KEYS)}"
                 )
             raw = {k: _read_key(npz, k, where) for k in SMPL_NPZ_KEYS}
+            calibration = {k: _read_key(npz, k, where) for k in _CALIBRATION_KEYS if k in names}
     except MvcapInputError:
         raise
     except (zipfile.BadZipFile, OSError, EOFError, ValueError) as exc:
@@ -166,6 +184,7 @@ def load_smpl_npz(path: str | os.PathLike) -> SmplResult:
     for k in _STRING_KEYS:
         values[k] = _scalar_string(raw[k], k, where)
     values["mocap_framerate"] = _scalar_float(raw["mocap_framerate"], "mocap_framerate", where)
+    values.update(calibration)
     clean = _validate(values, where)
     _check_derived(clean, derived, where)
     return SmplResult(**clean)
@@ -230,6 +249,26 @@ def _validate(values: dict, where: str) -> dict:
             if arr.dtype.kind not in "biu":
                 raise MvcapInputError(f"{where}: key '{key}' ({meaning}): expected booleans, got dtype {arr.dtype}")
             arr = arr.astype(bool)
+        else:
+            if arr.dtype.kind not in "fiu":
+                raise MvcapInputError(f"{where}: key '{key}' ({meaning}): expected numbers, got dtype {arr.dtype}")
+            arr = arr.astype(np.float64)
+        check(key, arr, expected, meaning)
+        arr = np.array(arr, copy=True)
+        arr.setflags(write=False)
+        out[key] = arr
+
+    present = [k for k in _CALIBRATION_KEYS if values.get(k) is not None]
+    if present and len(present) != len(_CALIBRATION_KEYS):
+        missing = sorted(set(_CALIBRATION_KEYS) - set(present))
+        raise MvcapInputError(f"{where}: has {', '.join(present)} but not {', '.join(missing)}; the keypoint calibration needs all four")
+    for key in present:
+        expected, meaning = _CALIBRATION_KEYS[key]
+        arr = np.asarray(values[key])
+        if key in ("keypoint_bones", "segment_names"):
+            if arr.size and arr.dtype.kind not in "US":
+                raise MvcapInputError(f"{where}: key '{key}' ({meaning}): expected strings, got dtype {arr.dtype}")
+            arr = arr.astype(np.str_)
         else:
             if arr.dtype.kind not in "fiu":
                 raise MvcapInputError(f"{where}: key '{key}' ({meaning}): expected numbers, got dtype {arr.dtype}")

@@ -47,15 +47,21 @@ def _midpoint(kp: np.ndarray, kset: KeypointSet, a: str, b: str) -> np.ndarray:
     return 0.5 * (kp[:, kset.index(a), :3] + kp[:, kset.index(b), :3])
 
 
-def orientation_from_keypoints(keypoints3d: np.ndarray, kset: KeypointSet) -> np.ndarray:
+def orientation_from_keypoints(keypoints3d: np.ndarray, kset: KeypointSet, pelvis: np.ndarray | None = None) -> np.ndarray:
     """(T, K, 4) keypoints -> (T, 3, 3) body orientation (columns: left, up, forward).
 
-    left = right hip -> left hip; up = hips' midpoint -> shoulders' midpoint,
-    made orthogonal to left; forward = left x up. Frames whose hips or
-    shoulders are missing (NaN) give NaN.
+    left = right hip -> left hip; up = pelvis -> shoulders' midpoint, made orthogonal to left;
+    forward = left x up. pelvis: (T, 3) metres (None: the hips' midpoint); where one hip is missing,
+    left is taken from the pelvis and the other hip. Frames whose shoulders, pelvis or both hips are
+    missing (NaN) give NaN.
     """
-    left = _unit(keypoints3d[:, kset.index("left_hip"), :3] - keypoints3d[:, kset.index("right_hip"), :3])
-    up = _midpoint(keypoints3d, kset, "left_shoulder", "right_shoulder") - _midpoint(keypoints3d, kset, "left_hip", "right_hip")
+    lh, rh = keypoints3d[:, kset.index("left_hip"), :3], keypoints3d[:, kset.index("right_hip"), :3]
+    if pelvis is None:
+        pelvis = 0.5 * (lh + rh)
+    left = lh - rh
+    left = np.where(np.isfinite(left), left, np.where(np.isfinite(lh), lh - pelvis, pelvis - rh))
+    left = _unit(left)
+    up = _midpoint(keypoints3d, kset, "left_shoulder", "right_shoulder") - pelvis
     up = _unit(up - (up * left).sum(-1, keepdims=True) * left)
     fwd = np.cross(left, up)
     return np.stack([left, up, fwd], axis=-1)
@@ -109,19 +115,24 @@ def limb_pose_from_keypoints(keypoints3d: np.ndarray, kset: KeypointSet, R_root:
     return pose[:, 1:]
 
 
-def init_from_keypoints3d(keypoints3d: np.ndarray, kset: KeypointSet, rest_joints: np.ndarray, parents, n_betas: int) -> tuple[BodyParams, np.ndarray]:
+def init_from_keypoints3d(
+    keypoints3d: np.ndarray, kset: KeypointSet, rest_joints: np.ndarray, parents, n_betas: int, pelvis: np.ndarray | None = None
+) -> BodyParams:
     """A starting point for the refinement from triangulated keypoints.
 
     keypoints3d: (T, K, 4) metres + quality (NaN where missing).
     rest_joints: (24, 3) the model's rest joints for the mean shape; parents: (24,).
+    pelvis: (T, 3) metres, e.g. the triangulation's (which places it also when a hip is hidden);
+    None: the hips' midpoint.
     Orientation from hips and shoulders, translation from the pelvis, limbs by
-    inverse kinematics (:func:`limb_pose_from_keypoints`).
-    Returns (params, ok (T,) bool); frames without hips and shoulders are filled
-    from the nearest good frame (they stay flagged as not ok).
+    inverse kinematics (:func:`limb_pose_from_keypoints`). Frames without a
+    pelvis, shoulders or orientation start from the nearest frame that has them
+    (whether a frame is valid is decided by the fit's evidence, not here).
     """
     T = keypoints3d.shape[0]
-    R = orientation_from_keypoints(keypoints3d, kset)
-    pelvis = _midpoint(keypoints3d, kset, "left_hip", "right_hip")
+    if pelvis is None:
+        pelvis = _midpoint(keypoints3d, kset, "left_hip", "right_hip")
+    R = orientation_from_keypoints(keypoints3d, kset, pelvis)
     ok = np.isfinite(R).all(axis=(1, 2)) & np.isfinite(pelvis).all(axis=1)
     if not ok.any():
         R = np.broadcast_to(np.eye(3), (T, 3, 3)).copy()
@@ -137,4 +148,4 @@ def init_from_keypoints3d(keypoints3d: np.ndarray, kset: KeypointSet, rest_joint
         betas=np.zeros(n_betas),
         transl=pelvis - rest_joints[0],
     )
-    return params, ok
+    return params

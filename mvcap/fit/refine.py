@@ -7,8 +7,13 @@ weights do not depend on T, V or K):
 * robust reprojection: Geman–McClure ρ(e) = e² σ² / (e² + σ²) of each model
   keypoint's pixel error in every view, weighted by the detector's confidence;
 * the pose prior and the shape prior ||β||²;
-* temporal smoothness: squared joint acceleration (second differences, m/frame²);
-* optionally a 3D keypoint term against triangulated keypoints.
+* temporal smoothness: squared joint acceleration in m/s² with the true frame
+  rate, so one weight smooths alike at 25, 30, 60 and 120 fps (the data and the
+  smoothness term are both means over frames, so their balance, and with it the
+  cut-off frequency of the smoothing, does not depend on the frame rate);
+* optionally a 3D keypoint term against triangulated keypoints;
+* the keypoint calibration's prior (:mod:`mvcap.fit.keypoint_calibration`): per-keypoint
+  offsets and per-segment scales estimated with β, once per sequence.
 
 Two stages: first a 3D fit to the triangulated keypoints (orientation,
 translation, pose, shape), which places the body, then the full multi-view
@@ -28,8 +33,17 @@ import torch
 from mvcap.body.model import BodyModel
 from mvcap.calib.camera import Rig
 from mvcap.calib.distortion import project_points
-from mvcap.detect.keypoints import KeypointSet
+from mvcap.detect.keypoints import SMPL24, KeypointSet
 from mvcap.errors import MvcapInputError
+from mvcap.fit.keypoint_calibration import (
+    SEGMENT_NAMES,
+    KeypointCalibration,
+    apply_calibration,
+    calibration_prior,
+    chain_matrix,
+    keypoint_bones,
+    segment_of_joint,
+)
 from mvcap.fit.params import BodyParams
 
 PosePrior = Callable[[torch.Tensor], torch.Tensor]
@@ -41,6 +55,19 @@ class RefineConfig:
 
     robust_sigma_px: Geman–McClure scale in pixels. min_confidence: 2D points
     below it are ignored. iterations: L-BFGS iterations per stage (or Adam steps).
+    w_smooth: weight of the mean squared joint acceleration, per (m/s²)², for 2D whose noise is
+    smooth_reference_px; it grows with the square of the 2D noise the data show (``noise_px`` of
+    :func:`refine`, e.g. the triangulation's median reprojection error), as in a MAP fit whose data
+    term is scaled by the noise variance, so noisy detections are smoothed more than clean ones.
+    min_view_keypoints: confident keypoints a view needs to count as seeing the body; a frame is
+    valid when at least 2 views do.
+    calibrate_keypoints: estimate per-keypoint offsets (prior sd keypoint_offset_sd_m, metres, in the
+    bone's frame) and per-segment length scales (prior sd segment_scale_sd, in log-scale) with β;
+    w_calibration weighs that prior. The calibration is kept only where it explains the triangulated
+    keypoints markedly better: when it lowers the RMS 3D residual of the first stage by at least
+    calibration_min_gain_mm; otherwise the body model's own keypoints are used (a
+    detector that already places its keypoints like the body model gains nothing from it, and the
+    freedom would only trade against β).
     """
 
     robust_sigma_px: float = 20.0
@@ -48,11 +75,18 @@ class RefineConfig:
     w_reproj: float = 1.0
     w_pose_prior: float = 2.0
     w_shape: float = 0.01
-    w_smooth: float = 100.0
+    w_smooth: float = 0.003
+    smooth_reference_px: float = 3.0
+    min_view_keypoints: int = 6
+    calibrate_keypoints: bool = True
+    keypoint_offset_sd_m: float = 0.03
+    segment_scale_sd: float = 0.05
+    w_calibration: float = 1.0
+    calibration_min_gain_mm: float = 5.0
     w_3d: float = 0.0
     w_init_3d: float = 1.0e4
     iterations_3d: int = 25
-    iterations: int = 25
+    iterations: int = 50
     optimizer: str = "lbfgs"
     device: str = "cpu"
 
@@ -62,7 +96,8 @@ class FitQuality:
     """Per-frame quality of the fit.
 
     reproj_error_px: (T, V) median keypoint reprojection error per view, NaN where unseen.
-    views_used: (T,) views with at least 3 confident keypoints. valid: (T,) fitted from >= 2 views.
+    views_used: (T,) views that see the body (``min_view_keypoints`` confident keypoints).
+    valid: (T,) fitted from >= 2 such views.
     """
 
     reproj_error_px: np.ndarray
@@ -101,15 +136,47 @@ class _Problem:
         conf = obs[..., 2] * (obs[..., 2] >= config.min_confidence)
         mask = model.regressor(kset).available  # keypoints the model can place
         self.conf = t(conf * np.asarray(mask, dtype=np.float64)[None, None])
+        self.available = t(np.asarray(mask, dtype=np.float64))
         self.go = torch.nn.Parameter(t(init.global_orient))
         self.bp = torch.nn.Parameter(t(init.body_pose.reshape(init.n_frames, -1)))
         self.tr = torch.nn.Parameter(t(init.transl))
         self.betas = torch.nn.Parameter(t(init.betas))
+        self.calibrate = config.calibrate_keypoints and kset.name != SMPL24.name
+        zeros = torch.zeros(1, 3, dtype=dtype, device=dev)
+        rest_kp, rest_j = model.keypoints_and_joints(zeros, torch.zeros(1, 69, dtype=dtype, device=dev), None, None, kset)
+        self.bones = keypoint_bones(rest_kp[0].cpu().double().numpy(), rest_j[0].cpu().double().numpy())
+        self._bones_t = torch.as_tensor(self.bones, device=dev)
+        self._chain = t(chain_matrix(self.bones, model.parents))
+        self._seg = torch.as_tensor(segment_of_joint(model.num_joints), device=dev)
+        self.calibration_rms_mm = (float("nan"), float("nan"))  # RMS 3D residual without / with it (NaN: not tried)
+        self.offsets = torch.nn.Parameter(torch.zeros(len(kset), 3, dtype=dtype, device=dev))
+        self.log_scales = torch.nn.Parameter(torch.zeros(len(SEGMENT_NAMES), dtype=dtype, device=dev))
+
+    @property
+    def variables(self) -> list[torch.nn.Parameter]:
+        return [self.go, self.bp, self.tr, self.betas] + ([self.offsets, self.log_scales] if self.calibrate else [])
 
     def keypoints_and_joints(self) -> tuple[torch.Tensor, torch.Tensor]:
-        """((T, K, 3) model keypoints, (T, 24, 3) SMPL joints), metres, from one FK pass."""
+        """((T, K, 3) model keypoints, calibrated, (T, 24, 3) SMPL joints), metres, from one FK pass."""
         T = self.go.shape[0]
-        return self.model.keypoints_and_joints(self.go, self.bp, self.betas.expand(T, -1), self.tr, self.kset)
+        kp, J, rot = self.model.keypoints_joints_rotations(self.go, self.bp, self.betas.expand(T, -1), self.tr, self.kset)
+        if self.calibrate:
+            kp = apply_calibration(kp, J, rot, self.offsets, self.log_scales, self._bones_t, self._chain, self._seg, self.model.parents)
+        return kp, J
+
+    def calibration_prior(self) -> torch.Tensor:
+        if not self.calibrate:
+            return torch.zeros((), dtype=self.go.dtype, device=self.go.device)
+        c = self.config
+        return c.w_calibration * calibration_prior(self.offsets, self.log_scales, c.keypoint_offset_sd_m, c.segment_scale_sd, self.available)
+
+    def calibration(self) -> KeypointCalibration:
+        if not self.calibrate:
+            return KeypointCalibration.identity(self.bones, self.calibration_rms_mm)
+        return KeypointCalibration(
+            self.offsets.detach().cpu().double().numpy(), self.bones, np.exp(self.log_scales.detach().cpu().double().numpy()),
+            True, self.calibration_rms_mm,
+        )
 
     def project(self, pts: torch.Tensor) -> torch.Tensor:
         """(T, K, 3) world -> (T, V, K, 2) pixels in every view."""
@@ -125,6 +192,13 @@ class _Problem:
 def max_evaluations(iterations: int) -> int:
     """Loss evaluations L-BFGS may spend on ``iterations`` iterations (torch's default cap)."""
     return iterations * 5 // 4
+
+
+def evaluation_budget(config: RefineConfig, refine_2d: bool = True) -> int:
+    """Loss evaluations a whole :func:`refine` may spend (for progress bars): the 3D stage, twice when the
+    keypoint calibration is tried, then the multi-view stage."""
+    stage_3d = max_evaluations(config.iterations_3d) * (2 if config.calibrate_keypoints else 1)
+    return stage_3d + (max_evaluations(config.iterations) if refine_2d else 0)
 
 
 def _minimise(params: list[torch.nn.Parameter], closure_loss: Callable[[], torch.Tensor], config: RefineConfig, iterations: int, on_step=None) -> float:
@@ -164,16 +238,20 @@ def refine(
     kset: KeypointSet,
     init: BodyParams,
     pose_prior: PosePrior,
+    fps: float,
     keypoints3d: np.ndarray | None = None,
     config: RefineConfig = RefineConfig(),
     on_step=None,
-) -> tuple[BodyParams, FitQuality]:
+    noise_px: float | None = None,
+) -> tuple[BodyParams, FitQuality, KeypointCalibration]:
     """Fit the body to the 2D keypoints of every view over the whole sequence.
 
     keypoints2d: (T, V, K, 3) pixels (distorted, as detected) + confidence in [0, 1];
     NaN or confidence 0 where missing. kset: their keypoint set.
     init: starting parameters (the estimator's output, or init_from_keypoints3d).
-    pose_prior: body_pose (T, 69) -> (T,) penalty. keypoints3d: (T, K, 4) triangulated
+    pose_prior: body_pose (T, 69) -> (T,) penalty. fps: the true frame rate (frames/s), for the
+    acceleration term. noise_px: the 2D noise the data show, pixels (clamped to [1, 20]; None: the
+    reference noise), which scales the acceleration term. keypoints3d: (T, K, 4) triangulated
     keypoints + quality in [0, 1] (NaN where missing), used for the first stage
     and, with ``w_3d`` > 0, throughout.
     """
@@ -190,12 +268,18 @@ def refine(
         w3 = torch.as_tensor(np.where(ok, k3[..., 3], 0.0), dtype=dtype, device=P.go.device)
         w3 = w3 * torch.as_tensor(np.asarray(model.regressor(kset).available, dtype=np.float64), dtype=dtype, device=w3.device)
 
+    if not fps > 0:
+        raise MvcapInputError(f"refine: frame rate {fps} (expected > 0 frames/s)")
+    fps2 = float(fps) ** 2
+    noise = config.smooth_reference_px if noise_px is None or not np.isfinite(noise_px) else float(np.clip(noise_px, 1.0, 20.0))
+    w_smooth = config.w_smooth * (noise / config.smooth_reference_px) ** 2
+
     def priors(J: torch.Tensor) -> torch.Tensor:
-        """Pose and shape priors and the joint-acceleration term; J (T, 24, 3)."""
-        loss = config.w_pose_prior * pose_prior(P.bp).mean() + config.w_shape * (P.betas**2).sum()
+        """Pose, shape and calibration priors and the joint-acceleration term (m/s²); J (T, 24, 3)."""
+        loss = config.w_pose_prior * pose_prior(P.bp).mean() + config.w_shape * (P.betas**2).sum() + P.calibration_prior()
         if T >= 3:
-            acc = J[2:] - 2 * J[1:-1] + J[:-2]
-            loss = loss + config.w_smooth * (acc**2).sum(-1).mean()
+            acc = (J[2:] - 2 * J[1:-1] + J[:-2]) * fps2
+            loss = loss + w_smooth * (acc**2).sum(-1).mean()
         return loss
 
     def term_3d(kp: torch.Tensor) -> torch.Tensor:
@@ -206,7 +290,25 @@ def refine(
             kp, J = P.keypoints_and_joints()
             return config.w_init_3d * term_3d(kp) + priors(J)
 
-        _minimise([P.go, P.bp, P.tr, P.betas], loss_3d, config, config.iterations_3d, on_step)
+        wanted = P.calibrate
+        P.calibrate = False
+        _minimise(P.variables, loss_3d, config, config.iterations_3d, on_step)
+        if wanted:  # then the same with the keypoint calibration; kept only if it explains the 3D markedly better
+            with torch.no_grad():
+                before = float(term_3d(P.keypoints_and_joints()[0]))
+                saved = [v.detach().clone() for v in P.variables]
+            P.calibrate = True
+            _minimise(P.variables, loss_3d, config, config.iterations_3d, on_step)
+            with torch.no_grad():
+                after = float(term_3d(P.keypoints_and_joints()[0]))
+            P.calibration_rms_mm = (1000 * before**0.5, 1000 * after**0.5)
+            if P.calibration_rms_mm[0] - P.calibration_rms_mm[1] < config.calibration_min_gain_mm:
+                P.calibrate = False
+                with torch.no_grad():
+                    for v, s in zip(P.variables, saved):
+                        v.copy_(s)
+                    P.offsets.zero_()
+                    P.log_scales.zero_()
 
     def full_loss() -> torch.Tensor:
         kp, J = P.keypoints_and_joints()
@@ -217,16 +319,16 @@ def refine(
         return loss
 
     if config.iterations > 0:
-        _minimise([P.go, P.bp, P.tr, P.betas], full_loss, config, config.iterations, on_step)
+        _minimise(P.variables, full_loss, config, config.iterations, on_step)
     with torch.no_grad():
         err = torch.sqrt(((P.project(P.keypoints_and_joints()[0]) - P.uv) ** 2).sum(-1)).cpu().numpy()  # (T, V, K)
     seen = obs_w.cpu().numpy() > 0
     reproj = median_error_per_view(err, seen)
-    views_used = (seen.sum(-1) >= 3).sum(-1)
+    views_used = (seen.sum(-1) >= config.min_view_keypoints).sum(-1)
     result = BodyParams(
         P.go.detach().cpu().double().numpy(),
         P.bp.detach().cpu().double().numpy().reshape(T, -1, 3),
         P.betas.detach().cpu().double().numpy(),
         P.tr.detach().cpu().double().numpy(),
     )
-    return result, FitQuality(reproj, views_used, views_used >= 2)
+    return result, FitQuality(reproj, views_used, views_used >= 2), P.calibration()

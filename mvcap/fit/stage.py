@@ -10,31 +10,53 @@ two views are flagged invalid, never invented.
 
 from __future__ import annotations
 
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 import torch
 
 from mvcap.body.model import BodyModel
 from mvcap.calib.camera import Rig
-from mvcap.detect.keypoints import SMPL24, get_keypoint_set
+from mvcap.detect.keypoints import SMPL24, KeypointSet, get_keypoint_set
 from mvcap.detect.store import Detections
 from mvcap.errors import MvcapInputError
 from mvcap.export.smpl_npz import SmplResult
-from mvcap.fit.filters import jitter, smooth_params
+from mvcap.fit.filters import butterworth, jitter, smooth_params
+from mvcap.fit.keypoint_calibration import SEGMENT_NAMES, KeypointCalibration, apply_calibration, chain_matrix, segment_of_joint
 from mvcap.fit.params import BodyParams, init_from_keypoints3d
 from mvcap.fit.refine import RefineConfig, median_error_per_view, refine
-from mvcap.geometry.triangulation import Triangulation
+from mvcap.geometry.triangulation import Triangulation, repair_swaps
 
 N_BETAS = 10
 
 
-def stack_keypoints(rig: Rig, detections: dict[str, Detections]) -> np.ndarray:
-    """(T, V, K, 3) pixels + confidence in rig order; confidence 0 where no person."""
+def stack_keypoints(rig: Rig, detections: dict[str, Detections], tri: Triangulation | None = None) -> np.ndarray:
+    """(T, V, K, 3) pixels + confidence in rig order; confidence 0 where no person.
+
+    tri: when given, the left/right swaps its triangulation found are undone (:func:`repair_swaps`).
+    """
     kp = np.stack([detections[n].keypoints for n in rig.names], axis=1).astype(np.float64)
     present = np.stack([detections[n].present for n in rig.names], axis=1)
     kp[..., 2] = np.where(present[..., None], kp[..., 2], 0.0)
+    if tri is not None:
+        order = [tri.camera_names.index(n) for n in rig.names]
+        kp = repair_swaps(kp, tri.swap_groups[:, order], get_keypoint_set(tri.keypoint_set))
     return kp
+
+
+@dataclass(frozen=True)
+class SequenceFit:
+    """What :func:`fit_sequence` returns for T frames and V views.
+
+    params: the fitted body. valid: (T,) bool. reproj_error_px: (T, V) float64, NaN where unseen or invalid.
+    jitter: {"fit", "filtered"} mean joint acceleration, m/s². calibration: the subject's keypoint calibration.
+    """
+
+    params: BodyParams
+    valid: np.ndarray
+    reproj_error_px: np.ndarray
+    jitter: dict
+    calibration: KeypointCalibration
 
 
 def fit_sequence(
@@ -49,18 +71,20 @@ def fit_sequence(
     filter_method: str = "none",
     fps: float = 30.0,
     init: BodyParams | None = None,
-) -> tuple[BodyParams, np.ndarray, np.ndarray, dict]:
+) -> SequenceFit:
     """Fit one body to the whole sequence.
 
     on_step: called with 1 after every loss evaluation (for progress).
     filter_method: temporal filter of the fitted body (see :mod:`mvcap.fit.filters`); fps: the true frame rate.
     init: starting parameters for the T frames (e.g. the estimator's); None: placed on the triangulated keypoints.
-    Returns (params, valid (T,) bool, reproj_error_px (T, V), jitter {"fit", "filtered"} in m/s²).
+    The 2D keypoints enter with the left/right swaps the triangulation found undone; the triangulation's
+    median reprojection error is the 2D noise level that scales the smoothness term.
     """
     kset = get_keypoint_set(tri.keypoint_set)
-    kp2d = stack_keypoints(rig, detections)
+    kp2d = stack_keypoints(rig, detections, tri)
     rest = model.rest_joints(torch.zeros(1, N_BETAS))[0].double().numpy()
-    start, ok = init_from_keypoints3d(tri.keypoints3d, kset, rest, model.parents, N_BETAS)
+    keypoints3d, pelvis = low_passed_start(tri, fps)
+    start = init_from_keypoints3d(keypoints3d, kset, rest, model.parents, N_BETAS, pelvis)
     if init is not None:
         if init.n_frames != tri.n_frames:
             raise MvcapInputError(f"fit: the starting parameters have {init.n_frames} frames, the triangulation {tri.n_frames}")
@@ -70,19 +94,67 @@ def fit_sequence(
         start = replace(init, betas=betas)
     init = start
     cfg = config if refine_2d else replace(config, iterations=0)
-    params, quality = refine(model, rig, kp2d, kset, init, pose_prior, tri.keypoints3d, cfg, on_step)
-    valid = quality.valid & ok & tri.pelvis_valid
+    noise = float(np.nanmedian(tri.reproj_error_px)) if np.isfinite(tri.reproj_error_px).any() else None
+    params, quality, calibration = refine(model, rig, kp2d, kset, init, pose_prior, fps, tri.keypoints3d, cfg, on_step, noise)
+    valid = quality.valid & tri.pelvis_valid
     reproj = np.where(valid[:, None], quality.reproj_error_px, np.nan)
     jit = {"fit": jitter(body_joints(model, params) * np.where(valid[:, None, None], 1, np.nan), fps)}
     if filter_method != "none":
         params = smooth_params(params, fps, filter_method, valid)
         jit["filtered"] = jitter(body_joints(model, params) * np.where(valid[:, None, None], 1, np.nan), fps)
-        with torch.no_grad():  # the reprojection error of what is reported
-            out = model.keypoints(*_tensors(model, params), kset)
-        uv = np.stack([cam.project(out.double().numpy()) for cam in rig], 1)  # (T, V, K, 2)
+        out = calibrated_keypoints(model, params, kset, calibration)  # the reprojection error of what is reported
+        uv = np.stack([cam.project(out) for cam in rig], 1)  # (T, V, K, 2)
         err = np.linalg.norm(uv - kp2d[..., :2], axis=-1)
         reproj = np.where(valid[:, None], median_error_per_view(err, kp2d[..., 2] >= config.min_confidence), np.nan)
-    return params, valid, reproj, jit
+    return SequenceFit(params, valid, reproj, jit, calibration)
+
+
+#: cut-off (Hz) of the zero-phase low-pass applied to the triangulated keypoints the fit starts from
+START_CUTOFF_HZ = 6.0
+
+
+def low_passed_start(tri: Triangulation, fps: float) -> tuple[np.ndarray, np.ndarray]:
+    """((T, K, 4) keypoints3d, (T, 3) pelvis) low-passed at :data:`START_CUTOFF_HZ` (zero phase), to start from.
+
+    A start as jittery as the raw triangulation makes the acceleration term dominate the first
+    iterations; a smooth start is close to the smooth optimum, and the fit then adds back whatever
+    the 2D evidence shows. A keypoint missing for some frames starts where it was last (or is next)
+    seen, linearly in between, so an unseen limb starts near its neighbours' pose rather than at rest
+    (its quality stays 0: it adds no 3D evidence). Not low-passed when the frame rate is too low for
+    the cut-off.
+    """
+    k3 = np.array(tri.keypoints3d, dtype=np.float64, copy=True)
+    pelvis = np.array(tri.pelvis, dtype=np.float64, copy=True)
+    k3[..., :3] = _fill_gaps(k3[..., :3])
+    if fps > 2.5 * START_CUTOFF_HZ:
+        k3[..., :3] = butterworth(k3[..., :3], fps, START_CUTOFF_HZ)
+        pelvis = butterworth(pelvis, fps, START_CUTOFF_HZ)
+    return k3, pelvis
+
+
+def _fill_gaps(x: np.ndarray) -> np.ndarray:
+    """(T, K, 3) with NaN frames -> each keypoint linearly interpolated over time, held at the ends;
+    keypoints never seen stay NaN."""
+    out = x.copy()
+    t = np.arange(len(x))
+    for k in range(x.shape[1]):
+        ok = np.isfinite(x[:, k]).all(-1)
+        if ok.any() and not ok.all():
+            out[:, k] = np.stack([np.interp(t, t[ok], x[ok, k, c]) for c in range(3)], -1)
+    return out
+
+
+def calibrated_keypoints(model: BodyModel, params: BodyParams, kset: KeypointSet, calibration: KeypointCalibration) -> np.ndarray:
+    """(T, K, 3) float64 the body's keypoints with the subject's keypoint calibration applied, metres."""
+    with torch.no_grad():
+        kp, J, rot = model.keypoints_joints_rotations(*_tensors(model, params), kset)
+        f = lambda a: torch.as_tensor(np.asarray(a), dtype=model.dtype)  # noqa: E731
+        bones = torch.as_tensor(calibration.bones)
+        out = apply_calibration(
+            kp, J, rot, f(calibration.offsets), f(np.log(calibration.segment_scales)), bones,
+            f(chain_matrix(calibration.bones, model.parents)), torch.as_tensor(segment_of_joint(model.num_joints)), model.parents,
+        )
+    return out.double().numpy()
 
 
 def _tensors(model: BodyModel, params: BodyParams):
@@ -105,18 +177,27 @@ def make_result(
     tri: Triangulation,
     fps: float,
     up_axis: str,
+    calibration: KeypointCalibration | None = None,
 ) -> SmplResult:
-    """Everything smpl.npz holds; invalid frames get NaN joints and keypoints."""
-    with torch.no_grad():
-        out = model(*_tensors(model, params), keypoint_set=tri.keypoint_set)
-    nan = np.where(valid[:, None, None], 1.0, np.nan)
+    """Everything smpl.npz holds; invalid frames get NaN joints and keypoints.
+
+    calibration: the subject's keypoint calibration, applied to ``model_keypoints`` and recorded
+    (None: the body model's own keypoints).
+    """
     kset = get_keypoint_set(tri.keypoint_set)
+    joints = body_joints(model, params)
+    if calibration is None:
+        with torch.no_grad():
+            keypoints = model.keypoints(*_tensors(model, params), kset).double().numpy()
+    else:
+        keypoints = calibrated_keypoints(model, params, kset, calibration)
+    nan = np.where(valid[:, None, None], 1.0, np.nan)
     return SmplResult(
         poses=params.poses,
         trans=params.transl,
         betas=params.betas,
-        joints=out.joints.double().numpy() * nan,
-        model_keypoints=out.keypoints.double().numpy() * nan,
+        joints=joints * nan,
+        model_keypoints=keypoints * nan,
         keypoints3d=tri.keypoints3d,
         keypoint_set=kset.name,
         keypoint_names=np.array(kset.names),
@@ -129,4 +210,8 @@ def make_result(
         body_model_sha256=model.data.sha256,
         gender=model.data.gender,
         up_axis=up_axis,
+        keypoint_offsets=None if calibration is None else calibration.offsets,
+        keypoint_bones=None if calibration is None else calibration.bone_names,
+        segment_scales=None if calibration is None else calibration.segment_scales,
+        segment_names=None if calibration is None else np.array(SEGMENT_NAMES),
     )

@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from mvcap.calib.camera import Rig
+from mvcap.detect.keypoints import SWAP_GROUPS, KeypointSet, get_keypoint_set
 from mvcap.errors import MvcapInputError
 from mvcap.io.atomic import atomic_savez
 
@@ -37,7 +38,9 @@ FLAG_INTERPOLATED = 1  # pelvis interpolated across a short gap
 FLAG_GAP = 2  # pelvis missing: fewer than min_views agreeing views, gap too long to interpolate
 FLAG_SWAP_FIXED = 4  # a left/right swap was undone in at least one view
 FLAG_SWAP_UNSTABLE = 8  # a view's swap decision toggled for a single frame (check the detector)
-FLAG_NAMES = {FLAG_INTERPOLATED: "interpolated", FLAG_GAP: "gap", FLAG_SWAP_FIXED: "swap_fixed", FLAG_SWAP_UNSTABLE: "swap_unstable"}
+FLAG_PELVIS_FROM_TRUNK = 16  # one hip unseen in every view: pelvis placed from the other hip and the shoulders
+ALL_GROUPS = (1 << len(SWAP_GROUPS)) - 1  # a swap mask with every group set: the whole body
+FLAG_NAMES = {FLAG_INTERPOLATED: "interpolated", FLAG_GAP: "gap", FLAG_SWAP_FIXED: "swap_fixed", FLAG_SWAP_UNSTABLE: "swap_unstable", FLAG_PELVIS_FROM_TRUNK: "pelvis_from_trunk"}
 
 _MAX_HYPOTHESES = 45  # view pairs tried per point (all pairs up to 10 views)
 _CHUNK_ELEMENTS = 4_000_000  # points x hypotheses x views per block (memory bound)
@@ -282,7 +285,8 @@ class Triangulation:
       over the keypoints seen in that view; NaN where the view saw none.
     views_used: (T,) int64 views that agreed on the pelvis.
     flags: (T,) uint8 bit mask (FLAG_* constants).
-    swapped: (T, V) bool: the view's left/right labels were swapped back in that frame.
+    swap_groups: (T, V) uint8: the body parts whose left/right labels were swapped back in that view and
+      frame (bit i: ``SWAP_GROUPS[i]`` of :mod:`mvcap.detect.keypoints`: legs, upper body); 0 = none.
     camera_names: (V,); keypoint_set: name; frame_times: (T,) seconds.
     """
 
@@ -292,7 +296,7 @@ class Triangulation:
     reproj_error_px: np.ndarray
     views_used: np.ndarray
     flags: np.ndarray
-    swapped: np.ndarray
+    swap_groups: np.ndarray
     camera_names: tuple[str, ...]
     keypoint_set: str
     frame_times: np.ndarray
@@ -301,6 +305,11 @@ class Triangulation:
     @property
     def n_frames(self) -> int:
         return len(self.pelvis)
+
+    @property
+    def swapped(self) -> np.ndarray:
+        """(T, V) bool: some left/right labels of the view were swapped back in that frame."""
+        return self.swap_groups > 0
 
     def save(self, path: str | Path) -> None:
         atomic_savez(
@@ -312,6 +321,7 @@ class Triangulation:
             views_used=self.views_used,
             flags=self.flags,
             swapped=self.swapped,
+            swap_groups=self.swap_groups,
             camera_names=np.array(self.camera_names),
             keypoint_set=np.array(self.keypoint_set),
             frame_times=self.frame_times,
@@ -322,9 +332,11 @@ class Triangulation:
     def load(cls, path: str | Path) -> "Triangulation":
         try:
             with np.load(path, allow_pickle=False) as z:
+                # files written before the per-group test hold whole-body swaps only
+                groups = z["swap_groups"] if "swap_groups" in z.files else z["swapped"].astype(np.uint8) * ALL_GROUPS
                 return cls(
                     z["pelvis"], z["pelvis_valid"].astype(bool), z["keypoints3d"], z["reproj_error_px"],
-                    z["views_used"], z["flags"], z["swapped"].astype(bool),
+                    z["views_used"], z["flags"], groups.astype(np.uint8),
                     tuple(str(n) for n in z["camera_names"]), str(z["keypoint_set"]), z["frame_times"],
                 )
         except (OSError, KeyError, ValueError) as e:
@@ -339,9 +351,48 @@ class Triangulation:
             "interpolated": int(((flags & FLAG_INTERPOLATED) > 0).sum()),
             "gap_frames": int(((flags & FLAG_GAP) > 0).sum()),
             "swaps_fixed": int(self.swapped.sum()),
+            "swaps_fixed_by_group": {g: int(((self.swap_groups >> i) & 1).sum()) for i, g in enumerate(SWAP_GROUPS)},
             "swap_unstable_frames": int(((flags & FLAG_SWAP_UNSTABLE) > 0).sum()),
             "median_reproj_error_px": float(np.nanmedian(self.reproj_error_px)) if np.isfinite(self.reproj_error_px).any() else None,
         }
+
+
+def _trunk_frames(hip: np.ndarray, ls: np.ndarray, rs: np.ndarray) -> np.ndarray:
+    """(T, 3, 3) rotations (columns: shoulder line, hip -> shoulders' midpoint made orthogonal, their cross)
+    of the trunk triangle of one hip and the two shoulders; NaN where a point is missing."""
+    e1 = ls - rs
+    e1 = e1 / np.linalg.norm(e1, axis=-1, keepdims=True)
+    up = 0.5 * (ls + rs) - hip
+    e2 = up - (up * e1).sum(-1, keepdims=True) * e1
+    e2 = e2 / np.linalg.norm(e2, axis=-1, keepdims=True)
+    return np.stack([e1, e2, np.cross(e1, e2)], -1)
+
+
+def pelvis_from_trunk(X: np.ndarray, valid: np.ndarray, kset: KeypointSet, both: np.ndarray) -> np.ndarray:
+    """(T, 3) pelvis from one hip and the two shoulders, for frames where the other hip is unseen.
+
+    X: (T, K, 3) triangulated keypoints (metres); valid: (T, K) bool; both: (T,) frames with both hips.
+    The pelvis's place in the trunk triangle of the seen hip and the shoulders (:func:`_trunk_frames`) is
+    measured in the frames where both hips are seen, as a median (the trunk is near rigid), and applied
+    where one is missing. NaN where the shoulders or the seen hip are missing too, or no frame shows both hips.
+    """
+    T = len(X)
+    li, ri = kset.hip_indices
+    out = np.full((T, 3), np.nan)
+    if not (kset.has("left_shoulder") and kset.has("right_shoulder")) or not both.any():
+        return out
+    ls, rs = kset.index("left_shoulder"), kset.index("right_shoulder")
+    shoulders = valid[:, ls] & valid[:, rs]
+    pelvis = 0.5 * (X[:, li] + X[:, ri])
+    for seen, missing in ((li, ri), (ri, li)):
+        F = _trunk_frames(X[:, seen], X[:, ls], X[:, rs])
+        ref = both & shoulders
+        use = valid[:, seen] & ~valid[:, missing] & shoulders
+        if not ref.any() or not use.any():
+            continue
+        local = np.median(np.einsum("tji,tj->ti", F[ref], pelvis[ref] - X[ref, seen]), axis=0)  # Fᵀ (p - hip)
+        out[use] = X[use, seen] + F[use] @ local
+    return out
 
 
 def _interpolate_gaps(x: np.ndarray, valid: np.ndarray, max_gap: int):
@@ -387,6 +438,81 @@ def _swap_decisions(evidence: np.ndarray, strong: float, window: int = 2):
             if d[b] != d[a] and d[b] != d[c] and c - a <= 2 * window + 2:
                 unstable[b, v] = True
     return swapped, unstable
+
+
+def repair_swaps(points: np.ndarray, swap_groups: np.ndarray, kset: KeypointSet) -> np.ndarray:
+    """Undo left/right swaps: (T, V, K, C) per-view keypoints with the labels of each (frame, view) permuted
+    back within the groups set in ``swap_groups`` (T, V) (see :attr:`Triangulation.swap_groups`)."""
+    out = np.array(points, copy=True)
+    for mask in np.unique(swap_groups[swap_groups > 0]):
+        sel = swap_groups == mask
+        out[sel] = out[sel][:, kset.group_flip_permutation(int(mask))]
+    return out
+
+
+def _swap_evidence(Rt, f, xy, w, kset: KeypointSet, solve) -> np.ndarray:
+    """(T, V, G) log-ratio evidence that each view's labels of each swap group are swapped (> 0: swapped).
+
+    Each view is judged against the points triangulated from the other views (with 3 or more; with 2,
+    from both), so a swapped limb a few pixels off cannot pull the solution it is judged by. Per group of
+    :attr:`KeypointSet.flip_groups`: log(1 + median error as labelled) - log(1 + median error as swapped),
+    over the group's keypoints, pixels; NaN where the group is unseen.
+    """
+    T, K, V = w.shape
+    perm = kset.flip_permutation
+    groups = list(kset.flip_groups.values())
+    evidence = np.full((T, V, len(groups)), np.nan)
+    X_all = solve(xy, w).points.reshape(T, K, 3) if V < 3 else None
+    for v in range(V):
+        if X_all is None:
+            others = w.copy()
+            others[..., v] = 0.0
+            X = solve(xy, others).points.reshape(T, K, 3)
+        else:
+            X = X_all
+        one = (slice(None), slice(None), slice(v, v + 1))
+        err_keep = _pixel_errors(Rt[v : v + 1], f[v : v + 1], X, xy[one], w[one])[..., 0]  # (T, K)
+        err_flip = _pixel_errors(Rt[v : v + 1], f[v : v + 1], X, xy[:, perm][one], w[:, perm][one])[..., 0]
+        for g, pairs in enumerate(groups):
+            idx = pairs.reshape(-1)
+            if not len(idx):
+                continue
+            with np.errstate(invalid="ignore", divide="ignore"):
+                ek = _nanmedian(np.where(np.isfinite(err_keep[:, idx]), err_keep[:, idx], np.nan), axis=1)
+                ef = _nanmedian(np.where(np.isfinite(err_flip[:, idx]), err_flip[:, idx], np.nan), axis=1)
+                evidence[:, v, g] = np.log(ek + 1.0) - np.log(ef + 1.0)  # +1 px keeps it sane near zero
+    return evidence
+
+
+def _find_swaps(Rt, f, xy, w, kset: KeypointSet, swap_ratio: float, solve):
+    """Per view and frame, which body parts' left/right labels are swapped.
+
+    xy, w: (T, K, V, 2), (T, K, V) observations; solve(xy, w): the robust triangulation.
+    Rounds of :func:`_swap_evidence`: in each, per frame and group, only the view with the strongest
+    evidence may be repaired (one swapped view would otherwise make the views it is compared with look
+    swapped too), decided over time by :func:`_swap_decisions`; repeated on the repaired observations
+    until nothing changes (at most one round per view).
+    Returns (swap_groups (T, V) uint8 bit mask, unstable (T, V) bool, repaired xy, repaired w).
+    """
+    T, K, V = w.shape
+    swap_groups = np.zeros((T, V), np.uint8)
+    unstable = np.zeros((T, V), bool)
+    strong = np.log(swap_ratio)
+    for _ in range(V):
+        ev = _swap_evidence(Rt, f, xy, w, kset, solve)  # (T, V, G)
+        best = np.nanargmax(np.where(np.isfinite(ev), ev, -np.inf), axis=1)  # (T, G)
+        ev = np.where(np.arange(V)[None, :, None] == best[:, None, :], ev, np.minimum(np.nan_to_num(ev, nan=0.0), 0.0))
+        change = np.zeros((T, V), np.uint8)
+        for g in range(ev.shape[2]):
+            sw, un = _swap_decisions(ev[..., g], strong)
+            change |= sw.astype(np.uint8) << g
+            unstable |= un
+        if not change.any():
+            break
+        swap_groups ^= change
+        xy = repair_swaps(xy.transpose(0, 2, 1, 3), change, kset).transpose(0, 2, 1, 3)
+        w = repair_swaps(w.transpose(0, 2, 1)[..., None], change, kset)[..., 0].transpose(0, 2, 1)
+    return swap_groups, unstable, xy, w
 
 
 def _observations(rig: Rig, names: list[str], kp: np.ndarray, min_conf: float):
@@ -444,8 +570,6 @@ def triangulate_sequence(
     sets = {d.keypoint_set for d in dets}
     if len(sets) != 1:
         raise MvcapInputError(f"triangulation: cameras use different keypoint sets ({', '.join(sorted(sets))}); expected one")
-    from mvcap.detect.keypoints import get_keypoint_set
-
     kset = get_keypoint_set(dets[0].keypoint_set)
     kp = np.stack([np.asarray(d.keypoints, np.float64) for d in dets])  # (V, T, K, 3)
     kp = np.where(np.asarray([d.present for d in dets])[:, :, None, None], kp, np.nan)
@@ -460,24 +584,11 @@ def triangulate_sequence(
         return r
 
     res = solve(xy, w)
-    swapped = np.zeros((T, V), bool)
+    swap_groups = np.zeros((T, V), np.uint8)
     unstable = np.zeros((T, V), bool)
-    perm = kset.flip_permutation
-    lr = kset.flip_pairs.reshape(-1)
-    if fix_swaps and len(lr):
-        X = res.points.reshape(T, K, 3)
-        err_keep = _pixel_errors(Rt, f, X, xy, w)  # (T, K, V)
-        xy_f, w_f = xy[:, perm], w[:, perm]
-        err_flip = _pixel_errors(Rt, f, X, xy_f, w_f)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            ek = _nanmedian(np.where(np.isfinite(err_keep[:, lr]), err_keep[:, lr], np.nan), axis=1)
-            ef = _nanmedian(np.where(np.isfinite(err_flip[:, lr]), err_flip[:, lr], np.nan), axis=1)
-            evidence = np.log(ek + 1.0) - np.log(ef + 1.0)  # (T, V), +1 px keeps it sane near zero
-        swapped, unstable = _swap_decisions(evidence, np.log(swap_ratio))
-        if swapped.any():
-            sw = swapped[:, None, :, None]
-            xy = np.where(sw, xy_f, xy)
-            w = np.where(swapped[:, None, :], w_f, w)
+    if fix_swaps and len(kset.flip_pairs):
+        swap_groups, unstable, xy, w = _find_swaps(Rt, f, xy, w, kset, swap_ratio, solve)
+        if swap_groups.any():
             res = solve(xy, w)
 
     X = res.points.reshape(T, K, 3)
@@ -505,12 +616,18 @@ def triangulate_sequence(
         use = ~both & pr.valid
         pelvis[use] = pr.points[use]
         views_used[use] = pr.n_views[use]
+    trunk = ~np.isfinite(pelvis).all(-1)
+    if trunk.any():  # a hip unseen in every view: place the pelvis from the other hip and the shoulders
+        pelvis[trunk] = pelvis_from_trunk(X, valid_k, kset, both)[trunk]
+        trunk &= np.isfinite(pelvis).all(-1)
+        views_used[trunk] = np.max(np.where(valid_k[trunk][:, [li, ri]], n_k[trunk][:, [li, ri]], 0), axis=1)
     pvalid = np.isfinite(pelvis).all(-1)
     pelvis, filled = _interpolate_gaps(pelvis, pvalid, max_gap)
     flags = np.zeros(T, np.uint8)
+    flags[trunk] |= FLAG_PELVIS_FROM_TRUNK
     flags[filled] |= FLAG_INTERPOLATED
     flags[~(pvalid | filled)] |= FLAG_GAP
-    flags[swapped.any(1)] |= FLAG_SWAP_FIXED
+    flags[swap_groups.any(1)] |= FLAG_SWAP_FIXED
     flags[unstable.any(1)] |= FLAG_SWAP_UNSTABLE
 
     # per-view reprojection error in distorted pixels (the detector's own image)
@@ -522,9 +639,7 @@ def triangulate_sequence(
             continue
         Xs = np.where(ok[..., None], X, 0.0)
         uv = cam.project(Xs)
-        raw = kp[v, ..., :2]
-        if swapped[:, v].any():
-            raw = np.where(swapped[:, v, None, None], raw[:, perm], raw)
+        raw = repair_swaps(kp[v, :, None, :, :2], swap_groups[:, v, None], kset)[:, 0]
         e = np.linalg.norm(uv - raw, axis=-1)
         e = np.where(ok & (cam.depth(Xs) > 0), e, np.nan)
         has = np.isfinite(e).any(1)
@@ -538,7 +653,7 @@ def triangulate_sequence(
         reproj_error_px=reproj,
         views_used=views_used.astype(np.int64),
         flags=flags,
-        swapped=swapped,
+        swap_groups=swap_groups,
         camera_names=tuple(names),
         keypoint_set=kset.name,
         frame_times=times,

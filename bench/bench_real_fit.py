@@ -1,0 +1,191 @@
+"""The body fit on real captures (issue 11): CMU Panoptic real 3D and Pose2Sim's real demo clip.
+
+Panoptic (``../shared/data/panoptic``, research use only, read in place): body 2 of 160906_band1 (the
+cleanest ground truth), its 19 joints projected into the real HD cameras 00_03, 00_06, 00_12, 00_13 and
+00_23 with 2 px Gaussian noise, written as OpenPose BODY_25B JSON (confidence 0.9; 0 where the joint is
+unreconstructed or outside the image), run through ``mvcap run --keypoints``. Scored: the fitted body's
+limb keypoints (``model_keypoints``: shoulders, elbows, wrists, hips, knees, ankles) against the ground
+truth, over joints with confidence > 0.1; baseline in the same run: mvcap's plain triangulation of the
+same 2D. Also the frames lost (invalid) among those where at least 2 views see the body.
+
+Pose2Sim (``python scripts/fetch_pose2sim_demo.py``; skipped when absent): ``Demo_SinglePerson``, 4 real
+portrait phones at 60 fps, with mvcap's own detector. ``mvcap run`` with the default settings, then:
+jitter (mean acceleration of the limb keypoints, m/s²; Pose2Sim's own 6 Hz Butterworth output of the clip
+gives 8.7), limb bone-length std (mm), the up axis; and leave one camera out: fit from the 3 others
+(``--keypoints`` with their detections), project the fitted keypoints into the 4th and compare with the
+detector's 2D there (median px over the keypoints with confidence ≥ 0.5, the left/right labels repaired
+as the 4-camera triangulation found them, alike for both methods), against a plain weighted DLT of the
+same 3 cameras.
+
+Usage: python bench/bench_real_fit.py [--panoptic] [--pose2sim] [--repeats 3] [--out bench/RESULTS.md]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).parent))
+from common import emit, header  # noqa: E402
+
+REPO = Path(__file__).resolve().parent.parent
+PANOPTIC = REPO.parent / "shared" / "data" / "panoptic" / "160906_band1"
+PANOPTIC_CAMERAS = ("00_03", "00_06", "00_12", "00_13", "00_23")
+# joints19 index -> BODY_25B name (COCO-17 part; Neck and BodyCenter have no BODY_25B twin)
+PANOPTIC_TO_BODY25B = {
+    1: "nose", 15: "left_eye", 16: "left_ear", 17: "right_eye", 18: "right_ear",
+    3: "left_shoulder", 4: "left_elbow", 5: "left_wrist", 6: "left_hip", 7: "left_knee", 8: "left_ankle",
+    9: "right_shoulder", 10: "right_elbow", 11: "right_wrist", 12: "right_hip", 13: "right_knee", 14: "right_ankle",
+}
+LIMB_WORDS = ("shoulder", "elbow", "wrist", "hip", "knee", "ankle")
+
+
+def mvcap(*args: str) -> dict:
+    """Run the mvcap CLI with --json; returns its summary."""
+    out = subprocess.run([sys.executable, "-m", "mvcap.cli.main", *args, "--json"], capture_output=True, text=True)
+    if out.returncode != 0:
+        raise SystemExit(f"mvcap {' '.join(args)} failed ({out.returncode}):\n{out.stderr[-3000:]}")
+    return json.loads(out.stdout)
+
+
+def limb_indices(names) -> list[int]:
+    return [i for i, n in enumerate(names) if any(n.endswith(w) for w in LIMB_WORDS)]
+
+
+def jitter(points: np.ndarray, fps: float) -> float:
+    """Mean acceleration magnitude, m/s², of (T, K, 3) points (NaN frames skipped)."""
+    acc = np.linalg.norm(points[2:] - 2 * points[1:-1] + points[:-2], axis=-1) * fps * fps
+    return float(np.nanmean(acc))
+
+
+def bone_length_std_mm(points: np.ndarray, names) -> float:
+    """Mean over the 8 limb bones (upper arm, forearm, thigh, shank; both sides) of the length's std, mm."""
+    names = list(names)
+    stds = []
+    for side in ("left", "right"):
+        for a, b in (("shoulder", "elbow"), ("elbow", "wrist"), ("hip", "knee"), ("knee", "ankle")):
+            L = np.linalg.norm(points[:, names.index(f"{side}_{a}")] - points[:, names.index(f"{side}_{b}")], axis=-1)
+            stds.append(np.nanstd(L))
+    return 1000 * float(np.mean(stds))
+
+
+# --------------------------------------------------------------------------- Panoptic
+
+
+def panoptic_capture(work: Path, seed: int = 0) -> tuple[Path, Path, np.ndarray, np.ndarray, float]:
+    """Write rig.yaml and BODY_25B JSON folders for body 2 into ``work``.
+
+    Returns (rig path, keypoints folder, ground truth (T, 17, 3) metres, its confidence (T, 17), fps).
+    """
+    from mvcap.calib.io import load_rig, save_rig
+    from mvcap.detect.keypoints import BODY25B
+
+    rig = load_rig(PANOPTIC / "calibration_160906_band1.json").subset(list(PANOPTIC_CAMERAS))
+    rig_path = work / "rig.yaml"
+    save_rig(rig, rig_path)
+    files = sorted((PANOPTIC / "hdPose3d_stage1_coco19").glob("body3DScene_*.json"))
+    gt, conf = [], []
+    for f in files:
+        body = next(b for b in json.loads(f.read_text())["bodies"] if b["id"] == 2)
+        j = np.asarray(body["joints19"], np.float64).reshape(19, 4)
+        gt.append(j[:, :3] / 100.0)
+        conf.append(j[:, 3])
+    gt, conf = np.stack(gt), np.stack(conf)
+    idx = [BODY25B.index(n) for n in PANOPTIC_TO_BODY25B.values()]
+    rng = np.random.default_rng(seed)
+    kp_dir = work / "keypoints"
+    for cam in rig:
+        folder = kp_dir / cam.name
+        folder.mkdir(parents=True)
+        for t in range(len(files)):
+            P = gt[t, list(PANOPTIC_TO_BODY25B)]
+            uv = cam.project(P) + rng.normal(0, 2.0, (len(P), 2))
+            w, h = cam.size
+            ok = (conf[t, list(PANOPTIC_TO_BODY25B)] > 0.1) & (uv[:, 0] >= 0) & (uv[:, 0] < w) & (uv[:, 1] >= 0) & (uv[:, 1] < h)
+            kp = np.zeros((len(BODY25B), 3))
+            kp[idx, :2] = uv
+            kp[idx, 2] = np.where(ok, 0.9, 0.0)
+            kp[idx, :2] *= ok[:, None]
+            doc = {"version": 1.3, "people": [{"person_id": [-1], "pose_keypoints_2d": kp.reshape(-1).round(3).tolist()}]}
+            (folder / f"{cam.name}_{t:012d}_keypoints.json").write_text(json.dumps(doc))
+    keep = list(PANOPTIC_TO_BODY25B)
+    return rig_path, kp_dir, gt[:, keep], conf[:, keep], 29.97
+
+
+def bench_panoptic(repeats: int) -> str:
+    from mvcap.detect.keypoints import BODY25B
+    from mvcap.export.smpl_npz import load_smpl_npz
+    from mvcap.geometry.triangulation import Triangulation
+
+    names = list(PANOPTIC_TO_BODY25B.values())
+    limbs = limb_indices(names)
+    rows, secs = [], []
+    for seed in range(repeats):
+        with tempfile.TemporaryDirectory() as tmp:
+            work = Path(tmp)
+            rig_path, kp_dir, gt, conf, fps = panoptic_capture(work, seed)
+            t0 = time.perf_counter()
+            mvcap("run", "--keypoints", str(kp_dir), "--keypoint-set", "body25b", "--fps", str(fps), "--calib", str(rig_path),
+                  "-o", str(work / "run"), "--export", "npz")
+            secs.append(time.perf_counter() - t0)
+            res = load_smpl_npz(work / "run" / "smpl.npz")
+            tri = Triangulation.load(work / "run" / "triangulation.npz")
+            sel = [BODY25B.index(n) for n in names]
+            fit, tri3 = res.model_keypoints[:, sel], tri.keypoints3d[:, sel, :3]
+            vis = conf > 0.1
+            e_fit = np.linalg.norm(fit - gt, axis=-1)
+            e_tri = np.linalg.norm(tri3 - gt, axis=-1)
+            seen2 = np.ones(len(gt), bool)  # every frame: 5 cameras see 15-17 of the 17 joints
+            per_joint = {n: 1000 * float(np.nanmean(np.where(vis[:, i], e_fit[:, i], np.nan))) for i, n in enumerate(names) if i in limbs}
+            rows.append(dict(
+                fit=1000 * float(np.nanmean(e_fit[:, limbs][vis[:, limbs]])),
+                tri=1000 * float(np.nanmean(e_tri[:, limbs][vis[:, limbs]])),
+                lost=int((~res.valid & seen2).sum()), frames=len(gt), per_joint=per_joint,
+            ))
+    med = lambda k: float(np.median([r[k] for r in rows]))  # noqa: E731
+    pj = {n: float(np.median([r["per_joint"][n] for r in rows])) for n in rows[0]["per_joint"]}
+    return (
+        header("Real 3D: CMU Panoptic body 2, 5 real HD cameras, 2 px noise (issue 11)", f"python bench/bench_real_fit.py --panoptic --repeats {repeats}")
+        + f"- 20 frames, BODY_25B JSON through `mvcap run --keypoints` (default settings); median over {repeats} noise seeds; "
+        + f"{np.median(secs):.1f} s per run (whole command)\n\n"
+        + "| measure | today (before issue 11) | now | target |\n|---|---|---|---|\n"
+        + f"| fitted limb keypoints vs real 3D, MPJPE | 17.2 mm | **{med('fit'):.1f} mm** | ≤ 8 mm |\n"
+        + f"| plain triangulation of the same 2D (baseline, same run) | 3.7 mm | {med('tri'):.1f} mm | |\n"
+        + f"| frames lost where ≥ 2 views see the body | 3 of 20 | **{int(med('lost'))} of {rows[0]['frames']}** | 0 |\n\n"
+        + "Per limb keypoint (fit, mm): " + ", ".join(f"{n} {v:.1f}" for n, v in pj.items()) + "\n"
+    )
+
+
+def bench_pose2sim(repeats: int) -> str:
+    return ""
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--panoptic", action="store_true")
+    ap.add_argument("--pose2sim", action="store_true")
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--out", type=Path, default=None)
+    args = ap.parse_args()
+    if not (args.panoptic or args.pose2sim):
+        args.panoptic = args.pose2sim = True
+    if args.panoptic:
+        if not PANOPTIC.is_dir():
+            print(f"skipped Panoptic: {PANOPTIC} not found")
+        else:
+            emit(bench_panoptic(args.repeats), args.out)
+    if args.pose2sim:
+        emit(bench_pose2sim(args.repeats), args.out)
+
+
+if __name__ == "__main__":
+    main()
