@@ -165,8 +165,91 @@ def bench_panoptic(repeats: int) -> str:
     )
 
 
+def pose2sim_demo() -> Path | None:
+    spec = __import__("importlib.util").util.spec_from_file_location("fetch", REPO / "scripts" / "fetch_pose2sim_demo.py")
+    mod = __import__("importlib.util").util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    root = mod.demo_root()
+    return None if root is None else root / "Demo_SinglePerson"
+
+
+def held_out_errors(rig, cam: str, points: np.ndarray, observed: np.ndarray, min_conf: float = 0.5) -> float:
+    """Median px distance in camera ``cam`` between (T, K, 3) world points and (T, K, 3) observed u, v, confidence."""
+    uv = rig[cam].project(np.nan_to_num(points))
+    ok = np.isfinite(points).all(-1) & (observed[..., 2] >= min_conf)
+    return float(np.median(np.linalg.norm(uv - observed[..., :2], axis=-1)[ok]))
+
+
 def bench_pose2sim(repeats: int) -> str:
-    return ""
+    from mvcap.calib.io import load_rig, save_rig
+    from mvcap.detect.keypoints import get_keypoint_set
+    from mvcap.detect.store import load_detections
+    from mvcap.export.smpl_npz import load_smpl_npz
+    from mvcap.fit.stage import stack_keypoints
+    from mvcap.geometry.triangulation import Triangulation, dlt
+
+    demo = pose2sim_demo()
+    if demo is None:
+        return "Pose2Sim demo skipped: run `python scripts/fetch_pose2sim_demo.py` first\n"
+    calib = demo / "calibration" / "Calib.qca.txt"
+    videos = sorted(str(p) for p in (demo / "videos").glob("*.mp4"))
+    work = Path(os.environ.get("MVCAP_BENCH_WORK", Path(tempfile.gettempdir()) / "mvcap-bench-real"))
+    shutil.rmtree(work, ignore_errors=True)
+    work.mkdir(parents=True)
+    secs = []
+    for r in range(repeats):  # the whole command, detector included; the result is deterministic
+        t0 = time.perf_counter()
+        summary = mvcap("run", *videos, "--calib", str(calib), "-o", str(work / f"run{r}"), "--export", "npz,trc")
+        secs.append(time.perf_counter() - t0)
+    run = work / "run0"
+    res = load_smpl_npz(run / "smpl.npz")
+    tri = Triangulation.load(run / "triangulation.npz")
+    fps = res.mocap_framerate
+    limbs = limb_indices(res.keypoint_names)
+    kset = get_keypoint_set(res.keypoint_set)
+    raw_tri = tri.keypoints3d[..., :3]
+    from mvcap.fit.filters import butterworth
+
+    # leave one camera out
+    rig = load_rig(calib)
+    dets = load_detections(run, rig.names)
+    repaired = stack_keypoints(rig, dets, tri)  # (T, V, K, 3), labels as the 4-camera triangulation repaired them
+    loo = []
+    for v, cam in enumerate(rig.names):
+        others = [n for n in rig.names if n != cam]
+        sub = work / f"loo_{cam}"
+        (sub / "kp").mkdir(parents=True)
+        for n in others:
+            shutil.copy(run / "detections" / f"{n}.npz", sub / "kp" / f"{n}.npz")
+        save_rig(rig.subset(others), sub / "rig.yaml")
+        mvcap("run", "--keypoints", str(sub / "kp"), "--calib", str(sub / "rig.yaml"), "-o", str(sub / "run"), "--export", "npz")
+        fit = load_smpl_npz(sub / "run" / "smpl.npz").model_keypoints
+        idx = [rig.names.index(n) for n in others]
+        obs = repaired[:, idx]  # (T, 3, K, 3)
+        xy = np.stack([rig[n].undistort_points(np.nan_to_num(obs[:, i, :, :2]), normalized=True) for i, n in enumerate(others)], 2)
+        w = np.where(obs[..., 2] >= 0.3, obs[..., 2], 0.0).transpose(0, 2, 1)  # (T, K, 3)
+        Rt = np.stack([np.hstack([rig[n].R, rig[n].t[:, None]]) for n in others])
+        T, K = w.shape[:2]
+        plain = dlt(Rt, xy.transpose(0, 1, 2, 3).reshape(T * K, 3, 2), w.reshape(T * K, 3)).reshape(T, K, 3)
+        loo.append((cam, held_out_errors(rig, cam, fit, repaired[:, v]), held_out_errors(rig, cam, plain, repaired[:, v])))
+    rows = "\n".join(f"| {c} | {a:.1f} | {b:.1f} | **{a / b:.2f}** |" for c, a, b in loo)
+    up = json.loads((run / "run.json").read_text())["stages"]["fit"].get("up", {})
+    return (
+        header("Real video: Pose2Sim's Demo_SinglePerson with mvcap's detector (issue 11)", f"python bench/bench_real_fit.py --pose2sim --repeats {repeats}")
+        + f"- 4 portrait phones 1080×1920 at 60 fps, {res.n_frames} frames, Qualisys calibration (Z-up); `mvcap run` with the default settings: "
+        + f"median {np.median(secs):.1f} s for the whole command (detection included) over {repeats} runs\n\n"
+        + "| measure | today (before issue 11) | now | target |\n|---|---|---|---|\n"
+        + f"| jitter, limb keypoints (m/s²) | 140 | **{jitter(res.model_keypoints[:, limbs], fps):.1f}** | ≤ 10 (Pose2Sim's 6 Hz Butterworth: 8.7) |\n"
+        + f"| same, plain triangulation / its 6 Hz Butterworth (same run) | 134.5 / 8.8 | {jitter(raw_tri[:, limbs], fps):.1f} / {jitter(butterworth(raw_tri[:, limbs], fps), fps):.1f} | |\n"
+        + f"| limb bone-length std (mm) | 2.5 | **{bone_length_std_mm(res.model_keypoints, res.keypoint_names):.1f}** | ≤ 5 |\n"
+        + f"| up axis | unknown | **{res.up_axis}** ({up.get('evidence', '')}) | +z |\n"
+        + f"| left/right swaps repaired (view-frames, legs / upper body) | 32 whole-body | {summary['triangulation'].get('swaps_fixed_by_group')} | |\n"
+        + f"| median reprojection error per camera (px) | 14.1 / 12.2 / 15.2 / 16.1 | {' / '.join(f'{x:.1f}' for x in np.nanmedian(res.reproj_error_px, 0))} | |\n\n"
+        + "Leave one camera out: fit from the other 3 (`--keypoints` with their detections), project into the held-out camera, "
+        + "median px from the detector's 2D there (confidence ≥ 0.5; labels repaired as the 4-camera run found them, alike for both); "
+        + "baseline: a plain confidence-weighted DLT of the same 3 cameras on the same repaired 2D.\n\n"
+        + "| held-out camera | fitted body px | plain DLT px | ratio (target ≤ 0.85) |\n|---|---|---|---|\n" + rows + "\n"
+    )
 
 
 def main() -> None:

@@ -10,6 +10,7 @@ from mvcap.body import BodyModel, load_body_model
 from mvcap.body.priors import load_pose_prior
 from mvcap.detect.synthetic import ring_rig
 from mvcap.eval.metrics import evaluate_joints
+from mvcap.fit.refine import RefineConfig
 from mvcap.fit.stage import fit_sequence, make_result
 from mvcap.fit.synthetic import make_capture
 from mvcap.geometry.triangulation import triangulate_sequence
@@ -96,3 +97,114 @@ def test_smooth_params_keeps_rotations_valid_and_reports_jitter(model):
     assert np.abs(sm.global_orient - p.global_orient)[4:-4].mean() < np.abs(noisy.global_orient - p.global_orient)[4:-4].mean()
     diff = np.abs(sm.body_pose - p.body_pose)[4:-4]  # smooth input passes nearly unchanged (edges aside;
     assert diff.mean() < 2e-3 and diff.max() < 0.03  # the knee kink of the gait is rounded off)
+
+
+def test_acceleration_penalty_is_in_physical_units_at_any_frame_rate():
+    """The same motion (x = 2 t², a constant 4 m/s²) costs the same at 25, 60 and 120 fps: (4 m/s²)² = 16."""
+    from mvcap.fit.refine import acceleration_penalty
+
+    for fps in (25.0, 60.0, 120.0):
+        t = torch.arange(int(fps), dtype=torch.float64) / fps
+        pts = torch.zeros(len(t), 1, 3, dtype=torch.float64)
+        pts[:, 0, 0] = 2 * t**2
+        assert float(acceleration_penalty(pts, fps)) == pytest.approx(16.0, rel=1e-9)
+
+
+@pytest.mark.parametrize("fps", [25.0, 60.0, 120.0])
+def test_one_smoothing_weight_smooths_alike_at_any_frame_rate(model, fps):
+    """One second of a squat with 3 px noise: the fitted knee keeps the truth's course (no lag, not flattened)
+    and the smoothing holds the jitter down, whatever the frame rate (measured: 2.0 / 3.2 / 4.3° knee RMSE,
+    jitter 7.0 / 7.3 / 4.8 m/s² at 25 / 60 / 120 fps, against 17 / 99 / 397 m/s² for the raw triangulation)."""
+    from mvcap.fit.filters import jitter
+    from mvcap.fit.stage import body_joints
+
+    rig = ring_rig()
+    cap = make_capture(model, rig, T=int(fps), fps=fps, motion="squat", noise_px=3.0, seed=4)
+    tri = triangulate_sequence(rig, cap.detections)
+    fit = fit_sequence(model, rig, cap.detections, tri, load_pose_prior(), fps=fps)
+    J = body_joints(model, fit.params)
+
+    def knee(joints):
+        u, v = joints[:, 1] - joints[:, 4], joints[:, 7] - joints[:, 4]
+        return np.degrees(np.arccos((u * v).sum(-1) / np.linalg.norm(u, axis=-1) / np.linalg.norm(v, axis=-1)))
+
+    err = knee(J) - knee(cap.joints)
+    assert np.sqrt(np.mean(err**2)) < 5.0
+    assert np.ptp(knee(J)) > 0.95 * np.ptp(knee(cap.joints))  # the deepest flexion is reached: not flattened
+    assert jitter(J, fps) < 10.0 < jitter(tri.keypoints3d[..., :3], fps)
+
+
+def test_the_fit_reads_the_triangulations_left_right_repairs(model):
+    from mvcap.detect.keypoints import BLAZEPOSE33
+
+    rig = ring_rig()
+    cap = make_capture(model, rig, T=12, seed=5)
+    dets = dict(cap.detections)
+    d = dets["cam02"]
+    kp = d.keypoints.copy()
+    kp[3:9] = kp[3:9][:, BLAZEPOSE33.flip_permutation]  # the detector swapped left and right for 6 frames
+    dets["cam02"] = type(d)(d.camera, kp, d.box, d.present, d.keypoint_set, d.times)
+    tri = triangulate_sequence(rig, dets)
+    assert tri.swapped[3:9, 1].all()
+    fit = fit_sequence(model, rig, dets, tri, load_pose_prior())
+    assert np.nanmax(fit.reproj_error_px[3:9, 1]) < 3.0  # measured against the repaired labels, and fitted to them
+
+
+def test_keypoint_calibration_learns_a_detectors_placement_and_stays_off_without_one(model):
+    """A detector whose hips sit 4 cm higher and 3 cm wider and whose shoulders 3 cm higher than the body
+    model's (in the bones' frames): the calibration finds it, and the calibrated keypoints follow that
+    detector; on unbiased 2D it is not applied."""
+    from mvcap.detect.keypoints import BLAZEPOSE33
+    from mvcap.detect.store import Detections
+    from mvcap.fit.stage import calibrated_keypoints
+
+    rig = ring_rig()
+    cap = make_capture(model, rig, T=24, seed=6)
+    bias = np.zeros((len(BLAZEPOSE33), 3))
+    for side, sx in (("left", 1.0), ("right", -1.0)):
+        bias[BLAZEPOSE33.index(f"{side}_hip")] = [0.03 * sx, 0.04, 0.0]
+        bias[BLAZEPOSE33.index(f"{side}_shoulder")] = [0.0, 0.03, 0.0]
+    f = lambda a: torch.as_tensor(np.asarray(a), dtype=model.dtype)  # noqa: E731
+    p = cap.params
+    with torch.no_grad():
+        kp, _, rot = model.keypoints_joints_rotations(
+            f(p.global_orient), f(p.body_pose), f(np.repeat(p.betas[None], 24, 0)), f(p.transl), BLAZEPOSE33)
+    fit0 = fit_sequence(model, rig, cap.detections, triangulate_sequence(rig, cap.detections), load_pose_prior())
+    bones = fit0.calibration.bones
+    assert not fit0.calibration.applied  # the body model's own keypoints: nothing to calibrate
+    detector = kp.double().numpy() + np.einsum("tkxy,ky->tkx", rot.double().numpy()[:, bones], bias)
+    dets = {}
+    for cam in rig:
+        d = cap.detections[cam.name]
+        obs = d.keypoints.copy()
+        obs[..., :2] = cam.project(detector)
+        dets[cam.name] = Detections(d.camera, obs, d.box, d.present, d.keypoint_set, d.times)
+    tri = triangulate_sequence(rig, dets)
+    on = fit_sequence(model, rig, dets, tri, load_pose_prior())
+    off = fit_sequence(model, rig, dets, tri, load_pose_prior(), RefineConfig(calibrate_keypoints=False))
+    assert on.calibration.applied
+    hips = [BLAZEPOSE33.index("left_hip"), BLAZEPOSE33.index("right_hip")]
+    np.testing.assert_allclose(on.calibration.offsets[hips, 1], 0.04, atol=0.015)
+    err_on = np.linalg.norm(calibrated_keypoints(model, on.params, BLAZEPOSE33, on.calibration) - detector, axis=-1)[:, hips]
+    err_off = np.linalg.norm(calibrated_keypoints(model, off.params, BLAZEPOSE33, off.calibration) - detector, axis=-1)[:, hips]
+    assert err_on.mean() < 0.01 < err_off.mean()
+    res = make_result(model, on.params, on.valid, on.reproj_error_px, tri, 30.0, "+z", on.calibration)
+    assert list(res.segment_names)[:2] == ["pelvis_width", "thigh"] and res.keypoint_bones[hips[0]] == "left_hip"
+
+
+def test_a_frame_with_one_hip_hidden_everywhere_is_still_fitted(model):
+    from mvcap.detect.keypoints import BLAZEPOSE33
+
+    rig = ring_rig()
+    cap = make_capture(model, rig, T=20, noise_px=1.0, seed=7)
+    dets = dict(cap.detections)
+    ri = BLAZEPOSE33.index("right_hip")
+    for n, d in dets.items():
+        kp = d.keypoints.copy()
+        kp[5:17, ri, 2] = 0.0
+        dets[n] = type(d)(d.camera, kp, d.box, d.present, d.keypoint_set, d.times)
+    tri = triangulate_sequence(rig, dets)
+    fit = fit_sequence(model, rig, dets, tri, load_pose_prior())
+    assert fit.valid.all()
+    m = evaluate_joints(make_result(model, fit.params, fit.valid, fit.reproj_error_px, tri, 30.0, "+z").joints, cap.joints)
+    assert m["mpjpe"] < 0.03

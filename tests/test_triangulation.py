@@ -168,3 +168,60 @@ def test_bad_input_is_reported(rig):
         tri.triangulate_sequence(rig, {"nope": d, "cam01": dets["cam01"]})
     with pytest.raises(MvcapInputError, match="at least 2"):
         tri.triangulate_sequence(rig, {"cam01": dets["cam01"]})
+
+
+@pytest.mark.parametrize("group", ["legs", "upper_body"])
+def test_a_flip_of_the_legs_alone_or_the_arms_alone_is_found_and_undone(rig, group):
+    """Detectors seen from behind (or with crossed legs) swap left/right for one body part only."""
+    T = 40
+    P = walking_body(T, seed=7)
+    dets = project_detections(rig, P, noise_px=0.5, seed=3)
+    bit = 1 << list(BLAZEPOSE33.flip_groups).index(group)
+    d = dets["cam02"]
+    kp = d.keypoints.copy()
+    kp[10:25] = kp[10:25][:, BLAZEPOSE33.group_flip_permutation(bit)]
+    dets["cam02"] = Detections(d.camera, kp, d.box, d.present, d.keypoint_set, d.times)
+    out = tri.triangulate_sequence(rig, dets, threshold_px=15)
+    assert (out.swap_groups[10:25, 1] == bit).all()
+    assert out.swap_groups.sum() == 15 * bit  # nothing else, in no other view
+    assert np.nanmax(np.linalg.norm(out.keypoints3d[..., :3] - P, axis=-1)) < 0.01
+    repaired = tri.repair_swaps(np.stack([d.keypoints for d in dets.values()], 1), out.swap_groups, BLAZEPOSE33)
+    clean = project_detections(rig, P, noise_px=0.5, seed=3)["cam02"].keypoints
+    np.testing.assert_allclose(repaired[:, 1], clean)
+
+
+def test_swap_groups_survive_a_save_and_older_files_read_as_whole_body(rig, tmp_path):
+    T = 20
+    P = walking_body(T, seed=5)
+    dets = project_detections(rig, P, noise_px=0.5, seed=4)
+    d = dets["cam03"]
+    kp = d.keypoints.copy()
+    kp[5:12] = kp[5:12][:, BLAZEPOSE33.group_flip_permutation(1)]
+    dets["cam03"] = Detections(d.camera, kp, d.box, d.present, d.keypoint_set, d.times)
+    out = tri.triangulate_sequence(rig, dets, threshold_px=15)
+    out.save(tmp_path / "t.npz")
+    back = tri.Triangulation.load(tmp_path / "t.npz")
+    np.testing.assert_array_equal(back.swap_groups, out.swap_groups)
+    old = dict(np.load(tmp_path / "t.npz"))
+    del old["swap_groups"]
+    np.savez(tmp_path / "old.npz", **old)
+    legacy = tri.Triangulation.load(tmp_path / "old.npz")
+    assert ((legacy.swap_groups == tri.ALL_GROUPS) == out.swapped).all()
+
+
+def test_a_hip_unseen_in_every_view_gets_a_pelvis_from_the_other_hip_and_the_trunk(rig):
+    T = 30
+    P = walking_body(T, seed=2)
+    dets = project_detections(rig, P, noise_px=0.5, seed=1)
+    ri = BLAZEPOSE33.index("right_hip")
+    for n, d in dets.items():
+        kp = d.keypoints.copy()
+        kp[8:22, ri, 2] = 0.0  # 14 frames: longer than the gap interpolation may bridge
+        dets[n] = Detections(d.camera, kp, d.box, d.present, d.keypoint_set, d.times)
+    out = tri.triangulate_sequence(rig, dets, threshold_px=15, max_gap=5)
+    li = BLAZEPOSE33.index("left_hip")
+    truth = 0.5 * (P[:, li] + P[:, ri])
+    assert out.pelvis_valid.all()
+    assert (out.flags[8:22] & tri.FLAG_PELVIS_FROM_TRUNK).all() and not (out.flags[:8] & tri.FLAG_PELVIS_FROM_TRUNK).any()
+    assert np.linalg.norm(out.pelvis[8:22] - truth[8:22], axis=1).max() < 0.03
+    assert np.isnan(out.keypoints3d[8:22, ri, :3]).all()  # the hip itself is not invented

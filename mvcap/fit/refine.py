@@ -194,6 +194,17 @@ def max_evaluations(iterations: int) -> int:
     return iterations * 5 // 4
 
 
+def acceleration_penalty(points: torch.Tensor, fps: float) -> torch.Tensor:
+    """Mean squared acceleration, (m/s²)², of (T, J, 3) points (metres) sampled at ``fps`` frames/s.
+
+    Second differences times fps²: the same motion gives the same value at any frame rate. 0 for T < 3.
+    """
+    if points.shape[0] < 3:
+        return points.new_zeros(())
+    acc = (points[2:] - 2 * points[1:-1] + points[:-2]) * float(fps) ** 2
+    return (acc**2).sum(-1).mean()
+
+
 def evaluation_budget(config: RefineConfig, refine_2d: bool = True) -> int:
     """Loss evaluations a whole :func:`refine` may spend (for progress bars): the 3D stage, twice when the
     keypoint calibration is tried, then the multi-view stage."""
@@ -270,17 +281,13 @@ def refine(
 
     if not fps > 0:
         raise MvcapInputError(f"refine: frame rate {fps} (expected > 0 frames/s)")
-    fps2 = float(fps) ** 2
     noise = config.smooth_reference_px if noise_px is None or not np.isfinite(noise_px) else float(np.clip(noise_px, 1.0, 20.0))
     w_smooth = config.w_smooth * (noise / config.smooth_reference_px) ** 2
 
     def priors(J: torch.Tensor) -> torch.Tensor:
         """Pose, shape and calibration priors and the joint-acceleration term (m/s²); J (T, 24, 3)."""
         loss = config.w_pose_prior * pose_prior(P.bp).mean() + config.w_shape * (P.betas**2).sum() + P.calibration_prior()
-        if T >= 3:
-            acc = (J[2:] - 2 * J[1:-1] + J[:-2]) * fps2
-            loss = loss + w_smooth * (acc**2).sum(-1).mean()
-        return loss
+        return loss + w_smooth * acceleration_penalty(J, fps)
 
     def term_3d(kp: torch.Tensor) -> torch.Tensor:
         return ((kp - kp3) ** 2).sum(-1).mul(w3).sum() / w3.sum().clamp_min(1.0)
