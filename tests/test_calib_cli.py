@@ -61,7 +61,9 @@ def test_show_flags_implausible_values(capsys, tmp_path):
     text = EXAMPLE_FILES["rig"].read_text().replace("units: m", "units: m\nnotes: in mm really")
     text = text.replace("t: [0.0, 0.9748585065718672, 3.8130894157053894]", "t: [0.0, 974.8585065718672, 3813.0894157053894]")
     (tmp_path / "r.yaml").write_text(text)
-    code, out, err = run(capsys, "calib", "show", tmp_path / "r.yaml")
+    code, out, err = run(capsys, "calib", "show", tmp_path / "r.yaml")  # shown, then refused as every command would
+    assert code == 2 and "implausible" in out and "--units mm" in err and "--no-calib-checks" in err
+    code, out, err = run(capsys, "calib", "show", tmp_path / "r.yaml", "--no-calib-checks")
     assert code == 0, err
     assert "warning" in out and "millimetres" in out
 

@@ -181,9 +181,11 @@ def test_rig_yaml_units_are_required_and_checked(tmp_path):
     p.write_text(text.replace("units: m\n", "units: feet\n"))
     with pytest.raises(MvcapInputError, match="units"):
         load_rig(p)
-    p.write_text(text)
+    p.write_text(text)  # an explicit --units overrides the file's (a file in mm that says m), with a note
+    rig_m, rig_mm = load_rig(p), load_rig(p, units="mm", checks=False)  # 7 mm across: refused by the checks
+    assert np.allclose(rig_mm[0].t, rig_m[0].t / 1000) and any("read as mm" in n for n in rig_mm.notes)
     with pytest.raises(MvcapInputError, match="units"):
-        load_rig(p, units="mm")
+        load_rig(p, units="feet")
 
 
 def test_panoptic_keeps_hd_cameras_and_converts_cm(tmp_path):

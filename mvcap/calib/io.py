@@ -15,7 +15,7 @@ from pathlib import Path
 
 from mvcap.calib.camera import Rig
 from mvcap.calib.formats import ALIASES, FORMATS
-from mvcap.calib.formats._common import read_text
+from mvcap.calib.formats._common import UNITS, read_text
 from mvcap.errors import MvcapInputError
 
 FORMAT_NAMES = tuple(FORMATS)
@@ -56,23 +56,32 @@ def detect_format(path: str | os.PathLike) -> str:
     )
 
 
-def load_rig(path: str | os.PathLike, format: str | None = None, units: str | None = None) -> Rig:
+def load_rig(path: str | os.PathLike, format: str | None = None, units: str | None = None, checks: bool = True) -> Rig:
     """Read a calibration; t in metres, cameras in file order.
 
     format: a name from :data:`FORMAT_NAMES` (or an alias); None recognises it.
-    units: overrides the format's unit convention for translations ("m", "cm", "mm").
+    units: overrides the format's (or the file's) unit convention for translations ("m", "cm", "mm").
+    checks: refuse an implausible rig (:func:`mvcap.calib.sanity.check_rig`: wrong units,
+      focal lengths that cannot fit the image, cameras looking away from each other);
+      the CLI's ``--no-calib-checks`` turns this off.
     Raises MvcapInputError naming the file, camera and field for any bad input.
     """
+    from mvcap.calib.sanity import check_rig
+
     p = Path(path)
     if not p.exists():
         raise MvcapInputError(f"{p}: file not found")
+    if units is not None and (not isinstance(units, str) or units.strip().lower() not in UNITS):
+        raise MvcapInputError(f"--units {units}: unknown unit (expected one of {', '.join(UNITS)})")
     mod = format_module(format) if format is not None else FORMATS[detect_format(p)]
     try:
-        return mod.read(p, units=units)
+        rig = mod.read(p, units=units.strip().lower() if units else None)
     except MvcapInputError:
         raise
     except (KeyError, IndexError, TypeError, ValueError, AttributeError, OverflowError, RecursionError) as e:  # pragma: no cover - a reader bug
         raise MvcapInputError(f"{p}: could not read as {mod.TITLE} ({type(e).__name__}: {e})") from e
+    check_rig(rig, checks)
+    return rig
 
 
 def output_format_for(path: str | os.PathLike) -> str:

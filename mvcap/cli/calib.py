@@ -11,6 +11,9 @@ from rich.console import Console
 from rich.table import Table
 
 from mvcap.calib.camera import Rig
+from rich.markup import escape
+
+from mvcap.calib.sanity import calibration_problems, check_rig
 from mvcap.calib.io import FORMAT_NAMES, format_module, load_rig, output_format_for, save_rig
 from mvcap.cli.common import log, print_json
 
@@ -20,7 +23,8 @@ app = typer.Typer(
 )
 
 _FORMAT_HELP = "Calibration format: " + ", ".join(FORMAT_NAMES) + " (default: recognised from the content)."
-_UNITS_HELP = "Units of the file's translations (m, cm, mm), overriding the format's convention."
+_UNITS_HELP = "Units of the file's translations (m, cm, mm), overriding the format's convention (and a rig.yaml's 'units')."
+_CHECKS_HELP = "Use the calibration even if it looks implausible (wrong units, focal lengths, cameras facing away from each other)."
 
 
 def rig_summary(rig: Rig) -> dict:
@@ -67,12 +71,18 @@ def show(
     file: Path = typer.Argument(..., help="Calibration file (or EasyMocap folder)."),
     format: Optional[str] = typer.Option(None, "--format", "-f", help=_FORMAT_HELP),
     units: Optional[str] = typer.Option(None, "--units", help=_UNITS_HELP),
+    calib_checks: bool = typer.Option(True, "--calib-checks/--no-calib-checks", help=_CHECKS_HELP),
     json_: bool = typer.Option(False, "--json", help="Print one JSON object on stdout instead of tables."),
 ) -> None:
-    """Show the cameras of a calibration, their distances and any implausible values."""
-    rig = load_rig(file, format=format, units=units)
+    """Show the cameras of a calibration, their distances and any implausible values.
+
+    An implausible calibration is shown, then refused (exit 2) as every command
+    that uses it would refuse it, unless --no-calib-checks."""
+    rig = load_rig(file, format=format, units=units, checks=False)
+    problems = calibration_problems(rig)
     if json_:
-        print_json(rig_summary(rig))
+        print_json({**rig_summary(rig), "problems": problems})
+        check_rig(rig, calib_checks)
         return
     out = Console(highlight=False)
     title = f"{file}  ({format_module(rig.format).TITLE}, {len(rig)} cameras)"
@@ -107,8 +117,11 @@ def show(
     warnings = rig.warnings()
     for w in warnings:
         out.print(f"[yellow]warning:[/] {w}", soft_wrap=True)
-    if not warnings:
+    for p in problems:
+        out.print(f"[red]implausible:[/] {escape(p)}", soft_wrap=True)
+    if not warnings and not problems:
         out.print("no warnings")
+    check_rig(rig, calib_checks)
 
 
 @app.command("convert")
@@ -120,10 +133,11 @@ def convert(
     ),
     from_: Optional[str] = typer.Option(None, "--from", help="Input format (default: recognised from the content)."),
     units: Optional[str] = typer.Option(None, "--units", help=_UNITS_HELP),
+    calib_checks: bool = typer.Option(True, "--calib-checks/--no-calib-checks", help=_CHECKS_HELP),
     json_: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
 ) -> None:
     """Convert a calibration to another format (written atomically, in metres)."""
-    rig = load_rig(src, format=from_, units=units)
+    rig = load_rig(src, format=from_, units=units, checks=calib_checks)
     fmt = format_module(format).NAME if format else output_format_for(dst)
     notes = save_rig(rig, dst, format=fmt)
     for n in [*rig.notes, *notes]:

@@ -33,6 +33,7 @@ import dataclasses
 import json
 import math
 import os
+import pickle
 import re
 import sys
 import time
@@ -386,8 +387,15 @@ class Trainer:
             torch.save(self.state(), tmp)
 
     def load(self, path: Path) -> None:
+        # weights_only: a checkpoint is tensors and plain data; anything else in the pickle
+        # (a crafted __reduce__, say) is refused instead of being run
         try:
-            ckpt = torch.load(path, map_location="cpu", weights_only=False)
+            ckpt = torch.load(path, map_location="cpu", weights_only=True)
+        except pickle.UnpicklingError:
+            raise MvcapInputError(
+                f"{path}: refused: the checkpoint holds objects other than tensors and plain data, which mvcap never writes "
+                "(it may have been crafted to run code); nothing in it was run. Start afresh with train.resume=false (--no-resume)"
+            ) from None
         except Exception as e:  # noqa: BLE001 - any unreadable file is bad input here
             raise MvcapInputError(f"{path}: cannot read the checkpoint ({type(e).__name__}: {e}); start afresh with train.resume=false") from None
         if not isinstance(ckpt, dict) or "model" not in ckpt or "config" not in ckpt:

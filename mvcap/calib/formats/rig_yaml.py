@@ -71,8 +71,12 @@ def read(path: Path, units: str | None = None) -> Rig:
     if not isinstance(file_units, str) or file_units.strip().lower() not in UNITS:
         raise where.error(f"expected one of {', '.join(UNITS)}, got {type_name(file_units)}", "units")
     file_units = file_units.strip().lower()
+    override_note = None
     if units is not None and units != file_units:
-        raise where.error(f"the file says units: {file_units} but units '{units}' were requested; edit the file instead", "units")
+        if not isinstance(units, str) or units.strip().lower() not in UNITS:
+            raise where.error(f"unknown units {units!r} requested (expected one of {', '.join(UNITS)})", "units")
+        override_note = f"the file says units: {file_units}, read as {units.strip().lower()} as requested (--units)"
+        file_units = units.strip().lower()
     scale = UNITS[file_units]
     notes = doc.get("notes")
     if notes is not None and not isinstance(notes, str):
@@ -123,7 +127,7 @@ def read(path: Path, units: str | None = None) -> Rig:
                 video=video,
             )
         )
-    return make_rig(where, cameras, NAME, [notes] if notes else [])
+    return make_rig(where, cameras, NAME, ([notes] if notes else []) + ([override_note] if override_note else []))
 
 
 def _row(values) -> str:
