@@ -75,6 +75,9 @@ class RunConfig:
       (None: the body placed on the triangulated keypoints); estimator_batch_size frames
       per forward pass on estimator_device ("cpu" or "cuda"), under bfloat16 autocast
       when estimator_bf16. estimator_only: report the estimate as it is (no fitting).
+    units: the calibration's length unit, overriding the file's ("m", "cm", "mm"; ``--units``).
+    calib_checks: refuse an implausible calibration (:mod:`mvcap.calib.sanity`; ``--no-calib-checks``).
+    force: redo every stage, and replace a run of other inputs in ``out``.
     """
 
     calib: Path
@@ -99,9 +102,13 @@ class RunConfig:
     estimator_device: str = "cpu"
     estimator_bf16: bool = False
     estimator_only: bool = False
+    units: str | None = None
+    calib_checks: bool = True
 
     def settings_record(self) -> dict:
         return {
+            "units": self.units,
+            "calib_checks": self.calib_checks,
             "sync": asdict(self.sync),
             "mapping": dict(self.mapping),
             "keypoints": str(self.keypoints) if self.keypoints else None,
@@ -129,16 +136,24 @@ class Inputs:
     warnings: tuple[str, ...] = ()
 
 
-def load_inputs(video_paths: list[str | Path], calib_path: str | Path, mapping: dict[str, str] | None = None) -> Inputs:
+def load_inputs(
+    video_paths: list[str | Path], calib_path: str | Path, mapping: dict[str, str] | None = None, units: str | None = None,
+    calib_checks: bool = True,
+) -> Inputs:
     """Load the calibration, match videos to cameras and check image sizes.
 
+    units, calib_checks: as for :func:`mvcap.calib.io.load_rig` (``--units``, ``--no-calib-checks``).
     Returns the rig restricted to, and ordered like, the matched cameras.
-    Raises MvcapInputError for unmatched videos/cameras or sizes that disagree.
+    Raises MvcapInputError for missing videos, unmatched videos/cameras or sizes that disagree.
     """
     from mvcap.calib.io import load_rig
     from mvcap.calib.matching import check_image_size, match_videos
 
-    rig = load_rig(calib_path)
+    missing = [str(v) for v in video_paths if not Path(v).is_file()]
+    if missing:
+        what = "video file not found" if len(missing) == 1 else f"{len(missing)} video files not found"
+        raise MvcapInputError(f"{what}: {', '.join(missing)} (check the path; nothing was written)")
+    rig = load_rig(calib_path, units=units, checks=calib_checks)
     if not video_paths:
         return Inputs(rig, (), tuple(rig.warnings()))
     matched = match_videos(rig, [Path(v) for v in video_paths], mapping or {})
@@ -222,33 +237,179 @@ def _folder_sha256(folder: Path) -> str:
     return h.hexdigest()
 
 
+@dataclass
+class Validated:
+    """What :func:`validate_run` checked and loaded: the matched inputs, the body model
+    (None when the run stops before the fit) and the estimator weights' path."""
+
+    inputs: Inputs
+    body: object | None = None
+    weights: Path | None = None
+
+
+def validate_run(config: RunConfig) -> Validated:
+    """Every check that can be made before any stage runs, in one place.
+
+    Settings, the calibration (loaded with ``units`` and its sanity checks), the
+    videos (exist, match the cameras, frame sizes) or the keypoint folder (exists,
+    its entries match the cameras), at least two cameras when the run triangulates,
+    and, when the run reaches the fit, the body model (loaded: a missing or
+    malicious file is refused here), the pose prior and the estimator weights.
+    Nothing is written. Raises MvcapInputError.
+    """
+    if config.until is not None and config.until not in STAGES:
+        raise MvcapInputError(f"unknown stage '{config.until}' (expected one of {', '.join(STAGES)})")
+    wanted = lambda name: config.until is None or STAGES.index(name) <= STAGES.index(config.until)  # noqa: E731
+    if config.filter not in FILTERS:
+        raise MvcapInputError(f"--filter {config.filter}: expected one of {', '.join(FILTERS)}")
+    if config.estimator_only and config.estimator is None:
+        raise MvcapInputError("--estimator-only reports the estimator's output: give the weights with --estimator (e.g. --estimator default)")
+    unknown = sorted(set(config.exports) - set(EXPORTS))
+    if unknown:
+        raise MvcapInputError(f"--export {','.join(unknown)}: unknown format (expected a comma-separated list of {', '.join(EXPORTS)})")
+    fps = config.sync.fps
+    if fps is not None and not (np.isfinite(fps) and fps > 0):
+        raise MvcapInputError(f"--fps {fps:g}: expected a positive frame rate (leave --fps out for the default: the slowest camera's rate, or the keypoint NPZ's times)")
+    if not config.videos and config.keypoints is None:
+        raise MvcapInputError("no videos given (expected one video per camera, or --keypoints DIR with --fps)")
+    if config.keypoints is not None and not Path(config.keypoints).is_dir():
+        raise MvcapInputError(f"--keypoints {config.keypoints}: not a folder (expected one OpenPose JSON folder or CAM.npz per camera)")
+    inputs = load_inputs(list(config.videos), config.calib, config.mapping, config.units, config.calib_checks)
+    camera_offsets(inputs.rig, config.sync.offsets)
+    if config.keypoints is not None:
+        from mvcap.detect.importers import match_keypoint_entries
+
+        match_keypoint_entries(config.keypoints, inputs.rig, config.mapping)
+    if wanted("triangulate") and len(inputs.rig) < 2:
+        raise MvcapInputError(
+            f"{config.calib}: the run has {len(inputs.rig)} camera ({', '.join(inputs.rig.names)}); at least two calibrated views "
+            "are needed to triangulate a body (add the other cameras' videos, or stop earlier with 'mvcap detect')"
+        )
+    out = Validated(inputs)
+    if wanted("fit"):
+        from mvcap.body import BodyModel, load_body_model
+
+        out.body = BodyModel(load_body_model(config.body_model))
+        if config.pose_prior is not None:
+            from mvcap.body.priors import load_pose_prior
+
+            load_pose_prior(config.pose_prior)
+        if config.estimator is not None:
+            from mvcap.estimator.inference import load_estimator
+            from mvcap.estimator.weights import resolve_weights
+
+            out.weights = resolve_weights(config.estimator)
+            if not out.weights.is_file():
+                raise MvcapInputError(f"{config.estimator}: no such estimator weights file (--estimator)")
+            load_estimator(out.weights, mode="heatmaps")
+    return out
+
+
+def record_export(run: RunDir, name: str, fit_key: str) -> None:
+    """Note in run.json that export ``name`` (a file or folder in the run) was made from the fit of that cache key."""
+    run.manifest.setdefault("exports", {})[name] = {"fit_key": fit_key}
+    run.save()
+
+
+def remove_stale_exports(run: RunDir, fit_key: str, keep: list[str]) -> list[str]:
+    """Remove export files that were not made from the current fit (other than ``keep``).
+
+    An export is current when run.json records it as made from this fit (by
+    ``mvcap run`` or ``mvcap export``); one with no record is stale. Returns the names removed.
+    """
+    import shutil
+
+    made = run.manifest.get("exports", {})
+    removed = []
+    for name in EXPORT_FILES.values():
+        path = run.file(name)
+        if name == "smpl.npz" or name in keep or not path.exists():
+            continue
+        if made.get(name, {}).get("fit_key") == fit_key:
+            continue
+        if path.is_dir():
+            shutil.rmtree(path)
+        else:
+            path.unlink()
+        made.pop(name, None)
+        removed.append(name)
+    if removed:
+        run.manifest["exports"] = made
+        run.save()
+    return removed
+
+
+def _unreadable(path: Path) -> str | None:
+    """Why a stage output no longer loads (None: it reads): a damaged .npz or .json."""
+    import json
+    import zipfile
+
+    try:
+        if path.suffix == ".npz":
+            with np.load(path, allow_pickle=False) as npz:
+                for k in npz.files:
+                    npz[k]
+        elif path.suffix == ".json":
+            json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile, UnicodeDecodeError) as e:
+        return f"{type(e).__name__}: {e}"
+    return None
+
+
 class Pipeline:
     """One run of the stages into a run directory."""
 
     def __init__(self, config: RunConfig, log: Log = print, progress: Progress = _no_progress) -> None:
-        if config.until is not None and config.until not in STAGES:
-            raise MvcapInputError(f"unknown stage '{config.until}' (expected one of {', '.join(STAGES)})")
-        if config.filter not in FILTERS:
-            raise MvcapInputError(f"--filter {config.filter}: expected one of {', '.join(FILTERS)}")
-        if config.estimator_only and config.estimator is None:
-            raise MvcapInputError("--estimator-only reports the estimator's output: give the weights with --estimator (e.g. --estimator default)")
-        unknown = sorted(set(config.exports) - set(EXPORTS))
-        if unknown:
-            raise MvcapInputError(f"--export {','.join(unknown)}: unknown format (expected a comma-separated list of {', '.join(EXPORTS)})")
-        if not config.videos and config.keypoints is None:
-            raise MvcapInputError("no videos given (expected one video per camera, or --keypoints DIR with --fps)")
-        if config.keypoints is not None and not Path(config.keypoints).is_dir():
-            raise MvcapInputError(f"--keypoints {config.keypoints}: not a folder (expected one OpenPose JSON folder or CAM.npz per camera)")
+        checked = validate_run(config)  # before anything is written
         self.config, self.log, self.progress = config, log, progress
-        self.inputs = load_inputs(list(config.videos), config.calib, config.mapping)
-        camera_offsets(self.inputs.rig, config.sync.offsets)  # check the settings before anything is written
+        self.inputs = checked.inputs
+        for note in self.inputs.rig.notes:
+            log(f"note: {self.inputs.rig.source}: {note}")
         self.run = RunDir.open(config.out)
         self.keys: dict[str, str] = {}
-        self._body = None  # the body model, loaded on first use by body()
+        self._body = checked.body  # the body model, loaded on first use by body()
+        self._records = self._input_records()
+        self._check_same_trial()
+
+    def _input_records(self) -> dict[str, dict]:
+        """Fingerprints of the inputs (calibration, videos, keypoint folder), by role."""
+        cfg, run = self.config, self.run
+        records = {"calibration": run.fingerprint("calibration", cfg.calib)}
+        for cam, video in zip(self.inputs.rig.names, self.inputs.videos):
+            records[f"video:{cam}"] = run.fingerprint(f"video:{cam}", video)
+        if cfg.keypoints is not None:
+            kp = Path(cfg.keypoints)
+            records["keypoints"] = {"path": str(kp.resolve()), "sha256": _folder_sha256(kp)}
+        return records
+
+    def _check_same_trial(self) -> None:
+        """Refuse to replace a run of other inputs (unless force): its results would be lost."""
+        old_stage = self.run.manifest["stages"].get("inputs")
+        old = self.run.manifest.get("trial")
+        if self.config.force or not old_stage or not isinstance(old, dict):
+            return
+        new = {k: v["sha256"] for k, v in self._records.items()}
+        if self.config.units is not None:
+            new["units"] = self.config.units
+        diff = []
+        for role in sorted(set(old) | set(new)):
+            if old.get(role) != new.get(role):
+                what = role.replace("video:", "the video of camera ")
+                diff.append(f"{what} {'differs' if role in old and role in new else ('is new' if role in new else 'is gone')}")
+        if diff:
+            raise MvcapInputError(
+                f"{self.run.path}: holds a run of other inputs ({'; '.join(diff)}); nothing was changed. "
+                "Choose another -o for this trial, or pass --force to replace that run"
+            )
 
     def _fresh(self, name: str, key: str, outputs: list[str]) -> bool:
         self.keys[name] = key
         if not self.config.force and self.run.is_fresh(name, key, outputs):
+            for o in outputs:
+                damage = _unreadable(self.run.file(o))
+                if damage:
+                    self.log(f"note: {name}: {o} is damaged ({damage}); doing the stage again")
+                    return False
             self.log(f"{name}: unchanged, reusing {', '.join(outputs) or 'earlier result'}")
             return True
         return False
@@ -260,19 +421,22 @@ class Pipeline:
     # --- stages -----------------------------------------------------------------
     def stage_inputs(self) -> None:
         cfg, run, inputs = self.config, self.run, self.inputs
-        records = {"calibration": run.fingerprint("calibration", cfg.calib)}
-        for cam, video in zip(inputs.rig.names, inputs.videos):
-            records[f"video:{cam}"] = run.fingerprint(f"video:{cam}", video)
-        if cfg.keypoints is not None:
-            kp = Path(cfg.keypoints)
-            records["keypoints"] = {"path": str(kp.resolve()), "sha256": _folder_sha256(kp)}
+        records = self._records
+        if "keypoints" in records:
             run.manifest["inputs"]["keypoints"] = records["keypoints"]
+        trial = {k: v["sha256"] for k, v in records.items()}
+        if cfg.units is not None:
+            trial["units"] = cfg.units
+        run.manifest["trial"] = trial
         run.manifest["calibration"] = rig_record(inputs.rig)
         run.manifest["settings"] = cfg.settings_record()
         run.manifest["warnings"] = list(inputs.warnings)
         for w in inputs.warnings:
             self.log(f"warning: {w}")
-        key = key_of({k: v["sha256"] for k, v in records.items()})
+        parts = {k: v["sha256"] for k, v in records.items()}
+        if cfg.units is not None:  # only then: runs without --units keep their keys
+            parts["units"] = cfg.units
+        key = key_of(parts)
         self.keys["inputs"] = key
         with run.running("inputs", key, []) as info:
             info["cameras"] = inputs.rig.names
@@ -288,11 +452,14 @@ class Pipeline:
             self.keys["sync"] = key
             if not self._fresh("detect", key, det_outputs + ["sync.npz"]):
                 with run.running("detect", key, det_outputs + ["sync.npz"]) as info:
-                    dets = import_keypoints(cfg.keypoints, self.inputs.rig, cfg.keypoint_set, cfg.sync.fps, cfg.mapping)
+                    warnings: list[str] = []
+                    dets = import_keypoints(cfg.keypoints, self.inputs.rig, cfg.keypoint_set, cfg.sync.fps, cfg.mapping, warnings)
                     table = table_from_detections(dets, self.inputs.rig)
                     table.save(run.file("sync.npz"))
                     save_detections(run.path, dets)
-                    info.update(source="imported", frames=table.n_frames, keypoint_set=next(iter(dets.values())).keypoint_set)
+                    for w in warnings:
+                        self.log(f"warning: {w}")
+                    info.update(source="imported", frames=table.n_frames, keypoint_set=next(iter(dets.values())).keypoint_set, warnings=warnings)
                 self.log(f"detect: imported {table.n_frames} frames x {len(dets)} views from {cfg.keypoints}")
             return SyncTable.load(run.file("sync.npz")), load_detections(run.path, names)
 
@@ -360,9 +527,7 @@ class Pipeline:
         if cfg.estimator is not None:  # only then: runs without an estimator keep their keys
             from mvcap.estimator.weights import resolve_weights
 
-            weights = resolve_weights(cfg.estimator)
-            if not weights.is_file():
-                raise MvcapInputError(f"{cfg.estimator}: no such estimator weights file (--estimator)")
+            weights = resolve_weights(cfg.estimator)  # checked by validate_run
             parts["estimator"] = run.fingerprint("estimator", weights)["sha256"]
             if cfg.estimator_bf16:
                 parts["estimator_bf16"] = True
@@ -414,14 +579,19 @@ class Pipeline:
         wanted = [e for e in cfg.exports if e != "npz"]
         outputs = [EXPORT_FILES[e] for e in wanted]
         key = key_of({"up": self.keys["fit"], "exports": wanted})
+        fit_key = self.keys["fit"]
         if not self._fresh("export", key, outputs):
             writers = {"glb": export_glb, "trc": export_trc, "bvh": export_bvh, "easymocap": export_easymocap, "obj": write_posed_obj}
             with run.running("export", key, outputs):
                 for e in wanted:
                     body = self.body() if e == "obj" else self.body().data
                     writers[e](result, body, run.file(EXPORT_FILES[e]))
+                    record_export(run, EXPORT_FILES[e], fit_key)
             if outputs:
                 self.log(f"export: wrote {', '.join(outputs)}")
+        removed = remove_stale_exports(run, fit_key, keep=outputs)
+        if removed:
+            self.log(f"export: removed {', '.join(removed)}: made from an earlier fit and not asked for this time (--export)")
         return outputs
 
     def stage_report(self) -> list[str]:

@@ -79,7 +79,9 @@ def test_bad_input_messages(tmp_path, rig):
     _write_openpose(tmp_path / "b", dets)
     with pytest.raises(MvcapInputError, match="25 keypoints per person but --keypoint-set openpose_coco18 has 18"):
         import_keypoints(tmp_path / "b", rig, keypoint_set="coco18", fps=25)
-    # frame counts that disagree
+    # frame counts that disagree, in files without frame numbers
+    for i, f in enumerate(sorted((tmp_path / "b" / "cam02").glob("*.json"))):
+        f.rename(f.with_name(f"frame_{'abcdefgh'[i]}_keypoints.json"))
     next((tmp_path / "b" / "cam02").glob("*.json")).unlink()
     with pytest.raises(MvcapInputError, match="different frame counts.*cam02: 4"):
         import_keypoints(tmp_path / "b", rig, fps=25)

@@ -47,14 +47,18 @@ def _stem(p: Path) -> str:
     return p.stem
 
 
-def match_videos(rig: Rig, video_paths, mapping: dict[str, str] | None = None) -> list[tuple[str, Path]]:
-    """Pair every camera of ``rig`` with one video; returns [(camera name, path)] in rig order."""
+def match_videos(rig: Rig, video_paths, mapping: dict[str, str] | None = None, what: str = "video") -> list[tuple[str, Path]]:
+    """Pair every camera of ``rig`` with one video; returns [(camera name, path)] in rig order.
+
+    what: the name of the items in messages ("video", or "keypoint entry" for ``--keypoints``).
+    """
+    what_pl = what + "s" if not what.endswith("y") else what[:-1] + "ies"
     videos = [Path(v) for v in video_paths]
     seen: dict[str, Path] = {}
     for v in videos:
         key = os.path.normpath(str(v))
         if key in seen:
-            raise MvcapInputError(f"video {v} is given twice")
+            raise MvcapInputError(f"{what} {v} is given twice")
         seen[key] = v
     pairs: dict[str, Path] = {}
     free_videos = list(videos)
@@ -74,10 +78,10 @@ def match_videos(rig: Rig, video_paths, mapping: dict[str, str] | None = None) -
         if not hits:
             hits = [v for v in free_videos if v.name == f.name] or [v for v in free_videos if _stem(v) == str(file)]
         if len(hits) != 1:
-            what = "matches none" if not hits else f"matches {len(hits)}"
+            found = "matches none" if not hits else f"matches {len(hits)}"
             raise MvcapInputError(
-                f"--map {cam}={file}: {what} of the videos still unmatched ({', '.join(str(v) for v in free_videos) or 'none'}); "
-                "expected one video path, file name or stem"
+                f"--map {cam}={file}: {found} of the {what_pl} still unmatched ({', '.join(str(v) for v in free_videos) or 'none'}); "
+                f"expected one {what} path, file name or stem"
             )
         take(cam, hits[0])
 
@@ -101,10 +105,10 @@ def match_videos(rig: Rig, video_paths, mapping: dict[str, str] | None = None) -
                 by_video.setdefault(v, []).append(c)
         for c, vs in found.items():
             if len(vs) > 1:
-                raise MvcapInputError(f"camera '{c}' matches several videos by {rule}: {', '.join(str(v) for v in vs)}; use --map {c}=FILE")
+                raise MvcapInputError(f"camera '{c}' matches several {what_pl} by {rule}: {', '.join(str(v) for v in vs)}; use --map {c}=FILE")
         for v, cs in by_video.items():
             if len(cs) > 1:
-                raise MvcapInputError(f"video {v} matches several cameras by {rule}: {', '.join(cs)}; use --map NAME={v.name}")
+                raise MvcapInputError(f"{what} {v} matches several cameras by {rule}: {', '.join(cs)}; use --map NAME={v.name}")
         for c, vs in found.items():
             if vs:
                 take(c, vs[0])
@@ -112,9 +116,9 @@ def match_videos(rig: Rig, video_paths, mapping: dict[str, str] | None = None) -
     left_cams = [n for n in names if n not in pairs]
     if left_cams or free_videos:
         raise MvcapInputError(
-            "videos and calibration cameras do not match one to one: "
+            f"{what_pl} and calibration cameras do not match one to one: "
             f"unmatched cameras: {', '.join(left_cams) or 'none'}; "
-            f"unmatched videos: {', '.join(str(v) for v in free_videos) or 'none'}"
+            f"unmatched {what_pl}: {', '.join(str(v) for v in free_videos) or 'none'}"
             f" (all cameras: {', '.join(names)}). Rename the files, or pair them with --map NAME=FILE"
         )
     return [(n, pairs[n]) for n in names]

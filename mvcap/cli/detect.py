@@ -18,7 +18,9 @@ def detect(
     mapping: list[str] = typer.Option(None, "--map", help="NAME=FILE: pair a camera with a video explicitly. Repeatable."),
     tracking: bool = typer.Option(True, "--tracking/--no-tracking", help="Follow the person from frame to frame (the person detector runs only when lost)."),
     threads: int = typer.Option(None, "--threads", help="Inference threads (default: every core on machines with up to 4 cores, else all but 2)."),
-    force: bool = typer.Option(False, "--force", help="Detect again even if the inputs are unchanged."),
+    units: str = typer.Option(None, "--units", help="Units of the calibration's translations (m, cm, mm), overriding the file's."),
+    calib_checks: bool = typer.Option(True, "--calib-checks/--no-calib-checks", help="Refuse an implausible calibration (wrong units, focal lengths, cameras facing away); --no-calib-checks uses it as it is."),
+    force: bool = typer.Option(False, "--force", help="Detect again even if the inputs are unchanged, and replace a run of other inputs in OUT."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
 ) -> None:
     """Detect one person's 33 BlazePose keypoints in every view and frame of the synced videos."""
@@ -37,6 +39,8 @@ def detect(
         detect=DetectConfig(tracking=tracking, num_threads=threads),
         force=force,
         until="detect",
+        units=units,
+        calib_checks=calib_checks,
     )
     t0 = time.perf_counter()
     summary = run_pipeline(config, log, progress)

@@ -21,7 +21,7 @@ def export(
     from mvcap.export.from_result import EXPORTERS, write_posed_obj
     from mvcap.export.smpl_npz import load_smpl_npz
     from mvcap.io.rundir import MANIFEST, RunDir
-    from mvcap.pipeline import EXPORT_FILES, EXPORTS
+    from mvcap.pipeline import EXPORT_FILES, EXPORTS, record_export
 
     formats = [f.strip() for f in format_.split(",") if f.strip()]
     unknown = [f for f in formats if f not in EXPORTS]
@@ -48,6 +48,8 @@ def export(
             write_posed_obj(result, BodyModel(data), target)
         else:
             EXPORTERS[f](result, data, target)
+        if out is None and f != "npz":
+            record_export(rd, EXPORT_FILES[f], rd.stage_key("fit"))
         written.append(str(target))
         log(f"export: wrote {target}")
     if as_json:

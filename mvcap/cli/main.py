@@ -6,6 +6,7 @@ shows tracebacks; without it a bad-input error is one paragraph on stderr.
 
 from __future__ import annotations
 
+import errno
 import importlib
 import sys
 
@@ -13,8 +14,12 @@ import typer
 from rich.markup import escape
 
 from mvcap import __version__
-from mvcap.cli.common import STATE, console
+from mvcap.cli.common import STATE, console, print_json
 from mvcap.errors import MvcapInputError
+
+#: OSErrors from the machine rather than from mvcap: no permission, read-only, disk or quota full
+_ENVIRONMENT_ERRNOS = {errno.EACCES, errno.EPERM, errno.EROFS, errno.ENOSPC, errno.EDQUOT}
+_INTERRUPTED = "interrupted (Ctrl-C): stages that finished are kept in the run folder; the same command resumes there"
 
 app = typer.Typer(
     name="mvcap",
@@ -66,6 +71,13 @@ for _module, _attr, _kind, _name in _COMMANDS:
         app.command(_name)(_obj)
 
 
+def _internal(e: BaseException) -> str:
+    message = f"internal error: {type(e).__name__}: {e}"
+    if not STATE["debug"]:
+        console.print(f"[bold red]internal error:[/] {type(e).__name__}: {escape(str(e))} (run with --debug for the traceback)", soft_wrap=True, markup=True)
+    return message
+
+
 def entry(argv: list[str] | None = None) -> None:
     """Console-script entry point with mvcap's exit-code contract.
 
@@ -75,25 +87,42 @@ def entry(argv: list[str] | None = None) -> None:
     """
     argv = sys.argv[1:] if argv is None else argv
     STATE["debug"] = "--debug" in argv
+    message = None  # the error, for --json
     try:
         app(args=argv, prog_name="mvcap", standalone_mode=True)
         code = 0
     except SystemExit as e:
         code = e.code if isinstance(e.code, int) else (0 if e.code is None else 1)
+        if code == 130:  # Typer turns Ctrl-C into a silent exit 130
+            message = _INTERRUPTED
+            console.print(message)
     except MvcapInputError as e:
         if STATE["debug"]:
             console.print_exception()
-        console.print(f"[bold red]error:[/] {escape(str(e))}", markup=True, highlight=False, soft_wrap=True)
+        message = str(e)
+        console.print(f"[bold red]error:[/] {escape(message)}", markup=True, highlight=False, soft_wrap=True)
         code = 2
     except KeyboardInterrupt:
-        console.print("interrupted")
+        message = _INTERRUPTED
+        console.print(message)
         code = 130
+    except OSError as e:
+        if STATE["debug"]:
+            console.print_exception()
+        if e.errno in _ENVIRONMENT_ERRNOS:
+            message = f"cannot write or read {e.filename or 'a file'}: {e.strerror or e}"
+            console.print(f"[bold red]error:[/] {escape(message)}", markup=True, highlight=False, soft_wrap=True)
+            code = 2
+        else:
+            message = _internal(e)
+            code = 1
     except Exception as e:  # noqa: BLE001 - the last line of defence: exit 1
         if STATE["debug"]:
             console.print_exception()
-        else:
-            console.print(f"[bold red]internal error:[/] {type(e).__name__}: {escape(str(e))} (run with --debug for the traceback)", soft_wrap=True, markup=True)
+        message = _internal(e)
         code = 1
+    if code != 0 and message is not None and "--json" in argv:
+        print_json({"ok": False, "exit_code": code, "error": message})
     sys.exit(code)
 
 

@@ -32,7 +32,9 @@ def run(
     device: str = typer.Option("cpu", "--device", help="Where the estimator runs: cpu or cuda (with --estimator)."),
     estimator_only: bool = typer.Option(False, "--estimator-only", help="Report the estimator's output as the result, without fitting (with --estimator): the fast path, and the way to judge the estimator on your data."),
     bf16: bool = typer.Option(False, "--bf16", help="Run the estimator's CNNs under bfloat16 autocast (with --estimator; same accuracy, see bench/RESULTS.md)."),
-    force: bool = typer.Option(False, "--force", help="Redo every stage even if its inputs are unchanged."),
+    units: str = typer.Option(None, "--units", help="Units of the calibration's translations (m, cm, mm), overriding the file's."),
+    calib_checks: bool = typer.Option(True, "--calib-checks/--no-calib-checks", help="Refuse an implausible calibration (wrong units, focal lengths, cameras facing away); --no-calib-checks uses it as it is."),
+    force: bool = typer.Option(False, "--force", help="Redo every stage even if its inputs are unchanged, and replace a run of other inputs in OUT."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
 ) -> None:
     """Run the pipeline on VIDEOS with the calibration, writing into OUT."""
@@ -56,6 +58,8 @@ def run(
         estimator_device=device,
         estimator_bf16=bf16,
         estimator_only=estimator_only,
+        units=units,
+        calib_checks=calib_checks,
     )
     summary = run_pipeline(config, log, progress)
     if as_json:

@@ -8,6 +8,7 @@ import typer
 from rich.table import Table
 
 from mvcap.cli.common import console, log, parse_assignments, print_json, progress
+from mvcap.errors import MvcapInputError
 from mvcap.pipeline import SyncSettings, auto_sync, compute_sync, load_inputs
 
 
@@ -23,11 +24,15 @@ def sync(
     mapping: list[str] = typer.Option(None, "--map", help="NAME=FILE: pair a camera with a video explicitly. Repeatable."),
     auto: bool = typer.Option(False, "--auto", help="Estimate the offsets from the person's motion (detects the person in every view first)."),
     rows: int = typer.Option(10, "--rows", help="How many table rows to print (first and last)."),
+    units: str = typer.Option(None, "--units", help="Units of the calibration's translations (m, cm, mm), overriding the file's."),
+    calib_checks: bool = typer.Option(True, "--calib-checks/--no-calib-checks", help="Refuse an implausible calibration (wrong units, focal lengths, cameras facing away); --no-calib-checks uses it as it is."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
 ) -> None:
     """Print the sync table (output time -> each camera's frame and |Δt|) and write it."""
+    if fps is not None and not fps > 0:
+        raise MvcapInputError(f"--fps {fps:g}: expected a positive frame rate (leave --fps out for the slowest camera's rate)")
     settings = SyncSettings(parse_assignments(offset, "--offset", float), fps)
-    inputs = load_inputs(videos, calib, parse_assignments(mapping, "--map"))
+    inputs = load_inputs(videos, calib, parse_assignments(mapping, "--map"), units, calib_checks)
     for w in inputs.warnings:
         log(f"warning: {w}")
     path = out / "sync.npz" if (out.is_dir() or out.suffix == "") else out

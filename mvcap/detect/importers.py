@@ -7,7 +7,9 @@ normalised name, camera number, ``--map``; a trailing ``_json`` is ignored):
 * a folder of OpenPose JSON files, one per frame, in frame order (sorted by
   the number in the file name): ``{"people": [{"pose_keypoints_2d": [x, y, c, ...]}]}``
   in BODY_25, BODY_25B or COCO (OpenPose COCO-18). A frame with no person is
-  allowed (``"people": []``).
+  allowed (``"people": []``, or a person entry ``{}`` as Pose2Sim writes, which
+  is reported). Frames are paired across cameras by the number in the file
+  name: a camera that lacks a file has a missing frame there, reported.
 * ``CAM.npz`` in mvcap's detections format (see :mod:`mvcap.detect.store`).
 
 The keypoint set comes from ``keypoint_set`` or from the data: 18 values per
@@ -28,6 +30,7 @@ from __future__ import annotations
 
 import json
 import re
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -40,58 +43,115 @@ from mvcap.errors import MvcapInputError
 _COUNT_TO_SET = {18: "openpose_coco18", 33: "blazepose33", 26: "halpe26", 17: "coco17"}
 
 
-def _frame_sort_key(p: Path):
+def _frame_number(p: Path) -> int | None:
     nums = re.findall(r"\d+", p.stem)
-    return (int(nums[-1]) if nums else -1, p.name)
+    return int(nums[-1]) if nums else None
 
 
-def read_openpose_folder(folder: str | Path) -> tuple[list[list[np.ndarray]], int | None]:
-    """Read one camera's OpenPose JSON frames.
+def _frame_sort_key(p: Path):
+    n = _frame_number(p)
+    return (n if n is not None else -1, p.name)
 
-    Returns (frames, K): per frame a list of (K, 3) arrays, one per person;
-    K is the keypoint count (None when no frame has a person).
+
+@dataclass
+class OpenPoseFrames:
+    """One camera's OpenPose JSON files, read.
+
+    frames: per file (in frame order) a list of (K, 3) arrays, one per person.
+    K: keypoints per person (None when no file has a person).
+    numbers: per file the frame number in its name (OpenPose's ``*_000000000012_keypoints.json``),
+      or None when a name has no number or two files share one (then files count in sort order).
+    empty_people: "file: people[i]" for person entries without keypoints (``{}``), read as no person.
+    """
+
+    folder: Path
+    frames: list[list[np.ndarray]]
+    K: int | None
+    numbers: list[int] | None
+    empty_people: list[str] = field(default_factory=list)
+
+
+def read_openpose(folder: str | Path) -> OpenPoseFrames:
+    """Read one camera's OpenPose JSON frames (see :class:`OpenPoseFrames`).
+
+    A person entry that is ``{}``, lacks ``pose_keypoints_2d`` or has an empty
+    list means nobody in that view in that frame (Pose2Sim's person association
+    writes ``{}``). Keypoints whose x or y is not a finite number get confidence
+    0; confidences are clipped to [0, 1].
     """
     folder = Path(folder)
-    files = sorted(folder.glob("*.json"), key=_frame_sort_key)
+    try:
+        files = sorted((f for f in folder.glob("*.json") if f.is_file()), key=_frame_sort_key)
+    except OSError as e:
+        raise MvcapInputError(f"{folder}: cannot list the folder ({e.strerror or e})") from None
     if not files:
         raise MvcapInputError(f"{folder}: no OpenPose .json files found (expected one file per frame)")
     frames: list[list[np.ndarray]] = []
+    empty: list[str] = []
     K: int | None = None
     for f in files:
         try:
             doc = json.loads(f.read_text(encoding="utf-8"))
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
-            raise MvcapInputError(f"{f}: not readable JSON ({e})") from None
+        except (OSError, UnicodeDecodeError, ValueError, RecursionError) as e:
+            raise MvcapInputError(f"{f}: not readable JSON ({type(e).__name__}: {e})") from None
         people = doc.get("people") if isinstance(doc, dict) else None
         if not isinstance(people, list):
             raise MvcapInputError(f"{f}: no 'people' list (expected OpenPose output: {{\"people\": [{{\"pose_keypoints_2d\": [x, y, c, ...]}}]}})")
         persons = []
         for i, person in enumerate(people):
-            vals = person.get("pose_keypoints_2d") if isinstance(person, dict) else None
-            if vals is None:
-                raise MvcapInputError(f"{f}: people[{i}] has no 'pose_keypoints_2d'")
-            a = np.asarray(vals, dtype=np.float64)
-            if a.ndim != 1 or a.size % 3 or a.size == 0:
+            if not isinstance(person, dict):
+                raise MvcapInputError(f"{f}: people[{i}] is not an object (expected {{\"pose_keypoints_2d\": [x, y, c, ...]}})")
+            vals = person.get("pose_keypoints_2d")
+            if vals is None or (isinstance(vals, list) and not vals):
+                empty.append(f"{f.name}: people[{i}]")
+                continue
+            if not isinstance(vals, list) or not all(isinstance(v, (int, float)) or v is None for v in vals):
+                raise MvcapInputError(f"{f}: people[{i}].pose_keypoints_2d is not a flat list of numbers (expected x, y, confidence per keypoint)")
+            try:
+                a = np.asarray([np.nan if v is None else v for v in vals], dtype=np.float64)
+            except (OverflowError, ValueError):
+                raise MvcapInputError(f"{f}: people[{i}].pose_keypoints_2d holds a number too large for a pixel coordinate") from None
+            if a.size % 3:
                 raise MvcapInputError(f"{f}: people[{i}].pose_keypoints_2d has {a.size} values (expected 3 per keypoint: x, y, confidence)")
             k = a.size // 3
             if K is None:
                 K = k
             elif k != K:
                 raise MvcapInputError(f"{f}: people[{i}].pose_keypoints_2d has {k} keypoints but earlier frames have {K}")
-            persons.append(a.reshape(k, 3))
+            kp = a.reshape(k, 3)
+            bad = ~np.isfinite(kp).all(1) | (np.abs(kp[:, :2]) > 1e7).any(1)
+            kp[bad] = 0.0
+            kp[:, 2] = np.clip(kp[:, 2], 0.0, 1.0)
+            persons.append(kp)
         frames.append(persons)
-    return frames, K
+    numbers = [_frame_number(f) for f in files]
+    if any(n is None for n in numbers) or len(set(numbers)) != len(numbers):
+        numbers = None
+    return OpenPoseFrames(folder, frames, K, numbers, empty)
 
 
-def _is_body25(kps: np.ndarray, min_conf: float = 0.3) -> bool | None:
-    """BODY_25 vs BODY_25B from (N, 25, 3) samples (see the module docstring)."""
+def read_openpose_folder(folder: str | Path) -> tuple[list[list[np.ndarray]], int | None]:
+    """(frames, K) of :func:`read_openpose`: per file a list of (K, 3) arrays, one per person."""
+    r = read_openpose(folder)
+    return r.frames, r.K
+
+
+def _mid_hip_ratio(kps: np.ndarray, min_conf: float = 0.3) -> float | None:
+    """Median distance of keypoint 8 from the midpoint of keypoints 9 and 12, in hip widths ((N, 25, 3) samples)."""
     k8, r, l = kps[:, 8], kps[:, 9], kps[:, 12]
     ok = (k8[:, 2] > min_conf) & (r[:, 2] > min_conf) & (l[:, 2] > min_conf)
     if ok.sum() < 1:
         return None
     mid = 0.5 * (r[ok, :2] + l[ok, :2])
     width = np.linalg.norm(r[ok, :2] - l[ok, :2], axis=1)
-    ratio = float(np.median(np.linalg.norm(k8[ok, :2] - mid, axis=1) / np.maximum(width, 1.0)))
+    return float(np.median(np.linalg.norm(k8[ok, :2] - mid, axis=1) / np.maximum(width, 1.0)))
+
+
+def _is_body25(kps: np.ndarray, min_conf: float = 0.3) -> bool | None:
+    """BODY_25 vs BODY_25B from (N, 25, 3) samples (see the module docstring)."""
+    ratio = _mid_hip_ratio(kps, min_conf)
+    if ratio is None:
+        return None
     if ratio < 0.25:
         return True
     if ratio > 0.75:
@@ -115,27 +175,17 @@ def guess_keypoint_set(K: int, samples: np.ndarray | None, where: str) -> Keypoi
 
 
 def _camera_entries(root: Path) -> list[Path]:
-    entries = [p for p in sorted(root.iterdir()) if (p.is_dir() and any(p.glob("*.json"))) or (p.is_file() and p.suffix == ".npz")]
+    try:
+        entries = [p for p in sorted(root.iterdir()) if (p.is_dir() and any(p.glob("*.json"))) or (p.is_file() and p.suffix == ".npz")]
+    except OSError as e:
+        raise MvcapInputError(f"--keypoints {root}: cannot read the folder ({e.strerror or e})") from None
     if not entries:
         raise MvcapInputError(f"{root}: no per-camera keypoint folders (OpenPose .json files) or CAM.npz files found")
     return entries
 
 
-def import_keypoints(
-    dir: str | Path,
-    rig: Rig,
-    keypoint_set: str | None = None,
-    fps: float | None = None,
-    mapping: dict[str, str] | None = None,
-) -> dict[str, Detections]:
-    """Read precomputed 2D keypoints for every camera of ``rig``.
-
-    dir: folder with one entry per camera (see the module docstring).
-    keypoint_set: set name (default: recognised from the data).
-    fps: frame rate of the JSON frames (needed unless every entry is an NPZ with times).
-    mapping: {camera name: entry name or path}, like ``--map``.
-    Returns {camera name: Detections} in rig order, all with the same frame count.
-    """
+def match_keypoint_entries(dir: str | Path, rig: Rig, mapping: dict[str, str] | None = None) -> list[tuple[str, Path]]:
+    """Pair every camera of ``rig`` with one entry of the ``--keypoints`` folder; [(camera, path)] in rig order."""
     from mvcap.calib.matching import match_videos
 
     root = Path(dir)
@@ -147,10 +197,50 @@ def import_keypoints(
         stem = p.name[: -len("_json")] if p.name.endswith("_json") else None
         if stem and stem in rig.names and stem not in auto:
             auto[stem] = str(p)
-    pairs = match_videos(rig, entries, auto)
+    return match_videos(rig, entries, auto, what="keypoint entry")
+
+
+def _spans(frames: list[int]) -> str:
+    """[3, 4, 5, 9] -> "3-5, 9" (the first five runs)."""
+    runs: list[list[int]] = []
+    for f in frames:
+        if runs and f == runs[-1][1] + 1:
+            runs[-1][1] = f
+        else:
+            runs.append([f, f])
+    text = ", ".join(f"{a}-{b}" if b > a else str(a) for a, b in runs[:5])
+    return text + (" ..." if len(runs) > 5 else "")
+
+
+def import_keypoints(
+    dir: str | Path,
+    rig: Rig,
+    keypoint_set: str | None = None,
+    fps: float | None = None,
+    mapping: dict[str, str] | None = None,
+    warnings: list[str] | None = None,
+) -> dict[str, Detections]:
+    """Read precomputed 2D keypoints for every camera of ``rig``.
+
+    dir: folder with one entry per camera (see the module docstring).
+    keypoint_set: set name (default: recognised from the data); a named BODY_25 /
+      BODY_25B that the data contradict is refused.
+    fps: frame rate of the JSON frames (needed unless every entry is an NPZ with times).
+    mapping: {camera name: entry name or path}, like ``--map``.
+    warnings: a list that gets the messages about missing frames and empty person entries.
+    Returns {camera name: Detections} in rig order, all with the same frame count.
+
+    JSON frames are paired across cameras by the frame number in their file names
+    (when every file of every JSON camera has one): a file a camera lacks is a
+    missing frame of that camera (no person), reported in ``warnings``.
+    """
+    root = Path(dir)
+    pairs = match_keypoint_entries(root, rig, mapping)
+    notes = warnings if warnings is not None else []
 
     kset = get_keypoint_set(keypoint_set) if keypoint_set else None
     raw: dict[str, list[list[np.ndarray]]] = {}
+    read: dict[str, OpenPoseFrames] = {}
     npz: dict[str, Detections] = {}
     counts: dict[str, int] = {}
     for cam, path in pairs:
@@ -159,14 +249,48 @@ def import_keypoints(
             npz[cam] = d
             counts[cam] = d.n_frames
         else:
-            frames, K = read_openpose_folder(path)
+            r = read_openpose(path)
+            read[cam] = r
+            raw[cam] = r.frames
+            counts[cam] = len(r.frames)
+            if r.K is not None and kset is not None and r.K != len(kset):
+                raise MvcapInputError(f"{path}: pose_keypoints_2d has {r.K} keypoints per person but --keypoint-set {kset.name} has {len(kset)}")
+            if r.empty_people:
+                notes.append(
+                    f"camera '{cam}': {len(r.empty_people)} person entr{'y' if len(r.empty_people) == 1 else 'ies'} without keypoints "
+                    f"in {path} (first: {r.empty_people[0]}) read as no person in that view"
+                )
+    numbered = bool(read) and not npz and all(r.numbers is not None for r in read.values())
+    if numbered:
+        first = min(min(r.numbers) for r in read.values())
+        last = max(max(r.numbers) for r in read.values())
+        longest = max(len(r.frames) for r in read.values())
+        if last - first + 1 > 4 * longest + 100:
+            raise MvcapInputError(
+                f"--keypoints {root}: the frame numbers in the file names run from {first} to {last}, but the longest camera has "
+                f"{longest} files; expected one file per frame (rename the files, or check for a stray file)"
+            )
+        T = last - first + 1
+        for cam, r in read.items():
+            frames: list[list[np.ndarray]] = [[] for _ in range(T)]
+            for n, persons in zip(r.numbers, r.frames):
+                frames[n - first] = persons
             raw[cam] = frames
-            counts[cam] = len(frames)
-            if K is not None and kset is not None and K != len(kset):
-                raise MvcapInputError(f"{path}: pose_keypoints_2d has {K} keypoints per person but --keypoint-set {kset.name} has {len(kset)}")
-    if len(set(counts.values())) > 1:
-        raise MvcapInputError("--keypoints: cameras have different frame counts (" + ", ".join(f"{c}: {n}" for c, n in counts.items()) + "); expected the same frames in every view")
-    T = next(iter(counts.values()))
+            have = {n - first for n in r.numbers}
+            lacking = [t for t in range(T) if t not in have]
+            if lacking:
+                notes.append(
+                    f"camera '{cam}': no keypoint file for {len(lacking)} of {T} frames (frames {_spans(lacking)}, numbered from "
+                    f"{first} as in the file names of {r.folder}); they are missing frames of that view, the other views carry on"
+                )
+    else:
+        if len(set(counts.values())) > 1:
+            raise MvcapInputError(
+                "--keypoints: cameras have different frame counts (" + ", ".join(f"{c}: {n}" for c, n in counts.items())
+                + "); expected the same frames in every view (JSON files are paired by the frame number in their names only "
+                "when every file has one)"
+            )
+        T = next(iter(counts.values()))
 
     if raw:
         Ks = {len(p) for frames in raw.values() for persons in frames for p in persons}
@@ -176,11 +300,13 @@ def import_keypoints(
             raise MvcapInputError(f"--keypoints {root}: cameras disagree on the keypoint count ({sorted(Ks)}); expected one keypoint set")
         else:
             K = Ks.pop()
+        samples = np.array([persons[0] for frames in raw.values() for persons in frames if persons]) if K else None
         if kset is None:
             if K is None:
                 raise MvcapInputError(f"--keypoints {root}: no person in any frame; nothing to import")
-            samples = np.array([persons[0] for frames in raw.values() for persons in frames if persons])
             kset = guess_keypoint_set(K, samples, f"--keypoints {root}")
+        elif K == 25 and kset.name in (BODY25.name, BODY25B.name) and samples is not None and len(samples):
+            _check_named_body25(kset, samples, root)
     sets = {d.keypoint_set for d in npz.values()} | ({kset.name} if raw and kset else set())
     if len(sets) > 1:
         raise MvcapInputError(f"--keypoints {root}: cameras use different keypoint sets ({', '.join(sorted(sets))})")
@@ -192,7 +318,7 @@ def import_keypoints(
             raise MvcapInputError("--keypoints: the frame rate is unknown (OpenPose JSON has no times); pass --fps RATE")
         times = with_times[0].times
     else:
-        if fps <= 0:
+        if not (np.isfinite(fps) and fps > 0):
             raise MvcapInputError(f"--fps {fps}: expected a positive frame rate")
         times = np.arange(T) / float(fps)
 
@@ -212,6 +338,20 @@ def import_keypoints(
     if any(multi.values()) and len(out) >= 2:
         out = _pick_people(rig, out, raw, multi, kset, times)
     return out
+
+
+def _check_named_body25(kset: KeypointSet, samples: np.ndarray, root: Path) -> None:
+    """Refuse --keypoint-set body25 on BODY_25B data and the reverse (keypoint 8: the mid-hip or an elbow)."""
+    ratio = _mid_hip_ratio(samples)
+    verdict = _is_body25(samples)
+    if verdict is None or verdict == (kset.name == BODY25.name):
+        return
+    seen, other = ("BODY_25B", "body25b") if kset.name == BODY25.name else ("BODY_25", "body25")
+    raise MvcapInputError(
+        f"--keypoints {root}: --keypoint-set {kset.name} contradicts the data: keypoint 8 lies {ratio:.2f} hip widths from "
+        f"the midpoint of keypoints 9 and 12 (median over the frames), which is {seen} (BODY_25's keypoint 8 is the mid-hip, "
+        f"BODY_25B's an elbow); pass --keypoint-set {other}, or leave it out to recognise the set from the data"
+    )
 
 
 def _detections(cam: str, kp: np.ndarray, kset: KeypointSet, times: np.ndarray) -> Detections:

@@ -71,6 +71,8 @@ class RunDir:
         if p.exists() and not p.is_dir():
             raise MvcapInputError(f"{p}: exists and is not a folder (expected an output folder for the run)")
         mpath = p / MANIFEST
+        if p.is_dir():
+            _check_writable(p)
         if mpath.is_file():
             try:
                 manifest = json.loads(mpath.read_text(encoding="utf-8"))
@@ -85,7 +87,11 @@ class RunDir:
             return cls(p, manifest)
         if p.is_dir() and any(p.iterdir()):
             raise MvcapInputError(f"{p}: folder is not empty and holds no {MANIFEST} (expected a new or an earlier mvcap run folder); nothing was changed")
-        p.mkdir(parents=True, exist_ok=True)
+        try:
+            p.mkdir(parents=True, exist_ok=True)
+        except OSError as e:
+            raise MvcapInputError(f"{p}: cannot create the run folder ({e.strerror or e}); choose another -o") from None
+        _check_writable(p)
         manifest = {
             "format_version": FORMAT_VERSION,
             "created": _now(),
@@ -162,6 +168,22 @@ class RunDir:
             if not st or st.get("status") != "done":
                 state = st.get("status") if st else "missing"
                 raise MvcapInputError(f"{self.path}: stage '{n}' is {state} (expected a finished run; re-run 'mvcap run')")
+
+
+def _check_writable(folder: Path) -> None:
+    """Refuse a run folder mvcap cannot write into (read-only, no permission), before any stage runs."""
+    import os
+    import tempfile
+
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".mvcap-write-test-", dir=folder)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as e:
+        raise MvcapInputError(
+            f"{folder}: the run folder is not writable ({e.strerror or e}); nothing was changed. "
+            "Choose another -o, or make the folder writable"
+        ) from None
 
 
 def _now() -> str:
