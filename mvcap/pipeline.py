@@ -35,7 +35,7 @@ from mvcap.fit.refine import RefineConfig, max_evaluations
 from mvcap.geometry.triangulation import Triangulation, TriangulationConfig, triangulate_sequence
 from mvcap.io.rundir import RunDir, key_of
 from mvcap.io.sync import SyncTable, build_sync_table, estimate_fps
-from mvcap.io.video import packet_timestamps, probe
+from mvcap.io.video import declared_frames, packet_timestamps, probe
 
 Log = Callable[[str], None]
 Progress = Callable[[str, int, str], ContextManager]
@@ -175,10 +175,45 @@ def camera_offsets(rig: Rig, overrides: dict[str, float]) -> np.ndarray:
     return np.array([overrides.get(c.name, c.time_offset) for c in rig], dtype=np.float64)
 
 
-def compute_sync(inputs: Inputs, settings: SyncSettings) -> SyncTable:
-    """Build the sync table from the videos' packet timestamps (no decoding)."""
-    stamps = [packet_timestamps(p) for p in inputs.videos]
-    return build_sync_table(stamps, inputs.rig.names, camera_offsets(inputs.rig, settings.offsets), settings.fps)
+def compute_sync(inputs: Inputs, settings: SyncSettings, warnings: list[str] | None = None) -> SyncTable:
+    """Build the sync table from the videos' packet timestamps (no decoding).
+
+    A video cut short (its stream declares more frames than its packets hold)
+    does not shorten the trial: its timeline is extended to the declared length
+    and the frames it lacks are missing (-1) for that camera only, with a
+    message in ``warnings``.
+    """
+    stamps, present = [], []
+    for name, path in zip(inputs.rig.names, inputs.videos):
+        ts = packet_timestamps(path)
+        declared = declared_frames(path)
+        present.append(len(ts))
+        if declared > len(ts) and len(ts) >= 2:
+            step = 1.0 / estimate_fps(ts)
+            ts = np.concatenate([ts, ts[-1] + step * np.arange(1, declared - len(ts) + 1)])
+            if warnings is not None:
+                warnings.append(
+                    f"camera '{name}': {path} ends early, after frame {present[-1] - 1} ({present[-1]} of {declared} frames; "
+                    "it may be truncated); its later frames are missing, the other cameras carry on"
+                )
+        stamps.append(ts)
+    table = build_sync_table(stamps, inputs.rig.names, camera_offsets(inputs.rig, settings.offsets), settings.fps)
+    for v, n in enumerate(present):
+        cut = table.source_index[:, v] >= n
+        if cut.any():
+            table.source_index[cut, v] = -1
+            table.dt[cut, v] = np.nan
+    return table
+
+
+def mark_undecoded(table: SyncTable, undecoded: dict[str, list[int]]) -> SyncTable:
+    """The table with the output frames whose source frame could not be decoded set to -1 (missing) per camera."""
+    source, dt = table.source_index.copy(), table.dt.copy()
+    for name, frames in undecoded.items():
+        v = table.camera_names.index(name)
+        source[frames, v] = -1
+        dt[frames, v] = np.nan
+    return replace(table, source_index=source, dt=dt)
 
 
 def auto_sync(inputs: Inputs, settings: SyncSettings, log: Log = print, progress: Progress = _no_progress, plot_path: Path | None = None):
@@ -339,6 +374,12 @@ def remove_stale_exports(run: RunDir, fit_key: str, keep: list[str]) -> list[str
     return removed
 
 
+def _spans(frames: list[int]) -> str:
+    from mvcap.io.video import _spans as spans
+
+    return spans(list(frames))
+
+
 def _unreadable(path: Path) -> str | None:
     """Why a stage output no longer loads (None: it reads): a damaged .npz or .json."""
     import json
@@ -466,9 +507,12 @@ class Pipeline:
         key = key_of({"up": self.keys["inputs"], "settings": asdict(cfg.sync)})
         if not self._fresh("sync", key, ["sync.npz"]):
             with run.running("sync", key, ["sync.npz"]) as info:
-                table = compute_sync(self.inputs, cfg.sync)
+                warnings: list[str] = []
+                table = compute_sync(self.inputs, cfg.sync, warnings)
                 table.save(run.file("sync.npz"))
-                info.update(frames=table.n_frames, fps=table.fps, missing={r["camera"]: r["missing"] for r in table.summary()})
+                for w in warnings:
+                    self.log(f"warning: {w}")
+                info.update(frames=table.n_frames, fps=table.fps, missing={r["camera"]: r["missing"] for r in table.summary()}, warnings=warnings)
             self.log(f"sync: {table.n_frames} frames at {table.fps:.3f} fps over {len(names)} cameras")
         table = SyncTable.load(run.file("sync.npz"))
         if not self._wanted("detect"):
@@ -482,11 +526,24 @@ class Pipeline:
             with run.running("detect", dkey, det_outputs) as info:
                 d = cfg.detect
                 detector = BlazePose(ensure_models(self.log), d.num_threads, d.detection_threshold, d.presence_threshold)
+                undecoded: dict[str, list[int]] = {}
+                faults: list[str] = []
                 with self.progress("detecting", table.n_frames, "frames") as bar:
-                    dets = detect_videos(self.inputs.videos, table, detector=detector, tracking=d.tracking, batch_frames=d.batch_frames, log=self.log, progress=bar)
+                    dets = detect_videos(
+                        self.inputs.videos, table, detector=detector, tracking=d.tracking, batch_frames=d.batch_frames, log=self.log,
+                        progress=bar, undecoded=undecoded, faults=faults,
+                    )
+                if any(undecoded.values()):  # decoding faults: those frames are missing, not "no person"
+                    table = mark_undecoded(table, undecoded)
+                    table.save(run.file("sync.npz"))
                 save_detections(run.path, dets)
-                warnings = lost_warnings(dets, table.fps, d.lost_warning_s)
-                for w in warnings:
+                warnings = [f"decoding: {f}" for f in faults] + [
+                    f"camera '{n}': {len(fr)} frame(s) of the timeline could not be decoded (output frames {_spans(fr)}); they are "
+                    "missing frames of that view, the other cameras carry on"
+                    for n, fr in undecoded.items() if fr
+                ]
+                warnings += lost_warnings(dets, table.fps, d.lost_warning_s, missing=table.source_index < 0)
+                for w in warnings[len(faults):]:  # detect_videos logged the decoders' own messages
                     self.log(f"warning: {w}")
                 info.update(source="blazepose", frames=table.n_frames, warnings=warnings, present={n: int(x.present.sum()) for n, x in dets.items()})
         return table, load_detections(run.path, names)

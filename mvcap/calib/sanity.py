@@ -18,7 +18,8 @@ Thresholds (a body-capture rig, metres):
 * fx or fy outside 0.1-20 times the larger image side (a 1920-wide image:
   192 to 38,400 px; real lenses from fisheye to long telephoto sit within);
 * the point nearest every camera's optical axis lies behind most cameras:
-  they look away from each other (R transposed, or camera->world extrinsics).
+  they look away from each other (R transposed, or camera->world extrinsics);
+  cameras that all look (nearly) the same way, a stereo pair, are not checked.
 """
 
 from __future__ import annotations
@@ -94,6 +95,8 @@ def _looking_away(rig: Rig) -> list[str]:
     """
     centres = np.stack([c.center for c in rig]).astype(np.float64)
     dirs = np.stack([c.view_direction for c in rig])
+    if np.linalg.norm(dirs.mean(0)) > 0.9:
+        return []  # (nearly) parallel axes, one way: a stereo pair or a row of cameras; the target is far ahead
     mean = centres.mean(0)
     scale = max(float(np.linalg.norm(centres - mean, axis=1).max()), 1e-9)
     A = np.zeros((3, 3))

@@ -17,13 +17,14 @@ def render(
     keypoints: bool = typer.Option(False, "--keypoints", help="Draw the fitted model keypoints and their skeleton."),
     parts: bool = typer.Option(False, "--parts", help="Colour the mesh by body part (the skinning weights' main joint)."),
     alpha: float = typer.Option(0.6, "--alpha", help="Mesh opacity, 0-1."),
+    force: bool = typer.Option(False, "--force", help="Draw over the videos even if they are not the files the run was made from (sha256 in run.json)."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
 ) -> None:
     """Write RUN/overlays/CAM.mp4 (and mosaic.mp4): each view's video with the fitted body drawn over it."""
     from mvcap.render.overlays import prepare_render, render_job
 
     names = [v.strip() for v in views.split(",") if v.strip()] if views else None
-    job = prepare_render(run, out, names, with_mosaic, keypoints, parts, alpha)
+    job = prepare_render(run, out, names, with_mosaic, keypoints, parts, alpha, force=force)
     with progress("rendering", job.n_frames, "frames") as bar:
         summary = render_job(job, advance=bar.advance)
     for fault in summary.faults:

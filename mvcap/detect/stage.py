@@ -98,16 +98,40 @@ def detect_frames(
     }
 
 
-def lost_warnings(detections: dict[str, Detections], fps: float, min_seconds: float = 0.5) -> list[str]:
-    """Messages for views that lose the person for at least ``min_seconds``."""
+def lost_warnings(detections: dict[str, Detections], fps: float, min_seconds: float = 0.5, missing: np.ndarray | None = None) -> list[str]:
+    """Messages for views that lose the person for at least ``min_seconds``.
+
+    missing: (T, V) bool, frames a camera has no image for (reported as missing
+    frames elsewhere, so not counted here as frames without a person).
+    """
     out = []
-    for name, d in detections.items():
-        long = [(a, b) for a, b in d.lost_runs if (b - a) / fps >= min_seconds]
+    for v, (name, d) in enumerate(detections.items()):
+        runs = d.lost_runs
+        if missing is not None and missing[:, v].any():
+            gone = missing[:, v]
+            runs = _runs(~d.present & ~gone)
+            if gone.all():
+                continue
+        long = [(a, b) for a, b in runs if (b - a) / fps >= min_seconds]
         if len(long) and (~d.present).all():
             out.append(f"camera '{name}': no person found in any of its {d.n_frames} frames")
         elif long:
             spans = ", ".join(f"{a}-{b - 1}" for a, b in long[:5]) + (" ..." if len(long) > 5 else "")
             out.append(f"camera '{name}': no person for {sum(b - a for a, b in long)} frames (frames {spans}); the other views carry on")
+    return out
+
+
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """[start, stop) ranges where ``mask`` is True."""
+    out, t, T = [], 0, len(mask)
+    while t < T:
+        if mask[t]:
+            s = t
+            while t < T and mask[t]:
+                t += 1
+            out.append((s, t))
+        else:
+            t += 1
     return out
 
 
@@ -123,6 +147,8 @@ def detect_videos(
     presence_threshold: float = 0.5,
     log: Log = lambda s: None,
     progress=None,
+    undecoded: dict[str, list[int]] | None = None,
+    faults: list[str] | None = None,
 ) -> dict[str, Detections]:
     """The detection stage on videos: {camera name: Detections} over the sync table's frames.
 
@@ -130,6 +156,8 @@ def detect_videos(
     table: :class:`mvcap.io.sync.SyncTable`. detector: a BlazePose (default: built
     from the installed models, fetched first if missing, which ``log`` reports).
     progress: an object with ``.advance(n)`` (e.g. mvcap.cli.common.progress).
+    undecoded: filled with {camera: output frames whose source frame could not be decoded}.
+    faults: filled with the decoders' messages (file name and frame numbers).
     """
     from mvcap.io.sync import iter_synced_frames
 
@@ -137,10 +165,20 @@ def detect_videos(
         from mvcap.detect.models import ensure_models
 
         detector = BlazePose(ensure_models(log), num_threads, detection_threshold, presence_threshold)
-    faults: list[str] = []
+    faults = faults if faults is not None else []
+    lost: dict[str, list[int]] = undecoded if undecoded is not None else {}
+    lost.update({n: [] for n in table.camera_names})
+
+    def watched():
+        for t, images in iter_synced_frames(list(video_paths), table, faults=faults):
+            for v, img in enumerate(images):
+                if img is None and table.source_index[t, v] >= 0:
+                    lost[table.camera_names[v]].append(t)
+            yield t, images
+
     on_frame = (lambda t: progress.advance(1)) if progress is not None else None
     dets = detect_frames(
-        iter_synced_frames(list(video_paths), table, faults=faults),
+        watched(),
         table.camera_names,
         table.times,
         detector,

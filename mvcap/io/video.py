@@ -59,11 +59,44 @@ def _open(path: str | Path) -> av.container.InputContainer:
     try:
         container = av.open(str(p), mode="r")
     except av.error.FFmpegError as e:
+        if _lacks_mp4_index(p):
+            raise MvcapInputError(
+                f"{p}: the file looks truncated: an MP4/MOV whose index ('moov' box), written at the end, is missing, as when a "
+                "recording is interrupted; the frames cannot be located without it. Re-export the recording, or try a repair tool "
+                "(e.g. untrunc with an intact file from the same camera)"
+            ) from None
         raise MvcapInputError(f"{p}: cannot open as video ({e.__class__.__name__}: {e}); expected a video file PyAV/FFmpeg can read") from None
     if not container.streams.video:
         container.close()
         raise MvcapInputError(f"{p}: contains no video stream (expected one video stream)")
     return container
+
+
+def _lacks_mp4_index(path: Path) -> bool:
+    """True for an ISO-BMFF file (ftyp box first) whose top-level boxes hold media ('mdat') but no 'moov'."""
+    import struct
+
+    try:
+        with open(path, "rb") as fh:
+            size_total = path.stat().st_size
+            pos, seen = 0, []
+            while pos + 8 <= size_total and len(seen) < 64:
+                fh.seek(pos)
+                head = fh.read(16)
+                if len(head) < 8:
+                    break
+                size, kind = struct.unpack(">I4s", head[:8])
+                if size == 1 and len(head) >= 16:
+                    size = struct.unpack(">Q", head[8:16])[0]
+                elif size == 0:
+                    size = size_total - pos
+                if size < 8:
+                    break
+                seen.append(kind)
+                pos += size
+    except OSError:
+        return False
+    return bool(seen) and seen[0] == b"ftyp" and b"mdat" in seen and b"moov" not in seen
 
 
 def _packet_pts(path: str | Path) -> tuple[np.ndarray, Fraction]:
@@ -113,69 +146,132 @@ def probe(path: str | Path) -> VideoInfo:
     return VideoInfo(str(path), width, height, fps, int(len(times)), duration, codec)
 
 
+def stream_length(stream, container) -> tuple[int, float | None]:
+    """What the video stream itself declares: (frame count or 0, seconds or None).
+
+    The stream's own duration, not the container's: an audio track longer than
+    the video (a VP9 stream beside AAC) makes the container longer. The
+    container's duration is used only when the file has no other stream.
+    """
+    declared = int(stream.frames or 0)
+    seconds = None
+    if stream.duration and stream.time_base:
+        seconds = float(stream.duration * stream.time_base)
+    elif container.duration and len(container.streams) == 1:
+        seconds = container.duration / 1e6
+    return declared, seconds
+
+
+def declared_frames(path: str | Path) -> int:
+    """Frames the video stream's index declares (0: it declares none); more than
+    :func:`packet_timestamps` finds means the file was cut short."""
+    with _open(path) as container:
+        stream = container.streams.video[0]
+        declared, seconds = stream_length(stream, container)
+        rate = float(stream.average_rate or stream.guessed_rate or 0)
+    if not declared and seconds and rate:
+        declared = int(round(seconds * rate))
+    return declared
+
+
 class VideoReader:
     """Stream RGB frames from one video.
 
     Iterating yields :class:`Frame` in presentation order. ``index`` counts the
     distinct timestamps, as :func:`packet_timestamps` does, so indices agree with
-    a sync table built from those timestamps. After iteration, :attr:`fault` is
-    None or a message naming the file and the frame where decoding failed.
+    a sync table built from those timestamps. A packet that fails to decode
+    (corruption in the middle of a file) is skipped and decoding carries on with
+    the next; a file that ends early stops the stream. After iteration,
+    :attr:`faults` lists the messages (file name and frame numbers) and
+    :attr:`fault` joins them (None when the file decoded cleanly).
     """
 
     def __init__(self, path: str | Path, threads: int = 0) -> None:
         self.path = str(path)
         self.threads = threads
-        self.fault: str | None = None
+        self.faults: list[str] = []
+
+    @property
+    def fault(self) -> str | None:
+        return "; ".join(self.faults) if self.faults else None
 
     def __iter__(self) -> Iterator[Frame]:
-        self.fault = None
+        self.faults = []
         table, tb = _packet_pts(self.path)
         container = _open(self.path)
+        bad_packets: list[int] = []  # frame indices (by pts) whose packets failed to decode
+        first_error: str | None = None
+        yielded: set[int] = set()
         try:
             stream = container.streams.video[0]
             stream.thread_type = "AUTO"
             if self.threads:
                 stream.thread_count = self.threads
-            declared = int(stream.frames or 0)
+            declared, declared_s = stream_length(stream, container)
             rate = float(stream.average_rate or stream.guessed_rate or 0)
-            # seconds the container says it lasts (Matroska declares no frame count)
-            declared_end = container.duration / 1e6 if container.duration and rate else None
             last = -1
-            frames = container.decode(stream)
-            while True:
-                try:
-                    frame = next(frames)
-                except StopIteration:
-                    expected = max(len(table), declared)
-                    end = float((table[last] - table[0]) * tb) + 1.0 / rate if last >= 0 and rate else 0.0
-                    short_time = declared_end is not None and end < declared_end - 1.5 / rate
-                    if last + 1 < expected or short_time:
-                        if short_time and last + 1 >= expected:
-                            expected = int(round(declared_end * rate))
-                        self.fault = (
-                            f"{self.path}: the file ends early, after frame {last} ({last + 1} of {expected} frames decoded); "
-                            "it may be truncated or damaged; using the frames before the fault"
-                        )
-                    return
-                except (av.error.FFmpegError, EOFError) as e:
-                    self.fault = (
-                        f"{self.path}: decoding failed after frame {last} ({e.__class__.__name__}: {e}); "
-                        f"using the {last + 1} frames before the fault"
-                    )
-                    return
+
+            def index_of(frame) -> int | None:
                 if frame.pts is None:
-                    index = last + 1
-                else:
-                    index = int(np.searchsorted(table, frame.pts))
-                    if index >= len(table) or table[index] != frame.pts:
-                        continue  # a frame the packet table does not know (should not happen)
-                if index <= last:
-                    continue  # duplicated timestamp: keep the first frame only
-                last = index
-                t = float((table[index] - table[0]) * tb) if index < len(table) else float("nan")
-                yield Frame(index, t, frame.to_ndarray(format="rgb24"))
+                    return last + 1
+                i = int(np.searchsorted(table, frame.pts))
+                if i >= len(table) or table[i] != frame.pts:
+                    return None  # a frame the packet table does not know (should not happen)
+                return i
+
+            def packets():
+                try:
+                    for packet in container.demux(stream):
+                        yield packet
+                except (av.error.FFmpegError, EOFError):
+                    return  # a truncated tail: the count check below reports it
+
+            for packet in packets():
+                try:
+                    decoded = packet.decode()
+                except (av.error.FFmpegError, EOFError) as e:
+                    if packet.pts is not None:
+                        bad_packets.append(int(np.searchsorted(table, packet.pts)))
+                    first_error = first_error or f"{e.__class__.__name__}: {e}"
+                    continue
+                for frame in decoded:
+                    index = index_of(frame)
+                    if index is None or index <= last:
+                        continue  # unknown or duplicated timestamp: keep the first frame only
+                    last = index
+                    yielded.add(index)
+                    yield Frame(index, float((table[index] - table[0]) * tb), frame.to_ndarray(format="rgb24"))
+            lost = [i for i in range(last + 1) if i not in yielded]  # exact, whatever the decoder's frame delay
+            if bad_packets or lost:
+                lost = lost or sorted(set(bad_packets))
+                self.faults.append(
+                    f"{self.path}: {len(lost)} frame(s) could not be decoded (frames {_spans(lost)}; {first_error or 'no picture'}); "
+                    "the frames around them are used"
+                )
+            expected = max(len(table), declared)
+            end = float((table[last] - table[0]) * tb) + 1.0 / rate if last >= 0 and rate else 0.0
+            short_time = declared_s is not None and rate and end < declared_s - 1.5 / rate
+            if last + 1 < expected or short_time:
+                if short_time and last + 1 >= expected:
+                    expected = int(round(declared_s * rate))
+                self.faults.append(
+                    f"{self.path}: the file ends early, after frame {last} ({last + 1} of {expected} frames decoded); "
+                    "it may be truncated or damaged; using the frames before the fault"
+                )
         finally:
             container.close()
+
+
+def _spans(frames: list[int]) -> str:
+    """[3, 4, 5, 9] -> "3-5, 9" (the first five runs)."""
+    runs: list[list[int]] = []
+    for f in frames:
+        if runs and f == runs[-1][1] + 1:
+            runs[-1][1] = f
+        else:
+            runs.append([f, f])
+    text = ", ".join(f"{a}-{b}" if b > a else str(a) for a, b in runs[:5])
+    return text + (" ..." if len(runs) > 5 else "")
 
 
 def iter_frames(path: str | Path, threads: int = 0) -> Iterator[Frame]:

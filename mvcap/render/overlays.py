@@ -58,9 +58,11 @@ def cameras_from_manifest(manifest: dict, where: str) -> list[Camera]:
         raise MvcapInputError(f"{where}: run.json has no usable 'calibration' section ({e!r}); re-run 'mvcap run'") from None
 
 
-def view_videos(manifest: dict, names: list[str], where: str) -> list[VideoInfo]:
+def view_videos(manifest: dict, names: list[str], where: str, force: bool = False) -> list[VideoInfo]:
     """The video of each named camera, from run.json ``inputs`` (``video:CAM``), probed:
-    a list of :class:`mvcap.io.video.VideoInfo`. A camera without a readable video is an error naming it."""
+    a list of :class:`mvcap.io.video.VideoInfo`. A camera without a readable video is an error naming it,
+    and so is a video whose sha256 is not the one run.json recorded (swapped or edited since; unless ``force``)."""
+    from mvcap.io.rundir import sha256_file
     from mvcap.io.video import probe
 
     inputs = manifest.get("inputs", {})
@@ -77,6 +79,17 @@ def view_videos(manifest: dict, names: list[str], where: str) -> list[VideoInfo]
             out.append(probe(rec["path"]))
         except MvcapInputError as e:
             raise MvcapInputError(f"camera '{n}': cannot read its video: {e}") from None
+        if force or not rec.get("sha256"):
+            continue
+        st = Path(rec["path"]).stat()
+        if st.st_size == rec.get("size") and st.st_mtime_ns == rec.get("mtime_ns"):
+            continue  # unchanged since the run hashed it
+        if sha256_file(rec["path"]) != rec["sha256"]:
+            raise MvcapInputError(
+                f"camera '{n}': {rec['path']} is not the video the run was made from (its sha256 differs from the one in "
+                f"{where}/run.json: the file was replaced, edited or swapped with another camera's); drawing the fit over it "
+                "would mislead. Put the original back, or pass --force to draw over it anyway"
+            )
     return out
 
 
@@ -141,6 +154,7 @@ def prepare_render(
     parts: bool = False,
     alpha: float = 0.6,
     crf: int = 20,
+    force: bool = False,
 ) -> RenderJob:
     """Check a finished run and what to render from it; nothing is written.
 
@@ -148,9 +162,10 @@ def prepare_render(
     (default all, in calibration order). with_mosaic: also write mosaic.mp4.
     keypoints: draw the model keypoints' reprojection with the set's edges.
     parts: colour the mesh by body part (argmax skinning joint). alpha: mesh
-    opacity in [0, 1]. crf: x264 quality (lower is better).
+    opacity in [0, 1]. crf: x264 quality (lower is better). force: draw over videos
+    whose sha256 differs from the one run.json recorded.
     Raises MvcapInputError for an unfinished run, unknown views, or videos that
-    are not recorded (runs from imported keypoints) or cannot be read.
+    are not recorded (runs from imported keypoints), cannot be read or were replaced.
     """
     from mvcap.body import load_body_model
     from mvcap.detect.keypoints import get_keypoint_set
@@ -171,7 +186,7 @@ def prepare_render(
     unknown = [n for n in names if n not in by_name]
     if unknown:
         raise MvcapInputError(f"--views {','.join(unknown)}: no such camera in {where} (cameras: {', '.join(by_name)})")
-    videos = view_videos(rd.manifest, names, where)
+    videos = view_videos(rd.manifest, names, where, force)
     table = SyncTable.load(rd.file("sync.npz"))
     missing = [n for n in names if n not in table.camera_names]
     if missing:
