@@ -18,7 +18,7 @@ Thresholds (a body-capture rig, metres):
 * fx or fy outside 0.1-20 times the larger image side (a 1920-wide image:
   192 to 38,400 px; real lenses from fisheye to long telephoto sit within);
 * the point nearest every camera's optical axis lies behind most cameras:
-  they look away from each other (R transposed, or camera->world extrinsics);
+  they look away from each other (OpenGL camera axes, or camera->world extrinsics);
   cameras that all look (nearly) the same way, a stereo pair, are not checked.
 """
 
@@ -81,8 +81,8 @@ def _problems(rig: Rig) -> list[str]:
             if behind:
                 out.append(
                     f"cameras {', '.join(repr(n) for n in behind)} look away from the point the rig looks at: "
-                    f"it lies behind them, so they see each other's backs; R may be transposed "
-                    "(camera->world instead of world->camera)"
+                    f"it lies behind them, so they see each other's backs; the rotations may use OpenGL's camera axes "
+                    "(looking down -z, y up; mvcap's are OpenCV's: +z forward, y down) or be camera->world instead of world->camera"
                 )
     return out
 

@@ -7,12 +7,36 @@ from pathlib import Path
 import typer
 from rich.table import Table
 
-from mvcap.cli.common import console, print_json
+from mvcap.cli.common import console, log, print_json
 from mvcap.errors import MvcapInputError
 
 
+#: an MPJPE above this (metres) means the two are not the same capture in the same world frame
+UNRELATED_MPJPE_M = 0.5
+
+
 def _smpl_path(p: Path) -> Path:
-    return p / "smpl.npz" if p.is_dir() else p
+    path = p / "smpl.npz" if p.is_dir() else p
+    if path.is_file():
+        with open(path, "rb") as fh:
+            head = fh.read(12)
+        if not head.startswith(b"PK"):
+            kind = "a video" if head[4:8] in (b"ftyp", b"moov", b"mdat") or head.startswith(b"\x1aE\xdf\xa3") else "not a zip archive"
+            raise MvcapInputError(f"{path}: is {kind}, not an .npz (expected a run folder or the smpl.npz that 'mvcap run' or 'mvcap synth' writes)")
+    return path
+
+
+def plausibility_warnings(report: dict) -> list[str]:
+    """Warnings about a comparison whose figures say the two results cannot be of one capture."""
+    out = []
+    mpjpe = report.get("mpjpe_m")
+    if mpjpe is not None and mpjpe > UNRELATED_MPJPE_M:
+        pa = report.get("pa_mpjpe_m")
+        out.append(
+            f"MPJPE is {1000 * mpjpe:.1f} mm (PA-MPJPE {1000 * pa:.1f} mm): more than {1000 * UNRELATED_MPJPE_M:.0f} mm, so PRED and GT "
+            "are probably different captures, or in different world frames or units; the figures mean little"
+        )
+    return out
 
 
 def eval_(
@@ -36,6 +60,9 @@ def eval_(
         if data is not None and data.sha256 == p.body_model_sha256:
             model = BodyModel(data)
     report = compare(p, g, model)
+    report["warnings"] = plausibility_warnings(report)
+    for w in report["warnings"]:
+        log(f"warning: {w}")
     if as_json:
         print_json(report)
         return

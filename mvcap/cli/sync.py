@@ -49,7 +49,11 @@ def sync(
                 )
         log(f"wrote the correlation curves to {plot}")
     else:
-        table = compute_sync(inputs, settings)
+        notes: list[str] = []
+        table = compute_sync(inputs, settings, notes)
+        for w in notes:
+            log(f"warning: {w}")
+        inputs = type(inputs)(inputs.rig, inputs.videos, tuple(inputs.warnings) + tuple(notes))
     table.save(path)
     summary = table.summary()
     if as_json:
