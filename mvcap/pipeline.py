@@ -293,7 +293,7 @@ def validate_run(config: RunConfig) -> Validated:
     Nothing is written. Raises MvcapInputError.
     """
     if config.until is not None and config.until not in STAGES:
-        raise MvcapInputError(f"unknown stage '{config.until}' (expected one of {', '.join(STAGES)})")
+        raise MvcapInputError(f"--until {config.until}: unknown stage (expected one of {', '.join(STAGES)})")
     wanted = lambda name: config.until is None or STAGES.index(name) <= STAGES.index(config.until)  # noqa: E731
     if config.filter not in FILTERS:
         raise MvcapInputError(f"--filter {config.filter}: expected one of {', '.join(FILTERS)}")

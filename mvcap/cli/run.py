@@ -8,7 +8,7 @@ import typer
 
 from mvcap.cli.common import log, parse_assignments, print_json, progress
 from mvcap.detect.stage import DetectConfig
-from mvcap.pipeline import DEFAULT_EXPORTS, EXPORTS, RunConfig, SyncSettings, run_pipeline
+from mvcap.pipeline import DEFAULT_EXPORTS, EXPORTS, STAGES, RunConfig, SyncSettings, run_pipeline
 
 
 def run(
@@ -35,6 +35,7 @@ def run(
     units: str = typer.Option(None, "--units", help="Units of the calibration's translations (m, cm, mm), overriding the file's."),
     calib_checks: bool = typer.Option(True, "--calib-checks/--no-calib-checks", help="Refuse an implausible calibration (wrong units, focal lengths, cameras facing away); --no-calib-checks uses it as it is."),
     force: bool = typer.Option(False, "--force", help="Redo every stage even if its inputs are unchanged, and replace a run of other inputs in OUT."),
+    until: str = typer.Option(None, "--until", help="Stop after this stage: " + ", ".join(STAGES) + " (default: all)."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
 ) -> None:
     """Run the pipeline on VIDEOS with the calibration, writing into OUT."""
@@ -60,6 +61,7 @@ def run(
         estimator_only=estimator_only,
         units=units,
         calib_checks=calib_checks,
+        until=until,
     )
     summary = run_pipeline(config, log, progress)
     if as_json:
