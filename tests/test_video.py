@@ -55,3 +55,85 @@ def test_not_a_video_is_a_clean_error(tmp_path):
         probe(p)
     with pytest.raises(MvcapInputError, match="not found"):
         probe(tmp_path / "missing.mp4")
+
+
+def _video_with_longer_audio(path, n_frames: int = 10, fps: int = 25, audio_s: float = 1.0, vcodec: str = "libx264") -> None:
+    """A video stream of n_frames beside an AAC track that lasts longer (the container's duration is the audio's)."""
+    import av
+
+    rng = np.random.default_rng(0)
+    with av.open(str(path), "w") as out:
+        v = out.add_stream(vcodec, rate=fps)
+        v.width, v.height, v.pix_fmt = 64, 48, "yuv420p"
+        a = out.add_stream("aac", rate=44100)
+        a.layout = "mono"
+        for _ in range(n_frames):
+            for p in v.encode(av.VideoFrame.from_ndarray(rng.integers(0, 255, (48, 64, 3), dtype=np.uint8), format="rgb24")):
+                out.mux(p)
+        for p in v.encode():
+            out.mux(p)
+        samples = int(audio_s * 44100)
+        for s in range(0, samples, 1024):
+            frame = av.AudioFrame.from_ndarray(np.zeros((1, min(1024, samples - s)), np.float32), format="fltp", layout="mono")
+            frame.sample_rate, frame.pts = 44100, s
+            for p in a.encode(frame):
+                out.mux(p)
+        for p in a.encode():
+            out.mux(p)
+
+
+def test_frame_count_comes_from_the_video_stream_not_a_longer_audio_track(tmp_path):
+    """Issue 11: a video stream beside a longer audio track is complete, not 'truncated'."""
+    import av
+
+    from mvcap.io.video import declared_frames
+
+    p = tmp_path / "with_audio.mp4"
+    _video_with_longer_audio(p)
+    with av.open(str(p)) as c:  # the file is what the test needs: the container outlasts the video
+        assert c.duration / 1e6 > 0.9 and len(c.streams.audio) == 1
+    reader = VideoReader(p)
+    assert [f.index for f in reader] == list(range(10))
+    assert reader.fault is None and declared_frames(p) == 10 and probe(p).n_frames == 10
+
+
+def test_corruption_in_the_middle_skips_the_bad_frames_and_names_them(tmp_path):
+    p = tmp_path / "a.mp4"
+    rng = np.random.default_rng(0)
+    write_video(p, [rng.integers(0, 255, (48, 64, 3), dtype=np.uint8) for _ in range(60)], fps=25)
+    data = bytearray(p.read_bytes())
+    data[len(data) // 2 : len(data) // 2 + 3000] = b"\xff" * 3000
+    p.write_bytes(bytes(data))
+    reader = VideoReader(p)
+    got = [f.index for f in reader]
+    assert got[-1] == 59 and 40 < len(got) < 60  # decoding went on after the damage
+    lost = sorted(set(range(60)) - set(got))
+    assert reader.fault is not None and "could not be decoded" in reader.fault and f"frames {lost[0]}" in reader.fault
+
+
+def test_mp4_whose_index_is_missing_says_it_looks_truncated(tmp_path):
+    import av
+
+    p = tmp_path / "rec.mp4"
+    rng = np.random.default_rng(0)
+    with av.open(str(p), "w") as out:  # no faststart: the 'moov' index is written last
+        v = out.add_stream("libx264", rate=25)
+        v.width, v.height, v.pix_fmt = 64, 48, "yuv420p"
+        for _ in range(20):
+            for pk in v.encode(av.VideoFrame.from_ndarray(rng.integers(0, 255, (48, 64, 3), dtype=np.uint8), format="rgb24")):
+                out.mux(pk)
+        for pk in v.encode():
+            out.mux(pk)
+    assert probe(p).n_frames == 20
+    p.write_bytes(p.read_bytes()[:-200])  # the recording stopped before the index was written
+    with pytest.raises(MvcapInputError, match="rec.mp4: the file looks truncated"):
+        probe(p)
+
+
+@pytest.mark.slow
+def test_pose2sim_demo_cam02_vp9_beside_aac_is_not_reported_truncated():
+    from realdata import pose2sim_demo
+
+    p = pose2sim_demo() / "videos" / "cam02.mp4"
+    reader = VideoReader(p)
+    assert sum(1 for _ in reader) == 100 and reader.fault is None

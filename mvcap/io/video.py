@@ -73,13 +73,13 @@ def _open(path: str | Path) -> av.container.InputContainer:
 
 
 def _lacks_mp4_index(path: Path) -> bool:
-    """True for an ISO-BMFF file (ftyp box first) whose top-level boxes hold media ('mdat') but no 'moov'."""
+    """True for an ISO-BMFF file (ftyp box first) whose top-level boxes hold media ('mdat') but no complete 'moov' (the index)."""
     import struct
 
     try:
         with open(path, "rb") as fh:
             size_total = path.stat().st_size
-            pos, seen = 0, []
+            pos, seen, complete = 0, [], []
             while pos + 8 <= size_total and len(seen) < 64:
                 fh.seek(pos)
                 head = fh.read(16)
@@ -93,10 +93,12 @@ def _lacks_mp4_index(path: Path) -> bool:
                 if size < 8:
                     break
                 seen.append(kind)
+                if pos + size <= size_total:
+                    complete.append(kind)
                 pos += size
     except OSError:
         return False
-    return bool(seen) and seen[0] == b"ftyp" and b"mdat" in seen and b"moov" not in seen
+    return bool(seen) and seen[0] == b"ftyp" and b"mdat" in seen and b"moov" not in complete
 
 
 def _packet_pts(path: str | Path) -> tuple[np.ndarray, Fraction]:
