@@ -42,6 +42,8 @@ Progress = Callable[[str, int, str], ContextManager]
 STAGES = ("inputs", "sync", "detect", "triangulate", "fit", "export", "report")
 EXPORTS = ("npz", "glb", "trc", "bvh", "obj", "easymocap")
 DEFAULT_EXPORTS = ("npz", "glb", "trc", "bvh")
+#: a median triangulation reprojection error above this (pixels) means the views do not agree with the calibration
+DISAGREEING_VIEWS_PX = 20.0
 EXPORT_FILES = {"npz": "smpl.npz", "glb": "body.glb", "trc": "keypoints.trc", "bvh": "body.bvh", "obj": "meshes", "easymocap": "smpl"}
 
 
@@ -559,6 +561,15 @@ class Pipeline:
                 info.update(tri.summary())
             s = tri.summary()
             self.log(f"triangulate: pelvis in {s['pelvis_valid']}/{s['frames']} frames, median reprojection error {s['median_reproj_error_px'] or float('nan'):.2f} px")
+            med = s["median_reproj_error_px"]
+            if med is not None and med > DISAGREEING_VIEWS_PX:
+                w = (
+                    f"triangulation: the views disagree (median reprojection error {med:.1f} px, expected a few px); the calibration may "
+                    "not belong to these videos or keypoints, or its cameras are in another order or convention"
+                )
+                self.log(f"warning: {w}")
+                run.manifest["stages"]["triangulate"].setdefault("warnings", []).append(w)
+                run.save()
         return Triangulation.load(run.file(out))
 
     def body(self):
@@ -616,6 +627,14 @@ class Pipeline:
                     params, valid, reproj, jit = fit_sequence(
                         model, self.inputs.rig, dets, tri, prior, fit_cfg, refine_2d, on_step=bar.advance, filter_method=cfg.filter, fps=fps,
                         init=init,
+                    )
+                if not np.asarray(valid).any():
+                    s = tri.summary()
+                    raise MvcapInputError(
+                        f"{run.path}: the fit found no frame that at least two views agree on (the pelvis was triangulated in "
+                        f"{s['pelvis_valid']}/{s['frames']} frames with a median reprojection error of "
+                        f"{s['median_reproj_error_px'] or float('nan'):.1f} px); the calibration may not belong to these views. "
+                        "No smpl.npz was written; the detections and triangulation are kept in the run folder"
                     )
                 frame = estimate_canonical_frame(list(self.inputs.rig), tri.keypoints3d, get_keypoint_set(tri.keypoint_set))
                 result = make_result(model, params, valid, reproj, tri, fps, frame.up_axis)

@@ -167,6 +167,22 @@ def _focal_in_mm(w: W) -> Path:
     return w.rig_yaml(lambda c: c.with_(K=np.array([[4.0, 0, c.K[0, 2]], [0, 4.0, c.K[1, 2]], [0, 0, 1]])))
 
 
+def _cameras_swapped(w: W) -> Path:
+    cams = list(w.s["rig"])  # cam01 and cam02 trade places: every check of the file alone passes
+    a, b = cams[0], cams[1]
+    cams[0], cams[1] = a.with_(R=b.R, t=b.t), b.with_(R=a.R, t=a.t)
+    return w.rig_yaml(lambda c: c, rig=Rig(tuple(cams)))
+
+
+def _check_disagree(w: W, out: str, err: str) -> None:
+    warnings = json.loads((w.out / "quality.json").read_text())["warnings"]
+    assert any("views disagree" in x for x in warnings), warnings
+
+
+def _transposed(w: W) -> Path:
+    return w.rig_yaml(lambda c: c.with_(R=c.R.T))
+
+
 def _one_camera(w: W) -> list:
     calib = w.rig_yaml(lambda c: c, rig=w.s["rig"].subset(["cam01"]))
     kp = w.tmp / "kp1"
@@ -390,6 +406,10 @@ CASES = [
     Case("02-cameras-see-each-others-backs", lambda w: w.run_args(_opengl_axes(w)), 2, ("look away", "OpenGL", "--no-calib-checks"), nothing_written=True),
     Case("02-focal-length-in-mm", lambda w: w.run_args(_focal_in_mm(w)), 2, ("focal length", "cam01", "1920x1080"), nothing_written=True),
     Case("02-checks-apply-to-sync", lambda w: ["sync", *w.videos()[0], "--calib", w.rig_yaml(_scaled(1000.0), rig=circle_rig())], 2, ("--units mm",)),
+    Case("02-cameras-swapped-views-disagree", lambda w: w.run_args(_cameras_swapped(w), None, None, "--export", "npz"), 0,
+         ("views disagree", "median reprojection error"), _check_disagree, slow=True),
+    Case("02-no-frame-fits", lambda w: w.run_args(_transposed(w), None, None, "--export", "npz"), 2,
+         ("no frame that at least two views agree on", "No smpl.npz was written"), lambda w, o, e: not (w.out / "smpl.npz").exists() or pytest.fail(), slow=True),
     # 3: a --keypoint-set that the data contradict
     Case("03-body25-named-on-body25b", lambda w: w.run_args(None, w.s["op"]["body25b"]["dir"], None, "--keypoint-set", "body25"), 2,
          ("contradicts", "BODY_25B", "--keypoint-set body25b")),
