@@ -130,21 +130,14 @@ class W:
         return paths, calib
 
 
-def call(args, capsys=None) -> tuple[int, str, str]:
+def call(args) -> tuple[int, str, str]:
     """Run ``mvcap ARGS`` through the real entry point: (exit code, stdout, stderr)."""
     import contextlib
     import io
 
-    out, err = io.StringIO(), io.StringIO()
-    from mvcap.cli.common import console
-
-    old_file = console.file
-    console.file = err
-    try:
-        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err), pytest.raises(SystemExit) as exc:
-            entry([str(a) for a in args])
-    finally:
-        console.file = old_file
+    out, err = io.StringIO(), io.StringIO()  # mvcap's console writes to whatever sys.stderr is at the time
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err), pytest.raises(SystemExit) as exc:
+        entry([str(a) for a in args])
     return exc.value.code, out.getvalue(), err.getvalue()
 
 
