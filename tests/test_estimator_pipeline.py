@@ -82,7 +82,10 @@ def test_run_with_bad_estimator_exits_2(capture, capsys, tmp_path, weights, mess
     code, _, err = run_cli([*args, "--estimator", capture["dir"] / weights], capsys)
     assert code == 2
     assert message in " ".join(err.split())
-    assert (out / "triangulation.npz").is_file() and not (out / "smpl.npz").exists()
+    if weights == "missing.pt":  # found before any stage runs (issue 17): nothing is written
+        assert not out.exists()
+    else:  # the keypoint set is known only once the keypoints are read
+        assert (out / "triangulation.npz").is_file() and not (out / "smpl.npz").exists()
 
 
 def test_fit_sequence_starts_from_the_given_init():
