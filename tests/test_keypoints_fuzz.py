@@ -14,6 +14,7 @@ option at fault.
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import tempfile
 from pathlib import Path
@@ -27,7 +28,7 @@ from test_bad_input import call, write_openpose
 
 T = 6
 CAMS = ["cam01", "cam02", "cam03", "cam04"]
-SETTINGS = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture], derandomize=True)
+SETTINGS = settings(max_examples=int(os.environ.get("MVCAP_FUZZ_EXAMPLES", 40)), deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture], derandomize=True)
 JUNK = [None, True, "", "abc", -1, 0, 1e308, -1e308, 10**400, [], {}, [[1, 2], [3]], [None] * 75, ["x"] * 75, {"a": 1}, float("nan"), float("inf")]
 
 
@@ -72,8 +73,14 @@ def _apply(kp: Path, dmg) -> None:
     elif kind == "bytes":
         f.write_bytes(raw)
     elif kind in ("people", "person", "values", "cut_list", "nan_point", "empty_person"):
-        doc = json.loads(f.read_text())
-        vals = doc["people"][0].get("pose_keypoints_2d") if doc["people"] and isinstance(doc["people"][0], dict) else None
+        try:
+            doc = json.loads(f.read_text())
+            people = doc["people"]
+            vals = people[0].get("pose_keypoints_2d") if isinstance(people, list) and people and isinstance(people[0], dict) else None
+        except (ValueError, UnicodeDecodeError, TypeError, KeyError):
+            return  # an earlier damage already broke this file
+        if not isinstance(vals, list):
+            vals = None
         if kind == "people":
             doc["people"] = junk
         elif kind == "person":
@@ -87,7 +94,9 @@ def _apply(kp: Path, dmg) -> None:
         elif kind == "cut_list":
             doc["people"][0]["pose_keypoints_2d"] = vals[: int(frac * len(vals))]
         else:  # one keypoint's x made unusable
-            k = int(frac * 24)
+            k = min(int(frac * 24), len(vals) // 3 - 1)
+            if k < 0:
+                return
             vals[3 * k] = junk if not isinstance(junk, (list, dict)) else None
         f.write_text(json.dumps(doc))
     elif kind == "delete_file":
