@@ -35,7 +35,7 @@ from mvcap.fit.refine import RefineConfig, max_evaluations
 from mvcap.geometry.triangulation import Triangulation, TriangulationConfig, triangulate_sequence
 from mvcap.io.rundir import RunDir, key_of
 from mvcap.io.sync import SyncTable, build_sync_table, estimate_fps
-from mvcap.io.video import declared_frames, packet_timestamps, probe
+from mvcap.io.video import declared_frames, frame_spans, packet_timestamps, probe
 
 Log = Callable[[str], None]
 Progress = Callable[[str, int, str], ContextManager]
@@ -209,7 +209,7 @@ def compute_sync(inputs: Inputs, settings: SyncSettings, warnings: list[str] | N
 
 
 def mark_undecoded(table: SyncTable, undecoded: dict[str, list[int]]) -> SyncTable:
-    """The table with the output frames whose source frame could not be decoded set to -1 (missing) per camera."""
+    """The table with the output frames whose source frame could not be decoded (or has no file) set to -1 (missing) per camera."""
     source, dt = table.source_index.copy(), table.dt.copy()
     for name, frames in undecoded.items():
         v = table.camera_names.index(name)
@@ -241,14 +241,16 @@ def auto_sync(inputs: Inputs, settings: SyncSettings, log: Log = print, progress
     return compute_sync(inputs, SyncSettings(offsets, settings.fps)), est
 
 
-def table_from_detections(dets: dict[str, Detections], rig: Rig) -> SyncTable:
-    """The sync table of imported keypoints: every camera's frame t is output frame t."""
+def table_from_detections(dets: dict[str, Detections], rig: Rig, missing: dict[str, list[int]] | None = None) -> SyncTable:
+    """The sync table of imported keypoints: every camera's frame t is output frame t,
+    except the frames in ``missing`` ({camera: frames}, no keypoint file): -1."""
     first = next(iter(dets.values()))
     T, V = first.n_frames, len(rig)
     fps = estimate_fps(first.times) if T > 1 else 1.0
-    return SyncTable(
+    table = SyncTable(
         tuple(rig.names), first.times.copy(), np.repeat(np.arange(T)[:, None], V, 1), np.zeros((T, V)), fps, np.zeros(V), np.full(V, fps)
     )
+    return mark_undecoded(table, missing) if missing else table
 
 
 def rig_record(rig: Rig) -> dict:
@@ -376,12 +378,6 @@ def remove_stale_exports(run: RunDir, fit_key: str, keep: list[str]) -> list[str
     return removed
 
 
-def _spans(frames: list[int]) -> str:
-    from mvcap.io.video import _spans as spans
-
-    return spans(list(frames))
-
-
 def _unreadable(path: Path) -> str | None:
     """Why a stage output no longer loads (None: it reads): a damaged .npz or .json."""
     import json
@@ -496,8 +492,9 @@ class Pipeline:
             if not self._fresh("detect", key, det_outputs + ["sync.npz"]):
                 with run.running("detect", key, det_outputs + ["sync.npz"]) as info:
                     warnings: list[str] = []
-                    dets = import_keypoints(cfg.keypoints, self.inputs.rig, cfg.keypoint_set, cfg.sync.fps, cfg.mapping, warnings)
-                    table = table_from_detections(dets, self.inputs.rig)
+                    lacking: dict[str, list[int]] = {}
+                    dets = import_keypoints(cfg.keypoints, self.inputs.rig, cfg.keypoint_set, cfg.sync.fps, cfg.mapping, warnings, lacking)
+                    table = table_from_detections(dets, self.inputs.rig, lacking)
                     table.save(run.file("sync.npz"))
                     save_detections(run.path, dets)
                     for w in warnings:
@@ -540,7 +537,7 @@ class Pipeline:
                     table.save(run.file("sync.npz"))
                 save_detections(run.path, dets)
                 warnings = [f"decoding: {f}" for f in faults] + [
-                    f"camera '{n}': {len(fr)} frame(s) of the timeline could not be decoded (output frames {_spans(fr)}); they are "
+                    f"camera '{n}': {len(fr)} frame(s) of the timeline could not be decoded (output frames {frame_spans(fr)}); they are "
                     "missing frames of that view, the other cameras carry on"
                     for n, fr in undecoded.items() if fr
                 ]

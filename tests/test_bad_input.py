@@ -225,7 +225,9 @@ def _check_gap(w: W, out: str, err: str) -> None:
     assert load_smpl_npz(w.out / "smpl.npz").n_frames == 12
     with np.load(w.out / "detections" / "cam01.npz") as z:
         assert not z["present"][4:9].any() and z["present"][[0, 3, 9, 11]].all()
-    warnings = json.loads((w.out / "quality.json").read_text())["warnings"]
+    quality = json.loads((w.out / "quality.json").read_text())
+    assert quality["cameras"]["cam01"]["missing_frames"] == 5 and quality["cameras"]["cam02"]["missing_frames"] == 0
+    warnings = quality["warnings"]
     assert any("cam01" in x and "4-8" in x for x in warnings) and any("cam03" in x and "no person" in x for x in warnings)
 
 

@@ -81,8 +81,8 @@ def show(
     rig = load_rig(file, format=format, units=units, checks=False)
     problems = calibration_problems(rig)
     if json_:
+        check_rig(rig, calib_checks)  # refused: the error object (with the problems) is the one JSON object
         print_json({**rig_summary(rig), "problems": problems})
-        check_rig(rig, calib_checks)
         return
     out = Console(highlight=False)
     title = f"{file}  ({format_module(rig.format).TITLE}, {len(rig)} cameras)"

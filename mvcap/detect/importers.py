@@ -39,6 +39,7 @@ from mvcap.calib.camera import Rig
 from mvcap.detect.keypoints import BODY25, BODY25B, KeypointSet, get_keypoint_set, sets_with_count
 from mvcap.detect.store import Detections, boxes_from_keypoints
 from mvcap.errors import MvcapInputError
+from mvcap.io.video import frame_spans
 
 _COUNT_TO_SET = {18: "openpose_coco18", 33: "blazepose33", 26: "halpe26", 17: "coco17"}
 
@@ -200,18 +201,6 @@ def match_keypoint_entries(dir: str | Path, rig: Rig, mapping: dict[str, str] | 
     return match_videos(rig, entries, auto, what="keypoint entry")
 
 
-def _spans(frames: list[int]) -> str:
-    """[3, 4, 5, 9] -> "3-5, 9" (the first five runs)."""
-    runs: list[list[int]] = []
-    for f in frames:
-        if runs and f == runs[-1][1] + 1:
-            runs[-1][1] = f
-        else:
-            runs.append([f, f])
-    text = ", ".join(f"{a}-{b}" if b > a else str(a) for a, b in runs[:5])
-    return text + (" ..." if len(runs) > 5 else "")
-
-
 def import_keypoints(
     dir: str | Path,
     rig: Rig,
@@ -219,6 +208,7 @@ def import_keypoints(
     fps: float | None = None,
     mapping: dict[str, str] | None = None,
     warnings: list[str] | None = None,
+    missing: dict[str, list[int]] | None = None,
 ) -> dict[str, Detections]:
     """Read precomputed 2D keypoints for every camera of ``rig``.
 
@@ -228,6 +218,7 @@ def import_keypoints(
     fps: frame rate of the JSON frames (needed unless every entry is an NPZ with times).
     mapping: {camera name: entry name or path}, like ``--map``.
     warnings: a list that gets the messages about missing frames and empty person entries.
+    missing: filled with {camera: frames without a file} (numbered JSON only).
     Returns {camera name: Detections} in rig order, all with the same frame count.
 
     JSON frames are paired across cameras by the frame number in their file names
@@ -278,9 +269,11 @@ def import_keypoints(
             raw[cam] = frames
             have = {n - first for n in r.numbers}
             lacking = [t for t in range(T) if t not in have]
+            if missing is not None:
+                missing[cam] = lacking
             if lacking:
                 notes.append(
-                    f"camera '{cam}': no keypoint file for {len(lacking)} of {T} frames (frames {_spans(lacking)}, numbered from "
+                    f"camera '{cam}': no keypoint file for {len(lacking)} of {T} frames (frames {frame_spans(lacking)}, numbered from "
                     f"{first} as in the file names of {r.folder}); they are missing frames of that view, the other views carry on"
                 )
     else:

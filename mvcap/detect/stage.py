@@ -9,7 +9,7 @@ tracking, ``batch_frames`` frames x all views are batched together.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Callable, Iterable, Sequence
 
@@ -109,29 +109,15 @@ def lost_warnings(detections: dict[str, Detections], fps: float, min_seconds: fl
         runs = d.lost_runs
         if missing is not None and missing[:, v].any():
             gone = missing[:, v]
-            runs = _runs(~d.present & ~gone)
             if gone.all():
                 continue
+            runs = replace(d, present=d.present | gone).lost_runs  # frames without an image are not "no person"
         long = [(a, b) for a, b in runs if (b - a) / fps >= min_seconds]
         if len(long) and (~d.present).all():
             out.append(f"camera '{name}': no person found in any of its {d.n_frames} frames")
         elif long:
             spans = ", ".join(f"{a}-{b - 1}" for a, b in long[:5]) + (" ..." if len(long) > 5 else "")
             out.append(f"camera '{name}': no person for {sum(b - a for a, b in long)} frames (frames {spans}); the other views carry on")
-    return out
-
-
-def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
-    """[start, stop) ranges where ``mask`` is True."""
-    out, t, T = [], 0, len(mask)
-    while t < T:
-        if mask[t]:
-            s = t
-            while t < T and mask[t]:
-                t += 1
-            out.append((s, t))
-        else:
-            t += 1
     return out
 
 

@@ -247,7 +247,7 @@ class VideoReader:
             if bad_packets or lost:
                 lost = lost or sorted(set(bad_packets))
                 self.faults.append(
-                    f"{self.path}: {len(lost)} frame(s) could not be decoded (frames {_spans(lost)}; {first_error or 'no picture'}); "
+                    f"{self.path}: {len(lost)} frame(s) could not be decoded (frames {frame_spans(lost)}; {first_error or 'no picture'}); "
                     "the frames around them are used"
                 )
             expected = max(len(table), declared)
@@ -264,8 +264,8 @@ class VideoReader:
             container.close()
 
 
-def _spans(frames: list[int]) -> str:
-    """[3, 4, 5, 9] -> "3-5, 9" (the first five runs)."""
+def frame_spans(frames: list[int]) -> str:
+    """Frame numbers for messages: [3, 4, 5, 9] -> "3-5, 9" (the first five runs)."""
     runs: list[list[int]] = []
     for f in frames:
         if runs and f == runs[-1][1] + 1:
