@@ -35,7 +35,7 @@ from mvcap.fit.refine import RefineConfig, max_evaluations
 from mvcap.geometry.triangulation import Triangulation, TriangulationConfig, triangulate_sequence
 from mvcap.io.rundir import RunDir, key_of
 from mvcap.io.sync import SyncTable, build_sync_table, estimate_fps
-from mvcap.io.video import declared_frames, frame_spans, packet_timestamps, probe
+from mvcap.io.video import declared_length, frame_spans, packet_timestamps, probe
 
 Log = Callable[[str], None]
 Progress = Callable[[str, int, str], ContextManager]
@@ -188,16 +188,22 @@ def compute_sync(inputs: Inputs, settings: SyncSettings, warnings: list[str] | N
     stamps, present = [], []
     for name, path in zip(inputs.rig.names, inputs.videos):
         ts = packet_timestamps(path)
-        declared = declared_frames(path)
         present.append(len(ts))
-        if declared > len(ts) and len(ts) >= 2:
+        if len(ts) >= 2:
             step = 1.0 / estimate_fps(ts)
-            ts = np.concatenate([ts, ts[-1] + step * np.arange(1, declared - len(ts) + 1)])
-            if warnings is not None:
-                warnings.append(
-                    f"camera '{name}': {path} ends early, after frame {present[-1] - 1} ({present[-1]} of {declared} frames; "
-                    "it may be truncated); its later frames are missing, the other cameras carry on"
-                )
+            frames, seconds = declared_length(path)
+            if frames:  # the stream's index counts its frames (MP4, MOV): exact, dropped frames included
+                extra = frames - len(ts)
+            else:  # only a duration (Matroska): a shortfall of more than 1.5 frame periods
+                short = (seconds or 0.0) - (ts[-1] + step)
+                extra = int(round(short / step)) if short > 1.5 * step else 0
+            if extra > 0:
+                ts = np.concatenate([ts, ts[-1] + step * np.arange(1, extra + 1)])
+                if warnings is not None:
+                    warnings.append(
+                        f"camera '{name}': {path} ends early, after frame {len(ts) - extra - 1} ({len(ts) - extra} of {len(ts)} frames; "
+                        "it may be truncated); its later frames are missing, the other cameras carry on"
+                    )
         stamps.append(ts)
     table = build_sync_table(stamps, inputs.rig.names, camera_offsets(inputs.rig, settings.offsets), settings.fps)
     for v, n in enumerate(present):

@@ -164,16 +164,18 @@ def stream_length(stream, container) -> tuple[int, float | None]:
     return declared, seconds
 
 
-def declared_frames(path: str | Path) -> int:
-    """Frames the video stream's index declares (0: it declares none); more than
-    :func:`packet_timestamps` finds means the file was cut short."""
+def declared_length(path: str | Path) -> tuple[int, float | None]:
+    """What the video stream declares of its length: (frames its index lists, or 0; seconds, or None).
+
+    More than :func:`packet_timestamps` finds means the file was cut short.
+    """
     with _open(path) as container:
-        stream = container.streams.video[0]
-        declared, seconds = stream_length(stream, container)
-        rate = float(stream.average_rate or stream.guessed_rate or 0)
-    if not declared and seconds and rate:
-        declared = int(round(seconds * rate))
-    return declared
+        return stream_length(container.streams.video[0], container)
+
+
+def declared_frames(path: str | Path) -> int:
+    """Frames the video stream's index declares (0: it declares none)."""
+    return declared_length(path)[0]
 
 
 class VideoReader:
