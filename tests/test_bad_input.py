@@ -417,7 +417,8 @@ CASES = [
     # 7: another trial into an existing run folder
     Case("07-other-trial-into-a-run-folder", _other_trial, 2, ("holds a run of other inputs", "keypoints differs", "--force"), slow=True),
     # 8: a crafted last.pt does not run its code
-    Case("08-crafted-checkpoint", _crafted_checkpoint, 2, ("refused", "nothing in it was run"), lambda w, o, e: not (w.tmp / "pwned").exists() or pytest.fail("the pickle's code ran")),
+    Case("08-crafted-checkpoint", _crafted_checkpoint, 2, ("refused", "nothing in it was run"), lambda w, o, e: not (w.tmp / "pwned").exists() or pytest.fail("the pickle's code ran"),
+         slow=True),
     # 9: --units on every command that reads a calibration
     Case("09-run-accepts-units", lambda w: w.run_args(_mm_file_saying_m(w), None, None, "--units", "mm", "--body-model", w.tmp / "b.pkl"), 2,
          ("b.pkl",), nothing_written=True),  # past the calibration: the next check (the body model) speaks
@@ -425,7 +426,7 @@ CASES = [
     # 10: a read-only output folder
     Case("10-read-only-run-folder", _read_only, 2, ("not writable", "earlier_run"), slow=True),
     # 11: corruption in the middle of a video: a decoding fault per camera and frame
-    Case("11-corrupt-middle-of-a-video", _corrupt_middle, 0, ("cam02", "could not be decoded"), _check_corrupt),
+    Case("11-corrupt-middle-of-a-video", _corrupt_middle, 0, ("cam02", "could not be decoded"), _check_corrupt, slow=True),
     # 12: found before any stage runs
     Case("12-one-camera", _one_camera, 2, ("at least two",), nothing_written=True),
     Case("12-mistyped-body-model", lambda w: w.run_args(None, None, None, "--body-model", w.tmp / "SMPL_NEUTAL.pkl"), 2, ("SMPL_NEUTAL.pkl",), nothing_written=True),
@@ -472,6 +473,7 @@ def test_bad_input(case: Case, shared, tmp_path):
         case.check(w, out, err)
 
 
+@pytest.mark.slow
 def test_ctrl_c_says_so(tmp_path):
     """A real SIGINT during a command: one line saying it was interrupted, exit 130."""
     import signal

@@ -136,6 +136,7 @@ def _check(clean, kp: Path) -> None:
             assert np.median(e) < 0.01 and e.max() < 0.05, (np.median(e), e.max())
 
 
+@pytest.mark.slow
 @SETTINGS
 @given(damages=st.lists(damage, min_size=1, max_size=3))
 def test_damaged_openpose_folders(clean, damages):
