@@ -35,13 +35,15 @@ from mvcap.fit.refine import RefineConfig, evaluation_budget
 from mvcap.geometry.triangulation import Triangulation, TriangulationConfig, triangulate_sequence
 from mvcap.io.rundir import RunDir, key_of
 from mvcap.io.sync import SyncTable, build_sync_table, estimate_fps
-from mvcap.io.video import packet_timestamps, probe
+from mvcap.io.video import declared_length, frame_spans, packet_timestamps, probe
 
 Log = Callable[[str], None]
 Progress = Callable[[str, int, str], ContextManager]
 STAGES = ("inputs", "sync", "detect", "triangulate", "fit", "export", "report")
 EXPORTS = ("npz", "glb", "trc", "bvh", "obj", "easymocap")
 DEFAULT_EXPORTS = ("npz", "glb", "trc", "bvh")
+#: a median triangulation reprojection error above this (pixels) means the views do not agree with the calibration
+DISAGREEING_VIEWS_PX = 20.0
 EXPORT_FILES = {"npz": "smpl.npz", "glb": "body.glb", "trc": "keypoints.trc", "bvh": "body.bvh", "obj": "meshes", "easymocap": "smpl"}
 
 
@@ -76,6 +78,9 @@ class RunConfig:
       (None: the body placed on the triangulated keypoints); estimator_batch_size frames
       per forward pass on estimator_device ("cpu" or "cuda"), under bfloat16 autocast
       when estimator_bf16. estimator_only: report the estimate as it is (no fitting).
+    units: the calibration's length unit, overriding the file's ("m", "cm", "mm"; ``--units``).
+    calib_checks: refuse an implausible calibration (:mod:`mvcap.calib.sanity`; ``--no-calib-checks``).
+    force: redo every stage, and replace a run of other inputs in ``out``.
     """
 
     calib: Path
@@ -101,9 +106,13 @@ class RunConfig:
     estimator_device: str = "cpu"
     estimator_bf16: bool = False
     estimator_only: bool = False
+    units: str | None = None
+    calib_checks: bool = True
 
     def settings_record(self) -> dict:
         return {
+            "units": self.units,
+            "calib_checks": self.calib_checks,
             "sync": asdict(self.sync),
             "mapping": dict(self.mapping),
             "keypoints": str(self.keypoints) if self.keypoints else None,
@@ -132,16 +141,24 @@ class Inputs:
     warnings: tuple[str, ...] = ()
 
 
-def load_inputs(video_paths: list[str | Path], calib_path: str | Path, mapping: dict[str, str] | None = None) -> Inputs:
+def load_inputs(
+    video_paths: list[str | Path], calib_path: str | Path, mapping: dict[str, str] | None = None, units: str | None = None,
+    calib_checks: bool = True,
+) -> Inputs:
     """Load the calibration, match videos to cameras and check image sizes.
 
+    units, calib_checks: as for :func:`mvcap.calib.io.load_rig` (``--units``, ``--no-calib-checks``).
     Returns the rig restricted to, and ordered like, the matched cameras.
-    Raises MvcapInputError for unmatched videos/cameras or sizes that disagree.
+    Raises MvcapInputError for missing videos, unmatched videos/cameras or sizes that disagree.
     """
     from mvcap.calib.io import load_rig
     from mvcap.calib.matching import check_image_size, match_videos
 
-    rig = load_rig(calib_path)
+    missing = [str(v) for v in video_paths if not Path(v).is_file()]
+    if missing:
+        what = "video file not found" if len(missing) == 1 else f"{len(missing)} video files not found"
+        raise MvcapInputError(f"{what}: {', '.join(missing)} (check the path; nothing was written)")
+    rig = load_rig(calib_path, units=units, checks=calib_checks)
     if not video_paths:
         return Inputs(rig, (), tuple(rig.warnings()))
     matched = match_videos(rig, [Path(v) for v in video_paths], mapping or {})
@@ -163,10 +180,51 @@ def camera_offsets(rig: Rig, overrides: dict[str, float]) -> np.ndarray:
     return np.array([overrides.get(c.name, c.time_offset) for c in rig], dtype=np.float64)
 
 
-def compute_sync(inputs: Inputs, settings: SyncSettings) -> SyncTable:
-    """Build the sync table from the videos' packet timestamps (no decoding)."""
-    stamps = [packet_timestamps(p) for p in inputs.videos]
-    return build_sync_table(stamps, inputs.rig.names, camera_offsets(inputs.rig, settings.offsets), settings.fps)
+def compute_sync(inputs: Inputs, settings: SyncSettings, warnings: list[str] | None = None) -> SyncTable:
+    """Build the sync table from the videos' packet timestamps (no decoding).
+
+    A video cut short (its stream declares more frames than its packets hold)
+    does not shorten the trial: its timeline is extended to the declared length
+    and the frames it lacks are missing (-1) for that camera only, with a
+    message in ``warnings``.
+    """
+    stamps, present = [], []
+    for name, path in zip(inputs.rig.names, inputs.videos):
+        ts = packet_timestamps(path)
+        present.append(len(ts))
+        if len(ts) >= 2:
+            step = 1.0 / estimate_fps(ts)
+            frames, seconds = declared_length(path)
+            if frames:  # the stream's index counts its frames (MP4, MOV): exact, dropped frames included
+                extra = frames - len(ts)
+            else:  # only a duration (Matroska): a shortfall of more than 1.5 frame periods
+                short = (seconds or 0.0) - (ts[-1] + step)
+                extra = int(round(short / step)) if short > 1.5 * step else 0
+            if extra > 0:
+                ts = np.concatenate([ts, ts[-1] + step * np.arange(1, extra + 1)])
+                if warnings is not None:
+                    warnings.append(
+                        f"camera '{name}': {path} ends early, after frame {len(ts) - extra - 1} ({len(ts) - extra} of {len(ts)} frames; "
+                        "it may be truncated); its later frames are missing, the other cameras carry on"
+                    )
+        stamps.append(ts)
+    table = build_sync_table(stamps, inputs.rig.names, camera_offsets(inputs.rig, settings.offsets), settings.fps)
+    for v, n in enumerate(present):
+        cut = table.source_index[:, v] >= n
+        if cut.any():
+            table.source_index[cut, v] = -1
+            table.dt[cut, v] = np.nan
+    return table
+
+
+def mark_undecoded(table: SyncTable, undecoded: dict[str, list[int]]) -> SyncTable:
+    """The table with the output frames whose source frame could not be decoded (or has no file) set to -1 (missing) per camera."""
+    source, dt = table.source_index.copy(), table.dt.copy()
+    for name, frames in undecoded.items():
+        v = table.camera_names.index(name)
+        source[frames, v] = -1
+        dt[frames, v] = np.nan
+    return replace(table, source_index=source, dt=dt)
 
 
 def auto_sync(inputs: Inputs, settings: SyncSettings, log: Log = print, progress: Progress = _no_progress, plot_path: Path | None = None):
@@ -192,14 +250,16 @@ def auto_sync(inputs: Inputs, settings: SyncSettings, log: Log = print, progress
     return compute_sync(inputs, SyncSettings(offsets, settings.fps)), est
 
 
-def table_from_detections(dets: dict[str, Detections], rig: Rig) -> SyncTable:
-    """The sync table of imported keypoints: every camera's frame t is output frame t."""
+def table_from_detections(dets: dict[str, Detections], rig: Rig, missing: dict[str, list[int]] | None = None) -> SyncTable:
+    """The sync table of imported keypoints: every camera's frame t is output frame t,
+    except the frames in ``missing`` ({camera: frames}, no keypoint file): -1."""
     first = next(iter(dets.values()))
     T, V = first.n_frames, len(rig)
     fps = estimate_fps(first.times) if T > 1 else 1.0
-    return SyncTable(
+    table = SyncTable(
         tuple(rig.names), first.times.copy(), np.repeat(np.arange(T)[:, None], V, 1), np.zeros((T, V)), fps, np.zeros(V), np.full(V, fps)
     )
+    return mark_undecoded(table, missing) if missing else table
 
 
 def rig_record(rig: Rig) -> dict:
@@ -225,38 +285,184 @@ def _folder_sha256(folder: Path) -> str:
     return h.hexdigest()
 
 
+@dataclass
+class Validated:
+    """What :func:`validate_run` checked and loaded: the matched inputs, the body model
+    (None when the run stops before the fit) and the estimator weights' path."""
+
+    inputs: Inputs
+    body: object | None = None
+    weights: Path | None = None
+
+
+def validate_run(config: RunConfig) -> Validated:
+    """Every check that can be made before any stage runs, in one place.
+
+    Settings, the calibration (loaded with ``units`` and its sanity checks), the
+    videos (exist, match the cameras, frame sizes) or the keypoint folder (exists,
+    its entries match the cameras), at least two cameras when the run triangulates,
+    and, when the run reaches the fit, the body model (loaded: a missing or
+    malicious file is refused here), the pose prior and the estimator weights.
+    Nothing is written. Raises MvcapInputError.
+    """
+    if config.until is not None and config.until not in STAGES:
+        raise MvcapInputError(f"--until {config.until}: unknown stage (expected one of {', '.join(STAGES)})")
+    wanted = lambda name: config.until is None or STAGES.index(name) <= STAGES.index(config.until)  # noqa: E731
+    if config.filter not in FILTERS:
+        raise MvcapInputError(f"--filter {config.filter}: expected one of {', '.join(FILTERS)}")
+    if config.up is not None:
+        from mvcap.export.axes import normalize_up_axis
+
+        if normalize_up_axis(config.up) == "unknown":
+            raise MvcapInputError("--up unknown: expected +x, -x, +y, -y, +z or -z (or auto to find it from the data)")
+    if config.estimator_only and config.estimator is None:
+        raise MvcapInputError("--estimator-only reports the estimator's output: give the weights with --estimator (e.g. --estimator default)")
+    unknown = sorted(set(config.exports) - set(EXPORTS))
+    if unknown:
+        raise MvcapInputError(f"--export {','.join(unknown)}: unknown format (expected a comma-separated list of {', '.join(EXPORTS)})")
+    fps = config.sync.fps
+    if fps is not None and not (np.isfinite(fps) and fps > 0):
+        raise MvcapInputError(f"--fps {fps:g}: expected a positive frame rate (leave --fps out for the default: the slowest camera's rate, or the keypoint NPZ's times)")
+    if not config.videos and config.keypoints is None:
+        raise MvcapInputError("no videos given (expected one video per camera, or --keypoints DIR with --fps)")
+    if config.keypoints is not None and not Path(config.keypoints).is_dir():
+        raise MvcapInputError(f"--keypoints {config.keypoints}: not a folder (expected one OpenPose JSON folder or CAM.npz per camera)")
+    inputs = load_inputs(list(config.videos), config.calib, config.mapping, config.units, config.calib_checks)
+    camera_offsets(inputs.rig, config.sync.offsets)
+    if config.keypoints is not None:
+        from mvcap.detect.importers import match_keypoint_entries
+
+        match_keypoint_entries(config.keypoints, inputs.rig, config.mapping)
+    if wanted("triangulate") and len(inputs.rig) < 2:
+        raise MvcapInputError(
+            f"{config.calib}: the run has {len(inputs.rig)} camera ({', '.join(inputs.rig.names)}); at least two calibrated views "
+            "are needed to triangulate a body (add the other cameras' videos, or stop earlier with 'mvcap detect')"
+        )
+    out = Validated(inputs)
+    if wanted("fit"):
+        from mvcap.body import BodyModel, load_body_model
+
+        out.body = BodyModel(load_body_model(config.body_model))
+        if config.pose_prior is not None:
+            from mvcap.body.priors import load_pose_prior
+
+            load_pose_prior(config.pose_prior)
+        if config.estimator is not None:
+            from mvcap.estimator.inference import load_estimator
+            from mvcap.estimator.weights import resolve_weights
+
+            out.weights = resolve_weights(config.estimator)
+            if not out.weights.is_file():
+                raise MvcapInputError(f"{config.estimator}: no such estimator weights file (--estimator)")
+            load_estimator(out.weights, mode="heatmaps")
+    return out
+
+
+def record_export(run: RunDir, name: str, fit_key: str) -> None:
+    """Note in run.json that export ``name`` (a file or folder in the run) was made from the fit of that cache key."""
+    run.manifest.setdefault("exports", {})[name] = {"fit_key": fit_key}
+    run.save()
+
+
+def remove_stale_exports(run: RunDir, fit_key: str, keep: list[str]) -> list[str]:
+    """Remove export files that were not made from the current fit (other than ``keep``).
+
+    An export is current when run.json records it as made from this fit (by
+    ``mvcap run`` or ``mvcap export``); one with no record is stale. Returns the names removed.
+    """
+    import shutil
+
+    made = run.manifest.get("exports", {})
+    removed = []
+    for name in EXPORT_FILES.values():
+        path = run.file(name)
+        if name == "smpl.npz" or name in keep or not path.exists():
+            continue
+        if made.get(name, {}).get("fit_key") == fit_key:
+            continue
+        if path.is_dir():
+            shutil.rmtree(path)
+        else:
+            path.unlink()
+        made.pop(name, None)
+        removed.append(name)
+    if removed:
+        run.manifest["exports"] = made
+        run.save()
+    return removed
+
+
+def _unreadable(path: Path) -> str | None:
+    """Why a stage output no longer loads (None: it reads): a damaged .npz or .json."""
+    import json
+    import zipfile
+
+    try:
+        if path.suffix == ".npz":
+            with np.load(path, allow_pickle=False) as npz:
+                for k in npz.files:
+                    npz[k]
+        elif path.suffix == ".json":
+            json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile, UnicodeDecodeError) as e:
+        return f"{type(e).__name__}: {e}"
+    return None
+
+
 class Pipeline:
     """One run of the stages into a run directory."""
 
     def __init__(self, config: RunConfig, log: Log = print, progress: Progress = _no_progress) -> None:
-        if config.until is not None and config.until not in STAGES:
-            raise MvcapInputError(f"unknown stage '{config.until}' (expected one of {', '.join(STAGES)})")
-        if config.filter not in FILTERS:
-            raise MvcapInputError(f"--filter {config.filter}: expected one of {', '.join(FILTERS)}")
-        if config.estimator_only and config.estimator is None:
-            raise MvcapInputError("--estimator-only reports the estimator's output: give the weights with --estimator (e.g. --estimator default)")
-        if config.up is not None:
-            from mvcap.export.axes import normalize_up_axis
-
-            if normalize_up_axis(config.up) == "unknown":
-                raise MvcapInputError("--up unknown: expected +x, -x, +y, -y, +z or -z (or auto to find it from the data)")
-        unknown = sorted(set(config.exports) - set(EXPORTS))
-        if unknown:
-            raise MvcapInputError(f"--export {','.join(unknown)}: unknown format (expected a comma-separated list of {', '.join(EXPORTS)})")
-        if not config.videos and config.keypoints is None:
-            raise MvcapInputError("no videos given (expected one video per camera, or --keypoints DIR with --fps)")
-        if config.keypoints is not None and not Path(config.keypoints).is_dir():
-            raise MvcapInputError(f"--keypoints {config.keypoints}: not a folder (expected one OpenPose JSON folder or CAM.npz per camera)")
+        checked = validate_run(config)  # before anything is written
         self.config, self.log, self.progress = config, log, progress
-        self.inputs = load_inputs(list(config.videos), config.calib, config.mapping)
-        camera_offsets(self.inputs.rig, config.sync.offsets)  # check the settings before anything is written
+        self.inputs = checked.inputs
+        for note in self.inputs.rig.notes:
+            log(f"note: {self.inputs.rig.source}: {note}")
         self.run = RunDir.open(config.out)
         self.keys: dict[str, str] = {}
-        self._body = None  # the body model, loaded on first use by body()
+        self._body = checked.body  # the body model, loaded on first use by body()
+        self._records = self._input_records()
+        self._check_same_trial()
+
+    def _input_records(self) -> dict[str, dict]:
+        """Fingerprints of the inputs (calibration, videos, keypoint folder), by role."""
+        cfg, run = self.config, self.run
+        records = {"calibration": run.fingerprint("calibration", cfg.calib)}
+        for cam, video in zip(self.inputs.rig.names, self.inputs.videos):
+            records[f"video:{cam}"] = run.fingerprint(f"video:{cam}", video)
+        if cfg.keypoints is not None:
+            kp = Path(cfg.keypoints)
+            records["keypoints"] = {"path": str(kp.resolve()), "sha256": _folder_sha256(kp)}
+        return records
+
+    def _check_same_trial(self) -> None:
+        """Refuse to replace a run of other inputs (unless force): its results would be lost."""
+        old_stage = self.run.manifest["stages"].get("inputs")
+        old = self.run.manifest.get("trial")
+        if self.config.force or not old_stage or not isinstance(old, dict):
+            return
+        new = {k: v["sha256"] for k, v in self._records.items()}
+        if self.config.units is not None:
+            new["units"] = self.config.units
+        diff = []
+        for role in sorted(set(old) | set(new)):
+            if old.get(role) != new.get(role):
+                what = role.replace("video:", "the video of camera ")
+                diff.append(f"{what} {'differs' if role in old and role in new else ('is new' if role in new else 'is gone')}")
+        if diff:
+            raise MvcapInputError(
+                f"{self.run.path}: holds a run of other inputs ({'; '.join(diff)}); nothing was changed. "
+                "Choose another -o for this trial, or pass --force to replace that run"
+            )
 
     def _fresh(self, name: str, key: str, outputs: list[str]) -> bool:
         self.keys[name] = key
         if not self.config.force and self.run.is_fresh(name, key, outputs):
+            for o in outputs:
+                damage = _unreadable(self.run.file(o))
+                if damage:
+                    self.log(f"note: {name}: {o} is damaged ({damage}); doing the stage again")
+                    return False
             self.log(f"{name}: unchanged, reusing {', '.join(outputs) or 'earlier result'}")
             return True
         return False
@@ -268,19 +474,22 @@ class Pipeline:
     # --- stages -----------------------------------------------------------------
     def stage_inputs(self) -> None:
         cfg, run, inputs = self.config, self.run, self.inputs
-        records = {"calibration": run.fingerprint("calibration", cfg.calib)}
-        for cam, video in zip(inputs.rig.names, inputs.videos):
-            records[f"video:{cam}"] = run.fingerprint(f"video:{cam}", video)
-        if cfg.keypoints is not None:
-            kp = Path(cfg.keypoints)
-            records["keypoints"] = {"path": str(kp.resolve()), "sha256": _folder_sha256(kp)}
+        records = self._records
+        if "keypoints" in records:
             run.manifest["inputs"]["keypoints"] = records["keypoints"]
+        trial = {k: v["sha256"] for k, v in records.items()}
+        if cfg.units is not None:
+            trial["units"] = cfg.units
+        run.manifest["trial"] = trial
         run.manifest["calibration"] = rig_record(inputs.rig)
         run.manifest["settings"] = cfg.settings_record()
         run.manifest["warnings"] = list(inputs.warnings)
         for w in inputs.warnings:
             self.log(f"warning: {w}")
-        key = key_of({k: v["sha256"] for k, v in records.items()})
+        parts = {k: v["sha256"] for k, v in records.items()}
+        if cfg.units is not None:  # only then: runs without --units keep their keys
+            parts["units"] = cfg.units
+        key = key_of(parts)
         self.keys["inputs"] = key
         with run.running("inputs", key, []) as info:
             info["cameras"] = inputs.rig.names
@@ -296,20 +505,27 @@ class Pipeline:
             self.keys["sync"] = key
             if not self._fresh("detect", key, det_outputs + ["sync.npz"]):
                 with run.running("detect", key, det_outputs + ["sync.npz"]) as info:
-                    dets = import_keypoints(cfg.keypoints, self.inputs.rig, cfg.keypoint_set, cfg.sync.fps, cfg.mapping)
-                    table = table_from_detections(dets, self.inputs.rig)
+                    warnings: list[str] = []
+                    lacking: dict[str, list[int]] = {}
+                    dets = import_keypoints(cfg.keypoints, self.inputs.rig, cfg.keypoint_set, cfg.sync.fps, cfg.mapping, warnings, lacking)
+                    table = table_from_detections(dets, self.inputs.rig, lacking)
                     table.save(run.file("sync.npz"))
                     save_detections(run.path, dets)
-                    info.update(source="imported", frames=table.n_frames, keypoint_set=next(iter(dets.values())).keypoint_set)
+                    for w in warnings:
+                        self.log(f"warning: {w}")
+                    info.update(source="imported", frames=table.n_frames, keypoint_set=next(iter(dets.values())).keypoint_set, warnings=warnings)
                 self.log(f"detect: imported {table.n_frames} frames x {len(dets)} views from {cfg.keypoints}")
             return SyncTable.load(run.file("sync.npz")), load_detections(run.path, names)
 
         key = key_of({"up": self.keys["inputs"], "settings": asdict(cfg.sync)})
         if not self._fresh("sync", key, ["sync.npz"]):
             with run.running("sync", key, ["sync.npz"]) as info:
-                table = compute_sync(self.inputs, cfg.sync)
+                warnings: list[str] = []
+                table = compute_sync(self.inputs, cfg.sync, warnings)
                 table.save(run.file("sync.npz"))
-                info.update(frames=table.n_frames, fps=table.fps, missing={r["camera"]: r["missing"] for r in table.summary()})
+                for w in warnings:
+                    self.log(f"warning: {w}")
+                info.update(frames=table.n_frames, fps=table.fps, missing={r["camera"]: r["missing"] for r in table.summary()}, warnings=warnings)
             self.log(f"sync: {table.n_frames} frames at {table.fps:.3f} fps over {len(names)} cameras")
         table = SyncTable.load(run.file("sync.npz"))
         if not self._wanted("detect"):
@@ -323,11 +539,24 @@ class Pipeline:
             with run.running("detect", dkey, det_outputs) as info:
                 d = cfg.detect
                 detector = BlazePose(ensure_models(self.log), d.num_threads, d.detection_threshold, d.presence_threshold)
+                undecoded: dict[str, list[int]] = {}
+                faults: list[str] = []
                 with self.progress("detecting", table.n_frames, "frames") as bar:
-                    dets = detect_videos(self.inputs.videos, table, detector=detector, tracking=d.tracking, batch_frames=d.batch_frames, log=self.log, progress=bar)
+                    dets = detect_videos(
+                        self.inputs.videos, table, detector=detector, tracking=d.tracking, batch_frames=d.batch_frames, log=self.log,
+                        progress=bar, undecoded=undecoded, faults=faults,
+                    )
+                if any(undecoded.values()):  # decoding faults: those frames are missing, not "no person"
+                    table = mark_undecoded(table, undecoded)
+                    table.save(run.file("sync.npz"))
                 save_detections(run.path, dets)
-                warnings = lost_warnings(dets, table.fps, d.lost_warning_s)
-                for w in warnings:
+                warnings = [f"decoding: {f}" for f in faults] + [
+                    f"camera '{n}': {len(fr)} frame(s) of the timeline could not be decoded (output frames {frame_spans(fr)}); they are "
+                    "missing frames of that view, the other cameras carry on"
+                    for n, fr in undecoded.items() if fr
+                ]
+                warnings += lost_warnings(dets, table.fps, d.lost_warning_s, missing=table.source_index < 0)
+                for w in warnings[len(faults):]:  # detect_videos logged the decoders' own messages
                     self.log(f"warning: {w}")
                 info.update(source="blazepose", frames=table.n_frames, warnings=warnings, present={n: int(x.present.sum()) for n, x in dets.items()})
         return table, load_detections(run.path, names)
@@ -343,6 +572,15 @@ class Pipeline:
                 info.update(tri.summary())
             s = tri.summary()
             self.log(f"triangulate: pelvis in {s['pelvis_valid']}/{s['frames']} frames, median reprojection error {s['median_reproj_error_px'] or float('nan'):.2f} px")
+            med = s["median_reproj_error_px"]
+            if med is not None and med > DISAGREEING_VIEWS_PX:
+                w = (
+                    f"triangulation: the views disagree (median reprojection error {med:.1f} px, expected a few px); the calibration may "
+                    "not belong to these videos or keypoints, or its cameras are in another order or convention"
+                )
+                self.log(f"warning: {w}")
+                run.manifest["stages"]["triangulate"].setdefault("warnings", []).append(w)
+                run.save()
         return Triangulation.load(run.file(out))
 
     def body(self):
@@ -370,9 +608,7 @@ class Pipeline:
         if cfg.estimator is not None:  # only then: runs without an estimator keep their keys
             from mvcap.estimator.weights import resolve_weights
 
-            weights = resolve_weights(cfg.estimator)
-            if not weights.is_file():
-                raise MvcapInputError(f"{cfg.estimator}: no such estimator weights file (--estimator)")
+            weights = resolve_weights(cfg.estimator)  # checked by validate_run
             parts["estimator"] = run.fingerprint("estimator", weights)["sha256"]
             if cfg.estimator_bf16:
                 parts["estimator_bf16"] = True
@@ -406,6 +642,14 @@ class Pipeline:
                         init=init,
                     )
                 valid, reproj, jit = fit.valid, fit.reproj_error_px, fit.jitter
+                if not np.asarray(valid).any():
+                    s = tri.summary()
+                    raise MvcapInputError(
+                        f"{run.path}: the fit found no frame that at least two views agree on (the pelvis was triangulated in "
+                        f"{s['pelvis_valid']}/{s['frames']} frames with a median reprojection error of "
+                        f"{s['median_reproj_error_px'] or float('nan'):.1f} px); the calibration may not belong to these views. "
+                        "No smpl.npz was written; the detections and triangulation are kept in the run folder"
+                    )
                 found = find_up(list(self.inputs.rig), tri.keypoints3d, get_keypoint_set(tri.keypoint_set))
                 up_axis, up_record = found.up_axis, found.record()
                 if cfg.up is not None:
@@ -434,14 +678,19 @@ class Pipeline:
         wanted = [e for e in cfg.exports if e != "npz"]
         outputs = [EXPORT_FILES[e] for e in wanted]
         key = key_of({"up": self.keys["fit"], "exports": wanted})
+        fit_key = self.keys["fit"]
         if not self._fresh("export", key, outputs):
             writers = {"glb": export_glb, "trc": export_trc, "bvh": export_bvh, "easymocap": export_easymocap, "obj": write_posed_obj}
             with run.running("export", key, outputs):
                 for e in wanted:
                     body = self.body() if e == "obj" else self.body().data
                     writers[e](result, body, run.file(EXPORT_FILES[e]))
+                    record_export(run, EXPORT_FILES[e], fit_key)
             if outputs:
                 self.log(f"export: wrote {', '.join(outputs)}")
+        removed = remove_stale_exports(run, fit_key, keep=outputs)
+        if removed:
+            self.log(f"export: removed {', '.join(removed)}: made from an earlier fit and not asked for this time (--export)")
         return outputs
 
     def stage_report(self) -> list[str]:
