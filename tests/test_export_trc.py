@@ -1,4 +1,5 @@
-"""keypoints.trc: golden text (Pose2Sim's header, OpenSim's rows), read back, up-axis mapping."""
+"""keypoints.trc: golden text (Pose2Sim's header, OpenSim's numbering, no trailing tab), read back by mvcap,
+pandas and OpenSim itself, OpenSim marker names, up-axis mapping."""
 
 from __future__ import annotations
 
@@ -24,9 +25,11 @@ WORLD = np.array(  # (T=3, M=2, 3) metres, +z up
 
 
 def opensim_tokens(line: str) -> list[str]:
-    """OpenSim 4's FileAdapter::tokenize on tabs: a field per tab, a trailing empty field dropped."""
+    """OpenSim 4's FileAdapter::tokenize on tabs: a field per tab, trailing empty fields dropped."""
     parts = line.split("\t")
-    return parts[:-1] if parts and parts[-1] == "" else parts
+    while parts and parts[-1] == "":
+        parts = parts[:-1]
+    return parts
 
 
 def test_two_markers_match_golden_text(tmp_path):
@@ -39,6 +42,8 @@ def test_rows_have_the_width_opensim_expects():
     assert lines[5] == ""  # blank line between header and data
     for row in lines[6:]:
         assert len(opensim_tokens(row)) == 2 + 3 * len(NAMES)  # also the row whose last marker is missing
+    assert not any(line.endswith("\t") for line in lines[4:])  # Pose2Sim's TRC-to-C3D converter chokes on a trailing tab
+    assert lines[7].split("\t")[-3:] == ["NaN", "NaN", "NaN"]
     labels = [t for t in lines[3].split("\t") if t]
     assert labels == ["Frame#", "Time", *NAMES]
     assert lines[3].split("\t")[2::3][: len(NAMES)] == NAMES  # Pose2Sim's reader: names every third column
@@ -87,5 +92,49 @@ def test_bad_inputs(tmp_path):
         trc_text(["a", "b", "c"], WORLD, fps=30)
     bad = tmp_path / "bad.trc"
     bad.write_text((GOLDEN / "two_markers.trc").read_text().replace("0.300000\t0.250000\t", "0.300000\t", 1))
+    assert bad.read_text() != (GOLDEN / "two_markers.trc").read_text()
     with pytest.raises(MvcapInputError, match=r"bad.trc: line 9: expected 8 tab-separated fields"):
         read_trc(bad)
+
+
+def test_opensim_reads_it(tmp_path):
+    osim = pytest.importorskip("opensim", reason="OpenSim is not installed (pip install 'mvcap[opensim]')")
+    path = write_trc(tmp_path / "k.trc", NAMES, WORLD, frame_times=np.array([0.5, 0.55, 0.6]), up_axis="+z")
+    table = osim.TimeSeriesTableVec3(str(path))
+    assert list(table.getColumnLabels()) == NAMES and table.getNumRows() == 3
+    np.testing.assert_allclose(list(table.getIndependentColumn()), [0.5, 0.55, 0.6])
+    got = np.array([[[table.getRowAtIndex(t)[m][i] for i in range(3)] for m in range(2)] for t in range(3)])
+    np.testing.assert_allclose(got, WORLD[..., [1, 2, 0]], atol=1e-6, equal_nan=True)
+    assert np.isnan(got[1, 1]).all()
+
+
+def test_opensim_marker_names_per_set():
+    from mvcap.detect.keypoints import BLAZEPOSE33, BODY25, BODY25B, COCO17, HALPE26
+    from mvcap.export.opensim_names import opensim_marker_names
+
+    blaze = dict(zip(BLAZEPOSE33.names, opensim_marker_names(BLAZEPOSE33.names, "blazepose33")))
+    assert blaze["nose"] == "Nose" and blaze["left_shoulder"] == "LShoulder" and blaze["right_hip"] == "RHip"
+    assert blaze["left_foot_index"] == "LBigToe" and blaze["left_heel"] == "LHeel" and blaze["left_eye_inner"] == "LEyeInner"
+    assert blaze["mouth_left"] == "LMouth" and blaze["right_thumb"] == "RThumb"
+    b25 = dict(zip(BODY25.names, opensim_marker_names(BODY25.names, "body25")))
+    assert b25["mid_hip"] == "CHip" and b25["neck"] == "Neck" and b25["left_small_toe"] == "LSmallToe" and b25["right_big_toe"] == "RBigToe"
+    b25b = dict(zip(BODY25B.names, opensim_marker_names(BODY25B.names, "body25b")))
+    assert b25b["upper_neck"] == "Neck" and b25b["head_top"] == "Head"
+    assert dict(zip(HALPE26.names, opensim_marker_names(HALPE26.names, "halpe26")))["mid_hip"] == "Hip"
+    assert opensim_marker_names(COCO17.names, "coco17")[:2] == ["Nose", "LEye"]
+
+
+@pytest.mark.parametrize("marker_file", ["Markers_BlazePose.xml", "Markers_Body25.xml", "Markers_Body25b.xml", "Markers_Halpe26.xml", "Markers_Coco17.xml"])
+def test_every_shipped_marker_is_a_keypoint_name(marker_file):
+    """Each marker of mvcap's shipped OpenSim marker sets is named as the TRC names the keypoint it sits on."""
+    import xml.etree.ElementTree as ET
+
+    from mvcap.detect.keypoints import get_keypoint_set
+    from mvcap.export.opensim_names import opensim_marker_names
+    from mvcap.opensim.assets import ASSETS, MARKER_SETS
+
+    kset = {v: k for k, v in MARKER_SETS.items()}[marker_file]
+    names = set(opensim_marker_names(get_keypoint_set(kset).names, kset))
+    markers = [m.get("name") for m in ET.parse(ASSETS / marker_file).iter("Marker")]
+    computed = {"Neck", "Hip", "CHip"}  # Pose2Sim computes these (mid-shoulder, mid-hip) for sets that lack them
+    assert markers and set(markers) - computed <= names

@@ -40,6 +40,7 @@ _COMMANDS = [
     ("mvcap.cli.train", "train", "command", "train"),
     ("mvcap.cli.train", "validate", "command", "validate"),
     ("mvcap.cli.render", "render", "command", "render"),
+    ("mvcap.cli.opensim", "opensim", "command", "opensim"),
 ]
 
 

@@ -68,8 +68,42 @@ def quality(table: SyncTable, detections: dict[str, Detections], tri: Triangulat
     }
 
 
-def report_html(q: dict, table: SyncTable, detections: dict[str, Detections], result: SmplResult) -> str:
-    """One HTML page with inline SVG plots; no external files or scripts."""
+def opensim_section(opensim_dir) -> str:
+    """The report's OpenSim section from RUN/opensim/ (joint_angles.mot, marker_errors.sto), or "" when absent."""
+    from pathlib import Path
+
+    from mvcap.export.mot import read_storage
+
+    d = Path(opensim_dir)
+    if not (d / "joint_angles.mot").is_file():
+        return ""
+    mot = read_storage(d / "joint_angles.mot")
+    unit = "degrees" if mot.in_degrees else "radians"
+    groups = [
+        ("Hip flexion / adduction (OpenSim)", ("hip_flexion_r", "hip_flexion_l", "hip_adduction_r", "hip_adduction_l")),
+        ("Knee and ankle angles (OpenSim)", ("knee_angle_r", "knee_angle_l", "ankle_angle_r", "ankle_angle_l")),
+        ("Pelvis and trunk (OpenSim)", ("pelvis_tilt", "pelvis_list", "pelvis_rotation", "L5_S1_Flex_Ext")),
+        ("Shoulder and elbow (OpenSim)", ("arm_flex_r", "arm_flex_l", "elbow_flex_r", "elbow_flex_l")),
+    ]
+    plots = [
+        line_plot({c: (mot.time, mot.column(c)) for c in cols if c in mot.labels}, title, "time (s)", unit)
+        for title, cols in groups
+        if any(c in mot.labels for c in cols)
+    ]
+    if (d / "marker_errors.sto").is_file():
+        err = read_storage(d / "marker_errors.sto")
+        plots.append(
+            line_plot({k: (err.time, 1000 * err.column(f"marker_error_{k}")) for k in ("RMS", "max") if f"marker_error_{k}" in err.labels},
+                      "OpenSim IK marker error per frame", "time (s)", "error (mm)")
+        )
+    return (
+        "<h2>OpenSim</h2><p>Inverse kinematics of the scaled full-body model (opensim/model_scaled.osim) over the trial: "
+        "opensim/joint_angles.mot, OpenSim's coordinate names and signs.</p>" + "".join(plots)
+    )
+
+
+def report_html(q: dict, table: SyncTable, detections: dict[str, Detections], result: SmplResult, extra_html: str = "") -> str:
+    """One HTML page with inline SVG plots; no external files or scripts. ``extra_html``: sections appended (OpenSim)."""
     t = np.asarray(result.frame_times)
     names = list(result.camera_names)
     plots = [
@@ -108,6 +142,7 @@ median reprojection error {_fmt(q['median_reproj_error_px'], '.2f')} px; jitter 
 <h2>Plots</h2>
 {''.join(plots)}
 <p>Joint angles: Cardan angles of SMPL's local rotations (flexion first), signs mirrored so positive means the same motion on both sides; shoulders measured from the T-pose.</p>
+{extra_html}
 </body></html>
 """
 
@@ -134,5 +169,17 @@ def write_report(run_path, warnings: list[str]) -> tuple[str, str]:
     tri = Triangulation.load(run / "triangulation.npz")
     q = quality(table, detections, tri, result, warnings)
     atomic_write_json(run / "quality.json", q)
-    atomic_write_text(run / "report.html", report_html(q, table, detections, result))
+    atomic_write_text(run / "report.html", report_html(q, table, detections, result, opensim_section(run / "opensim")))
     return str(run / "quality.json"), str(run / "report.html")
+
+
+def add_opensim_to_report(run_path) -> str:
+    """Rewrite RUN/report.html (and quality.json) with the OpenSim section, keeping the run's warnings."""
+    import json
+    from pathlib import Path
+
+    run = Path(run_path)
+    warnings = []
+    if (run / "quality.json").is_file():
+        warnings = list(json.loads((run / "quality.json").read_text(encoding="utf-8")).get("warnings", []))
+    return write_report(run, warnings)[1]

@@ -26,6 +26,7 @@ from mvcap.export.bvh import write_bvh
 from mvcap.export.easymocap import write_easymocap
 from mvcap.export.gltf import write_glb
 from mvcap.export.obj import write_obj_sequence
+from mvcap.export.opensim_names import opensim_marker_names
 from mvcap.export.smpl_npz import SmplResult, save_smpl_npz
 from mvcap.export.trc import write_trc
 from mvcap.geometry.rotations import axis_angle_to_matrix_np
@@ -71,12 +72,14 @@ def export_bvh(result: SmplResult, body, out_path: str | os.PathLike) -> Path:
     return write_bvh(out_path, joints, np.asarray(body.parents), local_rotations(result), result.trans, result.mocap_framerate, up_axis=result.up_axis)
 
 
-def export_trc(result: SmplResult, body, out_path: str | os.PathLike, source: str = "model") -> Path:
+def export_trc(result: SmplResult, body, out_path: str | os.PathLike, source: str = "model", up_axis: str | None = None) -> Path:
     """OUT/keypoints.trc (``body`` is not used).
 
     source "model": the fitted body's keypoints (``model_keypoints``), NaN on
     frames not ``valid``; "triangulated": ``keypoints3d``, NaN where its
     quality is not > 0; "joints": the 24 SMPL joints named as SMPL24.
+    Markers are named in the OpenSim / Pose2Sim convention
+    (:mod:`mvcap.export.opensim_names`: ``LHip``, ``RBigToe``, ...), metres, Y-up.
     """
     if source == "model":
         names, X = result.keypoint_names, np.where(result.valid[:, None, None], result.model_keypoints, np.nan)
@@ -87,7 +90,8 @@ def export_trc(result: SmplResult, body, out_path: str | os.PathLike, source: st
         names, X = np.array(SMPL24.names), np.where(result.valid[:, None, None], result.joints, np.nan)
     else:
         raise MvcapInputError(f"export_trc: source '{source}': expected model, triangulated or joints")
-    return write_trc(out_path, names, X, frame_times=result.frame_times, fps=result.mocap_framerate, up_axis=result.up_axis)
+    kset = "smpl24" if source == "joints" else result.keypoint_set
+    return write_trc(out_path, opensim_marker_names(names, kset), X, frame_times=result.frame_times, fps=result.mocap_framerate, up_axis=up_axis or result.up_axis)
 
 
 def export_easymocap(result: SmplResult, body, out_path: str | os.PathLike) -> list[Path]:

@@ -5,20 +5,22 @@ Layout (tab-separated, ``\\n`` line ends)::
     PathFileType<TAB>4<TAB>(X/Y/Z)<TAB>keypoints.trc
     DataRate<TAB>CameraRate<TAB>NumFrames<TAB>NumMarkers<TAB>Units<TAB>OrigDataRate<TAB>OrigDataStartFrame<TAB>OrigNumFrames
     30<TAB>30<TAB>T<TAB>M<TAB>m<TAB>30<TAB>1<TAB>T
-    Frame#<TAB>Time<TAB>name1<TAB><TAB><TAB>name2 ... nameM<TAB><TAB>
-    <TAB><TAB>X1<TAB>Y1<TAB>Z1<TAB>X2 ... ZM<TAB>
+    Frame#<TAB>Time<TAB>name1<TAB><TAB><TAB>name2 ... nameM
+    <TAB><TAB>X1<TAB>Y1<TAB>Z1<TAB>X2 ... ZM
     (blank line)
-    1<TAB>0.000000<TAB>x<TAB>y<TAB>z<TAB> ...
+    1<TAB>0.000000<TAB>x<TAB>y<TAB>z ... z
 
-* Units are metres ("m"); Frame# counts from 1; Time is the frame's time in
+* Units are metres ("m"); Frame# counts from 1 at the first frame, as OpenSim's
+  own writer (``TRCFileAdapter``) numbers rows; Time is the frame's time in
   seconds (``frame_times``, or ``index / fps`` from 0).
-* The first four lines are Pose2Sim's. The XYZ line and every data row end
-  with a tab, as OpenSim's own TRC writer does: OpenSim 4's reader drops a
-  trailing *empty* field, so without it a row whose last marker is missing
-  would come up one column short. (pandas, which Pose2Sim reads TRC with,
-  then sees the same number of columns in the header and the rows.)
-* A missing marker (any NaN coordinate) is written as three empty fields;
-  OpenSim reads those as NaN.
+* The first four lines are Pose2Sim's. No line ends with a tab (a trailing tab
+  breaks Pose2Sim's TRC-to-C3D converter).
+* A missing marker (any NaN coordinate) is written as ``NaN NaN NaN``, which
+  OpenSim and pandas both read as NaN. (Empty fields would do in the middle of
+  a row, but OpenSim 4's reader drops trailing empty fields, so a row whose last
+  marker is missing would come up short without a trailing tab.)
+* Marker names are the caller's; :func:`mvcap.export.from_result.export_trc`
+  writes the OpenSim / Pose2Sim names of :mod:`mvcap.export.opensim_names`.
 * Axes: OpenSim is Y-up. Positions are rotated by
   ``C = mvcap.export.axes.up_to_y_matrix(up_axis)``: for a +z world the file's
   (X, Y, Z) = world (y, z, x), which is Pose2Sim's ``zup2yup`` column order;
@@ -98,16 +100,16 @@ def trc_text(
         f"PathFileType\t4\t(X/Y/Z)\t{file_name}",
         "\t".join(_HEADER_KEYS),
         "\t".join([r, r, str(T), str(M), "m", r, "1", str(T)]),
-        "Frame#\tTime\t" + "\t\t\t".join(names) + "\t\t",
-        "\t\t" + "".join(f"X{i}\tY{i}\tZ{i}\t" for i in range(1, M + 1)),
+        "Frame#\tTime\t" + "\t\t\t".join(names),
+        "\t\t" + "\t".join(f"X{i}\tY{i}\tZ{i}" for i in range(1, M + 1)),
         "",
     ]
     fmt = f"{{:.{int(decimals)}f}}"
     for t in range(T):
         fields = [str(t + 1), fmt.format(times[t])]
         for m in range(M):
-            fields += ["", "", ""] if missing[t, m] else [fmt.format(c) for c in Y[t, m]]
-        lines.append("\t".join(fields) + "\t")
+            fields += ["NaN", "NaN", "NaN"] if missing[t, m] else [fmt.format(c) for c in Y[t, m]]
+        lines.append("\t".join(fields))
     return "\n".join(lines) + "\n"
 
 
@@ -172,7 +174,7 @@ def read_trc(path: str | os.PathLike) -> TrcData:
         try:
             frames.append(int(fields[0]))
             times.append(float(fields[1]))
-            rows.append([float(c) if c.strip() else np.nan for c in fields[2:]])
+            rows.append([float(c) if c.strip() else np.nan for c in fields[2:]])  # "NaN" and "" are both NaN
         except ValueError as exc:
             raise MvcapInputError(f"{path}: line {lineno}: {exc}") from None
     positions = np.array(rows, dtype=np.float64).reshape(len(rows), M, 3)

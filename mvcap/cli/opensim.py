@@ -1,0 +1,38 @@
+"""``mvcap opensim``: the OpenSim lab workflow (scale + inverse kinematics) on a finished run."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from mvcap.cli.common import log, print_json
+
+
+def opensim(
+    run: Path = typer.Argument(..., help="A finished run directory (from 'mvcap run')."),
+    mass: float = typer.Option(70.0, "--mass", help="The subject's mass in kg (distributed over the model's segments)."),
+    markers: str = typer.Option("model", "--markers", help="Markers for IK: model (the fitted body's keypoints) or triangulated."),
+    up: str = typer.Option(None, "--up", help="The capture world's up axis (+x..-z), overriding the run's recorded one."),
+    trc: Path = typer.Option(None, "--trc", help="Run IK on this TRC file as it is (e.g. RUN/keypoints.trc) instead of writing one."),
+    out: Path = typer.Option(None, "-o", "--out", help="Output folder (default RUN/opensim)."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
+) -> None:
+    """Scale OpenSim's full-body model to the fitted subject and run inverse kinematics over the trial.
+
+    Writes RUN/opensim/: model_scaled.osim, joint_angles.mot (degrees), marker_errors.sto, markers.trc,
+    the setups used and summary.json; adds the joint-angle plots to RUN/report.html.
+    Needs: pip install 'mvcap[opensim]'.
+    """
+    from mvcap.eval.report import add_opensim_to_report
+    from mvcap.opensim.workflow import run_opensim
+
+    summary = run_opensim(run, mass_kg=mass, markers=markers, up_axis=up, out_dir=out, trc_file=trc, log=log)
+    for w in summary["warnings"]:
+        log(f"warning: {w}")
+    err = summary["marker_error_rms_m"]
+    log(f"opensim: {summary['frames']} frames; marker error RMS median {1000 * err['median']:.1f} mm, max {1000 * err['max']:.1f} mm; wrote {summary['files']['mot']}")
+    if out is None:
+        summary["report"] = add_opensim_to_report(run)
+    if as_json:
+        print_json(summary)
