@@ -40,9 +40,9 @@ from mvcap.io.video import packet_timestamps, probe
 Log = Callable[[str], None]
 Progress = Callable[[str, int, str], ContextManager]
 STAGES = ("inputs", "sync", "detect", "triangulate", "fit", "export", "report")
-EXPORTS = ("npz", "glb", "trc", "bvh", "obj", "easymocap")
+EXPORTS = ("npz", "glb", "trc", "bvh", "obj", "easymocap", "c3d", "amass")
 DEFAULT_EXPORTS = ("npz", "glb", "trc", "bvh")
-EXPORT_FILES = {"npz": "smpl.npz", "glb": "body.glb", "trc": "keypoints.trc", "bvh": "body.bvh", "obj": "meshes", "easymocap": "smpl"}
+EXPORT_FILES = {"npz": "smpl.npz", "glb": "body.glb", "trc": "keypoints.trc", "bvh": "body.bvh", "obj": "meshes", "easymocap": "smpl", "c3d": "keypoints.c3d", "amass": "amass.npz"}
 
 
 @contextlib.contextmanager
@@ -408,14 +408,14 @@ class Pipeline:
         return load_smpl_npz(run.file(out))
 
     def stage_export(self, result) -> list[str]:
-        from mvcap.export.from_result import export_bvh, export_easymocap, export_glb, export_trc, write_posed_obj
+        from mvcap.export.from_result import EXPORTERS, write_posed_obj
 
         cfg, run = self.config, self.run
         wanted = [e for e in cfg.exports if e != "npz"]
         outputs = [EXPORT_FILES[e] for e in wanted]
         key = key_of({"up": self.keys["fit"], "exports": wanted})
         if not self._fresh("export", key, outputs):
-            writers = {"glb": export_glb, "trc": export_trc, "bvh": export_bvh, "easymocap": export_easymocap, "obj": write_posed_obj}
+            writers = {**EXPORTERS, "obj": write_posed_obj}
             with run.running("export", key, outputs):
                 for e in wanted:
                     body = self.body() if e == "obj" else self.body().data

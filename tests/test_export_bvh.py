@@ -24,8 +24,9 @@ def rot(axis: str, deg: float) -> np.ndarray:
 
 
 def parse_bvh(text: str):
-    """Minimal BVH reader: joints (name, parent, offset, channels) in file order, End Sites, motion rows."""
-    tokens = text.split()
+    """Minimal BVH reader: joints (name, parent, offset, channels) in file order, End Sites, motion rows.
+    A '#' starts a comment to the end of its line."""
+    tokens = " ".join(line.split("#", 1)[0] for line in text.splitlines()).split()
     i = 0
     joints: list[dict] = []
     stack: list[int] = []
@@ -107,17 +108,18 @@ def motion():
     return m
 
 
-@pytest.mark.parametrize("up", ["+z", "-y", "unknown"])
-def test_fk_of_parsed_euler_angles_matches_numpy_fk(motion, up):
+@pytest.mark.parametrize("up,units", [("+z", "cm"), ("-y", "cm"), ("unknown", "cm"), ("+z", "m")])
+def test_fk_of_parsed_euler_angles_matches_numpy_fk(motion, up, units):
     m = motion
-    text = bvh_text(m.joints, m.parents, m.rotations, m.transl, m.fps, up_axis=up)
+    text = bvh_text(m.joints, m.parents, m.rotations, m.transl, m.fps, up_axis=up, units=units)
+    assert text.splitlines()[0].startswith(f"HIERARCHY # mvcap: units {units}, Y-up")
     joints, _, values, frame_time = parse_bvh(text)
     names = [j["name"] for j in joints]
     assert sorted(names) == sorted(SMPL24.names) and names[0] == "pelvis"
     order = [SMPL24.names.index(n) for n in names]
     assert [names.index(SMPL24.names[m.parents[k]]) if m.parents[k] >= 0 else -1 for k in order] == [j["parent"] for j in joints]
     assert frame_time == pytest.approx(1 / 30, abs=1e-8)
-    got_m = bvh_fk(joints, values) / 100.0  # cm -> m, file (Y-up) frame
+    got_m = bvh_fk(joints, values) / (100.0 if units == "cm" else 1.0)  # file units -> m, file (Y-up) frame
     expected = posed_joints(m)[:, order] @ up_to_y_matrix(up).T
     np.testing.assert_allclose(got_m, expected, atol=1e-6)
 
@@ -135,14 +137,18 @@ def test_layout_channels_and_end_sites(motion):
     knee = next(j for j in joints if j["name"] == "left_knee")
     np.testing.assert_allclose(knee["offset"], 100 * C @ (m.joints[4] - m.joints[1]), atol=1e-6)  # centimetres, Y-up
     np.testing.assert_allclose(values[:, :3], 100 * (m.joints[0] + m.transl) @ C.T, atol=1e-6)
-    assert text.splitlines()[0] == "HIERARCHY" and "MOTION\nFrames: 4\nFrame Time: 0.03333333\n" in text
+    # Blender's importer: first token HIERARCHY; 'Frames: n' and 'Frame Time: dt' exactly 2 and 3 tokens; then only rows
+    lines = text.splitlines()
+    assert lines[0].split()[0] == "HIERARCHY" and "units cm" in lines[0]
+    assert "MOTION\nFrames: 4\nFrame Time: 0.03333333\n" in text
+    assert all("#" not in line for line in lines[1:])
 
 
 def test_bvh_package_reads_it(tmp_path, motion):
     m = motion
     path = write_bvh(tmp_path / "body.bvh", m.joints, m.parents, m.rotations, m.transl, m.fps, up_axis="+z")
     mocap = bvh.Bvh(path.read_text())
-    assert mocap.nframes == 4 and mocap.frame_time == pytest.approx(1 / 30, abs=1e-8)
+    assert mocap.nframes == 4 and len(mocap.frames) == 4 and mocap.frame_time == pytest.approx(1 / 30, abs=1e-8)
     assert sorted(mocap.get_joints_names()) == sorted(SMPL24.names)
     assert mocap.joint_parent("left_knee").name == "left_hip"
     assert mocap.joint_channels("left_knee") == ["Zrotation", "Xrotation", "Yrotation"]

@@ -12,12 +12,17 @@ from mvcap.errors import MvcapInputError
 
 def export(
     run: Path = typer.Argument(..., help="A finished run directory (from 'mvcap run')."),
-    format_: str = typer.Option(..., "--format", "-f", help="npz, glb, trc, bvh, obj or easymocap (comma-separated for several)."),
+    format_: str = typer.Option(..., "--format", "-f", help="npz, glb, trc, bvh, obj, easymocap, c3d or amass (comma-separated for several)."),
+    up: str = typer.Option(None, "--up", help="The capture world's up axis (+x, -x, +y, -y, +z, -z), overriding the one recorded in smpl.npz; glb/bvh/obj/trc/c3d are rotated by it."),
+    bvh_units: str = typer.Option("cm", "--bvh-units", help="BVH units: cm (default) or m."),
     out: Path = typer.Option(None, "-o", "--out", help="Output path (one format only; default: the usual name inside RUN)."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
 ) -> None:
     """Re-export the fitted body of RUN (smpl.npz + the body model recorded in run.json)."""
+    import dataclasses
+
     from mvcap.body import BodyModel, load_body_model
+    from mvcap.export.axes import normalize_up_axis
     from mvcap.export.from_result import EXPORTERS, write_posed_obj
     from mvcap.export.smpl_npz import load_smpl_npz
     from mvcap.io.rundir import MANIFEST, RunDir
@@ -34,6 +39,15 @@ def export(
     rd = RunDir.open(run)
     rd.require("fit")
     result = load_smpl_npz(rd.file("smpl.npz"))
+    if bvh_units not in ("cm", "m"):
+        raise MvcapInputError(f"--bvh-units {bvh_units}: expected cm or m")
+    if up is not None:
+        up = normalize_up_axis(up)
+        if "npz" in formats:
+            raise MvcapInputError("--up changes the exports' axes, not smpl.npz (which records the fit's own up axis); leave npz out of --format")
+        if up != result.up_axis:
+            log(f"export: up axis {up} (smpl.npz records {result.up_axis})")
+        result = dataclasses.replace(result, up_axis=up)
     model_path = rd.manifest.get("settings", {}).get("body_model")
     data = load_body_model(model_path)
     if result.body_model_sha256 and data.sha256 != result.body_model_sha256:
@@ -46,6 +60,8 @@ def export(
         target = out if out is not None else rd.file(EXPORT_FILES[f])
         if f == "obj":
             write_posed_obj(result, BodyModel(data), target)
+        elif f == "bvh":
+            EXPORTERS[f](result, data, target, units=bvh_units)
         else:
             EXPORTERS[f](result, data, target)
         written.append(str(target))

@@ -2,7 +2,12 @@
 
 Conventions
 -----------
-* Y-up, centimetres: every position is ``100 * C @ x_world`` with
+* Units: centimetres by default (``units="cm"``, what most BVH tools assume), or metres
+  (``units="m"``); the first line declares them and the axes as a comment after the keyword,
+  ``HIERARCHY # mvcap: units cm, Y-up, ...`` (Blender and the ``bvh`` package read the keyword and
+  ignore the rest; three.js logs a notice and loads the file). A comment on a line of its own would
+  break three.js inside the hierarchy and Blender after the motion.
+* Y-up: every position is ``scale * C @ x_world`` (scale 100 for cm, 1 for m) with
   ``C = mvcap.export.axes.up_to_y_matrix(up_axis)`` (for a +z world,
   BVH (X, Y, Z) = world (y, z, x)); rotations are conjugated the same way,
   ``R' = C R C^T``, so the posed skeleton is the world's, rotated upright.
@@ -37,10 +42,11 @@ from scipy.spatial.transform import Rotation
 from mvcap.detect.keypoints import SMPL24
 from mvcap.errors import MvcapInputError
 from mvcap.export._checks import as_float, as_parents, as_rotations, frame_rate
-from mvcap.export.axes import up_to_y_matrix
+from mvcap.export.axes import normalize_up_axis, up_to_y_matrix
 from mvcap.io.atomic import atomic_write_text
 
 CM_PER_M = 100.0
+UNITS = {"cm": CM_PER_M, "m": 1.0}
 
 
 def bvh_text(
@@ -52,9 +58,15 @@ def bvh_text(
     up_axis: str = "unknown",
     joint_names=None,
     end_site_scale: float = 0.5,
-    decimals: int = 6,
+    decimals: int | None = None,
+    units: str = "cm",
 ) -> str:
     """The BVH text. See :func:`write_bvh`."""
+    if units not in UNITS:
+        raise MvcapInputError(f"BVH units '{units}': expected one of {', '.join(UNITS)}")
+    scale = UNITS[units]
+    if decimals is None:
+        decimals = 6 if units == "cm" else 8  # 0.01 um either way
     J_rest = as_float("rest_joints", rest_joints, (None, 3))
     J = J_rest.shape[0]
     par = as_parents("parents", parents, J)
@@ -66,8 +78,8 @@ def bvh_text(
     C = up_to_y_matrix(up_axis)
 
     offsets = J_rest - np.where(par[:, None] < 0, 0.0, J_rest[np.maximum(par, 0)])  # (J, 3) metres, world
-    offsets_cm = CM_PER_M * offsets @ C.T
-    root_cm = CM_PER_M * (J_rest[0] + tr) @ C.T  # (T, 3)
+    offsets_cm = scale * offsets @ C.T  # (J, 3) in the file's units
+    root_cm = scale * (J_rest[0] + tr) @ C.T  # (T, 3)
     R_yup = C @ R @ C.T  # (T, J, 3, 3)
     with warnings.catch_warnings():
         # at x = +-90 deg scipy warns "Gimbal lock detected" and still returns angles that rebuild R
@@ -77,7 +89,9 @@ def bvh_text(
     children = [[c for c in range(J) if par[c] == j] for j in range(J)]
     fmt = f"{{:.{int(decimals)}f}}"
     vec = lambda a: " ".join(fmt.format(x + 0.0) for x in a)  # noqa: E731  (+0.0 turns -0.0 into 0.0)
-    lines = ["HIERARCHY"]
+    up = normalize_up_axis(up_axis)
+    how = "unrotated: the world's up axis is unknown" if up == "unknown" else f"the capture world's {up} rotated to +Y"
+    lines = [f"HIERARCHY # mvcap: units {units}, Y-up ({how}), rotations in degrees"]
     order: list[int] = []
 
     def emit(j: int, depth: int) -> None:
@@ -120,7 +134,8 @@ def write_bvh(
     up_axis: str = "unknown",
     joint_names=None,
     end_site_scale: float = 0.5,
-    decimals: int = 6,
+    decimals: int | None = None,
+    units: str = "cm",
 ) -> Path:
     """Write the skeleton's motion to ``path`` (atomically).
 
@@ -131,8 +146,9 @@ def write_bvh(
     transl: (T, 3) metres, SMPL's root translation (world frame).
     fps: frames per second. up_axis: the world's up axis (the file is Y-up).
     joint_names: (J,) names without spaces; SMPL24's names by default when J == 24.
+    units: "cm" (default) or "m"; declared on the first line.
     """
-    atomic_write_text(path, bvh_text(rest_joints, parents, local_rotations, transl, fps, up_axis, joint_names, end_site_scale, decimals))
+    atomic_write_text(path, bvh_text(rest_joints, parents, local_rotations, transl, fps, up_axis, joint_names, end_site_scale, decimals, units))
     return Path(path)
 
 

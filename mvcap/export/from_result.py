@@ -22,6 +22,7 @@ import numpy as np
 
 from mvcap.detect.keypoints import SMPL24
 from mvcap.errors import MvcapInputError
+from mvcap.export.axes import up_to_y_matrix
 from mvcap.export.bvh import write_bvh
 from mvcap.export.easymocap import write_easymocap
 from mvcap.export.gltf import write_glb
@@ -66,10 +67,12 @@ def export_glb(result: SmplResult, body, out_path: str | os.PathLike) -> Path:
     )
 
 
-def export_bvh(result: SmplResult, body, out_path: str | os.PathLike) -> Path:
-    """OUT/body.bvh: the shaped skeleton (centimetres, Y-up) and its motion."""
+def export_bvh(result: SmplResult, body, out_path: str | os.PathLike, units: str = "cm") -> Path:
+    """OUT/body.bvh: the shaped skeleton (centimetres, or metres with ``units="m"``; Y-up) and its motion."""
     _, joints = shaped_rest(body, result.betas)
-    return write_bvh(out_path, joints, np.asarray(body.parents), local_rotations(result), result.trans, result.mocap_framerate, up_axis=result.up_axis)
+    return write_bvh(
+        out_path, joints, np.asarray(body.parents), local_rotations(result), result.trans, result.mocap_framerate, up_axis=result.up_axis, units=units
+    )
 
 
 def export_trc(result: SmplResult, body, out_path: str | os.PathLike, source: str = "model", up_axis: str | None = None) -> Path:
@@ -81,6 +84,13 @@ def export_trc(result: SmplResult, body, out_path: str | os.PathLike, source: st
     Markers are named in the OpenSim / Pose2Sim convention
     (:mod:`mvcap.export.opensim_names`: ``LHip``, ``RBigToe``, ...), metres, Y-up.
     """
+    names, X = markers(result, source)
+    return write_trc(out_path, names, X, frame_times=result.frame_times, fps=result.mocap_framerate, up_axis=up_axis or result.up_axis)
+
+
+def markers(result: SmplResult, source: str = "model") -> tuple[list[str], np.ndarray]:
+    """(OpenSim marker names (M,), positions (T, M, 3) metres, world frame, NaN where missing) for
+    ``source`` "model", "triangulated" or "joints" (see :func:`export_trc`)."""
     if source == "model":
         names, X = result.keypoint_names, np.where(result.valid[:, None, None], result.model_keypoints, np.nan)
     elif source == "triangulated":
@@ -89,9 +99,42 @@ def export_trc(result: SmplResult, body, out_path: str | os.PathLike, source: st
     elif source == "joints":
         names, X = np.array(SMPL24.names), np.where(result.valid[:, None, None], result.joints, np.nan)
     else:
-        raise MvcapInputError(f"export_trc: source '{source}': expected model, triangulated or joints")
-    kset = "smpl24" if source == "joints" else result.keypoint_set
-    return write_trc(out_path, opensim_marker_names(names, kset), X, frame_times=result.frame_times, fps=result.mocap_framerate, up_axis=up_axis or result.up_axis)
+        raise MvcapInputError(f"markers: source '{source}': expected model, triangulated or joints")
+    return opensim_marker_names(names, "smpl24" if source == "joints" else result.keypoint_set), X
+
+
+def export_c3d(result: SmplResult, body, out_path: str | os.PathLike, source: str = "model") -> Path:
+    """OUT/keypoints.c3d (``body`` is not used): the markers of :func:`export_trc`, mm, Z-up, residual -1
+    where a marker is missing (frames not ``valid``). See :mod:`mvcap.export.c3d`."""
+    from mvcap.export.c3d import write_c3d
+
+    names, X = markers(result, source)
+    return write_c3d(out_path, names, X, result.mocap_framerate, up_axis=result.up_axis)
+
+
+def export_amass(result: SmplResult, body, out_path: str | os.PathLike) -> Path:
+    """OUT/amass.npz (``body`` is not used): the AMASS layout in float32, for AMASS and smplx readers.
+
+    Keys: ``poses`` (T, 72) float32 axis-angle (global orientation first), ``trans`` (T, 3) float32 metres
+    (world frame, as in smpl.npz), ``betas`` (B,) float32, ``gender`` (0-d str), ``mocap_framerate``
+    (0-d float64, as AMASS stores it), and the smplx names ``root_orient``/``global_orient`` (T, 3),
+    ``pose_body``/``body_pose`` (T, 69), ``transl`` (T, 3) float32, so that
+    ``smplx.SMPL(...)(global_orient=torch.from_numpy(d["global_orient"]), ...)`` works as it is.
+    Frames not ``valid`` keep the fit's (interpolated) values; ``valid`` (T,) bool says which.
+    smpl.npz itself stays float64.
+    """
+    from mvcap.io.atomic import atomic_savez
+
+    f32 = lambda a: np.ascontiguousarray(a, dtype=np.float32)  # noqa: E731
+    arrays = {
+        "poses": f32(result.poses), "trans": f32(result.trans), "betas": f32(result.betas),
+        "gender": np.array(result.gender, dtype=np.str_), "mocap_framerate": np.array(result.mocap_framerate, dtype=np.float64),
+        "root_orient": f32(result.global_orient), "pose_body": f32(result.body_pose),
+        "global_orient": f32(result.global_orient), "body_pose": f32(result.body_pose), "transl": f32(result.trans),
+        "valid": np.asarray(result.valid, dtype=bool), "up_axis": np.array(result.up_axis, dtype=np.str_),
+    }
+    atomic_savez(out_path, compressed=True, **arrays)
+    return Path(out_path)
 
 
 def export_easymocap(result: SmplResult, body, out_path: str | os.PathLike) -> list[Path]:
@@ -102,9 +145,12 @@ def export_easymocap(result: SmplResult, body, out_path: str | os.PathLike) -> l
 
 def write_posed_obj(result: SmplResult, model, out_dir: str | os.PathLike, chunk: int = 64) -> list[Path]:
     """``out_dir/NNNNNN.obj`` for every valid frame: the posed mesh from the body
-    model ``model`` (a :class:`mvcap.body.BodyModel`, pose blend shapes included)."""
+    model ``model`` (a :class:`mvcap.body.BodyModel`, pose blend shapes included),
+    in OBJ's Y-up convention: the world rotated by ``up_to_y_matrix(result.up_axis)``
+    (Blender's and three.js's OBJ importers take +Y as up)."""
     import torch
 
+    C = up_to_y_matrix(result.up_axis)
     paths: list[Path] = []
     frames = np.flatnonzero(result.valid)
     faces = model.faces.cpu().numpy()
@@ -115,8 +161,11 @@ def write_posed_obj(result: SmplResult, model, out_dir: str | os.PathLike, chunk
             betas = torch.as_tensor(np.repeat(result.betas[None], len(idx), 0), dtype=model.dtype)
             verts = model(f(result.global_orient), f(result.body_pose), betas, f(result.trans)).vertices.double().numpy()
         for i, t in enumerate(idx):
-            paths += write_obj_sequence(out_dir, verts[i : i + 1], faces, start=int(t))
+            paths += write_obj_sequence(out_dir, verts[i : i + 1] @ C.T, faces, start=int(t))
     return paths
 
 
-EXPORTERS = {"npz": export_npz, "glb": export_glb, "bvh": export_bvh, "trc": export_trc, "easymocap": export_easymocap}
+EXPORTERS = {
+    "npz": export_npz, "glb": export_glb, "bvh": export_bvh, "trc": export_trc, "easymocap": export_easymocap,
+    "c3d": export_c3d, "amass": export_amass,
+}

@@ -1,8 +1,9 @@
 """Wavefront OBJ meshes: one file per frame (OUT/meshes/NNNNNN.obj).
 
 Text, one ``v x y z`` line per vertex (metres, 6 decimals, in the frame the
-caller's vertices are in: mvcap writes the calibration's world frame, no axis
-change) and one ``f i j k`` line per triangle (1-based indices, the caller's
+caller's vertices are in: mvcap writes OBJ's Y-up convention, the calibration's
+world rotated by the run's up axis, see
+:func:`mvcap.export.from_result.write_posed_obj`) and one ``f i j k`` line per triangle (1-based indices, the caller's
 winding order: counter-clockwise seen from outside for SMPL faces).
 """
 
