@@ -14,6 +14,8 @@ def opensim(
     mass: float = typer.Option(70.0, "--mass", help="The subject's mass in kg (distributed over the model's segments)."),
     markers: str = typer.Option("model", "--markers", help="Markers for IK: model (the fitted body's keypoints) or triangulated."),
     up: str = typer.Option(None, "--up", help="The capture world's up axis (+x..-z), overriding the run's recorded one."),
+    filter_: str = typer.Option("butterworth", "--filter", help="Low-pass the IK markers first: butterworth (zero-phase, 4th order) or none."),
+    cutoff: float = typer.Option(6.0, "--cutoff", help="Butterworth cutoff in Hz."),
     trc: Path = typer.Option(None, "--trc", help="Run IK on this TRC file as it is (e.g. RUN/keypoints.trc) instead of writing one."),
     out: Path = typer.Option(None, "-o", "--out", help="Output folder (default RUN/opensim)."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
@@ -27,7 +29,7 @@ def opensim(
     from mvcap.eval.report import add_opensim_to_report
     from mvcap.opensim.workflow import run_opensim
 
-    summary = run_opensim(run, mass_kg=mass, markers=markers, up_axis=up, out_dir=out, trc_file=trc, log=log)
+    summary = run_opensim(run, mass_kg=mass, markers=markers, up_axis=up, out_dir=out, trc_file=trc, marker_filter=filter_, cutoff_hz=cutoff, log=log)
     for w in summary["warnings"]:
         log(f"warning: {w}")
     err = summary["marker_error_rms_m"]

@@ -27,8 +27,8 @@ import json
 import os
 import shutil
 import sys
-from contextlib import contextmanager
 import xml.etree.ElementTree as ET
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -123,6 +123,8 @@ def run_opensim(
     up_axis: str | None = None,
     out_dir: str | os.PathLike | None = None,
     trc_file: str | os.PathLike | None = None,
+    marker_filter: str = "butterworth",
+    cutoff_hz: float = 6.0,
     log=lambda msg: None,
 ) -> dict:
     """Scale + IK on a finished run (see the module docstring). Returns the summary (also in summary.json).
@@ -130,6 +132,8 @@ def run_opensim(
     mass_kg: the subject's mass. markers: "model" (the fitted body's keypoints) or "triangulated"
     (the triangulated keypoints) for IK; scaling always uses the fitted body. up_axis: overrides the
     run's recorded up axis. trc_file: run IK on this TRC as it is (e.g. RUN/keypoints.trc) instead.
+    marker_filter: "butterworth" (zero-phase, 4th order, ``cutoff_hz``; Pose2Sim's default before IK)
+    or "none", applied to the markers written for IK (not to ``trc_file``).
     """
     from mvcap.export.smpl_npz import load_smpl_npz
     from mvcap.io.rundir import RunDir
@@ -137,6 +141,8 @@ def run_opensim(
     import_opensim()
     if markers not in MARKER_SOURCES:
         raise MvcapInputError(f"--markers {markers}: expected one of {', '.join(MARKER_SOURCES)}")
+    if marker_filter not in ("butterworth", "none"):
+        raise MvcapInputError(f"--filter {marker_filter}: expected butterworth or none")
     if not np.isfinite(mass_kg) or not 10 <= mass_kg <= 500:
         raise MvcapInputError(f"--mass {mass_kg}: expected the subject's mass in kg (10 to 500)")
     rd = RunDir.open(Path(run_dir))
@@ -155,18 +161,27 @@ def run_opensim(
     out = Path(out_dir) if out_dir is not None else rd.file("opensim")
     out.mkdir(parents=True, exist_ok=True)
     with _opensim_output_to_stderr(out / "opensim.log") as osim:
-        return _scale_and_ik(osim, rd, result, kset, up, markers, mass_kg, out, trc_file, warnings, log)
+        return _scale_and_ik(osim, rd, result, kset, up, markers, mass_kg, out, trc_file, (marker_filter, cutoff_hz), warnings, log)
 
 
-def _scale_and_ik(osim, rd, result, kset, up, markers, mass_kg, out: Path, trc_file, warnings, log) -> dict:
+def _scale_and_ik(osim, rd, result, kset, up, markers, mass_kg, out: Path, trc_file, filt, warnings, log) -> dict:
     from mvcap.body import load_body_model
-    from mvcap.export.from_result import export_trc, shaped_rest
+    from mvcap.export.from_result import markers as marker_positions
+    from mvcap.export.from_result import shaped_rest
+    from mvcap.export.trc import write_trc
+    from mvcap.fit.filters import butterworth
     from mvcap.export.mot import read_storage
 
     valid = np.asarray(result.valid, bool)
 
     # 1. markers for IK: written here, or a TRC given as it is
-    trc = Path(trc_file) if trc_file is not None else export_trc(result, None, out / "markers.trc", source=markers, up_axis=up)
+    if trc_file is not None:
+        trc = Path(trc_file)
+    else:
+        mnames, X = marker_positions(result, markers)
+        if filt[0] == "butterworth":
+            X = butterworth(X, result.mocap_framerate, filt[1])
+        trc = write_trc(out / "markers.trc", mnames, X, frame_times=result.frame_times, fps=result.mocap_framerate, up_axis=up)
     names = opensim_marker_names(result.keypoint_names, kset)
 
     # 2. the subject's stature and segment lengths, from the fitted body
@@ -259,7 +274,8 @@ def _scale_and_ik(osim, rd, result, kset, up, markers, mass_kg, out: Path, trc_f
     rms = err.column("marker_error_RMS")
     summary = {
         "run": str(rd.path),
-        "markers": markers,
+        "markers": markers if trc_file is None else str(trc),
+        "marker_filter": "none" if trc_file is not None else (f"butterworth {filt[1]:g} Hz" if filt[0] == "butterworth" else "none"),
         "keypoint_set": kset,
         "up_axis": up,
         "model": MODEL,
