@@ -135,6 +135,10 @@ def test_exports_of_the_bundled_sample_in_independent_readers(sample_run):
     scene = trimesh.load(run / "body.glb")
     y = {n: scene.graph.get(frame_to=n)[0][1, 3] for n in ("pelvis", "head", "left_ankle")}
     assert y["head"] - y["pelvis"] > 0.4 and y["pelvis"] - y["left_ankle"] > 0.5
+    found = _gltf_validator()
+    if found is not None:  # the Khronos validator on the run's own body.glb (skipped in test_khronos_... when absent)
+        done = subprocess.run([found[0], "-e", _VALIDATE_JS, str(run / "body.glb")], env=found[1], capture_output=True, text=True, timeout=300)
+        assert done.returncode == 0 and json.loads(done.stdout)["errors"] == 0, done.stdout + done.stderr
     # C3D in both readers
     ezc3d = pytest.importorskip("ezc3d", reason="ezc3d is not installed (pip install 'mvcap[c3d]')")
     e = ezc3d.c3d(str(run / "keypoints.c3d"))
