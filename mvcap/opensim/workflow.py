@@ -168,9 +168,9 @@ def _scale_and_ik(osim, rd, result, kset, up, markers, mass_kg, out: Path, trc_f
     from mvcap.body import load_body_model
     from mvcap.export.from_result import markers as marker_positions
     from mvcap.export.from_result import shaped_rest
+    from mvcap.export.mot import read_storage
     from mvcap.export.trc import write_trc
     from mvcap.fit.filters import butterworth
-    from mvcap.export.mot import read_storage
 
     valid = np.asarray(result.valid, bool)
 
@@ -186,6 +186,11 @@ def _scale_and_ik(osim, rd, result, kset, up, markers, mass_kg, out: Path, trc_f
 
     # 2. the subject's stature and segment lengths, from the fitted body
     body = load_body_model(rd.manifest.get("settings", {}).get("body_model"))
+    if result.body_model_sha256 and body.sha256 != result.body_model_sha256:
+        raise MvcapInputError(
+            f"{rd.file('smpl.npz')}: was fitted with body model '{result.body_model}' but {body.source or 'the model found now'} differs "
+            "(sha256); set --body-model/MVCAP_BODY_MODEL to the original model"
+        )
     v_shaped, _ = shaped_rest(body, result.betas)
     stature = float(v_shaped[:, 1].max() - v_shaped[:, 1].min())  # rest pose, model frame (+y up)
     scaling_tree = ET.parse(ASSETS / SCALING_SETUPS[kset])
