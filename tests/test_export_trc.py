@@ -138,3 +138,23 @@ def test_every_shipped_marker_is_a_keypoint_name(marker_file):
     markers = [m.get("name") for m in ET.parse(ASSETS / marker_file).iter("Marker")]
     computed = {"Neck", "Hip", "CHip"}  # Pose2Sim computes these (mid-shoulder, mid-hip) for sets that lack them
     assert markers and set(markers) - computed <= names
+
+
+@pytest.mark.parametrize("marker_file", ["Markers_BlazePose.xml", "Markers_Body25.xml", "Markers_Body25b.xml", "Markers_Halpe26.xml", "Markers_Coco17.xml"])
+def test_shipped_marker_sets_are_left_right_mirrors(marker_file):
+    """Every L marker has its R twin on the mirrored body at the mirrored place (z flipped), which caught
+    Pose2Sim's Markers_Coco17.xml putting RHip at the knee's location."""
+    import xml.etree.ElementTree as ET
+
+    from mvcap.opensim.assets import ASSETS
+
+    markers = {
+        m.get("name"): (m.findtext("socket_parent_frame").strip(), np.array(m.findtext("location").split(), dtype=float))
+        for m in ET.parse(ASSETS / marker_file).iter("Marker")
+    }
+    twins = [(n, "R" + n[1:]) for n in markers if n.startswith("L") and "R" + n[1:] in markers]
+    assert len(twins) >= 6
+    for left, right in twins:
+        (fl, pl), (fr, pr) = markers[left], markers[right]
+        assert fl.replace("_l", "_r").replace("_lv", "_rv") == fr, (left, fl, fr)
+        np.testing.assert_allclose(pl * [1, 1, -1], pr, atol=0.03, err_msg=f"{marker_file}: {left} vs {right}")

@@ -224,3 +224,32 @@ def test_opensim_ik_on_pose2sim_demo_keypoints_trc(tmp_path, capsys):
     assert summary["marker_error_rms_m"]["median"] < 0.05
     mot = read_storage(out / "opensim" / "joint_angles.mot")
     assert mot.time.size == trc.times.size and np.all(np.isfinite(mot.data))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("keypoint_set", ["coco17", "body25"])
+def test_mvcap_opensim_with_openpose_style_sets(keypoint_set, tmp_path, capsys):
+    """Marker sets that name markers the keypoints lack (Pose2Sim's COCO-17 set has a Neck, its BODY_25 set
+    has no eyes/ears) still scale and run IK: a run from imported 2D of a synthetic walk."""
+    pytest.importorskip("opensim", reason=NEEDS_OPENSIM)
+    from mvcap.body import BodyModel, load_body_model
+    from mvcap.calib.io import save_rig
+    from mvcap.detect.synthetic import ring_rig
+    from mvcap.export.mot import read_storage
+    from mvcap.fit.synthetic import make_capture
+
+    rig = ring_rig()
+    cap = make_capture(BodyModel(load_body_model()), rig, T=12, keypoint_set=keypoint_set, noise_px=1.0, seed=5)
+    for name, det in cap.detections.items():
+        det.save(tmp_path / "keypoints" / f"{name}.npz")
+    save_rig(rig, tmp_path / "rig.yaml")
+    out = tmp_path / "run"
+    code, _, err = run_cli(["run", "--calib", tmp_path / "rig.yaml", "--keypoints", tmp_path / "keypoints", "--fps", "30",
+                            "-o", out, "--export", "npz,trc"], capsys)
+    assert code == 0, err
+    code, stdout, err = run_cli(["opensim", out, "--filter", "none", "--json"], capsys)
+    assert code == 0, err
+    summary = json.loads(stdout)
+    assert summary["keypoint_set"] == keypoint_set and summary["frames"] == 12
+    assert summary["marker_error_rms_m"]["median"] < 0.05
+    assert np.all(np.isfinite(read_storage(out / "opensim" / "joint_angles.mot").data))
