@@ -131,6 +131,22 @@ def test_amass_npz_is_float32_and_smplx_runs_it(tmp_path, case):
     with np.load(tmp_path / "smpl.npz") as raw:
         assert raw["poses"].dtype == np.float64 and raw["betas"].dtype == np.float64
 
+    # smplx's float32 SMPL layer (with the free default model, which has SMPL's format) takes the arrays as they are
+    smplx = pytest.importorskip("smplx")
+    import torch
+    from smplx.utils import Struct
+
+    from mvcap.body.loading import DEFAULT_MODEL_FILE, load_body_model
+    from mvcap.body.model import BodyModel
+
+    raw = dict(np.load(DEFAULT_MODEL_FILE, allow_pickle=False))
+    layer = smplx.SMPL(model_path=str(DEFAULT_MODEL_FILE), data_struct=Struct(**raw), num_betas=10, batch_size=3)
+    t = torch.from_numpy
+    out = layer(global_orient=t(d["global_orient"]), body_pose=t(d["body_pose"]), transl=t(d["transl"]), betas=t(d["betas"])[None].expand(3, -1))
+    ours = BodyModel(load_body_model(), dtype=torch.float64)
+    ref = ours(t(result.global_orient.copy()), t(result.body_pose.copy()), t(np.repeat(result.betas[None], 3, 0)), t(result.trans.copy()))
+    np.testing.assert_allclose(out.joints[:, :24].detach().numpy(), ref.joints.numpy(), atol=1e-4)
+
 
 def test_obj_meshes_are_y_up(tmp_path):
     """write_posed_obj rotates the +z world into OBJ's Y-up; trimesh reads the mesh standing along +Y."""

@@ -139,6 +139,14 @@ def test_exports_of_the_bundled_sample_in_independent_readers(sample_run):
     if found is not None:  # the Khronos validator on the run's own body.glb (skipped in test_khronos_... when absent)
         done = subprocess.run([found[0], "-e", _VALIDATE_JS, str(run / "body.glb")], env=found[1], capture_output=True, text=True, timeout=300)
         assert done.returncode == 0 and json.loads(done.stdout)["errors"] == 0, done.stdout + done.stderr
+    # mvcap export --up: another up axis turns the glTF's top node; smpl.npz is never rewritten with it
+    code = subprocess.run([sys.executable, "-m", "mvcap.cli.main", "export", str(run), "--format", "glb", "--up", "+x", "-o", str(run / "x_up.glb")],
+                          capture_output=True, text=True)
+    assert code.returncode == 0, code.stderr
+    gx = trimesh.load(run / "x_up.glb").graph
+    assert abs(gx.get(frame_to="head")[0][1, 3] - gx.get(frame_to="pelvis")[0][1, 3]) < 0.3  # a +z body declared +x no longer stands on Y
+    refused = subprocess.run([sys.executable, "-m", "mvcap.cli.main", "export", str(run), "--format", "npz", "--up", "+x"], capture_output=True, text=True)
+    assert refused.returncode == 2 and "not smpl.npz" in refused.stderr
     # C3D in both readers
     ezc3d = pytest.importorskip("ezc3d", reason="ezc3d is not installed (pip install 'mvcap[c3d]')")
     e = ezc3d.c3d(str(run / "keypoints.c3d"))
