@@ -23,7 +23,6 @@ distributes the mass over the segments (``preserve_mass_distribution``).
 
 from __future__ import annotations
 
-import json
 import os
 import shutil
 import sys
@@ -72,6 +71,13 @@ def _opensim_output_to_stderr(log_file: Path):
         os.dup2(saved, 1)
         os.close(saved)
         osim.Logger.removeFileSink()
+
+
+def _write_xml(tree: ET.ElementTree, path: Path) -> None:
+    """An OpenSim setup file, atomically (a temporary name, then renamed)."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    tree.write(tmp, encoding="utf-8", xml_declaration=True)
+    os.replace(tmp, path)
 
 
 def segment_lengths(positions: np.ndarray, names: list[str], pairs: list[tuple[str, str]]) -> dict[tuple[str, str], float]:
@@ -171,6 +177,7 @@ def _scale_and_ik(osim, rd, result, kset, up, markers, mass_kg, out: Path, trc_f
     from mvcap.export.mot import read_storage
     from mvcap.export.trc import write_trc
     from mvcap.fit.filters import butterworth
+    from mvcap.io.atomic import atomic_write_json
 
     valid = np.asarray(result.valid, bool)
 
@@ -235,7 +242,7 @@ def _scale_and_ik(osim, rd, result, kset, up, markers, mass_kg, out: Path, trc_f
     if placer is not None:
         placer.find("apply").text = "false"
     scaling_setup = out / "scaling_setup.xml"
-    scaling_tree.write(scaling_setup, encoding="utf-8", xml_declaration=True)
+    _write_xml(scaling_tree, scaling_setup)
     log(f"opensim: scaling {MODEL} to the fitted body (stature {stature:.3f} m, mass {mass_kg:g} kg)")
     before = scaled.stat().st_mtime_ns
     osim.ScaleTool(str(scaling_setup)).run()  # its return value is not a success flag in OpenSim 4.6: check the file
@@ -264,7 +271,7 @@ def _scale_and_ik(osim, rd, result, kset, up, markers, mass_kg, out: Path, trc_f
     ik.find("output_motion_file").text = str((out / "joint_angles.mot").resolve())
     ik.find("report_errors").text = "true"
     ik_setup = out / "ik_setup.xml"
-    ik_tree.write(ik_setup, encoding="utf-8", xml_declaration=True)
+    _write_xml(ik_tree, ik_setup)
     log(f"opensim: inverse kinematics on {int(have.sum())} frames ({t0:.3f} to {t1:.3f} s) of {Path(trc).name}")
     (out / "joint_angles.mot").unlink(missing_ok=True)
     osim.InverseKinematicsTool(str(ik_setup)).run()
@@ -293,5 +300,5 @@ def _scale_and_ik(osim, rd, result, kset, up, markers, mass_kg, out: Path, trc_f
         "files": {"trc": str(trc), **{k: str(out / f) for k, f in ( ("model", "model_scaled.osim"), ("mot", "joint_angles.mot"), ("marker_errors", "marker_errors.sto"))}},
         "warnings": warnings,
     }
-    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+    atomic_write_json(out / "summary.json", summary)
     return summary
