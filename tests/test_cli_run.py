@@ -260,3 +260,22 @@ def test_keypoints_that_are_not_a_folder_exit_2_and_write_nothing(keypoint_captu
     out = tmp_path / "never"
     code, _, err = run_cli(["run", "--calib", keypoint_capture["calib"], "--keypoints", tmp_path / "nope", "--fps", "30", "-o", out], capsys)
     assert code == 2 and "not a folder" in err and not out.exists()
+
+
+def test_up_option_overrides_the_found_axis_and_run_json_keeps_the_evidence(keypoint_capture, capsys, tmp_path):
+    from mvcap.export.smpl_npz import load_smpl_npz
+
+    cap = keypoint_capture
+    out = tmp_path / "run"
+    base = ["run", "--calib", cap["calib"], "--keypoints", cap["keypoints"], "--fps", "30", "--export", "npz"]
+    code, _, err = run_cli([*base, "-o", out, "--up", "-y"], capsys)
+    assert code == 0, err
+    assert "overrides the up axis found from the data (+z)" in err
+    assert load_smpl_npz(out / "smpl.npz").up_axis == "-y"
+    up = json.loads((out / "run.json").read_text())["stages"]["fit"]["up"]
+    assert up["evidence"] == "--up" and up["found"]["up_axis"] == "+z" and "horizon" in up["found"]["cues"]
+    code, _, err = run_cli([*base, "-o", tmp_path / "auto"], capsys)
+    assert code == 0 and load_smpl_npz(tmp_path / "auto" / "smpl.npz").up_axis == "+z"
+    for bad in ("unknown", "up"):
+        code, _, err = run_cli([*base, "-o", tmp_path / f"bad_{bad}", "--up", bad], capsys)
+        assert code == 2 and "up" in err and not (tmp_path / f"bad_{bad}").exists()
