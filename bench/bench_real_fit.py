@@ -13,9 +13,9 @@ portrait phones at 60 fps, with mvcap's own detector. ``mvcap run`` with the def
 jitter (mean acceleration of the limb keypoints, m/s²; Pose2Sim's own 6 Hz Butterworth output of the clip
 gives 8.7), limb bone-length std (mm), the up axis; and leave one camera out: fit from the 3 others
 (``--keypoints`` with their detections), project the fitted keypoints into the 4th and compare with the
-detector's 2D there (median px over the keypoints with confidence ≥ 0.5, the left/right labels repaired
-as the 4-camera triangulation found them, alike for both methods), against a plain weighted DLT of the
-same 3 cameras.
+detector's 2D there (median px over the keypoints with confidence ≥ 0.5, the left/right labels of the held-out camera
+repaired as the 4-camera triangulation found them, alike for both methods), against a plain weighted DLT
+of the same 3 cameras' detections as they are.
 
 Usage: python bench/bench_real_fit.py [--panoptic] [--pose2sim] [--repeats 3] [--out bench/RESULTS.md]
 """
@@ -214,6 +214,7 @@ def bench_pose2sim(repeats: int) -> str:
     rig = load_rig(calib)
     dets = load_detections(run, rig.names)
     repaired = stack_keypoints(rig, dets, tri)  # (T, V, K, 3), labels as the 4-camera triangulation repaired them
+    raw = stack_keypoints(rig, dets)  # as detected
     loo = []
     for v, cam in enumerate(rig.names):
         others = [n for n in rig.names if n != cam]
@@ -225,7 +226,7 @@ def bench_pose2sim(repeats: int) -> str:
         mvcap("run", "--keypoints", str(sub / "kp"), "--calib", str(sub / "rig.yaml"), "-o", str(sub / "run"), "--export", "npz")
         fit = load_smpl_npz(sub / "run" / "smpl.npz").model_keypoints
         idx = [rig.names.index(n) for n in others]
-        obs = repaired[:, idx]  # (T, 3, K, 3)
+        obs = raw[:, idx]  # (T, 3, K, 3): the baseline sees the 3 cameras' detections as they are
         xy = np.stack([rig[n].undistort_points(np.nan_to_num(obs[:, i, :, :2]), normalized=True) for i, n in enumerate(others)], 2)
         w = np.where(obs[..., 2] >= 0.3, obs[..., 2], 0.0).transpose(0, 2, 1)  # (T, K, 3)
         Rt = np.stack([np.hstack([rig[n].R, rig[n].t[:, None]]) for n in others])
@@ -246,8 +247,8 @@ def bench_pose2sim(repeats: int) -> str:
         + f"| left/right swaps repaired (view-frames, legs / upper body) | 32 whole-body | {summary['triangulation'].get('swaps_fixed_by_group')} | |\n"
         + f"| median reprojection error per camera (px) | 14.1 / 12.2 / 15.2 / 16.1 | {' / '.join(f'{x:.1f}' for x in np.nanmedian(res.reproj_error_px, 0))} | |\n\n"
         + "Leave one camera out: fit from the other 3 (`--keypoints` with their detections), project into the held-out camera, "
-        + "median px from the detector's 2D there (confidence ≥ 0.5; labels repaired as the 4-camera run found them, alike for both); "
-        + "baseline: a plain confidence-weighted DLT of the same 3 cameras on the same repaired 2D.\n\n"
+        + "median px from the detector's 2D there (confidence ≥ 0.5; that camera's labels repaired as the 4-camera run found them, alike for both); "
+        + "baseline: a plain confidence-weighted DLT (confidence ≥ 0.3) of the same 3 cameras' detections as they are.\n\n"
         + "| held-out camera | fitted body px | plain DLT px | ratio (target ≤ 0.85) |\n|---|---|---|---|\n" + rows + "\n"
     )
 

@@ -150,7 +150,7 @@ def test_the_fit_reads_the_triangulations_left_right_repairs(model):
     assert np.nanmax(fit.reproj_error_px[3:9, 1]) < 3.0  # measured against the repaired labels, and fitted to them
 
 
-def test_keypoint_calibration_learns_a_detectors_placement_and_stays_off_without_one(model):
+def test_keypoint_calibration_learns_a_detectors_placement_and_stays_off_without_one(model, tmp_path):
     """A detector whose hips sit 4 cm higher and 3 cm wider and whose shoulders 3 cm higher than the body
     model's (in the bones' frames): the calibration finds it, and the calibrated keypoints follow that
     detector; on unbiased 2D it is not applied."""
@@ -190,6 +190,11 @@ def test_keypoint_calibration_learns_a_detectors_placement_and_stays_off_without
     assert err_on.mean() < 0.01 < err_off.mean()
     res = make_result(model, on.params, on.valid, on.reproj_error_px, tri, 30.0, "+z", on.calibration)
     assert list(res.segment_names)[:2] == ["pelvis_width", "thigh"] and res.keypoint_bones[hips[0]] == "left_hip"
+    from mvcap.export.smpl_npz import load_smpl_npz, save_smpl_npz
+
+    back = load_smpl_npz(save_smpl_npz(tmp_path / "smpl.npz", res))
+    np.testing.assert_array_equal(back.keypoint_offsets, res.keypoint_offsets)
+    np.testing.assert_array_equal(back.segment_scales, on.calibration.segment_scales)
 
 
 def test_a_frame_with_one_hip_hidden_everywhere_is_still_fitted(model):

@@ -237,11 +237,10 @@ def _validate(values: dict, where: str) -> dict:
             else:
                 sizes.setdefault(e, (s, key))
 
-    for key, (expected, meaning) in _ARRAY_KEYS.items():
-        if key not in values:
-            raise MvcapInputError(f"{where}: missing key '{key}' ({meaning})")
-        arr = np.asarray(values[key])
-        if key in ("keypoint_names", "camera_names"):
+    def clean(key: str, arr, expected: tuple, meaning: str) -> None:
+        """Check one array's dtype and shape, store a read-only copy in ``out``."""
+        arr = np.asarray(arr)
+        if key in ("keypoint_names", "camera_names", "keypoint_bones", "segment_names"):
             if arr.size and arr.dtype.kind not in "US":
                 raise MvcapInputError(f"{where}: key '{key}' ({meaning}): expected strings, got dtype {arr.dtype}")
             arr = arr.astype(np.str_)
@@ -258,25 +257,17 @@ def _validate(values: dict, where: str) -> dict:
         arr.setflags(write=False)
         out[key] = arr
 
+    for key, (expected, meaning) in _ARRAY_KEYS.items():
+        if key not in values:
+            raise MvcapInputError(f"{where}: missing key '{key}' ({meaning})")
+        clean(key, values[key], expected, meaning)
+
     present = [k for k in _CALIBRATION_KEYS if values.get(k) is not None]
     if present and len(present) != len(_CALIBRATION_KEYS):
         missing = sorted(set(_CALIBRATION_KEYS) - set(present))
         raise MvcapInputError(f"{where}: has {', '.join(present)} but not {', '.join(missing)}; the keypoint calibration needs all four")
     for key in present:
-        expected, meaning = _CALIBRATION_KEYS[key]
-        arr = np.asarray(values[key])
-        if key in ("keypoint_bones", "segment_names"):
-            if arr.size and arr.dtype.kind not in "US":
-                raise MvcapInputError(f"{where}: key '{key}' ({meaning}): expected strings, got dtype {arr.dtype}")
-            arr = arr.astype(np.str_)
-        else:
-            if arr.dtype.kind not in "fiu":
-                raise MvcapInputError(f"{where}: key '{key}' ({meaning}): expected numbers, got dtype {arr.dtype}")
-            arr = arr.astype(np.float64)
-        check(key, arr, expected, meaning)
-        arr = np.array(arr, copy=True)
-        arr.setflags(write=False)
-        out[key] = arr
+        clean(key, values[key], *_CALIBRATION_KEYS[key])
 
     for key in ("poses", "trans", "betas", "frame_times"):
         if not np.all(np.isfinite(out[key])):
