@@ -81,7 +81,7 @@ class RefineConfig:
     calibrate_keypoints: bool = True
     keypoint_offset_sd_m: float = 0.03
     segment_scale_sd: float = 0.05
-    w_calibration: float = 1.0
+    w_calibration: float = 10.0
     calibration_min_gain_mm: float = 5.0
     w_3d: float = 0.0
     w_init_3d: float = 1.0e4
