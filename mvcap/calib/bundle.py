@@ -1,0 +1,275 @@
+"""Bundle adjustment: cameras and structure refined together on 2D observations.
+
+Structure is a set of *frames*, each holding a few local points:
+
+* rigid frames (a board): 6 parameters each (rotation, translation), local points =
+  the board's corners in the board frame;
+* free points (a person's keypoints): 3 parameters each (the point), one local
+  point at the origin.
+
+An observation ``(camera c, frame f, local point l, pixel uv, weight w)`` has the
+residual ``sqrt(w) * (project_c(T_f(L_l)) - uv)`` in pixels (distorted, the image's
+own pixels). Camera and frame rotations are updated multiplicatively
+(``R = exp(δ) R0``). Solved with scipy's ``least_squares`` (trust region, robust
+loss, finite differences over a sparse Jacobian pattern).
+
+Intrinsics can be refined per camera (``intrinsics="all"``: fx, fy, cx, cy and the
+first two distortion coefficients; ``"focal"``: fx, fy).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from scipy.optimize import least_squares
+from scipy.sparse import lil_matrix
+
+from mvcap.calib import distortion as D
+from mvcap.calib.camera import Camera
+from mvcap.errors import MvcapInputError
+
+LOSSES = ("linear", "huber", "soft_l1", "cauchy", "arctan")
+
+
+def rodrigues(rvec: np.ndarray) -> np.ndarray:
+    """(..., 3) rotation vectors -> (..., 3, 3) matrices (float64)."""
+    r = np.asarray(rvec, np.float64)
+    theta = np.linalg.norm(r, axis=-1, keepdims=True)
+    small = theta < 1e-12
+    k = r / np.where(small, 1.0, theta)
+    kx, ky, kz = k[..., 0], k[..., 1], k[..., 2]
+    zero = np.zeros_like(kx)
+    Kx = np.stack([zero, -kz, ky, kz, zero, -kx, -ky, kx, zero], -1).reshape(*r.shape[:-1], 3, 3)
+    s, c = np.sin(theta)[..., None], np.cos(theta)[..., None]
+    R = np.eye(3) + s * Kx + (1 - c) * (Kx @ Kx)
+    # second order for tiny angles (exact enough below 1e-12 rad)
+    Rs = np.eye(3) + np.stack([zero, -r[..., 2], r[..., 1], r[..., 2], zero, -r[..., 0], -r[..., 1], r[..., 0], zero], -1).reshape(*r.shape[:-1], 3, 3)
+    return np.where(small[..., None], Rs, R)
+
+
+def rotation_vector(R: np.ndarray) -> np.ndarray:
+    """(3, 3) rotation -> (3,) rotation vector."""
+    import cv2
+
+    return cv2.Rodrigues(np.asarray(R, np.float64))[0].ravel()
+
+
+def rotation_angle_deg(Ra: np.ndarray, Rb: np.ndarray) -> float:
+    """Angle of ``Ra Rbᵀ`` in degrees."""
+    c = (np.trace(np.asarray(Ra) @ np.asarray(Rb).T) - 1) / 2
+    return float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))))
+
+
+@dataclass(frozen=True)
+class Observations:
+    """M observations. camera, frame, local: (M,) int indices; uv: (M, 2) pixels; weight: (M,) >= 0."""
+
+    camera: np.ndarray
+    frame: np.ndarray
+    local: np.ndarray
+    uv: np.ndarray
+    weight: np.ndarray
+
+    def __post_init__(self) -> None:
+        M = len(self.camera)
+        for name, shape in (("frame", (M,)), ("local", (M,)), ("uv", (M, 2)), ("weight", (M,))):
+            if np.shape(getattr(self, name)) != shape:
+                raise ValueError(f"Observations.{name}: shape {np.shape(getattr(self, name))}, expected {shape}")
+
+    def __len__(self) -> int:
+        return len(self.camera)
+
+    def subset(self, keep: np.ndarray) -> "Observations":
+        return Observations(self.camera[keep], self.frame[keep], self.local[keep], self.uv[keep], self.weight[keep])
+
+
+@dataclass(frozen=True)
+class BundleResult:
+    """cameras: refined; frames: (F, 3, 3) rotations and (F, 3) translations (rigid), or points (F, 3);
+    errors_px: (M,) reprojection error of every observation after the adjustment; errors0_px: before;
+    nfev: function evaluations; message: scipy's."""
+
+    cameras: tuple[Camera, ...]
+    frame_R: np.ndarray | None
+    frame_t: np.ndarray
+    errors_px: np.ndarray
+    errors0_px: np.ndarray
+    nfev: int
+    message: str
+
+
+_N_INTR = {"none": 0, "focal": 2, "all": 6}
+
+
+class _Problem:
+    def __init__(self, cameras, frame_R, frame_t, local, obs, intrinsics, fixed_cameras, fixed_frames, fixed_intrinsics):
+        self.cams = list(cameras)
+        self.V = len(self.cams)
+        self.rigid = frame_R is not None
+        self.F = len(frame_t)
+        self.R0c = np.stack([c.R for c in self.cams])
+        self.t0c = np.stack([c.t for c in self.cams])
+        self.R0f = None if frame_R is None else np.asarray(frame_R, np.float64)
+        self.t0f = np.asarray(frame_t, np.float64)
+        self.local = np.asarray(local, np.float64)
+        self.obs = obs
+        self.ni = _N_INTR[intrinsics]
+        self.intrinsics = intrinsics
+        self.pf = 6 if self.rigid else 3
+        # full parameter layout: [cam ext 6V | cam intr ni V | frames pf F]
+        n_full = 6 * self.V + self.ni * self.V + self.pf * self.F
+        free = np.ones(n_full, bool)
+        for c in fixed_cameras:
+            free[6 * c : 6 * c + 6] = False
+        for c in fixed_intrinsics:
+            free[6 * self.V + self.ni * c : 6 * self.V + self.ni * (c + 1)] = False
+        off = 6 * self.V + self.ni * self.V
+        for f in fixed_frames:
+            free[off + self.pf * f : off + self.pf * (f + 1)] = False
+        self.free = free
+        self.off = off
+        self.x_full0 = np.zeros(n_full)
+        for c, cam in enumerate(self.cams):
+            self.x_full0[6 * self.V + self.ni * c : 6 * self.V + self.ni * (c + 1)] = self._intr_of(cam)
+        if not self.rigid:
+            self.x_full0[off:] = self.t0f.reshape(-1)
+        self.by_cam = [np.flatnonzero(obs.camera == c) for c in range(self.V)]
+        self.sw = np.sqrt(np.maximum(obs.weight, 0.0))
+
+    def _intr_of(self, cam: Camera) -> np.ndarray:
+        if self.ni == 0:
+            return np.zeros(0)
+        K = cam.K
+        if self.ni == 2:
+            return np.array([K[0, 0], K[1, 1]])
+        d = np.zeros(2) if cam.dist.size == 0 else cam.dist[:2]
+        return np.array([K[0, 0], K[1, 1], K[0, 2], K[1, 2], d[0], d[1]])
+
+    def unpack(self, x: np.ndarray):
+        xf = self.x_full0.copy()
+        xf[self.free] = x
+        V, ni, pf = self.V, self.ni, self.pf
+        ext = xf[: 6 * V].reshape(V, 6)
+        Rc = rodrigues(ext[:, :3]) @ self.R0c
+        tc = self.t0c + ext[:, 3:]
+        intr = xf[6 * V : self.off].reshape(V, ni)
+        fr = xf[self.off :].reshape(self.F, pf)
+        if self.rigid:
+            Rf = rodrigues(fr[:, :3]) @ self.R0f
+            tf = self.t0f + fr[:, 3:]
+        else:
+            Rf, tf = None, fr
+        return Rc, tc, intr, Rf, tf
+
+    def camera_params(self, c: int, intr: np.ndarray):
+        cam = self.cams[c]
+        K = cam.K.copy()
+        dist = cam.dist.copy()
+        if self.ni:
+            K[0, 0], K[1, 1] = intr[c, 0], intr[c, 1]
+            if self.ni == 6:
+                K[0, 2], K[1, 2] = intr[c, 2], intr[c, 3]
+                if dist.size == 0:
+                    dist = np.zeros(4 if cam.fisheye else 5)
+                dist[:2] = intr[c, 4:6]
+        return K, dist
+
+    def world_points(self, Rf, tf) -> np.ndarray:
+        o = self.obs
+        if self.rigid:
+            return np.einsum("mij,mj->mi", Rf[o.frame], self.local[o.local]) + tf[o.frame]
+        return tf[o.frame] + self.local[o.local]
+
+    def project(self, x: np.ndarray) -> np.ndarray:
+        Rc, tc, intr, Rf, tf = self.unpack(x)
+        Xw = self.world_points(Rf, tf)
+        uv = np.zeros((len(self.obs), 2))
+        for c, idx in enumerate(self.by_cam):
+            if not len(idx):
+                continue
+            K, dist = self.camera_params(c, intr)
+            Xc = Xw[idx] @ Rc[c].T + tc[c]
+            z = np.where(np.abs(Xc[:, 2]) < 1e-9, 1e-9, Xc[:, 2])
+            xy = torch.from_numpy(Xc[:, :2] / z[:, None])
+            xyd = D.distort_normalized(xy, torch.from_numpy(dist), self.cams[c].fisheye).numpy()
+            uv[idx, 0] = K[0, 0] * xyd[:, 0] + K[0, 1] * xyd[:, 1] + K[0, 2]
+            uv[idx, 1] = K[1, 1] * xyd[:, 1] + K[1, 2]
+        return uv
+
+    def residuals(self, x: np.ndarray) -> np.ndarray:
+        return ((self.project(x) - self.obs.uv) * self.sw[:, None]).reshape(-1)
+
+    def sparsity(self):
+        o = self.obs
+        M = len(o)
+        n_full = len(self.free)
+        cols_of_full = -np.ones(n_full, np.int64)
+        cols_of_full[self.free] = np.arange(self.free.sum())
+        S = lil_matrix((2 * M, int(self.free.sum())), dtype=np.int8)
+        rows = np.arange(M)
+        blocks = [6 * o.camera[:, None] + np.arange(6)]
+        if self.ni:
+            blocks.append(6 * self.V + self.ni * o.camera[:, None] + np.arange(self.ni))
+        blocks.append(self.off + self.pf * o.frame[:, None] + np.arange(self.pf))
+        full = np.concatenate(blocks, 1)  # (M, k)
+        col = cols_of_full[full]
+        for r2 in (0, 1):
+            rr = np.repeat(2 * rows + r2, full.shape[1])
+            cc = col.reshape(-1)
+            keep = cc >= 0
+            S[rr[keep], cc[keep]] = 1
+        return S
+
+
+def bundle_adjust(
+    cameras: list[Camera] | tuple[Camera, ...],
+    frame_t: np.ndarray,
+    local_points: np.ndarray,
+    obs: Observations,
+    *,
+    frame_R: np.ndarray | None = None,
+    intrinsics: str = "none",
+    fixed_cameras: tuple[int, ...] = (),
+    fixed_frames: tuple[int, ...] = (),
+    fixed_intrinsics: tuple[int, ...] = (),
+    loss: str = "soft_l1",
+    f_scale_px: float = 1.0,
+    max_nfev: int = 200,
+    ftol: float = 1e-8,
+) -> BundleResult:
+    """Refine cameras and structure on observations (see the module docstring).
+
+    cameras: V starting cameras. frame_t: (F, 3) frame translations (rigid) or points (free), metres.
+    local_points: (L, 3) points in a frame (board corners; ``[[0, 0, 0]]`` for free points).
+    frame_R: (F, 3, 3) frame rotations (frame -> world) for rigid frames; None for free points.
+    intrinsics: "none", "focal" or "all". fixed_*: indices held at their starting values.
+    loss, f_scale_px: scipy's robust loss and its scale in pixels.
+    Returns a :class:`BundleResult`; the cameras keep names, sizes and other fields.
+    """
+    if intrinsics not in _N_INTR:
+        raise MvcapInputError(f"intrinsics {intrinsics!r}: expected none, focal or all")
+    if loss not in LOSSES:
+        raise MvcapInputError(f"loss {loss!r}: expected one of {', '.join(LOSSES)}")
+    if len(obs) == 0:
+        raise MvcapInputError("bundle adjustment: no observations")
+    p = _Problem(cameras, frame_R, frame_t, local_points, obs, intrinsics, fixed_cameras, fixed_frames, fixed_intrinsics)
+    x0 = np.zeros(int(p.free.sum()))
+    x0[:] = p.x_full0[p.free]
+    err0 = np.linalg.norm(p.project(x0) - obs.uv, axis=1)
+    if len(x0) == 0:
+        return BundleResult(tuple(cameras), frame_R, np.asarray(frame_t), err0, err0, 0, "nothing to adjust")
+    res = least_squares(
+        p.residuals, x0, jac_sparsity=p.sparsity(), loss=loss, f_scale=f_scale_px, method="trf",
+        x_scale="jac", max_nfev=max_nfev, ftol=ftol, xtol=1e-10, gtol=1e-10, tr_solver="lsmr",
+    )
+    Rc, tc, intr, Rf, tf = p.unpack(res.x)
+    out = []
+    for c, cam in enumerate(p.cams):
+        K, dist = p.camera_params(c, intr)
+        U, _, Vt = np.linalg.svd(Rc[c])
+        R = U @ Vt
+        out.append(cam.with_(R=R, t=tc[c], K=K, dist=dist))
+    err = np.linalg.norm(p.project(res.x) - obs.uv, axis=1)
+    return BundleResult(tuple(out), Rf, tf, err, err0, int(res.nfev), str(res.message))

@@ -1,0 +1,262 @@
+"""Extrinsic calibration of a rig from a board seen by several cameras at once.
+
+1. Every camera's board detections give a board pose per frame (PnP on
+   undistorted corners; IPPE's two planar solutions, the better one kept).
+2. Every pair of cameras that saw the board in the same frames gets a relative
+   pose (the medoid over those frames); the view graph's maximum spanning tree
+   (edges weighted by shared frames) chains all cameras to a reference camera.
+3. A bundle adjustment (:mod:`mvcap.calib.bundle`) refines every camera and every
+   board pose on all corners with a robust loss; views with a gross error are
+   dropped and the adjustment redone.
+
+World frame: the board's in the reference frame (the frame seen by the most
+cameras, or the one chosen), in metres (+z into the board); or a camera's frame.
+Videos are paired by frame index: they must be synchronised (start together, same rate).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from mvcap.calib.boards import Board, BoardDetection
+from mvcap.calib.bundle import Observations, bundle_adjust, rotation_angle_deg
+from mvcap.calib.camera import Camera, Rig
+from mvcap.errors import MvcapInputError
+
+# detections per camera: {frame index: BoardDetection}
+CameraDetections = dict[int, BoardDetection]
+
+
+def _inv(R, t):
+    return R.T, -R.T @ t
+
+
+def _compose(Ra, ta, Rb, tb):
+    """(Ra, ta) ∘ (Rb, tb): x -> Ra (Rb x + tb) + ta."""
+    return Ra @ Rb, Ra @ tb + ta
+
+
+def board_pose(board: Board, cam: Camera, det: BoardDetection) -> tuple[np.ndarray, np.ndarray, float] | None:
+    """Board -> camera (R, t) from one detection, and its RMS reprojection error (px); None if PnP fails."""
+    obj = board.object_points()[det.ids]
+    xy = cam.undistort_points(det.corners, normalized=True)
+    try:
+        n, rvecs, tvecs, _ = cv2.solvePnPGeneric(obj, xy, np.eye(3), None, flags=cv2.SOLVEPNP_IPPE)
+    except cv2.error:
+        return None
+    best = None
+    for rv, tv in zip(rvecs[:n], tvecs[:n]):
+        R = cv2.Rodrigues(rv)[0]
+        t = tv.ravel()
+        if np.any((obj @ R.T + t)[:, 2] <= 0):
+            continue
+        proj = cam.with_(R=R, t=t).project(obj)
+        rms = float(np.sqrt(np.mean(np.sum((proj - det.corners) ** 2, -1))))
+        if best is None or rms < best[2]:
+            best = (R, t, rms)
+    return best
+
+
+@dataclass(frozen=True)
+class ExtrinsicsResult:
+    """rig: the calibrated cameras; per_camera: name -> {frames, corners, median_px, rms_px};
+    edges: view-graph tree edges (camera a, camera b, shared frames); world: how the world frame was chosen;
+    dropped: (camera, frame) views removed as gross errors."""
+
+    rig: Rig
+    per_camera: dict[str, dict]
+    edges: list[tuple[str, str, int]]
+    world: str
+    dropped: list[tuple[str, int]]
+    frames_used: int
+
+    def summary(self) -> dict:
+        return {
+            "cameras": self.rig.names, "per_camera": self.per_camera, "tree": [list(e) for e in self.edges],
+            "world": self.world, "dropped_views": [list(d) for d in self.dropped], "frames_used": self.frames_used,
+            "centres_m": {c.name: c.center.tolist() for c in self.rig},
+        }
+
+
+def _medoid_pose(poses: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
+    if len(poses) == 1:
+        return poses[0]
+    scale = np.median([np.linalg.norm(t) for _, t in poses]) + 1e-9
+    n = len(poses)
+    cost = np.zeros(n)
+    for i in range(n):
+        for j in range(n):
+            if i != j:
+                cost[i] += np.radians(rotation_angle_deg(poses[i][0], poses[j][0])) + np.linalg.norm(poses[i][1] - poses[j][1]) / scale
+    return poses[int(np.argmin(cost))]
+
+
+def calibrate_extrinsics(
+    board: Board,
+    intrinsics: list[Camera],
+    detections: dict[str, CameraDetections],
+    origin: str = "board",
+    max_view_rms_px: float = 10.0,
+    loss: str = "soft_l1",
+) -> ExtrinsicsResult:
+    """World->camera poses of every camera from synchronised board detections.
+
+    intrinsics: the cameras (K, dist, size used; R, t ignored), in output order.
+    detections: camera name -> {frame index: detection}.
+    origin: "board" (the board in the frame seen by the most cameras), "frame:N" (the board in frame N)
+      or a camera name (that camera at the origin, looking down +z).
+    Raises MvcapInputError when fewer than 2 cameras are given, a camera never saw the board,
+    or the cameras do not share views that link them all.
+    """
+    names = [c.name for c in intrinsics]
+    if len(names) < 2:
+        raise MvcapInputError(f"extrinsics need at least 2 cameras seeing the board together (got {len(names)}: {', '.join(names)}); pass one video per camera")
+    cams = {c.name: c for c in intrinsics}
+    # 1. board poses per camera and frame
+    poses: dict[str, dict[int, tuple]] = {}
+    for n in names:
+        poses[n] = {}
+        for f, det in detections.get(n, {}).items():
+            bp = board_pose(board, cams[n], det)
+            if bp is not None and bp[2] <= max_view_rms_px:
+                poses[n][f] = bp
+    never = [n for n in names if not poses[n]]
+    if never:
+        raise MvcapInputError(
+            f"the board ({board.spec}) was never found in camera(s) {', '.join(never)}; "
+            "check --board (size, square count, dictionary) and that those videos show the board"
+        )
+    # 2. pairwise relative poses over the view graph
+    V = len(names)
+    shared = np.zeros((V, V), int)
+    rel: dict[tuple[int, int], tuple] = {}
+    for i in range(V):
+        for j in range(V):
+            if i >= j:
+                continue
+            common = sorted(set(poses[names[i]]) & set(poses[names[j]]))
+            shared[i, j] = shared[j, i] = len(common)
+            if common:
+                cand = []
+                for f in common:
+                    Ri, ti, _ = poses[names[i]][f]
+                    Rj, tj, _ = poses[names[j]][f]
+                    cand.append(_compose(Rj, tj, *_inv(Ri, ti)))  # cam i -> cam j
+                rel[(i, j)] = _medoid_pose(cand)
+    ref = int(np.argmax(shared.sum(1)))
+    # maximum spanning tree (Prim) from the reference camera
+    in_tree = {ref}
+    to_ref = {ref: (np.eye(3), np.zeros(3))}  # cam c -> ref cam... stored as ref -> c
+    edges = []
+    while len(in_tree) < V:
+        best = None
+        for a in in_tree:
+            for b in range(V):
+                if b not in in_tree and shared[a, b] > 0 and (best is None or shared[a, b] > best[2]):
+                    best = (a, b, shared[a, b])
+        if best is None:
+            lost = [names[b] for b in range(V) if b not in in_tree]
+            raise MvcapInputError(
+                f"camera(s) {', '.join(lost)} never saw the board in the same frames as camera(s) {', '.join(names[a] for a in sorted(in_tree))}; "
+                "record the board where neighbouring cameras see it at the same time (videos must be synchronised)"
+            )
+        a, b, _ = best
+        R_ab, t_ab = rel[(a, b)] if (a, b) in rel else _inv(*rel[(b, a)])  # cam a -> cam b
+        to_ref[b] = _compose(R_ab, t_ab, *to_ref[a])  # ref -> b
+        in_tree.add(b)
+        edges.append((names[a], names[b], int(best[2])))
+    # 3. board poses (board -> ref camera) per frame, from the camera that saw it with the lowest error
+    frames = sorted(set().union(*[set(poses[n]) for n in names]))
+    seen_by = {f: [c for c in range(V) if f in poses[names[c]]] for f in frames}
+    frame_ref = {}
+    for f in frames:
+        c = min(seen_by[f], key=lambda c: poses[names[c]][f][2])
+        Rb, tb, _ = poses[names[c]][f]
+        frame_ref[f] = _compose(*_inv(*to_ref[c]), Rb, tb)  # board -> ref
+    # world frame
+    if origin.startswith("frame:"):
+        try:
+            f0 = int(origin.split(":", 1)[1])
+        except ValueError:
+            raise MvcapInputError(f"--origin {origin!r}: expected board, frame:N or a camera name") from None
+        if f0 not in frame_ref:
+            raise MvcapInputError(f"--origin {origin}: the board was not found in frame {f0} (found in frames {frames[0]}..{frames[-1]}, {len(frames)} in all)")
+    else:
+        f0 = max(frames, key=lambda f: (len(seen_by[f]), -f))
+    if origin not in ("board",) and not origin.startswith("frame:") and origin not in names:
+        raise MvcapInputError(f"--origin {origin!r}: expected board, frame:N or a camera name ({', '.join(names)})")
+    Rw, tw = frame_ref[f0]  # world(board f0) -> ref
+    fidx = {f: k for k, f in enumerate(frames)}
+    start = []
+    for n in names:
+        R_c, t_c = _compose(*to_ref[names.index(n)], Rw, tw)  # world -> ref -> c
+        start.append(cams[n].with_(R=R_c, t=t_c))
+    # board poses in the world: board -> world = (world -> ref)^-1 ∘ (board -> ref)
+    Rwi, twi = _inv(Rw, tw)
+    fR = np.stack([_compose(Rwi, twi, *frame_ref[f])[0] for f in frames])
+    ft = np.stack([_compose(Rwi, twi, *frame_ref[f])[1] for f in frames])
+    # observations
+    obs_c, obs_f, obs_l, obs_uv = [], [], [], []
+    for c, n in enumerate(names):
+        for f in poses[n]:
+            det = detections[n][f]
+            obs_c.append(np.full(len(det), c))
+            obs_f.append(np.full(len(det), fidx[f]))
+            obs_l.append(det.ids)
+            obs_uv.append(det.corners)
+    obs = Observations(np.concatenate(obs_c), np.concatenate(obs_f), np.concatenate(obs_l), np.concatenate(obs_uv), np.ones(sum(map(len, obs_c))))
+    local = board.object_points()
+    dropped: list[tuple[str, int]] = []
+    for _ in range(2):
+        res = bundle_adjust(start, ft, local, obs, frame_R=fR, fixed_frames=(fidx[f0],), loss=loss, f_scale_px=1.0, max_nfev=100)
+        # drop views (camera, frame) with a gross error
+        key = obs.camera * (len(frames) + 1) + obs.frame
+        uk, inv = np.unique(key, return_inverse=True)
+        view_rms = np.sqrt(np.bincount(inv, res.errors_px**2) / np.bincount(inv))
+        thr = max(3.0, 5 * float(np.median(view_rms)))
+        bad = view_rms > thr
+        if not bad.any():
+            break
+        for k in uk[bad]:
+            dropped.append((names[int(k // (len(frames) + 1))], frames[int(k % (len(frames) + 1))]))
+        obs = obs.subset(~bad[inv])
+        start = list(res.cameras)
+        fR, ft = res.frame_R, res.frame_t
+    rig_cams = list(res.cameras)
+    world = f"board in frame {f0}"
+    if origin in names:
+        c0 = rig_cams[names.index(origin)]
+        R0, t0 = c0.R, c0.t  # world -> c0; new world = c0's frame: X_old = R0ᵀ (X_new - t0)
+        rig_cams = [c.with_(R=c.R @ R0.T, t=c.t - c.R @ R0.T @ t0) for c in rig_cams]
+        world = f"camera {origin}"
+    per = {}
+    for c, n in enumerate(names):
+        e = res.errors_px[obs.camera == c]
+        per[n] = {
+            "frames": int(len(np.unique(obs.frame[obs.camera == c]))), "corners": int(len(e)),
+            "median_px": float(np.median(e)) if len(e) else None, "rms_px": float(np.sqrt(np.mean(e**2))) if len(e) else None,
+        }
+    rig = Rig(tuple(rig_cams), source="<extrinsics>", notes=(f"world frame: {world}, metres",))
+    return ExtrinsicsResult(rig, per, edges, world, dropped, len(np.unique(obs.frame)))
+
+
+def detect_in_videos(board: Board, videos: dict[str, str], step: int = 1, on_frame=None) -> dict[str, CameraDetections]:
+    """Board detections in every ``step``-th frame of each camera's video (frame index = position in the video)."""
+    from mvcap.io.video import VideoReader
+
+    out: dict[str, CameraDetections] = {}
+    for name, path in videos.items():
+        dets: CameraDetections = {}
+        for fr in VideoReader(path):
+            if fr.index % step:
+                continue
+            d = board.detect(fr.image)
+            if d is not None:
+                dets[fr.index] = d
+            if on_frame is not None:
+                on_frame(1)
+        out[name] = dets
+    return out

@@ -1,0 +1,234 @@
+"""``mvcap calib from-person``: extrinsics from a person walking through the volume.
+
+1. The pair of cameras that share the most confident keypoints gets an essential
+   matrix (RANSAC on undistorted keypoints) and its relative pose; their common
+   keypoints are triangulated.
+2. Every other camera is added by PnP (RANSAC) on the triangulated keypoints,
+   in the order of how many it sees; the keypoints are triangulated again with
+   every camera registered so far (robust, :mod:`mvcap.geometry.triangulation`).
+3. A bundle adjustment refines every camera and every 3D keypoint (robust loss,
+   confidence weights).
+4. Scale: the median ratio of the body's segment lengths (shoulder-elbow,
+   elbow-wrist, hip-knee, knee-ankle, hip and shoulder widths, shoulder-hip) to
+   those of the body model's mean shape, scaled to ``height_m`` when given.
+   Up: the median direction from the ankles to the shoulders. World: +z up,
+   floor (the lowest 2 % of ankle heights) at z = 0, origin under the mean pelvis
+   position, +x along the first camera's viewing direction on the floor; metres.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from mvcap.calib.bundle import bundle_adjust
+from mvcap.calib.camera import Camera, Rig
+from mvcap.detect.keypoints import KeypointSet, get_keypoint_set
+from mvcap.detect.store import Detections
+from mvcap.errors import MvcapInputError
+from mvcap.geometry.triangulation import triangulate_robust
+from mvcap.selfcal.common import check_motion, keypoint_observations, motion_extent, stack_keypoints, transform_rig
+
+SEGMENTS = (
+    ("left_shoulder", "left_elbow"), ("right_shoulder", "right_elbow"), ("left_elbow", "left_wrist"), ("right_elbow", "right_wrist"),
+    ("left_hip", "left_knee"), ("right_hip", "right_knee"), ("left_knee", "left_ankle"), ("right_knee", "right_ankle"),
+    ("left_hip", "right_hip"), ("left_shoulder", "right_shoulder"), ("left_shoulder", "left_hip"), ("right_shoulder", "right_hip"),
+)
+
+
+@dataclass(frozen=True)
+class FromPersonResult:
+    """rig: the calibrated cameras (world +z up, metres); per_camera: name -> median reprojection error px;
+    scale_source: how the scale was set; stature_m: the body's stature it assumed; motion_m: pelvis path extent;
+    pair: the two cameras the reconstruction started from."""
+
+    rig: Rig
+    per_camera: dict
+    scale_source: str
+    stature_m: float
+    motion_m: float
+    pair: tuple[str, str]
+    points: int
+
+    def summary(self) -> dict:
+        return {
+            "cameras": self.rig.names, "per_camera_median_px": self.per_camera, "scale": self.scale_source,
+            "stature_m": self.stature_m, "motion_m": self.motion_m, "initial_pair": list(self.pair), "points": self.points,
+            "centres_m": {c.name: c.center.tolist() for c in self.rig},
+        }
+
+
+def body_model_segments(kset: KeypointSet, body_model=None) -> tuple[dict[tuple[str, str], float], float]:
+    """Segment lengths (metres) of the body model's mean shape in ``kset``, and its stature (metres)."""
+    import torch
+
+    from mvcap.body import BodyModel, load_body_model
+
+    model = BodyModel(load_body_model(body_model))
+    z = torch.zeros(1, 3, dtype=model.dtype)
+    with torch.no_grad():
+        out = model(z, torch.zeros(1, 23, 3, dtype=model.dtype), torch.zeros(1, 10, dtype=model.dtype), z, keypoint_set=kset)
+    kp = out.keypoints[0].double().numpy()
+    v = out.vertices[0].double().numpy()
+    stature = float(v[:, 1].max() - v[:, 1].min())  # the model is y-up, zero pose stands upright
+    segs = {}
+    for a, b in SEGMENTS:
+        if a in kset.names and b in kset.names:
+            segs[(a, b)] = float(np.linalg.norm(kp[kset.names.index(a)] - kp[kset.names.index(b)]))
+    return segs, stature
+
+
+def _normalised(kp: np.ndarray, cams: list[Camera]) -> np.ndarray:
+    """(V, T, K, 3) pixels -> (V, T, K, 2) undistorted normalised coordinates (NaN where confidence 0)."""
+    out = np.full(kp.shape[:-1] + (2,), np.nan)
+    for v, cam in enumerate(cams):
+        ok = kp[v, ..., 2] > 0
+        out[v][ok] = cam.undistort_points(kp[v][ok][:, :2], normalized=True)
+    return out
+
+
+def _triangulate(cams: list[Camera], registered: list[int], xy: np.ndarray, w: np.ndarray, threshold_px: float) -> np.ndarray:
+    """(T, K, 3) points from the registered views (NaN where fewer than 2 agree)."""
+    V, T, K, _ = xy.shape
+    Rt = np.stack([np.hstack([cams[v].R, cams[v].t[:, None]]) for v in registered])
+    f = np.stack([[cams[v].K[0, 0], cams[v].K[1, 1]] for v in registered])
+    xx = np.nan_to_num(xy[registered]).transpose(1, 2, 0, 3).reshape(T * K, len(registered), 2)
+    ww = w[registered].transpose(1, 2, 0).reshape(T * K, len(registered))
+    r = triangulate_robust(Rt, f, xx, ww, threshold_px, 2)
+    return r.points.reshape(T, K, 3)
+
+
+def calibrate_from_person(
+    intrinsics: list[Camera],
+    detections: dict[str, Detections],
+    *,
+    height_m: float | None = None,
+    body_model=None,
+    min_confidence: float = 0.6,
+    min_motion_m: float = 0.5,
+    threshold_px: float = 15.0,
+    loss: str = "soft_l1",
+    f_scale_px: float = 2.0,
+) -> FromPersonResult:
+    """World->camera poses of every camera from one person's 2D keypoints (see the module docstring).
+
+    intrinsics: the cameras (K, dist, size used; R, t ignored) with detections of the same names.
+    height_m: the person's stature (default: the body model's mean shape's).
+    """
+    names = [c.name for c in intrinsics if c.name in detections]
+    if len(names) < 2:
+        raise MvcapInputError(
+            f"from-person needs at least 2 cameras with detections (got {len(names)}: {', '.join(names) or 'none'}); pass one video per camera"
+        )
+    if height_m is not None and not (0.5 <= height_m <= 2.6):
+        raise MvcapInputError(f"--height {height_m}: expected the person's stature in metres (0.5-2.6)")
+    cams = [c.with_(R=np.eye(3), t=np.zeros(3)) for c in intrinsics if c.name in names]
+    kset = get_keypoint_set(detections[names[0]].keypoint_set)
+    kp = stack_keypoints(detections, names)
+    V, T, K, _ = kp.shape
+    w = np.where(kp[..., 2] >= min_confidence, kp[..., 2], 0.0)
+    xy = _normalised(np.concatenate([kp[..., :2], w[..., None]], -1), cams)
+    seen = w > 0
+    # 1. the best-connected pair
+    common = np.array([[int((seen[i] & seen[j]).sum()) for j in range(V)] for i in range(V)])
+    np.fill_diagonal(common, 0)
+    i, j = np.unravel_index(int(np.argmax(common)), common.shape)
+    if common[i, j] < 30:
+        raise MvcapInputError(
+            f"from-person: the best pair of cameras ({names[i]}, {names[j]}) shares only {common[i, j]} confident keypoints (expected at least 30); "
+            "the person must be seen by neighbouring cameras at the same time (synchronised videos)"
+        )
+    both = seen[i] & seen[j]
+    f_mean = 0.5 * (cams[i].K[0, 0] + cams[j].K[0, 0])
+    pi, pj = xy[i][both], xy[j][both]
+    E, mask = cv2.findEssentialMat(pi, pj, np.eye(3), method=cv2.RANSAC, prob=0.9999, threshold=threshold_px / 3 / f_mean)
+    if E is None or E.shape != (3, 3):
+        raise MvcapInputError(f"from-person: no consistent relative pose between {names[i]} and {names[j]}; check the intrinsics and that the videos are synchronised")
+    _, R, t, mask2 = cv2.recoverPose(E, pi, pj, np.eye(3), mask=mask)
+    cams[j] = cams[j].with_(R=R, t=t.ravel())
+    registered = [int(i), int(j)]
+    X = _triangulate(cams, registered, xy, w, threshold_px)
+    # 2. register the other cameras by PnP
+    while len(registered) < V:
+        have = np.isfinite(X).all(-1)
+        rest = [v for v in range(V) if v not in registered]
+        counts = [int((have & seen[v]).sum()) for v in rest]
+        v = rest[int(np.argmax(counts))]
+        m = have & seen[v]
+        if m.sum() < 12:
+            raise MvcapInputError(f"from-person: camera {names[v]} sees only {int(m.sum())} of the reconstructed keypoints (expected at least 12); it shares too little of the person with the others")
+        ok, rvec, tvec, inl = cv2.solvePnPRansac(
+            X[m].astype(np.float64), xy[v][m].astype(np.float64), np.eye(3), None,
+            reprojectionError=threshold_px / cams[v].K[0, 0], iterationsCount=500, confidence=0.999, flags=cv2.SOLVEPNP_EPNP,
+        )
+        if not ok:
+            raise MvcapInputError(f"from-person: could not place camera {names[v]} from the person's keypoints")
+        cams[v] = cams[v].with_(R=cv2.Rodrigues(rvec)[0], t=tvec.ravel())
+        registered.append(v)
+        X = _triangulate(cams, registered, xy, w, threshold_px)
+    # motion check (in the reconstruction's own units: the scale is set below, so compare after scaling)
+    # 3. bundle adjustment, twice (re-triangulating in between)
+    for it in range(2):
+        ok = np.isfinite(X).all(-1)
+        obs, tk = keypoint_observations(np.concatenate([kp[..., :2], w[..., None]], -1), ok, min_confidence)
+        pts = X[tk[:, 0], tk[:, 1]]
+        res = bundle_adjust(cams, pts, np.zeros((1, 3)), obs, fixed_cameras=(int(i),), loss=loss, f_scale_px=f_scale_px, max_nfev=80 if it else 40)
+        cams = list(res.cameras)
+        X = _triangulate(cams, list(range(V)), xy, w, threshold_px)
+    # 4. scale from the body, up from the person
+    segs, model_stature = body_model_segments(kset, body_model)
+    stature = model_stature if height_m is None else float(height_m)
+    ratios = []
+    for (a, b), L in segs.items():
+        d = np.linalg.norm(X[:, kset.names.index(a)] - X[:, kset.names.index(b)], axis=-1)
+        d = d[np.isfinite(d)]
+        if len(d) >= 5:
+            ratios.append(L * stature / model_stature / np.median(d))
+    if not ratios:
+        raise MvcapInputError("from-person: too few frames with both ends of a limb triangulated to set the scale")
+    s = float(np.median(ratios))
+    li, ri = kset.hip_indices
+    pelvis = 0.5 * (X[:, li] + X[:, ri]) * s
+    extent = motion_extent(pelvis)
+    check_motion(extent, min_motion_m, T, "calib from-person")
+    up = _up_direction(X, kset)
+    # floor and origin
+    Xs = X * s
+    feet = [kset.names.index(n) for n in ("left_ankle", "right_ankle", "left_heel", "right_heel") if n in kset.names]
+    hf = (Xs[:, feet] @ up).ravel()
+    floor = float(np.nanpercentile(hf, 2)) if np.isfinite(hf).any() else 0.0
+    centre = np.nanmean(pelvis, axis=0)
+    view = cams[0].view_direction
+    xw = view - (view @ up) * up
+    if np.linalg.norm(xw) < 1e-6:
+        xw = np.cross(up, [1.0, 0.0, 0.0]) if abs(up[0]) < 0.9 else np.cross(up, [0.0, 1.0, 0.0])
+    xw /= np.linalg.norm(xw)
+    yw = np.cross(up, xw)
+    Rw = np.stack([xw, yw, up])  # old (scaled) -> new axes
+    origin = centre - ((centre @ up) - floor) * up
+    cams = transform_rig(cams, s, np.eye(3), np.zeros(3))
+    cams = transform_rig(cams, 1.0, Rw, -Rw @ origin)
+    per = {}
+    for v, n in enumerate(names):
+        e = res.errors_px[obs.camera == v]
+        per[n] = float(np.median(e)) if len(e) else None
+    src = f"--height {height_m:g} m" if height_m is not None else f"the body model's mean stature ({model_stature:.2f} m)"
+    rig = Rig(tuple(cams), source="<from-person>", notes=(f"extrinsics from the person's keypoints; scale from {src}; +z up from the person, floor at z = 0",))
+    return FromPersonResult(rig, per, src, stature, extent, (names[i], names[j]), int(len(tk)))
+
+
+def _up_direction(X: np.ndarray, kset: KeypointSet) -> np.ndarray:
+    """Unit vector from the mid-ankles to the mid-shoulders, median over frames."""
+    need = ("left_shoulder", "right_shoulder", "left_ankle", "right_ankle")
+    if not all(n in kset.names for n in need):
+        raise MvcapInputError(f"from-person: keypoint set {kset.name} lacks shoulders/ankles to find 'up'")
+    ix = [kset.names.index(n) for n in need]
+    d = 0.5 * (X[:, ix[0]] + X[:, ix[1]]) - 0.5 * (X[:, ix[2]] + X[:, ix[3]])
+    d = d[np.isfinite(d).all(-1)]
+    if len(d) < 5:
+        raise MvcapInputError("from-person: too few frames with shoulders and ankles triangulated to find 'up'")
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    u = np.median(d, axis=0)
+    return u / np.linalg.norm(u)

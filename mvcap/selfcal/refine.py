@@ -1,0 +1,178 @@
+"""``mvcap calib refine``: bundle adjustment of an existing rig on a finished run's 2D keypoints.
+
+The frames are split in time: the first ``1 - holdout`` share is adjusted on,
+the rest is held out. On the fit frames the person is triangulated with the
+original rig (left/right swaps undone as the run did), and the cameras (and,
+if asked, their focal lengths / principal points / first two distortion terms)
+are refined together with every 3D keypoint, weighting each 2D keypoint by its
+confidence under a robust loss. The result is then moved by the similarity
+that best maps its camera centres onto the original ones, so the world frame
+and the scale of the original calibration are kept. The held-out frames are
+triangulated with both rigs and their reprojection errors compared.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from mvcap.calib.bundle import bundle_adjust, rotation_angle_deg
+from mvcap.calib.camera import Camera, Rig
+from mvcap.detect.keypoints import get_keypoint_set
+from mvcap.detect.store import Detections, load_detections
+from mvcap.errors import MvcapInputError
+from mvcap.geometry.procrustes import procrustes
+from mvcap.geometry.triangulation import triangulate_sequence
+from mvcap.selfcal.common import check_motion, keypoint_observations, motion_extent, per_camera_median, rig_like, stack_keypoints, transform_rig
+
+
+def rig_from_run(run: str | Path) -> Rig:
+    """The calibration a run used, as recorded in RUN/run.json."""
+    p = Path(run) / "run.json"
+    if not p.is_file():
+        raise MvcapInputError(f"{run}: no run.json (expected the output folder of 'mvcap run' or 'mvcap detect')")
+    try:
+        rec = json.loads(p.read_text())["calibration"]
+    except (json.JSONDecodeError, KeyError) as e:
+        raise MvcapInputError(f"{p}: no calibration recorded ({e}); run 'mvcap run' or 'mvcap detect' again") from None
+    cams = [
+        Camera(c["name"], tuple(c["size"]), c["K"], c["dist"], c["R"], c["t"], fisheye=bool(c.get("fisheye", False)), time_offset=float(c.get("time_offset", 0.0)))
+        for c in rec["cameras"]
+    ]
+    return Rig(tuple(cams), source=str(rec.get("source", p)), format="rig")
+
+
+@dataclass(frozen=True)
+class RefineResult:
+    """rig: refined; fit_frames, held_frames: frame indices; before/after: camera -> median held-out
+    reprojection error (px); median_before/after: over all held-out views and frames;
+    motion_m: extent of the pelvis path on the fit frames; moves: camera -> (centre shift m, rotation °)."""
+
+    rig: Rig
+    fit_frames: tuple[int, int]
+    held_frames: tuple[int, int]
+    before: dict
+    after: dict
+    median_before: float
+    median_after: float
+    fit_before_px: float
+    fit_after_px: float
+    motion_m: float
+    moves: dict
+    observations: int
+
+    def summary(self) -> dict:
+        drop = None if not np.isfinite(self.median_before) or self.median_before == 0 else 1 - self.median_after / self.median_before
+        return {
+            "cameras": self.rig.names, "fit_frames": list(self.fit_frames), "held_out_frames": list(self.held_frames),
+            "held_out_median_px": {"before": self.median_before, "after": self.median_after, "drop": drop},
+            "held_out_per_camera_px": {n: {"before": self.before[n], "after": self.after[n]} for n in self.rig.names},
+            "fit_median_px": {"before": self.fit_before_px, "after": self.fit_after_px},
+            "motion_m": self.motion_m, "observations": self.observations,
+            "moves": {n: {"centre_m": m[0], "rotation_deg": m[1]} for n, m in self.moves.items()},
+        }
+
+
+def _slice(d: Detections, a: int, b: int) -> Detections:
+    return Detections(d.camera, d.keypoints[a:b], d.box[a:b], d.present[a:b], d.keypoint_set, d.times[a:b], d.person_score[a:b])
+
+
+def _median(e: np.ndarray) -> float:
+    e = e[np.isfinite(e)]
+    return float(np.median(e)) if len(e) else float("nan")
+
+
+def refine_rig(
+    rig: Rig,
+    detections: dict[str, Detections],
+    *,
+    intrinsics: str = "none",
+    holdout: float = 0.5,
+    min_confidence: float = 0.5,
+    outlier_px: float = 30.0,
+    min_motion_m: float = 0.25,
+    loss: str = "soft_l1",
+    f_scale_px: float = 3.0,
+    threshold_px: float = 20.0,
+    keypoints: tuple[str, ...] | None = None,
+) -> RefineResult:
+    """Refine ``rig`` on the detections (see the module docstring).
+
+    holdout: share of frames, at the end, kept out of the adjustment (0 <= holdout < 1; 0 = evaluate on the fit frames).
+    min_confidence: 2D keypoints below it are not used. outlier_px: observations farther than this from the
+    original rig's triangulation are left out. min_motion_m: refuse when the pelvis moves less (metres).
+    keypoints: names of the keypoints to adjust on (None: all of the set).
+    """
+    names = [n for n in rig.names if n in detections]
+    if len(names) < 2:
+        raise MvcapInputError(f"refine needs detections of at least 2 cameras of the rig (found {len(names)}: {', '.join(names)})")
+    if not 0 <= holdout < 1:
+        raise MvcapInputError(f"--holdout {holdout}: expected a share in [0, 1)")
+    rig = rig.subset(names)
+    T = detections[names[0]].n_frames
+    n_fit = int(round(T * (1 - holdout)))
+    if n_fit < 10:
+        raise MvcapInputError(f"refine: {n_fit} frames to adjust on (of {T}); expected at least 10: use a longer run or a smaller --holdout")
+    fit = {n: _slice(detections[n], 0, n_fit) for n in names}
+    tri = triangulate_sequence(rig, fit, threshold_px=threshold_px, min_confidence=min_confidence)
+    extent = motion_extent(tri.pelvis)
+    check_motion(extent, min_motion_m, n_fit, "calib refine")
+    kset = get_keypoint_set(tri.keypoint_set)
+    kp = stack_keypoints(fit, names)  # (V, T, K, 3)
+    perm = kset.flip_permutation
+    for v in range(len(names)):  # undo the left/right swaps the triangulation found
+        sw = tri.swapped[:, v]
+        if sw.any():
+            kp[v, sw] = kp[v, sw][:, perm]
+    X = tri.keypoints3d[..., :3]
+    ok = np.isfinite(X).all(-1) & (tri.keypoints3d[..., 3] > 0)
+    if keypoints is not None:
+        unknown = [k for k in keypoints if k not in kset.names]
+        if unknown:
+            raise MvcapInputError(f"--keypoints: {', '.join(unknown)} not in keypoint set {kset.name} ({', '.join(kset.names)})")
+        ok &= np.isin(np.arange(len(kset)), [kset.names.index(k) for k in keypoints])[None]
+    obs, tk = keypoint_observations(kp, ok, min_confidence)
+    pts = X[tk[:, 0], tk[:, 1]]
+    # leave out gross outliers (wrong person, unrepaired swaps) by their error under the original rig
+    err0 = np.full(len(obs), np.inf)
+    for v, cam in enumerate(rig):
+        m = obs.camera == v
+        err0[m] = np.linalg.norm(cam.project(pts[obs.frame[m]]) - obs.uv[m], axis=1)
+    keep = err0 < outlier_px
+    obs = obs.subset(keep)
+    if len(obs) < 50:
+        raise MvcapInputError(f"refine: only {len(obs)} keypoint observations agree with the rig within {outlier_px:g} px; the calibration may be far off or the detections unusable")
+    per_view = np.bincount(obs.camera, minlength=len(names))
+    if (per_view < 20).any():
+        few = [n for n, c in zip(names, per_view) if c < 20]
+        raise MvcapInputError(f"refine: camera(s) {', '.join(few)} have fewer than 20 usable keypoints in the fit frames; they cannot be refined")
+    res = bundle_adjust(
+        list(rig), pts, np.zeros((1, 3)), obs, intrinsics=intrinsics, fixed_cameras=(0,), loss=loss, f_scale_px=f_scale_px, max_nfev=60,
+    )
+    # keep the original world frame and scale: the similarity mapping new centres onto old ones
+    c_new = np.stack([c.center for c in res.cameras])
+    c_old = np.stack([c.center for c in rig])
+    s, R, t = procrustes(c_new, c_old, scale=True)
+    cams = transform_rig(list(res.cameras), float(s), R, t)
+    refined = rig_like(rig, cams, f"refined on {len(obs)} keypoints of frames 0-{n_fit - 1} by 'mvcap calib refine'")
+    moves = {c.name: (float(np.linalg.norm(c.center - o.center)), rotation_angle_deg(c.R, o.R)) for c, o in zip(cams, rig)}
+    # held-out evaluation
+    if n_fit < T:
+        a, b = n_fit, T
+    else:
+        a, b = 0, T
+    held = {n: _slice(detections[n], a, b) for n in names}
+    kw = dict(threshold_px=threshold_px, min_confidence=min_confidence)
+    e_before = triangulate_sequence(rig, held, **kw).reproj_error_px
+    e_after = triangulate_sequence(refined, held, **kw).reproj_error_px
+    return RefineResult(
+        refined, (0, n_fit), (a, b), per_camera_median(e_before, names), per_camera_median(e_after, names),
+        _median(e_before), _median(e_after), float(np.median(res.errors0_px)), float(np.median(res.errors_px)), extent, moves, len(obs),
+    )
+
+
+def load_run_detections(run: str | Path, rig: Rig) -> dict[str, Detections]:
+    return load_detections(run, [n for n in rig.names if (Path(run) / "detections" / f"{n}.npz").exists()] or None)
