@@ -1,4 +1,4 @@
-"""``mvcap calib show|convert``: inspect a calibration, convert between formats."""
+"""``mvcap calib show|convert|intrinsics|extrinsics|refine|from-person``: inspect, convert and make calibrations."""
 
 from __future__ import annotations
 
@@ -10,12 +10,14 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
+from mvcap.calib.boards import BOARD_SPEC_HELP
 from mvcap.calib.camera import Rig
 from mvcap.calib.io import FORMAT_NAMES, format_module, load_rig, output_format_for, save_rig
-from mvcap.cli.common import log, print_json
+from mvcap.cli.common import log, print_json, progress
+from mvcap.errors import MvcapInputError
 
 app = typer.Typer(
-    help="Inspect camera calibrations and convert between formats (" + ", ".join(FORMAT_NAMES) + ").",
+    help="Inspect camera calibrations, convert between formats (" + ", ".join(FORMAT_NAMES) + ") and make them: from a board, from the person, refined on the person.",
     no_args_is_help=True,
 )
 
@@ -133,3 +135,232 @@ def convert(
     log(f"wrote {len(rig)} cameras to {dst} ({format_module(fmt).TITLE})")
     if json_:
         print_json({"input": str(src), "input_format": rig.format, "output": str(dst), "output_format": fmt, "cameras": rig.names, "notes": [*rig.notes, *notes]})
+
+
+# --------------------------------------------------------------------------- making a calibration
+
+_BOARD_HELP = "Board: " + BOARD_SPEC_HELP + "; lengths take mm, cm or m."
+
+
+def _camera_name(path: Path) -> str:
+    """int_cam01_img -> cam01; cam01.mp4 -> cam01."""
+    stem = path.stem if path.is_file() else path.name
+    for pre in ("int_", "intrinsics_", "ext_"):
+        if stem.lower().startswith(pre):
+            stem = stem[len(pre):]
+    for suf in ("_img", "_images", "_int", "_ext"):
+        if stem.lower().endswith(suf):
+            stem = stem[: -len(suf)]
+    return stem or path.name
+
+
+def _intrinsics_groups(inputs: list[Path], name: Optional[str]) -> list[tuple[str, list[Path]]]:
+    """Each folder or video is one camera; loose images together are one camera."""
+    from mvcap.calib.intrinsics import VIDEO_SUFFIXES, expand_inputs
+
+    groups: list[tuple[str, list[Path]]] = []
+    loose: list[Path] = []
+    for p in inputs:
+        if p.is_dir() or p.suffix.lower() in VIDEO_SUFFIXES:
+            groups.append((_camera_name(p), expand_inputs([p])))
+        else:
+            loose.extend(expand_inputs([p]))
+    if loose:
+        groups.append((name or _camera_name(loose[0].parent), loose))
+    if name and len(groups) == 1:
+        groups = [(name, groups[0][1])]
+    elif name and len(groups) > 1:
+        raise MvcapInputError(f"--name {name}: given, but the inputs make {len(groups)} cameras ({', '.join(g for g, _ in groups)}); drop --name")
+    seen = set()
+    for g, _ in groups:
+        if g in seen:
+            raise MvcapInputError(f"two inputs give the camera name '{g}'; put each camera's images in its own folder")
+        seen.add(g)
+    return groups
+
+
+@app.command("intrinsics")
+def intrinsics_cmd(
+    inputs: list[Path] = typer.Argument(..., metavar="IMAGES_OR_VIDEO...", help="Images, folders of images or videos of the board. Each folder or video is one camera (named after it); loose images are one camera."),
+    board: str = typer.Option(..., "--board", help=_BOARD_HELP),
+    out: Path = typer.Option(..., "-o", "--out", help="Calibration to write (rig.yaml by default; any writable format); R = I, t = 0."),
+    model: str = typer.Option("opencv5", "--model", help="Distortion model: opencv5 (k1 k2 p1 p2 k3), opencv8 (rational) or fisheye."),
+    name: Optional[str] = typer.Option(None, "--name", help="Camera name (default: the folder or video name, without int_/_img)."),
+    max_frames: int = typer.Option(40, "--max-frames", min=3, help="Views kept from a video: well spread over the image, sharp."),
+    fix_aspect: bool = typer.Option(False, "--fix-aspect", help="Hold fx/fy at 1 (square pixels)."),
+    coverage: Optional[Path] = typer.Option(None, "--coverage", help="Folder for the coverage pictures (default: next to OUT, as OUT_STEM.CAM.coverage.png)."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
+) -> None:
+    """Intrinsics (K and distortion) of each camera from images or a video of a checkerboard or ChArUco board."""
+    import cv2
+
+    from mvcap.calib.boards import Board
+    from mvcap.calib.intrinsics import board_views, calibrate_intrinsics, coverage_image
+
+    b = Board.parse(board)
+    groups = _intrinsics_groups(inputs, name)
+    cams, results = [], []
+    out_table = Console(stderr=True, highlight=False)
+    for cam_name, files in groups:
+        with progress(f"{cam_name}: looking for the board", None, "images") as bar:
+            views = board_views(b, files, max_frames, bar.advance)
+        res = calibrate_intrinsics(b, views, cam_name, model=model, fix_aspect=fix_aspect)
+        cams.append(res.camera)
+        results.append(res)
+        table = Table(title=f"{cam_name}: {len(res.per_image)} views, RMS {res.rms_px:.3f} px, fx {res.camera.K[0, 0]:.1f}, fy {res.camera.K[1, 1]:.1f}, coverage {100 * res.coverage:.0f} %", title_justify="left")
+        for col in ("image", "corners", "RMS px"):
+            table.add_column(col)
+        for label, n, e in res.per_image:
+            table.add_row(label, str(n), f"{e:.3f}")
+        out_table.print(table)
+        if res.missed:
+            log(f"{cam_name}: board not found in {len(res.missed)} image(s): {', '.join(res.missed[:20])}{' ...' if len(res.missed) > 20 else ''}")
+        if res.rejected:
+            log(f"{cam_name}: left out for a large error: {', '.join(res.rejected)}")
+        if res.coverage < 0.4:
+            log(f"warning: {cam_name}: the corners cover {100 * res.coverage:.0f} % of the image; show the board near the edges and corners too, or the distortion is guessed there")
+        cdir = coverage or out.parent
+        cdir.mkdir(parents=True, exist_ok=True)
+        cpath = cdir / f"{out.name.split('.')[0]}.{cam_name}.coverage.png"
+        cv2.imwrite(str(cpath), cv2.cvtColor(coverage_image(res.camera.size, [v for v in views if v.detection is not None and v.label not in res.rejected]), cv2.COLOR_RGB2BGR))
+        log(f"{cam_name}: coverage picture {cpath}")
+    rig = Rig(tuple(cams), source=str(out), format="rig", notes=(f"intrinsics from {b.spec} by 'mvcap calib intrinsics'; no extrinsics (R = I, t = 0)",))
+    notes = save_rig(rig, out)
+    for n in notes:
+        log(f"note: {n}")
+    log(f"wrote {len(cams)} camera(s) to {out}")
+    if as_json:
+        print_json({"output": str(out), "board": b.spec, "cameras": [r.summary() for r in results]})
+
+
+def _match_to(names: list[str], paths: list[Path], what: str) -> list[tuple[str, Path]]:
+    from mvcap.calib.matching import normalise_name
+
+    by = {normalise_name(n): n for n in names}
+    out = []
+    for p in paths:
+        stem = _camera_name(p)
+        n = stem if stem in names else by.get(normalise_name(stem))
+        if n is None:
+            raise MvcapInputError(f"{p}: no camera named like '{stem}' in {what} (cameras: {', '.join(names)}); rename the file after its camera")
+        out.append((n, p))
+    return out
+
+
+def _per_camera_table(title: str, rows: dict, cols: list[tuple[str, str]]) -> None:
+    t = Table(title=title, title_justify="left")
+    t.add_column("camera")
+    for c, _ in cols:
+        t.add_column(c, justify="right")
+    for n, r in rows.items():
+        t.add_row(n, *("-" if r.get(k) is None else (f"{r[k]:.3f}" if isinstance(r[k], float) else str(r[k])) for _, k in cols))
+    Console(stderr=True, highlight=False).print(t)
+
+
+@app.command("extrinsics")
+def extrinsics_cmd(
+    videos: list[Path] = typer.Argument(..., help="One synchronised video (or folder of images in frame order) per camera, named after the camera."),
+    board: str = typer.Option(..., "--board", help=_BOARD_HELP),
+    intrinsics: Path = typer.Option(..., "--intrinsics", help="Calibration holding every camera's intrinsics (e.g. from 'mvcap calib intrinsics'; R, t ignored)."),
+    out: Path = typer.Option(..., "-o", "--out", help="Calibration to write (rig.yaml by default)."),
+    origin: str = typer.Option("board", "--origin", help="World frame: board (the board in the frame most cameras saw), frame:N (the board in frame N) or a camera name."),
+    step: int = typer.Option(1, "--step", min=1, help="Use every N-th frame."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
+) -> None:
+    """Extrinsics of a rig from a board seen by several cameras at once: pairwise poses chained over the view graph, then a bundle adjustment."""
+    from mvcap.calib.boards import Board
+    from mvcap.calib.extrinsics import calibrate_extrinsics, detect_in_videos
+
+    b = Board.parse(board)
+    intr = load_rig(intrinsics)
+    if len(videos) < 2:
+        raise MvcapInputError(f"extrinsics need at least 2 cameras (got {len(videos)} video); pass one synchronised video per camera")
+    pairs = _match_to(intr.names, videos, str(intrinsics))
+    with progress("looking for the board", None, "frames") as bar:
+        dets = detect_in_videos(b, {n: str(p) for n, p in pairs}, step, bar.advance)
+    for n, d in dets.items():
+        log(f"{n}: board in {len(d)} frames")
+    if not any(dets.values()):
+        raise MvcapInputError(f"the board ({b.spec}) was not found in any frame of any video; check --board: the size, the square count ({'inner corners' if b.kind == 'checker' else 'squares'}) and the dictionary")
+    res = calibrate_extrinsics(b, [intr[n] for n, _ in pairs], dets, origin=origin)
+    _per_camera_table(f"reprojection error per camera (world: {res.world}, metres)", res.per_camera, [("frames", "frames"), ("corners", "corners"), ("median px", "median_px"), ("RMS px", "rms_px")])
+    if res.dropped:
+        log(f"left out {len(res.dropped)} view(s) with a gross error: " + ", ".join(f"{c}#{f}" for c, f in res.dropped[:20]))
+    notes = save_rig(res.rig.__class__(res.rig.cameras, source=str(out), notes=res.rig.notes), out)
+    for n in notes:
+        log(f"note: {n}")
+    log(f"wrote {len(res.rig)} cameras to {out}")
+    if as_json:
+        print_json({"output": str(out), "board": b.spec, **res.summary()})
+
+
+@app.command("refine")
+def refine_cmd(
+    run: Path = typer.Argument(..., help="A finished run (mvcap run or mvcap detect): RUN/run.json and RUN/detections/*.npz."),
+    out: Optional[Path] = typer.Option(None, "-o", "--out", help="Refined calibration to write (default: RUN/calib_refined.yaml)."),
+    intrinsics: str = typer.Option("none", "--intrinsics", help="Also refine intrinsics: none, focal (fx, fy) or all (fx, fy, cx, cy, k1, k2)."),
+    holdout: float = typer.Option(0.5, "--holdout", help="Share of the frames, at the end, kept out of the adjustment to measure it."),
+    keypoints: str = typer.Option("body", "--keypoints", help="Keypoints to adjust on: body (shoulders, elbows, wrists, hips, knees, ankles, heels, feet), all, or comma-separated names."),
+    min_motion: float = typer.Option(0.25, "--min-motion", help="Refuse when the pelvis moves less than this (metres) in the fit frames."),
+    min_confidence: float = typer.Option(0.5, "--min-confidence", help="2D keypoints below this confidence are not used."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
+) -> None:
+    """Bundle adjustment of a run's calibration on the person's 2D keypoints; keeps the original world frame and scale."""
+    from mvcap.detect.store import load_detections
+    from mvcap.selfcal.refine import BODY_KEYPOINTS, refine_rig, rig_from_run
+
+    rig = rig_from_run(run)
+    dets = load_detections(run, [n for n in rig.names if (run / "detections" / f"{n}.npz").exists()])
+    kp = BODY_KEYPOINTS if keypoints == "body" else (None if keypoints == "all" else tuple(k.strip() for k in keypoints.split(",") if k.strip()))
+    res = refine_rig(rig, dets, intrinsics=intrinsics, holdout=holdout, keypoints=kp, min_motion_m=min_motion, min_confidence=min_confidence)
+    rows = {n: {"before": res.before[n], "after": res.after[n], "moved_mm": 1000 * res.moves[n][0], "turned_deg": res.moves[n][1]} for n in res.rig.names}
+    a, b = res.held_frames
+    _per_camera_table(f"median reprojection error on held-out frames {a}-{b - 1} (px)", rows, [("before", "before"), ("after", "after"), ("centre moved mm", "moved_mm"), ("turned °", "turned_deg")])
+    drop = 1 - res.median_after / res.median_before if res.median_before > 0 else 0.0
+    log(f"held-out median: {res.median_before:.2f} -> {res.median_after:.2f} px ({100 * drop:.0f} % lower); fit frames 0-{res.fit_frames[1] - 1}: {res.fit_before_px:.2f} -> {res.fit_after_px:.2f} px")
+    if res.median_after > res.median_before:
+        log("warning: the refined rig explains the held-out frames worse than the original; keep the original")
+    dst = out or (run / "calib_refined.yaml")
+    save_rig(Rig(res.rig.cameras, source=str(dst), notes=res.rig.notes), dst)
+    log(f"wrote {dst}")
+    if as_json:
+        print_json({"output": str(dst), **res.summary()})
+
+
+@app.command("from-person")
+def from_person_cmd(
+    videos: list[Path] = typer.Argument(None, help="One synchronised video per camera (named after the camera); or give --run."),
+    intrinsics: Path = typer.Option(..., "--intrinsics", help="Calibration holding every camera's intrinsics (R, t ignored)."),
+    out: Path = typer.Option(..., "-o", "--out", help="Calibration to write (rig.yaml by default)."),
+    run: Optional[Path] = typer.Option(None, "--run", help="Use the detections of a finished run or 'mvcap detect' folder instead of videos."),
+    height: Optional[float] = typer.Option(None, "--height", help="The person's stature in metres (sets the scale; default: the body model's mean stature)."),
+    body_model: Optional[Path] = typer.Option(None, "--body-model", help="Body model whose mean shape gives the default proportions."),
+    min_motion: float = typer.Option(0.5, "--min-motion", help="Refuse when the pelvis moves less than this (metres)."),
+    work: Optional[Path] = typer.Option(None, "--work", help="Folder for the detections of the videos (default: OUT_STEM.detect next to OUT)."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
+) -> None:
+    """Extrinsics from a person walking through the volume: essential matrices on the keypoints, then a bundle adjustment; scale from the body, up from the person."""
+    from mvcap.detect.store import load_detections
+    from mvcap.selfcal.from_person import calibrate_from_person
+
+    intr = load_rig(intrinsics)
+    if run is None:
+        if not videos:
+            raise MvcapInputError("give one video per camera, or --run DIR with detections")
+        if len(videos) < 2:
+            raise MvcapInputError(f"from-person needs at least 2 cameras (got {len(videos)} video); pass one synchronised video per camera")
+        from mvcap.pipeline import RunConfig, run_pipeline
+
+        run = work or out.parent / f"{out.name.split('.')[0]}.detect"
+        run_pipeline(RunConfig(calib=intrinsics, out=run, videos=tuple(videos), until="detect"), log, progress)
+    names = [n for n in intr.names if (run / "detections" / f"{n}.npz").exists()]
+    if not names:
+        raise MvcapInputError(f"{run}: no detections for the cameras of {intrinsics} ({', '.join(intr.names)})")
+    dets = load_detections(run, names)
+    res = calibrate_from_person([intr[n] for n in names], dets, height_m=height, body_model=body_model, min_motion_m=min_motion)
+    _per_camera_table("median reprojection error per camera (px)", {n: {"median px": e} for n, e in res.per_camera.items()}, [("median px", "median px")])
+    log(f"scale from {res.scale_source}; the person moved over {res.motion_m:.2f} m; world +z up, floor at z = 0, metres")
+    save_rig(Rig(res.rig.cameras, source=str(out), notes=res.rig.notes), out)
+    log(f"wrote {len(res.rig)} cameras to {out}")
+    if as_json:
+        print_json({"output": str(out), **res.summary()})

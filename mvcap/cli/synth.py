@@ -20,11 +20,13 @@ def synth(
     offsets: bool = typer.Option(True, "--offsets/--no-offsets", help="Cameras start recording at different times (recorded in rig.yaml)."),
     seed: int = typer.Option(0, "--seed", help="Random seed (body shape, rig, texture)."),
     body_model: Path = typer.Option(None, "--body-model", help="Body model to render (default: $MVCAP_BODY_MODEL or the embedded model)."),
+    board: bool = typer.Option(False, "--board", help="Render a calibration board moving through the volume instead of a body: CAM.mp4, rig.yaml (the true cameras) and board.json (the true board poses)."),
+    board_spec: str = typer.Option("charuco:7x5:120mm:90mm:DICT_4X4_50", "--board-spec", help="The board --board renders (see 'mvcap calib intrinsics --help')."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
 ) -> None:
-    """A body doing everyday motions in a room, seen by calibrated cameras, with its ground truth."""
+    """A body doing everyday motions in a room, seen by calibrated cameras, with its ground truth (or, with --board, a calibration board)."""
     from mvcap.body import BodyModel, load_body_model
-    from mvcap.render.capture import SynthConfig, synthesize
+    from mvcap.render.capture import SynthConfig, make_rig, synthesize
 
     try:
         w, h = (int(v) for v in size.lower().split("x"))
@@ -33,6 +35,17 @@ def synth(
     if w < 64 or h < 64 or w % 2 or h % 2:
         raise MvcapInputError(f"--size {size}: expected even width and height of at least 64 px")
     config = SynthConfig(cameras=cameras, seconds=seconds, fps=fps, size=(w, h), motion=motion, offsets=offsets, seed=seed)
+    if board:
+        from mvcap.render.board import BoardSynthConfig, synthesize_board
+
+        bconf = BoardSynthConfig(cameras=cameras, seconds=seconds, fps=fps, size=(w, h), board=board_spec, seed=seed)
+        n = int(round(seconds * fps)) * cameras
+        with progress("rendering the board", n, "view-frames") as bar:
+            summary = synthesize_board(out, make_rig(config), bconf, bar.advance)
+        log(f"wrote {summary['frames']} frames x {cameras} cameras of {summary['board']} to {out}")
+        if as_json:
+            print_json(summary)
+        return
     model = BodyModel(load_body_model(body_model))
     frames = int(round(seconds * fps)) * cameras
     with progress("rendering", frames, "view-frames") as bar:

@@ -84,7 +84,7 @@ class BoardRenderer:
         sub = (np.arange(ss) + 0.5) / ss - 0.5  # sub-pixel sample offsets (box filter over the pixel)
         uu, vv = np.meshgrid(np.arange(w * ss, dtype=np.float64) / ss + sub[0], np.arange(h * ss, dtype=np.float64) / ss + sub[0])
         xy = cam.undistort_points(np.stack([uu, vv], -1).reshape(-1, 2), normalized=True)
-        self.rays = np.concatenate([xy, np.ones((len(xy), 1))], 1)  # (H*ss*W*ss, 3) camera frame
+        self.rays = np.concatenate([xy, np.ones((len(xy), 1))], 1).reshape(h * ss, w * ss, 3)  # camera-frame rays per sub-pixel
 
     def render(self, R_wb: np.ndarray, centre_w: np.ndarray, background: np.ndarray) -> np.ndarray:
         """(H, W, 3) uint8 RGB: the board (board->world R_wb, its centre at centre_w, metres) over background."""
@@ -93,22 +93,38 @@ class BoardRenderer:
         t_wb = centre_w - R_wb @ np.array([ex / 2, ey / 2, 0.0])  # board origin in the world
         R = cam.R @ R_wb
         t = cam.R @ t_wb + cam.t
+        out = background.copy()
+        # only the rays inside the board's box in the image (its outline, margin included, sampled densely)
+        mg = self.margin / self.scale
+        s_ = np.linspace(0, 1, 25)
+        edge = np.concatenate([np.stack([s_ * (ex + 2 * mg) - mg, np.full_like(s_, v)], 1) for v in (-mg, ey + mg)]
+                              + [np.stack([np.full_like(s_, u), s_ * (ey + 2 * mg) - mg], 1) for u in (-mg, ex + mg)])
+        edge_c = np.concatenate([edge, np.zeros((len(edge), 1))], 1) @ R.T + t
+        if (edge_c[:, 2] <= 0.05).any():
+            return out  # the board crosses the camera plane: not drawn
+        uv = cam.project(np.concatenate([edge, np.zeros((len(edge), 1))], 1) @ R_wb.T + t_wb)
+        h, w, ss = cam.height, cam.width, self.ss
+        x0, y0 = np.floor(uv.min(0)).astype(int) - 2
+        x1, y1 = np.ceil(uv.max(0)).astype(int) + 2
+        x0, y0, x1, y1 = max(x0, 0), max(y0, 0), min(x1, w), min(y1, h)
+        if x1 <= x0 or y1 <= y0:
+            return out
+        rays = self.rays[y0 * ss : y1 * ss, x0 * ss : x1 * ss].reshape(-1, 3)
         n = R[:, 2]
-        denom = self.rays @ n
         with np.errstate(divide="ignore", invalid="ignore"):
-            s = (n @ t) / denom
-            X = self.rays * s[:, None]
-            b = (X - t) @ R  # board coordinates
+            s = (n @ t) / (rays @ n)
+            b = (rays * s[:, None] - t) @ R  # board coordinates, metres
         ok = (s > 0) & np.isfinite(s)
         mx = np.where(ok, b[:, 0] * self.scale - 0.5 + self.margin, -1e6).astype(np.float32)
         my = np.where(ok, b[:, 1] * self.scale - 0.5 + self.margin, -1e6).astype(np.float32)
-        h, w, ss = cam.height, cam.width, self.ss
-        val = cv2.remap(self.texture, mx.reshape(h * ss, w * ss), my.reshape(h * ss, w * ss), cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=-1.0)
-        inside = (val >= 0).astype(np.float32).reshape(h, ss, w, ss).mean((1, 3))
-        val = np.maximum(val, 0).reshape(h, ss, w, ss).mean((1, 3))
+        H, W = (y1 - y0), (x1 - x0)
+        val = cv2.remap(self.texture, mx.reshape(H * ss, W * ss), my.reshape(H * ss, W * ss), cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=-1.0)
+        inside = (val >= 0).astype(np.float32).reshape(H, ss, W, ss).mean((1, 3))
+        val = np.maximum(val, 0).reshape(H, ss, W, ss).mean((1, 3))
         tint = np.array([0.97, 0.97, 0.95], np.float32)
-        out = background.astype(np.float32) * (1 - inside[..., None]) + val[..., None] * tint
-        return np.clip(np.rint(out), 0, 255).astype(np.uint8)
+        patch = out[y0:y1, x0:x1].astype(np.float32) * (1 - inside[..., None]) + val[..., None] * tint
+        out[y0:y1, x0:x1] = np.clip(np.rint(patch), 0, 255).astype(np.uint8)
+        return out
 
 
 def synthesize_board(out: str | Path, rig: Rig, config: BoardSynthConfig = BoardSynthConfig(), progress: Callable[[int], None] | None = None) -> dict:

@@ -29,6 +29,11 @@ from mvcap.geometry.triangulation import triangulate_sequence
 from mvcap.selfcal.common import check_motion, keypoint_observations, motion_extent, per_camera_median, rig_like, stack_keypoints, transform_rig
 
 
+# The keypoints refine adjusts on by default: the body's joints, whose 2D detections agree best across views
+# (face and finger landmarks carry view-dependent biases that a bundle adjustment would fold into the cameras).
+BODY_KEYPOINTS = tuple(f"{s}_{p}" for s in ("left", "right") for p in ("shoulder", "elbow", "wrist", "hip", "knee", "ankle", "heel", "foot_index"))
+
+
 def rig_from_run(run: str | Path) -> Rig:
     """The calibration a run used, as recorded in RUN/run.json."""
     p = Path(run) / "run.json"
@@ -97,14 +102,14 @@ def refine_rig(
     loss: str = "soft_l1",
     f_scale_px: float = 3.0,
     threshold_px: float = 20.0,
-    keypoints: tuple[str, ...] | None = None,
+    keypoints: tuple[str, ...] | None = BODY_KEYPOINTS,
 ) -> RefineResult:
     """Refine ``rig`` on the detections (see the module docstring).
 
     holdout: share of frames, at the end, kept out of the adjustment (0 <= holdout < 1; 0 = evaluate on the fit frames).
     min_confidence: 2D keypoints below it are not used. outlier_px: observations farther than this from the
     original rig's triangulation are left out. min_motion_m: refuse when the pelvis moves less (metres).
-    keypoints: names of the keypoints to adjust on (None: all of the set).
+    keypoints: names of the keypoints to adjust on (default: the body's joints of the set; None: all).
     """
     names = [n for n in rig.names if n in detections]
     if len(names) < 2:
@@ -130,6 +135,7 @@ def refine_rig(
     X = tri.keypoints3d[..., :3]
     ok = np.isfinite(X).all(-1) & (tri.keypoints3d[..., 3] > 0)
     if keypoints is not None:
+        keypoints = tuple(k for k in keypoints if k in kset.names) if keypoints is BODY_KEYPOINTS else keypoints
         unknown = [k for k in keypoints if k not in kset.names]
         if unknown:
             raise MvcapInputError(f"--keypoints: {', '.join(unknown)} not in keypoint set {kset.name} ({', '.join(kset.names)})")
