@@ -52,7 +52,7 @@ def _camera(size=(320, 240), f=260.0, dist=(-0.12, 0.04, 0.001, -0.0005, 0.0)) -
     return Camera("camx", size, K, np.array(dist), np.eye(3), np.zeros(3))
 
 
-def _views(board: Board, cam: Camera, n: int, seed: int = 0) -> list[np.ndarray]:
+def _views(board: Board, cam: Camera, n: int, seed: int = 0, distance: float = 1.2, spread: float = 1.0) -> list[np.ndarray]:
     """n images of the board at varied poses in front of the camera."""
     rng = np.random.default_rng(seed)
     r = BoardRenderer(board, cam, px_per_square=32, supersample=2)
@@ -62,8 +62,8 @@ def _views(board: Board, cam: Camera, n: int, seed: int = 0) -> list[np.ndarray]
     for k in range(n):
         tilt = rng.uniform(-0.5, 0.5, 3)
         Rb = cv2.Rodrigues(tilt)[0]
-        off = np.array([rng.uniform(-0.25, 0.25), rng.uniform(-0.18, 0.18), 0.0]) * (ex + ey)
-        centre = np.array([0, 0, 1.2 * (ex + ey)]) + off
+        off = spread * np.array([rng.uniform(-0.25, 0.25), rng.uniform(-0.18, 0.18), 0.0]) * (ex + ey)
+        centre = np.array([0, 0, distance * (ex + ey)]) + off
         out.append(r.render(Rb, centre, bg))
     return out
 
@@ -217,3 +217,33 @@ def test_refine_refuses_a_person_who_barely_moves(tmp_path, capsys):
     _run_with_rig(run_dir, rig)
     code, _, err = run(capsys, "calib", "refine", run_dir)
     assert code == 2 and "moves over only" in err and "--min-motion" in err
+
+
+def test_intrinsics_from_a_video_keeps_a_spread_of_views(tmp_path, capsys):
+    from mvcap.io.video import write_video
+
+    board = Board.parse("checker:6x5:40mm")
+    cam = _camera()
+    frames = _views(board, cam, 16, seed=5)
+    write_video(tmp_path / "cam3.mp4", frames, 10.0, crf=12)
+    code, out, err = run(capsys, "calib", "intrinsics", tmp_path / "cam3.mp4", "--board", board.spec, "--max-frames", "8", "-o", tmp_path / "c.yaml", "--json")
+    assert code == 0, err
+    s = json.loads(out)["cameras"][0]
+    assert s["camera"] == "cam3" and s["images_used"] == 8
+    assert all("cam3.mp4#" in r["image"] for r in s["per_image"])
+    assert abs(s["fx"] / cam.K[0, 0] - 1) < 0.03
+
+
+def test_fisheye_intrinsics_recover_the_focal_length(tmp_path, capsys):
+    board = Board.parse("checker:6x5:40mm")
+    cam = Camera("fe", (320, 240), np.array([[150.0, 0, 160.5], [0, 150.0, 118.5], [0, 0, 1]]), np.array([0.05, -0.01, 0.002, 0.0]), np.eye(3), np.zeros(3), fisheye=True)
+    folder = tmp_path / "fe"
+    folder.mkdir()
+    for k, img in enumerate(_views(board, cam, 12, seed=2, distance=0.6, spread=0.8)):
+        cv2.imwrite(str(folder / f"v{k:02d}.png"), img)
+    code, out, err = run(capsys, "calib", "intrinsics", folder, "--board", board.spec, "--model", "fisheye", "-o", tmp_path / "fe.yaml", "--json")
+    assert code == 0, err
+    s = json.loads(out)["cameras"][0]
+    assert s["model"] == "fisheye" and len(s["dist"]) == 4
+    assert abs(s["fx"] / 150.0 - 1) < 0.03 and s["rms_px"] < 0.5
+    assert load_rig(tmp_path / "fe.yaml")["fe"].fisheye

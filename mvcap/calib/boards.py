@@ -171,7 +171,9 @@ class Board:
         # copy of at most 1280 px; the classic detector with cornerSubPix is the fallback.
         scale = min(1.0, 1280.0 / max(gray.shape))
         small = cv2.resize(gray, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA) if scale < 1 else gray
-        ok, corners = cv2.findChessboardCornersSB(small, size, flags=cv2.CALIB_CB_EXHAUSTIVE | cv2.CALIB_CB_ACCURACY)
+        ok, corners = cv2.findChessboardCornersSB(small, size, flags=cv2.CALIB_CB_ACCURACY)
+        if not ok:
+            ok, corners = cv2.findChessboardCornersSB(small, size, flags=cv2.CALIB_CB_EXHAUSTIVE | cv2.CALIB_CB_ACCURACY)
         if ok:
             corners = (corners.reshape(-1, 2).astype(np.float64) + 0.5) / scale - 0.5
             return BoardDetection(np.arange(self.n_corners), corners)
