@@ -5,7 +5,9 @@ N distorted cameras (exact ray tracing, 3x3 supersampling, H.264 crf 10); the
 extrinsics command recovers the rig with the true intrinsics; the result (world =
 the board in the reference frame) is moved into the true world with the true
 board pose of that frame and compared per camera: centre error (mm), rotation
-error (degrees). Also runs `mvcap calib intrinsics` on one camera's video.
+error (degrees); and, to separate the rig from where its world frame sits (the
+world is one board observation, so it carries that frame's pose error), after the
+rigid motion that best maps the estimated centres onto the true ones. Also runs `mvcap calib intrinsics` on one camera's video.
 
     python bench/calib_board.py [--cameras 4 6 8] [--seconds 20] [--fps 5] [--size 1280x720] [--work /tmp/mvcap_board]
 """
@@ -23,7 +25,9 @@ import numpy as np
 
 from mvcap.calib.bundle import rotation_angle_deg
 from mvcap.calib.io import load_rig
+from mvcap.geometry.procrustes import procrustes
 from mvcap.render.board import load_board_truth
+from mvcap.selfcal.common import transform_rig
 
 
 def mvcap(*args: str) -> dict:
@@ -49,7 +53,14 @@ def one(n: int, a) -> dict:
         ct = truth[c.name]
         ce.append(1000 * float(np.linalg.norm(Rb[f0] @ c.center + tb[f0] - ct.center)))
         re.append(rotation_angle_deg(c.R @ Rb[f0].T, ct.R))
+    # the rig itself, apart from where its world frame sits: the rigid motion that best maps the
+    # estimated centres onto the true ones (no scale: the board gives metres)
+    s_, R_, t_ = procrustes(np.stack([c.center for c in est]), np.stack([truth[c.name].center for c in est]), scale=False)
+    al = transform_rig(list(est), 1.0, R_, t_)
+    ce_r = [1000 * float(np.linalg.norm(c.center - truth[c.name].center)) for c in al]
+    re_r = [rotation_angle_deg(c.R, truth[c.name].R) for c in al]
     row = {"cameras": n, "centre_mm": ce, "rot_deg": re, "centre_mm_max": max(ce), "rot_deg_max": max(re),
+           "rigid_centre_mm": ce_r, "rigid_rot_deg": re_r, "rigid_centre_mm_max": max(ce_r), "rigid_rot_deg_max": max(re_r),
            "median_px": {k: v["median_px"] for k, v in s["per_camera"].items()}, "seconds": sec}
     if a.intrinsics:
         si = mvcap("calib", "intrinsics", str(d / "cam01.mp4"), "--board", spec, "-o", str(d / "cam01_intr.yaml"))["cameras"][0]
@@ -72,7 +83,8 @@ def main() -> None:
     for n in a.cameras:
         r = one(n, a)
         rows.append(r)
-        print(f"{n} cameras: centre max {r['centre_mm_max']:.2f} mm, rotation max {r['rot_deg_max']:.4f} deg, {r['seconds']:.0f} s", flush=True)
+        print(f"{n} cameras: in the board's world frame: centre max {r['centre_mm_max']:.2f} mm, rotation max {r['rot_deg_max']:.4f} deg; "
+              f"after a rigid alignment: centre max {r['rigid_centre_mm_max']:.2f} mm, rotation max {r['rigid_rot_deg_max']:.4f} deg; {r['seconds']:.0f} s", flush=True)
     print(json.dumps(rows))
 
 

@@ -10,7 +10,10 @@
    dropped and the adjustment redone.
 
 World frame: the board's in the reference frame (the frame seen by the most
-cameras, or the one chosen), in metres (+z into the board); or a camera's frame.
+cameras, then with the most corners; or the one chosen), as adjusted by the
+bundle adjustment, in metres (+z into the board); or a camera's frame. The
+world is one board observation, so it carries that view's pose error (a few mm
+when two cameras saw it), while the cameras relative to each other are tighter.
 Videos are paired by frame index: they must be synchronised (start together, same rate).
 """
 
@@ -185,7 +188,8 @@ def calibrate_extrinsics(
         if f0 not in frame_ref:
             raise MvcapInputError(f"--origin {origin}: the board was not found in frame {f0} (found in frames {frames[0]}..{frames[-1]}, {len(frames)} in all)")
     else:
-        f0 = max(frames, key=lambda f: (len(seen_by[f]), -f))
+        # the frame seen by the most cameras; among those, the one with the most corners found
+        f0 = max(frames, key=lambda f: (len(seen_by[f]), sum(len(detections[names[c]][f]) for c in seen_by[f]), -f))
     if origin not in ("board",) and not origin.startswith("frame:") and origin not in names:
         raise MvcapInputError(f"--origin {origin!r}: expected board, frame:N or a camera name ({', '.join(names)})")
     Rw, tw = frame_ref[f0]  # world(board f0) -> ref
@@ -211,7 +215,9 @@ def calibrate_extrinsics(
     local = board.object_points()
     dropped: list[tuple[str, int]] = []
     for _ in range(2):
-        res = bundle_adjust(start, ft, local, obs, frame_R=fR, fixed_frames=(fidx[f0],), loss=loss, f_scale_px=1.0, max_nfev=100)
+        # gauge: the reference camera is held; the world is re-anchored on the adjusted board of frame f0 below,
+        # so that board's pose comes from every camera that saw it, not from the first PnP
+        res = bundle_adjust(start, ft, local, obs, frame_R=fR, fixed_cameras=(ref,), loss=loss, f_scale_px=1.0, max_nfev=100)
         # drop views (camera, frame) with a gross error
         key = obs.camera * (len(frames) + 1) + obs.frame
         uk, inv = np.unique(key, return_inverse=True)
@@ -225,7 +231,9 @@ def calibrate_extrinsics(
         obs = obs.subset(~bad[inv])
         start = list(res.cameras)
         fR, ft = res.frame_R, res.frame_t
-    rig_cams = list(res.cameras)
+    # world := the adjusted board of frame f0 (board -> world was (R0, t0); make it the identity)
+    R0, t0 = res.frame_R[fidx[f0]], res.frame_t[fidx[f0]]
+    rig_cams = [c.with_(R=c.R @ R0, t=c.R @ t0 + c.t) for c in res.cameras]
     world = f"board in frame {f0}"
     if origin in names:
         c0 = rig_cams[names.index(origin)]
