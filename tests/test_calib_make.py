@@ -247,3 +247,16 @@ def test_fisheye_intrinsics_recover_the_focal_length(tmp_path, capsys):
     assert s["model"] == "fisheye" and len(s["dist"]) == 4
     assert abs(s["fx"] / 150.0 - 1) < 0.03 and s["rms_px"] < 0.5
     assert load_rig(tmp_path / "fe.yaml")["fe"].fisheye
+
+
+@pytest.mark.slow
+def test_intrinsics_on_pose2sim_checkerboard_photos_match_the_qualisys_calibration(tmp_path, capsys):
+    from realdata import pose2sim_demo
+
+    calib = pose2sim_demo() / "calibration"
+    ref = load_rig(calib / "Calib.qca.txt")["cam01"]
+    code, out, err = run(capsys, "calib", "intrinsics", calib / "intrinsics" / "int_cam01_img", "--board", "checker:4x7:60mm", "-o", tmp_path / "i.yaml", "--json")
+    assert code == 0, err
+    s = json.loads(out)["cameras"][0]
+    assert s["camera"] == "cam01" and s["rms_px"] <= 1.0
+    assert abs(s["fx"] / ref.K[0, 0] - 1) < 0.02 and abs(s["fy"] / ref.K[1, 1] - 1) < 0.02
