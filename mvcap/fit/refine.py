@@ -59,8 +59,9 @@ class RefineConfig:
     smooth_reference_px; it grows with the square of the 2D noise the data show (``noise_px`` of
     :func:`refine`, e.g. the triangulation's median reprojection error), as in a MAP fit whose data
     term is scaled by the noise variance, so noisy detections are smoothed more than clean ones.
-    min_view_keypoints: confident keypoints a view needs to count as seeing the body; a frame is
-    valid when at least 2 views do.
+    min_view_keypoints: confident keypoints a view needs to count as seeing the body, and
+    max_view_error_px the fitted body's median reprojection error there under which the view agrees
+    with it; a frame is valid when at least 2 views see the body and agree.
     calibrate_keypoints: estimate per-keypoint offsets (prior sd keypoint_offset_sd_m, metres, in the
     bone's frame) and per-segment length scales (prior sd segment_scale_sd, in log-scale) with β;
     w_calibration weighs that prior. The calibration is kept only where it explains the triangulated
@@ -78,6 +79,7 @@ class RefineConfig:
     w_smooth: float = 0.003
     smooth_reference_px: float = 3.0
     min_view_keypoints: int = 6
+    max_view_error_px: float = 50.0
     calibrate_keypoints: bool = True
     keypoint_offset_sd_m: float = 0.03
     segment_scale_sd: float = 0.05
@@ -96,7 +98,8 @@ class FitQuality:
     """Per-frame quality of the fit.
 
     reproj_error_px: (T, V) median keypoint reprojection error per view, NaN where unseen.
-    views_used: (T,) views that see the body (``min_view_keypoints`` confident keypoints).
+    views_used: (T,) views that see the body (``min_view_keypoints`` confident keypoints) and agree with
+    the fitted body (median error ≤ ``max_view_error_px``).
     valid: (T,) fitted from >= 2 such views.
     """
 
@@ -331,7 +334,9 @@ def refine(
         err = torch.sqrt(((P.project(P.keypoints_and_joints()[0]) - P.uv) ** 2).sum(-1)).cpu().numpy()  # (T, V, K)
     seen = obs_w.cpu().numpy() > 0
     reproj = median_error_per_view(err, seen)
-    views_used = (seen.sum(-1) >= config.min_view_keypoints).sum(-1)
+    with np.errstate(invalid="ignore"):
+        agrees = reproj <= config.max_view_error_px  # NaN (unseen) compares False
+    views_used = ((seen.sum(-1) >= config.min_view_keypoints) & agrees).sum(-1)
     result = BodyParams(
         P.go.detach().cpu().double().numpy(),
         P.bp.detach().cpu().double().numpy().reshape(T, -1, 3),
