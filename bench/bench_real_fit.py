@@ -182,7 +182,6 @@ def held_out_errors(rig, cam: str, points: np.ndarray, observed: np.ndarray, min
 
 def bench_pose2sim(repeats: int) -> str:
     from mvcap.calib.io import load_rig, save_rig
-    from mvcap.detect.keypoints import get_keypoint_set
     from mvcap.detect.store import load_detections
     from mvcap.export.smpl_npz import load_smpl_npz
     from mvcap.fit.stage import stack_keypoints
@@ -206,7 +205,6 @@ def bench_pose2sim(repeats: int) -> str:
     tri = Triangulation.load(run / "triangulation.npz")
     fps = res.mocap_framerate
     limbs = limb_indices(res.keypoint_names)
-    kset = get_keypoint_set(res.keypoint_set)
     raw_tri = tri.keypoints3d[..., :3]
     from mvcap.fit.filters import butterworth
 

@@ -56,6 +56,26 @@ def as_rotations(name: str, rotations, expected: tuple, atol: float = 1e-4) -> n
     return R
 
 
+def as_markers(marker_names, positions, fmt: str, bad_name) -> tuple[list[str], np.ndarray]:
+    """(names, (T, M, 3) float64 positions) of a marker file in format ``fmt`` ("TRC", "C3D").
+
+    bad_name(name) -> str or None: why a name is not valid in that format. Names must be unique;
+    positions may hold NaN (a missing marker), never inf.
+    """
+    names = [str(n) for n in marker_names]
+    for n in names:
+        why = bad_name(n)
+        if why:
+            raise MvcapInputError(f"marker_names: '{n}' {why}")
+    if len(set(names)) != len(names):
+        raise MvcapInputError(f"marker_names: duplicate names; each {fmt} marker needs its own name")
+    X = np.asarray(positions, dtype=np.float64)
+    check_shape("positions", X, (None, len(names), 3))
+    if np.any(np.isinf(X)):
+        raise MvcapInputError("positions: infinite values; use NaN for a missing marker")
+    return names, X
+
+
 def frame_rate(name: str, fps) -> float:
     fps = float(fps)
     if not np.isfinite(fps) or fps <= 0:

@@ -20,8 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
-from mvcap.errors import MvcapInputError, check_shape
-from mvcap.export._checks import frame_rate
+from mvcap.errors import MvcapInputError
+from mvcap.export._checks import as_markers, frame_rate
 from mvcap.export.axes import normalize_up_axis, up_to_y_matrix
 
 MM_PER_M = 1000.0
@@ -57,16 +57,10 @@ def write_c3d(
     marker is missing. fps: frames per second. up_axis: the world's up axis (the file is Z-up).
     """
     ezc3d = import_ezc3d()
-    names = [str(n) for n in marker_names]
-    for n in names:
-        if not n or not n.isascii() or any(c.isspace() for c in n):
-            raise MvcapInputError(f"marker_names: '{n}' is not a C3D label (expected one ASCII word)")
-    if len(set(names)) != len(names):
-        raise MvcapInputError("marker_names: duplicate names; each C3D point needs its own label")
-    X = np.asarray(positions, dtype=np.float64)
-    check_shape("positions", X, (None, len(names), 3))
-    if np.any(np.isinf(X)):
-        raise MvcapInputError("positions: infinite values; use NaN for a missing marker")
+    names, X = as_markers(
+        marker_names, positions, "C3D",
+        lambda n: None if n and n.isascii() and not any(c.isspace() for c in n) else "is not a C3D label (expected one ASCII word)",
+    )
     rate = frame_rate("fps", fps)
     T, M = X.shape[:2]
     if T == 0:

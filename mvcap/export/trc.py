@@ -38,7 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from mvcap.errors import MvcapInputError, check_shape
-from mvcap.export._checks import frame_rate
+from mvcap.export._checks import as_markers, frame_rate
 from mvcap.export.axes import up_to_y_matrix
 from mvcap.io.atomic import atomic_write_text
 
@@ -80,16 +80,10 @@ def trc_text(
     decimals: int = 6,
 ) -> str:
     """The TRC text. See :func:`write_trc`."""
-    names = [str(n) for n in marker_names]
-    for n in names:
-        if not n or any(c in n for c in "\t\r\n"):
-            raise MvcapInputError(f"marker_names: '{n}' is empty or holds a tab/newline; TRC names must be single tab-free words")
-    if len(set(names)) != len(names):
-        raise MvcapInputError("marker_names: duplicate names; each TRC marker needs its own name")
-    X = np.asarray(positions, dtype=np.float64)
-    check_shape("positions", X, (None, len(names), 3))
-    if np.any(np.isinf(X)):
-        raise MvcapInputError("positions: infinite values; use NaN for a missing marker")
+    names, X = as_markers(
+        marker_names, positions, "TRC",
+        lambda n: None if n and not any(c in n for c in "\t\r\n") else "is empty or holds a tab/newline; TRC names must be single tab-free words",
+    )
     T, M = X.shape[:2]
     times, rate = _times_and_rate(T, frame_times, fps)
     Y = X @ up_to_y_matrix(up_axis).T  # (T, M, 3) Y-up, metres
