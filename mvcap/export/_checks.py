@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 from mvcap.errors import MvcapInputError, check_shape
@@ -74,6 +76,14 @@ def as_markers(marker_names, positions, fmt: str, bad_name) -> tuple[list[str], 
     if np.any(np.isinf(X)):
         raise MvcapInputError("positions: infinite values; use NaN for a missing marker")
     return names, X
+
+
+def read_lines(path, what: str) -> list[str]:
+    """The UTF-8 lines of ``path``; MvcapInputError names the file and ``what`` it should be."""
+    try:
+        return Path(path).read_text(encoding="utf-8").splitlines()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise MvcapInputError(f"{path}: cannot read {what} ({exc})") from None
 
 
 def frame_rate(name: str, fps) -> float:

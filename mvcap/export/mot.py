@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from mvcap.errors import MvcapInputError
+from mvcap.export._checks import read_lines
 
 
 @dataclass(frozen=True, eq=False)
@@ -40,10 +41,7 @@ class Storage:
 def read_storage(path: str | os.PathLike) -> Storage:
     """Read a .mot/.sto file; MvcapInputError names the file and line at fault."""
     path = Path(path)
-    try:
-        lines = path.read_text(encoding="utf-8").splitlines()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise MvcapInputError(f"{path}: cannot read OpenSim storage file ({exc})") from None
+    lines = read_lines(path, "OpenSim storage file")
     try:
         end = next(i for i, line in enumerate(lines) if line.strip().lower() == "endheader")
     except StopIteration:

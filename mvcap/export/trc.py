@@ -38,7 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from mvcap.errors import MvcapInputError, check_shape
-from mvcap.export._checks import as_markers, frame_rate
+from mvcap.export._checks import as_markers, frame_rate, read_lines
 from mvcap.export.axes import up_to_y_matrix
 from mvcap.io.atomic import atomic_write_text
 
@@ -131,10 +131,7 @@ def write_trc(
 def read_trc(path: str | os.PathLike) -> TrcData:
     """Read a TRC file (PathFileType 4); MvcapInputError names the file and line at fault."""
     path = Path(path)
-    try:
-        lines = path.read_text(encoding="utf-8").splitlines()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise MvcapInputError(f"{path}: cannot read TRC file ({exc})") from None
+    lines = read_lines(path, "TRC file")
     if len(lines) < 5 or not lines[0].startswith("PathFileType"):
         raise MvcapInputError(f"{path}: not a TRC file (expected 'PathFileType' on line 1 and 5 header lines)")
     keys = [k for k in lines[1].split("\t") if k.strip()]
