@@ -460,6 +460,7 @@ def _swap_evidence(Rt, f, xy, w, kset: KeypointSet, solve) -> np.ndarray:
     """
     T, K, V = w.shape
     perm = kset.flip_permutation
+    xy_flip, w_flip = xy[:, perm], w[:, perm]  # every label swapped, once for all views
     groups = list(kset.flip_groups.values())
     evidence = np.full((T, V, len(groups)), np.nan)
     X_all = solve(xy, w).points.reshape(T, K, 3) if V < 3 else None
@@ -472,7 +473,7 @@ def _swap_evidence(Rt, f, xy, w, kset: KeypointSet, solve) -> np.ndarray:
             X = X_all
         one = (slice(None), slice(None), slice(v, v + 1))
         err_keep = _pixel_errors(Rt[v : v + 1], f[v : v + 1], X, xy[one], w[one])[..., 0]  # (T, K)
-        err_flip = _pixel_errors(Rt[v : v + 1], f[v : v + 1], X, xy[:, perm][one], w[:, perm][one])[..., 0]
+        err_flip = _pixel_errors(Rt[v : v + 1], f[v : v + 1], X, xy_flip[one], w_flip[one])[..., 0]
         for g, pairs in enumerate(groups):
             idx = pairs.reshape(-1)
             if not len(idx):
