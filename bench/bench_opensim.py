@@ -8,6 +8,12 @@ RUN/bench_opensim/{model,triangulated}: IK on the fitted body's keypoints (mvcap
 keypoints.trc as it is (RUN/bench_opensim/keypoints_trc). Prints a Markdown table: RMSE per rotational coordinate
 (degrees) between the two, the median over coordinates, and the median over the main ones
 (mvcap.opensim.workflow.MAIN_COORDINATES).
+
+    python bench/bench_opensim.py RUN --others RUN_A RUN_B ...
+
+also runs both marker sources on other runs of the same trial (e.g. the leave-one-camera-out runs that
+`bench/bench_real_fit.py --pose2sim` leaves in /tmp/mvcap-bench-real/loo_camNN/run) and prints how far each
+source's angles move from RUN's: the repeatability of the reference itself.
 """
 
 from __future__ import annotations
@@ -35,11 +41,19 @@ def mvcap(*args) -> float:
     return time.perf_counter() - t0
 
 
+def medians(a, b) -> tuple[float, float]:
+    """Median RMSE (degrees) between two motions over all rotational coordinates and over the main ones."""
+    n = min(a.time.size, b.time.size)
+    r = {c: float(np.sqrt(np.mean((a.column(c)[:n] - b.column(c)[:n]) ** 2))) for c in a.labels if c not in TRANSLATIONS}
+    return float(np.median(list(r.values()))), float(np.median([r[c] for c in MAIN_COORDINATES if c in r]))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("run", type=Path)
     ap.add_argument("--up", default=None)
     ap.add_argument("--mass", type=float, default=70.0)
+    ap.add_argument("--others", type=Path, nargs="*", default=[], help="other runs of the same trial (e.g. one camera left out)")
     a = ap.parse_args()
     out = a.run / "bench_opensim"
     up = ["--up", a.up] if a.up else []
@@ -56,6 +70,13 @@ def main() -> None:
         d = m.column(c) - t.column(c)
         rows.append((c, float(np.sqrt(np.mean(d**2))), float(np.mean(np.abs(d))), float(np.ptp(m.column(c)))))
     rmse = {c: r for c, r, _, _ in rows}
+    others = []
+    for other in a.others:
+        o = {}
+        for src in ("model", "triangulated"):
+            mvcap("opensim", other, "--markers", src, "--mass", a.mass, *up, "-o", other / "bench_opensim" / src)
+            o[src] = read_storage(other / "bench_opensim" / src / "joint_angles.mot")
+        others.append((other, medians(o["triangulated"], t), medians(o["model"], m), medians(o["model"], o["triangulated"])))
     cmd = f"python bench/bench_opensim.py {a.run}" + (f" --up {a.up}" if a.up else "")
     print(header("OpenSim joint angles: mvcap's fitted body vs triangulated keypoints (issue 14)", cmd))
     print(f"- IK frames: {m.time.size} (model), {t.time.size} (triangulated), {k.time.size} (keypoints.trc as written by mvcap, unchanged)")
@@ -66,6 +87,13 @@ def main() -> None:
     print(f"- median RMSE over all {len(rows)} rotational coordinates: **{np.median(list(rmse.values())):.2f}°**")
     main_ = [rmse[c] for c in MAIN_COORDINATES if c in rmse]
     print(f"- median RMSE over the {len(main_)} main coordinates ({', '.join(MAIN_COORDINATES)}): **{np.median(main_):.2f}°**\n")
+    if others:
+        print("Repeatability: each other run's angles vs RUN's, median RMSE over all coordinates / the main ones (°)\n")
+        print("| other run | triangulated vs RUN's triangulated | fitted vs RUN's fitted | fitted vs triangulated, same run |")
+        print("|---|---|---|---|")
+        for other, tt, mm, mt in others:
+            print(f"| {other} | {tt[0]:.2f} / {tt[1]:.2f} | {mm[0]:.2f} / {mm[1]:.2f} | {mt[0]:.2f} / {mt[1]:.2f} |")
+        print()
     print("| coordinate | RMSE (°) | mean abs diff (°) | range of mvcap's angle (°) |")
     print("|---|---|---|---|")
     for c, r, mad, rng in rows:

@@ -695,13 +695,16 @@ class Pipeline:
 
     def stage_report(self) -> list[str]:
         """quality.json and report.html (always rewritten: they are cheap and carry the warnings)."""
-        from mvcap.eval.report import write_report
+        from mvcap.eval.report import opensim_is_stale, write_report
 
         outputs = ["quality.json", "report.html"]
         key = key_of({"up": self.keys["fit"]})
         with self.run.running("report", key, outputs):
             paths = write_report(self.run.path, list(self.inputs.warnings) + self._stage_warnings())
         self.log(f"report: wrote {', '.join(outputs)}")
+        opensim_dir = self.run.file("opensim")
+        if (opensim_dir / "joint_angles.mot").is_file() and opensim_is_stale(opensim_dir, self.run.file("smpl.npz")):
+            self.log(f"note: {opensim_dir} is from an earlier fit: the report leaves its joint angles out; run 'mvcap opensim {self.run.path}' again")
         return list(paths)
 
     def _stage_warnings(self) -> list[str]:

@@ -55,6 +55,24 @@ def test_without_opensim_the_command_says_how_to_install(monkeypatch, capsys, tm
     assert code == 2 and "pip install 'mvcap[opensim]'" in err
 
 
+def test_report_leaves_out_opensim_angles_of_an_earlier_fit(tmp_path):
+    from mvcap.eval.report import opensim_is_stale, opensim_section
+    from mvcap.io.rundir import sha256_file
+
+    smpl = tmp_path / "smpl.npz"
+    smpl.write_bytes(b"the fit of today")
+    d = tmp_path / "opensim"
+    d.mkdir()
+    (d / "joint_angles.mot").write_text("not read when stale")
+    assert opensim_is_stale(d, smpl)  # no summary.json: an unknown fit
+    (d / "summary.json").write_text(json.dumps({"smpl_sha256": sha256_file(smpl)}))
+    assert not opensim_is_stale(d, smpl)
+    smpl.write_bytes(b"a later fit")
+    assert opensim_is_stale(d, smpl)
+    html = opensim_section(d, smpl)
+    assert "from an earlier fit" in html and "<svg" not in html
+
+
 def test_storage_reader(tmp_path):
     from mvcap.errors import MvcapInputError
     from mvcap.export.mot import read_storage
@@ -116,6 +134,25 @@ def test_mvcap_opensim_on_the_bundled_sample(sample_run, capsys):
     html = (run / "report.html").read_text()
     assert "<h2>OpenSim</h2>" in html and "knee_angle_r" in html
     assert (out / "opensim.log").is_file() and (had_log or not stray_log.exists())  # OpenSim's log goes to RUN/opensim/, not ./
+
+    # the folder was made under a hidden name and renamed: its setups and summary name the final folder
+    assert str(out.resolve()) in (out / "ik_setup.xml").read_text() and ".partial" not in (out / "ik_setup.xml").read_text()
+    assert summary["files"]["mot"] == str(out / "joint_angles.mot")
+    assert not [p.name for p in run.iterdir() if p.name.startswith(".opensim")]
+    from mvcap.io.rundir import sha256_file
+
+    assert json.loads((out / "summary.json").read_text())["smpl_sha256"] == sha256_file(run / "smpl.npz")
+
+    # a run that fails half-way (a TRC without a frame of markers, after scaling) leaves the finished folder as it was
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    empty = run / "empty.trc"
+    lines = (run / "keypoints.trc").read_text().splitlines()
+    empty.write_text("\n".join(lines[:5]) + "\n")
+    code, _, err = run_cli(["opensim", run, "--trc", empty], capsys)
+    empty.unlink()
+    assert code == 2 and "empty.trc" in err, err
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    assert not [p.name for p in run.iterdir() if p.name.startswith(".opensim")]
 
     # IK on the run's own keypoints.trc, unchanged (OpenSim names, Y-up, metres)
     code, _, err = run_cli(["opensim", run, "--trc", run / "keypoints.trc", "-o", run / "opensim_trc"], capsys)

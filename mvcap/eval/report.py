@@ -68,8 +68,25 @@ def quality(table: SyncTable, detections: dict[str, Detections], tri: Triangulat
     }
 
 
-def opensim_section(opensim_dir) -> str:
-    """The report's OpenSim section from RUN/opensim/ (joint_angles.mot, marker_errors.sto), or "" when absent."""
+def opensim_is_stale(opensim_dir, smpl_npz) -> bool:
+    """Whether RUN/opensim/ was made from another fit than ``smpl_npz`` (its summary.json records the
+    sha256 of the smpl.npz it scaled the model to; a folder without that record counts as stale)."""
+    import json
+    from pathlib import Path
+
+    from mvcap.io.rundir import sha256_file
+
+    summary = Path(opensim_dir) / "summary.json"
+    try:
+        made_from = json.loads(summary.read_text(encoding="utf-8")).get("smpl_sha256")
+    except (OSError, ValueError):
+        return True
+    return made_from != sha256_file(smpl_npz)
+
+
+def opensim_section(opensim_dir, smpl_npz) -> str:
+    """The report's OpenSim section from RUN/opensim/ (joint_angles.mot, marker_errors.sto), "" when absent,
+    or a note in its place when the folder is from an earlier fit than ``smpl_npz``."""
     from pathlib import Path
 
     from mvcap.export.mot import read_storage
@@ -77,6 +94,11 @@ def opensim_section(opensim_dir) -> str:
     d = Path(opensim_dir)
     if not (d / "joint_angles.mot").is_file():
         return ""
+    if opensim_is_stale(d, smpl_npz):
+        return (
+            "<h2>OpenSim</h2><p><b>opensim/ is from an earlier fit</b> of this run directory, so its joint angles are "
+            "not shown. Run <code>mvcap opensim RUN</code> again for this fit.</p>"
+        )
     mot = read_storage(d / "joint_angles.mot")
     unit = "degrees" if mot.in_degrees else "radians"
     groups = [
@@ -169,7 +191,7 @@ def write_report(run_path, warnings: list[str]) -> tuple[str, str]:
     tri = Triangulation.load(run / "triangulation.npz")
     q = quality(table, detections, tri, result, warnings)
     atomic_write_json(run / "quality.json", q)
-    atomic_write_text(run / "report.html", report_html(q, table, detections, result, opensim_section(run / "opensim")))
+    atomic_write_text(run / "report.html", report_html(q, table, detections, result, opensim_section(run / "opensim", run / "smpl.npz")))
     return str(run / "quality.json"), str(run / "report.html")
 
 

@@ -9,7 +9,10 @@ What it writes into ``RUN/opensim/`` (or ``out_dir``):
 * ``joint_angles.mot``: IK's generalised coordinates over the trial (degrees, OpenSim's names:
   ``hip_flexion_r``, ``knee_angle_l``, ...; pelvis translations in metres);
 * ``marker_errors.sto``: IK's per-frame marker errors (total squared, RMS and max, metres);
-* ``scaling_setup.xml``, ``ik_setup.xml``: the exact setups run, and ``summary.json``.
+* ``scaling_setup.xml``, ``ik_setup.xml``: the exact setups run, and ``summary.json`` (with the sha256
+  of the smpl.npz it was made from, so that a report of a later fit does not show these angles).
+
+The folder is made under a hidden name beside it and renamed into place when IK has finished.
 
 Scaling uses the fitted body, not the moving markers: every marker pair of the setup's
 measurements (shoulder-hip for the torso, hip-knee for the thigh, ...) is measured on the fitted
@@ -23,9 +26,11 @@ distributes the mass over the segments (``preserve_mass_distribution``).
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import sys
+import tempfile
 import xml.etree.ElementTree as ET
 from contextlib import contextmanager
 from pathlib import Path
@@ -142,7 +147,7 @@ def run_opensim(
     or "none", applied to the markers written for IK (not to ``trc_file``).
     """
     from mvcap.export.smpl_npz import load_smpl_npz
-    from mvcap.io.rundir import RunDir
+    from mvcap.io.rundir import RunDir, sha256_file
 
     import_opensim()
     if markers not in MARKER_SOURCES:
@@ -165,9 +170,39 @@ def run_opensim(
     if valid.sum() < 1:
         raise MvcapInputError(f"{rd.file('smpl.npz')}: no valid frame to scale the model to")
     out = Path(out_dir) if out_dir is not None else rd.file("opensim")
-    out.mkdir(parents=True, exist_ok=True)
-    with _opensim_output_to_stderr(out / "opensim.log") as osim:
-        return _scale_and_ik(osim, rd, result, kset, up, markers, mass_kg, out, trc_file, (marker_filter, cutoff_hz), warnings, log)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    # Work in a hidden sibling folder and swap it in only when scaling and IK have both finished:
+    # a failed or killed run leaves an earlier RUN/opensim/ as it was, never half of a new one.
+    work = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".partial", dir=out.parent))
+    try:
+        with _opensim_output_to_stderr(work / "opensim.log") as osim:
+            summary = _scale_and_ik(osim, rd, result, kset, up, markers, mass_kg, work, trc_file, (marker_filter, cutoff_hz), warnings, log)
+        summary["smpl_sha256"] = sha256_file(rd.file("smpl.npz"))
+        return _move_into_place(work, out, summary)
+    except BaseException:
+        shutil.rmtree(work, ignore_errors=True)
+        raise
+
+
+def _move_into_place(work: Path, out: Path, summary: dict) -> dict:
+    """Rename the finished ``work`` folder to ``out`` (an earlier ``out`` is replaced only now), with the
+    paths written into the setups and the summary changed from ``work`` to ``out``."""
+    from mvcap.io.atomic import atomic_write_json
+
+    old, new = str(work.resolve()), str(out.resolve())
+    for setup in work.glob("*.xml"):
+        setup.write_text(setup.read_text(encoding="utf-8").replace(old, new), encoding="utf-8")
+    summary = json.loads(json.dumps(summary).replace(json.dumps(old)[1:-1], json.dumps(new)[1:-1]))
+    atomic_write_json(work / "summary.json", summary)
+    previous = None
+    if out.exists():
+        previous = out.with_name(f".{out.name}.previous")
+        shutil.rmtree(previous, ignore_errors=True)
+        os.replace(out, previous)
+    os.replace(work, out)
+    if previous is not None:
+        shutil.rmtree(previous, ignore_errors=True)
+    return summary
 
 
 def _scale_and_ik(osim, rd, result, kset, up, markers, mass_kg, out: Path, trc_file, filt, warnings, log) -> dict:
@@ -177,8 +212,6 @@ def _scale_and_ik(osim, rd, result, kset, up, markers, mass_kg, out: Path, trc_f
     from mvcap.export.mot import read_storage
     from mvcap.export.trc import write_trc
     from mvcap.fit.filters import butterworth
-    from mvcap.io.atomic import atomic_write_json
-
     valid = np.asarray(result.valid, bool)
 
     # 1. markers for IK: written here, or a TRC given as it is
@@ -300,5 +333,4 @@ def _scale_and_ik(osim, rd, result, kset, up, markers, mass_kg, out: Path, trc_f
         "files": {"trc": str(trc), **{k: str(out / f) for k, f in ( ("model", "model_scaled.osim"), ("mot", "joint_angles.mot"), ("marker_errors", "marker_errors.sto"))}},
         "warnings": warnings,
     }
-    atomic_write_json(out / "summary.json", summary)
     return summary
