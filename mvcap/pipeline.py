@@ -593,6 +593,7 @@ class Pipeline:
 
     def stage_fit(self, dets: dict[str, Detections], tri: Triangulation, fps: float):
         from mvcap.body.priors import load_pose_prior
+        from mvcap.eval.suspect import check_fit
         from mvcap.geometry.up_axis import find_up
         from mvcap.export.smpl_npz import load_smpl_npz, save_smpl_npz
         from mvcap.fit.stage import fit_sequence, make_result
@@ -668,7 +669,14 @@ class Pipeline:
                     refined=refine_2d, filter=cfg.filter, jitter_m_s2=jit, body_model=model.data.name,
                     init="estimator" if init is not None else "keypoints3d", fitted=not cfg.estimator_only,
                 )
+                check = check_fit(reproj, tri.reproj_error_px, tri.camera_names, valid)
+                info["fit_status"] = check.status
+                if check.suspect:
+                    info["fit_check"] = check.record()
+                    info["warnings"] = [check.warning()]
             self.log(f"fit: {int(valid.sum())}/{len(valid)} frames, median reprojection error {med if med is not None else float('nan'):.2f} px, up axis {up_axis}")
+            for w in run.manifest["stages"]["fit"].get("warnings", []):
+                self.log(f"warning: {w}")
         return load_smpl_npz(run.file(out))
 
     def stage_export(self, result) -> list[str]:
@@ -728,8 +736,11 @@ class Pipeline:
                     summary["exports"] = [str(self.run.file(o)) for o in self.stage_export(result)]
                 if self._wanted("report"):
                     summary["report"] = self.stage_report()
-        summary["stages"] = {n: s["status"] for n, s in self.run.manifest["stages"].items()}
-        summary["warnings"] = list(self.inputs.warnings)
+        stages = self.run.manifest["stages"]
+        summary["stages"] = {n: s["status"] for n, s in stages.items()}
+        summary["warnings"] = list(self.inputs.warnings) + self._stage_warnings()
+        if "fit" in stages and self._wanted("fit"):
+            summary["status"] = stages["fit"].get("fit_status", "ok")
         return summary
 
 

@@ -107,6 +107,7 @@ def test_mvcap_opensim_on_the_bundled_sample(sample_run, capsys):
     from mvcap.export.mot import read_storage
 
     run = sample_run
+    assert json.loads((run / "quality.json").read_text())["status"] == "ok"
     stray_log = Path.cwd() / "opensim.log"
     had_log = stray_log.exists()
     code, stdout, err = run_cli(["opensim", run, "--mass", "65", "--json"], capsys)

@@ -49,8 +49,9 @@ def test_pose2sim_demo_upright_smooth_and_steady(tmp_path):
 
     videos = sorted(str(p) for p in (demo / "videos").glob("*.mp4"))
     out = subprocess.run([sys.executable, "-m", "mvcap.cli.main", "run", *videos, "--calib", str(demo / "calibration" / "Calib.qca.txt"),
-                          "-o", str(tmp_path / "run"), "--export", "npz", "--json"], capture_output=True, text=True)
-    assert out.returncode == 0, out.stderr[-2000:]
+                          "-o", str(tmp_path / "run"), "--export", "npz", "--json", "--strict"], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr[-2000:]  # --strict: exit 3 if the result were suspect
+    assert json.loads(out.stdout)["status"] == "ok" and "suspect" not in out.stderr
     assert "ends early" not in out.stderr  # cam02's audio track is longer than its video: not a fault
     res = load_smpl_npz(tmp_path / "run" / "smpl.npz")
     assert res.up_axis == "+z" and res.valid.all()

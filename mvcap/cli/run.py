@@ -39,9 +39,14 @@ def run(
     calib_checks: bool = typer.Option(True, "--calib-checks/--no-calib-checks", help="Refuse an implausible calibration (wrong units, focal lengths, cameras facing away); --no-calib-checks uses it as it is."),
     force: bool = typer.Option(False, "--force", help="Redo every stage even if its inputs are unchanged, and replace a run of other inputs in OUT."),
     until: str = typer.Option(None, "--until", help="Stop after this stage: " + ", ".join(STAGES) + " (default: all)."),
+    strict: bool = typer.Option(False, "--strict", help="Exit 3 when the result is suspect (quality.json \"status\": \"suspect\"; the results are still written)."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
 ) -> None:
-    """Run the pipeline on VIDEOS with the calibration, writing into OUT."""
+    """Run the pipeline on VIDEOS with the calibration, writing into OUT.
+
+    Exit codes: 0 done; 2 bad input (nothing lost); 3 with --strict, done but the fitted body is
+    suspect (its reprojection error is far above the triangulation's: see quality.json).
+    """
     config = RunConfig(
         calib=calib,
         out=out,
@@ -73,3 +78,7 @@ def run(
         print_json(summary)
     else:
         log(f"done: {summary['frames']} frames in {out}; stages: " + ", ".join(f"{k}={v}" for k, v in summary["stages"].items()))
+    if summary.get("status") == "suspect":
+        log(f"status: suspect (see {Path(out) / 'quality.json'} and report.html)" + ("; --strict: exit 3" if strict else ""))
+        if strict:
+            raise typer.Exit(3)

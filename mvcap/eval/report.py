@@ -15,6 +15,7 @@ import numpy as np
 from mvcap import __version__
 from mvcap.detect.store import Detections
 from mvcap.eval.angles import joint_angles
+from mvcap.eval.suspect import check_fit
 from mvcap.eval.svg import line_plot
 from mvcap.export.smpl_npz import SmplResult
 from mvcap.fit.filters import jitter
@@ -50,7 +51,12 @@ def quality(table: SyncTable, detections: dict[str, Detections], tri: Triangulat
             "p95_reproj_error_px": _f(np.nanpercentile(result.reproj_error_px[:, v], 95)) if np.isfinite(result.reproj_error_px[:, v]).any() else None,
         }
     valid = np.asarray(result.valid, bool)
+    check = check_fit(result.reproj_error_px, tri.reproj_error_px, names, valid)
+    if check.suspect and check.warning() not in warnings:
+        warnings = [check.warning(), *warnings]
     return {
+        "status": check.status,
+        "fit_check": check.record(),
         "mvcap_version": __version__,
         "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
         "frames": int(result.n_frames),
@@ -151,12 +157,21 @@ def report_html(q: dict, table: SyncTable, detections: dict[str, Detections], re
         for n, c in q["cameras"].items()
     )
     warnings = "".join(f"<li>{escape(w)}</li>" for w in q["warnings"]) or "<li>none</li>"
+    status = ""
+    if q.get("status") == "suspect":
+        bad = ", ".join(escape(c) for c in q["fit_check"]["cameras"]) or "no single camera"
+        status = (
+            '<p style="background:#fdd;border:2px solid #c00;padding:8px"><b>Status: suspect.</b> The fitted body does not match what '
+            f"the views agree on (median reprojection error {_fmt(q['fit_check']['fit_median_reproj_error_px'], '.1f')} px against the "
+            f"triangulation's {_fmt(q['fit_check']['triangulation_median_reproj_error_px'], '.1f')} px; cameras at fault: {bad}). "
+            "Do not use these results before checking the warnings below.</p>"
+        )
     return f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>mvcap quality report</title>
 <style>body{{font-family:sans-serif;margin:24px;max-width:1000px}} table{{border-collapse:collapse}} td,th{{border:1px solid #ccc;padding:3px 8px;text-align:right}} td:first-child,th:first-child{{text-align:left}} svg{{display:block;margin:12px 0}}</style>
 </head><body>
 <h1>mvcap quality report</h1>
-<p>mvcap {escape(q['mvcap_version'])}, {escape(q['created'])}. {q['frames']} frames at {q['fps']:.3f} fps ({q['duration_s']:.2f} s), {q['valid_frames']} fitted;
+{status}<p>mvcap {escape(q['mvcap_version'])}, {escape(q['created'])}. {q['frames']} frames at {q['fps']:.3f} fps ({q['duration_s']:.2f} s), {q['valid_frames']} fitted;
 median reprojection error {_fmt(q['median_reproj_error_px'], '.2f')} px; jitter {_fmt(q['jitter_m_s2'], '.2f')} m/s²; up axis {escape(q['up_axis'])}; body model {escape(q['body_model'])}.</p>
 <h2>Cameras</h2>
 <table><tr><th>camera</th><th>frames with person</th><th>mean confidence</th><th>sync offset (s)</th><th>max |Δt| (ms)</th><th>missing frames</th><th>swaps fixed</th><th>median reproj (px)</th><th>p95 reproj (px)</th></tr>{rows}</table>

@@ -1,0 +1,113 @@
+"""Several people in view (mvcap/geometry/association.py): synthetic people walking crossing paths, seen by a
+distorted ring rig, their skeletons shuffled in every view and frame, some hidden; association across
+views, identities over time and the choice of the subject are checked against the ground truth."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mvcap.calib.synthetic import ring_rig
+from mvcap.detect.synthetic import walking_body
+from mvcap.geometry.association import AssociationConfig, associate_people, choose_person
+
+FPS = 30.0
+
+
+def crossing_people(n: int, T: int) -> np.ndarray:
+    """(n, T, K, 3): n walkers; person 0 walks +x, person 1 walks -x 0.35 m beside it (their paths cross
+    at t = T/2, shoulders nearly touching), person 2 walks across both along y."""
+    s = np.linspace(0, 1, T)
+    paths = [np.stack([-1.5 + 3 * s, 0 * s], -1), np.stack([1.5 - 3 * s, 0.35 + 0 * s], -1), np.stack([0.5 + 0 * s, -1.8 + 3.2 * s], -1)]
+    out = []
+    for i in range(n):
+        body = walking_body(T, FPS, seed=i)
+        body[..., :2] += (paths[i] - body[:, :, :2].mean(1))[:, None]
+        out.append(body)
+    return np.stack(out)
+
+
+def views_of(rig, people: np.ndarray, noise_px: float, hide: dict, seed: int = 0):
+    """Per view and frame, the visible people's skeletons in a random order; returns (candidates, truth)
+    with truth[v][t][p] the person of skeleton p. hide: {(view, person): frames} not seen there."""
+    rng = np.random.default_rng(seed)
+    n, T = people.shape[:2]
+    cands, truth = [], []
+    for v, cam in enumerate(rig):
+        cv, tv = [], []
+        for t in range(T):
+            who = [p for p in range(n) if t not in hide.get((v, p), ())]
+            rng.shuffle(who)
+            sk = []
+            for p in who:
+                uv = cam.project(people[p, t]) + rng.normal(0, noise_px, (people.shape[2], 2))
+                sk.append(np.concatenate([uv, np.full((len(uv), 1), 0.9)], -1))
+            cv.append(np.array(sk).reshape(len(who), people.shape[2], 3))
+            tv.append(who)
+        cands.append(cv)
+        truth.append(tv)
+    return cands, truth
+
+
+def identity_map(people, truth, n_true: int):
+    """{true person: the set of found ids that carried it}, over every view and frame."""
+    found = {p: set() for p in range(n_true)}
+    N, T, V = people.index.shape
+    for k in range(N):
+        for t in range(T):
+            for v in range(V):
+                i = people.index[k, t, v]
+                if i >= 0:
+                    found[truth[v][t][i]].add(int(people.ids[k]))
+    return found
+
+
+@pytest.mark.parametrize("n", [2, 3])
+def test_crossing_people_keep_their_identities(n):
+    rig = ring_rig(4)
+    T = 60
+    truth3d = crossing_people(n, T)
+    # person 0 hidden from two views for a while: seen by the other two only
+    cands, truth = views_of(rig, truth3d, 2.0, {(0, 0): range(20, 35), (1, 0): range(20, 35)})
+    people = associate_people(rig, rig.names, cands, np.arange(T) / FPS)
+    assert people.n_people == n
+    found = identity_map(people, truth, n)
+    assert all(len(ids) == 1 for ids in found.values()), found  # no identity switch, no person split in two
+    assert len({next(iter(ids)) for ids in found.values()}) == n  # nobody merged with anybody
+    # everyone reconstructed in every frame; their centres where they truly are
+    assert (people.frames_seen() == T).all()
+    for p, ids in found.items():
+        k = next(iter(ids))
+        err = np.linalg.norm(people.centre[k] - np.median(truth3d[p], 1), axis=-1)
+        assert np.nanmedian(err) < 0.05
+    assert np.nanmedian(people.error_px) < 5.0
+
+
+def test_identity_kept_through_an_occlusion_and_refound_after_a_long_one():
+    rig = ring_rig(4)
+    T = 120
+    truth3d = crossing_people(2, T)[:, :, :, :]
+    truth3d[1] = truth3d[1][:, :, :] * 0 + truth3d[1][:1]  # person 1 stands still
+    short = range(40, 50)  # person 0 hidden from every view for a third of a second
+    long_ = range(60, 110)  # person 1 hidden from every view for 1.7 s, then back at the same place
+    hide = {(v, 0): short for v in range(4)} | {(v, 1): long_ for v in range(4)}
+    cands, truth = views_of(rig, truth3d, 2.0, hide)
+    people = associate_people(rig, rig.names, cands, np.arange(T) / FPS, AssociationConfig(lost_after_s=1.0))
+    found = identity_map(people, truth, 2)
+    assert all(len(ids) == 1 for ids in found.values()), found
+    assert people.n_people == 2
+
+
+def test_the_subject_is_the_person_seen_most():
+    rig = ring_rig(4)
+    T = 40
+    truth3d = crossing_people(2, T)
+    # person 1 (the experimenter) is seen by only two views, and only for half the trial
+    hide = {(0, 1): range(T), (1, 1): range(T), (2, 1): range(20, T), (3, 1): range(20, T)}
+    cands, truth = views_of(rig, truth3d, 2.0, hide)
+    people = associate_people(rig, rig.names, cands, np.arange(T) / FPS)
+    found = identity_map(people, truth, 2)
+    subject = choose_person(people)
+    assert found[0] == {subject}
+    rec = {r["id"]: r for r in people.record()}
+    assert rec[subject]["view_frames"] == 4 * T and rec[subject]["frames"] == T
