@@ -65,6 +65,9 @@ class SyncSettings:
     fps: float | None = None
 
 
+#: every person in every view, as detected (with ``max_people`` > 1): :class:`mvcap.detect.people.PeopleDetections`
+PEOPLE_FILE = "people.npz"
+
 @dataclass(frozen=True)
 class RunConfig:
     """Everything ``mvcap run`` needs. Paths as given; settings per stage.
@@ -81,6 +84,8 @@ class RunConfig:
     units: the calibration's length unit, overriding the file's ("m", "cm", "mm"; ``--units``).
     calib_checks: refuse an implausible calibration (:mod:`mvcap.calib.sanity`; ``--no-calib-checks``).
     force: redo every stage, and replace a run of other inputs in ``out``.
+    person: who is reconstructed when several people are in view: "auto" (the subject, see
+      :data:`mvcap.geometry.association.PERSON_RULE`) or a person's id as run.json lists them.
     """
 
     calib: Path
@@ -108,9 +113,11 @@ class RunConfig:
     estimator_only: bool = False
     units: str | None = None
     calib_checks: bool = True
+    person: str = "auto"
 
     def settings_record(self) -> dict:
         return {
+            "person": self.person,
             "units": self.units,
             "calib_checks": self.calib_checks,
             "sync": asdict(self.sync),
@@ -315,6 +322,10 @@ def validate_run(config: RunConfig) -> Validated:
 
         if normalize_up_axis(config.up) == "unknown":
             raise MvcapInputError("--up unknown: expected +x, -x, +y, -y, +z or -z (or auto to find it from the data)")
+    if config.person != "auto" and not (config.person.isdigit()):
+        raise MvcapInputError(f"--person {config.person}: expected auto or a person's id (a whole number, as run.json's detect stage lists the people)")
+    if config.detect.max_people < 1:
+        raise MvcapInputError(f"--max-people {config.detect.max_people}: expected at least 1")
     if config.estimator_only and config.estimator is None:
         raise MvcapInputError("--estimator-only reports the estimator's output: give the weights with --estimator (e.g. --estimator default)")
     unknown = sorted(set(config.exports) - set(EXPORTS))
@@ -501,13 +512,23 @@ class Pipeline:
         if cfg.keypoints is not None:  # imported 2D: the keypoints define the timeline
             from mvcap.detect.importers import import_keypoints
 
-            key = key_of({"up": self.keys["inputs"], "fps": cfg.sync.fps, "set": cfg.keypoint_set, "map": cfg.mapping})
+            parts = {"up": self.keys["inputs"], "fps": cfg.sync.fps, "set": cfg.keypoint_set, "map": cfg.mapping}
+            if cfg.person != "auto":  # only then: runs that keep the subject keep their keys
+                parts["person"] = cfg.person
+            key = key_of(parts)
             self.keys["sync"] = key
             if not self._fresh("detect", key, det_outputs + ["sync.npz"]):
                 with run.running("detect", key, det_outputs + ["sync.npz"]) as info:
                     warnings: list[str] = []
                     lacking: dict[str, list[int]] = {}
-                    dets = import_keypoints(cfg.keypoints, self.inputs.rig, cfg.keypoint_set, cfg.sync.fps, cfg.mapping, warnings, lacking)
+                    people: dict = {}
+                    dets = import_keypoints(
+                        cfg.keypoints, self.inputs.rig, cfg.keypoint_set, cfg.sync.fps, cfg.mapping, warnings, lacking, cfg.person, people
+                    )
+                    info.update(people)
+                    if people.get("person", {}).get("chosen") is not None:
+                        listing = ", ".join(f"{r['id']} ({r['frames']} frames)" for r in people["people"])
+                        self.log(f"people: {len(people['people'])} seen in two views or more: {listing}; reconstructing person {people['person']['chosen']}")
                     table = table_from_detections(dets, self.inputs.rig, lacking)
                     table.save(run.file("sync.npz"))
                     save_detections(run.path, dets)
@@ -530,22 +551,55 @@ class Pipeline:
         table = SyncTable.load(run.file("sync.npz"))
         if not self._wanted("detect"):
             return table, {}
-        dkey = key_of({"up": key, "settings": asdict(cfg.detect)})
+        people_key = key_of({"up": key, "settings": asdict(cfg.detect)})
+        dkey = key_of({"up": people_key, "person": cfg.person})
+        if cfg.detect.max_people > 1:
+            det_outputs = det_outputs + [PEOPLE_FILE]
         if not self._fresh("detect", dkey, det_outputs):
             from mvcap.detect.blazepose import BlazePose
             from mvcap.detect.models import ensure_models
             from mvcap.detect.stage import detect_videos, lost_warnings
 
+            old = run.manifest["stages"].get("detect", {})
+            # another --person of the same detections: only the choice is redone
+            reuse = (
+                cfg.detect.max_people > 1 and not cfg.force and old.get("status") == "done" and old.get("people_key") == people_key
+                and not _unreadable(run.file(PEOPLE_FILE))
+            )
             with run.running("detect", dkey, det_outputs) as info:
                 d = cfg.detect
-                detector = BlazePose(ensure_models(self.log), d.num_threads, d.detection_threshold, d.presence_threshold)
-                undecoded: dict[str, list[int]] = {}
-                faults: list[str] = []
+                undecoded: dict[str, list[int]] = dict(old.get("undecoded", {})) if reuse else {}
+                faults: list[str] = list(old.get("decoding", [])) if reuse else []
+                info["people_key"] = people_key
                 with self.progress("detecting", table.n_frames, "frames") as bar:
-                    dets = detect_videos(
-                        self.inputs.videos, table, detector=detector, tracking=d.tracking, batch_frames=d.batch_frames, log=self.log,
-                        progress=bar, undecoded=undecoded, faults=faults,
-                    )
+                    if reuse:
+                        from mvcap.detect.people import PeopleDetections
+
+                        people_dets = PeopleDetections.load(run.file(PEOPLE_FILE))
+                        self.log(f"detect: reusing {PEOPLE_FILE} (everyone's detections); choosing --person {cfg.person}")
+                        bar.advance(table.n_frames)
+                    elif d.max_people > 1:
+                        from mvcap.detect.people import detect_people_videos
+
+                        detector = BlazePose(ensure_models(self.log), d.num_threads, d.detection_threshold, d.presence_threshold)
+                        from mvcap.detect.people import detect_people_videos
+
+                        people_dets = detect_people_videos(
+                            self.inputs.videos, table, detector, d.max_people, d.min_person_height, d.redetect_every, bar, undecoded, faults
+                        )
+                    else:
+                        detector = BlazePose(ensure_models(self.log), d.num_threads, d.detection_threshold, d.presence_threshold)
+                        dets = detect_videos(
+                            self.inputs.videos, table, detector=detector, tracking=d.tracking, batch_frames=d.batch_frames, log=self.log,
+                            progress=bar, undecoded=undecoded, faults=faults,
+                        )
+                if d.max_people > 1:
+                    if not reuse:
+                        for f in faults:
+                            self.log(f"warning: decoding: {f}")
+                        people_dets.save(run.file(PEOPLE_FILE))
+                    info["decoding"], info["undecoded"] = faults, {n: [int(t) for t in fr] for n, fr in undecoded.items()}
+                    dets = self._one_person(people_dets, info)
                 if any(undecoded.values()):  # decoding faults: those frames are missing, not "no person"
                     table = mark_undecoded(table, undecoded)
                     table.save(run.file("sync.npz"))
@@ -560,6 +614,36 @@ class Pipeline:
                     self.log(f"warning: {w}")
                 info.update(source="blazepose", frames=table.n_frames, warnings=warnings, present={n: int(x.present.sum()) for n, x in dets.items()})
         return table, load_detections(run.path, names)
+
+    def _one_person(self, people_dets, info: dict) -> dict[str, Detections]:
+        """Associate the people found in every view and keep the one ``--person`` names (run.json's detect
+        stage records everyone and the choice)."""
+        from mvcap.detect.keypoints import get_keypoint_set
+        from mvcap.geometry.association import PERSON_RULE, associate_people, choose_person
+
+        rig, names = self.inputs.rig, list(people_dets.camera_names)
+        kset = get_keypoint_set(people_dets.keypoint_set)
+        people = associate_people(
+            rig, names, people_dets.candidates(), people_dets.times, flip=kset.flip_permutation, view_tracks=people_dets.view_tracks()
+        )
+        record = people.record()
+        info["people"] = record
+        if people.n_people == 0:
+            info["person"] = {"rule": PERSON_RULE, "requested": self.config.person, "chosen": None}
+            self.log("people: nobody was seen in two views; keeping each view's first person")
+            index = np.where((people_dets.track >= 0)[..., 0], 0, -1)
+            return people_dets.person(index)
+        if self.config.person == "auto":
+            chosen = choose_person(people)
+        else:
+            chosen = int(self.config.person)
+            if chosen not in people.ids:
+                listing = "; ".join(f"{r['id']}: {r['frames']} frames, {r['view_frames']} view-frames" for r in record)
+                raise MvcapInputError(f"--person {chosen}: no such person in this capture (found {listing})")
+        info["person"] = {"rule": PERSON_RULE if self.config.person == "auto" else "--person", "requested": self.config.person, "chosen": chosen}
+        listing = ", ".join(f"{r['id']} ({r['frames']} frames, {r['view_frames']} view-frames)" for r in record)
+        self.log(f"people: {people.n_people} seen in two views or more: {listing}; reconstructing person {chosen}")
+        return people_dets.person(people.index[list(people.ids).index(chosen)])
 
     def stage_triangulate(self, dets: dict[str, Detections]) -> Triangulation:
         cfg, run = self.config, self.run

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from mvcap.calib.synthetic import ring_rig
+from mvcap.detect.keypoints import get_keypoint_set
 from mvcap.detect.synthetic import walking_body
 from mvcap.geometry.association import AssociationConfig, associate_people, choose_person
 
@@ -111,3 +112,81 @@ def test_the_subject_is_the_person_seen_most():
     assert found[0] == {subject}
     rec = {r["id"]: r for r in people.record()}
     assert rec[subject]["view_frames"] == 4 * T and rec[subject]["frames"] == T
+
+
+def test_within_view_tracks_hold_an_identity_when_the_centre_jumps():
+    """Two cameras 0.3 m apart, 5 m from the person: 3 px of noise moves the triangulated centre by tens of
+    centimetres from frame to frame. The detector's within-view tracks keep the person one identity."""
+    from mvcap.calib.camera import Camera, Rig
+    from mvcap.calib.synthetic import look_at
+
+    K = np.array([[1000.0, 0, 960], [0, 1000.0, 540], [0, 0, 1]])
+    cams = []
+    for i, x in enumerate((-0.15, 0.15)):
+        R, t = look_at([x, -5.0, 1.2], [0.0, 0.0, 1.0])
+        cams.append(Camera(f"cam{i + 1:02d}", (1920, 1080), K, np.zeros(5), R, t))
+    rig = Rig(tuple(cams))
+    T = 40
+    truth3d = crossing_people(1, T)
+    cands, truth = views_of(rig, truth3d, 6.0, {}, seed=3)
+    tracks = [[np.zeros(len(c), np.int64) for c in view] for view in cands]  # one detector track per view
+    fast = AssociationConfig(gate_m=0.05, max_speed_m_s=0.5)  # a gate the jumping centre breaks
+    without = associate_people(rig, rig.names, cands, np.arange(T) / FPS, fast)
+    with_ = associate_people(rig, rig.names, cands, np.arange(T) / FPS, fast, view_tracks=tracks)
+    assert without.n_people > 1  # the centre alone splits the person
+    assert with_.n_people == 1 and with_.frames_seen()[0] == T
+
+
+@pytest.mark.slow
+def test_mvcap_run_on_openpose_json_with_two_people(tmp_path, capsys):
+    """OpenPose BODY_25 JSON with two people per file, in a different order in every file: `mvcap run`
+    reconstructs the subject (the one every view sees), and `--person` the other."""
+    import json
+
+    from mvcap.calib.io import save_rig
+    from mvcap.cli.main import entry
+    from mvcap.export.smpl_npz import load_smpl_npz
+
+    rig = ring_rig(4, size=(1280, 720), f=800.0)
+    T = 24
+    people3d = np.stack([walking_body(T, FPS, keypoint_set="body25", seed=s) for s in (0, 1)])
+    people3d[0, ..., :2] += np.array([-0.7, 0.0])  # two people 1.4 m apart, walking their small circles
+    people3d[1, ..., :2] += np.array([0.7, 0.0])
+    hide = {(0, 1): range(T), (1, 1): range(T // 2)}  # person 1 is not seen by cam01 and, for half the time, cam02
+    cands, truth = views_of(rig, people3d, 1.0, hide, seed=5)
+    root = tmp_path / "kp"
+    for v, cam in enumerate(rig.names):
+        (root / cam).mkdir(parents=True)
+        for t in range(T):
+            doc = {"version": 1.3, "people": [{"person_id": [-1], "pose_keypoints_2d": sk.ravel().tolist()} for sk in cands[v][t]]}
+            (root / cam / f"trial_{t:012d}_keypoints.json").write_text(json.dumps(doc))
+    save_rig(rig, tmp_path / "rig.yaml")
+
+    def run(out, *extra):
+        with pytest.raises(SystemExit) as exc:
+            entry(["run", "--keypoints", str(root), "--calib", str(tmp_path / "rig.yaml"), "--fps", str(FPS), "-o", str(out),
+                   "--export", "npz", "--no-refine", *extra])
+        err = capsys.readouterr().err
+        assert exc.value.code == 0, err
+        return json.loads((out / "run.json").read_text())["stages"]["detect"], load_smpl_npz(out / "smpl.npz")
+
+    def who(res) -> set:
+        """The true person nearest the fitted hips in every frame."""
+        names = list(res.keypoint_names)
+        hips = [names.index("left_hip"), names.index("right_hip")]
+        fitted = res.model_keypoints[:, hips].mean(1)  # (T, 3)
+        true = people3d[:, :, [get_keypoint_set("body25").index(n) for n in ("left_hip", "right_hip")]].mean(2)  # (2, T, 3)
+        return set(np.argmin(np.linalg.norm(true - fitted[None], axis=-1), 0).tolist())
+
+    detect, res = run(tmp_path / "auto")
+    assert [p["frames"] for p in detect["people"]] == [T, T] and detect["person"]["requested"] == "auto"
+    subject = detect["person"]["chosen"]
+    assert who(res) == {0}  # auto: the person every view sees
+    assert res.valid.all() and np.nanmedian(res.reproj_error_px) < 5.0  # one body, not two stitched
+    other = 1 - subject
+    detect, res = run(tmp_path / "other", "--person", str(other))
+    assert detect["person"] == {"rule": "--person", "requested": str(other), "chosen": other}
+    assert who(res) == {1} and np.nanmedian(res.reproj_error_px) < 5.0
+    with pytest.raises(SystemExit) as exc:
+        entry(["run", "--keypoints", str(root), "--calib", str(tmp_path / "rig.yaml"), "--fps", str(FPS), "-o", str(tmp_path / "x"), "--person", "7"])
+    assert exc.value.code == 2 and "--person 7: no such person" in capsys.readouterr().err

@@ -61,3 +61,55 @@ def test_pose2sim_demo_upright_smooth_and_steady(tmp_path):
     manifest = json.loads((tmp_path / "run" / "run.json").read_text())
     assert manifest["stages"]["fit"]["up"]["up_axis"] == "+z" and "cues" in manifest["stages"]["fit"]["up"]
     assert np.nanmedian(res.reproj_error_px[:, 1]) < 20.0  # cam02's swapped frames are fitted with their labels repaired
+
+
+BOXES = Path(__file__).resolve().parent / "fixtures" / "pose2sim_multi" / "boxes.json"
+
+
+def _who(detections, frames_boxes) -> dict:
+    """{(frame, camera): the labelled person whose box holds the detected torso} (nearest box centre when both do)."""
+    out = {}
+    for t, cams in frames_boxes.items():
+        for cam, boxes in cams.items():
+            d = detections[cam]
+            if not d.present[int(t)]:
+                continue
+            kp = d.keypoints[int(t)]
+            torso = np.median(kp[[11, 12, 23, 24], :2][kp[[11, 12, 23, 24], 2] > 0.3], 0)  # BlazePose shoulders and hips
+            inside = {w: b for w, b in boxes.items() if b[0] <= torso[0] <= b[2] and b[1] <= torso[1] <= b[3]}
+            out[(t, cam)] = min(inside, key=lambda w: np.hypot(*(torso - [(inside[w][0] + inside[w][2]) / 2, (inside[w][1] + inside[w][3]) / 2]))) if inside else None
+    return out
+
+
+@pytest.mark.slow
+def test_pose2sim_multi_person_demo_each_participant_on_their_own(tmp_path):
+    """Two participants on a treadmill and an experimenter behind them: each participant reconstructed in
+    >= 95 % of frames, found in the hand-labelled boxes (no identity switch), and the fit not suspect."""
+    demo = pose2sim_demo("Demo_MultiPerson")
+    from mvcap.detect.store import load_detections
+
+    videos = sorted(str(p) for p in (demo / "videos").glob("*.mp4"))
+    run = tmp_path / "run"
+    cmd = [sys.executable, "-m", "mvcap.cli.main", "run", *videos, "--calib", str(demo / "calibration" / "Calib.qca.txt"), "-o", str(run),
+           "--export", "npz", "--json", "--strict"]
+    out = subprocess.run(cmd, capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr[-2000:]  # --strict: 3 if the fit were suspect (it was: 55-180 px, stitched)
+    summary = json.loads(out.stdout)
+    assert summary["status"] == "ok"
+    detect = json.loads((run / "run.json").read_text())["stages"]["detect"]
+    people = {p["id"]: p for p in detect["people"]}
+    participants = [p for p in people.values() if p["frames"] >= 95]
+    assert len(participants) == 2, detect["people"]
+    labels = json.loads(BOXES.read_text())["frames"]
+    chosen = detect["person"]["chosen"]
+    seen = _who(load_detections(run, ["cam01", "cam02", "cam03", "cam04"]), labels)
+    assert len(seen) >= 10 and set(seen.values()) == {"capped"}, seen  # auto: the man in the cap, in every labelled view
+    q = json.loads((run / "quality.json").read_text())
+    assert q["median_reproj_error_px"] < 2.0 * q["triangulation"]["median_reproj_error_px"]
+    # the other participant, from the same detections (people.npz is reused: only the choice is redone)
+    other = next(p["id"] for p in participants if p["id"] != chosen)
+    out = subprocess.run(cmd[:-3] + ["--person", str(other), "--until", "triangulate"], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert "reusing people.npz" in out.stderr
+    seen = _who(load_detections(run, ["cam01", "cam02", "cam03", "cam04"]), labels)
+    assert len(seen) >= 8 and set(seen.values()) == {"white_top"}, seen

@@ -1,4 +1,4 @@
-"""``mvcap detect``: 2D keypoints of one person in every view (the bundled BlazePose)."""
+"""``mvcap detect``: 2D keypoints of the people in every view (the bundled BlazePose), and the chosen person's."""
 
 from __future__ import annotations
 
@@ -16,14 +16,17 @@ def detect(
     offset: list[str] = typer.Option(None, "--offset", help="CAM=SECONDS added to that camera's times. Repeatable."),
     fps: float = typer.Option(None, "--fps", help="Output frame rate (default: the slowest camera's)."),
     mapping: list[str] = typer.Option(None, "--map", help="NAME=FILE: pair a camera with a video explicitly. Repeatable."),
-    tracking: bool = typer.Option(True, "--tracking/--no-tracking", help="Follow the person from frame to frame (the person detector runs only when lost)."),
+    tracking: bool = typer.Option(True, "--tracking/--no-tracking", help="Follow the person from frame to frame (the person detector runs only when lost; with --max-people 1)."),
+    max_people: int = typer.Option(4, "--max-people", help="People detected and tracked per view (1: one person per view, the old single-person tracker)."),
+    person: str = typer.Option("auto", "--person", help="Whose detections go to OUT/detections: auto (the person seen by the most views for the longest) or an id listed in run.json."),
     threads: int = typer.Option(None, "--threads", help="Inference threads (default: every core on machines with up to 4 cores, else all but 2)."),
     units: str = typer.Option(None, "--units", help="Units of the calibration's translations (m, cm, mm), overriding the file's."),
     calib_checks: bool = typer.Option(True, "--calib-checks/--no-calib-checks", help="Refuse an implausible calibration (wrong units, focal lengths, cameras facing away); --no-calib-checks uses it as it is."),
     force: bool = typer.Option(False, "--force", help="Detect again even if the inputs are unchanged, and replace a run of other inputs in OUT."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
 ) -> None:
-    """Detect one person's 33 BlazePose keypoints in every view and frame of the synced videos."""
+    """Detect the people's 33 BlazePose keypoints in every view and frame of the synced videos; everyone's go to
+    OUT/people.npz, the chosen person's (--person) to OUT/detections/CAM.npz."""
     import time
 
     from mvcap.detect.stage import DetectConfig
@@ -36,7 +39,8 @@ def detect(
         videos=tuple(videos),
         sync=SyncSettings(parse_assignments(offset, "--offset", float), fps),
         mapping=parse_assignments(mapping, "--map"),
-        detect=DetectConfig(tracking=tracking, num_threads=threads),
+        detect=DetectConfig(tracking=tracking, num_threads=threads, max_people=max_people),
+        person=person.strip().lower(),
         force=force,
         until="detect",
         units=units,

@@ -389,7 +389,9 @@ class BlazePose:
             res.append((np.concatenate([img_xy, z, _sigmoid(lm[:, 3:5])], -1), float(flag[i, 0])))
         return res
 
-    def _result(self, lm: np.ndarray, score: float, roi: Roi, detected: bool, size: tuple[int, int]) -> PoseResult:
+    def pose_result(self, lm: np.ndarray, score: float, roi: Roi, detected: bool, size: tuple[int, int]) -> PoseResult:
+        """A landmark-model output (from :meth:`landmarks`) as a PoseResult; absent under the presence threshold.
+        size: the image (width, height) in pixels."""
         if score < self.presence_threshold:
             return _absent(detected)
         kp = np.empty((N_KEYPOINTS, 3), np.float32)
@@ -424,7 +426,7 @@ class BlazePose:
         run = [v for v in range(V) if results[v] is None]
         lost = []
         for v, (lm, score) in zip(run, self.landmarks([images[v] for v in run], [rois[v] for v in run])):
-            res = self._result(lm, score, rois[v], detected[v], images[v].shape[1::-1])
+            res = self.pose_result(lm, score, rois[v], detected[v], images[v].shape[1::-1])
             if not res.present and not detected[v]:
                 lost.append(v)
             results[v] = res
@@ -436,7 +438,7 @@ class BlazePose:
             if again:
                 outs = self.landmarks([images[v] for v, _ in again], [r for _, r in again])
                 for (v, r), (lm, score) in zip(again, outs):
-                    results[v] = self._result(lm, score, r, True, images[v].shape[1::-1])
+                    results[v] = self.pose_result(lm, score, r, True, images[v].shape[1::-1])
         return results  # type: ignore[return-value]
 
     def __call__(self, image: np.ndarray) -> PoseResult:

@@ -21,9 +21,10 @@ keypoint 8 from that midpoint is under 0.25 of the hip width, it is BODY_25;
 above 0.75, BODY_25B; otherwise (or with no such frames) ``--keypoint-set`` is
 required.
 
-Several people in a frame: people[0] is taken first; then, where a view has
-several people, the one whose hip midpoint lies nearest to the projection of
-the pelvis triangulated from all views is chosen.
+Several people in a frame: they are associated across views and over time
+(:func:`mvcap.geometry.association.associate_people`) and one is kept: the
+subject (``person="auto"``, :data:`mvcap.geometry.association.PERSON_RULE`) or
+the id asked for.
 """
 
 from __future__ import annotations
@@ -209,6 +210,8 @@ def import_keypoints(
     mapping: dict[str, str] | None = None,
     warnings: list[str] | None = None,
     missing: dict[str, list[int]] | None = None,
+    person: str = "auto",
+    people: dict | None = None,
 ) -> dict[str, Detections]:
     """Read precomputed 2D keypoints for every camera of ``rig``.
 
@@ -219,6 +222,9 @@ def import_keypoints(
     mapping: {camera name: entry name or path}, like ``--map``.
     warnings: a list that gets the messages about missing frames and empty person entries.
     missing: filled with {camera: frames without a file} (numbered JSON only).
+    person: with several people per file, who is kept: "auto" or an id (see
+      :func:`mvcap.geometry.association.associate_people`); ``people`` gets the record
+      ({"people": [...], "person": {...}}).
     Returns {camera name: Detections} in rig order, all with the same frame count.
 
     JSON frames are paired across cameras by the frame number in their file names
@@ -327,9 +333,11 @@ def import_keypoints(
             if persons:
                 kp[t] = persons[0]
         out[cam] = _detections(cam, kp, kset, times)
-    multi = {cam: [t for t, persons in enumerate(frames) if len(persons) > 1] for cam, frames in raw.items()}
-    if any(multi.values()) and len(out) >= 2:
-        out = _pick_people(rig, out, raw, multi, kset, times)
+    multi = any(len(persons) > 1 for frames in raw.values() for persons in frames)
+    if multi and len(out) >= 2:
+        out = _associate(rig, out, raw, kset, times, person, people if people is not None else {})
+    elif person != "auto":
+        raise MvcapInputError(f"--person {person}: the keypoint files hold one person per frame; leave --person out")
     return out
 
 
@@ -353,30 +361,38 @@ def _detections(cam: str, kp: np.ndarray, kset: KeypointSet, times: np.ndarray) 
     return Detections(cam, kp, boxes_from_keypoints(kp), present, kset.name, times)
 
 
-def _pick_people(rig, dets, raw, multi, kset, times):
-    """Where a view has several people, take the one nearest the triangulated pelvis."""
-    from mvcap.geometry.triangulation import triangulate_sequence
+def _associate(rig: Rig, dets: dict[str, Detections], raw, kset: KeypointSet, times, person: str, record: dict) -> dict[str, Detections]:
+    """Several people per file: associate them across views and over time, and keep ``person``
+    ("auto": the subject). Cameras read from NPZ (one person) take part with their one skeleton."""
+    from mvcap.geometry.association import PERSON_RULE, associate_people, choose_person
 
-    tri = triangulate_sequence(rig, dets, fix_swaps=False)
-    li, ri = kset.hip_indices
-    out = dict(dets)
-    for cam, frames in multi.items():
-        if not frames:
-            continue
-        kp = dets[cam].keypoints.copy()
-        cam_obj = rig[cam]
-        for t in frames:
-            if not tri.pelvis_valid[t]:
-                continue
-            target = cam_obj.project(tri.pelvis[t])
-            best, best_d = None, np.inf
-            for p in raw[cam][t]:
-                if min(p[li, 2], p[ri, 2]) <= 0:
-                    continue
-                d = np.linalg.norm(0.5 * (p[li, :2] + p[ri, :2]) - target)
-                if d < best_d:
-                    best, best_d = p, d
-            if best is not None:
-                kp[t] = best
+    names = list(dets)
+    K = len(kset)
+    cands = []
+    for cam in names:
+        if cam in raw:
+            cands.append([np.asarray(persons, np.float32).reshape(len(persons), K, 3) for persons in raw[cam]])
+        else:
+            d = dets[cam]
+            cands.append([d.keypoints[t][None] if d.present[t] else np.zeros((0, K, 3), np.float32) for t in range(d.n_frames)])
+    people = associate_people(rig, names, cands, np.asarray(times, np.float64), flip=kset.flip_permutation)
+    record["people"] = people.record()
+    if people.n_people == 0:
+        if person != "auto":
+            raise MvcapInputError(f"--person {person}: nobody in these keypoints is seen by two views")
+        record["person"] = {"rule": PERSON_RULE, "requested": person, "chosen": None}
+        return dets  # nobody seen twice: the first person of each file, as read
+    chosen = choose_person(people) if person == "auto" else int(person)
+    if chosen not in people.ids:
+        listing = "; ".join(f"{r['id']}: {r['frames']} frames" for r in record["people"])
+        raise MvcapInputError(f"--person {person}: no such person in these keypoints (found {listing})")
+    record["person"] = {"rule": PERSON_RULE if person == "auto" else "--person", "requested": person, "chosen": chosen}
+    index = people.index[list(people.ids).index(chosen)]
+    out = {}
+    for v, cam in enumerate(names):
+        kp = np.zeros((len(times), K, 3), np.float32)
+        for t in range(len(times)):
+            if index[t, v] >= 0:
+                kp[t] = cands[v][t][index[t, v]]
         out[cam] = _detections(cam, kp, kset, times)
     return out

@@ -24,7 +24,9 @@ Log = Callable[[str], None]
 
 @dataclass(frozen=True)
 class DetectConfig:
-    """Settings of the detection stage (see :func:`detect_frames`)."""
+    """Settings of the detection stage (see :func:`detect_frames`; with ``max_people`` > 1,
+    :func:`mvcap.detect.people.detect_people_frames`: every person of at least ``min_person_height``
+    of the image height, the person detector rerun every ``redetect_every`` frames)."""
 
     tracking: bool = True
     batch_frames: int = 4
@@ -32,6 +34,9 @@ class DetectConfig:
     detection_threshold: float = 0.5
     presence_threshold: float = 0.5
     lost_warning_s: float = 0.5
+    max_people: int = 4
+    min_person_height: float = 0.15
+    redetect_every: int = 10
 
     def kwargs(self) -> dict:
         return {f.name: getattr(self, f.name) for f in fields(self)}
@@ -121,6 +126,20 @@ def lost_warnings(detections: dict[str, Detections], fps: float, min_seconds: fl
     return out
 
 
+def watched_frames(video_paths: Sequence[str | Path], table, undecoded: dict[str, list[int]] | None, faults: list[str]):
+    """The synced frames of the videos (decoded in background threads), noting in ``undecoded``
+    {camera: output frames whose source frame could not be decoded} and the decoders' messages in ``faults``."""
+    from mvcap.io.sync import iter_synced_frames
+
+    lost: dict[str, list[int]] = undecoded if undecoded is not None else {}
+    lost.update({n: [] for n in table.camera_names})
+    for t, images in iter_synced_frames(list(video_paths), table, faults=faults):
+        for v, img in enumerate(images):
+            if img is None and table.source_index[t, v] >= 0:
+                lost[table.camera_names[v]].append(t)
+        yield t, images
+
+
 def detect_videos(
     video_paths: Sequence[str | Path],
     table,
@@ -145,26 +164,14 @@ def detect_videos(
     undecoded: filled with {camera: output frames whose source frame could not be decoded}.
     faults: filled with the decoders' messages (file name and frame numbers).
     """
-    from mvcap.io.sync import iter_synced_frames
-
     if detector is None:
         from mvcap.detect.models import ensure_models
 
         detector = BlazePose(ensure_models(log), num_threads, detection_threshold, presence_threshold)
     faults = faults if faults is not None else []
-    lost: dict[str, list[int]] = undecoded if undecoded is not None else {}
-    lost.update({n: [] for n in table.camera_names})
-
-    def watched():
-        for t, images in iter_synced_frames(list(video_paths), table, faults=faults):
-            for v, img in enumerate(images):
-                if img is None and table.source_index[t, v] >= 0:
-                    lost[table.camera_names[v]].append(t)
-            yield t, images
-
     on_frame = (lambda t: progress.advance(1)) if progress is not None else None
     dets = detect_frames(
-        watched(),
+        watched_frames(video_paths, table, undecoded, faults),
         table.camera_names,
         table.times,
         detector,

@@ -134,10 +134,12 @@ def _normalised(rig: Rig, names: list[str], cand: list[list[np.ndarray]], min_co
     return out
 
 
-def _pair_errors(Rt, f, obs, t0: int, t1: int, min_common: int) -> dict:
+def _pair_errors(Rt, f, obs, t0: int, t1: int, min_common: int, flip: np.ndarray | None = None) -> dict:
     """Affinities of every pair of skeletons in two views, frames t0..t1-1: one triangulation per pair of views.
 
-    obs[v][t] = ((P, K, 2), (P, K)). Returns {t: [(error px, (a, i), (b, j)), ...]} (median over the
+    obs[v][t] = ((P, K, 2), (P, K)). flip: (K,) the left/right permutation of the keypoint set; with it,
+    each keypoint's error is the smaller of the labels as given and swapped in the second view, so that
+    a detector's left/right swap in one view (common seen from behind) does not split a person. Returns {t: [(error px, (a, i), (b, j)), ...]} (median over the
     keypoints confident in both; pairs sharing fewer than ``min_common`` keypoints are left out).
     """
     V = len(Rt)
@@ -161,14 +163,27 @@ def _pair_errors(Rt, f, obs, t0: int, t1: int, min_common: int) -> dict:
                 continue
             pair, fp = Rt[[a, b]], f[[a, b]]
             xy, w = np.concatenate(xys), np.concatenate(ws)
-            err = _pixel_errors(pair, fp, dlt(pair, xy, w, fp), xy, w).reshape(len(keys), -1, 2)
-            err = np.where(np.isnan(err).any(-1), np.nan, err.max(-1))  # the worse of the two views; inf: behind a camera
+            err = _pair_keypoint_errors(pair, fp, xy, w, len(keys))
+            if flip is not None:
+                K = xy.shape[0] // len(keys)
+                xs = xy.reshape(len(keys), K, 2, 2).copy()
+                ws_ = w.reshape(len(keys), K, 2).copy()
+                xs[:, :, 1], ws_[:, :, 1] = xs[:, flip, 1], ws_[:, flip, 1]
+                both = (ws_ > 0).all(-1, keepdims=True)
+                err = np.fmin(err, _pair_keypoint_errors(pair, fp, xs.reshape(-1, 2, 2), np.where(both, ws_, 0.0).reshape(-1, 2), len(keys)))
             counts = (~np.isnan(err)).sum(-1)
             med = np.nanmedian(np.where(counts[:, None] > 0, err, 0.0), -1)
             for (t, i, j), m, c in zip(keys, med, counts):
                 if c >= min_common:
                     out.setdefault(t, []).append((float(m), (a, i), (b, j)))
     return out
+
+
+def _pair_keypoint_errors(pair, fp, xy, w, n: int) -> np.ndarray:
+    """(n, K) pixel error per keypoint of n skeleton pairs triangulated from two views (the worse of the two;
+    inf behind a camera; NaN where a keypoint is not seen in both). xy: (n*K, 2, 2), w: (n*K, 2)."""
+    err = _pixel_errors(pair, fp, dlt(pair, xy, w, fp), xy, w).reshape(n, -1, 2)
+    return np.where(np.isnan(err).any(-1), np.nan, err.max(-1))
 
 
 def _group(edges: list, threshold_px: float) -> list[dict]:
@@ -226,11 +241,17 @@ _CHUNK = 128
 
 
 def associate_people(rig: Rig, names: list[str], candidates: list[list[np.ndarray]], frame_times: np.ndarray,
-                     config: AssociationConfig = AssociationConfig()) -> People:
+                     config: AssociationConfig = AssociationConfig(), flip: np.ndarray | None = None,
+                     view_tracks: list[list[np.ndarray]] | None = None) -> People:
     """Find the people in every frame and follow them over time (see the module docstring).
 
     candidates[v][t]: (P, K, 3) skeletons of view ``names[v]`` at frame t (pixels of the distorted
-    image, confidence), P >= 0, in any order. frame_times: (T,) seconds.
+    image, confidence), P >= 0, in any order. frame_times: (T,) seconds. flip: the keypoint set's
+    left/right permutation (``KeypointSet.flip_permutation``), to be robust to left/right swaps.
+    view_tracks[v][t]: (P,) the within-view track id of each skeleton (from a detector that tracks;
+    None: OpenPose-style files without ids). A person whose skeletons continue a track's within-view
+    tracks in some view (and contradict none) is that track's, wherever its triangulated centre lands:
+    with a short baseline or a noisy view the centre can jump further than anyone walks.
     """
     from scipy.optimize import linear_sum_assignment
 
@@ -241,7 +262,7 @@ def associate_people(rig: Rig, names: list[str], candidates: list[list[np.ndarra
     found: list[tuple[int, dict, np.ndarray, float]] = []
     for t0 in range(0, T, _CHUNK):  # bounded memory: a chunk of frames per triangulation
         t1 = min(T, t0 + _CHUNK)
-        edges = _pair_errors(Rt, f, obs, t0, t1, cfg.min_common)
+        edges = _pair_errors(Rt, f, obs, t0, t1, cfg.min_common, flip)
         groups = [(t, g) for t in range(t0, t1) for g in _group(edges.get(t, []), cfg.threshold_px) if len(g) >= 2]
         found += _frame_people(Rt, f, obs, groups, cfg.min_common)
     by_frame: dict[int, list] = {}
@@ -255,9 +276,18 @@ def associate_people(rig: Rig, names: list[str], candidates: list[list[np.ndarra
         for i, tr in enumerate(tracks):
             dt = times[t] - times[tr["t"]]
             gate = cfg.gate_m + cfg.max_speed_m_s * dt if dt <= cfg.lost_after_s else cfg.refind_m
-            for j, (_, c, _) in enumerate(groups):
+            last = tr["rows"][tr["t"]][0]
+            for j, (g, c, _) in enumerate(groups):
                 d = float(np.linalg.norm(c - tr["last"]))
-                if d <= gate:
+                shared = conflicts = 0
+                if view_tracks is not None and dt <= cfg.lost_after_s:
+                    for v, p in g.items():
+                        if v in last:
+                            same = view_tracks[v][t][p] == view_tracks[v][tr["t"]][last[v]]
+                            shared, conflicts = shared + same, conflicts + (not same)
+                if shared and not conflicts:
+                    cost[i, j] = 1e-3 * d / shared  # the same skeletons, followed within the views
+                elif d <= gate:
                     cost[i, j] = d
         taken = set()
         if tracks and np.isfinite(cost).any():

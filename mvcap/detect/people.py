@@ -1,0 +1,177 @@
+"""Every person in every view: the bundled detector run on each person worth keeping, tracked within each view.
+
+Per view, each person is a track with its own landmark crop, which follows the previous frame's
+landmarks as in single-person tracking. The person detector runs on a view in the first frame, every
+``redetect_every`` frames, and whenever the view has lost a track; it adds a track for each person it
+finds that no track covers yet (box overlap under ``NEW_PERSON_IOU``), whose box is at least
+``min_height`` of the image high and whose score is at least the detector threshold, up to
+``max_people`` per view. Two tracks that converge on one person (keypoint boxes overlapping by more than
+``DUPLICATE_IOU``) keep the one with the higher presence score. All crops of all views of a frame go
+through the landmark model in one batch.
+
+The result is, per view and frame, the skeletons found there (the input of
+:func:`mvcap.geometry.association.associate_people`) with their within-view track ids.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, Iterable, Sequence
+
+import numpy as np
+
+from mvcap.detect.blazepose import N_KEYPOINTS, BlazePose, Roi, roi_from_alignment
+from mvcap.detect.store import Detections, boxes_from_keypoints
+from mvcap.errors import MvcapInputError
+from mvcap.io.atomic import atomic_savez
+
+NEW_PERSON_IOU = 0.3
+DUPLICATE_IOU = 0.5
+
+
+@dataclass(frozen=True)
+class PeopleDetections:
+    """Several people per view over T frames and V views, at most P per view.
+
+    keypoints: (T, V, P, K, 3) float32 pixels of the distorted image and confidence; zeros in empty slots.
+    track: (T, V, P) int32 within-view track id of each slot, -1 where empty.
+    score: (T, V, P) float32 landmark presence score.
+    camera_names: (V,); keypoint_set: name; times: (T,) seconds.
+    """
+
+    keypoints: np.ndarray
+    track: np.ndarray
+    score: np.ndarray
+    camera_names: tuple[str, ...]
+    keypoint_set: str
+    times: np.ndarray
+
+    def candidates(self) -> list[list[np.ndarray]]:
+        """Per view and frame the (P_vt, K, 3) skeletons present, in slot order."""
+        T, V = self.track.shape[:2]
+        return [[self.keypoints[t, v][self.track[t, v] >= 0] for t in range(T)] for v in range(V)]
+
+    def view_tracks(self) -> list[list[np.ndarray]]:
+        """Per view and frame the (P_vt,) within-view track ids of :meth:`candidates`' skeletons."""
+        T, V = self.track.shape[:2]
+        return [[self.track[t, v][self.track[t, v] >= 0] for t in range(T)] for v in range(V)]
+
+    def person(self, index: np.ndarray) -> dict[str, Detections]:
+        """One person's Detections per camera. index: (T, V) the person's skeleton in each view and frame
+        (an index into :meth:`candidates`' list), -1 where the view does not see it."""
+        T, V = self.track.shape[:2]
+        K = self.keypoints.shape[3]
+        out = {}
+        for v, name in enumerate(self.camera_names):
+            kp = np.zeros((T, K, 3), np.float32)
+            score = np.zeros(T, np.float32)
+            for t in range(T):
+                i = index[t, v]
+                if i >= 0:
+                    slots = np.flatnonzero(self.track[t, v] >= 0)
+                    kp[t], score[t] = self.keypoints[t, v, slots[i]], self.score[t, v, slots[i]]
+            present = index[:, v] >= 0
+            out[name] = Detections(name, kp, boxes_from_keypoints(kp), present, self.keypoint_set, self.times, score)
+        return out
+
+    def save(self, path) -> None:
+        atomic_savez(path, keypoints=self.keypoints, track=self.track, score=self.score, camera_names=np.array(self.camera_names),
+                     keypoint_set=np.array(self.keypoint_set), times=self.times)
+
+    @classmethod
+    def load(cls, path) -> "PeopleDetections":
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                return cls(z["keypoints"], z["track"], z["score"], tuple(str(n) for n in z["camera_names"]), str(z["keypoint_set"]), z["times"])
+        except (OSError, KeyError, ValueError) as e:
+            raise MvcapInputError(f"{path}: not a readable people-detections file ({e})") from None
+
+
+def _iou(a: np.ndarray, b: np.ndarray) -> float:
+    """Intersection over union of two x0, y0, x1, y1 boxes."""
+    w = max(0.0, min(a[2], b[2]) - max(a[0], b[0]))
+    h = max(0.0, min(a[3], b[3]) - max(a[1], b[1]))
+    inter = w * h
+    union = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter
+    return float(inter / union) if union > 0 else 0.0
+
+
+@dataclass
+class _Track:
+    id: int
+    roi: Roi
+    box: np.ndarray  # last keypoint box (or the detector's box before the first landmarks)
+
+
+def detect_people_frames(
+    frames: Iterable[tuple[int, Sequence[np.ndarray | None]]],
+    camera_names: Sequence[str],
+    times: np.ndarray,
+    detector: BlazePose,
+    max_people: int = 4,
+    min_height: float = 0.15,
+    redetect_every: int = 10,
+    on_frame: Callable[[int], None] | None = None,
+) -> PeopleDetections:
+    """Detect and track up to ``max_people`` people per view in a stream of synced frames (see the module
+    docstring). frames: (t, images) as :func:`mvcap.io.sync.iter_synced_frames` yields; times: (T,) s.
+    min_height: the smallest person box kept, as a fraction of the image height."""
+    V, T, P = len(camera_names), len(times), int(max_people)
+    kp = np.zeros((T, V, P, N_KEYPOINTS, 3), np.float32)
+    track_ids = np.full((T, V, P), -1, np.int32)
+    scores = np.zeros((T, V, P), np.float32)
+    tracks: list[list[_Track]] = [[] for _ in range(V)]
+    next_id = [0] * V
+    lost_last = [True] * V
+    for t, images in frames:
+        if t >= T:
+            break
+        if len(images) != V:
+            raise ValueError(f"frame {t}: {len(images)} images for {V} cameras")
+        look = [v for v in range(V) if images[v] is not None and len(tracks[v]) < P and (lost_last[v] or t % redetect_every == 0)]
+        for v, found in zip(look, detector.find_people([images[v] for v in look])):
+            h = images[v].shape[0]
+            for _, box, align in found:
+                if len(tracks[v]) >= P:
+                    break
+                if box[3] - box[1] < min_height * h or any(_iou(box, tr.box) > NEW_PERSON_IOU for tr in tracks[v]):
+                    continue
+                tracks[v].append(_Track(next_id[v], roi_from_alignment(align[0], align[1]), np.asarray(box, np.float64)))
+                next_id[v] += 1
+        jobs = [(v, tr) for v in range(V) if images[v] is not None for tr in tracks[v]]
+        outs = detector.landmarks([images[v] for v, _ in jobs], [tr.roi for _, tr in jobs]) if jobs else []
+        kept: list[list[tuple[_Track, object]]] = [[] for _ in range(V)]
+        for (v, tr), (lm, score) in zip(jobs, outs):
+            res = detector.pose_result(lm, score, tr.roi, False, images[v].shape[1::-1])
+            if res.present and res.next_roi is not None:
+                kept[v].append((tr, res))
+        for v in range(V):
+            if images[v] is None:
+                continue  # no image: the tracks wait for the next frame
+            before = len(tracks[v])
+            kept[v].sort(key=lambda tr_res: -tr_res[1].score)
+            alive: list[tuple[_Track, object]] = []
+            for tr, res in kept[v]:
+                if all(_iou(res.box, other.box) <= DUPLICATE_IOU for _, other in alive):
+                    alive.append((tr, res))
+            alive.sort(key=lambda tr_res: tr_res[0].id)
+            tracks[v] = []
+            for slot, (tr, res) in enumerate(alive[:P]):
+                kp[t, v, slot], track_ids[t, v, slot], scores[t, v, slot] = res.keypoints, tr.id, res.score
+                tracks[v].append(_Track(tr.id, res.next_roi, res.box.astype(np.float64)))
+            lost_last[v] = len(tracks[v]) < before or not tracks[v]
+        if on_frame is not None:
+            on_frame(t)
+    return PeopleDetections(kp, track_ids, scores, tuple(camera_names), "blazepose33", np.asarray(times, np.float64))
+
+
+def detect_people_videos(video_paths, table, detector: BlazePose, max_people: int = 4, min_height: float = 0.15,
+                         redetect_every: int = 10, progress=None, undecoded: dict | None = None, faults: list | None = None) -> PeopleDetections:
+    """:func:`detect_people_frames` over the sync table's frames of the videos (decoded in the background,
+    as :func:`mvcap.detect.stage.detect_videos` does; ``undecoded`` and ``faults`` are filled the same way)."""
+    from mvcap.detect.stage import watched_frames
+
+    faults = faults if faults is not None else []
+    on_frame = (lambda t: progress.advance(1)) if progress is not None else None
+    frames = watched_frames(video_paths, table, undecoded, faults)
+    return detect_people_frames(frames, table.camera_names, table.times, detector, max_people, min_height, redetect_every, on_frame)
