@@ -9,6 +9,8 @@ local mediapipe wheel when one is at /tmp/mp, else fetched with pip as
 
 from __future__ import annotations
 
+import json
+
 import os
 import subprocess
 import sys
@@ -319,6 +321,16 @@ def test_detect_cli_end_to_end(detector, astronaut, tmp_path, model_paths, monke
     dx = dets["cam2"].keypoints[:, 0, 0] - dets["cam1"].keypoints[:, 0, 0]
     np.testing.assert_allclose(dx, 40, atol=8)
     assert (tmp_path / "out" / "sync.npz").exists()
+    from mvcap.detect.people import PeopleDetections
+
+    everyone = PeopleDetections.load(tmp_path / "out" / "people.npz")  # everyone found, before the choice
+    assert everyone.keypoints.shape[:3] == (5, 2, 4) and (everyone.track >= 0).sum(-1).min() == 1
+    detect = json.loads((tmp_path / "out" / "run.json").read_text())["stages"]["detect"]
+    assert detect["person"]["chosen"] == 0 and detect["people"][0]["frames"] == 5
+    # --max-people 1: the single-person tracker, the same keypoints
+    r = CliRunner().invoke(app, [*vids, "--calib", str(calib), "-o", str(tmp_path / "one"), "--max-people", "1"])
+    assert r.exit_code == 0, r.output
+    np.testing.assert_allclose(load_detections(tmp_path / "one", ["cam1"])["cam1"].keypoints, dets["cam1"].keypoints, atol=1e-3)
     with np.load(tmp_path / "out" / "detections" / "cam1.npz") as z:
         assert set(z.files) >= {"keypoints", "box", "present", "keypoint_set", "times"}
         assert z["box"].shape == (5, 4) and str(z["keypoint_set"]) == "blazepose33"

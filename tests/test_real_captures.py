@@ -108,7 +108,7 @@ def test_pose2sim_multi_person_demo_each_participant_on_their_own(tmp_path):
     assert q["median_reproj_error_px"] < 2.0 * q["triangulation"]["median_reproj_error_px"]
     # the other participant, from the same detections (people.npz is reused: only the choice is redone)
     other = next(p["id"] for p in participants if p["id"] != chosen)
-    out = subprocess.run(cmd[:-3] + ["--person", str(other), "--until", "triangulate"], capture_output=True, text=True)
+    out = subprocess.run(cmd[:-2] + ["--person", str(other), "--until", "triangulate"], capture_output=True, text=True)
     assert out.returncode == 0, out.stderr[-2000:]
     assert "reusing people.npz" in out.stderr
     seen = _who(load_detections(run, ["cam01", "cam02", "cam03", "cam04"]), labels)

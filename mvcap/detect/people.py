@@ -3,10 +3,12 @@
 Per view, each person is a track with its own landmark crop, which follows the previous frame's
 landmarks as in single-person tracking. The person detector runs on a view in the first frame, every
 ``redetect_every`` frames, and whenever the view has lost a track; it adds a track for each person it
-finds that no track covers yet (box overlap under ``NEW_PERSON_IOU``), whose box is at least
-``min_height`` of the image high and whose score is at least the detector threshold, up to
-``max_people`` per view. Two tracks that converge on one person (keypoint boxes overlapping by more than
-``DUPLICATE_IOU``) keep the one with the higher presence score. All crops of all views of a frame go
+finds whose body centre (the detector's first alignment keypoint, the hips' midpoint) is not within
+``SAME_BODY`` of a crop's size from a track's crop centre (the same point, from the landmarks), whose body is at least ``min_height`` of the image high (twice the span of the
+detector's two alignment keypoints) and whose score is at least the detector threshold, up to
+``max_people`` per view. (The detector's own box is around the face, so it is not compared with the
+tracks' body boxes.) Two tracks that converge on one person (keypoint boxes overlapping by more than
+``DUPLICATE_IOU``) keep the older one. All crops of all views of a frame go
 through the landmark model in one batch.
 
 The result is, per view and frame, the skeletons found there (the input of
@@ -25,8 +27,8 @@ from mvcap.detect.store import Detections, boxes_from_keypoints
 from mvcap.errors import MvcapInputError
 from mvcap.io.atomic import atomic_savez
 
-NEW_PERSON_IOU = 0.3
 DUPLICATE_IOU = 0.5
+SAME_BODY = 0.15
 
 
 @dataclass(frozen=True)
@@ -87,6 +89,12 @@ class PeopleDetections:
             raise MvcapInputError(f"{path}: not a readable people-detections file ({e})") from None
 
 
+def _same_body(roi: Roi, centre: np.ndarray) -> bool:
+    """Whether a detected body centre (2,) px is the body a track's crop follows: within ``SAME_BODY`` of
+    the crop's size from the crop's centre (both centres are the hips' midpoint, as the models align)."""
+    return bool(np.hypot(centre[0] - roi.cx, centre[1] - roi.cy) < SAME_BODY * roi.size)
+
+
 def _iou(a: np.ndarray, b: np.ndarray) -> float:
     """Intersection over union of two x0, y0, x1, y1 boxes."""
     w = max(0.0, min(a[2], b[2]) - max(a[0], b[0]))
@@ -100,7 +108,7 @@ def _iou(a: np.ndarray, b: np.ndarray) -> float:
 class _Track:
     id: int
     roi: Roi
-    box: np.ndarray  # last keypoint box (or the detector's box before the first landmarks)
+    box: np.ndarray  # x0, y0, x1, y1 of the last keypoints (of the crop before the first landmarks)
 
 
 def detect_people_frames(
@@ -131,12 +139,16 @@ def detect_people_frames(
         look = [v for v in range(V) if images[v] is not None and len(tracks[v]) < P and (lost_last[v] or t % redetect_every == 0)]
         for v, found in zip(look, detector.find_people([images[v] for v in look])):
             h = images[v].shape[0]
-            for _, box, align in found:
+            for _, _face_box, align in found:
                 if len(tracks[v]) >= P:
                     break
-                if box[3] - box[1] < min_height * h or any(_iou(box, tr.box) > NEW_PERSON_IOU for tr in tracks[v]):
-                    continue
-                tracks[v].append(_Track(next_id[v], roi_from_alignment(align[0], align[1]), np.asarray(box, np.float64)))
+                if any(_same_body(tr.roi, align[0]) for tr in tracks[v]):
+                    continue  # someone followed already
+                if (align[1][1] - align[0][1]) ** 2 + (align[1][0] - align[0][0]) ** 2 < (min_height * h / 2) ** 2:
+                    continue  # too small: the alignment keypoints span about half the body
+                roi = roi_from_alignment(align[0], align[1])
+                corners = roi.corners()
+                tracks[v].append(_Track(next_id[v], roi, np.concatenate([corners.min(0), corners.max(0)])))
                 next_id[v] += 1
         jobs = [(v, tr) for v in range(V) if images[v] is not None for tr in tracks[v]]
         outs = detector.landmarks([images[v] for v, _ in jobs], [tr.roi for _, tr in jobs]) if jobs else []
@@ -148,18 +160,15 @@ def detect_people_frames(
         for v in range(V):
             if images[v] is None:
                 continue  # no image: the tracks wait for the next frame
-            before = len(tracks[v])
-            kept[v].sort(key=lambda tr_res: -tr_res[1].score)
+            lost_last[v] = len(kept[v]) < len(tracks[v]) or not kept[v]
             alive: list[tuple[_Track, object]] = []
-            for tr, res in kept[v]:
+            for tr, res in sorted(kept[v], key=lambda tr_res: tr_res[0].id):  # two tracks on one person: the older stays
                 if all(_iou(res.box, other.box) <= DUPLICATE_IOU for _, other in alive):
                     alive.append((tr, res))
-            alive.sort(key=lambda tr_res: tr_res[0].id)
             tracks[v] = []
             for slot, (tr, res) in enumerate(alive[:P]):
                 kp[t, v, slot], track_ids[t, v, slot], scores[t, v, slot] = res.keypoints, tr.id, res.score
                 tracks[v].append(_Track(tr.id, res.next_roi, res.box.astype(np.float64)))
-            lost_last[v] = len(tracks[v]) < before or not tracks[v]
         if on_frame is not None:
             on_frame(t)
     return PeopleDetections(kp, track_ids, scores, tuple(camera_names), "blazepose33", np.asarray(times, np.float64))
