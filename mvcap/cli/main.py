@@ -36,6 +36,7 @@ _COMMANDS = [
     ("mvcap.cli.calib", "app", "group", "calib"),
     ("mvcap.cli.sync", "sync", "command", "sync"),
     ("mvcap.cli.run", "run", "command", "run"),
+    ("mvcap.cli.batch", "batch", "command", "batch"),
     ("mvcap.cli.models", "app", "group", "models"),
     ("mvcap.cli.detect", "detect", "command", "detect"),
     ("mvcap.cli.body", "app", "group", "body"),

@@ -1,0 +1,223 @@
+"""Finding the trials of a study: Pose2Sim's session layout, or a CSV manifest.
+
+Pose2Sim's layout (its ``Demo_Batch``)::
+
+    SESSION/calibration/Calib.qca.txt          one calibration for the session (any format mvcap reads)
+    SESSION/Trial_1/videos/cam01.mp4 ...        a trial: its videos ...
+    SESSION/P01/Trial_2/pose/cam01_json/ ...    ... or OpenPose JSON per camera; participants optional in between
+
+A trial takes the calibration of its nearest folder that has a ``calibration/`` folder (its own,
+its participant's or the session's).
+
+A CSV manifest has one row per trial; paths are relative to the manifest's folder::
+
+    trial,videos,calib,fps,export
+    P01_walk,P01/walk/*.mp4,rig.yaml,,
+    P01_squat,,rig.yaml,50,"npz,trc"      <- with a keypoints column: keypoints=P01/squat/pose
+
+Columns: ``trial`` (the id, also the run folder's name) and ``calib`` are required; ``videos``
+(a glob; several separated by ``;``) or ``keypoints`` (a folder of OpenPose JSON or CAM.npz per
+camera); optional per-trial overrides of ``mvcap run``: ``fps``, ``export``, ``keypoint_set``.
+"""
+
+from __future__ import annotations
+
+import csv
+import glob
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+from mvcap.errors import MvcapInputError
+
+VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".webm", ".m4v")
+CALIB_SUFFIXES = (".toml", ".txt", ".yaml", ".yml", ".json")
+MANIFEST_COLUMNS = ("trial", "videos", "keypoints", "calib", "fps", "export", "keypoint_set")
+_ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]*$")
+
+
+@dataclass(frozen=True)
+class Trial:
+    """One trial of a study. Paths are absolute.
+
+    id: the trial's name, also its run folder ``OUT/<id>/``.
+    videos: one video per camera (empty with ``keypoints``).
+    keypoints: a folder of precomputed 2D keypoints, or None to detect.
+    calib: the calibration file (or EasyMocap folder).
+    fps, exports, keypoint_set: per-trial overrides of ``mvcap run``'s ``--fps``, ``--export``
+      and ``--keypoint-set`` (None: the batch's setting).
+    source: where the trial was found (a folder, or ``manifest.csv:LINE``), for messages.
+    """
+
+    id: str
+    calib: Path
+    videos: tuple[Path, ...] = ()
+    keypoints: Path | None = None
+    fps: float | None = None
+    exports: tuple[str, ...] | None = None
+    keypoint_set: str | None = None
+    source: str = ""
+
+    def input_paths(self) -> list[Path]:
+        """Every input path of the trial (for the shared-filesystem check)."""
+        return [self.calib, *self.videos] + ([self.keypoints] if self.keypoints is not None else [])
+
+
+def find_trials(study: str | Path, exclude: Path | None = None) -> list[Trial]:
+    """The trials of ``study``: a session folder (Pose2Sim's layout) or a ``.csv`` manifest.
+
+    exclude: a folder not to look into (the batch's own output, when it lies inside the session).
+    Raises MvcapInputError naming the folder, the manifest line or the field at fault.
+    """
+    p = Path(study).expanduser()
+    if not p.exists():
+        raise MvcapInputError(f"{p}: no such study (expected a session folder with calibration/ and trial folders, or a .csv manifest)")
+    trials = read_manifest(p) if p.is_file() else find_session_trials(p, exclude)
+    seen: dict[str, str] = {}
+    for t in trials:
+        if t.id in seen:
+            raise MvcapInputError(f"trial id {t.id!r} appears twice ({seen[t.id]} and {t.source}); each trial needs its own id (its run folder's name)")
+        seen[t.id] = t.source
+    if not trials:
+        raise MvcapInputError(
+            f"{p}: no trials found (expected trial folders holding videos/ or pose/ beside a calibration/ folder, "
+            "or manifest rows)"
+        )
+    return trials
+
+
+# --- Pose2Sim's session layout ---------------------------------------------------------------
+def find_session_trials(session: Path, exclude: Path | None = None) -> list[Trial]:
+    """Trials under a session folder: folders holding ``videos/`` (video files) or ``pose/``, one or two levels down."""
+    session = session.resolve()
+    skip = exclude.resolve() if exclude is not None else None
+    trials = []
+    for folder in _candidate_folders(session, skip):
+        videos = _videos_in(folder / "videos")
+        pose = folder / "pose"
+        if not videos and not pose.is_dir():
+            continue
+        rel = folder.relative_to(session)
+        calib = _calibration_for(folder, session)
+        trials.append(
+            Trial(
+                id="_".join(rel.parts), calib=calib, videos=tuple(videos), keypoints=None if videos else pose, source=str(folder),
+            )
+        )
+    return trials
+
+
+def _candidate_folders(session: Path, skip: Path | None) -> list[Path]:
+    def children(p: Path) -> list[Path]:
+        return sorted(
+            c for c in p.iterdir()
+            if c.is_dir() and not c.name.startswith(".") and c.name not in ("calibration", "videos", "pose") and c != skip
+        )
+
+    out = []
+    for child in children(session):
+        out.append(child)
+        out.extend(children(child))  # participant/trial
+    return out
+
+
+def _videos_in(folder: Path) -> list[Path]:
+    if not folder.is_dir():
+        return []
+    return sorted(p for p in folder.iterdir() if p.is_file() and p.suffix.lower() in VIDEO_SUFFIXES)
+
+
+def _calibration_for(trial: Path, session: Path) -> Path:
+    """The calibration file of the nearest ``calibration/`` folder from the trial up to the session."""
+    for folder in [trial, *trial.parents]:
+        cal = folder / "calibration"
+        if cal.is_dir():
+            return _calibration_file(cal)
+        if folder == session:
+            break
+    raise MvcapInputError(f"{trial}: no calibration/ folder in it or above it up to {session} (Pose2Sim's layout puts one in the session folder)")
+
+
+def _calibration_file(folder: Path) -> Path:
+    if (folder / "intri.yml").is_file():  # EasyMocap: the folder is the calibration
+        return folder
+    files = sorted(p for p in folder.iterdir() if p.is_file() and p.name.lower().endswith(CALIB_SUFFIXES) and not p.name.startswith("."))
+    if len(files) > 1:  # Pose2Sim writes Calib*.toml beside its inputs
+        calib = [p for p in files if p.name.lower().startswith("calib")]
+        files = calib if len(calib) == 1 else files
+    if len(files) != 1:
+        found = ", ".join(p.name for p in files) or "no calibration file"
+        raise MvcapInputError(f"{folder}: expected one calibration file (found {found}); keep one, or list the trials in a CSV manifest")
+    return files[0]
+
+
+# --- CSV manifest ----------------------------------------------------------------------------
+def read_manifest(path: Path) -> list[Trial]:
+    """Trials from a CSV manifest (see the module docstring); paths relative to its folder."""
+    base = path.resolve().parent
+    try:
+        text = path.read_text(encoding="utf-8-sig")
+    except (OSError, UnicodeDecodeError) as e:
+        raise MvcapInputError(f"{path}: cannot read the manifest ({e})") from None
+    lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
+    reader = csv.DictReader(lines)
+    columns = [c.strip() for c in (reader.fieldnames or [])]
+    unknown = [c for c in columns if c not in MANIFEST_COLUMNS]
+    if unknown:
+        raise MvcapInputError(f"{path}: unknown column(s) {', '.join(unknown)} (expected {', '.join(MANIFEST_COLUMNS)})")
+    for need in ("trial", "calib"):
+        if need not in columns:
+            raise MvcapInputError(f"{path}: no '{need}' column (the header needs trial, calib and videos or keypoints)")
+    trials = []
+    for n, raw in enumerate(reader, start=2):
+        row = {k.strip(): (v or "").strip() for k, v in raw.items() if k is not None}
+        where = f"{path}:{n}"
+        trials.append(_manifest_trial(row, base, where))
+    return trials
+
+
+def _manifest_trial(row: dict[str, str], base: Path, where: str) -> Trial:
+    tid = row.get("trial", "")
+    if not _ID.match(tid):
+        raise MvcapInputError(f"{where}: trial {tid!r}: expected an id of letters, digits, '.', '_' or '-' (it names the run folder)")
+    calib = _path(row["calib"], base)
+    if not row["calib"] or not calib.exists():
+        raise MvcapInputError(f"{where}: calib {row['calib']!r}: no such file (relative paths are from the manifest's folder)")
+    videos: list[Path] = []
+    for pattern in filter(None, (s.strip() for s in row.get("videos", "").split(";"))):
+        hits = sorted(Path(h) for h in glob.glob(str(_path(pattern, base))) if Path(h).is_file())
+        if not hits:
+            raise MvcapInputError(f"{where}: videos {pattern!r} matches no file (relative paths are from the manifest's folder)")
+        videos.extend(hits)
+    keypoints = None
+    if row.get("keypoints"):
+        keypoints = _path(row["keypoints"], base)
+        if not keypoints.is_dir():
+            raise MvcapInputError(f"{where}: keypoints {row['keypoints']!r}: not a folder")
+    if not videos and keypoints is None:
+        raise MvcapInputError(f"{where}: trial {tid!r} has neither videos nor keypoints")
+    fps = None
+    if row.get("fps"):
+        try:
+            fps = float(row["fps"])
+        except ValueError:
+            fps = float("nan")
+        if not (fps > 0 and fps < float("inf")):
+            raise MvcapInputError(f"{where}: fps {row['fps']!r}: expected a positive frame rate (or leave it empty)")
+    exports = None
+    if row.get("export"):
+        from mvcap.pipeline import EXPORTS
+
+        exports = tuple(e.strip() for e in row["export"].split(",") if e.strip())
+        bad = [e for e in exports if e not in EXPORTS]
+        if bad:
+            raise MvcapInputError(f"{where}: export {','.join(bad)}: unknown format (expected a comma-separated list of {', '.join(EXPORTS)})")
+    return Trial(
+        id=tid, calib=calib, videos=tuple(v.resolve() for v in videos), keypoints=keypoints, fps=fps, exports=exports,
+        keypoint_set=row.get("keypoint_set") or None, source=where,
+    )
+
+
+def _path(text: str, base: Path) -> Path:
+    p = Path(text).expanduser()
+    return (p if p.is_absolute() else base / p).resolve()

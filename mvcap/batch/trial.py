@@ -1,0 +1,228 @@
+"""One trial of a batch, on a worker: the same :func:`mvcap.pipeline.run_pipeline` as ``mvcap run``.
+
+A trial's run folder ``OUT/<id>/`` only ever holds a finished run. The work happens in a fresh
+attempt folder ``OUT/.partial/<id>.XXXXXXXX/``; when the pipeline has finished there, the folder
+is renamed into place (one ``rename``: a reader sees the old run or the new one, never a mix).
+Two workers that both ran a trial (a worker presumed dead that was not) cannot both win: the
+second rename fails on the first one's folder, and the second attempt is discarded.
+
+- A trial whose run folder is finished (every stage done, as :meth:`RunDir.require` checks) with
+  the same settings and unchanged inputs is skipped.
+- An interrupted trial (an attempt folder left by a killed worker or a Ctrl-C) is resumed: its
+  files are copied into the new attempt, and the pipeline's stage cache redoes only the stages
+  that had not finished.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import socket
+import tempfile
+import time
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+from mvcap.batch.study import Trial
+from mvcap.errors import MvcapInputError
+from mvcap.io.rundir import MANIFEST, RunDir
+from mvcap.pipeline import STAGES, RunConfig, run_pipeline
+
+def _read_umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+_UMASK = _read_umask()
+#: the folder of attempts in progress (and of failed ones, kept for inspection and resumption)
+PARTIAL = ".partial"
+
+
+@dataclass(frozen=True)
+class BatchSettings:
+    """The ``mvcap run`` settings of a batch, for every trial unless the trial overrides them.
+
+    out: the study's output folder (absolute); each trial goes to ``out/<id>/``.
+    exports: ``--export`` formats (None: ``mvcap run``'s default); fps: ``--fps`` (None: the video's).
+    threads: torch and detector threads per trial (None: the cores this worker may use divided by
+      the trials it runs at once, :func:`threads_here`).
+    force: redo every trial and every stage.
+    """
+
+    out: Path
+    exports: tuple[str, ...] | None = None
+    fps: float | None = None
+    body_model: Path | None = None
+    refine: bool = True
+    filter: str = "none"
+    estimator: Path | None = None
+    device: str = "cpu"
+    threads: int | None = None
+    force: bool = False
+
+
+def trial_config(trial: Trial, settings: BatchSettings, out: Path, threads: int | None) -> RunConfig:
+    """The :class:`RunConfig` of ``mvcap run`` for this trial, writing into ``out``."""
+    cfg = RunConfig(
+        calib=trial.calib, out=out, videos=tuple(trial.videos), keypoints=trial.keypoints, keypoint_set=trial.keypoint_set,
+        body_model=settings.body_model, refine=settings.refine, filter=settings.filter, force=settings.force,
+        estimator=settings.estimator, estimator_device=settings.device,
+    )
+    exports = trial.exports or settings.exports
+    if exports:
+        cfg = replace(cfg, exports=tuple(exports))
+    fps = trial.fps if trial.fps is not None else settings.fps
+    return replace(cfg, sync=replace(cfg.sync, fps=fps), detect=replace(cfg.detect, num_threads=threads))
+
+
+def available_cores() -> int:
+    """The cores this process may run on (SLURM and cgroups restrict the affinity)."""
+    if hasattr(os, "sched_getaffinity"):
+        return max(1, len(os.sched_getaffinity(0)))
+    return max(1, os.cpu_count() or 1)
+
+
+def threads_here() -> int:
+    """Threads for one trial on this worker: its cores divided by the trials a Dask worker runs at once."""
+    slots = 1
+    try:
+        from distributed import get_worker
+
+        slots = max(1, get_worker().state.nthreads)
+    except (ImportError, ValueError):  # no distributed, or not inside a Dask worker
+        pass
+    return max(1, available_cores() // slots)
+
+
+def limit_threads(threads: int) -> None:
+    """Cap torch's and OpenCV's thread pools for this process (the detector gets ``threads`` through its config)."""
+    import cv2
+    import torch
+
+    torch.set_num_threads(threads)
+    cv2.setNumThreads(threads)
+
+
+def invisible(paths: list[Path]) -> list[Path]:
+    """The paths this machine cannot see (for a worker without the shared filesystem)."""
+    return [p for p in paths if not os.path.exists(p)]
+
+
+def _normalised(settings: dict | None) -> dict | None:
+    """A settings record as run.json stores it, without the thread count (it changes no result)."""
+    if settings is None:
+        return None
+    s = json.loads(json.dumps(settings, default=str))
+    s.get("detect", {}).pop("num_threads", None)
+    return s
+
+
+def _input_stats(cfg: RunConfig) -> set[tuple[str, int, int]]:
+    out = set()
+    for p in [cfg.calib, *cfg.videos]:
+        st = Path(p).resolve().stat()
+        out.add((str(Path(p).resolve()), st.st_size, st.st_mtime_ns))
+    return out
+
+
+def is_finished(folder: Path, cfg: RunConfig) -> bool:
+    """True when ``folder`` holds a finished run of this trial: every stage done (:meth:`RunDir.require`),
+    the same settings, and the calibration and videos unchanged (path, size, mtime)."""
+    if not (folder / MANIFEST).is_file():
+        return False
+    try:
+        run = RunDir.open(folder)
+        run.require(*STAGES)
+    except MvcapInputError:
+        return False
+    m = run.manifest
+    if _normalised(m.get("settings")) != _normalised(cfg.settings_record()):
+        return False
+    recorded = {(r.get("path"), r.get("size"), r.get("mtime_ns")) for role, r in m.get("inputs", {}).items() if role == "calibration" or role.startswith("video:")}
+    try:
+        return recorded == _input_stats(cfg)
+    except OSError:
+        return False
+
+
+def attempts_of(out: Path, trial_id: str) -> list[Path]:
+    """The attempt folders of a trial under ``out/.partial``, oldest first."""
+    work = out / PARTIAL
+    if not work.is_dir():
+        return []
+    found = [p for p in work.iterdir() if p.is_dir() and p.name.rsplit(".", 1)[0] == trial_id]
+    return sorted(found, key=lambda p: p.stat().st_mtime_ns)
+
+
+def _copy_run(seed: Path, attempt: Path) -> None:
+    """Copy a run folder's finished files into a fresh attempt (temporary ``.part`` files are left behind)."""
+    shutil.copytree(seed, attempt, dirs_exist_ok=True, ignore=shutil.ignore_patterns("*.part"), symlinks=True)
+
+
+def _place(attempt: Path, final: Path, cfg: RunConfig) -> str:
+    """Rename the finished attempt into ``final``; returns "done", or "duplicate" when another worker got there first."""
+    if final.exists():  # an older run of this trial (other settings or inputs): swap it out, then remove it
+        old = attempt.with_name(f"{attempt.name}.replaced")
+        os.rename(final, old)
+        os.rename(attempt, final)
+        shutil.rmtree(old, ignore_errors=True)
+        return "done"
+    try:
+        os.rename(attempt, final)
+    except OSError:
+        if is_finished(final, replace(cfg, out=final)):
+            shutil.rmtree(attempt, ignore_errors=True)
+            return "duplicate"
+        raise
+    return "done"
+
+
+def run_trial(trial: Trial, settings: BatchSettings, threads: int | None = None, resume_from: Path | None = None) -> dict:
+    """Run one trial into ``settings.out/<id>/`` (the task a worker runs); never raises for a failing trial.
+
+    threads: torch and detector threads (None: ``settings.threads``, else :func:`threads_here`).
+    resume_from: an attempt folder left by an interrupted run of this trial, to resume from.
+    Returns {"trial", "status" ("done", "skipped" or "failed"), "seconds" (this task's wall time),
+    "error" (failed), "partial" (the attempt folder kept for a failed trial), "host", "pid", "threads"}.
+    """
+    t0 = time.perf_counter()
+    threads = threads or settings.threads or threads_here()
+    row = {"trial": trial.id, "host": socket.gethostname(), "pid": os.getpid(), "threads": threads}
+    attempt = None
+    try:
+        out = settings.out
+        hidden = invisible([*trial.input_paths(), out])
+        if hidden:
+            raise MvcapInputError(
+                f"worker {row['host']} cannot see {', '.join(map(str, hidden[:3]))}{' ...' if len(hidden) > 3 else ''}: every worker "
+                "needs the study's inputs and the output folder at the same paths (a shared filesystem)"
+            )
+        final = out / trial.id
+        cfg = trial_config(trial, settings, final, threads)
+        if not settings.force and is_finished(final, cfg):
+            return {**row, "status": "skipped", "seconds": round(time.perf_counter() - t0, 3)}
+        if final.exists() and not (final / MANIFEST).is_file():
+            raise MvcapInputError(f"{final}: exists and is not a run folder; move it aside (the trial {trial.id!r} is written there)")
+        (out / PARTIAL).mkdir(exist_ok=True)
+        attempt = Path(tempfile.mkdtemp(prefix=f"{trial.id}.", dir=out / PARTIAL))
+        os.chmod(attempt, 0o777 & ~_UMASK)  # mkdtemp makes 0700; a run folder gets the usual permissions
+        seed = resume_from if resume_from is not None and resume_from.is_dir() else (final if final.is_dir() else None)
+        if seed is not None and not settings.force:
+            _copy_run(seed, attempt)
+        limit_threads(threads)
+        lines: list[str] = []
+        run_pipeline(replace(cfg, out=attempt), lines.append)
+        status = _place(attempt, final, cfg)
+        attempt = None
+        if resume_from is not None and resume_from.is_dir():
+            shutil.rmtree(resume_from, ignore_errors=True)
+        return {**row, "status": "done", "placed": status, "seconds": round(time.perf_counter() - t0, 3)}
+    except MvcapInputError as e:
+        error = str(e)
+    except Exception as e:  # noqa: BLE001 - a trial's internal error is recorded; the other trials carry on
+        error = f"internal error: {type(e).__name__}: {e}"
+    if attempt is not None and resume_from is not None and resume_from.is_dir() and resume_from != attempt:
+        shutil.rmtree(resume_from, ignore_errors=True)  # the new attempt holds everything the old one had
+    return {**row, "status": "failed", "error": error, "partial": str(attempt) if attempt else None, "seconds": round(time.perf_counter() - t0, 3)}

@@ -1,0 +1,108 @@
+"""``mvcap batch``: every trial of a study, each an ordinary run folder, on local workers, a Dask cluster or SLURM/PBS/LSF."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from mvcap.cli.common import log, print_json, progress
+from mvcap.errors import MvcapInputError
+
+
+def batch(
+    study: Path = typer.Argument(..., help="A session folder (Pose2Sim's layout: calibration/ and trial folders with videos/ or pose/) or a CSV manifest."),
+    out: Path = typer.Option(Path("mvcap_study"), "-o", "--out", help="Study folder: one run folder per trial, study.csv, study.json, index.html."),
+    list_: bool = typer.Option(False, "--list", help="Show the trials found and stop."),
+    workers: int = typer.Option(1, "--workers", min=1, help="Local worker processes (each gets cores/N threads)."),
+    threads: int = typer.Option(None, "--threads", min=1, help="Torch and detector threads per trial (default: cores / trials running at once on a worker)."),
+    scheduler: str = typer.Option(None, "--scheduler", help="Send the trials to this Dask scheduler (tcp://HOST:8786); every worker must see the inputs and OUT at the same paths."),
+    slurm: bool = typer.Option(False, "--slurm", help="Run the trials in SLURM jobs through dask-jobqueue."),
+    pbs: bool = typer.Option(False, "--pbs", help="Run the trials in PBS jobs through dask-jobqueue."),
+    lsf: bool = typer.Option(False, "--lsf", help="Run the trials in LSF jobs through dask-jobqueue."),
+    queue: str = typer.Option(None, "--partition", "--queue", help="Job queue: the SLURM partition or PBS/LSF queue."),
+    account: str = typer.Option(None, "--account", help="Job queue account (project) to charge."),
+    cores: int = typer.Option(4, "--cores", min=1, help="Cores per job (a job runs cores/threads trials at once)."),
+    memory: str = typer.Option("16GB", "--memory", help="Memory per job, e.g. 16GB."),
+    walltime: str = typer.Option("02:00:00", "--walltime", help="Wall time per job, HH:MM:SS."),
+    gpus: int = typer.Option(0, "--gpus", min=0, help="GPUs per job (SLURM --gres=gpu:N; PBS -l ngpus; LSF -gpu num); for --estimator with --device cuda."),
+    jobs: int = typer.Option(1, "--jobs", min=1, help="Jobs to start."),
+    directive: list[str] = typer.Option(None, "--job-directive", help="An extra scheduler directive for the job script (e.g. '--constraint=avx2'). Repeatable."),
+    job_script: bool = typer.Option(False, "--job-script", help="Print the job script that --slurm/--pbs/--lsf would submit, and stop."),
+    export: str = typer.Option(None, "--export", help="Outputs of every trial, as for mvcap run (a manifest's export column overrides it)."),
+    fps: float = typer.Option(None, "--fps", help="Output frame rate of every trial (a manifest's fps column overrides it)."),
+    body_model: Path = typer.Option(None, "--body-model", help="SMPL-format model file for every trial (as for mvcap run)."),
+    refine: bool = typer.Option(True, "--refine/--no-refine", help="Multi-view refinement of the body (as for mvcap run)."),
+    filter_: str = typer.Option("none", "--filter", help="Temporal filter: none, butterworth or one-euro (as for mvcap run)."),
+    estimator: Path = typer.Option(None, "--estimator", help="Start each fit from the learned estimator (as for mvcap run)."),
+    device: str = typer.Option("cpu", "--device", help="Where the estimator runs: cpu or cuda (with --estimator)."),
+    force: bool = typer.Option(False, "--force", help="Redo every trial and every stage, even the finished ones."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
+) -> None:
+    """Run every trial of STUDY into OUT/<trial>/ (the same pipeline as mvcap run); finished trials are skipped, interrupted ones resumed.
+
+    Exit code 1 when a trial failed (the others still run; study.csv gives each one's error).
+    """
+    from mvcap.batch.driver import Executor, run_batch
+    from mvcap.batch.executors import JobQueueSettings
+    from mvcap.batch.study import find_trials
+    from mvcap.batch.trial import BatchSettings
+
+    kinds = [k for k, on in (("slurm", slurm), ("pbs", pbs), ("lsf", lsf)) if on]
+    if len(kinds) > 1 or (kinds and scheduler):
+        raise MvcapInputError("choose one of --scheduler, --slurm, --pbs and --lsf")
+    if job_script and not kinds:
+        raise MvcapInputError("--job-script prints the job of --slurm, --pbs or --lsf: give one of them")
+    out = out.expanduser().resolve()
+    trials = find_trials(study, exclude=out)
+    if list_:
+        _show(trials, as_json)
+        return
+    q = None
+    if kinds:
+        q = JobQueueSettings(kind=kinds[0], queue=queue, cores=cores, memory=memory, walltime=walltime, gpus=gpus, jobs=jobs, account=account,
+                             directives=tuple(directive or ()))
+    if job_script:
+        from mvcap.batch.executors import jobqueue_cluster
+
+        cluster = jobqueue_cluster(q, threads or 1)
+        try:
+            typer.echo(cluster.job_script())
+        finally:
+            cluster.close()
+        return
+    exports = tuple(e.strip() for e in export.split(",") if e.strip()) if export else None
+    settings = BatchSettings(
+        out=out, exports=exports, fps=fps, body_model=body_model.expanduser().resolve() if body_model else None, refine=refine,
+        filter=filter_, estimator=estimator, device=device, threads=threads, force=force,
+    )
+    summary = run_batch(str(study), trials, settings, Executor(workers=workers, scheduler=scheduler, queue=q), log, progress)
+    c = summary["counts"]
+    log(f"batch: {c['done']} made, {c['skipped']} finished earlier, {c['failed']} failed in {summary['wall_s']:.1f} s; summary in "
+        f"{out / 'study.csv'}, {out / 'index.html'}")
+    if as_json:
+        print_json({"ok": not summary["failed"], **summary})
+    if summary["failed"]:
+        for r in summary["trials"]:
+            if r["status"] == "failed":
+                log(f"failed: {r['trial']}: {r['error']}")
+        raise typer.Exit(1)
+
+
+def _show(trials, as_json: bool) -> None:
+    if as_json:
+        print_json({"trials": [{"trial": t.id, "calib": str(t.calib), "videos": [str(v) for v in t.videos],
+                                "keypoints": str(t.keypoints) if t.keypoints else None, "fps": t.fps,
+                                "export": list(t.exports) if t.exports else None, "source": t.source} for t in trials]})
+        return
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title=f"{len(trials)} trial(s)")
+    for col in ("trial", "inputs", "calibration", "overrides"):
+        table.add_column(col)
+    for t in trials:
+        inputs = f"{len(t.videos)} videos" if t.videos else f"keypoints {t.keypoints}"
+        over = ", ".join(f"{k}={v}" for k, v in (("fps", t.fps), ("export", ",".join(t.exports or ())), ("keypoint_set", t.keypoint_set)) if v)
+        table.add_row(t.id, inputs, str(t.calib), over)
+    Console(highlight=False).print(table)
