@@ -129,7 +129,8 @@ def test_slurm_job_script_has_the_partition_cores_memory_walltime_and_gpus(tmp_p
 
 @pytest.fixture(scope="module")
 def captures(tmp_path_factory):
-    """Two tiny synthetic captures (3 cameras, 0.6 s, 192x144) made by ``mvcap synth``, and each one's ``mvcap run`` reference."""
+    """Two tiny synthetic captures (3 cameras, 0.6 s, 192x144) made by ``mvcap synth``, and each one's ``mvcap run`` reference
+    with one thread (torch and detector), as the batches below run each trial."""
     root = tmp_path_factory.mktemp("batch_captures")
     made = {}
     for seed in (3, 4):
@@ -137,8 +138,9 @@ def captures(tmp_path_factory):
         res = runner.invoke(app, ["synth", str(cap), "--cameras", "3", "--seconds", "0.6", "--size", "192x144", "--seed", str(seed)])
         assert res.exit_code == 0, res.output
         ref = root / f"ref{seed}"
+        # with the batch's thread count (1 per trial): the fit's float sums, hence its last digits, depend on torch's threads
         out = subprocess.run([*MVCAP, "run", *map(str, sorted(cap.glob("*.mp4"))), "--calib", str(cap / "rig.yaml"), "-o", str(ref),
-                              "--export", EXPORT], capture_output=True, text=True)
+                              "--export", EXPORT, "--threads", "1"], capture_output=True, text=True, env={**os.environ, "OMP_NUM_THREADS": "1"})
         assert out.returncode == 0, out.stderr[-2000:]
         made[seed] = {"dir": cap, "ref": ref}
     return made
