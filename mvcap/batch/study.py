@@ -7,7 +7,8 @@ Pose2Sim's layout (its ``Demo_Batch``)::
     SESSION/P01/Trial_2/pose/cam01_json/ ...    ... or OpenPose JSON per camera; participants optional in between
 
 A trial takes the calibration of its nearest folder that has a ``calibration/`` folder (its own,
-its participant's or the session's).
+its participant's or the session's): its one calibration file, the ``Calib*`` one among several,
+or EasyMocap's intri.yml (with extri.yml).
 
 A CSV manifest has one row per trial; paths are relative to the manifest's folder::
 
@@ -139,8 +140,8 @@ def _calibration_for(trial: Path, session: Path) -> Path:
 
 
 def _calibration_file(folder: Path) -> Path:
-    if (folder / "intri.yml").is_file():  # EasyMocap: the folder is the calibration
-        return folder
+    if (folder / "intri.yml").is_file():  # EasyMocap: intri.yml with extri.yml beside it
+        return folder / "intri.yml"
     files = sorted(p for p in folder.iterdir() if p.is_file() and p.name.lower().endswith(CALIB_SUFFIXES) and not p.name.startswith("."))
     if len(files) > 1:  # Pose2Sim writes Calib*.toml beside its inputs
         calib = [p for p in files if p.name.lower().startswith("calib")]
