@@ -201,8 +201,9 @@ def test_local_batch_equals_mvcap_run_fails_a_broken_video_alone_and_resumes(tmp
     assert [t["trial"] for t in study["trials"]] == ["P3_walk", "P4_bad", "P4_squat"]
     html = (out / "index.html").read_text()
     assert 'href="P3_walk/report.html"' in html and "P4_bad" in html
-    # the failed trial's attempt is kept for inspection, outside the run folders; nothing else is left half-made
-    assert not (out / "P4_bad").exists() and len(list((out / ".partial").iterdir())) == 1
+    # the broken video was refused before any stage ran: no run folder, no attempt kept, nothing half-made
+    assert not (out / "P4_bad").exists() and rows["P4_bad"]["run"] == ""
+    _no_half_files(out)
 
     # an interrupted trial: its folder is gone and an attempt stopped after detection is left in .partial
     shutil.rmtree(out / "P4_squat")
@@ -216,7 +217,7 @@ def test_local_batch_equals_mvcap_run_fails_a_broken_video_alone_and_resumes(tmp
     detected = json.loads((attempt / "run.json").read_text())["stages"]["detect"]["started"]
     res = subprocess.run([*MVCAP, "batch", str(s), "-o", str(out), "--workers", "2", "--threads", "1", "--export", EXPORT], capture_output=True, text=True)
     assert res.returncode == 0, res.stderr[-3000:]
-    assert "resuming 2 interrupted trial(s): P4_bad, P4_squat" in res.stderr
+    assert "resuming 1 interrupted trial(s): P4_squat" in res.stderr
     assert "P3_walk: finished earlier, skipped" in res.stderr
     rows = _csv(out)
     assert {t: r["status"] for t, r in rows.items()} == {"P3_walk": "skipped", "P4_squat": "done", "P4_bad": "done"}

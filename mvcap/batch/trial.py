@@ -26,16 +26,10 @@ from pathlib import Path
 
 from mvcap.batch.study import Trial
 from mvcap.errors import MvcapInputError
+from mvcap.io.atomic import _UMASK
 from mvcap.io.rundir import MANIFEST, RunDir
 from mvcap.pipeline import STAGES, RunConfig, run_pipeline
 
-def _read_umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
-_UMASK = _read_umask()
 #: the folder of attempts in progress (and of failed ones, kept for inspection and resumption)
 PARTIAL = ".partial"
 
@@ -223,6 +217,9 @@ def run_trial(trial: Trial, settings: BatchSettings, threads: int | None = None,
         error = str(e)
     except Exception as e:  # noqa: BLE001 - a trial's internal error is recorded; the other trials carry on
         error = f"internal error: {type(e).__name__}: {e}"
+    if attempt is not None and not (attempt / MANIFEST).is_file():  # refused before any stage ran: nothing to keep
+        shutil.rmtree(attempt, ignore_errors=True)
+        attempt = None
     if attempt is not None and resume_from is not None and resume_from.is_dir() and resume_from != attempt:
         shutil.rmtree(resume_from, ignore_errors=True)  # the new attempt holds everything the old one had
     return {**row, "status": "failed", "error": error, "partial": str(attempt) if attempt else None, "seconds": round(time.perf_counter() - t0, 3)}
