@@ -197,6 +197,7 @@ def test_local_batch_equals_mvcap_run_fails_a_broken_video_alone_and_resumes(tmp
         assert rows[tid]["status"] == "done" and int(rows[tid]["valid_frames"]) > 0 and float(rows[tid]["stature_m"]) > 1.3
         assert float(rows[tid]["reproj_px_cam01"]) < 10 and rows[tid]["report"] == f"{tid}/report.html"
         _same_arrays(out / tid, captures[seed]["ref"])
+        assert "fit: " in (out / tid / "mvcap.log").read_text()  # the trial's own log
     study = json.loads((out / "study.json").read_text())
     assert [t["trial"] for t in study["trials"]] == ["P3_walk", "P4_bad", "P4_squat"]
     html = (out / "index.html").read_text()

@@ -26,12 +26,14 @@ from pathlib import Path
 
 from mvcap.batch.study import Trial
 from mvcap.errors import MvcapInputError
-from mvcap.io.atomic import _UMASK
+from mvcap.io.atomic import _UMASK, atomic_write_text
 from mvcap.io.rundir import MANIFEST, RunDir
 from mvcap.pipeline import STAGES, RunConfig, run_pipeline
 
 #: the folder of attempts in progress (and of failed ones, kept for inspection and resumption)
 PARTIAL = ".partial"
+#: the pipeline's log of a trial, in its run folder
+LOG = "mvcap.log"
 
 
 @dataclass(frozen=True)
@@ -185,6 +187,7 @@ def run_trial(trial: Trial, settings: BatchSettings, threads: int | None = None,
     threads = threads or settings.threads or threads_here()
     row = {"trial": trial.id, "host": socket.gethostname(), "pid": os.getpid(), "threads": threads}
     attempt = None
+    lines: list[str] = []  # the pipeline's log of this trial, kept in its run folder as mvcap.log
     try:
         out = settings.out
         hidden = invisible([*trial.input_paths(), out])
@@ -206,8 +209,8 @@ def run_trial(trial: Trial, settings: BatchSettings, threads: int | None = None,
         if seed is not None and not settings.force:
             _copy_run(seed, attempt)
         limit_threads(threads)
-        lines: list[str] = []
         run_pipeline(replace(cfg, out=attempt), lines.append)
+        atomic_write_text(attempt / LOG, "\n".join(lines) + "\n")
         status = _place(attempt, final, cfg)
         attempt = None
         if resume_from is not None and resume_from.is_dir():
@@ -220,6 +223,8 @@ def run_trial(trial: Trial, settings: BatchSettings, threads: int | None = None,
     if attempt is not None and not (attempt / MANIFEST).is_file():  # refused before any stage ran: nothing to keep
         shutil.rmtree(attempt, ignore_errors=True)
         attempt = None
+    if attempt is not None:
+        atomic_write_text(attempt / LOG, "\n".join([*lines, f"error: {error}"]) + "\n")
     if attempt is not None and resume_from is not None and resume_from.is_dir() and resume_from != attempt:
         shutil.rmtree(resume_from, ignore_errors=True)  # the new attempt holds everything the old one had
     return {**row, "status": "failed", "error": error, "partial": str(attempt) if attempt else None, "seconds": round(time.perf_counter() - t0, 3)}
