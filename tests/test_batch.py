@@ -102,6 +102,16 @@ def test_output_folder_of_other_files_is_refused_unchanged(tmp_path):
     assert sorted(p.name for p in other.parent.iterdir()) == ["thesis.tex"]
 
 
+def test_batch_wide_settings_are_checked_before_any_trial_runs(tmp_path):
+    _touch(tmp_path / "s" / "calibration" / "rig.yaml")
+    _touch(tmp_path / "s" / "T1" / "videos" / "cam01.mp4")
+    for args, words in ((["--export", "npz,fbx"], "--export fbx: unknown format"), (["--fps", "0"], "--fps 0"),
+                        (["--filter", "kalman"], "--filter kalman"), (["--scheduler", "tcp://h:1", "--slurm"], "choose one of")):
+        res = runner.invoke(app, ["batch", str(tmp_path / "s"), "-o", str(tmp_path / "out"), *args])
+        assert isinstance(res.exception, MvcapInputError) and words in str(res.exception), (args, res.exception)
+    assert not (tmp_path / "out").exists()
+
+
 def test_help_and_core_commands_do_not_import_dask():
     code = "import sys, mvcap.cli.main, mvcap.batch.driver; print(sorted(m for m in sys.modules if m.split('.')[0] in ('dask', 'distributed', 'dask_jobqueue')))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

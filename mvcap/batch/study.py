@@ -205,18 +205,22 @@ def _manifest_trial(row: dict[str, str], base: Path, where: str) -> Trial:
             fps = float("nan")
         if not (fps > 0 and fps < float("inf")):
             raise MvcapInputError(f"{where}: fps {row['fps']!r}: expected a positive frame rate (or leave it empty)")
-    exports = None
-    if row.get("export"):
-        from mvcap.pipeline import EXPORTS
-
-        exports = tuple(e.strip() for e in row["export"].split(",") if e.strip())
-        bad = [e for e in exports if e not in EXPORTS]
-        if bad:
-            raise MvcapInputError(f"{where}: export {','.join(bad)}: unknown format (expected a comma-separated list of {', '.join(EXPORTS)})")
+    exports = parse_exports(row["export"], f"{where}: export") if row.get("export") else None
     return Trial(
         id=tid, calib=calib, videos=tuple(v.resolve() for v in videos), keypoints=keypoints, fps=fps, exports=exports,
         keypoint_set=row.get("keypoint_set") or None, source=where,
     )
+
+
+def parse_exports(text: str, what: str) -> tuple[str, ...]:
+    """``npz,trc`` -> ("npz", "trc"), each one of ``mvcap run``'s export formats; ``what`` names the field in the error."""
+    from mvcap.pipeline import EXPORTS
+
+    exports = tuple(e.strip() for e in text.split(",") if e.strip())
+    bad = [e for e in exports if e not in EXPORTS]
+    if bad:
+        raise MvcapInputError(f"{what} {','.join(bad)}: unknown format (expected a comma-separated list of {', '.join(EXPORTS)})")
+    return exports
 
 
 def _path(text: str, base: Path) -> Path:

@@ -45,7 +45,7 @@ def batch(
     """
     from mvcap.batch.driver import Executor, run_batch
     from mvcap.batch.executors import JobQueueSettings
-    from mvcap.batch.study import find_trials
+    from mvcap.batch.study import find_trials, parse_exports
     from mvcap.batch.trial import BatchSettings
 
     kinds = [k for k, on in (("slurm", slurm), ("pbs", pbs), ("lsf", lsf)) if on]
@@ -71,10 +71,12 @@ def batch(
         finally:
             cluster.close()
         return
-    exports = tuple(e.strip() for e in export.split(",") if e.strip()) if export else None
+    exports = parse_exports(export, "--export") if export else None
+    _check_settings(fps, filter_)
     settings = BatchSettings(
         out=out, exports=exports, fps=fps, body_model=body_model.expanduser().resolve() if body_model else None, refine=refine,
-        filter=filter_, estimator=estimator, device=device, threads=threads, force=force,
+        filter=filter_, estimator=estimator if estimator is None or str(estimator) == "default" else estimator.expanduser().resolve(),
+        device=device, threads=threads, force=force,
     )
     summary = run_batch(str(study), trials, settings, Executor(workers=workers, scheduler=scheduler, queue=q), log, progress)
     c = summary["counts"]
@@ -87,6 +89,16 @@ def batch(
             if r["status"] == "failed":
                 log(f"failed: {r['trial']}: {r['error']}")
         raise typer.Exit(1)
+
+
+def _check_settings(fps: float | None, filter_: str) -> None:
+    """The batch-wide settings, checked before any trial runs (each trial would be refused alike)."""
+    from mvcap.fit.filters import FILTERS
+
+    if fps is not None and not fps > 0:
+        raise MvcapInputError(f"--fps {fps:g}: expected a positive frame rate")
+    if filter_ not in FILTERS:
+        raise MvcapInputError(f"--filter {filter_}: expected one of {', '.join(FILTERS)}")
 
 
 def _show(trials, as_json: bool) -> None:
