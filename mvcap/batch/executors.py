@@ -30,9 +30,16 @@ def _failed(trial: Trial, error: str) -> dict:
 
 
 def _init_worker(threads: int) -> None:
-    """Process-pool initialiser: cap the thread pools before torch and OpenCV start theirs."""
+    """Process-pool initialiser: cap the thread pools before torch and OpenCV start theirs, and (Linux) end
+    with the batch: a batch stopped by SIGTERM or SIGKILL (scancel, a job's time limit) leaves no worker running."""
     for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMBA_NUM_THREADS"):
         os.environ[var] = str(threads)
+    if sys.platform.startswith("linux"):
+        import ctypes
+        import signal
+
+        PR_SET_PDEATHSIG = 1
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
 
 
 def run_local(trials: list[Trial], settings: BatchSettings, workers: int, resume: dict[str, Path], on_result: OnResult) -> None:

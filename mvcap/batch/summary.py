@@ -57,6 +57,7 @@ def summary_rows(out: Path, results: list[dict]) -> list[dict]:
     rows = []
     for r in results:
         row = {"trial": r["trial"], "status": r["status"], "seconds": r.get("seconds"), "error": r.get("error")}
+        row.update({k: r[k] for k in ("host", "pid", "threads", "started", "finished") if k in r})  # where and when it ran (study.json)
         run = out / r["trial"]
         if r["status"] in ("done", "skipped") and (run / "quality.json").is_file():
             figures = trial_figures(run, models)

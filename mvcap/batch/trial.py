@@ -181,11 +181,12 @@ def run_trial(trial: Trial, settings: BatchSettings, threads: int | None = None,
     threads: torch and detector threads (None: ``settings.threads``, else :func:`threads_here`).
     resume_from: an attempt folder left by an interrupted run of this trial, to resume from.
     Returns {"trial", "status" ("done", "skipped" or "failed"), "seconds" (this task's wall time),
-    "error" (failed), "partial" (the attempt folder kept for a failed trial), "host", "pid", "threads"}.
+    "error" (failed), "partial" (the attempt folder kept for a failed trial), "host", "pid", "threads",
+    "started", "finished" (Unix times, s)}.
     """
     t0 = time.perf_counter()
     threads = threads or settings.threads or threads_here()
-    row = {"trial": trial.id, "host": socket.gethostname(), "pid": os.getpid(), "threads": threads}
+    row = {"trial": trial.id, "host": socket.gethostname(), "pid": os.getpid(), "threads": threads, "started": time.time()}
     attempt = None
     lines: list[str] = []  # the pipeline's log of this trial, kept in its run folder as mvcap.log
     try:
@@ -199,7 +200,7 @@ def run_trial(trial: Trial, settings: BatchSettings, threads: int | None = None,
         final = out / trial.id
         cfg = trial_config(trial, settings, final, threads)
         if not settings.force and is_finished(final, cfg):
-            return {**row, "status": "skipped", "seconds": round(time.perf_counter() - t0, 3)}
+            return {**row, "status": "skipped", "seconds": round(time.perf_counter() - t0, 3), "finished": time.time()}
         if final.exists() and not (final / MANIFEST).is_file():
             raise MvcapInputError(f"{final}: exists and is not a run folder; move it aside (the trial {trial.id!r} is written there)")
         (out / PARTIAL).mkdir(exist_ok=True)
@@ -215,7 +216,7 @@ def run_trial(trial: Trial, settings: BatchSettings, threads: int | None = None,
         attempt = None
         if resume_from is not None and resume_from.is_dir():
             shutil.rmtree(resume_from, ignore_errors=True)
-        return {**row, "status": "done", "placed": status, "seconds": round(time.perf_counter() - t0, 3)}
+        return {**row, "status": "done", "placed": status, "seconds": round(time.perf_counter() - t0, 3), "finished": time.time()}
     except MvcapInputError as e:
         error = str(e)
     except Exception as e:  # noqa: BLE001 - a trial's internal error is recorded; the other trials carry on
@@ -227,4 +228,5 @@ def run_trial(trial: Trial, settings: BatchSettings, threads: int | None = None,
         atomic_write_text(attempt / LOG, "\n".join([*lines, f"error: {error}"]) + "\n")
     if attempt is not None and resume_from is not None and resume_from.is_dir() and resume_from != attempt:
         shutil.rmtree(resume_from, ignore_errors=True)  # the new attempt holds everything the old one had
-    return {**row, "status": "failed", "error": error, "partial": str(attempt) if attempt else None, "seconds": round(time.perf_counter() - t0, 3)}
+    return {**row, "status": "failed", "error": error, "partial": str(attempt) if attempt else None, "seconds": round(time.perf_counter() - t0, 3),
+            "finished": time.time()}
