@@ -45,7 +45,7 @@ def _inputs(config, batch: int, views: int = 4):
     from mvcap.calib.synthetic import ring_rig
     from mvcap.estimator.cameras import CameraBatch
     from mvcap.estimator.canonical import estimate_canonical_frame
-    from mvcap.detect.keypoints import get_keypoint_set
+    from mvcap.skeletons import get_keypoint_set
 
     rig = list(ring_rig(views))
     size = config.rgb_size if config.mode == "rgb" else config.heatmap_size

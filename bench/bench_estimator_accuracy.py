@@ -3,7 +3,7 @@
     python bench/bench_estimator_accuracy.py [--samples 512] [--views 4] [--threads 2] NAME=WEIGHTS [NAME=WEIGHTS ...]
 
 Each NAME=WEIGHTS (a weights file or training checkpoint; "default" is the
-shipped file) is scored with :func:`mvcap.estimator.validation.validate` on the
+shipped file) is scored with :func:`mvcap.training.validation.validate` on the
 same held-out draw (mvcap's validation seed: poses, motion phases and
 amplitudes, bodies and rigs that training never drew): all views at once, and,
 with ``NAME+avg=WEIGHTS``, as the paper's averaging baseline (the same network
@@ -31,7 +31,7 @@ def main() -> None:
     ap.add_argument("entries", nargs="+", metavar="NAME=WEIGHTS")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
-    from mvcap.estimator.validation import validate
+    from mvcap.training.validation import validate
     from mvcap.estimator.weights import load_estimator
 
     print(header("Estimator accuracy on held-out synthetic data (issue 5)", " ".join(["python bench/bench_estimator_accuracy.py"] + sys.argv[1:])))

@@ -87,7 +87,7 @@ def panoptic_capture(work: Path, seed: int = 0) -> tuple[Path, Path, np.ndarray,
     Returns (rig path, keypoints folder, ground truth (T, 17, 3) metres, its confidence (T, 17), fps).
     """
     from mvcap.calib.io import load_rig, save_rig
-    from mvcap.detect.keypoints import BODY25B
+    from mvcap.skeletons import BODY25B
 
     rig = load_rig(PANOPTIC / "calibration_160906_band1.json").subset(list(PANOPTIC_CAMERAS))
     rig_path = work / "rig.yaml"
@@ -122,7 +122,7 @@ def panoptic_capture(work: Path, seed: int = 0) -> tuple[Path, Path, np.ndarray,
 
 
 def bench_panoptic(repeats: int) -> str:
-    from mvcap.detect.keypoints import BODY25B
+    from mvcap.skeletons import BODY25B
     from mvcap.export.smpl_npz import load_smpl_npz
     from mvcap.geometry.triangulation import Triangulation
 

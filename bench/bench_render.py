@@ -112,8 +112,9 @@ def painter(image, cam, verts, faces, colors) -> np.ndarray:
 
 def make_run(folder: Path, views: int, T: int, model, data) -> Path:
     """A finished run folder (run.json, sync.npz, smpl.npz) over ``views`` synthetic 1080p videos of the walking body."""
-    from mvcap.detect.keypoints import get_keypoint_set
-    from mvcap.export.smpl_npz import SmplResult, save_smpl_npz
+    from mvcap.skeletons import get_keypoint_set
+    from mvcap.fit.result import SmplResult
+    from mvcap.export.smpl_npz import save_smpl_npz
     from mvcap.io.rundir import RunDir
     from mvcap.io.sync import build_sync_table
     from mvcap.io.video import packet_timestamps, write_video

@@ -40,8 +40,8 @@ def main() -> None:
             kp[bad, 0] += 200
             dets[n] = Detections(n, kp, d.box, d.present, d.keypoint_set, d.times)
         kp = np.stack([dets[n].keypoints for n in rig.names]).astype(np.float64)
-        xy, w = tri._observations(rig, rig.names, kp, 0.3)
-        _, Rt, f = tri._camera_arrays(rig, rig.names)
+        xy, w = tri.normalised_observations(rig, rig.names, kp, 0.3)
+        _, Rt, f = tri.camera_arrays(rig, rig.names)
         xy, w = xy.reshape(-1, 4, 2), w.reshape(-1, 4)
         base = median_ms(lambda: tri.dlt(Rt, xy, w), args.runs)
         robust = median_ms(lambda: tri.triangulate_robust(Rt, f, xy, w), args.runs)

@@ -30,21 +30,18 @@ from mvcap.calib.camera import Rig
 from mvcap.detect.stage import DetectConfig
 from mvcap.detect.store import DETECTIONS_DIR, Detections, load_detections, save_detections
 from mvcap.errors import MvcapInputError
+from mvcap.export.registry import DEFAULT_EXPORTS, EXPORT_FILES, EXPORT_FORMATS, EXPORTS
 from mvcap.fit.filters import FILTERS
 from mvcap.fit.refine import RefineConfig, evaluation_budget
 from mvcap.geometry.triangulation import Triangulation, TriangulationConfig, triangulate_sequence
-from mvcap.io.rundir import RunDir, key_of
+from mvcap.io.rundir import STAGES, RunDir, key_of
 from mvcap.io.sync import SyncTable, build_sync_table, estimate_fps
 from mvcap.io.video import declared_length, frame_spans, packet_timestamps, probe
 
 Log = Callable[[str], None]
 Progress = Callable[[str, int, str], ContextManager]
-STAGES = ("inputs", "sync", "detect", "triangulate", "fit", "export", "report")
-EXPORTS = ("npz", "glb", "trc", "bvh", "obj", "easymocap", "c3d", "amass")
-DEFAULT_EXPORTS = ("npz", "glb", "trc", "bvh")
 #: a median triangulation reprojection error above this (pixels) means the views do not agree with the calibration
 DISAGREEING_VIEWS_PX = 20.0
-EXPORT_FILES = {"npz": "smpl.npz", "glb": "body.glb", "trc": "keypoints.trc", "bvh": "body.bvh", "obj": "meshes", "easymocap": "smpl", "c3d": "keypoints.c3d", "amass": "amass.npz"}
 
 
 @contextlib.contextmanager
@@ -235,7 +232,7 @@ def auto_sync(inputs: Inputs, settings: SyncSettings, log: Log = print, progress
     detections (keypoint-speed cross-correlation refined by reprojection
     error), and returns (table built with the corrected offsets, SyncEstimate).
     """
-    from mvcap.detect.autosync import estimate_offsets
+    from mvcap.sync.autosync import estimate_offsets
     from mvcap.detect.blazepose import BlazePose
     from mvcap.detect.models import ensure_models
     from mvcap.detect.stage import detect_videos
@@ -596,7 +593,7 @@ class Pipeline:
         from mvcap.geometry.up_axis import find_up
         from mvcap.export.smpl_npz import load_smpl_npz, save_smpl_npz
         from mvcap.fit.stage import fit_sequence, make_result
-        from mvcap.detect.keypoints import get_keypoint_set
+        from mvcap.skeletons import get_keypoint_set
 
         cfg, run = self.config, self.run
         model = self.body()
@@ -672,19 +669,15 @@ class Pipeline:
         return load_smpl_npz(run.file(out))
 
     def stage_export(self, result) -> list[str]:
-        from mvcap.export.from_result import EXPORTERS, write_posed_obj
-
         cfg, run = self.config, self.run
         wanted = [e for e in cfg.exports if e != "npz"]
         outputs = [EXPORT_FILES[e] for e in wanted]
         key = key_of({"up": self.keys["fit"], "exports": wanted})
         fit_key = self.keys["fit"]
         if not self._fresh("export", key, outputs):
-            writers = {**EXPORTERS, "obj": write_posed_obj}
             with run.running("export", key, outputs):
                 for e in wanted:
-                    body = self.body() if e == "obj" else self.body().data
-                    writers[e](result, body, run.file(EXPORT_FILES[e]))
+                    EXPORT_FORMATS[e].write(result, self.body(), run.file(EXPORT_FILES[e]))
                     record_export(run, EXPORT_FILES[e], fit_key)
             if outputs:
                 self.log(f"export: wrote {', '.join(outputs)}")

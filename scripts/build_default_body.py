@@ -43,7 +43,7 @@ sys.path.insert(0, str(REPO))
 
 from mvcap.body.loading import DEFAULT_MODEL_FILE, landmark_arrays  # noqa: E402
 from mvcap.body.regressors import LandmarkTable  # noqa: E402
-from mvcap.detect.keypoints import SMPL24, SMPL24_PARENTS  # noqa: E402
+from mvcap.skeletons import SMPL24, SMPL24_PARENTS  # noqa: E402
 from mvcap.io.atomic import atomic_savez  # noqa: E402
 
 # Anny (Z up, facing -y, left +x) -> SMPL (Y up, facing +z, left +x).

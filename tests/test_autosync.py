@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mvcap.detect.autosync import _shift_tracks, estimate_offsets
+from mvcap.sync.autosync import _shift_tracks, estimate_offsets
 from mvcap.detect.synthetic import project_detections, ring_rig, walking_body
 from mvcap.errors import MvcapInputError
 

@@ -10,7 +10,7 @@ import torch
 
 from mvcap.body.loading import DEFAULT_MODEL_FILE, load_body_model, read_npz
 from mvcap.body.model import BodyModel
-from mvcap.detect.keypoints import KEYPOINT_SETS, SMPL24, SMPL24_PARENTS, get_keypoint_set
+from mvcap.skeletons import KEYPOINT_SETS, SMPL24, SMPL24_PARENTS, get_keypoint_set
 
 J = {n: i for i, n in enumerate(SMPL24.names)}
 

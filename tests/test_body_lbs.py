@@ -8,7 +8,7 @@ import torch
 
 from mvcap.body.lbs import forward_kinematics, kinematic_levels
 from mvcap.body.model import BodyModel, BodyModelData, rotations_to_matrices
-from mvcap.detect.keypoints import SMPL24_PARENTS
+from mvcap.skeletons import SMPL24_PARENTS
 from mvcap.errors import MvcapInputError
 from mvcap.geometry.rotations import axis_angle_to_matrix, matrix_to_rot6d
 

@@ -16,7 +16,7 @@ from mvcap.body import safe_pickle
 from mvcap.body.loading import load_body_model, resolve_body_model_path
 from mvcap.body.model import BodyModel
 from mvcap.body.priors import GMMPosePrior, load_gmm_prior, load_pose_prior
-from mvcap.detect.keypoints import SMPL24_PARENTS
+from mvcap.skeletons import SMPL24_PARENTS
 from mvcap.errors import MvcapInputError
 
 # --- writing pickles the way Python 2 did --------------------------------------

@@ -10,7 +10,7 @@ import pytest
 import torch
 
 from mvcap.body.priors import JointLimitPrior, load_pose_prior, shape_prior
-from mvcap.detect.keypoints import SMPL24
+from mvcap.skeletons import SMPL24
 
 JI = {n: i - 1 for i, n in enumerate(SMPL24.names)}  # index into body_pose
 

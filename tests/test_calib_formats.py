@@ -356,3 +356,10 @@ def test_camera_constructor_errors_are_prefixed_with_the_file(tmp_path):
     (tmp_path / "s.json").write_text(json.dumps(doc))
     with pytest.raises(MvcapInputError, match=r"^.*s\.json: camera 'cam02' has K with focal lengths fx=1498.7, fy=0"):
         load_rig(tmp_path / "s.json")
+
+
+def test_the_format_table_names_each_module_by_its_own_name():
+    from mvcap.calib.formats import FORMAT_NAMES, FORMATS
+
+    assert tuple(FORMATS) == FORMAT_NAMES
+    assert all(mod.NAME == name for name, mod in FORMATS.items())

@@ -195,6 +195,32 @@ def test_version_and_help(capsys):
         assert code == 0 and "Usage" in out, cmd
 
 
+def test_version_and_every_help_load_neither_torch_nor_the_detector():
+    """Start-up stays light: ``mvcap --version`` and every ``COMMAND --help`` import no torch, OpenCV,
+    PyAV, SciPy or detector runtime (bench/bench_startup.py times them)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys\n"
+        "from mvcap.cli.main import _COMMANDS, entry\n"
+        "calls = [['--version'], ['--help']] + [[name, '--help'] for _, _, _, name in _COMMANDS]\n"
+        "calls += [['calib', sub, '--help'] for sub in ('show', 'convert', 'intrinsics', 'extrinsics', 'refine', 'from-person')]\n"
+        "calls += [['models', sub, '--help'] for sub in ('fetch', 'import', 'list')] + [['body', 'show', '--help']]\n"
+        "for args in calls:\n"
+        "    try:\n"
+        "        entry(args)\n"
+        "    except SystemExit as e:\n"
+        "        assert e.code == 0, (args, e.code)\n"
+        "heavy = ('torch', 'cv2', 'av', 'scipy', 'numba', 'ai_edge_litert', 'trimesh')\n"
+        "sys.stderr.write('LOADED ' + ' '.join(m for m in heavy if m in sys.modules) + '\\n')\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    loaded = [line for line in proc.stderr.splitlines() if line.startswith("LOADED")]
+    assert loaded == ["LOADED "], loaded
+
+
 def test_internal_error_exits_1_without_traceback_unless_debug(staggered_capture, capsys, monkeypatch):
     import mvcap.cli.run as cli_run
 

@@ -217,7 +217,7 @@ def test_finds_person_and_hips_on_a_photo(detector, astronaut):
 
 
 def bp_names():
-    from mvcap.detect.keypoints import BLAZEPOSE33
+    from mvcap.skeletons import BLAZEPOSE33
 
     return BLAZEPOSE33.names
 

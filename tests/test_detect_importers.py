@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from mvcap.detect.importers import import_keypoints
-from mvcap.detect.keypoints import get_keypoint_set
+from mvcap.skeletons import get_keypoint_set
 from mvcap.detect.synthetic import project_detections, ring_rig, walking_body
 from mvcap.errors import MvcapInputError
 from mvcap.geometry.triangulation import triangulate_sequence

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from mvcap.calib.camera import Camera
-from mvcap.detect.keypoints import BLAZEPOSE33
+from mvcap.skeletons import BLAZEPOSE33
 from mvcap.calib.synthetic import look_at, ring_rig
 from mvcap.detect.synthetic import walking_body
 from mvcap.estimator.canonical import body_yaw, estimate_canonical_frame, yaw_rotation

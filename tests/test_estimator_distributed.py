@@ -12,7 +12,7 @@ import torch
 import torch.distributed as dist
 import torch.multiprocessing as mp
 
-from mvcap.estimator.train import DistInfo, _train, load_run_config
+from mvcap.training.train import DistInfo, _train, load_run_config
 
 OVERRIDES = [
     "estimator.encoder2d_widths=[4, 8]", "estimator.feature_channels=4", "estimator.volume_size=8",

@@ -8,7 +8,7 @@ import torch
 
 from mvcap.body import BodyModel, load_body_model
 from mvcap.calib.synthetic import ring_rig
-from mvcap.detect.keypoints import SMPL24, get_keypoint_set
+from mvcap.skeletons import SMPL24, get_keypoint_set
 from mvcap.detect.synthetic import project_detections, walking_body
 from mvcap.errors import MvcapInputError
 from mvcap.estimator.cameras import CameraBatch

@@ -93,7 +93,7 @@ def test_fit_sequence_starts_from_the_given_init():
     from mvcap.body import BodyModel, load_body_model
     from mvcap.body.priors import JointLimitPrior
     from mvcap.detect.synthetic import ring_rig
-    from mvcap.fit.params import BodyParams
+    from mvcap.body.params import BodyParams
     from mvcap.fit.refine import RefineConfig
     from mvcap.fit.stage import fit_sequence
     from mvcap.fit.synthetic import make_capture

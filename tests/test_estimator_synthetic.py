@@ -12,7 +12,7 @@ from mvcap.body import BodyModel, load_body_model
 from mvcap.body.priors import JointLimitPrior
 from mvcap.errors import MvcapInputError
 from mvcap.estimator.synthetic import MOTIONS, SyntheticConfig, SyntheticSampler, motion_pose
-from mvcap.estimator.train import load_run_config, train
+from mvcap.training.train import load_run_config, train
 
 
 @pytest.fixture(scope="module")

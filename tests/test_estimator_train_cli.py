@@ -110,7 +110,7 @@ def test_missing_or_bad_config_file(tmp_path, capsys):
 
 
 def test_recipe_config_loads():
-    from mvcap.estimator.train import load_run_config
+    from mvcap.training.train import load_run_config
 
     recipe = Path(__file__).parents[1] / "mvcap" / "estimator" / "configs" / "heatmaps_cpu.yaml"
     cfg = load_run_config(recipe)

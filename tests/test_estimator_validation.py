@@ -12,8 +12,8 @@ import torch
 from mvcap.cli.main import entry
 from mvcap.estimator.config import EstimatorConfig
 from mvcap.estimator.network import VolumetricEstimator
-from mvcap.estimator.train import Trainer, load_run_config
-from mvcap.estimator.validation import chordal_mean, validate
+from mvcap.training.train import Trainer, load_run_config
+from mvcap.training.validation import chordal_mean, validate
 from mvcap.estimator.weights import DEFAULT_WEIGHTS, load_estimator
 from mvcap.geometry.rotations import axis_angle_to_matrix
 

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from mvcap.eval.angles import joint_angles
-from mvcap.export.smpl_npz import SmplResult, save_smpl_npz
+from mvcap.fit.result import SmplResult
+from mvcap.export.smpl_npz import save_smpl_npz
 
 
 def _result(poses, joints, times, valid=None, sha="abc"):

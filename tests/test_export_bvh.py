@@ -6,7 +6,7 @@ import bvh
 import numpy as np
 import pytest
 
-from mvcap.detect.keypoints import SMPL24
+from mvcap.skeletons import SMPL24
 from mvcap.errors import MvcapInputError
 from mvcap.export.axes import up_to_y_matrix
 from mvcap.export.bvh import bvh_text, write_bvh

@@ -8,11 +8,13 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from mvcap.detect.keypoints import COCO17
+from mvcap.skeletons import COCO17
 from mvcap.errors import MvcapInputError
 from mvcap.export.axes import up_to_y_matrix
-from mvcap.export.from_result import EXPORTERS, shaped_rest
-from mvcap.export.smpl_npz import SmplResult, load_smpl_npz
+from mvcap.export import from_result
+from mvcap.export.from_result import shaped_rest
+from mvcap.fit.result import SmplResult
+from mvcap.export.smpl_npz import load_smpl_npz
 from mvcap.export.trc import read_trc
 from test_export_fixtures import posed_joints, toy_motion
 
@@ -58,8 +60,8 @@ def test_shaped_rest(case):
 def test_every_format_writes(tmp_path, case):
     body, result, m = case
     outs = {fmt: fn(result, body, tmp_path / name) for fmt, fn, name in (
-        ("npz", EXPORTERS["npz"], "smpl.npz"), ("glb", EXPORTERS["glb"], "body.glb"), ("bvh", EXPORTERS["bvh"], "body.bvh"),
-        ("trc", EXPORTERS["trc"], "keypoints.trc"), ("easymocap", EXPORTERS["easymocap"], "smpl"))}
+        ("npz", from_result.export_npz, "smpl.npz"), ("glb", from_result.export_glb, "body.glb"), ("bvh", from_result.export_bvh, "body.bvh"),
+        ("trc", from_result.export_trc, "keypoints.trc"), ("easymocap", from_result.export_easymocap, "smpl"))}
     assert load_smpl_npz(outs["npz"]).n_frames == 3
     assert outs["glb"].read_bytes()[:4] == b"glTF"
     assert "Frames: 3" in outs["bvh"].read_text()
@@ -68,7 +70,7 @@ def test_every_format_writes(tmp_path, case):
     assert np.isnan(trc.positions[1]).all()
     np.testing.assert_allclose(trc.positions[0], result.model_keypoints[0] @ up_to_y_matrix("+z").T, atol=1e-6)
     assert [json.loads(p.read_text()) == [] for p in outs["easymocap"]] == [False, True, False]
-    joints = EXPORTERS["trc"](result, body, tmp_path / "joints.trc", source="joints")
+    joints = from_result.export_trc(result, body, tmp_path / "joints.trc", source="joints")
     np.testing.assert_allclose(read_trc(joints).positions[2], result.joints[2] @ up_to_y_matrix("+z").T, atol=1e-6)
 
 
@@ -78,7 +80,7 @@ def test_c3d_read_back_by_ezc3d_and_c3d(tmp_path, case):
     c3d = pytest.importorskip("c3d", reason="the c3d package is not installed (pip install -e '.[test]')")
     _, result, _ = case
     world = np.asarray(result.model_keypoints)  # +z world: Z-up already, so the file holds world mm
-    path = EXPORTERS["c3d"](result, None, tmp_path / "keypoints.c3d")
+    path = from_result.export_c3d(result, None, tmp_path / "keypoints.c3d")
 
     e = ezc3d.c3d(str(path))
     assert list(e["parameters"]["POINT"]["LABELS"]["value"])[:3] == ["Nose", "LEye", "REye"]
@@ -120,14 +122,14 @@ def test_c3d_is_z_up(tmp_path, up):
 
 def test_amass_npz_is_float32_and_smplx_runs_it(tmp_path, case):
     _, result, _ = case
-    path = EXPORTERS["amass"](result, None, tmp_path / "amass.npz")
+    path = from_result.export_amass(result, None, tmp_path / "amass.npz")
     d = np.load(path, allow_pickle=False)
     for k in ("poses", "trans", "betas", "global_orient", "body_pose", "transl", "root_orient", "pose_body"):
         assert d[k].dtype == np.float32, k
     assert d["poses"].shape == (3, 72) and d["trans"].shape == (3, 3) and d["betas"].shape == (10,)
     assert str(d["gender"]) == "neutral" and float(d["mocap_framerate"]) == 30.0
     np.testing.assert_allclose(d["poses"], result.poses, atol=1e-6)
-    EXPORTERS["npz"](result, None, tmp_path / "smpl.npz")
+    from_result.export_npz(result, None, tmp_path / "smpl.npz")
     with np.load(tmp_path / "smpl.npz") as raw:
         assert raw["poses"].dtype == np.float64 and raw["betas"].dtype == np.float64
 
@@ -176,3 +178,19 @@ def test_obj_meshes_are_y_up(tmp_path):
     assert head[1] > 0.4  # the head is up, not down
     unknown = write_posed_obj(dataclasses.replace(base, up_axis="unknown"), model, tmp_path / "raw")
     assert np.ptp(trimesh.load(unknown[0], process=False).vertices[:, 2]) > 1.4  # unrotated: still along the world's z
+
+
+def test_the_export_registry_names_real_writers():
+    """Every format's writer resolves to a function of from_result, and its options are that function's."""
+    import importlib
+    import inspect
+
+    from mvcap.export.registry import DEFAULT_EXPORTS, EXPORT_FORMATS
+
+    assert set(DEFAULT_EXPORTS) <= set(EXPORT_FORMATS)
+    for fmt in EXPORT_FORMATS.values():
+        module, name = fmt.writer.split(":")
+        params = inspect.signature(getattr(importlib.import_module(module), name)).parameters
+        assert set(fmt.options) <= set(params), (fmt.name, fmt.options, list(params))
+    with pytest.raises(TypeError, match="unknown option"):
+        EXPORT_FORMATS["glb"].write(None, None, "x.glb", units="m")

@@ -7,9 +7,10 @@ import dataclasses
 import numpy as np
 import pytest
 
-from mvcap.detect.keypoints import COCO17
+from mvcap.skeletons import COCO17
 from mvcap.errors import MvcapInputError
-from mvcap.export.smpl_npz import SMPL_NPZ_KEYS, SmplResult, load_smpl_npz, save_smpl_npz
+from mvcap.fit.result import SMPL_NPZ_KEYS, SmplResult
+from mvcap.export.smpl_npz import load_smpl_npz, save_smpl_npz
 
 T, K, V = 5, 17, 4
 

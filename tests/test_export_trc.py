@@ -109,7 +109,7 @@ def test_opensim_reads_it(tmp_path):
 
 
 def test_opensim_marker_names_per_set():
-    from mvcap.detect.keypoints import BLAZEPOSE33, BODY25, BODY25B, COCO17, HALPE26
+    from mvcap.skeletons import BLAZEPOSE33, BODY25, BODY25B, COCO17, HALPE26
     from mvcap.export.opensim_names import opensim_marker_names
 
     blaze = dict(zip(BLAZEPOSE33.names, opensim_marker_names(BLAZEPOSE33.names, "blazepose33")))
@@ -129,7 +129,7 @@ def test_every_shipped_marker_is_a_keypoint_name(marker_file):
     """Each marker of mvcap's shipped OpenSim marker sets is named as the TRC names the keypoint it sits on."""
     import xml.etree.ElementTree as ET
 
-    from mvcap.detect.keypoints import get_keypoint_set
+    from mvcap.skeletons import get_keypoint_set
     from mvcap.export.opensim_names import opensim_marker_names
     from mvcap.opensim.assets import ASSETS, MARKER_SETS
 

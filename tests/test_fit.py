@@ -135,7 +135,7 @@ def test_one_smoothing_weight_smooths_alike_at_any_frame_rate(model, fps):
 
 
 def test_the_fit_reads_the_triangulations_left_right_repairs(model):
-    from mvcap.detect.keypoints import BLAZEPOSE33
+    from mvcap.skeletons import BLAZEPOSE33
 
     rig = ring_rig()
     cap = make_capture(model, rig, T=12, seed=5)
@@ -154,7 +154,7 @@ def test_keypoint_calibration_learns_a_detectors_placement_and_stays_off_without
     """A detector whose hips sit 4 cm higher and 3 cm wider and whose shoulders 3 cm higher than the body
     model's (in the bones' frames): the calibration finds it, and the calibrated keypoints follow that
     detector; on unbiased 2D it is not applied."""
-    from mvcap.detect.keypoints import BLAZEPOSE33
+    from mvcap.skeletons import BLAZEPOSE33
     from mvcap.detect.store import Detections
     from mvcap.fit.stage import calibrated_keypoints
 
@@ -198,7 +198,7 @@ def test_keypoint_calibration_learns_a_detectors_placement_and_stays_off_without
 
 
 def test_a_frame_with_one_hip_hidden_everywhere_is_still_fitted(model):
-    from mvcap.detect.keypoints import BLAZEPOSE33
+    from mvcap.skeletons import BLAZEPOSE33
 
     rig = ring_rig()
     cap = make_capture(model, rig, T=20, noise_px=1.0, seed=7)

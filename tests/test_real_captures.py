@@ -25,7 +25,7 @@ def test_panoptic_body_fitted_within_8_mm_and_no_frame_lost(tmp_path):
     panoptic()  # skips when the data are absent
     from bench_real_fit import PANOPTIC_TO_BODY25B, limb_indices, mvcap, panoptic_capture
 
-    from mvcap.detect.keypoints import BODY25B
+    from mvcap.skeletons import BODY25B
     from mvcap.export.smpl_npz import load_smpl_npz
 
     rig_path, kp_dir, gt, conf, fps = panoptic_capture(tmp_path, seed=0)

@@ -11,8 +11,9 @@ import torch
 from conftest import circle_rig
 from mvcap.body import BodyModel, load_body_model
 from mvcap.cli.main import entry
-from mvcap.detect.keypoints import get_keypoint_set
-from mvcap.export.smpl_npz import SmplResult, save_smpl_npz
+from mvcap.skeletons import get_keypoint_set
+from mvcap.fit.result import SmplResult
+from mvcap.export.smpl_npz import save_smpl_npz
 from mvcap.io.rundir import RunDir
 from mvcap.io.sync import build_sync_table
 from mvcap.io.video import VideoReader, packet_timestamps, write_video

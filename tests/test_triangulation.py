@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mvcap.detect.keypoints import BLAZEPOSE33, BODY25
+from mvcap.skeletons import BLAZEPOSE33, BODY25
 from mvcap.detect.store import Detections
 from mvcap.detect.synthetic import project_detections, ring_rig, walking_body
 from mvcap.errors import MvcapInputError
@@ -20,7 +20,7 @@ def rig():
 
 def _obs(rig, X, conf=None):
     """World points (N, 3) -> normalised undistorted obs (N, V, 2) through the distorted pixels."""
-    cams, Rt, f = tri._camera_arrays(rig, rig.names)
+    cams, Rt, f = tri.camera_arrays(rig, rig.names)
     xy = np.stack([c.undistort_points(c.project(X), normalized=True) for c in cams], 1)
     return Rt, f, xy
 
@@ -51,7 +51,7 @@ def test_robust_rejects_a_200px_outlier_view(rig):
     ang = rng.uniform(0, 2 * np.pi, 300)
     px[np.arange(300), bad] += 200 * np.stack([np.cos(ang), np.sin(ang)], -1)
     xy = np.stack([c.undistort_points(px[:, v], normalized=True) for v, c in enumerate(cams)], 1)
-    _, Rt, f = tri._camera_arrays(rig, rig.names)
+    _, Rt, f = tri.camera_arrays(rig, rig.names)
     w = np.full((300, 4), 0.9)
     plain = tri.dlt(Rt, xy, w, f)
     res = tri.triangulate_robust(Rt, f, xy, w, threshold_px=15)

@@ -20,7 +20,7 @@ import torch
 
 from mvcap.body.lbs import forward_kinematics, kinematic_levels, lbs, pose_feature, shape_blend, skin
 from mvcap.body.regressors import KeypointRegressor, LandmarkTable, build_regressor
-from mvcap.detect.keypoints import KeypointSet, get_keypoint_set
+from mvcap.skeletons import KeypointSet, get_keypoint_set
 from mvcap.errors import MvcapInputError
 from mvcap.geometry.rotations import axis_angle_to_matrix, rot6d_to_matrix
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mvcap.detect.keypoints import SMPL24
+from mvcap.skeletons import SMPL24
 from mvcap.geometry.rotations import axis_angle_to_matrix_np, matrix_to_axis_angle_np
 
 J = {n: i - 1 for i, n in enumerate(SMPL24.names)}  # body_pose index of each joint (pelvis = -1)

@@ -2,7 +2,7 @@
 
 A body model carries a :class:`LandmarkTable`: named landmarks, each a sparse
 weighted sum of vertices and/or model joints (metres, like the mesh). Keypoint
-sets of :mod:`mvcap.detect.keypoints` share names (``left_hip`` in COCO-17 and
+sets of :mod:`mvcap.skeletons` share names (``left_hip`` in COCO-17 and
 BlazePose-33), so a set's regressor is assembled by name; a few points that a
 set defines from others (OpenPose's ``neck`` is the shoulders' midpoint) are
 derived here. A name the model cannot place is reported as unavailable (mask
@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
-from mvcap.detect.keypoints import SMPL24, KeypointSet, get_keypoint_set
+from mvcap.skeletons import SMPL24, KeypointSet, get_keypoint_set
 from mvcap.errors import MvcapInputError
 
 SMPL_VERTEX_COUNT = 6890

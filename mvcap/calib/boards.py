@@ -21,7 +21,6 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
-import cv2
 import numpy as np
 
 from mvcap.errors import MvcapInputError
@@ -77,6 +76,8 @@ class Board:
     @classmethod
     def parse(cls, spec: str) -> "Board":
         """A board from its spec string; MvcapInputError with the expected syntax otherwise."""
+        import cv2
+
         parts = [p.strip() for p in str(spec).split(":")]
         kind = parts[0].lower()
         if kind in ("checkerboard", "chessboard", "checker"):
@@ -151,21 +152,29 @@ class Board:
 
     # ------------------------------------------------------------------ OpenCV objects
     def _dictionary(self):
+        import cv2
+
         return cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, self.dictionary))
 
     def _charuco(self):
+        import cv2
+
         return cv2.aruco.CharucoBoard((self.cols, self.rows), self.square, self.marker, self._dictionary())
 
     # ------------------------------------------------------------------ detection
     def detect(self, image: np.ndarray) -> BoardDetection | None:
         """Find the board in an (H, W) or (H, W, 3) RGB uint8 image; None when not found
         (or, for ChArUco, fewer than :attr:`min_corners` corners)."""
+        import cv2
+
         gray = image if image.ndim == 2 else cv2.cvtColor(image, cv2.COLOR_RGB2GRAY)
         if self.kind == "checker":
             return self._detect_checker(gray)
         return self._detect_charuco(gray)
 
     def _detect_checker(self, gray: np.ndarray) -> BoardDetection | None:
+        import cv2
+
         size = (self.cols, self.rows)
         # OpenCV's sector-based detector (its own sub-pixel estimate, ~0.1 px on sharp photos) on a
         # copy of at most 1280 px; the classic detector with cornerSubPix is the fallback.
@@ -189,6 +198,8 @@ class Board:
         return BoardDetection(np.arange(self.n_corners), corners.reshape(-1, 2).astype(np.float64))
 
     def _detect_charuco(self, gray: np.ndarray) -> BoardDetection | None:
+        import cv2
+
         params = cv2.aruco.CharucoParameters()
         dparams = cv2.aruco.DetectorParameters()
         dparams.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_SUBPIX
@@ -202,6 +213,8 @@ class Board:
 
     def markers_seen(self, image: np.ndarray) -> int:
         """ArUco markers of this board's dictionary found in an image (for hints when the board is not found)."""
+        import cv2
+
         if self.kind != "charuco":
             return 0
         gray = image if image.ndim == 2 else cv2.cvtColor(image, cv2.COLOR_RGB2GRAY)

@@ -14,12 +14,9 @@ import os
 from pathlib import Path
 
 from mvcap.calib.camera import Rig
-from mvcap.calib.formats import ALIASES, FORMATS
+from mvcap.calib.formats import ALIASES, FORMAT_NAMES, FORMATS
 from mvcap.calib.formats._common import UNITS, read_text
 from mvcap.errors import MvcapInputError
-
-FORMAT_NAMES = tuple(FORMATS)
-
 
 def format_module(name: str):
     """The reader/writer module for a format name or alias."""

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import torch
 import typer
 
 from mvcap.cli.common import log, print_json
@@ -19,6 +18,8 @@ def show(
     json_out: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
 ) -> None:
     """Print the model's vertex and joint counts and its stature over beta_1 in [-2, 2]; optionally write a T-pose OBJ."""
+    import torch
+
     from mvcap.body.loading import load_body_model
     from mvcap.body.model import BodyModel
     from mvcap.io.atomic import atomic_write_text

@@ -5,17 +5,14 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Optional
 
-import numpy as np
 import typer
 from rich.console import Console
 from rich.table import Table
 
-from mvcap.calib.boards import BOARD_SPEC_HELP
-from mvcap.calib.camera import Rig
 from rich.markup import escape
 
-from mvcap.calib.sanity import calibration_problems, check_rig
-from mvcap.calib.io import FORMAT_NAMES, format_module, load_rig, output_format_for, save_rig
+from mvcap.calib.boards import BOARD_SPEC_HELP
+from mvcap.calib.formats import FORMAT_NAMES
 from mvcap.cli.common import log, print_json, progress
 from mvcap.errors import MvcapInputError
 
@@ -29,7 +26,7 @@ _UNITS_HELP = "Units of the file's translations (m, cm, mm), overriding the form
 _CHECKS_HELP = "Use the calibration even if it looks implausible (wrong units, focal lengths, cameras facing away from each other)."
 
 
-def rig_summary(rig: Rig) -> dict:
+def rig_summary(rig) -> dict:
     """The JSON form of ``calib show``: cameras, distances (m), warnings, notes."""
     cams = []
     for c in rig:
@@ -80,6 +77,11 @@ def show(
 
     An implausible calibration is shown, then refused (exit 2) as every command
     that uses it would refuse it, unless --no-calib-checks."""
+    import numpy as np
+
+    from mvcap.calib.io import format_module, load_rig
+    from mvcap.calib.sanity import calibration_problems, check_rig
+
     rig = load_rig(file, format=format, units=units, checks=False)
     problems = calibration_problems(rig)
     if json_:
@@ -139,6 +141,8 @@ def convert(
     json_: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
 ) -> None:
     """Convert a calibration to another format (written atomically, in metres)."""
+    from mvcap.calib.io import format_module, load_rig, output_format_for, save_rig
+
     rig = load_rig(src, format=from_, units=units, checks=calib_checks)
     fmt = format_module(format).NAME if format else output_format_for(dst)
     notes = save_rig(rig, dst, format=fmt)
@@ -206,6 +210,9 @@ def intrinsics_cmd(
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
 ) -> None:
     """Intrinsics (K and distortion) of each camera from images or a video of a checkerboard or ChArUco board."""
+    from mvcap.calib.camera import Rig
+    from mvcap.calib.io import save_rig
+
     import cv2
 
     from mvcap.calib.boards import Board
@@ -282,6 +289,8 @@ def extrinsics_cmd(
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
 ) -> None:
     """Extrinsics of a rig from a board seen by several cameras at once: pairwise poses chained over the view graph, then a bundle adjustment."""
+    from mvcap.calib.io import load_rig, save_rig
+
     from mvcap.calib.boards import Board
     from mvcap.calib.extrinsics import calibrate_extrinsics, detect_in_videos
 
@@ -320,6 +329,9 @@ def refine_cmd(
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
 ) -> None:
     """Bundle adjustment of a run's calibration on the person's 2D keypoints; keeps the original world frame and scale."""
+    from mvcap.calib.camera import Rig
+    from mvcap.calib.io import save_rig
+
     from mvcap.detect.store import load_detections
     from mvcap.selfcal.refine import BODY_KEYPOINTS, refine_rig, rig_from_run
 
@@ -354,6 +366,9 @@ def from_person_cmd(
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
 ) -> None:
     """Extrinsics from a person walking through the volume: essential matrices on the keypoints, then a bundle adjustment; scale from the body, up from the person."""
+    from mvcap.calib.camera import Rig
+    from mvcap.calib.io import load_rig, save_rig
+
     from mvcap.detect.store import load_detections
     from mvcap.selfcal.from_person import calibrate_from_person
 

@@ -23,10 +23,10 @@ def export(
 
     from mvcap.body import BodyModel, load_body_model
     from mvcap.export.axes import normalize_up_axis
-    from mvcap.export.from_result import EXPORTERS, write_posed_obj
+    from mvcap.export.registry import EXPORT_FILES, EXPORT_FORMATS, EXPORTS
     from mvcap.export.smpl_npz import load_smpl_npz
     from mvcap.io.rundir import MANIFEST, RunDir
-    from mvcap.pipeline import EXPORT_FILES, EXPORTS, record_export
+    from mvcap.pipeline import record_export
 
     formats = [f.strip() for f in format_.split(",") if f.strip()]
     unknown = [f for f in formats if f not in EXPORTS]
@@ -55,15 +55,11 @@ def export(
             f"{rd.file('smpl.npz')}: was fitted with body model '{result.body_model}' (sha256 {result.body_model_sha256[:12]}…) "
             f"but {data.source or 'the model found now'} has sha256 {data.sha256[:12]}…; set --body-model/MVCAP_BODY_MODEL to the original model"
         )
+    model = BodyModel(data)
     written = []
     for f in formats:
         target = out if out is not None else rd.file(EXPORT_FILES[f])
-        if f == "obj":
-            write_posed_obj(result, BodyModel(data), target)
-        elif f == "bvh":
-            EXPORTERS[f](result, data, target, units=bvh_units)
-        else:
-            EXPORTERS[f](result, data, target)
+        EXPORT_FORMATS[f].write(result, model, target, **({"units": bvh_units} if f == "bvh" else {}))
         if out is None and f != "npz":
             record_export(rd, EXPORT_FILES[f], rd.stage_key("fit"))
         written.append(str(target))

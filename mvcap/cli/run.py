@@ -7,9 +7,8 @@ from pathlib import Path
 import typer
 
 from mvcap.cli.common import log, parse_assignments, print_json, progress
-from mvcap.detect.stage import DetectConfig
-from mvcap.fit.refine import RefineConfig
-from mvcap.pipeline import DEFAULT_EXPORTS, EXPORTS, STAGES, RunConfig, SyncSettings, run_pipeline
+from mvcap.export.registry import DEFAULT_EXPORTS, EXPORTS
+from mvcap.io.rundir import STAGES
 
 
 def run(
@@ -42,6 +41,10 @@ def run(
     as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
 ) -> None:
     """Run the pipeline on VIDEOS with the calibration, writing into OUT."""
+    from mvcap.detect.stage import DetectConfig
+    from mvcap.fit.refine import RefineConfig
+    from mvcap.pipeline import RunConfig, SyncSettings, run_pipeline
+
     config = RunConfig(
         calib=calib,
         out=out,

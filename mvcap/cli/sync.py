@@ -9,7 +9,6 @@ from rich.table import Table
 
 from mvcap.cli.common import console, log, parse_assignments, print_json, progress
 from mvcap.errors import MvcapInputError
-from mvcap.pipeline import SyncSettings, auto_sync, compute_sync, load_inputs
 
 
 LOW_CONFIDENCE = 0.5
@@ -29,6 +28,8 @@ def sync(
     as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
 ) -> None:
     """Print the sync table (output time -> each camera's frame and |Δt|) and write it."""
+    from mvcap.pipeline import SyncSettings, auto_sync, compute_sync, load_inputs
+
     if fps is not None and not fps > 0:
         raise MvcapInputError(f"--fps {fps:g}: expected a positive frame rate (leave --fps out for the slowest camera's rate)")
     settings = SyncSettings(parse_assignments(offset, "--offset", float), fps)

@@ -1,6 +1,6 @@
 """``mvcap train``: train the volumetric estimator on synthetic data.
 
-A thin front for :mod:`mvcap.estimator.train`: the same YAML config and
+A thin front for :mod:`mvcap.training.train`: the same YAML config and
 ``SECTION.KEY=VALUE`` overrides, plus a few options for the common ones.
 Several processes: ``torchrun --nproc_per_node N -m mvcap.cli.main train ...``.
 """
@@ -27,8 +27,8 @@ def train(
     """Train (or resume training) the estimator; writes config.json, metrics.jsonl, last.pt and step_NNNNNN.pt."""
     import json
 
-    from mvcap.estimator.train import DistInfo, load_run_config
-    from mvcap.estimator.train import train as run_training
+    from mvcap.training.train import DistInfo, load_run_config
+    from mvcap.training.train import train as run_training
 
     extra = list(overrides or ())
     for key, value in (("out", out), ("steps", steps), ("device", device), ("threads", threads), ("resume", resume)):
@@ -69,8 +69,8 @@ def validate(
     import torch
 
     from mvcap.cli.common import console, progress
-    from mvcap.estimator.validation import VALIDATION_SEED
-    from mvcap.estimator.validation import validate as run_validation
+    from mvcap.training.validation import VALIDATION_SEED
+    from mvcap.training.validation import validate as run_validation
     from mvcap.estimator.weights import load_estimator
 
     if threads is not None:

@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from mvcap.calib.camera import Rig
-from mvcap.detect.keypoints import BODY25, BODY25B, KeypointSet, get_keypoint_set, sets_with_count
+from mvcap.skeletons import BODY25, BODY25B, KeypointSet, get_keypoint_set, sets_with_count
 from mvcap.detect.store import Detections, boxes_from_keypoints
 from mvcap.errors import MvcapInputError
 from mvcap.io.video import frame_spans

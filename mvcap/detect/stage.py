@@ -16,7 +16,7 @@ from typing import Callable, Iterable, Sequence
 import numpy as np
 
 from mvcap.detect.blazepose import N_KEYPOINTS, BlazePose, PoseResult, Roi
-from mvcap.detect.keypoints import BLAZEPOSE33
+from mvcap.skeletons import BLAZEPOSE33
 from mvcap.detect.store import Detections
 
 Log = Callable[[str], None]

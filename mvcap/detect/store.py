@@ -10,7 +10,7 @@ keypoints      (T, K, 3)    f32 u, v pixels in the original (distorted) image; c
                             in [0, 1]. Unseen keypoints: confidence 0 (u, v may be NaN).
 box            (T, 4)       f32 person box x0, y0, x1, y1 in pixels (NaN if absent)
 present        (T,) bool    a person was found in that frame
-keypoint_set   str          a name known to :func:`mvcap.detect.keypoints.get_keypoint_set`
+keypoint_set   str          a name known to :func:`mvcap.skeletons.get_keypoint_set`
 times          (T,) f64     frame times, seconds on the common timeline (optional on import)
 camera         str          camera name (optional on import; the file stem is used)
 person_score   (T,) f32     detector's person/presence score (optional)
@@ -120,7 +120,7 @@ class Detections:
     def load(cls, path: str | Path, camera: str | None = None, keypoint_set: str | None = None) -> "Detections":
         """Read a CAM.npz (this module's format). ``camera`` defaults to the stored
         name or the file stem; ``keypoint_set`` overrides/provides the set name."""
-        from mvcap.detect.keypoints import get_keypoint_set, sets_with_count
+        from mvcap.skeletons import get_keypoint_set, sets_with_count
 
         path = Path(path)
         try:

@@ -10,7 +10,7 @@ import numpy as np
 
 from mvcap.calib.camera import Rig
 from mvcap.calib.synthetic import look_at, ring_rig  # noqa: F401 - re-exported for tests and benchmarks
-from mvcap.detect.keypoints import KeypointSet, get_keypoint_set
+from mvcap.skeletons import KeypointSet, get_keypoint_set
 from mvcap.detect.store import Detections, boxes_from_keypoints
 
 # (height above ground m, lateral offset m (+ = the body's left), forward offset m) per body part

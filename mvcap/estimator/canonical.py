@@ -22,7 +22,7 @@ from typing import Sequence
 import numpy as np
 
 from mvcap.calib.camera import Camera
-from mvcap.detect.keypoints import KeypointSet
+from mvcap.skeletons import KeypointSet
 from mvcap.geometry.up_axis import find_up, unit_vector
 
 

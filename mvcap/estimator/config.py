@@ -24,7 +24,7 @@ class EstimatorConfig:
     mode: "heatmaps" (the default: e2D reads keypoint heatmaps rendered from the
         detector's 2D keypoints) or "rgb" (ResNet-50 on RGB person crops).
     keypoint_set: name of the 2D keypoint set the heatmaps are rendered from
-        (see :mod:`mvcap.detect.keypoints`); fixes the heatmap channel count.
+        (see :mod:`mvcap.skeletons`); fixes the heatmap channel count.
     heatmap_size: side of the square heatmap crop, pixels.
     heatmap_sigma_px: Gaussian sigma in heatmap pixels.
     crop_scale: the square crop side is this times the larger side of the 2D

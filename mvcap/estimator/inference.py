@@ -12,7 +12,7 @@ import numpy as np
 import torch
 
 from mvcap.calib.camera import Rig
-from mvcap.detect.keypoints import get_keypoint_set
+from mvcap.skeletons import get_keypoint_set
 from mvcap.detect.store import Detections
 from mvcap.errors import MvcapInputError
 from mvcap.estimator.cameras import CameraBatch
@@ -21,7 +21,7 @@ from mvcap.estimator.config import EstimatorConfig
 from mvcap.estimator.heatmaps import heatmap_inputs
 from mvcap.estimator.network import VolumetricEstimator
 from mvcap.estimator.weights import load_estimator
-from mvcap.fit.params import BodyParams
+from mvcap.body.params import BodyParams
 from mvcap.geometry.rotations import matrix_to_axis_angle
 from mvcap.geometry.triangulation import Triangulation
 

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import torch
 from torch import nn
 
-from mvcap.detect.keypoints import get_keypoint_set
+from mvcap.skeletons import get_keypoint_set
 from mvcap.errors import MvcapInputError, check_shape
 from mvcap.estimator.cameras import CameraBatch
 from mvcap.estimator.config import AGGREGATIONS, MODES, EstimatorConfig

@@ -23,7 +23,7 @@ import torch
 
 from mvcap.calib.camera import Camera
 from mvcap.calib.synthetic import look_at
-from mvcap.detect.keypoints import get_keypoint_set
+from mvcap.skeletons import get_keypoint_set
 from mvcap.errors import MvcapInputError
 from mvcap.estimator.cameras import CameraBatch
 from mvcap.estimator.canonical import estimate_canonical_frame

@@ -9,11 +9,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from mvcap.detect.keypoints import SMPL24
+from mvcap.skeletons import SMPL24
 from mvcap.errors import MvcapInputError
 from mvcap.eval.angles import angle_errors
 from mvcap.eval.metrics import evaluate_joints, pve
-from mvcap.export.smpl_npz import SmplResult
+from mvcap.fit.result import SmplResult
 
 
 def match_frames(pred: SmplResult, gt: SmplResult) -> tuple[np.ndarray, np.ndarray]:

@@ -16,7 +16,7 @@ from mvcap import __version__
 from mvcap.detect.store import Detections
 from mvcap.eval.angles import joint_angles
 from mvcap.eval.svg import line_plot
-from mvcap.export.smpl_npz import SmplResult
+from mvcap.fit.result import SmplResult
 from mvcap.fit.filters import jitter
 from mvcap.geometry.triangulation import Triangulation
 from mvcap.io.sync import SyncTable

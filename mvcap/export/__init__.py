@@ -2,27 +2,17 @@
 
 Plain-array writers, one module per format:
 
-* :mod:`~mvcap.export.smpl_npz`: ``SmplResult``, ``save_smpl_npz``, ``load_smpl_npz`` (OUT/smpl.npz)
+* :mod:`~mvcap.export.smpl_npz`: ``save_smpl_npz``, ``load_smpl_npz`` (OUT/smpl.npz; the result type is
+  :class:`mvcap.fit.result.SmplResult`)
 * :mod:`~mvcap.export.obj`: ``write_obj``, ``write_obj_sequence`` (OUT/meshes/NNNNNN.obj)
 * :mod:`~mvcap.export.gltf`: ``write_glb`` (OUT/body.glb, animated skinned mesh, Y-up)
 * :mod:`~mvcap.export.trc`: ``write_trc``, ``read_trc`` (OUT/keypoints.trc, OpenSim markers, Y-up)
 * :mod:`~mvcap.export.bvh`: ``write_bvh`` (OUT/body.bvh, centimetres, Y-up)
 * :mod:`~mvcap.export.easymocap`: ``write_easymocap``, ``read_easymocap`` (EasyMocap's output/smpl/NNNNNN.json)
 
-:mod:`~mvcap.export.from_result` joins them to a ``SmplResult`` and a body
-model: ``export_<fmt>(result, body, out_path)``. The up-axis rotation that the
-Y-up formats share is in :mod:`~mvcap.export.axes`.
+:mod:`~mvcap.export.from_result` joins them to a fit's ``SmplResult`` and a body model:
+``export_<fmt>(result, body, out_path)``; :mod:`~mvcap.export.registry` is the one table of formats
+(name, output in the run directory, writer) that ``mvcap run --export`` and ``mvcap export`` read. The
+up-axis rotation that the Y-up formats share is in :mod:`~mvcap.export.axes`. Import the modules
+themselves: this package imports none of them, so that naming a format loads no writer.
 """
-
-from mvcap.export.axes import UP_AXES, up_to_y_matrix
-from mvcap.export.bvh import write_bvh
-from mvcap.export.easymocap import read_easymocap, write_easymocap
-from mvcap.export.gltf import write_glb
-from mvcap.export.obj import write_obj, write_obj_sequence
-from mvcap.export.smpl_npz import SMPL_NPZ_KEYS, SmplResult, load_smpl_npz, save_smpl_npz
-from mvcap.export.trc import TrcData, read_trc, write_trc
-
-__all__ = [
-    "SMPL_NPZ_KEYS", "SmplResult", "TrcData", "UP_AXES", "load_smpl_npz", "read_easymocap", "read_trc", "save_smpl_npz",
-    "up_to_y_matrix", "write_bvh", "write_easymocap", "write_glb", "write_obj", "write_obj_sequence", "write_trc",
-]

@@ -28,8 +28,8 @@ from __future__ import annotations
 import numpy as np
 
 from mvcap.errors import MvcapInputError
+from mvcap.geometry.up_axis import UP_AXES
 
-UP_AXES = ("+x", "-x", "+y", "-y", "+z", "-z", "unknown")
 
 _ROWS = {
     "+y": ((1, 0, 0), (0, 1, 0), (0, 0, 1)),

@@ -39,7 +39,7 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from mvcap.detect.keypoints import SMPL24
+from mvcap.skeletons import SMPL24
 from mvcap.errors import MvcapInputError
 from mvcap.export._checks import as_float, as_parents, as_rotations, frame_rate
 from mvcap.export.axes import normalize_up_axis, up_to_y_matrix

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mvcap.detect.keypoints import SMPL24
+from mvcap.skeletons import SMPL24
 from mvcap.errors import MvcapInputError
 from mvcap.export.axes import up_to_y_matrix
 from mvcap.export.bvh import write_bvh
@@ -28,7 +28,8 @@ from mvcap.export.easymocap import write_easymocap
 from mvcap.export.gltf import write_glb
 from mvcap.export.obj import write_obj_sequence
 from mvcap.export.opensim_names import opensim_marker_names
-from mvcap.export.smpl_npz import SmplResult, save_smpl_npz
+from mvcap.fit.result import SmplResult
+from mvcap.export.smpl_npz import save_smpl_npz
 from mvcap.export.trc import write_trc
 from mvcap.geometry.rotations import axis_angle_to_matrix_np
 
@@ -163,9 +164,3 @@ def write_posed_obj(result: SmplResult, model, out_dir: str | os.PathLike, chunk
         for i, t in enumerate(idx):
             paths += write_obj_sequence(out_dir, verts[i : i + 1] @ C.T, faces, start=int(t))
     return paths
-
-
-EXPORTERS = {
-    "npz": export_npz, "glb": export_glb, "bvh": export_bvh, "trc": export_trc, "easymocap": export_easymocap,
-    "c3d": export_c3d, "amass": export_amass,
-}

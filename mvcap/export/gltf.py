@@ -5,7 +5,7 @@ What the file holds
 * a mesh with POSITION (the shaped rest pose, metres), NORMAL, JOINTS_0
   (UNSIGNED_BYTE, or UNSIGNED_SHORT past 256 joints), WEIGHTS_0 (float; the 4
   largest skin weights per vertex, renormalised to sum 1) and triangle indices;
-* a skin over the J joint nodes (SMPL's 24, named as ``mvcap.detect.keypoints.SMPL24``),
+* a skin over the J joint nodes (SMPL's 24, named as ``mvcap.skeletons.SMPL24``),
   with inverse bind matrices ``translate(-J_j)``;
 * one animation: per joint a rotation channel (quaternions x, y, z, w), and for
   the root a translation channel; LINEAR interpolation; key times are
@@ -39,7 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from mvcap import __version__
-from mvcap.detect.keypoints import SMPL24
+from mvcap.skeletons import SMPL24
 from mvcap.errors import MvcapInputError
 from mvcap.export._checks import as_faces, as_float, as_parents, as_rotations, frame_rate
 from mvcap.export.axes import normalize_up_axis, up_to_y_matrix

@@ -1,4 +1,4 @@
-"""OUT/smpl.npz: the run's result as plain arrays (DESIGN.md, "smpl.npz keys").
+"""OUT/smpl.npz, the file codec: a :class:`mvcap.fit.result.SmplResult` as plain arrays (DESIGN.md, "smpl.npz keys").
 
 The file is an ordinary ``.npz`` without pickled objects: strings are numpy
 unicode arrays (0-d for one string, (K,) for a list), so
@@ -18,136 +18,15 @@ from __future__ import annotations
 
 import os
 import zipfile
-from dataclasses import dataclass, fields
 from pathlib import Path
 
 import numpy as np
 
 from mvcap.errors import MvcapInputError
-from mvcap.export.axes import UP_AXES
+from mvcap.fit.result import (
+    ARRAY_KEYS, CALIBRATION_KEYS, DERIVED_KEYS, SMPL_NPZ_KEYS, STRING_KEYS, SmplResult, pretty_shape, validate_fields,
+)
 from mvcap.io.atomic import atomic_savez
-
-GENDERS = ("neutral", "male", "female")
-
-# key -> (expected shape with symbolic sizes, meaning); symbols: T frames, K keypoints, V views, B betas
-_ARRAY_KEYS: dict[str, tuple[tuple, str]] = {
-    "poses": (("T", 72), "axis-angle radians, global orientation first (AMASS layout)"),
-    "trans": (("T", 3), "root translation, metres, world frame"),
-    "betas": (("B",), "shape coefficients, one per subject"),
-    "joints": (("T", 24, 3), "SMPL joints, metres, world frame"),
-    "model_keypoints": (("T", "K", 3), "the fitted body's keypoints, metres"),
-    "keypoints3d": (("T", "K", 4), "triangulated keypoints xyz metres + quality"),
-    "keypoint_names": (("K",), "keypoint names"),
-    "camera_names": (("V",), "camera names"),
-    "frame_times": (("T",), "seconds on the common timeline"),
-    "valid": (("T",), "bool: a person was found and fitted"),
-    "reproj_error_px": (("T", "V"), "median reprojection error per view, pixels, NaN where unseen"),
-}
-_DERIVED_KEYS: dict[str, tuple[tuple, str]] = {
-    "global_orient": (("T", 3), "poses[:, :3]"),
-    "body_pose": (("T", 69), "poses[:, 3:]"),
-    "transl": (("T", 3), "trans"),
-}
-# the keypoint calibration (mvcap.fit.keypoint_calibration); absent in files written before it
-_CALIBRATION_KEYS: dict[str, tuple[tuple, str]] = {
-    "keypoint_offsets": (("K", 3), "per-keypoint offset, metres, in the frame of its bone"),
-    "keypoint_bones": (("K",), "SMPL joint each keypoint rides on"),
-    "segment_scales": (("S",), "length scale per segment, on top of betas"),
-    "segment_names": (("S",), "segment names"),
-}
-_STRING_KEYS = ("gender", "keypoint_set", "body_model", "body_model_sha256", "units", "up_axis")
-_FLOAT_KEYS = ("mocap_framerate",)
-SMPL_NPZ_KEYS: tuple[str, ...] = tuple(_ARRAY_KEYS) + tuple(_DERIVED_KEYS) + _STRING_KEYS + _FLOAT_KEYS
-
-
-@dataclass(frozen=True, eq=False)
-class SmplResult:
-    """One subject's fitted SMPL motion and the numbers behind it (the content of smpl.npz).
-
-    poses: (T, 72) float64 axis-angle radians; poses[:, :3] is the global
-        orientation (about the pelvis joint), poses[:, 3:] the 23 body joints
-        relative to their parents (SMPL / AMASS layout).
-    trans: (T, 3) float64 metres, world frame; SMPL's root translation (added
-        after rotating about the pelvis, as smplx's ``transl``).
-    betas: (B,) float64 shape coefficients (B = 10 for mvcap's estimator).
-    joints: (T, 24, 3) float64 SMPL joints, metres, world frame.
-    model_keypoints: (T, K, 3) float64 the fitted body's keypoints in ``keypoint_set``.
-    keypoints3d: (T, K, 4) float64 triangulated xyz (metres) + quality.
-    keypoint_set: name of the detector's set; keypoint_names: (K,) str.
-    camera_names: (V,) str. frame_times: (T,) float64 seconds. valid: (T,) bool.
-    reproj_error_px: (T, V) float64 pixels, NaN where a view did not see the person.
-    mocap_framerate: frames per second of the output timeline.
-    gender: "neutral" | "male" | "female". body_model, body_model_sha256: which
-    model file produced the mesh. units: "m". up_axis: the world's up axis.
-    keypoint_offsets (K, 3) float64 metres, keypoint_bones (K,) str, segment_scales (S,) float64,
-    segment_names (S,) str: the subject's keypoint calibration, already applied to ``model_keypoints``
-    (None in files written without one).
-
-    Arrays are stored as read-only float64/bool/str copies. ``global_orient``,
-    ``body_pose`` and ``transl`` are the smplx-named views of ``poses``/``trans``.
-    """
-
-    poses: np.ndarray
-    trans: np.ndarray
-    betas: np.ndarray
-    joints: np.ndarray
-    model_keypoints: np.ndarray
-    keypoints3d: np.ndarray
-    keypoint_set: str
-    keypoint_names: np.ndarray
-    camera_names: np.ndarray
-    frame_times: np.ndarray
-    valid: np.ndarray
-    reproj_error_px: np.ndarray
-    mocap_framerate: float
-    body_model: str
-    body_model_sha256: str
-    gender: str = "neutral"
-    units: str = "m"
-    up_axis: str = "unknown"
-    keypoint_offsets: np.ndarray | None = None
-    keypoint_bones: np.ndarray | None = None
-    segment_scales: np.ndarray | None = None
-    segment_names: np.ndarray | None = None
-
-    def __post_init__(self) -> None:
-        clean = _validate({f.name: getattr(self, f.name) for f in fields(self)}, "SmplResult")
-        for k, v in clean.items():
-            object.__setattr__(self, k, v)
-
-    @property
-    def n_frames(self) -> int:
-        return int(self.poses.shape[0])
-
-    @property
-    def global_orient(self) -> np.ndarray:
-        """(T, 3) axis-angle of the root (pelvis) joint, world frame."""
-        return self.poses[:, :3]
-
-    @property
-    def body_pose(self) -> np.ndarray:
-        """(T, 69) axis-angle of joints 1..23 relative to their parents."""
-        return self.poses[:, 3:]
-
-    @property
-    def transl(self) -> np.ndarray:
-        """(T, 3) metres: the same as ``trans`` (smplx's name)."""
-        return self.trans
-
-    def to_arrays(self) -> dict[str, np.ndarray]:
-        """Every smpl.npz key -> a plain numpy array (no Python objects)."""
-        out: dict[str, np.ndarray] = {}
-        for k in _ARRAY_KEYS:
-            out[k] = np.asarray(getattr(self, k))
-        for k in _DERIVED_KEYS:
-            out[k] = np.ascontiguousarray(getattr(self, k))
-        for k in _STRING_KEYS:
-            out[k] = np.array(getattr(self, k), dtype=np.str_)
-        out["mocap_framerate"] = np.array(self.mocap_framerate, dtype=np.float64)
-        for k in _CALIBRATION_KEYS:
-            if getattr(self, k) is not None:
-                out[k] = np.asarray(getattr(self, k))
-        return out
 
 
 def save_smpl_npz(path: str | os.PathLike, result: SmplResult, compressed: bool = True) -> Path:
@@ -173,19 +52,19 @@ def load_smpl_npz(path: str | os.PathLike) -> SmplResult:
                     f"{where}: missing key(s) {', '.join(missing)}; an mvcap smpl.npz has {', '.join(SMPL_NPZ_KEYS)}"
                 )
             raw = {k: _read_key(npz, k, where) for k in SMPL_NPZ_KEYS}
-            calibration = {k: _read_key(npz, k, where) for k in _CALIBRATION_KEYS if k in names}
+            calibration = {k: _read_key(npz, k, where) for k in CALIBRATION_KEYS if k in names}
     except MvcapInputError:
         raise
     except (zipfile.BadZipFile, OSError, EOFError, ValueError) as exc:
         # ValueError: np.load found neither a zip nor an .npy and refused to try pickle
         raise MvcapInputError(f"{where}: not a readable .npz file ({exc})") from None
-    derived = {k: raw.pop(k) for k in _DERIVED_KEYS}
-    values: dict = {k: raw[k] for k in _ARRAY_KEYS}
-    for k in _STRING_KEYS:
+    derived = {k: raw.pop(k) for k in DERIVED_KEYS}
+    values: dict = {k: raw[k] for k in ARRAY_KEYS}
+    for k in STRING_KEYS:
         values[k] = _scalar_string(raw[k], k, where)
     values["mocap_framerate"] = _scalar_float(raw["mocap_framerate"], "mocap_framerate", where)
     values.update(calibration)
-    clean = _validate(values, where)
+    clean = validate_fields(values, where)
     _check_derived(clean, derived, where)
     return SmplResult(**clean)
 
@@ -215,98 +94,14 @@ def _scalar_float(arr, key: str, where: str) -> float:
     return float(arr.reshape(()))
 
 
-def _validate(values: dict, where: str) -> dict:
-    """Check and normalise every field; ``where`` (file name or 'SmplResult') starts each message."""
-    out = dict(values)
-    sizes: dict[str, tuple[int, str]] = {}  # symbol -> (size, key that fixed it)
-
-    def check(key: str, arr: np.ndarray, expected: tuple, meaning: str) -> None:
-        if arr.ndim != len(expected):
-            raise MvcapInputError(
-                f"{where}: key '{key}' ({meaning}): expected {len(expected)} dimensions {_pretty(expected)}, got shape {arr.shape}"
-            )
-        for axis, (e, s) in enumerate(zip(expected, arr.shape)):
-            if isinstance(e, int):
-                if e != s:
-                    raise MvcapInputError(f"{where}: key '{key}' ({meaning}): expected shape {_pretty(expected)}, got {arr.shape}")
-            elif e in sizes and sizes[e][0] != s:
-                size, source = sizes[e]
-                raise MvcapInputError(
-                    f"{where}: key '{key}' ({meaning}): expected shape {_pretty(expected)} with {e} = {size} (from '{source}'), got {arr.shape}"
-                )
-            else:
-                sizes.setdefault(e, (s, key))
-
-    def clean(key: str, arr, expected: tuple, meaning: str) -> None:
-        """Check one array's dtype and shape, store a read-only copy in ``out``."""
-        arr = np.asarray(arr)
-        if key in ("keypoint_names", "camera_names", "keypoint_bones", "segment_names"):
-            if arr.size and arr.dtype.kind not in "US":
-                raise MvcapInputError(f"{where}: key '{key}' ({meaning}): expected strings, got dtype {arr.dtype}")
-            arr = arr.astype(np.str_)
-        elif key == "valid":
-            if arr.dtype.kind not in "biu":
-                raise MvcapInputError(f"{where}: key '{key}' ({meaning}): expected booleans, got dtype {arr.dtype}")
-            arr = arr.astype(bool)
-        else:
-            if arr.dtype.kind not in "fiu":
-                raise MvcapInputError(f"{where}: key '{key}' ({meaning}): expected numbers, got dtype {arr.dtype}")
-            arr = arr.astype(np.float64)
-        check(key, arr, expected, meaning)
-        arr = np.array(arr, copy=True)
-        arr.setflags(write=False)
-        out[key] = arr
-
-    for key, (expected, meaning) in _ARRAY_KEYS.items():
-        if key not in values:
-            raise MvcapInputError(f"{where}: missing key '{key}' ({meaning})")
-        clean(key, values[key], expected, meaning)
-
-    present = [k for k in _CALIBRATION_KEYS if values.get(k) is not None]
-    if present and len(present) != len(_CALIBRATION_KEYS):
-        missing = sorted(set(_CALIBRATION_KEYS) - set(present))
-        raise MvcapInputError(f"{where}: has {', '.join(present)} but not {', '.join(missing)}; the keypoint calibration needs all four")
-    for key in present:
-        clean(key, values[key], *_CALIBRATION_KEYS[key])
-
-    for key in ("poses", "trans", "betas", "frame_times"):
-        if not np.all(np.isfinite(out[key])):
-            raise MvcapInputError(f"{where}: key '{key}' ({_ARRAY_KEYS[key][1]}): contains NaN or inf; expected finite values")
-    if out["poses"].shape[0] > 1 and np.any(np.diff(out["frame_times"]) <= 0):
-        raise MvcapInputError(f"{where}: key 'frame_times': expected strictly increasing seconds")
-
-    for key in _STRING_KEYS:
-        if not isinstance(out.get(key), str):
-            raise MvcapInputError(f"{where}: key '{key}': expected a string, got {type(out.get(key)).__name__}")
-    if out["gender"] not in GENDERS:
-        raise MvcapInputError(f"{where}: key 'gender': expected one of {', '.join(GENDERS)}, got '{out['gender']}'")
-    if out["units"] != "m":
-        raise MvcapInputError(f"{where}: key 'units': expected 'm' (metres), got '{out['units']}'")
-    if out["up_axis"] not in UP_AXES:
-        raise MvcapInputError(f"{where}: key 'up_axis': expected one of {', '.join(UP_AXES)}, got '{out['up_axis']}'")
-    fps = out.get("mocap_framerate")
-    try:
-        fps = float(fps)
-    except (TypeError, ValueError):
-        raise MvcapInputError(f"{where}: key 'mocap_framerate': expected a number of frames per second, got {fps!r}") from None
-    if not np.isfinite(fps) or fps <= 0:
-        raise MvcapInputError(f"{where}: key 'mocap_framerate': expected frames per second > 0, got {fps}")
-    out["mocap_framerate"] = fps
-    return out
-
-
 def _check_derived(clean: dict, derived: dict, where: str) -> None:
     """The stored smplx-named copies must agree with poses / trans."""
     T = clean["poses"].shape[0]
     truth = {"global_orient": clean["poses"][:, :3], "body_pose": clean["poses"][:, 3:], "transl": clean["trans"]}
-    for key, (expected, meaning) in _DERIVED_KEYS.items():
+    for key, (expected, meaning) in DERIVED_KEYS.items():
         arr = np.asarray(derived[key])
         exp = tuple(T if e == "T" else e for e in expected)
         if arr.shape != exp:
             raise MvcapInputError(f"{where}: key '{key}' ({meaning}): expected shape {exp}, got {arr.shape}")
         if arr.dtype.kind not in "fiu" or not np.allclose(arr, truth[key], rtol=0, atol=1e-9, equal_nan=True):
             raise MvcapInputError(f"{where}: key '{key}' disagrees with {meaning}; the file was edited inconsistently")
-
-
-def _pretty(expected: tuple) -> str:
-    return "(" + ", ".join(str(e) for e in expected) + (",)" if len(expected) == 1 else ")")

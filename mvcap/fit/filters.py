@@ -12,7 +12,7 @@ import numpy as np
 from scipy.signal import butter, filtfilt
 
 from mvcap.errors import MvcapInputError
-from mvcap.fit.params import BodyParams
+from mvcap.body.params import BodyParams
 from mvcap.geometry.rotations import (
     axis_angle_to_matrix_np,
     matrix_to_axis_angle_np,

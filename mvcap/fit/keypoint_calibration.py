@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from mvcap.detect.keypoints import SMPL24
+from mvcap.skeletons import SMPL24
 
 #: segments whose lengths are scaled: name -> the SMPL-24 (parent, child) joint pairs it covers
 SEGMENTS: dict[str, tuple[tuple[int, int], ...]] = {

@@ -33,7 +33,7 @@ import torch
 from mvcap.body.model import BodyModel
 from mvcap.calib.camera import Rig
 from mvcap.calib.distortion import project_points
-from mvcap.detect.keypoints import SMPL24, KeypointSet
+from mvcap.skeletons import SMPL24, KeypointSet
 from mvcap.errors import MvcapInputError
 from mvcap.fit.keypoint_calibration import (
     SEGMENT_NAMES,
@@ -44,7 +44,7 @@ from mvcap.fit.keypoint_calibration import (
     keypoint_bones,
     segment_of_joint,
 )
-from mvcap.fit.params import BodyParams
+from mvcap.body.params import BodyParams
 
 PosePrior = Callable[[torch.Tensor], torch.Tensor]
 

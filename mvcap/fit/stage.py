@@ -16,14 +16,15 @@ import numpy as np
 import torch
 
 from mvcap.body.model import BodyModel
+from mvcap.body.params import BodyParams
 from mvcap.calib.camera import Rig
-from mvcap.detect.keypoints import SMPL24, KeypointSet, get_keypoint_set
+from mvcap.skeletons import SMPL24, KeypointSet, get_keypoint_set
 from mvcap.detect.store import Detections
 from mvcap.errors import MvcapInputError
-from mvcap.export.smpl_npz import SmplResult
+from mvcap.fit.result import SmplResult
 from mvcap.fit.filters import butterworth, jitter, smooth_params
 from mvcap.fit.keypoint_calibration import SEGMENT_NAMES, KeypointCalibration, apply_calibration, chain_matrix, segment_of_joint
-from mvcap.fit.params import BodyParams, init_from_keypoints3d
+from mvcap.fit.params import init_from_keypoints3d
 from mvcap.fit.refine import RefineConfig, median_error_per_view, refine
 from mvcap.geometry.triangulation import Triangulation, repair_swaps
 

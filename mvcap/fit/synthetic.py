@@ -15,9 +15,9 @@ import torch
 from mvcap.body.model import BodyModel
 from mvcap.body.motions import MOTIONS, to_world
 from mvcap.calib.camera import Rig
-from mvcap.detect.keypoints import get_keypoint_set
+from mvcap.skeletons import get_keypoint_set
 from mvcap.detect.store import Detections
-from mvcap.fit.params import BodyParams
+from mvcap.body.params import BodyParams
 
 #: model frame (+y up, facing +z) -> a +z-up world (facing -y)
 Y_UP_TO_Z_UP = np.array([[1.0, 0, 0], [0, 0, -1.0], [0, 1.0, 0]])

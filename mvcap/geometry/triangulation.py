@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from mvcap.calib.camera import Rig
-from mvcap.detect.keypoints import SWAP_GROUPS, KeypointSet, get_keypoint_set
+from mvcap.skeletons import SWAP_GROUPS, KeypointSet, get_keypoint_set
 from mvcap.errors import MvcapInputError
 from mvcap.io.atomic import atomic_savez
 
@@ -109,7 +109,9 @@ def _solve_normal(M: np.ndarray) -> np.ndarray:
     return np.where(ok[..., None], X, np.nan)
 
 
-def _camera_arrays(rig: Rig, names: list[str]):
+def camera_arrays(rig: Rig, names: list[str]):
+    """The views ``names`` of ``rig`` as arrays: (cameras, Rt (V, 3, 4) world->camera [R | t] metres,
+    f (V, 2) focal lengths fx, fy in pixels), the inputs of :func:`dlt` and :func:`pixel_errors`."""
     cams = [rig[n] for n in names]
     Rt = np.stack([np.hstack([c.R, c.t[:, None]]) for c in cams])  # (V, 3, 4)
     f = np.stack([[c.K[0, 0], c.K[1, 1]] for c in cams])  # (V, 2)
@@ -126,7 +128,7 @@ def _project_normalised(Rt: np.ndarray, X: np.ndarray):
     return Xc[..., :2] / zs[..., None], z
 
 
-def _pixel_errors(Rt, f, X, xy, w) -> np.ndarray:
+def pixel_errors(Rt, f, X, xy, w) -> np.ndarray:
     """Pixel reprojection error (..., V) of points X (..., 3) against xy (..., V, 2);
     inf where the point is behind the camera or X is NaN, NaN where w == 0."""
     proj, z = _project_normalised(Rt, X)
@@ -220,7 +222,7 @@ def triangulate_robust(
     coeffs = _dlt_coeffs(xy, w)  # (N, V, 4)
     # Fast path: the all-view solution, kept where every observing view agrees.
     X_all = _solve_normal(_normal_sum(coeffs, basis))
-    err = _pixel_errors(Rt, f, X_all, xy, w)
+    err = pixel_errors(Rt, f, X_all, xy, w)
     with np.errstate(invalid="ignore"):
         agree = np.where(seen, err < thr, True).all(-1) & np.isfinite(X_all).all(-1)
     hard = np.flatnonzero(~agree & (seen.sum(-1) >= 2))
@@ -233,7 +235,7 @@ def triangulate_robust(
         sh, xh, wh = seen[hard], xy[hard], w[hard]
         Xh = _solve_normal(_normal_sum(coeffs[hard][:, None] * mask[None, :, :, None], basis))  # (n, H, 3)
         pair_ok = sh[:, i_idx] & sh[:, j_idx] & np.isfinite(Xh).all(-1)
-        err_h = _pixel_errors(Rt, f, Xh, xh[:, None], wh[:, None])  # (n, H, V)
+        err_h = pixel_errors(Rt, f, Xh, xh[:, None], wh[:, None])  # (n, H, V)
         with np.errstate(invalid="ignore"):
             gain = np.where(err_h < thr, wh[:, None] * (1.0 - (err_h / thr) ** 2), 0.0)
         score = np.where(pair_ok, np.nan_to_num(gain).sum(-1), -1.0)
@@ -242,12 +244,12 @@ def triangulate_robust(
         with np.errstate(invalid="ignore"):
             inl = sh & (err_b < thr)
         Xr = dlt(Rt, xh, wh * inl)
-        err[hard] = _pixel_errors(Rt, f, Xr, xh, wh)
+        err[hard] = pixel_errors(Rt, f, Xr, xh, wh)
     # Final refit of every point on its inliers, rows reweighted towards pixel error.
     with np.errstate(invalid="ignore"):
         inl = seen & (err < thr)
     X = dlt(Rt, xy, w * inl, f)
-    err = _pixel_errors(Rt, f, X, xy, w)
+    err = pixel_errors(Rt, f, X, xy, w)
     with np.errstate(invalid="ignore"):
         inl = seen & (err < thr)
     n = inl.sum(-1)
@@ -286,7 +288,7 @@ class Triangulation:
     views_used: (T,) int64 views that agreed on the pelvis.
     flags: (T,) uint8 bit mask (FLAG_* constants).
     swap_groups: (T, V) uint8: the body parts whose left/right labels were swapped back in that view and
-      frame (bit i: ``SWAP_GROUPS[i]`` of :mod:`mvcap.detect.keypoints`: legs, upper body); 0 = none.
+      frame (bit i: ``SWAP_GROUPS[i]`` of :mod:`mvcap.skeletons`: legs, upper body); 0 = none.
     camera_names: (V,); keypoint_set: name; frame_times: (T,) seconds.
     """
 
@@ -472,8 +474,8 @@ def _swap_evidence(Rt, f, xy, w, kset: KeypointSet, solve) -> np.ndarray:
         else:
             X = X_all
         one = (slice(None), slice(None), slice(v, v + 1))
-        err_keep = _pixel_errors(Rt[v : v + 1], f[v : v + 1], X, xy[one], w[one])[..., 0]  # (T, K)
-        err_flip = _pixel_errors(Rt[v : v + 1], f[v : v + 1], X, xy_flip[one], w_flip[one])[..., 0]
+        err_keep = pixel_errors(Rt[v : v + 1], f[v : v + 1], X, xy[one], w[one])[..., 0]  # (T, K)
+        err_flip = pixel_errors(Rt[v : v + 1], f[v : v + 1], X, xy_flip[one], w_flip[one])[..., 0]
         for g, pairs in enumerate(groups):
             idx = pairs.reshape(-1)
             if not len(idx):
@@ -516,8 +518,11 @@ def _find_swaps(Rt, f, xy, w, kset: KeypointSet, swap_ratio: float, solve):
     return swap_groups, unstable, xy, w
 
 
-def _observations(rig: Rig, names: list[str], kp: np.ndarray, min_conf: float):
-    """(V, T, K, 3) pixels + confidence -> normalised xy (T, K, V, 2), weights (T, K, V)."""
+def normalised_observations(rig: Rig, names: list[str], kp: np.ndarray, min_conf: float):
+    """(V, T, K, 3) pixels + confidence -> undistorted normalised xy (T, K, V, 2), weights (T, K, V).
+
+    A keypoint is missing (xy 0, weight 0) where its pixels or confidence are not finite or the
+    confidence is below ``min_conf``; views are ``names`` of ``rig``, in that order."""
     V, T, K, _ = kp.shape
     xy = np.zeros((T, K, V, 2))
     w = np.zeros((T, K, V))
@@ -575,10 +580,10 @@ def triangulate_sequence(
     kp = np.stack([np.asarray(d.keypoints, np.float64) for d in dets])  # (V, T, K, 3)
     kp = np.where(np.asarray([d.present for d in dets])[:, :, None, None], kp, np.nan)
     V, T, K, _ = kp.shape
-    cams, Rt, f = _camera_arrays(rig, names)
+    cams, Rt, f = camera_arrays(rig, names)
     settings = dict(threshold_px=threshold_px, min_views=min_views, min_confidence=min_confidence, max_gap=max_gap, fix_swaps=fix_swaps, swap_ratio=swap_ratio)
 
-    xy, w = _observations(rig, names, kp, min_confidence)
+    xy, w = normalised_observations(rig, names, kp, min_confidence)
 
     def solve(xy_, w_):
         r = triangulate_robust(Rt, f, xy_.reshape(T * K, V, 2), w_.reshape(T * K, V), threshold_px, min_views)

@@ -27,10 +27,12 @@ from typing import Sequence
 import numpy as np
 
 from mvcap.calib.camera import Camera
-from mvcap.detect.keypoints import KeypointSet
+from mvcap.skeletons import KeypointSet
 from mvcap.errors import MvcapInputError
 
 _AXES = ("x", "y", "z")
+#: the names an up axis is recorded by (smpl.npz ``up_axis``, ``--up``); "unknown" when the data named none
+UP_AXES = ("+x", "-x", "+y", "-y", "+z", "-z", "unknown")
 _HEAD = ("head_top", "head", "nose", "left_eye", "right_eye", "left_ear", "right_ear", "upper_neck", "neck")
 _FEET = (
     "left_ankle", "right_ankle", "left_heel", "right_heel", "left_foot_index", "right_foot_index",

@@ -24,6 +24,8 @@ from mvcap.errors import MvcapInputError
 from mvcap.io.atomic import atomic_write_json
 
 MANIFEST = "run.json"
+#: the stages of ``mvcap run`` in order, as run.json names them
+STAGES = ("inputs", "sync", "detect", "triangulate", "fit", "export", "report")
 FORMAT_VERSION = 1
 
 

@@ -25,9 +25,10 @@ from mvcap.body.motions import MOTIONS, to_world
 from mvcap.calib.camera import Camera, Rig
 from mvcap.calib.io import save_rig
 from mvcap.calib.synthetic import look_at
-from mvcap.detect.keypoints import BLAZEPOSE33, SMPL24
+from mvcap.skeletons import BLAZEPOSE33, SMPL24
 from mvcap.errors import MvcapInputError
-from mvcap.export.smpl_npz import SmplResult, save_smpl_npz
+from mvcap.fit.result import SmplResult
+from mvcap.export.smpl_npz import save_smpl_npz
 from mvcap.fit.synthetic import Y_UP_TO_Z_UP
 from mvcap.io.video import write_video
 from mvcap.render.overlay import field_of_view, render_mesh

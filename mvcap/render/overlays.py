@@ -25,7 +25,7 @@ from mvcap.render.sink import VideoSink
 
 if TYPE_CHECKING:
     from mvcap.body.model import BodyModelData
-    from mvcap.export.smpl_npz import SmplResult
+    from mvcap.fit.result import SmplResult
     from mvcap.io.sync import SyncTable
     from mvcap.io.video import VideoInfo
 
@@ -168,7 +168,7 @@ def prepare_render(
     are not recorded (runs from imported keypoints), cannot be read or were replaced.
     """
     from mvcap.body import load_body_model
-    from mvcap.detect.keypoints import get_keypoint_set
+    from mvcap.skeletons import get_keypoint_set
     from mvcap.export.smpl_npz import load_smpl_npz
     from mvcap.io.rundir import MANIFEST, RunDir
     from mvcap.io.sync import SyncTable

@@ -25,7 +25,7 @@ import numpy as np
 
 from mvcap.calib.bundle import bundle_adjust
 from mvcap.calib.camera import Camera, Rig
-from mvcap.detect.keypoints import KeypointSet, get_keypoint_set
+from mvcap.skeletons import KeypointSet, get_keypoint_set
 from mvcap.detect.store import Detections
 from mvcap.errors import MvcapInputError
 from mvcap.geometry.triangulation import triangulate_robust

@@ -21,7 +21,7 @@ import numpy as np
 
 from mvcap.calib.bundle import bundle_adjust, rotation_angle_deg
 from mvcap.calib.camera import Camera, Rig
-from mvcap.detect.keypoints import get_keypoint_set
+from mvcap.skeletons import get_keypoint_set
 from mvcap.detect.store import Detections, load_detections
 from mvcap.errors import MvcapInputError
 from mvcap.geometry.procrustes import procrustes

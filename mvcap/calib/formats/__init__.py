@@ -7,10 +7,13 @@ about what the format could not carry). :mod:`mvcap.calib.io` picks one.
 
 from __future__ import annotations
 
-from mvcap.calib.formats import anipose_toml, easymocap, panoptic, qualisys, rig_yaml, shelf
+import importlib
 
-#: name -> module, in the order formats are tried when recognising a file by content.
-FORMATS = {m.NAME: m for m in (easymocap, qualisys, panoptic, shelf, anipose_toml, rig_yaml)}
+#: format name -> its module in this package, in the order formats are tried when recognising a file by
+#: content. The modules are imported on first use of ``FORMATS`` (name -> module), so that naming the
+#: formats (the CLI's help) loads none of them.
+_MODULES = {"easymocap": "easymocap", "qualisys": "qualisys", "panoptic": "panoptic", "shelf": "shelf", "toml": "anipose_toml", "rig": "rig_yaml"}
+FORMAT_NAMES: tuple[str, ...] = tuple(_MODULES)
 #: extra names accepted by --format / --from
 ALIASES = {
     "yaml": "rig", "rig.yaml": "rig", "mvcap": "rig",
@@ -21,4 +24,13 @@ ALIASES = {
     "campus": "shelf", "voxelpose": "shelf",
 }
 
-__all__ = ["FORMATS", "ALIASES"]
+__all__ = ["ALIASES", "FORMATS", "FORMAT_NAMES"]
+
+
+def __getattr__(name: str):
+    """``FORMATS``: format name -> module (each has ``NAME`` equal to its key), imported on first use."""
+    if name == "FORMATS":
+        formats = {n: importlib.import_module(f"{__name__}.{m}") for n, m in _MODULES.items()}
+        globals()["FORMATS"] = formats
+        return formats
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

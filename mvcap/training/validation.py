@@ -23,7 +23,7 @@ from dataclasses import asdict, dataclass, field, replace
 import numpy as np
 import torch
 
-from mvcap.detect.keypoints import KeypointSet, get_keypoint_set
+from mvcap.skeletons import KeypointSet, get_keypoint_set
 from mvcap.errors import MvcapInputError
 from mvcap.estimator.canonical import body_yaw
 from mvcap.estimator.config import EstimatorConfig

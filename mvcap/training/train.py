@@ -1,6 +1,6 @@
 """A minimal training loop for the estimator on synthetic data.
 
-    python -m mvcap.estimator.train CONFIG.yaml [KEY=VALUE ...]
+    python -m mvcap.training.train CONFIG.yaml [KEY=VALUE ...]
 
 CONFIG is YAML with up to four sections, each mapping onto one frozen
 dataclass: ``estimator`` (:class:`~mvcap.estimator.config.EstimatorConfig`),
@@ -19,7 +19,7 @@ header of :mod:`mvcap.estimator.weights` (format version, mode, keypoint set,
 estimator config), so ``last.pt`` loads with
 :func:`~mvcap.estimator.weights.load_estimator`.
 
-Several processes: ``torchrun --nproc_per_node N -m mvcap.estimator.train ...``
+Several processes: ``torchrun --nproc_per_node N -m mvcap.training.train ...``
 trains with DistributedDataParallel (gloo on CPU, NCCL with
 ``train.device=cuda``, one GPU per process). Each rank draws its own synthetic
 samples (seed + rank), ``train.batch_size`` is per rank, gradients are averaged
@@ -49,7 +49,7 @@ from mvcap.estimator.config import EstimatorConfig
 from mvcap.estimator.losses import LossTargets, LossWeights, estimator_loss
 from mvcap.estimator.network import VolumetricEstimator
 from mvcap.estimator.synthetic import SyntheticBatch, SyntheticConfig, SyntheticSampler
-from mvcap.estimator.validation import network_forward, synthetic_yaw
+from mvcap.training.validation import network_forward, synthetic_yaw
 from mvcap.estimator.weights import weights_header
 from mvcap.geometry.rotations import axis_angle_to_matrix, matrix_to_rot6d
 from mvcap.io.atomic import atomic_path, atomic_write_json
@@ -292,7 +292,7 @@ class Trainer:
         """Synthetic samples get their bodies rendered into crops in rgb mode."""
         if self.config.estimator.mode != "rgb":
             return batch
-        from mvcap.estimator.rgb import render_crops
+        from mvcap.training.rendered import render_crops
 
         return render_crops(self.body, batch, self.config.estimator.rgb_size, rng, self.config.estimator.crop_scale)
 

@@ -190,10 +190,10 @@ def _refine(rig, names, dets, offsets, ref, fps, rng_frames, step, min_conf):
     (undistorted once; tracks shifted by interpolating normalised coordinates)."""
     from mvcap.geometry import triangulation as tri
 
-    _, Rt, f = tri._camera_arrays(rig, names)
+    _, Rt, f = tri.camera_arrays(rig, names)
     V = len(names)
     kp = np.stack([np.where(d.present[:, None, None], d.keypoints.astype(np.float64), 0.0) for d in dets])  # (V, T, K, 3)
-    xy, w = tri._observations(rig, names, kp, min_conf)  # (T, K, V, 2), (T, K, V)
+    xy, w = tri.normalised_observations(rig, names, kp, min_conf)  # (T, K, V, 2), (T, K, V)
     tracks = [np.concatenate([xy[:, :, v], w[:, :, v, None]], -1) for v in range(V)]
     present = [np.ones(len(xy), bool)] * V
     offsets = offsets.copy()
@@ -207,7 +207,7 @@ def _refine(rig, names, dets, offsets, ref, fps, rng_frames, step, min_conf):
         if not full.any():
             return np.inf
         X = tri.dlt(Rt, o[full], ww[full])
-        e = tri._pixel_errors(Rt, f, X, o[full], ww[full])
+        e = tri.pixel_errors(Rt, f, X, o[full], ww[full])
         return float(np.minimum(np.where(np.isfinite(e), e, 50.0), 50.0).mean())
 
     # Gauss-Seidel sweeps: wide and coarse, then twice narrow and fine
