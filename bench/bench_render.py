@@ -39,7 +39,8 @@ from mvcap.body import BodyModel, load_body_model  # noqa: E402
 from mvcap.calib.synthetic import ring_rig  # noqa: E402
 from mvcap.render.overlay import render_mesh  # noqa: E402
 from mvcap.render.overlays import iter_vertices  # noqa: E402
-from mvcap.render.shading import headlight, uniform_colors, vertex_normals  # noqa: E402
+from mvcap.geometry.mesh import vertex_normals
+from mvcap.render.shading import headlight, uniform_colors  # noqa: E402
 from mvcap.render.sink import VideoSink  # noqa: E402
 
 

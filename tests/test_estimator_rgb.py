@@ -29,7 +29,7 @@ def write_dataset(root, body, frames=4, views=2, size=(160, 120), seed=0):
 
     from mvcap.geometry.rotations import axis_angle_to_matrix_np, matrix_to_axis_angle_np
     from mvcap.render.overlay import render_mesh
-    from mvcap.render.shading import vertex_normals
+    from mvcap.geometry.mesh import vertex_normals
 
     rng = np.random.default_rng(seed)
     rig = ring_rig(views, radius=3.0, height=1.2, size=size, f=0.9 * size[0])

@@ -13,7 +13,8 @@ from mvcap.calib.synthetic import look_at
 from mvcap.errors import MvcapInputError
 from mvcap.render.overlay import composite, draw_keypoints, field_of_view, mosaic, render_mesh
 from mvcap.render.raster import rasterize
-from mvcap.render.shading import headlight, part_colors, uniform_colors, vertex_normals
+from mvcap.geometry.mesh import vertex_normals
+from mvcap.render.shading import headlight, part_colors, uniform_colors
 
 
 def camera(size=(320, 240), f=300.0, dist=(0.0, 0.0, 0.0, 0.0, 0.0), center=(3.2, 0.4, 1.1), target=(0.0, 0.0, 0.9)) -> Camera:

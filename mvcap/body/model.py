@@ -278,6 +278,18 @@ class BodyModel(torch.nn.Module):
             self._regressors[key] = build_regressor(self.data.landmarks, kset, self.num_vertices, self.num_joints, self.data.name)
         return self._regressors[key]
 
+    def posed_vertices(self, global_orient: np.ndarray, body_pose: np.ndarray, betas: np.ndarray, transl: np.ndarray) -> np.ndarray:
+        """One subject posed over N frames, as plain arrays (no gradient): the one way results become meshes.
+
+        global_orient: (N, 3) axis-angle radians, world frame; body_pose: (N, 69) or (N, 23, 3) axis-angle;
+        betas: (n,) one shape for every frame; transl: (N, 3) metres. Returns (N, V, 3) float64 vertices,
+        world metres, pose blend shapes included.
+        """
+        f = lambda a: torch.as_tensor(np.ascontiguousarray(a), dtype=self.dtype, device=self.device)  # noqa: E731
+        with torch.no_grad():
+            shape = f(np.repeat(np.asarray(betas)[None], len(global_orient), 0))
+            return self(f(global_orient), f(body_pose), shape, f(transl)).vertices.double().cpu().numpy()
+
     def rest_vertices(self, betas: torch.Tensor) -> torch.Tensor:
         """(B, n) betas -> (B, V, 3) shaped mesh in the rest (T) pose, metres."""
         betas = torch.as_tensor(betas).to(dtype=self.dtype, device=self.device)

@@ -144,6 +144,6 @@ def estimate_sequence(
     aa = matrix_to_axis_angle(rot.reshape(-1, 3, 3)).reshape(T, 24, 3).numpy()
     beta_all = torch.cat(betas).numpy()
     shape = np.median(beta_all[ok], axis=0)
-    rest = (network.rest_pelvis.double().cpu() + network.rest_pelvis_dirs.double().cpu() @ torch.tensor(shape)).numpy()
+    rest = network.rest_pelvis_at(torch.tensor(shape)).numpy()
     transl = torch.cat(pelvis).numpy() - rest
     return BodyParams(global_orient=aa[:, 0].copy(), body_pose=aa[:, 1:].copy(), betas=shape, transl=transl)

@@ -157,6 +157,11 @@ class VolumetricEstimator(nn.Module):
             pelvis = body_model.rest_joints(eye)[:, 0].to(self.rest_pelvis)  # (1 + n, 3)
         self.set_rest_pelvis(pelvis[0], (pelvis[1:] - pelvis[0]).T)
 
+    def rest_pelvis_at(self, betas: torch.Tensor) -> torch.Tensor:
+        """(..., num_betas) betas -> (..., 3) metres: the body model's rest pelvis
+        J0(betas) = rest_pelvis + rest_pelvis_dirs @ betas, in the dtype and on the device of ``betas``."""
+        return self.rest_pelvis.to(betas) + betas @ self.rest_pelvis_dirs.to(betas).T
+
     def features(self, images: torch.Tensor) -> torch.Tensor:
         """(B, V, C_in, H, W) -> (B, V, K, h, w): g(e2D(image)) per view."""
         B, V = images.shape[:2]
@@ -226,7 +231,7 @@ class VolumetricEstimator(nn.Module):
         th = Theta.split(thetas[-1], self.regressor.layout)
         global_orient = c2w @ th.global_orient
         pelvis = center + (c2w @ th.offset[..., None])[..., 0]
-        rest = self.rest_pelvis + th.betas @ self.rest_pelvis_dirs.T
+        rest = self.rest_pelvis_at(th.betas)
         return EstimatorOutput(
             body_pose=th.body_pose, global_orient=global_orient, betas=th.betas, pelvis=pelvis,
             transl=pelvis - rest, theta=th, thetas=thetas, cuboid_to_world=c2w, center=center,

@@ -60,9 +60,4 @@ def compare(pred: SmplResult, gt: SmplResult, body_model=None) -> dict:
 
 
 def _vertices(model, r: SmplResult, idx: np.ndarray) -> np.ndarray:
-    import torch
-
-    f = lambda a: torch.as_tensor(np.ascontiguousarray(a[idx]), dtype=model.dtype)  # noqa: E731
-    with torch.no_grad():
-        betas = torch.as_tensor(np.repeat(r.betas[None, : model.num_betas], len(idx), 0), dtype=model.dtype)
-        return model(f(r.global_orient), f(r.body_pose), betas, f(r.trans)).vertices.double().numpy()
+    return model.posed_vertices(r.global_orient[idx], r.body_pose[idx], r.betas[: model.num_betas], r.trans[idx])

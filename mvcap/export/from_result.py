@@ -149,18 +149,13 @@ def write_posed_obj(result: SmplResult, model, out_dir: str | os.PathLike, chunk
     model ``model`` (a :class:`mvcap.body.BodyModel`, pose blend shapes included),
     in OBJ's Y-up convention: the world rotated by ``up_to_y_matrix(result.up_axis)``
     (Blender's and three.js's OBJ importers take +Y as up)."""
-    import torch
-
     C = up_to_y_matrix(result.up_axis)
     paths: list[Path] = []
     frames = np.flatnonzero(result.valid)
     faces = model.faces.cpu().numpy()
     for start in range(0, len(frames), chunk):
         idx = frames[start : start + chunk]
-        f = lambda a: torch.as_tensor(np.ascontiguousarray(a[idx]), dtype=model.dtype)  # noqa: E731
-        with torch.no_grad():
-            betas = torch.as_tensor(np.repeat(result.betas[None], len(idx), 0), dtype=model.dtype)
-            verts = model(f(result.global_orient), f(result.body_pose), betas, f(result.trans)).vertices.double().numpy()
+        verts = model.posed_vertices(result.global_orient[idx], result.body_pose[idx], result.betas, result.trans[idx])
         for i, t in enumerate(idx):
             paths += write_obj_sequence(out_dir, verts[i : i + 1] @ C.T, faces, start=int(t))
     return paths

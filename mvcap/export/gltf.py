@@ -43,6 +43,7 @@ from mvcap.skeletons import SMPL24
 from mvcap.errors import MvcapInputError
 from mvcap.export._checks import as_faces, as_float, as_parents, as_rotations, frame_rate
 from mvcap.export.axes import normalize_up_axis, up_to_y_matrix
+from mvcap.geometry.mesh import vertex_normals
 from mvcap.geometry.rotations import matrix_to_quaternion_np
 from mvcap.io.atomic import atomic_write_bytes
 
@@ -127,7 +128,7 @@ def glb_bytes(
     # mesh
     pos = v.astype(np.float32)
     a_pos = buf.add(pos, "VEC3", _ARRAY_BUFFER, minmax=True)
-    a_nrm = buf.add(vertex_normals(v, f).astype(np.float32), "VEC3", _ARRAY_BUFFER)
+    a_nrm = buf.add(vertex_normals(v, f, unused=(0.0, 1.0, 0.0)), "VEC3", _ARRAY_BUFFER)
     j_dtype = np.uint8 if J <= 256 else np.uint16
     a_jnt = buf.add(joints_idx.astype(j_dtype), "VEC4", _ARRAY_BUFFER)
     a_wgt = buf.add(weights4.astype(np.float32), "VEC4", _ARRAY_BUFFER)
@@ -244,18 +245,6 @@ def top_weights(weights: np.ndarray, k: int = 4) -> tuple[np.ndarray, np.ndarray
     out_idx[:, :kk] = idx
     out_w[:, :kk] = top
     return out_idx, out_w
-
-
-def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """(N, 3) unit area-weighted vertex normals; +y for vertices no face uses."""
-    v = np.asarray(vertices, dtype=np.float64)
-    f = np.asarray(faces, dtype=np.int64)
-    fn = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])  # length = 2 * area
-    n = np.zeros_like(v)
-    for c in range(3):
-        np.add.at(n, f[:, c], fn)
-    length = np.linalg.norm(n, axis=1, keepdims=True)
-    return np.where(length > 1e-12, n / np.maximum(length, 1e-12), np.array([0.0, 1.0, 0.0]))
 
 
 def continuous_quaternions_xyzw(R: np.ndarray) -> np.ndarray:

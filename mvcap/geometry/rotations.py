@@ -13,18 +13,25 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+#: below this squared angle (rad², i.e. 1e-6 rad) Rodrigues' coefficients are their Taylor series; numpy and
+#: torch use the same cutoff, so that both give the same matrices (tests/test_rotations.py compares them)
+SMALL_ANGLE_SQ = 1e-12
+#: below this quaternion vector norm the axis-angle is taken from the small-angle limit (numpy and torch)
+SMALL_SIN_HALF = 1e-12
+
 # --- numpy ------------------------------------------------------------------
 
 
 def axis_angle_to_matrix_np(rvec: np.ndarray) -> np.ndarray:
     """(..., 3) axis-angle in radians -> (..., 3, 3) rotation matrices."""
     rvec = np.asarray(rvec, dtype=np.float64)
-    theta = np.linalg.norm(rvec, axis=-1, keepdims=True)[..., None]  # (..., 1, 1)
+    theta2 = (rvec * rvec).sum(-1, keepdims=True)[..., None]  # (..., 1, 1)
     K = _skew_np(rvec)
-    small = theta < 1e-8
-    safe = np.where(small, 1.0, theta)
-    a = np.where(small, 1.0 - theta**2 / 6.0, np.sin(safe) / safe)
-    b = np.where(small, 0.5 - theta**2 / 24.0, (1.0 - np.cos(safe)) / safe**2)
+    small = theta2 < SMALL_ANGLE_SQ
+    theta2_safe = np.where(small, 1.0, theta2)
+    safe = np.sqrt(theta2_safe)
+    a = np.where(small, 1.0 - theta2 / 6.0, np.sin(safe) / safe)
+    b = np.where(small, 0.5 - theta2 / 24.0, (1.0 - np.cos(safe)) / theta2_safe)
     eye = np.broadcast_to(np.eye(3), K.shape)
     return eye + a * K + b * (K @ K)
 
@@ -37,7 +44,7 @@ def matrix_to_axis_angle_np(R: np.ndarray) -> np.ndarray:
     xyz = quat[..., 1:]
     s = np.linalg.norm(xyz, axis=-1, keepdims=True)
     angle = 2.0 * np.arctan2(s, w)
-    small = s < 1e-12
+    small = s < SMALL_SIN_HALF
     scale = np.where(small, 2.0 / np.maximum(w, 1e-12), angle / np.where(small, 1.0, s))
     return xyz * scale
 
@@ -94,7 +101,7 @@ def is_rotation_np(R: np.ndarray, atol: float = 1e-6) -> bool:
 def axis_angle_to_matrix(rvec: torch.Tensor) -> torch.Tensor:
     """(..., 3) axis-angle -> (..., 3, 3); differentiable, also at zero angle."""
     theta2 = (rvec * rvec).sum(-1, keepdim=True)[..., None]  # (..., 1, 1)
-    small = theta2 < 1e-12
+    small = theta2 < SMALL_ANGLE_SQ
     theta2_safe = torch.where(small, torch.ones_like(theta2), theta2)
     theta = torch.sqrt(theta2_safe)
     a = torch.where(small, 1.0 - theta2 / 6.0, torch.sin(theta) / theta)
@@ -116,7 +123,7 @@ def matrix_to_axis_angle(R: torch.Tensor) -> torch.Tensor:
     w, xyz = q[..., :1], q[..., 1:]
     s = torch.linalg.norm(xyz, dim=-1, keepdim=True)
     angle = 2.0 * torch.atan2(s, w)
-    small = s < 1e-12
+    small = s < SMALL_SIN_HALF
     scale = torch.where(small, 2.0 / w.clamp_min(1e-12), angle / torch.where(small, torch.ones_like(s), s))
     return xyz * scale
 

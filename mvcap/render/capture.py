@@ -32,7 +32,7 @@ from mvcap.export.smpl_npz import save_smpl_npz
 from mvcap.fit.synthetic import Y_UP_TO_Z_UP
 from mvcap.io.video import write_video
 from mvcap.render.overlay import field_of_view, render_mesh
-from mvcap.render.shading import vertex_normals
+from mvcap.geometry.mesh import vertex_normals
 
 SKIN, SHIRT, TROUSERS, SHOES, HAIR = (0.85, 0.66, 0.55), (0.20, 0.35, 0.70), (0.18, 0.18, 0.22), (0.45, 0.28, 0.15), (0.20, 0.13, 0.08)
 _PART_OF_JOINT = {  # SMPL joint -> clothing

@@ -20,7 +20,8 @@ import torch
 from mvcap.calib.camera import Camera
 from mvcap.errors import MvcapInputError
 from mvcap.render.overlay import draw_keypoints, field_of_view, mosaic, mosaic_tile_size, render_mesh
-from mvcap.render.shading import part_colors, uniform_colors, vertex_normals
+from mvcap.geometry.mesh import vertex_normals
+from mvcap.render.shading import part_colors, uniform_colors
 from mvcap.render.sink import VideoSink
 
 if TYPE_CHECKING:
@@ -96,22 +97,14 @@ def view_videos(manifest: dict, names: list[str], where: str, force: bool = Fals
 def iter_vertices(model, result, chunk: int = 32) -> Iterator[np.ndarray | None]:
     """Yield per frame the posed mesh, (N, 3) float32 world metres, or None where ``result.valid`` is False.
 
-    model: :class:`mvcap.body.BodyModel`; result: :class:`mvcap.export.smpl_npz.SmplResult`.
+    model: :class:`mvcap.body.BodyModel`; result: :class:`mvcap.fit.result.SmplResult`.
     The body is posed ``chunk`` frames at a time.
     """
     T = result.n_frames
-    betas = torch.tensor(np.array(result.betas)[None], dtype=model.dtype)
     for s in range(0, T, chunk):
         e = min(s + chunk, T)
-        with torch.no_grad():
-            n = e - s
-            out = model(
-                torch.tensor(np.array(result.global_orient[s:e]), dtype=model.dtype),
-                torch.tensor(np.array(result.body_pose[s:e]), dtype=model.dtype),
-                betas.expand(n, -1),
-                torch.tensor(np.array(result.transl[s:e]), dtype=model.dtype),
-            )
-        verts = out.vertices.numpy().astype(np.float32)
+        n = e - s
+        verts = model.posed_vertices(result.global_orient[s:e], result.body_pose[s:e], result.betas, result.transl[s:e]).astype(np.float32)
         for i in range(n):
             yield verts[i] if result.valid[s + i] else None
 

@@ -14,7 +14,7 @@ from mvcap.calib.camera import Camera
 from mvcap.estimator.heatmaps import person_boxes
 from mvcap.estimator.synthetic import SyntheticBatch
 from mvcap.render.overlay import render_mesh
-from mvcap.render.shading import vertex_normals
+from mvcap.geometry.mesh import vertex_normals
 
 
 def render_crops(body: torch.nn.Module, batch: SyntheticBatch, size: int, rng: np.random.Generator,

@@ -181,7 +181,7 @@ def validate(
             pose = chordal_mean(torch.stack([o.body_pose for o, _ in per]), w[..., None].expand(-1, -1, 23))
             betas = (torch.stack([o.betas for o, _ in per]) * w[..., None]).sum(0) / w.sum(0)[:, None]
             pelvis = (torch.stack([o.pelvis for o, _ in per]) * w[..., None]).sum(0) / w.sum(0)[:, None]
-        rest = network.rest_pelvis + betas @ network.rest_pelvis_dirs.T
+        rest = network.rest_pelvis_at(betas)
         joints = body(go, pose, betas, pelvis - rest).joints
         pred, gt = joints.double().numpy(), batch.joints3d.double().numpy()
         errors.append(joint_errors(pred, gt).mean(1) * 1000)
