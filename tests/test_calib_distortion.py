@@ -9,6 +9,7 @@ import torch
 
 from mvcap.calib import distortion as D
 from mvcap.calib.camera import Camera
+from mvcap.calib.camera_batch import CameraBatch
 
 RNG = np.random.default_rng(7)
 
@@ -51,17 +52,23 @@ def test_project_then_undistort_gives_the_ideal_ray(label, dist, fisheye):
     np.testing.assert_allclose(cam.undistort_points(uv), ideal[:, :2], atol=1e-6, rtol=0)
 
 
+def _tensors(cam, dtype) -> dict:
+    """K, R, t, dist of one camera as tensors, through the one camera-batch type."""
+    b = CameraBatch.from_cameras([cam], dtype=dtype)
+    return {"K": b.K[0, 0], "R": b.R[0, 0], "t": b.t[0, 0], "dist": b.dist[0, 0]}
+
+
 @pytest.mark.parametrize("label,dist,fisheye", CASES)
 def test_numpy_and_torch_agree(label, dist, fisheye):
     cam = _camera(dist, fisheye)
     X = _points(50)
-    p = cam.torch_params(dtype=torch.float64)
+    p = _tensors(cam, torch.float64)
     uv_t = D.project_points(torch.from_numpy(X), p["K"], p["R"], p["t"], p["dist"], fisheye)
     np.testing.assert_allclose(uv_t.numpy(), cam.project(X), atol=1e-12, rtol=0)
     und_t = D.undistort_pixels(uv_t, p["K"], p["dist"], fisheye, normalized=True)
     np.testing.assert_allclose(und_t.numpy(), cam.undistort_points(cam.project(X), normalized=True), atol=1e-12, rtol=0)
     # float32 torch is close to the float64 numpy result
-    p32 = cam.torch_params(dtype=torch.float32)
+    p32 = _tensors(cam, torch.float32)
     uv32 = D.project_points(torch.from_numpy(X).float(), p32["K"], p32["R"], p32["t"], p32["dist"], fisheye)
     np.testing.assert_allclose(uv32.numpy(), cam.project(X), atol=2e-2, rtol=0)
 
@@ -69,7 +76,7 @@ def test_numpy_and_torch_agree(label, dist, fisheye):
 @pytest.mark.parametrize("label,dist,fisheye", [c for c in CASES if c[0] in ("pinhole5", "pinhole14", "fisheye4")])
 def test_torch_projection_is_differentiable(label, dist, fisheye):
     cam = _camera(dist, fisheye)
-    p = {k: v.clone().requires_grad_(True) for k, v in cam.torch_params(dtype=torch.float64).items()}
+    p = {k: v.clone().requires_grad_(True) for k, v in _tensors(cam, torch.float64).items()}
     X = torch.from_numpy(_points(6)).requires_grad_(True)
 
     def f(X, K, R, t, d):

@@ -11,7 +11,7 @@ from mvcap.calib.synthetic import ring_rig
 from mvcap.skeletons import SMPL24, get_keypoint_set
 from mvcap.detect.synthetic import project_detections, walking_body
 from mvcap.errors import MvcapInputError
-from mvcap.estimator.cameras import CameraBatch
+from mvcap.calib.camera_batch import CameraBatch
 from mvcap.estimator.canonical import estimate_canonical_frame
 from mvcap.estimator.config import EstimatorConfig
 from mvcap.estimator.heatmaps import heatmap_inputs

@@ -9,7 +9,7 @@ import torch
 from mvcap.body import BodyModel, load_body_model
 from mvcap.calib.synthetic import ring_rig
 from mvcap.detect.synthetic import walking_body
-from mvcap.estimator.cameras import CameraBatch
+from mvcap.calib.camera_batch import CameraBatch
 from mvcap.estimator.canonical import estimate_canonical_frame
 from mvcap.estimator.config import EstimatorConfig
 from mvcap.estimator.heatmaps import heatmap_inputs

@@ -12,7 +12,7 @@ from mvcap.body import BodyModel, load_body_model
 from mvcap.calib.io import save_rig
 from mvcap.calib.synthetic import ring_rig
 from mvcap.errors import MvcapInputError
-from mvcap.estimator.cameras import CameraBatch
+from mvcap.calib.camera_batch import CameraBatch
 from mvcap.estimator.rgb import MultiViewDataset, crop_images
 
 Y_UP_TO_Z_UP = np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]])

@@ -11,7 +11,6 @@ from dataclasses import dataclass, field, replace
 from itertools import combinations
 
 import numpy as np
-import torch
 
 from mvcap.calib import distortion as D
 from mvcap.errors import MvcapInputError
@@ -126,10 +125,6 @@ class Camera:
         px = np.asarray(pixels, dtype=np.float64)
         out = D.undistort_pixels_np(px.reshape(-1, 2), self.K, self.dist, self.fisheye, normalized)
         return out.reshape(px.shape)
-
-    def torch_params(self, dtype=torch.float32, device=None) -> dict[str, torch.Tensor]:
-        """K, R, t, dist as tensors, for :func:`mvcap.calib.distortion.project_points`."""
-        return {k: torch.tensor(np.array(getattr(self, k)), dtype=dtype, device=device) for k in ("K", "R", "t", "dist")}
 
     def with_(self, **changes) -> "Camera":
         """A copy with some fields changed (cameras are never edited in place)."""

@@ -1,8 +1,8 @@
 """mvcap.estimator: learnable volumetric aggregation (Shin & Halilaj) for multi-view SMPL.
 
 - :mod:`~mvcap.estimator.config`: :class:`EstimatorConfig`, the one frozen config.
-- :mod:`~mvcap.estimator.cameras`: :class:`CameraBatch` (B x V cameras as tensors) and the
-  intrinsics of crops and resizes (:func:`crop_intrinsics`, :func:`crop_affine`).
+- :class:`~mvcap.calib.camera_batch.CameraBatch` (B x V cameras as tensors, shared with the fit) and the
+  intrinsics of crops and resizes (:func:`crop_intrinsics`, :func:`crop_affine`) are in :mod:`mvcap.calib`.
 - :mod:`~mvcap.estimator.canonical`: "up" from the rig and the person (:func:`estimate_canonical_frame`).
 - :mod:`~mvcap.estimator.heatmaps`: person crops and keypoint heatmaps (:func:`heatmap_inputs`).
 - :mod:`~mvcap.estimator.volume`: the cuboid, :func:`back_project` and :func:`aggregate`.
@@ -16,7 +16,7 @@
   estimator over a synchronised sequence (the fit's optional starting point).
 """
 
-from mvcap.estimator.cameras import CameraBatch, crop_affine, crop_intrinsics, resize_intrinsics
+from mvcap.calib.camera_batch import CameraBatch, crop_affine, crop_intrinsics, resize_intrinsics
 from mvcap.estimator.canonical import CanonicalFrame, estimate_canonical_frame
 from mvcap.estimator.config import EstimatorConfig
 from mvcap.estimator.heatmaps import heatmap_inputs, person_boxes, render_heatmaps

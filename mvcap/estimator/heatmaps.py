@@ -3,7 +3,7 @@
 The detector's 2D keypoints and confidences become one Gaussian per keypoint,
 scaled by its confidence, in a square crop around the person. The crop's
 camera is the image camera with K updated for the crop (see
-:mod:`mvcap.estimator.cameras`), so the network never needs the image.
+:mod:`mvcap.calib.camera_batch`), so the network never needs the image.
 """
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ from __future__ import annotations
 import torch
 
 from mvcap.errors import check_shape
-from mvcap.estimator.cameras import CameraBatch, crop_affine
+from mvcap.calib.camera_batch import CameraBatch, crop_affine
 
 
 def person_boxes(

@@ -15,13 +15,14 @@ from mvcap.calib.camera import Rig
 from mvcap.skeletons import get_keypoint_set
 from mvcap.detect.store import Detections
 from mvcap.errors import MvcapInputError
-from mvcap.estimator.cameras import CameraBatch
+from mvcap.calib.camera_batch import CameraBatch
 from mvcap.estimator.canonical import body_yaw, estimate_canonical_frame
 from mvcap.estimator.config import EstimatorConfig
 from mvcap.estimator.heatmaps import heatmap_inputs
 from mvcap.estimator.network import VolumetricEstimator
 from mvcap.estimator.weights import load_estimator
 from mvcap.body.params import BodyParams
+from mvcap.geometry.observations import Observations
 from mvcap.geometry.rotations import matrix_to_axis_angle
 from mvcap.geometry.triangulation import Triangulation
 
@@ -41,10 +42,7 @@ def _stack_detections(rig: Rig, detections: dict[str, Detections], keypoint_set:
     lengths = {n: len(detections[n].keypoints) for n in rig.names}
     if len(set(lengths.values())) != 1:
         raise MvcapInputError(f"estimate_sequence: cameras have different frame counts {lengths} (sync them first)")
-    kp = np.stack([np.asarray(detections[n].keypoints, np.float64) for n in rig.names], 1)
-    present = np.stack([np.asarray(detections[n].present, bool) for n in rig.names], 1)
-    kp[~present] = np.nan
-    return kp
+    return np.array(Observations.from_detections(detections, rig.names).keypoints)
 
 
 def _nearest_fill(values: np.ndarray, ok: np.ndarray) -> np.ndarray:

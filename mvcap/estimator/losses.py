@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import torch
 
 from mvcap.errors import MvcapInputError, check_shape
-from mvcap.estimator.cameras import CameraBatch
+from mvcap.calib.camera_batch import CameraBatch
 from mvcap.geometry.rotations import matrix_to_axis_angle
 
 

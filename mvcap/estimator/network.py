@@ -24,7 +24,7 @@ from torch import nn
 
 from mvcap.skeletons import get_keypoint_set
 from mvcap.errors import MvcapInputError, check_shape
-from mvcap.estimator.cameras import CameraBatch
+from mvcap.calib.camera_batch import CameraBatch
 from mvcap.estimator.config import AGGREGATIONS, MODES, EstimatorConfig
 from mvcap.estimator.encoders import Encoder3D, HeatmapEncoder, ResNet50
 from mvcap.estimator.regressor import IterativeRegressor, Theta

@@ -32,7 +32,7 @@ import torch
 
 from mvcap.skeletons import get_keypoint_set
 from mvcap.errors import MvcapInputError
-from mvcap.estimator.cameras import CameraBatch, crop_affine
+from mvcap.calib.camera_batch import CameraBatch, crop_affine
 from mvcap.estimator.canonical import estimate_canonical_frame
 from mvcap.estimator.heatmaps import person_boxes
 from mvcap.estimator.synthetic import SyntheticBatch

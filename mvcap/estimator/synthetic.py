@@ -25,7 +25,7 @@ from mvcap.calib.camera import Camera
 from mvcap.calib.synthetic import look_at
 from mvcap.skeletons import get_keypoint_set
 from mvcap.errors import MvcapInputError
-from mvcap.estimator.cameras import CameraBatch
+from mvcap.calib.camera_batch import CameraBatch
 from mvcap.estimator.canonical import estimate_canonical_frame
 from mvcap.geometry.rotations import axis_angle_to_matrix, axis_angle_to_matrix_np
 

@@ -21,7 +21,7 @@ import torch
 import torch.nn.functional as F
 
 from mvcap.errors import MvcapInputError, check_shape
-from mvcap.estimator.cameras import CameraBatch
+from mvcap.calib.camera_batch import CameraBatch
 from mvcap.estimator.config import AGGREGATIONS
 
 

@@ -32,6 +32,7 @@ import torch
 
 from mvcap.body.model import BodyModel
 from mvcap.calib.camera import Rig
+from mvcap.calib.camera_batch import CameraBatch
 from mvcap.calib.distortion import project_points
 from mvcap.skeletons import SMPL24, KeypointSet
 from mvcap.errors import MvcapInputError
@@ -128,12 +129,9 @@ class _Problem:
         dev = torch.device(config.device)
         self.model, self.kset, self.config = model, kset, config
         t = lambda a: torch.tensor(np.asarray(a), dtype=dtype, device=dev)  # noqa: E731
-        self.K = torch.stack([t(c.K) for c in rig])  # (V, 3, 3)
-        self.R = torch.stack([t(c.R) for c in rig])
-        self.tc = torch.stack([t(c.t) for c in rig])
-        nd = max(c.dist.size for c in rig)
-        self.dist = torch.stack([t(np.pad(c.dist, (0, nd - c.dist.size))) for c in rig])
-        self.fisheye = [c.fisheye for c in rig]
+        cams = CameraBatch.from_cameras(list(rig), dtype=dtype, device=dev)
+        self.K, self.R, self.tc, self.dist = cams.K[0], cams.R[0], cams.t[0], cams.dist[0]  # (V, 3, 3), (V, 3, 3), (V, 3), (V, n)
+        self.fisheye = list(cams.fisheye)
         obs = np.nan_to_num(np.asarray(keypoints2d, dtype=np.float64), nan=0.0)  # (T, V, K, 3)
         self.uv = t(obs[..., :2])
         conf = obs[..., 2] * (obs[..., 2] >= config.min_confidence)

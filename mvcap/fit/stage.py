@@ -26,19 +26,18 @@ from mvcap.fit.filters import butterworth, jitter, smooth_params
 from mvcap.fit.keypoint_calibration import SEGMENT_NAMES, KeypointCalibration, apply_calibration, chain_matrix, segment_of_joint
 from mvcap.fit.params import init_from_keypoints3d
 from mvcap.fit.refine import RefineConfig, median_error_per_view, refine
+from mvcap.geometry.observations import Observations
 from mvcap.geometry.triangulation import Triangulation, repair_swaps
 
 N_BETAS = 10
 
 
 def stack_keypoints(rig: Rig, detections: dict[str, Detections], tri: Triangulation | None = None) -> np.ndarray:
-    """(T, V, K, 3) pixels + confidence in rig order; confidence 0 where no person.
+    """(T, V, K, 3) pixels + confidence in rig order; pixels and confidence 0 where a view saw no person.
 
     tri: when given, the left/right swaps its triangulation found are undone (:func:`repair_swaps`).
     """
-    kp = np.stack([detections[n].keypoints for n in rig.names], axis=1).astype(np.float64)
-    present = np.stack([detections[n].present for n in rig.names], axis=1)
-    kp[..., 2] = np.where(present[..., None], kp[..., 2], 0.0)
+    kp = Observations.from_detections(detections, rig.names).zero_filled()
     if tri is not None:
         order = [tri.camera_names.index(n) for n in rig.names]
         kp = repair_swaps(kp, tri.swap_groups[:, order], get_keypoint_set(tri.keypoint_set))

@@ -31,6 +31,7 @@ import numpy as np
 from mvcap.calib.camera import Rig
 from mvcap.skeletons import SWAP_GROUPS, KeypointSet, get_keypoint_set
 from mvcap.errors import MvcapInputError
+from mvcap.geometry.observations import Observations
 from mvcap.io.atomic import atomic_savez
 
 # Per-frame flag bits in Triangulation.flags.
@@ -577,8 +578,7 @@ def triangulate_sequence(
     if len(sets) != 1:
         raise MvcapInputError(f"triangulation: cameras use different keypoint sets ({', '.join(sorted(sets))}); expected one")
     kset = get_keypoint_set(dets[0].keypoint_set)
-    kp = np.stack([np.asarray(d.keypoints, np.float64) for d in dets])  # (V, T, K, 3)
-    kp = np.where(np.asarray([d.present for d in dets])[:, :, None, None], kp, np.nan)
+    kp = Observations.from_detections(detections, names).views_first()  # (V, T, K, 3), NaN where a view missed the person
     V, T, K, _ = kp.shape
     cams, Rt, f = camera_arrays(rig, names)
     settings = dict(threshold_px=threshold_px, min_views=min_views, min_confidence=min_confidence, max_gap=max_gap, fix_swaps=fix_swaps, swap_ratio=swap_ratio)

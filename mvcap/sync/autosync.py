@@ -189,10 +189,11 @@ def _refine(rig, names, dets, offsets, ref, fps, rng_frames, step, min_conf):
     """Per view, choose the sub-frame offset that minimises the reprojection error
     (undistorted once; tracks shifted by interpolating normalised coordinates)."""
     from mvcap.geometry import triangulation as tri
+    from mvcap.geometry.observations import Observations
 
     _, Rt, f = tri.camera_arrays(rig, names)
     V = len(names)
-    kp = np.stack([np.where(d.present[:, None, None], d.keypoints.astype(np.float64), 0.0) for d in dets])  # (V, T, K, 3)
+    kp = Observations.from_detections(dict(zip(names, dets)), names).zero_filled().transpose(1, 0, 2, 3)  # (V, T, K, 3)
     xy, w = tri.normalised_observations(rig, names, kp, min_conf)  # (T, K, V, 2), (T, K, V)
     tracks = [np.concatenate([xy[:, :, v], w[:, :, v, None]], -1) for v in range(V)]
     present = [np.ones(len(xy), bool)] * V

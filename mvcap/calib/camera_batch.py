@@ -1,4 +1,5 @@
-"""Cameras as batched tensors, and the intrinsics of crops and resizes.
+"""Cameras as batched tensors (the fit's and the estimator's one camera type in torch), and the intrinsics
+of crops and resizes.
 
 Convention (mvcap's, OpenCV's): pixel centres at integer coordinates, so
 ``u = 0`` is the centre of the first column and the image spans
