@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Callable, ContextManager
 
@@ -63,6 +63,25 @@ class SyncSettings:
 
 
 @dataclass(frozen=True)
+class EstimatorSettings:
+    """The learned estimator's part of a run. weights: its weights file (``mvcap train``; "default": the
+    shipped ones) to start the fit from, None: the body placed on the triangulated keypoints; batch_size
+    frames per forward pass on ``device`` ("cpu" or "cuda"), under bfloat16 autocast when ``bf16``;
+    only: report the estimate as it is (no fitting)."""
+
+    weights: Path | None = None
+    batch_size: int = 16
+    device: str = "cpu"
+    bf16: bool = False
+    only: bool = False
+
+
+#: keys of a run config file's ``fit`` section that are RunConfig fields rather than RefineConfig ones
+_FIT_RUN_KEYS = ("refine", "filter", "up", "body_model", "pose_prior")
+_PATH_KEYS = ("calib", "out", "keypoints", "body_model", "pose_prior")
+
+
+@dataclass(frozen=True)
 class RunConfig:
     """Everything ``mvcap run`` needs. Paths as given; settings per stage.
 
@@ -71,10 +90,7 @@ class RunConfig:
     keypoint_set: the set of imported keypoints (None: recognised from the data).
     until: the last stage to run (None: all).
     up: the world's up axis ("+z", "-y", ...) as given with ``--up``; None: found from the data.
-    estimator: weights of the learned estimator (``mvcap train``) to start the fit from
-      (None: the body placed on the triangulated keypoints); estimator_batch_size frames
-      per forward pass on estimator_device ("cpu" or "cuda"), under bfloat16 autocast
-      when estimator_bf16. estimator_only: report the estimate as it is (no fitting).
+    estimator: :class:`EstimatorSettings` (weights None: no estimator).
     units: the calibration's length unit, overriding the file's ("m", "cm", "mm"; ``--units``).
     calib_checks: refuse an implausible calibration (:mod:`mvcap.calib.sanity`; ``--no-calib-checks``).
     force: redo every stage, and replace a run of other inputs in ``out``.
@@ -98,11 +114,7 @@ class RunConfig:
     exports: tuple[str, ...] = DEFAULT_EXPORTS
     force: bool = False
     until: str | None = None
-    estimator: Path | None = None
-    estimator_batch_size: int = 16
-    estimator_device: str = "cpu"
-    estimator_bf16: bool = False
-    estimator_only: bool = False
+    estimator: EstimatorSettings = EstimatorSettings()
     units: str | None = None
     calib_checks: bool = True
 
@@ -123,10 +135,63 @@ class RunConfig:
             "up": self.up,
             "fit": asdict(self.fit),
             "exports": list(self.exports),
-            "estimator": str(self.estimator) if self.estimator else None,
-            "estimator_bf16": self.estimator_bf16,
-            "estimator_only": self.estimator_only,
+            "estimator": str(self.estimator.weights) if self.estimator.weights else None,
+            "estimator_bf16": self.estimator.bf16,
+            "estimator_only": self.estimator.only,
         }
+
+    def to_mapping(self) -> dict:
+        """The resolved config as plain JSON/YAML values, in the layout of a ``--config`` file
+        (:meth:`from_mapping` reads it back); run.json records it as ``config``."""
+        path = lambda p: str(p) if p is not None else None  # noqa: E731
+        return {
+            "calib": path(self.calib), "out": path(self.out), "videos": [str(v) for v in self.videos],
+            "keypoints": path(self.keypoints), "keypoint_set": self.keypoint_set, "mapping": dict(self.mapping),
+            "units": self.units, "calib_checks": self.calib_checks,
+            "sync": {"offsets": dict(self.sync.offsets), "fps": self.sync.fps},
+            "detect": asdict(self.detect),
+            "triangulate": asdict(self.triangulation),
+            "fit": {"refine": self.refine, "filter": self.filter, "up": self.up or "auto", "body_model": path(self.body_model),
+                    "pose_prior": path(self.pose_prior), **asdict(self.fit)},
+            "estimator": {**asdict(self.estimator), "weights": path(self.estimator.weights)},
+            "exports": list(self.exports),
+        }
+
+    @classmethod
+    def from_mapping(cls, data: dict, source: str = "<config>") -> "RunConfig":
+        """A RunConfig from a ``--config`` mapping (every key optional except ``calib``; defaults are this
+        class's and its sections'); an unknown section or key, or a value of the wrong type, names it.
+        Paths are taken as written (relative ones from the working directory)."""
+        from mvcap.io.config import check_sections, coerce, section
+
+        nested = {"sync": SyncSettings, "detect": DetectConfig, "triangulate": TriangulationConfig, "fit": RefineConfig, "estimator": EstimatorSettings}
+        top = {f.name: f for f in fields(cls) if f.name not in ("sync", "detect", "triangulation", "fit", "estimator", *_FIT_RUN_KEYS, "force", "until")}
+        check_sections(data, (*top, *nested), source)
+        values: dict = {k: coerce(top[k], v, source) for k, v in data.items() if k in top}
+        fit = dict(data.get("fit") or {})
+        if not isinstance(fit, dict):
+            raise MvcapInputError(f"{source}, section 'fit': expected a mapping of keys to values, got {type(fit).__name__}")
+        run_fields = {f.name: f for f in fields(cls)}
+        for k in _FIT_RUN_KEYS:
+            if k in fit:
+                values[k] = coerce(run_fields[k], fit.pop(k), f"{source}, section 'fit'")
+        if values.get("up") == "auto":
+            values["up"] = None
+        for k in _PATH_KEYS:
+            if values.get(k) is not None:
+                values[k] = Path(values[k])
+        if "videos" in values:
+            values["videos"] = tuple(Path(v) for v in values["videos"])
+        if "exports" in values:
+            values["exports"] = tuple(values["exports"])
+        values["fit"] = section(RefineConfig, fit, f"{source}, section 'fit'")
+        for name, key in (("sync", "sync"), ("detect", "detect"), ("triangulate", "triangulation"), ("estimator", "estimator")):
+            values[key] = section(nested[name], data.get(name) or {}, f"{source}, section '{name}'")
+        if values["estimator"].weights is not None:
+            values["estimator"] = replace(values["estimator"], weights=Path(values["estimator"].weights))
+        if values.get("calib") is None:
+            raise MvcapInputError(f"{source}: no calibration (give 'calib: FILE' in the file or --calib)")
+        return cls(**values)
 
 
 @dataclass(frozen=True)
@@ -312,7 +377,7 @@ def validate_run(config: RunConfig) -> Validated:
 
         if normalize_up_axis(config.up) == "unknown":
             raise MvcapInputError("--up unknown: expected +x, -x, +y, -y, +z or -z (or auto to find it from the data)")
-    if config.estimator_only and config.estimator is None:
+    if config.estimator.only and config.estimator.weights is None:
         raise MvcapInputError("--estimator-only reports the estimator's output: give the weights with --estimator (e.g. --estimator default)")
     unknown = sorted(set(config.exports) - set(EXPORTS))
     if unknown:
@@ -344,13 +409,13 @@ def validate_run(config: RunConfig) -> Validated:
             from mvcap.body.priors import load_pose_prior
 
             load_pose_prior(config.pose_prior)
-        if config.estimator is not None:
+        if config.estimator.weights is not None:
             from mvcap.estimator.inference import load_estimator
             from mvcap.estimator.weights import resolve_weights
 
-            out.weights = resolve_weights(config.estimator)
+            out.weights = resolve_weights(config.estimator.weights)
             if not out.weights.is_file():
-                raise MvcapInputError(f"{config.estimator}: no such estimator weights file (--estimator)")
+                raise MvcapInputError(f"{config.estimator.weights}: no such estimator weights file (--estimator)")
             load_estimator(out.weights, mode="heatmaps")
     return out
 
@@ -480,6 +545,7 @@ class Pipeline:
         run.manifest["trial"] = trial
         run.manifest["calibration"] = rig_record(inputs.rig)
         run.manifest["settings"] = cfg.settings_record()
+        run.manifest["config"] = cfg.to_mapping()
         run.manifest["warnings"] = list(inputs.warnings)
         for w in inputs.warnings:
             self.log(f"warning: {w}")
@@ -602,16 +668,16 @@ class Pipeline:
         if cfg.up is not None:  # only then: runs that find up from the data keep their keys
             parts["up_axis"] = cfg.up
         weights = None
-        if cfg.estimator is not None:  # only then: runs without an estimator keep their keys
+        if cfg.estimator.weights is not None:  # only then: runs without an estimator keep their keys
             from mvcap.estimator.weights import resolve_weights
 
-            weights = resolve_weights(cfg.estimator)  # checked by validate_run
+            weights = resolve_weights(cfg.estimator.weights)  # checked by validate_run
             parts["estimator"] = run.fingerprint("estimator", weights)["sha256"]
-            if cfg.estimator_bf16:
+            if cfg.estimator.bf16:
                 parts["estimator_bf16"] = True
-            if cfg.estimator_only:
+            if cfg.estimator.only:
                 parts["estimator_only"] = True
-        fit_cfg, refine_2d = (replace(cfg.fit, iterations_3d=0), False) if cfg.estimator_only else (cfg.fit, cfg.refine)
+        fit_cfg, refine_2d = (replace(cfg.fit, iterations_3d=0), False) if cfg.estimator.only else (cfg.fit, cfg.refine)
         key = key_of(parts)
         out = "smpl.npz"
         if not self._fresh("fit", key, [out]):
@@ -629,9 +695,9 @@ class Pipeline:
 
                     net, est_cfg = load_estimator(weights, keypoint_set=tri.keypoint_set, mode="heatmaps")
                     init = estimate_sequence(
-                        net, est_cfg, self.inputs.rig, dets, tri, cfg.estimator_batch_size, cfg.estimator_device, cfg.estimator_bf16
+                        net, est_cfg, self.inputs.rig, dets, tri, cfg.estimator.batch_size, cfg.estimator.device, cfg.estimator.bf16
                     )
-                    self.log(f"fit: starting from the estimator {cfg.estimator}")
+                    self.log(f"fit: starting from the estimator {cfg.estimator.weights}")
                 steps = evaluation_budget(fit_cfg, refine_2d)
                 with self.progress("fitting", steps, "evaluations") as bar:
                     fit = fit_sequence(
@@ -663,7 +729,7 @@ class Pipeline:
                     valid=int(valid.sum()), frames=int(len(valid)), median_reproj_error_px=med, up_axis=up_axis, up=up_record,
                     keypoint_calibration=fit.calibration.record(),
                     refined=refine_2d, filter=cfg.filter, jitter_m_s2=jit, body_model=model.data.name,
-                    init="estimator" if init is not None else "keypoints3d", fitted=not cfg.estimator_only,
+                    init="estimator" if init is not None else "keypoints3d", fitted=not cfg.estimator.only,
                 )
             self.log(f"fit: {int(valid.sum())}/{len(valid)} frames, median reprojection error {med if med is not None else float('nan'):.2f} px, up axis {up_axis}")
         return load_smpl_npz(run.file(out))

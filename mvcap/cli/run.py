@@ -11,9 +11,36 @@ from mvcap.export.registry import DEFAULT_EXPORTS, EXPORTS
 from mvcap.io.rundir import STAGES
 
 
+#: command-line parameter -> its place in a run config (``--config`` file, :meth:`RunConfig.from_mapping`)
+_CONFIG_PATHS = {
+    "calib": ("calib",), "out": ("out",), "videos": ("videos",), "keypoints": ("keypoints",), "keypoint_set": ("keypoint_set",),
+    "offset": ("sync", "offsets"), "fps": ("sync", "fps"), "mapping": ("mapping",),
+    "tracking": ("detect", "tracking"), "threads": ("detect", "num_threads"),
+    "body_model": ("fit", "body_model"), "pose_prior": ("fit", "pose_prior"), "refine": ("fit", "refine"), "up": ("fit", "up"),
+    "keypoint_calibration": ("fit", "calibrate_keypoints"), "filter_": ("fit", "filter"), "export": ("exports",),
+    "estimator": ("estimator", "weights"), "batch_size": ("estimator", "batch_size"), "device": ("estimator", "device"),
+    "estimator_only": ("estimator", "only"), "bf16": ("estimator", "bf16"), "units": ("units",), "calib_checks": ("calib_checks",),
+}
+
+
+def _config_value(name: str, value):
+    """A command-line value in the form a config file holds it."""
+    if name == "offset":
+        return parse_assignments(value, "--offset", float)
+    if name == "mapping":
+        return parse_assignments(value, "--map")
+    if name == "export":
+        return [e.strip() for e in value.split(",") if e.strip()]
+    if name == "videos":
+        return [str(v) for v in value]
+    return str(value) if isinstance(value, Path) else value
+
+
 def run(
+    ctx: typer.Context,
     videos: list[Path] = typer.Argument(None, help="One video per camera (matched to calibration cameras by name). Optional with --keypoints."),
-    calib: Path = typer.Option(..., "--calib", help="Calibration file (any supported format)."),
+    config_file: Path = typer.Option(None, "--config", help="Run config (YAML; README 'mvcap run --config'); the flags given here override it."),
+    calib: Path = typer.Option(None, "--calib", help="Calibration file (any supported format); required unless the --config file names it."),
     out: Path = typer.Option(Path("mvcap_out"), "-o", "--out", help="Run directory (created; an earlier run there is resumed)."),
     keypoints: Path = typer.Option(None, "--keypoints", help="Folder of precomputed 2D keypoints (OpenPose JSON or mvcap NPZ per camera) instead of detecting."),
     keypoint_set: str = typer.Option(None, "--keypoint-set", help="Keypoint set of --keypoints (default: recognised from the data)."),
@@ -41,36 +68,31 @@ def run(
     as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
 ) -> None:
     """Run the pipeline on VIDEOS with the calibration, writing into OUT."""
-    from mvcap.detect.stage import DetectConfig
-    from mvcap.fit.refine import RefineConfig
-    from mvcap.pipeline import RunConfig, SyncSettings, run_pipeline
+    from dataclasses import replace
 
-    config = RunConfig(
-        calib=calib,
-        out=out,
-        videos=tuple(videos or ()),
-        sync=SyncSettings(parse_assignments(offset, "--offset", float), fps),
-        mapping=parse_assignments(mapping, "--map"),
-        keypoints=keypoints,
-        keypoint_set=keypoint_set,
-        detect=DetectConfig(tracking=tracking, num_threads=threads),
-        body_model=body_model,
-        pose_prior=pose_prior,
-        refine=refine,
-        fit=RefineConfig(calibrate_keypoints=keypoint_calibration),
-        up=None if up.strip().lower() == "auto" else up,
-        filter=filter_,
-        exports=tuple(e.strip() for e in export.split(",") if e.strip()),
-        force=force,
-        estimator=estimator,
-        estimator_batch_size=batch_size,
-        estimator_device=device,
-        estimator_bf16=bf16,
-        estimator_only=estimator_only,
-        units=units,
-        calib_checks=calib_checks,
-        until=until,
-    )
+    from mvcap.io.config import read_yaml_mapping
+    from mvcap.pipeline import RunConfig, run_pipeline
+
+    data = read_yaml_mapping(config_file, "run config") if config_file is not None else {}
+    source = str(config_file) if config_file is not None else "the command line"
+    if config_file is None or "out" not in data:
+        data["out"] = str(out)
+    given = dict(calib=calib, out=out, videos=videos, keypoints=keypoints, keypoint_set=keypoint_set, offset=offset, fps=fps, mapping=mapping,
+                 tracking=tracking, threads=threads, body_model=body_model, pose_prior=pose_prior, refine=refine, up=up,
+                 keypoint_calibration=keypoint_calibration, filter_=filter_, export=export, estimator=estimator, batch_size=batch_size,
+                 device=device, estimator_only=estimator_only, bf16=bf16, units=units, calib_checks=calib_checks)
+    for name, value in given.items():
+        if getattr(ctx.get_parameter_source(name), "name", None) in ("COMMANDLINE", "ENVIRONMENT"):  # a flag given, not a default
+            *sections, key = _CONFIG_PATHS[name]
+            target = data
+            for sec in sections:
+                target = target.setdefault(sec, {})
+                if not isinstance(target, dict):
+                    break
+            else:
+                target[key] = _config_value(name, value)
+    config = replace(RunConfig.from_mapping(data, source), force=force, until=until)
+    out = config.out
     summary = run_pipeline(config, log, progress)
     if as_json:
         print_json(summary)

@@ -53,6 +53,7 @@ from mvcap.training.validation import network_forward, synthetic_yaw
 from mvcap.estimator.weights import weights_header
 from mvcap.geometry.rotations import axis_angle_to_matrix, matrix_to_rot6d
 from mvcap.io.atomic import atomic_path, atomic_write_json
+from mvcap.io.config import apply_overrides, check_sections, read_yaml_mapping, section
 
 
 @dataclass(frozen=True)
@@ -106,7 +107,9 @@ class TrainConfig:
 
 
 @dataclass(frozen=True)
-class RunConfig:
+class TrainingConfig:
+    """The four sections of a training config (:func:`load_run_config`)."""
+
     estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
     synthetic: SyntheticConfig = field(default_factory=SyntheticConfig)
     loss: LossWeights = field(default_factory=LossWeights)
@@ -116,79 +119,21 @@ class RunConfig:
         return {f.name: dataclasses.asdict(getattr(self, f.name)) for f in fields(self)}
 
 
-def _coerce(f: dataclasses.Field, value: Any, where: str) -> Any:
-    """Check a value against the field's default type (YAML reads 3e-4 as a string)."""
-    default = f.default if f.default is not dataclasses.MISSING else None
-    if isinstance(value, list):
-        value = tuple(value)
-    try:
-        if isinstance(default, bool):
-            if not isinstance(value, bool):
-                raise ValueError
-        elif isinstance(default, float):
-            value = float(value)
-        elif isinstance(default, int) and not isinstance(value, bool):
-            if isinstance(value, float) and value.is_integer():
-                value = int(value)
-            value = int(value) if isinstance(value, str) else value
-            if not isinstance(value, int):
-                raise ValueError
-        elif isinstance(default, tuple) and not isinstance(value, tuple):
-            raise ValueError
-    except (TypeError, ValueError):
-        raise MvcapInputError(f"{where}: key '{f.name}' = {value!r} (expected a {type(default).__name__})") from None
-    return value
-
-
-def _section(cls, data: dict[str, Any], where: str):
-    if not isinstance(data, dict):
-        raise MvcapInputError(f"{where}: expected a mapping of keys to values, got {type(data).__name__}")
-    known = {f.name: f for f in fields(cls)}
-    unknown = sorted(set(data) - set(known))
-    if unknown:
-        raise MvcapInputError(f"{where}: unknown key(s) {', '.join(unknown)} (expected some of: {', '.join(sorted(known))})")
-    values = {k: _coerce(known[k], v, where) for k, v in data.items()}
-    try:
-        if cls is EstimatorConfig:
-            return EstimatorConfig.from_dict(values, where)
-        return cls(**values)
-    except MvcapInputError as e:  # a bad value: say which file and section it came from
-        raise MvcapInputError(str(e) if str(e).startswith(where) else f"{where}: {e}") from None
-
-
-def load_run_config(path: str | Path | None, overrides: list[str] = ()) -> RunConfig:
+def load_run_config(path: str | Path | None, overrides: list[str] = ()) -> TrainingConfig:
     """Read the YAML config (None: defaults) and apply ``section.key=value`` overrides."""
-    import yaml
-
     data: dict[str, Any] = {}
     source = "<defaults>"
     if path is not None:
         source = str(path)
-        try:
-            data = yaml.safe_load(Path(path).read_text(encoding="utf-8")) or {}
-        except OSError as e:
-            raise MvcapInputError(f"{path}: cannot read the training config ({e.strerror})") from None
-        except yaml.YAMLError as e:
-            raise MvcapInputError(f"{path}: not valid YAML ({e})") from None
-        if not isinstance(data, dict):
-            raise MvcapInputError(f"{path}: expected sections estimator/synthetic/loss/train at the top level")
-    sections = {f.name: f for f in fields(RunConfig)}
-    for item in overrides:
-        key, sep, value = item.partition("=")
-        sec, dot, name = key.partition(".")
-        if not sep or not dot:
-            raise MvcapInputError(f"override '{item}': expected SECTION.KEY=VALUE (e.g. train.lr=3e-4)")
-        if sec not in sections:
-            raise MvcapInputError(f"override '{item}': unknown section '{sec}' (expected one of {', '.join(sections)})")
-        data.setdefault(sec, {})[name] = yaml.safe_load(value)
-    unknown = sorted(set(data) - set(sections))
-    if unknown:
-        raise MvcapInputError(f"{source}: unknown section(s) {', '.join(unknown)} (expected: {', '.join(sections)})")
+        data = read_yaml_mapping(path, "training config")
+    classes = {"estimator": EstimatorConfig, "synthetic": SyntheticConfig, "loss": LossWeights, "train": TrainConfig}
+    apply_overrides(data, overrides, classes, "train.lr=3e-4")
+    check_sections(data, classes, source)
     parts = {}
-    for name, f in sections.items():
-        cls = {"estimator": EstimatorConfig, "synthetic": SyntheticConfig, "loss": LossWeights, "train": TrainConfig}[name]
-        parts[name] = _section(cls, data.get(name, {}), f"{source}, section '{name}'")
-    return RunConfig(**parts)
+    for name, cls in classes.items():
+        build = (lambda values, where=f"{source}, section '{name}'": EstimatorConfig.from_dict(values, where)) if cls is EstimatorConfig else None
+        parts[name] = section(cls, data.get(name, {}), f"{source}, section '{name}'", build)
+    return TrainingConfig(**parts)
 
 
 @dataclass(frozen=True)
@@ -238,7 +183,7 @@ class Trainer:
     device: where the network and the losses run; samples are drawn on the CPU.
     """
 
-    def __init__(self, config: RunConfig, dist: DistInfo = DistInfo(), device: str | torch.device = "cpu"):
+    def __init__(self, config: TrainingConfig, dist: DistInfo = DistInfo(), device: str | torch.device = "cpu"):
         from mvcap.body import BodyModel, load_body_model
         from mvcap.body.priors import JointLimitPrior
 
@@ -424,7 +369,7 @@ def resolve_device(device: str, dist: DistInfo = DistInfo()) -> torch.device:
     return torch.device("cuda", index)
 
 
-def train(config: RunConfig, log=lambda s: print(s, file=sys.stderr)) -> Path:
+def train(config: TrainingConfig, log=lambda s: print(s, file=sys.stderr)) -> Path:
     """Run (or resume) training; returns the run directory.
 
     Under torchrun (WORLD_SIZE > 1) this joins the process group (gloo for
@@ -454,7 +399,7 @@ def train(config: RunConfig, log=lambda s: print(s, file=sys.stderr)) -> Path:
             tdist.destroy_process_group()
 
 
-def _train(config: RunConfig, log, dist: DistInfo, device: torch.device) -> Trainer:
+def _train(config: TrainingConfig, log, dist: DistInfo, device: torch.device) -> Trainer:
     """The loop of :func:`train` in a process that has joined its process group; returns the trainer."""
     tc = config.train
     out = Path(tc.out)
