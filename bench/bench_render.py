@@ -130,8 +130,8 @@ def make_run(folder: Path, views: int, T: int, model, data) -> Path:
         run.fingerprint(f"video:{cam.name}", p)
     table = build_sync_table([packet_timestamps(folder / f"{c.name}.mp4") for c in rig], rig.names)
     table.save(run.file("sync.npz"))
-    run.manifest["calibration"] = rig_record(rig)
-    run.manifest["settings"] = {"body_model": None}
+    run.record_calibration(rig_record(rig))
+    run.record_settings({"body_model": None})
     run.save()
     m = motion(table.n_frames)
     T = table.n_frames

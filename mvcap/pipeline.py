@@ -543,9 +543,8 @@ class Pipeline:
         if cfg.units is not None:
             trial["units"] = cfg.units
         run.manifest["trial"] = trial
-        run.manifest["calibration"] = rig_record(inputs.rig)
-        run.manifest["settings"] = cfg.settings_record()
-        run.manifest["config"] = cfg.to_mapping()
+        run.record_calibration(rig_record(inputs.rig))
+        run.record_settings(cfg.settings_record(), cfg.to_mapping())
         run.manifest["warnings"] = list(inputs.warnings)
         for w in inputs.warnings:
             self.log(f"warning: {w}")

@@ -222,12 +222,12 @@ def test_version_and_every_help_load_neither_torch_nor_the_detector():
 
 
 def test_internal_error_exits_1_without_traceback_unless_debug(staggered_capture, capsys, monkeypatch):
-    import mvcap.cli.run as cli_run
+    import mvcap.pipeline
 
     def boom(*a, **k):
         raise RuntimeError("simulated bug")
 
-    monkeypatch.setattr(cli_run, "run_pipeline", boom)
+    monkeypatch.setattr(mvcap.pipeline, "run_pipeline", boom)  # mvcap run imports it when it runs
     cap = staggered_capture
     code, _, err = run_cli(["run", *cap["videos"], "--calib", cap["calib"]], capsys)
     assert code == 1 and "simulated bug" in err and "Traceback" not in err
@@ -305,3 +305,14 @@ def test_up_option_overrides_the_found_axis_and_run_json_keeps_the_evidence(keyp
     for bad in ("unknown", "up"):
         code, _, err = run_cli([*base, "-o", tmp_path / f"bad_{bad}", "--up", bad], capsys)
         assert code == 2 and "up" in err and not (tmp_path / f"bad_{bad}").exists()
+
+
+def test_one_meaning_per_flag_with_the_old_spellings_still_accepted(tmp_path, capsys):
+    """render --skeleton (a boolean; render's --views names cameras) and validate --num-views (a count)."""
+    code, out, _ = run_cli(["render", "--help"], capsys)
+    assert code == 0 and "--skeleton" in out
+    code, out, _ = run_cli(["validate", "--help"], capsys)
+    assert code == 0 and "--num-views" in out
+    for args in (["render", tmp_path, "--keypoints"], ["render", tmp_path, "--skeleton"]):
+        code, _, err = run_cli(args, capsys)
+        assert code == 2 and "No such option" not in err and "run.json" in err, err

@@ -47,8 +47,8 @@ def make_run(tmp_path, with_videos=True, with_fit=True):
 
         table = SyncTable(tuple(rig.names), np.arange(T) / 25.0, np.repeat(np.arange(T)[:, None], 2, 1), np.zeros((T, 2)), 25.0, np.zeros(2), np.full(2, 25.0))
     table.save(run.file("sync.npz"))
-    run.manifest["calibration"] = rig_record(rig)
-    run.manifest["settings"] = {"body_model": None}
+    run.record_calibration(rig_record(rig))
+    run.record_settings({"body_model": None})
     run.save()
     with run.running("inputs", "k", []):
         pass
@@ -77,7 +77,7 @@ def make_run(tmp_path, with_videos=True, with_fit=True):
 
 def test_render_writes_overlays_and_mosaic(tmp_path, capsys):
     path, rig = make_run(tmp_path)
-    code, out, err = run_cli(["render", path, "--mosaic", "--keypoints", "--parts", "--json"], capsys)
+    code, out, err = run_cli(["render", path, "--mosaic", "--skeleton", "--parts", "--json"], capsys)
     assert code == 0, err
     summary = json.loads(out)
     assert set(summary["videos"]) == {"cam01", "cam02", "mosaic"}

@@ -25,7 +25,7 @@ def export(
     from mvcap.export.axes import normalize_up_axis
     from mvcap.export.registry import EXPORT_FILES, EXPORT_FORMATS, EXPORTS
     from mvcap.export.smpl_npz import load_smpl_npz
-    from mvcap.io.rundir import MANIFEST, RunDir
+    from mvcap.io.rundir import RunDir
     from mvcap.pipeline import record_export
 
     formats = [f.strip() for f in format_.split(",") if f.strip()]
@@ -34,10 +34,7 @@ def export(
         raise MvcapInputError(f"--format {format_}: expected one or more of {', '.join(EXPORTS)}")
     if out is not None and len(formats) > 1:
         raise MvcapInputError("-o names one output; give one --format with it")
-    if not (run / MANIFEST).is_file():
-        raise MvcapInputError(f"{run}: not an mvcap run folder (no {MANIFEST}); expected the -o folder of 'mvcap run'")
-    rd = RunDir.open(run)
-    rd.require("fit")
+    rd = RunDir.open_finished(run, "fit")
     result = load_smpl_npz(rd.file("smpl.npz"))
     if bvh_units not in ("cm", "m"):
         raise MvcapInputError(f"--bvh-units {bvh_units}: expected cm or m")
@@ -48,8 +45,7 @@ def export(
         if up != result.up_axis:
             log(f"export: up axis {up} (smpl.npz records {result.up_axis})")
         result = dataclasses.replace(result, up_axis=up)
-    model_path = rd.manifest.get("settings", {}).get("body_model")
-    data = load_body_model(model_path)
+    data = load_body_model(rd.body_model_path())
     if result.body_model_sha256 and data.sha256 != result.body_model_sha256:
         raise MvcapInputError(
             f"{rd.file('smpl.npz')}: was fitted with body model '{result.body_model}' (sha256 {result.body_model_sha256[:12]}…) "

@@ -14,7 +14,7 @@ def render(
     out: Path = typer.Option(None, "-o", "--out", help="Output folder (default: RUN/overlays)."),
     views: str = typer.Option(None, "--views", help="Comma-separated camera names (default: every camera)."),
     with_mosaic: bool = typer.Option(False, "--mosaic", help="Also write mosaic.mp4, a grid of all views."),
-    keypoints: bool = typer.Option(False, "--keypoints", help="Draw the fitted model keypoints and their skeleton."),
+    skeleton: bool = typer.Option(False, "--skeleton", "--keypoints", help="Draw the fitted model keypoints and their skeleton (--keypoints: the old spelling, deprecated)."),
     parts: bool = typer.Option(False, "--parts", help="Colour the mesh by body part (the skinning weights' main joint)."),
     alpha: float = typer.Option(0.6, "--alpha", help="Mesh opacity, 0-1."),
     force: bool = typer.Option(False, "--force", help="Draw over the videos even if they are not the files the run was made from (sha256 in run.json)."),
@@ -24,7 +24,7 @@ def render(
     from mvcap.render.overlays import prepare_render, render_job
 
     names = [v.strip() for v in views.split(",") if v.strip()] if views else None
-    job = prepare_render(run, out, names, with_mosaic, keypoints, parts, alpha, force=force)
+    job = prepare_render(run, out, names, with_mosaic, skeleton, parts, alpha, force=force)
     with progress("rendering", job.n_frames, "frames") as bar:
         summary = render_job(job, advance=bar.advance)
     for fault in summary.faults:

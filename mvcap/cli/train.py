@@ -57,7 +57,7 @@ def _last_record(path: Path) -> dict:
 def validate(
     weights: str = typer.Argument("default", help="Estimator weights file or training checkpoint ('default': the shipped weights)."),
     samples: int = typer.Option(512, "--samples", help="Held-out synthetic samples to score."),
-    views: int = typer.Option(4, "--views", help="Cameras per sample."),
+    num_views: int = typer.Option(4, "--num-views", "--views", help="Cameras per sample (--views: the old spelling, deprecated; render's --views names cameras)."),
     seed: int = typer.Option(None, "--seed", help="Seed of the held-out draw (default: mvcap's validation seed, never used in training)."),
     method: str = typer.Option("multiview", "--method", help="multiview (all views at once) or per_view_average (the paper's averaging baseline: one view at a time, parameters averaged)."),
     batch_size: int = typer.Option(32, "--batch-size", help="Samples per forward pass."),
@@ -78,14 +78,14 @@ def validate(
     net, config = load_estimator(weights)
     with progress(f"validating ({method})", samples, "samples") as bar:
         result = run_validation(
-            net, config, samples, views, VALIDATION_SEED if seed is None else seed, method, batch_size, progress=bar.advance, bf16=bf16
+            net, config, samples, num_views, VALIDATION_SEED if seed is None else seed, method, batch_size, progress=bar.advance, bf16=bf16
         )
     if as_json:
         print_json({"weights": str(weights), **result.to_dict()})
         return
     from rich.table import Table
 
-    table = Table(title=f"{weights}: {method}, {views} views, seed {result.seed}, {result.precision}")
+    table = Table(title=f"{weights}: {method}, {num_views} views, seed {result.seed}, {result.precision}")
     for col in ("poses", "samples", "MPJPE mm", "PA-MPJPE mm"):
         table.add_column(col, justify="right" if col != "poses" else "left")
     for name, s in result.per_source.items():

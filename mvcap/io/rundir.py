@@ -108,6 +108,17 @@ class RunDir:
         run.save()
         return run
 
+    @classmethod
+    def open_finished(cls, path: str | Path, *stages: str) -> "RunDir":
+        """An existing run whose ``stages`` are done (for the commands that read a finished run:
+        export, render, opensim); one message for a folder that is not a run, one for an unfinished one."""
+        p = Path(path)
+        if not (p / MANIFEST).is_file():
+            raise MvcapInputError(f"{p}: not an mvcap run folder (no {MANIFEST}); expected the -o folder of 'mvcap run'")
+        run = cls.open(p)
+        run.require(*stages)
+        return run
+
     # --- manifest -------------------------------------------------------------------
     def save(self) -> None:
         atomic_write_json(self.path / MANIFEST, self.manifest)
@@ -130,6 +141,21 @@ class RunDir:
     def set(self, section: str, value) -> None:
         self.manifest[section] = value
         self.save()
+
+    def record_settings(self, settings: dict, config: dict | None = None) -> None:
+        """run.json ``settings`` (the run's settings, flat) and ``config`` (the resolved run config,
+        in a ``--config`` file's layout); written with the next :meth:`save`."""
+        self.manifest["settings"] = settings
+        if config is not None:
+            self.manifest["config"] = config
+
+    def record_calibration(self, calibration: dict) -> None:
+        """run.json ``calibration``: the cameras as loaded (:func:`mvcap.pipeline.rig_record`)."""
+        self.manifest["calibration"] = calibration
+
+    def body_model_path(self) -> str | None:
+        """The body model file the run's fit used, as given (None: $MVCAP_BODY_MODEL or the embedded one)."""
+        return self.manifest.get("settings", {}).get("body_model")
 
     # --- stages ---------------------------------------------------------------------
     def stage_key(self, name: str) -> str | None:

@@ -151,8 +151,7 @@ def run_opensim(
         raise MvcapInputError(f"--filter {marker_filter}: expected butterworth or none")
     if not np.isfinite(mass_kg) or not 10 <= mass_kg <= 500:
         raise MvcapInputError(f"--mass {mass_kg}: expected the subject's mass in kg (10 to 500)")
-    rd = RunDir.open(Path(run_dir))
-    rd.require("fit")
+    rd = RunDir.open_finished(Path(run_dir), "fit")
     result = load_smpl_npz(rd.file("smpl.npz"))
     kset = result.keypoint_set
     if kset not in SCALING_SETUPS:
@@ -192,7 +191,7 @@ def _scale_and_ik(osim, rd, result, kset, up, markers, mass_kg, out: Path, trc_f
     names = opensim_marker_names(result.keypoint_names, kset)
 
     # 2. the subject's stature and segment lengths, from the fitted body
-    body = load_body_model(rd.manifest.get("settings", {}).get("body_model"))
+    body = load_body_model(rd.body_model_path())
     if result.body_model_sha256 and body.sha256 != result.body_model_sha256:
         raise MvcapInputError(
             f"{rd.file('smpl.npz')}: was fitted with body model '{result.body_model}' but {body.source or 'the model found now'} differs "

@@ -163,16 +163,13 @@ def prepare_render(
     from mvcap.body import load_body_model
     from mvcap.skeletons import get_keypoint_set
     from mvcap.export.smpl_npz import load_smpl_npz
-    from mvcap.io.rundir import MANIFEST, RunDir
+    from mvcap.io.rundir import RunDir
     from mvcap.io.sync import SyncTable
 
     run_path = Path(run_path)
-    if not (run_path / MANIFEST).is_file():
-        raise MvcapInputError(f"{run_path}: not an mvcap run folder (no {MANIFEST}); expected the -o folder of 'mvcap run'")
+    rd = RunDir.open_finished(run_path, "fit")
     if not 0.0 <= alpha <= 1.0:
         raise MvcapInputError(f"--alpha {alpha}: expected a value in [0, 1]")
-    rd = RunDir.open(run_path)
-    rd.require("fit")
     where = str(run_path)
     by_name = {c.name: c for c in cameras_from_manifest(rd.manifest, where)}
     names = list(views) if views else list(by_name)
@@ -192,7 +189,7 @@ def prepare_render(
     result = load_smpl_npz(rd.file("smpl.npz"))
     if result.n_frames != sub.n_frames:
         raise MvcapInputError(f"{where}: smpl.npz has {result.n_frames} frames but sync.npz {sub.n_frames}; re-run 'mvcap run --force'")
-    body = load_body_model(rd.manifest.get("settings", {}).get("body_model"))
+    body = load_body_model(rd.body_model_path())
     if result.body_model_sha256 and body.sha256 != result.body_model_sha256:
         raise MvcapInputError(
             f"{rd.file('smpl.npz')}: was fitted with body model '{result.body_model}' but {body.source or 'the model found now'} "
