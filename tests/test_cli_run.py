@@ -212,7 +212,7 @@ def test_version_and_every_help_load_neither_torch_nor_the_detector():
         "        entry(args)\n"
         "    except SystemExit as e:\n"
         "        assert e.code == 0, (args, e.code)\n"
-        "heavy = ('torch', 'cv2', 'av', 'scipy', 'numba', 'ai_edge_litert', 'trimesh')\n"
+        "heavy = ('torch', 'numpy', 'cv2', 'av', 'scipy', 'numba', 'ai_edge_litert', 'trimesh')\n"
         "sys.stderr.write('LOADED ' + ' '.join(m for m in heavy if m in sys.modules) + '\\n')\n"
     )
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)

@@ -285,7 +285,7 @@ class BodyModel(torch.nn.Module):
         betas: (n,) one shape for every frame; transl: (N, 3) metres. Returns (N, V, 3) float64 vertices,
         world metres, pose blend shapes included.
         """
-        f = lambda a: torch.as_tensor(np.ascontiguousarray(a), dtype=self.dtype, device=self.device)  # noqa: E731
+        f = lambda a: torch.tensor(np.asarray(a), dtype=self.dtype, device=self.device)  # noqa: E731 (a copy: results are read-only)
         with torch.no_grad():
             shape = f(np.repeat(np.asarray(betas)[None], len(global_orient), 0))
             return self(f(global_orient), f(body_pose), shape, f(transl)).vertices.double().cpu().numpy()

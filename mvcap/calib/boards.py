@@ -21,7 +21,6 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
-import numpy as np
 
 from mvcap.errors import MvcapInputError
 
@@ -138,6 +137,8 @@ class Board:
 
     def object_points(self) -> np.ndarray:
         """(N, 3) float64 corner positions in the board frame, metres (z = 0), in id order."""
+        import numpy as np
+
         c, r = self.corner_grid
         ii, jj = np.meshgrid(np.arange(c), np.arange(r))
         off = self.square  # the first detectable corner is one square in from the pattern's edge
@@ -174,6 +175,7 @@ class Board:
 
     def _detect_checker(self, gray: np.ndarray) -> BoardDetection | None:
         import cv2
+        import numpy as np
 
         size = (self.cols, self.rows)
         # OpenCV's sector-based detector (its own sub-pixel estimate, ~0.1 px on sharp photos) on a
@@ -199,6 +201,7 @@ class Board:
 
     def _detect_charuco(self, gray: np.ndarray) -> BoardDetection | None:
         import cv2
+        import numpy as np
 
         params = cv2.aruco.CharucoParameters()
         dparams = cv2.aruco.DetectorParameters()
@@ -228,6 +231,8 @@ class Board:
 
         Board point (x, y) metres is at pixel ((x * scale) - 0.5, (y * scale) - 0.5)
         (OpenCV pixel centres). A checkerboard gets half a square of white margin around it."""
+        import numpy as np
+
         scale = px_per_square / self.square
         if self.kind == "charuco":
             w, h = self.cols * px_per_square, self.rows * px_per_square

@@ -13,7 +13,6 @@ import tempfile
 from pathlib import Path
 from typing import Iterator
 
-import numpy as np
 
 
 def _read_umask() -> int:
@@ -63,12 +62,16 @@ def atomic_write_json(path: str | os.PathLike, obj) -> None:
 
 def atomic_savez(path: str | os.PathLike, compressed: bool = True, **arrays) -> None:
     """``np.savez(_compressed)`` to ``path`` atomically (``path`` should end in .npz)."""
+    import numpy as np  # here, not at import: the CLI's start-up reads this module without numpy
+
     with atomic_path(path, suffix=".npz") as tmp:
         with open(tmp, "wb") as fh:
             (np.savez_compressed if compressed else np.savez)(fh, **arrays)
 
 
 def _json_default(o):
+    import numpy as np
+
     if isinstance(o, np.ndarray):
         return o.tolist()
     if isinstance(o, (np.floating, np.integer, np.bool_)):
