@@ -196,7 +196,7 @@ def test_version_and_help(capsys):
 
 
 def test_version_and_every_help_load_neither_torch_nor_the_detector():
-    """Start-up stays light: ``mvcap --version`` and every ``COMMAND --help`` import no torch, OpenCV,
+    """Start-up stays light: ``mvcap --version`` and every ``COMMAND --help`` import no torch, numpy, OpenCV,
     PyAV, SciPy or detector runtime (bench/bench_startup.py times them)."""
     import subprocess
     import sys

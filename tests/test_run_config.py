@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 import yaml
+from test_cli_run import run_cli
 
-from mvcap.cli.main import entry
 from mvcap.errors import MvcapInputError
 from mvcap.pipeline import RunConfig
 
@@ -21,13 +21,6 @@ def readme_config() -> str:
     m = re.search(r"<!-- run-config -->\n```yaml\n(.*?)```\n<!-- /run-config -->", text, re.S)
     assert m, "README.md has no run config example between <!-- run-config --> markers"
     return m.group(1)
-
-
-def run_cli(args, capsys):
-    with pytest.raises(SystemExit) as exc:
-        entry([str(a) for a in args])
-    out, err = capsys.readouterr()
-    return exc.value.code, out, err
 
 
 def test_the_readme_example_is_every_default_and_round_trips():
