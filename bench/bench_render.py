@@ -39,7 +39,8 @@ from mvcap.body import BodyModel, load_body_model  # noqa: E402
 from mvcap.calib.synthetic import ring_rig  # noqa: E402
 from mvcap.render.overlay import render_mesh  # noqa: E402
 from mvcap.render.overlays import iter_vertices  # noqa: E402
-from mvcap.render.shading import headlight, uniform_colors, vertex_normals  # noqa: E402
+from mvcap.geometry.mesh import vertex_normals
+from mvcap.render.shading import headlight, uniform_colors  # noqa: E402
 from mvcap.render.sink import VideoSink  # noqa: E402
 
 
@@ -112,8 +113,9 @@ def painter(image, cam, verts, faces, colors) -> np.ndarray:
 
 def make_run(folder: Path, views: int, T: int, model, data) -> Path:
     """A finished run folder (run.json, sync.npz, smpl.npz) over ``views`` synthetic 1080p videos of the walking body."""
-    from mvcap.detect.keypoints import get_keypoint_set
-    from mvcap.export.smpl_npz import SmplResult, save_smpl_npz
+    from mvcap.skeletons import get_keypoint_set
+    from mvcap.fit.result import SmplResult
+    from mvcap.export.smpl_npz import save_smpl_npz
     from mvcap.io.rundir import RunDir
     from mvcap.io.sync import build_sync_table
     from mvcap.io.video import packet_timestamps, write_video
@@ -128,8 +130,8 @@ def make_run(folder: Path, views: int, T: int, model, data) -> Path:
         run.fingerprint(f"video:{cam.name}", p)
     table = build_sync_table([packet_timestamps(folder / f"{c.name}.mp4") for c in rig], rig.names)
     table.save(run.file("sync.npz"))
-    run.manifest["calibration"] = rig_record(rig)
-    run.manifest["settings"] = {"body_model": None}
+    run.record_calibration(rig_record(rig))
+    run.record_settings({"body_model": None})
     run.save()
     m = motion(table.n_frames)
     T = table.n_frames

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from mvcap.calib.synthetic import ring_rig
-from mvcap.detect.keypoints import get_keypoint_set
+from mvcap.skeletons import get_keypoint_set
 from mvcap.detect.synthetic import walking_body
 from mvcap.geometry.association import AssociationConfig, associate_people, choose_person
 

@@ -219,7 +219,7 @@ def _manifest_trial(row: dict[str, str], base: Path, where: str) -> Trial:
 
 def parse_exports(text: str, what: str) -> tuple[str, ...]:
     """``npz,trc`` -> ("npz", "trc"), each one of ``mvcap run``'s export formats; ``what`` names the field in the error."""
-    from mvcap.pipeline import EXPORTS
+    from mvcap.export.registry import EXPORTS
 
     exports = tuple(e.strip() for e in text.split(",") if e.strip())
     bad = [e for e in exports if e not in EXPORTS]

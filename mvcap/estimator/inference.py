@@ -12,16 +12,17 @@ import numpy as np
 import torch
 
 from mvcap.calib.camera import Rig
-from mvcap.detect.keypoints import get_keypoint_set
+from mvcap.skeletons import get_keypoint_set
 from mvcap.detect.store import Detections
 from mvcap.errors import MvcapInputError
-from mvcap.estimator.cameras import CameraBatch
+from mvcap.calib.camera_batch import CameraBatch
 from mvcap.estimator.canonical import body_yaw, estimate_canonical_frame
 from mvcap.estimator.config import EstimatorConfig
 from mvcap.estimator.heatmaps import heatmap_inputs
 from mvcap.estimator.network import VolumetricEstimator
 from mvcap.estimator.weights import load_estimator
-from mvcap.fit.params import BodyParams
+from mvcap.body.params import BodyParams
+from mvcap.geometry.observations import Observations
 from mvcap.geometry.rotations import matrix_to_axis_angle
 from mvcap.geometry.triangulation import Triangulation
 
@@ -41,10 +42,7 @@ def _stack_detections(rig: Rig, detections: dict[str, Detections], keypoint_set:
     lengths = {n: len(detections[n].keypoints) for n in rig.names}
     if len(set(lengths.values())) != 1:
         raise MvcapInputError(f"estimate_sequence: cameras have different frame counts {lengths} (sync them first)")
-    kp = np.stack([np.asarray(detections[n].keypoints, np.float64) for n in rig.names], 1)
-    present = np.stack([np.asarray(detections[n].present, bool) for n in rig.names], 1)
-    kp[~present] = np.nan
-    return kp
+    return np.array(Observations.from_detections(detections, rig.names).keypoints)
 
 
 def _nearest_fill(values: np.ndarray, ok: np.ndarray) -> np.ndarray:
@@ -144,6 +142,6 @@ def estimate_sequence(
     aa = matrix_to_axis_angle(rot.reshape(-1, 3, 3)).reshape(T, 24, 3).numpy()
     beta_all = torch.cat(betas).numpy()
     shape = np.median(beta_all[ok], axis=0)
-    rest = (network.rest_pelvis.double().cpu() + network.rest_pelvis_dirs.double().cpu() @ torch.tensor(shape)).numpy()
+    rest = network.rest_pelvis_at(torch.tensor(shape)).numpy()
     transl = torch.cat(pelvis).numpy() - rest
     return BodyParams(global_orient=aa[:, 0].copy(), body_pose=aa[:, 1:].copy(), betas=shape, transl=transl)

@@ -17,7 +17,7 @@ from mvcap.detect.store import Detections
 from mvcap.eval.angles import joint_angles
 from mvcap.eval.suspect import check_fit
 from mvcap.eval.svg import line_plot
-from mvcap.export.smpl_npz import SmplResult
+from mvcap.fit.result import SmplResult
 from mvcap.fit.filters import jitter
 from mvcap.geometry.triangulation import Triangulation
 from mvcap.io.sync import SyncTable

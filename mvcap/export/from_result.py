@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mvcap.detect.keypoints import SMPL24
+from mvcap.skeletons import SMPL24
 from mvcap.errors import MvcapInputError
 from mvcap.export.axes import up_to_y_matrix
 from mvcap.export.bvh import write_bvh
@@ -28,7 +28,8 @@ from mvcap.export.easymocap import write_easymocap
 from mvcap.export.gltf import write_glb
 from mvcap.export.obj import write_obj_sequence
 from mvcap.export.opensim_names import opensim_marker_names
-from mvcap.export.smpl_npz import SmplResult, save_smpl_npz
+from mvcap.fit.result import SmplResult
+from mvcap.export.smpl_npz import save_smpl_npz
 from mvcap.export.trc import write_trc
 from mvcap.geometry.rotations import axis_angle_to_matrix_np
 
@@ -148,24 +149,13 @@ def write_posed_obj(result: SmplResult, model, out_dir: str | os.PathLike, chunk
     model ``model`` (a :class:`mvcap.body.BodyModel`, pose blend shapes included),
     in OBJ's Y-up convention: the world rotated by ``up_to_y_matrix(result.up_axis)``
     (Blender's and three.js's OBJ importers take +Y as up)."""
-    import torch
-
     C = up_to_y_matrix(result.up_axis)
     paths: list[Path] = []
     frames = np.flatnonzero(result.valid)
     faces = model.faces.cpu().numpy()
     for start in range(0, len(frames), chunk):
         idx = frames[start : start + chunk]
-        f = lambda a: torch.as_tensor(np.ascontiguousarray(a[idx]), dtype=model.dtype)  # noqa: E731
-        with torch.no_grad():
-            betas = torch.as_tensor(np.repeat(result.betas[None], len(idx), 0), dtype=model.dtype)
-            verts = model(f(result.global_orient), f(result.body_pose), betas, f(result.trans)).vertices.double().numpy()
+        verts = model.posed_vertices(result.global_orient[idx], result.body_pose[idx], result.betas, result.trans[idx])
         for i, t in enumerate(idx):
             paths += write_obj_sequence(out_dir, verts[i : i + 1] @ C.T, faces, start=int(t))
     return paths
-
-
-EXPORTERS = {
-    "npz": export_npz, "glb": export_glb, "bvh": export_bvh, "trc": export_trc, "easymocap": export_easymocap,
-    "c3d": export_c3d, "amass": export_amass,
-}

@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from mvcap.calib.camera import Rig
-from mvcap.geometry.triangulation import _camera_arrays, _pixel_errors, dlt
+from mvcap.geometry.triangulation import camera_arrays, dlt, pixel_errors
 
 
 @dataclass(frozen=True)
@@ -182,7 +182,7 @@ def _pair_errors(Rt, f, obs, t0: int, t1: int, min_common: int, flip: np.ndarray
 def _pair_keypoint_errors(pair, fp, xy, w, n: int) -> np.ndarray:
     """(n, K) pixel error per keypoint of n skeleton pairs triangulated from two views (the worse of the two;
     inf behind a camera; NaN where a keypoint is not seen in both). xy: (n*K, 2, 2), w: (n*K, 2)."""
-    err = _pixel_errors(pair, fp, dlt(pair, xy, w, fp), xy, w).reshape(n, -1, 2)
+    err = pixel_errors(pair, fp, dlt(pair, xy, w, fp), xy, w).reshape(n, -1, 2)
     return np.where(np.isnan(err).any(-1), np.nan, err.max(-1))
 
 
@@ -226,7 +226,7 @@ def _frame_people(Rt, f, obs, frame_groups: list[tuple[int, dict]], min_common: 
         for v, p in g.items():
             xy[n, :, v], w[n, :, v] = obs[v][t][0][p], obs[v][t][1][p]
     X = dlt(Rt, xy.reshape(-1, V, 2), w.reshape(-1, V), f).reshape(len(frame_groups), K, 3)
-    err = _pixel_errors(Rt, f, X.reshape(-1, 3), xy.reshape(-1, V, 2), w.reshape(-1, V)).reshape(len(frame_groups), K, V)
+    err = pixel_errors(Rt, f, X.reshape(-1, 3), xy.reshape(-1, V, 2), w.reshape(-1, V)).reshape(len(frame_groups), K, V)
     out = []
     for n, (t, g) in enumerate(frame_groups):
         ok = np.isfinite(X[n]).all(-1)
@@ -256,7 +256,7 @@ def associate_people(rig: Rig, names: list[str], candidates: list[list[np.ndarra
     from scipy.optimize import linear_sum_assignment
 
     cfg = config
-    _, Rt, f = _camera_arrays(rig, list(names))
+    _, Rt, f = camera_arrays(rig, list(names))
     T, V = len(frame_times), len(names)
     obs = _normalised(rig, list(names), candidates, cfg.min_confidence)
     found: list[tuple[int, dict, np.ndarray, float]] = []

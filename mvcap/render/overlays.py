@@ -20,12 +20,13 @@ import torch
 from mvcap.calib.camera import Camera
 from mvcap.errors import MvcapInputError
 from mvcap.render.overlay import draw_keypoints, field_of_view, mosaic, mosaic_tile_size, render_mesh
-from mvcap.render.shading import part_colors, uniform_colors, vertex_normals
+from mvcap.geometry.mesh import vertex_normals
+from mvcap.render.shading import part_colors, uniform_colors
 from mvcap.render.sink import VideoSink
 
 if TYPE_CHECKING:
     from mvcap.body.model import BodyModelData
-    from mvcap.export.smpl_npz import SmplResult
+    from mvcap.fit.result import SmplResult
     from mvcap.io.sync import SyncTable
     from mvcap.io.video import VideoInfo
 
@@ -96,22 +97,14 @@ def view_videos(manifest: dict, names: list[str], where: str, force: bool = Fals
 def iter_vertices(model, result, chunk: int = 32) -> Iterator[np.ndarray | None]:
     """Yield per frame the posed mesh, (N, 3) float32 world metres, or None where ``result.valid`` is False.
 
-    model: :class:`mvcap.body.BodyModel`; result: :class:`mvcap.export.smpl_npz.SmplResult`.
+    model: :class:`mvcap.body.BodyModel`; result: :class:`mvcap.fit.result.SmplResult`.
     The body is posed ``chunk`` frames at a time.
     """
     T = result.n_frames
-    betas = torch.tensor(np.array(result.betas)[None], dtype=model.dtype)
     for s in range(0, T, chunk):
         e = min(s + chunk, T)
-        with torch.no_grad():
-            n = e - s
-            out = model(
-                torch.tensor(np.array(result.global_orient[s:e]), dtype=model.dtype),
-                torch.tensor(np.array(result.body_pose[s:e]), dtype=model.dtype),
-                betas.expand(n, -1),
-                torch.tensor(np.array(result.transl[s:e]), dtype=model.dtype),
-            )
-        verts = out.vertices.numpy().astype(np.float32)
+        n = e - s
+        verts = model.posed_vertices(result.global_orient[s:e], result.body_pose[s:e], result.betas, result.transl[s:e]).astype(np.float32)
         for i in range(n):
             yield verts[i] if result.valid[s + i] else None
 
@@ -168,18 +161,15 @@ def prepare_render(
     are not recorded (runs from imported keypoints), cannot be read or were replaced.
     """
     from mvcap.body import load_body_model
-    from mvcap.detect.keypoints import get_keypoint_set
+    from mvcap.skeletons import get_keypoint_set
     from mvcap.export.smpl_npz import load_smpl_npz
-    from mvcap.io.rundir import MANIFEST, RunDir
+    from mvcap.io.rundir import RunDir
     from mvcap.io.sync import SyncTable
 
     run_path = Path(run_path)
-    if not (run_path / MANIFEST).is_file():
-        raise MvcapInputError(f"{run_path}: not an mvcap run folder (no {MANIFEST}); expected the -o folder of 'mvcap run'")
+    rd = RunDir.open_finished(run_path, "fit")
     if not 0.0 <= alpha <= 1.0:
         raise MvcapInputError(f"--alpha {alpha}: expected a value in [0, 1]")
-    rd = RunDir.open(run_path)
-    rd.require("fit")
     where = str(run_path)
     by_name = {c.name: c for c in cameras_from_manifest(rd.manifest, where)}
     names = list(views) if views else list(by_name)
@@ -199,7 +189,7 @@ def prepare_render(
     result = load_smpl_npz(rd.file("smpl.npz"))
     if result.n_frames != sub.n_frames:
         raise MvcapInputError(f"{where}: smpl.npz has {result.n_frames} frames but sync.npz {sub.n_frames}; re-run 'mvcap run --force'")
-    body = load_body_model(rd.manifest.get("settings", {}).get("body_model"))
+    body = load_body_model(rd.body_model_path())
     if result.body_model_sha256 and body.sha256 != result.body_model_sha256:
         raise MvcapInputError(
             f"{rd.file('smpl.npz')}: was fitted with body model '{result.body_model}' but {body.source or 'the model found now'} "
