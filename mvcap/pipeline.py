@@ -154,7 +154,7 @@ class RunConfig:
         return {
             "calib": path(self.calib), "out": path(self.out), "videos": [str(v) for v in self.videos],
             "keypoints": path(self.keypoints), "keypoint_set": self.keypoint_set, "mapping": dict(self.mapping),
-            "units": self.units, "calib_checks": self.calib_checks,
+            "units": self.units, "calib_checks": self.calib_checks, "person": self.person,
             "sync": {"offsets": dict(self.sync.offsets), "fps": self.sync.fps},
             "detect": asdict(self.detect),
             "triangulate": asdict(self.triangulation),

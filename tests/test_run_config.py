@@ -31,6 +31,12 @@ def test_the_readme_example_is_every_default_and_round_trips():
     assert config.to_mapping() == data  # the README states every key, with the defaults of the classes
 
 
+def test_a_number_for_a_text_setting_is_its_text():
+    data = yaml.safe_load(readme_config())
+    data["person"] = 1  # YAML reads `person: 1` as a number
+    assert RunConfig.from_mapping(data, "run.yaml").person == "1"
+
+
 @pytest.mark.parametrize("edit, message", [
     (lambda d: d.update(colour="red"), r"unknown section\(s\) colour"),
     (lambda d: d["fit"].update(iteratons=3), r"section 'fit': unknown key\(s\) iteratons"),

@@ -50,6 +50,8 @@ def coerce(f: dataclasses.Field, value: Any, where: str) -> Any:
                 raise ValueError
         elif isinstance(default, tuple) and not isinstance(value, tuple):
             raise ValueError
+        elif isinstance(default, str) and isinstance(value, int) and not isinstance(value, bool):
+            value = str(value)  # person: 1
     except (TypeError, ValueError):
         raise MvcapInputError(f"{where}: key '{f.name}' = {value!r} (expected a {type(default).__name__})") from None
     return value
