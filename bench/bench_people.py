@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import resource
 import subprocess
 import sys
 import tempfile
@@ -71,9 +70,11 @@ def decode_rate(folder: Path, calib: Path) -> float:
 def run_once(folder: Path, calib: Path, out: Path) -> tuple[float, float, dict]:
     """(seconds, peak RSS in GB, summary) of one `mvcap run` in a child process."""
     videos = sorted(str(v) for v in folder.glob("cam*.mp4"))
-    cmd = [sys.executable, "-c", "import resource, sys; from mvcap.cli.main import entry\n"
+    # VmHWM, the peak of this process's own memory (ru_maxrss would also count the parent's at the fork)
+    cmd = [sys.executable, "-c", "import sys; from mvcap.cli.main import entry\n"
            "try:\n    entry(sys.argv[1:])\nfinally:\n"
-           "    sys.stderr.write('MAXRSS %d\\n' % resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)",
+           "    hwm = [l for l in open('/proc/self/status') if l.startswith('VmHWM')][0].split()[1]\n"
+           "    sys.stderr.write('MAXRSS %s\\n' % hwm)",
            "run", *videos, "--calib", str(calib), "-o", str(out), "--json"]
     t0 = time.perf_counter()
     p = subprocess.run(cmd, capture_output=True, text=True)
@@ -118,7 +119,6 @@ def main() -> None:
             for n in a.memory_frames:
                 _, gb, _ = run_once(looped(demo, n), calib, Path(tmp) / f"mem_{demo}_{n}")
                 print(f"| {demo} | {n} | {gb:.2f} |")
-    print(f"\n(children's peak RSS over the whole benchmark: {resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024**2:.2f} GB)")
 
 
 if __name__ == "__main__":
