@@ -681,29 +681,20 @@ class Pipeline:
         """Associate the people found in every view and keep the one ``--person`` names (run.json's detect
         stage records everyone and the choice)."""
         from mvcap.skeletons import get_keypoint_set
-        from mvcap.geometry.association import PERSON_RULE, associate_people, choose_person
+        from mvcap.geometry.association import associate_people, pick_person
 
         rig, names = self.inputs.rig, list(people_dets.camera_names)
         kset = get_keypoint_set(people_dets.keypoint_set)
         people = associate_people(
             rig, names, people_dets.candidates(), people_dets.times, flip=kset.flip_permutation, view_tracks=people_dets.view_tracks()
         )
-        record = people.record()
-        info["people"] = record
-        if people.n_people == 0:
-            info["person"] = {"rule": PERSON_RULE, "requested": self.config.person, "chosen": None}
+        chosen, record = pick_person(people, self.config.person)
+        info.update(record)
+        if chosen is None:
             self.log("people: nobody was seen in two views; keeping each view's first person")
             index = np.where((people_dets.track >= 0)[..., 0], 0, -1)
             return people_dets.person(index)
-        if self.config.person == "auto":
-            chosen = choose_person(people)
-        else:
-            chosen = int(self.config.person)
-            if chosen not in people.ids:
-                listing = "; ".join(f"{r['id']}: {r['frames']} frames, {r['view_frames']} view-frames" for r in record)
-                raise MvcapInputError(f"--person {chosen}: no such person in this capture (found {listing})")
-        info["person"] = {"rule": PERSON_RULE if self.config.person == "auto" else "--person", "requested": self.config.person, "chosen": chosen}
-        listing = ", ".join(f"{r['id']} ({r['frames']} frames, {r['view_frames']} view-frames)" for r in record)
+        listing = ", ".join(f"{r['id']} ({r['frames']} frames, {r['view_frames']} view-frames)" for r in record["people"])
         self.log(f"people: {people.n_people} seen in two views or more: {listing}; reconstructing person {chosen}")
         return people_dets.person(people.index[list(people.ids).index(chosen)])
 

@@ -98,7 +98,8 @@ def decode_detections(raw: np.ndarray, logits: np.ndarray, anchors: np.ndarray =
     return boxes, kps, scores
 
 
-def _iou(box: np.ndarray, boxes: np.ndarray) -> np.ndarray:
+def box_iou(box: np.ndarray, boxes: np.ndarray) -> np.ndarray:
+    """Intersection over union of one x0, y0, x1, y1 box (4,) with each of boxes (N, 4)."""
     x0 = np.maximum(box[0], boxes[:, 0])
     y0 = np.maximum(box[1], boxes[:, 1])
     x1 = np.minimum(box[2], boxes[:, 2])
@@ -118,7 +119,7 @@ def weighted_nms(boxes, kps, scores, min_score: float, iou_threshold: float = NM
     out = []
     while len(order) and len(out) < max_out:
         best = order[0]
-        ious = _iou(boxes[best], boxes[order])
+        ious = box_iou(boxes[best], boxes[order])
         cluster = order[ious >= iou_threshold]
         wts = scores[cluster]
         wsum = wts.sum()

@@ -364,7 +364,7 @@ def _detections(cam: str, kp: np.ndarray, kset: KeypointSet, times: np.ndarray) 
 def _associate(rig: Rig, dets: dict[str, Detections], raw, kset: KeypointSet, times, person: str, record: dict) -> dict[str, Detections]:
     """Several people per file: associate them across views and over time, and keep ``person``
     ("auto": the subject). Cameras read from NPZ (one person) take part with their one skeleton."""
-    from mvcap.geometry.association import PERSON_RULE, associate_people, choose_person
+    from mvcap.geometry.association import associate_people, pick_person
 
     names = list(dets)
     K = len(kset)
@@ -376,17 +376,10 @@ def _associate(rig: Rig, dets: dict[str, Detections], raw, kset: KeypointSet, ti
             d = dets[cam]
             cands.append([d.keypoints[t][None] if d.present[t] else np.zeros((0, K, 3), np.float32) for t in range(d.n_frames)])
     people = associate_people(rig, names, cands, np.asarray(times, np.float64), flip=kset.flip_permutation)
-    record["people"] = people.record()
-    if people.n_people == 0:
-        if person != "auto":
-            raise MvcapInputError(f"--person {person}: nobody in these keypoints is seen by two views")
-        record["person"] = {"rule": PERSON_RULE, "requested": person, "chosen": None}
+    chosen, found = pick_person(people, person)
+    record.update(found)
+    if chosen is None:
         return dets  # nobody seen twice: the first person of each file, as read
-    chosen = choose_person(people) if person == "auto" else int(person)
-    if chosen not in people.ids:
-        listing = "; ".join(f"{r['id']}: {r['frames']} frames" for r in record["people"])
-        raise MvcapInputError(f"--person {person}: no such person in these keypoints (found {listing})")
-    record["person"] = {"rule": PERSON_RULE if person == "auto" else "--person", "requested": person, "chosen": chosen}
     index = people.index[list(people.ids).index(chosen)]
     out = {}
     for v, cam in enumerate(names):

@@ -22,7 +22,7 @@ from typing import Callable, Iterable, Sequence
 
 import numpy as np
 
-from mvcap.detect.blazepose import N_KEYPOINTS, BlazePose, Roi, roi_from_alignment
+from mvcap.detect.blazepose import N_KEYPOINTS, BlazePose, Roi, box_iou, roi_from_alignment
 from mvcap.detect.store import Detections, boxes_from_keypoints
 from mvcap.errors import MvcapInputError
 from mvcap.io.atomic import atomic_savez
@@ -95,15 +95,6 @@ def _same_body(roi: Roi, centre: np.ndarray) -> bool:
     return bool(np.hypot(centre[0] - roi.cx, centre[1] - roi.cy) < SAME_BODY * roi.size)
 
 
-def _iou(a: np.ndarray, b: np.ndarray) -> float:
-    """Intersection over union of two x0, y0, x1, y1 boxes."""
-    w = max(0.0, min(a[2], b[2]) - max(a[0], b[0]))
-    h = max(0.0, min(a[3], b[3]) - max(a[1], b[1]))
-    inter = w * h
-    union = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter
-    return float(inter / union) if union > 0 else 0.0
-
-
 @dataclass
 class _Track:
     id: int
@@ -163,7 +154,7 @@ def detect_people_frames(
             lost_last[v] = len(kept[v]) < len(tracks[v]) or not kept[v]
             alive: list[tuple[_Track, object]] = []
             for tr, res in sorted(kept[v], key=lambda tr_res: tr_res[0].id):  # two tracks on one person: the older stays
-                if all(_iou(res.box, other.box) <= DUPLICATE_IOU for _, other in alive):
+                if not alive or box_iou(res.box, np.stack([other.box for _, other in alive])).max() <= DUPLICATE_IOU:
                     alive.append((tr, res))
             tracks[v] = []
             for slot, (tr, res) in enumerate(alive[:P]):

@@ -114,6 +114,24 @@ def choose_person(people: People) -> int:
     return int(people.ids[order[0]])
 
 
+def pick_person(people: People, person: str) -> tuple[int | None, dict]:
+    """Who ``--person`` names: ``person`` "auto" (:func:`choose_person`) or an id. Returns (the id, or None
+    when nobody was seen in two views with "auto"; the record for run.json: ``people`` and ``person``).
+    Raises MvcapInputError for an id that is not there."""
+    from mvcap.errors import MvcapInputError
+
+    record = {"people": people.record()}
+    if people.n_people == 0 and person == "auto":
+        record["person"] = {"rule": PERSON_RULE, "requested": person, "chosen": None}
+        return None, record
+    chosen = choose_person(people) if person == "auto" else int(person)
+    if chosen not in people.ids:
+        listing = "; ".join(f"{r['id']}: {r['frames']} frames, {r['view_frames']} view-frames" for r in record["people"]) or "nobody seen in two views"
+        raise MvcapInputError(f"--person {person}: no such person here (found {listing})")
+    record["person"] = {"rule": PERSON_RULE if person == "auto" else "--person", "requested": person, "chosen": chosen}
+    return chosen, record
+
+
 def _normalised(rig: Rig, names: list[str], cand: list[list[np.ndarray]], min_conf: float):
     """Per view and frame: (P, K, 2) undistorted normalised coordinates and (P, K) weights (one
     undistortion call per view)."""
