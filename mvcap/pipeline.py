@@ -67,12 +67,14 @@ PEOPLE_FILE = "people.npz"
 
 @dataclass(frozen=True)
 class EstimatorSettings:
-    """The learned estimator's part of a run. weights: its weights file (``mvcap train``; "default": the
-    shipped ones) to start the fit from, None: the body placed on the triangulated keypoints; batch_size
+    """The learned estimator's part of a run. weights: its weights file (``mvcap train``; "default", the
+    default: the shipped ones), whose estimate starts the fit and anchors it where the 2D evidence is
+    weak (:mod:`mvcap.fit.anchor`); None (``--estimator none``): the body placed on the triangulated
+    keypoints and no anchor; batch_size
     frames per forward pass on ``device`` ("cpu" or "cuda"), under bfloat16 autocast when ``bf16``;
     only: report the estimate as it is (no fitting)."""
 
-    weights: Path | None = None
+    weights: Path | None = Path("default")
     batch_size: int = 16
     device: str = "cpu"
     bf16: bool = False
@@ -194,8 +196,9 @@ class RunConfig:
         values["fit"] = section(RefineConfig, fit, f"{source}, section 'fit'")
         for name, key in (("sync", "sync"), ("detect", "detect"), ("triangulate", "triangulation"), ("estimator", "estimator")):
             values[key] = section(nested[name], data.get(name) or {}, f"{source}, section '{name}'")
-        if values["estimator"].weights is not None:
-            values["estimator"] = replace(values["estimator"], weights=Path(values["estimator"].weights))
+        weights = values["estimator"].weights
+        weights = None if weights is None or str(weights).strip().lower() == "none" else Path(weights)
+        values["estimator"] = replace(values["estimator"], weights=weights)
         if values.get("calib") is None:
             raise MvcapInputError(f"{source}: no calibration (give 'calib: FILE' in the file or --calib)")
         return cls(**values)
@@ -389,7 +392,7 @@ def validate_run(config: RunConfig) -> Validated:
     if config.detect.max_people < 1:
         raise MvcapInputError(f"--max-people {config.detect.max_people}: expected at least 1")
     if config.estimator.only and config.estimator.weights is None:
-        raise MvcapInputError("--estimator-only reports the estimator's output: give the weights with --estimator (e.g. --estimator default)")
+        raise MvcapInputError("--estimator-only reports the estimator's output: it cannot go with --estimator none")
     unknown = sorted(set(config.exports) - set(EXPORTS))
     if unknown:
         raise MvcapInputError(f"--export {','.join(unknown)}: unknown format (expected a comma-separated list of {', '.join(EXPORTS)})")
@@ -764,20 +767,30 @@ class Pipeline:
                 )
             with run.running("fit", key, [out]) as info:
                 prior = load_pose_prior(cfg.pose_prior)
-                init = None
+                init = init_sigma = skipped = None
                 if weights is not None:
                     from mvcap.estimator.inference import estimate_sequence, load_estimator
 
-                    net, est_cfg = load_estimator(weights, keypoint_set=tri.keypoint_set, mode="heatmaps")
-                    init = estimate_sequence(
-                        net, est_cfg, self.inputs.rig, dets, tri, cfg.estimator.batch_size, cfg.estimator.device, cfg.estimator.bf16
-                    )
-                    self.log(f"fit: starting from the estimator {cfg.estimator.weights}")
+                    shipped = str(cfg.estimator.weights) == "default"
+                    net, est_cfg = load_estimator(weights, keypoint_set=None if shipped else tri.keypoint_set, mode="heatmaps")
+                    if est_cfg.reads(tri.keypoint_set):
+                        estimate = estimate_sequence(
+                            net, est_cfg, self.inputs.rig, dets, tri, cfg.estimator.batch_size, cfg.estimator.device, cfg.estimator.bf16
+                        )
+                        init, init_sigma = estimate.params, estimate.joint_sigma
+                        self.log(f"fit: starting from the estimator {cfg.estimator.weights}" + ("" if cfg.estimator.only else ", which anchors the fit"))
+                    elif cfg.estimator.only:
+                        raise MvcapInputError(
+                            f"--estimator-only: the shipped estimator reads {', '.join(est_cfg.accepted)}, not these '{tri.keypoint_set}' keypoints"
+                        )
+                    else:  # the shipped weights, not asked for by name: say so and fit without them
+                        skipped = f"the shipped estimator reads {', '.join(est_cfg.accepted)}, not '{tri.keypoint_set}': the fit starts from the triangulated keypoints"
+                        self.log(f"warning: {skipped}")
                 steps = evaluation_budget(fit_cfg, refine_2d)
                 with self.progress("fitting", steps, "evaluations") as bar:
                     fit = fit_sequence(
                         model, self.inputs.rig, dets, tri, prior, fit_cfg, refine_2d, on_step=bar.advance, filter_method=cfg.filter, fps=fps,
-                        init=init,
+                        init=init, init_sigma=init_sigma,
                     )
                 valid, reproj, jit = fit.valid, fit.reproj_error_px, fit.jitter
                 if not np.asarray(valid).any():
@@ -806,6 +819,8 @@ class Pipeline:
                     refined=refine_2d, filter=cfg.filter, jitter_m_s2=jit, body_model=model.data.name,
                     init="estimator" if init is not None else "keypoints3d", fitted=not cfg.estimator.only,
                 )
+                if skipped:
+                    info["estimator_skipped"] = skipped
                 check = check_fit(reproj, tri.reproj_error_px, tri.camera_names, valid)
                 info["fit_status"] = check.status
                 if check.suspect:

@@ -226,3 +226,31 @@ def get_keypoint_set(name: str) -> KeypointSet:
 def sets_with_count(k: int) -> list[KeypointSet]:
     """Keypoint sets with exactly ``k`` keypoints (to recognise a set from data)."""
     return [s for s in KEYPOINT_SETS.values() if len(s) == k]
+
+
+# --------------------------------------------------------------------------- the estimator's canonical joints
+
+#: the joints that the detectors' sets share, in one order: the learned estimator reads every source through
+#: it, with a mask for the joints a source lacks. Not in :data:`KEYPOINT_SETS` (no detector writes it).
+CANONICAL25 = KeypointSet(
+    "canonical25",
+    _COCO17_NAMES
+    + ("left_heel", "right_heel", "left_big_toe", "right_big_toe", "left_small_toe", "right_small_toe", "neck", "head_top"),
+    tuple(_limbs() + _TORSO4 + _FACE_EDGES + _FEET + [("neck", "head_top"), ("neck", "left_shoulder"), ("neck", "right_shoulder")]),
+    "the estimator's canonical joints (COCO-17, feet, neck, head top)",
+)
+# a source's landmark that stands in for a canonical joint of another name; the placement differs (an
+# OpenPose "upper_neck" sits above a BODY_25 "neck"), which the estimator learns from the source's mask
+_CANONICAL_ALIASES = {"foot_index": "big_toe", "head": "head_top", "upper_neck": "neck"}
+
+
+def canonical_index(keypoint_set: KeypointSet) -> np.ndarray:
+    """(len(CANONICAL25),) int: for each canonical joint, the index of ``keypoint_set``'s keypoint that gives
+    it, or -1 where the set lacks it (matched by name, then through the aliases above)."""
+    index = np.full(len(CANONICAL25), -1, dtype=np.int64)
+    for i, name in enumerate(keypoint_set.names):
+        side, _, rest = name.partition("_") if name.startswith(("left_", "right_")) else ("", "", name)
+        canon = f"{side}_{_CANONICAL_ALIASES.get(rest, rest)}" if side else _CANONICAL_ALIASES.get(rest, rest)
+        if canon in CANONICAL25.names and index[CANONICAL25.names.index(canon)] < 0:
+            index[CANONICAL25.names.index(canon)] = i
+    return index

@@ -89,7 +89,7 @@ def test_load_errors(tmp_path, weights):
     torch.save({**weights_header(config), "format_version": FORMAT_VERSION + 1, "model": net.state_dict()}, future)
     with pytest.raises(MvcapInputError, match="format version"):
         load_estimator(future)
-    with pytest.raises(MvcapInputError, match="trained on keypoint set 'blazepose33'.*'coco17'"):
+    with pytest.raises(MvcapInputError, match=r"trained on keypoint set\(s\) blazepose33.*'coco17'"):
         load_estimator(path, keypoint_set="coco17")
     with pytest.raises(MvcapInputError, match="mode 'heatmaps', not 'rgb'"):
         load_estimator(path, mode="rgb")
@@ -109,7 +109,10 @@ def test_estimate_sequence_shapes_and_world_frame(weights, scene, body):
     rig, points, dets, tri = scene
     T = tri.n_frames
     assert tri.pelvis_valid.all()
-    params = estimate_sequence(net, config, rig, dets, tri, batch_size=2, device="cpu")
+    estimate = estimate_sequence(net, config, rig, dets, tri, batch_size=2, device="cpu")
+    params = estimate.params
+    assert estimate.joint_sigma.shape == (T, 24) and (estimate.joint_sigma > 0).all()
+    np.testing.assert_allclose(estimate.centres, tri.pelvis)  # a clean pelvis is the centre as it is
     assert params.global_orient.shape == (T, 3) and params.body_pose.shape == (T, 23, 3)
     assert params.betas.shape == (10,) and params.transl.shape == (T, 3)
     assert all(np.isfinite(a).all() for a in (params.global_orient, params.body_pose, params.betas, params.transl))
@@ -133,7 +136,7 @@ def test_estimate_sequence_shapes_and_world_frame(weights, scene, body):
         pelvis = body.keypoints(go, bp, beta, tr, SMPL24)[0, 0].double().numpy()
     np.testing.assert_allclose(pelvis, out.pelvis[0].double().numpy(), atol=1e-4)
     # the batch size does not change the answer
-    again = estimate_sequence(net, config, rig, dets, tri, batch_size=5)
+    again = estimate_sequence(net, config, rig, dets, tri, batch_size=5).params
     np.testing.assert_allclose(again.body_pose, params.body_pose, atol=1e-5)
 
 
@@ -143,7 +146,7 @@ def test_estimate_sequence_errors(weights, scene):
     path, _, _ = weights
     net, config = load_estimator(path)
     rig, points, dets, tri = scene
-    with pytest.raises(MvcapInputError, match="keypoint set 'blazepose33'.*'coco17'"):
+    with pytest.raises(MvcapInputError, match=r"keypoint set\(s\) blazepose33.*'coco17'"):
         estimate_sequence(net, config, rig, dets, dataclasses.replace(tri, keypoint_set="coco17"))
     with pytest.raises(MvcapInputError, match="no detections for camera"):
         estimate_sequence(net, config, rig, {k: v for k, v in list(dets.items())[1:]}, tri)
@@ -156,7 +159,7 @@ def test_estimate_sequence_errors(weights, scene):
         estimate_sequence(net, config, rig, dets, tri, batch_size=0)
 
 
-def test_frames_without_pelvis_repeat_the_nearest(weights, scene):
+def test_frames_without_pelvis_take_their_neighbours_centre(weights, scene):
     import dataclasses
 
     path, _, _ = weights
@@ -166,9 +169,9 @@ def test_frames_without_pelvis_repeat_the_nearest(weights, scene):
     valid[:2] = False
     pelvis = tri.pelvis.copy()
     pelvis[:2] = np.nan
-    params = estimate_sequence(net, config, rig, dets, dataclasses.replace(tri, pelvis=pelvis, pelvis_valid=valid))
+    params = estimate_sequence(net, config, rig, dets, dataclasses.replace(tri, pelvis=pelvis, pelvis_valid=valid)).params
     assert np.isfinite(params.transl).all()
-    full = estimate_sequence(net, config, rig, dets, tri)
+    full = estimate_sequence(net, config, rig, dets, tri).params
     np.testing.assert_allclose(params.body_pose[2:], full.body_pose[2:], atol=1e-5)
     # frames 0 and 1 are cut around frame 2's pelvis: the same cuboid, their own detections
     assert np.linalg.norm(params.transl[0] - params.transl[2]) < np.linalg.norm(full.transl[0] - full.transl[2]) + 0.5
@@ -198,9 +201,28 @@ def test_shipped_weights_estimate_a_capture(body, motion):
     cap = make_capture(body, rig, 12, motion=motion, noise_px=2.0, seed=3)
     tri = triangulate_sequence(rig, cap.detections)
     net, config = load_estimator("default")
-    params = estimate_sequence(net, config, rig, cap.detections, tri, batch_size=6)
+    params = estimate_sequence(net, config, rig, cap.detections, tri, batch_size=6).params
     f = lambda a: torch.as_tensor(np.asarray(a), dtype=torch.float32)  # noqa: E731
     T = params.transl.shape[0]
     joints = body(f(params.global_orient), f(params.body_pose), f(np.repeat(params.betas[None], T, 0)), f(params.transl)).joints
     mpjpe = joint_errors(joints.double().numpy(), cap.joints).mean() * 1000
     assert mpjpe < 60.0, mpjpe  # measured 29 (squat) and 30 mm (gait) with the shipped weights
+
+
+def test_robust_centres_replace_outliers_and_fill_gaps():
+    from mvcap.estimator.inference import robust_centres
+
+    T = 30
+    truth = np.stack([np.linspace(0, 1.5, T), 0.05 * np.sin(np.arange(T) / 5), np.full(T, 0.9)], 1)  # metres
+    pelvis, valid = truth.copy(), np.ones(T, bool)
+    pelvis[7] += [0.0, 0.4, 0.0]  # a hip mis-triangulated in one frame
+    valid[15:19] = False  # a gap
+    pelvis[15:19] = np.nan
+    valid[0] = False  # and the first frame
+    pelvis[0] = np.nan
+    got = robust_centres(pelvis, valid)
+    assert np.isfinite(got).all()
+    assert np.linalg.norm(got[7] - truth[7]) < 0.06  # the outlier replaced by its neighbours' median
+    assert np.abs(got[15:19] - truth[15:19]).max() < 0.06  # the gap interpolated
+    np.testing.assert_allclose(got[0], got[1])  # the end takes the nearest
+    np.testing.assert_allclose(got[20:], truth[20:])  # clean frames as they are

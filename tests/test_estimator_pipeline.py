@@ -65,8 +65,8 @@ def test_run_with_estimator_init(capture, capsys, tmp_path):
     assert result.valid.all() and np.isfinite(result.poses).all()
     # an untrained estimator is a poor start, yet the refinement still lands on the body
     assert evaluate_joints(result.joints, capture["joints"])["mpjpe"] < 0.1
-    # without --estimator the fit is redone from the keypoints3d start
-    code, _, err = run_cli(base, capsys)
+    # with --estimator none the fit is redone from the keypoints3d start
+    code, _, err = run_cli([*base, "--estimator", "none"], capsys)
     assert code == 0, err
     assert "fit: unchanged" not in err
     assert json.loads((out / "run.json").read_text())["stages"]["fit"]["init"] == "keypoints3d"
@@ -74,7 +74,7 @@ def test_run_with_estimator_init(capture, capsys, tmp_path):
 
 @pytest.mark.parametrize(
     "weights, message",
-    [("missing.pt", "no such estimator weights file"), ("coco.pt", "trained on keypoint set 'coco17'")],
+    [("missing.pt", "no such estimator weights file"), ("coco.pt", "trained on keypoint set(s) coco17")],
 )
 def test_run_with_bad_estimator_exits_2(capture, capsys, tmp_path, weights, message):
     out = tmp_path / "run"
@@ -118,7 +118,7 @@ def test_fit_sequence_starts_from_the_given_init():
 
 def test_run_estimator_only_reports_the_shipped_estimate(capture, capsys, tmp_path):
     """`--estimator default --estimator-only` writes the shipped network's estimate, unfitted, and `--bf16`
-    gives nearly the same body; `--estimator-only` without weights is refused before anything runs."""
+    gives nearly the same body; `--estimator-only` with `--estimator none` is refused before anything runs."""
     from mvcap.eval.metrics import evaluate_joints
     from mvcap.export.smpl_npz import load_smpl_npz
 
@@ -134,6 +134,6 @@ def test_run_estimator_only_reports_the_shipped_estimate(capture, capsys, tmp_pa
     mpjpe = evaluate_joints(results["fp32"].joints, capture["joints"])["mpjpe"]
     assert mpjpe < 0.12  # the estimate alone: a start, not a fit (see bench/RESULTS.md for the validation figures)
     assert np.abs(results["bf16"].joints - results["fp32"].joints).max() < 0.03
-    code, _, err = run_cli([*base, "-o", tmp_path / "none", "--estimator-only"], capsys)
-    assert code == 2 and "give the weights with --estimator" in err
+    code, _, err = run_cli([*base, "-o", tmp_path / "none", "--estimator", "none", "--estimator-only"], capsys)
+    assert code == 2 and "cannot go with --estimator none" in err
     assert not (tmp_path / "none").exists()

@@ -54,7 +54,7 @@ class BatchSettings:
     body_model: Path | None = None
     refine: bool = True
     filter: str = "none"
-    estimator: Path | None = None
+    estimator: Path | None = Path("default")
     device: str = "cpu"
     threads: int | None = None
     force: bool = False

@@ -34,7 +34,7 @@ def batch(
     body_model: Path = typer.Option(None, "--body-model", help="SMPL-format model file for every trial (as for mvcap run)."),
     refine: bool = typer.Option(True, "--refine/--no-refine", help="Multi-view refinement of the body (as for mvcap run)."),
     filter_: str = typer.Option("none", "--filter", help="Temporal filter: none, butterworth or one-euro (as for mvcap run)."),
-    estimator: Path = typer.Option(None, "--estimator", help="Start each fit from the learned estimator (as for mvcap run)."),
+    estimator: Path = typer.Option(Path("default"), "--estimator", help="The learned estimator's weights for each fit, as for mvcap run: default (the shipped ones), a file, or none."),
     device: str = typer.Option("cpu", "--device", help="Where the estimator runs: cpu or cuda (with --estimator)."),
     force: bool = typer.Option(False, "--force", help="Redo every trial and every stage, even the finished ones."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
@@ -75,7 +75,7 @@ def batch(
     _check_settings(fps, filter_)
     settings = BatchSettings(
         out=out, exports=exports, fps=fps, body_model=body_model.expanduser().resolve() if body_model else None, refine=refine,
-        filter=filter_, estimator=estimator if estimator is None or str(estimator) == "default" else estimator.expanduser().resolve(),
+        filter=filter_, estimator=None if str(estimator).lower() == "none" else estimator if str(estimator) == "default" else estimator.expanduser().resolve(),
         device=device, threads=threads, force=force,
     )
     summary = run_batch(str(study), trials, settings, Executor(workers=workers, scheduler=scheduler, queue=q), log, progress)

@@ -12,6 +12,7 @@ from dataclasses import asdict, dataclass, fields
 from typing import Any
 
 from mvcap.errors import MvcapInputError
+from mvcap.skeletons import CANONICAL25, get_keypoint_set
 
 MODES = ("heatmaps", "rgb")
 AGGREGATIONS = ("softmax", "mean", "confidence")
@@ -24,7 +25,12 @@ class EstimatorConfig:
     mode: "heatmaps" (the default: e2D reads keypoint heatmaps rendered from the
         detector's 2D keypoints) or "rgb" (ResNet-50 on RGB person crops).
     keypoint_set: name of the 2D keypoint set the heatmaps are rendered from
-        (see :mod:`mvcap.skeletons`); fixes the heatmap channel count.
+        (see :mod:`mvcap.skeletons`); fixes the heatmap channel count. "canonical25"
+        (:data:`mvcap.skeletons.CANONICAL25`): every set in ``sources`` is read through the
+        canonical joints, and the heatmaps carry one constant plane per canonical joint
+        (1 where the source has it) and one per source (1 for the source at hand).
+    sources: the detectors' keypoint sets the weights read, with keypoint_set "canonical25"
+        (empty otherwise: the weights read ``keypoint_set`` alone).
     heatmap_size: side of the square heatmap crop, pixels.
     heatmap_sigma_px: Gaussian sigma in heatmap pixels.
     crop_scale: the square crop side is this times the larger side of the 2D
@@ -54,6 +60,7 @@ class EstimatorConfig:
 
     mode: str = "heatmaps"
     keypoint_set: str = "blazepose33"
+    sources: tuple[str, ...] = ()
     heatmap_size: int = 64
     heatmap_sigma_px: float = 2.0
     crop_scale: float = 1.25
@@ -78,6 +85,15 @@ class EstimatorConfig:
         for name in ("encoder2d_widths", "encoder3d_widths"):
             value = getattr(self, name)
             object.__setattr__(self, name, tuple(int(v) for v in value))
+        object.__setattr__(self, "sources", tuple(str(v) for v in self.sources))
+        if (self.keypoint_set == CANONICAL25.name) != bool(self.sources):
+            raise MvcapInputError(
+                f"estimator config: keypoint_set '{self.keypoint_set}' with sources {list(self.sources)} (the sources are "
+                f"given exactly when the keypoint set is '{CANONICAL25.name}')"
+            )
+        for name in self.sources:
+            if name != get_keypoint_set(name).name or name == CANONICAL25.name:
+                raise MvcapInputError(f"estimator config: source '{name}' (expected keypoint set names such as body25, coco17)")
         if self.mode not in MODES:
             raise MvcapInputError(f"estimator config: mode '{self.mode}' (expected one of {', '.join(MODES)})")
         if self.aggregation not in AGGREGATIONS:
@@ -111,6 +127,27 @@ class EstimatorConfig:
                 f"{source}: unknown key(s) {', '.join(unknown)} (expected some of: {', '.join(sorted(known))})"
             )
         return cls(**{k: data[k] for k in data})
+
+    @property
+    def canonical(self) -> bool:
+        """The weights read several keypoint sets through the canonical joints."""
+        return bool(self.sources)
+
+    def reads(self, keypoint_set: str) -> bool:
+        """Whether these weights take 2D keypoints of ``keypoint_set``."""
+        return keypoint_set in self.sources if self.canonical else keypoint_set == self.keypoint_set
+
+    @property
+    def accepted(self) -> tuple[str, ...]:
+        """The keypoint sets these weights take."""
+        return self.sources if self.canonical else (self.keypoint_set,)
+
+    @property
+    def input_channels(self) -> int:
+        """Channels of the heatmap input: one per keypoint, plus the mask and source planes of canonical weights."""
+        if self.canonical:
+            return 2 * len(CANONICAL25) + len(self.sources)
+        return len(get_keypoint_set(self.keypoint_set))
 
     def to_dict(self) -> dict[str, Any]:
         """Plain types (tuples as lists), for saving with outputs and checkpoints."""

@@ -10,8 +10,12 @@ from __future__ import annotations
 
 import torch
 
-from mvcap.errors import check_shape
+import numpy as np
+
+from mvcap.errors import MvcapInputError, check_shape
 from mvcap.calib.camera_batch import CameraBatch, crop_affine
+from mvcap.estimator.config import EstimatorConfig
+from mvcap.skeletons import CANONICAL25, canonical_index, get_keypoint_set
 
 
 def person_boxes(
@@ -87,17 +91,65 @@ def heatmap_inputs(
     scale: float = 1.25,
     min_side_px: float = 32.0,
     min_confidence: float = 0.1,
+    planes: torch.Tensor | None = None,
 ) -> tuple[torch.Tensor, CameraBatch, torch.Tensor]:
     """Detections -> the heatmap network's inputs.
 
     keypoints: (B, V, J, 3) u, v image pixels + confidence (NaN = not seen).
     cameras: the B x V image cameras (K in image pixels).
     image_size: (w, h) or (B, V, 2) image sizes in pixels.
-    Returns heatmaps (B, V, J, size, size), the crops' cameras (K in heatmap
+    planes: (P,) values of constant channels appended after the J heatmaps (the source's mask and
+        identity, :func:`source_planes`), or None.
+    Returns heatmaps (B, V, J + P, size, size), the crops' cameras (K in heatmap
     pixels) and present (B, V) bool (views where the person was detected).
     """
     check_shape("keypoints", keypoints, (cameras.batch_size, cameras.num_views, None, 3))
     kp = keypoints.to(cameras.K.dtype)
     boxes, present = person_boxes(kp, image_size, scale, min_side_px, min_confidence)
     heat = render_heatmaps(kp, boxes, size, sigma_px)
+    if planes is not None:
+        B, V = heat.shape[:2]
+        const = planes.to(heat)[None, None, :, None, None].expand(B, V, -1, size, size)
+        heat = torch.cat([heat, const], 2)
     return heat, cameras.cropped(boxes, (size, size)), present
+
+
+def canonical_keypoints(keypoints: torch.Tensor, source: str) -> torch.Tensor:
+    """(..., K, 3) keypoints of the set ``source`` -> (..., 25, 3) in the order of
+    :data:`~mvcap.skeletons.CANONICAL25`; NaN position and confidence 0 where the set lacks a joint."""
+    kset = get_keypoint_set(source)
+    check_shape("keypoints", keypoints, (..., len(kset), 3))
+    index = canonical_index(kset)
+    have = torch.as_tensor(index >= 0)
+    picked = keypoints[..., torch.as_tensor(np.maximum(index, 0)), :]
+    gone = torch.tensor([float("nan"), float("nan"), 0.0], dtype=keypoints.dtype, device=keypoints.device)
+    return torch.where(have.to(keypoints.device)[:, None], picked, gone)
+
+
+def source_planes(source: str, sources: tuple[str, ...]) -> torch.Tensor:
+    """(25 + S,) float: 1 for each canonical joint the set ``source`` has, then a one-hot of ``source`` in ``sources``."""
+    if source not in sources:
+        raise MvcapInputError(f"keypoint set '{source}': these estimator weights read {', '.join(sources)}")
+    have = torch.as_tensor(canonical_index(get_keypoint_set(source)) >= 0, dtype=torch.float32)
+    onehot = torch.zeros(len(sources))
+    onehot[sources.index(source)] = 1.0
+    return torch.cat([have, onehot])
+
+
+def estimator_inputs(
+    config: EstimatorConfig, keypoints: torch.Tensor, source: str, cameras: CameraBatch, image_size: torch.Tensor | tuple[int, int]
+) -> tuple[torch.Tensor, CameraBatch, torch.Tensor]:
+    """2D detections of the keypoint set ``source`` -> the heatmap network's inputs, as :func:`heatmap_inputs`
+    (keypoints (B, V, K, 3) image pixels + confidence); weights that read several sets get the canonical
+    joints with the source's planes."""
+    if not config.reads(source):
+        raise MvcapInputError(
+            f"these estimator weights read keypoint set(s) {', '.join(config.accepted)}, but the detections are '{source}'"
+        )
+    planes = None
+    if config.canonical:
+        keypoints, planes = canonical_keypoints(keypoints, source), source_planes(source, config.sources)
+    return heatmap_inputs(
+        keypoints, cameras, image_size, config.heatmap_size, config.heatmap_sigma_px, config.crop_scale,
+        config.min_crop_px, config.min_confidence, planes,
+    )

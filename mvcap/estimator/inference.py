@@ -8,6 +8,9 @@ independent; they are batched only for speed.
 
 from __future__ import annotations
 
+import warnings
+from dataclasses import dataclass
+
 import numpy as np
 import torch
 
@@ -18,7 +21,7 @@ from mvcap.errors import MvcapInputError
 from mvcap.calib.camera_batch import CameraBatch
 from mvcap.estimator.canonical import body_yaw, estimate_canonical_frame
 from mvcap.estimator.config import EstimatorConfig
-from mvcap.estimator.heatmaps import heatmap_inputs
+from mvcap.estimator.heatmaps import estimator_inputs
 from mvcap.estimator.network import VolumetricEstimator
 from mvcap.estimator.weights import load_estimator
 from mvcap.body.params import BodyParams
@@ -26,7 +29,7 @@ from mvcap.geometry.observations import Observations
 from mvcap.geometry.rotations import matrix_to_axis_angle
 from mvcap.geometry.triangulation import Triangulation
 
-__all__ = ["estimate_sequence", "load_estimator"]
+__all__ = ["Estimate", "estimate_sequence", "load_estimator", "robust_centres"]
 
 
 def _stack_detections(rig: Rig, detections: dict[str, Detections], keypoint_set: str) -> np.ndarray:
@@ -37,7 +40,7 @@ def _stack_detections(rig: Rig, detections: dict[str, Detections], keypoint_set:
     for n in rig.names:
         if detections[n].keypoint_set != keypoint_set:
             raise MvcapInputError(
-                f"estimate_sequence: camera '{n}' has '{detections[n].keypoint_set}' keypoints; the estimator reads '{keypoint_set}'"
+                f"estimate_sequence: camera '{n}' has '{detections[n].keypoint_set}' keypoints, the triangulation '{keypoint_set}'"
             )
     lengths = {n: len(detections[n].keypoints) for n in rig.names}
     if len(set(lengths.values())) != 1:
@@ -49,6 +52,44 @@ def _nearest_fill(values: np.ndarray, ok: np.ndarray) -> np.ndarray:
     good = np.flatnonzero(ok)
     nearest = good[np.abs(np.arange(len(ok))[:, None] - good[None]).argmin(axis=1)]
     return values[nearest]
+
+
+def robust_centres(pelvis: np.ndarray, valid: np.ndarray, window: int = 7, max_jump_m: float = 0.1) -> np.ndarray:
+    """Cuboid centres for T frames from the triangulated pelvis, robust to its outliers and gaps.
+
+    pelvis: (T, 3) metres (the midpoint of the triangulated hips, or rebuilt from one hip and the trunk);
+    valid: (T,) bool. A frame's pelvis further than ``max_jump_m`` from the median of the valid pelvises
+    within ``window`` frames around it (a hip mis-triangulated in that frame) is replaced by that median;
+    frames without one are interpolated linearly between their valid neighbours (the nearest one at
+    the ends). Returns (T, 3) metres; needs at least one valid frame.
+    """
+    P = np.where(valid[:, None], np.asarray(pelvis, np.float64), np.nan)
+    T, half = len(P), max(int(window) // 2, 1)
+    pad = np.pad(P, ((half, half), (0, 0)), constant_values=np.nan)
+    windows = np.lib.stride_tricks.sliding_window_view(pad, 2 * half + 1, axis=0)  # (T, 3, W)
+    enough = np.isfinite(windows[:, 0]).sum(-1) >= 3
+    with warnings.catch_warnings():  # all-NaN windows (long gaps) give NaN, which is what is wanted
+        warnings.simplefilter("ignore", RuntimeWarning)
+        local = np.nanmedian(windows, axis=-1)  # (T, 3)
+    far = valid & enough & (np.linalg.norm(P - local, axis=-1) > max_jump_m)
+    P[far] = local[far]
+    ok = np.isfinite(P).all(1)
+    t = np.arange(T)
+    return np.stack([np.interp(t, t[ok], P[ok, i]) for i in range(3)], -1)
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """The estimator's output for a sequence.
+
+    params: world-frame :class:`BodyParams` (see :func:`estimate_sequence`).
+    joint_sigma: (T, 24) the network's own expected error of each SMPL joint, metres.
+    centres: (T, 3) the cuboid centres used, metres.
+    """
+
+    params: BodyParams
+    joint_sigma: np.ndarray
+    centres: np.ndarray
 
 
 def _device(device: str | torch.device) -> torch.device:
@@ -73,36 +114,38 @@ def estimate_sequence(
     batch_size: int = 16,
     device: str | torch.device = "cpu",
     bf16: bool = False,
-) -> BodyParams:
+) -> Estimate:
     """Estimate SMPL parameters for every frame of a synchronised sequence.
 
     network, config: from :func:`load_estimator` (mode "heatmaps"; the "rgb" mode needs images).
     rig: the V calibrated cameras; detections: camera name -> its synchronised 2D keypoints (T frames).
     triangulation: the triangulation stage's output for the same T frames (pelvis, keypoints3d).
     batch_size: frames per forward pass; device: "cpu" or "cuda"; bf16: bfloat16 autocast of the CNNs.
-    Returns world-frame BodyParams: global_orient (T, 3), body_pose (T, 23, 3) axis-angle,
-    betas (num_betas,) (the median over frames with a triangulated pelvis), transl (T, 3)
-    metres for those betas. Frames without a triangulated pelvis repeat the nearest frame
-    that has one (the fit flags them invalid).
+    The detections may be of any keypoint set the weights read (``config.accepted``).
+    Returns an :class:`Estimate` whose params are world-frame: global_orient (T, 3), body_pose (T, 23, 3)
+    axis-angle, betas (num_betas,) (the median over frames with a triangulated pelvis), transl (T, 3)
+    metres for those betas. The cuboid is centred by :func:`robust_centres`; frames without a
+    triangulated pelvis are estimated around the centre interpolated from their neighbours.
     """
     if config.mode != "heatmaps":
         raise MvcapInputError(f"estimate_sequence: the estimator's mode is '{config.mode}'; only 'heatmaps' runs from detections")
-    if triangulation.keypoint_set != config.keypoint_set:
+    source = triangulation.keypoint_set
+    if not config.reads(source):
         raise MvcapInputError(
-            f"estimate_sequence: the estimator was trained on keypoint set '{config.keypoint_set}', the triangulation "
-            f"has '{triangulation.keypoint_set}'"
+            f"estimate_sequence: the estimator was trained on keypoint set(s) {', '.join(config.accepted)}, the triangulation "
+            f"has '{source}'"
         )
     if int(batch_size) < 1:
         raise MvcapInputError(f"estimate_sequence: batch_size {batch_size} (expected >= 1)")
-    kset = get_keypoint_set(config.keypoint_set)
-    kp2d = _stack_detections(rig, detections, config.keypoint_set)
+    kset = get_keypoint_set(source)
+    kp2d = _stack_detections(rig, detections, source)
     T = triangulation.n_frames
     if kp2d.shape[0] != T:
         raise MvcapInputError(f"estimate_sequence: {kp2d.shape[0]} frames of detections but {T} triangulated frames")
     ok = np.asarray(triangulation.pelvis_valid, bool) & np.isfinite(triangulation.pelvis).all(1)
     if not ok.any():
         raise MvcapInputError("estimate_sequence: no frame has a triangulated pelvis (the person is seen by fewer than two views throughout)")
-    centre = _nearest_fill(np.asarray(triangulation.pelvis, np.float64), ok)
+    centre = robust_centres(np.asarray(triangulation.pelvis, np.float64), ok)
     kp3 = np.asarray(triangulation.keypoints3d, np.float64)
     frame = estimate_canonical_frame(list(rig), kp3, kset, config.up_axis_tolerance_deg, config.snap_up)
     w2c = frame.world_to_canonical
@@ -119,16 +162,13 @@ def estimate_sequence(
     network = network.to(device).eval()
     sizes = torch.tensor([cam.size for cam in rig], dtype=dt)  # (V, 2)
     w2c_t = torch.tensor(w2c, dtype=dt, device=device)
-    rots, betas, pelvis = [], [], []
+    rots, betas, pelvis, sigmas = [], [], [], []
     for start in range(0, T, int(batch_size)):
         sl = slice(start, min(start + int(batch_size), T))
         B = sl.stop - sl.start
         cams = CameraBatch.from_cameras(list(rig), B, dtype=dt)
         kp = torch.tensor(kp2d[sl], dtype=dt)
-        heat, crop_cams, present = heatmap_inputs(
-            kp, cams, sizes.expand(B, -1, -1), config.heatmap_size, config.heatmap_sigma_px, config.crop_scale,
-            config.min_crop_px, config.min_confidence,
-        )
+        heat, crop_cams, present = estimator_inputs(config, kp, source, cams, sizes.expand(B, -1, -1))
         conf = torch.nan_to_num(kp[..., 2]).mean(-1)
         yaw = torch.tensor(yaw_all[sl], dtype=dt, device=device) if yaw_all is not None else None
         out = network(
@@ -138,10 +178,12 @@ def estimate_sequence(
         rots.append(torch.cat([out.global_orient[:, None], out.body_pose], 1).double().cpu())
         betas.append(out.betas.double().cpu())
         pelvis.append(out.pelvis.double().cpu())
+        sigmas.append(out.joint_sigma.double().cpu())
     rot = torch.cat(rots)  # (T, 24, 3, 3)
     aa = matrix_to_axis_angle(rot.reshape(-1, 3, 3)).reshape(T, 24, 3).numpy()
     beta_all = torch.cat(betas).numpy()
     shape = np.median(beta_all[ok], axis=0)
     rest = network.rest_pelvis_at(torch.tensor(shape)).numpy()
     transl = torch.cat(pelvis).numpy() - rest
-    return BodyParams(global_orient=aa[:, 0].copy(), body_pose=aa[:, 1:].copy(), betas=shape, transl=transl)
+    params = BodyParams(global_orient=aa[:, 0].copy(), body_pose=aa[:, 1:].copy(), betas=shape, transl=transl)
+    return Estimate(params, torch.cat(sigmas).numpy(), centre)

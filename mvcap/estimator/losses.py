@@ -108,6 +108,7 @@ class LossWeights:
     params: float = 1.0
     pose_prior: float = 1e-3
     shape_prior: float = 1e-3
+    uncertainty: float = 0.01
 
 
 @dataclass
@@ -139,14 +140,20 @@ def estimator_loss(
     targets: LossTargets,
     weights: LossWeights = LossWeights(),
     pose_prior: torch.nn.Module | None = None,
+    joint_sigma: torch.Tensor | None = None,
 ) -> dict[str, torch.Tensor]:
     """The sum of the terms that the targets allow: {"total", and each term used}.
 
     body_pose (B, 23, 3, 3), global_orient (B, 3, 3) world, betas (B, n): the estimate;
     joints3d (B, 24, 3), keypoints3d (B, K, 3) world metres: the body model posed with it.
     LΘ is used when the targets have parameters, the priors otherwise.
+    joint_sigma: (B, 24) the network's expected joint errors, metres: with the target joints, the
+    Laplace negative log-likelihood of the (detached) errors, which trains it to the error's size.
     """
     terms: dict[str, torch.Tensor] = {}
+    if joint_sigma is not None and targets.joints3d is not None and weights.uncertainty:
+        err = torch.linalg.norm(joints3d.detach() - targets.joints3d.to(joints3d), dim=-1)
+        terms["uncertainty"] = weights.uncertainty * (err / joint_sigma + torch.log(joint_sigma)).mean()
     if targets.joints3d is not None and weights.joints3d:
         terms["joints3d"] = weights.joints3d * keypoints_3d_loss(joints3d, targets.joints3d.to(joints3d))
     if targets.keypoints3d is not None and weights.keypoints3d:

@@ -22,7 +22,6 @@ from dataclasses import dataclass
 import torch
 from torch import nn
 
-from mvcap.skeletons import get_keypoint_set
 from mvcap.errors import MvcapInputError, check_shape
 from mvcap.calib.camera_batch import CameraBatch
 from mvcap.estimator.config import AGGREGATIONS, MODES, EstimatorConfig
@@ -45,6 +44,8 @@ class EstimatorOutput:
     thetas: (B, n) raw Θ after each iteration (for losses on every iteration).
     cuboid_to_world: (B, 3, 3); center: (B, 3) world metres.
     coverage: (B, D, D, D) number of views that saw each voxel.
+    joint_sigma: (B, 24) the network's own expected error of each SMPL joint, metres (its confidence:
+        a Laplace scale trained against the joints' 3D errors; meaningless for weights trained without it).
     """
 
     body_pose: torch.Tensor
@@ -57,6 +58,7 @@ class EstimatorOutput:
     cuboid_to_world: torch.Tensor
     center: torch.Tensor
     coverage: torch.Tensor
+    joint_sigma: torch.Tensor
 
     def poses_axis_angle(self) -> torch.Tensor:
         """(B, 72) axis-angle, global orientation (world frame) first: smpl.npz's ``poses``."""
@@ -127,7 +129,7 @@ class VolumetricEstimator(nn.Module):
     def from_config(cls, config: EstimatorConfig) -> "VolumetricEstimator":
         return cls(
             mode=config.mode,
-            in_channels=len(get_keypoint_set(config.keypoint_set)),
+            in_channels=config.input_channels,
             encoder2d_widths=config.encoder2d_widths,
             feature_channels=config.feature_channels,
             volume_size=config.volume_size,
@@ -227,7 +229,8 @@ class VolumetricEstimator(nn.Module):
         volume = aggregate(values, mask, self.aggregation, conf, masked_are_zero=True)
         with torch.autocast(images.device.type, dtype=torch.bfloat16, enabled=bf16):
             code = self.e3d(volume).flatten(1)
-            thetas = [t.to(dtype) for t in self.regressor(code)]
+            thetas, sigma = self.regressor(code)
+            thetas = [t.to(dtype) for t in thetas]
         th = Theta.split(thetas[-1], self.regressor.layout)
         global_orient = c2w @ th.global_orient
         pelvis = center + (c2w @ th.offset[..., None])[..., 0]
@@ -235,5 +238,5 @@ class VolumetricEstimator(nn.Module):
         return EstimatorOutput(
             body_pose=th.body_pose, global_orient=global_orient, betas=th.betas, pelvis=pelvis,
             transl=pelvis - rest, theta=th, thetas=thetas, cuboid_to_world=c2w, center=center,
-            coverage=mask.sum(1),
+            coverage=mask.sum(1), joint_sigma=sigma.to(dtype),
         )

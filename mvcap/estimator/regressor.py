@@ -83,7 +83,9 @@ class IterativeRegressor(nn.Module):
     """f_reg: two fully connected layers, applied ``iterations`` times.
 
     Input (B, F) features; output the list of Θ (B, layout.size) after each
-    iteration (the last is the estimate; losses may use all).
+    iteration (the last is the estimate; losses may use all), and the expected
+    error of each of the 24 SMPL joints, (B, 24) metres, read from the last
+    iteration's hidden layer (softplus + 5 mm, so it is never 0).
     """
 
     def __init__(self, in_features: int, hidden: int = 1024, iterations: int = 3, dropout: float = 0.1, num_betas: int = 10):
@@ -94,6 +96,7 @@ class IterativeRegressor(nn.Module):
         self.fc1 = nn.Linear(in_features + n, hidden)
         self.fc2 = nn.Linear(hidden, hidden)
         self.out = nn.Linear(hidden, n)
+        self.sigma = nn.Linear(hidden, NUM_BODY_JOINTS + 1)
         self.drop = nn.Dropout(dropout)
         self.relu = nn.ReLU(inplace=True)
         nn.init.xavier_uniform_(self.out.weight, gain=0.01)
@@ -113,7 +116,7 @@ class IterativeRegressor(nn.Module):
                 check_shape("betas", betas, (self.layout.num_betas,))
                 self.theta_init[self.layout.betas] = betas.to(self.theta_init)
 
-    def forward(self, features: torch.Tensor) -> list[torch.Tensor]:
+    def forward(self, features: torch.Tensor) -> tuple[list[torch.Tensor], torch.Tensor]:
         theta = self.theta_init.expand(features.shape[0], -1)
         out = []
         for _ in range(self.iterations):
@@ -121,4 +124,4 @@ class IterativeRegressor(nn.Module):
             h = self.drop(self.relu(self.fc2(h)))
             theta = theta + self.out(h)
             out.append(theta)
-        return out
+        return out, nn.functional.softplus(self.sigma(h.detach()) - 3.0) + 0.005  # detached: the pose is not bent to it

@@ -23,7 +23,7 @@ import torch
 
 from mvcap.calib.camera import Camera
 from mvcap.calib.synthetic import look_at
-from mvcap.skeletons import get_keypoint_set
+from mvcap.skeletons import KeypointSet, get_keypoint_set
 from mvcap.errors import MvcapInputError
 from mvcap.calib.camera_batch import CameraBatch
 from mvcap.estimator.canonical import estimate_canonical_frame
@@ -53,8 +53,14 @@ class SyntheticConfig:
     swap_rate: views whose left/right keypoints are swapped (as BlazePose does on back views).
     drop_view_rate: views where the person was not detected at all (at least 2 are kept).
     centre_noise_m: std of the error of the triangulated pelvis used as the cuboid centre.
+    centre_outlier_rate, centre_outlier_m: share of samples whose centre is off by a larger error of
+        this std (a pelvis rebuilt from one hip and the trunk, or from neighbouring frames).
+    hard_rate: share of samples corrupted as the hard cases are: ``hard_miss_rate`` of the keypoints
+        missed in every view, and one hip hidden in every view for half of them.
     random_world: rotate and shift the world at random (else it is the +y-up scene frame).
     keypoint_set: the detector's keypoint set.
+    sources: when given, each batch is drawn for one of these keypoint sets at random (each with its
+        own landmark placement on the body), and ``keypoint_set`` is not used.
     """
 
     min_views: int = 2
@@ -70,10 +76,18 @@ class SyntheticConfig:
     swap_rate: float = 0.03
     drop_view_rate: float = 0.05
     centre_noise_m: float = 0.03
+    centre_outlier_rate: float = 0.0
+    centre_outlier_m: float = 0.1
+    hard_rate: float = 0.0
+    hard_miss_rate: float = 0.3
     random_world: bool = True
     keypoint_set: str = "blazepose33"
+    sources: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "sources", tuple(str(v) for v in self.sources))
+        for name in self.sources:
+            get_keypoint_set(name)  # an unknown name is an error that lists the sets
         if not 1 <= self.min_views <= self.max_views:
             raise MvcapInputError(f"synthetic config: views {self.min_views}..{self.max_views} (expected 1 <= min <= max)")
 
@@ -92,6 +106,7 @@ class SyntheticBatch:
     scene_to_world: (B, 3, 3) Q of ``X_world = Q X_scene + o`` (its second column is the true up).
     images: (B, V, 3, S, S) RGB person crops in [0, 1] for the "rgb" mode, or None;
     image_cameras: their crops' cameras (see :mod:`mvcap.estimator.rgb`).
+    keypoint_set: the name of the set of keypoints2d / keypoints3d.
     A real dataset (:class:`mvcap.estimator.rgb.MultiViewDataset`) fills the same fields.
     """
 
@@ -112,6 +127,7 @@ class SyntheticBatch:
     scene_to_world: torch.Tensor
     images: torch.Tensor | None = None
     image_cameras: CameraBatch | None = None
+    keypoint_set: str = "blazepose33"
 
 
 def _mirror(pose: np.ndarray) -> np.ndarray:
@@ -197,6 +213,7 @@ class SyntheticSampler:
         self.config = config
         self.num_betas = int(num_betas)
         self.kset = get_keypoint_set(config.keypoint_set)
+        self.sources = [get_keypoint_set(n) for n in config.sources]
         self.rng = np.random.default_rng(seed)
 
     # --- bodies -----------------------------------------------------------------
@@ -252,6 +269,7 @@ class SyntheticSampler:
     def sample(self, batch: int, views: int | None = None) -> SyntheticBatch:
         rng, cfg = self.rng, self.config
         V = int(views if views is not None else rng.integers(cfg.min_views, cfg.max_views + 1))
+        kset = self.sources[rng.integers(len(self.sources))] if self.sources else self.kset
         dt = self.body.dtype if hasattr(self.body, "dtype") else torch.float32
         poses, motions = zip(*[self._pose() for _ in range(batch)])
         body_pose = torch.tensor(np.stack(poses), dtype=dt)
@@ -263,7 +281,7 @@ class SyntheticSampler:
         )
         go = torch.tensor(go_scene, dtype=dt)
         with torch.no_grad():
-            out = self.body(go, body_pose, betas, None, keypoint_set=self.kset)
+            out = self.body(go, body_pose, betas, None, keypoint_set=kset)
             kp, joints = out.keypoints, out.joints
         floor = kp[..., 1].amin(1)  # lowest keypoint (a heel or toe) on the floor
         shift = torch.tensor(np.stack([rng.uniform(-1, 1, batch), np.zeros(batch), rng.uniform(-1, 1, batch)], -1), dtype=dt)
@@ -290,20 +308,24 @@ class SyntheticSampler:
         cams = CameraBatch.stack([CameraBatch.from_cameras(c, 1, dtype=dt) for c in cams_all])
         uv, infront = cams.project(kp_w)  # (B, V, K, 2)
         size = torch.tensor([[c.size for c in cs] for cs in cams_all], dtype=dt)  # (B, V, 2)
-        kp2 = self._detections(uv, infront, size)
-        hips = list(self.kset.hip_indices)
-        centre = kp_w[:, hips].mean(1) + torch.tensor(rng.normal(0, cfg.centre_noise_m, (batch, 3)), dtype=dt)
+        kp2 = self._detections(uv, infront, size, kset)
+        hips = list(kset.hip_indices)
+        error = rng.normal(0, cfg.centre_noise_m, (batch, 3))
+        if cfg.centre_outlier_rate > 0:
+            far = rng.random(batch) < cfg.centre_outlier_rate
+            error[far] = rng.normal(0, cfg.centre_outlier_m, (int(far.sum()), 3))
+        centre = kp_w[:, hips].mean(1) + torch.tensor(error, dtype=dt)
         view_valid = torch.isfinite(kp2[..., 0]).sum(-1) >= 2
         return SyntheticBatch(
             keypoints2d=kp2, cameras=cams, image_size=size, view_valid=view_valid, center=centre,
             world_to_canonical=torch.tensor(np.stack(w2c), dtype=dt), up_axis=names,
             global_orient=Qt @ go, body_pose=axis_angle_to_matrix(body_pose), betas=betas,
             transl=joints_w[:, 0] - rest_pelvis, joints3d=joints_w, keypoints3d=kp_w, motion=list(motions),
-            scene_to_world=Qt,
+            scene_to_world=Qt, keypoint_set=kset.name,
         )
 
-    def _detections(self, uv: torch.Tensor, infront: torch.Tensor, size: torch.Tensor) -> torch.Tensor:
-        """Ideal projections (B, V, K, 2) -> detector-like (B, V, K, 3)."""
+    def _detections(self, uv: torch.Tensor, infront: torch.Tensor, size: torch.Tensor, kset: KeypointSet) -> torch.Tensor:
+        """Ideal projections (B, V, K, 2) of ``kset``'s keypoints -> detector-like (B, V, K, 3)."""
         rng, cfg = self.rng, self.config
         B, V, K, _ = uv.shape
         inside = infront & (uv[..., 0] >= 0) & (uv[..., 0] <= size[..., None, 0] - 1) & (uv[..., 1] >= 0) & (uv[..., 1] <= size[..., None, 1] - 1)
@@ -311,7 +333,15 @@ class SyntheticSampler:
         span = (torch.nan_to_num(extent, nan=-1e9).amax(2) - torch.nan_to_num(extent, nan=1e9).amin(2)).amax(-1).clamp(10, 5000)  # (B, V)
         sigma = span * torch.tensor(rng.uniform(*cfg.noise_frac, (B, V)), dtype=uv.dtype)
         occluded = torch.tensor(rng.random((B, V, K)) < cfg.occlusion_rate)
-        missed = torch.tensor(rng.random((B, V, K)) < cfg.miss_rate)
+        if cfg.hard_rate > 0:  # (no extra draws otherwise: the samples of earlier configs stay the same)
+            hard = rng.random(B) < cfg.hard_rate
+            missed = rng.random((B, V, K)) < np.where(hard, cfg.hard_miss_rate, cfg.miss_rate)[:, None, None]
+            hip = np.asarray(kset.hip_indices)[rng.integers(2, size=B)]
+            hide = hard & (rng.random(B) < 0.5)  # one hip unseen by every camera
+            missed[np.flatnonzero(hide), :, hip[hide]] = True
+        else:
+            missed = rng.random((B, V, K)) < cfg.miss_rate
+        missed = torch.tensor(missed)
         noise = torch.tensor(rng.normal(0, 1, (B, V, K, 2)), dtype=uv.dtype) * sigma[..., None, None]
         noise = torch.where(occluded[..., None], 4 * noise, noise)
         conf = torch.tensor(rng.uniform(0.6, 1.0, (B, V, K)), dtype=uv.dtype)
@@ -320,7 +350,7 @@ class SyntheticSampler:
         xy = torch.where(seen[..., None], uv + noise, torch.nan)
         conf = torch.where(seen, conf, torch.zeros_like(conf))
         out = torch.cat([xy, conf[..., None]], -1)
-        perm = torch.as_tensor(self.kset.flip_permutation)
+        perm = torch.as_tensor(kset.flip_permutation)
         swap = torch.tensor(rng.random((B, V)) < cfg.swap_rate)
         out = torch.where(swap[..., None, None], out[:, :, perm], out)
         drop = torch.tensor(rng.random((B, V)) < cfg.drop_view_rate)

@@ -95,18 +95,43 @@ def load_estimator(
         raise MvcapInputError(f"{path}: the header's mode/keypoint set disagree with its estimator config (damaged file)")
     if mode is not None and config.mode != mode:
         raise MvcapInputError(f"{path}: these estimator weights are for mode '{config.mode}', not '{mode}'")
-    if keypoint_set is not None and config.keypoint_set != keypoint_set:
+    if keypoint_set is not None and not config.reads(keypoint_set):
         raise MvcapInputError(
-            f"{path}: these estimator weights were trained on keypoint set '{config.keypoint_set}', but the "
-            f"detections are '{keypoint_set}' (use weights trained for '{keypoint_set}' or detect with '{config.keypoint_set}')"
+            f"{path}: these estimator weights were trained on keypoint set(s) {', '.join(config.accepted)}, but the "
+            f"detections are '{keypoint_set}' (use weights trained for '{keypoint_set}' or detect with '{config.accepted[0]}')"
         )
     net = VolumetricEstimator.from_config(config)
+    state = dict(data["model"])
+    if not any(k.startswith(_SIGMA) for k in state):  # weights from before the confidence head: a constant one
+        state.update({f"{_SIGMA}weight": torch.zeros_like(net.regressor.sigma.weight), f"{_SIGMA}bias": torch.zeros_like(net.regressor.sigma.bias)})
     try:
-        net.load_state_dict(data["model"])
+        net.load_state_dict(state)
     except (RuntimeError, KeyError, TypeError) as e:
         first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
         raise MvcapInputError(f"{path}: the weights do not fit the network their config describes ({first})") from None
     return net.to(device).eval(), config
+
+
+_SIGMA = "regressor.sigma."
+_STEM = "e2d.stem.0.weight"
+
+
+def canonical_state(state: dict[str, torch.Tensor], source: EstimatorConfig, target: EstimatorConfig) -> dict[str, torch.Tensor]:
+    """The state dict of weights for one keypoint set (``source``) made to fit canonical weights (``target``,
+    the same network otherwise): the first convolution's filter of each keypoint goes to the canonical joint of
+    its name (:func:`mvcap.skeletons.canonical_index`), and the canonical joints the set lacks, the mask and the
+    source planes start at zero, so the network starts out reading that set exactly as before."""
+    from mvcap.skeletons import CANONICAL25, canonical_index, get_keypoint_set
+
+    out = {k: v for k, v in state.items() if not k.startswith(_SIGMA)}
+    old = state[_STEM]  # (C_out, K, 3, 3)
+    new = torch.zeros(old.shape[0], target.input_channels, *old.shape[2:], dtype=old.dtype)
+    index = canonical_index(get_keypoint_set(source.keypoint_set))
+    for i in range(len(CANONICAL25)):
+        if index[i] >= 0:
+            new[:, i] = old[:, index[i]]
+    out[_STEM] = new
+    return out
 
 
 def export_weights(checkpoint: str | Path, out: str | Path) -> Path:

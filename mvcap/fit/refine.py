@@ -13,7 +13,9 @@ weights do not depend on T, V or K):
   cut-off frequency of the smoothing, does not depend on the frame rate);
 * optionally a 3D keypoint term against triangulated keypoints;
 * the keypoint calibration's prior (:mod:`mvcap.fit.keypoint_calibration`): per-keypoint
-  offsets and per-segment scales estimated with β, once per sequence.
+  offsets and per-segment scales estimated with β, once per sequence;
+* optionally the learned estimator's pose and shape as a per-frame prior, strong where the 2D
+  evidence of a joint is weak (:mod:`mvcap.fit.anchor`).
 
 Two stages: first a 3D fit to the triangulated keypoints (orientation,
 translation, pose, shape), which places the body, then the full multi-view
@@ -46,6 +48,8 @@ from mvcap.fit.keypoint_calibration import (
     segment_of_joint,
 )
 from mvcap.body.params import BodyParams
+from mvcap.fit.anchor import PoseAnchor
+from mvcap.geometry.rotations import axis_angle_to_matrix
 
 PosePrior = Callable[[torch.Tensor], torch.Tensor]
 
@@ -70,6 +74,11 @@ class RefineConfig:
     calibration_min_gain_mm; otherwise the body model's own keypoints are used (a
     detector that already places its keypoints like the body model gains nothing from it, and the
     freedom would only trade against β).
+    w_anchor: weight of the learned estimator's pose as a per-frame prior when the fit starts from it
+    (:mod:`mvcap.fit.anchor`; 0: none), per squared Frobenius distance of a rotation with no 2D
+    evidence; anchor_floor: the share of it kept where the evidence is full; anchor_sigma_ref_m: the
+    estimator's expected joint error (metres) at which its confidence is 1; w_anchor_betas: weight of
+    ||β - β_est||² for a sequence with no 2D evidence (it falls with the evidence).
     """
 
     robust_sigma_px: float = 20.0
@@ -86,6 +95,10 @@ class RefineConfig:
     segment_scale_sd: float = 0.05
     w_calibration: float = 10.0
     calibration_min_gain_mm: float = 5.0
+    w_anchor: float = 20.0
+    anchor_floor: float = 0.05
+    anchor_sigma_ref_m: float = 0.05
+    w_anchor_betas: float = 1.0
     w_3d: float = 0.0
     w_init_3d: float = 1.0e4
     iterations_3d: int = 25
@@ -255,6 +268,7 @@ def refine(
     config: RefineConfig = RefineConfig(),
     on_step=None,
     noise_px: float | None = None,
+    anchor: PoseAnchor | None = None,
 ) -> tuple[BodyParams, FitQuality, KeypointCalibration]:
     """Fit the body to the 2D keypoints of every view over the whole sequence.
 
@@ -265,7 +279,8 @@ def refine(
     acceleration term. noise_px: the 2D noise the data show, pixels (clamped to [1, 20]; None: the
     reference noise), which scales the acceleration term. keypoints3d: (T, K, 4) triangulated
     keypoints + quality in [0, 1] (NaN where missing), used for the first stage
-    and, with ``w_3d`` > 0, throughout.
+    and, with ``w_3d`` > 0, throughout. anchor: the estimator's pose and shape with their weights
+    (:mod:`mvcap.fit.anchor`), a prior in both stages; None: no such term.
     """
     dtype = torch.float32
     P = _Problem(model, rig, keypoints2d, kset, init, config, dtype)
@@ -285,9 +300,23 @@ def refine(
     noise = config.smooth_reference_px if noise_px is None or not np.isfinite(noise_px) else float(np.clip(noise_px, 1.0, 20.0))
     w_smooth = config.w_smooth * (noise / config.smooth_reference_px) ** 2
 
+    if anchor is not None:
+        if anchor.weights.shape != (T, 24) or anchor.rotations.shape != (T, 24, 3, 3):
+            raise MvcapInputError(f"refine: the anchor has {anchor.weights.shape[0]} frames, the sequence {T}")
+        a_rot = torch.as_tensor(anchor.rotations, dtype=dtype, device=P.go.device)
+        a_w = torch.as_tensor(anchor.weights, dtype=dtype, device=P.go.device)
+        a_betas = torch.as_tensor(anchor.betas, dtype=dtype, device=P.go.device)[: P.betas.shape[0]]
+
+    def anchor_term() -> torch.Tensor:
+        rots = axis_angle_to_matrix(torch.cat([P.go[:, None], P.bp.reshape(T, -1, 3)], 1))  # (T, 24, 3, 3)
+        pose = (a_w * ((rots - a_rot) ** 2).sum((-1, -2))).sum(-1).mean()
+        return pose + anchor.betas_weight * ((P.betas[: a_betas.shape[0]] - a_betas) ** 2).sum()
+
     def priors(J: torch.Tensor) -> torch.Tensor:
-        """Pose, shape and calibration priors and the joint-acceleration term (m/s²); J (T, 24, 3)."""
+        """Pose, shape and calibration priors, the anchor and the joint-acceleration term (m/s²); J (T, 24, 3)."""
         loss = config.w_pose_prior * pose_prior(P.bp).mean() + config.w_shape * (P.betas**2).sum() + P.calibration_prior()
+        if anchor is not None:
+            loss = loss + anchor_term()
         return loss + w_smooth * acceleration_penalty(J, fps)
 
     def term_3d(kp: torch.Tensor) -> torch.Tensor:

@@ -2,7 +2,8 @@
 
 Starting point: the body placed on the triangulated keypoints (orientation
 from hips and shoulders, translation from the pelvis), or, when given, the
-learned estimator's per-frame estimate (:mod:`mvcap.estimator.inference`). Then the multi-view
+learned estimator's per-frame estimate (:mod:`mvcap.estimator.inference`), which then also
+anchors the fit where the 2D evidence is weak (:mod:`mvcap.fit.anchor`). Then the multi-view
 refinement of :mod:`mvcap.fit.refine` (or, with ``refine=False``, only its
 first stage, the fit to the triangulated keypoints). Frames seen by fewer than
 two views are flagged invalid, never invented.
@@ -23,10 +24,14 @@ from mvcap.detect.store import Detections
 from mvcap.errors import MvcapInputError
 from mvcap.fit.result import SmplResult
 from mvcap.fit.filters import butterworth, jitter, smooth_params
-from mvcap.fit.keypoint_calibration import SEGMENT_NAMES, KeypointCalibration, apply_calibration, chain_matrix, segment_of_joint
+from mvcap.fit.anchor import PoseAnchor, anchor_weights, keypoint_evidence
+from mvcap.fit.keypoint_calibration import (
+    SEGMENT_NAMES, KeypointCalibration, apply_calibration, chain_matrix, keypoint_bones, segment_of_joint,
+)
 from mvcap.fit.params import init_from_keypoints3d
 from mvcap.fit.refine import RefineConfig, median_error_per_view, refine
 from mvcap.geometry.observations import Observations
+from mvcap.geometry.rotations import axis_angle_to_matrix_np
 from mvcap.geometry.triangulation import Triangulation, repair_swaps
 
 N_BETAS = 10
@@ -71,12 +76,15 @@ def fit_sequence(
     filter_method: str = "none",
     fps: float = 30.0,
     init: BodyParams | None = None,
+    init_sigma: np.ndarray | None = None,
 ) -> SequenceFit:
     """Fit one body to the whole sequence.
 
     on_step: called with 1 after every loss evaluation (for progress).
     filter_method: temporal filter of the fitted body (see :mod:`mvcap.fit.filters`); fps: the true frame rate.
     init: starting parameters for the T frames (e.g. the estimator's); None: placed on the triangulated keypoints.
+    init_sigma: (T, 24) the estimator's expected joint errors, metres: with it, ``init`` is also the fit's
+    per-frame anchor (:func:`estimator_anchor`; ``config.w_anchor`` 0 switches that off).
     The 2D keypoints enter with the left/right swaps the triangulation found undone; the triangulation's
     median reprojection error is the 2D noise level that scales the smoothness term.
     """
@@ -95,7 +103,10 @@ def fit_sequence(
     init = start
     cfg = config if refine_2d else replace(config, iterations=0)
     noise = float(np.nanmedian(tri.reproj_error_px)) if np.isfinite(tri.reproj_error_px).any() else None
-    params, quality, calibration = refine(model, rig, kp2d, kset, init, pose_prior, fps, tri.keypoints3d, cfg, on_step, noise)
+    anchor = None
+    if init_sigma is not None and config.w_anchor > 0:
+        anchor = estimator_anchor(model, kset, kp2d, init, init_sigma, config)
+    params, quality, calibration = refine(model, rig, kp2d, kset, init, pose_prior, fps, tri.keypoints3d, cfg, on_step, noise, anchor)
     valid = quality.valid & tri.pelvis_valid
     reproj = np.where(valid[:, None], quality.reproj_error_px, np.nan)
     jit = {"fit": jitter(body_joints(model, params) * np.where(valid[:, None, None], 1, np.nan), fps)}
@@ -107,6 +118,22 @@ def fit_sequence(
         err = np.linalg.norm(uv - kp2d[..., :2], axis=-1)
         reproj = np.where(valid[:, None], median_error_per_view(err, kp2d[..., 2] >= config.min_confidence), np.nan)
     return SequenceFit(params, valid, reproj, jit, calibration)
+
+
+def estimator_anchor(model: BodyModel, kset: KeypointSet, keypoints2d: np.ndarray, estimate: BodyParams, joint_sigma: np.ndarray, config: RefineConfig) -> PoseAnchor:
+    """The estimator's estimate (T frames) with its confidence (joint_sigma (T, 24) metres) and the 2D
+    evidence of keypoints2d (T, V, K, 3) -> the fit's :class:`PoseAnchor` (see :mod:`mvcap.fit.anchor`)."""
+    zeros = torch.zeros(1, 3)
+    rest_kp, rest_j = model.keypoints_and_joints(zeros, torch.zeros(1, 69), None, None, kset)
+    bones = keypoint_bones(rest_kp[0].double().numpy(), rest_j[0].double().numpy())
+    available = np.asarray(model.regressor(kset).available, bool)
+    evidence = keypoint_evidence(keypoints2d, config.min_confidence)
+    weights = anchor_weights(evidence, np.asarray(joint_sigma, np.float64), bones, available, config.w_anchor,
+                             config.anchor_floor, config.anchor_sigma_ref_m, model.parents)
+    T = estimate.n_frames
+    rotations = axis_angle_to_matrix_np(np.concatenate([estimate.global_orient[:, None], estimate.body_pose], 1).reshape(-1, 3)).reshape(T, 24, 3, 3)
+    seen = float(np.median(evidence[:, available].mean(1))) if available.any() else 0.0
+    return PoseAnchor(rotations, weights, np.asarray(estimate.betas, np.float64), config.w_anchor_betas * (1.0 - seen))
 
 
 #: cut-off (Hz) of the zero-phase low-pass applied to the triangulated keypoints the fit starts from

@@ -204,7 +204,12 @@ class Trainer:
         # the sampler keeps the CPU body model; the losses use a copy on the device
         self.body_dev = copy.deepcopy(self.body).to(self.device) if self.device.type != "cpu" else self.body
         self.prior_dev = copy.deepcopy(self.prior).to(self.device) if self.device.type != "cpu" else self.prior
-        self.sampler = SyntheticSampler(self.body, limits, config.synthetic, ec.num_betas, seed=self._sampler_seed(0))
+        if config.synthetic.sources and tuple(config.synthetic.sources) != ec.sources:
+            raise MvcapInputError(
+                f"train config: synthetic.sources {list(config.synthetic.sources)} differ from estimator.sources {list(ec.sources)}"
+            )
+        synthetic = dataclasses.replace(config.synthetic, sources=ec.sources)
+        self.sampler = SyntheticSampler(self.body, limits, synthetic, ec.num_betas, seed=self._sampler_seed(0))
         self.model = self.net
         if dist.world_size > 1:
             from torch.nn.parallel import DistributedDataParallel
@@ -225,13 +230,15 @@ class Trainer:
 
             self.dataset = MultiViewDataset(tc.dataset, self.body, ec.keypoint_set, ec.num_betas, ec.rgb_size, ec.crop_scale,
                                             config.synthetic.centre_noise_m, seed=tc.seed + dist.rank)
-        self.val = None
+        self.val: list[SyntheticBatch] = []  # one fixed batch per keypoint set the weights read
         if dist.is_main:
             if self.dataset is not None:  # an even spread of the dataset's samples
-                self.val = self.dataset.batch(np.linspace(0, len(self.dataset) - 1, min(tc.val_size, len(self.dataset))).round())
+                self.val = [self.dataset.batch(np.linspace(0, len(self.dataset) - 1, min(tc.val_size, len(self.dataset))).round())]
             else:
-                val_sampler = SyntheticSampler(self.body, limits, config.synthetic, ec.num_betas, seed=tc.seed + 1_000_003)
-                self.val = self._rendered(val_sampler.sample(tc.val_size, tc.views if tc.views else 4), val_sampler.rng)
+                for source in ec.accepted:
+                    one = dataclasses.replace(synthetic, sources=(), keypoint_set=source)
+                    val_sampler = SyntheticSampler(self.body, limits, one, ec.num_betas, seed=tc.seed + 1_000_003)
+                    self.val.append(self._rendered(val_sampler.sample(tc.val_size, tc.views if tc.views else 4), val_sampler.rng))
 
     def _rendered(self, batch: SyntheticBatch, rng: np.random.Generator) -> SyntheticBatch:
         """Synthetic samples get their bodies rendered into crops in rgb mode."""
@@ -262,16 +269,19 @@ class Trainer:
         model = self.model if model is None else model
         yaw = None
         if ec.align_yaw:  # the pipeline uses the triangulated hips; the truth + triangulation-like noise stands in
-            yaw = synthetic_yaw(batch, self.sampler.kset, self.config.synthetic.centre_noise_m, self.yaw_noise).to(self.device)
+            yaw = synthetic_yaw(batch, self.config.synthetic.centre_noise_m, self.yaw_noise).to(self.device)
         batch = _batch_to(batch, self.device)
         out, valid = network_forward(model, ec, batch, yaw)
-        posed = self.body_dev(out.global_orient, out.body_pose, out.betas, out.transl, keypoint_set=self.sampler.kset)
+        posed = self.body_dev(out.global_orient, out.body_pose, out.betas, out.transl, keypoint_set=batch.keypoint_set)
         targets = LossTargets(
             joints3d=batch.joints3d, keypoints3d=batch.keypoints3d, keypoints2d=batch.keypoints2d,
             cameras=batch.cameras, body_pose=batch.body_pose, global_orient=batch.global_orient, betas=batch.betas,
             view_valid=valid,
         )
-        terms = estimator_loss(out.body_pose, out.global_orient, out.betas, posed.joints, posed.keypoints, targets, self.config.loss, self.prior_dev)
+        terms = estimator_loss(
+            out.body_pose, out.global_orient, out.betas, posed.joints, posed.keypoints, targets, self.config.loss, self.prior_dev,
+            out.joint_sigma,
+        )
         mpjpe = torch.linalg.norm(posed.joints - batch.joints3d, dim=-1).mean().detach()
         pelvis = torch.linalg.norm(out.pelvis - batch.joints3d[:, 0], dim=-1).mean().detach()
         return terms, {"mpjpe_mm": mpjpe.item() * 1000, "pelvis_mm": pelvis.item() * 1000}, posed.joints.detach()
@@ -283,13 +293,19 @@ class Trainer:
         return tc.lr * (tc.lr_final_factor + (1 - tc.lr_final_factor) * 0.5 * (1 + math.cos(math.pi * frac)))
 
     def init_from(self, path: str) -> None:
-        """Start from the network of a weights file or checkpoint (same estimator config)."""
-        from mvcap.estimator.weights import load_estimator
+        """Start from the network of a weights file or checkpoint: the same estimator config, or weights
+        for one keypoint set when this run reads several through the canonical joints (the first
+        convolution's filters are carried over to the joints of the same name, see :func:`canonical_state`)."""
+        from mvcap.estimator.weights import canonical_state, load_estimator
 
         net, config = load_estimator(path)
-        if config != self.config.estimator:
+        ours = self.config.estimator
+        if config == ours:
+            self.net.load_state_dict(net.state_dict())
+            return
+        if not (ours.canonical and not config.canonical and dataclasses.replace(config, keypoint_set=ours.keypoint_set, sources=ours.sources) == ours):
             raise MvcapInputError(f"{path}: train.init_weights has another estimator config than this run's")
-        self.net.load_state_dict(net.state_dict())
+        self.net.load_state_dict({**self.net.state_dict(), **canonical_state(net.state_dict(), config, ours)})
 
     def train_step(self) -> dict[str, float]:
         tc = self.config.train
@@ -308,15 +324,22 @@ class Trainer:
 
     @torch.no_grad()
     def validate(self) -> dict[str, float]:
-        """Losses, MPJPE and PA-MPJPE (mm, the 24 SMPL joints) on the fixed validation batch (rank 0 only)."""
+        """Losses, MPJPE and PA-MPJPE (mm, the 24 SMPL joints) on the fixed validation batches (rank 0 only):
+        the mean over the keypoint sets, and MPJPE per set (``val_mpjpe_mm_<set>``) when there are several."""
         from mvcap.eval.metrics import joint_errors, pa_aligned
 
         self.net.eval()
-        terms, metrics, joints = self.forward(self.val, self.net)  # the bare module: no collective calls
-        pred = joints.double().cpu().numpy()
-        gt = self.val.joints3d.double().numpy()
-        metrics["pa_mpjpe_mm"] = float(joint_errors(pa_aligned(pred, gt), gt).mean() * 1000)
-        return {"val_" + k: v for k, v in {**{k: float(v) for k, v in terms.items()}, **metrics}.items()}
+        per: list[dict[str, float]] = []
+        for val in self.val:
+            terms, metrics, joints = self.forward(val, self.net)  # the bare module: no collective calls
+            pred = joints.double().cpu().numpy()
+            gt = val.joints3d.double().numpy()
+            metrics["pa_mpjpe_mm"] = float(joint_errors(pa_aligned(pred, gt), gt).mean() * 1000)
+            per.append({**{k: float(v) for k, v in terms.items()}, **metrics})
+        out = {"val_" + k: float(np.mean([p[k] for p in per])) for k in per[0]}
+        if len(self.val) > 1:
+            out.update({f"val_mpjpe_mm_{v.keypoint_set}": p["mpjpe_mm"] for v, p in zip(self.val, per)})
+        return out
 
     # --- checkpoints ------------------------------------------------------------------
 

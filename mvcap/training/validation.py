@@ -23,11 +23,11 @@ from dataclasses import asdict, dataclass, field, replace
 import numpy as np
 import torch
 
-from mvcap.skeletons import KeypointSet, get_keypoint_set
+from mvcap.skeletons import get_keypoint_set
 from mvcap.errors import MvcapInputError
 from mvcap.estimator.canonical import body_yaw
 from mvcap.estimator.config import EstimatorConfig
-from mvcap.estimator.heatmaps import heatmap_inputs
+from mvcap.estimator.heatmaps import estimator_inputs
 from mvcap.estimator.network import EstimatorOutput, VolumetricEstimator
 from mvcap.estimator.synthetic import SyntheticBatch, SyntheticConfig, SyntheticSampler
 
@@ -35,10 +35,11 @@ METHODS = ("multiview", "per_view_average")
 VALIDATION_SEED = 20_261_213  # training draws with train.seed (+ rank, step); never this one
 
 
-def synthetic_yaw(batch: SyntheticBatch, keypoint_set: KeypointSet, noise_m: float, generator: torch.Generator) -> torch.Tensor:
+def synthetic_yaw(batch: SyntheticBatch, noise_m: float, generator: torch.Generator) -> torch.Tensor:
     """(B,) body heading for the yaw-aligned cuboid, from the true 3D keypoints plus
     triangulation-like Gaussian noise of ``noise_m`` metres (the pipeline uses the
     triangulated keypoints)."""
+    keypoint_set = get_keypoint_set(batch.keypoint_set)
     noise = torch.randn(batch.keypoints3d.shape, generator=generator, dtype=torch.float64) * noise_m
     kp_can = (batch.keypoints3d.double() + noise) @ batch.world_to_canonical.double().transpose(1, 2)
     return torch.as_tensor(body_yaw(kp_can.numpy(), keypoint_set), dtype=batch.keypoints2d.dtype)
@@ -72,10 +73,7 @@ def network_forward(
             raise MvcapInputError("the rgb-mode estimator needs person crops (images) with their cameras in the batch")
         valid = batch.view_valid
         return model(batch.images, batch.image_cameras, batch.center, batch.world_to_canonical, valid, conf, yaw, bf16), valid
-    heat, crop_cams, present = heatmap_inputs(
-        batch.keypoints2d, batch.cameras, batch.image_size, config.heatmap_size, config.heatmap_sigma_px,
-        config.crop_scale, config.min_crop_px, config.min_confidence,
-    )
+    heat, crop_cams, present = estimator_inputs(config, batch.keypoints2d, batch.keypoint_set, batch.cameras, batch.image_size)
     valid = present & batch.view_valid
     return model(heat, crop_cams, batch.center, batch.world_to_canonical, valid, conf, yaw, bf16), valid
 
@@ -131,11 +129,13 @@ def validate(
     body_model: torch.nn.Module | None = None,
     progress=None,
     bf16: bool = False,
+    source: str | None = None,
 ) -> ValidationResult:
     """Score ``network`` on ``samples`` held-out synthetic samples of ``views`` views each.
 
     synthetic: how samples are drawn (default: the training defaults for the
-    network's keypoint set). body_model: an mvcap BodyModel (default: mvcap's).
+    keypoint set ``source``). body_model: an mvcap BodyModel (default: mvcap's).
+    source: the detector's keypoint set the 2D are drawn for (None: the first the weights read).
     progress: called with the number of samples of each finished batch.
     bf16: run the network's CNNs under bfloat16 autocast.
     """
@@ -154,12 +154,12 @@ def validate(
     body = body_model if body_model is not None else BodyModel(load_body_model(None))
     prior = JointLimitPrior()
     limits = (prior.lower.numpy(), prior.upper.numpy(), prior.mean_pose.numpy())
-    synthetic = synthetic if synthetic is not None else SyntheticConfig(keypoint_set=config.keypoint_set)
-    if synthetic.keypoint_set != config.keypoint_set:
+    source = config.accepted[0] if source is None else get_keypoint_set(source).name
+    synthetic = replace(synthetic, sources=()) if synthetic is not None else SyntheticConfig(keypoint_set=source)
+    if synthetic.keypoint_set != source or not config.reads(source):
         raise MvcapInputError(
-            f"validation: samples drawn for keypoint set '{synthetic.keypoint_set}', the weights want '{config.keypoint_set}'"
+            f"validation: samples drawn for keypoint set '{synthetic.keypoint_set}', the weights read {', '.join(config.accepted)}"
         )
-    kset = get_keypoint_set(config.keypoint_set)
     sampler = SyntheticSampler(body, limits, synthetic, config.num_betas, seed=seed)
     yaw_noise = torch.Generator().manual_seed(seed + 1)
     network = network.eval()
@@ -168,7 +168,7 @@ def validate(
     while done < samples:
         n = min(batch_size, samples - done)
         batch = sampler.sample(n, views)
-        yaw = synthetic_yaw(batch, kset, synthetic.centre_noise_m, yaw_noise) if config.align_yaw else None
+        yaw = synthetic_yaw(batch, synthetic.centre_noise_m, yaw_noise) if config.align_yaw else None
         if method == "multiview":
             out, _ = network_forward(network, config, batch, yaw, bf16)
             go, pose, betas, pelvis = out.global_orient, out.body_pose, out.betas, out.pelvis

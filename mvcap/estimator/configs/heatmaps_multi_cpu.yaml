@@ -1,0 +1,51 @@
+# The recipe of mvcap's shipped estimator weights: one network for every keypoint source
+# (BlazePose-33, OpenPose BODY_25 / BODY_25B / COCO-18, COCO-17, HALPE-26), read through the
+# canonical joints (mvcap.skeletons.CANONICAL25) with a mask for the joints a source lacks.
+# Two stages on the CPU, both resumable (rerun the same command after a stop):
+#
+#   mvcap train mvcap/estimator/configs/heatmaps_cpu.yaml -o runs/heatmaps_cpu        # stage 1: BlazePose only
+#   mvcap train mvcap/estimator/configs/heatmaps_multi_cpu.yaml -o runs/heatmaps_multi \
+#       train.init_weights=runs/heatmaps_cpu/last.pt                                   # stage 2: every source
+#
+# Stage 2 starts from stage 1's network (its first convolution carried over to the canonical
+# joints of the same name), draws each batch for a source at random with that source's own
+# landmark placement, and corrupts a quarter of the samples as the hard cases are (30 % of the
+# joints missed, a hip hidden), with cuboid-centre errors of the size a rebuilt pelvis has.
+# See bench/RESULTS.md for how the run went.
+estimator:
+  mode: heatmaps
+  keypoint_set: canonical25
+  sources: [blazepose33, body25, body25b, openpose_coco18, coco17, halpe26]
+  heatmap_size: 64
+  heatmap_sigma_px: 2.0
+  encoder2d_widths: [16, 32]
+  feature_channels: 16
+  volume_size: 16
+  cuboid_side_m: 2.5
+  aggregation: softmax
+  align_yaw: true
+  encoder3d_widths: [16, 32, 64, 128]
+  regressor_hidden: 512
+  regressor_iterations: 3
+  regressor_dropout: 0.1
+  num_betas: 10
+synthetic:
+  min_views: 2
+  max_views: 8
+  centre_outlier_rate: 0.15
+  centre_outlier_m: 0.08
+  hard_rate: 0.25
+  hard_miss_rate: 0.3
+  drop_view_rate: 0.08
+train:
+  out: runs/heatmaps_multi
+  steps: 10000
+  batch_size: 16
+  lr: 2.0e-4
+  lr_final_factor: 0.05
+  log_every: 20
+  checkpoint_every: 250
+  val_size: 32
+  threads: 2
+  seed: 1
+  device: cpu
