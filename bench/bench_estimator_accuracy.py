@@ -28,13 +28,18 @@ def main() -> None:
     ap.add_argument("--samples", type=int, default=512)
     ap.add_argument("--views", type=int, default=4)
     ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--per-source", default=None, metavar="VIEWS",
+                    help="instead of the comparison table: each entry on every keypoint set it reads, for these view counts (e.g. 2,3,4)")
     ap.add_argument("entries", nargs="+", metavar="NAME=WEIGHTS")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     from mvcap.training.validation import validate
     from mvcap.estimator.weights import load_estimator
 
-    print(header("Estimator accuracy on held-out synthetic data (issue 5)", " ".join(["python bench/bench_estimator_accuracy.py"] + sys.argv[1:])))
+    print(header("Estimator accuracy on held-out synthetic data", " ".join(["python bench/bench_estimator_accuracy.py"] + sys.argv[1:])))
+    if args.per_source:
+        per_source(args)
+        return
     print(f"- {args.samples} samples, {args.views} views each, the 24 SMPL joints\n")
     rows = []
     sources: list[str] = []
@@ -59,6 +64,27 @@ def main() -> None:
               f"{r.mpjpe_mm:.1f} | {r.pa_mpjpe_mm:.1f} | {r.pelvis_mm:.1f} | {r.motions_mpjpe_mm:.1f} / {r.motions_pa_mpjpe_mm:.1f} | {per} |")
     counts = ", ".join(f"{s} {v['samples']}" for s, v in rows[0][3].per_source.items())
     print(f"\nSamples per pose source (the same draw for every row): {counts}.")
+
+
+def per_source(args) -> None:
+    """MPJPE / PA-MPJPE per keypoint source and view count (the same held-out draw for every source)."""
+    from mvcap.training.validation import validate
+    from mvcap.estimator.weights import load_estimator
+
+    views = [int(v) for v in args.per_source.split(",")]
+    print(f"- {args.samples} samples per keypoint source and view count, the 24 SMPL joints; MPJPE / PA-MPJPE mm\n")
+    print("| estimator | keypoint source | " + " | ".join(f"{v} views" for v in views) + " |")
+    print("|" + "---|" * (2 + len(views)))
+    for entry in args.entries:
+        name, _, path = entry.partition("=")
+        net, config = load_estimator(path)
+        for source in config.accepted:
+            cells = []
+            for v in views:
+                r = validate(net, config, args.samples, v, source=source)
+                cells.append(f"{r.mpjpe_mm:.1f} / {r.pa_mpjpe_mm:.1f}")
+                print(f"  {name} {source} {v} views: {cells[-1]}", file=sys.stderr, flush=True)
+            print(f"| {name} | {source} | " + " | ".join(cells) + " |")
 
 
 if __name__ == "__main__":

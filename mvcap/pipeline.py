@@ -790,7 +790,7 @@ class Pipeline:
                 with self.progress("fitting", steps, "evaluations") as bar:
                     fit = fit_sequence(
                         model, self.inputs.rig, dets, tri, prior, fit_cfg, refine_2d, on_step=bar.advance, filter_method=cfg.filter, fps=fps,
-                        init=init, init_sigma=init_sigma,
+                        init=init, init_sigma=None if cfg.estimator.only else init_sigma,
                     )
                 valid, reproj, jit = fit.valid, fit.reproj_error_px, fit.jitter
                 if not np.asarray(valid).any():

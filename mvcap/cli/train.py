@@ -63,6 +63,7 @@ def validate(
     batch_size: int = typer.Option(32, "--batch-size", help="Samples per forward pass."),
     threads: int = typer.Option(None, "--threads", help="Torch CPU threads (default: torch's)."),
     bf16: bool = typer.Option(False, "--bf16", help="Run the network's CNNs under bfloat16 autocast (the geometry stays float32)."),
+    source: str = typer.Option(None, "--source", help="The detector's keypoint set the 2D are drawn for (default: the first the weights read; see run.json or mvcap validate --json for the list)."),
     as_json: bool = typer.Option(False, "--json", help="Print the scores as JSON on stdout."),
 ) -> None:
     """Score estimator weights on held-out synthetic multi-view samples: MPJPE / PA-MPJPE (mm, 24 joints), per pose source."""
@@ -78,14 +79,15 @@ def validate(
     net, config = load_estimator(weights)
     with progress(f"validating ({method})", samples, "samples") as bar:
         result = run_validation(
-            net, config, samples, num_views, VALIDATION_SEED if seed is None else seed, method, batch_size, progress=bar.advance, bf16=bf16
+            net, config, samples, num_views, VALIDATION_SEED if seed is None else seed, method, batch_size, progress=bar.advance, bf16=bf16,
+            source=source,
         )
     if as_json:
         print_json({"weights": str(weights), **result.to_dict()})
         return
     from rich.table import Table
 
-    table = Table(title=f"{weights}: {method}, {num_views} views, seed {result.seed}, {result.precision}")
+    table = Table(title=f"{weights}: {result.source} keypoints, {method}, {num_views} views, seed {result.seed}, {result.precision}")
     for col in ("poses", "samples", "MPJPE mm", "PA-MPJPE mm"):
         table.add_column(col, justify="right" if col != "poses" else "left")
     for name, s in result.per_source.items():

@@ -5,7 +5,7 @@ it are seen by two or more views. Where they are not (an occluded limb, a hidden
 with one of them losing the person), the fit's own priors pull towards an average pose; the anchor
 pulls towards the estimator's pose for that frame instead, with a weight per frame and joint
 
-    w[t, j] = w_anchor · c[t, j] · (1 - e[t, j]) + w_anchor · floor · c[t, j]
+    w[t, j] = w_anchor · c[t, j] · (1 - e[t, j] + floor)
 
 * e[t, j] in [0, 1], the 2D evidence of joint j's rotation: the mean over the keypoints that ride on
   the bones it turns (its children and grandchildren, :func:`informative_keypoints`) of
@@ -15,6 +15,10 @@ pulls towards the estimator's pose for that frame instead, with a weight per fra
 
 The loss term is w · ||R_fit - R_est||²_F summed over the 24 rotations (global orientation first)
 and averaged over frames, plus w_betas · ||β - β_est||² scaled by how little the sequence shows.
+
+The fit also *starts* from the estimate where the evidence is weak (:func:`blend_start`): a joint whose
+rotation the triangulated keypoints fix starts from their inverse kinematics, as without the
+estimator, since a start tens of millimetres off can leave the fit in a worse minimum.
 """
 
 from __future__ import annotations
@@ -60,27 +64,49 @@ def keypoint_evidence(keypoints2d: np.ndarray, min_confidence: float) -> np.ndar
     return np.minimum((conf >= min_confidence).sum(1), 2) / 2.0
 
 
+def joint_evidence(evidence: np.ndarray, bones: np.ndarray, available: np.ndarray, parents=SMPL24_PARENTS) -> np.ndarray:
+    """(T, K) keypoint evidence (:func:`keypoint_evidence`) -> (T, 24) the evidence of each joint's rotation:
+    the mean over its informative keypoints (:func:`informative_keypoints`) that the body model places
+    (``available`` (K,) bool); a joint with none (the spine, the hands) takes the frame's mean."""
+    available = np.asarray(available, bool)
+    ev = np.where(available[None], evidence, np.nan)
+    frame = np.nan_to_num(np.nanmean(ev, axis=1)) if available.any() else np.zeros(len(ev))
+    out = np.empty((len(ev), len(parents)))
+    for j, ks in enumerate(informative_keypoints(bones, parents)):
+        ks = ks[available[ks]]
+        out[:, j] = ev[:, ks].mean(1) if len(ks) else frame
+    return out
+
+
 def anchor_weights(
     evidence: np.ndarray, joint_sigma: np.ndarray, bones: np.ndarray, available: np.ndarray, weight: float,
-    floor: float = 0.05, sigma_ref_m: float = 0.05, parents=SMPL24_PARENTS,
+    floor: float = 0.0, sigma_ref_m: float = 0.05, parents=SMPL24_PARENTS,
 ) -> np.ndarray:
     """(T, 24) weights of the anchor (see the module text).
 
     evidence: (T, K) from :func:`keypoint_evidence`; joint_sigma: (T, 24) metres; bones: (K,) each keypoint's
     nearest rest joint; available: (K,) bool, keypoints the body model places (others are no evidence).
-    A joint with no informative keypoint (the spine, the hands) takes the frame's mean evidence.
     """
     parents = np.asarray(parents)
-    ev = np.where(np.asarray(available, bool)[None], evidence, np.nan)
-    with np.errstate(invalid="ignore"):
-        frame = np.nanmean(ev, axis=1) if np.isfinite(ev).any() else np.zeros(len(ev))
-    frame = np.nan_to_num(frame)
-    e = np.empty((len(ev), len(parents)))
+    e = joint_evidence(evidence, bones, available, parents)
     sig = np.empty_like(e)
-    for j, ks in enumerate(informative_keypoints(bones, parents)):
-        ks = ks[np.asarray(available, bool)[ks]]
-        e[:, j] = ev[:, ks].mean(1) if len(ks) else frame
-        moved = np.flatnonzero(parents == j)
+    for j in range(len(parents)):
+        moved = np.flatnonzero(parents == j)  # the bones this rotation turns
         sig[:, j] = joint_sigma[:, moved].mean(1) if len(moved) else joint_sigma[:, j]
     conf = np.clip((sigma_ref_m / np.maximum(sig, 1e-3)) ** 2, 0.0, 4.0)
     return float(weight) * conf * ((1.0 - e) + float(floor))
+
+
+def blend_start(ik: "BodyParams", estimate: "BodyParams", evidence: np.ndarray, pelvis_valid: np.ndarray, rest_shift: np.ndarray,
+                threshold: float = 0.75) -> "BodyParams":
+    """The fit's start: each rotation from the inverse kinematics ``ik`` where its joint evidence
+    ((T, 24), :func:`joint_evidence`) reaches ``threshold``, else from the estimator's ``estimate``;
+    the translation of ``ik`` (mean shape) where the triangulated pelvis is valid ((T,) bool), else the
+    estimate's moved to the mean shape by ``rest_shift`` = J0(β_est) - J0(0) (3,) metres; β of ``ik``."""
+    from mvcap.body.params import BodyParams
+
+    strong = evidence >= threshold
+    go = np.where(strong[:, :1], ik.global_orient, estimate.global_orient)
+    pose = np.where(strong[:, 1:, None], ik.body_pose, estimate.body_pose)
+    transl = np.where(np.asarray(pelvis_valid, bool)[:, None], ik.transl, estimate.transl + rest_shift)
+    return BodyParams(go, pose, np.asarray(ik.betas, np.float64).copy(), transl)

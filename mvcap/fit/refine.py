@@ -96,7 +96,7 @@ class RefineConfig:
     w_calibration: float = 10.0
     calibration_min_gain_mm: float = 5.0
     w_anchor: float = 20.0
-    anchor_floor: float = 0.05
+    anchor_floor: float = 0.0
     anchor_sigma_ref_m: float = 0.05
     w_anchor_betas: float = 1.0
     w_3d: float = 0.0

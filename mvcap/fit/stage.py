@@ -24,7 +24,7 @@ from mvcap.detect.store import Detections
 from mvcap.errors import MvcapInputError
 from mvcap.fit.result import SmplResult
 from mvcap.fit.filters import butterworth, jitter, smooth_params
-from mvcap.fit.anchor import PoseAnchor, anchor_weights, keypoint_evidence
+from mvcap.fit.anchor import PoseAnchor, anchor_weights, blend_start, joint_evidence, keypoint_evidence
 from mvcap.fit.keypoint_calibration import (
     SEGMENT_NAMES, KeypointCalibration, apply_calibration, chain_matrix, keypoint_bones, segment_of_joint,
 )
@@ -93,7 +93,20 @@ def fit_sequence(
     rest = model.rest_joints(torch.zeros(1, N_BETAS))[0].double().numpy()
     keypoints3d, pelvis = low_passed_start(tri, fps)
     start = init_from_keypoints3d(keypoints3d, kset, rest, model.parents, N_BETAS, pelvis)
-    if init is not None:
+    anchor = None
+    if init is not None and init_sigma is not None:  # the estimator's: a start where the evidence is weak, and the anchor
+        if init.n_frames != tri.n_frames:
+            raise MvcapInputError(f"fit: the starting parameters have {init.n_frames} frames, the triangulation {tri.n_frames}")
+        bones, available = _keypoint_bones(model, kset), np.asarray(model.regressor(kset).available, bool)
+        evidence = keypoint_evidence(kp2d, config.min_confidence)
+        n = min(N_BETAS, init.betas.shape[0])
+        est_betas = np.zeros(N_BETAS)
+        est_betas[:n] = init.betas[:n]
+        shift = model.rest_joints(torch.tensor(est_betas[None], dtype=model.dtype))[0, 0].double().numpy() - rest[0]
+        start = blend_start(start, init, joint_evidence(evidence, bones, available, model.parents), tri.pelvis_valid, shift)
+        if config.w_anchor > 0:
+            anchor = estimator_anchor(init, init_sigma, evidence, bones, available, config)
+    elif init is not None:
         if init.n_frames != tri.n_frames:
             raise MvcapInputError(f"fit: the starting parameters have {init.n_frames} frames, the triangulation {tri.n_frames}")
         betas = np.zeros(N_BETAS)
@@ -103,9 +116,6 @@ def fit_sequence(
     init = start
     cfg = config if refine_2d else replace(config, iterations=0)
     noise = float(np.nanmedian(tri.reproj_error_px)) if np.isfinite(tri.reproj_error_px).any() else None
-    anchor = None
-    if init_sigma is not None and config.w_anchor > 0:
-        anchor = estimator_anchor(model, kset, kp2d, init, init_sigma, config)
     params, quality, calibration = refine(model, rig, kp2d, kset, init, pose_prior, fps, tri.keypoints3d, cfg, on_step, noise, anchor)
     valid = quality.valid & tri.pelvis_valid
     reproj = np.where(valid[:, None], quality.reproj_error_px, np.nan)
@@ -120,16 +130,19 @@ def fit_sequence(
     return SequenceFit(params, valid, reproj, jit, calibration)
 
 
-def estimator_anchor(model: BodyModel, kset: KeypointSet, keypoints2d: np.ndarray, estimate: BodyParams, joint_sigma: np.ndarray, config: RefineConfig) -> PoseAnchor:
-    """The estimator's estimate (T frames) with its confidence (joint_sigma (T, 24) metres) and the 2D
-    evidence of keypoints2d (T, V, K, 3) -> the fit's :class:`PoseAnchor` (see :mod:`mvcap.fit.anchor`)."""
-    zeros = torch.zeros(1, 3)
-    rest_kp, rest_j = model.keypoints_and_joints(zeros, torch.zeros(1, 69), None, None, kset)
-    bones = keypoint_bones(rest_kp[0].double().numpy(), rest_j[0].double().numpy())
-    available = np.asarray(model.regressor(kset).available, bool)
-    evidence = keypoint_evidence(keypoints2d, config.min_confidence)
+def _keypoint_bones(model: BodyModel, kset: KeypointSet) -> np.ndarray:
+    """(K,) the rest joint nearest to each of ``kset``'s model keypoints."""
+    zeros = torch.zeros(1, 3, dtype=model.dtype)
+    rest_kp, rest_j = model.keypoints_and_joints(zeros, torch.zeros(1, 69, dtype=model.dtype), None, None, kset)
+    return keypoint_bones(rest_kp[0].double().numpy(), rest_j[0].double().numpy())
+
+
+def estimator_anchor(estimate: BodyParams, joint_sigma: np.ndarray, evidence: np.ndarray, bones: np.ndarray, available: np.ndarray,
+                     config: RefineConfig) -> PoseAnchor:
+    """The estimator's estimate (T frames) with its confidence (joint_sigma (T, 24) metres) and the keypoints'
+    2D evidence ((T, K), :func:`keypoint_evidence`) -> the fit's :class:`PoseAnchor` (see :mod:`mvcap.fit.anchor`)."""
     weights = anchor_weights(evidence, np.asarray(joint_sigma, np.float64), bones, available, config.w_anchor,
-                             config.anchor_floor, config.anchor_sigma_ref_m, model.parents)
+                             config.anchor_floor, config.anchor_sigma_ref_m)
     T = estimate.n_frames
     rotations = axis_angle_to_matrix_np(np.concatenate([estimate.global_orient[:, None], estimate.body_pose], 1).reshape(-1, 3)).reshape(T, 24, 3, 3)
     seen = float(np.median(evidence[:, available].mean(1))) if available.any() else 0.0

@@ -96,6 +96,7 @@ class ValidationResult:
     """Scores of one validation run (mm; the 24 SMPL joints).
 
     per_source: pose source -> {"samples", "mpjpe_mm", "pa_mpjpe_mm"}.
+    source: the detector's keypoint set the 2D were drawn for.
     motions_mpjpe_mm, motions_pa_mpjpe_mm: over the procedural everyday motions only
         (every source but "limits"; NaN when the draw has none).
     """
@@ -111,6 +112,7 @@ class ValidationResult:
     motions_mpjpe_mm: float
     motions_pa_mpjpe_mm: float
     per_source: dict[str, dict[str, float]] = field(default_factory=dict)
+    source: str = ""
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -204,5 +206,5 @@ def validate(
     m_pa = float(pa[motion].mean()) if motion.any() else float("nan")
     return ValidationResult(
         method, "bf16" if bf16 else "fp32", samples, views, seed, float(e.mean()), float(pa.mean()), float(pe.mean()),
-        m_e, m_pa, per_source,
+        m_e, m_pa, per_source, source,
     )

@@ -1,0 +1,130 @@
+"""Where the learned estimator must pay: the fit with the estimator (start + anchor) against ``--estimator none``.
+
+Synthetic captures with exact ground truth (:func:`mvcap.fit.synthetic.make_capture`: the default body model
+doing a procedural motion, projected into a 4-camera 1080p ring rig, 3 px detector noise, 5 % of joints
+missed), their 2D corrupted as real detectors corrupt it:
+
+* ``easy``: as drawn;
+* ``occluded``: 30 % of the joints missed in every view and frame;
+* ``two_cameras``: two adjacent cameras only;
+* ``hidden_hip``: the left hip unseen by every camera for one second;
+* ``view_flipped``: one camera's left/right labels swapped for one second;
+* ``view_lost``: one camera loses the person for one second.
+
+Each case runs the pipeline after detection (triangulation, then the fit as ``mvcap run`` runs it) twice:
+from the triangulated keypoints (``--estimator none``) and from the estimator, which then anchors the fit
+(the default). Scores: MPJPE of the 24 SMPL joints after the fit, mm, over the frames both call valid,
+median over motions and seeds.
+
+Usage: python bench/bench_estimator_hard.py [--weights default] [--frames 60] [--seeds 2] [--threads 2] [--out bench/RESULTS.md]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import torch
+
+sys.path.insert(0, str(Path(__file__).parent))
+from common import emit, header  # noqa: E402
+
+from mvcap.body import BodyModel, load_body_model  # noqa: E402
+from mvcap.body.priors import load_pose_prior  # noqa: E402
+from mvcap.calib.camera import Rig  # noqa: E402
+from mvcap.detect.synthetic import ring_rig  # noqa: E402
+from mvcap.estimator.inference import estimate_sequence, load_estimator  # noqa: E402
+from mvcap.fit.refine import RefineConfig  # noqa: E402
+from mvcap.fit.stage import body_joints, fit_sequence  # noqa: E402
+from mvcap.fit.synthetic import make_capture  # noqa: E402
+from mvcap.geometry.triangulation import triangulate_sequence  # noqa: E402
+from mvcap.skeletons import get_keypoint_set  # noqa: E402
+
+CASES = ("easy", "occluded", "two_cameras", "hidden_hip", "view_flipped", "view_lost")
+MOTIONS = ("gait", "squat")
+
+
+def corrupt(case: str, rig: Rig, dets: dict, fps: float, rng: np.random.Generator):
+    """(rig, detections) of ``case`` from a clean capture's; one second = ``fps`` frames from frame fps/2."""
+    dets = {n: replace(d, keypoints=d.keypoints.copy(), present=d.present.copy()) for n, d in dets.items()}
+    kset = get_keypoint_set(next(iter(dets.values())).keypoint_set)
+    span = slice(int(fps // 2), int(fps // 2 + fps))
+    if case == "occluded":
+        for d in dets.values():
+            d.keypoints[..., 2] *= rng.random(d.keypoints.shape[:2]) >= 0.3
+    elif case == "two_cameras":
+        keep = rig.names[:2]
+        rig = Rig([rig[n] for n in keep])
+        dets = {n: dets[n] for n in keep}
+    elif case == "hidden_hip":
+        for d in dets.values():
+            d.keypoints[span, kset.index("left_hip"), 2] = 0.0
+    elif case == "view_flipped":
+        d = dets[rig.names[1]]
+        d.keypoints[span] = d.keypoints[span][:, kset.flip_permutation]
+    elif case == "view_lost":
+        d = dets[rig.names[1]]
+        d.keypoints[span, :, 2] = 0.0
+        d.present[span] = False
+    return rig, dets
+
+
+def score(model, params, valid, truth) -> float:
+    joints = body_joints(model, params)
+    return float(np.linalg.norm(joints[valid] - truth[valid], axis=-1).mean() * 1000)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--weights", default="default")
+    ap.add_argument("--frames", type=int, default=60)
+    ap.add_argument("--seeds", type=int, default=2)
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--cases", default=",".join(CASES))
+    ap.add_argument("--fit", action="append", default=[], help="KEY=VALUE: a RefineConfig setting for both fits (e.g. w_anchor=10)")
+    ap.add_argument("--keypoint-set", default="blazepose33")
+    ap.add_argument("--out", type=Path, default=None)
+    args = ap.parse_args()
+    torch.set_num_threads(args.threads)
+    fps = 30.0
+    model = BodyModel(load_body_model())
+    prior = load_pose_prior()
+    net, est_cfg = load_estimator(args.weights)
+    cfg = replace(RefineConfig(), **{k: float(v) for k, v in (a.split("=", 1) for a in args.fit)})
+    cases = args.cases.split(",")
+    rows, t0 = [], time.perf_counter()
+    for case in cases:
+        none, est = [], []
+        for motion in MOTIONS:
+            for seed in range(args.seeds):
+                rig0 = ring_rig(4, size=(1920, 1080), f=1400.0)
+                cap = make_capture(model, rig0, args.frames, fps, motion, args.keypoint_set, noise_px=3.0, miss_rate=0.05, seed=seed)
+                rig, dets = corrupt(case, rig0, cap.detections, fps, np.random.default_rng(100 + seed))
+                tri = triangulate_sequence(rig, dets)
+                a = fit_sequence(model, rig, dets, tri, prior, cfg, fps=fps)
+                estimate = estimate_sequence(net, est_cfg, rig, dets, tri, batch_size=32)
+                b = fit_sequence(model, rig, dets, tri, prior, cfg, fps=fps, init=estimate.params, init_sigma=estimate.joint_sigma)
+                valid = a.valid & b.valid
+                none.append(score(model, a.params, valid, cap.joints))
+                est.append(score(model, b.params, valid, cap.joints))
+        n, e = float(np.median(none)), float(np.median(est))
+        rows.append((case, n, e))
+        print(f"{case}: none {n:.1f} mm, estimator {e:.1f} mm ({100 * (1 - e / n):+.0f} %)", file=sys.stderr, flush=True)
+    lines = [
+        header("estimator where it must pay (synthetic hard cases)", "python bench/bench_estimator_hard.py " + " ".join(sys.argv[1:])),
+        f"weights: {args.weights}; {args.frames} frames at {fps:g} fps, motions {', '.join(MOTIONS)}, seeds 0-{args.seeds - 1}, "
+        f"keypoints {args.keypoint_set}; fit settings {args.fit or 'default'}; {time.perf_counter() - t0:.0f} s",
+        "",
+        "| case | --estimator none: MPJPE mm | default (estimator start + anchor): MPJPE mm | change |",
+        "|---|---|---|---|",
+    ]
+    lines += [f"| {c} | {n:.1f} | {e:.1f} | {100 * (e / n - 1):+.0f} % |" for c, n, e in rows]
+    emit("\n".join(lines) + "\n", args.out)
+
+
+if __name__ == "__main__":
+    main()
