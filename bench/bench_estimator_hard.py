@@ -5,7 +5,8 @@ doing a procedural motion, projected into a 4-camera 1080p ring rig, 3 px detect
 missed), their 2D corrupted as real detectors corrupt it:
 
 * ``easy``: as drawn;
-* ``occluded``: 30 % of the joints missed in every view and frame;
+* ``occluded``: 30 % of the joints occluded in every view and frame, as a detector reports them: a
+  guessed position (off by a Gaussian of 8 % of the person's height in pixels) with a low confidence (0.2-0.5);
 * ``two_cameras``: two adjacent cameras only;
 * ``hidden_hip``: the left hip unseen by every camera for one second;
 * ``view_flipped``: one camera's left/right labels swapped for one second;
@@ -55,7 +56,11 @@ def corrupt(case: str, rig: Rig, dets: dict, fps: float, rng: np.random.Generato
     span = slice(int(fps // 2), int(fps // 2 + fps))
     if case == "occluded":
         for d in dets.values():
-            d.keypoints[..., 2] *= rng.random(d.keypoints.shape[:2]) >= 0.3
+            kp = d.keypoints
+            hit = (rng.random(kp.shape[:2]) < 0.3) & (kp[..., 2] > 0)
+            height = np.nanmax(kp[..., 1], 1) - np.nanmin(kp[..., 1], 1)  # (T,) pixels
+            kp[..., :2] += np.where(hit[..., None], rng.normal(0, 1, kp.shape[:2] + (2,)) * 0.08 * height[:, None, None], 0.0)
+            kp[..., 2] = np.where(hit, rng.uniform(0.2, 0.5, kp.shape[:2]), kp[..., 2])
     elif case == "two_cameras":
         keep = rig.names[:2]
         rig = Rig([rig[n] for n in keep])

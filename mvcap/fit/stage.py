@@ -106,6 +106,8 @@ def fit_sequence(
         start = blend_start(start, init, joint_evidence(evidence, bones, available, model.parents), tri.pelvis_valid, shift)
         if config.w_anchor > 0:
             anchor = estimator_anchor(init, init_sigma, evidence, bones, available, config)
+            if not anchor.weights.any() and anchor.betas_weight == 0:  # every joint seen well: the term is 0, skip its cost
+                anchor = None
     elif init is not None:
         if init.n_frames != tri.n_frames:
             raise MvcapInputError(f"fit: the starting parameters have {init.n_frames} frames, the triangulation {tri.n_frames}")
