@@ -79,3 +79,41 @@ def _json_default(o):
     if isinstance(o, Path):
         return str(o)
     raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+
+
+def seed_dir(final: str | os.PathLike, work: str | os.PathLike) -> None:
+    """Start ``work`` (a hidden folder beside ``final``) as a copy of a finished ``final``, to be changed
+    there and swapped in with :func:`replace_dir`. Files are hard links where the file system allows
+    (mvcap replaces files by rename and never writes into one, so ``final`` stays as it was); an
+    interrupted earlier swap (``final`` gone, its ``.previous`` left) is undone first."""
+    import shutil
+
+    final, work = Path(final), Path(work)
+    previous = final.with_name(f".{final.name}.previous")
+    if not final.exists() and previous.is_dir():
+        os.replace(previous, final)
+    if work.exists() or not final.is_dir():
+        return
+
+    def link(src, dst):
+        try:
+            os.link(src, dst)
+        except OSError:
+            shutil.copy2(src, dst)
+
+    shutil.copytree(final, work, copy_function=link, ignore=shutil.ignore_patterns("*.part"), symlinks=True)
+
+
+def replace_dir(work: str | os.PathLike, final: str | os.PathLike) -> None:
+    """Rename the finished folder ``work`` to ``final``; an earlier ``final`` is set aside as
+    ``.NAME.previous`` only now and removed once ``work`` is in place (a reader sees the old folder or
+    the new one, never half of one; :func:`seed_dir` undoes a swap cut short between the renames)."""
+    import shutil
+
+    work, final = Path(work), Path(final)
+    previous = final.with_name(f".{final.name}.previous")
+    if final.exists():
+        shutil.rmtree(previous, ignore_errors=True)
+        os.replace(final, previous)
+    os.replace(work, final)
+    shutil.rmtree(previous, ignore_errors=True)

@@ -186,21 +186,14 @@ def run_opensim(
 def _move_into_place(work: Path, out: Path, summary: dict) -> dict:
     """Rename the finished ``work`` folder to ``out`` (an earlier ``out`` is replaced only now), with the
     paths written into the setups and the summary changed from ``work`` to ``out``."""
-    from mvcap.io.atomic import atomic_write_json
+    from mvcap.io.atomic import atomic_write_json, replace_dir
 
     old, new = str(work.resolve()), str(out.resolve())
     for setup in work.glob("*.xml"):
         setup.write_text(setup.read_text(encoding="utf-8").replace(old, new), encoding="utf-8")
     summary = json.loads(json.dumps(summary).replace(json.dumps(old)[1:-1], json.dumps(new)[1:-1]))
     atomic_write_json(work / "summary.json", summary)
-    previous = None
-    if out.exists():
-        previous = out.with_name(f".{out.name}.previous")
-        shutil.rmtree(previous, ignore_errors=True)
-        os.replace(out, previous)
-    os.replace(work, out)
-    if previous is not None:
-        shutil.rmtree(previous, ignore_errors=True)
+    replace_dir(work, out)
     return summary
 
 
