@@ -33,8 +33,9 @@ from mvcap.errors import MvcapInputError
 from mvcap.export.registry import DEFAULT_EXPORTS, EXPORT_FILES, EXPORT_FORMATS, EXPORTS
 from mvcap.fit.filters import FILTERS
 from mvcap.fit.refine import RefineConfig, evaluation_budget
+from mvcap.geometry.association import PERSON_ALL_RULE, PERSON_MIN_FRAMES
 from mvcap.geometry.triangulation import Triangulation, TriangulationConfig, triangulate_sequence
-from mvcap.io.rundir import STAGES, RunDir, key_of
+from mvcap.io.rundir import PEOPLE_DIR, STAGES, RunDir, key_of
 from mvcap.io.sync import SyncTable, build_sync_table, estimate_fps
 from mvcap.io.video import declared_length, frame_spans, packet_timestamps, probe
 
@@ -64,6 +65,10 @@ class SyncSettings:
 
 #: every person in every view, as detected (with ``max_people`` > 1): :class:`mvcap.detect.people.PeopleDetections`
 PEOPLE_FILE = "people.npz"
+#: ``--person all``: one result per person, each a run folder of its own under OUT/people/ID/
+PERSON_ALL = "all"
+#: ``--person all``: every person's detections, DETECTIONS_DIR/people/ID/CAM.npz (the root's CAM.npz are the subject's)
+EVERYONE_DIR = f"{DETECTIONS_DIR}/{PEOPLE_DIR}"
 
 @dataclass(frozen=True)
 class EstimatorSettings:
@@ -98,7 +103,8 @@ class RunConfig:
     calib_checks: refuse an implausible calibration (:mod:`mvcap.calib.sanity`; ``--no-calib-checks``).
     force: redo every stage, and replace a run of other inputs in ``out``.
     person: who is reconstructed when several people are in view: "auto" (the subject, see
-      :data:`mvcap.geometry.association.PERSON_RULE`) or a person's id as run.json lists them.
+      :data:`mvcap.geometry.association.PERSON_RULE`), a person's id as run.json lists them, or "all"
+      (everyone, each into a run folder of its own, OUT/people/ID/; :meth:`Pipeline.run_people`).
     """
 
     calib: Path
@@ -384,10 +390,12 @@ def validate_run(config: RunConfig) -> Validated:
 
         if normalize_up_axis(config.up) == "unknown":
             raise MvcapInputError("--up unknown: expected +x, -x, +y, -y, +z or -z (or auto to find it from the data)")
-    if config.person != "auto" and not (config.person.isdigit()):
-        raise MvcapInputError(f"--person {config.person}: expected auto or a person's id (a whole number, as run.json's detect stage lists the people)")
+    if config.person not in ("auto", PERSON_ALL) and not (config.person.isdigit()):
+        raise MvcapInputError(f"--person {config.person}: expected auto, all or a person's id (a whole number, as run.json's detect stage lists the people)")
     if config.detect.max_people < 1:
         raise MvcapInputError(f"--max-people {config.detect.max_people}: expected at least 1")
+    if config.person == PERSON_ALL and config.keypoints is None and config.detect.max_people < 2:
+        raise MvcapInputError("--person all reconstructs everyone in view: it needs --max-people 2 or more (--max-people 1 tracks one person per view)")
     if config.estimator.only and config.estimator.weights is None:
         raise MvcapInputError("--estimator-only reports the estimator's output: give the weights with --estimator (e.g. --estimator default)")
     unknown = sorted(set(config.exports) - set(EXPORTS))
@@ -579,15 +587,20 @@ class Pipeline:
                 parts["person"] = cfg.person
             key = key_of(parts)
             self.keys["sync"] = key
-            if not self._fresh("detect", key, det_outputs + ["sync.npz"]):
-                with run.running("detect", key, det_outputs + ["sync.npz"]) as info:
+            outputs = det_outputs + ["sync.npz"] + ([EVERYONE_DIR] if cfg.person == PERSON_ALL else [])
+            if not self._fresh("detect", key, outputs):
+                with run.running("detect", key, outputs) as info:
                     warnings: list[str] = []
                     lacking: dict[str, list[int]] = {}
                     people: dict = {}
+                    everyone: dict = {}
                     dets = import_keypoints(
-                        cfg.keypoints, self.inputs.rig, cfg.keypoint_set, cfg.sync.fps, cfg.mapping, warnings, lacking, cfg.person, people
+                        cfg.keypoints, self.inputs.rig, cfg.keypoint_set, cfg.sync.fps, cfg.mapping, warnings, lacking, cfg.person, people, everyone
                     )
                     info.update(people)
+                    if cfg.person == PERSON_ALL:
+                        self._save_everyone(everyone)
+                        info.setdefault("person", {"requested": PERSON_ALL, "chosen": None})["written"] = sorted(everyone)
                     if people.get("person", {}).get("chosen") is not None:
                         listing = ", ".join(f"{r['id']} ({r['frames']} frames)" for r in people["people"])
                         self.log(f"people: {len(people['people'])} seen in two views or more: {listing}; reconstructing person {people['person']['chosen']}")
@@ -617,6 +630,8 @@ class Pipeline:
         dkey = key_of({"up": people_key, "person": cfg.person})
         if cfg.detect.max_people > 1:
             det_outputs = det_outputs + [PEOPLE_FILE]
+        if cfg.person == PERSON_ALL:
+            det_outputs = det_outputs + [EVERYONE_DIR]
         if not self._fresh("detect", dkey, det_outputs):
             from mvcap.detect.blazepose import BlazePose
             from mvcap.detect.models import ensure_models
@@ -690,6 +705,9 @@ class Pipeline:
         )
         chosen, record = pick_person(people, self.config.person)
         info.update(record)
+        if self.config.person == PERSON_ALL:
+            written = record["person"]["written"]
+            self._save_everyone({pid: people_dets.person(people.index[n]) for n, pid in enumerate(people.ids) if pid in written})
         if chosen is None:
             self.log("people: nobody was seen in two views; keeping each view's first person")
             index = np.where((people_dets.track >= 0)[..., 0], 0, -1)
@@ -697,6 +715,24 @@ class Pipeline:
         listing = ", ".join(f"{r['id']} ({r['frames']} frames, {r['view_frames']} view-frames)" for r in record["people"])
         self.log(f"people: {people.n_people} seen in two views or more: {listing}; reconstructing person {chosen}")
         return people_dets.person(people.index[list(people.ids).index(chosen)])
+
+    def _save_everyone(self, everyone: dict[int, dict[str, Detections]]) -> None:
+        """``--person all``: every person's detections into EVERYONE_DIR/ID/CAM.npz (inside the detect stage;
+        the folder is made again, so a person of an earlier detection does not linger)."""
+        import shutil
+
+        root = self.run.file(EVERYONE_DIR)
+        shutil.rmtree(root, ignore_errors=True)
+        root.mkdir(parents=True)
+        for pid, dets in everyone.items():
+            for cam, d in dets.items():
+                d.save(root / str(pid) / f"{cam}.npz")
+
+    def _load_everyone(self) -> dict[int, dict[str, Detections]]:
+        """{person id: {camera: Detections}} written by :meth:`_save_everyone`, by id."""
+        root, names = self.run.file(EVERYONE_DIR), self.inputs.rig.names
+        ids = sorted(int(p.name) for p in root.iterdir() if p.is_dir() and p.name.isdigit())
+        return {pid: {n: Detections.load(root / str(pid) / f"{n}.npz", camera=n) for n in names} for pid in ids}
 
     def stage_triangulate(self, dets: dict[str, Detections]) -> Triangulation:
         cfg, run = self.config, self.run
@@ -854,11 +890,125 @@ class Pipeline:
             out += [w for w in st.get("warnings", []) if isinstance(w, str)]
         return out
 
+    # --- everyone (--person all) ----------------------------------------------------
+    def run_people(self) -> dict:
+        """``--person all``: the stages after detection for every person, each in a run folder of its own,
+        OUT/people/ID/ (run.json, sync.npz, detections/, triangulation.npz, smpl.npz, the exports,
+        quality.json, report.html), made in a hidden folder beside it (``.ID.partial``, seeded from an
+        earlier result so finished stages are reused) and renamed into place only when its stages have
+        finished; an earlier result stays as it was until then. A person whose stages fail (e.g. no frame
+        to fit) is recorded with the error and the others go on. run.json ``people`` says who was written.
+        Returns {"people": {id: summary}, "status": "suspect" when anyone's fit is}."""
+        from mvcap.io.atomic import replace_dir, seed_dir
+
+        root = self.run
+        folder = root.file(PEOPLE_DIR)
+        everyone = self._load_everyone()
+        if not everyone:
+            raise MvcapInputError(
+                f"{root.path}: --person all: nobody was seen in two views in {PERSON_MIN_FRAMES} frames or more; nothing to fit. "
+                "The detections are kept in the run folder"
+            )
+        record: dict = {"written": [], "failed": {}, "folders": {}}
+        summaries: dict[int, dict] = {}
+        for pid, dets in everyone.items():
+            final, work = folder / str(pid), folder / f".{pid}.partial"
+            seed_dir(final, work)
+            child = self._person_pipeline(pid, work, final, dets)
+            try:
+                summaries[pid] = child.run_fit_stages(dets)
+            except MvcapInputError as e:
+                import shutil
+
+                shutil.rmtree(work, ignore_errors=True)
+                self.log(f"warning: person {pid}: {e}")
+                record["failed"][str(pid)] = str(e)
+                continue
+            replace_dir(work, final)
+            record["written"].append(pid)
+            record["folders"][str(pid)] = f"{PEOPLE_DIR}/{pid}"
+            summaries[pid]["out"] = str(final)
+        stale = [p for p in folder.iterdir() if p.is_dir() and p.name.isdigit() and int(p.name) not in everyone]
+        if stale:
+            import shutil
+
+            for p in stale:
+                shutil.rmtree(p)
+            self.log(f"people: removed {', '.join(str(p) for p in stale)}: people of an earlier detection, not found this time")
+        if not record["written"]:
+            raise MvcapInputError(f"{root.path}: --person all: no person could be reconstructed ({'; '.join(record['failed'].values())})")
+        root.manifest["people"] = record
+        root.save()
+        self.log(f"people: wrote {', '.join(str(folder / str(p)) for p in record['written'])}")
+        status = "suspect" if any(s.get("status") == "suspect" for s in summaries.values()) else "ok"
+        return {"people": {str(p): s for p, s in summaries.items()}, "status": status}
+
+    def _person_pipeline(self, pid: int, work: Path, final: Path, dets: dict[str, Detections]) -> "Pipeline":
+        """This pipeline, writing person ``pid``'s run into ``work`` (to become ``final``): its run.json
+        holds the root's inputs, calibration, settings and first stages, its detect stage the person's
+        detections (key: the root's detect key and the id), and sync.npz and detections/ are written."""
+        import copy
+        import shutil
+
+        from mvcap.io.atomic import atomic_path
+
+        root = self.run
+        child = copy.copy(self)
+        child.config = replace(self.config, out=final, person=str(pid))
+        child.log = lambda msg: self.log(f"person {pid}: {msg}")
+        child.run = RunDir.open(work)
+        m = child.run.manifest
+        for k in ("inputs", "trial", "calibration", "warnings"):
+            m[k] = copy.deepcopy(root.manifest.get(k))
+        child.run.record_settings(child.config.settings_record(), child.config.to_mapping())
+        m["person"] = {"id": pid, "of": str(root.path), "rule": PERSON_ALL_RULE}
+        for st in ("inputs", "sync"):
+            if st in root.manifest["stages"]:
+                m["stages"][st] = copy.deepcopy(root.manifest["stages"][st])
+        key = key_of({"up": self.keys["detect"], "person": pid})
+        detect = copy.deepcopy(root.manifest["stages"]["detect"])
+        detect.update(key=key, person={"rule": PERSON_ALL_RULE, "requested": PERSON_ALL, "chosen": pid},
+                      outputs=[f"{DETECTIONS_DIR}/{n}.npz" for n in dets] + ["sync.npz"],
+                      present={n: int(d.present.sum()) for n, d in dets.items()})
+        m["stages"]["detect"] = detect
+        child.keys = {k: v for k, v in self.keys.items() if k in ("inputs", "sync")} | {"detect": key}
+        with atomic_path(work / "sync.npz") as tmp:
+            shutil.copyfile(root.file("sync.npz"), tmp)
+        save_detections(work, dets)
+        child.run.save()
+        return child
+
+    def run_fit_stages(self, dets: dict[str, Detections]) -> dict:
+        """triangulate, fit, export and report (as far as ``until`` asks) on ``dets``; returns their summary."""
+        from mvcap.io.sync import SyncTable
+
+        summary: dict = {}
+        tri = self.stage_triangulate(dets)
+        summary["triangulation"] = tri.summary()
+        if self._wanted("fit"):
+            result = self.stage_fit(dets, tri, SyncTable.load(self.run.file("sync.npz")).fps)
+            summary["fit"] = {"valid_frames": int(result.valid.sum()), "up_axis": result.up_axis, "smpl": str(self.config.out / "smpl.npz")}
+            if self._wanted("export"):
+                outputs = self.stage_export(result)
+                summary["exports"] = [str(self.config.out / o) for o in outputs]
+            if self._wanted("report"):
+                self.stage_report()
+                summary["report"] = [str(self.config.out / o) for o in ("quality.json", "report.html")]
+            summary["status"] = self.run.manifest["stages"]["fit"].get("fit_status", "ok")
+        summary["stages"] = {n: st["status"] for n, st in self.run.manifest["stages"].items()}
+        summary["warnings"] = self._stage_warnings()
+        return summary
+
     # --- driver -------------------------------------------------------------------
     def run_all(self) -> dict:
         self.stage_inputs()
         table, dets = self.stage_sync_and_detect()
         summary = {"out": str(self.run.path), "cameras": self.inputs.rig.names, "frames": table.n_frames, "fps": table.fps}
+        if self.config.person == PERSON_ALL and self._wanted("triangulate"):
+            summary.update(self.run_people())
+            summary["stages"] = {n: s["status"] for n, s in self.run.manifest["stages"].items() if n in ("inputs", "sync", "detect")}
+            summary["warnings"] = list(self.inputs.warnings) + self._stage_warnings()
+            return summary
         if dets and self._wanted("triangulate"):
             tri = self.stage_triangulate(dets)
             summary["triangulation"] = tri.summary()
