@@ -49,7 +49,7 @@ def run(
     mapping: list[str] = typer.Option(None, "--map", help="NAME=FILE: pair a camera with a video (or keypoint folder) explicitly. Repeatable."),
     tracking: bool = typer.Option(True, "--tracking/--no-tracking", help="Detector follows the person between frames (with --max-people 1; several people are always tracked)."),
     max_people: int = typer.Option(4, "--max-people", help="People detected and tracked per view (1: one person per view, the old single-person tracker)."),
-    person: str = typer.Option("auto", "--person", help="Who is reconstructed when several people are in view: auto (the person seen by the most views for the longest) or an id listed in run.json."),
+    person: str = typer.Option("auto", "--person", help="Who is reconstructed when several people are in view: auto (the person seen by the most views for the longest), an id listed in run.json, or all (everyone, each under OUT/people/ID/)."),
     threads: int = typer.Option(None, "--threads", help="Detector inference threads."),
     body_model: Path = typer.Option(None, "--body-model", help="SMPL-format model file (.pkl/.npz) or folder; default $MVCAP_BODY_MODEL, else the embedded model."),
     pose_prior: Path = typer.Option(None, "--pose-prior", help="SMPLify GMM pose prior (gmm_08.pkl); default: built-in joint limits."),
@@ -106,6 +106,7 @@ def run(
     else:
         log(f"done: {summary['frames']} frames in {out}; stages: " + ", ".join(f"{k}={v}" for k, v in summary["stages"].items()))
     if summary.get("status") == "suspect":
-        log(f"status: suspect (see {Path(out) / 'quality.json'} and report.html)" + ("; --strict: exit 3" if strict else ""))
+        where = [Path(p["out"]) for p in summary.get("people", {}).values() if p.get("status") == "suspect"] or [Path(out)]
+        log(f"status: suspect (see {', '.join(str(w / 'quality.json') for w in where)} and report.html)" + ("; --strict: exit 3" if strict else ""))
         if strict:
             raise typer.Exit(3)
