@@ -16,6 +16,10 @@ UNRELATED_MPJPE_M = 0.5
 
 
 def _smpl_path(p: Path) -> Path:
+    if (p / "run.json").is_file():  # a run folder: one person's (a --person all run's root is refused, naming its people)
+        from mvcap.io.rundir import RunDir
+
+        RunDir.open(p).require_one_person("mvcap eval")
     path = p / "smpl.npz" if p.is_dir() else p
     if path.is_file():
         with open(path, "rb") as fh:

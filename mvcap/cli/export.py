@@ -18,15 +18,10 @@ def export(
     out: Path = typer.Option(None, "-o", "--out", help="Output path (one format only; default: the usual name inside RUN)."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
 ) -> None:
-    """Re-export the fitted body of RUN (smpl.npz + the body model recorded in run.json)."""
-    import dataclasses
-
-    from mvcap.body import BodyModel, load_body_model
-    from mvcap.export.axes import normalize_up_axis
-    from mvcap.export.registry import EXPORT_FILES, EXPORT_FORMATS, EXPORTS
-    from mvcap.export.smpl_npz import load_smpl_npz
+    """Re-export the fitted body of RUN (smpl.npz + the body model recorded in run.json); a
+    'mvcap run --person all' run: every person's, each into RUN/people/ID/."""
+    from mvcap.export.registry import EXPORTS
     from mvcap.io.rundir import RunDir
-    from mvcap.pipeline import record_export
 
     formats = [f.strip() for f in format_.split(",") if f.strip()]
     unknown = [f for f in formats if f not in EXPORTS]
@@ -34,16 +29,43 @@ def export(
         raise MvcapInputError(f"--format {format_}: expected one or more of {', '.join(EXPORTS)}")
     if out is not None and len(formats) > 1:
         raise MvcapInputError("-o names one output; give one --format with it")
-    rd = RunDir.open_finished(run, "fit")
-    result = load_smpl_npz(rd.file("smpl.npz"))
     if bvh_units not in ("cm", "m"):
         raise MvcapInputError(f"--bvh-units {bvh_units}: expected cm or m")
+    rd = RunDir.open_finished(run)
+    folders = rd.people_folders()
+    if folders is None:
+        rd.require("fit")
+        runs = [rd]
+    else:  # a --person all run: every person's folder in turn
+        if out is not None:
+            raise MvcapInputError(f"{run}: -o names one output, and this 'mvcap run --person all' run has one result per person; give one person's folder (RUN/people/ID)")
+        runs = [RunDir.open_finished(f, "fit") for f in folders.values()]
+        if not runs:
+            raise MvcapInputError(f"{run}: this 'mvcap run --person all' run wrote nobody (run.json 'people'); nothing to export")
+    written = []
+    for one in runs:
+        written += _export_run(one, formats, up, bvh_units, out)
+    if as_json:
+        print_json({"run": str(run), "written": written})
+
+
+def _export_run(rd, formats: list[str], up: str | None, bvh_units: str, out: Path | None) -> list[str]:
+    """Write ``formats`` from the finished run ``rd`` (a RunDir) into its folder (or ``out``); returns the paths."""
+    import dataclasses
+
+    from mvcap.body import BodyModel, load_body_model
+    from mvcap.export.axes import normalize_up_axis
+    from mvcap.export.registry import EXPORT_FILES, EXPORT_FORMATS
+    from mvcap.export.smpl_npz import load_smpl_npz
+    from mvcap.pipeline import record_export
+
+    result = load_smpl_npz(rd.file("smpl.npz"))
     if up is not None:
         up = normalize_up_axis(up)
         if "npz" in formats:
             raise MvcapInputError("--up changes the exports' axes, not smpl.npz (which records the fit's own up axis); leave npz out of --format")
         if up != result.up_axis:
-            log(f"export: up axis {up} (smpl.npz records {result.up_axis})")
+            log(f"export: {rd.path}: up axis {up} (smpl.npz records {result.up_axis})")
         result = dataclasses.replace(result, up_axis=up)
     data = load_body_model(rd.body_model_path())
     if result.body_model_sha256 and data.sha256 != result.body_model_sha256:
@@ -60,5 +82,4 @@ def export(
             record_export(rd, EXPORT_FILES[f], rd.stage_key("fit"))
         written.append(str(target))
         log(f"export: wrote {target}")
-    if as_json:
-        print_json({"run": str(run), "written": written})
+    return written

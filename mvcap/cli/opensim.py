@@ -27,7 +27,11 @@ def opensim(
     Needs: pip install 'mvcap[opensim]'.
     """
     from mvcap.eval.report import add_opensim_to_report
+    from mvcap.io.rundir import RunDir
     from mvcap.opensim.workflow import run_opensim
+
+    if (run / "run.json").is_file():  # one subject (their mass, their model): a --person all run's root is refused, naming its people
+        RunDir.open(run).require_one_person("mvcap opensim")
 
     summary = run_opensim(run, mass_kg=mass, markers=markers, up_axis=up, out_dir=out, trc_file=trc, marker_filter=filter_, cutoff_hz=cutoff, log=log)
     for w in summary["warnings"]:

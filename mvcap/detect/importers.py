@@ -212,6 +212,7 @@ def import_keypoints(
     missing: dict[str, list[int]] | None = None,
     person: str = "auto",
     people: dict | None = None,
+    everyone: dict | None = None,
 ) -> dict[str, Detections]:
     """Read precomputed 2D keypoints for every camera of ``rig``.
 
@@ -224,7 +225,8 @@ def import_keypoints(
     missing: filled with {camera: frames without a file} (numbered JSON only).
     person: with several people per file, who is kept: "auto" or an id (see
       :func:`mvcap.geometry.association.associate_people`); ``people`` gets the record
-      ({"people": [...], "person": {...}}).
+      ({"people": [...], "person": {...}}); "all" keeps the subject as "auto" does and fills ``everyone``
+      with {id: {camera: Detections}} of every person (one person per file: id 0).
     Returns {camera name: Detections} in rig order, all with the same frame count.
 
     JSON frames are paired across cameras by the frame number in their file names
@@ -335,7 +337,10 @@ def import_keypoints(
         out[cam] = _detections(cam, kp, kset, times)
     multi = any(len(persons) > 1 for frames in raw.values() for persons in frames)
     if multi and len(out) >= 2:
-        out = _associate(rig, out, raw, kset, times, person, people if people is not None else {})
+        out = _associate(rig, out, raw, kset, times, person, people if people is not None else {}, everyone)
+    elif person == "all":
+        if everyone is not None:
+            everyone[0] = out
     elif person != "auto":
         raise MvcapInputError(f"--person {person}: the keypoint files hold one person per frame; leave --person out")
     return out
@@ -361,9 +366,12 @@ def _detections(cam: str, kp: np.ndarray, kset: KeypointSet, times: np.ndarray) 
     return Detections(cam, kp, boxes_from_keypoints(kp), present, kset.name, times)
 
 
-def _associate(rig: Rig, dets: dict[str, Detections], raw, kset: KeypointSet, times, person: str, record: dict) -> dict[str, Detections]:
+def _associate(
+    rig: Rig, dets: dict[str, Detections], raw, kset: KeypointSet, times, person: str, record: dict, everyone: dict | None = None
+) -> dict[str, Detections]:
     """Several people per file: associate them across views and over time, and keep ``person``
-    ("auto": the subject). Cameras read from NPZ (one person) take part with their one skeleton."""
+    ("auto": the subject; "all": the subject, and every person into ``everyone``). Cameras read from NPZ
+    (one person) take part with their one skeleton."""
     from mvcap.geometry.association import associate_people, pick_person
 
     names = list(dets)
@@ -380,12 +388,17 @@ def _associate(rig: Rig, dets: dict[str, Detections], raw, kset: KeypointSet, ti
     record.update(found)
     if chosen is None:
         return dets  # nobody seen twice: the first person of each file, as read
-    index = people.index[list(people.ids).index(chosen)]
-    out = {}
-    for v, cam in enumerate(names):
-        kp = np.zeros((len(times), K, 3), np.float32)
-        for t in range(len(times)):
-            if index[t, v] >= 0:
-                kp[t] = cands[v][t][index[t, v]]
-        out[cam] = _detections(cam, kp, kset, times)
-    return out
+
+    def one(index: np.ndarray) -> dict[str, Detections]:
+        out = {}
+        for v, cam in enumerate(names):
+            kp = np.zeros((len(times), K, 3), np.float32)
+            for t in range(len(times)):
+                if index[t, v] >= 0:
+                    kp[t] = cands[v][t][index[t, v]]
+            out[cam] = _detections(cam, kp, kset, times)
+        return out
+
+    if person == "all" and everyone is not None:
+        everyone.update({pid: one(people.index[n]) for n, pid in enumerate(people.ids) if pid in found["person"]["written"]})
+    return one(people.index[list(people.ids).index(chosen)])

@@ -102,6 +102,12 @@ class People:
 
 
 PERSON_RULE = "auto: the person seen by the most views for the longest time (sum over frames of the views seeing it); ties: least median reprojection error"
+#: ``--person all`` fits everyone reconstructed (seen in two views or more) in at least this many frames
+PERSON_MIN_FRAMES = 10
+PERSON_ALL_RULE = (
+    f"all: everyone reconstructed in at least {PERSON_MIN_FRAMES} frames, each under people/ID/; "
+    "the root's detections are the subject's (" + PERSON_RULE + ")"
+)
 
 
 def choose_person(people: People) -> int:
@@ -115,12 +121,18 @@ def choose_person(people: People) -> int:
 
 
 def pick_person(people: People, person: str) -> tuple[int | None, dict]:
-    """Who ``--person`` names: ``person`` "auto" (:func:`choose_person`) or an id. Returns (the id, or None
-    when nobody was seen in two views with "auto"; the record for run.json: ``people`` and ``person``).
-    Raises MvcapInputError for an id that is not there."""
+    """Who ``--person`` names: ``person`` "auto" (:func:`choose_person`), "all" or an id. Returns (the id, or
+    None when nobody was seen in two views with "auto" or "all"; the record for run.json: ``people`` and
+    ``person``). With "all" the id is the subject's (as "auto") and ``person["written"]`` lists everyone
+    :data:`PERSON_ALL_RULE` keeps. Raises MvcapInputError for an id that is not there."""
     from mvcap.errors import MvcapInputError
 
     record = {"people": people.record()}
+    if person == "all":
+        written = [r["id"] for r in record["people"] if r["frames"] >= PERSON_MIN_FRAMES]
+        chosen = choose_person(people) if people.n_people else None
+        record["person"] = {"rule": PERSON_ALL_RULE, "requested": person, "chosen": chosen, "written": written}
+        return chosen, record
     if people.n_people == 0 and person == "auto":
         record["person"] = {"rule": PERSON_RULE, "requested": person, "chosen": None}
         return None, record

@@ -26,6 +26,8 @@ from mvcap.io.atomic import atomic_write_json
 MANIFEST = "run.json"
 #: the stages of ``mvcap run`` in order, as run.json names them
 STAGES = ("inputs", "sync", "detect", "triangulate", "fit", "export", "report")
+#: the folder of a ``--person all`` run that holds one run folder per person (``people/ID/``)
+PEOPLE_DIR = "people"
 FORMAT_VERSION = 1
 
 
@@ -156,6 +158,22 @@ class RunDir:
     def body_model_path(self) -> str | None:
         """The body model file the run's fit used, as given (None: $MVCAP_BODY_MODEL or the embedded one)."""
         return self.manifest.get("settings", {}).get("body_model")
+
+    def people_folders(self) -> dict[int, Path] | None:
+        """{person id: its run folder} of a ``--person all`` run (run.json ``people.written``), None for a
+        run of one person (a later run with another ``--person`` makes the folder that again)."""
+        if self.manifest.get("settings", {}).get("person") != "all" or "people" not in self.manifest:
+            return None
+        return {int(pid): self.path / PEOPLE_DIR / str(pid) for pid in self.manifest["people"].get("written", [])}
+
+    def require_one_person(self, command: str) -> None:
+        """Refuse a ``--person all`` run's root for a command that reads one person's result, naming the people's folders."""
+        folders = self.people_folders()
+        if folders is not None:
+            listing = ", ".join(str(p) for p in folders.values()) or "none was written"
+            raise MvcapInputError(
+                f"{self.path}: a 'mvcap run --person all' run holds one result per person; give one person's folder to '{command}' ({listing})"
+            )
 
     # --- stages ---------------------------------------------------------------------
     def stage_key(self, name: str) -> str | None:

@@ -128,12 +128,14 @@ def _blend_kernel(region, face, bary, faces, rgb, alpha):  # pragma: no cover - 
 
 
 def draw_keypoints(
-    image: np.ndarray, camera: Camera, points: np.ndarray, edges: np.ndarray, mask: np.ndarray | None = None
+    image: np.ndarray, camera: Camera, points: np.ndarray, edges: np.ndarray, mask: np.ndarray | None = None,
+    line_rgb: tuple[int, int, int] | None = None,
 ) -> np.ndarray:
     """The frame with keypoints reprojected and joined by the keypoint set's edges.
 
     points: (K, 3) world metres. edges: (E, 2) int index pairs (KeypointSet.edges).
     mask: (K,) bool, points to draw (default: all finite points in front of the camera).
+    line_rgb: the skeleton's colour, 0-255 (default SKELETON_RGB; a person's own with ``--person all``).
     Lines are straight between the distorted projections of their end points.
     """
     img = _check_image(image)
@@ -153,7 +155,7 @@ def draw_keypoints(
     q = np.round(uv * 16).astype(np.int64)  # 4 bits of sub-pixel precision
     for a, b in np.asarray(edges, dtype=np.int64).reshape(-1, 2):
         if ok[a] and ok[b]:
-            cv2.line(out, (int(q[a, 0]), int(q[a, 1])), (int(q[b, 0]), int(q[b, 1])), SKELETON_RGB, scale, cv2.LINE_AA, 4)
+            cv2.line(out, (int(q[a, 0]), int(q[a, 1])), (int(q[b, 0]), int(q[b, 1])), line_rgb or SKELETON_RGB, scale, cv2.LINE_AA, 4)
     for k in np.flatnonzero(ok):
         cv2.circle(out, (int(q[k, 0]), int(q[k, 1])), 16 * (scale + 1), KEYPOINT_RGB, -1, cv2.LINE_AA, 4)
     return out

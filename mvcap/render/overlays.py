@@ -1,7 +1,9 @@
 """Overlay videos of a finished run: every view's video with the fitted mesh drawn over it.
 
 Reads RUN/run.json (calibration as loaded, the videos), RUN/sync.npz (which
-source frame each output frame uses) and RUN/smpl.npz (the fit), and writes
+source frame each output frame uses) and RUN/smpl.npz (the fit; for a
+``--person all`` run every person's RUN/people/ID/smpl.npz, each drawn in its
+own colour, :data:`mvcap.render.shading.PERSON_PALETTE`), and writes
 one h264 video per view (CAM.mp4) and optionally a grid of all views
 (mosaic.mp4), T frames each at the sync table's frame rate. Frames where the
 fit is not valid show the video without a mesh; a view with no source frame
@@ -21,7 +23,7 @@ from mvcap.calib.camera import Camera
 from mvcap.errors import MvcapInputError
 from mvcap.render.overlay import draw_keypoints, field_of_view, mosaic, mosaic_tile_size, render_mesh
 from mvcap.geometry.mesh import vertex_normals
-from mvcap.render.shading import part_colors, uniform_colors
+from mvcap.render.shading import part_colors, person_rgb, uniform_colors
 from mvcap.render.sink import VideoSink
 
 if TYPE_CHECKING:
@@ -116,6 +118,8 @@ class RenderJob:
     names: the views, in order; cameras: their :class:`Camera`; videos: their
     :class:`mvcap.io.video.VideoInfo`. table: the sync table restricted to these
     views (T output frames). result: the fit (SmplResult); body: BodyModelData.
+    results: the fits drawn (SmplResult, T frames each; one, or a ``--person all`` run's every person);
+    people: their person ids (None: a run of one person), which pick their colours; body: BodyModelData.
     targets: output name (view or "mosaic") -> path. keypoint_edges: (E, 2) int or
     None (no keypoints drawn). parts, alpha, crf: see :func:`prepare_render`.
     """
@@ -125,7 +129,8 @@ class RenderJob:
     cameras: tuple[Camera, ...]
     videos: tuple[VideoInfo, ...]
     table: SyncTable
-    result: SmplResult
+    results: tuple[SmplResult, ...]
+    people: tuple[int, ...] | None
     body: BodyModelData
     targets: dict[str, Path]
     keypoint_edges: np.ndarray | None
@@ -156,7 +161,8 @@ def prepare_render(
     keypoints: draw the model keypoints' reprojection with the set's edges.
     parts: colour the mesh by body part (argmax skinning joint). alpha: mesh
     opacity in [0, 1]. crf: x264 quality (lower is better). force: draw over videos
-    whose sha256 differs from the one run.json recorded.
+    whose sha256 differs from the one run.json recorded. A ``--person all`` run draws
+    every person it wrote (run.json ``people``), each in its own colour.
     Raises MvcapInputError for an unfinished run, unknown views, or videos that
     are not recorded (runs from imported keypoints), cannot be read or were replaced.
     """
@@ -167,7 +173,8 @@ def prepare_render(
     from mvcap.io.sync import SyncTable
 
     run_path = Path(run_path)
-    rd = RunDir.open_finished(run_path, "fit")
+    rd = RunDir.open_finished(run_path)
+    rd.require("fit" if rd.people_folders() is None else "detect")
     if not 0.0 <= alpha <= 1.0:
         raise MvcapInputError(f"--alpha {alpha}: expected a value in [0, 1]")
     where = str(run_path)
@@ -186,22 +193,33 @@ def prepare_render(
         table, camera_names=tuple(names), source_index=table.source_index[:, cols], dt=table.dt[:, cols],
         offsets=table.offsets[cols], camera_fps=table.camera_fps[cols],
     )
-    result = load_smpl_npz(rd.file("smpl.npz"))
-    if result.n_frames != sub.n_frames:
-        raise MvcapInputError(f"{where}: smpl.npz has {result.n_frames} frames but sync.npz {sub.n_frames}; re-run 'mvcap run --force'")
+    folders = rd.people_folders()
+    fits = {None: rd.file("smpl.npz")} if folders is None else {pid: f / "smpl.npz" for pid, f in folders.items()}
+    if not fits:
+        raise MvcapInputError(f"{where}: this 'mvcap run --person all' run wrote nobody (run.json 'people'); nothing to draw")
     body = load_body_model(rd.body_model_path())
-    if result.body_model_sha256 and body.sha256 != result.body_model_sha256:
-        raise MvcapInputError(
-            f"{rd.file('smpl.npz')}: was fitted with body model '{result.body_model}' but {body.source or 'the model found now'} "
-            "has another sha256; set MVCAP_BODY_MODEL to the original model"
-        )
+    results = []
+    for path in fits.values():
+        if not path.is_file():
+            raise MvcapInputError(f"{path}: missing (run.json lists this person's result); re-run 'mvcap run'")
+        result = load_smpl_npz(path)
+        if result.n_frames != sub.n_frames:
+            raise MvcapInputError(f"{path}: has {result.n_frames} frames but sync.npz {sub.n_frames}; re-run 'mvcap run --force'")
+        if result.body_model_sha256 and body.sha256 != result.body_model_sha256:
+            raise MvcapInputError(
+                f"{path}: was fitted with body model '{result.body_model}' but {body.source or 'the model found now'} "
+                "has another sha256; set MVCAP_BODY_MODEL to the original model"
+            )
+        results.append(result)
     out = Path(out_dir) if out_dir is not None else run_path / OVERLAYS_DIR
     targets = {n: out / f"{n}.mp4" for n in names}
     if with_mosaic:
         targets["mosaic"] = out / MOSAIC_FILE
-    edges = get_keypoint_set(result.keypoint_set).edges if keypoints else None
+    edges = get_keypoint_set(results[0].keypoint_set).edges if keypoints else None
+    people = None if folders is None else tuple(fits)
     return RenderJob(
-        run_path, tuple(names), tuple(by_name[n] for n in names), tuple(videos), sub, result, body, targets, edges, parts, alpha, crf,
+        run_path, tuple(names), tuple(by_name[n] for n in names), tuple(videos), sub, tuple(results), people, body, targets, edges, parts,
+        alpha, crf,
     )
 
 
@@ -215,9 +233,11 @@ def render_job(job: RenderJob, torch_threads: int | None = 1, advance: Callable[
     from mvcap.body import BodyModel
     from mvcap.io.sync import iter_synced_frames
 
-    data, result, sub = job.body, job.result, job.table
+    data, sub = job.body, job.table
     faces = np.ascontiguousarray(data.faces, dtype=np.int32)
-    colors = part_colors(data.weights) if job.parts else uniform_colors(data.num_vertices)
+    ids = job.people if job.people is not None else (None,) * len(job.results)
+    colors = [part_colors(data.weights) if job.parts else uniform_colors(data.num_vertices, person_rgb(i)) for i in ids]
+    line_rgb = [None if i is None else tuple(int(255 * c) for c in person_rgb(i)) for i in ids]
     sizes = [v.size for v in job.videos]
     tile = mosaic_tile_size(sizes)
     fovs = [field_of_view(c) for c in job.cameras]
@@ -230,17 +250,21 @@ def render_job(job: RenderJob, torch_threads: int | None = 1, advance: Callable[
     try:
         model = BodyModel(data)
         frames = iter_synced_frames([v.path for v in job.videos], sub, faults=faults)
-        for (t, images), verts in zip(frames, iter_vertices(model, result)):
-            normals = vertex_normals(verts, faces) if verts is not None else None
+        for (t, images), *people in zip(frames, *(iter_vertices(model, r) for r in job.results)):
+            shown = [p for p, verts in enumerate(people) if verts is not None]
+            if shown:  # everyone seen at t as one mesh, so that the nearer body hides the farther one
+                verts, mesh_faces, mesh_colors = _one_mesh([people[p] for p in shown], faces, [colors[p] for p in shown])
+                normals = vertex_normals(verts, mesh_faces)
             drawn = []
             for v, (name, cam, img) in enumerate(zip(job.names, job.cameras, images)):
                 if img is None:
                     w, h = sizes[v]
                     img = np.zeros((h, w, 3), dtype=np.uint8)
-                elif verts is not None:
-                    img = render_mesh(img, cam, verts, faces, normals, colors, job.alpha, fov=fovs[v])
+                elif shown:
+                    img = render_mesh(img, cam, verts, mesh_faces, normals, mesh_colors, job.alpha, fov=fovs[v])
                     if job.keypoint_edges is not None:
-                        img = draw_keypoints(img, cam, result.model_keypoints[t], job.keypoint_edges)
+                        for p in shown:
+                            img = draw_keypoints(img, cam, job.results[p].model_keypoints[t], job.keypoint_edges, line_rgb=line_rgb[p])
                 sinks[name].put(_even(img))
                 drawn.append(img)
             if with_mosaic:
@@ -273,6 +297,16 @@ def render_run(
     """:func:`prepare_render` then :func:`render_job` (same arguments)."""
     job = prepare_render(run_path, out_dir, views, with_mosaic, keypoints, parts, alpha, crf)
     return render_job(job, advance=advance)
+
+
+def _one_mesh(vertices: list[np.ndarray], faces: np.ndarray, colors: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Several posed bodies as one mesh: (sum N_i, 3) vertices, (sum F_i, 3) int32 faces (offset per body),
+    (sum N_i, 3) colours. vertices: per body (N, 3) world metres; faces: (F, 3) of one body."""
+    if len(vertices) == 1:
+        return vertices[0], faces, colors[0]
+    n = len(vertices[0])
+    all_faces = np.concatenate([faces + i * n for i in range(len(vertices))]).astype(np.int32)
+    return np.concatenate(vertices), np.ascontiguousarray(all_faces), np.concatenate(colors)
 
 
 def _even(image: np.ndarray) -> np.ndarray:

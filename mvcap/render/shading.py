@@ -11,6 +11,8 @@ import numpy as np
 from mvcap.errors import MvcapInputError
 
 MESH_RGB = (0.62, 0.74, 0.92)  # default mesh colour (light blue)
+#: one colour per person of a ``--person all`` run (person id modulo its length); far apart in hue
+PERSON_PALETTE = ((0.95, 0.55, 0.20), (0.30, 0.80, 0.35), (0.85, 0.30, 0.80), (0.20, 0.75, 0.90), (0.95, 0.85, 0.20), (0.90, 0.25, 0.25))
 
 # 24 distinct colours, one per SMPL joint (the argmax of the skinning weights).
 PART_PALETTE = np.array(
@@ -54,3 +56,9 @@ def part_colors(weights: np.ndarray, palette: np.ndarray = PART_PALETTE) -> np.n
 def uniform_colors(n: int, rgb: tuple[float, float, float] = MESH_RGB) -> np.ndarray:
     """(n, 3) float32: the same RGB for every vertex."""
     return np.tile(np.asarray(rgb, dtype=np.float32), (n, 1))
+
+
+def person_rgb(person: int | None) -> tuple[float, float, float]:
+    """The mesh colour of person ``person`` of a ``--person all`` run (:data:`PERSON_PALETTE`), or the
+    default :data:`MESH_RGB` for a run of one person (None)."""
+    return MESH_RGB if person is None else PERSON_PALETTE[person % len(PERSON_PALETTE)]

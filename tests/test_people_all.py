@@ -1,0 +1,196 @@
+"""``mvcap run --person all``: one result per person under OUT/people/ID/, on a tiny capture of two synthetic
+people (OpenPose BODY_25 JSON with both in every file, in a random order, beside plain videos of the same
+length so that ``mvcap render`` can draw them); the other commands on such a run; and the rule that a
+person's earlier result is replaced only by a finished one."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mvcap.calib.synthetic import ring_rig
+from mvcap.detect.synthetic import walking_body
+from mvcap.skeletons import get_keypoint_set
+
+from test_association import views_of
+
+FPS = 30.0
+T = 20
+SIZE = (640, 360)
+
+
+def _sha(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+@pytest.fixture(scope="module")
+def capture(tmp_path_factory):
+    """(folder, rig, people3d (2, T, 25, 3)): keypoints/CAM/*.json, CAMxx.mp4 (grey frames) and rig.yaml."""
+    from mvcap.calib.io import save_rig
+    from mvcap.io.video import write_video
+
+    root = tmp_path_factory.mktemp("two")
+    rig = ring_rig(4, size=SIZE, f=400.0)
+    people3d = np.stack([walking_body(T, FPS, keypoint_set="body25", seed=s) for s in (0, 1)])
+    people3d[0, ..., :2] += np.array([-0.7, 0.0])
+    people3d[1, ..., :2] += np.array([0.7, 0.0])
+    cands, _ = views_of(rig, people3d, 0.5, {(1, 1): range(T // 2)}, seed=5)  # cam02 misses person 1 for a while
+    for v, cam in enumerate(rig.names):
+        (root / "kp" / cam).mkdir(parents=True)
+        for t in range(T):
+            doc = {"version": 1.3, "people": [{"person_id": [-1], "pose_keypoints_2d": sk.ravel().tolist()} for sk in cands[v][t]]}
+            (root / "kp" / cam / f"trial_{t:012d}_keypoints.json").write_text(json.dumps(doc))
+        write_video(root / f"{cam}.mp4", (np.full((SIZE[1], SIZE[0], 3), 60, np.uint8) for _ in range(T)), FPS)
+    save_rig(rig, root / "rig.yaml")
+    return root, rig, people3d
+
+
+def _run(capture, out: Path, *extra: str, code: int = 0):
+    from mvcap.cli.main import entry
+
+    root, rig, _ = capture
+    videos = [str(root / f"{c}.mp4") for c in rig.names]
+    with pytest.raises(SystemExit) as exc:
+        entry(["run", *videos, "--keypoints", str(root / "kp"), "--calib", str(root / "rig.yaml"), "--fps", str(FPS), "-o", str(out),
+               "--export", "npz,trc", "--no-refine", "--person", "all", *extra])
+    assert exc.value.code == code
+
+
+def _true_person(res, people3d) -> set:
+    """The true people nearest the fitted hips over the frames."""
+    names = list(res.keypoint_names)
+    fitted = res.model_keypoints[:, [names.index("left_hip"), names.index("right_hip")]].mean(1)
+    kset = get_keypoint_set("body25")
+    true = people3d[:, :, [kset.index("left_hip"), kset.index("right_hip")]].mean(2)
+    return set(np.argmin(np.linalg.norm(true - fitted[None], axis=-1), 0).tolist())
+
+
+@pytest.fixture(scope="module")
+def everyone(capture, tmp_path_factory):
+    out = tmp_path_factory.mktemp("all") / "run"
+    _run(capture, out)
+    return out
+
+
+def test_every_person_is_written_in_a_folder_of_their_own(capture, everyone, capsys):
+    from mvcap.export.smpl_npz import load_smpl_npz
+
+    _, _, people3d = capture
+    manifest = json.loads((everyone / "run.json").read_text())
+    assert manifest["people"]["written"] == [0, 1] and manifest["people"]["folders"] == {"0": "people/0", "1": "people/1"}
+    assert manifest["stages"]["detect"]["person"]["requested"] == "all"
+    assert sorted(p.name for p in (everyone / "people").iterdir()) == ["0", "1"]  # nothing half-written beside them
+    found = set()
+    for pid in (0, 1):
+        folder = everyone / "people" / str(pid)
+        for name in ("run.json", "sync.npz", "detections/cam01.npz", "triangulation.npz", "smpl.npz", "keypoints.trc", "quality.json", "report.html"):
+            assert (folder / name).is_file(), name
+        res = load_smpl_npz(folder / "smpl.npz")
+        who = _true_person(res, people3d)
+        assert len(who) == 1  # one body, not two stitched
+        found |= who
+        assert res.valid.all() and np.nanmedian(res.reproj_error_px) < 5.0
+        sub = json.loads((folder / "run.json").read_text())
+        assert sub["settings"]["person"] == str(pid) and sub["person"]["id"] == pid
+        assert all(sub["stages"][s]["status"] == "done" for s in ("detect", "triangulate", "fit", "export", "report"))
+        assert json.loads((folder / "quality.json").read_text())["status"] == "ok"
+    assert found == {0, 1}
+    # cam02 missed person 1 for half the clip: that person's detections say so, the other's do not
+    present = {pid: json.loads((everyone / "people" / str(pid) / "run.json").read_text())["stages"]["detect"]["present"]["cam02"] for pid in (0, 1)}
+    assert sorted(present.values()) == [T // 2, T]
+
+
+def test_a_second_run_reuses_every_persons_result(capture, everyone, capsys):
+    before = {p: _sha(everyone / "people" / p / "smpl.npz") for p in ("0", "1")}
+    capsys.readouterr()
+    _run(capture, everyone)
+    err = capsys.readouterr().err
+    assert err.count("fit: unchanged") == 2, err
+    assert {p: _sha(everyone / "people" / p / "smpl.npz") for p in ("0", "1")} == before
+
+
+def test_export_loops_over_everyone_and_eval_and_opensim_ask_for_one(capture, everyone, capsys):
+    from mvcap.cli.main import entry
+
+    with pytest.raises(SystemExit) as exc:
+        entry(["export", str(everyone), "--format", "bvh"])
+    assert exc.value.code == 0
+    assert (everyone / "people" / "0" / "body.bvh").is_file() and (everyone / "people" / "1" / "body.bvh").is_file()
+    assert not (everyone / "body.bvh").exists()
+    for cmd in (["eval", str(everyone), str(everyone / "people" / "0" / "smpl.npz")], ["opensim", str(everyone)]):
+        capsys.readouterr()
+        with pytest.raises(SystemExit) as exc:
+            entry(cmd)
+        err = capsys.readouterr().err
+        assert exc.value.code == 2 and "people/0" in err.replace("\n", "") and "--person all" in err, err
+    with pytest.raises(SystemExit) as exc:  # one person's folder is a run of its own
+        entry(["eval", str(everyone / "people" / "1"), str(everyone / "people" / "1" / "smpl.npz"), "--json"])
+    assert exc.value.code == 0 and json.loads(capsys.readouterr().out)["mpjpe_m"] == 0.0
+
+
+def test_render_draws_every_person_in_their_own_colour(capture, everyone):
+    from mvcap.cli.main import entry
+    from mvcap.export.smpl_npz import load_smpl_npz
+    from mvcap.io.video import iter_frames
+    from mvcap.render.shading import person_rgb
+
+    _, rig, people3d = capture
+    mid = people3d[:, 0].mean(1)  # (2, 3) the people at frame 0
+    cam = max(rig, key=lambda c: np.linalg.norm(np.subtract(*c.project(mid))))  # the view where they are farthest apart
+    with pytest.raises(SystemExit) as exc:
+        entry(["render", str(everyone), "--views", cam.name])
+    assert exc.value.code == 0
+    frame = next(iter(iter_frames(everyone / "overlays" / f"{cam.name}.mp4"))).image.astype(float)
+    for pid in (0, 1):
+        res = load_smpl_npz(everyone / "people" / str(pid) / "smpl.npz")
+        names = list(res.keypoint_names)
+        torso = res.model_keypoints[0, [names.index(n) for n in ("left_hip", "right_hip", "left_shoulder", "right_shoulder")]].mean(0)
+        u, v = np.round(cam.project(torso[None])[0]).astype(int)
+        patch = frame[v - 2:v + 3, u - 2:u + 3].reshape(-1, 3).mean(0)
+        want = 0.4 * 60 + 0.6 * 255 * np.array(person_rgb(pid))  # alpha 0.6 over grey 60, before shading
+        hue = lambda c: (c - c.mean()) / (np.linalg.norm(c - c.mean()) + 1e-9)  # noqa: E731
+        assert hue(patch) @ hue(want) > 0.9, (pid, patch, want)  # that person's colour, shading aside
+
+
+def test_a_person_whose_stages_fail_keeps_the_earlier_result(capture, everyone, monkeypatch, capsys):
+    import mvcap.eval.report as report
+
+    people = everyone / "people"
+    before = {p: _sha(people / p / "smpl.npz") for p in ("0", "1")}
+    write = report.write_report
+
+    def fail_for_person_1(run_path, warnings):
+        if Path(run_path).name == ".1.partial":
+            raise RuntimeError("killed while writing the report")
+        return write(run_path, warnings)
+
+    monkeypatch.setattr(report, "write_report", fail_for_person_1)
+    from mvcap.cli.main import entry
+
+    root, rig, _ = capture
+    with pytest.raises(SystemExit) as exc:
+        entry(["run", *[str(root / f"{c}.mp4") for c in rig.names], "--keypoints", str(root / "kp"), "--calib", str(root / "rig.yaml"),
+               "--fps", str(FPS), "-o", str(everyone), "--export", "npz,trc", "--no-refine", "--person", "all", "--force"])
+    assert exc.value.code == 1
+    assert _sha(people / "1" / "smpl.npz") == before["1"] and (people / "1" / "report.html").is_file()  # as it was
+    assert (people / ".1.partial" / "smpl.npz").is_file()  # the new fit, kept to resume from
+    monkeypatch.setattr(report, "write_report", write)
+    capsys.readouterr()
+    _run(capture, everyone)
+    assert "person 1: fit: unchanged" in capsys.readouterr().err
+    assert sorted(p.name for p in people.iterdir()) == ["0", "1"]
+
+
+def test_person_all_needs_several_people_per_view(capture, tmp_path, capsys):
+    from mvcap.cli.main import entry
+
+    root, rig, _ = capture
+    with pytest.raises(SystemExit) as exc:
+        entry(["run", *[str(root / f"{c}.mp4") for c in rig.names], "--calib", str(root / "rig.yaml"), "-o", str(tmp_path / "x"),
+               "--person", "all", "--max-people", "1"])
+    assert exc.value.code == 2 and "--person all" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
