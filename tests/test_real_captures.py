@@ -113,3 +113,50 @@ def test_pose2sim_multi_person_demo_each_participant_on_their_own(tmp_path):
     assert "reusing people.npz" in out.stderr
     seen = _who(load_detections(run, ["cam01", "cam02", "cam03", "cam04"]), labels)
     assert len(seen) >= 8 and set(seen.values()) == {"white_top"}, seen
+
+
+@pytest.mark.slow
+def test_pose2sim_multi_person_demo_everyone_in_their_own_folder_and_colour(tmp_path):
+    """--person all on 30 frames of the multi-person demo: both participants written under people/ID/ (each
+    fitted on their own, not suspect), and the overlay draws each in their own colour."""
+    demo = pose2sim_demo("Demo_MultiPerson")
+    from mvcap.calib.io import load_rig
+    from mvcap.export.smpl_npz import load_smpl_npz
+    from mvcap.io.video import iter_frames, probe, write_video
+    from mvcap.render.shading import person_rgb
+
+    T = 30
+    videos = []
+    for src in sorted((demo / "videos").glob("*.mp4")):
+        dst = tmp_path / src.name
+        frames = (f.image for f, _ in zip(iter_frames(src), range(T)))
+        write_video(dst, frames, probe(src).fps, crf=18)
+        videos.append(str(dst))
+    calib = demo / "calibration" / "Calib.qca.txt"
+    run = tmp_path / "run"
+    cmd = [sys.executable, "-m", "mvcap.cli.main", "run", *videos, "--calib", str(calib), "-o", str(run), "--export", "npz",
+           "--person", "all", "--json", "--strict"]
+    out = subprocess.run(cmd, capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr[-2000:]
+    summary = json.loads(out.stdout)
+    manifest = json.loads((run / "run.json").read_text())
+    written = manifest["people"]["written"]
+    participants = [p["id"] for p in manifest["stages"]["detect"]["people"] if p["frames"] >= 0.95 * T]
+    assert len(participants) == 2 and set(participants) <= set(written), manifest["people"]
+    for pid in participants:
+        q = json.loads((run / "people" / str(pid) / "quality.json").read_text())
+        assert q["status"] == "ok" and summary["people"][str(pid)]["status"] == "ok"
+        assert q["median_reproj_error_px"] < 2.0 * q["triangulation"]["median_reproj_error_px"]
+    out = subprocess.run([sys.executable, "-m", "mvcap.cli.main", "render", str(run), "--views", "cam01"], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr[-2000:]
+    frame = next(iter(iter_frames(run / "overlays" / "cam01.mp4"))).image.astype(float)
+    original = next(iter(iter_frames(videos[0]))).image.astype(float)
+    cam = load_rig(calib)["cam01"]
+    for pid in participants:
+        res = load_smpl_npz(run / "people" / str(pid) / "smpl.npz")
+        names = list(res.keypoint_names)
+        torso = res.model_keypoints[0, [names.index(n) for n in ("left_hip", "right_hip", "left_shoulder", "right_shoulder")]].mean(0)
+        u, v = np.round(cam.project(torso[None])[0]).astype(int)
+        tint = (frame[v - 3:v + 4, u - 3:u + 4] - 0.4 * original[v - 3:v + 4, u - 3:u + 4]).reshape(-1, 3).mean(0)  # the mesh's share
+        want = np.array(person_rgb(pid))
+        assert (tint - tint.mean()) @ (want - want.mean()) > 0, (pid, tint, want)  # leaning to that person's colour
