@@ -213,3 +213,37 @@ def test_a_frame_with_one_hip_hidden_everywhere_is_still_fitted(model):
     assert fit.valid.all()
     m = evaluate_joints(make_result(model, fit.params, fit.valid, fit.reproj_error_px, tri, 30.0, "+z").joints, cap.joints)
     assert m["mpjpe"] < 0.03
+
+
+def test_a_long_sequence_is_fitted_in_windows_as_well_as_at_once(model):
+    """Windows of 40 frames overlapping by 10 on 100 frames of noisy gait: as accurate as the whole-sequence
+    fit, one shape for all, no jump where the windows meet; a sequence of one window is the same fit."""
+    from dataclasses import replace
+
+    from mvcap.fit.refine import window_starts
+    from mvcap.fit.stage import body_joints
+
+    rig = ring_rig()
+    cap = make_capture(model, rig, T=100, noise_px=2.0, seed=2)
+    tri = triangulate_sequence(rig, cap.detections)
+    whole = RefineConfig(iterations=15, iterations_3d=10, window_frames=0)
+    windowed = replace(whole, window_frames=40, window_overlap=10)
+    assert window_starts(100, windowed) == [0, 30, 60]
+    runs = {}
+    for name, cfg in (("whole", whole), ("windowed", windowed)):
+        fit = fit_sequence(model, rig, cap.detections, tri, load_pose_prior(), cfg)
+        res = make_result(model, fit.params, fit.valid, fit.reproj_error_px, tri, 30.0, "+z", fit.calibration)
+        runs[name] = (fit, evaluate_joints(res.joints, cap.joints))
+    (fw, mw), (fa, ma) = runs["windowed"], runs["whole"]
+    assert fw.valid.all() and np.isfinite(fw.reproj_error_px).all()
+    assert mw["mpjpe"] < ma["mpjpe"] + 0.003 and mw["pa_mpjpe"] < ma["pa_mpjpe"] + 0.003, (mw, ma)
+    joints = body_joints(model, fw.params)
+    acc = np.linalg.norm(joints[2:] - 2 * joints[1:-1] + joints[:-2], axis=-1).max(-1) * 30.0**2  # (T-2,) m/s², worst joint
+    seams = [s - 1 for s in (30, 40, 60, 70)]  # where a window's blend starts or ends
+    assert acc[seams].max() < 2.0 * np.percentile(acc, 95), (acc[seams], np.percentile(acc, 95))
+    # no longer than one window: exactly the whole-sequence fit
+    short = make_capture(model, rig, T=12, noise_px=2.0, seed=3)
+    tri = triangulate_sequence(rig, short.detections)
+    a = fit_sequence(model, rig, short.detections, tri, load_pose_prior(), replace(whole, window_frames=12))
+    b = fit_sequence(model, rig, short.detections, tri, load_pose_prior(), whole)
+    assert np.array_equal(a.params.poses, b.params.poses) and np.array_equal(a.reproj_error_px, b.reproj_error_px, equal_nan=True)

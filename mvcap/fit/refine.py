@@ -24,7 +24,7 @@ and are reported as invalid, never invented.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Callable
 
 import numpy as np
@@ -70,6 +70,11 @@ class RefineConfig:
     calibration_min_gain_mm; otherwise the body model's own keypoints are used (a
     detector that already places its keypoints like the body model gains nothing from it, and the
     freedom would only trade against β).
+    window_frames, window_overlap: a sequence longer than window_frames is fitted in windows of that
+    many frames overlapping by window_overlap frames (blended across the overlap), so memory does not
+    grow with its length; the subject's shape and keypoint calibration come from the window with the most
+    2D and are kept for the others (:func:`refine_in_windows`). 0: the whole sequence at once. A sequence
+    no longer than one window is fitted exactly as at once.
     """
 
     robust_sigma_px: float = 20.0
@@ -92,6 +97,8 @@ class RefineConfig:
     iterations: int = 50
     optimizer: str = "lbfgs"
     device: str = "cpu"
+    window_frames: int = 300
+    window_overlap: int = 30
 
 
 @dataclass(frozen=True)
@@ -125,7 +132,10 @@ def geman_mcclure(sq: torch.Tensor, sigma: float) -> torch.Tensor:
 class _Problem:
     """Tensors of one refinement problem (constant data + the variables)."""
 
-    def __init__(self, model: BodyModel, rig: Rig, keypoints2d: np.ndarray, kset: KeypointSet, init: BodyParams, config: RefineConfig, dtype) -> None:
+    def __init__(
+        self, model: BodyModel, rig: Rig, keypoints2d: np.ndarray, kset: KeypointSet, init: BodyParams, config: RefineConfig, dtype,
+        shape: KeypointCalibration | None = None,
+    ) -> None:
         dev = torch.device(config.device)
         self.model, self.kset, self.config = model, kset, config
         t = lambda a: torch.tensor(np.asarray(a), dtype=dtype, device=dev)  # noqa: E731
@@ -152,9 +162,18 @@ class _Problem:
         self.calibration_rms_mm = (float("nan"), float("nan"))  # RMS 3D residual without / with it (NaN: not tried)
         self.offsets = torch.nn.Parameter(torch.zeros(len(kset), 3, dtype=dtype, device=dev))
         self.log_scales = torch.nn.Parameter(torch.zeros(len(SEGMENT_NAMES), dtype=dtype, device=dev))
+        self.shape = shape  # β and the calibration kept as they are (found in another window), or None
+        if shape is not None:
+            self.calibrate = shape.applied
+            self.calibration_rms_mm = shape.residual_mm
+            with torch.no_grad():
+                self.offsets.copy_(t(shape.offsets))
+                self.log_scales.copy_(t(np.log(shape.segment_scales)))
 
     @property
     def variables(self) -> list[torch.nn.Parameter]:
+        if self.shape is not None:
+            return [self.go, self.bp, self.tr]
         return [self.go, self.bp, self.tr, self.betas] + ([self.offsets, self.log_scales] if self.calibrate else [])
 
     def keypoints_and_joints(self) -> tuple[torch.Tensor, torch.Tensor]:
@@ -206,11 +225,29 @@ def acceleration_penalty(points: torch.Tensor, fps: float) -> torch.Tensor:
     return (acc**2).sum(-1).mean()
 
 
-def evaluation_budget(config: RefineConfig, refine_2d: bool = True) -> int:
+def evaluation_budget(config: RefineConfig, refine_2d: bool = True, n_frames: int | None = None) -> int:
     """Loss evaluations a whole :func:`refine` may spend (for progress bars): the 3D stage, twice when the
-    keypoint calibration is tried, then the multi-view stage."""
-    stage_3d = max_evaluations(config.iterations_3d) * (2 if config.calibrate_keypoints else 1)
-    return stage_3d + (max_evaluations(config.iterations) if refine_2d else 0)
+    keypoint calibration is tried, then the multi-view stage; with ``n_frames`` longer than a window, that
+    of :func:`refine_in_windows` (the first window's, then the others' without the calibration's trial)."""
+    stage_2d = max_evaluations(config.iterations) if refine_2d else 0
+    first = max_evaluations(config.iterations_3d) * (2 if config.calibrate_keypoints else 1) + stage_2d
+    n = len(window_starts(n_frames, config)) if n_frames is not None else 1
+    return first + (n - 1) * (max_evaluations(config.iterations_3d) + stage_2d)
+
+
+def window_starts(n_frames: int, config: RefineConfig) -> list[int]:
+    """First frames of the windows of :func:`refine_in_windows` over ``n_frames`` frames ([0]: one window,
+    the whole sequence). Windows are ``window_frames`` long, step ``window_frames - window_overlap``; the
+    last ends at the last frame (so it may overlap its neighbour by more)."""
+    W, O = config.window_frames, config.window_overlap
+    if W <= 0 or n_frames <= W:
+        return [0]
+    if not 0 <= O < W // 2:
+        raise MvcapInputError(f"fit: window_overlap {O}: expected 0 to {W // 2 - 1} frames (window_frames {W})")
+    starts = list(range(0, n_frames - W + 1, W - O))
+    if starts[-1] + W < n_frames:
+        starts.append(n_frames - W)
+    return starts
 
 
 def _minimise(params: list[torch.nn.Parameter], closure_loss: Callable[[], torch.Tensor], config: RefineConfig, iterations: int, on_step=None) -> float:
@@ -255,6 +292,7 @@ def refine(
     config: RefineConfig = RefineConfig(),
     on_step=None,
     noise_px: float | None = None,
+    shape: KeypointCalibration | None = None,
 ) -> tuple[BodyParams, FitQuality, KeypointCalibration]:
     """Fit the body to the 2D keypoints of every view over the whole sequence.
 
@@ -265,10 +303,11 @@ def refine(
     acceleration term. noise_px: the 2D noise the data show, pixels (clamped to [1, 20]; None: the
     reference noise), which scales the acceleration term. keypoints3d: (T, K, 4) triangulated
     keypoints + quality in [0, 1] (NaN where missing), used for the first stage
-    and, with ``w_3d`` > 0, throughout.
+    and, with ``w_3d`` > 0, throughout. shape: the subject's keypoint calibration found elsewhere (another
+    window of the sequence): β (``init.betas``) and it are then kept as they are, only the poses fitted.
     """
     dtype = torch.float32
-    P = _Problem(model, rig, keypoints2d, kset, init, config, dtype)
+    P = _Problem(model, rig, keypoints2d, kset, init, config, dtype, shape)
     T = init.n_frames
     obs_w = P.conf  # (T, V, K)
     n_obs = obs_w.sum().clamp_min(1.0)
@@ -298,8 +337,8 @@ def refine(
             kp, J = P.keypoints_and_joints()
             return config.w_init_3d * term_3d(kp) + priors(J)
 
-        wanted = P.calibrate
-        P.calibrate = False
+        wanted = P.calibrate and P.shape is None  # the calibration is tried where β is fitted
+        P.calibrate = P.calibrate and P.shape is not None
         _minimise(P.variables, loss_3d, config, config.iterations_3d, on_step)
         if wanted:  # then the same with the keypoint calibration; kept only if it explains the 3D markedly better
             with torch.no_grad():
@@ -328,17 +367,103 @@ def refine(
 
     if config.iterations > 0:
         _minimise(P.variables, full_loss, config, config.iterations, on_step)
-    with torch.no_grad():
-        err = torch.sqrt(((P.project(P.keypoints_and_joints()[0]) - P.uv) ** 2).sum(-1)).cpu().numpy()  # (T, V, K)
-    seen = obs_w.cpu().numpy() > 0
-    reproj = median_error_per_view(err, seen)
-    with np.errstate(invalid="ignore"):
-        agrees = reproj <= config.max_view_error_px  # NaN (unseen) compares False
-    views_used = ((seen.sum(-1) >= config.min_view_keypoints) & agrees).sum(-1)
     result = BodyParams(
         P.go.detach().cpu().double().numpy(),
         P.bp.detach().cpu().double().numpy().reshape(T, -1, 3),
         P.betas.detach().cpu().double().numpy(),
         P.tr.detach().cpu().double().numpy(),
     )
-    return result, FitQuality(reproj, views_used, views_used >= 2), P.calibration()
+    return result, _quality(P), P.calibration()
+
+
+def _quality(P: _Problem) -> FitQuality:
+    """The fit quality of the problem's current parameters (no gradients)."""
+    config = P.config
+    with torch.no_grad():
+        err = torch.sqrt(((P.project(P.keypoints_and_joints()[0]) - P.uv) ** 2).sum(-1)).cpu().numpy()  # (T, V, K)
+    seen = P.conf.cpu().numpy() > 0
+    reproj = median_error_per_view(err, seen)
+    with np.errstate(invalid="ignore"):
+        agrees = reproj <= config.max_view_error_px  # NaN (unseen) compares False
+    views_used = ((seen.sum(-1) >= config.min_view_keypoints) & agrees).sum(-1)
+    return FitQuality(reproj, views_used, views_used >= 2)
+
+
+def refine_in_windows(
+    model: BodyModel,
+    rig: Rig,
+    keypoints2d: np.ndarray,
+    kset: KeypointSet,
+    init: BodyParams,
+    pose_prior: PosePrior,
+    fps: float,
+    keypoints3d: np.ndarray | None = None,
+    config: RefineConfig = RefineConfig(),
+    on_step=None,
+    noise_px: float | None = None,
+) -> tuple[BodyParams, FitQuality, KeypointCalibration]:
+    """:func:`refine` (same arguments and result) in the overlapping windows of :func:`window_starts`, so
+    that memory is one window's whatever the sequence's length; one window (a sequence no longer than
+    ``config.window_frames``) is exactly :func:`refine`.
+
+    The window with the most confident 2D is fitted first, β and the keypoint calibration free; the others
+    keep its β and calibration and fit their poses, each from its own part of ``init``. Across an overlap
+    the poses are blended with a weight rising linearly from one window to the next (rotations by
+    normalised quaternion interpolation, translations linearly); the quality is then measured on the
+    blended body, one window at a time.
+    """
+    T = init.n_frames
+    starts = window_starts(T, config)
+    args = (pose_prior, fps)
+    if len(starts) == 1:
+        return refine(model, rig, keypoints2d, kset, init, *args, keypoints3d, config, on_step, noise_px)
+    W = config.window_frames
+    cut = lambda a, s: None if a is None else a[s:s + W]  # noqa: E731
+    part = lambda p, s: BodyParams(p.global_orient[s:s + W], p.body_pose[s:s + W], p.betas, p.transl[s:s + W])  # noqa: E731
+    seen = (np.nan_to_num(np.asarray(keypoints2d)[..., 2]) >= config.min_confidence).sum((1, 2))  # (T,)
+    first = max(starts, key=lambda s: int(seen[s:s + W].sum()))
+    fitted = {}
+    fitted[first], _, calibration = refine(
+        model, rig, keypoints2d[first:first + W], kset, part(init, first), *args, cut(keypoints3d, first), config, on_step, noise_px
+    )
+    betas = fitted[first].betas
+    for s in starts:
+        if s != first:
+            start = replace(part(init, s), betas=betas)
+            fitted[s] = refine(
+                model, rig, keypoints2d[s:s + W], kset, start, *args, cut(keypoints3d, s), config, on_step, noise_px, shape=calibration
+            )[0]
+    params = _blend([fitted[s] for s in starts], starts, T, betas)
+    qualities = [_quality(_Problem(model, rig, keypoints2d[s:s + W], kset, part(params, s), config, torch.float32, calibration)) for s in starts]
+    reproj, views = np.full((T, len(rig)), np.nan), np.zeros(T, np.int64)
+    for s, q in zip(starts, qualities):  # the blended body is the same in every window holding a frame
+        reproj[s:s + W], views[s:s + W] = q.reproj_error_px, q.views_used
+    return params, FitQuality(reproj, views, views >= 2), calibration
+
+
+def _blend(parts: list[BodyParams], starts: list[int], T: int, betas: np.ndarray) -> BodyParams:
+    """One (T-frame) body from overlapping windows (in order); in an overlap of n frames the later window's
+    weight is (i + 1) / (n + 1) at its i-th frame."""
+    from mvcap.geometry.rotations import axis_angle_to_matrix_np, matrix_to_axis_angle_np, matrix_to_quaternion_np, quaternion_to_matrix_np
+
+    J = parts[0].body_pose.shape[1] + 1
+    quat = np.zeros((T, J, 4))
+    transl = np.zeros((T, 3))
+    for k, (p, s) in enumerate(zip(parts, starts)):
+        n = len(p.transl)
+        q = matrix_to_quaternion_np(axis_angle_to_matrix_np(np.concatenate([p.global_orient[:, None], p.body_pose], 1)))
+        w = np.ones(n)
+        if k > 0:
+            lap = starts[k - 1] + len(parts[k - 1].transl) - s
+            w[:lap] = np.arange(1, lap + 1) / (lap + 1)
+            prev = quat[s:s + lap]
+            q[:lap] *= np.sign(np.sum(q[:lap] * prev, -1, keepdims=True) + 1e-12)  # the same hemisphere as the earlier window
+            q[:lap] = (1 - w[:lap, None, None]) * prev + w[:lap, None, None] * q[:lap]
+            transl[s:s + lap] = (1 - w[:lap, None]) * transl[s:s + lap] + w[:lap, None] * p.transl[:lap]
+            quat[s:s + lap], quat[s + lap:s + n] = q[:lap], q[lap:]
+            transl[s + lap:s + n] = p.transl[lap:]
+        else:
+            quat[s:s + n], transl[s:s + n] = q, p.transl
+    quat /= np.linalg.norm(quat, axis=-1, keepdims=True)
+    aa = matrix_to_axis_angle_np(quaternion_to_matrix_np(quat))
+    return BodyParams(aa[:, 0], aa[:, 1:], betas, transl)

@@ -10,6 +10,8 @@ two views are flagged invalid, never invented.
 
 from __future__ import annotations
 
+import functools
+
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -25,7 +27,7 @@ from mvcap.fit.result import SmplResult
 from mvcap.fit.filters import butterworth, jitter, smooth_params
 from mvcap.fit.keypoint_calibration import SEGMENT_NAMES, KeypointCalibration, apply_calibration, chain_matrix, segment_of_joint
 from mvcap.fit.params import init_from_keypoints3d
-from mvcap.fit.refine import RefineConfig, median_error_per_view, refine
+from mvcap.fit.refine import RefineConfig, median_error_per_view, refine_in_windows
 from mvcap.geometry.observations import Observations
 from mvcap.geometry.triangulation import Triangulation, repair_swaps
 
@@ -72,7 +74,7 @@ def fit_sequence(
     fps: float = 30.0,
     init: BodyParams | None = None,
 ) -> SequenceFit:
-    """Fit one body to the whole sequence.
+    """Fit one body to the whole sequence (in overlapping windows when it is longer than ``config.window_frames``).
 
     on_step: called with 1 after every loss evaluation (for progress).
     filter_method: temporal filter of the fitted body (see :mod:`mvcap.fit.filters`); fps: the true frame rate.
@@ -95,7 +97,7 @@ def fit_sequence(
     init = start
     cfg = config if refine_2d else replace(config, iterations=0)
     noise = float(np.nanmedian(tri.reproj_error_px)) if np.isfinite(tri.reproj_error_px).any() else None
-    params, quality, calibration = refine(model, rig, kp2d, kset, init, pose_prior, fps, tri.keypoints3d, cfg, on_step, noise)
+    params, quality, calibration = refine_in_windows(model, rig, kp2d, kset, init, pose_prior, fps, tri.keypoints3d, cfg, on_step, noise)
     valid = quality.valid & tri.pelvis_valid
     reproj = np.where(valid[:, None], quality.reproj_error_px, np.nan)
     jit = {"fit": jitter(body_joints(model, params) * np.where(valid[:, None, None], 1, np.nan), fps)}
@@ -144,6 +146,25 @@ def _fill_gaps(x: np.ndarray) -> np.ndarray:
     return out
 
 
+#: frames posed at a time when a fitted body's joints and keypoints are computed (memory bounded by it, not by T)
+POSE_CHUNK = 300
+
+
+def _chunked(fn):
+    """``fn(model, params, ...)`` -> (T, ...) array, evaluated :data:`POSE_CHUNK` frames at a time."""
+
+    @functools.wraps(fn)
+    def run(model: BodyModel, params: BodyParams, *args) -> np.ndarray:
+        T = params.n_frames
+        if T <= POSE_CHUNK:
+            return fn(model, params, *args)
+        cut = lambda s: BodyParams(params.global_orient[s:s + POSE_CHUNK], params.body_pose[s:s + POSE_CHUNK], params.betas, params.transl[s:s + POSE_CHUNK])  # noqa: E731
+        return np.concatenate([fn(model, cut(s), *args) for s in range(0, T, POSE_CHUNK)])
+
+    return run
+
+
+@_chunked
 def calibrated_keypoints(model: BodyModel, params: BodyParams, kset: KeypointSet, calibration: KeypointCalibration) -> np.ndarray:
     """(T, K, 3) float64 the body's keypoints with the subject's keypoint calibration applied, metres."""
     with torch.no_grad():
@@ -163,10 +184,18 @@ def _tensors(model: BodyModel, params: BodyParams):
     return f(params.global_orient), f(params.body_pose), f(np.repeat(params.betas[None], T, 0)), f(params.transl)
 
 
+@_chunked
 def body_joints(model: BodyModel, params: BodyParams) -> np.ndarray:
     """(T, 24, 3) SMPL joints of ``params``, metres."""
     with torch.no_grad():
         return model.keypoints(*_tensors(model, params), SMPL24).double().numpy()
+
+
+@_chunked
+def _model_keypoints(model: BodyModel, params: BodyParams, kset: KeypointSet) -> np.ndarray:
+    """(T, K, 3) float64 the body model's own keypoints of ``params``, metres."""
+    with torch.no_grad():
+        return model.keypoints(*_tensors(model, params), kset).double().numpy()
 
 
 def make_result(
@@ -187,8 +216,7 @@ def make_result(
     kset = get_keypoint_set(tri.keypoint_set)
     joints = body_joints(model, params)
     if calibration is None:
-        with torch.no_grad():
-            keypoints = model.keypoints(*_tensors(model, params), kset).double().numpy()
+        keypoints = _model_keypoints(model, params, kset)
     else:
         keypoints = calibrated_keypoints(model, params, kset, calibration)
     nan = np.where(valid[:, None, None], 1.0, np.nan)
