@@ -32,7 +32,7 @@ from mvcap.detect.store import DETECTIONS_DIR, Detections, load_detections, save
 from mvcap.errors import MvcapInputError
 from mvcap.export.registry import DEFAULT_EXPORTS, EXPORT_FILES, EXPORT_FORMATS, EXPORTS
 from mvcap.fit.filters import FILTERS
-from mvcap.fit.refine import RefineConfig, evaluation_budget
+from mvcap.fit.refine import RefineConfig, evaluation_budget, window_starts
 from mvcap.geometry.association import PERSON_ALL_RULE, PERSON_MIN_FRAMES
 from mvcap.geometry.triangulation import Triangulation, TriangulationConfig, triangulate_sequence
 from mvcap.io.rundir import PEOPLE_DIR, STAGES, RunDir, key_of
@@ -392,6 +392,9 @@ def validate_run(config: RunConfig) -> Validated:
             raise MvcapInputError("--up unknown: expected +x, -x, +y, -y, +z or -z (or auto to find it from the data)")
     if config.person not in ("auto", PERSON_ALL) and not (config.person.isdigit()):
         raise MvcapInputError(f"--person {config.person}: expected auto, all or a person's id (a whole number, as run.json's detect stage lists the people)")
+    W, O = config.fit.window_frames, config.fit.window_overlap
+    if W < 0 or (W > 0 and not 0 <= O < W // 2):
+        raise MvcapInputError(f"fit: window_frames {W}, window_overlap {O}: expected window_frames 0 (no windows) or more, and an overlap of 0 to under half a window")
     if config.detect.max_people < 1:
         raise MvcapInputError(f"--max-people {config.detect.max_people}: expected at least 1")
     if config.person == PERSON_ALL and config.keypoints is None and config.detect.max_people < 2:
@@ -775,7 +778,10 @@ class Pipeline:
         cfg, run = self.config, self.run
         model = self.body()
         prior_sha = run.fingerprint("pose_prior", cfg.pose_prior)["sha256"] if cfg.pose_prior else None
-        parts = {"up": self.keys["triangulate"], "body": model.data.sha256, "prior": prior_sha, "refine": cfg.refine, "fit": asdict(cfg.fit), "filter": cfg.filter}
+        fit_settings = asdict(cfg.fit)
+        if len(window_starts(tri.n_frames, cfg.fit)) == 1:  # one window is the whole-sequence fit: runs of such clips keep their keys
+            fit_settings.pop("window_frames"), fit_settings.pop("window_overlap")
+        parts = {"up": self.keys["triangulate"], "body": model.data.sha256, "prior": prior_sha, "refine": cfg.refine, "fit": fit_settings, "filter": cfg.filter}
         if cfg.up is not None:  # only then: runs that find up from the data keep their keys
             parts["up_axis"] = cfg.up
         weights = None
@@ -809,7 +815,7 @@ class Pipeline:
                         net, est_cfg, self.inputs.rig, dets, tri, cfg.estimator.batch_size, cfg.estimator.device, cfg.estimator.bf16
                     )
                     self.log(f"fit: starting from the estimator {cfg.estimator.weights}")
-                steps = evaluation_budget(fit_cfg, refine_2d)
+                steps = evaluation_budget(fit_cfg, refine_2d, tri.n_frames)
                 with self.progress("fitting", steps, "evaluations") as bar:
                     fit = fit_sequence(
                         model, self.inputs.rig, dets, tri, prior, fit_cfg, refine_2d, on_step=bar.advance, filter_method=cfg.filter, fps=fps,
