@@ -30,3 +30,19 @@ def check_shape(name: str, array, expected: tuple) -> None:
     if not ok:
         pretty = "(" + ", ".join("..." if e is Ellipsis else ("*" if e is None else str(e)) for e in exp) + ")"
         raise MvcapInputError(f"{name}: expected shape {pretty}, got {shape}")
+
+
+def check_number(name: str, value, *, minimum: float | None = None, above: float | None = None, maximum: float | None = None,
+                 integer: bool = False, optional: bool = False) -> None:
+    """Raise MvcapInputError naming ``name`` (a config field, with its flag: "detect.max_people (--max-people)")
+    unless ``value`` is a finite number (a whole one with ``integer``; None allowed with ``optional``) that is
+    >= minimum, > above and <= maximum. Config sections call it from ``__post_init__``."""
+    if value is None and optional:
+        return
+    number = not isinstance(value, bool) and isinstance(value, (int, float) if not integer else int)
+    ok = number and value == value and abs(value) != float("inf")
+    ok = ok and (minimum is None or value >= minimum) and (above is None or value > above) and (maximum is None or value <= maximum)
+    if not ok:
+        bounds = [f">= {minimum:g}" if minimum is not None else "", f"> {above:g}" if above is not None else "", f"<= {maximum:g}" if maximum is not None else ""]
+        what = ("a whole number" if integer else "a number") + (" " + " and ".join(b for b in bounds if b) if any(bounds) else "")
+        raise MvcapInputError(f"{name} = {value!r}: expected {what}" + (" or null" if optional else ""))

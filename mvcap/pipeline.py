@@ -55,11 +55,24 @@ def _no_progress(description: str, total: int, unit: str):
 
 @dataclass(frozen=True)
 class SyncSettings:
-    """offsets: CAM -> seconds, overriding the calibration's time offsets;
-    fps: output frame rate (None: the slowest camera's)."""
+    """The sync stage's part of a run. offsets: CAM -> seconds, overriding the calibration's time offsets
+    (``--offset``); fps: output frame rate (None: the slowest camera's, or the keypoint files' times; ``--fps``)."""
 
     offsets: dict[str, float] = field(default_factory=dict)
     fps: float | None = None
+
+    def __post_init__(self) -> None:
+        fps = self.fps
+        if fps is not None and (isinstance(fps, bool) or not isinstance(fps, (int, float)) or not (np.isfinite(fps) and fps > 0)):
+            raise MvcapInputError(
+                f"--fps {fps:g} (sync.fps): expected a positive frame rate (leave --fps out for the default: the slowest camera's rate, "
+                "or the keypoint NPZ's times)" if isinstance(fps, (int, float)) else f"sync.fps = {fps!r}: expected a positive frame rate or null"
+            )
+        if not isinstance(self.offsets, dict):
+            raise MvcapInputError(f"sync.offsets = {self.offsets!r}: expected a mapping of camera names to seconds")
+        for cam, s in self.offsets.items():
+            if isinstance(s, bool) or not isinstance(s, (int, float)) or not np.isfinite(s):
+                raise MvcapInputError(f"--offset {cam}={s} (sync.offsets): expected a finite number of seconds")
 
 
 #: every person in every view, as detected (with ``max_people`` > 1): :class:`mvcap.detect.people.PeopleDetections`
@@ -81,52 +94,122 @@ class EstimatorSettings:
     only: bool = False
 
 
-#: keys of a run config file's ``fit`` section that are RunConfig fields rather than RefineConfig ones
-_FIT_RUN_KEYS = ("refine", "filter", "up", "body_model", "pose_prior")
-_PATH_KEYS = ("calib", "out", "keypoints", "body_model", "pose_prior")
+@dataclass(frozen=True)
+class FitSettings:
+    """The fit stage's part of a run. refine: the multi-view reprojection stage (``--refine/--no-refine``;
+    off: the body fitted to the triangulated keypoints only); filter: temporal filter of the fitted body
+    (:data:`mvcap.fit.filters.FILTERS`, ``--filter``); up: the world's up axis ("+z", "-y", ...; ``--up``),
+    None: found from the data; body_model: SMPL-format model file (None: $MVCAP_BODY_MODEL, else the
+    embedded one); pose_prior: SMPLify GMM prior (None: the built-in joint limits); solver: the weights
+    and optimiser settings (:class:`mvcap.fit.refine.RefineConfig`; a ``--config`` file lists its keys in
+    the ``fit`` section beside these)."""
+
+    refine: bool = True
+    filter: str = "none"
+    up: str | None = None
+    body_model: Path | None = None
+    pose_prior: Path | None = None
+    solver: RefineConfig = RefineConfig()
+
+    def __post_init__(self) -> None:
+        if self.filter not in FILTERS:
+            raise MvcapInputError(f"--filter {self.filter} (fit.filter): expected one of {', '.join(FILTERS)}")
+        if self.up is not None:
+            from mvcap.export.axes import normalize_up_axis
+
+            try:
+                known = normalize_up_axis(self.up) != "unknown"
+            except MvcapInputError:
+                known = False
+            if not known:
+                raise MvcapInputError(f"--up {self.up} (fit.up): expected +x, -x, +y, -y, +z or -z (or auto to find it from the data)")
+        for name in ("body_model", "pose_prior"):
+            value = getattr(self, name)
+            if value is not None and not isinstance(value, Path):
+                object.__setattr__(self, name, Path(value))
+
+
+#: the ``fit`` section of a ``--config`` file: FitSettings' own keys, then RefineConfig's (``solver``)
+_FIT_OWN_KEYS = tuple(f.name for f in fields(FitSettings) if f.name != "solver")
 
 
 @dataclass(frozen=True)
 class RunConfig:
-    """Everything ``mvcap run`` needs. Paths as given; settings per stage.
+    """Everything ``mvcap run`` needs, one frozen section per stage; each section checks itself when it is
+    made (a bad value raises MvcapInputError naming the flag and the config field), and the class
+    defaults here and in the sections are the only statement of the defaults. Paths as given.
 
+    calib: the calibration file; out: the run directory.
     videos: one per camera (may be empty when ``keypoints`` is given).
+    mapping: camera name -> video or keypoint folder (``--map``).
     keypoints: folder of precomputed 2D keypoints (``--keypoints``), or None to detect.
     keypoint_set: the set of imported keypoints (None: recognised from the data).
-    until: the last stage to run (None: all).
-    up: the world's up axis ("+z", "-y", ...) as given with ``--up``; None: found from the data.
-    estimator: :class:`EstimatorSettings` (weights None: no estimator).
     units: the calibration's length unit, overriding the file's ("m", "cm", "mm"; ``--units``).
     calib_checks: refuse an implausible calibration (:mod:`mvcap.calib.sanity`; ``--no-calib-checks``).
-    force: redo every stage, and replace a run of other inputs in ``out``.
     person: who is reconstructed when several people are in view: "auto" (the subject, see
       :data:`mvcap.geometry.association.PERSON_RULE`) or a person's id as run.json lists them.
+    sync, detect, triangulate, fit, estimator: the stages' settings (:class:`SyncSettings`,
+      :class:`mvcap.detect.stage.DetectConfig`, :class:`mvcap.geometry.triangulation.TriangulationConfig`,
+      :class:`FitSettings`, :class:`EstimatorSettings`; weights None: no estimator).
+    exports: the files written besides smpl.npz (:data:`mvcap.export.registry.EXPORTS`).
+    force: redo every stage, and replace a run of other inputs in ``out``.
+    until: the last stage to run (None: all).
     """
 
     calib: Path
     out: Path
     videos: tuple[Path, ...] = ()
-    sync: SyncSettings = SyncSettings()
     mapping: dict[str, str] = field(default_factory=dict)
     keypoints: Path | None = None
     keypoint_set: str | None = None
-    detect: DetectConfig = DetectConfig()
-    triangulation: TriangulationConfig = TriangulationConfig()
-    body_model: Path | None = None
-    pose_prior: Path | None = None
-    refine: bool = True
-    fit: RefineConfig = RefineConfig()
-    filter: str = "none"
-    up: str | None = None
-    exports: tuple[str, ...] = DEFAULT_EXPORTS
-    force: bool = False
-    until: str | None = None
-    estimator: EstimatorSettings = EstimatorSettings()
     units: str | None = None
     calib_checks: bool = True
     person: str = "auto"
+    sync: SyncSettings = SyncSettings()
+    detect: DetectConfig = DetectConfig()
+    triangulate: TriangulationConfig = TriangulationConfig()
+    fit: FitSettings = FitSettings()
+    estimator: EstimatorSettings = EstimatorSettings()
+    exports: tuple[str, ...] = DEFAULT_EXPORTS
+    force: bool = False
+    until: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.calib is None:
+            raise MvcapInputError("no calibration (give --calib FILE, or 'calib: FILE' in the --config file)")
+        for name in ("calib", "out", "keypoints"):
+            value = getattr(self, name)
+            if value is not None and not isinstance(value, Path):
+                object.__setattr__(self, name, Path(value))
+        object.__setattr__(self, "videos", tuple(Path(v) for v in self.videos))
+        object.__setattr__(self, "exports", tuple(self.exports))
+        object.__setattr__(self, "person", str(self.person).strip().lower())
+        if self.until is not None and self.until not in STAGES:
+            raise MvcapInputError(f"--until {self.until}: unknown stage (expected one of {', '.join(STAGES)})")
+        if self.person != "auto" and not self.person.isdigit():
+            raise MvcapInputError(f"--person {self.person} (person): expected auto or a person's id (a whole number, as run.json's detect stage lists the people)")
+        unknown = sorted(set(self.exports) - set(EXPORTS))
+        if unknown:
+            raise MvcapInputError(f"--export {','.join(unknown)} (exports): unknown format (expected a comma-separated list of {', '.join(EXPORTS)})")
+        est = self.estimator
+        if est.weights is not None and not isinstance(est.weights, Path) or str(est.weights).strip().lower() == "none":
+            weights = None if est.weights is None or str(est.weights).strip().lower() == "none" else Path(est.weights)
+            est = replace(est, weights=weights)
+            object.__setattr__(self, "estimator", est)
+        if isinstance(est.batch_size, bool) or not isinstance(est.batch_size, int) or est.batch_size < 1:
+            raise MvcapInputError(f"--batch-size {est.batch_size} (estimator.batch_size): expected a whole number of frames, at least 1")
+        if est.only and est.weights is None:
+            raise MvcapInputError("--estimator-only (estimator.only) reports the estimator's output: it cannot go with --estimator none")
+        if not self.videos and self.keypoints is None:
+            raise MvcapInputError("no videos given (expected one video per camera, or --keypoints DIR with --fps)")
+
+    def wants(self, stage: str) -> bool:
+        """True when the run reaches ``stage`` (one of :data:`mvcap.io.rundir.STAGES`)."""
+        return self.until is None or STAGES.index(stage) <= STAGES.index(self.until)
 
     def settings_record(self) -> dict:
+        """run.json's flat ``settings`` (kept in its first layout: batch compares it to find finished trials)."""
+        fit, est = self.fit, self.estimator
         return {
             "person": self.person,
             "units": self.units,
@@ -136,32 +219,33 @@ class RunConfig:
             "keypoints": str(self.keypoints) if self.keypoints else None,
             "keypoint_set": self.keypoint_set,
             "detect": asdict(self.detect),
-            "triangulation": asdict(self.triangulation),
-            "body_model": str(self.body_model) if self.body_model else None,
-            "pose_prior": str(self.pose_prior) if self.pose_prior else None,
-            "refine": self.refine,
-            "filter": self.filter,
-            "up": self.up,
-            "fit": asdict(self.fit),
+            "triangulation": asdict(self.triangulate),
+            "body_model": str(fit.body_model) if fit.body_model else None,
+            "pose_prior": str(fit.pose_prior) if fit.pose_prior else None,
+            "refine": fit.refine,
+            "filter": fit.filter,
+            "up": fit.up,
+            "fit": asdict(fit.solver),
             "exports": list(self.exports),
-            "estimator": str(self.estimator.weights) if self.estimator.weights else None,
-            "estimator_bf16": self.estimator.bf16,
-            "estimator_only": self.estimator.only,
+            "estimator": str(est.weights) if est.weights else None,
+            "estimator_bf16": est.bf16,
+            "estimator_only": est.only,
         }
 
     def to_mapping(self) -> dict:
         """The resolved config as plain JSON/YAML values, in the layout of a ``--config`` file
         (:meth:`from_mapping` reads it back); run.json records it as ``config``."""
         path = lambda p: str(p) if p is not None else None  # noqa: E731
+        fit = self.fit
         return {
             "calib": path(self.calib), "out": path(self.out), "videos": [str(v) for v in self.videos],
             "keypoints": path(self.keypoints), "keypoint_set": self.keypoint_set, "mapping": dict(self.mapping),
             "units": self.units, "calib_checks": self.calib_checks, "person": self.person,
             "sync": {"offsets": dict(self.sync.offsets), "fps": self.sync.fps},
             "detect": asdict(self.detect),
-            "triangulate": asdict(self.triangulation),
-            "fit": {"refine": self.refine, "filter": self.filter, "up": self.up or "auto", "body_model": path(self.body_model),
-                    "pose_prior": path(self.pose_prior), **asdict(self.fit)},
+            "triangulate": asdict(self.triangulate),
+            "fit": {"refine": fit.refine, "filter": fit.filter, "up": fit.up or "auto", "body_model": path(fit.body_model),
+                    "pose_prior": path(fit.pose_prior), **asdict(fit.solver)},
             "estimator": {**asdict(self.estimator), "weights": path(self.estimator.weights)},
             "exports": list(self.exports),
         }
@@ -169,39 +253,40 @@ class RunConfig:
     @classmethod
     def from_mapping(cls, data: dict, source: str = "<config>") -> "RunConfig":
         """A RunConfig from a ``--config`` mapping (every key optional except ``calib``; defaults are this
-        class's and its sections'); an unknown section or key, or a value of the wrong type, names it.
+        class's and its sections'); an unknown section or key, or a bad value, names the file, section and key.
         Paths are taken as written (relative ones from the working directory)."""
         from mvcap.io.config import check_sections, coerce, section
 
-        nested = {"sync": SyncSettings, "detect": DetectConfig, "triangulate": TriangulationConfig, "fit": RefineConfig, "estimator": EstimatorSettings}
-        top = {f.name: f for f in fields(cls) if f.name not in ("sync", "detect", "triangulation", "fit", "estimator", *_FIT_RUN_KEYS, "force", "until")}
-        check_sections(data, (*top, *nested), source)
+        nested = {"sync": SyncSettings, "detect": DetectConfig, "triangulate": TriangulationConfig, "estimator": EstimatorSettings}
+        top = {f.name: f for f in fields(cls) if f.name not in (*nested, "fit", "force", "until")}
+        check_sections(data, (*top, *nested, "fit"), source)
         values: dict = {k: coerce(top[k], v, source) for k, v in data.items() if k in top}
-        fit = dict(data.get("fit") or {})
-        if not isinstance(fit, dict):
-            raise MvcapInputError(f"{source}, section 'fit': expected a mapping of keys to values, got {type(fit).__name__}")
-        run_fields = {f.name: f for f in fields(cls)}
-        for k in _FIT_RUN_KEYS:
-            if k in fit:
-                values[k] = coerce(run_fields[k], fit.pop(k), f"{source}, section 'fit'")
-        if values.get("up") == "auto":
-            values["up"] = None
-        for k in _PATH_KEYS:
-            if values.get(k) is not None:
-                values[k] = Path(values[k])
-        if "videos" in values:
-            values["videos"] = tuple(Path(v) for v in values["videos"])
-        if "exports" in values:
-            values["exports"] = tuple(values["exports"])
-        values["fit"] = section(RefineConfig, fit, f"{source}, section 'fit'")
-        for name, key in (("sync", "sync"), ("detect", "detect"), ("triangulate", "triangulation"), ("estimator", "estimator")):
-            values[key] = section(nested[name], data.get(name) or {}, f"{source}, section '{name}'")
-        weights = values["estimator"].weights
-        weights = None if weights is None or str(weights).strip().lower() == "none" else Path(weights)
-        values["estimator"] = replace(values["estimator"], weights=weights)
         if values.get("calib") is None:
             raise MvcapInputError(f"{source}: no calibration (give 'calib: FILE' in the file or --calib)")
-        return cls(**values)
+        for name, kind in nested.items():
+            values[name] = section(kind, data.get(name) or {}, f"{source}, section '{name}'")
+        values["fit"] = _fit_section(data.get("fit") or {}, f"{source}, section 'fit'")
+        try:
+            return cls(**values)
+        except MvcapInputError as e:
+            raise MvcapInputError(f"{source}: {e}") from None
+
+
+def _fit_section(data, where: str) -> FitSettings:
+    """The ``fit`` section of a config file: FitSettings' keys and RefineConfig's side by side."""
+    from mvcap.io.config import section
+
+    if not isinstance(data, dict):
+        raise MvcapInputError(f"{where}: expected a mapping of keys to values, got {type(data).__name__}")
+    solver_keys = {f.name for f in fields(RefineConfig)}
+    unknown = sorted(set(data) - solver_keys - set(_FIT_OWN_KEYS))
+    if unknown:
+        raise MvcapInputError(f"{where}: unknown key(s) {', '.join(unknown)} (expected some of: {', '.join(sorted({*solver_keys, *_FIT_OWN_KEYS}))})")
+    own = {k: v for k, v in data.items() if k in _FIT_OWN_KEYS}
+    if own.get("up") == "auto":
+        own["up"] = None
+    solver = section(RefineConfig, {k: v for k, v in data.items() if k in solver_keys}, where)
+    return section(FitSettings, own, where, build=lambda values: FitSettings(**values, solver=solver))
 
 
 @dataclass(frozen=True)
@@ -368,39 +453,15 @@ class Validated:
 
 
 def validate_run(config: RunConfig) -> Validated:
-    """Every check that can be made before any stage runs, in one place.
+    """Every check of what the run reads from disk, in one place, before any stage runs (the settings
+    checked themselves when ``config`` was made).
 
-    Settings, the calibration (loaded with ``units`` and its sanity checks), the
-    videos (exist, match the cameras, frame sizes) or the keypoint folder (exists,
-    its entries match the cameras), at least two cameras when the run triangulates,
-    and, when the run reaches the fit, the body model (loaded: a missing or
-    malicious file is refused here), the pose prior and the estimator weights.
-    Nothing is written. Raises MvcapInputError.
+    The calibration (loaded with ``units`` and its sanity checks), the videos (exist, match the cameras,
+    frame sizes) or the keypoint folder (exists, its entries match the cameras), the cameras of
+    ``--offset``, at least two cameras when the run triangulates, and, when the run reaches the fit, the
+    body model (loaded: a missing or malicious file is refused here), the pose prior and the estimator
+    weights. Nothing is written. Raises MvcapInputError.
     """
-    if config.until is not None and config.until not in STAGES:
-        raise MvcapInputError(f"--until {config.until}: unknown stage (expected one of {', '.join(STAGES)})")
-    wanted = lambda name: config.until is None or STAGES.index(name) <= STAGES.index(config.until)  # noqa: E731
-    if config.filter not in FILTERS:
-        raise MvcapInputError(f"--filter {config.filter}: expected one of {', '.join(FILTERS)}")
-    if config.up is not None:
-        from mvcap.export.axes import normalize_up_axis
-
-        if normalize_up_axis(config.up) == "unknown":
-            raise MvcapInputError("--up unknown: expected +x, -x, +y, -y, +z or -z (or auto to find it from the data)")
-    if config.person != "auto" and not (config.person.isdigit()):
-        raise MvcapInputError(f"--person {config.person}: expected auto or a person's id (a whole number, as run.json's detect stage lists the people)")
-    if config.detect.max_people < 1:
-        raise MvcapInputError(f"--max-people {config.detect.max_people}: expected at least 1")
-    if config.estimator.only and config.estimator.weights is None:
-        raise MvcapInputError("--estimator-only reports the estimator's output: it cannot go with --estimator none")
-    unknown = sorted(set(config.exports) - set(EXPORTS))
-    if unknown:
-        raise MvcapInputError(f"--export {','.join(unknown)}: unknown format (expected a comma-separated list of {', '.join(EXPORTS)})")
-    fps = config.sync.fps
-    if fps is not None and not (np.isfinite(fps) and fps > 0):
-        raise MvcapInputError(f"--fps {fps:g}: expected a positive frame rate (leave --fps out for the default: the slowest camera's rate, or the keypoint NPZ's times)")
-    if not config.videos and config.keypoints is None:
-        raise MvcapInputError("no videos given (expected one video per camera, or --keypoints DIR with --fps)")
     if config.keypoints is not None and not Path(config.keypoints).is_dir():
         raise MvcapInputError(f"--keypoints {config.keypoints}: not a folder (expected one OpenPose JSON folder or CAM.npz per camera)")
     inputs = load_inputs(list(config.videos), config.calib, config.mapping, config.units, config.calib_checks)
@@ -409,20 +470,20 @@ def validate_run(config: RunConfig) -> Validated:
         from mvcap.detect.importers import match_keypoint_entries
 
         match_keypoint_entries(config.keypoints, inputs.rig, config.mapping)
-    if wanted("triangulate") and len(inputs.rig) < 2:
+    if config.wants("triangulate") and len(inputs.rig) < 2:
         raise MvcapInputError(
             f"{config.calib}: the run has {len(inputs.rig)} camera ({', '.join(inputs.rig.names)}); at least two calibrated views "
             "are needed to triangulate a body (add the other cameras' videos, or stop earlier with 'mvcap detect')"
         )
     out = Validated(inputs)
-    if wanted("fit"):
+    if config.wants("fit"):
         from mvcap.body import BodyModel, load_body_model
 
-        out.body = BodyModel(load_body_model(config.body_model))
-        if config.pose_prior is not None:
+        out.body = BodyModel(load_body_model(config.fit.body_model))
+        if config.fit.pose_prior is not None:
             from mvcap.body.priors import load_pose_prior
 
-            load_pose_prior(config.pose_prior)
+            load_pose_prior(config.fit.pose_prior)
         if config.estimator.weights is not None:
             from mvcap.estimator.inference import load_estimator
             from mvcap.estimator.weights import resolve_weights
@@ -432,6 +493,71 @@ def validate_run(config: RunConfig) -> Validated:
                 raise MvcapInputError(f"{config.estimator.weights}: no such estimator weights file (--estimator)")
             load_estimator(out.weights, mode="heatmaps")
     return out
+
+
+@dataclass(frozen=True)
+class Fingerprints:
+    """The sha256 of what a run reads besides its settings: the inputs by role ("calibration", "video:CAM",
+    "keypoints"), and, when the run reaches the fit, the body model, the pose prior and the estimator weights
+    (None: not used)."""
+
+    inputs: dict[str, str]
+    body: str | None = None
+    prior: str | None = None
+    estimator: str | None = None
+
+
+@dataclass(frozen=True)
+class CacheKeys:
+    """Every stage's cache key (:func:`cache_keys`); None for a stage the run cannot key (the fit and later
+    when the run stops before the fit). ``people``: the key of everyone's detections (people.npz), which a
+    new ``--person`` reuses; ``sync`` is ``detect``'s key for imported keypoints (they make the timeline)."""
+
+    inputs: str
+    sync: str
+    people: str | None
+    detect: str
+    triangulate: str
+    fit: str | None
+    export: str | None
+    report: str | None
+
+
+def cache_keys(config: RunConfig, prints: Fingerprints) -> CacheKeys:
+    """The stages' cache keys from the config and the inputs' fingerprints. Each key covers its stage's
+    settings and the key of the stage before it, so a change anywhere redoes everything downstream and
+    nothing upstream. A setting added after runs were made enters a key only when it differs from its old
+    behaviour (``units``, a ``person`` of imported keypoints, ``fit.up``, the estimator), so those runs stay cached."""
+    parts = dict(prints.inputs)
+    if config.units is not None:
+        parts["units"] = config.units
+    inputs = key_of(parts)
+    people = None
+    if config.keypoints is not None:  # imported 2D: the keypoints define the timeline
+        parts = {"up": inputs, "fps": config.sync.fps, "set": config.keypoint_set, "map": config.mapping}
+        if config.person != "auto":
+            parts["person"] = config.person
+        sync = detect = key_of(parts)
+    else:
+        sync = key_of({"up": inputs, "settings": asdict(config.sync)})
+        people = key_of({"up": sync, "settings": asdict(config.detect)})
+        detect = key_of({"up": people, "person": config.person})
+    triangulate = key_of({"up": detect, "settings": asdict(config.triangulate)})
+    if prints.body is None:
+        return CacheKeys(inputs, sync, people, detect, triangulate, None, None, None)
+    fit = config.fit
+    parts = {"up": triangulate, "body": prints.body, "prior": prints.prior, "refine": fit.refine, "fit": asdict(fit.solver), "filter": fit.filter}
+    if fit.up is not None:
+        parts["up_axis"] = fit.up
+    if prints.estimator is not None:
+        parts["estimator"] = prints.estimator
+        if config.estimator.bf16:
+            parts["estimator_bf16"] = True
+        if config.estimator.only:
+            parts["estimator_only"] = True
+    fit_key = key_of(parts)
+    export = key_of({"up": fit_key, "exports": [e for e in config.exports if e != "npz"]})
+    return CacheKeys(inputs, sync, people, detect, triangulate, fit_key, export, key_of({"up": fit_key}))
 
 
 def record_export(run: RunDir, name: str, fit_key: str) -> None:
@@ -495,10 +621,21 @@ class Pipeline:
         for note in self.inputs.rig.notes:
             log(f"note: {self.inputs.rig.source}: {note}")
         self.run = RunDir.open(config.out)
-        self.keys: dict[str, str] = {}
         self._body = checked.body  # the body model, loaded on first use by body()
+        self._weights = checked.weights
         self._records = self._input_records()
         self._check_same_trial()
+        self.keys = cache_keys(config, self._fingerprints())
+
+    def _fingerprints(self) -> Fingerprints:
+        """The inputs' sha256 and, when the run reaches the fit, the body model's, the prior's and the weights'."""
+        cfg, run = self.config, self.run
+        inputs = {k: v["sha256"] for k, v in self._records.items()}
+        if not cfg.wants("fit"):
+            return Fingerprints(inputs)
+        prior = run.fingerprint("pose_prior", cfg.fit.pose_prior)["sha256"] if cfg.fit.pose_prior else None
+        weights = run.fingerprint("estimator", self._weights)["sha256"] if self._weights is not None else None
+        return Fingerprints(inputs, self.body().data.sha256, prior, weights)
 
     def _input_records(self) -> dict[str, dict]:
         """Fingerprints of the inputs (calibration, videos, keypoint folder), by role."""
@@ -532,7 +669,6 @@ class Pipeline:
             )
 
     def _fresh(self, name: str, key: str, outputs: list[str]) -> bool:
-        self.keys[name] = key
         if not self.config.force and self.run.is_fresh(name, key, outputs):
             for o in outputs:
                 damage = _unreadable(self.run.file(o))
@@ -542,10 +678,6 @@ class Pipeline:
             self.log(f"{name}: unchanged, reusing {', '.join(outputs) or 'earlier result'}")
             return True
         return False
-
-    def _wanted(self, name: str) -> bool:
-        until = self.config.until
-        return until is None or STAGES.index(name) <= STAGES.index(until)
 
     # --- stages -----------------------------------------------------------------
     def stage_inputs(self) -> None:
@@ -562,12 +694,7 @@ class Pipeline:
         run.manifest["warnings"] = list(inputs.warnings)
         for w in inputs.warnings:
             self.log(f"warning: {w}")
-        parts = {k: v["sha256"] for k, v in records.items()}
-        if cfg.units is not None:  # only then: runs without --units keep their keys
-            parts["units"] = cfg.units
-        key = key_of(parts)
-        self.keys["inputs"] = key
-        with run.running("inputs", key, []) as info:
+        with run.running("inputs", self.keys.inputs, []) as info:
             info["cameras"] = inputs.rig.names
 
     def stage_sync_and_detect(self) -> tuple[SyncTable, dict[str, Detections]]:
@@ -577,11 +704,7 @@ class Pipeline:
         if cfg.keypoints is not None:  # imported 2D: the keypoints define the timeline
             from mvcap.detect.importers import import_keypoints
 
-            parts = {"up": self.keys["inputs"], "fps": cfg.sync.fps, "set": cfg.keypoint_set, "map": cfg.mapping}
-            if cfg.person != "auto":  # only then: runs that keep the subject keep their keys
-                parts["person"] = cfg.person
-            key = key_of(parts)
-            self.keys["sync"] = key
+            key = self.keys.detect
             if not self._fresh("detect", key, det_outputs + ["sync.npz"]):
                 with run.running("detect", key, det_outputs + ["sync.npz"]) as info:
                     warnings: list[str] = []
@@ -603,7 +726,7 @@ class Pipeline:
                 self.log(f"detect: imported {table.n_frames} frames x {len(dets)} views from {cfg.keypoints}")
             return SyncTable.load(run.file("sync.npz")), load_detections(run.path, names)
 
-        key = key_of({"up": self.keys["inputs"], "settings": asdict(cfg.sync)})
+        key = self.keys.sync
         if not self._fresh("sync", key, ["sync.npz"]):
             with run.running("sync", key, ["sync.npz"]) as info:
                 warnings: list[str] = []
@@ -614,10 +737,9 @@ class Pipeline:
                 info.update(frames=table.n_frames, fps=table.fps, missing={r["camera"]: r["missing"] for r in table.summary()}, warnings=warnings)
             self.log(f"sync: {table.n_frames} frames at {table.fps:.3f} fps over {len(names)} cameras")
         table = SyncTable.load(run.file("sync.npz"))
-        if not self._wanted("detect"):
+        if not self.config.wants("detect"):
             return table, {}
-        people_key = key_of({"up": key, "settings": asdict(cfg.detect)})
-        dkey = key_of({"up": people_key, "person": cfg.person})
+        people_key, dkey = self.keys.people, self.keys.detect
         if cfg.detect.max_people > 1:
             det_outputs = det_outputs + [PEOPLE_FILE]
         if not self._fresh("detect", dkey, det_outputs):
@@ -703,11 +825,11 @@ class Pipeline:
 
     def stage_triangulate(self, dets: dict[str, Detections]) -> Triangulation:
         cfg, run = self.config, self.run
-        key = key_of({"up": self.keys["detect"], "settings": asdict(cfg.triangulation)})
+        key = self.keys.triangulate
         out = "triangulation.npz"
         if not self._fresh("triangulate", key, [out]):
             with run.running("triangulate", key, [out]) as info:
-                tri = triangulate_sequence(self.inputs.rig, dets, **cfg.triangulation.kwargs())
+                tri = triangulate_sequence(self.inputs.rig, dets, **cfg.triangulate.kwargs())
                 tri.save(run.file(out))
                 info.update(tri.summary())
             s = tri.summary()
@@ -728,7 +850,7 @@ class Pipeline:
         if self._body is None:
             from mvcap.body import BodyModel, load_body_model
 
-            self._body = BodyModel(load_body_model(self.config.body_model))
+            self._body = BodyModel(load_body_model(self.config.fit.body_model))
         return self._body
 
     def stage_fit(self, dets: dict[str, Detections], tri: Triangulation, fps: float):
@@ -741,22 +863,9 @@ class Pipeline:
 
         cfg, run = self.config, self.run
         model = self.body()
-        prior_sha = run.fingerprint("pose_prior", cfg.pose_prior)["sha256"] if cfg.pose_prior else None
-        parts = {"up": self.keys["triangulate"], "body": model.data.sha256, "prior": prior_sha, "refine": cfg.refine, "fit": asdict(cfg.fit), "filter": cfg.filter}
-        if cfg.up is not None:  # only then: runs that find up from the data keep their keys
-            parts["up_axis"] = cfg.up
-        weights = None
-        if cfg.estimator.weights is not None:  # only then: runs without an estimator keep their keys
-            from mvcap.estimator.weights import resolve_weights
-
-            weights = resolve_weights(cfg.estimator.weights)  # checked by validate_run
-            parts["estimator"] = run.fingerprint("estimator", weights)["sha256"]
-            if cfg.estimator.bf16:
-                parts["estimator_bf16"] = True
-            if cfg.estimator.only:
-                parts["estimator_only"] = True
-        fit_cfg, refine_2d = (replace(cfg.fit, iterations_3d=0), False) if cfg.estimator.only else (cfg.fit, cfg.refine)
-        key = key_of(parts)
+        fs, weights = cfg.fit, self._weights  # weights: resolved and checked by validate_run
+        fit_cfg, refine_2d = (replace(fs.solver, iterations_3d=0), False) if cfg.estimator.only else (fs.solver, fs.refine)
+        key = self.keys.fit
         out = "smpl.npz"
         if not self._fresh("fit", key, [out]):
             if not tri.pelvis_valid.any():
@@ -766,7 +875,7 @@ class Pipeline:
                     "nothing to fit. The detections and triangulation are kept in the run folder"
                 )
             with run.running("fit", key, [out]) as info:
-                prior = load_pose_prior(cfg.pose_prior)
+                prior = load_pose_prior(fs.pose_prior)
                 init = init_sigma = skipped = None
                 if weights is not None:
                     from mvcap.estimator.inference import estimate_sequence, load_estimator
@@ -789,7 +898,7 @@ class Pipeline:
                 steps = evaluation_budget(fit_cfg, refine_2d)
                 with self.progress("fitting", steps, "evaluations") as bar:
                     fit = fit_sequence(
-                        model, self.inputs.rig, dets, tri, prior, fit_cfg, refine_2d, on_step=bar.advance, filter_method=cfg.filter, fps=fps,
+                        model, self.inputs.rig, dets, tri, prior, fit_cfg, refine_2d, on_step=bar.advance, filter_method=fs.filter, fps=fps,
                         init=init, init_sigma=init_sigma,
                     )
                 valid, reproj, jit = fit.valid, fit.reproj_error_px, fit.jitter
@@ -803,10 +912,10 @@ class Pipeline:
                     )
                 found = find_up(list(self.inputs.rig), tri.keypoints3d, get_keypoint_set(tri.keypoint_set))
                 up_axis, up_record = found.up_axis, found.record()
-                if cfg.up is not None:
+                if fs.up is not None:
                     from mvcap.export.axes import normalize_up_axis
 
-                    up_axis = normalize_up_axis(cfg.up)
+                    up_axis = normalize_up_axis(fs.up)
                     up_record = {"up_axis": up_axis, "evidence": "--up", "found": up_record}
                     if found.up_axis not in ("unknown", up_axis):
                         self.log(f"warning: --up {up_axis} overrides the up axis found from the data ({found.up_axis})")
@@ -816,7 +925,7 @@ class Pipeline:
                 info.update(
                     valid=int(valid.sum()), frames=int(len(valid)), median_reproj_error_px=med, up_axis=up_axis, up=up_record,
                     keypoint_calibration=fit.calibration.record(),
-                    refined=refine_2d, filter=cfg.filter, jitter_m_s2=jit, body_model=model.data.name,
+                    refined=refine_2d, filter=fs.filter, jitter_m_s2=jit, body_model=model.data.name,
                     init="estimator" if init is not None else "keypoints3d", fitted=not cfg.estimator.only,
                 )
                 if skipped:
@@ -835,8 +944,7 @@ class Pipeline:
         cfg, run = self.config, self.run
         wanted = [e for e in cfg.exports if e != "npz"]
         outputs = [EXPORT_FILES[e] for e in wanted]
-        key = key_of({"up": self.keys["fit"], "exports": wanted})
-        fit_key = self.keys["fit"]
+        key, fit_key = self.keys.export, self.keys.fit
         if not self._fresh("export", key, outputs):
             with run.running("export", key, outputs):
                 for e in wanted:
@@ -854,8 +962,7 @@ class Pipeline:
         from mvcap.eval.report import opensim_is_stale, write_report
 
         outputs = ["quality.json", "report.html"]
-        key = key_of({"up": self.keys["fit"]})
-        with self.run.running("report", key, outputs):
+        with self.run.running("report", self.keys.report, outputs):
             paths = write_report(self.run.path, list(self.inputs.warnings) + self._stage_warnings())
         self.log(f"report: wrote {', '.join(outputs)}")
         opensim_dir = self.run.file("opensim")
@@ -874,20 +981,20 @@ class Pipeline:
         self.stage_inputs()
         table, dets = self.stage_sync_and_detect()
         summary = {"out": str(self.run.path), "cameras": self.inputs.rig.names, "frames": table.n_frames, "fps": table.fps}
-        if dets and self._wanted("triangulate"):
+        if dets and self.config.wants("triangulate"):
             tri = self.stage_triangulate(dets)
             summary["triangulation"] = tri.summary()
-            if self._wanted("fit"):
+            if self.config.wants("fit"):
                 result = self.stage_fit(dets, tri, table.fps)
                 summary["fit"] = {"valid_frames": int(result.valid.sum()), "up_axis": result.up_axis, "smpl": str(self.run.file("smpl.npz"))}
-                if self._wanted("export"):
+                if self.config.wants("export"):
                     summary["exports"] = [str(self.run.file(o)) for o in self.stage_export(result)]
-                if self._wanted("report"):
+                if self.config.wants("report"):
                     summary["report"] = self.stage_report()
         stages = self.run.manifest["stages"]
         summary["stages"] = {n: s["status"] for n, s in stages.items()}
         summary["warnings"] = list(self.inputs.warnings) + self._stage_warnings()
-        if "fit" in stages and self._wanted("fit"):
+        if "fit" in stages and self.config.wants("fit"):
             summary["status"] = stages["fit"].get("fit_status", "ok")
         return summary
 

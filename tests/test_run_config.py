@@ -4,14 +4,18 @@ from __future__ import annotations
 
 import json
 import re
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
 import yaml
 from test_cli_run import run_cli
 
+from mvcap.detect.stage import DetectConfig
 from mvcap.errors import MvcapInputError
-from mvcap.pipeline import RunConfig
+from mvcap.fit.refine import RefineConfig
+from mvcap.geometry.triangulation import TriangulationConfig
+from mvcap.pipeline import EstimatorSettings, FitSettings, Fingerprints, RunConfig, SyncSettings, cache_keys
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -72,3 +76,63 @@ def test_the_readme_example_runs_end_to_end_with_flags_over_the_file(tmp_path, c
     assert manifest["config"] == expected
     assert all(s["status"] == "done" for s in manifest["stages"].values())
     assert (out / "keypoints.trc").is_file() and not (out / "body.glb").exists()
+
+
+@pytest.mark.parametrize("make, message", [
+    (lambda: SyncSettings(fps=0), r"--fps 0 \(sync.fps\): expected a positive frame rate"),
+    (lambda: SyncSettings(offsets={"cam1": "soon"}), r"--offset cam1=soon \(sync.offsets\)"),
+    (lambda: DetectConfig(max_people=0), r"detect.max_people \(--max-people\) = 0: expected a whole number >= 1"),
+    (lambda: DetectConfig(min_person_height=1.5), r"detect.min_person_height = 1.5: expected a number > 0 and <= 1"),
+    (lambda: TriangulationConfig(min_views=1), r"triangulate.min_views = 1: expected a whole number >= 2"),
+    (lambda: RefineConfig(iterations=-1), r"fit.iterations = -1"),
+    (lambda: RefineConfig(optimizer="sgd"), r"fit.optimizer = 'sgd': expected lbfgs or adam"),
+    (lambda: FitSettings(filter="kalman"), r"--filter kalman \(fit.filter\): expected one of none, butterworth, one-euro"),
+    (lambda: FitSettings(up="sideways"), r"--up sideways \(fit.up\)"),
+    (lambda: RunConfig(calib=Path("c"), out=Path("o"), videos=(Path("v"),), person="bob"), r"--person bob \(person\)"),
+    (lambda: RunConfig(calib=Path("c"), out=Path("o"), videos=(Path("v"),), exports=("npz", "fbx")), r"--export fbx \(exports\)"),
+    (lambda: RunConfig(calib=Path("c"), out=Path("o")), r"no videos given"),
+    (lambda: RunConfig(calib=Path("c"), out=Path("o"), videos=(Path("v"),), estimator=EstimatorSettings(only=True)), r"estimator.only"),
+    (lambda: RunConfig(calib=Path("c"), out=Path("o"), videos=(Path("v"),), until="render"), r"--until render: unknown stage"),
+])
+def test_each_section_checks_itself_naming_the_field(make, message):
+    with pytest.raises(MvcapInputError, match=message):
+        make()
+
+
+def test_a_bad_value_in_the_file_names_file_section_and_field():
+    data = yaml.safe_load(readme_config())
+    data["fit"]["iterations"] = -2
+    with pytest.raises(MvcapInputError, match=r"run.yaml, section 'fit': fit.iterations = -2"):
+        RunConfig.from_mapping(data, "run.yaml")
+    data = yaml.safe_load(readme_config())
+    data["detect"]["max_people"] = 0
+    with pytest.raises(MvcapInputError, match=r"run.yaml, section 'detect': detect.max_people \(--max-people\) = 0"):
+        RunConfig.from_mapping(data, "run.yaml")
+
+
+def _keys(**changes):
+    config = replace(RunConfig(calib=Path("rig.yaml"), out=Path("out"), videos=(Path("cam1.mp4"), Path("cam2.mp4"))), **changes)
+    return cache_keys(config, Fingerprints({"calibration": "c" * 64, "video:cam1": "1" * 64, "video:cam2": "2" * 64}, body="b" * 64))
+
+
+def test_cache_keys_derive_from_the_config_and_keep_earlier_runs_cached():
+    keys = _keys()
+    # the keys the pipeline computed before the config was nested (c7c7b2c): a run made then is still reused
+    assert (keys.inputs, keys.triangulate, keys.fit) == GOLDEN_KEYS
+    tri = _keys(triangulate=TriangulationConfig(max_gap=3))
+    assert (tri.inputs, tri.sync, tri.detect) == (keys.inputs, keys.sync, keys.detect)  # nothing upstream is redone
+    assert tri.triangulate != keys.triangulate and tri.fit != keys.fit and tri.export != keys.export  # everything downstream is
+    fit = _keys(fit=FitSettings(filter="one-euro"))
+    assert fit.triangulate == keys.triangulate and fit.fit != keys.fit
+    assert _keys(exports=("npz", "trc")).export != keys.export and _keys(exports=("npz", "trc")).fit == keys.fit
+    assert _keys(until="triangulate").fit == keys.fit  # where the run stops is no setting of a stage
+    unkeyed = cache_keys(RunConfig(calib=Path("rig.yaml"), out=Path("o"), videos=(Path("cam1.mp4"),)), Fingerprints({}))
+    assert unkeyed.fit is None and unkeyed.export is None
+
+
+#: (inputs, triangulate, fit) keys of ``_keys()`` by the formulas of the pipeline before the config was nested (c7c7b2c)
+GOLDEN_KEYS = (
+    "ac545ba3367184ebb9685b52cf276ed9a0969f96a1f72a9877552b6782d05ba8",
+    "367c298f1f199f02b049dc529627c7211578b0b5ee8a2ae40ff541b07730536e",
+    "2c6701abe883646e4ab8d6d0af88acff700dce93a06123115fc78f1b8ced1d1d",
+)

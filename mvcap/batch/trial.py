@@ -29,7 +29,7 @@ from mvcap.errors import MvcapInputError
 from mvcap.io.atomic import _UMASK, atomic_write_text
 from mvcap.io.rundir import MANIFEST, RunDir
 from mvcap.io.rundir import STAGES
-from mvcap.pipeline import EstimatorSettings, RunConfig, run_pipeline
+from mvcap.pipeline import EstimatorSettings, FitSettings, RunConfig, run_pipeline
 
 #: the folder of attempts in progress (and of failed ones, kept for inspection and resumption)
 PARTIAL = ".partial"
@@ -64,7 +64,7 @@ def trial_config(trial: Trial, settings: BatchSettings, out: Path, threads: int 
     """The :class:`RunConfig` of ``mvcap run`` for this trial, writing into ``out``."""
     cfg = RunConfig(
         calib=trial.calib, out=out, videos=tuple(trial.videos), keypoints=trial.keypoints, keypoint_set=trial.keypoint_set,
-        body_model=settings.body_model, refine=settings.refine, filter=settings.filter, force=settings.force,
+        fit=FitSettings(refine=settings.refine, filter=settings.filter, body_model=settings.body_model), force=settings.force,
         estimator=EstimatorSettings(weights=settings.estimator, device=settings.device),
     )
     exports = trial.exports or settings.exports

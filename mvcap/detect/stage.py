@@ -18,6 +18,7 @@ import numpy as np
 from mvcap.detect.blazepose import N_KEYPOINTS, BlazePose, PoseResult, Roi
 from mvcap.skeletons import BLAZEPOSE33
 from mvcap.detect.store import Detections
+from mvcap.errors import check_number
 
 Log = Callable[[str], None]
 
@@ -37,6 +38,16 @@ class DetectConfig:
     max_people: int = 4
     min_person_height: float = 0.15
     redetect_every: int = 10
+
+    def __post_init__(self) -> None:
+        check_number("detect.batch_frames", self.batch_frames, minimum=1, integer=True)
+        check_number("detect.num_threads (--threads)", self.num_threads, minimum=1, integer=True, optional=True)
+        check_number("detect.detection_threshold", self.detection_threshold, minimum=0, maximum=1)
+        check_number("detect.presence_threshold", self.presence_threshold, minimum=0, maximum=1)
+        check_number("detect.lost_warning_s", self.lost_warning_s, minimum=0)
+        check_number("detect.max_people (--max-people)", self.max_people, minimum=1, integer=True)
+        check_number("detect.min_person_height", self.min_person_height, above=0, maximum=1)
+        check_number("detect.redetect_every", self.redetect_every, minimum=1, integer=True)
 
     def kwargs(self) -> dict:
         return {f.name: getattr(self, f.name) for f in fields(self)}

@@ -37,7 +37,7 @@ from mvcap.calib.camera import Rig
 from mvcap.calib.camera_batch import CameraBatch
 from mvcap.calib.distortion import project_points
 from mvcap.skeletons import SMPL24, KeypointSet
-from mvcap.errors import MvcapInputError
+from mvcap.errors import MvcapInputError, check_number
 from mvcap.fit.keypoint_calibration import (
     SEGMENT_NAMES,
     KeypointCalibration,
@@ -105,6 +105,18 @@ class RefineConfig:
     iterations: int = 50
     optimizer: str = "lbfgs"
     device: str = "cpu"
+
+    def __post_init__(self) -> None:
+        for name in ("robust_sigma_px", "keypoint_offset_sd_m", "segment_scale_sd"):
+            check_number(f"fit.{name}", getattr(self, name), above=0)
+        for name in ("w_reproj", "w_pose_prior", "w_shape", "w_smooth", "smooth_reference_px", "w_calibration", "w_3d", "w_init_3d",
+                     "max_view_error_px", "calibration_min_gain_mm"):
+            check_number(f"fit.{name}", getattr(self, name), minimum=0)
+        check_number("fit.min_confidence", self.min_confidence, minimum=0, maximum=1)
+        for name in ("min_view_keypoints", "iterations_3d", "iterations"):
+            check_number(f"fit.{name}", getattr(self, name), minimum=0, integer=True)
+        if self.optimizer not in ("lbfgs", "adam"):
+            raise MvcapInputError(f"fit.optimizer = {self.optimizer!r}: expected lbfgs or adam")
 
 
 @dataclass(frozen=True)
@@ -239,8 +251,6 @@ def _minimise(params: list[torch.nn.Parameter], closure_loss: Callable[[], torch
             opt.step()
             step(1)
         return float(loss.detach())
-    if config.optimizer != "lbfgs":
-        raise MvcapInputError(f"optimizer '{config.optimizer}': expected lbfgs or adam")
     opt = torch.optim.LBFGS(
         params, lr=1.0, max_iter=iterations, max_eval=max_evaluations(iterations), history_size=20,
         line_search_fn="strong_wolfe", tolerance_grad=1e-9, tolerance_change=1e-12,

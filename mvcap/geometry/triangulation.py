@@ -30,7 +30,7 @@ import numpy as np
 
 from mvcap.calib.camera import Rig
 from mvcap.skeletons import SWAP_GROUPS, KeypointSet, get_keypoint_set
-from mvcap.errors import MvcapInputError
+from mvcap.errors import MvcapInputError, check_number
 from mvcap.geometry.observations import Observations
 from mvcap.io.atomic import atomic_savez
 
@@ -272,6 +272,13 @@ class TriangulationConfig:
     max_gap: int = 10
     fix_swaps: bool = True
     swap_ratio: float = 1.5
+
+    def __post_init__(self) -> None:
+        check_number("triangulate.threshold_px", self.threshold_px, above=0)
+        check_number("triangulate.min_views", self.min_views, minimum=2, integer=True)
+        check_number("triangulate.min_confidence", self.min_confidence, minimum=0, maximum=1)
+        check_number("triangulate.max_gap", self.max_gap, minimum=0, integer=True)
+        check_number("triangulate.swap_ratio", self.swap_ratio, minimum=1)
 
     def kwargs(self) -> dict:
         return {f.name: getattr(self, f.name) for f in fields(self)}
