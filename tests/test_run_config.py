@@ -91,7 +91,7 @@ def test_the_readme_example_runs_end_to_end_with_flags_over_the_file(tmp_path, c
     (lambda: RunConfig(calib=Path("c"), out=Path("o"), videos=(Path("v"),), person="bob"), r"--person bob \(person\)"),
     (lambda: RunConfig(calib=Path("c"), out=Path("o"), videos=(Path("v"),), exports=("npz", "fbx")), r"--export fbx \(exports\)"),
     (lambda: RunConfig(calib=Path("c"), out=Path("o")), r"no videos given"),
-    (lambda: RunConfig(calib=Path("c"), out=Path("o"), videos=(Path("v"),), estimator=EstimatorSettings(only=True)), r"estimator.only"),
+    (lambda: RunConfig(calib=Path("c"), out=Path("o"), videos=(Path("v"),), estimator=EstimatorSettings(weights="none", only=True)), r"estimator.only"),
     (lambda: RunConfig(calib=Path("c"), out=Path("o"), videos=(Path("v"),), until="render"), r"--until render: unknown stage"),
 ])
 def test_each_section_checks_itself_naming_the_field(make, message):

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import typer
 
+from mvcap.cli import options as opt
 from mvcap.cli.common import log, print_json, progress
 from mvcap.errors import MvcapInputError
 
@@ -15,7 +16,7 @@ def batch(
     out: Path = typer.Option(Path("mvcap_study"), "-o", "--out", help="Study folder: one run folder per trial, study.csv, study.json, index.html."),
     list_: bool = typer.Option(False, "--list", help="Show the trials found and stop."),
     workers: int = typer.Option(1, "--workers", min=1, help="Local worker processes (each gets cores/N threads)."),
-    threads: int = typer.Option(None, "--threads", min=1, help="Torch and detector threads per trial (default: cores / trials running at once on a worker)."),
+    threads: int = opt.threads("cores / trials running at once on a worker"),
     scheduler: str = typer.Option(None, "--scheduler", help="Send the trials to this Dask scheduler (tcp://HOST:8786); every worker must see the inputs and OUT at the same paths."),
     slurm: bool = typer.Option(False, "--slurm", help="Run the trials in SLURM jobs through dask-jobqueue."),
     pbs: bool = typer.Option(False, "--pbs", help="Run the trials in PBS jobs through dask-jobqueue."),
@@ -29,15 +30,15 @@ def batch(
     jobs: int = typer.Option(1, "--jobs", min=1, help="Jobs to start."),
     directive: list[str] = typer.Option(None, "--job-directive", help="An extra scheduler directive for the job script (e.g. '--constraint=avx2'). Repeatable."),
     job_script: bool = typer.Option(False, "--job-script", help="Print the job script that --slurm/--pbs/--lsf would submit, and stop."),
-    export: str = typer.Option(None, "--export", help="Outputs of every trial, as for mvcap run (a manifest's export column overrides it)."),
-    fps: float = typer.Option(None, "--fps", help="Output frame rate of every trial (a manifest's fps column overrides it)."),
-    body_model: Path = typer.Option(None, "--body-model", help="SMPL-format model file for every trial (as for mvcap run)."),
-    refine: bool = typer.Option(True, "--refine/--no-refine", help="Multi-view refinement of the body (as for mvcap run)."),
-    filter_: str = typer.Option("none", "--filter", help="Temporal filter: none, butterworth or one-euro (as for mvcap run)."),
-    estimator: Path = typer.Option(Path("default"), "--estimator", help="The learned estimator's weights for each fit, as for mvcap run: default (the shipped ones), a file, or none."),
-    device: str = typer.Option("cpu", "--device", help="Where the estimator runs: cpu or cuda (with --estimator)."),
+    export: str = opt.export(None, " (a manifest's export column overrides it; default: as for mvcap run)"),
+    fps: float = opt.fps("each trial's; a manifest's fps column overrides it"),
+    body_model: Path = opt.body_model(),
+    refine: bool = opt.refine(),
+    filter_: str = opt.fit_filter(),
+    estimator: Path = opt.estimator(Path("default")),
+    device: str = opt.device("cpu"),
     force: bool = typer.Option(False, "--force", help="Redo every trial and every stage, even the finished ones."),
-    as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
+    as_json: bool = opt.as_json(),
 ) -> None:
     """Run every trial of STUDY into OUT/<trial>/ (the same pipeline as mvcap run); finished trials are skipped, interrupted ones resumed.
 

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import typer
 
+from mvcap.cli import options as opt
 from mvcap.cli.common import log, print_json
 
 app = typer.Typer(help="Inspect the body model (SMPL-format): sizes, stature range, a T-pose mesh.", no_args_is_help=True)
@@ -13,7 +14,7 @@ app = typer.Typer(help="Inspect the body model (SMPL-format): sizes, stature ran
 
 @app.command("show")
 def show(
-    body_model: str = typer.Option(None, "--body-model", help="SMPL .pkl/.npz file (default: $MVCAP_BODY_MODEL, else the embedded Anny-based model)."),
+    body_model: str = opt.body_model(),
     output: Path = typer.Option(None, "-o", "--output", help="Write the mean-shape T-pose mesh to this OBJ file."),
     json_out: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
 ) -> None:

@@ -323,7 +323,7 @@ def refine_cmd(
     out: Optional[Path] = typer.Option(None, "-o", "--out", help="Refined calibration to write (default: RUN/calib_refined.yaml)."),
     intrinsics: str = typer.Option("none", "--intrinsics", help="Also refine intrinsics: none, focal (fx, fy) or all (fx, fy, cx, cy, k1, k2)."),
     holdout: float = typer.Option(0.5, "--holdout", help="Share of the frames, at the end, kept out of the adjustment to measure it."),
-    keypoints: str = typer.Option("body", "--keypoints", help="Keypoints to adjust on: body (shoulders, elbows, wrists, hips, knees, ankles, heels, feet), all, or comma-separated names."),
+    joints: str = typer.Option("body", "--joints", help="Keypoints to adjust on: body (shoulders, elbows, wrists, hips, knees, ankles, heels, feet), all, or comma-separated names."),
     min_motion: float = typer.Option(0.25, "--min-motion", help="Refuse when the pelvis moves less than this (metres) in the fit frames."),
     min_confidence: float = typer.Option(0.5, "--min-confidence", help="2D keypoints below this confidence are not used."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
@@ -337,7 +337,7 @@ def refine_cmd(
 
     rig = rig_from_run(run)
     dets = load_detections(run, [n for n in rig.names if (run / "detections" / f"{n}.npz").exists()])
-    kp = BODY_KEYPOINTS if keypoints == "body" else (None if keypoints == "all" else tuple(k.strip() for k in keypoints.split(",") if k.strip()))
+    kp = BODY_KEYPOINTS if joints == "body" else (None if joints == "all" else tuple(k.strip() for k in joints.split(",") if k.strip()))
     res = refine_rig(rig, dets, intrinsics=intrinsics, holdout=holdout, keypoints=kp, min_motion_m=min_motion, min_confidence=min_confidence)
     rows = {n: {"before": res.before[n], "after": res.after[n], "moved_mm": 1000 * res.moves[n][0], "turned_deg": res.moves[n][1]} for n in res.rig.names}
     a, b = res.held_frames

@@ -6,24 +6,25 @@ from pathlib import Path
 
 import typer
 
+from mvcap.cli import options as opt
 from mvcap.cli.common import log, parse_assignments, print_json, progress
 
 
 def detect(
     videos: list[Path] = typer.Argument(..., help="One video per camera (matched to cameras by name)."),
-    calib: Path = typer.Option(..., "--calib", help="Calibration file (any supported format)."),
+    calib: Path = opt.calib(),
     out: Path = typer.Option(..., "-o", "--out", help="Run directory: writes OUT/sync.npz and OUT/detections/CAM.npz (reused by 'mvcap run')."),
-    offset: list[str] = typer.Option(None, "--offset", help="CAM=SECONDS added to that camera's times. Repeatable."),
-    fps: float = typer.Option(None, "--fps", help="Output frame rate (default: the slowest camera's)."),
-    mapping: list[str] = typer.Option(None, "--map", help="NAME=FILE: pair a camera with a video explicitly. Repeatable."),
-    tracking: bool = typer.Option(True, "--tracking/--no-tracking", help="Follow the person from frame to frame (the person detector runs only when lost; with --max-people 1)."),
-    max_people: int = typer.Option(4, "--max-people", help="People detected and tracked per view (1: one person per view, the old single-person tracker)."),
-    person: str = typer.Option("auto", "--person", help="Whose detections go to OUT/detections: auto (the person seen by the most views for the longest) or an id listed in run.json."),
-    threads: int = typer.Option(None, "--threads", help="Inference threads (default: every core on machines with up to 4 cores, else all but 2)."),
-    units: str = typer.Option(None, "--units", help="Units of the calibration's translations (m, cm, mm), overriding the file's."),
-    calib_checks: bool = typer.Option(True, "--calib-checks/--no-calib-checks", help="Refuse an implausible calibration (wrong units, focal lengths, cameras facing away); --no-calib-checks uses it as it is."),
+    offset: list[str] = opt.offset(),
+    fps: float = opt.fps(),
+    mapping: list[str] = opt.mapping(),
+    tracking: bool = opt.tracking(),
+    max_people: int = opt.max_people(),
+    person: str = opt.person("Whose detections go to OUT/detections"),
+    threads: int = opt.threads(),
+    units: str = opt.units(),
+    calib_checks: bool = opt.calib_checks(),
     force: bool = typer.Option(False, "--force", help="Detect again even if the inputs are unchanged, and replace a run of other inputs in OUT."),
-    as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
+    as_json: bool = opt.as_json(),
 ) -> None:
     """Detect the people's 33 BlazePose keypoints in every view and frame of the synced videos; everyone's go to
     OUT/people.npz, the chosen person's (--person) to OUT/detections/CAM.npz."""
@@ -46,6 +47,10 @@ def detect(
         units=units,
         calib_checks=calib_checks,
     )
+    if threads is not None:
+        from mvcap.batch.trial import limit_threads
+
+        limit_threads(threads)
     t0 = time.perf_counter()
     summary = run_pipeline(config, log, progress)
     elapsed = time.perf_counter() - t0

@@ -6,8 +6,9 @@ from pathlib import Path
 
 import typer
 
+from mvcap.cli import options as opt
 from mvcap.cli.common import log, parse_assignments, print_json, progress
-from mvcap.export.registry import DEFAULT_EXPORTS, EXPORTS
+from mvcap.export.registry import DEFAULT_EXPORTS
 from mvcap.io.rundir import STAGES
 
 
@@ -40,35 +41,35 @@ def run(
     ctx: typer.Context,
     videos: list[Path] = typer.Argument(None, help="One video per camera (matched to calibration cameras by name). Optional with --keypoints."),
     config_file: Path = typer.Option(None, "--config", help="Run config (YAML; README 'mvcap run --config'); the flags given here override it."),
-    calib: Path = typer.Option(None, "--calib", help="Calibration file (any supported format); required unless the --config file names it."),
+    calib: Path = opt.calib(required=False),
     out: Path = typer.Option(Path("mvcap_out"), "-o", "--out", help="Run directory (created; an earlier run there is resumed)."),
-    keypoints: Path = typer.Option(None, "--keypoints", help="Folder of precomputed 2D keypoints (OpenPose JSON or mvcap NPZ per camera) instead of detecting."),
+    keypoints: Path = opt.keypoints(),
     keypoint_set: str = typer.Option(None, "--keypoint-set", help="Keypoint set of --keypoints (default: recognised from the data)."),
-    offset: list[str] = typer.Option(None, "--offset", help="CAM=SECONDS time offset (overrides the calibration). Repeatable."),
-    fps: float = typer.Option(None, "--fps", help="Output frame rate (default: the slowest camera's; required with --keypoints JSON)."),
-    mapping: list[str] = typer.Option(None, "--map", help="NAME=FILE: pair a camera with a video (or keypoint folder) explicitly. Repeatable."),
-    tracking: bool = typer.Option(True, "--tracking/--no-tracking", help="Detector follows the person between frames (with --max-people 1; several people are always tracked)."),
-    max_people: int = typer.Option(4, "--max-people", help="People detected and tracked per view (1: one person per view, the old single-person tracker)."),
-    person: str = typer.Option("auto", "--person", help="Who is reconstructed when several people are in view: auto (the person seen by the most views for the longest) or an id listed in run.json."),
-    threads: int = typer.Option(None, "--threads", help="Detector inference threads."),
-    body_model: Path = typer.Option(None, "--body-model", help="SMPL-format model file (.pkl/.npz) or folder; default $MVCAP_BODY_MODEL, else the embedded model."),
+    offset: list[str] = opt.offset(),
+    fps: float = opt.fps("the slowest camera's; required with --keypoints JSON"),
+    mapping: list[str] = opt.mapping(),
+    tracking: bool = opt.tracking(),
+    max_people: int = opt.max_people(),
+    person: str = opt.person(),
+    threads: int = opt.threads(),
+    body_model: Path = opt.body_model(),
     pose_prior: Path = typer.Option(None, "--pose-prior", help="SMPLify GMM pose prior (gmm_08.pkl); default: built-in joint limits."),
-    refine: bool = typer.Option(True, "--refine/--no-refine", help="Multi-view refinement of the body (off: fit to the triangulated keypoints only)."),
+    refine: bool = opt.refine(),
     up: str = typer.Option("auto", "--up", help="The world's up axis (+x, -x, +y, -y, +z, -z); auto: found from the cameras, the person and the floor (run.json records the evidence)."),
     keypoint_calibration: bool = typer.Option(True, "--keypoint-calibration/--no-keypoint-calibration", help="Estimate per-keypoint offsets and segment scales of this detector on this subject (kept when they explain the 3D markedly better)."),
-    filter_: str = typer.Option("none", "--filter", help="Temporal filter of the fitted body: none, butterworth (6 Hz, zero-phase) or one-euro."),
-    export: str = typer.Option(",".join(DEFAULT_EXPORTS), "--export", help=f"Comma-separated outputs: {', '.join(EXPORTS)}."),
-    estimator: Path = typer.Option(None, "--estimator", help="Weights of the learned estimator, which starts the fit and anchors it where the 2D evidence is weak: 'default' (the shipped ones, the default), a file from mvcap train, or 'none' (the body placed on the triangulated keypoints, no anchor)."),
-    batch_size: int = typer.Option(16, "--batch-size", min=1, help="Frames per estimator forward pass."),
-    device: str = typer.Option("cpu", "--device", help="Where the estimator runs: cpu or cuda."),
+    filter_: str = opt.fit_filter(),
+    export: str = opt.export(",".join(DEFAULT_EXPORTS)),
+    estimator: Path = opt.estimator(None),
+    batch_size: int = opt.batch_size(16),
+    device: str = opt.device("cpu"),
     estimator_only: bool = typer.Option(False, "--estimator-only", help="Report the estimator's output as the result, without fitting: the fast path, and the way to judge the estimator on your data."),
     bf16: bool = typer.Option(False, "--bf16", help="Run the estimator's CNNs under bfloat16 autocast (same accuracy, see bench/RESULTS.md)."),
-    units: str = typer.Option(None, "--units", help="Units of the calibration's translations (m, cm, mm), overriding the file's."),
-    calib_checks: bool = typer.Option(True, "--calib-checks/--no-calib-checks", help="Refuse an implausible calibration (wrong units, focal lengths, cameras facing away); --no-calib-checks uses it as it is."),
+    units: str = opt.units(),
+    calib_checks: bool = opt.calib_checks(),
     force: bool = typer.Option(False, "--force", help="Redo every stage even if its inputs are unchanged, and replace a run of other inputs in OUT."),
     until: str = typer.Option(None, "--until", help="Stop after this stage: " + ", ".join(STAGES) + " (default: all)."),
     strict: bool = typer.Option(False, "--strict", help="Exit 3 when the result is suspect (quality.json \"status\": \"suspect\"; the results are still written)."),
-    as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
+    as_json: bool = opt.as_json(),
 ) -> None:
     """Run the pipeline on VIDEOS with the calibration, writing into OUT.
 
@@ -99,6 +100,10 @@ def run(
             else:
                 target[key] = _config_value(name, value)
     config = replace(RunConfig.from_mapping(data, source), force=force, until=until)
+    if threads is not None:
+        from mvcap.batch.trial import limit_threads
+
+        limit_threads(threads)
     out = config.out
     summary = run_pipeline(config, log, progress)
     if as_json:

@@ -7,6 +7,7 @@ from pathlib import Path
 import typer
 from rich.table import Table
 
+from mvcap.cli import options as opt
 from mvcap.cli.common import console, log, parse_assignments, print_json, progress
 from mvcap.errors import MvcapInputError
 
@@ -16,16 +17,16 @@ LOW_CONFIDENCE = 0.5
 
 def sync(
     videos: list[Path] = typer.Argument(..., help="One video per camera (matched to cameras by name)."),
-    calib: Path = typer.Option(..., "--calib", help="Calibration file (any supported format)."),
+    calib: Path = opt.calib(),
     out: Path = typer.Option(Path("sync.npz"), "-o", "--out", help="Where to write the table: a .npz file, or a folder (gets sync.npz)."),
-    offset: list[str] = typer.Option(None, "--offset", help="CAM=SECONDS added to that camera's times (overrides the calibration). Repeatable."),
-    fps: float = typer.Option(None, "--fps", help="Output frame rate (default: the slowest camera's)."),
-    mapping: list[str] = typer.Option(None, "--map", help="NAME=FILE: pair a camera with a video explicitly. Repeatable."),
+    offset: list[str] = opt.offset(),
+    fps: float = opt.fps(),
+    mapping: list[str] = opt.mapping(),
     auto: bool = typer.Option(False, "--auto", help="Estimate the offsets from the person's motion (detects the person in every view first)."),
     rows: int = typer.Option(10, "--rows", help="How many table rows to print (first and last)."),
-    units: str = typer.Option(None, "--units", help="Units of the calibration's translations (m, cm, mm), overriding the file's."),
-    calib_checks: bool = typer.Option(True, "--calib-checks/--no-calib-checks", help="Refuse an implausible calibration (wrong units, focal lengths, cameras facing away); --no-calib-checks uses it as it is."),
-    as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
+    units: str = opt.units(),
+    calib_checks: bool = opt.calib_checks(),
+    as_json: bool = opt.as_json(),
 ) -> None:
     """Print the sync table (output time -> each camera's frame and |Δt|) and write it."""
     from mvcap.pipeline import SyncSettings, auto_sync, compute_sync, load_inputs

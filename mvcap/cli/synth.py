@@ -6,6 +6,7 @@ from pathlib import Path
 
 import typer
 
+from mvcap.cli import options as opt
 from mvcap.cli.common import log, print_json, progress
 from mvcap.errors import MvcapInputError
 
@@ -19,10 +20,10 @@ def synth(
     motion: str = typer.Option("mix", "--motion", help="mix (walk, squat, arm raise), gait, squat or arm_raise."),
     offsets: bool = typer.Option(True, "--offsets/--no-offsets", help="Cameras start recording at different times (recorded in rig.yaml)."),
     seed: int = typer.Option(0, "--seed", help="Random seed (body shape, rig, texture)."),
-    body_model: Path = typer.Option(None, "--body-model", help="Body model to render (default: $MVCAP_BODY_MODEL or the embedded model)."),
+    body_model: Path = opt.body_model(),
     board: bool = typer.Option(False, "--board", help="Render a calibration board moving through the volume instead of a body: CAM.mp4, rig.yaml (the true cameras) and board.json (the true board poses)."),
     board_spec: str = typer.Option("charuco:7x5:120mm:90mm:DICT_4X4_50", "--board-spec", help="The board --board renders (see 'mvcap calib intrinsics --help')."),
-    as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
+    as_json: bool = opt.as_json(),
 ) -> None:
     """A body doing everyday motions in a room, seen by calibrated cameras, with its ground truth (or, with --board, a calibration board)."""
     from mvcap.body import BodyModel, load_body_model

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import typer
 
+from mvcap.cli import options as opt
 from mvcap.cli.common import log, print_json
 
 
@@ -19,8 +20,8 @@ def train(
     overrides: list[str] = typer.Argument(None, help="SECTION.KEY=VALUE overrides, values parsed as YAML (e.g. train.steps=2000 estimator.aggregation=mean)."),
     out: Path = typer.Option(None, "-o", "--out", help="Run directory for checkpoints and metrics.jsonl (overrides train.out)."),
     steps: int = typer.Option(None, "--steps", help="Total optimiser steps (overrides train.steps)."),
-    device: str = typer.Option(None, "--device", help="cpu or cuda (overrides train.device; under torchrun each process takes cuda:LOCAL_RANK)."),
-    threads: int = typer.Option(None, "--threads", help="Torch CPU threads per process (overrides train.threads)."),
+    device: str = opt.device(None, " (overrides train.device; under torchrun each process takes cuda:LOCAL_RANK)"),
+    threads: int = opt.threads("train.threads, else torch's"),
     resume: bool = typer.Option(None, "--resume/--no-resume", help="Continue from OUT/last.pt if it exists (default: train.resume, on)."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
 ) -> None:
@@ -60,8 +61,8 @@ def validate(
     num_views: int = typer.Option(4, "--num-views", "--views", help="Cameras per sample (--views: the old spelling, deprecated; render's --views names cameras)."),
     seed: int = typer.Option(None, "--seed", help="Seed of the held-out draw (default: mvcap's validation seed, never used in training)."),
     method: str = typer.Option("multiview", "--method", help="multiview (all views at once) or per_view_average (the paper's averaging baseline: one view at a time, parameters averaged)."),
-    batch_size: int = typer.Option(32, "--batch-size", help="Samples per forward pass."),
-    threads: int = typer.Option(None, "--threads", help="Torch CPU threads (default: torch's)."),
+    batch_size: int = opt.batch_size(32),
+    threads: int = opt.threads("torch's"),
     bf16: bool = typer.Option(False, "--bf16", help="Run the network's CNNs under bfloat16 autocast (the geometry stays float32)."),
     as_json: bool = typer.Option(False, "--json", help="Print the scores as JSON on stdout."),
 ) -> None:

@@ -107,12 +107,13 @@ class RefineConfig:
     device: str = "cpu"
 
     def __post_init__(self) -> None:
-        for name in ("robust_sigma_px", "keypoint_offset_sd_m", "segment_scale_sd"):
+        for name in ("robust_sigma_px", "keypoint_offset_sd_m", "segment_scale_sd", "anchor_sigma_ref_m"):
             check_number(f"fit.{name}", getattr(self, name), above=0)
         for name in ("w_reproj", "w_pose_prior", "w_shape", "w_smooth", "smooth_reference_px", "w_calibration", "w_3d", "w_init_3d",
-                     "max_view_error_px", "calibration_min_gain_mm"):
+                     "max_view_error_px", "calibration_min_gain_mm", "w_anchor", "w_anchor_betas"):
             check_number(f"fit.{name}", getattr(self, name), minimum=0)
         check_number("fit.min_confidence", self.min_confidence, minimum=0, maximum=1)
+        check_number("fit.anchor_floor", self.anchor_floor, minimum=0, maximum=1)
         for name in ("min_view_keypoints", "iterations_3d", "iterations"):
             check_number(f"fit.{name}", getattr(self, name), minimum=0, integer=True)
         if self.optimizer not in ("lbfgs", "adam"):
