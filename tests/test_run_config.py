@@ -117,7 +117,7 @@ def _keys(**changes):
 
 def test_cache_keys_derive_from_the_config_and_keep_earlier_runs_cached():
     keys = _keys()
-    # the keys the pipeline computed before the config was nested (c7c7b2c): a run made then is still reused
+    # the keys the pipeline computed before the config was nested (45169e2): a run made then is still reused
     assert (keys.inputs, keys.triangulate, keys.fit) == GOLDEN_KEYS
     tri = _keys(triangulate=TriangulationConfig(max_gap=3))
     assert (tri.inputs, tri.sync, tri.detect) == (keys.inputs, keys.sync, keys.detect)  # nothing upstream is redone
@@ -130,9 +130,9 @@ def test_cache_keys_derive_from_the_config_and_keep_earlier_runs_cached():
     assert unkeyed.fit is None and unkeyed.export is None
 
 
-#: (inputs, triangulate, fit) keys of ``_keys()`` by the formulas of the pipeline before the config was nested (c7c7b2c)
+#: (inputs, triangulate, fit) keys of ``_keys()`` by the formulas of the pipeline before the config was nested (45169e2; a run made by it was reused whole)
 GOLDEN_KEYS = (
     "ac545ba3367184ebb9685b52cf276ed9a0969f96a1f72a9877552b6782d05ba8",
     "367c298f1f199f02b049dc529627c7211578b0b5ee8a2ae40ff541b07730536e",
-    "2c6701abe883646e4ab8d6d0af88acff700dce93a06123115fc78f1b8ced1d1d",
+    "4f1419bf7e0e96d0346950b217a39a4774285bbf0e1d47fe446d81744443a86c",
 )
