@@ -42,7 +42,7 @@ def _config(mode: str):
 
 
 def _inputs(config, batch: int, views: int = 4):
-    from mvcap.calib.synthetic import ring_rig
+    from mvcap.synth.rigs import ring_rig
     from mvcap.calib.camera_batch import CameraBatch
     from mvcap.estimator.canonical import estimate_canonical_frame
     from mvcap.skeletons import get_keypoint_set

@@ -27,12 +27,12 @@ from common import emit, header  # noqa: E402
 
 from mvcap.body import BodyModel, load_body_model  # noqa: E402
 from mvcap.body.priors import load_pose_prior  # noqa: E402
-from mvcap.detect.synthetic import ring_rig  # noqa: E402
+from mvcap.synth.keypoints import ring_rig  # noqa: E402
 from mvcap.eval.metrics import evaluate_joints  # noqa: E402
 from mvcap.fit.filters import jitter  # noqa: E402
 from mvcap.fit.refine import RefineConfig  # noqa: E402
 from mvcap.fit.stage import fit_sequence, make_result  # noqa: E402
-from mvcap.fit.synthetic import make_capture  # noqa: E402
+from mvcap.synth.bodies import make_capture  # noqa: E402
 from mvcap.geometry.triangulation import triangulate_sequence  # noqa: E402
 
 

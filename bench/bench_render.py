@@ -36,7 +36,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import common  # noqa: E402
 
 from mvcap.body import BodyModel, load_body_model  # noqa: E402
-from mvcap.calib.synthetic import ring_rig  # noqa: E402
+from mvcap.synth.rigs import ring_rig  # noqa: E402
 from mvcap.render.overlay import render_mesh  # noqa: E402
 from mvcap.render.overlays import iter_vertices  # noqa: E402
 from mvcap.geometry.mesh import vertex_normals

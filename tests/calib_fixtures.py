@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from mvcap.calib.camera import Camera, Rig
-from mvcap.calib.synthetic import look_at
+from mvcap.synth.rigs import look_at
 
 REPO = Path(__file__).resolve().parents[1]
 EXAMPLES = REPO / "calib" / "examples"

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from mvcap.calib.camera import Camera, Rig
-from mvcap.calib.synthetic import look_at
+from mvcap.synth.rigs import look_at
 from mvcap.io.video import write_video
 
 

@@ -7,9 +7,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mvcap.calib.synthetic import ring_rig
+from mvcap.synth.rigs import ring_rig
 from mvcap.skeletons import get_keypoint_set
-from mvcap.detect.synthetic import walking_body
+from mvcap.synth.keypoints import walking_body
 from mvcap.geometry.association import AssociationConfig, associate_people, choose_person
 
 FPS = 30.0
@@ -118,7 +118,7 @@ def test_within_view_tracks_hold_an_identity_when_the_centre_jumps():
     """Two cameras 0.3 m apart, 5 m from the person: 3 px of noise moves the triangulated centre by tens of
     centimetres from frame to frame. The detector's within-view tracks keep the person one identity."""
     from mvcap.calib.camera import Camera, Rig
-    from mvcap.calib.synthetic import look_at
+    from mvcap.synth.rigs import look_at
 
     K = np.array([[1000.0, 0, 960], [0, 1000.0, 540], [0, 0, 1]])
     cams = []

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from mvcap.sync.autosync import _shift_tracks, estimate_offsets
-from mvcap.detect.synthetic import project_detections, ring_rig, walking_body
+from mvcap.synth.keypoints import project_detections, ring_rig, walking_body
 from mvcap.errors import MvcapInputError
 
 FPS = 30.0

@@ -14,10 +14,10 @@ from mvcap.calib.boards import Board
 from mvcap.calib.bundle import rotation_angle_deg
 from mvcap.calib.camera import Camera, Rig
 from mvcap.calib.io import load_rig, save_rig
-from mvcap.calib.synthetic import look_at, ring_rig
+from mvcap.synth.rigs import look_at, ring_rig
 from mvcap.cli.main import entry
 from mvcap.detect.store import save_detections
-from mvcap.detect.synthetic import project_detections, walking_body
+from mvcap.synth.keypoints import project_detections, walking_body
 from mvcap.errors import MvcapInputError
 from mvcap.geometry.procrustes import procrustes
 from mvcap.render.board import BoardRenderer

@@ -76,8 +76,8 @@ def keypoint_capture(tmp_path_factory):
     """A synthetic body's true 2D keypoints in 4 views, as a --keypoints folder of CAM.npz files."""
     from mvcap.body import BodyModel, load_body_model
     from mvcap.calib.io import save_rig
-    from mvcap.detect.synthetic import ring_rig
-    from mvcap.fit.synthetic import make_capture
+    from mvcap.synth.keypoints import ring_rig
+    from mvcap.synth.bodies import make_capture
 
     root = tmp_path_factory.mktemp("kpcap")
     rig = ring_rig()

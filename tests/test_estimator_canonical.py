@@ -7,8 +7,8 @@ import pytest
 
 from mvcap.calib.camera import Camera
 from mvcap.skeletons import BLAZEPOSE33
-from mvcap.calib.synthetic import look_at, ring_rig
-from mvcap.detect.synthetic import walking_body
+from mvcap.synth.rigs import look_at, ring_rig
+from mvcap.synth.keypoints import walking_body
 from mvcap.estimator.canonical import body_yaw, estimate_canonical_frame, yaw_rotation
 from mvcap.geometry.up_axis import closest_axis, person_up
 from mvcap.geometry.rotations import axis_angle_to_matrix_np

@@ -7,9 +7,9 @@ import pytest
 import torch
 
 from mvcap.body import BodyModel, load_body_model
-from mvcap.calib.synthetic import ring_rig
+from mvcap.synth.rigs import ring_rig
 from mvcap.skeletons import SMPL24, get_keypoint_set
-from mvcap.detect.synthetic import project_detections, walking_body
+from mvcap.synth.keypoints import project_detections, walking_body
 from mvcap.errors import MvcapInputError
 from mvcap.calib.camera_batch import CameraBatch
 from mvcap.estimator.canonical import estimate_canonical_frame
@@ -194,7 +194,7 @@ def test_default_weights():
 def test_shipped_weights_estimate_a_capture(body, motion):
     """The shipped weights, run as `mvcap run --estimator default` runs them, land near the true body
     on a synthetic 4-camera capture with 2 px detector noise, in a +z-up world."""
-    from mvcap.fit.synthetic import make_capture
+    from mvcap.synth.bodies import make_capture
     from mvcap.eval.metrics import joint_errors
 
     rig = ring_rig(4, size=(1280, 720), f=900.0)

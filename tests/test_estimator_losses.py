@@ -7,8 +7,8 @@ import pytest
 import torch
 
 from mvcap.body import BodyModel, load_body_model
-from mvcap.calib.synthetic import ring_rig
-from mvcap.detect.synthetic import walking_body
+from mvcap.synth.rigs import ring_rig
+from mvcap.synth.keypoints import walking_body
 from mvcap.calib.camera_batch import CameraBatch
 from mvcap.estimator.canonical import estimate_canonical_frame
 from mvcap.estimator.config import EstimatorConfig

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 import torch
 
-from mvcap.calib.synthetic import ring_rig
-from mvcap.detect.synthetic import walking_body
+from mvcap.synth.rigs import ring_rig
+from mvcap.synth.keypoints import walking_body
 from mvcap.errors import MvcapInputError
 from mvcap.calib.camera_batch import CameraBatch
 from mvcap.estimator.canonical import estimate_canonical_frame

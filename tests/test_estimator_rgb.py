@@ -10,7 +10,7 @@ import torch
 
 from mvcap.body import BodyModel, load_body_model
 from mvcap.calib.io import save_rig
-from mvcap.calib.synthetic import ring_rig
+from mvcap.synth.rigs import ring_rig
 from mvcap.errors import MvcapInputError
 from mvcap.calib.camera_batch import CameraBatch
 from mvcap.estimator.rgb import MultiViewDataset, crop_images

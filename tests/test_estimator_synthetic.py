@@ -11,7 +11,7 @@ import torch
 from mvcap.body import BodyModel, load_body_model
 from mvcap.body.priors import JointLimitPrior
 from mvcap.errors import MvcapInputError
-from mvcap.estimator.synthetic import MOTIONS, SyntheticConfig, SyntheticSampler, motion_pose
+from mvcap.synth.sampler import MOTIONS, SyntheticConfig, SyntheticSampler, motion_pose
 from mvcap.training.train import load_run_config, train
 
 

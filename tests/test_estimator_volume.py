@@ -9,7 +9,7 @@ import torch
 
 from mvcap.calib import distortion as D
 from mvcap.calib.camera import Camera
-from mvcap.calib.synthetic import look_at, ring_rig
+from mvcap.synth.rigs import look_at, ring_rig
 from mvcap.errors import MvcapInputError
 from mvcap.calib.camera_batch import CameraBatch, crop_affine, crop_intrinsics, resize_intrinsics
 from mvcap.estimator.heatmaps import heatmap_inputs, person_boxes, render_heatmaps

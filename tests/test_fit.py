@@ -8,11 +8,11 @@ import torch
 
 from mvcap.body import BodyModel, load_body_model
 from mvcap.body.priors import load_pose_prior
-from mvcap.detect.synthetic import ring_rig
+from mvcap.synth.keypoints import ring_rig
 from mvcap.eval.metrics import evaluate_joints
 from mvcap.fit.refine import RefineConfig
 from mvcap.fit.stage import fit_sequence, make_result
-from mvcap.fit.synthetic import make_capture
+from mvcap.synth.bodies import make_capture
 from mvcap.geometry.triangulation import triangulate_sequence
 
 

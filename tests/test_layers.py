@@ -26,6 +26,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("fit", "estimator", "sync", "selfcal"),
     ("export",),
     ("eval", "render", "opensim"),
+    ("synth",),  # synthetic data for tests, benchmarks, mvcap synth and training
     ("training", "pipeline"),
     ("batch",),  # studies: many pipelines
     ("cli",),

@@ -280,9 +280,9 @@ def test_mvcap_opensim_with_openpose_style_sets(keypoint_set, tmp_path, capsys):
     pytest.importorskip("opensim", reason=NEEDS_OPENSIM)
     from mvcap.body import BodyModel, load_body_model
     from mvcap.calib.io import save_rig
-    from mvcap.detect.synthetic import ring_rig
+    from mvcap.synth.keypoints import ring_rig
     from mvcap.export.mot import read_storage
-    from mvcap.fit.synthetic import make_capture
+    from mvcap.synth.bodies import make_capture
 
     rig = ring_rig()
     cap = make_capture(BodyModel(load_body_model()), rig, T=12, keypoint_set=keypoint_set, noise_px=1.0, seed=5)

@@ -9,7 +9,7 @@ import torch
 
 from mvcap.body import BodyModel, load_body_model
 from mvcap.calib.camera import Camera
-from mvcap.calib.synthetic import look_at
+from mvcap.synth.rigs import look_at
 from mvcap.errors import MvcapInputError
 from mvcap.render.overlay import composite, draw_keypoints, field_of_view, mosaic, render_mesh
 from mvcap.render.raster import rasterize

@@ -8,7 +8,7 @@ import pytest
 
 from mvcap.skeletons import BLAZEPOSE33, BODY25
 from mvcap.detect.store import Detections
-from mvcap.detect.synthetic import project_detections, ring_rig, walking_body
+from mvcap.synth.keypoints import project_detections, ring_rig, walking_body
 from mvcap.errors import MvcapInputError
 from mvcap.geometry import triangulation as tri
 

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from mvcap.calib.camera import Camera
-from mvcap.calib.synthetic import look_at
+from mvcap.synth.rigs import look_at
 from mvcap.skeletons import BLAZEPOSE33
-from mvcap.detect.synthetic import walking_body
+from mvcap.synth.keypoints import walking_body
 from mvcap.geometry.rotations import axis_angle_to_matrix_np
 from mvcap.geometry.up_axis import find_up
 

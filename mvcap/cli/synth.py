@@ -27,7 +27,7 @@ def synth(
 ) -> None:
     """A body doing everyday motions in a room, seen by calibrated cameras, with its ground truth (or, with --board, a calibration board)."""
     from mvcap.body import BodyModel, load_body_model
-    from mvcap.render.capture import SynthConfig, make_rig, synthesize
+    from mvcap.synth.capture import SynthConfig, make_rig, synthesize
 
     try:
         w, h = (int(v) for v in size.lower().split("x"))

@@ -9,7 +9,7 @@
 - :mod:`~mvcap.estimator.encoders`, :mod:`~mvcap.estimator.regressor`, :mod:`~mvcap.estimator.network`:
   e2D (heatmap CNN / ResNet-50), e3D, the iterative regressor and :class:`VolumetricEstimator`.
 - :mod:`~mvcap.estimator.losses`: L3D, L2D, LΘ and the priors.
-- :mod:`~mvcap.estimator.synthetic`: synthetic training data; the training loop and validation are in
+- :mod:`~mvcap.synth.sampler`: synthetic training data; the training loop and validation are in
   :mod:`mvcap.training` (``configs/heatmaps_cpu.yaml`` is the recipe).
 - :mod:`~mvcap.estimator.weights`: weights files (:func:`load_estimator`, :func:`save_estimator`).
 - :mod:`~mvcap.estimator.inference`: :func:`~mvcap.estimator.inference.estimate_sequence`, the

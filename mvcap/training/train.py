@@ -4,7 +4,7 @@
 
 CONFIG is YAML with up to four sections, each mapping onto one frozen
 dataclass: ``estimator`` (:class:`~mvcap.estimator.config.EstimatorConfig`),
-``synthetic`` (:class:`~mvcap.estimator.synthetic.SyntheticConfig`), ``loss``
+``synthetic`` (:class:`~mvcap.synth.sampler.SyntheticConfig`), ``loss``
 (:class:`~mvcap.estimator.losses.LossWeights`) and ``train``
 (:class:`TrainConfig`). Overrides use dotted keys (``train.lr=3e-4``,
 ``estimator.aggregation=mean``); values are parsed as YAML. An unknown section
@@ -48,7 +48,7 @@ from mvcap.errors import MvcapInputError
 from mvcap.estimator.config import EstimatorConfig
 from mvcap.estimator.losses import LossTargets, LossWeights, estimator_loss
 from mvcap.estimator.network import VolumetricEstimator
-from mvcap.estimator.synthetic import SyntheticBatch, SyntheticConfig, SyntheticSampler
+from mvcap.synth.sampler import SyntheticBatch, SyntheticConfig, SyntheticSampler
 from mvcap.training.validation import network_forward, synthetic_yaw
 from mvcap.estimator.weights import weights_header
 from mvcap.geometry.rotations import axis_angle_to_matrix, matrix_to_rot6d

@@ -1,7 +1,7 @@
 """Synthetic multi-view 2D evidence from a known body motion (for tests and benchmarks).
 
 Ground truth comes from the body model itself: a procedural motion
-(:mod:`mvcap.body.motions`) placed in a +z-up world, projected into a rig, with
+(:mod:`mvcap.synth.motions`) placed in a +z-up world, projected into a rig, with
 optional detector-like corruption: pixel noise, missed joints and left/right swaps.
 """
 
@@ -13,7 +13,7 @@ import numpy as np
 import torch
 
 from mvcap.body.model import BodyModel
-from mvcap.body.motions import MOTIONS, to_world
+from mvcap.synth.motions import MOTIONS, to_world
 from mvcap.calib.camera import Rig
 from mvcap.skeletons import get_keypoint_set
 from mvcap.detect.store import Detections

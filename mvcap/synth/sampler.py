@@ -22,7 +22,7 @@ import numpy as np
 import torch
 
 from mvcap.calib.camera import Camera
-from mvcap.calib.synthetic import look_at
+from mvcap.synth.rigs import look_at
 from mvcap.skeletons import KeypointSet, get_keypoint_set
 from mvcap.errors import MvcapInputError
 from mvcap.calib.camera_batch import CameraBatch

@@ -21,15 +21,15 @@ import numpy as np
 import torch
 
 from mvcap.body import BodyModel
-from mvcap.body.motions import MOTIONS, to_world
+from mvcap.synth.motions import MOTIONS, to_world
 from mvcap.calib.camera import Camera, Rig
 from mvcap.calib.io import save_rig
-from mvcap.calib.synthetic import look_at
+from mvcap.synth.rigs import look_at
 from mvcap.skeletons import BLAZEPOSE33, SMPL24
 from mvcap.errors import MvcapInputError
 from mvcap.fit.result import SmplResult
 from mvcap.export.smpl_npz import save_smpl_npz
-from mvcap.fit.synthetic import Y_UP_TO_Z_UP
+from mvcap.synth.bodies import Y_UP_TO_Z_UP
 from mvcap.io.video import write_video
 from mvcap.render.overlay import field_of_view, render_mesh
 from mvcap.geometry.mesh import vertex_normals
@@ -47,7 +47,7 @@ _PART_OF_JOINT = {  # SMPL joint -> clothing
 @dataclass(frozen=True)
 class SynthConfig:
     """cameras: count on a 3.6 m circle; seconds, fps: length; size: (width, height) px;
-    motion: a name of :data:`mvcap.body.motions.MOTIONS` or "mix" (gait, then squat, then arm raise);
+    motion: a name of :data:`mvcap.synth.motions.MOTIONS` or "mix" (gait, then squat, then arm raise);
     offsets: whether the cameras start at different times; seed: shape, rig jitter and texture."""
 
     cameras: int = 4

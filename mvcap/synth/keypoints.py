@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from mvcap.calib.camera import Rig
-from mvcap.calib.synthetic import look_at, ring_rig  # noqa: F401 - re-exported for tests and benchmarks
+from mvcap.synth.rigs import look_at, ring_rig  # noqa: F401 - re-exported for tests and benchmarks
 from mvcap.skeletons import KeypointSet, get_keypoint_set
 from mvcap.detect.store import Detections, boxes_from_keypoints
 
