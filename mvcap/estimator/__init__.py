@@ -9,8 +9,9 @@
 - :mod:`~mvcap.estimator.encoders`, :mod:`~mvcap.estimator.regressor`, :mod:`~mvcap.estimator.network`:
   e2D (heatmap CNN / ResNet-50), e3D, the iterative regressor and :class:`VolumetricEstimator`.
 - :mod:`~mvcap.estimator.losses`: L3D, L2D, LΘ and the priors.
-- :mod:`~mvcap.synth.sampler`: synthetic training data; the training loop and validation are in
-  :mod:`mvcap.training` (``configs/heatmaps_cpu.yaml`` is the recipe).
+- :mod:`~mvcap.estimator.batch`: the input batch (:class:`SyntheticBatch`); synthetic training data is drawn by
+  :mod:`mvcap.synth.sampler`, and the training loop and validation are in :mod:`mvcap.training`
+  (``configs/heatmaps_cpu.yaml`` is the recipe).
 - :mod:`~mvcap.estimator.weights`: weights files (:func:`load_estimator`, :func:`save_estimator`).
 - :mod:`~mvcap.estimator.inference`: :func:`~mvcap.estimator.inference.estimate_sequence`, the
   estimator over a synchronised sequence (the fit's optional starting point).

@@ -12,7 +12,7 @@ import torch
 
 from mvcap.calib.camera import Camera
 from mvcap.estimator.heatmaps import person_boxes
-from mvcap.synth.sampler import SyntheticBatch
+from mvcap.estimator.batch import SyntheticBatch
 from mvcap.render.overlay import render_mesh
 from mvcap.geometry.mesh import vertex_normals
 

@@ -48,7 +48,8 @@ from mvcap.errors import MvcapInputError
 from mvcap.estimator.config import EstimatorConfig
 from mvcap.estimator.losses import LossTargets, LossWeights, estimator_loss
 from mvcap.estimator.network import VolumetricEstimator
-from mvcap.synth.sampler import SyntheticBatch, SyntheticConfig, SyntheticSampler
+from mvcap.estimator.batch import SyntheticBatch
+from mvcap.synth.sampler import SyntheticConfig, SyntheticSampler
 from mvcap.training.validation import network_forward, synthetic_yaw
 from mvcap.estimator.weights import weights_header
 from mvcap.geometry.rotations import axis_angle_to_matrix, matrix_to_rot6d

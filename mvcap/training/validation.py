@@ -29,7 +29,8 @@ from mvcap.estimator.canonical import body_yaw
 from mvcap.estimator.config import EstimatorConfig
 from mvcap.estimator.heatmaps import estimator_inputs
 from mvcap.estimator.network import EstimatorOutput, VolumetricEstimator
-from mvcap.synth.sampler import SyntheticBatch, SyntheticConfig, SyntheticSampler
+from mvcap.estimator.batch import SyntheticBatch
+from mvcap.synth.sampler import SyntheticConfig, SyntheticSampler
 
 METHODS = ("multiview", "per_view_average")
 VALIDATION_SEED = 20_261_213  # training draws with train.seed (+ rank, step); never this one
