@@ -11,7 +11,8 @@ import torch
 from mvcap.body import BodyModel, load_body_model
 from mvcap.body.priors import JointLimitPrior
 from mvcap.errors import MvcapInputError
-from mvcap.synth.sampler import MOTIONS, SyntheticConfig, SyntheticSampler, motion_pose
+from mvcap.synth.motions import MOTIONS, motion_pose
+from mvcap.synth.sampler import SyntheticConfig, SyntheticSampler
 from mvcap.training.train import load_run_config, train
 
 
@@ -98,3 +99,14 @@ def test_training_config_errors_name_the_key(tmp_path):
     assert load_run_config(None, ["train.lr=3e-4"]).train.lr == pytest.approx(3e-4)
     with pytest.raises(MvcapInputError, match="'steps'"):
         load_run_config(None, ["train.steps=many"])
+
+
+def test_one_gait_for_training_samples_and_rendered_captures():
+    """The sampler's phase -> pose gait and the sequences' gait (mvcap synth, the fit's captures) are one function."""
+    from mvcap.synth.motions import gait, gait_pose
+
+    rng, again = np.random.default_rng(3), np.random.default_rng(3)
+    arms_down, amp = again.uniform(1.1, 1.4), again.uniform(0.25, 0.5)
+    np.testing.assert_array_equal(motion_pose("gait", 0.3, rng), gait_pose(0.3, amp, arms_down))
+    _, body_pose, _ = gait(10, 25.0, cadence_hz=0.9)
+    np.testing.assert_allclose(body_pose, gait_pose(0.9 * np.arange(10) / 25.0), atol=1e-12)

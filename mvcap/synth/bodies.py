@@ -13,7 +13,7 @@ import numpy as np
 import torch
 
 from mvcap.body.model import BodyModel
-from mvcap.synth.motions import MOTIONS, to_world
+from mvcap.synth.motions import SEQUENCES, to_world
 from mvcap.calib.camera import Rig
 from mvcap.skeletons import get_keypoint_set
 from mvcap.detect.store import Detections
@@ -55,7 +55,7 @@ def make_capture(
     rng = np.random.default_rng(seed)
     kset = get_keypoint_set(keypoint_set)
     betas = rng.normal(0, 1, 10)
-    go, bp, root = MOTIONS[motion](T, fps, **({"radius": 1.5} if motion == "gait" else {}))
+    go, bp, root = SEQUENCES[motion](T, fps, **({"radius": 1.5} if motion == "gait" else {}))
     f = lambda a: torch.as_tensor(np.asarray(a), dtype=model.dtype)  # noqa: E731
     J0 = model.rest_joints(f(betas[None]))[0, 0].double().numpy()
     origin = np.array([-0.7, 0.0, 0.0]) if motion == "gait" else np.zeros(3)

@@ -21,7 +21,7 @@ import numpy as np
 import torch
 
 from mvcap.body import BodyModel
-from mvcap.synth.motions import MOTIONS, to_world
+from mvcap.synth.motions import SEQUENCES, to_world
 from mvcap.calib.camera import Camera, Rig
 from mvcap.calib.io import save_rig
 from mvcap.synth.rigs import look_at
@@ -47,7 +47,7 @@ _PART_OF_JOINT = {  # SMPL joint -> clothing
 @dataclass(frozen=True)
 class SynthConfig:
     """cameras: count on a 3.6 m circle; seconds, fps: length; size: (width, height) px;
-    motion: a name of :data:`mvcap.synth.motions.MOTIONS` or "mix" (gait, then squat, then arm raise);
+    motion: a name of :data:`mvcap.synth.motions.SEQUENCES` or "mix" (gait, then squat, then arm raise);
     offsets: whether the cameras start at different times; seed: shape, rig jitter and texture."""
 
     cameras: int = 4
@@ -80,16 +80,16 @@ def make_rig(config: SynthConfig) -> Rig:
 def motion(config: SynthConfig, T: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(global_orient (T, 3), body_pose (T, 23, 3), root (T, 3)) in the model frame."""
     if config.motion != "mix":
-        if config.motion not in MOTIONS:
-            raise MvcapInputError(f"--motion {config.motion}: expected one of mix, {', '.join(MOTIONS)}")
-        fn = MOTIONS[config.motion]
+        if config.motion not in SEQUENCES:
+            raise MvcapInputError(f"--motion {config.motion}: expected one of mix, {', '.join(SEQUENCES)}")
+        fn = SEQUENCES[config.motion]
         return fn(T, config.fps, **({"radius": 1.0} if config.motion == "gait" else {}))
     parts = [T // 2, T // 4, T - T // 2 - T // 4]
-    g = MOTIONS["gait"](parts[0], config.fps, radius=1.0)
+    g = SEQUENCES["gait"](parts[0], config.fps, radius=1.0)
     end = g[2][-1]
     rest = []
     for name, n in (("squat", parts[1]), ("arm_raise", parts[2])):
-        go, bp, root = MOTIONS[name](n, config.fps)
+        go, bp, root = SEQUENCES[name](n, config.fps)
         root = root + [end[0], 0.0, end[2]]
         go = np.tile(g[0][-1], (n, 1))  # keep facing where the walk ended
         rest.append((go, bp, root))

@@ -29,14 +29,8 @@ from mvcap.calib.camera_batch import CameraBatch
 from mvcap.estimator.batch import SyntheticBatch
 from mvcap.estimator.canonical import estimate_canonical_frame
 from mvcap.geometry.rotations import axis_angle_to_matrix, axis_angle_to_matrix_np
+from mvcap.synth.motions import MOTIONS, motion_pose
 
-MOTIONS = ("gait", "squat", "sit_to_stand", "reach", "single_leg_balance", "arm_raise")
-# SMPL joint index -> body_pose row (joint - 1)
-_J = {
-    "l_hip": 0, "r_hip": 1, "spine1": 2, "l_knee": 3, "r_knee": 4, "spine2": 5, "l_ankle": 6, "r_ankle": 7,
-    "spine3": 8, "l_foot": 9, "r_foot": 10, "neck": 11, "l_collar": 12, "r_collar": 13, "head": 14,
-    "l_shoulder": 15, "r_shoulder": 16, "l_elbow": 17, "r_elbow": 18, "l_wrist": 19, "r_wrist": 20,
-}
 _IMAGE_SIZES = ((1920, 1080), (1280, 720), (640, 480), (1080, 1920), (2048, 1536))
 
 
@@ -91,74 +85,6 @@ class SyntheticConfig:
             get_keypoint_set(name)  # an unknown name is an error that lists the sets
         if not 1 <= self.min_views <= self.max_views:
             raise MvcapInputError(f"synthetic config: views {self.min_views}..{self.max_views} (expected 1 <= min <= max)")
-
-
-def _mirror(pose: np.ndarray) -> np.ndarray:
-    """Left-side axis-angle values -> the right side's (x kept, y and z negated)."""
-    return pose * np.array([1.0, -1.0, -1.0])
-
-
-def _set_pair(pose: np.ndarray, name: str, value) -> None:
-    v = np.asarray(value, dtype=np.float64)
-    pose[_J["l_" + name]] += v
-    pose[_J["r_" + name]] += _mirror(v)
-
-
-def motion_pose(motion: str, phase: float, rng: np.random.Generator) -> np.ndarray:
-    """(23, 3) axis-angle body pose of a procedural everyday motion at ``phase`` in [0, 1).
-
-    Axes follow the SMPL rest frame (+x the body's left, +y up, +z forward); see
-    mvcap.body.priors for the joint-axis conventions.
-    """
-    p = np.zeros((23, 3))
-    s = math.sin(2 * math.pi * phase)
-    arms_down = rng.uniform(1.1, 1.4)
-    _set_pair(p, "shoulder", [0.0, 0.0, -arms_down])
-    if motion == "gait":
-        amp = rng.uniform(0.25, 0.5)
-        p[_J["l_hip"], 0] += -amp * s
-        p[_J["r_hip"], 0] += amp * s
-        p[_J["l_knee"], 0] += 0.1 + 0.6 * max(0.0, math.sin(2 * math.pi * phase + 2.0))
-        p[_J["r_knee"], 0] += 0.1 + 0.6 * max(0.0, math.sin(2 * math.pi * phase + 2.0 + math.pi))
-        p[_J["l_shoulder"], 0] += 0.3 * amp * s * 2
-        p[_J["r_shoulder"], 0] += -0.3 * amp * s * 2
-        _set_pair(p, "elbow", [0.0, -0.3, 0.0])
-    elif motion in ("squat", "sit_to_stand"):
-        d = 0.5 * (1 - math.cos(2 * math.pi * phase)) * rng.uniform(0.6, 1.0)
-        hip, knee = (1.6, 2.0) if motion == "squat" else (1.45, 1.55)
-        _set_pair(p, "hip", [-hip * d, 0.0, 0.1 * d])
-        _set_pair(p, "knee", [knee * d, 0.0, 0.0])
-        _set_pair(p, "ankle", [-0.45 * d, 0.0, 0.0])
-        lean = 0.35 * d if motion == "squat" else 0.6 * math.sin(math.pi * phase)
-        p[_J["spine1"], 0] += lean / 2
-        p[_J["spine2"], 0] += lean / 2
-        if motion == "squat":
-            _set_pair(p, "shoulder", [-1.3 * d, 0.0, 0.9 * d])
-    elif motion == "reach":
-        side = "l" if rng.random() < 0.5 else "r"
-        e = rng.uniform(-0.3, 1.2) * math.sin(math.pi * phase)
-        fwd = rng.uniform(0.0, 1.2)
-        v = np.array([0.0, -fwd, arms_down + e])
-        p[_J[side + "_shoulder"]] += v if side == "l" else _mirror(v)
-        p[_J["spine2"], 0] += 0.3 * math.sin(math.pi * phase)
-        p[_J["spine3"], 2] += (0.15 if side == "l" else -0.15) * math.sin(math.pi * phase)
-    elif motion == "single_leg_balance":
-        side = "l" if rng.random() < 0.5 else "r"
-        lift = rng.uniform(0.6, 1.6)
-        p[_J[side + "_hip"], 0] += -lift
-        p[_J[side + "_knee"], 0] += rng.uniform(0.5, 1.8)
-        _set_pair(p, "shoulder", [0.0, 0.0, rng.uniform(0.3, 1.0)])
-        p[_J["spine1"], 2] += 0.1 * s
-    elif motion == "arm_raise":
-        up = (arms_down + rng.uniform(0.8, 1.5)) * math.sin(math.pi * phase)
-        forward = rng.random() < 0.5
-        if forward:
-            _set_pair(p, "shoulder", [-up, 0.0, 0.0])
-        else:
-            _set_pair(p, "shoulder", [0.0, 0.0, up])
-    else:
-        raise MvcapInputError(f"unknown motion '{motion}' (expected one of {', '.join(MOTIONS)})")
-    return p
 
 
 class SyntheticSampler:
