@@ -27,7 +27,7 @@ from common import emit, header  # noqa: E402
 
 from mvcap.body import BodyModel, load_body_model  # noqa: E402
 from mvcap.body.priors import load_pose_prior  # noqa: E402
-from mvcap.synth.keypoints import ring_rig  # noqa: E402
+from mvcap.synth.rigs import ring_rig  # noqa: E402
 from mvcap.eval.metrics import evaluate_joints  # noqa: E402
 from mvcap.fit.filters import jitter  # noqa: E402
 from mvcap.fit.refine import RefineConfig  # noqa: E402

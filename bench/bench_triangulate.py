@@ -20,7 +20,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).parent))
 from common import median_ms  # noqa: E402
 
-from mvcap.synth.keypoints import project_detections, ring_rig, walking_body  # noqa: E402
+from mvcap.synth.keypoints import project_detections, walking_body  # noqa: E402
+from mvcap.synth.rigs import ring_rig  # noqa: E402
 from mvcap.detect.store import Detections  # noqa: E402
 from mvcap.geometry import triangulation as tri  # noqa: E402
 

@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mvcap.calib.camera import Camera, Rig
-from mvcap.synth.rigs import look_at
+from mvcap.calib.camera import Rig
+from mvcap.synth.rigs import ring_rig
 from mvcap.io.video import write_video
 
 
@@ -20,14 +20,8 @@ os.environ.setdefault("MVCAP_HOME", os.environ.get("MVCAP_TEST_HOME", str(Path(t
 
 def circle_rig(n: int = 4, radius: float = 3.0, height: float = 1.5, size=(64, 48), f: float = 60.0) -> Rig:
     """n cameras on a circle of ``radius`` m at ``height`` m (+z up), facing a point 1 m up."""
-    cams = []
-    for i in range(n):
-        a = 2 * np.pi * i / n
-        c = np.array([radius * np.cos(a), radius * np.sin(a), height])
-        R, t = look_at(c, np.array([0.0, 0.0, 1.0]), np.array([0.0, 0.0, 1.0]))
-        K = np.array([[f, 0, size[0] / 2 - 0.5], [0, f, size[1] / 2 - 0.5], [0, 0, 1]])
-        cams.append(Camera(f"cam{i + 1:02d}", size, K, np.array([0.01, -0.005, 0.001, 0.0005, 0.0]), R, t))
-    return Rig(tuple(cams), source="<circle_rig>")
+    return ring_rig(n, radius, height, size, f, distortion=(0.01, -0.005, 0.001, 0.0005, 0.0), phase=0.0, stagger=0.0, off_centre=False,
+                    source="<circle_rig>")
 
 
 def counter_frames(n: int, size=(64, 48), start: int = 0) -> list[np.ndarray]:

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from mvcap.sync.autosync import _shift_tracks, estimate_offsets
-from mvcap.synth.keypoints import project_detections, ring_rig, walking_body
+from mvcap.synth.keypoints import project_detections, walking_body
+from mvcap.synth.rigs import ring_rig
 from mvcap.errors import MvcapInputError
 
 FPS = 30.0

@@ -37,7 +37,8 @@ FPS_ARGS = ["--fps", "30", "--no-refine"]  # imported keypoints at 30 fps; the f
 def shared(tmp_path_factory):
     """A synthetic body's 2D keypoints in 4 views (CAM.npz), its rig.yaml, and OpenPose BODY_25 / BODY_25B folders."""
     from mvcap.body import BodyModel, load_body_model
-    from mvcap.synth.keypoints import project_detections, ring_rig, walking_body
+    from mvcap.synth.keypoints import project_detections, walking_body
+    from mvcap.synth.rigs import ring_rig
     from mvcap.synth.bodies import make_capture
 
     root = tmp_path_factory.mktemp("bad_input")

@@ -76,7 +76,7 @@ def keypoint_capture(tmp_path_factory):
     """A synthetic body's true 2D keypoints in 4 views, as a --keypoints folder of CAM.npz files."""
     from mvcap.body import BodyModel, load_body_model
     from mvcap.calib.io import save_rig
-    from mvcap.synth.keypoints import ring_rig
+    from mvcap.synth.rigs import ring_rig
     from mvcap.synth.bodies import make_capture
 
     root = tmp_path_factory.mktemp("kpcap")

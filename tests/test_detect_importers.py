@@ -10,7 +10,8 @@ import pytest
 
 from mvcap.detect.importers import import_keypoints
 from mvcap.skeletons import get_keypoint_set
-from mvcap.synth.keypoints import project_detections, ring_rig, walking_body
+from mvcap.synth.keypoints import project_detections, walking_body
+from mvcap.synth.rigs import ring_rig
 from mvcap.errors import MvcapInputError
 from mvcap.geometry.triangulation import triangulate_sequence
 

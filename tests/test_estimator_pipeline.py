@@ -28,7 +28,7 @@ def run_cli(args, capsys):
 def capture(tmp_path_factory):
     from mvcap.body import BodyModel, load_body_model
     from mvcap.calib.io import save_rig
-    from mvcap.synth.keypoints import ring_rig
+    from mvcap.synth.rigs import ring_rig
     from mvcap.synth.bodies import make_capture
 
     root = tmp_path_factory.mktemp("estcap")
@@ -92,7 +92,7 @@ def test_fit_sequence_starts_from_the_given_init():
     """With no optimiser iterations the fit returns its starting point: the estimator's, when given."""
     from mvcap.body import BodyModel, load_body_model
     from mvcap.body.priors import JointLimitPrior
-    from mvcap.synth.keypoints import ring_rig
+    from mvcap.synth.rigs import ring_rig
     from mvcap.body.params import BodyParams
     from mvcap.fit.refine import RefineConfig
     from mvcap.fit.stage import fit_sequence

@@ -8,7 +8,7 @@ import torch
 
 from mvcap.body import BodyModel, load_body_model
 from mvcap.body.priors import load_pose_prior
-from mvcap.synth.keypoints import ring_rig
+from mvcap.synth.rigs import ring_rig
 from mvcap.eval.metrics import evaluate_joints
 from mvcap.fit.refine import RefineConfig
 from mvcap.fit.stage import fit_sequence, make_result

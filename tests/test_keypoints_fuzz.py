@@ -35,7 +35,8 @@ JUNK = [None, True, "", "abc", -1, 0, 1e308, -1e308, 10**400, [], {}, [[1, 2], [
 @pytest.fixture(scope="module")
 def clean(tmp_path_factory):
     from mvcap.calib.io import save_rig
-    from mvcap.synth.keypoints import project_detections, ring_rig, walking_body
+    from mvcap.synth.keypoints import project_detections, walking_body
+    from mvcap.synth.rigs import ring_rig
 
     root = tmp_path_factory.mktemp("kpfuzz")
     rig = ring_rig()

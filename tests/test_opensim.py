@@ -280,7 +280,7 @@ def test_mvcap_opensim_with_openpose_style_sets(keypoint_set, tmp_path, capsys):
     pytest.importorskip("opensim", reason=NEEDS_OPENSIM)
     from mvcap.body import BodyModel, load_body_model
     from mvcap.calib.io import save_rig
-    from mvcap.synth.keypoints import ring_rig
+    from mvcap.synth.rigs import ring_rig
     from mvcap.export.mot import read_storage
     from mvcap.synth.bodies import make_capture
 

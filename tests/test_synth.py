@@ -67,3 +67,39 @@ def test_bundled_sample_end_to_end_with_the_real_detector(tmp_path, capsys):
     report = json.loads(stdout)
     assert report["frames_compared"] >= 0.9 * quality["frames"]
     assert report["mpjpe_m"] < 0.040 and report["pa_mpjpe_m"] < 0.030
+
+
+@pytest.mark.slow
+def test_synth_people_crossing_paths_are_told_apart_through_the_cli(tmp_path, capsys):
+    """`mvcap synth --people 2`: two walkers whose paths cross in the room's centre, everyone's 2D in OpenPose
+    JSON (shuffled, no identities); `mvcap run --keypoints` associates them across views, keeps each one's
+    identity through the crossing, and --person reconstructs either (checked against each one's ground truth)."""
+    from mvcap.geometry.triangulation import Triangulation
+
+    cap = tmp_path / "cap"
+    code, stdout, err = run_cli(["synth", cap, "--people", "2", "--seconds", "3", "--fps", "10", "--size", "160x96", "--no-offsets", "--json"], capsys)
+    assert code == 0, err
+    assert json.loads(stdout)["people"] == 2
+    truth = np.stack([load_smpl_npz(cap / "people" / str(p) / "gt_smpl.npz").joints[:, 0] for p in (0, 1)])  # (2, T, 3) pelvis
+    T = truth.shape[1]
+    apart = np.linalg.norm(truth[0] - truth[1], axis=-1)
+    assert apart.min() < 0.6 and apart[0] > 1.5 and apart[-1] > 1.5  # the paths cross: 0.4 m apart at the closest
+    np.testing.assert_array_equal(load_smpl_npz(cap / "gt_smpl.npz").joints, load_smpl_npz(cap / "people" / "0" / "gt_smpl.npz").joints)
+
+    def run(out, *extra):
+        code, _, err = run_cli(["run", "--calib", cap / "rig.yaml", "--keypoints", cap / "keypoints", "--keypoint-set", "body25", "--fps", "10",
+                                "-o", out, "--until", "triangulate", *extra], capsys)
+        assert code == 0, err
+        detect = json.loads((out / "run.json").read_text())["stages"]["detect"]
+        pelvis = Triangulation.load(out / "triangulation.npz").pelvis  # (T, 3)
+        who = np.argmin(np.linalg.norm(truth - pelvis[None], axis=-1), 0)  # the true person nearest, every frame
+        return detect, who, np.linalg.norm(truth[who, np.arange(T)] - pelvis, axis=-1)
+
+    detect, who, error = run(tmp_path / "auto")
+    assert sorted(p["frames"] for p in detect["people"]) == [T, T]  # two people, each in every frame
+    chosen = detect["person"]["chosen"]
+    assert len(set(who.tolist())) == 1 and error.max() < 0.1  # one person all along: no switch at the crossing
+    other = [p["id"] for p in detect["people"] if p["id"] != chosen][0]
+    detect, who_other, error = run(tmp_path / "other", "--person", str(other))
+    assert detect["person"]["chosen"] == other
+    assert len(set(who_other.tolist())) == 1 and who_other[0] != who[0] and error.max() < 0.1

@@ -8,7 +8,8 @@ import pytest
 
 from mvcap.skeletons import BLAZEPOSE33, BODY25
 from mvcap.detect.store import Detections
-from mvcap.synth.keypoints import project_detections, ring_rig, walking_body
+from mvcap.synth.keypoints import project_detections, walking_body
+from mvcap.synth.rigs import ring_rig
 from mvcap.errors import MvcapInputError
 from mvcap.geometry import triangulation as tri
 

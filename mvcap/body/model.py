@@ -278,17 +278,27 @@ class BodyModel(torch.nn.Module):
             self._regressors[key] = build_regressor(self.data.landmarks, kset, self.num_vertices, self.num_joints, self.data.name)
         return self._regressors[key]
 
-    def posed_vertices(self, global_orient: np.ndarray, body_pose: np.ndarray, betas: np.ndarray, transl: np.ndarray) -> np.ndarray:
-        """One subject posed over N frames, as plain arrays (no gradient): the one way results become meshes.
+    def posed(
+        self, global_orient: np.ndarray, body_pose: np.ndarray, betas: np.ndarray, transl: np.ndarray, keypoint_set: KeypointSet | str | None = None,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """One subject posed over N frames, as plain arrays (no gradient): the one way results and synthetic
+        motions become meshes.
 
         global_orient: (N, 3) axis-angle radians, world frame; body_pose: (N, 69) or (N, 23, 3) axis-angle;
-        betas: (n,) one shape for every frame; transl: (N, 3) metres. Returns (N, V, 3) float64 vertices,
-        world metres, pose blend shapes included.
+        betas: (n,) one shape for every frame; transl: (N, 3) metres. Returns float64 world metres:
+        vertices (N, V, 3) (pose blend shapes included), joints (N, J, 3) and the keypoints of
+        ``keypoint_set`` (N, K, 3) (None without one).
         """
         f = lambda a: torch.tensor(np.asarray(a), dtype=self.dtype, device=self.device)  # noqa: E731 (a copy: results are read-only)
         with torch.no_grad():
             shape = f(np.repeat(np.asarray(betas)[None], len(global_orient), 0))
-            return self(f(global_orient), f(body_pose), shape, f(transl)).vertices.double().cpu().numpy()
+            out = self(f(global_orient), f(body_pose), shape, f(transl), keypoint_set=keypoint_set)
+        kp = out.keypoints.double().cpu().numpy() if keypoint_set is not None else None
+        return out.vertices.double().cpu().numpy(), out.joints.double().cpu().numpy(), kp
+
+    def posed_vertices(self, global_orient: np.ndarray, body_pose: np.ndarray, betas: np.ndarray, transl: np.ndarray) -> np.ndarray:
+        """(N, V, 3) float64 vertices of :meth:`posed`."""
+        return self.posed(global_orient, body_pose, betas, transl)[0]
 
     def rest_vertices(self, betas: torch.Tensor) -> torch.Tensor:
         """(B, n) betas -> (B, V, 3) shaped mesh in the rest (T) pose, metres."""

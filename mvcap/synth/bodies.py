@@ -2,7 +2,8 @@
 
 Ground truth comes from the body model itself: a procedural motion
 (:mod:`mvcap.synth.motions`) placed in a +z-up world, projected into a rig, with
-optional detector-like corruption: pixel noise, missed joints and left/right swaps.
+optional detector-like corruption (:func:`mvcap.synth.keypoints.project_detections`): pixel noise,
+missed joints and left/right swaps.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from mvcap.synth.motions import SEQUENCES, to_world
 from mvcap.calib.camera import Rig
 from mvcap.skeletons import get_keypoint_set
 from mvcap.detect.store import Detections
+from mvcap.synth.keypoints import project_detections
 from mvcap.body.params import BodyParams
 
 #: model frame (+y up, facing +z) -> a +z-up world (facing -y)
@@ -32,6 +34,16 @@ class SyntheticCapture:
     joints: np.ndarray
     keypoints: np.ndarray
     detections: dict[str, Detections]
+
+
+def place_motion(model: BodyModel, global_orient: np.ndarray, body_pose: np.ndarray, root: np.ndarray, betas: np.ndarray,
+                 origin: np.ndarray) -> BodyParams:
+    """A model-frame motion (:mod:`mvcap.synth.motions`: (T, 3), (T, 23, 3), root path (T, 3) metres) of a
+    subject of shape ``betas`` (n,) placed in the +z-up world, its root joint at ``origin + Y_UP_TO_Z_UP @ root``;
+    returns the true world-frame parameters."""
+    J0 = model.rest_joints(torch.as_tensor(np.asarray(betas)[None], dtype=model.dtype))[0, 0].double().cpu().numpy()
+    go_w, transl = to_world(global_orient, root, Y_UP_TO_Z_UP, np.asarray(origin, np.float64), J0)
+    return BodyParams(go_w, body_pose, betas, transl)
 
 
 def make_capture(
@@ -56,25 +68,7 @@ def make_capture(
     kset = get_keypoint_set(keypoint_set)
     betas = rng.normal(0, 1, 10)
     go, bp, root = SEQUENCES[motion](T, fps, **({"radius": 1.5} if motion == "gait" else {}))
-    f = lambda a: torch.as_tensor(np.asarray(a), dtype=model.dtype)  # noqa: E731
-    J0 = model.rest_joints(f(betas[None]))[0, 0].double().numpy()
-    origin = np.array([-0.7, 0.0, 0.0]) if motion == "gait" else np.zeros(3)
-    go_w, transl = to_world(go, root, Y_UP_TO_Z_UP, origin, J0)
-    params = BodyParams(go_w, bp, betas, transl)
-    with torch.no_grad():
-        out = model(f(go_w), f(bp), f(np.repeat(betas[None], T, 0)), f(transl), keypoint_set=kset)
-    joints, kp = out.joints.double().numpy(), out.keypoints.double().numpy()
-    times = np.arange(T) / fps
-    dets = {}
-    for cam in rig:
-        uv = cam.project(kp) + rng.normal(0, noise_px, (T, len(kset), 2))
-        obs = np.concatenate([uv, np.ones((T, len(kset), 1))], -1)
-        obs[..., 2] *= rng.random((T, len(kset))) >= miss_rate
-        swap = rng.random(T) < swap_rate
-        obs[swap] = obs[swap][:, kset.flip_permutation]
-        w, h = cam.size
-        inside = (uv[..., 0] >= 0) & (uv[..., 0] < w) & (uv[..., 1] >= 0) & (uv[..., 1] < h) & (cam.depth(kp) > 0)
-        obs[..., 2] *= inside
-        box = np.stack([uv[..., 0].min(1), uv[..., 1].min(1), uv[..., 0].max(1), uv[..., 1].max(1)], -1)
-        dets[cam.name] = Detections(cam.name, obs.astype(np.float32), box, np.ones(T, bool), kset.name, times)
+    params = place_motion(model, go, bp, root, betas, np.array([-0.7, 0.0, 0.0]) if motion == "gait" else np.zeros(3))
+    _, joints, kp = model.posed(params.global_orient, params.body_pose, betas, params.transl, kset)
+    dets = project_detections(rig, kp, kset.name, noise_px, fps, rng, miss_rate, swap_rate, confidence=1.0)
     return SyntheticCapture(params, joints, kp, dets)

@@ -9,9 +9,8 @@ from __future__ import annotations
 import numpy as np
 
 from mvcap.calib.camera import Rig
-from mvcap.synth.rigs import look_at, ring_rig  # noqa: F401 - re-exported for tests and benchmarks
-from mvcap.skeletons import KeypointSet, get_keypoint_set
 from mvcap.detect.store import Detections, boxes_from_keypoints
+from mvcap.skeletons import KeypointSet, get_keypoint_set
 
 # (height above ground m, lateral offset m (+ = the body's left), forward offset m) per body part
 _PARTS = {
@@ -80,18 +79,35 @@ def project_detections(
     keypoint_set: str = "blazepose33",
     noise_px: float = 0.0,
     fps: float = 30.0,
-    seed: int = 0,
+    seed: int | np.random.Generator = 0,
+    miss_rate: float = 0.0,
+    swap_rate: float = 0.0,
+    confidence: float = 0.9,
 ) -> dict[str, Detections]:
-    """Project (T, K, 3) world points into every camera: {name: Detections} with
-    confidence 0.9 (0 for points behind a camera or outside its image)."""
-    rng = np.random.default_rng(seed)
+    """Project (T, K, 3) world points (metres) into every camera as a detector would report them:
+    {name: Detections} at times ``arange(T) / fps``, the one detector-noise model of the synthetic data.
+
+    noise_px: Gaussian pixel noise (σ); confidence: of every point seen (0 behind a camera or outside its
+    image); miss_rate: share of points dropped (confidence 0) per view and frame; swap_rate: share of
+    frames per view whose left/right labels are swapped (as BlazePose does on back views); seed: or a
+    generator to draw from. A view's person is present where it sees a point; its box bounds them.
+    """
+    rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+    kset = get_keypoint_set(keypoint_set)
     T, K, _ = points.shape
     out = {}
     for cam in rig:
-        uv = cam.project(points) + rng.normal(0, noise_px, (T, K, 2)) if noise_px else cam.project(points)
+        uv = cam.project(points)
+        if noise_px:
+            uv = uv + rng.normal(0, noise_px, (T, K, 2))
         w, h = cam.size
         inside = (cam.depth(points) > 0.1) & (uv[..., 0] >= 0) & (uv[..., 0] < w) & (uv[..., 1] >= 0) & (uv[..., 1] < h)
-        conf = np.where(inside, 0.9, 0.0)
+        conf = np.where(inside, confidence, 0.0)
+        if miss_rate:
+            conf = conf * (rng.random((T, K)) >= miss_rate)
         kp = np.concatenate([uv, conf[..., None]], -1).astype(np.float32)
-        out[cam.name] = Detections(cam.name, kp, boxes_from_keypoints(kp), inside.any(1), keypoint_set, np.arange(T) / fps)
+        if swap_rate:
+            swap = rng.random(T) < swap_rate
+            kp[swap] = kp[swap][:, kset.flip_permutation]
+        out[cam.name] = Detections(cam.name, kp, boxes_from_keypoints(kp), (kp[..., 2] > 0).any(1), kset.name, np.arange(T) / fps)
     return out
