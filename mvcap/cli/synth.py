@@ -20,6 +20,7 @@ def synth(
     motion: str = typer.Option("mix", "--motion", help="mix (walk, squat, arm raise), gait, squat or arm_raise."),
     offsets: bool = typer.Option(True, "--offsets/--no-offsets", help="Cameras start recording at different times (recorded in rig.yaml)."),
     seed: int = typer.Option(0, "--seed", help="Random seed (body shape, rig, texture)."),
+    people: int = typer.Option(1, "--people", min=1, help="People in view: more than one walk crossing paths; writes each one's ground truth (people/P/gt_smpl.npz) and everyone's 2D as OpenPose JSON (keypoints/CAM/), for mvcap run --keypoints."),
     body_model: Path = opt.body_model(),
     board: bool = typer.Option(False, "--board", help="Render a calibration board moving through the volume instead of a body: CAM.mp4, rig.yaml (the true cameras) and board.json (the true board poses)."),
     board_spec: str = typer.Option("charuco:7x5:120mm:90mm:DICT_4X4_50", "--board-spec", help="The board --board renders (see 'mvcap calib intrinsics --help')."),
@@ -35,7 +36,7 @@ def synth(
         raise MvcapInputError(f"--size {size!r}: expected WIDTHxHEIGHT, e.g. 640x360") from None
     if w < 64 or h < 64 or w % 2 or h % 2:
         raise MvcapInputError(f"--size {size}: expected even width and height of at least 64 px")
-    config = SynthConfig(cameras=cameras, seconds=seconds, fps=fps, size=(w, h), motion=motion, offsets=offsets, seed=seed)
+    config = SynthConfig(cameras=cameras, seconds=seconds, fps=fps, size=(w, h), motion=motion, offsets=offsets, seed=seed, people=people)
     if board:
         from mvcap.render.board import BoardSynthConfig, synthesize_board
 
@@ -51,6 +52,7 @@ def synth(
     frames = int(round(seconds * fps)) * cameras
     with progress("rendering", frames, "view-frames") as bar:
         summary = synthesize(out, model, config, bar.advance)
-    log(f"wrote {summary['frames']} frames x {cameras} cameras to {out}")
+    who = f" of {people} people (their 2D in {summary['keypoints']})" if people > 1 else ""
+    log(f"wrote {summary['frames']} frames x {cameras} cameras{who} to {out}")
     if as_json:
         print_json(summary)

@@ -18,18 +18,19 @@ from pathlib import Path
 from typing import Callable
 
 import numpy as np
-import torch
 
 from mvcap.body import BodyModel
-from mvcap.synth.motions import SEQUENCES, to_world
-from mvcap.calib.camera import Camera, Rig
+from mvcap.geometry.rotations import axis_angle_to_matrix_np, matrix_to_axis_angle_np
+from mvcap.synth.keypoints import project_detections
+from mvcap.synth.motions import SEQUENCES, gait
+from mvcap.calib.camera import Rig
 from mvcap.calib.io import save_rig
-from mvcap.synth.rigs import look_at
-from mvcap.skeletons import BLAZEPOSE33, SMPL24
+from mvcap.synth.rigs import room_rig
+from mvcap.skeletons import BLAZEPOSE33, BODY25, SMPL24
 from mvcap.errors import MvcapInputError
 from mvcap.fit.result import SmplResult
 from mvcap.export.smpl_npz import save_smpl_npz
-from mvcap.synth.bodies import Y_UP_TO_Z_UP
+from mvcap.synth.bodies import place_motion
 from mvcap.io.video import write_video
 from mvcap.render.overlay import field_of_view, render_mesh
 from mvcap.geometry.mesh import vertex_normals
@@ -48,7 +49,8 @@ _PART_OF_JOINT = {  # SMPL joint -> clothing
 class SynthConfig:
     """cameras: count on a 3.6 m circle; seconds, fps: length; size: (width, height) px;
     motion: a name of :data:`mvcap.synth.motions.SEQUENCES` or "mix" (gait, then squat, then arm raise);
-    offsets: whether the cameras start at different times; seed: shape, rig jitter and texture."""
+    offsets: whether the cameras start at different times; seed: shape, rig jitter and texture;
+    people: how many people (more than one: walkers crossing paths, :func:`crossing_walks`)."""
 
     cameras: int = 4
     seconds: float = 4.0
@@ -58,23 +60,12 @@ class SynthConfig:
     offsets: bool = True
     seed: int = 0
     crf: int = 26
+    people: int = 1
 
 
 def make_rig(config: SynthConfig) -> Rig:
-    """The ring of cameras (mild distortion, varied focal lengths and heights)."""
-    rng = np.random.default_rng(config.seed)
-    w, h = config.size
-    cams = []
-    for i in range(config.cameras):
-        a = 2 * np.pi * i / config.cameras + np.pi / 4 + rng.uniform(-0.15, 0.15)
-        c = np.array([3.6 * np.cos(a), 3.6 * np.sin(a), rng.uniform(1.3, 2.0)])
-        R, t = look_at(c, [0.0, 0.0, 0.9])
-        f = w * rng.uniform(0.62, 0.75)
-        K = np.array([[f, 0, (w - 1) / 2 + rng.uniform(-4, 4)], [0, f, (h - 1) / 2 + rng.uniform(-4, 4)], [0, 0, 1]])
-        dist = np.array([rng.uniform(-0.15, -0.05), rng.uniform(0.0, 0.05), 0.0005, -0.0003, 0.0])
-        offset = float(np.round(rng.uniform(-0.2, 0.2) * config.fps) / config.fps) if (config.offsets and i) else 0.0
-        cams.append(Camera(f"cam{i + 1:02d}", (w, h), K, dist, R, t, time_offset=offset, video=f"cam{i + 1:02d}.mp4"))
-    return Rig(tuple(cams), source="<synth>")
+    """The ring of cameras of this capture (:func:`mvcap.synth.rigs.room_rig`)."""
+    return room_rig(config.cameras, config.size, config.fps, config.seed, config.offsets)
 
 
 def motion(config: SynthConfig, T: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -96,20 +87,21 @@ def motion(config: SynthConfig, T: int) -> tuple[np.ndarray, np.ndarray, np.ndar
     return tuple(np.concatenate([g[k]] + [r[k] for r in rest]) for k in range(3))  # type: ignore[return-value]
 
 
-def clothing_colors(model: BodyModel, rng: np.random.Generator) -> np.ndarray:
-    """(N, 3) float32 RGB per vertex: clothing by skinning part, with a procedural texture."""
+def clothing_colors(model: BodyModel, rng: np.random.Generator, shirt: tuple[float, float, float] = SHIRT) -> np.ndarray:
+    """(N, 3) float32 RGB per vertex: clothing by skinning part (the shirt in ``shirt``), with a procedural texture."""
     w = model.lbs_weights.cpu().numpy()
     part = np.argmax(w, axis=1)
     base = np.array([_PART_OF_JOINT[SMPL24.names[j]] for j in part], dtype=np.float32)
+    is_shirt = (base == np.array(SHIRT, np.float32)).all(1)
+    base[is_shirt] = shirt
     v = model.v_template.cpu().numpy()
     head = part == SMPL24.index("head")
     if head.any():
         y, z = v[:, 1], v[:, 2]
         hair = (y > np.percentile(y[head], 78)) | ((y > np.percentile(y[head], 40)) & (z < np.median(z[head]) - 0.02))
         base[head & hair] = HAIR
-    shirt = (base == np.array(SHIRT, np.float32)).all(1)
     stripes = 0.5 + 0.5 * np.sin(v[:, 1] * 60.0)  # horizontal stripes on the shirt
-    base[shirt] *= (0.75 + 0.25 * stripes[shirt])[:, None]
+    base[is_shirt] *= (0.75 + 0.25 * stripes[is_shirt])[:, None]
     noise = rng.normal(0, 0.03, (len(v), 1)).astype(np.float32)  # fabric and skin variation
     return np.clip(base + noise, 0, 1)
 
@@ -145,9 +137,43 @@ def room(extent: float = 4.5, tiles: int = 18) -> tuple[np.ndarray, np.ndarray, 
     return np.concatenate(verts), np.concatenate(faces), np.concatenate(cols).astype(np.float32)
 
 
+#: shirts of the people after the first (``--people``), so that they look different
+SHIRTS = ((0.70, 0.20, 0.20), (0.20, 0.60, 0.30), (0.75, 0.65, 0.20), (0.55, 0.30, 0.65))
+#: seconds between two walkers' passes through the room's centre (``--people``): they cross there, apart in time
+PASS_GAP_S = 0.8
+
+
+def crossing_walks(n: int, T: int, fps: float, seconds: float) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
+    """n people walking straight across the room, person i towards the world direction at angle pi i / n
+    from +x, each passing the room's centre at the middle of the ``seconds`` recorded plus (i - (n - 1) / 2)
+    x :data:`PASS_GAP_S`: their paths cross at the centre. Walking speed is at most 1 m/s and keeps the
+    walk within 1.2 m of the centre. Returns per person (global_orient (T, 3), body_pose (T, 23, 3),
+    root (T, 3)) in the model frame and the world origin (3,) of :func:`mvcap.synth.bodies.place_motion`."""
+    speed = min(1.0, 2.4 / seconds)
+    out = []
+    for i in range(n):
+        go, bp, root = gait(T, fps, speed=speed)
+        theta = np.pi * i / n
+        d = np.array([np.cos(theta), np.sin(theta), 0.0])  # walking direction, world
+        yaw = axis_angle_to_matrix_np(np.array([0.0, np.arctan2(d[0], -d[1]), 0.0]))  # model forward +z -> d
+        go = matrix_to_axis_angle_np(yaw @ axis_angle_to_matrix_np(go))
+        root = root @ yaw.T
+        t_pass = T / 2 / fps + (i - (n - 1) / 2) * PASS_GAP_S
+        out.append((go, bp, root, -d * speed * t_pass))
+    return out
+
+
 def synthesize(out: str | Path, model: BodyModel, config: SynthConfig = SynthConfig(), progress: Callable[[int], None] | None = None) -> dict:
-    """Write the capture into ``out``; returns a summary (paths, frames, offsets)."""
+    """Write the capture into ``out``; returns a summary (paths, frames, offsets).
+
+    With ``config.people`` > 1 the people walk crossing paths (:func:`crossing_walks`); gt_smpl.npz is
+    person 0's, ``people/P/gt_smpl.npz`` each person's, and ``keypoints/CAM/`` holds everyone's 2D
+    (:func:`write_openpose`)."""
     out = Path(out)
+    if config.people < 1:
+        raise MvcapInputError(f"--people {config.people}: expected at least 1")
+    if config.people > 1 and config.motion not in ("mix", "gait"):
+        raise MvcapInputError(f"--people {config.people} --motion {config.motion}: several people walk (leave --motion out, or give gait)")
     out.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(config.seed)
     rig = make_rig(config)
@@ -157,20 +183,27 @@ def synthesize(out: str | Path, model: BodyModel, config: SynthConfig = SynthCon
     offsets = np.array([c.time_offset for c in rig])
     margin = int(np.ceil(np.abs(offsets).max() * config.fps)) + 1
     T = T_world + 2 * margin  # world frames covering every camera's recording
-    betas = rng.normal(0, 1, 10)
-    go, bp, root = motion(config, T)
-    f = lambda a: torch.as_tensor(np.ascontiguousarray(a), dtype=model.dtype)  # noqa: E731
-    J0 = model.rest_joints(f(betas[None]))[0, 0].double().numpy()
-    go_w, transl = to_world(go, root, Y_UP_TO_Z_UP, np.array([-0.5, 0.0, 0.0]) if config.motion in ("mix", "gait") else np.zeros(3), J0)
     world_times = (np.arange(T) - margin) / config.fps
-    with torch.no_grad():
-        outp = model(f(go_w), f(bp), f(np.repeat(betas[None], T, 0)), f(transl), keypoint_set=BLAZEPOSE33)
-    verts = outp.vertices.double().numpy()
+    walks = crossing_walks(config.people, T, config.fps, T / config.fps) if config.people > 1 else None
     faces = model.faces.cpu().numpy().astype(np.int64)
-    body_rgb = clothing_colors(model, rng)
+    people, verts, all_faces, all_rgb = [], [], [], []
+    for p in range(config.people):
+        betas = rng.normal(0, 1, 10)
+        if walks is None:
+            go, bp, root = motion(config, T)
+            origin = np.array([-0.5, 0.0, 0.0]) if config.motion in ("mix", "gait") else np.zeros(3)
+        else:
+            go, bp, root, origin = walks[p]
+        params = place_motion(model, go, bp, root, betas, origin)
+        v, joints, keypoints = model.posed(params.global_orient, bp, betas, params.transl, BLAZEPOSE33)
+        people.append((params, joints, keypoints))
+        all_faces.append(faces + p * v.shape[1])
+        all_rgb.append(clothing_colors(model, rng, SHIRT if p == 0 else SHIRTS[(p - 1) % len(SHIRTS)]))
+        verts.append(v)
+    verts = np.concatenate(verts, 1)  # (T, people x V, 3)
     rv, rf, rc = room()
-    all_faces = np.concatenate([faces, rf + verts.shape[1]])
-    all_rgb = np.concatenate([body_rgb, rc])
+    all_faces = np.concatenate([*all_faces, rf + verts.shape[1]])
+    all_rgb = np.concatenate([*all_rgb, rc])
     w, h = config.size
     sky = np.linspace(200, 150, h, dtype=np.float32)[:, None, None] * np.array([0.9, 0.95, 1.0], np.float32)
     background = np.broadcast_to(sky, (h, w, 3)).astype(np.uint8)
@@ -191,14 +224,45 @@ def synthesize(out: str | Path, model: BodyModel, config: SynthConfig = SynthCon
     save_rig(rig, out / "rig.yaml")
     # ground truth on the common timeline of the first camera's clock (offset 0)
     gt_idx = np.arange(margin, margin + T_world)
-    kp = outp.keypoints.double().numpy()[gt_idx]
-    gt = SmplResult(
-        poses=np.concatenate([go_w, bp.reshape(T, -1)], 1)[gt_idx], trans=transl[gt_idx], betas=betas,
-        joints=outp.joints.double().numpy()[gt_idx], model_keypoints=kp,
-        keypoints3d=np.concatenate([kp, np.ones((*kp.shape[:2], 1))], -1), keypoint_set=BLAZEPOSE33.name,
-        keypoint_names=np.array(BLAZEPOSE33.names), camera_names=np.array(rig.names), frame_times=world_times[gt_idx],
-        valid=np.ones(T_world, bool), reproj_error_px=np.zeros((T_world, len(rig))), mocap_framerate=config.fps,
-        body_model=model.data.name, body_model_sha256=model.data.sha256, gender=model.data.gender, up_axis="+z",
-    )
-    save_smpl_npz(out / "gt_smpl.npz", gt)
-    return {"out": str(out), "cameras": rig.names, "frames": T_world, "fps": config.fps, "offsets_s": offsets.tolist(), "betas": betas.tolist()}
+    for p, (params, joints, keypoints) in enumerate(people):
+        kp = keypoints[gt_idx]
+        gt = SmplResult(
+            poses=params.poses[gt_idx], trans=params.transl[gt_idx], betas=params.betas,
+            joints=joints[gt_idx], model_keypoints=kp,
+            keypoints3d=np.concatenate([kp, np.ones((*kp.shape[:2], 1))], -1), keypoint_set=BLAZEPOSE33.name,
+            keypoint_names=np.array(BLAZEPOSE33.names), camera_names=np.array(rig.names), frame_times=world_times[gt_idx],
+            valid=np.ones(T_world, bool), reproj_error_px=np.zeros((T_world, len(rig))), mocap_framerate=config.fps,
+            body_model=model.data.name, body_model_sha256=model.data.sha256, gender=model.data.gender, up_axis="+z",
+        )
+        if p == 0:
+            save_smpl_npz(out / "gt_smpl.npz", gt)
+        if config.people > 1:
+            (out / "people" / str(p)).mkdir(parents=True, exist_ok=True)
+            save_smpl_npz(out / "people" / str(p) / "gt_smpl.npz", gt)
+    summary = {"out": str(out), "cameras": rig.names, "frames": T_world, "fps": config.fps, "offsets_s": offsets.tolist(),
+               "betas": people[0][0].betas.tolist()}
+    if config.people > 1:
+        posed = [model.posed(pp.global_orient[gt_idx], pp.body_pose[gt_idx], pp.betas, pp.transl[gt_idx], BODY25)[2] for pp, _, _ in people]
+        write_openpose(out / "keypoints", rig, np.stack(posed), config.fps, np.random.default_rng(config.seed + 1))
+        summary.update(people=config.people, keypoints=str(out / "keypoints"))
+    return summary
+
+
+def write_openpose(folder: Path, rig: Rig, people: np.ndarray, fps: float, rng: np.random.Generator, noise_px: float = 1.0) -> None:
+    """Everyone's 2D as OpenPose BODY_25 JSON, one folder per camera (``folder/CAM/CAM_NNNNNNNNNNNN_keypoints.json``,
+    as ``mvcap run --keypoints`` reads them): people (P, T, 25, 3) world metres projected with
+    :func:`mvcap.synth.keypoints.project_detections` (``noise_px`` pixel noise, confidence 0.9 where seen),
+    each file listing the people the view sees in a random order (no identities: association must find them)."""
+    import json
+
+    from mvcap.io.atomic import atomic_write_text
+
+    views = [project_detections(rig, points, BODY25.name, noise_px, fps, rng) for points in people]
+    T = people.shape[1]
+    for cam in rig.names:
+        (folder / cam).mkdir(parents=True, exist_ok=True)
+        for t in range(T):
+            seen = [p for p in range(len(people)) if views[p][cam].present[t]]
+            rng.shuffle(seen)
+            doc = {"version": 1.3, "people": [{"person_id": [-1], "pose_keypoints_2d": views[p][cam].keypoints[t].astype(float).ravel().tolist()} for p in seen]}
+            atomic_write_text(folder / cam / f"{cam}_{t:012d}_keypoints.json", json.dumps(doc))
