@@ -51,6 +51,7 @@ import torch
 
 from mvcap.body.safe_pickle import load_pickle
 from mvcap.errors import MvcapInputError
+from mvcap.skeletons import SMPL24
 
 # Left-side (and central) joints: (x_lo, x_hi, y_lo, y_hi, z_lo, z_hi) in degrees.
 JOINT_LIMITS_DEG: dict[str, tuple[float, float, float, float, float, float]] = {
@@ -78,11 +79,7 @@ MEAN_POSE_DEG: dict[str, tuple[float, float, float]] = {
     "left_knee": (5.0, 0.0, 0.0),
 }
 
-_BODY_JOINTS = (
-    "left_hip", "right_hip", "spine1", "left_knee", "right_knee", "spine2", "left_ankle", "right_ankle",
-    "spine3", "left_foot", "right_foot", "neck", "left_collar", "right_collar", "head",
-    "left_shoulder", "right_shoulder", "left_elbow", "right_elbow", "left_wrist", "right_wrist", "left_hand", "right_hand",
-)  # SMPL joints 1..23, the order of body_pose
+_BODY_JOINTS = SMPL24.names[1:]  # SMPL joints 1..23, the order of body_pose
 
 
 def _limits_table() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
