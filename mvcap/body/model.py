@@ -213,31 +213,16 @@ class BodyModel(torch.nn.Module):
             out.keypoint_mask = torch.as_tensor(reg.available, device=self.device)
         return out
 
-    def keypoints(
-        self,
-        global_orient: torch.Tensor,
-        body_pose: torch.Tensor,
-        betas: torch.Tensor | None,
-        transl: torch.Tensor | None,
-        keypoint_set: KeypointSet | str,
-    ) -> torch.Tensor:
+    def keypoints(self, global_orient, body_pose, betas, transl, keypoint_set: KeypointSet | str) -> torch.Tensor:
         """(B, K, 3) keypoints only: shapes, pose-corrects and skins just the vertices the regressor reads.
 
-        Same inputs and result as ``forward(...).keypoints``, much faster.
+        Same inputs (those of :meth:`keypoints_joints_rotations`) and result as ``forward(...).keypoints``, much faster.
         """
-        return self.keypoints_and_joints(global_orient, body_pose, betas, transl, keypoint_set)[0]
+        return self.keypoints_joints_rotations(global_orient, body_pose, betas, transl, keypoint_set)[0]
 
-    def keypoints_and_joints(
-        self,
-        global_orient: torch.Tensor,
-        body_pose: torch.Tensor,
-        betas: torch.Tensor | None,
-        transl: torch.Tensor | None,
-        keypoint_set: KeypointSet | str,
-    ) -> tuple[torch.Tensor, torch.Tensor]:
-        """((B, K, 3) keypoints, (B, J, 3) joints) from one forward-kinematics pass (no full mesh)."""
-        kp, joints, _ = self.keypoints_joints_rotations(global_orient, body_pose, betas, transl, keypoint_set)
-        return kp, joints
+    def keypoints_and_joints(self, global_orient, body_pose, betas, transl, keypoint_set: KeypointSet | str) -> tuple[torch.Tensor, torch.Tensor]:
+        """((B, K, 3) keypoints, (B, J, 3) joints) of :meth:`keypoints_joints_rotations` (no full mesh)."""
+        return self.keypoints_joints_rotations(global_orient, body_pose, betas, transl, keypoint_set)[:2]
 
     def keypoints_joints_rotations(
         self,

@@ -55,14 +55,8 @@ def estimate_canonical_frame(
     tolerance_deg: float = 10.0,
     snap: bool = True,
 ) -> CanonicalFrame:
-    """The canonical frame of a rig (and optionally the triangulated person): up from :func:`find_up`, then the heading.
-
-    cameras: the rig's V cameras (world->camera R, t).
-    keypoints3d: optional (K, 3|4) or (T, K, 3|4) triangulated keypoints, metres, world frame.
-    keypoint_set: the set of ``keypoints3d`` (required with it).
-    tolerance_deg: an up within this angle of a world axis is named after it.
-    snap: then use that exact axis as up (and the world's axes for the heading).
-    """
+    """The canonical frame of a rig (and optionally the triangulated person): up from :func:`find_up` (the
+    arguments are its own), then the heading; with ``snap`` the world's axes also give the heading."""
     cams = list(cameras)
     est = find_up(cams, keypoints3d, keypoint_set, tolerance_deg, snap)
     up, snapped = est.up, est.snapped
