@@ -13,22 +13,12 @@ import sys
 import typer
 from rich.markup import escape
 
-from mvcap import __version__
 from mvcap.cli.common import STATE, console, print_json
 from mvcap.errors import MvcapInputError
 
 #: OSErrors from the machine rather than from mvcap: no permission, read-only, disk or quota full
 _ENVIRONMENT_ERRNOS = {errno.EACCES, errno.EPERM, errno.EROFS, errno.ENOSPC, errno.EDQUOT}
 _INTERRUPTED = "interrupted (Ctrl-C): stages that finished are kept in the run folder; the same command resumes there"
-
-app = typer.Typer(
-    name="mvcap",
-    help="Multi-camera video to 3D bodies: per-frame SMPL pose and shape, meshes, overlays and quality figures.",
-    no_args_is_help=True,
-    add_completion=False,
-    pretty_exceptions_enable=False,
-    context_settings={"help_option_names": ["-h", "--help"]},
-)
 
 # (module, attribute, kind, name): "group" attributes are Typer apps added as
 # sub-command groups; "command" attributes are functions registered as commands.
@@ -52,12 +42,13 @@ _COMMANDS = [
 
 def _version(value: bool) -> None:
     if value:
+        from mvcap import __version__
+
         typer.echo(f"mvcap {__version__}")
         raise typer.Exit()
 
 
-@app.callback()
-def main(
+def _main(
     version: bool = typer.Option(False, "--version", callback=_version, is_eager=True, help="Print the version and exit."),
     debug: bool = typer.Option(False, "--debug", help="Show full tracebacks for errors."),
 ) -> None:
@@ -65,12 +56,39 @@ def main(
     STATE["debug"] = debug
 
 
-for _module, _attr, _kind, _name in _COMMANDS:
-    _obj = getattr(importlib.import_module(_module), _attr)
-    if _kind == "group":
-        app.add_typer(_obj, name=_name)
-    else:
-        app.command(_name)(_obj)
+def make_app(only: str | None = None) -> typer.Typer:
+    """The ``mvcap`` Typer app with every command, or only the command (or group) named ``only``: a command
+    imports its module when registered, so ``mvcap COMMAND ...`` loads that one module (start-up, bench/bench_startup.py)."""
+    app = typer.Typer(
+        name="mvcap",
+        help="Multi-camera video to 3D bodies: per-frame SMPL pose and shape, meshes, overlays and quality figures.",
+        no_args_is_help=True,
+        add_completion=False,
+        pretty_exceptions_enable=False,
+        context_settings={"help_option_names": ["-h", "--help"]},
+    )
+    app.callback()(_main)
+    for module, attr, kind, name in _COMMANDS:
+        if only is not None and name != only:
+            continue
+        obj = getattr(importlib.import_module(module), attr)
+        if kind == "group":
+            app.add_typer(obj, name=name)
+        else:
+            app.command(name)(obj)
+    return app
+
+
+def _command_of(argv: list[str]) -> str | None:
+    """The command name in ``argv`` (the first word that is not an option), when it names one; else None."""
+    word = next((a for a in argv if not a.startswith("-")), None)
+    return word if word in {name for *_, name in _COMMANDS} else None
+
+
+def __getattr__(name: str):
+    if name == "app":  # the whole app (tests drive it with typer's CliRunner)
+        return make_app()
+    raise AttributeError(f"module 'mvcap.cli.main' has no attribute {name!r}")
 
 
 def _internal(e: BaseException) -> str:
@@ -91,7 +109,7 @@ def entry(argv: list[str] | None = None) -> None:
     STATE["debug"] = "--debug" in argv
     message = None  # the error, for --json
     try:
-        app(args=argv, prog_name="mvcap", standalone_mode=True)
+        make_app(_command_of(argv))(args=argv, prog_name="mvcap", standalone_mode=True)
         code = 0
     except SystemExit as e:
         code = e.code if isinstance(e.code, int) else (0 if e.code is None else 1)

@@ -19,7 +19,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Iterator
 
-from mvcap import __version__
+import mvcap
 from mvcap.errors import MvcapInputError
 from mvcap.io.atomic import atomic_write_json
 
@@ -97,7 +97,7 @@ class RunDir:
         manifest = {
             "format_version": FORMAT_VERSION,
             "created": _now(),
-            "mvcap_version": __version__,
+            "mvcap_version": mvcap.__version__,
             "versions": dependency_versions(),
             "platform": platform.platform(),
             "inputs": {},
