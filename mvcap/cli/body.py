@@ -9,7 +9,7 @@ import typer
 from mvcap.cli import options as opt
 from mvcap.cli.common import log, print_json
 
-app = typer.Typer(help="Inspect the body model (SMPL-format): sizes, stature range, a T-pose mesh.", no_args_is_help=True)
+app = typer.Typer(help="Inspect the body model (SMPL-format): sizes, stature range, a T-pose mesh.", no_args_is_help=True, rich_markup_mode=None)
 
 
 @app.command("show")

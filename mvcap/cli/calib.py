@@ -19,6 +19,7 @@ from mvcap.errors import MvcapInputError
 app = typer.Typer(
     help="Inspect camera calibrations, convert between formats (" + ", ".join(FORMAT_NAMES) + ") and make them: from a board, from the person, refined on the person.",
     no_args_is_help=True,
+    rich_markup_mode=None,
 )
 
 _FORMAT_HELP = "Calibration format: " + ", ".join(FORMAT_NAMES) + " (default: recognised from the content)."

@@ -66,6 +66,7 @@ def make_app(only: str | None = None) -> typer.Typer:
         add_completion=False,
         pretty_exceptions_enable=False,
         context_settings={"help_option_names": ["-h", "--help"]},
+        rich_markup_mode=None,  # Click's plain help: rich's help formatter costs a third of `mvcap COMMAND --help`
     )
     app.callback()(_main)
     for module, attr, kind, name in _COMMANDS:
@@ -80,8 +81,11 @@ def make_app(only: str | None = None) -> typer.Typer:
 
 
 def _command_of(argv: list[str]) -> str | None:
-    """The command name in ``argv`` (the first word that is not an option), when it names one; else None."""
+    """The command name in ``argv`` (the first word that is not an option), when it names one; "" for a bare
+    ``--version``; else None (every command: ``mvcap --help`` lists them, a misspelt one gets a suggestion)."""
     word = next((a for a in argv if not a.startswith("-")), None)
+    if word is None and "--version" in argv:
+        return ""  # no command is needed to print the version
     return word if word in {name for *_, name in _COMMANDS} else None
 
 

@@ -10,7 +10,7 @@ from rich.table import Table
 from mvcap.cli.common import console, log, print_json
 from mvcap.detect import models as M
 
-app = typer.Typer(help="The BlazePose model files (Apache-2.0, from the mediapipe wheel): fetch, import, list.", no_args_is_help=True)
+app = typer.Typer(help="The BlazePose model files (Apache-2.0, from the mediapipe wheel): fetch, import, list.", no_args_is_help=True, rich_markup_mode=None)
 
 
 @app.command("fetch")
