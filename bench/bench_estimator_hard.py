@@ -1,6 +1,6 @@
 """Where the learned estimator must pay: the fit with the estimator (start + anchor) against ``--estimator none``.
 
-Synthetic captures with exact ground truth (:func:`mvcap.fit.synthetic.make_capture`: the default body model
+Synthetic captures with exact ground truth (:func:`mvcap.synth.bodies.make_capture`: the default body model
 doing a procedural motion, projected into a 4-camera 1080p ring rig, 3 px detector noise, 5 % of joints
 missed), their 2D corrupted as real detectors corrupt it:
 
@@ -37,11 +37,11 @@ from common import emit, header  # noqa: E402
 from mvcap.body import BodyModel, load_body_model  # noqa: E402
 from mvcap.body.priors import load_pose_prior  # noqa: E402
 from mvcap.calib.camera import Rig  # noqa: E402
-from mvcap.detect.synthetic import ring_rig  # noqa: E402
+from mvcap.synth.rigs import ring_rig  # noqa: E402
 from mvcap.estimator.inference import estimate_sequence, load_estimator  # noqa: E402
 from mvcap.fit.refine import RefineConfig  # noqa: E402
 from mvcap.fit.stage import body_joints, fit_sequence  # noqa: E402
-from mvcap.fit.synthetic import make_capture  # noqa: E402
+from mvcap.synth.bodies import make_capture  # noqa: E402
 from mvcap.geometry.triangulation import triangulate_sequence  # noqa: E402
 from mvcap.skeletons import get_keypoint_set  # noqa: E402
 

@@ -44,11 +44,11 @@ def child(T: int, window: int) -> dict:
 
     from mvcap.body import BodyModel, load_body_model
     from mvcap.body.priors import load_pose_prior
-    from mvcap.calib.synthetic import ring_rig
+    from mvcap.synth.rigs import ring_rig
     from mvcap.eval.metrics import evaluate_joints
     from mvcap.fit.refine import RefineConfig
     from mvcap.fit.stage import fit_sequence, make_result
-    from mvcap.fit.synthetic import make_capture
+    from mvcap.synth.bodies import make_capture
     from mvcap.detect.store import load_detections
     from mvcap.geometry.triangulation import triangulate_sequence
 
@@ -79,9 +79,9 @@ def child(T: int, window: int) -> dict:
 def make(T: int, folder: str) -> None:
     """The synthetic capture of T frames: FOLDER/detections/CAM.npz and joints.npy (T, 24, 3) metres."""
     from mvcap.body import BodyModel, load_body_model
-    from mvcap.calib.synthetic import ring_rig
+    from mvcap.synth.rigs import ring_rig
     from mvcap.detect.store import save_detections
-    from mvcap.fit.synthetic import make_capture
+    from mvcap.synth.bodies import make_capture
 
     cap = make_capture(BodyModel(load_body_model(None)), ring_rig(4), T=T, noise_px=2.0, seed=1)
     save_detections(folder, cap.detections)

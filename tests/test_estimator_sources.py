@@ -69,7 +69,7 @@ def test_weights_of_one_set_carry_over_exactly(tmp_path):
     """A COCO-17 network made canonical answers COCO-17 input exactly as before: every COCO-17 joint has a
     canonical twin, and the new channels start at zero."""
     from mvcap.calib.camera_batch import CameraBatch
-    from mvcap.detect.synthetic import ring_rig
+    from mvcap.synth.rigs import ring_rig
 
     torch.manual_seed(0)
     one = EstimatorConfig(keypoint_set="coco17", **SMALL)
@@ -112,7 +112,7 @@ def test_weights_without_the_confidence_head_load_with_a_constant_one(tmp_path):
 def test_sampler_draws_each_source_with_its_own_keypoints():
     from mvcap.body import BodyModel, load_body_model
     from mvcap.body.priors import JointLimitPrior
-    from mvcap.estimator.synthetic import SyntheticConfig, SyntheticSampler
+    from mvcap.synth.sampler import SyntheticConfig, SyntheticSampler
 
     body = BodyModel(load_body_model())
     prior = JointLimitPrior()

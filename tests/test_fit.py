@@ -8,11 +8,11 @@ import torch
 
 from mvcap.body import BodyModel, load_body_model
 from mvcap.body.priors import load_pose_prior
-from mvcap.detect.synthetic import ring_rig
+from mvcap.synth.rigs import ring_rig
 from mvcap.eval.metrics import evaluate_joints
 from mvcap.fit.refine import RefineConfig
 from mvcap.fit.stage import fit_sequence, make_result
-from mvcap.fit.synthetic import make_capture
+from mvcap.synth.bodies import make_capture
 from mvcap.geometry.triangulation import triangulate_sequence
 
 
@@ -244,6 +244,6 @@ def test_a_long_sequence_is_fitted_in_windows_as_well_as_at_once(model):
     # no longer than one window: exactly the whole-sequence fit
     short = make_capture(model, rig, T=12, noise_px=2.0, seed=3)
     tri = triangulate_sequence(rig, short.detections)
-    a = fit_sequence(model, rig, short.detections, tri, load_pose_prior(), replace(whole, window_frames=12))
+    a = fit_sequence(model, rig, short.detections, tri, load_pose_prior(), replace(whole, window_frames=12, window_overlap=3))
     b = fit_sequence(model, rig, short.detections, tri, load_pose_prior(), whole)
     assert np.array_equal(a.params.poses, b.params.poses) and np.array_equal(a.reproj_error_px, b.reproj_error_px, equal_nan=True)

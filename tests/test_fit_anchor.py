@@ -43,10 +43,10 @@ def test_the_anchor_holds_a_limb_no_camera_sees():
     anchored to the true pose (a perfect estimator), it lands on the truth."""
     from mvcap.body import BodyModel, load_body_model
     from mvcap.body.priors import JointLimitPrior
-    from mvcap.detect.synthetic import ring_rig
+    from mvcap.synth.rigs import ring_rig
     from mvcap.fit.refine import RefineConfig
     from mvcap.fit.stage import body_joints, fit_sequence
-    from mvcap.fit.synthetic import make_capture
+    from mvcap.synth.bodies import make_capture
     from mvcap.geometry.triangulation import triangulate_sequence
     from mvcap.skeletons import get_keypoint_set
 

@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mvcap.calib.synthetic import ring_rig
-from mvcap.detect.synthetic import walking_body
+from mvcap.synth.rigs import ring_rig
+from mvcap.synth.keypoints import walking_body
 from mvcap.skeletons import get_keypoint_set
 
 from test_association import views_of
