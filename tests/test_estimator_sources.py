@@ -106,10 +106,10 @@ def test_weights_without_the_confidence_head_load_with_a_constant_one(tmp_path):
     data["model"] = {k: v for k, v in data["model"].items() if not k.startswith("regressor.sigma.")}
     torch.save(data, path)
     loaded, _ = load_estimator(path)
-    assert float(loaded.regressor.sigma.weight.abs().sum()) == 0.0
+    assert float(loaded.regressor.sigma.weight.detach().abs().sum()) == 0.0
 
 
-def test_sampler_draws_each_source_with_its_own_keypoints():
+def test_sampler_draws_each_sample_with_its_own_source():
     from mvcap.body import BodyModel, load_body_model
     from mvcap.body.priors import JointLimitPrior
     from mvcap.synth.sampler import SyntheticConfig, SyntheticSampler
@@ -120,15 +120,17 @@ def test_sampler_draws_each_source_with_its_own_keypoints():
     cfg = SyntheticConfig(sources=SOURCES, hard_rate=1.0, centre_outlier_rate=1.0, centre_outlier_m=0.2, min_views=3, max_views=3)
     sampler = SyntheticSampler(body, limits, cfg, seed=0)
     seen = set()
-    for _ in range(12):
+    for _ in range(6):
         b = sampler.sample(4)
-        kset = get_keypoint_set(b.keypoint_set)
-        assert b.keypoints2d.shape[2] == len(kset) and b.keypoints3d.shape[1] == len(kset)
-        seen.add(b.keypoint_set)
-        # the hard cases: about 30 % of the joints missed
-        missed = float((b.keypoints2d[..., 2] == 0).float().mean())
-        assert 0.15 < missed < 0.6
-        hips = b.keypoints3d[:, list(kset.hip_indices)].mean(1)
+        assert b.keypoint_set == "canonical25" and b.keypoints2d.shape[2] == 25 and len(b.sources) == 4
+        for i, name in enumerate(b.sources):  # each sample its own source, in the canonical order
+            have = torch.as_tensor(canonical_index(get_keypoint_set(name)) >= 0)
+            assert torch.isnan(b.keypoints3d[i, ~have]).all() and torch.isfinite(b.keypoints3d[i, have]).all()
+            assert (b.keypoints2d[i][:, ~have, 2] == 0).all()
+            missed = float((b.keypoints2d[i][:, have, 2] == 0).float().mean())  # the hard cases: about 30 % missed
+            assert 0.1 < missed < 0.7, (name, missed)
+        seen |= set(b.sources)
+        hips = b.keypoints3d[:, list(CANONICAL25.hip_indices)].mean(1)
         assert float(torch.linalg.norm(b.center - hips, dim=-1).mean()) > 0.1  # outlier centres
     assert len(seen) >= 4
 

@@ -27,7 +27,8 @@ class SyntheticBatch:
     scene_to_world: (B, 3, 3) Q of ``X_world = Q X_scene + o`` (its second column is the true up).
     images: (B, V, 3, S, S) RGB person crops in [0, 1] for the "rgb" mode, or None;
     image_cameras: their crops' cameras (see :mod:`mvcap.estimator.rgb`).
-    keypoint_set: the name of the set of keypoints2d / keypoints3d.
+    keypoint_set: the name of the set of keypoints2d / keypoints3d; "canonical25" for a batch that mixes
+    keypoint sets, whose samples are each from the set ``sources[b]`` (NaN where that set lacks a joint).
     A real dataset (:class:`mvcap.estimator.rgb.MultiViewDataset`) fills the same fields.
     """
 
@@ -49,3 +50,4 @@ class SyntheticBatch:
     images: torch.Tensor | None = None
     image_cameras: CameraBatch | None = None
     keypoint_set: str = "blazepose33"
+    sources: list[str] | None = None

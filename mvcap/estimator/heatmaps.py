@@ -98,8 +98,8 @@ def heatmap_inputs(
     keypoints: (B, V, J, 3) u, v image pixels + confidence (NaN = not seen).
     cameras: the B x V image cameras (K in image pixels).
     image_size: (w, h) or (B, V, 2) image sizes in pixels.
-    planes: (P,) values of constant channels appended after the J heatmaps (the source's mask and
-        identity, :func:`source_planes`), or None.
+    planes: (P,) or (B, P) values of constant channels appended after the J heatmaps (the source's mask
+        and identity, :func:`source_planes`), or None.
     Returns heatmaps (B, V, J + P, size, size), the crops' cameras (K in heatmap
     pixels) and present (B, V) bool (views where the person was detected).
     """
@@ -109,7 +109,8 @@ def heatmap_inputs(
     heat = render_heatmaps(kp, boxes, size, sigma_px)
     if planes is not None:
         B, V = heat.shape[:2]
-        const = planes.to(heat)[None, None, :, None, None].expand(B, V, -1, size, size)
+        planes = planes.to(heat).expand(B, -1)  # (B, P)
+        const = planes[:, None, :, None, None].expand(B, V, -1, size, size)
         heat = torch.cat([heat, const], 2)
     return heat, cameras.cropped(boxes, (size, size)), present
 
@@ -126,6 +127,26 @@ def canonical_keypoints(keypoints: torch.Tensor, source: str) -> torch.Tensor:
     return torch.where(have.to(keypoints.device)[:, None], picked, gone)
 
 
+def canonical_points(body_model: torch.nn.Module, vertices: torch.Tensor, joints: torch.Tensor, sources: list[str],
+                     fill: torch.Tensor | None = None) -> torch.Tensor:
+    """Each sample's landmarks in its own keypoint set, in the canonical order: vertices (B, N, 3) and
+    joints (B, J, 3) of a posed body model (mvcap.body.BodyModel), sources (B,) set names -> (B, 25, 3)
+    metres; a joint the sample's set lacks is NaN, or ``fill`` (B, 3) (e.g. the pelvis, so that
+    losses see finite points where the target is missing)."""
+    B = len(sources)
+    out = torch.full((B, len(CANONICAL25), 3), float("nan"), dtype=vertices.dtype, device=vertices.device)
+    if fill is not None:
+        out = fill[:, None].expand(-1, len(CANONICAL25), -1).clone()
+    for name in sorted(set(sources)):
+        rows = torch.as_tensor([b for b, s in enumerate(sources) if s == name], device=vertices.device)
+        reg = body_model.regressor(name)
+        kp = reg.apply(vertices[rows][:, torch.as_tensor(reg.vertex_index, device=vertices.device)], joints[rows])
+        index = canonical_index(get_keypoint_set(name))
+        have = torch.as_tensor(np.flatnonzero(index >= 0), device=vertices.device)
+        out[rows[:, None], have[None]] = kp[:, torch.as_tensor(index[index >= 0], device=vertices.device)]
+    return out
+
+
 def source_planes(source: str, sources: tuple[str, ...]) -> torch.Tensor:
     """(25 + S,) float: 1 for each canonical joint the set ``source`` has, then a one-hot of ``source`` in ``sources``."""
     if source not in sources:
@@ -137,11 +158,21 @@ def source_planes(source: str, sources: tuple[str, ...]) -> torch.Tensor:
 
 
 def estimator_inputs(
-    config: EstimatorConfig, keypoints: torch.Tensor, source: str, cameras: CameraBatch, image_size: torch.Tensor | tuple[int, int]
+    config: EstimatorConfig, keypoints: torch.Tensor, source: str, cameras: CameraBatch, image_size: torch.Tensor | tuple[int, int],
+    sample_sources: list[str] | None = None,
 ) -> tuple[torch.Tensor, CameraBatch, torch.Tensor]:
     """2D detections of the keypoint set ``source`` -> the heatmap network's inputs, as :func:`heatmap_inputs`
     (keypoints (B, V, K, 3) image pixels + confidence); weights that read several sets get the canonical
-    joints with the source's planes."""
+    joints with the source's planes. ``source`` "canonical25": the keypoints are canonical already, each
+    sample from the set ``sample_sources[b]`` (a training batch that mixes sources)."""
+    if source == CANONICAL25.name and config.canonical:
+        if sample_sources is None or len(sample_sources) != keypoints.shape[0]:
+            raise MvcapInputError("canonical keypoints need each sample's keypoint set (sample_sources)")
+        planes = torch.stack([source_planes(s, config.sources) for s in sample_sources])  # (B, P)
+        return heatmap_inputs(
+            keypoints, cameras, image_size, config.heatmap_size, config.heatmap_sigma_px, config.crop_scale,
+            config.min_crop_px, config.min_confidence, planes,
+        )
     if not config.reads(source):
         raise MvcapInputError(
             f"these estimator weights read keypoint set(s) {', '.join(config.accepted)}, but the detections are '{source}'"

@@ -23,11 +23,12 @@ import torch
 
 from mvcap.calib.camera import Camera
 from mvcap.synth.rigs import look_at
-from mvcap.skeletons import KeypointSet, get_keypoint_set
+from mvcap.skeletons import CANONICAL25, KeypointSet, get_keypoint_set
 from mvcap.errors import MvcapInputError
 from mvcap.calib.camera_batch import CameraBatch
 from mvcap.estimator.batch import SyntheticBatch
 from mvcap.estimator.canonical import estimate_canonical_frame
+from mvcap.estimator.heatmaps import canonical_points
 from mvcap.geometry.rotations import axis_angle_to_matrix, axis_angle_to_matrix_np
 from mvcap.synth.motions import MOTIONS, motion_pose
 
@@ -54,8 +55,10 @@ class SyntheticConfig:
         missed in every view, and one hip hidden in every view for half of them.
     random_world: rotate and shift the world at random (else it is the +y-up scene frame).
     keypoint_set: the detector's keypoint set.
-    sources: when given, each batch is drawn for one of these keypoint sets at random (each with its
-        own landmark placement on the body), and ``keypoint_set`` is not used.
+    sources: when given, each sample is drawn for one of these keypoint sets at random (each with its
+        own landmark placement on the body), and the batch holds them in the canonical order
+        (keypoint set "canonical25", ``SyntheticBatch.sources`` naming each sample's); ``keypoint_set`` is
+        then not used.
     """
 
     min_views: int = 2
@@ -158,7 +161,8 @@ class SyntheticSampler:
     def sample(self, batch: int, views: int | None = None) -> SyntheticBatch:
         rng, cfg = self.rng, self.config
         V = int(views if views is not None else rng.integers(cfg.min_views, cfg.max_views + 1))
-        kset = self.sources[rng.integers(len(self.sources))] if self.sources else self.kset
+        kset = CANONICAL25 if self.sources else self.kset
+        picks = [self.sources[i].name for i in rng.integers(len(self.sources), size=batch)] if self.sources else None
         dt = self.body.dtype if hasattr(self.body, "dtype") else torch.float32
         poses, motions = zip(*[self._pose() for _ in range(batch)])
         body_pose = torch.tensor(np.stack(poses), dtype=dt)
@@ -170,9 +174,13 @@ class SyntheticSampler:
         )
         go = torch.tensor(go_scene, dtype=dt)
         with torch.no_grad():
-            out = self.body(go, body_pose, betas, None, keypoint_set=kset)
-            kp, joints = out.keypoints, out.joints
-        floor = kp[..., 1].amin(1)  # lowest keypoint (a heel or toe) on the floor
+            if picks is None:
+                out = self.body(go, body_pose, betas, None, keypoint_set=kset)
+                kp, joints = out.keypoints, out.joints
+            else:  # each sample its own source, in the canonical order (NaN where its set lacks a joint)
+                out = self.body(go, body_pose, betas, None)
+                kp, joints = canonical_points(self.body, out.vertices, out.joints, picks), out.joints
+        floor = torch.nan_to_num(kp[..., 1], nan=float("inf")).amin(1)  # lowest keypoint (a heel or toe) on the floor
         shift = torch.tensor(np.stack([rng.uniform(-1, 1, batch), np.zeros(batch), rng.uniform(-1, 1, batch)], -1), dtype=dt)
         shift[:, 1] = -floor
         kp_s, joints_s = kp + shift[:, None], joints + shift[:, None]
@@ -210,7 +218,7 @@ class SyntheticSampler:
             world_to_canonical=torch.tensor(np.stack(w2c), dtype=dt), up_axis=names,
             global_orient=Qt @ go, body_pose=axis_angle_to_matrix(body_pose), betas=betas,
             transl=joints_w[:, 0] - rest_pelvis, joints3d=joints_w, keypoints3d=kp_w, motion=list(motions),
-            scene_to_world=Qt, keypoint_set=kset.name,
+            scene_to_world=Qt, keypoint_set=kset.name, sources=picks,
         )
 
     def _detections(self, uv: torch.Tensor, infront: torch.Tensor, size: torch.Tensor, kset: KeypointSet) -> torch.Tensor:

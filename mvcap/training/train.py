@@ -46,6 +46,7 @@ import torch
 
 from mvcap.errors import MvcapInputError
 from mvcap.estimator.config import EstimatorConfig
+from mvcap.estimator.heatmaps import canonical_points
 from mvcap.estimator.losses import LossTargets, LossWeights, estimator_loss
 from mvcap.estimator.network import VolumetricEstimator
 from mvcap.estimator.batch import SyntheticBatch
@@ -64,6 +65,8 @@ class TrainConfig:
     lr: Adam learning rate (the paper's 1e-4); e2d_lr_factor: multiplier for e2D's rate.
     lr_final_factor: the rate follows a cosine from ``lr`` at step 0 to ``lr * lr_final_factor``
         at ``steps`` (1.0: constant).
+    warmup_steps: the rate rises linearly from 0 over the first steps (Adam's first steps move every
+        weight by about ``lr`` whatever its gradient, which undoes much of a network being fine-tuned).
     dataset: "rgb" mode only: a Human3.6M-style folder (:class:`mvcap.estimator.rgb.MultiViewDataset`);
         None renders the synthetic samples' bodies into the crops instead.
     init_weights: a weights file or checkpoint whose network starts a fresh run (fine-tuning;
@@ -81,6 +84,7 @@ class TrainConfig:
     lr: float = 1e-4
     e2d_lr_factor: float = 1.0
     lr_final_factor: float = 1.0
+    warmup_steps: int = 0
     dataset: str | None = None
     init_weights: str | None = None
     log_every: int = 10
@@ -93,8 +97,8 @@ class TrainConfig:
     device: str = "cpu"
 
     def __post_init__(self) -> None:
-        for name in ("steps", "batch_size", "log_every", "checkpoint_every", "val_size", "threads"):
-            low = 0 if name == "steps" else 1
+        for name in ("steps", "batch_size", "log_every", "checkpoint_every", "val_size", "threads", "warmup_steps"):
+            low = 0 if name in ("steps", "warmup_steps") else 1
             if getattr(self, name) < low:
                 raise MvcapInputError(f"train config: key '{name}' = {getattr(self, name)} (expected >= {low})")
         if self.views is not None and (not isinstance(self.views, int) or isinstance(self.views, bool) or self.views < 1):
@@ -237,7 +241,7 @@ class Trainer:
                 self.val = [self.dataset.batch(np.linspace(0, len(self.dataset) - 1, min(tc.val_size, len(self.dataset))).round())]
             else:
                 for source in ec.accepted:
-                    one = dataclasses.replace(synthetic, sources=(), keypoint_set=source)
+                    one = dataclasses.replace(synthetic, sources=(source,) if ec.canonical else (), keypoint_set=source)
                     val_sampler = SyntheticSampler(self.body, limits, one, ec.num_betas, seed=tc.seed + 1_000_003)
                     self.val.append(self._rendered(val_sampler.sample(tc.val_size, tc.views if tc.views else 4), val_sampler.rng))
 
@@ -273,7 +277,11 @@ class Trainer:
             yaw = synthetic_yaw(batch, self.config.synthetic.centre_noise_m, self.yaw_noise).to(self.device)
         batch = _batch_to(batch, self.device)
         out, valid = network_forward(model, ec, batch, yaw)
-        posed = self.body_dev(out.global_orient, out.body_pose, out.betas, out.transl, keypoint_set=batch.keypoint_set)
+        if batch.sources is not None:  # a batch that mixes keypoint sets: each sample's own, in the canonical order
+            posed = self.body_dev(out.global_orient, out.body_pose, out.betas, out.transl)
+            posed.keypoints = canonical_points(self.body_dev, posed.vertices, posed.joints, batch.sources, fill=posed.joints[:, 0])
+        else:
+            posed = self.body_dev(out.global_orient, out.body_pose, out.betas, out.transl, keypoint_set=batch.keypoint_set)
         targets = LossTargets(
             joints3d=batch.joints3d, keypoints3d=batch.keypoints3d, keypoints2d=batch.keypoints2d,
             cameras=batch.cameras, body_pose=batch.body_pose, global_orient=batch.global_orient, betas=batch.betas,
@@ -291,7 +299,8 @@ class Trainer:
         """The rate of the step after ``step`` steps: a cosine from lr to lr * lr_final_factor."""
         tc = self.config.train
         frac = min(step / tc.steps, 1.0) if tc.steps else 1.0
-        return tc.lr * (tc.lr_final_factor + (1 - tc.lr_final_factor) * 0.5 * (1 + math.cos(math.pi * frac)))
+        warm = min(1.0, (step + 1) / tc.warmup_steps) if tc.warmup_steps else 1.0
+        return warm * tc.lr * (tc.lr_final_factor + (1 - tc.lr_final_factor) * 0.5 * (1 + math.cos(math.pi * frac)))
 
     def init_from(self, path: str) -> None:
         """Start from the network of a weights file or checkpoint: the same estimator config, or weights
@@ -339,7 +348,7 @@ class Trainer:
             per.append({**{k: float(v) for k, v in terms.items()}, **metrics})
         out = {"val_" + k: float(np.mean([p[k] for p in per])) for k in per[0]}
         if len(self.val) > 1:
-            out.update({f"val_mpjpe_mm_{v.keypoint_set}": p["mpjpe_mm"] for v, p in zip(self.val, per)})
+            out.update({f"val_mpjpe_mm_{v.sources[0]}": p["mpjpe_mm"] for v, p in zip(self.val, per)})
         return out
 
     # --- checkpoints ------------------------------------------------------------------

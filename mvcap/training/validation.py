@@ -23,7 +23,7 @@ from dataclasses import asdict, dataclass, field, replace
 import numpy as np
 import torch
 
-from mvcap.skeletons import get_keypoint_set
+from mvcap.skeletons import CANONICAL25, get_keypoint_set
 from mvcap.errors import MvcapInputError
 from mvcap.estimator.canonical import body_yaw
 from mvcap.estimator.config import EstimatorConfig
@@ -40,7 +40,7 @@ def synthetic_yaw(batch: SyntheticBatch, noise_m: float, generator: torch.Genera
     """(B,) body heading for the yaw-aligned cuboid, from the true 3D keypoints plus
     triangulation-like Gaussian noise of ``noise_m`` metres (the pipeline uses the
     triangulated keypoints)."""
-    keypoint_set = get_keypoint_set(batch.keypoint_set)
+    keypoint_set = CANONICAL25 if batch.keypoint_set == CANONICAL25.name else get_keypoint_set(batch.keypoint_set)
     noise = torch.randn(batch.keypoints3d.shape, generator=generator, dtype=torch.float64) * noise_m
     kp_can = (batch.keypoints3d.double() + noise) @ batch.world_to_canonical.double().transpose(1, 2)
     return torch.as_tensor(body_yaw(kp_can.numpy(), keypoint_set), dtype=batch.keypoints2d.dtype)
@@ -74,7 +74,7 @@ def network_forward(
             raise MvcapInputError("the rgb-mode estimator needs person crops (images) with their cameras in the batch")
         valid = batch.view_valid
         return model(batch.images, batch.image_cameras, batch.center, batch.world_to_canonical, valid, conf, yaw, bf16), valid
-    heat, crop_cams, present = estimator_inputs(config, batch.keypoints2d, batch.keypoint_set, batch.cameras, batch.image_size)
+    heat, crop_cams, present = estimator_inputs(config, batch.keypoints2d, batch.keypoint_set, batch.cameras, batch.image_size, batch.sources)
     valid = present & batch.view_valid
     return model(heat, crop_cams, batch.center, batch.world_to_canonical, valid, conf, yaw, bf16), valid
 
@@ -158,11 +158,10 @@ def validate(
     prior = JointLimitPrior()
     limits = (prior.lower.numpy(), prior.upper.numpy(), prior.mean_pose.numpy())
     source = config.accepted[0] if source is None else get_keypoint_set(source).name
-    synthetic = replace(synthetic, sources=()) if synthetic is not None else SyntheticConfig(keypoint_set=source)
-    if synthetic.keypoint_set != source or not config.reads(source):
-        raise MvcapInputError(
-            f"validation: samples drawn for keypoint set '{synthetic.keypoint_set}', the weights read {', '.join(config.accepted)}"
-        )
+    if not config.reads(source):
+        raise MvcapInputError(f"validation: samples drawn for keypoint set '{source}', the weights read {', '.join(config.accepted)}")
+    synthetic = synthetic if synthetic is not None else SyntheticConfig()
+    synthetic = replace(synthetic, keypoint_set=source, sources=(source,) if config.canonical else ())
     sampler = SyntheticSampler(body, limits, synthetic, config.num_betas, seed=seed)
     yaw_noise = torch.Generator().manual_seed(seed + 1)
     network = network.eval()

@@ -41,7 +41,8 @@ train:
   out: runs/heatmaps_multi
   steps: 10000
   batch_size: 16
-  lr: 2.0e-4
+  lr: 1.0e-4
+  warmup_steps: 300
   lr_final_factor: 0.05
   log_every: 20
   checkpoint_every: 250
