@@ -149,6 +149,11 @@ class EstimatorConfig:
             return 2 * len(CANONICAL25) + len(self.sources)
         return len(get_keypoint_set(self.keypoint_set))
 
+    @property
+    def plane_channels(self) -> int:
+        """The constant planes among :attr:`input_channels` (the canonical joints' mask and the sources)."""
+        return len(CANONICAL25) + len(self.sources) if self.canonical else 0
+
     def to_dict(self) -> dict[str, Any]:
         """Plain types (tuples as lists), for saving with outputs and checkpoints."""
         out = asdict(self)

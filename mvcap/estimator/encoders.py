@@ -42,23 +42,35 @@ class HeatmapEncoder(nn.Module):
     """e2D for keypoint heatmaps.
 
     A stride-2 3x3 stem to ``widths[0]`` channels, then one residual block per
-    later width, each halving the resolution. Input (N, J, S, S) heatmaps in
-    [0, 1]; output (N, widths[-1], S / 2**len(widths), same) features.
+    later width, each halving the resolution. Input (N, J + P, S, S): J heatmaps in
+    [0, 1], then P constant planes (the source's joint mask and identity), which enter
+    as a learned per-channel offset after the stem's batch norm (a constant input
+    through the convolution would only be cancelled by the norm in training and drift
+    in its running mean); output (N, widths[-1], S / 2**len(widths), same) features.
     """
 
-    def __init__(self, in_channels: int, widths: tuple[int, ...] = (16, 32)):
+    def __init__(self, in_channels: int, widths: tuple[int, ...] = (16, 32), plane_channels: int = 0):
         super().__init__()
         if not widths:
             raise MvcapInputError("HeatmapEncoder: widths is empty")
+        self.heatmap_channels = int(in_channels) - int(plane_channels)
         self.stem = nn.Sequential(
-            nn.Conv2d(in_channels, widths[0], 3, 2, 1, bias=False), nn.BatchNorm2d(widths[0]), nn.ReLU(inplace=True)
+            nn.Conv2d(self.heatmap_channels, widths[0], 3, 2, 1, bias=False), nn.BatchNorm2d(widths[0]), nn.ReLU(inplace=True)
         )
+        self.planes: nn.Linear | None = None
+        if plane_channels:
+            self.planes = nn.Linear(int(plane_channels), widths[0], bias=False)
+            nn.init.zeros_(self.planes.weight)
         self.stages = nn.Sequential(*[ResBlock2D(a, b, 2) for a, b in zip(widths[:-1], widths[1:])])
         self.out_channels = widths[-1]
         self.stride = 2 ** len(widths)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return self.stages(self.stem(x))
+        J = self.heatmap_channels
+        h = self.stem[1](self.stem[0](x[:, :J]))
+        if self.planes is not None:
+            h = h + self.planes(x[:, J:, 0, 0])[:, :, None, None]
+        return self.stages(self.stem[2](h))
 
 
 class Bottleneck(nn.Module):

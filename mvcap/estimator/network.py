@@ -87,6 +87,8 @@ class VolumetricEstimator(nn.Module):
     encoder3d_widths, regressor_hidden, regressor_iterations, regressor_dropout, num_betas:
         see :class:`~mvcap.estimator.config.EstimatorConfig`.
     align_yaw: the cuboid follows the body's heading (``yaw`` is then required).
+    plane_channels: P, the constant planes after the heatmaps (the source's mask and identity of
+        weights that read several keypoint sets; 0: none).
     """
 
     def __init__(
@@ -104,6 +106,7 @@ class VolumetricEstimator(nn.Module):
         regressor_dropout: float = 0.1,
         num_betas: int = 10,
         align_yaw: bool = False,
+        plane_channels: int = 0,
     ):
         super().__init__()
         if mode not in MODES:
@@ -112,7 +115,7 @@ class VolumetricEstimator(nn.Module):
             raise MvcapInputError(f"VolumetricEstimator: aggregation '{aggregation}' (expected one of {', '.join(AGGREGATIONS)})")
         self.mode = mode
         self.in_channels = 3 if mode == "rgb" else int(in_channels)
-        self.e2d = ResNet50() if mode == "rgb" else HeatmapEncoder(self.in_channels, tuple(encoder2d_widths))
+        self.e2d = ResNet50() if mode == "rgb" else HeatmapEncoder(self.in_channels, tuple(encoder2d_widths), plane_channels)
         self.g = nn.Conv2d(self.e2d.out_channels, feature_channels, 1)
         self.volume_size = int(volume_size)
         self.cuboid_side_m = float(cuboid_side_m)
@@ -141,6 +144,7 @@ class VolumetricEstimator(nn.Module):
             regressor_dropout=config.regressor_dropout,
             num_betas=config.num_betas,
             align_yaw=config.align_yaw,
+            plane_channels=config.plane_channels,
         )
 
     def set_rest_pelvis(self, template: torch.Tensor, dirs: torch.Tensor) -> None:

@@ -119,13 +119,14 @@ _STEM = "e2d.stem.0.weight"
 def canonical_state(state: dict[str, torch.Tensor], source: EstimatorConfig, target: EstimatorConfig) -> dict[str, torch.Tensor]:
     """The state dict of weights for one keypoint set (``source``) made to fit canonical weights (``target``,
     the same network otherwise): the first convolution's filter of each keypoint goes to the canonical joint of
-    its name (:func:`mvcap.skeletons.canonical_index`), and the canonical joints the set lacks, the mask and the
-    source planes start at zero, so the network starts out reading that set exactly as before."""
+    its name (:func:`mvcap.skeletons.canonical_index`); the canonical joints the set lacks start at zero, and
+    the source planes' offsets are left to the target network (zero at its start), so it starts out reading
+    that set exactly as before."""
     from mvcap.skeletons import CANONICAL25, canonical_index, get_keypoint_set
 
     out = {k: v for k, v in state.items() if not k.startswith(_SIGMA)}
     old = state[_STEM]  # (C_out, K, 3, 3)
-    new = torch.zeros(old.shape[0], target.input_channels, *old.shape[2:], dtype=old.dtype)
+    new = torch.zeros(old.shape[0], target.input_channels - target.plane_channels, *old.shape[2:], dtype=old.dtype)
     index = canonical_index(get_keypoint_set(source.keypoint_set))
     for i in range(len(CANONICAL25)):
         if index[i] >= 0:
