@@ -482,13 +482,17 @@ def test_ctrl_c_says_so(tmp_path):
 
     cfg = tmp_path / "tiny.yaml"
     cfg.write_text("train:\n  steps: 100000\n  batch_size: 1\n  val_size: 1\n  threads: 1\n  log_every: 1\n")
-    proc = subprocess.Popen(
-        [sys.executable, "-c", "from mvcap.cli.main import entry; entry()", "train", str(cfg), "-o", str(tmp_path / "t")],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-    )
-    deadline = time.time() + 120
-    while time.time() < deadline and not (tmp_path / "t" / "metrics.jsonl").exists():
-        time.sleep(0.2)
-    proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=60)
+    log = tmp_path / "stderr.txt"
+    metrics = tmp_path / "t" / "metrics.jsonl"
+    with open(log, "w") as fh:  # a file, not a pipe: a child that logs every step never blocks on a full pipe
+        proc = subprocess.Popen(
+            [sys.executable, "-c", "from mvcap.cli.main import entry; entry()", "train", str(cfg), "-o", str(tmp_path / "t")],
+            stdout=subprocess.DEVNULL, stderr=fh, text=True,
+        )
+        deadline = time.time() + 180
+        while time.time() < deadline and not (metrics.exists() and len(metrics.read_text().splitlines()) >= 2):
+            time.sleep(0.2)  # the training loop is running
+        proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=120)
+    err = log.read_text()
     assert proc.returncode == 130 and "interrupted" in err, err
