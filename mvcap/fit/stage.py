@@ -101,9 +101,7 @@ def fit_sequence(
             raise MvcapInputError(f"fit: the starting parameters have {init.n_frames} frames, the triangulation {tri.n_frames}")
         bones, available = _keypoint_bones(model, kset), np.asarray(model.regressor(kset).available, bool)
         evidence = keypoint_evidence(kp2d, config.min_confidence)
-        n = min(N_BETAS, init.betas.shape[0])
-        est_betas = np.zeros(N_BETAS)
-        est_betas[:n] = init.betas[:n]
+        est_betas = _padded_betas(init.betas)
         shift = model.rest_joints(torch.tensor(est_betas[None], dtype=model.dtype))[0, 0].double().numpy() - rest[0]
         start = blend_start(start, init, joint_evidence(evidence, bones, available, model.parents), tri.pelvis_valid, shift)
         if config.w_anchor > 0:
@@ -113,10 +111,7 @@ def fit_sequence(
     elif init is not None:
         if init.n_frames != tri.n_frames:
             raise MvcapInputError(f"fit: the starting parameters have {init.n_frames} frames, the triangulation {tri.n_frames}")
-        betas = np.zeros(N_BETAS)
-        n = min(N_BETAS, init.betas.shape[0])
-        betas[:n] = init.betas[:n]
-        start = replace(init, betas=betas)
+        start = replace(init, betas=_padded_betas(init.betas))
     init = start
     cfg = config if refine_2d else replace(config, iterations=0)
     noise = float(np.nanmedian(tri.reproj_error_px)) if np.isfinite(tri.reproj_error_px).any() else None
@@ -132,6 +127,14 @@ def fit_sequence(
         err = np.linalg.norm(uv - kp2d[..., :2], axis=-1)
         reproj = np.where(valid[:, None], median_error_per_view(err, kp2d[..., 2] >= config.min_confidence), np.nan)
     return SequenceFit(params, valid, reproj, jit, calibration)
+
+
+def _padded_betas(betas: np.ndarray) -> np.ndarray:
+    """(n,) shape coefficients -> (N_BETAS,): cut or padded with zeros."""
+    out = np.zeros(N_BETAS)
+    n = min(N_BETAS, len(betas))
+    out[:n] = betas[:n]
+    return out
 
 
 def _keypoint_bones(model: BodyModel, kset: KeypointSet) -> np.ndarray:
