@@ -17,7 +17,10 @@ detector's 2D there (median px over the keypoints with confidence ≥ 0.5, the l
 repaired as the 4-camera triangulation found them, alike for both methods), against a plain weighted DLT
 of the same 3 cameras' detections as they are.
 
-Usage: python bench/bench_real_fit.py [--panoptic] [--pose2sim] [--repeats 3] [--out bench/RESULTS.md]
+With ``--panoptic-estimator`` (issue 13): the same Panoptic 2D in 5 and in two pairs of 2 cameras, the default
+(the estimator's start and anchor) against ``--estimator none``.
+
+Usage: python bench/bench_real_fit.py [--panoptic] [--pose2sim] [--panoptic-estimator] [--repeats 3] [--out bench/RESULTS.md]
 """
 
 from __future__ import annotations
@@ -81,15 +84,15 @@ def bone_length_std_mm(points: np.ndarray, names) -> float:
 # --------------------------------------------------------------------------- Panoptic
 
 
-def panoptic_capture(work: Path, seed: int = 0) -> tuple[Path, Path, np.ndarray, np.ndarray, float]:
-    """Write rig.yaml and BODY_25B JSON folders for body 2 into ``work``.
+def panoptic_capture(work: Path, seed: int = 0, cameras: tuple[str, ...] = PANOPTIC_CAMERAS) -> tuple[Path, Path, np.ndarray, np.ndarray, float]:
+    """Write rig.yaml and BODY_25B JSON folders for body 2, seen by ``cameras``, into ``work``.
 
     Returns (rig path, keypoints folder, ground truth (T, 17, 3) metres, its confidence (T, 17), fps).
     """
     from mvcap.calib.io import load_rig, save_rig
     from mvcap.skeletons import BODY25B
 
-    rig = load_rig(PANOPTIC / "calibration_160906_band1.json").subset(list(PANOPTIC_CAMERAS))
+    rig = load_rig(PANOPTIC / "calibration_160906_band1.json").subset(list(cameras))
     rig_path = work / "rig.yaml"
     save_rig(rig, rig_path)
     files = sorted((PANOPTIC / "hdPose3d_stage1_coco19").glob("body3DScene_*.json"))
@@ -121,13 +124,34 @@ def panoptic_capture(work: Path, seed: int = 0) -> tuple[Path, Path, np.ndarray,
     return rig_path, kp_dir, gt[:, keep], conf[:, keep], 29.97
 
 
-def bench_panoptic(repeats: int) -> str:
-    from mvcap.skeletons import BODY25B
+def score_panoptic(run: Path, gt: np.ndarray, conf: np.ndarray) -> dict:
+    """The fitted (and triangulated) limb keypoints of the run folder ``run`` against Panoptic's 3D.
+
+    Returns fit and tri (MPJPE over the limb joints with confidence > 0.1, mm), lost (invalid frames), frames and
+    per_joint (fit MPJPE per limb joint, mm).
+    """
     from mvcap.export.smpl_npz import load_smpl_npz
     from mvcap.geometry.triangulation import Triangulation
+    from mvcap.skeletons import BODY25B
 
     names = list(PANOPTIC_TO_BODY25B.values())
     limbs = limb_indices(names)
+    res = load_smpl_npz(run / "smpl.npz")
+    tri = Triangulation.load(run / "triangulation.npz")
+    sel = [BODY25B.index(n) for n in names]
+    fit, tri3 = res.model_keypoints[:, sel], tri.keypoints3d[:, sel, :3]
+    vis = conf > 0.1
+    e_fit = np.linalg.norm(fit - gt, axis=-1)
+    e_tri = np.linalg.norm(tri3 - gt, axis=-1)
+    per_joint = {n: 1000 * float(np.nanmean(np.where(vis[:, i], e_fit[:, i], np.nan))) for i, n in enumerate(names) if i in limbs}
+    return dict(
+        fit=1000 * float(np.nanmean(e_fit[:, limbs][vis[:, limbs]])),
+        tri=1000 * float(np.nanmean(e_tri[:, limbs][vis[:, limbs]])),
+        lost=int((~res.valid).sum()), frames=len(gt), per_joint=per_joint,  # every frame: 5 cameras see 15-17 of 17 joints
+    )
+
+
+def bench_panoptic(repeats: int) -> str:
     rows, secs = [], []
     for seed in range(repeats):
         with tempfile.TemporaryDirectory() as tmp:
@@ -137,20 +161,7 @@ def bench_panoptic(repeats: int) -> str:
             mvcap("run", "--keypoints", str(kp_dir), "--keypoint-set", "body25b", "--fps", str(fps), "--calib", str(rig_path),
                   "-o", str(work / "run"), "--export", "npz")
             secs.append(time.perf_counter() - t0)
-            res = load_smpl_npz(work / "run" / "smpl.npz")
-            tri = Triangulation.load(work / "run" / "triangulation.npz")
-            sel = [BODY25B.index(n) for n in names]
-            fit, tri3 = res.model_keypoints[:, sel], tri.keypoints3d[:, sel, :3]
-            vis = conf > 0.1
-            e_fit = np.linalg.norm(fit - gt, axis=-1)
-            e_tri = np.linalg.norm(tri3 - gt, axis=-1)
-            seen2 = np.ones(len(gt), bool)  # every frame: 5 cameras see 15-17 of the 17 joints
-            per_joint = {n: 1000 * float(np.nanmean(np.where(vis[:, i], e_fit[:, i], np.nan))) for i, n in enumerate(names) if i in limbs}
-            rows.append(dict(
-                fit=1000 * float(np.nanmean(e_fit[:, limbs][vis[:, limbs]])),
-                tri=1000 * float(np.nanmean(e_tri[:, limbs][vis[:, limbs]])),
-                lost=int((~res.valid & seen2).sum()), frames=len(gt), per_joint=per_joint,
-            ))
+            rows.append(score_panoptic(work / "run", gt, conf))
     med = lambda k: float(np.median([r[k] for r in rows]))  # noqa: E731
     pj = {n: float(np.median([r["per_joint"][n] for r in rows])) for n in rows[0]["per_joint"]}
     return (
@@ -162,6 +173,46 @@ def bench_panoptic(repeats: int) -> str:
         + f"| plain triangulation of the same 2D (baseline, same run) | 3.7 mm | {med('tri'):.1f} mm | |\n"
         + f"| frames lost where ≥ 2 views see the body | 3 of 20 | **{int(med('lost'))} of {rows[0]['frames']}** | 0 |\n\n"
         + "Per limb keypoint (fit, mm): " + ", ".join(f"{n} {v:.1f}" for n, v in pj.items()) + "\n"
+    )
+
+
+# camera sets for the estimator comparison: every camera, and two pairs about 85 and 70 degrees apart about the body
+ESTIMATOR_CAMERA_SETS = (PANOPTIC_CAMERAS, ("00_12", "00_13"), ("00_03", "00_23"))
+
+
+def bench_panoptic_estimator(repeats: int) -> str:
+    """Issue 13's real-3D check: the default (the estimator's start and anchor) against ``--estimator none``."""
+    lines = []
+    for cameras in ESTIMATOR_CAMERA_SETS:
+        scores = {"none": [], "default": []}
+        notes = set()
+        for seed in range(repeats):
+            with tempfile.TemporaryDirectory() as tmp:
+                work = Path(tmp)
+                rig_path, kp_dir, gt, conf, fps = panoptic_capture(work, seed, cameras)
+                for estimator in scores:
+                    out = work / f"run-{estimator}"
+                    mvcap("run", "--keypoints", str(kp_dir), "--keypoint-set", "body25b", "--fps", str(fps), "--calib", str(rig_path),
+                          "-o", str(out), "--export", "npz", "--estimator", estimator)
+                    fit = json.loads((out / "run.json").read_text())["stages"]["fit"]
+                    if fit.get("estimator_skipped"):
+                        notes.add(fit["estimator_skipped"])
+                    elif estimator == "default" and fit["init"] != "estimator":
+                        notes.add(f"the fit started from {fit['init']}")
+                    scores[estimator].append(score_panoptic(out, gt, conf)["fit"])
+        none, default = float(np.median(scores["none"])), float(np.median(scores["default"]))
+        change = 100 * (default - none) / none
+        target = "no worse" if len(cameras) > 2 else "better"
+        met = default <= none + 0.05 if len(cameras) > 2 else default < none
+        lines.append(f"| {len(cameras)}: {', '.join(cameras)} | {none:.1f} | **{default:.1f}** | {change:+.0f} % | {target}: "
+                     f"{'met' if met else '**missed**'} |" + (f" ({'; '.join(sorted(notes))})" if notes else ""))
+    return (
+        header("Real 3D: CMU Panoptic body 2, the estimator against `--estimator none` (issue 13)",
+               f"python bench/bench_real_fit.py --panoptic-estimator --repeats {repeats}")
+        + f"- 20 frames, body 2's real 3D projected into the real HD cameras with 2 px noise, BODY_25B JSON through "
+        + f"`mvcap run --keypoints` (default settings otherwise); fitted limb keypoints vs the real 3D, MPJPE mm, median over {repeats} noise seeds\n\n"
+        + "| cameras | `--estimator none` | default (estimator) | change | target |\n|---|---|---|---|---|\n"
+        + "\n".join(lines) + "\n"
     )
 
 
@@ -255,11 +306,17 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--panoptic", action="store_true")
     ap.add_argument("--pose2sim", action="store_true")
+    ap.add_argument("--panoptic-estimator", action="store_true", help="the estimator against --estimator none on Panoptic (issue 13)")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args()
-    if not (args.panoptic or args.pose2sim):
+    if not (args.panoptic or args.pose2sim or args.panoptic_estimator):
         args.panoptic = args.pose2sim = True
+    if args.panoptic_estimator:
+        if not PANOPTIC.is_dir():
+            print(f"skipped Panoptic: {PANOPTIC} not found")
+        else:
+            emit(bench_panoptic_estimator(args.repeats), args.out)
     if args.panoptic:
         if not PANOPTIC.is_dir():
             print(f"skipped Panoptic: {PANOPTIC} not found")

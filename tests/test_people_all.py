@@ -194,3 +194,38 @@ def test_person_all_needs_several_people_per_view(capture, tmp_path, capsys):
                "--person", "all", "--max-people", "1"])
     assert exc.value.code == 2 and "--person all" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
+
+
+def test_batch_runs_a_person_all_trial_one_row_per_person(capture, tmp_path):
+    """`mvcap batch` with a manifest row `person=all`: the trial's people under TRIAL/people/ID/, one row each in
+    study.csv; a second batch finds the trial finished and skips it; a bad --person is refused before any trial."""
+    import csv
+
+    from mvcap.cli.main import entry
+    from mvcap.export.smpl_npz import load_smpl_npz
+
+    root, rig, people3d = capture
+    manifest = tmp_path / "study.csv"
+    manifest.write_text(f"trial,keypoints,calib,fps,person\ntwo,{root / 'kp'},{root / 'rig.yaml'},{FPS},all\n"
+                        f"one,{root / 'kp'},{root / 'rig.yaml'},{FPS},\n")
+    out = tmp_path / "study"
+    for status in ("done", "skipped"):
+        with pytest.raises(SystemExit) as exc:
+            entry(["batch", str(manifest), "-o", str(out), "--export", "npz", "--no-refine", "--threads", "1"])
+        assert exc.value.code == 0
+        rows = list(csv.DictReader((out / "study.csv").open()))
+        assert [(r["trial"], r["person"], r["status"]) for r in rows[:2]] == [("two", "0", status), ("two", "1", status)]
+        assert rows[2]["trial"] == "one" and rows[2]["person"] in ("0", "1") and rows[2]["status"] == status  # auto: the id it chose
+        assert [r["run"] for r in rows] == ["two/people/0/", "two/people/1/", "one/"]
+        fitted = {}
+        for r in rows:
+            res = load_smpl_npz(out / r["run"] / "smpl.npz")
+            fitted[r["run"]] = _true_person(res, people3d)
+            assert res.valid.all() and len(fitted[r["run"]]) == 1  # one true person, in every frame
+            assert float(r["median_reproj_error_px"]) < 5
+        assert fitted["two/people/0/"] != fitted["two/people/1/"]
+        assert fitted["one/"] == fitted[f"two/people/{rows[2]['person']}/"]  # the same id is the same person
+    assert "two / person 1" in (out / "index.html").read_text()
+    with pytest.raises(SystemExit) as exc:
+        entry(["batch", str(manifest), "-o", str(tmp_path / "x"), "--person", "her"])
+    assert exc.value.code == 2 and not (tmp_path / "x").exists()

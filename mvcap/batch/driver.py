@@ -14,7 +14,7 @@ from typing import Callable
 
 from mvcap.batch.executors import JobQueueSettings
 from mvcap.batch.study import Trial
-from mvcap.batch.summary import summary_rows, write_summary
+from mvcap.batch.summary import summary_rows, trial_counts, write_summary
 from mvcap.batch.trial import PARTIAL, BatchSettings, attempts_of, is_finished, trial_config
 from mvcap.errors import MvcapInputError
 from mvcap.io.rundir import MANIFEST
@@ -123,9 +123,9 @@ def run_batch(study: str, trials: list[Trial], settings: BatchSettings, executor
     clean_partial(out, ordered)
     rows = summary_rows(out, ordered)
     paths = write_summary(out, study, rows, {"executor": executor.describe(), "wall_s": round(wall, 3)})
-    failed = [r["trial"] for r in rows if r["status"] == "failed"]
+    failed = list(dict.fromkeys(r["trial"] for r in rows if r["status"] == "failed"))
     return {"out": str(out), "wall_s": round(wall, 3), "summary": [str(p) for p in paths], "trials": rows, "failed": failed,
-            "counts": {s: sum(r["status"] == s for r in rows) for s in ("done", "skipped", "failed")}}
+            "counts": trial_counts(rows)}
 
 
 def _status_line(r: dict) -> str:

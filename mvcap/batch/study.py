@@ -19,7 +19,7 @@ A CSV manifest has one row per trial; paths are relative to the manifest's folde
 Columns: ``trial`` (the id, also the run folder's name) and ``calib`` are required; ``videos``
 (a glob; several separated by ``;``) or ``keypoints`` (a folder of OpenPose JSON or CAM.npz per
 camera); optional per-trial overrides of ``mvcap run``: ``fps``, ``export``, ``keypoint_set``, ``person``
-(``auto`` or an id, as ``mvcap run --person``).
+(``auto``, ``all`` or an id, as ``mvcap run --person``).
 """
 
 from __future__ import annotations
@@ -209,8 +209,8 @@ def _manifest_trial(row: dict[str, str], base: Path, where: str) -> Trial:
             raise MvcapInputError(f"{where}: fps {row['fps']!r}: expected a positive frame rate (or leave it empty)")
     exports = parse_exports(row["export"], f"{where}: export") if row.get("export") else None
     person = (row.get("person") or "").strip().lower() or None
-    if person is not None and person != "auto" and not person.isdigit():
-        raise MvcapInputError(f"{where}: person {row['person']!r}: expected auto or a person's id (a whole number), or leave it empty")
+    if person is not None and person not in ("auto", "all") and not person.isdigit():
+        raise MvcapInputError(f"{where}: person {row['person']!r}: expected auto, all or a person's id (a whole number), or leave it empty")
     return Trial(
         id=tid, calib=calib, videos=tuple(v.resolve() for v in videos), keypoints=keypoints, fps=fps, exports=exports,
         keypoint_set=row.get("keypoint_set") or None, person=person, source=where,

@@ -1,4 +1,5 @@
-"""A study's summary: ``OUT/study.csv``, ``OUT/study.json`` and ``OUT/index.html``, one row per trial.
+"""A study's summary: ``OUT/study.csv``, ``OUT/study.json`` and ``OUT/index.html``, one row per trial
+(one per person for a ``--person all`` trial, whose people have run folders of their own, ``TRIAL/people/ID/``).
 
 The figures come from each finished run folder (its quality.json, run.json and smpl.npz), so a
 trial skipped because it was finished earlier is summarised like one made in this batch.
@@ -20,7 +21,7 @@ from mvcap import __version__
 from mvcap.io.atomic import atomic_write_json, atomic_write_text
 
 #: the CSV's columns before the per-camera reprojection errors (``reproj_px_CAM``) and after them
-LEADING = ("trial", "status", "seconds", "frames", "valid_frames", "median_reproj_error_px", "jitter_m_s2", "stature_m")
+LEADING = ("trial", "person", "status", "seconds", "frames", "valid_frames", "median_reproj_error_px", "jitter_m_s2", "stature_m")
 TRAILING = ("error", "run", "report")
 
 
@@ -41,6 +42,7 @@ def trial_figures(run: Path, models: dict) -> dict:
     with np.load(run / "smpl.npz", allow_pickle=False) as npz:
         betas = np.asarray(npz["betas"], np.float64)
     return {
+        "person": (manifest["stages"].get("detect", {}).get("person") or {}).get("chosen"),
         "frames": q["frames"],
         "valid_frames": q["valid_frames"],
         "median_reproj_error_px": q["median_reproj_error_px"],
@@ -51,14 +53,34 @@ def trial_figures(run: Path, models: dict) -> dict:
     }
 
 
+def people_record(run: Path) -> dict | None:
+    """run.json's ``people`` record of a ``--person all`` run ({"written": [ids], "failed": {id: error}}), else None."""
+    try:
+        manifest = json.loads((run / "run.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    return manifest.get("people") if manifest.get("settings", {}).get("person") == "all" else None
+
+
 def summary_rows(out: Path, results: list[dict]) -> list[dict]:
-    """One row per trial (in the order given): the task's status and the figures of its run folder."""
+    """One row per trial (in the order given), one per person of a ``--person all`` trial: the task's status and
+    the figures of the run folder. A person a ``--person all`` trial could not reconstruct is a failed row."""
     models: dict = {}
     rows = []
     for r in results:
         row = {"trial": r["trial"], "status": r["status"], "seconds": r.get("seconds"), "error": r.get("error")}
         row.update({k: r[k] for k in ("host", "pid", "threads", "started", "finished") if k in r})  # where and when it ran (study.json)
         run = out / r["trial"]
+        people = people_record(run) if r["status"] in ("done", "skipped") else None
+        if people is not None:
+            for pid in people.get("written", []):
+                rel = f"{r['trial']}/people/{pid}"
+                figures = trial_figures(out / rel, models)
+                rows.append({**row, **figures, "person": pid, "seconds": row["seconds"] if r["status"] == "done" else figures["stage_seconds"],
+                             "run": f"{rel}/", "report": f"{rel}/report.html"})
+            for pid, error in people.get("failed", {}).items():
+                rows.append({**row, "person": int(pid), "status": "failed", "error": f"person {pid}: {error}"})
+            continue
         if r["status"] in ("done", "skipped") and (run / "quality.json").is_file():
             figures = trial_figures(run, models)
             if r["status"] == "skipped":  # the time it took when it was made
@@ -68,6 +90,14 @@ def summary_rows(out: Path, results: list[dict]) -> list[dict]:
             row["partial"] = str(Path(r["partial"]).relative_to(out)) if Path(r["partial"]).is_relative_to(out) else r["partial"]
         rows.append(row)
     return rows
+
+
+def trial_counts(rows: list[dict]) -> dict[str, int]:
+    """{"done", "skipped", "failed": trials}; a trial is failed when any of its rows is (a person it lost)."""
+    status: dict[str, str] = {}
+    for r in rows:
+        status[r["trial"]] = "failed" if r["status"] == "failed" or status.get(r["trial"]) == "failed" else r["status"]
+    return {s: sum(v == s for v in status.values()) for s in ("done", "skipped", "failed")}
 
 
 def write_summary(out: Path, study: str, rows: list[dict], extra: dict) -> list[Path]:
@@ -81,7 +111,7 @@ def write_summary(out: Path, study: str, rows: list[dict], extra: dict) -> list[
         flat = {k: r.get(k) for k in (*LEADING, *TRAILING)}
         flat.update({f"reproj_px_{c}": r.get("reproj_px", {}).get(c) for c in cams})
         writer.writerow({k: _cell(v) for k, v in flat.items()})
-    counts = {s: sum(r["status"] == s for r in rows) for s in ("done", "skipped", "failed")}
+    counts = trial_counts(rows)
     record = {
         "study": study, "out": str(out), "created": datetime.now(timezone.utc).isoformat(timespec="seconds"), "mvcap_version": __version__,
         "counts": counts, **extra, "trials": rows,
@@ -132,7 +162,8 @@ def index_html(out: Path, study: str, rows: list[dict], counts: dict) -> str:
     body = []
     for r in rows:
         ok = r["status"] in ("done", "skipped")
-        name = f'<a href="{escape(r["report"])}">{escape(r["trial"])}</a>' if ok and r.get("report") else escape(r["trial"])
+        label = r["trial"] + (f" / person {r['person']}" if r.get("run", "").count("/people/") else "")
+        name = f'<a href="{escape(r["report"])}">{escape(label)}</a>' if ok and r.get("report") else escape(label)
         thumb = thumbnail(out / r["trial"]) if ok else None
         img = f'<a href="{escape(r["report"])}"><img src="{thumb}" alt="{escape(r["trial"])}"></a>' if thumb else ""
         body.append(

@@ -45,6 +45,7 @@ class BatchSettings:
     exports: ``--export`` formats (None: ``mvcap run``'s default); fps: ``--fps`` (None: the video's).
     threads: torch and detector threads per trial (None: the cores this worker may use divided by
       the trials it runs at once, :func:`threads_here`).
+    person: ``--person`` (auto, all or an id; None: ``mvcap run``'s default); a manifest's person column overrides it.
     force: redo every trial and every stage.
     """
 
@@ -57,6 +58,7 @@ class BatchSettings:
     estimator: Path | None = Path("default")
     device: str = "cpu"
     threads: int | None = None
+    person: str | None = None
     force: bool = False
 
 
@@ -70,8 +72,9 @@ def trial_config(trial: Trial, settings: BatchSettings, out: Path, threads: int 
     exports = trial.exports or settings.exports
     if exports:
         cfg = replace(cfg, exports=tuple(exports))
-    if trial.person is not None:
-        cfg = replace(cfg, person=trial.person)
+    person = trial.person if trial.person is not None else settings.person
+    if person is not None:
+        cfg = replace(cfg, person=person)
     fps = trial.fps if trial.fps is not None else settings.fps
     return replace(cfg, sync=replace(cfg.sync, fps=fps), detect=replace(cfg.detect, num_threads=threads))
 
@@ -126,14 +129,36 @@ def _input_stats(cfg: RunConfig) -> set[tuple[str, int, int]]:
     return out
 
 
+def stages_of(run: RunDir) -> tuple[str, ...]:
+    """The stages a finished run of this kind has: all of :data:`STAGES`, less sync for imported keypoints
+    (their detect stage writes sync.npz)."""
+    imported = run.manifest["stages"].get("detect", {}).get("source") == "imported"
+    return tuple(s for s in STAGES if not (imported and s == "sync"))
+
+
+def require_finished(run: RunDir) -> None:
+    """Raise unless ``run`` is a finished run: every stage done (:meth:`RunDir.require`); for a ``--person all``
+    run, the root's detection and every person's folder that it lists as written."""
+    folders = run.people_folders()
+    if folders is None:
+        run.require(*stages_of(run))
+        return
+    run.require(*(s for s in stages_of(run) if STAGES.index(s) <= STAGES.index("detect")))
+    if not folders:
+        raise MvcapInputError(f"{run.path}: --person all: no person's folder was written")
+    for folder in folders.values():
+        person = RunDir.open_finished(folder)
+        person.require(*stages_of(person))
+
+
 def is_finished(folder: Path, cfg: RunConfig) -> bool:
-    """True when ``folder`` holds a finished run of this trial: every stage done (:meth:`RunDir.require`),
-    the same settings, and the calibration and videos unchanged (path, size, mtime)."""
+    """True when ``folder`` holds a finished run of this trial (:func:`require_finished`) with the same settings,
+    and the calibration and videos unchanged (path, size, mtime)."""
     if not (folder / MANIFEST).is_file():
         return False
     try:
         run = RunDir.open(folder)
-        run.require(*STAGES)
+        require_finished(run)
     except MvcapInputError:
         return False
     m = run.manifest

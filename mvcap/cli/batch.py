@@ -37,6 +37,7 @@ def batch(
     filter_: str = opt.fit_filter(),
     estimator: Path = opt.estimator(Path("default")),
     device: str = opt.device("cpu"),
+    person: str = opt.person("Who is reconstructed in each trial (a manifest's person column overrides it)"),
     force: bool = typer.Option(False, "--force", help="Redo every trial and every stage, even the finished ones."),
     as_json: bool = opt.as_json(),
 ) -> None:
@@ -73,11 +74,12 @@ def batch(
             cluster.close()
         return
     exports = parse_exports(export, "--export") if export else None
-    _check_settings(fps, filter_)
+    person = person.strip().lower()
+    _check_settings(fps, filter_, person)
     settings = BatchSettings(
         out=out, exports=exports, fps=fps, body_model=body_model.expanduser().resolve() if body_model else None, refine=refine,
         filter=filter_, estimator=None if str(estimator).lower() == "none" else estimator if str(estimator) == "default" else estimator.expanduser().resolve(),
-        device=device, threads=threads, force=force,
+        device=device, threads=threads, person=person, force=force,
     )
     summary = run_batch(str(study), trials, settings, Executor(workers=workers, scheduler=scheduler, queue=q), log, progress)
     c = summary["counts"]
@@ -92,7 +94,7 @@ def batch(
         raise typer.Exit(1)
 
 
-def _check_settings(fps: float | None, filter_: str) -> None:
+def _check_settings(fps: float | None, filter_: str, person: str = "auto") -> None:
     """The batch-wide settings, checked before any trial runs (each trial would be refused alike)."""
     from mvcap.fit.filters import FILTERS
 
@@ -100,6 +102,8 @@ def _check_settings(fps: float | None, filter_: str) -> None:
         raise MvcapInputError(f"--fps {fps:g}: expected a positive frame rate")
     if filter_ not in FILTERS:
         raise MvcapInputError(f"--filter {filter_}: expected one of {', '.join(FILTERS)}")
+    if person not in ("auto", "all") and not person.isdigit():
+        raise MvcapInputError(f"--person {person}: expected auto, all or a person's id (a whole number)")
 
 
 def _show(trials, as_json: bool) -> None:
