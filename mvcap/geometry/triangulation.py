@@ -44,7 +44,7 @@ ALL_GROUPS = (1 << len(SWAP_GROUPS)) - 1  # a swap mask with every group set: th
 FLAG_NAMES = {FLAG_INTERPOLATED: "interpolated", FLAG_GAP: "gap", FLAG_SWAP_FIXED: "swap_fixed", FLAG_SWAP_UNSTABLE: "swap_unstable", FLAG_PELVIS_FROM_TRUNK: "pelvis_from_trunk"}
 
 _MAX_HYPOTHESES = 45  # view pairs tried per point (all pairs up to 10 views)
-_CHUNK_ELEMENTS = 4_000_000  # points x hypotheses x views per block (memory bound)
+_CHUNK_ELEMENTS = 250_000  # points x hypotheses x views per block (bounds the temporaries at a few MB, whatever the clip length)
 
 
 # --------------------------------------------------------------------------- linear core
@@ -460,8 +460,10 @@ def repair_swaps(points: np.ndarray, swap_groups: np.ndarray, kset: KeypointSet)
     return out
 
 
-def _swap_evidence(Rt, f, xy, w, kset: KeypointSet, solve) -> np.ndarray:
+def _swap_evidence(Rt, f, xy, w, kset: KeypointSet, solve, chunk: int = 256) -> np.ndarray:
     """(T, V, G) log-ratio evidence that each view's labels of each swap group are swapped (> 0: swapped).
+
+    Frames are judged independently, ``chunk`` at a time (the temporaries are bounded by the chunk, not the clip).
 
     Each view is judged against the points triangulated from the other views (with 3 or more; with 2,
     from both), so a swapped limb a few pixels off cannot pull the solution it is judged by. Per group of
@@ -469,6 +471,8 @@ def _swap_evidence(Rt, f, xy, w, kset: KeypointSet, solve) -> np.ndarray:
     over the group's keypoints, pixels; NaN where the group is unseen.
     """
     T, K, V = w.shape
+    if T > chunk:
+        return np.concatenate([_swap_evidence(Rt, f, xy[s : s + chunk], w[s : s + chunk], kset, solve, chunk) for s in range(0, T, chunk)])
     perm = kset.flip_permutation
     xy_flip, w_flip = xy[:, perm], w[:, perm]  # every label swapped, once for all views
     groups = list(kset.flip_groups.values())
@@ -592,9 +596,8 @@ def triangulate_sequence(
 
     xy, w = normalised_observations(rig, names, kp, min_confidence)
 
-    def solve(xy_, w_):
-        r = triangulate_robust(Rt, f, xy_.reshape(T * K, V, 2), w_.reshape(T * K, V), threshold_px, min_views)
-        return r
+    def solve(xy_, w_):  # (t, K, V, 2), (t, K, V) -> the robust triangulation of t * K points
+        return triangulate_robust(Rt, f, xy_.reshape(-1, V, 2), w_.reshape(-1, V), threshold_px, min_views)
 
     res = solve(xy, w)
     swap_groups = np.zeros((T, V), np.uint8)

@@ -39,7 +39,7 @@ synthetic:
   drop_view_rate: 0.08
 train:
   out: runs/heatmaps_multi
-  steps: 10000
+  steps: 12000
   batch_size: 16
   lr: 1.0e-4
   warmup_steps: 300
