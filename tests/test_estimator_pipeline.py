@@ -137,3 +137,25 @@ def test_run_estimator_only_reports_the_shipped_estimate(capture, capsys, tmp_pa
     code, _, err = run_cli([*base, "-o", tmp_path / "none", "--estimator", "none", "--estimator-only"], capsys)
     assert code == 2 and "cannot go with --estimator none" in err
     assert not (tmp_path / "none").exists()
+
+
+def test_shipped_weights_read_openpose_json(tmp_path, capsys):
+    """A lab's OpenPose output (BODY_25 JSON, two people per file) through `mvcap run`: the shipped estimator reads
+    it (no warning: the fit starts from it), and its estimate alone lands near the chosen person's true body."""
+    from mvcap.eval.metrics import evaluate_joints
+    from mvcap.export.smpl_npz import load_smpl_npz
+
+    cap = tmp_path / "cap"
+    code, _, err = run_cli(["synth", cap, "--people", "2", "--seconds", "1", "--fps", "10", "--size", "320x180", "--no-offsets"], capsys)
+    assert code == 0, err
+    base = ["run", "--calib", cap / "rig.yaml", "--keypoints", cap / "keypoints", "--keypoint-set", "body25", "--fps", "10", "--export", "npz"]
+    code, _, err = run_cli([*base, "-o", tmp_path / "fit"], capsys)
+    assert code == 0, err
+    fit = json.loads((tmp_path / "fit" / "run.json").read_text())["stages"]["fit"]
+    assert fit["init"] == "estimator" and "estimator_skipped" not in fit and "shipped estimator reads" not in err
+    code, _, err = run_cli([*base, "-o", tmp_path / "alone", "--estimator-only"], capsys)
+    assert code == 0, err
+    estimate = load_smpl_npz(tmp_path / "alone" / "smpl.npz").joints
+    truth = [load_smpl_npz(cap / "people" / str(p) / "gt_smpl.npz").joints for p in (0, 1)]
+    mpjpe = min(evaluate_joints(estimate, t)["mpjpe"] for t in truth)  # the person auto chose
+    assert mpjpe < 0.1, mpjpe

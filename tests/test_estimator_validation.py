@@ -79,8 +79,8 @@ def test_validate_command(tmp_path, capsys):
 
 def test_cosine_learning_rate_and_init_weights(tmp_path):
     config = load_run_config(
-        "mvcap/estimator/configs/heatmaps_cpu.yaml",
-        [f"train.out={tmp_path}", "train.steps=100", "train.lr=1e-3", "train.lr_final_factor=0.1", "train.val_size=2"],
+        "mvcap/estimator/configs/heatmaps_multi_cpu.yaml",  # the shipped weights' recipe
+        [f"train.out={tmp_path}", "train.steps=100", "train.lr=1e-3", "train.lr_final_factor=0.1", "train.val_size=2", "train.warmup_steps=0"],
     )
     trainer = Trainer(config)
     assert trainer.learning_rate(0) == pytest.approx(1e-3)
