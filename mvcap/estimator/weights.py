@@ -23,8 +23,8 @@ from mvcap.io.atomic import atomic_path
 
 FORMAT = "mvcap-estimator"
 FORMAT_VERSION = 1
-# weights shipped with mvcap (recipe: configs/heatmaps_cpu.yaml), reached as "default"
-DEFAULT_WEIGHTS = Path(__file__).parent / "data" / "heatmaps_cpu.pt"
+# weights shipped with mvcap (recipe: configs/heatmaps_multi_cpu.yaml, stage 2 of heatmaps_cpu.yaml), reached as "default"
+DEFAULT_WEIGHTS = Path(__file__).parent / "data" / "heatmaps_multi.pt"
 
 
 def resolve_weights(path: str | Path) -> Path:
