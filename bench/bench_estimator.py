@@ -45,11 +45,10 @@ def _inputs(config, batch: int, views: int = 4):
     from mvcap.synth.rigs import ring_rig
     from mvcap.calib.camera_batch import CameraBatch
     from mvcap.estimator.canonical import estimate_canonical_frame
-    from mvcap.skeletons import get_keypoint_set
 
     rig = list(ring_rig(views))
     size = config.rgb_size if config.mode == "rgb" else config.heatmap_size
-    channels = 3 if config.mode == "rgb" else len(get_keypoint_set(config.keypoint_set))
+    channels = 3 if config.mode == "rgb" else config.input_channels  # heatmaps, and the mask and source planes of canonical weights
     boxes = torch.tensor([660.0, 240.0, 1260.0, 840.0]).expand(batch, views, 4)
     cams = CameraBatch.from_cameras(rig, batch).cropped(boxes, (size, size))
     images = torch.rand(batch, views, channels, size, size)

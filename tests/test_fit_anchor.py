@@ -7,7 +7,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from mvcap.fit.anchor import anchor_weights, informative_keypoints, keypoint_evidence
+from mvcap.fit.anchor import anchor_weights, informative_keypoints, joint_evidence, keypoint_evidence, provided_keypoints
 from mvcap.skeletons import SMPL24, SMPL24_PARENTS
 
 
@@ -36,6 +36,25 @@ def test_weights_follow_the_evidence_and_the_confidence():
     assert w[1, rh] == pytest.approx(5.0)
     assert w[2, lh] == pytest.approx(2.5)  # (0.05 / 0.1)² of the full weight
     assert (w >= 0).all() and w.shape == (T, len(SMPL24_PARENTS))
+
+
+def test_keypoints_the_capture_never_gives_are_no_evidence():
+    """A keypoint the capture never gives (Panoptic's feet in BODY_25B files) does not make the joints above it
+    look unseen; a limb of which the capture gives nothing has no evidence; the spine takes the frame's mean."""
+    T = 20
+    bones = np.array([4, 7, 10, 5, 8])  # left knee, left ankle, left foot (toe), right knee, right ankle keypoints
+    kp = np.ones((T, 2, 5, 3))
+    kp[:, :, 2, 2] = 0.0  # the toe: never given
+    kp[1:, :, 3:, 2] = 0.0  # the right leg: given in frame 0 only (5 % of the frames)
+    ev = keypoint_evidence(kp, 0.3)
+    provided = provided_keypoints(ev)
+    np.testing.assert_array_equal(provided, [True, True, False, False, False])
+    e = joint_evidence(ev, bones, np.ones(5, bool), provided=provided)
+    assert (e[:, SMPL24.index("left_knee")] == 1.0).all()  # the ankle alone: the toe does not count against it
+    assert (e[:, SMPL24.index("right_hip")] == 0.0).all()  # nothing of the right leg given: unseen
+    assert (e[:, SMPL24.index("spine1")] == 1.0).all()  # no keypoint of its own: the frame's mean of the given ones
+    every = joint_evidence(ev, bones, np.ones(5, bool))  # without `provided`: the toe's zeros count
+    assert (every[:, SMPL24.index("left_knee")] == 0.5).all()
 
 
 def test_the_anchor_holds_a_limb_no_camera_sees():

@@ -9,7 +9,8 @@ pulls towards the estimator's pose for that frame instead, with a weight per fra
 
 * e[t, j] in [0, 1], the 2D evidence of joint j's rotation: the mean over the keypoints that ride on
   the bones it turns (its children and grandchildren, :func:`informative_keypoints`) of
-  min(views seeing the keypoint, 2) / 2;
+  min(views seeing the keypoint, 2) / 2, over the keypoints the capture gives at all
+  (:func:`provided_keypoints`; 0 when it gives none of them);
 * c[t, j] in (0, 4], the estimator's confidence in the joint: (sigma_ref / sigma)², with sigma the
   network's own expected error of the bones the rotation moves (:attr:`Estimate.joint_sigma`), clipped.
 
@@ -64,31 +65,45 @@ def keypoint_evidence(keypoints2d: np.ndarray, min_confidence: float) -> np.ndar
     return np.minimum((conf >= min_confidence).sum(1), 2) / 2.0
 
 
-def joint_evidence(evidence: np.ndarray, bones: np.ndarray, available: np.ndarray, parents=SMPL24_PARENTS) -> np.ndarray:
+def provided_keypoints(evidence: np.ndarray, min_share: float = 0.1) -> np.ndarray:
+    """(T, K) keypoint evidence -> (K,) bool: the keypoints two views give in at least ``min_share`` of the frames.
+
+    A keypoint the capture never gives (the source lacks it, or the data leave it out: Panoptic's
+    feet) says nothing about the joints above it, rather than being evidence that they are unseen."""
+    return (np.asarray(evidence) >= 1.0).mean(0) >= min_share if len(evidence) else np.zeros(np.shape(evidence)[1], bool)
+
+
+def joint_evidence(evidence: np.ndarray, bones: np.ndarray, available: np.ndarray, parents=SMPL24_PARENTS,
+                   provided: np.ndarray | None = None) -> np.ndarray:
     """(T, K) keypoint evidence (:func:`keypoint_evidence`) -> (T, 24) the evidence of each joint's rotation:
     the mean over its informative keypoints (:func:`informative_keypoints`) that the body model places
-    (``available`` (K,) bool); a joint with none (the spine, the hands) takes the frame's mean."""
+    (``available`` (K,) bool) and the capture gives (``provided`` (K,) bool, :func:`provided_keypoints`;
+    None: all); 0 where the capture gives none of them (a limb never seen); a joint without informative
+    keypoints in the set (the spine, the hands) takes the frame's mean."""
     available = np.asarray(available, bool)
-    ev = np.where(available[None], evidence, np.nan)
-    frame = np.nan_to_num(np.nanmean(ev, axis=1)) if available.any() else np.zeros(len(ev))
+    provided = available if provided is None else available & np.asarray(provided, bool)
+    ev = np.where(provided[None], evidence, np.nan)
+    frame = np.nan_to_num(np.nanmean(ev, axis=1)) if provided.any() else np.zeros(len(ev))
     out = np.empty((len(ev), len(parents)))
     for j, ks in enumerate(informative_keypoints(bones, parents)):
         ks = ks[available[ks]]
-        out[:, j] = ev[:, ks].mean(1) if len(ks) else frame
+        given = ks[provided[ks]]
+        out[:, j] = frame if not len(ks) else ev[:, given].mean(1) if len(given) else 0.0
     return out
 
 
 def anchor_weights(
     evidence: np.ndarray, joint_sigma: np.ndarray, bones: np.ndarray, available: np.ndarray, weight: float,
-    floor: float = 0.0, sigma_ref_m: float = 0.05, parents=SMPL24_PARENTS,
+    floor: float = 0.0, sigma_ref_m: float = 0.05, parents=SMPL24_PARENTS, provided: np.ndarray | None = None,
 ) -> np.ndarray:
     """(T, 24) weights of the anchor (see the module text).
 
     evidence: (T, K) from :func:`keypoint_evidence`; joint_sigma: (T, 24) metres; bones: (K,) each keypoint's
-    nearest rest joint; available: (K,) bool, keypoints the body model places (others are no evidence).
+    nearest rest joint; available: (K,) bool, keypoints the body model places (others are no evidence);
+    provided: (K,) bool, keypoints the capture gives at all (:func:`joint_evidence`).
     """
     parents = np.asarray(parents)
-    e = joint_evidence(evidence, bones, available, parents)
+    e = joint_evidence(evidence, bones, available, parents, provided)
     sig = np.empty_like(e)
     for j in range(len(parents)):
         moved = np.flatnonzero(parents == j)  # the bones this rotation turns
@@ -98,7 +113,7 @@ def anchor_weights(
 
 
 def blend_start(ik: "BodyParams", estimate: "BodyParams", evidence: np.ndarray, pelvis_valid: np.ndarray, rest_shift: np.ndarray,
-                threshold: float = 0.75) -> "BodyParams":
+                threshold: float = 0.3) -> "BodyParams":
     """The fit's start: each rotation from the inverse kinematics ``ik`` where its joint evidence
     ((T, 24), :func:`joint_evidence`) reaches ``threshold``, else from the estimator's ``estimate``;
     the translation of ``ik`` (mean shape) where the triangulated pelvis is valid ((T,) bool), else the

@@ -26,7 +26,7 @@ from mvcap.detect.store import Detections
 from mvcap.errors import MvcapInputError
 from mvcap.fit.result import SmplResult
 from mvcap.fit.filters import butterworth, jitter, smooth_params
-from mvcap.fit.anchor import PoseAnchor, anchor_weights, blend_start, joint_evidence, keypoint_evidence
+from mvcap.fit.anchor import PoseAnchor, anchor_weights, blend_start, joint_evidence, keypoint_evidence, provided_keypoints
 from mvcap.fit.keypoint_calibration import (
     SEGMENT_NAMES, KeypointCalibration, apply_calibration, chain_matrix, keypoint_bones, segment_of_joint,
 )
@@ -99,13 +99,14 @@ def fit_sequence(
     if init is not None and init_sigma is not None:  # the estimator's: a start where the evidence is weak, and the anchor
         if init.n_frames != tri.n_frames:
             raise MvcapInputError(f"fit: the starting parameters have {init.n_frames} frames, the triangulation {tri.n_frames}")
-        bones, available = _keypoint_bones(model, kset), np.asarray(model.regressor(kset).available, bool)
         evidence = keypoint_evidence(kp2d, config.min_confidence)
+        bones, available = _keypoint_bones(model, kset), np.asarray(model.regressor(kset).available, bool)
+        provided = provided_keypoints(evidence)
         est_betas = _padded_betas(init.betas)
         shift = model.rest_joints(torch.tensor(est_betas[None], dtype=model.dtype))[0, 0].double().numpy() - rest[0]
-        start = blend_start(start, init, joint_evidence(evidence, bones, available, model.parents), tri.pelvis_valid, shift)
+        start = blend_start(start, init, joint_evidence(evidence, bones, available, model.parents, provided), tri.pelvis_valid, shift)
         if config.w_anchor > 0:
-            anchor = estimator_anchor(init, init_sigma, evidence, bones, available, config)
+            anchor = estimator_anchor(init, init_sigma, evidence, bones, available, provided, config)
             if not anchor.weights.any() and anchor.betas_weight == 0:  # every joint seen well: the term is 0, skip its cost
                 anchor = None
     elif init is not None:
@@ -145,14 +146,16 @@ def _keypoint_bones(model: BodyModel, kset: KeypointSet) -> np.ndarray:
 
 
 def estimator_anchor(estimate: BodyParams, joint_sigma: np.ndarray, evidence: np.ndarray, bones: np.ndarray, available: np.ndarray,
-                     config: RefineConfig) -> PoseAnchor:
+                     provided: np.ndarray, config: RefineConfig) -> PoseAnchor:
     """The estimator's estimate (T frames) with its confidence (joint_sigma (T, 24) metres) and the keypoints'
-    2D evidence ((T, K), :func:`keypoint_evidence`) -> the fit's :class:`PoseAnchor` (see :mod:`mvcap.fit.anchor`)."""
+    2D evidence ((T, K), :func:`keypoint_evidence`; ``provided`` (K,): those the capture gives,
+    :func:`provided_keypoints`) -> the fit's :class:`PoseAnchor` (see :mod:`mvcap.fit.anchor`)."""
     weights = anchor_weights(evidence, np.asarray(joint_sigma, np.float64), bones, available, config.w_anchor,
-                             config.anchor_floor, config.anchor_sigma_ref_m)
+                             config.anchor_floor, config.anchor_sigma_ref_m, provided=provided)
     T = estimate.n_frames
     rotations = axis_angle_to_matrix_np(np.concatenate([estimate.global_orient[:, None], estimate.body_pose], 1).reshape(-1, 3)).reshape(T, 24, 3, 3)
-    seen = float(np.median(evidence[:, available].mean(1))) if available.any() else 0.0
+    given = np.asarray(available, bool) & np.asarray(provided, bool)
+    seen = float(np.median(evidence[:, given].mean(1))) if given.any() else 0.0
     return PoseAnchor(rotations, weights, np.asarray(estimate.betas, np.float64), config.w_anchor_betas * (1.0 - seen))
 
 
