@@ -11,7 +11,7 @@
 - :mod:`~mvcap.estimator.losses`: L3D, L2D, LΘ and the priors.
 - :mod:`~mvcap.estimator.batch`: the input batch (:class:`SyntheticBatch`); synthetic training data is drawn by
   :mod:`mvcap.synth.sampler`, and the training loop and validation are in :mod:`mvcap.training`
-  (``configs/heatmaps_cpu.yaml`` is the recipe).
+  (``configs/heatmaps_cpu.yaml`` then ``configs/heatmaps_multi_cpu.yaml`` is the shipped weights' recipe).
 - :mod:`~mvcap.estimator.weights`: weights files (:func:`load_estimator`, :func:`save_estimator`).
 - :mod:`~mvcap.estimator.inference`: :func:`~mvcap.estimator.inference.estimate_sequence`, the
   estimator over a synchronised sequence (the fit's optional starting point).

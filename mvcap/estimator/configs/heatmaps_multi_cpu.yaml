@@ -7,8 +7,12 @@
 #   mvcap train mvcap/estimator/configs/heatmaps_multi_cpu.yaml -o runs/heatmaps_multi \
 #       train.init_weights=runs/heatmaps_cpu/last.pt                                   # stage 2: every source
 #
+# (stage 1's weights are in the git history as mvcap/estimator/data/heatmaps_cpu.pt.) The shipped weights,
+# mvcap/estimator/data/heatmaps_multi.pt, are stage 2's last.pt after 12000 steps (0.48 s per step on 2 cores,
+# 96 min; the run was started with 10000 and lengthened to 12000 when resumed at step 6000).
+#
 # Stage 2 starts from stage 1's network (its first convolution carried over to the canonical
-# joints of the same name), draws each batch for a source at random with that source's own
+# joints of the same name), draws each sample's source at random with that source's own
 # landmark placement, and corrupts a quarter of the samples as the hard cases are (30 % of the
 # joints missed, a hip hidden), with cuboid-centre errors of the size a rebuilt pelvis has.
 # See bench/RESULTS.md for how the run went.
