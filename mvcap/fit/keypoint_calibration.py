@@ -77,6 +77,14 @@ def keypoint_bones(rest_keypoints: np.ndarray, rest_joints: np.ndarray) -> np.nd
     return np.argmin(np.nan_to_num(d, nan=np.inf), axis=1).astype(np.int64)
 
 
+def model_keypoint_bones(model, kset, device=None) -> np.ndarray:
+    """(K,) the rest joint nearest to each of ``kset``'s keypoints as the body ``model`` places them
+    (:func:`keypoint_bones` of the rest pose, mean shape)."""
+    zeros = torch.zeros(1, 3, dtype=model.dtype, device=device)
+    rest_kp, rest_j = model.keypoints_and_joints(zeros, torch.zeros(1, 69, dtype=model.dtype, device=device), None, None, kset)
+    return keypoint_bones(rest_kp[0].cpu().double().numpy(), rest_j[0].cpu().double().numpy())
+
+
 def chain_matrix(bones: np.ndarray, parents) -> np.ndarray:
     """(K, 24) float: 1 where joint c lies on the path from the root to keypoint k's bone (c itself included,
     the root excluded): scaling the segment that ends at c moves keypoint k."""

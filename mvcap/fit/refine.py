@@ -44,7 +44,7 @@ from mvcap.fit.keypoint_calibration import (
     apply_calibration,
     calibration_prior,
     chain_matrix,
-    keypoint_bones,
+    model_keypoint_bones,
     segment_of_joint,
 )
 from mvcap.body.params import BodyParams
@@ -184,9 +184,7 @@ class _Problem:
         self.tr = torch.nn.Parameter(t(init.transl))
         self.betas = torch.nn.Parameter(t(init.betas))
         self.calibrate = config.calibrate_keypoints and kset.name != SMPL24.name
-        zeros = torch.zeros(1, 3, dtype=dtype, device=dev)
-        rest_kp, rest_j = model.keypoints_and_joints(zeros, torch.zeros(1, 69, dtype=dtype, device=dev), None, None, kset)
-        self.bones = keypoint_bones(rest_kp[0].cpu().double().numpy(), rest_j[0].cpu().double().numpy())
+        self.bones = model_keypoint_bones(model, kset, dev)
         self._bones_t = torch.as_tensor(self.bones, device=dev)
         self._chain = t(chain_matrix(self.bones, model.parents))
         self._seg = torch.as_tensor(segment_of_joint(model.num_joints), device=dev)

@@ -28,7 +28,7 @@ from mvcap.fit.result import SmplResult
 from mvcap.fit.filters import butterworth, jitter, smooth_params
 from mvcap.fit.anchor import PoseAnchor, anchor_weights, blend_start, joint_evidence, keypoint_evidence, provided_keypoints
 from mvcap.fit.keypoint_calibration import (
-    SEGMENT_NAMES, KeypointCalibration, apply_calibration, chain_matrix, keypoint_bones, segment_of_joint,
+    SEGMENT_NAMES, KeypointCalibration, apply_calibration, chain_matrix, model_keypoint_bones, segment_of_joint,
 )
 from mvcap.fit.params import init_from_keypoints3d
 from mvcap.fit.refine import RefineConfig, median_error_per_view, refine_in_windows
@@ -100,7 +100,7 @@ def fit_sequence(
         if init.n_frames != tri.n_frames:
             raise MvcapInputError(f"fit: the starting parameters have {init.n_frames} frames, the triangulation {tri.n_frames}")
         evidence = keypoint_evidence(kp2d, config.min_confidence)
-        bones, available = _keypoint_bones(model, kset), np.asarray(model.regressor(kset).available, bool)
+        bones, available = model_keypoint_bones(model, kset), np.asarray(model.regressor(kset).available, bool)
         provided = provided_keypoints(evidence)
         est_betas = _padded_betas(init.betas)
         shift = model.rest_joints(torch.tensor(est_betas[None], dtype=model.dtype))[0, 0].double().numpy() - rest[0]
@@ -136,13 +136,6 @@ def _padded_betas(betas: np.ndarray) -> np.ndarray:
     n = min(N_BETAS, len(betas))
     out[:n] = betas[:n]
     return out
-
-
-def _keypoint_bones(model: BodyModel, kset: KeypointSet) -> np.ndarray:
-    """(K,) the rest joint nearest to each of ``kset``'s model keypoints."""
-    zeros = torch.zeros(1, 3, dtype=model.dtype)
-    rest_kp, rest_j = model.keypoints_and_joints(zeros, torch.zeros(1, 69, dtype=model.dtype), None, None, kset)
-    return keypoint_bones(rest_kp[0].double().numpy(), rest_j[0].double().numpy())
 
 
 def estimator_anchor(estimate: BodyParams, joint_sigma: np.ndarray, evidence: np.ndarray, bones: np.ndarray, available: np.ndarray,
