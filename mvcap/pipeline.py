@@ -35,7 +35,7 @@ from mvcap.fit.filters import FILTERS
 from mvcap.fit.refine import RefineConfig, evaluation_budget
 from mvcap.geometry.association import PERSON_ALL_RULE, PERSON_MIN_FRAMES
 from mvcap.geometry.triangulation import Triangulation, TriangulationConfig, triangulate_sequence
-from mvcap.io.rundir import PEOPLE_DIR, STAGES, RunDir, key_of
+from mvcap.io.rundir import PEOPLE_DIR, PERSON_ALL, STAGES, RunDir, is_person_choice, key_of
 from mvcap.io.sync import SyncTable, build_sync_table, estimate_fps
 from mvcap.io.video import declared_length, frame_spans, packet_timestamps, probe
 
@@ -78,10 +78,9 @@ class SyncSettings:
 
 #: every person in every view, as detected (with ``max_people`` > 1): :class:`mvcap.detect.people.PeopleDetections`
 PEOPLE_FILE = "people.npz"
-#: ``--person all``: one result per person, each a run folder of its own under OUT/people/ID/
-PERSON_ALL = "all"
 #: ``--person all``: every person's detections, DETECTIONS_DIR/people/ID/CAM.npz (the root's CAM.npz are the subject's)
 EVERYONE_DIR = f"{DETECTIONS_DIR}/{PEOPLE_DIR}"
+
 
 @dataclass(frozen=True)
 class EstimatorSettings:
@@ -192,7 +191,7 @@ class RunConfig:
         object.__setattr__(self, "person", str(self.person).strip().lower())
         if self.until is not None and self.until not in STAGES:
             raise MvcapInputError(f"--until {self.until}: unknown stage (expected one of {', '.join(STAGES)})")
-        if self.person not in ("auto", PERSON_ALL) and not self.person.isdigit():
+        if not is_person_choice(self.person):
             raise MvcapInputError(f"--person {self.person} (person): expected auto, all or a person's id (a whole number, as run.json's detect stage lists the people)")
         if self.person == PERSON_ALL and self.keypoints is None and self.detect.max_people < 2:
             raise MvcapInputError("--person all reconstructs everyone in view: it needs --max-people 2 or more (--max-people 1 tracks one person per view)")

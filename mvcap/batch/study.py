@@ -31,6 +31,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from mvcap.errors import MvcapInputError
+from mvcap.io.rundir import is_person_choice
 
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".webm", ".m4v")
 CALIB_SUFFIXES = (".toml", ".txt", ".yaml", ".yml", ".json")
@@ -209,7 +210,7 @@ def _manifest_trial(row: dict[str, str], base: Path, where: str) -> Trial:
             raise MvcapInputError(f"{where}: fps {row['fps']!r}: expected a positive frame rate (or leave it empty)")
     exports = parse_exports(row["export"], f"{where}: export") if row.get("export") else None
     person = (row.get("person") or "").strip().lower() or None
-    if person is not None and person not in ("auto", "all") and not person.isdigit():
+    if person is not None and not is_person_choice(person):
         raise MvcapInputError(f"{where}: person {row['person']!r}: expected auto, all or a person's id (a whole number), or leave it empty")
     return Trial(
         id=tid, calib=calib, videos=tuple(v.resolve() for v in videos), keypoints=keypoints, fps=fps, exports=exports,

@@ -19,6 +19,7 @@ import numpy as np
 
 from mvcap import __version__
 from mvcap.io.atomic import atomic_write_json, atomic_write_text
+from mvcap.io.rundir import MANIFEST, people_record
 
 #: the CSV's columns before the per-camera reprojection errors (``reproj_px_CAM``) and after them
 LEADING = ("trial", "person", "status", "seconds", "frames", "valid_frames", "median_reproj_error_px", "jitter_m_s2", "stature_m")
@@ -53,13 +54,12 @@ def trial_figures(run: Path, models: dict) -> dict:
     }
 
 
-def people_record(run: Path) -> dict | None:
-    """run.json's ``people`` record of a ``--person all`` run ({"written": [ids], "failed": {id: error}}), else None."""
+def _people_of(run: Path) -> dict | None:
+    """The ``people`` record of the run folder ``run`` when it is a ``--person all`` run (:func:`people_record`)."""
     try:
-        manifest = json.loads((run / "run.json").read_text(encoding="utf-8"))
+        return people_record(json.loads((run / MANIFEST).read_text(encoding="utf-8")))
     except (OSError, ValueError):
         return None
-    return manifest.get("people") if manifest.get("settings", {}).get("person") == "all" else None
 
 
 def summary_rows(out: Path, results: list[dict]) -> list[dict]:
@@ -71,7 +71,7 @@ def summary_rows(out: Path, results: list[dict]) -> list[dict]:
         row = {"trial": r["trial"], "status": r["status"], "seconds": r.get("seconds"), "error": r.get("error")}
         row.update({k: r[k] for k in ("host", "pid", "threads", "started", "finished") if k in r})  # where and when it ran (study.json)
         run = out / r["trial"]
-        people = people_record(run) if r["status"] in ("done", "skipped") else None
+        people = _people_of(run) if r["status"] in ("done", "skipped") else None
         if people is not None:
             for pid in people.get("written", []):
                 rel = f"{r['trial']}/people/{pid}"
@@ -162,7 +162,7 @@ def index_html(out: Path, study: str, rows: list[dict], counts: dict) -> str:
     body = []
     for r in rows:
         ok = r["status"] in ("done", "skipped")
-        label = r["trial"] + (f" / person {r['person']}" if r.get("run", "").count("/people/") else "")
+        label = r["trial"] + (f" / person {r['person']}" if "/people/" in r.get("run", "") else "")
         name = f'<a href="{escape(r["report"])}">{escape(label)}</a>' if ok and r.get("report") else escape(label)
         thumb = thumbnail(out / r["trial"]) if ok else None
         img = f'<a href="{escape(r["report"])}"><img src="{thumb}" alt="{escape(r["trial"])}"></a>' if thumb else ""

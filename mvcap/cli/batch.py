@@ -97,12 +97,13 @@ def batch(
 def _check_settings(fps: float | None, filter_: str, person: str = "auto") -> None:
     """The batch-wide settings, checked before any trial runs (each trial would be refused alike)."""
     from mvcap.fit.filters import FILTERS
+    from mvcap.io.rundir import is_person_choice
 
     if fps is not None and not fps > 0:
         raise MvcapInputError(f"--fps {fps:g}: expected a positive frame rate")
     if filter_ not in FILTERS:
         raise MvcapInputError(f"--filter {filter_}: expected one of {', '.join(FILTERS)}")
-    if person not in ("auto", "all") and not person.isdigit():
+    if not is_person_choice(person):
         raise MvcapInputError(f"--person {person}: expected auto, all or a person's id (a whole number)")
 
 

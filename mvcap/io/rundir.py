@@ -28,6 +28,8 @@ MANIFEST = "run.json"
 STAGES = ("inputs", "sync", "detect", "triangulate", "fit", "export", "report")
 #: the folder of a ``--person all`` run that holds one run folder per person (``people/ID/``)
 PEOPLE_DIR = "people"
+#: ``--person all``: one result per person, each a run folder of its own under OUT/people/ID/
+PERSON_ALL = "all"
 FORMAT_VERSION = 1
 
 
@@ -162,9 +164,10 @@ class RunDir:
     def people_folders(self) -> dict[int, Path] | None:
         """{person id: its run folder} of a ``--person all`` run (run.json ``people.written``), None for a
         run of one person (a later run with another ``--person`` makes the folder that again)."""
-        if self.manifest.get("settings", {}).get("person") != "all" or "people" not in self.manifest:
+        record = people_record(self.manifest)
+        if record is None:
             return None
-        return {int(pid): self.path / PEOPLE_DIR / str(pid) for pid in self.manifest["people"].get("written", [])}
+        return {int(pid): self.path / PEOPLE_DIR / str(pid) for pid in record.get("written", [])}
 
     def require_one_person(self, command: str) -> None:
         """Refuse a ``--person all`` run's root for a command that reads one person's result, naming the people's folders."""
@@ -214,6 +217,19 @@ class RunDir:
             if not st or st.get("status") != "done":
                 state = st.get("status") if st else "missing"
                 raise MvcapInputError(f"{self.path}: stage '{n}' is {state} (expected a finished run; re-run 'mvcap run')")
+
+
+def people_record(manifest: dict) -> dict | None:
+    """A run.json's ``people`` record ({"written": [ids], "failed": {id: error}, ...}) when it is a ``--person all``
+    run's, else None (a run of one person, or an earlier ``all`` record left by a later run of one)."""
+    if manifest.get("settings", {}).get("person") != PERSON_ALL:
+        return None
+    return manifest.get("people")
+
+
+def is_person_choice(person: str) -> bool:
+    """Whether ``person`` (lower case) is a ``--person`` value: auto, all or a person's id (a whole number)."""
+    return person in ("auto", PERSON_ALL) or person.isdigit()
 
 
 def _check_writable(folder: Path) -> None:
