@@ -109,7 +109,7 @@ def detect_people_frames(
     detector: BlazePose,
     max_people: int = 4,
     min_height: float = 0.15,
-    redetect_every: int = 10,
+    redetect_every: int = 30,
     on_frame: Callable[[int], None] | None = None,
 ) -> PeopleDetections:
     """Detect and track up to ``max_people`` people per view in a stream of synced frames (see the module
@@ -166,7 +166,7 @@ def detect_people_frames(
 
 
 def detect_people_videos(video_paths, table, detector: BlazePose, max_people: int = 4, min_height: float = 0.15,
-                         redetect_every: int = 10, progress=None, undecoded: dict | None = None, faults: list | None = None) -> PeopleDetections:
+                         redetect_every: int = 30, progress=None, undecoded: dict | None = None, faults: list | None = None) -> PeopleDetections:
     """:func:`detect_people_frames` over the sync table's frames of the videos (decoded in the background,
     as :func:`mvcap.detect.stage.detect_videos` does; ``undecoded`` and ``faults`` are filled the same way)."""
     from mvcap.detect.stage import watched_frames

@@ -37,7 +37,7 @@ class DetectConfig:
     lost_warning_s: float = 0.5
     max_people: int = 4
     min_person_height: float = 0.15
-    redetect_every: int = 10
+    redetect_every: int = 30
 
     def __post_init__(self) -> None:
         check_number("detect.batch_frames", self.batch_frames, minimum=1, integer=True)

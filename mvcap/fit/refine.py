@@ -107,7 +107,7 @@ class RefineConfig:
     w_3d: float = 0.0
     w_init_3d: float = 1.0e4
     iterations_3d: int = 25
-    iterations: int = 50
+    iterations: int = 100
     optimizer: str = "lbfgs"
     device: str = "cpu"
     window_frames: int = 300
