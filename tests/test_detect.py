@@ -265,6 +265,20 @@ def test_batch_matches_single(detector, astronaut):
         np.testing.assert_allclose(a.keypoints, b.keypoints, atol=1e-2)
 
 
+def test_landmark_batches_use_two_interpreters(model_paths, astronaut):
+    """Any number of crops runs on the interpreters for batch 1 and max_batch only (each holds its own
+    activations: one per batch size met cost 0.6 GB on a long multi-person clip), with the same landmarks."""
+    det = bp.BlazePose(model_paths, max_batch=4)
+    roi = bp.Roi(256.0, 280.0, 420.0, 0.0)
+    crops = [det.landmarks([astronaut], [bp.Roi(roi.cx + 6 * i, roi.cy, roi.size, 0.05 * i)])[0] for i in range(7)]
+    assert sorted(det.landmarker._by_batch) == [1]
+    batched = det.landmarks([astronaut] * 7, [bp.Roi(roi.cx + 6 * i, roi.cy, roi.size, 0.05 * i) for i in range(7)])
+    assert sorted(det.landmarker._by_batch) == [1, 4]  # 7 = 4 + 1 + 1 + 1
+    for (lm_a, s_a), (lm_b, s_b) in zip(crops, batched):
+        np.testing.assert_allclose(lm_a[:, :2], lm_b[:, :2], atol=1e-2)
+        assert abs(s_a - s_b) < 1e-4
+
+
 # --------------------------------------------------------------------------- the stage and the CLI
 
 
@@ -334,3 +348,12 @@ def test_detect_cli_end_to_end(detector, astronaut, tmp_path, model_paths, monke
     with np.load(tmp_path / "out" / "detections" / "cam1.npz") as z:
         assert set(z.files) >= {"keypoints", "box", "present", "keypoint_set", "times"}
         assert z["box"].shape == (5, 4) and str(z["keypoint_set"]) == "blazepose33"
+
+
+def test_release_free_memory_trims_the_c_heap():
+    """glibc's malloc_trim is found and called (the detection calls it every 64 frames); elsewhere it says it could not."""
+    import platform
+
+    from mvcap.io.heap import release_free_memory
+
+    assert release_free_memory() is (platform.system() == "Linux" and platform.libc_ver()[0] == "glibc")

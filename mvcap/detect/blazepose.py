@@ -259,7 +259,12 @@ def default_threads() -> int:
 
 
 class _Model:
-    """A litert model with one interpreter per batch size (inputs resized lazily)."""
+    """A litert model with an interpreter for batch 1 and one for ``max_batch`` (made when first needed).
+
+    A batch runs in chunks of ``max_batch`` and the rest one image at a time: each interpreter holds
+    its activations for its batch size (the landmark model about 50 MB per image), so one interpreter
+    per batch size met (1 to 8 for a varying number of people) came to 0.6 GB over a long clip.
+    """
 
     def __init__(self, path: Path, num_threads: int, max_batch: int) -> None:
         try:
@@ -286,8 +291,9 @@ class _Model:
     def run(self, x: np.ndarray, outputs: list[int]) -> list[np.ndarray]:
         """x (B, H, W, 3) float32 -> the requested outputs, each (B, ...)."""
         res: list[list[np.ndarray]] = [[] for _ in outputs]
-        for s in range(0, len(x), self.max_batch):
-            xb = np.ascontiguousarray(x[s : s + self.max_batch])
+        full = len(x) - len(x) % self.max_batch
+        for s, e in [(s, s + self.max_batch) for s in range(0, full, self.max_batch)] + [(s, s + 1) for s in range(full, len(x))]:
+            xb = np.ascontiguousarray(x[s:e])
             it = self._interp(len(xb))
             it.set_tensor(it.get_input_details()[0]["index"], xb)
             it.invoke()
@@ -306,7 +312,7 @@ class BlazePose:
     detection_threshold: person-detector score to accept a person.
     presence_threshold: landmark pose-presence score under which tracking is lost.
     refine: refine landmarks with the heatmaps (as MediaPipe does).
-    max_batch: images per interpreter call.
+    max_batch: images per interpreter call (a batch's remainder runs one image at a time).
     """
 
     def __init__(
@@ -316,7 +322,7 @@ class BlazePose:
         detection_threshold: float = 0.5,
         presence_threshold: float = 0.5,
         refine: bool = True,
-        max_batch: int = 8,
+        max_batch: int = 4,
     ) -> None:
         if model_paths is None:
             from mvcap.detect.models import installed_paths, model_dir
