@@ -117,9 +117,9 @@ def _keys(**changes):
 
 def test_cache_keys_derive_from_the_config_and_keep_earlier_runs_cached():
     keys = _keys()
-    # inputs and triangulation: the keys the pipeline computed before the config was nested (45169e2), so a run made then
-    # keeps its detections and triangulation; the fit's key is that of the fit with windows and the estimator's anchor
-    # settings (issues 12, 13), which earlier fits are redone for once
+    # inputs: the key the pipeline computed before the config was nested (45169e2), so a run made then keeps its inputs;
+    # the triangulation's and the fit's keys are those of the person detector rerun every 30 frames and the fit's 100
+    # iterations (issue 12, part 3), which earlier detections and fits are redone for once
     assert (keys.inputs, keys.triangulate, keys.fit) == GOLDEN_KEYS
     tri = _keys(triangulate=TriangulationConfig(max_gap=3))
     assert (tri.inputs, tri.sync, tri.detect) == (keys.inputs, keys.sync, keys.detect)  # nothing upstream is redone
@@ -135,6 +135,6 @@ def test_cache_keys_derive_from_the_config_and_keep_earlier_runs_cached():
 #: (inputs, triangulate, fit) keys of ``_keys()`` by the formulas of the pipeline before the config was nested (45169e2; a run made by it was reused whole)
 GOLDEN_KEYS = (
     "ac545ba3367184ebb9685b52cf276ed9a0969f96a1f72a9877552b6782d05ba8",
-    "367c298f1f199f02b049dc529627c7211578b0b5ee8a2ae40ff541b07730536e",
-    "6d9c666d82648acb176d313121b402c93ee4a916ccc6e739d67ed70147c96a53",
+    "146985624a6e1ae81392baaafd12d377a140076cc4de4a74b9bb02e852523537",
+    "cac694610c5c26af4259c95cbcc98aecedd8a053bb62054138921821dc53e67f",
 )
