@@ -72,7 +72,8 @@ def per_source(args) -> None:
     from mvcap.estimator.weights import load_estimator
 
     views = [int(v) for v in args.per_source.split(",")]
-    print(f"- {args.samples} samples per keypoint source and view count, the 24 SMPL joints; MPJPE / PA-MPJPE mm\n")
+    print(f"- {args.samples} samples per keypoint source and view count, the 24 SMPL joints; MPJPE / root-aligned MPJPE "
+          "(the paper's) / PA-MPJPE mm\n")
     print("| estimator | keypoint source | " + " | ".join(f"{v} views" for v in views) + " |")
     print("|" + "---|" * (2 + len(views)))
     for entry in args.entries:
@@ -82,7 +83,7 @@ def per_source(args) -> None:
             cells = []
             for v in views:
                 r = validate(net, config, args.samples, v, source=source)
-                cells.append(f"{r.mpjpe_mm:.1f} / {r.pa_mpjpe_mm:.1f}")
+                cells.append(f"{r.mpjpe_mm:.1f} / {r.root_mpjpe_mm:.1f} / {r.pa_mpjpe_mm:.1f}")
                 print(f"  {name} {source} {v} views: {cells[-1]}", file=sys.stderr, flush=True)
             print(f"| {name} | {source} | " + " | ".join(cells) + " |")
 

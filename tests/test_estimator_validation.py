@@ -44,6 +44,8 @@ def test_validation_scores_the_shipped_weights(shipped):
     b = validate(net, config, samples=12, views=4, batch_size=6)
     assert a.mpjpe_mm == b.mpjpe_mm  # the held-out draw is fixed by its seed
     assert a.pa_mpjpe_mm <= a.mpjpe_mm
+    # moving the pelvis onto the truth's changes each joint's error by at most the pelvis joint's own error
+    assert a.root_mpjpe_mm != a.mpjpe_mm and abs(a.root_mpjpe_mm - a.mpjpe_mm) < a.pelvis_mm + 1.0
     assert sum(s["samples"] for s in a.per_source.values()) == 12
     motions = {k: v for k, v in a.per_source.items() if k != "limits"}
     n = sum(v["samples"] for v in motions.values())

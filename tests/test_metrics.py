@@ -7,7 +7,7 @@ import pytest
 from scipy.spatial import procrustes as scipy_procrustes
 from scipy.spatial.transform import Rotation
 
-from mvcap.eval.metrics import auc, evaluate_joints, joint_errors, pck
+from mvcap.eval.metrics import auc, evaluate_joints, joint_errors, pck, root_aligned
 from mvcap.geometry.procrustes import apply_similarity, procrustes
 
 
@@ -54,3 +54,15 @@ def test_pa_mpjpe_is_zero_for_a_scaled_rotated_copy():
     pred = 0.8 * np.einsum("tij,tnj->tni", R, gt) + 1.0
     m = evaluate_joints(pred, gt)
     assert m["pa_mpjpe"] < 1e-9 and m["mpjpe"] > 0.1
+
+
+def test_root_aligned_removes_the_pelvis_offset_only():
+    rng = np.random.default_rng(3)
+    gt = rng.normal(size=(5, 24, 3))
+    shifted = gt + rng.normal(size=(5, 1, 3))  # every joint off by one offset per frame: the root error
+    np.testing.assert_allclose(root_aligned(shifted, gt), gt, atol=1e-12)
+    bent = shifted.copy()
+    bent[:, 7] += [0.1, 0.0, 0.0]  # one joint 10 cm off besides: only that remains
+    err = joint_errors(root_aligned(bent, gt), gt)
+    np.testing.assert_allclose(err[:, 7], 0.1, atol=1e-12)
+    assert np.abs(np.delete(err, 7, axis=1)).max() < 1e-12

@@ -89,10 +89,11 @@ def validate(
     from rich.table import Table
 
     table = Table(title=f"{weights}: {result.source} keypoints, {method}, {num_views} views, seed {result.seed}, {result.precision}")
-    for col in ("poses", "samples", "MPJPE mm", "PA-MPJPE mm"):
+    for col in ("poses", "samples", "MPJPE mm", "root-aligned mm", "PA-MPJPE mm"):
         table.add_column(col, justify="right" if col != "poses" else "left")
     for name, s in result.per_source.items():
-        table.add_row(name, str(s["samples"]), f"{s['mpjpe_mm']:.1f}", f"{s['pa_mpjpe_mm']:.1f}")
-    table.add_row("[bold]all", str(result.samples), f"[bold]{result.mpjpe_mm:.1f}", f"[bold]{result.pa_mpjpe_mm:.1f}")
+        table.add_row(name, str(s["samples"]), f"{s['mpjpe_mm']:.1f}", f"{s['root_mpjpe_mm']:.1f}", f"{s['pa_mpjpe_mm']:.1f}")
+    table.add_row("[bold]all", str(result.samples), f"[bold]{result.mpjpe_mm:.1f}", f"[bold]{result.root_mpjpe_mm:.1f}",
+                  f"[bold]{result.pa_mpjpe_mm:.1f}")
     console.print(table)
     log(f"everyday motions only: {result.motions_mpjpe_mm:.1f} / {result.motions_pa_mpjpe_mm:.1f} mm; pelvis error {result.pelvis_mm:.1f} mm")

@@ -20,6 +20,13 @@ def joint_errors(pred: np.ndarray, gt: np.ndarray) -> np.ndarray:
     return np.linalg.norm(np.asarray(pred, float) - np.asarray(gt, float), axis=-1)
 
 
+def root_aligned(pred: np.ndarray, gt: np.ndarray, root: int = 0) -> np.ndarray:
+    """pred moved per frame so that its ``root`` joint (SMPL's pelvis) lies on gt's: the MPJPE of Human3.6M's
+    protocol 1 and of the Shin & Halilaj paper is the joint error after this alignment."""
+    pred = np.asarray(pred, float)
+    return pred - pred[:, root : root + 1] + np.asarray(gt, float)[:, root : root + 1]
+
+
 def pa_aligned(pred: np.ndarray, gt: np.ndarray) -> np.ndarray:
     """pred aligned to gt per frame by a similarity Procrustes over the joints seen."""
     pred = np.asarray(pred, float)

@@ -96,7 +96,10 @@ def chordal_mean(rotations: torch.Tensor, weights: torch.Tensor) -> torch.Tensor
 class ValidationResult:
     """Scores of one validation run (mm; the 24 SMPL joints).
 
-    per_source: pose source -> {"samples", "mpjpe_mm", "pa_mpjpe_mm"}.
+    mpjpe_mm: the joints' absolute error (the estimated pelvis position's error included).
+    root_mpjpe_mm: the error after moving the estimate's pelvis onto the truth's (the paper's and Human3.6M
+        protocol 1's MPJPE); pa_mpjpe_mm: after a similarity Procrustes per sample.
+    per_source: pose source -> {"samples", "mpjpe_mm", "root_mpjpe_mm", "pa_mpjpe_mm"}.
     source: the detector's keypoint set the 2D were drawn for.
     motions_mpjpe_mm, motions_pa_mpjpe_mm: over the procedural everyday motions only
         (every source but "limits"; NaN when the draw has none).
@@ -114,6 +117,7 @@ class ValidationResult:
     motions_pa_mpjpe_mm: float
     per_source: dict[str, dict[str, float]] = field(default_factory=dict)
     source: str = ""
+    root_mpjpe_mm: float = float("nan")
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -144,7 +148,7 @@ def validate(
     """
     from mvcap.body import BodyModel, load_body_model
     from mvcap.body.priors import JointLimitPrior
-    from mvcap.eval.metrics import joint_errors, pa_aligned
+    from mvcap.eval.metrics import joint_errors, pa_aligned, root_aligned
 
     if method not in METHODS:
         raise MvcapInputError(f"validation method '{method}' (expected one of {', '.join(METHODS)})")
@@ -165,7 +169,7 @@ def validate(
     sampler = SyntheticSampler(body, limits, synthetic, config.num_betas, seed=seed)
     yaw_noise = torch.Generator().manual_seed(seed + 1)
     network = network.eval()
-    errors, pa_errors, pelvis_errors, sources = [], [], [], []
+    errors, root_errors, pa_errors, pelvis_errors, sources = [], [], [], [], []
     done = 0
     while done < samples:
         n = min(batch_size, samples - done)
@@ -188,17 +192,18 @@ def validate(
         pred, gt = joints.double().numpy(), batch.joints3d.double().numpy()
         errors.append(joint_errors(pred, gt).mean(1) * 1000)
         pa_errors.append(joint_errors(pa_aligned(pred, gt), gt).mean(1) * 1000)
+        root_errors.append(joint_errors(root_aligned(pred, gt), gt).mean(1) * 1000)
         pelvis_errors.append(np.linalg.norm(pelvis.double().numpy() - gt[:, 0], axis=-1) * 1000)
         sources += batch.motion
         done += n
         if progress is not None:
             progress(n)
-    e, pa, pe = np.concatenate(errors), np.concatenate(pa_errors), np.concatenate(pelvis_errors)
+    e, root, pa, pe = np.concatenate(errors), np.concatenate(root_errors), np.concatenate(pa_errors), np.concatenate(pelvis_errors)
     groups: dict[str, list[int]] = defaultdict(list)
     for i, s in enumerate(sources):
         groups[s].append(i)
     per_source = {
-        s: {"samples": len(ix), "mpjpe_mm": float(e[ix].mean()), "pa_mpjpe_mm": float(pa[ix].mean())}
+        s: {"samples": len(ix), "mpjpe_mm": float(e[ix].mean()), "root_mpjpe_mm": float(root[ix].mean()), "pa_mpjpe_mm": float(pa[ix].mean())}
         for s, ix in sorted(groups.items())
     }
     motion = np.array([s != "limits" for s in sources])
@@ -206,5 +211,5 @@ def validate(
     m_pa = float(pa[motion].mean()) if motion.any() else float("nan")
     return ValidationResult(
         method, "bf16" if bf16 else "fp32", samples, views, seed, float(e.mean()), float(pa.mean()), float(pe.mean()),
-        m_e, m_pa, per_source, source,
+        m_e, m_pa, per_source, source, float(root.mean()),
     )
