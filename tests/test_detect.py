@@ -351,7 +351,7 @@ def test_detect_cli_end_to_end(detector, astronaut, tmp_path, model_paths, monke
 
 
 def test_release_free_memory_trims_the_c_heap():
-    """glibc's malloc_trim is found and called (the detection calls it every 64 frames); elsewhere it says it could not."""
+    """glibc's malloc_trim is found and called (the synced decoding calls it every 64 frames); elsewhere it says it could not."""
     import platform
 
     from mvcap.io.heap import release_free_memory

@@ -132,7 +132,8 @@ def test_cache_keys_derive_from_the_config_and_keep_earlier_runs_cached():
     assert unkeyed.fit is None and unkeyed.export is None
 
 
-#: (inputs, triangulate, fit) keys of ``_keys()`` by the formulas of the pipeline before the config was nested (45169e2; a run made by it was reused whole)
+#: (inputs, triangulate, fit) keys of ``_keys()``: inputs by the formulas of the pipeline before the config was nested (45169e2),
+#: triangulate and fit those of the defaults since issue 12, part 3 (the detector's redetect_every 30, the fit's 100 iterations)
 GOLDEN_KEYS = (
     "ac545ba3367184ebb9685b52cf276ed9a0969f96a1f72a9877552b6782d05ba8",
     "146985624a6e1ae81392baaafd12d377a140076cc4de4a74b9bb02e852523537",

@@ -291,9 +291,10 @@ class _Model:
     def run(self, x: np.ndarray, outputs: list[int]) -> list[np.ndarray]:
         """x (B, H, W, 3) float32 -> the requested outputs, each (B, ...)."""
         res: list[list[np.ndarray]] = [[] for _ in outputs]
-        full = len(x) - len(x) % self.max_batch
-        for s, e in [(s, s + self.max_batch) for s in range(0, full, self.max_batch)] + [(s, s + 1) for s in range(full, len(x))]:
-            xb = np.ascontiguousarray(x[s:e])
+        full = len(x) - len(x) % self.max_batch  # whole chunks of max_batch, then the rest one image at a time
+        starts = list(range(0, full, self.max_batch)) + list(range(full, len(x)))
+        for s in starts:
+            xb = np.ascontiguousarray(x[s : s + (self.max_batch if s < full else 1)])
             it = self._interp(len(xb))
             it.set_tensor(it.get_input_details()[0]["index"], xb)
             it.invoke()

@@ -26,7 +26,6 @@ from mvcap.detect.blazepose import N_KEYPOINTS, BlazePose, Roi, box_iou, roi_fro
 from mvcap.detect.store import Detections, boxes_from_keypoints
 from mvcap.errors import MvcapInputError
 from mvcap.io.atomic import atomic_savez
-from mvcap.io.heap import RELEASE_EVERY, release_free_memory
 
 DUPLICATE_IOU = 0.5
 SAME_BODY = 0.15
@@ -161,11 +160,8 @@ def detect_people_frames(
             for slot, (tr, res) in enumerate(alive[:P]):
                 kp[t, v, slot], track_ids[t, v, slot], scores[t, v, slot] = res.keypoints, tr.id, res.score
                 tracks[v].append(_Track(tr.id, res.next_roi, res.box.astype(np.float64)))
-        if t % RELEASE_EVERY == RELEASE_EVERY - 1:
-            release_free_memory()
         if on_frame is not None:
             on_frame(t)
-    release_free_memory()
     return PeopleDetections(kp, track_ids, scores, tuple(camera_names), "blazepose33", np.asarray(times, np.float64))
 
 

@@ -19,7 +19,6 @@ from mvcap.detect.blazepose import N_KEYPOINTS, BlazePose, PoseResult, Roi
 from mvcap.skeletons import BLAZEPOSE33
 from mvcap.detect.store import Detections
 from mvcap.errors import check_number
-from mvcap.io.heap import RELEASE_EVERY, release_free_memory
 
 Log = Callable[[str], None]
 
@@ -106,12 +105,9 @@ def detect_frames(
             pending.append((t, images))
             if len(pending) >= max(1, batch_frames):
                 flush()
-        if t % RELEASE_EVERY == RELEASE_EVERY - 1:
-            release_free_memory()
         if on_frame is not None:
             on_frame(t)
     flush()
-    release_free_memory()
     return {
         n: Detections(n, kp[:, v], box[:, v], present[:, v], BLAZEPOSE33.name, np.asarray(times, np.float64), score[:, v])
         for v, n in enumerate(camera_names)

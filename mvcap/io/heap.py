@@ -5,7 +5,8 @@ decoder thread. glibc keeps the freed chunks in per-thread arenas (and raises it
 the first frees, so later images come from those arenas), so the resident memory of a long detection
 crept up with the clip's length (Pose2Sim's two-person demo: 1.20 GB at 100 frames, 1.34 GB at 1000)
 and stayed high for the fit that follows. :func:`release_free_memory` (glibc's ``malloc_trim``) returns
-what is free in every arena; the detection calls it every :data:`RELEASE_EVERY` frames and when it ends.
+what is free in every arena; :func:`mvcap.io.sync.iter_synced_frames` calls it every :data:`RELEASE_EVERY` frames
+and when it ends.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ import ctypes
 import ctypes.util
 import functools
 
-#: frames between two calls of :func:`release_free_memory` during detection (one call takes well under a millisecond)
+#: synced frames between two calls of :func:`release_free_memory` (one call took 0.01 ms after 120 MB were freed)
 RELEASE_EVERY = 64
 
 

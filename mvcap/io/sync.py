@@ -22,6 +22,7 @@ import numpy as np
 
 from mvcap.errors import MvcapInputError
 from mvcap.io.atomic import atomic_savez
+from mvcap.io.heap import RELEASE_EVERY, release_free_memory
 from mvcap.io.video import VideoReader
 
 
@@ -160,7 +161,9 @@ def iter_synced_frames(
 
     One background thread per camera decodes ahead into a bounded queue, so
     decoding overlaps across cameras and with the caller's work. Decoder faults
-    are appended to ``faults`` (file name and frame number).
+    are appended to ``faults`` (file name and frame number). The C heap's free
+    memory (the decoders' freed images) is handed back every ``RELEASE_EVERY``
+    frames and at the end (:mod:`mvcap.io.heap`), so a long clip does not creep up.
     """
     V = len(table.camera_names)
     if len(video_paths) != V:
@@ -221,7 +224,10 @@ def iter_synced_frames(
                 cur = current[v]
                 images.append(cur[1] if cur is not None and cur[0] == want else None)
             yield t, images
+            if t % RELEASE_EVERY == RELEASE_EVERY - 1:
+                release_free_memory()
     finally:
         stop.set()
         for th in threads:
             th.join(timeout=5)
+        release_free_memory()
