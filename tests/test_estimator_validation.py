@@ -92,6 +92,12 @@ def test_cosine_learning_rate_and_init_weights(tmp_path):
     shipped, _ = load_estimator("default")
     for (name, a), b in zip(trainer.net.state_dict().items(), shipped.state_dict().values()):
         assert torch.equal(a, b), name
+    mean = load_run_config("mvcap/estimator/configs/heatmaps_multi_cpu.yaml", [f"train.out={tmp_path}", "train.val_size=2", "estimator.aggregation=mean"])
+    trainer = Trainer(mean)  # the aggregation has no parameters: the softmax network's weights carry over whole
+    trainer.init_from(str(DEFAULT_WEIGHTS))
+    for (name, a), b in zip(trainer.net.state_dict().items(), shipped.state_dict().values()):
+        assert torch.equal(a, b), name
+    assert trainer.net.aggregation == "mean"
     other = load_run_config(None, [f"train.out={tmp_path}", "train.val_size=2", "estimator.feature_channels=8"])
     with pytest.raises(Exception, match="another estimator config"):
         Trainer(other).init_from(str(DEFAULT_WEIGHTS))

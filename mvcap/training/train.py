@@ -305,11 +305,14 @@ class Trainer:
     def init_from(self, path: str) -> None:
         """Start from the network of a weights file or checkpoint: the same estimator config, or weights
         for one keypoint set when this run reads several through the canonical joints (the first
-        convolution's filters are carried over to the joints of the same name, see :func:`canonical_state`)."""
+        convolution's filters are carried over to the joints of the same name, see :func:`canonical_state`).
+        The aggregation over views has no parameters, so the weights may come from a network with another
+        one (the softmax-vs-mean comparison trains its mean network from the same start as the softmax's)."""
         from mvcap.estimator.weights import canonical_state, load_estimator
 
         net, config = load_estimator(path)
         ours = self.config.estimator
+        config = dataclasses.replace(config, aggregation=ours.aggregation)
         if config == ours:
             self.net.load_state_dict(net.state_dict())
             return
