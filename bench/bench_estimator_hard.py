@@ -15,7 +15,8 @@ missed), their 2D corrupted as real detectors corrupt it:
 Each case runs the pipeline after detection (triangulation, then the fit as ``mvcap run`` runs it) twice:
 from the triangulated keypoints (``--estimator none``) and from the estimator, which then anchors the fit
 (the default). Scores: MPJPE of the 24 SMPL joints after the fit, mm, over the frames both call valid,
-median over motions and seeds.
+median over motions and seeds; for the one-second cases also over that second alone (where the estimator
+has work to do: the rest of the clip is the easy case).
 
 Usage: python bench/bench_estimator_hard.py [--weights default] [--frames 60] [--seeds 2] [--threads 2] [--out bench/RESULTS.md]
 """
@@ -49,11 +50,19 @@ CASES = ("easy", "occluded", "two_cameras", "hidden_hip", "view_flipped", "view_
 MOTIONS = ("gait", "squat")
 
 
+SECOND_CASES = ("hidden_hip", "view_flipped", "view_lost")
+
+
+def corrupted_second(fps: float) -> slice:
+    """The frames the one-second cases corrupt: ``fps`` frames from frame fps/2."""
+    return slice(int(fps // 2), int(fps // 2 + fps))
+
+
 def corrupt(case: str, rig: Rig, dets: dict, fps: float, rng: np.random.Generator):
-    """(rig, detections) of ``case`` from a clean capture's; one second = ``fps`` frames from frame fps/2."""
+    """(rig, detections) of ``case`` from a clean capture's; the one-second cases corrupt :func:`corrupted_second`."""
     dets = {n: replace(d, keypoints=d.keypoints.copy(), present=d.present.copy()) for n, d in dets.items()}
     kset = get_keypoint_set(next(iter(dets.values())).keypoint_set)
-    span = slice(int(fps // 2), int(fps // 2 + fps))
+    span = corrupted_second(fps)
     if case == "occluded":
         for d in dets.values():
             kp = d.keypoints
@@ -103,7 +112,7 @@ def main() -> None:
     cases = args.cases.split(",")
     rows, t0 = [], time.perf_counter()
     for case in cases:
-        none, est = [], []
+        none, est, none_s, est_s = [], [], [], []
         for motion in MOTIONS:
             for seed in range(args.seeds):
                 rig0 = ring_rig(4, size=(1920, 1080), f=1400.0)
@@ -116,18 +125,30 @@ def main() -> None:
                 valid = a.valid & b.valid
                 none.append(score(model, a.params, valid, cap.joints))
                 est.append(score(model, b.params, valid, cap.joints))
+                if case in SECOND_CASES:
+                    second = np.zeros_like(valid)
+                    second[corrupted_second(fps)] = True
+                    none_s.append(score(model, a.params, valid & second, cap.joints))
+                    est_s.append(score(model, b.params, valid & second, cap.joints))
         n, e = float(np.median(none)), float(np.median(est))
-        rows.append((case, n, e))
-        print(f"{case}: none {n:.1f} mm, estimator {e:.1f} mm ({100 * (1 - e / n):+.0f} %)", file=sys.stderr, flush=True)
+        ns, es = (float(np.median(none_s)), float(np.median(est_s))) if none_s else (None, None)
+        rows.append((case, n, e, ns, es))
+        second = f"; that second: none {ns:.1f} mm, estimator {es:.1f} mm ({100 * (es / ns - 1):+.0f} %)" if ns else ""
+        print(f"{case}: none {n:.1f} mm, estimator {e:.1f} mm ({100 * (e / n - 1):+.0f} %){second}", file=sys.stderr, flush=True)
     lines = [
         header("estimator where it must pay (synthetic hard cases)", "python bench/bench_estimator_hard.py " + " ".join(sys.argv[1:])),
         f"weights: {args.weights}; {args.frames} frames at {fps:g} fps, motions {', '.join(MOTIONS)}, seeds 0-{args.seeds - 1}, "
         f"keypoints {args.keypoint_set}; fit settings {args.fit or 'default'}; {time.perf_counter() - t0:.0f} s",
         "",
-        "| case | --estimator none: MPJPE mm | default (estimator start + anchor): MPJPE mm | change |",
-        "|---|---|---|---|",
+        "| case | --estimator none: MPJPE mm | default (estimator start + anchor): MPJPE mm | change "
+        "| the corrupted second alone: none / default mm | change |",
+        "|---|---|---|---|---|---|",
     ]
-    lines += [f"| {c} | {n:.1f} | {e:.1f} | {100 * (e / n - 1):+.0f} % |" for c, n, e in rows]
+    lines += [
+        f"| {c} | {n:.1f} | {e:.1f} | {100 * (e / n - 1):+.0f} % | "
+        + (f"{ns:.1f} / {es:.1f} | {100 * (es / ns - 1):+.0f} % |" if ns else "(the whole clip) | |")
+        for c, n, e, ns, es in rows
+    ]
     emit("\n".join(lines) + "\n", args.out)
 
 

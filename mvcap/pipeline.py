@@ -783,21 +783,19 @@ class Pipeline:
                         people_dets = PeopleDetections.load(run.file(PEOPLE_FILE))
                         self.log(f"detect: reusing {PEOPLE_FILE} (everyone's detections); choosing --person {cfg.person}")
                         bar.advance(table.n_frames)
-                    elif d.max_people > 1:
-                        from mvcap.detect.people import detect_people_videos
-
-                        detector = BlazePose(ensure_models(self.log), d.num_threads, d.detection_threshold, d.presence_threshold)
-                        from mvcap.detect.people import detect_people_videos
-
-                        people_dets = detect_people_videos(
-                            self.inputs.videos, table, detector, d.max_people, d.min_person_height, d.redetect_every, bar, undecoded, faults
-                        )
                     else:
                         detector = BlazePose(ensure_models(self.log), d.num_threads, d.detection_threshold, d.presence_threshold)
-                        dets = detect_videos(
-                            self.inputs.videos, table, detector=detector, tracking=d.tracking, batch_frames=d.batch_frames, log=self.log,
-                            progress=bar, undecoded=undecoded, faults=faults,
-                        )
+                        if d.max_people > 1:
+                            from mvcap.detect.people import detect_people_videos
+
+                            people_dets = detect_people_videos(
+                                self.inputs.videos, table, detector, d.max_people, d.min_person_height, d.redetect_every, bar, undecoded, faults
+                            )
+                        else:
+                            dets = detect_videos(
+                                self.inputs.videos, table, detector=detector, tracking=d.tracking, batch_frames=d.batch_frames, log=self.log,
+                                progress=bar, undecoded=undecoded, faults=faults,
+                            )
                 if d.max_people > 1:
                     if not reuse:
                         for f in faults:
