@@ -15,7 +15,8 @@
 # joints of the same name), draws each sample's source at random with that source's own
 # landmark placement, and corrupts a quarter of the samples as the hard cases are (30 % of the
 # joints missed, a hip hidden), with cuboid-centre errors of the size a rebuilt pelvis has.
-# See bench/RESULTS.md for how the run went.
+# See bench/RESULTS.md for how the run went. The paper's softmax-vs-mean comparison trains stage 2 again
+# with estimator.aggregation=mean (the aggregation has no parameters, so it starts from the same network).
 estimator:
   mode: heatmaps
   keypoint_set: canonical25
