@@ -10,6 +10,8 @@
 # (stage 1's weights are in the git history as mvcap/estimator/data/heatmaps_cpu.pt.) The shipped weights,
 # mvcap/estimator/data/heatmaps_multi.pt, are stage 2's last.pt after 12000 steps (0.48 s per step on 2 cores,
 # 96 min; the run was started with 10000 and lengthened to 12000 when resumed at step 6000).
+# 10000 more steps from them (lr 5e-5, seed 3; 79 min) took 1.1 mm off the synthetic MPJPE but made the
+# Panoptic 5-camera fit worse, so they were not shipped (bench/RESULTS.md, "More training: a stage 3").
 #
 # Stage 2 starts from stage 1's network (its first convolution carried over to the canonical
 # joints of the same name), draws each sample's source at random with that source's own
