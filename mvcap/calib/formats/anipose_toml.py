@@ -29,10 +29,10 @@ from __future__ import annotations
 
 import json
 import re
-import tomllib
 from pathlib import Path
 
 from mvcap.calib.camera import Rig
+from mvcap.errors import MvcapInputError
 from mvcap.calib.formats._common import (
     Where,
     check_spread,
@@ -80,12 +80,27 @@ def _units(doc: dict, units: str | None, where: Where) -> tuple[float, str, str,
     return 1.0, "m", "no units stated, metres assumed", True
 
 
+def _toml_module():
+    """The TOML parser: the standard library's ``tomllib`` (Python >= 3.11), else the ``tomli`` backport."""
+    try:
+        import tomllib
+    except ImportError:  # Python 3.10: pyproject.toml installs tomli there
+        try:
+            import tomli as tomllib
+        except ImportError:
+            raise MvcapInputError(
+                "reading a TOML calibration on Python < 3.11 needs the 'tomli' package: pip install 'tomli>=2'"
+            ) from None
+    return tomllib
+
+
 def read(path: Path, units: str | None = None) -> Rig:
     where = Where(path)
     text = read_text(path)
+    toml = _toml_module()
     try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
+        doc = toml.loads(text)
+    except toml.TOMLDecodeError as e:
         raise where.error(f"not valid TOML: {e}") from None
     except (RecursionError, ValueError) as e:
         raise where.error(f"not valid TOML: {type(e).__name__}") from None
