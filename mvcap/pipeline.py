@@ -31,11 +31,12 @@ from mvcap.detect.stage import DetectConfig
 from mvcap.detect.store import DETECTIONS_DIR, Detections, load_detections, save_detections
 from mvcap.errors import MvcapInputError
 from mvcap.export.registry import DEFAULT_EXPORTS, EXPORT_FILES, EXPORT_FORMATS, EXPORTS
+from mvcap.export.folders import run_owner
 from mvcap.fit.filters import FILTERS
 from mvcap.fit.refine import RefineConfig, evaluation_budget
 from mvcap.geometry.association import PERSON_ALL_RULE, PERSON_MIN_FRAMES
 from mvcap.geometry.triangulation import Triangulation, TriangulationConfig, triangulate_sequence
-from mvcap.io.rundir import PEOPLE_DIR, PERSON_ALL, STAGES, RunDir, is_person_choice, key_of
+from mvcap.io.rundir import PEOPLE_DIR, PERSON_ALL, STAGES, RunDir, is_person_choice, is_person_id, key_of
 from mvcap.io.sync import SyncTable, build_sync_table, estimate_fps
 from mvcap.io.video import declared_length, frame_spans, packet_timestamps, probe
 
@@ -984,8 +985,10 @@ class Pipeline:
         key, fit_key = self.keys.export, self.keys.fit
         if not self._fresh("export", key, outputs):
             with run.running("export", key, outputs):
-                for e in wanted:
-                    EXPORT_FORMATS[e].write(result, self.body(), run.file(EXPORT_FILES[e]))
+                owner = run_owner(run.path, run.manifest.get("created"))
+                for e in wanted:  # a folder export replaces only this run's own (marked, or recorded in run.json)
+                    EXPORT_FORMATS[e].write(result, self.body(), run.file(EXPORT_FILES[e]), owner=owner,
+                                            own_folder=EXPORT_FILES[e] in run.manifest.get("exports", {}))
                     record_export(run, EXPORT_FILES[e], fit_key)
             if outputs:
                 self.log(f"export: wrote {', '.join(outputs)}")

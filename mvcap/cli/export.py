@@ -55,6 +55,7 @@ def _export_run(rd, formats: list[str], up: str | None, bvh_units: str, out: Pat
 
     from mvcap.body import BodyModel, load_body_model
     from mvcap.export.axes import normalize_up_axis
+    from mvcap.export.folders import run_owner
     from mvcap.export.registry import EXPORT_FILES, EXPORT_FORMATS
     from mvcap.export.smpl_npz import load_smpl_npz
     from mvcap.pipeline import record_export
@@ -74,10 +75,14 @@ def _export_run(rd, formats: list[str], up: str | None, bvh_units: str, out: Pat
             f"but {data.source or 'the model found now'} has sha256 {data.sha256[:12]}…; set --body-model/MVCAP_BODY_MODEL to the original model"
         )
     model = BodyModel(data)
+    owner = run_owner(rd.path, rd.manifest.get("created"))
     written = []
     for f in formats:
         target = out if out is not None else rd.file(EXPORT_FILES[f])
-        EXPORT_FORMATS[f].write(result, model, target, **({"units": bvh_units} if f == "bvh" else {}))
+        # a folder format replaces only this run's own earlier export (its marker, or RUN/NAME recorded in run.json)
+        own = out is None and EXPORT_FILES[f] in rd.manifest.get("exports", {})
+        options = {"units": bvh_units} if f == "bvh" else {}
+        EXPORT_FORMATS[f].write(result, model, target, owner=owner, own_folder=own, **options)
         if out is None and f != "npz":
             record_export(rd, EXPORT_FILES[f], rd.stage_key("fit"))
         written.append(str(target))
