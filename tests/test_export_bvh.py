@@ -102,17 +102,16 @@ def bvh_fk(joints, motion: np.ndarray) -> np.ndarray:
 @pytest.fixture(scope="module")
 def motion():
     m = toy_motion(T=4, seed=5)
-    C = up_to_y_matrix("+z")
-    # frame 1, left knee: x = 90 deg in the file's frame (gimbal lock of Z-X-Y Euler angles)
-    m.rotations[1, 4] = C.T @ rot("Z", 30) @ rot("X", 90) @ rot("Y", -40) @ C
+    # frame 1, left knee: x = 90 deg (gimbal lock of Z-X-Y Euler angles); a joint's local rotation is written as it is
+    m.rotations[1, 4] = rot("Z", 30) @ rot("X", 90) @ rot("Y", -40)
     return m
 
 
-@pytest.mark.parametrize("up,units", [("+z", "cm"), ("-y", "cm"), ("unknown", "cm"), ("+z", "m")])
+@pytest.mark.parametrize("up,units", [("+z", "m"), ("-y", "m"), ("unknown", "m"), ("+z", "cm"), ("+x", "m")])
 def test_fk_of_parsed_euler_angles_matches_numpy_fk(motion, up, units):
     m = motion
     text = bvh_text(m.joints, m.parents, m.rotations, m.transl, m.fps, up_axis=up, units=units)
-    assert text.splitlines()[0].startswith(f"HIERARCHY # mvcap: units {units}, Y-up")
+    assert text.splitlines()[0] == "HIERARCHY"
     joints, _, values, frame_time = parse_bvh(text)
     names = [j["name"] for j in joints]
     assert sorted(names) == sorted(SMPL24.names) and names[0] == "pelvis"
@@ -126,7 +125,7 @@ def test_fk_of_parsed_euler_angles_matches_numpy_fk(motion, up, units):
 
 def test_layout_channels_and_end_sites(motion):
     m = motion
-    text = bvh_text(m.joints, m.parents, m.rotations, m.transl, m.fps, up_axis="+z")
+    text = bvh_text(m.joints, m.parents, m.rotations, m.transl, m.fps, up_axis="+z", units="cm")
     joints, end_sites, values, _ = parse_bvh(text)
     assert joints[0]["channels"] == ["Xposition", "Yposition", "Zposition", "Zrotation", "Xrotation", "Yrotation"]
     assert all(j["channels"] == ["Zrotation", "Xrotation", "Yrotation"] for j in joints[1:])
@@ -135,13 +134,13 @@ def test_layout_channels_and_end_sites(motion):
     assert leaves == sorted(["head", "left_foot", "right_foot", "left_hand", "right_hand"])
     C = up_to_y_matrix("+z")
     knee = next(j for j in joints if j["name"] == "left_knee")
-    np.testing.assert_allclose(knee["offset"], 100 * C @ (m.joints[4] - m.joints[1]), atol=1e-6)  # centimetres, Y-up
+    np.testing.assert_allclose(knee["offset"], 100 * (m.joints[4] - m.joints[1]), atol=1e-6)  # centimetres, the model's Y-up rest
     np.testing.assert_allclose(values[:, :3], 100 * (m.joints[0] + m.transl) @ C.T, atol=1e-6)
-    # Blender's importer: first token HIERARCHY; 'Frames: n' and 'Frame Time: dt' exactly 2 and 3 tokens; then only rows
+    # BVH starts with the keyword alone; 'Frames: n' and 'Frame Time: dt' exactly 2 and 3 tokens; then only rows
     lines = text.splitlines()
-    assert lines[0].split()[0] == "HIERARCHY" and "units cm" in lines[0]
+    assert lines[0] == "HIERARCHY"
     assert "MOTION\nFrames: 4\nFrame Time: 0.03333333\n" in text
-    assert all("#" not in line for line in lines[1:])
+    assert all("#" not in line for line in lines)
 
 
 def test_bvh_package_reads_it(tmp_path, motion):
@@ -155,7 +154,67 @@ def test_bvh_package_reads_it(tmp_path, motion):
     angles = np.array(mocap.frames_joint_channels("left_elbow", ["Zrotation", "Xrotation", "Yrotation"]), dtype=float)
     C = up_to_y_matrix("+z")
     R = np.stack([rot("Z", a) @ rot("X", b) @ rot("Y", c) for a, b, c in angles])
-    np.testing.assert_allclose(R, C @ m.rotations[:, 18] @ C.T, atol=1e-7)
+    np.testing.assert_allclose(R, m.rotations[:, 18], atol=1e-7)
+    angles = np.array(mocap.frames_joint_channels("pelvis", ["Zrotation", "Xrotation", "Yrotation"]), dtype=float)
+    R = np.stack([rot("Z", a) @ rot("X", b) @ rot("Y", c) for a, b, c in angles])
+    np.testing.assert_allclose(R, C @ m.rotations[:, 0], atol=1e-7)  # the world's rotation is in the root's channels
+
+
+def bvh_package_fk(mocap) -> tuple[list[str], np.ndarray]:
+    """(joint names, (T, J, 3) positions in the file's frame and units) by forward kinematics from what the
+    `bvh` package reads: each joint's OFFSET, channels and per-frame values, parent @ T(offset + position) @ R."""
+    names = mocap.get_joints_names()
+    T = mocap.nframes
+    out = np.zeros((T, len(names), 3))
+    world: dict[str, np.ndarray] = {}
+    for t in range(T):
+        for j, name in enumerate(names):
+            channels = mocap.joint_channels(name)
+            values = [float(v) for v in mocap.frame_joint_channels(t, name, channels)]
+            M = np.eye(4)
+            M[:3, 3] = mocap.joint_offset(name)
+            R = np.eye(3)
+            for ch, v in zip(channels, values):
+                if ch.endswith("position"):
+                    M[" XYZ".index(ch[0]) - 1, 3] += v
+                else:
+                    R = R @ rot(ch[0], v)
+            M[:3, :3] = R
+            parent = mocap.joint_parent(name)
+            world[name] = world[parent.name] @ M if parent is not None else M
+            out[t, j] = world[name][:3, 3]
+    return names, out
+
+
+@pytest.mark.parametrize("up", ["+z", "-y", "+x"])
+def test_rest_pose_is_upright_and_the_motion_unchanged_in_the_world(tmp_path, motion, up):
+    """Issue 26: the rest offsets lay on their side (the capture's axes); now the rest is the model's Y-up T-pose
+    and the world rotation sits in the root's channels, so the animated joints are where they were."""
+    m = motion
+    path = write_bvh(tmp_path / "body.bvh", m.joints, m.parents, m.rotations, m.transl, m.fps, up_axis=up)
+    mocap = bvh.Bvh(path.read_text())
+    names, got = bvh_package_fk(mocap)
+    order = [SMPL24.names.index(n) for n in names]
+    C = up_to_y_matrix(up)
+    np.testing.assert_allclose(got, posed_joints(m)[:, order] @ C.T, atol=1e-4)  # metres (the default), world turned Y-up
+    # rest pose (every channel zero): the sum of OFFSETs from the pelvis
+    rest = {}
+    for name in names:
+        parent = mocap.joint_parent(name)
+        rest[name] = np.array(mocap.joint_offset(name)) + (rest[parent.name] if parent is not None else 0.0)
+    head, pelvis, ankle = rest["head"], rest["pelvis"], rest["left_ankle"]
+    assert head[1] - pelvis[1] > 0.5 and abs(head[0] - pelvis[0]) < 0.1 and abs(head[2] - pelvis[2]) < 0.1  # head above, along +Y
+    assert pelvis[1] - ankle[1] > 0.7
+    assert abs(rest["left_wrist"][1] - rest["left_shoulder"][1]) < 0.1 and rest["left_wrist"][0] - rest["left_shoulder"][0] > 0.4  # T-pose arms
+
+
+def test_default_units_are_metres(tmp_path, motion):
+    """Issue 26: centimetres gave a 160 m figure in Blender at scale 1; metres are the default now."""
+    m = motion
+    text = bvh_text(m.joints, m.parents, m.rotations, m.transl, m.fps, up_axis="+z")
+    joints, _, _, _ = parse_bvh(text)
+    knee = next(j for j in joints if j["name"] == "left_knee")
+    np.testing.assert_allclose(knee["offset"], m.joints[4] - m.joints[1], atol=1e-8)
 
 
 def test_bad_inputs(motion):

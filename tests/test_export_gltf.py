@@ -110,18 +110,54 @@ def test_skinning_from_the_file_matches_numpy_lbs(glb_path, motion):
         np.testing.assert_allclose(got, expected[t], atol=1e-5)
 
 
-def test_up_axis_node_maps_world_z_to_gltf_y(glb_path):
+def test_armature_is_named_and_stands_upright_at_rest(glb_path, motion):
+    """Issue 26: the armature's top node was 'mvcap_world_to_gltf' and carried the world rotation, so in Blender the
+    armature lay on its side at rest. Now it is 'mvcap_body' with no transform and the bind pose is the model's T-pose."""
     gltf = pygltflib.GLTF2().load(str(glb_path))
+    blob = gltf.binary_blob()
     roots = gltf.scenes[gltf.scene].nodes
-    up_nodes = [i for i in roots if gltf.nodes[i].name == "mvcap_world_to_gltf"]
-    assert len(up_nodes) == 1
-    R = quat_matrix(gltf.nodes[up_nodes[0]].rotation)
-    np.testing.assert_allclose(R @ [0, 0, 1], [0, 1, 0], atol=1e-7)
-    assert np.linalg.det(R) == pytest.approx(1.0)
-    # the skeleton hangs below it, the skinned mesh node sits at the scene root
     skin = gltf.skins[0]
-    assert gltf.nodes[up_nodes[0]].children == [skin.joints[0]]
-    assert any(gltf.nodes[i].skin == 0 for i in roots)
+    top = [i for i in roots if skin.joints[0] in (gltf.nodes[i].children or [])]
+    assert len(top) == 1 and gltf.nodes[top[0]].name == "mvcap_body"
+    node = gltf.nodes[top[0]]
+    assert node.rotation is None and node.translation is None and node.scale is None and node.matrix is None
+    assert not any(n.name == "mvcap_world_to_gltf" for n in gltf.nodes)
+    assert any(gltf.nodes[i].skin == 0 for i in roots)  # the skinned mesh node sits at the scene root
+    # the bind pose (what Blender makes the bones' rest from): joint j at inverse(IBM_j), under an untransformed armature
+    ibm = accessor(gltf, blob, skin.inverseBindMatrices).astype(np.float64).reshape(-1, 4, 4).transpose(0, 2, 1)
+    bind = {gltf.nodes[n].name: np.linalg.inv(ibm[k])[:3, 3] for k, n in enumerate(skin.joints)}
+    head, pelvis, ankle = bind["head"], bind["pelvis"], bind["left_ankle"]
+    assert head[1] - pelvis[1] > 0.5 and np.hypot(head[0] - pelvis[0], head[2] - pelvis[2]) < 0.1  # head above, along +Y
+    assert pelvis[1] - ankle[1] > 0.7
+    # the joints' own rest translations are the same upright offsets (every joint but the root, which the motion moves)
+    for k, n in enumerate(skin.joints[1:], start=1):
+        parent = next(p for p in skin.joints if n in (gltf.nodes[p].children or []))
+        np.testing.assert_allclose(gltf.nodes[n].translation, bind[gltf.nodes[n].name] - bind[gltf.nodes[parent].name], atol=1e-6)
+
+
+@pytest.mark.parametrize("up", ["+z", "-y", "+x", "unknown"])
+def test_the_world_rotation_is_in_the_root_motion(tmp_path, motion, up):
+    """The skinned body at every key is the world's turned Y-up: nothing moved by putting C into the root joint."""
+    m = motion
+    path = write_glb(tmp_path / "body.glb", m.vertices, m.faces, m.weights, m.joints, m.parents, m.rotations, m.transl, m.fps, up_axis=up)
+    gltf = pygltflib.GLTF2().load(str(path))
+    expected = lbs(m) @ up_to_y_matrix(up).T
+    for t in (0, 3):
+        np.testing.assert_allclose(skin_from_file(gltf, gltf.binary_blob(), t / m.fps), expected[t], atol=1e-5)
+
+
+def test_frame_rate_is_recorded_and_keys_fall_on_whole_frames(tmp_path, motion):
+    """Issue 26: the frame rate was recorded nowhere (Blender imported 60 fps as 24). glTF has no fps field:
+    it is in the extras of the asset, the scene and the animation, and every key time is k / fps."""
+    m = motion
+    path = write_glb(tmp_path / "body.glb", m.vertices, m.faces, m.weights, m.joints, m.parents, m.rotations, m.transl, 60.0)
+    gltf = pygltflib.GLTF2().load(str(path))
+    for where in (gltf.asset.extras, gltf.scenes[gltf.scene].extras, gltf.animations[0].extras):
+        assert where["fps"] == 60.0 and where["frames"] == 6
+    blob = gltf.binary_blob()
+    for sampler in gltf.animations[0].samplers:
+        times = accessor(gltf, blob, sampler.input).astype(np.float64)
+        np.testing.assert_allclose(times * 60.0, np.arange(6), rtol=0, atol=1e-5)
 
 
 def test_animation_layout(glb_path, motion):

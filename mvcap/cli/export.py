@@ -14,7 +14,7 @@ def export(
     run: Path = typer.Argument(..., help="A finished run directory (from 'mvcap run')."),
     format_: str = typer.Option(..., "--format", "-f", help="npz, glb, trc, bvh, obj, easymocap, c3d or amass (comma-separated for several)."),
     up: str = typer.Option(None, "--up", help="The capture world's up axis (+x, -x, +y, -y, +z, -z), overriding the one recorded in smpl.npz; glb/bvh/obj/trc/c3d are rotated by it."),
-    bvh_units: str = typer.Option("cm", "--bvh-units", help="BVH units: cm (default) or m."),
+    bvh_units: str = typer.Option("m", "--bvh-units", help="BVH units: m (default; Blender imports it life-size at scale 1) or cm."),
     out: Path = typer.Option(None, "-o", "--out", help="Output path (one format only; default: the usual name inside RUN)."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
 ) -> None:
@@ -30,7 +30,7 @@ def export(
     if out is not None and len(formats) > 1:
         raise MvcapInputError("-o names one output; give one --format with it")
     if bvh_units not in ("cm", "m"):
-        raise MvcapInputError(f"--bvh-units {bvh_units}: expected cm or m")
+        raise MvcapInputError(f"--bvh-units {bvh_units[:20]}: expected m or cm")
     rd = RunDir.open_finished(run)
     folders = rd.people_folders()
     if folders is None:

@@ -7,7 +7,7 @@ Plain-array writers, one module per format:
 * :mod:`~mvcap.export.obj`: ``write_obj``, ``write_obj_sequence`` (OUT/meshes/NNNNNN.obj)
 * :mod:`~mvcap.export.gltf`: ``write_glb`` (OUT/body.glb, animated skinned mesh, Y-up)
 * :mod:`~mvcap.export.trc`: ``write_trc``, ``read_trc`` (OUT/keypoints.trc, OpenSim markers, Y-up)
-* :mod:`~mvcap.export.bvh`: ``write_bvh`` (OUT/body.bvh, centimetres, Y-up)
+* :mod:`~mvcap.export.bvh`: ``write_bvh`` (OUT/body.bvh, metres, Y-up, upright at rest)
 * :mod:`~mvcap.export.easymocap`: ``write_easymocap``, ``read_easymocap`` (EasyMocap's output/smpl/NNNNNN.json)
 
 :mod:`~mvcap.export.from_result` joins them to a fit's ``SmplResult`` and a body model:

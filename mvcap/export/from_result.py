@@ -68,8 +68,8 @@ def export_glb(result: SmplResult, body, out_path: str | os.PathLike) -> Path:
     )
 
 
-def export_bvh(result: SmplResult, body, out_path: str | os.PathLike, units: str = "cm") -> Path:
-    """OUT/body.bvh: the shaped skeleton (centimetres, or metres with ``units="m"``; Y-up) and its motion."""
+def export_bvh(result: SmplResult, body, out_path: str | os.PathLike, units: str = "m") -> Path:
+    """OUT/body.bvh: the shaped skeleton (metres, or centimetres with ``units="cm"``; Y-up, upright at rest) and its motion."""
     _, joints = shaped_rest(body, result.betas)
     return write_bvh(
         out_path, joints, np.asarray(body.parents), local_rotations(result), result.trans, result.mocap_framerate, up_axis=result.up_axis, units=units

@@ -9,7 +9,13 @@ What the file holds
   with inverse bind matrices ``translate(-J_j)``;
 * one animation: per joint a rotation channel (quaternions x, y, z, w), and for
   the root a translation channel; LINEAR interpolation; key times are
-  ``frame index / fps`` seconds.
+  ``frame index / fps`` seconds (float32 of the exact quotient, so ``time * fps``
+  is the frame index to 1e-6);
+* the frame rate, which glTF has no field for, in ``extras`` of the asset, the
+  scene and the animation: ``{"fps": 60.0, "frames": T}``. Blender's importer
+  maps a key at ``t`` seconds to frame ``t * scene fps`` of the scene it imports
+  into (it reads no rate from the file); with "Import Scene Extras" (on by
+  default) the scene's extras become custom properties of Blender's scene.
 
 This is SMPL's forward kinematics, without pose blend shapes:
 ``G_0 = [R_0 | J_0 + transl]``, ``G_j = G_parent(j) [R_j | J_j - J_parent(j)]`` and
@@ -20,13 +26,19 @@ then reproduces SMPL's vertices exactly.
 
 Axes and units
 --------------
-glTF is Y-up and metres. The skeleton's numbers stay the world's (the
-calibration frame, metres); a top-level node ``mvcap_world_to_gltf`` above the
-root joint carries the rotation ``C = up_to_y_matrix(up_axis)`` of
-:mod:`mvcap.export.axes` (for a +z world: glTF (X, Y, Z) = world (y, z, x)),
-so the world's up axis becomes glTF's +Y. This file is the only place that
-converts to glTF's axes. The skinned mesh node sits at the scene root, as the
-glTF spec asks (its own transform is ignored by skinning).
+glTF is Y-up and metres. The rest (bind) pose is the body model's own frame,
+which is Y-up for SMPL-format models: the inverse bind matrices are
+``translate(-J_j)``, the joint offsets ``J_j - J_parent`` are the model's, and
+the armature's top node ``mvcap_body`` has no transform, so the armature stands
+upright at rest (a T-pose along +Y), as retargeting tools expect. The capture
+world enters only through the root joint's animated transform: its rotation is
+``C R_0`` and its translation ``C (J_0 + transl)`` with
+``C = up_to_y_matrix(up_axis)`` of :mod:`mvcap.export.axes` (for a +z world:
+glTF (X, Y, Z) = world (y, z, x)); the other joints keep SMPL's local ``R_j``.
+So the skinned body is the world's rotated upright, ``x_gltf = C x_world``.
+This file is the only place that converts to glTF's axes. The skinned mesh node
+sits at the scene root, as the glTF spec asks (its own transform is ignored by
+skinning).
 """
 
 from __future__ import annotations
@@ -54,6 +66,7 @@ CHUNK_BIN = 0x004E4942  # b"BIN\0"
 _FLOAT, _UBYTE, _USHORT, _UINT = 5126, 5121, 5123, 5125
 _ARRAY_BUFFER, _ELEMENT_ARRAY_BUFFER = 34962, 34963
 _TYPES = {1: "SCALAR", 3: "VEC3", 4: "VEC4", 16: "MAT4"}
+ARMATURE_NAME = "mvcap_body"  # the armature's top node (Blender names its armature object after it)
 
 
 def write_glb(
@@ -97,7 +110,8 @@ def glb_bytes(
     faces: (F, 3) 0-based vertex indices.
     skin_weights: (N, J) non-negative; the ``max_influences`` (<= 4) largest are
         kept per vertex and renormalised.
-    rest_joints: (J, 3) metres, model frame: the shaped rest joints (``J_regressor @ v_shaped``).
+    rest_joints: (J, 3) metres, model frame (Y-up for SMPL-format models): the shaped rest joints
+        (``J_regressor @ v_shaped``), the bind pose.
     parents: (J,) parent index per joint, -1 for joint 0, parents before children.
     local_rotations: (T, J, 3, 3) SMPL's local rotations: joint j relative to its
         parent; joint 0's is the global orientation (world frame).
@@ -141,17 +155,18 @@ def glb_bytes(
     # animation
     times = (np.arange(T, dtype=np.float64) / fps).astype(np.float32)
     a_time = buf.add(times, "SCALAR", None, minmax=True)
-    root_t = J_rest[0] + tr  # (T, 3)
+    C = up_to_y_matrix(up)
+    root_t = (J_rest[0] + tr) @ C.T  # (T, 3) glTF's Y-up frame
     a_root = buf.add(root_t.astype(np.float32), "VEC3", None)
-    quats = continuous_quaternions_xyzw(R)  # (T, J, 4)
+    R_gltf = R.copy()  # the world's rotation goes into the root joint only; the rest stays the model's
+    R_gltf[:, 0] = C @ R[:, 0]
+    quats = continuous_quaternions_xyzw(R_gltf)  # (T, J, 4)
     a_rot = [buf.add(np.ascontiguousarray(quats[:, j]).astype(np.float32), "VEC4", None) for j in range(J)]
 
-    # nodes: 0 = world->glTF rotation, 1..J = joints, J+1 = skinned mesh
-    C = up_to_y_matrix(up)
-    q_up = _xyzw(matrix_to_quaternion_np(C))
+    # nodes: 0 = the armature (no transform), 1..J = joints, J+1 = skinned mesh
     joint_node = [1 + j for j in range(J)]
     offsets = J_rest - np.where(par[:, None] < 0, 0.0, J_rest[np.maximum(par, 0)])
-    nodes: list[dict] = [{"name": "mvcap_world_to_gltf", "rotation": _floats(q_up), "children": [joint_node[0]]}]
+    nodes: list[dict] = [{"name": ARMATURE_NAME, "children": [joint_node[0]]}]
     for j in range(J):
         node = {
             "name": names[j],
@@ -172,14 +187,18 @@ def glb_bytes(
         channels.append({"sampler": len(samplers) - 1, "target": {"node": joint_node[j], "path": "rotation"}})
 
     bin_data = buf.data()
+    rate = {"fps": fps, "frames": T}
     doc = {
         "asset": {
             "version": "2.0",
             "generator": f"mvcap {__version__}",
-            "extras": {"units": "m", "world_up_axis": up, "note": "node 'mvcap_world_to_gltf' rotates the capture world into glTF's Y-up frame"},
+            "extras": {
+                **rate, "units": "m", "world_up_axis": up,
+                "note": "rest pose: the body model's upright T-pose; the root joint's animation carries the capture world rotated to Y-up",
+            },
         },
         "scene": 0,
-        "scenes": [{"name": "mvcap", "nodes": [0, mesh_node]}],
+        "scenes": [{"name": "mvcap", "nodes": [0, mesh_node], "extras": dict(rate)}],
         "nodes": nodes,
         "meshes": [
             {
@@ -198,7 +217,7 @@ def glb_bytes(
             {"name": "skin", "pbrMetallicRoughness": {"baseColorFactor": [0.8, 0.8, 0.8, 1.0], "metallicFactor": 0.0, "roughnessFactor": 0.7}}
         ],
         "skins": [{"name": "smpl", "joints": joint_node, "inverseBindMatrices": a_ibm, "skeleton": joint_node[0]}],
-        "animations": [{"name": "motion", "samplers": samplers, "channels": channels}],
+        "animations": [{"name": "motion", "samplers": samplers, "channels": channels, "extras": dict(rate)}],
         "accessors": acc,
         "bufferViews": buf.views,
         "buffers": [{"byteLength": len(bin_data)}],
