@@ -106,3 +106,29 @@ def test_bad_input_messages(tmp_path, rig):
         import_keypoints(tmp_path / "d", rig, fps=25)
     with pytest.raises(MvcapInputError, match="not a folder"):
         import_keypoints(tmp_path / "nothing", rig, fps=25)
+
+
+def test_an_npz_holding_an_object_array_is_refused_naming_the_file_and_key(tmp_path, rig):
+    """issue 26: np.load(allow_pickle=False) raised a bare ValueError on an object array (an internal error)."""
+    dets = project_detections(rig, walking_body(4))
+    for name, d in dets.items():
+        d.save(tmp_path / f"{name}.npz")
+    d = dets["cam02"]
+    np.savez(tmp_path / "cam02.npz", keypoints=d.keypoints, times=np.array([{"t": 0.0}] * d.n_frames, dtype=object))
+    with pytest.raises(MvcapInputError, match=r"cam02\.npz: key 'times' holds an array that cannot be read without pickle"):
+        import_keypoints(tmp_path, rig)
+
+
+@pytest.mark.parametrize("fps, refused", [(60.0, True), (29.97, False), (30.0, False)])
+def test_fps_that_contradicts_the_npz_times_is_refused(tmp_path, rig, fps, refused):
+    """issue 26: the files' 30 fps times were replaced by --fps 60's with no word (the motion ran twice as fast).
+    Rates within 0.2 % (NTSC's 29.97 against 30) agree."""
+    dets = project_detections(rig, walking_body(6), fps=30.0)
+    for name, d in dets.items():
+        d.save(tmp_path / f"{name}.npz")
+    if refused:
+        with pytest.raises(MvcapInputError, match=r"cam01\.npz: its 'times' run at 30 frames/s but --fps 60 was given.*Leave --fps out"):
+            import_keypoints(tmp_path, rig, fps=fps)
+    else:
+        got = import_keypoints(tmp_path, rig, fps=fps)
+        np.testing.assert_allclose(got["cam01"].times, np.arange(6) / fps)

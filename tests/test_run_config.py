@@ -44,7 +44,7 @@ def test_a_number_for_a_text_setting_is_its_text():
 @pytest.mark.parametrize("edit, message", [
     (lambda d: d.update(colour="red"), r"unknown section\(s\) colour"),
     (lambda d: d["fit"].update(iteratons=3), r"section 'fit': unknown key\(s\) iteratons"),
-    (lambda d: d["estimator"].update(batch_size="many"), r"section 'estimator': key 'batch_size' = 'many' \(expected a int\)"),
+    (lambda d: d["estimator"].update(batch_size="many"), r"section 'estimator': key 'batch_size' = 'many' \(expected a whole number \(int\)\)"),
     (lambda d: d.pop("calib"), r"no calibration"),
 ])
 def test_a_bad_file_names_the_key(edit, message):
@@ -139,3 +139,79 @@ GOLDEN_KEYS = (
     "146985624a6e1ae81392baaafd12d377a140076cc4de4a74b9bb02e852523537",
     "cac694610c5c26af4259c95cbcc98aecedd8a053bb62054138921821dc53e67f",
 )
+
+
+BILLION_LAUGHS = """\
+calib: rig.yaml
+a: &a ["lol","lol","lol","lol","lol","lol","lol","lol","lol"]
+b: &b [*a,*a,*a,*a,*a,*a,*a,*a,*a]
+c: &c [*b,*b,*b,*b,*b,*b,*b,*b,*b]
+d: &d [*c,*c,*c,*c,*c,*c,*c,*c,*c]
+e: &e [*d,*d,*d,*d,*d,*d,*d,*d,*d]
+f: &f [*e,*e,*e,*e,*e,*e,*e,*e,*e]
+g: &g [*f,*f,*f,*f,*f,*f,*f,*f,*f]
+h: &h [*g,*g,*g,*g,*g,*g,*g,*g,*g]
+i: &i [*h,*h,*h,*h,*h,*h,*h,*h,*h]
+videos: *i
+"""
+
+
+def test_a_config_whose_aliases_expand_without_bound_exits_2(tmp_path):
+    """issue 26: the 'billion laughs' file (a few hundred bytes, 9**9 values once expanded) took more than 3 GB and never
+    answered: the type error formatted the whole expanded value. Run under a 1.5 GB address-space limit, so the old
+    code fails here (MemoryError, an internal error) instead of taking the machine."""
+    import subprocess
+    import sys
+
+    path = tmp_path / "laughs.yaml"
+    path.write_text(BILLION_LAUGHS)
+    code = (
+        "import resource, sys\n"
+        "resource.setrlimit(resource.RLIMIT_AS, (1536 << 20, 1536 << 20))\n"
+        "from mvcap.cli.main import entry\n"
+        "entry(['run', '--config', sys.argv[1]])\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", code, str(path)], capture_output=True, text=True, cwd=tmp_path)
+    assert proc.returncode == 2, proc.stderr[-2000:]
+    assert f"{path}: its aliases (*name) expand to more than 10000 values" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_an_alias_to_itself_is_refused(tmp_path):
+    from mvcap.io.config import read_yaml_mapping
+
+    path = tmp_path / "loop.yaml"
+    path.write_text("calib: rig.yaml\nvideos: &v [a.mp4, *v]\n")
+    with pytest.raises(MvcapInputError, match="loop.yaml: its aliases"):
+        read_yaml_mapping(path, "run config")
+
+
+def test_aliases_within_the_bound_are_read(tmp_path):
+    path = tmp_path / "run.yaml"
+    path.write_text("calib: rig.yaml\nout: o\nvideos: &v [a.mp4, b.mp4]\nmapping: {}\nfit: &fit {refine: false, filter: none}\n")
+    from mvcap.io.config import read_yaml_mapping
+
+    data = read_yaml_mapping(path, "run config")
+    assert RunConfig.from_mapping(data, str(path)).fit.refine is False and data["videos"] == ["a.mp4", "b.mp4"]
+
+
+@pytest.mark.parametrize("text, message", [
+    ("calib: [1, 2]\n", "key 'calib' = [1, 2] (expected a path (text))"),
+    ("calib: rig.yaml\nvideos: [a.mp4]\nmapping: {cam01: [1, 2]}\n", "key 'mapping' = {'cam01': [1, 2]} (expected a mapping (keys: text (str); values: text (str)))"),
+    ("calib: rig.yaml\nkeypoints: {a: 1}\n", "key 'keypoints' = {'a': 1} (expected a path (text) or null)"),
+    ("calib: rig.yaml\nkeypoints: kp\nsync: {fps: [30]}\n", "section 'sync': key 'fps' = [30] (expected a number (float) or null)"),
+    ("calib: rig.yaml\nkeypoints: kp\nfit: {body_model: {path: x}}\n", "section 'fit': key 'body_model' = {'path': 'x'} (expected a path (text) or null)"),
+    ("calib: rig.yaml\nkeypoints: kp\nestimator: {device: [cuda]}\n", "section 'estimator': key 'device' = ['cuda'] (expected text (str))"),
+])
+def test_a_value_of_the_wrong_type_exits_2_naming_file_field_and_type(tmp_path, capsys, text, message):
+    """issue 26: these were internal errors (Path([1, 2]), a list for a camera's video)."""
+    path = tmp_path / "run.yaml"
+    path.write_text(text)
+    code, _, err = run_cli(["run", "--config", path, "-o", tmp_path / "out"], capsys)
+    assert code == 2 and f"{path}" in err and message in " ".join(err.split()) and "Traceback" not in err, err
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_long_value_is_quoted_cut_short(tmp_path):
+    with pytest.raises(MvcapInputError) as e:
+        RunConfig.from_mapping({"calib": "rig.yaml", "keypoints": "kp", "person": list(range(100_000))}, "run.yaml")
+    assert "key 'person' = [0, 1, 2" in str(e.value) and len(str(e.value)) < 200

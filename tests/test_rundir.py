@@ -80,3 +80,33 @@ def test_fingerprint_reuses_hash_until_file_changes(tmp_path):
     f.write_bytes(b"abcd")
     r2 = run.fingerprint("video:a", f)
     assert r2["sha256"] != r1["sha256"] and r2["size"] == 4
+
+
+@pytest.mark.parametrize("text, ok", [("0", True), ("12", True), ("²", False), ("٣", False), ("1²", False), ("", False), ("-1", False)])
+def test_a_person_id_is_ascii_digits(text, ok):
+    """issue 26: str.isdigit took '²' (and Arabic-Indic digits), which then failed int() inside the run."""
+    from mvcap.io.rundir import is_person_choice, is_person_id
+
+    assert is_person_id(text) is ok and is_person_choice(text) is ok
+
+
+def test_person_superscript_exits_2(tmp_path, capsys):
+    from test_cli_run import run_cli
+
+    code, _, err = run_cli(["run", "--calib", tmp_path / "rig.yaml", "--keypoints", tmp_path, "--person", "²", "-o", tmp_path / "o"], capsys)
+    assert code == 2 and "--person ²" in err and "a whole number" in err and not (tmp_path / "o").exists()
+
+
+def test_a_path_through_a_link_is_refused_and_nothing_is_written_outside(tmp_path):
+    """issue 26: every write or removal under a run folder goes through RunDir.inside, which refuses a link on the way."""
+    run = RunDir.open(tmp_path / "run")
+    outside = tmp_path / "elsewhere"
+    outside.mkdir()
+    (outside / "keep.txt").write_text("x")
+    (run.path / "meshes").symlink_to(outside, target_is_directory=True)
+    (run.path / "smpl.npz").symlink_to(outside / "keep.txt")
+    for name in ("meshes", "meshes/frame_000000.obj", "smpl.npz", "../elsewhere/keep.txt"):
+        with pytest.raises(MvcapInputError, match="symbolic link|not a path inside the run folder"):
+            run.file(name)
+    assert run.file("report.html") == run.path / "report.html"
+    assert sorted(p.name for p in outside.iterdir()) == ["keep.txt"]

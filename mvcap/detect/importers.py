@@ -219,7 +219,8 @@ def import_keypoints(
     dir: folder with one entry per camera (see the module docstring).
     keypoint_set: set name (default: recognised from the data); a named BODY_25 /
       BODY_25B that the data contradict is refused.
-    fps: frame rate of the JSON frames (needed unless every entry is an NPZ with times).
+    fps: frame rate of the JSON frames (needed unless every entry is an NPZ with times); an NPZ whose own times
+      run at another rate is refused (:data:`FPS_AGREEMENT`), the frames are then at ``index / fps`` seconds.
     mapping: {camera name: entry name or path}, like ``--map``.
     warnings: a list that gets the messages about missing frames and empty person entries.
     missing: filled with {camera: frames without a file} (numbered JSON only).
@@ -321,6 +322,9 @@ def import_keypoints(
     else:
         if not (np.isfinite(fps) and fps > 0):
             raise MvcapInputError(f"--fps {fps}: expected a positive frame rate")
+        for cam, path in pairs:
+            if cam in npz:
+                _check_fps_against_times(path, npz[cam].times, float(fps))
         times = np.arange(T) / float(fps)
 
     K = len(kset)
@@ -344,6 +348,26 @@ def import_keypoints(
     elif person != "auto":
         raise MvcapInputError(f"--person {person}: the keypoint files hold one person per frame; leave --person out")
     return out
+
+
+#: ``--fps`` and an NPZ's own times agree when their rates differ by at most this fraction (30 against NTSC's 30000/1001)
+FPS_AGREEMENT = 0.002
+
+
+def _check_fps_against_times(path: Path, times: np.ndarray, fps: float) -> None:
+    """Refuse ``--fps`` where the NPZ ``path`` has times ((T,) seconds) of another rate: the motion would be
+    stretched in time. Times that are absent (NaN), of one frame, or not increasing say no rate and pass."""
+    from mvcap.io.sync import estimate_fps
+
+    times = np.asarray(times, np.float64)
+    if len(times) < 2 or not np.isfinite(times).all() or not (np.diff(times) > 0).all():
+        return
+    rate = estimate_fps(times)
+    if abs(rate - fps) > FPS_AGREEMENT * rate:
+        raise MvcapInputError(
+            f"{path}: its 'times' run at {rate:g} frames/s but --fps {fps:g} was given; with --fps the file's times would be replaced "
+            f"and the motion stretched {rate / fps:.3g}x in time. Leave --fps out to use the file's times, or pass --fps {rate:g}"
+        )
 
 
 def _check_named_body25(kset: KeypointSet, samples: np.ndarray, root: Path) -> None:

@@ -129,6 +129,15 @@ class Detections:
             raise MvcapInputError(f"{path}: not a readable .npz file ({e}); expected mvcap detections (keys keypoints, box, present, keypoint_set)") from None
         with z:
             keys = set(z.files)
+            for key in sorted(keys):  # an object array needs pickle, which is never loaded: say which key holds one
+                try:
+                    z[key]
+                except ValueError as e:
+                    raise MvcapInputError(
+                        f"{path}: key '{key}' holds an array that cannot be read without pickle ({str(e)[:80]}); expected numeric arrays "
+                        "(keypoints (T, K, 3) float, present (T,) bool, times (T,) float) and text for keypoint_set and camera: save it with "
+                        "plain numpy arrays (no dtype=object)"
+                    ) from None
             if "keypoints" not in keys:
                 raise MvcapInputError(f"{path}: no 'keypoints' array (found: {', '.join(sorted(keys)) or 'nothing'}); expected (T, K, 3) u, v, confidence")
             kp = np.asarray(z["keypoints"], np.float32)

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import platform
 import time
 from contextlib import contextmanager
@@ -125,10 +126,43 @@ class RunDir:
 
     # --- manifest -------------------------------------------------------------------
     def save(self) -> None:
-        atomic_write_json(self.path / MANIFEST, self.manifest)
+        atomic_write_json(self.inside(MANIFEST), self.manifest)
 
-    def file(self, name: str) -> Path:
-        return self.path / name
+    def file(self, name: str | Path) -> Path:
+        """The path of ``name`` (relative) in the run folder, checked by :meth:`inside` (every read and write
+        of a run's files goes through here)."""
+        return self.inside(name)
+
+    def inside(self, name: str | Path) -> Path:
+        """``name`` (a path relative to the run folder) as a path in it, once checked that neither it nor any
+        folder on the way to it is a symbolic link and that it resolves inside the run folder: mvcap never
+        writes, or removes, through a link out of a run folder (a ``meshes/`` linked to another trial's).
+        Raises MvcapInputError naming the path (the CLI's exit 2) before anything is written there."""
+        rel = Path(name)
+        if rel.is_absolute() or ".." in rel.parts:
+            raise MvcapInputError(f"{str(rel)[:200]}: not a path inside the run folder {self.path} (expected a relative path without '..')")
+        p = self.path
+        for part in rel.parts:
+            p = p / part
+            if p.is_symlink():
+                try:
+                    target = f" (to {os.readlink(p)})"
+                except OSError:
+                    target = ""
+                raise MvcapInputError(
+                    f"{p}: is a symbolic link{target}; mvcap writes and removes files only inside the run folder {self.path} and never "
+                    "through a link out of it; nothing was written there. Replace the link with a folder of its own, or choose another -o"
+                )
+        root = self.path.resolve()
+        resolved = p.resolve()
+        if resolved != root and root not in resolved.parents:
+            raise MvcapInputError(f"{p}: resolves to {resolved}, outside the run folder {root}; nothing was written there. Choose another -o")
+        return p
+
+    def check_inside(self, names) -> None:
+        """:meth:`inside` for each of ``names`` (what a run will write), before the first stage writes anything."""
+        for name in names:
+            self.inside(name)
 
     def fingerprint(self, role: str, path: str | Path) -> dict:
         """Record an input file (path, size, sha256) under ``role``; the hash is
@@ -187,7 +221,7 @@ class RunDir:
         """True when stage ``name`` finished with this key and its outputs exist."""
         st = self.manifest["stages"].get(name)
         return bool(
-            st and st.get("status") == "done" and st.get("key") == key and all((self.path / o).exists() for o in outputs)
+            st and st.get("status") == "done" and st.get("key") == key and all(self.inside(o).exists() for o in outputs)
         )
 
     @contextmanager
@@ -227,14 +261,18 @@ def people_record(manifest: dict) -> dict | None:
     return manifest.get("people")
 
 
+def is_person_id(text: str) -> bool:
+    """Whether ``text`` is a person's id: ASCII digits only (``str.isdigit`` also takes "²" and other digits)."""
+    return bool(text) and text.isascii() and text.isdigit()
+
+
 def is_person_choice(person: str) -> bool:
-    """Whether ``person`` (lower case) is a ``--person`` value: auto, all or a person's id (a whole number)."""
-    return person in ("auto", PERSON_ALL) or person.isdigit()
+    """Whether ``person`` (lower case) is a ``--person`` value: auto, all or a person's id (a whole number in ASCII digits)."""
+    return person in ("auto", PERSON_ALL) or is_person_id(person)
 
 
 def _check_writable(folder: Path) -> None:
     """Refuse a run folder mvcap cannot write into (read-only, no permission), before any stage runs."""
-    import os
     import tempfile
 
     try:
