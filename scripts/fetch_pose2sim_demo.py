@@ -2,6 +2,7 @@
 """Fetch Pose2Sim's real demo captures (BSD-3, in its PyPI wheel) into a cache outside the repository.
 
     python scripts/fetch_pose2sim_demo.py            # prints the folder holding Demo_SinglePerson, ...
+    python scripts/fetch_pose2sim_demo.py --where    # prints where they are (or would be), fetches nothing
 
 The wheel is fetched with ``pip download --no-deps pose2sim==0.10.49`` and only the ``Pose2Sim/Demo_*``
 folders are unpacked, into ``$MVCAP_DATA/pose2sim-0.10.49/`` (default ``~/.cache/mvcap-data``). Nothing is
@@ -11,6 +12,7 @@ written into the repository; the data are never committed. Tests and benchmarks 
 
 from __future__ import annotations
 
+import argparse
 import os
 import subprocess
 import sys
@@ -35,6 +37,7 @@ def demo_root() -> Path | None:
 
 
 def fetch() -> Path:
+    """The folder holding the demos (see :func:`demo_root`), fetched first with ``pip download`` when absent."""
     root = demo_root()
     if root is not None:
         return root
@@ -53,5 +56,21 @@ def fetch() -> Path:
     return root
 
 
-if __name__ == "__main__":
+def main(argv: list[str] | None = None) -> None:
+    """The command line: fetch (once) and print the folder; ``--help`` says what it does and fetches nothing."""
+    parser = argparse.ArgumentParser(
+        prog="fetch_pose2sim_demo.py",
+        description=f"Fetch Pose2Sim {VERSION}'s demo captures ({', '.join(DEMOS)}) from its PyPI wheel into {cache_root()} "
+        "(set MVCAP_DATA to change the cache) and print the folder that holds them. Nothing is written into the repository.",
+    )
+    parser.add_argument("--where", action="store_true", help="print the cache folder and whether the demos are in it; fetch nothing")
+    args = parser.parse_args(argv)
+    if args.where:
+        root = demo_root()
+        print(root if root is not None else f"{cache_root() / 'Pose2Sim'} (not fetched yet)")
+        return
     print(fetch())
+
+
+if __name__ == "__main__":
+    main()

@@ -476,9 +476,12 @@ def test_bad_input(case: Case, shared, tmp_path):
 
 @pytest.mark.slow
 def test_ctrl_c_says_so(tmp_path):
-    """A real SIGINT during a command: one line saying it was interrupted, exit 130."""
+    """A real SIGINT during a command: one line saying it was interrupted, exit 130.
+
+    The test waits for events, not for a time: SIGINT once the training loop has logged two steps, then the
+    child's exit. The caps are safety nets only (a hung child fails the test instead of hanging the suite), and
+    the child's whole process group is killed in ``finally`` whatever happens (issue 26: a child left running)."""
     import signal
-    import time
 
     cfg = tmp_path / "tiny.yaml"
     cfg.write_text("train:\n  steps: 100000\n  batch_size: 1\n  val_size: 1\n  threads: 1\n  log_every: 1\n")
@@ -487,12 +490,43 @@ def test_ctrl_c_says_so(tmp_path):
     with open(log, "w") as fh:  # a file, not a pipe: a child that logs every step never blocks on a full pipe
         proc = subprocess.Popen(
             [sys.executable, "-c", "from mvcap.cli.main import entry; entry()", "train", str(cfg), "-o", str(tmp_path / "t")],
-            stdout=subprocess.DEVNULL, stderr=fh, text=True,
+            stdout=subprocess.DEVNULL, stderr=fh, text=True, start_new_session=True,  # its own process group, killed below
         )
-        deadline = time.time() + 180
-        while time.time() < deadline and not (metrics.exists() and len(metrics.read_text().splitlines()) >= 2):
-            time.sleep(0.2)  # the training loop is running
-        proc.send_signal(signal.SIGINT)
-        proc.wait(timeout=120)
+        try:
+            wait_until(lambda: proc.poll() is not None or (metrics.exists() and len(metrics.read_text().splitlines()) >= 2),
+                       "the training loop to log two steps")
+            assert proc.poll() is None, f"mvcap train ended before it was interrupted: {log.read_text()}"
+            proc.send_signal(signal.SIGINT)
+            wait_until(lambda: proc.poll() is not None, "mvcap train to stop after SIGINT")
+        finally:
+            kill_group(proc)
     err = log.read_text()
     assert proc.returncode == 130 and "interrupted" in err, err
+
+
+#: the longest a test waits for an event from a child process: a safety net against a hung child, far above what
+#: any machine needs (the events come in seconds), never a measure of speed
+EVENT_CAP_S = 1800.0
+
+
+def wait_until(event: Callable[[], bool], what: str, cap_s: float = EVENT_CAP_S) -> None:
+    """Poll ``event()`` (every 0.2 s) until it is true; fail saying ``what`` after ``cap_s`` seconds."""
+    import time
+
+    t0 = time.monotonic()
+    while not event():
+        if time.monotonic() - t0 > cap_s:
+            raise AssertionError(f"no sign of {what} after {cap_s:.0f} s")
+        time.sleep(0.2)
+
+
+def kill_group(proc: subprocess.Popen) -> None:
+    """Kill ``proc``'s process group (started with ``start_new_session=True``) if anything of it is left, and reap it."""
+    import os
+    import signal
+
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass  # the group is gone: the child and anything it started have exited
+    proc.wait()

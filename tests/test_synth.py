@@ -67,6 +67,31 @@ def test_bundled_sample_end_to_end_with_the_real_detector(tmp_path, capsys):
     report = json.loads(stdout)
     assert report["frames_compared"] >= 0.9 * quality["frames"]
     assert report["mpjpe_m"] < 0.040 and report["pa_mpjpe_m"] < 0.030
+    # the figures the README states for this very run come from the current code (issue 26: they had gone stale)
+    stated = readme_sample_figures()
+    measured = {"mpjpe": report["mpjpe_m"], "pa_mpjpe": report["pa_mpjpe_m"], "pve": report["pve_m"]}
+    for name, mm in stated.items():
+        assert abs(1000 * measured[name] - mm) <= 0.5, (
+            f"README.md states {name} {mm} mm for the bundled sample; this code gives {1000 * measured[name]:.1f} mm: "
+            "update the README's figures and their date"
+        )
+
+
+def readme_sample_figures() -> dict[str, float]:
+    """{mpjpe, pa_mpjpe, pve: mm} as README.md states them for `mvcap eval trial01 samples/synth4/gt_smpl.npz`."""
+    import re
+
+    text = " ".join((Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8").split())
+    m = re.search(r"`mvcap eval trial01 samples/synth4/gt_smpl\.npz` gives MPJPE ([\d.]+) mm, PA-MPJPE ([\d.]+) mm and PVE ([\d.]+) mm "
+                  r"\(measured (\d{4}-\d{2}-\d{2})", text)
+    assert m, "README.md no longer states the bundled sample's MPJPE / PA-MPJPE / PVE in the form this test reads"
+    return {"mpjpe": float(m[1]), "pa_mpjpe": float(m[2]), "pve": float(m[3])}
+
+
+def test_readme_states_the_bundled_sample_figures_with_a_date():
+    """The figures the slow end-to-end test checks are where it reads them (a rewording must not skip the check)."""
+    figures = readme_sample_figures()
+    assert all(10 < v < 100 for v in figures.values()), figures
 
 
 @pytest.mark.slow

@@ -2,7 +2,8 @@
 
 Commands raise :class:`mvcap.errors.MvcapInputError` for bad input; ``entry``
 in :mod:`mvcap.cli.main` turns it into one paragraph on stderr and exit code 2.
-Logs and progress go to stderr; only ``--json`` output goes to stdout.
+Logs and progress go to stderr; only ``--json`` output goes to stdout. Log lines are never wrapped (a
+path split over two lines breaks ``grep``), on a terminal or not.
 """
 
 from __future__ import annotations
@@ -24,13 +25,15 @@ STATE = {"debug": False}
 
 
 def log(message: str) -> None:
-    """One log line on stderr."""
-    console.print(message, markup=False)
+    """One log line on stderr, never wrapped (rich would wrap it at the terminal's width, or at 80 columns
+    outside a terminal)."""
+    console.print(message, markup=False, soft_wrap=True)
 
 
-def print_json(obj) -> None:
-    """The single JSON summary of ``--json``, on stdout."""
-    sys.stdout.write(json.dumps(obj, default=_json_default) + "\n")
+def print_json(obj: dict) -> None:
+    """The single JSON summary of ``--json``, on stdout: ``"ok": true`` first unless ``obj`` says otherwise
+    (a failure's ``{"ok": false, ...}`` is printed by :func:`mvcap.cli.main.entry`)."""
+    sys.stdout.write(json.dumps({"ok": True, **obj}, default=_json_default) + "\n")
     sys.stdout.flush()
 
 
@@ -42,6 +45,7 @@ class _PlainProgress:
         self.done = 0
         self.start = time.perf_counter()
         self._last = 0.0
+        self._shown = -1  # the count the last line showed
 
     def advance(self, n: int = 1) -> None:
         self.done += n
@@ -52,6 +56,13 @@ class _PlainProgress:
             tot = f"/{self.total}" if self.total else ""
             eta = f", ETA {max(self.total - self.done, 0) / max(rate, 1e-9):.0f} s" if self.total else ""
             log(f"{self.description}: {self.done}{tot} {self.unit} ({rate:.1f} {self.unit}/s{eta})")
+            self._shown = self.done
+
+    def finish(self) -> None:
+        """The work ended well: a last line with the count done, unless the last line showed it."""
+        if self._shown != self.done or self.total != self.done:
+            seconds = time.perf_counter() - self.start
+            log(f"{self.description}: {self.done} {self.unit}, done in {seconds:.1f} s")
 
 
 class _RichProgress:
@@ -63,11 +74,18 @@ class _RichProgress:
         speed = self._p.tasks[self._task].speed
         self._p.update(self._task, rate=f"{speed:.1f}/s" if speed else "")
 
+    def finish(self) -> None:
+        """The work ended well: the bar shows complete (100 %, rich's finished style). A total that was an upper
+        bound (the fit's evaluation budget, when it converges early) or unknown becomes the count done."""
+        done = self._p.tasks[self._task].completed
+        self._p.update(self._task, total=done, completed=done)
+
 
 @contextmanager
 def progress(description: str, total: int | None, unit: str = "frames") -> Iterator[_PlainProgress | _RichProgress]:
     """A progress reporter with ``.advance(n)``: a rich bar (count, rate, ETA) on a
-    terminal, plain lines every few seconds elsewhere."""
+    terminal, plain lines every few seconds elsewhere. When the block ends without an exception the bar is
+    shown complete (and a plain last line says done); after an exception it stays where the work stopped."""
     if console.is_terminal:
         columns = [
             TextColumn("{task.description}"),
@@ -80,9 +98,13 @@ def progress(description: str, total: int | None, unit: str = "frames") -> Itera
         ]
         with Progress(*columns, console=console, transient=False) as p:
             task = p.add_task(description, total=total, unit=unit, rate="")
-            yield _RichProgress(p, task)
+            bar = _RichProgress(p, task)
+            yield bar
+            bar.finish()
     else:
-        yield _PlainProgress(description, total, unit)
+        bar = _PlainProgress(description, total, unit)
+        yield bar
+        bar.finish()
 
 
 def parse_assignments(values: list[str] | None, option: str, convert=str) -> dict:

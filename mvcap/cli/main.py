@@ -119,7 +119,7 @@ def entry(argv: list[str] | None = None) -> None:
         code = e.code if isinstance(e.code, int) else (0 if e.code is None else 1)
         if code == 130:  # Typer turns Ctrl-C into a silent exit 130
             message = _INTERRUPTED
-            console.print(message)
+            console.print(message, soft_wrap=True)
     except MvcapInputError as e:
         if STATE["debug"]:
             console.print_exception()
@@ -128,7 +128,7 @@ def entry(argv: list[str] | None = None) -> None:
         code = 2
     except KeyboardInterrupt:
         message = _INTERRUPTED
-        console.print(message)
+        console.print(message, soft_wrap=True)
         code = 130
     except OSError as e:
         if STATE["debug"]:

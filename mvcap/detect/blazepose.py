@@ -30,9 +30,13 @@ convention (pixel centres at integers), i.e. continuous minus 0.5.
 
 from __future__ import annotations
 
+import contextlib
 import os
+import sys
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Iterator
 
 import cv2
 import numpy as np
@@ -258,6 +262,33 @@ def default_threads() -> int:
     return n if n <= 4 else n - 2
 
 
+@contextlib.contextmanager
+def _without_litert_info() -> Iterator[None]:
+    """Keep LiteRT's own ``INFO: ...`` lines (``Created TensorFlow Lite XNNPACK delegate for CPU``, written to
+    file descriptor 2 by its C++ runtime when the first interpreter allocates its tensors) out of mvcap's stderr,
+    where they broke the progress bar. Its environment variables (TF_CPP_MIN_LOG_LEVEL, TFLITE_LOG_LEVEL) do not
+    silence it (ai-edge-litert 2.4), so fd 2 goes to a temporary file for the block; any other line it wrote
+    (a warning, an error) is written to stderr afterwards. Without a usable fd 2 the block runs as it is."""
+    try:
+        sys.stderr.flush()
+        saved = os.dup(2)
+    except (OSError, ValueError):
+        yield
+        return
+    with tempfile.TemporaryFile() as caught:
+        os.dup2(caught.fileno(), 2)
+        try:
+            yield
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            caught.seek(0)
+            other = [line for line in caught.read().decode("utf-8", "replace").splitlines() if not line.startswith("INFO: ")]
+            if other:
+                sys.stderr.write("\n".join(other) + "\n")
+                sys.stderr.flush()
+
+
 class _Model:
     """A litert model with an interpreter for batch 1 and one for ``max_batch`` (made when first needed).
 
@@ -280,11 +311,12 @@ class _Model:
     def _interp(self, b: int):
         it = self._by_batch.get(b)
         if it is None:
-            it = self._Interpreter(model_path=self.path, num_threads=self.num_threads)
-            inp = it.get_input_details()[0]
-            if b != 1:
-                it.resize_tensor_input(inp["index"], [b, *inp["shape"][1:]])
-            it.allocate_tensors()
+            with _without_litert_info():
+                it = self._Interpreter(model_path=self.path, num_threads=self.num_threads)
+                inp = it.get_input_details()[0]
+                if b != 1:
+                    it.resize_tensor_input(inp["index"], [b, *inp["shape"][1:]])
+                it.allocate_tensors()
             self._by_batch[b] = it
         return it
 

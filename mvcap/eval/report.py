@@ -33,9 +33,22 @@ def _nanmedian(a) -> float | None:
     return _f(np.nanmedian(a)) if np.isfinite(a).any() else None
 
 
-def quality(table: SyncTable, detections: dict[str, Detections], tri: Triangulation, result: SmplResult, warnings: list[str]) -> dict:
-    """The numbers a lab reads first, per camera and overall."""
+def _sync_error_ms(table: SyncTable) -> np.ndarray:
+    """(T, V) float64 |Δt| in milliseconds, rounded to the nanosecond (sync.npz files written before the sync
+    table rounded it hold float noise such as 4.4e-13 ms where the frames coincide)."""
+    return np.round(1000 * table.dt, 6)
+
+
+def quality(table: SyncTable, detections: dict[str, Detections], tri: Triangulation, result: SmplResult, warnings: list[str],
+            stature_m: float | None = None) -> dict:
+    """The numbers a lab reads first, per camera and overall. ``stature_m``: the fitted body's standing height
+    in the rest pose (metres, :meth:`mvcap.body.BodyModel.stature` of its betas), None when not known.
+
+    Left/right swaps count view-frames (a camera in an output frame) whose labels were swapped back: per camera
+    ``swaps_fixed``, which add up to ``triangulation.swaps_fixed``; ``triangulation.swaps_fixed_by_group`` splits
+    that total by what was swapped back (legs only, upper body only, whole body)."""
     names = list(result.camera_names)
+    sync_ms = _sync_error_ms(table)
     cams = {}
     for v, n in enumerate(names):
         d = detections[n]
@@ -44,7 +57,7 @@ def quality(table: SyncTable, detections: dict[str, Detections], tri: Triangulat
             "frames_with_person": int(d.present.sum()),
             "mean_keypoint_confidence": _f(np.nanmean(conf)) if np.isfinite(conf).any() else None,
             "sync_offset_s": _f(table.offsets[v]),
-            "max_sync_error_ms": _f(1000 * np.nanmax(table.dt[:, v])) if np.isfinite(table.dt[:, v]).any() else None,
+            "max_sync_error_ms": _f(np.nanmax(sync_ms[:, v])) if np.isfinite(sync_ms[:, v]).any() else None,
             "missing_frames": int((table.source_index[:, v] < 0).sum()),
             "swaps_fixed": int(tri.swapped[:, v].sum()),
             "median_reproj_error_px": _nanmedian(result.reproj_error_px[:, v]),
@@ -67,6 +80,7 @@ def quality(table: SyncTable, detections: dict[str, Detections], tri: Triangulat
         "jitter_m_s2": _f(jitter(result.joints, result.mocap_framerate)),
         "up_axis": result.up_axis,
         "body_model": result.body_model,
+        "stature_m": None if stature_m is None else round(float(stature_m), 4),
         "betas": [float(b) for b in result.betas],
         "triangulation": tri.summary(),
         "cameras": cams,
@@ -140,7 +154,8 @@ def report_html(q: dict, table: SyncTable, detections: dict[str, Detections], re
             {n: (detections[n].times, np.where(detections[n].present, detections[n].keypoints[..., 2].mean(-1), np.nan)) for n in names},
             "Detection confidence per camera (mean over keypoints)", "time (s)", "confidence",
         ),
-        line_plot({n: (table.times, 1000 * table.dt[:, v]) for v, n in enumerate(names)}, "Sync: |Δt| between each output frame and the camera frame used", "time (s)", "|Δt| (ms)"),
+        line_plot({n: (table.times, _sync_error_ms(table)[:, v]) for v, n in enumerate(names)}, "Sync: |Δt| between each output frame and the camera frame used",
+                  "time (s)", "|Δt| (ms)", y_floor=0.0),
     ]
     ang = joint_angles(np.where(result.valid[:, None], result.poses, np.nan))
     for joint in ("hip", "knee", "ankle", "shoulder", "elbow"):
@@ -167,14 +182,14 @@ def report_html(q: dict, table: SyncTable, detections: dict[str, Detections], re
             "Do not use these results before checking the warnings below.</p>"
         )
     return f"""<!DOCTYPE html>
-<html lang="en"><head><meta charset="utf-8"><title>mvcap quality report</title>
-<style>body{{font-family:sans-serif;margin:24px;max-width:1000px}} table{{border-collapse:collapse}} td,th{{border:1px solid #ccc;padding:3px 8px;text-align:right}} td:first-child,th:first-child{{text-align:left}} svg{{display:block;margin:12px 0}}</style>
+<html lang="en"><head><meta charset="utf-8"><meta name="viewport" content="width=device-width, initial-scale=1"><title>mvcap quality report</title>
+<style>body{{font-family:sans-serif;margin:0 auto;padding:12px;max-width:1000px}} .scroll{{overflow-x:auto}} table{{border-collapse:collapse}} td,th{{border:1px solid #ccc;padding:3px 8px;text-align:right}} td:first-child,th:first-child{{text-align:left}} svg{{display:block;margin:12px 0;width:100%;max-width:760px;height:auto}}</style>
 </head><body>
 <h1>mvcap quality report</h1>
 {status}<p>mvcap {escape(q['mvcap_version'])}, {escape(q['created'])}. {q['frames']} frames at {q['fps']:.3f} fps ({q['duration_s']:.2f} s), {q['valid_frames']} fitted;
-median reprojection error {_fmt(q['median_reproj_error_px'], '.2f')} px; jitter {_fmt(q['jitter_m_s2'], '.2f')} m/s²; up axis {escape(q['up_axis'])}; body model {escape(q['body_model'])}.</p>
+median reprojection error {_fmt(q['median_reproj_error_px'], '.2f')} px; jitter {_fmt(q['jitter_m_s2'], '.2f')} m/s²; up axis {escape(q['up_axis'])}; body model {escape(q['body_model'])}, stature {_fmt(q.get('stature_m'), '.3f')} m.</p>
 <h2>Cameras</h2>
-<table><tr><th>camera</th><th>frames with person</th><th>mean confidence</th><th>sync offset (s)</th><th>max |Δt| (ms)</th><th>missing frames</th><th>swaps fixed</th><th>median reproj (px)</th><th>p95 reproj (px)</th></tr>{rows}</table>
+<div class="scroll"><table><tr><th>camera</th><th>frames with person</th><th>mean confidence</th><th>sync offset (s)</th><th>max |Δt| (ms)</th><th>missing frames</th><th>swaps fixed</th><th>median reproj (px)</th><th>p95 reproj (px)</th></tr>{rows}</table></div>
 <h2>Warnings</h2><ul>{warnings}</ul>
 <h2>Plots</h2>
 {''.join(plots)}
@@ -186,6 +201,18 @@ median reprojection error {_fmt(q['median_reproj_error_px'], '.2f')} px; jitter 
 
 def _fmt(x, spec: str) -> str:
     return "n/a" if x is None else format(x, spec)
+
+
+def _stature(run, result: SmplResult) -> float:
+    """The fitted body's stature (m): the rest-pose height of its betas with the run's body model (run.json's
+    ``settings.body_model``; None there: the default model), as ``mvcap opensim`` and ``mvcap batch`` measure it."""
+    import json
+
+    from mvcap.body import BodyModel, load_body_model
+
+    settings = json.loads((run / "run.json").read_text(encoding="utf-8")).get("settings", {})
+    model = BodyModel(load_body_model(settings.get("body_model")))
+    return float(model.stature(np.asarray(result.betas, np.float32)[None])[0])
 
 
 def write_report(run_path, warnings: list[str]) -> tuple[str, str]:
@@ -204,7 +231,7 @@ def write_report(run_path, warnings: list[str]) -> tuple[str, str]:
     table = SyncTable.load(run / "sync.npz")
     detections = load_detections(run, list(result.camera_names))
     tri = Triangulation.load(run / "triangulation.npz")
-    q = quality(table, detections, tri, result, warnings)
+    q = quality(table, detections, tri, result, warnings, _stature(run, result))
     atomic_write_json(run / "quality.json", q)
     atomic_write_text(run / "report.html", report_html(q, table, detections, result, opensim_section(run / "opensim", run / "smpl.npz")))
     return str(run / "quality.json"), str(run / "report.html")

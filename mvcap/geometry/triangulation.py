@@ -353,7 +353,9 @@ class Triangulation:
             raise MvcapInputError(f"{path}: not a readable triangulation file ({e}); expected the triangulation.npz of a run") from None
 
     def summary(self) -> dict:
-        """Counts for logs and --json."""
+        """Counts for logs and --json. ``swaps_fixed``: view-frames (a camera in a frame) whose left/right labels
+        were swapped back, in some body part; ``swaps_fixed_by_group`` splits them by what was swapped back
+        (:func:`swaps_by_group`), so its counts add up to ``swaps_fixed``."""
         flags = self.flags
         return {
             "frames": int(self.n_frames),
@@ -361,10 +363,23 @@ class Triangulation:
             "interpolated": int(((flags & FLAG_INTERPOLATED) > 0).sum()),
             "gap_frames": int(((flags & FLAG_GAP) > 0).sum()),
             "swaps_fixed": int(self.swapped.sum()),
-            "swaps_fixed_by_group": {g: int(((self.swap_groups >> i) & 1).sum()) for i, g in enumerate(SWAP_GROUPS)},
+            "swaps_fixed_by_group": swaps_by_group(self.swap_groups),
             "swap_unstable_frames": int(((flags & FLAG_SWAP_UNSTABLE) > 0).sum()),
             "median_reproj_error_px": float(np.nanmedian(self.reproj_error_px)) if np.isfinite(self.reproj_error_px).any() else None,
         }
+
+
+def swaps_by_group(swap_groups: np.ndarray) -> dict[str, int]:
+    """swap_groups (T, V) uint8 (:attr:`Triangulation.swap_groups`) -> view-frames by what was swapped back in
+    them: one part only (``legs``, ``upper_body``), every part at once (``whole_body``), or some parts
+    (``A+B``, only with more than two groups). Each view-frame with a swap is counted once, so the counts add
+    up to the number of view-frames with a swap (:attr:`Triangulation.swapped`)."""
+    g = np.asarray(swap_groups)
+    out = {name: 0 for name in SWAP_GROUPS} | {"whole_body": 0}
+    for mask in np.unique(g[g > 0]).tolist():
+        name = "whole_body" if mask == ALL_GROUPS else "+".join(n for i, n in enumerate(SWAP_GROUPS) if mask >> i & 1)
+        out[name] = out.get(name, 0) + int((g == mask).sum())
+    return out
 
 
 def _trunk_frames(hip: np.ndarray, ls: np.ndarray, rs: np.ndarray) -> np.ndarray:

@@ -33,7 +33,7 @@ class SyncTable:
     camera_names: (V,) names in rig order.
     times: (T,) float64 seconds on the common timeline.
     source_index: (T, V) int64 frame index into each camera's video, -1 = no frame.
-    dt: (T, V) float64 |Δt| seconds between the output time and that frame (NaN where -1).
+    dt: (T, V) float64 |Δt| seconds between the output time and that frame, rounded to the nanosecond (NaN where -1).
     fps: output frame rate, frames/s. offsets: (V,) seconds added to each camera's times.
     camera_fps: (V,) each camera's own measured frame rate.
     """
@@ -146,7 +146,7 @@ def build_sync_table(
         j = np.clip(np.searchsorted(s, times), 1, len(s) - 1)
         left, right = s[j - 1], s[j]
         nearest = np.where(np.abs(times - left) <= np.abs(right - times), j - 1, j)
-        err = np.abs(s[nearest] - times)
+        err = np.round(np.abs(s[nearest] - times), 9)  # to the nanosecond: what is left below is float noise (4e-16 s, not 0)
         ok = err <= 0.5 * max(period, 1.0 / cam_fps[v]) * 1.01 + 1e-9
         source[ok, v] = nearest[ok]
         dt[ok, v] = err[ok]
