@@ -1113,7 +1113,7 @@ class Pipeline:
         summary["triangulation"] = tri.summary()
         if self.config.wants("fit"):
             result = self.stage_fit(dets, tri, SyncTable.load(self.run.file("sync.npz")).fps)
-            summary["fit"] = {"valid_frames": int(result.valid.sum()), "up_axis": result.up_axis, "smpl": str(self.config.out / "smpl.npz")}
+            summary["fit"] = _fit_summary(result, self.config.out / "smpl.npz")
             if self.config.wants("export"):
                 outputs = self.stage_export(result)
                 summary["exports"] = [str(self.config.out / o) for o in outputs]
@@ -1140,7 +1140,7 @@ class Pipeline:
             summary["triangulation"] = tri.summary()
             if self.config.wants("fit"):
                 result = self.stage_fit(dets, tri, table.fps)
-                summary["fit"] = {"valid_frames": int(result.valid.sum()), "up_axis": result.up_axis, "smpl": str(self.run.file("smpl.npz"))}
+                summary["fit"] = _fit_summary(result, self.run.file("smpl.npz"))
                 if self.config.wants("export"):
                     summary["exports"] = [str(self.run.file(o)) for o in self.stage_export(result)]
                 if self.config.wants("report"):
@@ -1151,6 +1151,18 @@ class Pipeline:
         if "fit" in stages and self.config.wants("fit"):
             summary["status"] = stages["fit"].get("fit_status", "ok")
         return summary
+
+
+def _fit_summary(result, smpl_path) -> dict:
+    """The fit's part of the run summary (``--json``): frames and fitted frames, the median reprojection error
+    of the fitted body over every camera and fitted frame (pixels; None when no frame was fitted; the same
+    figure as quality.json's), the up axis and the smpl.npz path. ``result``: the run's SmplResult."""
+    reproj = np.asarray(result.reproj_error_px, float)
+    return {
+        "frames": int(result.n_frames), "valid_frames": int(np.asarray(result.valid).sum()),
+        "median_reproj_error_px": float(np.nanmedian(reproj)) if np.isfinite(reproj).any() else None,
+        "up_axis": result.up_axis, "smpl": str(smpl_path),
+    }
 
 
 def run_pipeline(config: RunConfig, log: Log = print, progress: Progress = _no_progress) -> dict:
