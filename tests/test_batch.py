@@ -252,14 +252,27 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def _wait_for(predicate, timeout: float, what: str):
-    t0 = time.time()
-    while time.time() - t0 < timeout:
+def _wait_for(predicate, what: str, cap_s: float = 1800.0):
+    """Poll ``predicate()`` until it is true (an event, not a time); ``cap_s`` is only a safety net against a hung
+    child, far above what a busy machine needs."""
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < cap_s:
         value = predicate()
         if value:
             return value
         time.sleep(0.2)
-    raise AssertionError(f"timed out after {timeout:.0f} s waiting for {what}")
+    raise AssertionError(f"no sign of {what} after {cap_s:.0f} s")
+
+
+def _kill_groups(procs) -> None:
+    """Kill each child's process group (they start with ``start_new_session=True``) and reap the children."""
+    for p in procs:
+        try:
+            os.killpg(p.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass  # that group has exited
+    for p in procs:
+        p.wait()
 
 
 @pytest.mark.slow
@@ -273,41 +286,36 @@ def test_dask_scheduler_two_workers_one_killed_mid_batch(tmp_path, captures):
     address = f"tcp://127.0.0.1:{port}"
     env = {**os.environ, "MVCAP_HOME": os.environ["MVCAP_HOME"]}
     procs = [subprocess.Popen([str(bindir / "dask"), "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)]
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env, start_new_session=True)]
     try:
         workers = [
             subprocess.Popen([str(bindir / "dask"), "worker", address, "--nthreads", "1", "--no-nanny", "--no-dashboard", "--name", f"w{i}"],
-                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env, start_new_session=True)
             for i in range(2)
         ]
         procs += workers
         s = _session(tmp_path / "session", captures, {"a": 3, "b": 4, "c": 3, "d": 4})
         out = tmp_path / "study"
-        with distributed.Client(address, timeout=60) as client:
-            client.wait_for_workers(2, timeout=60)
+        with distributed.Client(address, timeout=600) as client:  # safety nets, far above what a busy machine needs
+            client.wait_for_workers(2, timeout=600)
             # the shared-filesystem check, on the real workers: a path they cannot see is named, with the worker
             with pytest.raises(MvcapInputError, match="cannot see /nonexistent/rig.yaml"):
                 out.mkdir()
                 check_shared_filesystem(client, [Trial("x", Path("/nonexistent/rig.yaml"))], out)
             out.rmdir()
         batch = subprocess.Popen([*MVCAP, "batch", str(s), "-o", str(out), "--scheduler", address, "--threads", "1", "--export", EXPORT],
-                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, start_new_session=True)
+        procs.append(batch)
         # kill worker 0 while both workers are inside a trial (two attempt folders with a run.json)
-        _wait_for(lambda: (out / ".partial").is_dir() and len([p for p in (out / ".partial").iterdir() if (p / "run.json").is_file()]) >= 2,
-                  120, "two trials in progress")
+        _wait_for(lambda: batch.poll() is not None or (out / ".partial").is_dir()
+                  and len([p for p in (out / ".partial").iterdir() if (p / "run.json").is_file()]) >= 2, "two trials in progress")
+        assert batch.poll() is None, f"the batch ended before two trials were in progress: {batch.communicate()[1][-3000:]}"
         workers[0].send_signal(signal.SIGKILL)
         workers[0].wait()
-        stdout, stderr = batch.communicate(timeout=300)
+        stdout, stderr = batch.communicate(timeout=1800)  # a safety net: the batch's end is the event waited for
         assert batch.returncode == 0, stderr[-3000:]
     finally:
-        for p in procs:
-            if p.poll() is None:
-                p.terminate()
-        for p in procs:
-            try:
-                p.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                p.kill()
+        _kill_groups(procs)
     rows = _csv(out)
     assert {t: r["status"] for t, r in rows.items()} == {f"P{3 + (i % 2)}_{t}": "done" for i, t in enumerate("abcd")}
     hosts = json.loads((out / "study.json").read_text())
