@@ -442,7 +442,8 @@ def rig_record(rig: Rig) -> dict:
     }
 
 
-def _folder_sha256(folder: Path) -> str:
+def folder_sha256(folder: Path) -> str:
+    """The sha256 of a folder's files, names (relative) and contents, in sorted order: the keypoint folder's fingerprint."""
     h = hashlib.sha256()
     for p in sorted(q for q in folder.rglob("*") if q.is_file()):
         h.update(str(p.relative_to(folder)).encode())
@@ -657,7 +658,7 @@ class Pipeline:
             records[f"video:{cam}"] = run.fingerprint(f"video:{cam}", video)
         if cfg.keypoints is not None:
             kp = Path(cfg.keypoints)
-            records["keypoints"] = {"path": str(kp.resolve()), "sha256": _folder_sha256(kp)}
+            records["keypoints"] = {"path": str(kp.resolve()), "sha256": folder_sha256(kp)}
         return records
 
     def _check_same_trial(self) -> None:

@@ -91,7 +91,7 @@ def test_manifest_rows_globs_overrides_and_errors(tmp_path):
         for w in words:
             assert w in str(res.exception), res.exception
 
-    refused("trial,videos,calib,subject\nA,data/s1/*.mp4,rig.yaml,1\n", "unknown column(s) subject")
+    refused("trial,videos,calib,subject\nA,data/s1/*.mp4,rig.yaml,1\n", "bad.csv:1", "unknown column(s) 'subject'")
     refused("trial,videos,calib,person\nA,data/s1/*.mp4,rig.yaml,her\n", "bad.csv:2", "person 'her'")
     refused("trial,videos,calib,fps\nA,data/s1/*.mp4,rig.yaml,-5\n", "bad.csv:2", "fps '-5'")
     refused("trial,videos,calib\nA,data/s9/*.mp4,rig.yaml\n", "bad.csv:2", "matches no file")

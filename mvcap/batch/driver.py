@@ -13,13 +13,12 @@ from pathlib import Path
 from typing import Callable
 
 from mvcap.batch.executors import JobQueueSettings
+from mvcap.batch.lock import batch_lock
 from mvcap.batch.study import Trial
-from mvcap.batch.summary import summary_rows, trial_counts, write_summary
+from mvcap.batch.summary import SUMMARY_FILES, summary_rows, trial_counts, write_summary
 from mvcap.batch.trial import PARTIAL, BatchSettings, attempts_of, is_finished, trial_config
 from mvcap.errors import MvcapInputError
 from mvcap.io.rundir import MANIFEST
-
-SUMMARY_FILES = ("study.csv", "study.json", "index.html")
 
 
 @dataclass(frozen=True)
@@ -81,12 +80,22 @@ def clean_partial(out: Path, results: list[dict]) -> None:
 
 def run_batch(study: str, trials: list[Trial], settings: BatchSettings, executor: Executor, log: Callable[[str], None], progress) -> dict:
     """Run every trial, logging one line per trial, then write the summary. Returns the summary record
-    (``failed``: the ids of the failed trials). ``progress(description, total, unit)`` as in :mod:`mvcap.cli.common`."""
-    from mvcap.batch import executors as ex
+    (``failed``: the ids of the failed trials). ``progress(description, total, unit)`` as in :mod:`mvcap.cli.common`.
 
+    The output folder is locked for the whole batch (:func:`mvcap.batch.lock.batch_lock`): a second batch into
+    it is refused (MvcapInputError) before it reads or changes anything there."""
     out = settings.out
     check_out_folder(out)
     out.mkdir(parents=True, exist_ok=True)
+    with batch_lock(out):
+        return _run_locked(study, trials, settings, executor, log, progress)
+
+
+def _run_locked(study: str, trials: list[Trial], settings: BatchSettings, executor: Executor, log: Callable[[str], None], progress) -> dict:
+    """:func:`run_batch` once the output folder is locked."""
+    from mvcap.batch import executors as ex
+
+    out = settings.out
     resume = resume_points(out, trials)
     if resume:
         log(f"resuming {len(resume)} interrupted trial(s): {', '.join(sorted(resume))}")

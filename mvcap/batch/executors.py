@@ -8,6 +8,7 @@ only for ``--scheduler`` and the job queues: ``pip install 'mvcap[cluster]'``.
 from __future__ import annotations
 
 import os
+import re
 import sys
 import uuid
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -74,11 +75,27 @@ def _import_distributed():
     return distributed
 
 
+#: a Dask scheduler's address: [PROTOCOL://]HOST:PORT, HOST a name, an IPv4 address or [an IPv6 one]
+_ADDRESS = re.compile(r"(?:(tcp|tls|ws|wss|ucx)://)?(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9][A-Za-z0-9.-]*):(\d{1,5})")
+_ADDRESS_FORM = "tcp://HOST:PORT, e.g. tcp://10.0.0.5:8786 (the address 'dask scheduler' prints; tls://, ws://, wss:// and ucx:// too)"
+
+
+def check_scheduler_address(address: str) -> None:
+    """Raise MvcapInputError naming ``--scheduler`` unless ``address`` has the form of a Dask scheduler's address
+    (checked before any trial runs, without Dask)."""
+    m = _ADDRESS.fullmatch(address.strip())
+    if m is None or not 0 < int(m.group(3)) < 65536:
+        shown = address if len(address) <= 60 else address[:57] + "..."
+        raise MvcapInputError(f"--scheduler {shown!r}: not a Dask scheduler address; expected {_ADDRESS_FORM}")
+
+
 def connect(address: str, timeout_s: float = 20.0):
     """A Dask client of the scheduler at ``address`` (tcp://HOST:8786); MvcapInputError when it cannot be reached."""
     distributed = _import_distributed()
     try:
         return distributed.Client(address, timeout=timeout_s)
+    except ValueError as e:  # an address Dask cannot parse, though it has the form check_scheduler_address admits
+        raise MvcapInputError(f"--scheduler {address}: {e}; expected {_ADDRESS_FORM}") from None
     except (OSError, TimeoutError) as e:
         raise MvcapInputError(
             f"--scheduler {address}: cannot reach the Dask scheduler ({type(e).__name__}: {e}); start one with 'dask scheduler' "

@@ -30,6 +30,7 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
+from mvcap.batch.summary import SUMMARY_FILES
 from mvcap.errors import MvcapInputError
 from mvcap.io.rundir import is_person_choice
 
@@ -79,6 +80,11 @@ def find_trials(study: str | Path, exclude: Path | None = None) -> list[Trial]:
     trials = read_manifest(p) if p.is_file() else find_session_trials(p, exclude)
     seen: dict[str, str] = {}
     for t in trials:
+        if t.id.lower() in SUMMARY_FILES:  # lower: a case-insensitive filesystem (macOS, Windows) holds one of the two
+            raise MvcapInputError(
+                f"{t.source}: trial {t.id!r}: the batch writes its own {t.id.lower()} into the output folder, where this trial's run "
+                "folder would go; rename the trial"
+            )
         if t.id in seen:
             raise MvcapInputError(f"trial id {t.id!r} appears twice ({seen[t.id]} and {t.source}); each trial needs its own id (its run folder's name)")
         seen[t.id] = t.source
@@ -157,49 +163,91 @@ def _calibration_file(folder: Path) -> Path:
 
 # --- CSV manifest ----------------------------------------------------------------------------
 def read_manifest(path: Path) -> list[Trial]:
-    """Trials from a CSV manifest (see the module docstring); paths relative to its folder."""
+    """Trials from a CSV manifest (see the module docstring); paths relative to its folder.
+
+    Blank lines and lines starting with ``#`` are skipped; messages give the file's own line numbers.
+    A row with more cells than the header is refused (an unquoted ``npz,trc`` would lose cells);
+    missing trailing cells are empty.
+    """
     base = path.resolve().parent
     try:
         text = path.read_text(encoding="utf-8-sig")
     except (OSError, UnicodeDecodeError) as e:
-        raise MvcapInputError(f"{path}: cannot read the manifest ({e})") from None
-    lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
-    reader = csv.DictReader(lines)
-    columns = [c.strip() for c in (reader.fieldnames or [])]
+        raise MvcapInputError(f"{path}: cannot read the manifest ({e}); expected a CSV file in UTF-8 (save it as 'CSV UTF-8')") from None
+    kept = [(n, ln) for n, ln in enumerate(text.splitlines(), start=1) if ln.strip() and not ln.lstrip().startswith("#")]
+    reader = csv.reader((ln for _, ln in kept), strict=True)  # strict: a quote left open is an error, not a cell swallowing the rest
+    try:
+        rows = []
+        consumed = 0
+        for cells in reader:
+            rows.append((kept[consumed][0], cells))  # a quoted cell may span lines: the row's first line
+            consumed = reader.line_num
+    except csv.Error as e:
+        raise MvcapInputError(f"{path}:{kept[consumed][0]}: not a CSV row ({e}); check the quotes of this line") from None
+    if not rows:
+        raise MvcapInputError(f"{path}: empty manifest (expected a header line such as 'trial,videos,calib' and one row per trial)")
+    header_line, header = rows[0]
+    columns = [c.strip() for c in header]
     unknown = [c for c in columns if c not in MANIFEST_COLUMNS]
     if unknown:
-        raise MvcapInputError(f"{path}: unknown column(s) {', '.join(unknown)} (expected {', '.join(MANIFEST_COLUMNS)})")
+        named = ", ".join(repr(_shown(c)) for c in unknown[:5]) + (" ..." if len(unknown) > 5 else "")
+        raise MvcapInputError(
+            f"{path}:{header_line}: unknown column(s) {named} in the header (expected some of {', '.join(MANIFEST_COLUMNS)})"
+            + ("; an empty name comes from a trailing comma or two commas in a row" if "" in unknown else "")
+        )
+    twice = sorted({c for c in columns if columns.count(c) > 1})
+    if twice:
+        raise MvcapInputError(f"{path}:{header_line}: column(s) {', '.join(twice)} appear twice in the header; keep one of each")
     for need in ("trial", "calib"):
         if need not in columns:
-            raise MvcapInputError(f"{path}: no '{need}' column (the header needs trial, calib and videos or keypoints)")
+            raise MvcapInputError(f"{path}:{header_line}: no '{need}' column (the header needs trial, calib and videos or keypoints)")
     trials = []
-    for n, raw in enumerate(reader, start=2):
-        row = {k.strip(): (v or "").strip() for k, v in raw.items() if k is not None}
+    for n, cells in rows[1:]:
         where = f"{path}:{n}"
+        if len(cells) > len(columns):
+            extra = ",".join(_shown(c, 20) for c in cells[len(columns):][:3])
+            raise MvcapInputError(
+                f"{where}: {len(cells)} cells where the header has {len(columns)} ({', '.join(columns)}); the cells past "
+                f"'{columns[-1]}' ({_shown(extra)}) would be lost. Quote a cell that holds commas, "
+                'e.g. "npz,trc,c3d" for export (videos take several globs separated by \';\')'
+            )
+        row = {c: v.strip() for c, v in zip(columns, cells)}
         trials.append(_manifest_trial(row, base, where))
     return trials
+
+
+def _shown(text: str, limit: int = 60) -> str:
+    """``text`` for a message: at most ``limit`` characters (a cell can be anything)."""
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def _manifest_trial(row: dict[str, str], base: Path, where: str) -> Trial:
     tid = row.get("trial", "")
     if not _ID.match(tid):
-        raise MvcapInputError(f"{where}: trial {tid!r}: expected an id of letters, digits, '.', '_' or '-' (it names the run folder)")
+        raise MvcapInputError(
+            f"{where}: trial {_shown(tid)!r}: expected an id of letters, digits, '.', '_' or '-' starting with a letter or digit (it names the run folder)"
+        )
+    if not row.get("calib"):
+        raise MvcapInputError(f"{where}: calib is empty; give the trial's calibration file (relative paths are from the manifest's folder)")
     calib = _path(row["calib"], base)
-    if not row["calib"] or not calib.exists():
-        raise MvcapInputError(f"{where}: calib {row['calib']!r}: no such file (relative paths are from the manifest's folder)")
+    if not calib.exists():
+        raise MvcapInputError(f"{where}: calib {_shown(row['calib'])!r}: no such file (relative paths are from the manifest's folder {base})")
     videos: list[Path] = []
     for pattern in filter(None, (s.strip() for s in row.get("videos", "").split(";"))):
         hits = sorted(Path(h) for h in glob.glob(str(_path(pattern, base))) if Path(h).is_file())
         if not hits:
-            raise MvcapInputError(f"{where}: videos {pattern!r} matches no file (relative paths are from the manifest's folder)")
+            raise MvcapInputError(f"{where}: videos {_shown(pattern)!r} matches no file (relative paths are from the manifest's folder {base})")
         videos.extend(hits)
     keypoints = None
     if row.get("keypoints"):
         keypoints = _path(row["keypoints"], base)
         if not keypoints.is_dir():
-            raise MvcapInputError(f"{where}: keypoints {row['keypoints']!r}: not a folder")
+            raise MvcapInputError(
+                f"{where}: keypoints {_shown(row['keypoints'])!r}: not a folder (expected a folder of OpenPose JSON or CAM.npz per camera, "
+                f"relative to the manifest's folder {base})"
+            )
     if not videos and keypoints is None:
-        raise MvcapInputError(f"{where}: trial {tid!r} has neither videos nor keypoints")
+        raise MvcapInputError(f"{where}: trial {tid!r} has neither videos nor keypoints; fill its videos (a glob) or keypoints (a folder) cell")
     fps = None
     if row.get("fps"):
         try:
@@ -207,11 +255,11 @@ def _manifest_trial(row: dict[str, str], base: Path, where: str) -> Trial:
         except ValueError:
             fps = float("nan")
         if not (fps > 0 and fps < float("inf")):
-            raise MvcapInputError(f"{where}: fps {row['fps']!r}: expected a positive frame rate (or leave it empty)")
+            raise MvcapInputError(f"{where}: fps {_shown(row['fps'])!r}: expected a positive frame rate (or leave it empty)")
     exports = parse_exports(row["export"], f"{where}: export") if row.get("export") else None
     person = (row.get("person") or "").strip().lower() or None
     if person is not None and not is_person_choice(person):
-        raise MvcapInputError(f"{where}: person {row['person']!r}: expected auto, all or a person's id (a whole number), or leave it empty")
+        raise MvcapInputError(f"{where}: person {_shown(row['person'])!r}: expected auto, all or a person's id (a whole number), or leave it empty")
     return Trial(
         id=tid, calib=calib, videos=tuple(v.resolve() for v in videos), keypoints=keypoints, fps=fps, exports=exports,
         keypoint_set=row.get("keypoint_set") or None, person=person, source=where,

@@ -20,7 +20,10 @@ import numpy as np
 from mvcap import __version__
 from mvcap.io.atomic import atomic_write_json, atomic_write_text
 from mvcap.io.rundir import MANIFEST, people_record
+from mvcap.io.spreadsheet import csv_cell
 
+#: the files a batch writes into its output folder beside the run folders (no trial may be named so)
+SUMMARY_FILES = ("study.csv", "study.json", "index.html")
 #: the CSV's columns before the per-camera reprojection errors (``reproj_px_CAM``) and after them
 LEADING = ("trial", "person", "status", "seconds", "frames", "valid_frames", "median_reproj_error_px", "jitter_m_s2", "stature_m")
 TRAILING = ("error", "run", "report")
@@ -110,25 +113,17 @@ def write_summary(out: Path, study: str, rows: list[dict], extra: dict) -> list[
     for r in rows:
         flat = {k: r.get(k) for k in (*LEADING, *TRAILING)}
         flat.update({f"reproj_px_{c}": r.get("reproj_px", {}).get(c) for c in cams})
-        writer.writerow({k: _cell(v) for k, v in flat.items()})
+        writer.writerow({k: csv_cell(v, ".4g") for k, v in flat.items()})
     counts = trial_counts(rows)
     record = {
         "study": study, "out": str(out), "created": datetime.now(timezone.utc).isoformat(timespec="seconds"), "mvcap_version": __version__,
         "counts": counts, **extra, "trials": rows,
     }
-    paths = [out / "study.csv", out / "study.json", out / "index.html"]
+    paths = [out / name for name in SUMMARY_FILES]
     atomic_write_text(paths[0], buf.getvalue())
     atomic_write_json(paths[1], record)
     atomic_write_text(paths[2], index_html(out, study, rows, counts))
     return paths
-
-
-def _cell(v) -> str:
-    if v is None:
-        return ""
-    if isinstance(v, float):
-        return f"{v:.4g}"
-    return str(v)
 
 
 def thumbnail(run: Path, width: int = 240) -> str | None:

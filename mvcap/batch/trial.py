@@ -27,9 +27,9 @@ from pathlib import Path
 from mvcap.batch.study import Trial
 from mvcap.errors import MvcapInputError
 from mvcap.io.atomic import _UMASK, atomic_write_text
-from mvcap.io.rundir import MANIFEST, RunDir
+from mvcap.io.rundir import MANIFEST, RunDir, sha256_file
 from mvcap.io.rundir import STAGES
-from mvcap.pipeline import EstimatorSettings, FitSettings, RunConfig, run_pipeline
+from mvcap.pipeline import EstimatorSettings, FitSettings, RunConfig, folder_sha256, run_pipeline
 
 #: the folder of attempts in progress (and of failed ones, kept for inspection and resumption)
 PARTIAL = ".partial"
@@ -153,7 +153,8 @@ def require_finished(run: RunDir) -> None:
 
 def is_finished(folder: Path, cfg: RunConfig) -> bool:
     """True when ``folder`` holds a finished run of this trial (:func:`require_finished`) with the same settings,
-    and the calibration and videos unchanged (path, size, mtime)."""
+    the calibration and videos unchanged (path, size, mtime) and the keypoint folder unchanged (path and
+    :func:`mvcap.pipeline.folder_sha256`, the fingerprint the run's cache keys use)."""
     if not (folder / MANIFEST).is_file():
         return False
     try:
@@ -166,9 +167,43 @@ def is_finished(folder: Path, cfg: RunConfig) -> bool:
         return False
     recorded = {(r.get("path"), r.get("size"), r.get("mtime_ns")) for role, r in m.get("inputs", {}).items() if role == "calibration" or role.startswith("video:")}
     try:
-        return recorded == _input_stats(cfg)
+        return recorded == _input_stats(cfg) and _keypoints_record(m) == _keypoints_print(cfg)
     except OSError:
         return False
+
+
+def same_inputs(folder: Path, cfg: RunConfig) -> bool:
+    """True when the run in ``folder`` (finished or not) was made from the trial's inputs as they are now: the same
+    calibration and video paths, each unchanged (the same size and mtime, or else the same sha256, as the
+    pipeline checks), and the same keypoint folder. A run of other inputs cannot seed a new attempt: the pipeline
+    refuses to run into it."""
+    try:
+        m = json.loads((folder / MANIFEST).read_text(encoding="utf-8"))
+        files = {r.get("path"): r for role, r in m.get("inputs", {}).items() if role == "calibration" or role.startswith("video:")}
+        now = [Path(p).resolve() for p in [cfg.calib, *cfg.videos]]
+        if set(files) != {str(p) for p in now}:
+            return False
+        for p in now:
+            r, st = files[str(p)], p.stat()
+            if (r.get("size"), r.get("mtime_ns")) != (st.st_size, st.st_mtime_ns) and r.get("sha256") != sha256_file(p):
+                return False
+        return _keypoints_record(m) == _keypoints_print(cfg)
+    except (OSError, ValueError, AttributeError):  # no readable run.json, an input gone: nothing to reuse
+        return False
+
+
+def _keypoints_record(manifest: dict) -> tuple[str, str] | None:
+    """(path, sha256) of the keypoint folder a run recorded (run.json ``inputs.keypoints``), None for a run of videos."""
+    r = manifest.get("inputs", {}).get("keypoints")
+    return (r.get("path"), r.get("sha256")) if isinstance(r, dict) else None
+
+
+def _keypoints_print(cfg: RunConfig) -> tuple[str, str] | None:
+    """(path, sha256) of the trial's keypoint folder now, as the pipeline records it; None without one."""
+    if cfg.keypoints is None:
+        return None
+    kp = Path(cfg.keypoints)
+    return str(kp.resolve()), folder_sha256(kp)
 
 
 def attempts_of(out: Path, trial_id: str) -> list[Path]:
@@ -236,7 +271,10 @@ def run_trial(trial: Trial, settings: BatchSettings, threads: int | None = None,
         os.chmod(attempt, 0o777 & ~_UMASK)  # mkdtemp makes 0700; a run folder gets the usual permissions
         seed = resume_from if resume_from is not None and resume_from.is_dir() else (final if final.is_dir() else None)
         if seed is not None and not settings.force:
-            _copy_run(seed, attempt)
+            if same_inputs(seed, cfg):
+                _copy_run(seed, attempt)
+            else:  # the inputs changed since: every stage again, and the new run replaces the old one (_place)
+                lines.append(f"note: the inputs of trial {trial.id!r} changed since the run in {seed}; running every stage again")
         limit_threads(threads)
         run_pipeline(replace(cfg, out=attempt), lines.append)
         atomic_write_text(attempt / LOG, "\n".join(lines) + "\n")

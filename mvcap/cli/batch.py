@@ -55,6 +55,10 @@ def batch(
         raise MvcapInputError("choose one of --scheduler, --slurm, --pbs and --lsf")
     if job_script and not kinds:
         raise MvcapInputError("--job-script prints the job of --slurm, --pbs or --lsf: give one of them")
+    if scheduler is not None:
+        from mvcap.batch.executors import check_scheduler_address
+
+        check_scheduler_address(scheduler)
     out = out.expanduser().resolve()
     trials = find_trials(study, exclude=out)
     if list_:
@@ -115,6 +119,7 @@ def _show(trials, as_json: bool) -> None:
         return
     from rich.console import Console
     from rich.table import Table
+    from rich.text import Text
 
     table = Table(title=f"{len(trials)} trial(s)")
     for col in ("trial", "inputs", "calibration", "overrides"):
@@ -122,5 +127,5 @@ def _show(trials, as_json: bool) -> None:
     for t in trials:
         inputs = f"{len(t.videos)} videos" if t.videos else f"keypoints {t.keypoints}"
         over = ", ".join(f"{k}={v}" for k, v in (("fps", t.fps), ("export", ",".join(t.exports or ())), ("keypoint_set", t.keypoint_set), ("person", t.person)) if v)
-        table.add_row(t.id, inputs, str(t.calib), over)
+        table.add_row(*(Text(cell) for cell in (t.id, inputs, str(t.calib), over)))  # Text: names and paths are never rich markup
     Console(highlight=False).print(table)
