@@ -104,33 +104,94 @@ def markers(result: SmplResult, source: str = "model") -> tuple[list[str], np.nd
     return opensim_marker_names(names, "smpl24" if source == "joints" else result.keypoint_set), X
 
 
+def fit_errors(result: SmplResult, source: str = "model") -> np.ndarray:
+    """(T, M) metres: the fit's error at each marker of :func:`markers`, NaN where there is none to give.
+
+    The error is the distance from the fitted body's keypoint (``model_keypoints``) to the triangulated one
+    (``keypoints3d``) on a fitted frame (``valid``) where that keypoint was triangulated (quality > 0): the
+    3D residual of the fit at that point, for sources "model" and "triangulated". Source "joints" (SMPL's
+    joints, which nothing measures) has none.
+    """
+    if source == "joints":
+        return np.full((result.n_frames, 24), np.nan)
+    seen = result.valid[:, None] & (result.keypoints3d[..., 3] > 0)  # (T, K)
+    err = np.linalg.norm(result.model_keypoints - result.keypoints3d[..., :3], axis=-1)
+    return np.where(seen, err, np.nan)
+
+
 def export_c3d(result: SmplResult, body, out_path: str | os.PathLike, source: str = "model") -> Path:
-    """OUT/keypoints.c3d (``body`` is not used): the markers of :func:`export_trc`, mm, Z-up, residual -1
-    where a marker is missing (frames not ``valid``). See :mod:`mvcap.export.c3d`."""
+    """OUT/keypoints.c3d (``body`` is not used): the markers of :func:`export_trc`, mm, Z-up; each point's
+    residual is the fit's error there (:func:`fit_errors`, mm), 0 where it has none (a fitted keypoint with
+    no triangulated one, a triangulated one on a frame without a fit, or a joint), -1 where the marker is
+    missing (frames not ``valid``). See :mod:`mvcap.export.c3d`."""
     from mvcap.export.c3d import write_c3d
 
     names, X = markers(result, source)
-    return write_c3d(out_path, names, X, result.mocap_framerate, up_axis=result.up_axis)
+    return write_c3d(out_path, names, X, result.mocap_framerate, up_axis=result.up_axis, residuals=fit_errors(result, source))
+
+
+#: SMPL-H's 15 joints per hand (smplx's order): index1-3, middle1-3, pinky1-3, ring1-3, thumb1-3
+SMPLH_HAND_JOINTS = 15
+#: the hand joints that take SMPL's one hand joint: the first joint of the four fingers (not the thumb)
+SMPLH_FINGER_BASES = (0, 3, 6, 9)
+AMASS_NUM_BETAS = 16  # AMASS stores 16 shape coefficients; loaders slice betas[:16]
+AMASS_NUM_DMPLS = 8
+
+
+def amass_poses(poses: np.ndarray) -> np.ndarray:
+    """(T, 72) SMPL axis-angle -> (T, 156) AMASS's SMPL-H layout: root (3), 21 body joints (63), left hand (45),
+    right hand (45).
+
+    SMPL's joints 0..21 are SMPL-H's joints 0..21 (same names, order and parents). SMPL's ``left_hand`` /
+    ``right_hand`` (22, 23), one rigid block for the fingers relative to the wrist, go to the first joint of
+    the index, middle, pinky and ring fingers of that hand (their parent is the wrist too, and SMPL-format
+    joints carry no rest orientation, so the same axis-angle means the same rotation about the same axes);
+    the thumb and the fingers' second and third joints stay at rest. Hand poses are relative to the flat hand
+    (smplx: ``flat_hand_mean=True, use_pca=False``).
+    """
+    P = np.asarray(poses, dtype=np.float64).reshape(-1, 24, 3)
+    hands = np.zeros((P.shape[0], 2, SMPLH_HAND_JOINTS, 3))
+    for side in (0, 1):
+        hands[:, side, list(SMPLH_FINGER_BASES)] = P[:, None, 22 + side]
+    return np.concatenate([P[:, :22].reshape(-1, 66), hands.reshape(-1, 90)], axis=1)
 
 
 def export_amass(result: SmplResult, body, out_path: str | os.PathLike) -> Path:
-    """OUT/amass.npz (``body`` is not used): the AMASS layout in float32, for AMASS and smplx readers.
+    """OUT/amass.npz (``body`` is not used): AMASS's SMPL-H layout in float32, for AMASS / human_body_prior
+    and smplx readers.
 
-    Keys: ``poses`` (T, 72) float32 axis-angle (global orientation first), ``trans`` (T, 3) float32 metres
-    (world frame, as in smpl.npz), ``betas`` (B,) float32, ``gender`` (0-d str), ``mocap_framerate``
-    (0-d float64, as AMASS stores it), and the smplx names ``root_orient``/``global_orient`` (T, 3),
-    ``pose_body``/``body_pose`` (T, 69), ``transl`` (T, 3) float32, so that
-    ``smplx.SMPL(...)(global_orient=torch.from_numpy(d["global_orient"]), ...)`` works as it is.
-    Frames not ``valid`` keep the fit's (interpolated) values; ``valid`` (T,) bool says which.
-    smpl.npz itself stays float64.
+    AMASS keys: ``poses`` (T, 156) axis-angle (:func:`amass_poses`: root, 21 body joints, 2 x 15 hand joints),
+    ``trans`` (T, 3) metres (world frame, as in smpl.npz), ``betas`` (16,) (the fit's B coefficients, zero-padded
+    to AMASS's 16; ``num_betas`` = B), ``dmpls`` (T, 8) zeros (no soft-tissue motion), ``gender`` (0-d str),
+    ``mocap_framerate`` (0-d float64, AMASS's SMPL-H name) and ``mocap_frame_rate`` (its SMPL-X name), and the
+    human_body_prior split ``root_orient`` (T, 3), ``pose_body`` (T, 63), ``pose_hand`` (T, 90).
+    ``surface_model_type`` "smplh" names the layout; ``betas_body_model`` says that the betas are the SMPL-format
+    model's the fit used (``body_model``, ``body_model_sha256``), not SMPL-H's own shape space, so an SMPL-H
+    body with them is close to, not the same as, the fitted one.
+    The fit's own SMPL layout, for ``smplx.SMPL`` with the fit's model: ``global_orient`` (T, 3), ``body_pose``
+    (T, 69), ``transl`` (T, 3). Frames not ``valid`` keep the fit's (interpolated) values; ``valid`` (T,) bool
+    says which. smpl.npz itself stays float64.
     """
     from mvcap.io.atomic import atomic_savez
 
     f32 = lambda a: np.ascontiguousarray(a, dtype=np.float32)  # noqa: E731
+    T, B = result.n_frames, result.betas.size
+    poses = amass_poses(result.poses)
+    betas = np.zeros(max(B, AMASS_NUM_BETAS))
+    betas[:B] = result.betas
+    model = f"{result.body_model} (sha256 {result.body_model_sha256})" if result.body_model_sha256 else result.body_model
     arrays = {
-        "poses": f32(result.poses), "trans": f32(result.trans), "betas": f32(result.betas),
-        "gender": np.array(result.gender, dtype=np.str_), "mocap_framerate": np.array(result.mocap_framerate, dtype=np.float64),
-        "root_orient": f32(result.global_orient), "pose_body": f32(result.body_pose),
+        "poses": f32(poses), "trans": f32(result.trans), "betas": f32(betas), "num_betas": np.array(B, dtype=np.int64),
+        "dmpls": np.zeros((T, AMASS_NUM_DMPLS), dtype=np.float32),
+        "gender": np.array(result.gender, dtype=np.str_),
+        "mocap_framerate": np.array(result.mocap_framerate, dtype=np.float64),
+        "mocap_frame_rate": np.array(result.mocap_framerate, dtype=np.float64),
+        "root_orient": f32(poses[:, :3]), "pose_body": f32(poses[:, 3:66]), "pose_hand": f32(poses[:, 66:]),
+        "surface_model_type": np.array("smplh", dtype=np.str_),
+        "betas_body_model": np.array(
+            f"smpl: the shape coefficients of the SMPL-format body model {model} that mvcap fitted, zero-padded to "
+            f"{betas.size}; not fitted to SMPL-H's shape space", dtype=np.str_),
+        "body_model": np.array(result.body_model, dtype=np.str_), "body_model_sha256": np.array(result.body_model_sha256, dtype=np.str_),
         "global_orient": f32(result.global_orient), "body_pose": f32(result.body_pose), "transl": f32(result.trans),
         "valid": np.asarray(result.valid, dtype=bool), "up_axis": np.array(result.up_axis, dtype=np.str_),
     }

@@ -59,7 +59,7 @@ EXPORT_FORMATS: dict[str, ExportFormat] = {f.name: f for f in (
     ExportFormat("obj", "meshes", f"{_FROM_RESULT}:write_posed_obj", "one posed mesh per frame, Y-up", posed=True, folder=True),
     ExportFormat("easymocap", "smpl", f"{_FROM_RESULT}:export_easymocap", "EasyMocap's output/smpl JSON", folder=True),
     ExportFormat("c3d", "keypoints.c3d", f"{_FROM_RESULT}:export_c3d", "markers, mm, Z-up", options=("source",)),
-    ExportFormat("amass", "amass.npz", f"{_FROM_RESULT}:export_amass", "the AMASS layout, float32"),
+    ExportFormat("amass", "amass.npz", f"{_FROM_RESULT}:export_amass", "AMASS's SMPL-H layout (poses (T, 156)), float32"),
 )}
 EXPORTS: tuple[str, ...] = tuple(EXPORT_FORMATS)
 DEFAULT_EXPORTS: tuple[str, ...] = ("npz", "glb", "trc", "bvh")
