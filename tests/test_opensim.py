@@ -193,7 +193,7 @@ def test_exports_of_the_bundled_sample_in_independent_readers(sample_run):
     assert np.nanmax(e["data"]["points"][2]) > 1000  # mm, Z-up: a head above a metre
     # AMASS file with smplx-style float32
     amass = np.load(run / "amass.npz")
-    assert amass["poses"].dtype == np.float32 and amass["poses"].shape == result["poses"].shape
+    assert amass["poses"].dtype == np.float32 and amass["poses"].shape == (result["poses"].shape[0], 156)  # AMASS's SMPL-H layout
     # BVH: the bvh package
     import bvh
 
