@@ -53,3 +53,31 @@ def without_extras(cam: Camera) -> Camera:
     """The fields every format carries (no time offset, no video name)."""
     return cam.with_(time_offset=0.0, video=None)
 
+
+
+def board_pictures(board, cam: Camera, n: int, seed: int = 0, distance: float = 1.2, spread: float = 1.0) -> list[np.ndarray]:
+    """n (H, W, 3) uint8 pictures of ``board`` at varied poses in front of ``cam`` (its intrinsics only)."""
+    import cv2
+
+    from mvcap.render.board import BoardRenderer
+
+    rng = np.random.default_rng(seed)
+    r = BoardRenderer(board, cam.with_(R=np.eye(3), t=np.zeros(3)), px_per_square=32, supersample=2)
+    bg = np.full((cam.height, cam.width, 3), 120, np.uint8)
+    ex, ey = board.extent
+    out = []
+    for _ in range(n):
+        Rb = cv2.Rodrigues(rng.uniform(-0.5, 0.5, 3))[0]
+        off = spread * np.array([rng.uniform(-0.25, 0.25), rng.uniform(-0.18, 0.18), 0.0]) * (ex + ey)
+        out.append(r.render(Rb, np.array([0, 0, distance * (ex + ey)]) + off, bg))
+    return out
+
+
+def write_board_pictures(folder: Path, board, cam: Camera, n: int, seed: int = 0) -> Path:
+    """``folder`` holding n PNG pictures of the board seen by ``cam`` (see :func:`board_pictures`)."""
+    import cv2
+
+    folder.mkdir(parents=True, exist_ok=True)
+    for k, img in enumerate(board_pictures(board, cam, n, seed)):
+        cv2.imwrite(str(folder / f"v{k:02d}.png"), cv2.cvtColor(img, cv2.COLOR_RGB2BGR))
+    return folder

@@ -37,7 +37,7 @@ def run(capsys, *argv) -> tuple[int, str, str]:
 def test_board_specs_parse_and_bad_specs_say_the_syntax():
     b = Board.parse("checker:4x7:60mm")
     assert (b.cols, b.rows, b.square, b.n_corners) == (4, 7, 0.06, 28)
-    c = Board.parse("charuco:7x5:4cm:0.03:4X4_50")
+    c = Board.parse("charuco:7x5:4cm:0.03m:4X4_50")
     assert c.dictionary == "DICT_4X4_50" and c.n_corners == 24 and abs(c.marker - 0.03) < 1e-12
     assert Board.parse(c.spec) == c
     for bad, words in [("checker:4x7", "fields"), ("checker:4-7:60mm", "COLSxROWS"), ("checker:4x7:sixty", "not a length"),

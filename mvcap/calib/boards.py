@@ -8,7 +8,8 @@ A board is given on the command line as one string (``--board SPEC``):
   *squares*, square and marker side lengths, and an OpenCV ArUco dictionary
   (default ``DICT_4X4_50``; e.g. ``charuco:7x5:40mm:30mm:DICT_5X5_100``).
 
-Lengths take a unit suffix (``mm``, ``cm``, ``m``; a bare number is metres).
+Lengths need a unit suffix (``mm``, ``cm``, ``m``): a bare number is refused, since boards are
+measured in mm as often as in m and a wrong guess scales the whole rig by 1000.
 
 Board frame (OpenCV's): origin at the outer corner of the printed pattern (one
 square before the first detectable corner), +x along the columns, +y along the
@@ -28,16 +29,22 @@ BOARD_SPEC_HELP = (
     "checker:COLSxROWS:SQUARE (inner corners, e.g. checker:4x7:60mm) or "
     "charuco:COLSxROWS:SQUARE:MARKER[:DICT] (squares, e.g. charuco:7x5:40mm:30mm:DICT_4X4_50)"
 )
-_UNITS = {"mm": 1e-3, "cm": 1e-2, "m": 1.0, "": 1.0}
+_UNITS = {"mm": 1e-3, "cm": 1e-2, "m": 1.0}
 
 
 def _length(text: str, what: str, spec: str) -> float:
     m = re.fullmatch(r"\s*([0-9]*\.?[0-9]+(?:e[-+]?[0-9]+)?)\s*(mm|cm|m|)\s*", text.lower())
     if not m:
-        raise MvcapInputError(f"--board {spec!r}: {what} {text!r} is not a length (expected a number with mm, cm or m, e.g. 60mm)")
+        raise MvcapInputError(f"--board {spec[:60]!r}: {what} {text[:30]!r} is not a length (expected a number with mm, cm or m, e.g. 60mm)")
+    if not m.group(2):
+        n = m.group(1)
+        raise MvcapInputError(
+            f"--board {spec[:60]!r}: the {what} {n} has no unit; write it with mm, cm or m "
+            f"(e.g. {n}mm if you measured {n} millimetres): a bare number could be any of them, and a wrong guess scales the rig by 1000"
+        )
     value = float(m.group(1)) * _UNITS[m.group(2)]
     if value <= 0:
-        raise MvcapInputError(f"--board {spec!r}: {what} must be positive")
+        raise MvcapInputError(f"--board {spec[:60]!r}: {what} must be positive")
     return value
 
 
@@ -77,40 +84,41 @@ class Board:
         """A board from its spec string; MvcapInputError with the expected syntax otherwise."""
         import cv2
 
-        parts = [p.strip() for p in str(spec).split(":")]
+        spec = str(spec)
+        parts = [p.strip() for p in spec.split(":")]
         kind = parts[0].lower()
         if kind in ("checkerboard", "chessboard", "checker"):
             kind = "checker"
         if kind not in ("checker", "charuco"):
-            raise MvcapInputError(f"--board {spec!r}: unknown board type {parts[0]!r} (expected {BOARD_SPEC_HELP})")
+            raise MvcapInputError(f"--board {spec[:60]!r}: unknown board type {parts[0][:30]!r} (expected {BOARD_SPEC_HELP})")
         want = 3 if kind == "checker" else (4, 5)
         if (kind == "checker" and len(parts) != 3) or (kind == "charuco" and len(parts) not in (4, 5)):
-            raise MvcapInputError(f"--board {spec!r}: expected {BOARD_SPEC_HELP} ({want} fields separated by ':')")
+            raise MvcapInputError(f"--board {spec[:60]!r}: expected {BOARD_SPEC_HELP} ({want} fields separated by ':')")
         m = re.fullmatch(r"(\d+)\s*[xX×]\s*(\d+)", parts[1])
         if not m:
-            raise MvcapInputError(f"--board {spec!r}: size {parts[1]!r} should be COLSxROWS, e.g. 4x7")
+            raise MvcapInputError(f"--board {spec[:60]!r}: size {parts[1][:30]!r} should be COLSxROWS, e.g. 4x7")
         cols, rows = int(m.group(1)), int(m.group(2))
         square = _length(parts[2], "square size", spec)
         if kind == "checker":
             if cols < 2 or rows < 2:
-                raise MvcapInputError(f"--board {spec!r}: a checkerboard needs at least 2x2 inner corners (count the corners where four squares meet)")
+                raise MvcapInputError(f"--board {spec[:60]!r}: a checkerboard needs at least 2x2 inner corners (count the corners where four squares meet)")
             return cls("checker", cols, rows, square)
         if cols < 3 or rows < 3:
-            raise MvcapInputError(f"--board {spec!r}: a ChArUco board needs at least 3x3 squares")
+            raise MvcapInputError(f"--board {spec[:60]!r}: a ChArUco board needs at least 3x3 squares")
         marker = _length(parts[3], "marker size", spec)
         if marker >= square:
-            raise MvcapInputError(f"--board {spec!r}: the marker ({marker * 1000:g} mm) must be smaller than the square ({square * 1000:g} mm)")
+            raise MvcapInputError(f"--board {spec[:60]!r}: the marker ({marker * 1000:g} mm) must be smaller than the square ({square * 1000:g} mm)")
         dictionary = parts[4].upper() if len(parts) == 5 else "DICT_4X4_50"
         if not dictionary.startswith("DICT_"):
             dictionary = "DICT_" + dictionary
         if not hasattr(cv2.aruco, dictionary):
             names = sorted(n for n in dir(cv2.aruco) if n.startswith("DICT_"))
-            raise MvcapInputError(f"--board {spec!r}: unknown ArUco dictionary {dictionary!r} (expected one of {', '.join(names)})")
+            raise MvcapInputError(f"--board {spec[:60]!r}: unknown ArUco dictionary {dictionary[:40]!r} (expected one of {', '.join(names)})")
         board = cls("charuco", cols, rows, square, marker, dictionary)
         n_markers = (cols * rows) // 2
         dict_size = board._dictionary().bytesList.shape[0]
         if n_markers > dict_size:
-            raise MvcapInputError(f"--board {spec!r}: {n_markers} markers do not fit dictionary {dictionary} ({dict_size} markers); choose a larger one")
+            raise MvcapInputError(f"--board {spec[:60]!r}: {n_markers} markers do not fit dictionary {dictionary} ({dict_size} markers); choose a larger one")
         return board
 
     @property

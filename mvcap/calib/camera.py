@@ -160,12 +160,15 @@ class Rig:
     """An ordered set of cameras with unique names.
 
     source: the file it came from (for messages); format: the reader's name.
+    intrinsics_only: the file says it holds intrinsics only (rig.yaml ``intrinsics_only: true``, as
+    ``mvcap calib intrinsics`` writes): R and t mean nothing (see :attr:`has_extrinsics`).
     """
 
     cameras: tuple[Camera, ...]
     source: str = "<memory>"
     format: str = "rig"
     notes: tuple[str, ...] = field(default=())
+    intrinsics_only: bool = False
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "cameras", tuple(self.cameras))
@@ -199,6 +202,16 @@ class Rig:
         """The cameras named, in that order."""
         return replace(self, cameras=tuple(self[n] for n in names))
 
+    @property
+    def has_extrinsics(self) -> bool:
+        """False for a file of intrinsics only: marked so, or two or more cameras all at R = I, t = 0
+        (what an intrinsics calibration writes in any format)."""
+        if self.intrinsics_only:
+            return False
+        if len(self.cameras) < 2:
+            return True
+        return not all(np.allclose(c.R, np.eye(3), atol=1e-9) and np.allclose(c.t, 0.0, atol=1e-12) for c in self.cameras)
+
     def distances(self) -> np.ndarray:
         """(V, V) distances between camera centres, metres."""
         c = np.stack([cam.center for cam in self.cameras])
@@ -219,7 +232,7 @@ class Rig:
                 out.append(f"camera '{cam.name}': principal point ({cx:.1f}, {cy:.1f}) lies outside the {w}x{h} image")
             if not cam.fisheye and cam.dist.size and abs(cam.dist[0]) > 2:
                 out.append(f"camera '{cam.name}': k1 = {cam.dist[0]:.3g} is very large; is this a fisheye lens?")
-        if len(self.cameras) > 1:
+        if len(self.cameras) > 1 and self.has_extrinsics:
             d = self.distances()
             iu = np.triu_indices(len(self.cameras), 1)
             if d[iu].max() > 30:

@@ -3,11 +3,26 @@
 1. Every camera's board detections give a board pose per frame (PnP on
    undistorted corners; IPPE's two planar solutions, the better one kept).
 2. Every pair of cameras that saw the board in the same frames gets a relative
-   pose (the medoid over those frames); the view graph's maximum spanning tree
-   (edges weighted by shared frames) chains all cameras to a reference camera.
+   pose (the medoid of the largest group of frames that agree); the view graph's
+   maximum spanning tree (edges weighted by shared frames) chains all cameras to a
+   reference camera.
 3. A bundle adjustment (:mod:`mvcap.calib.bundle`) refines every camera and every
    board pose on all corners with a robust loss; views with a gross error are
    dropped and the adjustment redone.
+
+A checkerboard's corners carry no id: the detector numbers them from one end of
+the grid, and which end can change from view to view (a board whose pattern looks
+the same turned by 180°, COLS + ROWS even, flips often; a square grid also turns by
+90°). So every symmetry of the corner grid (:func:`board_symmetries`) is tried: in
+step 2, per frame, the relative pose under each relabelling, the largest group of
+frames that agree deciding; before step 3, each view's corners are relabelled to
+agree with the board pose that the camera which saw it best gives. A ChArUco
+board's corners have ids from their markers and need none of this. Cameras whose
+median error stays far above the corner accuracy of their own views (the board
+seen from behind through a transparent sheet, unsynchronised videos, wrong
+intrinsics) are named in :attr:`ExtrinsicsResult.warnings`; a rig whose camera
+centres are implausibly far apart or close together (a wrong unit in ``--board``)
+is refused.
 
 World frame: the board's in the reference frame (the frame seen by the most
 cameras, then with the most corners; or the one chosen), as adjusted by the
@@ -27,10 +42,15 @@ import numpy as np
 from mvcap.calib.boards import Board, BoardDetection
 from mvcap.calib.bundle import Observations, bundle_adjust, rotation_angle_deg
 from mvcap.calib.camera import Camera, Rig
+from mvcap.calib.sanity import MAX_SPREAD_M, MIN_SPREAD_M
 from mvcap.errors import MvcapInputError
 
 # detections per camera: {frame index: BoardDetection}
 CameraDetections = dict[int, BoardDetection]
+#: a camera's median error after the adjustment above this many times its views' one-view RMS, and above
+#: the floor (pixels), is warned about: the rig does not explain what the camera saw
+RESIDUAL_RATIO = 3.0
+RESIDUAL_FLOOR_PX = 0.5
 
 
 def _inv(R, t):
@@ -40,6 +60,33 @@ def _inv(R, t):
 def _compose(Ra, ta, Rb, tb):
     """(Ra, ta) ∘ (Rb, tb): x -> Ra (Rb x + tb) + ta."""
     return Ra @ Rb, Ra @ tb + ta
+
+
+def board_symmetries(board: Board) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """The rigid motions of the board's plane that map its corner grid onto itself, identity first.
+
+    Each is (R (3, 3), t (3,) metres, perm (N,) int) with ``object_points()[perm] == object_points() @ R.T + t``:
+    corner k seen where the detector put it, relabelled ``perm[k]``, is the board turned by (R, t).
+    A checkerboard whose pattern looks the same turned by 180° (COLS + ROWS even): that turn about its centre,
+    and ±90° when the grid is square. An asymmetric checkerboard (COLS + ROWS odd; OpenCV numbers its corners
+    from the same end in every view) and ChArUco (ids from the markers): none."""
+    obj = board.object_points()
+    out = [(np.eye(3), np.zeros(3), np.arange(len(obj)))]
+    c, r = board.corner_grid
+    if board.kind != "checker" or (c + r) % 2:
+        return out
+    centre = obj.mean(0)
+    turns = [180] + ([90, 270] if c == r else [])
+    for deg in turns:
+        a = np.radians(deg)
+        R = np.array([[np.cos(a), -np.sin(a), 0.0], [np.sin(a), np.cos(a), 0.0], [0.0, 0.0, 1.0]]).round(12)
+        t = centre - R @ centre
+        moved = obj @ R.T + t
+        d = np.linalg.norm(moved[:, None] - obj[None], axis=-1)
+        perm = np.argmin(d, 1)
+        assert np.allclose(d[np.arange(len(obj)), perm], 0.0, atol=1e-9 * max(board.square, 1.0))
+        out.append((R, t, perm))
+    return out
 
 
 def board_pose(board: Board, cam: Camera, det: BoardDetection) -> tuple[np.ndarray, np.ndarray, float] | None:
@@ -75,13 +122,46 @@ class ExtrinsicsResult:
     world: str
     dropped: list[tuple[str, int]]
     frames_used: int
+    relabelled: int = 0
+    warnings: tuple[str, ...] = ()
 
     def summary(self) -> dict:
         return {
             "cameras": self.rig.names, "per_camera": self.per_camera, "tree": [list(e) for e in self.edges],
             "world": self.world, "dropped_views": [list(d) for d in self.dropped], "frames_used": self.frames_used,
-            "centres_m": {c.name: c.center.tolist() for c in self.rig},
+            "centres_m": {c.name: c.center.tolist() for c in self.rig}, "views_relabelled": self.relabelled,
+            "warnings": list(self.warnings),
         }
+
+
+def _pose_gaps(Ra: np.ndarray, ta: np.ndarray, Rb: np.ndarray, tb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(A, B) rotation angles (degrees) and translation distances between two stacks of poses (A, 3, 3), (B, 3, 3)."""
+    c = (np.einsum("aij,bij->ab", Ra, Rb) - 1) / 2
+    return np.degrees(np.arccos(np.clip(c, -1.0, 1.0))), np.linalg.norm(ta[:, None] - tb[None], axis=-1)
+
+
+def _consensus_pose(cands: list[list[tuple[np.ndarray, np.ndarray]]], max_deg: float = 5.0, max_rel: float = 0.15) -> tuple[tuple[np.ndarray, np.ndarray], int, bool]:
+    """The relative pose most frames agree on.
+
+    cands: per frame, the candidate poses (one per board symmetry, identity first).
+    Returns (the medoid of the agreeing candidates, how many frames agree, whether another
+    candidate that is not the same pose had as many frames)."""
+    R = np.stack([p[0] for fc in cands for p in fc])
+    t = np.stack([p[1] for fc in cands for p in fc])
+    frame = np.concatenate([np.full(len(fc), k) for k, fc in enumerate(cands)])
+    scale = float(np.median(np.linalg.norm(t, axis=1))) + 1e-9
+    deg, dist = _pose_gaps(R, t, R, t)
+    close = (deg < max_deg) & (dist < max_rel * scale)
+    n_frames = len(cands)
+    agree = np.zeros((len(R), n_frames), bool)
+    for k in range(n_frames):
+        agree[:, k] = close[:, frame == k].any(1)
+    score = agree.sum(1)
+    best = int(np.argmax(score))  # first of the best: identity candidates come first in each frame
+    rivals = (score == score[best]) & ~close[best]
+    members = [int(np.flatnonzero((frame == k) & close[best])[np.argmin(deg[best, (frame == k) & close[best]])]) for k in range(n_frames) if agree[best, k]]
+    pose = _medoid_pose([(R[i], t[i]) for i in members])
+    return pose, int(score[best]), bool(rivals.any())
 
 
 def _medoid_pose(poses: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
@@ -118,11 +198,15 @@ def calibrate_extrinsics(
     if len(names) < 2:
         raise MvcapInputError(f"extrinsics need at least 2 cameras seeing the board together (got {len(names)}: {', '.join(names)}); pass one video per camera")
     cams = {c.name: c for c in intrinsics}
+    detections = {n: dict(detections.get(n, {})) for n in names}  # relabelled below, the caller's left as given
+    sym = board_symmetries(board)
+    sym_inv = [_inv(R, t) for R, t, _ in sym]  # a view's pose relabelled by symmetry g: P ∘ G_g⁻¹
+    warnings: list[str] = []
     # 1. board poses per camera and frame
     poses: dict[str, dict[int, tuple]] = {}
     for n in names:
         poses[n] = {}
-        for f, det in detections.get(n, {}).items():
+        for f, det in detections[n].items():
             bp = board_pose(board, cams[n], det)
             if bp is not None and bp[2] <= max_view_rms_px:
                 poses[n][f] = bp
@@ -136,19 +220,23 @@ def calibrate_extrinsics(
     V = len(names)
     shared = np.zeros((V, V), int)
     rel: dict[tuple[int, int], tuple] = {}
+    ambiguous: dict[tuple[int, int], int] = {}
     for i in range(V):
         for j in range(V):
             if i >= j:
                 continue
             common = sorted(set(poses[names[i]]) & set(poses[names[j]]))
-            shared[i, j] = shared[j, i] = len(common)
             if common:
                 cand = []
                 for f in common:
                     Ri, ti, _ = poses[names[i]][f]
                     Rj, tj, _ = poses[names[j]][f]
-                    cand.append(_compose(Rj, tj, *_inv(Ri, ti)))  # cam i -> cam j
-                rel[(i, j)] = _medoid_pose(cand)
+                    inv_i = _inv(Ri, ti)
+                    cand.append([_compose(*_compose(Rj, tj, *g), *inv_i) for g in sym_inv])  # cam i -> cam j, per relabelling of j
+                rel[(i, j)], agree, tie = _consensus_pose(cand)
+                shared[i, j] = shared[j, i] = agree
+                if tie and len(sym) > 1:
+                    ambiguous[(i, j)] = len(common)
     ref = int(np.argmax(shared.sum(1)))
     # maximum spanning tree (Prim) from the reference camera
     in_tree = {ref}
@@ -158,15 +246,23 @@ def calibrate_extrinsics(
         best = None
         for a in in_tree:
             for b in range(V):
-                if b not in in_tree and shared[a, b] > 0 and (best is None or shared[a, b] > best[2]):
-                    best = (a, b, shared[a, b])
+                # edges whose frames tell how a symmetric board was turned first, then the most frames agreeing
+                key = ((min(a, b), max(a, b)) not in ambiguous, shared[a, b])
+                if b not in in_tree and shared[a, b] > 0 and (best is None or key > best[3]):
+                    best = (a, b, shared[a, b], key)
         if best is None:
             lost = [names[b] for b in range(V) if b not in in_tree]
             raise MvcapInputError(
                 f"camera(s) {', '.join(lost)} never saw the board in the same frames as camera(s) {', '.join(names[a] for a in sorted(in_tree))}; "
                 "record the board where neighbouring cameras see it at the same time (videos must be synchronised)"
             )
-        a, b, _ = best
+        a, b, _, _ = best
+        if (min(a, b), max(a, b)) in ambiguous:
+            warnings.append(
+                f"cameras {names[a]} and {names[b]} saw the board together in {ambiguous[(min(a, b), max(a, b))]} frame(s) that do not tell "
+                f"how the symmetric board ({board.spec}) was turned; their relative pose may be off: record more frames seen by both, "
+                "or use a board whose pattern is not symmetric (checker COLS + ROWS odd, or ChArUco)"
+            )
         R_ab, t_ab = rel[(a, b)] if (a, b) in rel else _inv(*rel[(b, a)])  # cam a -> cam b
         to_ref[b] = _compose(R_ab, t_ab, *to_ref[a])  # ref -> b
         in_tree.add(b)
@@ -175,10 +271,25 @@ def calibrate_extrinsics(
     frames = sorted(set().union(*[set(poses[n]) for n in names]))
     seen_by = {f: [c for c in range(V) if f in poses[names[c]]] for f in frames}
     frame_ref = {}
+    relabelled = 0
     for f in frames:
         c = min(seen_by[f], key=lambda c: poses[names[c]][f][2])
         Rb, tb, _ = poses[names[c]][f]
         frame_ref[f] = _compose(*_inv(*to_ref[c]), Rb, tb)  # board -> ref
+        if len(sym) == 1:
+            continue
+        for o in seen_by[f]:  # relabel the other views' corners to agree with this board pose
+            if o == c:
+                continue
+            Rp, tp = _compose(*to_ref[o], *frame_ref[f])  # board -> cam o, predicted
+            Ro, to, rms = poses[names[o]][f]
+            gaps = [rotation_angle_deg(_compose(Ro, to, *g)[0], Rp) for g in sym_inv]
+            g = int(np.argmin(gaps))
+            if g:
+                det = detections[names[o]][f]
+                detections[names[o]][f] = BoardDetection(sym[g][2][det.ids], det.corners)
+                poses[names[o]][f] = (*_compose(Ro, to, *sym_inv[g]), rms)
+                relabelled += 1
     # world frame
     if origin.startswith("frame:"):
         try:
@@ -214,7 +325,7 @@ def calibrate_extrinsics(
     obs = Observations(np.concatenate(obs_c), np.concatenate(obs_f), np.concatenate(obs_l), np.concatenate(obs_uv), np.ones(sum(map(len, obs_c))))
     local = board.object_points()
     dropped: list[tuple[str, int]] = []
-    for _ in range(2):
+    for attempt in range(3):
         # gauge: the reference camera is held; the world is re-anchored on the adjusted board of frame f0 below,
         # so that board's pose comes from every camera that saw it, not from the first PnP
         res = bundle_adjust(start, ft, local, obs, frame_R=fR, fixed_cameras=(ref,), loss=loss, f_scale_px=1.0, max_nfev=100)
@@ -224,7 +335,7 @@ def calibrate_extrinsics(
         view_rms = np.sqrt(np.bincount(inv, res.errors_px**2) / np.bincount(inv))
         thr = max(3.0, 5 * float(np.median(view_rms)))
         bad = view_rms > thr
-        if not bad.any():
+        if not bad.any() or attempt == 2:  # the last adjustment's errors are those of the views it used
             break
         for k in uk[bad]:
             dropped.append((names[int(k // (len(frames) + 1))], frames[int(k % (len(frames) + 1))]))
@@ -243,12 +354,36 @@ def calibrate_extrinsics(
     per = {}
     for c, n in enumerate(names):
         e = res.errors_px[obs.camera == c]
+        used = set(frames[k] for k in np.unique(obs.frame[obs.camera == c]))
+        accuracy = float(np.median([poses[n][f][2] for f in used])) if used else None  # one-view PnP fits: corner accuracy
         per[n] = {
-            "frames": int(len(np.unique(obs.frame[obs.camera == c]))), "corners": int(len(e)),
+            "frames": len(used), "corners": int(len(e)),
             "median_px": float(np.median(e)) if len(e) else None, "rms_px": float(np.sqrt(np.mean(e**2))) if len(e) else None,
+            "one_view_rms_px": accuracy,
         }
+        views = len(poses[n])
+        lost = sum(1 for cam, _ in dropped if cam == n)
+        if lost and 2 * lost >= views:
+            warnings.append(
+                f"camera {n}: {lost} of its {views} views were left out for a gross error, so its pose rests on the few left: "
+                "is its video in sync with the others (same start, same frame rate) and are its intrinsics its own?"
+            )
+        if len(e) and accuracy is not None and per[n]["median_px"] > max(RESIDUAL_FLOOR_PX, RESIDUAL_RATIO * accuracy):
+            warnings.append(
+                f"camera {n}: median reprojection error {per[n]['median_px']:.2f} px, against {accuracy:.2f} px when each of its views is "
+                "fitted alone: the rig does not explain its views (the board seen from behind through a transparent sheet, "
+                "videos out of sync, wrong intrinsics, or a board that moved or bent); do not trust this rig before checking"
+            )
     rig = Rig(tuple(rig_cams), source="<extrinsics>", notes=(f"world frame: {world}, metres",))
-    return ExtrinsicsResult(rig, per, edges, world, dropped, len(np.unique(obs.frame)))
+    if V >= 2:
+        d = rig.distances()[np.triu_indices(V, 1)]
+        if d.max() > MAX_SPREAD_M or d.max() < MIN_SPREAD_M:
+            raise MvcapInputError(
+                f"the rig found from the board ({board.spec}) has its camera centres up to {d.max():.4g} m apart, outside the "
+                f"{MIN_SPREAD_M * 100:.0f} cm to {MAX_SPREAD_M:.0f} m of a capture room, so it was not written: check the square "
+                "size and its unit in --board (the side of one printed square, e.g. checker:4x7:60mm)"
+            )
+    return ExtrinsicsResult(rig, per, edges, world, dropped, len(np.unique(obs.frame)), relabelled, tuple(warnings))
 
 
 def detect_in_videos(board: Board, videos: dict[str, str], step: int = 1, on_frame=None) -> dict[str, CameraDetections]:

@@ -81,6 +81,18 @@ def load_rig(path: str | os.PathLike, format: str | None = None, units: str | No
     return rig
 
 
+def load_intrinsics(path: str | os.PathLike, checks: bool = True) -> Rig:
+    """Read a calibration for its intrinsics only (K, distortion, image size; R and t ignored).
+
+    The file ``mvcap calib intrinsics`` writes (every camera at R = I, t = 0) and a full rig are both
+    accepted; only the focal-length check applies (``checks``; the CLI's ``--no-calib-checks``)."""
+    from mvcap.calib.sanity import check_rig
+
+    rig = load_rig(path, checks=False)
+    check_rig(rig, checks, extrinsics=False)
+    return rig
+
+
 def output_format_for(path: str | os.PathLike) -> str:
     """The format an output path asks for: .yaml/.yml -> rig, .toml -> toml,
     a folder / intri.yml / extri.yml -> easymocap, .json -> panoptic, .qca.txt -> qualisys."""

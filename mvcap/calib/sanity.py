@@ -20,6 +20,13 @@ Thresholds (a body-capture rig, metres):
 * the point nearest every camera's optical axis lies behind most cameras:
   they look away from each other (OpenGL camera axes, or camera->world extrinsics);
   cameras that all look (nearly) the same way, a stereo pair, are not checked.
+
+A file of intrinsics only (``Rig.has_extrinsics`` false: rig.yaml's
+``intrinsics_only: true``, as ``mvcap calib intrinsics`` writes, or every camera
+at R = I, t = 0) gets the focal-length check only. Where a command uses its
+extrinsics (``extrinsics=True``: ``run``, ``sync``, ``detect``, ``convert``) it is
+refused with what to do instead; as ``--intrinsics`` of ``calib extrinsics`` and
+``calib from-person`` (``extrinsics=False``, R and t ignored) it is what they expect.
 """
 
 from __future__ import annotations
@@ -41,13 +48,26 @@ def _unit_guess(spread_m: float, too_big: bool) -> str:
     return "m (the file probably says mm or cm)"
 
 
-def calibration_problems(rig: Rig) -> list[str]:
-    """Human-readable reasons why ``rig`` cannot be a body-capture calibration (empty: plausible)."""
+def calibration_problems(rig: Rig, extrinsics: bool = True) -> list[str]:
+    """Human-readable reasons why ``rig`` cannot be a body-capture calibration (empty: plausible).
+
+    extrinsics: whether the caller uses the cameras' R and t. False (the ``--intrinsics`` of
+    ``calib extrinsics``/``from-person``) checks the focal lengths only."""
     with np.errstate(all="ignore"):  # absurd values overflow; they are reported, not warned about
-        return _problems(rig)
+        return _problems(rig, extrinsics)
 
 
-def _problems(rig: Rig) -> list[str]:
+def intrinsics_only_problem(rig: Rig) -> str:
+    """Why a file of intrinsics only cannot serve as a rig's calibration, and what to do instead."""
+    how = "it says intrinsics_only: true" if rig.intrinsics_only else "every camera is at R = I, t = 0"
+    return (
+        f"it holds intrinsics only ({how}, as 'mvcap calib intrinsics' writes), so the cameras have no positions yet; "
+        f"make the extrinsics first with 'mvcap calib extrinsics VIDEOS... --board SPEC --intrinsics {str(rig.source)[:60]} -o rig.yaml' "
+        "(or 'mvcap calib from-person'), then use that rig.yaml (--units cannot help here)"
+    )
+
+
+def _problems(rig: Rig, extrinsics: bool) -> list[str]:
     out: list[str] = []
     for cam in rig:
         w, h = cam.size
@@ -59,6 +79,12 @@ def _problems(rig: Rig) -> list[str]:
                 f"camera '{cam.name}': focal length fx = {fx:.4g}, fy = {fy:.4g} px cannot belong to its {w}x{h} image "
                 f"(expected {lo:.0f} to {hi:.0f} px); is the image size or K in another unit (mm, normalised)?"
             )
+    if not extrinsics:
+        return out
+    if not rig.has_extrinsics:
+        if len(rig) >= 2:
+            out.append(intrinsics_only_problem(rig))
+        return out
     if len(rig) >= 2:
         d = rig.distances()
         iu = np.triu_indices(len(rig), 1)
@@ -113,11 +139,15 @@ def _looking_away(rig: Rig) -> list[str]:
     return behind if in_front < 2 or len(behind) > len(rig) / 2 else []
 
 
-def check_rig(rig: Rig, enabled: bool = True) -> None:
-    """Raise MvcapInputError naming every problem of :func:`calibration_problems` (unless not ``enabled``)."""
+def check_rig(rig: Rig, enabled: bool = True, extrinsics: bool = True) -> None:
+    """Raise MvcapInputError naming every problem of :func:`calibration_problems` (unless not ``enabled``).
+
+    extrinsics: as for :func:`calibration_problems`."""
     if not enabled:
         return
-    problems = calibration_problems(rig)
+    if extrinsics and len(rig) >= 2 and not rig.has_extrinsics:
+        raise MvcapInputError(f"{rig.source}: refused as a rig's calibration: " + intrinsics_only_problem(rig))
+    problems = calibration_problems(rig, extrinsics)
     if problems:
         raise MvcapInputError(
             f"{rig.source}: refused, the calibration is implausible: " + "; ".join(problems)

@@ -7,9 +7,9 @@ from typing import Optional
 
 import typer
 from rich.console import Console
-from rich.table import Table
-
 from rich.markup import escape
+from rich.table import Table
+from rich.text import Text
 
 from mvcap.calib.boards import BOARD_SPEC_HELP
 from mvcap.calib.formats import FORMAT_NAMES
@@ -25,6 +25,7 @@ app = typer.Typer(
 _FORMAT_HELP = "Calibration format: " + ", ".join(FORMAT_NAMES) + " (default: recognised from the content)."
 _UNITS_HELP = "Units of the file's translations (m, cm, mm), overriding the format's convention (and a rig.yaml's 'units')."
 _CHECKS_HELP = "Use the calibration even if it looks implausible (wrong units, focal lengths, cameras facing away from each other)."
+_INTR_CHECKS_HELP = "Use the intrinsics even if a focal length cannot belong to its image size (R and t are ignored, so no other check applies)."
 
 
 def rig_summary(rig) -> dict:
@@ -84,13 +85,15 @@ def show(
     from mvcap.calib.sanity import calibration_problems, check_rig
 
     rig = load_rig(file, format=format, units=units, checks=False)
-    problems = calibration_problems(rig)
+    # a file of intrinsics only is shown as such (it is what 'calib extrinsics --intrinsics' takes), not refused
+    extrinsics = rig.has_extrinsics
+    problems = calibration_problems(rig, extrinsics)
     if json_:
-        check_rig(rig, calib_checks)  # refused: the error object (with the problems) is the one JSON object
-        print_json({**rig_summary(rig), "problems": problems})
+        check_rig(rig, calib_checks, extrinsics)  # refused: the error object (with the problems) is the one JSON object
+        print_json({**rig_summary(rig), "intrinsics_only": not extrinsics, "problems": problems})
         return
     out = Console(highlight=False)
-    title = f"{file}  ({format_module(rig.format).TITLE}, {len(rig)} cameras)"
+    title = Text(f"{file}  ({format_module(rig.format).TITLE}, {len(rig)} cameras{', intrinsics only' if not extrinsics else ''})")
     table = Table(title=title, title_justify="left")
     for col in ("camera", "size", "fx / fy", "principal point", "distortion", "centre (m)", "viewing direction"):
         table.add_column(col)
@@ -99,7 +102,7 @@ def show(
         if c.fisheye:
             dist = "fisheye " + dist
         table.add_row(
-            c.name,
+            Text(c.name),
             f"{c.width}x{c.height}",
             f"{c.K[0, 0]:.1f} / {c.K[1, 1]:.1f}",
             f"({c.K[0, 2]:.1f}, {c.K[1, 2]:.1f})",
@@ -108,25 +111,30 @@ def show(
             _vec(c.view_direction, "{:+.2f}"),
         )
     out.print(table)
-    if len(rig) > 1:
+    if len(rig) > 1 and extrinsics:
         d = rig.distances()
         dt = Table(title="distances between camera centres (m)", title_justify="left")
         dt.add_column("")
         for n in rig.names:
-            dt.add_column(n, justify="right")
+            dt.add_column(Text(n), justify="right")
         for i, n in enumerate(rig.names):
-            dt.add_row(n, *("" if i == j else f"{d[i, j]:.3f}" for j in range(len(rig))))
+            dt.add_row(Text(n), *("" if i == j else f"{d[i, j]:.3f}" for j in range(len(rig))))
         out.print(dt)
     for note in rig.notes:
         out.print(f"note: {note}", markup=False)
+    if not extrinsics:
+        out.print(
+            "note: intrinsics only (no camera positions): pass it as --intrinsics to 'mvcap calib extrinsics' or "
+            "'mvcap calib from-person'; it cannot be a run's --calib", markup=False, soft_wrap=True,
+        )
     warnings = rig.warnings()
     for w in warnings:
-        out.print(f"[yellow]warning:[/] {w}", soft_wrap=True)
+        out.print(f"[yellow]warning:[/] {escape(w)}", soft_wrap=True)
     for p in problems:
         out.print(f"[red]implausible:[/] {escape(p)}", soft_wrap=True)
     if not warnings and not problems:
         out.print("no warnings")
-    check_rig(rig, calib_checks)
+    check_rig(rig, calib_checks, extrinsics)
 
 
 @app.command("convert")
@@ -144,7 +152,10 @@ def convert(
     """Convert a calibration to another format (written atomically, in metres)."""
     from mvcap.calib.io import format_module, load_rig, output_format_for, save_rig
 
-    rig = load_rig(src, format=from_, units=units, checks=calib_checks)
+    from mvcap.calib.sanity import check_rig
+
+    rig = load_rig(src, format=from_, units=units, checks=False)
+    check_rig(rig, calib_checks, rig.has_extrinsics)  # a file of intrinsics only converts as such
     fmt = format_module(format).NAME if format else output_format_for(dst)
     notes = save_rig(rig, dst, format=fmt)
     for n in [*rig.notes, *notes]:
@@ -158,7 +169,7 @@ def convert(
 
 # --------------------------------------------------------------------------- making a calibration
 
-_BOARD_HELP = "Board: " + BOARD_SPEC_HELP + "; lengths take mm, cm or m."
+_BOARD_HELP = "Board: " + BOARD_SPEC_HELP + "; lengths need a unit: mm, cm or m."
 
 
 def _camera_name(path: Path) -> str:
@@ -202,7 +213,7 @@ def _intrinsics_groups(inputs: list[Path], name: Optional[str]) -> list[tuple[st
 def intrinsics_cmd(
     inputs: list[Path] = typer.Argument(..., metavar="IMAGES_OR_VIDEO...", help="Images, folders of images or videos of the board. Each folder or video is one camera (named after it); loose images are one camera."),
     board: str = typer.Option(..., "--board", help=_BOARD_HELP),
-    out: Path = typer.Option(..., "-o", "--out", help="Calibration to write (rig.yaml by default; any writable format); R = I, t = 0."),
+    out: Path = typer.Option(..., "-o", "--out", help="Calibration to write (rig.yaml by default; any writable format); R = I, t = 0, marked intrinsics_only: the --intrinsics of 'calib extrinsics' and 'calib from-person'."),
     model: str = typer.Option("opencv5", "--model", help="Distortion model: opencv5 (k1 k2 p1 p2 k3), opencv8 (rational) or fisheye."),
     name: Optional[str] = typer.Option(None, "--name", help="Camera name (default: the folder or video name, without int_/_img)."),
     max_frames: int = typer.Option(40, "--max-frames", min=3, help="Views kept from a video: well spread over the image, sharp."),
@@ -229,11 +240,11 @@ def intrinsics_cmd(
         res = calibrate_intrinsics(b, views, cam_name, model=model, fix_aspect=fix_aspect)
         cams.append(res.camera)
         results.append(res)
-        table = Table(title=f"{cam_name}: {len(res.per_image)} views, RMS {res.rms_px:.3f} px, fx {res.camera.K[0, 0]:.1f}, fy {res.camera.K[1, 1]:.1f}, coverage {100 * res.coverage:.0f} %", title_justify="left")
+        table = Table(title=Text(f"{cam_name}: {len(res.per_image)} views, RMS {res.rms_px:.3f} px, fx {res.camera.K[0, 0]:.1f}, fy {res.camera.K[1, 1]:.1f}, coverage {100 * res.coverage:.0f} %"), title_justify="left")
         for col in ("image", "corners", "RMS px"):
             table.add_column(col)
         for label, n, e in res.per_image:
-            table.add_row(label, str(n), f"{e:.3f}")
+            table.add_row(Text(label), str(n), f"{e:.3f}")
         out_table.print(table)
         if res.missed:
             log(f"{cam_name}: board not found in {len(res.missed)} image(s): {', '.join(res.missed[:20])}{' ...' if len(res.missed) > 20 else ''}")
@@ -246,7 +257,7 @@ def intrinsics_cmd(
         cpath = cdir / f"{out.name.split('.')[0]}.{cam_name}.coverage.png"
         cv2.imwrite(str(cpath), cv2.cvtColor(coverage_image(res.camera.size, [v for v in views if v.detection is not None and v.label not in res.rejected]), cv2.COLOR_RGB2BGR))
         log(f"{cam_name}: coverage picture {cpath}")
-    rig = Rig(tuple(cams), source=str(out), format="rig", notes=(f"intrinsics from {b.spec} by 'mvcap calib intrinsics'; no extrinsics (R = I, t = 0)",))
+    rig = Rig(tuple(cams), source=str(out), format="rig", notes=(f"intrinsics from {b.spec} by 'mvcap calib intrinsics'; no extrinsics (R = I, t = 0)",), intrinsics_only=True)
     notes = save_rig(rig, out)
     for n in notes:
         log(f"note: {n}")
@@ -275,7 +286,7 @@ def _per_camera_table(title: str, rows: dict, cols: list[tuple[str, str]]) -> No
     for c, _ in cols:
         t.add_column(c, justify="right")
     for n, r in rows.items():
-        t.add_row(n, *("-" if r.get(k) is None else (f"{r[k]:.3f}" if isinstance(r[k], float) else str(r[k])) for _, k in cols))
+        t.add_row(Text(n), *("-" if r.get(k) is None else (f"{r[k]:.3f}" if isinstance(r[k], float) else str(r[k])) for _, k in cols))
     Console(stderr=True, highlight=False).print(t)
 
 
@@ -283,20 +294,21 @@ def _per_camera_table(title: str, rows: dict, cols: list[tuple[str, str]]) -> No
 def extrinsics_cmd(
     videos: list[Path] = typer.Argument(..., help="One synchronised video (or folder of images in frame order) per camera, named after the camera."),
     board: str = typer.Option(..., "--board", help=_BOARD_HELP),
-    intrinsics: Path = typer.Option(..., "--intrinsics", help="Calibration holding every camera's intrinsics (e.g. from 'mvcap calib intrinsics'; R, t ignored)."),
+    intrinsics: Path = typer.Option(..., "--intrinsics", help="Calibration holding every camera's intrinsics (the file 'mvcap calib intrinsics' writes, or any rig; R, t ignored)."),
     out: Path = typer.Option(..., "-o", "--out", help="Calibration to write (rig.yaml by default)."),
     origin: str = typer.Option("board", "--origin", help="World frame: board (the board in the frame most cameras saw), frame:N (the board in frame N) or a camera name."),
     step: int = typer.Option(1, "--step", min=1, help="Use every N-th frame."),
+    calib_checks: bool = typer.Option(True, "--calib-checks/--no-calib-checks", help=_INTR_CHECKS_HELP),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
 ) -> None:
     """Extrinsics of a rig from a board seen by several cameras at once: pairwise poses chained over the view graph, then a bundle adjustment."""
-    from mvcap.calib.io import load_rig, save_rig
+    from mvcap.calib.io import load_intrinsics, save_rig
 
     from mvcap.calib.boards import Board
     from mvcap.calib.extrinsics import calibrate_extrinsics, detect_in_videos
 
     b = Board.parse(board)
-    intr = load_rig(intrinsics)
+    intr = load_intrinsics(intrinsics, calib_checks)
     if len(videos) < 2:
         raise MvcapInputError(f"extrinsics need at least 2 cameras (got {len(videos)} video); pass one synchronised video per camera")
     pairs = _match_to(intr.names, videos, str(intrinsics))
@@ -310,6 +322,10 @@ def extrinsics_cmd(
     _per_camera_table(f"reprojection error per camera (world: {res.world}, metres)", res.per_camera, [("frames", "frames"), ("corners", "corners"), ("median px", "median_px"), ("RMS px", "rms_px")])
     if res.dropped:
         log(f"left out {len(res.dropped)} view(s) with a gross error: " + ", ".join(f"{c}#{f}" for c, f in res.dropped[:20]))
+    if res.relabelled:
+        log(f"{res.relabelled} view(s) of the symmetric board had their corners numbered from the other end (or turned); relabelled to agree")
+    for w in res.warnings:
+        log(f"warning: {w}")
     notes = save_rig(res.rig.__class__(res.rig.cameras, source=str(out), notes=res.rig.notes), out)
     for n in notes:
         log(f"note: {n}")
@@ -327,9 +343,13 @@ def refine_cmd(
     joints: str = typer.Option("body", "--joints", help="Keypoints to adjust on: body (shoulders, elbows, wrists, hips, knees, ankles, heels, feet), all, or comma-separated names."),
     min_motion: float = typer.Option(0.25, "--min-motion", help="Refuse when the pelvis moves less than this (metres) in the fit frames."),
     min_confidence: float = typer.Option(0.5, "--min-confidence", help="2D keypoints below this confidence are not used."),
+    max_move: float = typer.Option(0.05, "--max-move", min=0.0, help="Refuse (write nothing) when a camera's centre would move more than this (metres)."),
+    max_turn: float = typer.Option(2.0, "--max-turn", min=0.0, help="Refuse (write nothing) when a camera would turn more than this (degrees)."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
 ) -> None:
-    """Bundle adjustment of a run's calibration on the person's 2D keypoints; keeps the original world frame and scale."""
+    """Bundle adjustment of a run's calibration on the person's 2D keypoints; keeps the original world frame and scale.
+
+    A nearly right rig is corrected; a correction beyond --max-move / --max-turn is refused."""
     from mvcap.calib.camera import Rig
     from mvcap.calib.io import save_rig
 
@@ -339,7 +359,8 @@ def refine_cmd(
     rig = rig_from_run(run)
     dets = load_detections(run, [n for n in rig.names if (run / "detections" / f"{n}.npz").exists()])
     kp = BODY_KEYPOINTS if joints == "body" else (None if joints == "all" else tuple(k.strip() for k in joints.split(",") if k.strip()))
-    res = refine_rig(rig, dets, intrinsics=intrinsics, holdout=holdout, keypoints=kp, min_motion_m=min_motion, min_confidence=min_confidence)
+    res = refine_rig(rig, dets, intrinsics=intrinsics, holdout=holdout, keypoints=kp, min_motion_m=min_motion, min_confidence=min_confidence,
+                     max_move_m=max_move, max_turn_deg=max_turn)
     rows = {n: {"before": res.before[n], "after": res.after[n], "moved_mm": 1000 * res.moves[n][0], "turned_deg": res.moves[n][1]} for n in res.rig.names}
     a, b = res.held_frames
     _per_camera_table(f"median reprojection error on held-out frames {a}-{b - 1} (px)", rows, [("before", "before"), ("after", "after"), ("centre moved mm", "moved_mm"), ("turned °", "turned_deg")])
@@ -357,23 +378,24 @@ def refine_cmd(
 @app.command("from-person")
 def from_person_cmd(
     videos: list[Path] = typer.Argument(None, help="One synchronised video per camera (named after the camera); or give --run."),
-    intrinsics: Path = typer.Option(..., "--intrinsics", help="Calibration holding every camera's intrinsics (R, t ignored)."),
+    intrinsics: Path = typer.Option(..., "--intrinsics", help="Calibration holding every camera's intrinsics (the file 'mvcap calib intrinsics' writes, or any rig; R, t ignored)."),
     out: Path = typer.Option(..., "-o", "--out", help="Calibration to write (rig.yaml by default)."),
     run: Optional[Path] = typer.Option(None, "--run", help="Use the detections of a finished run or 'mvcap detect' folder instead of videos."),
     height: Optional[float] = typer.Option(None, "--height", help="The person's stature in metres (sets the scale; default: the body model's mean stature)."),
     body_model: Optional[Path] = typer.Option(None, "--body-model", help="Body model whose mean shape gives the default proportions."),
     min_motion: float = typer.Option(0.5, "--min-motion", help="Refuse when the pelvis moves less than this (metres)."),
     work: Optional[Path] = typer.Option(None, "--work", help="Folder for the detections of the videos (default: OUT_STEM.detect next to OUT)."),
+    calib_checks: bool = typer.Option(True, "--calib-checks/--no-calib-checks", help=_INTR_CHECKS_HELP),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
 ) -> None:
     """Extrinsics from a person walking through the volume: essential matrices on the keypoints, then a bundle adjustment; scale from the body, up from the person."""
     from mvcap.calib.camera import Rig
-    from mvcap.calib.io import load_rig, save_rig
+    from mvcap.calib.io import load_intrinsics, save_rig
 
     from mvcap.detect.store import load_detections
     from mvcap.selfcal.from_person import calibrate_from_person
 
-    intr = load_rig(intrinsics)
+    intr = load_intrinsics(intrinsics, calib_checks)
     if run is None:
         if not videos:
             raise MvcapInputError("give one video per camera, or --run DIR with detections")
@@ -382,7 +404,9 @@ def from_person_cmd(
         from mvcap.pipeline import RunConfig, run_pipeline
 
         run = work or out.parent / f"{out.name.split('.')[0]}.detect"
-        run_pipeline(RunConfig(calib=intrinsics, out=run, videos=tuple(videos), until="detect"), log, progress)
+        # the detect stage needs the cameras' names, sizes and time offsets, not their positions: the intrinsics
+        # were checked above, and a file of intrinsics only would be refused as a rig
+        run_pipeline(RunConfig(calib=intrinsics, out=run, videos=tuple(videos), until="detect", calib_checks=False), log, progress)
     names = [n for n in intr.names if (run / "detections" / f"{n}.npz").exists()]
     if not names:
         raise MvcapInputError(f"{run}: no detections for the cameras of {intrinsics} ({', '.join(intr.names)})")

@@ -2,7 +2,9 @@
 
 Each pixel of each camera is traced exactly: its distorted pixel is undistorted
 to a ray, the ray meets the board's plane, and the board's picture is sampled
-there (bilinear). So the board's corners sit where the true camera model puts
+there (bilinear). The board is opaque, printed on one face: a camera behind it
+sees a blank back (a picture seen through the board would number the corners
+mirrored, which no real board does). So the board's corners sit where the true camera model puts
 them, distortion included, and every calibration path has an exact answer:
 rig.yaml holds the true cameras and board.json the true board poses.
 
@@ -28,6 +30,8 @@ from mvcap.io.atomic import atomic_write_json
 from mvcap.io.video import write_video
 
 DEFAULT_BOARD = "charuco:7x5:120mm:90mm:DICT_4X4_50"
+#: grey level of the board's unprinted back (0-255)
+BACK_GREY = 200.0
 
 
 @dataclass(frozen=True)
@@ -79,6 +83,7 @@ class BoardRenderer:
         m = px_per_square // 2  # white margin around the printed pattern
         self.margin = m
         self.texture = cv2.copyMakeBorder(img, m, m, m, m, cv2.BORDER_CONSTANT, value=255).astype(np.float32)
+        self.back = np.full_like(self.texture, BACK_GREY)  # the unprinted back face
         w, h = cam.size
         ss = self.ss = int(supersample)
         sub = (np.arange(ss) + 0.5) / ss - 0.5  # sub-pixel sample offsets (box filter over the pixel)
@@ -87,7 +92,8 @@ class BoardRenderer:
         self.rays = np.concatenate([xy, np.ones((len(xy), 1))], 1).reshape(h * ss, w * ss, 3)  # camera-frame rays per sub-pixel
 
     def render(self, R_wb: np.ndarray, centre_w: np.ndarray, background: np.ndarray) -> np.ndarray:
-        """(H, W, 3) uint8 RGB: the board (board->world R_wb, its centre at centre_w, metres) over background."""
+        """(H, W, 3) uint8 RGB: the board (board->world R_wb, its centre at centre_w, metres) over background;
+        its printed face (toward the board's -z) where the camera is in front, its blank back otherwise."""
         cam, board = self.cam, self.board
         ex, ey = board.extent
         t_wb = centre_w - R_wb @ np.array([ex / 2, ey / 2, 0.0])  # board origin in the world
@@ -111,6 +117,7 @@ class BoardRenderer:
             return out
         rays = self.rays[y0 * ss : y1 * ss, x0 * ss : x1 * ss].reshape(-1, 3)
         n = R[:, 2]
+        texture = self.texture if float(n @ t) > 0 else self.back  # the camera (at 0) on the printed side: -z of the board
         with np.errstate(divide="ignore", invalid="ignore"):
             s = (n @ t) / (rays @ n)
             b = (rays * s[:, None] - t) @ R  # board coordinates, metres
@@ -118,7 +125,7 @@ class BoardRenderer:
         mx = np.where(ok, b[:, 0] * self.scale - 0.5 + self.margin, -1e6).astype(np.float32)
         my = np.where(ok, b[:, 1] * self.scale - 0.5 + self.margin, -1e6).astype(np.float32)
         H, W = (y1 - y0), (x1 - x0)
-        val = cv2.remap(self.texture, mx.reshape(H * ss, W * ss), my.reshape(H * ss, W * ss), cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=-1.0)
+        val = cv2.remap(texture, mx.reshape(H * ss, W * ss), my.reshape(H * ss, W * ss), cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=-1.0)
         inside = (val >= 0).astype(np.float32).reshape(H, ss, W, ss).mean((1, 3))
         val = np.maximum(val, 0).reshape(H, ss, W, ss).mean((1, 3))
         tint = np.array([0.97, 0.97, 0.95], np.float32)

@@ -9,6 +9,13 @@ confidence under a robust loss. The result is then moved by the similarity
 that best maps its camera centres onto the original ones, so the world frame
 and the scale of the original calibration are kept. The held-out frames are
 triangulated with both rigs and their reprojection errors compared.
+
+Refining corrects a rig that is nearly right. A correction that moves a camera's
+centre by more than ``max_move_m`` (5 cm) or turns it by more than ``max_turn_deg``
+(2°) is refused, nothing written: the detections then come from another rig (or
+the rig is far off) and a lower error says only that the new cameras fit them.
+The CLI's ``--max-move`` / ``--max-turn`` raise the bound for a rig known to be
+off by more.
 """
 
 from __future__ import annotations
@@ -103,6 +110,8 @@ def refine_rig(
     f_scale_px: float = 3.0,
     threshold_px: float = 20.0,
     keypoints: tuple[str, ...] | None = BODY_KEYPOINTS,
+    max_move_m: float = 0.05,
+    max_turn_deg: float = 2.0,
 ) -> RefineResult:
     """Refine ``rig`` on the detections (see the module docstring).
 
@@ -110,6 +119,8 @@ def refine_rig(
     min_confidence: 2D keypoints below it are not used. outlier_px: observations farther than this from the
     original rig's triangulation are left out. min_motion_m: refuse when the pelvis moves less (metres).
     keypoints: names of the keypoints to adjust on (default: the body's joints of the set; None: all).
+    max_move_m, max_turn_deg: the largest correction of a camera's centre (metres) and rotation (degrees)
+    accepted; a larger one raises MvcapInputError (see the module docstring).
     """
     names = [n for n in rig.names if n in detections]
     if len(names) < 2:
@@ -165,6 +176,16 @@ def refine_rig(
     cams = transform_rig(list(res.cameras), float(s), R, t)
     refined = rig_like(rig, cams, f"refined on {len(obs)} keypoints of frames 0-{n_fit - 1} by 'mvcap calib refine'")
     moves = {c.name: (float(np.linalg.norm(c.center - o.center)), rotation_angle_deg(c.R, o.R)) for c, o in zip(cams, rig)}
+    far = {n: m for n, m in moves.items() if m[0] > max_move_m or m[1] > max_turn_deg}
+    if far:
+        raise MvcapInputError(
+            f"calib refine: refused, nothing written: the correction would move "
+            + ", ".join(f"{n} by {100 * m[0]:.1f} cm and {m[1]:.1f}°" for n, m in far.items())
+            + f", more than the {100 * max_move_m:g} cm / {max_turn_deg:g}° a refinement of a nearly right rig makes "
+            f"(fit-frame median error {float(np.median(res.errors0_px)):.1f} px before). The run's detections may come from "
+            "another rig, or the calibration is far off: calibrate again ('mvcap calib extrinsics' or 'calib from-person'); "
+            "if you know the rig moved that much, pass --max-move M and --max-turn DEG above those amounts"
+        )
     # held-out evaluation
     if n_fit < T:
         a, b = n_fit, T

@@ -187,9 +187,9 @@ def make_camera(where: Where, **fields) -> Camera:
         raise MvcapInputError(f"{where.source}: {e}") from None
 
 
-def make_rig(where: Where, cameras: list[Camera], format: str, notes: list[str] | tuple[str, ...] = ()) -> Rig:
+def make_rig(where: Where, cameras: list[Camera], format: str, notes: list[str] | tuple[str, ...] = (), intrinsics_only: bool = False) -> Rig:
     try:
-        return Rig(tuple(cameras), source=where.source, format=format, notes=tuple(notes))
+        return Rig(tuple(cameras), source=where.source, format=format, notes=tuple(notes), intrinsics_only=intrinsics_only)
     except MvcapInputError as e:
         msg = str(e)
         if not msg.startswith(where.source):

@@ -4,6 +4,7 @@
 mvcap_rig: 1            # format marker and version (optional when reading)
 units: m                # required: m, cm or mm; applies to every t
 notes: free text        # optional
+intrinsics_only: true   # optional: the file holds intrinsics only (R = I, t = 0), as 'mvcap calib intrinsics' writes
 cameras:
   - name: cam01
     width: 1920
@@ -46,7 +47,7 @@ NAME = "rig"
 TITLE = "mvcap rig.yaml"
 EXTENSIONS = (".yaml", ".yml")
 
-_TOP_KEYS = {"mvcap_rig", "units", "notes", "cameras"}
+_TOP_KEYS = {"mvcap_rig", "units", "notes", "intrinsics_only", "cameras"}
 _CAM_KEYS = {"name", "width", "height", "K", "dist", "model", "R", "rvec", "t", "time_offset", "video"}
 
 
@@ -81,6 +82,9 @@ def read(path: Path, units: str | None = None) -> Rig:
     notes = doc.get("notes")
     if notes is not None and not isinstance(notes, str):
         raise where.error(f"expected a string, got {type_name(notes)}", "notes")
+    intrinsics_only = doc.get("intrinsics_only", False)
+    if not isinstance(intrinsics_only, bool):
+        raise where.error(f"expected true or false, got {type_name(intrinsics_only)}", "intrinsics_only")
     cams = require(doc, "cameras", where, "a list of cameras")
     if not isinstance(cams, list) or not cams:
         raise where.error(f"expected a non-empty list of cameras, got {type_name(cams)}", "cameras")
@@ -127,7 +131,7 @@ def read(path: Path, units: str | None = None) -> Rig:
                 video=video,
             )
         )
-    return make_rig(where, cameras, NAME, ([notes] if notes else []) + ([override_note] if override_note else []))
+    return make_rig(where, cameras, NAME, ([notes] if notes else []) + ([override_note] if override_note else []), intrinsics_only)
 
 
 def _row(values) -> str:
@@ -144,6 +148,8 @@ def dumps(rig: Rig) -> str:
     lines = ["# mvcap camera rig: world->camera x_cam = R @ X + t; K in pixels; OpenCV distortion order", "mvcap_rig: 1", "units: m"]
     if rig.notes:
         lines.append("notes: " + _q("; ".join(rig.notes)))
+    if rig.intrinsics_only:
+        lines.append("intrinsics_only: true")
     lines.append("cameras:")
     for cam in rig:
         lines.append(f"  - name: {_q(cam.name)}")
