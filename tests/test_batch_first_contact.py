@@ -11,6 +11,7 @@ import csv
 import json
 import os
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -116,7 +117,8 @@ def test_second_batch_into_the_same_folder_is_refused_and_the_first_finishes_int
             first.send_signal(signal.SIGCONT)
         msg = one_line(second.stderr)
         assert second.returncode == 2, second.stderr[-3000:]
-        assert f"{out}: another mvcap batch is writing into this folder" in msg and f"PID {first.pid} on host" in msg, msg
+        assert f"{out}: another mvcap batch is writing into this folder" in msg, msg
+        assert f"PID {first.pid} on host {socket.gethostname()}" in msg, msg
         assert "nothing was changed" in msg and "another -o" in msg
         _, err = first.communicate(timeout=600)
         assert first.returncode == 0, err[-3000:]
@@ -209,7 +211,7 @@ def test_unquoted_list_in_a_manifest_row_is_refused_with_file_line_and_fix(tmp_p
     assert code == 2, err
     assert f"{manifest}:4: 7 cells where the header has 5" in msg and "'export'" in msg and "trc,c3d" in msg, msg
     assert 'Quote a cell that holds commas, e.g. "npz,trc,c3d"' in msg
-    manifest.write_text("\n".join([text[0], text[1] + ',"npz,trc"']) + "\n")  # quoted: accepted
+    manifest.write_text("\n".join([text[0], text[1] + ', "npz,trc"']) + "\n")  # quoted (after a space, as people type it): accepted
     code, out, err = run_cli(["batch", manifest, "--list", "--json"], capsys)
     assert code == 0, err
     assert json.loads(out)["trials"][0]["export"] == ["npz", "trc"]
@@ -303,6 +305,7 @@ def test_scheduler_address_forms_dask_accepts_pass_the_check():
 @pytest.mark.parametrize("body, words", [
     ("trial,videos,calib,\nA,x.mp4,rig.yaml,\n", [":1: unknown column(s) ''", "trailing comma"]),
     ("trial,calib,calib\nA,rig.yaml,rig.yaml\n", [":1: column(s) calib appear twice", "keep one"]),
+    ("trial;keypoints;calib\nA;kp;rig.yaml\n", [":1: unknown column(s) 'trial;keypoints;calib'", "comma-separated"]),
     ("trial,videos\nA,x.mp4\n", [":1: no 'calib' column"]),
     ("trial,keypoints,calib\nA,kp,\n", [":2: calib is empty", "calibration file"]),
     ("trial,keypoints,calib\nA,kp,nope.yaml\n", [":2: calib 'nope.yaml': no such file", "manifest's folder"]),

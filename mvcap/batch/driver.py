@@ -1,7 +1,8 @@
 """``mvcap batch`` without the CLI: check the output folder, send the trials to an executor, report each result, summarise.
 
-The output folder holds only finished run folders (``OUT/<id>/``), the summary files and ``.partial/``
-(attempts in progress, and failed ones kept for inspection and resumption).
+The output folder holds only finished run folders (``OUT/<id>/``), the summary files, ``.partial/``
+(attempts in progress, and failed ones kept for inspection and resumption) and, while a batch runs,
+its lock file ``.mvcap-batch.lock`` (:mod:`mvcap.batch.lock`: one batch at a time).
 """
 
 from __future__ import annotations

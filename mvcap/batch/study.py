@@ -175,7 +175,8 @@ def read_manifest(path: Path) -> list[Trial]:
     except (OSError, UnicodeDecodeError) as e:
         raise MvcapInputError(f"{path}: cannot read the manifest ({e}); expected a CSV file in UTF-8 (save it as 'CSV UTF-8')") from None
     kept = [(n, ln) for n, ln in enumerate(text.splitlines(), start=1) if ln.strip() and not ln.lstrip().startswith("#")]
-    reader = csv.reader((ln for _, ln in kept), strict=True)  # strict: a quote left open is an error, not a cell swallowing the rest
+    # strict: a quote left open is an error, not a cell that swallows the rest; skipinitialspace: ', "npz,trc"' is quoted too
+    reader = csv.reader((ln for _, ln in kept), strict=True, skipinitialspace=True)
     try:
         rows = []
         consumed = 0
@@ -194,6 +195,8 @@ def read_manifest(path: Path) -> list[Trial]:
         raise MvcapInputError(
             f"{path}:{header_line}: unknown column(s) {named} in the header (expected some of {', '.join(MANIFEST_COLUMNS)})"
             + ("; an empty name comes from a trailing comma or two commas in a row" if "" in unknown else "")
+            + ("; the header looks separated by ';' or tabs: mvcap reads comma-separated manifests (save as 'CSV (comma delimited)')"
+               if any(";" in c or "\t" in c for c in unknown) else "")
         )
     twice = sorted({c for c in columns if columns.count(c) > 1})
     if twice:
@@ -273,7 +276,10 @@ def parse_exports(text: str, what: str) -> tuple[str, ...]:
     exports = tuple(e.strip() for e in text.split(",") if e.strip())
     bad = [e for e in exports if e not in EXPORTS]
     if bad:
-        raise MvcapInputError(f"{what} {','.join(bad)}: unknown format (expected a comma-separated list of {', '.join(EXPORTS)})")
+        raise MvcapInputError(
+            f"{what} {_shown(','.join(bad))}: unknown format (expected a comma-separated list of {', '.join(EXPORTS)}, "
+            'e.g. npz,trc; in a CSV manifest, a quoted cell: "npz,trc")'
+        )
     return exports
 
 
