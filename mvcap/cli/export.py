@@ -52,6 +52,7 @@ def export(
 def _export_run(rd, formats: list[str], up: str | None, bvh_units: str, out: Path | None) -> list[str]:
     """Write ``formats`` from the finished run ``rd`` (a RunDir) into its folder (or ``out``); returns the paths."""
     import dataclasses
+    import os
 
     from mvcap.body import BodyModel, load_body_model
     from mvcap.export.axes import normalize_up_axis
@@ -80,7 +81,8 @@ def _export_run(rd, formats: list[str], up: str | None, bvh_units: str, out: Pat
     for f in formats:
         target = out if out is not None else rd.file(EXPORT_FILES[f])
         # a folder format replaces only this run's own earlier export (its marker, or RUN/NAME recorded in run.json)
-        own = out is None and EXPORT_FILES[f] in rd.manifest.get("exports", {})
+        same = os.path.abspath(target) == os.path.abspath(rd.file(EXPORT_FILES[f]))  # no symlink followed
+        own = same and EXPORT_FILES[f] in rd.manifest.get("exports", {})
         options = {"units": bvh_units} if f == "bvh" else {}
         EXPORT_FORMATS[f].write(result, model, target, owner=owner, own_folder=own, **options)
         if out is None and f != "npz":
