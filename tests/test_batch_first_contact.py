@@ -258,6 +258,15 @@ def test_trial_whose_keypoints_changed_is_run_again_not_skipped(tmp_path, keypoi
 
 # --- internal errors that must be exit 2 -----------------------------------------------------------------------
 
+def test_output_folder_that_cannot_be_made_is_exit_2(tmp_path, keypoints, capsys):
+    manifest = study(tmp_path / "s", keypoints, {"A": 3})
+    (tmp_path / "notes.txt").write_text("mine")
+    out = tmp_path / "notes.txt" / "out"  # below a file
+    code, _, err = run_cli(["batch", manifest, "-o", out, *BATCH_ARGS], capsys)
+    assert code == 2 and f"{out}: cannot make the study's output folder" in one_line(err) and "choose another -o" in err, err
+    assert (tmp_path / "notes.txt").read_text() == "mine"
+
+
 def test_batch_list_prints_names_that_look_like_rich_markup_as_text(tmp_path, capsys, monkeypatch):
     monkeypatch.setenv("COLUMNS", "400")  # no path cut short
     session = tmp_path / "lab[" / "old]" / "session"  # its calibration's path holds '[/old]', a closing tag to rich

@@ -87,7 +87,10 @@ def run_batch(study: str, trials: list[Trial], settings: BatchSettings, executor
     it is refused (MvcapInputError) before it reads or changes anything there."""
     out = settings.out
     check_out_folder(out)
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise MvcapInputError(f"{out}: cannot make the study's output folder ({e.strerror or e}); choose another -o") from None
     with batch_lock(out):
         return _run_locked(study, trials, settings, executor, log, progress)
 
