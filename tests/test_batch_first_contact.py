@@ -254,6 +254,16 @@ def test_trial_whose_keypoints_changed_is_run_again_not_skipped(tmp_path, keypoi
     assert sorted(p.name for p in out.iterdir()) == ["A", "B", "index.html", "study.csv", "study.json"]
     code, _, err = run_cli(["batch", manifest, "-o", out, *BATCH_ARGS], capsys)  # unchanged now: both skipped
     assert code == 0 and "A: finished earlier, skipped" in err and "B: finished earlier, skipped" in err, err
+    # B's folder moved, its files the same: B runs again, and its stages are the ones already made (its run seeds the attempt)
+    detected = json.loads((out / "B" / "run.json").read_text())["stages"]["detect"]["started"]
+    (tmp_path / "s" / "B").rename(tmp_path / "s" / "B_moved")
+    manifest.write_text(manifest.read_text().replace("B,B,", "B,B_moved,"))
+    code, _, err = run_cli(["batch", manifest, "-o", out, *BATCH_ARGS], capsys)
+    assert code == 0 and "B: done" in err, err
+    run = json.loads((out / "B" / "run.json").read_text())
+    assert run["stages"]["detect"]["started"] == detected and run["inputs"]["keypoints"]["path"] == str(tmp_path / "s" / "B_moved")
+    assert "changed since the run" not in (out / "B" / "mvcap.log").read_text()
+    assert np.array_equal(np.load(out / "B" / "smpl.npz")["trans"], before["B"])
 
 
 # --- internal errors that must be exit 2 -----------------------------------------------------------------------

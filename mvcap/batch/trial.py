@@ -173,22 +173,24 @@ def is_finished(folder: Path, cfg: RunConfig) -> bool:
 
 
 def same_inputs(folder: Path, cfg: RunConfig) -> bool:
-    """True when the run in ``folder`` (finished or not) was made from the trial's inputs as they are now: the same
-    calibration and video paths, each unchanged (the same size and mtime, or else the same sha256, as the
-    pipeline checks), and the same keypoint folder. A run of other inputs cannot seed a new attempt: the pipeline
-    refuses to run into it."""
+    """True when the run in ``folder`` (finished or not) was made from the trial's inputs as they are now, by content
+    as the pipeline compares them: the calibration's and videos' sha256 (a file with the recorded path, size and
+    mtime keeps its recorded sha256; any other is hashed) and the keypoint folder's :func:`folder_sha256`. A run of
+    other inputs cannot seed a new attempt: the pipeline refuses to run into it."""
     try:
         m = json.loads((folder / MANIFEST).read_text(encoding="utf-8"))
-        files = {r.get("path"): r for role, r in m.get("inputs", {}).items() if role == "calibration" or role.startswith("video:")}
-        now = [Path(p).resolve() for p in [cfg.calib, *cfg.videos]]
-        if set(files) != {str(p) for p in now}:
+        recorded = [r for role, r in m.get("inputs", {}).items() if role == "calibration" or role.startswith("video:")]
+        by_path = {r.get("path"): r for r in recorded}
+        now = []
+        for p in (Path(x).resolve() for x in [cfg.calib, *cfg.videos]):
+            r, st = by_path.get(str(p), {}), p.stat()
+            same_file = (r.get("size"), r.get("mtime_ns")) == (st.st_size, st.st_mtime_ns)
+            now.append(r["sha256"] if same_file else sha256_file(p))
+        if sorted(now) != sorted(str(r.get("sha256")) for r in recorded):
             return False
-        for p in now:
-            r, st = files[str(p)], p.stat()
-            if (r.get("size"), r.get("mtime_ns")) != (st.st_size, st.st_mtime_ns) and r.get("sha256") != sha256_file(p):
-                return False
-        return _keypoints_record(m) == _keypoints_print(cfg)
-    except (OSError, ValueError, AttributeError):  # no readable run.json, an input gone: nothing to reuse
+        kp_then, kp_now = _keypoints_record(m), _keypoints_print(cfg)
+        return (kp_then is None) == (kp_now is None) and (kp_now is None or kp_then[1] == kp_now[1])
+    except (OSError, ValueError, KeyError, AttributeError):  # no readable run.json, an input gone: nothing to reuse
         return False
 
 
