@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import shutil
 
+import numpy as np
 import pytest
 
 from mvcap.errors import MvcapInputError
@@ -108,3 +109,33 @@ def test_a_failed_write_keeps_the_previous_export(tmp_path):
     with pytest.raises(MvcapInputError, match="another run"):
         write_folder_export(target, "obj", run_owner(tmp_path / "other", "x"), frames(1))
     assert snapshot(target) == before
+
+
+def test_cli_bvh_is_metres_upright_and_glb_records_the_runs_fps(two_trials, capsys, tmp_path):
+    """mvcap export's defaults end to end (issue 26): BVH in metres starting with HIERARCHY, upright at rest;
+    body.glb with the run's 30 fps in its extras and the armature named mvcap_body."""
+    import bvh
+    import pygltflib
+
+    a, _ = two_trials
+    code, _, err = run_cli(["export", a, "--format", "bvh", "-o", tmp_path / "body.bvh"], capsys)
+    assert code == 0, err
+    text = (tmp_path / "body.bvh").read_text()
+    assert text.splitlines()[0] == "HIERARCHY"
+    mocap = bvh.Bvh(text)
+    rest_y = {}
+    for name in mocap.get_joints_names():
+        parent = mocap.joint_parent(name)
+        rest_y[name] = mocap.joint_offset(name)[1] + (rest_y[parent.name] if parent is not None else 0.0)
+    assert 0.4 < rest_y["head"] - rest_y["pelvis"] < 0.8  # metres, along +Y (centimetres would be 40-80)
+    code, _, err = run_cli(["export", a, "--format", "bvh", "--bvh-units", "cm", "-o", tmp_path / "cm.bvh"], capsys)
+    assert code == 0, err
+    cm = bvh.Bvh((tmp_path / "cm.bvh").read_text())
+    np.testing.assert_allclose(cm.joint_offset("left_knee"), 100 * np.array(mocap.joint_offset("left_knee")), atol=1e-4)
+    code, _, err = run_cli(["export", a, "--format", "bvh", "--bvh-units", "inch"], capsys)
+    assert code == 2 and "--bvh-units inch: expected m or cm" in err
+    code, _, err = run_cli(["export", a, "--format", "glb", "-o", tmp_path / "body.glb"], capsys)
+    assert code == 0, err
+    gltf = pygltflib.GLTF2().load(str(tmp_path / "body.glb"))
+    assert gltf.asset.extras["fps"] == 30.0 and gltf.animations[0].extras["fps"] == 30.0
+    assert gltf.nodes[gltf.scenes[0].nodes[0]].name == "mvcap_body"
