@@ -68,13 +68,13 @@ class SyncSettings:
         if fps is not None and (isinstance(fps, bool) or not isinstance(fps, (int, float)) or not (np.isfinite(fps) and fps > 0)):
             raise MvcapInputError(
                 f"--fps {fps:g} (sync.fps): expected a positive frame rate (leave --fps out for the default: the slowest camera's rate, "
-                "or the keypoint NPZ's times)" if isinstance(fps, (int, float)) else f"sync.fps = {fps!r}: expected a positive frame rate or null"
+                "or the keypoint NPZ's times)" if isinstance(fps, (int, float)) else f"sync.fps = {str(fps)[:60]}: expected a positive frame rate or null"
             )
         if not isinstance(self.offsets, dict):
-            raise MvcapInputError(f"sync.offsets = {self.offsets!r}: expected a mapping of camera names to seconds")
+            raise MvcapInputError(f"sync.offsets = {str(self.offsets)[:60]}: expected a mapping of camera names to seconds")
         for cam, s in self.offsets.items():
             if isinstance(s, bool) or not isinstance(s, (int, float)) or not np.isfinite(s):
-                raise MvcapInputError(f"--offset {cam}={s} (sync.offsets): expected a finite number of seconds")
+                raise MvcapInputError(f"--offset {str(cam)[:40]}={str(s)[:40]} (sync.offsets): expected a finite number of seconds")
 
 
 #: every person in every view, as detected (with ``max_people`` > 1): :class:`mvcap.detect.people.PeopleDetections`
@@ -118,7 +118,7 @@ class FitSettings:
 
     def __post_init__(self) -> None:
         if self.filter not in FILTERS:
-            raise MvcapInputError(f"--filter {self.filter} (fit.filter): expected one of {', '.join(FILTERS)}")
+            raise MvcapInputError(f"--filter {str(self.filter)[:60]} (fit.filter): expected one of {', '.join(FILTERS)}")
         if self.up is not None:
             from mvcap.export.axes import normalize_up_axis
 
@@ -127,7 +127,7 @@ class FitSettings:
             except MvcapInputError:
                 known = False
             if not known:
-                raise MvcapInputError(f"--up {self.up} (fit.up): expected +x, -x, +y, -y, +z or -z (or auto to find it from the data)")
+                raise MvcapInputError(f"--up {str(self.up)[:60]} (fit.up): expected +x, -x, +y, -y, +z or -z (or auto to find it from the data)")
         for name in ("body_model", "pose_prior"):
             value = getattr(self, name)
             if value is not None and not isinstance(value, Path):
@@ -191,14 +191,14 @@ class RunConfig:
         object.__setattr__(self, "exports", tuple(self.exports))
         object.__setattr__(self, "person", str(self.person).strip().lower())
         if self.until is not None and self.until not in STAGES:
-            raise MvcapInputError(f"--until {self.until}: unknown stage (expected one of {', '.join(STAGES)})")
+            raise MvcapInputError(f"--until {str(self.until)[:60]}: unknown stage (expected one of {', '.join(STAGES)})")
         if not is_person_choice(self.person):
-            raise MvcapInputError(f"--person {self.person} (person): expected auto, all or a person's id (a whole number, as run.json's detect stage lists the people)")
+            raise MvcapInputError(f"--person {self.person[:60]} (person): expected auto, all or a person's id (a whole number, as run.json's detect stage lists the people)")
         if self.person == PERSON_ALL and self.keypoints is None and self.detect.max_people < 2:
             raise MvcapInputError("--person all reconstructs everyone in view: it needs --max-people 2 or more (--max-people 1 tracks one person per view)")
         unknown = sorted(set(self.exports) - set(EXPORTS))
         if unknown:
-            raise MvcapInputError(f"--export {','.join(unknown)} (exports): unknown format (expected a comma-separated list of {', '.join(EXPORTS)})")
+            raise MvcapInputError(f"--export {','.join(unknown)[:60]} (exports): unknown format (expected a comma-separated list of {', '.join(EXPORTS)})")
         est = self.estimator
         if est.weights is not None and not isinstance(est.weights, Path) or str(est.weights).strip().lower() == "none":
             weights = None if est.weights is None or str(est.weights).strip().lower() == "none" else Path(est.weights)
@@ -263,12 +263,13 @@ class RunConfig:
         """A RunConfig from a ``--config`` mapping (every key optional except ``calib``; defaults are this
         class's and its sections'); an unknown section or key, or a bad value, names the file, section and key.
         Paths are taken as written (relative ones from the working directory)."""
-        from mvcap.io.config import check_sections, coerce, section
+        from mvcap.io.config import check_sections, coerce, field_types, section
 
         nested = {"sync": SyncSettings, "detect": DetectConfig, "triangulate": TriangulationConfig, "estimator": EstimatorSettings}
         top = {f.name: f for f in fields(cls) if f.name not in (*nested, "fit", "force", "until")}
         check_sections(data, (*top, *nested, "fit"), source)
-        values: dict = {k: coerce(top[k], v, source) for k, v in data.items() if k in top}
+        hints = field_types(cls)
+        values: dict = {k: coerce(top[k], v, source, hints.get(k)) for k, v in data.items() if k in top}
         if values.get("calib") is None:
             raise MvcapInputError(f"{source}: no calibration (give 'calib: FILE' in the file or --calib)")
         for name, kind in nested.items():
@@ -282,14 +283,14 @@ class RunConfig:
 
 def _fit_section(data, where: str) -> FitSettings:
     """The ``fit`` section of a config file: FitSettings' keys and RefineConfig's side by side."""
-    from mvcap.io.config import section
+    from mvcap.io.config import section, short_names
 
     if not isinstance(data, dict):
         raise MvcapInputError(f"{where}: expected a mapping of keys to values, got {type(data).__name__}")
     solver_keys = {f.name for f in fields(RefineConfig)}
-    unknown = sorted(set(data) - solver_keys - set(_FIT_OWN_KEYS))
+    unknown = sorted(set(data) - solver_keys - set(_FIT_OWN_KEYS), key=str)
     if unknown:
-        raise MvcapInputError(f"{where}: unknown key(s) {', '.join(unknown)} (expected some of: {', '.join(sorted({*solver_keys, *_FIT_OWN_KEYS}))})")
+        raise MvcapInputError(f"{where}: unknown key(s) {short_names(unknown)} (expected some of: {', '.join(sorted({*solver_keys, *_FIT_OWN_KEYS}))})")
     own = {k: v for k, v in data.items() if k in _FIT_OWN_KEYS}
     if own.get("up") == "auto":
         own["up"] = None
@@ -415,12 +416,17 @@ def auto_sync(inputs: Inputs, settings: SyncSettings, log: Log = print, progress
     return compute_sync(inputs, SyncSettings(offsets, settings.fps)), est
 
 
-def table_from_detections(dets: dict[str, Detections], rig: Rig, missing: dict[str, list[int]] | None = None) -> SyncTable:
+def table_from_detections(
+    dets: dict[str, Detections], rig: Rig, missing: dict[str, list[int]] | None = None, fps: float | None = None
+) -> SyncTable:
     """The sync table of imported keypoints: every camera's frame t is output frame t,
-    except the frames in ``missing`` ({camera: frames}, no keypoint file): -1."""
+    except the frames in ``missing`` ({camera: frames}, no keypoint file): -1. fps: the frame rate
+    (``--fps``); None: measured from the keypoints' times, and 1 frame/s for a single frame (no rate to measure)."""
     first = next(iter(dets.values()))
     T, V = first.n_frames, len(rig)
-    fps = estimate_fps(first.times) if T > 1 else 1.0
+    if fps is None:
+        fps = estimate_fps(first.times) if T > 1 else 1.0
+    fps = float(fps)
     table = SyncTable(
         tuple(rig.names), first.times.copy(), np.repeat(np.arange(T)[:, None], V, 1), np.zeros((T, V)), fps, np.zeros(V), np.full(V, fps)
     )
@@ -633,12 +639,23 @@ class Pipeline:
         for note in self.inputs.rig.notes:
             log(f"note: {self.inputs.rig.source}: {note}")
         self.run = RunDir.open(config.out)
+        self.run.check_inside(self._written())  # no link out of the run folder on the way to what the run writes
         self._body = checked.body  # the body model, loaded on first use by body()
         self._weights = checked.weights
         self._records = self._input_records()
         self._check_same_trial()
         self._prints = self._fingerprints()
         self.keys = cache_keys(config, self._prints)
+
+    def _written(self) -> list[str]:
+        """What the stages write or remove in the run folder (relative paths), checked before the first stage:
+        the stage outputs, every export, and ``--person all``'s people/ folders."""
+        names = ["sync.npz", DETECTIONS_DIR, *(f"{DETECTIONS_DIR}/{n}.npz" for n in self.inputs.rig.names), PEOPLE_FILE, EVERYONE_DIR,
+                 "triangulation.npz", "smpl.npz", *EXPORT_FILES.values(), "quality.json", "report.html", PEOPLE_DIR]
+        people = self.run.path / PEOPLE_DIR
+        if people.is_dir() and not people.is_symlink():
+            names += [f"{PEOPLE_DIR}/{p.name}" for p in people.iterdir()]
+        return names
 
     def _fingerprints(self) -> Fingerprints:
         """The inputs' sha256 and, when the run reaches the fit, the body model's, the prior's and the weights'."""
@@ -735,7 +752,12 @@ class Pipeline:
                     if people.get("person", {}).get("chosen") is not None:
                         listing = ", ".join(f"{r['id']} ({r['frames']} frames)" for r in people["people"])
                         self.log(f"people: {len(people['people'])} seen in two views or more: {listing}; reconstructing person {people['person']['chosen']}")
-                    table = table_from_detections(dets, self.inputs.rig, lacking)
+                    table = table_from_detections(dets, self.inputs.rig, lacking, cfg.sync.fps)
+                    if table.n_frames == 1 and cfg.sync.fps is None:
+                        warnings.append(
+                            f"--keypoints {cfg.keypoints}: one frame and no --fps: the frame rate cannot be measured from one frame's time, "
+                            "so the exports say 1 frame/s; pass --fps RATE to record the cameras' rate"
+                        )
                     table.save(run.file("sync.npz"))
                     save_detections(run.path, dets)
                     for w in warnings:
@@ -859,7 +881,7 @@ class Pipeline:
     def _load_everyone(self) -> dict[int, dict[str, Detections]]:
         """{person id: {camera: Detections}} written by :meth:`_save_everyone`, by id."""
         root, names = self.run.file(EVERYONE_DIR), self.inputs.rig.names
-        ids = sorted(int(p.name) for p in root.iterdir() if p.is_dir() and p.name.isdigit())
+        ids = sorted(int(p.name) for p in root.iterdir() if p.is_dir() and is_person_id(p.name))
         return {pid: {n: Detections.load(root / str(pid) / f"{n}.npz", camera=n) for n in names} for pid in ids}
 
     def stage_triangulate(self, dets: dict[str, Detections]) -> Triangulation:
@@ -973,7 +995,7 @@ class Pipeline:
                 info["fit_status"] = check.status
                 if check.suspect:
                     info["fit_check"] = check.record()
-                    info["warnings"] = [check.warning()]
+                    info["warnings"] = [check.warning(), *info.get("warnings", [])]
             self.log(f"fit: {int(valid.sum())}/{len(valid)} frames, median reprojection error {med if med is not None else float('nan'):.2f} px, up axis {up_axis}")
             for w in run.manifest["stages"]["fit"].get("warnings", []):
                 self.log(f"warning: {w}")
@@ -1039,7 +1061,7 @@ class Pipeline:
         record: dict = {"written": [], "failed": {}, "folders": {}}
         summaries: dict[int, dict] = {}
         for pid, dets in everyone.items():
-            final, work = folder / str(pid), folder / f".{pid}.partial"
+            final, work = root.file(f"{PEOPLE_DIR}/{pid}"), root.file(f"{PEOPLE_DIR}/.{pid}.partial")
             seed_dir(final, work)
             child = self._person_pipeline(pid, work, final, dets)
             try:
@@ -1055,7 +1077,7 @@ class Pipeline:
             record["written"].append(pid)
             record["folders"][str(pid)] = f"{PEOPLE_DIR}/{pid}"
             summaries[pid]["out"] = str(final)
-        stale = [p for p in folder.iterdir() if p.is_dir() and p.name.isdigit() and int(p.name) not in everyone]
+        stale = [root.file(f"{PEOPLE_DIR}/{p.name}") for p in folder.iterdir() if p.is_dir() and is_person_id(p.name) and int(p.name) not in everyone]
         if stale:
             import shutil
 
@@ -1084,6 +1106,7 @@ class Pipeline:
         child.config = replace(self.config, out=final, person=str(pid))
         child.log = lambda msg: self.log(f"person {pid}: {msg}")
         child.run = RunDir.open(work)
+        child.run.check_inside(child._written())  # an earlier result copied with a link in it is refused, not written through
         m = child.run.manifest
         for k in ("inputs", "trial", "calibration", "warnings"):
             m[k] = copy.deepcopy(root.manifest.get(k))
@@ -1127,7 +1150,61 @@ class Pipeline:
         return summary
 
     # --- driver -------------------------------------------------------------------
+    def _drop_other_mode(self) -> None:
+        """Remove the results mvcap made in this folder under the other way of choosing people, before any stage runs:
+        ``--person all`` into a folder of a run of one person removes that run's root results (the triangulate, fit,
+        export and report stages' outputs and the exports run.json records) and their stage records; a run of one
+        person into a ``--person all`` folder removes people/ID/ (and their hidden work folders), everyone's
+        detections (detections/people/) and run.json's ``people``. Each removal is logged. Without this, run.json
+        would mark the other mode's files done under the new settings."""
+        import shutil
+
+        run, m = self.run, self.run.manifest
+        removed: list[str] = []
+        if self.config.person == PERSON_ALL:
+            names = [o for st in ("triangulate", "fit", "export", "report") for o in m["stages"].get(st, {}).get("outputs", [])]
+            names += list(m.get("exports", {}))
+            for name in dict.fromkeys(names):
+                path = run.file(name)
+                if path.is_dir():
+                    shutil.rmtree(path)
+                elif path.exists():
+                    path.unlink()
+                else:
+                    continue
+                removed.append(name)
+            stale = [st for st in ("triangulate", "fit", "export", "report") if st in m["stages"]]
+            for st in stale:
+                del m["stages"][st]
+            m.pop("exports", None)
+            if stale or removed:
+                run.save()
+            if removed:
+                self.log(f"people: removed {', '.join(removed)}: the results of an earlier run of one person in {run.path} "
+                         "(--person all writes one run folder per person, under people/)")
+            return
+        folder = run.file(PEOPLE_DIR)
+        if folder.is_dir():
+            for p in sorted(folder.iterdir()):
+                name = p.name.strip(".").split(".")[0]
+                if p.is_dir() and is_person_id(name) and p.name in (name, f".{name}.partial", f".{name}.previous"):
+                    shutil.rmtree(run.file(f"{PEOPLE_DIR}/{p.name}"))
+                    removed.append(f"{PEOPLE_DIR}/{p.name}")
+            if not any(folder.iterdir()):
+                folder.rmdir()
+        everyone = run.file(EVERYONE_DIR)
+        if everyone.is_dir():
+            shutil.rmtree(everyone)
+            removed.append(EVERYONE_DIR)
+        if "people" in m:
+            del m["people"]
+            run.save()
+        if removed:
+            self.log(f"people: removed {', '.join(removed)}: the results of an earlier --person all run in {run.path} "
+                     f"(--person {self.config.person} writes one result, at the root)")
+
     def run_all(self) -> dict:
+        self._drop_other_mode()
         self.stage_inputs()
         table, dets = self.stage_sync_and_detect()
         summary = {"out": str(self.run.path), "cameras": self.inputs.rig.names, "frames": table.n_frames, "fps": table.fps}

@@ -316,3 +316,39 @@ def test_one_meaning_per_flag_with_the_old_spellings_still_accepted(tmp_path, ca
     for args in (["render", tmp_path, "--keypoints"], ["render", tmp_path, "--skeleton"]):
         code, _, err = run_cli(args, capsys)
         assert code == 2 and "No such option" not in err and "run.json" in err, err
+
+
+@pytest.mark.parametrize("folder, export", [("meshes", "obj"), ("smpl", "easymocap")])
+def test_a_run_never_writes_through_a_linked_export_folder(keypoint_capture, capsys, tmp_path, folder, export):
+    """issue 26: with OUT/meshes (or OUT/smpl) a symbolic link to another folder, the exports were written there.
+    Exit 2 naming the link; the other folder keeps exactly what it held."""
+    cap = keypoint_capture
+    out, outside = tmp_path / "run", tmp_path / "another_trial" / folder
+    args = ["run", "--calib", cap["calib"], "--keypoints", cap["keypoints"], "--fps", "30", "-o", out, "--no-refine"]
+    assert run_cli([*args, "--export", "npz"], capsys)[0] == 0
+    outside.mkdir(parents=True)
+    (outside / "notes.txt").write_text("the other trial's\n")
+    (out / folder).symlink_to(outside, target_is_directory=True)
+    code, _, err = run_cli([*args, "--export", f"npz,{export}"], capsys)
+    assert code == 2 and f"{out / folder}: is a symbolic link" in err and "Traceback" not in err
+    assert sorted(p.name for p in outside.iterdir()) == ["notes.txt"] and (outside / "notes.txt").read_text() == "the other trial's\n"
+    assert (out / folder).is_symlink()
+
+
+def test_a_one_frame_run_keeps_the_fps_given(keypoint_capture, capsys, tmp_path):
+    """issue 26: the rate of imported keypoints was measured from their times, and one frame gave 1 fps to every export."""
+    from mvcap.detect.store import Detections
+    from mvcap.export.smpl_npz import load_smpl_npz
+
+    kp = tmp_path / "one"
+    for p in sorted(keypoint_capture["keypoints"].glob("*.npz")):
+        d = Detections.load(p)
+        Detections(d.camera, d.keypoints[:1], d.box[:1], d.present[:1], d.keypoint_set, d.times[:1] * 0.0 + np.nan).save(kp / p.name)
+    out = tmp_path / "run"
+    code, _, err = run_cli(["run", "--calib", keypoint_capture["calib"], "--keypoints", kp, "--fps", "50", "-o", out, "--no-refine",
+                            "--export", "npz,trc,bvh"], capsys)
+    assert code == 0, err
+    assert load_smpl_npz(out / "smpl.npz").mocap_framerate == pytest.approx(50.0)
+    assert "Frame Time: 0.02000000" in (out / "body.bvh").read_text()
+    rates = (out / "keypoints.trc").read_text().splitlines()[2].split("\t")
+    assert float(rates[0]) == float(rates[1]) == pytest.approx(50.0)  # DataRate, CameraRate

@@ -229,3 +229,68 @@ def test_batch_runs_a_person_all_trial_one_row_per_person(capture, tmp_path):
     with pytest.raises(SystemExit) as exc:
         entry(["batch", str(manifest), "-o", str(tmp_path / "x"), "--person", "her"])
     assert exc.value.code == 2 and not (tmp_path / "x").exists()
+
+
+def _run_one(capture, out: Path, person: str, code: int = 0):
+    """``mvcap run`` of the same trial with ``--person PERSON`` (the single-result mode for auto or an id)."""
+    from mvcap.cli.main import entry
+
+    root, rig, _ = capture
+    with pytest.raises(SystemExit) as exc:
+        entry(["run", *[str(root / f"{c}.mp4") for c in rig.names], "--keypoints", str(root / "kp"), "--calib", str(root / "rig.yaml"),
+               "--fps", str(FPS), "-o", str(out), "--export", "npz,trc", "--no-refine", "--person", person])
+    assert exc.value.code == code
+
+
+ROOT_RESULTS = ("triangulation.npz", "smpl.npz", "keypoints.trc", "quality.json", "report.html")
+
+
+def test_person_all_into_a_run_of_one_person_removes_that_runs_root_results(capture, tmp_path, capsys):
+    """issue 26: the single-person run's smpl.npz and exports stayed at the root, and run.json marked them done under
+    the --person all settings. They are removed (mvcap made them, from the same inputs), and the log says so."""
+    out = tmp_path / "run"
+    _run_one(capture, out, "auto")
+    assert all((out / n).is_file() for n in ROOT_RESULTS)
+    capsys.readouterr()
+    _run(capture, out)
+    err = " ".join(capsys.readouterr().err.split())
+    assert [n for n in ROOT_RESULTS if (out / n).exists()] == []
+    assert "the results of an earlier run of one person" in err and "smpl.npz" in err
+    manifest = json.loads((out / "run.json").read_text())
+    assert set(manifest["stages"]) == {"inputs", "detect"} and "exports" not in manifest
+    assert manifest["people"]["written"] == [0, 1] and (out / "people" / "0" / "smpl.npz").is_file()
+
+
+def test_a_run_of_one_person_into_a_person_all_folder_removes_people(capture, everyone, tmp_path, capsys):
+    """issue 26, the reverse: people/ID/ and run.json's people record of the --person all run do not stay beside the new result."""
+    import shutil
+
+    out = tmp_path / "run"
+    shutil.copytree(everyone, out, symlinks=True)
+    capsys.readouterr()
+    _run_one(capture, out, "1")
+    err = " ".join(capsys.readouterr().err.split())
+    assert not (out / "people").exists() and not (out / "detections" / "people").exists()
+    assert "the results of an earlier --person all run" in err
+    manifest = json.loads((out / "run.json").read_text())
+    assert "people" not in manifest and manifest["settings"]["person"] == "1"
+    assert (out / "smpl.npz").is_file() and manifest["stages"]["fit"]["status"] == "done"
+
+
+def test_person_all_never_removes_or_writes_through_a_linked_people_folder(capture, everyone, tmp_path, capsys):
+    """issue 26: with OUT/people a symbolic link, the clean-up of people not found again rmtree'd a folder of the
+    link's target, and the people were written there. Exit 2 naming the link; the target keeps what it held."""
+    import shutil
+
+    out, outside = tmp_path / "run", tmp_path / "lab" / "people"
+    shutil.copytree(everyone, out, symlinks=True)
+    shutil.move(out / "people", outside)
+    (outside / "7").mkdir()
+    (outside / "7" / "notes.txt").write_text("not mvcap's\n")
+    before = {p.relative_to(outside): _sha(p) for p in outside.rglob("*") if p.is_file()}
+    (out / "people").symlink_to(outside, target_is_directory=True)
+    capsys.readouterr()
+    _run(capture, out, "--force", code=2)
+    err = " ".join(capsys.readouterr().err.split())
+    assert f"{out / 'people'}: is a symbolic link" in err and "Traceback" not in err
+    assert {p.relative_to(outside): _sha(p) for p in outside.rglob("*") if p.is_file()} == before

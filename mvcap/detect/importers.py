@@ -95,7 +95,7 @@ def read_openpose(folder: str | Path) -> OpenPoseFrames:
         try:
             doc = json.loads(f.read_text(encoding="utf-8"))
         except (OSError, UnicodeDecodeError, ValueError, RecursionError) as e:
-            raise MvcapInputError(f"{f}: not readable JSON ({type(e).__name__}: {e})") from None
+            raise MvcapInputError(f"{f}: not readable JSON ({type(e).__name__}: {str(e)[:120]}); expected one OpenPose keypoint file per frame") from None
         people = doc.get("people") if isinstance(doc, dict) else None
         if not isinstance(people, list):
             raise MvcapInputError(f"{f}: no 'people' list (expected OpenPose output: {{\"people\": [{{\"pose_keypoints_2d\": [x, y, c, ...]}}]}})")
@@ -119,7 +119,10 @@ def read_openpose(folder: str | Path) -> OpenPoseFrames:
             if K is None:
                 K = k
             elif k != K:
-                raise MvcapInputError(f"{f}: people[{i}].pose_keypoints_2d has {k} keypoints but earlier frames have {K}")
+                raise MvcapInputError(
+                    f"{f}: people[{i}].pose_keypoints_2d has {k} keypoints but earlier frames have {K}; expected one keypoint set in every file "
+                    "(a file from another detector or model in the folder?)"
+                )
             kp = a.reshape(k, 3)
             bad = ~np.isfinite(kp).all(1) | (np.abs(kp[:, :2]) > 1e7).any(1)
             kp[bad] = 0.0
@@ -182,7 +185,10 @@ def _camera_entries(root: Path) -> list[Path]:
     except OSError as e:
         raise MvcapInputError(f"--keypoints {root}: cannot read the folder ({e.strerror or e})") from None
     if not entries:
-        raise MvcapInputError(f"{root}: no per-camera keypoint folders (OpenPose .json files) or CAM.npz files found")
+        raise MvcapInputError(
+            f"--keypoints {root}: no per-camera keypoint folders (OpenPose .json files) or CAM.npz files found; expected one entry per "
+            "camera, named after it (cam01/ or cam01_json/ holding one .json per frame, or cam01.npz)"
+        )
     return entries
 
 
@@ -254,7 +260,10 @@ def import_keypoints(
             raw[cam] = r.frames
             counts[cam] = len(r.frames)
             if r.K is not None and kset is not None and r.K != len(kset):
-                raise MvcapInputError(f"{path}: pose_keypoints_2d has {r.K} keypoints per person but --keypoint-set {kset.name} has {len(kset)}")
+                raise MvcapInputError(
+                    f"{path}: pose_keypoints_2d has {r.K} keypoints per person but --keypoint-set {kset.name} has {len(kset)}; "
+                    "pass the set these files hold, or leave --keypoint-set out to recognise it from the data"
+                )
             if r.empty_people:
                 notes.append(
                     f"camera '{cam}': {len(r.empty_people)} person entr{'y' if len(r.empty_people) == 1 else 'ies'} without keypoints "
@@ -288,7 +297,7 @@ def import_keypoints(
     else:
         if len(set(counts.values())) > 1:
             raise MvcapInputError(
-                "--keypoints: cameras have different frame counts (" + ", ".join(f"{c}: {n}" for c, n in counts.items())
+                f"--keypoints {root}: cameras have different frame counts (" + ", ".join(f"{c}: {n}" for c, n in counts.items())
                 + "); expected the same frames in every view (JSON files are paired by the frame number in their names only "
                 "when every file has one)"
             )
@@ -299,7 +308,12 @@ def import_keypoints(
         if not Ks:
             K = len(kset) if kset else None
         elif len(Ks) > 1:
-            raise MvcapInputError(f"--keypoints {root}: cameras disagree on the keypoint count ({sorted(Ks)}); expected one keypoint set")
+            per_camera = {cam: sorted({len(p) for persons in frames for p in persons}) for cam, frames in raw.items()}
+            raise MvcapInputError(
+                f"--keypoints {root}: cameras disagree on the keypoint count ("
+                + ", ".join(f"{cam}: {'/'.join(map(str, n)) or 'none'}" for cam, n in per_camera.items())
+                + "); expected one keypoint set in every camera's files (run the same detector on every view)"
+            )
         else:
             K = Ks.pop()
         samples = np.array([persons[0] for frames in raw.values() for persons in frames if persons]) if K else None
@@ -311,13 +325,18 @@ def import_keypoints(
             _check_named_body25(kset, samples, root)
     sets = {d.keypoint_set for d in npz.values()} | ({kset.name} if raw and kset else set())
     if len(sets) > 1:
-        raise MvcapInputError(f"--keypoints {root}: cameras use different keypoint sets ({', '.join(sorted(sets))})")
+        used = {cam: d.keypoint_set for cam, d in npz.items()} | ({cam: kset.name for cam in raw} if raw and kset else {})
+        raise MvcapInputError(
+            f"--keypoints {root}: cameras use different keypoint sets ({', '.join(f'{cam}: {name}' for cam, name in used.items())}); "
+            "expected one set in every view (run the same detector on every view)"
+        )
     kset = get_keypoint_set(sets.pop())
 
     if fps is None:
         with_times = [d for d in npz.values() if np.isfinite(d.times).all()]
         if raw or not with_times:
-            raise MvcapInputError("--keypoints: the frame rate is unknown (OpenPose JSON has no times); pass --fps RATE")
+            what = "OpenPose JSON has no times" if raw else "its CAM.npz files hold no 'times'"
+            raise MvcapInputError(f"--keypoints {root}: the frame rate is unknown ({what}); pass --fps RATE (the cameras' frames per second)")
         times = with_times[0].times
     else:
         if not (np.isfinite(fps) and fps > 0):
@@ -346,7 +365,7 @@ def import_keypoints(
         if everyone is not None:
             everyone[0] = out
     elif person != "auto":
-        raise MvcapInputError(f"--person {person}: the keypoint files hold one person per frame; leave --person out")
+        raise MvcapInputError(f"--person {person}: the keypoint files in {root} hold one person per frame; leave --person out (or pass --person auto)")
     return out
 
 

@@ -34,6 +34,13 @@ def short_repr(value: Any, limit: int = MAX_QUOTED_CHARS) -> str:
     return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
+def short_names(names: Iterable[Any], most: int = 8) -> str:
+    """Names (keys, sections) for a message: each cut to 40 characters, at most ``most`` of them."""
+    names = [str(n) for n in names]
+    shown = ", ".join(n if len(n) <= 40 else n[:37] + "..." for n in names[:most])
+    return shown + (f" ... ({len(names)} in all)" if len(names) > most else "")
+
+
 def _expanded_nodes(root, limit: int) -> int | None:
     """How many nodes the composed YAML node ``root`` holds with every alias expanded (shared nodes counted
     once per use); None when that exceeds ``limit`` or an alias refers to a node that contains it."""
@@ -257,9 +264,9 @@ def section(cls, data: Any, where: str, build=None):
     if not isinstance(data, dict):
         raise MvcapInputError(f"{where}: expected a mapping of keys to values, got {type(data).__name__}")
     known = {f.name: f for f in fields(cls)}
-    unknown = sorted(set(data) - set(known))
+    unknown = sorted(set(data) - set(known), key=str)
     if unknown:
-        raise MvcapInputError(f"{where}: unknown key(s) {', '.join(unknown)} (expected some of: {', '.join(sorted(known))})")
+        raise MvcapInputError(f"{where}: unknown key(s) {short_names(unknown)} (expected some of: {', '.join(sorted(known))})")
     hints = field_types(cls)
     values = {k: coerce(known[k], v, where, hints.get(k)) for k, v in data.items()}
     try:
@@ -287,6 +294,6 @@ def apply_overrides(data: dict[str, Any], overrides: Iterable[str], sections: It
 def check_sections(data: dict[str, Any], sections: Iterable[str], source: str) -> None:
     """An unknown top-level section is an error naming it."""
     sections = tuple(sections)
-    unknown = sorted(set(data) - set(sections))
+    unknown = sorted(set(data) - set(sections), key=str)
     if unknown:
-        raise MvcapInputError(f"{source}: unknown section(s) {', '.join(unknown)} (expected: {', '.join(sections)})")
+        raise MvcapInputError(f"{source}: unknown section(s) {short_names(unknown)} (expected: {', '.join(sections)})")
