@@ -136,6 +136,19 @@ def test_second_batch_into_the_same_folder_is_refused_and_the_first_finishes_int
     assert sorted(p.name for p in out.iterdir()) == ["A", "B", "index.html", "study.csv", "study.json"]  # no lock file, no .partial
 
 
+def test_a_summary_file_half_written_by_a_crashed_batch_does_not_lock_the_folder_out(tmp_path, capsys):
+    session = failing_session(tmp_path / "session", ("T1",))
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / ".study.csv.k2j4x9_q.csv.part").write_text("trial,sta")  # atomic_write_text's temporary name, left by a kill
+    code, _, err = run_cli(["batch", session, "-o", out, *BATCH_ARGS], capsys)
+    assert code == 1 and "holds files" not in err, err  # the trial failed (as it should); the folder was accepted
+    assert sorted(p.name for p in out.iterdir()) == ["index.html", "study.csv", "study.json"]
+    (out / "thesis.part").write_text("mine")  # a file that is not mvcap's is still refused, and kept
+    code, _, err = run_cli(["batch", session, "-o", out, *BATCH_ARGS], capsys)
+    assert code == 2 and "thesis.part" in err and (out / "thesis.part").read_text() == "mine", err
+
+
 @pytest.mark.slow
 def test_a_killed_batch_leaves_no_lock_that_blocks_the_next(tmp_path, keypoints, capsys):
     out = tmp_path / "out"
@@ -174,12 +187,17 @@ def test_csv_cells_that_start_like_a_formula_are_neutralised_and_numbers_are_not
     assert [csv_cell(v, ".4g") for v in (-0.123456, -3, None, float("nan"), float("-inf"), True)] == ["-0.1235", "-3", "", "nan", "-inf", "True"]
 
 
-def test_study_csv_has_no_formula_from_a_trial_folder_name(tmp_path, capsys):
-    session = tmp_path / "session"
+def failing_session(session: Path, names) -> Path:
+    """A session of trials that fail at once (no keypoints, a calibration that is not one): their rows still name them."""
     (session / "calibration").mkdir(parents=True)
     (session / "calibration" / "rig.yaml").write_text("not: a rig\n")
-    for name in ("=1+2*3", "@SUM(1+1)", "-2+3"):
-        (session / name / "pose").mkdir(parents=True)  # trials that fail (no keypoints): their rows still name them
+    for name in names:
+        (session / name / "pose").mkdir(parents=True)
+    return session
+
+
+def test_study_csv_has_no_formula_from_a_trial_folder_name(tmp_path, capsys):
+    session = failing_session(tmp_path / "session", ("=1+2*3", "@SUM(1+1)", "-2+3"))
     out = tmp_path / "out"
     code, _, err = run_cli(["batch", session, "-o", out, *BATCH_ARGS], capsys)
     assert code == 1, err

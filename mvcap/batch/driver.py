@@ -38,15 +38,22 @@ class Executor:
         return f"{self.workers} local worker(s)"
 
 
+def _summary_temp(name: str) -> bool:
+    """A summary file being written (or left half-written by a crash): :func:`mvcap.io.atomic.atomic_path`'s ``.study.csv.XXXX.csv.part``."""
+    return name.endswith(".part") and any(name.startswith(f".{f}.") for f in SUMMARY_FILES)
+
+
 def check_out_folder(out: Path) -> None:
-    """Refuse an output folder that holds anything but run folders, the summary files and ``.partial/`` (nothing is changed)."""
+    """Refuse an output folder that holds anything but run folders, the summary files (and their temporary files),
+    ``.partial/`` and mvcap's ``.mvcap-*`` files (nothing is changed)."""
     if out.exists() and not out.is_dir():
         raise MvcapInputError(f"{out}: exists and is not a folder (expected the study's output folder, -o)")
     if not out.is_dir():
         return
     strangers = [
         p.name for p in sorted(out.iterdir())
-        if not (p.name in SUMMARY_FILES or p.name == PARTIAL or p.name.startswith(".mvcap-") or (p.is_dir() and (p / MANIFEST).is_file()))
+        if not (p.name in SUMMARY_FILES or _summary_temp(p.name) or p.name == PARTIAL or p.name.startswith(".mvcap-")
+                or (p.is_dir() and (p / MANIFEST).is_file()))
     ]
     if strangers:
         shown = ", ".join(strangers[:5]) + (" ..." if len(strangers) > 5 else "")
@@ -100,6 +107,9 @@ def _run_locked(study: str, trials: list[Trial], settings: BatchSettings, execut
     from mvcap.batch import executors as ex
 
     out = settings.out
+    for p in out.iterdir():  # a summary file half-written by a batch that crashed (no other batch writes one now)
+        if _summary_temp(p.name) and p.is_file():
+            p.unlink()
     resume = resume_points(out, trials)
     if resume:
         log(f"resuming {len(resume)} interrupted trial(s): {', '.join(sorted(resume))}")
