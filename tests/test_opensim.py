@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -16,7 +17,7 @@ import numpy as np
 import pytest
 
 from mvcap.cli.main import entry
-from mvcap.opensim.workflow import scale_factors, segment_lengths
+from mvcap.opensim.workflow import fill_short_gaps, interior_gaps, output_folder_problem, scale_factors, segment_lengths
 
 SAMPLE = Path(__file__).resolve().parents[1] / "samples" / "synth4"
 NEEDS_OPENSIM = "OpenSim is not installed: pip install 'mvcap[opensim]'"
@@ -47,6 +48,67 @@ def test_segment_lengths_and_scale_factors():
     bodies, per = scale_factors(root, subject, generic)
     assert per["thigh"] == pytest.approx((0.5 / 0.4 + 0.55 / 0.4) / 2)
     assert bodies == {"femur_r": per["thigh"], "femur_l": per["thigh"], "head": per["thigh"]}  # no Nose/Neck: the median factor
+
+
+def test_a_measurement_that_scales_no_body_is_not_listed():
+    """Pose2Sim's BlazePose/BODY_25/COCO setups carry a head measurement with apply false and no body: its
+    factor was listed in summary.json although nothing was scaled by it."""
+    root = ET.fromstring(
+        "<S><Measurement name='thigh'><apply>true</apply><MarkerPair><markers> LHip LKnee</markers></MarkerPair><BodyScale name='femur_l'/></Measurement>"
+        "<Measurement name='head'><apply>false</apply><MarkerPair><markers> LEye REye</markers></MarkerPair></Measurement>"
+        "<Measurement name='arm'><apply>false</apply><MarkerPair><markers> LShoulder LElbow</markers></MarkerPair><BodyScale name='humerus_l'/></Measurement></S>"
+    )
+    subject = {("LHip", "LKnee"): 0.5, ("LEye", "REye"): 0.05, ("LShoulder", "LElbow"): 0.3}
+    generic = {("LHip", "LKnee"): 0.4, ("LEye", "REye"): 0.06, ("LShoulder", "LElbow"): 0.3}
+    bodies, per = scale_factors(root, subject, generic)
+    assert per == {"thigh": pytest.approx(1.25)} and bodies == {"femur_l": pytest.approx(1.25)}
+
+
+def test_short_gaps_are_interpolated_and_long_ones_left():
+    t = np.arange(12) / 10.0
+    X = np.repeat(t[:, None, None], 2, axis=1) * np.array([1.0, 2.0, 3.0])  # (12, 2, 3), linear in time
+    X[0] = np.nan  # before the first frame: left
+    X[3:5, 0] = np.nan  # 2 frames, marker 0: filled
+    X[6:10] = np.nan  # 4 frames, every marker: left (bound 3)
+    assert interior_gaps(np.isfinite(X).all(-1).any(-1)) == [(6, 10)]
+    filled, n = fill_short_gaps(X, t, max_frames=3)
+    assert n == 1
+    np.testing.assert_allclose(filled[3:5, 0], X[[2], 0] + (t[3:5, None] - t[2]) * [1, 2, 3], atol=1e-12)
+    assert np.isnan(filled[0]).all() and np.isnan(filled[6:10]).all()
+    assert np.isnan(fill_short_gaps(X, t, max_frames=0)[0][3:5, 0]).all()
+
+
+def test_output_folder_problem(tmp_path):
+    """Which -o folders `mvcap opensim` may replace: none it did not make (the checks run before any OpenSim work)."""
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "run.json").write_text("{}")
+    assert output_folder_problem(run / "opensim", run) is None  # new
+    (run / "opensim").mkdir()
+    assert output_folder_problem(run / "opensim", run) is None  # empty
+    assert "run folder itself" in output_folder_problem(run, run)
+    assert "holds the run folder" in output_folder_problem(tmp_path, run)
+    lab = tmp_path / "lab"
+    lab.mkdir()
+    (lab / "notes.txt").write_text("subject 3")
+    assert "not an output of mvcap opensim" in output_folder_problem(lab, run)
+    (lab / "summary.json").write_text(json.dumps({"tool": "something else", "written": ["notes.txt", "summary.json"]}))
+    assert "not an output of mvcap opensim" in output_folder_problem(lab, run)
+    (tmp_path / "a_file").write_text("")
+    assert "is a file" in output_folder_problem(tmp_path / "a_file", run)
+    (tmp_path / "link").symlink_to(lab)
+    assert "symbolic link" in output_folder_problem(tmp_path / "link", run)
+    ours = run / "opensim"
+    (ours / "joint_angles.mot").write_text("")
+    (ours / "summary.json").write_text(json.dumps({"tool": "mvcap opensim", "written": ["joint_angles.mot", "summary.json"]}))
+    assert output_folder_problem(ours, run) is None
+    (ours / "notes.txt").write_text("mine")
+    assert "notes.txt, which mvcap did not write" in output_folder_problem(ours, run)
+    earlier = tmp_path / "earlier"  # an earlier version's output: its summary.json had no "tool"
+    earlier.mkdir()
+    (earlier / "ik_setup.xml").write_text("")
+    (earlier / "summary.json").write_text(json.dumps({"smpl_sha256": "0", "scale_factors": {}, "marker_error_rms_m": {}}))
+    assert output_folder_problem(earlier, run) is None
 
 
 def test_without_opensim_the_command_says_how_to_install(monkeypatch, capsys, tmp_path):
@@ -102,7 +164,7 @@ def sample_run(tmp_path_factory):
 
 
 @pytest.mark.slow
-def test_mvcap_opensim_on_the_bundled_sample(sample_run, capsys):
+def test_mvcap_opensim_on_the_bundled_sample(sample_run, capsys, tmp_path, monkeypatch):
     osim = pytest.importorskip("opensim", reason=NEEDS_OPENSIM)
     from mvcap.export.mot import read_storage
 
@@ -115,8 +177,10 @@ def test_mvcap_opensim_on_the_bundled_sample(sample_run, capsys):
     summary = json.loads(stdout)  # stdout holds only the JSON, although OpenSim logs to stdout
     assert summary["warnings"] == [] and summary["mass_kg"] == 65.0 and 1.4 < summary["stature_m"] < 2.1
     assert all(0.7 < f < 1.4 for f in summary["scale_factors"].values())
+    assert summary["keypoint_set"] == "blazepose33" and "head" not in summary["scale_factors"]  # the setup's head measurement scales no body
+    assert summary["gaps"]["left_out"] == [] and summary["gaps"]["interpolated"] == []
     out = run / "opensim"
-    for name in ("model_scaled.osim", "joint_angles.mot", "marker_errors.sto", "markers.trc", "scaling_setup.xml", "ik_setup.xml", "summary.json"):
+    for name in ("model_scaled.osim", "model_generic.osim", "joint_angles.mot", "marker_errors.sto", "markers.trc", "scaling_setup.xml", "ik_setup.xml", "summary.json"):
         assert (out / name).is_file(), name
     # OpenSim opens what it wrote: the scaled model (with mvcap's marker set) and the motion
     model = osim.Model(str(out / "model_scaled.osim"))
@@ -134,15 +198,38 @@ def test_mvcap_opensim_on_the_bundled_sample(sample_run, capsys):
     assert len(errors) == summary["frames"] and np.median(errors) < 0.04  # metres per frame
     html = (run / "report.html").read_text()
     assert "<h2>OpenSim</h2>" in html and "knee_angle_r" in html
+    # the "max" the command prints is the report's "max" curve: marker_errors.sto's marker_error_max (the worst marker of a frame)
+    worst = read_storage(out / "marker_errors.sto").column("marker_error_max")
+    printed = re.search(r"max median ([\d.]+) mm, largest ([\d.]+) mm", err)
+    assert printed, err
+    assert float(printed[2]) == pytest.approx(1000 * worst.max(), abs=0.051) and float(printed[1]) == pytest.approx(1000 * np.median(worst), abs=0.051)
+    assert summary["marker_error_max_m"]["max"] == pytest.approx(worst.max()) and worst.max() > summary["marker_error_rms_m"]["max"]
     assert (out / "opensim.log").is_file() and (had_log or not stray_log.exists())  # OpenSim's log goes to RUN/opensim/, not ./
 
-    # the folder was made under a hidden name and renamed: its setups and summary name the final folder
-    assert str(out.resolve()) in (out / "ik_setup.xml").read_text() and ".partial" not in (out / "ik_setup.xml").read_text()
-    assert summary["files"]["mot"] == str(out / "joint_angles.mot")
+    # the folder was made under a hidden name and renamed; its setups' paths are relative to the setup file
+    for setup in ("ik_setup.xml", "scaling_setup.xml"):
+        text = (out / setup).read_text()
+        assert ".partial" not in text and str(run.resolve()) not in text and "S00_" not in text, setup
+    assert summary["folder"] == str(out.resolve()) and summary["files"]["mot"] == "joint_angles.mot"
+    assert set(summary["written"]) == {p.name for p in out.iterdir()}
     assert not [p.name for p in run.iterdir() if p.name.startswith(".opensim")]
     from mvcap.io.rundir import sha256_file
 
     assert json.loads((out / "summary.json").read_text())["smpl_sha256"] == sha256_file(run / "smpl.npz")
+    assert json.loads((out / "summary.json").read_text())["tool"] == "mvcap opensim"
+
+    # a moved folder still runs in OpenSim, from its own folder as opensim-cmd and the GUI run a setup
+    moved = tmp_path / "moved"
+    shutil.copytree(out, moved)
+    (moved / "joint_angles.mot").unlink()
+    (moved / "model_scaled.osim").unlink()
+    monkeypatch.chdir(moved)
+    osim.ScaleTool("scaling_setup.xml").run()
+    osim.InverseKinematicsTool("ik_setup.xml").run()
+    monkeypatch.chdir(tmp_path)
+    assert (moved / "model_scaled.osim").is_file()
+    assert read_storage(moved / "joint_angles.mot").time.size == summary["frames"]
+    np.testing.assert_allclose(read_storage(moved / "joint_angles.mot").data, mot.data, atol=1e-3)
 
     # a run that fails half-way (a TRC without a frame of markers, after scaling) leaves the finished folder as it was
     before = {p.name: p.read_bytes() for p in out.iterdir()}
@@ -159,6 +246,139 @@ def test_mvcap_opensim_on_the_bundled_sample(sample_run, capsys):
     code, _, err = run_cli(["opensim", run, "--trc", run / "keypoints.trc", "-o", run / "opensim_trc"], capsys)
     assert code == 0, err
     assert read_storage(run / "opensim_trc" / "joint_angles.mot").time.size == summary["frames"]
+
+
+def _tree(folder: Path) -> dict[str, bytes]:
+    """Every file under ``folder`` (relative path -> bytes)."""
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+@pytest.mark.slow
+def test_opensim_never_deletes_a_folder_it_did_not_make(sample_run, tmp_path, capsys):
+    """-o on the run folder itself, on a lab folder, or on an earlier output holding a file of the user's: refused
+    (exit 2) before any work, everything still on disk; an earlier output of its own is replaced."""
+    pytest.importorskip("opensim", reason=NEEDS_OPENSIM)
+    run = sample_run
+    before = _tree(run)
+    assert {"run.json", "smpl.npz", "keypoints.c3d", "report.html"} <= set(before)
+    code, _, err = run_cli(["opensim", run, "-o", run], capsys)
+    assert code == 2 and "is the run folder itself" in err and "nothing was changed" in err, err
+    assert _tree(run) == before
+    code, _, err = run_cli(["opensim", run, "-o", run.parent], capsys)
+    assert code == 2 and "holds the run folder" in err, err
+    assert _tree(run) == before
+    lab = tmp_path / "lab"
+    lab.mkdir()
+    (lab / "notes.txt").write_text("subject 3, 65 kg\n")
+    shutil.copy(run / "keypoints.c3d", lab / "trial3.c3d")
+    code, _, err = run_cli(["opensim", run, "-o", lab], capsys)
+    assert code == 2 and "never deletes a folder it did not make" in err and str(lab) in err, err
+    assert _tree(lab) == {"notes.txt": b"subject 3, 65 kg\n", "trial3.c3d": (run / "keypoints.c3d").read_bytes()}
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".lab")]
+    # its own earlier output: replaced, unless the user put a file of theirs into it
+    out = tmp_path / "osim"
+    code, _, err = run_cli(["opensim", run, "--filter", "none", "-o", out], capsys)
+    assert code == 0, err
+    (out / "notes.txt").write_text("my notes")
+    code, _, err = run_cli(["opensim", run, "--filter", "none", "-o", out], capsys)
+    assert code == 2 and "notes.txt, which mvcap did not write" in err, err
+    assert (out / "notes.txt").read_text() == "my notes" and (out / "joint_angles.mot").is_file()
+    (out / "notes.txt").unlink()
+    first = (out / "joint_angles.mot").stat().st_mtime_ns
+    code, _, err = run_cli(["opensim", run, "--filter", "none", "-o", out], capsys)
+    assert code == 0, err
+    assert (out / "joint_angles.mot").stat().st_mtime_ns != first and not [p for p in tmp_path.iterdir() if p.name.startswith(".osim")]
+    assert _tree(run) == before  # -o elsewhere: the run folder untouched (its report is only rewritten for RUN/opensim)
+
+
+@pytest.mark.slow
+def test_opensim_refuses_an_impossible_stature(sample_run, tmp_path, capsys):
+    """A fitted body 5.9 m tall (a rig in the wrong units) is refused as calib from-person refuses such a --height."""
+    pytest.importorskip("opensim", reason=NEEDS_OPENSIM)
+    from mvcap.body import STATURE_RANGE_M, load_body_model
+    from mvcap.export.from_result import shaped_rest
+
+    run = tmp_path / "tall"
+    shutil.copytree(sample_run, run, ignore=shutil.ignore_patterns("opensim*", "bench_opensim"))
+    fitted = dict(np.load(run / "smpl.npz"))
+    body = load_body_model()
+
+    def stature(betas):
+        v, _ = shaped_rest(body, betas)
+        return float(v[:, 1].max() - v[:, 1].min())
+
+    betas = fitted["betas"].astype(np.float64)
+    direction = np.zeros_like(betas)
+    direction[0] = 1.0 if stature(betas + direction) > stature(betas) else -1.0
+    k0, k1 = 0.0, 1.0
+    for _ in range(20):  # secant steps along the first shape direction to a 5.9 m body
+        s0, s1 = stature(betas + k0 * direction), stature(betas + k1 * direction)
+        if abs(s1 - 5.9) < 1e-3:
+            break
+        k0, k1 = k1, k1 + (5.9 - s1) * (k1 - k0) / (s1 - s0)
+    fitted["betas"] = (betas + k1 * direction).astype(fitted["betas"].dtype)
+    assert stature(fitted["betas"]) == pytest.approx(5.9, abs=0.004) and STATURE_RANGE_M[1] < 5.9
+    np.savez(run / "smpl.npz", **fitted)
+    code, _, err = run_cli(["opensim", run], capsys)
+    assert code == 2 and "smpl.npz" in err and "5.90 m tall" in err and "0.5-2.6 m" in err, err
+    assert not (run / "opensim").exists() and not [p for p in run.iterdir() if p.name.startswith(".opensim")]
+
+
+@pytest.mark.slow
+def test_opensim_on_a_trial_with_gaps(tmp_path, capsys):
+    """A trial with unfitted frames inside it (no camera saw the person): a 2-frame gap is interpolated, a
+    12-frame one (0.4 s, over --max-gap 0.2 s) is left out, IK runs on the two stretches, and the command says so.
+    Before, IK stopped at the NaN rows and the command failed with an internal error."""
+    pytest.importorskip("opensim", reason=NEEDS_OPENSIM)
+    import dataclasses
+
+    from mvcap.body import BodyModel, load_body_model
+    from mvcap.calib.io import save_rig
+    from mvcap.export.mot import read_storage
+    from mvcap.export.trc import read_trc
+    from mvcap.synth.bodies import make_capture
+    from mvcap.synth.rigs import ring_rig
+
+    rig = ring_rig()
+    cap = make_capture(BodyModel(load_body_model()), rig, T=40, keypoint_set="blazepose33", noise_px=1.0, seed=5)
+    for name, det in cap.detections.items():
+        present, kp, box = det.present.copy(), det.keypoints.copy(), det.box.copy()
+        for s, e in ((8, 10), (20, 32)):
+            present[s:e], kp[s:e], box[s:e] = False, 0, np.nan
+        dataclasses.replace(det, present=present, keypoints=kp, box=box).save(tmp_path / "keypoints" / f"{name}.npz")
+    save_rig(rig, tmp_path / "rig.yaml")
+    run = tmp_path / "run"
+    code, _, err = run_cli(["run", "--calib", tmp_path / "rig.yaml", "--keypoints", tmp_path / "keypoints", "--fps", "30", "-o", run,
+                            "--export", "npz,trc"], capsys)
+    assert code == 0, err
+    valid = np.load(run / "smpl.npz")["valid"]
+    assert not valid[8:10].any() and not valid[20:32].any() and valid[:8].all() and valid[32:].all()
+
+    code, stdout, err = run_cli(["opensim", run, "--json"], capsys)
+    assert code == 0, err
+    summary = json.loads(stdout)
+    assert summary["gaps"]["interpolated"] == [{"frames": 2, "from_s": pytest.approx(8 / 30, abs=1e-5), "to_s": pytest.approx(9 / 30, abs=1e-5)}]
+    assert summary["gaps"]["left_out"] == [{"frames": 12, "from_s": pytest.approx(20 / 30, abs=1e-5), "to_s": pytest.approx(31 / 30, abs=1e-5)}]
+    assert summary["frames"] == 28 and len(summary["ik_stretches_s"]) == 2
+    assert "interpolated a gap of 2 frame(s)" in err and "warning: 1 gap without markers" in err and "--max-gap 0.2 s" in err, err
+    out = run / "opensim"
+    mot = read_storage(out / "joint_angles.mot")
+    np.testing.assert_allclose(mot.time, np.r_[0:20, 32:40] / 30, atol=1e-5)  # the interpolated frames in, the long gap out
+    assert np.all(np.isfinite(mot.data)) and read_storage(out / "marker_errors.sto").time.size == 28
+    assert np.median(read_storage(out / "marker_errors.sto").column("marker_error_RMS")) < 0.05
+    trc = read_trc(out / "markers.trc")
+    assert np.isnan(trc.positions[20:32]).all() and np.isfinite(trc.positions[8:10]).all()
+    assert sorted(p.name for p in (out / "ik_segments").iterdir()) == [
+        "ik_setup_1.xml", "ik_setup_2.xml", "joint_angles_1.mot", "joint_angles_2.mot", "marker_errors_1.sto", "marker_errors_2.sto"]
+    assert "knee_angle_r" in (run / "report.html").read_text()
+
+    # the run's keypoints.trc as it is: nothing interpolated, both gaps left out
+    code, stdout, err = run_cli(["opensim", run, "--trc", run / "keypoints.trc", "-o", run / "opensim_trc", "--json"], capsys)
+    assert code == 0, err
+    summary = json.loads(stdout)
+    assert [g["frames"] for g in summary["gaps"]["left_out"]] == [2, 12] and summary["frames"] == 26
+    assert "--trc is used as it is" in err
+    assert (run / "opensim_trc" / "markers.trc").read_bytes() == (run / "keypoints.trc").read_bytes()
 
 
 @pytest.mark.slow

@@ -10,4 +10,8 @@
 from mvcap.body.loading import load_body_model
 from mvcap.body.model import BodyModel, BodyModelData, BodyOutput
 
-__all__ = ["BodyModel", "BodyModelData", "BodyOutput", "load_body_model"]
+#: (min, max) metres: the human statures mvcap accepts (``calib from-person --height``, the body ``mvcap opensim``
+#: scales a model to); outside it the scale of the rig or the fit is wrong, not the person.
+STATURE_RANGE_M = (0.5, 2.6)
+
+__all__ = ["STATURE_RANGE_M", "BodyModel", "BodyModelData", "BodyOutput", "load_body_model"]

@@ -7,6 +7,7 @@ from pathlib import Path
 import typer
 
 from mvcap.cli.common import log, print_json
+from mvcap.opensim import MAX_GAP_S
 
 
 def opensim(
@@ -16,8 +17,9 @@ def opensim(
     up: str = typer.Option(None, "--up", help="The capture world's up axis (+x..-z), overriding the run's recorded one."),
     filter_: str = typer.Option("butterworth", "--filter", help="Low-pass the IK markers first: butterworth (zero-phase, 4th order) or none."),
     cutoff: float = typer.Option(6.0, "--cutoff", help="Butterworth cutoff in Hz."),
+    max_gap: float = typer.Option(MAX_GAP_S, "--max-gap", help="Interpolate gaps (frames without markers) up to this many seconds; longer ones are left out of IK."),
     trc: Path = typer.Option(None, "--trc", help="Run IK on this TRC file as it is (e.g. RUN/keypoints.trc) instead of writing one."),
-    out: Path = typer.Option(None, "-o", "--out", help="Output folder (default RUN/opensim)."),
+    out: Path = typer.Option(None, "-o", "--out", help="Output folder (default RUN/opensim): a new or empty one, or an earlier output of this command, which is replaced."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
 ) -> None:
     """Scale OpenSim's full-body model to the fitted subject and run inverse kinematics over the trial.
@@ -33,11 +35,15 @@ def opensim(
     if (run / "run.json").is_file():  # one subject (their mass, their model): a --person all run's root is refused, naming its people
         RunDir.open(run).require_one_person("mvcap opensim")
 
-    summary = run_opensim(run, mass_kg=mass, markers=markers, up_axis=up, out_dir=out, trc_file=trc, marker_filter=filter_, cutoff_hz=cutoff, log=log)
+    summary = run_opensim(run, mass_kg=mass, markers=markers, up_axis=up, out_dir=out, trc_file=trc, marker_filter=filter_, cutoff_hz=cutoff,
+                          max_gap_s=max_gap, log=log)
     for w in summary["warnings"]:
         log(f"warning: {w}")
-    err = summary["marker_error_rms_m"]
-    log(f"opensim: {summary['frames']} frames; marker error RMS median {1000 * err['median']:.1f} mm, max {1000 * err['max']:.1f} mm; wrote {summary['files']['mot']}")
+    rms, worst = summary["marker_error_rms_m"], summary["marker_error_max_m"]
+    log(
+        f"opensim: {summary['frames']} frames; IK marker error per frame (the report's curves): RMS median {1000 * rms['median']:.1f} mm, "
+        f"max median {1000 * worst['median']:.1f} mm, largest {1000 * worst['max']:.1f} mm; wrote {Path(summary['folder']) / summary['files']['mot']}"
+    )
     if out is None:
         summary["report"] = add_opensim_to_report(run)
     if as_json:

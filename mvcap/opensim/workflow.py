@@ -5,14 +5,25 @@ What it writes into ``RUN/opensim/`` (or ``out_dir``):
 * ``markers.trc``: the markers IK follows (the fitted body's keypoints by default,
   or the triangulated ones), OpenSim names, metres, Y-up (:func:`mvcap.export.from_result.export_trc`);
 * ``model_scaled.osim``: Pose2Sim's full-body model (Rajagopal et al. 2016, adapted; see
-  ``mvcap/opensim/assets/README.md``) with the keypoint set's marker set, scaled to the subject;
+  ``mvcap/opensim/assets/README.md``) with the keypoint set's marker set, scaled to the subject
+  (``model_generic.osim``: the same before scaling, which the scaling setup reads);
 * ``joint_angles.mot``: IK's generalised coordinates over the trial (degrees, OpenSim's names:
   ``hip_flexion_r``, ``knee_angle_l``, ...; pelvis translations in metres);
 * ``marker_errors.sto``: IK's per-frame marker errors (total squared, RMS and max, metres);
-* ``scaling_setup.xml``, ``ik_setup.xml``: the exact setups run, and ``summary.json`` (with the sha256
-  of the smpl.npz it was made from, so that a report of a later fit does not show these angles).
+* ``scaling_setup.xml``, ``ik_setup.xml``: the exact setups run, their paths relative to the setup file
+  (the folder can be moved), and ``summary.json`` (with the sha256 of the smpl.npz it was made from, so
+  that a report of a later fit does not show these angles, and the list of files mvcap wrote).
 
-The folder is made under a hidden name beside it and renamed into place when IK has finished.
+The folder is made under a hidden name beside it and renamed into place when IK has finished. An
+existing ``out_dir`` is replaced only when it is empty or an earlier output of this command (its
+summary.json says ``"tool": "mvcap opensim"`` and it holds no file that summary does not list);
+anything else is refused: mvcap never deletes a folder it did not make.
+
+Gaps (frames without a marker: unfitted frames, or frames no camera saw): gaps of up to ``max_gap_s``
+inside the trial are interpolated linearly, per marker, before the filter; longer ones are left out.
+IK then runs once per stretch of frames between them (each starts from a fresh assembly), and
+``joint_angles.mot`` / ``marker_errors.sto`` hold the stretches one after the other, without rows for
+the frames left out. With several stretches the per-stretch setups are in ``ik_segments/``.
 
 Scaling uses the fitted body, not the moving markers: every marker pair of the setup's
 measurements (shoulder-hip for the torso, hip-knee for the thigh, ...) is measured on the fitted
@@ -40,6 +51,7 @@ import numpy as np
 from mvcap.errors import MvcapInputError
 from mvcap.export.axes import normalize_up_axis
 from mvcap.export.opensim_names import opensim_marker_names
+from mvcap.opensim import MAX_GAP_S
 from mvcap.opensim.assets import ASSETS, IK_SETUPS, MODEL, SCALING_SETUPS, marker_set_file
 
 MAIN_COORDINATES = (
@@ -47,6 +59,11 @@ MAIN_COORDINATES = (
     "ankle_angle_r", "ankle_angle_l", "arm_flex_r", "arm_flex_l", "elbow_flex_r", "elbow_flex_l",
 )
 MARKER_SOURCES = ("model", "triangulated")
+#: summary.json's signature of a folder this command made (the only kind of folder it replaces)
+TOOL = "mvcap opensim"
+#: what summary.json-less earlier versions of this command wrote (recognised as theirs to replace)
+_EARLIER_FILES = frozenset({"model_scaled.osim", "joint_angles.mot", "marker_errors.sto", "markers.trc", "scaling_setup.xml", "ik_setup.xml",
+                            "summary.json", "opensim.log"})
 
 
 def import_opensim():
@@ -78,11 +95,76 @@ def _opensim_output_to_stderr(log_file: Path):
         osim.Logger.removeFileSink()
 
 
+@contextmanager
+def _in_folder(folder: Path):
+    """Run an OpenSim tool from its setup file's folder (as ``opensim-cmd run-tool`` and the GUI do): the
+    setup's relative paths are relative to it, and InverseKinematicsTool resolves them from the working directory."""
+    before = os.getcwd()
+    os.chdir(folder)
+    try:
+        yield
+    finally:
+        os.chdir(before)
+
+
 def _write_xml(tree: ET.ElementTree, path: Path) -> None:
     """An OpenSim setup file, atomically (a temporary name, then renamed)."""
     tmp = path.with_name(f".{path.name}.tmp")
     tree.write(tmp, encoding="utf-8", xml_declaration=True)
     os.replace(tmp, path)
+
+
+def _relative(path: Path, setup_dir: Path) -> str:
+    """``path`` as OpenSim should find it from a setup file in ``setup_dir``: relative (OpenSim resolves a
+    setup's paths from the setup file's folder), absolute only where no relative path exists (another drive)."""
+    try:
+        return os.path.relpath(Path(path).resolve(), Path(setup_dir).resolve())
+    except ValueError:
+        return str(Path(path).resolve())
+
+
+def output_folder_problem(out: Path, run: Path) -> str | None:
+    """Why ``out`` must not be replaced by a new output of this command, or None when it may be (it does
+    not exist, is an empty folder, or is an earlier output of this command: its summary.json names
+    :data:`TOOL`, or it is the file set earlier versions wrote, and nothing else is in it)."""
+    if out.is_symlink():
+        return "is a symbolic link; mvcap does not write through links: give a real folder"
+    if not out.exists():
+        return None
+    if not out.is_dir():
+        return "is a file, not a folder"
+    run_r, out_r = run.resolve(), out.resolve()
+    if out_r == run_r or out_r in run_r.parents:
+        where = "is the run folder itself" if out_r == run_r else f"holds the run folder {run}"
+        return f"{where}; mvcap opensim writes a folder of its own: choose a new one such as {run / 'opensim'} (the default)"
+    entries = sorted(p.name for p in out.iterdir())
+    if not entries:
+        return None
+    try:
+        summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        summary = None
+    if isinstance(summary, dict) and summary.get("tool") == TOOL and isinstance(summary.get("written"), list):
+        ours = set(summary["written"])
+    elif isinstance(summary, dict) and {"smpl_sha256", "scale_factors", "marker_error_rms_m"} <= summary.keys():
+        ours = _EARLIER_FILES  # written by an earlier mvcap opensim, before summary.json listed its files
+    else:
+        shown = ", ".join(entries[:3]) + (f" and {len(entries) - 3} more" if len(entries) > 3 else "")
+        return (f"is not empty ({shown}) and is not an output of mvcap opensim (no summary.json of it); mvcap never deletes a folder "
+                "it did not make: give a new or empty folder with -o")
+    foreign = [e for e in entries if e not in ours]
+    if foreign:
+        shown = ", ".join(foreign[:3]) + (f" and {len(foreign) - 3} more" if len(foreign) > 3 else "")
+        return (f"is an earlier output of mvcap opensim but also holds {shown}, which mvcap did not write; move those out "
+                "or give another folder with -o (replacing the folder would delete them)")
+    return None
+
+
+def _check_output_folder(out: Path, run: Path, given: bool) -> None:
+    """MvcapInputError unless ``out`` may be replaced; ``given``: it came from ``-o`` (else it is RUN/opensim)."""
+    problem = output_folder_problem(out, run)
+    if problem is not None:
+        raise MvcapInputError(f"{'-o ' if given else ''}{out}: {problem}; nothing was changed")
 
 
 def segment_lengths(positions: np.ndarray, names: list[str], pairs: list[tuple[str, str]]) -> dict[tuple[str, str], float]:
@@ -103,13 +185,17 @@ def segment_lengths(positions: np.ndarray, names: list[str], pairs: list[tuple[s
 def scale_factors(scaling_root: ET.Element, subject: dict, generic: dict) -> tuple[dict[str, float], dict[str, float]]:
     """Per body (and per measurement) scale factor from the setup's measurements.
 
-    subject / generic: {(marker, marker): metres}. Returns ({body: factor}, {measurement: factor});
-    a measurement with no usable pair gets the median factor of the others.
+    subject / generic: {(marker, marker): metres}. Returns ({body: factor}, {measurement: factor}) over the
+    measurements that scale a body (``apply`` not false, at least one BodyScale); a measurement with no
+    usable pair gets the median factor of the others.
     """
     per_measurement: dict[str, float | None] = {}
     bodies: dict[str, str] = {}
     for m in scaling_root.iter("Measurement"):
         name = m.get("name")
+        scaled = [bs.get("name") for bs in m.iter("BodyScale")]
+        if (m.findtext("apply") or "true").strip().lower() == "false" or not scaled:
+            continue  # scales no body: a factor for it would be listed but never used
         ratios = []
         for pair in m.iter("MarkerPair"):
             a, b = pair.findtext("markers").split()
@@ -117,14 +203,58 @@ def scale_factors(scaling_root: ET.Element, subject: dict, generic: dict) -> tup
             if key in subject and key in generic and generic[key] > 1e-6:
                 ratios.append(subject[key] / generic[key])
         per_measurement[name] = float(np.mean(ratios)) if ratios else None
-        for bs in m.iter("BodyScale"):
-            bodies[bs.get("name")] = name
+        for b in scaled:
+            bodies[b] = name
     known = [v for v in per_measurement.values() if v is not None]
     if not known:
         raise MvcapInputError("OpenSim scaling: no measurement of the setup has both markers in the run's keypoints")
     fallback = float(np.median(known))
     per_measurement = {k: (v if v is not None else fallback) for k, v in per_measurement.items()}
     return {b: per_measurement[m] for b, m in bodies.items()}, per_measurement
+
+
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """[start, stop) of each run of True in the (T,) bool ``mask``."""
+    d = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
+    return list(zip(np.flatnonzero(d == 1).tolist(), np.flatnonzero(d == -1).tolist()))
+
+
+def interior_gaps(have: np.ndarray) -> list[tuple[int, int]]:
+    """[start, stop) of each run of frames without markers between the first and the last frame with one.
+
+    have: (T,) bool, a frame has at least one marker."""
+    idx = np.flatnonzero(have)
+    if idx.size == 0:
+        return []
+    inside = ~have.copy()
+    inside[: idx[0]] = False
+    inside[idx[-1] + 1:] = False
+    return _runs(inside)
+
+
+def fill_short_gaps(X: np.ndarray, times: np.ndarray, max_frames: int) -> tuple[np.ndarray, int]:
+    """Linear interpolation in time of each marker's gaps of at most ``max_frames`` frames with a frame
+    on both sides (gaps at the start and end of a marker's data are left NaN).
+
+    X: (T, M, 3) positions, NaN where missing. times: (T,) seconds. Returns (X filled, number of marker gaps filled).
+    """
+    X = np.array(X, dtype=np.float64, copy=True)
+    filled = 0
+    if max_frames < 1:
+        return X, 0
+    for m in range(X.shape[1]):
+        ok = np.isfinite(X[:, m]).all(-1)
+        for s, e in interior_gaps(ok):
+            if e - s <= max_frames:
+                w = ((times[s:e] - times[s - 1]) / (times[e] - times[s - 1]))[:, None]
+                X[s:e, m] = (1 - w) * X[s - 1, m] + w * X[e, m]
+                filled += 1
+    return X, filled
+
+
+def _gap_record(times: np.ndarray, s: int, e: int) -> dict:
+    """A gap [s, e) as summary.json lists it: its number of frames and the times of its first and last frame (seconds)."""
+    return {"frames": int(e - s), "from_s": round(float(times[s]), 6), "to_s": round(float(times[e - 1]), 6)}
 
 
 def run_opensim(
@@ -136,87 +266,57 @@ def run_opensim(
     trc_file: str | os.PathLike | None = None,
     marker_filter: str = "butterworth",
     cutoff_hz: float = 6.0,
+    max_gap_s: float = MAX_GAP_S,
     log=lambda msg: None,
 ) -> dict:
     """Scale + IK on a finished run (see the module docstring). Returns the summary (also in summary.json).
 
     mass_kg: the subject's mass. markers: "model" (the fitted body's keypoints) or "triangulated"
     (the triangulated keypoints) for IK; scaling always uses the fitted body. up_axis: overrides the
-    run's recorded up axis. trc_file: run IK on this TRC as it is (e.g. RUN/keypoints.trc) instead.
+    run's recorded up axis. trc_file: run IK on this TRC as it is (e.g. RUN/keypoints.trc; copied into
+    the output as markers.trc, its frames without a marker left out, never interpolated) instead.
     marker_filter: "butterworth" (zero-phase, 4th order, ``cutoff_hz``; Pose2Sim's default before IK)
-    or "none", applied to the markers written for IK (not to ``trc_file``).
+    or "none", applied to the markers written for IK (not to ``trc_file``). max_gap_s: gaps (seconds
+    without a marker) up to this are interpolated in the markers written for IK; longer ones are left out.
     """
+    from mvcap.body import STATURE_RANGE_M, load_body_model
+    from mvcap.export.from_result import shaped_rest
     from mvcap.export.smpl_npz import load_smpl_npz
     from mvcap.io.rundir import RunDir, sha256_file
 
     import_opensim()
     if markers not in MARKER_SOURCES:
-        raise MvcapInputError(f"--markers {markers}: expected one of {', '.join(MARKER_SOURCES)}")
+        raise MvcapInputError(f"--markers {markers[:60]}: expected model (the fitted body's keypoints) or triangulated")
     if marker_filter not in ("butterworth", "none"):
-        raise MvcapInputError(f"--filter {marker_filter}: expected butterworth or none")
+        raise MvcapInputError(f"--filter {marker_filter[:60]}: expected butterworth or none")
     if not np.isfinite(mass_kg) or not 10 <= mass_kg <= 500:
-        raise MvcapInputError(f"--mass {mass_kg}: expected the subject's mass in kg (10 to 500)")
+        raise MvcapInputError(f"--mass {mass_kg:g}: expected the subject's mass in kg, 10 to 500 (e.g. --mass 70)")
+    if not np.isfinite(max_gap_s) or max_gap_s < 0:
+        raise MvcapInputError(f"--max-gap {max_gap_s:g}: expected the longest gap to interpolate, in seconds (0 or more; 0 interpolates none)")
     rd = RunDir.open_finished(Path(run_dir), "fit")
     result = load_smpl_npz(rd.file("smpl.npz"))
     kset = result.keypoint_set
     if kset not in SCALING_SETUPS:
         raise MvcapInputError(f"{rd.file('smpl.npz')}: keypoint set '{kset}' has no OpenSim marker set in mvcap (expected one of {', '.join(SCALING_SETUPS)})")
+    if marker_filter == "butterworth" and trc_file is None and not (np.isfinite(cutoff_hz) and 0 < cutoff_hz < result.mocap_framerate / 2):
+        raise MvcapInputError(
+            f"--cutoff {cutoff_hz:g}: expected a frequency in Hz between 0 and half the run's frame rate ({result.mocap_framerate / 2:g} Hz); "
+            "or --filter none"
+        )
+    if trc_file is not None and not Path(trc_file).is_file():
+        raise MvcapInputError(f"--trc {trc_file}: no such file; give a TRC file such as {rd.file('keypoints.trc')} (mvcap export RUN --format trc writes it)")
+    if up_axis is not None:
+        try:
+            normalize_up_axis(up_axis)
+        except MvcapInputError:
+            raise MvcapInputError(f"--up {up_axis[:60]}: expected the capture world's up axis, one of +x, -x, +y, -y, +z, -z") from None
     up = normalize_up_axis(up_axis if up_axis is not None else result.up_axis)
     warnings = []
     if up == "unknown":
         warnings.append("the run's up axis is unknown: markers are written unrotated and the model may not stand upright; pass --up")
     valid = np.asarray(result.valid, bool)
     if valid.sum() < 1:
-        raise MvcapInputError(f"{rd.file('smpl.npz')}: no valid frame to scale the model to")
-    out = Path(out_dir) if out_dir is not None else rd.file("opensim")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    # Work in a hidden sibling folder and swap it in only when scaling and IK have both finished:
-    # a failed or killed run leaves an earlier RUN/opensim/ as it was, never half of a new one.
-    work = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".partial", dir=out.parent))
-    try:
-        with _opensim_output_to_stderr(work / "opensim.log") as osim:
-            summary = _scale_and_ik(osim, rd, result, kset, up, markers, mass_kg, work, trc_file, (marker_filter, cutoff_hz), warnings, log)
-        summary["smpl_sha256"] = sha256_file(rd.file("smpl.npz"))
-        return _move_into_place(work, out, summary)
-    except BaseException:
-        shutil.rmtree(work, ignore_errors=True)
-        raise
-
-
-def _move_into_place(work: Path, out: Path, summary: dict) -> dict:
-    """Rename the finished ``work`` folder to ``out`` (an earlier ``out`` is replaced only now), with the
-    paths written into the setups and the summary changed from ``work`` to ``out``."""
-    from mvcap.io.atomic import atomic_write_json, replace_dir
-
-    old, new = str(work.resolve()), str(out.resolve())
-    for setup in work.glob("*.xml"):
-        setup.write_text(setup.read_text(encoding="utf-8").replace(old, new), encoding="utf-8")
-    summary = json.loads(json.dumps(summary).replace(json.dumps(old)[1:-1], json.dumps(new)[1:-1]))
-    atomic_write_json(work / "summary.json", summary)
-    replace_dir(work, out)
-    return summary
-
-
-def _scale_and_ik(osim, rd, result, kset, up, markers, mass_kg, out: Path, trc_file, filt, warnings, log) -> dict:
-    from mvcap.body import load_body_model
-    from mvcap.export.from_result import markers as marker_positions
-    from mvcap.export.from_result import shaped_rest
-    from mvcap.export.mot import read_storage
-    from mvcap.export.trc import write_trc
-    from mvcap.fit.filters import butterworth
-    valid = np.asarray(result.valid, bool)
-
-    # 1. markers for IK: written here, or a TRC given as it is
-    if trc_file is not None:
-        trc = Path(trc_file)
-    else:
-        mnames, X = marker_positions(result, markers)
-        if filt[0] == "butterworth":
-            X = butterworth(X, result.mocap_framerate, filt[1])
-        trc = write_trc(out / "markers.trc", mnames, X, frame_times=result.frame_times, fps=result.mocap_framerate, up_axis=up)
-    names = opensim_marker_names(result.keypoint_names, kset)
-
-    # 2. the subject's stature and segment lengths, from the fitted body
+        raise MvcapInputError(f"{rd.file('smpl.npz')}: no fitted frame to scale the model to; see {rd.file('report.html')} for why the fit failed")
     body = load_body_model(rd.body_model_path())
     if result.body_model_sha256 and body.sha256 != result.body_model_sha256:
         raise MvcapInputError(
@@ -225,6 +325,98 @@ def _scale_and_ik(osim, rd, result, kset, up, markers, mass_kg, out: Path, trc_f
         )
     v_shaped, _ = shaped_rest(body, result.betas)
     stature = float(v_shaped[:, 1].max() - v_shaped[:, 1].min())  # rest pose, model frame (+y up)
+    if not STATURE_RANGE_M[0] <= stature <= STATURE_RANGE_M[1]:
+        raise MvcapInputError(
+            f"{rd.file('smpl.npz')}: the fitted body is {stature:.2f} m tall (expected a person's stature, "
+            f"{STATURE_RANGE_M[0]:g}-{STATURE_RANGE_M[1]:g} m), so the model would be scaled to it; the rig's scale or units are "
+            "probably wrong (check the calibration's units and 'mvcap calib show'), then run 'mvcap run' again"
+        )
+    out = Path(os.path.abspath(out_dir if out_dir is not None else rd.file("opensim")))  # absolute ("-o ." has a name), links not followed
+    _check_output_folder(out, rd.path, out_dir is not None)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise MvcapInputError(f"-o {out}: cannot make the folder it goes in ({exc.strerror}); choose a folder you can write to") from None
+    # Work in a hidden sibling folder and swap it in only when scaling and IK have both finished:
+    # a failed or killed run leaves an earlier output folder as it was, never half of a new one.
+    work = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".partial", dir=out.parent))
+    try:
+        mask = os.umask(0)
+        os.umask(mask)
+        os.chmod(work, 0o777 & ~mask)  # mkdtemp makes 0700: give the folder the usual permissions
+        with _opensim_output_to_stderr(work / "opensim.log") as osim:
+            summary = _scale_and_ik(osim, rd, result, kset, up, markers, mass_kg, stature, work, trc_file, (marker_filter, cutoff_hz),
+                                    max_gap_s, warnings, log)
+        summary["smpl_sha256"] = sha256_file(rd.file("smpl.npz"))
+        return _move_into_place(work, out, rd.path, out_dir is not None, summary)
+    except BaseException:
+        shutil.rmtree(work, ignore_errors=True)
+        raise
+
+
+def _move_into_place(work: Path, out: Path, run: Path, given: bool, summary: dict) -> dict:
+    """Write summary.json (listing every file written) into the finished ``work`` folder and rename it to
+    ``out``: an earlier output there is replaced only now, and only if it is still one of this command's."""
+    from mvcap import __version__
+    from mvcap.io.atomic import atomic_write_json, replace_dir
+
+    written = sorted({p.name for p in work.iterdir()} | {"summary.json"})
+    summary = {"tool": TOOL, "mvcap_version": __version__, **summary, "folder": str(out.resolve()), "written": written}
+    atomic_write_json(work / "summary.json", summary)
+    _check_output_folder(out, run, given)  # again: it may have changed during IK
+    replace_dir(work, out)
+    return summary
+
+
+def _merge_storage(parts: list[Path], dest: Path) -> None:
+    """Concatenate OpenSim storage files of the same columns (IK's .mot / .sto of consecutive stretches)
+    into ``dest``, the first file's header with the total ``nRows``."""
+    header, rows = None, []
+    for part in parts:
+        lines = part.read_text(encoding="utf-8").splitlines()
+        end = next((i for i, line in enumerate(lines) if line.strip().lower() == "endheader"), None)
+        if end is None or end + 1 >= len(lines):
+            raise RuntimeError(f"{part}: OpenSim wrote a storage file without a header")
+        if header is None:
+            header = lines[: end + 2]
+        rows += [line for line in lines[end + 2:] if line.strip()]
+    header = [f"nRows={len(rows)}" if line.startswith("nRows=") else line for line in header]
+    tmp = dest.with_name(f".{dest.name}.tmp")
+    tmp.write_text("\n".join(header + rows) + "\n", encoding="utf-8")
+    os.replace(tmp, dest)
+
+
+def _scale_and_ik(osim, rd, result, kset, up, markers, mass_kg, stature, out: Path, trc_file, filt, max_gap_s, warnings, log) -> dict:
+    from mvcap.export.from_result import markers as marker_positions
+    from mvcap.export.mot import read_storage
+    from mvcap.export.trc import read_trc, write_trc
+    from mvcap.fit.filters import butterworth
+    valid = np.asarray(result.valid, bool)
+
+    # 1. markers for IK: written here, short gaps interpolated; or a TRC given, copied as it is
+    trc = out / "markers.trc"
+    gaps: dict = {"max_interpolated_s": float(max_gap_s), "interpolated": [], "left_out": [], "marker_gaps_interpolated": 0}
+    if trc_file is not None:
+        shutil.copyfile(trc_file, trc)
+        data = read_trc(trc)
+        times, have = data.times, np.isfinite(data.positions).all(-1).any(-1)
+        gaps["max_interpolated_s"] = 0.0  # as it is
+    else:
+        mnames, X = marker_positions(result, markers)
+        times = np.asarray(result.frame_times, dtype=np.float64)
+        had = np.isfinite(X).all(-1).any(-1)
+        X, gaps["marker_gaps_interpolated"] = fill_short_gaps(X, times, int(np.floor(max_gap_s * result.mocap_framerate + 1e-6)))
+        if filt[0] == "butterworth":
+            X = butterworth(X, result.mocap_framerate, filt[1])
+        have = np.isfinite(X).all(-1).any(-1)
+        gaps["interpolated"] = [_gap_record(times, s, e) for s, e in interior_gaps(had) if have[s:e].all()]
+        write_trc(trc, mnames, X, frame_times=times, fps=result.mocap_framerate, up_axis=up)
+    names = opensim_marker_names(result.keypoint_names, kset)
+    if not have.any():
+        raise MvcapInputError(f"{trc_file if trc_file is not None else trc}: no frame with a marker; nothing for inverse kinematics")
+    gaps["left_out"] = [_gap_record(times, s, e) for s, e in interior_gaps(have)]
+
+    # 2. the subject's segment lengths, from the fitted body
     scaling_tree = ET.parse(ASSETS / SCALING_SETUPS[kset])
     root = scaling_tree.getroot()
     pairs = [tuple(p.findtext("markers").split()) for p in root.iter("MarkerPair")]
@@ -238,15 +430,15 @@ def _scale_and_ik(osim, rd, result, kset, up, markers, mass_kg, out: Path, trc_f
     loc = {mset.get(i).getName(): mset.get(i).getLocationInGround(state).to_numpy() for i in range(mset.getSize())}
     generic = {(a, b): float(np.linalg.norm(loc[a] - loc[b])) for a, b in pairs if a in loc and b in loc}
     factors, per_measurement = scale_factors(root, subject, generic)
-    scaled = out / "model_scaled.osim"
-    model.printToXML(str(scaled))
+    generic_file, scaled = out / "model_generic.osim", out / "model_scaled.osim"
+    model.printToXML(str(generic_file))  # the unscaled model with mvcap's markers: the scaling setup reads it, so it can be run again
 
     # 4. ScaleTool: manual factors only
     tool = root.find("ScaleTool")
     tool.set("name", "mvcap_scaled")
     tool.find("mass").text = f"{mass_kg:g}"
     tool.find("height").text = f"{1000 * stature:.1f}"  # OpenSim's ScaleTool height is in mm
-    tool.find("GenericModelMaker/model_file").text = str(scaled.resolve())
+    tool.find("GenericModelMaker/model_file").text = _relative(generic_file, out)
     tool.find("GenericModelMaker/marker_set_file").text = "Unassigned"
     scaler = tool.find("ModelScaler")
     scaler.find("scaling_order").text = " manualScale"
@@ -262,56 +454,73 @@ def _scale_and_ik(osim, rd, result, kset, up, markers, mass_kg, out: Path, trc_f
         ET.SubElement(s, "apply").text = "true"
     for mf in tool.iter("marker_file"):
         mf.text = "Unassigned"
-    scaler.find("output_model_file").text = str(scaled.resolve())
+    scaler.find("output_model_file").text = _relative(scaled, out)
     placer = tool.find("MarkerPlacer")
-    if placer is not None:
+    if placer is not None:  # off; and no path of Pose2Sim's demo left in it
         placer.find("apply").text = "false"
+        for tag in ("output_model_file", "output_motion_file", "output_marker_file"):
+            if placer.find(tag) is not None:
+                placer.find(tag).text = "Unassigned"
     scaling_setup = out / "scaling_setup.xml"
     _write_xml(scaling_tree, scaling_setup)
     log(f"opensim: scaling {MODEL} to the fitted body (stature {stature:.3f} m, mass {mass_kg:g} kg)")
-    before = scaled.stat().st_mtime_ns
-    osim.ScaleTool(str(scaling_setup)).run()  # its return value is not a success flag in OpenSim 4.6: check the file
-    if scaled.stat().st_mtime_ns == before:
+    with _in_folder(out):
+        osim.ScaleTool(scaling_setup.name).run()  # its return value is not a success flag in OpenSim 4.6: check the file
+    if not scaled.is_file():
         raise RuntimeError(f"OpenSim's ScaleTool wrote no scaled model (setup: {scaling_setup})")
 
-    # 5. IK over the frames that have markers
-    if trc_file is not None:
-        from mvcap.export.trc import read_trc
-
-        data = read_trc(trc)
-        times, have = data.times, np.isfinite(data.positions).all(-1).any(-1)
-    else:
-        times = np.asarray(result.frame_times, dtype=np.float64)
-        have = valid if markers == "model" else (np.asarray(result.keypoints3d)[..., 3] > 0).any(axis=1)
-    if not have.any():
-        raise MvcapInputError(f"{trc}: no frame with a marker; nothing for inverse kinematics")
-    t0, t1 = float(times[have][0]), float(times[have][-1])
-    ik_tree = ET.parse(ASSETS / IK_SETUPS[kset])
-    ik = ik_tree.getroot().find("InverseKinematicsTool")
-    ik.set("name", "mvcap")
-    ik.find("results_directory").text = str(out.resolve())
-    ik.find("model_file").text = str(scaled.resolve())
-    ik.find("marker_file").text = str(Path(trc).resolve())
-    ik.find("time_range").text = f"{t0:.9g} {t1:.9g}"
-    ik.find("output_motion_file").text = str((out / "joint_angles.mot").resolve())
-    ik.find("report_errors").text = "true"
-    ik_setup = out / "ik_setup.xml"
-    _write_xml(ik_tree, ik_setup)
-    log(f"opensim: inverse kinematics on {int(have.sum())} frames ({t0:.3f} to {t1:.3f} s) of {Path(trc).name}")
-    (out / "joint_angles.mot").unlink(missing_ok=True)
-    osim.InverseKinematicsTool(str(ik_setup)).run()
-    if not (out / "joint_angles.mot").is_file():
-        raise RuntimeError(f"OpenSim's InverseKinematicsTool wrote no motion (setup: {ik_setup})")
-    errors_src = out / "mvcap_ik_marker_errors.sto"
-    if errors_src.is_file():
-        shutil.move(errors_src, out / "marker_errors.sto")
+    # 5. IK over each stretch of frames with markers (one stretch unless a gap was left out)
+    stretches = _runs(have)
+    for g in gaps["interpolated"]:
+        log(f"opensim: interpolated a gap of {g['frames']} frame(s) without markers ({g['from_s']:.3f} to {g['to_s']:.3f} s; --max-gap {max_gap_s:g} s)")
+    if gaps["left_out"]:
+        left = gaps["left_out"]
+        what = (f"1 gap without markers inside the trial ({left[0]['frames']} frames, {left[0]['from_s']:.3f} to {left[0]['to_s']:.3f} s)" if len(left) == 1
+                else f"{len(left)} gaps without markers inside the trial ({sum(g['frames'] for g in left)} frames, the longest {max(g['frames'] for g in left)})")
+        why = "--trc is used as it is" if trc_file is not None else f"longer than --max-gap {max_gap_s:g} s"
+        warnings.append(f"{what} left out ({why}): IK ran on {len(stretches)} stretches and joint_angles.mot has no rows for those frames "
+                        "(summary.json lists the gaps)")
+    setup_dir = out if len(stretches) == 1 else out / "ik_segments"
+    setup_dir.mkdir(exist_ok=True)
+    motions, errors = [], []
+    ik_setups = []
+    for k, (s, e) in enumerate(stretches, 1):
+        tag = "" if len(stretches) == 1 else f"_{k}"
+        ik_tree = ET.parse(ASSETS / IK_SETUPS[kset])
+        ik = ik_tree.getroot().find("InverseKinematicsTool")
+        ik.set("name", f"mvcap{tag}")
+        ik.find("results_directory").text = "."
+        ik.find("model_file").text = _relative(scaled, setup_dir)
+        ik.find("marker_file").text = _relative(trc, setup_dir)
+        ik.find("time_range").text = f"{times[s]:.9g} {times[e - 1]:.9g}"
+        ik.find("output_motion_file").text = f"joint_angles{tag}.mot"
+        ik.find("report_errors").text = "true"
+        ik_setup = setup_dir / f"ik_setup{tag}.xml"
+        _write_xml(ik_tree, ik_setup)
+        ik_setups.append(ik_setup)
+        log(f"opensim: inverse kinematics on {e - s} frames ({times[s]:.3f} to {times[e - 1]:.3f} s) of {trc.name}")
+        motion = setup_dir / f"joint_angles{tag}.mot"
+        motion.unlink(missing_ok=True)
+        with _in_folder(setup_dir):
+            osim.InverseKinematicsTool(ik_setup.name).run()
+        if not motion.is_file():
+            raise RuntimeError(f"OpenSim's InverseKinematicsTool wrote no motion (setup: {ik_setup})")
+        errors_src = setup_dir / f"mvcap{tag}_ik_marker_errors.sto"
+        if not errors_src.is_file():
+            raise RuntimeError(f"OpenSim's InverseKinematicsTool wrote no marker errors (setup: {ik_setup})")
+        os.replace(errors_src, setup_dir / f"marker_errors{tag}.sto")
+        motions.append(motion)
+        errors.append(setup_dir / f"marker_errors{tag}.sto")
+    if len(stretches) > 1:
+        _merge_storage(motions, out / "joint_angles.mot")
+        _merge_storage(errors, out / "marker_errors.sto")
 
     mot = read_storage(out / "joint_angles.mot")
     err = read_storage(out / "marker_errors.sto")
-    rms = err.column("marker_error_RMS")
-    summary = {
-        "run": str(rd.path),
-        "markers": markers if trc_file is None else str(trc),
+    rms, worst = err.column("marker_error_RMS"), err.column("marker_error_max")
+    return {
+        "run": str(rd.path.resolve()),
+        "markers": markers if trc_file is None else str(Path(trc_file).resolve()),
         "marker_filter": "none" if trc_file is not None else (f"butterworth {filt[1]:g} Hz" if filt[0] == "butterworth" else "none"),
         "keypoint_set": kset,
         "up_axis": up,
@@ -321,8 +530,13 @@ def _scale_and_ik(osim, rd, result, kset, up, markers, mass_kg, out: Path, trc_f
         "scale_factors": {k: round(v, 6) for k, v in per_measurement.items()},
         "frames": int(mot.time.size),
         "in_degrees": mot.in_degrees,
+        "gaps": gaps,
+        "ik_stretches_s": [[round(float(times[s]), 6), round(float(times[e - 1]), 6)] for s, e in stretches],
+        # per frame, over the markers: the RMS, and the max (the largest marker error, the report's "max" curve)
         "marker_error_rms_m": {"median": float(np.median(rms)), "max": float(np.max(rms))},
-        "files": {"trc": str(trc), **{k: str(out / f) for k, f in ( ("model", "model_scaled.osim"), ("mot", "joint_angles.mot"), ("marker_errors", "marker_errors.sto"))}},
+        "marker_error_max_m": {"median": float(np.median(worst)), "max": float(np.max(worst))},
+        # relative to this folder
+        "files": {"trc": "markers.trc", "model": "model_scaled.osim", "generic_model": "model_generic.osim", "mot": "joint_angles.mot", "marker_errors": "marker_errors.sto",
+                  "scaling_setup": "scaling_setup.xml", "ik_setups": [str(p.relative_to(out)) for p in ik_setups]},
         "warnings": warnings,
     }
-    return summary

@@ -122,8 +122,10 @@ def calibrate_from_person(
         raise MvcapInputError(
             f"from-person needs at least 2 cameras with detections (got {len(names)}: {', '.join(names) or 'none'}); pass one video per camera"
         )
-    if height_m is not None and not (0.5 <= height_m <= 2.6):
-        raise MvcapInputError(f"--height {height_m}: expected the person's stature in metres (0.5-2.6)")
+    from mvcap.body import STATURE_RANGE_M
+
+    if height_m is not None and not (STATURE_RANGE_M[0] <= height_m <= STATURE_RANGE_M[1]):
+        raise MvcapInputError(f"--height {height_m}: expected the person's stature in metres ({STATURE_RANGE_M[0]:g}-{STATURE_RANGE_M[1]:g})")
     cams = [c.with_(R=np.eye(3), t=np.zeros(3)) for c in intrinsics if c.name in names]
     kset = get_keypoint_set(detections[names[0]].keypoint_set)
     kp = stack_keypoints(detections, names)
