@@ -94,3 +94,143 @@ def test_the_anchor_holds_a_limb_no_camera_sees():
     assert leg_error(anchored) < 0.045  # metres
     assert leg_error(anchored) < 0.4 * leg_error(free)
     assert leg_error(anchored) < leg_error(off)  # the same start without the anchor drifts away
+
+
+def _walking_leg_hidden(T: int = 30, span=slice(10, 20)):
+    """A walking body's true BODY_25B keypoints as the triangulation, the left leg unseen by two views in ``span``."""
+    from mvcap.body import BodyModel, load_body_model
+    from mvcap.fit.keypoint_calibration import model_keypoint_bones
+    from mvcap.skeletons import get_keypoint_set
+    from mvcap.synth.bodies import make_capture
+    from mvcap.synth.rigs import ring_rig
+
+    body = BodyModel(load_body_model())
+    kset = get_keypoint_set("body25b")
+    cap = make_capture(body, ring_rig(4), T=T, fps=30.0, motion="gait", keypoint_set="body25b", seed=2)
+    k3 = np.concatenate([cap.keypoints, np.ones((T, len(kset.names), 1))], -1)
+    evidence = np.ones((T, len(kset.names)))
+    left = [kset.index(n) for n in ("left_knee", "left_ankle", "left_big_toe", "left_small_toe", "left_heel")]
+    evidence[span, left] = 0.0
+    tri = k3.copy()
+    tri[span, left] = np.nan
+    bones = model_keypoint_bones(body, kset)
+    available = np.asarray(body.regressor(kset).available, bool)
+    return cap, kset, tri, evidence, bones, available, left
+
+
+def test_gate_rejects_a_hidden_leg_placed_on_the_other_leg_and_keeps_an_agreeing_one():
+    """Issue 32: the estimator's hidden left leg lying on the seen right leg is refused (no start, no anchor for
+    the left hip, knee and ankle in those frames); the same estimate with the leg where it is is kept."""
+    from mvcap.fit.anchor import gate_estimate
+
+    span = slice(10, 20)
+    cap, kset, tri, evidence, bones, available, left = _walking_leg_hidden(span=span)
+    provided = np.ones(len(kset.names), bool)
+    rng = np.random.default_rng(0)
+    rotate = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])  # the estimate in another heading: aligned first
+    agreeing = (cap.keypoints + rng.normal(0, 0.01, cap.keypoints.shape)) @ rotate.T + [0.3, -0.2, 0.0]
+    gate = gate_estimate(agreeing, tri, evidence, bones, available, provided, kset.flip_permutation, 30.0)
+    assert gate.keep.all(), gate.record()
+    assert np.nanmax(gate.visible_rms_m) < 0.03
+    np.testing.assert_allclose(gate.align[0], rotate.T, atol=0.02)
+
+    on_other = cap.keypoints.copy()
+    on_other[span, left] = cap.keypoints[span][:, kset.flip_permutation[left]]  # the hidden left leg drawn on the right one
+    gate = gate_estimate(on_other @ rotate.T, tri, evidence, bones, available, provided, kset.flip_permutation, 30.0)
+    leg = [SMPL24.index(n) for n in ("left_hip", "left_knee", "left_ankle", "left_foot")]
+    assert not gate.keep[span][:, leg].any(), gate.record()
+    assert gate.mirrored[span][:, left[:2]].all()  # the knee and the ankle lie on the seen right ones
+    assert gate.keep[:, [SMPL24.index("right_hip"), SMPL24.index("right_knee"), SMPL24.index("spine1")]].all()
+    assert gate.keep[: span.start].all() and gate.keep[span.stop:].all()  # where the leg is seen nothing is refused
+    record = gate.record(np.ones_like(gate.keep))
+    assert record["keypoint_frames_on_other_side"] >= 20 and record["frames_gated"] == span.stop - span.start
+
+
+def test_gate_rejects_an_estimate_off_the_seen_track_or_off_the_visible_body():
+    from mvcap.fit.anchor import gate_estimate
+
+    span = slice(10, 20)
+    cap, kset, tri, evidence, bones, available, left = _walking_leg_hidden(span=span)
+    provided = np.ones(len(kset.names), bool)
+    jumped = cap.keypoints.copy()
+    inside = span.start + 4
+    jumped[inside, left] += [0.0, 0.0, 0.7]  # 70 cm from where the leg was seen 5 frames before: that frame is refused
+    gate = gate_estimate(jumped, tri, evidence, bones, available, provided, kset.flip_permutation, 30.0)
+    assert gate.jumped[inside, left].all() and not gate.keep[inside, SMPL24.index("left_hip")]
+    assert gate.keep[:inside].all() and gate.keep[inside + 1:].all()
+    jumped[span.start, left] += [0.0, 0.0, 0.5]  # at the run's first frame: the estimate lost the leg, the whole run is refused
+    gate = gate_estimate(jumped, tri, evidence, bones, available, provided, kset.flip_permutation, 30.0)
+    assert gate.jumped[span][:, left].all() and not gate.keep[span, SMPL24.index("left_hip")].any()
+    sigma = np.full((len(evidence), 24), 0.05)
+    sigma[span, SMPL24.index("left_ankle")] = 0.08  # the network itself unsure of the hidden ankle (x1.6)
+    gate = gate_estimate(cap.keypoints, tri, evidence, bones, available, provided, kset.flip_permutation, 30.0, joint_sigma=sigma)
+    assert gate.jumped[span, kset.index("left_ankle")].all() and not gate.jumped[span, kset.index("left_knee")].any()
+    assert not gate.keep[span, SMPL24.index("left_knee")].any() and gate.keep[span, SMPL24.index("left_hip")].all()
+    wrong = cap.keypoints.copy()
+    wrong[span, kset.index("left_wrist")] += [0.0, 0.0, 0.5]  # a seen arm 50 cm off: the frame's estimate is refused
+    gate = gate_estimate(wrong, tri, evidence, bones, available, provided, kset.flip_permutation, 30.0)
+    assert gate.disagree[span].all() and not gate.disagree[: span.start].any()
+    assert not gate.keep[span].any()
+
+
+def test_reparented_start_points_the_hidden_bone_where_the_estimate_does():
+    """A weak joint under a strong parent whose orientation differs from the estimate's: its world rotation is the
+    (aligned) estimate's, not the estimate's relative rotation composed with the other parent (issue 32)."""
+    from mvcap.fit.anchor import chain_rotations, reparented
+    from mvcap.geometry.rotations import axis_angle_to_matrix_np
+
+    rng = np.random.default_rng(3)
+    T = 4
+    est = axis_angle_to_matrix_np(rng.normal(0, 0.4, (T * 24, 3))).reshape(T, 24, 3, 3)
+    start = axis_angle_to_matrix_np(rng.normal(0, 0.4, (T * 24, 3))).reshape(T, 24, 3, 3)
+    take = np.zeros((T, 24), bool)
+    leg = [SMPL24.index(n) for n in ("left_hip", "left_knee", "left_ankle", "left_foot")]
+    take[:, leg] = True
+    align = axis_angle_to_matrix_np(rng.normal(0, 0.3, (T, 3)))
+    out = reparented(start, est, take, align)
+    G, G_est = chain_rotations(out), align[:, None] @ chain_rotations(est)
+    np.testing.assert_allclose(G[:, leg], G_est[:, leg], atol=1e-9)
+    others = [j for j in range(24) if j not in leg]
+    np.testing.assert_allclose(out[:, others], start[:, others])
+
+
+def test_a_leg_hidden_for_a_second_is_no_worse_with_the_shipped_estimator_than_without():
+    """Issue 32 end to end (the fit stage as `mvcap run` runs it, the shipped estimator): a walking body's left leg
+    unseen by every camera for a second. The estimator's hidden leg is a guess (its error there is 30-40 cm); the
+    gate refuses it, so the default's hidden joints are no worse than `--estimator none`'s, and the fit says so."""
+    from mvcap.body import BodyModel, load_body_model
+    from mvcap.body.priors import JointLimitPrior
+    from mvcap.estimator.inference import estimate_sequence, load_estimator
+    from mvcap.fit.refine import RefineConfig
+    from mvcap.fit.stage import body_joints, fit_sequence
+    from mvcap.geometry.triangulation import triangulate_sequence
+    from mvcap.skeletons import get_keypoint_set
+    from mvcap.synth.bodies import make_capture
+    from mvcap.synth.rigs import ring_rig
+
+    body = BodyModel(load_body_model())
+    rig = ring_rig(4, size=(1920, 1080), f=1400.0)
+    T, span = 40, slice(10, 30)
+    cap = make_capture(body, rig, T=T, fps=20.0, motion="gait", keypoint_set="body25b", noise_px=3.0, seed=0)
+    kset = get_keypoint_set("body25b")
+    hidden = [kset.index(n) for n in ("left_knee", "left_ankle", "left_big_toe", "left_small_toe", "left_heel")]
+    dets = {}
+    for n, d in cap.detections.items():
+        kp = d.keypoints.copy()
+        kp[span, hidden, 2] = 0.0
+        dets[n] = replace(d, keypoints=kp)
+    tri = triangulate_sequence(rig, dets)
+    cfg = RefineConfig(iterations_3d=15, iterations=30)
+    net, est_cfg = load_estimator("default")
+    estimate = estimate_sequence(net, est_cfg, rig, dets, tri, batch_size=40)
+    leg = [SMPL24.index(n) for n in ("left_knee", "left_ankle", "left_foot")]
+
+    def leg_error(params) -> float:
+        return float(np.linalg.norm(body_joints(body, params)[span][:, leg] - cap.joints[span][:, leg], axis=-1).mean())
+
+    none = fit_sequence(body, rig, dets, tri, JointLimitPrior(), cfg, fps=20.0)
+    default = fit_sequence(body, rig, dets, tri, JointLimitPrior(), cfg, fps=20.0, init=estimate.params, init_sigma=estimate.joint_sigma)
+    assert none.estimator_gate is None
+    assert leg_error(default.params) <= leg_error(none.params) + 0.002, (leg_error(default.params), leg_error(none.params))
+    gate = default.estimator_gate
+    assert gate["frames_gated"] >= 15 and gate["joint_frames_gated"] >= 4 * 15, gate

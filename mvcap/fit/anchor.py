@@ -19,7 +19,18 @@ and averaged over frames, plus w_betas · ||β - β_est||² scaled by how little
 
 The fit also *starts* from the estimate where the evidence is weak (:func:`blend_start`): a joint whose
 rotation the triangulated keypoints fix starts from their inverse kinematics, as without the
-estimator, since a start tens of millimetres off can leave the fit in a worse minimum.
+estimator, since a start tens of millimetres off can leave the fit in a worse minimum. A weak joint
+under a strong one takes the *world* direction of the estimate's bone (the estimate rigidly aligned to
+the triangulated keypoints), not its parent-relative rotation: composed with a parent orientation
+that differs from the estimate's by 20°, a hidden leg's relative rotation swings the foot 0.4 m
+(issue 32: onto the other leg).
+
+The estimate is trusted only where it agrees (:func:`gate_estimate`, issue 32): with the visible
+keypoints of its frame (after a rigid alignment), with the body's left/right structure (a hidden
+keypoint placed on the other side's seen one), and with the neighbouring frames where the keypoint
+was seen (its distance from the seen track may grow only as fast as a limb moves). Where it does not,
+that joint and those below it get no anchor and start from the triangulated keypoints' inverse
+kinematics (the ``--estimator none`` behaviour there).
 """
 
 from __future__ import annotations
@@ -28,6 +39,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mvcap.geometry.procrustes import apply_similarity, procrustes
 from mvcap.skeletons import SMPL24_PARENTS
 
 
@@ -113,15 +125,196 @@ def anchor_weights(
 
 
 def blend_start(ik: "BodyParams", estimate: "BodyParams", evidence: np.ndarray, pelvis_valid: np.ndarray, rest_shift: np.ndarray,
-                threshold: float = 0.3) -> "BodyParams":
-    """The fit's start: each rotation from the inverse kinematics ``ik`` where its joint evidence
-    ((T, 24), :func:`joint_evidence`) reaches ``threshold``, else from the estimator's ``estimate``;
-    the translation of ``ik`` (mean shape) where the triangulated pelvis is valid ((T,) bool), else the
-    estimate's moved to the mean shape by ``rest_shift`` = J0(β_est) - J0(0) (3,) metres; β of ``ik``."""
-    from mvcap.body.params import BodyParams
+                threshold: float = 0.3, keep: np.ndarray | None = None, align: np.ndarray | None = None) -> tuple["BodyParams", np.ndarray]:
+    """The fit's start and the rotations it took from the estimate.
 
-    strong = evidence >= threshold
-    go = np.where(strong[:, :1], ik.global_orient, estimate.global_orient)
-    pose = np.where(strong[:, 1:, None], ik.body_pose, estimate.body_pose)
+    Each rotation comes from the inverse kinematics ``ik`` where its joint evidence ((T, 24),
+    :func:`joint_evidence`) reaches ``threshold`` or the gate rejects the estimate (``keep`` (T, 24) bool,
+    :func:`gate_estimate`; None: all kept), else from the estimator's ``estimate``, re-parented
+    (:func:`reparented`, with ``align`` (T, 3, 3), None: identity) so that its bone points where the aligned
+    estimate's does; the translation of ``ik`` (mean shape) where the triangulated pelvis is valid ((T,) bool),
+    else the estimate's moved to the mean shape by ``rest_shift`` = J0(β_est) - J0(0) (3,) metres; β of ``ik``.
+    Returns (the start, (T, 24, 3, 3) its rotations: global orientation and parent-relative).
+    """
+    from mvcap.body.params import BodyParams
+    from mvcap.geometry.rotations import axis_angle_to_matrix_np, matrix_to_axis_angle_np
+
+    T = ik.n_frames
+    take = evidence < threshold
+    if keep is not None:
+        take &= np.asarray(keep, bool)
+    mats = lambda p: axis_angle_to_matrix_np(np.concatenate([p.global_orient[:, None], p.body_pose], 1).reshape(-1, 3)).reshape(T, 24, 3, 3)  # noqa: E731
+    align = np.broadcast_to(np.eye(3), (T, 3, 3)) if align is None else np.asarray(align, np.float64)
+    rot = reparented(mats(ik), mats(estimate), take, align)
+    aa = matrix_to_axis_angle_np(rot.reshape(-1, 3, 3)).reshape(T, 24, 3)
+    aa = np.where(take[..., None], aa, np.concatenate([ik.global_orient[:, None], ik.body_pose], 1))  # ik's untouched, bit for bit
     transl = np.where(np.asarray(pelvis_valid, bool)[:, None], ik.transl, estimate.transl + rest_shift)
-    return BodyParams(go, pose, np.asarray(ik.betas, np.float64).copy(), transl)
+    return BodyParams(aa[:, 0].copy(), aa[:, 1:].copy(), np.asarray(ik.betas, np.float64).copy(), transl), rot
+
+
+@dataclass(frozen=True)
+class AnchorGate:
+    """Where the estimate is trusted, for T frames and K keypoints (:func:`gate_estimate`).
+
+    keep: (T, 24) bool, the joints whose rotation may come from the estimate (start and anchor).
+    align: (T, 3, 3) rotations (world -> world) that best align the estimate's seen keypoints with the
+    triangulated ones (identity where fewer than 3 are seen).
+    visible_rms_m: (T,) the aligned estimate's RMS distance from the seen triangulated keypoints, metres (NaN: unchecked).
+    disagree: (T,) bool, frames whose visible keypoints the estimate does not explain (every joint gated).
+    mirrored: (T, K) bool, hidden keypoints the estimate places on the other side's seen keypoint.
+    jumped: (T, K) bool, hidden keypoints off their seen track, or in a run of frames the estimate lost them in.
+    hidden: (T, K) bool, keypoints the capture gives but not two views see in that frame.
+    """
+
+    keep: np.ndarray
+    align: np.ndarray
+    visible_rms_m: np.ndarray
+    disagree: np.ndarray
+    mirrored: np.ndarray
+    jumped: np.ndarray
+    hidden: np.ndarray
+
+    def record(self, weak: np.ndarray | None = None) -> dict:
+        """Counts for run.json: frames checked and failing each test; with ``weak`` ((T, 24) bool, the joints the
+        estimate would have posed), the joint-frames gated among them."""
+        checked = np.isfinite(self.visible_rms_m)
+        out = {
+            "frames_checked": int(checked.sum()),
+            "visible_rms_mm_median": round(1000 * float(np.median(self.visible_rms_m[checked])), 1) if checked.any() else None,
+            "frames_disagreeing": int(self.disagree.sum()),
+            "keypoint_frames_hidden": int(self.hidden.sum()),
+            "keypoint_frames_on_other_side": int(self.mirrored.sum()),
+            "keypoint_frames_off_track": int(self.jumped.sum()),
+        }
+        if weak is not None:
+            w = np.asarray(weak, bool)
+            out["joint_frames_weak"] = int(w.sum())
+            out["joint_frames_gated"] = int((w & ~self.keep).sum())
+            out["frames_gated"] = int((w & ~self.keep).any(1).sum())
+        return out
+
+
+def gate_estimate(
+    estimate_keypoints: np.ndarray, keypoints3d: np.ndarray, evidence: np.ndarray, bones: np.ndarray, available: np.ndarray,
+    provided: np.ndarray, flip: np.ndarray, fps: float, parents=SMPL24_PARENTS, joint_sigma: np.ndarray | None = None,
+    max_visible_rms_m: float = 0.06, side_margin_m: float = 0.05, track_tolerance_m: float = 0.1, track_speed_m_s: float = 1.5,
+    max_sigma_rise: float = 1.25, neighbours_s: float = 0.5,
+) -> AnchorGate:
+    """Check the estimate against what was seen, per frame and keypoint (see the module text).
+
+    estimate_keypoints: (T, K, 3) the estimate's keypoints, metres, world; keypoints3d: (T, K, 4) triangulated
+    + quality (NaN where missing); evidence: (T, K) :func:`keypoint_evidence`; bones: (K,) nearest rest joint;
+    available: (K,) bool, keypoints the body model places; provided: (K,) bool, :func:`provided_keypoints`;
+    flip: (K,) the keypoint set's left/right permutation; fps: frames per second; joint_sigma: (T, 24) the
+    estimator's expected joint errors, metres (None: no confidence check).
+
+    * visible: after a rigid alignment (rotation + translation) of the estimate's seen keypoints (two
+      views, triangulated) onto the triangulation, their RMS distance must be <= ``max_visible_rms_m``;
+    * left/right: a hidden keypoint whose mirror is seen is rejected when it lies nearer that seen
+      mirror than ``max(side_margin_m, the estimate's own mirror keypoint's distance from it)``;
+    * the neighbouring frames, per run of frames a keypoint is hidden in, when it is seen within
+      ``neighbours_s`` of the run (a keypoint never seen near it is not checked): the whole run is
+      rejected when the estimate leaves the seen track at the run's ends (further than
+      ``track_tolerance_m`` + one frame at ``track_speed_m_s``), or when the estimator's own expected error
+      of the keypoint's bone rises more than ``max_sigma_rise`` times over the run against those seen
+      frames (the network says it lost the limb); inside the run, a frame is rejected where the estimate
+      lies further than ``track_tolerance_m + track_speed_m_s · Δt`` from the linear interpolation of the
+      seen positions (Δt seconds to the nearer seen frame).
+
+    A joint is kept where its frame agrees, none of the keypoints on the bones it turns (its children's) failed,
+    and its parent is kept (a gated joint takes those below it along).
+    """
+    est = np.asarray(estimate_keypoints, np.float64)
+    k3 = np.asarray(keypoints3d, np.float64)
+    T, K = est.shape[:2]
+    given = np.asarray(available, bool) & np.asarray(provided, bool)
+    tri = k3[..., :3]
+    seen = (np.asarray(evidence) >= 1.0) & np.isfinite(tri).all(-1) & np.isfinite(est).all(-1) & given[None]
+    hidden = given[None] & ~seen
+    w = seen.astype(np.float64)
+    x, y = np.nan_to_num(est), np.nan_to_num(tri)
+    _, R, t = procrustes(x, y, scale=False, weights=w)
+    enough = seen.sum(1) >= 3
+    R = np.where(enough[:, None, None], R, np.eye(3))
+    aligned = apply_similarity(x, np.ones(T), R, np.where(enough[:, None], t, 0.0))
+    d2 = ((aligned - y) ** 2).sum(-1)
+    rms = np.where(enough, np.sqrt((w * d2).sum(1) / np.maximum(w.sum(1), 1.0)), np.nan)
+    disagree = enough & (rms > max_visible_rms_m)
+
+    flip = np.asarray(flip)
+    mirrored = np.zeros((T, K), bool)
+    for k in np.flatnonzero(given & (flip != np.arange(K))):
+        m = flip[k]
+        other = np.linalg.norm(aligned[:, k] - y[:, m], axis=-1)
+        own = np.linalg.norm(aligned[:, m] - y[:, m], axis=-1)
+        mirrored[:, k] = hidden[:, k] & seen[:, m] & (other < np.maximum(side_margin_m, own))
+
+    jumped = np.zeros((T, K), bool)
+    unsure = np.zeros((T, K), bool)
+    frames = np.arange(T)
+    near = max(int(round(neighbours_s * fps)), 1)
+    edge = track_tolerance_m + track_speed_m_s / float(fps)
+    for k in np.flatnonzero(given):
+        ok = seen[:, k]
+        if not ok.any() or ok.all():
+            continue
+        good = np.flatnonzero(ok)
+        before = np.maximum.accumulate(np.where(ok, frames, -1))
+        after = np.minimum.accumulate(np.where(ok, frames, T)[::-1])[::-1]
+        gap = np.minimum(np.where(before >= 0, frames - before, T), np.where(after < T, after - frames, T)) / float(fps)
+        track = np.stack([np.interp(frames, good, tri[good, k, c]) for c in range(3)], -1)
+        off = np.linalg.norm(aligned[:, k] - track, axis=-1)
+        jumped[:, k] = hidden[:, k] & (off > track_tolerance_m + track_speed_m_s * gap)
+        runs = np.flatnonzero(np.diff(np.concatenate([[0], (~ok).astype(int), [0]])))  # starts and ends of the unseen runs
+        for a, b in zip(runs[::2], runs[1::2]):
+            nb = good[(good >= a - near) & (good < b + near)]
+            if not len(nb):
+                continue
+            ends = [f for f, has in ((a, a > 0), (b - 1, b < T)) if has]
+            lost = any(off[f] > edge for f in ends)
+            if joint_sigma is not None:
+                sig = np.asarray(joint_sigma, np.float64)[:, bones[k]]
+                lost |= bool(np.median(sig[a:b]) > max_sigma_rise * np.median(sig[nb]))
+            if lost:
+                unsure[a:b, k] = hidden[a:b, k]
+    jumped |= unsure
+
+    bad = mirrored | jumped
+    parents = np.asarray(parents)
+    keep = np.ones((T, len(parents)), bool)
+    for j in range(len(parents)):
+        ks = np.flatnonzero(np.isin(bones, np.flatnonzero(parents == j)))  # the keypoints on the bones j turns
+        keep[:, j] = ~disagree & ~bad[:, ks].any(1)
+        if parents[j] >= 0:
+            keep[:, j] &= keep[:, parents[j]]
+    return AnchorGate(keep, R, rms, disagree, mirrored, jumped, hidden)
+
+
+def chain_rotations(rotations: np.ndarray, parents=SMPL24_PARENTS) -> np.ndarray:
+    """(T, 24, 3, 3) global orientation and parent-relative rotations -> (T, 24, 3, 3) world rotations."""
+    out = np.empty_like(rotations)
+    for j, p in enumerate(parents):
+        out[:, j] = rotations[:, j] if p < 0 else out[:, p] @ rotations[:, j]
+    return out
+
+
+def reparented(start: np.ndarray, estimate: np.ndarray, take: np.ndarray, align: np.ndarray, parents=SMPL24_PARENTS) -> np.ndarray:
+    """Rotations that take the estimate's world bone directions where ``take`` ((T, 24) bool) and ``start``'s elsewhere.
+
+    start, estimate: (T, 24, 3, 3) global orientation + parent-relative rotations; align: (T, 3, 3) the
+    rotation that aligns the estimate with the triangulation (:class:`AnchorGate`). Returns (T, 24, 3, 3): a
+    taken joint's world rotation is ``align @`` the estimate's; the others keep ``start``'s relative rotation.
+    """
+    take = np.asarray(take, bool)
+    G_est = align[:, None] @ chain_rotations(estimate, parents)
+    out = start.copy()
+    G = np.empty_like(start)
+    for j, p in enumerate(parents):
+        if p < 0:
+            out[:, j] = np.where(take[:, j, None, None], G_est[:, j], start[:, j])
+            G[:, j] = out[:, j]
+            continue
+        rel = np.swapaxes(G[:, p], -1, -2) @ G_est[:, j]
+        out[:, j] = np.where(take[:, j, None, None], rel, start[:, j])
+        G[:, j] = G[:, p] @ out[:, j]
+    return out

@@ -26,7 +26,9 @@ from mvcap.detect.store import Detections
 from mvcap.errors import MvcapInputError
 from mvcap.fit.result import SmplResult
 from mvcap.fit.filters import butterworth, jitter, smooth_params
-from mvcap.fit.anchor import PoseAnchor, anchor_weights, blend_start, joint_evidence, keypoint_evidence, provided_keypoints
+from mvcap.fit.anchor import (
+    AnchorGate, PoseAnchor, anchor_weights, blend_start, gate_estimate, joint_evidence, keypoint_evidence, provided_keypoints,
+)
 from mvcap.fit.keypoint_calibration import (
     SEGMENT_NAMES, KeypointCalibration, apply_calibration, chain_matrix, model_keypoint_bones, segment_of_joint,
 )
@@ -57,6 +59,8 @@ class SequenceFit:
 
     params: the fitted body. valid: (T,) bool. reproj_error_px: (T, V) float64, NaN where unseen or invalid.
     jitter: {"fit", "filtered"} mean joint acceleration, m/s². calibration: the subject's keypoint calibration.
+    estimator_gate: where the estimator's start and anchor were checked against the seen keypoints and refused
+    (:meth:`mvcap.fit.anchor.AnchorGate.record`); None without the estimator.
     """
 
     params: BodyParams
@@ -64,6 +68,7 @@ class SequenceFit:
     reproj_error_px: np.ndarray
     jitter: dict
     calibration: KeypointCalibration
+    estimator_gate: dict | None = None
 
 
 def fit_sequence(
@@ -86,7 +91,8 @@ def fit_sequence(
     filter_method: temporal filter of the fitted body (see :mod:`mvcap.fit.filters`); fps: the true frame rate.
     init: starting parameters for the T frames (e.g. the estimator's); None: placed on the triangulated keypoints.
     init_sigma: (T, 24) the estimator's expected joint errors, metres: with it, ``init`` is also the fit's
-    per-frame anchor (:func:`estimator_anchor`; ``config.w_anchor`` 0 switches that off).
+    per-frame anchor (:func:`estimator_anchor`; ``config.w_anchor`` 0 switches that off), both only where the
+    estimate agrees with what was seen (:func:`mvcap.fit.anchor.gate_estimate`; elsewhere as without it).
     The 2D keypoints enter with the left/right swaps the triangulation found undone; the triangulation's
     median reprojection error is the 2D noise level that scales the smoothness term.
     """
@@ -95,7 +101,7 @@ def fit_sequence(
     rest = model.rest_joints(torch.zeros(1, N_BETAS))[0].double().numpy()
     keypoints3d, pelvis = low_passed_start(tri, fps)
     start = init_from_keypoints3d(keypoints3d, kset, rest, model.parents, N_BETAS, pelvis)
-    anchor = None
+    anchor = gate_record = None
     if init is not None and init_sigma is not None:  # the estimator's: a start where the evidence is weak, and the anchor
         if init.n_frames != tri.n_frames:
             raise MvcapInputError(f"fit: the starting parameters have {init.n_frames} frames, the triangulation {tri.n_frames}")
@@ -104,9 +110,14 @@ def fit_sequence(
         provided = provided_keypoints(evidence)
         est_betas = _padded_betas(init.betas)
         shift = model.rest_joints(torch.tensor(est_betas[None], dtype=model.dtype))[0, 0].double().numpy() - rest[0]
-        start = blend_start(start, init, joint_evidence(evidence, bones, available, model.parents, provided), tri.pelvis_valid, shift)
+        est_keypoints = _model_keypoints(model, replace(init, betas=est_betas), kset)
+        gate = gate_estimate(est_keypoints, tri.keypoints3d, evidence, bones, available, provided, kset.flip_permutation, fps, model.parents,
+                             np.asarray(init_sigma, np.float64))
+        strength = joint_evidence(evidence, bones, available, model.parents, provided)
+        start, start_rot = blend_start(start, init, strength, tri.pelvis_valid, shift, keep=gate.keep, align=gate.align)
+        gate_record = gate.record(strength < 1.0)
         if config.w_anchor > 0:
-            anchor = estimator_anchor(init, init_sigma, evidence, bones, available, provided, config)
+            anchor = estimator_anchor(init, init_sigma, evidence, bones, available, provided, config, gate, start_rot, strength)
             if not anchor.weights.any() and anchor.betas_weight == 0:  # every joint seen well: the term is 0, skip its cost
                 anchor = None
     elif init is not None:
@@ -127,7 +138,7 @@ def fit_sequence(
         uv = np.stack([cam.project(out) for cam in rig], 1)  # (T, V, K, 2)
         err = np.linalg.norm(uv - kp2d[..., :2], axis=-1)
         reproj = np.where(valid[:, None], median_error_per_view(err, kp2d[..., 2] >= config.min_confidence), np.nan)
-    return SequenceFit(params, valid, reproj, jit, calibration)
+    return SequenceFit(params, valid, reproj, jit, calibration, gate_record)
 
 
 def _padded_betas(betas: np.ndarray) -> np.ndarray:
@@ -139,17 +150,30 @@ def _padded_betas(betas: np.ndarray) -> np.ndarray:
 
 
 def estimator_anchor(estimate: BodyParams, joint_sigma: np.ndarray, evidence: np.ndarray, bones: np.ndarray, available: np.ndarray,
-                     provided: np.ndarray, config: RefineConfig) -> PoseAnchor:
+                     provided: np.ndarray, config: RefineConfig, gate: AnchorGate | None = None, start_rotations: np.ndarray | None = None,
+                     strength: np.ndarray | None = None, threshold: float = 0.3) -> PoseAnchor:
     """The estimator's estimate (T frames) with its confidence (joint_sigma (T, 24) metres) and the keypoints'
     2D evidence ((T, K), :func:`keypoint_evidence`; ``provided`` (K,): those the capture gives,
-    :func:`provided_keypoints`) -> the fit's :class:`PoseAnchor` (see :mod:`mvcap.fit.anchor`)."""
+    :func:`provided_keypoints`) -> the fit's :class:`PoseAnchor` (see :mod:`mvcap.fit.anchor`).
+
+    gate: where the estimate may anchor (:func:`mvcap.fit.anchor.gate_estimate`; the weight is 0 elsewhere); with
+    ``start_rotations`` ((T, 24, 3, 3), :func:`mvcap.fit.anchor.blend_start`'s) and ``strength`` ((T, 24) joint
+    evidence), a joint the start took from the estimate (strength < ``threshold``, kept) is anchored to the start's
+    re-parented rotation, the others to the estimate's own. The shape's weight is scaled by the share of the
+    checked frames whose visible keypoints the estimate explains."""
     weights = anchor_weights(evidence, np.asarray(joint_sigma, np.float64), bones, available, config.w_anchor,
                              config.anchor_floor, config.anchor_sigma_ref_m, provided=provided)
     T = estimate.n_frames
     rotations = axis_angle_to_matrix_np(np.concatenate([estimate.global_orient[:, None], estimate.body_pose], 1).reshape(-1, 3)).reshape(T, 24, 3, 3)
+    if gate is not None:
+        weights = np.where(gate.keep, weights, 0.0)
+        if start_rotations is not None and strength is not None:
+            took = gate.keep & (np.asarray(strength) < threshold)
+            rotations = np.where(took[..., None, None], start_rotations, rotations)
     given = np.asarray(available, bool) & np.asarray(provided, bool)
     seen = float(np.median(evidence[:, given].mean(1))) if given.any() else 0.0
-    return PoseAnchor(rotations, weights, np.asarray(estimate.betas, np.float64), config.w_anchor_betas * (1.0 - seen))
+    agree = 1.0 if gate is None or not np.isfinite(gate.visible_rms_m).any() else 1.0 - float(gate.disagree[np.isfinite(gate.visible_rms_m)].mean())
+    return PoseAnchor(rotations, weights, np.asarray(estimate.betas, np.float64), config.w_anchor_betas * (1.0 - seen) * agree)
 
 
 #: cut-off (Hz) of the zero-phase low-pass applied to the triangulated keypoints the fit starts from
