@@ -569,6 +569,7 @@ def cache_keys(config: RunConfig, prints: Fingerprints, detect_key: str | None =
         parts["up_axis"] = fit.up
     if prints.estimator is not None:
         parts["estimator"] = prints.estimator
+        parts["estimator_gate"] = 1  # issue 32: the start and anchor gated by agreement (a fit made before is redone)
         if config.estimator.bf16:
             parts["estimator_bf16"] = True
         if config.estimator.only:
@@ -991,6 +992,15 @@ class Pipeline:
                 )
                 if skipped:
                     info["estimator_skipped"] = skipped
+                if fit.estimator_gate is not None:  # issue 32: where the estimate disagreed with what was seen, the fit's prior
+                    info["estimator_gate"] = fit.estimator_gate
+                    if fit.estimator_gate.get("joint_frames_gated"):
+                        g = fit.estimator_gate
+                        info.setdefault("warnings", []).append(
+                            f"the estimator's pose disagreed with the seen keypoints in {g['frames_gated']} frame(s) where joints lack 2D "
+                            f"({g['joint_frames_gated']} of {g['joint_frames_weak']} weak joint-frames; median visible misfit "
+                            f"{g['visible_rms_mm_median']} mm): those joints were fitted without it, from the triangulated keypoints and the priors"
+                        )
                 check = check_fit(reproj, tri.reproj_error_px, tri.camera_names, valid)
                 info["fit_status"] = check.status
                 if check.suspect:
