@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import csv
 import json
-import os
 import signal
 import socket
 import subprocess
@@ -209,7 +208,7 @@ def test_study_csv_has_no_formula_from_a_trial_folder_name(tmp_path, capsys):
     assert trials == {"=1+2*3", "@SUM(1+1)", "-2+3"}  # study.json keeps the names as they are
 
 
-def test_study_csv_keeps_negative_numbers_as_numbers(tmp_path, keypoints):
+def test_study_csv_keeps_negative_numbers_as_numbers(tmp_path):
     from mvcap.batch.summary import write_summary
 
     rows = [{"trial": "A", "status": "done", "seconds": 1.5, "jitter_m_s2": -0.25, "frames": -3, "reproj_px": {"cam01": -1.0}, "error": "-1+1"}]
