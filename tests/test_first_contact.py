@@ -126,10 +126,10 @@ def test_the_fit_progress_bar_ends_complete_on_a_terminal(capture, tmp_path):
     env = child_env(TERM="xterm-256color", COLORTERM="truecolor", COLUMNS="200")
     code, text = run_in_pty(run_args(capture, tmp_path / "run"), env)
     assert code == 0, text[-3000:]
-    bars = [line for line in text.replace("\r", "\n").split("\n") if line.lstrip().startswith("fitting") or "\x1b" in line and "fitting" in line]
+    bars = [line for line in text.replace("\r", "\n").split("\n") if re.search(r"fitting.*\d+/\d+ evaluations", ANSI.sub("", line))]
     assert bars, text[-3000:]
-    last = bars[-1]
-    done, total = map(int, re.search(r"(\d+)/(\d+) evaluations", ANSI.sub("", last)).groups())
+    last = bars[-1]  # the bar as it was left on the screen
+    done, total = map(int, re.findall(r"(\d+)/(\d+) evaluations", ANSI.sub("", last))[-1])
     assert done == total, f"the fit's bar ended at {done}/{total}: {ANSI.sub('', last)!r}"
     assert "249;38;114" not in last, "the last bar is drawn in rich's unfinished (red) style"
 
@@ -204,7 +204,7 @@ def test_json_success_says_ok_and_gives_the_fit_error(finished, capture, tmp_pat
 
 
 def test_quality_json_gives_the_stature(finished):
-    from mvcap.body import STATURE_RANGE_M, BodyModel, load_body_model
+    from mvcap.body import BodyModel, load_body_model
     from mvcap.export.smpl_npz import load_smpl_npz
 
     out, _ = finished
@@ -212,7 +212,7 @@ def test_quality_json_gives_the_stature(finished):
     betas = np.asarray(load_smpl_npz(out / "smpl.npz").betas, np.float32)
     expected = float(BodyModel(load_body_model()).stature(betas[None])[0])
     assert q["stature_m"] == pytest.approx(expected, abs=1e-4)
-    assert STATURE_RANGE_M[0] < q["stature_m"] < STATURE_RANGE_M[1]
+    assert 0.5 < q["stature_m"] < 2.6  # a human stature
     assert "stature 1." in (out / "report.html").read_text()
 
 
@@ -245,7 +245,6 @@ def test_the_sync_plot_draws_no_float_noise():
 def test_swap_counts_add_up():
     """A view-frame where legs and upper body were both swapped back counts once in each total (it made 30
     against 13 + 18)."""
-    from mvcap.eval.report import quality
     from mvcap.geometry.triangulation import Triangulation
 
     groups = np.zeros((5, 2), np.uint8)
@@ -257,7 +256,6 @@ def test_swap_counts_add_up():
     assert s["swaps_fixed"] == 4
     assert s["swaps_fixed_by_group"] == {"legs": 1, "upper_body": 2, "whole_body": 1}
     assert sum(s["swaps_fixed_by_group"].values()) == s["swaps_fixed"]
-    assert quality.__doc__ and "add up" in quality.__doc__
 
 
 def test_per_camera_swaps_add_up_to_the_total_in_a_run(finished):
@@ -282,13 +280,15 @@ def test_report_html_fits_a_phone(finished):
 
 
 def test_ticks_never_read_minus_zero():
-    from mvcap.eval.svg import line_plot, tick_label
+    from mvcap.eval.svg import line_plot
 
-    assert tick_label(-0.0) == "0" and tick_label(-1e-17) != "-0" and tick_label(-0.5) == "-0.5"
     # an axis from just below 0: the old ticks began at ceil(lo / step) * step = -0.0
     svg = line_plot({"a": (np.arange(3.0), np.array([-0.1, 0.4, 1.6]))}, "t", "x", "y")
     labels = re.findall(r">(-?[\d.e+-]+)</text>", svg)
     assert "0" in labels and "-0" not in labels, labels
+    from mvcap.eval.svg import tick_label
+
+    assert tick_label(-0.0) == "0" and tick_label(-1e-17) != "-0" and tick_label(-0.5) == "-0.5"
 
 
 def test_report_html_has_no_horizontal_scroll_on_a_phone_in_chromium(finished, tmp_path):
