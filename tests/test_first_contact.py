@@ -177,6 +177,18 @@ def test_litert_info_line_stays_out_of_stderr(tmp_path):
     assert "TensorFlow Lite" not in err and "INFO:" not in err, err
 
 
+def test_litert_lines_other_than_info_still_reach_stderr(capfd):
+    """What the C++ runtime writes to fd 2 while an interpreter is made: its INFO lines are dropped, a warning or
+    an error is passed on."""
+    from mvcap.detect.blazepose import _without_litert_info
+
+    with _without_litert_info():
+        os.write(2, b"INFO: Created TensorFlow Lite XNNPACK delegate for CPU.\nERROR: something LiteRT says\n")
+    os.write(2, b"after\n")
+    err = capfd.readouterr().err
+    assert "INFO:" not in err and "ERROR: something LiteRT says" in err and err.rstrip().endswith("after")
+
+
 # --- --json and quality.json --------------------------------------------------------------------------------
 
 @pytest.fixture(scope="module")

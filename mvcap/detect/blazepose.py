@@ -34,6 +34,7 @@ import contextlib
 import os
 import sys
 import tempfile
+import threading
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterator
@@ -262,6 +263,9 @@ def default_threads() -> int:
     return n if n <= 4 else n - 2
 
 
+_FD2_LOCK = threading.Lock()  # one redirection of fd 2 at a time: two threads' would restore each other's file
+
+
 @contextlib.contextmanager
 def _without_litert_info() -> Iterator[None]:
     """Keep LiteRT's own ``INFO: ...`` lines (``Created TensorFlow Lite XNNPACK delegate for CPU``, written to
@@ -269,12 +273,21 @@ def _without_litert_info() -> Iterator[None]:
     where they broke the progress bar. Its environment variables (TF_CPP_MIN_LOG_LEVEL, TFLITE_LOG_LEVEL) do not
     silence it (ai-edge-litert 2.4), so fd 2 goes to a temporary file for the block; any other line it wrote
     (a warning, an error) is written to stderr afterwards. Without a usable fd 2 the block runs as it is."""
-    try:
-        sys.stderr.flush()
-        saved = os.dup(2)
-    except (OSError, ValueError):
-        yield
-        return
+    with _FD2_LOCK:
+        try:
+            sys.stderr.flush()
+            saved = os.dup(2)
+        except (OSError, ValueError):
+            yield
+            return
+        with _fd2_to_a_file(saved):
+            yield
+
+
+@contextlib.contextmanager
+def _fd2_to_a_file(saved: int) -> Iterator[None]:
+    """fd 2 to a temporary file for the block, then back to ``saved`` (closed after); the lines caught that are
+    not ``INFO: ...`` go to stderr."""
     with tempfile.TemporaryFile() as caught:
         os.dup2(caught.fileno(), 2)
         try:
