@@ -286,7 +286,7 @@ def _fit_section(data, where: str) -> FitSettings:
     from mvcap.io.config import section, short_names
 
     if not isinstance(data, dict):
-        raise MvcapInputError(f"{where}: expected a mapping of keys to values, got {type(data).__name__}")
+        raise MvcapInputError(f"{where}: expected a mapping of keys to values (indented 'KEY: VALUE' lines, or {{KEY: VALUE}}), got {type(data).__name__}")
     solver_keys = {f.name for f in fields(RefineConfig)}
     unknown = sorted(set(data) - solver_keys - set(_FIT_OWN_KEYS), key=str)
     if unknown:

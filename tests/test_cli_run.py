@@ -331,6 +331,8 @@ def test_a_run_never_writes_through_a_linked_export_folder(keypoint_capture, cap
     (out / folder).symlink_to(outside, target_is_directory=True)
     code, _, err = run_cli([*args, "--export", f"npz,{export}"], capsys)
     assert code == 2 and f"{out / folder}: is a symbolic link" in err and "Traceback" not in err
+    code, _, err = run_cli(["export", out, "--format", export], capsys)  # mvcap export into the run folder: the same check
+    assert code == 2 and f"{out / folder}: is a symbolic link" in err
     assert sorted(p.name for p in outside.iterdir()) == ["notes.txt"] and (outside / "notes.txt").read_text() == "the other trial's\n"
     assert (out / folder).is_symlink()
 

@@ -103,7 +103,7 @@ def read_yaml_mapping(path: str | Path, what: str) -> dict[str, Any]:
     try:
         text = Path(path).read_text(encoding="utf-8")
     except OSError as e:
-        raise MvcapInputError(f"{path}: cannot read the {what} ({e.strerror})") from None
+        raise MvcapInputError(f"{path}: cannot read the {what} ({e.strerror}); check the path") from None
     except UnicodeDecodeError as e:
         raise MvcapInputError(f"{path}: the {what} is not UTF-8 text ({e.reason} at byte {e.start}); save it as UTF-8") from None
     try:
@@ -113,7 +113,10 @@ def read_yaml_mapping(path: str | Path, what: str) -> dict[str, Any]:
     except RecursionError:
         raise MvcapInputError(f"{path}: the {what} is nested too deeply to read (expected a mapping of sections of keys and values)") from None
     if not isinstance(data, dict):
-        raise MvcapInputError(f"{path}: expected a mapping of sections at the top level of the {what}, got {type(data).__name__}")
+        raise MvcapInputError(
+            f"{path}: expected a mapping of sections at the top level of the {what} (lines of 'KEY: VALUE', e.g. 'calib: rig.yaml'), "
+            f"got {type(data).__name__}"
+        )
     return data
 
 
@@ -262,7 +265,7 @@ def section(cls, data: Any, where: str, build=None):
     """The dataclass ``cls`` from the mapping ``data`` (keys checked and coerced); ``build(values)`` makes it
     (default ``cls(**values)``). A bad value's error is prefixed with ``where`` (file and section)."""
     if not isinstance(data, dict):
-        raise MvcapInputError(f"{where}: expected a mapping of keys to values, got {type(data).__name__}")
+        raise MvcapInputError(f"{where}: expected a mapping of keys to values (indented 'KEY: VALUE' lines, or {{KEY: VALUE}}), got {type(data).__name__}")
     known = {f.name: f for f in fields(cls)}
     unknown = sorted(set(data) - set(known), key=str)
     if unknown:
