@@ -272,6 +272,8 @@ class RunConfig:
         values: dict = {k: coerce(top[k], v, source, hints.get(k)) for k, v in data.items() if k in top}
         if values.get("calib") is None:
             raise MvcapInputError(f"{source}: no calibration (give 'calib: FILE' in the file or --calib)")
+        if values.get("out") is None:
+            raise MvcapInputError(f"{source}: no run folder (give 'out: FOLDER' in the file or -o)")
         for name, kind in nested.items():
             values[name] = section(kind, data.get(name) or {}, f"{source}, section '{name}'")
         values["fit"] = _fit_section(data.get("fit") or {}, f"{source}, section 'fit'")

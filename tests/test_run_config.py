@@ -46,6 +46,7 @@ def test_a_number_for_a_text_setting_is_its_text():
     (lambda d: d["fit"].update(iteratons=3), r"section 'fit': unknown key\(s\) iteratons"),
     (lambda d: d["estimator"].update(batch_size="many"), r"section 'estimator': key 'batch_size' = 'many' \(expected a whole number \(int\)\)"),
     (lambda d: d.pop("calib"), r"no calibration"),
+    (lambda d: d.pop("out"), r"run.yaml: no run folder \(give 'out: FOLDER'"),  # issue 26: a TypeError before
 ])
 def test_a_bad_file_names_the_key(edit, message):
     data = yaml.safe_load(readme_config())
