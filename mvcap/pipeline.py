@@ -1040,7 +1040,7 @@ class Pipeline:
         with self.run.running("report", self.keys.report, outputs):
             paths = write_report(self.run.path, list(self.inputs.warnings) + self._stage_warnings())
         self.log(f"report: wrote {', '.join(outputs)}")
-        opensim_dir = self.run.file("opensim")
+        opensim_dir = self.run.path / "opensim"  # read only (mvcap opensim checks its own writes)
         if (opensim_dir / "joint_angles.mot").is_file() and opensim_is_stale(opensim_dir, self.run.file("smpl.npz")):
             self.log(f"note: {opensim_dir} is from an earlier fit: the report leaves its joint angles out; run 'mvcap opensim {self.run.path}' again")
         return list(paths)
