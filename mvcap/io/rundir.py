@@ -5,7 +5,8 @@ loaded, the settings, the versions of mvcap and its main dependencies, and each
 stage's status, cache key and timing. A stage whose key (inputs + settings +
 upstream keys) is unchanged and whose outputs exist is skipped on a re-run;
 ``force`` redoes it. A stage killed mid-way is left "running" and is redone
-next time; stages finished before it are kept. Every write is atomic.
+next time; stages finished before it are kept. Every write is atomic, and every path written or removed in
+the folder is checked first (:meth:`RunDir.inside`): no symbolic link on the way, nothing outside the folder.
 """
 
 from __future__ import annotations
