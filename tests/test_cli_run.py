@@ -354,3 +354,11 @@ def test_a_one_frame_run_keeps_the_fps_given(keypoint_capture, capsys, tmp_path)
     assert "Frame Time: 0.02000000" in (out / "body.bvh").read_text()
     rates = (out / "keypoints.trc").read_text().splitlines()[2].split("\t")
     assert float(rates[0]) == float(rates[1]) == pytest.approx(50.0)  # DataRate, CameraRate
+    # without --fps, one frame's time gives no rate: the run says so
+    timed = tmp_path / "timed"
+    for p in sorted(kp.glob("*.npz")):
+        d = Detections.load(p)
+        Detections(d.camera, d.keypoints, d.box, d.present, d.keypoint_set, np.zeros(1)).save(timed / p.name)
+    code, _, err = run_cli(["run", "--calib", keypoint_capture["calib"], "--keypoints", timed, "-o", tmp_path / "run2", "--no-refine",
+                            "--export", "npz"], capsys)
+    assert code == 0 and "one frame and no --fps" in " ".join(err.split()), err
