@@ -351,3 +351,39 @@ def test_board_workflow_on_pose2sim_real_intrinsics_pictures(tmp_path, capsys):
     assert code == 0, err
     moved, turned = _aligned_errors(load_rig(tmp_path / "rig.yaml"), qualisys)
     assert moved < 0.15 and turned < 3.0, (moved, turned)
+
+
+# --------------------------------------------------------------------------- bad input names the flag and the fix
+
+
+def test_calib_bad_input_names_the_flag_file_and_fix_before_any_work(tmp_path, capsys):
+    rig = _small_ring(2)
+    save_rig(rig, tmp_path / "rig.yaml")
+    (tmp_path / "cam01").mkdir()
+    (tmp_path / "pics").mkdir()
+    cv2.imwrite(str(tmp_path / "pics" / "a.png"), np.full((240, 320, 3), 128, np.uint8))
+    (tmp_path / "cam02").mkdir()
+    opts = ["--board", "checker:4x7:60mm", "--intrinsics", tmp_path / "rig.yaml", "-o", tmp_path / "e.yaml"]
+    intr = ["calib", "intrinsics", tmp_path / "pics", "--board", "checker:4x7:60mm", "-o", tmp_path / "i.yaml"]
+    cases = [
+        (["calib", "extrinsics", tmp_path / "cam01", tmp_path / "cam03.mp4", *opts], ["cam03.mp4: file or folder not found"]),
+        (["calib", "extrinsics", tmp_path / "cam01", tmp_path / "cam02", *opts, "--origin", "nowhere"], ["--origin 'nowhere'", "board, frame:N"]),
+        (["calib", "extrinsics", tmp_path / "cam01", tmp_path / "cam02", *opts, "--origin", "frame:²"], ["--origin 'frame:²'", "frame index"]),
+        ([*intr, "--model", "weird"], ["--model 'weird'", "opencv5"]),
+        ([*intr, "--name", "a/b"], ["--name 'a/b'", "without '/'"]),
+    ]
+    for argv, words in cases:
+        code, _, err = run(capsys, *argv)
+        assert code == 2, (argv, err)
+        for w in words:
+            assert w in err, (w, err)
+    assert not (tmp_path / "e.yaml").exists() and not (tmp_path / "i.yaml").exists()
+
+
+def test_refine_bad_flags_name_the_flag_and_the_choices(tmp_path, capsys):
+    rig = ring_rig(4, radius=4.0, size=(960, 540), f=600.0)
+    run_dir = _walk_run(tmp_path, rig, rig)
+    code, _, err = run(capsys, "calib", "refine", run_dir, "--intrinsics", "weird")
+    assert code == 2 and "--intrinsics 'weird'" in err and "none, focal" in err
+    code, _, err = run(capsys, "calib", "refine", run_dir, "--joints", "nose,elbow")
+    assert code == 2 and "--joints: elbow" in err and "left_elbow" in err

@@ -202,7 +202,7 @@ def calibrate_intrinsics(
     Raises MvcapInputError when fewer than 3 views hold the board.
     """
     if model not in MODELS:
-        raise MvcapInputError(f"--model {model!r}: expected one of {', '.join(MODELS)}")
+        raise MvcapInputError(f"--model {str(model)[:40]!r}: expected one of {', '.join(MODELS)}")
     found = [v for v in views if v.detection is not None]
     missed = [v.label for v in views if v.detection is None]
     if not views:

@@ -188,6 +188,8 @@ def _intrinsics_groups(inputs: list[Path], name: Optional[str]) -> list[tuple[st
     """Each folder or video is one camera; loose images together are one camera."""
     from mvcap.calib.intrinsics import VIDEO_SUFFIXES, expand_inputs
 
+    if name is not None and (not name.strip() or any(ch in name for ch in "/\\")):
+        raise MvcapInputError(f"--name {name[:60]!r}: expected a camera name without '/' or '\\' (it names the coverage picture too)")
     groups: list[tuple[str, list[Path]]] = []
     loose: list[Path] = []
     for p in inputs:
@@ -228,9 +230,11 @@ def intrinsics_cmd(
     import cv2
 
     from mvcap.calib.boards import Board
-    from mvcap.calib.intrinsics import board_views, calibrate_intrinsics, coverage_image
+    from mvcap.calib.intrinsics import MODELS, board_views, calibrate_intrinsics, coverage_image
 
     b = Board.parse(board)
+    if model not in MODELS:  # before the search for the board, which takes a while
+        raise MvcapInputError(f"--model {model[:40]!r}: expected one of {', '.join(MODELS)}")
     groups = _intrinsics_groups(inputs, name)
     cams, results = [], []
     out_table = Console(stderr=True, highlight=False)
@@ -311,7 +315,14 @@ def extrinsics_cmd(
     intr = load_intrinsics(intrinsics, calib_checks)
     if len(videos) < 2:
         raise MvcapInputError(f"extrinsics need at least 2 cameras (got {len(videos)} video); pass one synchronised video per camera")
+    for v in videos:
+        if not v.exists():
+            raise MvcapInputError(f"{v}: file or folder not found (expected one synchronised video, or folder of images, per camera)")
     pairs = _match_to(intr.names, videos, str(intrinsics))
+    if origin != "board" and not origin.startswith("frame:") and origin not in [n for n, _ in pairs]:
+        raise MvcapInputError(f"--origin {origin[:60]!r}: expected board, frame:N or one of the cameras given ({', '.join(n for n, _ in pairs)})")
+    if origin.startswith("frame:") and not origin[6:].strip().isdecimal():
+        raise MvcapInputError(f"--origin {origin[:60]!r}: expected frame:N with N a frame index (0, 1, ...)")
     with progress("looking for the board", None, "frames") as bar:
         dets = detect_in_videos(b, {n: str(p) for n, p in pairs}, step, bar.advance)
     for n, d in dets.items():
@@ -409,7 +420,10 @@ def from_person_cmd(
         run_pipeline(RunConfig(calib=intrinsics, out=run, videos=tuple(videos), until="detect", calib_checks=False), log, progress)
     names = [n for n in intr.names if (run / "detections" / f"{n}.npz").exists()]
     if not names:
-        raise MvcapInputError(f"{run}: no detections for the cameras of {intrinsics} ({', '.join(intr.names)})")
+        raise MvcapInputError(
+            f"{run}: no detections for the cameras of {intrinsics} ({', '.join(intr.names[:12])}); expected {run}/detections/CAM.npz "
+            "named after those cameras (from 'mvcap run' or 'mvcap detect'), or pass the videos instead of --run"
+        )
     dets = load_detections(run, names)
     res = calibrate_from_person([intr[n] for n in names], dets, height_m=height, body_model=body_model, min_motion_m=min_motion)
     _per_camera_table("median reprojection error per camera (px)", {n: {"median px": e} for n, e in res.per_camera.items()}, [("median px", "median px")])

@@ -124,7 +124,10 @@ def refine_rig(
     """
     names = [n for n in rig.names if n in detections]
     if len(names) < 2:
-        raise MvcapInputError(f"refine needs detections of at least 2 cameras of the rig (found {len(names)}: {', '.join(names)})")
+        raise MvcapInputError(
+            f"refine needs detections of at least 2 cameras of the rig (found {len(names)}: {', '.join(names) or 'none'}); "
+            f"expected RUN/detections/CAM.npz for the cameras {', '.join(rig.names[:12])} (from 'mvcap run' or 'mvcap detect')"
+        )
     if not 0 <= holdout < 1:
         raise MvcapInputError(f"--holdout {holdout}: expected a share in [0, 1)")
     rig = rig.subset(names)
@@ -149,7 +152,11 @@ def refine_rig(
         keypoints = tuple(k for k in keypoints if k in kset.names) if keypoints is BODY_KEYPOINTS else keypoints
         unknown = [k for k in keypoints if k not in kset.names]
         if unknown:
-            raise MvcapInputError(f"--keypoints: {', '.join(unknown)} not in keypoint set {kset.name} ({', '.join(kset.names)})")
+            names = ", ".join(kset.names)
+            raise MvcapInputError(
+                f"--joints: {', '.join(k[:40] for k in unknown[:5])} not in the run's keypoint set {kset.name}; "
+                f"give body, all, or names of that set separated by commas ({names[:300]}{' ...' if len(names) > 300 else ''})"
+            )
         ok &= np.isin(np.arange(len(kset)), [kset.names.index(k) for k in keypoints])[None]
     obs, tk = keypoint_observations(kp, ok, min_confidence)
     pts = X[tk[:, 0], tk[:, 1]]
@@ -180,7 +187,8 @@ def refine_rig(
     if far:
         raise MvcapInputError(
             f"calib refine: refused, nothing written: the correction would move "
-            + ", ".join(f"{n} by {100 * m[0]:.1f} cm and {m[1]:.1f}°" for n, m in far.items())
+            + ", ".join(f"{n} by {100 * m[0]:.1f} cm and {m[1]:.1f}°" for n, m in list(far.items())[:6])
+            + (f" and {len(far) - 6} more camera(s)" if len(far) > 6 else "")
             + f", more than the {100 * max_move_m:g} cm / {max_turn_deg:g}° a refinement of a nearly right rig makes "
             f"(fit-frame median error {float(np.median(res.errors0_px)):.1f} px before). The run's detections may come from "
             "another rig, or the calibration is far off: calibrate again ('mvcap calib extrinsics' or 'calib from-person'); "
