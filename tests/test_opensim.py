@@ -231,7 +231,7 @@ def test_mvcap_opensim_on_the_bundled_sample(sample_run, capsys, tmp_path, monke
     assert read_storage(moved / "joint_angles.mot").time.size == summary["frames"]
     np.testing.assert_allclose(read_storage(moved / "joint_angles.mot").data, mot.data, atol=1e-3)
 
-    # a run that fails half-way (a TRC without a frame of markers, after scaling) leaves the finished folder as it was
+    # a run that fails half-way (a TRC without a frame of markers, found in the work folder) leaves the finished folder as it was
     before = {p.name: p.read_bytes() for p in out.iterdir()}
     empty = run / "empty.trc"
     lines = (run / "keypoints.trc").read_text().splitlines()
@@ -289,6 +289,42 @@ def test_opensim_never_deletes_a_folder_it_did_not_make(sample_run, tmp_path, ca
     assert code == 0, err
     assert (out / "joint_angles.mot").stat().st_mtime_ns != first and not [p for p in tmp_path.iterdir() if p.name.startswith(".osim")]
     assert _tree(run) == before  # -o elsewhere: the run folder untouched (its report is only rewritten for RUN/opensim)
+
+
+@pytest.mark.slow
+def test_opensim_bad_input_names_the_flag_and_the_fix(sample_run, tmp_path, capsys):
+    """Every refusal is exit 2 with the flag or file at fault and what to do, before any OpenSim work."""
+    pytest.importorskip("opensim", reason=NEEDS_OPENSIM)
+    run = sample_run
+    unfinished = tmp_path / "unfinished"
+    unfinished.mkdir()
+    manifest = json.loads((run / "run.json").read_text())
+    manifest["stages"]["fit"]["status"] = "running"
+    (unfinished / "run.json").write_text(json.dumps(manifest))
+    cases = [
+        ([tmp_path / "nowhere"], ["nowhere", "no run.json", "mvcap run"]),
+        ([unfinished], ["stage 'fit' is running", "re-run 'mvcap run'"]),
+        ([run, "--mass", "5"], ["--mass 5", "kg", "--mass 70"]),
+        ([run, "--mass", "nan"], ["--mass nan"]),
+        ([run, "--markers", "joints"], ["--markers joints", "model", "triangulated"]),
+        ([run, "--filter", "kalman"], ["--filter kalman", "butterworth or none"]),
+        ([run, "--cutoff", "100"], ["--cutoff 100", "12.5 Hz", "--filter none"]),
+        ([run, "--up", "north"], ["--up north", "+z"]),
+        ([run, "--max-gap", "-1"], ["--max-gap -1", "seconds"]),
+        ([run, "--trc", tmp_path / "missing.trc"], ["--trc", "missing.trc", "no such file", "mvcap export"]),
+    ]
+    for args, words in cases:
+        code, _, err = run_cli(["opensim", *args], capsys)
+        assert code == 2 and all(w in err for w in words), (args, err)
+    assert not (run / "opensim").exists() or json.loads((run / "opensim" / "summary.json").read_text())["tool"] == "mvcap opensim"
+    # a TRC whose markers the model does not have (another lab's names): OpenSim's IK crashed the process on it (signal 11)
+    lines = (run / "keypoints.trc").read_text().splitlines()
+    lines[3] = "\t".join(n if n in ("Frame#", "Time", "") else f"lab_{n}" for n in lines[3].split("\t"))
+    (tmp_path / "foreign.trc").write_text("\n".join(lines) + "\n")
+    done = subprocess.run([sys.executable, "-m", "mvcap.cli.main", "opensim", str(run), "--trc", str(tmp_path / "foreign.trc"), "-o", str(tmp_path / "o")],
+                          capture_output=True, text=True, timeout=900)
+    assert done.returncode == 2 and "0 of its 33 markers" in done.stderr and "mvcap export RUN --format trc" in done.stderr, done.stderr[-2000:]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["foreign.trc", "unfinished"]  # no output, no work folder left
 
 
 @pytest.mark.slow

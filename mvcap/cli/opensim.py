@@ -24,8 +24,10 @@ def opensim(
 ) -> None:
     """Scale OpenSim's full-body model to the fitted subject and run inverse kinematics over the trial.
 
-    Writes RUN/opensim/: model_scaled.osim, joint_angles.mot (degrees), marker_errors.sto, markers.trc,
-    the setups used and summary.json; adds the joint-angle plots to RUN/report.html.
+    Writes RUN/opensim/: model_scaled.osim (and model_generic.osim), joint_angles.mot (degrees), marker_errors.sto,
+    markers.trc, the setups used (paths relative to them) and summary.json; adds the joint-angle plots to RUN/report.html.
+    Gaps up to --max-gap are interpolated, longer ones left out (IK per stretch). An existing -o folder is replaced
+    only if it is an earlier output of this command; anything else is refused.
     Needs: pip install 'mvcap[opensim]'.
     """
     from mvcap.eval.report import add_opensim_to_report

@@ -19,7 +19,8 @@ existing ``out_dir`` is replaced only when it is empty or an earlier output of t
 summary.json says ``"tool": "mvcap opensim"`` and it holds no file that summary does not list);
 anything else is refused: mvcap never deletes a folder it did not make.
 
-Gaps (frames without a marker: unfitted frames, or frames no camera saw): gaps of up to ``max_gap_s``
+Gaps (frames with fewer than 3 of the model's markers, :data:`MIN_MARKERS`: unfitted frames, or frames
+no camera saw): gaps of up to ``max_gap_s``
 inside the trial are interpolated linearly, per marker, before the filter; longer ones are left out.
 IK then runs once per stretch of frames between them (each starts from a fresh assembly), and
 ``joint_angles.mot`` / ``marker_errors.sto`` hold the stretches one after the other, without rows for
@@ -62,6 +63,8 @@ MARKER_SOURCES = ("model", "triangulated")
 #: summary.json's signature of a folder this command made (the only kind of folder it replaces)
 TOOL = "mvcap opensim"
 #: what summary.json-less earlier versions of this command wrote (recognised as theirs to replace)
+#: a frame with fewer of the model's markers than this is a gap: IK cannot place even the pelvis from fewer
+MIN_MARKERS = 3
 _EARLIER_FILES = frozenset({"model_scaled.osim", "joint_angles.mot", "marker_errors.sto", "markers.trc", "scaling_setup.xml", "ik_setup.xml",
                             "summary.json", "opensim.log"})
 
@@ -219,10 +222,22 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(np.flatnonzero(d == 1).tolist(), np.flatnonzero(d == -1).tolist()))
 
 
+def model_marker_names(kset: str) -> frozenset[str]:
+    """The names of the markers mvcap's marker set for ``kset`` puts on the model (what IK can follow)."""
+    return frozenset(m.get("name") for m in ET.parse(ASSETS / marker_set_file(kset)).getroot().iter("Marker"))
+
+
+def frames_with_markers(X: np.ndarray, names, model_markers: frozenset[str]) -> np.ndarray:
+    """(T,) bool: the frames of X (T, M, 3; NaN where missing; M ``names``) with at least :data:`MIN_MARKERS`
+    of the model's markers."""
+    cols = [i for i, n in enumerate(names) if n in model_markers]
+    return np.isfinite(X[:, cols]).all(-1).sum(-1) >= MIN_MARKERS
+
+
 def interior_gaps(have: np.ndarray) -> list[tuple[int, int]]:
     """[start, stop) of each run of frames without markers between the first and the last frame with one.
 
-    have: (T,) bool, a frame has at least one marker."""
+    have: (T,) bool, a frame has markers (:func:`frames_with_markers`)."""
     idx = np.flatnonzero(have)
     if idx.size == 0:
         return []
@@ -305,6 +320,17 @@ def run_opensim(
         )
     if trc_file is not None and not Path(trc_file).is_file():
         raise MvcapInputError(f"--trc {trc_file}: no such file; give a TRC file such as {rd.file('keypoints.trc')} (mvcap export RUN --format trc writes it)")
+    if trc_file is not None:
+        from mvcap.export.trc import read_trc
+
+        theirs = read_trc(trc_file).marker_names
+        known = sorted(set(theirs) & model_marker_names(kset))
+        if len(known) < MIN_MARKERS:
+            raise MvcapInputError(
+                f"--trc {trc_file}: {len(known)} of its {len(theirs)} markers ({', '.join(theirs[:4])[:60]}...) are markers of the model "
+                f"(expected OpenSim names such as LHip, RKnee, LAnkle; at least {MIN_MARKERS}); write it with 'mvcap export RUN --format trc' "
+                "or rename its markers"
+            )
     if up_axis is not None:
         try:
             normalize_up_axis(up_axis)
@@ -395,25 +421,29 @@ def _scale_and_ik(osim, rd, result, kset, up, markers, mass_kg, stature, out: Pa
 
     # 1. markers for IK: written here, short gaps interpolated; or a TRC given, copied as it is
     trc = out / "markers.trc"
+    model_markers = model_marker_names(kset)
     gaps: dict = {"max_interpolated_s": float(max_gap_s), "interpolated": [], "left_out": [], "marker_gaps_interpolated": 0}
     if trc_file is not None:
         shutil.copyfile(trc_file, trc)
         data = read_trc(trc)
-        times, have = data.times, np.isfinite(data.positions).all(-1).any(-1)
+        times, have = data.times, frames_with_markers(data.positions, data.marker_names, model_markers)
         gaps["max_interpolated_s"] = 0.0  # as it is
     else:
         mnames, X = marker_positions(result, markers)
         times = np.asarray(result.frame_times, dtype=np.float64)
-        had = np.isfinite(X).all(-1).any(-1)
+        had = frames_with_markers(X, mnames, model_markers)
         X, gaps["marker_gaps_interpolated"] = fill_short_gaps(X, times, int(np.floor(max_gap_s * result.mocap_framerate + 1e-6)))
         if filt[0] == "butterworth":
             X = butterworth(X, result.mocap_framerate, filt[1])
-        have = np.isfinite(X).all(-1).any(-1)
+        have = frames_with_markers(X, mnames, model_markers)
         gaps["interpolated"] = [_gap_record(times, s, e) for s, e in interior_gaps(had) if have[s:e].all()]
         write_trc(trc, mnames, X, frame_times=times, fps=result.mocap_framerate, up_axis=up)
     names = opensim_marker_names(result.keypoint_names, kset)
     if not have.any():
-        raise MvcapInputError(f"{trc_file if trc_file is not None else trc}: no frame with a marker; nothing for inverse kinematics")
+        raise MvcapInputError(
+            f"{trc_file if trc_file is not None else rd.file('smpl.npz')}: no frame with {MIN_MARKERS} or more of the model's markers; nothing for "
+            "inverse kinematics" + (" (give a TRC with marker rows, such as RUN/keypoints.trc)" if trc_file is not None else " (try --markers model)")
+        )
     gaps["left_out"] = [_gap_record(times, s, e) for s, e in interior_gaps(have)]
 
     # 2. the subject's segment lengths, from the fitted body
