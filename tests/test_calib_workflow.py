@@ -387,3 +387,18 @@ def test_refine_bad_flags_name_the_flag_and_the_choices(tmp_path, capsys):
     assert code == 2 and "--intrinsics 'weird'" in err and "none, focal" in err
     code, _, err = run(capsys, "calib", "refine", run_dir, "--joints", "nose,elbow")
     assert code == 2 and "--joints: elbow" in err and "left_elbow" in err
+
+
+@pytest.mark.slow
+def test_from_person_on_videos_takes_a_file_of_intrinsics_only(tmp_path, capsys):
+    """The videos path runs the detect stage with the intrinsics file as its calibration: it must not refuse it."""
+    sample = Path(__file__).resolve().parents[1] / "samples" / "synth4"
+    rig = load_rig(sample / "rig.yaml")
+    save_rig(Rig(tuple(c.with_(R=np.eye(3), t=np.zeros(3)) for c in rig), intrinsics_only=True), tmp_path / "intr.yaml")
+    code, out, err = run(capsys, "calib", "from-person", sample / "cam01.mp4", sample / "cam02.mp4", sample / "cam03.mp4",
+                         "--intrinsics", tmp_path / "intr.yaml", "-o", tmp_path / "fp.yaml", "--min-motion", "0.1", "--json")
+    assert "intrinsics only" not in err and "implausible" not in err, err
+    assert (tmp_path / "fp.detect" / "detections" / "cam01.npz").is_file(), err
+    assert code == 0, err
+    moved, turned = _aligned_errors(load_rig(tmp_path / "fp.yaml"), rig.subset(["cam01", "cam02", "cam03"]))
+    assert moved < 0.3 and turned < 5.0, (moved, turned)

@@ -412,12 +412,20 @@ def from_person_cmd(
             raise MvcapInputError("give one video per camera, or --run DIR with detections")
         if len(videos) < 2:
             raise MvcapInputError(f"from-person needs at least 2 cameras (got {len(videos)} video); pass one synchronised video per camera")
+        import tempfile
+
         from mvcap.pipeline import RunConfig, run_pipeline
 
         run = work or out.parent / f"{out.name.split('.')[0]}.detect"
-        # the detect stage needs the cameras' names, sizes and time offsets, not their positions: the intrinsics
-        # were checked above, and a file of intrinsics only would be refused as a rig
-        run_pipeline(RunConfig(calib=intrinsics, out=run, videos=tuple(videos), until="detect", calib_checks=False), log, progress)
+        used = [n for n, _ in _match_to(intr.names, list(videos), str(intrinsics))]
+        with tempfile.TemporaryDirectory() as tmp:
+            calib = intrinsics
+            if len(used) < len(intr):  # some of the file's cameras: the detect stage wants a video per camera
+                calib = Path(tmp) / "intrinsics.yaml"
+                save_rig(intr.subset(used), calib)
+            # the detect stage needs the cameras' names, sizes and time offsets, not their positions: the intrinsics
+            # were checked above, and a file of intrinsics only would be refused as a rig
+            run_pipeline(RunConfig(calib=calib, out=run, videos=tuple(videos), until="detect", calib_checks=False), log, progress)
     names = [n for n in intr.names if (run / "detections" / f"{n}.npz").exists()]
     if not names:
         raise MvcapInputError(
