@@ -143,25 +143,23 @@ def _pose_gaps(Ra: np.ndarray, ta: np.ndarray, Rb: np.ndarray, tb: np.ndarray) -
 def _consensus_pose(cands: list[list[tuple[np.ndarray, np.ndarray]]], max_deg: float = 5.0, max_rel: float = 0.15) -> tuple[tuple[np.ndarray, np.ndarray], int, bool]:
     """The relative pose most frames agree on.
 
-    cands: per frame, the candidate poses (one per board symmetry, identity first).
-    Returns (the medoid of the agreeing candidates, how many frames agree, whether another
-    candidate that is not the same pose had as many frames)."""
+    cands: per frame, the same number G of candidate poses (one per board symmetry, identity first).
+    Two candidates agree within ``max_deg`` degrees and ``max_rel`` times the median baseline.
+    Returns (the medoid of the agreeing candidates, one per frame; how many frames agree; whether
+    another candidate, not the same pose, had as many frames: the board's turn cannot be told)."""
+    F, G = len(cands), len(cands[0])
     R = np.stack([p[0] for fc in cands for p in fc])
     t = np.stack([p[1] for fc in cands for p in fc])
-    frame = np.concatenate([np.full(len(fc), k) for k, fc in enumerate(cands)])
     scale = float(np.median(np.linalg.norm(t, axis=1))) + 1e-9
     deg, dist = _pose_gaps(R, t, R, t)
-    close = (deg < max_deg) & (dist < max_rel * scale)
-    n_frames = len(cands)
-    agree = np.zeros((len(R), n_frames), bool)
-    for k in range(n_frames):
-        agree[:, k] = close[:, frame == k].any(1)
+    close = (deg < max_deg) & (dist < max_rel * scale)  # (F*G, F*G)
+    agree = close.reshape(F * G, F, G).any(2)  # candidate -> frames with an agreeing candidate
     score = agree.sum(1)
-    best = int(np.argmax(score))  # first of the best: identity candidates come first in each frame
-    rivals = (score == score[best]) & ~close[best]
-    members = [int(np.flatnonzero((frame == k) & close[best])[np.argmin(deg[best, (frame == k) & close[best]])]) for k in range(n_frames) if agree[best, k]]
-    pose = _medoid_pose([(R[i], t[i]) for i in members])
-    return pose, int(score[best]), bool(rivals.any())
+    best = int(np.argmax(score))  # the first of the best: identity candidates come first in each frame
+    tie = bool(((score == score[best]) & ~close[best]).any())
+    near = np.where(close[best], deg[best], np.inf).reshape(F, G)
+    members = [k * G + int(np.argmin(near[k])) for k in range(F) if agree[best, k]]
+    return _medoid_pose([(R[i], t[i]) for i in members]), int(score[best]), tie
 
 
 def _medoid_pose(poses: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
