@@ -4,8 +4,8 @@
    undistorted corners; IPPE's two planar solutions, the better one kept).
 2. Every pair of cameras that saw the board in the same frames gets a relative
    pose (the medoid of the largest group of frames that agree); the view graph's
-   maximum spanning tree (edges weighted by shared frames) chains all cameras to a
-   reference camera.
+   maximum spanning tree (edges weighted by the frames that agree) chains all cameras
+   to a reference camera.
 3. A bundle adjustment (:mod:`mvcap.calib.bundle`) refines every camera and every
    board pose on all corners with a robust loss; views with a gross error are
    dropped and the adjustment redone.
@@ -114,7 +114,8 @@ def board_pose(board: Board, cam: Camera, det: BoardDetection) -> tuple[np.ndarr
 class ExtrinsicsResult:
     """rig: the calibrated cameras; per_camera: name -> {frames, corners, median_px, rms_px};
     edges: view-graph tree edges (camera a, camera b, shared frames); world: how the world frame was chosen;
-    dropped: (camera, frame) views removed as gross errors."""
+    dropped: (camera, frame) views removed as gross errors; relabelled: views of a symmetric board whose corners
+    were renumbered to agree with the other cameras; warnings: what makes the rig doubtful (see the module docstring)."""
 
     rig: Rig
     per_camera: dict[str, dict]
