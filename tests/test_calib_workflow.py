@@ -87,6 +87,11 @@ def test_an_intrinsics_file_in_another_format_is_recognised_by_its_cameras_at_th
     save_rig(Rig(tuple(c.with_(R=np.eye(3), t=np.zeros(3)) for c in rig)), tmp_path / "intr.toml")
     code, out, err = run(capsys, "calib", "show", tmp_path / "intr.toml")
     assert code == 0 and "intrinsics only" in out, err
+    code, out, err = run(capsys, "calib", "show", tmp_path / "intr.toml", "--json")
+    assert code == 0 and json.loads(out)["intrinsics_only"] is True and json.loads(out)["problems"] == [], err
+    code, out, err = run(capsys, "calib", "convert", tmp_path / "intr.toml", tmp_path / "intr.yaml")
+    assert code == 0, err
+    assert not load_rig(tmp_path / "intr.yaml", checks=False).has_extrinsics
     with pytest.raises(MvcapInputError) as e:
         load_rig(tmp_path / "intr.toml")
     assert "R = I, t = 0" in str(e.value) and "calib extrinsics" in str(e.value) and "at most 0.0 mm" not in str(e.value)
