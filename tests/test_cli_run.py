@@ -362,3 +362,24 @@ def test_a_one_frame_run_keeps_the_fps_given(keypoint_capture, capsys, tmp_path)
     code, _, err = run_cli(["run", "--calib", keypoint_capture["calib"], "--keypoints", timed, "-o", tmp_path / "run2", "--no-refine",
                             "--export", "npz"], capsys)
     assert code == 0 and "one frame and no --fps" in " ".join(err.split()), err
+
+
+def test_camera_names_that_look_like_rich_markup_are_printed_as_text(tmp_path, rig, write_rig_yaml, capsys):
+    """A camera named ``a[/]1`` or ``[bold]b`` (calibration files allow any name) is shown as written in the sync
+    tables and the progress lines: rich read it as markup (MarkupError, an internal error, or a name restyled)."""
+    import dataclasses
+
+    from mvcap.calib.camera import Rig
+
+    names = ["a[/]1", "[bold]b", "c", "d"]
+    named = Rig([dataclasses.replace(cam, name=n) for cam, n in zip(rig, names)])
+    calib = write_rig_yaml(named)
+    maps = []
+    for i, n in enumerate(names):
+        p = tmp_path / f"v{i}.mp4"
+        write_video(p, counter_frames(20), fps=25)
+        maps += ["--map", f"{n}={p}"]
+    code, stdout, err = run_cli(["sync", *[tmp_path / f"v{i}.mp4" for i in range(4)], "--calib", calib, *maps,
+                                 "-o", tmp_path / "sync.npz"], capsys)
+    assert code == 0, err
+    assert "a[/]1" in err and "[bold]b" in err  # the tables go to stderr with the logs

@@ -88,7 +88,7 @@ def progress(description: str, total: int | None, unit: str = "frames") -> Itera
     shown complete (and a plain last line says done); after an exception it stays where the work stopped."""
     if console.is_terminal:
         columns = [
-            TextColumn("{task.description}"),
+            TextColumn("{task.description}", markup=False),  # it holds camera and file names: never markup
             BarColumn(),
             MofNCompleteColumn(),
             TextColumn("{task.fields[unit]}"),

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import typer
 from rich.table import Table
+from rich.text import Text
 
 from mvcap.cli import options as opt
 from mvcap.cli.common import console, log, parse_assignments, print_json, progress
@@ -70,13 +71,13 @@ def sync(
     for col in ("camera", "offset (s)", "fps", "frames", "missing", "max |Δt| (ms)"):
         cams.add_column(col, justify="left" if col == "camera" else "right")
     for r in summary:
-        cams.add_row(r["camera"], f"{r['offset_s']:+.4f}", f"{r['fps']:.3f}", str(r["frames"]), str(r["missing"]), f"{1000 * r['max_dt_s']:.2f}")
+        cams.add_row(Text(r["camera"]), f"{r['offset_s']:+.4f}", f"{r['fps']:.3f}", str(r["frames"]), str(r["missing"]), f"{1000 * r['max_dt_s']:.2f}")
     console.print(cams)
     t = Table(title="sync table (source frame / |Δt| ms; - = no frame)")
     t.add_column("frame", justify="right")
     t.add_column("time (s)", justify="right")
     for name in table.camera_names:
-        t.add_column(name, justify="right")
+        t.add_column(Text(name), justify="right")  # Text: a camera's name is never rich markup
     T = table.n_frames
     shown = list(range(T)) if T <= 2 * rows else list(range(rows)) + [-1] + list(range(T - rows, T))
     for i in shown:
