@@ -9,7 +9,7 @@ import pytest
 
 from mvcap.skeletons import COCO17
 from mvcap.errors import MvcapInputError
-from mvcap.fit.result import SMPL_NPZ_KEYS, SmplResult
+from mvcap.fit.result import EVIDENCE_KEYS, SMPL_NPZ_KEYS, SmplResult
 from mvcap.export.smpl_npz import load_smpl_npz, save_smpl_npz
 
 T, K, V = 5, 17, 4
@@ -63,7 +63,9 @@ def test_amass_style_reader_without_pickle(tmp_path):
     r = make_result()
     save_smpl_npz(tmp_path / "smpl.npz", r)
     with np.load(tmp_path / "smpl.npz", allow_pickle=False) as d:
-        assert set(d.files) == set(SMPL_NPZ_KEYS)
+        assert set(d.files) == set(SMPL_NPZ_KEYS) | set(EVIDENCE_KEYS)  # issue 32 added joint_evidence (written, not required)
+        assert d["joint_evidence"].shape == (T, 24) and d["joint_evidence"].dtype == np.float32
+        assert np.isnan(d["joint_evidence"][2]).all()  # frame 2 is not fitted
         assert d["poses"].shape == (T, 72) and d["trans"].shape == (T, 3)
         np.testing.assert_array_equal(d["poses"][:, :3], d["global_orient"])
         np.testing.assert_array_equal(d["poses"][:, 3:], d["body_pose"])

@@ -17,6 +17,8 @@ from mvcap.detect.store import Detections
 from mvcap.eval.angles import joint_angles
 from mvcap.eval.suspect import check_fit
 from mvcap.eval.svg import line_plot
+from mvcap.export.opensim_names import opensim_marker_names
+from mvcap.fit.evidence import MIN_UNSEEN_FRAMES, unseen_record, unseen_warnings
 from mvcap.fit.result import SmplResult
 from mvcap.fit.filters import jitter
 from mvcap.geometry.triangulation import Triangulation
@@ -40,9 +42,14 @@ def _sync_error_ms(table: SyncTable) -> np.ndarray:
 
 
 def quality(table: SyncTable, detections: dict[str, Detections], tri: Triangulation, result: SmplResult, warnings: list[str],
-            stature_m: float | None = None) -> dict:
+            stature_m: float | None = None, fit_record: dict | None = None) -> dict:
     """The numbers a lab reads first, per camera and overall. ``stature_m``: the fitted body's standing height
     in the rest pose (metres, :meth:`mvcap.body.BodyModel.stature` of its betas), None when not known.
+    ``fit_record``: run.json's fit stage (what the pose of unseen joints came from, :func:`mvcap.fit.evidence.pose_source`).
+
+    ``unseen`` (issue 32): the joints and keypoints without 2D in two views for at least
+    :data:`mvcap.fit.evidence.MIN_UNSEEN_FRAMES` frames, their frames and the source of their pose
+    (:func:`mvcap.fit.evidence.unseen_record`), with a warning per set of joints unseen in the same frames.
 
     Left/right swaps count view-frames (a camera in an output frame) whose labels were swapped back: per camera
     ``swaps_fixed``, which add up to ``triangulation.swaps_fixed``; ``triangulation.swaps_fixed_by_group`` splits
@@ -67,6 +74,8 @@ def quality(table: SyncTable, detections: dict[str, Detections], tri: Triangulat
     check = check_fit(result.reproj_error_px, tri.reproj_error_px, names, valid)
     if check.suspect and check.warning() not in warnings:
         warnings = [check.warning(), *warnings]
+    unseen = unseen_record(result, fit_record, opensim_marker_names(result.keypoint_names, result.keypoint_set))
+    warnings = list(warnings) + [w for w in unseen_warnings(unseen) if w not in warnings]
     return {
         "status": check.status,
         "fit_check": check.record(),
@@ -84,6 +93,7 @@ def quality(table: SyncTable, detections: dict[str, Detections], tri: Triangulat
         "betas": [float(b) for b in result.betas],
         "triangulation": tri.summary(),
         "cameras": cams,
+        "unseen": unseen,
         "warnings": list(warnings),
     }
 
@@ -162,7 +172,7 @@ def report_html(q: dict, table: SyncTable, detections: dict[str, Detections], re
         plots.append(
             line_plot(
                 {f"{side} {c}": (t, ang[f"{side}_{joint}"][:, i]) for side in ("left", "right") for i, c in enumerate(("flexion", "ab/adduction", "rotation"))},
-                f"{joint.capitalize()} angles", "time (s)", "degrees",
+                f"{joint.capitalize()} angles", "time (s)", "degrees", bands=guessed_bands(q.get("unseen"), joint, result.mocap_framerate),
             )
         )
     rows = "".join(
@@ -172,6 +182,7 @@ def report_html(q: dict, table: SyncTable, detections: dict[str, Detections], re
         for n, c in q["cameras"].items()
     )
     warnings = "".join(f"<li>{escape(w)}</li>" for w in q["warnings"]) or "<li>none</li>"
+    unseen_min = (q.get("unseen") or {}).get("min_frames", MIN_UNSEEN_FRAMES)
     status = ""
     if q.get("status") == "suspect":
         bad = ", ".join(escape(c) for c in q["fit_check"]["cameras"]) or "no single camera"
@@ -193,10 +204,33 @@ median reprojection error {_fmt(q['median_reproj_error_px'], '.2f')} px; jitter 
 <h2>Warnings</h2><ul>{warnings}</ul>
 <h2>Plots</h2>
 {''.join(plots)}
-<p>Joint angles: Cardan angles of SMPL's local rotations (flexion first), signs mirrored so positive means the same motion on both sides; shoulders measured from the T-pose.</p>
+<p>Joint angles: Cardan angles of SMPL's local rotations (flexion first), signs mirrored so positive means the same motion on both sides; shoulders measured from the T-pose.
+Shaded bands (unseen: pose guessed): frames in which that joint or the one below it (which its angle turns) was unseen by two views for {unseen_min} or more frames, so the angle is not measured (quality.json's <code>unseen</code>).</p>
 {extra_html}
 </body></html>
 """
+
+
+#: the angle plots' joints -> the SMPL joint below each, whose position its angle (the rotation) places
+_CHILD = {"hip": "knee", "knee": "ankle", "ankle": "foot", "shoulder": "elbow", "elbow": "wrist"}
+
+
+def guessed_bands(unseen: dict | None, joint: str, fps: float) -> list[tuple[float, float]]:
+    """[(from s, to s)]: the time ranges in which the angle plot of ``joint`` ("hip", "knee", ...) shows a guessed
+    angle on either side: that joint or the one below it unseen (quality.json's ``unseen``); each range widened by
+    half a frame at both ends, so a band covers its frames' samples."""
+    if not unseen:
+        return []
+    names = {f"{side}_{j}" for side in ("left", "right") for j in (joint, _CHILD[joint])}
+    half = 0.5 / float(fps)
+    spans = sorted((r["start_s"] - half, r["end_s"] + half) for e in unseen.get("joints", []) if e["joint"] in names for r in e["ranges"])
+    merged: list[tuple[float, float]] = []
+    for a, b in spans:
+        if merged and a <= merged[-1][1]:
+            merged[-1] = (merged[-1][0], max(merged[-1][1], b))
+        else:
+            merged.append((a, b))
+    return merged
 
 
 def _fmt(x, spec: str) -> str:
@@ -215,6 +249,17 @@ def _stature(run, result: SmplResult) -> float:
     return float(model.stature(np.asarray(result.betas, np.float32)[None])[0])
 
 
+def _fit_record(run) -> dict | None:
+    """run.json's fit stage record (``init``, ``fitted``, ``estimator_gate``, ...), None when absent."""
+    import json
+
+    try:
+        rec = json.loads((run / "run.json").read_text(encoding="utf-8")).get("stages", {}).get("fit")
+    except (OSError, ValueError):
+        return None
+    return rec if isinstance(rec, dict) else None
+
+
 def write_report(run_path, warnings: list[str]) -> tuple[str, str]:
     """Write RUN/quality.json and RUN/report.html from a run's files (atomically).
 
@@ -231,7 +276,7 @@ def write_report(run_path, warnings: list[str]) -> tuple[str, str]:
     table = SyncTable.load(run / "sync.npz")
     detections = load_detections(run, list(result.camera_names))
     tri = Triangulation.load(run / "triangulation.npz")
-    q = quality(table, detections, tri, result, warnings, _stature(run, result))
+    q = quality(table, detections, tri, result, warnings, _stature(run, result), _fit_record(run))
     atomic_write_json(run / "quality.json", q)
     atomic_write_text(run / "report.html", report_html(q, table, detections, result, opensim_section(run / "opensim", run / "smpl.npz")))
     return str(run / "quality.json"), str(run / "report.html")

@@ -6,8 +6,8 @@ Written with ezc3d (``pip install 'mvcap[c3d]'``, a 1.2 MB wheel; imported lazil
 * POINT:UNITS ``mm`` (positions are the metres of mvcap times 1000), POINT:RATE the frame rate,
   POINT:SCALE -1 (float data);
 * the first frame is C3D frame 1 (header word 4, 1-based), the same numbering as keypoints.trc's Frame#;
-* residuals, C3D's per-point quality word: a marker missing in a frame (a frame not ``valid``, or NaN) has
-  the residual -1, the C3D mark of an invalid point (readers then show a gap), and NaN coordinates in ezc3d;
+* residuals, C3D's per-point quality word: a marker missing in a frame (a frame not ``valid``, or NaN: also
+  a marker unseen there, :func:`mvcap.export.from_result.unseen_markers`, issue 32) has the residual -1, the C3D mark of an invalid point (readers then show a gap), and NaN coordinates in ezc3d;
   a point with an error (``residuals``: for the fitted body's keypoints, the fit's 3D error at that point,
   the distance from the fitted keypoint to the triangulated one) has that error in mm, rounded to whole
   millimetres (the step is ``|POINT:SCALE|`` = 1 mm), at least 1 and at most 255 (the byte's limit); a point

@@ -82,6 +82,10 @@ def export_trc(result: SmplResult, body, out_path: str | os.PathLike, source: st
     source "model": the fitted body's keypoints (``model_keypoints``), NaN on
     frames not ``valid``; "triangulated": ``keypoints3d``, NaN where its
     quality is not > 0; "joints": the 24 SMPL joints named as SMPL24.
+    Unseen markers (:func:`unseen_markers`: no 2D in two views for at least
+    :data:`mvcap.fit.evidence.MIN_UNSEEN_FRAMES` frames) are missing (``NaN``
+    cells, which OpenSim reads as missing) in those frames: their positions are
+    guessed, not measured.
     Markers are named in the OpenSim / Pose2Sim convention
     (:mod:`mvcap.export.opensim_names`: ``LHip``, ``RBigToe``, ...), metres, Y-up.
     """
@@ -91,7 +95,7 @@ def export_trc(result: SmplResult, body, out_path: str | os.PathLike, source: st
 
 def markers(result: SmplResult, source: str = "model") -> tuple[list[str], np.ndarray]:
     """(OpenSim marker names (M,), positions (T, M, 3) metres, world frame, NaN where missing) for
-    ``source`` "model", "triangulated" or "joints" (see :func:`export_trc`)."""
+    ``source`` "model", "triangulated" or "joints" (see :func:`export_trc`); unseen markers (:func:`unseen_markers`) are NaN."""
     if source == "model":
         names, X = result.keypoint_names, np.where(result.valid[:, None, None], result.model_keypoints, np.nan)
     elif source == "triangulated":
@@ -101,7 +105,21 @@ def markers(result: SmplResult, source: str = "model") -> tuple[list[str], np.nd
         names, X = np.array(SMPL24.names), np.where(result.valid[:, None, None], result.joints, np.nan)
     else:
         raise MvcapInputError(f"markers: source '{source}': expected model, triangulated or joints")
+    X = np.where(unseen_markers(result, source)[..., None], np.nan, X)
     return opensim_marker_names(names, "smpl24" if source == "joints" else result.keypoint_set), X
+
+
+def unseen_markers(result: SmplResult, source: str = "model") -> np.ndarray:
+    """(T, M) bool: the markers of :func:`markers` that are unseen in a frame (issue 32): a keypoint without 2D in
+    two views for a run of at least :data:`mvcap.fit.evidence.MIN_UNSEEN_FRAMES` fitted frames
+    (:func:`mvcap.fit.evidence.unseen_keypoints`), or for source "joints" an SMPL joint all of whose keypoints are
+    (:func:`mvcap.fit.evidence.unseen_joints`). quality.json's ``unseen`` lists the same frames."""
+    from mvcap.fit.evidence import unseen_joints, unseen_keypoints
+
+    unseen = unseen_keypoints(result.keypoints3d, result.valid)
+    if source == "joints":
+        return unseen_joints(unseen, result.keypoints3d, result.valid, result.keypoint_names)
+    return unseen
 
 
 def fit_errors(result: SmplResult, source: str = "model") -> np.ndarray:
@@ -122,8 +140,9 @@ def fit_errors(result: SmplResult, source: str = "model") -> np.ndarray:
 def export_c3d(result: SmplResult, body, out_path: str | os.PathLike, source: str = "model") -> Path:
     """OUT/keypoints.c3d (``body`` is not used): the markers of :func:`export_trc`, mm, Z-up; each point's
     residual is the fit's error there (:func:`fit_errors`, mm), 0 where it has none (a fitted keypoint with
-    no triangulated one, a triangulated one on a frame without a fit, or a joint), -1 where the marker is
-    missing (frames not ``valid``). See :mod:`mvcap.export.c3d`."""
+    no triangulated one for fewer than :data:`mvcap.fit.evidence.MIN_UNSEEN_FRAMES` frames, a triangulated one on
+    a frame without a fit, or a joint), -1 where the marker is missing: frames not ``valid``, and the frames in
+    which it is unseen (:func:`unseen_markers`; its position there is a guess, left out). See :mod:`mvcap.export.c3d`."""
     from mvcap.export.c3d import write_c3d
 
     names, X = markers(result, source)

@@ -43,6 +43,10 @@ CALIBRATION_KEYS: dict[str, tuple[tuple, str]] = {
     "segment_scales": (("S",), "length scale per segment, on top of betas"),
     "segment_names": (("S",), "segment names"),
 }
+# written by every save, derived from keypoints3d and valid (mvcap.fit.evidence, issue 32); not needed to read a file
+EVIDENCE_KEYS: dict[str, tuple[tuple, str]] = {
+    "joint_evidence": (("T", 24), "float32 per SMPL joint: mean triangulation quality of its keypoints, NaN where unseen or not fitted"),
+}
 STRING_KEYS = ("gender", "keypoint_set", "body_model", "body_model_sha256", "units", "up_axis")
 FLOAT_KEYS = ("mocap_framerate",)
 SMPL_NPZ_KEYS: tuple[str, ...] = tuple(ARRAY_KEYS) + tuple(DERIVED_KEYS) + STRING_KEYS + FLOAT_KEYS
@@ -135,7 +139,15 @@ class SmplResult:
         for k in CALIBRATION_KEYS:
             if getattr(self, k) is not None:
                 out[k] = np.asarray(getattr(self, k))
+        out["joint_evidence"] = self.joint_evidence()
         return out
+
+    def joint_evidence(self) -> np.ndarray:
+        """(T, 24) float32 per SMPL joint: the mean triangulation quality of the keypoints that mark it, NaN where
+        they were all unseen or the frame not fitted (:func:`mvcap.fit.evidence.joint_evidence`)."""
+        from mvcap.fit.evidence import joint_evidence
+
+        return joint_evidence(self.keypoints3d, self.valid, self.keypoint_names)
 
 
 def validate_fields(values: dict, where: str) -> dict:

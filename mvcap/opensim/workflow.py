@@ -26,6 +26,11 @@ IK then runs once per stretch of frames between them (each starts from a fresh a
 ``joint_angles.mot`` / ``marker_errors.sto`` hold the stretches one after the other, without rows for
 the frames left out. With several stretches the per-stretch setups are in ``ik_segments/``.
 
+Unseen markers (issue 32: no 2D in two views for :data:`mvcap.fit.evidence.MIN_UNSEEN_FRAMES` or more
+frames, :func:`mvcap.export.from_result.unseen_markers`) are missing in ``markers.trc`` in those frames,
+after the gap filling and the filter, so IK gives them no weight there; the log, a warning and
+summary.json's ``gaps.unseen_markers`` say which and when.
+
 Scaling uses the fitted body, not the moving markers: every marker pair of the setup's
 measurements (shoulder-hip for the torso, hip-knee for the thigh, ...) is measured on the fitted
 body's keypoints (one shape for the whole sequence, so these lengths barely change; the median over
@@ -272,6 +277,20 @@ def _gap_record(times: np.ndarray, s: int, e: int) -> dict:
     return {"frames": int(e - s), "from_s": round(float(times[s]), 6), "to_s": round(float(times[e - 1]), 6)}
 
 
+def unseen_record(names, unseen: np.ndarray, times: np.ndarray, model_markers: frozenset[str]) -> dict:
+    """summary.json's ``gaps.unseen_markers``: the model's markers left out of IK where they were unseen
+    (``unseen`` (T, M) bool, :func:`mvcap.export.from_result.unseen_markers`): per marker its number of frames and
+    the [from_s, to_s] times of each run."""
+    from mvcap.fit.evidence import MIN_UNSEEN_FRAMES
+
+    out = []
+    for m, name in enumerate(names):
+        if name in model_markers and unseen[:, m].any():
+            out.append({"marker": str(name), "frames": int(unseen[:, m].sum()),
+                        "ranges_s": [[round(float(times[s]), 6), round(float(times[e - 1]), 6)] for s, e in _runs(unseen[:, m])]})
+    return {"min_frames": MIN_UNSEEN_FRAMES, "markers": out}
+
+
 def run_opensim(
     run_dir: str | os.PathLike,
     mass_kg: float = 70.0,
@@ -413,7 +432,7 @@ def _merge_storage(parts: list[Path], dest: Path) -> None:
 
 
 def _scale_and_ik(osim, rd, result, kset, up, markers, mass_kg, stature, out: Path, trc_file, filt, max_gap_s, warnings, log) -> dict:
-    from mvcap.export.from_result import markers as marker_positions
+    from mvcap.export.from_result import markers as marker_positions, unseen_markers
     from mvcap.export.mot import read_storage
     from mvcap.export.trc import read_trc, write_trc
     from mvcap.fit.filters import butterworth
@@ -435,6 +454,16 @@ def _scale_and_ik(osim, rd, result, kset, up, markers, mass_kg, stature, out: Pa
         X, gaps["marker_gaps_interpolated"] = fill_short_gaps(X, times, int(np.floor(max_gap_s * result.mocap_framerate + 1e-6)))
         if filt[0] == "butterworth":
             X = butterworth(X, result.mocap_framerate, filt[1])
+        unseen = unseen_markers(result, markers)  # issue 32: guessed positions stay out of IK (missing in markers.trc: weight 0)
+        X = np.where(unseen[..., None], np.nan, X)
+        left_out = unseen_record(mnames, unseen, times, model_markers)
+        if left_out["markers"]:
+            gaps["unseen_markers"] = left_out
+            what = ", ".join(f"{m['marker']} ({m['frames']} frames)" for m in left_out["markers"])
+            msg = (f"markers unseen for {left_out['min_frames']} or more frames (no 2D in two views: their positions are guessed) are "
+                   f"left out of IK in those frames: {what}; summary.json's gaps.unseen_markers lists the frames")
+            log(f"opensim: {msg}")
+            warnings.append(msg)
         have = frames_with_markers(X, mnames, model_markers)
         gaps["interpolated"] = [_gap_record(times, s, e) for s, e in interior_gaps(had) if have[s:e].all()]
         write_trc(trc, mnames, X, frame_times=times, fps=result.mocap_framerate, up_axis=up)
