@@ -1003,6 +1003,11 @@ class Pipeline:
                             f"({g['joint_frames_gated']} of {g['joint_frames_weak']} weak joint-frames; median visible misfit "
                             f"{g['visible_rms_mm_median']} mm): those joints were fitted without it, from the triangulated keypoints and the priors"
                         )
+                from mvcap.fit.evidence import unseen_record, unseen_warnings
+
+                unseen = unseen_warnings(unseen_record(result, info))  # issue 32: a guessed limb is said, not hidden
+                if unseen:
+                    info.setdefault("warnings", []).extend(unseen)
                 check = check_fit(reproj, tri.reproj_error_px, tri.camera_names, valid)
                 info["fit_status"] = check.status
                 if check.suspect:
