@@ -362,3 +362,26 @@ def test_manifest_errors_name_the_file_the_line_and_the_fix(tmp_path, capsys, bo
     assert f"{manifest}" in msg and len(msg) < 700, msg  # a 500-character cell is not copied whole
     for w in words:
         assert w in msg, (w, msg)
+
+
+# --- a calibration refused in a batch: the advice it prints works there ---------------------------------------------
+
+def test_batch_takes_the_units_and_calib_checks_its_calibration_advice_names(tmp_path, keypoints, capsys):
+    """A rig.yaml in millimetres that says nothing of its unit: each trial is refused with "pass --units mm",
+    and ``mvcap batch`` takes that flag (it had neither --units nor --no-calib-checks, so the advice was false)."""
+    import dataclasses
+
+    from mvcap.calib.camera import Rig
+    from mvcap.calib.io import load_rig, save_rig
+
+    manifest = study(tmp_path / "s", keypoints, {"t1": 3})
+    rig = load_rig(tmp_path / "s" / "rig.yaml")
+    save_rig(Rig([dataclasses.replace(c, t=np.asarray(c.t) * 1000.0) for c in rig]), tmp_path / "s" / "rig.yaml")
+    code, _, err = run_cli(["batch", manifest, "-o", tmp_path / "out", "--estimator", "none", "--no-refine"], capsys)
+    assert code == 1
+    assert "--units mm" in rows_of(tmp_path / "out")["t1"]["error"]
+    code, _, err = run_cli(["batch", manifest, "-o", tmp_path / "out", "--estimator", "none", "--no-refine", "--units", "mm"], capsys)
+    assert code == 0, err
+    assert rows_of(tmp_path / "out")["t1"]["status"] == "done"
+    code, _, err = run_cli(["batch", manifest, "-o", tmp_path / "out2", "--units", "km"], capsys)
+    assert code == 2 and "--units km" in one_line(err)

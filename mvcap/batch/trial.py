@@ -46,6 +46,8 @@ class BatchSettings:
     threads: torch and detector threads per trial (None: the cores this worker may use divided by
       the trials it runs at once, :func:`threads_here`).
     person: ``--person`` (auto, all or an id; None: ``mvcap run``'s default); a manifest's person column overrides it.
+    units, calib_checks: the calibrations' length unit (``--units``; None: each file's) and their sanity checks
+      (``--no-calib-checks``: used as they are), as for ``mvcap run``.
     force: redo every trial and every stage.
     """
 
@@ -59,6 +61,8 @@ class BatchSettings:
     device: str = "cpu"
     threads: int | None = None
     person: str | None = None
+    units: str | None = None
+    calib_checks: bool = True
     force: bool = False
 
 
@@ -67,7 +71,8 @@ def trial_config(trial: Trial, settings: BatchSettings, out: Path, threads: int 
     cfg = RunConfig(
         calib=trial.calib, out=out, videos=tuple(trial.videos), keypoints=trial.keypoints, keypoint_set=trial.keypoint_set,
         fit=FitSettings(refine=settings.refine, filter=settings.filter, body_model=settings.body_model), force=settings.force,
-        estimator=EstimatorSettings(weights=settings.estimator, device=settings.device),
+        estimator=EstimatorSettings(weights=settings.estimator, device=settings.device), units=settings.units,
+        calib_checks=settings.calib_checks,
     )
     exports = trial.exports or settings.exports
     if exports:

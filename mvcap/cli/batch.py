@@ -38,6 +38,8 @@ def batch(
     estimator: Path = opt.estimator(Path("default")),
     device: str = opt.device("cpu"),
     person: str = opt.person("Who is reconstructed in each trial (a manifest's person column overrides it)"),
+    units: str = opt.units(),
+    calib_checks: bool = opt.calib_checks(),
     force: bool = typer.Option(False, "--force", help="Redo every trial and every stage, even the finished ones."),
     as_json: bool = opt.as_json(),
 ) -> None:
@@ -79,11 +81,11 @@ def batch(
         return
     exports = parse_exports(export, "--export") if export else None
     person = person.strip().lower()
-    _check_settings(fps, filter_, person)
+    _check_settings(fps, filter_, person, units)
     settings = BatchSettings(
         out=out, exports=exports, fps=fps, body_model=body_model.expanduser().resolve() if body_model else None, refine=refine,
         filter=filter_, estimator=None if str(estimator).lower() == "none" else estimator if str(estimator) == "default" else estimator.expanduser().resolve(),
-        device=device, threads=threads, person=person, force=force,
+        device=device, threads=threads, person=person, units=units, calib_checks=calib_checks, force=force,
     )
     summary = run_batch(str(study), trials, settings, Executor(workers=workers, scheduler=scheduler, queue=q), log, progress)
     c = summary["counts"]
@@ -98,8 +100,9 @@ def batch(
         raise typer.Exit(1)
 
 
-def _check_settings(fps: float | None, filter_: str, person: str = "auto") -> None:
+def _check_settings(fps: float | None, filter_: str, person: str = "auto", units: str | None = None) -> None:
     """The batch-wide settings, checked before any trial runs (each trial would be refused alike)."""
+    from mvcap.calib.io import UNITS
     from mvcap.fit.filters import FILTERS
     from mvcap.io.rundir import is_person_choice
 
@@ -109,6 +112,8 @@ def _check_settings(fps: float | None, filter_: str, person: str = "auto") -> No
         raise MvcapInputError(f"--filter {filter_}: expected one of {', '.join(FILTERS)}")
     if not is_person_choice(person):
         raise MvcapInputError(f"--person {person}: expected auto, all or a person's id (a whole number)")
+    if units is not None and units.strip().lower() not in UNITS:
+        raise MvcapInputError(f"--units {units[:20]}: unknown unit (expected one of {', '.join(UNITS)})")
 
 
 def _show(trials, as_json: bool) -> None:
