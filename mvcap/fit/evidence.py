@@ -198,6 +198,7 @@ def unseen_warnings(record: dict) -> list[str]:
         if len(ranges) > 4:
             where += f" and {len(ranges) - 4} more range(s)"
         who = ", ".join(j["joint"].replace("_", " ") for j in js)
-        out.append(f"{who} unseen (no 2D in two views) in frames {where}: pose from {record['pose_source']} "
+        source = {"mixed": "the estimator or the prior"}.get(record["pose_source"], record["pose_source"])
+        out.append(f"{who} unseen (no 2D in two views) in frames {where}: pose from {source} "
                    f"({record['pose_source_detail']}); quality.json's 'unseen' lists them, and the exports mark them as missing")
     return out
