@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from mvcap.cli.main import entry
+from realdata import pose2sim_demo
 from mvcap.fit.evidence import MIN_UNSEEN_FRAMES, joint_evidence, long_runs, smpl_joint_of, unseen_joints, unseen_keypoints
 from mvcap.skeletons import BODY25, SMPL24
 
@@ -159,3 +160,45 @@ def test_mvcap_opensim_leaves_unseen_markers_out_of_ik(hidden_leg_run, capsys):
     cols = [trc.marker_names.index(m["marker"]) for m in unseen["markers"]]
     assert np.isnan(trc.positions[HIDDEN][:, cols]).all() and np.isfinite(trc.positions[:10][:, cols]).all()
     assert summary["frames"] == T  # every frame still has the other markers: IK ran on all of them
+
+
+@pytest.mark.slow
+def test_real_clip_with_the_left_leg_hidden_for_a_second_names_it(tmp_path, capsys):
+    """Issue 32's case: Pose2Sim's single-person demo from its OpenPose BODY_25B JSON, the left knee, ankle, toes and
+    heel blanked in every view for frames 20-79 (1 s at 60 fps). quality.json names the left knee, ankle and foot as
+    unseen in exactly those frames, the report shades them, the C3D marks them -1. Skips without the demo's JSON."""
+    import sys
+    from pathlib import Path
+
+    import c3d as c3d_pkg
+
+    demo = pose2sim_demo("Demo_SinglePerson")
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "bench"))
+    from bench_hidden_limbs import HIDDEN_LEG, WINDOW, blank, data_root
+
+    from mvcap.skeletons import get_keypoint_set
+
+    openpose = data_root() / "pose2sim-openpose-7b11028"
+    if not openpose.is_dir():
+        pytest.skip(f"the demo's OpenPose BODY_25B JSON is not in {openpose} (bench/bench_hidden_limbs.py --real --from-git CLONE)")
+    assert WINDOW == (20, 80)
+    kset = get_keypoint_set("body_25b")
+    blank(openpose, tmp_path / "kp", [kset.index(n) for n in HIDDEN_LEG], WINDOW)
+    run = tmp_path / "run"
+    code, _, err = run_cli(["run", "--keypoints", tmp_path / "kp", "--keypoint-set", "body_25b", "--fps", "60", "--calib",
+                            demo / "calibration" / "Calib.qca.txt", "-o", run, "--estimator", "none", "--export", "npz,c3d"], capsys)
+    assert code == 0, err
+    assert "left knee, left ankle, left foot unseen (no 2D in two views) in frames 20–79 (1.00 s): pose from prior" in err, err
+    un = json.loads((run / "quality.json").read_text())["unseen"]
+    leg = {j["joint"]: j for j in un["joints"] if j["joint"] in LEG_JOINTS}
+    assert set(leg) == set(LEG_JOINTS)
+    assert all([r["frames"] for r in j["ranges"]] == [[20, 79]] and j["pose_source"] == "prior" for j in leg.values()), leg
+    assert not any(j["joint"].startswith("left_") and j["joint"] not in LEG_JOINTS for j in un["joints"]), un["joints"]
+    html = (run / "report.html").read_text()
+    assert len(re.findall(r'<rect class="band"[^>]*><title>unseen: pose guessed: 0\.325 to 1\.325</title>', html)) == 3
+    with open(run / "keypoints.c3d", "rb") as fh:
+        reader = c3d_pkg.Reader(fh)
+        labels = [s.strip() for s in reader.point_labels]
+        res = np.array([f[1][:, 3] for f in reader.read_frames()])
+    ci = [labels.index(m) for m in ("LKnee", "LAnkle", "LBigToe", "LSmallToe", "LHeel")]
+    assert (res[20:80][:, ci] == -1).all() and (res[:20][:, ci] >= 0).all() and (res[80:][:, ci] >= 0).all()

@@ -135,7 +135,7 @@ def pose_source(fit_record: dict | None) -> tuple[str, str]:
     ``estimator_gate``). source is one of :data:`POSE_SOURCES` but "interpolation"."""
     rec = fit_record or {}
     if rec.get("init") != "estimator":
-        return "prior", "the fit's pose prior and smoothness, from the seen joints around them (no estimator)"
+        return "prior", "the fit's pose prior and smoothness, from the seen joints around them; no estimator"
     if rec.get("fitted") is False:
         return "estimator", "the learned estimator's pose (--estimator-only: no fit)"
     gate = rec.get("estimator_gate")
