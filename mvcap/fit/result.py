@@ -75,6 +75,9 @@ class SmplResult:
     segment_names (S,) str: the subject's keypoint calibration, already applied to ``model_keypoints``
     (None in files written without one).
 
+    smpl.npz also holds ``joint_evidence`` (T, 24) float32 (:data:`EVIDENCE_KEYS`, :meth:`joint_evidence`), derived
+    from ``keypoints3d`` and ``valid`` on every save and not read back.
+
     Arrays are stored as read-only float64/bool/str copies. ``global_orient``,
     ``body_pose`` and ``transl`` are the smplx-named views of ``poses``/``trans``.
     """
