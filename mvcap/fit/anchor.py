@@ -174,6 +174,15 @@ class AnchorGate:
     jumped: np.ndarray
     hidden: np.ndarray
 
+    def shape_trust(self) -> float:
+        """In [0, 1]: the share of the checked frames whose visible keypoints the estimate explains, times the share of
+        the hidden keypoint-frames it was not refused for; 0 when either is not most of them (its shape is worth no
+        more than its pose)."""
+        checked = np.isfinite(self.visible_rms_m)
+        agree = 1.0 - float(self.disagree[checked].mean()) if checked.any() else 1.0
+        trusted = 1.0 - float((self.mirrored | self.jumped)[self.hidden].mean()) if self.hidden.any() else 1.0
+        return agree * trusted if agree > 0.5 and trusted > 0.5 else 0.0
+
     def record(self, weak: np.ndarray | None = None) -> dict:
         """Counts for run.json: frames checked and failing each test; with ``weak`` ((T, 24) bool, the joints the
         estimate would have posed), the joint-frames gated among them."""

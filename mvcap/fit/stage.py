@@ -159,8 +159,8 @@ def estimator_anchor(estimate: BodyParams, joint_sigma: np.ndarray, evidence: np
     gate: where the estimate may anchor (:func:`mvcap.fit.anchor.gate_estimate`; the weight is 0 elsewhere); with
     ``start_rotations`` ((T, 24, 3, 3), :func:`mvcap.fit.anchor.blend_start`'s) and ``strength`` ((T, 24) joint
     evidence), a joint the start took from the estimate (strength < ``threshold``, kept) is anchored to the start's
-    re-parented rotation, the others to the estimate's own. The shape's weight is scaled by the share of the
-    checked frames whose visible keypoints the estimate explains."""
+    re-parented rotation, the others to the estimate's own. The shape's weight is scaled by
+    :meth:`mvcap.fit.anchor.AnchorGate.shape_trust`."""
     weights = anchor_weights(evidence, np.asarray(joint_sigma, np.float64), bones, available, config.w_anchor,
                              config.anchor_floor, config.anchor_sigma_ref_m, provided=provided)
     T = estimate.n_frames
@@ -172,8 +172,8 @@ def estimator_anchor(estimate: BodyParams, joint_sigma: np.ndarray, evidence: np
             rotations = np.where(took[..., None, None], start_rotations, rotations)
     given = np.asarray(available, bool) & np.asarray(provided, bool)
     seen = float(np.median(evidence[:, given].mean(1))) if given.any() else 0.0
-    agree = 1.0 if gate is None or not np.isfinite(gate.visible_rms_m).any() else 1.0 - float(gate.disagree[np.isfinite(gate.visible_rms_m)].mean())
-    return PoseAnchor(rotations, weights, np.asarray(estimate.betas, np.float64), config.w_anchor_betas * (1.0 - seen) * agree)
+    trust = 1.0 if gate is None else gate.shape_trust()
+    return PoseAnchor(rotations, weights, np.asarray(estimate.betas, np.float64), config.w_anchor_betas * (1.0 - seen) * trust)
 
 
 #: cut-off (Hz) of the zero-phase low-pass applied to the triangulated keypoints the fit starts from
