@@ -13,7 +13,7 @@ import pytest
 
 from mvcap.cli.main import entry
 from realdata import pose2sim_demo
-from mvcap.fit.evidence import MIN_UNSEEN_FRAMES, joint_evidence, long_runs, smpl_joint_of, unseen_joints, unseen_keypoints
+from mvcap.fit.evidence import MIN_UNSEEN_FRAMES, joint_evidence, long_runs, pose_source, smpl_joint_of, unseen_joints, unseen_keypoints
 from mvcap.skeletons import BODY25, SMPL24
 
 T, FPS = 30, 30.0
@@ -52,6 +52,17 @@ def test_only_runs_of_the_bound_count_and_never_given_keypoints_are_not_unseen()
     assert np.isnan(ev[10:22, SMPL24.names.index("left_knee")]).all() and np.isnan(ev[3:7, SMPL24.names.index("right_knee")]).all()
     assert np.isfinite(ev[:, SMPL24.names.index("left_foot")]).all()  # its small toe and heel are still seen
     assert long_runs(np.array([1, 1, 0, 1, 1, 1, 1, 1], bool)).tolist() == [False] * 3 + [True] * 5
+
+
+def test_pose_source_from_the_fit_record():
+    """run.json's fit stage says where an unseen joint's pose came from: the estimator's anchor where its gate accepted it."""
+    assert pose_source({"init": "keypoints3d", "fitted": True})[0] == "prior"
+    assert pose_source({"init": "estimator", "fitted": False})[0] == "estimator"  # --estimator-only
+    gate = {"joint_frames_weak": 144, "joint_frames_gated": 0}
+    assert pose_source({"init": "estimator", "fitted": True, "estimator_gate": gate})[0] == "estimator"
+    assert pose_source({"init": "estimator", "fitted": True, "estimator_gate": dict(gate, joint_frames_gated=144)})[0] == "prior"
+    source, why = pose_source({"init": "estimator", "fitted": True, "estimator_gate": dict(gate, joint_frames_gated=48)})
+    assert source == "mixed" and "48 of 144" in why
 
 
 @pytest.fixture(scope="module")
