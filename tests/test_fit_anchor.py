@@ -140,7 +140,9 @@ def test_gate_rejects_a_hidden_leg_placed_on_the_other_leg_and_keeps_an_agreeing
     leg = [SMPL24.index(n) for n in ("left_hip", "left_knee", "left_ankle", "left_foot")]
     assert not gate.keep[span][:, leg].any(), gate.record()
     assert gate.mirrored[span][:, left[:2]].all()  # the knee and the ankle lie on the seen right ones
-    assert gate.keep[:, [SMPL24.index("right_hip"), SMPL24.index("right_knee"), SMPL24.index("spine1")]].all()
+    assert gate.keep[:, [SMPL24.index("right_hip"), SMPL24.index("right_knee"), SMPL24.index("left_shoulder")]].all()
+    assert not gate.keep[span, SMPL24.index("pelvis")].any()  # weak only by the refused knee: no anchor of the root there
+    assert not gate.keep[span, SMPL24.index("spine1")].any() and gate.keep[: span.start, SMPL24.index("spine1")].all()
     assert gate.keep[: span.start].all() and gate.keep[span.stop:].all()  # where the leg is seen nothing is refused
     record = gate.record(np.ones_like(gate.keep))
     assert record["keypoint_frames_on_other_side"] >= 20 and record["frames_gated"] == span.stop - span.start
@@ -165,7 +167,9 @@ def test_gate_rejects_an_estimate_off_the_seen_track_or_off_the_visible_body():
     sigma[span, SMPL24.index("left_ankle")] = 0.08  # the network itself unsure of the hidden ankle (x1.6)
     gate = gate_estimate(cap.keypoints, tri, evidence, bones, available, provided, kset.flip_permutation, 30.0, joint_sigma=sigma)
     assert gate.jumped[span, kset.index("left_ankle")].all() and not gate.jumped[span, kset.index("left_knee")].any()
-    assert not gate.keep[span, SMPL24.index("left_knee")].any() and gate.keep[span, SMPL24.index("left_hip")].all()
+    assert not gate.keep[span, SMPL24.index("left_knee")].any()  # the shank: neither start nor anchor from the estimate
+    assert not gate.keep[span, SMPL24.index("left_hip")].any()  # weak also by the refused ankle: no anchor
+    assert gate.keep[span, SMPL24.index("right_hip")].all()
     wrong = cap.keypoints.copy()
     wrong[span, kset.index("left_wrist")] += [0.0, 0.0, 0.5]  # a seen arm 50 cm off: the frame's estimate is refused
     gate = gate_estimate(wrong, tri, evidence, bones, available, provided, kset.flip_permutation, 30.0)

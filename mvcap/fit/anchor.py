@@ -231,7 +231,9 @@ def gate_estimate(
       seen positions (Δt seconds to the nearer seen frame).
 
     A joint is kept where its frame agrees, none of the keypoints on the bones it turns (its children's) failed,
-    and its parent is kept (a gated joint takes those below it along).
+    and its parent is kept (a gated joint takes those below it along); and none of the keypoints its evidence
+    counts (:func:`informative_keypoints`; every keypoint of the frame for a joint without any, the spine's)
+    failed, since a joint made weak only by a refused keypoint would be anchored to the same wrong estimate.
     """
     est = np.asarray(estimate_keypoints, np.float64)
     k3 = np.asarray(keypoints3d, np.float64)
@@ -296,6 +298,10 @@ def gate_estimate(
         keep[:, j] = ~disagree & ~bad[:, ks].any(1)
         if parents[j] >= 0:
             keep[:, j] &= keep[:, parents[j]]
+    refused = bad.any(1)
+    for j, ks in enumerate(informative_keypoints(bones, parents)):  # a joint made weak by a refused keypoint: no anchor either
+        ks = ks[given[ks]]
+        keep[:, j] &= ~(bad[:, ks].any(1) if len(ks) else refused)  # (the spine, the hands: weak by the frame's mean)
     return AnchorGate(keep, R, rms, disagree, mirrored, jumped, hidden)
 
 
