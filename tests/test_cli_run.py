@@ -263,22 +263,22 @@ def test_export_command_rewrites_from_a_finished_run_and_refuses_unfinished(keyp
     out = tmp_path / "run"
     assert run_cli(["run", "--calib", cap["calib"], "--keypoints", cap["keypoints"], "--fps", "30", "-o", out, "--export", "npz"], capsys)[0] == 0
     assert not (out / "body.glb").exists()
-    code, stdout, err = run_cli(["export", out, "--format", "glb,trc", "--json"], capsys)
+    code, stdout, err = run_cli(["export", out, "--export", "glb,trc", "--json"], capsys)
     assert code == 0, err
     assert json.loads(stdout)["written"] == [str(out / "body.glb"), str(out / "keypoints.trc")]
     scene = trimesh.load(out / "body.glb")
     assert sum(len(g.vertices) for g in scene.geometry.values()) > 1000
-    code, _, err = run_cli(["export", out, "--format", "bvh", "-o", tmp_path / "other.bvh"], capsys)
+    code, _, err = run_cli(["export", out, "--export", "bvh", "-o", tmp_path / "other.bvh"], capsys)
     assert code == 0 and (tmp_path / "other.bvh").read_text().startswith("HIERARCHY")
     # an unfinished run: clear message naming the stage, nothing written
     manifest = json.loads((out / "run.json").read_text())
     del manifest["stages"]["fit"]
     (out / "run.json").write_text(json.dumps(manifest))
     before = sorted(p.name for p in out.iterdir())
-    code, _, err = run_cli(["export", out, "--format", "bvh"], capsys)
+    code, _, err = run_cli(["export", out, "--export", "bvh"], capsys)
     assert code == 2 and "stage 'fit' is missing" in err
     assert sorted(p.name for p in out.iterdir()) == before
-    code, _, err = run_cli(["export", tmp_path / "nothing", "--format", "glb"], capsys)
+    code, _, err = run_cli(["export", tmp_path / "nothing", "--export", "glb"], capsys)
     assert code == 2 and "not an mvcap run folder" in err
 
 
@@ -307,15 +307,17 @@ def test_up_option_overrides_the_found_axis_and_run_json_keeps_the_evidence(keyp
         assert code == 2 and "up" in err and not (tmp_path / f"bad_{bad}").exists()
 
 
-def test_one_meaning_per_flag_with_the_old_spellings_still_accepted(tmp_path, capsys):
-    """render --skeleton (a boolean; render's --views names cameras) and validate --num-views (a count)."""
+def test_one_meaning_per_flag_and_the_old_spellings_name_the_new(tmp_path, capsys):
+    """render --skeleton (a boolean; render's --views names cameras) and validate --num-views (a count); issue 27:
+    the old spellings --keypoints and --views are refused (exit 2) with the new one named, not kept as aliases."""
     code, out, _ = run_cli(["render", "--help"], capsys)
-    assert code == 0 and "--skeleton" in out
+    assert code == 0 and "--skeleton" in out and "--keypoints" not in out
     code, out, _ = run_cli(["validate", "--help"], capsys)
-    assert code == 0 and "--num-views" in out
-    for args in (["render", tmp_path, "--keypoints"], ["render", tmp_path, "--skeleton"]):
-        code, _, err = run_cli(args, capsys)
-        assert code == 2 and "No such option" not in err and "run.json" in err, err
+    assert code == 0 and "--num-views" in out and "--views" not in out
+    code, _, err = run_cli(["render", tmp_path, "--skeleton"], capsys)
+    assert code == 2 and "No such option" not in err and "run.json" in err, err
+    code, _, err = run_cli(["render", tmp_path, "--keypoints"], capsys)
+    assert code == 2 and "mvcap render: --keypoints is now --skeleton" in err, err
 
 
 @pytest.mark.parametrize("folder, export", [("meshes", "obj"), ("smpl", "easymocap")])
@@ -331,7 +333,7 @@ def test_a_run_never_writes_through_a_linked_export_folder(keypoint_capture, cap
     (out / folder).symlink_to(outside, target_is_directory=True)
     code, _, err = run_cli([*args, "--export", f"npz,{export}"], capsys)
     assert code == 2 and f"{out / folder}: is a symbolic link" in err and "Traceback" not in err
-    code, _, err = run_cli(["export", out, "--format", export], capsys)  # mvcap export into the run folder: the same check
+    code, _, err = run_cli(["export", out, "--export", export], capsys)  # mvcap export into the run folder: the same check
     assert code == 2 and f"{out / folder}: is a symbolic link" in err
     assert sorted(p.name for p in outside.iterdir()) == ["notes.txt"] and (outside / "notes.txt").read_text() == "the other trial's\n"
     assert (out / folder).is_symlink()

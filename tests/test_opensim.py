@@ -277,15 +277,15 @@ def test_opensim_never_deletes_a_folder_it_did_not_make(sample_run, tmp_path, ca
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".lab")]
     # its own earlier output: replaced, unless the user put a file of theirs into it
     out = tmp_path / "osim"
-    code, _, err = run_cli(["opensim", run, "--filter", "none", "-o", out], capsys)
+    code, _, err = run_cli(["opensim", run, "--marker-filter", "none", "-o", out], capsys)
     assert code == 0, err
     (out / "notes.txt").write_text("my notes")
-    code, _, err = run_cli(["opensim", run, "--filter", "none", "-o", out], capsys)
+    code, _, err = run_cli(["opensim", run, "--marker-filter", "none", "-o", out], capsys)
     assert code == 2 and "notes.txt, which mvcap did not write" in err, err
     assert (out / "notes.txt").read_text() == "my notes" and (out / "joint_angles.mot").is_file()
     (out / "notes.txt").unlink()
     first = (out / "joint_angles.mot").stat().st_mtime_ns
-    code, _, err = run_cli(["opensim", run, "--filter", "none", "-o", out], capsys)
+    code, _, err = run_cli(["opensim", run, "--marker-filter", "none", "-o", out], capsys)
     assert code == 0, err
     assert (out / "joint_angles.mot").stat().st_mtime_ns != first and not [p for p in tmp_path.iterdir() if p.name.startswith(".osim")]
     assert _tree(run) == before  # -o elsewhere: the run folder untouched (its report is only rewritten for RUN/opensim)
@@ -307,8 +307,8 @@ def test_opensim_bad_input_names_the_flag_and_the_fix(sample_run, tmp_path, caps
         ([run, "--mass", "5"], ["--mass 5", "kg", "--mass 70"]),
         ([run, "--mass", "nan"], ["--mass nan"]),
         ([run, "--markers", "joints"], ["--markers joints", "model", "triangulated"]),
-        ([run, "--filter", "kalman"], ["--filter kalman", "butterworth or none"]),
-        ([run, "--cutoff", "100"], ["--cutoff 100", "12.5 Hz", "--filter none"]),
+        ([run, "--marker-filter", "kalman"], ["--marker-filter kalman", "butterworth or none"]),
+        ([run, "--cutoff", "100"], ["--cutoff 100", "12.5 Hz", "--marker-filter none"]),
         ([run, "--up", "north"], ["--up north", "+z"]),
         ([run, "--max-gap", "-1"], ["--max-gap -1", "seconds"]),
         ([run, "--trc", tmp_path / "missing.trc"], ["--trc", "missing.trc", "no such file", "mvcap export"]),
@@ -323,7 +323,7 @@ def test_opensim_bad_input_names_the_flag_and_the_fix(sample_run, tmp_path, caps
     (tmp_path / "foreign.trc").write_text("\n".join(lines) + "\n")
     done = subprocess.run([sys.executable, "-m", "mvcap.cli.main", "opensim", str(run), "--trc", str(tmp_path / "foreign.trc"), "-o", str(tmp_path / "o")],
                           capture_output=True, text=True, timeout=900)
-    assert done.returncode == 2 and "0 of its 33 markers" in done.stderr and "mvcap export RUN --format trc" in done.stderr, done.stderr[-2000:]
+    assert done.returncode == 2 and "0 of its 33 markers" in done.stderr and "mvcap export RUN --export trc" in done.stderr, done.stderr[-2000:]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["foreign.trc", "unfinished"]  # no output, no work folder left
 
 
@@ -434,12 +434,12 @@ def test_exports_of_the_bundled_sample_in_independent_readers(sample_run):
         done = subprocess.run([found[0], "-e", _VALIDATE_JS, str(run / "body.glb")], env=found[1], capture_output=True, text=True, timeout=300)
         assert done.returncode == 0 and json.loads(done.stdout)["errors"] == 0, done.stdout + done.stderr
     # mvcap export --up: another up axis turns the glTF's top node; smpl.npz is never rewritten with it
-    code = subprocess.run([sys.executable, "-m", "mvcap.cli.main", "export", str(run), "--format", "glb", "--up", "+x", "-o", str(run / "x_up.glb")],
+    code = subprocess.run([sys.executable, "-m", "mvcap.cli.main", "export", str(run), "--export", "glb", "--up", "+x", "-o", str(run / "x_up.glb")],
                           capture_output=True, text=True)
     assert code.returncode == 0, code.stderr
     gx = trimesh.load(run / "x_up.glb").graph
     assert abs(gx.get(frame_to="head")[0][1, 3] - gx.get(frame_to="pelvis")[0][1, 3]) < 0.3  # a +z body declared +x no longer stands on Y
-    refused = subprocess.run([sys.executable, "-m", "mvcap.cli.main", "export", str(run), "--format", "npz", "--up", "+x"], capture_output=True, text=True)
+    refused = subprocess.run([sys.executable, "-m", "mvcap.cli.main", "export", str(run), "--export", "npz", "--up", "+x"], capture_output=True, text=True)
     assert refused.returncode == 2 and "not smpl.npz" in refused.stderr
     # C3D in both readers
     ezc3d = pytest.importorskip("ezc3d", reason="ezc3d is not installed (pip install 'mvcap[c3d]')")
@@ -516,7 +516,7 @@ def test_opensim_ik_on_pose2sim_demo_keypoints_trc(tmp_path, capsys):
     up = str(np.load(out / "smpl.npz")["up_axis"])
     args = [] if up != "unknown" else ["--up", "+z"]  # older runs did not find this rig's up axis
     if args:
-        assert run_cli(["export", out, "--format", "trc", *args], capsys)[0] == 0
+        assert run_cli(["export", out, "--export", "trc", *args], capsys)[0] == 0
     trc = read_trc(out / "keypoints.trc")
     assert {"Nose", "LShoulder", "RHip", "LBigToe", "LHeel"} <= set(trc.marker_names)
     assert np.nanmedian(trc.positions[:, trc.marker_names.index("Nose"), 1]) > 1.3  # Y-up, metres: a standing person's nose
@@ -549,7 +549,7 @@ def test_mvcap_opensim_with_openpose_style_sets(keypoint_set, tmp_path, capsys):
     code, _, err = run_cli(["run", "--calib", tmp_path / "rig.yaml", "--keypoints", tmp_path / "keypoints", "--fps", "30",
                             "-o", out, "--export", "npz,trc"], capsys)
     assert code == 0, err
-    code, stdout, err = run_cli(["opensim", out, "--filter", "none", "--json"], capsys)
+    code, stdout, err = run_cli(["opensim", out, "--marker-filter", "none", "--json"], capsys)
     assert code == 0, err
     summary = json.loads(stdout)
     assert summary["keypoint_set"] == keypoint_set and summary["frames"] == 12

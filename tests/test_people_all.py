@@ -117,7 +117,7 @@ def test_export_loops_over_everyone_and_eval_and_opensim_ask_for_one(capture, ev
     from mvcap.cli.main import entry
 
     with pytest.raises(SystemExit) as exc:
-        entry(["export", str(everyone), "--format", "bvh"])
+        entry(["export", str(everyone), "--export", "bvh"])
     assert exc.value.code == 0
     assert (everyone / "people" / "0" / "body.bvh").is_file() and (everyone / "people" / "1" / "body.bvh").is_file()
     assert not (everyone / "body.bvh").exists()

@@ -14,9 +14,9 @@ app = typer.Typer(help="Inspect the body model (SMPL-format): sizes, stature ran
 
 @app.command("show")
 def show(
-    body_model: str = opt.body_model(),
-    output: Path = typer.Option(None, "-o", "--output", help="Write the mean-shape T-pose mesh to this OBJ file."),
-    json_out: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
+    body_model: Path = opt.body_model(),
+    out: Path = typer.Option(None, "-o", "--out", help="Write the mean-shape T-pose mesh to this OBJ file."),
+    json_out: bool = opt.as_json("one JSON object"),
 ) -> None:
     """Print the model's vertex and joint counts and its stature over beta_1 in [-2, 2]; optionally write a T-pose OBJ."""
     import torch
@@ -44,13 +44,13 @@ def show(
         "pose_blend_shapes": data.posedirs is not None,
         "stature_m": {f"{float(b):+.0f}": round(s, 4) for b, s in zip(b1, stature)},
     }
-    if output is not None:
+    if out is not None:
         v = model.rest_vertices(torch.zeros(1, 0, dtype=torch.float64))[0].numpy()
         lines = [f"# {data.name} T-pose, mean shape, metres (+y up, facing +z)"]
         lines += [f"v {x:.6f} {y:.6f} {z:.6f}" for x, y, z in v]
         lines += [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in data.faces]
-        atomic_write_text(output, "\n".join(lines) + "\n")
-        summary["obj"] = str(output)
+        atomic_write_text(out, "\n".join(lines) + "\n")
+        summary["obj"] = str(out)
     if json_out:
         print_json(summary)
         return
@@ -58,5 +58,5 @@ def show(
     log(f"  sha256 {data.sha256}")
     log(f"  {data.num_vertices} vertices, {summary['faces']} faces, {data.num_joints} joints, {data.num_betas} shape coefficients, pose blend shapes: {'yes' if data.posedirs is not None else 'no'}")
     log("  stature over beta_1 = -2..+2: " + ", ".join(f"{k}: {v:.3f} m" for k, v in summary["stature_m"].items()))
-    if output is not None:
-        log(f"  wrote T-pose mesh {output}")
+    if out is not None:
+        log(f"  wrote T-pose mesh {out}")

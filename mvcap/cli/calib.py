@@ -13,6 +13,7 @@ from rich.text import Text
 
 from mvcap.calib.boards import BOARD_SPEC_HELP
 from mvcap.calib.formats import FORMAT_NAMES
+from mvcap.cli import options as opt
 from mvcap.cli.common import log, print_json, progress
 from mvcap.errors import MvcapInputError
 
@@ -23,9 +24,9 @@ app = typer.Typer(
 )
 
 _FORMAT_HELP = "Calibration format: " + ", ".join(FORMAT_NAMES) + " (default: recognised from the content)."
-_UNITS_HELP = "Units of the file's translations (m, cm, mm), overriding the format's convention (and a rig.yaml's 'units')."
-_CHECKS_HELP = "Use the calibration even if it looks implausible (wrong units, focal lengths, cameras facing away from each other)."
-_INTR_CHECKS_HELP = "Use the intrinsics even if a focal length cannot belong to its image size (R and t are ignored, so no other check applies)."
+_UNITS_OVERRIDING = "the format's convention (and a rig.yaml's 'units')"
+_CHECKS = "an implausible calibration (wrong units, focal lengths, cameras facing away from each other)"
+_INTR_CHECKS = "intrinsics whose focal length cannot belong to its image size (R and t are ignored, so no other check applies)"
 
 
 def rig_summary(rig) -> dict:
@@ -71,9 +72,9 @@ def _vec(v, fmt: str = "{:+.3f}") -> str:
 def show(
     file: Path = typer.Argument(..., help="Calibration file (or EasyMocap folder)."),
     format: Optional[str] = typer.Option(None, "--format", "-f", help=_FORMAT_HELP),
-    units: Optional[str] = typer.Option(None, "--units", help=_UNITS_HELP),
-    calib_checks: bool = typer.Option(True, "--calib-checks/--no-calib-checks", help=_CHECKS_HELP),
-    json_: bool = typer.Option(False, "--json", help="Print one JSON object on stdout instead of tables."),
+    units: Optional[str] = opt.units(_UNITS_OVERRIDING),
+    calib_checks: bool = opt.calib_checks(_CHECKS),
+    json_: bool = opt.as_json("one JSON object (not tables)"),
 ) -> None:
     """Show the cameras of a calibration, their distances and any implausible values.
 
@@ -145,9 +146,9 @@ def convert(
         None, "--format", "-f", help="Output format: " + ", ".join(FORMAT_NAMES) + " (default: from OUT: .yaml rig, .toml, .json panoptic, .qca.txt, folder or intri.yml easymocap)."
     ),
     from_: Optional[str] = typer.Option(None, "--from", help="Input format (default: recognised from the content)."),
-    units: Optional[str] = typer.Option(None, "--units", help=_UNITS_HELP),
-    calib_checks: bool = typer.Option(True, "--calib-checks/--no-calib-checks", help=_CHECKS_HELP),
-    json_: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
+    units: Optional[str] = opt.units(_UNITS_OVERRIDING),
+    calib_checks: bool = opt.calib_checks(_CHECKS),
+    json_: bool = opt.as_json("one JSON object"),
 ) -> None:
     """Convert a calibration to another format (written atomically, in metres)."""
     from mvcap.calib.io import format_module, load_rig, output_format_for, save_rig
@@ -221,7 +222,7 @@ def intrinsics_cmd(
     max_frames: int = typer.Option(40, "--max-frames", min=3, help="Views kept from a video: well spread over the image, sharp."),
     fix_aspect: bool = typer.Option(False, "--fix-aspect", help="Hold fx/fy at 1 (square pixels)."),
     coverage: Optional[Path] = typer.Option(None, "--coverage", help="Folder for the coverage pictures (default: next to OUT, as OUT_STEM.CAM.coverage.png)."),
-    as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
+    as_json: bool = opt.as_json("one JSON object"),
 ) -> None:
     """Intrinsics (K and distortion) of each camera from images or a video of a checkerboard or ChArUco board."""
     from mvcap.calib.camera import Rig
@@ -298,12 +299,12 @@ def _per_camera_table(title: str, rows: dict, cols: list[tuple[str, str]]) -> No
 def extrinsics_cmd(
     videos: list[Path] = typer.Argument(..., help="One synchronised video (or folder of images in frame order) per camera, named after the camera."),
     board: str = typer.Option(..., "--board", help=_BOARD_HELP),
-    intrinsics: Path = typer.Option(..., "--intrinsics", help="Calibration holding every camera's intrinsics (the file 'mvcap calib intrinsics' writes, or any rig; R, t ignored)."),
+    intrinsics: Path = opt.intrinsics(),
     out: Path = typer.Option(..., "-o", "--out", help="Calibration to write (rig.yaml by default)."),
     origin: str = typer.Option("board", "--origin", help="World frame: board (the board in the frame most cameras saw), frame:N (the board in frame N) or a camera name."),
     step: int = typer.Option(1, "--step", min=1, help="Use every N-th frame."),
-    calib_checks: bool = typer.Option(True, "--calib-checks/--no-calib-checks", help=_INTR_CHECKS_HELP),
-    as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
+    calib_checks: bool = opt.calib_checks(_INTR_CHECKS),
+    as_json: bool = opt.as_json("one JSON object"),
 ) -> None:
     """Extrinsics of a rig from a board seen by several cameras at once: pairwise poses chained over the view graph, then a bundle adjustment."""
     from mvcap.calib.io import load_intrinsics, save_rig
@@ -349,14 +350,14 @@ def extrinsics_cmd(
 def refine_cmd(
     run: Path = typer.Argument(..., help="A finished run (mvcap run or mvcap detect): RUN/run.json and RUN/detections/*.npz."),
     out: Optional[Path] = typer.Option(None, "-o", "--out", help="Refined calibration to write (default: RUN/calib_refined.yaml)."),
-    intrinsics: str = typer.Option("none", "--intrinsics", help="Also refine intrinsics: none, focal (fx, fy) or all (fx, fy, cx, cy, k1, k2)."),
+    refine_intrinsics: str = typer.Option("none", "--refine-intrinsics", help="Also refine intrinsics: none, focal (fx, fy) or all (fx, fy, cx, cy, k1, k2)."),
     holdout: float = typer.Option(0.5, "--holdout", help="Share of the frames, at the end, kept out of the adjustment to measure it."),
     joints: str = typer.Option("body", "--joints", help="Keypoints to adjust on: body (shoulders, elbows, wrists, hips, knees, ankles, heels, feet), all, or comma-separated names."),
     min_motion: float = typer.Option(0.25, "--min-motion", help="Refuse when the pelvis moves less than this (metres) in the fit frames."),
     min_confidence: float = typer.Option(0.5, "--min-confidence", help="2D keypoints below this confidence are not used."),
     max_move: float = typer.Option(0.05, "--max-move", min=0.0, help="Refuse (write nothing) when a camera's centre would move more than this (metres)."),
     max_turn: float = typer.Option(2.0, "--max-turn", min=0.0, help="Refuse (write nothing) when a camera would turn more than this (degrees)."),
-    as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
+    as_json: bool = opt.as_json("one JSON object"),
 ) -> None:
     """Bundle adjustment of a run's calibration on the person's 2D keypoints; keeps the original world frame and scale.
 
@@ -370,7 +371,7 @@ def refine_cmd(
     rig = rig_from_run(run)
     dets = load_detections(run, [n for n in rig.names if (run / "detections" / f"{n}.npz").exists()])
     kp = BODY_KEYPOINTS if joints == "body" else (None if joints == "all" else tuple(k.strip() for k in joints.split(",") if k.strip()))
-    res = refine_rig(rig, dets, intrinsics=intrinsics, holdout=holdout, keypoints=kp, min_motion_m=min_motion, min_confidence=min_confidence,
+    res = refine_rig(rig, dets, intrinsics=refine_intrinsics, holdout=holdout, keypoints=kp, min_motion_m=min_motion, min_confidence=min_confidence,
                      max_move_m=max_move, max_turn_deg=max_turn)
     rows = {n: {"before": res.before[n], "after": res.after[n], "moved_mm": 1000 * res.moves[n][0], "turned_deg": res.moves[n][1]} for n in res.rig.names}
     a, b = res.held_frames
@@ -389,15 +390,15 @@ def refine_cmd(
 @app.command("from-person")
 def from_person_cmd(
     videos: list[Path] = typer.Argument(None, help="One synchronised video per camera (named after the camera); or give --run."),
-    intrinsics: Path = typer.Option(..., "--intrinsics", help="Calibration holding every camera's intrinsics (the file 'mvcap calib intrinsics' writes, or any rig; R, t ignored)."),
+    intrinsics: Path = opt.intrinsics(),
     out: Path = typer.Option(..., "-o", "--out", help="Calibration to write (rig.yaml by default)."),
     run: Optional[Path] = typer.Option(None, "--run", help="Use the detections of a finished run or 'mvcap detect' folder instead of videos."),
     height: Optional[float] = typer.Option(None, "--height", help="The person's stature in metres (sets the scale; default: the body model's mean stature)."),
-    body_model: Optional[Path] = typer.Option(None, "--body-model", help="Body model whose mean shape gives the default proportions."),
+    body_model: Optional[Path] = opt.body_model(use=": the one whose mean shape gives the default proportions"),
     min_motion: float = typer.Option(0.5, "--min-motion", help="Refuse when the pelvis moves less than this (metres)."),
     work: Optional[Path] = typer.Option(None, "--work", help="Folder for the detections of the videos (default: OUT_STEM.detect next to OUT)."),
-    calib_checks: bool = typer.Option(True, "--calib-checks/--no-calib-checks", help=_INTR_CHECKS_HELP),
-    as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
+    calib_checks: bool = opt.calib_checks(_INTR_CHECKS),
+    as_json: bool = opt.as_json("one JSON object"),
 ) -> None:
     """Extrinsics from a person walking through the volume: essential matrices on the keypoints, then a bundle adjustment; scale from the body, up from the person."""
     from mvcap.calib.camera import Rig

@@ -7,6 +7,7 @@ from pathlib import Path
 import typer
 from rich.table import Table
 
+from mvcap.cli import options as opt
 from mvcap.cli.common import console, log, print_json
 from mvcap.errors import MvcapInputError
 
@@ -46,8 +47,8 @@ def plausibility_warnings(report: dict) -> list[str]:
 def eval_(
     pred: Path = typer.Argument(..., help="The result: a run folder or its smpl.npz."),
     gt: Path = typer.Argument(..., help="Ground truth: a smpl.npz (e.g. from 'mvcap synth')."),
-    body_model: Path = typer.Option(None, "--body-model", help="Model to pose both sides for PVE (default: the one both were made with, when it is found)."),
-    as_json: bool = typer.Option(False, "--json", help="Print everything, per joint and per frame, as one JSON object on stdout."),
+    body_model: Path = opt.body_model("the one both were made with, when it is found", ": the model that poses both sides for PVE"),
+    as_json: bool = opt.as_json("everything, per joint and per frame, as one JSON object"),
 ) -> None:
     """MPJPE, PA-MPJPE, PCK@150 mm, AUC, PVE and joint-angle errors of PRED against GT."""
     from mvcap.body import BodyModel, load_body_model

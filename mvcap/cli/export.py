@@ -6,29 +6,30 @@ from pathlib import Path
 
 import typer
 
+from mvcap.cli import options as opt
 from mvcap.cli.common import log, print_json
 from mvcap.errors import MvcapInputError
 
 
 def export(
     run: Path = typer.Argument(..., help="A finished run directory (from 'mvcap run')."),
-    format_: str = typer.Option(..., "--format", "-f", help="npz, glb, trc, bvh, obj, easymocap, c3d or amass (comma-separated for several)."),
+    export: str = opt.export(..., " (several: comma-separated)"),
     up: str = typer.Option(None, "--up", help="The capture world's up axis (+x, -x, +y, -y, +z, -z), overriding the one recorded in smpl.npz; glb/bvh/obj/trc/c3d are rotated by it."),
     bvh_units: str = typer.Option("m", "--bvh-units", help="BVH units: m (default; Blender imports it life-size at scale 1) or cm."),
     out: Path = typer.Option(None, "-o", "--out", help="Output path (one format only; default: the usual name inside RUN)."),
-    as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
+    as_json: bool = opt.as_json(),
 ) -> None:
     """Re-export the fitted body of RUN (smpl.npz + the body model recorded in run.json); a
     'mvcap run --person all' run: every person's, each into RUN/people/ID/."""
     from mvcap.export.registry import EXPORTS
     from mvcap.io.rundir import RunDir
 
-    formats = [f.strip() for f in format_.split(",") if f.strip()]
+    formats = [f.strip() for f in export.split(",") if f.strip()]
     unknown = [f for f in formats if f not in EXPORTS]
     if unknown or not formats:
-        raise MvcapInputError(f"--format {format_}: expected one or more of {', '.join(EXPORTS)}")
+        raise MvcapInputError(f"--export {export[:60]}: expected one or more of {', '.join(EXPORTS)}")
     if out is not None and len(formats) > 1:
-        raise MvcapInputError("-o names one output; give one --format with it")
+        raise MvcapInputError("--out names one output; give one format in --export with it")
     if bvh_units not in ("cm", "m"):
         raise MvcapInputError(f"--bvh-units {bvh_units[:20]}: expected m or cm")
     rd = RunDir.open_finished(run)
@@ -38,7 +39,7 @@ def export(
         runs = [rd]
     else:  # a --person all run: every person's folder in turn
         if out is not None:
-            raise MvcapInputError(f"{run}: -o names one output, and this 'mvcap run --person all' run has one result per person; give one person's folder (RUN/people/ID)")
+            raise MvcapInputError(f"{run}: --out names one output, and this 'mvcap run --person all' run has one result per person; give one person's folder (RUN/people/ID)")
         runs = [RunDir.open_finished(f, "fit") for f in folders.values()]
         if not runs:
             raise MvcapInputError(f"{run}: this 'mvcap run --person all' run wrote nobody (run.json 'people'); nothing to export")
@@ -65,7 +66,7 @@ def _export_run(rd, formats: list[str], up: str | None, bvh_units: str, out: Pat
     if up is not None:
         up = normalize_up_axis(up)
         if "npz" in formats:
-            raise MvcapInputError("--up changes the exports' axes, not smpl.npz (which records the fit's own up axis); leave npz out of --format")
+            raise MvcapInputError("--up changes the exports' axes, not smpl.npz (which records the fit's own up axis); leave npz out of --export")
         if up != result.up_axis:
             log(f"export: {rd.path}: up axis {up} (smpl.npz records {result.up_axis})")
         result = dataclasses.replace(result, up_axis=up)

@@ -89,6 +89,43 @@ def _command_of(argv: list[str]) -> str | None:
     return word if word in {name for *_, name in _COMMANDS} else None
 
 
+def _refuse_renamed(argv: list[str], app: typer.Typer) -> None:
+    """Raise MvcapInputError (exit 2) when ``argv`` spells a flag the way :data:`mvcap.cli.options.RENAMED` says it
+    no longer is, naming the new spelling. Only tokens in option position count: those after the command's name
+    and before ``--``, not the value of an option that takes one (``-o --format`` writes to a file named --format)."""
+    from mvcap.cli.options import RENAMED
+
+    old_names = {old for renamed in RENAMED.values() for old in renamed}
+    if not any(a.partition("=")[0] in old_names for a in argv):
+        return  # the usual case: no need to build the click command
+    cmd, path, i = typer.main.get_command(app), [], 0
+    while i < len(argv):  # the command (and sub-command) names: the words before the first option after them
+        word = argv[i]
+        i += 1
+        if word.startswith("-"):
+            continue  # mvcap's own --debug/--version/--help take no value
+        sub = getattr(cmd, "commands", {}).get(word)
+        if sub is None:
+            i -= 1
+            break
+        cmd, path = sub, path + [word]
+        if not hasattr(cmd, "commands"):
+            break
+    renamed = {**RENAMED.get("", {}), **RENAMED.get(" ".join(path), {})}
+    takes_value = {o for p in getattr(cmd, "params", []) if p.param_type_name == "option" and not p.is_flag and not p.count
+                   for o in p.opts}
+    while i < len(argv):
+        token = argv[i]
+        i += 1
+        if token == "--":
+            return
+        name, has_value, _ = token.partition("=")
+        if name in renamed:
+            raise MvcapInputError(f"mvcap {' '.join(path)}: {name} is now {renamed[name]}")
+        if name in takes_value and not has_value:
+            i += 1  # the option's value, whatever it looks like
+
+
 def __getattr__(name: str):
     if name == "app":  # the whole app (tests drive it with typer's CliRunner)
         return make_app()
@@ -113,7 +150,9 @@ def entry(argv: list[str] | None = None) -> None:
     STATE["debug"] = "--debug" in argv
     message = None  # the error, for --json
     try:
-        make_app(_command_of(argv))(args=argv, prog_name="mvcap", standalone_mode=True)
+        app = make_app(_command_of(argv))
+        _refuse_renamed(argv, app)
+        app(args=argv, prog_name="mvcap", standalone_mode=True)
         code = 0
     except SystemExit as e:
         code = e.code if isinstance(e.code, int) else (0 if e.code is None else 1)

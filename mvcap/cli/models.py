@@ -7,6 +7,7 @@ from pathlib import Path
 import typer
 from rich.table import Table
 
+from mvcap.cli import options as opt
 from mvcap.cli.common import console, log, print_json
 from mvcap.detect import models as M
 
@@ -14,7 +15,7 @@ app = typer.Typer(help="The BlazePose model files (Apache-2.0, from the mediapip
 
 
 @app.command("fetch")
-def fetch(as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout.")) -> None:
+def fetch(as_json: bool = opt.as_json()) -> None:
     """Download mediapipe==0.10.21 with pip (wheel only, no dependencies) and install its two BlazePose models."""
     paths = M.installed_paths()
     if paths is not None:
@@ -29,7 +30,7 @@ def fetch(as_json: bool = typer.Option(False, "--json", help="Print one JSON sum
 @app.command("import")
 def import_(
     files: list[Path] = typer.Argument(..., help="A mediapipe wheel, the .tflite files, or a folder holding them."),
-    as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
+    as_json: bool = opt.as_json(),
 ) -> None:
     """Install the models from local files (for machines without network); sha256 is checked."""
     paths = M.import_files(list(files), log)
@@ -41,7 +42,7 @@ def import_(
 
 
 @app.command("list")
-def list_(as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout.")) -> None:
+def list_(as_json: bool = opt.as_json()) -> None:
     """Show which model files are installed, where, and whether their sha256 is right."""
     rows = M.status()
     prov = M.provenance()

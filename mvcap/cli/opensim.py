@@ -6,6 +6,7 @@ from pathlib import Path
 
 import typer
 
+from mvcap.cli import options as opt
 from mvcap.cli.common import log, print_json
 from mvcap.opensim import MAX_GAP_S
 
@@ -15,12 +16,12 @@ def opensim(
     mass: float = typer.Option(70.0, "--mass", help="The subject's mass in kg (distributed over the model's segments)."),
     markers: str = typer.Option("model", "--markers", help="Markers for IK: model (the fitted body's keypoints) or triangulated."),
     up: str = typer.Option(None, "--up", help="The capture world's up axis (+x..-z), overriding the run's recorded one."),
-    filter_: str = typer.Option("butterworth", "--filter", help="Low-pass the IK markers first: butterworth (zero-phase, 4th order) or none."),
+    marker_filter: str = typer.Option("butterworth", "--marker-filter", help="Low-pass the IK markers first: butterworth (zero-phase, 4th order) or none."),
     cutoff: float = typer.Option(6.0, "--cutoff", help="Butterworth cutoff in Hz."),
     max_gap: float = typer.Option(MAX_GAP_S, "--max-gap", help="Interpolate gaps (frames without markers) up to this many seconds; longer ones are left out of IK."),
     trc: Path = typer.Option(None, "--trc", help="Run IK on this TRC file as it is (e.g. RUN/keypoints.trc) instead of writing one."),
     out: Path = typer.Option(None, "-o", "--out", help="Output folder (default RUN/opensim): a new or empty one, or an earlier output of this command, which is replaced."),
-    as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
+    as_json: bool = opt.as_json(),
 ) -> None:
     """Scale OpenSim's full-body model to the fitted subject and run inverse kinematics over the trial.
 
@@ -37,7 +38,7 @@ def opensim(
     if (run / "run.json").is_file():  # one subject (their mass, their model): a --person all run's root is refused, naming its people
         RunDir.open(run).require_one_person("mvcap opensim")
 
-    summary = run_opensim(run, mass_kg=mass, markers=markers, up_axis=up, out_dir=out, trc_file=trc, marker_filter=filter_, cutoff_hz=cutoff,
+    summary = run_opensim(run, mass_kg=mass, markers=markers, up_axis=up, out_dir=out, trc_file=trc, marker_filter=marker_filter, cutoff_hz=cutoff,
                           max_gap_s=max_gap, log=log)
     for w in summary["warnings"]:
         log(f"warning: {w}")

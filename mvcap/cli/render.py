@@ -6,6 +6,7 @@ from pathlib import Path
 
 import typer
 
+from mvcap.cli import options as opt
 from mvcap.cli.common import log, print_json, progress
 
 
@@ -14,11 +15,11 @@ def render(
     out: Path = typer.Option(None, "-o", "--out", help="Output folder (default: RUN/overlays)."),
     views: str = typer.Option(None, "--views", help="Comma-separated camera names (default: every camera)."),
     with_mosaic: bool = typer.Option(False, "--mosaic", help="Also write mosaic.mp4, a grid of all views."),
-    skeleton: bool = typer.Option(False, "--skeleton", "--keypoints", help="Draw the fitted model keypoints and their skeleton (--keypoints: the old spelling, deprecated)."),
+    skeleton: bool = typer.Option(False, "--skeleton", help="Draw the fitted model keypoints and their skeleton."),
     parts: bool = typer.Option(False, "--parts", help="Colour the mesh by body part (the skinning weights' main joint)."),
     alpha: float = typer.Option(0.6, "--alpha", help="Mesh opacity, 0-1."),
     force: bool = typer.Option(False, "--force", help="Draw over the videos even if they are not the files the run was made from (sha256 in run.json)."),
-    as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
+    as_json: bool = opt.as_json(),
 ) -> None:
     """Write RUN/overlays/CAM.mp4 (and mosaic.mp4): each view's video with the fitted body drawn over it."""
     from mvcap.render.overlays import prepare_render, render_job

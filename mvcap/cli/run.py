@@ -44,7 +44,7 @@ def run(
     calib: Path = opt.calib(required=False),
     out: Path = typer.Option(Path("mvcap_out"), "-o", "--out", help="Run directory (created; an earlier run there is resumed)."),
     keypoints: Path = opt.keypoints(),
-    keypoint_set: str = typer.Option(None, "--keypoint-set", help="Keypoint set of --keypoints (default: recognised from the data)."),
+    keypoint_set: str = opt.keypoint_set(),
     offset: list[str] = opt.offset(),
     fps: float = opt.fps("the slowest camera's; required with --keypoints JSON"),
     mapping: list[str] = opt.mapping(),
@@ -101,7 +101,7 @@ def run(
                 target[key] = _config_value(name, value)
     config = replace(RunConfig.from_mapping(data, source), force=force, until=until)
     if threads is not None:
-        from mvcap.batch.trial import limit_threads
+        from mvcap.io.threads import limit_threads
 
         limit_threads(threads)
     out = config.out

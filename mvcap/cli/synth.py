@@ -15,18 +15,18 @@ def synth(
     out: Path = typer.Argument(..., help="Folder to write: CAM.mp4 per camera, rig.yaml, gt_smpl.npz."),
     cameras: int = typer.Option(4, "--cameras", min=2, help="Number of cameras on the ring."),
     seconds: float = typer.Option(4.0, "--seconds", help="Length of the capture."),
-    fps: float = typer.Option(25.0, "--fps", help="Frame rate of every camera."),
+    fps: float = opt.fps("25", "Frame rate of every camera", 25.0),
     size: str = typer.Option("640x360", "--size", help="Image size WIDTHxHEIGHT."),
     motion: str = typer.Option("mix", "--motion", help="mix (walk, squat, arm raise), gait, squat or arm_raise."),
     offsets: bool = typer.Option(True, "--offsets/--no-offsets", help="Cameras start recording at different times (recorded in rig.yaml)."),
     seed: int = typer.Option(0, "--seed", help="Random seed (body shape, rig, texture)."),
     people: int = typer.Option(1, "--people", min=1, help="People in view: more than one walk crossing paths; writes each one's ground truth (people/P/gt_smpl.npz) and everyone's 2D as OpenPose JSON (keypoints/CAM/), for mvcap run --keypoints."),
     body_model: Path = opt.body_model(),
-    board: bool = typer.Option(False, "--board", help="Render a calibration board moving through the volume instead of a body: CAM.mp4, rig.yaml (the true cameras) and board.json (the true board poses)."),
-    board_spec: str = typer.Option("charuco:7x5:120mm:90mm:DICT_4X4_50", "--board-spec", help="The board --board renders (see 'mvcap calib intrinsics --help')."),
+    board_capture: bool = typer.Option(False, "--board-capture", help="Render a calibration board moving through the volume instead of a body: CAM.mp4, rig.yaml (the true cameras) and board.json (the true board poses)."),
+    board_spec: str = typer.Option("charuco:7x5:120mm:90mm:DICT_4X4_50", "--board-spec", help="The board --board-capture renders (see 'mvcap calib intrinsics --help')."),
     as_json: bool = opt.as_json(),
 ) -> None:
-    """A body doing everyday motions in a room, seen by calibrated cameras, with its ground truth (or, with --board, a calibration board)."""
+    """A body doing everyday motions in a room, seen by calibrated cameras, with its ground truth (or, with --board-capture, a calibration board)."""
     from mvcap.body import BodyModel, load_body_model
     from mvcap.synth.capture import SynthConfig, make_rig, synthesize
 
@@ -37,7 +37,7 @@ def synth(
     if w < 64 or h < 64 or w % 2 or h % 2:
         raise MvcapInputError(f"--size {size}: expected even width and height of at least 64 px")
     config = SynthConfig(cameras=cameras, seconds=seconds, fps=fps, size=(w, h), motion=motion, offsets=offsets, seed=seed, people=people)
-    if board:
+    if board_capture:
         from mvcap.render.board import BoardSynthConfig, synthesize_board
 
         bconf = BoardSynthConfig(cameras=cameras, seconds=seconds, fps=fps, size=(w, h), board=board_spec, seed=seed)

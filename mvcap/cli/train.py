@@ -23,7 +23,7 @@ def train(
     device: str = opt.device(None, " (overrides train.device; under torchrun each process takes cuda:LOCAL_RANK)"),
     threads: int = opt.threads("train.threads, else torch's"),
     resume: bool = typer.Option(None, "--resume/--no-resume", help="Continue from OUT/last.pt if it exists (default: train.resume, on)."),
-    as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
+    as_json: bool = opt.as_json(),
 ) -> None:
     """Train (or resume training) the estimator; writes config.json, metrics.jsonl, last.pt and step_NNNNNN.pt."""
     import json
@@ -58,14 +58,14 @@ def _last_record(path: Path) -> dict:
 def validate(
     weights: str = typer.Argument("default", help="Estimator weights file or training checkpoint ('default': the shipped weights)."),
     samples: int = typer.Option(512, "--samples", help="Held-out synthetic samples to score."),
-    num_views: int = typer.Option(4, "--num-views", "--views", help="Cameras per sample (--views: the old spelling, deprecated; render's --views names cameras)."),
+    num_views: int = typer.Option(4, "--num-views", help="Cameras per sample."),
     seed: int = typer.Option(None, "--seed", help="Seed of the held-out draw (default: mvcap's validation seed, never used in training)."),
     method: str = typer.Option("multiview", "--method", help="multiview (all views at once) or per_view_average (the paper's averaging baseline: one view at a time, parameters averaged)."),
     batch_size: int = opt.batch_size(32),
     threads: int = opt.threads("torch's"),
     bf16: bool = typer.Option(False, "--bf16", help="Run the network's CNNs under bfloat16 autocast (the geometry stays float32)."),
-    source: str = typer.Option(None, "--source", help="The detector's keypoint set the 2D are drawn for (default: the first the weights read; see run.json or mvcap validate --json for the list)."),
-    as_json: bool = typer.Option(False, "--json", help="Print the scores as JSON on stdout."),
+    keypoint_set: str = opt.keypoint_set("The detector's keypoint set the 2D are drawn for", "the first the weights read; see run.json or mvcap validate --json for the list"),
+    as_json: bool = opt.as_json("the scores as JSON"),
 ) -> None:
     """Score estimator weights on held-out synthetic multi-view samples: MPJPE / PA-MPJPE (mm, 24 joints), per pose source."""
     import torch
@@ -81,7 +81,7 @@ def validate(
     with progress(f"validating ({method})", samples, "samples") as bar:
         result = run_validation(
             net, config, samples, num_views, VALIDATION_SEED if seed is None else seed, method, batch_size, progress=bar.advance, bf16=bf16,
-            source=source,
+            source=keypoint_set,
         )
     if as_json:
         print_json({"weights": str(weights), **result.to_dict()})

@@ -1,6 +1,6 @@
 """The one table of export formats: each name's output in the run directory and its writer.
 
-``mvcap run --export`` and ``mvcap export --format`` both read it. The writers are imported only when
+``mvcap run --export`` and ``mvcap export --export`` both read it. The writers are imported only when
 one is used, so that the CLI can list the formats without loading the exporters (or torch).
 Every writer is ``writer(result, body, path, **options)``: ``result`` a
 :class:`mvcap.fit.result.SmplResult`, ``body`` the body model's data (:class:`mvcap.body.loading.BodyModelData`)
@@ -18,7 +18,7 @@ from mvcap.errors import MvcapInputError
 
 @dataclass(frozen=True)
 class ExportFormat:
-    """name: as given to ``--export`` / ``--format``; output: the file or folder inside the run directory;
+    """name: as given to ``--export``; output: the file or folder inside the run directory;
     writer: ``"module:function"``; posed: the writer takes the posing :class:`~mvcap.body.BodyModel`
     (else its data); options: the keyword options the writer takes besides (result, body, path);
     folder: the output is a folder of files, written whole by :func:`mvcap.export.folders.write_folder_export`."""

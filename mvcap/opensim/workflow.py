@@ -322,7 +322,7 @@ def run_opensim(
     if markers not in MARKER_SOURCES:
         raise MvcapInputError(f"--markers {markers[:60]}: expected model (the fitted body's keypoints) or triangulated")
     if marker_filter not in ("butterworth", "none"):
-        raise MvcapInputError(f"--filter {marker_filter[:60]}: expected butterworth or none")
+        raise MvcapInputError(f"--marker-filter {marker_filter[:60]}: expected butterworth or none")
     if not np.isfinite(mass_kg) or not 10 <= mass_kg <= 500:
         raise MvcapInputError(f"--mass {mass_kg:g}: expected the subject's mass in kg, 10 to 500 (e.g. --mass 70)")
     if not np.isfinite(max_gap_s) or max_gap_s < 0:
@@ -335,10 +335,10 @@ def run_opensim(
     if marker_filter == "butterworth" and trc_file is None and not (np.isfinite(cutoff_hz) and 0 < cutoff_hz < result.mocap_framerate / 2):
         raise MvcapInputError(
             f"--cutoff {cutoff_hz:g}: expected a frequency in Hz between 0 and half the run's frame rate ({result.mocap_framerate / 2:g} Hz); "
-            "or --filter none"
+            "or --marker-filter none"
         )
     if trc_file is not None and not Path(trc_file).is_file():
-        raise MvcapInputError(f"--trc {trc_file}: no such file; give a TRC file such as {rd.file('keypoints.trc')} (mvcap export RUN --format trc writes it)")
+        raise MvcapInputError(f"--trc {trc_file}: no such file; give a TRC file such as {rd.file('keypoints.trc')} (mvcap export RUN --export trc writes it)")
     if trc_file is not None:
         from mvcap.export.trc import read_trc
 
@@ -347,7 +347,7 @@ def run_opensim(
         if len(known) < MIN_MARKERS:
             raise MvcapInputError(
                 f"--trc {trc_file}: {len(known)} of its {len(theirs)} markers ({', '.join(theirs[:4])[:60]}...) are markers of the model "
-                f"(expected OpenSim names such as LHip, RKnee, LAnkle; at least {MIN_MARKERS}); write it with 'mvcap export RUN --format trc' "
+                f"(expected OpenSim names such as LHip, RKnee, LAnkle; at least {MIN_MARKERS}); write it with 'mvcap export RUN --export trc' "
                 "or rename its markers"
             )
     if up_axis is not None:

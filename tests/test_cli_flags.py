@@ -1,0 +1,137 @@
+"""One meaning per flag (issue 27): every command's options walked through typer's click commands, and the
+renamed-flag table of mvcap/cli/options.py enforced at mvcap's entry point.
+
+"One meaning" is checked as: a name that a function of mvcap/cli/options.py defines anywhere is defined by that
+function everywhere (help texts may differ only where that function takes a parameter); and every name that
+several commands use has, in each, the same Python type, the same switch-or-value kind, the same repeatability
+and the same companion spellings (``-o`` always goes with ``--out``).
+"""
+
+from __future__ import annotations
+
+import inspect
+from collections import defaultdict
+
+import pytest
+import typer
+
+from mvcap.cli import options as opt
+from mvcap.cli.main import entry, make_app
+
+
+def _callbacks(app: typer.Typer, path=()):
+    """Command path -> the Python function behind it (its parameters' defaults are the options as written)."""
+    out = {}
+    for info in app.registered_commands:
+        out[" ".join((*path, info.name or info.callback.__name__))] = info.callback
+    for group in app.registered_groups:
+        out.update(_callbacks(group.typer_instance, (*path, group.name)))
+    return out
+
+
+def _commands():
+    """(command path, click command) of every leaf command of mvcap."""
+    def walk(cmd, path):
+        if hasattr(cmd, "commands"):
+            for name, sub in cmd.commands.items():
+                yield from walk(sub, (*path, name))
+        else:
+            yield " ".join(path), cmd
+
+    yield from walk(typer.main.get_command(make_app()), ())
+
+
+def _options():
+    """Option name -> [(command, click option, the options.py function that made it or None)] for every spelling
+    (``-o``, ``--out``, ``--no-refine``). Typer copies an option into the click command, so the maker is found
+    through the command's function."""
+    callbacks = _callbacks(make_app())
+    by_name = defaultdict(list)
+    for path, cmd in _commands():
+        defaults = inspect.signature(callbacks[path]).parameters
+        for p in cmd.params:
+            if p.param_type_name == "option":
+                factory = opt.FACTORY_OF.get(defaults[p.name].default)
+                for name in (*p.opts, *p.secondary_opts):
+                    by_name[name].append((path, p, factory))
+    return by_name
+
+
+def _meaning(p) -> tuple:
+    return (str(p.type_descriptor.annotation), p.is_flag, p.multiple, tuple(sorted((*p.opts, *p.secondary_opts))))
+
+
+def test_every_command_is_walked():
+    paths = {path for path, _ in _commands()}
+    assert {"run", "export", "opensim", "synth", "validate", "render", "calib refine", "calib show", "body show", "models list"} <= paths
+    assert len(paths) == 21
+
+
+def test_every_option_name_has_one_meaning():
+    faults = []
+    for name, uses in sorted(_options().items()):
+        factories = {factory for *_, factory in uses}
+        if factories != {None} and len(factories) > 1:
+            made = ", ".join(f"{path}: {factory or 'its own typer.Option'}" for path, _, factory in uses)
+            faults.append(f"{name} is made by different functions ({made})")
+        meanings = {_meaning(p) for _, p, _ in uses}
+        if len(meanings) > 1:
+            faults.append(f"{name} has {len(meanings)} meanings: " + "; ".join(f"{path}: {_meaning(p)}" for path, p, _ in uses))
+    assert not faults, "\n".join(faults)
+
+
+def test_the_json_units_checks_and_body_model_flags_come_from_options_py():
+    """16 of 21 commands defined their own --json; now every command's comes from opt.as_json (and likewise)."""
+    shared = {"--json": "as_json", "--units": "units", "--calib-checks": "calib_checks", "--body-model": "body_model"}
+    by_name = _options()
+    for name, factory in shared.items():
+        for path, _, made_by in by_name[name]:
+            assert made_by == factory, f"{path}: {name}"
+    assert len(by_name["--json"]) == 21
+
+
+def test_the_renamed_flag_table_agrees_with_the_commands():
+    """An old spelling is gone from its command and the new one is there (no alias kept alive)."""
+    commands = dict(_commands())
+    for path, renamed in opt.RENAMED.items():
+        names = {n for p in commands[path].params for n in (*getattr(p, "opts", ()), *getattr(p, "secondary_opts", ()))}
+        for old, new in renamed.items():
+            assert old not in names and new in names, (path, old, new)
+
+
+def _run(capsys, args):
+    with pytest.raises(SystemExit) as e:
+        entry([str(a) for a in args])
+    out, err = capsys.readouterr()
+    return e.value.code, out, err
+
+
+@pytest.mark.parametrize("path, old, new", [(p, o, n) for p, r in opt.RENAMED.items() for o, n in r.items()])
+def test_a_renamed_flag_fails_naming_its_new_spelling(tmp_path, capsys, path, old, new):
+    code, out, err = _run(capsys, [*path.split(), tmp_path, old, "x"])
+    assert code == 2 and f"mvcap {path}: {old} is now {new}" in err, err
+    assert out == ""
+    code, _, err = _run(capsys, [*path.split(), f"{old}=x"])  # --format=npz is the same flag
+    assert code == 2 and f"{old} is now {new}" in err, err
+
+
+def test_a_renamed_flag_with_json_prints_the_failure_as_json(tmp_path, capsys):
+    import json
+
+    code, out, _ = _run(capsys, ["--debug", "export", tmp_path, "--format", "obj", "--json"])
+    assert code == 2 and json.loads(out) == {"ok": False, "exit_code": 2, "error": "mvcap export: --format is now --export"}
+
+
+def test_an_old_spelling_out_of_option_position_or_in_another_command_is_not_refused(tmp_path, capsys):
+    # the value of -o (a file that happens to be named --format)
+    code, _, err = _run(capsys, ["export", tmp_path, "--export", "obj", "-o", "--format"])
+    assert code == 2 and "is now" not in err and "run.json" in err, err
+    # after --, every word is an argument
+    code, _, err = _run(capsys, ["render", tmp_path, "--", "--keypoints"])
+    assert code == 2 and "is now" not in err, err
+    # other commands keep the name, in their own meaning: run's --filter, calib extrinsics' --intrinsics
+    code, _, err = _run(capsys, ["run", "--filter", "none", "--keypoints", tmp_path / "none", "--calib", tmp_path / "none.yaml"])
+    assert code == 2 and "is now" not in err, err
+    code, _, err = _run(capsys, ["calib", "extrinsics", tmp_path / "cam1.mp4", "--intrinsics", tmp_path / "i.yaml", "--board", "checker:4x7:60mm",
+                                 "-o", tmp_path / "o.yaml"])
+    assert code == 2 and "is now" not in err and "i.yaml" in err, err
