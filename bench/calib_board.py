@@ -23,9 +23,9 @@ from pathlib import Path
 
 import numpy as np
 
-from mvcap.calib.bundle import rotation_angle_deg
+from mvcap.rotations import rotation_angle_deg
 from mvcap.calib.io import load_rig
-from mvcap.geometry.procrustes import procrustes
+from mvcap.rotations import procrustes
 from mvcap.render.board import load_board_truth
 from mvcap.selfcal.common import transform_rig
 

@@ -17,10 +17,10 @@ import time
 
 import numpy as np
 
-from mvcap.calib.bundle import rotation_angle_deg
+from mvcap.rotations import rotation_angle_deg
 from mvcap.synth.rigs import ring_rig
 from mvcap.synth.keypoints import project_detections, walking_body
-from mvcap.geometry.procrustes import procrustes
+from mvcap.rotations import procrustes
 from mvcap.selfcal.common import transform_rig
 from mvcap.selfcal.from_person import calibrate_from_person
 

@@ -10,7 +10,7 @@ from mvcap.body.lbs import forward_kinematics, kinematic_levels
 from mvcap.body.model import BodyModel, BodyModelData, rotations_to_matrices
 from mvcap.skeletons import SMPL24_PARENTS
 from mvcap.errors import MvcapInputError
-from mvcap.geometry.rotations import axis_angle_to_matrix, matrix_to_rot6d
+from mvcap.rotations import axis_angle_to_matrix, matrix_to_rot6d
 
 
 def tiny_data(V: int = 30, n: int = 4, seed: int = 0, posedirs: bool = True) -> BodyModelData:

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from mvcap.calib.boards import Board
-from mvcap.calib.bundle import rotation_angle_deg
+from mvcap.rotations import rotation_angle_deg
 from mvcap.calib.camera import Camera, Rig
 from mvcap.calib.io import load_rig, save_rig
 from mvcap.synth.rigs import look_at, ring_rig
@@ -19,7 +19,7 @@ from mvcap.cli.main import entry
 from mvcap.detect.store import save_detections
 from mvcap.synth.keypoints import project_detections, walking_body
 from mvcap.errors import MvcapInputError
-from mvcap.geometry.procrustes import procrustes
+from mvcap.rotations import procrustes
 from mvcap.render.board import BoardRenderer
 from mvcap.selfcal.common import transform_rig
 

@@ -14,14 +14,14 @@ import pytest
 
 from calib_fixtures import write_board_pictures
 from mvcap.calib.boards import Board, BoardDetection
-from mvcap.calib.bundle import rotation_angle_deg
+from mvcap.rotations import rotation_angle_deg
 from mvcap.calib.camera import Camera, Rig
 from mvcap.calib.extrinsics import board_symmetries, calibrate_extrinsics
 from mvcap.calib.io import load_rig, save_rig
 from mvcap.cli.main import entry
 from mvcap.detect.store import save_detections
 from mvcap.errors import MvcapInputError
-from mvcap.geometry.procrustes import procrustes
+from mvcap.rotations import procrustes
 from mvcap.render.board import BoardRenderer, board_motion
 from mvcap.selfcal.common import transform_rig
 from mvcap.synth.keypoints import project_detections, walking_body

@@ -11,7 +11,7 @@ from mvcap.synth.rigs import look_at, ring_rig
 from mvcap.synth.keypoints import walking_body
 from mvcap.estimator.canonical import body_yaw, estimate_canonical_frame, yaw_rotation
 from mvcap.geometry.up_axis import closest_axis, person_up
-from mvcap.geometry.rotations import axis_angle_to_matrix_np
+from mvcap.rotations import axis_angle_to_matrix_np
 
 
 def _rotate_world(cams, Q: np.ndarray, offset=np.zeros(3)) -> list[Camera]:

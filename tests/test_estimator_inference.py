@@ -18,7 +18,7 @@ from mvcap.estimator.heatmaps import heatmap_inputs
 from mvcap.estimator.inference import estimate_sequence
 from mvcap.estimator.network import VolumetricEstimator
 from mvcap.estimator.weights import FORMAT, FORMAT_VERSION, export_weights, load_estimator, save_estimator, weights_header
-from mvcap.geometry.rotations import axis_angle_to_matrix_np
+from mvcap.rotations import axis_angle_to_matrix_np
 from mvcap.geometry.triangulation import triangulate_sequence
 
 SMALL = dict(encoder2d_widths=(4, 8), feature_channels=4, volume_size=8, encoder3d_widths=(4, 8), regressor_hidden=32)

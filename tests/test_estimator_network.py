@@ -14,7 +14,7 @@ from mvcap.estimator.canonical import estimate_canonical_frame
 from mvcap.estimator.config import EstimatorConfig
 from mvcap.estimator.heatmaps import heatmap_inputs
 from mvcap.estimator.network import VolumetricEstimator
-from mvcap.geometry.rotations import axis_angle_to_matrix_np
+from mvcap.rotations import axis_angle_to_matrix_np
 
 SMALL = dict(encoder2d_widths=(8, 16), feature_channels=8, encoder3d_widths=(8, 8, 16), regressor_hidden=64)
 

@@ -27,7 +27,7 @@ def write_dataset(root, body, frames=4, views=2, size=(160, 120), seed=0):
     """One sequence of a body turning in place, rendered by mvcap.render into ``views`` ring cameras."""
     import cv2
 
-    from mvcap.geometry.rotations import axis_angle_to_matrix_np, matrix_to_axis_angle_np
+    from mvcap.rotations import axis_angle_to_matrix_np, matrix_to_axis_angle_np
     from mvcap.render.overlay import render_mesh
     from mvcap.geometry.mesh import vertex_normals
 

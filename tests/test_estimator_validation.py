@@ -15,7 +15,7 @@ from mvcap.estimator.network import VolumetricEstimator
 from mvcap.training.train import Trainer, load_run_config
 from mvcap.training.validation import chordal_mean, validate
 from mvcap.estimator.weights import DEFAULT_WEIGHTS, load_estimator
-from mvcap.geometry.rotations import axis_angle_to_matrix
+from mvcap.rotations import axis_angle_to_matrix
 
 
 def _mvcap(*args) -> int:

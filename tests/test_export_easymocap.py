@@ -10,7 +10,7 @@ import pytest
 
 from mvcap.errors import MvcapInputError
 from mvcap.export.easymocap import read_easymocap, write_easymocap
-from mvcap.geometry.rotations import axis_angle_to_matrix_np
+from mvcap.rotations import axis_angle_to_matrix_np
 from test_export_fixtures import lbs, posed_joints, toy_motion
 
 

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mvcap.skeletons import SMPL24_PARENTS
-from mvcap.geometry.rotations import axis_angle_to_matrix_np
+from mvcap.rotations import axis_angle_to_matrix_np
 
 # rough SMPL rest joints (metres, SMPL model frame: +y up, body faces +z, left at +x)
 REST_JOINTS = np.array(

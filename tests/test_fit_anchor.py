@@ -181,7 +181,7 @@ def test_reparented_start_points_the_hidden_bone_where_the_estimate_does():
     """A weak joint under a strong parent whose orientation differs from the estimate's: its world rotation is the
     (aligned) estimate's, not the estimate's relative rotation composed with the other parent (issue 32)."""
     from mvcap.fit.anchor import chain_rotations, reparented
-    from mvcap.geometry.rotations import axis_angle_to_matrix_np
+    from mvcap.rotations import axis_angle_to_matrix_np
 
     rng = np.random.default_rng(3)
     T = 4

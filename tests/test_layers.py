@@ -19,7 +19,7 @@ PACKAGE = Path(mvcap.__file__).parent
 LAYERS: tuple[tuple[str, ...], ...] = (
     ("errors",),
     ("__init__",),  # mvcap/__init__.py: the version and MvcapInputError
-    ("io", "skeletons", "geometry.rotations", "geometry.procrustes"),  # plain data and maths, no mvcap types
+    ("io", "skeletons", "rotations"),  # plain data and maths (the rotation maths and Procrustes), no mvcap types
     ("calib",),
     ("geometry",),  # triangulation, up axis: over cameras
     ("detect", "body"),
@@ -90,6 +90,73 @@ def layer_violations(root: Path = PACKAGE) -> list[str]:
     return bad
 
 
+def _module_graph(root: Path = PACKAGE) -> dict[str, set[str]]:
+    """{module: the mvcap modules it imports}, at module level or inside a function; ``from pkg import sub``
+    counts as importing the submodule ``pkg.sub`` when ``sub`` is one, else the package ``pkg``."""
+    modules = {_module_name(p, root): p for p in sorted(root.rglob("*.py"))}
+    graph: dict[str, set[str]] = {}
+    for module, path in modules.items():
+        package = module if path.name == "__init__.py" else module.rsplit(".", 1)[0]
+        targets = set()
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                if node.level:
+                    base = ".".join(package.split(".")[: len(package.split(".")) - node.level + 1] + ([node.module] if node.module else []))
+                else:
+                    base = node.module or ""
+                names = [f"{base}.{a.name}" if f"{base}.{a.name}" in modules else base for a in node.names]
+            else:
+                continue
+            for name in names:
+                while name not in modules and "." in name:  # "import mvcap.a.b" of a name: its module
+                    name = name.rsplit(".", 1)[0]
+                if name in modules and name != module:
+                    targets.add(name)
+        graph[module] = targets
+    return graph
+
+
+def import_cycles(root: Path = PACKAGE) -> list[list[str]]:
+    """The module import cycles (strongly connected components of two or more modules), each sorted."""
+    graph = _module_graph(root)
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    cycles = []
+    for start in graph:  # Tarjan's algorithm, iterative (no recursion limit)
+        if start in index:
+            continue
+        work = [(start, iter(sorted(graph[start])))]
+        index[start] = low[start] = len(index)
+        stack.append(start)
+        while work:
+            v, it = work[-1]
+            w = next(it, None)
+            if w is not None:
+                if w not in index:
+                    index[w] = low[w] = len(index)
+                    stack.append(w)
+                    work.append((w, iter(sorted(graph[w]))))
+                elif w in stack:
+                    low[v] = min(low[v], index[w])
+                continue
+            work.pop()
+            if work:
+                low[work[-1][0]] = min(low[work[-1][0]], low[v])
+            if low[v] == index[v]:
+                comp = []
+                while True:
+                    w = stack.pop()
+                    comp.append(w)
+                    if w == v:
+                        break
+                if len(comp) > 1:
+                    cycles.append(sorted(comp))
+    return cycles
+
+
 def test_imports_only_go_down():
     bad = layer_violations()
     assert not bad, "imports against the layer order:\n" + "\n".join(bad)
@@ -98,6 +165,26 @@ def test_imports_only_go_down():
 def test_every_package_is_in_a_layer():
     for path in PACKAGE.rglob("*.py"):
         _unit(_module_name(path, PACKAGE))  # raises for a module no layer names
+
+
+def test_no_module_imports_itself_through_others():
+    """Within a package too, imports form no cycle: 0 cycles between modules, function-level imports included."""
+    cycles = import_cycles()
+    assert not cycles, "module import cycles:\n" + "\n".join(" <-> ".join(c) for c in cycles)
+
+
+def test_the_cycle_check_finds_a_cycle_through_a_function_level_import(tmp_path):
+    pkg = tmp_path / "mvcap"
+    for sub, text in {
+        "__init__.py": "",
+        "calib/__init__.py": "from mvcap.calib import camera\n",  # a package importing its submodule: no cycle
+        "calib/camera.py": "from mvcap.calib import formats\n",
+        "calib/formats.py": "def f():\n    from .camera import Camera\n",  # back to camera, inside a function
+        "calib/io.py": "from mvcap.calib.camera import Camera\n",
+    }.items():
+        (pkg / sub).parent.mkdir(parents=True, exist_ok=True)
+        (pkg / sub).write_text(text)
+    assert import_cycles(pkg) == [["mvcap.calib.camera", "mvcap.calib.formats"]]
 
 
 def test_the_check_catches_an_upward_and_a_sideways_import(tmp_path):

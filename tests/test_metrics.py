@@ -8,7 +8,7 @@ from scipy.spatial import procrustes as scipy_procrustes
 from scipy.spatial.transform import Rotation
 
 from mvcap.eval.metrics import auc, evaluate_joints, joint_errors, pck, root_aligned
-from mvcap.geometry.procrustes import apply_similarity, procrustes
+from mvcap.rotations import apply_similarity, procrustes
 
 
 def test_mpjpe_pck_auc_by_hand():

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from mvcap.geometry.rotations import (
+from mvcap.rotations import (
     SMALL_ANGLE_SQ, axis_angle_to_matrix, axis_angle_to_matrix_np, matrix_to_axis_angle, matrix_to_axis_angle_np,
 )
 
@@ -37,3 +37,49 @@ def test_the_cutoff_sits_where_both_formulas_agree():
     for t in (theta * 0.999, theta * 1.001):
         assert abs((1 - t * t / 6) - np.sin(t) / t) < 1e-15
         assert abs((0.5 - t * t / 24) - (1 - np.cos(t)) / (t * t)) < 1e-4  # (1 - cos t) / t² loses digits; b multiplies |K|² ~ t²
+
+
+def _old_bundle_rodrigues(rvec: np.ndarray) -> np.ndarray:
+    """calib/bundle.py's own axis-angle -> matrix before issue 27 (kept here as the reference it was)."""
+    r = np.asarray(rvec, np.float64)
+    theta = np.linalg.norm(r, axis=-1, keepdims=True)
+    small = theta < 1e-12
+    k = r / np.where(small, 1.0, theta)
+    kx, ky, kz = k[..., 0], k[..., 1], k[..., 2]
+    zero = np.zeros_like(kx)
+    Kx = np.stack([zero, -kz, ky, kz, zero, -kx, -ky, kx, zero], -1).reshape(*r.shape[:-1], 3, 3)
+    s, c = np.sin(theta)[..., None], np.cos(theta)[..., None]
+    R = np.eye(3) + s * Kx + (1 - c) * (Kx @ Kx)
+    Rs = np.eye(3) + np.stack([zero, -r[..., 2], r[..., 1], r[..., 2], zero, -r[..., 0], -r[..., 1], r[..., 0], zero], -1).reshape(*r.shape[:-1], 3, 3)
+    return np.where(small[..., None], Rs, R)
+
+
+def test_the_one_converter_agrees_with_opencv_and_the_twins_it_replaced():
+    """axis_angle_to_matrix_np / matrix_to_axis_angle_np against cv2.Rodrigues (both directions) and the old
+    bundle adjuster's converter, on random vectors of every size up to just below pi (atol 1e-12)."""
+    import cv2
+
+    from mvcap.rotations import matrix_to_axis_angle_np
+
+    rng = np.random.default_rng(27)
+    axes = rng.normal(size=(400, 3))
+    rvecs = axes / np.linalg.norm(axes, axis=-1, keepdims=True) * rng.uniform(0.0, np.pi - 1e-3, (400, 1))
+    rvecs[:20] *= 10.0 ** rng.uniform(-14, -5, (20, 1))  # tiny angles too
+    R = axis_angle_to_matrix_np(rvecs)
+    np.testing.assert_allclose(R, _old_bundle_rodrigues(rvecs), rtol=0, atol=1e-12)
+    for rv, Ri in zip(rvecs, R):
+        np.testing.assert_allclose(Ri, cv2.Rodrigues(rv)[0], rtol=0, atol=1e-12)
+        if np.linalg.norm(rv) > 1e-4:  # below about 1e-5 rad OpenCV returns the zero vector
+            np.testing.assert_allclose(matrix_to_axis_angle_np(Ri), cv2.Rodrigues(Ri)[0].ravel(), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(matrix_to_axis_angle_np(R), rvecs, rtol=0, atol=1e-12)
+
+
+def test_procrustes_and_the_angle_between_rotations_live_with_the_rotations():
+    from mvcap.rotations import apply_similarity, procrustes, rotation_angle_deg
+
+    rng = np.random.default_rng(3)
+    x = rng.normal(size=(12, 3))
+    R = axis_angle_to_matrix_np(np.array([0.3, -0.2, 0.9]))
+    s, Rh, t = procrustes(x, 1.5 * x @ R.T + [0.1, 0.2, 0.3])
+    np.testing.assert_allclose(apply_similarity(x, s, Rh, t), 1.5 * x @ R.T + [0.1, 0.2, 0.3], atol=1e-12)
+    assert abs(rotation_angle_deg(Rh, np.eye(3)) - np.degrees(np.linalg.norm([0.3, -0.2, 0.9]))) < 1e-9

@@ -9,7 +9,7 @@ from mvcap.calib.camera import Camera
 from mvcap.synth.rigs import look_at
 from mvcap.skeletons import BLAZEPOSE33
 from mvcap.synth.keypoints import walking_body
-from mvcap.geometry.rotations import axis_angle_to_matrix_np
+from mvcap.rotations import axis_angle_to_matrix_np
 from mvcap.geometry.up_axis import find_up
 
 

@@ -29,6 +29,7 @@ from mvcap.errors import MvcapInputError
 from mvcap.io.atomic import _UMASK, atomic_write_text
 from mvcap.io.rundir import MANIFEST, RunDir, sha256_file
 from mvcap.io.rundir import STAGES
+from mvcap.io.threads import limit_threads
 from mvcap.pipeline import EstimatorSettings, FitSettings, RunConfig, folder_sha256, run_pipeline
 
 #: the folder of attempts in progress (and of failed ones, kept for inspection and resumption)
@@ -101,15 +102,6 @@ def threads_here() -> int:
     except (ImportError, ValueError):  # no distributed, or not inside a Dask worker
         pass
     return max(1, available_cores() // slots)
-
-
-def limit_threads(threads: int) -> None:
-    """Cap torch's and OpenCV's thread pools for this process (the detector gets ``threads`` through its config)."""
-    import cv2
-    import torch
-
-    torch.set_num_threads(threads)
-    cv2.setNumThreads(threads)
 
 
 def invisible(paths: list[Path]) -> list[Path]:

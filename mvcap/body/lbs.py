@@ -70,17 +70,15 @@ def _plan(parents: tuple[int, ...], device: torch.device) -> tuple[list[tuple[to
     return plan, inverse, par
 
 
-def forward_kinematics(
-    rotmats: torch.Tensor, joints: torch.Tensor, parents: list[int] | tuple[int, ...], levels: list[list[int]] | None = None
-) -> tuple[torch.Tensor, torch.Tensor]:
+def forward_kinematics(rotmats: torch.Tensor, joints: torch.Tensor, parents: list[int] | tuple[int, ...]) -> tuple[torch.Tensor, torch.Tensor]:
     """Pose the skeleton.
 
     rotmats: (B, J, 3, 3) local rotations (joint 0: global orientation).
     joints: (B, J, 3) rest joint positions, metres.
     Returns (posed_joints (B, J, 3), skinning transforms (B, J, 3, 4)): the
     transform of joint j maps a rest-pose point rigidly attached to joint j to
-    its posed position (root at its rest position, no translation added).
-    ``levels`` is accepted for compatibility and ignored (the plan is cached per tree).
+    its posed position (root at its rest position, no translation added). The tree's plan (its levels) is
+    cached per ``parents``.
     """
     plan, inverse, par = _plan(tuple(int(p) for p in parents), joints.device)
     rel = joints - joints[:, par]
@@ -126,7 +124,6 @@ def lbs(
     J_shapedirs: torch.Tensor,
     weights: torch.Tensor,
     parents: list[int] | tuple[int, ...],
-    levels: list[list[int]] | None = None,
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """Shape, pose-correct and skin the mesh.
 
@@ -142,5 +139,5 @@ def lbs(
     joints_rest = shape_blend(J_template, J_shapedirs, betas)
     if posedirs is not None:
         v = v + (pose_feature(rotmats) @ posedirs).reshape(B, -1, 3)
-    joints, transforms = forward_kinematics(rotmats, joints_rest, parents, levels)
+    joints, transforms = forward_kinematics(rotmats, joints_rest, parents)
     return skin(v, weights, transforms), joints

@@ -22,7 +22,7 @@ from mvcap.body.lbs import forward_kinematics, kinematic_levels, lbs, pose_featu
 from mvcap.body.regressors import KeypointRegressor, LandmarkTable, build_regressor
 from mvcap.skeletons import KeypointSet, get_keypoint_set
 from mvcap.errors import MvcapInputError
-from mvcap.geometry.rotations import axis_angle_to_matrix, rot6d_to_matrix
+from mvcap.rotations import axis_angle_to_matrix, rot6d_to_matrix
 
 
 @dataclass(frozen=True)
@@ -116,7 +116,7 @@ class BodyModel(torch.nn.Module):
         super().__init__()
         self.data = data
         self.parents = tuple(int(p) for p in data.parents)
-        self.levels = kinematic_levels(self.parents)
+        kinematic_levels(self.parents)  # checks the tree here (a parent after its child raises), not at the first pose
         J, V, n = data.num_joints, data.num_vertices, data.num_betas
 
         def buf(name: str, a: np.ndarray) -> None:
@@ -201,7 +201,7 @@ class BodyModel(torch.nn.Module):
         KeypointSet to also regress keypoints. Returns :class:`BodyOutput`.
         """
         rot, betas, transl = self._inputs(global_orient, body_pose, betas, transl)
-        verts, joints = lbs(betas, rot, self.v_template, self.shapedirs, self.posedirs, self.J_template, self.J_shapedirs, self.lbs_weights, self.parents, self.levels)
+        verts, joints = lbs(betas, rot, self.v_template, self.shapedirs, self.posedirs, self.J_template, self.J_shapedirs, self.lbs_weights, self.parents)
         if transl is not None:
             verts = verts + transl[:, None]
             joints = joints + transl[:, None]
@@ -238,7 +238,7 @@ class BodyModel(torch.nn.Module):
         rot, betas, transl = self._inputs(global_orient, body_pose, betas, transl)
         reg = self.regressor(keypoint_set)
         joints_rest = shape_blend(self.J_template, self.J_shapedirs, betas)
-        joints, transforms = forward_kinematics(rot, joints_rest, self.parents, self.levels)
+        joints, transforms = forward_kinematics(rot, joints_rest, self.parents)
         if len(reg.vertex_index):
             idx = torch.as_tensor(reg.vertex_index, device=self.device)
             v = shape_blend(self.v_template[idx], self.shapedirs[idx], betas)

@@ -222,17 +222,6 @@ class Board:
         order = np.argsort(ids)
         return BoardDetection(ids[order], corners.reshape(-1, 2)[order].astype(np.float64))
 
-    def markers_seen(self, image: np.ndarray) -> int:
-        """ArUco markers of this board's dictionary found in an image (for hints when the board is not found)."""
-        import cv2
-
-        if self.kind != "charuco":
-            return 0
-        gray = image if image.ndim == 2 else cv2.cvtColor(image, cv2.COLOR_RGB2GRAY)
-        det = cv2.aruco.ArucoDetector(self._dictionary(), cv2.aruco.DetectorParameters())
-        _, ids, _ = det.detectMarkers(gray)
-        return 0 if ids is None else len(ids)
-
     # ------------------------------------------------------------------ rendering
     def image(self, px_per_square: int = 40) -> tuple[np.ndarray, float]:
         """(H, W) uint8 picture of the printed area and its scale (pixels per metre).

@@ -29,41 +29,13 @@ from scipy.sparse import lil_matrix
 from mvcap.calib import distortion as D
 from mvcap.calib.camera import Camera
 from mvcap.errors import MvcapInputError
+from mvcap.rotations import axis_angle_to_matrix_np
 
 LOSSES = ("linear", "huber", "soft_l1", "cauchy", "arctan")
 
 
-def rodrigues(rvec: np.ndarray) -> np.ndarray:
-    """(..., 3) rotation vectors -> (..., 3, 3) matrices (float64)."""
-    r = np.asarray(rvec, np.float64)
-    theta = np.linalg.norm(r, axis=-1, keepdims=True)
-    small = theta < 1e-12
-    k = r / np.where(small, 1.0, theta)
-    kx, ky, kz = k[..., 0], k[..., 1], k[..., 2]
-    zero = np.zeros_like(kx)
-    Kx = np.stack([zero, -kz, ky, kz, zero, -kx, -ky, kx, zero], -1).reshape(*r.shape[:-1], 3, 3)
-    s, c = np.sin(theta)[..., None], np.cos(theta)[..., None]
-    R = np.eye(3) + s * Kx + (1 - c) * (Kx @ Kx)
-    # second order for tiny angles (exact enough below 1e-12 rad)
-    Rs = np.eye(3) + np.stack([zero, -r[..., 2], r[..., 1], r[..., 2], zero, -r[..., 0], -r[..., 1], r[..., 0], zero], -1).reshape(*r.shape[:-1], 3, 3)
-    return np.where(small[..., None], Rs, R)
-
-
-def rotation_vector(R: np.ndarray) -> np.ndarray:
-    """(3, 3) rotation -> (3,) rotation vector."""
-    import cv2
-
-    return cv2.Rodrigues(np.asarray(R, np.float64))[0].ravel()
-
-
-def rotation_angle_deg(Ra: np.ndarray, Rb: np.ndarray) -> float:
-    """Angle of ``Ra Rbᵀ`` in degrees."""
-    c = (np.trace(np.asarray(Ra) @ np.asarray(Rb).T) - 1) / 2
-    return float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))))
-
-
 @dataclass(frozen=True)
-class Observations:
+class BundleObservations:
     """M observations. camera, frame, local: (M,) int indices; uv: (M, 2) pixels; weight: (M,) >= 0."""
 
     camera: np.ndarray
@@ -76,13 +48,13 @@ class Observations:
         M = len(self.camera)
         for name, shape in (("frame", (M,)), ("local", (M,)), ("uv", (M, 2)), ("weight", (M,))):
             if np.shape(getattr(self, name)) != shape:
-                raise ValueError(f"Observations.{name}: shape {np.shape(getattr(self, name))}, expected {shape}")
+                raise ValueError(f"BundleObservations.{name}: shape {np.shape(getattr(self, name))}, expected {shape}")
 
     def __len__(self) -> int:
         return len(self.camera)
 
-    def subset(self, keep: np.ndarray) -> "Observations":
-        return Observations(self.camera[keep], self.frame[keep], self.local[keep], self.uv[keep], self.weight[keep])
+    def subset(self, keep: np.ndarray) -> "BundleObservations":
+        return BundleObservations(self.camera[keep], self.frame[keep], self.local[keep], self.uv[keep], self.weight[keep])
 
 
 @dataclass(frozen=True)
@@ -152,12 +124,12 @@ class _Problem:
         xf[self.free] = x
         V, ni, pf = self.V, self.ni, self.pf
         ext = xf[: 6 * V].reshape(V, 6)
-        Rc = rodrigues(ext[:, :3]) @ self.R0c
+        Rc = axis_angle_to_matrix_np(ext[:, :3]) @ self.R0c
         tc = self.t0c + ext[:, 3:]
         intr = xf[6 * V : self.off].reshape(V, ni)
         fr = xf[self.off :].reshape(self.F, pf)
         if self.rigid:
-            Rf = rodrigues(fr[:, :3]) @ self.R0f
+            Rf = axis_angle_to_matrix_np(fr[:, :3]) @ self.R0f
             tf = self.t0f + fr[:, 3:]
         else:
             Rf, tf = None, fr
@@ -227,7 +199,7 @@ def bundle_adjust(
     cameras: list[Camera] | tuple[Camera, ...],
     frame_t: np.ndarray,
     local_points: np.ndarray,
-    obs: Observations,
+    obs: BundleObservations,
     *,
     frame_R: np.ndarray | None = None,
     intrinsics: str = "none",

@@ -40,10 +40,11 @@ import cv2
 import numpy as np
 
 from mvcap.calib.boards import Board, BoardDetection
-from mvcap.calib.bundle import Observations, bundle_adjust, rotation_angle_deg
+from mvcap.calib.bundle import BundleObservations, bundle_adjust
 from mvcap.calib.camera import Camera, Rig
 from mvcap.calib.sanity import MAX_SPREAD_M, MIN_SPREAD_M
 from mvcap.errors import MvcapInputError
+from mvcap.rotations import axis_angle_to_matrix_np, rotation_angle_deg
 
 # detections per camera: {frame index: BoardDetection}
 CameraDetections = dict[int, BoardDetection]
@@ -99,7 +100,7 @@ def board_pose(board: Board, cam: Camera, det: BoardDetection) -> tuple[np.ndarr
         return None
     best = None
     for rv, tv in zip(rvecs[:n], tvecs[:n]):
-        R = cv2.Rodrigues(rv)[0]
+        R = axis_angle_to_matrix_np(rv.ravel())
         t = tv.ravel()
         if np.any((obj @ R.T + t)[:, 2] <= 0):
             continue
@@ -321,7 +322,7 @@ def calibrate_extrinsics(
             obs_f.append(np.full(len(det), fidx[f]))
             obs_l.append(det.ids)
             obs_uv.append(det.corners)
-    obs = Observations(np.concatenate(obs_c), np.concatenate(obs_f), np.concatenate(obs_l), np.concatenate(obs_uv), np.ones(sum(map(len, obs_c))))
+    obs = BundleObservations(np.concatenate(obs_c), np.concatenate(obs_f), np.concatenate(obs_l), np.concatenate(obs_uv), np.ones(sum(map(len, obs_c))))
     local = board.object_points()
     dropped: list[tuple[str, int]] = []
     for attempt in range(3):

@@ -48,7 +48,7 @@ def detect(
         calib_checks=calib_checks,
     )
     if threads is not None:
-        from mvcap.batch.trial import limit_threads
+        from mvcap.io.threads import limit_threads
 
         limit_threads(threads)
     t0 = time.perf_counter()

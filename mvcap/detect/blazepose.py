@@ -498,10 +498,3 @@ class BlazePose:
         """Single image, no tracking."""
         return self.process([image])[0]
 
-
-def check_image(image: np.ndarray, where: str) -> np.ndarray:
-    """Validate an (H, W, 3) uint8 RGB image."""
-    a = np.asarray(image)
-    if a.ndim != 3 or a.shape[2] != 3 or a.dtype != np.uint8:
-        raise MvcapInputError(f"{where}: image has shape {a.shape} and dtype {a.dtype} (expected (H, W, 3) uint8 RGB)")
-    return a

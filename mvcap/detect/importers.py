@@ -135,12 +135,6 @@ def read_openpose(folder: str | Path) -> OpenPoseFrames:
     return OpenPoseFrames(folder, frames, K, numbers, empty)
 
 
-def read_openpose_folder(folder: str | Path) -> tuple[list[list[np.ndarray]], int | None]:
-    """(frames, K) of :func:`read_openpose`: per file a list of (K, 3) arrays, one per person."""
-    r = read_openpose(folder)
-    return r.frames, r.K
-
-
 def _mid_hip_ratio(kps: np.ndarray, min_conf: float = 0.3) -> float | None:
     """Median distance of keypoint 8 from the midpoint of keypoints 9 and 12, in hip widths ((N, 25, 3) samples)."""
     k8, r, l = kps[:, 8], kps[:, 9], kps[:, 12]

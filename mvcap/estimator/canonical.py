@@ -43,9 +43,6 @@ class CanonicalFrame:
     snapped: bool
     evidence: str
 
-    @property
-    def canonical_to_world(self) -> np.ndarray:
-        return self.world_to_canonical.T
 
 
 def estimate_canonical_frame(cameras: Sequence[Camera], keypoints3d: np.ndarray | None = None, keypoint_set: KeypointSet | None = None,

@@ -26,7 +26,7 @@ from mvcap.estimator.network import VolumetricEstimator
 from mvcap.estimator.weights import load_estimator
 from mvcap.body.params import BodyParams
 from mvcap.geometry.observations import Observations
-from mvcap.geometry.rotations import matrix_to_axis_angle
+from mvcap.rotations import matrix_to_axis_angle
 from mvcap.geometry.triangulation import Triangulation
 
 __all__ = ["Estimate", "estimate_sequence", "load_estimator", "robust_centres"]

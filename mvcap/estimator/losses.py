@@ -19,7 +19,7 @@ import torch
 
 from mvcap.errors import MvcapInputError, check_shape
 from mvcap.calib.camera_batch import CameraBatch
-from mvcap.geometry.rotations import matrix_to_axis_angle
+from mvcap.rotations import matrix_to_axis_angle
 
 
 def _weighted_mean(x: torch.Tensor, w: torch.Tensor | None) -> torch.Tensor:

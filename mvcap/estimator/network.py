@@ -28,7 +28,7 @@ from mvcap.estimator.config import AGGREGATIONS, MODES, EstimatorConfig
 from mvcap.estimator.encoders import Encoder3D, HeatmapEncoder, ResNet50
 from mvcap.estimator.regressor import IterativeRegressor, Theta
 from mvcap.estimator.volume import aggregate, back_project, cuboid_points
-from mvcap.geometry.rotations import matrix_to_axis_angle
+from mvcap.rotations import matrix_to_axis_angle
 
 
 @dataclass

@@ -15,7 +15,7 @@ import torch
 from torch import nn
 
 from mvcap.errors import check_shape
-from mvcap.geometry.rotations import rot6d_to_matrix
+from mvcap.rotations import rot6d_to_matrix
 
 NUM_BODY_JOINTS = 23
 _IDENTITY_6D = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0)  # first two columns of I

@@ -36,7 +36,7 @@ from mvcap.calib.camera_batch import CameraBatch, crop_affine
 from mvcap.estimator.canonical import estimate_canonical_frame
 from mvcap.estimator.heatmaps import person_boxes
 from mvcap.estimator.batch import SyntheticBatch
-from mvcap.geometry.rotations import axis_angle_to_matrix
+from mvcap.rotations import axis_angle_to_matrix
 
 IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png")
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mvcap.geometry.procrustes import apply_similarity, procrustes
+from mvcap.rotations import apply_similarity, procrustes
 
 PCK_THRESHOLD_M = 0.150
 AUC_THRESHOLDS_M = np.arange(0, 151, 5) / 1000.0  # 0..150 mm in 5 mm steps (MPI-INF-3DHP)

@@ -30,7 +30,7 @@ import numpy as np
 
 from mvcap.errors import MvcapInputError, check_shape
 from mvcap.export._checks import as_float
-from mvcap.geometry.rotations import axis_angle_to_matrix_np
+from mvcap.rotations import axis_angle_to_matrix_np
 from mvcap.io.atomic import atomic_write_text
 
 

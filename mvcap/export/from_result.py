@@ -31,7 +31,7 @@ from mvcap.export.opensim_names import opensim_marker_names
 from mvcap.fit.result import SmplResult
 from mvcap.export.smpl_npz import save_smpl_npz
 from mvcap.export.trc import write_trc
-from mvcap.geometry.rotations import axis_angle_to_matrix_np
+from mvcap.rotations import axis_angle_to_matrix_np
 
 
 def shaped_rest(body, betas: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -56,7 +56,7 @@ from mvcap.errors import MvcapInputError
 from mvcap.export._checks import as_faces, as_float, as_parents, as_rotations, frame_rate
 from mvcap.export.axes import normalize_up_axis, up_to_y_matrix
 from mvcap.geometry.mesh import vertex_normals
-from mvcap.geometry.rotations import matrix_to_quaternion_np
+from mvcap.rotations import matrix_to_quaternion_np
 from mvcap.io.atomic import atomic_write_bytes
 
 GLB_MAGIC = 0x46546C67  # b"glTF"

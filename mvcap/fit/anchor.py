@@ -39,7 +39,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mvcap.geometry.procrustes import apply_similarity, procrustes
+from mvcap.rotations import apply_similarity, procrustes
 from mvcap.skeletons import SMPL24_PARENTS
 
 
@@ -137,7 +137,7 @@ def blend_start(ik: "BodyParams", estimate: "BodyParams", evidence: np.ndarray, 
     Returns (the start, (T, 24, 3, 3) its rotations: global orientation and parent-relative).
     """
     from mvcap.body.params import BodyParams
-    from mvcap.geometry.rotations import axis_angle_to_matrix_np, matrix_to_axis_angle_np
+    from mvcap.rotations import axis_angle_to_matrix_np, matrix_to_axis_angle_np
 
     T = ik.n_frames
     take = evidence < threshold

@@ -13,7 +13,7 @@ from scipy.signal import butter, filtfilt
 
 from mvcap.errors import MvcapInputError
 from mvcap.body.params import BodyParams
-from mvcap.geometry.rotations import (
+from mvcap.rotations import (
     axis_angle_to_matrix_np,
     matrix_to_axis_angle_np,
     matrix_to_quaternion_np,

@@ -11,7 +11,7 @@ import numpy as np
 
 from mvcap.body.params import BodyParams
 from mvcap.skeletons import KeypointSet
-from mvcap.geometry.rotations import axis_angle_to_matrix_np, matrix_to_axis_angle_np
+from mvcap.rotations import axis_angle_to_matrix_np, matrix_to_axis_angle_np
 
 
 def _unit(v: np.ndarray) -> np.ndarray:

@@ -49,7 +49,7 @@ from mvcap.fit.keypoint_calibration import (
 )
 from mvcap.body.params import BodyParams
 from mvcap.fit.anchor import PoseAnchor
-from mvcap.geometry.rotations import axis_angle_to_matrix
+from mvcap.rotations import axis_angle_to_matrix
 
 PosePrior = Callable[[torch.Tensor], torch.Tensor]
 
@@ -491,7 +491,7 @@ def refine_in_windows(
 def _blend(parts: list[BodyParams], starts: list[int], T: int, betas: np.ndarray) -> BodyParams:
     """One (T-frame) body from overlapping windows (in order); in an overlap of n frames the later window's
     weight is (i + 1) / (n + 1) at its i-th frame."""
-    from mvcap.geometry.rotations import axis_angle_to_matrix_np, matrix_to_axis_angle_np, matrix_to_quaternion_np, quaternion_to_matrix_np
+    from mvcap.rotations import axis_angle_to_matrix_np, matrix_to_axis_angle_np, matrix_to_quaternion_np, quaternion_to_matrix_np
 
     J = parts[0].body_pose.shape[1] + 1
     quat = np.zeros((T, J, 4))

@@ -35,7 +35,7 @@ from mvcap.fit.keypoint_calibration import (
 from mvcap.fit.params import init_from_keypoints3d
 from mvcap.fit.refine import RefineConfig, median_error_per_view, refine_in_windows
 from mvcap.geometry.observations import Observations
-from mvcap.geometry.rotations import axis_angle_to_matrix_np
+from mvcap.rotations import axis_angle_to_matrix_np
 from mvcap.geometry.triangulation import Triangulation, repair_swaps
 
 N_BETAS = 10

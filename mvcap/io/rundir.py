@@ -177,10 +177,6 @@ class RunDir:
         self.manifest["inputs"][role] = rec
         return rec
 
-    def set(self, section: str, value) -> None:
-        self.manifest[section] = value
-        self.save()
-
     def record_settings(self, settings: dict, config: dict | None = None) -> None:
         """run.json ``settings`` (the run's settings, flat) and ``config`` (the resolved run config,
         in a ``--config`` file's layout); written with the next :meth:`save`."""

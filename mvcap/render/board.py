@@ -22,12 +22,12 @@ import cv2
 import numpy as np
 
 from mvcap.calib.boards import Board
-from mvcap.calib.bundle import rodrigues
 from mvcap.calib.camera import Camera, Rig
 from mvcap.calib.io import save_rig
 from mvcap.errors import MvcapInputError
 from mvcap.io.atomic import atomic_write_json
 from mvcap.io.video import write_video
+from mvcap.rotations import axis_angle_to_matrix_np
 
 DEFAULT_BOARD = "charuco:7x5:120mm:90mm:DICT_4X4_50"
 #: grey level of the board's unprinted back (0-255)
@@ -69,7 +69,7 @@ def board_motion(T: int, fps: float, seed: int = 0) -> tuple[np.ndarray, np.ndar
         y = np.array([0.0, 0.0, -1.0])
         x = np.cross(y, z)
         R0 = np.stack([x, y, z], 1)  # board -> world
-        R = R0 @ rodrigues(np.array([b, 0.0, 0.0])) @ rodrigues(np.array([0.0, 0.0, c]))
+        R = R0 @ axis_angle_to_matrix_np(np.array([b, 0.0, 0.0])) @ axis_angle_to_matrix_np(np.array([0.0, 0.0, c]))
         Rs.append(R)
     return np.stack(Rs), centre
 

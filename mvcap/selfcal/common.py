@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mvcap.calib.bundle import Observations
+from mvcap.calib.bundle import BundleObservations
 from mvcap.calib.camera import Camera, Rig
 from mvcap.detect.store import Detections
 from mvcap.errors import MvcapInputError
@@ -22,8 +22,8 @@ def stack_keypoints(detections: dict[str, Detections], names: list[str]) -> np.n
     return kp
 
 
-def keypoint_observations(kp: np.ndarray, points_ok: np.ndarray, min_confidence: float) -> tuple[Observations, np.ndarray]:
-    """Observations of free points: one point per (frame, keypoint) with points_ok (T, K).
+def keypoint_observations(kp: np.ndarray, points_ok: np.ndarray, min_confidence: float) -> tuple[BundleObservations, np.ndarray]:
+    """Bundle observations of free points: one point per (frame, keypoint) with points_ok (T, K).
 
     kp: (V, T, K, 3). Returns (observations with frame = point index, (P, 2) (t, k) of each point)."""
     V, T, K, _ = kp.shape
@@ -39,7 +39,7 @@ def keypoint_observations(kp: np.ndarray, points_ok: np.ndarray, min_confidence:
         pts.append(pid[idx[:, 0], idx[:, 1]])
         uvs.append(kp[v, idx[:, 0], idx[:, 1], :2])
         ws.append(conf[idx[:, 0], idx[:, 1]])
-    obs = Observations(np.concatenate(cams), np.concatenate(pts), np.zeros(sum(map(len, cams)), np.int64), np.concatenate(uvs), np.concatenate(ws))
+    obs = BundleObservations(np.concatenate(cams), np.concatenate(pts), np.zeros(sum(map(len, cams)), np.int64), np.concatenate(uvs), np.concatenate(ws))
     return obs, tk
 
 

@@ -29,6 +29,7 @@ from mvcap.skeletons import KeypointSet, get_keypoint_set
 from mvcap.detect.store import Detections
 from mvcap.errors import MvcapInputError
 from mvcap.geometry.triangulation import triangulate_robust
+from mvcap.rotations import axis_angle_to_matrix_np
 from mvcap.selfcal.common import check_motion, keypoint_observations, motion_extent, stack_keypoints, transform_rig
 
 SEGMENTS = (
@@ -167,7 +168,7 @@ def calibrate_from_person(
         )
         if not ok:
             raise MvcapInputError(f"from-person: could not place camera {names[v]} from the person's keypoints")
-        cams[v] = cams[v].with_(R=cv2.Rodrigues(rvec)[0], t=tvec.ravel())
+        cams[v] = cams[v].with_(R=axis_angle_to_matrix_np(rvec.ravel()), t=tvec.ravel())
         registered.append(v)
         X = _triangulate(cams, registered, xy, w, threshold_px)
     # motion check (in the reconstruction's own units: the scale is set below, so compare after scaling)

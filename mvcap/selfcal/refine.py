@@ -26,12 +26,12 @@ from pathlib import Path
 
 import numpy as np
 
-from mvcap.calib.bundle import bundle_adjust, rotation_angle_deg
+from mvcap.calib.bundle import bundle_adjust
 from mvcap.calib.camera import Camera, Rig
 from mvcap.skeletons import get_keypoint_set
-from mvcap.detect.store import Detections, load_detections
+from mvcap.detect.store import Detections
 from mvcap.errors import MvcapInputError
-from mvcap.geometry.procrustes import procrustes
+from mvcap.rotations import procrustes, rotation_angle_deg
 from mvcap.geometry.triangulation import triangulate_sequence
 from mvcap.selfcal.common import check_motion, keypoint_observations, motion_extent, per_camera_median, rig_like, stack_keypoints, transform_rig
 
@@ -208,6 +208,3 @@ def refine_rig(
         _median(e_before), _median(e_after), float(np.median(res.errors0_px)), float(np.median(res.errors_px)), extent, moves, len(obs),
     )
 
-
-def load_run_detections(run: str | Path, rig: Rig) -> dict[str, Detections]:
-    return load_detections(run, [n for n in rig.names if (Path(run) / "detections" / f"{n}.npz").exists()] or None)

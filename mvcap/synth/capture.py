@@ -20,7 +20,7 @@ from typing import Callable
 import numpy as np
 
 from mvcap.body import BodyModel
-from mvcap.geometry.rotations import axis_angle_to_matrix_np, matrix_to_axis_angle_np
+from mvcap.rotations import axis_angle_to_matrix_np, matrix_to_axis_angle_np
 from mvcap.synth.keypoints import project_detections
 from mvcap.synth.motions import SEQUENCES, gait
 from mvcap.calib.camera import Rig

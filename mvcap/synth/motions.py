@@ -19,7 +19,7 @@ import math
 import numpy as np
 
 from mvcap.errors import MvcapInputError
-from mvcap.geometry.rotations import axis_angle_to_matrix_np, matrix_to_axis_angle_np
+from mvcap.rotations import axis_angle_to_matrix_np, matrix_to_axis_angle_np
 from mvcap.skeletons import SMPL24
 
 J = {n: i - 1 for i, n in enumerate(SMPL24.names)}  # body_pose row of each SMPL joint (pelvis = -1)

@@ -29,7 +29,7 @@ from mvcap.calib.camera_batch import CameraBatch
 from mvcap.estimator.batch import SyntheticBatch
 from mvcap.estimator.canonical import estimate_canonical_frame
 from mvcap.estimator.heatmaps import canonical_points
-from mvcap.geometry.rotations import axis_angle_to_matrix, axis_angle_to_matrix_np
+from mvcap.rotations import axis_angle_to_matrix, axis_angle_to_matrix_np
 from mvcap.synth.motions import MOTIONS, motion_pose
 
 _IMAGE_SIZES = ((1920, 1080), (1280, 720), (640, 480), (1080, 1920), (2048, 1536))

@@ -53,7 +53,7 @@ from mvcap.estimator.batch import SyntheticBatch
 from mvcap.synth.sampler import SyntheticConfig, SyntheticSampler
 from mvcap.training.validation import network_forward, synthetic_yaw
 from mvcap.estimator.weights import weights_header
-from mvcap.geometry.rotations import axis_angle_to_matrix, matrix_to_rot6d
+from mvcap.rotations import axis_angle_to_matrix, matrix_to_rot6d
 from mvcap.io.atomic import atomic_path, atomic_write_json
 from mvcap.io.config import apply_overrides, check_sections, read_yaml_mapping, section
 

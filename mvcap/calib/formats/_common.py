@@ -15,7 +15,7 @@ import numpy as np
 
 from mvcap.calib.camera import Camera, Rig
 from mvcap.errors import MvcapInputError
-from mvcap.geometry.rotations import axis_angle_to_matrix_np, matrix_to_axis_angle_np
+from mvcap.rotations import axis_angle_to_matrix_np
 
 #: Length units a calibration may use, as metres per unit.
 UNITS = {"m": 1.0, "cm": 1e-2, "mm": 1e-3}
@@ -172,11 +172,6 @@ def rotation_from(value, where: Where, field: str) -> np.ndarray:
     if a.size == 3:
         return axis_angle_to_matrix_np(a)
     return a.reshape(3, 3)
-
-
-def rodrigues(R: np.ndarray) -> np.ndarray:
-    """(3, 3) rotation -> (3,) axis-angle in radians."""
-    return matrix_to_axis_angle_np(np.asarray(R, dtype=np.float64))
 
 
 def make_camera(where: Where, **fields) -> Camera:

@@ -45,12 +45,12 @@ from mvcap.calib.formats._common import (
     numbers,
     read_text,
     require,
-    rodrigues,
     rotation_from,
     scale_for,
     string,
     type_name,
 )
+from mvcap.rotations import matrix_to_axis_angle_np
 
 NAME = "toml"
 TITLE = "anipose / Pose2Sim / FreeMoCap calibration.toml"
@@ -153,7 +153,7 @@ def dumps(rig: Rig) -> str:
             f"size = [{c.width}, {c.height}]",
             "matrix = [" + ", ".join(_vec(r) for r in c.K) + "]",
             f"distortions = {_vec(c.dist)}",
-            f"rotation = {_vec(rodrigues(c.R))}",
+            f"rotation = {_vec(matrix_to_axis_angle_np(c.R))}",
             f"translation = {_vec(c.t)}",
             f"fisheye = {'true' if c.fisheye else 'false'}",
             "",

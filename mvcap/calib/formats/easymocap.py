@@ -37,13 +37,12 @@ from mvcap.calib.formats._common import (
     make_rig,
     numbers,
     read_text,
-    rodrigues,
     scale_for,
     type_name,
 )
 from mvcap.calib.formats._yaml import OpenCVMatrix, load_yaml
 from mvcap.errors import MvcapInputError
-from mvcap.geometry.rotations import axis_angle_to_matrix_np
+from mvcap.rotations import axis_angle_to_matrix_np, matrix_to_axis_angle_np
 
 NAME = "easymocap"
 TITLE = "EasyMocap intri.yml + extri.yml"
@@ -174,7 +173,7 @@ def dumps(rig: Rig) -> tuple[str, str]:
         intri += _matrix_block(f"K_{c.name}", c.K)
         intri += _matrix_block(f"dist_{c.name}", c.dist.reshape(1, -1)) if c.dist.size else [f"dist_{c.name}: !!opencv-matrix", "  rows: 1", "  cols: 5", "  dt: d", "  data: [0.0, 0.0, 0.0, 0.0, 0.0]"]
         intri += [f"H_{c.name}: {c.height}", f"W_{c.name}: {c.width}"]
-        extri += _matrix_block(f"R_{c.name}", rodrigues(c.R).reshape(3, 1))
+        extri += _matrix_block(f"R_{c.name}", matrix_to_axis_angle_np(c.R).reshape(3, 1))
         extri += _matrix_block(f"Rot_{c.name}", c.R)
         extri += _matrix_block(f"T_{c.name}", c.t.reshape(3, 1))
     return "\n".join(intri) + "\n", "\n".join(extri) + "\n"

@@ -1,11 +1,18 @@
-"""Rotation conversions: axis-angle (Rodrigues), rotation matrices and the 6D form.
+"""The rotation maths: axis-angle (Rodrigues), rotation matrices, quaternions, the 6D form, and Procrustes.
 
-Every function is batched over leading dimensions and comes in a numpy flavour
-(``*_np``, float64) and a torch flavour (differentiable, any float dtype/device).
-Angles are radians; matrices act on column vectors (``x' = R @ x``).
+A bottom-layer module (no mvcap imports): the calibration, the geometry, the body and everything above
+use it. Names say the direction (``axis_angle_to_matrix``, ``matrix_to_axis_angle``).
+
+Every conversion is batched over leading dimensions and comes in a numpy flavour
+(``*_np``, float64) and a torch flavour (differentiable, any float dtype/device); the two share one
+small-angle cutoff and agree to 1e-15 (tests/test_rotations.py). Angles are radians; matrices act on
+column vectors (``x' = R @ x``).
 
 The 6D form (Zhou et al. 2019) is the first two *columns* of R, laid out as
 ``(..., 6) = [R[:, 0], R[:, 1]]``.
+
+Procrustes (Umeyama 1991, :func:`procrustes`): s, R, t minimising ``sum_i w_i |s R x_i + t - y_i|²``
+for each batch item, with R a proper rotation (det +1).
 """
 
 from __future__ import annotations
@@ -89,12 +96,6 @@ def _skew_np(v: np.ndarray) -> np.ndarray:
     return np.stack([np.stack([z, -w, y], -1), np.stack([w, z, -x], -1), np.stack([-y, x, z], -1)], -2)
 
 
-def is_rotation_np(R: np.ndarray, atol: float = 1e-6) -> bool:
-    """True when R (3, 3) is orthonormal with determinant +1."""
-    R = np.asarray(R, dtype=np.float64)
-    return bool(np.allclose(R @ R.T, np.eye(3), atol=atol) and abs(np.linalg.det(R) - 1.0) < atol * 10)
-
-
 # --- torch ------------------------------------------------------------------
 
 
@@ -161,3 +162,45 @@ def rot6d_to_matrix(x: torch.Tensor) -> torch.Tensor:
 def matrix_to_rot6d(R: torch.Tensor) -> torch.Tensor:
     """(..., 3, 3) -> (..., 6): the first two columns."""
     return torch.cat([R[..., :, 0], R[..., :, 1]], dim=-1)
+
+
+def rotation_angle_deg(Ra: np.ndarray, Rb: np.ndarray) -> float:
+    """Angle of ``Ra Rbᵀ`` in degrees; Ra, Rb (3, 3)."""
+    c = (np.trace(np.asarray(Ra) @ np.asarray(Rb).T) - 1) / 2
+    return float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))))
+
+
+# --- Procrustes (numpy) --------------------------------------------------------
+
+
+def procrustes(x: np.ndarray, y: np.ndarray, scale: bool = True, weights: np.ndarray | None = None):
+    """Align ``x`` to ``y``.
+
+    x, y: (..., N, 3) point sets (same units). weights: (..., N) >= 0, optional.
+    Returns (s (...,), R (..., 3, 3), t (..., 3)) with ``s * x @ R.T + t ≈ y``.
+    """
+    x = np.asarray(x, dtype=np.float64)
+    y = np.asarray(y, dtype=np.float64)
+    w = np.ones(x.shape[:-1]) if weights is None else np.asarray(weights, dtype=np.float64)
+    wsum = np.maximum(w.sum(-1, keepdims=True), 1e-12)  # (..., 1)
+    mx = (w[..., None] * x).sum(-2) / wsum
+    my = (w[..., None] * y).sum(-2) / wsum
+    xc, yc = x - mx[..., None, :], y - my[..., None, :]
+    cov = np.einsum("...n,...ni,...nj->...ij", w, yc, xc) / wsum[..., None]  # (..., 3, 3)
+    U, S, Vt = np.linalg.svd(cov)
+    d = np.sign(np.linalg.det(U @ Vt))
+    D = np.ones(S.shape)
+    D[..., 2] = d
+    R = U @ (D[..., :, None] * Vt)
+    if scale:
+        var_x = (w * (xc**2).sum(-1)).sum(-1) / wsum[..., 0]
+        s = (S * D).sum(-1) / np.maximum(var_x, 1e-300)
+    else:
+        s = np.ones(x.shape[:-2])
+    t = my - s[..., None] * np.einsum("...ij,...j->...i", R, mx)
+    return s, R, t
+
+
+def apply_similarity(x: np.ndarray, s: np.ndarray, R: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """``s * x @ R.T + t`` for x (..., N, 3)."""
+    return s[..., None, None] * np.einsum("...ij,...nj->...ni", R, x) + t[..., None, :]
