@@ -119,7 +119,6 @@ def make_run(folder: Path, views: int, T: int, model, data) -> Path:
     from mvcap.io.rundir import RunDir
     from mvcap.io.sync import build_sync_table
     from mvcap.io.video import packet_timestamps, write_video
-    from mvcap.pipeline import rig_record
 
     rig = ring_rig(views, size=(1920, 1080), f=1400.0, distortion=True)
     run = RunDir.open(folder / "run")
@@ -130,7 +129,7 @@ def make_run(folder: Path, views: int, T: int, model, data) -> Path:
         run.fingerprint(f"video:{cam.name}", p)
     table = build_sync_table([packet_timestamps(folder / f"{c.name}.mp4") for c in rig], rig.names)
     table.save(run.file("sync.npz"))
-    run.record_calibration(rig_record(rig))
+    run.record_calibration(rig.to_record())
     run.record_settings({"body_model": None})
     run.save()
     m = motion(table.n_frames)

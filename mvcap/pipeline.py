@@ -435,21 +435,6 @@ def table_from_detections(
     return mark_undecoded(table, missing) if missing else table
 
 
-def rig_record(rig: Rig) -> dict:
-    """The calibration as loaded, for run.json (metres, world->camera)."""
-    return {
-        "source": rig.source,
-        "format": rig.format,
-        "cameras": [
-            {
-                "name": c.name, "size": list(c.size), "K": c.K.tolist(), "dist": c.dist.tolist(), "R": c.R.tolist(),
-                "t": c.t.tolist(), "fisheye": c.fisheye, "time_offset": c.time_offset,
-            }
-            for c in rig
-        ],
-    }
-
-
 def folder_sha256(folder: Path) -> str:
     """The sha256 of a folder's files, names (relative) and contents, in sorted order: the keypoint folder's fingerprint."""
     h = hashlib.sha256()
@@ -722,7 +707,7 @@ class Pipeline:
         if cfg.units is not None:
             trial["units"] = cfg.units
         run.manifest["trial"] = trial
-        run.record_calibration(rig_record(inputs.rig))
+        run.record_calibration(inputs.rig.to_record())
         run.record_settings(cfg.settings_record(), cfg.to_mapping())
         run.manifest["warnings"] = list(inputs.warnings)
         for w in inputs.warnings:

@@ -17,7 +17,6 @@ from mvcap.export.smpl_npz import save_smpl_npz
 from mvcap.io.rundir import RunDir
 from mvcap.io.sync import build_sync_table
 from mvcap.io.video import VideoReader, packet_timestamps, write_video
-from mvcap.pipeline import rig_record
 
 T = 6
 SIZE = (96, 72)
@@ -47,7 +46,7 @@ def make_run(tmp_path, with_videos=True, with_fit=True):
 
         table = SyncTable(tuple(rig.names), np.arange(T) / 25.0, np.repeat(np.arange(T)[:, None], 2, 1), np.zeros((T, 2)), 25.0, np.zeros(2), np.full(2, 25.0))
     table.save(run.file("sync.npz"))
-    run.record_calibration(rig_record(rig))
+    run.record_calibration(rig.to_record())
     run.record_settings({"body_model": None})
     run.save()
     with run.running("inputs", "k", []):

@@ -212,6 +212,40 @@ class Rig:
             return True
         return not all(np.allclose(c.R, np.eye(3), atol=1e-9) and np.allclose(c.t, 0.0, atol=1e-12) for c in self.cameras)
 
+    def to_record(self) -> dict:
+        """run.json's ``calibration`` record: the rig as loaded (metres, world->camera), JSON-ready.
+
+        ``{"source", "format", "cameras": [{"name", "size" [w, h], "K" 3x3, "dist" [n], "R" 3x3, "t" [3],
+        "fisheye", "time_offset"}, ...]}`` (no notes, no video names); :meth:`from_record` reads it back."""
+        return {
+            "source": self.source,
+            "format": self.format,
+            "cameras": [
+                {
+                    "name": c.name, "size": list(c.size), "K": c.K.tolist(), "dist": c.dist.tolist(), "R": c.R.tolist(),
+                    "t": c.t.tolist(), "fisheye": c.fisheye, "time_offset": c.time_offset,
+                }
+                for c in self.cameras
+            ],
+        }
+
+    @classmethod
+    def from_record(cls, record: dict, where: str) -> "Rig":
+        """The rig of a :meth:`to_record` record (run.json's ``calibration``). ``where`` names the run (its folder) in
+        messages, and is the source when the record has none. A record missing a field, or of the wrong
+        type, raises :class:`MvcapInputError` naming ``where`` (a camera's bad value names that camera)."""
+        try:
+            cameras = tuple(
+                Camera(c["name"], tuple(c["size"]), c["K"], c["dist"], c["R"], c["t"], fisheye=bool(c.get("fisheye", False)),
+                       time_offset=float(c.get("time_offset", 0.0)))
+                for c in record["cameras"]
+            )
+            return cls(cameras, source=str(record.get("source", where)), format=str(record.get("format", "rig")))
+        except (KeyError, TypeError, AttributeError) as e:
+            raise MvcapInputError(f"{where}: run.json has no usable 'calibration' section ({e!r}); re-run 'mvcap run'") from None
+        except MvcapInputError as e:
+            raise MvcapInputError(f"{where}: run.json's 'calibration': {e}") from None
+
     def distances(self) -> np.ndarray:
         """(V, V) distances between camera centres, metres."""
         c = np.stack([cam.center for cam in self.cameras])

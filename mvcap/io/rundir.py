@@ -185,7 +185,7 @@ class RunDir:
             self.manifest["config"] = config
 
     def record_calibration(self, calibration: dict) -> None:
-        """run.json ``calibration``: the cameras as loaded (:func:`mvcap.pipeline.rig_record`)."""
+        """run.json ``calibration``: the cameras as loaded (:meth:`mvcap.calib.camera.Rig.to_record`)."""
         self.manifest["calibration"] = calibration
 
     def body_model_path(self) -> str | None:

@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Callable, Iterator
 import numpy as np
 import torch
 
-from mvcap.calib.camera import Camera
+from mvcap.calib.camera import Camera, Rig
 from mvcap.errors import MvcapInputError
 from mvcap.render.overlay import draw_keypoints, field_of_view, mosaic, mosaic_tile_size, render_mesh
 from mvcap.geometry.mesh import vertex_normals
@@ -46,19 +46,6 @@ class RenderSummary:
     frames: int
     fps: float
     faults: tuple[str, ...]
-
-
-def cameras_from_manifest(manifest: dict, where: str) -> list[Camera]:
-    """The cameras recorded in run.json's ``calibration`` section (metres, world->camera)."""
-    try:
-        cams = manifest["calibration"]["cameras"]
-        return [
-            Camera(c["name"], tuple(c["size"]), np.array(c["K"]), np.array(c["dist"]), np.array(c["R"]), np.array(c["t"]),
-                   bool(c.get("fisheye", False)), float(c.get("time_offset", 0.0)))
-            for c in cams
-        ]
-    except (KeyError, TypeError) as e:
-        raise MvcapInputError(f"{where}: run.json has no usable 'calibration' section ({e!r}); re-run 'mvcap run'") from None
 
 
 def view_videos(manifest: dict, names: list[str], where: str, force: bool = False) -> list[VideoInfo]:
@@ -178,7 +165,7 @@ def prepare_render(
     if not 0.0 <= alpha <= 1.0:
         raise MvcapInputError(f"--alpha {alpha}: expected a value in [0, 1]")
     where = str(run_path)
-    by_name = {c.name: c for c in cameras_from_manifest(rd.manifest, where)}
+    by_name = {c.name: c for c in Rig.from_record(rd.manifest.get("calibration"), where)}
     names = list(views) if views else list(by_name)
     unknown = [n for n in names if n not in by_name]
     if unknown:

@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from mvcap.calib.bundle import bundle_adjust
-from mvcap.calib.camera import Camera, Rig
+from mvcap.calib.camera import Rig
 from mvcap.skeletons import get_keypoint_set
 from mvcap.detect.store import Detections
 from mvcap.errors import MvcapInputError
@@ -50,11 +50,7 @@ def rig_from_run(run: str | Path) -> Rig:
         rec = json.loads(p.read_text())["calibration"]
     except (json.JSONDecodeError, KeyError) as e:
         raise MvcapInputError(f"{p}: no calibration recorded ({e}); run 'mvcap run' or 'mvcap detect' again") from None
-    cams = [
-        Camera(c["name"], tuple(c["size"]), c["K"], c["dist"], c["R"], c["t"], fisheye=bool(c.get("fisheye", False)), time_offset=float(c.get("time_offset", 0.0)))
-        for c in rec["cameras"]
-    ]
-    return Rig(tuple(cams), source=str(rec.get("source", p)), format="rig")
+    return Rig.from_record(rec, str(run))
 
 
 @dataclass(frozen=True)
