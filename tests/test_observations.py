@@ -36,3 +36,25 @@ def test_stacks_in_the_order_given_with_nan_where_a_view_saw_nobody():
 def test_refuses_views_that_do_not_share_frames():
     with pytest.raises(MvcapInputError, match="frame count or keypoint set"):
         Observations.from_detections({"a": _dets("a"), "b": _dets("b", T=3, seen=(True,) * 3)}, ["a", "b"])
+
+
+def _old_selfcal_stack(detections, names):
+    """mvcap.selfcal.common.stack_keypoints before issue 27 (the reference the accessor must still equal)."""
+    dets = [detections[n] for n in names]
+    kp = np.stack([np.asarray(d.keypoints, np.float64) for d in dets])
+    present = np.stack([d.present for d in dets])
+    kp[..., 2] = np.where(present[..., None] & np.isfinite(kp[..., :2]).all(-1), np.nan_to_num(kp[..., 2]), 0.0)
+    return kp
+
+
+def test_the_bundle_form_equals_the_self_calibrations_old_stack():
+    """The self-calibration reads its (V, T, K, 3) weights from the one Observations (its own stack is gone):
+    equal to the old one, also where a seen keypoint has NaN pixels or a NaN confidence."""
+    dets = {"a": _dets("a", seed=2), "b": _dets("b", seen=(True, True, False, True), seed=3)}
+    dets["a"].keypoints[0, 3, :2] = np.nan  # a seen frame with a keypoint not placed
+    dets["b"].keypoints[1, 5, 2] = np.nan  # and one with a NaN confidence
+    kp = Observations.from_detections(dets, ["b", "a"]).weighted_views_first()
+    old = _old_selfcal_stack(dets, ["b", "a"])
+    assert kp.shape == (2, 4, 17, 3) and kp.flags.c_contiguous and kp.dtype == np.float64
+    np.testing.assert_array_equal(kp, old)  # NaN where both have NaN pixels
+    assert kp[1, 0, 3, 2] == 0 and kp[0, 1, 5, 2] == 0

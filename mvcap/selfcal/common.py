@@ -6,20 +6,7 @@ import numpy as np
 
 from mvcap.calib.bundle import BundleObservations
 from mvcap.calib.camera import Camera, Rig
-from mvcap.detect.store import Detections
 from mvcap.errors import MvcapInputError
-
-
-def stack_keypoints(detections: dict[str, Detections], names: list[str]) -> np.ndarray:
-    """(V, T, K, 3) pixels + confidence in ``names`` order; frames without a person get confidence 0."""
-    dets = [detections[n] for n in names]
-    counts = {n: d.n_frames for n, d in zip(names, dets)}
-    if len(set(counts.values())) != 1:
-        raise MvcapInputError("cameras have different frame counts (" + ", ".join(f"{n}: {c}" for n, c in counts.items()) + "); expected one synced timeline")
-    kp = np.stack([np.asarray(d.keypoints, np.float64) for d in dets])
-    present = np.stack([d.present for d in dets])
-    kp[..., 2] = np.where(present[..., None] & np.isfinite(kp[..., :2]).all(-1), np.nan_to_num(kp[..., 2]), 0.0)
-    return kp
 
 
 def keypoint_observations(kp: np.ndarray, points_ok: np.ndarray, min_confidence: float) -> tuple[BundleObservations, np.ndarray]:

@@ -28,9 +28,10 @@ from mvcap.calib.camera import Camera, Rig
 from mvcap.skeletons import KeypointSet, get_keypoint_set
 from mvcap.detect.store import Detections
 from mvcap.errors import MvcapInputError
+from mvcap.geometry.observations import Observations
 from mvcap.geometry.triangulation import triangulate_robust
 from mvcap.rotations import axis_angle_to_matrix_np
-from mvcap.selfcal.common import check_motion, keypoint_observations, motion_extent, stack_keypoints, transform_rig
+from mvcap.selfcal.common import check_motion, keypoint_observations, motion_extent, transform_rig
 
 SEGMENTS = (
     ("left_shoulder", "left_elbow"), ("right_shoulder", "right_elbow"), ("left_elbow", "left_wrist"), ("right_elbow", "right_wrist"),
@@ -129,7 +130,7 @@ def calibrate_from_person(
         raise MvcapInputError(f"--height {height_m}: expected the person's stature in metres ({STATURE_RANGE_M[0]:g}-{STATURE_RANGE_M[1]:g})")
     cams = [c.with_(R=np.eye(3), t=np.zeros(3)) for c in intrinsics if c.name in names]
     kset = get_keypoint_set(detections[names[0]].keypoint_set)
-    kp = stack_keypoints(detections, names)
+    kp = Observations.from_detections(detections, names).weighted_views_first()  # (V, T, K, 3)
     V, T, K, _ = kp.shape
     w = np.where(kp[..., 2] >= min_confidence, kp[..., 2], 0.0)
     xy = _normalised(np.concatenate([kp[..., :2], w[..., None]], -1), cams)

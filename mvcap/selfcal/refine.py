@@ -32,8 +32,9 @@ from mvcap.skeletons import get_keypoint_set
 from mvcap.detect.store import Detections
 from mvcap.errors import MvcapInputError
 from mvcap.rotations import procrustes, rotation_angle_deg
+from mvcap.geometry.observations import Observations
 from mvcap.geometry.triangulation import triangulate_sequence
-from mvcap.selfcal.common import check_motion, keypoint_observations, motion_extent, per_camera_median, rig_like, stack_keypoints, transform_rig
+from mvcap.selfcal.common import check_motion, keypoint_observations, motion_extent, per_camera_median, rig_like, transform_rig
 
 
 # The keypoints refine adjusts on by default: the body's joints, whose 2D detections agree best across views
@@ -136,7 +137,7 @@ def refine_rig(
     extent = motion_extent(tri.pelvis)
     check_motion(extent, min_motion_m, n_fit, "calib refine")
     kset = get_keypoint_set(tri.keypoint_set)
-    kp = stack_keypoints(fit, names)  # (V, T, K, 3)
+    kp = Observations.from_detections(fit, names).weighted_views_first()  # (V, T, K, 3)
     perm = kset.flip_permutation
     for v in range(len(names)):  # undo the left/right swaps the triangulation found
         sw = tri.swapped[:, v]
