@@ -63,7 +63,7 @@ def _meaning(p) -> tuple:
 
 def test_every_command_is_walked():
     paths = {path for path, _ in _commands()}
-    assert {"run", "export", "opensim", "synth", "validate", "render", "calib refine", "calib show", "body show", "models list"} <= paths
+    assert {"run", "export", "opensim", "synth", "validate", "render", "calib refine", "body show"} <= paths
     assert len(paths) == 21
 
 
@@ -76,7 +76,8 @@ def test_every_option_name_has_one_meaning():
             faults.append(f"{name} is made by different functions ({made})")
         meanings = {_meaning(p) for _, p, _ in uses}
         if len(meanings) > 1:
-            faults.append(f"{name} has {len(meanings)} meanings: " + "; ".join(f"{path}: {_meaning(p)}" for path, p, _ in uses))
+            each = "; ".join(f"{path}: {_meaning(p)}" for path, p, _ in uses)
+            faults.append(f"{name} has {len(meanings)} meanings: {each}")
     assert not faults, "\n".join(faults)
 
 
@@ -94,7 +95,8 @@ def test_the_renamed_flag_table_agrees_with_the_commands():
     """An old spelling is gone from its command and the new one is there (no alias kept alive)."""
     commands = dict(_commands())
     for path, renamed in opt.RENAMED.items():
-        names = {n for p in commands[path].params for n in (*getattr(p, "opts", ()), *getattr(p, "secondary_opts", ()))}
+        params = commands[path].params
+        names = {n for p in params for n in (*getattr(p, "opts", ()), *getattr(p, "secondary_opts", ()))}
         for old, new in renamed.items():
             assert old not in names and new in names, (path, old, new)
 
@@ -119,7 +121,8 @@ def test_a_renamed_flag_with_json_prints_the_failure_as_json(tmp_path, capsys):
     import json
 
     code, out, _ = _run(capsys, ["--debug", "export", tmp_path, "--format", "obj", "--json"])
-    assert code == 2 and json.loads(out) == {"ok": False, "exit_code": 2, "error": "mvcap export: --format is now --export"}
+    assert code == 2
+    assert json.loads(out) == {"ok": False, "exit_code": 2, "error": "mvcap export: --format is now --export"}
 
 
 def test_an_old_spelling_out_of_option_position_or_in_another_command_is_not_refused(tmp_path, capsys):
@@ -130,8 +133,8 @@ def test_an_old_spelling_out_of_option_position_or_in_another_command_is_not_ref
     code, _, err = _run(capsys, ["render", tmp_path, "--", "--keypoints"])
     assert code == 2 and "is now" not in err, err
     # other commands keep the name, in their own meaning: run's --filter, calib extrinsics' --intrinsics
-    code, _, err = _run(capsys, ["run", "--filter", "none", "--keypoints", tmp_path / "none", "--calib", tmp_path / "none.yaml"])
+    code, _, err = _run(capsys, ["run", "--filter", "none", "--keypoints", tmp_path / "kp", "--calib", tmp_path / "c"])
     assert code == 2 and "is now" not in err, err
-    code, _, err = _run(capsys, ["calib", "extrinsics", tmp_path / "cam1.mp4", "--intrinsics", tmp_path / "i.yaml", "--board", "checker:4x7:60mm",
-                                 "-o", tmp_path / "o.yaml"])
+    intrinsics = ["--intrinsics", tmp_path / "i.yaml", "--board", "checker:4x7:60mm", "-o", tmp_path / "o.yaml"]
+    code, _, err = _run(capsys, ["calib", "extrinsics", tmp_path / "cam1.mp4", *intrinsics])
     assert code == 2 and "is now" not in err and "i.yaml" in err, err

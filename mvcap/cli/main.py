@@ -112,8 +112,8 @@ def _refuse_renamed(argv: list[str], app: typer.Typer) -> None:
         if not hasattr(cmd, "commands"):
             break
     renamed = {**RENAMED.get("", {}), **RENAMED.get(" ".join(path), {})}
-    takes_value = {o for p in getattr(cmd, "params", []) if p.param_type_name == "option" and not p.is_flag and not p.count
-                   for o in p.opts}
+    options = [p for p in getattr(cmd, "params", []) if p.param_type_name == "option"]
+    takes_value = {o for p in options if not p.is_flag and not p.count for o in p.opts}
     while i < len(argv):
         token = argv[i]
         i += 1

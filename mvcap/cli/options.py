@@ -117,19 +117,25 @@ def threads(default: str = "every core on machines with up to 4 cores, else all 
 @_shared
 def units(overriding: str = "the file's"):
     """``--units m|cm|mm``."""
-    return typer.Option(None, "--units", help=f"Units of the calibration's translations (m, cm, mm), overriding {overriding}.")
+    return typer.Option(
+        None, "--units", help=f"Units of the calibration's translations (m, cm, mm), overriding {overriding}."
+    )
 
 
 @_shared
 def calib_checks(refuse: str = "an implausible calibration (wrong units, focal lengths, cameras facing away)"):
     """``--calib-checks/--no-calib-checks`` (``refuse``: what the checks refuse, for the command)."""
-    return typer.Option(True, "--calib-checks/--no-calib-checks", help=f"Refuse {refuse}; --no-calib-checks uses it as it is.")
+    return typer.Option(
+        True, "--calib-checks/--no-calib-checks", help=f"Refuse {refuse}; --no-calib-checks uses it as it is."
+    )
 
 
 @_shared
 def body_model(default: str = "$MVCAP_BODY_MODEL, else the embedded model", use: str = ""):
     """``--body-model PATH`` (``use``: what the command does with it, e.g. ": the one whose mean shape ...")."""
-    return typer.Option(None, "--body-model", help=f"SMPL-format model file (.pkl/.npz) or folder{use} (default: {default}).")
+    return typer.Option(
+        None, "--body-model", help=f"SMPL-format model file (.pkl/.npz) or folder{use} (default: {default})."
+    )
 
 
 @_shared
@@ -189,4 +195,8 @@ def keypoint_set(what: str = "Keypoint set of --keypoints", default: str = "reco
 @_shared
 def intrinsics():
     """``--intrinsics FILE``: the calibration that gives every camera's intrinsics."""
-    return typer.Option(..., "--intrinsics", help="Calibration holding every camera's intrinsics (the file 'mvcap calib intrinsics' writes, or any rig; R, t ignored).")
+    return typer.Option(
+        ..., "--intrinsics",
+        help="Calibration holding every camera's intrinsics (the file 'mvcap calib intrinsics' writes, or any rig; "
+             "R, t ignored).",
+    )
