@@ -13,7 +13,7 @@ from mvcap.errors import MvcapInputError
 
 def export(
     run: Path = typer.Argument(..., help="A finished run directory (from 'mvcap run')."),
-    export: str = opt.export(..., " (several: comma-separated)"),
+    export: str = opt.export(...),
     up: str = typer.Option(None, "--up", help="The capture world's up axis (+x, -x, +y, -y, +z, -z), overriding the one recorded in smpl.npz; glb/bvh/obj/trc/c3d are rotated by it."),
     bvh_units: str = typer.Option("m", "--bvh-units", help="BVH units: m (default; Blender imports it life-size at scale 1) or cm."),
     out: Path = typer.Option(None, "-o", "--out", help="Output path (one format only; default: the usual name inside RUN)."),
