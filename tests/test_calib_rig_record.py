@@ -3,41 +3,32 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from mvcap.calib.camera import Rig
 from mvcap.errors import MvcapInputError
+from mvcap.io.atomic import atomic_write_json
 
-
-def _old_rig_record(rig: Rig) -> dict:
-    """mvcap.pipeline.rig_record before issue 27 (the reference the record must still equal)."""
-    return {
-        "source": rig.source,
-        "format": rig.format,
-        "cameras": [
-            {
-                "name": c.name, "size": list(c.size), "K": c.K.tolist(), "dist": c.dist.tolist(), "R": c.R.tolist(),
-                "t": c.t.tolist(), "fisheye": c.fisheye, "time_offset": c.time_offset,
-            }
-            for c in rig
-        ],
-    }
+GOLDEN = Path(__file__).parent / "golden"
 
 
 def _test_rig(rig: Rig) -> Rig:
-    """conftest's ring, made less regular: distortion, a fisheye, a time offset, another format."""
+    """conftest's ring, made less regular: distortion, a fisheye, a time offset, another format
+    (tests/golden/rig_record.json is its record as ``mvcap.pipeline.rig_record`` wrote it before issue 27)."""
     cams = list(rig)
     cams[1] = cams[1].with_(dist=np.array([0.1, -0.02, 0.001, 0.002, 0.003]), time_offset=0.0125)
     cams[2] = cams[2].with_(dist=np.array([0.01, 0.002, -0.001, 0.0005]), fisheye=True)
     return Rig(tuple(cams), source="/data/rig.toml", format="anipose_toml")
 
 
-def test_the_record_is_the_old_one_byte_for_byte_and_reads_back(rig):
+def test_the_record_is_the_old_one_byte_for_byte_and_reads_back(rig, tmp_path):
     r = _test_rig(rig)
     rec = r.to_record()
-    assert json.dumps(rec, indent=2) == json.dumps(_old_rig_record(r), indent=2)  # run.json unchanged
+    atomic_write_json(tmp_path / "calibration.json", rec)  # as RunDir.save writes run.json
+    assert (tmp_path / "calibration.json").read_bytes() == (GOLDEN / "rig_record.json").read_bytes()  # run.json unchanged
     back = Rig.from_record(json.loads(json.dumps(rec)), "run.json")  # through JSON, as run.json stores it
     assert (back.source, back.format, back.names) == (r.source, r.format, r.names)
     for a, b in zip(back, r):
