@@ -1,6 +1,6 @@
 """Bench: `mvcap calib extrinsics` on synthetic ChArUco captures (issue 18).
 
-`mvcap synth OUT --board` renders a ChArUco board moving through the volume into
+`mvcap synth OUT --board-capture` renders a ChArUco board moving through the volume into
 N distorted cameras (exact ray tracing, 3x3 supersampling, H.264 crf 10); the
 extrinsics command recovers the rig with the true intrinsics; the result (world =
 the board in the reference frame) is moved into the true world with the true
@@ -40,7 +40,7 @@ def mvcap(*args: str) -> dict:
 def one(n: int, a) -> dict:
     d = Path(a.work) / f"cams{n}_seed{a.seed}"
     if not (d / "board.json").exists():
-        mvcap("synth", str(d), "--board", "--cameras", str(n), "--seconds", str(a.seconds), "--fps", str(a.fps), "--size", a.size, "--seed", str(a.seed))
+        mvcap("synth", str(d), "--board-capture", "--cameras", str(n), "--seconds", str(a.seconds), "--fps", str(a.fps), "--size", a.size, "--seed", str(a.seed))
     truth = load_rig(d / "rig.yaml")
     spec, Rb, tb = load_board_truth(d / "board.json")
     t0 = time.perf_counter()

@@ -116,14 +116,14 @@ def test_intrinsics_without_a_board_anywhere_or_a_wrong_spec_exit_2(tmp_path, ca
     assert code == 2 and "checker:COLSxROWS:SQUARE" in err
 
 
-# --------------------------------------------------------------------------- extrinsics from a board (synth --board)
+# --------------------------------------------------------------------------- extrinsics from a board (synth --board-capture)
 
 
 @pytest.mark.slow
 def test_synth_board_then_extrinsics_recovers_the_rig(tmp_path, capsys):
     d = tmp_path / "cap"
     spec = "charuco:5x4:200mm:150mm:DICT_4X4_50"
-    code, out, err = run(capsys, "synth", d, "--board", "--board-spec", spec, "--cameras", "3", "--seconds", "3", "--fps", "4", "--size", "640x360", "--json")
+    code, out, err = run(capsys, "synth", d, "--board-capture", "--board-spec", spec, "--cameras", "3", "--seconds", "3", "--fps", "4", "--size", "640x360", "--json")
     assert code == 0, err
     truth = load_rig(d / "rig.yaml")
     code, out, err = run(capsys, "calib", "extrinsics", *[d / f"{n}.mp4" for n in truth.names], "--board", spec, "--intrinsics", d / "rig.yaml",

@@ -128,7 +128,7 @@ def test_load_intrinsics_takes_a_file_of_intrinsics_only_and_a_full_rig(tmp_path
 
 
 def _board_detections(board: Board, rig: Rig, T: int = 40, relabel=None, shift: dict | None = None) -> dict[str, dict[int, BoardDetection]]:
-    """Exact corners of the board moving as ``synth --board`` moves it, per camera and frame (front face, whole
+    """Exact corners of the board moving as ``synth --board-capture`` moves it, per camera and frame (front face, whole
     board in the image). relabel(camera, frame, uv (N, 2)) -> uv renumbers a view; shift: camera -> frames late
     (a fraction: the corners between two frames', linearly)."""
     Rs, centres = board_motion(T, 10.0, seed=1)
@@ -305,12 +305,12 @@ def test_show_prints_camera_names_with_brackets_as_text(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_board_workflow_as_the_readme_gives_it_on_synthetic_board_videos(tmp_path, capsys):
-    """synth --board (printed on one face) -> calib intrinsics on pictures of the board -> calib extrinsics
+    """synth --board-capture (printed on one face) -> calib intrinsics on pictures of the board -> calib extrinsics
     --intrinsics (the file step 1 wrote) -> calib show. (Symmetric checkerboards: the tests above, on exact corners.)"""
     spec = "charuco:5x4:200mm:150mm:DICT_4X4_50"
     board = Board.parse(spec)
     cap = tmp_path / "cap"
-    code, _, err = run(capsys, "synth", cap, "--board", "--board-spec", spec, "--cameras", "3", "--seconds", "3", "--fps", "4", "--size", "640x360")
+    code, _, err = run(capsys, "synth", cap, "--board-capture", "--board-spec", spec, "--cameras", "3", "--seconds", "3", "--fps", "4", "--size", "640x360")
     assert code == 0, err
     truth = load_rig(cap / "rig.yaml")
     folders = [write_board_pictures(tmp_path / f"int_{c.name}_img", board, c, 10, seed=i) for i, c in enumerate(truth)]
@@ -388,8 +388,8 @@ def test_calib_bad_input_names_the_flag_file_and_fix_before_any_work(tmp_path, c
 def test_refine_bad_flags_name_the_flag_and_the_choices(tmp_path, capsys):
     rig = ring_rig(4, radius=4.0, size=(960, 540), f=600.0)
     run_dir = _walk_run(tmp_path, rig, rig)
-    code, _, err = run(capsys, "calib", "refine", run_dir, "--intrinsics", "weird")
-    assert code == 2 and "--intrinsics 'weird'" in err and "none, focal" in err
+    code, _, err = run(capsys, "calib", "refine", run_dir, "--refine-intrinsics", "weird")
+    assert code == 2 and "--refine-intrinsics 'weird'" in err and "none, focal" in err
     code, _, err = run(capsys, "calib", "refine", run_dir, "--joints", "nose,elbow")
     assert code == 2 and "--joints: elbow" in err and "left_elbow" in err
 

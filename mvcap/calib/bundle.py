@@ -221,7 +221,7 @@ def bundle_adjust(
     Returns a :class:`BundleResult`; the cameras keep names, sizes and other fields.
     """
     if intrinsics not in _N_INTR:
-        raise MvcapInputError(f"--intrinsics {str(intrinsics)[:40]!r}: expected none, focal (fx, fy) or all (fx, fy, cx, cy, k1, k2)")
+        raise MvcapInputError(f"--refine-intrinsics {str(intrinsics)[:40]!r}: expected none, focal (fx, fy) or all (fx, fy, cx, cy, k1, k2)")
     if loss not in LOSSES:
         raise MvcapInputError(f"loss {loss!r}: expected one of {', '.join(LOSSES)}")
     if len(obs) == 0:

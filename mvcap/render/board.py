@@ -1,4 +1,4 @@
-"""``mvcap synth --board``: a calibration board moved through the volume, seen by the synthetic rig.
+"""``mvcap synth --board-capture``: a calibration board moved through the volume, seen by the synthetic rig.
 
 Each pixel of each camera is traced exactly: its distorted pixel is undistorted
 to a ray, the ray meets the board's plane, and the board's picture is sampled
@@ -162,7 +162,7 @@ def synthesize_board(out: str | Path, rig: Rig, config: BoardSynthConfig = Board
 
         write_video(out / f"{cam.name}.mp4", frames(), config.fps, crf=config.crf)
         seen[cam.name] = int(sum(facing))
-    save_rig(rig.__class__(tuple(c.with_(time_offset=0.0, video=f"{c.name}.mp4") for c in rig), source="<synth --board>"), out / "rig.yaml")
+    save_rig(rig.__class__(tuple(c.with_(time_offset=0.0, video=f"{c.name}.mp4") for c in rig), source="<synth --board-capture>"), out / "rig.yaml")
     ex, ey = board.extent
     origins = centres - np.einsum("tij,j->ti", Rs, np.array([ex / 2, ey / 2, 0.0]))
     atomic_write_json(out / "board.json", {
