@@ -83,3 +83,19 @@ def test_procrustes_and_the_angle_between_rotations_live_with_the_rotations():
     s, Rh, t = procrustes(x, 1.5 * x @ R.T + [0.1, 0.2, 0.3])
     np.testing.assert_allclose(apply_similarity(x, s, Rh, t), 1.5 * x @ R.T + [0.1, 0.2, 0.3], atol=1e-12)
     assert abs(rotation_angle_deg(Rh, np.eye(3)) - np.degrees(np.linalg.norm([0.3, -0.2, 0.9]))) < 1e-9
+
+
+@pytest.mark.parametrize("scale", [1e-9, 0.3, 2.5])
+def test_gradcheck_the_torch_conversions(scale):
+    """The module's differentiable ops (float64): axis-angle -> matrix (also below the small-angle cutoff),
+    matrix -> axis-angle (away from pi), and the 6D form both ways."""
+    from mvcap.rotations import matrix_to_rot6d, rot6d_to_matrix
+
+    g = torch.Generator().manual_seed(int(scale * 10))
+    r = (torch.randn(5, 3, generator=g, dtype=torch.float64) * scale).requires_grad_()
+    assert torch.autograd.gradcheck(axis_angle_to_matrix, (r,), eps=1e-7 if scale > 1e-6 else 1e-12, atol=1e-6)
+    if scale > 1e-6:
+        R = axis_angle_to_matrix(r.detach()).requires_grad_()
+        assert torch.autograd.gradcheck(lambda M: matrix_to_axis_angle(rot6d_to_matrix(matrix_to_rot6d(M))), (R,), eps=1e-7, atol=1e-6)
+    x6 = torch.randn(4, 6, generator=g, dtype=torch.float64, requires_grad=True)
+    assert torch.autograd.gradcheck(rot6d_to_matrix, (x6,), eps=1e-7, atol=1e-6)
