@@ -3,7 +3,8 @@
 Every module of the mvcap package is parsed (no import runs), and each ``import mvcap...`` /
 ``from mvcap... import`` in it, at module level or inside a function, is checked: a module may import its
 own package, or a package of a lower layer. A higher layer, or another package of the same layer (a
-sideways import), fails with the file, line and both layers.
+sideways import), fails with the file, line and both layers. The modules' import graph, function-level imports
+included, has no cycle either (within a package too): a cycle fails naming its modules.
 """
 
 from __future__ import annotations
