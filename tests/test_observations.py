@@ -48,13 +48,13 @@ def _old_selfcal_stack(detections, names):
 
 
 def test_the_bundle_form_equals_the_self_calibrations_old_stack():
-    """The self-calibration reads its (V, T, K, 3) weights from the one Observations (its own stack is gone):
+    """The self-calibration reads its (T, V, K, 3) weights from the one Observations (its own stack is gone):
     equal to the old one, also where a seen keypoint has NaN pixels or a NaN confidence."""
     dets = {"a": _dets("a", seed=2), "b": _dets("b", seen=(True, True, False, True), seed=3)}
     dets["a"].keypoints[0, 3, :2] = np.nan  # a seen frame with a keypoint not placed
     dets["b"].keypoints[1, 5, 2] = np.nan  # and one with a NaN confidence
-    kp = Observations.from_detections(dets, ["b", "a"]).weighted_views_first()
-    old = _old_selfcal_stack(dets, ["b", "a"])
-    assert kp.shape == (2, 4, 17, 3) and kp.flags.c_contiguous and kp.dtype == np.float64
-    np.testing.assert_array_equal(kp, old)  # NaN where both have NaN pixels
-    assert kp[1, 0, 3, 2] == 0 and kp[0, 1, 5, 2] == 0
+    kp = Observations.from_detections(dets, ["b", "a"]).weighted()
+    old = _old_selfcal_stack(dets, ["b", "a"])  # (V, T, K, 3)
+    assert kp.shape == (4, 2, 17, 3) and kp.dtype == np.float64
+    np.testing.assert_array_equal(kp, old.transpose(1, 0, 2, 3))  # NaN where both have NaN pixels
+    assert kp[0, 1, 3, 2] == 0 and kp[1, 0, 5, 2] == 0

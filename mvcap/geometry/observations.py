@@ -64,11 +64,10 @@ class Observations:
         kp[~self.present] = 0.0
         return kp
 
-    def weighted_views_first(self) -> np.ndarray:
-        """(V, T, K, 3) float64 C-contiguous copy for a bundle adjustment (the self-calibration's form): u, v as
+    def weighted(self) -> np.ndarray:
+        """(T, V, K, 3) float64 copy for a bundle adjustment (the self-calibration's form): u, v as
         :meth:`zero_filled` (0 where the view did not see the person), and the confidence as a weight: 0 there,
         0 where u or v is not finite, NaN confidences 0."""
-        kp = np.ascontiguousarray(self.zero_filled().transpose(1, 0, 2, 3))
-        present = self.present.T[..., None]  # (V, T, 1)
-        kp[..., 2] = np.where(present & np.isfinite(kp[..., :2]).all(-1), np.nan_to_num(kp[..., 2]), 0.0)
+        kp = self.zero_filled()
+        kp[..., 2] = np.where(self.present[..., None] & np.isfinite(kp[..., :2]).all(-1), np.nan_to_num(kp[..., 2]), 0.0)
         return kp

@@ -12,19 +12,19 @@ from mvcap.errors import MvcapInputError
 def keypoint_observations(kp: np.ndarray, points_ok: np.ndarray, min_confidence: float) -> tuple[BundleObservations, np.ndarray]:
     """Bundle observations of free points: one point per (frame, keypoint) with points_ok (T, K).
 
-    kp: (V, T, K, 3). Returns (observations with frame = point index, (P, 2) (t, k) of each point)."""
-    V, T, K, _ = kp.shape
+    kp: (T, V, K, 3) pixels + weight. Returns (observations with frame = point index, (P, 2) (t, k) of each point)."""
+    T, V, K, _ = kp.shape
     tk = np.argwhere(points_ok)
     pid = -np.ones((T, K), np.int64)
     pid[tk[:, 0], tk[:, 1]] = np.arange(len(tk))
     cams, pts, uvs, ws = [], [], [], []
     for v in range(V):
-        conf = kp[v, ..., 2]
+        conf = kp[:, v, :, 2]
         ok = points_ok & (conf >= min_confidence)
         idx = np.argwhere(ok)
         cams.append(np.full(len(idx), v))
         pts.append(pid[idx[:, 0], idx[:, 1]])
-        uvs.append(kp[v, idx[:, 0], idx[:, 1], :2])
+        uvs.append(kp[idx[:, 0], v, idx[:, 1], :2])
         ws.append(conf[idx[:, 0], idx[:, 1]])
     obs = BundleObservations(np.concatenate(cams), np.concatenate(pts), np.zeros(sum(map(len, cams)), np.int64), np.concatenate(uvs), np.concatenate(ws))
     return obs, tk

@@ -83,21 +83,21 @@ def body_model_segments(kset: KeypointSet, body_model=None) -> tuple[dict[tuple[
 
 
 def _normalised(kp: np.ndarray, cams: list[Camera]) -> np.ndarray:
-    """(V, T, K, 3) pixels -> (V, T, K, 2) undistorted normalised coordinates (NaN where confidence 0)."""
+    """(T, V, K, 3) pixels -> (T, V, K, 2) undistorted normalised coordinates (NaN where confidence 0)."""
     out = np.full(kp.shape[:-1] + (2,), np.nan)
     for v, cam in enumerate(cams):
-        ok = kp[v, ..., 2] > 0
-        out[v][ok] = cam.undistort_points(kp[v][ok][:, :2], normalized=True)
+        ok = kp[:, v, :, 2] > 0
+        out[:, v][ok] = cam.undistort_points(kp[:, v][ok][:, :2], normalized=True)
     return out
 
 
 def _triangulate(cams: list[Camera], registered: list[int], xy: np.ndarray, w: np.ndarray, threshold_px: float) -> np.ndarray:
-    """(T, K, 3) points from the registered views (NaN where fewer than 2 agree)."""
-    V, T, K, _ = xy.shape
+    """(T, K, 3) points from the registered views (NaN where fewer than 2 agree). xy: (T, V, K, 2); w: (T, V, K)."""
+    T, V, K, _ = xy.shape
     Rt = np.stack([np.hstack([cams[v].R, cams[v].t[:, None]]) for v in registered])
     f = np.stack([[cams[v].K[0, 0], cams[v].K[1, 1]] for v in registered])
-    xx = np.nan_to_num(xy[registered]).transpose(1, 2, 0, 3).reshape(T * K, len(registered), 2)
-    ww = w[registered].transpose(1, 2, 0).reshape(T * K, len(registered))
+    xx = np.nan_to_num(xy[:, registered]).transpose(0, 2, 1, 3).reshape(T * K, len(registered), 2)
+    ww = w[:, registered].transpose(0, 2, 1).reshape(T * K, len(registered))
     r = triangulate_robust(Rt, f, xx, ww, threshold_px, 2)
     return r.points.reshape(T, K, 3)
 
@@ -130,13 +130,13 @@ def calibrate_from_person(
         raise MvcapInputError(f"--height {height_m}: expected the person's stature in metres ({STATURE_RANGE_M[0]:g}-{STATURE_RANGE_M[1]:g})")
     cams = [c.with_(R=np.eye(3), t=np.zeros(3)) for c in intrinsics if c.name in names]
     kset = get_keypoint_set(detections[names[0]].keypoint_set)
-    kp = Observations.from_detections(detections, names).weighted_views_first()  # (V, T, K, 3)
-    V, T, K, _ = kp.shape
+    kp = Observations.from_detections(detections, names).weighted()  # (T, V, K, 3)
+    T, V, K, _ = kp.shape
     w = np.where(kp[..., 2] >= min_confidence, kp[..., 2], 0.0)
     xy = _normalised(np.concatenate([kp[..., :2], w[..., None]], -1), cams)
     seen = w > 0
     # 1. the best-connected pair
-    common = np.array([[int((seen[i] & seen[j]).sum()) for j in range(V)] for i in range(V)])
+    common = np.array([[int((seen[:, i] & seen[:, j]).sum()) for j in range(V)] for i in range(V)])
     np.fill_diagonal(common, 0)
     i, j = np.unravel_index(int(np.argmax(common)), common.shape)
     if common[i, j] < 30:
@@ -144,9 +144,9 @@ def calibrate_from_person(
             f"from-person: the best pair of cameras ({names[i]}, {names[j]}) shares only {common[i, j]} confident keypoints (expected at least 30); "
             "the person must be seen by neighbouring cameras at the same time (synchronised videos)"
         )
-    both = seen[i] & seen[j]
+    both = seen[:, i] & seen[:, j]
     f_mean = 0.5 * (cams[i].K[0, 0] + cams[j].K[0, 0])
-    pi, pj = xy[i][both], xy[j][both]
+    pi, pj = xy[:, i][both], xy[:, j][both]
     E, mask = cv2.findEssentialMat(pi, pj, np.eye(3), method=cv2.RANSAC, prob=0.9999, threshold=threshold_px / 3 / f_mean)
     if E is None or E.shape != (3, 3):
         raise MvcapInputError(f"from-person: no consistent relative pose between {names[i]} and {names[j]}; check the intrinsics and that the videos are synchronised")
@@ -158,13 +158,13 @@ def calibrate_from_person(
     while len(registered) < V:
         have = np.isfinite(X).all(-1)
         rest = [v for v in range(V) if v not in registered]
-        counts = [int((have & seen[v]).sum()) for v in rest]
+        counts = [int((have & seen[:, v]).sum()) for v in rest]
         v = rest[int(np.argmax(counts))]
-        m = have & seen[v]
+        m = have & seen[:, v]
         if m.sum() < 12:
             raise MvcapInputError(f"from-person: camera {names[v]} sees only {int(m.sum())} of the reconstructed keypoints (expected at least 12); it shares too little of the person with the others")
         ok, rvec, tvec, inl = cv2.solvePnPRansac(
-            X[m].astype(np.float64), xy[v][m].astype(np.float64), np.eye(3), None,
+            X[m].astype(np.float64), xy[:, v][m].astype(np.float64), np.eye(3), None,
             reprojectionError=threshold_px / cams[v].K[0, 0], iterationsCount=500, confidence=0.999, flags=cv2.SOLVEPNP_EPNP,
         )
         if not ok:

@@ -137,12 +137,12 @@ def refine_rig(
     extent = motion_extent(tri.pelvis)
     check_motion(extent, min_motion_m, n_fit, "calib refine")
     kset = get_keypoint_set(tri.keypoint_set)
-    kp = Observations.from_detections(fit, names).weighted_views_first()  # (V, T, K, 3)
+    kp = Observations.from_detections(fit, names).weighted()  # (T, V, K, 3)
     perm = kset.flip_permutation
     for v in range(len(names)):  # undo the left/right swaps the triangulation found
         sw = tri.swapped[:, v]
         if sw.any():
-            kp[v, sw] = kp[v, sw][:, perm]
+            kp[sw, v] = kp[sw, v][:, perm]
     X = tri.keypoints3d[..., :3]
     ok = np.isfinite(X).all(-1) & (tri.keypoints3d[..., 3] > 0)
     if keypoints is not None:
