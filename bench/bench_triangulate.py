@@ -40,7 +40,7 @@ def main() -> None:
             bad = rng.random(kp.shape[:2]) < frac
             kp[bad, 0] += 200
             dets[n] = Detections(n, kp, d.box, d.present, d.keypoint_set, d.times)
-        kp = np.stack([dets[n].keypoints for n in rig.names]).astype(np.float64)
+        kp = np.stack([dets[n].keypoints for n in rig.names], 1).astype(np.float64)  # (T, V, K, 3)
         xy, w = tri.normalised_observations(rig, rig.names, kp, 0.3)
         _, Rt, f = tri.camera_arrays(rig, rig.names)
         xy, w = xy.reshape(-1, 4, 2), w.reshape(-1, 4)

@@ -26,8 +26,6 @@ def test_stacks_in_the_order_given_with_nan_where_a_view_saw_nobody():
     assert np.isnan(obs.keypoints[2, 0]).all() and np.isnan(obs.keypoints[1, 1]).all()
     np.testing.assert_array_equal(obs.keypoints[0, 1], dets["b"].keypoints[0].astype(np.float64))
     assert not obs.keypoints.flags.writeable
-    v = obs.views_first()
-    assert v.shape == (2, 4, 17, 3) and np.isnan(v[0, 2]).all()
     z = obs.zero_filled()
     assert np.all(z[2, 0] == 0) and np.all(z[1, 1] == 0) and np.isfinite(z).all()
     np.testing.assert_array_equal(z[0, 0], obs.keypoints[0, 0])

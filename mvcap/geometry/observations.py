@@ -1,7 +1,8 @@
 """The 2D observations of a sequence: every view's keypoints of every frame, in one array with one rule.
 
 Built once from per-camera detections (:meth:`Observations.from_detections`) and read by the triangulation,
-the fit, the estimator and the time sync, each through the accessor it needs.
+the fit, the estimator, the time sync and the self-calibration, all in one axis order, (T, V, K, 3), each
+through the accessor with the missing-value rule it needs.
 """
 
 from __future__ import annotations
@@ -52,10 +53,6 @@ class Observations:
     def shape(self) -> tuple[int, int, int]:
         """(T, V, K)."""
         return self.keypoints.shape[:3]
-
-    def views_first(self) -> np.ndarray:
-        """(V, T, K, 3) float64 copy, NaN where missing (the triangulation's order)."""
-        return np.ascontiguousarray(self.keypoints.transpose(1, 0, 2, 3))
 
     def zero_filled(self) -> np.ndarray:
         """(T, V, K, 3) float64 copy with u, v and the confidence 0 where a view did not see the person

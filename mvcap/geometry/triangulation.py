@@ -546,16 +546,16 @@ def _find_swaps(Rt, f, xy, w, kset: KeypointSet, swap_ratio: float, solve):
 
 
 def normalised_observations(rig: Rig, names: list[str], kp: np.ndarray, min_conf: float):
-    """(V, T, K, 3) pixels + confidence -> undistorted normalised xy (T, K, V, 2), weights (T, K, V).
+    """(T, V, K, 3) pixels + confidence -> undistorted normalised xy (T, K, V, 2), weights (T, K, V).
 
     A keypoint is missing (xy 0, weight 0) where its pixels or confidence are not finite or the
     confidence is below ``min_conf``; views are ``names`` of ``rig``, in that order."""
-    V, T, K, _ = kp.shape
+    T, V, K, _ = kp.shape
     xy = np.zeros((T, K, V, 2))
     w = np.zeros((T, K, V))
     for v, n in enumerate(names):
-        px = kp[v, ..., :2].astype(np.float64)
-        c = kp[v, ..., 2].astype(np.float64)
+        px = kp[:, v, :, :2].astype(np.float64)
+        c = kp[:, v, :, 2].astype(np.float64)
         ok = np.isfinite(px).all(-1) & np.isfinite(c) & (c >= min_conf)
         und = rig[n].undistort_points(np.where(ok[..., None], px, 0.0), normalized=True)
         xy[:, :, v] = np.where(ok[..., None], und, 0.0)
@@ -604,8 +604,8 @@ def triangulate_sequence(
     if len(sets) != 1:
         raise MvcapInputError(f"triangulation: cameras use different keypoint sets ({', '.join(sorted(sets))}); expected one")
     kset = get_keypoint_set(dets[0].keypoint_set)
-    kp = Observations.from_detections(detections, names).views_first()  # (V, T, K, 3), NaN where a view missed the person
-    V, T, K, _ = kp.shape
+    kp = Observations.from_detections(detections, names).keypoints  # (T, V, K, 3), NaN where a view missed the person
+    T, V, K, _ = kp.shape
     cams, Rt, f = camera_arrays(rig, names)
     settings = dict(threshold_px=threshold_px, min_views=min_views, min_confidence=min_confidence, max_gap=max_gap, fix_swaps=fix_swaps, swap_ratio=swap_ratio)
 
@@ -670,7 +670,7 @@ def triangulate_sequence(
             continue
         Xs = np.where(ok[..., None], X, 0.0)
         uv = cam.project(Xs)
-        raw = repair_swaps(kp[v, :, None, :, :2], swap_groups[:, v, None], kset)[:, 0]
+        raw = repair_swaps(kp[:, v, None, :, :2], swap_groups[:, v, None], kset)[:, 0]
         e = np.linalg.norm(uv - raw, axis=-1)
         e = np.where(ok & (cam.depth(Xs) > 0), e, np.nan)
         has = np.isfinite(e).any(1)

@@ -193,7 +193,7 @@ def _refine(rig, names, dets, offsets, ref, fps, rng_frames, step, min_conf):
 
     _, Rt, f = tri.camera_arrays(rig, names)
     V = len(names)
-    kp = Observations.from_detections(dict(zip(names, dets)), names).zero_filled().transpose(1, 0, 2, 3)  # (V, T, K, 3)
+    kp = Observations.from_detections(dict(zip(names, dets)), names).zero_filled()  # (T, V, K, 3)
     xy, w = tri.normalised_observations(rig, names, kp, min_conf)  # (T, K, V, 2), (T, K, V)
     tracks = [np.concatenate([xy[:, :, v], w[:, :, v, None]], -1) for v in range(V)]
     present = [np.ones(len(xy), bool)] * V
