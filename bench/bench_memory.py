@@ -48,7 +48,6 @@ def child(T: int, window: int) -> dict:
     from mvcap.eval.metrics import evaluate_joints
     from mvcap.fit.refine import RefineConfig
     from mvcap.fit.stage import fit_sequence, make_result
-    from mvcap.synth.bodies import make_capture
     from mvcap.detect.store import load_detections
     from mvcap.geometry.triangulation import triangulate_sequence
 

@@ -209,7 +209,7 @@ def bench_panoptic_estimator(repeats: int) -> str:
     return (
         header("Real 3D: CMU Panoptic body 2, the estimator against `--estimator none` (issue 13)",
                f"python bench/bench_real_fit.py --panoptic-estimator --repeats {repeats}")
-        + f"- 20 frames, body 2's real 3D projected into the real HD cameras with 2 px noise, BODY_25B JSON through "
+        + "- 20 frames, body 2's real 3D projected into the real HD cameras with 2 px noise, BODY_25B JSON through "
         + f"`mvcap run --keypoints` (default settings otherwise); fitted limb keypoints vs the real 3D, MPJPE mm, median over {repeats} noise seeds\n\n"
         + "| cameras | `--estimator none` | default (estimator) | change | target |\n|---|---|---|---|---|\n"
         + "\n".join(lines) + "\n"

@@ -14,7 +14,7 @@ from mvcap.calib.boards import Board
 from mvcap.rotations import rotation_angle_deg
 from mvcap.calib.camera import Camera, Rig
 from mvcap.calib.io import load_rig, save_rig
-from mvcap.synth.rigs import look_at, ring_rig
+from mvcap.synth.rigs import ring_rig
 from mvcap.cli.main import entry
 from mvcap.detect.store import save_detections
 from mvcap.synth.keypoints import project_detections, walking_body

@@ -234,7 +234,7 @@ def test_a_long_sequence_is_fitted_in_windows_as_well_as_at_once(model):
         fit = fit_sequence(model, rig, cap.detections, tri, load_pose_prior(), cfg)
         res = make_result(model, fit.params, fit.valid, fit.reproj_error_px, tri, 30.0, "+z", fit.calibration)
         runs[name] = (fit, evaluate_joints(res.joints, cap.joints))
-    (fw, mw), (fa, ma) = runs["windowed"], runs["whole"]
+    (fw, mw), (_, ma) = runs["windowed"], runs["whole"]
     assert fw.valid.all() and np.isfinite(fw.reproj_error_px).all()
     assert mw["mpjpe"] < ma["mpjpe"] + 0.003 and mw["pa_mpjpe"] < ma["pa_mpjpe"] + 0.003, (mw, ma)
     joints = body_joints(model, fw.params)

@@ -21,9 +21,12 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass
-
+from typing import TYPE_CHECKING
 
 from mvcap.errors import MvcapInputError
+
+if TYPE_CHECKING:  # numpy is imported where used: start-up stays light
+    import numpy as np
 
 BOARD_SPEC_HELP = (
     "checker:COLSxROWS:SQUARE (inner corners, e.g. checker:4x7:60mm) or "

@@ -14,7 +14,7 @@ import os
 from pathlib import Path
 
 from mvcap.calib.camera import Rig
-from mvcap.calib.formats import ALIASES, FORMAT_NAMES, FORMATS
+from mvcap.calib.formats import ALIASES, FORMATS
 from mvcap.calib.formats._common import UNITS, read_text
 from mvcap.errors import MvcapInputError
 

@@ -13,7 +13,6 @@ import importlib
 import os
 from dataclasses import dataclass
 
-from mvcap.errors import MvcapInputError
 
 
 @dataclass(frozen=True)

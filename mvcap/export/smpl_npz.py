@@ -24,7 +24,7 @@ import numpy as np
 
 from mvcap.errors import MvcapInputError
 from mvcap.fit.result import (
-    ARRAY_KEYS, CALIBRATION_KEYS, DERIVED_KEYS, SMPL_NPZ_KEYS, STRING_KEYS, SmplResult, pretty_shape, validate_fields,
+    ARRAY_KEYS, CALIBRATION_KEYS, DERIVED_KEYS, SMPL_NPZ_KEYS, STRING_KEYS, SmplResult, validate_fields,
 )
 from mvcap.io.atomic import atomic_savez
 

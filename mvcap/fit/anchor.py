@@ -36,11 +36,15 @@ kinematics (the ``--estimator none`` behaviour there).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from mvcap.rotations import apply_similarity, procrustes
 from mvcap.skeletons import SMPL24_PARENTS
+
+if TYPE_CHECKING:  # for the annotations (the functions import it where they use it)
+    from mvcap.body.params import BodyParams
 
 
 @dataclass(frozen=True)

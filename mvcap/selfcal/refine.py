@@ -183,7 +183,7 @@ def refine_rig(
     far = {n: m for n, m in moves.items() if m[0] > max_move_m or m[1] > max_turn_deg}
     if far:
         raise MvcapInputError(
-            f"calib refine: refused, nothing written: the correction would move "
+            "calib refine: refused, nothing written: the correction would move "
             + ", ".join(f"{n} by {100 * m[0]:.1f} cm and {m[1]:.1f}°" for n, m in list(far.items())[:6])
             + (f" and {len(far) - 6} more camera(s)" if len(far) > 6 else "")
             + f", more than the {100 * max_move_m:g} cm / {max_turn_deg:g}° a refinement of a nearly right rig makes "

@@ -185,7 +185,7 @@ class SyntheticSampler:
         shift[:, 1] = -floor
         kp_s, joints_s = kp + shift[:, None], joints + shift[:, None]
         rest_pelvis = self.body.rest_joints(betas)[:, 0]
-        keypoints2d, cams_all, sizes, valid, centres, w2c, names = [], [], [], [], [], [], []
+        cams_all, w2c, names = [], [], []
         Qs, offs = [], []
         for b in range(batch):
             Q, o = self._world()
