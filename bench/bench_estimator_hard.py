@@ -35,7 +35,7 @@ import torch
 sys.path.insert(0, str(Path(__file__).parent))
 from common import emit, header  # noqa: E402
 
-from mvcap.body import BodyModel, load_body_model  # noqa: E402
+from mvcap.body import BodyModel  # noqa: E402
 from mvcap.body.priors import load_pose_prior  # noqa: E402
 from mvcap.calib.camera import Rig  # noqa: E402
 from mvcap.synth.rigs import ring_rig  # noqa: E402
@@ -105,7 +105,7 @@ def main() -> None:
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     fps = 30.0
-    model = BodyModel(load_body_model())
+    model = BodyModel.load()
     prior = load_pose_prior()
     net, est_cfg = load_estimator(args.weights)
     cfg = replace(RefineConfig(), **{k: float(v) for k, v in (a.split("=", 1) for a in args.fit)})

@@ -144,7 +144,7 @@ DURATIONS = (0.5, 1.0, 2.0)
 
 
 def bench_synthetic(seeds: int, margin_s: float = 0.5, fps: float = 30.0, limbs=tuple(LIMBS), durations=DURATIONS) -> str:
-    from mvcap.body import BodyModel, load_body_model
+    from mvcap.body import BodyModel
     from mvcap.body.priors import load_pose_prior
     from mvcap.estimator.inference import estimate_sequence, load_estimator
     from mvcap.fit.refine import RefineConfig
@@ -154,7 +154,7 @@ def bench_synthetic(seeds: int, margin_s: float = 0.5, fps: float = 30.0, limbs=
     from mvcap.synth.bodies import make_capture
     from mvcap.synth.rigs import ring_rig
 
-    model = BodyModel(load_body_model())
+    model = BodyModel.load()
     prior = load_pose_prior()
     net, est_cfg = load_estimator("default")
     kset = get_keypoint_set("body25b")

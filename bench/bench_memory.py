@@ -42,7 +42,7 @@ def child(T: int, window: int) -> dict:
     """Run the stages on T frames in this process; {stage: peak MB}."""
     import torch
 
-    from mvcap.body import BodyModel, load_body_model
+    from mvcap.body import BodyModel
     from mvcap.body.priors import load_pose_prior
     from mvcap.synth.rigs import ring_rig
     from mvcap.eval.metrics import evaluate_joints
@@ -52,7 +52,7 @@ def child(T: int, window: int) -> dict:
     from mvcap.geometry.triangulation import triangulate_sequence
 
     torch.set_num_threads(1)
-    model = BodyModel(load_body_model(None))
+    model = BodyModel.load()
     rig = ring_rig(4)
     with tempfile.TemporaryDirectory() as tmp:  # the capture is made in another process: its meshes stay out of this one's memory
         subprocess.run([sys.executable, __file__, "--make", str(T), tmp], check=True)
@@ -77,12 +77,12 @@ def child(T: int, window: int) -> dict:
 
 def make(T: int, folder: str) -> None:
     """The synthetic capture of T frames: FOLDER/detections/CAM.npz and joints.npy (T, 24, 3) metres."""
-    from mvcap.body import BodyModel, load_body_model
+    from mvcap.body import BodyModel
     from mvcap.synth.rigs import ring_rig
     from mvcap.detect.store import save_detections
     from mvcap.synth.bodies import make_capture
 
-    cap = make_capture(BodyModel(load_body_model(None)), ring_rig(4), T=T, noise_px=2.0, seed=1)
+    cap = make_capture(BodyModel.load(), ring_rig(4), T=T, noise_px=2.0, seed=1)
     save_detections(folder, cap.detections)
     np.save(Path(folder) / "joints.npy", cap.joints)
 

@@ -25,7 +25,7 @@ import torch
 sys.path.insert(0, str(Path(__file__).parent))
 from common import emit, header  # noqa: E402
 
-from mvcap.body import BodyModel, load_body_model  # noqa: E402
+from mvcap.body import BodyModel  # noqa: E402
 from mvcap.body.priors import load_pose_prior  # noqa: E402
 from mvcap.synth.rigs import ring_rig  # noqa: E402
 from mvcap.eval.metrics import evaluate_joints  # noqa: E402
@@ -52,7 +52,7 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
-    model = BodyModel(load_body_model())
+    model = BodyModel.load()
     rig = ring_rig()
     cfg = RefineConfig()
     warm = make_capture(model, rig, T=20)  # one-time costs (regressors, allocator) out of the timings

@@ -479,9 +479,9 @@ def validate_run(config: RunConfig) -> Validated:
         )
     out = Validated(inputs)
     if config.wants("fit"):
-        from mvcap.body import BodyModel, load_body_model
+        from mvcap.body import BodyModel
 
-        out.body = BodyModel(load_body_model(config.fit.body_model))
+        out.body = BodyModel.load(config.fit.body_model)
         if config.fit.pose_prior is not None:
             from mvcap.body.priors import load_pose_prior
 
@@ -897,9 +897,9 @@ class Pipeline:
     def body(self):
         """The body model (loaded once), its record for run.json and the cache key part."""
         if self._body is None:
-            from mvcap.body import BodyModel, load_body_model
+            from mvcap.body import BodyModel
 
-            self._body = BodyModel(load_body_model(self.config.fit.body_model))
+            self._body = BodyModel.load(self.config.fit.body_model)
         return self._body
 
     def stage_fit(self, dets: dict[str, Detections], tri: Triangulation, fps: float):

@@ -41,14 +41,14 @@ def one_line(text: str) -> str:
 @pytest.fixture(scope="module")
 def keypoints(tmp_path_factory) -> dict:
     """Two trials' true 2D keypoints (CAM.npz per camera, 4 cameras, 8 frames) and their rig.yaml."""
-    from mvcap.body import BodyModel, load_body_model
+    from mvcap.body import BodyModel
     from mvcap.calib.io import save_rig
     from mvcap.synth.bodies import make_capture
     from mvcap.synth.rigs import ring_rig
 
     root = tmp_path_factory.mktemp("batch_kp")
     rig = ring_rig()
-    body = BodyModel(load_body_model())
+    body = BodyModel.load()
     for seed in (3, 4):
         cap = make_capture(body, rig, T=8, noise_px=1.0, seed=seed)
         for name, det in cap.detections.items():

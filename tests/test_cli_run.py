@@ -74,14 +74,14 @@ def test_sync_offset_option_overrides_calibration(staggered_capture, capsys):
 @pytest.fixture(scope="module")
 def keypoint_capture(tmp_path_factory):
     """A synthetic body's true 2D keypoints in 4 views, as a --keypoints folder of CAM.npz files."""
-    from mvcap.body import BodyModel, load_body_model
+    from mvcap.body import BodyModel
     from mvcap.calib.io import save_rig
     from mvcap.synth.rigs import ring_rig
     from mvcap.synth.bodies import make_capture
 
     root = tmp_path_factory.mktemp("kpcap")
     rig = ring_rig()
-    cap = make_capture(BodyModel(load_body_model()), rig, T=8, noise_px=1.0, seed=3)
+    cap = make_capture(BodyModel.load(), rig, T=8, noise_px=1.0, seed=3)
     for name, det in cap.detections.items():
         det.save(root / "keypoints" / f"{name}.npz")
     save_rig(rig, root / "rig.yaml")

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from mvcap.body import BodyModel, load_body_model
+from mvcap.body import BodyModel
 from mvcap.synth.rigs import ring_rig
 from mvcap.skeletons import SMPL24, get_keypoint_set
 from mvcap.synth.keypoints import project_detections, walking_body
@@ -26,7 +26,7 @@ SMALL = dict(encoder2d_widths=(4, 8), feature_channels=4, volume_size=8, encoder
 
 @pytest.fixture(scope="module")
 def body():
-    return BodyModel(load_body_model(None))
+    return BodyModel.load()
 
 
 @pytest.fixture(scope="module")

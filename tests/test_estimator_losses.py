@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from mvcap.body import BodyModel, load_body_model
+from mvcap.body import BodyModel
 from mvcap.synth.rigs import ring_rig
 from mvcap.synth.keypoints import walking_body
 from mvcap.calib.camera_batch import CameraBatch
@@ -69,7 +69,7 @@ def test_parameter_and_prior_losses():
 
 def test_estimator_loss_through_the_body_model_reaches_every_stage():
     torch.manual_seed(0)
-    body = BodyModel(load_body_model())
+    body = BodyModel.load()
     rig = ring_rig(4, size=(640, 480), f=500.0)
     B = 2
     kp3 = walking_body(B)

@@ -26,13 +26,13 @@ def run_cli(args, capsys):
 
 @pytest.fixture(scope="module")
 def capture(tmp_path_factory):
-    from mvcap.body import BodyModel, load_body_model
+    from mvcap.body import BodyModel
     from mvcap.calib.io import save_rig
     from mvcap.synth.rigs import ring_rig
     from mvcap.synth.bodies import make_capture
 
     root = tmp_path_factory.mktemp("estcap")
-    body = BodyModel(load_body_model())
+    body = BodyModel.load()
     rig = ring_rig()
     cap = make_capture(body, rig, T=4, noise_px=1.0, seed=5)
     for name, det in cap.detections.items():
@@ -90,7 +90,7 @@ def test_run_with_bad_estimator_exits_2(capture, capsys, tmp_path, weights, mess
 
 def test_fit_sequence_starts_from_the_given_init():
     """With no optimiser iterations the fit returns its starting point: the estimator's, when given."""
-    from mvcap.body import BodyModel, load_body_model
+    from mvcap.body import BodyModel
     from mvcap.body.priors import JointLimitPrior
     from mvcap.synth.rigs import ring_rig
     from mvcap.body.params import BodyParams
@@ -99,7 +99,7 @@ def test_fit_sequence_starts_from_the_given_init():
     from mvcap.synth.bodies import make_capture
     from mvcap.geometry.triangulation import triangulate_sequence
 
-    body = BodyModel(load_body_model())
+    body = BodyModel.load()
     rig = ring_rig()
     cap = make_capture(body, rig, T=3, seed=2)
     tri = triangulate_sequence(rig, cap.detections)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-from mvcap.body import BodyModel, load_body_model
+from mvcap.body import BodyModel
 from mvcap.calib.io import save_rig
 from mvcap.synth.rigs import ring_rig
 from mvcap.errors import MvcapInputError
@@ -20,7 +20,7 @@ Y_UP_TO_Z_UP = np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]])
 
 @pytest.fixture(scope="module")
 def body():
-    return BodyModel(load_body_model(None))
+    return BodyModel.load()
 
 
 def write_dataset(root, body, frames=4, views=2, size=(160, 120), seed=0):

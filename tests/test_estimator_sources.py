@@ -110,11 +110,11 @@ def test_weights_without_the_confidence_head_load_with_a_constant_one(tmp_path):
 
 
 def test_sampler_draws_each_sample_with_its_own_source():
-    from mvcap.body import BodyModel, load_body_model
+    from mvcap.body import BodyModel
     from mvcap.body.priors import JointLimitPrior
     from mvcap.synth.sampler import SyntheticConfig, SyntheticSampler
 
-    body = BodyModel(load_body_model())
+    body = BodyModel.load()
     prior = JointLimitPrior()
     limits = (prior.lower.numpy(), prior.upper.numpy(), prior.mean_pose.numpy())
     cfg = SyntheticConfig(sources=SOURCES, hard_rate=1.0, centre_outlier_rate=1.0, centre_outlier_m=0.2, min_views=3, max_views=3)

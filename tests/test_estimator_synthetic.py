@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-from mvcap.body import BodyModel, load_body_model
+from mvcap.body import BodyModel
 from mvcap.body.priors import JointLimitPrior
 from mvcap.errors import MvcapInputError
 from mvcap.synth.motions import MOTIONS, motion_pose
@@ -18,7 +18,7 @@ from mvcap.training.train import load_run_config, train
 
 @pytest.fixture(scope="module")
 def body():
-    return BodyModel(load_body_model())
+    return BodyModel.load()
 
 
 def _sampler(body, **kw):

@@ -266,10 +266,9 @@ def test_amass_npz_poses_smplx_smplh_as_smplx_smpl_poses_the_fit(tmp_path):
     assert not d["betas"][10:].any()  # the zero padding to AMASS's 16
     np.testing.assert_allclose(out.vertices.detach().numpy(), ref.vertices.detach().numpy(), atol=1e-5)
     # and smplx's SMPL layer on the fit's SMPL keys is mvcap's own body model
-    from mvcap.body.loading import load_body_model
     from mvcap.body.model import BodyModel
 
-    ours = BodyModel(load_body_model(), dtype=torch.float64)
+    ours = BodyModel.load(dtype=torch.float64)
     mine = ours(t(result.global_orient.copy()), t(result.body_pose.copy()), t(np.repeat(result.betas[None], 3, 0)), t(result.trans.copy()))
     np.testing.assert_allclose(ref.joints[:, :24].detach().numpy(), mine.joints.numpy(), atol=1e-4)
 
@@ -280,10 +279,10 @@ def test_obj_meshes_are_y_up(tmp_path):
 
     import trimesh
 
-    from mvcap.body import BodyModel, load_body_model
+    from mvcap.body import BodyModel
     from mvcap.export.from_result import write_posed_obj
 
-    model = BodyModel(load_body_model())
+    model = BodyModel.load()
     T = 2
     poses = np.zeros((T, 72))
     poses[:, 0] = np.pi / 2  # SMPL's +y (up) turned onto the world's +z

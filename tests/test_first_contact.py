@@ -34,14 +34,14 @@ ANSI = re.compile(r"\x1b\[[0-9;?]*[ -/]*[@-~]|\x1b[()][0-9A-Za-z]|\r")
 @pytest.fixture(scope="module")
 def capture(tmp_path_factory):
     """A synthetic body's 2D keypoints in 4 views (npz/CAM.npz) and its rig.yaml."""
-    from mvcap.body import BodyModel, load_body_model
+    from mvcap.body import BodyModel
     from mvcap.calib.io import save_rig
     from mvcap.synth.bodies import make_capture
     from mvcap.synth.rigs import ring_rig
 
     root = tmp_path_factory.mktemp("first_contact")
     rig = ring_rig()
-    cap = make_capture(BodyModel(load_body_model()), rig, T=8, noise_px=1.0, seed=3)
+    cap = make_capture(BodyModel.load(), rig, T=8, noise_px=1.0, seed=3)
     for name, det in cap.detections.items():
         det.save(root / "npz" / f"{name}.npz")
     save_rig(rig, root / "rig.yaml")
@@ -216,13 +216,13 @@ def test_json_success_says_ok_and_gives_the_fit_error(finished, capture, tmp_pat
 
 
 def test_quality_json_gives_the_stature(finished):
-    from mvcap.body import BodyModel, load_body_model
+    from mvcap.body import BodyModel
     from mvcap.export.smpl_npz import load_smpl_npz
 
     out, _ = finished
     q = json.loads((out / "quality.json").read_text())
     betas = np.asarray(load_smpl_npz(out / "smpl.npz").betas, np.float32)
-    expected = float(BodyModel(load_body_model()).stature(betas[None])[0])
+    expected = float(BodyModel.load().stature(betas[None])[0])
     assert q["stature_m"] == pytest.approx(expected, abs=1e-4)
     assert 0.5 < q["stature_m"] < 2.6  # a human stature
     assert "stature 1." in (out / "report.html").read_text()

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from mvcap.body import BodyModel, load_body_model
+from mvcap.body import BodyModel
 from mvcap.body.priors import load_pose_prior
 from mvcap.synth.rigs import ring_rig
 from mvcap.eval.metrics import evaluate_joints
@@ -18,7 +18,7 @@ from mvcap.geometry.triangulation import triangulate_sequence
 
 @pytest.fixture(scope="module")
 def model():
-    return BodyModel(load_body_model())
+    return BodyModel.load()
 
 
 def _fit(model, capture, refine_2d=True):

@@ -60,7 +60,7 @@ def test_keypoints_the_capture_never_gives_are_no_evidence():
 def test_the_anchor_holds_a_limb_no_camera_sees():
     """The left leg unseen by every camera: without the anchor the fit leaves it where its priors put it;
     anchored to the true pose (a perfect estimator), it lands on the truth."""
-    from mvcap.body import BodyModel, load_body_model
+    from mvcap.body import BodyModel
     from mvcap.body.priors import JointLimitPrior
     from mvcap.synth.rigs import ring_rig
     from mvcap.fit.refine import RefineConfig
@@ -69,7 +69,7 @@ def test_the_anchor_holds_a_limb_no_camera_sees():
     from mvcap.geometry.triangulation import triangulate_sequence
     from mvcap.skeletons import get_keypoint_set
 
-    body = BodyModel(load_body_model())
+    body = BodyModel.load()
     rig = ring_rig(4)
     cap = make_capture(body, rig, T=8, motion="gait", noise_px=1.0, seed=1)
     kset = get_keypoint_set("blazepose33")
@@ -98,13 +98,13 @@ def test_the_anchor_holds_a_limb_no_camera_sees():
 
 def _walking_leg_hidden(T: int = 30, span=slice(10, 20)):
     """A walking body's true BODY_25B keypoints as the triangulation, the left leg unseen by two views in ``span``."""
-    from mvcap.body import BodyModel, load_body_model
+    from mvcap.body import BodyModel
     from mvcap.fit.keypoint_calibration import model_keypoint_bones
     from mvcap.skeletons import get_keypoint_set
     from mvcap.synth.bodies import make_capture
     from mvcap.synth.rigs import ring_rig
 
-    body = BodyModel(load_body_model())
+    body = BodyModel.load()
     kset = get_keypoint_set("body25b")
     cap = make_capture(body, ring_rig(4), T=T, fps=30.0, motion="gait", keypoint_set="body25b", seed=2)
     k3 = np.concatenate([cap.keypoints, np.ones((T, len(kset.names), 1))], -1)
@@ -202,7 +202,7 @@ def test_a_leg_hidden_for_a_second_is_no_worse_with_the_shipped_estimator_than_w
     """Issue 32 end to end (the fit stage as `mvcap run` runs it, the shipped estimator): a walking body's left leg
     unseen by every camera for a second. The estimator's hidden leg is a guess (its error there is 30-40 cm); the
     gate refuses it, so the default's hidden joints are no worse than `--estimator none`'s, and the fit says so."""
-    from mvcap.body import BodyModel, load_body_model
+    from mvcap.body import BodyModel
     from mvcap.body.priors import JointLimitPrior
     from mvcap.estimator.inference import estimate_sequence, load_estimator
     from mvcap.fit.refine import RefineConfig
@@ -212,7 +212,7 @@ def test_a_leg_hidden_for_a_second_is_no_worse_with_the_shipped_estimator_than_w
     from mvcap.synth.bodies import make_capture
     from mvcap.synth.rigs import ring_rig
 
-    body = BodyModel(load_body_model())
+    body = BodyModel.load()
     rig = ring_rig(4, size=(1920, 1080), f=1400.0)
     T, span = 40, slice(10, 30)
     cap = make_capture(body, rig, T=T, fps=20.0, motion="gait", keypoint_set="body25b", noise_px=3.0, seed=0)

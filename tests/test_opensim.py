@@ -368,7 +368,7 @@ def test_opensim_on_a_trial_with_gaps(tmp_path, capsys):
     pytest.importorskip("opensim", reason=NEEDS_OPENSIM)
     import dataclasses
 
-    from mvcap.body import BodyModel, load_body_model
+    from mvcap.body import BodyModel
     from mvcap.calib.io import save_rig
     from mvcap.export.mot import read_storage
     from mvcap.export.trc import read_trc
@@ -376,7 +376,7 @@ def test_opensim_on_a_trial_with_gaps(tmp_path, capsys):
     from mvcap.synth.rigs import ring_rig
 
     rig = ring_rig()
-    cap = make_capture(BodyModel(load_body_model()), rig, T=40, keypoint_set="blazepose33", noise_px=1.0, seed=5)
+    cap = make_capture(BodyModel.load(), rig, T=40, keypoint_set="blazepose33", noise_px=1.0, seed=5)
     for name, det in cap.detections.items():
         present, kp, box = det.present.copy(), det.keypoints.copy(), det.box.copy()
         for s, e in ((8, 10), (20, 32)):
@@ -534,14 +534,14 @@ def test_mvcap_opensim_with_openpose_style_sets(keypoint_set, tmp_path, capsys):
     """Marker sets that name markers the keypoints lack (Pose2Sim's COCO-17 set has a Neck, its BODY_25 set
     has no eyes/ears) still scale and run IK: a run from imported 2D of a synthetic walk."""
     pytest.importorskip("opensim", reason=NEEDS_OPENSIM)
-    from mvcap.body import BodyModel, load_body_model
+    from mvcap.body import BodyModel
     from mvcap.calib.io import save_rig
     from mvcap.synth.rigs import ring_rig
     from mvcap.export.mot import read_storage
     from mvcap.synth.bodies import make_capture
 
     rig = ring_rig()
-    cap = make_capture(BodyModel(load_body_model()), rig, T=12, keypoint_set=keypoint_set, noise_px=1.0, seed=5)
+    cap = make_capture(BodyModel.load(), rig, T=12, keypoint_set=keypoint_set, noise_px=1.0, seed=5)
     for name, det in cap.detections.items():
         det.save(tmp_path / "keypoints" / f"{name}.npz")
     save_rig(rig, tmp_path / "rig.yaml")

@@ -69,14 +69,14 @@ def test_pose_source_from_the_fit_record():
 def hidden_leg_run(tmp_path_factory):
     """A synthetic BODY_25 walk from 4 views whose left knee, ankle, toes and heel have confidence 0 in every view
     for frames 10-21, run with every export (--estimator none: the pose there comes from the prior)."""
-    from mvcap.body import BodyModel, load_body_model
+    from mvcap.body import BodyModel
     from mvcap.calib.io import save_rig
     from mvcap.synth.bodies import make_capture
     from mvcap.synth.rigs import ring_rig
 
     root = tmp_path_factory.mktemp("hidden_leg")
     rig = ring_rig()
-    cap = make_capture(BodyModel(load_body_model()), rig, T=T, fps=FPS, keypoint_set="body25", noise_px=1.0, seed=3)
+    cap = make_capture(BodyModel.load(), rig, T=T, fps=FPS, keypoint_set="body25", noise_px=1.0, seed=3)
     idx = [BODY25.names.index(n) for n in LEG]
     for name, det in cap.detections.items():
         kp = det.keypoints.copy()

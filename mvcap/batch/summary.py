@@ -31,10 +31,10 @@ TRAILING = ("error", "run", "report")
 
 def _stature(betas: np.ndarray, body_model: str | None, cache: dict) -> float | None:
     """The body's standing height in the rest pose (m), with the run's body model."""
-    from mvcap.body import BodyModel, load_body_model
+    from mvcap.body import BodyModel
 
     if body_model not in cache:
-        cache[body_model] = BodyModel(load_body_model(body_model))
+        cache[body_model] = BodyModel.load(body_model)
     return float(cache[body_model].stature(betas[None].astype(np.float32))[0])
 
 

@@ -13,6 +13,7 @@ full pose and shape and returns new tensors.
 from __future__ import annotations
 
 import hashlib
+import os
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -137,6 +138,19 @@ class BodyModel(torch.nn.Module):
         self._regressors: dict[str, KeypointRegressor] = {}
         self._subsets: dict[tuple, dict] = {}
         self._num = (J, V, n)
+
+    @classmethod
+    def load(cls, path: str | os.PathLike | None = None, dtype: torch.dtype = torch.float32) -> BodyModel:
+        """The body model read from ``path``, as :func:`mvcap.body.loading.load_body_model` reads it.
+
+        ``path``: an official SMPL ``.pkl``, an ``.npz`` with the same keys, or a folder holding
+        SMPL_NEUTRAL.pkl/.npz. None (or "") means $MVCAP_BODY_MODEL when set, else the embedded
+        default model, exactly as ``load_body_model(None)``. ``dtype``: of the buffers, as for
+        ``BodyModel(data, dtype)``. Bad files raise MvcapInputError naming the file.
+        """
+        from mvcap.body.loading import load_body_model  # loading imports this module
+
+        return cls(load_body_model(path), dtype=dtype)
 
     # --- sizes -------------------------------------------------------------
 

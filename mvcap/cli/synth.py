@@ -27,7 +27,7 @@ def synth(
     as_json: bool = opt.as_json(),
 ) -> None:
     """A body doing everyday motions in a room, seen by calibrated cameras, with its ground truth (or, with --board-capture, a calibration board)."""
-    from mvcap.body import BodyModel, load_body_model
+    from mvcap.body import BodyModel
     from mvcap.synth.capture import SynthConfig, make_rig, synthesize
 
     try:
@@ -48,7 +48,7 @@ def synth(
         if as_json:
             print_json(summary)
         return
-    model = BodyModel(load_body_model(body_model))
+    model = BodyModel.load(body_model)
     frames = int(round(seconds * fps)) * cameras
     with progress("rendering", frames, "view-frames") as bar:
         summary = synthesize(out, model, config, bar.advance)

@@ -242,10 +242,10 @@ def _stature(run, result: SmplResult) -> float:
     ``settings.body_model``; None there: the default model), as ``mvcap opensim`` and ``mvcap batch`` measure it."""
     import json
 
-    from mvcap.body import BodyModel, load_body_model
+    from mvcap.body import BodyModel
 
     settings = json.loads((run / "run.json").read_text(encoding="utf-8")).get("settings", {})
-    model = BodyModel(load_body_model(settings.get("body_model")))
+    model = BodyModel.load(settings.get("body_model"))
     return float(model.stature(np.asarray(result.betas, np.float32)[None])[0])
 
 

@@ -66,9 +66,9 @@ def body_model_segments(kset: KeypointSet, body_model=None) -> tuple[dict[tuple[
     """Segment lengths (metres) of the body model's mean shape in ``kset``, and its stature (metres)."""
     import torch
 
-    from mvcap.body import BodyModel, load_body_model
+    from mvcap.body import BodyModel
 
-    model = BodyModel(load_body_model(body_model))
+    model = BodyModel.load(body_model)
     z = torch.zeros(1, 3, dtype=model.dtype)
     with torch.no_grad():
         out = model(z, torch.zeros(1, 23, 3, dtype=model.dtype), torch.zeros(1, 10, dtype=model.dtype), z, keypoint_set=kset)

@@ -189,7 +189,7 @@ class Trainer:
     """
 
     def __init__(self, config: TrainingConfig, dist: DistInfo = DistInfo(), device: str | torch.device = "cpu"):
-        from mvcap.body import BodyModel, load_body_model
+        from mvcap.body import BodyModel
         from mvcap.body.priors import JointLimitPrior
 
         self.config = config
@@ -197,7 +197,7 @@ class Trainer:
         self.device = torch.device(device)
         tc = config.train
         torch.manual_seed(tc.seed)
-        self.body = BodyModel(load_body_model(tc.body_model))
+        self.body = BodyModel.load(tc.body_model)
         self.prior = JointLimitPrior()
         limits = (self.prior.lower.numpy(), self.prior.upper.numpy(), self.prior.mean_pose.numpy())
         ec = config.estimator

@@ -146,7 +146,7 @@ def validate(
     progress: called with the number of samples of each finished batch.
     bf16: run the network's CNNs under bfloat16 autocast.
     """
-    from mvcap.body import BodyModel, load_body_model
+    from mvcap.body import BodyModel
     from mvcap.body.priors import JointLimitPrior
     from mvcap.eval.metrics import joint_errors, pa_aligned, root_aligned
 
@@ -158,7 +158,7 @@ def validate(
         raise MvcapInputError(f"validation: samples {samples}, views {views}, batch size {batch_size} (expected >= 1 each)")
     if views < 2 and method == "multiview":
         raise MvcapInputError("validation: the multi-view estimate needs at least 2 views (the cuboid centre is triangulated)")
-    body = body_model if body_model is not None else BodyModel(load_body_model(None))
+    body = body_model if body_model is not None else BodyModel.load()
     prior = JointLimitPrior()
     limits = (prior.lower.numpy(), prior.upper.numpy(), prior.mean_pose.numpy())
     source = config.accepted[0] if source is None else get_keypoint_set(source).name
