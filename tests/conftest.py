@@ -63,3 +63,12 @@ def capture(tmp_path: Path, rig: Rig, write_rig_yaml):
         write_video(p, counter_frames(20), fps=25)
         paths.append(p)
     return {"videos": paths, "calib": write_rig_yaml(rig), "rig": rig, "dir": tmp_path}
+
+
+@pytest.fixture(scope="session")
+def body_model():
+    """The default body model (``BodyModel.load()``: $MVCAP_BODY_MODEL or the embedded one), float32 on the CPU,
+    read once per session. Shared: do not move or cast it in place (``.to``), make your own for that."""
+    from mvcap.body import BodyModel
+
+    return BodyModel.load()

@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 import torch
 
-from mvcap.body import BodyModel
 from mvcap.synth.rigs import ring_rig
 from mvcap.skeletons import SMPL24, get_keypoint_set
 from mvcap.synth.keypoints import project_detections, walking_body
@@ -25,16 +24,11 @@ SMALL = dict(encoder2d_widths=(4, 8), feature_channels=4, volume_size=8, encoder
 
 
 @pytest.fixture(scope="module")
-def body():
-    return BodyModel.load()
-
-
-@pytest.fixture(scope="module")
-def weights(tmp_path_factory, body):
+def weights(tmp_path_factory, body_model):
     torch.manual_seed(0)
     config = EstimatorConfig(**SMALL)
     net = VolumetricEstimator.from_config(config)
-    net.set_rest_pelvis_from_body_model(body)
+    net.set_rest_pelvis_from_body_model(body_model)
     path = tmp_path_factory.mktemp("weights") / "est.pt"
     save_estimator(path, net, config, step=7)
     return path, net.eval(), config
@@ -103,7 +97,7 @@ def test_load_errors(tmp_path, weights):
         load_estimator(mismatch)
 
 
-def test_estimate_sequence_shapes_and_world_frame(weights, scene, body):
+def test_estimate_sequence_shapes_and_world_frame(weights, scene, body_model):
     path, _, _ = weights
     net, config = load_estimator(path)
     rig, points, dets, tri = scene
@@ -130,10 +124,10 @@ def test_estimate_sequence_shapes_and_world_frame(weights, scene, body):
     np.testing.assert_allclose(R, out.global_orient[0].double().numpy(), atol=1e-4)
     np.testing.assert_allclose(axis_angle_to_matrix_np(params.body_pose[t]), out.body_pose[0].double().numpy(), atol=1e-4)
     # the returned world parameters put the SMPL pelvis where the network put it (world frame, metres)
-    go, bp = (torch.tensor(a[None], dtype=body.dtype) for a in (params.global_orient[t], params.body_pose[t]))
-    beta, tr = torch.tensor(params.betas[None], dtype=body.dtype), torch.tensor(params.transl[t : t + 1], dtype=body.dtype)
+    go, bp = (torch.tensor(a[None], dtype=body_model.dtype) for a in (params.global_orient[t], params.body_pose[t]))
+    beta, tr = torch.tensor(params.betas[None], dtype=body_model.dtype), torch.tensor(params.transl[t : t + 1], dtype=body_model.dtype)
     with torch.no_grad():
-        pelvis = body.keypoints(go, bp, beta, tr, SMPL24)[0, 0].double().numpy()
+        pelvis = body_model.keypoints(go, bp, beta, tr, SMPL24)[0, 0].double().numpy()
     np.testing.assert_allclose(pelvis, out.pelvis[0].double().numpy(), atol=1e-4)
     # the batch size does not change the answer
     again = estimate_sequence(net, config, rig, dets, tri, batch_size=5).params
@@ -191,20 +185,20 @@ def test_default_weights():
 
 
 @pytest.mark.parametrize("motion", ["squat", "gait"])
-def test_shipped_weights_estimate_a_capture(body, motion):
+def test_shipped_weights_estimate_a_capture(body_model, motion):
     """The shipped weights, run as `mvcap run --estimator default` runs them, land near the true body
     on a synthetic 4-camera capture with 2 px detector noise, in a +z-up world."""
     from mvcap.synth.bodies import make_capture
     from mvcap.eval.metrics import joint_errors
 
     rig = ring_rig(4, size=(1280, 720), f=900.0)
-    cap = make_capture(body, rig, 12, motion=motion, noise_px=2.0, seed=3)
+    cap = make_capture(body_model, rig, 12, motion=motion, noise_px=2.0, seed=3)
     tri = triangulate_sequence(rig, cap.detections)
     net, config = load_estimator("default")
     params = estimate_sequence(net, config, rig, cap.detections, tri, batch_size=6).params
     f = lambda a: torch.as_tensor(np.asarray(a), dtype=torch.float32)  # noqa: E731
     T = params.transl.shape[0]
-    joints = body(f(params.global_orient), f(params.body_pose), f(np.repeat(params.betas[None], T, 0)), f(params.transl)).joints
+    joints = body_model(f(params.global_orient), f(params.body_pose), f(np.repeat(params.betas[None], T, 0)), f(params.transl)).joints
     mpjpe = joint_errors(joints.double().numpy(), cap.joints).mean() * 1000
     assert mpjpe < 60.0, mpjpe  # measured 29 (squat) and 30 mm (gait) with the shipped weights
 

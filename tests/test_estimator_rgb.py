@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 import torch
 
-from mvcap.body import BodyModel
 from mvcap.calib.io import save_rig
 from mvcap.synth.rigs import ring_rig
 from mvcap.errors import MvcapInputError
@@ -16,11 +15,6 @@ from mvcap.calib.camera_batch import CameraBatch
 from mvcap.estimator.rgb import MultiViewDataset, crop_images
 
 Y_UP_TO_Z_UP = np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]])
-
-
-@pytest.fixture(scope="module")
-def body():
-    return BodyModel.load()
 
 
 def write_dataset(root, body, frames=4, views=2, size=(160, 120), seed=0):
@@ -77,36 +71,36 @@ def test_crops_follow_their_cameras():
         assert np.abs(peak - crop_uv[0, v, 0].numpy()).max() <= 1.0
 
 
-def test_dataset_batches_match_the_labels(tmp_path, body):
-    rig, seq = write_dataset(tmp_path, body, frames=3)
-    ds = MultiViewDataset(tmp_path, body, "blazepose33", size=64, centre_noise_m=0.0)
+def test_dataset_batches_match_the_labels(tmp_path, body_model):
+    rig, seq = write_dataset(tmp_path, body_model, frames=3)
+    ds = MultiViewDataset(tmp_path, body_model, "blazepose33", size=64, centre_noise_m=0.0)
     assert len(ds) == 3
     b = ds.batch([0, 2])
     assert b.images.shape == (2, 2, 3, 64, 64) and b.view_valid.all()
     labels = np.load(seq / "smpl.npz")
-    pelvis0 = body.rest_joints(torch.tensor(labels["betas"][None], dtype=torch.float32))[0, 0].numpy()
+    pelvis0 = body_model.rest_joints(torch.tensor(labels["betas"][None], dtype=torch.float32))[0, 0].numpy()
     np.testing.assert_allclose(b.joints3d[1, 0].numpy(), labels["trans"][2] + pelvis0, atol=1e-5)
     assert b.up_axis == ["+z", "+z"]
     # the person is in the crops: the rendered body is brighter than the 90-grey background at the crop centre
     assert float(b.images[:, :, :, 28:36, 28:36].mean()) > 90 / 255 + 0.05
 
 
-def test_dataset_errors_name_the_file(tmp_path, body):
-    _, seq = write_dataset(tmp_path, body, frames=2)
+def test_dataset_errors_name_the_file(tmp_path, body_model):
+    _, seq = write_dataset(tmp_path, body_model, frames=2)
     missing = seq / "images" / "cam02" / "000001.png"
     missing.unlink()
     with pytest.raises(MvcapInputError, match=r"cam02.*frame 000001 is missing"):
-        MultiViewDataset(tmp_path, body)
+        MultiViewDataset(tmp_path, body_model)
     with pytest.raises(MvcapInputError, match="no such dataset folder"):
-        MultiViewDataset(tmp_path / "nope", body)
+        MultiViewDataset(tmp_path / "nope", body_model)
 
 
 @pytest.mark.slow
-def test_rgb_mode_trains_on_a_tiny_rendered_set(tmp_path, body):
+def test_rgb_mode_trains_on_a_tiny_rendered_set(tmp_path, body_model):
     """`mvcap train` in rgb mode (ResNet-50 e2D) on a rendered Human3.6M-style folder: the loss falls."""
     from mvcap.cli.main import entry
 
-    write_dataset(tmp_path / "data", body, frames=4)
+    write_dataset(tmp_path / "data", body_model, frames=4)
     out = tmp_path / "run"
     args = [
         "train", "-", "estimator.mode=rgb", "estimator.rgb_size=64", "estimator.regressor_hidden=256",

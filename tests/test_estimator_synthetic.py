@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 import torch
 
-from mvcap.body import BodyModel
 from mvcap.body.priors import JointLimitPrior
 from mvcap.errors import MvcapInputError
 from mvcap.synth.motions import MOTIONS, motion_pose
@@ -16,21 +15,16 @@ from mvcap.synth.sampler import SyntheticConfig, SyntheticSampler
 from mvcap.training.train import load_run_config, train
 
 
-@pytest.fixture(scope="module")
-def body():
-    return BodyModel.load()
-
-
 def _sampler(body, **kw):
     p = JointLimitPrior()
     return SyntheticSampler(body, (p.lower.numpy(), p.upper.numpy(), p.mean_pose.numpy()), SyntheticConfig(**kw), seed=3)
 
 
-def test_samples_are_consistent_with_the_body_model_and_the_world(body):
-    s = _sampler(body)
+def test_samples_are_consistent_with_the_body_model_and_the_world(body_model):
+    s = _sampler(body_model)
     b = s.sample(12, views=5)
     assert b.keypoints2d.shape == (12, 5, 33, 3) and b.cameras.num_views == 5
-    posed = body(b.global_orient, b.body_pose, b.betas, b.transl, keypoint_set="blazepose33")
+    posed = body_model(b.global_orient, b.body_pose, b.betas, b.transl, keypoint_set="blazepose33")
     torch.testing.assert_close(posed.keypoints, b.keypoints3d, atol=1e-4, rtol=0)
     torch.testing.assert_close(posed.joints, b.joints3d, atol=1e-4, rtol=0)
     # the canonical frame found from each random rig matches the true up of its random world
@@ -51,7 +45,7 @@ def test_samples_are_consistent_with_the_body_model_and_the_world(body):
     assert bool((spread > 0.5).all())
 
 
-def test_motions_stay_within_joint_limits(body):
+def test_motions_stay_within_joint_limits(body_model):
     p = JointLimitPrior()
     rng = np.random.default_rng(0)
     for m in MOTIONS:
@@ -61,17 +55,17 @@ def test_motions_stay_within_joint_limits(body):
         motion_pose("moonwalk", 0.0, rng)
 
 
-def test_detector_hazards_swap_and_drop(body):
-    ideal = _sampler(body, swap_rate=0.0, drop_view_rate=0.0, miss_rate=0.0, occlusion_rate=0.0, noise_frac=(0.0, 0.0))
-    swapped = _sampler(body, swap_rate=1.0, drop_view_rate=0.0, miss_rate=0.0, occlusion_rate=0.0, noise_frac=(0.0, 0.0))
+def test_detector_hazards_swap_and_drop(body_model):
+    ideal = _sampler(body_model, swap_rate=0.0, drop_view_rate=0.0, miss_rate=0.0, occlusion_rate=0.0, noise_frac=(0.0, 0.0))
+    swapped = _sampler(body_model, swap_rate=1.0, drop_view_rate=0.0, miss_rate=0.0, occlusion_rate=0.0, noise_frac=(0.0, 0.0))
     a, b = ideal.sample(2, views=3), swapped.sample(2, views=3)
     perm = ideal.kset.flip_permutation
     torch.testing.assert_close(b.keypoints2d, a.keypoints2d[:, :, perm], equal_nan=True)
-    dropped = _sampler(body, drop_view_rate=1.0).sample(4, views=4)
+    dropped = _sampler(body_model, drop_view_rate=1.0).sample(4, views=4)
     assert bool((dropped.view_valid.sum(1) >= 2).all())  # at least two views survive
 
 
-def test_training_smoke_run_writes_checkpoints_and_resumes(tmp_path, body):
+def test_training_smoke_run_writes_checkpoints_and_resumes(tmp_path, body_model):
     over = [
         f"train.out={tmp_path / 'run'}", "train.steps=2", "train.batch_size=2", "train.views=3", "train.log_every=1",
         "train.checkpoint_every=2", "train.val_size=2", "estimator.encoder2d_widths=[8, 8]",
