@@ -19,18 +19,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mvcap.cli.main import entry
+from conftest import run_cli
 
 MVCAP = [sys.executable, "-m", "mvcap.cli.main"]
 BATCH_ARGS = ["--threads", "1", "--export", "npz"]
-
-
-def run_cli(args, capsys) -> tuple[int, str, str]:
-    """Through mvcap's real entry point (MvcapInputError -> exit 2): (code, stdout, stderr)."""
-    with pytest.raises(SystemExit) as exc:
-        entry([str(a) for a in args])
-    out, err = capsys.readouterr()
-    return exc.value.code, out, err
 
 
 def one_line(text: str) -> str:

@@ -11,6 +11,7 @@ import torch
 
 from mvcap.body.priors import JointLimitPrior, load_pose_prior, shape_prior
 from mvcap.skeletons import SMPL24
+from conftest import run_cli
 
 JI = {n: i - 1 for i, n in enumerate(SMPL24.names)}  # index into body_pose
 
@@ -56,19 +57,9 @@ def test_shape_prior():
 # --- CLI -----------------------------------------------------------------------
 
 
-def run_cli(capsys, args):
-    """Run through mvcap's real entry point (MvcapInputError -> exit 2): (code, stdout, stderr)."""
-    from mvcap.cli.main import entry
-
-    with pytest.raises(SystemExit) as e:
-        entry(list(map(str, args)))
-    out, err = capsys.readouterr()
-    return e.value.code, out, err
-
-
 def test_body_show_default_and_obj(tmp_path, capsys):
     obj = tmp_path / "tpose.obj"
-    code, out, err = run_cli(capsys, ["body", "show", "-o", obj, "--json"])
+    code, out, err = run_cli(["body", "show", "-o", obj, "--json"], capsys)
     assert code == 0, err
     import json
 
@@ -79,12 +70,12 @@ def test_body_show_default_and_obj(tmp_path, capsys):
     lines = obj.read_text().splitlines()
     assert sum(1 for ln in lines if ln.startswith("v ")) == summary["vertices"]
     assert sum(1 for ln in lines if ln.startswith("f ")) == summary["faces"]
-    code, out, err = run_cli(capsys, ["body", "show"])
+    code, out, err = run_cli(["body", "show"], capsys)
     assert code == 0 and "24 joints" in err and "stature over beta_1" in err and out == ""
 
 
 def test_body_show_bad_inputs_exit_2(tmp_path, capsys):
-    code, _, err = run_cli(capsys, ["body", "show", "--body-model", tmp_path / "missing.pkl"])
+    code, _, err = run_cli(["body", "show", "--body-model", tmp_path / "missing.pkl"], capsys)
     assert code == 2 and "missing.pkl" in err and "not found" in err
 
     class Evil:
@@ -95,11 +86,11 @@ def test_body_show_bad_inputs_exit_2(tmp_path, capsys):
 
     bad = tmp_path / "SMPL_NEUTRAL.pkl"
     bad.write_bytes(pickle.dumps({"f": Evil()}, protocol=2))
-    code, out, err = run_cli(capsys, ["body", "show", "--body-model", bad])
+    code, out, err = run_cli(["body", "show", "--body-model", bad], capsys)
     assert code == 2 and "refused to unpickle" in err and "system" in err and "pwned" not in out + err
 
     np.savez(tmp_path / "nokeys.npz", v_template=np.zeros((5, 3)))
-    code, _, err = run_cli(capsys, ["body", "show", "--body-model", tmp_path / "nokeys.npz"])
+    code, _, err = run_cli(["body", "show", "--body-model", tmp_path / "nokeys.npz"], capsys)
     assert code == 2 and "nokeys.npz" in err and "missing key 'kintree_table'" in err
-    code, _, err = run_cli(capsys, ["body", "show", "--no-such-option"])
+    code, _, err = run_cli(["body", "show", "--no-such-option"], capsys)
     assert code == 2

@@ -18,7 +18,6 @@ from mvcap.rotations import rotation_angle_deg
 from mvcap.calib.camera import Camera, Rig
 from mvcap.calib.extrinsics import board_symmetries, calibrate_extrinsics
 from mvcap.calib.io import load_rig, save_rig
-from mvcap.cli.main import entry
 from mvcap.detect.store import save_detections
 from mvcap.errors import MvcapInputError
 from mvcap.rotations import procrustes
@@ -26,13 +25,7 @@ from mvcap.render.board import BoardRenderer, board_motion
 from mvcap.selfcal.common import transform_rig
 from mvcap.synth.keypoints import project_detections, walking_body
 from mvcap.synth.rigs import ring_rig
-
-
-def run(capsys, *argv) -> tuple[int, str, str]:
-    with pytest.raises(SystemExit) as e:
-        entry(list(map(str, argv)))
-    out, err = capsys.readouterr()
-    return e.value.code, out, err
+from conftest import run_cli
 
 
 def _aligned_errors(est: Rig, truth: Rig) -> tuple[float, float]:
@@ -58,25 +51,25 @@ def test_intrinsics_file_is_the_input_of_from_person_and_refused_as_a_rig(tmp_pa
     board = Board.parse("checker:6x5:40mm")
     folders = [write_board_pictures(tmp_path / f"int_{c.name}_img", board, c, 8, seed=i) for i, c in enumerate(rig)]
     # step 1, as the README gives it
-    code, out, err = run(capsys, "calib", "intrinsics", *folders, "--board", board.spec, "-o", tmp_path / "intr.yaml", "--json")
+    code, out, err = run_cli(["calib", "intrinsics", *folders, "--board", board.spec, "-o", tmp_path / "intr.yaml", "--json"], capsys)
     assert code == 0, err
     assert "intrinsics_only: true" in (tmp_path / "intr.yaml").read_text()
     intr = load_rig(tmp_path / "intr.yaml", checks=False)
     assert intr.names == rig.names and intr.intrinsics_only and not intr.has_extrinsics
     for a, b in zip(intr, rig):
         assert abs(a.K[0, 0] / b.K[0, 0] - 1) < 0.03
-    code, out, err = run(capsys, "calib", "show", tmp_path / "intr.yaml")
+    code, out, err = run_cli(["calib", "show", tmp_path / "intr.yaml"], capsys)
     assert code == 0, err
     assert "intrinsics only" in out and "distances between camera centres" not in out
     # step 2: from the person (the detections: a walk seen by the true rig)
     run_dir = tmp_path / "walk"
     save_detections(run_dir, project_detections(rig, walking_body(120, 30.0, seed=2), noise_px=0.3, fps=30.0, seed=3))
-    code, out, err = run(capsys, "calib", "from-person", "--run", run_dir, "--intrinsics", tmp_path / "intr.yaml", "-o", tmp_path / "fp.yaml", "--json")
+    code, out, err = run_cli(["calib", "from-person", "--run", run_dir, "--intrinsics", tmp_path / "intr.yaml", "-o", tmp_path / "fp.yaml", "--json"], capsys)
     assert code == 0, err
     moved, turned = _aligned_errors(load_rig(tmp_path / "fp.yaml"), rig)
     assert moved < 0.1 and turned < 1.5, (moved, turned)
     # the file of intrinsics only is not a rig: a run refuses it, saying what to do instead (and not --units)
-    code, out, err = run(capsys, "run", "--calib", tmp_path / "intr.yaml", "--keypoints", run_dir / "detections", "--fps", "30", "-o", tmp_path / "trial")
+    code, out, err = run_cli(["run", "--calib", tmp_path / "intr.yaml", "--keypoints", run_dir / "detections", "--fps", "30", "-o", tmp_path / "trial"], capsys)
     assert code == 2 and "intrinsics only" in err and "mvcap calib extrinsics" in err and "--units m" not in err, err
     with pytest.raises(MvcapInputError, match="intrinsics only"):
         load_rig(tmp_path / "intr.yaml")
@@ -85,11 +78,11 @@ def test_intrinsics_file_is_the_input_of_from_person_and_refused_as_a_rig(tmp_pa
 def test_an_intrinsics_file_in_another_format_is_recognised_by_its_cameras_at_the_origin(tmp_path, capsys):
     rig = _small_ring(2)
     save_rig(Rig(tuple(c.with_(R=np.eye(3), t=np.zeros(3)) for c in rig)), tmp_path / "intr.toml")
-    code, out, err = run(capsys, "calib", "show", tmp_path / "intr.toml")
+    code, out, err = run_cli(["calib", "show", tmp_path / "intr.toml"], capsys)
     assert code == 0 and "intrinsics only" in out, err
-    code, out, err = run(capsys, "calib", "show", tmp_path / "intr.toml", "--json")
+    code, out, err = run_cli(["calib", "show", tmp_path / "intr.toml", "--json"], capsys)
     assert code == 0 and json.loads(out)["intrinsics_only"] is True and json.loads(out)["problems"] == [], err
-    code, out, err = run(capsys, "calib", "convert", tmp_path / "intr.toml", tmp_path / "intr.yaml")
+    code, out, err = run_cli(["calib", "convert", tmp_path / "intr.toml", tmp_path / "intr.yaml"], capsys)
     assert code == 0, err
     assert not load_rig(tmp_path / "intr.yaml", checks=False).has_extrinsics
     with pytest.raises(MvcapInputError) as e:
@@ -104,11 +97,11 @@ def test_from_person_checks_the_focal_lengths_of_its_intrinsics_and_names_the_ov
     save_rig(bad, tmp_path / "intr.yaml")
     run_dir = tmp_path / "walk"
     save_detections(run_dir, project_detections(rig, walking_body(60, 30.0, seed=2), noise_px=0.3, fps=30.0, seed=3))
-    code, _, err = run(capsys, "calib", "from-person", "--run", run_dir, "--intrinsics", tmp_path / "intr.yaml", "-o", tmp_path / "fp.yaml")
+    code, _, err = run_cli(["calib", "from-person", "--run", run_dir, "--intrinsics", tmp_path / "intr.yaml", "-o", tmp_path / "fp.yaml"], capsys)
     assert code == 2 and "focal length" in err and "--no-calib-checks" in err and "--units" not in err, err
-    code, out, _ = run(capsys, "calib", "from-person", "--help")
+    code, out, _ = run_cli(["calib", "from-person", "--help"], capsys)
     assert code == 0 and "--no-calib-checks" in out
-    code, out, _ = run(capsys, "calib", "extrinsics", "--help")
+    code, out, _ = run_cli(["calib", "extrinsics", "--help"], capsys)
     assert code == 0 and "--no-calib-checks" in out
 
 
@@ -243,8 +236,8 @@ def test_a_board_length_without_a_unit_is_refused_with_the_fix(tmp_path, capsys)
     save_rig(rig, tmp_path / "rig.yaml")
     for n in rig.names:
         (tmp_path / n).mkdir()
-    code, _, err = run(capsys, "calib", "extrinsics", tmp_path / "cam01", tmp_path / "cam02", "--board", "checker:7x5:100",
-                       "--intrinsics", tmp_path / "rig.yaml", "-o", tmp_path / "out.yaml")
+    code, _, err = run_cli(["calib", "extrinsics", tmp_path / "cam01", tmp_path / "cam02", "--board", "checker:7x5:100",
+                       "--intrinsics", tmp_path / "rig.yaml", "-o", tmp_path / "out.yaml"], capsys)
     assert code == 2 and "--board 'checker:7x5:100'" in err and "no unit" in err and "100mm" in err, err
     assert not (tmp_path / "out.yaml").exists()
 
@@ -276,11 +269,11 @@ def test_refine_refuses_a_correction_beyond_its_bound_and_writes_nothing(tmp_pat
     seen_by = ring_rig(4, radius=4.0, size=(960, 540), f=600.0)
     other = ring_rig(4, radius=4.0, size=(960, 540), f=600.0, phase=0.5, height=1.9)  # another rig
     run_dir = _walk_run(tmp_path, seen_by, other)
-    code, out, err = run(capsys, "calib", "refine", run_dir, "-o", tmp_path / "ref.yaml")
+    code, out, err = run_cli(["calib", "refine", run_dir, "-o", tmp_path / "ref.yaml"], capsys)
     assert code == 2 and "refused, nothing written" in err and "another rig" in err and "--max-move" in err and "--max-turn" in err, err
     assert "cam01 by" in err and "°" in err
     assert not (tmp_path / "ref.yaml").exists() and not (run_dir / "calib_refined.yaml").exists()
-    code, out, err = run(capsys, "calib", "refine", run_dir, "-o", tmp_path / "ref.yaml", "--max-move", "1", "--max-turn", "20", "--json")
+    code, out, err = run_cli(["calib", "refine", run_dir, "-o", tmp_path / "ref.yaml", "--max-move", "1", "--max-turn", "20", "--json"], capsys)
     assert code == 0, err
     moves = json.loads(out)["moves"]
     assert max(m["rotation_deg"] for m in moves.values()) > 2.0
@@ -294,7 +287,7 @@ def test_show_prints_camera_names_with_brackets_as_text(tmp_path, capsys):
     rig = _small_ring(3)
     names = ["cam[/]01", "[bold]cam02", "cam03[/red]"]
     save_rig(Rig(tuple(c.with_(name=n) for c, n in zip(rig, names))), tmp_path / "rig.yaml")
-    code, out, err = run(capsys, "calib", "show", tmp_path / "rig.yaml")
+    code, out, err = run_cli(["calib", "show", tmp_path / "rig.yaml"], capsys)
     assert code == 0, err
     for n in names:
         assert n in out
@@ -310,20 +303,20 @@ def test_board_workflow_as_the_readme_gives_it_on_synthetic_board_videos(tmp_pat
     spec = "charuco:5x4:200mm:150mm:DICT_4X4_50"
     board = Board.parse(spec)
     cap = tmp_path / "cap"
-    code, _, err = run(capsys, "synth", cap, "--board-capture", "--board-spec", spec, "--cameras", "3", "--seconds", "3", "--fps", "4", "--size", "640x360")
+    code, _, err = run_cli(["synth", cap, "--board-capture", "--board-spec", spec, "--cameras", "3", "--seconds", "3", "--fps", "4", "--size", "640x360"], capsys)
     assert code == 0, err
     truth = load_rig(cap / "rig.yaml")
     folders = [write_board_pictures(tmp_path / f"int_{c.name}_img", board, c, 10, seed=i) for i, c in enumerate(truth)]
-    code, _, err = run(capsys, "calib", "intrinsics", *folders, "--board", spec, "-o", tmp_path / "intr.yaml")
+    code, _, err = run_cli(["calib", "intrinsics", *folders, "--board", spec, "-o", tmp_path / "intr.yaml"], capsys)
     assert code == 0, err
-    code, out, err = run(capsys, "calib", "extrinsics", *[cap / f"{n}.mp4" for n in truth.names], "--board", spec,
-                         "--intrinsics", tmp_path / "intr.yaml", "-o", tmp_path / "rig.yaml", "--origin", "cam01", "--json")
+    code, out, err = run_cli(["calib", "extrinsics", *[cap / f"{n}.mp4" for n in truth.names], "--board", spec,
+                         "--intrinsics", tmp_path / "intr.yaml", "-o", tmp_path / "rig.yaml", "--origin", "cam01", "--json"], capsys)
     assert code == 0, err
     summary = json.loads(out)
     assert summary["warnings"] == [], summary["warnings"]
     moved, turned = _rig_errors(load_rig(tmp_path / "rig.yaml"), truth)
     assert moved < 0.08 and turned < 1.5, (moved, turned)
-    code, out, err = run(capsys, "calib", "show", tmp_path / "rig.yaml")
+    code, out, err = run_cli(["calib", "show", tmp_path / "rig.yaml"], capsys)
     assert code == 0 and "no warnings" in out, out + err
 
 
@@ -343,16 +336,16 @@ def test_board_workflow_on_pose2sim_real_intrinsics_pictures(tmp_path, capsys):
         for k in ("01", "03", "07"):  # cam04_04 and cam02_06 show the board too obliquely to be found
             shutil.copy(src / f"{n}_{k}_int.jpg", dst)
         folders.append(dst)
-    code, out, err = run(capsys, "calib", "intrinsics", *folders, "--board", "checker:4x7:60mm", "-o", tmp_path / "intr.yaml", "--json")
+    code, out, err = run_cli(["calib", "intrinsics", *folders, "--board", "checker:4x7:60mm", "-o", tmp_path / "intr.yaml", "--json"], capsys)
     assert code == 0, err
     for s in json.loads(out)["cameras"]:
         ref = qualisys[s["camera"]]
         assert abs(s["fx"] / ref.K[0, 0] - 1) < 0.05 and s["rms_px"] < 1.0, s
-    code, out, err = run(capsys, "calib", "show", tmp_path / "intr.yaml")
+    code, out, err = run_cli(["calib", "show", tmp_path / "intr.yaml"], capsys)
     assert code == 0 and "intrinsics only" in out, out + err
     run_dir = tmp_path / "walk"
     save_detections(run_dir, project_detections(qualisys, walking_body(120, 30.0, seed=2), noise_px=0.5, fps=30.0, seed=3))
-    code, out, err = run(capsys, "calib", "from-person", "--run", run_dir, "--intrinsics", tmp_path / "intr.yaml", "-o", tmp_path / "rig.yaml")
+    code, out, err = run_cli(["calib", "from-person", "--run", run_dir, "--intrinsics", tmp_path / "intr.yaml", "-o", tmp_path / "rig.yaml"], capsys)
     assert code == 0, err
     moved, turned = _aligned_errors(load_rig(tmp_path / "rig.yaml"), qualisys)
     assert moved < 0.15 and turned < 3.0, (moved, turned)
@@ -378,7 +371,7 @@ def test_calib_bad_input_names_the_flag_file_and_fix_before_any_work(tmp_path, c
         ([*intr, "--name", "a/b"], ["--name 'a/b'", "without '/'"]),
     ]
     for argv, words in cases:
-        code, _, err = run(capsys, *argv)
+        code, _, err = run_cli([*argv], capsys)
         assert code == 2, (argv, err)
         for w in words:
             assert w in err, (w, err)
@@ -388,9 +381,9 @@ def test_calib_bad_input_names_the_flag_file_and_fix_before_any_work(tmp_path, c
 def test_refine_bad_flags_name_the_flag_and_the_choices(tmp_path, capsys):
     rig = ring_rig(4, radius=4.0, size=(960, 540), f=600.0)
     run_dir = _walk_run(tmp_path, rig, rig)
-    code, _, err = run(capsys, "calib", "refine", run_dir, "--refine-intrinsics", "weird")
+    code, _, err = run_cli(["calib", "refine", run_dir, "--refine-intrinsics", "weird"], capsys)
     assert code == 2 and "--refine-intrinsics 'weird'" in err and "none, focal" in err
-    code, _, err = run(capsys, "calib", "refine", run_dir, "--joints", "nose,elbow")
+    code, _, err = run_cli(["calib", "refine", run_dir, "--joints", "nose,elbow"], capsys)
     assert code == 2 and "--joints: elbow" in err and "left_elbow" in err
 
 
@@ -400,8 +393,8 @@ def test_from_person_on_videos_takes_a_file_of_intrinsics_only(tmp_path, capsys)
     sample = Path(__file__).resolve().parents[1] / "samples" / "synth4"
     rig = load_rig(sample / "rig.yaml")
     save_rig(Rig(tuple(c.with_(R=np.eye(3), t=np.zeros(3)) for c in rig), intrinsics_only=True), tmp_path / "intr.yaml")
-    code, out, err = run(capsys, "calib", "from-person", sample / "cam01.mp4", sample / "cam02.mp4", sample / "cam03.mp4",
-                         "--intrinsics", tmp_path / "intr.yaml", "-o", tmp_path / "fp.yaml", "--min-motion", "0.1", "--json")
+    code, out, err = run_cli(["calib", "from-person", sample / "cam01.mp4", sample / "cam02.mp4", sample / "cam03.mp4",
+                         "--intrinsics", tmp_path / "intr.yaml", "-o", tmp_path / "fp.yaml", "--min-motion", "0.1", "--json"], capsys)
     assert "intrinsics only" not in err and "implausible" not in err, err
     assert (tmp_path / "fp.detect" / "detections" / "cam01.npz").is_file(), err
     assert code == 0, err

@@ -16,7 +16,8 @@ import pytest
 import typer
 
 from mvcap.cli import options as opt
-from mvcap.cli.main import entry, make_app
+from mvcap.cli.main import make_app
+from conftest import run_cli
 
 
 def _callbacks(app: typer.Typer, path=()):
@@ -101,40 +102,33 @@ def test_the_renamed_flag_table_agrees_with_the_commands():
             assert old not in names and new in names, (path, old, new)
 
 
-def _run(capsys, args):
-    with pytest.raises(SystemExit) as e:
-        entry([str(a) for a in args])
-    out, err = capsys.readouterr()
-    return e.value.code, out, err
-
-
 @pytest.mark.parametrize("path, old, new", [(p, o, n) for p, r in opt.RENAMED.items() for o, n in r.items()])
 def test_a_renamed_flag_fails_naming_its_new_spelling(tmp_path, capsys, path, old, new):
-    code, out, err = _run(capsys, [*path.split(), tmp_path, old, "x"])
+    code, out, err = run_cli([*path.split(), tmp_path, old, "x"], capsys)
     assert code == 2 and f"mvcap {path}: {old} is now {new}" in err, err
     assert out == ""
-    code, _, err = _run(capsys, [*path.split(), f"{old}=x"])  # --format=npz is the same flag
+    code, _, err = run_cli([*path.split(), f"{old}=x"], capsys)  # --format=npz is the same flag
     assert code == 2 and f"{old} is now {new}" in err, err
 
 
 def test_a_renamed_flag_with_json_prints_the_failure_as_json(tmp_path, capsys):
     import json
 
-    code, out, _ = _run(capsys, ["--debug", "export", tmp_path, "--format", "obj", "--json"])
+    code, out, _ = run_cli(["--debug", "export", tmp_path, "--format", "obj", "--json"], capsys)
     assert code == 2
     assert json.loads(out) == {"ok": False, "exit_code": 2, "error": "mvcap export: --format is now --export"}
 
 
 def test_an_old_spelling_out_of_option_position_or_in_another_command_is_not_refused(tmp_path, capsys):
     # the value of -o (a file that happens to be named --format)
-    code, _, err = _run(capsys, ["export", tmp_path, "--export", "obj", "-o", "--format"])
+    code, _, err = run_cli(["export", tmp_path, "--export", "obj", "-o", "--format"], capsys)
     assert code == 2 and "is now" not in err and "run.json" in err, err
     # after --, every word is an argument
-    code, _, err = _run(capsys, ["render", tmp_path, "--", "--keypoints"])
+    code, _, err = run_cli(["render", tmp_path, "--", "--keypoints"], capsys)
     assert code == 2 and "is now" not in err, err
     # other commands keep the name, in their own meaning: run's --filter, calib extrinsics' --intrinsics
-    code, _, err = _run(capsys, ["run", "--filter", "none", "--keypoints", tmp_path / "kp", "--calib", tmp_path / "c"])
+    code, _, err = run_cli(["run", "--filter", "none", "--keypoints", tmp_path / "kp", "--calib", tmp_path / "c"], capsys)
     assert code == 2 and "is now" not in err, err
     intrinsics = ["--intrinsics", tmp_path / "i.yaml", "--board", "checker:4x7:60mm", "-o", tmp_path / "o.yaml"]
-    code, _, err = _run(capsys, ["calib", "extrinsics", tmp_path / "cam1.mp4", *intrinsics])
+    code, _, err = run_cli(["calib", "extrinsics", tmp_path / "cam1.mp4", *intrinsics], capsys)
     assert code == 2 and "is now" not in err and "i.yaml" in err, err

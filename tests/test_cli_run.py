@@ -7,17 +7,9 @@ import json
 import numpy as np
 import pytest
 
-from conftest import circle_rig, counter_frames, frame_number
-from mvcap.cli.main import entry
+from conftest import circle_rig, counter_frames, frame_number, run_cli
 from mvcap.io.sync import SyncTable, iter_synced_frames
 from mvcap.io.video import write_video
-
-
-def run_cli(args, capsys):
-    with pytest.raises(SystemExit) as exc:
-        entry([str(a) for a in args])
-    out, err = capsys.readouterr()
-    return exc.value.code, out, err
 
 
 @pytest.fixture

@@ -8,20 +8,13 @@ import numpy as np
 import pytest
 import torch
 
-from mvcap.cli.main import entry
 from mvcap.errors import MvcapInputError
 from mvcap.estimator.config import EstimatorConfig
 from mvcap.estimator.network import VolumetricEstimator
 from mvcap.estimator.weights import save_estimator
+from conftest import run_cli
 
 SMALL = dict(encoder2d_widths=(4, 8), feature_channels=4, volume_size=8, encoder3d_widths=(4, 8), regressor_hidden=32)
-
-
-def run_cli(args, capsys):
-    with pytest.raises(SystemExit) as exc:
-        entry([str(a) for a in args])
-    out, err = capsys.readouterr()
-    return exc.value.code, out, err
 
 
 @pytest.fixture(scope="module")

@@ -18,16 +18,10 @@ import pytest
 
 from mvcap.cli.main import entry
 from mvcap.opensim.workflow import fill_short_gaps, interior_gaps, output_folder_problem, scale_factors, segment_lengths
+from conftest import run_cli
 
 SAMPLE = Path(__file__).resolve().parents[1] / "samples" / "synth4"
 NEEDS_OPENSIM = "OpenSim is not installed: pip install 'mvcap[opensim]'"
-
-
-def run_cli(args, capsys):
-    with pytest.raises(SystemExit) as exc:
-        entry([str(a) for a in args])
-    out, err = capsys.readouterr()
-    return exc.value.code, out, err
 
 
 # --- fast: the pieces without OpenSim ------------------------------------------------------------

@@ -5,12 +5,10 @@ from __future__ import annotations
 import json
 
 import numpy as np
-import pytest
 import torch
 
-from conftest import circle_rig
+from conftest import circle_rig, run_cli
 from mvcap.body import BodyModel, load_body_model
-from mvcap.cli.main import entry
 from mvcap.skeletons import get_keypoint_set
 from mvcap.fit.result import SmplResult
 from mvcap.export.smpl_npz import save_smpl_npz
@@ -21,13 +19,6 @@ from mvcap.io.video import VideoReader, packet_timestamps, write_video
 T = 6
 SIZE = (96, 72)
 INVALID = 2  # this frame has no valid fit: the video shows through
-
-
-def run_cli(args, capsys):
-    with pytest.raises(SystemExit) as exc:
-        entry([str(a) for a in args])
-    out, err = capsys.readouterr()
-    return exc.value.code, out, err
 
 
 def make_run(tmp_path, with_videos=True, with_fit=True):

@@ -9,18 +9,11 @@ import numpy as np
 import pytest
 
 from mvcap.calib.io import load_rig
-from mvcap.cli.main import entry
 from mvcap.export.smpl_npz import load_smpl_npz
 from mvcap.io.video import VideoReader, probe
+from conftest import run_cli
 
 SAMPLE = Path(__file__).resolve().parents[1] / "samples" / "synth4"
-
-
-def run_cli(args, capsys):
-    with pytest.raises(SystemExit) as exc:
-        entry([str(a) for a in args])
-    out, err = capsys.readouterr()
-    return exc.value.code, out, err
 
 
 def test_synth_writes_videos_rig_and_ground_truth(tmp_path, capsys):

@@ -11,22 +11,15 @@ import re
 import numpy as np
 import pytest
 
-from mvcap.cli.main import entry
 from realdata import pose2sim_demo
 from mvcap.fit.evidence import MIN_UNSEEN_FRAMES, joint_evidence, long_runs, pose_source, smpl_joint_of, unseen_joints, unseen_keypoints
 from mvcap.skeletons import BODY25, SMPL24
+from conftest import run_cli
 
 T, FPS = 30, 30.0
 HIDDEN = slice(10, 22)  # frames 10-21: 12 frames, 0.40 s
 LEG = ("left_knee", "left_ankle", "left_big_toe", "left_small_toe", "left_heel")
 LEG_JOINTS = ("left_knee", "left_ankle", "left_foot")
-
-
-def run_cli(args, capsys):
-    with pytest.raises(SystemExit) as exc:
-        entry([str(a) for a in args])
-    out, err = capsys.readouterr()
-    return exc.value.code, out, err
 
 
 def test_keypoint_names_mark_smpl_joints():
