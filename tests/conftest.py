@@ -72,3 +72,13 @@ def body_model():
     from mvcap.body import BodyModel
 
     return BodyModel.load()
+
+
+def run_cli(args, capsys) -> tuple[int, str, str]:
+    """Run ``args`` through mvcap's real entry point (MvcapInputError -> exit 2): (exit code, stdout, stderr)."""
+    from mvcap.cli.main import entry
+
+    with pytest.raises(SystemExit) as exc:
+        entry([str(a) for a in args])
+    out, err = capsys.readouterr()
+    return exc.value.code, out, err
