@@ -18,7 +18,7 @@ SMALL = dict(encoder2d_widths=(4, 8), feature_channels=4, volume_size=8, encoder
 
 
 @pytest.fixture(scope="module")
-def capture(tmp_path_factory):
+def estimator_capture(tmp_path_factory):
     from mvcap.body import BodyModel
     from mvcap.calib.io import save_rig
     from mvcap.synth.rigs import ring_rig
@@ -41,13 +41,13 @@ def capture(tmp_path_factory):
     return {"calib": root / "rig.yaml", "keypoints": root / "keypoints", "joints": cap.joints, "dir": root}
 
 
-def test_run_with_estimator_init(capture, capsys, tmp_path):
+def test_run_with_estimator_init(estimator_capture, capsys, tmp_path):
     from mvcap.eval.metrics import evaluate_joints
     from mvcap.export.smpl_npz import load_smpl_npz
 
     out = tmp_path / "run"
-    base = ["run", "--calib", capture["calib"], "--keypoints", capture["keypoints"], "--fps", "30", "-o", out, "--export", "npz"]
-    code, _, err = run_cli([*base, "--estimator", capture["dir"] / "est.pt", "--batch-size", "3", "--device", "cpu"], capsys)
+    base = ["run", "--calib", estimator_capture["calib"], "--keypoints", estimator_capture["keypoints"], "--fps", "30", "-o", out, "--export", "npz"]
+    code, _, err = run_cli([*base, "--estimator", estimator_capture["dir"] / "est.pt", "--batch-size", "3", "--device", "cpu"], capsys)
     assert code == 0, err
     assert "starting from the estimator" in err
     manifest = json.loads((out / "run.json").read_text())
@@ -57,7 +57,7 @@ def test_run_with_estimator_init(capture, capsys, tmp_path):
     result = load_smpl_npz(out / "smpl.npz")
     assert result.valid.all() and np.isfinite(result.poses).all()
     # an untrained estimator is a poor start, yet the refinement still lands on the body
-    assert evaluate_joints(result.joints, capture["joints"])["mpjpe"] < 0.1
+    assert evaluate_joints(result.joints, estimator_capture["joints"])["mpjpe"] < 0.1
     # with --estimator none the fit is redone from the keypoints3d start
     code, _, err = run_cli([*base, "--estimator", "none"], capsys)
     assert code == 0, err
@@ -69,10 +69,10 @@ def test_run_with_estimator_init(capture, capsys, tmp_path):
     "weights, message",
     [("missing.pt", "no such estimator weights file"), ("coco.pt", "trained on keypoint set(s) coco17")],
 )
-def test_run_with_bad_estimator_exits_2(capture, capsys, tmp_path, weights, message):
+def test_run_with_bad_estimator_exits_2(estimator_capture, capsys, tmp_path, weights, message):
     out = tmp_path / "run"
-    args = ["run", "--calib", capture["calib"], "--keypoints", capture["keypoints"], "--fps", "30", "-o", out, "--export", "npz"]
-    code, _, err = run_cli([*args, "--estimator", capture["dir"] / weights], capsys)
+    args = ["run", "--calib", estimator_capture["calib"], "--keypoints", estimator_capture["keypoints"], "--fps", "30", "-o", out, "--export", "npz"]
+    code, _, err = run_cli([*args, "--estimator", estimator_capture["dir"] / weights], capsys)
     assert code == 2
     assert message in " ".join(err.split())
     if weights == "missing.pt":  # found before any stage runs (issue 17): nothing is written
@@ -109,13 +109,13 @@ def test_fit_sequence_starts_from_the_given_init():
         fit_sequence(body, rig, cap.detections, tri, JointLimitPrior(), none, init=BodyParams(init.global_orient[:2], init.body_pose[:2], init.betas, init.transl[:2]))
 
 
-def test_run_estimator_only_reports_the_shipped_estimate(capture, capsys, tmp_path):
+def test_run_estimator_only_reports_the_shipped_estimate(estimator_capture, capsys, tmp_path):
     """`--estimator default --estimator-only` writes the shipped network's estimate, unfitted, and `--bf16`
     gives nearly the same body; `--estimator-only` with `--estimator none` is refused before anything runs."""
     from mvcap.eval.metrics import evaluate_joints
     from mvcap.export.smpl_npz import load_smpl_npz
 
-    base = ["run", "--calib", capture["calib"], "--keypoints", capture["keypoints"], "--fps", "30", "--export", "npz"]
+    base = ["run", "--calib", estimator_capture["calib"], "--keypoints", estimator_capture["keypoints"], "--fps", "30", "--export", "npz"]
     results = {}
     for name, extra in (("fp32", []), ("bf16", ["--bf16"])):
         out = tmp_path / name
@@ -124,7 +124,7 @@ def test_run_estimator_only_reports_the_shipped_estimate(capture, capsys, tmp_pa
         fit = json.loads((out / "run.json").read_text())["stages"]["fit"]
         assert fit["init"] == "estimator" and fit["fitted"] is False and fit["refined"] is False
         results[name] = load_smpl_npz(out / "smpl.npz")
-    mpjpe = evaluate_joints(results["fp32"].joints, capture["joints"])["mpjpe"]
+    mpjpe = evaluate_joints(results["fp32"].joints, estimator_capture["joints"])["mpjpe"]
     assert mpjpe < 0.12  # the estimate alone: a start, not a fit (see bench/RESULTS.md for the validation figures)
     assert np.abs(results["bf16"].joints - results["fp32"].joints).max() < 0.03
     code, _, err = run_cli([*base, "-o", tmp_path / "none", "--estimator", "none", "--estimator-only"], capsys)

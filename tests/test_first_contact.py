@@ -32,7 +32,7 @@ ANSI = re.compile(r"\x1b\[[0-9;?]*[ -/]*[@-~]|\x1b[()][0-9A-Za-z]|\r")
 
 
 @pytest.fixture(scope="module")
-def capture(tmp_path_factory):
+def npz_capture(tmp_path_factory):
     """A synthetic body's 2D keypoints in 4 views (npz/CAM.npz) and its rig.yaml."""
     from mvcap.body import BodyModel
     from mvcap.calib.io import save_rig
@@ -120,11 +120,11 @@ def run_in_pty(args: list[str], env: dict) -> tuple[int, str]:
 
 # --- the terminal and logs ----------------------------------------------------------------------------------
 
-def test_the_fit_progress_bar_ends_complete_on_a_terminal(capture, tmp_path):
+def test_the_fit_progress_bar_ends_complete_on_a_terminal(npz_capture, tmp_path):
     """On success the fit's bar ends at its count done (100 %, rich's finished colour), not at the share of the
     evaluation budget an early-converging fit used (it ended at 86 % in red)."""
     env = child_env(TERM="xterm-256color", COLORTERM="truecolor", COLUMNS="200")
-    code, text = run_in_pty(run_args(capture, tmp_path / "run"), env)
+    code, text = run_in_pty(run_args(npz_capture, tmp_path / "run"), env)
     assert code == 0, text[-3000:]
     bars = [line for line in text.replace("\r", "\n").split("\n") if re.search(r"fitting.*\d+/\d+ evaluations", ANSI.sub("", line))]
     assert bars, text[-3000:]
@@ -134,11 +134,11 @@ def test_the_fit_progress_bar_ends_complete_on_a_terminal(capture, tmp_path):
     assert "249;38;114" not in last, "the last bar is drawn in rich's unfinished (red) style"
 
 
-def test_logs_are_never_wrapped_outside_a_terminal(capture, tmp_path):
+def test_logs_are_never_wrapped_outside_a_terminal(npz_capture, tmp_path):
     """stderr to a file: a long path stays on one line (rich wrapped at 80 columns), and the fit's progress
     says it is done."""
     out = tmp_path / ("a_long_folder_name_for_the_lab_trial_" * 3) / "trial_with_a_long_name"
-    code, _, err = run_piped(run_args(capture, out), child_env(), tmp_path)
+    code, _, err = run_piped(run_args(npz_capture, out), child_env(), tmp_path)
     assert code == 0, err
     done = [line for line in err.splitlines() if line.startswith("done:")]
     assert done and str(out) in done[0], err
@@ -192,15 +192,15 @@ def test_litert_lines_other_than_info_still_reach_stderr(capfd):
 # --- --json and quality.json --------------------------------------------------------------------------------
 
 @pytest.fixture(scope="module")
-def finished(capture, tmp_path_factory):
+def finished(npz_capture, tmp_path_factory):
     """A finished run of the capture with --json: (run folder, the JSON summary)."""
     out = tmp_path_factory.mktemp("finished") / "run"
-    code, stdout, err = call(run_args(capture, out, "--json"))
+    code, stdout, err = call(run_args(npz_capture, out, "--json"))
     assert code == 0, err
     return out, json.loads(stdout)
 
 
-def test_json_success_says_ok_and_gives_the_fit_error(finished, capture, tmp_path):
+def test_json_success_says_ok_and_gives_the_fit_error(finished, npz_capture, tmp_path):
     out, summary = finished
     assert summary["ok"] is True and next(iter(summary)) == "ok"
     q = json.loads((out / "quality.json").read_text())
@@ -209,7 +209,7 @@ def test_json_success_says_ok_and_gives_the_fit_error(finished, capture, tmp_pat
     assert fit["median_reproj_error_px"] == pytest.approx(q["median_reproj_error_px"], abs=1e-9)
     assert 0 < fit["median_reproj_error_px"] < 10
     # other commands too, and a failure still says false
-    code, stdout, _ = call(["calib", "show", capture / "rig.yaml", "--json"])
+    code, stdout, _ = call(["calib", "show", npz_capture / "rig.yaml", "--json"])
     assert code == 0 and json.loads(stdout)["ok"] is True
     code, stdout, _ = call(["calib", "show", tmp_path / "absent.yaml", "--json"])
     assert code == 2 and json.loads(stdout)["ok"] is False

@@ -28,7 +28,7 @@ def _sha(path: Path) -> str:
 
 
 @pytest.fixture(scope="module")
-def capture(tmp_path_factory):
+def two_people_capture(tmp_path_factory):
     """(folder, rig, people3d (2, T, 25, 3)): keypoints/CAM/*.json, CAMxx.mp4 (grey frames) and rig.yaml."""
     from mvcap.calib.io import save_rig
     from mvcap.io.video import write_video
@@ -70,16 +70,16 @@ def _true_person(res, people3d) -> set:
 
 
 @pytest.fixture(scope="module")
-def everyone(capture, tmp_path_factory):
+def everyone(two_people_capture, tmp_path_factory):
     out = tmp_path_factory.mktemp("all") / "run"
-    _run(capture, out)
+    _run(two_people_capture, out)
     return out
 
 
-def test_every_person_is_written_in_a_folder_of_their_own(capture, everyone, capsys):
+def test_every_person_is_written_in_a_folder_of_their_own(two_people_capture, everyone, capsys):
     from mvcap.export.smpl_npz import load_smpl_npz
 
-    _, _, people3d = capture
+    _, _, people3d = two_people_capture
     manifest = json.loads((everyone / "run.json").read_text())
     assert manifest["people"]["written"] == [0, 1] and manifest["people"]["folders"] == {"0": "people/0", "1": "people/1"}
     assert manifest["stages"]["detect"]["person"]["requested"] == "all"
@@ -104,16 +104,16 @@ def test_every_person_is_written_in_a_folder_of_their_own(capture, everyone, cap
     assert sorted(present.values()) == [T // 2, T]
 
 
-def test_a_second_run_reuses_every_persons_result(capture, everyone, capsys):
+def test_a_second_run_reuses_every_persons_result(two_people_capture, everyone, capsys):
     before = {p: _sha(everyone / "people" / p / "smpl.npz") for p in ("0", "1")}
     capsys.readouterr()
-    _run(capture, everyone)
+    _run(two_people_capture, everyone)
     err = capsys.readouterr().err
     assert err.count("fit: unchanged") == 2, err
     assert {p: _sha(everyone / "people" / p / "smpl.npz") for p in ("0", "1")} == before
 
 
-def test_export_loops_over_everyone_and_eval_and_opensim_ask_for_one(capture, everyone, capsys):
+def test_export_loops_over_everyone_and_eval_and_opensim_ask_for_one(two_people_capture, everyone, capsys):
     from mvcap.cli.main import entry
 
     with pytest.raises(SystemExit) as exc:
@@ -132,13 +132,13 @@ def test_export_loops_over_everyone_and_eval_and_opensim_ask_for_one(capture, ev
     assert exc.value.code == 0 and json.loads(capsys.readouterr().out)["mpjpe_m"] == 0.0
 
 
-def test_render_draws_every_person_in_their_own_colour(capture, everyone):
+def test_render_draws_every_person_in_their_own_colour(two_people_capture, everyone):
     from mvcap.cli.main import entry
     from mvcap.export.smpl_npz import load_smpl_npz
     from mvcap.io.video import iter_frames
     from mvcap.render.shading import person_rgb
 
-    _, rig, people3d = capture
+    _, rig, people3d = two_people_capture
     mid = people3d[:, 0].mean(1)  # (2, 3) the people at frame 0
     cam = max(rig, key=lambda c: np.linalg.norm(np.subtract(*c.project(mid))))  # the view where they are farthest apart
     with pytest.raises(SystemExit) as exc:
@@ -156,7 +156,7 @@ def test_render_draws_every_person_in_their_own_colour(capture, everyone):
         assert hue(patch) @ hue(want) > 0.9, (pid, patch, want)  # that person's colour, shading aside
 
 
-def test_a_person_whose_stages_fail_keeps_the_earlier_result(capture, everyone, monkeypatch, capsys):
+def test_a_person_whose_stages_fail_keeps_the_earlier_result(two_people_capture, everyone, monkeypatch, capsys):
     import mvcap.eval.report as report
 
     people = everyone / "people"
@@ -171,7 +171,7 @@ def test_a_person_whose_stages_fail_keeps_the_earlier_result(capture, everyone, 
     monkeypatch.setattr(report, "write_report", fail_for_person_1)
     from mvcap.cli.main import entry
 
-    root, rig, _ = capture
+    root, rig, _ = two_people_capture
     with pytest.raises(SystemExit) as exc:
         entry(["run", *[str(root / f"{c}.mp4") for c in rig.names], "--keypoints", str(root / "kp"), "--calib", str(root / "rig.yaml"),
                "--fps", str(FPS), "-o", str(everyone), "--export", "npz,trc", "--no-refine", "--person", "all", "--force"])
@@ -180,15 +180,15 @@ def test_a_person_whose_stages_fail_keeps_the_earlier_result(capture, everyone, 
     assert (people / ".1.partial" / "smpl.npz").is_file()  # the new fit, kept to resume from
     monkeypatch.setattr(report, "write_report", write)
     capsys.readouterr()
-    _run(capture, everyone)
+    _run(two_people_capture, everyone)
     assert "person 1: fit: unchanged" in capsys.readouterr().err
     assert sorted(p.name for p in people.iterdir()) == ["0", "1"]
 
 
-def test_person_all_needs_several_people_per_view(capture, tmp_path, capsys):
+def test_person_all_needs_several_people_per_view(two_people_capture, tmp_path, capsys):
     from mvcap.cli.main import entry
 
-    root, rig, _ = capture
+    root, rig, _ = two_people_capture
     with pytest.raises(SystemExit) as exc:
         entry(["run", *[str(root / f"{c}.mp4") for c in rig.names], "--calib", str(root / "rig.yaml"), "-o", str(tmp_path / "x"),
                "--person", "all", "--max-people", "1"])
@@ -196,7 +196,7 @@ def test_person_all_needs_several_people_per_view(capture, tmp_path, capsys):
     assert not (tmp_path / "x").exists()
 
 
-def test_batch_runs_a_person_all_trial_one_row_per_person(capture, tmp_path):
+def test_batch_runs_a_person_all_trial_one_row_per_person(two_people_capture, tmp_path):
     """`mvcap batch` with a manifest row `person=all`: the trial's people under TRIAL/people/ID/, one row each in
     study.csv; a second batch finds the trial finished and skips it; a bad --person is refused before any trial."""
     import csv
@@ -204,7 +204,7 @@ def test_batch_runs_a_person_all_trial_one_row_per_person(capture, tmp_path):
     from mvcap.cli.main import entry
     from mvcap.export.smpl_npz import load_smpl_npz
 
-    root, rig, people3d = capture
+    root, rig, people3d = two_people_capture
     manifest = tmp_path / "study.csv"
     manifest.write_text(f"trial,keypoints,calib,fps,person\ntwo,{root / 'kp'},{root / 'rig.yaml'},{FPS},all\n"
                         f"one,{root / 'kp'},{root / 'rig.yaml'},{FPS},\n")
@@ -245,14 +245,14 @@ def _run_one(capture, out: Path, person: str, code: int = 0):
 ROOT_RESULTS = ("triangulation.npz", "smpl.npz", "keypoints.trc", "quality.json", "report.html")
 
 
-def test_person_all_into_a_run_of_one_person_removes_that_runs_root_results(capture, tmp_path, capsys):
+def test_person_all_into_a_run_of_one_person_removes_that_runs_root_results(two_people_capture, tmp_path, capsys):
     """issue 26: the single-person run's smpl.npz and exports stayed at the root, and run.json marked them done under
     the --person all settings. They are removed (mvcap made them, from the same inputs), and the log says so."""
     out = tmp_path / "run"
-    _run_one(capture, out, "auto")
+    _run_one(two_people_capture, out, "auto")
     assert all((out / n).is_file() for n in ROOT_RESULTS)
     capsys.readouterr()
-    _run(capture, out)
+    _run(two_people_capture, out)
     err = " ".join(capsys.readouterr().err.split())
     assert [n for n in ROOT_RESULTS if (out / n).exists()] == []
     assert "the results of an earlier run of one person" in err and "smpl.npz" in err
@@ -261,14 +261,14 @@ def test_person_all_into_a_run_of_one_person_removes_that_runs_root_results(capt
     assert manifest["people"]["written"] == [0, 1] and (out / "people" / "0" / "smpl.npz").is_file()
 
 
-def test_a_run_of_one_person_into_a_person_all_folder_removes_people(capture, everyone, tmp_path, capsys):
+def test_a_run_of_one_person_into_a_person_all_folder_removes_people(two_people_capture, everyone, tmp_path, capsys):
     """issue 26, the reverse: people/ID/ and run.json's people record of the --person all run do not stay beside the new result."""
     import shutil
 
     out = tmp_path / "run"
     shutil.copytree(everyone, out, symlinks=True)
     capsys.readouterr()
-    _run_one(capture, out, "1")
+    _run_one(two_people_capture, out, "1")
     err = " ".join(capsys.readouterr().err.split())
     assert not (out / "people").exists() and not (out / "detections" / "people").exists()
     assert "the results of an earlier --person all run" in err
@@ -277,7 +277,7 @@ def test_a_run_of_one_person_into_a_person_all_folder_removes_people(capture, ev
     assert (out / "smpl.npz").is_file() and manifest["stages"]["fit"]["status"] == "done"
 
 
-def test_person_all_never_removes_or_writes_through_a_linked_people_folder(capture, everyone, tmp_path, capsys):
+def test_person_all_never_removes_or_writes_through_a_linked_people_folder(two_people_capture, everyone, tmp_path, capsys):
     """issue 26: with OUT/people a symbolic link, the clean-up of people not found again rmtree'd a folder of the
     link's target, and the people were written there. Exit 2 naming the link; the target keeps what it held."""
     import shutil
@@ -290,7 +290,7 @@ def test_person_all_never_removes_or_writes_through_a_linked_people_folder(captu
     before = {p.relative_to(outside): _sha(p) for p in outside.rglob("*") if p.is_file()}
     (out / "people").symlink_to(outside, target_is_directory=True)
     capsys.readouterr()
-    _run(capture, out, "--force", code=2)
+    _run(two_people_capture, out, "--force", code=2)
     err = " ".join(capsys.readouterr().err.split())
     assert f"{out / 'people'}: is a symbolic link" in err and "Traceback" not in err
     assert {p.relative_to(outside): _sha(p) for p in outside.rglob("*") if p.is_file()} == before
