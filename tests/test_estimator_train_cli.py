@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 import torch
 
-from mvcap.cli.main import entry
+from conftest import run_cli
 from mvcap.estimator.weights import FORMAT, FORMAT_VERSION
 
 TINY = """\
@@ -32,12 +32,6 @@ train:
 """
 
 
-def _mvcap(*args) -> int:
-    with pytest.raises(SystemExit) as exc:
-        entry([str(a) for a in args])
-    return exc.value.code
-
-
 @pytest.fixture
 def tiny_config(tmp_path: Path) -> Path:
     path = tmp_path / "tiny.yaml"
@@ -49,9 +43,9 @@ def _records(run: Path) -> list[dict]:
     return [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
 
 
-def test_train_then_resume(tiny_config, tmp_path):
+def test_train_then_resume(tiny_config, tmp_path, capsys):
     run = tmp_path / "run"
-    assert _mvcap("train", tiny_config, "-o", run, "--device", "cpu") == 0
+    assert run_cli(["train", tiny_config, "-o", run, "--device", "cpu"], capsys)[0] == 0
     assert (run / "last.pt").is_file() and (run / "step_000002.pt").is_file()
     assert json.loads((run / "config.json").read_text())["train"]["steps"] == 2
     recs = _records(run)
@@ -64,7 +58,7 @@ def test_train_then_resume(tiny_config, tmp_path):
     before = ckpt["model"]
 
     # resume: continues from step 2 to step 4 with an override for the step count and a lower rate
-    assert _mvcap("train", tiny_config, "train.steps=4", "train.lr=5e-5", "-o", run) == 0
+    assert run_cli(["train", tiny_config, "train.steps=4", "train.lr=5e-5", "-o", run], capsys)[0] == 0
     recs = _records(run)
     assert [r["step"] for r in recs] == [1, 2, 3, 4]
     after = torch.load(run / "last.pt", map_location="cpu", weights_only=True)
@@ -73,7 +67,7 @@ def test_train_then_resume(tiny_config, tmp_path):
     assert any(not torch.equal(before[k], after["model"][k]) for k in before if before[k].is_floating_point())
 
     # --no-resume starts afresh (step 1 again), nothing is lost from the log
-    assert _mvcap("train", tiny_config, "-o", run, "--steps", "1", "--no-resume") == 0
+    assert run_cli(["train", tiny_config, "-o", run, "--steps", "1", "--no-resume"], capsys)[0] == 0
     assert [r["step"] for r in _records(run)] == [1, 2, 3, 4, 1]
 
 
@@ -90,9 +84,9 @@ def test_train_then_resume(tiny_config, tmp_path):
     ],
 )
 def test_bad_config_names_the_key(tiny_config, tmp_path, capsys, args, words):
-    assert _mvcap("train", tiny_config, *args, "-o", tmp_path / "run") == 2
-    err = capsys.readouterr()
-    text = err.out + err.err
+    code, out, err = run_cli(["train", tiny_config, *args, "-o", tmp_path / "run"], capsys)
+    assert code == 2
+    text = out + err
     assert "error" in text
     for w in words:
         assert w in text
@@ -100,12 +94,14 @@ def test_bad_config_names_the_key(tiny_config, tmp_path, capsys, args, words):
 
 
 def test_missing_or_bad_config_file(tmp_path, capsys):
-    assert _mvcap("train", tmp_path / "nope.yaml") == 2
-    assert "nope.yaml" in "".join(capsys.readouterr())
+    code, out, err = run_cli(["train", tmp_path / "nope.yaml"], capsys)
+    assert code == 2
+    assert "nope.yaml" in out + err
     bad = tmp_path / "bad.yaml"
     bad.write_text("estimator:\n  mode: heatmaps\n  colour: red\n", encoding="utf-8")
-    assert _mvcap("train", bad) == 2
-    text = "".join(capsys.readouterr())
+    code, out, err = run_cli(["train", bad], capsys)
+    assert code == 2
+    text = out + err
     assert "colour" in text and "bad.yaml" in text
 
 
@@ -120,13 +116,14 @@ def test_recipe_config_loads():
 
 @pytest.mark.skipif(torch.cuda.is_available(), reason="needs a machine without CUDA")
 def test_cuda_without_cuda_exits_2(tiny_config, tmp_path, capsys):
-    assert _mvcap("train", tiny_config, "-o", tmp_path / "run", "--device", "cuda") == 2
-    assert "CUDA is not available" in " ".join("".join(capsys.readouterr()).split())
+    code, out, err = run_cli(["train", tiny_config, "-o", tmp_path / "run", "--device", "cuda"], capsys)
+    assert code == 2
+    assert "CUDA is not available" in " ".join((out + err).split())
 
 
-def test_every_checkpoint_is_validated_even_between_log_steps(tiny_config, tmp_path):
+def test_every_checkpoint_is_validated_even_between_log_steps(tiny_config, tmp_path, capsys):
     run = tmp_path / "run"
-    assert _mvcap("train", tiny_config, "train.log_every=5", "train.checkpoint_every=2", "--steps", "3", "-o", run) == 0
+    assert run_cli(["train", tiny_config, "train.log_every=5", "train.checkpoint_every=2", "--steps", "3", "-o", run], capsys)[0] == 0
     recs = _records(run)
     assert [r["step"] for r in recs] == [2, 3]
     assert all("val_mpjpe_mm" in r for r in recs)
@@ -135,6 +132,7 @@ def test_every_checkpoint_is_validated_even_between_log_steps(tiny_config, tmp_p
 def test_bad_value_in_the_file_names_file_section_and_key(tmp_path, capsys):
     bad = tmp_path / "bad.yaml"
     bad.write_text("train:\n  batch_size: 0\n", encoding="utf-8")
-    assert _mvcap("train", bad) == 2
-    text = " ".join("".join(capsys.readouterr()).split())
+    code, out, err = run_cli(["train", bad], capsys)
+    assert code == 2
+    text = " ".join((out + err).split())
     assert "bad.yaml, section 'train'" in text and "batch_size" in text

@@ -9,19 +9,13 @@ import numpy as np
 import pytest
 import torch
 
-from mvcap.cli.main import entry
+from conftest import run_cli
 from mvcap.estimator.config import EstimatorConfig
 from mvcap.estimator.network import VolumetricEstimator
 from mvcap.training.train import Trainer, load_run_config
 from mvcap.training.validation import chordal_mean, validate
 from mvcap.estimator.weights import DEFAULT_WEIGHTS, load_estimator
 from mvcap.rotations import axis_angle_to_matrix
-
-
-def _mvcap(*args) -> int:
-    with pytest.raises(SystemExit) as exc:
-        entry([str(a) for a in args])
-    return exc.value.code
 
 
 def test_chordal_mean_of_rotations():
@@ -71,12 +65,14 @@ def test_per_view_average_uses_one_view_at_a_time(shipped):
 
 
 def test_validate_command(tmp_path, capsys):
-    assert _mvcap("validate", "--samples", "4", "--batch-size", "4", "--threads", "1", "--json") == 0
-    out = json.loads(capsys.readouterr().out)
+    code, stdout, _ = run_cli(["validate", "--samples", "4", "--batch-size", "4", "--threads", "1", "--json"], capsys)
+    assert code == 0
+    out = json.loads(stdout)
     assert out["weights"] == "default" and out["samples"] == 4 and out["mpjpe_mm"] > 0
-    assert _mvcap("validate", tmp_path / "missing.pt") == 2
-    assert "no such estimator weights file" in capsys.readouterr().err
-    assert _mvcap("validate", "--samples", "2", "--method", "median") == 2
+    code, _, err = run_cli(["validate", tmp_path / "missing.pt"], capsys)
+    assert code == 2
+    assert "no such estimator weights file" in err
+    assert run_cli(["validate", "--samples", "2", "--method", "median"], capsys)[0] == 2
 
 
 def test_cosine_learning_rate_and_init_weights(tmp_path):
