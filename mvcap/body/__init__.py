@@ -8,7 +8,8 @@
 """
 
 from mvcap.body.loading import load_body_model
-from mvcap.body.model import BodyModel, BodyModelData, BodyOutput
+from mvcap.body.data import BodyModelData
+from mvcap.body.model import BodyModel, BodyOutput
 
 #: (min, max) metres: the human statures mvcap accepts (``calib from-person --height``, the body ``mvcap opensim``
 #: scales a model to); outside it the scale of the rig or the fit is wrong, not the person.

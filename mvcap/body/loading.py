@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from mvcap.body import safe_pickle
-from mvcap.body.model import BodyModelData, sha256_of
+from mvcap.body.data import BodyModelData, sha256_of
 from mvcap.body.regressors import SMPL_VERTEX_COUNT, LandmarkTable, smpl_topology_landmarks
 from mvcap.errors import MvcapInputError
 

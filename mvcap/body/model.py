@@ -12,59 +12,19 @@ full pose and shape and returns new tensors.
 
 from __future__ import annotations
 
-import hashlib
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import torch
 
+from mvcap.body.data import BodyModelData
 from mvcap.body.lbs import forward_kinematics, kinematic_levels, lbs, pose_feature, shape_blend, skin
-from mvcap.body.regressors import KeypointRegressor, LandmarkTable, build_regressor
+from mvcap.body.loading import load_body_model
+from mvcap.body.regressors import KeypointRegressor, build_regressor
 from mvcap.skeletons import KeypointSet, get_keypoint_set
 from mvcap.errors import MvcapInputError
 from mvcap.rotations import axis_angle_to_matrix, rot6d_to_matrix
-
-
-@dataclass(frozen=True)
-class BodyModelData:
-    """SMPL-format model data (numpy, float64 unless noted).
-
-    v_template: (V, 3) rest (T-pose) mesh of the mean shape, metres.
-    shapedirs: (V, 3, n) shape directions (metres per unit beta).
-    posedirs: (V, 3, 9 * (J - 1)) pose-corrective directions, or None when the model has none.
-    J_regressor: (J, V) joint regressor (dense).
-    weights: (V, J) skinning weights, rows summing to 1.
-    parents: (J,) parent joint, -1 for the root (from kintree_table[0]).
-    faces: (F, 3) int64 triangle vertex indices.
-    landmarks: named keypoint landmarks (see :mod:`mvcap.body.regressors`), or None.
-    name: display name; source: the file it came from; sha256: of that file.
-    """
-
-    name: str
-    v_template: np.ndarray
-    shapedirs: np.ndarray
-    posedirs: np.ndarray | None
-    J_regressor: np.ndarray
-    weights: np.ndarray
-    parents: tuple[int, ...]
-    faces: np.ndarray
-    gender: str = "neutral"
-    sha256: str = ""
-    source: str = ""
-    landmarks: LandmarkTable | None = field(default=None, repr=False)
-
-    @property
-    def num_vertices(self) -> int:
-        return int(self.v_template.shape[0])
-
-    @property
-    def num_joints(self) -> int:
-        return len(self.parents)
-
-    @property
-    def num_betas(self) -> int:
-        return int(self.shapedirs.shape[2])
 
 
 @dataclass
@@ -148,8 +108,6 @@ class BodyModel(torch.nn.Module):
         default model, exactly as ``load_body_model(None)``. ``dtype``: of the buffers, as for
         ``BodyModel(data, dtype)``. Bad files raise MvcapInputError naming the file.
         """
-        from mvcap.body.loading import load_body_model  # loading imports this module
-
         return cls(load_body_model(path), dtype=dtype)
 
     # --- sizes -------------------------------------------------------------
@@ -313,11 +271,3 @@ class BodyModel(torch.nn.Module):
         """(B, n) betas -> (B,) standing height in the rest pose (mesh extent along +y), metres."""
         y = self.rest_vertices(betas)[..., 1]
         return y.amax(dim=1) - y.amin(dim=1)
-
-
-def sha256_of(path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for chunk in iter(lambda: fh.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
