@@ -30,7 +30,6 @@ import subprocess
 import sys
 import tempfile
 import time
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -152,6 +151,7 @@ def bench_synthetic(seeds: int, margin_s: float = 0.5, fps: float = 30.0, limbs=
     from mvcap.geometry.triangulation import triangulate_sequence
     from mvcap.skeletons import SMPL24, get_keypoint_set
     from mvcap.synth.bodies import make_capture
+    from mvcap.synth.keypoints import hide_keypoints
     from mvcap.synth.rigs import ring_rig
 
     model = BodyModel.load()
@@ -172,11 +172,7 @@ def bench_synthetic(seeds: int, margin_s: float = 0.5, fps: float = 30.0, limbs=
             for seed in range(seeds):
                 rig = ring_rig(4, size=(1920, 1080), f=1400.0)
                 cap = make_capture(model, rig, T, fps, motion, "body25b", noise_px=3.0, miss_rate=0.05, seed=seed)
-                dets = {}
-                for name, d in cap.detections.items():
-                    kp = d.keypoints.copy()
-                    kp[span, hide, 2] = 0.0
-                    dets[name] = replace(d, keypoints=kp)
+                dets = hide_keypoints(cap.detections, span, hide)
                 tri = triangulate_sequence(rig, dets)
                 cfg = RefineConfig()
                 a = fit_sequence(model, rig, dets, tri, prior, cfg, fps=fps)

@@ -62,6 +62,7 @@ def test_the_anchor_holds_a_limb_no_camera_sees():
     anchored to the true pose (a perfect estimator), it lands on the truth."""
     from mvcap.body import BodyModel
     from mvcap.body.priors import JointLimitPrior
+    from mvcap.synth.keypoints import hide_keypoints
     from mvcap.synth.rigs import ring_rig
     from mvcap.fit.refine import RefineConfig
     from mvcap.fit.stage import body_joints, fit_sequence
@@ -74,11 +75,7 @@ def test_the_anchor_holds_a_limb_no_camera_sees():
     cap = make_capture(body, rig, T=8, motion="gait", noise_px=1.0, seed=1)
     kset = get_keypoint_set("blazepose33")
     hidden = [kset.index(n) for n in ("left_knee", "left_ankle", "left_heel", "left_foot_index")]
-    dets = {}
-    for n, d in cap.detections.items():
-        kp = d.keypoints.copy()
-        kp[:, hidden, 2] = 0.0
-        dets[n] = replace(d, keypoints=kp)
+    dets = hide_keypoints(cap.detections, slice(None), hidden)
     tri = triangulate_sequence(rig, dets)
     cfg = RefineConfig(iterations_3d=15, iterations=20)
     leg = [SMPL24.index("left_knee"), SMPL24.index("left_ankle"), SMPL24.index("left_foot")]
@@ -210,6 +207,7 @@ def test_a_leg_hidden_for_a_second_is_no_worse_with_the_shipped_estimator_than_w
     from mvcap.geometry.triangulation import triangulate_sequence
     from mvcap.skeletons import get_keypoint_set
     from mvcap.synth.bodies import make_capture
+    from mvcap.synth.keypoints import hide_keypoints
     from mvcap.synth.rigs import ring_rig
 
     body = BodyModel.load()
@@ -218,11 +216,7 @@ def test_a_leg_hidden_for_a_second_is_no_worse_with_the_shipped_estimator_than_w
     cap = make_capture(body, rig, T=T, fps=20.0, motion="gait", keypoint_set="body25b", noise_px=3.0, seed=0)
     kset = get_keypoint_set("body25b")
     hidden = [kset.index(n) for n in ("left_knee", "left_ankle", "left_big_toe", "left_small_toe", "left_heel")]
-    dets = {}
-    for n, d in cap.detections.items():
-        kp = d.keypoints.copy()
-        kp[span, hidden, 2] = 0.0
-        dets[n] = replace(d, keypoints=kp)
+    dets = hide_keypoints(cap.detections, span, hidden)
     tri = triangulate_sequence(rig, dets)
     cfg = RefineConfig(iterations_3d=15, iterations=30)
     net, est_cfg = load_estimator("default")

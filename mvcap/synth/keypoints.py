@@ -6,6 +6,8 @@ Everything is metres / seconds / pixels, +z up, cameras OpenCV-style.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from mvcap.calib.camera import Rig
@@ -110,4 +112,15 @@ def project_detections(
             swap = rng.random(T) < swap_rate
             kp[swap] = kp[swap][:, kset.flip_permutation]
         out[cam.name] = Detections(cam.name, kp, boxes_from_keypoints(kp), (kp[..., 2] > 0).any(1), kset.name, np.arange(T) / fps)
+    return out
+
+
+def hide_keypoints(detections: dict[str, Detections], frames: slice | np.ndarray, keypoints: list[int]) -> dict[str, Detections]:
+    """The same detections with ``keypoints`` (indices into the keypoint set) at confidence 0 in ``frames`` of every
+    view, as when a limb is hidden from every camera (a new dict; the inputs are not changed)."""
+    out = {}
+    for name, det in detections.items():
+        kp = det.keypoints.copy()
+        kp[frames, keypoints, 2] = 0.0
+        out[name] = dataclasses.replace(det, keypoints=kp)
     return out
