@@ -82,3 +82,19 @@ def run_cli(args, capsys) -> tuple[int, str, str]:
         entry([str(a) for a in args])
     out, err = capsys.readouterr()
     return exc.value.code, out, err
+
+
+def write_keypoint_capture(root: Path, folder: str = "npz", seed: int = 3):
+    """A synthetic body's 2D keypoints in 4 views (``make_capture``: 8 frames, 1 px noise), written as a
+    ``--keypoints`` folder ``root/folder/CAM.npz`` beside ``root/rig.yaml``; returns the capture (truth included)."""
+    from mvcap.body import BodyModel
+    from mvcap.calib.io import save_rig
+    from mvcap.synth.bodies import make_capture
+    from mvcap.synth.rigs import ring_rig
+
+    rig = ring_rig()
+    cap = make_capture(BodyModel.load(), rig, T=8, noise_px=1.0, seed=seed)
+    for name, det in cap.detections.items():
+        det.save(root / folder / f"{name}.npz")
+    save_rig(rig, root / "rig.yaml")
+    return cap

@@ -22,7 +22,7 @@ from typing import Callable
 import numpy as np
 import pytest
 
-from conftest import circle_rig, counter_frames
+from conftest import circle_rig, counter_frames, write_keypoint_capture
 from mvcap.calib.camera import Rig
 from mvcap.calib.io import save_rig
 from mvcap.cli.main import entry
@@ -36,17 +36,12 @@ FPS_ARGS = ["--fps", "30", "--no-refine"]  # imported keypoints at 30 fps; the f
 @pytest.fixture(scope="module")
 def shared(tmp_path_factory):
     """A synthetic body's 2D keypoints in 4 views (CAM.npz), its rig.yaml, and OpenPose BODY_25 / BODY_25B folders."""
-    from mvcap.body import BodyModel
     from mvcap.synth.keypoints import project_detections, walking_body
     from mvcap.synth.rigs import ring_rig
-    from mvcap.synth.bodies import make_capture
 
     root = tmp_path_factory.mktemp("bad_input")
     rig = ring_rig()
-    cap = make_capture(BodyModel.load(), rig, T=8, noise_px=1.0, seed=3)
-    for name, det in cap.detections.items():
-        det.save(root / "npz" / f"{name}.npz")
-    save_rig(rig, root / "rig.yaml")
+    cap = write_keypoint_capture(root, "npz")
     op = {}
     for kset, T in (("body25", 12), ("body25b", 6)):
         P = walking_body(T, keypoint_set=kset)

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import run_cli
+from conftest import run_cli, write_keypoint_capture
 
 MVCAP = [sys.executable, "-m", "mvcap.cli.main"]
 BATCH_ARGS = ["--threads", "1", "--export", "npz"]
@@ -33,19 +33,9 @@ def one_line(text: str) -> str:
 @pytest.fixture(scope="module")
 def keypoints(tmp_path_factory) -> dict:
     """Two trials' true 2D keypoints (CAM.npz per camera, 4 cameras, 8 frames) and their rig.yaml."""
-    from mvcap.body import BodyModel
-    from mvcap.calib.io import save_rig
-    from mvcap.synth.bodies import make_capture
-    from mvcap.synth.rigs import ring_rig
-
     root = tmp_path_factory.mktemp("batch_kp")
-    rig = ring_rig()
-    body = BodyModel.load()
     for seed in (3, 4):
-        cap = make_capture(body, rig, T=8, noise_px=1.0, seed=seed)
-        for name, det in cap.detections.items():
-            det.save(root / f"kp{seed}" / f"{name}.npz")
-    save_rig(rig, root / "rig.yaml")
+        write_keypoint_capture(root, f"kp{seed}", seed=seed)
     return {"dir": root, "calib": root / "rig.yaml", "folders": [root / "kp3", root / "kp4"]}
 
 

@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from conftest import circle_rig, counter_frames, frame_number, run_cli
+from conftest import circle_rig, counter_frames, frame_number, run_cli, write_keypoint_capture
 from mvcap.io.sync import SyncTable, iter_synced_frames
 from mvcap.io.video import write_video
 
@@ -66,17 +66,8 @@ def test_sync_offset_option_overrides_calibration(staggered_capture, capsys):
 @pytest.fixture(scope="module")
 def keypoint_capture(tmp_path_factory):
     """A synthetic body's true 2D keypoints in 4 views, as a --keypoints folder of CAM.npz files."""
-    from mvcap.body import BodyModel
-    from mvcap.calib.io import save_rig
-    from mvcap.synth.rigs import ring_rig
-    from mvcap.synth.bodies import make_capture
-
     root = tmp_path_factory.mktemp("kpcap")
-    rig = ring_rig()
-    cap = make_capture(BodyModel.load(), rig, T=8, noise_px=1.0, seed=3)
-    for name, det in cap.detections.items():
-        det.save(root / "keypoints" / f"{name}.npz")
-    save_rig(rig, root / "rig.yaml")
+    cap = write_keypoint_capture(root, "keypoints")
     return {"calib": root / "rig.yaml", "keypoints": root / "keypoints", "joints": cap.joints, "dir": root}
 
 

@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from conftest import write_keypoint_capture
 from mvcap.cli.main import entry
 
 REPO = Path(__file__).resolve().parents[1]
@@ -34,17 +35,8 @@ ANSI = re.compile(r"\x1b\[[0-9;?]*[ -/]*[@-~]|\x1b[()][0-9A-Za-z]|\r")
 @pytest.fixture(scope="module")
 def npz_capture(tmp_path_factory):
     """A synthetic body's 2D keypoints in 4 views (npz/CAM.npz) and its rig.yaml."""
-    from mvcap.body import BodyModel
-    from mvcap.calib.io import save_rig
-    from mvcap.synth.bodies import make_capture
-    from mvcap.synth.rigs import ring_rig
-
     root = tmp_path_factory.mktemp("first_contact")
-    rig = ring_rig()
-    cap = make_capture(BodyModel.load(), rig, T=8, noise_px=1.0, seed=3)
-    for name, det in cap.detections.items():
-        det.save(root / "npz" / f"{name}.npz")
-    save_rig(rig, root / "rig.yaml")
+    write_keypoint_capture(root, "npz")
     return root
 
 
