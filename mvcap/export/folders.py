@@ -24,6 +24,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from mvcap.errors import MvcapInputError
+from mvcap.io.atomic import replace_dir
 
 MARKER = ".mvcap-export"  # JSON; no .json/.obj suffix, so no reader globbing *.json or *.obj picks it up
 
@@ -87,20 +88,11 @@ def write_folder_export(
     check_replaceable(target, fmt, owner, own_folder)
     target.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.new-", dir=target.parent))
-    old = None
     try:
         paths = write(tmp)
         (tmp / MARKER).write_text(json.dumps({"format": fmt, "owner": owner}, indent=1) + "\n", encoding="utf-8")
-        if target.exists():
-            old = Path(tempfile.mkdtemp(prefix=f".{target.name}.old-", dir=target.parent))
-            os.rmdir(old)  # a free name beside the target
-            os.rename(target, old)
-        os.rename(tmp, target)
+        replace_dir(tmp, target)  # the previous export is put back if the swap fails
     except BaseException:
-        if old is not None and old.exists() and not target.exists():
-            os.rename(old, target)  # put the previous export back
         shutil.rmtree(tmp, ignore_errors=True)
         raise
-    if old is not None:
-        shutil.rmtree(old, ignore_errors=True)
     return [target / Path(p).relative_to(tmp) for p in paths]

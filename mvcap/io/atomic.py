@@ -107,7 +107,8 @@ def seed_dir(final: str | os.PathLike, work: str | os.PathLike) -> None:
 def replace_dir(work: str | os.PathLike, final: str | os.PathLike) -> None:
     """Rename the finished folder ``work`` to ``final``; an earlier ``final`` is set aside as
     ``.NAME.previous`` only now and removed once ``work`` is in place (a reader sees the old folder or
-    the new one, never half of one; :func:`seed_dir` undoes a swap cut short between the renames)."""
+    the new one, never half of one; the earlier folder is put back when the second rename fails, and
+    :func:`seed_dir` undoes a swap cut short between the renames)."""
     import shutil
 
     work, final = Path(work), Path(final)
@@ -115,5 +116,10 @@ def replace_dir(work: str | os.PathLike, final: str | os.PathLike) -> None:
     if final.exists():
         shutil.rmtree(previous, ignore_errors=True)
         os.replace(final, previous)
-    os.replace(work, final)
+    try:
+        os.replace(work, final)
+    except BaseException:
+        if previous.exists() and not final.exists():
+            os.replace(previous, final)
+        raise
     shutil.rmtree(previous, ignore_errors=True)
