@@ -57,6 +57,7 @@ import numpy as np
 from mvcap.errors import MvcapInputError
 from mvcap.export.axes import normalize_up_axis
 from mvcap.export.opensim_names import opensim_marker_names
+from mvcap.io.atomic import atomic_path, atomic_write_json, atomic_write_text, replace_dir
 from mvcap.opensim import MAX_GAP_S
 from mvcap.opensim.assets import ASSETS, IK_SETUPS, MODEL, SCALING_SETUPS, marker_set_file
 
@@ -117,9 +118,8 @@ def _in_folder(folder: Path):
 
 def _write_xml(tree: ET.ElementTree, path: Path) -> None:
     """An OpenSim setup file, atomically (a temporary name, then renamed)."""
-    tmp = path.with_name(f".{path.name}.tmp")
-    tree.write(tmp, encoding="utf-8", xml_declaration=True)
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        tree.write(tmp, encoding="utf-8", xml_declaration=True)
 
 
 def _relative(path: Path, setup_dir: Path) -> str:
@@ -403,7 +403,6 @@ def _move_into_place(work: Path, out: Path, run: Path, given: bool, summary: dic
     """Write summary.json (listing every file written) into the finished ``work`` folder and rename it to
     ``out``: an earlier output there is replaced only now, and only if it is still one of this command's."""
     from mvcap import __version__
-    from mvcap.io.atomic import atomic_write_json, replace_dir
 
     written = sorted({p.name for p in work.iterdir()} | {"summary.json"})
     summary = {"tool": TOOL, "mvcap_version": __version__, **summary, "folder": str(out.resolve()), "written": written}
@@ -426,9 +425,7 @@ def _merge_storage(parts: list[Path], dest: Path) -> None:
             header = lines[: end + 2]
         rows += [line for line in lines[end + 2:] if line.strip()]
     header = [f"nRows={len(rows)}" if line.startswith("nRows=") else line for line in header]
-    tmp = dest.with_name(f".{dest.name}.tmp")
-    tmp.write_text("\n".join(header + rows) + "\n", encoding="utf-8")
-    os.replace(tmp, dest)
+    atomic_write_text(dest, "\n".join(header + rows) + "\n")
 
 
 def _scale_and_ik(osim, rd, result, kset, up, markers, mass_kg, stature, out: Path, trc_file, filt, max_gap_s, warnings, log) -> dict:
