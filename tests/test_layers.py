@@ -28,6 +28,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("export",),
     ("eval", "render", "opensim"),
     ("synth",),  # synthetic data for tests, benchmarks, mvcap synth and training
+    ("run",),  # mvcap run: its settings and the driver that joins the stages
     ("training", "pipeline"),
     ("batch",),  # studies: many pipelines
     ("cli",),

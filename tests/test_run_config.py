@@ -15,7 +15,8 @@ from mvcap.detect.stage import DetectConfig
 from mvcap.errors import MvcapInputError
 from mvcap.fit.refine import RefineConfig
 from mvcap.geometry.triangulation import TriangulationConfig
-from mvcap.pipeline import EstimatorSettings, FitSettings, Fingerprints, RunConfig, SyncSettings, cache_keys
+from mvcap.pipeline import Fingerprints, cache_keys
+from mvcap.run.config import EstimatorSettings, FitSettings, RunConfig, SyncSettings
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -30,7 +30,8 @@ from mvcap.io.atomic import _UMASK, atomic_write_text
 from mvcap.io.rundir import MANIFEST, RunDir, sha256_file
 from mvcap.io.rundir import STAGES
 from mvcap.io.threads import limit_threads
-from mvcap.pipeline import EstimatorSettings, FitSettings, RunConfig, folder_sha256, run_pipeline
+from mvcap.pipeline import folder_sha256, run_pipeline
+from mvcap.run.config import EstimatorSettings, FitSettings, RunConfig
 
 #: the folder of attempts in progress (and of failed ones, kept for inspection and resumption)
 PARTIAL = ".partial"

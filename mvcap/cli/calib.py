@@ -415,7 +415,8 @@ def from_person_cmd(
             raise MvcapInputError(f"from-person needs at least 2 cameras (got {len(videos)} video); pass one synchronised video per camera")
         import tempfile
 
-        from mvcap.pipeline import RunConfig, run_pipeline
+        from mvcap.pipeline import run_pipeline
+        from mvcap.run.config import RunConfig
 
         run = work or out.parent / f"{out.name.split('.')[0]}.detect"
         used = [n for n, _ in _match_to(intr.names, list(videos), str(intrinsics))]

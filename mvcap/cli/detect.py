@@ -32,7 +32,8 @@ def detect(
 
     from mvcap.detect.stage import DetectConfig
     from mvcap.detect.store import load_detections
-    from mvcap.pipeline import RunConfig, SyncSettings, run_pipeline
+    from mvcap.pipeline import run_pipeline
+    from mvcap.run.config import RunConfig, SyncSettings
 
     config = RunConfig(
         calib=calib,

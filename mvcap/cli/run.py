@@ -79,7 +79,8 @@ def run(
     from dataclasses import replace
 
     from mvcap.io.config import read_yaml_mapping
-    from mvcap.pipeline import RunConfig, run_pipeline
+    from mvcap.pipeline import run_pipeline
+    from mvcap.run.config import RunConfig
 
     data = read_yaml_mapping(config_file, "run config") if config_file is not None else {}
     source = str(config_file) if config_file is not None else "the command line"

@@ -30,7 +30,8 @@ def sync(
     as_json: bool = opt.as_json(),
 ) -> None:
     """Print the sync table (output time -> each camera's frame and |Δt|) and write it."""
-    from mvcap.pipeline import SyncSettings, auto_sync, compute_sync, load_inputs
+    from mvcap.pipeline import auto_sync, compute_sync, load_inputs
+    from mvcap.run.config import SyncSettings
 
     if fps is not None and not fps > 0:
         raise MvcapInputError(f"--fps {fps:g}: expected a positive frame rate (leave --fps out for the slowest camera's rate)")

@@ -1,0 +1,1 @@
+"""``mvcap run``: its settings (config), and the driver that joins the stages."""
