@@ -17,7 +17,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).parent))
 from common import emit, header, median_time  # noqa: E402
 
-from mvcap.io.sync import build_sync_table, iter_synced_frames  # noqa: E402
+from mvcap.io.timeline import build_sync_table, iter_synced_frames  # noqa: E402
 from mvcap.io.video import packet_timestamps, write_video  # noqa: E402
 
 

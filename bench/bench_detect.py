@@ -30,7 +30,7 @@ from common import median_ms  # noqa: E402
 from mvcap.detect.blazepose import BlazePose  # noqa: E402
 from mvcap.detect.models import ensure_models  # noqa: E402
 from mvcap.detect.stage import detect_videos  # noqa: E402
-from mvcap.io.sync import build_sync_table  # noqa: E402
+from mvcap.io.timeline import build_sync_table  # noqa: E402
 from mvcap.io.video import packet_timestamps, write_video  # noqa: E402
 
 
@@ -79,7 +79,7 @@ def main() -> None:
             write_video(p, [frame(person, t, v) for t in range(args.frames)], fps=30)
             paths.append(p)
         table = build_sync_table([packet_timestamps(p) for p in paths], [p.stem for p in paths])
-        from mvcap.io.sync import iter_synced_frames
+        from mvcap.io.timeline import iter_synced_frames
 
         t0 = time.perf_counter()
         for _ in iter_synced_frames(paths, table):

@@ -56,7 +56,7 @@ def looped(demo: str, frames: int) -> Path:
 def decode_rate(folder: Path, calib: Path) -> float:
     """Four-view frames per second of mvcap's synced decoding alone."""
     from mvcap.calib.io import load_rig
-    from mvcap.io.sync import build_sync_table, iter_synced_frames
+    from mvcap.io.timeline import build_sync_table, iter_synced_frames
     from mvcap.io.video import packet_timestamps
 
     videos = sorted(folder.glob("cam*.mp4"))

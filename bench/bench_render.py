@@ -117,7 +117,7 @@ def make_run(folder: Path, views: int, T: int, model, data) -> Path:
     from mvcap.fit.result import SmplResult
     from mvcap.export.smpl_npz import save_smpl_npz
     from mvcap.io.rundir import RunDir
-    from mvcap.io.sync import build_sync_table
+    from mvcap.io.timeline import build_sync_table
     from mvcap.io.video import packet_timestamps, write_video
 
     rig = ring_rig(views, size=(1920, 1080), f=1400.0, distortion=True)

@@ -26,7 +26,7 @@ import numpy as np
 from mvcap.rotations import rotation_angle_deg
 from mvcap.calib.io import load_rig
 from mvcap.rotations import procrustes
-from mvcap.render.board import load_board_truth
+from mvcap.synth.board import load_board_truth
 from mvcap.selfcal.common import transform_rig
 
 

@@ -35,7 +35,7 @@ from mvcap.fit.refine import evaluation_budget
 from mvcap.geometry.association import PERSON_ALL_RULE, PERSON_MIN_FRAMES
 from mvcap.geometry.triangulation import Triangulation, triangulate_sequence
 from mvcap.io.rundir import PEOPLE_DIR, PERSON_ALL, RunDir, is_person_id, key_of
-from mvcap.io.sync import SyncTable, build_sync_table, estimate_fps
+from mvcap.io.timeline import SyncTable, build_sync_table, estimate_fps
 from mvcap.io.video import declared_length, frame_spans, packet_timestamps, probe
 from mvcap.run.config import RunConfig, SyncSettings
 
@@ -664,7 +664,7 @@ class Pipeline:
 
     def stage_fit(self, dets: dict[str, Detections], tri: Triangulation, fps: float):
         from mvcap.body.priors import load_pose_prior
-        from mvcap.eval.suspect import check_fit
+        from mvcap.report.suspect import check_fit
         from mvcap.geometry.up_axis import find_up
         from mvcap.export.smpl_npz import load_smpl_npz, save_smpl_npz
         from mvcap.fit.stage import fit_sequence, make_result
@@ -784,7 +784,7 @@ class Pipeline:
 
     def stage_report(self) -> list[str]:
         """quality.json and report.html (always rewritten: they are cheap and carry the warnings)."""
-        from mvcap.eval.report import opensim_is_stale, write_report
+        from mvcap.report.html import opensim_is_stale, write_report
 
         outputs = ["quality.json", "report.html"]
         with self.run.running("report", self.keys.report, outputs):
@@ -892,7 +892,7 @@ class Pipeline:
 
     def run_fit_stages(self, dets: dict[str, Detections]) -> dict:
         """triangulate, fit, export and report (as far as ``until`` asks) on ``dets``; returns their summary."""
-        from mvcap.io.sync import SyncTable
+        from mvcap.io.timeline import SyncTable
 
         summary: dict = {}
         tri = self.stage_triangulate(dets)

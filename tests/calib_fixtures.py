@@ -59,7 +59,7 @@ def board_pictures(board, cam: Camera, n: int, seed: int = 0, distance: float = 
     """n (H, W, 3) uint8 pictures of ``board`` at varied poses in front of ``cam`` (its intrinsics only)."""
     import cv2
 
-    from mvcap.render.board import BoardRenderer
+    from mvcap.synth.board import BoardRenderer
 
     rng = np.random.default_rng(seed)
     r = BoardRenderer(board, cam.with_(R=np.eye(3), t=np.zeros(3)), px_per_square=32, supersample=2)

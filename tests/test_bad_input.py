@@ -251,7 +251,7 @@ def _corrupt_middle(w: W) -> list:
 
 
 def _check_corrupt(w: W, out: str, err: str) -> None:
-    from mvcap.io.sync import SyncTable
+    from mvcap.io.timeline import SyncTable
 
     table = SyncTable.load(w.out / "sync.npz")
     missing = (table.source_index < 0).sum(0)

@@ -19,7 +19,7 @@ from mvcap.detect.store import save_detections
 from mvcap.synth.keypoints import project_detections, walking_body
 from mvcap.errors import MvcapInputError
 from mvcap.rotations import procrustes
-from mvcap.render.board import BoardRenderer
+from mvcap.synth.board import BoardRenderer
 from mvcap.selfcal.common import transform_rig
 from conftest import run_cli
 

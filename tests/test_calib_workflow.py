@@ -21,7 +21,7 @@ from mvcap.calib.io import load_rig, save_rig
 from mvcap.detect.store import save_detections
 from mvcap.errors import MvcapInputError
 from mvcap.rotations import procrustes
-from mvcap.render.board import BoardRenderer, board_motion
+from mvcap.synth.board import BoardRenderer, board_motion
 from mvcap.selfcal.common import transform_rig
 from mvcap.synth.keypoints import project_detections, walking_body
 from mvcap.synth.rigs import ring_rig

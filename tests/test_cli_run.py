@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from conftest import circle_rig, counter_frames, frame_number, run_cli, write_keypoint_capture
-from mvcap.io.sync import SyncTable, iter_synced_frames
+from mvcap.io.timeline import SyncTable, iter_synced_frames
 from mvcap.io.video import write_video
 
 

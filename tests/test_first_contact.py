@@ -223,7 +223,7 @@ def test_quality_json_gives_the_stature(finished):
 def test_sync_error_is_exactly_zero_where_the_frames_coincide():
     """samples/synth4's rate and offsets: 25 fps cameras started -0.04, +0.16, -0.12 s after the first, whose
     frames fall exactly on the output frames; the error was 4.4e-13 ms of float noise."""
-    from mvcap.io.sync import build_sync_table
+    from mvcap.io.timeline import build_sync_table
 
     stamps = [np.arange(100) / 25.0 for _ in range(4)]
     table = build_sync_table(stamps, ["a", "b", "c", "d"], offsets=[0.0, -0.04, 0.16, -0.12])
@@ -232,9 +232,9 @@ def test_sync_error_is_exactly_zero_where_the_frames_coincide():
 
 def test_the_sync_plot_draws_no_float_noise():
     """|Δt| of a few 1e-13 ms (sync.npz files written before the rounding): a flat line at 0 with plain ticks."""
-    from mvcap.eval.report import _sync_error_ms
-    from mvcap.eval.svg import line_plot
-    from mvcap.io.sync import SyncTable
+    from mvcap.report.html import _sync_error_ms
+    from mvcap.report.svg import line_plot
+    from mvcap.io.timeline import SyncTable
 
     t = np.arange(6) / 25.0
     dt = np.array([0.0, 4.4e-16, 8.9e-16, 0.0, 4.4e-16, 0.0])[:, None]
@@ -284,13 +284,13 @@ def test_report_html_fits_a_phone(finished):
 
 
 def test_ticks_never_read_minus_zero():
-    from mvcap.eval.svg import line_plot
+    from mvcap.report.svg import line_plot
 
     # an axis from just below 0: the old ticks began at ceil(lo / step) * step = -0.0
     svg = line_plot({"a": (np.arange(3.0), np.array([-0.1, 0.4, 1.6]))}, "t", "x", "y")
     labels = re.findall(r">(-?[\d.e+-]+)</text>", svg)
     assert "0" in labels and "-0" not in labels, labels
-    from mvcap.eval.svg import tick_label
+    from mvcap.report.svg import tick_label
 
     assert tick_label(-0.0) == "0" and tick_label(-1e-17) != "-0" and tick_label(-0.5) == "-0.5"
 

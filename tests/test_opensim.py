@@ -112,7 +112,7 @@ def test_without_opensim_the_command_says_how_to_install(monkeypatch, capsys, tm
 
 
 def test_report_leaves_out_opensim_angles_of_an_earlier_fit(tmp_path):
-    from mvcap.eval.report import opensim_is_stale, opensim_section
+    from mvcap.report.html import opensim_is_stale, opensim_section
     from mvcap.io.rundir import sha256_file
 
     smpl = tmp_path / "smpl.npz"

@@ -157,7 +157,7 @@ def test_render_draws_every_person_in_their_own_colour(two_people_capture, every
 
 
 def test_a_person_whose_stages_fail_keeps_the_earlier_result(two_people_capture, everyone, monkeypatch, capsys):
-    import mvcap.eval.report as report
+    import mvcap.report.html as report
 
     people = everyone / "people"
     before = {p: _sha(people / p / "smpl.npz") for p in ("0", "1")}

@@ -13,7 +13,7 @@ from mvcap.skeletons import get_keypoint_set
 from mvcap.fit.result import SmplResult
 from mvcap.export.smpl_npz import save_smpl_npz
 from mvcap.io.rundir import RunDir
-from mvcap.io.sync import build_sync_table
+from mvcap.io.timeline import build_sync_table
 from mvcap.io.video import VideoReader, packet_timestamps, write_video
 
 T = 6
@@ -33,7 +33,7 @@ def make_run(tmp_path, with_videos=True, with_fit=True):
         table = build_sync_table([packet_timestamps(tmp_path / "videos" / f"{c.name}.mp4") for c in rig], rig.names)
     else:
         run.manifest["inputs"]["keypoints"] = {"path": str(tmp_path / "kp"), "sha256": "0" * 64}
-        from mvcap.io.sync import SyncTable
+        from mvcap.io.timeline import SyncTable
 
         table = SyncTable(tuple(rig.names), np.arange(T) / 25.0, np.repeat(np.arange(T)[:, None], 2, 1), np.zeros((T, 2)), 25.0, np.zeros(2), np.full(2, 25.0))
     table.save(run.file("sync.npz"))

@@ -1,4 +1,4 @@
-"""The suspect-result check (mvcap/eval/suspect.py): the rule on known arrays, and `mvcap run` on the
+"""The suspect-result check (mvcap/report/suspect.py): the rule on known arrays, and `mvcap run` on the
 two-person 2D that used to be fitted as one body, where it must warn, mark quality.json and, with
 --strict, exit 3."""
 
@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from mvcap.cli.main import entry
-from mvcap.eval.suspect import check_fit, frame_ranges
+from mvcap.report.suspect import check_fit, frame_ranges
 
 TWO_PEOPLE = Path(__file__).resolve().parent / "fixtures" / "two_people"
 NAMES = ("cam01", "cam02", "cam03", "cam04")

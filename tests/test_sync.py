@@ -7,7 +7,7 @@ import pytest
 
 from conftest import counter_frames, frame_number
 from mvcap.errors import MvcapInputError
-from mvcap.io.sync import SyncTable, build_sync_table, iter_synced_frames
+from mvcap.io.timeline import SyncTable, build_sync_table, iter_synced_frames
 from mvcap.io.video import write_video
 
 

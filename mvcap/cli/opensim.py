@@ -31,7 +31,7 @@ def opensim(
     only if it is an earlier output of this command; anything else is refused.
     Needs: pip install 'mvcap[opensim]'.
     """
-    from mvcap.eval.report import add_opensim_to_report
+    from mvcap.report.html import add_opensim_to_report
     from mvcap.io.rundir import RunDir
     from mvcap.opensim.workflow import run_opensim
 

@@ -38,7 +38,7 @@ def synth(
         raise MvcapInputError(f"--size {size}: expected even width and height of at least 64 px")
     config = SynthConfig(cameras=cameras, seconds=seconds, fps=fps, size=(w, h), motion=motion, offsets=offsets, seed=seed, people=people)
     if board_capture:
-        from mvcap.render.board import BoardSynthConfig, synthesize_board
+        from mvcap.synth.board import BoardSynthConfig, synthesize_board
 
         bconf = BoardSynthConfig(cameras=cameras, seconds=seconds, fps=fps, size=(w, h), board=board_spec, seed=seed)
         n = int(round(seconds * fps)) * cameras

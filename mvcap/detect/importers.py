@@ -370,7 +370,7 @@ FPS_AGREEMENT = 0.002
 def _check_fps_against_times(path: Path, times: np.ndarray, fps: float) -> None:
     """Refuse ``--fps`` where the NPZ ``path`` has times ((T,) seconds) of another rate: the motion would be
     stretched in time. Times that are absent (NaN), of one frame, or not increasing say no rate and pass."""
-    from mvcap.io.sync import estimate_fps
+    from mvcap.io.timeline import estimate_fps
 
     times = np.asarray(times, np.float64)
     if len(times) < 2 or not np.isfinite(times).all() or not (np.diff(times) > 0).all():

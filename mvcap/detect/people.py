@@ -113,7 +113,7 @@ def detect_people_frames(
     on_frame: Callable[[int], None] | None = None,
 ) -> PeopleDetections:
     """Detect and track up to ``max_people`` people per view in a stream of synced frames (see the module
-    docstring). frames: (t, images) as :func:`mvcap.io.sync.iter_synced_frames` yields; times: (T,) s.
+    docstring). frames: (t, images) as :func:`mvcap.io.timeline.iter_synced_frames` yields; times: (T,) s.
     min_height: the smallest person box kept, as a fraction of the image height."""
     V, T, P = len(camera_names), len(times), int(max_people)
     kp = np.zeros((T, V, P, N_KEYPOINTS, 3), np.float32)

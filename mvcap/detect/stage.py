@@ -1,6 +1,6 @@
 """The detection stage: BlazePose on every view of every synced frame.
 
-Decoding runs in :func:`mvcap.io.sync.iter_synced_frames`'s background threads
+Decoding runs in :func:`mvcap.io.timeline.iter_synced_frames`'s background threads
 while the detector works. All views of a frame go through the models in one
 batch; with ``tracking`` each view's crop follows the previous frame's
 landmarks and the person detector runs only when the person is lost. Without
@@ -65,7 +65,7 @@ def detect_frames(
     """Detect one person per view in a stream of synced frames.
 
     frames: iterable of (t, images) with one (H, W, 3) uint8 RGB image or None per
-      camera (as :func:`mvcap.io.sync.iter_synced_frames` yields), t = 0..T-1.
+      camera (as :func:`mvcap.io.timeline.iter_synced_frames` yields), t = 0..T-1.
     times: (T,) seconds of the output frames.
     Returns {camera name: Detections} (BlazePose-33 keypoints in the views' pixels).
     """
@@ -140,7 +140,7 @@ def lost_warnings(detections: dict[str, Detections], fps: float, min_seconds: fl
 def watched_frames(video_paths: Sequence[str | Path], table, undecoded: dict[str, list[int]] | None, faults: list[str]):
     """The synced frames of the videos (decoded in background threads), noting in ``undecoded``
     {camera: output frames whose source frame could not be decoded} and the decoders' messages in ``faults``."""
-    from mvcap.io.sync import iter_synced_frames
+    from mvcap.io.timeline import iter_synced_frames
 
     lost: dict[str, list[int]] = undecoded if undecoded is not None else {}
     lost.update({n: [] for n in table.camera_names})
@@ -169,7 +169,7 @@ def detect_videos(
     """The detection stage on videos: {camera name: Detections} over the sync table's frames.
 
     video_paths: one per camera, in ``table.camera_names`` order.
-    table: :class:`mvcap.io.sync.SyncTable`. detector: a BlazePose (default: built
+    table: :class:`mvcap.io.timeline.SyncTable`. detector: a BlazePose (default: built
     from the installed models, fetched first if missing, which ``log`` reports).
     progress: an object with ``.advance(n)`` (e.g. mvcap.cli.common.progress).
     undecoded: filled with {camera: output frames whose source frame could not be decoded}.

@@ -5,7 +5,7 @@ decoder thread. glibc keeps the freed chunks in per-thread arenas (and raises it
 the first frees, so later images come from those arenas), so the resident memory of a long detection
 crept up with the clip's length (Pose2Sim's two-person demo: 1.20 GB at 100 frames, 1.34 GB at 1000)
 and stayed high for the fit that follows. :func:`release_free_memory` (glibc's ``malloc_trim``) returns
-what is free in every arena; :func:`mvcap.io.sync.iter_synced_frames` calls it every :data:`RELEASE_EVERY` frames
+what is free in every arena; :func:`mvcap.io.timeline.iter_synced_frames` calls it every :data:`RELEASE_EVERY` frames
 and when it ends.
 """
 

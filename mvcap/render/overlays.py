@@ -29,7 +29,7 @@ from mvcap.render.sink import VideoSink
 if TYPE_CHECKING:
     from mvcap.body.model import BodyModelData
     from mvcap.fit.result import SmplResult
-    from mvcap.io.sync import SyncTable
+    from mvcap.io.timeline import SyncTable
     from mvcap.io.video import VideoInfo
 
 OVERLAYS_DIR = "overlays"
@@ -157,7 +157,7 @@ def prepare_render(
     from mvcap.skeletons import get_keypoint_set
     from mvcap.export.smpl_npz import load_smpl_npz
     from mvcap.io.rundir import RunDir
-    from mvcap.io.sync import SyncTable
+    from mvcap.io.timeline import SyncTable
 
     run_path = Path(run_path)
     rd = RunDir.open_finished(run_path)
@@ -218,7 +218,7 @@ def render_job(job: RenderJob, torch_threads: int | None = 1, advance: Callable[
     advance: called with 1 per output frame (progress).
     """
     from mvcap.body import BodyModel
-    from mvcap.io.sync import iter_synced_frames
+    from mvcap.io.timeline import iter_synced_frames
 
     data, sub = job.body, job.table
     faces = np.ascontiguousarray(data.faces, dtype=np.int32)

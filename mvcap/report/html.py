@@ -15,14 +15,14 @@ import numpy as np
 from mvcap import __version__
 from mvcap.detect.store import Detections
 from mvcap.eval.angles import joint_angles
-from mvcap.eval.suspect import check_fit
-from mvcap.eval.svg import line_plot
+from mvcap.report.suspect import check_fit
+from mvcap.report.svg import line_plot
 from mvcap.export.opensim_names import opensim_marker_names
 from mvcap.fit.evidence import MIN_UNSEEN_FRAMES, unseen_record, unseen_warnings
 from mvcap.fit.result import SmplResult
 from mvcap.fit.filters import jitter
 from mvcap.geometry.triangulation import Triangulation
-from mvcap.io.sync import SyncTable
+from mvcap.io.timeline import SyncTable
 
 
 def _f(x) -> float | None:
