@@ -4,7 +4,7 @@ DIR holds one entry per camera, matched to calibration cameras by name the
 same way videos are (:func:`mvcap.calib.matching.match_videos`: file stem,
 normalised name, camera number, ``--map``; a trailing ``_json`` is ignored):
 
-* a folder of OpenPose JSON files, one per frame, in frame order (sorted by
+* a folder of OpenPose JSON files (:mod:`mvcap.io.openpose`), one per frame, in frame order (sorted by
   the number in the file name): ``{"people": [{"pose_keypoints_2d": [x, y, c, ...]}]}``
   in BODY_25, BODY_25B or COCO (OpenPose COCO-18). A frame with no person is
   allowed (``"people": []``, or a person entry ``{}`` as Pose2Sim writes, which
@@ -29,9 +29,6 @@ the id asked for.
 
 from __future__ import annotations
 
-import json
-import re
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -40,99 +37,10 @@ from mvcap.calib.camera import Rig
 from mvcap.skeletons import BODY25, BODY25B, KeypointSet, get_keypoint_set, sets_with_count
 from mvcap.detect.store import Detections, boxes_from_keypoints
 from mvcap.errors import MvcapInputError
+from mvcap.io.openpose import OpenPoseFrames, read_folder
 from mvcap.io.video import frame_spans
 
 _COUNT_TO_SET = {18: "openpose_coco18", 33: "blazepose33", 26: "halpe26", 17: "coco17"}
-
-
-def _frame_number(p: Path) -> int | None:
-    nums = re.findall(r"\d+", p.stem)
-    return int(nums[-1]) if nums else None
-
-
-def _frame_sort_key(p: Path):
-    n = _frame_number(p)
-    return (n if n is not None else -1, p.name)
-
-
-@dataclass
-class OpenPoseFrames:
-    """One camera's OpenPose JSON files, read.
-
-    frames: per file (in frame order) a list of (K, 3) arrays, one per person.
-    K: keypoints per person (None when no file has a person).
-    numbers: per file the frame number in its name (OpenPose's ``*_000000000012_keypoints.json``),
-      or None when a name has no number or two files share one (then files count in sort order).
-    empty_people: "file: people[i]" for person entries without keypoints (``{}``), read as no person.
-    """
-
-    folder: Path
-    frames: list[list[np.ndarray]]
-    K: int | None
-    numbers: list[int] | None
-    empty_people: list[str] = field(default_factory=list)
-
-
-def read_openpose(folder: str | Path) -> OpenPoseFrames:
-    """Read one camera's OpenPose JSON frames (see :class:`OpenPoseFrames`).
-
-    A person entry that is ``{}``, lacks ``pose_keypoints_2d`` or has an empty
-    list means nobody in that view in that frame (Pose2Sim's person association
-    writes ``{}``). Keypoints whose x or y is not a finite number get confidence
-    0; confidences are clipped to [0, 1].
-    """
-    folder = Path(folder)
-    try:
-        files = sorted((f for f in folder.glob("*.json") if f.is_file()), key=_frame_sort_key)
-    except OSError as e:
-        raise MvcapInputError(f"{folder}: cannot list the folder ({e.strerror or e})") from None
-    if not files:
-        raise MvcapInputError(f"{folder}: no OpenPose .json files found (expected one file per frame)")
-    frames: list[list[np.ndarray]] = []
-    empty: list[str] = []
-    K: int | None = None
-    for f in files:
-        try:
-            doc = json.loads(f.read_text(encoding="utf-8"))
-        except (OSError, UnicodeDecodeError, ValueError, RecursionError) as e:
-            raise MvcapInputError(f"{f}: not readable JSON ({type(e).__name__}: {str(e)[:120]}); expected one OpenPose keypoint file per frame") from None
-        people = doc.get("people") if isinstance(doc, dict) else None
-        if not isinstance(people, list):
-            raise MvcapInputError(f"{f}: no 'people' list (expected OpenPose output: {{\"people\": [{{\"pose_keypoints_2d\": [x, y, c, ...]}}]}})")
-        persons = []
-        for i, person in enumerate(people):
-            if not isinstance(person, dict):
-                raise MvcapInputError(f"{f}: people[{i}] is not an object (expected {{\"pose_keypoints_2d\": [x, y, c, ...]}})")
-            vals = person.get("pose_keypoints_2d")
-            if vals is None or (isinstance(vals, list) and not vals):
-                empty.append(f"{f.name}: people[{i}]")
-                continue
-            if not isinstance(vals, list) or not all(isinstance(v, (int, float)) or v is None for v in vals):
-                raise MvcapInputError(f"{f}: people[{i}].pose_keypoints_2d is not a flat list of numbers (expected x, y, confidence per keypoint)")
-            try:
-                a = np.asarray([np.nan if v is None else v for v in vals], dtype=np.float64)
-            except (OverflowError, ValueError):
-                raise MvcapInputError(f"{f}: people[{i}].pose_keypoints_2d holds a number too large for a pixel coordinate") from None
-            if a.size % 3:
-                raise MvcapInputError(f"{f}: people[{i}].pose_keypoints_2d has {a.size} values (expected 3 per keypoint: x, y, confidence)")
-            k = a.size // 3
-            if K is None:
-                K = k
-            elif k != K:
-                raise MvcapInputError(
-                    f"{f}: people[{i}].pose_keypoints_2d has {k} keypoints but earlier frames have {K}; expected one keypoint set in every file "
-                    "(a file from another detector or model in the folder?)"
-                )
-            kp = a.reshape(k, 3)
-            bad = ~np.isfinite(kp).all(1) | (np.abs(kp[:, :2]) > 1e7).any(1)
-            kp[bad] = 0.0
-            kp[:, 2] = np.clip(kp[:, 2], 0.0, 1.0)
-            persons.append(kp)
-        frames.append(persons)
-    numbers = [_frame_number(f) for f in files]
-    if any(n is None for n in numbers) or len(set(numbers)) != len(numbers):
-        numbers = None
-    return OpenPoseFrames(folder, frames, K, numbers, empty)
 
 
 def _mid_hip_ratio(kps: np.ndarray, min_conf: float = 0.3) -> float | None:
@@ -249,7 +157,7 @@ def import_keypoints(
             npz[cam] = d
             counts[cam] = d.n_frames
         else:
-            r = read_openpose(path)
+            r = read_folder(path)
             read[cam] = r
             raw[cam] = r.frames
             counts[cam] = len(r.frames)
