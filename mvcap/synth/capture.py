@@ -31,6 +31,7 @@ from mvcap.errors import MvcapInputError
 from mvcap.fit.result import SmplResult
 from mvcap.export.smpl_npz import save_smpl_npz
 from mvcap.synth.bodies import place_motion
+from mvcap.io.openpose import frame_name, write_frame
 from mvcap.io.video import write_video
 from mvcap.render.overlay import field_of_view, render_mesh
 from mvcap.geometry.mesh import vertex_normals
@@ -222,23 +223,8 @@ def synthesize(out: str | Path, model: BodyModel, config: SynthConfig = SynthCon
 
         write_video(out / f"{cam.name}.mp4", frames(), config.fps, crf=config.crf, timestamps=local)
     save_rig(rig, out / "rig.yaml")
-    # ground truth on the common timeline of the first camera's clock (offset 0)
-    gt_idx = np.arange(margin, margin + T_world)
-    for p, (params, joints, keypoints) in enumerate(people):
-        kp = keypoints[gt_idx]
-        gt = SmplResult(
-            poses=params.poses[gt_idx], trans=params.transl[gt_idx], betas=params.betas,
-            joints=joints[gt_idx], model_keypoints=kp,
-            keypoints3d=np.concatenate([kp, np.ones((*kp.shape[:2], 1))], -1), keypoint_set=BLAZEPOSE33.name,
-            keypoint_names=np.array(BLAZEPOSE33.names), camera_names=np.array(rig.names), frame_times=world_times[gt_idx],
-            valid=np.ones(T_world, bool), reproj_error_px=np.zeros((T_world, len(rig))), mocap_framerate=config.fps,
-            body_model=model.data.name, body_model_sha256=model.data.sha256, gender=model.data.gender, up_axis="+z",
-        )
-        if p == 0:
-            save_smpl_npz(out / "gt_smpl.npz", gt)
-        if config.people > 1:
-            (out / "people" / str(p)).mkdir(parents=True, exist_ok=True)
-            save_smpl_npz(out / "people" / str(p) / "gt_smpl.npz", gt)
+    gt_idx = np.arange(margin, margin + T_world)  # the common timeline of the first camera's clock (offset 0)
+    save_truth(out, model, rig, people, gt_idx, world_times[gt_idx], config.fps)
     summary = {"out": str(out), "cameras": rig.names, "frames": T_world, "fps": config.fps, "offsets_s": offsets.tolist(),
                "betas": people[0][0].betas.tolist()}
     if config.people > 1:
@@ -248,21 +234,37 @@ def synthesize(out: str | Path, model: BodyModel, config: SynthConfig = SynthCon
     return summary
 
 
+def save_truth(out: Path, model: BodyModel, rig: Rig, people: list, frames: np.ndarray, times: np.ndarray, fps: float) -> None:
+    """The ground truth in smpl.npz form: person 0's as ``out/gt_smpl.npz``, with several people each one's as
+    ``out/people/P/gt_smpl.npz``. people: per person (BodyParams, joints (T', J, 3), BlazePose-33 keypoints
+    (T', 33, 3)) in world metres over all rendered frames; frames: (T,) the indices kept; times: (T,) seconds."""
+    T = len(frames)
+    for p, (params, joints, keypoints) in enumerate(people):
+        kp = keypoints[frames]
+        gt = SmplResult(
+            poses=params.poses[frames], trans=params.transl[frames], betas=params.betas,
+            joints=joints[frames], model_keypoints=kp,
+            keypoints3d=np.concatenate([kp, np.ones((*kp.shape[:2], 1))], -1), keypoint_set=BLAZEPOSE33.name,
+            keypoint_names=np.array(BLAZEPOSE33.names), camera_names=np.array(rig.names), frame_times=times,
+            valid=np.ones(T, bool), reproj_error_px=np.zeros((T, len(rig))), mocap_framerate=fps,
+            body_model=model.data.name, body_model_sha256=model.data.sha256, gender=model.data.gender, up_axis="+z",
+        )
+        if p == 0:
+            save_smpl_npz(out / "gt_smpl.npz", gt)
+        if len(people) > 1:
+            (out / "people" / str(p)).mkdir(parents=True, exist_ok=True)
+            save_smpl_npz(out / "people" / str(p) / "gt_smpl.npz", gt)
+
+
 def write_openpose(folder: Path, rig: Rig, people: np.ndarray, fps: float, rng: np.random.Generator, noise_px: float = 1.0) -> None:
     """Everyone's 2D as OpenPose BODY_25 JSON, one folder per camera (``folder/CAM/CAM_NNNNNNNNNNNN_keypoints.json``,
     as ``mvcap run --keypoints`` reads them): people (P, T, 25, 3) world metres projected with
     :func:`mvcap.synth.keypoints.project_detections` (``noise_px`` pixel noise, confidence 0.9 where seen),
     each file listing the people the view sees in a random order (no identities: association must find them)."""
-    import json
-
-    from mvcap.io.atomic import atomic_write_text
-
     views = [project_detections(rig, points, BODY25.name, noise_px, fps, rng) for points in people]
     T = people.shape[1]
     for cam in rig.names:
-        (folder / cam).mkdir(parents=True, exist_ok=True)
         for t in range(T):
             seen = [p for p in range(len(people)) if views[p][cam].present[t]]
             rng.shuffle(seen)
-            doc = {"version": 1.3, "people": [{"person_id": [-1], "pose_keypoints_2d": views[p][cam].keypoints[t].astype(float).ravel().tolist()} for p in seen]}
-            atomic_write_text(folder / cam / f"{cam}_{t:012d}_keypoints.json", json.dumps(doc))
+            write_frame(folder / cam / frame_name(cam, t), [views[p][cam].keypoints[t] for p in seen])
