@@ -34,6 +34,8 @@ from pathlib import Path
 
 import numpy as np
 
+from mvcap.io.openpose import frame_number, read_frame, write_frame
+
 sys.path.insert(0, str(Path(__file__).parent))
 from common import emit, header  # noqa: E402
 
@@ -66,18 +68,17 @@ def mvcap(*args: str) -> dict:
 
 
 def blank(src: Path, dest: Path, hidden: list[int], frames: tuple[int, int]) -> None:
-    """Copy OpenPose JSON folders, keypoints ``hidden`` set to 0 (u, v, confidence) in frames [a, b) of every file."""
+    """Copy OpenPose JSON folders, keypoints ``hidden`` set to 0 (u, v, confidence) in frames [a, b) of every file
+    (rewritten by :mod:`mvcap.io.openpose`: the body keypoints as mvcap reads them, person entries in their order)."""
     for folder in sorted(p for p in src.iterdir() if p.is_dir()):
         (dest / folder.name).mkdir(parents=True)
         for f in sorted(folder.glob("*.json")):
-            t = int(f.stem.split(".")[-1])
-            doc = json.loads(f.read_text())
-            if frames[0] <= t < frames[1]:
-                for person in doc["people"]:
-                    kp = np.asarray(person["pose_keypoints_2d"], np.float64).reshape(-1, 3)
-                    kp[hidden] = 0.0
-                    person["pose_keypoints_2d"] = kp.reshape(-1).tolist()
-            (dest / folder.name / f.name).write_text(json.dumps(doc))
+            persons = read_frame(f)
+            if frames[0] <= frame_number(f) < frames[1]:
+                for kp in persons:
+                    if kp is not None:
+                        kp[hidden] = 0.0
+            write_frame(dest / folder.name / f.name, persons)
 
 
 def bench_real(openpose: Path, calib: Path, threads: int) -> str:
@@ -147,7 +148,7 @@ def bench_synthetic(seeds: int, margin_s: float = 0.5, fps: float = 30.0, limbs=
     from mvcap.body.priors import load_pose_prior
     from mvcap.estimator.inference import estimate_sequence, load_estimator
     from mvcap.fit.refine import RefineConfig
-    from mvcap.fit.stage import body_joints, fit_sequence
+    from mvcap.fit.stage import FitSettings, FitStart, body_joints, fit_sequence
     from mvcap.geometry.triangulation import triangulate_sequence
     from mvcap.skeletons import SMPL24, get_keypoint_set
     from mvcap.synth.bodies import make_capture
@@ -175,9 +176,9 @@ def bench_synthetic(seeds: int, margin_s: float = 0.5, fps: float = 30.0, limbs=
                 dets = hide_keypoints(cap.detections, span, hide)
                 tri = triangulate_sequence(rig, dets)
                 cfg = RefineConfig()
-                a = fit_sequence(model, rig, dets, tri, prior, cfg, fps=fps)
+                a = fit_sequence(model, rig, dets, tri, prior, FitSettings(cfg, fps=fps))
                 est = estimate_sequence(net, est_cfg, rig, dets, tri, batch_size=32)
-                b = fit_sequence(model, rig, dets, tri, prior, cfg, fps=fps, init=est.params, init_sigma=est.joint_sigma)
+                b = fit_sequence(model, rig, dets, tri, prior, FitSettings(cfg, fps=fps), FitStart(est.params, est.joint_sigma))
                 truth = cap.joints[span][:, jsel]
                 for key, params in (("none", a.params), ("default", b.params), ("estimate", est.params)):
                     scores[key].append(1000 * float(np.linalg.norm(body_joints(model, params)[span][:, jsel] - truth, axis=-1).mean()))

@@ -37,6 +37,8 @@ from pathlib import Path
 
 import numpy as np
 
+from mvcap.io.openpose import frame_name, write_frame
+
 sys.path.insert(0, str(Path(__file__).parent))
 from common import emit, header  # noqa: E402
 
@@ -118,8 +120,7 @@ def panoptic_capture(work: Path, seed: int = 0, cameras: tuple[str, ...] = PANOP
             kp[idx, :2] = uv
             kp[idx, 2] = np.where(ok, 0.9, 0.0)
             kp[idx, :2] *= ok[:, None]
-            doc = {"version": 1.3, "people": [{"person_id": [-1], "pose_keypoints_2d": kp.reshape(-1).round(3).tolist()}]}
-            (folder / f"{cam.name}_{t:012d}_keypoints.json").write_text(json.dumps(doc))
+            write_frame(folder / frame_name(cam.name, t), [kp], decimals=3)
     keep = list(PANOPTIC_TO_BODY25B)
     return rig_path, kp_dir, gt[:, keep], conf[:, keep], 29.97
 
