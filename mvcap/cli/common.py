@@ -8,11 +8,13 @@ path split over two lines breaks ``grep``), on a terminal or not.
 
 from __future__ import annotations
 
+import inspect
 import json
 import sys
 import time
+import typing
 from contextlib import contextmanager
-from typing import Iterator
+from typing import Callable, Iterator
 
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
@@ -119,3 +121,25 @@ def parse_assignments(values: list[str] | None, option: str, convert=str) -> dic
         except ValueError:
             raise MvcapInputError(f"{option} {item!r}: the value {value!r} is not a valid {getattr(convert, '__name__', 'value')}") from None
     return out
+
+
+def settings_command(settings_type: type) -> Callable[[Callable], Callable[..., None]]:
+    """Decorator: a typer command whose arguments and options are the fields of the frozen dataclass ``settings_type``
+    (each field's default is its ``typer.Argument`` / ``typer.Option`` declaration: the flag, its default and its help),
+    and which calls the decorated ``run(settings)`` with a ``settings_type`` of the values given.
+
+    Typer reads a command's options from its callback's signature and passes each one by keyword; the callback made
+    here shows the dataclass's signature and hands those keywords straight to the dataclass, so a name the dataclass
+    does not declare is an error (no catch-all). ``run``'s docstring is the command's help."""
+
+    def wrap(run: Callable) -> Callable[..., None]:
+        def command(**given) -> None:
+            return run(settings_type(**given))
+
+        command.__signature__ = inspect.signature(settings_type)
+        command.__annotations__ = typing.get_type_hints(settings_type)
+        command.__name__, command.__qualname__, command.__doc__ = run.__name__, run.__qualname__, run.__doc__
+        command.__module__ = run.__module__
+        return command
+
+    return wrap

@@ -2,27 +2,34 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import typer
 
 from mvcap.cli import options as opt
-from mvcap.cli.common import log, print_json
+from mvcap.cli.common import log, print_json, settings_command
 from mvcap.opensim import MAX_GAP_S
 
 
-def opensim(
-    run: Path = typer.Argument(..., help="A finished run directory (from 'mvcap run')."),
-    mass: float = typer.Option(70.0, "--mass", help="The subject's mass in kg (distributed over the model's segments)."),
-    markers: str = typer.Option("model", "--markers", help="Markers for IK: model (the fitted body's keypoints) or triangulated."),
-    up: str = typer.Option(None, "--up", help="The capture world's up axis (+x..-z), overriding the run's recorded one."),
-    marker_filter: str = typer.Option("butterworth", "--marker-filter", help="Low-pass the IK markers first: butterworth (zero-phase, 4th order) or none."),
-    cutoff: float = typer.Option(6.0, "--cutoff", help="Butterworth cutoff in Hz."),
-    max_gap: float = typer.Option(MAX_GAP_S, "--max-gap", help="Interpolate gaps (frames without markers) up to this many seconds; longer ones are left out of IK."),
-    trc: Path = typer.Option(None, "--trc", help="Run IK on this TRC file as it is (e.g. RUN/keypoints.trc) instead of writing one."),
-    out: Path = typer.Option(None, "-o", "--out", help="Output folder (default RUN/opensim): a new or empty one, or an earlier output of this command, which is replaced."),
-    as_json: bool = opt.as_json(),
-) -> None:
+@dataclass(frozen=True)
+class OpensimOptions:
+    """``mvcap opensim``'s argument and options (each field's default is its typer declaration)."""
+
+    run: Path = typer.Argument(..., help="A finished run directory (from 'mvcap run').")
+    mass: float = typer.Option(70.0, "--mass", help="The subject's mass in kg (distributed over the model's segments).")
+    markers: str = typer.Option("model", "--markers", help="Markers for IK: model (the fitted body's keypoints) or triangulated.")
+    up: str = typer.Option(None, "--up", help="The capture world's up axis (+x..-z), overriding the run's recorded one.")
+    marker_filter: str = typer.Option("butterworth", "--marker-filter", help="Low-pass the IK markers first: butterworth (zero-phase, 4th order) or none.")
+    cutoff: float = typer.Option(6.0, "--cutoff", help="Butterworth cutoff in Hz.")
+    max_gap: float = typer.Option(MAX_GAP_S, "--max-gap", help="Interpolate gaps (frames without markers) up to this many seconds; longer ones are left out of IK.")
+    trc: Path = typer.Option(None, "--trc", help="Run IK on this TRC file as it is (e.g. RUN/keypoints.trc) instead of writing one.")
+    out: Path = typer.Option(None, "-o", "--out", help="Output folder (default RUN/opensim): a new or empty one, or an earlier output of this command, which is replaced.")
+    as_json: bool = opt.as_json()
+
+
+@settings_command(OpensimOptions)
+def opensim(given: OpensimOptions) -> None:
     """Scale OpenSim's full-body model to the fitted subject and run inverse kinematics over the trial.
 
     Writes RUN/opensim/: model_scaled.osim (and model_generic.osim), joint_angles.mot (degrees), marker_errors.sto,
@@ -33,13 +40,15 @@ def opensim(
     """
     from mvcap.report.html import add_opensim_to_report
     from mvcap.io.rundir import RunDir
-    from mvcap.opensim.workflow import run_opensim
+    from mvcap.opensim.workflow import OpensimSettings, run_opensim
 
+    run, out = given.run, given.out
     if (run / "run.json").is_file():  # one subject (their mass, their model): a --person all run's root is refused, naming its people
         RunDir.open(run).require_one_person("mvcap opensim")
 
-    summary = run_opensim(run, mass_kg=mass, markers=markers, up_axis=up, out_dir=out, trc_file=trc, marker_filter=marker_filter, cutoff_hz=cutoff,
-                          max_gap_s=max_gap, log=log)
+    settings = OpensimSettings(mass_kg=given.mass, markers=given.markers, up_axis=given.up, trc_file=given.trc, marker_filter=given.marker_filter,
+                               cutoff_hz=given.cutoff, max_gap_s=given.max_gap)
+    summary = run_opensim(run, settings, out_dir=out, log=log)
     for w in summary["warnings"]:
         log(f"warning: {w}")
     rms, worst = summary["marker_error_rms_m"], summary["marker_error_max_m"]
@@ -49,5 +58,5 @@ def opensim(
     )
     if out is None:
         summary["report"] = add_opensim_to_report(run)
-    if as_json:
+    if given.as_json:
         print_json(summary)

@@ -50,7 +50,9 @@ import sys
 import tempfile
 import xml.etree.ElementTree as ET
 from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
@@ -291,19 +293,9 @@ def unseen_record(names, unseen: np.ndarray, times: np.ndarray, model_markers: f
     return {"min_frames": MIN_UNSEEN_FRAMES, "markers": out}
 
 
-def run_opensim(
-    run_dir: str | os.PathLike,
-    mass_kg: float = 70.0,
-    markers: str = "model",
-    up_axis: str | None = None,
-    out_dir: str | os.PathLike | None = None,
-    trc_file: str | os.PathLike | None = None,
-    marker_filter: str = "butterworth",
-    cutoff_hz: float = 6.0,
-    max_gap_s: float = MAX_GAP_S,
-    log=lambda msg: None,
-) -> dict:
-    """Scale + IK on a finished run (see the module docstring). Returns the summary (also in summary.json).
+@dataclass(frozen=True)
+class OpensimSettings:
+    """How :func:`run_opensim` scales the model and runs IK (``mvcap opensim``'s options).
 
     mass_kg: the subject's mass. markers: "model" (the fitted body's keypoints) or "triangulated"
     (the triangulated keypoints) for IK; scaling always uses the fitted body. up_axis: overrides the
@@ -313,26 +305,106 @@ def run_opensim(
     or "none", applied to the markers written for IK (not to ``trc_file``). max_gap_s: gaps (seconds
     without a marker) up to this are interpolated in the markers written for IK; longer ones are left out.
     """
-    from mvcap.body import STATURE_RANGE_M, load_body_model
-    from mvcap.export.from_result import shaped_rest
-    from mvcap.export.smpl_npz import load_smpl_npz
+
+    mass_kg: float = 70.0
+    markers: str = "model"
+    up_axis: str | None = None
+    trc_file: str | os.PathLike | None = None
+    marker_filter: str = "butterworth"
+    cutoff_hz: float = 6.0
+    max_gap_s: float = MAX_GAP_S
+
+
+@dataclass(frozen=True)
+class _Job:
+    """One ``mvcap opensim`` run, checked: the run folder (a RunDir), its fit (an SmplResult), the keypoint set, the
+    capture world's up axis, the settings, the subject's stature (metres), the log, and the warnings so far (appended to)."""
+
+    rd: object
+    result: object
+    kset: str
+    up: str
+    settings: OpensimSettings
+    stature: float
+    log: Callable[[str], None]
+    warnings: list[str]
+
+
+@dataclass(frozen=True)
+class _IkMarkers:
+    """The markers IK follows: ``trc`` (out/markers.trc), its frame ``times`` (T,) seconds, ``have`` (T,) bool (frames with
+    :data:`MIN_MARKERS` or more of the model's markers) and summary.json's ``gaps`` record."""
+
+    trc: Path
+    times: np.ndarray
+    have: np.ndarray
+    gaps: dict
+
+
+def run_opensim(
+    run_dir: str | os.PathLike,
+    settings: OpensimSettings = OpensimSettings(),
+    out_dir: str | os.PathLike | None = None,
+    log=lambda msg: None,
+) -> dict:
+    """Scale + IK on a finished run (see the module docstring and :class:`OpensimSettings`) into ``out_dir``
+    (default RUN/opensim). Returns the summary (also in summary.json)."""
+    from mvcap.export.smpl_npz import load_smpl_npz  # function-level: `mvcap opensim --help` loads no torch
     from mvcap.io.rundir import RunDir, sha256_file
 
     import_opensim()
+    _check_settings(settings)
+    rd = RunDir.open_finished(Path(run_dir), "fit")
+    result = load_smpl_npz(rd.file("smpl.npz"))
+    _check_run_for(rd, result, settings)
+    up = normalize_up_axis(settings.up_axis if settings.up_axis is not None else result.up_axis)
+    warnings = []
+    if up == "unknown":
+        warnings.append("the run's up axis is unknown: markers are written unrotated and the model may not stand upright; pass --up")
+    job = _Job(rd, result, result.keypoint_set, up, settings, _stature(rd, result), log, warnings)
+    out = Path(os.path.abspath(out_dir if out_dir is not None else rd.file("opensim")))  # absolute ("-o ." has a name), links not followed
+    _check_output_folder(out, rd.path, out_dir is not None)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise MvcapInputError(f"-o {out}: cannot make the folder it goes in ({exc.strerror}); choose a folder you can write to") from None
+    # Work in a hidden sibling folder and swap it in only when scaling and IK have both finished:
+    # a failed or killed run leaves an earlier output folder as it was, never half of a new one.
+    work = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".partial", dir=out.parent))
+    try:
+        mask = os.umask(0)
+        os.umask(mask)
+        os.chmod(work, 0o777 & ~mask)  # mkdtemp makes 0700: give the folder the usual permissions
+        with _opensim_output_to_stderr(work / "opensim.log") as osim:
+            summary = _scale_and_ik(osim, job, work)
+        summary["smpl_sha256"] = sha256_file(rd.file("smpl.npz"))
+        return _move_into_place(work, out, rd.path, out_dir is not None, summary)
+    except BaseException:
+        shutil.rmtree(work, ignore_errors=True)
+        raise
+
+
+def _check_settings(settings: OpensimSettings) -> None:
+    """MvcapInputError naming the flag (``--markers``, ``--marker-filter``, ``--mass``, ``--max-gap``) whose value
+    cannot be used, whatever the run."""
+    markers, mass_kg, max_gap_s = settings.markers, settings.mass_kg, settings.max_gap_s
     if markers not in MARKER_SOURCES:
         raise MvcapInputError(f"--markers {markers[:60]}: expected model (the fitted body's keypoints) or triangulated")
-    if marker_filter not in ("butterworth", "none"):
-        raise MvcapInputError(f"--marker-filter {marker_filter[:60]}: expected butterworth or none")
+    if settings.marker_filter not in ("butterworth", "none"):
+        raise MvcapInputError(f"--marker-filter {settings.marker_filter[:60]}: expected butterworth or none")
     if not np.isfinite(mass_kg) or not 10 <= mass_kg <= 500:
         raise MvcapInputError(f"--mass {mass_kg:g}: expected the subject's mass in kg, 10 to 500 (e.g. --mass 70)")
     if not np.isfinite(max_gap_s) or max_gap_s < 0:
         raise MvcapInputError(f"--max-gap {max_gap_s:g}: expected the longest gap to interpolate, in seconds (0 or more; 0 interpolates none)")
-    rd = RunDir.open_finished(Path(run_dir), "fit")
-    result = load_smpl_npz(rd.file("smpl.npz"))
-    kset = result.keypoint_set
+
+
+def _check_run_for(rd, result, settings: OpensimSettings) -> None:
+    """MvcapInputError unless the run's fit (``result``, an SmplResult of ``rd``) can be scaled with ``settings``: a keypoint
+    set with a marker set, a cutoff below half the run's frame rate, a ``--trc`` with the model's markers, an up axis."""
+    kset, trc_file, cutoff_hz = result.keypoint_set, settings.trc_file, settings.cutoff_hz
     if kset not in SCALING_SETUPS:
         raise MvcapInputError(f"{rd.file('smpl.npz')}: keypoint set '{kset}' has no OpenSim marker set in mvcap (expected one of {', '.join(SCALING_SETUPS)})")
-    if marker_filter == "butterworth" and trc_file is None and not (np.isfinite(cutoff_hz) and 0 < cutoff_hz < result.mocap_framerate / 2):
+    if settings.marker_filter == "butterworth" and trc_file is None and not (np.isfinite(cutoff_hz) and 0 < cutoff_hz < result.mocap_framerate / 2):
         raise MvcapInputError(
             f"--cutoff {cutoff_hz:g}: expected a frequency in Hz between 0 and half the run's frame rate ({result.mocap_framerate / 2:g} Hz); "
             "or --marker-filter none"
@@ -350,15 +422,19 @@ def run_opensim(
                 f"(expected OpenSim names such as LHip, RKnee, LAnkle; at least {MIN_MARKERS}); write it with 'mvcap export RUN --export trc' "
                 "or rename its markers"
             )
-    if up_axis is not None:
+    if settings.up_axis is not None:
         try:
-            normalize_up_axis(up_axis)
+            normalize_up_axis(settings.up_axis)
         except MvcapInputError:
-            raise MvcapInputError(f"--up {up_axis[:60]}: expected the capture world's up axis, one of +x, -x, +y, -y, +z, -z") from None
-    up = normalize_up_axis(up_axis if up_axis is not None else result.up_axis)
-    warnings = []
-    if up == "unknown":
-        warnings.append("the run's up axis is unknown: markers are written unrotated and the model may not stand upright; pass --up")
+            raise MvcapInputError(f"--up {settings.up_axis[:60]}: expected the capture world's up axis, one of +x, -x, +y, -y, +z, -z") from None
+
+
+def _stature(rd, result) -> float:
+    """The fitted subject's stature (metres: the rest pose's height, model frame +y up), checked: a fitted frame, the body
+    model the run was fitted with, a person's height; else MvcapInputError."""
+    from mvcap.body import STATURE_RANGE_M, load_body_model  # function-level: torch only once the inputs are checked
+    from mvcap.export.from_result import shaped_rest
+
     valid = np.asarray(result.valid, bool)
     if valid.sum() < 1:
         raise MvcapInputError(f"{rd.file('smpl.npz')}: no fitted frame to scale the model to; see {rd.file('report.html')} for why the fit failed")
@@ -376,27 +452,7 @@ def run_opensim(
             f"{STATURE_RANGE_M[0]:g}-{STATURE_RANGE_M[1]:g} m), so the model would be scaled to it; the rig's scale or units are "
             "probably wrong (check the calibration's units and 'mvcap calib show'), then run 'mvcap run' again"
         )
-    out = Path(os.path.abspath(out_dir if out_dir is not None else rd.file("opensim")))  # absolute ("-o ." has a name), links not followed
-    _check_output_folder(out, rd.path, out_dir is not None)
-    try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise MvcapInputError(f"-o {out}: cannot make the folder it goes in ({exc.strerror}); choose a folder you can write to") from None
-    # Work in a hidden sibling folder and swap it in only when scaling and IK have both finished:
-    # a failed or killed run leaves an earlier output folder as it was, never half of a new one.
-    work = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".partial", dir=out.parent))
-    try:
-        mask = os.umask(0)
-        os.umask(mask)
-        os.chmod(work, 0o777 & ~mask)  # mkdtemp makes 0700: give the folder the usual permissions
-        with _opensim_output_to_stderr(work / "opensim.log") as osim:
-            summary = _scale_and_ik(osim, rd, result, kset, up, markers, mass_kg, stature, work, trc_file, (marker_filter, cutoff_hz),
-                                    max_gap_s, warnings, log)
-        summary["smpl_sha256"] = sha256_file(rd.file("smpl.npz"))
-        return _move_into_place(work, out, rd.path, out_dir is not None, summary)
-    except BaseException:
-        shutil.rmtree(work, ignore_errors=True)
-        raise
+    return stature
 
 
 def _move_into_place(work: Path, out: Path, run: Path, given: bool, summary: dict) -> dict:
@@ -428,57 +484,83 @@ def _merge_storage(parts: list[Path], dest: Path) -> None:
     atomic_write_text(dest, "\n".join(header + rows) + "\n")
 
 
-def _scale_and_ik(osim, rd, result, kset, up, markers, mass_kg, stature, out: Path, trc_file, filt, max_gap_s, warnings, log) -> dict:
-    from mvcap.export.from_result import markers as marker_positions, unseen_markers
-    from mvcap.export.mot import read_storage
-    from mvcap.export.trc import read_trc, write_trc
-    from mvcap.fit.filters import butterworth
-    valid = np.asarray(result.valid, bool)
+def _scale_and_ik(osim, job: _Job, out: Path) -> dict:
+    """Write the IK markers, scale the model to the subject and run IK into ``out``; returns the summary (less
+    ``smpl_sha256``)."""
+    markers = _ik_markers(job, out)
+    scaled, per_measurement = _scale_model(osim, job, out)
+    stretches = _runs(markers.have)
+    ik_setups = _inverse_kinematics(osim, job, out, scaled, markers, stretches)
+    return _summary(job, out, markers, per_measurement, stretches, ik_setups)
 
-    # 1. markers for IK: written here, short gaps interpolated; or a TRC given, copied as it is
+
+def _ik_markers(job: _Job, out: Path) -> _IkMarkers:
+    """Step 1, markers for IK: ``out``/markers.trc written from the fit (short gaps interpolated, filtered, unseen markers
+    left out), or the ``--trc`` given, copied as it is. MvcapInputError when no frame has enough of the model's markers."""
+    from mvcap.export.trc import read_trc
+
+    kset, settings = job.kset, job.settings
     trc = out / "markers.trc"
     model_markers = model_marker_names(kset)
-    gaps: dict = {"max_interpolated_s": float(max_gap_s), "interpolated": [], "left_out": [], "marker_gaps_interpolated": 0}
-    if trc_file is not None:
-        shutil.copyfile(trc_file, trc)
+    gaps: dict = {"max_interpolated_s": float(settings.max_gap_s), "interpolated": [], "left_out": [], "marker_gaps_interpolated": 0}
+    if settings.trc_file is not None:
+        shutil.copyfile(settings.trc_file, trc)
         data = read_trc(trc)
         times, have = data.times, frames_with_markers(data.positions, data.marker_names, model_markers)
         gaps["max_interpolated_s"] = 0.0  # as it is
     else:
-        mnames, X = marker_positions(result, markers)
-        times = np.asarray(result.frame_times, dtype=np.float64)
-        had = frames_with_markers(X, mnames, model_markers)
-        X, gaps["marker_gaps_interpolated"] = fill_short_gaps(X, times, int(np.floor(max_gap_s * result.mocap_framerate + 1e-6)))
-        if filt[0] == "butterworth":
-            X = butterworth(X, result.mocap_framerate, filt[1])
-        unseen = unseen_markers(result, markers)  # issue 32: guessed positions stay out of IK (missing in markers.trc: weight 0)
-        X = np.where(unseen[..., None], np.nan, X)
-        left_out = unseen_record(mnames, unseen, times, model_markers)
-        if left_out["markers"]:
-            gaps["unseen_markers"] = left_out
-            what = ", ".join(f"{m['marker']} ({m['frames']} frames)" for m in left_out["markers"])
-            msg = (f"markers unseen for {left_out['min_frames']} or more frames (no 2D in two views: their positions are guessed) are "
-                   f"left out of IK in those frames: {what}; summary.json's gaps.unseen_markers lists the frames")
-            log(f"opensim: {msg}")
-            warnings.append(msg)
-        have = frames_with_markers(X, mnames, model_markers)
-        gaps["interpolated"] = [_gap_record(times, s, e) for s, e in interior_gaps(had) if have[s:e].all()]
-        write_trc(trc, mnames, X, frame_times=times, fps=result.mocap_framerate, up_axis=up)
-    names = opensim_marker_names(result.keypoint_names, kset)
+        times, have = _write_ik_markers(job, trc, model_markers, gaps)
     if not have.any():
+        trc_file = settings.trc_file
         raise MvcapInputError(
-            f"{trc_file if trc_file is not None else rd.file('smpl.npz')}: no frame with {MIN_MARKERS} or more of the model's markers; nothing for "
+            f"{trc_file if trc_file is not None else job.rd.file('smpl.npz')}: no frame with {MIN_MARKERS} or more of the model's markers; nothing for "
             "inverse kinematics" + (" (give a TRC with marker rows, such as RUN/keypoints.trc)" if trc_file is not None else " (try --markers model)")
         )
     gaps["left_out"] = [_gap_record(times, s, e) for s, e in interior_gaps(have)]
+    return _IkMarkers(trc, times, have, gaps)
 
-    # 2. the subject's segment lengths, from the fitted body
+
+def _write_ik_markers(job: _Job, trc: Path, model_markers: frozenset[str], gaps: dict) -> tuple[np.ndarray, np.ndarray]:
+    """The fit's markers (``--markers``) as ``trc``: gaps up to ``--max-gap`` interpolated, the Butterworth filter, and
+    unseen markers missing (issue 32: guessed positions stay out of IK, weight 0). Fills ``gaps``' "interpolated",
+    "marker_gaps_interpolated" and "unseen_markers"; returns (times (T,) seconds, have (T,) bool: frames with markers)."""
+    from mvcap.export.from_result import markers as marker_positions, unseen_markers
+    from mvcap.export.trc import write_trc
+    from mvcap.fit.filters import butterworth
+
+    result, settings = job.result, job.settings
+    mnames, X = marker_positions(result, settings.markers)
+    times = np.asarray(result.frame_times, dtype=np.float64)
+    had = frames_with_markers(X, mnames, model_markers)
+    X, gaps["marker_gaps_interpolated"] = fill_short_gaps(X, times, int(np.floor(settings.max_gap_s * result.mocap_framerate + 1e-6)))
+    if settings.marker_filter == "butterworth":
+        X = butterworth(X, result.mocap_framerate, settings.cutoff_hz)
+    unseen = unseen_markers(result, settings.markers)
+    X = np.where(unseen[..., None], np.nan, X)
+    left_out = unseen_record(mnames, unseen, times, model_markers)
+    if left_out["markers"]:
+        gaps["unseen_markers"] = left_out
+        what = ", ".join(f"{m['marker']} ({m['frames']} frames)" for m in left_out["markers"])
+        msg = (f"markers unseen for {left_out['min_frames']} or more frames (no 2D in two views: their positions are guessed) are "
+               f"left out of IK in those frames: {what}; summary.json's gaps.unseen_markers lists the frames")
+        job.log(f"opensim: {msg}")
+        job.warnings.append(msg)
+    have = frames_with_markers(X, mnames, model_markers)
+    gaps["interpolated"] = [_gap_record(times, s, e) for s, e in interior_gaps(had) if have[s:e].all()]
+    write_trc(trc, mnames, X, frame_times=times, fps=result.mocap_framerate, up_axis=job.up)
+    return times, have
+
+
+def _scale_model(osim, job: _Job, out: Path) -> tuple[Path, dict[str, float]]:
+    """Steps 2-4: the subject's segment lengths (from the fitted body) against the generic model's in its default pose
+    (written as ``out``/model_generic.osim with mvcap's marker set), and OpenSim's ScaleTool with those manual factors.
+    Returns (``out``/model_scaled.osim, {measurement: factor})."""
+    kset = job.kset
     scaling_tree = ET.parse(ASSETS / SCALING_SETUPS[kset])
     root = scaling_tree.getroot()
     pairs = [tuple(p.findtext("markers").split()) for p in root.iter("MarkerPair")]
-    subject = segment_lengths(np.asarray(result.model_keypoints)[valid], names, pairs)
-
-    # 3. the generic model with mvcap's marker set, and its own lengths in the default pose
+    names = opensim_marker_names(job.result.keypoint_names, kset)
+    subject = segment_lengths(np.asarray(job.result.model_keypoints)[np.asarray(job.result.valid, bool)], names, pairs)
     model = osim.Model(str(ASSETS / MODEL))
     model.set_MarkerSet(osim.MarkerSet(str(ASSETS / marker_set_file(kset))))
     state = model.initSystem()
@@ -488,12 +570,24 @@ def _scale_and_ik(osim, rd, result, kset, up, markers, mass_kg, stature, out: Pa
     factors, per_measurement = scale_factors(root, subject, generic)
     generic_file, scaled = out / "model_generic.osim", out / "model_scaled.osim"
     model.printToXML(str(generic_file))  # the unscaled model with mvcap's markers: the scaling setup reads it, so it can be run again
+    _set_manual_scaling(root.find("ScaleTool"), factors, job, generic_file, scaled, out)
+    scaling_setup = out / "scaling_setup.xml"
+    _write_xml(scaling_tree, scaling_setup)
+    job.log(f"opensim: scaling {MODEL} to the fitted body (stature {job.stature:.3f} m, mass {job.settings.mass_kg:g} kg)")
+    with _in_folder(out):
+        osim.ScaleTool(scaling_setup.name).run()  # its return value is not a success flag in OpenSim 4.6: check the file
+    if not scaled.is_file():
+        raise RuntimeError(f"OpenSim's ScaleTool wrote no scaled model (setup: {scaling_setup})")
+    return scaled, per_measurement
 
-    # 4. ScaleTool: manual factors only
-    tool = root.find("ScaleTool")
+
+def _set_manual_scaling(tool: ET.Element, factors: dict[str, float], job: _Job, generic_file: Path, scaled: Path, out: Path) -> None:
+    """Step 4: the setup's ScaleTool element made to apply ``factors`` ({body: factor}) as manual scales only, with the
+    subject's mass and stature, reading ``generic_file`` and writing ``scaled`` (paths relative to ``out``); no marker
+    placement, and no path of Pose2Sim's demo left in it."""
     tool.set("name", "mvcap_scaled")
-    tool.find("mass").text = f"{mass_kg:g}"
-    tool.find("height").text = f"{1000 * stature:.1f}"  # OpenSim's ScaleTool height is in mm
+    tool.find("mass").text = f"{job.settings.mass_kg:g}"
+    tool.find("height").text = f"{1000 * job.stature:.1f}"  # OpenSim's ScaleTool height is in mm
     tool.find("GenericModelMaker/model_file").text = _relative(generic_file, out)
     tool.find("GenericModelMaker/marker_set_file").text = "Unassigned"
     scaler = tool.find("ModelScaler")
@@ -517,44 +611,30 @@ def _scale_and_ik(osim, rd, result, kset, up, markers, mass_kg, stature, out: Pa
         for tag in ("output_model_file", "output_motion_file", "output_marker_file"):
             if placer.find(tag) is not None:
                 placer.find(tag).text = "Unassigned"
-    scaling_setup = out / "scaling_setup.xml"
-    _write_xml(scaling_tree, scaling_setup)
-    log(f"opensim: scaling {MODEL} to the fitted body (stature {stature:.3f} m, mass {mass_kg:g} kg)")
-    with _in_folder(out):
-        osim.ScaleTool(scaling_setup.name).run()  # its return value is not a success flag in OpenSim 4.6: check the file
-    if not scaled.is_file():
-        raise RuntimeError(f"OpenSim's ScaleTool wrote no scaled model (setup: {scaling_setup})")
 
-    # 5. IK over each stretch of frames with markers (one stretch unless a gap was left out)
-    stretches = _runs(have)
+
+def _inverse_kinematics(osim, job: _Job, out: Path, scaled: Path, markers: _IkMarkers, stretches: list[tuple[int, int]]) -> list[Path]:
+    """Step 5: IK over each stretch [start, stop) of frames with markers (one unless a gap was left out; several: their
+    setups in ``out``/ik_segments/ and their .mot / .sto merged), into ``out``/joint_angles.mot and marker_errors.sto.
+    Logs the gaps and warns of those left out; returns the IK setup files written."""
+    gaps, times, max_gap_s = markers.gaps, markers.times, job.settings.max_gap_s
     for g in gaps["interpolated"]:
-        log(f"opensim: interpolated a gap of {g['frames']} frame(s) without markers ({g['from_s']:.3f} to {g['to_s']:.3f} s; --max-gap {max_gap_s:g} s)")
+        job.log(f"opensim: interpolated a gap of {g['frames']} frame(s) without markers ({g['from_s']:.3f} to {g['to_s']:.3f} s; --max-gap {max_gap_s:g} s)")
     if gaps["left_out"]:
         left = gaps["left_out"]
         what = (f"1 gap without markers inside the trial ({left[0]['frames']} frames, {left[0]['from_s']:.3f} to {left[0]['to_s']:.3f} s)" if len(left) == 1
                 else f"{len(left)} gaps without markers inside the trial ({sum(g['frames'] for g in left)} frames, the longest {max(g['frames'] for g in left)})")
-        why = "--trc is used as it is" if trc_file is not None else f"longer than --max-gap {max_gap_s:g} s"
-        warnings.append(f"{what} left out ({why}): IK ran on {len(stretches)} stretches and joint_angles.mot has no rows for those frames "
-                        "(summary.json lists the gaps)")
+        why = "--trc is used as it is" if job.settings.trc_file is not None else f"longer than --max-gap {max_gap_s:g} s"
+        job.warnings.append(f"{what} left out ({why}): IK ran on {len(stretches)} stretches and joint_angles.mot has no rows for those frames "
+                            "(summary.json lists the gaps)")
     setup_dir = out if len(stretches) == 1 else out / "ik_segments"
     setup_dir.mkdir(exist_ok=True)
-    motions, errors = [], []
-    ik_setups = []
+    motions, errors, ik_setups = [], [], []
     for k, (s, e) in enumerate(stretches, 1):
         tag = "" if len(stretches) == 1 else f"_{k}"
-        ik_tree = ET.parse(ASSETS / IK_SETUPS[kset])
-        ik = ik_tree.getroot().find("InverseKinematicsTool")
-        ik.set("name", f"mvcap{tag}")
-        ik.find("results_directory").text = "."
-        ik.find("model_file").text = _relative(scaled, setup_dir)
-        ik.find("marker_file").text = _relative(trc, setup_dir)
-        ik.find("time_range").text = f"{times[s]:.9g} {times[e - 1]:.9g}"
-        ik.find("output_motion_file").text = f"joint_angles{tag}.mot"
-        ik.find("report_errors").text = "true"
-        ik_setup = setup_dir / f"ik_setup{tag}.xml"
-        _write_xml(ik_tree, ik_setup)
+        ik_setup = _write_ik_setup(job.kset, setup_dir, tag, scaled, markers.trc, (times[s], times[e - 1]))
         ik_setups.append(ik_setup)
-        log(f"opensim: inverse kinematics on {e - s} frames ({times[s]:.3f} to {times[e - 1]:.3f} s) of {trc.name}")
+        job.log(f"opensim: inverse kinematics on {e - s} frames ({times[s]:.3f} to {times[e - 1]:.3f} s) of {markers.trc.name}")
         motion = setup_dir / f"joint_angles{tag}.mot"
         motion.unlink(missing_ok=True)
         with _in_folder(setup_dir):
@@ -570,23 +650,49 @@ def _scale_and_ik(osim, rd, result, kset, up, markers, mass_kg, stature, out: Pa
     if len(stretches) > 1:
         _merge_storage(motions, out / "joint_angles.mot")
         _merge_storage(errors, out / "marker_errors.sto")
+    return ik_setups
 
+
+def _write_ik_setup(kset: str, setup_dir: Path, tag: str, scaled: Path, trc: Path, time_range: tuple[float, float]) -> Path:
+    """``setup_dir``/ik_setup{tag}.xml: the keypoint set's IK setup following ``trc`` with the ``scaled`` model over
+    ``time_range`` (first, last frame time in seconds), writing joint_angles{tag}.mot and its marker errors beside it."""
+    ik_tree = ET.parse(ASSETS / IK_SETUPS[kset])
+    ik = ik_tree.getroot().find("InverseKinematicsTool")
+    ik.set("name", f"mvcap{tag}")
+    ik.find("results_directory").text = "."
+    ik.find("model_file").text = _relative(scaled, setup_dir)
+    ik.find("marker_file").text = _relative(trc, setup_dir)
+    ik.find("time_range").text = f"{time_range[0]:.9g} {time_range[1]:.9g}"
+    ik.find("output_motion_file").text = f"joint_angles{tag}.mot"
+    ik.find("report_errors").text = "true"
+    ik_setup = setup_dir / f"ik_setup{tag}.xml"
+    _write_xml(ik_tree, ik_setup)
+    return ik_setup
+
+
+def _summary(job: _Job, out: Path, markers: _IkMarkers, per_measurement: dict[str, float], stretches: list[tuple[int, int]],
+             ik_setups: list[Path]) -> dict:
+    """summary.json's record of the finished scaling and IK in ``out`` (less the fields :func:`_move_into_place` adds)."""
+    from mvcap.export.mot import read_storage
+
+    settings, times = job.settings, markers.times
+    trc_file = settings.trc_file
     mot = read_storage(out / "joint_angles.mot")
     err = read_storage(out / "marker_errors.sto")
     rms, worst = err.column("marker_error_RMS"), err.column("marker_error_max")
     return {
-        "run": str(rd.path.resolve()),
-        "markers": markers if trc_file is None else str(Path(trc_file).resolve()),
-        "marker_filter": "none" if trc_file is not None else (f"butterworth {filt[1]:g} Hz" if filt[0] == "butterworth" else "none"),
-        "keypoint_set": kset,
-        "up_axis": up,
+        "run": str(job.rd.path.resolve()),
+        "markers": settings.markers if trc_file is None else str(Path(trc_file).resolve()),
+        "marker_filter": "none" if trc_file is not None else (f"butterworth {settings.cutoff_hz:g} Hz" if settings.marker_filter == "butterworth" else "none"),
+        "keypoint_set": job.kset,
+        "up_axis": job.up,
         "model": MODEL,
-        "mass_kg": float(mass_kg),
-        "stature_m": stature,
+        "mass_kg": float(settings.mass_kg),
+        "stature_m": job.stature,
         "scale_factors": {k: round(v, 6) for k, v in per_measurement.items()},
         "frames": int(mot.time.size),
         "in_degrees": mot.in_degrees,
-        "gaps": gaps,
+        "gaps": markers.gaps,
         "ik_stretches_s": [[round(float(times[s]), 6), round(float(times[e - 1]), 6)] for s, e in stretches],
         # per frame, over the markers: the RMS, and the max (the largest marker error, the report's "max" curve)
         "marker_error_rms_m": {"median": float(np.median(rms)), "max": float(np.max(rms))},
@@ -594,5 +700,5 @@ def _scale_and_ik(osim, rd, result, kset, up, markers, mass_kg, stature, out: Pa
         # relative to this folder
         "files": {"trc": "markers.trc", "model": "model_scaled.osim", "generic_model": "model_generic.osim", "mot": "joint_angles.mot", "marker_errors": "marker_errors.sto",
                   "scaling_setup": "scaling_setup.xml", "ik_setups": [str(p.relative_to(out)) for p in ik_setups]},
-        "warnings": warnings,
+        "warnings": job.warnings,
     }
