@@ -33,7 +33,7 @@ def main() -> None:
     ap.add_argument("entries", nargs="+", metavar="NAME=WEIGHTS")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
-    from mvcap.training.validation import validate
+    from mvcap.training.validation import ValidationSettings, validate
     from mvcap.estimator.weights import load_estimator
 
     print(header("Estimator accuracy on held-out synthetic data", " ".join(["python bench/bench_estimator_accuracy.py"] + sys.argv[1:])))
@@ -49,7 +49,7 @@ def main() -> None:
             raise SystemExit(f"'{entry}': expected NAME=WEIGHTS")
         net, config = load_estimator(path)
         method = "per_view_average" if "+avg" in name else "multiview"
-        r = validate(net, config, args.samples, args.views, method=method, bf16="+bf16" in name)
+        r = validate(net, config, ValidationSettings(samples=args.samples, views=args.views, method=method, bf16="+bf16" in name))
         rows.append((name, path, config, r))
         sources = sorted(set(sources) | set(r.per_source))
         print(f"  {name}: {r.mpjpe_mm:.1f} / {r.pa_mpjpe_mm:.1f} mm", file=sys.stderr, flush=True)
@@ -68,7 +68,7 @@ def main() -> None:
 
 def per_source(args) -> None:
     """MPJPE / PA-MPJPE per keypoint source and view count (the same held-out draw for every source)."""
-    from mvcap.training.validation import validate
+    from mvcap.training.validation import ValidationSettings, validate
     from mvcap.estimator.weights import load_estimator
 
     views = [int(v) for v in args.per_source.split(",")]
@@ -82,7 +82,7 @@ def per_source(args) -> None:
         for source in config.accepted:
             cells = []
             for v in views:
-                r = validate(net, config, args.samples, v, source=source)
+                r = validate(net, config, ValidationSettings(samples=args.samples, views=v, source=source))
                 cells.append(f"{r.mpjpe_mm:.1f} / {r.root_mpjpe_mm:.1f} / {r.pa_mpjpe_mm:.1f}")
                 print(f"  {name} {source} {v} views: {cells[-1]}", file=sys.stderr, flush=True)
             print(f"| {name} | {source} | " + " | ".join(cells) + " |")

@@ -13,7 +13,7 @@ from conftest import run_cli
 from mvcap.estimator.config import EstimatorConfig
 from mvcap.estimator.network import VolumetricEstimator
 from mvcap.training.train import Trainer, load_run_config
-from mvcap.training.validation import chordal_mean, validate
+from mvcap.training.validation import ValidationSettings, chordal_mean, validate
 from mvcap.estimator.weights import DEFAULT_WEIGHTS, load_estimator
 from mvcap.rotations import axis_angle_to_matrix
 
@@ -34,8 +34,8 @@ def shipped():
 
 def test_validation_scores_the_shipped_weights(shipped):
     net, config = shipped
-    a = validate(net, config, samples=12, views=4, batch_size=6)
-    b = validate(net, config, samples=12, views=4, batch_size=6)
+    a = validate(net, config, ValidationSettings(samples=12, views=4, batch_size=6))
+    b = validate(net, config, ValidationSettings(samples=12, views=4, batch_size=6))
     assert a.mpjpe_mm == b.mpjpe_mm  # the held-out draw is fixed by its seed
     assert a.pa_mpjpe_mm <= a.mpjpe_mm
     # moving the pelvis onto the truth's changes each joint's error by at most the pelvis joint's own error
@@ -47,21 +47,21 @@ def test_validation_scores_the_shipped_weights(shipped):
     assert a.mpjpe_mm < 150.0  # trained weights; an untrained network of the same config is far off (next test)
     untrained = VolumetricEstimator.from_config(config)
     untrained.set_rest_pelvis(net.rest_pelvis, net.rest_pelvis_dirs)
-    assert validate(untrained, config, samples=12, views=4, batch_size=6).mpjpe_mm > a.mpjpe_mm + 50
-    other = validate(net, config, samples=12, views=4, batch_size=6, seed=5)
+    assert validate(untrained, config, ValidationSettings(samples=12, views=4, batch_size=6)).mpjpe_mm > a.mpjpe_mm + 50
+    other = validate(net, config, ValidationSettings(samples=12, views=4, batch_size=6, seed=5))
     assert other.mpjpe_mm != a.mpjpe_mm
-    bf16 = validate(net, config, samples=12, views=4, batch_size=6, bf16=True)
+    bf16 = validate(net, config, ValidationSettings(samples=12, views=4, batch_size=6, bf16=True))
     assert bf16.precision == "bf16" and abs(bf16.mpjpe_mm - a.mpjpe_mm) < 3.0
 
 
 def test_per_view_average_uses_one_view_at_a_time(shipped):
     net, config = shipped
-    avg = validate(net, config, samples=8, views=3, batch_size=8, method="per_view_average")
+    avg = validate(net, config, ValidationSettings(samples=8, views=3, batch_size=8, method="per_view_average"))
     assert avg.method == "per_view_average" and math.isfinite(avg.mpjpe_mm)
-    single = validate(net, config, samples=8, views=1, batch_size=8, method="per_view_average")
+    single = validate(net, config, ValidationSettings(samples=8, views=1, batch_size=8, method="per_view_average"))
     assert single.mpjpe_mm != avg.mpjpe_mm
     with pytest.raises(Exception, match="at least 2 views"):
-        validate(net, config, samples=2, views=1)
+        validate(net, config, ValidationSettings(samples=2, views=1))
 
 
 def test_validate_command(tmp_path, capsys):

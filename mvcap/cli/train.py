@@ -7,12 +7,13 @@ Several processes: ``torchrun --nproc_per_node N -m mvcap.cli.main train ...``.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import typer
 
 from mvcap.cli import options as opt
-from mvcap.cli.common import log, print_json
+from mvcap.cli.common import log, print_json, settings_command
 
 
 def train(
@@ -55,35 +56,41 @@ def _last_record(path: Path) -> dict:
     return json.loads(lines[-1]) if lines else {}
 
 
-def validate(
-    weights: str = typer.Argument("default", help="Estimator weights file or training checkpoint ('default': the shipped weights)."),
-    samples: int = typer.Option(512, "--samples", help="Held-out synthetic samples to score."),
-    num_views: int = typer.Option(4, "--num-views", help="Cameras per sample."),
-    seed: int = typer.Option(None, "--seed", help="Seed of the held-out draw (default: mvcap's validation seed, never used in training)."),
-    method: str = typer.Option("multiview", "--method", help="multiview (all views at once) or per_view_average (the paper's averaging baseline: one view at a time, parameters averaged)."),
-    batch_size: int = opt.batch_size(32),
-    threads: int = opt.threads("torch's"),
-    bf16: bool = typer.Option(False, "--bf16", help="Run the network's CNNs under bfloat16 autocast (the geometry stays float32)."),
-    keypoint_set: str = opt.keypoint_set("The detector's keypoint set the 2D are drawn for", "the first the weights read; see run.json or mvcap validate --json for the list"),
-    as_json: bool = opt.as_json("the scores as JSON"),
-) -> None:
+@dataclass(frozen=True)
+class ValidateOptions:
+    """``mvcap validate``'s argument and options (each field's default is its typer declaration)."""
+
+    weights: str = typer.Argument("default", help="Estimator weights file or training checkpoint ('default': the shipped weights).")
+    samples: int = typer.Option(512, "--samples", help="Held-out synthetic samples to score.")
+    num_views: int = typer.Option(4, "--num-views", help="Cameras per sample.")
+    seed: int = typer.Option(None, "--seed", help="Seed of the held-out draw (default: mvcap's validation seed, never used in training).")
+    method: str = typer.Option("multiview", "--method", help="multiview (all views at once) or per_view_average (the paper's averaging baseline: one view at a time, parameters averaged).")
+    batch_size: int = opt.batch_size(32)
+    threads: int = opt.threads("torch's")
+    bf16: bool = typer.Option(False, "--bf16", help="Run the network's CNNs under bfloat16 autocast (the geometry stays float32).")
+    keypoint_set: str = opt.keypoint_set("The detector's keypoint set the 2D are drawn for", "the first the weights read; see run.json or mvcap validate --json for the list")
+    as_json: bool = opt.as_json("the scores as JSON")
+
+
+@settings_command(ValidateOptions)
+def validate(given: ValidateOptions) -> None:
     """Score estimator weights on held-out synthetic multi-view samples: MPJPE / PA-MPJPE (mm, 24 joints), per pose source."""
     import torch
 
     from mvcap.cli.common import console, progress
-    from mvcap.training.validation import VALIDATION_SEED
+    from mvcap.training.validation import VALIDATION_SEED, ValidationSettings
     from mvcap.training.validation import validate as run_validation
     from mvcap.estimator.weights import load_estimator
 
-    if threads is not None:
-        torch.set_num_threads(max(1, threads))
+    weights, method, num_views = given.weights, given.method, given.num_views
+    if given.threads is not None:
+        torch.set_num_threads(max(1, given.threads))
     net, config = load_estimator(weights)
-    with progress(f"validating ({method})", samples, "samples") as bar:
-        result = run_validation(
-            net, config, samples, num_views, VALIDATION_SEED if seed is None else seed, method, batch_size, progress=bar.advance, bf16=bf16,
-            source=keypoint_set,
-        )
-    if as_json:
+    settings = ValidationSettings(samples=given.samples, views=num_views, seed=VALIDATION_SEED if given.seed is None else given.seed,
+                                  method=method, batch_size=given.batch_size, bf16=given.bf16, source=given.keypoint_set)
+    with progress(f"validating ({method})", given.samples, "samples") as bar:
+        result = run_validation(net, config, settings, progress=bar.advance)
+    if given.as_json:
         print_json({"weights": str(weights), **result.to_dict()})
         return
     from rich.table import Table

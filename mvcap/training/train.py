@@ -1,6 +1,5 @@
-"""A minimal training loop for the estimator on synthetic data.
-
-    python -m mvcap.training.train CONFIG.yaml [KEY=VALUE ...]
+"""A minimal training loop for the estimator on synthetic data, run by ``mvcap train CONFIG.yaml [KEY=VALUE ...]``
+(:mod:`mvcap.cli.train`, the one entry point).
 
 CONFIG is YAML with up to four sections, each mapping onto one frozen
 dataclass: ``estimator`` (:class:`~mvcap.estimator.config.EstimatorConfig`),
@@ -19,7 +18,7 @@ header of :mod:`mvcap.estimator.weights` (format version, mode, keypoint set,
 estimator config), so ``last.pt`` loads with
 :func:`~mvcap.estimator.weights.load_estimator`.
 
-Several processes: ``torchrun --nproc_per_node N -m mvcap.training.train ...``
+Several processes: ``torchrun --nproc_per_node N -m mvcap.cli.main train ...``
 trains with DistributedDataParallel (gloo on CPU, NCCL with
 ``train.device=cuda``, one GPU per process). Each rank draws its own synthetic
 samples (seed + rank), ``train.batch_size`` is per rank, gradients are averaged
@@ -478,22 +477,3 @@ def _train(config: TrainingConfig, log, dist: DistInfo, device: torch.device) ->
             tdist.broadcast(buf, src=0)
         tdist.barrier()  # rank 0's last checkpoint is on disk before anyone returns
     return trainer
-
-
-def main(argv: list[str] | None = None) -> int:
-    args = list(sys.argv[1:] if argv is None else argv)
-    if not args or args[0] in ("-h", "--help"):
-        print(__doc__)
-        return 0 if args else 2
-    path = None if args[0] in ("-", "none") else args[0]
-    try:
-        config = load_run_config(path, args[1:])
-        train(config)
-    except MvcapInputError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

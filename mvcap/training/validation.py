@@ -123,70 +123,60 @@ class ValidationResult:
         return asdict(self)
 
 
+@dataclass(frozen=True)
+class ValidationSettings:
+    """What :func:`validate` scores: ``samples`` held-out samples of ``views`` views each, drawn from ``seed``;
+    ``method`` (:data:`METHODS`); ``batch_size`` samples per forward pass; ``bf16``: the network's CNNs under bfloat16
+    autocast; ``source``: the detector's keypoint set the 2D are drawn for (None: the first the weights read)."""
+
+    samples: int = 512
+    views: int = 4
+    seed: int = VALIDATION_SEED
+    method: str = "multiview"
+    batch_size: int = 32
+    bf16: bool = False
+    source: str | None = None
+
+
 @torch.no_grad()
 def validate(
     network: VolumetricEstimator,
     config: EstimatorConfig,
-    samples: int = 512,
-    views: int = 4,
-    seed: int = VALIDATION_SEED,
-    method: str = "multiview",
-    batch_size: int = 32,
+    settings: ValidationSettings = ValidationSettings(),
     synthetic: SyntheticConfig | None = None,
     body_model: torch.nn.Module | None = None,
     progress=None,
-    bf16: bool = False,
-    source: str | None = None,
 ) -> ValidationResult:
-    """Score ``network`` on ``samples`` held-out synthetic samples of ``views`` views each.
+    """Score ``network`` on held-out synthetic samples (:class:`ValidationSettings`).
 
     synthetic: how samples are drawn (default: the training defaults for the
-    keypoint set ``source``). body_model: an mvcap BodyModel (default: mvcap's).
-    source: the detector's keypoint set the 2D are drawn for (None: the first the weights read).
+    keypoint set ``settings.source``). body_model: an mvcap BodyModel (default: mvcap's).
     progress: called with the number of samples of each finished batch.
-    bf16: run the network's CNNs under bfloat16 autocast.
     """
     from mvcap.body import BodyModel
     from mvcap.body.priors import JointLimitPrior
     from mvcap.eval.metrics import joint_errors, pa_aligned, root_aligned
 
-    if method not in METHODS:
-        raise MvcapInputError(f"validation method '{method}' (expected one of {', '.join(METHODS)})")
-    if config.mode != "heatmaps":
-        raise MvcapInputError(f"validation draws 2D keypoints; the weights are for mode '{config.mode}' (expected 'heatmaps')")
-    if samples < 1 or views < 1 or batch_size < 1:
-        raise MvcapInputError(f"validation: samples {samples}, views {views}, batch size {batch_size} (expected >= 1 each)")
-    if views < 2 and method == "multiview":
-        raise MvcapInputError("validation: the multi-view estimate needs at least 2 views (the cuboid centre is triangulated)")
+    s = settings
+    _check_settings(config, s)
     body = body_model if body_model is not None else BodyModel.load()
     prior = JointLimitPrior()
     limits = (prior.lower.numpy(), prior.upper.numpy(), prior.mean_pose.numpy())
-    source = config.accepted[0] if source is None else get_keypoint_set(source).name
+    source = config.accepted[0] if s.source is None else get_keypoint_set(s.source).name
     if not config.reads(source):
         raise MvcapInputError(f"validation: samples drawn for keypoint set '{source}', the weights read {', '.join(config.accepted)}")
     synthetic = synthetic if synthetic is not None else SyntheticConfig()
     synthetic = replace(synthetic, keypoint_set=source, sources=(source,) if config.canonical else ())
-    sampler = SyntheticSampler(body, limits, synthetic, config.num_betas, seed=seed)
-    yaw_noise = torch.Generator().manual_seed(seed + 1)
+    sampler = SyntheticSampler(body, limits, synthetic, config.num_betas, seed=s.seed)
+    yaw_noise = torch.Generator().manual_seed(s.seed + 1)
     network = network.eval()
     errors, root_errors, pa_errors, pelvis_errors, sources = [], [], [], [], []
     done = 0
-    while done < samples:
-        n = min(batch_size, samples - done)
-        batch = sampler.sample(n, views)
+    while done < s.samples:
+        n = min(s.batch_size, s.samples - done)
+        batch = sampler.sample(n, s.views)
         yaw = synthetic_yaw(batch, synthetic.centre_noise_m, yaw_noise) if config.align_yaw else None
-        if method == "multiview":
-            out, _ = network_forward(network, config, batch, yaw, bf16)
-            go, pose, betas, pelvis = out.global_orient, out.body_pose, out.betas, out.pelvis
-        else:
-            per = [network_forward(network, config, select_views(batch, [v]), yaw, bf16) for v in range(views)]
-            used = torch.stack([valid[:, 0] for _, valid in per])  # (V, B)
-            used = torch.where(used.any(0, keepdim=True), used, torch.ones_like(used))  # nobody seen: plain mean
-            w = used.to(batch.center.dtype)
-            go = chordal_mean(torch.stack([o.global_orient for o, _ in per]), w)
-            pose = chordal_mean(torch.stack([o.body_pose for o, _ in per]), w[..., None].expand(-1, -1, 23))
-            betas = (torch.stack([o.betas for o, _ in per]) * w[..., None]).sum(0) / w.sum(0)[:, None]
-            pelvis = (torch.stack([o.pelvis for o, _ in per]) * w[..., None]).sum(0) / w.sum(0)[:, None]
+        go, pose, betas, pelvis = _estimate(network, config, batch, yaw, s)
         rest = network.rest_pelvis_at(betas)
         joints = body(go, pose, betas, pelvis - rest).joints
         pred, gt = joints.double().numpy(), batch.joints3d.double().numpy()
@@ -198,18 +188,55 @@ def validate(
         done += n
         if progress is not None:
             progress(n)
-    e, root, pa, pe = np.concatenate(errors), np.concatenate(root_errors), np.concatenate(pa_errors), np.concatenate(pelvis_errors)
+    scores = np.concatenate(errors), np.concatenate(root_errors), np.concatenate(pa_errors), np.concatenate(pelvis_errors)
+    return _result(s, source, sources, *scores)
+
+
+def _check_settings(config: EstimatorConfig, s: ValidationSettings) -> None:
+    """MvcapInputError unless weights of ``config`` can be scored with ``s`` (a method of :data:`METHODS`, the heatmap
+    mode, counts of at least 1, two views for the multi-view estimate)."""
+    if s.method not in METHODS:
+        raise MvcapInputError(f"validation method '{s.method}' (expected one of {', '.join(METHODS)})")
+    if config.mode != "heatmaps":
+        raise MvcapInputError(f"validation draws 2D keypoints; the weights are for mode '{config.mode}' (expected 'heatmaps')")
+    if s.samples < 1 or s.views < 1 or s.batch_size < 1:
+        raise MvcapInputError(f"validation: samples {s.samples}, views {s.views}, batch size {s.batch_size} (expected >= 1 each)")
+    if s.views < 2 and s.method == "multiview":
+        raise MvcapInputError("validation: the multi-view estimate needs at least 2 views (the cuboid centre is triangulated)")
+
+
+def _estimate(network, config: EstimatorConfig, batch: SyntheticBatch, yaw: torch.Tensor | None, s: ValidationSettings):
+    """The B samples' estimate by ``s.method``: (global_orient (B, 3, 3) world, body_pose (B, 23, 3, 3), betas (B, n),
+    pelvis (B, 3) metres); "per_view_average" averages the per-view estimates over the views that saw the person."""
+    if s.method == "multiview":
+        out, _ = network_forward(network, config, batch, yaw, s.bf16)
+        return out.global_orient, out.body_pose, out.betas, out.pelvis
+    per = [network_forward(network, config, select_views(batch, [v]), yaw, s.bf16) for v in range(s.views)]
+    used = torch.stack([valid[:, 0] for _, valid in per])  # (V, B)
+    used = torch.where(used.any(0, keepdim=True), used, torch.ones_like(used))  # nobody seen: plain mean
+    w = used.to(batch.center.dtype)
+    go = chordal_mean(torch.stack([o.global_orient for o, _ in per]), w)
+    pose = chordal_mean(torch.stack([o.body_pose for o, _ in per]), w[..., None].expand(-1, -1, 23))
+    betas = (torch.stack([o.betas for o, _ in per]) * w[..., None]).sum(0) / w.sum(0)[:, None]
+    pelvis = (torch.stack([o.pelvis for o, _ in per]) * w[..., None]).sum(0) / w.sum(0)[:, None]
+    return go, pose, betas, pelvis
+
+
+def _result(s: ValidationSettings, source: str, sources: list[str], e: np.ndarray, root: np.ndarray, pa: np.ndarray,
+            pe: np.ndarray) -> ValidationResult:
+    """The scores of per-sample errors (mm, (N,) each: MPJPE ``e``, root-aligned, PA-aligned, pelvis ``pe``) of the N
+    samples of pose sources ``sources``."""
     groups: dict[str, list[int]] = defaultdict(list)
-    for i, s in enumerate(sources):
-        groups[s].append(i)
+    for i, name in enumerate(sources):
+        groups[name].append(i)
     per_source = {
-        s: {"samples": len(ix), "mpjpe_mm": float(e[ix].mean()), "root_mpjpe_mm": float(root[ix].mean()), "pa_mpjpe_mm": float(pa[ix].mean())}
-        for s, ix in sorted(groups.items())
+        name: {"samples": len(ix), "mpjpe_mm": float(e[ix].mean()), "root_mpjpe_mm": float(root[ix].mean()), "pa_mpjpe_mm": float(pa[ix].mean())}
+        for name, ix in sorted(groups.items())
     }
-    motion = np.array([s != "limits" for s in sources])
+    motion = np.array([name != "limits" for name in sources])
     m_e = float(e[motion].mean()) if motion.any() else float("nan")
     m_pa = float(pa[motion].mean()) if motion.any() else float("nan")
     return ValidationResult(
-        method, "bf16" if bf16 else "fp32", samples, views, seed, float(e.mean()), float(pa.mean()), float(pe.mean()),
+        s.method, "bf16" if s.bf16 else "fp32", s.samples, s.views, s.seed, float(e.mean()), float(pa.mean()), float(pe.mean()),
         m_e, m_pa, per_source, source, float(root.mean()),
     )
