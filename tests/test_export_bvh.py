@@ -5,11 +5,14 @@ from __future__ import annotations
 import bvh
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
 from mvcap.skeletons import SMPL24
 from mvcap.errors import MvcapInputError
 from mvcap.export.axes import up_to_y_matrix
 from mvcap.export.bvh import bvh_text, write_bvh
+from mvcap.export.motion import SkeletonMotion
+from mvcap.rotations import axis_angle_to_matrix_np
 from test_export_fixtures import posed_joints, toy_motion
 
 
@@ -103,14 +106,15 @@ def bvh_fk(joints, motion: np.ndarray) -> np.ndarray:
 def motion():
     m = toy_motion(T=4, seed=5)
     # frame 1, left knee: x = 90 deg (gimbal lock of Z-X-Y Euler angles); a joint's local rotation is written as it is
-    m.rotations[1, 4] = rot("Z", 30) @ rot("X", 90) @ rot("Y", -40)
+    m.rotvecs[1, 4] = Rotation.from_matrix(rot("Z", 30) @ rot("X", 90) @ rot("Y", -40)).as_rotvec()
+    m.rotations[1, 4] = axis_angle_to_matrix_np(m.rotvecs[1, 4])
     return m
 
 
 @pytest.mark.parametrize("up,units", [("+z", "m"), ("-y", "m"), ("unknown", "m"), ("+z", "cm"), ("+x", "m")])
 def test_fk_of_parsed_euler_angles_matches_numpy_fk(motion, up, units):
     m = motion
-    text = bvh_text(m.joints, m.parents, m.rotations, m.transl, m.fps, up_axis=up, units=units)
+    text = bvh_text(m.skeleton(up), units=units)
     assert text.splitlines()[0] == "HIERARCHY"
     joints, _, values, frame_time = parse_bvh(text)
     names = [j["name"] for j in joints]
@@ -125,7 +129,7 @@ def test_fk_of_parsed_euler_angles_matches_numpy_fk(motion, up, units):
 
 def test_layout_channels_and_end_sites(motion):
     m = motion
-    text = bvh_text(m.joints, m.parents, m.rotations, m.transl, m.fps, up_axis="+z", units="cm")
+    text = bvh_text(m.skeleton("+z"), units="cm")
     joints, end_sites, values, _ = parse_bvh(text)
     assert joints[0]["channels"] == ["Xposition", "Yposition", "Zposition", "Zrotation", "Xrotation", "Yrotation"]
     assert all(j["channels"] == ["Zrotation", "Xrotation", "Yrotation"] for j in joints[1:])
@@ -145,7 +149,7 @@ def test_layout_channels_and_end_sites(motion):
 
 def test_bvh_package_reads_it(tmp_path, motion):
     m = motion
-    path = write_bvh(tmp_path / "body.bvh", m.joints, m.parents, m.rotations, m.transl, m.fps, up_axis="+z")
+    path = write_bvh(tmp_path / "body.bvh", m.skeleton("+z"))
     mocap = bvh.Bvh(path.read_text())
     assert mocap.nframes == 4 and len(mocap.frames) == 4 and mocap.frame_time == pytest.approx(1 / 30, abs=1e-8)
     assert sorted(mocap.get_joints_names()) == sorted(SMPL24.names)
@@ -191,7 +195,7 @@ def test_rest_pose_is_upright_and_the_motion_unchanged_in_the_world(tmp_path, mo
     """Issue 26: the rest offsets lay on their side (the capture's axes); now the rest is the model's Y-up T-pose
     and the world rotation sits in the root's channels, so the animated joints are where they were."""
     m = motion
-    path = write_bvh(tmp_path / "body.bvh", m.joints, m.parents, m.rotations, m.transl, m.fps, up_axis=up)
+    path = write_bvh(tmp_path / "body.bvh", m.skeleton(up))
     mocap = bvh.Bvh(path.read_text())
     names, got = bvh_package_fk(mocap)
     order = [SMPL24.names.index(n) for n in names]
@@ -211,7 +215,7 @@ def test_rest_pose_is_upright_and_the_motion_unchanged_in_the_world(tmp_path, mo
 def test_default_units_are_metres(tmp_path, motion):
     """Issue 26: centimetres gave a 160 m figure in Blender at scale 1; metres are the default now."""
     m = motion
-    text = bvh_text(m.joints, m.parents, m.rotations, m.transl, m.fps, up_axis="+z")
+    text = bvh_text(m.skeleton("+z"))
     joints, _, _, _ = parse_bvh(text)
     knee = next(j for j in joints if j["name"] == "left_knee")
     np.testing.assert_allclose(knee["offset"], m.joints[4] - m.joints[1], atol=1e-8)
@@ -220,8 +224,10 @@ def test_default_units_are_metres(tmp_path, motion):
 def test_bad_inputs(motion):
     m = motion
     with pytest.raises(MvcapInputError, match=r"joint 3 has parent 5"):
-        bvh_text(m.joints, [-1, 0, 0, 5] + list(m.parents[4:]), m.rotations, m.transl, 30)
+        SkeletonMotion(m.joints, [-1, 0, 0, 5] + list(m.parents[4:]), m.rotvecs, m.transl, 30)
     with pytest.raises(MvcapInputError, match="not a valid BVH joint name"):
-        bvh_text(m.joints, m.parents, m.rotations, m.transl, 30, joint_names=["left hip"] * 24)
+        bvh_text(SkeletonMotion(m.joints, m.parents, m.rotvecs, m.transl, 30, joint_names=["left hip"] * 24))
     with pytest.raises(MvcapInputError, match="fps"):
-        bvh_text(m.joints, m.parents, m.rotations, m.transl, 0)
+        SkeletonMotion(m.joints, m.parents, m.rotvecs, m.transl, 0)
+    with pytest.raises(MvcapInputError, match="BVH units 'mm'"):
+        bvh_text(m.skeleton(), units="mm")

@@ -10,6 +10,7 @@ import pytest
 
 from mvcap.errors import MvcapInputError
 from mvcap.export.easymocap import read_easymocap, write_easymocap
+from mvcap.export.motion import SkeletonMotion
 from mvcap.rotations import axis_angle_to_matrix_np
 from test_export_fixtures import lbs, posed_joints, toy_motion
 
@@ -31,7 +32,7 @@ def easymocap_pose(m, Rh: np.ndarray, Th: np.ndarray, poses72: np.ndarray) -> tu
 def test_th_reproduces_smpl_with_pelvis_rotation(tmp_path, motion):
     m = motion
     betas = np.linspace(-1, 1, 10)
-    paths = write_easymocap(tmp_path / "smpl", m.rotvecs[:, 0], m.rotvecs[:, 1:].reshape(4, 69), m.transl, betas, m.joints[0])
+    paths = write_easymocap(tmp_path / "smpl", m.skeleton(betas=betas))
     assert [p.name for p in paths] == ["000000.json", "000001.json", "000002.json", "000003.json"]
     people = [json.loads(p.read_text()) for p in paths]
     Rh = np.array([p[0]["Rh"][0] for p in people])
@@ -51,7 +52,7 @@ def test_layout_and_read_back(tmp_path, motion):
     m = motion
     valid = np.array([True, False, True, True])
     betas = np.arange(10) / 10
-    paths = write_easymocap(tmp_path, m.rotvecs[:, 0], m.rotvecs[:, 1:].reshape(4, 69), m.transl, betas, m.joints[0], valid=valid, pose_size=69)
+    paths = write_easymocap(tmp_path, m.skeleton(betas=betas, valid=valid), pose_size=69)
     first = json.loads(paths[0].read_text())
     assert isinstance(first, list) and len(first) == 1
     assert set(first[0]) == {"id", "Rh", "Th", "poses", "shapes"} and first[0]["id"] == 0
@@ -69,10 +70,13 @@ def test_layout_and_read_back(tmp_path, motion):
 
 def test_bad_inputs(tmp_path, motion):
     m = motion
-    with pytest.raises(MvcapInputError, match=r"body_pose: expected shape \(4, 69\)"):
-        write_easymocap(tmp_path, m.rotvecs[:, 0], m.rotvecs.reshape(4, 72), m.transl, np.zeros(10), m.joints[0])
+    with pytest.raises(MvcapInputError, match="no betas"):
+        write_easymocap(tmp_path, m.skeleton())
+    with pytest.raises(MvcapInputError, match="expected SMPL's 24 joints, got 23"):
+        write_easymocap(tmp_path, SkeletonMotion(m.joints[:23], m.parents[:23], m.rotvecs[:, :23], m.transl, 30.0, betas=np.zeros(10)))
     with pytest.raises(MvcapInputError, match="pose_size"):
-        write_easymocap(tmp_path, m.rotvecs[:, 0], m.rotvecs[:, 1:].reshape(4, 69), m.transl, np.zeros(10), m.joints[0], pose_size=63)
+        write_easymocap(tmp_path, m.skeleton(betas=np.zeros(10)), pose_size=63)
+    assert not list(tmp_path.iterdir())  # nothing written
     (tmp_path / "000000.json").write_text(json.dumps([{"id": 0, "Rh": [[0, 0, 0]], "Th": [[0, 0, 0]], "poses": [[0.1] * 72], "shapes": [[0] * 10]}]))
     with pytest.raises(MvcapInputError, match="expected zeros"):
         read_easymocap(tmp_path, np.zeros(3))

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mvcap.export.motion import SkeletonMotion
 from mvcap.skeletons import SMPL24_PARENTS
 from mvcap.rotations import axis_angle_to_matrix_np
 
@@ -41,6 +42,10 @@ class ToyMotion:
     rotations: np.ndarray  # (T, 24, 3, 3)
     transl: np.ndarray  # (T, 3)
     fps: float
+
+    def skeleton(self, up_axis: str = "unknown", betas: np.ndarray | None = None, valid: np.ndarray | None = None) -> SkeletonMotion:
+        """The exporters' value for this motion (its rest joints, parents, rotvecs, translations and fps)."""
+        return SkeletonMotion(self.joints, self.parents, self.rotvecs, self.transl, self.fps, up_axis=up_axis, betas=betas, valid=valid)
 
 
 def toy_motion(T: int = 5, seed: int = 0, per_joint: int = 3, max_angle: float = 1.2) -> ToyMotion:

@@ -8,11 +8,12 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from mvcap.skeletons import COCO17
+from mvcap.skeletons import COCO17, SMPL24
 from mvcap.errors import MvcapInputError
 from mvcap.export.axes import up_to_y_matrix
 from mvcap.export import from_result
 from mvcap.export.from_result import shaped_rest
+from mvcap.export.motion import SkeletonMotion
 from mvcap.fit.result import SmplResult
 from mvcap.export.smpl_npz import load_smpl_npz
 from mvcap.export.trc import read_trc
@@ -55,6 +56,29 @@ def test_shaped_rest(case):
     np.testing.assert_allclose(m.joints[5], expected_v[15:18].mean(0))
     with pytest.raises(MvcapInputError, match="shape directions"):
         shaped_rest(body, np.ones(12))
+
+
+def test_skeleton_motion_is_built_once_from_the_result(case):
+    """glb, bvh and easymocap take one SkeletonMotion (issue 27): the shaped rest joints, the poses as (T, 24, 3)
+    axis-angle and their matrices, the translations, the rate, the normalised up axis, SMPL24's names, betas, valid."""
+    body, result, m = case
+    motion = from_result.skeleton_motion(result, body)
+    np.testing.assert_array_equal(motion.rest_joints, m.joints)
+    np.testing.assert_array_equal(motion.parents, m.parents)
+    np.testing.assert_array_equal(motion.rotvecs, m.rotvecs)
+    np.testing.assert_allclose(motion.local_rotations, m.rotations, atol=1e-12)
+    np.testing.assert_array_equal(motion.transl, result.trans)
+    np.testing.assert_array_equal(motion.betas, result.betas)
+    assert motion.valid.tolist() == [True, False, True]
+    assert (motion.n_frames, motion.n_joints, motion.fps, motion.up_axis) == (3, 24, 30.0, "+z")
+    assert motion.joint_names == SMPL24.names
+    np.testing.assert_allclose(motion.rest_offsets()[4], m.joints[4] - m.joints[1])
+    few = SkeletonMotion(m.joints[:3], [-1, 0, 0], m.rotvecs[:, :3], m.transl, 30, up_axis="Z")
+    assert few.joint_names == ("joint_00", "joint_01", "joint_02") and few.up_axis == "+z" and few.valid.all() and few.betas is None
+    with pytest.raises(MvcapInputError, match="joint_names: expected 3 names, got 2"):
+        SkeletonMotion(m.joints[:3], [-1, 0, 0], m.rotvecs[:, :3], m.transl, 30, joint_names=["a", "b"])
+    with pytest.raises(MvcapInputError, match=r"valid: expected shape \(3\), got \(1,\)"):
+        SkeletonMotion(m.joints, m.parents, m.rotvecs, m.transl, 30, valid=[True])
 
 
 def test_every_format_writes(tmp_path, case):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import struct
 
@@ -13,6 +14,7 @@ import trimesh
 from mvcap.errors import MvcapInputError
 from mvcap.export.axes import up_to_y_matrix
 from mvcap.export.gltf import glb_bytes, top_weights, write_glb
+from mvcap.export.motion import SkeletonMotion
 from test_export_fixtures import lbs, toy_motion
 
 _NP = {5126: np.float32, 5121: np.uint8, 5123: np.uint16, 5125: np.uint32}
@@ -96,7 +98,7 @@ def motion():
 def glb_path(tmp_path_factory, motion):
     m = motion
     path = tmp_path_factory.mktemp("glb") / "body.glb"
-    write_glb(path, m.vertices, m.faces, m.weights, m.joints, m.parents, m.rotations, m.transl, m.fps, up_axis="+z")
+    write_glb(path, m.skeleton("+z"), m.vertices, m.faces, m.weights)
     return path
 
 
@@ -139,7 +141,7 @@ def test_armature_is_named_and_stands_upright_at_rest(glb_path, motion):
 def test_the_world_rotation_is_in_the_root_motion(tmp_path, motion, up):
     """The skinned body at every key is the world's turned Y-up: nothing moved by putting C into the root joint."""
     m = motion
-    path = write_glb(tmp_path / "body.glb", m.vertices, m.faces, m.weights, m.joints, m.parents, m.rotations, m.transl, m.fps, up_axis=up)
+    path = write_glb(tmp_path / "body.glb", m.skeleton(up), m.vertices, m.faces, m.weights)
     gltf = pygltflib.GLTF2().load(str(path))
     expected = lbs(m) @ up_to_y_matrix(up).T
     for t in (0, 3):
@@ -150,7 +152,7 @@ def test_frame_rate_is_recorded_and_keys_fall_on_whole_frames(tmp_path, motion):
     """Issue 26: the frame rate was recorded nowhere (Blender imported 60 fps as 24). glTF has no fps field:
     it is in the extras of the asset, the scene and the animation, and every key time is k / fps."""
     m = motion
-    path = write_glb(tmp_path / "body.glb", m.vertices, m.faces, m.weights, m.joints, m.parents, m.rotations, m.transl, 60.0)
+    path = write_glb(tmp_path / "body.glb", dataclasses.replace(m, fps=60.0).skeleton(), m.vertices, m.faces, m.weights)
     gltf = pygltflib.GLTF2().load(str(path))
     for where in (gltf.asset.extras, gltf.scenes[gltf.scene].extras, gltf.animations[0].extras):
         assert where["fps"] == 60.0 and where["frames"] == 6
@@ -225,8 +227,10 @@ def test_top_weights_keeps_four_and_renormalises():
 def test_bad_inputs_are_reported(motion):
     m = motion
     with pytest.raises(MvcapInputError, match=r"skin_weights: expected shape \(72, 24\)"):
-        glb_bytes(m.vertices, m.faces, m.weights[:, :23], m.joints, m.parents, m.rotations, m.transl, 30.0)
-    with pytest.raises(MvcapInputError, match="local_rotations: expected rotation matrices"):
-        glb_bytes(m.vertices, m.faces, m.weights, m.joints, m.parents, 2 * m.rotations, m.transl, 30.0)
+        glb_bytes(m.skeleton(), m.vertices, m.faces, m.weights[:, :23])
+    with pytest.raises(MvcapInputError, match="rotvecs: expected shape"):  # rotation matrices where axis-angle belongs
+        SkeletonMotion(m.joints, m.parents, m.rotations, m.transl, 30.0)
     with pytest.raises(MvcapInputError, match="up_axis 'w'"):
-        glb_bytes(m.vertices, m.faces, m.weights, m.joints, m.parents, m.rotations, m.transl, 30.0, up_axis="w")
+        m.skeleton(up_axis="w")
+    with pytest.raises(MvcapInputError, match="at least one frame"):
+        glb_bytes(SkeletonMotion(m.joints, m.parents, m.rotvecs[:0], m.transl[:0], 30.0), m.vertices, m.faces, m.weights)

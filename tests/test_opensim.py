@@ -486,7 +486,7 @@ def test_khronos_gltf_validator_reports_no_error(tmp_path):
     from mvcap.export.gltf import write_glb
 
     m = toy_motion(T=5, seed=1)
-    path = write_glb(tmp_path / "body.glb", m.vertices, m.faces, m.weights, m.joints, m.parents, m.rotations, m.transl, 30.0, up_axis="+z")
+    path = write_glb(tmp_path / "body.glb", m.skeleton("+z"), m.vertices, m.faces, m.weights)
     done = subprocess.run([node, "-e", _VALIDATE_JS, str(path)], env=env, capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     report = json.loads(done.stdout)

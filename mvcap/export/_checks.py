@@ -1,4 +1,4 @@
-"""Input checks shared by the export writers (shapes, finite values, skeleton trees)."""
+"""Input checks shared by the export writers (shapes, finite values, skeleton trees, marker names, frame rates)."""
 
 from __future__ import annotations
 
@@ -43,19 +43,6 @@ def as_parents(name: str, parents, n_joints: int) -> np.ndarray:
         if not 0 <= arr[j] < j:
             raise MvcapInputError(f"{name}: joint {j} has parent {arr[j]}; expected a parent index in [0, {j}) (parents before children, one root)")
     return arr
-
-
-def as_rotations(name: str, rotations, expected: tuple, atol: float = 1e-4) -> np.ndarray:
-    """(..., 3, 3) float64 rotation matrices, checked orthonormal with det +1 to ``atol``."""
-    R = as_float(name, rotations, expected)
-    if R.size:
-        err = np.abs(np.swapaxes(R, -1, -2) @ R - np.eye(3)).max()
-        det = np.linalg.det(R)
-        if err > atol or np.abs(det - 1.0).max() > atol:
-            raise MvcapInputError(
-                f"{name}: expected rotation matrices (R^T R = I, det +1); worst |R^T R - I| = {err:.2e}, det in [{det.min():.3f}, {det.max():.3f}]"
-            )
-    return R
 
 
 def as_markers(marker_names, positions, fmt: str, bad_name) -> tuple[list[str], np.ndarray]:

@@ -32,49 +32,31 @@ import os
 import warnings
 from pathlib import Path
 
-import numpy as np
 from scipy.spatial.transform import Rotation
 
-from mvcap.skeletons import SMPL24
 from mvcap.errors import MvcapInputError
-from mvcap.export._checks import as_float, as_parents, as_rotations, frame_rate
 from mvcap.export.axes import up_to_y_matrix
+from mvcap.export.motion import SkeletonMotion
 from mvcap.io.atomic import atomic_write_text
 
 CM_PER_M = 100.0
 UNITS = {"cm": CM_PER_M, "m": 1.0}
 
 
-def bvh_text(
-    rest_joints: np.ndarray,
-    parents,
-    local_rotations: np.ndarray,
-    transl: np.ndarray,
-    fps: float,
-    up_axis: str = "unknown",
-    joint_names=None,
-    end_site_scale: float = 0.5,
-    decimals: int | None = None,
-    units: str = "m",
-) -> str:
+def bvh_text(motion: SkeletonMotion, units: str = "m", end_site_scale: float = 0.5, decimals: int | None = None) -> str:
     """The BVH text. See :func:`write_bvh`."""
     if units not in UNITS:
         raise MvcapInputError(f"BVH units '{units}': expected one of {', '.join(UNITS)}")
     scale = UNITS[units]
     if decimals is None:
         decimals = 6 if units == "cm" else 8  # 0.01 um either way
-    J_rest = as_float("rest_joints", rest_joints, (None, 3))
-    J = J_rest.shape[0]
-    par = as_parents("parents", parents, J)
-    R = as_rotations("local_rotations", local_rotations, (None, J, 3, 3))
-    T = R.shape[0]
-    tr = as_float("transl", transl, (T, 3))
-    fps = frame_rate("fps", fps)
-    names = _names(joint_names, J)
-    C = up_to_y_matrix(up_axis)
+    T, J, par = motion.n_frames, motion.n_joints, motion.parents
+    names = _names(motion.joint_names)
+    C = up_to_y_matrix(motion.up_axis)
 
-    offsets = scale * (J_rest - np.where(par[:, None] < 0, 0.0, J_rest[np.maximum(par, 0)]))  # (J, 3) file units, model frame (Y-up)
-    root = scale * (J_rest[0] + tr) @ C.T  # (T, 3) file units, world rotated to Y-up
+    offsets = scale * motion.rest_offsets()  # (J, 3) file units, model frame (Y-up)
+    root = scale * (motion.rest_joints[0] + motion.transl) @ C.T  # (T, 3) file units, world rotated to Y-up
+    R = motion.local_rotations
     R_file = R.copy()  # (T, J, 3, 3): the world's rotation goes into the root's channels only
     R_file[:, 0] = C @ R[:, 0]
     with warnings.catch_warnings():
@@ -111,49 +93,29 @@ def bvh_text(
         lines.append(f"{pad}}}")
 
     emit(0, 0)
-    lines += ["MOTION", f"Frames: {T}", f"Frame Time: {1.0 / fps:.8f}"]
+    lines += ["MOTION", f"Frames: {T}", f"Frame Time: {1.0 / motion.fps:.8f}"]
     for t in range(T):
         row = [root[t]] + [euler[t, j] for j in order]
         lines.append(" ".join(vec(a) for a in row))
     return "\n".join(lines) + "\n"
 
 
-def write_bvh(
-    path: str | os.PathLike,
-    rest_joints: np.ndarray,
-    parents,
-    local_rotations: np.ndarray,
-    transl: np.ndarray,
-    fps: float,
-    up_axis: str = "unknown",
-    joint_names=None,
-    end_site_scale: float = 0.5,
-    decimals: int | None = None,
-    units: str = "m",
-) -> Path:
+def write_bvh(path: str | os.PathLike, motion: SkeletonMotion, units: str = "m", end_site_scale: float = 0.5, decimals: int | None = None) -> Path:
     """Write the skeleton's motion to ``path`` (atomically).
 
-    rest_joints: (J, 3) metres, the body model's frame (Y-up for SMPL-format models): the shaped rest
-        joints (joint 0's rotation and ``transl`` carry them into the world); the OFFSETs.
-    parents: (J,) parent indices, -1 for joint 0, parents before children.
-    local_rotations: (T, J, 3, 3) SMPL's local rotations (joint 0: global orientation).
-    transl: (T, 3) metres, SMPL's root translation (world frame).
-    fps: frames per second. up_axis: the world's up axis (the file is Y-up).
-    joint_names: (J,) names without spaces; SMPL24's names by default when J == 24.
+    motion: the skeleton (its ``rest_joints`` give the OFFSETs), every frame of its motion (``valid`` or
+        not), the world's up axis (the file is Y-up) and the joint names (one word each, no braces).
     units: "m" (default) or "cm".
+    end_site_scale: a leaf's End Site lies this fraction of its own bone beyond it.
+    decimals: digits after the point (default 8 for metres, 6 for centimetres).
     """
-    atomic_write_text(path, bvh_text(rest_joints, parents, local_rotations, transl, fps, up_axis, joint_names, end_site_scale, decimals, units))
+    atomic_write_text(path, bvh_text(motion, units, end_site_scale, decimals))
     return Path(path)
 
 
-def _names(joint_names, J: int) -> list[str]:
-    if joint_names is None:
-        names = list(SMPL24.names) if J == len(SMPL24) else [f"joint_{j:02d}" for j in range(J)]
-    else:
-        names = [str(n) for n in joint_names]
-    if len(names) != J:
-        raise MvcapInputError(f"joint_names: expected {J} names, got {len(names)}")
-    for n in names:
+def _names(joint_names: tuple[str, ...]) -> tuple[str, ...]:
+    """``joint_names``, checked to be valid BVH joint names."""
+    for n in joint_names:
         if not n or any(c.isspace() for c in n) or any(c in n for c in "{}"):
             raise MvcapInputError(f"joint_names: '{n}' is not a valid BVH joint name (expected one word without spaces or braces)")
-    return names
+    return joint_names

@@ -28,10 +28,12 @@ from pathlib import Path
 
 import numpy as np
 
-from mvcap.errors import MvcapInputError, check_shape
+from mvcap.errors import MvcapInputError
 from mvcap.export._checks import as_float
+from mvcap.export.motion import SkeletonMotion
 from mvcap.rotations import axis_angle_to_matrix_np
 from mvcap.io.atomic import atomic_write_text
+from mvcap.skeletons import SMPL24
 
 
 def smpl_to_easymocap_th(global_orient: np.ndarray, transl: np.ndarray, rest_pelvis: np.ndarray) -> np.ndarray:
@@ -48,47 +50,32 @@ def easymocap_th_to_smpl(Rh: np.ndarray, Th: np.ndarray, rest_pelvis: np.ndarray
     return np.asarray(Th, dtype=np.float64) - J0 + R @ J0
 
 
-def write_easymocap(
-    folder: str | os.PathLike,
-    global_orient: np.ndarray,
-    body_pose: np.ndarray,
-    transl: np.ndarray,
-    betas: np.ndarray,
-    rest_pelvis: np.ndarray,
-    valid: np.ndarray | None = None,
-    pose_size: int = 72,
-    person_id: int = 0,
-    start: int = 0,
-) -> list[Path]:
+def write_easymocap(folder: str | os.PathLike, motion: SkeletonMotion, pose_size: int = 72, person_id: int = 0, start: int = 0) -> list[Path]:
     """Write ``folder/{start + t:06d}.json`` for every frame t.
 
-    global_orient: (T, 3) axis-angle radians (SMPL's root rotation, world frame).
-    body_pose: (T, 69) axis-angle of joints 1..23.
-    transl: (T, 3) metres, SMPL's root translation (world frame).
-    betas: (B,) shape coefficients, written as ``shapes``.
-    rest_pelvis: (3,) metres, the shaped rest pelvis joint J0
-        (``(J_regressor @ (v_template + shapedirs @ betas))[0]``), needed for ``Th``.
-    valid: (T,) bool or None; frames marked False are written as ``[]``.
-    pose_size: 72 (EasyMocap's SMPL layout: three zeros, then body_pose) or 69 (body_pose only).
+    motion: SMPL's 24 joints: ``rotvecs[:, 0]`` (the global orientation) is written as ``Rh``, ``rotvecs[:, 1:]``
+        as ``poses``, ``transl`` and the rest pelvis ``rest_joints[0]`` give ``Th``, ``betas`` (needed) are
+        written as ``shapes``; frames not ``valid`` are written as ``[]``.
+    pose_size: 72 (EasyMocap's SMPL layout: three zeros, then the 69 body joint values) or 69 (those only).
     """
-    go = as_float("global_orient", global_orient, (None, 3))
-    T = go.shape[0]
-    bp = as_float("body_pose", body_pose, (T, 69))
-    tr = as_float("transl", transl, (T, 3))
-    b = as_float("betas", betas, (None,))
-    J0 = as_float("rest_pelvis", rest_pelvis, (3,))
+    if motion.n_joints != len(SMPL24):
+        raise MvcapInputError(f"EasyMocap: expected SMPL's {len(SMPL24)} joints, got {motion.n_joints}")
+    if motion.betas is None:
+        raise MvcapInputError("EasyMocap: the motion has no betas (its shape coefficients); EasyMocap's 'shapes' needs them")
     if pose_size not in (69, 72):
         raise MvcapInputError(f"pose_size: expected 72 (EasyMocap's SMPL poses, zero global orientation first) or 69, got {pose_size}")
-    ok = np.ones(T, dtype=bool) if valid is None else np.asarray(valid, dtype=bool)
-    check_shape("valid", ok, (T,))
-    Th = smpl_to_easymocap_th(go, tr, J0)
+    T = motion.n_frames
+    go = motion.rotvecs[:, 0]
+    bp = motion.rotvecs[:, 1:].reshape(T, 69)
+    Th = smpl_to_easymocap_th(go, motion.transl, motion.rest_joints[0])
     poses = np.concatenate([np.zeros((T, 3)), bp], axis=1) if pose_size == 72 else bp
+    shapes = motion.betas.tolist()
     folder = Path(folder)
     paths = []
     for t in range(T):
         people = []
-        if ok[t]:
-            people.append({"id": int(person_id), "Rh": [go[t].tolist()], "Th": [Th[t].tolist()], "poses": [poses[t].tolist()], "shapes": [b.tolist()]})
+        if motion.valid[t]:
+            people.append({"id": int(person_id), "Rh": [go[t].tolist()], "Th": [Th[t].tolist()], "poses": [poses[t].tolist()], "shapes": [shapes]})
         path = folder / f"{start + t:06d}.json"
         atomic_write_text(path, json.dumps(people) + "\n")
         paths.append(path)

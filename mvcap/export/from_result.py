@@ -26,12 +26,12 @@ from mvcap.export.axes import up_to_y_matrix
 from mvcap.export.bvh import write_bvh
 from mvcap.export.easymocap import write_easymocap
 from mvcap.export.gltf import write_glb
+from mvcap.export.motion import SkeletonMotion
 from mvcap.export.obj import write_obj_sequence
 from mvcap.export.opensim_names import opensim_marker_names
 from mvcap.fit.result import SmplResult
 from mvcap.export.smpl_npz import save_smpl_npz
 from mvcap.export.trc import write_trc
-from mvcap.rotations import axis_angle_to_matrix_np
 
 
 def shaped_rest(body, betas: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -49,9 +49,15 @@ def shaped_rest(body, betas: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return v_shaped, joints
 
 
-def local_rotations(result: SmplResult) -> np.ndarray:
-    """(T, 24, 3, 3) from ``poses`` (T, 72) axis-angle."""
-    return axis_angle_to_matrix_np(result.poses.reshape(result.n_frames, 24, 3))
+def skeleton_motion(result: SmplResult, body) -> SkeletonMotion:
+    """The fit's skeleton and motion, the one value the glTF, BVH and EasyMocap writers take: the rest joints
+    shaped by ``result.betas`` (:func:`shaped_rest`), ``body.parents``, ``poses`` (T, 72) as (T, 24, 3) axis-angle,
+    ``trans``, the frame rate, the up axis, SMPL24's joint names, the betas and ``valid``."""
+    _, joints = shaped_rest(body, result.betas)
+    return SkeletonMotion(
+        rest_joints=joints, parents=np.asarray(body.parents), rotvecs=result.poses.reshape(result.n_frames, 24, 3), transl=result.trans,
+        fps=result.mocap_framerate, up_axis=result.up_axis, betas=result.betas, valid=result.valid,
+    )
 
 
 def export_npz(result: SmplResult, body, out_path: str | os.PathLike) -> Path:
@@ -61,19 +67,13 @@ def export_npz(result: SmplResult, body, out_path: str | os.PathLike) -> Path:
 
 def export_glb(result: SmplResult, body, out_path: str | os.PathLike) -> Path:
     """OUT/body.glb: the shaped body skinned to the 24 joints, animated by ``poses`` and ``trans``."""
-    v_shaped, joints = shaped_rest(body, result.betas)
-    return write_glb(
-        out_path, v_shaped, np.asarray(body.faces), np.asarray(body.weights), joints, np.asarray(body.parents),
-        local_rotations(result), result.trans, result.mocap_framerate, up_axis=result.up_axis,
-    )
+    v_shaped, _ = shaped_rest(body, result.betas)
+    return write_glb(out_path, skeleton_motion(result, body), v_shaped, np.asarray(body.faces), np.asarray(body.weights))
 
 
 def export_bvh(result: SmplResult, body, out_path: str | os.PathLike, units: str = "m") -> Path:
     """OUT/body.bvh: the shaped skeleton (metres, or centimetres with ``units="cm"``; Y-up, upright at rest) and its motion."""
-    _, joints = shaped_rest(body, result.betas)
-    return write_bvh(
-        out_path, joints, np.asarray(body.parents), local_rotations(result), result.trans, result.mocap_framerate, up_axis=result.up_axis, units=units
-    )
+    return write_bvh(out_path, skeleton_motion(result, body), units=units)
 
 
 def export_trc(result: SmplResult, body, out_path: str | os.PathLike, source: str = "model", up_axis: str | None = None) -> Path:
@@ -220,8 +220,7 @@ def export_amass(result: SmplResult, body, out_path: str | os.PathLike) -> Path:
 
 def export_easymocap(result: SmplResult, body, out_path: str | os.PathLike) -> list[Path]:
     """``out_path/000000.json`` ... (EasyMocap's output/smpl layout); frames not ``valid`` are ``[]``."""
-    _, joints = shaped_rest(body, result.betas)
-    return write_easymocap(out_path, result.global_orient, result.body_pose, result.trans, result.betas, joints[0], valid=result.valid)
+    return write_easymocap(out_path, skeleton_motion(result, body))
 
 
 def write_posed_obj(result: SmplResult, model, out_dir: str | os.PathLike, chunk: int = 64) -> list[Path]:

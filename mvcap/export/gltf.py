@@ -51,10 +51,10 @@ from pathlib import Path
 import numpy as np
 
 from mvcap import __version__
-from mvcap.skeletons import SMPL24
 from mvcap.errors import MvcapInputError
-from mvcap.export._checks import as_faces, as_float, as_parents, as_rotations, frame_rate
-from mvcap.export.axes import normalize_up_axis, up_to_y_matrix
+from mvcap.export._checks import as_faces, as_float
+from mvcap.export.axes import up_to_y_matrix
+from mvcap.export.motion import SkeletonMotion
 from mvcap.geometry.mesh import vertex_normals
 from mvcap.rotations import matrix_to_quaternion_np
 from mvcap.io.atomic import atomic_write_bytes
@@ -70,159 +70,119 @@ ARMATURE_NAME = "mvcap_body"  # the armature's top node (Blender names its armat
 
 
 def write_glb(
-    path: str | os.PathLike,
-    rest_vertices: np.ndarray,
-    faces: np.ndarray,
-    skin_weights: np.ndarray,
-    rest_joints: np.ndarray,
-    parents,
-    local_rotations: np.ndarray,
-    transl: np.ndarray,
-    fps: float,
-    up_axis: str = "unknown",
-    joint_names=None,
-    max_influences: int = 4,
+    path: str | os.PathLike, motion: SkeletonMotion, rest_vertices: np.ndarray, faces: np.ndarray, skin_weights: np.ndarray, max_influences: int = 4
 ) -> Path:
     """Write the animated skinned body to ``path`` (atomically). See :func:`glb_bytes` for the arguments."""
-    data = glb_bytes(rest_vertices, faces, skin_weights, rest_joints, parents, local_rotations, transl, fps, up_axis, joint_names, max_influences)
-    atomic_write_bytes(path, data)
+    atomic_write_bytes(path, glb_bytes(motion, rest_vertices, faces, skin_weights, max_influences))
     return Path(path)
 
 
-def glb_bytes(
-    rest_vertices: np.ndarray,
-    faces: np.ndarray,
-    skin_weights: np.ndarray,
-    rest_joints: np.ndarray,
-    parents,
-    local_rotations: np.ndarray,
-    transl: np.ndarray,
-    fps: float,
-    up_axis: str = "unknown",
-    joint_names=None,
-    max_influences: int = 4,
-) -> bytes:
+def glb_bytes(motion: SkeletonMotion, rest_vertices: np.ndarray, faces: np.ndarray, skin_weights: np.ndarray, max_influences: int = 4) -> bytes:
     """Build the GLB file in memory.
 
+    motion: the skeleton (its ``rest_joints`` are the bind pose), the motion (every frame, ``valid`` or
+        not; frame t keyed at ``t / fps`` seconds), the world's up axis and the joint node names.
     rest_vertices: (N, 3) metres, the body model's own frame: the shaped
-        T-pose (``v_template + shapedirs @ betas``), not posed. Posing with
-        joint 0's rotation and ``transl`` puts the body in the world.
+        T-pose (``v_template + shapedirs @ betas``, the betas of ``motion.rest_joints``), not posed.
+        Posing with joint 0's rotation and ``transl`` puts the body in the world.
     faces: (F, 3) 0-based vertex indices.
     skin_weights: (N, J) non-negative; the ``max_influences`` (<= 4) largest are
         kept per vertex and renormalised.
-    rest_joints: (J, 3) metres, model frame (Y-up for SMPL-format models): the shaped rest joints
-        (``J_regressor @ v_shaped``), the bind pose.
-    parents: (J,) parent index per joint, -1 for joint 0, parents before children.
-    local_rotations: (T, J, 3, 3) SMPL's local rotations: joint j relative to its
-        parent; joint 0's is the global orientation (world frame).
-    transl: (T, 3) metres, SMPL's root translation in the world frame.
-    fps: frames per second; frame t is keyed at t / fps seconds.
-    up_axis: the world's up axis ("+z", "-y", ..., "unknown": no rotation).
-    joint_names: (J,) node names; SMPL24's names by default when J == 24.
     """
     v = as_float("rest_vertices", rest_vertices, (None, 3))
-    N = v.shape[0]
+    N, J, T = v.shape[0], motion.n_joints, motion.n_frames
     f = as_faces("faces", faces, N)
-    J_rest = as_float("rest_joints", rest_joints, (None, 3))
-    J = J_rest.shape[0]
-    par = as_parents("parents", parents, J)
     w = as_float("skin_weights", skin_weights, (N, J))
-    R = as_rotations("local_rotations", local_rotations, (None, J, 3, 3))
-    T = R.shape[0]
     if T == 0:
-        raise MvcapInputError("local_rotations: expected at least one frame, got T = 0")
-    tr = as_float("transl", transl, (T, 3))
-    fps = frame_rate("fps", fps)
-    up = normalize_up_axis(up_axis)
-    names = _joint_names(joint_names, J)
+        raise MvcapInputError("rotvecs: expected at least one frame, got T = 0")
     joints_idx, weights4 = top_weights(w, max_influences)
 
     buf = _BinBuilder()
-    acc = buf.accessors
     # mesh
-    pos = v.astype(np.float32)
-    a_pos = buf.add(pos, "VEC3", _ARRAY_BUFFER, minmax=True)
+    a_pos = buf.add(v.astype(np.float32), "VEC3", _ARRAY_BUFFER, minmax=True)
     a_nrm = buf.add(vertex_normals(v, f, unused=(0.0, 1.0, 0.0)), "VEC3", _ARRAY_BUFFER)
-    j_dtype = np.uint8 if J <= 256 else np.uint16
-    a_jnt = buf.add(joints_idx.astype(j_dtype), "VEC4", _ARRAY_BUFFER)
+    a_jnt = buf.add(joints_idx.astype(np.uint8 if J <= 256 else np.uint16), "VEC4", _ARRAY_BUFFER)
     a_wgt = buf.add(weights4.astype(np.float32), "VEC4", _ARRAY_BUFFER)
-    i_dtype = np.uint16 if N <= 65535 else np.uint32
-    a_idx = buf.add(f.reshape(-1).astype(i_dtype), "SCALAR", _ELEMENT_ARRAY_BUFFER)
+    a_idx = buf.add(f.reshape(-1).astype(np.uint16 if N <= 65535 else np.uint32), "SCALAR", _ELEMENT_ARRAY_BUFFER)
+    primitive = {"attributes": {"POSITION": a_pos, "NORMAL": a_nrm, "JOINTS_0": a_jnt, "WEIGHTS_0": a_wgt}, "indices": a_idx, "material": 0, "mode": 4}
     # skin: inverse bind matrices translate(-J_j), column-major
     ibm = np.tile(np.eye(4), (J, 1, 1))
-    ibm[:, :3, 3] = -J_rest
+    ibm[:, :3, 3] = -motion.rest_joints
     a_ibm = buf.add(np.ascontiguousarray(np.swapaxes(ibm, 1, 2)).reshape(J, 16).astype(np.float32), "MAT4", None)
-    # animation
-    times = (np.arange(T, dtype=np.float64) / fps).astype(np.float32)
+    root_t, quats, samplers, channels = _animation(buf, motion)
+    doc = _document(motion, primitive, _nodes(motion, root_t, quats), a_ibm, {"samplers": samplers, "channels": channels})
+    bin_data = buf.data()
+    doc["accessors"], doc["bufferViews"], doc["buffers"] = buf.accessors, buf.views, [{"byteLength": len(bin_data)}]
+    return pack_glb(doc, bin_data)
+
+
+def _animation(buf: _BinBuilder, motion: SkeletonMotion) -> tuple[np.ndarray, np.ndarray, list[dict], list[dict]]:
+    """Add the key times, the root's translations and every joint's rotations to ``buf``.
+
+    Returns the root joint's translations (T, 3) and all joints' quaternions (T, J, 4) in glTF's
+    Y-up frame, and the animation's samplers and channels (joint j is node 1 + j).
+    """
+    T, J = motion.n_frames, motion.n_joints
+    times = (np.arange(T, dtype=np.float64) / motion.fps).astype(np.float32)
     a_time = buf.add(times, "SCALAR", None, minmax=True)
-    C = up_to_y_matrix(up)
-    root_t = (J_rest[0] + tr) @ C.T  # (T, 3) glTF's Y-up frame
+    C = up_to_y_matrix(motion.up_axis)
+    root_t = (motion.rest_joints[0] + motion.transl) @ C.T  # (T, 3) glTF's Y-up frame
     a_root = buf.add(root_t.astype(np.float32), "VEC3", None)
+    R = motion.local_rotations
     R_gltf = R.copy()  # the world's rotation goes into the root joint only; the rest stays the model's
     R_gltf[:, 0] = C @ R[:, 0]
     quats = continuous_quaternions_xyzw(R_gltf)  # (T, J, 4)
     a_rot = [buf.add(np.ascontiguousarray(quats[:, j]).astype(np.float32), "VEC4", None) for j in range(J)]
+    samplers = [{"input": a_time, "output": a_root, "interpolation": "LINEAR"}]
+    channels = [{"sampler": 0, "target": {"node": 1, "path": "translation"}}]
+    for j in range(J):
+        samplers.append({"input": a_time, "output": a_rot[j], "interpolation": "LINEAR"})
+        channels.append({"sampler": len(samplers) - 1, "target": {"node": 1 + j, "path": "rotation"}})
+    return root_t, quats, samplers, channels
 
-    # nodes: 0 = the armature (no transform), 1..J = joints, J+1 = skinned mesh
-    joint_node = [1 + j for j in range(J)]
-    offsets = J_rest - np.where(par[:, None] < 0, 0.0, J_rest[np.maximum(par, 0)])
-    nodes: list[dict] = [{"name": ARMATURE_NAME, "children": [joint_node[0]]}]
+
+def _nodes(motion: SkeletonMotion, root_t: np.ndarray, quats: np.ndarray) -> list[dict]:
+    """The scene's nodes: 0 = the armature (no transform), 1..J = the joints (at frame 0), J+1 = the skinned mesh."""
+    J, par = motion.n_joints, motion.parents
+    offsets = motion.rest_offsets()
+    nodes: list[dict] = [{"name": ARMATURE_NAME, "children": [1]}]
     for j in range(J):
         node = {
-            "name": names[j],
+            "name": motion.joint_names[j],
             "translation": _floats(root_t[0] if j == 0 else offsets[j]),
             "rotation": _floats(quats[0, j]),
         }
-        kids = [joint_node[c] for c in range(J) if par[c] == j]
+        kids = [1 + c for c in range(J) if par[c] == j]
         if kids:
             node["children"] = kids
         nodes.append(node)
-    mesh_node = J + 1
     nodes.append({"name": "body", "mesh": 0, "skin": 0})
+    return nodes
 
-    samplers = [{"input": a_time, "output": a_root, "interpolation": "LINEAR"}]
-    channels = [{"sampler": 0, "target": {"node": joint_node[0], "path": "translation"}}]
-    for j in range(J):
-        samplers.append({"input": a_time, "output": a_rot[j], "interpolation": "LINEAR"})
-        channels.append({"sampler": len(samplers) - 1, "target": {"node": joint_node[j], "path": "rotation"}})
 
-    bin_data = buf.data()
-    rate = {"fps": fps, "frames": T}
-    doc = {
+def _document(motion: SkeletonMotion, primitive: dict, nodes: list[dict], a_ibm: int, animation: dict) -> dict:
+    """The glTF JSON without its accessors and buffers (the caller adds them once the buffer is complete)."""
+    rate = {"fps": motion.fps, "frames": motion.n_frames}
+    joint_nodes = [1 + j for j in range(motion.n_joints)]
+    return {
         "asset": {
             "version": "2.0",
             "generator": f"mvcap {__version__}",
             "extras": {
-                **rate, "units": "m", "world_up_axis": up,
+                **rate, "units": "m", "world_up_axis": motion.up_axis,
                 "note": "rest pose: the body model's upright T-pose; the root joint's animation carries the capture world rotated to Y-up",
             },
         },
         "scene": 0,
-        "scenes": [{"name": "mvcap", "nodes": [0, mesh_node], "extras": dict(rate)}],
+        "scenes": [{"name": "mvcap", "nodes": [0, len(nodes) - 1], "extras": dict(rate)}],
         "nodes": nodes,
-        "meshes": [
-            {
-                "name": "body",
-                "primitives": [
-                    {
-                        "attributes": {"POSITION": a_pos, "NORMAL": a_nrm, "JOINTS_0": a_jnt, "WEIGHTS_0": a_wgt},
-                        "indices": a_idx,
-                        "material": 0,
-                        "mode": 4,
-                    }
-                ],
-            }
-        ],
+        "meshes": [{"name": "body", "primitives": [primitive]}],
         "materials": [
             {"name": "skin", "pbrMetallicRoughness": {"baseColorFactor": [0.8, 0.8, 0.8, 1.0], "metallicFactor": 0.0, "roughnessFactor": 0.7}}
         ],
-        "skins": [{"name": "smpl", "joints": joint_node, "inverseBindMatrices": a_ibm, "skeleton": joint_node[0]}],
-        "animations": [{"name": "motion", "samplers": samplers, "channels": channels, "extras": dict(rate)}],
-        "accessors": acc,
-        "bufferViews": buf.views,
-        "buffers": [{"byteLength": len(bin_data)}],
+        "skins": [{"name": "smpl", "joints": joint_nodes, "inverseBindMatrices": a_ibm, "skeleton": joint_nodes[0]}],
+        "animations": [{"name": "motion", **animation, "extras": dict(rate)}],
     }
-    return pack_glb(doc, bin_data)
 
 
 def pack_glb(doc: dict, bin_data: bytes) -> bytes:
@@ -325,12 +285,3 @@ def _xyzw(q_wxyz: np.ndarray) -> np.ndarray:
 def _floats(a) -> list[float]:
     # exact: a float32 input (accessor min/max) gives the float64 of that very float32 value
     return [float(x) for x in np.asarray(a).reshape(-1)]
-
-
-def _joint_names(joint_names, J: int) -> list[str]:
-    if joint_names is None:
-        return list(SMPL24.names) if J == len(SMPL24) else [f"joint_{j:02d}" for j in range(J)]
-    names = [str(n) for n in joint_names]
-    if len(names) != J:
-        raise MvcapInputError(f"joint_names: expected {J} names, got {len(names)}")
-    return names
