@@ -50,9 +50,10 @@ def _options():
     by_name = defaultdict(list)
     for path, cmd in _commands():
         defaults = inspect.signature(callbacks[path]).parameters
+        made = getattr(cmd, "option_infos", {})  # run, detect, batch: the settings' options (opt.config_options)
         for p in cmd.params:
             if p.param_type_name == "option":
-                factory = opt.FACTORY_OF.get(defaults[p.name].default)
+                factory = opt.FACTORY_OF.get(made[p.name] if p.name in made else defaults[p.name].default)
                 for name in (*p.opts, *p.secondary_opts):
                     by_name[name].append((path, p, factory))
     return by_name
@@ -132,3 +133,39 @@ def test_an_old_spelling_out_of_option_position_or_in_another_command_is_not_ref
     intrinsics = ["--intrinsics", tmp_path / "i.yaml", "--board", "checker:4x7:60mm", "-o", tmp_path / "o.yaml"]
     code, _, err = run_cli(["calib", "extrinsics", tmp_path / "cam1.mp4", *intrinsics], capsys)
     assert code == 2 and "is now" not in err and "i.yaml" in err, err
+
+
+def test_the_flag_table_is_runconfigs():
+    """mvcap/cli/flag_table.py (what run, detect and batch make their options from, without importing the stages)
+    is mvcap.run.config.flag_table() as it is now: regenerate it with ``python -m mvcap.cli.options``."""
+    from mvcap.cli.flag_table import FLAGS
+    from mvcap.run.config import flag_table
+
+    assert FLAGS == flag_table(), "mvcap/cli/flag_table.py is stale: run python -m mvcap.cli.options"
+
+
+def test_every_setting_flag_is_an_option_with_help_and_the_runconfig_default(capsys):
+    """Every option of mvcap run's settings is listed by --help with a help text, and its default is RunConfig's."""
+    from mvcap.cli.flag_table import FLAGS
+
+    commands = dict(_commands())
+    code, out, _ = run_cli(["run", "--help"], capsys)
+    assert code == 0
+    for row in FLAGS:
+        for command in row["commands"]:
+            p = next(p for p in commands[command].params if p.name == opt.param_name(row["path"]))
+            assert p.help, (command, p.name)
+            assert p.default == row["default"] or p.required, (command, p.name, p.default)
+            if command == "run":
+                assert p.opts[-1] in out, p.opts
+    assert {opt.param_name(r["path"]) for r in FLAGS if "run" in r["commands"]} >= {
+        "sync_fps", "fit_filter", "estimator_weights", "exports", "until", "force", "detect_max_people", "fit_calibrate_keypoints"}
+    callbacks = _callbacks(make_app())
+    assert max(len(inspect.signature(callbacks[c]).parameters) for c in ("run", "detect", "batch")) <= 8  # they had 32, 14 and 30
+
+
+def test_a_choice_comes_from_the_literal_type(capsys):
+    code, _, err = run_cli(["run", "--calib", "c.yaml", "--filter", "kalman"], capsys)
+    assert code == 2 and "'kalman' is not one of 'none', 'butterworth', 'one-euro'" in err, err
+    code, _, err = run_cli(["run", "--calib", "c.yaml", "--until", "render"], capsys)
+    assert code == 2 and "'render' is not one of" in err, err

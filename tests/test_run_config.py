@@ -15,7 +15,7 @@ from mvcap.detect.stage import DetectConfig
 from mvcap.errors import MvcapInputError
 from mvcap.fit.refine import RefineConfig
 from mvcap.geometry.triangulation import TriangulationConfig
-from mvcap.pipeline import Fingerprints, cache_keys
+from mvcap.run.keys import Fingerprints, cache_keys
 from mvcap.run.config import EstimatorSettings, FitSettings, RunConfig, SyncSettings
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -94,7 +94,8 @@ def test_the_readme_example_runs_end_to_end_with_flags_over_the_file(tmp_path, c
     (lambda: RunConfig(calib=Path("c"), out=Path("o"), videos=(Path("v"),), exports=("npz", "fbx")), r"--export fbx \(exports\)"),
     (lambda: RunConfig(calib=Path("c"), out=Path("o")), r"no videos given"),
     (lambda: RunConfig(calib=Path("c"), out=Path("o"), videos=(Path("v"),), estimator=EstimatorSettings(weights="none", only=True)), r"estimator.only"),
-    (lambda: RunConfig(calib=Path("c"), out=Path("o"), videos=(Path("v"),), until="render"), r"--until render: unknown stage"),
+    (lambda: RunConfig(calib=Path("c"), out=Path("o"), videos=(Path("v"),), until="render"), r"--until render \(until\): expected one of inputs"),
+    (lambda: RunConfig(calib=Path("c"), out=Path("o"), videos=(Path("v"),), units="km"), r"--units km \(units\): unknown unit"),
 ])
 def test_each_section_checks_itself_naming_the_field(make, message):
     with pytest.raises(MvcapInputError, match=message):

@@ -1,4 +1,6 @@
-"""``mvcap detect``: 2D keypoints of the people in every view (the bundled BlazePose), and the chosen person's."""
+"""``mvcap detect``: 2D keypoints of the people in every view (the bundled BlazePose), and the chosen person's.
+
+Its settings' options are made from RunConfig's flags (:func:`mvcap.cli.options.config_options`), as ``mvcap run``'s."""
 
 from __future__ import annotations
 
@@ -7,51 +9,32 @@ from pathlib import Path
 import typer
 
 from mvcap.cli import options as opt
-from mvcap.cli.common import log, parse_assignments, print_json, progress
+from mvcap.cli.common import log, print_json, progress
+from mvcap.cli.run import run_config
 
 
 def detect(
-    videos: list[Path] = typer.Argument(..., help="One video per camera (matched to cameras by name)."),
-    calib: Path = opt.calib(),
+    ctx: typer.Context,
+    videos: list[Path] = typer.Argument(
+        ..., help="One video per camera (matched to cameras by name), and SECTION.KEY=VALUE overrides of the detect and sync "
+                  "settings, values parsed as YAML (e.g. detect.redetect_every=10)."),
     out: Path = typer.Option(..., "-o", "--out", help="Run directory: writes OUT/sync.npz and OUT/detections/CAM.npz (reused by 'mvcap run')."),
-    offset: list[str] = opt.offset(),
-    fps: float = opt.fps(),
-    mapping: list[str] = opt.mapping(),
-    tracking: bool = opt.tracking(),
-    max_people: int = opt.max_people(),
-    person: str = opt.person("Whose detections go to OUT/detections", ""),
-    threads: int = opt.threads(),
-    units: str = opt.units(),
-    calib_checks: bool = opt.calib_checks(),
-    force: bool = typer.Option(False, "--force", help="Detect again even if the inputs are unchanged, and replace a run of other inputs in OUT."),
     as_json: bool = opt.as_json(),
 ) -> None:
     """Detect the people's 33 BlazePose keypoints in every view and frame of the synced videos; everyone's go to
     OUT/people.npz, the chosen person's (--person) to OUT/detections/CAM.npz."""
     import time
+    from dataclasses import replace
 
-    from mvcap.detect.stage import DetectConfig
     from mvcap.detect.store import load_detections
-    from mvcap.pipeline import run_pipeline
-    from mvcap.run.config import RunConfig, SyncSettings
+    from mvcap.errors import MvcapInputError
+    from mvcap.run.pipeline import run_pipeline
 
-    config = RunConfig(
-        calib=calib,
-        out=out,
-        videos=tuple(videos),
-        sync=SyncSettings(parse_assignments(offset, "--offset", float), fps),
-        mapping=parse_assignments(mapping, "--map"),
-        detect=DetectConfig(tracking=tracking, num_threads=threads, max_people=max_people),
-        person=person.strip().lower(),
-        force=force,
-        until="detect",
-        units=units,
-        calib_checks=calib_checks,
-    )
-    if threads is not None:
-        from mvcap.io.threads import limit_threads
-
-        limit_threads(threads)
+    _, overrides = opt.split_overrides(videos)
+    unused = [o for o in overrides if o.partition(".")[0] not in ("detect", "sync")]
+    if unused:
+        raise MvcapInputError(f"override '{unused[0][:60]}': mvcap detect runs the sync and detect stages only (overrides of detect.KEY and sync.KEY)")
+    config = replace(run_config(ctx, "detect", None, videos, out), until="detect")
     t0 = time.perf_counter()
     summary = run_pipeline(config, log, progress)
     elapsed = time.perf_counter() - t0
@@ -60,3 +43,6 @@ def detect(
     if as_json:
         summary.update(seconds=elapsed, detections=[d.summary() for d in dets.values()])
         print_json(summary)
+
+
+detect.command_class = opt.config_command("detect", {"person": ("Whose detections go to OUT/detections", "")})

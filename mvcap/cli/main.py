@@ -76,7 +76,7 @@ def make_app(only: str | None = None) -> typer.Typer:
         if kind == "group":
             app.add_typer(obj, name=name)
         else:
-            app.command(name)(obj)
+            app.command(name, cls=getattr(obj, "command_class", None))(obj)  # run, detect, batch: options made from RunConfig
     return app
 
 

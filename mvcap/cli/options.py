@@ -21,16 +21,29 @@ several commands use has one type there (tests/test_cli_flags.py walks every com
 stays in :data:`RENAMED`: :func:`mvcap.cli.main.entry` refuses the old spelling with exit 2 and names the new one,
 rather than keeping an alias alive.
 
+The options of ``mvcap run``, ``detect`` and ``batch`` that set a run's settings are not written here: they are
+made from the :class:`mvcap.run.config.Flag` of each setting (:func:`config_options`, through the copy of
+:func:`mvcap.run.config.flag_table` in :mod:`mvcap.cli.flag_table`), and those commands take
+``SECTION.KEY=VALUE`` overrides of any setting (:func:`settings_mapping`).
+
 Importing this module imports typer only (``mvcap COMMAND --help`` stays fast).
 """
 
 from __future__ import annotations
 
 import functools
+import inspect
+import os
+import pprint
+import typing
 import weakref
 from pathlib import Path
+from typing import Any
 
 import typer
+from typer.core import TyperCommand
+
+from mvcap.cli.flag_table import FLAGS
 
 #: Renamed flags: command ("export", "calib refine"; "" for every command) -> {old spelling: new spelling}.
 RENAMED: dict[str, dict[str, str]] = {
@@ -159,7 +172,7 @@ def export(default: str | None = None, note: str = ""):
 
 
 @_shared
-def estimator(default: Path | None):
+def estimator(default: Path | None = None):
     """``--estimator WEIGHTS``."""
     return typer.Option(
         default, "--estimator",
@@ -169,7 +182,7 @@ def estimator(default: Path | None):
 
 
 @_shared
-def batch_size(default: int):
+def batch_size(default: int | None = None):
     """``--batch-size N``."""
     return typer.Option(default, "--batch-size", min=1, help="Samples (frames) per estimator forward pass.")
 
@@ -200,3 +213,159 @@ def intrinsics():
         help="Calibration holding every camera's intrinsics (the file 'mvcap calib intrinsics' writes, or any rig; "
              "R, t ignored).",
     )
+
+
+# --- the options of mvcap run, detect and batch: made from RunConfig's flags ---------------------------------
+_KINDS = {"bool": bool, "int": int, "float": float, "str": str, "path": Path}
+
+
+def param_name(path: list[str] | tuple[str, ...]) -> str:
+    """The click parameter's name (its key in ``ctx.params``) of the setting at ``path``: ``sync.fps`` -> ``sync_fps``."""
+    return "_".join(path)
+
+
+def flags_of(command: str) -> list[dict]:
+    """The rows of :data:`mvcap.cli.flag_table.FLAGS` (one per setting) that ``command`` takes as options."""
+    return [row for row in FLAGS if command in row["commands"]]
+
+
+def _option(row: dict, texts: tuple) -> tuple[Any, typer.models.OptionInfo]:
+    """(annotation, typer.Option) of one setting: the shared function's option (called with ``texts``) or the
+    setting's own spelling and help; its default is the setting's, its choices the setting's ``Literal``."""
+    kind = typing.Literal[tuple(row["choices"])] if row["choices"] else _KINDS[row["kind"]]
+    if row["shared"]:
+        info = globals()[row["shared"]](*texts)
+        if info.default is not ...:  # a required option (detect's --calib) stays required
+            info.default = row["default"]
+    else:
+        info = typer.Option(row["default"], *row["spelling"].split(","), help=row["help"])
+    return (list[kind] if row["repeatable"] else kind), info
+
+
+def config_options(command: str, texts: dict[str, tuple] | None = None, extra: dict[str, tuple] | None = None) -> tuple[list, dict]:
+    """The click options of ``command``'s settings, made by typer as it makes a command's, and {parameter name:
+    the typer.Option it was made from} (whose maker :data:`FACTORY_OF` records). ``texts``: setting path
+    ("sync.fps") -> the arguments of its shared option's function for this command (its help's wording);
+    ``extra``: {parameter name: (annotation, typer.Option)} of the command's own options read from the context
+    too (mvcap batch's executor options), listed first."""
+    texts = texts or {}
+    options = {**(extra or {}), **{param_name(row["path"]): _option(row, texts.get(".".join(row["path"]), ())) for row in flags_of(command)}}
+
+    def settings() -> None:
+        """(a stand-in whose signature typer reads)"""
+
+    settings.__signature__ = inspect.Signature(
+        [inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, default=info, annotation=kind) for name, (kind, info) in options.items()]
+    )
+    settings.__annotations__ = {name: kind for name, (kind, _) in options.items()}
+    app = typer.Typer(add_completion=False)
+    app.command()(settings)
+    return typer.main.get_command(app).params, {name: info for name, (_, info) in options.items()}
+
+
+class ConfigCommand(TyperCommand):
+    """A typer command that takes, besides its function's own parameters, the options of a run's settings
+    (:func:`config_options` for :attr:`command`); its function reads those from ``ctx.params``
+    (:func:`settings_given`). Made per command by :func:`config_command`."""
+
+    command = ""
+    texts: dict[str, tuple] = {}
+    extra: dict[str, tuple] = {}
+
+    @property
+    def params(self) -> list:
+        return self._params
+
+    @params.setter
+    def params(self, own: list) -> None:  # click.Command.__init__ sets the function's parameters
+        generated, self.option_infos = config_options(self.command, self.texts, self.extra)
+        self.own_names = {p.name for p in own}
+        self._params = [*own, *generated]
+
+    def invoke(self, ctx):
+        """Call the function with its own parameters only; the settings stay in ``ctx.params``."""
+        return ctx.invoke(self.callback, **{k: v for k, v in ctx.params.items() if k in self.own_names})
+
+
+def config_command(command: str, texts: dict[str, tuple] | None = None, extra: dict[str, tuple] | None = None) -> type[ConfigCommand]:
+    """The :class:`ConfigCommand` class of ``command`` ("run", "detect" or "batch"; ``texts`` and ``extra`` as for
+    :func:`config_options`); a command function names it as its ``command_class`` (:func:`mvcap.cli.main.make_app`)."""
+    attrs = {"command": command, "texts": dict(texts or {}), "extra": dict(extra or {})}
+    return type(f"{command.title()}Command", (ConfigCommand,), attrs)
+
+
+def _setting_value(row: dict, value: Any, flag: str) -> Any:
+    """An option's value (of the option ``flag``) as a ``--config`` file holds the setting."""
+    from mvcap.cli.common import parse_assignments
+
+    if row["parse"].startswith("assignments"):
+        return parse_assignments(value, flag, float if row["parse"].endswith(":float") else str)
+    if row["parse"] == "csv":
+        return [e.strip() for e in value.split(",") if e.strip()]
+    if row["none"] is not None and str(value).strip().lower() == row["none"]:
+        return None
+    return str(value) if isinstance(value, Path) else value
+
+
+def settings_given(ctx: typer.Context, command: str) -> dict[tuple[str, ...], Any]:
+    """{setting path: value as a ``--config`` file holds it} of the settings' options given on the command line
+    (or in the environment), not left at their defaults."""
+    given = {}
+    flags = {p.name: max(p.opts, key=len) for p in ctx.command.params}
+    for row in flags_of(command):
+        name = param_name(row["path"])
+        if getattr(ctx.get_parameter_source(name), "name", None) in ("COMMANDLINE", "ENVIRONMENT"):
+            given[tuple(row["path"])] = _setting_value(row, ctx.params[name], flags[name])
+    return given
+
+
+def split_overrides(words: list[str] | None) -> tuple[list[str], list[str]]:
+    """(paths, overrides) of a command's arguments: an override is ``SECTION.KEY=VALUE`` (a dot before the first
+    ``=``, no path separator before it) that names no existing file."""
+    paths, overrides = [], []
+    for word in map(str, words or ()):
+        key, sep, _ = word.partition("=")
+        is_override = sep and "." in key and "/" not in key and os.sep not in key and not os.path.exists(word)
+        (overrides if is_override else paths).append(word)
+    return paths, overrides
+
+
+def settings_mapping(data: dict, given: dict[tuple[str, ...], Any], overrides: list[str]) -> dict:
+    """A run's settings in the ``--config`` layout: ``data`` (a config file's mapping, changed and returned), the
+    options ``given`` over it, then the ``SECTION.KEY=VALUE`` ``overrides`` (values parsed as YAML) over both. An
+    override of an unknown section or key, or of a setting an option also gave, raises MvcapInputError naming it."""
+    from mvcap.errors import MvcapInputError
+    from mvcap.io.config import apply_overrides
+    from mvcap.run.config import config_keys
+
+    for (*sections, key), value in given.items():
+        target = data
+        for sec in sections:
+            target = target.setdefault(sec, {})
+            if not isinstance(target, dict):
+                break  # a section that is not a mapping: RunConfig.from_mapping names it
+        else:
+            target[key] = value
+    apply_overrides(data, overrides, config_keys(), "fit.iterations=50", check_keys=True)
+    for item in overrides:
+        path = tuple(item.partition("=")[0].split(".", 1))
+        if path in given:
+            raise MvcapInputError(f"override '{item[:60]}': {'.'.join(path)} is also given by its option; give it once")
+    return data
+
+
+def write_flag_table(path: Path = Path(__file__).with_name("flag_table.py")) -> None:
+    """Write :func:`mvcap.run.config.flag_table` into :mod:`mvcap.cli.flag_table` (``python -m mvcap.cli.options``)."""
+    from mvcap.run.config import flag_table
+
+    path.write_text(
+        '"""The settings that mvcap run, detect and batch take as options: a copy of mvcap.run.config.flag_table(), so that\n'
+        "``mvcap COMMAND --help`` imports none of the stages. Written by ``python -m mvcap.cli.options``; do not edit\n"
+        '(tests/test_cli_flags.py fails when it is not current)."""\n\n'
+        f"FLAGS = {pprint.pformat(flag_table(), width=110, sort_dicts=False)}\n",
+        encoding="utf-8",
+    )
+
+
+if __name__ == "__main__":  # pragma: no cover
+    write_flag_table()

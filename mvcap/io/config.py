@@ -278,19 +278,34 @@ def section(cls, data: Any, where: str, build=None):
         raise MvcapInputError(str(e) if str(e).startswith(where) else f"{where}: {e}") from None
 
 
-def apply_overrides(data: dict[str, Any], overrides: Iterable[str], sections: Iterable[str], example: str) -> dict[str, Any]:
-    """``SECTION.KEY=VALUE`` items (values parsed as YAML) written into ``data`` (changed and returned)."""
+def apply_overrides(data: dict[str, Any], overrides: Iterable[str], sections: Iterable[str], example: str, check_keys: bool = False) -> dict[str, Any]:
+    """``SECTION.KEY=VALUE`` items (values parsed as YAML) written into ``data`` (changed and returned).
+
+    sections: the section names, or (``check_keys``) a mapping of each section to its keys, and then an unknown
+    key is an error naming the override and the key (else the section's loader names it). A value that is not
+    YAML, or a section of ``data`` that is not a mapping, is an error naming the override."""
     import yaml
 
+    known = sections if check_keys else None
     sections = tuple(sections)
     for item in overrides:
         key, sep, value = item.partition("=")
         sec, dot, name = key.partition(".")
+        shown = short_repr(item)[1:-1]
         if not sep or not dot:
-            raise MvcapInputError(f"override '{item}': expected SECTION.KEY=VALUE (e.g. {example})")
+            raise MvcapInputError(f"override '{shown}': expected SECTION.KEY=VALUE (e.g. {example})")
         if sec not in sections:
-            raise MvcapInputError(f"override '{item}': unknown section '{sec}' (expected one of {', '.join(sections)})")
-        data.setdefault(sec, {})[name] = yaml.safe_load(value)
+            raise MvcapInputError(f"override '{shown}': unknown section '{sec[:40]}' (expected one of {', '.join(sections)})")
+        if known is not None and name not in known[sec]:
+            raise MvcapInputError(f"override '{shown}': unknown key '{name[:40]}' in section '{sec}' (expected one of: {', '.join(sorted(known[sec]))})")
+        try:
+            parsed = yaml.safe_load(value)
+        except yaml.YAMLError:
+            raise MvcapInputError(f"override '{shown}': the value is not YAML (quote text that holds ':', '#' or brackets)") from None
+        target = data.setdefault(sec, {})
+        if not isinstance(target, dict):
+            raise MvcapInputError(f"override '{shown}': section '{sec}' of the config is not a mapping (expected indented 'KEY: VALUE' lines)")
+        target[name] = parsed
     return data
 
 

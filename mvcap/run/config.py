@@ -6,8 +6,9 @@ itself when it is made, so a bad value raises MvcapInputError naming the flag an
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field, fields, replace
+from dataclasses import MISSING, asdict, dataclass, field, fields
 from pathlib import Path
+from typing import Any, Iterator, Literal, get_args, get_type_hints
 
 import numpy as np
 
@@ -17,7 +18,67 @@ from mvcap.export.registry import DEFAULT_EXPORTS, EXPORTS
 from mvcap.fit.filters import FILTERS
 from mvcap.fit.refine import RefineConfig
 from mvcap.geometry.triangulation import TriangulationConfig
+from mvcap.calib.formats._common import UNITS
 from mvcap.io.rundir import PERSON_ALL, STAGES, is_person_choice
+
+#: the commands whose options are made from the :class:`Flag` of each setting
+COMMANDS = ("run", "detect", "batch")
+_ALL = COMMANDS
+_RUN_BATCH = ("run", "batch")
+#: the fields of :class:`RunConfig` that say what one invocation does rather than how: a ``--config`` file
+#: holds neither, and run.json's ``config`` record neither
+ACTIONS = ("force", "until")
+
+
+@dataclass(frozen=True)
+class Flag:
+    """How a setting is given on the command line of ``mvcap run``, ``detect`` and ``batch``
+    (:func:`mvcap.cli.options.config_options` makes their options from these; ``SECTION.KEY=VALUE``
+    overrides reach every setting, flag or not).
+
+    help: the option's help text (None for a ``shared`` option: the text of mvcap/cli/options.py).
+    spelling: the option's names, e.g. ``"--pose-prior"``, ``"--refine/--no-refine"`` for a switch
+      (None for a ``shared`` option: the function's).
+    shared: the function of :mod:`mvcap.cli.options` that makes the option (one name, one meaning in
+      every command), or None.
+    commands: the commands (of :data:`COMMANDS`) that take the option.
+    parse: how the option's text becomes the setting: "" as it is, "csv" (``npz,trc`` -> a list),
+      "assignments" (repeated ``NAME=VALUE`` -> a mapping), "assignments:float" (values are numbers).
+    none: the option's word for the setting None (``--up auto``), or None.
+    The choices of a setting typed ``Literal[...]`` are the option's choices.
+    """
+
+    help: str | None = None
+    spelling: str | None = None
+    shared: str | None = None
+    commands: tuple[str, ...] = _RUN_BATCH
+    parse: str = ""
+    none: str | None = None
+
+
+def _setting(default: Any = MISSING, *, flag: Flag | None = None, flags: dict[str, Flag] | None = None, factory: Any = MISSING):
+    """A dataclass field with its command-line :class:`Flag` (``flag``), or the flags of the keys of a section
+    defined elsewhere (``flags``: section key -> Flag), in ``metadata``."""
+    metadata = {"flag": flag} if flag is not None else {"flags": flags or {}}
+    if factory is not MISSING:
+        return field(default_factory=factory, metadata=metadata)
+    return field(default=default, metadata=metadata)
+
+
+def choices_of(kind: Any) -> tuple:
+    """The choices of a ``Literal[...]`` type, or of ``Literal[...] | None`` (None not among them); () for another type."""
+    args = get_args(kind)
+    if type(None) in args:
+        args = next((get_args(a) for a in args if a is not type(None)), ())
+    return args if all(isinstance(a, str) for a in args) else ()
+
+
+def check_choice(value: Any, kind: Any, flag: str, name: str) -> None:
+    """Raise MvcapInputError unless ``value`` is one of the choices of the ``Literal`` type ``kind`` (or None
+    where ``kind`` allows it); the message names the ``flag`` and the config field ``name``."""
+    if value is None and type(None) in get_args(kind) or value in choices_of(kind):
+        return
+    raise MvcapInputError(f"{flag} {str(value)[:60]} ({name}): expected one of {', '.join(choices_of(kind))}")
 
 
 @dataclass(frozen=True)
@@ -25,8 +86,8 @@ class SyncSettings:
     """The sync stage's part of a run. offsets: CAM -> seconds, overriding the calibration's time offsets
     (``--offset``); fps: output frame rate (None: the slowest camera's, or the keypoint files' times; ``--fps``)."""
 
-    offsets: dict[str, float] = field(default_factory=dict)
-    fps: float | None = None
+    offsets: dict[str, float] = _setting(factory=dict, flag=Flag(shared="offset", commands=_ALL, parse="assignments:float"))
+    fps: float | None = _setting(None, flag=Flag(shared="fps", commands=_ALL))
 
     def __post_init__(self) -> None:
         fps = self.fps
@@ -42,8 +103,6 @@ class SyncSettings:
                 raise MvcapInputError(f"--offset {str(cam)[:40]}={str(s)[:40]} (sync.offsets): expected a finite number of seconds")
 
 
-
-
 @dataclass(frozen=True)
 class EstimatorSettings:
     """The learned estimator's part of a run. weights: its weights file (``mvcap train``; "default", the
@@ -53,11 +112,20 @@ class EstimatorSettings:
     frames per forward pass on ``device`` ("cpu" or "cuda"), under bfloat16 autocast when ``bf16``;
     only: report the estimate as it is (no fitting)."""
 
-    weights: Path | None = Path("default")
-    batch_size: int = 16
-    device: str = "cpu"
-    bf16: bool = False
-    only: bool = False
+    weights: Path | None = _setting(Path("default"), flag=Flag(shared="estimator", none="none"))
+    batch_size: int = _setting(16, flag=Flag(shared="batch_size"))
+    device: str = _setting("cpu", flag=Flag(shared="device"))
+    bf16: bool = _setting(False, flag=Flag("Run the estimator's CNNs under bfloat16 autocast (same accuracy, see bench/RESULTS.md).", "--bf16"))
+    only: bool = _setting(False, flag=Flag(
+        "Report the estimator's output as the result, without fitting: the fast path, and the way to judge the estimator on your data.",
+        "--estimator-only"))
+
+    def __post_init__(self) -> None:
+        weights = self.weights
+        if weights is not None and (not isinstance(weights, Path) or str(weights).strip().lower() == "none"):
+            object.__setattr__(self, "weights", None if str(weights).strip().lower() == "none" else Path(weights))
+        if isinstance(self.batch_size, bool) or not isinstance(self.batch_size, int) or self.batch_size < 1:
+            raise MvcapInputError(f"--batch-size {self.batch_size} (estimator.batch_size): expected a whole number of frames, at least 1")
 
 
 @dataclass(frozen=True)
@@ -70,16 +138,19 @@ class FitSettings:
     and optimiser settings (:class:`mvcap.fit.refine.RefineConfig`; a ``--config`` file lists its keys in
     the ``fit`` section beside these)."""
 
-    refine: bool = True
-    filter: str = "none"
-    up: str | None = None
-    body_model: Path | None = None
-    pose_prior: Path | None = None
-    solver: RefineConfig = RefineConfig()
+    refine: bool = _setting(True, flag=Flag(shared="refine"))
+    filter: Literal[FILTERS] = _setting("none", flag=Flag(shared="fit_filter"))
+    up: str | None = _setting(None, flag=Flag(
+        "The world's up axis (+x, -x, +y, -y, +z, -z); auto: found from the cameras, the person and the floor (run.json records the evidence).",
+        "--up", none="auto"))
+    body_model: Path | None = _setting(None, flag=Flag(shared="body_model"))
+    pose_prior: Path | None = _setting(None, flag=Flag("SMPLify GMM pose prior (gmm_08.pkl); default: built-in joint limits.", "--pose-prior"))
+    solver: RefineConfig = _setting(RefineConfig(), flags={"calibrate_keypoints": Flag(
+        "Estimate per-keypoint offsets and segment scales of this detector on this subject (kept when they explain the 3D markedly better).",
+        "--keypoint-calibration/--no-keypoint-calibration")})
 
     def __post_init__(self) -> None:
-        if self.filter not in FILTERS:
-            raise MvcapInputError(f"--filter {str(self.filter)[:60]} (fit.filter): expected one of {', '.join(FILTERS)}")
+        check_choice(self.filter, get_type_hints(FitSettings)["filter"], "--filter", "fit.filter")
         if self.up is not None:
             from mvcap.export.axes import normalize_up_axis
 
@@ -114,7 +185,7 @@ class RunConfig:
     calib_checks: refuse an implausible calibration (:mod:`mvcap.calib.sanity`; ``--no-calib-checks``).
     person: who is reconstructed when several people are in view: "auto" (the subject, see
       :data:`mvcap.geometry.association.PERSON_RULE`), a person's id as run.json lists them, or "all"
-      (everyone, each into a run folder of its own, OUT/people/ID/; :meth:`Pipeline.run_people`).
+      (everyone, each into a run folder of its own, OUT/people/ID/; :func:`mvcap.run.people.run_people`).
     sync, detect, triangulate, fit, estimator: the stages' settings (:class:`SyncSettings`,
       :class:`mvcap.detect.stage.DetectConfig`, :class:`mvcap.geometry.triangulation.TriangulationConfig`,
       :class:`FitSettings`, :class:`EstimatorSettings`; weights None: no estimator).
@@ -123,23 +194,27 @@ class RunConfig:
     until: the last stage to run (None: all).
     """
 
-    calib: Path
-    out: Path
-    videos: tuple[Path, ...] = ()
-    mapping: dict[str, str] = field(default_factory=dict)
-    keypoints: Path | None = None
-    keypoint_set: str | None = None
-    units: str | None = None
-    calib_checks: bool = True
-    person: str = "auto"
+    calib: Path = _setting(flag=Flag(shared="calib", commands=("run", "detect")))
+    out: Path = _setting()  # each command's own -o (a run folder; a batch's study folder)
+    videos: tuple[Path, ...] = ()  # each command's arguments
+    mapping: dict[str, str] = _setting(factory=dict, flag=Flag(shared="mapping", commands=_ALL, parse="assignments"))
+    keypoints: Path | None = _setting(None, flag=Flag(shared="keypoints", commands=("run",)))
+    keypoint_set: str | None = _setting(None, flag=Flag(shared="keypoint_set"))
+    units: str | None = _setting(None, flag=Flag(shared="units", commands=_ALL))  # str, as every command's --units
+    calib_checks: bool = _setting(True, flag=Flag(shared="calib_checks", commands=_ALL))
+    person: str = _setting("auto", flag=Flag(shared="person", commands=_ALL))
     sync: SyncSettings = SyncSettings()
-    detect: DetectConfig = DetectConfig()
+    detect: DetectConfig = _setting(DetectConfig(), flags={
+        "tracking": Flag(shared="tracking", commands=_ALL), "num_threads": Flag(shared="threads", commands=_ALL),
+        "max_people": Flag(shared="max_people", commands=_ALL)})
     triangulate: TriangulationConfig = TriangulationConfig()
     fit: FitSettings = FitSettings()
     estimator: EstimatorSettings = EstimatorSettings()
-    exports: tuple[str, ...] = DEFAULT_EXPORTS
-    force: bool = False
-    until: str | None = None
+    exports: tuple[str, ...] = _setting(DEFAULT_EXPORTS, flag=Flag(shared="export", parse="csv"))
+    force: bool = _setting(False, flag=Flag(
+        "Redo every stage even if its inputs are unchanged, and replace a run of other inputs in OUT.", "--force", commands=("run", "detect")))
+    until: Literal[STAGES] | None = _setting(None, flag=Flag(
+        "Stop after this stage (default: all).", "--until", commands=("run",)))
 
     def __post_init__(self) -> None:
         if self.calib is None:
@@ -151,8 +226,12 @@ class RunConfig:
         object.__setattr__(self, "videos", tuple(Path(v) for v in self.videos))
         object.__setattr__(self, "exports", tuple(self.exports))
         object.__setattr__(self, "person", str(self.person).strip().lower())
-        if self.until is not None and self.until not in STAGES:
-            raise MvcapInputError(f"--until {str(self.until)[:60]}: unknown stage (expected one of {', '.join(STAGES)})")
+        if isinstance(self.units, str):
+            object.__setattr__(self, "units", self.units.strip().lower())
+        hints = get_type_hints(RunConfig)
+        check_choice(self.until, hints["until"], "--until", "until")
+        if self.units is not None and self.units not in UNITS:
+            raise MvcapInputError(f"--units {self.units[:20]} (units): unknown unit (expected one of {', '.join(UNITS)})")
         if not is_person_choice(self.person):
             raise MvcapInputError(f"--person {self.person[:60]} (person): expected auto, all or a person's id (a whole number, as run.json's detect stage lists the people)")
         if self.person == PERSON_ALL and self.keypoints is None and self.detect.max_people < 2:
@@ -161,12 +240,6 @@ class RunConfig:
         if unknown:
             raise MvcapInputError(f"--export {','.join(unknown)[:60]} (exports): unknown format (expected a comma-separated list of {', '.join(EXPORTS)})")
         est = self.estimator
-        if est.weights is not None and not isinstance(est.weights, Path) or str(est.weights).strip().lower() == "none":
-            weights = None if est.weights is None or str(est.weights).strip().lower() == "none" else Path(est.weights)
-            est = replace(est, weights=weights)
-            object.__setattr__(self, "estimator", est)
-        if isinstance(est.batch_size, bool) or not isinstance(est.batch_size, int) or est.batch_size < 1:
-            raise MvcapInputError(f"--batch-size {est.batch_size} (estimator.batch_size): expected a whole number of frames, at least 1")
         if est.only and est.weights is None:
             raise MvcapInputError("--estimator-only (estimator.only) reports the estimator's output: it cannot go with --estimator none")
         if not self.videos and self.keypoints is None:
@@ -226,8 +299,8 @@ class RunConfig:
         Paths are taken as written (relative ones from the working directory)."""
         from mvcap.io.config import check_sections, coerce, field_types, section
 
-        nested = {"sync": SyncSettings, "detect": DetectConfig, "triangulate": TriangulationConfig, "estimator": EstimatorSettings}
-        top = {f.name: f for f in fields(cls) if f.name not in (*nested, "fit", "force", "until")}
+        nested = _SECTIONS
+        top = {f.name: f for f in fields(cls) if f.name not in (*nested, "fit", *ACTIONS)}
         check_sections(data, (*top, *nested, "fit"), source)
         hints = field_types(cls)
         values: dict = {k: coerce(top[k], v, source, hints.get(k)) for k, v in data.items() if k in top}
@@ -242,6 +315,72 @@ class RunConfig:
             return cls(**values)
         except MvcapInputError as e:
             raise MvcapInputError(f"{source}: {e}") from None
+
+
+def _flags_of(cls, prefix: tuple[str, ...] = ()) -> Iterator[tuple[tuple[str, ...], Flag, Any, Any]]:
+    """(path in a ``--config`` file's layout, Flag, type, default) of the settings of the dataclass ``cls`` that
+    have a :class:`Flag`, in field order; a section's are walked into (RefineConfig's keys sit in ``fit``)."""
+    hints = get_type_hints(cls)
+    for f in fields(cls):
+        default = f.default if f.default is not MISSING else f.default_factory() if f.default_factory is not MISSING else MISSING
+        if "flag" in f.metadata:
+            yield (*prefix, f.name), f.metadata["flag"], hints[f.name], default
+        section_prefix = prefix if prefix else (f.name,)  # a section within a section is written inline (fit: RefineConfig's keys)
+        for key, flag in f.metadata.get("flags", {}).items():
+            yield (*section_prefix, key), flag, get_type_hints(type(default))[key], getattr(default, key)
+        if hasattr(default, "__dataclass_fields__") and not f.metadata.get("flags"):
+            yield from _flags_of(type(default), (*prefix, f.name))
+
+
+def _cli_kind(hint: Any, parse: str) -> tuple[str, bool]:
+    """(the option's value type: "bool", "int", "float", "str" or "path"; repeatable) of a setting's type."""
+    if parse.startswith("assignments"):
+        return "str", True
+    if parse == "csv" or choices_of(hint):
+        return "str", False
+    plain = [a for a in get_args(hint) if a is not type(None)] or [hint]
+    kinds = {bool: "bool", int: "int", float: "float", str: "str", Path: "path"}
+    return kinds[plain[0]], False
+
+
+def _cli_default(value: Any, flag: Flag) -> Any:
+    """A setting's default as its option holds it (``npz,glb,trc,bvh``; ``auto`` for ``--up``'s None)."""
+    if value is MISSING or flag.parse.startswith("assignments"):
+        return None
+    if value is None:
+        return flag.none
+    if flag.parse == "csv":
+        return ",".join(value)
+    return str(value) if isinstance(value, Path) else value
+
+
+def flag_table() -> list[dict]:
+    """Every setting that ``mvcap run``, ``detect`` or ``batch`` takes as an option, as plain data in RunConfig's
+    order: {"path" (in a ``--config`` file's layout), "help", "spelling", "shared", "commands", "parse", "none"
+    (the :class:`Flag`), "kind" and "repeatable" (the option's value), "choices" (a ``Literal`` type's, or None),
+    "default" (the class default as the option holds it)}. :mod:`mvcap.cli.flag_table` holds a copy, written by
+    ``python -m mvcap.cli.options`` (tests/test_cli_flags.py checks that it is current), so that
+    ``mvcap COMMAND --help`` imports none of the stages that define the sections."""
+    table = []
+    for path, flag, hint, default in _flags_of(RunConfig):
+        kind, repeatable = _cli_kind(hint, flag.parse)
+        table.append({
+            "path": list(path), "help": flag.help, "spelling": flag.spelling, "shared": flag.shared, "commands": list(flag.commands),
+            "parse": flag.parse, "none": flag.none, "kind": kind, "repeatable": repeatable, "choices": list(choices_of(hint)) or None,
+            "default": _cli_default(default, flag),
+        })
+    return table
+
+
+#: the sections of a ``--config`` file (and of ``SECTION.KEY=VALUE`` overrides) and the dataclass that reads each
+_SECTIONS = {"sync": SyncSettings, "detect": DetectConfig, "triangulate": TriangulationConfig, "estimator": EstimatorSettings}
+
+
+def config_keys() -> dict[str, tuple[str, ...]]:
+    """{section: its keys} of a ``--config`` file (``fit``: FitSettings' own keys and RefineConfig's)."""
+    keys = {name: tuple(f.name for f in fields(cls)) for name, cls in _SECTIONS.items()}
+    keys["fit"] = (*_FIT_OWN_KEYS, *(f.name for f in fields(RefineConfig)))
+    return keys
 
 
 def _fit_section(data, where: str) -> FitSettings:
