@@ -7,6 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from mvcap.io.openpose import write_folder
 from mvcap.synth.rigs import ring_rig
 from mvcap.skeletons import get_keypoint_set
 from mvcap.synth.keypoints import walking_body
@@ -156,10 +157,7 @@ def test_mvcap_run_on_openpose_json_with_two_people(tmp_path, capsys):
     cands, truth = views_of(rig, people3d, 1.0, hide, seed=5)
     root = tmp_path / "kp"
     for v, cam in enumerate(rig.names):
-        (root / cam).mkdir(parents=True)
-        for t in range(T):
-            doc = {"version": 1.3, "people": [{"person_id": [-1], "pose_keypoints_2d": sk.ravel().tolist()} for sk in cands[v][t]]}
-            (root / cam / f"trial_{t:012d}_keypoints.json").write_text(json.dumps(doc))
+        write_folder(root / cam, cands[v], "trial")
     save_rig(rig, tmp_path / "rig.yaml")
 
     def run(out, *extra):

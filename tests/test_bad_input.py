@@ -26,6 +26,7 @@ from conftest import circle_rig, counter_frames, write_keypoint_capture
 from mvcap.calib.camera import Rig
 from mvcap.calib.io import save_rig
 from mvcap.cli.main import entry
+from mvcap.io.openpose import frame_name, write_frame
 from mvcap.io.video import write_video
 
 FPS_ARGS = ["--fps", "30", "--no-refine"]  # imported keypoints at 30 fps; the fit to the triangulated keypoints only
@@ -59,8 +60,7 @@ def write_openpose(folder: Path, dets, skip: dict | None = None, empty: dict | N
         for t in range(d.n_frames):
             if t in (skip or {}).get(name, ()):
                 continue
-            person = {} if t in (empty or {}).get(name, ()) else {"person_id": [-1], "pose_keypoints_2d": d.keypoints[t].astype(float).ravel().tolist()}
-            (f / f"{name}_{t:012d}_keypoints.json").write_text(json.dumps({"version": 1.3, "people": [person]}))
+            write_frame(f / frame_name(name, t), [None if t in (empty or {}).get(name, ()) else d.keypoints[t]])
     return folder
 
 

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from mvcap.detect.importers import import_keypoints
+from mvcap.io.openpose import write_folder
 from mvcap.skeletons import get_keypoint_set
 from mvcap.synth.keypoints import project_detections, walking_body
 from mvcap.synth.rigs import ring_rig
@@ -24,14 +25,16 @@ def ring3_rig():
 def _write_openpose(root: Path, dets, names=None, decoy_frames=(), folder_suffix=""):
     for name, d in dets.items():
         folder = root / f"{(names or {}).get(name, name)}{folder_suffix}"
-        folder.mkdir(parents=True)
+        frames = []
         for t in range(d.n_frames):
-            people = [{"person_id": [-1], "pose_keypoints_2d": d.keypoints[t].astype(float).ravel().tolist()}]
+            people = [d.keypoints[t]]
             if t in decoy_frames:  # another person first in the list, 300 px to the right
                 other = d.keypoints[t].astype(float).copy()
                 other[:, 0] += 300
-                people.insert(0, {"pose_keypoints_2d": other.ravel().tolist()})
-            (folder / f"video_{t:012d}_keypoints.json").write_text(json.dumps({"version": 1.3, "people": people}))
+                people.insert(0, other)
+            frames.append(people)
+        folder.mkdir(parents=True)
+        write_folder(folder, frames, "video")
 
 
 @pytest.mark.parametrize("kset", ["body25", "body25b", "openpose_coco18"])

@@ -24,6 +24,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from mvcap.io.openpose import frame_name
 from test_bad_input import call, write_openpose
 
 T = 6
@@ -47,7 +48,7 @@ def clean(tmp_path_factory):
 
 
 def _file(kp: Path, cam: str, t: int) -> Path:
-    return kp / cam / f"{cam}_{t:012d}_keypoints.json"
+    return kp / cam / frame_name(cam, t)
 
 
 # one damage: (kind, camera, frame, fraction, junk value)
@@ -113,7 +114,7 @@ def _apply(kp: Path, dmg) -> None:
         (kp / "extra_json" / "x.json").write_text("{}")
     elif kind == "rename":
         if not (cam == "cam01" and t in (0, T - 1)):
-            f.rename(f.with_name(f"{cam}_{t + 1000:012d}_keypoints.json"))
+            f.rename(f.with_name(frame_name(cam, t + 1000)))
 
 
 def _check(clean, kp: Path) -> None:

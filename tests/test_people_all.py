@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from mvcap.io.openpose import write_folder
 from mvcap.synth.rigs import ring_rig
 from mvcap.synth.keypoints import walking_body
 from mvcap.skeletons import get_keypoint_set
@@ -40,10 +41,7 @@ def two_people_capture(tmp_path_factory):
     people3d[1, ..., :2] += np.array([0.7, 0.0])
     cands, _ = views_of(rig, people3d, 0.5, {(1, 1): range(T // 2)}, seed=5)  # cam02 misses person 1 for a while
     for v, cam in enumerate(rig.names):
-        (root / "kp" / cam).mkdir(parents=True)
-        for t in range(T):
-            doc = {"version": 1.3, "people": [{"person_id": [-1], "pose_keypoints_2d": sk.ravel().tolist()} for sk in cands[v][t]]}
-            (root / "kp" / cam / f"trial_{t:012d}_keypoints.json").write_text(json.dumps(doc))
+        write_folder(root / "kp" / cam, cands[v], "trial")
         write_video(root / f"{cam}.mp4", (np.full((SIZE[1], SIZE[0], 3), 60, np.uint8) for _ in range(T)), FPS)
     save_rig(rig, root / "rig.yaml")
     return root, rig, people3d
