@@ -19,6 +19,7 @@ The steps follow the SMPL paper (Loper et al. 2015, eqs. 2-10):
 from __future__ import annotations
 
 import functools
+from typing import Protocol
 
 import torch
 
@@ -114,30 +115,32 @@ def skin(points: torch.Tensor, weights: torch.Tensor, transforms: torch.Tensor) 
     return torch.matmul(T[..., :3], points.unsqueeze(-1)).squeeze(-1) + T[..., 3]
 
 
-def lbs(
-    betas: torch.Tensor,
-    rotmats: torch.Tensor,
-    v_template: torch.Tensor,
-    shapedirs: torch.Tensor,
-    posedirs: torch.Tensor | None,
-    J_template: torch.Tensor,
-    J_shapedirs: torch.Tensor,
-    weights: torch.Tensor,
-    parents: list[int] | tuple[int, ...],
-) -> tuple[torch.Tensor, torch.Tensor]:
-    """Shape, pose-correct and skin the mesh.
+class SkinnedMesh(Protocol):
+    """What :func:`lbs` reads of a body model (:class:`mvcap.body.BodyModel` has it): v_template (V, 3) metres;
+    shapedirs (V, 3, n_max); posedirs (P, V * 3) or None (no pose correctives); J_template (J, 3) = J_regressor @
+    v_template; J_shapedirs (J, 3, n_max) = J_regressor @ shapedirs; lbs_weights (V, J); parents (J,), -1 for the root."""
 
-    betas: (B, n) shape coefficients (n <= shapedirs.shape[2]).
+    v_template: torch.Tensor
+    shapedirs: torch.Tensor
+    posedirs: torch.Tensor | None
+    J_template: torch.Tensor
+    J_shapedirs: torch.Tensor
+    lbs_weights: torch.Tensor
+    parents: list[int] | tuple[int, ...]
+
+
+def lbs(betas: torch.Tensor, rotmats: torch.Tensor, mesh: SkinnedMesh) -> tuple[torch.Tensor, torch.Tensor]:
+    """Shape, pose-correct and skin the mesh of a body model.
+
+    betas: (B, n) shape coefficients (n <= mesh.shapedirs.shape[2]).
     rotmats: (B, J, 3, 3) local rotations.
-    v_template: (V, 3); shapedirs: (V, 3, n_max); posedirs: (P, V * 3) or None (no
-    pose correctives); J_template: (J, 3) = J_regressor @ v_template;
-    J_shapedirs: (J, 3, n_max) = J_regressor @ shapedirs; weights: (V, J).
+    mesh: the model's template, blend shapes and skinning weights (:class:`SkinnedMesh`).
     Returns (vertices (B, V, 3), joints (B, J, 3)), posed, root not translated.
     """
     B = rotmats.shape[0]
-    v = shape_blend(v_template, shapedirs, betas)
-    joints_rest = shape_blend(J_template, J_shapedirs, betas)
-    if posedirs is not None:
-        v = v + (pose_feature(rotmats) @ posedirs).reshape(B, -1, 3)
-    joints, transforms = forward_kinematics(rotmats, joints_rest, parents)
-    return skin(v, weights, transforms), joints
+    v = shape_blend(mesh.v_template, mesh.shapedirs, betas)
+    joints_rest = shape_blend(mesh.J_template, mesh.J_shapedirs, betas)
+    if mesh.posedirs is not None:
+        v = v + (pose_feature(rotmats) @ mesh.posedirs).reshape(B, -1, 3)
+    joints, transforms = forward_kinematics(rotmats, joints_rest, mesh.parents)
+    return skin(v, mesh.lbs_weights, transforms), joints

@@ -173,7 +173,7 @@ class BodyModel(torch.nn.Module):
         KeypointSet to also regress keypoints. Returns :class:`BodyOutput`.
         """
         rot, betas, transl = self._inputs(global_orient, body_pose, betas, transl)
-        verts, joints = lbs(betas, rot, self.v_template, self.shapedirs, self.posedirs, self.J_template, self.J_shapedirs, self.lbs_weights, self.parents)
+        verts, joints = lbs(betas, rot, self)
         if transl is not None:
             verts = verts + transl[:, None]
             joints = joints + transl[:, None]

@@ -32,13 +32,14 @@ def tick_label(t: float) -> str:
     return "0" if text in ("-0", "0") else text
 
 
-def line_plot(series: dict[str, tuple[np.ndarray, np.ndarray]], title: str, xlabel: str, ylabel: str, width: int = 640, height: int = 230,
+def line_plot(series: dict[str, tuple[np.ndarray, np.ndarray]], title: str, xlabel: str, ylabel: str, size: tuple[int, int] = (640, 230),
               y_floor: float | None = None, bands: list[tuple[float, float]] | None = None, band_label: str = "unseen: pose guessed") -> str:
-    """series: {label: (x (N,), y (N,))}. Returns an inline SVG element, ``width`` x ``height`` user units
+    """series: {label: (x (N,), y (N,))}. Returns an inline SVG element, ``size`` (width, height) user units
     scaled to the page's width. ``y_floor``: the y axis starts no lower than that (0 for a quantity that
     cannot be negative). Values that differ by less than 1e-9 (or a billionth of their size: float noise) are drawn as a
     flat line. ``bands``: [(x from, x to)] shaded behind the lines (class ``band``), with one legend entry ``band_label``."""
     left, right, top, bottom = 56, 140, 30, 40  # room for the y ticks, the legend, the title, the x ticks and label
+    width, height = size
     pw, ph = width - left - right, height - top - bottom
     xs = np.concatenate([np.asarray(x, float) for x, _ in series.values()]) if series else np.zeros(1)
     ys = np.concatenate([np.asarray(y, float) for _, y in series.values()]) if series else np.zeros(1)
