@@ -244,7 +244,7 @@ def test_trial_whose_keypoints_changed_is_run_again_not_skipped(tmp_path, keypoi
     assert "B: finished earlier, skipped" in err and "A: finished earlier" not in err
     assert {t: r["status"] for t, r in rows_of(out).items()} == {"A": "done", "B": "skipped"}
     run = json.loads((out / "A" / "run.json").read_text())
-    from mvcap.pipeline import folder_sha256
+    from mvcap.run.keys import folder_sha256
 
     assert run["inputs"]["keypoints"]["sha256"] == folder_sha256(tmp_path / "s" / "A")  # the run of the new keypoints
     assert "changed since the run" in (out / "A" / "mvcap.log").read_text()

@@ -205,12 +205,12 @@ def test_version_and_every_help_load_neither_torch_nor_the_detector():
 
 
 def test_internal_error_exits_1_without_traceback_unless_debug(staggered_capture, capsys, monkeypatch):
-    import mvcap.pipeline
+    import mvcap.run.pipeline
 
     def boom(*a, **k):
         raise RuntimeError("simulated bug")
 
-    monkeypatch.setattr(mvcap.pipeline, "run_pipeline", boom)  # mvcap run imports it when it runs
+    monkeypatch.setattr(mvcap.run.pipeline, "run_pipeline", boom)  # mvcap run imports it when it runs
     cap = staggered_capture
     code, _, err = run_cli(["run", *cap["videos"], "--calib", cap["calib"]], capsys)
     assert code == 1 and "simulated bug" in err and "Traceback" not in err

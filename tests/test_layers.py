@@ -30,7 +30,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("report",),  # quality.json, report.html and the suspect-result checks: over eval, export and fit
     ("synth",),  # synthetic data for tests, benchmarks, mvcap synth and training
     ("run",),  # mvcap run: its settings and the driver that joins the stages
-    ("training", "pipeline"),
+    ("training",),
     ("batch",),  # studies: many pipelines
     ("cli",),
 )
@@ -213,7 +213,7 @@ def test_a_run_without_the_estimator_loads_none_of_it():
     import subprocess
     import sys
 
-    entries = "mvcap.pipeline, mvcap.fit.stage, mvcap.geometry.up_axis, mvcap.export.from_result, mvcap.report.html, mvcap.cli.run"
+    entries = "mvcap.run.pipeline, mvcap.fit.stage, mvcap.geometry.up_axis, mvcap.export.from_result, mvcap.report.html, mvcap.cli.run"
     code = f"import sys, {entries}; print(sorted(m for m in sys.modules if m.startswith('mvcap.estimator')))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
     assert out == "[]", f"the run's modules load {out}"

@@ -155,18 +155,18 @@ def test_render_draws_every_person_in_their_own_colour(two_people_capture, every
 
 
 def test_a_person_whose_stages_fail_keeps_the_earlier_result(two_people_capture, everyone, monkeypatch, capsys):
-    import mvcap.report.html as report
+    import mvcap.run.pipeline as driver  # the run's report stage calls the write_report it imports
 
     people = everyone / "people"
     before = {p: _sha(people / p / "smpl.npz") for p in ("0", "1")}
-    write = report.write_report
+    write = driver.write_report
 
     def fail_for_person_1(run_path, warnings):
         if Path(run_path).name == ".1.partial":
             raise RuntimeError("killed while writing the report")
         return write(run_path, warnings)
 
-    monkeypatch.setattr(report, "write_report", fail_for_person_1)
+    monkeypatch.setattr(driver, "write_report", fail_for_person_1)
     from mvcap.cli.main import entry
 
     root, rig, _ = two_people_capture
@@ -176,7 +176,7 @@ def test_a_person_whose_stages_fail_keeps_the_earlier_result(two_people_capture,
     assert exc.value.code == 1
     assert _sha(people / "1" / "smpl.npz") == before["1"] and (people / "1" / "report.html").is_file()  # as it was
     assert (people / ".1.partial" / "smpl.npz").is_file()  # the new fit, kept to resume from
-    monkeypatch.setattr(report, "write_report", write)
+    monkeypatch.setattr(driver, "write_report", write)
     capsys.readouterr()
     _run(two_people_capture, everyone)
     assert "person 1: fit: unchanged" in capsys.readouterr().err

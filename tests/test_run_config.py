@@ -144,6 +144,33 @@ GOLDEN_KEYS = (
 )
 
 
+#: (inputs, detect, fit) keys of ``_keys()`` with one setting off its default, as mvcap.pipeline computed them before
+#: issue 27 moved the keys to mvcap.run.keys: a run made then is still found fresh
+GOLDEN_OFF_DEFAULT = {
+    "units": ("c25ca5d5cab1a53d1177dd484bd640fc8f9e4f58385508d4a35d68d189da4b80", "598f57d5ec57dd83fa2fad87c6a2a8bb2c8ad54f884186c168a326dda8651895",
+              "77ce951d189a647a28b20894673556a10fd883217e1bc612c2a03138652f5c7a"),
+    "up": ("ac545ba3367184ebb9685b52cf276ed9a0969f96a1f72a9877552b6782d05ba8", "952983bbbed4baeb0647c9e500ab21b7deacf5735d0e8d67e8c8fade010e8afc",
+           "27ebe357ede5e9b71426d0713021d5b5af2c9bcb4bc1c5aa8d2b08c91a3b1f85"),
+    "estimator": ("ac545ba3367184ebb9685b52cf276ed9a0969f96a1f72a9877552b6782d05ba8", "952983bbbed4baeb0647c9e500ab21b7deacf5735d0e8d67e8c8fade010e8afc",
+                  "0ea445b7ad410f586577d26eaa04fa69cc349ea26ef5007c15fd5c324165c36d"),
+    "keypoints": ("ac545ba3367184ebb9685b52cf276ed9a0969f96a1f72a9877552b6782d05ba8", "8adda2e641173b450345b8f753a9b5c1e11f8a4fbd5ae0713a90c6d77931e095",
+                  "ceca30129cde2a74d2e081b8072dc8907a474c57dcfba7a35b4bc2faf60e6426"),
+}
+
+
+@pytest.mark.parametrize("case, changes, estimator", [
+    ("units", {"units": "mm"}, None),
+    ("up", {"fit": FitSettings(up="-y")}, None),
+    ("estimator", {"estimator": EstimatorSettings(bf16=True, only=True)}, "e" * 64),
+    ("keypoints", {"keypoints": Path("kp"), "person": "1"}, None),
+])
+def test_cache_keys_of_settings_off_their_defaults_are_those_of_earlier_runs(case, changes, estimator):
+    config = replace(RunConfig(calib=Path("rig.yaml"), out=Path("out"), videos=(Path("cam1.mp4"), Path("cam2.mp4"))), **changes)
+    prints = Fingerprints({"calibration": "c" * 64, "video:cam1": "1" * 64, "video:cam2": "2" * 64}, body="b" * 64, estimator=estimator)
+    keys = cache_keys(config, prints)
+    assert (keys.inputs, keys.detect, keys.fit) == GOLDEN_OFF_DEFAULT[case]
+
+
 BILLION_LAUGHS = """\
 calib: rig.yaml
 out: out

@@ -1,4 +1,4 @@
-"""Studies: many trials, each an ordinary run directory made by :func:`mvcap.pipeline.run_pipeline`.
+"""Studies: many trials, each an ordinary run directory made by :func:`mvcap.run.pipeline.run_pipeline`.
 
 - :mod:`mvcap.batch.study` finds the trials of a study (Pose2Sim's session layout or a CSV manifest);
 - :mod:`mvcap.batch.trial` runs one trial on a worker (skip when finished, resume, atomic move into place);

@@ -1,4 +1,4 @@
-"""One trial of a batch, on a worker: the same :func:`mvcap.pipeline.run_pipeline` as ``mvcap run``.
+"""One trial of a batch, on a worker: the same :func:`mvcap.run.pipeline.run_pipeline` as ``mvcap run``.
 
 A trial's run folder ``OUT/<id>/`` only ever holds a finished run. The work happens in a fresh
 attempt folder ``OUT/.partial/<id>.XXXXXXXX/``; when the pipeline has finished there, the folder
@@ -30,7 +30,8 @@ from mvcap.io.atomic import _UMASK, atomic_write_text
 from mvcap.io.rundir import MANIFEST, RunDir, sha256_file
 from mvcap.io.rundir import STAGES
 from mvcap.io.threads import limit_threads
-from mvcap.pipeline import folder_sha256, run_pipeline
+from mvcap.run.keys import folder_sha256
+from mvcap.run.pipeline import run_pipeline
 from mvcap.run.config import EstimatorSettings, FitSettings, RunConfig
 
 #: the folder of attempts in progress (and of failed ones, kept for inspection and resumption)
@@ -152,7 +153,7 @@ def require_finished(run: RunDir) -> None:
 def is_finished(folder: Path, cfg: RunConfig) -> bool:
     """True when ``folder`` holds a finished run of this trial (:func:`require_finished`) with the same settings,
     the calibration and videos unchanged (path, size, mtime) and the keypoint folder unchanged (path and
-    :func:`mvcap.pipeline.folder_sha256`, the fingerprint the run's cache keys use)."""
+    :func:`mvcap.run.keys.folder_sha256`, the fingerprint the run's cache keys use)."""
     if not (folder / MANIFEST).is_file():
         return False
     try:

@@ -415,7 +415,7 @@ def from_person_cmd(
             raise MvcapInputError(f"from-person needs at least 2 cameras (got {len(videos)} video); pass one synchronised video per camera")
         import tempfile
 
-        from mvcap.pipeline import run_pipeline
+        from mvcap.run.pipeline import run_pipeline
         from mvcap.run.config import RunConfig
 
         run = work or out.parent / f"{out.name.split('.')[0]}.detect"

@@ -60,7 +60,6 @@ def _export_run(rd, formats: list[str], up: str | None, bvh_units: str, out: Pat
     from mvcap.export.folders import run_owner
     from mvcap.export.registry import EXPORT_FILES, EXPORT_FORMATS
     from mvcap.export.smpl_npz import load_smpl_npz
-    from mvcap.pipeline import record_export
 
     result = load_smpl_npz(rd.file("smpl.npz"))
     if up is not None:
@@ -87,7 +86,7 @@ def _export_run(rd, formats: list[str], up: str | None, bvh_units: str, out: Pat
         options = {"units": bvh_units} if f == "bvh" else {}
         EXPORT_FORMATS[f].write(result, model, target, owner=owner, own_folder=own, **options)
         if out is None and f != "npz":
-            record_export(rd, EXPORT_FILES[f], rd.stage_key("fit"))
+            rd.record_export(EXPORT_FILES[f], rd.stage_key("fit"))
         written.append(str(target))
         log(f"export: wrote {target}")
     return written

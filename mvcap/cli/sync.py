@@ -30,7 +30,8 @@ def sync(
     as_json: bool = opt.as_json(),
 ) -> None:
     """Print the sync table (output time -> each camera's frame and |Δt|) and write it."""
-    from mvcap.pipeline import auto_sync, compute_sync, load_inputs
+    from mvcap.run.inputs import load_inputs
+    from mvcap.sync.stage import auto_sync, compute_sync
     from mvcap.run.config import SyncSettings
 
     if fps is not None and not fps > 0:
@@ -43,7 +44,7 @@ def sync(
     estimate = None
     if auto:
         plot = path.with_name(path.stem + "_auto.png")
-        table, estimate = auto_sync(inputs, settings, log, progress, plot)
+        table, estimate = auto_sync(inputs.rig, inputs.videos, settings.offsets, settings.fps, log, progress, plot)
         for name, rec in estimate.as_dict().items():
             log(f"auto sync: {name}: {rec['offset_s']:+.4f} s relative to the start offsets (confidence {rec['confidence']:.2f}, {rec['method']})")
             if rec["confidence"] < LOW_CONFIDENCE:
@@ -54,7 +55,7 @@ def sync(
         log(f"wrote the correlation curves to {plot}")
     else:
         notes: list[str] = []
-        table = compute_sync(inputs, settings, notes)
+        table = compute_sync(inputs.rig, inputs.videos, settings.offsets, settings.fps, notes)
         for w in notes:
             log(f"warning: {w}")
         inputs = type(inputs)(inputs.rig, inputs.videos, tuple(inputs.warnings) + tuple(notes))

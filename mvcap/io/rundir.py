@@ -11,11 +11,14 @@ the folder is checked first (:meth:`RunDir.inside`): no symbolic link on the way
 
 from __future__ import annotations
 
+import copy
 import hashlib
 import json
 import os
 import platform
+import shutil
 import time
+import zipfile
 from contextlib import contextmanager
 from datetime import datetime, timezone
 from pathlib import Path
@@ -188,6 +191,27 @@ class RunDir:
         """run.json ``calibration``: the cameras as loaded (:meth:`mvcap.calib.camera.Rig.to_record`)."""
         self.manifest["calibration"] = calibration
 
+    def record_trial(self, trial: dict[str, str], keypoints: dict | None = None) -> None:
+        """run.json ``trial`` (each input's sha256 by role, and ``units`` when given: what a later run into this
+        folder must match) and, with imported keypoints, their folder's record among the ``inputs``."""
+        if keypoints is not None:
+            self.manifest["inputs"]["keypoints"] = keypoints
+        self.manifest["trial"] = trial
+
+    def recorded_trial(self) -> dict | None:
+        """The trial this folder's run recorded (:meth:`record_trial`); None when its inputs stage never ran."""
+        trial = self.manifest.get("trial")
+        return trial if self.manifest["stages"].get("inputs") and isinstance(trial, dict) else None
+
+    def record_warnings(self, warnings: list[str]) -> None:
+        """run.json ``warnings``: the inputs' warnings (the stages keep their own in their records)."""
+        self.manifest["warnings"] = warnings
+
+    @property
+    def created(self) -> str | None:
+        """When the run folder was made (run.json ``created``, ISO 8601 UTC)."""
+        return self.manifest.get("created")
+
     def body_model_path(self) -> str | None:
         """The body model file the run's fit used, as given (None: $MVCAP_BODY_MODEL or the embedded one)."""
         return self.manifest.get("settings", {}).get("body_model")
@@ -209,7 +233,100 @@ class RunDir:
                 f"{self.path}: a 'mvcap run --person all' run holds one result per person; give one person's folder to '{command}' ({listing})"
             )
 
+    def record_people(self, record: dict) -> None:
+        """run.json ``people`` of a ``--person all`` run ({"written": [ids], "failed": {id: error}, "folders": {id: folder}}), saved."""
+        self.manifest["people"] = record
+        self.save()
+
+    def forget_people(self) -> bool:
+        """Remove run.json ``people`` (saved); False when there was none."""
+        if "people" not in self.manifest:
+            return False
+        del self.manifest["people"]
+        self.save()
+        return True
+
+    def seed_from(self, root: "RunDir", stages: tuple[str, ...], person: dict, settings: tuple[dict, dict]) -> None:
+        """A ``--person all`` person's run: ``root``'s inputs, trial, calibration and warnings, the person's
+        ``settings`` (as for :meth:`record_settings`), the ``person`` record, and ``root``'s ``stages`` records (those
+        it has), copied into this run.json (written with the next :meth:`save`)."""
+        for k in ("inputs", "trial", "calibration", "warnings"):
+            self.manifest[k] = copy.deepcopy(root.manifest.get(k))
+        self.record_settings(*settings)
+        self.manifest["person"] = person
+        for st in stages:
+            if st in root.manifest["stages"]:
+                self.manifest["stages"][st] = copy.deepcopy(root.manifest["stages"][st])
+
+    # --- exports --------------------------------------------------------------------
+    def record_export(self, name: str, fit_key: str) -> None:
+        """Note in run.json that export ``name`` (a file or folder in the run) was made from the fit of that cache key."""
+        self.manifest.setdefault("exports", {})[name] = {"fit_key": fit_key}
+        self.save()
+
+    def export_names(self) -> list[str]:
+        """The exports run.json records (:meth:`record_export`), by name."""
+        return list(self.manifest.get("exports", {}))
+
+    def remove_stale_exports(self, fit_key: str, names, keep: list[str]) -> list[str]:
+        """Remove the export files among ``names`` that were not made from the current fit (other than ``keep``;
+        smpl.npz, the fit's own output, is never removed).
+
+        An export is current when run.json records it as made from this fit (by
+        ``mvcap run`` or ``mvcap export``); one with no record is stale. Returns the names removed.
+        """
+        made = self.manifest.get("exports", {})
+        removed = []
+        for name in names:
+            path = self.file(name)
+            if name == "smpl.npz" or name in keep or not path.exists():
+                continue
+            if made.get(name, {}).get("fit_key") == fit_key:
+                continue
+            if path.is_dir():
+                shutil.rmtree(path)
+            else:
+                path.unlink()
+            made.pop(name, None)
+            removed.append(name)
+        if removed:
+            self.manifest["exports"] = made
+            self.save()
+        return removed
+
     # --- stages ---------------------------------------------------------------------
+    def stage(self, name: str) -> dict:
+        """Stage ``name``'s record in run.json (status, key, outputs, the facts it stored); {} when it never ran."""
+        return self.manifest["stages"].get(name, {})
+
+    def set_stage(self, name: str, record: dict) -> None:
+        """Stage ``name``'s record, as given (written with the next :meth:`save`)."""
+        self.manifest["stages"][name] = record
+
+    def statuses(self, names: tuple[str, ...] | None = None) -> dict[str, str]:
+        """{stage: status} of the stages run.json records, in their order (only ``names`` when given)."""
+        return {n: st["status"] for n, st in self.manifest["stages"].items() if names is None or n in names}
+
+    def stage_warnings(self) -> list[str]:
+        """Every stage's warnings, in stage order."""
+        return [w for st in self.manifest["stages"].values() for w in st.get("warnings", []) if isinstance(w, str)]
+
+    def add_warning(self, name: str, warning: str) -> None:
+        """Append ``warning`` to finished stage ``name``'s warnings, saved."""
+        self.manifest["stages"][name].setdefault("warnings", []).append(warning)
+        self.save()
+
+    def forget(self, names: tuple[str, ...], exports: bool = False) -> list[str]:
+        """Remove the records of stages ``names`` (and, with ``exports``, run.json's ``exports``), saved when one
+        was there; returns the stages whose records were removed. Their files are the caller's."""
+        gone = [st for st in names if st in self.manifest["stages"]]
+        for st in gone:
+            del self.manifest["stages"][st]
+        had = exports and self.manifest.pop("exports", None) is not None
+        if gone or had:
+            self.save()
+        return gone
+
     def stage_key(self, name: str) -> str | None:
         st = self.manifest["stages"].get(name)
         return st.get("key") if st else None
@@ -220,6 +337,19 @@ class RunDir:
         return bool(
             st and st.get("status") == "done" and st.get("key") == key and all(self.inside(o).exists() for o in outputs)
         )
+
+    def reuse(self, name: str, key: str, outputs: list[str], log) -> bool:
+        """True when stage ``name`` is fresh (:meth:`is_fresh`) and every output still loads (:func:`unreadable`), logged
+        as reused; a damaged output is noted in ``log`` (a callable taking a line) and the stage is to be done again."""
+        if not self.is_fresh(name, key, outputs):
+            return False
+        for o in outputs:
+            damage = unreadable(self.file(o))
+            if damage:
+                log(f"note: {name}: {o} is damaged ({damage}); doing the stage again")
+                return False
+        log(f"{name}: unchanged, reusing {', '.join(outputs) or 'earlier result'}")
+        return True
 
     @contextmanager
     def running(self, name: str, key: str, outputs: list[str]) -> Iterator[dict]:
@@ -248,6 +378,22 @@ class RunDir:
             if not st or st.get("status") != "done":
                 state = st.get("status") if st else "missing"
                 raise MvcapInputError(f"{self.path}: stage '{n}' is {state} (expected a finished run; re-run 'mvcap run')")
+
+
+def unreadable(path: Path) -> str | None:
+    """Why a stage output no longer loads (None: it reads): a damaged .npz or .json."""
+    import numpy as np  # function-level: the CLI imports this module for its help, which loads no numpy
+
+    try:
+        if path.suffix == ".npz":
+            with np.load(path, allow_pickle=False) as npz:
+                for k in npz.files:
+                    npz[k]
+        elif path.suffix == ".json":
+            json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile, UnicodeDecodeError) as e:
+        return f"{type(e).__name__}: {e}"
+    return None
 
 
 def people_record(manifest: dict) -> dict | None:
