@@ -41,7 +41,7 @@ from mvcap.calib.camera import Rig  # noqa: E402
 from mvcap.synth.rigs import ring_rig  # noqa: E402
 from mvcap.estimator.inference import estimate_sequence, load_estimator  # noqa: E402
 from mvcap.fit.refine import RefineConfig  # noqa: E402
-from mvcap.fit.stage import body_joints, fit_sequence  # noqa: E402
+from mvcap.fit.stage import SequenceFitSettings, FitStart, body_joints, fit_sequence  # noqa: E402
 from mvcap.synth.bodies import make_capture  # noqa: E402
 from mvcap.geometry.triangulation import triangulate_sequence  # noqa: E402
 from mvcap.skeletons import get_keypoint_set  # noqa: E402
@@ -119,9 +119,9 @@ def main() -> None:
                 cap = make_capture(model, rig0, args.frames, fps, motion, args.keypoint_set, noise_px=3.0, miss_rate=0.05, seed=seed)
                 rig, dets = corrupt(case, rig0, cap.detections, fps, np.random.default_rng(100 + seed))
                 tri = triangulate_sequence(rig, dets)
-                a = fit_sequence(model, rig, dets, tri, prior, cfg, fps=fps)
+                a = fit_sequence(model, rig, dets, tri, prior, SequenceFitSettings(cfg, fps=fps))
                 estimate = estimate_sequence(net, est_cfg, rig, dets, tri, batch_size=32)
-                b = fit_sequence(model, rig, dets, tri, prior, cfg, fps=fps, init=estimate.params, init_sigma=estimate.joint_sigma)
+                b = fit_sequence(model, rig, dets, tri, prior, SequenceFitSettings(cfg, fps=fps), FitStart(estimate.params, estimate.joint_sigma))
                 valid = a.valid & b.valid
                 none.append(score(model, a.params, valid, cap.joints))
                 est.append(score(model, b.params, valid, cap.joints))

@@ -148,7 +148,7 @@ def bench_synthetic(seeds: int, margin_s: float = 0.5, fps: float = 30.0, limbs=
     from mvcap.body.priors import load_pose_prior
     from mvcap.estimator.inference import estimate_sequence, load_estimator
     from mvcap.fit.refine import RefineConfig
-    from mvcap.fit.stage import FitSettings, FitStart, body_joints, fit_sequence
+    from mvcap.fit.stage import SequenceFitSettings, FitStart, body_joints, fit_sequence
     from mvcap.geometry.triangulation import triangulate_sequence
     from mvcap.skeletons import SMPL24, get_keypoint_set
     from mvcap.synth.bodies import make_capture
@@ -176,9 +176,9 @@ def bench_synthetic(seeds: int, margin_s: float = 0.5, fps: float = 30.0, limbs=
                 dets = hide_keypoints(cap.detections, span, hide)
                 tri = triangulate_sequence(rig, dets)
                 cfg = RefineConfig()
-                a = fit_sequence(model, rig, dets, tri, prior, FitSettings(cfg, fps=fps))
+                a = fit_sequence(model, rig, dets, tri, prior, SequenceFitSettings(cfg, fps=fps))
                 est = estimate_sequence(net, est_cfg, rig, dets, tri, batch_size=32)
-                b = fit_sequence(model, rig, dets, tri, prior, FitSettings(cfg, fps=fps), FitStart(est.params, est.joint_sigma))
+                b = fit_sequence(model, rig, dets, tri, prior, SequenceFitSettings(cfg, fps=fps), FitStart(est.params, est.joint_sigma))
                 truth = cap.joints[span][:, jsel]
                 for key, params in (("none", a.params), ("default", b.params), ("estimate", est.params)):
                     scores[key].append(1000 * float(np.linalg.norm(body_joints(model, params)[span][:, jsel] - truth, axis=-1).mean()))

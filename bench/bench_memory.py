@@ -47,7 +47,7 @@ def child(T: int, window: int) -> dict:
     from mvcap.synth.rigs import ring_rig
     from mvcap.eval.metrics import evaluate_joints
     from mvcap.fit.refine import RefineConfig
-    from mvcap.fit.stage import fit_sequence, make_result
+    from mvcap.fit.stage import SequenceFitSettings, fit_sequence, make_result
     from mvcap.detect.store import load_detections
     from mvcap.geometry.triangulation import triangulate_sequence
 
@@ -65,7 +65,7 @@ def child(T: int, window: int) -> dict:
     _reset_hwm()
     t0 = time.perf_counter()
     cfg = RefineConfig(window_frames=window)
-    fit = fit_sequence(model, rig, dets, tri, load_pose_prior(), cfg, filter_method="butterworth", fps=30.0)
+    fit = fit_sequence(model, rig, dets, tri, load_pose_prior(), SequenceFitSettings(cfg, filter_method="butterworth", fps=30.0))
     seconds = time.perf_counter() - t0
     out["fit"] = _hwm_mb()
     _reset_hwm()

@@ -31,7 +31,7 @@ from mvcap.synth.rigs import ring_rig  # noqa: E402
 from mvcap.eval.metrics import evaluate_joints  # noqa: E402
 from mvcap.fit.filters import jitter  # noqa: E402
 from mvcap.fit.refine import RefineConfig  # noqa: E402
-from mvcap.fit.stage import fit_sequence, make_result  # noqa: E402
+from mvcap.fit.stage import SequenceFitSettings, fit_sequence, make_result  # noqa: E402
 from mvcap.synth.bodies import make_capture  # noqa: E402
 from mvcap.geometry.triangulation import triangulate_sequence  # noqa: E402
 
@@ -39,7 +39,7 @@ from mvcap.geometry.triangulation import triangulate_sequence  # noqa: E402
 def run_fit(model, rig, dets, config, filter_method="none"):
     t0 = time.perf_counter()
     tri = triangulate_sequence(rig, dets)
-    fit = fit_sequence(model, rig, dets, tri, load_pose_prior(), config, filter_method=filter_method, fps=30.0)
+    fit = fit_sequence(model, rig, dets, tri, load_pose_prior(), SequenceFitSettings(config, filter_method=filter_method, fps=30.0))
     return time.perf_counter() - t0, make_result(model, fit.params, fit.valid, fit.reproj_error_px, tri, 30.0, "+z", fit.calibration), fit.jitter
 
 

@@ -88,7 +88,7 @@ def test_fit_sequence_starts_from_the_given_init():
     from mvcap.synth.rigs import ring_rig
     from mvcap.body.params import BodyParams
     from mvcap.fit.refine import RefineConfig
-    from mvcap.fit.stage import fit_sequence
+    from mvcap.fit.stage import SequenceFitSettings, FitStart, fit_sequence
     from mvcap.synth.bodies import make_capture
     from mvcap.geometry.triangulation import triangulate_sequence
 
@@ -99,14 +99,15 @@ def test_fit_sequence_starts_from_the_given_init():
     rng = np.random.default_rng(0)
     init = BodyParams(rng.normal(0, 0.3, (3, 3)), rng.normal(0, 0.2, (3, 23, 3)), rng.normal(0, 1, 8), rng.normal(0, 0.1, (3, 3)))
     none = RefineConfig(iterations_3d=0, iterations=0)
-    params = fit_sequence(body, rig, cap.detections, tri, JointLimitPrior(), none, init=init).params
+    params = fit_sequence(body, rig, cap.detections, tri, JointLimitPrior(), SequenceFitSettings(none), FitStart(init)).params
     np.testing.assert_allclose(params.body_pose, init.body_pose, atol=1e-6)
     np.testing.assert_allclose(params.transl, init.transl, atol=1e-6)
     np.testing.assert_allclose(params.betas, np.r_[init.betas, 0.0, 0.0], atol=1e-6)  # padded to 10
-    default = fit_sequence(body, rig, cap.detections, tri, JointLimitPrior(), none).params
+    default = fit_sequence(body, rig, cap.detections, tri, JointLimitPrior(), SequenceFitSettings(none)).params
     assert not np.allclose(default.body_pose, init.body_pose)
     with pytest.raises(MvcapInputError, match="2 frames, the triangulation 3"):
-        fit_sequence(body, rig, cap.detections, tri, JointLimitPrior(), none, init=BodyParams(init.global_orient[:2], init.body_pose[:2], init.betas, init.transl[:2]))
+        short = BodyParams(init.global_orient[:2], init.body_pose[:2], init.betas, init.transl[:2])
+        fit_sequence(body, rig, cap.detections, tri, JointLimitPrior(), SequenceFitSettings(none), FitStart(short))
 
 
 def test_run_estimator_only_reports_the_shipped_estimate(estimator_capture, capsys, tmp_path):

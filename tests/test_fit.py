@@ -10,7 +10,7 @@ from mvcap.body.priors import load_pose_prior
 from mvcap.synth.rigs import ring_rig
 from mvcap.eval.metrics import evaluate_joints
 from mvcap.fit.refine import RefineConfig
-from mvcap.fit.stage import fit_sequence, make_result
+from mvcap.fit.stage import SequenceFitSettings, fit_sequence, make_result
 from mvcap.synth.bodies import make_capture
 from mvcap.geometry.triangulation import triangulate_sequence
 
@@ -18,7 +18,7 @@ from mvcap.geometry.triangulation import triangulate_sequence
 def _fit(model, capture, refine_2d=True):
     rig = ring_rig()
     tri = triangulate_sequence(rig, capture.detections)
-    fit = fit_sequence(model, rig, capture.detections, tri, load_pose_prior(), refine_2d=refine_2d)
+    fit = fit_sequence(model, rig, capture.detections, tri, load_pose_prior(), SequenceFitSettings(refine_2d=refine_2d))
     res = make_result(model, fit.params, fit.valid, fit.reproj_error_px, tri, 30.0, "+z", fit.calibration)
     return res, evaluate_joints(res.joints, capture.joints)
 
@@ -52,7 +52,7 @@ def test_frames_without_two_views_are_flagged_not_invented(body_model):
         dets[n] = type(d)(d.camera, kp, d.box, present, d.keypoint_set, d.times)
     rig = ring_rig()
     tri = triangulate_sequence(rig, dets)
-    fit = fit_sequence(body_model, rig, dets, tri, load_pose_prior(), refine_2d=False)
+    fit = fit_sequence(body_model, rig, dets, tri, load_pose_prior(), SequenceFitSettings(refine_2d=False))
     assert not fit.valid[3] and fit.valid[[0, 1, 2, 4, 5]].all()
     res = make_result(body_model, fit.params, fit.valid, fit.reproj_error_px, tri, 30.0, "+z")
     assert np.isnan(res.joints[3]).all() and np.isnan(res.reproj_error_px[3]).all()
@@ -115,7 +115,7 @@ def test_one_smoothing_weight_smooths_alike_at_any_frame_rate(body_model, fps):
     rig = ring_rig()
     cap = make_capture(body_model, rig, T=int(fps), fps=fps, motion="squat", noise_px=3.0, seed=4)
     tri = triangulate_sequence(rig, cap.detections)
-    fit = fit_sequence(body_model, rig, cap.detections, tri, load_pose_prior(), fps=fps)
+    fit = fit_sequence(body_model, rig, cap.detections, tri, load_pose_prior(), SequenceFitSettings(fps=fps))
     J = body_joints(body_model, fit.params)
 
     def knee(joints):
@@ -175,7 +175,7 @@ def test_keypoint_calibration_learns_a_detectors_placement_and_stays_off_without
         dets[cam.name] = Detections(d.camera, obs, d.box, d.present, d.keypoint_set, d.times)
     tri = triangulate_sequence(rig, dets)
     on = fit_sequence(body_model, rig, dets, tri, load_pose_prior())
-    off = fit_sequence(body_model, rig, dets, tri, load_pose_prior(), RefineConfig(calibrate_keypoints=False))
+    off = fit_sequence(body_model, rig, dets, tri, load_pose_prior(), SequenceFitSettings(RefineConfig(calibrate_keypoints=False)))
     assert on.calibration.applied
     hips = [BLAZEPOSE33.index("left_hip"), BLAZEPOSE33.index("right_hip")]
     assert (on.calibration.offsets[hips, 1] > 0.015).all()  # raised, as the detector has them (the prior shrinks it: 0.022 of 0.04)
@@ -225,7 +225,7 @@ def test_a_long_sequence_is_fitted_in_windows_as_well_as_at_once(body_model):
     assert window_starts(100, windowed) == [0, 30, 60]
     runs = {}
     for name, cfg in (("whole", whole), ("windowed", windowed)):
-        fit = fit_sequence(body_model, rig, cap.detections, tri, load_pose_prior(), cfg)
+        fit = fit_sequence(body_model, rig, cap.detections, tri, load_pose_prior(), SequenceFitSettings(cfg))
         res = make_result(body_model, fit.params, fit.valid, fit.reproj_error_px, tri, 30.0, "+z", fit.calibration)
         runs[name] = (fit, evaluate_joints(res.joints, cap.joints))
     (fw, mw), (_, ma) = runs["windowed"], runs["whole"]
@@ -238,6 +238,6 @@ def test_a_long_sequence_is_fitted_in_windows_as_well_as_at_once(body_model):
     # no longer than one window: exactly the whole-sequence fit
     short = make_capture(body_model, rig, T=12, noise_px=2.0, seed=3)
     tri = triangulate_sequence(rig, short.detections)
-    a = fit_sequence(body_model, rig, short.detections, tri, load_pose_prior(), replace(whole, window_frames=12, window_overlap=3))
-    b = fit_sequence(body_model, rig, short.detections, tri, load_pose_prior(), whole)
+    a = fit_sequence(body_model, rig, short.detections, tri, load_pose_prior(), SequenceFitSettings(replace(whole, window_frames=12, window_overlap=3)))
+    b = fit_sequence(body_model, rig, short.detections, tri, load_pose_prior(), SequenceFitSettings(whole))
     assert np.array_equal(a.params.poses, b.params.poses) and np.array_equal(a.reproj_error_px, b.reproj_error_px, equal_nan=True)

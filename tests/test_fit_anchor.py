@@ -7,7 +7,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from mvcap.fit.anchor import anchor_weights, informative_keypoints, joint_evidence, keypoint_evidence, provided_keypoints
+from mvcap.fit.anchor import AnchorEvidence, anchor_weights, informative_keypoints, joint_evidence, keypoint_evidence, provided_keypoints
 from mvcap.skeletons import SMPL24, SMPL24_PARENTS
 
 
@@ -30,7 +30,7 @@ def test_weights_follow_the_evidence_and_the_confidence():
     np.testing.assert_allclose(ev[1], [0, 0, 0.5, 0.5])
     sigma = np.full((T, 24), 0.05)
     sigma[2] = 0.1  # frame 2: the estimator is twice as unsure
-    w = anchor_weights(ev, sigma, bones, np.ones(4, bool), weight=10.0, floor=0.0)
+    w = anchor_weights(AnchorEvidence(ev, bones, np.ones(4, bool)), sigma, weight=10.0, floor=0.0)
     lh, rh = SMPL24.index("left_hip"), SMPL24.index("right_hip")
     assert w[0, lh] == pytest.approx(10.0) and w[0, rh] == pytest.approx(0.0)
     assert w[1, rh] == pytest.approx(5.0)
@@ -65,7 +65,7 @@ def test_the_anchor_holds_a_limb_no_camera_sees():
     from mvcap.synth.keypoints import hide_keypoints
     from mvcap.synth.rigs import ring_rig
     from mvcap.fit.refine import RefineConfig
-    from mvcap.fit.stage import body_joints, fit_sequence
+    from mvcap.fit.stage import SequenceFitSettings, FitStart, body_joints, fit_sequence
     from mvcap.synth.bodies import make_capture
     from mvcap.geometry.triangulation import triangulate_sequence
     from mvcap.skeletons import get_keypoint_set
@@ -83,10 +83,10 @@ def test_the_anchor_holds_a_limb_no_camera_sees():
     def leg_error(fit) -> float:
         return float(np.linalg.norm(body_joints(body, fit.params)[:, leg] - cap.joints[:, leg], axis=-1).mean())
 
-    free = fit_sequence(body, rig, dets, tri, JointLimitPrior(), cfg, fps=30.0)
+    free = fit_sequence(body, rig, dets, tri, JointLimitPrior(), SequenceFitSettings(cfg))
     sigma = np.full((8, 24), 0.02)
-    anchored = fit_sequence(body, rig, dets, tri, JointLimitPrior(), cfg, fps=30.0, init=cap.params, init_sigma=sigma)
-    off = fit_sequence(body, rig, dets, tri, JointLimitPrior(), replace(cfg, w_anchor=0.0), fps=30.0, init=cap.params, init_sigma=sigma)
+    anchored = fit_sequence(body, rig, dets, tri, JointLimitPrior(), SequenceFitSettings(cfg), FitStart(cap.params, sigma))
+    off = fit_sequence(body, rig, dets, tri, JointLimitPrior(), SequenceFitSettings(replace(cfg, w_anchor=0.0)), FitStart(cap.params, sigma))
     # measured: 133 mm free, 34 mm anchored (the rest is the fitted shape's leg length), 42 mm without the anchor
     assert leg_error(anchored) < 0.045  # metres
     assert leg_error(anchored) < 0.4 * leg_error(free)
@@ -123,17 +123,18 @@ def test_gate_rejects_a_hidden_leg_placed_on_the_other_leg_and_keeps_an_agreeing
     span = slice(10, 20)
     cap, kset, tri, evidence, bones, available, left = _walking_leg_hidden(span=span)
     provided = np.ones(len(kset.names), bool)
+    seen = AnchorEvidence(evidence, bones, available, provided)
     rng = np.random.default_rng(0)
     rotate = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])  # the estimate in another heading: aligned first
     agreeing = (cap.keypoints + rng.normal(0, 0.01, cap.keypoints.shape)) @ rotate.T + [0.3, -0.2, 0.0]
-    gate = gate_estimate(agreeing, tri, evidence, bones, available, provided, kset.flip_permutation, 30.0)
+    gate = gate_estimate(agreeing, tri, seen, kset.flip_permutation, 30.0)
     assert gate.keep.all(), gate.record()
     assert np.nanmax(gate.visible_rms_m) < 0.03
     np.testing.assert_allclose(gate.align[0], rotate.T, atol=0.02)
 
     on_other = cap.keypoints.copy()
     on_other[span, left] = cap.keypoints[span][:, kset.flip_permutation[left]]  # the hidden left leg drawn on the right one
-    gate = gate_estimate(on_other @ rotate.T, tri, evidence, bones, available, provided, kset.flip_permutation, 30.0)
+    gate = gate_estimate(on_other @ rotate.T, tri, seen, kset.flip_permutation, 30.0)
     leg = [SMPL24.index(n) for n in ("left_hip", "left_knee", "left_ankle", "left_foot")]
     assert not gate.keep[span][:, leg].any(), gate.record()
     assert gate.mirrored[span][:, left[:2]].all()  # the knee and the ankle lie on the seen right ones
@@ -151,25 +152,26 @@ def test_gate_rejects_an_estimate_off_the_seen_track_or_off_the_visible_body():
     span = slice(10, 20)
     cap, kset, tri, evidence, bones, available, left = _walking_leg_hidden(span=span)
     provided = np.ones(len(kset.names), bool)
+    seen = AnchorEvidence(evidence, bones, available, provided)
     jumped = cap.keypoints.copy()
     inside = span.start + 4
     jumped[inside, left] += [0.0, 0.0, 0.7]  # 70 cm from where the leg was seen 5 frames before: that frame is refused
-    gate = gate_estimate(jumped, tri, evidence, bones, available, provided, kset.flip_permutation, 30.0)
+    gate = gate_estimate(jumped, tri, seen, kset.flip_permutation, 30.0)
     assert gate.jumped[inside, left].all() and not gate.keep[inside, SMPL24.index("left_hip")]
     assert gate.keep[:inside].all() and gate.keep[inside + 1:].all()
     jumped[span.start, left] += [0.0, 0.0, 0.5]  # at the run's first frame: the estimate lost the leg, the whole run is refused
-    gate = gate_estimate(jumped, tri, evidence, bones, available, provided, kset.flip_permutation, 30.0)
+    gate = gate_estimate(jumped, tri, seen, kset.flip_permutation, 30.0)
     assert gate.jumped[span][:, left].all() and not gate.keep[span, SMPL24.index("left_hip")].any()
     sigma = np.full((len(evidence), 24), 0.05)
     sigma[span, SMPL24.index("left_ankle")] = 0.08  # the network itself unsure of the hidden ankle (x1.6)
-    gate = gate_estimate(cap.keypoints, tri, evidence, bones, available, provided, kset.flip_permutation, 30.0, joint_sigma=sigma)
+    gate = gate_estimate(cap.keypoints, tri, seen, kset.flip_permutation, 30.0, joint_sigma=sigma)
     assert gate.jumped[span, kset.index("left_ankle")].all() and not gate.jumped[span, kset.index("left_knee")].any()
     assert not gate.keep[span, SMPL24.index("left_knee")].any()  # the shank: neither start nor anchor from the estimate
     assert not gate.keep[span, SMPL24.index("left_hip")].any()  # weak also by the refused ankle: no anchor
     assert gate.keep[span, SMPL24.index("right_hip")].all()
     wrong = cap.keypoints.copy()
     wrong[span, kset.index("left_wrist")] += [0.0, 0.0, 0.5]  # a seen arm 50 cm off: the frame's estimate is refused
-    gate = gate_estimate(wrong, tri, evidence, bones, available, provided, kset.flip_permutation, 30.0)
+    gate = gate_estimate(wrong, tri, seen, kset.flip_permutation, 30.0)
     assert gate.disagree[span].all() and not gate.disagree[: span.start].any()
     assert not gate.keep[span].any()
 
@@ -203,7 +205,7 @@ def test_a_leg_hidden_for_a_second_is_no_worse_with_the_shipped_estimator_than_w
     from mvcap.body.priors import JointLimitPrior
     from mvcap.estimator.inference import estimate_sequence, load_estimator
     from mvcap.fit.refine import RefineConfig
-    from mvcap.fit.stage import body_joints, fit_sequence
+    from mvcap.fit.stage import SequenceFitSettings, FitStart, body_joints, fit_sequence
     from mvcap.geometry.triangulation import triangulate_sequence
     from mvcap.skeletons import get_keypoint_set
     from mvcap.synth.bodies import make_capture
@@ -226,8 +228,8 @@ def test_a_leg_hidden_for_a_second_is_no_worse_with_the_shipped_estimator_than_w
     def leg_error(params) -> float:
         return float(np.linalg.norm(body_joints(body, params)[span][:, leg] - cap.joints[span][:, leg], axis=-1).mean())
 
-    none = fit_sequence(body, rig, dets, tri, JointLimitPrior(), cfg, fps=20.0)
-    default = fit_sequence(body, rig, dets, tri, JointLimitPrior(), cfg, fps=20.0, init=estimate.params, init_sigma=estimate.joint_sigma)
+    none = fit_sequence(body, rig, dets, tri, JointLimitPrior(), SequenceFitSettings(cfg, fps=20.0))
+    default = fit_sequence(body, rig, dets, tri, JointLimitPrior(), SequenceFitSettings(cfg, fps=20.0), FitStart(estimate.params, estimate.joint_sigma))
     assert none.estimator_gate is None
     assert leg_error(default.params) <= leg_error(none.params) + 0.002, (leg_error(default.params), leg_error(none.params))
     gate = default.estimator_gate

@@ -108,18 +108,42 @@ def joint_evidence(evidence: np.ndarray, bones: np.ndarray, available: np.ndarra
     return out
 
 
-def anchor_weights(
-    evidence: np.ndarray, joint_sigma: np.ndarray, bones: np.ndarray, available: np.ndarray, weight: float,
-    floor: float = 0.0, sigma_ref_m: float = 0.05, parents=SMPL24_PARENTS, provided: np.ndarray | None = None,
-) -> np.ndarray:
+@dataclass(frozen=True)
+class AnchorEvidence:
+    """What the 2D shows of K keypoints over T frames, and where they ride on the body: what the anchor's weights
+    (:func:`anchor_weights`) and the gate (:func:`gate_estimate`) read.
+
+    keypoints: (T, K) in [0, 1], :func:`keypoint_evidence`. bones: (K,) each keypoint's nearest rest joint.
+    available: (K,) bool, keypoints the body model places (others are no evidence). provided: (K,) bool, keypoints
+    the capture gives at all (:func:`provided_keypoints`; None: all). parents: the 24 joints' parents.
+    """
+
+    keypoints: np.ndarray
+    bones: np.ndarray
+    available: np.ndarray
+    provided: np.ndarray | None = None
+    parents: tuple[int, ...] = SMPL24_PARENTS
+
+    @property
+    def given(self) -> np.ndarray:
+        """(K,) bool: the keypoints the body model places and the capture gives."""
+        available = np.asarray(self.available, bool)
+        return available if self.provided is None else available & np.asarray(self.provided, bool)
+
+    def joints(self) -> np.ndarray:
+        """(T, 24) in [0, 1]: the evidence of each joint's rotation (:func:`joint_evidence`)."""
+        return joint_evidence(self.keypoints, self.bones, self.available, self.parents, self.provided)
+
+
+def anchor_weights(evidence: AnchorEvidence, joint_sigma: np.ndarray, weight: float, floor: float = 0.0, sigma_ref_m: float = 0.05) -> np.ndarray:
     """(T, 24) weights of the anchor (see the module text).
 
-    evidence: (T, K) from :func:`keypoint_evidence`; joint_sigma: (T, 24) metres; bones: (K,) each keypoint's
-    nearest rest joint; available: (K,) bool, keypoints the body model places (others are no evidence);
-    provided: (K,) bool, keypoints the capture gives at all (:func:`joint_evidence`).
+    evidence: the keypoints' 2D evidence and bones (the joints' evidence, :meth:`AnchorEvidence.joints`);
+    joint_sigma: (T, 24) the estimator's expected joint errors, metres; weight, floor, sigma_ref_m: ``w_anchor``,
+    ``anchor_floor`` and ``anchor_sigma_ref_m`` of :class:`mvcap.fit.refine.RefineConfig`.
     """
-    parents = np.asarray(parents)
-    e = joint_evidence(evidence, bones, available, parents, provided)
+    parents = np.asarray(evidence.parents)
+    e = evidence.joints()
     sig = np.empty_like(e)
     for j in range(len(parents)):
         moved = np.flatnonzero(parents == j)  # the bones this rotation turns
@@ -207,19 +231,36 @@ class AnchorGate:
         return out
 
 
+@dataclass(frozen=True)
+class GateSettings:
+    """The tolerances of :func:`gate_estimate` (what each one checks is told there).
+
+    max_visible_rms_m: metres, the aligned estimate's RMS distance from the seen keypoints; side_margin_m: metres,
+    the least distance of a hidden keypoint from its seen mirror; track_tolerance_m (metres) and track_speed_m_s
+    (m/s): how far a hidden keypoint may leave its seen track; max_sigma_rise: the rise of the network's own expected
+    error over a hidden run that says it lost the limb; neighbours_s: seconds around a hidden run its seen frames
+    are taken from.
+    """
+
+    max_visible_rms_m: float = 0.06
+    side_margin_m: float = 0.05
+    track_tolerance_m: float = 0.1
+    track_speed_m_s: float = 1.5
+    max_sigma_rise: float = 1.25
+    neighbours_s: float = 0.5
+
+
 def gate_estimate(
-    estimate_keypoints: np.ndarray, keypoints3d: np.ndarray, evidence: np.ndarray, bones: np.ndarray, available: np.ndarray,
-    provided: np.ndarray, flip: np.ndarray, fps: float, parents=SMPL24_PARENTS, joint_sigma: np.ndarray | None = None,
-    max_visible_rms_m: float = 0.06, side_margin_m: float = 0.05, track_tolerance_m: float = 0.1, track_speed_m_s: float = 1.5,
-    max_sigma_rise: float = 1.25, neighbours_s: float = 0.5,
+    estimate_keypoints: np.ndarray, keypoints3d: np.ndarray, evidence: AnchorEvidence, flip: np.ndarray, fps: float,
+    joint_sigma: np.ndarray | None = None, settings: GateSettings = GateSettings(),
 ) -> AnchorGate:
     """Check the estimate against what was seen, per frame and keypoint (see the module text).
 
     estimate_keypoints: (T, K, 3) the estimate's keypoints, metres, world; keypoints3d: (T, K, 4) triangulated
-    + quality (NaN where missing); evidence: (T, K) :func:`keypoint_evidence`; bones: (K,) nearest rest joint;
-    available: (K,) bool, keypoints the body model places; provided: (K,) bool, :func:`provided_keypoints`;
-    flip: (K,) the keypoint set's left/right permutation; fps: frames per second; joint_sigma: (T, 24) the
-    estimator's expected joint errors, metres (None: no confidence check).
+    + quality (NaN where missing); evidence: the keypoints' 2D evidence, bones, and which of them the body model
+    places and the capture gives (:class:`AnchorEvidence`, ``provided`` set); flip: (K,) the keypoint set's
+    left/right permutation; fps: frames per second; joint_sigma: (T, 24) the estimator's expected joint errors,
+    metres (None: no confidence check); settings: the tolerances below.
 
     * visible: after a rigid alignment (rotation + translation) of the estimate's seen keypoints (two
       views, triangulated) onto the triangulation, their RMS distance must be <= ``max_visible_rms_m``;
@@ -240,12 +281,26 @@ def gate_estimate(
     failed, since a joint made weak only by a refused keypoint would be anchored to the same wrong estimate.
     """
     est = np.asarray(estimate_keypoints, np.float64)
-    k3 = np.asarray(keypoints3d, np.float64)
-    T, K = est.shape[:2]
-    given = np.asarray(available, bool) & np.asarray(provided, bool)
-    tri = k3[..., :3]
-    seen = (np.asarray(evidence) >= 1.0) & np.isfinite(tri).all(-1) & np.isfinite(est).all(-1) & given[None]
+    tri = np.asarray(keypoints3d, np.float64)[..., :3]
+    given = evidence.given
+    seen = (np.asarray(evidence.keypoints) >= 1.0) & np.isfinite(tri).all(-1) & np.isfinite(est).all(-1) & given[None]
     hidden = given[None] & ~seen
+    R, aligned, rms = _aligned_estimate(est, tri, seen)
+    disagree = np.isfinite(rms) & (rms > settings.max_visible_rms_m)
+    mirrored = _on_other_side(aligned, np.nan_to_num(tri), seen, hidden, given, flip, settings.side_margin_m)
+    jumped = _off_track(aligned, tri, seen, given, evidence.bones, fps, joint_sigma, settings)
+    keep = _kept_joints(mirrored | jumped, disagree, evidence)
+    return AnchorGate(keep, R, rms, disagree, mirrored, jumped, hidden)
+
+
+def _aligned_estimate(est: np.ndarray, tri: np.ndarray, seen: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The estimate rigidly aligned onto the seen triangulated keypoints, frame by frame.
+
+    est, tri: (T, K, 3) metres (NaN where missing); seen: (T, K) bool, the keypoints the alignment uses. Returns
+    ((T, 3, 3) rotations, identity where fewer than 3 are seen; (T, K, 3) the aligned estimate, metres; (T,) RMS
+    distance of its seen keypoints from the triangulated ones, metres, NaN where fewer than 3 are seen).
+    """
+    T = len(est)
     w = seen.astype(np.float64)
     x, y = np.nan_to_num(est), np.nan_to_num(tri)
     _, R, t = procrustes(x, y, scale=False, weights=w)
@@ -254,21 +309,37 @@ def gate_estimate(
     aligned = apply_similarity(x, np.ones(T), R, np.where(enough[:, None], t, 0.0))
     d2 = ((aligned - y) ** 2).sum(-1)
     rms = np.where(enough, np.sqrt((w * d2).sum(1) / np.maximum(w.sum(1), 1.0)), np.nan)
-    disagree = enough & (rms > max_visible_rms_m)
+    return R, aligned, rms
 
+
+def _on_other_side(aligned: np.ndarray, tri: np.ndarray, seen: np.ndarray, hidden: np.ndarray, given: np.ndarray,
+                   flip: np.ndarray, side_margin_m: float) -> np.ndarray:
+    """(T, K) bool: hidden keypoints the aligned estimate ((T, K, 3) metres) places on their seen mirror in ``tri``
+    ((T, K, 3) metres, 0 where missing), nearer it than ``max(side_margin_m, its own mirror's distance from it)``."""
+    T, K = seen.shape
     flip = np.asarray(flip)
     mirrored = np.zeros((T, K), bool)
     for k in np.flatnonzero(given & (flip != np.arange(K))):
         m = flip[k]
-        other = np.linalg.norm(aligned[:, k] - y[:, m], axis=-1)
-        own = np.linalg.norm(aligned[:, m] - y[:, m], axis=-1)
+        other = np.linalg.norm(aligned[:, k] - tri[:, m], axis=-1)
+        own = np.linalg.norm(aligned[:, m] - tri[:, m], axis=-1)
         mirrored[:, k] = hidden[:, k] & seen[:, m] & (other < np.maximum(side_margin_m, own))
+    return mirrored
 
+
+def _off_track(aligned: np.ndarray, tri: np.ndarray, seen: np.ndarray, given: np.ndarray, bones: np.ndarray, fps: float,
+               joint_sigma: np.ndarray | None, settings: GateSettings) -> np.ndarray:
+    """(T, K) bool: hidden keypoints (``given`` (K,) bool, not ``seen`` (T, K) bool) of the aligned estimate ((T, K, 3)
+    metres) off the track the triangulation (``tri`` (T, K, 3) metres) saw them on, or in a run of hidden frames the
+    estimate lost them in (the neighbouring frames' checks of :func:`gate_estimate`; ``bones`` (K,) the keypoints'
+    nearest rest joints, whose ``joint_sigma`` (T, 24) metres is checked)."""
+    T, K = seen.shape
+    hidden = given[None] & ~seen
     jumped = np.zeros((T, K), bool)
     unsure = np.zeros((T, K), bool)
     frames = np.arange(T)
-    near = max(int(round(neighbours_s * fps)), 1)
-    edge = track_tolerance_m + track_speed_m_s / float(fps)
+    near = max(int(round(settings.neighbours_s * fps)), 1)
+    edge = settings.track_tolerance_m + settings.track_speed_m_s / float(fps)
     for k in np.flatnonzero(given):
         ok = seen[:, k]
         if not ok.any() or ok.all():
@@ -279,7 +350,7 @@ def gate_estimate(
         gap = np.minimum(np.where(before >= 0, frames - before, T), np.where(after < T, after - frames, T)) / float(fps)
         track = np.stack([np.interp(frames, good, tri[good, k, c]) for c in range(3)], -1)
         off = np.linalg.norm(aligned[:, k] - track, axis=-1)
-        jumped[:, k] = hidden[:, k] & (off > track_tolerance_m + track_speed_m_s * gap)
+        jumped[:, k] = hidden[:, k] & (off > settings.track_tolerance_m + settings.track_speed_m_s * gap)
         runs = np.flatnonzero(np.diff(np.concatenate([[0], (~ok).astype(int), [0]])))  # starts and ends of the unseen runs
         for a, b in zip(runs[::2], runs[1::2]):
             nb = good[(good >= a - near) & (good < b + near)]
@@ -289,13 +360,18 @@ def gate_estimate(
             lost = any(off[f] > edge for f in ends)
             if joint_sigma is not None:
                 sig = np.asarray(joint_sigma, np.float64)[:, bones[k]]
-                lost |= bool(np.median(sig[a:b]) > max_sigma_rise * np.median(sig[nb]))
+                lost |= bool(np.median(sig[a:b]) > settings.max_sigma_rise * np.median(sig[nb]))
             if lost:
                 unsure[a:b, k] = hidden[a:b, k]
-    jumped |= unsure
+    return jumped | unsure
 
-    bad = mirrored | jumped
-    parents = np.asarray(parents)
+
+def _kept_joints(bad: np.ndarray, disagree: np.ndarray, evidence: AnchorEvidence) -> np.ndarray:
+    """(T, 24) bool, the joints whose rotation may come from the estimate, from the refused keypoints (``bad``
+    (T, K) bool) and the frames whose visible keypoints disagree ((T,) bool); the rule is :func:`gate_estimate`'s."""
+    T = len(bad)
+    bones, given = evidence.bones, evidence.given
+    parents = np.asarray(evidence.parents)
     keep = np.ones((T, len(parents)), bool)
     for j in range(len(parents)):
         ks = np.flatnonzero(np.isin(bones, np.flatnonzero(parents == j)))  # the keypoints on the bones j turns
@@ -306,7 +382,7 @@ def gate_estimate(
     for j, ks in enumerate(informative_keypoints(bones, parents)):  # a joint made weak by a refused keypoint: no anchor either
         ks = ks[given[ks]]
         keep[:, j] &= ~(bad[:, ks].any(1) if len(ks) else refused)  # (the spine, the hands: weak by the frame's mean)
-    return AnchorGate(keep, R, rms, disagree, mirrored, jumped, hidden)
+    return keep
 
 
 def chain_rotations(rotations: np.ndarray, parents=SMPL24_PARENTS) -> np.ndarray:

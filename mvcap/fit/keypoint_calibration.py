@@ -106,27 +106,45 @@ def segment_of_joint(num_joints: int = 24) -> np.ndarray:
     return out
 
 
+@dataclass(frozen=True)
+class KeypointChains:
+    """Where K keypoints ride on the skeleton, as the tensors :func:`apply_calibration` reads.
+
+    bones: (K,) long, each keypoint's bone (its nearest rest joint); chain: (K, J) float, :func:`chain_matrix`;
+    seg_of_joint: (J,) long, :func:`segment_of_joint`; parents: the J joints' parents.
+    """
+
+    bones: torch.Tensor
+    chain: torch.Tensor
+    seg_of_joint: torch.Tensor
+    parents: tuple[int, ...]
+
+    @staticmethod
+    def of(bones: np.ndarray, parents, dtype: torch.dtype, device=None) -> "KeypointChains":
+        """The tensors of (K,) int ``bones`` in the joint tree ``parents`` (J,), ``chain`` in ``dtype``, on ``device``."""
+        return KeypointChains(
+            torch.as_tensor(bones, device=device),
+            torch.as_tensor(chain_matrix(bones, parents), dtype=dtype, device=device),
+            torch.as_tensor(segment_of_joint(len(parents)), device=device),
+            tuple(int(p) for p in parents),
+        )
+
+
 def apply_calibration(
-    keypoints: torch.Tensor,
-    joints: torch.Tensor,
-    rotations: torch.Tensor,
-    offsets: torch.Tensor,
-    log_scales: torch.Tensor,
-    bones: torch.Tensor,
-    chain: torch.Tensor,
-    seg_of_joint: torch.Tensor,
-    parents,
+    keypoints: torch.Tensor, joints: torch.Tensor, rotations: torch.Tensor, offsets: torch.Tensor, log_scales: torch.Tensor,
+    chains: KeypointChains,
 ) -> torch.Tensor:
     """Calibrated keypoints (B, K, 3).
 
     keypoints: (B, K, 3), joints: (B, 24, 3) metres; rotations: (B, 24, 3, 3) joint frames in the world;
-    offsets: (K, 3) metres; log_scales: (S,) natural log of each segment's scale; bones: (K,) long;
-    chain: (K, 24) from :func:`chain_matrix`; seg_of_joint: (24,) long from :func:`segment_of_joint`.
+    offsets: (K, 3) metres; log_scales: (S,) natural log of each segment's scale; chains: where the keypoints
+    ride on the skeleton (:class:`KeypointChains`).
     """
-    par = torch.as_tensor([max(int(p), 0) for p in parents], device=joints.device)
+    bones, seg_of_joint = chains.bones, chains.seg_of_joint
+    par = torch.as_tensor([max(int(p), 0) for p in chains.parents], device=joints.device)
     seg_vec = joints - joints[:, par]  # (B, 24, 3) posed segment ending at each joint; root: 0
     grow = torch.where(seg_of_joint >= 0, torch.exp(log_scales)[seg_of_joint.clamp_min(0)] - 1.0, torch.zeros_like(seg_of_joint, dtype=joints.dtype))
-    moved = torch.einsum("kc,bcx->bkx", chain.to(joints.dtype), seg_vec * grow[None, :, None])
+    moved = torch.einsum("kc,bcx->bkx", chains.chain.to(joints.dtype), seg_vec * grow[None, :, None])
     turned = torch.einsum("bkxy,ky->bkx", rotations[:, bones], offsets)
     return keypoints + moved + turned
 

@@ -41,15 +41,16 @@ from mvcap.errors import MvcapInputError, check_number
 from mvcap.fit.keypoint_calibration import (
     SEGMENT_NAMES,
     KeypointCalibration,
+    KeypointChains,
     apply_calibration,
     calibration_prior,
-    chain_matrix,
     model_keypoint_bones,
-    segment_of_joint,
 )
 from mvcap.body.params import BodyParams
 from mvcap.fit.anchor import PoseAnchor
-from mvcap.rotations import axis_angle_to_matrix
+from mvcap.rotations import (
+    axis_angle_to_matrix, axis_angle_to_matrix_np, matrix_to_axis_angle_np, matrix_to_quaternion_np, quaternion_to_matrix_np,
+)
 
 PosePrior = Callable[[torch.Tensor], torch.Tensor]
 
@@ -62,7 +63,7 @@ class RefineConfig:
     below it are ignored. iterations: L-BFGS iterations per stage (or Adam steps).
     w_smooth: weight of the mean squared joint acceleration, per (m/s²)², for 2D whose noise is
     smooth_reference_px; it grows with the square of the 2D noise the data show (``noise_px`` of
-    :func:`refine`, e.g. the triangulation's median reprojection error), as in a MAP fit whose data
+    :class:`RefineProblem`, e.g. the triangulation's median reprojection error), as in a MAP fit whose data
     term is scaled by the noise variance, so noisy detections are smoothed more than clean ones.
     min_view_keypoints: confident keypoints a view needs to count as seeing the body, and
     max_view_error_px the fitted body's median reprojection error there under which the view agrees
@@ -147,6 +148,34 @@ class FitQuality:
     valid: np.ndarray
 
 
+@dataclass(frozen=True)
+class RefineProblem:
+    """What one refinement (:func:`refine`, :func:`refine_in_windows`) fits: T frames seen by V views.
+
+    model: the body model. rig: the V cameras. keypoints2d: (T, V, K, 3) pixels (distorted, as detected) +
+    confidence in [0, 1]; NaN or confidence 0 where missing. kset: their keypoint set. pose_prior: body_pose
+    (T, 69) -> (T,) penalty. fps: the true frame rate (frames/s), for the acceleration term. keypoints3d: (T, K, 4)
+    triangulated keypoints + quality in [0, 1] (NaN where missing), used for the first stage and, with ``w_3d`` > 0,
+    throughout; None: no 3D term and no first stage. noise_px: the 2D noise the data show, pixels (clamped to
+    [1, 20]; None: the reference noise), which scales the acceleration term. config: the weights and optimiser.
+    """
+
+    model: BodyModel
+    rig: Rig
+    keypoints2d: np.ndarray
+    kset: KeypointSet
+    pose_prior: PosePrior
+    fps: float
+    keypoints3d: np.ndarray | None = None
+    noise_px: float | None = None
+    config: RefineConfig = RefineConfig()
+
+    def window(self, start: int, frames: int) -> "RefineProblem":
+        """The same problem on frames ``start`` to ``start + frames`` (fewer at the end)."""
+        cut = slice(start, start + frames)
+        return replace(self, keypoints2d=self.keypoints2d[cut], keypoints3d=None if self.keypoints3d is None else self.keypoints3d[cut])
+
+
 def median_error_per_view(err: np.ndarray, seen: np.ndarray) -> np.ndarray:
     """(T, V, K) pixel errors and bool ``seen`` -> (T, V) median over the seen keypoints, NaN where none."""
     counts = seen.sum(-1)
@@ -163,10 +192,8 @@ def geman_mcclure(sq: torch.Tensor, sigma: float) -> torch.Tensor:
 class _Problem:
     """Tensors of one refinement problem (constant data + the variables)."""
 
-    def __init__(
-        self, model: BodyModel, rig: Rig, keypoints2d: np.ndarray, kset: KeypointSet, init: BodyParams, config: RefineConfig, dtype,
-        shape: KeypointCalibration | None = None,
-    ) -> None:
+    def __init__(self, problem: RefineProblem, init: BodyParams, dtype, shape: KeypointCalibration | None = None) -> None:
+        model, rig, keypoints2d, kset, config = problem.model, problem.rig, problem.keypoints2d, problem.kset, problem.config
         dev = torch.device(config.device)
         self.model, self.kset, self.config = model, kset, config
         t = lambda a: torch.tensor(np.asarray(a), dtype=dtype, device=dev)  # noqa: E731
@@ -185,9 +212,7 @@ class _Problem:
         self.betas = torch.nn.Parameter(t(init.betas))
         self.calibrate = config.calibrate_keypoints and kset.name != SMPL24.name
         self.bones = model_keypoint_bones(model, kset, dev)
-        self._bones_t = torch.as_tensor(self.bones, device=dev)
-        self._chain = t(chain_matrix(self.bones, model.parents))
-        self._seg = torch.as_tensor(segment_of_joint(model.num_joints), device=dev)
+        self._chains = KeypointChains.of(self.bones, model.parents, dtype, dev)
         self.calibration_rms_mm = (float("nan"), float("nan"))  # RMS 3D residual without / with it (NaN: not tried)
         self.offsets = torch.nn.Parameter(torch.zeros(len(kset), 3, dtype=dtype, device=dev))
         self.log_scales = torch.nn.Parameter(torch.zeros(len(SEGMENT_NAMES), dtype=dtype, device=dev))
@@ -210,7 +235,7 @@ class _Problem:
         T = self.go.shape[0]
         kp, J, rot = self.model.keypoints_joints_rotations(self.go, self.bp, self.betas.expand(T, -1), self.tr, self.kset)
         if self.calibrate:
-            kp = apply_calibration(kp, J, rot, self.offsets, self.log_scales, self._bones_t, self._chain, self._seg, self.model.parents)
+            kp = apply_calibration(kp, J, rot, self.offsets, self.log_scales, self._chains)
         return kp, J
 
     def calibration_prior(self) -> torch.Tensor:
@@ -307,110 +332,113 @@ def _minimise(params: list[torch.nn.Parameter], closure_loss: Callable[[], torch
     return float(opt.step(closure).detach())
 
 
-def refine(
-    model: BodyModel,
-    rig: Rig,
-    keypoints2d: np.ndarray,
-    kset: KeypointSet,
-    init: BodyParams,
-    pose_prior: PosePrior,
-    fps: float,
-    keypoints3d: np.ndarray | None = None,
-    config: RefineConfig = RefineConfig(),
-    on_step=None,
-    noise_px: float | None = None,
-    anchor: PoseAnchor | None = None,
-    shape: KeypointCalibration | None = None,
-) -> tuple[BodyParams, FitQuality, KeypointCalibration]:
-    """Fit the body to the 2D keypoints of every view over the whole sequence.
+class _Objective:
+    """The loss terms of one refinement, over the tensors of a :class:`_Problem` (all means, see the module text)."""
 
-    keypoints2d: (T, V, K, 3) pixels (distorted, as detected) + confidence in [0, 1];
-    NaN or confidence 0 where missing. kset: their keypoint set.
-    init: starting parameters (the estimator's output, or init_from_keypoints3d).
-    pose_prior: body_pose (T, 69) -> (T,) penalty. fps: the true frame rate (frames/s), for the
-    acceleration term. noise_px: the 2D noise the data show, pixels (clamped to [1, 20]; None: the
-    reference noise), which scales the acceleration term. keypoints3d: (T, K, 4) triangulated
-    keypoints + quality in [0, 1] (NaN where missing), used for the first stage
-    and, with ``w_3d`` > 0, throughout. anchor: the estimator's pose and shape with their weights
-    (:mod:`mvcap.fit.anchor`), a prior in both stages; None: no such term. shape: the subject's keypoint
-    calibration found elsewhere (another window of the sequence): β (``init.betas``) and it are then kept
-    as they are, only the poses fitted.
-    """
-    dtype = torch.float32
-    P = _Problem(model, rig, keypoints2d, kset, init, config, dtype, shape)
-    T = init.n_frames
-    obs_w = P.conf  # (T, V, K)
-    n_obs = obs_w.sum().clamp_min(1.0)
-    kp3 = w3 = None
-    if keypoints3d is not None:
-        k3 = np.asarray(keypoints3d, dtype=np.float64)
-        ok = np.isfinite(k3).all(-1)
-        kp3 = torch.as_tensor(np.where(ok[..., None], k3[..., :3], 0.0), dtype=dtype, device=P.go.device)
-        w3 = torch.as_tensor(np.where(ok, k3[..., 3], 0.0), dtype=dtype, device=P.go.device)
-        w3 = w3 * torch.as_tensor(np.asarray(model.regressor(kset).available, dtype=np.float64), dtype=dtype, device=w3.device)
-
-    if not fps > 0:
-        raise MvcapInputError(f"refine: frame rate {fps} (expected > 0 frames/s)")
-    noise = config.smooth_reference_px if noise_px is None or not np.isfinite(noise_px) else float(np.clip(noise_px, 1.0, 20.0))
-    w_smooth = config.w_smooth * (noise / config.smooth_reference_px) ** 2
-
-    if anchor is not None:
-        if anchor.weights.shape != (T, 24) or anchor.rotations.shape != (T, 24, 3, 3):
-            raise MvcapInputError(f"refine: the anchor has {anchor.weights.shape[0]} frames, the sequence {T}")
-        a_rot = torch.as_tensor(anchor.rotations, dtype=dtype, device=P.go.device)
-        a_w = torch.as_tensor(anchor.weights, dtype=dtype, device=P.go.device)
-        a_betas = torch.as_tensor(anchor.betas, dtype=dtype, device=P.go.device)[: P.betas.shape[0]]
-
-    def anchor_term() -> torch.Tensor:
-        rots = axis_angle_to_matrix(torch.cat([P.go[:, None], P.bp.reshape(T, -1, 3)], 1))  # (T, 24, 3, 3)
-        pose = (a_w * ((rots - a_rot) ** 2).sum((-1, -2))).sum(-1).mean()
-        return pose + anchor.betas_weight * ((P.betas[: a_betas.shape[0]] - a_betas) ** 2).sum()
-
-    def priors(J: torch.Tensor) -> torch.Tensor:
-        """Pose, shape and calibration priors, the anchor and the joint-acceleration term (m/s²); J (T, 24, 3)."""
-        loss = config.w_pose_prior * pose_prior(P.bp).mean() + config.w_shape * (P.betas**2).sum() + P.calibration_prior()
+    def __init__(self, P: _Problem, problem: RefineProblem, anchor: PoseAnchor | None) -> None:
+        config, fps, T = problem.config, problem.fps, P.go.shape[0]
+        dtype, dev = P.go.dtype, P.go.device
+        self.P, self.config, self.pose_prior, self.fps, self.anchor = P, config, problem.pose_prior, fps, anchor
+        self.n_obs = P.conf.sum().clamp_min(1.0)
+        self.kp3 = self.w3 = None  # (T, K, 3) metres and (T, K) weights of the 3D term, or None
+        if problem.keypoints3d is not None:
+            k3 = np.asarray(problem.keypoints3d, dtype=np.float64)
+            ok = np.isfinite(k3).all(-1)
+            self.kp3 = torch.as_tensor(np.where(ok[..., None], k3[..., :3], 0.0), dtype=dtype, device=dev)
+            w3 = torch.as_tensor(np.where(ok, k3[..., 3], 0.0), dtype=dtype, device=dev)
+            self.w3 = w3 * torch.as_tensor(np.asarray(P.model.regressor(P.kset).available, dtype=np.float64), dtype=dtype, device=w3.device)
+        if not fps > 0:
+            raise MvcapInputError(f"refine: frame rate {fps} (expected > 0 frames/s)")
+        noise_px = problem.noise_px
+        noise = config.smooth_reference_px if noise_px is None or not np.isfinite(noise_px) else float(np.clip(noise_px, 1.0, 20.0))
+        self.w_smooth = config.w_smooth * (noise / config.smooth_reference_px) ** 2
         if anchor is not None:
-            loss = loss + anchor_term()
-        return loss + w_smooth * acceleration_penalty(J, fps)
+            if anchor.weights.shape != (T, 24) or anchor.rotations.shape != (T, 24, 3, 3):
+                raise MvcapInputError(f"refine: the anchor has {anchor.weights.shape[0]} frames, the sequence {T}")
+            self.a_rot = torch.as_tensor(anchor.rotations, dtype=dtype, device=dev)  # (T, 24, 3, 3)
+            self.a_w = torch.as_tensor(anchor.weights, dtype=dtype, device=dev)  # (T, 24)
+            self.a_betas = torch.as_tensor(anchor.betas, dtype=dtype, device=dev)[: P.betas.shape[0]]
 
-    def term_3d(kp: torch.Tensor) -> torch.Tensor:
-        return ((kp - kp3) ** 2).sum(-1).mul(w3).sum() / w3.sum().clamp_min(1.0)
+    def anchor_term(self) -> torch.Tensor:
+        """The estimator's pose and shape as a prior (:mod:`mvcap.fit.anchor`)."""
+        P, T = self.P, self.P.go.shape[0]
+        rots = axis_angle_to_matrix(torch.cat([P.go[:, None], P.bp.reshape(T, -1, 3)], 1))  # (T, 24, 3, 3)
+        pose = (self.a_w * ((rots - self.a_rot) ** 2).sum((-1, -2))).sum(-1).mean()
+        return pose + self.anchor.betas_weight * ((P.betas[: self.a_betas.shape[0]] - self.a_betas) ** 2).sum()
 
-    if kp3 is not None and config.iterations_3d > 0:
-        def loss_3d() -> torch.Tensor:
-            kp, J = P.keypoints_and_joints()
-            return config.w_init_3d * term_3d(kp) + priors(J)
+    def priors(self, J: torch.Tensor) -> torch.Tensor:
+        """Pose, shape and calibration priors, the anchor and the joint-acceleration term (m/s²); J (T, 24, 3)."""
+        P, config = self.P, self.config
+        loss = config.w_pose_prior * self.pose_prior(P.bp).mean() + config.w_shape * (P.betas**2).sum() + P.calibration_prior()
+        if self.anchor is not None:
+            loss = loss + self.anchor_term()
+        return loss + self.w_smooth * acceleration_penalty(J, self.fps)
 
-        wanted = P.calibrate and P.shape is None  # the calibration is tried where β is fitted
-        P.calibrate = P.calibrate and P.shape is not None
-        _minimise(P.variables, loss_3d, config, config.iterations_3d, on_step)
-        if wanted:  # then the same with the keypoint calibration; kept only if it explains the 3D markedly better
-            with torch.no_grad():
-                before = float(term_3d(P.keypoints_and_joints()[0]))
-                saved = [v.detach().clone() for v in P.variables]
-            P.calibrate = True
-            _minimise(P.variables, loss_3d, config, config.iterations_3d, on_step)
-            with torch.no_grad():
-                after = float(term_3d(P.keypoints_and_joints()[0]))
-            P.calibration_rms_mm = (1000 * before**0.5, 1000 * after**0.5)
-            if P.calibration_rms_mm[0] - P.calibration_rms_mm[1] < config.calibration_min_gain_mm:
-                P.calibrate = False
-                with torch.no_grad():
-                    for v, s in zip(P.variables, saved):
-                        v.copy_(s)
-                    P.offsets.zero_()
-                    P.log_scales.zero_()
+    def term_3d(self, kp: torch.Tensor) -> torch.Tensor:
+        """Weighted mean squared distance, m², of the (T, K, 3) model keypoints from the triangulated ones."""
+        return ((kp - self.kp3) ** 2).sum(-1).mul(self.w3).sum() / self.w3.sum().clamp_min(1.0)
 
-    def full_loss() -> torch.Tensor:
+    def loss_3d(self) -> torch.Tensor:
+        """The first stage's loss: the 3D term and the priors."""
+        kp, J = self.P.keypoints_and_joints()
+        return self.config.w_init_3d * self.term_3d(kp) + self.priors(J)
+
+    def full_loss(self) -> torch.Tensor:
+        """The multi-view stage's loss: robust reprojection, the priors and (``w_3d`` > 0) the 3D term."""
+        P, config = self.P, self.config
         kp, J = P.keypoints_and_joints()
         err2 = ((P.project(kp) - P.uv) ** 2).sum(-1)  # (T, V, K)
-        loss = config.w_reproj * (obs_w * geman_mcclure(err2, config.robust_sigma_px)).sum() / n_obs + priors(J)
-        if kp3 is not None and config.w_3d > 0:
-            loss = loss + config.w_3d * term_3d(kp)
+        loss = config.w_reproj * (P.conf * geman_mcclure(err2, config.robust_sigma_px)).sum() / self.n_obs + self.priors(J)
+        if self.kp3 is not None and config.w_3d > 0:
+            loss = loss + config.w_3d * self.term_3d(kp)
         return loss
 
+
+def _fit_3d(P: _Problem, objective: _Objective, on_step=None) -> None:
+    """The first stage: fit to the triangulated keypoints; where β is fitted, then the same with the keypoint
+    calibration, kept only when it lowers the RMS 3D residual by ``calibration_min_gain_mm`` (else undone)."""
+    config = objective.config
+    wanted = P.calibrate and P.shape is None  # the calibration is tried where β is fitted
+    P.calibrate = P.calibrate and P.shape is not None
+    _minimise(P.variables, objective.loss_3d, config, config.iterations_3d, on_step)
+    if not wanted:
+        return
+    with torch.no_grad():
+        before = float(objective.term_3d(P.keypoints_and_joints()[0]))
+        saved = [v.detach().clone() for v in P.variables]
+    P.calibrate = True
+    _minimise(P.variables, objective.loss_3d, config, config.iterations_3d, on_step)
+    with torch.no_grad():
+        after = float(objective.term_3d(P.keypoints_and_joints()[0]))
+    P.calibration_rms_mm = (1000 * before**0.5, 1000 * after**0.5)
+    if P.calibration_rms_mm[0] - P.calibration_rms_mm[1] < config.calibration_min_gain_mm:
+        P.calibrate = False
+        with torch.no_grad():
+            for v, s in zip(P.variables, saved):
+                v.copy_(s)
+            P.offsets.zero_()
+            P.log_scales.zero_()
+
+
+def refine(
+    problem: RefineProblem, init: BodyParams, anchor: PoseAnchor | None = None, shape: KeypointCalibration | None = None, on_step=None,
+) -> tuple[BodyParams, FitQuality, KeypointCalibration]:
+    """Fit the body to the 2D keypoints of every view over the whole sequence (:class:`RefineProblem`).
+
+    init: starting parameters (the estimator's output, or init_from_keypoints3d). anchor: the estimator's pose
+    and shape with their weights (:mod:`mvcap.fit.anchor`), a prior in both stages; None: no such term. shape:
+    the subject's keypoint calibration found elsewhere (another window of the sequence): β (``init.betas``) and
+    it are then kept as they are, only the poses fitted. on_step: called with 1 after every loss evaluation.
+    Returns the fitted body, its quality and the keypoint calibration.
+    """
+    config = problem.config
+    P = _Problem(problem, init, torch.float32, shape)
+    objective = _Objective(P, problem, anchor)
+    if objective.kp3 is not None and config.iterations_3d > 0:
+        _fit_3d(P, objective, on_step)
     if config.iterations > 0:
-        _minimise(P.variables, full_loss, config, config.iterations, on_step)
+        _minimise(P.variables, objective.full_loss, config, config.iterations, on_step)
+    T = init.n_frames
     result = BodyParams(
         P.go.detach().cpu().double().numpy(),
         P.bp.detach().cpu().double().numpy().reshape(T, -1, 3),
@@ -434,22 +462,11 @@ def _quality(P: _Problem) -> FitQuality:
 
 
 def refine_in_windows(
-    model: BodyModel,
-    rig: Rig,
-    keypoints2d: np.ndarray,
-    kset: KeypointSet,
-    init: BodyParams,
-    pose_prior: PosePrior,
-    fps: float,
-    keypoints3d: np.ndarray | None = None,
-    config: RefineConfig = RefineConfig(),
-    on_step=None,
-    noise_px: float | None = None,
-    anchor: PoseAnchor | None = None,
+    problem: RefineProblem, init: BodyParams, anchor: PoseAnchor | None = None, on_step=None,
 ) -> tuple[BodyParams, FitQuality, KeypointCalibration]:
-    """:func:`refine` (same arguments and result) in the overlapping windows of :func:`window_starts`, so
+    """:func:`refine` (the same problem, start, anchor and result) in the overlapping windows of :func:`window_starts`, so
     that memory is one window's whatever the sequence's length; one window (a sequence no longer than
-    ``config.window_frames``) is exactly :func:`refine`.
+    ``problem.config.window_frames``) is exactly :func:`refine`.
 
     The window with the most confident 2D is fitted first, β and the keypoint calibration free; the others
     keep its β and calibration and fit their poses, each from its own part of ``init``. Across an overlap
@@ -457,32 +474,26 @@ def refine_in_windows(
     normalised quaternion interpolation, translations linearly); the quality is then measured on the
     blended body, one window at a time.
     """
+    config = problem.config
     T = init.n_frames
     starts = window_starts(T, config)
-    args = (pose_prior, fps)
     if len(starts) == 1:
-        return refine(model, rig, keypoints2d, kset, init, *args, keypoints3d, config, on_step, noise_px, anchor)
+        return refine(problem, init, anchor, on_step=on_step)
     W = config.window_frames
-    cut = lambda a, s: None if a is None else a[s:s + W]  # noqa: E731
     held = lambda s: None if anchor is None else replace(anchor, rotations=anchor.rotations[s:s + W], weights=anchor.weights[s:s + W])  # noqa: E731
     part = lambda p, s: BodyParams(p.global_orient[s:s + W], p.body_pose[s:s + W], p.betas, p.transl[s:s + W])  # noqa: E731
-    seen = (np.nan_to_num(np.asarray(keypoints2d)[..., 2]) >= config.min_confidence).sum((1, 2))  # (T,)
+    seen = (np.nan_to_num(np.asarray(problem.keypoints2d)[..., 2]) >= config.min_confidence).sum((1, 2))  # (T,)
     first = max(starts, key=lambda s: int(seen[s:s + W].sum()))
     fitted = {}
-    fitted[first], _, calibration = refine(
-        model, rig, keypoints2d[first:first + W], kset, part(init, first), *args, cut(keypoints3d, first), config, on_step, noise_px,
-        held(first),
-    )
+    fitted[first], _, calibration = refine(problem.window(first, W), part(init, first), held(first), on_step=on_step)
     betas = fitted[first].betas
     for s in starts:
         if s != first:
             start = replace(part(init, s), betas=betas)
-            fitted[s] = refine(
-                model, rig, keypoints2d[s:s + W], kset, start, *args, cut(keypoints3d, s), config, on_step, noise_px, held(s), shape=calibration
-            )[0]
+            fitted[s] = refine(problem.window(s, W), start, held(s), calibration, on_step)[0]
     params = _blend([fitted[s] for s in starts], starts, T, betas)
-    qualities = [_quality(_Problem(model, rig, keypoints2d[s:s + W], kset, part(params, s), config, torch.float32, calibration)) for s in starts]
-    reproj, views = np.full((T, len(rig)), np.nan), np.zeros(T, np.int64)
+    qualities = [_quality(_Problem(problem.window(s, W), part(params, s), torch.float32, calibration)) for s in starts]
+    reproj, views = np.full((T, len(problem.rig)), np.nan), np.zeros(T, np.int64)
     for s, q in zip(starts, qualities):  # the blended body is the same in every window holding a frame
         reproj[s:s + W], views[s:s + W] = q.reproj_error_px, q.views_used
     return params, FitQuality(reproj, views, views >= 2), calibration
@@ -491,8 +502,6 @@ def refine_in_windows(
 def _blend(parts: list[BodyParams], starts: list[int], T: int, betas: np.ndarray) -> BodyParams:
     """One (T-frame) body from overlapping windows (in order); in an overlap of n frames the later window's
     weight is (i + 1) / (n + 1) at its i-th frame."""
-    from mvcap.rotations import axis_angle_to_matrix_np, matrix_to_axis_angle_np, matrix_to_quaternion_np, quaternion_to_matrix_np
-
     J = parts[0].body_pose.shape[1] + 1
     quat = np.zeros((T, J, 4))
     transl = np.zeros((T, 3))

@@ -12,7 +12,6 @@ two views are flagged invalid, never invented.
 from __future__ import annotations
 
 import functools
-from typing import Callable
 
 from dataclasses import dataclass, replace
 
@@ -28,17 +27,16 @@ from mvcap.errors import MvcapInputError
 from mvcap.fit.result import SmplResult
 from mvcap.fit.filters import butterworth, jitter, smooth_params
 from mvcap.fit.anchor import (
-    AnchorGate, PoseAnchor, anchor_weights, blend_start, gate_estimate, joint_evidence, keypoint_evidence, provided_keypoints,
+    AnchorEvidence, AnchorGate, PoseAnchor, anchor_weights, blend_start, gate_estimate, keypoint_evidence, provided_keypoints,
 )
 from mvcap.fit.keypoint_calibration import (
-    SEGMENT_NAMES, KeypointCalibration, apply_calibration, chain_matrix, model_keypoint_bones, segment_of_joint,
+    SEGMENT_NAMES, KeypointCalibration, KeypointChains, apply_calibration, model_keypoint_bones,
 )
 from mvcap.fit.params import init_from_keypoints3d
-from mvcap.fit.refine import RefineConfig, median_error_per_view, refine_in_windows
+from mvcap.fit.refine import RefineConfig, RefineProblem, median_error_per_view, refine_in_windows
 from mvcap.geometry.observations import Observations
 from mvcap.rotations import axis_angle_to_matrix_np
 from mvcap.geometry.triangulation import Triangulation, repair_swaps
-from mvcap.geometry.up_axis import find_up
 
 N_BETAS = 10
 
@@ -73,63 +71,87 @@ class SequenceFit:
     estimator_gate: dict | None = None
 
 
+@dataclass(frozen=True)
+class SequenceFitSettings:
+    """How :func:`fit_sequence` fits a sequence.
+
+    solver: the refinement's weights and optimiser settings. refine_2d: False: only the first stage (the fit to the
+    triangulated keypoints), no multi-view iterations. filter_method: temporal filter of the fitted body (see
+    :mod:`mvcap.fit.filters`; "none": unfiltered). fps: the sequence's true frame rate, frames/s (the acceleration
+    term, the filter and the low-pass of the start).
+    """
+
+    solver: RefineConfig = RefineConfig()
+    refine_2d: bool = True
+    filter_method: str = "none"
+    fps: float = 30.0
+
+
+@dataclass(frozen=True)
+class FitStart:
+    """Where :func:`fit_sequence` starts, when not from the triangulated keypoints.
+
+    params: starting parameters for the T frames (e.g. the estimator's). joint_sigma: (T, 24) the estimator's
+    expected joint errors, metres: with it, ``params`` is also the fit's per-frame anchor (:func:`estimator_anchor`),
+    and both the start and the anchor only where the estimate agrees with what was seen; None: only a start.
+    """
+
+    params: BodyParams
+    joint_sigma: np.ndarray | None = None
+
+
 def fit_sequence(
     model: BodyModel,
     rig: Rig,
     detections: dict[str, Detections],
     tri: Triangulation,
     pose_prior: torch.nn.Module,
-    config: RefineConfig = RefineConfig(),
-    refine_2d: bool = True,
+    settings: SequenceFitSettings = SequenceFitSettings(),
+    start: FitStart | None = None,
     on_step=None,
-    filter_method: str = "none",
-    fps: float = 30.0,
-    init: BodyParams | None = None,
-    init_sigma: np.ndarray | None = None,
 ) -> SequenceFit:
-    """Fit one body to the whole sequence (in overlapping windows when it is longer than ``config.window_frames``).
+    """Fit one body to the whole sequence (in overlapping windows when it is longer than ``settings.solver.window_frames``).
 
+    settings: the solver, the stages, the filter and the frame rate (:class:`SequenceFitSettings`).
+    start: starting parameters for the T frames (e.g. the estimator's, :class:`FitStart`); None: placed on the
+    triangulated keypoints. With the estimator's expected joint errors (``start.joint_sigma``), the start is also
+    the fit's per-frame anchor (:func:`estimator_anchor`; ``solver.w_anchor`` 0 switches that off), both only where
+    the estimate agrees with what was seen (:func:`mvcap.fit.anchor.gate_estimate`; elsewhere as without it).
     on_step: called with 1 after every loss evaluation (for progress).
-    filter_method: temporal filter of the fitted body (see :mod:`mvcap.fit.filters`); fps: the true frame rate.
-    init: starting parameters for the T frames (e.g. the estimator's); None: placed on the triangulated keypoints.
-    init_sigma: (T, 24) the estimator's expected joint errors, metres: with it, ``init`` is also the fit's
-    per-frame anchor (:func:`estimator_anchor`; ``config.w_anchor`` 0 switches that off), both only where the
-    estimate agrees with what was seen (:func:`mvcap.fit.anchor.gate_estimate`; elsewhere as without it).
     The 2D keypoints enter with the left/right swaps the triangulation found undone; the triangulation's
     median reprojection error is the 2D noise level that scales the smoothness term.
     """
+    config, fps, filter_method = settings.solver, settings.fps, settings.filter_method
     kset = get_keypoint_set(tri.keypoint_set)
     kp2d = stack_keypoints(rig, detections, tri)
     rest = model.rest_joints(torch.zeros(1, N_BETAS))[0].double().numpy()
     keypoints3d, pelvis = low_passed_start(tri, fps)
-    start = init_from_keypoints3d(keypoints3d, kset, rest, model.parents, N_BETAS, pelvis)
+    init = init_from_keypoints3d(keypoints3d, kset, rest, model.parents, N_BETAS, pelvis)
     anchor = gate_record = None
-    if init is not None and init_sigma is not None:  # the estimator's: a start where the evidence is weak, and the anchor
-        if init.n_frames != tri.n_frames:
-            raise MvcapInputError(f"fit: the starting parameters have {init.n_frames} frames, the triangulation {tri.n_frames}")
-        evidence = keypoint_evidence(kp2d, config.min_confidence)
-        bones, available = model_keypoint_bones(model, kset), np.asarray(model.regressor(kset).available, bool)
-        provided = provided_keypoints(evidence)
-        est_betas = _padded_betas(init.betas)
+    if start is not None and start.params.n_frames != tri.n_frames:
+        raise MvcapInputError(f"fit: the starting parameters have {start.params.n_frames} frames, the triangulation {tri.n_frames}")
+    if start is not None and start.joint_sigma is not None:  # the estimator's: a start where the evidence is weak, and the anchor
+        estimate = start.params
+        keypoints = keypoint_evidence(kp2d, config.min_confidence)
+        available = np.asarray(model.regressor(kset).available, bool)
+        evidence = AnchorEvidence(keypoints, model_keypoint_bones(model, kset), available, provided_keypoints(keypoints), model.parents)
+        est_betas = _padded_betas(estimate.betas)
         shift = model.rest_joints(torch.tensor(est_betas[None], dtype=model.dtype))[0, 0].double().numpy() - rest[0]
-        est_keypoints = _model_keypoints(model, replace(init, betas=est_betas), kset)
-        gate = gate_estimate(est_keypoints, tri.keypoints3d, evidence, bones, available, provided, kset.flip_permutation, fps, model.parents,
-                             np.asarray(init_sigma, np.float64))
-        strength = joint_evidence(evidence, bones, available, model.parents, provided)
-        start, start_rot = blend_start(start, init, strength, tri.pelvis_valid, shift, keep=gate.keep, align=gate.align)
+        est_keypoints = _model_keypoints(model, replace(estimate, betas=est_betas), kset)
+        gate = gate_estimate(est_keypoints, tri.keypoints3d, evidence, kset.flip_permutation, fps, np.asarray(start.joint_sigma, np.float64))
+        strength = evidence.joints()
+        init, start_rot = blend_start(init, estimate, strength, tri.pelvis_valid, shift, keep=gate.keep, align=gate.align)
         gate_record = gate.record(strength < 1.0)
         if config.w_anchor > 0:
-            anchor = estimator_anchor(init, init_sigma, evidence, bones, available, provided, config, gate, start_rot, strength)
+            anchor = estimator_anchor(start, evidence, config, gate, start_rot)
             if not anchor.weights.any() and anchor.betas_weight == 0:  # every joint seen well: the term is 0, skip its cost
                 anchor = None
-    elif init is not None:
-        if init.n_frames != tri.n_frames:
-            raise MvcapInputError(f"fit: the starting parameters have {init.n_frames} frames, the triangulation {tri.n_frames}")
-        start = replace(init, betas=_padded_betas(init.betas))
-    init = start
-    cfg = config if refine_2d else replace(config, iterations=0)
+    elif start is not None:
+        init = replace(start.params, betas=_padded_betas(start.params.betas))
+    cfg = config if settings.refine_2d else replace(config, iterations=0)
     noise = float(np.nanmedian(tri.reproj_error_px)) if np.isfinite(tri.reproj_error_px).any() else None
-    params, quality, calibration = refine_in_windows(model, rig, kp2d, kset, init, pose_prior, fps, tri.keypoints3d, cfg, on_step, noise, anchor)
+    problem = RefineProblem(model, rig, kp2d, kset, pose_prior, fps, tri.keypoints3d, noise, cfg)
+    params, quality, calibration = refine_in_windows(problem, init, anchor, on_step)
     valid = quality.valid & tri.pelvis_valid
     reproj = np.where(valid[:, None], quality.reproj_error_px, np.nan)
     jit = {"fit": jitter(body_joints(model, params) * np.where(valid[:, None, None], 1, np.nan), fps)}
@@ -151,29 +173,27 @@ def _padded_betas(betas: np.ndarray) -> np.ndarray:
     return out
 
 
-def estimator_anchor(estimate: BodyParams, joint_sigma: np.ndarray, evidence: np.ndarray, bones: np.ndarray, available: np.ndarray,
-                     provided: np.ndarray, config: RefineConfig, gate: AnchorGate | None = None, start_rotations: np.ndarray | None = None,
-                     strength: np.ndarray | None = None, threshold: float = 0.3) -> PoseAnchor:
-    """The estimator's estimate (T frames) with its confidence (joint_sigma (T, 24) metres) and the keypoints'
-    2D evidence ((T, K), :func:`keypoint_evidence`; ``provided`` (K,): those the capture gives,
-    :func:`provided_keypoints`) -> the fit's :class:`PoseAnchor` (see :mod:`mvcap.fit.anchor`).
+def estimator_anchor(start: FitStart, evidence: AnchorEvidence, config: RefineConfig, gate: AnchorGate | None = None,
+                     start_rotations: np.ndarray | None = None, threshold: float = 0.3) -> PoseAnchor:
+    """The estimator's estimate (``start.params``, T frames) with its confidence (``start.joint_sigma`` (T, 24) metres)
+    and the keypoints' 2D evidence (:class:`mvcap.fit.anchor.AnchorEvidence`, ``provided`` set) -> the fit's
+    :class:`PoseAnchor` (see :mod:`mvcap.fit.anchor`).
 
     gate: where the estimate may anchor (:func:`mvcap.fit.anchor.gate_estimate`; the weight is 0 elsewhere); with
-    ``start_rotations`` ((T, 24, 3, 3), :func:`mvcap.fit.anchor.blend_start`'s) and ``strength`` ((T, 24) joint
-    evidence), a joint the start took from the estimate (strength < ``threshold``, kept) is anchored to the start's
-    re-parented rotation, the others to the estimate's own. The shape's weight is scaled by
-    :meth:`mvcap.fit.anchor.AnchorGate.shape_trust`."""
-    weights = anchor_weights(evidence, np.asarray(joint_sigma, np.float64), bones, available, config.w_anchor,
-                             config.anchor_floor, config.anchor_sigma_ref_m, provided=provided)
+    ``start_rotations`` ((T, 24, 3, 3), :func:`mvcap.fit.anchor.blend_start`'s), a joint the start took from the
+    estimate (joint evidence < ``threshold``, kept) is anchored to the start's re-parented rotation, the others to
+    the estimate's own. The shape's weight is scaled by :meth:`mvcap.fit.anchor.AnchorGate.shape_trust`."""
+    estimate = start.params
+    weights = anchor_weights(evidence, np.asarray(start.joint_sigma, np.float64), config.w_anchor, config.anchor_floor, config.anchor_sigma_ref_m)
     T = estimate.n_frames
     rotations = axis_angle_to_matrix_np(np.concatenate([estimate.global_orient[:, None], estimate.body_pose], 1).reshape(-1, 3)).reshape(T, 24, 3, 3)
     if gate is not None:
         weights = np.where(gate.keep, weights, 0.0)
-        if start_rotations is not None and strength is not None:
-            took = gate.keep & (np.asarray(strength) < threshold)
+        if start_rotations is not None:
+            took = gate.keep & (evidence.joints() < threshold)
             rotations = np.where(took[..., None, None], start_rotations, rotations)
-    given = np.asarray(available, bool) & np.asarray(provided, bool)
-    seen = float(np.median(evidence[:, given].mean(1))) if given.any() else 0.0
+    given = evidence.given
+    seen = float(np.median(evidence.keypoints[:, given].mean(1))) if given.any() else 0.0
     trust = 1.0 if gate is None else gate.shape_trust()
     return PoseAnchor(rotations, weights, np.asarray(estimate.betas, np.float64), config.w_anchor_betas * (1.0 - seen) * trust)
 
@@ -237,11 +257,8 @@ def calibrated_keypoints(model: BodyModel, params: BodyParams, kset: KeypointSet
     with torch.no_grad():
         kp, J, rot = model.keypoints_joints_rotations(*_tensors(model, params), kset)
         f = lambda a: torch.as_tensor(np.asarray(a), dtype=model.dtype)  # noqa: E731
-        bones = torch.as_tensor(calibration.bones)
-        out = apply_calibration(
-            kp, J, rot, f(calibration.offsets), f(np.log(calibration.segment_scales)), bones,
-            f(chain_matrix(calibration.bones, model.parents)), torch.as_tensor(segment_of_joint(model.num_joints)), model.parents,
-        )
+        chains = KeypointChains.of(calibration.bones, model.parents, model.dtype)
+        out = apply_calibration(kp, J, rot, f(calibration.offsets), f(np.log(calibration.segment_scales)), chains)
     return out.double().numpy()
 
 
@@ -310,60 +327,3 @@ def make_result(
         segment_scales=None if calibration is None else calibration.segment_scales,
         segment_names=None if calibration is None else np.array(SEGMENT_NAMES),
     )
-
-@dataclass(frozen=True)
-class EstimatorStart:
-    """Where the learned estimator starts the fit: its estimate ``params`` (T frames) and ``joint_sigma`` ((T, 24)
-    its expected joint errors, metres), or, when its weights do not read the run's keypoints, None and
-    ``skipped``: why the fit starts from the triangulated keypoints instead."""
-
-    params: BodyParams | None = None
-    joint_sigma: np.ndarray | None = None
-    skipped: str | None = None
-
-
-def estimator_start(accepted: tuple[str, ...], keypoint_set: str, only: bool, estimate: Callable[[], tuple[BodyParams, np.ndarray]]) -> EstimatorStart:
-    """The fit's start from the estimator whose weights read the keypoint sets ``accepted``, on keypoints of
-    ``keypoint_set``: ``estimate()`` (-> (params, joint_sigma), run only when the weights read them), else, for
-    the shipped weights not asked for by name, a start from the triangulated keypoints with the reason in
-    ``skipped``. only (``--estimator-only``): the estimate is the result, so weights that cannot read the
-    keypoints raise MvcapInputError."""
-    if keypoint_set in accepted:
-        params, joint_sigma = estimate()
-        return EstimatorStart(params, joint_sigma)
-    if only:
-        raise MvcapInputError(f"--estimator-only: the shipped estimator reads {', '.join(accepted)}, not these '{keypoint_set}' keypoints")
-    return EstimatorStart(skipped=f"the shipped estimator reads {', '.join(accepted)}, not '{keypoint_set}': the fit starts from the triangulated keypoints")
-
-
-def gate_warning(gate: dict | None) -> str | None:
-    """The warning of an estimator gate record (:attr:`SequenceFit.estimator_gate`) that refused the estimate for
-    some weak joint-frames (issue 32: where it disagreed with what was seen, the fit used its prior); None otherwise."""
-    if not gate or not gate.get("joint_frames_gated"):
-        return None
-    return (
-        f"the estimator's pose disagreed with the seen keypoints in {gate['frames_gated']} frame(s) where joints lack 2D "
-        f"({gate['joint_frames_gated']} of {gate['joint_frames_weak']} weak joint-frames; median visible misfit "
-        f"{gate['visible_rms_mm_median']} mm): those joints were fitted without it, from the triangulated keypoints and the priors"
-    )
-
-
-@dataclass(frozen=True)
-class UpChoice:
-    """The world's up axis of a fit: ``up_axis`` ("+z", "-y", ..., "unknown"), ``record`` (run.json's fit ``up``:
-    the finder's evidence, or the given axis with what the finder found) and ``warning`` (a given axis that
-    overrides the one found; None otherwise)."""
-
-    up_axis: str
-    record: dict
-    warning: str | None = None
-
-
-def choose_up_axis(rig: Rig, tri: Triangulation, up: str | None) -> UpChoice:
-    """The up axis of the fit of ``tri``: found from the rig and the triangulated person
-    (:func:`mvcap.geometry.up_axis.find_up`), unless given (``up``, ``--up``, normalised: "+z", "-y", ...)."""
-    found = find_up(list(rig), tri.keypoints3d, get_keypoint_set(tri.keypoint_set))
-    if up is None:
-        return UpChoice(found.up_axis, found.record())
-    warning = f"--up {up} overrides the up axis found from the data ({found.up_axis})" if found.up_axis not in ("unknown", up) else None
-    return UpChoice(up, {"up_axis": up, "evidence": "--up", "found": found.record()}, warning)
