@@ -12,6 +12,7 @@ two views are flagged invalid, never invented.
 from __future__ import annotations
 
 import functools
+from typing import Callable
 
 from dataclasses import dataclass, replace
 
@@ -37,6 +38,7 @@ from mvcap.fit.refine import RefineConfig, RefineProblem, median_error_per_view,
 from mvcap.geometry.observations import Observations
 from mvcap.rotations import axis_angle_to_matrix_np
 from mvcap.geometry.triangulation import Triangulation, repair_swaps
+from mvcap.geometry.up_axis import find_up
 
 N_BETAS = 10
 
@@ -327,3 +329,61 @@ def make_result(
         segment_scales=None if calibration is None else calibration.segment_scales,
         segment_names=None if calibration is None else np.array(SEGMENT_NAMES),
     )
+
+
+@dataclass(frozen=True)
+class EstimatorStart:
+    """Where the learned estimator starts the fit: its estimate ``params`` (T frames) and ``joint_sigma`` ((T, 24)
+    its expected joint errors, metres), or, when its weights do not read the run's keypoints, None and
+    ``skipped``: why the fit starts from the triangulated keypoints instead."""
+
+    params: BodyParams | None = None
+    joint_sigma: np.ndarray | None = None
+    skipped: str | None = None
+
+
+def estimator_start(accepted: tuple[str, ...], keypoint_set: str, only: bool, estimate: Callable[[], tuple[BodyParams, np.ndarray]]) -> EstimatorStart:
+    """The fit's start from the estimator whose weights read the keypoint sets ``accepted``, on keypoints of
+    ``keypoint_set``: ``estimate()`` (-> (params, joint_sigma), run only when the weights read them), else, for
+    the shipped weights not asked for by name, a start from the triangulated keypoints with the reason in
+    ``skipped``. only (``--estimator-only``): the estimate is the result, so weights that cannot read the
+    keypoints raise MvcapInputError."""
+    if keypoint_set in accepted:
+        params, joint_sigma = estimate()
+        return EstimatorStart(params, joint_sigma)
+    if only:
+        raise MvcapInputError(f"--estimator-only: the shipped estimator reads {', '.join(accepted)}, not these '{keypoint_set}' keypoints")
+    return EstimatorStart(skipped=f"the shipped estimator reads {', '.join(accepted)}, not '{keypoint_set}': the fit starts from the triangulated keypoints")
+
+
+def gate_warning(gate: dict | None) -> str | None:
+    """The warning of an estimator gate record (:attr:`SequenceFit.estimator_gate`) that refused the estimate for
+    some weak joint-frames (issue 32: where it disagreed with what was seen, the fit used its prior); None otherwise."""
+    if not gate or not gate.get("joint_frames_gated"):
+        return None
+    return (
+        f"the estimator's pose disagreed with the seen keypoints in {gate['frames_gated']} frame(s) where joints lack 2D "
+        f"({gate['joint_frames_gated']} of {gate['joint_frames_weak']} weak joint-frames; median visible misfit "
+        f"{gate['visible_rms_mm_median']} mm): those joints were fitted without it, from the triangulated keypoints and the priors"
+    )
+
+
+@dataclass(frozen=True)
+class UpChoice:
+    """The world's up axis of a fit: ``up_axis`` ("+z", "-y", ..., "unknown"), ``record`` (run.json's fit ``up``:
+    the finder's evidence, or the given axis with what the finder found) and ``warning`` (a given axis that
+    overrides the one found; None otherwise)."""
+
+    up_axis: str
+    record: dict
+    warning: str | None = None
+
+
+def choose_up_axis(rig: Rig, tri: Triangulation, up: str | None) -> UpChoice:
+    """The up axis of the fit of ``tri``: found from the rig and the triangulated person
+    (:func:`mvcap.geometry.up_axis.find_up`), unless given (``up``, ``--up``, normalised: "+z", "-y", ...)."""
+    found = find_up(list(rig), tri.keypoints3d, get_keypoint_set(tri.keypoint_set))
+    if up is None:
+        return UpChoice(found.up_axis, found.record())
+    warning = f"--up {up} overrides the up axis found from the data ({found.up_axis})" if found.up_axis not in ("unknown", up) else None
+    return UpChoice(up, {"up_axis": up, "evidence": "--up", "found": found.record()}, warning)
