@@ -83,7 +83,7 @@ def test_sequence_pelvis_with_corrupted_view_and_gaps(ring4_rig):
         present[10:13] = False
         present[40:60] = False
         dets[name] = Detections(d.camera, d.keypoints, d.box, present, d.keypoint_set, d.times)
-    out = tri.triangulate_sequence(ring4_rig, dets, threshold_px=15, max_gap=5)
+    out = tri.triangulate_sequence(ring4_rig, dets, tri.TriangulationConfig(threshold_px=15, max_gap=5))
     truth = 0.5 * (P[:, li] + P[:, ri])
     seen = np.r_[0:10, 13:40, 60:T]
     assert np.linalg.norm(out.pelvis[seen] - truth[seen], axis=1).max() < 0.01
@@ -114,7 +114,7 @@ def test_left_right_swap_in_one_view_is_detected_and_undone(ring4_rig):
     kp = d.keypoints.copy()
     kp[15:35] = kp[15:35, perm]  # the detector swapped left and right for 20 frames
     dets["cam03"] = Detections(d.camera, kp, d.box, d.present, d.keypoint_set, d.times)
-    out = tri.triangulate_sequence(ring4_rig, dets, threshold_px=15)
+    out = tri.triangulate_sequence(ring4_rig, dets, tri.TriangulationConfig(threshold_px=15))
     assert out.swapped[15:35, 2].all()
     assert out.swapped.sum() == 20
     assert (out.flags[15:35] & tri.FLAG_SWAP_FIXED).all()
@@ -123,7 +123,7 @@ def test_left_right_swap_in_one_view_is_detected_and_undone(ring4_rig):
     # the swapped view is used again once fixed
     assert np.nanmax(out.reproj_error_px[15:35, 2]) < 3.0
 
-    off = tri.triangulate_sequence(ring4_rig, dets, threshold_px=15, fix_swaps=False)
+    off = tri.triangulate_sequence(ring4_rig, dets, tri.TriangulationConfig(threshold_px=15, fix_swaps=False))
     assert not off.swapped.any()
     assert np.nanmax(off.reproj_error_px[15:35, 2]) > 20  # left uncorrected, the view disagrees
 
@@ -182,7 +182,7 @@ def test_a_flip_of_the_legs_alone_or_the_arms_alone_is_found_and_undone(ring4_ri
     kp = d.keypoints.copy()
     kp[10:25] = kp[10:25][:, BLAZEPOSE33.group_flip_permutation(bit)]
     dets["cam02"] = Detections(d.camera, kp, d.box, d.present, d.keypoint_set, d.times)
-    out = tri.triangulate_sequence(ring4_rig, dets, threshold_px=15)
+    out = tri.triangulate_sequence(ring4_rig, dets, tri.TriangulationConfig(threshold_px=15))
     assert (out.swap_groups[10:25, 1] == bit).all()
     assert out.swap_groups.sum() == 15 * bit  # nothing else, in no other view
     assert np.nanmax(np.linalg.norm(out.keypoints3d[..., :3] - P, axis=-1)) < 0.01
@@ -199,7 +199,7 @@ def test_swap_groups_survive_a_save_and_older_files_read_as_whole_body(ring4_rig
     kp = d.keypoints.copy()
     kp[5:12] = kp[5:12][:, BLAZEPOSE33.group_flip_permutation(1)]
     dets["cam03"] = Detections(d.camera, kp, d.box, d.present, d.keypoint_set, d.times)
-    out = tri.triangulate_sequence(ring4_rig, dets, threshold_px=15)
+    out = tri.triangulate_sequence(ring4_rig, dets, tri.TriangulationConfig(threshold_px=15))
     out.save(tmp_path / "t.npz")
     back = tri.Triangulation.load(tmp_path / "t.npz")
     np.testing.assert_array_equal(back.swap_groups, out.swap_groups)
@@ -219,7 +219,7 @@ def test_a_hip_unseen_in_every_view_gets_a_pelvis_from_the_other_hip_and_the_tru
         kp = d.keypoints.copy()
         kp[8:22, ri, 2] = 0.0  # 14 frames: longer than the gap interpolation may bridge
         dets[n] = Detections(d.camera, kp, d.box, d.present, d.keypoint_set, d.times)
-    out = tri.triangulate_sequence(ring4_rig, dets, threshold_px=15, max_gap=5)
+    out = tri.triangulate_sequence(ring4_rig, dets, tri.TriangulationConfig(threshold_px=15, max_gap=5))
     li = BLAZEPOSE33.index("left_hip")
     truth = 0.5 * (P[:, li] + P[:, ri])
     assert out.pelvis_valid.all()

@@ -76,7 +76,11 @@ _N_INTR = {"none": 0, "focal": 2, "all": 6}
 
 
 class _Problem:
-    def __init__(self, cameras, frame_R, frame_t, local, obs, intrinsics, fixed_cameras, fixed_frames, fixed_intrinsics):
+    """The parameter layout of one adjustment: ``[camera extrinsics 6V | intrinsics ni V | frames pf F]``
+    (rotation updates in radians, translations and points in metres, intrinsics in pixels), the free ones
+    and the observations' residuals over them."""
+
+    def __init__(self, cameras, frame_R, frame_t, local, obs: BundleObservations, intrinsics: str, fixed_cameras: tuple[int, ...]):
         self.cams = list(cameras)
         self.V = len(self.cams)
         self.rigid = frame_R is not None
@@ -95,11 +99,7 @@ class _Problem:
         free = np.ones(n_full, bool)
         for c in fixed_cameras:
             free[6 * c : 6 * c + 6] = False
-        for c in fixed_intrinsics:
-            free[6 * self.V + self.ni * c : 6 * self.V + self.ni * (c + 1)] = False
         off = 6 * self.V + self.ni * self.V
-        for f in fixed_frames:
-            free[off + self.pf * f : off + self.pf * (f + 1)] = False
         self.free = free
         self.off = off
         self.x_full0 = np.zeros(n_full)
@@ -195,6 +195,19 @@ class _Problem:
         return S
 
 
+@dataclass(frozen=True)
+class BundleSettings:
+    """How :func:`bundle_adjust` solves: the intrinsics refined per camera ("none", "focal": fx, fy, or "all":
+    fx, fy, cx, cy, k1, k2); scipy's robust ``loss`` and its scale ``f_scale_px`` (pixels); at most ``max_nfev``
+    evaluations of the residuals; ``ftol``, scipy's relative tolerance on the cost."""
+
+    intrinsics: str = "none"
+    loss: str = "soft_l1"
+    f_scale_px: float = 1.0
+    max_nfev: int = 200
+    ftol: float = 1e-8
+
+
 def bundle_adjust(
     cameras: list[Camera] | tuple[Camera, ...],
     frame_t: np.ndarray,
@@ -202,39 +215,34 @@ def bundle_adjust(
     obs: BundleObservations,
     *,
     frame_R: np.ndarray | None = None,
-    intrinsics: str = "none",
     fixed_cameras: tuple[int, ...] = (),
-    fixed_frames: tuple[int, ...] = (),
-    fixed_intrinsics: tuple[int, ...] = (),
-    loss: str = "soft_l1",
-    f_scale_px: float = 1.0,
-    max_nfev: int = 200,
-    ftol: float = 1e-8,
+    settings: BundleSettings = BundleSettings(),
 ) -> BundleResult:
     """Refine cameras and structure on observations (see the module docstring).
 
     cameras: V starting cameras. frame_t: (F, 3) frame translations (rigid) or points (free), metres.
     local_points: (L, 3) points in a frame (board corners; ``[[0, 0, 0]]`` for free points).
     frame_R: (F, 3, 3) frame rotations (frame -> world) for rigid frames; None for free points.
-    intrinsics: "none", "focal" or "all". fixed_*: indices held at their starting values.
-    loss, f_scale_px: scipy's robust loss and its scale in pixels.
+    fixed_cameras: indices of the cameras held at their starting poses (the gauge).
+    settings: the intrinsics refined, the robust loss and the solver's budget (:class:`BundleSettings`).
     Returns a :class:`BundleResult`; the cameras keep names, sizes and other fields.
     """
+    intrinsics, loss = settings.intrinsics, settings.loss
     if intrinsics not in _N_INTR:
         raise MvcapInputError(f"--refine-intrinsics {str(intrinsics)[:40]!r}: expected none, focal (fx, fy) or all (fx, fy, cx, cy, k1, k2)")
     if loss not in LOSSES:
         raise MvcapInputError(f"loss {loss!r}: expected one of {', '.join(LOSSES)}")
     if len(obs) == 0:
         raise MvcapInputError("bundle adjustment: no observations")
-    p = _Problem(cameras, frame_R, frame_t, local_points, obs, intrinsics, fixed_cameras, fixed_frames, fixed_intrinsics)
+    p = _Problem(cameras, frame_R, frame_t, local_points, obs, intrinsics, tuple(fixed_cameras))
     x0 = np.zeros(int(p.free.sum()))
     x0[:] = p.x_full0[p.free]
     err0 = np.linalg.norm(p.project(x0) - obs.uv, axis=1)
     if len(x0) == 0:
         return BundleResult(tuple(cameras), frame_R, np.asarray(frame_t), err0, err0, 0, "nothing to adjust")
     res = least_squares(
-        p.residuals, x0, jac_sparsity=p.sparsity(), loss=loss, f_scale=f_scale_px, method="trf",
-        x_scale="jac", max_nfev=max_nfev, ftol=ftol, xtol=1e-10, gtol=1e-10, tr_solver="lsmr",
+        p.residuals, x0, jac_sparsity=p.sparsity(), loss=loss, f_scale=settings.f_scale_px, method="trf",
+        x_scale="jac", max_nfev=settings.max_nfev, ftol=settings.ftol, xtol=1e-10, gtol=1e-10, tr_solver="lsmr",
     )
     Rc, tc, intr, Rf, tf = p.unpack(res.x)
     out = []

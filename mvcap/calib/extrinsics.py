@@ -40,7 +40,7 @@ import cv2
 import numpy as np
 
 from mvcap.calib.boards import Board, BoardDetection
-from mvcap.calib.bundle import BundleObservations, bundle_adjust
+from mvcap.calib.bundle import BundleObservations, BundleSettings, bundle_adjust
 from mvcap.calib.camera import Camera, Rig
 from mvcap.calib.sanity import MAX_SPREAD_M, MIN_SPREAD_M
 from mvcap.errors import MvcapInputError
@@ -177,70 +177,63 @@ def _medoid_pose(poses: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray
     return poses[int(np.argmin(cost))]
 
 
-def calibrate_extrinsics(
-    board: Board,
-    intrinsics: list[Camera],
-    detections: dict[str, CameraDetections],
-    origin: str = "board",
-    max_view_rms_px: float = 10.0,
-    loss: str = "soft_l1",
-) -> ExtrinsicsResult:
-    """World->camera poses of every camera from synchronised board detections.
+#: a board pose: board -> camera rotation (3, 3), translation (3,) metres, one-view RMS reprojection error (px)
+BoardPose = tuple[np.ndarray, np.ndarray, float]
 
-    intrinsics: the cameras (K, dist, size used; R, t ignored), in output order.
-    detections: camera name -> {frame index: detection}.
-    origin: "board" (the board in the frame seen by the most cameras), "frame:N" (the board in frame N)
-      or a camera name (that camera at the origin, looking down +z).
-    Raises MvcapInputError when fewer than 2 cameras are given, a camera never saw the board,
-    or the cameras do not share views that link them all.
-    """
-    names = [c.name for c in intrinsics]
-    if len(names) < 2:
-        raise MvcapInputError(f"extrinsics need at least 2 cameras seeing the board together (got {len(names)}: {', '.join(names)}); pass one video per camera")
-    cams = {c.name: c for c in intrinsics}
-    detections = {n: dict(detections.get(n, {})) for n in names}  # relabelled below, the caller's left as given
-    sym = board_symmetries(board)
-    sym_inv = [_inv(R, t) for R, t, _ in sym]  # a view's pose relabelled by symmetry g: P ∘ G_g⁻¹
-    warnings: list[str] = []
-    # 1. board poses per camera and frame
-    poses: dict[str, dict[int, tuple]] = {}
-    for n in names:
+
+def _board_poses(board: Board, cams: dict[str, Camera], detections: dict[str, CameraDetections], max_view_rms_px: float) -> dict[str, dict[int, BoardPose]]:
+    """Step 1: camera -> {frame: board pose} from each view alone (:func:`board_pose`), views above
+    ``max_view_rms_px`` left out; MvcapInputError naming the cameras that never saw the board."""
+    poses: dict[str, dict[int, BoardPose]] = {}
+    for n in cams:
         poses[n] = {}
         for f, det in detections[n].items():
             bp = board_pose(board, cams[n], det)
             if bp is not None and bp[2] <= max_view_rms_px:
                 poses[n][f] = bp
-    never = [n for n in names if not poses[n]]
+    never = [n for n in cams if not poses[n]]
     if never:
         raise MvcapInputError(
             f"the board ({board.spec}) was never found in camera(s) {', '.join(never)}; "
             "check --board (size, square count, dictionary) and that those videos show the board"
         )
-    # 2. pairwise relative poses over the view graph
+    return poses
+
+
+def _relative_poses(names: list[str], poses: dict[str, dict[int, BoardPose]], sym_inv: list) -> tuple[np.ndarray, dict, dict]:
+    """Step 2: the view graph. Returns (shared (V, V) frames that agree on each pair's relative pose,
+    {(i, j): cam i -> cam j (R, t) for i < j}, {(i, j): frames in common} of the pairs whose frames cannot tell
+    how a symmetric board was turned). sym_inv: the inverse motions of :func:`board_symmetries`."""
     V = len(names)
     shared = np.zeros((V, V), int)
     rel: dict[tuple[int, int], tuple] = {}
     ambiguous: dict[tuple[int, int], int] = {}
     for i in range(V):
-        for j in range(V):
-            if i >= j:
-                continue
+        for j in range(i + 1, V):
             common = sorted(set(poses[names[i]]) & set(poses[names[j]]))
-            if common:
-                cand = []
-                for f in common:
-                    Ri, ti, _ = poses[names[i]][f]
-                    Rj, tj, _ = poses[names[j]][f]
-                    inv_i = _inv(Ri, ti)
-                    cand.append([_compose(*_compose(Rj, tj, *g), *inv_i) for g in sym_inv])  # cam i -> cam j, per relabelling of j
-                rel[(i, j)], agree, tie = _consensus_pose(cand)
-                shared[i, j] = shared[j, i] = agree
-                if tie and len(sym) > 1:
-                    ambiguous[(i, j)] = len(common)
+            if not common:
+                continue
+            cand = []
+            for f in common:
+                Ri, ti, _ = poses[names[i]][f]
+                Rj, tj, _ = poses[names[j]][f]
+                inv_i = _inv(Ri, ti)
+                cand.append([_compose(*_compose(Rj, tj, *g), *inv_i) for g in sym_inv])  # cam i -> cam j, per relabelling of j
+            rel[(i, j)], agree, tie = _consensus_pose(cand)
+            shared[i, j] = shared[j, i] = agree
+            if tie and len(sym_inv) > 1:
+                ambiguous[(i, j)] = len(common)
+    return shared, rel, ambiguous
+
+
+def _spanning_tree(board: Board, names: list[str], shared: np.ndarray, rel: dict, ambiguous: dict, warnings: list[str]):
+    """The view graph's maximum spanning tree (Prim) from the reference camera (the one sharing the most
+    frames). Returns (ref, {camera index: ref -> camera (R, t)}, tree edges (a, b, shared frames)); a tree edge
+    between cameras whose frames cannot tell the board's turn adds a warning to ``warnings``."""
+    V = len(names)
     ref = int(np.argmax(shared.sum(1)))
-    # maximum spanning tree (Prim) from the reference camera
     in_tree = {ref}
-    to_ref = {ref: (np.eye(3), np.zeros(3))}  # cam c -> ref cam... stored as ref -> c
+    to_ref = {ref: (np.eye(3), np.zeros(3))}  # stored as ref -> c
     edges = []
     while len(in_tree) < V:
         best = None
@@ -267,7 +260,15 @@ def calibrate_extrinsics(
         to_ref[b] = _compose(R_ab, t_ab, *to_ref[a])  # ref -> b
         in_tree.add(b)
         edges.append((names[a], names[b], int(best[2])))
-    # 3. board poses (board -> ref camera) per frame, from the camera that saw it with the lowest error
+    return ref, to_ref, edges
+
+
+def _frame_poses(names: list[str], poses: dict, detections: dict[str, CameraDetections], to_ref: dict, sym: list, sym_inv: list):
+    """Step 3: the board -> ref camera pose (R, t) of every frame, from the camera that saw it with the lowest
+    error. With a symmetric board (``sym``, :func:`board_symmetries`; ``sym_inv`` their inverses) the other views'
+    corners are relabelled to agree with that pose, in ``detections`` and ``poses`` (both changed in place).
+    Returns (the frames, sorted; frame -> indices of the cameras that saw it; frame -> board -> ref; views relabelled)."""
+    V = len(names)
     frames = sorted(set().union(*[set(poses[n]) for n in names]))
     seen_by = {f: [c for c in range(V) if f in poses[names[c]]] for f in frames}
     frame_ref = {}
@@ -290,30 +291,45 @@ def calibrate_extrinsics(
                 detections[names[o]][f] = BoardDetection(sym[g][2][det.ids], det.corners)
                 poses[names[o]][f] = (*_compose(Ro, to, *sym_inv[g]), rms)
                 relabelled += 1
-    # world frame
+    return frames, seen_by, frame_ref, relabelled
+
+
+def _world_frame(origin: str, names: list[str], frames: list[int], seen_by: dict, detections: dict[str, CameraDetections]) -> int:
+    """The frame whose board is the world (see :func:`calibrate_extrinsics`): N for "frame:N", else the frame
+    seen by the most cameras, then with the most corners found, then the earliest. MvcapInputError for an
+    origin that is none of board, frame:N (a frame where the board was found) or a camera name."""
     if origin.startswith("frame:"):
         try:
             f0 = int(origin.split(":", 1)[1])
         except ValueError:
             raise MvcapInputError(f"--origin {origin!r}: expected board, frame:N or a camera name") from None
-        if f0 not in frame_ref:
+        if f0 not in seen_by:
             raise MvcapInputError(f"--origin {origin}: the board was not found in frame {f0} (found in frames {frames[0]}..{frames[-1]}, {len(frames)} in all)")
     else:
         # the frame seen by the most cameras; among those, the one with the most corners found
         f0 = max(frames, key=lambda f: (len(seen_by[f]), sum(len(detections[names[c]][f]) for c in seen_by[f]), -f))
     if origin not in ("board",) and not origin.startswith("frame:") and origin not in names:
         raise MvcapInputError(f"--origin {origin!r}: expected board, frame:N or a camera name ({', '.join(names)})")
+    return f0
+
+
+def _starting_point(intrinsics: list[Camera], to_ref: dict, frame_ref: dict, frames: list[int], f0: int):
+    """The bundle adjustment's start in the world of frame f0's board: (cameras with world -> camera poses,
+    (F, 3, 3) board -> world rotations, (F, 3) translations in metres, one per frame of ``frames``)."""
     Rw, tw = frame_ref[f0]  # world(board f0) -> ref
-    fidx = {f: k for k, f in enumerate(frames)}
     start = []
-    for n in names:
-        R_c, t_c = _compose(*to_ref[names.index(n)], Rw, tw)  # world -> ref -> c
-        start.append(cams[n].with_(R=R_c, t=t_c))
+    for c, cam in enumerate(intrinsics):
+        R_c, t_c = _compose(*to_ref[c], Rw, tw)  # world -> ref -> c
+        start.append(cam.with_(R=R_c, t=t_c))
     # board poses in the world: board -> world = (world -> ref)^-1 ∘ (board -> ref)
     Rwi, twi = _inv(Rw, tw)
     fR = np.stack([_compose(Rwi, twi, *frame_ref[f])[0] for f in frames])
     ft = np.stack([_compose(Rwi, twi, *frame_ref[f])[1] for f in frames])
-    # observations
+    return start, fR, ft
+
+
+def _board_observations(names: list[str], poses: dict, detections: dict[str, CameraDetections], fidx: dict[int, int]) -> BundleObservations:
+    """Every corner of every view with a board pose: camera index, frame index (``fidx``), corner id, pixels; weight 1."""
     obs_c, obs_f, obs_l, obs_uv = [], [], [], []
     for c, n in enumerate(names):
         for f in poses[n]:
@@ -322,13 +338,20 @@ def calibrate_extrinsics(
             obs_f.append(np.full(len(det), fidx[f]))
             obs_l.append(det.ids)
             obs_uv.append(det.corners)
-    obs = BundleObservations(np.concatenate(obs_c), np.concatenate(obs_f), np.concatenate(obs_l), np.concatenate(obs_uv), np.ones(sum(map(len, obs_c))))
-    local = board.object_points()
+    return BundleObservations(np.concatenate(obs_c), np.concatenate(obs_f), np.concatenate(obs_l), np.concatenate(obs_uv), np.ones(sum(map(len, obs_c))))
+
+
+def _adjust(start: list[Camera], frame_poses: tuple, local: np.ndarray, obs: BundleObservations, ref: int, loss: str, names: list[str], frames: list[int]):
+    """Step 4: the bundle adjustment of cameras and board poses (``frame_poses``: (F, 3, 3), (F, 3) board -> world),
+    the reference camera held; views (camera, frame) with a gross error (RMS above 3 px and 5 times the median
+    view's) are dropped and the adjustment redone, at most 3 adjustments in all.
+    Returns (the last result, the observations it used, the (camera name, frame) views dropped)."""
+    fR, ft = frame_poses
     dropped: list[tuple[str, int]] = []
     for attempt in range(3):
-        # gauge: the reference camera is held; the world is re-anchored on the adjusted board of frame f0 below,
+        # gauge: the reference camera is held; the world is re-anchored on the adjusted board of frame f0 after,
         # so that board's pose comes from every camera that saw it, not from the first PnP
-        res = bundle_adjust(start, ft, local, obs, frame_R=fR, fixed_cameras=(ref,), loss=loss, f_scale_px=1.0, max_nfev=100)
+        res = bundle_adjust(start, ft, local, obs, frame_R=fR, fixed_cameras=(ref,), settings=BundleSettings(loss=loss, f_scale_px=1.0, max_nfev=100))
         # drop views (camera, frame) with a gross error
         key = obs.camera * (len(frames) + 1) + obs.frame
         uk, inv = np.unique(key, return_inverse=True)
@@ -342,8 +365,14 @@ def calibrate_extrinsics(
         obs = obs.subset(~bad[inv])
         start = list(res.cameras)
         fR, ft = res.frame_R, res.frame_t
+    return res, obs, dropped
+
+
+def _world_cameras(res, board_f0: int, f0: int, origin: str, names: list[str]) -> tuple[list[Camera], str]:
+    """The adjusted cameras in the chosen world: the adjusted board of frame f0 (index ``board_f0`` among the
+    adjusted frames), or the camera named ``origin``. Returns (cameras, how the world was chosen)."""
     # world := the adjusted board of frame f0 (board -> world was (R0, t0); make it the identity)
-    R0, t0 = res.frame_R[fidx[f0]], res.frame_t[fidx[f0]]
+    R0, t0 = res.frame_R[board_f0], res.frame_t[board_f0]
     rig_cams = [c.with_(R=c.R @ R0, t=c.R @ t0 + c.t) for c in res.cameras]
     world = f"board in frame {f0}"
     if origin in names:
@@ -351,6 +380,12 @@ def calibrate_extrinsics(
         R0, t0 = c0.R, c0.t  # world -> c0; new world = c0's frame: X_old = R0ᵀ (X_new - t0)
         rig_cams = [c.with_(R=c.R @ R0.T, t=c.t - c.R @ R0.T @ t0) for c in rig_cams]
         world = f"camera {origin}"
+    return rig_cams, world
+
+
+def _per_camera(names: list[str], res, obs: BundleObservations, frames: list[int], poses: dict, dropped: list, warnings: list[str]) -> dict[str, dict]:
+    """camera -> {frames, corners, median_px, rms_px, one_view_rms_px} after the adjustment (pixels); a camera
+    that lost half its views or whose median error is far above its one-view fits adds a warning to ``warnings``."""
     per = {}
     for c, n in enumerate(names):
         e = res.errors_px[obs.camera == c]
@@ -374,7 +409,12 @@ def calibrate_extrinsics(
                 "fitted alone: the rig does not explain its views (the board seen from behind through a transparent sheet, "
                 "videos out of sync, wrong intrinsics, or a board that moved or bent); do not trust this rig before checking"
             )
-    rig = Rig(tuple(rig_cams), source="<extrinsics>", notes=(f"world frame: {world}, metres",))
+    return per
+
+
+def _check_spread(rig: Rig, board: Board) -> None:
+    """Refuse a rig whose camera centres are implausibly far apart or close together (a wrong unit in --board)."""
+    V = len(rig)
     if V >= 2:
         d = rig.distances()[np.triu_indices(V, 1)]
         if d.max() > MAX_SPREAD_M or d.max() < MIN_SPREAD_M:
@@ -383,6 +423,47 @@ def calibrate_extrinsics(
                 f"{MIN_SPREAD_M * 100:.0f} cm to {MAX_SPREAD_M:.0f} m of a capture room, so it was not written: check the square "
                 "size and its unit in --board (the side of one printed square, e.g. checker:4x7:60mm)"
             )
+
+
+def calibrate_extrinsics(
+    board: Board,
+    intrinsics: list[Camera],
+    detections: dict[str, CameraDetections],
+    origin: str = "board",
+    max_view_rms_px: float = 10.0,
+    loss: str = "soft_l1",
+) -> ExtrinsicsResult:
+    """World->camera poses of every camera from synchronised board detections (steps 1-4 of the module docstring).
+
+    intrinsics: the cameras (K, dist, size used; R, t ignored), in output order.
+    detections: camera name -> {frame index: detection}.
+    origin: "board" (the board in the frame seen by the most cameras), "frame:N" (the board in frame N)
+      or a camera name (that camera at the origin, looking down +z).
+    max_view_rms_px: views whose one-view board pose fits worse (pixels) are not used; loss: the adjustment's.
+    Raises MvcapInputError when fewer than 2 cameras are given, a camera never saw the board,
+    or the cameras do not share views that link them all.
+    """
+    names = [c.name for c in intrinsics]
+    if len(names) < 2:
+        raise MvcapInputError(f"extrinsics need at least 2 cameras seeing the board together (got {len(names)}: {', '.join(names)}); pass one video per camera")
+    cams = {c.name: c for c in intrinsics}
+    detections = {n: dict(detections.get(n, {})) for n in names}  # relabelled below, the caller's left as given
+    sym = board_symmetries(board)
+    sym_inv = [_inv(R, t) for R, t, _ in sym]  # a view's pose relabelled by symmetry g: P ∘ G_g⁻¹
+    warnings: list[str] = []
+    poses = _board_poses(board, cams, detections, max_view_rms_px)
+    shared, rel, ambiguous = _relative_poses(names, poses, sym_inv)
+    ref, to_ref, edges = _spanning_tree(board, names, shared, rel, ambiguous, warnings)
+    frames, seen_by, frame_ref, relabelled = _frame_poses(names, poses, detections, to_ref, sym, sym_inv)
+    f0 = _world_frame(origin, names, frames, seen_by, detections)
+    fidx = {f: k for k, f in enumerate(frames)}
+    start, fR, ft = _starting_point([cams[n] for n in names], to_ref, frame_ref, frames, f0)
+    obs = _board_observations(names, poses, detections, fidx)
+    res, obs, dropped = _adjust(start, (fR, ft), board.object_points(), obs, ref, loss, names, frames)
+    rig_cams, world = _world_cameras(res, fidx[f0], f0, origin, names)
+    per = _per_camera(names, res, obs, frames, poses, dropped, warnings)
+    rig = Rig(tuple(rig_cams), source="<extrinsics>", notes=(f"world frame: {world}, metres",))
+    _check_spread(rig, board)
     return ExtrinsicsResult(rig, per, edges, world, dropped, len(np.unique(obs.frame)), relabelled, tuple(warnings))
 
 

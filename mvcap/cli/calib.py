@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Optional
 
@@ -14,7 +15,7 @@ from rich.text import Text
 from mvcap.calib.boards import BOARD_SPEC_HELP
 from mvcap.calib.formats import FORMAT_NAMES
 from mvcap.cli import options as opt
-from mvcap.cli.common import log, print_json, progress
+from mvcap.cli.common import log, print_json, progress, settings_command
 from mvcap.errors import MvcapInputError
 
 app = typer.Typer(
@@ -212,18 +213,24 @@ def _intrinsics_groups(inputs: list[Path], name: Optional[str]) -> list[tuple[st
     return groups
 
 
+@dataclass(frozen=True)
+class IntrinsicsOptions:
+    """``mvcap calib intrinsics``'s arguments and options (each field's default is its declaration)."""
+
+    inputs: list[Path] = typer.Argument(..., metavar="IMAGES_OR_VIDEO...", help="Images, folders of images or videos of the board. Each folder or video is one camera (named after it); loose images are one camera.")
+    board: str = typer.Option(..., "--board", help=_BOARD_HELP)
+    out: Path = typer.Option(..., "-o", "--out", help="Calibration to write (rig.yaml by default; any writable format); R = I, t = 0, marked intrinsics_only: the --intrinsics of 'calib extrinsics' and 'calib from-person'.")
+    model: str = typer.Option("opencv5", "--model", help="Distortion model: opencv5 (k1 k2 p1 p2 k3), opencv8 (rational) or fisheye.")
+    name: Optional[str] = typer.Option(None, "--name", help="Camera name (default: the folder or video name, without int_/_img).")
+    max_frames: int = typer.Option(40, "--max-frames", min=3, help="Views kept from a video: well spread over the image, sharp.")
+    fix_aspect: bool = typer.Option(False, "--fix-aspect", help="Hold fx/fy at 1 (square pixels).")
+    coverage: Optional[Path] = typer.Option(None, "--coverage", help="Folder for the coverage pictures (default: next to OUT, as OUT_STEM.CAM.coverage.png).")
+    as_json: bool = opt.as_json("one JSON object")
+
+
 @app.command("intrinsics")
-def intrinsics_cmd(
-    inputs: list[Path] = typer.Argument(..., metavar="IMAGES_OR_VIDEO...", help="Images, folders of images or videos of the board. Each folder or video is one camera (named after it); loose images are one camera."),
-    board: str = typer.Option(..., "--board", help=_BOARD_HELP),
-    out: Path = typer.Option(..., "-o", "--out", help="Calibration to write (rig.yaml by default; any writable format); R = I, t = 0, marked intrinsics_only: the --intrinsics of 'calib extrinsics' and 'calib from-person'."),
-    model: str = typer.Option("opencv5", "--model", help="Distortion model: opencv5 (k1 k2 p1 p2 k3), opencv8 (rational) or fisheye."),
-    name: Optional[str] = typer.Option(None, "--name", help="Camera name (default: the folder or video name, without int_/_img)."),
-    max_frames: int = typer.Option(40, "--max-frames", min=3, help="Views kept from a video: well spread over the image, sharp."),
-    fix_aspect: bool = typer.Option(False, "--fix-aspect", help="Hold fx/fy at 1 (square pixels)."),
-    coverage: Optional[Path] = typer.Option(None, "--coverage", help="Folder for the coverage pictures (default: next to OUT, as OUT_STEM.CAM.coverage.png)."),
-    as_json: bool = opt.as_json("one JSON object"),
-) -> None:
+@settings_command(IntrinsicsOptions)
+def intrinsics_cmd(o: IntrinsicsOptions) -> None:
     """Intrinsics (K and distortion) of each camera from images or a video of a checkerboard or ChArUco board."""
     from mvcap.calib.camera import Rig
     from mvcap.calib.io import save_rig
@@ -233,16 +240,17 @@ def intrinsics_cmd(
     from mvcap.calib.boards import Board
     from mvcap.calib.intrinsics import MODELS, board_views, calibrate_intrinsics, coverage_image
 
-    b = Board.parse(board)
-    if model not in MODELS:  # before the search for the board, which takes a while
-        raise MvcapInputError(f"--model {model[:40]!r}: expected one of {', '.join(MODELS)}")
-    groups = _intrinsics_groups(inputs, name)
+    b = Board.parse(o.board)
+    if o.model not in MODELS:  # before the search for the board, which takes a while
+        raise MvcapInputError(f"--model {o.model[:40]!r}: expected one of {', '.join(MODELS)}")
+    groups = _intrinsics_groups(o.inputs, o.name)
+    out = o.out
     cams, results = [], []
     out_table = Console(stderr=True, highlight=False)
     for cam_name, files in groups:
         with progress(f"{cam_name}: looking for the board", None, "images") as bar:
-            views = board_views(b, files, max_frames, bar.advance)
-        res = calibrate_intrinsics(b, views, cam_name, model=model, fix_aspect=fix_aspect)
+            views = board_views(b, files, o.max_frames, bar.advance)
+        res = calibrate_intrinsics(b, views, cam_name, model=o.model, fix_aspect=o.fix_aspect)
         cams.append(res.camera)
         results.append(res)
         table = Table(title=Text(f"{cam_name}: {len(res.per_image)} views, RMS {res.rms_px:.3f} px, fx {res.camera.K[0, 0]:.1f}, fy {res.camera.K[1, 1]:.1f}, coverage {100 * res.coverage:.0f} %"), title_justify="left")
@@ -257,7 +265,7 @@ def intrinsics_cmd(
             log(f"{cam_name}: left out for a large error: {', '.join(res.rejected)}")
         if res.coverage < 0.4:
             log(f"warning: {cam_name}: the corners cover {100 * res.coverage:.0f} % of the image; show the board near the edges and corners too, or the distortion is guessed there")
-        cdir = coverage or out.parent
+        cdir = o.coverage or out.parent
         cdir.mkdir(parents=True, exist_ok=True)
         cpath = cdir / f"{out.name.split('.')[0]}.{cam_name}.coverage.png"
         cv2.imwrite(str(cpath), cv2.cvtColor(coverage_image(res.camera.size, [v for v in views if v.detection is not None and v.label not in res.rejected]), cv2.COLOR_RGB2BGR))
@@ -267,7 +275,7 @@ def intrinsics_cmd(
     for n in notes:
         log(f"note: {n}")
     log(f"wrote {len(cams)} camera(s) to {out}")
-    if as_json:
+    if o.as_json:
         print_json({"output": str(out), "board": b.spec, "cameras": [r.summary() for r in results]})
 
 
@@ -346,19 +354,25 @@ def extrinsics_cmd(
         print_json({"output": str(out), "board": b.spec, **res.summary()})
 
 
+@dataclass(frozen=True)
+class RefineOptions:
+    """``mvcap calib refine``'s arguments and options (each field's default is its declaration)."""
+
+    run: Path = typer.Argument(..., help="A finished run (mvcap run or mvcap detect): RUN/run.json and RUN/detections/*.npz.")
+    out: Optional[Path] = typer.Option(None, "-o", "--out", help="Refined calibration to write (default: RUN/calib_refined.yaml).")
+    refine_intrinsics: str = typer.Option("none", "--refine-intrinsics", help="Also refine intrinsics: none, focal (fx, fy) or all (fx, fy, cx, cy, k1, k2).")
+    holdout: float = typer.Option(0.5, "--holdout", help="Share of the frames, at the end, kept out of the adjustment to measure it.")
+    joints: str = typer.Option("body", "--joints", help="Keypoints to adjust on: body (shoulders, elbows, wrists, hips, knees, ankles, heels, feet), all, or comma-separated names.")
+    min_motion: float = typer.Option(0.25, "--min-motion", help="Refuse when the pelvis moves less than this (metres) in the fit frames.")
+    min_confidence: float = typer.Option(0.5, "--min-confidence", help="2D keypoints below this confidence are not used.")
+    max_move: float = typer.Option(0.05, "--max-move", min=0.0, help="Refuse (write nothing) when a camera's centre would move more than this (metres).")
+    max_turn: float = typer.Option(2.0, "--max-turn", min=0.0, help="Refuse (write nothing) when a camera would turn more than this (degrees).")
+    as_json: bool = opt.as_json("one JSON object")
+
+
 @app.command("refine")
-def refine_cmd(
-    run: Path = typer.Argument(..., help="A finished run (mvcap run or mvcap detect): RUN/run.json and RUN/detections/*.npz."),
-    out: Optional[Path] = typer.Option(None, "-o", "--out", help="Refined calibration to write (default: RUN/calib_refined.yaml)."),
-    refine_intrinsics: str = typer.Option("none", "--refine-intrinsics", help="Also refine intrinsics: none, focal (fx, fy) or all (fx, fy, cx, cy, k1, k2)."),
-    holdout: float = typer.Option(0.5, "--holdout", help="Share of the frames, at the end, kept out of the adjustment to measure it."),
-    joints: str = typer.Option("body", "--joints", help="Keypoints to adjust on: body (shoulders, elbows, wrists, hips, knees, ankles, heels, feet), all, or comma-separated names."),
-    min_motion: float = typer.Option(0.25, "--min-motion", help="Refuse when the pelvis moves less than this (metres) in the fit frames."),
-    min_confidence: float = typer.Option(0.5, "--min-confidence", help="2D keypoints below this confidence are not used."),
-    max_move: float = typer.Option(0.05, "--max-move", min=0.0, help="Refuse (write nothing) when a camera's centre would move more than this (metres)."),
-    max_turn: float = typer.Option(2.0, "--max-turn", min=0.0, help="Refuse (write nothing) when a camera would turn more than this (degrees)."),
-    as_json: bool = opt.as_json("one JSON object"),
-) -> None:
+@settings_command(RefineOptions)
+def refine_cmd(o: RefineOptions) -> None:
     """Bundle adjustment of a run's calibration on the person's 2D keypoints; keeps the original world frame and scale.
 
     A nearly right rig is corrected; a correction beyond --max-move / --max-turn is refused."""
@@ -366,13 +380,15 @@ def refine_cmd(
     from mvcap.calib.io import save_rig
 
     from mvcap.detect.store import load_detections
-    from mvcap.selfcal.refine import BODY_KEYPOINTS, refine_rig, rig_from_run
+    from mvcap.selfcal.refine import BODY_KEYPOINTS, RefineSettings, refine_rig, rig_from_run
 
+    run, joints = o.run, o.joints
     rig = rig_from_run(run)
     dets = load_detections(run, [n for n in rig.names if (run / "detections" / f"{n}.npz").exists()])
     kp = BODY_KEYPOINTS if joints == "body" else (None if joints == "all" else tuple(k.strip() for k in joints.split(",") if k.strip()))
-    res = refine_rig(rig, dets, intrinsics=refine_intrinsics, holdout=holdout, keypoints=kp, min_motion_m=min_motion, min_confidence=min_confidence,
-                     max_move_m=max_move, max_turn_deg=max_turn)
+    settings = RefineSettings(intrinsics=o.refine_intrinsics, holdout=o.holdout, keypoints=kp, min_motion_m=o.min_motion,
+                              min_confidence=o.min_confidence, max_move_m=o.max_move, max_turn_deg=o.max_turn)
+    res = refine_rig(rig, dets, settings)
     rows = {n: {"before": res.before[n], "after": res.after[n], "moved_mm": 1000 * res.moves[n][0], "turned_deg": res.moves[n][1]} for n in res.rig.names}
     a, b = res.held_frames
     _per_camera_table(f"median reprojection error on held-out frames {a}-{b - 1} (px)", rows, [("before", "before"), ("after", "after"), ("centre moved mm", "moved_mm"), ("turned °", "turned_deg")])
@@ -380,34 +396,41 @@ def refine_cmd(
     log(f"held-out median: {res.median_before:.2f} -> {res.median_after:.2f} px ({100 * drop:.0f} % lower); fit frames 0-{res.fit_frames[1] - 1}: {res.fit_before_px:.2f} -> {res.fit_after_px:.2f} px")
     if res.median_after > res.median_before:
         log("warning: the refined rig explains the held-out frames worse than the original; keep the original")
-    dst = out or (run / "calib_refined.yaml")
+    dst = o.out or (run / "calib_refined.yaml")
     save_rig(Rig(res.rig.cameras, source=str(dst), notes=res.rig.notes), dst)
     log(f"wrote {dst}")
-    if as_json:
+    if o.as_json:
         print_json({"output": str(dst), **res.summary()})
 
 
+@dataclass(frozen=True)
+class FromPersonOptions:
+    """``mvcap calib from-person``'s arguments and options (each field's default is its declaration)."""
+
+    videos: list[Path] = typer.Argument(None, help="One synchronised video per camera (named after the camera); or give --run.")
+    intrinsics: Path = opt.intrinsics()
+    out: Path = typer.Option(..., "-o", "--out", help="Calibration to write (rig.yaml by default).")
+    run: Optional[Path] = typer.Option(None, "--run", help="Use the detections of a finished run or 'mvcap detect' folder instead of videos.")
+    height: Optional[float] = typer.Option(None, "--height", help="The person's stature in metres (sets the scale; default: the body model's mean stature).")
+    body_model: Optional[Path] = opt.body_model(use=": the one whose mean shape gives the default proportions")
+    min_motion: float = typer.Option(0.5, "--min-motion", help="Refuse when the pelvis moves less than this (metres).")
+    work: Optional[Path] = typer.Option(None, "--work", help="Folder for the detections of the videos (default: OUT_STEM.detect next to OUT).")
+    calib_checks: bool = opt.calib_checks(_INTR_CHECKS)
+    as_json: bool = opt.as_json("one JSON object")
+
+
 @app.command("from-person")
-def from_person_cmd(
-    videos: list[Path] = typer.Argument(None, help="One synchronised video per camera (named after the camera); or give --run."),
-    intrinsics: Path = opt.intrinsics(),
-    out: Path = typer.Option(..., "-o", "--out", help="Calibration to write (rig.yaml by default)."),
-    run: Optional[Path] = typer.Option(None, "--run", help="Use the detections of a finished run or 'mvcap detect' folder instead of videos."),
-    height: Optional[float] = typer.Option(None, "--height", help="The person's stature in metres (sets the scale; default: the body model's mean stature)."),
-    body_model: Optional[Path] = opt.body_model(use=": the one whose mean shape gives the default proportions"),
-    min_motion: float = typer.Option(0.5, "--min-motion", help="Refuse when the pelvis moves less than this (metres)."),
-    work: Optional[Path] = typer.Option(None, "--work", help="Folder for the detections of the videos (default: OUT_STEM.detect next to OUT)."),
-    calib_checks: bool = opt.calib_checks(_INTR_CHECKS),
-    as_json: bool = opt.as_json("one JSON object"),
-) -> None:
+@settings_command(FromPersonOptions)
+def from_person_cmd(o: FromPersonOptions) -> None:
     """Extrinsics from a person walking through the volume: essential matrices on the keypoints, then a bundle adjustment; scale from the body, up from the person."""
     from mvcap.calib.camera import Rig
     from mvcap.calib.io import load_intrinsics, save_rig
 
     from mvcap.detect.store import load_detections
-    from mvcap.selfcal.from_person import calibrate_from_person
+    from mvcap.selfcal.from_person import FromPersonSettings, calibrate_from_person
 
-    intr = load_intrinsics(intrinsics, calib_checks)
+    videos, intrinsics, out, run = o.videos, o.intrinsics, o.out, o.run
+    intr = load_intrinsics(intrinsics, o.calib_checks)
     if run is None:
         if not videos:
             raise MvcapInputError("give one video per camera, or --run DIR with detections")
@@ -418,7 +441,7 @@ def from_person_cmd(
         from mvcap.run.pipeline import run_pipeline
         from mvcap.run.config import RunConfig
 
-        run = work or out.parent / f"{out.name.split('.')[0]}.detect"
+        run = o.work or out.parent / f"{out.name.split('.')[0]}.detect"
         used = [n for n, _ in _match_to(intr.names, list(videos), str(intrinsics))]
         with tempfile.TemporaryDirectory() as tmp:
             calib = intrinsics
@@ -435,10 +458,10 @@ def from_person_cmd(
             "named after those cameras (from 'mvcap run' or 'mvcap detect'), or pass the videos instead of --run"
         )
     dets = load_detections(run, names)
-    res = calibrate_from_person([intr[n] for n in names], dets, height_m=height, body_model=body_model, min_motion_m=min_motion)
+    res = calibrate_from_person([intr[n] for n in names], dets, FromPersonSettings(height_m=o.height, body_model=o.body_model, min_motion_m=o.min_motion))
     _per_camera_table("median reprojection error per camera (px)", {n: {"median px": e} for n, e in res.per_camera.items()}, [("median px", "median px")])
     log(f"scale from {res.scale_source}; the person moved over {res.motion_m:.2f} m; world +z up, floor at z = 0, metres")
     save_rig(Rig(res.rig.cameras, source=str(out), notes=res.rig.notes), out)
     log(f"wrote {len(res.rig)} cameras to {out}")
-    if as_json:
+    if o.as_json:
         print_json({"output": str(out), **res.summary()})

@@ -22,7 +22,7 @@ refitted on its inliers twice. A point needs ``min_views`` inlier views.
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass, field, fields
+from dataclasses import asdict, dataclass, field
 from itertools import combinations
 from pathlib import Path
 
@@ -279,9 +279,6 @@ class TriangulationConfig:
         check_number("triangulate.min_confidence", self.min_confidence, minimum=0, maximum=1)
         check_number("triangulate.max_gap", self.max_gap, minimum=0, integer=True)
         check_number("triangulate.swap_ratio", self.swap_ratio, minimum=1)
-
-    def kwargs(self) -> dict:
-        return {f.name: getattr(self, f.name) for f in fields(self)}
 
 
 @dataclass(frozen=True)
@@ -563,31 +560,10 @@ def normalised_observations(rig: Rig, names: list[str], kp: np.ndarray, min_conf
     return xy, w
 
 
-def triangulate_sequence(
-    rig: Rig,
-    detections: dict,
-    *,
-    threshold_px: float = 20.0,
-    min_views: int = 2,
-    min_confidence: float = 0.3,
-    max_gap: int = 10,
-    fix_swaps: bool = True,
-    swap_ratio: float = 1.5,
-) -> Triangulation:
-    """The triangulation stage: pelvis and keypoints3d for every frame.
-
-    rig: the calibration. detections: {camera name: Detections} (see
-    :mod:`mvcap.detect.store`), all with the same frames and keypoint set; views
-    are taken in rig order. threshold_px: inlier reprojection threshold (pixels).
-    min_views: agreeing views a point needs. min_confidence: 2D keypoints below it
-    are ignored. max_gap: pelvis gaps up to this many frames are interpolated.
-    fix_swaps: test each view's swapped left/right labelling per frame and keep
-    the one the other views explain better (by a factor ``swap_ratio``).
-
-    The pelvis is the midpoint of the two robustly triangulated hips; in frames
-    where only one hip is found, it is triangulated from each view's 2D hip
-    midpoint (which a left/right swap cannot move).
-    """
+def _check_detections(rig: Rig, detections: dict) -> tuple[list[str], list, KeypointSet]:
+    """The views (the rig's cameras with detections, in rig order), their Detections and keypoint set;
+    MvcapInputError for no detections, an unknown camera, fewer than 2 views, or views that disagree in
+    frame count or keypoint set."""
     if not detections:
         raise MvcapInputError("triangulation: no detections given (expected one set per camera)")
     unknown = [n for n in detections if n not in rig.names]
@@ -603,37 +579,31 @@ def triangulate_sequence(
     sets = {d.keypoint_set for d in dets}
     if len(sets) != 1:
         raise MvcapInputError(f"triangulation: cameras use different keypoint sets ({', '.join(sorted(sets))}); expected one")
-    kset = get_keypoint_set(dets[0].keypoint_set)
-    kp = Observations.from_detections(detections, names).keypoints  # (T, V, K, 3), NaN where a view missed the person
-    T, V, K, _ = kp.shape
-    cams, Rt, f = camera_arrays(rig, names)
-    settings = dict(threshold_px=threshold_px, min_views=min_views, min_confidence=min_confidence, max_gap=max_gap, fix_swaps=fix_swaps, swap_ratio=swap_ratio)
+    return names, dets, get_keypoint_set(dets[0].keypoint_set)
 
-    xy, w = normalised_observations(rig, names, kp, min_confidence)
 
-    def solve(xy_, w_):  # (t, K, V, 2), (t, K, V) -> the robust triangulation of t * K points
-        return triangulate_robust(Rt, f, xy_.reshape(-1, V, 2), w_.reshape(-1, V), threshold_px, min_views)
-
-    res = solve(xy, w)
-    swap_groups = np.zeros((T, V), np.uint8)
-    unstable = np.zeros((T, V), bool)
-    if fix_swaps and len(kset.flip_pairs):
-        swap_groups, unstable, xy, w = _find_swaps(Rt, f, xy, w, kset, swap_ratio, solve)
-        if swap_groups.any():
-            res = solve(xy, w)
-
-    X = res.points.reshape(T, K, 3)
+def _keypoint_quality(res: RobustResult, w: np.ndarray, threshold_px: float) -> np.ndarray:
+    """(T, K) quality in [0, 1] of the robust points: mean inlier confidence x exp(-(median inlier error /
+    threshold)²) x min(1, inlier views / 3); 0 where invalid. w: (T, K, V) weights; res holds T * K points."""
+    T, K, V = w.shape
     errs = res.errors.reshape(T, K, V)
     inl = res.inliers.reshape(T, K, V)
     with np.errstate(invalid="ignore"):
         conf_in = np.where(inl, w, 0.0).sum(-1) / np.maximum(inl.sum(-1), 1)
         med_in = _nanmedian(np.where(inl, errs, np.nan), axis=-1)
     med_in = np.nan_to_num(med_in, nan=threshold_px)
-    quality = np.where(res.valid.reshape(T, K), conf_in * np.exp(-((med_in / threshold_px) ** 2)) * np.minimum(1.0, inl.sum(-1) / 3.0), 0.0)
-    keypoints3d = np.concatenate([X, quality[..., None]], -1)
+    return np.where(res.valid.reshape(T, K), conf_in * np.exp(-((med_in / threshold_px) ** 2)) * np.minimum(1.0, inl.sum(-1) / 3.0), 0.0)
 
-    # pelvis: midpoint of the two robust 3D hips; where only one hip is found,
-    # the robust triangulation of each view's 2D hip midpoint (swap-invariant).
+
+def _pelvis(res: RobustResult, xy: np.ndarray, w: np.ndarray, kset: KeypointSet, solve_points):
+    """The pelvis of every frame, before gap filling: ((T, 3) metres, NaN where unknown; (T,) views used;
+    (T,) bool frames placed from the trunk).
+
+    The midpoint of the two robust 3D hips; where only one hip is found, the robust triangulation of each
+    view's 2D hip midpoint (swap-invariant); where a hip is unseen in every view, :func:`pelvis_from_trunk`.
+    xy, w: (T, K, V, 2), (T, K, V) observations; solve_points(xy (N, V, 2), w (N, V)): the robust triangulation."""
+    T, K, _ = w.shape
+    X = res.points.reshape(T, K, 3)
     li, ri = kset.hip_indices
     valid_k = res.valid.reshape(T, K)
     n_k = res.n_views.reshape(T, K)
@@ -641,9 +611,7 @@ def triangulate_sequence(
     pelvis = np.where(both[:, None], 0.5 * (X[:, li] + X[:, ri]), np.nan)
     views_used = np.where(both, np.minimum(n_k[:, li], n_k[:, ri]), 0)
     if not both.all():
-        hip_xy = 0.5 * (xy[:, li] + xy[:, ri])
-        hip_w = np.minimum(w[:, li], w[:, ri])
-        pr = triangulate_robust(Rt, f, hip_xy, hip_w, threshold_px, min_views)
+        pr = solve_points(0.5 * (xy[:, li] + xy[:, ri]), np.minimum(w[:, li], w[:, ri]))
         use = ~both & pr.valid
         pelvis[use] = pr.points[use]
         views_used[use] = pr.n_views[use]
@@ -652,20 +620,17 @@ def triangulate_sequence(
         pelvis[trunk] = pelvis_from_trunk(X, valid_k, kset, both)[trunk]
         trunk &= np.isfinite(pelvis).all(-1)
         views_used[trunk] = np.max(np.where(valid_k[trunk][:, [li, ri]], n_k[trunk][:, [li, ri]], 0), axis=1)
-    pvalid = np.isfinite(pelvis).all(-1)
-    pelvis, filled = _interpolate_gaps(pelvis, pvalid, max_gap)
-    flags = np.zeros(T, np.uint8)
-    flags[trunk] |= FLAG_PELVIS_FROM_TRUNK
-    flags[filled] |= FLAG_INTERPOLATED
-    flags[~(pvalid | filled)] |= FLAG_GAP
-    flags[swap_groups.any(1)] |= FLAG_SWAP_FIXED
-    flags[unstable.any(1)] |= FLAG_SWAP_UNSTABLE
+    return pelvis, views_used, trunk
 
-    # per-view reprojection error in distorted pixels (the detector's own image)
+
+def _view_errors(cams: list, X: np.ndarray, valid: np.ndarray, w: np.ndarray, kp: np.ndarray, swap_groups: np.ndarray, kset: KeypointSet) -> np.ndarray:
+    """(T, V) median reprojection error (distorted pixels, the detector's own image) of the valid points
+    X (T, K, 3) (valid: (T, K)) over the keypoints each view saw (w (T, K, V) > 0), against its 2D keypoints
+    kp (T, V, K, 3) with the swaps undone; NaN where a view saw none."""
+    T, K, V = w.shape
     reproj = np.full((T, V), np.nan)
     for v, cam in enumerate(cams):
-        obs_w = w[:, :, v] > 0
-        ok = obs_w & res.valid.reshape(T, K)
+        ok = (w[:, :, v] > 0) & valid
         if not ok.any():
             continue
         Xs = np.where(ok[..., None], X, 0.0)
@@ -675,18 +640,65 @@ def triangulate_sequence(
         e = np.where(ok & (cam.depth(Xs) > 0), e, np.nan)
         has = np.isfinite(e).any(1)
         reproj[has, v] = _nanmedian(e[has], axis=1)
+    return reproj
 
+
+def triangulate_sequence(rig: Rig, detections: dict, config: TriangulationConfig = TriangulationConfig()) -> Triangulation:
+    """The triangulation stage: pelvis and keypoints3d for every frame.
+
+    rig: the calibration. detections: {camera name: Detections} (see
+    :mod:`mvcap.detect.store`), all with the same frames and keypoint set; views
+    are taken in rig order. config (:class:`TriangulationConfig`): threshold_px, the inlier
+    reprojection threshold (pixels); min_views, the agreeing views a point needs; min_confidence:
+    2D keypoints below it are ignored; max_gap: pelvis gaps up to this many frames are interpolated;
+    fix_swaps: test each view's swapped left/right labelling per frame and keep
+    the one the other views explain better (by a factor ``swap_ratio``).
+
+    The pelvis is the midpoint of the two robustly triangulated hips; in frames
+    where only one hip is found, it is triangulated from each view's 2D hip
+    midpoint (which a left/right swap cannot move).
+    """
+    names, dets, kset = _check_detections(rig, detections)
+    kp = Observations.from_detections(detections, names).keypoints  # (T, V, K, 3), NaN where a view missed the person
+    T, V, K, _ = kp.shape
+    cams, Rt, f = camera_arrays(rig, names)
+    xy, w = normalised_observations(rig, names, kp, config.min_confidence)
+
+    def solve_points(xy_, w_):  # (N, V, 2), (N, V) -> the robust triangulation of N points
+        return triangulate_robust(Rt, f, xy_, w_, config.threshold_px, config.min_views)
+
+    def solve(xy_, w_):  # (t, K, V, 2), (t, K, V) -> the robust triangulation of t * K points
+        return solve_points(xy_.reshape(-1, V, 2), w_.reshape(-1, V))
+
+    res = solve(xy, w)
+    swap_groups = np.zeros((T, V), np.uint8)
+    unstable = np.zeros((T, V), bool)
+    if config.fix_swaps and len(kset.flip_pairs):
+        swap_groups, unstable, xy, w = _find_swaps(Rt, f, xy, w, kset, config.swap_ratio, solve)
+        if swap_groups.any():
+            res = solve(xy, w)
+    X = res.points.reshape(T, K, 3)
+    keypoints3d = np.concatenate([X, _keypoint_quality(res, w, config.threshold_px)[..., None]], -1)
+    pelvis, views_used, trunk = _pelvis(res, xy, w, kset, solve_points)
+    pvalid = np.isfinite(pelvis).all(-1)
+    pelvis, filled = _interpolate_gaps(pelvis, pvalid, config.max_gap)
+    flags = np.zeros(T, np.uint8)
+    flags[trunk] |= FLAG_PELVIS_FROM_TRUNK
+    flags[filled] |= FLAG_INTERPOLATED
+    flags[~(pvalid | filled)] |= FLAG_GAP
+    flags[swap_groups.any(1)] |= FLAG_SWAP_FIXED
+    flags[unstable.any(1)] |= FLAG_SWAP_UNSTABLE
     times = np.asarray(getattr(dets[0], "times", np.arange(T, dtype=np.float64)), np.float64)
     return Triangulation(
         pelvis=pelvis,
         pelvis_valid=pvalid | filled,
         keypoints3d=keypoints3d,
-        reproj_error_px=reproj,
+        reproj_error_px=_view_errors(cams, X, res.valid.reshape(T, K), w, kp, swap_groups, kset),
         views_used=views_used.astype(np.int64),
         flags=flags,
         swap_groups=swap_groups,
         camera_names=tuple(names),
         keypoint_set=kset.name,
         frame_times=times,
-        settings=settings,
+        settings=asdict(config),
     )

@@ -19,11 +19,12 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import cv2
 import numpy as np
 
-from mvcap.calib.bundle import bundle_adjust
+from mvcap.calib.bundle import BundleSettings, bundle_adjust
 from mvcap.calib.camera import Camera, Rig
 from mvcap.skeletons import KeypointSet, get_keypoint_set
 from mvcap.detect.store import Detections
@@ -102,40 +103,31 @@ def _triangulate(cams: list[Camera], registered: list[int], xy: np.ndarray, w: n
     return r.points.reshape(T, K, 3)
 
 
-def calibrate_from_person(
-    intrinsics: list[Camera],
-    detections: dict[str, Detections],
-    *,
-    height_m: float | None = None,
-    body_model=None,
-    min_confidence: float = 0.6,
-    min_motion_m: float = 0.5,
-    threshold_px: float = 15.0,
-    loss: str = "soft_l1",
-    f_scale_px: float = 2.0,
-) -> FromPersonResult:
-    """World->camera poses of every camera from one person's 2D keypoints (see the module docstring).
+@dataclass(frozen=True)
+class FromPersonSettings:
+    """Settings of :func:`calibrate_from_person` (``mvcap calib from-person``'s flag in brackets).
 
-    intrinsics: the cameras (K, dist, size used; R, t ignored) with detections of the same names.
-    height_m: the person's stature (default: the body model's mean shape's).
+    height_m: the person's stature in metres (default: the body model's mean shape's) (--height).
+    body_model: the SMPL-format model whose mean shape gives the proportions (None: the default) (--body-model).
+    min_confidence: 2D keypoints below it are not used. min_motion_m: refuse when the pelvis moves less
+    (metres) (--min-motion). threshold_px: the RANSAC and triangulation inlier threshold (pixels).
+    loss, f_scale_px: the bundle adjustment's robust loss and its scale (pixels).
     """
-    names = [c.name for c in intrinsics if c.name in detections]
-    if len(names) < 2:
-        raise MvcapInputError(
-            f"from-person needs at least 2 cameras with detections (got {len(names)}: {', '.join(names) or 'none'}); pass one video per camera"
-        )
-    from mvcap.body import STATURE_RANGE_M
 
-    if height_m is not None and not (STATURE_RANGE_M[0] <= height_m <= STATURE_RANGE_M[1]):
-        raise MvcapInputError(f"--height {height_m}: expected the person's stature in metres ({STATURE_RANGE_M[0]:g}-{STATURE_RANGE_M[1]:g})")
-    cams = [c.with_(R=np.eye(3), t=np.zeros(3)) for c in intrinsics if c.name in names]
-    kset = get_keypoint_set(detections[names[0]].keypoint_set)
-    kp = Observations.from_detections(detections, names).weighted()  # (T, V, K, 3)
-    T, V, K, _ = kp.shape
-    w = np.where(kp[..., 2] >= min_confidence, kp[..., 2], 0.0)
-    xy = _normalised(np.concatenate([kp[..., :2], w[..., None]], -1), cams)
-    seen = w > 0
-    # 1. the best-connected pair
+    height_m: float | None = None
+    body_model: str | Path | None = None
+    min_confidence: float = 0.6
+    min_motion_m: float = 0.5
+    threshold_px: float = 15.0
+    loss: str = "soft_l1"
+    f_scale_px: float = 2.0
+
+
+def _initial_pair(cams: list[Camera], names: list[str], xy: np.ndarray, seen: np.ndarray, threshold_px: float) -> tuple[int, int]:
+    """Step 1: the pair (i, j) of views that share the most confident keypoints; camera j is placed relative to
+    camera i (at the origin) by the essential matrix (RANSAC), in ``cams`` (changed in place), up to scale.
+    xy: (T, V, K, 2) undistorted normalised coordinates; seen: (T, V, K) bool confident keypoints."""
+    V = len(cams)
     common = np.array([[int((seen[:, i] & seen[:, j]).sum()) for j in range(V)] for i in range(V)])
     np.fill_diagonal(common, 0)
     i, j = np.unravel_index(int(np.argmax(common)), common.shape)
@@ -152,9 +144,16 @@ def calibrate_from_person(
         raise MvcapInputError(f"from-person: no consistent relative pose between {names[i]} and {names[j]}; check the intrinsics and that the videos are synchronised")
     _, R, t, mask2 = cv2.recoverPose(E, pi, pj, np.eye(3), mask=mask)
     cams[j] = cams[j].with_(R=R, t=t.ravel())
-    registered = [int(i), int(j)]
+    return int(i), int(j)
+
+
+def _register_others(cams: list[Camera], names: list[str], registered: list[int], xy: np.ndarray, w: np.ndarray, threshold_px: float) -> np.ndarray:
+    """Step 2: every other camera placed by PnP (RANSAC) on the keypoints triangulated so far, the one that sees
+    the most of them first, the keypoints triangulated again after each; ``cams`` and ``registered`` are changed
+    in place. xy: (T, V, K, 2) normalised; w: (T, V, K) weights. Returns the (T, K, 3) points (model units)."""
+    V = len(cams)
+    seen = w > 0
     X = _triangulate(cams, registered, xy, w, threshold_px)
-    # 2. register the other cameras by PnP
     while len(registered) < V:
         have = np.isfinite(X).all(-1)
         rest = [v for v in range(V) if v not in registered]
@@ -172,18 +171,31 @@ def calibrate_from_person(
         cams[v] = cams[v].with_(R=axis_angle_to_matrix_np(rvec.ravel()), t=tvec.ravel())
         registered.append(v)
         X = _triangulate(cams, registered, xy, w, threshold_px)
-    # motion check (in the reconstruction's own units: the scale is set below, so compare after scaling)
-    # 3. bundle adjustment, twice (re-triangulating in between)
+    return X
+
+
+def _adjust(cams: list[Camera], kpw: np.ndarray, xy: np.ndarray, X: np.ndarray, fixed: int, settings: FromPersonSettings):
+    """Step 3: bundle adjustment of every camera and 3D keypoint, twice, re-triangulating in between; camera
+    ``fixed`` held. kpw: (T, V, K, 3) pixels + weight; xy: (T, V, K, 2) normalised; X: (T, K, 3) start.
+    Returns (the last adjustment's result, its observations, its points' (t, k), the cameras, (T, K, 3) points)."""
+    V = len(cams)
+    w = kpw[..., 2]
     for it in range(2):
         ok = np.isfinite(X).all(-1)
-        obs, tk = keypoint_observations(np.concatenate([kp[..., :2], w[..., None]], -1), ok, min_confidence)
+        obs, tk = keypoint_observations(kpw, ok, settings.min_confidence)
         pts = X[tk[:, 0], tk[:, 1]]
-        res = bundle_adjust(cams, pts, np.zeros((1, 3)), obs, fixed_cameras=(int(i),), loss=loss, f_scale_px=f_scale_px, max_nfev=80 if it else 40)
+        bundle = BundleSettings(loss=settings.loss, f_scale_px=settings.f_scale_px, max_nfev=80 if it else 40)
+        res = bundle_adjust(cams, pts, np.zeros((1, 3)), obs, fixed_cameras=(fixed,), settings=bundle)
         cams = list(res.cameras)
-        X = _triangulate(cams, list(range(V)), xy, w, threshold_px)
-    # 4. scale from the body, up from the person
-    segs, model_stature = body_model_segments(kset, body_model)
-    stature = model_stature if height_m is None else float(height_m)
+        X = _triangulate(cams, list(range(V)), xy, w, settings.threshold_px)
+    return res, obs, tk, cams, X
+
+
+def _scale(X: np.ndarray, kset: KeypointSet, settings: FromPersonSettings) -> tuple[float, float, float]:
+    """Step 4, scale: the median ratio of the body model's segment lengths (scaled to ``height_m`` when given)
+    to the reconstruction's. Returns (metres per model unit, the stature assumed (m), the model's stature (m))."""
+    segs, model_stature = body_model_segments(kset, settings.body_model)
+    stature = model_stature if settings.height_m is None else float(settings.height_m)
     ratios = []
     for (a, b), L in segs.items():
         d = np.linalg.norm(X[:, kset.names.index(a)] - X[:, kset.names.index(b)], axis=-1)
@@ -192,13 +204,14 @@ def calibrate_from_person(
             ratios.append(L * stature / model_stature / np.median(d))
     if not ratios:
         raise MvcapInputError("from-person: too few frames with both ends of a limb triangulated to set the scale")
-    s = float(np.median(ratios))
-    li, ri = kset.hip_indices
-    pelvis = 0.5 * (X[:, li] + X[:, ri]) * s
-    extent = motion_extent(pelvis)
-    check_motion(extent, min_motion_m, T, "calib from-person")
+    return float(np.median(ratios)), stature, model_stature
+
+
+def _to_world(cams: list[Camera], X: np.ndarray, pelvis: np.ndarray, kset: KeypointSet, s: float) -> list[Camera]:
+    """Step 4, world: the cameras scaled by ``s`` (metres per model unit) and moved to +z up (from the person),
+    the floor (2 % of the feet's heights) at z = 0, the origin under the mean pelvis, +x along the first camera's
+    view on the floor. X: (T, K, 3) points in model units; pelvis: (T, 3) metres."""
     up = _up_direction(X, kset)
-    # floor and origin
     Xs = X * s
     feet = [kset.names.index(n) for n in ("left_ankle", "right_ankle", "left_heel", "right_heel") if n in kset.names]
     hf = (Xs[:, feet] @ up).ravel()
@@ -213,7 +226,41 @@ def calibrate_from_person(
     Rw = np.stack([xw, yw, up])  # old (scaled) -> new axes
     origin = centre - ((centre @ up) - floor) * up
     cams = transform_rig(cams, s, np.eye(3), np.zeros(3))
-    cams = transform_rig(cams, 1.0, Rw, -Rw @ origin)
+    return transform_rig(cams, 1.0, Rw, -Rw @ origin)
+
+
+def calibrate_from_person(intrinsics: list[Camera], detections: dict[str, Detections], settings: FromPersonSettings = FromPersonSettings()) -> FromPersonResult:
+    """World->camera poses of every camera from one person's 2D keypoints (see the module docstring).
+
+    intrinsics: the cameras (K, dist, size used; R, t ignored) with detections of the same names.
+    settings: the stature, body model, thresholds and the adjustment's loss (:class:`FromPersonSettings`).
+    """
+    names = [c.name for c in intrinsics if c.name in detections]
+    if len(names) < 2:
+        raise MvcapInputError(
+            f"from-person needs at least 2 cameras with detections (got {len(names)}: {', '.join(names) or 'none'}); pass one video per camera"
+        )
+    from mvcap.body import STATURE_RANGE_M  # mvcap.body imports torch: deferred to a call
+
+    height_m = settings.height_m
+    if height_m is not None and not (STATURE_RANGE_M[0] <= height_m <= STATURE_RANGE_M[1]):
+        raise MvcapInputError(f"--height {height_m}: expected the person's stature in metres ({STATURE_RANGE_M[0]:g}-{STATURE_RANGE_M[1]:g})")
+    cams = [c.with_(R=np.eye(3), t=np.zeros(3)) for c in intrinsics if c.name in names]
+    kset = get_keypoint_set(detections[names[0]].keypoint_set)
+    kp = Observations.from_detections(detections, names).weighted()  # (T, V, K, 3)
+    T = kp.shape[0]
+    w = np.where(kp[..., 2] >= settings.min_confidence, kp[..., 2], 0.0)
+    kpw = np.concatenate([kp[..., :2], w[..., None]], -1)
+    xy = _normalised(kpw, cams)
+    i, j = _initial_pair(cams, names, xy, w > 0, settings.threshold_px)
+    X = _register_others(cams, names, [i, j], xy, w, settings.threshold_px)
+    res, obs, tk, cams, X = _adjust(cams, kpw, xy, X, i, settings)
+    s, stature, model_stature = _scale(X, kset, settings)
+    li, ri = kset.hip_indices
+    pelvis = 0.5 * (X[:, li] + X[:, ri]) * s
+    extent = motion_extent(pelvis)
+    check_motion(extent, settings.min_motion_m, T, "calib from-person")
+    cams = _to_world(cams, X, pelvis, kset, s)
     per = {}
     for v, n in enumerate(names):
         e = res.errors_px[obs.camera == v]

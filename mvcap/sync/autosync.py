@@ -112,6 +112,15 @@ def _shift_tracks(kp: np.ndarray, present: np.ndarray, shift_frames: float):
     return np.concatenate([xy, conf[..., None]], -1)
 
 
+@dataclass(frozen=True)
+class OffsetSearch:
+    """The fine search of :func:`estimate_offsets` (step 2 of the module docstring): candidates up to
+    ``range_frames`` frames either side of the coarse offset, ``step_frames`` apart (then narrower, finer sweeps)."""
+
+    range_frames: float = 1.5
+    step_frames: float = 0.125
+
+
 def estimate_offsets(
     detections: dict[str, Detections],
     rig=None,
@@ -119,9 +128,7 @@ def estimate_offsets(
     *,
     reference: str | None = None,
     max_offset_s: float = 2.0,
-    refine: bool = True,
-    refine_range_frames: float = 1.5,
-    refine_step_frames: float = 0.125,
+    refine: OffsetSearch | None = OffsetSearch(),
     min_confidence: float = 0.3,
     plot_path: str | Path | None = None,
 ) -> SyncEstimate:
@@ -131,7 +138,8 @@ def estimate_offsets(
       with zero offsets). rig: the calibration (enables the reprojection
       refinement). fps: frame rate of the detections (default from their times).
     reference: the camera whose offset is 0 (default: the first).
-    max_offset_s: largest offset searched. plot_path: write a PNG of the curves.
+    max_offset_s: largest offset searched. refine: the reprojection refinement's search (None: cross-correlation
+    only). min_confidence: 2D keypoints below it are not used. plot_path: write a PNG of the curves.
     """
     names = list(detections)
     if rig is not None:
@@ -176,8 +184,8 @@ def estimate_offsets(
     offsets = coarse.copy()
     method = ["reference" if v == ref else "xcorr" for v in range(V)]
     reproj = np.full(V, np.nan)
-    if refine and rig is not None:
-        offsets, reproj = _refine(rig, names, dets, offsets, ref, fps, refine_range_frames, refine_step_frames, min_confidence)
+    if refine is not None and rig is not None:
+        offsets, reproj = _refine(rig, names, dets, offsets, ref, fps, refine, min_confidence)
         method = ["reference" if v == ref else "xcorr+reprojection" for v in range(V)]
     est = SyncEstimate(tuple(names), offsets, conf, coarse, lags / fps, curves, names[ref], tuple(method), reproj)
     if plot_path is not None:
@@ -185,9 +193,13 @@ def estimate_offsets(
     return est
 
 
-def _refine(rig, names, dets, offsets, ref, fps, rng_frames, step, min_conf):
+def _refine(rig, names: list[str], dets: list[Detections], offsets: np.ndarray, ref: int, fps: float, search: OffsetSearch, min_conf: float):
     """Per view, choose the sub-frame offset that minimises the reprojection error
-    (undistorted once; tracks shifted by interpolating normalised coordinates)."""
+    (undistorted once; tracks shifted by interpolating normalised coordinates).
+
+    offsets: (V,) the coarse offsets (s); ref: the reference view's index; fps: the detections' rate (Hz).
+    Returns ((V,) offsets in seconds, (V,) the mean clipped reprojection error (px) at each view's best)."""
+    rng_frames, step = search.range_frames, search.step_frames
     from mvcap.geometry import triangulation as tri
     from mvcap.geometry.observations import Observations
 
