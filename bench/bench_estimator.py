@@ -62,7 +62,7 @@ def _network(config):
     from mvcap.estimator.network import VolumetricEstimator
 
     torch.manual_seed(0)
-    return VolumetricEstimator.from_config(config).eval()
+    return VolumetricEstimator(config).eval()
 
 
 def time_forward(mode: str, batch: int, bf16: bool, repeats: int) -> float:

@@ -43,6 +43,7 @@ from mvcap.estimator.inference import estimate_sequence, load_estimator  # noqa:
 from mvcap.fit.refine import RefineConfig  # noqa: E402
 from mvcap.fit.stage import SequenceFitSettings, FitStart, body_joints, fit_sequence  # noqa: E402
 from mvcap.synth.bodies import make_capture  # noqa: E402
+from mvcap.synth.keypoints import DetectorNoise  # noqa: E402
 from mvcap.geometry.triangulation import triangulate_sequence  # noqa: E402
 from mvcap.skeletons import get_keypoint_set  # noqa: E402
 
@@ -116,7 +117,7 @@ def main() -> None:
         for motion in MOTIONS:
             for seed in range(args.seeds):
                 rig0 = ring_rig(4, size=(1920, 1080), f=1400.0)
-                cap = make_capture(model, rig0, args.frames, fps, motion, args.keypoint_set, noise_px=3.0, miss_rate=0.05, seed=seed)
+                cap = make_capture(model, rig0, args.frames, fps, motion, args.keypoint_set, noise=DetectorNoise(px=3.0, miss_rate=0.05), seed=seed)
                 rig, dets = corrupt(case, rig0, cap.detections, fps, np.random.default_rng(100 + seed))
                 tri = triangulate_sequence(rig, dets)
                 a = fit_sequence(model, rig, dets, tri, prior, SequenceFitSettings(cfg, fps=fps))

@@ -152,6 +152,7 @@ def bench_synthetic(seeds: int, margin_s: float = 0.5, fps: float = 30.0, limbs=
     from mvcap.geometry.triangulation import triangulate_sequence
     from mvcap.skeletons import SMPL24, get_keypoint_set
     from mvcap.synth.bodies import make_capture
+    from mvcap.synth.keypoints import DetectorNoise
     from mvcap.synth.keypoints import hide_keypoints
     from mvcap.synth.rigs import ring_rig
 
@@ -172,7 +173,7 @@ def bench_synthetic(seeds: int, margin_s: float = 0.5, fps: float = 30.0, limbs=
             gated = []
             for seed in range(seeds):
                 rig = ring_rig(4, size=(1920, 1080), f=1400.0)
-                cap = make_capture(model, rig, T, fps, motion, "body25b", noise_px=3.0, miss_rate=0.05, seed=seed)
+                cap = make_capture(model, rig, T, fps, motion, "body25b", noise=DetectorNoise(px=3.0, miss_rate=0.05), seed=seed)
                 dets = hide_keypoints(cap.detections, span, hide)
                 tri = triangulate_sequence(rig, dets)
                 cfg = RefineConfig()

@@ -81,8 +81,9 @@ def make(T: int, folder: str) -> None:
     from mvcap.synth.rigs import ring_rig
     from mvcap.detect.store import save_detections
     from mvcap.synth.bodies import make_capture
+    from mvcap.synth.keypoints import DetectorNoise
 
-    cap = make_capture(BodyModel.load(), ring_rig(4), T=T, noise_px=2.0, seed=1)
+    cap = make_capture(BodyModel.load(), ring_rig(4), T=T, noise=DetectorNoise(px=2.0), seed=1)
     save_detections(folder, cap.detections)
     np.save(Path(folder) / "joints.npy", cap.joints)
 

@@ -33,6 +33,7 @@ from mvcap.fit.filters import jitter  # noqa: E402
 from mvcap.fit.refine import RefineConfig  # noqa: E402
 from mvcap.fit.stage import SequenceFitSettings, fit_sequence, make_result  # noqa: E402
 from mvcap.synth.bodies import make_capture  # noqa: E402
+from mvcap.synth.keypoints import DetectorNoise  # noqa: E402
 from mvcap.geometry.triangulation import triangulate_sequence  # noqa: E402
 
 
@@ -58,7 +59,7 @@ def main() -> None:
     warm = make_capture(model, rig, T=20)  # one-time costs (regressors, allocator) out of the timings
     run_fit(model, rig, warm.detections, cfg, "butterworth")
     lines = []
-    for label, kw in (("noise-free", {}), ("σ=3 px, 5% missed, 1% swaps", {"noise_px": 3.0, "miss_rate": 0.05, "swap_rate": 0.01, "seed": 1})):
+    for label, kw in (("noise-free", {}), ("σ=3 px, 5% missed, 1% swaps", {"noise": DetectorNoise(px=3.0, miss_rate=0.05, swap_rate=0.01), "seed": 1})):
         cap = make_capture(model, rig, T=args.frames, **kw)
         runs = [run_fit(model, rig, cap.detections, cfg, "butterworth") for _ in range(args.repeats)]
         secs = float(np.median([r[0] for r in runs]))

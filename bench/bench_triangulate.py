@@ -19,7 +19,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).parent))
 from common import median_ms  # noqa: E402
 
-from mvcap.synth.keypoints import project_detections, walking_body  # noqa: E402
+from mvcap.synth.keypoints import DetectorNoise, project_detections, walking_body  # noqa: E402
 from mvcap.synth.rigs import ring_rig  # noqa: E402
 from mvcap.detect.store import Detections  # noqa: E402
 from mvcap.geometry import triangulation as tri  # noqa: E402
@@ -32,7 +32,7 @@ def main() -> None:
     rig = ring_rig(4)
     P = walking_body(100)
     for label, frac in (("clean (0.5 px noise)", 0.0), ("10% outliers (200 px)", 0.1)):
-        dets = project_detections(rig, P, noise_px=0.5)
+        dets = project_detections(rig, P, noise=DetectorNoise(px=0.5))
         rng = np.random.default_rng(0)
         for n, d in list(dets.items()):
             kp = d.keypoints.copy()

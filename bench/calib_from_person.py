@@ -19,17 +19,17 @@ import numpy as np
 
 from mvcap.rotations import rotation_angle_deg
 from mvcap.synth.rigs import ring_rig
-from mvcap.synth.keypoints import project_detections, walking_body
+from mvcap.synth.keypoints import DetectorNoise, project_detections, walking_body
 from mvcap.rotations import procrustes
 from mvcap.selfcal.common import transform_rig
 from mvcap.selfcal.from_person import calibrate_from_person
 
 
 def one(n_cams: int, noise: float, seed: int) -> dict:
-    rig = ring_rig(n_cams, radius=4.0, size=(1920, 1080), f=1100.0, distortion=True)
+    rig = ring_rig(n_cams, radius=4.0, size=(1920, 1080), f=1100.0)
     fps, T = 30.0, 300
     pts = walking_body(T, fps, seed=seed)
-    dets = project_detections(rig, pts, noise_px=noise, fps=fps, seed=seed)
+    dets = project_detections(rig, pts, noise=DetectorNoise(px=noise), fps=fps, seed=seed)
     t0 = time.perf_counter()
     res = calibrate_from_person(list(rig), dets)
     sec = time.perf_counter() - t0

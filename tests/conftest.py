@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import tempfile
 from pathlib import Path
@@ -10,7 +11,7 @@ import numpy as np
 import pytest
 
 from mvcap.calib.camera import Rig
-from mvcap.synth.rigs import ring_rig
+from mvcap.synth.rigs import RingLens, ring_rig
 from mvcap.io.video import write_video
 
 
@@ -20,8 +21,8 @@ os.environ.setdefault("MVCAP_HOME", os.environ.get("MVCAP_TEST_HOME", str(Path(t
 
 def circle_rig(n: int = 4, radius: float = 3.0, height: float = 1.5, size=(64, 48), f: float = 60.0) -> Rig:
     """n cameras on a circle of ``radius`` m at ``height`` m (+z up), facing a point 1 m up."""
-    return ring_rig(n, radius, height, size, f, distortion=(0.01, -0.005, 0.001, 0.0005, 0.0), phase=0.0, stagger=0.0, off_centre=False,
-                    source="<circle_rig>")
+    lens = RingLens(distortion=(0.01, -0.005, 0.001, 0.0005, 0.0), off_centre=False)
+    return dataclasses.replace(ring_rig(n, radius, height, size, f, lens, phase=0.0, stagger=0.0), source="<circle_rig>")
 
 
 def counter_frames(n: int, size=(64, 48), start: int = 0) -> list[np.ndarray]:
@@ -90,10 +91,11 @@ def write_keypoint_capture(root: Path, folder: str = "npz", seed: int = 3):
     from mvcap.body import BodyModel
     from mvcap.calib.io import save_rig
     from mvcap.synth.bodies import make_capture
+    from mvcap.synth.keypoints import DetectorNoise
     from mvcap.synth.rigs import ring_rig
 
     rig = ring_rig()
-    cap = make_capture(BodyModel.load(), rig, T=8, noise_px=1.0, seed=seed)
+    cap = make_capture(BodyModel.load(), rig, T=8, noise=DetectorNoise(px=1.0), seed=seed)
     for name, det in cap.detections.items():
         det.save(root / folder / f"{name}.npz")
     save_rig(rig, root / "rig.yaml")

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from mvcap.sync.autosync import _shift_tracks, estimate_offsets
-from mvcap.synth.keypoints import project_detections, walking_body
+from mvcap.synth.keypoints import DetectorNoise, project_detections, walking_body
 from mvcap.synth.rigs import ring_rig
 from mvcap.errors import MvcapInputError
 
@@ -19,7 +19,7 @@ def _capture(offsets, T=240, noise=0.5):
     dets = {}
     for cam, o in zip(rig, offsets):
         P = walking_body(T, times=np.arange(T) / FPS + o, seed=7)
-        dets[cam.name] = project_detections(rig.subset([cam.name]), P, noise_px=noise, fps=FPS, seed=hash(cam.name) % 100)[cam.name]
+        dets[cam.name] = project_detections(rig.subset([cam.name]), P, noise=DetectorNoise(px=noise), fps=FPS, seed=hash(cam.name) % 100)[cam.name]
     return rig, dets
 
 

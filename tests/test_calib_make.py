@@ -16,7 +16,7 @@ from mvcap.calib.camera import Camera, Rig
 from mvcap.calib.io import load_rig, save_rig
 from mvcap.synth.rigs import ring_rig
 from mvcap.detect.store import save_detections
-from mvcap.synth.keypoints import project_detections, walking_body
+from mvcap.synth.keypoints import DetectorNoise, project_detections, walking_body
 from mvcap.errors import MvcapInputError
 from mvcap.rotations import procrustes
 from mvcap.synth.board import BoardRenderer
@@ -146,7 +146,7 @@ def test_synth_board_then_extrinsics_recovers_the_rig(tmp_path, capsys):
 
 def _person_capture(tmp_path: Path, rig: Rig, points: np.ndarray, noise: float = 0.5) -> Path:
     run_dir = tmp_path / "run"
-    dets = project_detections(rig, points, noise_px=noise, fps=30.0, seed=3)
+    dets = project_detections(rig, points, noise=DetectorNoise(px=noise), fps=30.0, seed=3)
     save_detections(run_dir, dets)
     return run_dir
 

@@ -23,7 +23,7 @@ from mvcap.errors import MvcapInputError
 from mvcap.rotations import procrustes
 from mvcap.synth.board import BoardRenderer, board_motion
 from mvcap.selfcal.common import transform_rig
-from mvcap.synth.keypoints import project_detections, walking_body
+from mvcap.synth.keypoints import DetectorNoise, project_detections, walking_body
 from mvcap.synth.rigs import ring_rig
 from conftest import run_cli
 
@@ -63,7 +63,7 @@ def test_intrinsics_file_is_the_input_of_from_person_and_refused_as_a_rig(tmp_pa
     assert "intrinsics only" in out and "distances between camera centres" not in out
     # step 2: from the person (the detections: a walk seen by the true rig)
     run_dir = tmp_path / "walk"
-    save_detections(run_dir, project_detections(rig, walking_body(120, 30.0, seed=2), noise_px=0.3, fps=30.0, seed=3))
+    save_detections(run_dir, project_detections(rig, walking_body(120, 30.0, seed=2), noise=DetectorNoise(px=0.3), fps=30.0, seed=3))
     code, out, err = run_cli(["calib", "from-person", "--run", run_dir, "--intrinsics", tmp_path / "intr.yaml", "-o", tmp_path / "fp.yaml", "--json"], capsys)
     assert code == 0, err
     moved, turned = _aligned_errors(load_rig(tmp_path / "fp.yaml"), rig)
@@ -96,7 +96,7 @@ def test_from_person_checks_the_focal_lengths_of_its_intrinsics_and_names_the_ov
               intrinsics_only=True)
     save_rig(bad, tmp_path / "intr.yaml")
     run_dir = tmp_path / "walk"
-    save_detections(run_dir, project_detections(rig, walking_body(60, 30.0, seed=2), noise_px=0.3, fps=30.0, seed=3))
+    save_detections(run_dir, project_detections(rig, walking_body(60, 30.0, seed=2), noise=DetectorNoise(px=0.3), fps=30.0, seed=3))
     code, _, err = run_cli(["calib", "from-person", "--run", run_dir, "--intrinsics", tmp_path / "intr.yaml", "-o", tmp_path / "fp.yaml"], capsys)
     assert code == 2 and "focal length" in err and "--no-calib-checks" in err and "--units" not in err, err
     code, out, _ = run_cli(["calib", "from-person", "--help"], capsys)
@@ -257,7 +257,7 @@ def test_extrinsics_refuses_a_rig_kilometres_across_from_a_wrong_unit():
 def _walk_run(tmp_path: Path, seen_by: Rig, recorded: Rig) -> Path:
     """A run folder: the walk's detections as ``seen_by`` saw it, run.json recording ``recorded``."""
     run_dir = tmp_path / "run"
-    save_detections(run_dir, project_detections(seen_by, walking_body(120, 30.0, seed=4), noise_px=0.5, fps=30.0, seed=3))
+    save_detections(run_dir, project_detections(seen_by, walking_body(120, 30.0, seed=4), noise=DetectorNoise(px=0.5), fps=30.0, seed=3))
     rec = {"calibration": {"source": "test", "format": "rig", "cameras": [
         {"name": c.name, "size": list(c.size), "K": c.K.tolist(), "dist": c.dist.tolist(), "R": c.R.tolist(), "t": c.t.tolist(),
          "fisheye": False, "time_offset": 0.0} for c in recorded]}}
@@ -344,7 +344,7 @@ def test_board_workflow_on_pose2sim_real_intrinsics_pictures(tmp_path, capsys):
     code, out, err = run_cli(["calib", "show", tmp_path / "intr.yaml"], capsys)
     assert code == 0 and "intrinsics only" in out, out + err
     run_dir = tmp_path / "walk"
-    save_detections(run_dir, project_detections(qualisys, walking_body(120, 30.0, seed=2), noise_px=0.5, fps=30.0, seed=3))
+    save_detections(run_dir, project_detections(qualisys, walking_body(120, 30.0, seed=2), noise=DetectorNoise(px=0.5), fps=30.0, seed=3))
     code, out, err = run_cli(["calib", "from-person", "--run", run_dir, "--intrinsics", tmp_path / "intr.yaml", "-o", tmp_path / "rig.yaml"], capsys)
     assert code == 0, err
     moved, turned = _aligned_errors(load_rig(tmp_path / "rig.yaml"), qualisys)

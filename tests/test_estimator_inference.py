@@ -27,7 +27,7 @@ SMALL = dict(encoder2d_widths=(4, 8), feature_channels=4, volume_size=8, encoder
 def weights(tmp_path_factory, body_model):
     torch.manual_seed(0)
     config = EstimatorConfig(**SMALL)
-    net = VolumetricEstimator.from_config(config)
+    net = VolumetricEstimator(config)
     net.set_rest_pelvis_from_body_model(body_model)
     path = tmp_path_factory.mktemp("weights") / "est.pt"
     save_estimator(path, net, config, step=7)
@@ -189,10 +189,11 @@ def test_shipped_weights_estimate_a_capture(body_model, motion):
     """The shipped weights, run as `mvcap run --estimator default` runs them, land near the true body
     on a synthetic 4-camera capture with 2 px detector noise, in a +z-up world."""
     from mvcap.synth.bodies import make_capture
+    from mvcap.synth.keypoints import DetectorNoise
     from mvcap.eval.metrics import joint_errors
 
     rig = ring_rig(4, size=(1280, 720), f=900.0)
-    cap = make_capture(body_model, rig, 12, motion=motion, noise_px=2.0, seed=3)
+    cap = make_capture(body_model, rig, 12, motion=motion, noise=DetectorNoise(px=2.0), seed=3)
     tri = triangulate_sequence(rig, cap.detections)
     net, config = load_estimator("default")
     params = estimate_sequence(net, config, rig, cap.detections, tri, batch_size=6).params

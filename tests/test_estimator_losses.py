@@ -78,7 +78,7 @@ def test_estimator_loss_through_the_body_model_reaches_every_stage():
     kp2_t = torch.tensor(kp2, dtype=torch.float32)
     heat, crop_cams, present = heatmap_inputs(kp2_t, cams, (640, 480))
     cfg = EstimatorConfig(encoder2d_widths=(8, 16), feature_channels=8, encoder3d_widths=(8, 8, 16), regressor_hidden=64)
-    net = VolumetricEstimator.from_config(cfg)
+    net = VolumetricEstimator(cfg)
     net.set_rest_pelvis_from_body_model(body)
     M = torch.tensor(estimate_canonical_frame(rig).world_to_canonical, dtype=torch.float32)
     pelvis = torch.tensor(kp3[:, [23, 24]].mean(1), dtype=torch.float32)
@@ -87,7 +87,7 @@ def test_estimator_loss_through_the_body_model_reaches_every_stage():
     # the body's pelvis lands where the network put it: transl is consistent with the rest pelvis
     torch.testing.assert_close(posed.joints[:, 0], out.pelvis, atol=1e-5, rtol=0)
     targets = LossTargets(keypoints3d=torch.tensor(kp3, dtype=torch.float32), keypoints2d=kp2_t, cameras=cams, view_valid=present)
-    terms = estimator_loss(out.body_pose, out.global_orient, out.betas, posed.joints, posed.keypoints, targets)
+    terms = estimator_loss(out, posed.joints, posed.keypoints, targets)
     assert set(terms) == {"keypoints3d", "reprojection", "prior", "total"}
     terms["total"].backward()
     for name in ("e2d.stem.0.weight", "g.weight", "e3d.body.0.conv1.weight", "regressor.fc1.weight"):

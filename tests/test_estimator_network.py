@@ -32,7 +32,7 @@ def _inputs(rig, B=2, seed=0):
 def test_forward_shapes_batch2_4views():
     torch.manual_seed(0)
     rig = ring_rig(4, size=(640, 480), f=500.0)
-    net = VolumetricEstimator.from_config(EstimatorConfig(**SMALL)).eval()
+    net = VolumetricEstimator(EstimatorConfig(**SMALL)).eval()
     heat, cams, pelvis, present = _inputs(rig)
     fr = estimate_canonical_frame(rig)
     with torch.no_grad():
@@ -60,7 +60,7 @@ def test_rotated_world_gives_results_in_that_world():
     Q = axis_angle_to_matrix_np(np.array([0.9, -1.7, 0.4]))
     offset = np.array([3.0, -1.0, 2.0])
     rotated = [c.with_(R=c.R @ Q.T, t=c.t - c.R @ Q.T @ offset) for c in rig]
-    net = VolumetricEstimator.from_config(EstimatorConfig(**SMALL)).eval()
+    net = VolumetricEstimator(EstimatorConfig(**SMALL)).eval()
     net.set_rest_pelvis(torch.tensor([0.0, -0.22, 0.03]), torch.randn(3, 10) * 0.01)
     with torch.no_grad():
         net.regressor.out.bias.normal_(0, 0.05)  # a non-trivial estimate
@@ -84,7 +84,7 @@ def test_rotated_world_gives_results_in_that_world():
 
 def test_yaw_alignment_needs_a_yaw():
     rig = ring_rig(4, size=(640, 480), f=500.0)
-    net = VolumetricEstimator.from_config(EstimatorConfig(align_yaw=True, **SMALL)).eval()
+    net = VolumetricEstimator(EstimatorConfig(align_yaw=True, **SMALL)).eval()
     heat, cams, pelvis, _ = _inputs(rig)
     M = torch.tensor(estimate_canonical_frame(rig).world_to_canonical, dtype=torch.float32)
     with pytest.raises(MvcapInputError, match="yaw"):
@@ -99,7 +99,7 @@ def test_yaw_alignment_needs_a_yaw():
 @pytest.mark.parametrize("aggregation", ["mean", "confidence"])
 def test_aggregation_options(aggregation):
     rig = ring_rig(4, size=(640, 480), f=500.0)
-    net = VolumetricEstimator.from_config(EstimatorConfig(aggregation=aggregation, **SMALL)).eval()
+    net = VolumetricEstimator(EstimatorConfig(aggregation=aggregation, **SMALL)).eval()
     heat, cams, pelvis, present = _inputs(rig)
     M = torch.tensor(estimate_canonical_frame(rig).world_to_canonical, dtype=torch.float32)
     conf = heat.flatten(2).amax(-1) if aggregation == "confidence" else None
@@ -110,7 +110,7 @@ def test_aggregation_options(aggregation):
 
 def test_rgb_mode_resnet50_shapes():
     torch.manual_seed(0)
-    net = VolumetricEstimator.from_config(EstimatorConfig(mode="rgb", feature_channels=8, encoder3d_widths=(8, 8, 16), regressor_hidden=64)).eval()
+    net = VolumetricEstimator(EstimatorConfig(mode="rgb", feature_channels=8, encoder3d_widths=(8, 8, 16), regressor_hidden=64)).eval()
     assert sum(p.numel() for p in net.e2d.parameters()) == 23_508_032  # torchvision's resnet50 minus fc
     rig = list(ring_rig(2, size=(640, 480), f=500.0))
     cams = CameraBatch.from_cameras(rig, 1)

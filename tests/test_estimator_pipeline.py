@@ -23,21 +23,22 @@ def estimator_capture(tmp_path_factory):
     from mvcap.calib.io import save_rig
     from mvcap.synth.rigs import ring_rig
     from mvcap.synth.bodies import make_capture
+    from mvcap.synth.keypoints import DetectorNoise
 
     root = tmp_path_factory.mktemp("estcap")
     body = BodyModel.load()
     rig = ring_rig()
-    cap = make_capture(body, rig, T=4, noise_px=1.0, seed=5)
+    cap = make_capture(body, rig, T=4, noise=DetectorNoise(px=1.0), seed=5)
     for name, det in cap.detections.items():
         det.save(root / "keypoints" / f"{name}.npz")
     save_rig(rig, root / "rig.yaml")
     torch.manual_seed(0)
     config = EstimatorConfig(**SMALL)
-    net = VolumetricEstimator.from_config(config)
+    net = VolumetricEstimator(config)
     net.set_rest_pelvis_from_body_model(body)
     save_estimator(root / "est.pt", net, config)
     coco = EstimatorConfig(keypoint_set="coco17", **SMALL)
-    save_estimator(root / "coco.pt", VolumetricEstimator.from_config(coco), coco)
+    save_estimator(root / "coco.pt", VolumetricEstimator(coco), coco)
     return {"calib": root / "rig.yaml", "keypoints": root / "keypoints", "joints": cap.joints, "dir": root}
 
 

@@ -74,8 +74,8 @@ def test_weights_of_one_set_carry_over_exactly(tmp_path):
     torch.manual_seed(0)
     one = EstimatorConfig(keypoint_set="coco17", **SMALL)
     many = dataclasses.replace(one, keypoint_set="canonical25", sources=SOURCES)
-    net = VolumetricEstimator.from_config(one).eval()
-    canon = VolumetricEstimator.from_config(many)
+    net = VolumetricEstimator(one).eval()
+    canon = VolumetricEstimator(many)
     canon.load_state_dict({**canon.state_dict(), **canonical_state(net.state_dict(), one, many)})
     canon.eval()
     rig = ring_rig(3)
@@ -100,7 +100,7 @@ def test_weights_of_one_set_carry_over_exactly(tmp_path):
 
 def test_weights_without_the_confidence_head_load_with_a_constant_one(tmp_path):
     config = EstimatorConfig(**SMALL)
-    net = VolumetricEstimator.from_config(config)
+    net = VolumetricEstimator(config)
     path = save_estimator(tmp_path / "old.pt", net, config)
     data = torch.load(path, weights_only=True)
     data["model"] = {k: v for k, v in data["model"].items() if not k.startswith("regressor.sigma.")}
@@ -150,11 +150,11 @@ def test_training_reads_every_source_and_validates_each(tmp_path):
     val = trainer.validate()
     assert {f"val_mpjpe_mm_{s}" for s in SOURCES[:3]} <= set(val)
     # a one-set network starts the canonical run
-    one = VolumetricEstimator.from_config(EstimatorConfig(**{**SMALL, "align_yaw": True}))
+    one = VolumetricEstimator(EstimatorConfig(**{**SMALL, "align_yaw": True}))
     one.set_rest_pelvis_from_body_model(trainer.body)
     save_estimator(tmp_path / "one.pt", one, EstimatorConfig(**{**SMALL, "align_yaw": True}))
     trainer.init_from(str(tmp_path / "one.pt"))
     other = EstimatorConfig(**{**SMALL, "align_yaw": True, "regressor_hidden": 16})
-    save_estimator(tmp_path / "other.pt", VolumetricEstimator.from_config(other), other)
+    save_estimator(tmp_path / "other.pt", VolumetricEstimator(other), other)
     with pytest.raises(MvcapInputError, match="another estimator config"):
         trainer.init_from(str(tmp_path / "other.pt"))

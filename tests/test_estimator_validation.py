@@ -45,7 +45,7 @@ def test_validation_scores_the_shipped_weights(shipped):
     n = sum(v["samples"] for v in motions.values())
     assert a.motions_mpjpe_mm == pytest.approx(sum(v["mpjpe_mm"] * v["samples"] for v in motions.values()) / n)
     assert a.mpjpe_mm < 150.0  # trained weights; an untrained network of the same config is far off (next test)
-    untrained = VolumetricEstimator.from_config(config)
+    untrained = VolumetricEstimator(config)
     untrained.set_rest_pelvis(net.rest_pelvis, net.rest_pelvis_dirs)
     assert validate(untrained, config, ValidationSettings(samples=12, views=4, batch_size=6)).mpjpe_mm > a.mpjpe_mm + 50
     other = validate(net, config, ValidationSettings(samples=12, views=4, batch_size=6, seed=5))

@@ -235,7 +235,7 @@ def test_heatmaps_peak_where_the_crop_camera_projects():
     kp = np.stack([np.concatenate([c.project(X), np.full((4, 1), 0.8)], 1) for c in rig])[None]  # (1, 2, 4, 3)
     kp[0, 1, 3] = np.nan  # not seen
     cams = CameraBatch.from_cameras(rig, dtype=DT)
-    heat, crop_cams, present = heatmap_inputs(torch.tensor(kp), cams, (640, 480), size=64, sigma_px=2.0)
+    heat, crop_cams, present = heatmap_inputs(torch.tensor(kp), cams, (640, 480))  # 64 px heatmaps, sigma 2 px
     assert heat.shape == (1, 2, 4, 64, 64) and bool(present.all())
     uv, _ = crop_cams.project(torch.tensor(X)[None])
     for v in range(2):

@@ -12,6 +12,7 @@ from mvcap.eval.metrics import evaluate_joints
 from mvcap.fit.refine import RefineConfig
 from mvcap.fit.stage import SequenceFitSettings, fit_sequence, make_result
 from mvcap.synth.bodies import make_capture
+from mvcap.synth.keypoints import DetectorNoise
 from mvcap.geometry.triangulation import triangulate_sequence
 
 
@@ -34,7 +35,7 @@ def test_noise_free_2d_converges_to_the_truth(body_model):
 
 @pytest.mark.slow
 def test_realistic_noise_stays_within_targets(body_model):
-    cap = make_capture(body_model, ring_rig(), T=16, noise_px=3.0, miss_rate=0.05, swap_rate=0.01, seed=1)
+    cap = make_capture(body_model, ring_rig(), T=16, noise=DetectorNoise(px=3.0, miss_rate=0.05, swap_rate=0.01), seed=1)
     res, m = _fit(body_model, cap)
     assert m["mpjpe"] < 0.025 and m["pa_mpjpe"] < 0.018, (m["mpjpe"], m["pa_mpjpe"])
 
@@ -113,7 +114,7 @@ def test_one_smoothing_weight_smooths_alike_at_any_frame_rate(body_model, fps):
     from mvcap.fit.stage import body_joints
 
     rig = ring_rig()
-    cap = make_capture(body_model, rig, T=int(fps), fps=fps, motion="squat", noise_px=3.0, seed=4)
+    cap = make_capture(body_model, rig, T=int(fps), fps=fps, motion="squat", noise=DetectorNoise(px=3.0), seed=4)
     tri = triangulate_sequence(rig, cap.detections)
     fit = fit_sequence(body_model, rig, cap.detections, tri, load_pose_prior(), SequenceFitSettings(fps=fps))
     J = body_joints(body_model, fit.params)
@@ -195,7 +196,7 @@ def test_a_frame_with_one_hip_hidden_everywhere_is_still_fitted(body_model):
     from mvcap.skeletons import BLAZEPOSE33
 
     rig = ring_rig()
-    cap = make_capture(body_model, rig, T=20, noise_px=1.0, seed=7)
+    cap = make_capture(body_model, rig, T=20, noise=DetectorNoise(px=1.0), seed=7)
     dets = dict(cap.detections)
     ri = BLAZEPOSE33.index("right_hip")
     for n, d in dets.items():
@@ -218,7 +219,7 @@ def test_a_long_sequence_is_fitted_in_windows_as_well_as_at_once(body_model):
     from mvcap.fit.stage import body_joints
 
     rig = ring_rig()
-    cap = make_capture(body_model, rig, T=100, noise_px=2.0, seed=2)
+    cap = make_capture(body_model, rig, T=100, noise=DetectorNoise(px=2.0), seed=2)
     tri = triangulate_sequence(rig, cap.detections)
     whole = RefineConfig(iterations=15, iterations_3d=10, window_frames=0)
     windowed = replace(whole, window_frames=40, window_overlap=10)
@@ -236,7 +237,7 @@ def test_a_long_sequence_is_fitted_in_windows_as_well_as_at_once(body_model):
     seams = [s - 1 for s in (30, 40, 60, 70)]  # where a window's blend starts or ends
     assert acc[seams].max() < 2.0 * np.percentile(acc, 95), (acc[seams], np.percentile(acc, 95))
     # no longer than one window: exactly the whole-sequence fit
-    short = make_capture(body_model, rig, T=12, noise_px=2.0, seed=3)
+    short = make_capture(body_model, rig, T=12, noise=DetectorNoise(px=2.0), seed=3)
     tri = triangulate_sequence(rig, short.detections)
     a = fit_sequence(body_model, rig, short.detections, tri, load_pose_prior(), SequenceFitSettings(replace(whole, window_frames=12, window_overlap=3)))
     b = fit_sequence(body_model, rig, short.detections, tri, load_pose_prior(), SequenceFitSettings(whole))

@@ -67,12 +67,13 @@ def test_the_anchor_holds_a_limb_no_camera_sees():
     from mvcap.fit.refine import RefineConfig
     from mvcap.fit.stage import SequenceFitSettings, FitStart, body_joints, fit_sequence
     from mvcap.synth.bodies import make_capture
+    from mvcap.synth.keypoints import DetectorNoise
     from mvcap.geometry.triangulation import triangulate_sequence
     from mvcap.skeletons import get_keypoint_set
 
     body = BodyModel.load()
     rig = ring_rig(4)
-    cap = make_capture(body, rig, T=8, motion="gait", noise_px=1.0, seed=1)
+    cap = make_capture(body, rig, T=8, motion="gait", noise=DetectorNoise(px=1.0), seed=1)
     kset = get_keypoint_set("blazepose33")
     hidden = [kset.index(n) for n in ("left_knee", "left_ankle", "left_heel", "left_foot_index")]
     dets = hide_keypoints(cap.detections, slice(None), hidden)
@@ -209,13 +210,14 @@ def test_a_leg_hidden_for_a_second_is_no_worse_with_the_shipped_estimator_than_w
     from mvcap.geometry.triangulation import triangulate_sequence
     from mvcap.skeletons import get_keypoint_set
     from mvcap.synth.bodies import make_capture
+    from mvcap.synth.keypoints import DetectorNoise
     from mvcap.synth.keypoints import hide_keypoints
     from mvcap.synth.rigs import ring_rig
 
     body = BodyModel.load()
     rig = ring_rig(4, size=(1920, 1080), f=1400.0)
     T, span = 40, slice(10, 30)
-    cap = make_capture(body, rig, T=T, fps=20.0, motion="gait", keypoint_set="body25b", noise_px=3.0, seed=0)
+    cap = make_capture(body, rig, T=T, fps=20.0, motion="gait", keypoint_set="body25b", noise=DetectorNoise(px=3.0), seed=0)
     kset = get_keypoint_set("body25b")
     hidden = [kset.index(n) for n in ("left_knee", "left_ankle", "left_big_toe", "left_small_toe", "left_heel")]
     dets = hide_keypoints(cap.detections, span, hidden)

@@ -367,10 +367,11 @@ def test_opensim_on_a_trial_with_gaps(tmp_path, capsys):
     from mvcap.export.mot import read_storage
     from mvcap.export.trc import read_trc
     from mvcap.synth.bodies import make_capture
+    from mvcap.synth.keypoints import DetectorNoise
     from mvcap.synth.rigs import ring_rig
 
     rig = ring_rig()
-    cap = make_capture(BodyModel.load(), rig, T=40, keypoint_set="blazepose33", noise_px=1.0, seed=5)
+    cap = make_capture(BodyModel.load(), rig, T=40, keypoint_set="blazepose33", noise=DetectorNoise(px=1.0), seed=5)
     for name, det in cap.detections.items():
         present, kp, box = det.present.copy(), det.keypoints.copy(), det.box.copy()
         for s, e in ((8, 10), (20, 32)):
@@ -533,9 +534,10 @@ def test_mvcap_opensim_with_openpose_style_sets(keypoint_set, tmp_path, capsys):
     from mvcap.synth.rigs import ring_rig
     from mvcap.export.mot import read_storage
     from mvcap.synth.bodies import make_capture
+    from mvcap.synth.keypoints import DetectorNoise
 
     rig = ring_rig()
-    cap = make_capture(BodyModel.load(), rig, T=12, keypoint_set=keypoint_set, noise_px=1.0, seed=5)
+    cap = make_capture(BodyModel.load(), rig, T=12, keypoint_set=keypoint_set, noise=DetectorNoise(px=1.0), seed=5)
     for name, det in cap.detections.items():
         det.save(tmp_path / "keypoints" / f"{name}.npz")
     save_rig(rig, tmp_path / "rig.yaml")

@@ -64,12 +64,13 @@ def hidden_leg_run(tmp_path_factory):
     from mvcap.body import BodyModel
     from mvcap.calib.io import save_rig
     from mvcap.synth.bodies import make_capture
+    from mvcap.synth.keypoints import DetectorNoise
     from mvcap.synth.keypoints import hide_keypoints
     from mvcap.synth.rigs import ring_rig
 
     root = tmp_path_factory.mktemp("hidden_leg")
     rig = ring_rig()
-    cap = make_capture(BodyModel.load(), rig, T=T, fps=FPS, keypoint_set="body25", noise_px=1.0, seed=3)
+    cap = make_capture(BodyModel.load(), rig, T=T, fps=FPS, keypoint_set="body25", noise=DetectorNoise(px=1.0), seed=3)
     idx = [BODY25.names.index(n) for n in LEG]
     for name, det in hide_keypoints(cap.detections, HIDDEN, idx).items():
         det.save(root / "keypoints" / f"{name}.npz")

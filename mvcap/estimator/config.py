@@ -1,9 +1,8 @@
 """The estimator's one configuration object.
 
-:class:`EstimatorConfig` is frozen; modules never see it. Each module takes
-plain arguments and a ``from_config`` classmethod does the mapping, field by
-field, with no ``**kwargs`` (a misspelt option is an error, not a silent
-default).
+:class:`EstimatorConfig` is frozen; :class:`~mvcap.estimator.network.VolumetricEstimator` is built from it, and
+hands its parts (the encoders, the regressor) plain arguments. Building one from a mapping names a misspelt
+option (an error, not a silent default).
 """
 
 from __future__ import annotations

@@ -86,11 +86,7 @@ def heatmap_inputs(
     keypoints: torch.Tensor,
     cameras: CameraBatch,
     image_size: torch.Tensor | tuple[int, int],
-    size: int = 64,
-    sigma_px: float = 2.0,
-    scale: float = 1.25,
-    min_side_px: float = 32.0,
-    min_confidence: float = 0.1,
+    config: EstimatorConfig = EstimatorConfig(),
     planes: torch.Tensor | None = None,
 ) -> tuple[torch.Tensor, CameraBatch, torch.Tensor]:
     """Detections -> the heatmap network's inputs.
@@ -98,15 +94,18 @@ def heatmap_inputs(
     keypoints: (B, V, J, 3) u, v image pixels + confidence (NaN = not seen).
     cameras: the B x V image cameras (K in image pixels).
     image_size: (w, h) or (B, V, 2) image sizes in pixels.
+    config: the crops and heatmaps it reads: ``heatmap_size`` S (pixels), ``heatmap_sigma_px``, ``crop_scale``,
+        ``min_crop_px`` and ``min_confidence`` (:func:`person_boxes`, :func:`render_heatmaps`).
     planes: (P,) or (B, P) values of constant channels appended after the J heatmaps (the source's mask
         and identity, :func:`source_planes`), or None.
-    Returns heatmaps (B, V, J + P, size, size), the crops' cameras (K in heatmap
+    Returns heatmaps (B, V, J + P, S, S), the crops' cameras (K in heatmap
     pixels) and present (B, V) bool (views where the person was detected).
     """
     check_shape("keypoints", keypoints, (cameras.batch_size, cameras.num_views, None, 3))
+    size = config.heatmap_size
     kp = keypoints.to(cameras.K.dtype)
-    boxes, present = person_boxes(kp, image_size, scale, min_side_px, min_confidence)
-    heat = render_heatmaps(kp, boxes, size, sigma_px)
+    boxes, present = person_boxes(kp, image_size, config.crop_scale, config.min_crop_px, config.min_confidence)
+    heat = render_heatmaps(kp, boxes, size, config.heatmap_sigma_px)
     if planes is not None:
         B, V = heat.shape[:2]
         planes = planes.to(heat).expand(B, -1)  # (B, P)
@@ -169,10 +168,7 @@ def estimator_inputs(
         if sample_sources is None or len(sample_sources) != keypoints.shape[0]:
             raise MvcapInputError("canonical keypoints need each sample's keypoint set (sample_sources)")
         planes = torch.stack([source_planes(s, config.sources) for s in sample_sources])  # (B, P)
-        return heatmap_inputs(
-            keypoints, cameras, image_size, config.heatmap_size, config.heatmap_sigma_px, config.crop_scale,
-            config.min_crop_px, config.min_confidence, planes,
-        )
+        return heatmap_inputs(keypoints, cameras, image_size, config, planes)
     if not config.reads(source):
         raise MvcapInputError(
             f"these estimator weights read keypoint set(s) {', '.join(config.accepted)}, but the detections are '{source}'"
@@ -180,7 +176,4 @@ def estimator_inputs(
     planes = None
     if config.canonical:
         keypoints, planes = canonical_keypoints(keypoints, source), source_planes(source, config.sources)
-    return heatmap_inputs(
-        keypoints, cameras, image_size, config.heatmap_size, config.heatmap_sigma_px, config.crop_scale,
-        config.min_crop_px, config.min_confidence, planes,
-    )
+    return heatmap_inputs(keypoints, cameras, image_size, config, planes)

@@ -127,41 +127,16 @@ def estimate_sequence(
     metres for those betas. The cuboid is centred by :func:`robust_centres`; frames without a
     triangulated pelvis are estimated around the centre interpolated from their neighbours.
     """
-    if config.mode != "heatmaps":
-        raise MvcapInputError(f"estimate_sequence: the estimator's mode is '{config.mode}'; only 'heatmaps' runs from detections")
     source = triangulation.keypoint_set
-    if not config.reads(source):
-        raise MvcapInputError(
-            f"estimate_sequence: the estimator was trained on keypoint set(s) {', '.join(config.accepted)}, the triangulation "
-            f"has '{source}'"
-        )
-    if int(batch_size) < 1:
-        raise MvcapInputError(f"estimate_sequence: batch_size {batch_size} (expected >= 1)")
-    kset = get_keypoint_set(source)
-    kp2d = _stack_detections(rig, detections, source)
-    T = triangulation.n_frames
-    if kp2d.shape[0] != T:
-        raise MvcapInputError(f"estimate_sequence: {kp2d.shape[0]} frames of detections but {T} triangulated frames")
-    ok = np.asarray(triangulation.pelvis_valid, bool) & np.isfinite(triangulation.pelvis).all(1)
-    if not ok.any():
-        raise MvcapInputError("estimate_sequence: no frame has a triangulated pelvis (the person is seen by fewer than two views throughout)")
+    kp2d, ok = _checked_inputs(config, rig, detections, triangulation, batch_size)
     centre = robust_centres(np.asarray(triangulation.pelvis, np.float64), ok)
-    kp3 = np.asarray(triangulation.keypoints3d, np.float64)
-    frame = estimate_canonical_frame(list(rig), kp3, kset, config.up_axis_tolerance_deg, config.snap_up)
-    w2c = frame.world_to_canonical
-    yaw_all = None
-    if config.align_yaw:
-        kp_can = kp3[..., :3] @ w2c.T
-        hips = np.isfinite(kp_can[:, list(kset.hip_indices)]).all((1, 2))
-        yaw_all = body_yaw(kp_can, kset)
-        if hips.any():
-            yaw_all = _nearest_fill(yaw_all, hips)
-
+    w2c, yaw_all = _cuboid_frame(config, rig, triangulation)
     device = _device(device)
     dt = torch.float32
     network = network.to(device).eval()
     sizes = torch.tensor([cam.size for cam in rig], dtype=dt)  # (V, 2)
     w2c_t = torch.tensor(w2c, dtype=dt, device=device)
+    T = triangulation.n_frames
     rots, betas, pelvis, sigmas = [], [], [], []
     for start in range(0, T, int(batch_size)):
         sl = slice(start, min(start + int(batch_size), T))
@@ -187,3 +162,45 @@ def estimate_sequence(
     transl = torch.cat(pelvis).numpy() - rest
     params = BodyParams(global_orient=aa[:, 0].copy(), body_pose=aa[:, 1:].copy(), betas=shape, transl=transl)
     return Estimate(params, torch.cat(sigmas).numpy(), centre)
+
+
+def _checked_inputs(config: EstimatorConfig, rig: Rig, detections: dict[str, Detections], triangulation: Triangulation,
+                    batch_size: int) -> tuple[np.ndarray, np.ndarray]:
+    """MvcapInputError unless the heatmap weights of ``config`` can run on these inputs (:func:`estimate_sequence`'s);
+    returns the detections stacked (T, V, K, 3) in the rig's camera order and ok (T,) bool: frames with a triangulated pelvis."""
+    if config.mode != "heatmaps":
+        raise MvcapInputError(f"estimate_sequence: the estimator's mode is '{config.mode}'; only 'heatmaps' runs from detections")
+    source = triangulation.keypoint_set
+    if not config.reads(source):
+        raise MvcapInputError(
+            f"estimate_sequence: the estimator was trained on keypoint set(s) {', '.join(config.accepted)}, the triangulation "
+            f"has '{source}'"
+        )
+    if int(batch_size) < 1:
+        raise MvcapInputError(f"estimate_sequence: batch_size {batch_size} (expected >= 1)")
+    kp2d = _stack_detections(rig, detections, source)
+    T = triangulation.n_frames
+    if kp2d.shape[0] != T:
+        raise MvcapInputError(f"estimate_sequence: {kp2d.shape[0]} frames of detections but {T} triangulated frames")
+    ok = np.asarray(triangulation.pelvis_valid, bool) & np.isfinite(triangulation.pelvis).all(1)
+    if not ok.any():
+        raise MvcapInputError("estimate_sequence: no frame has a triangulated pelvis (the person is seen by fewer than two views throughout)")
+    return kp2d, ok
+
+
+def _cuboid_frame(config: EstimatorConfig, rig: Rig, triangulation: Triangulation) -> tuple[np.ndarray, np.ndarray | None]:
+    """The cuboid's orientation over the sequence: world_to_canonical (3, 3) (the canonical frame, +y up, from the
+    cameras and the triangulated keypoints) and, with ``config.align_yaw``, the body's heading (T,) radians about
+    canonical +y (frames without both hips take their nearest neighbour's), else None."""
+    kset = get_keypoint_set(triangulation.keypoint_set)
+    kp3 = np.asarray(triangulation.keypoints3d, np.float64)
+    frame = estimate_canonical_frame(list(rig), kp3, kset, config.up_axis_tolerance_deg, config.snap_up)
+    w2c = frame.world_to_canonical
+    yaw_all = None
+    if config.align_yaw:
+        kp_can = kp3[..., :3] @ w2c.T
+        hips = np.isfinite(kp_can[:, list(kset.hip_indices)]).all((1, 2))
+        yaw_all = body_yaw(kp_can, kset)
+        if hips.any():
+            yaw_all = _nearest_fill(yaw_all, hips)
+    return w2c, yaw_all

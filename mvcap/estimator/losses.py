@@ -19,6 +19,7 @@ import torch
 
 from mvcap.errors import MvcapInputError, check_shape
 from mvcap.calib.camera_batch import CameraBatch
+from mvcap.estimator.network import EstimatorOutput
 from mvcap.rotations import matrix_to_axis_angle
 
 
@@ -132,24 +133,23 @@ class LossTargets:
 
 
 def estimator_loss(
-    body_pose: torch.Tensor,
-    global_orient: torch.Tensor,
-    betas: torch.Tensor,
+    estimate: EstimatorOutput,
     joints3d: torch.Tensor,
     keypoints3d: torch.Tensor,
     targets: LossTargets,
     weights: LossWeights = LossWeights(),
     pose_prior: torch.nn.Module | None = None,
-    joint_sigma: torch.Tensor | None = None,
 ) -> dict[str, torch.Tensor]:
     """The sum of the terms that the targets allow: {"total", and each term used}.
 
-    body_pose (B, 23, 3, 3), global_orient (B, 3, 3) world, betas (B, n): the estimate;
+    estimate: the network's output: body_pose (B, 23, 3, 3), global_orient (B, 3, 3) world, betas (B, n), and
+    joint_sigma (B, 24) its expected joint errors, metres (None: no uncertainty term);
     joints3d (B, 24, 3), keypoints3d (B, K, 3) world metres: the body model posed with it.
     LΘ is used when the targets have parameters, the priors otherwise.
-    joint_sigma: (B, 24) the network's expected joint errors, metres: with the target joints, the
-    Laplace negative log-likelihood of the (detached) errors, which trains it to the error's size.
+    With the target joints, joint_sigma gets the Laplace negative log-likelihood of the (detached) errors, which
+    trains it to the error's size.
     """
+    body_pose, global_orient, betas, joint_sigma = estimate.body_pose, estimate.global_orient, estimate.betas, estimate.joint_sigma
     terms: dict[str, torch.Tensor] = {}
     if joint_sigma is not None and targets.joints3d is not None and weights.uncertainty:
         err = torch.linalg.norm(joints3d.detach() - targets.joints3d.to(joints3d), dim=-1)

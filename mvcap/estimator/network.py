@@ -24,7 +24,7 @@ from torch import nn
 
 from mvcap.errors import MvcapInputError, check_shape
 from mvcap.calib.camera_batch import CameraBatch
-from mvcap.estimator.config import AGGREGATIONS, MODES, EstimatorConfig
+from mvcap.estimator.config import EstimatorConfig
 from mvcap.estimator.encoders import Encoder3D, HeatmapEncoder, ResNet50
 from mvcap.estimator.regressor import IterativeRegressor, Theta
 from mvcap.estimator.volume import aggregate, back_project, cuboid_points
@@ -77,75 +77,36 @@ def yaw_matrix(yaw: torch.Tensor) -> torch.Tensor:
 class VolumetricEstimator(nn.Module):
     """Learnable volumetric aggregation (Shin & Halilaj) for multi-view SMPL.
 
-    mode: "heatmaps" (e2D = :class:`HeatmapEncoder` on J-channel heatmaps) or
-        "rgb" (e2D = :class:`ResNet50` on RGB crops).
-    in_channels: J for heatmaps (ignored for rgb: 3).
-    encoder2d_widths: widths of the heatmap encoder (unused for rgb).
-    feature_channels: K, the output of g (1x1 conv), back-projected per view.
-    volume_size: D; cuboid_side_m: metres.
-    aggregation: "softmax" | "mean" | "confidence".
-    encoder3d_widths, regressor_hidden, regressor_iterations, regressor_dropout, num_betas:
-        see :class:`~mvcap.estimator.config.EstimatorConfig`.
-    align_yaw: the cuboid follows the body's heading (``yaw`` is then required).
-    plane_channels: P, the constant planes after the heatmaps (the source's mask and identity of
-        weights that read several keypoint sets; 0: none).
+    Built from an :class:`~mvcap.estimator.config.EstimatorConfig` (the architecture; its fields' meanings there):
+    ``mode`` "heatmaps" (e2D = :class:`HeatmapEncoder` on the config's ``input_channels`` heatmap channels, the last
+    ``plane_channels`` of them constant planes) or "rgb" (e2D = :class:`ResNet50` on RGB crops: 3 channels);
+    ``feature_channels`` K, back-projected per view into a cuboid of ``volume_size`` D voxels a side and
+    ``cuboid_side_m`` metres, aggregated over the views by ``aggregation``; ``align_yaw``: the cuboid follows the
+    body's heading (``yaw`` is then required). The state dict's names do not depend on the config (weights files
+    saved before this constructor took the config load as they did).
     """
 
-    def __init__(
-        self,
-        mode: str = "heatmaps",
-        in_channels: int = 33,
-        encoder2d_widths: tuple[int, ...] = (16, 32),
-        feature_channels: int = 16,
-        volume_size: int = 16,
-        cuboid_side_m: float = 2.5,
-        aggregation: str = "softmax",
-        encoder3d_widths: tuple[int, ...] = (16, 32, 64, 128),
-        regressor_hidden: int = 1024,
-        regressor_iterations: int = 3,
-        regressor_dropout: float = 0.1,
-        num_betas: int = 10,
-        align_yaw: bool = False,
-        plane_channels: int = 0,
-    ):
+    def __init__(self, config: EstimatorConfig):
         super().__init__()
-        if mode not in MODES:
-            raise MvcapInputError(f"VolumetricEstimator: mode '{mode}' (expected one of {', '.join(MODES)})")
-        if aggregation not in AGGREGATIONS:
-            raise MvcapInputError(f"VolumetricEstimator: aggregation '{aggregation}' (expected one of {', '.join(AGGREGATIONS)})")
-        self.mode = mode
-        self.in_channels = 3 if mode == "rgb" else int(in_channels)
-        self.e2d = ResNet50() if mode == "rgb" else HeatmapEncoder(self.in_channels, tuple(encoder2d_widths), plane_channels)
-        self.g = nn.Conv2d(self.e2d.out_channels, feature_channels, 1)
-        self.volume_size = int(volume_size)
-        self.cuboid_side_m = float(cuboid_side_m)
-        self.aggregation = aggregation
-        self.align_yaw = bool(align_yaw)
-        self.e3d = Encoder3D(feature_channels, self.volume_size, tuple(encoder3d_widths))
-        self.regressor = IterativeRegressor(self.e3d.out_channels * 8, regressor_hidden, regressor_iterations, regressor_dropout, num_betas)
-        self.num_betas = int(num_betas)
+        self.mode = config.mode
+        self.in_channels = 3 if config.mode == "rgb" else int(config.input_channels)
+        if config.mode == "rgb":
+            self.e2d = ResNet50()
+        else:
+            self.e2d = HeatmapEncoder(self.in_channels, tuple(config.encoder2d_widths), config.plane_channels)
+        self.g = nn.Conv2d(self.e2d.out_channels, config.feature_channels, 1)
+        self.volume_size = int(config.volume_size)
+        self.cuboid_side_m = float(config.cuboid_side_m)
+        self.aggregation = config.aggregation
+        self.align_yaw = bool(config.align_yaw)
+        self.e3d = Encoder3D(config.feature_channels, self.volume_size, tuple(config.encoder3d_widths))
+        self.regressor = IterativeRegressor(
+            self.e3d.out_channels * 8, config.regressor_hidden, config.regressor_iterations, config.regressor_dropout, config.num_betas
+        )
+        self.num_betas = int(config.num_betas)
         # rest pelvis J0(betas) = rest_pelvis + rest_pelvis_dirs @ betas, from the body model (zeros until set)
         self.register_buffer("rest_pelvis", torch.zeros(3))
         self.register_buffer("rest_pelvis_dirs", torch.zeros(3, self.num_betas))
-
-    @classmethod
-    def from_config(cls, config: EstimatorConfig) -> "VolumetricEstimator":
-        return cls(
-            mode=config.mode,
-            in_channels=config.input_channels,
-            encoder2d_widths=config.encoder2d_widths,
-            feature_channels=config.feature_channels,
-            volume_size=config.volume_size,
-            cuboid_side_m=config.cuboid_side_m,
-            aggregation=config.aggregation,
-            encoder3d_widths=config.encoder3d_widths,
-            regressor_hidden=config.regressor_hidden,
-            regressor_iterations=config.regressor_iterations,
-            regressor_dropout=config.regressor_dropout,
-            num_betas=config.num_betas,
-            align_yaw=config.align_yaw,
-            plane_channels=config.plane_channels,
-        )
 
     def set_rest_pelvis(self, template: torch.Tensor, dirs: torch.Tensor) -> None:
         """The body model's rest pelvis is linear in betas: J0 = template (3,) + dirs (3, num_betas) @ betas, metres."""

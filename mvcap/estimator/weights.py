@@ -100,7 +100,7 @@ def load_estimator(
             f"{path}: these estimator weights were trained on keypoint set(s) {', '.join(config.accepted)}, but the "
             f"detections are '{keypoint_set}' (use weights trained for '{keypoint_set}' or detect with '{config.accepted[0]}')"
         )
-    net = VolumetricEstimator.from_config(config)
+    net = VolumetricEstimator(config)
     state = dict(data["model"])
     if not any(k.startswith(_SIGMA) for k in state):  # weights from before the confidence head: a constant one
         state.update({f"{_SIGMA}weight": torch.zeros_like(net.regressor.sigma.weight), f"{_SIGMA}bias": torch.zeros_like(net.regressor.sigma.bias)})

@@ -18,7 +18,7 @@ from mvcap.synth.motions import SEQUENCES, to_world
 from mvcap.calib.camera import Rig
 from mvcap.skeletons import get_keypoint_set
 from mvcap.detect.store import Detections
-from mvcap.synth.keypoints import project_detections
+from mvcap.synth.keypoints import DetectorNoise, project_detections
 from mvcap.body.params import BodyParams
 
 #: model frame (+y up, facing +z) -> a +z-up world (facing -y)
@@ -53,16 +53,13 @@ def make_capture(
     fps: float = 30.0,
     motion: str = "gait",
     keypoint_set: str = "blazepose33",
-    noise_px: float = 0.0,
-    miss_rate: float = 0.0,
-    swap_rate: float = 0.0,
+    noise: DetectorNoise = DetectorNoise(),
     seed: int = 0,
 ) -> SyntheticCapture:
     """A body doing ``motion`` near the rig's centre, seen by every camera.
 
-    noise_px: Gaussian pixel noise (σ). miss_rate: fraction of joints dropped
-    (confidence 0) per view and frame. swap_rate: fraction of frames per view
-    whose left/right labels are swapped.
+    noise: the detector's errors (:class:`~mvcap.synth.keypoints.DetectorNoise`: pixel noise, missed joints,
+    left/right swaps; none by default); every point seen has confidence 1.
     """
     rng = np.random.default_rng(seed)
     kset = get_keypoint_set(keypoint_set)
@@ -70,5 +67,5 @@ def make_capture(
     go, bp, root = SEQUENCES[motion](T, fps, **({"radius": 1.5} if motion == "gait" else {}))
     params = place_motion(model, go, bp, root, betas, np.array([-0.7, 0.0, 0.0]) if motion == "gait" else np.zeros(3))
     _, joints, kp = model.posed(params.global_orient, params.body_pose, betas, params.transl, kset)
-    dets = project_detections(rig, kp, kset.name, noise_px, fps, rng, miss_rate, swap_rate, confidence=1.0)
+    dets = project_detections(rig, kp, kset.name, noise, fps, rng, confidence=1.0)
     return SyntheticCapture(params, joints, kp, dets)

@@ -21,7 +21,7 @@ import numpy as np
 
 from mvcap.body import BodyModel
 from mvcap.rotations import axis_angle_to_matrix_np, matrix_to_axis_angle_np
-from mvcap.synth.keypoints import project_detections
+from mvcap.synth.keypoints import DetectorNoise, project_detections
 from mvcap.synth.motions import SEQUENCES, gait
 from mvcap.calib.camera import Rig
 from mvcap.calib.io import save_rig
@@ -33,7 +33,7 @@ from mvcap.export.smpl_npz import save_smpl_npz
 from mvcap.synth.bodies import place_motion
 from mvcap.io.openpose import frame_name, write_frame
 from mvcap.io.video import write_video
-from mvcap.render.overlay import field_of_view, render_mesh
+from mvcap.render.overlay import ColoredMesh, field_of_view, render_mesh
 from mvcap.geometry.mesh import vertex_normals
 
 SKIN, SHIRT, TROUSERS, SHOES, HAIR = (0.85, 0.66, 0.55), (0.20, 0.35, 0.70), (0.18, 0.18, 0.22), (0.45, 0.28, 0.15), (0.20, 0.13, 0.08)
@@ -217,7 +217,7 @@ def synthesize(out: str | Path, model: BodyModel, config: SynthConfig = SynthCon
             for t in idx:
                 V = np.concatenate([verts[t], rv])
                 n = vertex_normals(V, all_faces)
-                yield render_mesh(background, cam, V, all_faces, n, all_rgb, alpha=1.0, ambient=0.45, fov=fov)
+                yield render_mesh(background, cam, ColoredMesh(V, all_faces, n, all_rgb), alpha=1.0, ambient=0.45, fov=fov)
                 if progress is not None:
                     progress(1)
 
@@ -261,7 +261,7 @@ def write_openpose(folder: Path, rig: Rig, people: np.ndarray, fps: float, rng: 
     as ``mvcap run --keypoints`` reads them): people (P, T, 25, 3) world metres projected with
     :func:`mvcap.synth.keypoints.project_detections` (``noise_px`` pixel noise, confidence 0.9 where seen),
     each file listing the people the view sees in a random order (no identities: association must find them)."""
-    views = [project_detections(rig, points, BODY25.name, noise_px, fps, rng) for points in people]
+    views = [project_detections(rig, points, BODY25.name, DetectorNoise(px=noise_px), fps, rng) for points in people]
     T = people.shape[1]
     for cam in rig.names:
         for t in range(T):

@@ -7,6 +7,7 @@ Everything is metres / seconds / pixels, +z up, cameras OpenCV-style.
 from __future__ import annotations
 
 import dataclasses
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -75,24 +76,32 @@ def walking_body(T: int, fps: float = 30.0, keypoint_set: str = "blazepose33", s
     return np.stack([x, y, pts[..., 2]], -1) + root[:, None]
 
 
+@dataclass(frozen=True)
+class DetectorNoise:
+    """How the synthetic detector errs (:func:`project_detections`): px, Gaussian pixel noise (σ, pixels); miss_rate,
+    the share of points dropped (confidence 0) per view and frame; swap_rate, the share of frames per view whose
+    left/right labels are swapped (as BlazePose does on back views)."""
+
+    px: float = 0.0
+    miss_rate: float = 0.0
+    swap_rate: float = 0.0
+
+
 def project_detections(
     rig: Rig,
     points: np.ndarray,
     keypoint_set: str = "blazepose33",
-    noise_px: float = 0.0,
+    noise: DetectorNoise = DetectorNoise(),
     fps: float = 30.0,
     seed: int | np.random.Generator = 0,
-    miss_rate: float = 0.0,
-    swap_rate: float = 0.0,
     confidence: float = 0.9,
 ) -> dict[str, Detections]:
     """Project (T, K, 3) world points (metres) into every camera as a detector would report them:
     {name: Detections} at times ``arange(T) / fps``, the one detector-noise model of the synthetic data.
 
-    noise_px: Gaussian pixel noise (σ); confidence: of every point seen (0 behind a camera or outside its
-    image); miss_rate: share of points dropped (confidence 0) per view and frame; swap_rate: share of
-    frames per view whose left/right labels are swapped (as BlazePose does on back views); seed: or a
-    generator to draw from. A view's person is present where it sees a point; its box bounds them.
+    noise: the detector's errors (:class:`DetectorNoise`; none by default); confidence: of every point seen (0 behind
+    a camera or outside its image); seed: or a generator to draw from (per camera: the pixel noise, the misses, the
+    swaps). A view's person is present where it sees a point; its box bounds them.
     """
     rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
     kset = get_keypoint_set(keypoint_set)
@@ -100,16 +109,16 @@ def project_detections(
     out = {}
     for cam in rig:
         uv = cam.project(points)
-        if noise_px:
-            uv = uv + rng.normal(0, noise_px, (T, K, 2))
+        if noise.px:
+            uv = uv + rng.normal(0, noise.px, (T, K, 2))
         w, h = cam.size
         inside = (cam.depth(points) > 0.1) & (uv[..., 0] >= 0) & (uv[..., 0] < w) & (uv[..., 1] >= 0) & (uv[..., 1] < h)
         conf = np.where(inside, confidence, 0.0)
-        if miss_rate:
-            conf = conf * (rng.random((T, K)) >= miss_rate)
+        if noise.miss_rate:
+            conf = conf * (rng.random((T, K)) >= noise.miss_rate)
         kp = np.concatenate([uv, conf[..., None]], -1).astype(np.float32)
-        if swap_rate:
-            swap = rng.random(T) < swap_rate
+        if noise.swap_rate:
+            swap = rng.random(T) < noise.swap_rate
             kp[swap] = kp[swap][:, kset.flip_permutation]
         out[cam.name] = Detections(cam.name, kp, boxes_from_keypoints(kp), (kp[..., 2] > 0).any(1), kset.name, np.arange(T) / fps)
     return out

@@ -5,6 +5,8 @@ World +z up unless ``up`` says otherwise; cameras OpenCV-style (world->camera).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from mvcap.calib.camera import Camera, Rig
@@ -25,27 +27,34 @@ def look_at(center, target, up=(0.0, 0.0, 1.0)) -> tuple[np.ndarray, np.ndarray]
     return R, -R @ center
 
 
-def ring_rig(n: int = 4, radius: float = 4.0, height: float = 1.6, size=(1920, 1080), f: float = 1100.0, distortion=True,
-             phase: float = 0.3, stagger: float = 0.2, off_centre: bool = True, source: str = "<ring_rig>") -> Rig:
-    """n cameras on a circle of ``radius`` m around the origin (+z world), the first at angle ``phase``
-    (rad), every other one ``stagger`` m above ``height``, facing a point 1 m up; focal length ``f`` px.
+@dataclass(frozen=True)
+class RingLens:
+    """The lenses of :func:`ring_rig`'s cameras. distortion: True for a mild lens (k1 -0.08), False for none, or the
+    5 OpenCV coefficients; off_centre: principal points shifted by a few pixels per camera and fy 0.1 % above fx."""
 
-    distortion: True for a mild lens (k1 -0.08), False for none, or the 5 OpenCV coefficients.
-    off_centre: principal points shifted by a few pixels per camera and fy 0.1 % above fx.
+    distortion: bool | tuple[float, ...] = True
+    off_centre: bool = True
+
+
+def ring_rig(n: int = 4, radius: float = 4.0, height: float = 1.6, size=(1920, 1080), f: float = 1100.0, lens: RingLens = RingLens(),
+             phase: float = 0.3, stagger: float = 0.2) -> Rig:
+    """n cameras on a circle of ``radius`` m around the origin (+z world), the first at angle ``phase``
+    (rad), every other one ``stagger`` m above ``height``, facing a point 1 m up; focal length ``f`` px;
+    ``lens``: their distortion and principal points (:class:`RingLens`). The rig's source is "<ring_rig>".
     """
     cams = []
     w, h = size
-    if distortion is True:
+    if lens.distortion is True:
         dist = np.array([-0.08, 0.03, 0.0005, -0.0003, 0.0])
     else:
-        dist = np.zeros(5) if distortion is False else np.asarray(distortion, np.float64)
+        dist = np.zeros(5) if lens.distortion is False else np.asarray(lens.distortion, np.float64)
     for i in range(n):
         a = 2 * np.pi * i / n + phase
         R, t = look_at([radius * np.cos(a), radius * np.sin(a), height + stagger * (i % 2)], [0.0, 0.0, 1.0])
-        dx, dy, aspect = (7 * i, -5 * i, 1.001) if off_centre else (0, 0, 1.0)
+        dx, dy, aspect = (7 * i, -5 * i, 1.001) if lens.off_centre else (0, 0, 1.0)
         K = np.array([[f, 0, w / 2 - 0.5 + dx], [0, f * aspect, h / 2 - 0.5 + dy], [0, 0, 1]])
         cams.append(Camera(f"cam{i + 1:02d}", size, K, dist.copy(), R, t))
-    return Rig(tuple(cams), source=source)
+    return Rig(tuple(cams), source="<ring_rig>")
 
 
 def room_rig(cameras: int, size: tuple[int, int], fps: float, seed: int = 0, offsets: bool = True) -> Rig:

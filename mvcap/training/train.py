@@ -200,7 +200,7 @@ class Trainer:
         self.prior = JointLimitPrior()
         limits = (self.prior.lower.numpy(), self.prior.upper.numpy(), self.prior.mean_pose.numpy())
         ec = config.estimator
-        self.net = VolumetricEstimator.from_config(ec)
+        self.net = VolumetricEstimator(ec)
         self.net.set_rest_pelvis_from_body_model(self.body)
         # start the regressor from the prior's mean pose (arms down) rather than the T-pose
         self.net.regressor.set_initial(body_pose_6d=matrix_to_rot6d(axis_angle_to_matrix(self.prior.mean_pose.float())))
@@ -286,10 +286,7 @@ class Trainer:
             cameras=batch.cameras, body_pose=batch.body_pose, global_orient=batch.global_orient, betas=batch.betas,
             view_valid=valid,
         )
-        terms = estimator_loss(
-            out.body_pose, out.global_orient, out.betas, posed.joints, posed.keypoints, targets, self.config.loss, self.prior_dev,
-            out.joint_sigma,
-        )
+        terms = estimator_loss(out, posed.joints, posed.keypoints, targets, self.config.loss, self.prior_dev)
         mpjpe = torch.linalg.norm(posed.joints - batch.joints3d, dim=-1).mean().detach()
         pelvis = torch.linalg.norm(out.pelvis - batch.joints3d[:, 0], dim=-1).mean().detach()
         return terms, {"mpjpe_mm": mpjpe.item() * 1000, "pelvis_mm": pelvis.item() * 1000}, posed.joints.detach()
