@@ -37,7 +37,7 @@ import common  # noqa: E402
 
 from mvcap.body import BodyModel, load_body_model  # noqa: E402
 from mvcap.synth.rigs import ring_rig  # noqa: E402
-from mvcap.render.overlay import render_mesh  # noqa: E402
+from mvcap.render.overlay import ColoredMesh, render_mesh  # noqa: E402
 from mvcap.render.overlays import iter_vertices  # noqa: E402
 from mvcap.geometry.mesh import vertex_normals
 from mvcap.render.shading import headlight, uniform_colors  # noqa: E402
@@ -73,7 +73,7 @@ def run_overlay(cam, model, faces, colors, motion_, frames, out: Path) -> tuple[
     sink = VideoSink(out, 25.0)
     for img, verts in zip(frames, iter_vertices(model, motion_)):
         normals = vertex_normals(verts, faces)
-        sink.put(render_mesh(img, cam, verts, faces, normals, colors))
+        sink.put(render_mesh(img, cam, ColoredMesh(verts, faces, normals, colors)))
     sink.close()
     return time.perf_counter() - t0, time.process_time() - c0
 
@@ -120,7 +120,7 @@ def make_run(folder: Path, views: int, T: int, model, data) -> Path:
     from mvcap.io.timeline import build_sync_table
     from mvcap.io.video import packet_timestamps, write_video
 
-    rig = ring_rig(views, size=(1920, 1080), f=1400.0, distortion=True)
+    rig = ring_rig(views, size=(1920, 1080), f=1400.0)
     run = RunDir.open(folder / "run")
     frames = backgrounds(T)
     for cam in rig:
@@ -182,7 +182,7 @@ def main() -> None:
     model = BodyModel(data)
     faces = np.ascontiguousarray(data.faces, dtype=np.int32)
     colors = uniform_colors(data.num_vertices)
-    cam = ring_rig(1, size=(1920, 1080), f=1400.0, distortion=True)[0]
+    cam = ring_rig(1, size=(1920, 1080), f=1400.0)[0]
     m = motion(args.frames)
     frames = backgrounds(args.frames)
     with tempfile.TemporaryDirectory(prefix="render_bench_") as tmp:
@@ -203,7 +203,7 @@ def main() -> None:
         ts = []
         for img in frames[: min(20, len(frames))]:
             t0 = time.perf_counter()
-            render_mesh(img, cam, verts, faces, normals, colors)
+            render_mesh(img, cam, ColoredMesh(verts, faces, normals, colors))
             ts.append(time.perf_counter() - t0)
         render_ms = 1000 * statistics.median(ts)
         pt = []

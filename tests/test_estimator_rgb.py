@@ -22,7 +22,7 @@ def write_dataset(root, body, frames=4, views=2, size=(160, 120), seed=0):
     import cv2
 
     from mvcap.rotations import axis_angle_to_matrix_np, matrix_to_axis_angle_np
-    from mvcap.render.overlay import render_mesh
+    from mvcap.render.overlay import ColoredMesh, render_mesh
     from mvcap.geometry.mesh import vertex_normals
 
     rng = np.random.default_rng(seed)
@@ -44,8 +44,8 @@ def write_dataset(root, body, frames=4, views=2, size=(160, 120), seed=0):
     for cam in rig:
         (seq / "images" / cam.name).mkdir(parents=True)
         for f in range(frames):
-            img = render_mesh(np.full((size[1], size[0], 3), 90, np.uint8), cam, verts[f], faces, vertex_normals(verts[f], faces),
-                              np.full(verts[f].shape, 0.8), alpha=1.0)
+            mesh = ColoredMesh(verts[f], faces, vertex_normals(verts[f], faces), np.full(verts[f].shape, 0.8))
+            img = render_mesh(np.full((size[1], size[0], 3), 90, np.uint8), cam, mesh, alpha=1.0)
             cv2.imwrite(str(seq / "images" / cam.name / f"{f:06d}.png"), img[:, :, ::-1])
     return rig, seq
 

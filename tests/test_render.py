@@ -11,7 +11,7 @@ from mvcap.body import BodyModel, load_body_model
 from mvcap.calib.camera import Camera
 from mvcap.synth.rigs import look_at
 from mvcap.errors import MvcapInputError
-from mvcap.render.overlay import composite, draw_keypoints, field_of_view, mosaic, render_mesh
+from mvcap.render.overlay import ColoredMesh, composite, draw_keypoints, field_of_view, mosaic, render_mesh
 from mvcap.render.raster import rasterize
 from mvcap.geometry.mesh import vertex_normals
 from mvcap.render.shading import headlight, part_colors, uniform_colors
@@ -161,11 +161,11 @@ def test_render_mesh_shades_and_blends(body):
     np.testing.assert_allclose(np.linalg.norm(normals, axis=1), 1.0, atol=1e-5)
     shade = headlight(verts, normals, cam.center)
     assert shade.min() >= 0.25 - 1e-6 and shade.max() <= 1.0 + 1e-6
-    out = render_mesh(img, cam, verts, faces, normals, uniform_colors(len(verts)), alpha=0.6)
+    out = render_mesh(img, cam, ColoredMesh(verts, faces, normals, uniform_colors(len(verts))), alpha=0.6)
     mask = rasterize(cam.project(verts), cam.depth(verts), faces, cam.size).full_mask(cam.size)
     assert np.array_equal(out[~mask], img[~mask]) and np.all(img == 40)  # input untouched
     assert (out[mask].astype(int) - 40).mean() > 30
-    parts = render_mesh(img, cam, verts, faces, normals, part_colors(data.weights), alpha=1.0)
+    parts = render_mesh(img, cam, ColoredMesh(verts, faces, normals, part_colors(data.weights)), alpha=1.0)
     assert len(np.unique(parts[mask].reshape(-1, 3), axis=0)) > 20
     with pytest.raises(MvcapInputError):
         composite(img, rasterize(cam.project(verts), cam.depth(verts), faces, cam.size), faces, uniform_colors(len(verts)), 1.5)
@@ -194,9 +194,9 @@ def test_points_folded_back_by_the_lens_are_not_drawn():
     folded = world([[1.72, -0.03, 1.0], [1.80, -0.03, 1.0], [1.76, 0.03, 1.0]])
     uv = cam.project(folded)
     assert np.all((uv >= 0) & (uv < [320, 240]))  # the lens model puts them inside the image
-    assert not render_mesh(img, cam, folded, faces, normals, colors, alpha=1.0).any()
+    assert not render_mesh(img, cam, ColoredMesh(folded, faces, normals, colors), alpha=1.0).any()
     seen = world([[0.0, -0.05, 1.0], [0.1, -0.05, 1.0], [0.05, 0.05, 1.0]])
-    assert render_mesh(img, cam, seen, faces, normals, colors, alpha=1.0).any()
+    assert render_mesh(img, cam, ColoredMesh(seen, faces, normals, colors), alpha=1.0).any()
     fov = field_of_view(cam)
     assert np.all(np.isfinite(fov)) and fov[1, 0] < 1.2
 
@@ -206,7 +206,7 @@ def test_blend_is_alpha_times_shaded_colour():
     verts = np.array([[-2.0, 0.0, -2.0], [2.0, 0.0, -2.0], [0.0, 0.0, 2.0]])  # faces the camera: shade ~ 1 at the centre
     normals = np.tile([0.0, -1.0, 0.0], (3, 1))
     img = np.full((48, 64, 3), 100, np.uint8)
-    out = render_mesh(img, cam, verts, np.array([[0, 1, 2]]), normals, uniform_colors(3, (1.0, 0.5, 0.0)), alpha=0.5, ambient=0.0)
+    out = render_mesh(img, cam, ColoredMesh(verts, np.array([[0, 1, 2]]), normals, uniform_colors(3, (1.0, 0.5, 0.0))), alpha=0.5, ambient=0.0)
     c = np.round(cam.project(np.array([[0.0, 0.0, 0.0]]))[0]).astype(int)
     s = headlight(verts, normals, cam.center, ambient=0.0)  # per vertex, interpolated in the image
     shade = 0.25 * s[0] + 0.25 * s[1] + 0.5 * s[2]  # barycentrics of the origin (the triangle is parallel to the image)

@@ -7,6 +7,8 @@ their inputs. Vertices and keypoints are world-frame metres; a
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import cv2
 import numba
 import numpy as np
@@ -20,22 +22,29 @@ SKELETON_RGB = (255, 200, 40)
 KEYPOINT_RGB = (255, 60, 40)
 
 
+@dataclass(frozen=True)
+class ColoredMesh:
+    """A mesh to draw: vertices, normals (N, 3) world frame, metres / unit; faces (F, 3) int; colors (N, 3) float
+    RGB in [0, 1] before shading."""
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    normals: np.ndarray
+    colors: np.ndarray
+
+
 def render_mesh(
     image: np.ndarray,
     camera: Camera,
-    vertices: np.ndarray,
-    faces: np.ndarray,
-    normals: np.ndarray,
-    colors: np.ndarray,
+    mesh: ColoredMesh,
     alpha: float = 0.6,
     ambient: float = 0.25,
     fov: np.ndarray | None = None,
 ) -> np.ndarray:
     """The frame with the mesh drawn over it: z-buffered, headlight-shaded, alpha-blended.
 
-    image: (H, W, 3) uint8 RGB, the camera's (distorted) frame. vertices, normals:
-    (N, 3) world frame, metres / unit. faces: (F, 3) int. colors: (N, 3) float RGB
-    in [0, 1] before shading. alpha: mesh opacity in [0, 1]. fov: the camera's
+    image: (H, W, 3) uint8 RGB, the camera's (distorted) frame. mesh: what to draw (:class:`ColoredMesh`).
+    alpha: mesh opacity in [0, 1]. ambient: the shading's ambient share. fov: the camera's
     :func:`field_of_view` (computed when None; pass it in to save 3 ms a frame).
 
     The vertices are projected with ``camera.project`` (distortion included) and
@@ -45,13 +54,14 @@ def render_mesh(
     fold such far-off points back into the image.
     """
     img = _check_image(image)
+    vertices, faces = mesh.vertices, mesh.faces
     fov = field_of_view(camera) if fov is None else fov
     uv = camera.project(vertices)
     z = camera.depth(vertices)
     z = np.where(in_view(camera, vertices, fov), z, -1.0)
     frags = rasterize(uv, z, faces, (img.shape[1], img.shape[0]))
-    shade = headlight(vertices, normals, camera.center, ambient)
-    shaded = np.ascontiguousarray(np.asarray(colors, dtype=np.float32) * shade[:, None])
+    shade = headlight(vertices, mesh.normals, camera.center, ambient)
+    shaded = np.ascontiguousarray(np.asarray(mesh.colors, dtype=np.float32) * shade[:, None])
     return composite(img, frags, faces, shaded, alpha)
 
 

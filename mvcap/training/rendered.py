@@ -13,7 +13,7 @@ import torch
 from mvcap.calib.camera import Camera
 from mvcap.estimator.heatmaps import person_boxes
 from mvcap.estimator.batch import SyntheticBatch
-from mvcap.render.overlay import render_mesh
+from mvcap.render.overlay import ColoredMesh, render_mesh
 from mvcap.geometry.mesh import vertex_normals
 
 
@@ -44,6 +44,6 @@ def render_crops(body: torch.nn.Module, batch: SyntheticBatch, size: int, rng: n
             background = np.broadcast_to(rng.integers(0, 256, 3).astype(np.uint8), (size, size, 3)).copy()
             fisheye = batch.cameras.fisheye[v]
             cam = Camera(f"v{v}", (size, size), K[b, v], dist[b, v][:4] if fisheye else dist[b, v], R[b, v], t[b, v], fisheye=fisheye)
-            out[b, v] = render_mesh(background, cam, verts[b], faces, normals, colour, alpha=1.0)
+            out[b, v] = render_mesh(background, cam, ColoredMesh(verts[b], faces, normals, colour), alpha=1.0)
     images = torch.from_numpy(out).permute(0, 1, 4, 2, 3).float() / 255.0
     return replace(batch, images=images, image_cameras=crop_cams)
