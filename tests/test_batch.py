@@ -92,8 +92,9 @@ def test_manifest_rows_globs_overrides_and_errors(tmp_path):
             assert w in str(res.exception), res.exception
 
     refused("trial,videos,calib,subject\nA,data/s1/*.mp4,rig.yaml,1\n", "bad.csv:1", "unknown column(s) 'subject'")
-    refused("trial,videos,calib,person\nA,data/s1/*.mp4,rig.yaml,her\n", "bad.csv:2", "person 'her'")
-    refused("trial,videos,calib,fps\nA,data/s1/*.mp4,rig.yaml,-5\n", "bad.csv:2", "fps '-5'")
+    refused("trial,videos,calib,person\nA,data/s1/*.mp4,rig.yaml,her\n", "bad.csv:2", "--person her (person)")
+    refused("trial,videos,calib,fps\nA,data/s1/*.mp4,rig.yaml,-5\n", "bad.csv:2", "--fps -5 (sync.fps)")
+    refused("trial,videos,calib,fps\nA,data/s1/*.mp4,rig.yaml,fast\n", "bad.csv:2", "key 'fps' = 'fast'")
     refused("trial,videos,calib\nA,data/s9/*.mp4,rig.yaml\n", "bad.csv:2", "matches no file")
     refused("trial,videos,calib,export\nA,data/s1/*.mp4,rig.yaml,npz;fbx\n", "export npz;fbx")
     refused("trial,videos,calib\nA,data/s1/*.mp4,rig.yaml\nA,data/s1/*.mp4,rig.yaml\n", "'A' appears twice")
@@ -112,10 +113,12 @@ def test_output_folder_of_other_files_is_refused_unchanged(tmp_path):
 def test_batch_wide_settings_are_checked_before_any_trial_runs(tmp_path):
     _touch(tmp_path / "s" / "calibration" / "rig.yaml")
     _touch(tmp_path / "s" / "T1" / "videos" / "cam01.mp4")
-    for args, words in ((["--export", "npz,fbx"], "--export fbx: unknown format"), (["--fps", "0"], "--fps 0"),
-                        (["--filter", "kalman"], "--filter kalman"), (["--scheduler", "tcp://h:1", "--slurm"], "choose one of")):
+    for args, words in ((["--export", "npz,fbx"], "--export fbx (exports): unknown format"), (["--fps", "0"], "--fps 0"),
+                        (["fit.iterations=-1"], "fit.iterations = -1"), (["--scheduler", "tcp://h:1", "--slurm"], "choose one of")):
         res = runner.invoke(app, ["batch", str(tmp_path / "s"), "-o", str(tmp_path / "out"), *args])
         assert isinstance(res.exception, MvcapInputError) and words in str(res.exception), (args, res.exception)
+    res = runner.invoke(app, ["batch", str(tmp_path / "s"), "-o", str(tmp_path / "out"), "--filter", "kalman"])  # a Literal: click's choice
+    assert res.exit_code == 2 and "'kalman' is not one of" in res.output, res.output
     assert not (tmp_path / "out").exists()
 
 

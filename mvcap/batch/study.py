@@ -32,7 +32,6 @@ from pathlib import Path
 
 from mvcap.batch.summary import SUMMARY_FILES
 from mvcap.errors import MvcapInputError
-from mvcap.io.rundir import is_person_choice
 
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".webm", ".m4v")
 CALIB_SUFFIXES = (".toml", ".txt", ".yaml", ".yml", ".json")
@@ -49,7 +48,9 @@ class Trial:
     keypoints: a folder of precomputed 2D keypoints, or None to detect.
     calib: the calibration file (or EasyMocap folder).
     fps, exports, keypoint_set, person: per-trial overrides of ``mvcap run``'s ``--fps``, ``--export``,
-      ``--keypoint-set`` and ``--person`` (None: the batch's setting).
+      ``--keypoint-set`` and ``--person`` (None: the batch's setting), as the cells read; they are checked
+      where every run's settings are, when the trial's RunConfig is made (:func:`mvcap.batch.trial.trial_config`):
+      fps is a number, or the cell's text when it is none.
     source: where the trial was found (a folder, or ``manifest.csv:LINE``), for messages.
     """
 
@@ -57,11 +58,22 @@ class Trial:
     calib: Path
     videos: tuple[Path, ...] = ()
     keypoints: Path | None = None
-    fps: float | None = None
+    fps: float | str | None = None
     exports: tuple[str, ...] | None = None
     keypoint_set: str | None = None
     person: str | None = None
     source: str = ""
+
+    def settings(self) -> dict:
+        """The trial's own settings (its manifest cells) in a ``--config`` file's layout, to go over the batch's;
+        its inputs too (calib, videos, keypoints), which replace any a batch's ``--config`` file names."""
+        own: dict = {"calib": str(self.calib), "videos": [str(v) for v in self.videos], "keypoints": str(self.keypoints) if self.keypoints else None}
+        if self.fps is not None:
+            own["sync"] = {"fps": self.fps}
+        for key, value in (("exports", list(self.exports) if self.exports else None), ("keypoint_set", self.keypoint_set), ("person", self.person)):
+            if value is not None:
+                own[key] = value
+        return own
 
     def input_paths(self) -> list[Path]:
         """Every input path of the trial (for the shared-filesystem check)."""
@@ -251,36 +263,26 @@ def _manifest_trial(row: dict[str, str], base: Path, where: str) -> Trial:
             )
     if not videos and keypoints is None:
         raise MvcapInputError(f"{where}: trial {tid!r} has neither videos nor keypoints; fill its videos (a glob) or keypoints (a folder) cell")
-    fps = None
-    if row.get("fps"):
-        try:
-            fps = float(row["fps"])
-        except ValueError:
-            fps = float("nan")
-        if not (fps > 0 and fps < float("inf")):
-            raise MvcapInputError(f"{where}: fps {_shown(row['fps'])!r}: expected a positive frame rate (or leave it empty)")
-    exports = parse_exports(row["export"], f"{where}: export") if row.get("export") else None
+    fps = _number(row["fps"]) if row.get("fps") else None
+    exports = split_exports(row["export"]) if row.get("export") else None
     person = (row.get("person") or "").strip().lower() or None
-    if person is not None and not is_person_choice(person):
-        raise MvcapInputError(f"{where}: person {_shown(row['person'])!r}: expected auto, all or a person's id (a whole number), or leave it empty")
     return Trial(
         id=tid, calib=calib, videos=tuple(v.resolve() for v in videos), keypoints=keypoints, fps=fps, exports=exports,
         keypoint_set=row.get("keypoint_set") or None, person=person, source=where,
     )
 
 
-def parse_exports(text: str, what: str) -> tuple[str, ...]:
-    """``npz,trc`` -> ("npz", "trc"), each one of ``mvcap run``'s export formats; ``what`` names the field in the error."""
-    from mvcap.export.registry import EXPORTS
+def _number(text: str) -> float | str:
+    """A cell's number, or its text when it is none (the setting's check names it)."""
+    try:
+        return float(text)
+    except ValueError:
+        return text
 
-    exports = tuple(e.strip() for e in text.split(",") if e.strip())
-    bad = [e for e in exports if e not in EXPORTS]
-    if bad:
-        raise MvcapInputError(
-            f"{what} {_shown(','.join(bad))}: unknown format (expected a comma-separated list of {', '.join(EXPORTS)}, "
-            'e.g. npz,trc; in a CSV manifest, a quoted cell: "npz,trc")'
-        )
-    return exports
+
+def split_exports(text: str) -> tuple[str, ...]:
+    """``npz,trc`` -> ("npz", "trc") (the names are checked where every run's are: :class:`mvcap.run.config.RunConfig`)."""
+    return tuple(e.strip() for e in text.split(",") if e.strip())
 
 
 def _path(text: str, base: Path) -> Path:

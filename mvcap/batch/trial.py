@@ -7,7 +7,7 @@ Two workers that both ran a trial (a worker presumed dead that was not) cannot b
 second rename fails on the first one's folder, and the second attempt is discarded.
 
 - A trial whose run folder is finished (every stage done, as :meth:`RunDir.require` checks) with
-  the same settings and unchanged inputs is skipped.
+  the same settings (run.json's ``config`` record) and unchanged inputs is skipped.
 - An interrupted trial (an attempt folder left by a killed worker or a Ctrl-C) is resumed: its
   files are copied into the new attempt, and the pipeline's stage cache redoes only the stages
   that had not finished.
@@ -21,7 +21,7 @@ import shutil
 import socket
 import tempfile
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from mvcap.batch.study import Trial
@@ -32,7 +32,7 @@ from mvcap.io.rundir import STAGES
 from mvcap.io.threads import limit_threads
 from mvcap.run.keys import folder_sha256
 from mvcap.run.pipeline import run_pipeline
-from mvcap.run.config import EstimatorSettings, FitSettings, RunConfig
+from mvcap.run.config import RunConfig
 
 #: the folder of attempts in progress (and of failed ones, kept for inspection and resumption)
 PARTIAL = ".partial"
@@ -42,49 +42,38 @@ LOG = "mvcap.log"
 
 @dataclass(frozen=True)
 class BatchSettings:
-    """The ``mvcap run`` settings of a batch, for every trial unless the trial overrides them.
+    """What the trials of a batch share.
 
     out: the study's output folder (absolute); each trial goes to ``out/<id>/``.
-    exports: ``--export`` formats (None: ``mvcap run``'s default); fps: ``--fps`` (None: the video's).
+    base: the ``mvcap run`` settings of every trial, in a ``--config`` file's layout (``mvcap batch``'s
+      ``--config`` file, with its options and ``SECTION.KEY=VALUE`` overrides over it; paths absolute); a
+      trial's own cells go over them (:func:`trial_config`).
     threads: torch and detector threads per trial (None: the cores this worker may use divided by
       the trials it runs at once, :func:`threads_here`).
-    person: ``--person`` (auto, all or an id; None: ``mvcap run``'s default); a manifest's person column overrides it.
-    units, calib_checks: the calibrations' length unit (``--units``; None: each file's) and their sanity checks
-      (``--no-calib-checks``: used as they are), as for ``mvcap run``.
     force: redo every trial and every stage.
     """
 
     out: Path
-    exports: tuple[str, ...] | None = None
-    fps: float | None = None
-    body_model: Path | None = None
-    refine: bool = True
-    filter: str = "none"
-    estimator: Path | None = Path("default")
-    device: str = "cpu"
+    base: dict = field(default_factory=dict)
     threads: int | None = None
-    person: str | None = None
-    units: str | None = None
-    calib_checks: bool = True
     force: bool = False
 
 
+def merged(base: dict, over: dict) -> dict:
+    """``over``'s keys over ``base``'s (a new mapping), section by section (``sync``, ``fit``, ...)."""
+    out = {k: dict(v) if isinstance(v, dict) else v for k, v in base.items()}
+    for key, value in over.items():
+        out[key] = {**out[key], **value} if isinstance(value, dict) and isinstance(out.get(key), dict) else value
+    return out
+
+
 def trial_config(trial: Trial, settings: BatchSettings, out: Path, threads: int | None) -> RunConfig:
-    """The :class:`RunConfig` of ``mvcap run`` for this trial, writing into ``out``."""
-    cfg = RunConfig(
-        calib=trial.calib, out=out, videos=tuple(trial.videos), keypoints=trial.keypoints, keypoint_set=trial.keypoint_set,
-        fit=FitSettings(refine=settings.refine, filter=settings.filter, body_model=settings.body_model), force=settings.force,
-        estimator=EstimatorSettings(weights=settings.estimator, device=settings.device), units=settings.units,
-        calib_checks=settings.calib_checks,
-    )
-    exports = trial.exports or settings.exports
-    if exports:
-        cfg = replace(cfg, exports=tuple(exports))
-    person = trial.person if trial.person is not None else settings.person
-    if person is not None:
-        cfg = replace(cfg, person=person)
-    fps = trial.fps if trial.fps is not None else settings.fps
-    return replace(cfg, sync=replace(cfg.sync, fps=fps), detect=replace(cfg.detect, num_threads=threads))
+    """The :class:`RunConfig` of ``mvcap run`` for this trial, writing into ``out``: :meth:`RunConfig.from_mapping`
+    of the batch's settings with the trial's own over them (its inputs, its manifest cells). A bad setting raises
+    MvcapInputError naming the trial's manifest line or folder."""
+    data = merged(settings.base, {**trial.settings(), "out": str(out)})
+    cfg = RunConfig.from_mapping(data, trial.source or trial.id)
+    return replace(cfg, force=settings.force, detect=replace(cfg.detect, num_threads=threads))
 
 
 def available_cores() -> int:
@@ -111,11 +100,13 @@ def invisible(paths: list[Path]) -> list[Path]:
     return [p for p in paths if not os.path.exists(p)]
 
 
-def _normalised(settings: dict | None) -> dict | None:
-    """A settings record as run.json stores it, without the thread count (it changes no result)."""
-    if settings is None:
+def _normalised(config: dict | None) -> dict | None:
+    """A run's settings as run.json's ``config`` record holds them (:meth:`RunConfig.to_mapping`), without what
+    changes no result: the run folder (a trial runs in an attempt folder, then moves) and the thread count."""
+    if config is None:
         return None
-    s = json.loads(json.dumps(settings, default=str))
+    s = json.loads(json.dumps(config, default=str))
+    s.pop("out", None)
     s.get("detect", {}).pop("num_threads", None)
     return s
 
@@ -162,7 +153,7 @@ def is_finished(folder: Path, cfg: RunConfig) -> bool:
     except MvcapInputError:
         return False
     m = run.manifest
-    if _normalised(m.get("settings")) != _normalised(cfg.settings_record()):
+    if _normalised(m.get("config")) != _normalised(cfg.to_mapping()):
         return False
     recorded = {(r.get("path"), r.get("size"), r.get("mtime_ns")) for role, r in m.get("inputs", {}).items() if role == "calibration" or role.startswith("video:")}
     try:

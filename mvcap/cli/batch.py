@@ -1,4 +1,9 @@
-"""``mvcap batch``: every trial of a study, each an ordinary run folder, on local workers, a Dask cluster or SLURM/PBS/LSF."""
+"""``mvcap batch``: every trial of a study, each an ordinary run folder, on local workers, a Dask cluster or SLURM/PBS/LSF.
+
+A batch is a base run config (``--config``, the settings' options and ``SECTION.KEY=VALUE`` overrides, as for
+``mvcap run``) plus each trial's own cells; the settings' options are made from RunConfig's flags
+(:func:`mvcap.cli.options.config_options`), the executor's below, and the function reads both from the context.
+"""
 
 from __future__ import annotations
 
@@ -10,37 +15,35 @@ from mvcap.cli import options as opt
 from mvcap.cli.common import log, print_json, progress
 from mvcap.errors import MvcapInputError
 
+#: mvcap batch's own options besides the settings': parameter name -> (type, option)
+_EXECUTOR_OPTIONS = {
+    "list_": (bool, typer.Option(False, "--list", help="Show the trials found and stop.")),
+    "workers": (int, typer.Option(1, "--workers", min=1, help="Local worker processes (each gets cores/N threads).")),
+    "scheduler": (str, typer.Option(None, "--scheduler", help="Send the trials to this Dask scheduler (tcp://HOST:8786); every worker must see the inputs and OUT at the same paths.")),
+    "slurm": (bool, typer.Option(False, "--slurm", help="Run the trials in SLURM jobs through dask-jobqueue.")),
+    "pbs": (bool, typer.Option(False, "--pbs", help="Run the trials in PBS jobs through dask-jobqueue.")),
+    "lsf": (bool, typer.Option(False, "--lsf", help="Run the trials in LSF jobs through dask-jobqueue.")),
+    "queue": (str, typer.Option(None, "--partition", "--queue", help="Job queue: the SLURM partition or PBS/LSF queue.")),
+    "account": (str, typer.Option(None, "--account", help="Job queue account (project) to charge.")),
+    "cores": (int, typer.Option(4, "--cores", min=1, help="Cores per job (a job runs cores/threads trials at once).")),
+    "memory": (str, typer.Option("16GB", "--memory", help="Memory per job, e.g. 16GB.")),
+    "walltime": (str, typer.Option("02:00:00", "--walltime", help="Wall time per job, HH:MM:SS.")),
+    "gpus": (int, typer.Option(0, "--gpus", min=0, help="GPUs per job (SLURM --gres=gpu:N; PBS -l ngpus; LSF -gpu num); for --estimator with --device cuda.")),
+    "jobs": (int, typer.Option(1, "--jobs", min=1, help="Jobs to start.")),
+    "directive": (list[str], typer.Option(None, "--job-directive", help="An extra scheduler directive for the job script (e.g. '--constraint=avx2'). Repeatable.")),
+    "job_script": (bool, typer.Option(False, "--job-script", help="Print the job script that --slurm/--pbs/--lsf would submit, and stop.")),
+    "force": (bool, typer.Option(False, "--force", help="Redo every trial and every stage, even the finished ones.")),
+}
+
 
 def batch(
-    study: Path = typer.Argument(..., help="A session folder (Pose2Sim's layout: calibration/ and trial folders with videos/ or pose/) or a CSV manifest."),
+    ctx: typer.Context,
+    study: list[str] = typer.Argument(
+        ...,
+        help="A session folder (Pose2Sim's layout: calibration/ and trial folders with videos/ or pose/) or a CSV manifest; then "
+             "SECTION.KEY=VALUE overrides of any setting of the run config for every trial, values parsed as YAML (e.g. fit.iterations=50)."),
     out: Path = typer.Option(Path("mvcap_study"), "-o", "--out", help="Study folder: one run folder per trial, study.csv, study.json, index.html."),
-    list_: bool = typer.Option(False, "--list", help="Show the trials found and stop."),
-    workers: int = typer.Option(1, "--workers", min=1, help="Local worker processes (each gets cores/N threads)."),
-    threads: int = opt.threads("cores / trials running at once on a worker"),
-    scheduler: str = typer.Option(None, "--scheduler", help="Send the trials to this Dask scheduler (tcp://HOST:8786); every worker must see the inputs and OUT at the same paths."),
-    slurm: bool = typer.Option(False, "--slurm", help="Run the trials in SLURM jobs through dask-jobqueue."),
-    pbs: bool = typer.Option(False, "--pbs", help="Run the trials in PBS jobs through dask-jobqueue."),
-    lsf: bool = typer.Option(False, "--lsf", help="Run the trials in LSF jobs through dask-jobqueue."),
-    queue: str = typer.Option(None, "--partition", "--queue", help="Job queue: the SLURM partition or PBS/LSF queue."),
-    account: str = typer.Option(None, "--account", help="Job queue account (project) to charge."),
-    cores: int = typer.Option(4, "--cores", min=1, help="Cores per job (a job runs cores/threads trials at once)."),
-    memory: str = typer.Option("16GB", "--memory", help="Memory per job, e.g. 16GB."),
-    walltime: str = typer.Option("02:00:00", "--walltime", help="Wall time per job, HH:MM:SS."),
-    gpus: int = typer.Option(0, "--gpus", min=0, help="GPUs per job (SLURM --gres=gpu:N; PBS -l ngpus; LSF -gpu num); for --estimator with --device cuda."),
-    jobs: int = typer.Option(1, "--jobs", min=1, help="Jobs to start."),
-    directive: list[str] = typer.Option(None, "--job-directive", help="An extra scheduler directive for the job script (e.g. '--constraint=avx2'). Repeatable."),
-    job_script: bool = typer.Option(False, "--job-script", help="Print the job script that --slurm/--pbs/--lsf would submit, and stop."),
-    export: str = opt.export(None, " (a manifest's export column overrides it; default: as for mvcap run)"),
-    fps: float = opt.fps("each trial's; a manifest's fps column overrides it"),
-    body_model: Path = opt.body_model(),
-    refine: bool = opt.refine(),
-    filter_: str = opt.fit_filter(),
-    estimator: Path = opt.estimator(Path("default")),
-    device: str = opt.device("cpu"),
-    person: str = opt.person("Who is reconstructed in each trial (a manifest's person column overrides it)"),
-    units: str = opt.units(),
-    calib_checks: bool = opt.calib_checks(),
-    force: bool = typer.Option(False, "--force", help="Redo every trial and every stage, even the finished ones."),
+    config_file: Path = typer.Option(None, "--config", help="Run config of every trial (YAML, as for mvcap run --config; each trial's inputs and cells replace its own); the flags and overrides given here override it."),
     as_json: bool = opt.as_json(),
 ) -> None:
     """Run every trial of STUDY into OUT/<trial>/ (the same pipeline as mvcap run); finished trials are skipped, interrupted ones resumed.
@@ -48,46 +51,26 @@ def batch(
     Exit code 1 when a trial failed (the others still run; study.csv gives each one's error).
     """
     from mvcap.batch.driver import Executor, run_batch
-    from mvcap.batch.executors import JobQueueSettings
-    from mvcap.batch.study import find_trials, parse_exports
-    from mvcap.batch.trial import BatchSettings
+    from mvcap.batch.study import find_trials
+    from mvcap.batch.trial import trial_config
 
-    kinds = [k for k, on in (("slurm", slurm), ("pbs", pbs), ("lsf", lsf)) if on]
-    if len(kinds) > 1 or (kinds and scheduler):
-        raise MvcapInputError("choose one of --scheduler, --slurm, --pbs and --lsf")
-    if job_script and not kinds:
-        raise MvcapInputError("--job-script prints the job of --slurm, --pbs or --lsf: give one of them")
-    if scheduler is not None:
-        from mvcap.batch.executors import check_scheduler_address
-
-        check_scheduler_address(scheduler)
+    p = ctx.params
+    studies, overrides = opt.split_overrides(study)
+    if len(studies) != 1:
+        raise MvcapInputError(f"mvcap batch takes one STUDY (a session folder or a CSV manifest), got {len(studies)}: {', '.join(studies)[:120]}")
+    queue = _job_queue(p)
     out = out.expanduser().resolve()
-    trials = find_trials(study, exclude=out)
-    if list_:
+    trials = find_trials(studies[0], exclude=out)
+    settings = _settings(ctx, out, config_file, overrides)
+    for t in trials:  # every trial's settings checked before any runs (and before --list shows them)
+        trial_config(t, settings, out / t.id, None)
+    if p["list_"]:
         _show(trials, as_json)
         return
-    q = None
-    if kinds:
-        q = JobQueueSettings(kind=kinds[0], queue=queue, cores=cores, memory=memory, walltime=walltime, gpus=gpus, jobs=jobs, account=account,
-                             directives=tuple(directive or ()))
-    if job_script:
-        from mvcap.batch.executors import jobqueue_cluster
-
-        cluster = jobqueue_cluster(q, threads or 1)
-        try:
-            typer.echo(cluster.job_script())
-        finally:
-            cluster.close()
+    if p["job_script"]:
+        _print_job_script(queue, settings.threads)
         return
-    exports = parse_exports(export, "--export") if export else None
-    person = person.strip().lower()
-    _check_settings(fps, filter_, person, units)
-    settings = BatchSettings(
-        out=out, exports=exports, fps=fps, body_model=body_model.expanduser().resolve() if body_model else None, refine=refine,
-        filter=filter_, estimator=None if str(estimator).lower() == "none" else estimator if str(estimator) == "default" else estimator.expanduser().resolve(),
-        device=device, threads=threads, person=person, units=units, calib_checks=calib_checks, force=force,
-    )
-    summary = run_batch(str(study), trials, settings, Executor(workers=workers, scheduler=scheduler, queue=q), log, progress)
+    summary = run_batch(studies[0], trials, settings, Executor(workers=p["workers"], scheduler=p["scheduler"], queue=queue), log, progress)
     c = summary["counts"]
     log(f"batch: {c['done']} made, {c['skipped']} finished earlier, {c['failed']} failed in {summary['wall_s']:.1f} s; summary in "
         f"{out / 'study.csv'}, {out / 'index.html'}")
@@ -100,20 +83,64 @@ def batch(
         raise typer.Exit(1)
 
 
-def _check_settings(fps: float | None, filter_: str, person: str = "auto", units: str | None = None) -> None:
-    """The batch-wide settings, checked before any trial runs (each trial would be refused alike)."""
-    from mvcap.calib.io import UNITS
-    from mvcap.fit.filters import FILTERS
-    from mvcap.io.rundir import is_person_choice
+batch.command_class = opt.config_command("batch", {
+    "sync.fps": ("each trial's; a manifest's fps column overrides it",),
+    "person": ("Who is reconstructed in each trial (a manifest's person column overrides it)",),
+    "detect.num_threads": ("cores / trials running at once on a worker",),
+    "exports": (None, " (a manifest's export column overrides it)"),
+    "keypoint_set": ("Keypoint set of the trials' keypoints (a manifest's keypoint_set column overrides it)",),
+}, _EXECUTOR_OPTIONS)
 
-    if fps is not None and not fps > 0:
-        raise MvcapInputError(f"--fps {fps:g}: expected a positive frame rate")
-    if filter_ not in FILTERS:
-        raise MvcapInputError(f"--filter {filter_}: expected one of {', '.join(FILTERS)}")
-    if not is_person_choice(person):
-        raise MvcapInputError(f"--person {person}: expected auto, all or a person's id (a whole number)")
-    if units is not None and units.strip().lower() not in UNITS:
-        raise MvcapInputError(f"--units {units[:20]}: unknown unit (expected one of {', '.join(UNITS)})")
+
+def _job_queue(p: dict):
+    """The job queue of --slurm/--pbs/--lsf (None without one), after checking the executor options agree."""
+    from mvcap.batch.executors import JobQueueSettings, check_scheduler_address
+
+    kinds = [k for k in ("slurm", "pbs", "lsf") if p[k]]
+    if len(kinds) > 1 or (kinds and p["scheduler"]):
+        raise MvcapInputError("choose one of --scheduler, --slurm, --pbs and --lsf")
+    if p["job_script"] and not kinds:
+        raise MvcapInputError("--job-script prints the job of --slurm, --pbs or --lsf: give one of them")
+    if p["scheduler"] is not None:
+        check_scheduler_address(p["scheduler"])
+    if not kinds:
+        return None
+    return JobQueueSettings(kind=kinds[0], queue=p["queue"], cores=p["cores"], memory=p["memory"], walltime=p["walltime"], gpus=p["gpus"],
+                            jobs=p["jobs"], account=p["account"], directives=tuple(p["directive"] or ()))
+
+
+def _print_job_script(queue, threads: int | None) -> None:
+    from mvcap.batch.executors import jobqueue_cluster
+
+    cluster = jobqueue_cluster(queue, threads or 1)
+    try:
+        typer.echo(cluster.job_script())
+    finally:
+        cluster.close()
+
+
+def _settings(ctx: typer.Context, out: Path, config_file: Path | None, overrides: list[str]):
+    """The batch's :class:`mvcap.batch.trial.BatchSettings`: the base settings of every trial (the ``--config`` file,
+    the settings' options given over it, the overrides over both), their paths made absolute (a worker may start
+    elsewhere); ``--threads`` is the batch's threads per trial."""
+    from mvcap.batch.trial import BatchSettings
+    from mvcap.io.config import read_yaml_mapping
+
+    data = read_yaml_mapping(config_file, "run config") if config_file is not None else {}
+    given = opt.settings_given(ctx, "batch")
+    threads = given.pop(("detect", "num_threads"), None)
+    base = opt.settings_mapping(data, given, overrides)
+    if threads is None and isinstance(base.get("detect"), dict):
+        threads = base["detect"].get("num_threads")  # the file's threads per trial, as --threads
+    for row in opt.flags_of("batch"):  # --body-model, --pose-prior, --estimator: from this folder, wherever a worker runs
+        *sections, key = row["path"]
+        section = base
+        for name in sections:
+            section = section.get(name) if isinstance(section, dict) else None
+        value = section.get(key) if isinstance(section, dict) else None
+        if row["kind"] == "path" and isinstance(value, str) and value.strip().lower() not in ("default", "none"):
+            section[key] = str(Path(value).expanduser().resolve())
+    return BatchSettings(out=out, base=base, threads=threads, force=ctx.params["force"])
 
 
 def _show(trials, as_json: bool) -> None:
