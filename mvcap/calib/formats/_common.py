@@ -160,6 +160,22 @@ def numbers(value, where: Where, field: str, shape: tuple[int, ...] | None = Non
     return a
 
 
+def size_pair(value: np.ndarray, where: Where, field: str) -> tuple[int, int]:
+    """(2,) numbers (``numbers(..., shape=(2,))``; floats such as 1920.0 allowed) -> (width, height) whole pixels."""
+    return integer(float(value[0]), where, field), integer(float(value[1]), where, field)
+
+
+def parse_text(parse, text: str, where: Where, language: str, syntax_error: type[Exception]):
+    """``parse(text)``, or a clean error naming the file: ``not valid LANGUAGE: ...`` (the parser's message for
+    ``syntax_error``, the exception's type for a RecursionError or ValueError)."""
+    try:
+        return parse(text)
+    except syntax_error as e:
+        raise where.error(f"not valid {language}: {e}") from None
+    except (RecursionError, ValueError) as e:
+        raise where.error(f"not valid {language}: {type(e).__name__}") from None
+
+
 def string(value, where: Where, field: str) -> str:
     if not isinstance(value, str) or not value.strip():
         raise where.error(f"expected a non-empty string, got {type_name(value)}", field)
@@ -251,6 +267,16 @@ def check_writable(rig: Rig, fmt: str, *, fisheye: bool = True, max_dist: int = 
             )
         if not skew and cam.K[0, 1] != 0:
             raise MvcapInputError(f"{fmt} cannot store a skewed K ({who} has K[0,1] = {cam.K[0, 1]:g}); write rig.yaml instead")
+
+
+def write_checked(rig: Rig, path: Path, dumps, fmt: str, *, fisheye: bool = True, max_dist: int = 14, skew: bool = True) -> list[str]:
+    """Write the one file of a format: :func:`check_writable` (``fmt``, ``fisheye``, ``max_dist``, ``skew``), then
+    ``dumps(rig)`` to ``path`` atomically. Returns the format's :func:`dropped_notes`."""
+    from mvcap.io.atomic import atomic_write_text  # at call time, as the writers did: reading a file needs no writer
+
+    check_writable(rig, fmt, fisheye=fisheye, max_dist=max_dist, skew=skew)
+    atomic_write_text(path, dumps(rig))
+    return dropped_notes(rig, fmt)
 
 
 def dropped_notes(rig: Rig, fmt: str, *, time_offset: bool = False, video: bool = False) -> list[str]:

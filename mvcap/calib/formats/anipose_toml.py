@@ -36,19 +36,19 @@ from mvcap.errors import MvcapInputError
 from mvcap.calib.formats._common import (
     Where,
     check_spread,
-    check_writable,
-    dropped_notes,
     fnum,
-    integer,
     make_camera,
     make_rig,
     numbers,
+    parse_text,
     read_text,
     require,
     rotation_from,
     scale_for,
+    size_pair,
     string,
     type_name,
+    write_checked,
 )
 from mvcap.rotations import matrix_to_axis_angle_np
 
@@ -98,12 +98,7 @@ def read(path: Path, units: str | None = None) -> Rig:
     where = Where(path)
     text = read_text(path)
     toml = _toml_module()
-    try:
-        doc = toml.loads(text)
-    except toml.TOMLDecodeError as e:
-        raise where.error(f"not valid TOML: {e}") from None
-    except (RecursionError, ValueError) as e:
-        raise where.error(f"not valid TOML: {type(e).__name__}") from None
+    doc = parse_text(toml.loads, text, where, "TOML", toml.TOMLDecodeError)
     scale, u, why, check = _units(doc, units, where)
     cameras = []
     for key, sec in doc.items():
@@ -124,7 +119,7 @@ def read(path: Path, units: str | None = None) -> Rig:
             make_camera(
                 where,
                 name=name,
-                size=(integer(float(size[0]), w, "size"), integer(float(size[1]), w, "size")),
+                size=size_pair(size, w, "size"),
                 K=numbers(require(sec, "matrix", w, "the 3x3 intrinsic matrix"), w, "matrix", shape=(3, 3)),
                 dist=numbers(require(sec, "distortions", w, "a list of distortion coefficients"), w, "distortions"),
                 R=rotation_from(require(sec, "rotation", w, "a Rodrigues vector [rx, ry, rz]"), w, "rotation"),
@@ -163,8 +158,4 @@ def dumps(rig: Rig) -> str:
 
 
 def write(rig: Rig, path: Path) -> list[str]:
-    from mvcap.io.atomic import atomic_write_text
-
-    check_writable(rig, "calibration.toml")
-    atomic_write_text(path, dumps(rig))
-    return dropped_notes(rig, "calibration.toml")
+    return write_checked(rig, path, dumps, "calibration.toml")

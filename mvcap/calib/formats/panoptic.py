@@ -22,17 +22,16 @@ from pathlib import Path
 from mvcap.calib.camera import Rig
 from mvcap.calib.formats._common import (
     Where,
-    check_writable,
-    dropped_notes,
-    integer,
     make_camera,
     make_rig,
     numbers,
     read_text,
     require,
     scale_for,
+    size_pair,
     string,
     type_name,
+    write_checked,
 )
 from mvcap.calib.formats._json import load_json
 
@@ -74,7 +73,7 @@ def read(path: Path, units: str | None = None) -> Rig:
             make_camera(
                 where,
                 name=name,
-                size=(integer(float(res[0]), w, "resolution"), integer(float(res[1]), w, "resolution")),
+                size=size_pair(res, w, "resolution"),
                 K=numbers(require(c, "K", w, "the 3x3 intrinsic matrix"), w, "K", shape=(3, 3)),
                 dist=numbers(require(c, "distCoef", w, "OpenCV distortion coefficients"), w, "distCoef"),
                 R=numbers(require(c, "R", w, "the 3x3 world->camera rotation"), w, "R", shape=(3, 3)),
@@ -104,8 +103,4 @@ def dumps(rig: Rig) -> str:
 
 
 def write(rig: Rig, path: Path) -> list[str]:
-    from mvcap.io.atomic import atomic_write_text
-
-    check_writable(rig, "Panoptic JSON", fisheye=False)
-    atomic_write_text(path, dumps(rig))
-    return dropped_notes(rig, "Panoptic JSON")
+    return write_checked(rig, path, dumps, "Panoptic JSON", fisheye=False)

@@ -52,14 +52,14 @@ import numpy as np
 from mvcap.calib.camera import Camera, Rig
 from mvcap.calib.formats._common import (
     Where,
-    check_writable,
-    dropped_notes,
     fnum,
     make_camera,
     make_rig,
     parse_float,
+    parse_text,
     read_text,
     scale_for,
+    write_checked,
 )
 from mvcap.errors import MvcapInputError
 
@@ -136,12 +136,7 @@ def rotate_image(cam: Camera, turns_cw: int) -> Camera:
 def read(path: Path, units: str | None = None) -> Rig:
     where = Where(path)
     text = read_text(path)
-    try:
-        root = ET.fromstring(text)
-    except ET.ParseError as e:
-        raise where.error(f"not valid XML: {e}") from None
-    except (RecursionError, ValueError) as e:
-        raise where.error(f"not valid XML: {type(e).__name__}") from None
+    root = parse_text(ET.fromstring, text, where, "XML", ET.ParseError)
     scale, _ = scale_for(units, where, "mm")
     elements = root.findall(".//cameras/camera")
     if not elements:
@@ -239,8 +234,4 @@ def dumps(rig: Rig) -> str:
 
 
 def write(rig: Rig, path: Path) -> list[str]:
-    from mvcap.io.atomic import atomic_write_text
-
-    check_writable(rig, "Qualisys .qca.txt", fisheye=False, max_dist=5)
-    atomic_write_text(path, dumps(rig))
-    return dropped_notes(rig, "Qualisys .qca.txt")
+    return write_checked(rig, path, dumps, "Qualisys .qca.txt", fisheye=False, max_dist=5)

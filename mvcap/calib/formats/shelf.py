@@ -26,8 +26,6 @@ from mvcap.calib.camera import Rig
 from mvcap.calib.formats._common import (
     Where,
     check_spread,
-    check_writable,
-    dropped_notes,
     integer,
     make_camera,
     make_rig,
@@ -36,7 +34,9 @@ from mvcap.calib.formats._common import (
     read_text,
     require,
     scale_for,
+    size_pair,
     type_name,
+    write_checked,
 )
 from mvcap.calib.formats._json import load_json
 
@@ -53,7 +53,7 @@ def sniff(text: str) -> bool:
 def _size(c: dict, K: np.ndarray, w: Where, guessed: list[str]) -> tuple[int, int]:
     if "resolution" in c:
         r = numbers(c["resolution"], w, "resolution", shape=(2,))
-        return integer(float(r[0]), w, "resolution"), integer(float(r[1]), w, "resolution")
+        return size_pair(r, w, "resolution")
     if "width" in c or "height" in c:
         return integer(require(c, "width", w, "the image width"), w, "width"), integer(require(c, "height", w, "the image height"), w, "height")
     guessed.append(w.camera)
@@ -126,8 +126,4 @@ def dumps(rig: Rig) -> str:
 
 
 def write(rig: Rig, path: Path) -> list[str]:
-    from mvcap.io.atomic import atomic_write_text
-
-    check_writable(rig, "Shelf/Campus JSON", fisheye=False, max_dist=5, skew=False)
-    atomic_write_text(path, dumps(rig))
-    return dropped_notes(rig, "Shelf/Campus JSON")
+    return write_checked(rig, path, dumps, "Shelf/Campus JSON", fisheye=False, max_dist=5, skew=False)
