@@ -83,3 +83,25 @@ def test_iter_synced_frames_delivers_matching_images(tmp_path):
                 assert frame_number(im) == g
                 seen += 1
     assert seen == 2 * table.n_frames - 1  # exactly one dropped frame
+
+
+def test_synced_frames_say_what_decoding_lost(tmp_path):
+    """The synced frames' own record of what decoding lost (issue 27: a result object, not lists passed in to be
+    filled): ``faults`` names the damaged file, ``undecoded`` the output frames of that camera whose image is None
+    although the table has a source frame; the undamaged camera loses none."""
+    from mvcap.io.video import packet_timestamps
+
+    rng = np.random.default_rng(0)
+    paths = []
+    for name in ("good", "bad"):
+        p = tmp_path / f"{name}.mp4"
+        write_video(p, [rng.integers(0, 255, (48, 64, 3), dtype=np.uint8) for _ in range(60)], fps=25)
+        paths.append(p)
+    data = bytearray(paths[1].read_bytes())
+    data[len(data) // 2 : len(data) // 2 + 3000] = b"\xff" * 3000
+    paths[1].write_bytes(bytes(data))
+    table = build_sync_table([packet_timestamps(p) for p in paths], ["good", "bad"])
+    frames = iter_synced_frames(paths, table)
+    missing = [t for t, images in frames if images[1] is None and table.source_index[t, 1] >= 0]
+    assert missing and frames.undecoded == {"good": [], "bad": missing}
+    assert len(frames.faults) == 1 and "bad.mp4" in frames.faults[0] and "could not be decoded" in frames.faults[0]

@@ -165,13 +165,3 @@ def detect_people_frames(
     return PeopleDetections(kp, track_ids, scores, tuple(camera_names), "blazepose33", np.asarray(times, np.float64))
 
 
-def detect_people_videos(video_paths, table, detector: BlazePose, max_people: int = 4, min_height: float = 0.15,
-                         redetect_every: int = 30, progress=None, undecoded: dict | None = None, faults: list | None = None) -> PeopleDetections:
-    """:func:`detect_people_frames` over the sync table's frames of the videos (decoded in the background,
-    as :func:`mvcap.detect.stage.detect_videos` does; ``undecoded`` and ``faults`` are filled the same way)."""
-    from mvcap.detect.stage import watched_frames
-
-    faults = faults if faults is not None else []
-    on_frame = (lambda t: progress.advance(1)) if progress is not None else None
-    frames = watched_frames(video_paths, table, undecoded, faults)
-    return detect_people_frames(frames, table.camera_names, table.times, detector, max_people, min_height, redetect_every, on_frame)

@@ -16,9 +16,11 @@ from typing import Callable, Iterable, Sequence
 import numpy as np
 
 from mvcap.detect.blazepose import N_KEYPOINTS, BlazePose, PoseResult, Roi
+from mvcap.detect.models import ensure_models
 from mvcap.skeletons import BLAZEPOSE33
 from mvcap.detect.store import Detections
 from mvcap.errors import check_number
+from mvcap.io.timeline import iter_synced_frames
 
 Log = Callable[[str], None]
 
@@ -137,20 +139,6 @@ def lost_warnings(detections: dict[str, Detections], fps: float, min_seconds: fl
     return out
 
 
-def watched_frames(video_paths: Sequence[str | Path], table, undecoded: dict[str, list[int]] | None, faults: list[str]):
-    """The synced frames of the videos (decoded in background threads), noting in ``undecoded``
-    {camera: output frames whose source frame could not be decoded} and the decoders' messages in ``faults``."""
-    from mvcap.io.timeline import iter_synced_frames
-
-    lost: dict[str, list[int]] = undecoded if undecoded is not None else {}
-    lost.update({n: [] for n in table.camera_names})
-    for t, images in iter_synced_frames(list(video_paths), table, faults=faults):
-        for v, img in enumerate(images):
-            if img is None and table.source_index[t, v] >= 0:
-                lost[table.camera_names[v]].append(t)
-        yield t, images
-
-
 def detect_videos(
     video_paths: Sequence[str | Path],
     table,
@@ -158,31 +146,24 @@ def detect_videos(
     detector: BlazePose | None = None,
     tracking: bool = True,
     batch_frames: int = 4,
-    num_threads: int | None = None,
-    detection_threshold: float = 0.5,
-    presence_threshold: float = 0.5,
     log: Log = lambda s: None,
     progress=None,
-    undecoded: dict[str, list[int]] | None = None,
-    faults: list[str] | None = None,
 ) -> dict[str, Detections]:
     """The detection stage on videos: {camera name: Detections} over the sync table's frames.
 
     video_paths: one per camera, in ``table.camera_names`` order.
     table: :class:`mvcap.io.timeline.SyncTable`. detector: a BlazePose (default: built
-    from the installed models, fetched first if missing, which ``log`` reports).
+    from the installed models with their default thresholds, fetched first if missing, which ``log`` reports).
     progress: an object with ``.advance(n)`` (e.g. mvcap.cli.common.progress).
-    undecoded: filled with {camera: output frames whose source frame could not be decoded}.
-    faults: filled with the decoders' messages (file name and frame numbers).
+    The decoders' messages are logged (``mvcap run`` reads them, and the frames that could not be decoded, from
+    the :class:`mvcap.io.timeline.SyncedFrames` it passes to :func:`detect_frames`).
     """
     if detector is None:
-        from mvcap.detect.models import ensure_models
-
-        detector = BlazePose(ensure_models(log), num_threads, detection_threshold, presence_threshold)
-    faults = faults if faults is not None else []
+        detector = BlazePose(ensure_models(log))
+    frames = iter_synced_frames(video_paths, table)
     on_frame = (lambda t: progress.advance(1)) if progress is not None else None
     dets = detect_frames(
-        watched_frames(video_paths, table, undecoded, faults),
+        frames,
         table.camera_names,
         table.times,
         detector,
@@ -190,6 +171,6 @@ def detect_videos(
         batch_frames=batch_frames,
         on_frame=on_frame,
     )
-    for f in faults:
+    for f in frames.faults:
         log(f"warning: decoding: {f}")
     return dets

@@ -17,10 +17,12 @@ import json
 import os
 import platform
 import shutil
+import tempfile
 import time
 import zipfile
 from contextlib import contextmanager
 from datetime import datetime, timezone
+from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Iterator
 
@@ -52,8 +54,6 @@ def key_of(obj) -> str:
 
 
 def dependency_versions() -> dict[str, str]:
-    from importlib.metadata import PackageNotFoundError, version
-
     out = {"python": platform.python_version()}
     for name in ("numpy", "torch", "av", "opencv-python-headless", "scipy", "typer", "ai-edge-litert"):
         try:
@@ -416,8 +416,6 @@ def is_person_choice(person: str) -> bool:
 
 def _check_writable(folder: Path) -> None:
     """Refuse a run folder mvcap cannot write into (read-only, no permission), before any stage runs."""
-    import tempfile
-
     try:
         fd, probe = tempfile.mkstemp(prefix=".mvcap-write-test-", dir=folder)
         os.close(fd)

@@ -153,24 +153,51 @@ def build_sync_table(
     return SyncTable(tuple(names), times, source, dt, out_fps, offsets, cam_fps)
 
 
-def iter_synced_frames(
-    video_paths: Sequence[str | Path], table: SyncTable, queue_size: int = 8, faults: list[str] | None = None
+class SyncedFrames:
+    """The synced frames of one video per camera, to iterate once: ``(t, images)`` for every output frame of
+    ``table``, one (H, W, 3) uint8 RGB image or None per camera (None where the table has -1 or decoding
+    stopped early). What decoding lost is read from the object, during or after the iteration:
+
+    faults: the decoders' messages (file name and frame numbers).
+    undecoded: {camera: output frames whose source frame could not be decoded} (the table's -1 not counted).
+    """
+
+    def __init__(self, video_paths: Sequence[str | Path], table: SyncTable, queue_size: int = 8) -> None:
+        if len(video_paths) != len(table.camera_names):
+            raise MvcapInputError(f"got {len(video_paths)} videos for a sync table of {len(table.camera_names)} cameras")
+        self.video_paths, self.table, self.queue_size = list(video_paths), table, queue_size
+        self.faults: list[str] = []
+        self.undecoded: dict[str, list[int]] = {n: [] for n in table.camera_names}
+
+    def __iter__(self) -> Iterator[tuple[int, list[np.ndarray | None]]]:
+        names, source = self.table.camera_names, self.table.source_index
+        for t, images in _decode_synced(self.video_paths, self.table, self.queue_size, self.faults):
+            for v, img in enumerate(images):
+                if img is None and source[t, v] >= 0:
+                    self.undecoded[names[v]].append(t)
+            yield t, images
+
+
+def iter_synced_frames(video_paths: Sequence[str | Path], table: SyncTable, queue_size: int = 8) -> SyncedFrames:
+    """The synced frames of the videos (:class:`SyncedFrames`: iterate it for ``(t, images)``; its ``faults`` and
+    ``undecoded`` say what decoding lost)."""
+    return SyncedFrames(video_paths, table, queue_size)
+
+
+def _decode_synced(
+    video_paths: Sequence[str | Path], table: SyncTable, queue_size: int, fault_list: list[str]
 ) -> Iterator[tuple[int, list[np.ndarray | None]]]:
-    """Yield ``(t, images)`` for every output frame: one (H, W, 3) uint8 RGB image
-    or None per camera (None where the table has -1 or decoding stopped early).
+    """Yield ``(t, images)`` for every output frame (see :class:`SyncedFrames`).
 
     One background thread per camera decodes ahead into a bounded queue, so
     decoding overlaps across cameras and with the caller's work. Decoder faults
-    are appended to ``faults`` (file name and frame number). The C heap's free
+    are appended to ``fault_list`` (file name and frame number). The C heap's free
     memory (the decoders' freed images) is handed back every ``RELEASE_EVERY``
     frames and at the end (:mod:`mvcap.io.heap`), so a long clip does not creep up.
     """
     V = len(table.camera_names)
-    if len(video_paths) != V:
-        raise MvcapInputError(f"got {len(video_paths)} videos for a sync table of {V} cameras")
     queues = [queue.Queue(maxsize=queue_size) for _ in range(V)]
     stop = threading.Event()
-    fault_list = faults if faults is not None else []
     _END = object()
 
     def put(v: int, item) -> bool:

@@ -229,14 +229,13 @@ def render_job(job: RenderJob, torch_threads: int | None = 1, advance: Callable[
     tile = mosaic_tile_size(sizes)
     fovs = [field_of_view(c) for c in job.cameras]
     with_mosaic = "mosaic" in job.targets
-    faults: list[str] = []
     old_threads = torch.get_num_threads()
     if torch_threads:
         torch.set_num_threads(torch_threads)
     sinks = {k: VideoSink(p, sub.fps, job.crf) for k, p in job.targets.items()}
     try:
         model = BodyModel(data)
-        frames = iter_synced_frames([v.path for v in job.videos], sub, faults=faults)
+        frames = iter_synced_frames([v.path for v in job.videos], sub)
         for (t, images), *people in zip(frames, *(iter_vertices(model, r) for r in job.results)):
             shown = [p for p, verts in enumerate(people) if verts is not None]
             if shown:  # everyone seen at t as one mesh, so that the nearer body hides the farther one
@@ -267,7 +266,7 @@ def render_job(job: RenderJob, torch_threads: int | None = 1, advance: Callable[
     finally:
         torch.set_num_threads(old_threads)
     out_dir = next(iter(job.targets.values())).parent
-    return RenderSummary(out_dir, dict(job.targets), sub.n_frames, float(sub.fps), tuple(faults))
+    return RenderSummary(out_dir, dict(job.targets), sub.n_frames, float(sub.fps), tuple(frames.faults))
 
 
 def render_run(

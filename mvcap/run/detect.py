@@ -13,11 +13,11 @@ from typing import Callable
 from mvcap.detect.blazepose import BlazePose
 from mvcap.detect.importers import import_keypoints
 from mvcap.detect.models import ensure_models
-from mvcap.detect.people import PeopleDetections, detect_people_videos
-from mvcap.detect.stage import detect_videos, lost_warnings
+from mvcap.detect.people import PeopleDetections, detect_people_frames
+from mvcap.detect.stage import detect_frames, lost_warnings
 from mvcap.detect.store import save_detections
 from mvcap.io.rundir import PERSON_ALL, RunDir, unreadable
-from mvcap.io.timeline import SyncTable
+from mvcap.io.timeline import SyncTable, iter_synced_frames
 from mvcap.io.video import frame_spans
 from mvcap.run.config import RunConfig
 from mvcap.run.inputs import Inputs
@@ -73,29 +73,28 @@ def detect_stage(
         and not unreadable(run.file(PEOPLE_FILE))
     )
     with run.running("detect", keys.detect, outputs) as info:
-        undecoded: dict[str, list[int]] = dict(old.get("undecoded", {})) if reuse else {}
-        faults: list[str] = list(old.get("decoding", [])) if reuse else []
         info["people_key"] = keys.people
         with progress("detecting", table.n_frames, "frames") as bar:
             if reuse:
+                undecoded, faults = dict(old.get("undecoded", {})), list(old.get("decoding", []))
                 people_dets = PeopleDetections.load(run.file(PEOPLE_FILE))
                 log(f"detect: reusing {PEOPLE_FILE} (everyone's detections); choosing --person {cfg.person}")
                 bar.advance(table.n_frames)
             else:
                 detector = BlazePose(ensure_models(log), d.num_threads, d.detection_threshold, d.presence_threshold)
+                frames = iter_synced_frames(inputs.videos, table)
+                on_frame = lambda t: bar.advance(1)  # noqa: E731
                 if d.max_people > 1:
-                    people_dets = detect_people_videos(
-                        inputs.videos, table, detector, d.max_people, d.min_person_height, d.redetect_every, bar, undecoded, faults
-                    )
+                    people_dets = detect_people_frames(frames, table.camera_names, table.times, detector, d.max_people, d.min_person_height,
+                                                       d.redetect_every, on_frame)
                 else:
-                    dets = detect_videos(
-                        inputs.videos, table, detector=detector, tracking=d.tracking, batch_frames=d.batch_frames, log=log,
-                        progress=bar, undecoded=undecoded, faults=faults,
-                    )
+                    dets = detect_frames(frames, table.camera_names, table.times, detector, d.tracking, d.batch_frames, on_frame)
+                undecoded, faults = frames.undecoded, frames.faults
+        if not reuse:
+            for f in faults:
+                log(f"warning: decoding: {f}")
         if d.max_people > 1:
             if not reuse:
-                for f in faults:
-                    log(f"warning: decoding: {f}")
                 people_dets.save(run.file(PEOPLE_FILE))
             info["decoding"], info["undecoded"] = faults, {n: [int(t) for t in fr] for n, fr in undecoded.items()}
             dets = one_person(people_dets, inputs.rig, cfg.person, run, info, log)
@@ -109,7 +108,7 @@ def detect_stage(
             for n, fr in undecoded.items() if fr
         ]
         warnings += lost_warnings(dets, table.fps, d.lost_warning_s, missing=table.source_index < 0)
-        for w in warnings[len(faults):]:  # the detectors logged the decoders' own messages
+        for w in warnings[len(faults):]:  # the decoders' own messages were logged above
             log(f"warning: {w}")
         info.update(source="blazepose", frames=table.n_frames, warnings=warnings, present={n: int(x.present.sum()) for n, x in dets.items()})
     return table
