@@ -385,6 +385,8 @@ def test_refine_bad_flags_name_the_flag_and_the_choices(tmp_path, capsys):
     assert code == 2 and "--refine-intrinsics 'weird'" in err and "none, focal" in err
     code, _, err = run_cli(["calib", "refine", run_dir, "--joints", "nose,elbow"], capsys)
     assert code == 2 and "--joints: elbow" in err and "left_elbow" in err
+    code, _, err = run_cli(["calib", "refine", run_dir, "--min-confidence", "1.5"], capsys)  # it blamed the motion
+    assert code == 2 and "--min-confidence 1.5" in err and "[0, 1]" in err and "moves" not in err, err
 
 
 @pytest.mark.slow

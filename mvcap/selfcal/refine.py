@@ -125,7 +125,8 @@ class RefineSettings:
 
 def _check_inputs(rig: Rig, detections: dict[str, Detections], settings: RefineSettings) -> tuple[list[str], int, int]:
     """The rig's cameras with detections, the frame count T and the fit frames n_fit (the first ``1 - holdout``
-    share); raises MvcapInputError for fewer than 2 such cameras, a bad holdout or fewer than 10 fit frames."""
+    share); raises MvcapInputError for fewer than 2 such cameras, a bad holdout or min_confidence, or fewer than
+    10 fit frames."""
     names = [n for n in rig.names if n in detections]
     if len(names) < 2:
         raise MvcapInputError(
@@ -135,6 +136,8 @@ def _check_inputs(rig: Rig, detections: dict[str, Detections], settings: RefineS
     holdout = settings.holdout
     if not 0 <= holdout < 1:
         raise MvcapInputError(f"--holdout {holdout}: expected a share in [0, 1)")
+    if not 0 <= settings.min_confidence <= 1:
+        raise MvcapInputError(f"--min-confidence {settings.min_confidence:g}: expected a detector confidence in [0, 1]")
     T = detections[names[0]].n_frames
     n_fit = int(round(T * (1 - holdout)))
     if n_fit < 10:
