@@ -112,6 +112,24 @@ def _shift_tracks(kp: np.ndarray, present: np.ndarray, shift_frames: float):
     return np.concatenate([xy, conf[..., None]], -1)
 
 
+def _coarse_offset(a: np.ndarray, b: np.ndarray, lags: np.ndarray, fps: float) -> tuple[np.ndarray, float, float]:
+    """Step 1 for one view: b's speed signal (T, K) against the reference's a (T, K) over integer ``lags`` (frames).
+
+    Returns (the (L,) normalised cross-correlation curve, the offset in seconds at its peak refined by a parabola,
+    the confidence in [0, 1]: the peak's height discounted by the best competing local maximum; 0 with no curve)."""
+    c = _ncc(a, b, lags, min_overlap=max(10, len(a) // 4))
+    if not np.isfinite(c).any():
+        return c, 0.0, 0.0
+    i = int(np.nanargmax(c))
+    frac = _parabola(c[i - 1], c[i], c[i + 1]) if 0 < i < len(c) - 1 else 0.0
+    offset = -(lags[i] + frac) / fps  # b(t + lag) ~ a(t)  =>  offset = -lag
+    # confidence: peak height, discounted by the best competing local maximum
+    cc = np.nan_to_num(c, nan=-1.0)
+    peaks = [j for j in range(1, len(cc) - 1) if cc[j] >= cc[j - 1] and cc[j] >= cc[j + 1] and abs(j - i) > 1]
+    second = max([cc[j] for j in peaks], default=0.0)
+    return c, offset, float(np.clip(c[i], 0, 1) * np.clip(1 - max(second, 0) / max(c[i], 1e-9), 0, 1))
+
+
 @dataclass(frozen=True)
 class OffsetSearch:
     """The fine search of :func:`estimate_offsets` (step 2 of the module docstring): candidates up to
@@ -166,21 +184,8 @@ def estimate_offsets(
     coarse = np.zeros(V)
     conf = np.ones(V)
     for v in range(V):
-        if v == ref:
-            continue
-        c = _ncc(signals[ref], signals[v], lags, min_overlap=max(10, T // 4))
-        curves[v] = c
-        if not np.isfinite(c).any():
-            conf[v] = 0.0
-            continue
-        i = int(np.nanargmax(c))
-        frac = _parabola(c[i - 1], c[i], c[i + 1]) if 0 < i < len(c) - 1 else 0.0
-        coarse[v] = -(lags[i] + frac) / fps  # b(t + lag) ~ a(t)  =>  offset = -lag
-        # confidence: peak height, discounted by the best competing local maximum
-        cc = np.nan_to_num(c, nan=-1.0)
-        peaks = [j for j in range(1, len(cc) - 1) if cc[j] >= cc[j - 1] and cc[j] >= cc[j + 1] and abs(j - i) > 1]
-        second = max([cc[j] for j in peaks], default=0.0)
-        conf[v] = float(np.clip(c[i], 0, 1) * np.clip(1 - max(second, 0) / max(c[i], 1e-9), 0, 1))
+        if v != ref:
+            curves[v], coarse[v], conf[v] = _coarse_offset(signals[ref], signals[v], lags, fps)
     offsets = coarse.copy()
     method = ["reference" if v == ref else "xcorr" for v in range(V)]
     reproj = np.full(V, np.nan)
