@@ -144,8 +144,8 @@ class RunConfig:
     """
 
     calib: Path = _setting(flag=Flag(shared="calib", commands=("run", "detect")))
-    out: Path = _setting()  # each command's own -o (a run folder; a batch's study folder)
-    videos: tuple[Path, ...] = ()  # each command's arguments
+    out: Path  # each command's own -o (a run folder; a batch's study folder), no Flag
+    videos: tuple[Path, ...] = ()  # each command's arguments, no Flag
     mapping: dict[str, str] = _setting(factory=dict, flag=Flag(shared="mapping", commands=_ALL, parse="assignments"))
     keypoints: Path | None = _setting(None, flag=Flag(shared="keypoints", commands=("run",)))
     keypoint_set: str | None = _setting(None, flag=Flag(shared="keypoint_set"))
@@ -267,7 +267,7 @@ class RunConfig:
 
 
 def flag_table() -> list[dict]:
-    """:func:`mvcap.run.flags.flag_table` of :class:`RunConfig`: every setting that ``mvcap run``, ``detect`` or ``batch``
+    """:func:`mvcap.run.flags.table_of` :class:`RunConfig`: every setting that ``mvcap run``, ``detect`` or ``batch``
     takes as an option."""
     return table_of(RunConfig)
 
