@@ -165,6 +165,15 @@ def size_pair(value: np.ndarray, where: Where, field: str) -> tuple[int, int]:
     return integer(float(value[0]), where, field), integer(float(value[1]), where, field)
 
 
+def width_height(mapping, where: Where, unit: str = "") -> tuple[int, int]:
+    """(width, height) in whole pixels from a mapping's ``width`` and ``height`` keys, both required (``unit``:
+    what follows "the image width" in the message when one is missing, e.g. " in pixels")."""
+    return (
+        integer(require(mapping, "width", where, f"the image width{unit}"), where, "width"),
+        integer(require(mapping, "height", where, f"the image height{unit}"), where, "height"),
+    )
+
+
 def parse_text(parse, text: str, where: Where, language: str, syntax_error: type[Exception]):
     """``parse(text)``, or a clean error naming the file: ``not valid LANGUAGE: ...`` (the parser's message for
     ``syntax_error``, the exception's type for a RecursionError or ValueError)."""

@@ -30,7 +30,6 @@ from mvcap.calib.formats._common import (
     UNITS,
     Where,
     fnum,
-    integer,
     make_camera,
     make_rig,
     number,
@@ -40,6 +39,7 @@ from mvcap.calib.formats._common import (
     rotation_from,
     string,
     type_name,
+    width_height,
 )
 from mvcap.calib.formats._yaml import load_yaml
 
@@ -118,10 +118,7 @@ def read(path: Path, units: str | None = None) -> Rig:
             make_camera(
                 where,
                 name=w.camera,
-                size=(
-                    integer(require(c, "width", w, "the image width in pixels"), w, "width"),
-                    integer(require(c, "height", w, "the image height in pixels"), w, "height"),
-                ),
+                size=width_height(c, w, " in pixels"),
                 K=numbers(require(c, "K", w, "the 3x3 intrinsic matrix in pixels"), w, "K", shape=(3, 3)),
                 dist=numbers(require(c, "dist", w, "a list of OpenCV distortion coefficients (may be empty)"), w, "dist"),
                 R=rot,

@@ -26,7 +26,6 @@ from mvcap.calib.camera import Rig
 from mvcap.calib.formats._common import (
     Where,
     check_spread,
-    integer,
     make_camera,
     make_rig,
     number,
@@ -36,6 +35,7 @@ from mvcap.calib.formats._common import (
     scale_for,
     size_pair,
     type_name,
+    width_height,
     write_checked,
 )
 from mvcap.calib.formats._json import load_json
@@ -55,7 +55,7 @@ def _size(c: dict, K: np.ndarray, w: Where, guessed: list[str]) -> tuple[int, in
         r = numbers(c["resolution"], w, "resolution", shape=(2,))
         return size_pair(r, w, "resolution")
     if "width" in c or "height" in c:
-        return integer(require(c, "width", w, "the image width"), w, "width"), integer(require(c, "height", w, "the image height"), w, "height")
+        return width_height(c, w)
     guessed.append(w.camera)
     return int(round(2 * K[0, 2])), int(round(2 * K[1, 2]))
 
