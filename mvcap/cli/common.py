@@ -18,6 +18,7 @@ from typing import Callable, Iterator
 
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+from typer.core import TyperCommand
 
 from mvcap.errors import MvcapInputError
 from mvcap.io.atomic import _json_default
@@ -123,23 +124,23 @@ def parse_assignments(values: list[str] | None, option: str, convert=str) -> dic
     return out
 
 
-def settings_command(settings_type: type) -> Callable[[Callable], Callable[..., None]]:
-    """Decorator: a typer command whose arguments and options are the fields of the frozen dataclass ``settings_type``
-    (each field's default is its ``typer.Argument`` / ``typer.Option`` declaration: the flag, its default and its help),
-    and which calls the decorated ``run(settings)`` with a ``settings_type`` of the values given.
+def settings_command(settings_type: type) -> Callable[[Callable], Callable]:
+    """Decorator: the command function ``run(settings)`` becomes a typer command whose arguments and options are the
+    fields of the frozen dataclass ``settings_type`` (each field's default is its ``typer.Argument`` / ``typer.Option``
+    declaration: the flag, its default and its help); ``run``'s docstring is the command's help.
 
-    Typer reads a command's options from its callback's signature and passes each one by keyword; the callback made
-    here shows the dataclass's signature and hands those keywords straight to the dataclass, so a name the dataclass
-    does not declare is an error (no catch-all). ``run``'s docstring is the command's help."""
+    Typer reads a command's options from its function's signature: ``run`` shows the dataclass's. Its command class
+    (``command_class``, which :func:`mvcap.cli.main.make_app` hands to typer) then calls ``run`` with one
+    ``settings_type`` built from the click context's parameters, so a name the dataclass does not declare is an error."""
 
-    def wrap(run: Callable) -> Callable[..., None]:
-        def command(**given) -> None:
-            return run(settings_type(**given))
+    def wrap(run: Callable) -> Callable:
+        class SettingsCommand(TyperCommand):
+            def invoke(self, ctx):
+                return ctx.invoke(run, settings_type(**ctx.params))
 
-        command.__signature__ = inspect.signature(settings_type)
-        command.__annotations__ = typing.get_type_hints(settings_type)
-        command.__name__, command.__qualname__, command.__doc__ = run.__name__, run.__qualname__, run.__doc__
-        command.__module__ = run.__module__
-        return command
+        run.__signature__ = inspect.signature(settings_type)
+        run.__annotations__ = typing.get_type_hints(settings_type)
+        run.command_class = SettingsCommand
+        return run
 
     return wrap
