@@ -8,7 +8,7 @@ import pytest
 
 from mvcap.skeletons import BLAZEPOSE33, BODY25
 from mvcap.detect.store import Detections
-from mvcap.synth.keypoints import project_detections, walking_body
+from mvcap.synth.keypoints import DetectorNoise, project_detections, walking_body
 from mvcap.synth.rigs import ring_rig
 from mvcap.errors import MvcapInputError
 from mvcap.geometry import triangulation as tri
@@ -69,7 +69,7 @@ def test_robust_rejects_a_200px_outlier_view(ring4_rig):
 def test_sequence_pelvis_with_corrupted_view_and_gaps(ring4_rig):
     T = 80
     P = walking_body(T)
-    dets = project_detections(ring4_rig, P, noise_px=0.7, seed=3)
+    dets = project_detections(ring4_rig, P, noise=DetectorNoise(px=0.7), seed=3)
     li, ri = BLAZEPOSE33.hip_indices
     # cam02 is 200 px off on both hips in every frame
     d = dets["cam02"]
@@ -108,7 +108,7 @@ def test_sequence_pelvis_with_corrupted_view_and_gaps(ring4_rig):
 def test_left_right_swap_in_one_view_is_detected_and_undone(ring4_rig):
     T = 60
     P = walking_body(T, seed=5)
-    dets = project_detections(ring4_rig, P, noise_px=0.5, seed=4)
+    dets = project_detections(ring4_rig, P, noise=DetectorNoise(px=0.5), seed=4)
     perm = BLAZEPOSE33.flip_permutation
     d = dets["cam03"]
     kp = d.keypoints.copy()
@@ -176,7 +176,7 @@ def test_a_flip_of_the_legs_alone_or_the_arms_alone_is_found_and_undone(ring4_ri
     """Detectors seen from behind (or with crossed legs) swap left/right for one body part only."""
     T = 40
     P = walking_body(T, seed=7)
-    dets = project_detections(ring4_rig, P, noise_px=0.5, seed=3)
+    dets = project_detections(ring4_rig, P, noise=DetectorNoise(px=0.5), seed=3)
     bit = 1 << list(BLAZEPOSE33.flip_groups).index(group)
     d = dets["cam02"]
     kp = d.keypoints.copy()
@@ -187,14 +187,14 @@ def test_a_flip_of_the_legs_alone_or_the_arms_alone_is_found_and_undone(ring4_ri
     assert out.swap_groups.sum() == 15 * bit  # nothing else, in no other view
     assert np.nanmax(np.linalg.norm(out.keypoints3d[..., :3] - P, axis=-1)) < 0.01
     repaired = tri.repair_swaps(np.stack([d.keypoints for d in dets.values()], 1), out.swap_groups, BLAZEPOSE33)
-    clean = project_detections(ring4_rig, P, noise_px=0.5, seed=3)["cam02"].keypoints
+    clean = project_detections(ring4_rig, P, noise=DetectorNoise(px=0.5), seed=3)["cam02"].keypoints
     np.testing.assert_allclose(repaired[:, 1], clean)
 
 
 def test_swap_groups_survive_a_save_and_older_files_read_as_whole_body(ring4_rig, tmp_path):
     T = 20
     P = walking_body(T, seed=5)
-    dets = project_detections(ring4_rig, P, noise_px=0.5, seed=4)
+    dets = project_detections(ring4_rig, P, noise=DetectorNoise(px=0.5), seed=4)
     d = dets["cam03"]
     kp = d.keypoints.copy()
     kp[5:12] = kp[5:12][:, BLAZEPOSE33.group_flip_permutation(1)]
@@ -213,7 +213,7 @@ def test_swap_groups_survive_a_save_and_older_files_read_as_whole_body(ring4_rig
 def test_a_hip_unseen_in_every_view_gets_a_pelvis_from_the_other_hip_and_the_trunk(ring4_rig):
     T = 30
     P = walking_body(T, seed=2)
-    dets = project_detections(ring4_rig, P, noise_px=0.5, seed=1)
+    dets = project_detections(ring4_rig, P, noise=DetectorNoise(px=0.5), seed=1)
     ri = BLAZEPOSE33.index("right_hip")
     for n, d in dets.items():
         kp = d.keypoints.copy()

@@ -21,7 +21,7 @@ import torch
 
 from mvcap.calib.camera import Camera, Rig
 from mvcap.errors import MvcapInputError
-from mvcap.render.overlay import draw_keypoints, field_of_view, mosaic, mosaic_tile_size, render_mesh
+from mvcap.render.overlay import ColoredMesh, draw_keypoints, field_of_view, mosaic, mosaic_tile_size, render_mesh
 from mvcap.geometry.mesh import vertex_normals
 from mvcap.render.shading import part_colors, person_rgb, uniform_colors
 from mvcap.render.sink import VideoSink
@@ -247,7 +247,7 @@ def render_job(job: RenderJob, torch_threads: int | None = 1, advance: Callable[
                     w, h = sizes[v]
                     img = np.zeros((h, w, 3), dtype=np.uint8)
                 elif shown:
-                    img = render_mesh(img, cam, verts, mesh_faces, normals, mesh_colors, job.alpha, fov=fovs[v])
+                    img = render_mesh(img, cam, ColoredMesh(verts, mesh_faces, normals, mesh_colors), job.alpha, fov=fovs[v])
                     if job.keypoint_edges is not None:
                         for p in shown:
                             img = draw_keypoints(img, cam, job.results[p].model_keypoints[t], job.keypoint_edges, line_rgb=line_rgb[p])
