@@ -42,7 +42,7 @@ def test_openpose_json_import_recognises_the_set(tmp_path, ring3_rig, kset):
     P = walking_body(8, keypoint_set=kset)
     dets = project_detections(ring3_rig, P, keypoint_set=kset)
     _write_openpose(tmp_path, dets)
-    got = import_keypoints(tmp_path, ring3_rig, fps=25)
+    got = import_keypoints(tmp_path, ring3_rig, fps=25).detections
     assert list(got) == ring3_rig.names
     for name, d in got.items():
         assert d.keypoint_set == get_keypoint_set(kset).name
@@ -58,7 +58,7 @@ def test_several_people_pick_the_one_at_the_pelvis(tmp_path, ring3_rig):
     dets = project_detections(ring3_rig, P, keypoint_set="body25")
     _write_openpose(tmp_path, {"cam01": dets["cam01"]}, decoy_frames={2, 5, 6}, folder_suffix="_json")
     _write_openpose(tmp_path, {k: v for k, v in dets.items() if k != "cam01"})
-    got = import_keypoints(tmp_path, ring3_rig, keypoint_set="BODY_25", fps=30)
+    got = import_keypoints(tmp_path, ring3_rig, keypoint_set="BODY_25", fps=30).detections
     np.testing.assert_allclose(got["cam01"].keypoints, dets["cam01"].keypoints, atol=1e-4)
 
 
@@ -67,7 +67,7 @@ def test_npz_import_and_mixed(tmp_path, ring3_rig):
     dets = project_detections(ring3_rig, P)
     for name, d in dets.items():
         d.save(tmp_path / f"{name.upper().replace('CAM', 'cam_')}.npz")  # cam_01.npz: normalised-name match
-    got = import_keypoints(tmp_path, ring3_rig)  # times come from the files
+    got = import_keypoints(tmp_path, ring3_rig).detections  # times come from the files
     assert list(got) == ring3_rig.names and got["cam02"].keypoint_set == "blazepose33"
     np.testing.assert_array_equal(got["cam02"].keypoints, dets["cam02"].keypoints)
     np.testing.assert_allclose(got["cam02"].times, dets["cam02"].times)
@@ -133,5 +133,18 @@ def test_fps_that_contradicts_the_npz_times_is_refused(tmp_path, ring3_rig, fps,
         with pytest.raises(MvcapInputError, match=r"cam01\.npz: its 'times' run at 30 frames/s but --fps 60 was given.*Leave --fps out"):
             import_keypoints(tmp_path, ring3_rig, fps=fps)
     else:
-        got = import_keypoints(tmp_path, ring3_rig, fps=fps)
+        got = import_keypoints(tmp_path, ring3_rig, fps=fps).detections
         np.testing.assert_allclose(got["cam01"].times, np.arange(6) / fps)
+
+
+def test_the_import_says_on_its_result_which_frames_a_camera_lacks(tmp_path, ring3_rig):
+    """issue 27: import_keypoints returns what it found (ImportedKeypoints) instead of filling lists and dicts passed in:
+    a JSON file cam02 lacks is a missing frame of cam02 only, in ``missing`` and in a warning naming the camera."""
+    dets = project_detections(ring3_rig, walking_body(6, keypoint_set="body25"), keypoint_set="body25")
+    _write_openpose(tmp_path, dets)
+    sorted((tmp_path / "cam02").glob("*.json"))[3].unlink()
+    got = import_keypoints(tmp_path, ring3_rig, fps=25)
+    assert got.missing == {"cam01": [], "cam02": [3], "cam03": []}
+    assert len(got.warnings) == 1 and "camera 'cam02': no keypoint file for 1 of 6 frames" in got.warnings[0]
+    assert not got.detections["cam02"].present[3] and got.detections["cam01"].present.all()
+    assert got.people == {} and got.everyone == {}

@@ -29,6 +29,7 @@ the id asked for.
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -110,18 +111,28 @@ def match_keypoint_entries(dir: str | Path, rig: Rig, mapping: dict[str, str] | 
     return match_videos(rig, entries, auto, what="keypoint entry")
 
 
+@dataclass
+class ImportedKeypoints:
+    """What :func:`import_keypoints` read.
+
+    detections: {camera name: Detections} in rig order (the person kept), all with the same frame count.
+    warnings: the messages about missing frames and empty person entries.
+    missing: {camera: frames without a file} (numbered JSON only; else empty).
+    people: with several people per file, the association's record ({"people": [...], "person": {...}}); else empty.
+    everyone: with ``person`` "all", {id: {camera: Detections}} of every person kept (one person per file: id 0); else empty.
+    """
+
+    detections: dict[str, Detections]
+    warnings: list[str] = field(default_factory=list)
+    missing: dict[str, list[int]] = field(default_factory=dict)
+    people: dict = field(default_factory=dict)
+    everyone: dict[int, dict[str, Detections]] = field(default_factory=dict)
+
+
 def import_keypoints(
-    dir: str | Path,
-    rig: Rig,
-    keypoint_set: str | None = None,
-    fps: float | None = None,
-    mapping: dict[str, str] | None = None,
-    warnings: list[str] | None = None,
-    missing: dict[str, list[int]] | None = None,
+    dir: str | Path, rig: Rig, keypoint_set: str | None = None, fps: float | None = None, mapping: dict[str, str] | None = None,
     person: str = "auto",
-    people: dict | None = None,
-    everyone: dict | None = None,
-) -> dict[str, Detections]:
+) -> ImportedKeypoints:
     """Read precomputed 2D keypoints for every camera of ``rig``.
 
     dir: folder with one entry per camera (see the module docstring).
@@ -130,81 +141,116 @@ def import_keypoints(
     fps: frame rate of the JSON frames (needed unless every entry is an NPZ with times); an NPZ whose own times
       run at another rate is refused (:data:`FPS_AGREEMENT`), the frames are then at ``index / fps`` seconds.
     mapping: {camera name: entry name or path}, like ``--map``.
-    warnings: a list that gets the messages about missing frames and empty person entries.
-    missing: filled with {camera: frames without a file} (numbered JSON only).
     person: with several people per file, who is kept: "auto" or an id (see
-      :func:`mvcap.geometry.association.associate_people`); ``people`` gets the record
-      ({"people": [...], "person": {...}}); "all" keeps the subject as "auto" does and fills ``everyone``
-      with {id: {camera: Detections}} of every person (one person per file: id 0).
-    Returns {camera name: Detections} in rig order, all with the same frame count.
+      :func:`mvcap.geometry.association.associate_people`); "all" keeps the subject as "auto" does and
+      every person into the result's ``everyone``.
+    Returns an :class:`ImportedKeypoints` (the detections, warnings, missing frames and people).
 
     JSON frames are paired across cameras by the frame number in their file names
     (when every file of every JSON camera has one): a file a camera lacks is a
-    missing frame of that camera (no person), reported in ``warnings``.
+    missing frame of that camera (no person), reported in the warnings.
     """
     root = Path(dir)
     pairs = match_keypoint_entries(root, rig, mapping)
-    notes = warnings if warnings is not None else []
-
     kset = get_keypoint_set(keypoint_set) if keypoint_set else None
+    got = ImportedKeypoints({})
+    raw, read, npz, counts = _read_entries(pairs, kset, got.warnings)
+    T = _pair_frames(root, raw, read, npz, counts, got)
+    kset = _keypoint_set_of(root, raw, npz, kset)
+    times = _frame_times(root, pairs, raw, npz, fps, T)
+    out: dict[str, Detections] = {}
+    for cam, _ in pairs:
+        if cam in npz:
+            d = npz[cam]
+            out[cam] = Detections(cam, d.keypoints, d.box, d.present, d.keypoint_set, times if fps is not None else d.times, d.person_score)
+            continue
+        kp = np.zeros((T, len(kset), 3), np.float32)
+        for t, persons in enumerate(raw[cam]):
+            if persons:
+                kp[t] = persons[0]
+        out[cam] = _detections(cam, kp, kset, times)
+    multi = any(len(persons) > 1 for frames in raw.values() for persons in frames)
+    if multi and len(out) >= 2:
+        out = _associate(rig, out, raw, kset, times, person, got.people, got.everyone)
+    elif person == "all":
+        got.everyone[0] = out
+    elif person != "auto":
+        raise MvcapInputError(f"--person {person}: the keypoint files in {root} hold one person per frame; leave --person out (or pass --person auto)")
+    got.detections = out
+    return got
+
+
+def _read_entries(pairs: list[tuple[str, Path]], kset: KeypointSet | None, notes: list[str]):
+    """Read every camera's entry: (raw {camera: per frame the persons' (K, 3) keypoints} and read {camera:
+    OpenPoseFrames} of the JSON folders, npz {camera: Detections} of the CAM.npz files, counts {camera: frames}
+    in ``pairs`` order); ``notes`` gets the empty person entries."""
     raw: dict[str, list[list[np.ndarray]]] = {}
     read: dict[str, OpenPoseFrames] = {}
     npz: dict[str, Detections] = {}
     counts: dict[str, int] = {}
     for cam, path in pairs:
         if path.is_file():
-            d = Detections.load(path, camera=cam, keypoint_set=kset.name if kset else None)
-            npz[cam] = d
-            counts[cam] = d.n_frames
-        else:
-            r = read_folder(path)
-            read[cam] = r
-            raw[cam] = r.frames
-            counts[cam] = len(r.frames)
-            if r.K is not None and kset is not None and r.K != len(kset):
-                raise MvcapInputError(
-                    f"{path}: pose_keypoints_2d has {r.K} keypoints per person but --keypoint-set {kset.name} has {len(kset)}; "
-                    "pass the set these files hold, or leave --keypoint-set out to recognise it from the data"
-                )
-            if r.empty_people:
-                notes.append(
-                    f"camera '{cam}': {len(r.empty_people)} person entr{'y' if len(r.empty_people) == 1 else 'ies'} without keypoints "
-                    f"in {path} (first: {r.empty_people[0]}) read as no person in that view"
-                )
-    numbered = bool(read) and not npz and all(r.numbers is not None for r in read.values())
-    if numbered:
-        first = min(min(r.numbers) for r in read.values())
-        last = max(max(r.numbers) for r in read.values())
-        longest = max(len(r.frames) for r in read.values())
-        if last - first + 1 > 4 * longest + 100:
+            npz[cam] = Detections.load(path, camera=cam, keypoint_set=kset.name if kset else None)
+            counts[cam] = npz[cam].n_frames
+            continue
+        r = read_folder(path)
+        read[cam] = r
+        raw[cam] = r.frames
+        counts[cam] = len(r.frames)
+        if r.K is not None and kset is not None and r.K != len(kset):
             raise MvcapInputError(
-                f"--keypoints {root}: the frame numbers in the file names run from {first} to {last}, but the longest camera has "
-                f"{longest} files; expected one file per frame (rename the files, or check for a stray file)"
+                f"{path}: pose_keypoints_2d has {r.K} keypoints per person but --keypoint-set {kset.name} has {len(kset)}; "
+                "pass the set these files hold, or leave --keypoint-set out to recognise it from the data"
             )
-        T = last - first + 1
-        for cam, r in read.items():
-            frames: list[list[np.ndarray]] = [[] for _ in range(T)]
-            for n, persons in zip(r.numbers, r.frames):
-                frames[n - first] = persons
-            raw[cam] = frames
-            have = {n - first for n in r.numbers}
-            lacking = [t for t in range(T) if t not in have]
-            if missing is not None:
-                missing[cam] = lacking
-            if lacking:
-                notes.append(
-                    f"camera '{cam}': no keypoint file for {len(lacking)} of {T} frames (frames {frame_spans(lacking)}, numbered from "
-                    f"{first} as in the file names of {r.folder}); they are missing frames of that view, the other views carry on"
-                )
-    else:
+        if r.empty_people:
+            notes.append(
+                f"camera '{cam}': {len(r.empty_people)} person entr{'y' if len(r.empty_people) == 1 else 'ies'} without keypoints "
+                f"in {path} (first: {r.empty_people[0]}) read as no person in that view"
+            )
+    return raw, read, npz, counts
+
+
+def _pair_frames(root: Path, raw: dict, read: dict[str, OpenPoseFrames], npz: dict[str, Detections], counts: dict[str, int],
+                 got: ImportedKeypoints) -> int:
+    """The frame count T of the import. Numbered JSON (every file of every JSON camera has a frame number):
+    ``raw`` is laid out on the frame numbers (a file a camera lacks: no person there, in ``got.missing`` and its
+    warnings); otherwise every camera must have the same frame count."""
+    if not (read and not npz and all(r.numbers is not None for r in read.values())):
         if len(set(counts.values())) > 1:
             raise MvcapInputError(
                 f"--keypoints {root}: cameras have different frame counts (" + ", ".join(f"{c}: {n}" for c, n in counts.items())
                 + "); expected the same frames in every view (JSON files are paired by the frame number in their names only "
                 "when every file has one)"
             )
-        T = next(iter(counts.values()))
+        return next(iter(counts.values()))
+    first = min(min(r.numbers) for r in read.values())
+    last = max(max(r.numbers) for r in read.values())
+    longest = max(len(r.frames) for r in read.values())
+    if last - first + 1 > 4 * longest + 100:
+        raise MvcapInputError(
+            f"--keypoints {root}: the frame numbers in the file names run from {first} to {last}, but the longest camera has "
+            f"{longest} files; expected one file per frame (rename the files, or check for a stray file)"
+        )
+    T = last - first + 1
+    for cam, r in read.items():
+        frames: list[list[np.ndarray]] = [[] for _ in range(T)]
+        for n, persons in zip(r.numbers, r.frames):
+            frames[n - first] = persons
+        raw[cam] = frames
+        have = {n - first for n in r.numbers}
+        lacking = [t for t in range(T) if t not in have]
+        got.missing[cam] = lacking
+        if lacking:
+            got.warnings.append(
+                f"camera '{cam}': no keypoint file for {len(lacking)} of {T} frames (frames {frame_spans(lacking)}, numbered from "
+                f"{first} as in the file names of {r.folder}); they are missing frames of that view, the other views carry on"
+            )
+    return T
 
+
+def _keypoint_set_of(root: Path, raw: dict, npz: dict[str, Detections], kset: KeypointSet | None) -> KeypointSet:
+    """The one keypoint set of every camera: the JSON's (``kset`` as given, checked against BODY_25/BODY_25B data,
+    or recognised from the keypoint count) and the CAM.npz files'."""
     if raw:
         Ks = {len(p) for frames in raw.values() for persons in frames for p in persons}
         if not Ks:
@@ -232,43 +278,23 @@ def import_keypoints(
             f"--keypoints {root}: cameras use different keypoint sets ({', '.join(f'{cam}: {name}' for cam, name in used.items())}); "
             "expected one set in every view (run the same detector on every view)"
         )
-    kset = get_keypoint_set(sets.pop())
+    return get_keypoint_set(sets.pop())
 
+
+def _frame_times(root: Path, pairs: list[tuple[str, Path]], raw: dict, npz: dict[str, Detections], fps: float | None, T: int) -> np.ndarray:
+    """(T,) seconds of the frames: ``index / fps``, or without ``fps`` the CAM.npz files' own times (JSON has none)."""
     if fps is None:
         with_times = [d for d in npz.values() if np.isfinite(d.times).all()]
         if raw or not with_times:
             what = "OpenPose JSON has no times" if raw else "its CAM.npz files hold no 'times'"
             raise MvcapInputError(f"--keypoints {root}: the frame rate is unknown ({what}); pass --fps RATE (the cameras' frames per second)")
-        times = with_times[0].times
-    else:
-        if not (np.isfinite(fps) and fps > 0):
-            raise MvcapInputError(f"--fps {fps}: expected a positive frame rate")
-        for cam, path in pairs:
-            if cam in npz:
-                _check_fps_against_times(path, npz[cam].times, float(fps))
-        times = np.arange(T) / float(fps)
-
-    K = len(kset)
-    out: dict[str, Detections] = {}
-    for cam, _ in pairs:
+        return with_times[0].times
+    if not (np.isfinite(fps) and fps > 0):
+        raise MvcapInputError(f"--fps {fps}: expected a positive frame rate")
+    for cam, path in pairs:
         if cam in npz:
-            d = npz[cam]
-            out[cam] = Detections(cam, d.keypoints, d.box, d.present, d.keypoint_set, times if fps is not None else d.times, d.person_score)
-            continue
-        kp = np.zeros((T, K, 3), np.float32)
-        for t, persons in enumerate(raw[cam]):
-            if persons:
-                kp[t] = persons[0]
-        out[cam] = _detections(cam, kp, kset, times)
-    multi = any(len(persons) > 1 for frames in raw.values() for persons in frames)
-    if multi and len(out) >= 2:
-        out = _associate(rig, out, raw, kset, times, person, people if people is not None else {}, everyone)
-    elif person == "all":
-        if everyone is not None:
-            everyone[0] = out
-    elif person != "auto":
-        raise MvcapInputError(f"--person {person}: the keypoint files in {root} hold one person per frame; leave --person out (or pass --person auto)")
-    return out
+            _check_fps_against_times(path, npz[cam].times, float(fps))
+    return np.arange(T) / float(fps)
 
 
 #: ``--fps`` and an NPZ's own times agree when their rates differ by at most this fraction (30 against NTSC's 30000/1001)

@@ -32,21 +32,16 @@ def import_stage(run: RunDir, cfg: RunConfig, inputs: Inputs, key: str, outputs:
     """The detect stage of imported keypoints (``--keypoints``): the subject's detections, the timeline they make, and
     with ``--person all`` everyone's."""
     with run.running("detect", key, outputs) as info:
-        warnings: list[str] = []
-        lacking: dict[str, list[int]] = {}
-        people: dict = {}
-        everyone: dict = {}
-        dets = import_keypoints(
-            cfg.keypoints, inputs.rig, cfg.keypoint_set, cfg.sync.fps, cfg.mapping, warnings, lacking, cfg.person, people, everyone
-        )
+        imported = import_keypoints(cfg.keypoints, inputs.rig, cfg.keypoint_set, cfg.sync.fps, cfg.mapping, cfg.person)
+        dets, warnings, people = imported.detections, list(imported.warnings), imported.people
         info.update(people)
         if cfg.person == PERSON_ALL:
-            save_everyone(run, everyone)
-            info.setdefault("person", {"requested": PERSON_ALL, "chosen": None})["written"] = sorted(everyone)
+            save_everyone(run, imported.everyone)
+            info.setdefault("person", {"requested": PERSON_ALL, "chosen": None})["written"] = sorted(imported.everyone)
         if people.get("person", {}).get("chosen") is not None:
             listing = ", ".join(f"{r['id']} ({r['frames']} frames)" for r in people["people"])
             log(f"people: {len(people['people'])} seen in two views or more: {listing}; reconstructing person {people['person']['chosen']}")
-        table = table_from_detections(dets, inputs.rig, lacking, cfg.sync.fps)
+        table = table_from_detections(dets, inputs.rig, imported.missing, cfg.sync.fps)
         if table.n_frames == 1 and cfg.sync.fps is None:
             warnings.append(
                 f"--keypoints {cfg.keypoints}: one frame and no --fps: the frame rate cannot be measured from one frame's time, "
