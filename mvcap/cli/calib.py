@@ -30,6 +30,18 @@ _CHECKS = "an implausible calibration (wrong units, focal lengths, cameras facin
 _INTR_CHECKS = "intrinsics whose focal length cannot belong to its image size (R and t are ignored, so no other check applies)"
 
 
+def _settings_command(name: str, settings_type: type):
+    """Register ``run(settings)`` as the group's command ``name`` whose options are ``settings_type``'s fields
+    (:func:`mvcap.cli.common.settings_command`, with the command class that builds the settings)."""
+
+    def register(run):
+        command = settings_command(settings_type)(run)
+        app.command(name, cls=command.command_class)(command)
+        return command
+
+    return register
+
+
 def rig_summary(rig) -> dict:
     """The JSON form of ``calib show``: cameras, distances (m), warnings, notes."""
     cams = []
@@ -228,8 +240,7 @@ class IntrinsicsOptions:
     as_json: bool = opt.as_json("one JSON object")
 
 
-@app.command("intrinsics")
-@settings_command(IntrinsicsOptions)
+@_settings_command("intrinsics", IntrinsicsOptions)
 def intrinsics_cmd(o: IntrinsicsOptions) -> None:
     """Intrinsics (K and distortion) of each camera from images or a video of a checkerboard or ChArUco board."""
     from mvcap.calib.camera import Rig
@@ -370,8 +381,7 @@ class RefineOptions:
     as_json: bool = opt.as_json("one JSON object")
 
 
-@app.command("refine")
-@settings_command(RefineOptions)
+@_settings_command("refine", RefineOptions)
 def refine_cmd(o: RefineOptions) -> None:
     """Bundle adjustment of a run's calibration on the person's 2D keypoints; keeps the original world frame and scale.
 
@@ -419,8 +429,7 @@ class FromPersonOptions:
     as_json: bool = opt.as_json("one JSON object")
 
 
-@app.command("from-person")
-@settings_command(FromPersonOptions)
+@_settings_command("from-person", FromPersonOptions)
 def from_person_cmd(o: FromPersonOptions) -> None:
     """Extrinsics from a person walking through the volume: essential matrices on the keypoints, then a bundle adjustment; scale from the body, up from the person."""
     from mvcap.calib.camera import Rig
