@@ -151,3 +151,26 @@ def test_run_options_given_to_batch_reach_the_trial(batch_run, tmp_path, capsys)
     assert config["fit"]["up"] == "+z" and config["fit"]["calibrate_keypoints"] is False and config["fit"]["iterations"] == 3
     assert config["fit"]["pose_prior"] == str(batch_run["root"] / "gmm_08.pkl") and config["keypoint_set"] == "blazepose33"
     assert config["detect"]["num_threads"] == 1 and config["sync"]["fps"] == 30.0
+
+
+def test_a_manifest_column_can_be_any_setting(tmp_path):
+    """Per-trial columns: SECTION.KEY of any setting (the cell parsed as YAML, an empty cell keeps the batch's), over
+    the batch's base; an unknown setting column or a bad cell names the file, the line and the key."""
+    from mvcap.batch.study import find_trials
+    from mvcap.batch.trial import BatchSettings, trial_config
+    from mvcap.errors import MvcapInputError
+
+    (tmp_path / "rig.yaml").write_text("x")
+    (tmp_path / "kp").mkdir()
+    m = tmp_path / "m.csv"
+    m.write_text("trial,keypoints,calib,fps,fit.iterations,triangulate.fix_swaps\nA,kp,rig.yaml,30,12,false\nB,kp,rig.yaml,30,,\n")
+    base = {"fit": {"iterations": 40, "refine": False}, "triangulate": {"max_gap": 4}}
+    a, b = (trial_config(t, BatchSettings(tmp_path / "o", base), tmp_path / "o" / t.id, None) for t in find_trials(m))
+    assert (a.fit.solver.iterations, a.triangulate.fix_swaps, a.fit.refine, a.triangulate.max_gap) == (12, False, False, 4)
+    assert (b.fit.solver.iterations, b.triangulate.fix_swaps) == (40, True)
+    m.write_text("trial,keypoints,calib,fit.iteratons\nA,kp,rig.yaml,12\n")
+    with pytest.raises(MvcapInputError, match=r"m.csv:1: unknown column\(s\) 'fit.iteratons'.*SECTION.KEY"):
+        find_trials(m)
+    m.write_text("trial,keypoints,calib,fit.iterations\nA,kp,rig.yaml,many\n")
+    with pytest.raises(MvcapInputError, match=r"m.csv:2.*section 'fit': key 'iterations' = 'many'"):
+        trial_config(find_trials(m)[0], BatchSettings(tmp_path / "o"), tmp_path / "o" / "A", None)

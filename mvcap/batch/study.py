@@ -19,7 +19,8 @@ A CSV manifest has one row per trial; paths are relative to the manifest's folde
 Columns: ``trial`` (the id, also the run folder's name) and ``calib`` are required; ``videos``
 (a glob; several separated by ``;``) or ``keypoints`` (a folder of OpenPose JSON or CAM.npz per
 camera); optional per-trial overrides of ``mvcap run``: ``fps``, ``export``, ``keypoint_set``, ``person``
-(``auto``, ``all`` or an id, as ``mvcap run --person``).
+(``auto``, ``all`` or an id, as ``mvcap run --person``), and any setting of the run config as a ``SECTION.KEY``
+column (``fit.iterations``: the cell parsed as YAML; an empty cell keeps the batch's).
 """
 
 from __future__ import annotations
@@ -32,6 +33,8 @@ from pathlib import Path
 
 from mvcap.batch.summary import SUMMARY_FILES
 from mvcap.errors import MvcapInputError
+from mvcap.io.config import apply_overrides
+from mvcap.run.config import config_keys
 
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".webm", ".m4v")
 CALIB_SUFFIXES = (".toml", ".txt", ".yaml", ".yml", ".json")
@@ -51,6 +54,8 @@ class Trial:
       ``--keypoint-set`` and ``--person`` (None: the batch's setting), as the cells read; they are checked
       where every run's settings are, when the trial's RunConfig is made (:func:`mvcap.batch.trial.trial_config`):
       fps is a number, or the cell's text when it is none.
+    overrides: (SECTION.KEY, cell) of the manifest's setting columns (``fit.iterations``) that the row fills, the cells
+      parsed as YAML as ``SECTION.KEY=VALUE`` overrides are.
     source: where the trial was found (a folder, or ``manifest.csv:LINE``), for messages.
     """
 
@@ -62,6 +67,7 @@ class Trial:
     exports: tuple[str, ...] | None = None
     keypoint_set: str | None = None
     person: str | None = None
+    overrides: tuple[tuple[str, str], ...] = ()
     source: str = ""
 
     def settings(self) -> dict:
@@ -73,7 +79,10 @@ class Trial:
         for key, value in (("exports", list(self.exports) if self.exports else None), ("keypoint_set", self.keypoint_set), ("person", self.person)):
             if value is not None:
                 own[key] = value
-        return own
+        try:
+            return apply_overrides(own, [f"{c}={v}" for c, v in self.overrides], config_keys(), "fit.iterations=50", check_keys=True)
+        except MvcapInputError as e:
+            raise MvcapInputError(f"{self.source}: {e}") from None
 
     def input_paths(self) -> list[Path]:
         """Every input path of the trial (for the shared-filesystem check)."""
@@ -201,11 +210,12 @@ def read_manifest(path: Path) -> list[Trial]:
         raise MvcapInputError(f"{path}: empty manifest (expected a header line such as 'trial,videos,calib' and one row per trial)")
     header_line, header = rows[0]
     columns = [c.strip() for c in header]
-    unknown = [c for c in columns if c not in MANIFEST_COLUMNS]
+    unknown = [c for c in columns if c not in MANIFEST_COLUMNS and not _is_setting(c)]
     if unknown:
         named = ", ".join(repr(_shown(c)) for c in unknown[:5]) + (" ..." if len(unknown) > 5 else "")
         raise MvcapInputError(
-            f"{path}:{header_line}: unknown column(s) {named} in the header (expected some of {', '.join(MANIFEST_COLUMNS)})"
+            f"{path}:{header_line}: unknown column(s) {named} in the header (expected some of {', '.join(MANIFEST_COLUMNS)}, "
+            "or a setting of the run config as SECTION.KEY, e.g. fit.iterations)"
             + ("; an empty name comes from a trailing comma or two commas in a row" if "" in unknown else "")
             + ("; the header looks separated by ';' or tabs: mvcap reads comma-separated manifests (save as 'CSV (comma delimited)')"
                if any(";" in c or "\t" in c for c in unknown) else "")
@@ -229,6 +239,12 @@ def read_manifest(path: Path) -> list[Trial]:
         row = {c: v.strip() for c, v in zip(columns, cells)}
         trials.append(_manifest_trial(row, base, where))
     return trials
+
+
+def _is_setting(column: str) -> bool:
+    """A manifest column that is a setting of the run config, ``SECTION.KEY`` (``fit.iterations``)."""
+    section, dot, key = column.partition(".")
+    return bool(dot) and key in config_keys().get(section, ())
 
 
 def _shown(text: str, limit: int = 60) -> str:
@@ -266,9 +282,10 @@ def _manifest_trial(row: dict[str, str], base: Path, where: str) -> Trial:
     fps = _number(row["fps"]) if row.get("fps") else None
     exports = split_exports(row["export"]) if row.get("export") else None
     person = (row.get("person") or "").strip().lower() or None
+    overrides = tuple((c, v) for c, v in row.items() if _is_setting(c) and v)
     return Trial(
         id=tid, calib=calib, videos=tuple(v.resolve() for v in videos), keypoints=keypoints, fps=fps, exports=exports,
-        keypoint_set=row.get("keypoint_set") or None, person=person, source=where,
+        keypoint_set=row.get("keypoint_set") or None, person=person, overrides=overrides, source=where,
     )
 
 

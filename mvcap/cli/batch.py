@@ -147,7 +147,8 @@ def _show(trials, as_json: bool) -> None:
     if as_json:
         print_json({"trials": [{"trial": t.id, "calib": str(t.calib), "videos": [str(v) for v in t.videos],
                                 "keypoints": str(t.keypoints) if t.keypoints else None, "fps": t.fps,
-                                "export": list(t.exports) if t.exports else None, "person": t.person, "source": t.source} for t in trials]})
+                                "export": list(t.exports) if t.exports else None, "person": t.person, "settings": dict(t.overrides),
+                                "source": t.source} for t in trials]})
         return
     from rich.console import Console
     from rich.table import Table
@@ -158,6 +159,6 @@ def _show(trials, as_json: bool) -> None:
         table.add_column(col)
     for t in trials:
         inputs = f"{len(t.videos)} videos" if t.videos else f"keypoints {t.keypoints}"
-        over = ", ".join(f"{k}={v}" for k, v in (("fps", t.fps), ("export", ",".join(t.exports or ())), ("keypoint_set", t.keypoint_set), ("person", t.person)) if v)
+        over = ", ".join(f"{k}={v}" for k, v in (("fps", t.fps), ("export", ",".join(t.exports or ())), ("keypoint_set", t.keypoint_set), ("person", t.person), *t.overrides) if v)
         table.add_row(*(Text(cell) for cell in (t.id, inputs, str(t.calib), over)))  # Text: names and paths are never rich markup
     Console(highlight=False).print(table)
