@@ -129,7 +129,7 @@ def test_every_run_option_is_a_batch_option():
     group = typer.main.get_command(make_app())
     names = {cmd: {o for p in group.commands[cmd].params if p.param_type_name == "option" for o in (*p.opts, *p.secondary_opts)}
              for cmd in ("run", "batch")}
-    from mvcap.cli.flag_table import FLAGS
+    from mvcap.cli.options import FLAGS
 
     run_only = {"--" + r["path"][0] for r in FLAGS if "batch" not in r["commands"]}
     assert run_only == {"--calib", "--keypoints", "--force", "--until"}

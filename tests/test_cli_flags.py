@@ -136,17 +136,17 @@ def test_an_old_spelling_out_of_option_position_or_in_another_command_is_not_ref
 
 
 def test_the_flag_table_is_runconfigs():
-    """mvcap/cli/flag_table.py (what run, detect and batch make their options from, without importing the stages)
+    """mvcap/cli/flag_table.json (what run, detect and batch make their options from, without importing the stages)
     is mvcap.run.config.flag_table() as it is now: regenerate it with ``python -m mvcap.cli.options``."""
-    from mvcap.cli.flag_table import FLAGS
+    from mvcap.cli.options import FLAGS
     from mvcap.run.config import flag_table
 
-    assert FLAGS == flag_table(), "mvcap/cli/flag_table.py is stale: run python -m mvcap.cli.options"
+    assert FLAGS == flag_table(), "mvcap/cli/flag_table.json is stale: run python -m mvcap.cli.options"
 
 
 def test_every_setting_flag_is_an_option_with_help_and_the_runconfig_default(capsys):
     """Every option of mvcap run's settings is listed by --help with a help text, and its default is RunConfig's."""
-    from mvcap.cli.flag_table import FLAGS
+    from mvcap.cli.options import FLAGS
 
     commands = dict(_commands())
     code, out, _ = run_cli(["run", "--help"], capsys)

@@ -23,7 +23,7 @@ rather than keeping an alias alive.
 
 The options of ``mvcap run``, ``detect`` and ``batch`` that set a run's settings are not written here: they are
 made from the :class:`mvcap.run.config.Flag` of each setting (:func:`config_options`, through the copy of
-:func:`mvcap.run.config.flag_table` in :mod:`mvcap.cli.flag_table`), and those commands take
+:func:`mvcap.run.config.flag_table` in flag_table.json, :data:`FLAGS`), and those commands take
 ``SECTION.KEY=VALUE`` overrides of any setting (:func:`settings_mapping`).
 
 Importing this module imports typer only (``mvcap COMMAND --help`` stays fast).
@@ -34,7 +34,7 @@ from __future__ import annotations
 import functools
 import inspect
 import os
-import pprint
+import json
 import typing
 import weakref
 from pathlib import Path
@@ -43,7 +43,10 @@ from typing import Any
 import typer
 from typer.core import TyperCommand
 
-from mvcap.cli.flag_table import FLAGS
+#: the settings that mvcap run, detect and batch take as options, one row a setting: a copy of
+#: :func:`mvcap.run.config.flag_table` as data, so that ``--help`` imports none of the stages
+#: (``python -m mvcap.cli.options`` writes it; tests/test_cli_flags.py fails when it is stale)
+FLAGS: list[dict] = json.loads(Path(__file__).with_name("flag_table.json").read_text(encoding="utf-8"))
 
 #: Renamed flags: command ("export", "calib refine"; "" for every command) -> {old spelling: new spelling}.
 RENAMED: dict[str, dict[str, str]] = {
@@ -225,7 +228,7 @@ def param_name(path: list[str] | tuple[str, ...]) -> str:
 
 
 def flags_of(command: str) -> list[dict]:
-    """The rows of :data:`mvcap.cli.flag_table.FLAGS` (one per setting) that ``command`` takes as options."""
+    """The rows of :data:`FLAGS` (one per setting) that ``command`` takes as options."""
     return [row for row in FLAGS if command in row["commands"]]
 
 
@@ -354,17 +357,11 @@ def settings_mapping(data: dict, given: dict[tuple[str, ...], Any], overrides: l
     return data
 
 
-def write_flag_table(path: Path = Path(__file__).with_name("flag_table.py")) -> None:
-    """Write :func:`mvcap.run.config.flag_table` into :mod:`mvcap.cli.flag_table` (``python -m mvcap.cli.options``)."""
+def write_flag_table(path: Path = Path(__file__).with_name("flag_table.json")) -> None:
+    """Write :func:`mvcap.run.config.flag_table` into flag_table.json beside this module (``python -m mvcap.cli.options``)."""
     from mvcap.run.config import flag_table
 
-    path.write_text(
-        '"""The settings that mvcap run, detect and batch take as options: a copy of mvcap.run.config.flag_table(), so that\n'
-        "``mvcap COMMAND --help`` imports none of the stages. Written by ``python -m mvcap.cli.options``; do not edit\n"
-        '(tests/test_cli_flags.py fails when it is not current)."""\n\n'
-        f"FLAGS = {pprint.pformat(flag_table(), width=110, sort_dicts=False)}\n",
-        encoding="utf-8",
-    )
+    path.write_text(json.dumps(flag_table(), indent=1) + "\n", encoding="utf-8")
 
 
 if __name__ == "__main__":  # pragma: no cover

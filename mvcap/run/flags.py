@@ -108,7 +108,7 @@ def table_of(config_class) -> list[dict]:
     """Every setting of ``config_class`` (:class:`mvcap.run.config.RunConfig`) that ``mvcap run``, ``detect`` or ``batch``
     takes as an option, as plain data in field order: {"path" (in a ``--config`` file's layout), "help", "spelling", "shared", "commands", "parse", "none"
     (the :class:`Flag`), "kind" and "repeatable" (the option's value), "choices" (a ``Literal`` type's, or None),
-    "default" (the class default as the option holds it)}. :mod:`mvcap.cli.flag_table` holds a copy, written by
+    "default" (the class default as the option holds it)}. mvcap/cli/flag_table.json holds a copy, written by
     ``python -m mvcap.cli.options`` (tests/test_cli_flags.py checks that it is current), so that
     ``mvcap COMMAND --help`` imports none of the stages that define the sections."""
     table = []
