@@ -15,6 +15,7 @@ from mvcap.synth.keypoints import project_detections, walking_body
 from mvcap.synth.rigs import ring_rig
 from mvcap.errors import MvcapInputError
 from mvcap.geometry.triangulation import triangulate_sequence
+from mvcap.run.people import one_person
 
 
 @pytest.fixture(scope="module")
@@ -58,7 +59,10 @@ def test_several_people_pick_the_one_at_the_pelvis(tmp_path, ring3_rig):
     dets = project_detections(ring3_rig, P, keypoint_set="body25")
     _write_openpose(tmp_path, {"cam01": dets["cam01"]}, decoy_frames={2, 5, 6}, folder_suffix="_json")
     _write_openpose(tmp_path, {k: v for k, v in dets.items() if k != "cam01"})
-    got = import_keypoints(tmp_path, ring3_rig, keypoint_set="BODY_25", fps=30).detections
+    imported = import_keypoints(tmp_path, ring3_rig, keypoint_set="BODY_25", fps=30)
+    assert imported.candidates is not None and imported.candidates.keypoints.shape[:3] == (10, 3, 2)  # everyone, as read
+    # the run's one person-choice path, as for the detector's people (issue 27)
+    got = one_person(imported.candidates, ring3_rig, "auto", None, {}, lambda line: None, first=imported.detections)
     np.testing.assert_allclose(got["cam01"].keypoints, dets["cam01"].keypoints, atol=1e-4)
 
 
@@ -147,4 +151,4 @@ def test_the_import_says_on_its_result_which_frames_a_camera_lacks(tmp_path, rin
     assert got.missing == {"cam01": [], "cam02": [3], "cam03": []}
     assert len(got.warnings) == 1 and "camera 'cam02': no keypoint file for 1 of 6 frames" in got.warnings[0]
     assert not got.detections["cam02"].present[3] and got.detections["cam01"].present.all()
-    assert got.people == {} and got.everyone == {}
+    assert got.candidates is None and got.everyone == {}

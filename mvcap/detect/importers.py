@@ -21,10 +21,10 @@ keypoint 8 from that midpoint is under 0.25 of the hip width, it is BODY_25;
 above 0.75, BODY_25B; otherwise (or with no such frames) ``--keypoint-set`` is
 required.
 
-Several people in a frame: they are associated across views and over time
-(:func:`mvcap.geometry.association.associate_people`) and one is kept: the
-subject (``person="auto"``, :data:`mvcap.geometry.association.PERSON_RULE`) or
-the id asked for.
+Several people in a frame: every person of every view is returned as read
+(:class:`mvcap.detect.people.PeopleDetections`, as the detector gives them with
+``--max-people`` > 1), and the run associates them across views and over time and
+keeps one, by one path for both (:func:`mvcap.run.people.one_person`).
 """
 
 from __future__ import annotations
@@ -36,6 +36,7 @@ import numpy as np
 
 from mvcap.calib.camera import Rig
 from mvcap.skeletons import BODY25, BODY25B, KeypointSet, get_keypoint_set, sets_with_count
+from mvcap.detect.people import PeopleDetections
 from mvcap.detect.store import Detections, boxes_from_keypoints
 from mvcap.errors import MvcapInputError
 from mvcap.io.openpose import OpenPoseFrames, read_folder
@@ -115,17 +116,21 @@ def match_keypoint_entries(dir: str | Path, rig: Rig, mapping: dict[str, str] | 
 class ImportedKeypoints:
     """What :func:`import_keypoints` read.
 
-    detections: {camera name: Detections} in rig order (the person kept), all with the same frame count.
+    detections: {camera name: Detections} in rig order, all with the same frame count: the first person of each
+      file as read (with several people per file, the run keeps the one ``--person`` names from ``candidates``).
     warnings: the messages about missing frames and empty person entries.
     missing: {camera: frames without a file} (numbered JSON only; else empty).
-    people: with several people per file, the association's record ({"people": [...], "person": {...}}); else empty.
-    everyone: with ``person`` "all", {id: {camera: Detections}} of every person kept (one person per file: id 0); else empty.
+    candidates: with several people in some file (and two views or more), every person of every view as read
+      (:class:`mvcap.detect.people.PeopleDetections`, the detector's form with ``--max-people`` > 1, every
+      skeleton a track of its own: the files carry no identity over time), which the run associates and
+      chooses from (:func:`mvcap.run.people.one_person`); else None.
+    everyone: with one person per file and ``person`` "all", {0: the detections}; else empty.
     """
 
     detections: dict[str, Detections]
     warnings: list[str] = field(default_factory=list)
     missing: dict[str, list[int]] = field(default_factory=dict)
-    people: dict = field(default_factory=dict)
+    candidates: PeopleDetections | None = None
     everyone: dict[int, dict[str, Detections]] = field(default_factory=dict)
 
 
@@ -141,10 +146,9 @@ def import_keypoints(
     fps: frame rate of the JSON frames (needed unless every entry is an NPZ with times); an NPZ whose own times
       run at another rate is refused (:data:`FPS_AGREEMENT`), the frames are then at ``index / fps`` seconds.
     mapping: {camera name: entry name or path}, like ``--map``.
-    person: with several people per file, who is kept: "auto" or an id (see
-      :func:`mvcap.geometry.association.associate_people`); "all" keeps the subject as "auto" does and
-      every person into the result's ``everyone``.
-    Returns an :class:`ImportedKeypoints` (the detections, warnings, missing frames and people).
+    person: ``--person``: with one person per file only "auto" and "all" (id 0) are accepted; with several, the
+      run chooses from the result's ``candidates``.
+    Returns an :class:`ImportedKeypoints` (the detections, warnings, missing frames and candidates).
 
     JSON frames are paired across cameras by the frame number in their file names
     (when every file of every JSON camera has one): a file a camera lacks is a
@@ -171,7 +175,7 @@ def import_keypoints(
         out[cam] = _detections(cam, kp, kset, times)
     multi = any(len(persons) > 1 for frames in raw.values() for persons in frames)
     if multi and len(out) >= 2:
-        out = _associate(rig, out, raw, kset, times, person, got.people, got.everyone)
+        got.candidates = _candidates(out, raw, kset, times)
     elif person == "all":
         got.everyone[0] = out
     elif person != "auto":
@@ -337,16 +341,11 @@ def _detections(cam: str, kp: np.ndarray, kset: KeypointSet, times: np.ndarray) 
     return Detections(cam, kp, boxes_from_keypoints(kp), present, kset.name, times)
 
 
-def _associate(
-    rig: Rig, dets: dict[str, Detections], raw, kset: KeypointSet, times, person: str, record: dict, everyone: dict | None = None
-) -> dict[str, Detections]:
-    """Several people per file: associate them across views and over time, and keep ``person``
-    ("auto": the subject; "all": the subject, and every person into ``everyone``). Cameras read from NPZ
-    (one person) take part with their one skeleton."""
-    from mvcap.geometry.association import associate_people, pick_person
-
-    names = list(dets)
-    K = len(kset)
+def _candidates(dets: dict[str, Detections], raw, kset: KeypointSet, times: np.ndarray) -> PeopleDetections:
+    """Several people per file: every skeleton of every view and frame, in file order, as PeopleDetections
+    (score 1, the imported data's; every skeleton a track of its own). Cameras read from NPZ (one person) take
+    part with their one skeleton where it is present."""
+    names, K, T = list(dets), len(kset), len(times)
     cands = []
     for cam in names:
         if cam in raw:
@@ -354,22 +353,11 @@ def _associate(
         else:
             d = dets[cam]
             cands.append([d.keypoints[t][None] if d.present[t] else np.zeros((0, K, 3), np.float32) for t in range(d.n_frames)])
-    people = associate_people(rig, names, cands, np.asarray(times, np.float64), flip=kset.flip_permutation)
-    chosen, found = pick_person(people, person)
-    record.update(found)
-    if chosen is None:
-        return dets  # nobody seen twice: the first person of each file, as read
-
-    def one(index: np.ndarray) -> dict[str, Detections]:
-        out = {}
-        for v, cam in enumerate(names):
-            kp = np.zeros((len(times), K, 3), np.float32)
-            for t in range(len(times)):
-                if index[t, v] >= 0:
-                    kp[t] = cands[v][t][index[t, v]]
-            out[cam] = _detections(cam, kp, kset, times)
-        return out
-
-    if person == "all" and everyone is not None:
-        everyone.update({pid: one(people.index[n]) for n, pid in enumerate(people.ids) if pid in found["person"]["written"]})
-    return one(people.index[list(people.ids).index(chosen)])
+    P = max(len(c) for view in cands for c in view)
+    keypoints = np.zeros((T, len(names), P, K, 3), np.float32)
+    track = np.full((T, len(names), P), -1, np.int32)
+    for v, view in enumerate(cands):
+        for t, c in enumerate(view):
+            keypoints[t, v, : len(c)] = c
+            track[t, v, : len(c)] = t * P + np.arange(len(c))
+    return PeopleDetections(keypoints, track, (track >= 0).astype(np.float32), tuple(names), kset.name, np.asarray(times, np.float64))

@@ -33,14 +33,14 @@ def import_stage(run: RunDir, cfg: RunConfig, inputs: Inputs, key: str, outputs:
     with ``--person all`` everyone's."""
     with run.running("detect", key, outputs) as info:
         imported = import_keypoints(cfg.keypoints, inputs.rig, cfg.keypoint_set, cfg.sync.fps, cfg.mapping, cfg.person)
-        dets, warnings, people = imported.detections, list(imported.warnings), imported.people
-        info.update(people)
-        if cfg.person == PERSON_ALL:
+        dets, warnings = imported.detections, list(imported.warnings)
+        if imported.candidates is not None:  # several people per file: chosen as the detector's are
+            dets = one_person(imported.candidates, inputs.rig, cfg.person, run, info, log, first=dets)
+        elif cfg.person == PERSON_ALL:
             save_everyone(run, imported.everyone)
-            info.setdefault("person", {"requested": PERSON_ALL, "chosen": None})["written"] = sorted(imported.everyone)
-        if people.get("person", {}).get("chosen") is not None:
-            listing = ", ".join(f"{r['id']} ({r['frames']} frames)" for r in people["people"])
-            log(f"people: {len(people['people'])} seen in two views or more: {listing}; reconstructing person {people['person']['chosen']}")
+        if cfg.person == PERSON_ALL:
+            person = info.setdefault("person", {"requested": PERSON_ALL, "chosen": None})
+            person["written"] = sorted(person.get("written", imported.everyone))
         table = table_from_detections(dets, inputs.rig, imported.missing, cfg.sync.fps)
         if table.n_frames == 1 and cfg.sync.fps is None:
             warnings.append(

@@ -60,10 +60,14 @@ def load_everyone(run: RunDir, names: list[str]) -> dict[int, dict[str, Detectio
     return {pid: {n: Detections.load(root / str(pid) / f"{n}.npz", camera=n) for n in names} for pid in ids}
 
 
-def one_person(people_dets: PeopleDetections, rig: Rig, person: str, run: RunDir, info: dict, log: Log) -> dict[str, Detections]:
-    """Associate the people found in every view and keep the one ``person`` (``--person``) names; ``info``
-    (run.json's detect stage) gets everyone and the choice. ``--person all``: everyone seen long enough is
-    saved too (:func:`save_everyone`). Nobody seen in two views: each view's first person."""
+def one_person(
+    people_dets: PeopleDetections, rig: Rig, person: str, run: RunDir, info: dict, log: Log, first: dict[str, Detections] | None = None
+) -> dict[str, Detections]:
+    """Associate the people found in every view (by the detector, or read from keypoint files) and keep the one
+    ``person`` (``--person``) names: the run's one person-choice path. ``info`` (run.json's detect stage) gets
+    everyone and the choice. ``--person all``: everyone seen long enough is saved too (:func:`save_everyone`).
+    Nobody seen in two views: each view's first person (``first``, the imported files' as read; None: the first
+    of ``people_dets``)."""
     names = list(people_dets.camera_names)
     kset = get_keypoint_set(people_dets.keypoint_set)
     people = associate_people(
@@ -76,6 +80,8 @@ def one_person(people_dets: PeopleDetections, rig: Rig, person: str, run: RunDir
         save_everyone(run, {pid: people_dets.person(people.index[n]) for n, pid in enumerate(people.ids) if pid in written})
     if chosen is None:
         log("people: nobody was seen in two views; keeping each view's first person")
+        if first is not None:
+            return first
         index = np.where((people_dets.track >= 0)[..., 0], 0, -1)
         return people_dets.person(index)
     listing = ", ".join(f"{r['id']} ({r['frames']} frames, {r['view_frames']} view-frames)" for r in record["people"])
