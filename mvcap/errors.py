@@ -7,6 +7,9 @@ exits with code 2; every other exception is an internal error (exit code 1).
 
 from __future__ import annotations
 
+from dataclasses import field, fields
+from typing import Any
+
 
 class MvcapInputError(ValueError):
     """Bad user input: the message names the file, camera, frame or field at fault."""
@@ -46,3 +49,21 @@ def check_number(name: str, value, *, minimum: float | None = None, above: float
         bounds = [f">= {minimum:g}" if minimum is not None else "", f"> {above:g}" if above is not None else "", f"<= {maximum:g}" if maximum is not None else ""]
         what = ("a whole number" if integer else "a number") + (" " + " and ".join(b for b in bounds if b) if any(bounds) else "")
         raise MvcapInputError(f"{name} = {value!r}: expected {what}" + (" or null" if optional else ""))
+
+
+def bounded(default: Any, *, minimum: float | None = None, above: float | None = None, maximum: float | None = None,
+            integer: bool = False, optional: bool = False, option: str | None = None) -> Any:
+    """A config section's dataclass field with its default and the range :func:`check_fields` holds it to
+    (the keywords of :func:`check_number`; ``option``: the command-line flag that sets it, named in the message)."""
+    bounds = {"minimum": minimum, "above": above, "maximum": maximum, "integer": integer, "optional": optional, "option": option}
+    return field(default=default, metadata={"bounds": bounds})
+
+
+def check_fields(config: Any, section: str) -> None:
+    """:func:`check_number` for every :func:`bounded` field of the dataclass ``config``, in field order, each named
+    ``SECTION.FIELD`` (with its option where it has one: "detect.max_people (--max-people)")."""
+    for f in fields(config):
+        if "bounds" in f.metadata:
+            bounds = dict(f.metadata["bounds"])
+            option = bounds.pop("option")
+            check_number(f"{section}.{f.name}" + (f" ({option})" if option else ""), getattr(config, f.name), **bounds)

@@ -9,7 +9,7 @@ tracking, ``batch_frames`` frames x all views are batched together.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Callable, Iterable, Sequence
 
@@ -19,7 +19,7 @@ from mvcap.detect.blazepose import N_KEYPOINTS, BlazePose, PoseResult, Roi
 from mvcap.detect.models import ensure_models
 from mvcap.skeletons import BLAZEPOSE33
 from mvcap.detect.store import Detections
-from mvcap.errors import check_number
+from mvcap.errors import bounded, check_fields
 from mvcap.io.timeline import iter_synced_frames
 
 Log = Callable[[str], None]
@@ -28,31 +28,29 @@ Log = Callable[[str], None]
 @dataclass(frozen=True)
 class DetectConfig:
     """Settings of the detection stage (see :func:`detect_frames`; with ``max_people`` > 1,
-    :func:`mvcap.detect.people.detect_people_frames`: every person of at least ``min_person_height``
-    of the image height, the person detector rerun every ``redetect_every`` frames)."""
+    :func:`mvcap.detect.people.detect_people_frames`), each with the range it is checked against."""
 
     tracking: bool = True
-    batch_frames: int = 4
-    num_threads: int | None = None
-    detection_threshold: float = 0.5
-    presence_threshold: float = 0.5
-    lost_warning_s: float = 0.5
-    max_people: int = 4
-    min_person_height: float = 0.15
-    redetect_every: int = 30
+    """each view's crop follows the previous frame's landmarks; the person detector runs only when the person is lost"""
+    batch_frames: int = bounded(4, minimum=1, integer=True)
+    """without tracking: frames (x all views) batched through the models together"""
+    num_threads: int | None = bounded(None, minimum=1, integer=True, optional=True, option="--threads")
+    """the detector's threads (None: :func:`mvcap.detect.blazepose.default_threads`)"""
+    detection_threshold: float = bounded(0.5, minimum=0, maximum=1)
+    """person-detector score to accept a person"""
+    presence_threshold: float = bounded(0.5, minimum=0, maximum=1)
+    """landmark pose-presence score under which tracking is lost"""
+    lost_warning_s: float = bounded(0.5, minimum=0)
+    """a view that loses the person for at least this long (seconds) is warned about"""
+    max_people: int = bounded(4, minimum=1, integer=True, option="--max-people")
+    """the most people tracked per view; above 1, every person is detected (:mod:`mvcap.detect.people`)"""
+    min_person_height: float = bounded(0.15, above=0, maximum=1)
+    """the smallest person detected, as a share of the image height"""
+    redetect_every: int = bounded(30, minimum=1, integer=True)
+    """with several people: frames between reruns of the person detector"""
 
     def __post_init__(self) -> None:
-        check_number("detect.batch_frames", self.batch_frames, minimum=1, integer=True)
-        check_number("detect.num_threads (--threads)", self.num_threads, minimum=1, integer=True, optional=True)
-        check_number("detect.detection_threshold", self.detection_threshold, minimum=0, maximum=1)
-        check_number("detect.presence_threshold", self.presence_threshold, minimum=0, maximum=1)
-        check_number("detect.lost_warning_s", self.lost_warning_s, minimum=0)
-        check_number("detect.max_people (--max-people)", self.max_people, minimum=1, integer=True)
-        check_number("detect.min_person_height", self.min_person_height, above=0, maximum=1)
-        check_number("detect.redetect_every", self.redetect_every, minimum=1, integer=True)
-
-    def kwargs(self) -> dict:
-        return {f.name: getattr(self, f.name) for f in fields(self)}
+        check_fields(self, "detect")
 
 
 def detect_frames(

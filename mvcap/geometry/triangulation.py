@@ -30,7 +30,7 @@ import numpy as np
 
 from mvcap.calib.camera import Rig
 from mvcap.skeletons import SWAP_GROUPS, KeypointSet, get_keypoint_set
-from mvcap.errors import MvcapInputError, check_number
+from mvcap.errors import MvcapInputError, bounded, check_fields
 from mvcap.geometry.observations import Observations
 from mvcap.io.atomic import atomic_savez
 
@@ -264,21 +264,23 @@ def triangulate_robust(
 
 @dataclass(frozen=True)
 class TriangulationConfig:
-    """Settings of the triangulation stage (see :func:`triangulate_sequence`)."""
+    """Settings of the triangulation stage (see :func:`triangulate_sequence`), each with the range it is checked against."""
 
-    threshold_px: float = 20.0
-    min_views: int = 2
-    min_confidence: float = 0.3
-    max_gap: int = 10
+    threshold_px: float = bounded(20.0, above=0)
+    """the inlier reprojection threshold, pixels"""
+    min_views: int = bounded(2, minimum=2, integer=True)
+    """the agreeing views a point needs"""
+    min_confidence: float = bounded(0.3, minimum=0, maximum=1)
+    """2D keypoints below it are ignored"""
+    max_gap: int = bounded(10, minimum=0, integer=True)
+    """pelvis gaps up to this many frames are interpolated"""
     fix_swaps: bool = True
-    swap_ratio: float = 1.5
+    """test each view's swapped left/right labelling per frame and keep the one the other views explain better"""
+    swap_ratio: float = bounded(1.5, minimum=1)
+    """with ``fix_swaps``: how many times better the other views must explain the swapped labelling"""
 
     def __post_init__(self) -> None:
-        check_number("triangulate.threshold_px", self.threshold_px, above=0)
-        check_number("triangulate.min_views", self.min_views, minimum=2, integer=True)
-        check_number("triangulate.min_confidence", self.min_confidence, minimum=0, maximum=1)
-        check_number("triangulate.max_gap", self.max_gap, minimum=0, integer=True)
-        check_number("triangulate.swap_ratio", self.swap_ratio, minimum=1)
+        check_fields(self, "triangulate")
 
 
 @dataclass(frozen=True)
@@ -648,11 +650,7 @@ def triangulate_sequence(rig: Rig, detections: dict, config: TriangulationConfig
 
     rig: the calibration. detections: {camera name: Detections} (see
     :mod:`mvcap.detect.store`), all with the same frames and keypoint set; views
-    are taken in rig order. config (:class:`TriangulationConfig`): threshold_px, the inlier
-    reprojection threshold (pixels); min_views, the agreeing views a point needs; min_confidence:
-    2D keypoints below it are ignored; max_gap: pelvis gaps up to this many frames are interpolated;
-    fix_swaps: test each view's swapped left/right labelling per frame and keep
-    the one the other views explain better (by a factor ``swap_ratio``).
+    are taken in rig order. config: the settings (:class:`TriangulationConfig` documents each).
 
     The pelvis is the midpoint of the two robustly triangulated hips; in frames
     where only one hip is found, it is triangulated from each view's 2D hip
