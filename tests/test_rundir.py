@@ -110,3 +110,22 @@ def test_a_path_through_a_link_is_refused_and_nothing_is_written_outside(tmp_pat
             run.file(name)
     assert run.file("report.html") == run.path / "report.html"
     assert sorted(p.name for p in outside.iterdir()) == ["keep.txt"]
+
+
+def test_export_bookkeeping_is_the_run_dirs(tmp_path):
+    """issue 27: run.json's export records through RunDir (record_export, remove_stale_exports): an export made from
+    the current fit stays, one with no record or from another fit is removed (file and record), smpl.npz never is."""
+    import json
+
+    from mvcap.io.rundir import RunDir
+
+    run = RunDir.open(tmp_path / "r")
+    for name in ("smpl.npz", "keypoints.trc", "body.glb"):
+        (run.path / name).write_text(name)
+    run.record_export("keypoints.trc", "fit-1")
+    names = ["smpl.npz", "keypoints.trc", "body.glb"]
+    assert run.remove_stale_exports("fit-1", names, keep=[]) == ["body.glb"]
+    assert (run.path / "keypoints.trc").is_file() and (run.path / "smpl.npz").is_file() and not (run.path / "body.glb").exists()
+    assert json.loads((run.path / "run.json").read_text())["exports"] == {"keypoints.trc": {"fit_key": "fit-1"}}
+    assert run.remove_stale_exports("fit-2", names, keep=[]) == ["keypoints.trc"]
+    assert json.loads((run.path / "run.json").read_text())["exports"] == {} and run.export_names() == []
