@@ -115,10 +115,6 @@ def test_a_path_through_a_link_is_refused_and_nothing_is_written_outside(tmp_pat
 def test_export_bookkeeping_is_the_run_dirs(tmp_path):
     """issue 27: run.json's export records through RunDir (record_export, remove_stale_exports): an export made from
     the current fit stays, one with no record or from another fit is removed (file and record), smpl.npz never is."""
-    import json
-
-    from mvcap.io.rundir import RunDir
-
     run = RunDir.open(tmp_path / "r")
     for name in ("smpl.npz", "keypoints.trc", "body.glb"):
         (run.path / name).write_text(name)
