@@ -85,28 +85,31 @@ def _special_rig(**changes) -> Rig:
     return Rig(tuple(cams))
 
 
-@pytest.mark.parametrize("fmt,ok", [("rig", True), ("toml", True), ("easymocap", False), ("panoptic", False), ("qualisys", False), ("shelf", False)])
-def test_fisheye_is_kept_or_refused(tmp_path, fmt, ok):
-    rig = _special_rig(fisheye=True, dist=np.array([0.03, -0.01, 0.002, -0.0004]))
-    if ok:
-        save_rig(rig, tmp_path / OUT[fmt], format=fmt)
-        assert _same(rig, load_rig(tmp_path / OUT[fmt], format=fmt), extras=False)
-    else:
-        with pytest.raises(MvcapInputError, match="fisheye"):
-            save_rig(rig, tmp_path / OUT[fmt], format=fmt)
-        assert not (tmp_path / OUT[fmt]).exists() or fmt == "easymocap" and not (tmp_path / OUT[fmt] / "intri.yml").exists()
+#: what a format may keep or must refuse: feature -> (the change to every camera, a word of the refusal, the
+#: formats that keep it)
+FEATURES = {
+    "fisheye": ({"fisheye": True, "dist": np.array([0.03, -0.01, 0.002, -0.0004])}, "fisheye", {"rig", "toml"}),
+    "fourteen_coefficients": (
+        {"dist": np.array([-0.1, 0.05, 0.001, -0.0007, -0.01, 0.02, -0.01, 0.003, 0.0008, -0.0004, 0.0006, 0.0002, 0.004, -0.003])},
+        "distortion",
+        {"rig", "toml", "easymocap", "panoptic"},
+    ),
+}
 
 
-@pytest.mark.parametrize("fmt,ok", [("rig", True), ("toml", True), ("easymocap", True), ("panoptic", True), ("qualisys", False), ("shelf", False)])
-def test_fourteen_coefficients_are_kept_or_refused(tmp_path, fmt, ok):
-    d = np.array([-0.1, 0.05, 0.001, -0.0007, -0.01, 0.02, -0.01, 0.003, 0.0008, -0.0004, 0.0006, 0.0002, 0.004, -0.003])
-    rig = _special_rig(dist=d)
-    if ok:
-        save_rig(rig, tmp_path / OUT[fmt], format=fmt)
-        assert _same(rig, load_rig(tmp_path / OUT[fmt], format=fmt), extras=False)
+@pytest.mark.parametrize("fmt", sorted(OUT))
+@pytest.mark.parametrize("feature", sorted(FEATURES))
+def test_a_feature_is_kept_or_refused(tmp_path, feature, fmt):
+    changes, refusal, keepers = FEATURES[feature]
+    rig = _special_rig(**changes)
+    target = tmp_path / OUT[fmt]
+    if fmt in keepers:
+        save_rig(rig, target, format=fmt)
+        assert _same(rig, load_rig(target, format=fmt), extras=False)
     else:
-        with pytest.raises(MvcapInputError, match="distortion"):
-            save_rig(rig, tmp_path / OUT[fmt], format=fmt)
+        with pytest.raises(MvcapInputError, match=refusal):
+            save_rig(rig, target, format=fmt)
+        assert not target.exists() or fmt == "easymocap" and not (target / "intri.yml").exists()
 
 
 def test_skew_is_refused_by_shelf_kept_by_qualisys(tmp_path):
@@ -300,24 +303,33 @@ def test_rig_yaml_errors_name_file_camera_and_field(tmp_path, edit, pattern):
         load_rig(p)
 
 
-def test_other_formats_name_the_field(tmp_path):
-    doc = json.loads(EXAMPLE_FILES["panoptic"].read_text())
-    del doc["cameras"][2]["distCoef"]
-    (tmp_path / "p.json").write_text(json.dumps(doc))
-    with pytest.raises(MvcapInputError, match=r"p\.json: camera 'cam03': field 'distCoef': missing"):
-        load_rig(tmp_path / "p.json")
-    text = EXAMPLE_FILES["toml"].read_text().replace('rotation = [', 'rotation = ["x", ', 1)
-    (tmp_path / "c.toml").write_text(text)
-    with pytest.raises(MvcapInputError, match=r"camera 'cam01': field 'rotation': expected a number, got the string 'x'"):
-        load_rig(tmp_path / "c.toml")
-    shutil.copytree(EXAMPLE_FILES["easymocap"], tmp_path / "em")
-    (tmp_path / "em" / "extri.yml").unlink()
-    with pytest.raises(MvcapInputError, match=r"extri\.yml: file not found"):
-        load_rig(tmp_path / "em")
-    text = EXAMPLE_FILES["qualisys"].read_text().replace('r11="0.0"', 'r11="zero"', 1)
-    (tmp_path / "q.qca.txt").write_text(text)
-    with pytest.raises(MvcapInputError, match=r"camera 'cam01': field 'transform.r11': expected a number, got 'zero'"):
-        load_rig(tmp_path / "q.qca.txt")
+def _replace_once(path, old: str, new: str) -> None:
+    path.write_text(path.read_text().replace(old, new, 1))
+
+
+def _drop_panoptic_field(path, camera: int, key: str) -> None:
+    doc = json.loads(path.read_text())
+    del doc["cameras"][camera][key]
+    path.write_text(json.dumps(doc))
+
+
+@pytest.mark.parametrize(
+    "fmt,name,edit,pattern",
+    [
+        ("panoptic", "p.json", lambda p: _drop_panoptic_field(p, 2, "distCoef"), r"p\.json: camera 'cam03': field 'distCoef': missing"),
+        ("toml", "c.toml", lambda p: _replace_once(p, "rotation = [", 'rotation = ["x", '),
+         r"camera 'cam01': field 'rotation': expected a number, got the string 'x'"),
+        ("easymocap", "em", lambda p: (p / "extri.yml").unlink(), r"extri\.yml: file not found"),
+        ("qualisys", "q.qca.txt", lambda p: _replace_once(p, 'r11="0.0"', 'r11="zero"'),
+         r"camera 'cam01': field 'transform.r11': expected a number, got 'zero'"),
+    ],
+)
+def test_other_formats_name_the_field(tmp_path, fmt, name, edit, pattern):
+    copy = tmp_path / name  # the format's example, edited
+    (shutil.copytree if EXAMPLE_FILES[fmt].is_dir() else shutil.copy)(EXAMPLE_FILES[fmt], copy)
+    edit(copy)
+    with pytest.raises(MvcapInputError, match=pattern):
+        load_rig(copy)
 
 
 def test_easymocap_rodrigues_and_matrix_must_agree(tmp_path):
