@@ -160,6 +160,12 @@ def numbers(value, where: Where, field: str, shape: tuple[int, ...] | None = Non
     return a
 
 
+def required_numbers(mapping, key: str, where: Where, expected: str, shape: tuple[int, ...] | None = None) -> np.ndarray:
+    """The required field ``key`` of ``mapping`` as :func:`numbers` (``expected``: what the message asks for when
+    it is missing)."""
+    return numbers(require(mapping, key, where, expected), where, key, shape=shape)
+
+
 def size_pair(value: np.ndarray, where: Where, field: str) -> tuple[int, int]:
     """(2,) numbers (``numbers(..., shape=(2,))``; floats such as 1920.0 allowed) -> (width, height) whole pixels."""
     return integer(float(value[0]), where, field), integer(float(value[1]), where, field)

@@ -39,10 +39,10 @@ from mvcap.calib.formats._common import (
     fnum,
     make_camera,
     make_rig,
-    numbers,
     parse_text,
     read_text,
     require,
+    required_numbers,
     rotation_from,
     scale_for,
     size_pair,
@@ -111,7 +111,7 @@ def read(path: Path, units: str | None = None) -> Rig:
         is_int = isinstance(raw_name, int) and not isinstance(raw_name, bool)
         name = str(raw_name) if is_int else string(raw_name, w0, "name")
         w = where.cam(name)
-        size = numbers(require(sec, "size", w, "[width, height] in pixels"), w, "size", shape=(2,))
+        size = required_numbers(sec, "size", w, "[width, height] in pixels", shape=(2,))
         fisheye = sec.get("fisheye", False)
         if not isinstance(fisheye, bool):
             raise w.error(f"expected true or false, got {type_name(fisheye)}", "fisheye")
@@ -120,10 +120,10 @@ def read(path: Path, units: str | None = None) -> Rig:
                 where,
                 name=name,
                 size=size_pair(size, w, "size"),
-                K=numbers(require(sec, "matrix", w, "the 3x3 intrinsic matrix"), w, "matrix", shape=(3, 3)),
-                dist=numbers(require(sec, "distortions", w, "a list of distortion coefficients"), w, "distortions"),
+                K=required_numbers(sec, "matrix", w, "the 3x3 intrinsic matrix", shape=(3, 3)),
+                dist=required_numbers(sec, "distortions", w, "a list of distortion coefficients"),
                 R=rotation_from(require(sec, "rotation", w, "a Rodrigues vector [rx, ry, rz]"), w, "rotation"),
-                t=numbers(require(sec, "translation", w, "[tx, ty, tz]"), w, "translation", shape=(3,)) * scale,
+                t=required_numbers(sec, "translation", w, "[tx, ty, tz]", shape=(3,)) * scale,
                 fisheye=fisheye,
             )
         )

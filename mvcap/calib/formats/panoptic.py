@@ -24,9 +24,9 @@ from mvcap.calib.formats._common import (
     Where,
     make_camera,
     make_rig,
-    numbers,
     read_text,
     require,
+    required_numbers,
     scale_for,
     size_pair,
     string,
@@ -68,16 +68,16 @@ def read(path: Path, units: str | None = None) -> Rig:
         w0 = Where(path, f"#{i + 1}")
         name = string(require(c, "name", w0, "the camera name, e.g. '00_03'"), w0, "name")
         w = where.cam(name)
-        res = numbers(require(c, "resolution", w, "[width, height] in pixels"), w, "resolution", shape=(2,))
+        res = required_numbers(c, "resolution", w, "[width, height] in pixels", shape=(2,))
         cameras.append(
             make_camera(
                 where,
                 name=name,
                 size=size_pair(res, w, "resolution"),
-                K=numbers(require(c, "K", w, "the 3x3 intrinsic matrix"), w, "K", shape=(3, 3)),
-                dist=numbers(require(c, "distCoef", w, "OpenCV distortion coefficients"), w, "distCoef"),
-                R=numbers(require(c, "R", w, "the 3x3 world->camera rotation"), w, "R", shape=(3, 3)),
-                t=numbers(require(c, "t", w, "the 3x1 world->camera translation in cm"), w, "t", shape=(3,)) * scale,
+                K=required_numbers(c, "K", w, "the 3x3 intrinsic matrix", shape=(3, 3)),
+                dist=required_numbers(c, "distCoef", w, "OpenCV distortion coefficients"),
+                R=required_numbers(c, "R", w, "the 3x3 world->camera rotation", shape=(3, 3)),
+                t=required_numbers(c, "t", w, "the 3x1 world->camera translation in cm", shape=(3,)) * scale,
             )
         )
     return make_rig(where, cameras, NAME, notes)

@@ -32,6 +32,7 @@ from mvcap.calib.formats._common import (
     numbers,
     read_text,
     require,
+    required_numbers,
     scale_for,
     size_pair,
     type_name,
@@ -70,7 +71,7 @@ def read(path: Path, units: str | None = None) -> Rig:
         w = where.cam(key)
         if not isinstance(c, dict):
             raise w.error(f"expected a camera object, got {type_name(c)}")
-        R = numbers(require(c, "R", w, "the 3x3 world->camera rotation"), w, "R", shape=(3, 3))
+        R = required_numbers(c, "R", w, "the 3x3 world->camera rotation", shape=(3, 3))
         if "fx" in c or "T" in c:
             layouts.add("voxelpose")
             K = np.array(
@@ -80,18 +81,18 @@ def read(path: Path, units: str | None = None) -> Rig:
                     [0.0, 0.0, 1.0],
                 ]
             )
-            k = numbers(require(c, "k", w, "[k1, k2, k3]"), w, "k", shape=(3,))
-            p = numbers(require(c, "p", w, "[p1, p2]"), w, "p", shape=(2,))
+            k = required_numbers(c, "k", w, "[k1, k2, k3]", shape=(3,))
+            p = required_numbers(c, "p", w, "[p1, p2]", shape=(2,))
             dist = [k[0], k[1], p[0], p[1], k[2]]
-            centre = numbers(require(c, "T", w, "the 3x1 camera centre in mm"), w, "T", shape=(3,))
+            centre = required_numbers(c, "T", w, "the 3x1 camera centre in mm", shape=(3,))
             scale, u = scale_for(units, where, "mm")
             t = -R @ (centre * scale)
         else:
             layouts.add("k-r-t")
-            K = numbers(require(c, "K", w, "the 3x3 intrinsic matrix (or fx, fy, cx, cy)"), w, "K", shape=(3, 3))
-            dist = numbers(require(c, "distCoef", w, "OpenCV distortion coefficients"), w, "distCoef")
+            K = required_numbers(c, "K", w, "the 3x3 intrinsic matrix (or fx, fy, cx, cy)", shape=(3, 3))
+            dist = required_numbers(c, "distCoef", w, "OpenCV distortion coefficients")
             scale, u = scale_for(units, where, "m")
-            t = numbers(require(c, "t", w, "the 3x1 world->camera translation"), w, "t", shape=(3,)) * scale
+            t = required_numbers(c, "t", w, "the 3x1 world->camera translation", shape=(3,)) * scale
         cam = make_camera(where, name=str(key), size=_size(c, K, w, guessed), K=K, dist=dist, R=R, t=t)
         cameras.append(cam)
         centres.append(cam.center)
