@@ -130,7 +130,7 @@ def make_run(folder: Path, views: int, T: int, model, data) -> Path:
     table = build_sync_table([packet_timestamps(folder / f"{c.name}.mp4") for c in rig], rig.names)
     table.save(run.file("sync.npz"))
     run.record_calibration(rig.to_record())
-    run.record_settings({"body_model": None})
+    run.record_config({"fit": {"body_model": None}})
     run.save()
     m = motion(table.n_frames)
     T = table.n_frames

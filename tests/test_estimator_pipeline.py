@@ -54,7 +54,7 @@ def test_run_with_estimator_init(estimator_capture, capsys, tmp_path):
     manifest = json.loads((out / "run.json").read_text())
     assert manifest["stages"]["fit"]["init"] == "estimator"
     assert len(manifest["inputs"]["estimator"]["sha256"]) == 64
-    assert manifest["settings"]["estimator"].endswith("est.pt")
+    assert manifest["config"]["estimator"]["weights"].endswith("est.pt")
     result = load_smpl_npz(out / "smpl.npz")
     assert result.valid.all() and np.isfinite(result.poses).all()
     # an untrained estimator is a poor start, yet the refinement still lands on the body

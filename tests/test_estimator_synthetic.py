@@ -95,6 +95,16 @@ def test_training_config_errors_name_the_key(tmp_path):
         load_run_config(None, ["train.steps=many"])
 
 
+def test_synthetic_rates_and_noise_out_of_range_name_the_key():
+    """A share over 1 or a negative centre error in the training config's ``synthetic`` section is refused
+    with its key (before: a rate of 1.5 acted as 1, and a negative centre_noise_m failed deep in numpy)."""
+    with pytest.raises(MvcapInputError, match=r"synthetic\.miss_rate = 1\.5: expected a number >= 0 and <= 1"):
+        load_run_config(None, ["synthetic.miss_rate=1.5"])
+    with pytest.raises(MvcapInputError, match=r"synthetic\.centre_noise_m = -0\.1: expected a number >= 0"):
+        SyntheticConfig(centre_noise_m=-0.1)
+    assert SyntheticConfig(hard_rate=1.0, centre_outlier_m=0.0).hard_rate == 1.0
+
+
 def test_one_gait_for_training_samples_and_rendered_captures():
     """The sampler's phase -> pose gait and the sequences' gait (mvcap synth, the fit's captures) are one function."""
     from mvcap.synth.motions import gait, gait_pose

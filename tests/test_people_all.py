@@ -93,7 +93,7 @@ def test_every_person_is_written_in_a_folder_of_their_own(two_people_capture, ev
         found |= who
         assert res.valid.all() and np.nanmedian(res.reproj_error_px) < 5.0
         sub = json.loads((folder / "run.json").read_text())
-        assert sub["settings"]["person"] == str(pid) and sub["person"]["id"] == pid
+        assert sub["config"]["person"] == str(pid) and sub["person"]["id"] == pid
         assert all(sub["stages"][s]["status"] == "done" for s in ("detect", "triangulate", "fit", "export", "report"))
         assert json.loads((folder / "quality.json").read_text())["status"] == "ok"
     assert found == {0, 1}
@@ -271,7 +271,7 @@ def test_a_run_of_one_person_into_a_person_all_folder_removes_people(two_people_
     assert not (out / "people").exists() and not (out / "detections" / "people").exists()
     assert "the results of an earlier --person all run" in err
     manifest = json.loads((out / "run.json").read_text())
-    assert "people" not in manifest and manifest["settings"]["person"] == "1"
+    assert "people" not in manifest and manifest["config"]["person"] == "1"
     assert (out / "smpl.npz").is_file() and manifest["stages"]["fit"]["status"] == "done"
 
 

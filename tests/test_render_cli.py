@@ -38,7 +38,7 @@ def make_run(tmp_path, with_videos=True, with_fit=True):
         table = SyncTable(tuple(rig.names), np.arange(T) / 25.0, np.repeat(np.arange(T)[:, None], 2, 1), np.zeros((T, 2)), 25.0, np.zeros(2), np.full(2, 25.0))
     table.save(run.file("sync.npz"))
     run.record_calibration(rig.to_record())
-    run.record_settings({"body_model": None})
+    run.record_config({"fit": {"body_model": None}})
     run.save()
     with run.running("inputs", "k", []):
         pass

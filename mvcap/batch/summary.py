@@ -19,7 +19,7 @@ import numpy as np
 
 from mvcap import __version__
 from mvcap.io.atomic import atomic_write_json, atomic_write_text
-from mvcap.io.rundir import MANIFEST, people_record
+from mvcap.io.rundir import MANIFEST, config_value, people_record
 from mvcap.io.spreadsheet import csv_cell
 
 #: the files a batch writes into its output folder beside the run folders (no trial may be named so)
@@ -52,7 +52,7 @@ def trial_figures(run: Path, models: dict) -> dict:
         "median_reproj_error_px": q["median_reproj_error_px"],
         "reproj_px": {cam: c["median_reproj_error_px"] for cam, c in q["cameras"].items()},
         "jitter_m_s2": q["jitter_m_s2"],
-        "stature_m": _stature(betas, manifest.get("config", {}).get("fit", {}).get("body_model"), models),
+        "stature_m": _stature(betas, config_value(manifest, "fit", "body_model"), models),
         "stage_seconds": round(sum(s.get("seconds") or 0.0 for s in manifest["stages"].values()), 3),
     }
 

@@ -110,7 +110,7 @@ class RunDir:
             "versions": dependency_versions(),
             "platform": platform.platform(),
             "inputs": {},
-            "settings": {},
+            "config": {},
             "stages": {},
         }
         run = cls(p, manifest)
@@ -180,12 +180,12 @@ class RunDir:
         self.manifest["inputs"][role] = rec
         return rec
 
-    def record_settings(self, settings: dict, config: dict | None = None) -> None:
-        """run.json ``settings`` (the run's settings, flat) and ``config`` (the resolved run config,
-        in a ``--config`` file's layout); written with the next :meth:`save`."""
-        self.manifest["settings"] = settings
-        if config is not None:
-            self.manifest["config"] = config
+    def record_config(self, config: dict) -> None:
+        """run.json ``config``: the resolved run config, in a ``--config`` file's layout
+        (:meth:`mvcap.run.config.RunConfig.to_mapping`); written with the next :meth:`save`. The flat ``settings``
+        twin that runs before issue 27 wrote beside it is dropped."""
+        self.manifest.pop("settings", None)
+        self.manifest["config"] = config
 
     def record_calibration(self, calibration: dict) -> None:
         """run.json ``calibration``: the cameras as loaded (:meth:`mvcap.calib.camera.Rig.to_record`)."""
@@ -214,7 +214,7 @@ class RunDir:
 
     def body_model_path(self) -> str | None:
         """The body model file the run's fit used, as given (None: $MVCAP_BODY_MODEL or the embedded one)."""
-        return self.manifest.get("settings", {}).get("body_model")
+        return config_value(self.manifest, "fit", "body_model")
 
     def people_folders(self) -> dict[int, Path] | None:
         """{person id: its run folder} of a ``--person all`` run (run.json ``people.written``), None for a
@@ -246,13 +246,13 @@ class RunDir:
         self.save()
         return True
 
-    def seed_from(self, root: "RunDir", stages: tuple[str, ...], person: dict, settings: tuple[dict, dict]) -> None:
+    def seed_from(self, root: "RunDir", stages: tuple[str, ...], person: dict, config: dict) -> None:
         """A ``--person all`` person's run: ``root``'s inputs, trial, calibration and warnings, the person's
-        ``settings`` (as for :meth:`record_settings`), the ``person`` record, and ``root``'s ``stages`` records (those
+        ``config`` (as for :meth:`record_config`), the ``person`` record, and ``root``'s ``stages`` records (those
         it has), copied into this run.json (written with the next :meth:`save`)."""
         for k in ("inputs", "trial", "calibration", "warnings"):
             self.manifest[k] = copy.deepcopy(root.manifest.get(k))
-        self.record_settings(*settings)
+        self.record_config(config)
         self.manifest["person"] = person
         for st in stages:
             if st in root.manifest["stages"]:
@@ -396,10 +396,18 @@ def unreadable(path: Path) -> str | None:
     return None
 
 
+def config_value(manifest: dict, *keys: str):
+    """A setting from a run.json's ``config`` record (``config_value(m, "fit", "body_model")``); None when absent."""
+    value = manifest.get("config")
+    for key in keys:
+        value = value.get(key) if isinstance(value, dict) else None
+    return value
+
+
 def people_record(manifest: dict) -> dict | None:
     """A run.json's ``people`` record ({"written": [ids], "failed": {id: error}, ...}) when it is a ``--person all``
     run's, else None (a run of one person, or an earlier ``all`` record left by a later run of one)."""
-    if manifest.get("settings", {}).get("person") != PERSON_ALL:
+    if config_value(manifest, "person") != PERSON_ALL:
         return None
     return manifest.get("people")
 

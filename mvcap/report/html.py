@@ -239,13 +239,14 @@ def _fmt(x, spec: str) -> str:
 
 def _stature(run, result: SmplResult) -> float:
     """The fitted body's stature (m): the rest-pose height of its betas with the run's body model (run.json's
-    ``settings.body_model``; None there: the default model), as ``mvcap opensim`` and ``mvcap batch`` measure it."""
+    ``config.fit.body_model``; None there: the default model), as ``mvcap opensim`` and ``mvcap batch`` measure it."""
     import json
 
     from mvcap.body import BodyModel
+    from mvcap.io.rundir import config_value
 
-    settings = json.loads((run / "run.json").read_text(encoding="utf-8")).get("settings", {})
-    model = BodyModel.load(settings.get("body_model"))
+    manifest = json.loads((run / "run.json").read_text(encoding="utf-8"))
+    model = BodyModel.load(config_value(manifest, "fit", "body_model"))
     return float(model.stature(np.asarray(result.betas, np.float32)[None])[0])
 
 

@@ -198,31 +198,6 @@ class RunConfig:
         """True when the run reaches ``stage`` (one of :data:`mvcap.io.rundir.STAGES`)."""
         return self.until is None or STAGES.index(stage) <= STAGES.index(self.until)
 
-    def settings_record(self) -> dict:
-        """run.json's flat ``settings`` (kept in its first layout: batch compares it to find finished trials)."""
-        fit, est = self.fit, self.estimator
-        return {
-            "person": self.person,
-            "units": self.units,
-            "calib_checks": self.calib_checks,
-            "sync": asdict(self.sync),
-            "mapping": dict(self.mapping),
-            "keypoints": str(self.keypoints) if self.keypoints else None,
-            "keypoint_set": self.keypoint_set,
-            "detect": asdict(self.detect),
-            "triangulation": asdict(self.triangulate),
-            "body_model": str(fit.body_model) if fit.body_model else None,
-            "pose_prior": str(fit.pose_prior) if fit.pose_prior else None,
-            "refine": fit.refine,
-            "filter": fit.filter,
-            "up": fit.up,
-            "fit": asdict(fit.solver),
-            "exports": list(self.exports),
-            "estimator": str(est.weights) if est.weights else None,
-            "estimator_bf16": est.bf16,
-            "estimator_only": est.only,
-        }
-
     def to_mapping(self) -> dict:
         """The resolved config as plain JSON/YAML values, in the layout of a ``--config`` file
         (:meth:`from_mapping` reads it back); run.json records it as ``config``."""

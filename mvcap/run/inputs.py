@@ -151,7 +151,7 @@ def record_inputs(run: RunDir, config: RunConfig, inputs: Inputs, records: dict[
     settings and the inputs' warnings (logged), and the stage's record (the cameras; cache ``key``)."""
     run.record_trial(trial_print(config, records), records.get("keypoints"))
     run.record_calibration(inputs.rig.to_record())
-    run.record_settings(config.settings_record(), config.to_mapping())
+    run.record_config(config.to_mapping())
     run.record_warnings(list(inputs.warnings))
     for w in inputs.warnings:
         log(f"warning: {w}")

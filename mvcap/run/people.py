@@ -141,7 +141,7 @@ def seed_person(root: RunDir, child: RunDir, pid: int, dets: dict[str, Detection
     the person's settings (``config``), a detect stage of the person's detections (cache ``key``: the root's detect key
     and the id), and sync.npz and detections/ written; run.json saved."""
     child.seed_from(root, ("inputs", "sync"), {"id": pid, "of": str(root.path), "rule": PERSON_ALL_RULE},
-                    settings=(config.settings_record(), config.to_mapping()))
+                    config=config.to_mapping())
     detect = copy.deepcopy(root.stage("detect"))
     detect.update(key=key, person={"rule": PERSON_ALL_RULE, "requested": PERSON_ALL, "chosen": pid},
                   outputs=[f"{DETECTIONS_DIR}/{n}.npz" for n in dets] + ["sync.npz"],

@@ -24,7 +24,7 @@ import torch
 from mvcap.calib.camera import Camera
 from mvcap.synth.rigs import look_at
 from mvcap.skeletons import CANONICAL25, KeypointSet, get_keypoint_set
-from mvcap.errors import MvcapInputError
+from mvcap.errors import MvcapInputError, bounded, check_fields
 from mvcap.calib.camera_batch import CameraBatch
 from mvcap.estimator.batch import SyntheticBatch
 from mvcap.estimator.canonical import estimate_canonical_frame
@@ -37,7 +37,7 @@ _IMAGE_SIZES = ((1920, 1080), (1280, 720), (640, 480), (1080, 1920), (2048, 1536
 
 @dataclass(frozen=True)
 class SyntheticConfig:
-    """How synthetic samples are drawn.
+    """How synthetic samples are drawn (the shares and rates are checked to lie in [0, 1], the centre errors to be >= 0).
 
     min_views, max_views: V per batch, uniform in [min, max].
     motion_fraction: share of poses from procedural motions (the rest within joint limits).
@@ -63,26 +63,27 @@ class SyntheticConfig:
 
     min_views: int = 2
     max_views: int = 8
-    motion_fraction: float = 0.5
+    motion_fraction: float = bounded(0.5, minimum=0, maximum=1)
     fov_deg: tuple[float, float] = (40.0, 90.0)
     camera_distance_m: tuple[float, float] = (2.5, 7.0)
     camera_height_m: tuple[float, float] = (0.3, 3.0)
     k1_range: tuple[float, float] = (-0.3, 0.05)
     noise_frac: tuple[float, float] = (0.002, 0.012)
-    occlusion_rate: float = 0.1
-    miss_rate: float = 0.05
-    swap_rate: float = 0.03
-    drop_view_rate: float = 0.05
-    centre_noise_m: float = 0.03
-    centre_outlier_rate: float = 0.0
-    centre_outlier_m: float = 0.1
-    hard_rate: float = 0.0
-    hard_miss_rate: float = 0.3
+    occlusion_rate: float = bounded(0.1, minimum=0, maximum=1)
+    miss_rate: float = bounded(0.05, minimum=0, maximum=1)
+    swap_rate: float = bounded(0.03, minimum=0, maximum=1)
+    drop_view_rate: float = bounded(0.05, minimum=0, maximum=1)
+    centre_noise_m: float = bounded(0.03, minimum=0)
+    centre_outlier_rate: float = bounded(0.0, minimum=0, maximum=1)
+    centre_outlier_m: float = bounded(0.1, minimum=0)
+    hard_rate: float = bounded(0.0, minimum=0, maximum=1)
+    hard_miss_rate: float = bounded(0.3, minimum=0, maximum=1)
     random_world: bool = True
     keypoint_set: str = "blazepose33"
     sources: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
+        check_fields(self, "synthetic")
         object.__setattr__(self, "sources", tuple(str(v) for v in self.sources))
         for name in self.sources:
             get_keypoint_set(name)  # an unknown name is an error that lists the sets
