@@ -95,11 +95,8 @@ def load_estimator(
         raise MvcapInputError(f"{path}: the header's mode/keypoint set disagree with its estimator config (damaged file)")
     if mode is not None and config.mode != mode:
         raise MvcapInputError(f"{path}: these estimator weights are for mode '{config.mode}', not '{mode}'")
-    if keypoint_set is not None and not config.reads(keypoint_set):
-        raise MvcapInputError(
-            f"{path}: these estimator weights were trained on keypoint set(s) {', '.join(config.accepted)}, but the "
-            f"detections are '{keypoint_set}' (use weights trained for '{keypoint_set}' or detect with '{config.accepted[0]}')"
-        )
+    if keypoint_set is not None:
+        check_keypoint_set(path, config, keypoint_set)
     net = VolumetricEstimator(config)
     state = dict(data["model"])
     if not any(k.startswith(_SIGMA) for k in state):  # weights from before the confidence head: a constant one
@@ -110,6 +107,16 @@ def load_estimator(
         first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
         raise MvcapInputError(f"{path}: the weights do not fit the network their config describes ({first})") from None
     return net.to(device).eval(), config
+
+
+def check_keypoint_set(path: str | Path, config: EstimatorConfig, keypoint_set: str) -> None:
+    """Refuse weights (file ``path``, its ``config``) that were not trained to read ``keypoint_set``'s 2D
+    (MvcapInputError naming both)."""
+    if not config.reads(keypoint_set):
+        raise MvcapInputError(
+            f"{path}: these estimator weights were trained on keypoint set(s) {', '.join(config.accepted)}, but the "
+            f"detections are '{keypoint_set}' (use weights trained for '{keypoint_set}' or detect with '{config.accepted[0]}')"
+        )
 
 
 _SIGMA = "regressor.sigma."

@@ -65,12 +65,14 @@ def load_inputs(
 
 @dataclass
 class Validated:
-    """What :func:`validate_run` checked and loaded: the matched inputs, the body model
-    (None when the run stops before the fit) and the estimator weights' path."""
+    """What :func:`validate_run` checked and loaded: the matched inputs, the body model (None when the run
+    stops before the fit), the estimator weights' path and the estimator loaded from them once (network in eval
+    mode, its EstimatorConfig; None without ``--estimator``), which the fit then uses."""
 
     inputs: Inputs
     body: BodyModel | None = None
     weights: Path | None = None
+    estimator: tuple | None = None
 
 
 def validate_run(config: RunConfig) -> Validated:
@@ -100,13 +102,13 @@ def validate_run(config: RunConfig) -> Validated:
         if config.fit.pose_prior is not None:
             load_pose_prior(config.fit.pose_prior)
         if config.estimator.weights is not None:
-            out.weights = _checked_weights(config.estimator.weights)
+            out.weights, out.estimator = _checked_weights(config.estimator.weights)
     return out
 
 
-def _checked_weights(given: Path) -> Path:
-    """The estimator weights file ``given`` (``--estimator``; "default": the shipped one), resolved and loaded once
-    to check it. Raises MvcapInputError when there is no such file."""
+def _checked_weights(given: Path) -> tuple[Path, tuple]:
+    """The estimator weights file ``given`` (``--estimator``; "default": the shipped one), resolved and loaded:
+    (its path, (network, EstimatorConfig)). Raises MvcapInputError when there is no such file or it is not one."""
     # function-level: a run without the estimator loads none of it (tests/test_layers.py)
     from mvcap.estimator.inference import load_estimator
     from mvcap.estimator.weights import resolve_weights
@@ -114,8 +116,7 @@ def _checked_weights(given: Path) -> Path:
     weights = resolve_weights(given)
     if not weights.is_file():
         raise MvcapInputError(f"{given}: no such estimator weights file (--estimator)")
-    load_estimator(weights, mode="heatmaps")
-    return weights
+    return weights, load_estimator(weights, mode="heatmaps")
 
 
 def trial_print(config: RunConfig, records: dict[str, dict]) -> dict[str, str]:

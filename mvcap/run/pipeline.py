@@ -66,6 +66,7 @@ class Pipeline:
         self.run = RunDir.open(config.out)
         self.run.check_inside(self._written())  # no link out of the run folder on the way to what the run writes
         self.body, self._weights = checked.body, checked.weights  # body: the body model (None when the run stops before the fit)
+        self._estimator = checked.estimator  # (network, EstimatorConfig) loaded once by validate_run; None: no estimator
         self._records = input_records(config, self.run, self.inputs)
         check_same_trial(config, self.run, self._records)
         self._prints = fingerprints(config, self.run, self._records, self.body, self._weights)
@@ -191,11 +192,13 @@ class Pipeline:
     def _estimator_start(self, dets: dict[str, Detections], tri: Triangulation) -> EstimatorStart:
         """The learned estimator's start (and anchor) of the fit (:func:`mvcap.fit.stage.estimator_start`), logged."""
         # function-level: a run without the estimator loads none of it (tests/test_layers.py)
-        from mvcap.estimator.inference import estimate_sequence, load_estimator
+        from mvcap.estimator.inference import estimate_sequence
+        from mvcap.estimator.weights import check_keypoint_set
 
         est = self.config.estimator
-        shipped = str(est.weights) == "default"
-        net, est_cfg = load_estimator(self._weights, keypoint_set=None if shipped else tri.keypoint_set, mode="heatmaps")
+        net, est_cfg = self._estimator
+        if str(est.weights) != "default":  # weights asked for by name must read these keypoints; the shipped ones are skipped
+            check_keypoint_set(self._weights, est_cfg, tri.keypoint_set)
 
         def estimate():
             e = estimate_sequence(net, est_cfg, self.inputs.rig, dets, tri, est.batch_size, est.device, est.bf16)
