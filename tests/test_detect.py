@@ -22,6 +22,8 @@ import cv2
 import numpy as np
 import pytest
 
+from conftest import run_cli
+
 from mvcap.detect import blazepose as bp
 from mvcap.detect import models as M
 from mvcap.errors import MvcapInputError
@@ -298,13 +300,9 @@ def test_detect_frames_flags_a_lost_view(detector, astronaut):
         assert any("'b'" in m and "frames 0-2" in m for m in msgs) and any("'c'" in m and "any of its" in m for m in msgs)
 
 
-def test_detect_cli_end_to_end(detector, astronaut, tmp_path, model_paths, monkeypatch):
-    from typer.testing import CliRunner
-    import typer
-
+def test_detect_cli_end_to_end(detector, astronaut, tmp_path, model_paths, monkeypatch, capsys):
     from mvcap.calib.camera import Camera, Rig
     from mvcap.calib.io import save_rig
-    from mvcap.cli.detect import detect
     from mvcap.detect.store import load_detections
     from mvcap.io.video import write_video
 
@@ -325,10 +323,8 @@ def test_detect_cli_end_to_end(detector, astronaut, tmp_path, model_paths, monke
         cams.append(Camera(f"cam{i + 1}", (W, H), K, np.zeros(5), np.eye(3), np.array([0.5 * i, 0, 3.0])))
     calib = tmp_path / "rig.yaml"
     save_rig(Rig(tuple(cams)), calib)
-    app = typer.Typer()
-    app.command()(detect)
-    r = CliRunner().invoke(app, [*vids, "--calib", str(calib), "-o", str(tmp_path / "out"), "--json"])
-    assert r.exit_code == 0, r.output
+    code, out, err = run_cli(["detect", *vids, "--calib", calib, "-o", tmp_path / "out", "--json"], capsys)
+    assert code == 0, out + err
     dets = load_detections(tmp_path / "out", ["cam1", "cam2"])
     assert dets["cam1"].present.all() and dets["cam2"].present.all()
     assert dets["cam1"].keypoints.shape == (5, 33, 3)
@@ -342,8 +338,8 @@ def test_detect_cli_end_to_end(detector, astronaut, tmp_path, model_paths, monke
     detect = json.loads((tmp_path / "out" / "run.json").read_text())["stages"]["detect"]
     assert detect["person"]["chosen"] == 0 and detect["people"][0]["frames"] == 5
     # --max-people 1: the single-person tracker, the same keypoints
-    r = CliRunner().invoke(app, [*vids, "--calib", str(calib), "-o", str(tmp_path / "one"), "--max-people", "1"])
-    assert r.exit_code == 0, r.output
+    code, out, err = run_cli(["detect", *vids, "--calib", calib, "-o", tmp_path / "one", "--max-people", "1"], capsys)
+    assert code == 0, out + err
     np.testing.assert_allclose(load_detections(tmp_path / "one", ["cam1"])["cam1"].keypoints, dets["cam1"].keypoints, atol=1e-3)
     with np.load(tmp_path / "out" / "detections" / "cam1.npz") as z:
         assert set(z.files) >= {"keypoints", "box", "present", "keypoint_set", "times"}

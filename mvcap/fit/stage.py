@@ -331,29 +331,19 @@ def make_result(
     )
 
 
-@dataclass(frozen=True)
-class EstimatorStart:
-    """Where the learned estimator starts the fit: its estimate ``params`` (T frames) and ``joint_sigma`` ((T, 24)
-    its expected joint errors, metres), or, when its weights do not read the run's keypoints, None and
-    ``skipped``: why the fit starts from the triangulated keypoints instead."""
-
-    params: BodyParams | None = None
-    joint_sigma: np.ndarray | None = None
-    skipped: str | None = None
-
-
-def estimator_start(accepted: tuple[str, ...], keypoint_set: str, only: bool, estimate: Callable[[], tuple[BodyParams, np.ndarray]]) -> EstimatorStart:
+def estimator_start(accepted: tuple[str, ...], keypoint_set: str, only: bool,
+                    estimate: Callable[[], tuple[BodyParams, np.ndarray]]) -> tuple[FitStart | None, str | None]:
     """The fit's start from the estimator whose weights read the keypoint sets ``accepted``, on keypoints of
-    ``keypoint_set``: ``estimate()`` (-> (params, joint_sigma), run only when the weights read them), else, for
-    the shipped weights not asked for by name, a start from the triangulated keypoints with the reason in
-    ``skipped``. only (``--estimator-only``): the estimate is the result, so weights that cannot read the
-    keypoints raise MvcapInputError."""
+    ``keypoint_set``: (the start, None), the start from ``estimate()`` (-> (params, joint_sigma), run only when
+    the weights read them; with ``only``, ``--estimator-only``, no anchor: the estimate is the result), or, for
+    the shipped weights not asked for by name, (None, why the fit starts from the triangulated keypoints instead).
+    With ``only``, weights that cannot read the keypoints raise MvcapInputError."""
     if keypoint_set in accepted:
         params, joint_sigma = estimate()
-        return EstimatorStart(params, joint_sigma)
+        return FitStart(params, None if only else joint_sigma), None
     if only:
         raise MvcapInputError(f"--estimator-only: the shipped estimator reads {', '.join(accepted)}, not these '{keypoint_set}' keypoints")
-    return EstimatorStart(skipped=f"the shipped estimator reads {', '.join(accepted)}, not '{keypoint_set}': the fit starts from the triangulated keypoints")
+    return None, f"the shipped estimator reads {', '.join(accepted)}, not '{keypoint_set}': the fit starts from the triangulated keypoints"
 
 
 def gate_warning(gate: dict | None) -> str | None:

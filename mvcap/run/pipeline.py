@@ -34,7 +34,7 @@ from mvcap.export.registry import EXPORT_FILES, EXPORT_FORMATS
 from mvcap.export.smpl_npz import load_smpl_npz, save_smpl_npz
 from mvcap.fit.evidence import unseen_record, unseen_warnings
 from mvcap.fit.refine import evaluation_budget
-from mvcap.fit.stage import EstimatorStart, SequenceFitSettings, FitStart, choose_up_axis, estimator_start, fit_sequence, gate_warning, make_result
+from mvcap.fit.stage import FitStart, SequenceFitSettings, choose_up_axis, estimator_start, fit_sequence, gate_warning, make_result
 from mvcap.geometry.triangulation import Triangulation, triangulate_sequence
 from mvcap.io.rundir import PEOPLE_DIR, PERSON_ALL, RunDir, key_of
 from mvcap.io.timeline import SyncTable
@@ -151,10 +151,9 @@ class Pipeline:
         fs, only = cfg.fit, cfg.estimator.only
         solver, refine_2d = (replace(fs.solver, iterations_3d=0), False) if only else (fs.solver, fs.refine)
         prior = load_pose_prior(fs.pose_prior)
-        start = self._estimator_start(dets, tri) if self._weights is not None else EstimatorStart()
+        start, skipped = self._estimator_start(dets, tri) if self._estimator is not None else (None, None)
         with self.progress("fitting", evaluation_budget(solver, refine_2d, tri.n_frames), "evaluations") as bar:
-            init = None if start.params is None else FitStart(start.params, None if only else start.joint_sigma)
-            fit = fit_sequence(model, self.inputs.rig, dets, tri, prior, SequenceFitSettings(solver, refine_2d, fs.filter, fps), init, bar.advance)
+            fit = fit_sequence(model, self.inputs.rig, dets, tri, prior, SequenceFitSettings(solver, refine_2d, fs.filter, fps), start, bar.advance)
         valid, reproj = fit.valid, fit.reproj_error_px
         if not np.asarray(valid).any():
             s = tri.summary()
@@ -172,10 +171,10 @@ class Pipeline:
         info.update(
             valid=int(valid.sum()), frames=int(len(valid)), median_reproj_error_px=float(np.nanmedian(reproj)) if np.isfinite(reproj).any() else None,
             up_axis=up.up_axis, up=up.record, keypoint_calibration=fit.calibration.record(), refined=refine_2d, filter=fs.filter,
-            jitter_m_s2=fit.jitter, body_model=model.data.name, init="estimator" if start.params is not None else "keypoints3d", fitted=not only,
+            jitter_m_s2=fit.jitter, body_model=model.data.name, init="estimator" if start is not None else "keypoints3d", fitted=not only,
         )
-        if start.skipped:
-            info["estimator_skipped"] = start.skipped
+        if skipped:
+            info["estimator_skipped"] = skipped
         if fit.estimator_gate is not None:  # issue 32: where the estimate disagreed with what was seen, the fit's prior
             info["estimator_gate"] = fit.estimator_gate
             if gate_warning(fit.estimator_gate):
@@ -189,7 +188,7 @@ class Pipeline:
             info["fit_check"] = check.record()
             info["warnings"] = [check.warning(), *info.get("warnings", [])]
 
-    def _estimator_start(self, dets: dict[str, Detections], tri: Triangulation) -> EstimatorStart:
+    def _estimator_start(self, dets: dict[str, Detections], tri: Triangulation) -> tuple[FitStart | None, str | None]:
         """The learned estimator's start (and anchor) of the fit (:func:`mvcap.fit.stage.estimator_start`), logged."""
         # function-level: a run without the estimator loads none of it (tests/test_layers.py)
         from mvcap.estimator.inference import estimate_sequence
@@ -204,12 +203,12 @@ class Pipeline:
             e = estimate_sequence(net, est_cfg, self.inputs.rig, dets, tri, est.batch_size, est.device, est.bf16)
             return e.params, e.joint_sigma
 
-        start = estimator_start(est_cfg.accepted, tri.keypoint_set, est.only, estimate)
-        if start.params is not None:
+        start, skipped = estimator_start(est_cfg.accepted, tri.keypoint_set, est.only, estimate)
+        if start is not None:
             self.log(f"fit: starting from the estimator {est.weights}" + ("" if est.only else ", which anchors the fit"))
         else:  # the shipped weights, not asked for by name: say so and fit without them
-            self.log(f"warning: {start.skipped}")
-        return start
+            self.log(f"warning: {skipped}")
+        return start, skipped
 
     def stage_export(self, result) -> list[str]:
         """The files asked for with ``--export`` besides smpl.npz, from ``result`` (the fit's SmplResult); exports of an
