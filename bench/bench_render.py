@@ -153,10 +153,10 @@ def make_run(folder: Path, views: int, T: int, model, data) -> Path:
 
 def run_cli(run: Path, with_mosaic: bool) -> float:
     """Wall time of render_run on a run folder (decoding, rendering, encoding every view)."""
-    from mvcap.render.overlays import render_run
+    from mvcap.render.overlays import RenderSettings, render_run
 
     t0 = time.perf_counter()
-    render_run(run, run / "overlays", with_mosaic=with_mosaic)
+    render_run(run, run / "overlays", RenderSettings(with_mosaic=with_mosaic))
     return time.perf_counter() - t0
 
 

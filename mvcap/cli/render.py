@@ -29,11 +29,12 @@ class RenderOptions:
 @settings_command(RenderOptions)
 def render(given: RenderOptions) -> None:
     """Write RUN/overlays/CAM.mp4 (and mosaic.mp4): each view's video with the fitted body drawn over it."""
-    from mvcap.render.overlays import prepare_render, render_job
+    from mvcap.render.overlays import RenderSettings, prepare_render, render_job
 
     run, views = given.run, given.views
-    names = [v.strip() for v in views.split(",") if v.strip()] if views else None
-    job = prepare_render(run, given.out, names, given.with_mosaic, given.skeleton, given.parts, given.alpha, force=given.force)
+    names = tuple(v.strip() for v in views.split(",") if v.strip()) if views else None
+    settings = RenderSettings(names, given.with_mosaic, given.skeleton, given.parts, given.alpha, force=given.force)
+    job = prepare_render(run, given.out, settings)
     with progress("rendering", job.n_frames, "frames") as bar:
         summary = render_job(job, advance=bar.advance)
     for fault in summary.faults:

@@ -8,10 +8,10 @@
 """
 
 from mvcap.render.overlay import draw_keypoints, field_of_view, mosaic, render_mesh
-from mvcap.render.overlays import RenderJob, RenderSummary, prepare_render, render_job, render_run
+from mvcap.render.overlays import RenderJob, RenderSettings, RenderSummary, prepare_render, render_job, render_run
 from mvcap.render.raster import Fragments, rasterize
 
 __all__ = [
-    "Fragments", "RenderJob", "RenderSummary", "draw_keypoints", "field_of_view", "mosaic", "prepare_render",
+    "Fragments", "RenderJob", "RenderSettings", "RenderSummary", "draw_keypoints", "field_of_view", "mosaic", "prepare_render",
     "rasterize", "render_job", "render_mesh", "render_run",
 ]

@@ -130,25 +130,26 @@ class RenderJob:
         return int(self.table.n_frames)
 
 
-def prepare_render(
-    run_path: str | Path,
-    out_dir: str | Path | None = None,
-    views: list[str] | None = None,
-    with_mosaic: bool = False,
-    keypoints: bool = False,
-    parts: bool = False,
-    alpha: float = 0.6,
-    crf: int = 20,
-    force: bool = False,
-) -> RenderJob:
-    """Check a finished run and what to render from it; nothing is written.
+@dataclass(frozen=True)
+class RenderSettings:
+    """What ``mvcap render`` draws. views: camera names (None: all, in calibration order). with_mosaic: also
+    write mosaic.mp4. keypoints: draw the model keypoints' reprojection with the set's edges. parts: colour the
+    mesh by body part (argmax skinning joint). alpha: mesh opacity in [0, 1]. crf: x264 quality (lower is
+    better). force: draw over videos whose sha256 differs from the one run.json recorded."""
 
-    run_path: the run folder. out_dir: default RUN/overlays. views: camera names
-    (default all, in calibration order). with_mosaic: also write mosaic.mp4.
-    keypoints: draw the model keypoints' reprojection with the set's edges.
-    parts: colour the mesh by body part (argmax skinning joint). alpha: mesh
-    opacity in [0, 1]. crf: x264 quality (lower is better). force: draw over videos
-    whose sha256 differs from the one run.json recorded. A ``--person all`` run draws
+    views: tuple[str, ...] | None = None
+    with_mosaic: bool = False
+    keypoints: bool = False
+    parts: bool = False
+    alpha: float = 0.6
+    crf: int = 20
+    force: bool = False
+
+
+def prepare_render(run_path: str | Path, out_dir: str | Path | None = None, settings: RenderSettings = RenderSettings()) -> RenderJob:
+    """Check a finished run and what to render from it (``settings``); nothing is written.
+
+    run_path: the run folder. out_dir: default RUN/overlays. A ``--person all`` run draws
     every person it wrote (run.json ``people``), each in its own colour.
     Raises MvcapInputError for an unfinished run, unknown views, or videos that
     are not recorded (runs from imported keypoints), cannot be read or were replaced.
@@ -162,6 +163,7 @@ def prepare_render(
     run_path = Path(run_path)
     rd = RunDir.open_finished(run_path)
     rd.require("fit" if rd.people_folders() is None else "detect")
+    views, alpha = settings.views, settings.alpha
     if not 0.0 <= alpha <= 1.0:
         raise MvcapInputError(f"--alpha {alpha}: expected a value in [0, 1]")
     where = str(run_path)
@@ -170,7 +172,7 @@ def prepare_render(
     unknown = [n for n in names if n not in by_name]
     if unknown:
         raise MvcapInputError(f"--views {','.join(unknown)}: no such camera in {where} (cameras: {', '.join(by_name)})")
-    videos = view_videos(rd.manifest, names, where, force)
+    videos = view_videos(rd.manifest, names, where, settings.force)
     table = SyncTable.load(rd.file("sync.npz"))
     missing = [n for n in names if n not in table.camera_names]
     if missing:
@@ -200,13 +202,13 @@ def prepare_render(
         results.append(result)
     out = Path(out_dir) if out_dir is not None else run_path / OVERLAYS_DIR
     targets = {n: out / f"{n}.mp4" for n in names}
-    if with_mosaic:
+    if settings.with_mosaic:
         targets["mosaic"] = out / MOSAIC_FILE
-    edges = get_keypoint_set(results[0].keypoint_set).edges if keypoints else None
+    edges = get_keypoint_set(results[0].keypoint_set).edges if settings.keypoints else None
     people = None if folders is None else tuple(fits)
     return RenderJob(
-        run_path, tuple(names), tuple(by_name[n] for n in names), tuple(videos), sub, tuple(results), people, body, targets, edges, parts,
-        alpha, crf,
+        run_path, tuple(names), tuple(by_name[n] for n in names), tuple(videos), sub, tuple(results), people, body, targets, edges,
+        settings.parts, alpha, settings.crf,
     )
 
 
@@ -269,20 +271,10 @@ def render_job(job: RenderJob, torch_threads: int | None = 1, advance: Callable[
     return RenderSummary(out_dir, dict(job.targets), sub.n_frames, float(sub.fps), tuple(frames.faults))
 
 
-def render_run(
-    run_path: str | Path,
-    out_dir: str | Path | None = None,
-    views: list[str] | None = None,
-    with_mosaic: bool = False,
-    keypoints: bool = False,
-    parts: bool = False,
-    alpha: float = 0.6,
-    crf: int = 20,
-    advance: Callable[[int], None] | None = None,
-) -> RenderSummary:
-    """:func:`prepare_render` then :func:`render_job` (same arguments)."""
-    job = prepare_render(run_path, out_dir, views, with_mosaic, keypoints, parts, alpha, crf)
-    return render_job(job, advance=advance)
+def render_run(run_path: str | Path, out_dir: str | Path | None = None, settings: RenderSettings = RenderSettings(),
+               advance: Callable[[int], None] | None = None) -> RenderSummary:
+    """:func:`prepare_render` then :func:`render_job` (``advance``: called with 1 per output frame)."""
+    return render_job(prepare_render(run_path, out_dir, settings), advance=advance)
 
 
 def _one_mesh(vertices: list[np.ndarray], faces: np.ndarray, colors: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
