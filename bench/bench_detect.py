@@ -9,7 +9,7 @@
    H.264 streams made here with PyAV: the scikit-image astronaut photo (NASA,
    public domain) moving over a textured background. Tracking and no-tracking.
 Needs the model files (mvcap models fetch) and the photo (scikit-image, or the
-test cache that tests/test_detect.py fills).
+test cache that tests/detect/test_detect.py fills).
 """
 
 from __future__ import annotations
@@ -42,7 +42,7 @@ def photo() -> np.ndarray:
     except ImportError:
         p = Path(os.environ.get("MVCAP_TEST_HOME", Path(tempfile.gettempdir()) / "mvcap-test-home")) / "images" / "astronaut.png"
         if not p.exists():
-            raise SystemExit(f"no test photo: install scikit-image or run tests/test_detect.py once (fills {p})")
+            raise SystemExit(f"no test photo: install scikit-image or run tests/detect/test_detect.py once (fills {p})")
         return cv2.cvtColor(cv2.imread(str(p)), cv2.COLOR_BGR2RGB)
 
 

@@ -12,6 +12,8 @@ import pytest
 
 from mvcap.calib.camera import Rig
 from mvcap.synth.rigs import RingLens, ring_rig
+from mvcap.cli.main import entry
+from mvcap.io.openpose import frame_name, write_frame
 from mvcap.io.video import write_video
 
 
@@ -100,3 +102,56 @@ def write_keypoint_capture(root: Path, folder: str = "npz", seed: int = 3):
         det.save(root / folder / f"{name}.npz")
     save_rig(rig, root / "rig.yaml")
     return cap
+
+
+def write_openpose(folder: Path, dets, skip: dict | None = None, empty: dict | None = None) -> Path:
+    """One OpenPose JSON file per frame and camera; ``skip``: {camera: frames without a file}; ``empty``: {camera: frames whose person is {}}."""
+    for name, d in dets.items():
+        f = folder / name
+        f.mkdir(parents=True, exist_ok=True)
+        for t in range(d.n_frames):
+            if t in (skip or {}).get(name, ()):
+                continue
+            write_frame(f / frame_name(name, t), [None if t in (empty or {}).get(name, ()) else d.keypoints[t]])
+    return folder
+
+
+def call(args) -> tuple[int, str, str]:
+    """Run ``mvcap ARGS`` through the real entry point: (exit code, stdout, stderr)."""
+    import contextlib
+    import io
+
+    out, err = io.StringIO(), io.StringIO()  # mvcap's console writes to whatever sys.stderr is at the time
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err), pytest.raises(SystemExit) as exc:
+        entry([str(a) for a in args])
+    return exc.value.code, out.getvalue(), err.getvalue()
+
+
+def views_of(rig, people: np.ndarray, noise_px: float, hide: dict, seed: int = 0):
+    """Per view and frame, the visible people's skeletons in a random order; returns (candidates, truth)
+    with truth[v][t][p] the person of skeleton p. hide: {(view, person): frames} not seen there."""
+    rng = np.random.default_rng(seed)
+    n, T = people.shape[:2]
+    cands, truth = [], []
+    for v, cam in enumerate(rig):
+        cv, tv = [], []
+        for t in range(T):
+            who = [p for p in range(n) if t not in hide.get((v, p), ())]
+            rng.shuffle(who)
+            sk = []
+            for p in who:
+                uv = cam.project(people[p, t]) + rng.normal(0, noise_px, (people.shape[2], 2))
+                sk.append(np.concatenate([uv, np.full((len(uv), 1), 0.9)], -1))
+            cv.append(np.array(sk).reshape(len(who), people.shape[2], 3))
+            tv.append(who)
+        cands.append(cv)
+        truth.append(tv)
+    return cands, truth
+
+
+@pytest.fixture(scope="module")
+def keypoint_capture(tmp_path_factory):
+    """A synthetic body's true 2D keypoints in 4 views, as a --keypoints folder of CAM.npz files."""
+    root = tmp_path_factory.mktemp("kpcap")
+    cap = write_keypoint_capture(root, "keypoints")
+    return {"calib": root / "rig.yaml", "keypoints": root / "keypoints", "joints": cap.joints, "dir": root}

@@ -17,7 +17,7 @@ the default is made of, ``default`` is a few words of help. A name here means th
 - ``-o/--out PATH``: where the command writes.
 
 A name that a function here defines is defined by that function wherever it appears, and any other name that
-several commands use has one type there (tests/test_cli_flags.py walks every command). A flag that was renamed
+several commands use has one type there (tests/cli/test_cli_flags.py walks every command). A flag that was renamed
 stays in :data:`RENAMED`: :func:`mvcap.cli.main.entry` refuses the old spelling with exit 2 and names the new one,
 rather than keeping an alias alive.
 
@@ -45,7 +45,7 @@ from typer.core import TyperCommand
 
 #: the settings that mvcap run, detect and batch take as options, one row a setting: a copy of
 #: :func:`mvcap.run.config.flag_table` as data, so that ``--help`` imports none of the stages
-#: (``python -m mvcap.cli.options`` writes it; tests/test_cli_flags.py fails when it is stale)
+#: (``python -m mvcap.cli.options`` writes it; tests/cli/test_cli_flags.py fails when it is stale)
 FLAGS: list[dict] = json.loads(Path(__file__).with_name("flag_table.json").read_text(encoding="utf-8"))
 
 #: Renamed flags: command ("export", "calib refine"; "" for every command) -> {old spelling: new spelling}.

@@ -109,7 +109,7 @@ def table_of(config_class) -> list[dict]:
     takes as an option, as plain data in field order: {"path" (in a ``--config`` file's layout), "help", "spelling", "shared", "commands", "parse", "none"
     (the :class:`Flag`), "kind" and "repeatable" (the option's value), "choices" (a ``Literal`` type's, or None),
     "default" (the class default as the option holds it)}. mvcap/cli/flag_table.json holds a copy, written by
-    ``python -m mvcap.cli.options`` (tests/test_cli_flags.py checks that it is current), so that
+    ``python -m mvcap.cli.options`` (tests/cli/test_cli_flags.py checks that it is current), so that
     ``mvcap COMMAND --help`` imports none of the stages that define the sections."""
     table = []
     for path, flag, hint, default in _flags_of(config_class):
