@@ -40,8 +40,24 @@ def make_session(root: Path, trials: int, seconds: float, size: str) -> Path:
     session = root / "session"
     for i in range(trials):
         cap = root / f"synth{i}"
-        subprocess.run([*MVCAP, "synth", str(cap), "--cameras", "3", "--seconds", str(seconds), "--size", size, "--seed", str(i), "--no-offsets"],
-                       check=True, capture_output=True)
+        subprocess.run(
+            [
+                *MVCAP,
+                "synth",
+                str(cap),
+                "--cameras",
+                "3",
+                "--seconds",
+                str(seconds),
+                "--size",
+                size,
+                "--seed",
+                str(i),
+                "--no-offsets",
+            ],
+            check=True,
+            capture_output=True,
+        )
         trial = session / f"trial{i:02d}"
         (trial / "calibration").mkdir(parents=True)
         shutil.move(str(cap / "rig.yaml"), trial / "calibration" / "rig.yaml")
@@ -54,7 +70,11 @@ def one_batch(session: Path, out: Path, workers: int) -> dict:
     shutil.rmtree(out, ignore_errors=True)
     before = load()
     t0 = time.perf_counter()
-    subprocess.run([*MVCAP, "batch", str(session), "-o", str(out), "--workers", str(workers), "--export", "npz"], check=True, capture_output=True)
+    subprocess.run(
+        [*MVCAP, "batch", str(session), "-o", str(out), "--workers", str(workers), "--export", "npz"],
+        check=True,
+        capture_output=True,
+    )
     command_s = time.perf_counter() - t0
     study = json.loads((out / "study.json").read_text())
     tasks = [t["seconds"] for t in study["trials"]]
@@ -69,9 +89,16 @@ def one_batch(session: Path, out: Path, workers: int) -> dict:
         ts.sort(key=lambda t: t["started"])
         gaps += [b["started"] - a["finished"] for a, b in zip(ts, ts[1:])]
     return {
-        "workers": workers, "command_s": command_s, "batch_s": wall, "task_s": tasks, "stage_s": stage_s,
-        "idle_s_per_trial": (wall * workers - sum(tasks)) / len(tasks), "gap_s": statistics.median(gaps) if gaps else 0.0,
-        "load_before": before, "load_after": load(), "failed": study["counts"]["failed"],
+        "workers": workers,
+        "command_s": command_s,
+        "batch_s": wall,
+        "task_s": tasks,
+        "stage_s": stage_s,
+        "idle_s_per_trial": (wall * workers - sum(tasks)) / len(tasks),
+        "gap_s": statistics.median(gaps) if gaps else 0.0,
+        "load_before": before,
+        "load_after": load(),
+        "failed": study["counts"]["failed"],
     }
 
 
@@ -88,22 +115,29 @@ def main() -> None:
         session = make_session(root, args.trials, args.seconds, args.size)
         runs = []
         for r in range(args.repeats):
-            for workers in ((1, 2) if r % 2 == 0 else (2, 1)):
+            for workers in (1, 2) if r % 2 == 0 else (2, 1):
                 res = one_batch(session, root / "out", workers)
                 runs.append(res)
-                print(f"repeat {r + 1}, {workers} worker(s): batch {res['batch_s']:.1f} s, command {res['command_s']:.1f} s, "
-                      f"gap {res['gap_s']:.3f} s, idle {res['idle_s_per_trial']:.2f} s/trial, load {res['load_before']} -> {res['load_after']}", flush=True)
+                print(
+                    f"repeat {r + 1}, {workers} worker(s): batch {res['batch_s']:.1f} s, command {res['command_s']:.1f} s, "
+                    f"gap {res['gap_s']:.3f} s, idle {res['idle_s_per_trial']:.2f} s/trial, load {res['load_before']} -> {res['load_after']}",
+                    flush=True,
+                )
     by = {w: [x for x in runs if x["workers"] == w] for w in (1, 2)}
     med = {w: statistics.median(x["batch_s"] for x in by[w]) for w in (1, 2)}
     cmd = {w: statistics.median(x["command_s"] for x in by[w]) for w in (1, 2)}
     over = {w: statistics.median(x["idle_s_per_trial"] for x in by[w]) for w in (1, 2)}
     gap = {w: statistics.median(x["gap_s"] for x in by[w]) for w in (1, 2)}
-    trial_1t = statistics.median(s for x in by[2] for s in x["stage_s"])  # one trial's stages, 1 thread (2 workers on 2 cores)
+    trial_1t = statistics.median(
+        s for x in by[2] for s in x["stage_s"]
+    )  # one trial's stages, 1 thread (2 workers on 2 cores)
     trial_2t = statistics.median(s for x in by[1] for s in x["stage_s"])
     speedup = med[1] / med[2]
     lines = [
-        header("Batches: `mvcap batch` on 1 and 2 local workers (issue 15)",
-               f"python bench/bench_batch.py --trials {args.trials} --seconds {args.seconds:g} --size {args.size} --repeats {args.repeats}"),
+        header(
+            "Batches: `mvcap batch` on 1 and 2 local workers (issue 15)",
+            f"python bench/bench_batch.py --trials {args.trials} --seconds {args.seconds:g} --size {args.size} --repeats {args.repeats}",
+        ),
         f"- {args.trials} synthetic trials (`mvcap synth --cameras 3 --seconds {args.seconds:g} --size {args.size}`, one seed each) in a Pose2Sim-layout "
         "session, `--export npz`; 1 and 2 workers alternated, each a fresh output folder; medians of "
         f"{args.repeats} runs",
@@ -115,7 +149,9 @@ def main() -> None:
         each = ", ".join(f"{x['batch_s']:.1f}" for x in by[w])
         loads = "; ".join(f"{x['load_before']} -> {x['load_after']}" for x in by[w])
         stages = trial_2t if w == 1 else trial_1t
-        lines.append(f"| {w} | {max(1, (os.cpu_count() or 1) // w)} | {med[w]:.1f} | {each} | {cmd[w]:.1f} | {stages:.2f} | {gap[w]:.3f} | {over[w]:.2f} | {loads} |")
+        lines.append(
+            f"| {w} | {max(1, (os.cpu_count() or 1) // w)} | {med[w]:.1f} | {each} | {cmd[w]:.1f} | {stages:.2f} | {gap[w]:.3f} | {over[w]:.2f} | {loads} |"
+        )
     lines += [
         "",
         f"- speed-up of 2 workers over 1: **{speedup:.2f}x** (target >= 1.6x: {'met' if speedup >= 1.6 else f'missed by {1.6 - speedup:.2f}'})",

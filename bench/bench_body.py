@@ -33,7 +33,12 @@ from mvcap.body.model import BodyModel  # noqa: E402
 
 def inputs(B: int, n: int):
     g = torch.Generator().manual_seed(B)
-    return (torch.randn(B, 3, generator=g) * 0.3, torch.randn(B, 23, 3, generator=g) * 0.3, torch.randn(B, n, generator=g), torch.randn(B, 3, generator=g))
+    return (
+        torch.randn(B, 3, generator=g) * 0.3,
+        torch.randn(B, 23, 3, generator=g) * 0.3,
+        torch.randn(B, n, generator=g),
+        torch.randn(B, 3, generator=g),
+    )
 
 
 def main() -> None:
@@ -68,7 +73,13 @@ def main() -> None:
             go, bp, be, tr = inputs(B, n)
             full = median_ms(lambda: model(go, bp, be, tr, keypoint_set=args.keypoint_set), args.runs)
             kp = median_ms(lambda: model.keypoints(go, bp, be, tr, args.keypoint_set), args.runs)
-            loop = median_ms(lambda: [model(go[i : i + 1], bp[i : i + 1], be[i : i + 1], tr[i : i + 1], keypoint_set=args.keypoint_set) for i in range(B)], max(3, args.runs // 4))
+            loop = median_ms(
+                lambda: [
+                    model(go[i : i + 1], bp[i : i + 1], be[i : i + 1], tr[i : i + 1], keypoint_set=args.keypoint_set)
+                    for i in range(B)
+                ],
+                max(3, args.runs // 4),
+            )
             ref = None
             if smpl is not None:
                 bp69 = bp.reshape(B, 69)
@@ -77,7 +88,9 @@ def main() -> None:
             rows.append(("keypoints only", B, kp, full, None))
 
     threads = torch.get_num_threads()
-    print(f"# body model: {data.name}, {data.num_vertices} vertices, {data.num_joints} joints; torch {torch.__version__}, {threads} threads, {platform.processor() or platform.machine()}")
+    print(
+        f"# body model: {data.name}, {data.num_vertices} vertices, {data.num_joints} joints; torch {torch.__version__}, {threads} threads, {platform.processor() or platform.machine()}"
+    )
     if args.markdown:
         print("| pass | batch | median ms (batch) | ms / body | baseline | baseline ms / body | speed-up |")
         print("|---|---|---|---|---|---|---|")
@@ -87,10 +100,26 @@ def main() -> None:
         if args.markdown:
             print("| " + " | ".join(cells) + " |")
             if ref is not None:
-                print("| " + " | ".join([what, str(B), f"{ms:.2f}", f"{ms / B:.3f}", "smplx SMPL layer", f"{ref / B:.3f}", f"{ref / ms:.1f}x"]) + " |")
+                print(
+                    "| "
+                    + " | ".join(
+                        [
+                            what,
+                            str(B),
+                            f"{ms:.2f}",
+                            f"{ms / B:.3f}",
+                            "smplx SMPL layer",
+                            f"{ref / B:.3f}",
+                            f"{ref / ms:.1f}x",
+                        ]
+                    )
+                    + " |"
+                )
         else:
             extra = f"; smplx SMPL {ref / B:.3f} ms/body ({ref / ms:.1f}x)" if ref is not None else ""
-            print(f"{what:15s} B={B:3d}: {ms:8.2f} ms = {ms / B:.3f} ms/body; {base_name} {base / B:.3f} ms/body ({base / ms:.1f}x){extra}")
+            print(
+                f"{what:15s} B={B:3d}: {ms:8.2f} ms = {ms / B:.3f} ms/body; {base_name} {base / B:.3f} ms/body ({base / ms:.1f}x){extra}"
+            )
 
 
 if __name__ == "__main__":

@@ -27,7 +27,9 @@ def make_streams(folder: Path, n_cams: int, frames: int) -> list[Path]:
     base = rng.integers(0, 255, (1080 + 64, 1920 + 64, 3), dtype=np.uint8)
     paths = []
     for c in range(n_cams):
-        imgs = (base[(2 * i) % 64 : (2 * i) % 64 + 1080, (3 * i + c) % 64 : (3 * i + c) % 64 + 1920] for i in range(frames))
+        imgs = (
+            base[(2 * i) % 64 : (2 * i) % 64 + 1080, (3 * i + c) % 64 : (3 * i + c) % 64 + 1920] for i in range(frames)
+        )
         p = folder / f"cam{c + 1}.mp4"
         write_video(p, imgs, fps=30, crf=23)
         paths.append(p)
@@ -68,7 +70,10 @@ def main() -> None:
     n = 4 * args.frames
     overhead = t_sync / t_bare - 1
     text = (
-        header("Decoding 4 x 1080p h264 through the sync layer", f"python bench/bench_decode.py --frames {args.frames} --repeats {args.repeats}")
+        header(
+            "Decoding 4 x 1080p h264 through the sync layer",
+            f"python bench/bench_decode.py --frames {args.frames} --repeats {args.repeats}",
+        )
         + f"- bare PyAV (sequential, threaded codec, to RGB): median {t_bare:.2f} s = {n / t_bare:.1f} frames/s\n"
         + f"- mvcap sync layer (packet-timestamp table + iter_synced_frames): median {t_sync:.2f} s = {n / t_sync:.1f} frames/s\n"
         + f"- overhead vs bare: {100 * overhead:+.1f}% (target: at most +10%)\n"

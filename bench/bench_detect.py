@@ -40,7 +40,11 @@ def photo() -> np.ndarray:
 
         return data.astronaut()
     except ImportError:
-        p = Path(os.environ.get("MVCAP_TEST_HOME", Path(tempfile.gettempdir()) / "mvcap-test-home")) / "images" / "astronaut.png"
+        p = (
+            Path(os.environ.get("MVCAP_TEST_HOME", Path(tempfile.gettempdir()) / "mvcap-test-home"))
+            / "images"
+            / "astronaut.png"
+        )
         if not p.exists():
             raise SystemExit(f"no test photo: install scikit-image or run tests/detect/test_detect.py once (fills {p})")
         return cv2.cvtColor(cv2.imread(str(p)), cv2.COLOR_BGR2RGB)
@@ -71,7 +75,9 @@ def main() -> None:
     imgs4 = [frame(person, 0, v) for v in range(4)]
     r4 = det.process(imgs4)
     track4 = median_ms(lambda: det.process(imgs4, [r.next_roi for r in r4]))
-    print(f"per-view latency at 1080p: full detection {full:.1f} ms, tracking {track:.1f} ms ({full / track:.2f}x); 4 views tracked in one batch {track4:.1f} ms ({track4 / 4:.1f} ms/view)")
+    print(
+        f"per-view latency at 1080p: full detection {full:.1f} ms, tracking {track:.1f} ms ({full / track:.2f}x); 4 views tracked in one batch {track4:.1f} ms ({track4 / 4:.1f} ms/view)"
+    )
     with tempfile.TemporaryDirectory() as tmp:
         paths = []
         for v in range(4):
@@ -91,7 +97,9 @@ def main() -> None:
             dets = detect_videos(paths, table, detector=det, tracking=tracking)
             fps = table.n_frames / (time.perf_counter() - t0)
             found = np.mean([d.present.mean() for d in dets.values()])
-            print(f"mvcap detect, 4 x 1080p, tracking={tracking}: {fps:.1f} four-view frames/s over {table.n_frames} frames (person found in {100 * found:.0f}% of views)")
+            print(
+                f"mvcap detect, 4 x 1080p, tracking={tracking}: {fps:.1f} four-view frames/s over {table.n_frames} frames (person found in {100 * found:.0f}% of views)"
+            )
 
 
 if __name__ == "__main__":

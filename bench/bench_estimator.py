@@ -48,7 +48,9 @@ def _inputs(config, batch: int, views: int = 4):
 
     rig = list(ring_rig(views))
     size = config.rgb_size if config.mode == "rgb" else config.heatmap_size
-    channels = 3 if config.mode == "rgb" else config.input_channels  # heatmaps, and the mask and source planes of canonical weights
+    channels = (
+        3 if config.mode == "rgb" else config.input_channels
+    )  # heatmaps, and the mask and source planes of canonical weights
     boxes = torch.tensor([660.0, 240.0, 1260.0, 840.0]).expand(batch, views, 4)
     cams = CameraBatch.from_cameras(rig, batch).cropped(boxes, (size, size))
     images = torch.rand(batch, views, channels, size, size)
@@ -85,6 +87,7 @@ def _peak_child(mode: str, bf16: bool) -> None:
     net = _network(config)
     images, cams, centre, M, yaw = _inputs(config, 1)
     params = sum(p.numel() * p.element_size() for p in net.parameters())
+
     def status_kb(key: str) -> int:
         with open("/proc/self/status") as fh:
             return next(int(line.split()[1]) for line in fh if line.startswith(key + ":"))
@@ -95,14 +98,23 @@ def _peak_child(mode: str, bf16: bool) -> None:
     with torch.inference_mode():
         net(images, cams, centre, M, None, None, yaw, bf16)
     after = status_kb("VmHWM")
-    print(json.dumps({"parameters": sum(p.numel() for p in net.parameters()), "param_mb": params / 2**20,
-                      "forward_mb": (after - before) / 1024}))
+    print(
+        json.dumps(
+            {
+                "parameters": sum(p.numel() for p in net.parameters()),
+                "param_mb": params / 2**20,
+                "forward_mb": (after - before) / 1024,
+            }
+        )
+    )
 
 
 def peak_memory(mode: str, bf16: bool, threads: int) -> dict:
     out = subprocess.run(
         [sys.executable, __file__, "--peak-child", mode, "--threads", str(threads)] + (["--bf16"] if bf16 else []),
-        check=True, capture_output=True, text=True,
+        check=True,
+        capture_output=True,
+        text=True,
     )
     return json.loads(out.stdout.strip().splitlines()[-1])
 
@@ -133,12 +145,17 @@ def main() -> None:
                 base1 = per_frame.get((batches[0], bf16))
                 vs1 = f"{base1 / (ms / batch):.1f}x" if batch != batches[0] else "-"
                 vs32 = f"{per_frame[batch, False] / (ms / batch):.2f}x" if bf16 else "-"
-                print(f"| {mode} | {'bf16' if bf16 else 'fp32'} | {batch} | {ms:.1f} | {ms / batch:.2f} | {vs1} | {vs32} |", flush=True)
+                print(
+                    f"| {mode} | {'bf16' if bf16 else 'fp32'} | {batch} | {ms:.1f} | {ms / batch:.2f} | {vs1} | {vs32} |",
+                    flush=True,
+                )
     print("\n| mode | parameters | parameters MB | peak forward memory at batch 1, fp32 | bf16 |")
     print("|---|---|---|---|---|")
     for mode in ("heatmaps", "rgb"):
         fp32, bf16 = peak_memory(mode, False, args.threads), peak_memory(mode, True, args.threads)
-        print(f"| {mode} | {fp32['parameters'] / 1e6:.2f} M | {fp32['param_mb']:.1f} | {fp32['forward_mb']:.0f} MB | {bf16['forward_mb']:.0f} MB |")
+        print(
+            f"| {mode} | {fp32['parameters'] / 1e6:.2f} M | {fp32['param_mb']:.1f} | {fp32['forward_mb']:.0f} MB | {bf16['forward_mb']:.0f} MB |"
+        )
 
 
 if __name__ == "__main__":

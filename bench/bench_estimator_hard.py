@@ -69,7 +69,9 @@ def corrupt(case: str, rig: Rig, dets: dict, fps: float, rng: np.random.Generato
             kp = d.keypoints
             hit = (rng.random(kp.shape[:2]) < 0.3) & (kp[..., 2] > 0)
             height = np.nanmax(kp[..., 1], 1) - np.nanmin(kp[..., 1], 1)  # (T,) pixels
-            kp[..., :2] += np.where(hit[..., None], rng.normal(0, 1, kp.shape[:2] + (2,)) * 0.08 * height[:, None, None], 0.0)
+            kp[..., :2] += np.where(
+                hit[..., None], rng.normal(0, 1, kp.shape[:2] + (2,)) * 0.08 * height[:, None, None], 0.0
+            )
             kp[..., 2] = np.where(hit, rng.uniform(0.2, 0.5, kp.shape[:2]), kp[..., 2])
     elif case == "two_cameras":
         keep = rig.names[:2]
@@ -100,7 +102,9 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=2)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--cases", default=",".join(CASES))
-    ap.add_argument("--fit", action="append", default=[], help="KEY=VALUE: a RefineConfig setting for both fits (e.g. w_anchor=10)")
+    ap.add_argument(
+        "--fit", action="append", default=[], help="KEY=VALUE: a RefineConfig setting for both fits (e.g. w_anchor=10)"
+    )
     ap.add_argument("--keypoint-set", default="blazepose33")
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args()
@@ -117,12 +121,29 @@ def main() -> None:
         for motion in MOTIONS:
             for seed in range(args.seeds):
                 rig0 = ring_rig(4, size=(1920, 1080), f=1400.0)
-                cap = make_capture(model, rig0, args.frames, fps, motion, args.keypoint_set, noise=DetectorNoise(px=3.0, miss_rate=0.05), seed=seed)
+                cap = make_capture(
+                    model,
+                    rig0,
+                    args.frames,
+                    fps,
+                    motion,
+                    args.keypoint_set,
+                    noise=DetectorNoise(px=3.0, miss_rate=0.05),
+                    seed=seed,
+                )
                 rig, dets = corrupt(case, rig0, cap.detections, fps, np.random.default_rng(100 + seed))
                 tri = triangulate_sequence(rig, dets)
                 a = fit_sequence(model, rig, dets, tri, prior, SequenceFitSettings(cfg, fps=fps))
                 estimate = estimate_sequence(net, est_cfg, rig, dets, tri, batch_size=32)
-                b = fit_sequence(model, rig, dets, tri, prior, SequenceFitSettings(cfg, fps=fps), FitStart(estimate.params, estimate.joint_sigma))
+                b = fit_sequence(
+                    model,
+                    rig,
+                    dets,
+                    tri,
+                    prior,
+                    SequenceFitSettings(cfg, fps=fps),
+                    FitStart(estimate.params, estimate.joint_sigma),
+                )
                 valid = a.valid & b.valid
                 none.append(score(model, a.params, valid, cap.joints))
                 est.append(score(model, b.params, valid, cap.joints))
@@ -135,9 +156,16 @@ def main() -> None:
         ns, es = (float(np.median(none_s)), float(np.median(est_s))) if none_s else (None, None)
         rows.append((case, n, e, ns, es))
         second = f"; that second: none {ns:.1f} mm, estimator {es:.1f} mm ({100 * (es / ns - 1):+.0f} %)" if ns else ""
-        print(f"{case}: none {n:.1f} mm, estimator {e:.1f} mm ({100 * (e / n - 1):+.0f} %){second}", file=sys.stderr, flush=True)
+        print(
+            f"{case}: none {n:.1f} mm, estimator {e:.1f} mm ({100 * (e / n - 1):+.0f} %){second}",
+            file=sys.stderr,
+            flush=True,
+        )
     lines = [
-        header("estimator where it must pay (synthetic hard cases)", "python bench/bench_estimator_hard.py " + " ".join(sys.argv[1:])),
+        header(
+            "estimator where it must pay (synthetic hard cases)",
+            "python bench/bench_estimator_hard.py " + " ".join(sys.argv[1:]),
+        ),
         f"weights: {args.weights}; {args.frames} frames at {fps:g} fps, motions {', '.join(MOTIONS)}, seeds 0-{args.seeds - 1}, "
         f"keypoints {args.keypoint_set}; fit settings {args.fit or 'default'}; {time.perf_counter() - t0:.0f} s",
         "",

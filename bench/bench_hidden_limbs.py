@@ -52,12 +52,20 @@ def data_root() -> Path:
 
 def copy_from_git(clone: Path, dest: Path) -> None:
     """The demo's BODY_25B JSON (100 frames x 4 cameras) from a clone of perfanalytics/pose2sim into ``dest``/camNN_json/."""
-    names = subprocess.run(["git", "-C", str(clone), "ls-tree", "-r", "--name-only", GIT_COMMIT, GIT_POSE + "/"],
-                           capture_output=True, text=True, check=True).stdout.split()
+    names = subprocess.run(
+        ["git", "-C", str(clone), "ls-tree", "-r", "--name-only", GIT_COMMIT, GIT_POSE + "/"],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout.split()
     for name in names:
         out = dest / Path(name).parent.name / Path(name).name
         out.parent.mkdir(parents=True, exist_ok=True)
-        out.write_bytes(subprocess.run(["git", "-C", str(clone), "show", f"{GIT_COMMIT}:{name}"], capture_output=True, check=True).stdout)
+        out.write_bytes(
+            subprocess.run(
+                ["git", "-C", str(clone), "show", f"{GIT_COMMIT}:{name}"], capture_output=True, check=True
+            ).stdout
+        )
 
 
 def mvcap(*args: str) -> dict:
@@ -98,7 +106,13 @@ def bench_real(openpose: Path, calib: Path, threads: int) -> str:
         mvcap("run", "--keypoints", str(openpose), *common, "-o", str(work / "ref"), "--until", "triangulate")
         rig = load_rig(calib)
         obs = stack_keypoints(rig, load_detections(work / "ref", rig.names))  # (T, V, K, 3), the untouched 2D
-        xy = np.stack([rig[n].undistort_points(np.nan_to_num(obs[:, i, :, :2]), normalized=True) for i, n in enumerate(rig.names)], 2)
+        xy = np.stack(
+            [
+                rig[n].undistort_points(np.nan_to_num(obs[:, i, :, :2]), normalized=True)
+                for i, n in enumerate(rig.names)
+            ],
+            2,
+        )
         w = np.where(obs[..., 2] >= 0.3, obs[..., 2], 0.0).transpose(0, 2, 1)
         Rt = np.stack([np.hstack([rig[n].R, rig[n].t[:, None]]) for n in rig.names])
         T, K = w.shape[:2]
@@ -107,14 +121,30 @@ def bench_real(openpose: Path, calib: Path, threads: int) -> str:
         s = slice(*WINDOW)
         for est in ("none", "default"):
             t0 = time.perf_counter()
-            summary = mvcap("run", "--keypoints", str(work / "kp"), *common, "-o", str(work / est), "--export", "npz", "--estimator", est)
+            summary = mvcap(
+                "run",
+                "--keypoints",
+                str(work / "kp"),
+                *common,
+                "-o",
+                str(work / est),
+                "--export",
+                "npz",
+                "--estimator",
+                est,
+            )
             times[est] = time.perf_counter() - t0
             res = load_smpl_npz(work / est / "smpl.npz")
             err = 1000 * np.linalg.norm(res.model_keypoints - ref, axis=-1)
             fit = json.loads((work / est / "run.json").read_text())["stages"]["fit"]
-            rows[est] = (float(np.median(err[s, kset.index("left_knee")])), float(np.median(err[s, kset.index("left_ankle")])),
-                         float(np.median(err[s, kset.index("right_knee")])), float(np.median(err[s, kset.index("right_ankle")])),
-                         summary.get("status"), fit.get("estimator_gate"))
+            rows[est] = (
+                float(np.median(err[s, kset.index("left_knee")])),
+                float(np.median(err[s, kset.index("left_ankle")])),
+                float(np.median(err[s, kset.index("right_knee")])),
+                float(np.median(err[s, kset.index("right_ankle")])),
+                summary.get("status"),
+                fit.get("estimator_gate"),
+            )
     gate = rows["default"][5] or {}
     lines = [
         header("Hidden limbs and the anchor, real clip (issue 32)", "python bench/bench_hidden_limbs.py --real"),
@@ -126,24 +156,45 @@ def bench_real(openpose: Path, calib: Path, threads: int) -> str:
         "|---|---|---|---|---|---|",
     ]
     for est, (lk, la, rk, ra, status, _) in rows.items():
-        lines.append(f"| {'`--estimator none`' if est == 'none' else 'default (estimator start + gated anchor)'} | {lk:.0f} | {la:.0f} | "
-                     f"{rk:.0f} | {ra:.0f} | {status} |")
+        lines.append(
+            f"| {'`--estimator none`' if est == 'none' else 'default (estimator start + gated anchor)'} | {lk:.0f} | {la:.0f} | "
+            f"{rk:.0f} | {ra:.0f} | {status} |"
+        )
     lines.append("")
     lines.append(f"Gate (run.json `stages.fit.estimator_gate`): {json.dumps(gate)}")
     return "\n".join(lines) + "\n"
 
 
 LIMBS = {
-    "left leg": (("left_knee", "left_ankle", "left_big_toe", "left_small_toe", "left_heel"), ("left_knee", "left_ankle", "left_foot"), "gait"),
+    "left leg": (
+        ("left_knee", "left_ankle", "left_big_toe", "left_small_toe", "left_heel"),
+        ("left_knee", "left_ankle", "left_foot"),
+        "gait",
+    ),
     "left arm": (("left_elbow", "left_wrist"), ("left_elbow", "left_wrist", "left_hand"), "arm_raise"),
-    "both legs": (("left_knee", "left_ankle", "left_big_toe", "left_small_toe", "left_heel",
-                   "right_knee", "right_ankle", "right_big_toe", "right_small_toe", "right_heel"),
-                  ("left_knee", "left_ankle", "left_foot", "right_knee", "right_ankle", "right_foot"), "gait"),
+    "both legs": (
+        (
+            "left_knee",
+            "left_ankle",
+            "left_big_toe",
+            "left_small_toe",
+            "left_heel",
+            "right_knee",
+            "right_ankle",
+            "right_big_toe",
+            "right_small_toe",
+            "right_heel",
+        ),
+        ("left_knee", "left_ankle", "left_foot", "right_knee", "right_ankle", "right_foot"),
+        "gait",
+    ),
 }
 DURATIONS = (0.5, 1.0, 2.0)
 
 
-def bench_synthetic(seeds: int, margin_s: float = 0.5, fps: float = 30.0, limbs=tuple(LIMBS), durations=DURATIONS) -> str:
+def bench_synthetic(
+    seeds: int, margin_s: float = 0.5, fps: float = 30.0, limbs=tuple(LIMBS), durations=DURATIONS
+) -> str:
     from mvcap.body import BodyModel
     from mvcap.body.priors import load_pose_prior
     from mvcap.estimator.inference import estimate_sequence, load_estimator
@@ -173,26 +224,49 @@ def bench_synthetic(seeds: int, margin_s: float = 0.5, fps: float = 30.0, limbs=
             gated = []
             for seed in range(seeds):
                 rig = ring_rig(4, size=(1920, 1080), f=1400.0)
-                cap = make_capture(model, rig, T, fps, motion, "body25b", noise=DetectorNoise(px=3.0, miss_rate=0.05), seed=seed)
+                cap = make_capture(
+                    model, rig, T, fps, motion, "body25b", noise=DetectorNoise(px=3.0, miss_rate=0.05), seed=seed
+                )
                 dets = hide_keypoints(cap.detections, span, hide)
                 tri = triangulate_sequence(rig, dets)
                 cfg = RefineConfig()
                 a = fit_sequence(model, rig, dets, tri, prior, SequenceFitSettings(cfg, fps=fps))
                 est = estimate_sequence(net, est_cfg, rig, dets, tri, batch_size=32)
-                b = fit_sequence(model, rig, dets, tri, prior, SequenceFitSettings(cfg, fps=fps), FitStart(est.params, est.joint_sigma))
+                b = fit_sequence(
+                    model,
+                    rig,
+                    dets,
+                    tri,
+                    prior,
+                    SequenceFitSettings(cfg, fps=fps),
+                    FitStart(est.params, est.joint_sigma),
+                )
                 truth = cap.joints[span][:, jsel]
                 for key, params in (("none", a.params), ("default", b.params), ("estimate", est.params)):
-                    scores[key].append(1000 * float(np.linalg.norm(body_joints(model, params)[span][:, jsel] - truth, axis=-1).mean()))
+                    scores[key].append(
+                        1000 * float(np.linalg.norm(body_joints(model, params)[span][:, jsel] - truth, axis=-1).mean())
+                    )
                 gated.append(b.estimator_gate["joint_frames_gated"] / max(b.estimator_gate["joint_frames_weak"], 1))
-                print(f"  seed {seed}: none {scores['none'][-1]:.1f}, default {scores['default'][-1]:.1f}, estimate {scores['estimate'][-1]:.1f}; "
-                      f"gate {b.estimator_gate}", file=sys.stderr, flush=True)
+                print(
+                    f"  seed {seed}: none {scores['none'][-1]:.1f}, default {scores['default'][-1]:.1f}, estimate {scores['estimate'][-1]:.1f}; "
+                    f"gate {b.estimator_gate}",
+                    file=sys.stderr,
+                    flush=True,
+                )
             med = {k: float(np.median(v)) for k, v in scores.items()}
             worse = sum(d > n_ + 0.05 for d, n_ in zip(scores["default"], scores["none"]))
             rows.append((limb, dur, med["none"], med["default"], med["estimate"], float(np.median(gated)), worse))
-            print(f"{limb} {dur:g} s: none {med['none']:.1f}, default {med['default']:.1f}, estimate alone {med['estimate']:.1f} mm; "
-                  f"gated {100 * np.median(gated):.0f} %; seeds worse {worse}/{seeds}", file=sys.stderr, flush=True)
+            print(
+                f"{limb} {dur:g} s: none {med['none']:.1f}, default {med['default']:.1f}, estimate alone {med['estimate']:.1f} mm; "
+                f"gated {100 * np.median(gated):.0f} %; seeds worse {worse}/{seeds}",
+                file=sys.stderr,
+                flush=True,
+            )
     lines = [
-        header("Hidden limbs and the anchor, synthetic ground truth (issue 32)", f"python bench/bench_hidden_limbs.py --synthetic --seeds {seeds}"),
+        header(
+            "Hidden limbs and the anchor, synthetic ground truth (issue 32)",
+            f"python bench/bench_hidden_limbs.py --synthetic --seeds {seeds}",
+        ),
         f"- make_capture ground truth at {fps:g} fps, 4-camera 1080p ring, 3 px noise, 5 % missed, BODY_25B; the limb's "
         f"keypoints at confidence 0 in every view for 0.5 / 1 / 2 s, with {margin_s:g} s seen before and after; MPJPE of the limb's SMPL joints over those frames, mm, "
         f"median over seeds 0-{seeds - 1}; {time.perf_counter() - t0:.0f} s in all",
@@ -200,8 +274,10 @@ def bench_synthetic(seeds: int, margin_s: float = 0.5, fps: float = 30.0, limbs=
         "| hidden | for | `--estimator none` | default | change | estimator alone | weak joint-frames gated | seeds where default > none |",
         "|---|---|---|---|---|---|---|---|",
     ]
-    lines += [f"| {limb} | {dur:g} s | {n:.1f} | **{d:.1f}** | {100 * (d / n - 1):+.0f} % | {e:.1f} | {100 * g:.0f} % | {w}/{seeds} |"
-              for limb, dur, n, d, e, g, w in rows]
+    lines += [
+        f"| {limb} | {dur:g} s | {n:.1f} | **{d:.1f}** | {100 * (d / n - 1):+.0f} % | {e:.1f} | {100 * g:.0f} % | {w}/{seeds} |"
+        for limb, dur, n, d, e, g, w in rows
+    ]
     return "\n".join(lines) + "\n"
 
 
@@ -210,7 +286,9 @@ def main() -> None:
     ap.add_argument("--real", action="store_true")
     ap.add_argument("--synthetic", action="store_true")
     ap.add_argument("--openpose", type=Path, default=data_root() / "pose2sim-openpose-7b11028")
-    ap.add_argument("--from-git", type=Path, default=None, help="a clone of perfanalytics/pose2sim to copy the demo's JSON from")
+    ap.add_argument(
+        "--from-git", type=Path, default=None, help="a clone of perfanalytics/pose2sim to copy the demo's JSON from"
+    )
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--limbs", default=",".join(LIMBS))
     ap.add_argument("--durations", default=",".join(f"{d:g}" for d in DURATIONS))
@@ -225,16 +303,28 @@ def main() -> None:
     if args.real:
         if args.from_git is not None and not args.openpose.is_dir():
             copy_from_git(args.from_git, args.openpose)
-        spec = __import__("importlib.util").util.spec_from_file_location("fetch", REPO / "scripts" / "fetch_pose2sim_demo.py")
+        spec = __import__("importlib.util").util.spec_from_file_location(
+            "fetch", REPO / "scripts" / "fetch_pose2sim_demo.py"
+        )
         fetch = __import__("importlib.util").util.module_from_spec(spec)
         spec.loader.exec_module(fetch)
         root = fetch.demo_root()
         if root is None or not args.openpose.is_dir():
-            print(f"skipped the real clip: need Pose2Sim's demo (scripts/fetch_pose2sim_demo.py) and its BODY_25B JSON in {args.openpose} (--from-git)")
+            print(
+                f"skipped the real clip: need Pose2Sim's demo (scripts/fetch_pose2sim_demo.py) and its BODY_25B JSON in {args.openpose} (--from-git)"
+            )
         else:
-            emit(bench_real(args.openpose, root / "Demo_SinglePerson" / "calibration" / "Calib.qca.txt", args.threads), args.out)
+            emit(
+                bench_real(args.openpose, root / "Demo_SinglePerson" / "calibration" / "Calib.qca.txt", args.threads),
+                args.out,
+            )
     if args.synthetic:
-        emit(bench_synthetic(args.seeds, limbs=args.limbs.split(","), durations=[float(d) for d in args.durations.split(",")]), args.out)
+        emit(
+            bench_synthetic(
+                args.seeds, limbs=args.limbs.split(","), durations=[float(d) for d in args.durations.split(",")]
+            ),
+            args.out,
+        )
 
 
 if __name__ == "__main__":

@@ -54,7 +54,9 @@ def child(T: int, window: int) -> dict:
     torch.set_num_threads(1)
     model = BodyModel.load()
     rig = ring_rig(4)
-    with tempfile.TemporaryDirectory() as tmp:  # the capture is made in another process: its meshes stay out of this one's memory
+    with (
+        tempfile.TemporaryDirectory() as tmp
+    ):  # the capture is made in another process: its meshes stay out of this one's memory
         subprocess.run([sys.executable, __file__, "--make", str(T), tmp], check=True)
         dets = load_detections(tmp, rig.names)
         truth = np.load(Path(tmp) / "joints.npy")
@@ -65,7 +67,9 @@ def child(T: int, window: int) -> dict:
     _reset_hwm()
     t0 = time.perf_counter()
     cfg = RefineConfig(window_frames=window)
-    fit = fit_sequence(model, rig, dets, tri, load_pose_prior(), SequenceFitSettings(cfg, filter_method="butterworth", fps=30.0))
+    fit = fit_sequence(
+        model, rig, dets, tri, load_pose_prior(), SequenceFitSettings(cfg, filter_method="butterworth", fps=30.0)
+    )
     seconds = time.perf_counter() - t0
     out["fit"] = _hwm_mb()
     _reset_hwm()
@@ -101,17 +105,34 @@ def main() -> None:
     if args.child:
         print(json.dumps(child(args.child, args.window)))
         return
-    print(header("bench_memory", f"python bench/bench_memory.py --frames {' '.join(map(str, args.frames))} --window {args.window}"))
+    print(
+        header(
+            "bench_memory",
+            f"python bench/bench_memory.py --frames {' '.join(map(str, args.frames))} --window {args.window}",
+        )
+    )
     rows = {}
     for T in args.frames:
-        res = subprocess.run([sys.executable, __file__, "--child", str(T), "--window", str(args.window)], capture_output=True, text=True, check=True)
+        res = subprocess.run(
+            [sys.executable, __file__, "--child", str(T), "--window", str(args.window)],
+            capture_output=True,
+            text=True,
+            check=True,
+        )
         got = json.loads(res.stdout.strip().splitlines()[-1])
         rows[T] = got["mb"]
-        print(f"T={T:5d}: " + ", ".join(f"{k} {v:.0f} MB" for k, v in rows[T].items())
-              + f"; fit {got['fit_s']:.1f} s, MPJPE {got['mpjpe_mm']:.1f} mm, PA-MPJPE {got['pa_mpjpe_mm']:.1f} mm", flush=True)
+        print(
+            f"T={T:5d}: "
+            + ", ".join(f"{k} {v:.0f} MB" for k, v in rows[T].items())
+            + f"; fit {got['fit_s']:.1f} s, MPJPE {got['mpjpe_mm']:.1f} mm, PA-MPJPE {got['pa_mpjpe_mm']:.1f} mm",
+            flush=True,
+        )
     lo, hi = min(rows), max(rows)
     if hi > lo:
-        print("slope, MB per 1000 frames: " + ", ".join(f"{k} {1000 * (rows[hi][k] - rows[lo][k]) / (hi - lo):.0f}" for k in rows[lo]))
+        print(
+            "slope, MB per 1000 frames: "
+            + ", ".join(f"{k} {1000 * (rows[hi][k] - rows[lo][k]) / (hi - lo):.0f}" for k in rows[lo])
+        )
 
 
 if __name__ == "__main__":

@@ -37,14 +37,21 @@ TRANSLATIONS = ("pelvis_tx", "pelvis_ty", "pelvis_tz")
 
 def mvcap(*args) -> float:
     t0 = time.perf_counter()
-    subprocess.run([sys.executable, "-m", "mvcap.cli.main", *map(str, args)], check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    subprocess.run(
+        [sys.executable, "-m", "mvcap.cli.main", *map(str, args)],
+        check=True,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     return time.perf_counter() - t0
 
 
 def medians(a, b) -> tuple[float, float]:
     """Median RMSE (degrees) between two motions over all rotational coordinates and over the main ones."""
     n = min(a.time.size, b.time.size)
-    r = {c: float(np.sqrt(np.mean((a.column(c)[:n] - b.column(c)[:n]) ** 2))) for c in a.labels if c not in TRANSLATIONS}
+    r = {
+        c: float(np.sqrt(np.mean((a.column(c)[:n] - b.column(c)[:n]) ** 2))) for c in a.labels if c not in TRANSLATIONS
+    }
     return float(np.median(list(r.values()))), float(np.median([r[c] for c in MAIN_COORDINATES if c in r]))
 
 
@@ -53,7 +60,9 @@ def main() -> None:
     ap.add_argument("run", type=Path)
     ap.add_argument("--up", default=None)
     ap.add_argument("--mass", type=float, default=70.0)
-    ap.add_argument("--others", type=Path, nargs="*", default=[], help="other runs of the same trial (e.g. one camera left out)")
+    ap.add_argument(
+        "--others", type=Path, nargs="*", default=[], help="other runs of the same trial (e.g. one camera left out)"
+    )
     a = ap.parse_args()
     out = a.run / "bench_opensim"
     up = ["--up", a.up] if a.up else []
@@ -76,20 +85,30 @@ def main() -> None:
         for src in ("model", "triangulated"):
             mvcap("opensim", other, "--markers", src, "--mass", a.mass, *up, "-o", other / "bench_opensim" / src)
             o[src] = read_storage(other / "bench_opensim" / src / "joint_angles.mot")
-        others.append((other, medians(o["triangulated"], t), medians(o["model"], m), medians(o["model"], o["triangulated"])))
+        others.append(
+            (other, medians(o["triangulated"], t), medians(o["model"], m), medians(o["model"], o["triangulated"]))
+        )
     cmd = f"python bench/bench_opensim.py {a.run}" + (f" --up {a.up}" if a.up else "")
     print(header("OpenSim joint angles: mvcap's fitted body vs triangulated keypoints (issue 14)", cmd))
-    print(f"- IK frames: {m.time.size} (model), {t.time.size} (triangulated), {k.time.size} (keypoints.trc as written by mvcap, unchanged)")
-    print(f"- wall time of `mvcap opensim` (scale + IK): {secs['model']:.1f} s (model), {secs['triangulated']:.1f} s (triangulated)")
+    print(
+        f"- IK frames: {m.time.size} (model), {t.time.size} (triangulated), {k.time.size} (keypoints.trc as written by mvcap, unchanged)"
+    )
+    print(
+        f"- wall time of `mvcap opensim` (scale + IK): {secs['model']:.1f} s (model), {secs['triangulated']:.1f} s (triangulated)"
+    )
     for name in ("model", "triangulated", "keypoints_trc"):
         e = read_storage(out / name / "marker_errors.sto").column("marker_error_RMS")
         print(f"- IK marker error RMS ({name}): median {1000 * np.median(e):.1f} mm, max {1000 * np.max(e):.1f} mm")
     print(f"- median RMSE over all {len(rows)} rotational coordinates: **{np.median(list(rmse.values())):.2f}°**")
     main_ = [rmse[c] for c in MAIN_COORDINATES if c in rmse]
-    print(f"- median RMSE over the {len(main_)} main coordinates ({', '.join(MAIN_COORDINATES)}): **{np.median(main_):.2f}°**\n")
+    print(
+        f"- median RMSE over the {len(main_)} main coordinates ({', '.join(MAIN_COORDINATES)}): **{np.median(main_):.2f}°**\n"
+    )
     if others:
         print("Repeatability: each other run's angles vs RUN's, median RMSE over all coordinates / the main ones (°)\n")
-        print("| other run | triangulated vs RUN's triangulated | fitted vs RUN's fitted | fitted vs triangulated, same run |")
+        print(
+            "| other run | triangulated vs RUN's triangulated | fitted vs RUN's fitted | fitted vs triangulated, same run |"
+        )
         print("|---|---|---|---|")
         for other, tt, mm, mt in others:
             print(f"| {other} | {tt[0]:.2f} / {tt[1]:.2f} | {mm[0]:.2f} / {mm[1]:.2f} | {mt[0]:.2f} / {mt[1]:.2f} |")

@@ -71,11 +71,21 @@ def run_once(folder: Path, calib: Path, out: Path) -> tuple[float, float, dict]:
     """(seconds, peak RSS in GB, summary) of one `mvcap run` in a child process."""
     videos = sorted(str(v) for v in folder.glob("cam*.mp4"))
     # VmHWM, the peak of this process's own memory (ru_maxrss would also count the parent's at the fork)
-    cmd = [sys.executable, "-c", "import sys; from mvcap.cli.main import entry\n"
-           "try:\n    entry(sys.argv[1:])\nfinally:\n"
-           "    hwm = [l for l in open('/proc/self/status') if l.startswith('VmHWM')][0].split()[1]\n"
-           "    sys.stderr.write('MAXRSS %s\\n' % hwm)",
-           "run", *videos, "--calib", str(calib), "-o", str(out), "--json"]
+    cmd = [
+        sys.executable,
+        "-c",
+        "import sys; from mvcap.cli.main import entry\n"
+        "try:\n    entry(sys.argv[1:])\nfinally:\n"
+        "    hwm = [l for l in open('/proc/self/status') if l.startswith('VmHWM')][0].split()[1]\n"
+        "    sys.stderr.write('MAXRSS %s\\n' % hwm)",
+        "run",
+        *videos,
+        "--calib",
+        str(calib),
+        "-o",
+        str(out),
+        "--json",
+    ]
     t0 = time.perf_counter()
     p = subprocess.run(cmd, capture_output=True, text=True)
     secs = time.perf_counter() - t0
@@ -95,10 +105,16 @@ def main() -> None:
     ap.add_argument("--memory-frames", type=int, nargs="*", default=[100, 1000])
     ap.add_argument("--runs", type=int, default=3)
     a = ap.parse_args()
-    print(header("Whole `mvcap run` on looped real 4 x 1080p clips: speed and memory (issue 12)",
-                 f"python bench/bench_people.py --frames {a.frames} --memory-frames {' '.join(map(str, a.memory_frames))} --runs {a.runs}"))
+    print(
+        header(
+            "Whole `mvcap run` on looped real 4 x 1080p clips: speed and memory (issue 12)",
+            f"python bench/bench_people.py --frames {a.frames} --memory-frames {' '.join(map(str, a.memory_frames))} --runs {a.runs}",
+        )
+    )
     print(f"- load average at the start: {' '.join(f'{x:.2f}' for x in __import__('os').getloadavg())}\n")
-    print("| clip | frames | decode only (frames/s) | whole run, median (s) | whole run (frames/s) | ratio to decode | people found | runs (s) |")
+    print(
+        "| clip | frames | decode only (frames/s) | whole run, median (s) | whole run (frames/s) | ratio to decode | people found | runs (s) |"
+    )
     print("|---|---|---|---|---|---|---|---|")
     with tempfile.TemporaryDirectory() as tmp:
         for demo in ("Demo_SinglePerson", "Demo_MultiPerson"):
@@ -109,10 +125,14 @@ def main() -> None:
             for r in range(a.runs):
                 secs, _, summary = run_once(folder, calib, Path(tmp) / f"{demo}_{r}")
                 times.append(secs)
-            people = json.loads((Path(tmp) / f"{demo}_0" / "run.json").read_text())["stages"]["detect"].get("people", [])
+            people = json.loads((Path(tmp) / f"{demo}_0" / "run.json").read_text())["stages"]["detect"].get(
+                "people", []
+            )
             med = float(np.median(times))
             fps = a.frames / med
-            print(f"| {demo} | {a.frames} | {dec:.1f} | {med:.1f} | {fps:.1f} | {fps / dec:.3f} | {len(people)} | {', '.join(f'{t:.1f}' for t in times)} |")
+            print(
+                f"| {demo} | {a.frames} | {dec:.1f} | {med:.1f} | {fps:.1f} | {fps / dec:.3f} | {len(people)} | {', '.join(f'{t:.1f}' for t in times)} |"
+            )
         print("\n| clip | frames | peak RSS of `mvcap run` (GB) |\n|---|---|---|")
         for demo in ("Demo_SinglePerson", "Demo_MultiPerson"):
             calib = POSE2SIM_ROOT / demo / "calibration" / "Calib.qca.txt"

@@ -47,9 +47,23 @@ PANOPTIC = REPO.parent / "shared" / "data" / "panoptic" / "160906_band1"
 PANOPTIC_CAMERAS = ("00_03", "00_06", "00_12", "00_13", "00_23")
 # joints19 index -> BODY_25B name (COCO-17 part; Neck and BodyCenter have no BODY_25B twin)
 PANOPTIC_TO_BODY25B = {
-    1: "nose", 15: "left_eye", 16: "left_ear", 17: "right_eye", 18: "right_ear",
-    3: "left_shoulder", 4: "left_elbow", 5: "left_wrist", 6: "left_hip", 7: "left_knee", 8: "left_ankle",
-    9: "right_shoulder", 10: "right_elbow", 11: "right_wrist", 12: "right_hip", 13: "right_knee", 14: "right_ankle",
+    1: "nose",
+    15: "left_eye",
+    16: "left_ear",
+    17: "right_eye",
+    18: "right_ear",
+    3: "left_shoulder",
+    4: "left_elbow",
+    5: "left_wrist",
+    6: "left_hip",
+    7: "left_knee",
+    8: "left_ankle",
+    9: "right_shoulder",
+    10: "right_elbow",
+    11: "right_wrist",
+    12: "right_hip",
+    13: "right_knee",
+    14: "right_ankle",
 }
 LIMB_WORDS = ("shoulder", "elbow", "wrist", "hip", "knee", "ankle")
 
@@ -86,7 +100,9 @@ def bone_length_std_mm(points: np.ndarray, names) -> float:
 # --------------------------------------------------------------------------- Panoptic
 
 
-def panoptic_capture(work: Path, seed: int = 0, cameras: tuple[str, ...] = PANOPTIC_CAMERAS) -> tuple[Path, Path, np.ndarray, np.ndarray, float]:
+def panoptic_capture(
+    work: Path, seed: int = 0, cameras: tuple[str, ...] = PANOPTIC_CAMERAS
+) -> tuple[Path, Path, np.ndarray, np.ndarray, float]:
     """Write rig.yaml and BODY_25B JSON folders for body 2, seen by ``cameras``, into ``work``.
 
     Returns (rig path, keypoints folder, ground truth (T, 17, 3) metres, its confidence (T, 17), fps).
@@ -115,7 +131,13 @@ def panoptic_capture(work: Path, seed: int = 0, cameras: tuple[str, ...] = PANOP
             P = gt[t, list(PANOPTIC_TO_BODY25B)]
             uv = cam.project(P) + rng.normal(0, 2.0, (len(P), 2))
             w, h = cam.size
-            ok = (conf[t, list(PANOPTIC_TO_BODY25B)] > 0.1) & (uv[:, 0] >= 0) & (uv[:, 0] < w) & (uv[:, 1] >= 0) & (uv[:, 1] < h)
+            ok = (
+                (conf[t, list(PANOPTIC_TO_BODY25B)] > 0.1)
+                & (uv[:, 0] >= 0)
+                & (uv[:, 0] < w)
+                & (uv[:, 1] >= 0)
+                & (uv[:, 1] < h)
+            )
             kp = np.zeros((len(BODY25B), 3))
             kp[idx, :2] = uv
             kp[idx, 2] = np.where(ok, 0.9, 0.0)
@@ -144,11 +166,15 @@ def score_panoptic(run: Path, gt: np.ndarray, conf: np.ndarray) -> dict:
     vis = conf > 0.1
     e_fit = np.linalg.norm(fit - gt, axis=-1)
     e_tri = np.linalg.norm(tri3 - gt, axis=-1)
-    per_joint = {n: 1000 * float(np.nanmean(np.where(vis[:, i], e_fit[:, i], np.nan))) for i, n in enumerate(names) if i in limbs}
+    per_joint = {
+        n: 1000 * float(np.nanmean(np.where(vis[:, i], e_fit[:, i], np.nan))) for i, n in enumerate(names) if i in limbs
+    }
     return dict(
         fit=1000 * float(np.nanmean(e_fit[:, limbs][vis[:, limbs]])),
         tri=1000 * float(np.nanmean(e_tri[:, limbs][vis[:, limbs]])),
-        lost=int((~res.valid).sum()), frames=len(gt), per_joint=per_joint,  # every frame: 5 cameras see 15-17 of 17 joints
+        lost=int((~res.valid).sum()),
+        frames=len(gt),
+        per_joint=per_joint,  # every frame: 5 cameras see 15-17 of 17 joints
     )
 
 
@@ -159,21 +185,39 @@ def bench_panoptic(repeats: int) -> str:
             work = Path(tmp)
             rig_path, kp_dir, gt, conf, fps = panoptic_capture(work, seed)
             t0 = time.perf_counter()
-            mvcap("run", "--keypoints", str(kp_dir), "--keypoint-set", "body25b", "--fps", str(fps), "--calib", str(rig_path),
-                  "-o", str(work / "run"), "--export", "npz")
+            mvcap(
+                "run",
+                "--keypoints",
+                str(kp_dir),
+                "--keypoint-set",
+                "body25b",
+                "--fps",
+                str(fps),
+                "--calib",
+                str(rig_path),
+                "-o",
+                str(work / "run"),
+                "--export",
+                "npz",
+            )
             secs.append(time.perf_counter() - t0)
             rows.append(score_panoptic(work / "run", gt, conf))
     med = lambda k: float(np.median([r[k] for r in rows]))  # noqa: E731
     pj = {n: float(np.median([r["per_joint"][n] for r in rows])) for n in rows[0]["per_joint"]}
     return (
-        header("Real 3D: CMU Panoptic body 2, 5 real HD cameras, 2 px noise (issue 11)", f"python bench/bench_real_fit.py --panoptic --repeats {repeats}")
+        header(
+            "Real 3D: CMU Panoptic body 2, 5 real HD cameras, 2 px noise (issue 11)",
+            f"python bench/bench_real_fit.py --panoptic --repeats {repeats}",
+        )
         + f"- 20 frames, BODY_25B JSON through `mvcap run --keypoints` (default settings); median over {repeats} noise seeds; "
         + f"{np.median(secs):.1f} s per run (whole command)\n\n"
         + "| measure | today (before issue 11) | now | target |\n|---|---|---|---|\n"
         + f"| fitted limb keypoints vs real 3D, MPJPE | 17.2 mm | **{med('fit'):.1f} mm** | ≤ 8 mm |\n"
         + f"| plain triangulation of the same 2D (baseline, same run) | 3.7 mm | {med('tri'):.1f} mm | |\n"
         + f"| frames lost where ≥ 2 views see the body | 3 of 20 | **{int(med('lost'))} of {rows[0]['frames']}** | 0 |\n\n"
-        + "Per limb keypoint (fit, mm): " + ", ".join(f"{n} {v:.1f}" for n, v in pj.items()) + "\n"
+        + "Per limb keypoint (fit, mm): "
+        + ", ".join(f"{n} {v:.1f}" for n, v in pj.items())
+        + "\n"
     )
 
 
@@ -193,8 +237,23 @@ def bench_panoptic_estimator(repeats: int) -> str:
                 rig_path, kp_dir, gt, conf, fps = panoptic_capture(work, seed, cameras)
                 for estimator in scores:
                     out = work / f"run-{estimator}"
-                    mvcap("run", "--keypoints", str(kp_dir), "--keypoint-set", "body25b", "--fps", str(fps), "--calib", str(rig_path),
-                          "-o", str(out), "--export", "npz", "--estimator", estimator)
+                    mvcap(
+                        "run",
+                        "--keypoints",
+                        str(kp_dir),
+                        "--keypoint-set",
+                        "body25b",
+                        "--fps",
+                        str(fps),
+                        "--calib",
+                        str(rig_path),
+                        "-o",
+                        str(out),
+                        "--export",
+                        "npz",
+                        "--estimator",
+                        estimator,
+                    )
                     fit = json.loads((out / "run.json").read_text())["stages"]["fit"]
                     if fit.get("estimator_skipped"):
                         notes.add(fit["estimator_skipped"])
@@ -205,20 +264,27 @@ def bench_panoptic_estimator(repeats: int) -> str:
         change = 100 * (default - none) / none
         target = "no worse" if len(cameras) > 2 else "better"
         met = default <= none + 0.05 if len(cameras) > 2 else default < none
-        lines.append(f"| {len(cameras)}: {', '.join(cameras)} | {none:.1f} | **{default:.1f}** | {change:+.0f} % | {target}: "
-                     f"{'met' if met else '**missed**'} |" + (f" ({'; '.join(sorted(notes))})" if notes else ""))
+        lines.append(
+            f"| {len(cameras)}: {', '.join(cameras)} | {none:.1f} | **{default:.1f}** | {change:+.0f} % | {target}: "
+            f"{'met' if met else '**missed**'} |" + (f" ({'; '.join(sorted(notes))})" if notes else "")
+        )
     return (
-        header("Real 3D: CMU Panoptic body 2, the estimator against `--estimator none` (issue 13)",
-               f"python bench/bench_real_fit.py --panoptic-estimator --repeats {repeats}")
+        header(
+            "Real 3D: CMU Panoptic body 2, the estimator against `--estimator none` (issue 13)",
+            f"python bench/bench_real_fit.py --panoptic-estimator --repeats {repeats}",
+        )
         + "- 20 frames, body 2's real 3D projected into the real HD cameras with 2 px noise, BODY_25B JSON through "
         + f"`mvcap run --keypoints` (default settings otherwise); fitted limb keypoints vs the real 3D, MPJPE mm, median over {repeats} noise seeds\n\n"
         + "| cameras | `--estimator none` | default (estimator) | change | target |\n|---|---|---|---|---|\n"
-        + "\n".join(lines) + "\n"
+        + "\n".join(lines)
+        + "\n"
     )
 
 
 def pose2sim_demo() -> Path | None:
-    spec = __import__("importlib.util").util.spec_from_file_location("fetch", REPO / "scripts" / "fetch_pose2sim_demo.py")
+    spec = __import__("importlib.util").util.spec_from_file_location(
+        "fetch", REPO / "scripts" / "fetch_pose2sim_demo.py"
+    )
     mod = __import__("importlib.util").util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     root = mod.demo_root()
@@ -273,20 +339,37 @@ def bench_pose2sim(repeats: int) -> str:
         for n in others:
             shutil.copy(run / "detections" / f"{n}.npz", sub / "kp" / f"{n}.npz")
         save_rig(rig.subset(others), sub / "rig.yaml")
-        mvcap("run", "--keypoints", str(sub / "kp"), "--calib", str(sub / "rig.yaml"), "-o", str(sub / "run"), "--export", "npz")
+        mvcap(
+            "run",
+            "--keypoints",
+            str(sub / "kp"),
+            "--calib",
+            str(sub / "rig.yaml"),
+            "-o",
+            str(sub / "run"),
+            "--export",
+            "npz",
+        )
         fit = load_smpl_npz(sub / "run" / "smpl.npz").model_keypoints
         idx = [rig.names.index(n) for n in others]
         obs = raw[:, idx]  # (T, 3, K, 3): the baseline sees the 3 cameras' detections as they are
-        xy = np.stack([rig[n].undistort_points(np.nan_to_num(obs[:, i, :, :2]), normalized=True) for i, n in enumerate(others)], 2)
+        xy = np.stack(
+            [rig[n].undistort_points(np.nan_to_num(obs[:, i, :, :2]), normalized=True) for i, n in enumerate(others)], 2
+        )
         w = np.where(obs[..., 2] >= 0.3, obs[..., 2], 0.0).transpose(0, 2, 1)  # (T, K, 3)
         Rt = np.stack([np.hstack([rig[n].R, rig[n].t[:, None]]) for n in others])
         T, K = w.shape[:2]
         plain = dlt(Rt, xy.transpose(0, 1, 2, 3).reshape(T * K, 3, 2), w.reshape(T * K, 3)).reshape(T, K, 3)
-        loo.append((cam, held_out_errors(rig, cam, fit, repaired[:, v]), held_out_errors(rig, cam, plain, repaired[:, v])))
+        loo.append(
+            (cam, held_out_errors(rig, cam, fit, repaired[:, v]), held_out_errors(rig, cam, plain, repaired[:, v]))
+        )
     rows = "\n".join(f"| {c} | {a:.1f} | {b:.1f} | **{a / b:.2f}** |" for c, a, b in loo)
     up = json.loads((run / "run.json").read_text())["stages"]["fit"].get("up", {})
     return (
-        header("Real video: Pose2Sim's Demo_SinglePerson with mvcap's detector (issue 11)", f"python bench/bench_real_fit.py --pose2sim --repeats {repeats}")
+        header(
+            "Real video: Pose2Sim's Demo_SinglePerson with mvcap's detector (issue 11)",
+            f"python bench/bench_real_fit.py --pose2sim --repeats {repeats}",
+        )
         + f"- 4 portrait phones 1080×1920 at 60 fps, {res.n_frames} frames, Qualisys calibration (Z-up); `mvcap run` with the default settings: "
         + f"median {np.median(secs):.1f} s for the whole command (detection included) over {repeats} runs\n\n"
         + "| measure | today (before issue 11) | now | target |\n|---|---|---|---|\n"
@@ -299,7 +382,9 @@ def bench_pose2sim(repeats: int) -> str:
         + "Leave one camera out: fit from the other 3 (`--keypoints` with their detections), project into the held-out camera, "
         + "median px from the detector's 2D there (confidence ≥ 0.5; that camera's labels repaired as the 4-camera run found them, alike for both); "
         + "baseline: a plain confidence-weighted DLT (confidence ≥ 0.3) of the same 3 cameras' detections as they are.\n\n"
-        + "| held-out camera | fitted body px | plain DLT px | ratio (target ≤ 0.85) |\n|---|---|---|---|\n" + rows + "\n"
+        + "| held-out camera | fitted body px | plain DLT px | ratio (target ≤ 0.85) |\n|---|---|---|---|\n"
+        + rows
+        + "\n"
     )
 
 
@@ -307,7 +392,11 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--panoptic", action="store_true")
     ap.add_argument("--pose2sim", action="store_true")
-    ap.add_argument("--panoptic-estimator", action="store_true", help="the estimator against --estimator none on Panoptic (issue 13)")
+    ap.add_argument(
+        "--panoptic-estimator",
+        action="store_true",
+        help="the estimator against --estimator none on Panoptic (issue 13)",
+    )
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args()

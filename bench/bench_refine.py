@@ -40,8 +40,14 @@ from mvcap.geometry.triangulation import triangulate_sequence  # noqa: E402
 def run_fit(model, rig, dets, config, filter_method="none"):
     t0 = time.perf_counter()
     tri = triangulate_sequence(rig, dets)
-    fit = fit_sequence(model, rig, dets, tri, load_pose_prior(), SequenceFitSettings(config, filter_method=filter_method, fps=30.0))
-    return time.perf_counter() - t0, make_result(model, fit.params, fit.valid, fit.reproj_error_px, tri, 30.0, "+z", fit.calibration), fit.jitter
+    fit = fit_sequence(
+        model, rig, dets, tri, load_pose_prior(), SequenceFitSettings(config, filter_method=filter_method, fps=30.0)
+    )
+    return (
+        time.perf_counter() - t0,
+        make_result(model, fit.params, fit.valid, fit.reproj_error_px, tri, 30.0, "+z", fit.calibration),
+        fit.jitter,
+    )
 
 
 def main() -> None:
@@ -59,7 +65,10 @@ def main() -> None:
     warm = make_capture(model, rig, T=20)  # one-time costs (regressors, allocator) out of the timings
     run_fit(model, rig, warm.detections, cfg, "butterworth")
     lines = []
-    for label, kw in (("noise-free", {}), ("σ=3 px, 5% missed, 1% swaps", {"noise": DetectorNoise(px=3.0, miss_rate=0.05, swap_rate=0.01), "seed": 1})):
+    for label, kw in (
+        ("noise-free", {}),
+        ("σ=3 px, 5% missed, 1% swaps", {"noise": DetectorNoise(px=3.0, miss_rate=0.05, swap_rate=0.01), "seed": 1}),
+    ):
         cap = make_capture(model, rig, T=args.frames, **kw)
         runs = [run_fit(model, rig, cap.detections, cfg, "butterworth") for _ in range(args.repeats)]
         secs = float(np.median([r[0] for r in runs]))
@@ -76,12 +85,25 @@ def main() -> None:
     single = replace(cfg, w_smooth=0.0)
     t0 = time.perf_counter()
     for t in range(args.baseline_frames):
-        dets = {n: type(d)(d.camera, d.keypoints[t : t + 1], d.box[t : t + 1], d.present[t : t + 1], d.keypoint_set, d.times[t : t + 1]) for n, d in cap.detections.items()}
+        dets = {
+            n: type(d)(
+                d.camera,
+                d.keypoints[t : t + 1],
+                d.box[t : t + 1],
+                d.present[t : t + 1],
+                d.keypoint_set,
+                d.times[t : t + 1],
+            )
+            for n, d in cap.detections.items()
+        }
         run_fit(model, rig, dets, single)
     base_ms = 1000 * (time.perf_counter() - t0) / args.baseline_frames
     ours_ms = float(lines[0].split("|")[6])
     text = (
-        header("Refinement on synthetic 4-view captures", f"python bench/bench_refine.py --frames {args.frames} --threads {args.threads} --repeats {args.repeats}")
+        header(
+            "Refinement on synthetic 4-view captures",
+            f"python bench/bench_refine.py --frames {args.frames} --threads {args.threads} --repeats {args.repeats}",
+        )
         + f"- median of {args.repeats} runs after a warm-up fit; timed: triangulation + 3D stage + multi-view refinement + Butterworth filter\n\n"
         + "| 2D | frames | MPJPE mm | PA-MPJPE mm | median reproj px | ms / frame | jitter m/s² fit / filtered |\n|---|---|---|---|---|---|---|\n"
         + "\n".join(lines)

@@ -55,8 +55,12 @@ def motion(T: int) -> SimpleNamespace:
     glob = np.tile([np.pi / 2, 0.0, 0.0], (T, 1))  # model +y up -> world +z up
     glob[:, 1] = 0.3 * t
     return SimpleNamespace(
-        n_frames=T, betas=np.zeros(10), global_orient=glob, body_pose=body_pose.reshape(T, 69),
-        transl=np.tile([0.0, 0.0, 1.0], (T, 1)), valid=np.ones(T, bool),
+        n_frames=T,
+        betas=np.zeros(10),
+        global_orient=glob,
+        body_pose=body_pose.reshape(T, 69),
+        transl=np.tile([0.0, 0.0, 1.0], (T, 1)),
+        valid=np.ones(T, bool),
     )
 
 
@@ -135,15 +139,34 @@ def make_run(folder: Path, views: int, T: int, model, data) -> Path:
     m = motion(table.n_frames)
     T = table.n_frames
     with torch.no_grad():
-        joints = model(torch.tensor(m.global_orient, dtype=torch.float32), torch.tensor(m.body_pose, dtype=torch.float32), None,
-                       torch.tensor(m.transl, dtype=torch.float32)).joints.numpy().astype(np.float64)
+        joints = (
+            model(
+                torch.tensor(m.global_orient, dtype=torch.float32),
+                torch.tensor(m.body_pose, dtype=torch.float32),
+                None,
+                torch.tensor(m.transl, dtype=torch.float32),
+            )
+            .joints.numpy()
+            .astype(np.float64)
+        )
     ks = get_keypoint_set("coco17")
     kp = joints[:, : len(ks)]
     result = SmplResult(
-        poses=np.concatenate([m.global_orient, m.body_pose], 1), trans=m.transl, betas=m.betas, joints=joints,
-        model_keypoints=kp, keypoints3d=np.concatenate([kp, np.ones((T, len(ks), 1))], -1), keypoint_set=ks.name,
-        keypoint_names=np.array(ks.names), camera_names=np.array(rig.names), frame_times=table.times, valid=m.valid,
-        reproj_error_px=np.ones((T, views)), mocap_framerate=25.0, body_model=data.name, body_model_sha256=data.sha256,
+        poses=np.concatenate([m.global_orient, m.body_pose], 1),
+        trans=m.transl,
+        betas=m.betas,
+        joints=joints,
+        model_keypoints=kp,
+        keypoints3d=np.concatenate([kp, np.ones((T, len(ks), 1))], -1),
+        keypoint_set=ks.name,
+        keypoint_names=np.array(ks.names),
+        camera_names=np.array(rig.names),
+        frame_times=table.times,
+        valid=m.valid,
+        reproj_error_px=np.ones((T, views)),
+        mocap_framerate=25.0,
+        body_model=data.name,
+        body_model_sha256=data.sha256,
     )
     save_smpl_npz(run.file("smpl.npz"), result)
     with run.running("fit", "bench", ["smpl.npz"]):

@@ -26,7 +26,14 @@ from common import emit, header  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 TARGET_S = 0.5
-COMMANDS = (["--version"], ["run", "--help"], ["calib", "show", "--help"], ["render", "--help"], ["validate", "--help"], ["export", "--help"])
+COMMANDS = (
+    ["--version"],
+    ["run", "--help"],
+    ["calib", "show", "--help"],
+    ["render", "--help"],
+    ["validate", "--help"],
+    ["export", "--help"],
+)
 # the process: mvcap's console-script entry point, with the mvcap found first on sys.path
 CODE = "import sys, mvcap; from mvcap.cli.main import entry; sys.argv = ['mvcap'] + sys.argv[1:]; entry()"
 
@@ -38,7 +45,9 @@ def run_once(args: list[str], pythonpath: str | None) -> tuple[float, float]:
     if pythonpath:
         env["PYTHONPATH"] = pythonpath
     t0 = time.perf_counter()
-    proc = subprocess.Popen([sys.executable, "-c", CODE, *args], env=env, cwd=pythonpath, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    proc = subprocess.Popen(
+        [sys.executable, "-c", CODE, *args], env=env, cwd=pythonpath, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE
+    )
     _, status, usage = os.wait4(proc.pid, 0)
     wall = time.perf_counter() - t0
     proc.returncode = os.waitstatus_to_exitcode(status)
@@ -52,18 +61,24 @@ def run_once(args: list[str], pythonpath: str | None) -> tuple[float, float]:
 def which_mvcap(pythonpath: str | None) -> str:
     env = dict(os.environ, **({"PYTHONPATH": pythonpath} if pythonpath else {}))
     code = "import mvcap; print(mvcap.__file__)"
-    return subprocess.run([sys.executable, "-c", code], env=env, cwd=pythonpath, capture_output=True, text=True, check=True).stdout.strip()
+    return subprocess.run(
+        [sys.executable, "-c", code], env=env, cwd=pythonpath, capture_output=True, text=True, check=True
+    ).stdout.strip()
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--baseline", default="4c21fd0", help="commit whose code is the baseline (default: main before issue 16)")
+    ap.add_argument(
+        "--baseline", default="4c21fd0", help="commit whose code is the baseline (default: main before issue 16)"
+    )
     ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--out", default=None, help="append the result section to this markdown file")
     args = ap.parse_args()
 
     with tempfile.TemporaryDirectory() as tmp:
-        tar = subprocess.run(["git", "-C", str(ROOT), "archive", args.baseline, "mvcap"], capture_output=True, check=True).stdout
+        tar = subprocess.run(
+            ["git", "-C", str(ROOT), "archive", args.baseline, "mvcap"], capture_output=True, check=True
+        ).stdout
         tarfile.open(fileobj=io.BytesIO(tar)).extractall(tmp)
         versions = {"baseline": tmp, "this tree": str(ROOT)}
         for name, path in versions.items():
@@ -80,11 +95,17 @@ def main() -> None:
                     runs[n].append(run_once(cmd, path))
             med = {n: (statistics.median(w for w, _ in r), statistics.median(m for _, m in r)) for n, r in runs.items()}
             rows.append((cmd, med))
-            print(f"mvcap {' '.join(cmd)}: " + ", ".join(f"{n} {w:.3f} s {m:.0f} MB" for n, (w, m) in med.items()), file=sys.stderr)
+            print(
+                f"mvcap {' '.join(cmd)}: " + ", ".join(f"{n} {w:.3f} s {m:.0f} MB" for n, (w, m) in med.items()),
+                file=sys.stderr,
+            )
 
     load = os.getloadavg()
     lines = [
-        header("Start-up: `mvcap --version` and `mvcap COMMAND --help`", f"python bench/bench_startup.py --baseline {args.baseline} --repeats {args.repeats}"),
+        header(
+            "Start-up: `mvcap --version` and `mvcap COMMAND --help`",
+            f"python bench/bench_startup.py --baseline {args.baseline} --repeats {args.repeats}",
+        ),
         f"- load average at the end: {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} (1, 5, 15 min)",
         f"- baseline: commit {args.baseline}'s mvcap/ (git archive), same interpreter; median of {args.repeats} fresh processes each, alternating",
         f"- target: ≤ {TARGET_S} s",
@@ -95,7 +116,9 @@ def main() -> None:
     for cmd, med in rows:
         (bw, bm), (nw, nm) = med["baseline"], med["this tree"]
         met = "met" if nw <= TARGET_S else f"missed by {nw - TARGET_S:.2f} s"
-        lines.append(f"| `mvcap {' '.join(cmd)}` | {bw:.3f} | {bm:.0f} | {nw:.3f} | {nm:.0f} | {bw / nw:.1f}× faster | {met} |")
+        lines.append(
+            f"| `mvcap {' '.join(cmd)}` | {bw:.3f} | {bm:.0f} | {nw:.3f} | {nm:.0f} | {bw / nw:.1f}× faster | {met} |"
+        )
     emit("\n".join(lines) + "\n", args.out)
 
 

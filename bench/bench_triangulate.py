@@ -46,7 +46,9 @@ def main() -> None:
         base = median_ms(lambda: tri.dlt(Rt, xy, w), args.runs)
         robust = median_ms(lambda: tri.triangulate_robust(Rt, f, xy, w), args.runs)
         stage = median_ms(lambda: tri.triangulate_sequence(rig, dets), max(5, args.runs // 3))
-        print(f"{label}: plain DLT {base:.2f} ms | robust core {robust:.2f} ms ({robust / base:.1f}x) | whole stage {stage:.2f} ms ({stage / base:.1f}x)")
+        print(
+            f"{label}: plain DLT {base:.2f} ms | robust core {robust:.2f} ms ({robust / base:.1f}x) | whole stage {stage:.2f} ms ({stage / base:.1f}x)"
+        )
 
 
 if __name__ == "__main__":

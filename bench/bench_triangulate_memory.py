@@ -23,7 +23,13 @@ def main() -> None:
     rig = ring_rig(4, size=(1920, 1080), f=1400.0)
     print("| frames | peak MB | KB per frame |\n|---|---|---|")
     for T in (int(t) for t in args.frames.split(",")):
-        dets = project_detections(rig, walking_body(T, 60.0, keypoint_set="blazepose33", seed=0), "blazepose33", noise=DetectorNoise(px=2.0), seed=1)
+        dets = project_detections(
+            rig,
+            walking_body(T, 60.0, keypoint_set="blazepose33", seed=0),
+            "blazepose33",
+            noise=DetectorNoise(px=2.0),
+            seed=1,
+        )
         tracemalloc.start()
         triangulate_sequence(rig, dets)
         peak = tracemalloc.get_traced_memory()[1]

@@ -40,11 +40,35 @@ def mvcap(*args: str) -> dict:
 def one(n: int, a) -> dict:
     d = Path(a.work) / f"cams{n}_seed{a.seed}"
     if not (d / "board.json").exists():
-        mvcap("synth", str(d), "--board-capture", "--cameras", str(n), "--seconds", str(a.seconds), "--fps", str(a.fps), "--size", a.size, "--seed", str(a.seed))
+        mvcap(
+            "synth",
+            str(d),
+            "--board-capture",
+            "--cameras",
+            str(n),
+            "--seconds",
+            str(a.seconds),
+            "--fps",
+            str(a.fps),
+            "--size",
+            a.size,
+            "--seed",
+            str(a.seed),
+        )
     truth = load_rig(d / "rig.yaml")
     spec, Rb, tb = load_board_truth(d / "board.json")
     t0 = time.perf_counter()
-    s = mvcap("calib", "extrinsics", *[str(d / f"{c}.mp4") for c in truth.names], "--board", spec, "--intrinsics", str(d / "rig.yaml"), "-o", str(d / "est.yaml"))
+    s = mvcap(
+        "calib",
+        "extrinsics",
+        *[str(d / f"{c}.mp4") for c in truth.names],
+        "--board",
+        spec,
+        "--intrinsics",
+        str(d / "rig.yaml"),
+        "-o",
+        str(d / "est.yaml"),
+    )
     sec = time.perf_counter() - t0
     est = load_rig(d / "est.yaml")
     f0 = int(s["world"].split()[-1])
@@ -55,17 +79,36 @@ def one(n: int, a) -> dict:
         re.append(rotation_angle_deg(c.R @ Rb[f0].T, ct.R))
     # the rig itself, apart from where its world frame sits: the rigid motion that best maps the
     # estimated centres onto the true ones (no scale: the board gives metres)
-    s_, R_, t_ = procrustes(np.stack([c.center for c in est]), np.stack([truth[c.name].center for c in est]), scale=False)
+    s_, R_, t_ = procrustes(
+        np.stack([c.center for c in est]), np.stack([truth[c.name].center for c in est]), scale=False
+    )
     al = transform_rig(list(est), 1.0, R_, t_)
     ce_r = [1000 * float(np.linalg.norm(c.center - truth[c.name].center)) for c in al]
     re_r = [rotation_angle_deg(c.R, truth[c.name].R) for c in al]
-    row = {"cameras": n, "centre_mm": ce, "rot_deg": re, "centre_mm_max": max(ce), "rot_deg_max": max(re),
-           "rigid_centre_mm": ce_r, "rigid_rot_deg": re_r, "rigid_centre_mm_max": max(ce_r), "rigid_rot_deg_max": max(re_r),
-           "median_px": {k: v["median_px"] for k, v in s["per_camera"].items()}, "seconds": sec}
+    row = {
+        "cameras": n,
+        "centre_mm": ce,
+        "rot_deg": re,
+        "centre_mm_max": max(ce),
+        "rot_deg_max": max(re),
+        "rigid_centre_mm": ce_r,
+        "rigid_rot_deg": re_r,
+        "rigid_centre_mm_max": max(ce_r),
+        "rigid_rot_deg_max": max(re_r),
+        "median_px": {k: v["median_px"] for k, v in s["per_camera"].items()},
+        "seconds": sec,
+    }
     if a.intrinsics:
-        si = mvcap("calib", "intrinsics", str(d / "cam01.mp4"), "--board", spec, "-o", str(d / "cam01_intr.yaml"))["cameras"][0]
+        si = mvcap("calib", "intrinsics", str(d / "cam01.mp4"), "--board", spec, "-o", str(d / "cam01_intr.yaml"))[
+            "cameras"
+        ][0]
         ct = truth["cam01"]
-        row["intrinsics_cam01"] = {"rms_px": si["rms_px"], "fx_rel": si["fx"] / ct.K[0, 0] - 1, "fy_rel": si["fy"] / ct.K[1, 1] - 1, "images": si["images_used"]}
+        row["intrinsics_cam01"] = {
+            "rms_px": si["rms_px"],
+            "fx_rel": si["fx"] / ct.K[0, 0] - 1,
+            "fy_rel": si["fy"] / ct.K[1, 1] - 1,
+            "images": si["images_used"],
+        }
     return row
 
 
@@ -83,8 +126,11 @@ def main() -> None:
     for n in a.cameras:
         r = one(n, a)
         rows.append(r)
-        print(f"{n} cameras: in the board's world frame: centre max {r['centre_mm_max']:.2f} mm, rotation max {r['rot_deg_max']:.4f} deg; "
-              f"after a rigid alignment: centre max {r['rigid_centre_mm_max']:.2f} mm, rotation max {r['rigid_rot_deg_max']:.4f} deg; {r['seconds']:.0f} s", flush=True)
+        print(
+            f"{n} cameras: in the board's world frame: centre max {r['centre_mm_max']:.2f} mm, rotation max {r['rot_deg_max']:.4f} deg; "
+            f"after a rigid alignment: centre max {r['rigid_centre_mm_max']:.2f} mm, rotation max {r['rigid_rot_deg_max']:.4f} deg; {r['seconds']:.0f} s",
+            flush=True,
+        )
     print(json.dumps(rows))
 
 

@@ -40,8 +40,17 @@ def one(n_cams: int, noise: float, seed: int) -> dict:
     re = [rotation_angle_deg(a.R, b.R) for a, b in zip(al, rig)]
     up_true = np.array([0.0, 0.0, 1.0])
     up_est_in_truth = R @ np.array([0.0, 0.0, 1.0])  # the estimate's +z, in the true world
-    return {"cameras": n_cams, "seed": seed, "centre_mm_max": max(ce), "rot_deg_max": max(re), "centre_mm": ce, "rot_deg": re,
-            "scale_vs_truth": float(1 / s), "up_error_deg": float(np.degrees(np.arccos(np.clip(up_est_in_truth @ up_true, -1, 1)))), "seconds": sec}
+    return {
+        "cameras": n_cams,
+        "seed": seed,
+        "centre_mm_max": max(ce),
+        "rot_deg_max": max(re),
+        "centre_mm": ce,
+        "rot_deg": re,
+        "scale_vs_truth": float(1 / s),
+        "up_error_deg": float(np.degrees(np.arccos(np.clip(up_est_in_truth @ up_true, -1, 1)))),
+        "seconds": sec,
+    }
 
 
 def main() -> None:
@@ -52,10 +61,19 @@ def main() -> None:
     a = ap.parse_args()
     rows = [one(n, a.noise, s) for n in a.cameras for s in a.seeds]
     for r in rows:
-        print(f"{r['cameras']} cams seed {r['seed']}: centre max {r['centre_mm_max']:.1f} mm, rotation max {r['rot_deg_max']:.3f} deg, "
-              f"up {r['up_error_deg']:.2f} deg, scale x{r['scale_vs_truth']:.3f}, {r['seconds']:.1f} s")
-    print(json.dumps({"median_centre_mm_max": float(np.median([r["centre_mm_max"] for r in rows])),
-                      "median_rot_deg_max": float(np.median([r["rot_deg_max"] for r in rows])), "rows": rows}))
+        print(
+            f"{r['cameras']} cams seed {r['seed']}: centre max {r['centre_mm_max']:.1f} mm, rotation max {r['rot_deg_max']:.3f} deg, "
+            f"up {r['up_error_deg']:.2f} deg, scale x{r['scale_vs_truth']:.3f}, {r['seconds']:.1f} s"
+        )
+    print(
+        json.dumps(
+            {
+                "median_centre_mm_max": float(np.median([r["centre_mm_max"] for r in rows])),
+                "median_rot_deg_max": float(np.median([r["rot_deg_max"] for r in rows])),
+                "rows": rows,
+            }
+        )
+    )
 
 
 if __name__ == "__main__":

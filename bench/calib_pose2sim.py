@@ -47,18 +47,50 @@ def main() -> None:
     calib = demo / "calibration"
     ref = load_rig(calib / "Calib.qca.txt")
     with tempfile.TemporaryDirectory() as tmp:
-        s = mvcap("calib", "intrinsics", *[str(calib / "intrinsics" / f"int_{n}_img") for n in ref.names], "--board", "checker:4x7:60mm", "-o", f"{tmp}/intr.yaml")
+        s = mvcap(
+            "calib",
+            "intrinsics",
+            *[str(calib / "intrinsics" / f"int_{n}_img") for n in ref.names],
+            "--board",
+            "checker:4x7:60mm",
+            "-o",
+            f"{tmp}/intr.yaml",
+        )
     rows = []
     for c in s["cameras"]:
         r = ref[c["camera"]]
-        rows.append({"camera": c["camera"], "fx_rel": c["fx"] / r.K[0, 0] - 1, "fy_rel": c["fy"] / r.K[1, 1] - 1, "rms_px": c["rms_px"],
-                     "images": c["images_used"], "missed": c["images_missed"]})
-        print(f"{c['camera']}: fx {100 * rows[-1]['fx_rel']:+.2f} %, fy {100 * rows[-1]['fy_rel']:+.2f} %, RMS {c['rms_px']:.3f} px, {c['images_used']} images ({len(c['images_missed'])} without the board)")
+        rows.append(
+            {
+                "camera": c["camera"],
+                "fx_rel": c["fx"] / r.K[0, 0] - 1,
+                "fy_rel": c["fy"] / r.K[1, 1] - 1,
+                "rms_px": c["rms_px"],
+                "images": c["images_used"],
+                "missed": c["images_missed"],
+            }
+        )
+        print(
+            f"{c['camera']}: fx {100 * rows[-1]['fx_rel']:+.2f} %, fy {100 * rows[-1]['fy_rel']:+.2f} %, RMS {c['rms_px']:.3f} px, {c['images_used']} images ({len(c['images_missed'])} without the board)"
+        )
     out = {"intrinsics": rows}
     if not a.skip_refine:
         run = Path(a.run)
         if not (run / "triangulation.npz").exists():
-            subprocess.run([sys.executable, "-m", "mvcap.cli.main", "run", *sorted(map(str, (demo / "videos").glob("*.mp4"))), "--calib", str(calib / "Calib.qca.txt"), "-o", str(run), "--no-refine"], check=True)
+            subprocess.run(
+                [
+                    sys.executable,
+                    "-m",
+                    "mvcap.cli.main",
+                    "run",
+                    *sorted(map(str, (demo / "videos").glob("*.mp4"))),
+                    "--calib",
+                    str(calib / "Calib.qca.txt"),
+                    "-o",
+                    str(run),
+                    "--no-refine",
+                ],
+                check=True,
+            )
         with tempfile.TemporaryDirectory() as tmp:
             r = mvcap("calib", "refine", str(run), "-o", f"{tmp}/refined.yaml")
         h = r["held_out_median_px"]

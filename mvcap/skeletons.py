@@ -43,7 +43,9 @@ class KeypointSet:
         try:
             return self.names.index(name)
         except ValueError:
-            raise MvcapInputError(f"keypoint set '{self.name}' has no keypoint '{name}' (it has: {', '.join(self.names)})") from None
+            raise MvcapInputError(
+                f"keypoint set '{self.name}' has no keypoint '{name}' (it has: {', '.join(self.names)})"
+            ) from None
 
     def has(self, name: str) -> bool:
         return name in self.names
@@ -51,7 +53,9 @@ class KeypointSet:
     @cached_property
     def edges(self) -> np.ndarray:
         """(E, 2) int index pairs for drawing."""
-        return np.array([[self.names.index(a), self.names.index(b)] for a, b in self.edges_by_name], dtype=np.int64).reshape(-1, 2)
+        return np.array(
+            [[self.names.index(a), self.names.index(b)] for a, b in self.edges_by_name], dtype=np.int64
+        ).reshape(-1, 2)
 
     @cached_property
     def flip_pairs(self) -> np.ndarray:
@@ -110,47 +114,119 @@ def _limbs(prefixes=("left", "right")) -> list[tuple[str, str]]:
     out = []
     for s in prefixes:
         out += [
-            (f"{s}_shoulder", f"{s}_elbow"), (f"{s}_elbow", f"{s}_wrist"),
-            (f"{s}_hip", f"{s}_knee"), (f"{s}_knee", f"{s}_ankle"),
+            (f"{s}_shoulder", f"{s}_elbow"),
+            (f"{s}_elbow", f"{s}_wrist"),
+            (f"{s}_hip", f"{s}_knee"),
+            (f"{s}_knee", f"{s}_ankle"),
         ]
     return out
 
 
 _COCO17_NAMES = (
-    "nose", "left_eye", "right_eye", "left_ear", "right_ear",
-    "left_shoulder", "right_shoulder", "left_elbow", "right_elbow", "left_wrist", "right_wrist",
-    "left_hip", "right_hip", "left_knee", "right_knee", "left_ankle", "right_ankle",
+    "nose",
+    "left_eye",
+    "right_eye",
+    "left_ear",
+    "right_ear",
+    "left_shoulder",
+    "right_shoulder",
+    "left_elbow",
+    "right_elbow",
+    "left_wrist",
+    "right_wrist",
+    "left_hip",
+    "right_hip",
+    "left_knee",
+    "right_knee",
+    "left_ankle",
+    "right_ankle",
 )
 _FACE_EDGES = [("nose", "left_eye"), ("nose", "right_eye"), ("left_eye", "left_ear"), ("right_eye", "right_ear")]
-_TORSO4 = [("left_shoulder", "right_shoulder"), ("left_hip", "right_hip"), ("left_shoulder", "left_hip"), ("right_shoulder", "right_hip")]
-_FEET = [
-    (f"{s}_ankle", f"{s}_{p}") for s in ("left", "right") for p in ("big_toe", "small_toe", "heel")
+_TORSO4 = [
+    ("left_shoulder", "right_shoulder"),
+    ("left_hip", "right_hip"),
+    ("left_shoulder", "left_hip"),
+    ("right_shoulder", "right_hip"),
 ]
+_FEET = [(f"{s}_ankle", f"{s}_{p}") for s in ("left", "right") for p in ("big_toe", "small_toe", "heel")]
 
 COCO17 = KeypointSet("coco17", _COCO17_NAMES, tuple(_limbs() + _TORSO4 + _FACE_EDGES), "COCO-17 (MS COCO keypoints)")
 
 OPENPOSE_COCO18 = KeypointSet(
     "openpose_coco18",
     (
-        "nose", "neck", "right_shoulder", "right_elbow", "right_wrist", "left_shoulder", "left_elbow", "left_wrist",
-        "right_hip", "right_knee", "right_ankle", "left_hip", "left_knee", "left_ankle",
-        "right_eye", "left_eye", "right_ear", "left_ear",
+        "nose",
+        "neck",
+        "right_shoulder",
+        "right_elbow",
+        "right_wrist",
+        "left_shoulder",
+        "left_elbow",
+        "left_wrist",
+        "right_hip",
+        "right_knee",
+        "right_ankle",
+        "left_hip",
+        "left_knee",
+        "left_ankle",
+        "right_eye",
+        "left_eye",
+        "right_ear",
+        "left_ear",
     ),
-    tuple(_limbs() + [("neck", "left_shoulder"), ("neck", "right_shoulder"), ("neck", "left_hip"), ("neck", "right_hip"), ("neck", "nose")] + _FACE_EDGES),
+    tuple(
+        _limbs()
+        + [
+            ("neck", "left_shoulder"),
+            ("neck", "right_shoulder"),
+            ("neck", "left_hip"),
+            ("neck", "right_hip"),
+            ("neck", "nose"),
+        ]
+        + _FACE_EDGES
+    ),
     "OpenPose COCO (18 keypoints, with neck)",
 )
 
 BODY25 = KeypointSet(
     "body25",
     (
-        "nose", "neck", "right_shoulder", "right_elbow", "right_wrist", "left_shoulder", "left_elbow", "left_wrist",
-        "mid_hip", "right_hip", "right_knee", "right_ankle", "left_hip", "left_knee", "left_ankle",
-        "right_eye", "left_eye", "right_ear", "left_ear",
-        "left_big_toe", "left_small_toe", "left_heel", "right_big_toe", "right_small_toe", "right_heel",
+        "nose",
+        "neck",
+        "right_shoulder",
+        "right_elbow",
+        "right_wrist",
+        "left_shoulder",
+        "left_elbow",
+        "left_wrist",
+        "mid_hip",
+        "right_hip",
+        "right_knee",
+        "right_ankle",
+        "left_hip",
+        "left_knee",
+        "left_ankle",
+        "right_eye",
+        "left_eye",
+        "right_ear",
+        "left_ear",
+        "left_big_toe",
+        "left_small_toe",
+        "left_heel",
+        "right_big_toe",
+        "right_small_toe",
+        "right_heel",
     ),
     tuple(
         _limbs()
-        + [("neck", "left_shoulder"), ("neck", "right_shoulder"), ("neck", "mid_hip"), ("mid_hip", "left_hip"), ("mid_hip", "right_hip"), ("neck", "nose")]
+        + [
+            ("neck", "left_shoulder"),
+            ("neck", "right_shoulder"),
+            ("neck", "mid_hip"),
+            ("mid_hip", "left_hip"),
+            ("mid_hip", "right_hip"),
+            ("neck", "nose"),
+        ]
         + _FACE_EDGES
         + _FEET
     ),
@@ -160,32 +236,103 @@ BODY25 = KeypointSet(
 BODY25B = KeypointSet(
     "body25b",
     _COCO17_NAMES
-    + ("upper_neck", "head_top", "left_big_toe", "left_small_toe", "left_heel", "right_big_toe", "right_small_toe", "right_heel"),
-    tuple(_limbs() + _TORSO4 + _FACE_EDGES + _FEET + [("upper_neck", "head_top"), ("upper_neck", "left_shoulder"), ("upper_neck", "right_shoulder")]),
+    + (
+        "upper_neck",
+        "head_top",
+        "left_big_toe",
+        "left_small_toe",
+        "left_heel",
+        "right_big_toe",
+        "right_small_toe",
+        "right_heel",
+    ),
+    tuple(
+        _limbs()
+        + _TORSO4
+        + _FACE_EDGES
+        + _FEET
+        + [("upper_neck", "head_top"), ("upper_neck", "left_shoulder"), ("upper_neck", "right_shoulder")]
+    ),
     "OpenPose BODY_25B (experimental, COCO-17 order first)",
 )
 
 HALPE26 = KeypointSet(
     "halpe26",
     _COCO17_NAMES
-    + ("head", "neck", "mid_hip", "left_big_toe", "right_big_toe", "left_small_toe", "right_small_toe", "left_heel", "right_heel"),
-    tuple(_limbs() + _FACE_EDGES + _FEET + [("head", "neck"), ("neck", "left_shoulder"), ("neck", "right_shoulder"), ("neck", "mid_hip"), ("mid_hip", "left_hip"), ("mid_hip", "right_hip")]),
+    + (
+        "head",
+        "neck",
+        "mid_hip",
+        "left_big_toe",
+        "right_big_toe",
+        "left_small_toe",
+        "right_small_toe",
+        "left_heel",
+        "right_heel",
+    ),
+    tuple(
+        _limbs()
+        + _FACE_EDGES
+        + _FEET
+        + [
+            ("head", "neck"),
+            ("neck", "left_shoulder"),
+            ("neck", "right_shoulder"),
+            ("neck", "mid_hip"),
+            ("mid_hip", "left_hip"),
+            ("mid_hip", "right_hip"),
+        ]
+    ),
     "HALPE-26 (AlphaPose full body without face and hands)",
 )
 
 BLAZEPOSE33 = KeypointSet(
     "blazepose33",
     (
-        "nose", "left_eye_inner", "left_eye", "left_eye_outer", "right_eye_inner", "right_eye", "right_eye_outer",
-        "left_ear", "right_ear", "mouth_left", "mouth_right",
-        "left_shoulder", "right_shoulder", "left_elbow", "right_elbow", "left_wrist", "right_wrist",
-        "left_pinky", "right_pinky", "left_index", "right_index", "left_thumb", "right_thumb",
-        "left_hip", "right_hip", "left_knee", "right_knee", "left_ankle", "right_ankle",
-        "left_heel", "right_heel", "left_foot_index", "right_foot_index",
+        "nose",
+        "left_eye_inner",
+        "left_eye",
+        "left_eye_outer",
+        "right_eye_inner",
+        "right_eye",
+        "right_eye_outer",
+        "left_ear",
+        "right_ear",
+        "mouth_left",
+        "mouth_right",
+        "left_shoulder",
+        "right_shoulder",
+        "left_elbow",
+        "right_elbow",
+        "left_wrist",
+        "right_wrist",
+        "left_pinky",
+        "right_pinky",
+        "left_index",
+        "right_index",
+        "left_thumb",
+        "right_thumb",
+        "left_hip",
+        "right_hip",
+        "left_knee",
+        "right_knee",
+        "left_ankle",
+        "right_ankle",
+        "left_heel",
+        "right_heel",
+        "left_foot_index",
+        "right_foot_index",
     ),
     tuple(
-        _limbs() + _TORSO4
-        + [("nose", "left_eye"), ("nose", "right_eye"), ("left_eye", "left_ear"), ("right_eye", "right_ear"), ("mouth_left", "mouth_right")]
+        _limbs()
+        + _TORSO4
+        + [
+            ("nose", "left_eye"),
+            ("nose", "right_eye"),
+            ("left_eye", "left_ear"),
+            ("right_eye", "right_ear"),
+            ("mouth_left", "mouth_right"),
+        ]
         + [(f"{s}_wrist", f"{s}_{p}") for s in ("left", "right") for p in ("pinky", "index", "thumb")]
         + [(f"{s}_ankle", f"{s}_heel") for s in ("left", "right")]
         + [(f"{s}_heel", f"{s}_foot_index") for s in ("left", "right")]
@@ -196,9 +343,30 @@ BLAZEPOSE33 = KeypointSet(
 
 SMPL24_PARENTS = (-1, 0, 0, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 9, 9, 12, 13, 14, 16, 17, 18, 19, 20, 21)
 _SMPL24_NAMES = (
-    "pelvis", "left_hip", "right_hip", "spine1", "left_knee", "right_knee", "spine2", "left_ankle", "right_ankle",
-    "spine3", "left_foot", "right_foot", "neck", "left_collar", "right_collar", "head",
-    "left_shoulder", "right_shoulder", "left_elbow", "right_elbow", "left_wrist", "right_wrist", "left_hand", "right_hand",
+    "pelvis",
+    "left_hip",
+    "right_hip",
+    "spine1",
+    "left_knee",
+    "right_knee",
+    "spine2",
+    "left_ankle",
+    "right_ankle",
+    "spine3",
+    "left_foot",
+    "right_foot",
+    "neck",
+    "left_collar",
+    "right_collar",
+    "head",
+    "left_shoulder",
+    "right_shoulder",
+    "left_elbow",
+    "right_elbow",
+    "left_wrist",
+    "right_wrist",
+    "left_hand",
+    "right_hand",
 )
 SMPL24 = KeypointSet(
     "smpl24",
@@ -210,7 +378,15 @@ SMPL24 = KeypointSet(
 KEYPOINT_SETS: dict[str, KeypointSet] = {
     s.name: s for s in (COCO17, OPENPOSE_COCO18, BODY25, BODY25B, HALPE26, BLAZEPOSE33, SMPL24)
 }
-_ALIASES = {"coco": "coco17", "body_25": "body25", "body_25b": "body25b", "halpe": "halpe26", "blazepose": "blazepose33", "smpl": "smpl24", "coco18": "openpose_coco18"}
+_ALIASES = {
+    "coco": "coco17",
+    "body_25": "body25",
+    "body_25b": "body25b",
+    "halpe": "halpe26",
+    "blazepose": "blazepose33",
+    "smpl": "smpl24",
+    "coco18": "openpose_coco18",
+}
 
 
 def get_keypoint_set(name: str) -> KeypointSet:
@@ -235,8 +411,23 @@ def sets_with_count(k: int) -> list[KeypointSet]:
 CANONICAL25 = KeypointSet(
     "canonical25",
     _COCO17_NAMES
-    + ("left_heel", "right_heel", "left_big_toe", "right_big_toe", "left_small_toe", "right_small_toe", "neck", "head_top"),
-    tuple(_limbs() + _TORSO4 + _FACE_EDGES + _FEET + [("neck", "head_top"), ("neck", "left_shoulder"), ("neck", "right_shoulder")]),
+    + (
+        "left_heel",
+        "right_heel",
+        "left_big_toe",
+        "right_big_toe",
+        "left_small_toe",
+        "right_small_toe",
+        "neck",
+        "head_top",
+    ),
+    tuple(
+        _limbs()
+        + _TORSO4
+        + _FACE_EDGES
+        + _FEET
+        + [("neck", "head_top"), ("neck", "left_shoulder"), ("neck", "right_shoulder")]
+    ),
     "the estimator's canonical joints (COCO-17, feet, neck, head top)",
 )
 # a source's landmark that stands in for a canonical joint of another name; the placement differs (an

@@ -72,7 +72,10 @@ def joint_map() -> dict[str, tuple[list[str], list[str]]]:
         m[f"{side}_collar"] = ([f"clavicle.{s}"], [f"clavicle.{s}", f"shoulder01.{s}"])
         m[f"{side}_shoulder"] = ([f"upperarm01.{s}"], [f"upperarm01.{s}", f"upperarm02.{s}"])
         m[f"{side}_elbow"] = ([f"lowerarm01.{s}"], [f"lowerarm01.{s}", f"lowerarm02.{s}"])
-        m[f"{side}_wrist"] = ([f"wrist.{s}"], [f"wrist.{s}"] + [f"metacarpal{i}.{s}" for i in range(1, 5)] + [f"finger1-{k}.{s}" for k in (1, 2, 3)])
+        m[f"{side}_wrist"] = (
+            [f"wrist.{s}"],
+            [f"wrist.{s}"] + [f"metacarpal{i}.{s}" for i in range(1, 5)] + [f"finger1-{k}.{s}" for k in (1, 2, 3)],
+        )
         m[f"{side}_hand"] = ([f"finger{i}-1.{s}" for i in range(2, 6)], fingers)
     return m
 
@@ -91,7 +94,9 @@ def minimal_rotation(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.eye(3) + np.sin(ang) * K + (1 - np.cos(ang)) * (K @ K)
 
 
-def t_pose(verts: np.ndarray, heads: np.ndarray, W: np.ndarray, labels: list[str], parents: list[int]) -> tuple[np.ndarray, np.ndarray]:
+def t_pose(
+    verts: np.ndarray, heads: np.ndarray, W: np.ndarray, labels: list[str], parents: list[int]
+) -> tuple[np.ndarray, np.ndarray]:
     """Re-pose one Anny rest mesh (Anny frame) to a T-pose. Returns (vertices (V, 3), bone heads (104, 3))."""
     idx = {n: i for i, n in enumerate(labels)}
     nb = len(labels)
@@ -142,7 +147,14 @@ def joint_axis(J: np.ndarray, j: int) -> np.ndarray:
     return a / np.linalg.norm(a)
 
 
-def slab_support(points: np.ndarray, cand: np.ndarray, centre: np.ndarray, axis: np.ndarray, min_count: int = 48, max_count: int = 160) -> np.ndarray:
+def slab_support(
+    points: np.ndarray,
+    cand: np.ndarray,
+    centre: np.ndarray,
+    axis: np.ndarray,
+    min_count: int = 48,
+    max_count: int = 160,
+) -> np.ndarray:
     """Candidate vertices in a thin slab through ``centre`` across ``axis``: a ring around the limb or trunk."""
     off = points[cand] - centre
     along = np.abs(off @ axis)
@@ -174,10 +186,19 @@ def main() -> None:
     V = model.template_vertices.shape[0]
     nb = len(labels)
     W = np.zeros((V, nb))
-    np.add.at(W, (np.repeat(np.arange(V), model.vertex_bone_weights.shape[1]), model.vertex_bone_indices.numpy().reshape(-1)), model.vertex_bone_weights.numpy().reshape(-1))
+    np.add.at(
+        W,
+        (np.repeat(np.arange(V), model.vertex_bone_weights.shape[1]), model.vertex_bone_indices.numpy().reshape(-1)),
+        model.vertex_bone_weights.numpy().reshape(-1),
+    )
     W /= W.sum(1, keepdims=True)
 
-    dist = SimpleShapeDistribution(model, morphological_age_distribution=torch.distributions.Uniform(torch.tensor(20.0, dtype=torch.float64), torch.tensor(60.0, dtype=torch.float64)))
+    dist = SimpleShapeDistribution(
+        model,
+        morphological_age_distribution=torch.distributions.Uniform(
+            torch.tensor(20.0, dtype=torch.float64), torch.tensor(60.0, dtype=torch.float64)
+        ),
+    )
     _, phen = dist.sample(args.samples)
     X = np.zeros((args.samples, V, 3))
     Jb = np.zeros((args.samples, nb, 3))
@@ -231,8 +252,14 @@ def main() -> None:
         support = slab_support(mean, cand, J[:, j].mean(0), joint_axis(J.mean(0), j))
         J_regressor[j, support] = fit_regressor(X[fit], J[fit, j], support)
     J_err = np.linalg.norm(np.einsum("jv,svc->sjc", J_regressor, X[fit]) - J[fit], axis=-1)
-    print(f"joint regressor: error vs Anny's bones median {np.median(J_err) * 1000:.1f} mm, max {J_err.max() * 1000:.1f} mm ({(J_regressor > 0).sum()} non-zero weights)", file=sys.stderr)
-    print("  per joint max (mm): " + ", ".join(f"{nm} {e * 1000:.1f}" for nm, e in zip(SMPL24.names, J_err.max(0))), file=sys.stderr)
+    print(
+        f"joint regressor: error vs Anny's bones median {np.median(J_err) * 1000:.1f} mm, max {J_err.max() * 1000:.1f} mm ({(J_regressor > 0).sum()} non-zero weights)",
+        file=sys.stderr,
+    )
+    print(
+        "  per joint max (mm): " + ", ".join(f"{nm} {e * 1000:.1f}" for nm, e in zip(SMPL24.names, J_err.max(0))),
+        file=sys.stderr,
+    )
 
     # Landmarks.
     landmarks: dict[str, tuple[dict[int, float], dict[int, float]]] = {}
@@ -245,11 +272,14 @@ def main() -> None:
         # Anny's weights spread over hundreds of vertices; refit a sparse convex regressor
         # (<= 64 vertices of the original support) that reproduces it on the T-posed samples.
         nz = np.flatnonzero(w)
-        target = X[fit][:, nz] .transpose(0, 2, 1) @ w[nz]  # (S, 3)
+        target = X[fit][:, nz].transpose(0, 2, 1) @ w[nz]  # (S, 3)
         support = nz[np.argsort(np.linalg.norm(mean[nz] - target.mean(0), axis=1))[:64]]
         ws = fit_regressor(X[fit], target, support)
         kp_err = np.linalg.norm(np.einsum("k,skc->sc", ws, X[fit][:, support]) - target, axis=1).max()
-        print(f"  keypoint {name}: {len(nz)} -> {(ws > 0).sum()} vertices, max error {kp_err * 1000:.1f} mm", file=sys.stderr)
+        print(
+            f"  keypoint {name}: {len(nz)} -> {(ws > 0).sum()} vertices, max error {kp_err * 1000:.1f} mm",
+            file=sys.stderr,
+        )
         landmarks[name] = ({int(v): float(x) for v, x in zip(support, ws) if x > 0}, {})
 
     faces = model.faces.numpy()
@@ -289,7 +319,9 @@ def main() -> None:
     landmarks["upper_neck"] = (bone_landmark(["neck03"], 64), {})
     table = LandmarkTable.from_dict(landmarks, 24)
 
-    kintree = np.stack([np.array([4294967295] + list(SMPL24_PARENTS[1:]), dtype=np.int64), np.arange(24, dtype=np.int64)])
+    kintree = np.stack(
+        [np.array([4294967295] + list(SMPL24_PARENTS[1:]), dtype=np.int64), np.arange(24, dtype=np.int64)]
+    )
     stature = lambda b1: float(np.ptp((mean + b1 * shapedirs[..., 0])[:, 1]))  # noqa: E731
     info = {
         "source": f"anny {anny.__version__} (PyPI), topology 'anny-notongue', rig 'anny'",

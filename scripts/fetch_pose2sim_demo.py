@@ -44,8 +44,9 @@ def fetch() -> Path:
     dest = cache_root()
     dest.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory() as tmp:
-        subprocess.run([sys.executable, "-m", "pip", "download", "--no-deps", "-q", f"pose2sim=={VERSION}", "-d", tmp],
-                       check=True)
+        subprocess.run(
+            [sys.executable, "-m", "pip", "download", "--no-deps", "-q", f"pose2sim=={VERSION}", "-d", tmp], check=True
+        )
         wheel = next(Path(tmp).glob("pose2sim-*.whl"))
         with zipfile.ZipFile(wheel) as zf:
             members = [m for m in zf.namelist() if any(m.startswith(f"Pose2Sim/{d}/") for d in DEMOS)]
@@ -63,7 +64,9 @@ def main(argv: list[str] | None = None) -> None:
         description=f"Fetch Pose2Sim {VERSION}'s demo captures ({', '.join(DEMOS)}) from its PyPI wheel into {cache_root()} "
         "(set MVCAP_DATA to change the cache) and print the folder that holds them. Nothing is written into the repository.",
     )
-    parser.add_argument("--where", action="store_true", help="print the cache folder and whether the demos are in it; fetch nothing")
+    parser.add_argument(
+        "--where", action="store_true", help="print the cache folder and whether the demos are in it; fetch nothing"
+    )
     args = parser.parse_args(argv)
     if args.where:
         root = demo_root()

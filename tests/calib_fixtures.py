@@ -54,8 +54,9 @@ def without_extras(cam: Camera) -> Camera:
     return cam.with_(time_offset=0.0, video=None)
 
 
-
-def board_pictures(board, cam: Camera, n: int, seed: int = 0, distance: float = 1.2, spread: float = 1.0) -> list[np.ndarray]:
+def board_pictures(
+    board, cam: Camera, n: int, seed: int = 0, distance: float = 1.2, spread: float = 1.0
+) -> list[np.ndarray]:
     """n (H, W, 3) uint8 pictures of ``board`` at varied poses in front of ``cam`` (its intrinsics only)."""
     import cv2
 

@@ -18,13 +18,17 @@ from mvcap.io.video import write_video
 
 
 # Model files and other caches go to a test folder, never the user's own cache.
-os.environ.setdefault("MVCAP_HOME", os.environ.get("MVCAP_TEST_HOME", str(Path(tempfile.gettempdir()) / "mvcap-test-home")))
+os.environ.setdefault(
+    "MVCAP_HOME", os.environ.get("MVCAP_TEST_HOME", str(Path(tempfile.gettempdir()) / "mvcap-test-home"))
+)
 
 
 def circle_rig(n: int = 4, radius: float = 3.0, height: float = 1.5, size=(64, 48), f: float = 60.0) -> Rig:
     """n cameras on a circle of ``radius`` m at ``height`` m (+z up), facing a point 1 m up."""
     lens = RingLens(distortion=(0.01, -0.005, 0.001, 0.0005, 0.0), off_centre=False)
-    return dataclasses.replace(ring_rig(n, radius, height, size, f, lens, phase=0.0, stagger=0.0), source="<circle_rig>")
+    return dataclasses.replace(
+        ring_rig(n, radius, height, size, f, lens, phase=0.0, stagger=0.0), source="<circle_rig>"
+    )
 
 
 def counter_frames(n: int, size=(64, 48), start: int = 0) -> list[np.ndarray]:

@@ -20,12 +20,30 @@ from mvcap.rotations import axis_angle_to_matrix_np
 # rough SMPL rest joints (metres, SMPL model frame: +y up, body faces +z, left at +x)
 REST_JOINTS = np.array(
     [
-        [0.00, 0.00, 0.00], [0.06, -0.09, 0.00], [-0.06, -0.09, 0.00], [0.00, 0.11, -0.02],
-        [0.10, -0.47, 0.01], [-0.10, -0.47, 0.01], [0.00, 0.25, 0.00], [0.09, -0.87, -0.03],
-        [-0.09, -0.87, -0.03], [0.00, 0.30, 0.02], [0.11, -0.93, 0.09], [-0.11, -0.93, 0.09],
-        [0.00, 0.51, -0.01], [0.08, 0.41, 0.00], [-0.08, 0.41, 0.00], [0.01, 0.60, 0.04],
-        [0.18, 0.44, -0.01], [-0.18, 0.44, -0.01], [0.44, 0.43, -0.03], [-0.44, 0.43, -0.03],
-        [0.69, 0.44, -0.03], [-0.69, 0.44, -0.03], [0.77, 0.43, -0.04], [-0.77, 0.43, -0.04],
+        [0.00, 0.00, 0.00],
+        [0.06, -0.09, 0.00],
+        [-0.06, -0.09, 0.00],
+        [0.00, 0.11, -0.02],
+        [0.10, -0.47, 0.01],
+        [-0.10, -0.47, 0.01],
+        [0.00, 0.25, 0.00],
+        [0.09, -0.87, -0.03],
+        [-0.09, -0.87, -0.03],
+        [0.00, 0.30, 0.02],
+        [0.11, -0.93, 0.09],
+        [-0.11, -0.93, 0.09],
+        [0.00, 0.51, -0.01],
+        [0.08, 0.41, 0.00],
+        [-0.08, 0.41, 0.00],
+        [0.01, 0.60, 0.04],
+        [0.18, 0.44, -0.01],
+        [-0.18, 0.44, -0.01],
+        [0.44, 0.43, -0.03],
+        [-0.44, 0.43, -0.03],
+        [0.69, 0.44, -0.03],
+        [-0.69, 0.44, -0.03],
+        [0.77, 0.43, -0.04],
+        [-0.77, 0.43, -0.04],
     ]
 )
 PARENTS = np.array(SMPL24_PARENTS)
@@ -43,9 +61,13 @@ class ToyMotion:
     transl: np.ndarray  # (T, 3)
     fps: float
 
-    def skeleton(self, up_axis: str = "unknown", betas: np.ndarray | None = None, valid: np.ndarray | None = None) -> SkeletonMotion:
+    def skeleton(
+        self, up_axis: str = "unknown", betas: np.ndarray | None = None, valid: np.ndarray | None = None
+    ) -> SkeletonMotion:
         """The exporters' value for this motion (its rest joints, parents, rotvecs, translations and fps)."""
-        return SkeletonMotion(self.joints, self.parents, self.rotvecs, self.transl, self.fps, up_axis=up_axis, betas=betas, valid=valid)
+        return SkeletonMotion(
+            self.joints, self.parents, self.rotvecs, self.transl, self.fps, up_axis=up_axis, betas=betas, valid=valid
+        )
 
 
 def toy_motion(T: int = 5, seed: int = 0, per_joint: int = 3, max_angle: float = 1.2) -> ToyMotion:

@@ -24,8 +24,10 @@ def pose2sim_demo(name: str = "Demo_SinglePerson") -> Path:
     """The folder of one Pose2Sim demo, or a pytest skip that says how to fetch it."""
     root = _fetch.demo_root()
     if root is None:
-        pytest.skip(f"Pose2Sim's demo clips are not in {_fetch.cache_root()}: run "
-                    "`python scripts/fetch_pose2sim_demo.py` (needs PyPI) to fetch them")
+        pytest.skip(
+            f"Pose2Sim's demo clips are not in {_fetch.cache_root()}: run "
+            "`python scripts/fetch_pose2sim_demo.py` (needs PyPI) to fetch them"
+        )
     return root / name
 
 

@@ -39,7 +39,15 @@ def make_run(tmp_path, with_videos=True, with_fit=True):
         run.manifest["inputs"]["keypoints"] = {"path": str(tmp_path / "kp"), "sha256": "0" * 64}
         from mvcap.io.timeline import SyncTable
 
-        table = SyncTable(tuple(rig.names), np.arange(T) / 25.0, np.repeat(np.arange(T)[:, None], 2, 1), np.zeros((T, 2)), 25.0, np.zeros(2), np.full(2, 25.0))
+        table = SyncTable(
+            tuple(rig.names),
+            np.arange(T) / 25.0,
+            np.repeat(np.arange(T)[:, None], 2, 1),
+            np.zeros((T, 2)),
+            25.0,
+            np.zeros(2),
+            np.full(2, 25.0),
+        )
     table.save(run.file("sync.npz"))
     run.record_calibration(rig.to_record())
     run.record_config({"fit": {"body_model": None}})
@@ -52,16 +60,32 @@ def make_run(tmp_path, with_videos=True, with_fit=True):
         glob = np.tile([np.pi / 2, 0.0, 0.0], (T, 1))  # model +y up -> world +z up
         transl = np.tile([0.0, 0.0, 1.0], (T, 1))
         with torch.no_grad():
-            out = BodyModel(data)(torch.tensor(glob, dtype=torch.float32), torch.zeros(T, 69), None, torch.tensor(transl, dtype=torch.float32))
+            out = BodyModel(data)(
+                torch.tensor(glob, dtype=torch.float32),
+                torch.zeros(T, 69),
+                None,
+                torch.tensor(transl, dtype=torch.float32),
+            )
         joints = out.joints.numpy().astype(np.float64)
         valid = np.ones(T, bool)
         valid[INVALID] = False
         result = SmplResult(
-            poses=np.concatenate([glob, np.zeros((T, 69))], 1), trans=transl, betas=np.zeros(10), joints=joints,
-            model_keypoints=joints[:, : len(ks)], keypoints3d=np.concatenate([joints[:, : len(ks)], np.ones((T, len(ks), 1))], -1),
-            keypoint_set="coco17", keypoint_names=np.array(ks.names), camera_names=np.array(rig.names),
-            frame_times=np.arange(T) / 25.0, valid=valid, reproj_error_px=np.ones((T, 2)), mocap_framerate=25.0,
-            body_model=data.name, body_model_sha256=data.sha256, up_axis="+z",
+            poses=np.concatenate([glob, np.zeros((T, 69))], 1),
+            trans=transl,
+            betas=np.zeros(10),
+            joints=joints,
+            model_keypoints=joints[:, : len(ks)],
+            keypoints3d=np.concatenate([joints[:, : len(ks)], np.ones((T, len(ks), 1))], -1),
+            keypoint_set="coco17",
+            keypoint_names=np.array(ks.names),
+            camera_names=np.array(rig.names),
+            frame_times=np.arange(T) / 25.0,
+            valid=valid,
+            reproj_error_px=np.ones((T, 2)),
+            mocap_framerate=25.0,
+            body_model=data.name,
+            body_model_sha256=data.sha256,
+            up_axis="+z",
         )
         save_smpl_npz(run.file("smpl.npz"), result)
         with run.running("fit", "k", ["smpl.npz"]):

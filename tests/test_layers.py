@@ -71,7 +71,13 @@ def _imports(path: Path, root: Path) -> list[tuple[str, int]]:
             if name.split(".")[0] != "mvcap":
                 continue
             if name == "mvcap":  # "from mvcap import x": x may be a subpackage
-                out += [(f"mvcap.{a.name}" if (root / a.name).exists() or (root / f"{a.name}.py").exists() else "mvcap", node.lineno) for a in node.names]
+                out += [
+                    (
+                        f"mvcap.{a.name}" if (root / a.name).exists() or (root / f"{a.name}.py").exists() else "mvcap",
+                        node.lineno,
+                    )
+                    for a in node.names
+                ]
             else:
                 out.append((name, node.lineno))
     return out
@@ -87,9 +93,13 @@ def layer_violations(root: Path = PACKAGE) -> list[str]:
             if t_unit == unit:
                 continue
             if t_layer > layer:
-                bad.append(f"{path.relative_to(root.parent)}:{line}: {module} (layer {layer}, {unit}) imports {target} (layer {t_layer}, {t_unit}): upwards")
+                bad.append(
+                    f"{path.relative_to(root.parent)}:{line}: {module} (layer {layer}, {unit}) imports {target} (layer {t_layer}, {t_unit}): upwards"
+                )
             elif t_layer == layer:
-                bad.append(f"{path.relative_to(root.parent)}:{line}: {module} imports {target}: sideways within layer {layer} ({unit} -> {t_unit})")
+                bad.append(
+                    f"{path.relative_to(root.parent)}:{line}: {module} imports {target}: sideways within layer {layer} ({unit} -> {t_unit})"
+                )
     return bad
 
 
@@ -106,7 +116,10 @@ def _module_graph(root: Path = PACKAGE) -> dict[str, set[str]]:
                 names = [a.name for a in node.names]
             elif isinstance(node, ast.ImportFrom):
                 if node.level:
-                    base = ".".join(package.split(".")[: len(package.split(".")) - node.level + 1] + ([node.module] if node.module else []))
+                    base = ".".join(
+                        package.split(".")[: len(package.split(".")) - node.level + 1]
+                        + ([node.module] if node.module else [])
+                    )
                 else:
                     base = node.module or ""
                 names = [f"{base}.{a.name}" if f"{base}.{a.name}" in modules else base for a in node.names]

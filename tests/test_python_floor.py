@@ -29,7 +29,10 @@ def test_requires_python_is_the_floor_the_classifiers_name():
 
 def _python_3_10() -> str | None:
     """A working Python 3.10 interpreter: ``python3.10`` on the PATH, else pyenv's; None when there is none."""
-    candidates = [shutil.which("python3.10"), *map(str, sorted(Path.home().glob(".pyenv/versions/3.10*/bin/python3.10")))]
+    candidates = [
+        shutil.which("python3.10"),
+        *map(str, sorted(Path.home().glob(".pyenv/versions/3.10*/bin/python3.10"))),
+    ]
     for exe in filter(None, candidates):
         proc = subprocess.run([exe, "-c", "import sys; print(sys.version_info[:2])"], capture_output=True, text=True)
         if proc.returncode == 0 and proc.stdout.strip() == "(3, 10)":
@@ -40,7 +43,9 @@ def _python_3_10() -> str | None:
 def test_the_package_compiles_under_python_3_10(tmp_path):
     exe = _python_3_10()
     if exe is None:
-        pytest.skip("no working python3.10 (PATH or pyenv): the oldest Python requires-python allows is not installed here")
+        pytest.skip(
+            "no working python3.10 (PATH or pyenv): the oldest Python requires-python allows is not installed here"
+        )
     files = sorted(str(p) for p in PACKAGE.rglob("*.py"))
     script = (
         "import py_compile, sys\n"
@@ -62,7 +67,8 @@ def _unguarded_imports(tree: ast.AST) -> list[tuple[int, str]]:
     guarded: set[int] = set()
     for node in ast.walk(tree):
         if isinstance(node, ast.Try) and any(
-            h.type is not None and ("ImportError" in ast.unparse(h.type) or "ModuleNotFoundError" in ast.unparse(h.type))
+            h.type is not None
+            and ("ImportError" in ast.unparse(h.type) or "ModuleNotFoundError" in ast.unparse(h.type))
             for h in node.handlers
         ):
             guarded.update(id(n) for stmt in node.body for n in ast.walk(stmt))

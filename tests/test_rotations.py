@@ -7,7 +7,11 @@ import pytest
 import torch
 
 from mvcap.rotations import (
-    SMALL_ANGLE_SQ, axis_angle_to_matrix, axis_angle_to_matrix_np, matrix_to_axis_angle, matrix_to_axis_angle_np,
+    SMALL_ANGLE_SQ,
+    axis_angle_to_matrix,
+    axis_angle_to_matrix_np,
+    matrix_to_axis_angle,
+    matrix_to_axis_angle_np,
 )
 
 # 0, either side of the cutoff (1e-6 rad), small, ordinary and near pi
@@ -36,7 +40,9 @@ def test_the_cutoff_sits_where_both_formulas_agree():
     theta = np.sqrt(SMALL_ANGLE_SQ)
     for t in (theta * 0.999, theta * 1.001):
         assert abs((1 - t * t / 6) - np.sin(t) / t) < 1e-15
-        assert abs((0.5 - t * t / 24) - (1 - np.cos(t)) / (t * t)) < 1e-4  # (1 - cos t) / t² loses digits; b multiplies |K|² ~ t²
+        assert (
+            abs((0.5 - t * t / 24) - (1 - np.cos(t)) / (t * t)) < 1e-4
+        )  # (1 - cos t) / t² loses digits; b multiplies |K|² ~ t²
 
 
 def _old_bundle_rodrigues(rvec: np.ndarray) -> np.ndarray:
@@ -50,7 +56,9 @@ def _old_bundle_rodrigues(rvec: np.ndarray) -> np.ndarray:
     Kx = np.stack([zero, -kz, ky, kz, zero, -kx, -ky, kx, zero], -1).reshape(*r.shape[:-1], 3, 3)
     s, c = np.sin(theta)[..., None], np.cos(theta)[..., None]
     R = np.eye(3) + s * Kx + (1 - c) * (Kx @ Kx)
-    Rs = np.eye(3) + np.stack([zero, -r[..., 2], r[..., 1], r[..., 2], zero, -r[..., 0], -r[..., 1], r[..., 0], zero], -1).reshape(*r.shape[:-1], 3, 3)
+    Rs = np.eye(3) + np.stack(
+        [zero, -r[..., 2], r[..., 1], r[..., 2], zero, -r[..., 0], -r[..., 1], r[..., 0], zero], -1
+    ).reshape(*r.shape[:-1], 3, 3)
     return np.where(small[..., None], Rs, R)
 
 
@@ -96,6 +104,8 @@ def test_gradcheck_the_torch_conversions(scale):
     assert torch.autograd.gradcheck(axis_angle_to_matrix, (r,), eps=1e-7 if scale > 1e-6 else 1e-12, atol=1e-6)
     if scale > 1e-6:
         R = axis_angle_to_matrix(r.detach()).requires_grad_()
-        assert torch.autograd.gradcheck(lambda M: matrix_to_axis_angle(rot6d_to_matrix(matrix_to_rot6d(M))), (R,), eps=1e-7, atol=1e-6)
+        assert torch.autograd.gradcheck(
+            lambda M: matrix_to_axis_angle(rot6d_to_matrix(matrix_to_rot6d(M))), (R,), eps=1e-7, atol=1e-6
+        )
     x6 = torch.randn(4, 6, generator=g, dtype=torch.float64, requires_grad=True)
     assert torch.autograd.gradcheck(rot6d_to_matrix, (x6,), eps=1e-7, atol=1e-6)

@@ -51,9 +51,15 @@ def check_out_folder(out: Path) -> None:
     if not out.is_dir():
         return
     strangers = [
-        p.name for p in sorted(out.iterdir())
-        if not (p.name in SUMMARY_FILES or _summary_temp(p.name) or p.name == PARTIAL or p.name.startswith(".mvcap-")
-                or (p.is_dir() and (p / MANIFEST).is_file()))
+        p.name
+        for p in sorted(out.iterdir())
+        if not (
+            p.name in SUMMARY_FILES
+            or _summary_temp(p.name)
+            or p.name == PARTIAL
+            or p.name.startswith(".mvcap-")
+            or (p.is_dir() and (p / MANIFEST).is_file())
+        )
     ]
     if strangers:
         shown = ", ".join(strangers[:5]) + (" ..." if len(strangers) > 5 else "")
@@ -86,7 +92,9 @@ def clean_partial(out: Path, results: list[dict]) -> None:
         work.rmdir()
 
 
-def run_batch(study: str, trials: list[Trial], settings: BatchSettings, executor: Executor, log: Callable[[str], None], progress) -> dict:
+def run_batch(
+    study: str, trials: list[Trial], settings: BatchSettings, executor: Executor, log: Callable[[str], None], progress
+) -> dict:
     """Run every trial, logging one line per trial, then write the summary. Returns the summary record
     (``failed``: the ids of the failed trials). ``progress(description, total, unit)`` as in :mod:`mvcap.cli.common`.
 
@@ -97,12 +105,16 @@ def run_batch(study: str, trials: list[Trial], settings: BatchSettings, executor
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as e:
-        raise MvcapInputError(f"{out}: cannot make the study's output folder ({e.strerror or e}); choose another -o") from None
+        raise MvcapInputError(
+            f"{out}: cannot make the study's output folder ({e.strerror or e}); choose another -o"
+        ) from None
     with batch_lock(out):
         return _run_locked(study, trials, settings, executor, log, progress)
 
 
-def _run_locked(study: str, trials: list[Trial], settings: BatchSettings, executor: Executor, log: Callable[[str], None], progress) -> dict:
+def _run_locked(
+    study: str, trials: list[Trial], settings: BatchSettings, executor: Executor, log: Callable[[str], None], progress
+) -> dict:
     """:func:`run_batch` once the output folder is locked."""
     from mvcap.batch import executors as ex
 
@@ -117,6 +129,7 @@ def _run_locked(study: str, trials: list[Trial], settings: BatchSettings, execut
     results: dict[str, dict] = {}
     t0 = time.perf_counter()
     with progress("trials", len(trials), "trials") as bar:
+
         def on_result(r: dict) -> None:
             results[r["trial"]] = r
             log(f"[{len(results)}/{len(trials)}] {r['trial']}: {_status_line(r)}")
@@ -147,8 +160,14 @@ def _run_locked(study: str, trials: list[Trial], settings: BatchSettings, execut
     rows = summary_rows(out, ordered)
     paths = write_summary(out, study, rows, {"executor": executor.describe(), "wall_s": round(wall, 3)})
     failed = list(dict.fromkeys(r["trial"] for r in rows if r["status"] == "failed"))
-    return {"out": str(out), "wall_s": round(wall, 3), "summary": [str(p) for p in paths], "trials": rows, "failed": failed,
-            "counts": trial_counts(rows)}
+    return {
+        "out": str(out),
+        "wall_s": round(wall, 3),
+        "summary": [str(p) for p in paths],
+        "trials": rows,
+        "failed": failed,
+        "counts": trial_counts(rows),
+    }
 
 
 def _status_line(r: dict) -> str:
@@ -156,4 +175,6 @@ def _status_line(r: dict) -> str:
         return f"FAILED: {r.get('error')}"
     if r["status"] == "skipped":
         return "finished earlier, skipped"
-    return f"done in {r['seconds']:.1f} s" + (" (another worker finished it first)" if r.get("placed") == "duplicate" else "")
+    return f"done in {r['seconds']:.1f} s" + (
+        " (another worker finished it first)" if r.get("placed") == "duplicate" else ""
+    )

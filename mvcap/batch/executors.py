@@ -43,7 +43,9 @@ def _init_worker(threads: int) -> None:
         ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
 
 
-def run_local(trials: list[Trial], settings: BatchSettings, workers: int, resume: dict[str, Path], on_result: OnResult) -> None:
+def run_local(
+    trials: list[Trial], settings: BatchSettings, workers: int, resume: dict[str, Path], on_result: OnResult
+) -> None:
     """Run the trials on ``workers`` local processes, each with cores // workers threads (or ``settings.threads``).
 
     A worker process that dies (killed, out of memory) fails the trials it had not returned,
@@ -60,7 +62,10 @@ def run_local(trials: list[Trial], settings: BatchSettings, workers: int, resume
                 try:
                     result = f.result()
                 except BrokenProcessPool:
-                    result = _failed(futures[f], "a worker process died (killed or out of memory) while this trial ran or waited; run the batch again to resume it")
+                    result = _failed(
+                        futures[f],
+                        "a worker process died (killed or out of memory) while this trial ran or waited; run the batch again to resume it",
+                    )
                 on_result(result)
         except KeyboardInterrupt:
             pool.shutdown(wait=False, cancel_futures=True)
@@ -110,7 +115,11 @@ def _visible_here(paths: list[str], probe: str, token: str, out: str) -> dict:
 
     import mvcap
 
-    report = {"host": socket.gethostname(), "missing": [p for p in paths if not os.path.exists(p)], "mvcap": mvcap.__version__}
+    report = {
+        "host": socket.gethostname(),
+        "missing": [p for p in paths if not os.path.exists(p)],
+        "mvcap": mvcap.__version__,
+    }
     try:
         report["probe"] = Path(probe).read_text(encoding="utf-8") == token
     except OSError:
@@ -136,7 +145,9 @@ def check_shared_filesystem(client, trials: list[Trial], out: Path, wait_s: floa
     try:
         client.wait_for_workers(1, timeout=wait_s)
     except TimeoutError:
-        raise MvcapInputError(f"no Dask worker connected to the scheduler within {wait_s:g} s (start them with 'dask worker ADDRESS')") from None
+        raise MvcapInputError(
+            f"no Dask worker connected to the scheduler within {wait_s:g} s (start them with 'dask worker ADDRESS')"
+        ) from None
     token = uuid.uuid4().hex
     probe = out / f".mvcap-probe-{token}"
     probe.write_text(token, encoding="utf-8")
@@ -152,20 +163,32 @@ def check_shared_filesystem(client, trials: list[Trial], out: Path, wait_s: floa
             more = f" and {len(r['missing']) - 3} more" if len(r["missing"]) > 3 else ""
             problems.append(f"{who} cannot see {', '.join(r['missing'][:3])}{more}")
         if not r["probe"]:
-            problems.append(f"{who} does not see the output folder {out} as this machine does (a file written here did not read back there)")
+            problems.append(
+                f"{who} does not see the output folder {out} as this machine does (a file written here did not read back there)"
+            )
         elif not r["writable"]:
             problems.append(f"{who} cannot write into the output folder {out}")
         if r["mvcap"] != mvcap.__version__:
-            problems.append(f"{who} runs mvcap {r['mvcap']}, this machine {mvcap.__version__} (install the same version on every worker)")
+            problems.append(
+                f"{who} runs mvcap {r['mvcap']}, this machine {mvcap.__version__} (install the same version on every worker)"
+            )
     if problems:
         raise MvcapInputError(
-            "; ".join(problems) + ". Every worker must see the study's inputs and the output folder at the same paths (a shared "
+            "; ".join(problems)
+            + ". Every worker must see the study's inputs and the output folder at the same paths (a shared "
             "filesystem mounted alike everywhere) and run the same mvcap; nothing was run"
         )
     return len(reports)
 
 
-def run_dask(client, trials: list[Trial], settings: BatchSettings, resume: dict[str, Path], on_result: OnResult, resources: dict | None = None) -> None:
+def run_dask(
+    client,
+    trials: list[Trial],
+    settings: BatchSettings,
+    resume: dict[str, Path],
+    on_result: OnResult,
+    resources: dict | None = None,
+) -> None:
     """Submit every trial to the Dask cluster of ``client``; a trial whose worker dies is rerun elsewhere by the
     scheduler (up to its ``allowed-failures``), then recorded as failed.
 
@@ -175,7 +198,16 @@ def run_dask(client, trials: list[Trial], settings: BatchSettings, resume: dict[
     batch = uuid.uuid4().hex[:8]
     futures = {}
     for t in trials:
-        f = client.submit(run_trial, t, settings, settings.threads, resume.get(t.id), key=f"mvcap-trial-{t.id}-{batch}", pure=False, resources=resources)
+        f = client.submit(
+            run_trial,
+            t,
+            settings,
+            settings.threads,
+            resume.get(t.id),
+            key=f"mvcap-trial-{t.id}-{batch}",
+            pure=False,
+            resources=resources,
+        )
         futures[f.key] = (f, t)
     try:
         for f in distributed.as_completed([f for f, _ in futures.values()]):
@@ -223,19 +255,30 @@ def jobqueue_cluster(q: JobQueueSettings, threads: int):
         import dask_jobqueue
     except ImportError:
         raise MvcapInputError(f"--{q.kind} needs dask-jobqueue: {_CLUSTER_HINT}") from None
-    cls = {"slurm": dask_jobqueue.SLURMCluster, "pbs": dask_jobqueue.PBSCluster, "lsf": dask_jobqueue.LSFCluster}[q.kind]
+    cls = {"slurm": dask_jobqueue.SLURMCluster, "pbs": dask_jobqueue.PBSCluster, "lsf": dask_jobqueue.LSFCluster}[
+        q.kind
+    ]
     env = [f"export {v}={threads}" for v in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")]
     try:
         return cls(
-            queue=q.queue, account=q.account, cores=q.cores, processes=1, memory=q.memory, walltime=q.walltime,
-            job_extra_directives=[*_gpu_directives(q.kind, q.gpus), *q.directives], job_script_prologue=env,
-            worker_extra_args=["--resources", f"cpu={q.cores}"], python=sys.executable,
+            queue=q.queue,
+            account=q.account,
+            cores=q.cores,
+            processes=1,
+            memory=q.memory,
+            walltime=q.walltime,
+            job_extra_directives=[*_gpu_directives(q.kind, q.gpus), *q.directives],
+            job_script_prologue=env,
+            worker_extra_args=["--resources", f"cpu={q.cores}"],
+            python=sys.executable,
         )
     except ValueError as e:
         raise MvcapInputError(f"--{q.kind}: {e}") from None
 
 
-def run_jobqueue(q: JobQueueSettings, trials: list[Trial], settings: BatchSettings, resume: dict[str, Path], on_result: OnResult, log) -> None:
+def run_jobqueue(
+    q: JobQueueSettings, trials: list[Trial], settings: BatchSettings, resume: dict[str, Path], on_result: OnResult, log
+) -> None:
     """Start ``q.jobs`` batch jobs, run the trials on their workers, and stop the jobs at the end."""
     distributed = _import_distributed()
     threads = settings.threads or 1

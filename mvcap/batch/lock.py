@@ -70,7 +70,9 @@ def batch_lock(out: Path) -> Iterator[Path]:
         try:
             fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
         except OSError as e:
-            raise MvcapInputError(f"{out}: cannot write into the study's output folder ({e.strerror or e}); choose another -o") from None
+            raise MvcapInputError(
+                f"{out}: cannot write into the study's output folder ({e.strerror or e}); choose another -o"
+            ) from None
         if not _try_lock(fd):
             os.close(fd)
             raise MvcapInputError(

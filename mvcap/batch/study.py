@@ -73,14 +73,24 @@ class Trial:
     def settings(self) -> dict:
         """The trial's own settings (its manifest cells) in a ``--config`` file's layout, to go over the batch's;
         its inputs too (calib, videos, keypoints), which replace any a batch's ``--config`` file names."""
-        own: dict = {"calib": str(self.calib), "videos": [str(v) for v in self.videos], "keypoints": str(self.keypoints) if self.keypoints else None}
+        own: dict = {
+            "calib": str(self.calib),
+            "videos": [str(v) for v in self.videos],
+            "keypoints": str(self.keypoints) if self.keypoints else None,
+        }
         if self.fps is not None:
             own["sync"] = {"fps": self.fps}
-        for key, value in (("exports", list(self.exports) if self.exports else None), ("keypoint_set", self.keypoint_set), ("person", self.person)):
+        for key, value in (
+            ("exports", list(self.exports) if self.exports else None),
+            ("keypoint_set", self.keypoint_set),
+            ("person", self.person),
+        ):
             if value is not None:
                 own[key] = value
         try:
-            return apply_overrides(own, [f"{c}={v}" for c, v in self.overrides], config_keys(), "fit.iterations=50", check_keys=True)
+            return apply_overrides(
+                own, [f"{c}={v}" for c, v in self.overrides], config_keys(), "fit.iterations=50", check_keys=True
+            )
         except MvcapInputError as e:
             raise MvcapInputError(f"{self.source}: {e}") from None
 
@@ -97,7 +107,9 @@ def find_trials(study: str | Path, exclude: Path | None = None) -> list[Trial]:
     """
     p = Path(study).expanduser()
     if not p.exists():
-        raise MvcapInputError(f"{p}: no such study (expected a session folder with calibration/ and trial folders, or a .csv manifest)")
+        raise MvcapInputError(
+            f"{p}: no such study (expected a session folder with calibration/ and trial folders, or a .csv manifest)"
+        )
     trials = read_manifest(p) if p.is_file() else find_session_trials(p, exclude)
     seen: dict[str, str] = {}
     for t in trials:
@@ -107,7 +119,9 @@ def find_trials(study: str | Path, exclude: Path | None = None) -> list[Trial]:
                 "folder would go; rename the trial"
             )
         if t.id in seen:
-            raise MvcapInputError(f"trial id {t.id!r} appears twice ({seen[t.id]} and {t.source}); each trial needs its own id (its run folder's name)")
+            raise MvcapInputError(
+                f"trial id {t.id!r} appears twice ({seen[t.id]} and {t.source}); each trial needs its own id (its run folder's name)"
+            )
         seen[t.id] = t.source
     if not trials:
         raise MvcapInputError(
@@ -132,7 +146,11 @@ def find_session_trials(session: Path, exclude: Path | None = None) -> list[Tria
         calib = _calibration_for(folder, session)
         trials.append(
             Trial(
-                id="_".join(rel.parts), calib=calib, videos=tuple(videos), keypoints=None if videos else pose, source=str(folder),
+                id="_".join(rel.parts),
+                calib=calib,
+                videos=tuple(videos),
+                keypoints=None if videos else pose,
+                source=str(folder),
             )
         )
     return trials
@@ -141,8 +159,12 @@ def find_session_trials(session: Path, exclude: Path | None = None) -> list[Tria
 def _candidate_folders(session: Path, skip: Path | None) -> list[Path]:
     def children(p: Path) -> list[Path]:
         return sorted(
-            c for c in p.iterdir()
-            if c.is_dir() and not c.name.startswith(".") and c.name not in ("calibration", "videos", "pose") and c != skip
+            c
+            for c in p.iterdir()
+            if c.is_dir()
+            and not c.name.startswith(".")
+            and c.name not in ("calibration", "videos", "pose")
+            and c != skip
         )
 
     out = []
@@ -166,19 +188,27 @@ def _calibration_for(trial: Path, session: Path) -> Path:
             return _calibration_file(cal)
         if folder == session:
             break
-    raise MvcapInputError(f"{trial}: no calibration/ folder in it or above it up to {session} (Pose2Sim's layout puts one in the session folder)")
+    raise MvcapInputError(
+        f"{trial}: no calibration/ folder in it or above it up to {session} (Pose2Sim's layout puts one in the session folder)"
+    )
 
 
 def _calibration_file(folder: Path) -> Path:
     if (folder / "intri.yml").is_file():  # EasyMocap: intri.yml with extri.yml beside it
         return folder / "intri.yml"
-    files = sorted(p for p in folder.iterdir() if p.is_file() and p.name.lower().endswith(CALIB_SUFFIXES) and not p.name.startswith("."))
+    files = sorted(
+        p
+        for p in folder.iterdir()
+        if p.is_file() and p.name.lower().endswith(CALIB_SUFFIXES) and not p.name.startswith(".")
+    )
     if len(files) > 1:  # Pose2Sim writes Calib*.toml beside its inputs
         calib = [p for p in files if p.name.lower().startswith("calib")]
         files = calib if len(calib) == 1 else files
     if len(files) != 1:
         found = ", ".join(p.name for p in files) or "no calibration file"
-        raise MvcapInputError(f"{folder}: expected one calibration file (found {found}); keep one, or list the trials in a CSV manifest")
+        raise MvcapInputError(
+            f"{folder}: expected one calibration file (found {found}); keep one, or list the trials in a CSV manifest"
+        )
     return files[0]
 
 
@@ -194,8 +224,12 @@ def read_manifest(path: Path) -> list[Trial]:
     try:
         text = path.read_text(encoding="utf-8-sig")
     except (OSError, UnicodeDecodeError) as e:
-        raise MvcapInputError(f"{path}: cannot read the manifest ({e}); expected a CSV file in UTF-8 (save it as 'CSV UTF-8')") from None
-    kept = [(n, ln) for n, ln in enumerate(text.splitlines(), start=1) if ln.strip() and not ln.lstrip().startswith("#")]
+        raise MvcapInputError(
+            f"{path}: cannot read the manifest ({e}); expected a CSV file in UTF-8 (save it as 'CSV UTF-8')"
+        ) from None
+    kept = [
+        (n, ln) for n, ln in enumerate(text.splitlines(), start=1) if ln.strip() and not ln.lstrip().startswith("#")
+    ]
     # strict: a quote left open is an error, not a cell that swallows the rest; skipinitialspace: ', "npz,trc"' is quoted too
     reader = csv.reader((ln for _, ln in kept), strict=True, skipinitialspace=True)
     try:
@@ -205,9 +239,13 @@ def read_manifest(path: Path) -> list[Trial]:
             rows.append((kept[consumed][0], cells))  # a quoted cell may span lines: the row's first line
             consumed = reader.line_num
     except csv.Error as e:
-        raise MvcapInputError(f"{path}:{kept[consumed][0]}: not a CSV row ({e}); check the quotes of this line") from None
+        raise MvcapInputError(
+            f"{path}:{kept[consumed][0]}: not a CSV row ({e}); check the quotes of this line"
+        ) from None
     if not rows:
-        raise MvcapInputError(f"{path}: empty manifest (expected a header line such as 'trial,videos,calib' and one row per trial)")
+        raise MvcapInputError(
+            f"{path}: empty manifest (expected a header line such as 'trial,videos,calib' and one row per trial)"
+        )
     header_line, header = rows[0]
     columns = [c.strip() for c in header]
     unknown = [c for c in columns if c not in MANIFEST_COLUMNS and not _is_setting(c)]
@@ -217,24 +255,31 @@ def read_manifest(path: Path) -> list[Trial]:
             f"{path}:{header_line}: unknown column(s) {named} in the header (expected some of {', '.join(MANIFEST_COLUMNS)}, "
             "or a setting of the run config as SECTION.KEY, e.g. fit.iterations)"
             + ("; an empty name comes from a trailing comma or two commas in a row" if "" in unknown else "")
-            + ("; the header looks separated by ';' or tabs: mvcap reads comma-separated manifests (save as 'CSV (comma delimited)')"
-               if any(";" in c or "\t" in c for c in unknown) else "")
+            + (
+                "; the header looks separated by ';' or tabs: mvcap reads comma-separated manifests (save as 'CSV (comma delimited)')"
+                if any(";" in c or "\t" in c for c in unknown)
+                else ""
+            )
         )
     twice = sorted({c for c in columns if columns.count(c) > 1})
     if twice:
-        raise MvcapInputError(f"{path}:{header_line}: column(s) {', '.join(twice)} appear twice in the header; keep one of each")
+        raise MvcapInputError(
+            f"{path}:{header_line}: column(s) {', '.join(twice)} appear twice in the header; keep one of each"
+        )
     for need in ("trial", "calib"):
         if need not in columns:
-            raise MvcapInputError(f"{path}:{header_line}: no '{need}' column (the header needs trial, calib and videos or keypoints)")
+            raise MvcapInputError(
+                f"{path}:{header_line}: no '{need}' column (the header needs trial, calib and videos or keypoints)"
+            )
     trials = []
     for n, cells in rows[1:]:
         where = f"{path}:{n}"
         if len(cells) > len(columns):
-            extra = ",".join(_shown(c, 20) for c in cells[len(columns):][:3])
+            extra = ",".join(_shown(c, 20) for c in cells[len(columns) :][:3])
             raise MvcapInputError(
                 f"{where}: {len(cells)} cells where the header has {len(columns)} ({', '.join(columns)}); the cells past "
                 f"'{columns[-1]}' ({_shown(extra)}) would be lost. Quote a cell that holds commas, "
-                'e.g. "npz,trc,c3d" for export (videos take several globs separated by \';\')'
+                "e.g. \"npz,trc,c3d\" for export (videos take several globs separated by ';')"
             )
         row = {c: v.strip() for c, v in zip(columns, cells)}
         trials.append(_manifest_trial(row, base, where))
@@ -259,15 +304,21 @@ def _manifest_trial(row: dict[str, str], base: Path, where: str) -> Trial:
             f"{where}: trial {_shown(tid)!r}: expected an id of letters, digits, '.', '_' or '-' starting with a letter or digit (it names the run folder)"
         )
     if not row.get("calib"):
-        raise MvcapInputError(f"{where}: calib is empty; give the trial's calibration file (relative paths are from the manifest's folder)")
+        raise MvcapInputError(
+            f"{where}: calib is empty; give the trial's calibration file (relative paths are from the manifest's folder)"
+        )
     calib = _path(row["calib"], base)
     if not calib.exists():
-        raise MvcapInputError(f"{where}: calib {_shown(row['calib'])!r}: no such file (relative paths are from the manifest's folder {base})")
+        raise MvcapInputError(
+            f"{where}: calib {_shown(row['calib'])!r}: no such file (relative paths are from the manifest's folder {base})"
+        )
     videos: list[Path] = []
     for pattern in filter(None, (s.strip() for s in row.get("videos", "").split(";"))):
         hits = sorted(Path(h) for h in glob.glob(str(_path(pattern, base))) if Path(h).is_file())
         if not hits:
-            raise MvcapInputError(f"{where}: videos {_shown(pattern)!r} matches no file (relative paths are from the manifest's folder {base})")
+            raise MvcapInputError(
+                f"{where}: videos {_shown(pattern)!r} matches no file (relative paths are from the manifest's folder {base})"
+            )
         videos.extend(hits)
     keypoints = None
     if row.get("keypoints"):
@@ -278,14 +329,24 @@ def _manifest_trial(row: dict[str, str], base: Path, where: str) -> Trial:
                 f"relative to the manifest's folder {base})"
             )
     if not videos and keypoints is None:
-        raise MvcapInputError(f"{where}: trial {tid!r} has neither videos nor keypoints; fill its videos (a glob) or keypoints (a folder) cell")
+        raise MvcapInputError(
+            f"{where}: trial {tid!r} has neither videos nor keypoints; fill its videos (a glob) or keypoints (a folder) cell"
+        )
     fps = _number(row["fps"]) if row.get("fps") else None
     exports = split_exports(row["export"]) if row.get("export") else None
     person = (row.get("person") or "").strip().lower() or None
     overrides = tuple((c, v) for c, v in row.items() if _is_setting(c) and v)
     return Trial(
-        id=tid, calib=calib, videos=tuple(v.resolve() for v in videos), keypoints=keypoints, fps=fps, exports=exports,
-        keypoint_set=row.get("keypoint_set") or None, person=person, overrides=overrides, source=where,
+        id=tid,
+        calib=calib,
+        videos=tuple(v.resolve() for v in videos),
+        keypoints=keypoints,
+        fps=fps,
+        exports=exports,
+        keypoint_set=row.get("keypoint_set") or None,
+        person=person,
+        overrides=overrides,
+        source=where,
     )
 
 

@@ -25,7 +25,17 @@ from mvcap.io.spreadsheet import csv_cell
 #: the files a batch writes into its output folder beside the run folders (no trial may be named so)
 SUMMARY_FILES = ("study.csv", "study.json", "index.html")
 #: the CSV's columns before the per-camera reprojection errors (``reproj_px_CAM``) and after them
-LEADING = ("trial", "person", "status", "seconds", "frames", "valid_frames", "median_reproj_error_px", "jitter_m_s2", "stature_m")
+LEADING = (
+    "trial",
+    "person",
+    "status",
+    "seconds",
+    "frames",
+    "valid_frames",
+    "median_reproj_error_px",
+    "jitter_m_s2",
+    "stature_m",
+)
 TRAILING = ("error", "run", "report")
 
 
@@ -72,15 +82,25 @@ def summary_rows(out: Path, results: list[dict]) -> list[dict]:
     rows = []
     for r in results:
         row = {"trial": r["trial"], "status": r["status"], "seconds": r.get("seconds"), "error": r.get("error")}
-        row.update({k: r[k] for k in ("host", "pid", "threads", "started", "finished") if k in r})  # where and when it ran (study.json)
+        row.update(
+            {k: r[k] for k in ("host", "pid", "threads", "started", "finished") if k in r}
+        )  # where and when it ran (study.json)
         run = out / r["trial"]
         people = _people_of(run) if r["status"] in ("done", "skipped") else None
         if people is not None:
             for pid in people.get("written", []):
                 rel = f"{r['trial']}/people/{pid}"
                 figures = trial_figures(out / rel, models)
-                rows.append({**row, **figures, "person": pid, "seconds": row["seconds"] if r["status"] == "done" else figures["stage_seconds"],
-                             "run": f"{rel}/", "report": f"{rel}/report.html"})
+                rows.append(
+                    {
+                        **row,
+                        **figures,
+                        "person": pid,
+                        "seconds": row["seconds"] if r["status"] == "done" else figures["stage_seconds"],
+                        "run": f"{rel}/",
+                        "report": f"{rel}/report.html",
+                    }
+                )
             for pid, error in people.get("failed", {}).items():
                 rows.append({**row, "person": int(pid), "status": "failed", "error": f"person {pid}: {error}"})
             continue
@@ -90,7 +110,9 @@ def summary_rows(out: Path, results: list[dict]) -> list[dict]:
                 row["seconds"] = figures["stage_seconds"]
             row.update(figures, run=f"{r['trial']}/", report=f"{r['trial']}/report.html")
         elif r.get("partial"):
-            row["partial"] = str(Path(r["partial"]).relative_to(out)) if Path(r["partial"]).is_relative_to(out) else r["partial"]
+            row["partial"] = (
+                str(Path(r["partial"]).relative_to(out)) if Path(r["partial"]).is_relative_to(out) else r["partial"]
+            )
         rows.append(row)
     return rows
 
@@ -116,8 +138,13 @@ def write_summary(out: Path, study: str, rows: list[dict], extra: dict) -> list[
         writer.writerow({k: csv_cell(v, ".4g") for k, v in flat.items()})
     counts = trial_counts(rows)
     record = {
-        "study": study, "out": str(out), "created": datetime.now(timezone.utc).isoformat(timespec="seconds"), "mvcap_version": __version__,
-        "counts": counts, **extra, "trials": rows,
+        "study": study,
+        "out": str(out),
+        "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "mvcap_version": __version__,
+        "counts": counts,
+        **extra,
+        "trials": rows,
     }
     paths = [out / name for name in SUMMARY_FILES]
     atomic_write_text(paths[0], buf.getvalue())
@@ -151,6 +178,7 @@ def thumbnail(run: Path, width: int = 240) -> str | None:
 
 def index_html(out: Path, study: str, rows: list[dict], counts: dict) -> str:
     """One self-contained page: a row per trial linking its report.html, with a thumbnail when overlays were rendered."""
+
     def fmt(v, spec=".2f"):
         return "" if v is None else escape(format(v, spec) if isinstance(v, float) else str(v))
 
@@ -163,15 +191,15 @@ def index_html(out: Path, study: str, rows: list[dict], counts: dict) -> str:
         img = f'<a href="{escape(r["report"])}"><img src="{thumb}" alt="{escape(r["trial"])}"></a>' if thumb else ""
         body.append(
             f'<tr class="{escape(r["status"])}"><td>{name}</td><td>{escape(r["status"])}</td><td>{fmt(r.get("frames"))}</td>'
-            f'<td>{fmt(r.get("valid_frames"))}</td><td>{fmt(r.get("median_reproj_error_px"))}</td><td>{fmt(r.get("jitter_m_s2"))}</td>'
-            f'<td>{fmt(r.get("stature_m"), ".3f")}</td><td>{fmt(r.get("seconds"), ".1f")}</td><td>{img}</td><td>{escape(r.get("error") or "")}</td></tr>'
+            f"<td>{fmt(r.get('valid_frames'))}</td><td>{fmt(r.get('median_reproj_error_px'))}</td><td>{fmt(r.get('jitter_m_s2'))}</td>"
+            f"<td>{fmt(r.get('stature_m'), '.3f')}</td><td>{fmt(r.get('seconds'), '.1f')}</td><td>{img}</td><td>{escape(r.get('error') or '')}</td></tr>"
         )
     return f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>mvcap study: {escape(study)}</title>
 <style>body{{font-family:sans-serif;margin:1.5em}}table{{border-collapse:collapse}}td,th{{border:1px solid #ccc;padding:4px 8px;vertical-align:top}}
 tr.failed td{{background:#fdd}}img{{display:block}}</style></head><body>
 <h1>Study {escape(study)}</h1>
-<p>mvcap {escape(__version__)}: {counts['done']} trial(s) made, {counts['skipped']} finished earlier, {counts['failed']} failed.
+<p>mvcap {escape(__version__)}: {counts["done"]} trial(s) made, {counts["skipped"]} finished earlier, {counts["failed"]} failed.
 Figures per trial: frames, valid (fitted) frames, median reprojection error (px), jitter (m/s²), stature (m), seconds.</p>
 <table><tr><th>trial</th><th>status</th><th>frames</th><th>valid</th><th>reproj. px</th><th>jitter m/s²</th><th>stature m</th><th>s</th><th>overlay</th><th>error</th></tr>
 {chr(10).join(body)}

@@ -155,7 +155,11 @@ def is_finished(folder: Path, cfg: RunConfig) -> bool:
     m = run.manifest
     if _normalised(m.get("config")) != _normalised(cfg.to_mapping()):
         return False
-    recorded = {(r.get("path"), r.get("size"), r.get("mtime_ns")) for role, r in m.get("inputs", {}).items() if role == "calibration" or role.startswith("video:")}
+    recorded = {
+        (r.get("path"), r.get("size"), r.get("mtime_ns"))
+        for role, r in m.get("inputs", {}).items()
+        if role == "calibration" or role.startswith("video:")
+    }
     try:
         return recorded == _input_stats(cfg) and _keypoints_record(m) == _keypoints_print(cfg)
     except OSError:
@@ -230,7 +234,9 @@ def _place(attempt: Path, final: Path, cfg: RunConfig) -> str:
     return "done"
 
 
-def run_trial(trial: Trial, settings: BatchSettings, threads: int | None = None, resume_from: Path | None = None) -> dict:
+def run_trial(
+    trial: Trial, settings: BatchSettings, threads: int | None = None, resume_from: Path | None = None
+) -> dict:
     """Run one trial into ``settings.out/<id>/`` (the task a worker runs); never raises for a failing trial.
 
     threads: torch and detector threads (None: ``settings.threads``, else :func:`threads_here`).
@@ -241,7 +247,13 @@ def run_trial(trial: Trial, settings: BatchSettings, threads: int | None = None,
     """
     t0 = time.perf_counter()
     threads = threads or settings.threads or threads_here()
-    row = {"trial": trial.id, "host": socket.gethostname(), "pid": os.getpid(), "threads": threads, "started": time.time()}
+    row = {
+        "trial": trial.id,
+        "host": socket.gethostname(),
+        "pid": os.getpid(),
+        "threads": threads,
+        "started": time.time(),
+    }
     attempt = None
     lines: list[str] = []  # the pipeline's log of this trial, kept in its run folder as mvcap.log
     try:
@@ -257,7 +269,9 @@ def run_trial(trial: Trial, settings: BatchSettings, threads: int | None = None,
         if not settings.force and is_finished(final, cfg):
             return {**row, "status": "skipped", "seconds": round(time.perf_counter() - t0, 3), "finished": time.time()}
         if final.exists() and not (final / MANIFEST).is_file():
-            raise MvcapInputError(f"{final}: exists and is not a run folder; move it aside (the trial {trial.id!r} is written there)")
+            raise MvcapInputError(
+                f"{final}: exists and is not a run folder; move it aside (the trial {trial.id!r} is written there)"
+            )
         (out / PARTIAL).mkdir(exist_ok=True)
         attempt = Path(tempfile.mkdtemp(prefix=f"{trial.id}.", dir=out / PARTIAL))
         os.chmod(attempt, 0o777 & ~_UMASK)  # mkdtemp makes 0700; a run folder gets the usual permissions
@@ -266,7 +280,9 @@ def run_trial(trial: Trial, settings: BatchSettings, threads: int | None = None,
             if same_inputs(seed, cfg):
                 _copy_run(seed, attempt)
             else:  # the inputs changed since: every stage again, and the new run replaces the old one (_place)
-                lines.append(f"note: the inputs of trial {trial.id!r} changed since the run in {seed}; running every stage again")
+                lines.append(
+                    f"note: the inputs of trial {trial.id!r} changed since the run in {seed}; running every stage again"
+                )
         limit_threads(threads)
         run_pipeline(replace(cfg, out=attempt), lines.append)
         atomic_write_text(attempt / LOG, "\n".join(lines) + "\n")
@@ -274,7 +290,13 @@ def run_trial(trial: Trial, settings: BatchSettings, threads: int | None = None,
         attempt = None
         if resume_from is not None and resume_from.is_dir():
             shutil.rmtree(resume_from, ignore_errors=True)
-        return {**row, "status": "done", "placed": status, "seconds": round(time.perf_counter() - t0, 3), "finished": time.time()}
+        return {
+            **row,
+            "status": "done",
+            "placed": status,
+            "seconds": round(time.perf_counter() - t0, 3),
+            "finished": time.time(),
+        }
     except MvcapInputError as e:
         error = str(e)
     except Exception as e:  # noqa: BLE001 - a trial's internal error is recorded; the other trials carry on
@@ -286,5 +308,11 @@ def run_trial(trial: Trial, settings: BatchSettings, threads: int | None = None,
         atomic_write_text(attempt / LOG, "\n".join([*lines, f"error: {error}"]) + "\n")
     if attempt is not None and resume_from is not None and resume_from.is_dir() and resume_from != attempt:
         shutil.rmtree(resume_from, ignore_errors=True)  # the new attempt holds everything the old one had
-    return {**row, "status": "failed", "error": error, "partial": str(attempt) if attempt else None, "seconds": round(time.perf_counter() - t0, 3),
-            "finished": time.time()}
+    return {
+        **row,
+        "status": "failed",
+        "error": error,
+        "partial": str(attempt) if attempt else None,
+        "seconds": round(time.perf_counter() - t0, 3),
+        "finished": time.time(),
+    }

@@ -56,7 +56,9 @@ def pose_feature(rotmats: torch.Tensor) -> torch.Tensor:
 
 
 @functools.lru_cache(maxsize=32)
-def _plan(parents: tuple[int, ...], device: torch.device) -> tuple[list[tuple[torch.Tensor, torch.Tensor]], torch.Tensor, torch.Tensor]:
+def _plan(
+    parents: tuple[int, ...], device: torch.device
+) -> tuple[list[tuple[torch.Tensor, torch.Tensor]], torch.Tensor, torch.Tensor]:
     """Per tree level: (joint indices, positions of their parents in the previous level);
     the permutation from level order back to joint order; parent index (root -> itself)."""
     levels = kinematic_levels(parents)
@@ -64,14 +66,22 @@ def _plan(parents: tuple[int, ...], device: torch.device) -> tuple[list[tuple[to
     for level in levels:
         for k, j in enumerate(level):
             pos[j] = k
-    plan = [(torch.as_tensor(level, device=device), torch.as_tensor([pos[parents[j]] if parents[j] >= 0 else 0 for j in level], device=device)) for level in levels]
+    plan = [
+        (
+            torch.as_tensor(level, device=device),
+            torch.as_tensor([pos[parents[j]] if parents[j] >= 0 else 0 for j in level], device=device),
+        )
+        for level in levels
+    ]
     order = [j for level in levels for j in level]
     inverse = torch.as_tensor([order.index(j) for j in range(len(parents))], device=device)
     par = torch.as_tensor([max(p, 0) for p in parents], device=device)
     return plan, inverse, par
 
 
-def forward_kinematics(rotmats: torch.Tensor, joints: torch.Tensor, parents: list[int] | tuple[int, ...]) -> tuple[torch.Tensor, torch.Tensor]:
+def forward_kinematics(
+    rotmats: torch.Tensor, joints: torch.Tensor, parents: list[int] | tuple[int, ...]
+) -> tuple[torch.Tensor, torch.Tensor]:
     """Pose the skeleton.
 
     rotmats: (B, J, 3, 3) local rotations (joint 0: global orientation).

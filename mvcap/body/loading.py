@@ -29,7 +29,13 @@ ENV_VAR = "MVCAP_BODY_MODEL"
 ASSET_DIR = Path(__file__).resolve().parent / "assets"
 DEFAULT_MODEL_FILE = ASSET_DIR / "anny_smpl_neutral.npz"
 REQUIRED_KEYS = ("v_template", "shapedirs", "posedirs", "J_regressor", "weights", "kintree_table", "f")
-_LANDMARK_KEYS = ("landmark_names", "landmark_vertex_row", "landmark_vertex_index", "landmark_vertex_weight", "landmark_joint_weights")
+_LANDMARK_KEYS = (
+    "landmark_names",
+    "landmark_vertex_row",
+    "landmark_vertex_index",
+    "landmark_vertex_weight",
+    "landmark_joint_weights",
+)
 
 
 def resolve_body_model_path(path: str | os.PathLike | None = None) -> Path:
@@ -46,9 +52,13 @@ def resolve_body_model_path(path: str | os.PathLike | None = None) -> Path:
             if (p / name).is_file():
                 return p / name
         found = sorted(x.name for x in p.iterdir() if x.suffix in (".pkl", ".npz"))
-        raise MvcapInputError(f"{p}{origin}: folder has no SMPL_NEUTRAL.pkl or .npz (found: {', '.join(found) or 'no .pkl/.npz files'}); pass the file itself")
+        raise MvcapInputError(
+            f"{p}{origin}: folder has no SMPL_NEUTRAL.pkl or .npz (found: {', '.join(found) or 'no .pkl/.npz files'}); pass the file itself"
+        )
     if not p.exists():
-        raise MvcapInputError(f"{p}{origin}: body model file not found (use --body-model PATH or ${ENV_VAR}, or leave both unset for the embedded default)")
+        raise MvcapInputError(
+            f"{p}{origin}: body model file not found (use --body-model PATH or ${ENV_VAR}, or leave both unset for the embedded default)"
+        )
     return p
 
 
@@ -56,7 +66,9 @@ def load_body_model(path: str | os.PathLike | None = None) -> BodyModelData:
     """Read a SMPL-format body model (see the module docstring for the search order)."""
     p = resolve_body_model_path(path)
     if p == DEFAULT_MODEL_FILE and not p.is_file():
-        raise MvcapInputError(f"{p}: the embedded default body model is missing (reinstall mvcap, or rebuild it with scripts/build_default_body.py)")
+        raise MvcapInputError(
+            f"{p}: the embedded default body model is missing (reinstall mvcap, or rebuild it with scripts/build_default_body.py)"
+        )
     suffix = p.suffix.lower()
     if suffix == ".pkl":
         raw = safe_pickle.load_pickle(p)
@@ -66,7 +78,9 @@ def load_body_model(path: str | os.PathLike | None = None) -> BodyModelData:
         raw = read_npz(p)
     else:
         raise MvcapInputError(f"{p}: unsupported body model format '{p.suffix}' (expected a SMPL .pkl or .npz)")
-    return model_data_from_arrays(raw, str(p), sha256_of(p), default_name="mvcap default (Anny)" if p == DEFAULT_MODEL_FILE else p.stem)
+    return model_data_from_arrays(
+        raw, str(p), sha256_of(p), default_name="mvcap default (Anny)" if p == DEFAULT_MODEL_FILE else p.stem
+    )
 
 
 def read_npz(path: Path) -> dict:
@@ -97,7 +111,9 @@ def read_npz(path: Path) -> dict:
 
 def _get(raw: dict, key: str, source: str, ndim: int) -> np.ndarray:
     if key not in raw:
-        raise MvcapInputError(f"{source}: missing key '{key}' (a SMPL-format model needs {', '.join(REQUIRED_KEYS)}; found: {', '.join(sorted(map(str, raw)))})")
+        raise MvcapInputError(
+            f"{source}: missing key '{key}' (a SMPL-format model needs {', '.join(REQUIRED_KEYS)}; found: {', '.join(sorted(map(str, raw)))})"
+        )
     try:
         a = np.asarray(raw[key])
         if a.dtype.kind not in "biuf":
@@ -123,7 +139,9 @@ def model_data_from_arrays(raw: dict, source: str, sha256: str = "", default_nam
     parents = np.where(parents >= kt.shape[1], -1, parents)
     J = len(parents)
     if any(p >= j or (p < 0 and j) for j, p in enumerate(parents)):
-        raise MvcapInputError(f"{source}: key 'kintree_table' is not a tree with parents before children: {parents.tolist()}")
+        raise MvcapInputError(
+            f"{source}: key 'kintree_table' is not a tree with parents before children: {parents.tolist()}"
+        )
     sd = _get(raw, "shapedirs", source, 3).astype(np.float64)
     if sd.shape[:2] != (V, 3):
         raise MvcapInputError(f"{source}: key 'shapedirs' has shape {sd.shape}, expected ({V}, 3, n)")
@@ -189,8 +207,16 @@ def _landmarks(raw: dict, source: str, V: int, J: int) -> LandmarkTable | None:
     jw = np.asarray(raw["landmark_joint_weights"], np.float64)
     names = tuple(str(n) for n in np.asarray(raw["landmark_names"]).tolist())
     if jw.shape != (len(names), J):
-        raise MvcapInputError(f"{source}: key 'landmark_joint_weights' has shape {jw.shape}, expected ({len(names)}, {J})")
-    return LandmarkTable(names, np.asarray(raw["landmark_vertex_row"], np.int64), idx, np.asarray(raw["landmark_vertex_weight"], np.float64), jw)
+        raise MvcapInputError(
+            f"{source}: key 'landmark_joint_weights' has shape {jw.shape}, expected ({len(names)}, {J})"
+        )
+    return LandmarkTable(
+        names,
+        np.asarray(raw["landmark_vertex_row"], np.int64),
+        idx,
+        np.asarray(raw["landmark_vertex_weight"], np.float64),
+        jw,
+    )
 
 
 def landmark_arrays(table: LandmarkTable) -> dict[str, np.ndarray]:

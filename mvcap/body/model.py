@@ -134,7 +134,9 @@ class BodyModel(torch.nn.Module):
 
     # --- inputs ------------------------------------------------------------
 
-    def _inputs(self, global_orient, body_pose, betas, transl) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]:
+    def _inputs(
+        self, global_orient, body_pose, betas, transl
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]:
         dt, dev = self.dtype, self.device
         go = rotations_to_matrices(torch.as_tensor(global_orient).to(dtype=dt), 1, "global_orient")
         bp = rotations_to_matrices(torch.as_tensor(body_pose).to(dtype=dt), self.num_joints - 1, "body_pose")
@@ -146,7 +148,9 @@ class BodyModel(torch.nn.Module):
             betas = torch.zeros(B, 0, dtype=dt, device=dev)
         betas = torch.as_tensor(betas).to(dtype=dt)
         if betas.ndim != 2 or betas.shape[0] != B or betas.shape[1] > self.num_betas:
-            raise MvcapInputError(f"betas: expected shape (B={B}, n) with n <= {self.num_betas} for {self.data.name}, got {tuple(betas.shape)}")
+            raise MvcapInputError(
+                f"betas: expected shape (B={B}, n) with n <= {self.num_betas} for {self.data.name}, got {tuple(betas.shape)}"
+            )
         if transl is not None:
             transl = torch.as_tensor(transl).to(dtype=dt)
             if tuple(transl.shape) != (B, 3):
@@ -192,7 +196,9 @@ class BodyModel(torch.nn.Module):
         """
         return self.keypoints_joints_rotations(global_orient, body_pose, betas, transl, keypoint_set)[0]
 
-    def keypoints_and_joints(self, global_orient, body_pose, betas, transl, keypoint_set: KeypointSet | str) -> tuple[torch.Tensor, torch.Tensor]:
+    def keypoints_and_joints(
+        self, global_orient, body_pose, betas, transl, keypoint_set: KeypointSet | str
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         """((B, K, 3) keypoints, (B, J, 3) joints) of :meth:`keypoints_joints_rotations` (no full mesh)."""
         return self.keypoints_joints_rotations(global_orient, body_pose, betas, transl, keypoint_set)[:2]
 
@@ -232,11 +238,18 @@ class BodyModel(torch.nn.Module):
         kset = get_keypoint_set(keypoint_set) if isinstance(keypoint_set, str) else keypoint_set
         key = kset.name
         if key not in self._regressors:
-            self._regressors[key] = build_regressor(self.data.landmarks, kset, self.num_vertices, self.num_joints, self.data.name)
+            self._regressors[key] = build_regressor(
+                self.data.landmarks, kset, self.num_vertices, self.num_joints, self.data.name
+            )
         return self._regressors[key]
 
     def posed(
-        self, global_orient: np.ndarray, body_pose: np.ndarray, betas: np.ndarray, transl: np.ndarray, keypoint_set: KeypointSet | str | None = None,
+        self,
+        global_orient: np.ndarray,
+        body_pose: np.ndarray,
+        betas: np.ndarray,
+        transl: np.ndarray,
+        keypoint_set: KeypointSet | str | None = None,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
         """One subject posed over N frames, as plain arrays (no gradient): the one way results and synthetic
         motions become meshes.
@@ -253,7 +266,9 @@ class BodyModel(torch.nn.Module):
         kp = out.keypoints.double().cpu().numpy() if keypoint_set is not None else None
         return out.vertices.double().cpu().numpy(), out.joints.double().cpu().numpy(), kp
 
-    def posed_vertices(self, global_orient: np.ndarray, body_pose: np.ndarray, betas: np.ndarray, transl: np.ndarray) -> np.ndarray:
+    def posed_vertices(
+        self, global_orient: np.ndarray, body_pose: np.ndarray, betas: np.ndarray, transl: np.ndarray
+    ) -> np.ndarray:
         """(N, V, 3) float64 vertices of :meth:`posed`."""
         return self.posed(global_orient, body_pose, betas, transl)[0]
 

@@ -165,7 +165,9 @@ def load_gmm_prior(path: str | os.PathLike) -> GMMPosePrior:
     means, covars, weights = (np.asarray(raw[k], np.float64) for k in ("means", "covars", "weights"))
     M = len(weights)
     if means.shape != (M, 69) or covars.shape != (M, 69, 69):
-        raise MvcapInputError(f"{path}: key 'means' / 'covars' have shapes {means.shape} / {covars.shape}, expected ({M}, 69) / ({M}, 69, 69)")
+        raise MvcapInputError(
+            f"{path}: key 'means' / 'covars' have shapes {means.shape} / {covars.shape}, expected ({M}, 69) / ({M}, 69, 69)"
+        )
     if np.any(weights <= 0) or np.any(np.linalg.eigvalsh(covars) <= 0):
         raise MvcapInputError(f"{path}: key 'weights' must be positive and 'covars' positive definite")
     return GMMPosePrior(means, covars, weights)

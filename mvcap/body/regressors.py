@@ -28,20 +28,41 @@ SMPL_VERTEX_COUNT = 6890
 
 #: SMPL-topology vertex per landmark (smplx vertex_ids['smplh']; head top: SMPL-Anthropometry).
 SMPL_LANDMARK_VERTICES: dict[str, int] = {
-    "nose": 332, "right_eye": 6260, "left_eye": 2800, "right_ear": 4071, "left_ear": 583,
-    "left_big_toe": 3216, "left_small_toe": 3226, "left_heel": 3387,
-    "right_big_toe": 6617, "right_small_toe": 6624, "right_heel": 6787,
+    "nose": 332,
+    "right_eye": 6260,
+    "left_eye": 2800,
+    "right_ear": 4071,
+    "left_ear": 583,
+    "left_big_toe": 3216,
+    "left_small_toe": 3226,
+    "left_heel": 3387,
+    "right_big_toe": 6617,
+    "right_small_toe": 6624,
+    "right_heel": 6787,
     "head_top": 412,
     # Finger tips (smplx vertex_ids): BlazePose marks knuckles, so these are approximations.
-    "left_thumb": 2746, "left_index": 2319, "left_pinky": 2673,
-    "right_thumb": 6191, "right_index": 5782, "right_pinky": 6133,
+    "left_thumb": 2746,
+    "left_index": 2319,
+    "left_pinky": 2673,
+    "right_thumb": 6191,
+    "right_index": 5782,
+    "right_pinky": 6133,
 }
 
 #: Landmarks that are SMPL joints on any SMPL-format model (joint centres).
 SMPL_LANDMARK_JOINTS: dict[str, int] = {
-    "left_shoulder": 16, "right_shoulder": 17, "left_elbow": 18, "right_elbow": 19,
-    "left_wrist": 20, "right_wrist": 21, "left_hip": 1, "right_hip": 2,
-    "left_knee": 4, "right_knee": 5, "left_ankle": 7, "right_ankle": 8,
+    "left_shoulder": 16,
+    "right_shoulder": 17,
+    "left_elbow": 18,
+    "right_elbow": 19,
+    "left_wrist": 20,
+    "right_wrist": 21,
+    "left_hip": 1,
+    "right_hip": 2,
+    "left_knee": 4,
+    "right_knee": 5,
+    "left_ankle": 7,
+    "right_ankle": 8,
     "upper_neck": 12,
 }
 
@@ -72,7 +93,9 @@ class LandmarkTable:
 
     def __post_init__(self) -> None:
         L = len(self.names)
-        if self.joint_weights.shape[0] != L or not (len(self.vertex_row) == len(self.vertex_index) == len(self.vertex_weight)):
+        if self.joint_weights.shape[0] != L or not (
+            len(self.vertex_row) == len(self.vertex_index) == len(self.vertex_weight)
+        ):
             raise MvcapInputError("landmark table: inconsistent array sizes")
         if len(self.vertex_row) and (self.vertex_row.min() < 0 or self.vertex_row.max() >= L):
             raise MvcapInputError("landmark table: vertex_row out of range")
@@ -89,7 +112,9 @@ class LandmarkTable:
                 rows.append(r), idx.append(int(v)), w.append(float(wt))
             for j, wt in joints.items():
                 jw[r, j] = wt
-        return LandmarkTable(names, np.asarray(rows, np.int64), np.asarray(idx, np.int64), np.asarray(w, np.float64), jw)
+        return LandmarkTable(
+            names, np.asarray(rows, np.int64), np.asarray(idx, np.int64), np.asarray(w, np.float64), jw
+        )
 
     def dense(self, num_vertices: int) -> tuple[np.ndarray, np.ndarray]:
         """(L, V) vertex weights and (L, J) joint weights."""
@@ -133,7 +158,13 @@ class KeypointRegressor:
         return out
 
 
-def build_regressor(table: LandmarkTable | None, keypoint_set: KeypointSet | str, num_vertices: int, num_joints: int, model_name: str = "body model") -> KeypointRegressor:
+def build_regressor(
+    table: LandmarkTable | None,
+    keypoint_set: KeypointSet | str,
+    num_vertices: int,
+    num_joints: int,
+    model_name: str = "body model",
+) -> KeypointRegressor:
     """Assemble the regressor of ``keypoint_set`` from a model's landmarks.
 
     SMPL-24 is always the model's joints. Any other name is looked up in
@@ -171,10 +202,14 @@ def build_regressor(table: LandmarkTable | None, keypoint_set: KeypointSet | str
     for k, name in enumerate(kset.names):
         available[k] = add(k, name, 1.0)
     if not available.any():
-        raise MvcapInputError(f"{model_name}: has no landmarks for keypoint set '{kset.name}' (it provides smpl24 only)")
+        raise MvcapInputError(
+            f"{model_name}: has no landmarks for keypoint set '{kset.name}' (it provides smpl24 only)"
+        )
     used = sorted({v for d in vw_full.values() for v in d})
     if used and (used[0] < 0 or used[-1] >= num_vertices):
-        raise MvcapInputError(f"{model_name}: a landmark refers to vertex {used[-1]}, but the mesh has {num_vertices} vertices")
+        raise MvcapInputError(
+            f"{model_name}: a landmark refers to vertex {used[-1]}, but the mesh has {num_vertices} vertices"
+        )
     col = {v: i for i, v in enumerate(used)}
     vw = np.zeros((K, len(used)))
     for k, d in vw_full.items():

@@ -64,7 +64,9 @@ class SparseStub(_Stub):
 
 
 def _sparse_stub(fmt: str) -> type:
-    return type(f"Sparse{fmt.capitalize()}Stub", (SparseStub,), {"fmt": fmt, "pickled_class": f"scipy.sparse.{fmt}_matrix"})
+    return type(
+        f"Sparse{fmt.capitalize()}Stub", (SparseStub,), {"fmt": fmt, "pickled_class": f"scipy.sparse.{fmt}_matrix"}
+    )
 
 
 _CSC, _CSR, _COO = _sparse_stub("csc"), _sparse_stub("csr"), _sparse_stub("coo")
@@ -73,7 +75,9 @@ _CSC, _CSR, _COO = _sparse_stub("csc"), _sparse_stub("csr"), _sparse_stub("coo")
 def _reconstructor(cls: type, base: type, state: Any) -> Any:
     """Safe version of ``copyreg._reconstructor``: only stubs on ``object``."""
     if base is not object or not (isinstance(cls, type) and issubclass(cls, _Stub)):
-        raise pickle.UnpicklingError(f"copy_reg._reconstructor({getattr(cls, '__name__', cls)!r}, {getattr(base, '__name__', base)!r}) is not allowed")
+        raise pickle.UnpicklingError(
+            f"copy_reg._reconstructor({getattr(cls, '__name__', cls)!r}, {getattr(base, '__name__', base)!r}) is not allowed"
+        )
     return cls()
 
 
@@ -192,7 +196,14 @@ def _sparse_to_dense(stub: SparseStub, where: str) -> np.ndarray:
             mat = sp.coo_matrix((np.asarray(state["data"], dtype=np.float64), (rows, cols)), shape=shape)
         else:
             cls = sp.csc_matrix if stub.fmt == "csc" else sp.csr_matrix
-            mat = cls((np.asarray(state["data"], dtype=np.float64), np.asarray(state["indices"]), np.asarray(state["indptr"])), shape=shape)
+            mat = cls(
+                (
+                    np.asarray(state["data"], dtype=np.float64),
+                    np.asarray(state["indices"]),
+                    np.asarray(state["indptr"]),
+                ),
+                shape=shape,
+            )
         return np.asarray(mat.toarray(), dtype=np.float64)
     except (KeyError, TypeError, ValueError) as e:
         raise MvcapInputError(f"{where}: damaged {stub.fmt} sparse matrix ({type(e).__name__}: {e})") from None

@@ -38,7 +38,9 @@ _UNITS = {"mm": 1e-3, "cm": 1e-2, "m": 1.0}
 def _length(text: str, what: str, spec: str) -> float:
     m = re.fullmatch(r"\s*([0-9]*\.?[0-9]+(?:e[-+]?[0-9]+)?)\s*(mm|cm|m|)\s*", text.lower())
     if not m:
-        raise MvcapInputError(f"--board {spec[:60]!r}: {what} {text[:30]!r} is not a length (expected a number with mm, cm or m, e.g. 60mm)")
+        raise MvcapInputError(
+            f"--board {spec[:60]!r}: {what} {text[:30]!r} is not a length (expected a number with mm, cm or m, e.g. 60mm)"
+        )
     if not m.group(2):
         n = m.group(1)
         raise MvcapInputError(
@@ -93,7 +95,9 @@ class Board:
         if kind in ("checkerboard", "chessboard", "checker"):
             kind = "checker"
         if kind not in ("checker", "charuco"):
-            raise MvcapInputError(f"--board {spec[:60]!r}: unknown board type {parts[0][:30]!r} (expected {BOARD_SPEC_HELP})")
+            raise MvcapInputError(
+                f"--board {spec[:60]!r}: unknown board type {parts[0][:30]!r} (expected {BOARD_SPEC_HELP})"
+            )
         want = 3 if kind == "checker" else (4, 5)
         if (kind == "checker" and len(parts) != 3) or (kind == "charuco" and len(parts) not in (4, 5)):
             raise MvcapInputError(f"--board {spec[:60]!r}: expected {BOARD_SPEC_HELP} ({want} fields separated by ':')")
@@ -104,24 +108,32 @@ class Board:
         square = _length(parts[2], "square size", spec)
         if kind == "checker":
             if cols < 2 or rows < 2:
-                raise MvcapInputError(f"--board {spec[:60]!r}: a checkerboard needs at least 2x2 inner corners (count the corners where four squares meet)")
+                raise MvcapInputError(
+                    f"--board {spec[:60]!r}: a checkerboard needs at least 2x2 inner corners (count the corners where four squares meet)"
+                )
             return cls("checker", cols, rows, square)
         if cols < 3 or rows < 3:
             raise MvcapInputError(f"--board {spec[:60]!r}: a ChArUco board needs at least 3x3 squares")
         marker = _length(parts[3], "marker size", spec)
         if marker >= square:
-            raise MvcapInputError(f"--board {spec[:60]!r}: the marker ({marker * 1000:g} mm) must be smaller than the square ({square * 1000:g} mm)")
+            raise MvcapInputError(
+                f"--board {spec[:60]!r}: the marker ({marker * 1000:g} mm) must be smaller than the square ({square * 1000:g} mm)"
+            )
         dictionary = parts[4].upper() if len(parts) == 5 else "DICT_4X4_50"
         if not dictionary.startswith("DICT_"):
             dictionary = "DICT_" + dictionary
         if not hasattr(cv2.aruco, dictionary):
             names = sorted(n for n in dir(cv2.aruco) if n.startswith("DICT_"))
-            raise MvcapInputError(f"--board {spec[:60]!r}: unknown ArUco dictionary {dictionary[:40]!r} (expected one of {', '.join(names)})")
+            raise MvcapInputError(
+                f"--board {spec[:60]!r}: unknown ArUco dictionary {dictionary[:40]!r} (expected one of {', '.join(names)})"
+            )
         board = cls("charuco", cols, rows, square, marker, dictionary)
         n_markers = (cols * rows) // 2
         dict_size = board._dictionary().bytesList.shape[0]
         if n_markers > dict_size:
-            raise MvcapInputError(f"--board {spec[:60]!r}: {n_markers} markers do not fit dictionary {dictionary} ({dict_size} markers); choose a larger one")
+            raise MvcapInputError(
+                f"--board {spec[:60]!r}: {n_markers} markers do not fit dictionary {dictionary} ({dict_size} markers); choose a larger one"
+            )
         return board
 
     @property
@@ -195,7 +207,9 @@ class Board:
         small = cv2.resize(gray, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA) if scale < 1 else gray
         ok, corners = cv2.findChessboardCornersSB(small, size, flags=cv2.CALIB_CB_ACCURACY)
         if not ok:
-            ok, corners = cv2.findChessboardCornersSB(small, size, flags=cv2.CALIB_CB_EXHAUSTIVE | cv2.CALIB_CB_ACCURACY)
+            ok, corners = cv2.findChessboardCornersSB(
+                small, size, flags=cv2.CALIB_CB_EXHAUSTIVE | cv2.CALIB_CB_ACCURACY
+            )
         if ok:
             corners = (corners.reshape(-1, 2).astype(np.float64) + 0.5) / scale - 0.5
             return BoardDetection(np.arange(self.n_corners), corners)

@@ -54,7 +54,9 @@ class BundleObservations:
         return len(self.camera)
 
     def subset(self, keep: np.ndarray) -> "BundleObservations":
-        return BundleObservations(self.camera[keep], self.frame[keep], self.local[keep], self.uv[keep], self.weight[keep])
+        return BundleObservations(
+            self.camera[keep], self.frame[keep], self.local[keep], self.uv[keep], self.weight[keep]
+        )
 
 
 @dataclass(frozen=True)
@@ -80,7 +82,9 @@ class _Problem:
     (rotation updates in radians, translations and points in metres, intrinsics in pixels), the free ones
     and the observations' residuals over them."""
 
-    def __init__(self, cameras, frame_R, frame_t, local, obs: BundleObservations, intrinsics: str, fixed_cameras: tuple[int, ...]):
+    def __init__(
+        self, cameras, frame_R, frame_t, local, obs: BundleObservations, intrinsics: str, fixed_cameras: tuple[int, ...]
+    ):
         self.cams = list(cameras)
         self.V = len(self.cams)
         self.rigid = frame_R is not None
@@ -229,7 +233,9 @@ def bundle_adjust(
     """
     intrinsics, loss = settings.intrinsics, settings.loss
     if intrinsics not in _N_INTR:
-        raise MvcapInputError(f"--refine-intrinsics {str(intrinsics)[:40]!r}: expected none, focal (fx, fy) or all (fx, fy, cx, cy, k1, k2)")
+        raise MvcapInputError(
+            f"--refine-intrinsics {str(intrinsics)[:40]!r}: expected none, focal (fx, fy) or all (fx, fy, cx, cy, k1, k2)"
+        )
     if loss not in LOSSES:
         raise MvcapInputError(f"loss {loss!r}: expected one of {', '.join(LOSSES)}")
     if len(obs) == 0:
@@ -241,8 +247,18 @@ def bundle_adjust(
     if len(x0) == 0:
         return BundleResult(tuple(cameras), frame_R, np.asarray(frame_t), err0, err0, 0, "nothing to adjust")
     res = least_squares(
-        p.residuals, x0, jac_sparsity=p.sparsity(), loss=loss, f_scale=settings.f_scale_px, method="trf",
-        x_scale="jac", max_nfev=settings.max_nfev, ftol=settings.ftol, xtol=1e-10, gtol=1e-10, tr_solver="lsmr",
+        p.residuals,
+        x0,
+        jac_sparsity=p.sparsity(),
+        loss=loss,
+        f_scale=settings.f_scale_px,
+        method="trf",
+        x_scale="jac",
+        max_nfev=settings.max_nfev,
+        ftol=settings.ftol,
+        xtol=1e-10,
+        gtol=1e-10,
+        tr_solver="lsmr",
     )
     Rc, tc, intr, Rf, tf = p.unpack(res.x)
     out = []

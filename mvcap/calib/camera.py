@@ -74,7 +74,9 @@ class Camera:
         allowed = D.FISHEYE_DIST_LENGTHS if self.fisheye else D.PINHOLE_DIST_LENGTHS
         if self.dist.size not in allowed:
             model = "fisheye" if self.fisheye else "OpenCV"
-            raise MvcapInputError(f"{who} has {self.dist.size} distortion coefficients (expected one of {allowed} for the {model} model)")
+            raise MvcapInputError(
+                f"{who} has {self.dist.size} distortion coefficients (expected one of {allowed} for the {model} model)"
+            )
         det = float(np.linalg.det(self.R))
         if abs(det - 1.0) > 1e-5:
             hint = "; R may be transposed or mirrored" if det < 0 else ""
@@ -137,10 +139,13 @@ class Camera:
         n = max(self.dist.size, other.dist.size)
         da, db = np.zeros(n), np.zeros(n)
         da[: self.dist.size], db[: other.dist.size] = self.dist, other.dist
-        return all(
-            np.allclose(a, b, atol=atol, rtol=0)
-            for a, b in ((self.K, other.K), (self.R, other.R), (self.t, other.t), (da, db))
-        ) and abs(self.time_offset - other.time_offset) <= atol
+        return (
+            all(
+                np.allclose(a, b, atol=atol, rtol=0)
+                for a, b in ((self.K, other.K), (self.R, other.R), (self.t, other.t), (da, db))
+            )
+            and abs(self.time_offset - other.time_offset) <= atol
+        )
 
 
 def _array(cam: Camera, field_name: str, value, shape) -> np.ndarray:
@@ -210,7 +215,9 @@ class Rig:
             return False
         if len(self.cameras) < 2:
             return True
-        return not all(np.allclose(c.R, np.eye(3), atol=1e-9) and np.allclose(c.t, 0.0, atol=1e-12) for c in self.cameras)
+        return not all(
+            np.allclose(c.R, np.eye(3), atol=1e-9) and np.allclose(c.t, 0.0, atol=1e-12) for c in self.cameras
+        )
 
     def to_record(self) -> dict:
         """run.json's ``calibration`` record: the rig as loaded (metres, world->camera), JSON-ready.
@@ -222,8 +229,14 @@ class Rig:
             "format": self.format,
             "cameras": [
                 {
-                    "name": c.name, "size": list(c.size), "K": c.K.tolist(), "dist": c.dist.tolist(), "R": c.R.tolist(),
-                    "t": c.t.tolist(), "fisheye": c.fisheye, "time_offset": c.time_offset,
+                    "name": c.name,
+                    "size": list(c.size),
+                    "K": c.K.tolist(),
+                    "dist": c.dist.tolist(),
+                    "R": c.R.tolist(),
+                    "t": c.t.tolist(),
+                    "fisheye": c.fisheye,
+                    "time_offset": c.time_offset,
                 }
                 for c in self.cameras
             ],
@@ -236,13 +249,23 @@ class Rig:
         type, raises :class:`MvcapInputError` naming ``where`` (a camera's bad value names that camera)."""
         try:
             cameras = tuple(
-                Camera(c["name"], tuple(c["size"]), c["K"], c["dist"], c["R"], c["t"], fisheye=bool(c.get("fisheye", False)),
-                       time_offset=float(c.get("time_offset", 0.0)))
+                Camera(
+                    c["name"],
+                    tuple(c["size"]),
+                    c["K"],
+                    c["dist"],
+                    c["R"],
+                    c["t"],
+                    fisheye=bool(c.get("fisheye", False)),
+                    time_offset=float(c.get("time_offset", 0.0)),
+                )
                 for c in record["cameras"]
             )
             return cls(cameras, source=str(record.get("source", where)), format=str(record.get("format", "rig")))
         except (KeyError, TypeError, AttributeError) as e:
-            raise MvcapInputError(f"{where}: run.json has no usable 'calibration' section ({e!r}); re-run 'mvcap run'") from None
+            raise MvcapInputError(
+                f"{where}: run.json has no usable 'calibration' section ({e!r}); re-run 'mvcap run'"
+            ) from None
         except MvcapInputError as e:
             raise MvcapInputError(f"{where}: run.json's 'calibration': {e}") from None
 
@@ -258,7 +281,9 @@ class Rig:
             w, h = cam.size
             fx, fy = cam.K[0, 0], cam.K[1, 1]
             if not (0.1 * max(w, h) <= fx <= 20 * max(w, h)):
-                out.append(f"camera '{cam.name}': fx = {fx:.1f} px is implausible for a {w}x{h} image (expected 0.1-20x the width)")
+                out.append(
+                    f"camera '{cam.name}': fx = {fx:.1f} px is implausible for a {w}x{h} image (expected 0.1-20x the width)"
+                )
             if abs(fx - fy) > 0.1 * max(fx, fy):
                 out.append(f"camera '{cam.name}': fx = {fx:.1f} and fy = {fy:.1f} differ by more than 10%")
             cx, cy = cam.K[0, 2], cam.K[1, 2]

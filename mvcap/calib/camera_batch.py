@@ -120,9 +120,11 @@ class CameraBatch:
             fisheye.append(bool(c.fisheye and c.dist.size > 0))
         if any(fisheye) and n < 4:
             n = 4
+
         def stack(a):
             x = torch.as_tensor(np.stack(a), dtype=dtype, device=device)
             return x.unsqueeze(0).expand(batch, *x.shape).contiguous()
+
         return cls(
             K=stack([c.K for c in cams]),
             R=stack([c.R for c in cams]),
@@ -139,8 +141,11 @@ class CameraBatch:
         n = max(b.dist.shape[-1] for b in batches)
         dist = [torch.nn.functional.pad(b.dist, (0, n - b.dist.shape[-1])) for b in batches]
         return cls(
-            K=torch.cat([b.K for b in batches]), R=torch.cat([b.R for b in batches]),
-            t=torch.cat([b.t for b in batches]), dist=torch.cat(dist), fisheye=batches[0].fisheye,
+            K=torch.cat([b.K for b in batches]),
+            R=torch.cat([b.R for b in batches]),
+            t=torch.cat([b.t for b in batches]),
+            dist=torch.cat(dist),
+            fisheye=batches[0].fisheye,
         )
 
     @property
@@ -152,12 +157,16 @@ class CameraBatch:
         return self.K.shape[1]
 
     def to(self, dtype: torch.dtype | None = None, device=None) -> "CameraBatch":
-        return CameraBatch(*(x.to(dtype=dtype, device=device) for x in (self.K, self.R, self.t, self.dist)), self.fisheye)
+        return CameraBatch(
+            *(x.to(dtype=dtype, device=device) for x in (self.K, self.R, self.t, self.dist)), self.fisheye
+        )
 
     def views(self, indices: Sequence[int]) -> "CameraBatch":
         """The same samples' cameras restricted to the views ``indices`` (into V), in that order."""
         idx = torch.as_tensor(list(indices), dtype=torch.long, device=self.K.device)
-        return CameraBatch(self.K[:, idx], self.R[:, idx], self.t[:, idx], self.dist[:, idx], tuple(self.fisheye[i] for i in indices))
+        return CameraBatch(
+            self.K[:, idx], self.R[:, idx], self.t[:, idx], self.dist[:, idx], tuple(self.fisheye[i] for i in indices)
+        )
 
     def with_K(self, K: torch.Tensor) -> "CameraBatch":
         return CameraBatch(K, self.R, self.t, self.dist, self.fisheye)

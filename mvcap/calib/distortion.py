@@ -159,7 +159,9 @@ def undistort_normalized(xyd: torch.Tensor, dist: torch.Tensor, fisheye: bool = 
     target = xyd
     if bool((d[..., 12:14] != 0).any()):
         T = _tilt_matrix(d[..., 12], d[..., 13])
-        v = torch.stack([xyd[..., 0], xyd[..., 1], torch.ones_like(xyd[..., 0])], -1) @ torch.linalg.inv(T).transpose(-1, -2)
+        v = torch.stack([xyd[..., 0], xyd[..., 1], torch.ones_like(xyd[..., 0])], -1) @ torch.linalg.inv(T).transpose(
+            -1, -2
+        )
         target = v[..., :2] / v[..., 2:3]
     x, y = target[..., 0].clone(), target[..., 1].clone()
     h = 1e-7

@@ -129,9 +129,14 @@ class ExtrinsicsResult:
 
     def summary(self) -> dict:
         return {
-            "cameras": self.rig.names, "per_camera": self.per_camera, "tree": [list(e) for e in self.edges],
-            "world": self.world, "dropped_views": [list(d) for d in self.dropped], "frames_used": self.frames_used,
-            "centres_m": {c.name: c.center.tolist() for c in self.rig}, "views_relabelled": self.relabelled,
+            "cameras": self.rig.names,
+            "per_camera": self.per_camera,
+            "tree": [list(e) for e in self.edges],
+            "world": self.world,
+            "dropped_views": [list(d) for d in self.dropped],
+            "frames_used": self.frames_used,
+            "centres_m": {c.name: c.center.tolist() for c in self.rig},
+            "views_relabelled": self.relabelled,
             "warnings": list(self.warnings),
         }
 
@@ -142,7 +147,9 @@ def _pose_gaps(Ra: np.ndarray, ta: np.ndarray, Rb: np.ndarray, tb: np.ndarray) -
     return np.degrees(np.arccos(np.clip(c, -1.0, 1.0))), np.linalg.norm(ta[:, None] - tb[None], axis=-1)
 
 
-def _consensus_pose(cands: list[list[tuple[np.ndarray, np.ndarray]]], max_deg: float = 5.0, max_rel: float = 0.15) -> tuple[tuple[np.ndarray, np.ndarray], int, bool]:
+def _consensus_pose(
+    cands: list[list[tuple[np.ndarray, np.ndarray]]], max_deg: float = 5.0, max_rel: float = 0.15
+) -> tuple[tuple[np.ndarray, np.ndarray], int, bool]:
     """The relative pose most frames agree on.
 
     cands: per frame, the same number G of candidate poses (one per board symmetry, identity first).
@@ -173,7 +180,10 @@ def _medoid_pose(poses: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray
     for i in range(n):
         for j in range(n):
             if i != j:
-                cost[i] += np.radians(rotation_angle_deg(poses[i][0], poses[j][0])) + np.linalg.norm(poses[i][1] - poses[j][1]) / scale
+                cost[i] += (
+                    np.radians(rotation_angle_deg(poses[i][0], poses[j][0]))
+                    + np.linalg.norm(poses[i][1] - poses[j][1]) / scale
+                )
     return poses[int(np.argmin(cost))]
 
 
@@ -181,7 +191,9 @@ def _medoid_pose(poses: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray
 BoardPose = tuple[np.ndarray, np.ndarray, float]
 
 
-def _board_poses(board: Board, cams: dict[str, Camera], detections: dict[str, CameraDetections], max_view_rms_px: float) -> dict[str, dict[int, BoardPose]]:
+def _board_poses(
+    board: Board, cams: dict[str, Camera], detections: dict[str, CameraDetections], max_view_rms_px: float
+) -> dict[str, dict[int, BoardPose]]:
     """Step 1: camera -> {frame: board pose} from each view alone (:func:`board_pose`), views above
     ``max_view_rms_px`` left out; MvcapInputError naming the cameras that never saw the board."""
     poses: dict[str, dict[int, BoardPose]] = {}
@@ -200,7 +212,9 @@ def _board_poses(board: Board, cams: dict[str, Camera], detections: dict[str, Ca
     return poses
 
 
-def _relative_poses(names: list[str], poses: dict[str, dict[int, BoardPose]], sym_inv: list) -> tuple[np.ndarray, dict, dict]:
+def _relative_poses(
+    names: list[str], poses: dict[str, dict[int, BoardPose]], sym_inv: list
+) -> tuple[np.ndarray, dict, dict]:
     """Step 2: the view graph. Returns (shared (V, V) frames that agree on each pair's relative pose,
     {(i, j): cam i -> cam j (R, t) for i < j}, {(i, j): frames in common} of the pairs whose frames cannot tell
     how a symmetric board was turned). sym_inv: the inverse motions of :func:`board_symmetries`."""
@@ -218,7 +232,9 @@ def _relative_poses(names: list[str], poses: dict[str, dict[int, BoardPose]], sy
                 Ri, ti, _ = poses[names[i]][f]
                 Rj, tj, _ = poses[names[j]][f]
                 inv_i = _inv(Ri, ti)
-                cand.append([_compose(*_compose(Rj, tj, *g), *inv_i) for g in sym_inv])  # cam i -> cam j, per relabelling of j
+                cand.append(
+                    [_compose(*_compose(Rj, tj, *g), *inv_i) for g in sym_inv]
+                )  # cam i -> cam j, per relabelling of j
             rel[(i, j)], agree, tie = _consensus_pose(cand)
             shared[i, j] = shared[j, i] = agree
             if tie and len(sym_inv) > 1:
@@ -263,7 +279,9 @@ def _spanning_tree(board: Board, names: list[str], shared: np.ndarray, rel: dict
     return ref, to_ref, edges
 
 
-def _frame_poses(names: list[str], poses: dict, detections: dict[str, CameraDetections], to_ref: dict, sym: list, sym_inv: list):
+def _frame_poses(
+    names: list[str], poses: dict, detections: dict[str, CameraDetections], to_ref: dict, sym: list, sym_inv: list
+):
     """Step 3: the board -> ref camera pose (R, t) of every frame, from the camera that saw it with the lowest
     error. With a symmetric board (``sym``, :func:`board_symmetries`; ``sym_inv`` their inverses) the other views'
     corners are relabelled to agree with that pose, in ``detections`` and ``poses`` (both changed in place).
@@ -294,7 +312,9 @@ def _frame_poses(names: list[str], poses: dict, detections: dict[str, CameraDete
     return frames, seen_by, frame_ref, relabelled
 
 
-def _world_frame(origin: str, names: list[str], frames: list[int], seen_by: dict, detections: dict[str, CameraDetections]) -> int:
+def _world_frame(
+    origin: str, names: list[str], frames: list[int], seen_by: dict, detections: dict[str, CameraDetections]
+) -> int:
     """The frame whose board is the world (see :func:`calibrate_extrinsics`): N for "frame:N", else the frame
     seen by the most cameras, then with the most corners found, then the earliest. MvcapInputError for an
     origin that is none of board, frame:N (a frame where the board was found) or a camera name."""
@@ -304,7 +324,9 @@ def _world_frame(origin: str, names: list[str], frames: list[int], seen_by: dict
         except ValueError:
             raise MvcapInputError(f"--origin {origin!r}: expected board, frame:N or a camera name") from None
         if f0 not in seen_by:
-            raise MvcapInputError(f"--origin {origin}: the board was not found in frame {f0} (found in frames {frames[0]}..{frames[-1]}, {len(frames)} in all)")
+            raise MvcapInputError(
+                f"--origin {origin}: the board was not found in frame {f0} (found in frames {frames[0]}..{frames[-1]}, {len(frames)} in all)"
+            )
     else:
         # the frame seen by the most cameras; among those, the one with the most corners found
         f0 = max(frames, key=lambda f: (len(seen_by[f]), sum(len(detections[names[c]][f]) for c in seen_by[f]), -f))
@@ -328,7 +350,9 @@ def _starting_point(intrinsics: list[Camera], to_ref: dict, frame_ref: dict, fra
     return start, fR, ft
 
 
-def _board_observations(names: list[str], poses: dict, detections: dict[str, CameraDetections], fidx: dict[int, int]) -> BundleObservations:
+def _board_observations(
+    names: list[str], poses: dict, detections: dict[str, CameraDetections], fidx: dict[int, int]
+) -> BundleObservations:
     """Every corner of every view with a board pose: camera index, frame index (``fidx``), corner id, pixels; weight 1."""
     obs_c, obs_f, obs_l, obs_uv = [], [], [], []
     for c, n in enumerate(names):
@@ -338,10 +362,25 @@ def _board_observations(names: list[str], poses: dict, detections: dict[str, Cam
             obs_f.append(np.full(len(det), fidx[f]))
             obs_l.append(det.ids)
             obs_uv.append(det.corners)
-    return BundleObservations(np.concatenate(obs_c), np.concatenate(obs_f), np.concatenate(obs_l), np.concatenate(obs_uv), np.ones(sum(map(len, obs_c))))
+    return BundleObservations(
+        np.concatenate(obs_c),
+        np.concatenate(obs_f),
+        np.concatenate(obs_l),
+        np.concatenate(obs_uv),
+        np.ones(sum(map(len, obs_c))),
+    )
 
 
-def _adjust(start: list[Camera], frame_poses: tuple, local: np.ndarray, obs: BundleObservations, ref: int, loss: str, names: list[str], frames: list[int]):
+def _adjust(
+    start: list[Camera],
+    frame_poses: tuple,
+    local: np.ndarray,
+    obs: BundleObservations,
+    ref: int,
+    loss: str,
+    names: list[str],
+    frames: list[int],
+):
     """Step 4: the bundle adjustment of cameras and board poses (``frame_poses``: (F, 3, 3), (F, 3) board -> world),
     the reference camera held; views (camera, frame) with a gross error (RMS above 3 px and 5 times the median
     view's) are dropped and the adjustment redone, at most 3 adjustments in all.
@@ -351,7 +390,15 @@ def _adjust(start: list[Camera], frame_poses: tuple, local: np.ndarray, obs: Bun
     for attempt in range(3):
         # gauge: the reference camera is held; the world is re-anchored on the adjusted board of frame f0 after,
         # so that board's pose comes from every camera that saw it, not from the first PnP
-        res = bundle_adjust(start, ft, local, obs, frame_R=fR, fixed_cameras=(ref,), settings=BundleSettings(loss=loss, f_scale_px=1.0, max_nfev=100))
+        res = bundle_adjust(
+            start,
+            ft,
+            local,
+            obs,
+            frame_R=fR,
+            fixed_cameras=(ref,),
+            settings=BundleSettings(loss=loss, f_scale_px=1.0, max_nfev=100),
+        )
         # drop views (camera, frame) with a gross error
         key = obs.camera * (len(frames) + 1) + obs.frame
         uk, inv = np.unique(key, return_inverse=True)
@@ -383,17 +430,23 @@ def _world_cameras(res, board_f0: int, f0: int, origin: str, names: list[str]) -
     return rig_cams, world
 
 
-def _per_camera(names: list[str], res, obs: BundleObservations, frames: list[int], poses: dict, dropped: list, warnings: list[str]) -> dict[str, dict]:
+def _per_camera(
+    names: list[str], res, obs: BundleObservations, frames: list[int], poses: dict, dropped: list, warnings: list[str]
+) -> dict[str, dict]:
     """camera -> {frames, corners, median_px, rms_px, one_view_rms_px} after the adjustment (pixels); a camera
     that lost half its views or whose median error is far above its one-view fits adds a warning to ``warnings``."""
     per = {}
     for c, n in enumerate(names):
         e = res.errors_px[obs.camera == c]
         used = set(frames[k] for k in np.unique(obs.frame[obs.camera == c]))
-        accuracy = float(np.median([poses[n][f][2] for f in used])) if used else None  # one-view PnP fits: corner accuracy
+        accuracy = (
+            float(np.median([poses[n][f][2] for f in used])) if used else None
+        )  # one-view PnP fits: corner accuracy
         per[n] = {
-            "frames": len(used), "corners": int(len(e)),
-            "median_px": float(np.median(e)) if len(e) else None, "rms_px": float(np.sqrt(np.mean(e**2))) if len(e) else None,
+            "frames": len(used),
+            "corners": int(len(e)),
+            "median_px": float(np.median(e)) if len(e) else None,
+            "rms_px": float(np.sqrt(np.mean(e**2))) if len(e) else None,
             "one_view_rms_px": accuracy,
         }
         views = len(poses[n])
@@ -445,7 +498,9 @@ def calibrate_extrinsics(
     """
     names = [c.name for c in intrinsics]
     if len(names) < 2:
-        raise MvcapInputError(f"extrinsics need at least 2 cameras seeing the board together (got {len(names)}: {', '.join(names)}); pass one video per camera")
+        raise MvcapInputError(
+            f"extrinsics need at least 2 cameras seeing the board together (got {len(names)}: {', '.join(names)}); pass one video per camera"
+        )
     cams = {c.name: c for c in intrinsics}
     detections = {n: dict(detections.get(n, {})) for n in names}  # relabelled below, the caller's left as given
     sym = board_symmetries(board)

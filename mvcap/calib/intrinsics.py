@@ -57,10 +57,20 @@ class IntrinsicsResult:
     def summary(self) -> dict:
         c = self.camera
         return {
-            "camera": c.name, "size": list(c.size), "model": self.model, "board": self.board,
-            "fx": float(c.K[0, 0]), "fy": float(c.K[1, 1]), "cx": float(c.K[0, 2]), "cy": float(c.K[1, 2]),
-            "dist": c.dist.tolist(), "rms_px": self.rms_px, "coverage": self.coverage,
-            "images_used": len(self.per_image), "images_missed": self.missed, "images_rejected": self.rejected,
+            "camera": c.name,
+            "size": list(c.size),
+            "model": self.model,
+            "board": self.board,
+            "fx": float(c.K[0, 0]),
+            "fy": float(c.K[1, 1]),
+            "cx": float(c.K[0, 2]),
+            "cy": float(c.K[1, 2]),
+            "dist": c.dist.tolist(),
+            "rms_px": self.rms_px,
+            "coverage": self.coverage,
+            "images_used": len(self.per_image),
+            "images_missed": self.missed,
+            "images_rejected": self.rejected,
             "per_image": [{"image": a, "corners": n, "rms_px": e} for a, n, e in self.per_image],
         }
 
@@ -97,18 +107,24 @@ def expand_inputs(paths: Iterable[str | Path]) -> list[Path]:
         if p.is_dir():
             files = sorted(q for q in p.iterdir() if q.suffix.lower() in IMAGE_SUFFIXES + VIDEO_SUFFIXES)
             if not files:
-                raise MvcapInputError(f"{p}: a folder without images or videos (expected {', '.join(IMAGE_SUFFIXES)} files)")
+                raise MvcapInputError(
+                    f"{p}: a folder without images or videos (expected {', '.join(IMAGE_SUFFIXES)} files)"
+                )
             out.extend(files)
         elif p.is_file():
             if p.suffix.lower() not in IMAGE_SUFFIXES + VIDEO_SUFFIXES:
-                raise MvcapInputError(f"{p}: not an image or a video (expected {', '.join(IMAGE_SUFFIXES + VIDEO_SUFFIXES)})")
+                raise MvcapInputError(
+                    f"{p}: not an image or a video (expected {', '.join(IMAGE_SUFFIXES + VIDEO_SUFFIXES)})"
+                )
             out.append(p)
         else:
             raise MvcapInputError(f"{p}: file or folder not found")
     return out
 
 
-def video_views(board: Board, path: Path, max_candidates: int = 300, on_frame: Callable[[int], None] | None = None) -> list[BoardView]:
+def video_views(
+    board: Board, path: Path, max_candidates: int = 300, on_frame: Callable[[int], None] | None = None
+) -> list[BoardView]:
     """Look for the board in up to ``max_candidates`` evenly spaced frames of a video."""
     from mvcap.io.video import VideoReader, probe
 
@@ -127,7 +143,9 @@ def video_views(board: Board, path: Path, max_candidates: int = 300, on_frame: C
     return views
 
 
-def board_views(board: Board, files: list[Path], max_video_frames: int = 40, on_frame: Callable[[int], None] | None = None) -> list[BoardView]:
+def board_views(
+    board: Board, files: list[Path], max_video_frames: int = 40, on_frame: Callable[[int], None] | None = None
+) -> list[BoardView]:
     """Detect the board in every image and in a spread of frames of every video (see :func:`select_views`)."""
     views: list[BoardView] = []
     for f in files:
@@ -143,7 +161,9 @@ def board_views(board: Board, files: list[Path], max_video_frames: int = 40, on_
     sizes = {v.size for v in views}
     if len(sizes) > 1:
         raise MvcapInputError(
-            "the images have different sizes (" + ", ".join(f"{w}x{h}" for w, h in sorted(sizes)) + "); one calibration needs one camera's images at one size"
+            "the images have different sizes ("
+            + ", ".join(f"{w}x{h}" for w, h in sorted(sizes))
+            + "); one calibration needs one camera's images at one size"
         )
     return views
 
@@ -210,7 +230,11 @@ def calibrate_intrinsics(
     if len(found) < 3:
         hint = (
             f"the board was found in {len(found)} of {len(views)} images (expected at least 3); check --board {board.spec}: "
-            + ("COLSxROWS counts the inner corners, where four squares meet" if board.kind == "checker" else "COLSxROWS counts the squares; the dictionary must match the printed markers")
+            + (
+                "COLSxROWS counts the inner corners, where four squares meet"
+                if board.kind == "checker"
+                else "COLSxROWS counts the squares; the dictionary must match the printed markers"
+            )
         )
         raise MvcapInputError(hint)
     size = found[0].size
@@ -243,14 +267,23 @@ def _calibrate(board, obj_all, views, size, model, fix_aspect, zero_tangent):
     crit = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 200, 1e-10)
     if model == "fisheye":
         K0 = np.array([[max(w, h) * 0.6, 0, (w - 1) / 2], [0, max(w, h) * 0.6, (h - 1) / 2], [0, 0, 1]])
-        flags = cv2.fisheye.CALIB_RECOMPUTE_EXTRINSIC | cv2.fisheye.CALIB_FIX_SKEW | cv2.fisheye.CALIB_USE_INTRINSIC_GUESS
+        flags = (
+            cv2.fisheye.CALIB_RECOMPUTE_EXTRINSIC | cv2.fisheye.CALIB_FIX_SKEW | cv2.fisheye.CALIB_USE_INTRINSIC_GUESS
+        )
         try:
             rms, K, dist, rvecs, tvecs = cv2.fisheye.calibrate(
-                [o.reshape(-1, 1, 3).astype(np.float64) for o in objs], [i.reshape(-1, 1, 2).astype(np.float64) for i in imgs],
-                size, K0, np.zeros(4), flags=flags, criteria=crit,
+                [o.reshape(-1, 1, 3).astype(np.float64) for o in objs],
+                [i.reshape(-1, 1, 2).astype(np.float64) for i in imgs],
+                size,
+                K0,
+                np.zeros(4),
+                flags=flags,
+                criteria=crit,
             )
         except cv2.error as e:
-            raise MvcapInputError(f"the fisheye calibration failed ({str(e).strip().splitlines()[-1]}); use more, better spread views or --model opencv5") from None
+            raise MvcapInputError(
+                f"the fisheye calibration failed ({str(e).strip().splitlines()[-1]}); use more, better spread views or --model opencv5"
+            ) from None
         return K, dist.ravel(), rms, [r.ravel() for r in rvecs], [t.ravel() for t in tvecs]
     flags = 0
     if model == "opencv8":
@@ -273,9 +306,17 @@ def _calibrate(board, obj_all, views, size, model, fix_aspect, zero_tangent):
 
 def _project(obj, rvec, tvec, K, dist, model):
     if model == "fisheye":
-        p, _ = cv2.fisheye.projectPoints(obj.reshape(-1, 1, 3).astype(np.float64), np.asarray(rvec, np.float64), np.asarray(tvec, np.float64), K, dist)
+        p, _ = cv2.fisheye.projectPoints(
+            obj.reshape(-1, 1, 3).astype(np.float64),
+            np.asarray(rvec, np.float64),
+            np.asarray(tvec, np.float64),
+            K,
+            dist,
+        )
     else:
-        p, _ = cv2.projectPoints(obj.astype(np.float64), np.asarray(rvec, np.float64), np.asarray(tvec, np.float64), K, dist)
+        p, _ = cv2.projectPoints(
+            obj.astype(np.float64), np.asarray(rvec, np.float64), np.asarray(tvec, np.float64), K, dist
+        )
     return p.reshape(-1, 2)
 
 
@@ -306,7 +347,10 @@ def coverage_image(size: tuple[int, int], views: list[BoardView], max_side: int 
         if v.detection is None:
             continue
         c = v.detection.corners
-        hit[np.clip((c[:, 1] / h * grid).astype(int), 0, grid - 1), np.clip((c[:, 0] / w * grid).astype(int), 0, grid - 1)] = True
+        hit[
+            np.clip((c[:, 1] / h * grid).astype(int), 0, grid - 1),
+            np.clip((c[:, 0] / w * grid).astype(int), 0, grid - 1),
+        ] = True
     for j in range(grid):
         for i in range(grid):
             if not hit[j, i]:

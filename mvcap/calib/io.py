@@ -18,6 +18,7 @@ from mvcap.calib.formats import ALIASES, FORMATS
 from mvcap.calib.formats._common import UNITS, read_text
 from mvcap.errors import MvcapInputError
 
+
 def format_module(name: str):
     """The reader/writer module for a format name or alias."""
     key = str(name).strip().lower()
@@ -33,7 +34,9 @@ def detect_format(path: str | os.PathLike) -> str:
     if p.is_dir():
         if (p / "intri.yml").exists() or (p / "extri.yml").exists():
             return "easymocap"
-        raise MvcapInputError(f"{p}: a folder without intri.yml/extri.yml (expected a calibration file or an EasyMocap folder)")
+        raise MvcapInputError(
+            f"{p}: a folder without intri.yml/extri.yml (expected a calibration file or an EasyMocap folder)"
+        )
     text = read_text(p)
     for name, mod in FORMATS.items():
         if mod.sniff(text):
@@ -75,7 +78,15 @@ def load_rig(path: str | os.PathLike, format: str | None = None, units: str | No
         rig = mod.read(p, units=units.strip().lower() if units else None)
     except MvcapInputError:
         raise
-    except (KeyError, IndexError, TypeError, ValueError, AttributeError, OverflowError, RecursionError) as e:  # pragma: no cover - a reader bug
+    except (
+        KeyError,
+        IndexError,
+        TypeError,
+        ValueError,
+        AttributeError,
+        OverflowError,
+        RecursionError,
+    ) as e:  # pragma: no cover - a reader bug
         raise MvcapInputError(f"{p}: could not read as {mod.TITLE} ({type(e).__name__}: {e})") from e
     check_rig(rig, checks)
     return rig

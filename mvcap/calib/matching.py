@@ -47,7 +47,9 @@ def _stem(p: Path) -> str:
     return p.stem
 
 
-def match_videos(rig: Rig, video_paths, mapping: dict[str, str] | None = None, what: str = "video") -> list[tuple[str, Path]]:
+def match_videos(
+    rig: Rig, video_paths, mapping: dict[str, str] | None = None, what: str = "video"
+) -> list[tuple[str, Path]]:
     """Pair every camera of ``rig`` with one video; returns [(camera name, path)] in rig order.
 
     what: the name of the items in messages ("video", or "keypoint entry" for ``--keypoints``).
@@ -70,7 +72,9 @@ def match_videos(rig: Rig, video_paths, mapping: dict[str, str] | None = None, w
 
     for cam, file in (mapping or {}).items():
         if cam not in names:
-            raise MvcapInputError(f"--map {cam}={file}: the calibration has no camera '{cam}' (cameras: {', '.join(names)})")
+            raise MvcapInputError(
+                f"--map {cam}={file}: the calibration has no camera '{cam}' (cameras: {', '.join(names)})"
+            )
         if cam in pairs:
             raise MvcapInputError(f"--map names camera '{cam}' twice")
         f = Path(file)
@@ -91,9 +95,11 @@ def match_videos(rig: Rig, video_paths, mapping: dict[str, str] | None = None, w
         ("normalised name", lambda c, v: normalise_name(_stem(v)) == normalise_name(c.name)),
         (
             "camera number",
-            lambda c, v: (_is_number(_stem(v)) or _is_number(c.name))
-            and _trailing_number(_stem(v)) is not None
-            and _trailing_number(_stem(v)) == _trailing_number(c.name),
+            lambda c, v: (
+                (_is_number(_stem(v)) or _is_number(c.name))
+                and _trailing_number(_stem(v)) is not None
+                and _trailing_number(_stem(v)) == _trailing_number(c.name)
+            ),
         ),
     ]
     for rule, test in rules:
@@ -105,10 +111,14 @@ def match_videos(rig: Rig, video_paths, mapping: dict[str, str] | None = None, w
                 by_video.setdefault(v, []).append(c)
         for c, vs in found.items():
             if len(vs) > 1:
-                raise MvcapInputError(f"camera '{c}' matches several {what_pl} by {rule}: {', '.join(str(v) for v in vs)}; use --map {c}=FILE")
+                raise MvcapInputError(
+                    f"camera '{c}' matches several {what_pl} by {rule}: {', '.join(str(v) for v in vs)}; use --map {c}=FILE"
+                )
         for v, cs in by_video.items():
             if len(cs) > 1:
-                raise MvcapInputError(f"{what} {v} matches several cameras by {rule}: {', '.join(cs)}; use --map NAME={v.name}")
+                raise MvcapInputError(
+                    f"{what} {v} matches several cameras by {rule}: {', '.join(cs)}; use --map NAME={v.name}"
+                )
         for c, vs in found.items():
             if vs:
                 take(c, vs[0])
@@ -147,6 +157,14 @@ def check_image_size(camera: Camera, video_size: tuple[int, int], video_path) ->
         )
     dw, dh = abs(vw - cw), abs(vh - ch)
     if dw <= SIZE_TOLERANCE_PX and dh <= SIZE_TOLERANCE_PX:
-        return f"{both} (a difference of {dw} x {dh} px, e.g. codec padding); pixel coordinates keep their top-left origin"
-    hint = " (the same aspect ratio: the video looks resized; scale the calibration to it)" if abs(vw * ch - vh * cw) <= max(vw, cw) else ""
-    raise MvcapInputError(f"{both}: the sizes differ by {dw} x {dh} px (at most {SIZE_TOLERANCE_PX} px is tolerated){hint}")
+        return (
+            f"{both} (a difference of {dw} x {dh} px, e.g. codec padding); pixel coordinates keep their top-left origin"
+        )
+    hint = (
+        " (the same aspect ratio: the video looks resized; scale the calibration to it)"
+        if abs(vw * ch - vh * cw) <= max(vw, cw)
+        else ""
+    )
+    raise MvcapInputError(
+        f"{both}: the sizes differ by {dw} x {dh} px (at most {SIZE_TOLERANCE_PX} px is tolerated){hint}"
+    )

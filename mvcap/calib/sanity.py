@@ -150,6 +150,7 @@ def check_rig(rig: Rig, enabled: bool = True, extrinsics: bool = True) -> None:
     problems = calibration_problems(rig, extrinsics)
     if problems:
         raise MvcapInputError(
-            f"{rig.source}: refused, the calibration is implausible: " + "; ".join(problems)
+            f"{rig.source}: refused, the calibration is implausible: "
+            + "; ".join(problems)
             + f". If the file is right after all, pass {OVERRIDE} to use it as it is"
         )

@@ -9,7 +9,11 @@ import typer
 from mvcap.cli import options as opt
 from mvcap.cli.common import log, print_json
 
-app = typer.Typer(help="Inspect the body model (SMPL-format): sizes, stature range, a T-pose mesh.", no_args_is_help=True, rich_markup_mode=None)
+app = typer.Typer(
+    help="Inspect the body model (SMPL-format): sizes, stature range, a T-pose mesh.",
+    no_args_is_help=True,
+    rich_markup_mode=None,
+)
 
 
 @app.command("show")
@@ -56,7 +60,9 @@ def show(
         return
     log(f"body model: {data.name} ({data.gender}) from {data.source}")
     log(f"  sha256 {data.sha256}")
-    log(f"  {data.num_vertices} vertices, {summary['faces']} faces, {data.num_joints} joints, {data.num_betas} shape coefficients, pose blend shapes: {'yes' if data.posedirs is not None else 'no'}")
+    log(
+        f"  {data.num_vertices} vertices, {summary['faces']} faces, {data.num_joints} joints, {data.num_betas} shape coefficients, pose blend shapes: {'yes' if data.posedirs is not None else 'no'}"
+    )
     log("  stature over beta_1 = -2..+2: " + ", ".join(f"{k}: {v:.3f} m" for k, v in summary["stature_m"].items()))
     if out is not None:
         log(f"  wrote T-pose mesh {out}")

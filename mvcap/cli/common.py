@@ -120,7 +120,9 @@ def parse_assignments(values: list[str] | None, option: str, convert=str) -> dic
         try:
             out[name] = convert(value)
         except ValueError:
-            raise MvcapInputError(f"{option} {item!r}: the value {value!r} is not a valid {getattr(convert, '__name__', 'value')}") from None
+            raise MvcapInputError(
+                f"{option} {item!r}: the value {value!r} is not a valid {getattr(convert, '__name__', 'value')}"
+            ) from None
     return out
 
 

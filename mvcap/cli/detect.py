@@ -16,9 +16,16 @@ from mvcap.cli.run import run_config
 def detect(
     ctx: typer.Context,
     videos: list[Path] = typer.Argument(
-        ..., help="One video per camera (matched to cameras by name), and SECTION.KEY=VALUE overrides of the detect and sync "
-                  "settings, values parsed as YAML (e.g. detect.redetect_every=10)."),
-    out: Path = typer.Option(..., "-o", "--out", help="Run directory: writes OUT/sync.npz and OUT/detections/CAM.npz (reused by 'mvcap run')."),
+        ...,
+        help="One video per camera (matched to cameras by name), and SECTION.KEY=VALUE overrides of the detect and sync "
+        "settings, values parsed as YAML (e.g. detect.redetect_every=10).",
+    ),
+    out: Path = typer.Option(
+        ...,
+        "-o",
+        "--out",
+        help="Run directory: writes OUT/sync.npz and OUT/detections/CAM.npz (reused by 'mvcap run').",
+    ),
     as_json: bool = opt.as_json(),
 ) -> None:
     """Detect the people's 33 BlazePose keypoints in every view and frame of the synced videos; everyone's go to
@@ -33,7 +40,9 @@ def detect(
     _, overrides = opt.split_overrides(videos)
     unused = [o for o in overrides if o.partition(".")[0] not in ("detect", "sync")]
     if unused:
-        raise MvcapInputError(f"override '{unused[0][:60]}': mvcap detect runs the sync and detect stages only (overrides of detect.KEY and sync.KEY)")
+        raise MvcapInputError(
+            f"override '{unused[0][:60]}': mvcap detect runs the sync and detect stages only (overrides of detect.KEY and sync.KEY)"
+        )
     config = replace(run_config(ctx, "detect", None, videos, out), until="detect")
     t0 = time.perf_counter()
     summary = run_pipeline(config, log, progress)

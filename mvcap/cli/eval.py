@@ -17,7 +17,9 @@ UNRELATED_MPJPE_M = 0.5
 
 
 def _smpl_path(p: Path) -> Path:
-    if (p / "run.json").is_file():  # a run folder: one person's (a --person all run's root is refused, naming its people)
+    if (
+        p / "run.json"
+    ).is_file():  # a run folder: one person's (a --person all run's root is refused, naming its people)
         from mvcap.io.rundir import RunDir
 
         RunDir.open(p).require_one_person("mvcap eval")
@@ -26,8 +28,14 @@ def _smpl_path(p: Path) -> Path:
         with open(path, "rb") as fh:
             head = fh.read(12)
         if not head.startswith(b"PK"):
-            kind = "a video" if head[4:8] in (b"ftyp", b"moov", b"mdat") or head.startswith(b"\x1aE\xdf\xa3") else "not a zip archive"
-            raise MvcapInputError(f"{path}: is {kind}, not an .npz (expected a run folder or the smpl.npz that 'mvcap run' or 'mvcap synth' writes)")
+            kind = (
+                "a video"
+                if head[4:8] in (b"ftyp", b"moov", b"mdat") or head.startswith(b"\x1aE\xdf\xa3")
+                else "not a zip archive"
+            )
+            raise MvcapInputError(
+                f"{path}: is {kind}, not an .npz (expected a run folder or the smpl.npz that 'mvcap run' or 'mvcap synth' writes)"
+            )
     return path
 
 
@@ -47,7 +55,9 @@ def plausibility_warnings(report: dict) -> list[str]:
 def eval_(
     pred: Path = typer.Argument(..., help="The result: a run folder or its smpl.npz."),
     gt: Path = typer.Argument(..., help="Ground truth: a smpl.npz (e.g. from 'mvcap synth')."),
-    body_model: Path = opt.body_model("the one both were made with, when it is found", ": the model that poses both sides for PVE"),
+    body_model: Path = opt.body_model(
+        "the one both were made with, when it is found", ": the model that poses both sides for PVE"
+    ),
     as_json: bool = opt.as_json("everything, per joint and per frame, as one JSON object"),
 ) -> None:
     """MPJPE, PA-MPJPE, PCK@150 mm, AUC, PVE and joint-angle errors of PRED against GT."""
@@ -78,7 +88,10 @@ def eval_(
     t.add_row("PA-MPJPE", f"{1000 * report['pa_mpjpe_m']:.1f} mm")
     t.add_row("PCK@150 mm", f"{100 * report['pck150']:.1f} %")
     t.add_row("AUC 0-150 mm", f"{report['auc_0_150mm']:.3f}")
-    t.add_row("PVE", f"{1000 * report['pve_m']:.1f} mm" if report["pve_m"] is not None else "n/a (different or unknown body models)")
+    t.add_row(
+        "PVE",
+        f"{1000 * report['pve_m']:.1f} mm" if report["pve_m"] is not None else "n/a (different or unknown body models)",
+    )
     console.print(t)
     a = Table(title="joint-angle errors (degrees, mean absolute)")
     for col in ("joint", "flexion", "ab/adduction", "rotation"):

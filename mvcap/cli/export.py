@@ -14,9 +14,17 @@ from mvcap.errors import MvcapInputError
 def export(
     run: Path = typer.Argument(..., help="A finished run directory (from 'mvcap run')."),
     export: str = opt.export(...),
-    up: str = typer.Option(None, "--up", help="The capture world's up axis (+x, -x, +y, -y, +z, -z), overriding the one recorded in smpl.npz; glb/bvh/obj/trc/c3d are rotated by it."),
-    bvh_units: str = typer.Option("m", "--bvh-units", help="BVH units: m (default; Blender imports it life-size at scale 1) or cm."),
-    out: Path = typer.Option(None, "-o", "--out", help="Output path (one format only; default: the usual name inside RUN)."),
+    up: str = typer.Option(
+        None,
+        "--up",
+        help="The capture world's up axis (+x, -x, +y, -y, +z, -z), overriding the one recorded in smpl.npz; glb/bvh/obj/trc/c3d are rotated by it.",
+    ),
+    bvh_units: str = typer.Option(
+        "m", "--bvh-units", help="BVH units: m (default; Blender imports it life-size at scale 1) or cm."
+    ),
+    out: Path = typer.Option(
+        None, "-o", "--out", help="Output path (one format only; default: the usual name inside RUN)."
+    ),
     as_json: bool = opt.as_json(),
 ) -> None:
     """Re-export the fitted body of RUN (smpl.npz + the body model recorded in run.json); a
@@ -39,10 +47,14 @@ def export(
         runs = [rd]
     else:  # a --person all run: every person's folder in turn
         if out is not None:
-            raise MvcapInputError(f"{run}: --out names one output, and this 'mvcap run --person all' run has one result per person; give one person's folder (RUN/people/ID)")
+            raise MvcapInputError(
+                f"{run}: --out names one output, and this 'mvcap run --person all' run has one result per person; give one person's folder (RUN/people/ID)"
+            )
         runs = [RunDir.open_finished(f, "fit") for f in folders.values()]
         if not runs:
-            raise MvcapInputError(f"{run}: this 'mvcap run --person all' run wrote nobody (run.json 'people'); nothing to export")
+            raise MvcapInputError(
+                f"{run}: this 'mvcap run --person all' run wrote nobody (run.json 'people'); nothing to export"
+            )
     written = []
     for one in runs:
         written += _export_run(one, formats, up, bvh_units, out)
@@ -65,7 +77,9 @@ def _export_run(rd, formats: list[str], up: str | None, bvh_units: str, out: Pat
     if up is not None:
         up = normalize_up_axis(up)
         if "npz" in formats:
-            raise MvcapInputError("--up changes the exports' axes, not smpl.npz (which records the fit's own up axis); leave npz out of --export")
+            raise MvcapInputError(
+                "--up changes the exports' axes, not smpl.npz (which records the fit's own up axis); leave npz out of --export"
+            )
         if up != result.up_axis:
             log(f"export: {rd.path}: up axis {up} (smpl.npz records {result.up_axis})")
         result = dataclasses.replace(result, up_axis=up)

@@ -49,7 +49,9 @@ def _version(value: bool) -> None:
 
 
 def _main(
-    version: bool = typer.Option(False, "--version", callback=_version, is_eager=True, help="Print the version and exit."),
+    version: bool = typer.Option(
+        False, "--version", callback=_version, is_eager=True, help="Print the version and exit."
+    ),
     debug: bool = typer.Option(False, "--debug", help="Show full tracebacks for errors."),
 ) -> None:
     """mvcap: multi-camera markerless motion capture with SMPL bodies."""
@@ -76,7 +78,9 @@ def make_app(only: str | None = None) -> typer.Typer:
         if kind == "group":
             app.add_typer(obj, name=name)
         else:
-            app.command(name, cls=getattr(obj, "command_class", None))(obj)  # run, detect, batch: options made from RunConfig
+            app.command(name, cls=getattr(obj, "command_class", None))(
+                obj
+            )  # run, detect, batch: options made from RunConfig
     return app
 
 
@@ -135,7 +139,11 @@ def __getattr__(name: str):
 def _internal(e: BaseException) -> str:
     message = f"internal error: {type(e).__name__}: {e}"
     if not STATE["debug"]:
-        console.print(f"[bold red]internal error:[/] {type(e).__name__}: {escape(str(e))} (run with --debug for the traceback)", soft_wrap=True, markup=True)
+        console.print(
+            f"[bold red]internal error:[/] {type(e).__name__}: {escape(str(e))} (run with --debug for the traceback)",
+            soft_wrap=True,
+            markup=True,
+        )
     return message
 
 

@@ -11,7 +11,11 @@ from mvcap.cli import options as opt
 from mvcap.cli.common import console, log, print_json
 from mvcap.detect import models as M
 
-app = typer.Typer(help="The BlazePose model files (Apache-2.0, from the mediapipe wheel): fetch, import, list.", no_args_is_help=True, rich_markup_mode=None)
+app = typer.Typer(
+    help="The BlazePose model files (Apache-2.0, from the mediapipe wheel): fetch, import, list.",
+    no_args_is_help=True,
+    rich_markup_mode=None,
+)
 
 
 @app.command("fetch")
@@ -57,6 +61,8 @@ def list_(as_json: bool = opt.as_json()) -> None:
         t.add_row(r["name"], r["role"], st)
     console.print(t)
     if prov:
-        log(f"from {prov.get('package')} ({prov.get('license')}), imported from {prov.get('imported_from')} on {prov.get('date')}")
+        log(
+            f"from {prov.get('package')} ({prov.get('license')}), imported from {prov.get('imported_from')} on {prov.get('date')}"
+        )
     if not all(r["ok"] for r in rows):
         log("run 'mvcap models fetch' (or 'mvcap models import FILE' offline)")

@@ -85,7 +85,9 @@ def calib(required: bool = True):
 @_shared
 def offset():
     """``--offset CAM=SECONDS`` (repeatable)."""
-    return typer.Option(None, "--offset", help="CAM=SECONDS time offset of that camera (overrides the calibration's). Repeatable.")
+    return typer.Option(
+        None, "--offset", help="CAM=SECONDS time offset of that camera (overrides the calibration's). Repeatable."
+    )
 
 
 @_shared
@@ -97,37 +99,57 @@ def fps(default: str = "the slowest camera's", what: str = "Output frame rate", 
 @_shared
 def mapping():
     """``--map NAME=FILE`` (repeatable)."""
-    return typer.Option(None, "--map", help="NAME=FILE: pair a camera with a video (or keypoint folder) explicitly. Repeatable.")
+    return typer.Option(
+        None, "--map", help="NAME=FILE: pair a camera with a video (or keypoint folder) explicitly. Repeatable."
+    )
 
 
 @_shared
 def keypoints():
     """``--keypoints DIR``."""
-    return typer.Option(None, "--keypoints", help="Folder of precomputed 2D keypoints (OpenPose JSON or mvcap NPZ per camera) instead of detecting.")
+    return typer.Option(
+        None,
+        "--keypoints",
+        help="Folder of precomputed 2D keypoints (OpenPose JSON or mvcap NPZ per camera) instead of detecting.",
+    )
 
 
 @_shared
 def tracking():
     """``--tracking/--no-tracking``."""
-    return typer.Option(True, "--tracking/--no-tracking", help="Follow the person from frame to frame (the person detector runs only when lost; with --max-people 1; several people are always tracked).")
+    return typer.Option(
+        True,
+        "--tracking/--no-tracking",
+        help="Follow the person from frame to frame (the person detector runs only when lost; with --max-people 1; several people are always tracked).",
+    )
 
 
 @_shared
 def max_people():
     """``--max-people N``."""
-    return typer.Option(4, "--max-people", help="People detected and tracked per view (1: one person per view, the old single-person tracker).")
+    return typer.Option(
+        4,
+        "--max-people",
+        help="People detected and tracked per view (1: one person per view, the old single-person tracker).",
+    )
 
 
 @_shared
 def person(what: str = "Who is reconstructed", everyone: str = ", or all (everyone, each under OUT/people/ID/)"):
     """``--person auto|ID|all`` (``everyone``: how ``all`` reads for the command; "" where it has no ``all``)."""
-    return typer.Option("auto", "--person", help=f"{what} when several people are in view: auto (the person seen by the most views for the longest), an id listed in run.json{everyone}.")
+    return typer.Option(
+        "auto",
+        "--person",
+        help=f"{what} when several people are in view: auto (the person seen by the most views for the longest), an id listed in run.json{everyone}.",
+    )
 
 
 @_shared
 def threads(default: str = "every core on machines with up to 4 cores, else all but 2"):
     """``--threads N``."""
-    return typer.Option(None, "--threads", min=1, help=f"CPU threads of this process's torch and detector (default: {default}).")
+    return typer.Option(
+        None, "--threads", min=1, help=f"CPU threads of this process's torch and detector (default: {default})."
+    )
 
 
 @_shared
@@ -157,13 +179,19 @@ def body_model(default: str = "$MVCAP_BODY_MODEL, else the embedded model", use:
 @_shared
 def refine():
     """``--refine/--no-refine``."""
-    return typer.Option(True, "--refine/--no-refine", help="Multi-view refinement of the body (off: fit to the triangulated keypoints only).")
+    return typer.Option(
+        True,
+        "--refine/--no-refine",
+        help="Multi-view refinement of the body (off: fit to the triangulated keypoints only).",
+    )
 
 
 @_shared
 def fit_filter():
     """``--filter`` of the fitted body."""
-    return typer.Option("none", "--filter", help="Temporal filter of the fitted body: none, butterworth (6 Hz, zero-phase) or one-euro.")
+    return typer.Option(
+        "none", "--filter", help="Temporal filter of the fitted body: none, butterworth (6 Hz, zero-phase) or one-euro."
+    )
 
 
 @_shared
@@ -178,9 +206,10 @@ def export(default: str | None = None, note: str = ""):
 def estimator(default: Path | None = None):
     """``--estimator WEIGHTS``."""
     return typer.Option(
-        default, "--estimator",
+        default,
+        "--estimator",
         help="Weights of the learned estimator, which starts the fit and anchors it where the 2D evidence is weak: 'default' (the shipped ones, "
-             "the default), a file from mvcap train, or 'none' (the body placed on the triangulated keypoints, no anchor).",
+        "the default), a file from mvcap train, or 'none' (the body placed on the triangulated keypoints, no anchor).",
     )
 
 
@@ -212,9 +241,10 @@ def keypoint_set(what: str = "Keypoint set of --keypoints", default: str = "reco
 def intrinsics():
     """``--intrinsics FILE``: the calibration that gives every camera's intrinsics."""
     return typer.Option(
-        ..., "--intrinsics",
+        ...,
+        "--intrinsics",
         help="Calibration holding every camera's intrinsics (the file 'mvcap calib intrinsics' writes, or any rig; "
-             "R, t ignored).",
+        "R, t ignored).",
     )
 
 
@@ -245,20 +275,28 @@ def _option(row: dict, texts: tuple) -> tuple[Any, typer.models.OptionInfo]:
     return (list[kind] if row["repeatable"] else kind), info
 
 
-def config_options(command: str, texts: dict[str, tuple] | None = None, extra: dict[str, tuple] | None = None) -> tuple[list, dict]:
+def config_options(
+    command: str, texts: dict[str, tuple] | None = None, extra: dict[str, tuple] | None = None
+) -> tuple[list, dict]:
     """The click options of ``command``'s settings, made by typer as it makes a command's, and {parameter name:
     the typer.Option it was made from} (whose maker :data:`FACTORY_OF` records). ``texts``: setting path
     ("sync.fps") -> the arguments of its shared option's function for this command (its help's wording);
     ``extra``: {parameter name: (annotation, typer.Option)} of the command's own options read from the context
     too (mvcap batch's executor options), listed first."""
     texts = texts or {}
-    options = {**(extra or {}), **{param_name(row["path"]): _option(row, texts.get(".".join(row["path"]), ())) for row in flags_of(command)}}
+    options = {
+        **(extra or {}),
+        **{param_name(row["path"]): _option(row, texts.get(".".join(row["path"]), ())) for row in flags_of(command)},
+    }
 
     def settings() -> None:
         """(a stand-in whose signature typer reads)"""
 
     settings.__signature__ = inspect.Signature(
-        [inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, default=info, annotation=kind) for name, (kind, info) in options.items()]
+        [
+            inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, default=info, annotation=kind)
+            for name, (kind, info) in options.items()
+        ]
     )
     settings.__annotations__ = {name: kind for name, (kind, _) in options.items()}
     app = typer.Typer(add_completion=False)
@@ -290,7 +328,9 @@ class ConfigCommand(TyperCommand):
         return ctx.invoke(self.callback, **{k: v for k, v in ctx.params.items() if k in self.own_names})
 
 
-def config_command(command: str, texts: dict[str, tuple] | None = None, extra: dict[str, tuple] | None = None) -> type[ConfigCommand]:
+def config_command(
+    command: str, texts: dict[str, tuple] | None = None, extra: dict[str, tuple] | None = None
+) -> type[ConfigCommand]:
     """The :class:`ConfigCommand` class of ``command`` ("run", "detect" or "batch"; ``texts`` and ``extra`` as for
     :func:`config_options`); a command function names it as its ``command_class`` (:func:`mvcap.cli.main.make_app`)."""
     attrs = {"command": command, "texts": dict(texts or {}), "extra": dict(extra or {})}

@@ -20,9 +20,15 @@ class RenderOptions:
     views: str = typer.Option(None, "--views", help="Comma-separated camera names (default: every camera).")
     with_mosaic: bool = typer.Option(False, "--mosaic", help="Also write mosaic.mp4, a grid of all views.")
     skeleton: bool = typer.Option(False, "--skeleton", help="Draw the fitted model keypoints and their skeleton.")
-    parts: bool = typer.Option(False, "--parts", help="Colour the mesh by body part (the skinning weights' main joint).")
+    parts: bool = typer.Option(
+        False, "--parts", help="Colour the mesh by body part (the skinning weights' main joint)."
+    )
     alpha: float = typer.Option(0.6, "--alpha", help="Mesh opacity, 0-1.")
-    force: bool = typer.Option(False, "--force", help="Draw over the videos even if they are not the files the run was made from (sha256 in run.json).")
+    force: bool = typer.Option(
+        False,
+        "--force",
+        help="Draw over the videos even if they are not the files the run was made from (sha256 in run.json).",
+    )
     as_json: bool = opt.as_json()
 
 
@@ -41,4 +47,11 @@ def render(given: RenderOptions) -> None:
         log(f"warning: {fault}")
     log(f"render: wrote {len(summary.videos)} video(s) of {summary.frames} frames to {summary.out_dir}")
     if given.as_json:
-        print_json({"run": str(run), "out": str(summary.out_dir), "frames": summary.frames, "videos": {k: str(v) for k, v in summary.videos.items()}})
+        print_json(
+            {
+                "run": str(run),
+                "out": str(summary.out_dir),
+                "frames": summary.frames,
+                "videos": {k: str(v) for k, v in summary.videos.items()},
+            }
+        )

@@ -17,11 +17,23 @@ from mvcap.cli.common import log, print_json, progress
 def run(
     ctx: typer.Context,
     videos: list[Path] = typer.Argument(
-        None, help="One video per camera (matched to calibration cameras by name; optional with --keypoints), and "
-                   "SECTION.KEY=VALUE overrides of any setting of the run config, values parsed as YAML (e.g. fit.iterations=50)."),
-    config_file: Path = typer.Option(None, "--config", help="Run config (YAML; README 'mvcap run --config'); the flags and overrides given here override it."),
-    out: Path = typer.Option(Path("mvcap_out"), "-o", "--out", help="Run directory (created; an earlier run there is resumed)."),
-    strict: bool = typer.Option(False, "--strict", help="Exit 3 when the result is suspect (quality.json \"status\": \"suspect\"; the results are still written)."),
+        None,
+        help="One video per camera (matched to calibration cameras by name; optional with --keypoints), and "
+        "SECTION.KEY=VALUE overrides of any setting of the run config, values parsed as YAML (e.g. fit.iterations=50).",
+    ),
+    config_file: Path = typer.Option(
+        None,
+        "--config",
+        help="Run config (YAML; README 'mvcap run --config'); the flags and overrides given here override it.",
+    ),
+    out: Path = typer.Option(
+        Path("mvcap_out"), "-o", "--out", help="Run directory (created; an earlier run there is resumed)."
+    ),
+    strict: bool = typer.Option(
+        False,
+        "--strict",
+        help='Exit 3 when the result is suspect (quality.json "status": "suspect"; the results are still written).',
+    ),
     as_json: bool = opt.as_json(),
 ) -> None:
     """Run the pipeline on VIDEOS with the calibration, writing into OUT.
@@ -37,15 +49,25 @@ def run(
     if as_json:
         print_json(summary)
     else:
-        log(f"done: {summary['frames']} frames in {out}; stages: " + ", ".join(f"{k}={v}" for k, v in summary["stages"].items()))
+        log(
+            f"done: {summary['frames']} frames in {out}; stages: "
+            + ", ".join(f"{k}={v}" for k, v in summary["stages"].items())
+        )
     if summary.get("status") == "suspect":
-        where = [Path(p["out"]) for p in summary.get("people", {}).values() if p.get("status") == "suspect"] or [Path(out)]
-        log(f"status: suspect (see {', '.join(str(w / 'quality.json') for w in where)} and report.html)" + ("; --strict: exit 3" if strict else ""))
+        where = [Path(p["out"]) for p in summary.get("people", {}).values() if p.get("status") == "suspect"] or [
+            Path(out)
+        ]
+        log(
+            f"status: suspect (see {', '.join(str(w / 'quality.json') for w in where)} and report.html)"
+            + ("; --strict: exit 3" if strict else "")
+        )
         if strict:
             raise typer.Exit(3)
 
 
-run.command_class = opt.config_command("run", {"calib": (False,), "sync.fps": ("the slowest camera's; required with --keypoints JSON",)})
+run.command_class = opt.config_command(
+    "run", {"calib": (False,), "sync.fps": ("the slowest camera's; required with --keypoints JSON",)}
+)
 
 
 def run_config(ctx: typer.Context, command: str, config_file: Path | None, words: list[Path] | None, out: Path):
@@ -64,7 +86,11 @@ def run_config(ctx: typer.Context, command: str, config_file: Path | None, words
     source = str(config_file) if config_file is not None else "the command line"
     if given or overrides:
         source = f"{config_file} with the command line" if config_file is not None else source
-    if config_file is None or "out" not in data or getattr(ctx.get_parameter_source("out"), "name", None) == "COMMANDLINE":
+    if (
+        config_file is None
+        or "out" not in data
+        or getattr(ctx.get_parameter_source("out"), "name", None) == "COMMANDLINE"
+    ):
         data["out"] = str(out)
     if videos:
         data["videos"] = videos

@@ -23,11 +23,15 @@ class SyncOptions:
 
     videos: list[Path] = typer.Argument(..., help="One video per camera (matched to cameras by name).")
     calib: Path = opt.calib()
-    out: Path = typer.Option(Path("sync.npz"), "-o", "--out", help="Where to write the table: a .npz file, or a folder (gets sync.npz).")
+    out: Path = typer.Option(
+        Path("sync.npz"), "-o", "--out", help="Where to write the table: a .npz file, or a folder (gets sync.npz)."
+    )
     offset: list[str] = opt.offset()
     fps: float = opt.fps()
     mapping: list[str] = opt.mapping()
-    auto: bool = typer.Option(False, "--auto", help="Estimate the offsets from the person's motion (detects the person in every view first).")
+    auto: bool = typer.Option(
+        False, "--auto", help="Estimate the offsets from the person's motion (detects the person in every view first)."
+    )
     rows: int = typer.Option(10, "--rows", help="How many table rows to print (first and last).")
     units: str = opt.units()
     calib_checks: bool = opt.calib_checks()
@@ -41,7 +45,14 @@ def _print_tables(table, summary: list[dict], rows: int) -> None:
     for col in ("camera", "offset (s)", "fps", "frames", "missing", "max |Δt| (ms)"):
         cams.add_column(col, justify="left" if col == "camera" else "right")
     for r in summary:
-        cams.add_row(Text(r["camera"]), f"{r['offset_s']:+.4f}", f"{r['fps']:.3f}", str(r["frames"]), str(r["missing"]), f"{1000 * r['max_dt_s']:.2f}")
+        cams.add_row(
+            Text(r["camera"]),
+            f"{r['offset_s']:+.4f}",
+            f"{r['fps']:.3f}",
+            str(r["frames"]),
+            str(r["missing"]),
+            f"{1000 * r['max_dt_s']:.2f}",
+        )
     console.print(cams)
     t = Table(title="sync table (source frame / |Δt| ms; - = no frame)")
     t.add_column("frame", justify="right")
@@ -54,7 +65,10 @@ def _print_tables(table, summary: list[dict], rows: int) -> None:
         if i < 0:
             t.add_row("…", "…", *["…"] * len(table.camera_names))
             continue
-        cells = [("-" if table.source_index[i, v] < 0 else f"{table.source_index[i, v]} / {1000 * table.dt[i, v]:.1f}") for v in range(len(table.camera_names))]
+        cells = [
+            ("-" if table.source_index[i, v] < 0 else f"{table.source_index[i, v]} / {1000 * table.dt[i, v]:.1f}")
+            for v in range(len(table.camera_names))
+        ]
         t.add_row(str(i), f"{table.times[i]:.4f}", *cells)
     console.print(t)
 
@@ -68,7 +82,9 @@ def sync(o: SyncOptions) -> None:
 
     fps = o.fps
     if fps is not None and not fps > 0:
-        raise MvcapInputError(f"--fps {fps:g}: expected a positive frame rate (leave --fps out for the slowest camera's rate)")
+        raise MvcapInputError(
+            f"--fps {fps:g}: expected a positive frame rate (leave --fps out for the slowest camera's rate)"
+        )
     settings = SyncSettings(parse_assignments(o.offset, "--offset", float), fps)
     inputs = load_inputs(o.videos, o.calib, parse_assignments(o.mapping, "--map"), o.units, o.calib_checks)
     for w in inputs.warnings:
@@ -80,7 +96,9 @@ def sync(o: SyncOptions) -> None:
         plot = path.with_name(path.stem + "_auto.png")
         table, estimate = auto_sync(inputs.rig, inputs.videos, settings.offsets, settings.fps, log, progress, plot)
         for name, rec in estimate.as_dict().items():
-            log(f"auto sync: {name}: {rec['offset_s']:+.4f} s relative to the start offsets (confidence {rec['confidence']:.2f}, {rec['method']})")
+            log(
+                f"auto sync: {name}: {rec['offset_s']:+.4f} s relative to the start offsets (confidence {rec['confidence']:.2f}, {rec['method']})"
+            )
             if rec["confidence"] < LOW_CONFIDENCE:
                 log(
                     f"warning: auto sync: camera '{name}' has low confidence ({rec['confidence']:.2f} < {LOW_CONFIDENCE}); "
@@ -98,7 +116,11 @@ def sync(o: SyncOptions) -> None:
     if o.as_json:
         print_json(
             {
-                "out": str(path), "frames": table.n_frames, "fps": table.fps, "cameras": summary, "warnings": list(inputs.warnings),
+                "out": str(path),
+                "frames": table.n_frames,
+                "fps": table.fps,
+                "cameras": summary,
+                "warnings": list(inputs.warnings),
                 "auto": estimate.as_dict() if estimate is not None else None,
             }
         )

@@ -22,12 +22,27 @@ class SynthOptions:
     fps: float = opt.fps("25", "Frame rate of every camera", 25.0)
     size: str = typer.Option("640x360", "--size", help="Image size WIDTHxHEIGHT.")
     motion: str = typer.Option("mix", "--motion", help="mix (walk, squat, arm raise), gait, squat or arm_raise.")
-    offsets: bool = typer.Option(True, "--offsets/--no-offsets", help="Cameras start recording at different times (recorded in rig.yaml).")
+    offsets: bool = typer.Option(
+        True, "--offsets/--no-offsets", help="Cameras start recording at different times (recorded in rig.yaml)."
+    )
     seed: int = typer.Option(0, "--seed", help="Random seed (body shape, rig, texture).")
-    people: int = typer.Option(1, "--people", min=1, help="People in view: more than one walk crossing paths; writes each one's ground truth (people/P/gt_smpl.npz) and everyone's 2D as OpenPose JSON (keypoints/CAM/), for mvcap run --keypoints.")
+    people: int = typer.Option(
+        1,
+        "--people",
+        min=1,
+        help="People in view: more than one walk crossing paths; writes each one's ground truth (people/P/gt_smpl.npz) and everyone's 2D as OpenPose JSON (keypoints/CAM/), for mvcap run --keypoints.",
+    )
     body_model: Path = opt.body_model()
-    board_capture: bool = typer.Option(False, "--board-capture", help="Render a calibration board moving through the volume instead of a body: CAM.mp4, rig.yaml (the true cameras) and board.json (the true board poses).")
-    board_spec: str = typer.Option("charuco:7x5:120mm:90mm:DICT_4X4_50", "--board-spec", help="The board --board-capture renders (see 'mvcap calib intrinsics --help').")
+    board_capture: bool = typer.Option(
+        False,
+        "--board-capture",
+        help="Render a calibration board moving through the volume instead of a body: CAM.mp4, rig.yaml (the true cameras) and board.json (the true board poses).",
+    )
+    board_spec: str = typer.Option(
+        "charuco:7x5:120mm:90mm:DICT_4X4_50",
+        "--board-spec",
+        help="The board --board-capture renders (see 'mvcap calib intrinsics --help').",
+    )
     as_json: bool = opt.as_json()
 
 
@@ -44,12 +59,22 @@ def synth(given: SynthOptions) -> None:
         raise MvcapInputError(f"--size {size!r}: expected WIDTHxHEIGHT, e.g. 640x360") from None
     if w < 64 or h < 64 or w % 2 or h % 2:
         raise MvcapInputError(f"--size {size}: expected even width and height of at least 64 px")
-    config = SynthConfig(cameras=cameras, seconds=seconds, fps=fps, size=(w, h), motion=given.motion, offsets=given.offsets, seed=given.seed,
-                         people=given.people)
+    config = SynthConfig(
+        cameras=cameras,
+        seconds=seconds,
+        fps=fps,
+        size=(w, h),
+        motion=given.motion,
+        offsets=given.offsets,
+        seed=given.seed,
+        people=given.people,
+    )
     if given.board_capture:
         from mvcap.synth.board import BoardSynthConfig, synthesize_board
 
-        bconf = BoardSynthConfig(cameras=cameras, seconds=seconds, fps=fps, size=(w, h), board=given.board_spec, seed=given.seed)
+        bconf = BoardSynthConfig(
+            cameras=cameras, seconds=seconds, fps=fps, size=(w, h), board=given.board_spec, seed=given.seed
+        )
         n = int(round(seconds * fps)) * cameras
         with progress("rendering the board", n, "view-frames") as bar:
             summary = synthesize_board(out, make_rig(config), bconf, bar.advance)

@@ -17,13 +17,23 @@ from mvcap.cli.common import log, print_json, settings_command
 
 
 def train(
-    config: Path = typer.Argument(..., help="Training config (YAML with sections estimator, synthetic, loss, train), e.g. mvcap/estimator/configs/heatmaps_cpu.yaml; '-' for the defaults."),
-    overrides: list[str] = typer.Argument(None, help="SECTION.KEY=VALUE overrides, values parsed as YAML (e.g. train.steps=2000 estimator.aggregation=mean)."),
-    out: Path = typer.Option(None, "-o", "--out", help="Run directory for checkpoints and metrics.jsonl (overrides train.out)."),
+    config: Path = typer.Argument(
+        ...,
+        help="Training config (YAML with sections estimator, synthetic, loss, train), e.g. mvcap/estimator/configs/heatmaps_cpu.yaml; '-' for the defaults.",
+    ),
+    overrides: list[str] = typer.Argument(
+        None,
+        help="SECTION.KEY=VALUE overrides, values parsed as YAML (e.g. train.steps=2000 estimator.aggregation=mean).",
+    ),
+    out: Path = typer.Option(
+        None, "-o", "--out", help="Run directory for checkpoints and metrics.jsonl (overrides train.out)."
+    ),
     steps: int = typer.Option(None, "--steps", help="Total optimiser steps (overrides train.steps)."),
     device: str = opt.device(None, " (overrides train.device; under torchrun each process takes cuda:LOCAL_RANK)"),
     threads: int = opt.threads("train.threads, else torch's"),
-    resume: bool = typer.Option(None, "--resume/--no-resume", help="Continue from OUT/last.pt if it exists (default: train.resume, on)."),
+    resume: bool = typer.Option(
+        None, "--resume/--no-resume", help="Continue from OUT/last.pt if it exists (default: train.resume, on)."
+    ),
     as_json: bool = opt.as_json(),
 ) -> None:
     """Train (or resume training) the estimator; writes config.json, metrics.jsonl, last.pt and step_NNNNNN.pt."""
@@ -60,15 +70,28 @@ def _last_record(path: Path) -> dict:
 class ValidateOptions:
     """``mvcap validate``'s argument and options (each field's default is its typer declaration)."""
 
-    weights: str = typer.Argument("default", help="Estimator weights file or training checkpoint ('default': the shipped weights).")
+    weights: str = typer.Argument(
+        "default", help="Estimator weights file or training checkpoint ('default': the shipped weights)."
+    )
     samples: int = typer.Option(512, "--samples", help="Held-out synthetic samples to score.")
     num_views: int = typer.Option(4, "--num-views", help="Cameras per sample.")
-    seed: int = typer.Option(None, "--seed", help="Seed of the held-out draw (default: mvcap's validation seed, never used in training).")
-    method: str = typer.Option("multiview", "--method", help="multiview (all views at once) or per_view_average (the paper's averaging baseline: one view at a time, parameters averaged).")
+    seed: int = typer.Option(
+        None, "--seed", help="Seed of the held-out draw (default: mvcap's validation seed, never used in training)."
+    )
+    method: str = typer.Option(
+        "multiview",
+        "--method",
+        help="multiview (all views at once) or per_view_average (the paper's averaging baseline: one view at a time, parameters averaged).",
+    )
     batch_size: int = opt.batch_size(32)
     threads: int = opt.threads("torch's")
-    bf16: bool = typer.Option(False, "--bf16", help="Run the network's CNNs under bfloat16 autocast (the geometry stays float32).")
-    keypoint_set: str = opt.keypoint_set("The detector's keypoint set the 2D are drawn for", "the first the weights read; see run.json or mvcap validate --json for the list")
+    bf16: bool = typer.Option(
+        False, "--bf16", help="Run the network's CNNs under bfloat16 autocast (the geometry stays float32)."
+    )
+    keypoint_set: str = opt.keypoint_set(
+        "The detector's keypoint set the 2D are drawn for",
+        "the first the weights read; see run.json or mvcap validate --json for the list",
+    )
     as_json: bool = opt.as_json("the scores as JSON")
 
 
@@ -86,8 +109,15 @@ def validate(given: ValidateOptions) -> None:
     if given.threads is not None:
         torch.set_num_threads(max(1, given.threads))
     net, config = load_estimator(weights)
-    settings = ValidationSettings(samples=given.samples, views=num_views, seed=VALIDATION_SEED if given.seed is None else given.seed,
-                                  method=method, batch_size=given.batch_size, bf16=given.bf16, source=given.keypoint_set)
+    settings = ValidationSettings(
+        samples=given.samples,
+        views=num_views,
+        seed=VALIDATION_SEED if given.seed is None else given.seed,
+        method=method,
+        batch_size=given.batch_size,
+        bf16=given.bf16,
+        source=given.keypoint_set,
+    )
     with progress(f"validating ({method})", given.samples, "samples") as bar:
         result = run_validation(net, config, settings, progress=bar.advance)
     if given.as_json:
@@ -95,12 +125,23 @@ def validate(given: ValidateOptions) -> None:
         return
     from rich.table import Table
 
-    table = Table(title=f"{weights}: {result.source} keypoints, {method}, {num_views} views, seed {result.seed}, {result.precision}")
+    table = Table(
+        title=f"{weights}: {result.source} keypoints, {method}, {num_views} views, seed {result.seed}, {result.precision}"
+    )
     for col in ("poses", "samples", "MPJPE mm", "root-aligned mm", "PA-MPJPE mm"):
         table.add_column(col, justify="right" if col != "poses" else "left")
     for name, s in result.per_source.items():
-        table.add_row(name, str(s["samples"]), f"{s['mpjpe_mm']:.1f}", f"{s['root_mpjpe_mm']:.1f}", f"{s['pa_mpjpe_mm']:.1f}")
-    table.add_row("[bold]all", str(result.samples), f"[bold]{result.mpjpe_mm:.1f}", f"[bold]{result.root_mpjpe_mm:.1f}",
-                  f"[bold]{result.pa_mpjpe_mm:.1f}")
+        table.add_row(
+            name, str(s["samples"]), f"{s['mpjpe_mm']:.1f}", f"{s['root_mpjpe_mm']:.1f}", f"{s['pa_mpjpe_mm']:.1f}"
+        )
+    table.add_row(
+        "[bold]all",
+        str(result.samples),
+        f"[bold]{result.mpjpe_mm:.1f}",
+        f"[bold]{result.root_mpjpe_mm:.1f}",
+        f"[bold]{result.pa_mpjpe_mm:.1f}",
+    )
     console.print(table)
-    log(f"everyday motions only: {result.motions_mpjpe_mm:.1f} / {result.motions_pa_mpjpe_mm:.1f} mm; pelvis error {result.pelvis_mm:.1f} mm")
+    log(
+        f"everyday motions only: {result.motions_mpjpe_mm:.1f} / {result.motions_pa_mpjpe_mm:.1f} mm; pelvis error {result.pelvis_mm:.1f} mm"
+    )

@@ -88,7 +88,9 @@ def ssd_anchors(input_size: int = DETECTOR_SIZE, strides=(8, 16, 32, 32, 32), of
 _ANCHORS = ssd_anchors()
 
 
-def decode_detections(raw: np.ndarray, logits: np.ndarray, anchors: np.ndarray = _ANCHORS, input_size: int = DETECTOR_SIZE):
+def decode_detections(
+    raw: np.ndarray, logits: np.ndarray, anchors: np.ndarray = _ANCHORS, input_size: int = DETECTOR_SIZE
+):
     """Raw detector outputs -> boxes, keypoints, scores (all anchors).
 
     raw: (A, 12); logits: (A,) or (A, 1). Returns boxes (A, 4) as x0, y0, x1, y1,
@@ -128,7 +130,13 @@ def weighted_nms(boxes, kps, scores, min_score: float, iou_threshold: float = NM
         cluster = order[ious >= iou_threshold]
         wts = scores[cluster]
         wsum = wts.sum()
-        out.append((float(scores[best]), (boxes[cluster] * wts[:, None]).sum(0) / wsum, (kps[cluster] * wts[:, None, None]).sum(0) / wsum))
+        out.append(
+            (
+                float(scores[best]),
+                (boxes[cluster] * wts[:, None]).sum(0) / wsum,
+                (kps[cluster] * wts[:, None, None]).sum(0) / wsum,
+            )
+        )
         order = order[ious < iou_threshold]
     return out
 
@@ -198,7 +206,9 @@ def letterbox_matrix(width: int, height: int, out_size: int = DETECTOR_SIZE):
     return M, (scale, pad_x, pad_y)
 
 
-def refine_from_heatmap(xy_norm: np.ndarray, heatmap: np.ndarray, kernel: int = HEATMAP_KERNEL, min_conf: float = HEATMAP_MIN_CONF) -> np.ndarray:
+def refine_from_heatmap(
+    xy_norm: np.ndarray, heatmap: np.ndarray, kernel: int = HEATMAP_KERNEL, min_conf: float = HEATMAP_MIN_CONF
+) -> np.ndarray:
     """Refine (L, 2) normalised crop coordinates with (h, w, L) heatmap logits:
     the sigmoid-weighted mean position in a kernel x kernel window around each
     landmark, used where the window's peak reaches ``min_conf``."""
@@ -249,7 +259,9 @@ class PoseResult:
 
 
 def _absent(detected: bool) -> PoseResult:
-    return PoseResult(np.zeros((N_KEYPOINTS, 3), np.float32), np.full(4, np.nan, np.float32), False, 0.0, None, detected, None)
+    return PoseResult(
+        np.zeros((N_KEYPOINTS, 3), np.float32), np.full(4, np.nan, np.float32), False, 0.0, None, detected, None
+    )
 
 
 # --------------------------------------------------------------------------- runtime
@@ -296,7 +308,9 @@ def _fd2_to_a_file(saved: int) -> Iterator[None]:
             os.dup2(saved, 2)
             os.close(saved)
             caught.seek(0)
-            other = [line for line in caught.read().decode("utf-8", "replace").splitlines() if not line.startswith("INFO: ")]
+            other = [
+                line for line in caught.read().decode("utf-8", "replace").splitlines() if not line.startswith("INFO: ")
+            ]
             if other:
                 sys.stderr.write("\n".join(other) + "\n")
                 sys.stderr.flush()
@@ -314,7 +328,9 @@ class _Model:
         try:
             from ai_edge_litert.interpreter import Interpreter
         except ImportError:  # pragma: no cover - depends on the install
-            raise MvcapInputError("the bundled detector needs ai-edge-litert: pip install 'mvcap[detect]' (or pip install ai-edge-litert)") from None
+            raise MvcapInputError(
+                "the bundled detector needs ai-edge-litert: pip install 'mvcap[detect]' (or pip install ai-edge-litert)"
+            ) from None
         self._Interpreter = Interpreter
         self.path = str(path)
         self.num_threads = num_threads
@@ -375,7 +391,9 @@ class BlazePose:
 
             model_paths = installed_paths()
             if model_paths is None:
-                raise MvcapInputError(f"BlazePose models are not installed in {model_dir()}; run 'mvcap models fetch' (or 'mvcap models import FILE' offline)")
+                raise MvcapInputError(
+                    f"BlazePose models are not installed in {model_dir()}; run 'mvcap models fetch' (or 'mvcap models import FILE' offline)"
+                )
         threads = num_threads or default_threads()
         # The detector graph reshapes its outputs to batch 1 internally, so it
         # cannot be batched (checked: batched outputs differ); the landmark model can.
@@ -399,7 +417,14 @@ class BlazePose:
         for i, img in enumerate(images):
             h, w = img.shape[:2]
             M, g = letterbox_matrix(w, h)
-            lb = cv2.warpAffine(img, M, (DETECTOR_SIZE, DETECTOR_SIZE), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+            lb = cv2.warpAffine(
+                img,
+                M,
+                (DETECTOR_SIZE, DETECTOR_SIZE),
+                flags=cv2.INTER_LINEAR,
+                borderMode=cv2.BORDER_CONSTANT,
+                borderValue=0,
+            )
             np.multiply(lb, 2.0 / 255.0, out=batch[i], casting="unsafe")
             batch[i] -= 1.0
             geo.append(g)
@@ -427,7 +452,13 @@ class BlazePose:
             return []
         batch = np.empty((len(images), LANDMARK_SIZE, LANDMARK_SIZE, 3), np.float32)
         for i, (img, roi) in enumerate(zip(images, rois)):
-            crop = cv2.warpAffine(img, crop_matrix(roi), (LANDMARK_SIZE, LANDMARK_SIZE), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_REPLICATE)
+            crop = cv2.warpAffine(
+                img,
+                crop_matrix(roi),
+                (LANDMARK_SIZE, LANDMARK_SIZE),
+                flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+                borderMode=cv2.BORDER_REPLICATE,
+            )
             np.multiply(crop, 1.0 / 255.0, out=batch[i], casting="unsafe")
         outs = self.landmarker.run(batch, [0, 1, 3] if self.refine else [0, 1])
         raw, flag = outs[0], outs[1]
@@ -497,4 +528,3 @@ class BlazePose:
     def __call__(self, image: np.ndarray) -> PoseResult:
         """Single image, no tracking."""
         return self.process([image])[0]
-

@@ -75,17 +75,25 @@ def guess_keypoint_set(K: int, samples: np.ndarray | None, where: str) -> Keypoi
     if K == 25:
         verdict = _is_body25(samples) if samples is not None and len(samples) else None
         if verdict is None:
-            raise MvcapInputError(f"{where}: 25 keypoints per person could be BODY_25 or BODY_25B and the data does not tell; pass --keypoint-set body25 or body25b")
+            raise MvcapInputError(
+                f"{where}: 25 keypoints per person could be BODY_25 or BODY_25B and the data does not tell; pass --keypoint-set body25 or body25b"
+            )
         return BODY25 if verdict else BODY25B
     cands = sets_with_count(K)
     if len(cands) == 1:
         return cands[0]
-    raise MvcapInputError(f"{where}: {K} keypoints per person fit no known keypoint set (known: 17 COCO, 18 OpenPose COCO, 25 BODY_25/BODY_25B, 26 HALPE, 33 BlazePose); pass --keypoint-set NAME")
+    raise MvcapInputError(
+        f"{where}: {K} keypoints per person fit no known keypoint set (known: 17 COCO, 18 OpenPose COCO, 25 BODY_25/BODY_25B, 26 HALPE, 33 BlazePose); pass --keypoint-set NAME"
+    )
 
 
 def _camera_entries(root: Path) -> list[Path]:
     try:
-        entries = [p for p in sorted(root.iterdir()) if (p.is_dir() and any(p.glob("*.json"))) or (p.is_file() and p.suffix == ".npz")]
+        entries = [
+            p
+            for p in sorted(root.iterdir())
+            if (p.is_dir() and any(p.glob("*.json"))) or (p.is_file() and p.suffix == ".npz")
+        ]
     except OSError as e:
         raise MvcapInputError(f"--keypoints {root}: cannot read the folder ({e.strerror or e})") from None
     if not entries:
@@ -102,7 +110,9 @@ def match_keypoint_entries(dir: str | Path, rig: Rig, mapping: dict[str, str] | 
 
     root = Path(dir)
     if not root.is_dir():
-        raise MvcapInputError(f"--keypoints {root}: not a folder (expected one OpenPose JSON folder or CAM.npz per camera)")
+        raise MvcapInputError(
+            f"--keypoints {root}: not a folder (expected one OpenPose JSON folder or CAM.npz per camera)"
+        )
     entries = _camera_entries(root)
     auto = dict(mapping or {})
     for p in entries:  # OpenPose's habit: cam01_json/
@@ -135,7 +145,11 @@ class ImportedKeypoints:
 
 
 def import_keypoints(
-    dir: str | Path, rig: Rig, keypoint_set: str | None = None, fps: float | None = None, mapping: dict[str, str] | None = None,
+    dir: str | Path,
+    rig: Rig,
+    keypoint_set: str | None = None,
+    fps: float | None = None,
+    mapping: dict[str, str] | None = None,
     person: str = "auto",
 ) -> ImportedKeypoints:
     """Read precomputed 2D keypoints for every camera of ``rig``.
@@ -166,7 +180,15 @@ def import_keypoints(
     for cam, _ in pairs:
         if cam in npz:
             d = npz[cam]
-            out[cam] = Detections(cam, d.keypoints, d.box, d.present, d.keypoint_set, times if fps is not None else d.times, d.person_score)
+            out[cam] = Detections(
+                cam,
+                d.keypoints,
+                d.box,
+                d.present,
+                d.keypoint_set,
+                times if fps is not None else d.times,
+                d.person_score,
+            )
             continue
         kp = np.zeros((T, len(kset), 3), np.float32)
         for t, persons in enumerate(raw[cam]):
@@ -179,7 +201,9 @@ def import_keypoints(
     elif person == "all":
         got.everyone[0] = out
     elif person != "auto":
-        raise MvcapInputError(f"--person {person}: the keypoint files in {root} hold one person per frame; leave --person out (or pass --person auto)")
+        raise MvcapInputError(
+            f"--person {person}: the keypoint files in {root} hold one person per frame; leave --person out (or pass --person auto)"
+        )
     got.detections = out
     return got
 
@@ -214,15 +238,22 @@ def _read_entries(pairs: list[tuple[str, Path]], kset: KeypointSet | None, notes
     return raw, read, npz, counts
 
 
-def _pair_frames(root: Path, raw: dict, read: dict[str, OpenPoseFrames], npz: dict[str, Detections], counts: dict[str, int],
-                 got: ImportedKeypoints) -> int:
+def _pair_frames(
+    root: Path,
+    raw: dict,
+    read: dict[str, OpenPoseFrames],
+    npz: dict[str, Detections],
+    counts: dict[str, int],
+    got: ImportedKeypoints,
+) -> int:
     """The frame count T of the import. Numbered JSON (every file of every JSON camera has a frame number):
     ``raw`` is laid out on the frame numbers (a file a camera lacks: no person there, in ``got.missing`` and its
     warnings); otherwise every camera must have the same frame count."""
     if not (read and not npz and all(r.numbers is not None for r in read.values())):
         if len(set(counts.values())) > 1:
             raise MvcapInputError(
-                f"--keypoints {root}: cameras have different frame counts (" + ", ".join(f"{c}: {n}" for c, n in counts.items())
+                f"--keypoints {root}: cameras have different frame counts ("
+                + ", ".join(f"{c}: {n}" for c, n in counts.items())
                 + "); expected the same frames in every view (JSON files are paired by the frame number in their names only "
                 "when every file has one)"
             )
@@ -277,7 +308,9 @@ def _keypoint_set_of(root: Path, raw: dict, npz: dict[str, Detections], kset: Ke
             _check_named_body25(kset, samples, root)
     sets = {d.keypoint_set for d in npz.values()} | ({kset.name} if raw and kset else set())
     if len(sets) > 1:
-        used = {cam: d.keypoint_set for cam, d in npz.items()} | ({cam: kset.name for cam in raw} if raw and kset else {})
+        used = {cam: d.keypoint_set for cam, d in npz.items()} | (
+            {cam: kset.name for cam in raw} if raw and kset else {}
+        )
         raise MvcapInputError(
             f"--keypoints {root}: cameras use different keypoint sets ({', '.join(f'{cam}: {name}' for cam, name in used.items())}); "
             "expected one set in every view (run the same detector on every view)"
@@ -285,13 +318,17 @@ def _keypoint_set_of(root: Path, raw: dict, npz: dict[str, Detections], kset: Ke
     return get_keypoint_set(sets.pop())
 
 
-def _frame_times(root: Path, pairs: list[tuple[str, Path]], raw: dict, npz: dict[str, Detections], fps: float | None, T: int) -> np.ndarray:
+def _frame_times(
+    root: Path, pairs: list[tuple[str, Path]], raw: dict, npz: dict[str, Detections], fps: float | None, T: int
+) -> np.ndarray:
     """(T,) seconds of the frames: ``index / fps``, or without ``fps`` the CAM.npz files' own times (JSON has none)."""
     if fps is None:
         with_times = [d for d in npz.values() if np.isfinite(d.times).all()]
         if raw or not with_times:
             what = "OpenPose JSON has no times" if raw else "its CAM.npz files hold no 'times'"
-            raise MvcapInputError(f"--keypoints {root}: the frame rate is unknown ({what}); pass --fps RATE (the cameras' frames per second)")
+            raise MvcapInputError(
+                f"--keypoints {root}: the frame rate is unknown ({what}); pass --fps RATE (the cameras' frames per second)"
+            )
         return with_times[0].times
     if not (np.isfinite(fps) and fps > 0):
         raise MvcapInputError(f"--fps {fps}: expected a positive frame rate")
@@ -352,7 +389,9 @@ def _candidates(dets: dict[str, Detections], raw, kset: KeypointSet, times: np.n
             cands.append([np.asarray(persons, np.float32).reshape(len(persons), K, 3) for persons in raw[cam]])
         else:
             d = dets[cam]
-            cands.append([d.keypoints[t][None] if d.present[t] else np.zeros((0, K, 3), np.float32) for t in range(d.n_frames)])
+            cands.append(
+                [d.keypoints[t][None] if d.present[t] else np.zeros((0, K, 3), np.float32) for t in range(d.n_frames)]
+            )
     P = max(len(c) for view in cands for c in view)
     keypoints = np.zeros((T, len(names), P, K, 3), np.float32)
     track = np.full((T, len(names), P), -1, np.int32)
@@ -360,4 +399,6 @@ def _candidates(dets: dict[str, Detections], raw, kset: KeypointSet, times: np.n
         for t, c in enumerate(view):
             keypoints[t, v, : len(c)] = c
             track[t, v, : len(c)] = t * P + np.arange(len(c))
-    return PeopleDetections(keypoints, track, (track >= 0).astype(np.float32), tuple(names), kset.name, np.asarray(times, np.float64))
+    return PeopleDetections(
+        keypoints, track, (track >= 0).astype(np.float32), tuple(names), kset.name, np.asarray(times, np.float64)
+    )

@@ -90,7 +90,17 @@ def status() -> list[dict]:
         p = model_dir() / m.name
         have = p.is_file()
         digest = sha256_of(p) if have else None
-        rows.append({"name": m.name, "role": m.role, "path": str(p), "installed": have, "ok": digest == m.sha256, "sha256": digest, "expected_sha256": m.sha256})
+        rows.append(
+            {
+                "name": m.name,
+                "role": m.role,
+                "path": str(p),
+                "installed": have,
+                "ok": digest == m.sha256,
+                "sha256": digest,
+                "expected_sha256": m.sha256,
+            }
+        )
     return rows
 
 
@@ -128,7 +138,9 @@ def _write_provenance(source: str, license_text: str | None) -> None:
 def _install_bytes(m: ModelFile, data: bytes, origin: str) -> Path:
     digest = hashlib.sha256(data).hexdigest()
     if digest != m.sha256:
-        raise MvcapInputError(f"{origin}: {m.name} has sha256 {digest} (expected {m.sha256}); the file is corrupt or from another mediapipe version (need {MEDIAPIPE_VERSION})")
+        raise MvcapInputError(
+            f"{origin}: {m.name} has sha256 {digest} (expected {m.sha256}); the file is corrupt or from another mediapipe version (need {MEDIAPIPE_VERSION})"
+        )
     path = model_dir() / m.name
     atomic_write_bytes(path, data)
     return path
@@ -140,12 +152,16 @@ def import_wheel(wheel: str | Path, log: Log = lambda s: None) -> dict[str, Path
     try:
         zf = zipfile.ZipFile(wheel)
     except (OSError, zipfile.BadZipFile) as e:
-        raise MvcapInputError(f"{wheel}: not a readable wheel/zip ({e}); expected mediapipe-{MEDIAPIPE_VERSION}-*.whl") from None
+        raise MvcapInputError(
+            f"{wheel}: not a readable wheel/zip ({e}); expected mediapipe-{MEDIAPIPE_VERSION}-*.whl"
+        ) from None
     with zf:
         names = set(zf.namelist())
         missing = [m.wheel_path for m in MODELS if m.wheel_path not in names]
         if missing:
-            raise MvcapInputError(f"{wheel}: does not contain {', '.join(missing)}; expected the mediapipe=={MEDIAPIPE_VERSION} wheel")
+            raise MvcapInputError(
+                f"{wheel}: does not contain {', '.join(missing)}; expected the mediapipe=={MEDIAPIPE_VERSION} wheel"
+            )
         out = {}
         for m in MODELS:
             out[m.name] = _install_bytes(m, zf.read(m.wheel_path), str(wheel))
@@ -163,7 +179,9 @@ def import_files(paths: list[str | Path], log: Log = lambda s: None) -> dict[str
     for raw in paths:
         p = Path(raw)
         if not p.exists():
-            raise MvcapInputError(f"{p}: no such file or folder (expected a mediapipe wheel or the .tflite model files)")
+            raise MvcapInputError(
+                f"{p}: no such file or folder (expected a mediapipe wheel or the .tflite model files)"
+            )
         if p.is_dir():
             files = sorted(p.rglob("*.tflite")) + sorted(p.glob("*.whl"))
             if not files:
@@ -178,8 +196,12 @@ def import_files(paths: list[str | Path], log: Log = lambda s: None) -> dict[str
         m = _BY_SHA.get(hashlib.sha256(data).hexdigest())
         if m is None:
             if p.name in {mm.name for mm in MODELS}:
-                raise MvcapInputError(f"{p}: sha256 does not match the mediapipe=={MEDIAPIPE_VERSION} {p.name}; use the file from that wheel")
-            raise MvcapInputError(f"{p}: not one of the BlazePose model files ({', '.join(mm.name for mm in MODELS)}) from mediapipe=={MEDIAPIPE_VERSION}")
+                raise MvcapInputError(
+                    f"{p}: sha256 does not match the mediapipe=={MEDIAPIPE_VERSION} {p.name}; use the file from that wheel"
+                )
+            raise MvcapInputError(
+                f"{p}: not one of the BlazePose model files ({', '.join(mm.name for mm in MODELS)}) from mediapipe=={MEDIAPIPE_VERSION}"
+            )
         out[m.name] = _install_bytes(m, data, str(p))
         sources.append(str(p))
         log(f"installed {m.name} ({m.role}) -> {out[m.name]}")
@@ -191,7 +213,18 @@ def import_files(paths: list[str | Path], log: Log = lambda s: None) -> dict[str
 
 
 def _pip_download(dest: Path, extra: list[str]) -> subprocess.CompletedProcess:
-    cmd = [sys.executable, "-m", "pip", "download", "--no-deps", f"mediapipe=={MEDIAPIPE_VERSION}", "--only-binary=:all:", "-d", str(dest), *extra]
+    cmd = [
+        sys.executable,
+        "-m",
+        "pip",
+        "download",
+        "--no-deps",
+        f"mediapipe=={MEDIAPIPE_VERSION}",
+        "--only-binary=:all:",
+        "-d",
+        str(dest),
+        *extra,
+    ]
     return subprocess.run(cmd, capture_output=True, text=True, timeout=900)
 
 
@@ -203,7 +236,19 @@ def fetch(log: Log = lambda s: None) -> dict[str, Path]:
         r = _pip_download(dest, [])
         if r.returncode != 0 or not list(dest.glob("*.whl")):
             # No wheel for this interpreter/platform: the models are the same in every wheel.
-            r = _pip_download(dest, ["--platform", "manylinux_2_28_x86_64", "--python-version", "311", "--implementation", "cp", "--abi", "cp311"])
+            r = _pip_download(
+                dest,
+                [
+                    "--platform",
+                    "manylinux_2_28_x86_64",
+                    "--python-version",
+                    "311",
+                    "--implementation",
+                    "cp",
+                    "--abi",
+                    "cp311",
+                ],
+            )
         wheels = list(dest.glob("*.whl"))
         if r.returncode != 0 or not wheels:
             tail = (r.stderr or r.stdout or "").strip().splitlines()[-3:]

@@ -77,14 +77,28 @@ class PeopleDetections:
         return out
 
     def save(self, path) -> None:
-        atomic_savez(path, keypoints=self.keypoints, track=self.track, score=self.score, camera_names=np.array(self.camera_names),
-                     keypoint_set=np.array(self.keypoint_set), times=self.times)
+        atomic_savez(
+            path,
+            keypoints=self.keypoints,
+            track=self.track,
+            score=self.score,
+            camera_names=np.array(self.camera_names),
+            keypoint_set=np.array(self.keypoint_set),
+            times=self.times,
+        )
 
     @classmethod
     def load(cls, path) -> "PeopleDetections":
         try:
             with np.load(path, allow_pickle=False) as z:
-                return cls(z["keypoints"], z["track"], z["score"], tuple(str(n) for n in z["camera_names"]), str(z["keypoint_set"]), z["times"])
+                return cls(
+                    z["keypoints"],
+                    z["track"],
+                    z["score"],
+                    tuple(str(n) for n in z["camera_names"]),
+                    str(z["keypoint_set"]),
+                    z["times"],
+                )
         except (OSError, KeyError, ValueError) as e:
             raise MvcapInputError(f"{path}: not a readable people-detections file ({e})") from None
 
@@ -127,7 +141,11 @@ def detect_people_frames(
             break
         if len(images) != V:
             raise ValueError(f"frame {t}: {len(images)} images for {V} cameras")
-        look = [v for v in range(V) if images[v] is not None and len(tracks[v]) < P and (lost_last[v] or t % redetect_every == 0)]
+        look = [
+            v
+            for v in range(V)
+            if images[v] is not None and len(tracks[v]) < P and (lost_last[v] or t % redetect_every == 0)
+        ]
         for v, found in zip(look, detector.find_people([images[v] for v in look])):
             h = images[v].shape[0]
             for _, _face_box, align in found:
@@ -153,7 +171,9 @@ def detect_people_frames(
                 continue  # no image: the tracks wait for the next frame
             lost_last[v] = len(kept[v]) < len(tracks[v]) or not kept[v]
             alive: list[tuple[_Track, object]] = []
-            for tr, res in sorted(kept[v], key=lambda tr_res: tr_res[0].id):  # two tracks on one person: the older stays
+            for tr, res in sorted(
+                kept[v], key=lambda tr_res: tr_res[0].id
+            ):  # two tracks on one person: the older stays
                 if not alive or box_iou(res.box, np.stack([other.box for _, other in alive])).max() <= DUPLICATE_IOU:
                     alive.append((tr, res))
             tracks[v] = []
@@ -163,5 +183,3 @@ def detect_people_frames(
         if on_frame is not None:
             on_frame(t)
     return PeopleDetections(kp, track_ids, scores, tuple(camera_names), "blazepose33", np.asarray(times, np.float64))
-
-

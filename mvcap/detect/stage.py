@@ -109,12 +109,16 @@ def detect_frames(
             on_frame(t)
     flush()
     return {
-        n: Detections(n, kp[:, v], box[:, v], present[:, v], BLAZEPOSE33.name, np.asarray(times, np.float64), score[:, v])
+        n: Detections(
+            n, kp[:, v], box[:, v], present[:, v], BLAZEPOSE33.name, np.asarray(times, np.float64), score[:, v]
+        )
         for v, n in enumerate(camera_names)
     }
 
 
-def lost_warnings(detections: dict[str, Detections], fps: float, min_seconds: float = 0.5, missing: np.ndarray | None = None) -> list[str]:
+def lost_warnings(
+    detections: dict[str, Detections], fps: float, min_seconds: float = 0.5, missing: np.ndarray | None = None
+) -> list[str]:
     """Messages for views that lose the person for at least ``min_seconds``.
 
     missing: (T, V) bool, frames a camera has no image for (reported as missing
@@ -133,7 +137,9 @@ def lost_warnings(detections: dict[str, Detections], fps: float, min_seconds: fl
             out.append(f"camera '{name}': no person found in any of its {d.n_frames} frames")
         elif long:
             spans = ", ".join(f"{a}-{b - 1}" for a, b in long[:5]) + (" ..." if len(long) > 5 else "")
-            out.append(f"camera '{name}': no person for {sum(b - a for a, b in long)} frames (frames {spans}); the other views carry on")
+            out.append(
+                f"camera '{name}': no person for {sum(b - a for a, b in long)} frames (frames {spans}); the other views carry on"
+            )
     return out
 
 

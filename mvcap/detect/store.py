@@ -65,7 +65,9 @@ class Detections:
         times = np.asarray(self.times, np.float64)
         if times.shape != (T,):
             raise MvcapInputError(f"{where}: times has shape {times.shape} (expected ({T},))")
-        score = np.asarray(present, np.float32) if self.person_score is None else np.asarray(self.person_score, np.float32)
+        score = (
+            np.asarray(present, np.float32) if self.person_score is None else np.asarray(self.person_score, np.float32)
+        )
         if score.shape != (T,):
             raise MvcapInputError(f"{where}: person_score has shape {score.shape} (expected ({T},))")
         set_(self, "keypoints", kp)
@@ -126,7 +128,9 @@ class Detections:
         try:
             z = np.load(path, allow_pickle=False)
         except (OSError, ValueError) as e:
-            raise MvcapInputError(f"{path}: not a readable .npz file ({e}); expected mvcap detections (keys keypoints, box, present, keypoint_set)") from None
+            raise MvcapInputError(
+                f"{path}: not a readable .npz file ({e}); expected mvcap detections (keys keypoints, box, present, keypoint_set)"
+            ) from None
         with z:
             keys = set(z.files)
             for key in sorted(keys):  # an object array needs pickle, which is never loaded: say which key holds one
@@ -139,10 +143,14 @@ class Detections:
                         "plain numpy arrays (no dtype=object)"
                     ) from None
             if "keypoints" not in keys:
-                raise MvcapInputError(f"{path}: no 'keypoints' array (found: {', '.join(sorted(keys)) or 'nothing'}); expected (T, K, 3) u, v, confidence")
+                raise MvcapInputError(
+                    f"{path}: no 'keypoints' array (found: {', '.join(sorted(keys)) or 'nothing'}); expected (T, K, 3) u, v, confidence"
+                )
             kp = np.asarray(z["keypoints"], np.float32)
             if kp.ndim != 3 or kp.shape[-1] != 3:
-                raise MvcapInputError(f"{path}: field 'keypoints' has shape {kp.shape} (expected (T, K, 3): u, v, confidence)")
+                raise MvcapInputError(
+                    f"{path}: field 'keypoints' has shape {kp.shape} (expected (T, K, 3): u, v, confidence)"
+                )
             T, K = kp.shape[:2]
             name = keypoint_set or (str(z["keypoint_set"]) if "keypoint_set" in keys else None)
             if name is None:
@@ -156,7 +164,9 @@ class Detections:
                 name = cands[0].name
             kset = get_keypoint_set(name)
             if len(kset) != K:
-                raise MvcapInputError(f"{path}: field 'keypoints' has {K} keypoints per frame but keypoint set '{kset.name}' has {len(kset)}")
+                raise MvcapInputError(
+                    f"{path}: field 'keypoints' has {K} keypoints per frame but keypoint set '{kset.name}' has {len(kset)}"
+                )
             conf = kp[..., 2]
             present = np.asarray(z["present"]).astype(bool) if "present" in keys else (np.nan_to_num(conf) > 0).any(1)
             box = np.asarray(z["box"], np.float32) if "box" in keys else boxes_from_keypoints(kp)

@@ -26,7 +26,21 @@ from mvcap.estimator.volume import aggregate, back_project, cuboid_points
 from mvcap.estimator.weights import load_estimator, save_estimator
 
 __all__ = [
-    "CameraBatch", "CanonicalFrame", "EstimatorConfig", "EstimatorOutput", "VolumetricEstimator",
-    "aggregate", "back_project", "crop_affine", "crop_intrinsics", "cuboid_points", "estimate_canonical_frame",
-    "heatmap_inputs", "load_estimator", "person_boxes", "render_heatmaps", "resize_intrinsics", "save_estimator",
+    "CameraBatch",
+    "CanonicalFrame",
+    "EstimatorConfig",
+    "EstimatorOutput",
+    "VolumetricEstimator",
+    "aggregate",
+    "back_project",
+    "crop_affine",
+    "crop_intrinsics",
+    "cuboid_points",
+    "estimate_canonical_frame",
+    "heatmap_inputs",
+    "load_estimator",
+    "person_boxes",
+    "render_heatmaps",
+    "resize_intrinsics",
+    "save_estimator",
 ]

@@ -92,7 +92,9 @@ class EstimatorConfig:
             )
         for name in self.sources:
             if name != get_keypoint_set(name).name or name == CANONICAL25.name:
-                raise MvcapInputError(f"estimator config: source '{name}' (expected keypoint set names such as body25, coco17)")
+                raise MvcapInputError(
+                    f"estimator config: source '{name}' (expected keypoint set names such as body25, coco17)"
+                )
         if self.mode not in MODES:
             raise MvcapInputError(f"estimator config: mode '{self.mode}' (expected one of {', '.join(MODES)})")
         if self.aggregation not in AGGREGATIONS:
@@ -110,7 +112,14 @@ class EstimatorConfig:
             )
         if not self.encoder2d_widths:
             raise MvcapInputError("estimator config: encoder2d_widths is empty (expected at least one width)")
-        for name in ("heatmap_size", "rgb_size", "feature_channels", "regressor_hidden", "regressor_iterations", "num_betas"):
+        for name in (
+            "heatmap_size",
+            "rgb_size",
+            "feature_channels",
+            "regressor_hidden",
+            "regressor_iterations",
+            "num_betas",
+        ):
             if int(getattr(self, name)) < 1:
                 raise MvcapInputError(f"estimator config: {name} = {getattr(self, name)} (expected >= 1)")
         if self.cuboid_side_m <= 0:

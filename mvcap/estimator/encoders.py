@@ -55,7 +55,9 @@ class HeatmapEncoder(nn.Module):
             raise MvcapInputError("HeatmapEncoder: widths is empty")
         self.heatmap_channels = int(in_channels) - int(plane_channels)
         self.stem = nn.Sequential(
-            nn.Conv2d(self.heatmap_channels, widths[0], 3, 2, 1, bias=False), nn.BatchNorm2d(widths[0]), nn.ReLU(inplace=True)
+            nn.Conv2d(self.heatmap_channels, widths[0], 3, 2, 1, bias=False),
+            nn.BatchNorm2d(widths[0]),
+            nn.ReLU(inplace=True),
         )
         self.planes: nn.Linear | None = None
         if plane_channels:
@@ -155,7 +157,9 @@ class Res3DBlock(nn.Module):
         self.relu = nn.ReLU(inplace=True)
         self.shortcut: nn.Module = nn.Identity()
         if in_channels != out_channels:
-            self.shortcut = nn.Sequential(nn.Conv3d(in_channels, out_channels, 1, bias=False), nn.BatchNorm3d(out_channels))
+            self.shortcut = nn.Sequential(
+                nn.Conv3d(in_channels, out_channels, 1, bias=False), nn.BatchNorm3d(out_channels)
+            )
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         y = self.relu(self.bn1(self.conv1(x)))

@@ -57,7 +57,9 @@ def person_boxes(
     return torch.cat([centre - half, centre + half], -1), present
 
 
-def render_heatmaps(keypoints: torch.Tensor, boxes: torch.Tensor, size: int = 64, sigma_px: float = 2.0) -> torch.Tensor:
+def render_heatmaps(
+    keypoints: torch.Tensor, boxes: torch.Tensor, size: int = 64, sigma_px: float = 2.0
+) -> torch.Tensor:
     """One Gaussian per keypoint, scaled by its confidence, in each crop.
 
     keypoints: (..., J, 3) u, v image pixels + confidence in [0, 1] (NaN = not seen).
@@ -126,8 +128,13 @@ def canonical_keypoints(keypoints: torch.Tensor, source: str) -> torch.Tensor:
     return torch.where(have.to(keypoints.device)[:, None], picked, gone)
 
 
-def canonical_points(body_model: torch.nn.Module, vertices: torch.Tensor, joints: torch.Tensor, sources: list[str],
-                     fill: torch.Tensor | None = None) -> torch.Tensor:
+def canonical_points(
+    body_model: torch.nn.Module,
+    vertices: torch.Tensor,
+    joints: torch.Tensor,
+    sources: list[str],
+    fill: torch.Tensor | None = None,
+) -> torch.Tensor:
     """Each sample's landmarks in its own keypoint set, in the canonical order: vertices (B, N, 3) and
     joints (B, J, 3) of a posed body model (mvcap.body.BodyModel), sources (B,) set names -> (B, 25, 3)
     metres; a joint the sample's set lacks is NaN, or ``fill`` (B, 3) (e.g. the pelvis, so that
@@ -157,7 +164,11 @@ def source_planes(source: str, sources: tuple[str, ...]) -> torch.Tensor:
 
 
 def estimator_inputs(
-    config: EstimatorConfig, keypoints: torch.Tensor, source: str, cameras: CameraBatch, image_size: torch.Tensor | tuple[int, int],
+    config: EstimatorConfig,
+    keypoints: torch.Tensor,
+    source: str,
+    cameras: CameraBatch,
+    image_size: torch.Tensor | tuple[int, int],
     sample_sources: list[str] | None = None,
 ) -> tuple[torch.Tensor, CameraBatch, torch.Tensor]:
     """2D detections of the keypoint set ``source`` -> the heatmap network's inputs, as :func:`heatmap_inputs`

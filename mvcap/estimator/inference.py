@@ -147,8 +147,14 @@ def estimate_sequence(
         conf = torch.nan_to_num(kp[..., 2]).mean(-1)
         yaw = torch.tensor(yaw_all[sl], dtype=dt, device=device) if yaw_all is not None else None
         out = network(
-            heat.to(device), crop_cams.to(device=device), torch.tensor(centre[sl], dtype=dt, device=device), w2c_t,
-            present.to(device), conf.to(device), yaw, bf16,
+            heat.to(device),
+            crop_cams.to(device=device),
+            torch.tensor(centre[sl], dtype=dt, device=device),
+            w2c_t,
+            present.to(device),
+            conf.to(device),
+            yaw,
+            bf16,
         )
         rots.append(torch.cat([out.global_orient[:, None], out.body_pose], 1).double().cpu())
         betas.append(out.betas.double().cpu())
@@ -164,12 +170,15 @@ def estimate_sequence(
     return Estimate(params, torch.cat(sigmas).numpy(), centre)
 
 
-def _checked_inputs(config: EstimatorConfig, rig: Rig, detections: dict[str, Detections], triangulation: Triangulation,
-                    batch_size: int) -> tuple[np.ndarray, np.ndarray]:
+def _checked_inputs(
+    config: EstimatorConfig, rig: Rig, detections: dict[str, Detections], triangulation: Triangulation, batch_size: int
+) -> tuple[np.ndarray, np.ndarray]:
     """MvcapInputError unless the heatmap weights of ``config`` can run on these inputs (:func:`estimate_sequence`'s);
     returns the detections stacked (T, V, K, 3) in the rig's camera order and ok (T,) bool: frames with a triangulated pelvis."""
     if config.mode != "heatmaps":
-        raise MvcapInputError(f"estimate_sequence: the estimator's mode is '{config.mode}'; only 'heatmaps' runs from detections")
+        raise MvcapInputError(
+            f"estimate_sequence: the estimator's mode is '{config.mode}'; only 'heatmaps' runs from detections"
+        )
     source = triangulation.keypoint_set
     if not config.reads(source):
         raise MvcapInputError(
@@ -184,11 +193,15 @@ def _checked_inputs(config: EstimatorConfig, rig: Rig, detections: dict[str, Det
         raise MvcapInputError(f"estimate_sequence: {kp2d.shape[0]} frames of detections but {T} triangulated frames")
     ok = np.asarray(triangulation.pelvis_valid, bool) & np.isfinite(triangulation.pelvis).all(1)
     if not ok.any():
-        raise MvcapInputError("estimate_sequence: no frame has a triangulated pelvis (the person is seen by fewer than two views throughout)")
+        raise MvcapInputError(
+            "estimate_sequence: no frame has a triangulated pelvis (the person is seen by fewer than two views throughout)"
+        )
     return kp2d, ok
 
 
-def _cuboid_frame(config: EstimatorConfig, rig: Rig, triangulation: Triangulation) -> tuple[np.ndarray, np.ndarray | None]:
+def _cuboid_frame(
+    config: EstimatorConfig, rig: Rig, triangulation: Triangulation
+) -> tuple[np.ndarray, np.ndarray | None]:
     """The cuboid's orientation over the sequence: world_to_canonical (3, 3) (the canonical frame, +y up, from the
     cameras and the triangulated keypoints) and, with ``config.align_yaw``, the body's heading (T,) radians about
     canonical +y (frames without both hips take their nearest neighbour's), else None."""

@@ -85,7 +85,9 @@ def parameter_loss(
     return rot + ((betas - target_betas) ** 2).mean()
 
 
-def prior_loss(body_pose: torch.Tensor, betas: torch.Tensor, pose_prior: torch.nn.Module | None = None, shape_weight: float = 1.0) -> torch.Tensor:
+def prior_loss(
+    body_pose: torch.Tensor, betas: torch.Tensor, pose_prior: torch.nn.Module | None = None, shape_weight: float = 1.0
+) -> torch.Tensor:
     """Priors when no parameters are known: mean over B of pose_prior(θ) + shape_weight ||β||².
 
     body_pose: (B, 23, 3, 3); betas: (B, n). pose_prior: a module mapping (B, 23, 3)
@@ -149,7 +151,12 @@ def estimator_loss(
     With the target joints, joint_sigma gets the Laplace negative log-likelihood of the (detached) errors, which
     trains it to the error's size.
     """
-    body_pose, global_orient, betas, joint_sigma = estimate.body_pose, estimate.global_orient, estimate.betas, estimate.joint_sigma
+    body_pose, global_orient, betas, joint_sigma = (
+        estimate.body_pose,
+        estimate.global_orient,
+        estimate.betas,
+        estimate.joint_sigma,
+    )
     terms: dict[str, torch.Tensor] = {}
     if joint_sigma is not None and targets.joints3d is not None and weights.uncertainty:
         err = torch.linalg.norm(joints3d.detach() - targets.joints3d.to(joints3d), dim=-1)
@@ -161,10 +168,14 @@ def estimator_loss(
     if targets.keypoints2d is not None and weights.reprojection:
         if targets.cameras is None:
             raise MvcapInputError("estimator_loss: keypoints2d given without their cameras")
-        terms["reprojection"] = weights.reprojection * reprojection_loss(keypoints3d, targets.keypoints2d, targets.cameras, targets.view_valid)
+        terms["reprojection"] = weights.reprojection * reprojection_loss(
+            keypoints3d, targets.keypoints2d, targets.cameras, targets.view_valid
+        )
     has_params = targets.body_pose is not None and targets.global_orient is not None and targets.betas is not None
     if has_params and weights.params:
-        terms["params"] = weights.params * parameter_loss(body_pose, global_orient, betas, targets.body_pose, targets.global_orient, targets.betas)
+        terms["params"] = weights.params * parameter_loss(
+            body_pose, global_orient, betas, targets.body_pose, targets.global_orient, targets.betas
+        )
     elif not has_params and (weights.pose_prior or weights.shape_prior):
         shape_w = weights.shape_prior / weights.pose_prior if weights.pose_prior else 0.0
         if weights.pose_prior:

@@ -101,7 +101,11 @@ class VolumetricEstimator(nn.Module):
         self.align_yaw = bool(config.align_yaw)
         self.e3d = Encoder3D(config.feature_channels, self.volume_size, tuple(config.encoder3d_widths))
         self.regressor = IterativeRegressor(
-            self.e3d.out_channels * 8, config.regressor_hidden, config.regressor_iterations, config.regressor_dropout, config.num_betas
+            self.e3d.out_channels * 8,
+            config.regressor_hidden,
+            config.regressor_iterations,
+            config.regressor_dropout,
+            config.num_betas,
         )
         self.num_betas = int(config.num_betas)
         # rest pelvis J0(betas) = rest_pelvis + rest_pelvis_dirs @ betas, from the body model (zeros until set)
@@ -176,7 +180,9 @@ class VolumetricEstimator(nn.Module):
         check_shape("images", images, (None, None, self.in_channels, None, None))
         B, V, _, H, W = images.shape
         if (cameras.batch_size, cameras.num_views) != (B, V):
-            raise MvcapInputError(f"VolumetricEstimator: images have B={B}, V={V}, cameras B={cameras.batch_size}, V={cameras.num_views}")
+            raise MvcapInputError(
+                f"VolumetricEstimator: images have B={B}, V={V}, cameras B={cameras.batch_size}, V={cameras.num_views}"
+            )
         check_shape("center", center, (B, 3))
         dtype = images.dtype
         cams = cameras.to(dtype=dtype)
@@ -201,7 +207,15 @@ class VolumetricEstimator(nn.Module):
         pelvis = center + (c2w @ th.offset[..., None])[..., 0]
         rest = self.rest_pelvis_at(th.betas)
         return EstimatorOutput(
-            body_pose=th.body_pose, global_orient=global_orient, betas=th.betas, pelvis=pelvis,
-            transl=pelvis - rest, theta=th, thetas=thetas, cuboid_to_world=c2w, center=center,
-            coverage=mask.sum(1), joint_sigma=sigma.to(dtype),
+            body_pose=th.body_pose,
+            global_orient=global_orient,
+            betas=th.betas,
+            pelvis=pelvis,
+            transl=pelvis - rest,
+            theta=th,
+            thetas=thetas,
+            cuboid_to_world=c2w,
+            center=center,
+            coverage=mask.sum(1),
+            joint_sigma=sigma.to(dtype),
         )

@@ -73,9 +73,12 @@ class Theta:
         pose6 = theta[:, layout.body_pose].reshape(B, NUM_BODY_JOINTS, 6)
         go6 = theta[:, layout.global_orient]
         return cls(
-            body_pose=rot6d_to_matrix(pose6), body_pose_6d=pose6,
-            global_orient=rot6d_to_matrix(go6), global_orient_6d=go6,
-            betas=theta[:, layout.betas], offset=theta[:, layout.offset],
+            body_pose=rot6d_to_matrix(pose6),
+            body_pose_6d=pose6,
+            global_orient=rot6d_to_matrix(go6),
+            global_orient_6d=go6,
+            betas=theta[:, layout.betas],
+            offset=theta[:, layout.offset],
         )
 
 
@@ -88,7 +91,9 @@ class IterativeRegressor(nn.Module):
     iteration's hidden layer (softplus + 5 mm, so it is never 0).
     """
 
-    def __init__(self, in_features: int, hidden: int = 1024, iterations: int = 3, dropout: float = 0.1, num_betas: int = 10):
+    def __init__(
+        self, in_features: int, hidden: int = 1024, iterations: int = 3, dropout: float = 0.1, num_betas: int = 10
+    ):
         super().__init__()
         self.layout = ThetaLayout(num_betas)
         n = self.layout.size

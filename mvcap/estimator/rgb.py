@@ -52,7 +52,9 @@ def crop_images(images: list[list[np.ndarray]], boxes: torch.Tensor, size: int) 
     out = np.zeros((B, V, size, size, 3), np.uint8)
     for b in range(B):
         for v in range(V):
-            out[b, v] = cv2.warpAffine(images[b][v], A[b, v, :2], (size, size), flags=cv2.INTER_LINEAR, borderValue=(0, 0, 0))
+            out[b, v] = cv2.warpAffine(
+                images[b][v], A[b, v, :2], (size, size), flags=cv2.INTER_LINEAR, borderValue=(0, 0, 0)
+            )
     return torch.from_numpy(out).permute(0, 1, 4, 2, 3).float() / 255.0
 
 
@@ -64,7 +66,9 @@ def _load_labels(path: Path) -> dict[str, np.ndarray]:
         raise MvcapInputError(f"{path}: cannot read the SMPL labels ({e})") from None
     for key in ("poses", "trans", "betas"):
         if key not in data:
-            raise MvcapInputError(f"{path}: no '{key}' array (expected poses (T, 72), trans (T, 3), betas (n,) or (T, n))")
+            raise MvcapInputError(
+                f"{path}: no '{key}' array (expected poses (T, 72), trans (T, 3), betas (n,) or (T, n))"
+            )
     T = data["poses"].shape[0]
     if data["poses"].shape != (T, 72):
         raise MvcapInputError(f"{path}: 'poses' has shape {data['poses'].shape} (expected (T, 72) axis-angle)")
@@ -91,13 +95,24 @@ class MultiViewDataset:
         centre (the pipeline triangulates it).
     """
 
-    def __init__(self, root: str | Path, body: torch.nn.Module, keypoint_set: str = "blazepose33", num_betas: int = 10,
-                 size: int = 224, scale: float = 1.25, centre_noise_m: float = 0.03, seed: int = 0):
+    def __init__(
+        self,
+        root: str | Path,
+        body: torch.nn.Module,
+        keypoint_set: str = "blazepose33",
+        num_betas: int = 10,
+        size: int = 224,
+        scale: float = 1.25,
+        centre_noise_m: float = 0.03,
+        seed: int = 0,
+    ):
         from mvcap.calib.io import load_rig
 
         self.root = Path(root)
         if not self.root.is_dir():
-            raise MvcapInputError(f"{self.root}: no such dataset folder (expected SEQUENCE/rig.yaml, smpl.npz, images/CAMERA/)")
+            raise MvcapInputError(
+                f"{self.root}: no such dataset folder (expected SEQUENCE/rig.yaml, smpl.npz, images/CAMERA/)"
+            )
         self.body, self.kset, self.num_betas = body, get_keypoint_set(keypoint_set), int(num_betas)
         self.size, self.scale, self.centre_noise_m = int(size), float(scale), float(centre_noise_m)
         self.rng = np.random.default_rng(seed)
@@ -113,23 +128,41 @@ class MultiViewDataset:
             frames = []
             for cam in rig:
                 folder = seq / "images" / cam.name
-                files = {p.stem: p for p in folder.glob("*") if p.suffix.lower() in IMAGE_SUFFIXES} if folder.is_dir() else {}
+                files = (
+                    {p.stem: p for p in folder.glob("*") if p.suffix.lower() in IMAGE_SUFFIXES}
+                    if folder.is_dir()
+                    else {}
+                )
                 if not files:
-                    raise MvcapInputError(f"{folder}: no images for camera '{cam.name}' (expected 000000.jpg, 000001.jpg, ...)")
+                    raise MvcapInputError(
+                        f"{folder}: no images for camera '{cam.name}' (expected 000000.jpg, 000001.jpg, ...)"
+                    )
                 frames.append(files)
             T = labels["poses"].shape[0]
             for f in range(T):
                 for cam, files in zip(rig, frames):
                     if f"{f:06d}" not in files:
-                        raise MvcapInputError(f"{seq / 'images' / cam.name}: frame {f:06d} is missing ({T} frames are labelled in smpl.npz)")
+                        raise MvcapInputError(
+                            f"{seq / 'images' / cam.name}: frame {f:06d} is missing ({T} frames are labelled in smpl.npz)"
+                        )
             frame = estimate_canonical_frame(list(rig))
-            self.sequences.append({"path": seq, "rig": rig, "labels": labels, "frames": frames,
-                                   "w2c": frame.world_to_canonical, "up": frame.up_axis})
+            self.sequences.append(
+                {
+                    "path": seq,
+                    "rig": rig,
+                    "labels": labels,
+                    "frames": frames,
+                    "w2c": frame.world_to_canonical,
+                    "up": frame.up_axis,
+                }
+            )
             self.index += [(len(self.sequences) - 1, f) for f in range(T)]
         if not self.index:
             raise MvcapInputError(f"{self.root}: no sequences (expected SEQUENCE/rig.yaml, smpl.npz, images/CAMERA/)")
         if len({len(s["rig"]) for s in self.sequences}) != 1:
-            raise MvcapInputError(f"{self.root}: the sequences have different numbers of cameras (a batch needs the same V)")
+            raise MvcapInputError(
+                f"{self.root}: the sequences have different numbers of cameras (a batch needs the same V)"
+            )
 
     def __len__(self) -> int:
         return len(self.index)
@@ -160,7 +193,9 @@ class MultiViewDataset:
         betas_t, trans_t = torch.tensor(betas, dtype=dt), torch.tensor(trans, dtype=dt)
         with torch.no_grad():
             posed = self.body(rot[:, 0], rot[:, 1:], betas_t, trans_t, keypoint_set=self.kset)
-        cams = CameraBatch.stack([CameraBatch.from_cameras(list(self.sequences[s]["rig"]), 1, dtype=dt) for s, _ in items])
+        cams = CameraBatch.stack(
+            [CameraBatch.from_cameras(list(self.sequences[s]["rig"]), 1, dtype=dt) for s, _ in items]
+        )
         uv, infront = cams.project(posed.keypoints)
         conf = infront.to(dt)
         kp2 = torch.cat([torch.where(infront[..., None], uv, torch.nan), conf[..., None]], -1)
@@ -171,7 +206,9 @@ class MultiViewDataset:
             for cam, files in zip(self.sequences[s]["rig"], self.sequences[s]["frames"]):
                 img = cv2.imread(str(files[f"{f:06d}"]), cv2.IMREAD_COLOR)
                 if img is None:
-                    raise MvcapInputError(f"{files[f'{f:06d}']}: cannot read the image (camera '{cam.name}', frame {f})")
+                    raise MvcapInputError(
+                        f"{files[f'{f:06d}']}: cannot read the image (camera '{cam.name}', frame {f})"
+                    )
                 if (img.shape[1], img.shape[0]) != tuple(cam.size):
                     raise MvcapInputError(
                         f"{files[f'{f:06d}']}: image is {img.shape[1]}x{img.shape[0]}, camera '{cam.name}' is calibrated for "
@@ -184,10 +221,21 @@ class MultiViewDataset:
         rest = self.body.rest_joints(betas_t)[:, 0]
         centre = posed.joints[:, 0] + torch.tensor(self.rng.normal(0, self.centre_noise_m, (B, 3)), dtype=dt)
         return SyntheticBatch(
-            keypoints2d=kp2, cameras=cams, image_size=size, view_valid=present, center=centre,
+            keypoints2d=kp2,
+            cameras=cams,
+            image_size=size,
+            view_valid=present,
+            center=centre,
             world_to_canonical=torch.tensor(np.stack([self.sequences[s]["w2c"] for s, _ in items]), dtype=dt),
-            up_axis=[self.sequences[s]["up"] for s, _ in items], global_orient=rot[:, 0], body_pose=rot[:, 1:], betas=betas_t,
-            transl=posed.joints[:, 0] - rest, joints3d=posed.joints, keypoints3d=posed.keypoints,
-            motion=[self.sequences[s]["path"].name for s, _ in items], scene_to_world=torch.eye(3).expand(B, 3, 3),
-            images=crops, image_cameras=cams.cropped(boxes, (self.size, self.size)),
+            up_axis=[self.sequences[s]["up"] for s, _ in items],
+            global_orient=rot[:, 0],
+            body_pose=rot[:, 1:],
+            betas=betas_t,
+            transl=posed.joints[:, 0] - rest,
+            joints3d=posed.joints,
+            keypoints3d=posed.keypoints,
+            motion=[self.sequences[s]["path"].name for s, _ in items],
+            scene_to_world=torch.eye(3).expand(B, 3, 3),
+            images=crops,
+            image_cameras=cams.cropped(boxes, (self.size, self.size)),
         )

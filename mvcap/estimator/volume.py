@@ -91,8 +91,11 @@ def back_project(
     grid = torch.where(mask[..., None], grid, torch.full_like(grid, -3.0))
     N = flat.shape[1]
     sampled = F.grid_sample(
-        features.reshape(B * V, C, h, w), grid.reshape(B * V, 1, N, 2),
-        mode="bilinear", padding_mode="zeros", align_corners=False,
+        features.reshape(B * V, C, h, w),
+        grid.reshape(B * V, 1, N, 2),
+        mode="bilinear",
+        padding_mode="zeros",
+        align_corners=False,
     )  # (B*V, C, 1, N)
     return sampled.reshape(B, V, C, *P), mask.reshape(B, V, *P)
 

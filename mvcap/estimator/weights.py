@@ -28,10 +28,12 @@ DEFAULT_WEIGHTS = Path(__file__).parent / "data" / "heatmaps_multi.pt"
 
 
 def resolve_weights(path: str | Path) -> Path:
-    """"default" -> the shipped weights file; anything else is a path, returned as given."""
+    """ "default" -> the shipped weights file; anything else is a path, returned as given."""
     if str(path) == "default":
         if not DEFAULT_WEIGHTS.is_file():
-            raise MvcapInputError("estimator weights 'default': this mvcap ships no trained weights (train some with mvcap train)")
+            raise MvcapInputError(
+                "estimator weights 'default': this mvcap ships no trained weights (train some with mvcap train)"
+            )
         return DEFAULT_WEIGHTS
     return Path(path)
 
@@ -39,8 +41,11 @@ def resolve_weights(path: str | Path) -> Path:
 def weights_header(config: EstimatorConfig) -> dict[str, Any]:
     """The keys every weights file and checkpoint carries besides ``model``."""
     return {
-        "format": FORMAT, "format_version": FORMAT_VERSION, "mode": config.mode,
-        "keypoint_set": config.keypoint_set, "estimator": config.to_dict(),
+        "format": FORMAT,
+        "format_version": FORMAT_VERSION,
+        "mode": config.mode,
+        "keypoint_set": config.keypoint_set,
+        "estimator": config.to_dict(),
     }
 
 
@@ -71,7 +76,9 @@ def _read(path: Path) -> dict[str, Any]:
         )
     for key in ("mode", "keypoint_set", "estimator", "model"):
         if key not in data:
-            raise MvcapInputError(f"{path}: estimator weights file lacks '{key}' (damaged or written by something else)")
+            raise MvcapInputError(
+                f"{path}: estimator weights file lacks '{key}' (damaged or written by something else)"
+            )
     return data
 
 
@@ -92,7 +99,9 @@ def load_estimator(
     estimator = {k: tuple(v) if isinstance(v, list) else v for k, v in estimator.items()}
     config = EstimatorConfig.from_dict(estimator, f"{path}, section 'estimator'")
     if data["mode"] != config.mode or data["keypoint_set"] != config.keypoint_set:
-        raise MvcapInputError(f"{path}: the header's mode/keypoint set disagree with its estimator config (damaged file)")
+        raise MvcapInputError(
+            f"{path}: the header's mode/keypoint set disagree with its estimator config (damaged file)"
+        )
     if mode is not None and config.mode != mode:
         raise MvcapInputError(f"{path}: these estimator weights are for mode '{config.mode}', not '{mode}'")
     if keypoint_set is not None:
@@ -100,7 +109,12 @@ def load_estimator(
     net = VolumetricEstimator(config)
     state = dict(data["model"])
     if not any(k.startswith(_SIGMA) for k in state):  # weights from before the confidence head: a constant one
-        state.update({f"{_SIGMA}weight": torch.zeros_like(net.regressor.sigma.weight), f"{_SIGMA}bias": torch.zeros_like(net.regressor.sigma.bias)})
+        state.update(
+            {
+                f"{_SIGMA}weight": torch.zeros_like(net.regressor.sigma.weight),
+                f"{_SIGMA}bias": torch.zeros_like(net.regressor.sigma.bias),
+            }
+        )
     try:
         net.load_state_dict(state)
     except (RuntimeError, KeyError, TypeError) as e:
@@ -123,7 +137,9 @@ _SIGMA = "regressor.sigma."
 _STEM = "e2d.stem.0.weight"
 
 
-def canonical_state(state: dict[str, torch.Tensor], source: EstimatorConfig, target: EstimatorConfig) -> dict[str, torch.Tensor]:
+def canonical_state(
+    state: dict[str, torch.Tensor], source: EstimatorConfig, target: EstimatorConfig
+) -> dict[str, torch.Tensor]:
     """The state dict of weights for one keypoint set (``source``) made to fit canonical weights (``target``,
     the same network otherwise): the first convolution's filter of each keypoint goes to the canonical joint of
     its name (:func:`mvcap.skeletons.canonical_index`); the canonical joints the set lacks start at zero, and

@@ -75,5 +75,8 @@ def angle_errors(pred_poses: np.ndarray, gt_poses: np.ndarray) -> dict[str, dict
     for name in JOINTS:
         d = np.abs((p[name] - g[name] + 180.0) % 360.0 - 180.0)
         with np.errstate(invalid="ignore"):
-            out[name] = {c: float(np.nanmean(d[:, i])) if np.isfinite(d[:, i]).any() else float("nan") for i, c in enumerate(COMPONENTS)}
+            out[name] = {
+                c: float(np.nanmean(d[:, i])) if np.isfinite(d[:, i]).any() else float("nan")
+                for i, c in enumerate(COMPONENTS)
+            }
     return out

@@ -48,9 +48,17 @@ def compare(pred: SmplResult, gt: SmplResult, body_model=None) -> dict:
         "pa_mpjpe_m": m["pa_mpjpe"],
         "pck150": m["pck150"],
         "auc_0_150mm": m["auc"],
-        "per_joint": {n: {"mpjpe_m": float(a), "pa_mpjpe_m": float(b), "pck150": float(c)}
-                      for n, a, b, c in zip(SMPL24.names, m["per_joint"]["mpjpe"], m["per_joint"]["pa_mpjpe"], m["per_joint"]["pck150"])},
-        "per_frame": {"time_s": pred.frame_times[ip].tolist(), "mpjpe_m": m["per_frame"]["mpjpe"].tolist(), "pa_mpjpe_m": m["per_frame"]["pa_mpjpe"].tolist()},
+        "per_joint": {
+            n: {"mpjpe_m": float(a), "pa_mpjpe_m": float(b), "pck150": float(c)}
+            for n, a, b, c in zip(
+                SMPL24.names, m["per_joint"]["mpjpe"], m["per_joint"]["pa_mpjpe"], m["per_joint"]["pck150"]
+            )
+        },
+        "per_frame": {
+            "time_s": pred.frame_times[ip].tolist(),
+            "mpjpe_m": m["per_frame"]["mpjpe"].tolist(),
+            "pa_mpjpe_m": m["per_frame"]["pa_mpjpe"].tolist(),
+        },
         "joint_angle_error_deg": angle_errors(pred.poses[ip], gt.poses[ig]),
         "pve_m": None,
     }

@@ -32,7 +32,9 @@ def pa_aligned(pred: np.ndarray, gt: np.ndarray) -> np.ndarray:
     pred = np.asarray(pred, float)
     gt = np.asarray(gt, float)
     ok = np.isfinite(pred).all(-1) & np.isfinite(gt).all(-1)
-    s, R, t = procrustes(np.where(ok[..., None], pred, 0), np.where(ok[..., None], gt, 0), scale=True, weights=ok.astype(float))
+    s, R, t = procrustes(
+        np.where(ok[..., None], pred, 0), np.where(ok[..., None], gt, 0), scale=True, weights=ok.astype(float)
+    )
     return apply_similarity(pred, s, R, t)
 
 
@@ -57,7 +59,11 @@ def evaluate_joints(pred: np.ndarray, gt: np.ndarray) -> dict:
             "pa_mpjpe": float(np.nanmean(pa_err)),
             "pck150": pck(err),
             "auc": auc(err),
-            "per_joint": {"mpjpe": np.nanmean(err, 0), "pa_mpjpe": np.nanmean(pa_err, 0), "pck150": np.array([pck(err[:, j]) for j in range(err.shape[1])])},
+            "per_joint": {
+                "mpjpe": np.nanmean(err, 0),
+                "pa_mpjpe": np.nanmean(pa_err, 0),
+                "pck150": np.array([pck(err[:, j]) for j in range(err.shape[1])]),
+            },
             "per_frame": {"mpjpe": np.nanmean(err, 1), "pa_mpjpe": np.nanmean(pa_err, 1)},
         }
 

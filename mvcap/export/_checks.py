@@ -15,7 +15,9 @@ def as_float(name: str, array, expected: tuple, finite: bool = True) -> np.ndarr
     check_shape(name, arr, expected)
     if finite and not np.all(np.isfinite(arr)):
         bad = np.argwhere(~np.isfinite(arr))[0]
-        raise MvcapInputError(f"{name}: non-finite value at index {tuple(int(i) for i in bad)}; expected finite numbers")
+        raise MvcapInputError(
+            f"{name}: non-finite value at index {tuple(int(i) for i in bad)}; expected finite numbers"
+        )
     return arr
 
 
@@ -41,7 +43,9 @@ def as_parents(name: str, parents, n_joints: int) -> np.ndarray:
         raise MvcapInputError(f"{name}: joint 0 must be the root (parent -1)")
     for j in range(1, n_joints):
         if not 0 <= arr[j] < j:
-            raise MvcapInputError(f"{name}: joint {j} has parent {arr[j]}; expected a parent index in [0, {j}) (parents before children, one root)")
+            raise MvcapInputError(
+                f"{name}: joint {j} has parent {arr[j]}; expected a parent index in [0, {j}) (parents before children, one root)"
+            )
     return arr
 
 

@@ -100,7 +100,13 @@ def bvh_text(motion: SkeletonMotion, units: str = "m", end_site_scale: float = 0
     return "\n".join(lines) + "\n"
 
 
-def write_bvh(path: str | os.PathLike, motion: SkeletonMotion, units: str = "m", end_site_scale: float = 0.5, decimals: int | None = None) -> Path:
+def write_bvh(
+    path: str | os.PathLike,
+    motion: SkeletonMotion,
+    units: str = "m",
+    end_site_scale: float = 0.5,
+    decimals: int | None = None,
+) -> Path:
     """Write the skeleton's motion to ``path`` (atomically).
 
     motion: the skeleton (its ``rest_joints`` give the OFFSETs), every frame of its motion (``valid`` or
@@ -117,5 +123,7 @@ def _names(joint_names: tuple[str, ...]) -> tuple[str, ...]:
     """``joint_names``, checked to be valid BVH joint names."""
     for n in joint_names:
         if not n or any(c.isspace() for c in n) or any(c in n for c in "{}"):
-            raise MvcapInputError(f"joint_names: '{n}' is not a valid BVH joint name (expected one word without spaces or braces)")
+            raise MvcapInputError(
+                f"joint_names: '{n}' is not a valid BVH joint name (expected one word without spaces or braces)"
+            )
     return joint_names

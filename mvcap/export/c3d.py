@@ -49,7 +49,9 @@ def import_ezc3d():
     try:
         import ezc3d  # noqa: PLC0415
     except ImportError as exc:
-        raise MvcapInputError(f"the C3D export needs ezc3d ({exc}); install it with: pip install 'mvcap[c3d]'") from None
+        raise MvcapInputError(
+            f"the C3D export needs ezc3d ({exc}); install it with: pip install 'mvcap[c3d]'"
+        ) from None
     return ezc3d
 
 
@@ -70,8 +72,14 @@ def write_c3d(
     """
     ezc3d = import_ezc3d()
     names, X = as_markers(
-        marker_names, positions, "C3D",
-        lambda n: None if n and n.isascii() and not any(c.isspace() for c in n) else "is not a C3D label (expected one ASCII word)",
+        marker_names,
+        positions,
+        "C3D",
+        lambda n: (
+            None
+            if n and n.isascii() and not any(c.isspace() for c in n)
+            else "is not a C3D label (expected one ASCII word)"
+        ),
     )
     rate = frame_rate("fps", fps)
     T, M = X.shape[:2]
@@ -137,8 +145,10 @@ def _write_point_words(path: Path, word4: np.ndarray) -> None:
         fh.seek((param_block - 1) * 512 + 3)
         processor = fh.read(1)[0]
         if (processor, points, analog, last - first + 1) != (84, M, 0, T) or scale >= 0:
-            raise RuntimeError(f"{path}: not the C3D layout ezc3d writes (processor {processor}, {points} points, "
-                               f"{analog} analog, {last - first + 1} frames, scale {scale})")
+            raise RuntimeError(
+                f"{path}: not the C3D layout ezc3d writes (processor {processor}, {points} points, "
+                f"{analog} analog, {last - first + 1} frames, scale {scale})"
+            )
         fh.seek((data_block - 1) * 512)
         data = np.frombuffer(fh.read(T * M * 16), dtype="<f4").reshape(T, M, 4).copy()
         data[..., 3] = word4

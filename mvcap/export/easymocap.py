@@ -50,7 +50,9 @@ def easymocap_th_to_smpl(Rh: np.ndarray, Th: np.ndarray, rest_pelvis: np.ndarray
     return np.asarray(Th, dtype=np.float64) - J0 + R @ J0
 
 
-def write_easymocap(folder: str | os.PathLike, motion: SkeletonMotion, pose_size: int = 72, person_id: int = 0, start: int = 0) -> list[Path]:
+def write_easymocap(
+    folder: str | os.PathLike, motion: SkeletonMotion, pose_size: int = 72, person_id: int = 0, start: int = 0
+) -> list[Path]:
     """Write ``folder/{start + t:06d}.json`` for every frame t.
 
     motion: SMPL's 24 joints: ``rotvecs[:, 0]`` (the global orientation) is written as ``Rh``, ``rotvecs[:, 1:]``
@@ -61,9 +63,13 @@ def write_easymocap(folder: str | os.PathLike, motion: SkeletonMotion, pose_size
     if motion.n_joints != len(SMPL24):
         raise MvcapInputError(f"EasyMocap: expected SMPL's {len(SMPL24)} joints, got {motion.n_joints}")
     if motion.betas is None:
-        raise MvcapInputError("EasyMocap: the motion has no betas (its shape coefficients); EasyMocap's 'shapes' needs them")
+        raise MvcapInputError(
+            "EasyMocap: the motion has no betas (its shape coefficients); EasyMocap's 'shapes' needs them"
+        )
     if pose_size not in (69, 72):
-        raise MvcapInputError(f"pose_size: expected 72 (EasyMocap's SMPL poses, zero global orientation first) or 69, got {pose_size}")
+        raise MvcapInputError(
+            f"pose_size: expected 72 (EasyMocap's SMPL poses, zero global orientation first) or 69, got {pose_size}"
+        )
     T = motion.n_frames
     go = motion.rotvecs[:, 0]
     bp = motion.rotvecs[:, 1:].reshape(T, 69)
@@ -75,7 +81,15 @@ def write_easymocap(folder: str | os.PathLike, motion: SkeletonMotion, pose_size
     for t in range(T):
         people = []
         if motion.valid[t]:
-            people.append({"id": int(person_id), "Rh": [go[t].tolist()], "Th": [Th[t].tolist()], "poses": [poses[t].tolist()], "shapes": [shapes]})
+            people.append(
+                {
+                    "id": int(person_id),
+                    "Rh": [go[t].tolist()],
+                    "Th": [Th[t].tolist()],
+                    "poses": [poses[t].tolist()],
+                    "shapes": [shapes],
+                }
+            )
         path = folder / f"{start + t:06d}.json"
         atomic_write_text(path, json.dumps(people) + "\n")
         paths.append(path)
@@ -112,17 +126,23 @@ def read_easymocap(folder: str | os.PathLike, rest_pelvis: np.ndarray, person_id
             poses = np.asarray(person["poses"], dtype=np.float64).reshape(-1)
             shapes = np.asarray(person["shapes"], dtype=np.float64).reshape(-1)
         except (KeyError, ValueError) as exc:
-            raise MvcapInputError(f"{f}: person {person_id}: expected Rh [[3]], Th [[3]], poses [[69 or 72]], shapes [[B]] ({exc})") from None
+            raise MvcapInputError(
+                f"{f}: person {person_id}: expected Rh [[3]], Th [[3]], poses [[69 or 72]], shapes [[B]] ({exc})"
+            ) from None
         if poses.size == 72:
             if np.any(np.abs(poses[:3]) > 1e-12):
-                raise MvcapInputError(f"{f}: poses[0:3] = {poses[:3].tolist()}; expected zeros (the global orientation belongs in Rh)")
+                raise MvcapInputError(
+                    f"{f}: poses[0:3] = {poses[:3].tolist()}; expected zeros (the global orientation belongs in Rh)"
+                )
             poses = poses[3:]
         if poses.size != 69:
             raise MvcapInputError(f"{f}: poses has {poses.size} values; expected 69 or 72 (SMPL)")
         rows.append((Rh, Th, poses, shapes))
     T = len(rows)
     B = max((r[3].size for r in rows if r is not None), default=0)
-    out = {k: np.full((T, n), np.nan) for k, n in (("global_orient", 3), ("body_pose", 69), ("transl", 3), ("betas", B))}
+    out = {
+        k: np.full((T, n), np.nan) for k, n in (("global_orient", 3), ("body_pose", 69), ("transl", 3), ("betas", B))
+    }
     valid = np.array([r is not None for r in rows])
     for t, r in enumerate(rows):
         if r is None:

@@ -47,10 +47,14 @@ def check_replaceable(target: Path, fmt: str, owner: dict | None, own_folder: bo
     """Raise MvcapInputError unless ``target`` may be replaced by a ``fmt`` export of ``owner`` (see the module doc)."""
     if target.is_symlink() or not target.exists():
         if target.is_symlink():
-            raise MvcapInputError(f"{target}: is a symbolic link; mvcap writes the {fmt} export only into a real folder. Remove the link or choose another -o")
+            raise MvcapInputError(
+                f"{target}: is a symbolic link; mvcap writes the {fmt} export only into a real folder. Remove the link or choose another -o"
+            )
         return
     if not target.is_dir():
-        raise MvcapInputError(f"{target}: exists and is not a folder (the {fmt} export is a folder of files); choose another -o")
+        raise MvcapInputError(
+            f"{target}: exists and is not a folder (the {fmt} export is a folder of files); choose another -o"
+        )
     if not any(target.iterdir()):
         return
     marker = read_marker(target)

@@ -43,7 +43,9 @@ def shaped_rest(body, betas: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         raise MvcapInputError(f"body.shapedirs: expected shape ({v_template.shape[0]}, 3, n), got {shapedirs.shape}")
     n = min(betas.size, shapedirs.shape[2])
     if np.any(betas[n:] != 0):
-        raise MvcapInputError(f"betas has {betas.size} non-zero coefficients but the body model has {shapedirs.shape[2]} shape directions")
+        raise MvcapInputError(
+            f"betas has {betas.size} non-zero coefficients but the body model has {shapedirs.shape[2]} shape directions"
+        )
     v_shaped = v_template + shapedirs[..., :n] @ betas[:n]
     joints = np.asarray(body.J_regressor @ v_shaped, dtype=np.float64)
     return v_shaped, joints
@@ -55,8 +57,14 @@ def skeleton_motion(result: SmplResult, body) -> SkeletonMotion:
     ``trans``, the frame rate, the up axis, SMPL24's joint names, the betas and ``valid``."""
     _, joints = shaped_rest(body, result.betas)
     return SkeletonMotion(
-        rest_joints=joints, parents=np.asarray(body.parents), rotvecs=result.poses.reshape(result.n_frames, 24, 3), transl=result.trans,
-        fps=result.mocap_framerate, up_axis=result.up_axis, betas=result.betas, valid=result.valid,
+        rest_joints=joints,
+        parents=np.asarray(body.parents),
+        rotvecs=result.poses.reshape(result.n_frames, 24, 3),
+        transl=result.trans,
+        fps=result.mocap_framerate,
+        up_axis=result.up_axis,
+        betas=result.betas,
+        valid=result.valid,
     )
 
 
@@ -68,7 +76,9 @@ def export_npz(result: SmplResult, body, out_path: str | os.PathLike) -> Path:
 def export_glb(result: SmplResult, body, out_path: str | os.PathLike) -> Path:
     """OUT/body.glb: the shaped body skinned to the 24 joints, animated by ``poses`` and ``trans``."""
     v_shaped, _ = shaped_rest(body, result.betas)
-    return write_glb(out_path, skeleton_motion(result, body), v_shaped, np.asarray(body.faces), np.asarray(body.weights))
+    return write_glb(
+        out_path, skeleton_motion(result, body), v_shaped, np.asarray(body.faces), np.asarray(body.weights)
+    )
 
 
 def export_bvh(result: SmplResult, body, out_path: str | os.PathLike, units: str = "m") -> Path:
@@ -76,7 +86,9 @@ def export_bvh(result: SmplResult, body, out_path: str | os.PathLike, units: str
     return write_bvh(out_path, skeleton_motion(result, body), units=units)
 
 
-def export_trc(result: SmplResult, body, out_path: str | os.PathLike, source: str = "model", up_axis: str | None = None) -> Path:
+def export_trc(
+    result: SmplResult, body, out_path: str | os.PathLike, source: str = "model", up_axis: str | None = None
+) -> Path:
     """OUT/keypoints.trc (``body`` is not used).
 
     source "model": the fitted body's keypoints (``model_keypoints``), NaN on
@@ -90,7 +102,14 @@ def export_trc(result: SmplResult, body, out_path: str | os.PathLike, source: st
     (:mod:`mvcap.export.opensim_names`: ``LHip``, ``RBigToe``, ...), metres, Y-up.
     """
     names, X = markers(result, source)
-    return write_trc(out_path, names, X, frame_times=result.frame_times, fps=result.mocap_framerate, up_axis=up_axis or result.up_axis)
+    return write_trc(
+        out_path,
+        names,
+        X,
+        frame_times=result.frame_times,
+        fps=result.mocap_framerate,
+        up_axis=up_axis or result.up_axis,
+    )
 
 
 def markers(result: SmplResult, source: str = "model") -> tuple[list[str], np.ndarray]:
@@ -146,7 +165,9 @@ def export_c3d(result: SmplResult, body, out_path: str | os.PathLike, source: st
     from mvcap.export.c3d import write_c3d
 
     names, X = markers(result, source)
-    return write_c3d(out_path, names, X, result.mocap_framerate, up_axis=result.up_axis, residuals=fit_errors(result, source))
+    return write_c3d(
+        out_path, names, X, result.mocap_framerate, up_axis=result.up_axis, residuals=fit_errors(result, source)
+    )
 
 
 #: SMPL-H's 15 joints per hand (smplx's order): index1-3, middle1-3, pinky1-3, ring1-3, thumb1-3
@@ -198,21 +219,34 @@ def export_amass(result: SmplResult, body, out_path: str | os.PathLike) -> Path:
     poses = amass_poses(result.poses)
     betas = np.zeros(max(B, AMASS_NUM_BETAS))
     betas[:B] = result.betas
-    model = f"{result.body_model} (sha256 {result.body_model_sha256})" if result.body_model_sha256 else result.body_model
+    model = (
+        f"{result.body_model} (sha256 {result.body_model_sha256})" if result.body_model_sha256 else result.body_model
+    )
     arrays = {
-        "poses": f32(poses), "trans": f32(result.trans), "betas": f32(betas), "num_betas": np.array(B, dtype=np.int64),
+        "poses": f32(poses),
+        "trans": f32(result.trans),
+        "betas": f32(betas),
+        "num_betas": np.array(B, dtype=np.int64),
         "dmpls": np.zeros((T, AMASS_NUM_DMPLS), dtype=np.float32),
         "gender": np.array(result.gender, dtype=np.str_),
         "mocap_framerate": np.array(result.mocap_framerate, dtype=np.float64),
         "mocap_frame_rate": np.array(result.mocap_framerate, dtype=np.float64),
-        "root_orient": f32(poses[:, :3]), "pose_body": f32(poses[:, 3:66]), "pose_hand": f32(poses[:, 66:]),
+        "root_orient": f32(poses[:, :3]),
+        "pose_body": f32(poses[:, 3:66]),
+        "pose_hand": f32(poses[:, 66:]),
         "surface_model_type": np.array("smplh", dtype=np.str_),
         "betas_body_model": np.array(
             f"smpl: the shape coefficients of the SMPL-format body model {model} that mvcap fitted, zero-padded to "
-            f"{betas.size}; not fitted to SMPL-H's shape space", dtype=np.str_),
-        "body_model": np.array(result.body_model, dtype=np.str_), "body_model_sha256": np.array(result.body_model_sha256, dtype=np.str_),
-        "global_orient": f32(result.global_orient), "body_pose": f32(result.body_pose), "transl": f32(result.trans),
-        "valid": np.asarray(result.valid, dtype=bool), "up_axis": np.array(result.up_axis, dtype=np.str_),
+            f"{betas.size}; not fitted to SMPL-H's shape space",
+            dtype=np.str_,
+        ),
+        "body_model": np.array(result.body_model, dtype=np.str_),
+        "body_model_sha256": np.array(result.body_model_sha256, dtype=np.str_),
+        "global_orient": f32(result.global_orient),
+        "body_pose": f32(result.body_pose),
+        "transl": f32(result.trans),
+        "valid": np.asarray(result.valid, dtype=bool),
+        "up_axis": np.array(result.up_axis, dtype=np.str_),
     }
     atomic_savez(out_path, compressed=True, **arrays)
     return Path(out_path)

@@ -70,14 +70,25 @@ ARMATURE_NAME = "mvcap_body"  # the armature's top node (Blender names its armat
 
 
 def write_glb(
-    path: str | os.PathLike, motion: SkeletonMotion, rest_vertices: np.ndarray, faces: np.ndarray, skin_weights: np.ndarray, max_influences: int = 4
+    path: str | os.PathLike,
+    motion: SkeletonMotion,
+    rest_vertices: np.ndarray,
+    faces: np.ndarray,
+    skin_weights: np.ndarray,
+    max_influences: int = 4,
 ) -> Path:
     """Write the animated skinned body to ``path`` (atomically). See :func:`glb_bytes` for the arguments."""
     atomic_write_bytes(path, glb_bytes(motion, rest_vertices, faces, skin_weights, max_influences))
     return Path(path)
 
 
-def glb_bytes(motion: SkeletonMotion, rest_vertices: np.ndarray, faces: np.ndarray, skin_weights: np.ndarray, max_influences: int = 4) -> bytes:
+def glb_bytes(
+    motion: SkeletonMotion,
+    rest_vertices: np.ndarray,
+    faces: np.ndarray,
+    skin_weights: np.ndarray,
+    max_influences: int = 4,
+) -> bytes:
     """Build the GLB file in memory.
 
     motion: the skeleton (its ``rest_joints`` are the bind pose), the motion (every frame, ``valid`` or
@@ -104,13 +115,20 @@ def glb_bytes(motion: SkeletonMotion, rest_vertices: np.ndarray, faces: np.ndarr
     a_jnt = buf.add(joints_idx.astype(np.uint8 if J <= 256 else np.uint16), "VEC4", _ARRAY_BUFFER)
     a_wgt = buf.add(weights4.astype(np.float32), "VEC4", _ARRAY_BUFFER)
     a_idx = buf.add(f.reshape(-1).astype(np.uint16 if N <= 65535 else np.uint32), "SCALAR", _ELEMENT_ARRAY_BUFFER)
-    primitive = {"attributes": {"POSITION": a_pos, "NORMAL": a_nrm, "JOINTS_0": a_jnt, "WEIGHTS_0": a_wgt}, "indices": a_idx, "material": 0, "mode": 4}
+    primitive = {
+        "attributes": {"POSITION": a_pos, "NORMAL": a_nrm, "JOINTS_0": a_jnt, "WEIGHTS_0": a_wgt},
+        "indices": a_idx,
+        "material": 0,
+        "mode": 4,
+    }
     # skin: inverse bind matrices translate(-J_j), column-major
     ibm = np.tile(np.eye(4), (J, 1, 1))
     ibm[:, :3, 3] = -motion.rest_joints
     a_ibm = buf.add(np.ascontiguousarray(np.swapaxes(ibm, 1, 2)).reshape(J, 16).astype(np.float32), "MAT4", None)
     root_t, quats, samplers, channels = _animation(buf, motion)
-    doc = _document(motion, primitive, _nodes(motion, root_t, quats), a_ibm, {"samplers": samplers, "channels": channels})
+    doc = _document(
+        motion, primitive, _nodes(motion, root_t, quats), a_ibm, {"samplers": samplers, "channels": channels}
+    )
     bin_data = buf.data()
     doc["accessors"], doc["bufferViews"], doc["buffers"] = buf.accessors, buf.views, [{"byteLength": len(bin_data)}]
     return pack_glb(doc, bin_data)
@@ -169,7 +187,9 @@ def _document(motion: SkeletonMotion, primitive: dict, nodes: list[dict], a_ibm:
             "version": "2.0",
             "generator": f"mvcap {__version__}",
             "extras": {
-                **rate, "units": "m", "world_up_axis": motion.up_axis,
+                **rate,
+                "units": "m",
+                "world_up_axis": motion.up_axis,
                 "note": "rest pose: the body model's upright T-pose; the root joint's animation carries the capture world rotated to Y-up",
             },
         },
@@ -178,7 +198,14 @@ def _document(motion: SkeletonMotion, primitive: dict, nodes: list[dict], a_ibm:
         "nodes": nodes,
         "meshes": [{"name": "body", "primitives": [primitive]}],
         "materials": [
-            {"name": "skin", "pbrMetallicRoughness": {"baseColorFactor": [0.8, 0.8, 0.8, 1.0], "metallicFactor": 0.0, "roughnessFactor": 0.7}}
+            {
+                "name": "skin",
+                "pbrMetallicRoughness": {
+                    "baseColorFactor": [0.8, 0.8, 0.8, 1.0],
+                    "metallicFactor": 0.0,
+                    "roughnessFactor": 0.7,
+                },
+            }
         ],
         "skins": [{"name": "smpl", "joints": joint_nodes, "inverseBindMatrices": a_ibm, "skeleton": joint_nodes[0]}],
         "animations": [{"name": "motion", **animation, "extras": dict(rate)}],
@@ -192,7 +219,13 @@ def pack_glb(doc: dict, bin_data: bytes) -> bytes:
     bn = bin_data + b"\x00" * (-len(bin_data) % 4)
     total = 12 + 8 + len(js) + 8 + len(bn)
     return b"".join(
-        [struct.pack("<III", GLB_MAGIC, 2, total), struct.pack("<II", len(js), CHUNK_JSON), js, struct.pack("<II", len(bn), CHUNK_BIN), bn]
+        [
+            struct.pack("<III", GLB_MAGIC, 2, total),
+            struct.pack("<II", len(js), CHUNK_JSON),
+            js,
+            struct.pack("<II", len(bn), CHUNK_BIN),
+            bn,
+        ]
     )
 
 
@@ -216,7 +249,9 @@ def top_weights(weights: np.ndarray, k: int = 4) -> tuple[np.ndarray, np.ndarray
     total = top.sum(axis=1, keepdims=True)
     if N and total.min() <= 0:
         bad = int(np.argmin(total[:, 0]))
-        raise MvcapInputError(f"skin_weights: vertex {bad} has no positive weight; every vertex needs at least one joint")
+        raise MvcapInputError(
+            f"skin_weights: vertex {bad} has no positive weight; every vertex needs at least one joint"
+        )
     top = top / total
     idx = np.where(top > 0, idx, 0)
     out_idx = np.zeros((N, 4), dtype=np.int64)
@@ -231,7 +266,9 @@ def continuous_quaternions_xyzw(R: np.ndarray) -> np.ndarray:
     q = _xyzw(matrix_to_quaternion_np(R))
     if q.shape[0] > 1:
         dots = np.sum(q[1:] * q[:-1], axis=-1)  # (T-1, J)
-        flips = np.concatenate([np.ones((1,) + dots.shape[1:]), np.cumprod(np.where(dots < 0, -1.0, 1.0), axis=0)], axis=0)
+        flips = np.concatenate(
+            [np.ones((1,) + dots.shape[1:]), np.cumprod(np.where(dots < 0, -1.0, 1.0), axis=0)], axis=0
+        )
         q = q * flips[..., None]
     return q
 
@@ -250,7 +287,12 @@ class _BinBuilder:
 
     def add(self, array: np.ndarray, type_: str, target: int | None, minmax: bool = False) -> int:
         arr = np.ascontiguousarray(array)
-        comp = {np.dtype(np.float32): _FLOAT, np.dtype(np.uint8): _UBYTE, np.dtype(np.uint16): _USHORT, np.dtype(np.uint32): _UINT}[arr.dtype]
+        comp = {
+            np.dtype(np.float32): _FLOAT,
+            np.dtype(np.uint8): _UBYTE,
+            np.dtype(np.uint16): _USHORT,
+            np.dtype(np.uint32): _UINT,
+        }[arr.dtype]
         width = {"SCALAR": 1, "VEC3": 3, "VEC4": 4, "MAT4": 16}[type_]
         count = arr.shape[0]
         if arr.size != count * width:

@@ -34,7 +34,9 @@ def write_obj(path: str | os.PathLike, vertices: np.ndarray, faces: np.ndarray) 
     return Path(path)
 
 
-def write_obj_sequence(folder: str | os.PathLike, vertices: np.ndarray, faces: np.ndarray, start: int = 0) -> list[Path]:
+def write_obj_sequence(
+    folder: str | os.PathLike, vertices: np.ndarray, faces: np.ndarray, start: int = 0
+) -> list[Path]:
     """Write ``folder/000000.obj`` ... one mesh per frame.
 
     vertices: (T, N, 3) metres; faces: (F, 3) shared by all frames; file k is

@@ -14,7 +14,6 @@ import os
 from dataclasses import dataclass
 
 
-
 @dataclass(frozen=True)
 class ExportFormat:
     """name: as given to ``--export``; output: the file or folder inside the run directory;
@@ -30,7 +29,9 @@ class ExportFormat:
     options: tuple[str, ...] = ()
     folder: bool = False
 
-    def write(self, result, model, path: str | os.PathLike, owner: dict | None = None, own_folder: bool = False, **options):
+    def write(
+        self, result, model, path: str | os.PathLike, owner: dict | None = None, own_folder: bool = False, **options
+    ):
         """Write ``result`` posed by ``model`` (a :class:`mvcap.body.BodyModel`) to ``path``.
 
         owner, own_folder: for a folder format, the run that writes it and whether the folder at
@@ -50,18 +51,33 @@ class ExportFormat:
 
 
 _FROM_RESULT = "mvcap.export.from_result"
-EXPORT_FORMATS: dict[str, ExportFormat] = {f.name: f for f in (
-    ExportFormat("npz", "smpl.npz", f"{_FROM_RESULT}:export_npz", "the result (smpl.npz keys)"),
-    ExportFormat("glb", "body.glb", f"{_FROM_RESULT}:export_glb", "animated skinned mesh, Y-up"),
-    ExportFormat("trc", "keypoints.trc", f"{_FROM_RESULT}:export_trc", "OpenSim markers, Y-up", options=("source",)),
-    ExportFormat("bvh", "body.bvh", f"{_FROM_RESULT}:export_bvh", "skeleton animation, Y-up", options=("units",)),
-    ExportFormat("obj", "meshes", f"{_FROM_RESULT}:write_posed_obj", "one posed mesh per frame, Y-up", posed=True, folder=True),
-    ExportFormat("easymocap", "smpl", f"{_FROM_RESULT}:export_easymocap", "EasyMocap's output/smpl JSON", folder=True),
-    ExportFormat("c3d", "keypoints.c3d", f"{_FROM_RESULT}:export_c3d", "markers, mm, Z-up", options=("source",)),
-    ExportFormat("amass", "amass.npz", f"{_FROM_RESULT}:export_amass", "AMASS's SMPL-H layout (poses (T, 156)), float32"),
-)}
+EXPORT_FORMATS: dict[str, ExportFormat] = {
+    f.name: f
+    for f in (
+        ExportFormat("npz", "smpl.npz", f"{_FROM_RESULT}:export_npz", "the result (smpl.npz keys)"),
+        ExportFormat("glb", "body.glb", f"{_FROM_RESULT}:export_glb", "animated skinned mesh, Y-up"),
+        ExportFormat(
+            "trc", "keypoints.trc", f"{_FROM_RESULT}:export_trc", "OpenSim markers, Y-up", options=("source",)
+        ),
+        ExportFormat("bvh", "body.bvh", f"{_FROM_RESULT}:export_bvh", "skeleton animation, Y-up", options=("units",)),
+        ExportFormat(
+            "obj",
+            "meshes",
+            f"{_FROM_RESULT}:write_posed_obj",
+            "one posed mesh per frame, Y-up",
+            posed=True,
+            folder=True,
+        ),
+        ExportFormat(
+            "easymocap", "smpl", f"{_FROM_RESULT}:export_easymocap", "EasyMocap's output/smpl JSON", folder=True
+        ),
+        ExportFormat("c3d", "keypoints.c3d", f"{_FROM_RESULT}:export_c3d", "markers, mm, Z-up", options=("source",)),
+        ExportFormat(
+            "amass", "amass.npz", f"{_FROM_RESULT}:export_amass", "AMASS's SMPL-H layout (poses (T, 156)), float32"
+        ),
+    )
+}
 EXPORTS: tuple[str, ...] = tuple(EXPORT_FORMATS)
 DEFAULT_EXPORTS: tuple[str, ...] = ("npz", "glb", "trc", "bvh")
 #: format name -> its output inside the run directory
 EXPORT_FILES: dict[str, str] = {f.name: f.output for f in EXPORT_FORMATS.values()}
-

@@ -24,7 +24,13 @@ import numpy as np
 
 from mvcap.errors import MvcapInputError
 from mvcap.fit.result import (
-    ARRAY_KEYS, CALIBRATION_KEYS, DERIVED_KEYS, SMPL_NPZ_KEYS, STRING_KEYS, SmplResult, validate_fields,
+    ARRAY_KEYS,
+    CALIBRATION_KEYS,
+    DERIVED_KEYS,
+    SMPL_NPZ_KEYS,
+    STRING_KEYS,
+    SmplResult,
+    validate_fields,
 )
 from mvcap.io.atomic import atomic_savez
 
@@ -76,13 +82,17 @@ def _read_key(npz, key: str, where: str) -> np.ndarray:
     try:
         return npz[key]
     except ValueError as exc:  # object arrays need pickle, which we refuse
-        raise MvcapInputError(f"{where}: key '{key}' holds pickled Python objects ({exc}); expected a plain numpy array") from None
+        raise MvcapInputError(
+            f"{where}: key '{key}' holds pickled Python objects ({exc}); expected a plain numpy array"
+        ) from None
 
 
 def _scalar_string(arr: np.ndarray, key: str, where: str) -> str:
     arr = np.asarray(arr)
     if arr.shape != () or arr.dtype.kind not in "US":
-        raise MvcapInputError(f"{where}: key '{key}': expected one string (a 0-d unicode array), got dtype {arr.dtype} shape {arr.shape}")
+        raise MvcapInputError(
+            f"{where}: key '{key}': expected one string (a 0-d unicode array), got dtype {arr.dtype} shape {arr.shape}"
+        )
     value = arr[()]
     return value.decode() if isinstance(value, bytes) else str(value)
 

@@ -42,7 +42,16 @@ from mvcap.export._checks import as_markers, frame_rate, read_lines
 from mvcap.export.axes import up_to_y_matrix
 from mvcap.io.atomic import atomic_write_text
 
-_HEADER_KEYS = ("DataRate", "CameraRate", "NumFrames", "NumMarkers", "Units", "OrigDataRate", "OrigDataStartFrame", "OrigNumFrames")
+_HEADER_KEYS = (
+    "DataRate",
+    "CameraRate",
+    "NumFrames",
+    "NumMarkers",
+    "Units",
+    "OrigDataRate",
+    "OrigDataStartFrame",
+    "OrigNumFrames",
+)
 
 
 @dataclass(frozen=True, eq=False)
@@ -81,8 +90,14 @@ def trc_text(
 ) -> str:
     """The TRC text. See :func:`write_trc`."""
     names, X = as_markers(
-        marker_names, positions, "TRC",
-        lambda n: None if n and not any(c in n for c in "\t\r\n") else "is empty or holds a tab/newline; TRC names must be single tab-free words",
+        marker_names,
+        positions,
+        "TRC",
+        lambda n: (
+            None
+            if n and not any(c in n for c in "\t\r\n")
+            else "is empty or holds a tab/newline; TRC names must be single tab-free words"
+        ),
     )
     T, M = X.shape[:2]
     times, rate = _times_and_rate(T, frame_times, fps)
@@ -161,7 +176,9 @@ def read_trc(path: str | os.PathLike) -> TrcData:
         if trailing_tab and fields[-1] == "":
             fields = fields[:-1]
         if len(fields) != 3 * M + 2:
-            raise MvcapInputError(f"{path}: line {lineno}: expected {3 * M + 2} tab-separated fields (Frame#, Time, 3 per marker), got {len(fields)}")
+            raise MvcapInputError(
+                f"{path}: line {lineno}: expected {3 * M + 2} tab-separated fields (Frame#, Time, 3 per marker), got {len(fields)}"
+            )
         try:
             frames.append(int(fields[0]))
             times.append(float(fields[1]))

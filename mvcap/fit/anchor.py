@@ -86,11 +86,18 @@ def provided_keypoints(evidence: np.ndarray, min_share: float = 0.1) -> np.ndarr
 
     A keypoint the capture never gives (the source lacks it, or the data leave it out: Panoptic's
     feet) says nothing about the joints above it, rather than being evidence that they are unseen."""
-    return (np.asarray(evidence) >= 1.0).mean(0) >= min_share if len(evidence) else np.zeros(np.shape(evidence)[1], bool)
+    return (
+        (np.asarray(evidence) >= 1.0).mean(0) >= min_share if len(evidence) else np.zeros(np.shape(evidence)[1], bool)
+    )
 
 
-def joint_evidence(evidence: np.ndarray, bones: np.ndarray, available: np.ndarray, parents=SMPL24_PARENTS,
-                   provided: np.ndarray | None = None) -> np.ndarray:
+def joint_evidence(
+    evidence: np.ndarray,
+    bones: np.ndarray,
+    available: np.ndarray,
+    parents=SMPL24_PARENTS,
+    provided: np.ndarray | None = None,
+) -> np.ndarray:
     """(T, K) keypoint evidence (:func:`keypoint_evidence`) -> (T, 24) the evidence of each joint's rotation:
     the mean over its informative keypoints (:func:`informative_keypoints`) that the body model places
     (``available`` (K,) bool) and the capture gives (``provided`` (K,) bool, :func:`provided_keypoints`;
@@ -135,7 +142,9 @@ class AnchorEvidence:
         return joint_evidence(self.keypoints, self.bones, self.available, self.parents, self.provided)
 
 
-def anchor_weights(evidence: AnchorEvidence, joint_sigma: np.ndarray, weight: float, floor: float = 0.0, sigma_ref_m: float = 0.05) -> np.ndarray:
+def anchor_weights(
+    evidence: AnchorEvidence, joint_sigma: np.ndarray, weight: float, floor: float = 0.0, sigma_ref_m: float = 0.05
+) -> np.ndarray:
     """(T, 24) weights of the anchor (see the module text).
 
     evidence: the keypoints' 2D evidence and bones (the joints' evidence, :meth:`AnchorEvidence.joints`);
@@ -152,8 +161,16 @@ def anchor_weights(evidence: AnchorEvidence, joint_sigma: np.ndarray, weight: fl
     return float(weight) * conf * ((1.0 - e) + float(floor))
 
 
-def blend_start(ik: "BodyParams", estimate: "BodyParams", evidence: np.ndarray, pelvis_valid: np.ndarray, rest_shift: np.ndarray,
-                threshold: float = 0.3, keep: np.ndarray | None = None, align: np.ndarray | None = None) -> tuple["BodyParams", np.ndarray]:
+def blend_start(
+    ik: "BodyParams",
+    estimate: "BodyParams",
+    evidence: np.ndarray,
+    pelvis_valid: np.ndarray,
+    rest_shift: np.ndarray,
+    threshold: float = 0.3,
+    keep: np.ndarray | None = None,
+    align: np.ndarray | None = None,
+) -> tuple["BodyParams", np.ndarray]:
     """The fit's start and the rotations it took from the estimate.
 
     Each rotation comes from the inverse kinematics ``ik`` where its joint evidence ((T, 24),
@@ -171,11 +188,18 @@ def blend_start(ik: "BodyParams", estimate: "BodyParams", evidence: np.ndarray, 
     take = evidence < threshold
     if keep is not None:
         take &= np.asarray(keep, bool)
-    mats = lambda p: axis_angle_to_matrix_np(np.concatenate([p.global_orient[:, None], p.body_pose], 1).reshape(-1, 3)).reshape(T, 24, 3, 3)  # noqa: E731
+
+    def mats(p: BodyParams) -> np.ndarray:  # (T, 24, 3, 3) the local rotations of ``p``
+        return axis_angle_to_matrix_np(
+            np.concatenate([p.global_orient[:, None], p.body_pose], 1).reshape(-1, 3)
+        ).reshape(T, 24, 3, 3)
+
     align = np.broadcast_to(np.eye(3), (T, 3, 3)) if align is None else np.asarray(align, np.float64)
     rot = reparented(mats(ik), mats(estimate), take, align)
     aa = matrix_to_axis_angle_np(rot.reshape(-1, 3, 3)).reshape(T, 24, 3)
-    aa = np.where(take[..., None], aa, np.concatenate([ik.global_orient[:, None], ik.body_pose], 1))  # ik's untouched, bit for bit
+    aa = np.where(
+        take[..., None], aa, np.concatenate([ik.global_orient[:, None], ik.body_pose], 1)
+    )  # ik's untouched, bit for bit
     transl = np.where(np.asarray(pelvis_valid, bool)[:, None], ik.transl, estimate.transl + rest_shift)
     return BodyParams(aa[:, 0].copy(), aa[:, 1:].copy(), np.asarray(ik.betas, np.float64).copy(), transl), rot
 
@@ -217,7 +241,9 @@ class AnchorGate:
         checked = np.isfinite(self.visible_rms_m)
         out = {
             "frames_checked": int(checked.sum()),
-            "visible_rms_mm_median": round(1000 * float(np.median(self.visible_rms_m[checked])), 1) if checked.any() else None,
+            "visible_rms_mm_median": round(1000 * float(np.median(self.visible_rms_m[checked])), 1)
+            if checked.any()
+            else None,
             "frames_disagreeing": int(self.disagree.sum()),
             "keypoint_frames_hidden": int(self.hidden.sum()),
             "keypoint_frames_on_other_side": int(self.mirrored.sum()),
@@ -251,8 +277,13 @@ class GateSettings:
 
 
 def gate_estimate(
-    estimate_keypoints: np.ndarray, keypoints3d: np.ndarray, evidence: AnchorEvidence, flip: np.ndarray, fps: float,
-    joint_sigma: np.ndarray | None = None, settings: GateSettings = GateSettings(),
+    estimate_keypoints: np.ndarray,
+    keypoints3d: np.ndarray,
+    evidence: AnchorEvidence,
+    flip: np.ndarray,
+    fps: float,
+    joint_sigma: np.ndarray | None = None,
+    settings: GateSettings = GateSettings(),
 ) -> AnchorGate:
     """Check the estimate against what was seen, per frame and keypoint (see the module text).
 
@@ -312,8 +343,15 @@ def _aligned_estimate(est: np.ndarray, tri: np.ndarray, seen: np.ndarray) -> tup
     return R, aligned, rms
 
 
-def _on_other_side(aligned: np.ndarray, tri: np.ndarray, seen: np.ndarray, hidden: np.ndarray, given: np.ndarray,
-                   flip: np.ndarray, side_margin_m: float) -> np.ndarray:
+def _on_other_side(
+    aligned: np.ndarray,
+    tri: np.ndarray,
+    seen: np.ndarray,
+    hidden: np.ndarray,
+    given: np.ndarray,
+    flip: np.ndarray,
+    side_margin_m: float,
+) -> np.ndarray:
     """(T, K) bool: hidden keypoints the aligned estimate ((T, K, 3) metres) places on their seen mirror in ``tri``
     ((T, K, 3) metres, 0 where missing), nearer it than ``max(side_margin_m, its own mirror's distance from it)``."""
     T, K = seen.shape
@@ -327,8 +365,16 @@ def _on_other_side(aligned: np.ndarray, tri: np.ndarray, seen: np.ndarray, hidde
     return mirrored
 
 
-def _off_track(aligned: np.ndarray, tri: np.ndarray, seen: np.ndarray, given: np.ndarray, bones: np.ndarray, fps: float,
-               joint_sigma: np.ndarray | None, settings: GateSettings) -> np.ndarray:
+def _off_track(
+    aligned: np.ndarray,
+    tri: np.ndarray,
+    seen: np.ndarray,
+    given: np.ndarray,
+    bones: np.ndarray,
+    fps: float,
+    joint_sigma: np.ndarray | None,
+    settings: GateSettings,
+) -> np.ndarray:
     """(T, K) bool: hidden keypoints (``given`` (K,) bool, not ``seen`` (T, K) bool) of the aligned estimate ((T, K, 3)
     metres) off the track the triangulation (``tri`` (T, K, 3) metres) saw them on, or in a run of hidden frames the
     estimate lost them in (the neighbouring frames' checks of :func:`gate_estimate`; ``bones`` (K,) the keypoints'
@@ -351,7 +397,9 @@ def _off_track(aligned: np.ndarray, tri: np.ndarray, seen: np.ndarray, given: np
         track = np.stack([np.interp(frames, good, tri[good, k, c]) for c in range(3)], -1)
         off = np.linalg.norm(aligned[:, k] - track, axis=-1)
         jumped[:, k] = hidden[:, k] & (off > settings.track_tolerance_m + settings.track_speed_m_s * gap)
-        runs = np.flatnonzero(np.diff(np.concatenate([[0], (~ok).astype(int), [0]])))  # starts and ends of the unseen runs
+        runs = np.flatnonzero(
+            np.diff(np.concatenate([[0], (~ok).astype(int), [0]]))
+        )  # starts and ends of the unseen runs
         for a, b in zip(runs[::2], runs[1::2]):
             nb = good[(good >= a - near) & (good < b + near)]
             if not len(nb):
@@ -379,7 +427,9 @@ def _kept_joints(bad: np.ndarray, disagree: np.ndarray, evidence: AnchorEvidence
         if parents[j] >= 0:
             keep[:, j] &= keep[:, parents[j]]
     refused = bad.any(1)
-    for j, ks in enumerate(informative_keypoints(bones, parents)):  # a joint made weak by a refused keypoint: no anchor either
+    for j, ks in enumerate(
+        informative_keypoints(bones, parents)
+    ):  # a joint made weak by a refused keypoint: no anchor either
         ks = ks[given[ks]]
         keep[:, j] &= ~(bad[:, ks].any(1) if len(ks) else refused)  # (the spine, the hands: weak by the frame's mean)
     return keep
@@ -393,7 +443,9 @@ def chain_rotations(rotations: np.ndarray, parents=SMPL24_PARENTS) -> np.ndarray
     return out
 
 
-def reparented(start: np.ndarray, estimate: np.ndarray, take: np.ndarray, align: np.ndarray, parents=SMPL24_PARENTS) -> np.ndarray:
+def reparented(
+    start: np.ndarray, estimate: np.ndarray, take: np.ndarray, align: np.ndarray, parents=SMPL24_PARENTS
+) -> np.ndarray:
     """Rotations that take the estimate's world bone directions where ``take`` ((T, 24) bool) and ``start``'s elsewhere.
 
     start, estimate: (T, 24, 3, 3) global orientation + parent-relative rotations; align: (T, 3, 3) the

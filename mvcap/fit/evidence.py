@@ -32,8 +32,19 @@ MIN_UNSEEN_FRAMES = 5
 POSE_SOURCES = ("estimator", "prior", "mixed", "interpolation")
 
 _PART_TO_JOINT = {
-    "hip": "hip", "knee": "knee", "ankle": "ankle", "heel": "foot", "big_toe": "foot", "small_toe": "foot", "foot_index": "foot",
-    "shoulder": "shoulder", "elbow": "elbow", "wrist": "wrist", "pinky": "hand", "index": "hand", "thumb": "hand",
+    "hip": "hip",
+    "knee": "knee",
+    "ankle": "ankle",
+    "heel": "foot",
+    "big_toe": "foot",
+    "small_toe": "foot",
+    "foot_index": "foot",
+    "shoulder": "shoulder",
+    "elbow": "elbow",
+    "wrist": "wrist",
+    "pinky": "hand",
+    "index": "hand",
+    "thumb": "hand",
 }
 _HEAD_WORDS = ("nose", "eye", "ear", "mouth", "head")
 
@@ -44,7 +55,7 @@ def smpl_joint_of(keypoint: str) -> str | None:
     ``head_top`` -> ``head``, ``neck`` / ``upper_neck`` -> ``neck``, ``mid_hip`` -> ``pelvis``."""
     for side in ("left", "right"):
         if keypoint.startswith(side + "_"):
-            part = _PART_TO_JOINT.get(keypoint[len(side) + 1:])
+            part = _PART_TO_JOINT.get(keypoint[len(side) + 1 :])
             if part is not None:
                 return f"{side}_{part}"
     if keypoint in ("neck", "upper_neck"):
@@ -100,7 +111,9 @@ def unseen_keypoints(keypoints3d: np.ndarray, valid: np.ndarray, min_frames: int
 
 def unseen_joints(unseen: np.ndarray, keypoints3d: np.ndarray, valid: np.ndarray, keypoint_names) -> np.ndarray:
     """(T, 24) bool: the SMPL joints all of whose given marking keypoints are ``unseen`` ((T, K), :func:`unseen_keypoints`)."""
-    mark = marking_matrix(keypoint_names) & keypoint_seen(keypoints3d, valid).any(0)[:, None]  # (K, 24), given keypoints only
+    mark = (
+        marking_matrix(keypoint_names) & keypoint_seen(keypoints3d, valid).any(0)[:, None]
+    )  # (K, 24), given keypoints only
     has = mark.any(0)
     hidden_all = ~(mark[None] & ~np.asarray(unseen, bool)[..., None]).any(1)  # no marking keypoint left seen
     return hidden_all & has[None]
@@ -145,17 +158,32 @@ def pose_source(fit_record: dict | None) -> tuple[str, str]:
     if gated == 0:
         return "estimator", "anchored by the learned estimator's pose (its agreement gate accepted it)"
     if gated >= weak:
-        return "prior", "the fit's pose prior and smoothness: the estimator's pose disagreed with the seen keypoints and was refused"
-    return "mixed", (f"the estimator where its agreement gate accepted it, the fit's prior where the gate refused it "
-                     f"({gated} of {weak} weak joint-frames refused; run.json's fit estimator_gate)")
+        return (
+            "prior",
+            "the fit's pose prior and smoothness: the estimator's pose disagreed with the seen keypoints and was refused",
+        )
+    return "mixed", (
+        f"the estimator where its agreement gate accepted it, the fit's prior where the gate refused it "
+        f"({gated} of {weak} weak joint-frames refused; run.json's fit estimator_gate)"
+    )
 
 
 def _ranges(mask: np.ndarray, times: np.ndarray, fps: float) -> list[dict]:
-    return [{"frames": [s, e - 1], "start_s": round(float(times[s]), 6), "end_s": round(float(times[e - 1]), 6),
-             "n_frames": e - s, "duration_s": round((e - s) / fps, 6)} for s, e in runs(mask)]
+    return [
+        {
+            "frames": [s, e - 1],
+            "start_s": round(float(times[s]), 6),
+            "end_s": round(float(times[e - 1]), 6),
+            "n_frames": e - s,
+            "duration_s": round((e - s) / fps, 6),
+        }
+        for s, e in runs(mask)
+    ]
 
 
-def unseen_record(result, fit_record: dict | None = None, marker_names=None, min_frames: int = MIN_UNSEEN_FRAMES) -> dict:
+def unseen_record(
+    result, fit_record: dict | None = None, marker_names=None, min_frames: int = MIN_UNSEEN_FRAMES
+) -> dict:
     """quality.json's ``unseen`` section for a :class:`~mvcap.fit.result.SmplResult` (see README, quality.json).
 
     ``joints``: one entry per unseen SMPL joint (``joint``, ``keypoints`` that mark it, ``ranges``: frames
@@ -171,18 +199,37 @@ def unseen_record(result, fit_record: dict | None = None, marker_names=None, min
     mark = marking_matrix(names)
     given = keypoint_seen(kp3d, valid).any(0)
     out_j = [
-        {"joint": SMPL24.names[j], "keypoints": [names[k] for k in np.flatnonzero(mark[:, j] & given)],
-         "ranges": _ranges(joints[:, j], times, fps), "frames_total": int(joints[:, j].sum()), "pose_source": source}
-        for j in range(joints.shape[1]) if joints[:, j].any()
+        {
+            "joint": SMPL24.names[j],
+            "keypoints": [names[k] for k in np.flatnonzero(mark[:, j] & given)],
+            "ranges": _ranges(joints[:, j], times, fps),
+            "frames_total": int(joints[:, j].sum()),
+            "pose_source": source,
+        }
+        for j in range(joints.shape[1])
+        if joints[:, j].any()
     ]
     out_k = [
-        {"keypoint": names[k], **({} if marker_names is None else {"marker": str(marker_names[k])}), "joint": smpl_joint_of(names[k]),
-         "ranges": _ranges(unseen[:, k], times, fps), "frames_total": int(unseen[:, k].sum())}
-        for k in range(unseen.shape[1]) if unseen[:, k].any()
+        {
+            "keypoint": names[k],
+            **({} if marker_names is None else {"marker": str(marker_names[k])}),
+            "joint": smpl_joint_of(names[k]),
+            "ranges": _ranges(unseen[:, k], times, fps),
+            "frames_total": int(unseen[:, k].sum()),
+        }
+        for k in range(unseen.shape[1])
+        if unseen[:, k].any()
     ]
     not_fitted = [dict(r, pose_source="interpolation") for r in _ranges(long_runs(~valid, min_frames), times, fps)]
-    return {"min_frames": int(min_frames), "pose_source": source, "pose_source_detail": why, "joints": out_j, "keypoints": out_k,
-            "not_given": [names[k] for k in np.flatnonzero(~given)], "not_fitted": not_fitted}
+    return {
+        "min_frames": int(min_frames),
+        "pose_source": source,
+        "pose_source_detail": why,
+        "joints": out_j,
+        "keypoints": out_k,
+        "not_given": [names[k] for k in np.flatnonzero(~given)],
+        "not_fitted": not_fitted,
+    }
 
 
 def unseen_warnings(record: dict) -> list[str]:
@@ -199,6 +246,8 @@ def unseen_warnings(record: dict) -> list[str]:
             where += f" and {len(ranges) - 4} more range(s)"
         who = ", ".join(j["joint"].replace("_", " ") for j in js)
         source = {"mixed": "the estimator or the prior"}.get(record["pose_source"], record["pose_source"])
-        out.append(f"{who} unseen (no 2D in two views) in frames {where}: pose from {source} "
-                   f"({record['pose_source_detail']}); quality.json's 'unseen' lists them, and the exports mark them as missing")
+        out.append(
+            f"{who} unseen (no 2D in two views) in frames {where}: pose from {source} "
+            f"({record['pose_source_detail']}); quality.json's 'unseen' lists them, and the exports mark them as missing"
+        )
     return out

@@ -36,7 +36,9 @@ def butterworth(x: np.ndarray, fps: float, cutoff_hz: float = 6.0, order: int = 
     than the filter's padding are left as they are.
     """
     if not 0 < cutoff_hz < fps / 2:
-        raise MvcapInputError(f"Butterworth cutoff {cutoff_hz} Hz: expected between 0 and half the frame rate ({fps / 2:g} Hz)")
+        raise MvcapInputError(
+            f"Butterworth cutoff {cutoff_hz} Hz: expected between 0 and half the frame rate ({fps / 2:g} Hz)"
+        )
     b, a = butter(order, cutoff_hz / (fps / 2))
     x = np.asarray(x, dtype=np.float64)
     flat = x.reshape(len(x), -1)
@@ -49,7 +51,9 @@ def butterworth(x: np.ndarray, fps: float, cutoff_hz: float = 6.0, order: int = 
     return out.reshape(x.shape)
 
 
-def one_euro(x: np.ndarray, fps: float, min_cutoff: float = 1.5, beta: float = 0.5, d_cutoff: float = 1.0) -> np.ndarray:
+def one_euro(
+    x: np.ndarray, fps: float, min_cutoff: float = 1.5, beta: float = 0.5, d_cutoff: float = 1.0
+) -> np.ndarray:
     """One-Euro filter (Casiez et al. 2012) of (T, ...) samples, causal.
 
     min_cutoff (Hz) sets the smoothing at rest; beta how fast the cutoff rises

@@ -62,8 +62,12 @@ class KeypointCalibration:
         return np.array([SMPL24.names[b] for b in self.bones])
 
     @staticmethod
-    def identity(bones: np.ndarray, residual_mm: tuple[float, float] = (float("nan"), float("nan"))) -> "KeypointCalibration":
-        return KeypointCalibration(np.zeros((len(bones), 3)), np.asarray(bones, np.int64), np.ones(len(SEGMENT_NAMES)), False, residual_mm)
+    def identity(
+        bones: np.ndarray, residual_mm: tuple[float, float] = (float("nan"), float("nan"))
+    ) -> "KeypointCalibration":
+        return KeypointCalibration(
+            np.zeros((len(bones), 3)), np.asarray(bones, np.int64), np.ones(len(SEGMENT_NAMES)), False, residual_mm
+        )
 
     def record(self) -> dict:
         """For run.json: whether it was applied and the residuals that decided it."""
@@ -81,7 +85,9 @@ def model_keypoint_bones(model, kset, device=None) -> np.ndarray:
     """(K,) the rest joint nearest to each of ``kset``'s keypoints as the body ``model`` places them
     (:func:`keypoint_bones` of the rest pose, mean shape)."""
     zeros = torch.zeros(1, 3, dtype=model.dtype, device=device)
-    rest_kp, rest_j = model.keypoints_and_joints(zeros, torch.zeros(1, 69, dtype=model.dtype, device=device), None, None, kset)
+    rest_kp, rest_j = model.keypoints_and_joints(
+        zeros, torch.zeros(1, 69, dtype=model.dtype, device=device), None, None, kset
+    )
     return keypoint_bones(rest_kp[0].cpu().double().numpy(), rest_j[0].cpu().double().numpy())
 
 
@@ -131,7 +137,11 @@ class KeypointChains:
 
 
 def apply_calibration(
-    keypoints: torch.Tensor, joints: torch.Tensor, rotations: torch.Tensor, offsets: torch.Tensor, log_scales: torch.Tensor,
+    keypoints: torch.Tensor,
+    joints: torch.Tensor,
+    rotations: torch.Tensor,
+    offsets: torch.Tensor,
+    log_scales: torch.Tensor,
     chains: KeypointChains,
 ) -> torch.Tensor:
     """Calibrated keypoints (B, K, 3).
@@ -143,13 +153,19 @@ def apply_calibration(
     bones, seg_of_joint = chains.bones, chains.seg_of_joint
     par = torch.as_tensor([max(int(p), 0) for p in chains.parents], device=joints.device)
     seg_vec = joints - joints[:, par]  # (B, 24, 3) posed segment ending at each joint; root: 0
-    grow = torch.where(seg_of_joint >= 0, torch.exp(log_scales)[seg_of_joint.clamp_min(0)] - 1.0, torch.zeros_like(seg_of_joint, dtype=joints.dtype))
+    grow = torch.where(
+        seg_of_joint >= 0,
+        torch.exp(log_scales)[seg_of_joint.clamp_min(0)] - 1.0,
+        torch.zeros_like(seg_of_joint, dtype=joints.dtype),
+    )
     moved = torch.einsum("kc,bcx->bkx", chains.chain.to(joints.dtype), seg_vec * grow[None, :, None])
     turned = torch.einsum("bkxy,ky->bkx", rotations[:, bones], offsets)
     return keypoints + moved + turned
 
 
-def calibration_prior(offsets: torch.Tensor, log_scales: torch.Tensor, offset_sd_m: float, scale_sd: float, available: torch.Tensor) -> torch.Tensor:
+def calibration_prior(
+    offsets: torch.Tensor, log_scales: torch.Tensor, offset_sd_m: float, scale_sd: float, available: torch.Tensor
+) -> torch.Tensor:
     """Mean squared standardised offset over the available keypoints plus mean squared standardised log-scale."""
     off = ((offsets / offset_sd_m) ** 2).sum(-1)
     return (off * available).sum() / available.sum().clamp_min(1.0) + ((log_scales / scale_sd) ** 2).mean()

@@ -23,7 +23,9 @@ def _midpoint(kp: np.ndarray, kset: KeypointSet, a: str, b: str) -> np.ndarray:
     return 0.5 * (kp[:, kset.index(a), :3] + kp[:, kset.index(b), :3])
 
 
-def orientation_from_keypoints(keypoints3d: np.ndarray, kset: KeypointSet, pelvis: np.ndarray | None = None) -> np.ndarray:
+def orientation_from_keypoints(
+    keypoints3d: np.ndarray, kset: KeypointSet, pelvis: np.ndarray | None = None
+) -> np.ndarray:
     """(T, K, 4) keypoints -> (T, 3, 3) body orientation (columns: left, up, forward).
 
     left = right hip -> left hip; up = pelvis -> shoulders' midpoint, made orthogonal to left;
@@ -46,10 +48,14 @@ def orientation_from_keypoints(keypoints3d: np.ndarray, kset: KeypointSet, pelvi
 #: limb bones placed by inverse kinematics: (SMPL joint, its child joint, keypoint at the joint, keypoint at the child),
 #: parents before children
 IK_LIMBS = (
-    (1, 4, "left_hip", "left_knee"), (4, 7, "left_knee", "left_ankle"),
-    (2, 5, "right_hip", "right_knee"), (5, 8, "right_knee", "right_ankle"),
-    (16, 18, "left_shoulder", "left_elbow"), (18, 20, "left_elbow", "left_wrist"),
-    (17, 19, "right_shoulder", "right_elbow"), (19, 21, "right_elbow", "right_wrist"),
+    (1, 4, "left_hip", "left_knee"),
+    (4, 7, "left_knee", "left_ankle"),
+    (2, 5, "right_hip", "right_knee"),
+    (5, 8, "right_knee", "right_ankle"),
+    (16, 18, "left_shoulder", "left_elbow"),
+    (18, 20, "left_elbow", "left_wrist"),
+    (17, 19, "right_shoulder", "right_elbow"),
+    (19, 21, "right_elbow", "right_wrist"),
 )
 
 
@@ -62,7 +68,9 @@ def _rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.where(s > 1e-9, axis / np.where(s > 1e-9, s, 1.0) * angle, 0.0)
 
 
-def limb_pose_from_keypoints(keypoints3d: np.ndarray, kset: KeypointSet, R_root: np.ndarray, rest_joints: np.ndarray, parents) -> np.ndarray:
+def limb_pose_from_keypoints(
+    keypoints3d: np.ndarray, kset: KeypointSet, R_root: np.ndarray, rest_joints: np.ndarray, parents
+) -> np.ndarray:
     """(T, 23, 3) body pose that points the thighs, shanks, upper arms and forearms
     along the triangulated bones (smallest rotations; no twist). Spine, neck,
     collars, head, hands and feet stay at rest; bones with a missing keypoint too.
@@ -86,13 +94,20 @@ def limb_pose_from_keypoints(keypoints3d: np.ndarray, kset: KeypointSet, R_root:
         G = world_of(parents[j])
         local = np.einsum("tji,tj->ti", G, target)  # Gᵀ target
         ok = np.isfinite(local).all(-1)
-        pose[:, j] = np.where(ok[:, None], _rotation_between(np.broadcast_to(rest, local.shape), np.where(ok[:, None], local, rest)), 0.0)
+        pose[:, j] = np.where(
+            ok[:, None], _rotation_between(np.broadcast_to(rest, local.shape), np.where(ok[:, None], local, rest)), 0.0
+        )
         world.pop(j, None)
     return pose[:, 1:]
 
 
 def init_from_keypoints3d(
-    keypoints3d: np.ndarray, kset: KeypointSet, rest_joints: np.ndarray, parents, n_betas: int, pelvis: np.ndarray | None = None
+    keypoints3d: np.ndarray,
+    kset: KeypointSet,
+    rest_joints: np.ndarray,
+    parents,
+    n_betas: int,
+    pelvis: np.ndarray | None = None,
 ) -> BodyParams:
     """A starting point for the refinement from triangulated keypoints.
 

@@ -49,7 +49,11 @@ from mvcap.fit.keypoint_calibration import (
 from mvcap.body.params import BodyParams
 from mvcap.fit.anchor import PoseAnchor
 from mvcap.rotations import (
-    axis_angle_to_matrix, axis_angle_to_matrix_np, matrix_to_axis_angle_np, matrix_to_quaternion_np, quaternion_to_matrix_np,
+    axis_angle_to_matrix,
+    axis_angle_to_matrix_np,
+    matrix_to_axis_angle_np,
+    matrix_to_quaternion_np,
+    quaternion_to_matrix_np,
 )
 
 PosePrior = Callable[[torch.Tensor], torch.Tensor]
@@ -117,8 +121,20 @@ class RefineConfig:
     def __post_init__(self) -> None:
         for name in ("robust_sigma_px", "keypoint_offset_sd_m", "segment_scale_sd", "anchor_sigma_ref_m"):
             check_number(f"fit.{name}", getattr(self, name), above=0)
-        for name in ("w_reproj", "w_pose_prior", "w_shape", "w_smooth", "smooth_reference_px", "w_calibration", "w_3d", "w_init_3d",
-                     "max_view_error_px", "calibration_min_gain_mm", "w_anchor", "w_anchor_betas"):
+        for name in (
+            "w_reproj",
+            "w_pose_prior",
+            "w_shape",
+            "w_smooth",
+            "smooth_reference_px",
+            "w_calibration",
+            "w_3d",
+            "w_init_3d",
+            "max_view_error_px",
+            "calibration_min_gain_mm",
+            "w_anchor",
+            "w_anchor_betas",
+        ):
             check_number(f"fit.{name}", getattr(self, name), minimum=0)
         check_number("fit.min_confidence", self.min_confidence, minimum=0, maximum=1)
         check_number("fit.anchor_floor", self.anchor_floor, minimum=0, maximum=1)
@@ -130,7 +146,9 @@ class RefineConfig:
             check_number(f"fit.{name}", getattr(self, name), minimum=0, integer=True)
         W, O = self.window_frames, self.window_overlap
         if W > 0 and not O < W // 2:
-            raise MvcapInputError(f"fit.window_frames {W}, fit.window_overlap {O}: expected an overlap of under half a window (window_frames 0: no windows)")
+            raise MvcapInputError(
+                f"fit.window_frames {W}, fit.window_overlap {O}: expected an overlap of under half a window (window_frames 0: no windows)"
+            )
 
 
 @dataclass(frozen=True)
@@ -173,7 +191,11 @@ class RefineProblem:
     def window(self, start: int, frames: int) -> "RefineProblem":
         """The same problem on frames ``start`` to ``start + frames`` (fewer at the end)."""
         cut = slice(start, start + frames)
-        return replace(self, keypoints2d=self.keypoints2d[cut], keypoints3d=None if self.keypoints3d is None else self.keypoints3d[cut])
+        return replace(
+            self,
+            keypoints2d=self.keypoints2d[cut],
+            keypoints3d=None if self.keypoints3d is None else self.keypoints3d[cut],
+        )
 
 
 def median_error_per_view(err: np.ndarray, seen: np.ndarray) -> np.ndarray:
@@ -192,13 +214,26 @@ def geman_mcclure(sq: torch.Tensor, sigma: float) -> torch.Tensor:
 class _Problem:
     """Tensors of one refinement problem (constant data + the variables)."""
 
-    def __init__(self, problem: RefineProblem, init: BodyParams, dtype, shape: KeypointCalibration | None = None) -> None:
-        model, rig, keypoints2d, kset, config = problem.model, problem.rig, problem.keypoints2d, problem.kset, problem.config
+    def __init__(
+        self, problem: RefineProblem, init: BodyParams, dtype, shape: KeypointCalibration | None = None
+    ) -> None:
+        model, rig, keypoints2d, kset, config = (
+            problem.model,
+            problem.rig,
+            problem.keypoints2d,
+            problem.kset,
+            problem.config,
+        )
         dev = torch.device(config.device)
         self.model, self.kset, self.config = model, kset, config
         t = lambda a: torch.tensor(np.asarray(a), dtype=dtype, device=dev)  # noqa: E731
         cams = CameraBatch.from_cameras(list(rig), dtype=dtype, device=dev)
-        self.K, self.R, self.tc, self.dist = cams.K[0], cams.R[0], cams.t[0], cams.dist[0]  # (V, 3, 3), (V, 3, 3), (V, 3), (V, n)
+        self.K, self.R, self.tc, self.dist = (
+            cams.K[0],
+            cams.R[0],
+            cams.t[0],
+            cams.dist[0],
+        )  # (V, 3, 3), (V, 3, 3), (V, 3), (V, n)
         self.fisheye = list(cams.fisheye)
         obs = np.nan_to_num(np.asarray(keypoints2d, dtype=np.float64), nan=0.0)  # (T, V, K, 3)
         self.uv = t(obs[..., :2])
@@ -233,7 +268,9 @@ class _Problem:
     def keypoints_and_joints(self) -> tuple[torch.Tensor, torch.Tensor]:
         """((T, K, 3) model keypoints, calibrated, (T, 24, 3) SMPL joints), metres, from one FK pass."""
         T = self.go.shape[0]
-        kp, J, rot = self.model.keypoints_joints_rotations(self.go, self.bp, self.betas.expand(T, -1), self.tr, self.kset)
+        kp, J, rot = self.model.keypoints_joints_rotations(
+            self.go, self.bp, self.betas.expand(T, -1), self.tr, self.kset
+        )
         if self.calibrate:
             kp = apply_calibration(kp, J, rot, self.offsets, self.log_scales, self._chains)
         return kp, J
@@ -242,14 +279,19 @@ class _Problem:
         if not self.calibrate:
             return torch.zeros((), dtype=self.go.dtype, device=self.go.device)
         c = self.config
-        return c.w_calibration * calibration_prior(self.offsets, self.log_scales, c.keypoint_offset_sd_m, c.segment_scale_sd, self.available)
+        return c.w_calibration * calibration_prior(
+            self.offsets, self.log_scales, c.keypoint_offset_sd_m, c.segment_scale_sd, self.available
+        )
 
     def calibration(self) -> KeypointCalibration:
         if not self.calibrate:
             return KeypointCalibration.identity(self.bones, self.calibration_rms_mm)
         return KeypointCalibration(
-            self.offsets.detach().cpu().double().numpy(), self.bones, np.exp(self.log_scales.detach().cpu().double().numpy()),
-            True, self.calibration_rms_mm,
+            self.offsets.detach().cpu().double().numpy(),
+            self.bones,
+            np.exp(self.log_scales.detach().cpu().double().numpy()),
+            True,
+            self.calibration_rms_mm,
         )
 
     def project(self, pts: torch.Tensor) -> torch.Tensor:
@@ -259,7 +301,12 @@ class _Problem:
         if not any(self.fisheye):
             uv = project_points(flat.expand(len(self.fisheye), -1, -1), self.K, self.R, self.tc, self.dist)
         else:
-            uv = torch.stack([project_points(flat[0], self.K[v], self.R[v], self.tc[v], self.dist[v], f) for v, f in enumerate(self.fisheye)])
+            uv = torch.stack(
+                [
+                    project_points(flat[0], self.K[v], self.R[v], self.tc[v], self.dist[v], f)
+                    for v, f in enumerate(self.fisheye)
+                ]
+            )
         return uv.reshape(-1, T, K, 2).transpose(0, 1)
 
 
@@ -304,7 +351,13 @@ def window_starts(n_frames: int, config: RefineConfig) -> list[int]:
     return starts
 
 
-def _minimise(params: list[torch.nn.Parameter], closure_loss: Callable[[], torch.Tensor], config: RefineConfig, iterations: int, on_step=None) -> float:
+def _minimise(
+    params: list[torch.nn.Parameter],
+    closure_loss: Callable[[], torch.Tensor],
+    config: RefineConfig,
+    iterations: int,
+    on_step=None,
+) -> float:
     """Minimise with ``iterations`` optimiser iterations; ``on_step(1)`` after each loss evaluation."""
     step = on_step or (lambda n: None)
     if config.optimizer == "adam":
@@ -318,8 +371,14 @@ def _minimise(params: list[torch.nn.Parameter], closure_loss: Callable[[], torch
             step(1)
         return float(loss.detach())
     opt = torch.optim.LBFGS(
-        params, lr=1.0, max_iter=iterations, max_eval=max_evaluations(iterations), history_size=20,
-        line_search_fn="strong_wolfe", tolerance_grad=1e-9, tolerance_change=1e-12,
+        params,
+        lr=1.0,
+        max_iter=iterations,
+        max_eval=max_evaluations(iterations),
+        history_size=20,
+        line_search_fn="strong_wolfe",
+        tolerance_grad=1e-9,
+        tolerance_change=1e-12,
     )
 
     def closure():
@@ -346,11 +405,17 @@ class _Objective:
             ok = np.isfinite(k3).all(-1)
             self.kp3 = torch.as_tensor(np.where(ok[..., None], k3[..., :3], 0.0), dtype=dtype, device=dev)
             w3 = torch.as_tensor(np.where(ok, k3[..., 3], 0.0), dtype=dtype, device=dev)
-            self.w3 = w3 * torch.as_tensor(np.asarray(P.model.regressor(P.kset).available, dtype=np.float64), dtype=dtype, device=w3.device)
+            self.w3 = w3 * torch.as_tensor(
+                np.asarray(P.model.regressor(P.kset).available, dtype=np.float64), dtype=dtype, device=w3.device
+            )
         if not fps > 0:
             raise MvcapInputError(f"refine: frame rate {fps} (expected > 0 frames/s)")
         noise_px = problem.noise_px
-        noise = config.smooth_reference_px if noise_px is None or not np.isfinite(noise_px) else float(np.clip(noise_px, 1.0, 20.0))
+        noise = (
+            config.smooth_reference_px
+            if noise_px is None or not np.isfinite(noise_px)
+            else float(np.clip(noise_px, 1.0, 20.0))
+        )
         self.w_smooth = config.w_smooth * (noise / config.smooth_reference_px) ** 2
         if anchor is not None:
             if anchor.weights.shape != (T, 24) or anchor.rotations.shape != (T, 24, 3, 3):
@@ -369,7 +434,11 @@ class _Objective:
     def priors(self, J: torch.Tensor) -> torch.Tensor:
         """Pose, shape and calibration priors, the anchor and the joint-acceleration term (m/s²); J (T, 24, 3)."""
         P, config = self.P, self.config
-        loss = config.w_pose_prior * self.pose_prior(P.bp).mean() + config.w_shape * (P.betas**2).sum() + P.calibration_prior()
+        loss = (
+            config.w_pose_prior * self.pose_prior(P.bp).mean()
+            + config.w_shape * (P.betas**2).sum()
+            + P.calibration_prior()
+        )
         if self.anchor is not None:
             loss = loss + self.anchor_term()
         return loss + self.w_smooth * acceleration_penalty(J, self.fps)
@@ -388,7 +457,9 @@ class _Objective:
         P, config = self.P, self.config
         kp, J = P.keypoints_and_joints()
         err2 = ((P.project(kp) - P.uv) ** 2).sum(-1)  # (T, V, K)
-        loss = config.w_reproj * (P.conf * geman_mcclure(err2, config.robust_sigma_px)).sum() / self.n_obs + self.priors(J)
+        loss = config.w_reproj * (
+            P.conf * geman_mcclure(err2, config.robust_sigma_px)
+        ).sum() / self.n_obs + self.priors(J)
         if self.kp3 is not None and config.w_3d > 0:
             loss = loss + config.w_3d * self.term_3d(kp)
         return loss
@@ -421,7 +492,11 @@ def _fit_3d(P: _Problem, objective: _Objective, on_step=None) -> None:
 
 
 def refine(
-    problem: RefineProblem, init: BodyParams, anchor: PoseAnchor | None = None, shape: KeypointCalibration | None = None, on_step=None,
+    problem: RefineProblem,
+    init: BodyParams,
+    anchor: PoseAnchor | None = None,
+    shape: KeypointCalibration | None = None,
+    on_step=None,
 ) -> tuple[BodyParams, FitQuality, KeypointCalibration]:
     """Fit the body to the 2D keypoints of every view over the whole sequence (:class:`RefineProblem`).
 
@@ -462,7 +537,10 @@ def _quality(P: _Problem) -> FitQuality:
 
 
 def refine_in_windows(
-    problem: RefineProblem, init: BodyParams, anchor: PoseAnchor | None = None, on_step=None,
+    problem: RefineProblem,
+    init: BodyParams,
+    anchor: PoseAnchor | None = None,
+    on_step=None,
 ) -> tuple[BodyParams, FitQuality, KeypointCalibration]:
     """:func:`refine` (the same problem, start, anchor and result) in the overlapping windows of :func:`window_starts`, so
     that memory is one window's whatever the sequence's length; one window (a sequence no longer than
@@ -480,10 +558,17 @@ def refine_in_windows(
     if len(starts) == 1:
         return refine(problem, init, anchor, on_step=on_step)
     W = config.window_frames
-    held = lambda s: None if anchor is None else replace(anchor, rotations=anchor.rotations[s:s + W], weights=anchor.weights[s:s + W])  # noqa: E731
-    part = lambda p, s: BodyParams(p.global_orient[s:s + W], p.body_pose[s:s + W], p.betas, p.transl[s:s + W])  # noqa: E731
+
+    def held(s: int) -> PoseAnchor | None:  # the anchor of the window that starts at frame s
+        return (
+            None
+            if anchor is None
+            else replace(anchor, rotations=anchor.rotations[s : s + W], weights=anchor.weights[s : s + W])
+        )
+
+    part = lambda p, s: BodyParams(p.global_orient[s : s + W], p.body_pose[s : s + W], p.betas, p.transl[s : s + W])  # noqa: E731
     seen = (np.nan_to_num(np.asarray(problem.keypoints2d)[..., 2]) >= config.min_confidence).sum((1, 2))  # (T,)
-    first = max(starts, key=lambda s: int(seen[s:s + W].sum()))
+    first = max(starts, key=lambda s: int(seen[s : s + W].sum()))
     fitted = {}
     fitted[first], _, calibration = refine(problem.window(first, W), part(init, first), held(first), on_step=on_step)
     betas = fitted[first].betas
@@ -495,7 +580,7 @@ def refine_in_windows(
     qualities = [_quality(_Problem(problem.window(s, W), part(params, s), torch.float32, calibration)) for s in starts]
     reproj, views = np.full((T, len(problem.rig)), np.nan), np.zeros(T, np.int64)
     for s, q in zip(starts, qualities):  # the blended body is the same in every window holding a frame
-        reproj[s:s + W], views[s:s + W] = q.reproj_error_px, q.views_used
+        reproj[s : s + W], views[s : s + W] = q.reproj_error_px, q.views_used
     return params, FitQuality(reproj, views, views >= 2), calibration
 
 
@@ -512,14 +597,16 @@ def _blend(parts: list[BodyParams], starts: list[int], T: int, betas: np.ndarray
         if k > 0:
             lap = starts[k - 1] + len(parts[k - 1].transl) - s
             w[:lap] = np.arange(1, lap + 1) / (lap + 1)
-            prev = quat[s:s + lap]
-            q[:lap] *= np.sign(np.sum(q[:lap] * prev, -1, keepdims=True) + 1e-12)  # the same hemisphere as the earlier window
+            prev = quat[s : s + lap]
+            q[:lap] *= np.sign(
+                np.sum(q[:lap] * prev, -1, keepdims=True) + 1e-12
+            )  # the same hemisphere as the earlier window
             q[:lap] = (1 - w[:lap, None, None]) * prev + w[:lap, None, None] * q[:lap]
-            transl[s:s + lap] = (1 - w[:lap, None]) * transl[s:s + lap] + w[:lap, None] * p.transl[:lap]
-            quat[s:s + lap], quat[s + lap:s + n] = q[:lap], q[lap:]
-            transl[s + lap:s + n] = p.transl[lap:]
+            transl[s : s + lap] = (1 - w[:lap, None]) * transl[s : s + lap] + w[:lap, None] * p.transl[:lap]
+            quat[s : s + lap], quat[s + lap : s + n] = q[:lap], q[lap:]
+            transl[s + lap : s + n] = p.transl[lap:]
         else:
-            quat[s:s + n], transl[s:s + n] = q, p.transl
+            quat[s : s + n], transl[s : s + n] = q, p.transl
     quat /= np.linalg.norm(quat, axis=-1, keepdims=True)
     aa = matrix_to_axis_angle_np(quaternion_to_matrix_np(quat))
     return BodyParams(aa[:, 0], aa[:, 1:], betas, transl)

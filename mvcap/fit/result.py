@@ -45,7 +45,10 @@ CALIBRATION_KEYS: dict[str, tuple[tuple, str]] = {
 }
 # written by every save, derived from keypoints3d and valid (mvcap.fit.evidence, issue 32); not needed to read a file
 EVIDENCE_KEYS: dict[str, tuple[tuple, str]] = {
-    "joint_evidence": (("T", 24), "float32 per SMPL joint: mean triangulation quality of its keypoints, NaN where unseen or not fitted"),
+    "joint_evidence": (
+        ("T", 24),
+        "float32 per SMPL joint: mean triangulation quality of its keypoints, NaN where unseen or not fitted",
+    ),
 }
 STRING_KEYS = ("gender", "keypoint_set", "body_model", "body_model_sha256", "units", "up_axis")
 FLOAT_KEYS = ("mocap_framerate",)
@@ -166,7 +169,9 @@ def validate_fields(values: dict, where: str) -> dict:
         for axis, (e, s) in enumerate(zip(expected, arr.shape)):
             if isinstance(e, int):
                 if e != s:
-                    raise MvcapInputError(f"{where}: key '{key}' ({meaning}): expected shape {pretty_shape(expected)}, got {arr.shape}")
+                    raise MvcapInputError(
+                        f"{where}: key '{key}' ({meaning}): expected shape {pretty_shape(expected)}, got {arr.shape}"
+                    )
             elif e in sizes and sizes[e][0] != s:
                 size, source = sizes[e]
                 raise MvcapInputError(
@@ -203,13 +208,17 @@ def validate_fields(values: dict, where: str) -> dict:
     present = [k for k in CALIBRATION_KEYS if values.get(k) is not None]
     if present and len(present) != len(CALIBRATION_KEYS):
         missing = sorted(set(CALIBRATION_KEYS) - set(present))
-        raise MvcapInputError(f"{where}: has {', '.join(present)} but not {', '.join(missing)}; the keypoint calibration needs all four")
+        raise MvcapInputError(
+            f"{where}: has {', '.join(present)} but not {', '.join(missing)}; the keypoint calibration needs all four"
+        )
     for key in present:
         clean(key, values[key], *CALIBRATION_KEYS[key])
 
     for key in ("poses", "trans", "betas", "frame_times"):
         if not np.all(np.isfinite(out[key])):
-            raise MvcapInputError(f"{where}: key '{key}' ({ARRAY_KEYS[key][1]}): contains NaN or inf; expected finite values")
+            raise MvcapInputError(
+                f"{where}: key '{key}' ({ARRAY_KEYS[key][1]}): contains NaN or inf; expected finite values"
+            )
     if out["poses"].shape[0] > 1 and np.any(np.diff(out["frame_times"]) <= 0):
         raise MvcapInputError(f"{where}: key 'frame_times': expected strictly increasing seconds")
 
@@ -226,7 +235,9 @@ def validate_fields(values: dict, where: str) -> dict:
     try:
         fps = float(fps)
     except (TypeError, ValueError):
-        raise MvcapInputError(f"{where}: key 'mocap_framerate': expected a number of frames per second, got {fps!r}") from None
+        raise MvcapInputError(
+            f"{where}: key 'mocap_framerate': expected a number of frames per second, got {fps!r}"
+        ) from None
     if not np.isfinite(fps) or fps <= 0:
         raise MvcapInputError(f"{where}: key 'mocap_framerate': expected frames per second > 0, got {fps}")
     out["mocap_framerate"] = fps

@@ -28,10 +28,21 @@ from mvcap.errors import MvcapInputError
 from mvcap.fit.result import SmplResult
 from mvcap.fit.filters import butterworth, jitter, smooth_params
 from mvcap.fit.anchor import (
-    AnchorEvidence, AnchorGate, PoseAnchor, anchor_weights, blend_start, gate_estimate, keypoint_evidence, provided_keypoints,
+    AnchorEvidence,
+    AnchorGate,
+    PoseAnchor,
+    anchor_weights,
+    blend_start,
+    gate_estimate,
+    keypoint_evidence,
+    provided_keypoints,
 )
 from mvcap.fit.keypoint_calibration import (
-    SEGMENT_NAMES, KeypointCalibration, KeypointChains, apply_calibration, model_keypoint_bones,
+    SEGMENT_NAMES,
+    KeypointCalibration,
+    KeypointChains,
+    apply_calibration,
+    model_keypoint_bones,
 )
 from mvcap.fit.params import init_from_keypoints3d
 from mvcap.fit.refine import RefineConfig, RefineProblem, median_error_per_view, refine_in_windows
@@ -131,22 +142,39 @@ def fit_sequence(
     init = init_from_keypoints3d(keypoints3d, kset, rest, model.parents, N_BETAS, pelvis)
     anchor = gate_record = None
     if start is not None and start.params.n_frames != tri.n_frames:
-        raise MvcapInputError(f"fit: the starting parameters have {start.params.n_frames} frames, the triangulation {tri.n_frames}")
-    if start is not None and start.joint_sigma is not None:  # the estimator's: a start where the evidence is weak, and the anchor
+        raise MvcapInputError(
+            f"fit: the starting parameters have {start.params.n_frames} frames, the triangulation {tri.n_frames}"
+        )
+    if (
+        start is not None and start.joint_sigma is not None
+    ):  # the estimator's: a start where the evidence is weak, and the anchor
         estimate = start.params
         keypoints = keypoint_evidence(kp2d, config.min_confidence)
         available = np.asarray(model.regressor(kset).available, bool)
-        evidence = AnchorEvidence(keypoints, model_keypoint_bones(model, kset), available, provided_keypoints(keypoints), model.parents)
+        evidence = AnchorEvidence(
+            keypoints, model_keypoint_bones(model, kset), available, provided_keypoints(keypoints), model.parents
+        )
         est_betas = _padded_betas(estimate.betas)
         shift = model.rest_joints(torch.tensor(est_betas[None], dtype=model.dtype))[0, 0].double().numpy() - rest[0]
         est_keypoints = _model_keypoints(model, replace(estimate, betas=est_betas), kset)
-        gate = gate_estimate(est_keypoints, tri.keypoints3d, evidence, kset.flip_permutation, fps, np.asarray(start.joint_sigma, np.float64))
+        gate = gate_estimate(
+            est_keypoints,
+            tri.keypoints3d,
+            evidence,
+            kset.flip_permutation,
+            fps,
+            np.asarray(start.joint_sigma, np.float64),
+        )
         strength = evidence.joints()
-        init, start_rot = blend_start(init, estimate, strength, tri.pelvis_valid, shift, keep=gate.keep, align=gate.align)
+        init, start_rot = blend_start(
+            init, estimate, strength, tri.pelvis_valid, shift, keep=gate.keep, align=gate.align
+        )
         gate_record = gate.record(strength < 1.0)
         if config.w_anchor > 0:
             anchor = estimator_anchor(start, evidence, config, gate, start_rot)
-            if not anchor.weights.any() and anchor.betas_weight == 0:  # every joint seen well: the term is 0, skip its cost
+            if (
+                not anchor.weights.any() and anchor.betas_weight == 0
+            ):  # every joint seen well: the term is 0, skip its cost
                 anchor = None
     elif start is not None:
         init = replace(start.params, betas=_padded_betas(start.params.betas))
@@ -175,8 +203,14 @@ def _padded_betas(betas: np.ndarray) -> np.ndarray:
     return out
 
 
-def estimator_anchor(start: FitStart, evidence: AnchorEvidence, config: RefineConfig, gate: AnchorGate | None = None,
-                     start_rotations: np.ndarray | None = None, threshold: float = 0.3) -> PoseAnchor:
+def estimator_anchor(
+    start: FitStart,
+    evidence: AnchorEvidence,
+    config: RefineConfig,
+    gate: AnchorGate | None = None,
+    start_rotations: np.ndarray | None = None,
+    threshold: float = 0.3,
+) -> PoseAnchor:
     """The estimator's estimate (``start.params``, T frames) with its confidence (``start.joint_sigma`` (T, 24) metres)
     and the keypoints' 2D evidence (:class:`mvcap.fit.anchor.AnchorEvidence`, ``provided`` set) -> the fit's
     :class:`PoseAnchor` (see :mod:`mvcap.fit.anchor`).
@@ -186,9 +220,17 @@ def estimator_anchor(start: FitStart, evidence: AnchorEvidence, config: RefineCo
     estimate (joint evidence < ``threshold``, kept) is anchored to the start's re-parented rotation, the others to
     the estimate's own. The shape's weight is scaled by :meth:`mvcap.fit.anchor.AnchorGate.shape_trust`."""
     estimate = start.params
-    weights = anchor_weights(evidence, np.asarray(start.joint_sigma, np.float64), config.w_anchor, config.anchor_floor, config.anchor_sigma_ref_m)
+    weights = anchor_weights(
+        evidence,
+        np.asarray(start.joint_sigma, np.float64),
+        config.w_anchor,
+        config.anchor_floor,
+        config.anchor_sigma_ref_m,
+    )
     T = estimate.n_frames
-    rotations = axis_angle_to_matrix_np(np.concatenate([estimate.global_orient[:, None], estimate.body_pose], 1).reshape(-1, 3)).reshape(T, 24, 3, 3)
+    rotations = axis_angle_to_matrix_np(
+        np.concatenate([estimate.global_orient[:, None], estimate.body_pose], 1).reshape(-1, 3)
+    ).reshape(T, 24, 3, 3)
     if gate is not None:
         weights = np.where(gate.keep, weights, 0.0)
         if start_rotations is not None:
@@ -197,7 +239,9 @@ def estimator_anchor(start: FitStart, evidence: AnchorEvidence, config: RefineCo
     given = evidence.given
     seen = float(np.median(evidence.keypoints[:, given].mean(1))) if given.any() else 0.0
     trust = 1.0 if gate is None else gate.shape_trust()
-    return PoseAnchor(rotations, weights, np.asarray(estimate.betas, np.float64), config.w_anchor_betas * (1.0 - seen) * trust)
+    return PoseAnchor(
+        rotations, weights, np.asarray(estimate.betas, np.float64), config.w_anchor_betas * (1.0 - seen) * trust
+    )
 
 
 #: cut-off (Hz) of the zero-phase low-pass applied to the triangulated keypoints the fit starts from
@@ -247,14 +291,24 @@ def _chunked(fn):
         T = params.n_frames
         if T <= POSE_CHUNK:
             return fn(model, params, *args)
-        cut = lambda s: BodyParams(params.global_orient[s:s + POSE_CHUNK], params.body_pose[s:s + POSE_CHUNK], params.betas, params.transl[s:s + POSE_CHUNK])  # noqa: E731
+
+        def cut(s: int) -> BodyParams:  # the frames s .. s + POSE_CHUNK
+            return BodyParams(
+                params.global_orient[s : s + POSE_CHUNK],
+                params.body_pose[s : s + POSE_CHUNK],
+                params.betas,
+                params.transl[s : s + POSE_CHUNK],
+            )
+
         return np.concatenate([fn(model, cut(s), *args) for s in range(0, T, POSE_CHUNK)])
 
     return run
 
 
 @_chunked
-def calibrated_keypoints(model: BodyModel, params: BodyParams, kset: KeypointSet, calibration: KeypointCalibration) -> np.ndarray:
+def calibrated_keypoints(
+    model: BodyModel, params: BodyParams, kset: KeypointSet, calibration: KeypointCalibration
+) -> np.ndarray:
     """(T, K, 3) float64 the body's keypoints with the subject's keypoint calibration applied, metres."""
     with torch.no_grad():
         kp, J, rot = model.keypoints_joints_rotations(*_tensors(model, params), kset)
@@ -331,8 +385,9 @@ def make_result(
     )
 
 
-def estimator_start(accepted: tuple[str, ...], keypoint_set: str, only: bool,
-                    estimate: Callable[[], tuple[BodyParams, np.ndarray]]) -> tuple[FitStart | None, str | None]:
+def estimator_start(
+    accepted: tuple[str, ...], keypoint_set: str, only: bool, estimate: Callable[[], tuple[BodyParams, np.ndarray]]
+) -> tuple[FitStart | None, str | None]:
     """The fit's start from the estimator whose weights read the keypoint sets ``accepted``, on keypoints of
     ``keypoint_set``: (the start, None), the start from ``estimate()`` (-> (params, joint_sigma), run only when
     the weights read them; with ``only``, ``--estimator-only``, no anchor: the estimate is the result), or, for
@@ -342,8 +397,13 @@ def estimator_start(accepted: tuple[str, ...], keypoint_set: str, only: bool,
         params, joint_sigma = estimate()
         return FitStart(params, None if only else joint_sigma), None
     if only:
-        raise MvcapInputError(f"--estimator-only: the shipped estimator reads {', '.join(accepted)}, not these '{keypoint_set}' keypoints")
-    return None, f"the shipped estimator reads {', '.join(accepted)}, not '{keypoint_set}': the fit starts from the triangulated keypoints"
+        raise MvcapInputError(
+            f"--estimator-only: the shipped estimator reads {', '.join(accepted)}, not these '{keypoint_set}' keypoints"
+        )
+    return (
+        None,
+        f"the shipped estimator reads {', '.join(accepted)}, not '{keypoint_set}': the fit starts from the triangulated keypoints",
+    )
 
 
 def gate_warning(gate: dict | None) -> str | None:
@@ -375,5 +435,9 @@ def choose_up_axis(rig: Rig, tri: Triangulation, up: str | None) -> UpChoice:
     found = find_up(list(rig), tri.keypoints3d, get_keypoint_set(tri.keypoint_set))
     if up is None:
         return UpChoice(found.up_axis, found.record())
-    warning = f"--up {up} overrides the up axis found from the data ({found.up_axis})" if found.up_axis not in ("unknown", up) else None
+    warning = (
+        f"--up {up} overrides the up axis found from the data ({found.up_axis})"
+        if found.up_axis not in ("unknown", up)
+        else None
+    )
     return UpChoice(up, {"up_axis": up, "evidence": "--up", "found": found.record()}, warning)

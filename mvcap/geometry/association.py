@@ -90,14 +90,16 @@ class People:
             seen = np.isfinite(self.centre[n, :, 0])
             first = int(np.argmax(seen)) if seen.any() else None
             err = self.error_px[n][seen]
-            out.append({
-                "id": int(pid),
-                "frames": int(seen.sum()),
-                "view_frames": int(self.view_frames()[n]),
-                "first_frame": first,
-                "median_reproj_error_px": float(np.median(err)) if err.size else None,
-                "mean_position_m": [float(x) for x in np.nanmean(self.centre[n][seen], 0)] if seen.any() else None,
-            })
+            out.append(
+                {
+                    "id": int(pid),
+                    "frames": int(seen.sum()),
+                    "view_frames": int(self.view_frames()[n]),
+                    "first_frame": first,
+                    "median_reproj_error_px": float(np.median(err)) if err.size else None,
+                    "mean_position_m": [float(x) for x in np.nanmean(self.centre[n][seen], 0)] if seen.any() else None,
+                }
+            )
         return out
 
 
@@ -115,7 +117,9 @@ def choose_person(people: People) -> int:
     if people.n_people == 0:
         raise ValueError("no person was seen in two views")
     vf = people.view_frames()
-    err = np.array([r["median_reproj_error_px"] if r["median_reproj_error_px"] is not None else np.inf for r in people.record()])
+    err = np.array(
+        [r["median_reproj_error_px"] if r["median_reproj_error_px"] is not None else np.inf for r in people.record()]
+    )
     order = np.lexsort((err, -vf))  # most view-frames first, then least error
     return int(people.ids[order[0]])
 
@@ -138,7 +142,10 @@ def pick_person(people: People, person: str) -> tuple[int | None, dict]:
         return None, record
     chosen = choose_person(people) if person == "auto" else int(person)
     if chosen not in people.ids:
-        listing = "; ".join(f"{r['id']}: {r['frames']} frames, {r['view_frames']} view-frames" for r in record["people"]) or "nobody seen in two views"
+        listing = (
+            "; ".join(f"{r['id']}: {r['frames']} frames, {r['view_frames']} view-frames" for r in record["people"])
+            or "nobody seen in two views"
+        )
         raise MvcapInputError(f"--person {person}: no such person here (found {listing})")
     record["person"] = {"rule": PERSON_RULE if person == "auto" else "--person", "requested": person, "chosen": chosen}
     return chosen, record
@@ -153,12 +160,16 @@ def _normalised(rig: Rig, names: list[str], cand: list[list[np.ndarray]], min_co
         K = next((a.shape[1] for a in arrays if a is not None), 0)
         flat = np.concatenate([a for a in arrays if a is not None]) if K else np.zeros((0, 0, 3))
         ok = np.isfinite(flat[..., :2]).all(-1) & np.isfinite(flat[..., 2]) & (flat[..., 2] >= min_conf)
-        xy = rig[n].undistort_points(np.where(ok[..., None], flat[..., :2], 0.0), normalized=True) if flat.size else flat[..., :2]
+        xy = (
+            rig[n].undistort_points(np.where(ok[..., None], flat[..., :2], 0.0), normalized=True)
+            if flat.size
+            else flat[..., :2]
+        )
         xy, w = np.where(ok[..., None], xy, 0.0), np.where(ok, flat[..., 2], 0.0)
         frames, at = [], 0
         for a in arrays:
             P = 0 if a is None else len(a)
-            frames.append((xy[at:at + P], w[at:at + P]))
+            frames.append((xy[at : at + P], w[at : at + P]))
             at += P
         out.append(frames)
     return out
@@ -200,7 +211,12 @@ def _pair_errors(Rt, f, obs, t0: int, t1: int, min_common: int, flip: np.ndarray
                 ws_ = w.reshape(len(keys), K, 2).copy()
                 xs[:, :, 1], ws_[:, :, 1] = xs[:, flip, 1], ws_[:, flip, 1]
                 both = (ws_ > 0).all(-1, keepdims=True)
-                err = np.fmin(err, _pair_keypoint_errors(pair, fp, xs.reshape(-1, 2, 2), np.where(both, ws_, 0.0).reshape(-1, 2), len(keys)))
+                err = np.fmin(
+                    err,
+                    _pair_keypoint_errors(
+                        pair, fp, xs.reshape(-1, 2, 2), np.where(both, ws_, 0.0).reshape(-1, 2), len(keys)
+                    ),
+                )
             counts = (~np.isnan(err)).sum(-1)
             med = np.nanmedian(np.where(counts[:, None] > 0, err, 0.0), -1)
             for (t, i, j), m, c in zip(keys, med, counts):
@@ -231,7 +247,9 @@ def _group(edges: list, threshold_px: float) -> list[dict]:
         gb = group_of.get(nb, {nb[0]: nb[1]})
         if ga is gb or set(ga) & set(gb):
             continue
-        if any(cost.get(((va, pa), (vb, pb)), np.inf) >= threshold_px for va, pa in ga.items() for vb, pb in gb.items()):
+        if any(
+            cost.get(((va, pa), (vb, pb)), np.inf) >= threshold_px for va, pa in ga.items() for vb, pb in gb.items()
+        ):
             continue
         merged = {**ga, **gb}
         for v, p in merged.items():
@@ -244,7 +262,9 @@ def _group(edges: list, threshold_px: float) -> list[dict]:
     return groups
 
 
-def _frame_people(Rt, f, obs, frame_groups: list[tuple[int, dict]], min_common: int) -> list[tuple[int, dict, np.ndarray, float]]:
+def _frame_people(
+    Rt, f, obs, frame_groups: list[tuple[int, dict]], min_common: int
+) -> list[tuple[int, dict, np.ndarray, float]]:
     """Triangulate every group (all frames at once): (t, group, centre (3,) m, median px error)."""
     if not frame_groups:
         return []
@@ -270,9 +290,15 @@ def _frame_people(Rt, f, obs, frame_groups: list[tuple[int, dict]], min_common: 
 _CHUNK = 128
 
 
-def associate_people(rig: Rig, names: list[str], candidates: list[list[np.ndarray]], frame_times: np.ndarray,
-                     config: AssociationConfig = AssociationConfig(), flip: np.ndarray | None = None,
-                     view_tracks: list[list[np.ndarray]] | None = None) -> People:
+def associate_people(
+    rig: Rig,
+    names: list[str],
+    candidates: list[list[np.ndarray]],
+    frame_times: np.ndarray,
+    config: AssociationConfig = AssociationConfig(),
+    flip: np.ndarray | None = None,
+    view_tracks: list[list[np.ndarray]] | None = None,
+) -> People:
     """Find the people in every frame and follow them over time (see the module docstring).
 
     candidates[v][t]: (P, K, 3) skeletons of view ``names[v]`` at frame t (pixels of the distorted
@@ -340,4 +366,6 @@ def associate_people(rig: Rig, names: list[str], candidates: list[list[np.ndarra
             for v, p in g.items():
                 index[n, t, v] = p
             centre[n, t], error[n, t] = c, e
-    return People(np.arange(N), index, centre, error, tuple(names), times, {k: getattr(cfg, k) for k in cfg.__dataclass_fields__})
+    return People(
+        np.arange(N), index, centre, error, tuple(names), times, {k: getattr(cfg, k) for k in cfg.__dataclass_fields__}
+    )

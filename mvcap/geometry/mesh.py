@@ -12,7 +12,9 @@ import numpy as np
 from mvcap.errors import MvcapInputError
 
 
-def vertex_normals(vertices: np.ndarray, faces: np.ndarray, unused: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> np.ndarray:
+def vertex_normals(
+    vertices: np.ndarray, faces: np.ndarray, unused: tuple[float, float, float] = (0.0, 0.0, 0.0)
+) -> np.ndarray:
     """(N, 3) float32 unit area-weighted vertex normals of a mesh (accumulated in float32).
 
     vertices: (N, 3) float metres. faces: (F, 3) int, counter-clockwise seen from

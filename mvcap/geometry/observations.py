@@ -40,7 +40,8 @@ class Observations:
         if len({len(d.keypoints) for d in dets}) != 1 or len({d.keypoint_set for d in dets}) != 1:
             raise MvcapInputError(
                 "observations: cameras differ in frame count or keypoint set ("
-                + ", ".join(f"{n}: {len(d.keypoints)} frames of {d.keypoint_set}" for n, d in zip(names, dets)) + ")"
+                + ", ".join(f"{n}: {len(d.keypoints)} frames of {d.keypoint_set}" for n, d in zip(names, dets))
+                + ")"
             )
         kp = np.stack([np.asarray(d.keypoints, np.float64) for d in dets], 1)  # (T, V, K, 3)
         present = np.stack([np.asarray(d.present, bool) for d in dets], 1)  # (T, V)
@@ -66,5 +67,7 @@ class Observations:
         :meth:`zero_filled` (0 where the view did not see the person), and the confidence as a weight: 0 there,
         0 where u or v is not finite, NaN confidences 0."""
         kp = self.zero_filled()
-        kp[..., 2] = np.where(self.present[..., None] & np.isfinite(kp[..., :2]).all(-1), np.nan_to_num(kp[..., 2]), 0.0)
+        kp[..., 2] = np.where(
+            self.present[..., None] & np.isfinite(kp[..., :2]).all(-1), np.nan_to_num(kp[..., 2]), 0.0
+        )
         return kp

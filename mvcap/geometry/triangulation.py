@@ -41,10 +41,18 @@ FLAG_SWAP_FIXED = 4  # a left/right swap was undone in at least one view
 FLAG_SWAP_UNSTABLE = 8  # a view's swap decision toggled for a single frame (check the detector)
 FLAG_PELVIS_FROM_TRUNK = 16  # one hip unseen in every view: pelvis placed from the other hip and the shoulders
 ALL_GROUPS = (1 << len(SWAP_GROUPS)) - 1  # a swap mask with every group set: the whole body
-FLAG_NAMES = {FLAG_INTERPOLATED: "interpolated", FLAG_GAP: "gap", FLAG_SWAP_FIXED: "swap_fixed", FLAG_SWAP_UNSTABLE: "swap_unstable", FLAG_PELVIS_FROM_TRUNK: "pelvis_from_trunk"}
+FLAG_NAMES = {
+    FLAG_INTERPOLATED: "interpolated",
+    FLAG_GAP: "gap",
+    FLAG_SWAP_FIXED: "swap_fixed",
+    FLAG_SWAP_UNSTABLE: "swap_unstable",
+    FLAG_PELVIS_FROM_TRUNK: "pelvis_from_trunk",
+}
 
 _MAX_HYPOTHESES = 45  # view pairs tried per point (all pairs up to 10 views)
-_CHUNK_ELEMENTS = 250_000  # points x hypotheses x views per block (bounds the temporaries at a few MB, whatever the clip length)
+_CHUNK_ELEMENTS = (
+    250_000  # points x hypotheses x views per block (bounds the temporaries at a few MB, whatever the clip length)
+)
 
 
 # --------------------------------------------------------------------------- linear core
@@ -205,8 +213,16 @@ def triangulate_robust(
     H = max(1, min(_MAX_HYPOTHESES, V * (V - 1) // 2))
     chunk = max(1, _CHUNK_ELEMENTS // (H * V))
     if N > chunk:  # bound memory: (N, H, V) temporaries
-        parts = [triangulate_robust(Rt, f, xy[s : s + chunk], w[s : s + chunk], threshold_px, min_views) for s in range(0, N, chunk)]
-        return RobustResult(*(np.concatenate([getattr(p, k) for p in parts]) for k in ("points", "valid", "inliers", "errors", "n_views")))
+        parts = [
+            triangulate_robust(Rt, f, xy[s : s + chunk], w[s : s + chunk], threshold_px, min_views)
+            for s in range(0, N, chunk)
+        ]
+        return RobustResult(
+            *(
+                np.concatenate([getattr(p, k) for p in parts])
+                for k in ("points", "valid", "inliers", "errors", "n_views")
+            )
+        )
     seen = (w > 0) & np.isfinite(xy).all(-1)
     w = np.where(seen, w, 0.0)
     xy = np.where(seen[..., None], xy, 0.0)
@@ -217,7 +233,9 @@ def triangulate_robust(
         pairs = [pairs[i] for i in sorted(rng.choice(len(pairs), _MAX_HYPOTHESES, replace=False))]
     if not pairs:
         nan = np.full((N, 3), np.nan)
-        return RobustResult(nan, np.zeros(N, bool), np.zeros((N, V), bool), np.full((N, V), np.nan), np.zeros(N, np.int64))
+        return RobustResult(
+            nan, np.zeros(N, bool), np.zeros((N, V), bool), np.full((N, V), np.nan), np.zeros(N, np.int64)
+        )
     thr = float(threshold_px)
     basis = _dlt_basis(Rt)
     coeffs = _dlt_coeffs(xy, w)  # (N, V, 4)
@@ -344,12 +362,21 @@ class Triangulation:
                 # files written before the per-group test hold whole-body swaps only
                 groups = z["swap_groups"] if "swap_groups" in z.files else z["swapped"].astype(np.uint8) * ALL_GROUPS
                 return cls(
-                    z["pelvis"], z["pelvis_valid"].astype(bool), z["keypoints3d"], z["reproj_error_px"],
-                    z["views_used"], z["flags"], groups.astype(np.uint8),
-                    tuple(str(n) for n in z["camera_names"]), str(z["keypoint_set"]), z["frame_times"],
+                    z["pelvis"],
+                    z["pelvis_valid"].astype(bool),
+                    z["keypoints3d"],
+                    z["reproj_error_px"],
+                    z["views_used"],
+                    z["flags"],
+                    groups.astype(np.uint8),
+                    tuple(str(n) for n in z["camera_names"]),
+                    str(z["keypoint_set"]),
+                    z["frame_times"],
                 )
         except (OSError, KeyError, ValueError) as e:
-            raise MvcapInputError(f"{path}: not a readable triangulation file ({e}); expected the triangulation.npz of a run") from None
+            raise MvcapInputError(
+                f"{path}: not a readable triangulation file ({e}); expected the triangulation.npz of a run"
+            ) from None
 
     def summary(self) -> dict:
         """Counts for logs and --json. ``swaps_fixed``: view-frames (a camera in a frame) whose left/right labels
@@ -364,7 +391,9 @@ class Triangulation:
             "swaps_fixed": int(self.swapped.sum()),
             "swaps_fixed_by_group": swaps_by_group(self.swap_groups),
             "swap_unstable_frames": int(((flags & FLAG_SWAP_UNSTABLE) > 0).sum()),
-            "median_reproj_error_px": float(np.nanmedian(self.reproj_error_px)) if np.isfinite(self.reproj_error_px).any() else None,
+            "median_reproj_error_px": float(np.nanmedian(self.reproj_error_px))
+            if np.isfinite(self.reproj_error_px).any()
+            else None,
         }
 
 
@@ -486,7 +515,9 @@ def _swap_evidence(Rt, f, xy, w, kset: KeypointSet, solve, chunk: int = 256) -> 
     """
     T, K, V = w.shape
     if T > chunk:
-        return np.concatenate([_swap_evidence(Rt, f, xy[s : s + chunk], w[s : s + chunk], kset, solve, chunk) for s in range(0, T, chunk)])
+        return np.concatenate(
+            [_swap_evidence(Rt, f, xy[s : s + chunk], w[s : s + chunk], kset, solve, chunk) for s in range(0, T, chunk)]
+        )
     perm = kset.flip_permutation
     xy_flip, w_flip = xy[:, perm], w[:, perm]  # every label swapped, once for all views
     groups = list(kset.flip_groups.values())
@@ -570,17 +601,27 @@ def _check_detections(rig: Rig, detections: dict) -> tuple[list[str], list, Keyp
         raise MvcapInputError("triangulation: no detections given (expected one set per camera)")
     unknown = [n for n in detections if n not in rig.names]
     if unknown:
-        raise MvcapInputError(f"triangulation: detections for camera(s) {', '.join(unknown)} that the calibration lacks (it has: {', '.join(rig.names)})")
+        raise MvcapInputError(
+            f"triangulation: detections for camera(s) {', '.join(unknown)} that the calibration lacks (it has: {', '.join(rig.names)})"
+        )
     names = [n for n in rig.names if n in detections]
     if len(names) < 2:
-        raise MvcapInputError(f"triangulation: detections for {len(names)} camera(s) ({', '.join(names)}); at least 2 are needed")
+        raise MvcapInputError(
+            f"triangulation: detections for {len(names)} camera(s) ({', '.join(names)}); at least 2 are needed"
+        )
     dets = [detections[n] for n in names]
     counts = {n: d.keypoints.shape[0] for n, d in zip(names, dets)}
     if len(set(counts.values())) != 1:
-        raise MvcapInputError("triangulation: cameras have different frame counts (" + ", ".join(f"{n}: {c}" for n, c in counts.items()) + "); expected one synced timeline")
+        raise MvcapInputError(
+            "triangulation: cameras have different frame counts ("
+            + ", ".join(f"{n}: {c}" for n, c in counts.items())
+            + "); expected one synced timeline"
+        )
     sets = {d.keypoint_set for d in dets}
     if len(sets) != 1:
-        raise MvcapInputError(f"triangulation: cameras use different keypoint sets ({', '.join(sorted(sets))}); expected one")
+        raise MvcapInputError(
+            f"triangulation: cameras use different keypoint sets ({', '.join(sorted(sets))}); expected one"
+        )
     return names, dets, get_keypoint_set(dets[0].keypoint_set)
 
 
@@ -594,7 +635,11 @@ def _keypoint_quality(res: RobustResult, w: np.ndarray, threshold_px: float) -> 
         conf_in = np.where(inl, w, 0.0).sum(-1) / np.maximum(inl.sum(-1), 1)
         med_in = _nanmedian(np.where(inl, errs, np.nan), axis=-1)
     med_in = np.nan_to_num(med_in, nan=threshold_px)
-    return np.where(res.valid.reshape(T, K), conf_in * np.exp(-((med_in / threshold_px) ** 2)) * np.minimum(1.0, inl.sum(-1) / 3.0), 0.0)
+    return np.where(
+        res.valid.reshape(T, K),
+        conf_in * np.exp(-((med_in / threshold_px) ** 2)) * np.minimum(1.0, inl.sum(-1) / 3.0),
+        0.0,
+    )
 
 
 def _pelvis(res: RobustResult, xy: np.ndarray, w: np.ndarray, kset: KeypointSet, solve_points):
@@ -625,7 +670,15 @@ def _pelvis(res: RobustResult, xy: np.ndarray, w: np.ndarray, kset: KeypointSet,
     return pelvis, views_used, trunk
 
 
-def _view_errors(cams: list, X: np.ndarray, valid: np.ndarray, w: np.ndarray, kp: np.ndarray, swap_groups: np.ndarray, kset: KeypointSet) -> np.ndarray:
+def _view_errors(
+    cams: list,
+    X: np.ndarray,
+    valid: np.ndarray,
+    w: np.ndarray,
+    kp: np.ndarray,
+    swap_groups: np.ndarray,
+    kset: KeypointSet,
+) -> np.ndarray:
     """(T, V) median reprojection error (distorted pixels, the detector's own image) of the valid points
     X (T, K, 3) (valid: (T, K)) over the keypoints each view saw (w (T, K, V) > 0), against its 2D keypoints
     kp (T, V, K, 3) with the swaps undone; NaN where a view saw none."""
@@ -645,7 +698,9 @@ def _view_errors(cams: list, X: np.ndarray, valid: np.ndarray, w: np.ndarray, kp
     return reproj
 
 
-def triangulate_sequence(rig: Rig, detections: dict, config: TriangulationConfig = TriangulationConfig()) -> Triangulation:
+def triangulate_sequence(
+    rig: Rig, detections: dict, config: TriangulationConfig = TriangulationConfig()
+) -> Triangulation:
     """The triangulation stage: pelvis and keypoints3d for every frame.
 
     rig: the calibration. detections: {camera name: Detections} (see

@@ -35,8 +35,18 @@ _AXES = ("x", "y", "z")
 UP_AXES = ("+x", "-x", "+y", "-y", "+z", "-z", "unknown")
 _HEAD = ("head_top", "head", "nose", "left_eye", "right_eye", "left_ear", "right_ear", "upper_neck", "neck")
 _FEET = (
-    "left_ankle", "right_ankle", "left_heel", "right_heel", "left_foot_index", "right_foot_index",
-    "left_big_toe", "right_big_toe", "left_small_toe", "right_small_toe", "left_foot", "right_foot",
+    "left_ankle",
+    "right_ankle",
+    "left_heel",
+    "right_heel",
+    "left_foot_index",
+    "right_foot_index",
+    "left_big_toe",
+    "right_big_toe",
+    "left_small_toe",
+    "right_small_toe",
+    "left_foot",
+    "right_foot",
 )
 
 
@@ -73,6 +83,7 @@ def person_up(keypoints3d: np.ndarray, keypoint_set: KeypointSet) -> np.ndarray 
     ok = np.all(np.isfinite(kp[..., :3]), -1)
     if kp.shape[2] == 4:
         ok &= kp[..., 3] > 0
+
     def group_mean(names):
         idx = [keypoint_set.index(n) for n in names if keypoint_set.has(n)]
         if not idx:
@@ -81,6 +92,7 @@ def person_up(keypoints3d: np.ndarray, keypoint_set: KeypointSet) -> np.ndarray 
         p = np.where(ok[:, idx, None], kp[:, idx, :3], 0.0)
         cnt = w.sum(1)
         return (p.sum(1) / np.maximum(cnt, 1)[:, None]), cnt > 0
+
     for top, bottom in ((_HEAD, _FEET), (("left_shoulder", "right_shoulder"), ("left_hip", "right_hip"))):
         a, ha = group_mean(top)
         b, hb = group_mean(bottom)
@@ -97,7 +109,9 @@ def person_up(keypoints3d: np.ndarray, keypoint_set: KeypointSet) -> np.ndarray 
     return None
 
 
-def floor_up(keypoints3d: np.ndarray, keypoint_set: KeypointSet, up: np.ndarray, min_extent_m: float = 0.5) -> np.ndarray | None:
+def floor_up(
+    keypoints3d: np.ndarray, keypoint_set: KeypointSet, up: np.ndarray, min_extent_m: float = 0.5
+) -> np.ndarray | None:
     """The normal of the floor, from the lowest foot point of each frame (world frame, unit, signed like ``up``).
 
     keypoints3d: (T, K, 3|4) metres; up: (3,) a first guess of up (which point is lowest). None when the
@@ -144,10 +158,18 @@ class UpEstimate:
         """For run.json: the axis, the decision and each cue with its angle to the named axis."""
         axis = self.up if self.up_axis != "unknown" else None
         return {
-            "up_axis": self.up_axis, "evidence": self.evidence, "angle_deg": round(self.axis_angle_deg, 2),
-            "cues": {k: {"vector": [round(float(x), 4) for x in v],
-                         "angle_deg": None if axis is None else round(float(np.degrees(np.arccos(np.clip(v @ axis, -1, 1)))), 2)}
-                     for k, v in self.cues.items()},
+            "up_axis": self.up_axis,
+            "evidence": self.evidence,
+            "angle_deg": round(self.axis_angle_deg, 2),
+            "cues": {
+                k: {
+                    "vector": [round(float(x), 4) for x in v],
+                    "angle_deg": None
+                    if axis is None
+                    else round(float(np.degrees(np.arccos(np.clip(v @ axis, -1, 1)))), 2),
+                }
+                for k, v in self.cues.items()
+            },
         }
 
 

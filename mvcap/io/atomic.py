@@ -14,7 +14,6 @@ from pathlib import Path
 from typing import Iterator
 
 
-
 def _read_umask() -> int:
     mask = os.umask(0)
     os.umask(mask)
@@ -33,7 +32,9 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=(path.suffix if suffix is None else suffix) + ".part", dir=path.parent)
+    fd, tmp = tempfile.mkstemp(
+        prefix=f".{path.name}.", suffix=(path.suffix if suffix is None else suffix) + ".part", dir=path.parent
+    )
     os.close(fd)
     tmp_path = Path(tmp)
     try:

@@ -105,13 +105,17 @@ def read_yaml_mapping(path: str | Path, what: str) -> dict[str, Any]:
     except OSError as e:
         raise MvcapInputError(f"{path}: cannot read the {what} ({e.strerror}); check the path") from None
     except UnicodeDecodeError as e:
-        raise MvcapInputError(f"{path}: the {what} is not UTF-8 text ({e.reason} at byte {e.start}); save it as UTF-8") from None
+        raise MvcapInputError(
+            f"{path}: the {what} is not UTF-8 text ({e.reason} at byte {e.start}); save it as UTF-8"
+        ) from None
     try:
         data = yaml.load(text, Loader=_bounded_loader(path, MAX_EXPANDED_NODES)) or {}
     except yaml.YAMLError as e:
         raise MvcapInputError(f"{path}: not valid YAML ({str(e)[:300]})") from None
     except RecursionError:
-        raise MvcapInputError(f"{path}: the {what} is nested too deeply to read (expected a mapping of sections of keys and values)") from None
+        raise MvcapInputError(
+            f"{path}: the {what} is nested too deeply to read (expected a mapping of sections of keys and values)"
+        ) from None
     if not isinstance(data, dict):
         raise MvcapInputError(
             f"{path}: expected a mapping of sections at the top level of the {what} (lines of 'KEY: VALUE', e.g. 'calib: rig.yaml'), "
@@ -150,7 +154,13 @@ def describe_type(hint: Any) -> str:
         return f"a list (each {describe_type(args[0])})" if args else "a list"
     if origin is dict:
         return f"a mapping (keys: {describe_type(args[0])}; values: {describe_type(args[1])})" if args else "a mapping"
-    names = {bool: "true or false", int: "a whole number (int)", float: "a number (float)", str: "text (str)", type(None): "null"}
+    names = {
+        bool: "true or false",
+        int: "a whole number (int)",
+        float: "a number (float)",
+        str: "text (str)",
+        type(None): "null",
+    }
     if hint in names:
         return names[hint]
     if isinstance(hint, type) and issubclass(hint, PurePath):
@@ -237,7 +247,9 @@ def coerce(f: dataclasses.Field, value: Any, where: str, hint: Any = None) -> An
         try:
             return _typed(hint, value)
         except _Mismatch:
-            raise MvcapInputError(f"{where}: key '{f.name}' = {short_repr(value)} (expected {describe_type(hint)})") from None
+            raise MvcapInputError(
+                f"{where}: key '{f.name}' = {short_repr(value)} (expected {describe_type(hint)})"
+            ) from None
     if isinstance(value, list):
         value = tuple(value)
     try:
@@ -257,7 +269,9 @@ def coerce(f: dataclasses.Field, value: Any, where: str, hint: Any = None) -> An
         elif isinstance(default, str) and isinstance(value, int) and not isinstance(value, bool):
             value = str(value)  # person: 1
     except (TypeError, ValueError):
-        raise MvcapInputError(f"{where}: key '{f.name}' = {short_repr(value)} (expected {describe_type(type(default))})") from None
+        raise MvcapInputError(
+            f"{where}: key '{f.name}' = {short_repr(value)} (expected {describe_type(type(default))})"
+        ) from None
     return value
 
 
@@ -265,11 +279,15 @@ def section(cls, data: Any, where: str, build=None):
     """The dataclass ``cls`` from the mapping ``data`` (keys checked and coerced); ``build(values)`` makes it
     (default ``cls(**values)``). A bad value's error is prefixed with ``where`` (file and section)."""
     if not isinstance(data, dict):
-        raise MvcapInputError(f"{where}: expected a mapping of keys to values (indented 'KEY: VALUE' lines, or {{KEY: VALUE}}), got {type(data).__name__}")
+        raise MvcapInputError(
+            f"{where}: expected a mapping of keys to values (indented 'KEY: VALUE' lines, or {{KEY: VALUE}}), got {type(data).__name__}"
+        )
     known = {f.name: f for f in fields(cls)}
     unknown = sorted(set(data) - set(known), key=str)
     if unknown:
-        raise MvcapInputError(f"{where}: unknown key(s) {short_names(unknown)} (expected some of: {', '.join(sorted(known))})")
+        raise MvcapInputError(
+            f"{where}: unknown key(s) {short_names(unknown)} (expected some of: {', '.join(sorted(known))})"
+        )
     hints = field_types(cls)
     values = {k: coerce(known[k], v, where, hints.get(k)) for k, v in data.items()}
     try:
@@ -278,7 +296,9 @@ def section(cls, data: Any, where: str, build=None):
         raise MvcapInputError(str(e) if str(e).startswith(where) else f"{where}: {e}") from None
 
 
-def apply_overrides(data: dict[str, Any], overrides: Iterable[str], sections: Iterable[str], example: str, check_keys: bool = False) -> dict[str, Any]:
+def apply_overrides(
+    data: dict[str, Any], overrides: Iterable[str], sections: Iterable[str], example: str, check_keys: bool = False
+) -> dict[str, Any]:
     """``SECTION.KEY=VALUE`` items (values parsed as YAML) written into ``data`` (changed and returned).
 
     sections: the section names, or (``check_keys``) a mapping of each section to its keys, and then an unknown
@@ -295,16 +315,24 @@ def apply_overrides(data: dict[str, Any], overrides: Iterable[str], sections: It
         if not sep or not dot:
             raise MvcapInputError(f"override '{shown}': expected SECTION.KEY=VALUE (e.g. {example})")
         if sec not in sections:
-            raise MvcapInputError(f"override '{shown}': unknown section '{sec[:40]}' (expected one of {', '.join(sections)})")
+            raise MvcapInputError(
+                f"override '{shown}': unknown section '{sec[:40]}' (expected one of {', '.join(sections)})"
+            )
         if known is not None and name not in known[sec]:
-            raise MvcapInputError(f"override '{shown}': unknown key '{name[:40]}' in section '{sec}' (expected one of: {', '.join(sorted(known[sec]))})")
+            raise MvcapInputError(
+                f"override '{shown}': unknown key '{name[:40]}' in section '{sec}' (expected one of: {', '.join(sorted(known[sec]))})"
+            )
         try:
             parsed = yaml.safe_load(value)
         except yaml.YAMLError:
-            raise MvcapInputError(f"override '{shown}': the value is not YAML (quote text that holds ':', '#' or brackets)") from None
+            raise MvcapInputError(
+                f"override '{shown}': the value is not YAML (quote text that holds ':', '#' or brackets)"
+            ) from None
         target = data.setdefault(sec, {})
         if not isinstance(target, dict):
-            raise MvcapInputError(f"override '{shown}': section '{sec}' of the config is not a mapping (expected indented 'KEY: VALUE' lines)")
+            raise MvcapInputError(
+                f"override '{shown}': section '{sec}' of the config is not a mapping (expected indented 'KEY: VALUE' lines)"
+            )
         target[name] = parsed
     return data
 

@@ -67,7 +67,12 @@ def write_frame(path: str | Path, persons: Sequence[np.ndarray | None], decimals
     atomic_write_text(path, json.dumps(frame_document(persons, decimals)))
 
 
-def write_folder(folder: str | Path, frames: Sequence[Sequence[np.ndarray | None]] | np.ndarray, video: str, decimals: int | None = None) -> list[Path]:
+def write_folder(
+    folder: str | Path,
+    frames: Sequence[Sequence[np.ndarray | None]] | np.ndarray,
+    video: str,
+    decimals: int | None = None,
+) -> list[Path]:
     """Write one camera's frames into ``folder``, file t named :func:`frame_name` (``video``, t).
 
     frames: (T, P, K, 3) float (x, y px, confidence), or per frame a sequence of (K, 3) persons (None: an entry
@@ -93,7 +98,9 @@ def read_frame(path: str | Path, keypoints: int | None = None) -> list[np.ndarra
     try:
         doc = json.loads(f.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, ValueError, RecursionError) as e:
-        raise MvcapInputError(f"{f}: not readable JSON ({type(e).__name__}: {str(e)[:120]}); expected one OpenPose keypoint file per frame") from None
+        raise MvcapInputError(
+            f"{f}: not readable JSON ({type(e).__name__}: {str(e)[:120]}); expected one OpenPose keypoint file per frame"
+        ) from None
     people = doc.get("people") if isinstance(doc, dict) else None
     if not isinstance(people, list):
         raise MvcapInputError(f"{f}: no 'people' list (expected OpenPose output: {{\"people\": [{_PERSON}]}})")
@@ -107,13 +114,19 @@ def read_frame(path: str | Path, keypoints: int | None = None) -> list[np.ndarra
             persons.append(None)
             continue
         if not isinstance(vals, list) or not all(isinstance(v, (int, float)) or v is None for v in vals):
-            raise MvcapInputError(f"{f}: people[{i}].pose_keypoints_2d is not a flat list of numbers (expected x, y, confidence per keypoint)")
+            raise MvcapInputError(
+                f"{f}: people[{i}].pose_keypoints_2d is not a flat list of numbers (expected x, y, confidence per keypoint)"
+            )
         try:
             a = np.asarray([np.nan if v is None else v for v in vals], dtype=np.float64)
         except (OverflowError, ValueError):
-            raise MvcapInputError(f"{f}: people[{i}].pose_keypoints_2d holds a number too large for a pixel coordinate") from None
+            raise MvcapInputError(
+                f"{f}: people[{i}].pose_keypoints_2d holds a number too large for a pixel coordinate"
+            ) from None
         if a.size % 3:
-            raise MvcapInputError(f"{f}: people[{i}].pose_keypoints_2d has {a.size} values (expected 3 per keypoint: x, y, confidence)")
+            raise MvcapInputError(
+                f"{f}: people[{i}].pose_keypoints_2d has {a.size} values (expected 3 per keypoint: x, y, confidence)"
+            )
         k = a.size // 3
         if K is None:
             K = k

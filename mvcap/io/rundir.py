@@ -88,7 +88,9 @@ class RunDir:
             try:
                 manifest = json.loads(mpath.read_text(encoding="utf-8"))
             except (OSError, json.JSONDecodeError) as e:
-                raise MvcapInputError(f"{mpath}: unreadable run manifest ({e}); move the folder aside or choose another -o") from None
+                raise MvcapInputError(
+                    f"{mpath}: unreadable run manifest ({e}); move the folder aside or choose another -o"
+                ) from None
             fv = manifest.get("format_version")
             if fv != FORMAT_VERSION:
                 raise MvcapInputError(
@@ -97,7 +99,9 @@ class RunDir:
                 )
             return cls(p, manifest)
         if p.is_dir() and any(p.iterdir()):
-            raise MvcapInputError(f"{p}: folder is not empty and holds no {MANIFEST} (expected a new or an earlier mvcap run folder); nothing was changed")
+            raise MvcapInputError(
+                f"{p}: folder is not empty and holds no {MANIFEST} (expected a new or an earlier mvcap run folder); nothing was changed"
+            )
         try:
             p.mkdir(parents=True, exist_ok=True)
         except OSError as e:
@@ -123,7 +127,9 @@ class RunDir:
         export, render, opensim); one message for a folder that is not a run, one for an unfinished one."""
         p = Path(path)
         if not (p / MANIFEST).is_file():
-            raise MvcapInputError(f"{p}: not an mvcap run folder (no {MANIFEST}); expected the -o folder of 'mvcap run'")
+            raise MvcapInputError(
+                f"{p}: not an mvcap run folder (no {MANIFEST}); expected the -o folder of 'mvcap run'"
+            )
         run = cls.open(p)
         run.require(*stages)
         return run
@@ -144,7 +150,9 @@ class RunDir:
         Raises MvcapInputError naming the path (the CLI's exit 2) before anything is written there."""
         rel = Path(name)
         if rel.is_absolute() or ".." in rel.parts:
-            raise MvcapInputError(f"{str(rel)[:200]}: not a path inside the run folder {self.path} (expected a relative path without '..')")
+            raise MvcapInputError(
+                f"{str(rel)[:200]}: not a path inside the run folder {self.path} (expected a relative path without '..')"
+            )
         p = self.path
         for part in rel.parts:
             p = p / part
@@ -160,7 +168,9 @@ class RunDir:
         root = self.path.resolve()
         resolved = p.resolve()
         if resolved != root and root not in resolved.parents:
-            raise MvcapInputError(f"{p}: resolves to {resolved}, outside the run folder {root}; nothing was written there. Choose another -o")
+            raise MvcapInputError(
+                f"{p}: resolves to {resolved}, outside the run folder {root}; nothing was written there. Choose another -o"
+            )
         return p
 
     def check_inside(self, names) -> None:
@@ -174,7 +184,12 @@ class RunDir:
         p = Path(path).resolve()
         st = p.stat()
         old = self.manifest["inputs"].get(role)
-        if old and old.get("path") == str(p) and old.get("size") == st.st_size and old.get("mtime_ns") == st.st_mtime_ns:
+        if (
+            old
+            and old.get("path") == str(p)
+            and old.get("size") == st.st_size
+            and old.get("mtime_ns") == st.st_mtime_ns
+        ):
             return old
         rec = {"path": str(p), "size": st.st_size, "mtime_ns": st.st_mtime_ns, "sha256": sha256_file(p)}
         self.manifest["inputs"][role] = rec
@@ -365,10 +380,14 @@ class RunDir:
         try:
             yield info
         except BaseException as e:
-            self.manifest["stages"][name].update(status="failed", error=f"{type(e).__name__}: {e}", seconds=round(time.perf_counter() - t0, 3))
+            self.manifest["stages"][name].update(
+                status="failed", error=f"{type(e).__name__}: {e}", seconds=round(time.perf_counter() - t0, 3)
+            )
             self.save()
             raise
-        self.manifest["stages"][name].update(status="done", seconds=round(time.perf_counter() - t0, 3), finished=_now(), **info)
+        self.manifest["stages"][name].update(
+            status="done", seconds=round(time.perf_counter() - t0, 3), finished=_now(), **info
+        )
         self.save()
 
     def require(self, *names: str) -> None:
@@ -377,7 +396,9 @@ class RunDir:
             st = self.manifest["stages"].get(n)
             if not st or st.get("status") != "done":
                 state = st.get("status") if st else "missing"
-                raise MvcapInputError(f"{self.path}: stage '{n}' is {state} (expected a finished run; re-run 'mvcap run')")
+                raise MvcapInputError(
+                    f"{self.path}: stage '{n}' is {state} (expected a finished run; re-run 'mvcap run')"
+                )
 
 
 def unreadable(path: Path) -> str | None:
@@ -437,4 +458,3 @@ def _check_writable(folder: Path) -> None:
 
 def _now() -> str:
     return datetime.now(timezone.utc).isoformat(timespec="seconds")
-

@@ -68,10 +68,17 @@ class SyncTable:
             with np.load(path, allow_pickle=False) as z:
                 return cls(
                     tuple(str(n) for n in z["camera_names"]),
-                    z["times"], z["source_index"], z["dt"], float(z["fps"]), z["offsets"], z["camera_fps"],
+                    z["times"],
+                    z["source_index"],
+                    z["dt"],
+                    float(z["fps"]),
+                    z["offsets"],
+                    z["camera_fps"],
                 )
         except (OSError, KeyError, ValueError) as e:
-            raise MvcapInputError(f"{path}: not a readable sync table ({e}); expected the sync.npz that 'mvcap sync' writes") from None
+            raise MvcapInputError(
+                f"{path}: not a readable sync table ({e}); expected the sync.npz that 'mvcap sync' writes"
+            ) from None
 
     def summary(self) -> list[dict]:
         """Per camera: offset, fps, frames used, frames missing, max |Δt| (s)."""
@@ -137,7 +144,9 @@ def build_sync_table(
     end = min(s[-1] for s in shifted)
     if end < start:
         spans = ", ".join(f"'{n}' {s[0]:.3f}-{s[-1]:.3f} s" for n, s in zip(names, shifted))
-        raise MvcapInputError(f"the cameras' recordings do not overlap in time after offsets ({spans}); check the time offsets")
+        raise MvcapInputError(
+            f"the cameras' recordings do not overlap in time after offsets ({spans}); check the time offsets"
+        )
     T = int(np.floor((end - start) / period + 1e-9)) + 1
     times = start + np.arange(T) * period
     source = np.full((T, V), -1, dtype=np.int64)
@@ -146,7 +155,9 @@ def build_sync_table(
         j = np.clip(np.searchsorted(s, times), 1, len(s) - 1)
         left, right = s[j - 1], s[j]
         nearest = np.where(np.abs(times - left) <= np.abs(right - times), j - 1, j)
-        err = np.round(np.abs(s[nearest] - times), 9)  # to the nanosecond: what is left below is float noise (4e-16 s, not 0)
+        err = np.round(
+            np.abs(s[nearest] - times), 9
+        )  # to the nanosecond: what is left below is float noise (4e-16 s, not 0)
         ok = err <= 0.5 * max(period, 1.0 / cam_fps[v]) * 1.01 + 1e-9
         source[ok, v] = nearest[ok]
         dt[ok, v] = err[ok]
@@ -164,7 +175,9 @@ class SyncedFrames:
 
     def __init__(self, video_paths: Sequence[str | Path], table: SyncTable, queue_size: int = 8) -> None:
         if len(video_paths) != len(table.camera_names):
-            raise MvcapInputError(f"got {len(video_paths)} videos for a sync table of {len(table.camera_names)} cameras")
+            raise MvcapInputError(
+                f"got {len(video_paths)} videos for a sync table of {len(table.camera_names)} cameras"
+            )
         self.video_paths, self.table, self.queue_size = list(video_paths), table, queue_size
         self.faults: list[str] = []
         self.undecoded: dict[str, list[int]] = {n: [] for n in table.camera_names}

@@ -65,7 +65,9 @@ def _open(path: str | Path) -> av.container.InputContainer:
                 "recording is interrupted; the frames cannot be located without it. Re-export the recording, or try a repair tool "
                 "(e.g. untrunc with an intact file from the same camera)"
             ) from None
-        raise MvcapInputError(f"{p}: cannot open as video ({e.__class__.__name__}: {e}); expected a video file PyAV/FFmpeg can read") from None
+        raise MvcapInputError(
+            f"{p}: cannot open as video ({e.__class__.__name__}: {e}); expected a video file PyAV/FFmpeg can read"
+        ) from None
     if not container.streams.video:
         container.close()
         raise MvcapInputError(f"{p}: contains no video stream (expected one video stream)")
@@ -283,7 +285,15 @@ def iter_frames(path: str | Path, threads: int = 0) -> Iterator[Frame]:
     yield from VideoReader(path, threads)
 
 
-def write_video(path: str | Path, frames, fps: float, codec: str = "libx264", crf: int = 20, pix_fmt: str = "yuv420p", timestamps=None) -> None:
+def write_video(
+    path: str | Path,
+    frames,
+    fps: float,
+    codec: str = "libx264",
+    crf: int = 20,
+    pix_fmt: str = "yuv420p",
+    timestamps=None,
+) -> None:
     """Encode an iterable of (H, W, 3) uint8 RGB frames to ``path`` with PyAV.
 
     timestamps: optional seconds per frame (for variable frame rate / dropped

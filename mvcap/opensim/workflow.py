@@ -64,8 +64,19 @@ from mvcap.opensim import MAX_GAP_S
 from mvcap.opensim.assets import ASSETS, IK_SETUPS, MODEL, SCALING_SETUPS, marker_set_file
 
 MAIN_COORDINATES = (
-    "pelvis_tilt", "hip_flexion_r", "hip_flexion_l", "hip_adduction_r", "hip_adduction_l", "knee_angle_r", "knee_angle_l",
-    "ankle_angle_r", "ankle_angle_l", "arm_flex_r", "arm_flex_l", "elbow_flex_r", "elbow_flex_l",
+    "pelvis_tilt",
+    "hip_flexion_r",
+    "hip_flexion_l",
+    "hip_adduction_r",
+    "hip_adduction_l",
+    "knee_angle_r",
+    "knee_angle_l",
+    "ankle_angle_r",
+    "ankle_angle_l",
+    "arm_flex_r",
+    "arm_flex_l",
+    "elbow_flex_r",
+    "elbow_flex_l",
 )
 MARKER_SOURCES = ("model", "triangulated")
 #: summary.json's signature of a folder this command made (the only kind of folder it replaces)
@@ -73,8 +84,18 @@ TOOL = "mvcap opensim"
 #: what summary.json-less earlier versions of this command wrote (recognised as theirs to replace)
 #: a frame with fewer of the model's markers than this is a gap: IK cannot place even the pelvis from fewer
 MIN_MARKERS = 3
-_EARLIER_FILES = frozenset({"model_scaled.osim", "joint_angles.mot", "marker_errors.sto", "markers.trc", "scaling_setup.xml", "ik_setup.xml",
-                            "summary.json", "opensim.log"})
+_EARLIER_FILES = frozenset(
+    {
+        "model_scaled.osim",
+        "joint_angles.mot",
+        "marker_errors.sto",
+        "markers.trc",
+        "scaling_setup.xml",
+        "ik_setup.xml",
+        "summary.json",
+        "opensim.log",
+    }
+)
 
 
 def import_opensim():
@@ -82,7 +103,9 @@ def import_opensim():
     try:
         import opensim  # noqa: PLC0415
     except ImportError as exc:
-        raise MvcapInputError(f"mvcap opensim needs the OpenSim Python package ({exc}); install it with: pip install 'mvcap[opensim]'") from None
+        raise MvcapInputError(
+            f"mvcap opensim needs the OpenSim Python package ({exc}); install it with: pip install 'mvcap[opensim]'"
+        ) from None
     return opensim
 
 
@@ -160,13 +183,17 @@ def output_folder_problem(out: Path, run: Path) -> str | None:
         ours = _EARLIER_FILES  # written by an earlier mvcap opensim, before summary.json listed its files
     else:
         shown = ", ".join(entries[:3]) + (f" and {len(entries) - 3} more" if len(entries) > 3 else "")
-        return (f"is not empty ({shown}) and is not an output of mvcap opensim (no summary.json of it); mvcap never deletes a folder "
-                "it did not make: give a new or empty folder with -o")
+        return (
+            f"is not empty ({shown}) and is not an output of mvcap opensim (no summary.json of it); mvcap never deletes a folder "
+            "it did not make: give a new or empty folder with -o"
+        )
     foreign = [e for e in entries if e not in ours]
     if foreign:
         shown = ", ".join(foreign[:3]) + (f" and {len(foreign) - 3} more" if len(foreign) > 3 else "")
-        return (f"is an earlier output of mvcap opensim but also holds {shown}, which mvcap did not write; move those out "
-                "or give another folder with -o (replacing the folder would delete them)")
+        return (
+            f"is an earlier output of mvcap opensim but also holds {shown}, which mvcap did not write; move those out "
+            "or give another folder with -o (replacing the folder would delete them)"
+        )
     return None
 
 
@@ -177,7 +204,9 @@ def _check_output_folder(out: Path, run: Path, given: bool) -> None:
         raise MvcapInputError(f"{'-o ' if given else ''}{out}: {problem}; nothing was changed")
 
 
-def segment_lengths(positions: np.ndarray, names: list[str], pairs: list[tuple[str, str]]) -> dict[tuple[str, str], float]:
+def segment_lengths(
+    positions: np.ndarray, names: list[str], pairs: list[tuple[str, str]]
+) -> dict[tuple[str, str], float]:
     """Median distance (metres) over frames of each marker pair found in ``names``.
 
     positions: (T, M, 3) metres, NaN for missing; frames where a pair is missing are skipped.
@@ -250,7 +279,7 @@ def interior_gaps(have: np.ndarray) -> list[tuple[int, int]]:
         return []
     inside = ~have.copy()
     inside[: idx[0]] = False
-    inside[idx[-1] + 1:] = False
+    inside[idx[-1] + 1 :] = False
     return _runs(inside)
 
 
@@ -288,8 +317,15 @@ def unseen_record(names, unseen: np.ndarray, times: np.ndarray, model_markers: f
     out = []
     for m, name in enumerate(names):
         if name in model_markers and unseen[:, m].any():
-            out.append({"marker": str(name), "frames": int(unseen[:, m].sum()),
-                        "ranges_s": [[round(float(times[s]), 6), round(float(times[e - 1]), 6)] for s, e in _runs(unseen[:, m])]})
+            out.append(
+                {
+                    "marker": str(name),
+                    "frames": int(unseen[:, m].sum()),
+                    "ranges_s": [
+                        [round(float(times[s]), 6), round(float(times[e - 1]), 6)] for s, e in _runs(unseen[:, m])
+                    ],
+                }
+            )
     return {"min_frames": MIN_UNSEEN_FRAMES, "markers": out}
 
 
@@ -360,14 +396,20 @@ def run_opensim(
     up = normalize_up_axis(settings.up_axis if settings.up_axis is not None else result.up_axis)
     warnings = []
     if up == "unknown":
-        warnings.append("the run's up axis is unknown: markers are written unrotated and the model may not stand upright; pass --up")
+        warnings.append(
+            "the run's up axis is unknown: markers are written unrotated and the model may not stand upright; pass --up"
+        )
     job = _Job(rd, result, result.keypoint_set, up, settings, _stature(rd, result), log, warnings)
-    out = Path(os.path.abspath(out_dir if out_dir is not None else rd.file("opensim")))  # absolute ("-o ." has a name), links not followed
+    out = Path(
+        os.path.abspath(out_dir if out_dir is not None else rd.file("opensim"))
+    )  # absolute ("-o ." has a name), links not followed
     _check_output_folder(out, rd.path, out_dir is not None)
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise MvcapInputError(f"-o {out}: cannot make the folder it goes in ({exc.strerror}); choose a folder you can write to") from None
+        raise MvcapInputError(
+            f"-o {out}: cannot make the folder it goes in ({exc.strerror}); choose a folder you can write to"
+        ) from None
     # Work in a hidden sibling folder and swap it in only when scaling and IK have both finished:
     # a failed or killed run leaves an earlier output folder as it was, never half of a new one.
     work = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".partial", dir=out.parent))
@@ -395,7 +437,9 @@ def _check_settings(settings: OpensimSettings) -> None:
     if not np.isfinite(mass_kg) or not 10 <= mass_kg <= 500:
         raise MvcapInputError(f"--mass {mass_kg:g}: expected the subject's mass in kg, 10 to 500 (e.g. --mass 70)")
     if not np.isfinite(max_gap_s) or max_gap_s < 0:
-        raise MvcapInputError(f"--max-gap {max_gap_s:g}: expected the longest gap to interpolate, in seconds (0 or more; 0 interpolates none)")
+        raise MvcapInputError(
+            f"--max-gap {max_gap_s:g}: expected the longest gap to interpolate, in seconds (0 or more; 0 interpolates none)"
+        )
 
 
 def _check_run_for(rd, result, settings: OpensimSettings) -> None:
@@ -403,14 +447,22 @@ def _check_run_for(rd, result, settings: OpensimSettings) -> None:
     set with a marker set, a cutoff below half the run's frame rate, a ``--trc`` with the model's markers, an up axis."""
     kset, trc_file, cutoff_hz = result.keypoint_set, settings.trc_file, settings.cutoff_hz
     if kset not in SCALING_SETUPS:
-        raise MvcapInputError(f"{rd.file('smpl.npz')}: keypoint set '{kset}' has no OpenSim marker set in mvcap (expected one of {', '.join(SCALING_SETUPS)})")
-    if settings.marker_filter == "butterworth" and trc_file is None and not (np.isfinite(cutoff_hz) and 0 < cutoff_hz < result.mocap_framerate / 2):
+        raise MvcapInputError(
+            f"{rd.file('smpl.npz')}: keypoint set '{kset}' has no OpenSim marker set in mvcap (expected one of {', '.join(SCALING_SETUPS)})"
+        )
+    if (
+        settings.marker_filter == "butterworth"
+        and trc_file is None
+        and not (np.isfinite(cutoff_hz) and 0 < cutoff_hz < result.mocap_framerate / 2)
+    ):
         raise MvcapInputError(
             f"--cutoff {cutoff_hz:g}: expected a frequency in Hz between 0 and half the run's frame rate ({result.mocap_framerate / 2:g} Hz); "
             "or --marker-filter none"
         )
     if trc_file is not None and not Path(trc_file).is_file():
-        raise MvcapInputError(f"--trc {trc_file}: no such file; give a TRC file such as {rd.file('keypoints.trc')} (mvcap export RUN --export trc writes it)")
+        raise MvcapInputError(
+            f"--trc {trc_file}: no such file; give a TRC file such as {rd.file('keypoints.trc')} (mvcap export RUN --export trc writes it)"
+        )
     if trc_file is not None:
         from mvcap.export.trc import read_trc
 
@@ -426,7 +478,9 @@ def _check_run_for(rd, result, settings: OpensimSettings) -> None:
         try:
             normalize_up_axis(settings.up_axis)
         except MvcapInputError:
-            raise MvcapInputError(f"--up {settings.up_axis[:60]}: expected the capture world's up axis, one of +x, -x, +y, -y, +z, -z") from None
+            raise MvcapInputError(
+                f"--up {settings.up_axis[:60]}: expected the capture world's up axis, one of +x, -x, +y, -y, +z, -z"
+            ) from None
 
 
 def _stature(rd, result) -> float:
@@ -437,7 +491,9 @@ def _stature(rd, result) -> float:
 
     valid = np.asarray(result.valid, bool)
     if valid.sum() < 1:
-        raise MvcapInputError(f"{rd.file('smpl.npz')}: no fitted frame to scale the model to; see {rd.file('report.html')} for why the fit failed")
+        raise MvcapInputError(
+            f"{rd.file('smpl.npz')}: no fitted frame to scale the model to; see {rd.file('report.html')} for why the fit failed"
+        )
     body = load_body_model(rd.body_model_path())
     if result.body_model_sha256 and body.sha256 != result.body_model_sha256:
         raise MvcapInputError(
@@ -479,7 +535,7 @@ def _merge_storage(parts: list[Path], dest: Path) -> None:
             raise RuntimeError(f"{part}: OpenSim wrote a storage file without a header")
         if header is None:
             header = lines[: end + 2]
-        rows += [line for line in lines[end + 2:] if line.strip()]
+        rows += [line for line in lines[end + 2 :] if line.strip()]
     header = [f"nRows={len(rows)}" if line.startswith("nRows=") else line for line in header]
     atomic_write_text(dest, "\n".join(header + rows) + "\n")
 
@@ -502,7 +558,12 @@ def _ik_markers(job: _Job, out: Path) -> _IkMarkers:
     kset, settings = job.kset, job.settings
     trc = out / "markers.trc"
     model_markers = model_marker_names(kset)
-    gaps: dict = {"max_interpolated_s": float(settings.max_gap_s), "interpolated": [], "left_out": [], "marker_gaps_interpolated": 0}
+    gaps: dict = {
+        "max_interpolated_s": float(settings.max_gap_s),
+        "interpolated": [],
+        "left_out": [],
+        "marker_gaps_interpolated": 0,
+    }
     if settings.trc_file is not None:
         shutil.copyfile(settings.trc_file, trc)
         data = read_trc(trc)
@@ -514,7 +575,12 @@ def _ik_markers(job: _Job, out: Path) -> _IkMarkers:
         trc_file = settings.trc_file
         raise MvcapInputError(
             f"{trc_file if trc_file is not None else job.rd.file('smpl.npz')}: no frame with {MIN_MARKERS} or more of the model's markers; nothing for "
-            "inverse kinematics" + (" (give a TRC with marker rows, such as RUN/keypoints.trc)" if trc_file is not None else " (try --markers model)")
+            "inverse kinematics"
+            + (
+                " (give a TRC with marker rows, such as RUN/keypoints.trc)"
+                if trc_file is not None
+                else " (try --markers model)"
+            )
         )
     gaps["left_out"] = [_gap_record(times, s, e) for s, e in interior_gaps(have)]
     return _IkMarkers(trc, times, have, gaps)
@@ -532,7 +598,9 @@ def _write_ik_markers(job: _Job, trc: Path, model_markers: frozenset[str], gaps:
     mnames, X = marker_positions(result, settings.markers)
     times = np.asarray(result.frame_times, dtype=np.float64)
     had = frames_with_markers(X, mnames, model_markers)
-    X, gaps["marker_gaps_interpolated"] = fill_short_gaps(X, times, int(np.floor(settings.max_gap_s * result.mocap_framerate + 1e-6)))
+    X, gaps["marker_gaps_interpolated"] = fill_short_gaps(
+        X, times, int(np.floor(settings.max_gap_s * result.mocap_framerate + 1e-6))
+    )
     if settings.marker_filter == "butterworth":
         X = butterworth(X, result.mocap_framerate, settings.cutoff_hz)
     unseen = unseen_markers(result, settings.markers)
@@ -541,8 +609,10 @@ def _write_ik_markers(job: _Job, trc: Path, model_markers: frozenset[str], gaps:
     if left_out["markers"]:
         gaps["unseen_markers"] = left_out
         what = ", ".join(f"{m['marker']} ({m['frames']} frames)" for m in left_out["markers"])
-        msg = (f"markers unseen for {left_out['min_frames']} or more frames (no 2D in two views: their positions are guessed) are "
-               f"left out of IK in those frames: {what}; summary.json's gaps.unseen_markers lists the frames")
+        msg = (
+            f"markers unseen for {left_out['min_frames']} or more frames (no 2D in two views: their positions are guessed) are "
+            f"left out of IK in those frames: {what}; summary.json's gaps.unseen_markers lists the frames"
+        )
         job.log(f"opensim: {msg}")
         job.warnings.append(msg)
     have = frames_with_markers(X, mnames, model_markers)
@@ -569,19 +639,27 @@ def _scale_model(osim, job: _Job, out: Path) -> tuple[Path, dict[str, float]]:
     generic = {(a, b): float(np.linalg.norm(loc[a] - loc[b])) for a, b in pairs if a in loc and b in loc}
     factors, per_measurement = scale_factors(root, subject, generic)
     generic_file, scaled = out / "model_generic.osim", out / "model_scaled.osim"
-    model.printToXML(str(generic_file))  # the unscaled model with mvcap's markers: the scaling setup reads it, so it can be run again
+    model.printToXML(
+        str(generic_file)
+    )  # the unscaled model with mvcap's markers: the scaling setup reads it, so it can be run again
     _set_manual_scaling(root.find("ScaleTool"), factors, job, generic_file, scaled, out)
     scaling_setup = out / "scaling_setup.xml"
     _write_xml(scaling_tree, scaling_setup)
-    job.log(f"opensim: scaling {MODEL} to the fitted body (stature {job.stature:.3f} m, mass {job.settings.mass_kg:g} kg)")
+    job.log(
+        f"opensim: scaling {MODEL} to the fitted body (stature {job.stature:.3f} m, mass {job.settings.mass_kg:g} kg)"
+    )
     with _in_folder(out):
-        osim.ScaleTool(scaling_setup.name).run()  # its return value is not a success flag in OpenSim 4.6: check the file
+        osim.ScaleTool(
+            scaling_setup.name
+        ).run()  # its return value is not a success flag in OpenSim 4.6: check the file
     if not scaled.is_file():
         raise RuntimeError(f"OpenSim's ScaleTool wrote no scaled model (setup: {scaling_setup})")
     return scaled, per_measurement
 
 
-def _set_manual_scaling(tool: ET.Element, factors: dict[str, float], job: _Job, generic_file: Path, scaled: Path, out: Path) -> None:
+def _set_manual_scaling(
+    tool: ET.Element, factors: dict[str, float], job: _Job, generic_file: Path, scaled: Path, out: Path
+) -> None:
     """Step 4: the setup's ScaleTool element made to apply ``factors`` ({body: factor}) as manual scales only, with the
     subject's mass and stature, reading ``generic_file`` and writing ``scaled`` (paths relative to ``out``); no marker
     placement, and no path of Pose2Sim's demo left in it."""
@@ -613,20 +691,31 @@ def _set_manual_scaling(tool: ET.Element, factors: dict[str, float], job: _Job, 
                 placer.find(tag).text = "Unassigned"
 
 
-def _inverse_kinematics(osim, job: _Job, out: Path, scaled: Path, markers: _IkMarkers, stretches: list[tuple[int, int]]) -> list[Path]:
+def _inverse_kinematics(
+    osim, job: _Job, out: Path, scaled: Path, markers: _IkMarkers, stretches: list[tuple[int, int]]
+) -> list[Path]:
     """Step 5: IK over each stretch [start, stop) of frames with markers (one unless a gap was left out; several: their
     setups in ``out``/ik_segments/ and their .mot / .sto merged), into ``out``/joint_angles.mot and marker_errors.sto.
     Logs the gaps and warns of those left out; returns the IK setup files written."""
     gaps, times, max_gap_s = markers.gaps, markers.times, job.settings.max_gap_s
     for g in gaps["interpolated"]:
-        job.log(f"opensim: interpolated a gap of {g['frames']} frame(s) without markers ({g['from_s']:.3f} to {g['to_s']:.3f} s; --max-gap {max_gap_s:g} s)")
+        job.log(
+            f"opensim: interpolated a gap of {g['frames']} frame(s) without markers ({g['from_s']:.3f} to {g['to_s']:.3f} s; --max-gap {max_gap_s:g} s)"
+        )
     if gaps["left_out"]:
         left = gaps["left_out"]
-        what = (f"1 gap without markers inside the trial ({left[0]['frames']} frames, {left[0]['from_s']:.3f} to {left[0]['to_s']:.3f} s)" if len(left) == 1
-                else f"{len(left)} gaps without markers inside the trial ({sum(g['frames'] for g in left)} frames, the longest {max(g['frames'] for g in left)})")
-        why = "--trc is used as it is" if job.settings.trc_file is not None else f"longer than --max-gap {max_gap_s:g} s"
-        job.warnings.append(f"{what} left out ({why}): IK ran on {len(stretches)} stretches and joint_angles.mot has no rows for those frames "
-                            "(summary.json lists the gaps)")
+        what = (
+            f"1 gap without markers inside the trial ({left[0]['frames']} frames, {left[0]['from_s']:.3f} to {left[0]['to_s']:.3f} s)"
+            if len(left) == 1
+            else f"{len(left)} gaps without markers inside the trial ({sum(g['frames'] for g in left)} frames, the longest {max(g['frames'] for g in left)})"
+        )
+        why = (
+            "--trc is used as it is" if job.settings.trc_file is not None else f"longer than --max-gap {max_gap_s:g} s"
+        )
+        job.warnings.append(
+            f"{what} left out ({why}): IK ran on {len(stretches)} stretches and joint_angles.mot has no rows for those frames "
+            "(summary.json lists the gaps)"
+        )
     setup_dir = out if len(stretches) == 1 else out / "ik_segments"
     setup_dir.mkdir(exist_ok=True)
     motions, errors, ik_setups = [], [], []
@@ -634,7 +723,9 @@ def _inverse_kinematics(osim, job: _Job, out: Path, scaled: Path, markers: _IkMa
         tag = "" if len(stretches) == 1 else f"_{k}"
         ik_setup = _write_ik_setup(job.kset, setup_dir, tag, scaled, markers.trc, (times[s], times[e - 1]))
         ik_setups.append(ik_setup)
-        job.log(f"opensim: inverse kinematics on {e - s} frames ({times[s]:.3f} to {times[e - 1]:.3f} s) of {markers.trc.name}")
+        job.log(
+            f"opensim: inverse kinematics on {e - s} frames ({times[s]:.3f} to {times[e - 1]:.3f} s) of {markers.trc.name}"
+        )
         motion = setup_dir / f"joint_angles{tag}.mot"
         motion.unlink(missing_ok=True)
         with _in_folder(setup_dir):
@@ -653,7 +744,9 @@ def _inverse_kinematics(osim, job: _Job, out: Path, scaled: Path, markers: _IkMa
     return ik_setups
 
 
-def _write_ik_setup(kset: str, setup_dir: Path, tag: str, scaled: Path, trc: Path, time_range: tuple[float, float]) -> Path:
+def _write_ik_setup(
+    kset: str, setup_dir: Path, tag: str, scaled: Path, trc: Path, time_range: tuple[float, float]
+) -> Path:
     """``setup_dir``/ik_setup{tag}.xml: the keypoint set's IK setup following ``trc`` with the ``scaled`` model over
     ``time_range`` (first, last frame time in seconds), writing joint_angles{tag}.mot and its marker errors beside it."""
     ik_tree = ET.parse(ASSETS / IK_SETUPS[kset])
@@ -670,8 +763,14 @@ def _write_ik_setup(kset: str, setup_dir: Path, tag: str, scaled: Path, trc: Pat
     return ik_setup
 
 
-def _summary(job: _Job, out: Path, markers: _IkMarkers, per_measurement: dict[str, float], stretches: list[tuple[int, int]],
-             ik_setups: list[Path]) -> dict:
+def _summary(
+    job: _Job,
+    out: Path,
+    markers: _IkMarkers,
+    per_measurement: dict[str, float],
+    stretches: list[tuple[int, int]],
+    ik_setups: list[Path],
+) -> dict:
     """summary.json's record of the finished scaling and IK in ``out`` (less the fields :func:`_move_into_place` adds)."""
     from mvcap.export.mot import read_storage
 
@@ -683,7 +782,9 @@ def _summary(job: _Job, out: Path, markers: _IkMarkers, per_measurement: dict[st
     return {
         "run": str(job.rd.path.resolve()),
         "markers": settings.markers if trc_file is None else str(Path(trc_file).resolve()),
-        "marker_filter": "none" if trc_file is not None else (f"butterworth {settings.cutoff_hz:g} Hz" if settings.marker_filter == "butterworth" else "none"),
+        "marker_filter": "none"
+        if trc_file is not None
+        else (f"butterworth {settings.cutoff_hz:g} Hz" if settings.marker_filter == "butterworth" else "none"),
         "keypoint_set": job.kset,
         "up_axis": job.up,
         "model": MODEL,
@@ -698,7 +799,14 @@ def _summary(job: _Job, out: Path, markers: _IkMarkers, per_measurement: dict[st
         "marker_error_rms_m": {"median": float(np.median(rms)), "max": float(np.max(rms))},
         "marker_error_max_m": {"median": float(np.median(worst)), "max": float(np.max(worst))},
         # relative to this folder
-        "files": {"trc": "markers.trc", "model": "model_scaled.osim", "generic_model": "model_generic.osim", "mot": "joint_angles.mot", "marker_errors": "marker_errors.sto",
-                  "scaling_setup": "scaling_setup.xml", "ik_setups": [str(p.relative_to(out)) for p in ik_setups]},
+        "files": {
+            "trc": "markers.trc",
+            "model": "model_scaled.osim",
+            "generic_model": "model_generic.osim",
+            "mot": "joint_angles.mot",
+            "marker_errors": "marker_errors.sto",
+            "scaling_setup": "scaling_setup.xml",
+            "ik_setups": [str(p.relative_to(out)) for p in ik_setups],
+        },
         "warnings": job.warnings,
     }

@@ -12,6 +12,16 @@ from mvcap.render.overlays import RenderJob, RenderSettings, RenderSummary, prep
 from mvcap.render.raster import Fragments, rasterize
 
 __all__ = [
-    "Fragments", "RenderJob", "RenderSettings", "RenderSummary", "draw_keypoints", "field_of_view", "mosaic", "prepare_render",
-    "rasterize", "render_job", "render_mesh", "render_run",
+    "Fragments",
+    "RenderJob",
+    "RenderSettings",
+    "RenderSummary",
+    "draw_keypoints",
+    "field_of_view",
+    "mosaic",
+    "prepare_render",
+    "rasterize",
+    "render_job",
+    "render_mesh",
+    "render_run",
 ]

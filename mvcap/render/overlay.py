@@ -73,8 +73,12 @@ def field_of_view(camera: Camera, margin: float = 0.25) -> np.ndarray:
     s = np.linspace(0.0, 1.0, 9)
     zero, one = np.zeros(9), np.ones(9)
     border = np.concatenate(
-        [np.stack([s * (w - 1), zero], 1), np.stack([s * (w - 1), one * (h - 1)], 1),
-         np.stack([zero, s * (h - 1)], 1), np.stack([one * (w - 1), s * (h - 1)], 1)]
+        [
+            np.stack([s * (w - 1), zero], 1),
+            np.stack([s * (w - 1), one * (h - 1)], 1),
+            np.stack([zero, s * (h - 1)], 1),
+            np.stack([one * (w - 1), s * (h - 1)], 1),
+        ]
     )
     n = camera.undistort_points(border, normalized=True)
     # keep the border points that the lens model maps back (beyond a fold it cannot)
@@ -97,7 +101,9 @@ def in_view(camera: Camera, points: np.ndarray, fov: np.ndarray) -> np.ndarray:
     return front & np.all((xy >= fov[0]) & (xy <= fov[1]), axis=1)
 
 
-def composite(image: np.ndarray, frags: Fragments, faces: np.ndarray, vertex_rgb: np.ndarray, alpha: float) -> np.ndarray:
+def composite(
+    image: np.ndarray, frags: Fragments, faces: np.ndarray, vertex_rgb: np.ndarray, alpha: float
+) -> np.ndarray:
     """Alpha-blend the rasterised mesh over ``image``.
 
     image: (H, W, 3) uint8 RGB. frags: from :func:`rasterize` on this image size.
@@ -113,8 +119,12 @@ def composite(image: np.ndarray, frags: Fragments, faces: np.ndarray, vertex_rgb
     if bh and bw:
         region = out[frags.y0 : frags.y0 + bh, frags.x0 : frags.x0 + bw]
         _blend_kernel(
-            region, frags.face, frags.bary, np.ascontiguousarray(faces, dtype=np.int32),
-            np.ascontiguousarray(vertex_rgb, dtype=np.float32), np.float32(alpha),
+            region,
+            frags.face,
+            frags.bary,
+            np.ascontiguousarray(faces, dtype=np.int32),
+            np.ascontiguousarray(vertex_rgb, dtype=np.float32),
+            np.float32(alpha),
         )
     return out
 
@@ -138,7 +148,11 @@ def _blend_kernel(region, face, bary, faces, rgb, alpha):  # pragma: no cover - 
 
 
 def draw_keypoints(
-    image: np.ndarray, camera: Camera, points: np.ndarray, edges: np.ndarray, mask: np.ndarray | None = None,
+    image: np.ndarray,
+    camera: Camera,
+    points: np.ndarray,
+    edges: np.ndarray,
+    mask: np.ndarray | None = None,
     line_rgb: tuple[int, int, int] | None = None,
 ) -> np.ndarray:
     """The frame with keypoints reprojected and joined by the keypoint set's edges.
@@ -165,7 +179,15 @@ def draw_keypoints(
     q = np.round(uv * 16).astype(np.int64)  # 4 bits of sub-pixel precision
     for a, b in np.asarray(edges, dtype=np.int64).reshape(-1, 2):
         if ok[a] and ok[b]:
-            cv2.line(out, (int(q[a, 0]), int(q[a, 1])), (int(q[b, 0]), int(q[b, 1])), line_rgb or SKELETON_RGB, scale, cv2.LINE_AA, 4)
+            cv2.line(
+                out,
+                (int(q[a, 0]), int(q[a, 1])),
+                (int(q[b, 0]), int(q[b, 1])),
+                line_rgb or SKELETON_RGB,
+                scale,
+                cv2.LINE_AA,
+                4,
+            )
     for k in np.flatnonzero(ok):
         cv2.circle(out, (int(q[k, 0]), int(q[k, 1])), 16 * (scale + 1), KEYPOINT_RGB, -1, cv2.LINE_AA, 4)
     return out

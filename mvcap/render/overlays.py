@@ -93,7 +93,9 @@ def iter_vertices(model, result, chunk: int = 32) -> Iterator[np.ndarray | None]
     for s in range(0, T, chunk):
         e = min(s + chunk, T)
         n = e - s
-        verts = model.posed_vertices(result.global_orient[s:e], result.body_pose[s:e], result.betas, result.transl[s:e]).astype(np.float32)
+        verts = model.posed_vertices(
+            result.global_orient[s:e], result.body_pose[s:e], result.betas, result.transl[s:e]
+        ).astype(np.float32)
         for i in range(n):
             yield verts[i] if result.valid[s + i] else None
 
@@ -146,7 +148,9 @@ class RenderSettings:
     force: bool = False
 
 
-def prepare_render(run_path: str | Path, out_dir: str | Path | None = None, settings: RenderSettings = RenderSettings()) -> RenderJob:
+def prepare_render(
+    run_path: str | Path, out_dir: str | Path | None = None, settings: RenderSettings = RenderSettings()
+) -> RenderJob:
     """Check a finished run and what to render from it (``settings``); nothing is written.
 
     run_path: the run folder. out_dir: default RUN/overlays. A ``--person all`` run draws
@@ -176,16 +180,24 @@ def prepare_render(run_path: str | Path, out_dir: str | Path | None = None, sett
     table = SyncTable.load(rd.file("sync.npz"))
     missing = [n for n in names if n not in table.camera_names]
     if missing:
-        raise MvcapInputError(f"{rd.file('sync.npz')}: has no column for camera(s) {', '.join(missing)}; re-run 'mvcap run --force'")
+        raise MvcapInputError(
+            f"{rd.file('sync.npz')}: has no column for camera(s) {', '.join(missing)}; re-run 'mvcap run --force'"
+        )
     cols = [table.camera_names.index(n) for n in names]
     sub = replace(
-        table, camera_names=tuple(names), source_index=table.source_index[:, cols], dt=table.dt[:, cols],
-        offsets=table.offsets[cols], camera_fps=table.camera_fps[cols],
+        table,
+        camera_names=tuple(names),
+        source_index=table.source_index[:, cols],
+        dt=table.dt[:, cols],
+        offsets=table.offsets[cols],
+        camera_fps=table.camera_fps[cols],
     )
     folders = rd.people_folders()
     fits = {None: rd.file("smpl.npz")} if folders is None else {pid: f / "smpl.npz" for pid, f in folders.items()}
     if not fits:
-        raise MvcapInputError(f"{where}: this 'mvcap run --person all' run wrote nobody (run.json 'people'); nothing to draw")
+        raise MvcapInputError(
+            f"{where}: this 'mvcap run --person all' run wrote nobody (run.json 'people'); nothing to draw"
+        )
     body = load_body_model(rd.body_model_path())
     results = []
     for path in fits.values():
@@ -193,7 +205,9 @@ def prepare_render(run_path: str | Path, out_dir: str | Path | None = None, sett
             raise MvcapInputError(f"{path}: missing (run.json lists this person's result); re-run 'mvcap run'")
         result = load_smpl_npz(path)
         if result.n_frames != sub.n_frames:
-            raise MvcapInputError(f"{path}: has {result.n_frames} frames but sync.npz {sub.n_frames}; re-run 'mvcap run --force'")
+            raise MvcapInputError(
+                f"{path}: has {result.n_frames} frames but sync.npz {sub.n_frames}; re-run 'mvcap run --force'"
+            )
         if result.body_model_sha256 and body.sha256 != result.body_model_sha256:
             raise MvcapInputError(
                 f"{path}: was fitted with body model '{result.body_model}' but {body.source or 'the model found now'} "
@@ -207,12 +221,25 @@ def prepare_render(run_path: str | Path, out_dir: str | Path | None = None, sett
     edges = get_keypoint_set(results[0].keypoint_set).edges if settings.keypoints else None
     people = None if folders is None else tuple(fits)
     return RenderJob(
-        run_path, tuple(names), tuple(by_name[n] for n in names), tuple(videos), sub, tuple(results), people, body, targets, edges,
-        settings.parts, alpha, settings.crf,
+        run_path,
+        tuple(names),
+        tuple(by_name[n] for n in names),
+        tuple(videos),
+        sub,
+        tuple(results),
+        people,
+        body,
+        targets,
+        edges,
+        settings.parts,
+        alpha,
+        settings.crf,
     )
 
 
-def render_job(job: RenderJob, torch_threads: int | None = 1, advance: Callable[[int], None] | None = None) -> RenderSummary:
+def render_job(
+    job: RenderJob, torch_threads: int | None = 1, advance: Callable[[int], None] | None = None
+) -> RenderSummary:
     """Decode the views in sync, draw the fitted body over each frame and encode the videos.
 
     torch_threads: torch CPU threads while posing the body (restored afterwards;
@@ -241,7 +268,9 @@ def render_job(job: RenderJob, torch_threads: int | None = 1, advance: Callable[
         for (t, images), *people in zip(frames, *(iter_vertices(model, r) for r in job.results)):
             shown = [p for p, verts in enumerate(people) if verts is not None]
             if shown:  # everyone seen at t as one mesh, so that the nearer body hides the farther one
-                verts, mesh_faces, mesh_colors = _one_mesh([people[p] for p in shown], faces, [colors[p] for p in shown])
+                verts, mesh_faces, mesh_colors = _one_mesh(
+                    [people[p] for p in shown], faces, [colors[p] for p in shown]
+                )
                 normals = vertex_normals(verts, mesh_faces)
             drawn = []
             for v, (name, cam, img) in enumerate(zip(job.names, job.cameras, images)):
@@ -249,10 +278,14 @@ def render_job(job: RenderJob, torch_threads: int | None = 1, advance: Callable[
                     w, h = sizes[v]
                     img = np.zeros((h, w, 3), dtype=np.uint8)
                 elif shown:
-                    img = render_mesh(img, cam, ColoredMesh(verts, mesh_faces, normals, mesh_colors), job.alpha, fov=fovs[v])
+                    img = render_mesh(
+                        img, cam, ColoredMesh(verts, mesh_faces, normals, mesh_colors), job.alpha, fov=fovs[v]
+                    )
                     if job.keypoint_edges is not None:
                         for p in shown:
-                            img = draw_keypoints(img, cam, job.results[p].model_keypoints[t], job.keypoint_edges, line_rgb=line_rgb[p])
+                            img = draw_keypoints(
+                                img, cam, job.results[p].model_keypoints[t], job.keypoint_edges, line_rgb=line_rgb[p]
+                            )
                 sinks[name].put(_even(img))
                 drawn.append(img)
             if with_mosaic:
@@ -271,13 +304,19 @@ def render_job(job: RenderJob, torch_threads: int | None = 1, advance: Callable[
     return RenderSummary(out_dir, dict(job.targets), sub.n_frames, float(sub.fps), tuple(frames.faults))
 
 
-def render_run(run_path: str | Path, out_dir: str | Path | None = None, settings: RenderSettings = RenderSettings(),
-               advance: Callable[[int], None] | None = None) -> RenderSummary:
+def render_run(
+    run_path: str | Path,
+    out_dir: str | Path | None = None,
+    settings: RenderSettings = RenderSettings(),
+    advance: Callable[[int], None] | None = None,
+) -> RenderSummary:
     """:func:`prepare_render` then :func:`render_job` (``advance``: called with 1 per output frame)."""
     return render_job(prepare_render(run_path, out_dir, settings), advance=advance)
 
 
-def _one_mesh(vertices: list[np.ndarray], faces: np.ndarray, colors: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _one_mesh(
+    vertices: list[np.ndarray], faces: np.ndarray, colors: list[np.ndarray]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Several posed bodies as one mesh: (sum N_i, 3) vertices, (sum F_i, 3) int32 faces (offset per body),
     (sum N_i, 3) colours. vertices: per body (N, 3) world metres; faces: (F, 3) of one body."""
     if len(vertices) == 1:

@@ -80,7 +80,9 @@ def rasterize(uv: np.ndarray, z: np.ndarray, faces: np.ndarray, size: tuple[int,
     if faces.ndim != 2 or faces.shape[1] != 3:
         raise MvcapInputError(f"rasterize: faces has shape {faces.shape}, expected (F, 3)")
     if len(faces) and (faces.min() < 0 or faces.max() >= uv.shape[0]):
-        raise MvcapInputError(f"rasterize: faces index vertices {faces.min()}..{faces.max()}, expected 0..{uv.shape[0] - 1}")
+        raise MvcapInputError(
+            f"rasterize: faces index vertices {faces.min()}..{faces.max()}, expected 0..{uv.shape[0] - 1}"
+        )
     W, H = (int(s) for s in size)
     ok = np.isfinite(uv).all(axis=1) & np.isfinite(z) & (z >= NEAR_M)
     x0, y0, x1, y1 = _box(uv[ok], W, H)
@@ -91,8 +93,13 @@ def rasterize(uv: np.ndarray, z: np.ndarray, faces: np.ndarray, size: tuple[int,
     if bw and bh and len(faces):
         invz = np.where(ok, 1.0 / np.where(ok, z, 1.0), -1.0)
         _raster_kernel(
-            np.ascontiguousarray(uv[:, 0] - x0), np.ascontiguousarray(uv[:, 1] - y0), invz,
-            np.ascontiguousarray(faces, dtype=np.int32), face, bary, invz_buf,
+            np.ascontiguousarray(uv[:, 0] - x0),
+            np.ascontiguousarray(uv[:, 1] - y0),
+            invz,
+            np.ascontiguousarray(faces, dtype=np.int32),
+            face,
+            bary,
+            invz_buf,
         )
     with np.errstate(divide="ignore"):
         depth = np.where(face >= 0, 1.0 / invz_buf, np.inf).astype(np.float32)

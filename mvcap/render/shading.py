@@ -12,23 +12,50 @@ from mvcap.errors import MvcapInputError
 
 MESH_RGB = (0.62, 0.74, 0.92)  # default mesh colour (light blue)
 #: one colour per person of a ``--person all`` run (person id modulo its length); far apart in hue
-PERSON_PALETTE = ((0.95, 0.55, 0.20), (0.30, 0.80, 0.35), (0.85, 0.30, 0.80), (0.20, 0.75, 0.90), (0.95, 0.85, 0.20), (0.90, 0.25, 0.25))
+PERSON_PALETTE = (
+    (0.95, 0.55, 0.20),
+    (0.30, 0.80, 0.35),
+    (0.85, 0.30, 0.80),
+    (0.20, 0.75, 0.90),
+    (0.95, 0.85, 0.20),
+    (0.90, 0.25, 0.25),
+)
 
 # 24 distinct colours, one per SMPL joint (the argmax of the skinning weights).
 PART_PALETTE = np.array(
     [
-        (0.90, 0.90, 0.90), (0.12, 0.47, 0.71), (0.89, 0.10, 0.11), (0.60, 0.60, 0.60),
-        (0.65, 0.81, 0.89), (0.98, 0.60, 0.60), (0.80, 0.80, 0.50), (0.20, 0.63, 0.17),
-        (1.00, 0.50, 0.00), (0.55, 0.55, 0.80), (0.70, 0.87, 0.54), (0.99, 0.75, 0.44),
-        (0.42, 0.24, 0.60), (0.79, 0.70, 0.84), (0.69, 0.35, 0.16), (0.98, 0.85, 0.20),
-        (0.40, 0.76, 0.65), (0.99, 0.55, 0.38), (0.55, 0.63, 0.80), (0.91, 0.54, 0.76),
-        (0.65, 0.85, 0.33), (1.00, 0.85, 0.18), (0.90, 0.77, 0.58), (0.70, 0.70, 0.70),
+        (0.90, 0.90, 0.90),
+        (0.12, 0.47, 0.71),
+        (0.89, 0.10, 0.11),
+        (0.60, 0.60, 0.60),
+        (0.65, 0.81, 0.89),
+        (0.98, 0.60, 0.60),
+        (0.80, 0.80, 0.50),
+        (0.20, 0.63, 0.17),
+        (1.00, 0.50, 0.00),
+        (0.55, 0.55, 0.80),
+        (0.70, 0.87, 0.54),
+        (0.99, 0.75, 0.44),
+        (0.42, 0.24, 0.60),
+        (0.79, 0.70, 0.84),
+        (0.69, 0.35, 0.16),
+        (0.98, 0.85, 0.20),
+        (0.40, 0.76, 0.65),
+        (0.99, 0.55, 0.38),
+        (0.55, 0.63, 0.80),
+        (0.91, 0.54, 0.76),
+        (0.65, 0.85, 0.33),
+        (1.00, 0.85, 0.18),
+        (0.90, 0.77, 0.58),
+        (0.70, 0.70, 0.70),
     ],
     dtype=np.float32,
 )
 
 
-def headlight(vertices: np.ndarray, normals: np.ndarray, camera_center: np.ndarray, ambient: float = 0.25) -> np.ndarray:
+def headlight(
+    vertices: np.ndarray, normals: np.ndarray, camera_center: np.ndarray, ambient: float = 0.25
+) -> np.ndarray:
     """(N,) float32 Lambert intensity in [ambient, 1] with the light at the camera.
 
     vertices, normals: (N, 3) world frame (metres, unit vectors). camera_center:

@@ -39,7 +39,9 @@ class VideoSink:
         self._queue: queue.Queue = queue.Queue(maxsize=queue_size)
         self._error: BaseException | None = None
         self.frames = 0
-        self._thread = threading.Thread(target=self._work, args=(fps, crf), daemon=True, name=f"encode-{self.path.name}")
+        self._thread = threading.Thread(
+            target=self._work, args=(fps, crf), daemon=True, name=f"encode-{self.path.name}"
+        )
         self._thread.start()
 
     def _frames(self):

@@ -41,8 +41,15 @@ def _sync_error_ms(table: SyncTable) -> np.ndarray:
     return np.round(1000 * table.dt, 6)
 
 
-def quality(table: SyncTable, detections: dict[str, Detections], tri: Triangulation, result: SmplResult, warnings: list[str],
-            stature_m: float | None = None, fit_record: dict | None = None) -> dict:
+def quality(
+    table: SyncTable,
+    detections: dict[str, Detections],
+    tri: Triangulation,
+    result: SmplResult,
+    warnings: list[str],
+    stature_m: float | None = None,
+    fit_record: dict | None = None,
+) -> dict:
     """The numbers a lab reads first, per camera and overall. ``stature_m``: the fitted body's standing height
     in the rest pose (metres, :meth:`mvcap.body.BodyModel.stature` of its betas), None when not known.
     ``fit_record``: run.json's fit stage (what the pose of unseen joints came from, :func:`mvcap.fit.evidence.pose_source`).
@@ -68,7 +75,9 @@ def quality(table: SyncTable, detections: dict[str, Detections], tri: Triangulat
             "missing_frames": int((table.source_index[:, v] < 0).sum()),
             "swaps_fixed": int(tri.swapped[:, v].sum()),
             "median_reproj_error_px": _nanmedian(result.reproj_error_px[:, v]),
-            "p95_reproj_error_px": _f(np.nanpercentile(result.reproj_error_px[:, v], 95)) if np.isfinite(result.reproj_error_px[:, v]).any() else None,
+            "p95_reproj_error_px": _f(np.nanpercentile(result.reproj_error_px[:, v], 95))
+            if np.isfinite(result.reproj_error_px[:, v]).any()
+            else None,
         }
     valid = np.asarray(result.valid, bool)
     check = check_fit(result.reproj_error_px, tri.reproj_error_px, names, valid)
@@ -145,8 +154,16 @@ def opensim_section(opensim_dir, smpl_npz) -> str:
     if (d / "marker_errors.sto").is_file():
         err = read_storage(d / "marker_errors.sto")
         plots.append(
-            line_plot({k: (err.time, 1000 * err.column(f"marker_error_{k}")) for k in ("RMS", "max") if f"marker_error_{k}" in err.labels},
-                      "OpenSim IK marker error per frame", "time (s)", "error (mm)")
+            line_plot(
+                {
+                    k: (err.time, 1000 * err.column(f"marker_error_{k}"))
+                    for k in ("RMS", "max")
+                    if f"marker_error_{k}" in err.labels
+                },
+                "OpenSim IK marker error per frame",
+                "time (s)",
+                "error (mm)",
+            )
         )
     return (
         "<h2>OpenSim</h2><p>Inverse kinematics of the scaled full-body model (opensim/model_scaled.osim) over the trial: "
@@ -154,25 +171,52 @@ def opensim_section(opensim_dir, smpl_npz) -> str:
     )
 
 
-def report_html(q: dict, table: SyncTable, detections: dict[str, Detections], result: SmplResult, extra_html: str = "") -> str:
+def report_html(
+    q: dict, table: SyncTable, detections: dict[str, Detections], result: SmplResult, extra_html: str = ""
+) -> str:
     """One HTML page with inline SVG plots; no external files or scripts. ``extra_html``: sections appended (OpenSim)."""
     t = np.asarray(result.frame_times)
     names = list(result.camera_names)
     plots = [
-        line_plot({n: (t, result.reproj_error_px[:, v]) for v, n in enumerate(names)}, "Reprojection error of the fitted body per camera", "time (s)", "median error (px)"),
         line_plot(
-            {n: (detections[n].times, np.where(detections[n].present, detections[n].keypoints[..., 2].mean(-1), np.nan)) for n in names},
-            "Detection confidence per camera (mean over keypoints)", "time (s)", "confidence",
+            {n: (t, result.reproj_error_px[:, v]) for v, n in enumerate(names)},
+            "Reprojection error of the fitted body per camera",
+            "time (s)",
+            "median error (px)",
         ),
-        line_plot({n: (table.times, _sync_error_ms(table)[:, v]) for v, n in enumerate(names)}, "Sync: |Δt| between each output frame and the camera frame used",
-                  "time (s)", "|Δt| (ms)", y_floor=0.0),
+        line_plot(
+            {
+                n: (
+                    detections[n].times,
+                    np.where(detections[n].present, detections[n].keypoints[..., 2].mean(-1), np.nan),
+                )
+                for n in names
+            },
+            "Detection confidence per camera (mean over keypoints)",
+            "time (s)",
+            "confidence",
+        ),
+        line_plot(
+            {n: (table.times, _sync_error_ms(table)[:, v]) for v, n in enumerate(names)},
+            "Sync: |Δt| between each output frame and the camera frame used",
+            "time (s)",
+            "|Δt| (ms)",
+            y_floor=0.0,
+        ),
     ]
     ang = joint_angles(np.where(result.valid[:, None], result.poses, np.nan))
     for joint in ("hip", "knee", "ankle", "shoulder", "elbow"):
         plots.append(
             line_plot(
-                {f"{side} {c}": (t, ang[f"{side}_{joint}"][:, i]) for side in ("left", "right") for i, c in enumerate(("flexion", "ab/adduction", "rotation"))},
-                f"{joint.capitalize()} angles", "time (s)", "degrees", bands=guessed_bands(q.get("unseen"), joint, result.mocap_framerate),
+                {
+                    f"{side} {c}": (t, ang[f"{side}_{joint}"][:, i])
+                    for side in ("left", "right")
+                    for i, c in enumerate(("flexion", "ab/adduction", "rotation"))
+                },
+                f"{joint.capitalize()} angles",
+                "time (s)",
+                "degrees",
+                bands=guessed_bands(q.get("unseen"), joint, result.mocap_framerate),
             )
         )
     rows = "".join(
@@ -197,13 +241,13 @@ def report_html(q: dict, table: SyncTable, detections: dict[str, Detections], re
 <style>body{{font-family:sans-serif;margin:0 auto;padding:12px;max-width:1000px}} .scroll{{overflow-x:auto}} table{{border-collapse:collapse}} td,th{{border:1px solid #ccc;padding:3px 8px;text-align:right}} td:first-child,th:first-child{{text-align:left}} svg{{display:block;margin:12px 0;width:100%;max-width:760px;height:auto}}</style>
 </head><body>
 <h1>mvcap quality report</h1>
-{status}<p>mvcap {escape(q['mvcap_version'])}, {escape(q['created'])}. {q['frames']} frames at {q['fps']:.3f} fps ({q['duration_s']:.2f} s), {q['valid_frames']} fitted;
-median reprojection error {_fmt(q['median_reproj_error_px'], '.2f')} px; jitter {_fmt(q['jitter_m_s2'], '.2f')} m/s²; up axis {escape(q['up_axis'])}; body model {escape(q['body_model'])}, stature {_fmt(q.get('stature_m'), '.3f')} m.</p>
+{status}<p>mvcap {escape(q["mvcap_version"])}, {escape(q["created"])}. {q["frames"]} frames at {q["fps"]:.3f} fps ({q["duration_s"]:.2f} s), {q["valid_frames"]} fitted;
+median reprojection error {_fmt(q["median_reproj_error_px"], ".2f")} px; jitter {_fmt(q["jitter_m_s2"], ".2f")} m/s²; up axis {escape(q["up_axis"])}; body model {escape(q["body_model"])}, stature {_fmt(q.get("stature_m"), ".3f")} m.</p>
 <h2>Cameras</h2>
 <div class="scroll"><table><tr><th>camera</th><th>frames with person</th><th>mean confidence</th><th>sync offset (s)</th><th>max |Δt| (ms)</th><th>missing frames</th><th>swaps fixed</th><th>median reproj (px)</th><th>p95 reproj (px)</th></tr>{rows}</table></div>
 <h2>Warnings</h2><ul>{warnings}</ul>
 <h2>Plots</h2>
-{''.join(plots)}
+{"".join(plots)}
 <p>Joint angles: Cardan angles of SMPL's local rotations (flexion first), signs mirrored so positive means the same motion on both sides; shoulders measured from the T-pose.
 Shaded bands (unseen: pose guessed): frames in which that joint or the one below it (which its angle turns) was unseen by two views for {unseen_min} or more frames, so the angle is not measured (quality.json's <code>unseen</code>).</p>
 {extra_html}
@@ -223,7 +267,12 @@ def guessed_bands(unseen: dict | None, joint: str, fps: float) -> list[tuple[flo
         return []
     names = {f"{side}_{j}" for side in ("left", "right") for j in (joint, _CHILD[joint])}
     half = 0.5 / float(fps)
-    spans = sorted((r["start_s"] - half, r["end_s"] + half) for e in unseen.get("joints", []) if e["joint"] in names for r in e["ranges"])
+    spans = sorted(
+        (r["start_s"] - half, r["end_s"] + half)
+        for e in unseen.get("joints", [])
+        if e["joint"] in names
+        for r in e["ranges"]
+    )
     merged: list[tuple[float, float]] = []
     for a, b in spans:
         if merged and a <= merged[-1][1]:
@@ -279,7 +328,10 @@ def write_report(run_path, warnings: list[str]) -> tuple[str, str]:
     tri = Triangulation.load(run / "triangulation.npz")
     q = quality(table, detections, tri, result, warnings, _stature(run, result), _fit_record(run))
     atomic_write_json(run / "quality.json", q)
-    atomic_write_text(run / "report.html", report_html(q, table, detections, result, opensim_section(run / "opensim", run / "smpl.npz")))
+    atomic_write_text(
+        run / "report.html",
+        report_html(q, table, detections, result, opensim_section(run / "opensim", run / "smpl.npz")),
+    )
     return str(run / "quality.json"), str(run / "report.html")
 
 

@@ -89,7 +89,8 @@ class FitCheck:
         """One line naming the cameras and frames at fault (only meaningful when suspect)."""
         tri = f"{self.tri_px:.1f} px" if self.tri_px is not None else "no value"
         cams = "; ".join(
-            f"{n} {c['fit_px']:.0f} px (triangulation {c['tri_px']:.0f} px)" + (f" in frames {_ranges_text(c['frames'])} (from 0)" if c["frames"] else "")
+            f"{n} {c['fit_px']:.0f} px (triangulation {c['tri_px']:.0f} px)"
+            + (f" in frames {_ranges_text(c['frames'])} (from 0)" if c["frames"] else "")
             if c["tri_px"] is not None
             else f"{n} {c['fit_px']:.0f} px"
             for n, c in self.cameras.items()

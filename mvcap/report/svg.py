@@ -32,8 +32,16 @@ def tick_label(t: float) -> str:
     return "0" if text in ("-0", "0") else text
 
 
-def line_plot(series: dict[str, tuple[np.ndarray, np.ndarray]], title: str, xlabel: str, ylabel: str, size: tuple[int, int] = (640, 230),
-              y_floor: float | None = None, bands: list[tuple[float, float]] | None = None, band_label: str = "unseen: pose guessed") -> str:
+def line_plot(
+    series: dict[str, tuple[np.ndarray, np.ndarray]],
+    title: str,
+    xlabel: str,
+    ylabel: str,
+    size: tuple[int, int] = (640, 230),
+    y_floor: float | None = None,
+    bands: list[tuple[float, float]] | None = None,
+    band_label: str = "unseen: pose guessed",
+) -> str:
     """series: {label: (x (N,), y (N,))}. Returns an inline SVG element, ``size`` (width, height) user units
     scaled to the page's width. ``y_floor``: the y axis starts no lower than that (0 for a quantity that
     cannot be negative). Values that differ by less than 1e-9 (or a billionth of their size: float noise) are drawn as a
@@ -75,11 +83,15 @@ def line_plot(series: dict[str, tuple[np.ndarray, np.ndarray]], title: str, xlab
         xx = X(t)
         out.append(f'<text x="{xx:.1f}" y="{top + ph + 15}" text-anchor="middle">{tick_label(t)}</text>')
     out.append(f'<text x="{left + pw / 2}" y="{height - 6}" text-anchor="middle">{escape(xlabel)}</text>')
-    out.append(f'<text x="14" y="{top + ph / 2}" transform="rotate(-90 14 {top + ph / 2})" text-anchor="middle">{escape(ylabel)}</text>')
+    out.append(
+        f'<text x="14" y="{top + ph / 2}" transform="rotate(-90 14 {top + ph / 2})" text-anchor="middle">{escape(ylabel)}</text>'
+    )
     for a, b in bands or ():
         xa, xb = float(np.clip(X(a), left, left + pw)), float(np.clip(X(b), left, left + pw))
-        out.append(f'<rect class="band" x="{xa:.1f}" y="{top}" width="{max(xb - xa, 1.0):.1f}" height="{ph}" fill="#999" fill-opacity="0.25">'
-                   f'<title>{escape(band_label)}: {tick_label(a)} to {tick_label(b)}</title></rect>')
+        out.append(
+            f'<rect class="band" x="{xa:.1f}" y="{top}" width="{max(xb - xa, 1.0):.1f}" height="{ph}" fill="#999" fill-opacity="0.25">'
+            f"<title>{escape(band_label)}: {tick_label(a)} to {tick_label(b)}</title></rect>"
+        )
     for i, (label, (x, y)) in enumerate(series.items()):
         colour = PALETTE[i % len(PALETTE)]
         x, y = np.asarray(x, float), np.asarray(y, float)
@@ -90,7 +102,9 @@ def line_plot(series: dict[str, tuple[np.ndarray, np.ndarray]], title: str, xlab
                 pts = " ".join(f"{a:.1f},{b:.1f}" for a, b in zip(X(x[r]), Y(y[r])))
                 out.append(f'<polyline fill="none" stroke="{colour}" stroke-width="1.5" points="{pts}"/>')
         ly = top + 12 + 16 * i
-        out.append(f'<line x1="{left + pw + 12}" x2="{left + pw + 30}" y1="{ly - 4}" y2="{ly - 4}" stroke="{colour}" stroke-width="2"/>')
+        out.append(
+            f'<line x1="{left + pw + 12}" x2="{left + pw + 30}" y1="{ly - 4}" y2="{ly - 4}" stroke="{colour}" stroke-width="2"/>'
+        )
         out.append(f'<text x="{left + pw + 34}" y="{ly}">{escape(label)}</text>')
     if bands:  # its legend on the title line, right-aligned over the plot (the series' legend column is too narrow)
         out.append(f'<rect x="{left + pw - 150}" y="8" width="18" height="10" fill="#999" fill-opacity="0.25"/>')

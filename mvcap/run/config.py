@@ -35,21 +35,31 @@ class SyncSettings:
     """The sync stage's part of a run. offsets: CAM -> seconds, overriding the calibration's time offsets
     (``--offset``); fps: output frame rate (None: the slowest camera's, or the keypoint files' times; ``--fps``)."""
 
-    offsets: dict[str, float] = _setting(factory=dict, flag=Flag(shared="offset", commands=_ALL, parse="assignments:float"))
+    offsets: dict[str, float] = _setting(
+        factory=dict, flag=Flag(shared="offset", commands=_ALL, parse="assignments:float")
+    )
     fps: float | None = _setting(None, flag=Flag(shared="fps", commands=_ALL))
 
     def __post_init__(self) -> None:
         fps = self.fps
-        if fps is not None and (isinstance(fps, bool) or not isinstance(fps, (int, float)) or not (np.isfinite(fps) and fps > 0)):
+        if fps is not None and (
+            isinstance(fps, bool) or not isinstance(fps, (int, float)) or not (np.isfinite(fps) and fps > 0)
+        ):
             raise MvcapInputError(
                 f"--fps {fps:g} (sync.fps): expected a positive frame rate (leave --fps out for the default: the slowest camera's rate, "
-                "or the keypoint NPZ's times)" if isinstance(fps, (int, float)) else f"sync.fps = {str(fps)[:60]}: expected a positive frame rate or null"
+                "or the keypoint NPZ's times)"
+                if isinstance(fps, (int, float))
+                else f"sync.fps = {str(fps)[:60]}: expected a positive frame rate or null"
             )
         if not isinstance(self.offsets, dict):
-            raise MvcapInputError(f"sync.offsets = {str(self.offsets)[:60]}: expected a mapping of camera names to seconds")
+            raise MvcapInputError(
+                f"sync.offsets = {str(self.offsets)[:60]}: expected a mapping of camera names to seconds"
+            )
         for cam, s in self.offsets.items():
             if isinstance(s, bool) or not isinstance(s, (int, float)) or not np.isfinite(s):
-                raise MvcapInputError(f"--offset {str(cam)[:40]}={str(s)[:40]} (sync.offsets): expected a finite number of seconds")
+                raise MvcapInputError(
+                    f"--offset {str(cam)[:40]}={str(s)[:40]} (sync.offsets): expected a finite number of seconds"
+                )
 
 
 @dataclass(frozen=True)
@@ -64,17 +74,26 @@ class EstimatorSettings:
     weights: Path | None = _setting(Path("default"), flag=Flag(shared="estimator", none="none"))
     batch_size: int = _setting(16, flag=Flag(shared="batch_size"))
     device: str = _setting("cpu", flag=Flag(shared="device"))
-    bf16: bool = _setting(False, flag=Flag("Run the estimator's CNNs under bfloat16 autocast (same accuracy, see bench/RESULTS.md).", "--bf16"))
-    only: bool = _setting(False, flag=Flag(
-        "Report the estimator's output as the result, without fitting: the fast path, and the way to judge the estimator on your data.",
-        "--estimator-only"))
+    bf16: bool = _setting(
+        False,
+        flag=Flag("Run the estimator's CNNs under bfloat16 autocast (same accuracy, see bench/RESULTS.md).", "--bf16"),
+    )
+    only: bool = _setting(
+        False,
+        flag=Flag(
+            "Report the estimator's output as the result, without fitting: the fast path, and the way to judge the estimator on your data.",
+            "--estimator-only",
+        ),
+    )
 
     def __post_init__(self) -> None:
         weights = self.weights
         if weights is not None and (not isinstance(weights, Path) or str(weights).strip().lower() == "none"):
             object.__setattr__(self, "weights", None if str(weights).strip().lower() == "none" else Path(weights))
         if isinstance(self.batch_size, bool) or not isinstance(self.batch_size, int) or self.batch_size < 1:
-            raise MvcapInputError(f"--batch-size {self.batch_size} (estimator.batch_size): expected a whole number of frames, at least 1")
+            raise MvcapInputError(
+                f"--batch-size {self.batch_size} (estimator.batch_size): expected a whole number of frames, at least 1"
+            )
 
 
 @dataclass(frozen=True)
@@ -89,14 +108,27 @@ class FitSettings:
 
     refine: bool = _setting(True, flag=Flag(shared="refine"))
     filter: Literal[FILTERS] = _setting("none", flag=Flag(shared="fit_filter"))
-    up: str | None = _setting(None, flag=Flag(
-        "The world's up axis (+x, -x, +y, -y, +z, -z); auto: found from the cameras, the person and the floor (run.json records the evidence).",
-        "--up", none="auto"))
+    up: str | None = _setting(
+        None,
+        flag=Flag(
+            "The world's up axis (+x, -x, +y, -y, +z, -z); auto: found from the cameras, the person and the floor (run.json records the evidence).",
+            "--up",
+            none="auto",
+        ),
+    )
     body_model: Path | None = _setting(None, flag=Flag(shared="body_model"))
-    pose_prior: Path | None = _setting(None, flag=Flag("SMPLify GMM pose prior (gmm_08.pkl); default: built-in joint limits.", "--pose-prior"))
-    solver: RefineConfig = _setting(RefineConfig(), flags={"calibrate_keypoints": Flag(
-        "Estimate per-keypoint offsets and segment scales of this detector on this subject (kept when they explain the 3D markedly better).",
-        "--keypoint-calibration/--no-keypoint-calibration")})
+    pose_prior: Path | None = _setting(
+        None, flag=Flag("SMPLify GMM pose prior (gmm_08.pkl); default: built-in joint limits.", "--pose-prior")
+    )
+    solver: RefineConfig = _setting(
+        RefineConfig(),
+        flags={
+            "calibrate_keypoints": Flag(
+                "Estimate per-keypoint offsets and segment scales of this detector on this subject (kept when they explain the 3D markedly better).",
+                "--keypoint-calibration/--no-keypoint-calibration",
+            )
+        },
+    )
 
     def __post_init__(self) -> None:
         check_choice(self.filter, get_type_hints(FitSettings)["filter"], "--filter", "fit.filter")
@@ -108,7 +140,9 @@ class FitSettings:
             except MvcapInputError:
                 known = False
             if not known:
-                raise MvcapInputError(f"--up {str(self.up)[:60]} (fit.up): expected +x, -x, +y, -y, +z or -z (or auto to find it from the data)")
+                raise MvcapInputError(
+                    f"--up {str(self.up)[:60]} (fit.up): expected +x, -x, +y, -y, +z or -z (or auto to find it from the data)"
+                )
         for name in ("body_model", "pose_prior"):
             value = getattr(self, name)
             if value is not None and not isinstance(value, Path):
@@ -153,17 +187,29 @@ class RunConfig:
     calib_checks: bool = _setting(True, flag=Flag(shared="calib_checks", commands=_ALL))
     person: str = _setting("auto", flag=Flag(shared="person", commands=_ALL))
     sync: SyncSettings = SyncSettings()
-    detect: DetectConfig = _setting(DetectConfig(), flags={
-        "tracking": Flag(shared="tracking", commands=_ALL), "num_threads": Flag(shared="threads", commands=_ALL),
-        "max_people": Flag(shared="max_people", commands=_ALL)})
+    detect: DetectConfig = _setting(
+        DetectConfig(),
+        flags={
+            "tracking": Flag(shared="tracking", commands=_ALL),
+            "num_threads": Flag(shared="threads", commands=_ALL),
+            "max_people": Flag(shared="max_people", commands=_ALL),
+        },
+    )
     triangulate: TriangulationConfig = TriangulationConfig()
     fit: FitSettings = FitSettings()
     estimator: EstimatorSettings = EstimatorSettings()
     exports: tuple[str, ...] = _setting(DEFAULT_EXPORTS, flag=Flag(shared="export", parse="csv"))
-    force: bool = _setting(False, flag=Flag(
-        "Redo every stage even if its inputs are unchanged, and replace a run of other inputs in OUT.", "--force", commands=("run", "detect")))
-    until: Literal[STAGES] | None = _setting(None, flag=Flag(
-        "Stop after this stage (default: all).", "--until", commands=("run",)))
+    force: bool = _setting(
+        False,
+        flag=Flag(
+            "Redo every stage even if its inputs are unchanged, and replace a run of other inputs in OUT.",
+            "--force",
+            commands=("run", "detect"),
+        ),
+    )
+    until: Literal[STAGES] | None = _setting(
+        None, flag=Flag("Stop after this stage (default: all).", "--until", commands=("run",))
+    )
 
     def __post_init__(self) -> None:
         if self.calib is None:
@@ -180,17 +226,27 @@ class RunConfig:
         hints = get_type_hints(RunConfig)
         check_choice(self.until, hints["until"], "--until", "until")
         if self.units is not None and self.units not in UNITS:
-            raise MvcapInputError(f"--units {self.units[:20]} (units): unknown unit (expected one of {', '.join(UNITS)})")
+            raise MvcapInputError(
+                f"--units {self.units[:20]} (units): unknown unit (expected one of {', '.join(UNITS)})"
+            )
         if not is_person_choice(self.person):
-            raise MvcapInputError(f"--person {self.person[:60]} (person): expected auto, all or a person's id (a whole number, as run.json's detect stage lists the people)")
+            raise MvcapInputError(
+                f"--person {self.person[:60]} (person): expected auto, all or a person's id (a whole number, as run.json's detect stage lists the people)"
+            )
         if self.person == PERSON_ALL and self.keypoints is None and self.detect.max_people < 2:
-            raise MvcapInputError("--person all reconstructs everyone in view: it needs --max-people 2 or more (--max-people 1 tracks one person per view)")
+            raise MvcapInputError(
+                "--person all reconstructs everyone in view: it needs --max-people 2 or more (--max-people 1 tracks one person per view)"
+            )
         unknown = sorted(set(self.exports) - set(EXPORTS))
         if unknown:
-            raise MvcapInputError(f"--export {','.join(unknown)[:60]} (exports): unknown format (expected a comma-separated list of {', '.join(EXPORTS)})")
+            raise MvcapInputError(
+                f"--export {','.join(unknown)[:60]} (exports): unknown format (expected a comma-separated list of {', '.join(EXPORTS)})"
+            )
         est = self.estimator
         if est.only and est.weights is None:
-            raise MvcapInputError("--estimator-only (estimator.only) reports the estimator's output: it cannot go with --estimator none")
+            raise MvcapInputError(
+                "--estimator-only (estimator.only) reports the estimator's output: it cannot go with --estimator none"
+            )
         if not self.videos and self.keypoints is None:
             raise MvcapInputError("no videos given (expected one video per camera, or --keypoints DIR with --fps)")
 
@@ -204,14 +260,26 @@ class RunConfig:
         path = lambda p: str(p) if p is not None else None  # noqa: E731
         fit = self.fit
         return {
-            "calib": path(self.calib), "out": path(self.out), "videos": [str(v) for v in self.videos],
-            "keypoints": path(self.keypoints), "keypoint_set": self.keypoint_set, "mapping": dict(self.mapping),
-            "units": self.units, "calib_checks": self.calib_checks, "person": self.person,
+            "calib": path(self.calib),
+            "out": path(self.out),
+            "videos": [str(v) for v in self.videos],
+            "keypoints": path(self.keypoints),
+            "keypoint_set": self.keypoint_set,
+            "mapping": dict(self.mapping),
+            "units": self.units,
+            "calib_checks": self.calib_checks,
+            "person": self.person,
             "sync": {"offsets": dict(self.sync.offsets), "fps": self.sync.fps},
             "detect": asdict(self.detect),
             "triangulate": asdict(self.triangulate),
-            "fit": {"refine": fit.refine, "filter": fit.filter, "up": fit.up or "auto", "body_model": path(fit.body_model),
-                    "pose_prior": path(fit.pose_prior), **asdict(fit.solver)},
+            "fit": {
+                "refine": fit.refine,
+                "filter": fit.filter,
+                "up": fit.up or "auto",
+                "body_model": path(fit.body_model),
+                "pose_prior": path(fit.pose_prior),
+                **asdict(fit.solver),
+            },
             "estimator": {**asdict(self.estimator), "weights": path(self.estimator.weights)},
             "exports": list(self.exports),
         }
@@ -248,7 +316,12 @@ def flag_table() -> list[dict]:
 
 
 #: the sections of a ``--config`` file (and of ``SECTION.KEY=VALUE`` overrides) and the dataclass that reads each
-_SECTIONS = {"sync": SyncSettings, "detect": DetectConfig, "triangulate": TriangulationConfig, "estimator": EstimatorSettings}
+_SECTIONS = {
+    "sync": SyncSettings,
+    "detect": DetectConfig,
+    "triangulate": TriangulationConfig,
+    "estimator": EstimatorSettings,
+}
 
 
 def config_keys() -> dict[str, tuple[str, ...]]:
@@ -263,11 +336,15 @@ def _fit_section(data, where: str) -> FitSettings:
     from mvcap.io.config import section, short_names
 
     if not isinstance(data, dict):
-        raise MvcapInputError(f"{where}: expected a mapping of keys to values (indented 'KEY: VALUE' lines, or {{KEY: VALUE}}), got {type(data).__name__}")
+        raise MvcapInputError(
+            f"{where}: expected a mapping of keys to values (indented 'KEY: VALUE' lines, or {{KEY: VALUE}}), got {type(data).__name__}"
+        )
     solver_keys = {f.name for f in fields(RefineConfig)}
     unknown = sorted(set(data) - solver_keys - set(_FIT_OWN_KEYS), key=str)
     if unknown:
-        raise MvcapInputError(f"{where}: unknown key(s) {short_names(unknown)} (expected some of: {', '.join(sorted({*solver_keys, *_FIT_OWN_KEYS}))})")
+        raise MvcapInputError(
+            f"{where}: unknown key(s) {short_names(unknown)} (expected some of: {', '.join(sorted({*solver_keys, *_FIT_OWN_KEYS}))})"
+        )
     own = {k: v for k, v in data.items() if k in _FIT_OWN_KEYS}
     if own.get("up") == "auto":
         own["up"] = None

@@ -51,12 +51,24 @@ def import_stage(run: RunDir, cfg: RunConfig, inputs: Inputs, key: str, outputs:
         save_detections(run.path, dets)
         for w in warnings:
             log(f"warning: {w}")
-        info.update(source="imported", frames=table.n_frames, keypoint_set=next(iter(dets.values())).keypoint_set, warnings=warnings)
+        info.update(
+            source="imported",
+            frames=table.n_frames,
+            keypoint_set=next(iter(dets.values())).keypoint_set,
+            warnings=warnings,
+        )
     log(f"detect: imported {table.n_frames} frames x {len(dets)} views from {cfg.keypoints}")
 
 
 def detect_stage(
-    run: RunDir, cfg: RunConfig, inputs: Inputs, keys: CacheKeys, table: SyncTable, outputs: list[str], log: Log, progress: Progress
+    run: RunDir,
+    cfg: RunConfig,
+    inputs: Inputs,
+    keys: CacheKeys,
+    table: SyncTable,
+    outputs: list[str],
+    log: Log,
+    progress: Progress,
 ) -> SyncTable:
     """The detect stage from the videos: the bundled detector on every synced frame (several people with
     ``--max-people`` > 1, then the one ``--person`` names; another ``--person`` of the same detections reuses
@@ -64,7 +76,10 @@ def detect_stage(
     d = cfg.detect
     old = run.stage("detect")
     reuse = (  # another --person of the same detections: only the choice is redone
-        d.max_people > 1 and not cfg.force and old.get("status") == "done" and old.get("people_key") == keys.people
+        d.max_people > 1
+        and not cfg.force
+        and old.get("status") == "done"
+        and old.get("people_key") == keys.people
         and not unreadable(run.file(PEOPLE_FILE))
     )
     with run.running("detect", keys.detect, outputs) as info:
@@ -80,10 +95,20 @@ def detect_stage(
                 frames = iter_synced_frames(inputs.videos, table)
                 on_frame = lambda t: bar.advance(1)  # noqa: E731
                 if d.max_people > 1:
-                    people_dets = detect_people_frames(frames, table.camera_names, table.times, detector, d.max_people, d.min_person_height,
-                                                       d.redetect_every, on_frame)
+                    people_dets = detect_people_frames(
+                        frames,
+                        table.camera_names,
+                        table.times,
+                        detector,
+                        d.max_people,
+                        d.min_person_height,
+                        d.redetect_every,
+                        on_frame,
+                    )
                 else:
-                    dets = detect_frames(frames, table.camera_names, table.times, detector, d.tracking, d.batch_frames, on_frame)
+                    dets = detect_frames(
+                        frames, table.camera_names, table.times, detector, d.tracking, d.batch_frames, on_frame
+                    )
                 undecoded, faults = frames.undecoded, frames.faults
         if not reuse:
             for f in faults:
@@ -100,10 +125,16 @@ def detect_stage(
         warnings = [f"decoding: {f}" for f in faults] + [
             f"camera '{n}': {len(fr)} frame(s) of the timeline could not be decoded (output frames {frame_spans(fr)}); they are "
             "missing frames of that view, the other cameras carry on"
-            for n, fr in undecoded.items() if fr
+            for n, fr in undecoded.items()
+            if fr
         ]
         warnings += lost_warnings(dets, table.fps, d.lost_warning_s, missing=table.source_index < 0)
-        for w in warnings[len(faults):]:  # the decoders' own messages were logged above
+        for w in warnings[len(faults) :]:  # the decoders' own messages were logged above
             log(f"warning: {w}")
-        info.update(source="blazepose", frames=table.n_frames, warnings=warnings, present={n: int(x.present.sum()) for n, x in dets.items()})
+        info.update(
+            source="blazepose",
+            frames=table.n_frames,
+            warnings=warnings,
+            present={n: int(x.present.sum()) for n, x in dets.items()},
+        )
     return table

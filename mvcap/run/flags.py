@@ -42,7 +42,9 @@ class Flag:
     none: str | None = None
 
 
-def setting(default: Any = MISSING, *, flag: Flag | None = None, flags: dict[str, Flag] | None = None, factory: Any = MISSING):
+def setting(
+    default: Any = MISSING, *, flag: Flag | None = None, flags: dict[str, Flag] | None = None, factory: Any = MISSING
+):
     """A dataclass field with its command-line :class:`Flag` (``flag``), or the flags of the keys of a section
     defined elsewhere (``flags``: section key -> Flag), in ``metadata``."""
     metadata = {"flag": flag} if flag is not None else {"flags": flags or {}}
@@ -72,10 +74,18 @@ def _flags_of(cls, prefix: tuple[str, ...] = ()) -> Iterator[tuple[tuple[str, ..
     have a :class:`Flag`, in field order; a section's are walked into (RefineConfig's keys sit in ``fit``)."""
     hints = get_type_hints(cls)
     for f in fields(cls):
-        default = f.default if f.default is not MISSING else f.default_factory() if f.default_factory is not MISSING else MISSING
+        default = (
+            f.default
+            if f.default is not MISSING
+            else f.default_factory()
+            if f.default_factory is not MISSING
+            else MISSING
+        )
         if "flag" in f.metadata:
             yield (*prefix, f.name), f.metadata["flag"], hints[f.name], default
-        section_prefix = prefix if prefix else (f.name,)  # a section within a section is written inline (fit: RefineConfig's keys)
+        section_prefix = (
+            prefix if prefix else (f.name,)
+        )  # a section within a section is written inline (fit: RefineConfig's keys)
         for key, flag in f.metadata.get("flags", {}).items():
             yield (*section_prefix, key), flag, get_type_hints(type(default))[key], getattr(default, key)
         if hasattr(default, "__dataclass_fields__") and not f.metadata.get("flags"):
@@ -114,9 +124,19 @@ def table_of(config_class) -> list[dict]:
     table = []
     for path, flag, hint, default in _flags_of(config_class):
         kind, repeatable = _cli_kind(hint, flag.parse)
-        table.append({
-            "path": list(path), "help": flag.help, "spelling": flag.spelling, "shared": flag.shared, "commands": list(flag.commands),
-            "parse": flag.parse, "none": flag.none, "kind": kind, "repeatable": repeatable, "choices": list(choices_of(hint)) or None,
-            "default": _cli_default(default, flag),
-        })
+        table.append(
+            {
+                "path": list(path),
+                "help": flag.help,
+                "spelling": flag.spelling,
+                "shared": flag.shared,
+                "commands": list(flag.commands),
+                "parse": flag.parse,
+                "none": flag.none,
+                "kind": kind,
+                "repeatable": repeatable,
+                "choices": list(choices_of(hint)) or None,
+                "default": _cli_default(default, flag),
+            }
+        )
     return table

@@ -36,7 +36,10 @@ class Inputs:
 
 
 def load_inputs(
-    video_paths: list[str | Path], calib_path: str | Path, mapping: dict[str, str] | None = None, units: str | None = None,
+    video_paths: list[str | Path],
+    calib_path: str | Path,
+    mapping: dict[str, str] | None = None,
+    units: str | None = None,
     calib_checks: bool = True,
 ) -> Inputs:
     """Load the calibration, match videos to cameras and check image sizes.
@@ -86,7 +89,9 @@ def validate_run(config: RunConfig) -> Validated:
     weights. Nothing is written. Raises MvcapInputError.
     """
     if config.keypoints is not None and not Path(config.keypoints).is_dir():
-        raise MvcapInputError(f"--keypoints {config.keypoints}: not a folder (expected one OpenPose JSON folder or CAM.npz per camera)")
+        raise MvcapInputError(
+            f"--keypoints {config.keypoints}: not a folder (expected one OpenPose JSON folder or CAM.npz per camera)"
+        )
     inputs = load_inputs(list(config.videos), config.calib, config.mapping, config.units, config.calib_checks)
     camera_offsets(inputs.rig, config.sync.offsets)
     if config.keypoints is not None:
@@ -139,7 +144,9 @@ def check_same_trial(config: RunConfig, run: RunDir, records: dict[str, dict]) -
     for role in sorted(set(old) | set(new)):
         if old.get(role) != new.get(role):
             what = role.replace("video:", "the video of camera ")
-            diff.append(f"{what} {'differs' if role in old and role in new else ('is new' if role in new else 'is gone')}")
+            diff.append(
+                f"{what} {'differs' if role in old and role in new else ('is new' if role in new else 'is gone')}"
+            )
     if diff:
         raise MvcapInputError(
             f"{run.path}: holds a run of other inputs ({'; '.join(diff)}); nothing was changed. "

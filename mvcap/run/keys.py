@@ -68,7 +68,9 @@ def input_records(config: RunConfig, run: RunDir, inputs: Inputs) -> dict[str, d
     return records
 
 
-def fingerprints(config: RunConfig, run: RunDir, records: dict[str, dict], body: BodyModel | None, weights: Path | None) -> Fingerprints:
+def fingerprints(
+    config: RunConfig, run: RunDir, records: dict[str, dict], body: BodyModel | None, weights: Path | None
+) -> Fingerprints:
     """The inputs' sha256 (``records``: :func:`input_records`) and, when the run reaches the fit, the body
     model's (``body``, loaded), the pose prior's and the estimator weights' (``weights``: resolved; None: none)."""
     inputs = {k: v["sha256"] for k, v in records.items()}
@@ -111,7 +113,14 @@ def cache_keys(config: RunConfig, prints: Fingerprints, detect_key: str | None =
 def _fit_parts(config: RunConfig, prints: Fingerprints, triangulate: str) -> dict:
     """What the fit's key covers: the triangulation's key, the body model, prior and estimator weights (sha256), and the fit's settings."""
     fit = config.fit
-    parts = {"up": triangulate, "body": prints.body, "prior": prints.prior, "refine": fit.refine, "fit": asdict(fit.solver), "filter": fit.filter}
+    parts = {
+        "up": triangulate,
+        "body": prints.body,
+        "prior": prints.prior,
+        "refine": fit.refine,
+        "fit": asdict(fit.solver),
+        "filter": fit.filter,
+    }
     if fit.up is not None:
         parts["up_axis"] = fit.up
     if prints.estimator is not None:

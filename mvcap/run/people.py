@@ -61,7 +61,13 @@ def load_everyone(run: RunDir, names: list[str]) -> dict[int, dict[str, Detectio
 
 
 def one_person(
-    people_dets: PeopleDetections, rig: Rig, person: str, run: RunDir, info: dict, log: Log, first: dict[str, Detections] | None = None
+    people_dets: PeopleDetections,
+    rig: Rig,
+    person: str,
+    run: RunDir,
+    info: dict,
+    log: Log,
+    first: dict[str, Detections] | None = None,
 ) -> dict[str, Detections]:
     """Associate the people found in every view (by the detector, or read from keypoint files) and keep the one
     ``person`` (``--person``) names: the run's one person-choice path. ``info`` (run.json's detect stage) gets
@@ -71,13 +77,20 @@ def one_person(
     names = list(people_dets.camera_names)
     kset = get_keypoint_set(people_dets.keypoint_set)
     people = associate_people(
-        rig, names, people_dets.candidates(), people_dets.times, flip=kset.flip_permutation, view_tracks=people_dets.view_tracks()
+        rig,
+        names,
+        people_dets.candidates(),
+        people_dets.times,
+        flip=kset.flip_permutation,
+        view_tracks=people_dets.view_tracks(),
     )
     chosen, record = pick_person(people, person)
     info.update(record)
     if person == PERSON_ALL:
         written = record["person"]["written"]
-        save_everyone(run, {pid: people_dets.person(people.index[n]) for n, pid in enumerate(people.ids) if pid in written})
+        save_everyone(
+            run, {pid: people_dets.person(people.index[n]) for n, pid in enumerate(people.ids) if pid in written}
+        )
     if chosen is None:
         log("people: nobody was seen in two views; keeping each view's first person")
         if first is not None:
@@ -89,7 +102,9 @@ def one_person(
     return people_dets.person(people.index[list(people.ids).index(chosen)])
 
 
-def run_people(root: RunDir, names: list[str], person_run: Callable[[int, Path, Path, dict], PersonRun], log: Log) -> dict:
+def run_people(
+    root: RunDir, names: list[str], person_run: Callable[[int, Path, Path, dict], PersonRun], log: Log
+) -> dict:
     """``--person all``: the stages after detection for every person, each in a run folder of its own,
     OUT/people/ID/ (run.json, sync.npz, detections/, triangulation.npz, smpl.npz, the exports,
     quality.json, report.html), made in a hidden folder beside it (``.ID.partial``, seeded from an
@@ -123,29 +138,41 @@ def run_people(root: RunDir, names: list[str], person_run: Callable[[int, Path, 
         record["written"].append(pid)
         record["folders"][str(pid)] = f"{PEOPLE_DIR}/{pid}"
         summaries[pid]["out"] = str(final)
-    stale = [root.file(f"{PEOPLE_DIR}/{p.name}") for p in folder.iterdir() if p.is_dir() and is_person_id(p.name) and int(p.name) not in everyone]
+    stale = [
+        root.file(f"{PEOPLE_DIR}/{p.name}")
+        for p in folder.iterdir()
+        if p.is_dir() and is_person_id(p.name) and int(p.name) not in everyone
+    ]
     if stale:
         for p in stale:
             shutil.rmtree(p)
         log(f"people: removed {', '.join(str(p) for p in stale)}: people of an earlier detection, not found this time")
     if not record["written"]:
-        raise MvcapInputError(f"{root.path}: --person all: no person could be reconstructed ({'; '.join(record['failed'].values())})")
+        raise MvcapInputError(
+            f"{root.path}: --person all: no person could be reconstructed ({'; '.join(record['failed'].values())})"
+        )
     root.record_people(record)
     log(f"people: wrote {', '.join(str(folder / str(p)) for p in record['written'])}")
     status = "suspect" if any(s.get("status") == "suspect" for s in summaries.values()) else "ok"
     return {"people": {str(p): s for p, s in summaries.items()}, "status": status}
 
 
-def seed_person(root: RunDir, child: RunDir, pid: int, dets: dict[str, Detections], key: str, config: RunConfig) -> None:
+def seed_person(
+    root: RunDir, child: RunDir, pid: int, dets: dict[str, Detections], key: str, config: RunConfig
+) -> None:
     """Person ``pid``'s run folder ``child``: ``root``'s inputs, calibration and first stages (:meth:`RunDir.seed_from`),
     the person's settings (``config``), a detect stage of the person's detections (cache ``key``: the root's detect key
     and the id), and sync.npz and detections/ written; run.json saved."""
-    child.seed_from(root, ("inputs", "sync"), {"id": pid, "of": str(root.path), "rule": PERSON_ALL_RULE},
-                    config=config.to_mapping())
+    child.seed_from(
+        root, ("inputs", "sync"), {"id": pid, "of": str(root.path), "rule": PERSON_ALL_RULE}, config=config.to_mapping()
+    )
     detect = copy.deepcopy(root.stage("detect"))
-    detect.update(key=key, person={"rule": PERSON_ALL_RULE, "requested": PERSON_ALL, "chosen": pid},
-                  outputs=[f"{DETECTIONS_DIR}/{n}.npz" for n in dets] + ["sync.npz"],
-                  present={n: int(d.present.sum()) for n, d in dets.items()})
+    detect.update(
+        key=key,
+        person={"rule": PERSON_ALL_RULE, "requested": PERSON_ALL, "chosen": pid},
+        outputs=[f"{DETECTIONS_DIR}/{n}.npz" for n in dets] + ["sync.npz"],
+        present={n: int(d.present.sum()) for n, d in dets.items()},
+    )
     child.set_stage("detect", detect)
     with atomic_path(child.path / "sync.npz") as tmp:
         shutil.copyfile(root.file("sync.npz"), tmp)
@@ -168,8 +195,10 @@ def drop_other_mode(run: RunDir, person: str, log: Log) -> None:
                 removed.append(name)
         run.forget(_ROOT_RESULTS, exports=True)
         if removed:
-            log(f"people: removed {', '.join(removed)}: the results of an earlier run of one person in {run.path} "
-                "(--person all writes one run folder per person, under people/)")
+            log(
+                f"people: removed {', '.join(removed)}: the results of an earlier run of one person in {run.path} "
+                "(--person all writes one run folder per person, under people/)"
+            )
         return
     folder = run.file(PEOPLE_DIR)
     if folder.is_dir():
@@ -186,8 +215,10 @@ def drop_other_mode(run: RunDir, person: str, log: Log) -> None:
         removed.append(EVERYONE_DIR)
     run.forget_people()
     if removed:
-        log(f"people: removed {', '.join(removed)}: the results of an earlier --person all run in {run.path} "
-            f"(--person {person} writes one result, at the root)")
+        log(
+            f"people: removed {', '.join(removed)}: the results of an earlier --person all run in {run.path} "
+            f"(--person {person} writes one result, at the root)"
+        )
 
 
 def _remove(path: Path) -> bool:

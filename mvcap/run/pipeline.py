@@ -34,7 +34,15 @@ from mvcap.export.registry import EXPORT_FILES, EXPORT_FORMATS
 from mvcap.export.smpl_npz import load_smpl_npz, save_smpl_npz
 from mvcap.fit.evidence import unseen_record, unseen_warnings
 from mvcap.fit.refine import evaluation_budget
-from mvcap.fit.stage import FitStart, SequenceFitSettings, choose_up_axis, estimator_start, fit_sequence, gate_warning, make_result
+from mvcap.fit.stage import (
+    FitStart,
+    SequenceFitSettings,
+    choose_up_axis,
+    estimator_start,
+    fit_sequence,
+    gate_warning,
+    make_result,
+)
 from mvcap.geometry.triangulation import Triangulation, triangulate_sequence
 from mvcap.io.rundir import PEOPLE_DIR, PERSON_ALL, RunDir, key_of
 from mvcap.io.timeline import SyncTable
@@ -65,8 +73,13 @@ class Pipeline:
             log(f"note: {self.inputs.rig.source}: {note}")
         self.run = RunDir.open(config.out)
         self.run.check_inside(self._written())  # no link out of the run folder on the way to what the run writes
-        self.body, self._weights = checked.body, checked.weights  # body: the body model (None when the run stops before the fit)
-        self._estimator = checked.estimator  # (network, EstimatorConfig) loaded once by validate_run; None: no estimator
+        self.body, self._weights = (
+            checked.body,
+            checked.weights,
+        )  # body: the body model (None when the run stops before the fit)
+        self._estimator = (
+            checked.estimator
+        )  # (network, EstimatorConfig) loaded once by validate_run; None: no estimator
         self._records = input_records(config, self.run, self.inputs)
         check_same_trial(config, self.run, self._records)
         self._prints = fingerprints(config, self.run, self._records, self.body, self._weights)
@@ -75,8 +88,18 @@ class Pipeline:
     def _written(self) -> list[str]:
         """What the stages write or remove in the run folder (relative paths), checked before the first stage:
         the stage outputs, every export, and ``--person all``'s people/ folders."""
-        names = ["sync.npz", DETECTIONS_DIR, *(f"{DETECTIONS_DIR}/{n}.npz" for n in self.inputs.rig.names), PEOPLE_FILE, EVERYONE_DIR,
-                 "triangulation.npz", "smpl.npz", *EXPORT_FILES.values(), *REPORT_FILES, PEOPLE_DIR]
+        names = [
+            "sync.npz",
+            DETECTIONS_DIR,
+            *(f"{DETECTIONS_DIR}/{n}.npz" for n in self.inputs.rig.names),
+            PEOPLE_FILE,
+            EVERYONE_DIR,
+            "triangulation.npz",
+            "smpl.npz",
+            *EXPORT_FILES.values(),
+            *REPORT_FILES,
+            PEOPLE_DIR,
+        ]
         people = self.run.path / PEOPLE_DIR
         if people.is_dir() and not people.is_symlink():
             names += [f"{PEOPLE_DIR}/{p.name}" for p in people.iterdir()]
@@ -92,12 +115,18 @@ class Pipeline:
         returns the sync table and the subject's detections ({} when the run stops before detection)."""
         cfg, run, names = self.config, self.run, self.inputs.rig.names
         if cfg.keypoints is not None:
-            outputs = [f"{DETECTIONS_DIR}/{n}.npz" for n in names] + ["sync.npz"] + ([EVERYONE_DIR] if cfg.person == PERSON_ALL else [])
+            outputs = (
+                [f"{DETECTIONS_DIR}/{n}.npz" for n in names]
+                + ["sync.npz"]
+                + ([EVERYONE_DIR] if cfg.person == PERSON_ALL else [])
+            )
             if not self._fresh("detect", self.keys.detect, outputs):
                 import_stage(run, cfg, self.inputs, self.keys.detect, outputs, self.log)
             return SyncTable.load(run.file("sync.npz")), load_detections(run.path, names)
         if not self._fresh("sync", self.keys.sync, ["sync.npz"]):
-            write_sync(run, self.keys.sync, self.inputs.rig, self.inputs.videos, cfg.sync.offsets, cfg.sync.fps, self.log)
+            write_sync(
+                run, self.keys.sync, self.inputs.rig, self.inputs.videos, cfg.sync.offsets, cfg.sync.fps, self.log
+            )
         table = SyncTable.load(run.file("sync.npz"))
         if not cfg.wants("detect"):
             return table, {}
@@ -116,7 +145,9 @@ class Pipeline:
                 info.update(tri.summary())
             s = tri.summary()
             med = s["median_reproj_error_px"]
-            self.log(f"triangulate: pelvis in {s['pelvis_valid']}/{s['frames']} frames, median reprojection error {med or float('nan'):.2f} px")
+            self.log(
+                f"triangulate: pelvis in {s['pelvis_valid']}/{s['frames']} frames, median reprojection error {med or float('nan'):.2f} px"
+            )
             if med is not None and med > DISAGREEING_VIEWS_PX:
                 w = (
                     f"triangulation: the views disagree (median reprojection error {med:.1f} px, expected a few px); the calibration may "
@@ -139,8 +170,10 @@ class Pipeline:
             with run.running("fit", key, [out]) as info:
                 self._fit(dets, tri, fps, info)
             med = info["median_reproj_error_px"]
-            self.log(f"fit: {info['valid']}/{info['frames']} frames, median reprojection error {med if med is not None else float('nan'):.2f} px, "
-                     f"up axis {info['up_axis']}")
+            self.log(
+                f"fit: {info['valid']}/{info['frames']} frames, median reprojection error {med if med is not None else float('nan'):.2f} px, "
+                f"up axis {info['up_axis']}"
+            )
             for w in run.stage("fit").get("warnings", []):
                 self.log(f"warning: {w}")
         return load_smpl_npz(run.file(out))
@@ -153,7 +186,16 @@ class Pipeline:
         prior = load_pose_prior(fs.pose_prior)
         start, skipped = self._estimator_start(dets, tri) if self._estimator is not None else (None, None)
         with self.progress("fitting", evaluation_budget(solver, refine_2d, tri.n_frames), "evaluations") as bar:
-            fit = fit_sequence(model, self.inputs.rig, dets, tri, prior, SequenceFitSettings(solver, refine_2d, fs.filter, fps), start, bar.advance)
+            fit = fit_sequence(
+                model,
+                self.inputs.rig,
+                dets,
+                tri,
+                prior,
+                SequenceFitSettings(solver, refine_2d, fs.filter, fps),
+                start,
+                bar.advance,
+            )
         valid, reproj = fit.valid, fit.reproj_error_px
         if not np.asarray(valid).any():
             s = tri.summary()
@@ -169,9 +211,18 @@ class Pipeline:
         result = make_result(model, fit.params, valid, reproj, tri, fps, up.up_axis, fit.calibration)
         save_smpl_npz(self.run.file("smpl.npz"), result)
         info.update(
-            valid=int(valid.sum()), frames=int(len(valid)), median_reproj_error_px=float(np.nanmedian(reproj)) if np.isfinite(reproj).any() else None,
-            up_axis=up.up_axis, up=up.record, keypoint_calibration=fit.calibration.record(), refined=refine_2d, filter=fs.filter,
-            jitter_m_s2=fit.jitter, body_model=model.data.name, init="estimator" if start is not None else "keypoints3d", fitted=not only,
+            valid=int(valid.sum()),
+            frames=int(len(valid)),
+            median_reproj_error_px=float(np.nanmedian(reproj)) if np.isfinite(reproj).any() else None,
+            up_axis=up.up_axis,
+            up=up.record,
+            keypoint_calibration=fit.calibration.record(),
+            refined=refine_2d,
+            filter=fs.filter,
+            jitter_m_s2=fit.jitter,
+            body_model=model.data.name,
+            init="estimator" if start is not None else "keypoints3d",
+            fitted=not only,
         )
         if skipped:
             info["estimator_skipped"] = skipped
@@ -196,7 +247,9 @@ class Pipeline:
 
         est = self.config.estimator
         net, est_cfg = self._estimator
-        if str(est.weights) != "default":  # weights asked for by name must read these keypoints; the shipped ones are skipped
+        if (
+            str(est.weights) != "default"
+        ):  # weights asked for by name must read these keypoints; the shipped ones are skipped
             check_keypoint_set(self._weights, est_cfg, tri.keypoint_set)
 
         def estimate():
@@ -205,7 +258,9 @@ class Pipeline:
 
         start, skipped = estimator_start(est_cfg.accepted, tri.keypoint_set, est.only, estimate)
         if start is not None:
-            self.log(f"fit: starting from the estimator {est.weights}" + ("" if est.only else ", which anchors the fit"))
+            self.log(
+                f"fit: starting from the estimator {est.weights}" + ("" if est.only else ", which anchors the fit")
+            )
         else:  # the shipped weights, not asked for by name: say so and fit without them
             self.log(f"warning: {skipped}")
         return start, skipped
@@ -221,14 +276,21 @@ class Pipeline:
             with run.running("export", key, outputs):
                 owner = run_owner(run.path, run.created)
                 for e in wanted:  # a folder export replaces only this run's own (marked, or recorded in run.json)
-                    EXPORT_FORMATS[e].write(result, self.body, run.file(EXPORT_FILES[e]), owner=owner,
-                                            own_folder=EXPORT_FILES[e] in run.export_names())
+                    EXPORT_FORMATS[e].write(
+                        result,
+                        self.body,
+                        run.file(EXPORT_FILES[e]),
+                        owner=owner,
+                        own_folder=EXPORT_FILES[e] in run.export_names(),
+                    )
                     run.record_export(EXPORT_FILES[e], fit_key)
             if outputs:
                 self.log(f"export: wrote {', '.join(outputs)}")
         removed = run.remove_stale_exports(fit_key, EXPORT_FILES.values(), keep=outputs)
         if removed:
-            self.log(f"export: removed {', '.join(removed)}: made from an earlier fit and not asked for this time (--export)")
+            self.log(
+                f"export: removed {', '.join(removed)}: made from an earlier fit and not asked for this time (--export)"
+            )
         return outputs
 
     def stage_report(self) -> None:
@@ -238,7 +300,9 @@ class Pipeline:
         self.log(f"report: wrote {', '.join(REPORT_FILES)}")
         opensim_dir = self.run.path / "opensim"  # read only (mvcap opensim checks its own writes)
         if (opensim_dir / "joint_angles.mot").is_file() and opensim_is_stale(opensim_dir, self.run.file("smpl.npz")):
-            self.log(f"note: {opensim_dir} is from an earlier fit: the report leaves its joint angles out; run 'mvcap opensim {self.run.path}' again")
+            self.log(
+                f"note: {opensim_dir} is from an earlier fit: the report leaves its joint angles out; run 'mvcap opensim {self.run.path}' again"
+            )
 
     # --- driver -------------------------------------------------------------------
     def _person_pipeline(self, pid: int, work: Path, final: Path, dets: dict[str, Detections]) -> "Pipeline":
@@ -248,7 +312,9 @@ class Pipeline:
         child.config = replace(self.config, out=final, person=str(pid))
         child.log = lambda msg: self.log(f"person {pid}: {msg}")
         child.run = RunDir.open(work)
-        child.run.check_inside(child._written())  # an earlier result copied with a link in it is refused, not written through
+        child.run.check_inside(
+            child._written()
+        )  # an earlier result copied with a link in it is refused, not written through
         key = key_of({"up": self.keys.detect, "person": pid})
         seed_person(self.run, child.run, pid, dets, key, child.config)
         child.keys = cache_keys(child.config, self._prints, detect_key=key)
@@ -279,7 +345,12 @@ class Pipeline:
         drop_other_mode(self.run, self.config.person, self.log)
         record_inputs(self.run, self.config, self.inputs, self._records, self.keys.inputs, self.log)
         table, dets = self.stage_sync_and_detect()
-        summary = {"out": str(self.run.path), "cameras": self.inputs.rig.names, "frames": table.n_frames, "fps": table.fps}
+        summary = {
+            "out": str(self.run.path),
+            "cameras": self.inputs.rig.names,
+            "frames": table.n_frames,
+            "fps": table.fps,
+        }
         if self.config.person == PERSON_ALL and self.config.wants("triangulate"):
             summary.update(run_people(self.run, self.inputs.rig.names, self._person_pipeline, self.log))
             summary["stages"] = self.run.statuses(("inputs", "sync", "detect"))
@@ -297,9 +368,11 @@ def _fit_summary(result, smpl_path) -> dict:
     figure as quality.json's), the up axis and the smpl.npz path. ``result``: the run's SmplResult."""
     reproj = np.asarray(result.reproj_error_px, float)
     return {
-        "frames": int(result.n_frames), "valid_frames": int(np.asarray(result.valid).sum()),
+        "frames": int(result.n_frames),
+        "valid_frames": int(np.asarray(result.valid).sum()),
         "median_reproj_error_px": float(np.nanmedian(reproj)) if np.isfinite(reproj).any() else None,
-        "up_axis": result.up_axis, "smpl": str(smpl_path),
+        "up_axis": result.up_axis,
+        "smpl": str(smpl_path),
     }
 
 

@@ -9,7 +9,9 @@ from mvcap.calib.camera import Camera, Rig
 from mvcap.errors import MvcapInputError
 
 
-def keypoint_observations(kp: np.ndarray, points_ok: np.ndarray, min_confidence: float) -> tuple[BundleObservations, np.ndarray]:
+def keypoint_observations(
+    kp: np.ndarray, points_ok: np.ndarray, min_confidence: float
+) -> tuple[BundleObservations, np.ndarray]:
     """Bundle observations of free points: one point per (frame, keypoint) with points_ok (T, K).
 
     kp: (T, V, K, 3) pixels + weight. Returns (observations with frame = point index, (P, 2) (t, k) of each point)."""
@@ -26,7 +28,13 @@ def keypoint_observations(kp: np.ndarray, points_ok: np.ndarray, min_confidence:
         pts.append(pid[idx[:, 0], idx[:, 1]])
         uvs.append(kp[idx[:, 0], v, idx[:, 1], :2])
         ws.append(conf[idx[:, 0], idx[:, 1]])
-    obs = BundleObservations(np.concatenate(cams), np.concatenate(pts), np.zeros(sum(map(len, cams)), np.int64), np.concatenate(uvs), np.concatenate(ws))
+    obs = BundleObservations(
+        np.concatenate(cams),
+        np.concatenate(pts),
+        np.zeros(sum(map(len, cams)), np.int64),
+        np.concatenate(uvs),
+        np.concatenate(ws),
+    )
     return obs, tk
 
 

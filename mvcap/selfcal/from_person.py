@@ -35,9 +35,18 @@ from mvcap.rotations import axis_angle_to_matrix_np
 from mvcap.selfcal.common import check_motion, keypoint_observations, motion_extent, transform_rig
 
 SEGMENTS = (
-    ("left_shoulder", "left_elbow"), ("right_shoulder", "right_elbow"), ("left_elbow", "left_wrist"), ("right_elbow", "right_wrist"),
-    ("left_hip", "left_knee"), ("right_hip", "right_knee"), ("left_knee", "left_ankle"), ("right_knee", "right_ankle"),
-    ("left_hip", "right_hip"), ("left_shoulder", "right_shoulder"), ("left_shoulder", "left_hip"), ("right_shoulder", "right_hip"),
+    ("left_shoulder", "left_elbow"),
+    ("right_shoulder", "right_elbow"),
+    ("left_elbow", "left_wrist"),
+    ("right_elbow", "right_wrist"),
+    ("left_hip", "left_knee"),
+    ("right_hip", "right_knee"),
+    ("left_knee", "left_ankle"),
+    ("right_knee", "right_ankle"),
+    ("left_hip", "right_hip"),
+    ("left_shoulder", "right_shoulder"),
+    ("left_shoulder", "left_hip"),
+    ("right_shoulder", "right_hip"),
 )
 
 
@@ -57,8 +66,13 @@ class FromPersonResult:
 
     def summary(self) -> dict:
         return {
-            "cameras": self.rig.names, "per_camera_median_px": self.per_camera, "scale": self.scale_source,
-            "stature_m": self.stature_m, "motion_m": self.motion_m, "initial_pair": list(self.pair), "points": self.points,
+            "cameras": self.rig.names,
+            "per_camera_median_px": self.per_camera,
+            "scale": self.scale_source,
+            "stature_m": self.stature_m,
+            "motion_m": self.motion_m,
+            "initial_pair": list(self.pair),
+            "points": self.points,
             "centres_m": {c.name: c.center.tolist() for c in self.rig},
         }
 
@@ -72,7 +86,9 @@ def body_model_segments(kset: KeypointSet, body_model=None) -> tuple[dict[tuple[
     model = BodyModel.load(body_model)
     z = torch.zeros(1, 3, dtype=model.dtype)
     with torch.no_grad():
-        out = model(z, torch.zeros(1, 23, 3, dtype=model.dtype), torch.zeros(1, 10, dtype=model.dtype), z, keypoint_set=kset)
+        out = model(
+            z, torch.zeros(1, 23, 3, dtype=model.dtype), torch.zeros(1, 10, dtype=model.dtype), z, keypoint_set=kset
+        )
     kp = out.keypoints[0].double().numpy()
     v = out.vertices[0].double().numpy()
     stature = float(v[:, 1].max() - v[:, 1].min())  # the model is y-up, zero pose stands upright
@@ -92,7 +108,9 @@ def _normalised(kp: np.ndarray, cams: list[Camera]) -> np.ndarray:
     return out
 
 
-def _triangulate(cams: list[Camera], registered: list[int], xy: np.ndarray, w: np.ndarray, threshold_px: float) -> np.ndarray:
+def _triangulate(
+    cams: list[Camera], registered: list[int], xy: np.ndarray, w: np.ndarray, threshold_px: float
+) -> np.ndarray:
     """(T, K, 3) points from the registered views (NaN where fewer than 2 agree). xy: (T, V, K, 2); w: (T, V, K)."""
     T, V, K, _ = xy.shape
     Rt = np.stack([np.hstack([cams[v].R, cams[v].t[:, None]]) for v in registered])
@@ -123,7 +141,9 @@ class FromPersonSettings:
     f_scale_px: float = 2.0
 
 
-def _initial_pair(cams: list[Camera], names: list[str], xy: np.ndarray, seen: np.ndarray, threshold_px: float) -> tuple[int, int]:
+def _initial_pair(
+    cams: list[Camera], names: list[str], xy: np.ndarray, seen: np.ndarray, threshold_px: float
+) -> tuple[int, int]:
     """Step 1: the pair (i, j) of views that share the most confident keypoints; camera j is placed relative to
     camera i (at the origin) by the essential matrix (RANSAC), in ``cams`` (changed in place), up to scale.
     xy: (T, V, K, 2) undistorted normalised coordinates; seen: (T, V, K) bool confident keypoints."""
@@ -139,15 +159,21 @@ def _initial_pair(cams: list[Camera], names: list[str], xy: np.ndarray, seen: np
     both = seen[:, i] & seen[:, j]
     f_mean = 0.5 * (cams[i].K[0, 0] + cams[j].K[0, 0])
     pi, pj = xy[:, i][both], xy[:, j][both]
-    E, mask = cv2.findEssentialMat(pi, pj, np.eye(3), method=cv2.RANSAC, prob=0.9999, threshold=threshold_px / 3 / f_mean)
+    E, mask = cv2.findEssentialMat(
+        pi, pj, np.eye(3), method=cv2.RANSAC, prob=0.9999, threshold=threshold_px / 3 / f_mean
+    )
     if E is None or E.shape != (3, 3):
-        raise MvcapInputError(f"from-person: no consistent relative pose between {names[i]} and {names[j]}; check the intrinsics and that the videos are synchronised")
+        raise MvcapInputError(
+            f"from-person: no consistent relative pose between {names[i]} and {names[j]}; check the intrinsics and that the videos are synchronised"
+        )
     _, R, t, mask2 = cv2.recoverPose(E, pi, pj, np.eye(3), mask=mask)
     cams[j] = cams[j].with_(R=R, t=t.ravel())
     return int(i), int(j)
 
 
-def _register_others(cams: list[Camera], names: list[str], registered: list[int], xy: np.ndarray, w: np.ndarray, threshold_px: float) -> np.ndarray:
+def _register_others(
+    cams: list[Camera], names: list[str], registered: list[int], xy: np.ndarray, w: np.ndarray, threshold_px: float
+) -> np.ndarray:
     """Step 2: every other camera placed by PnP (RANSAC) on the keypoints triangulated so far, the one that sees
     the most of them first, the keypoints triangulated again after each; ``cams`` and ``registered`` are changed
     in place. xy: (T, V, K, 2) normalised; w: (T, V, K) weights. Returns the (T, K, 3) points (model units)."""
@@ -161,10 +187,18 @@ def _register_others(cams: list[Camera], names: list[str], registered: list[int]
         v = rest[int(np.argmax(counts))]
         m = have & seen[:, v]
         if m.sum() < 12:
-            raise MvcapInputError(f"from-person: camera {names[v]} sees only {int(m.sum())} of the reconstructed keypoints (expected at least 12); it shares too little of the person with the others")
+            raise MvcapInputError(
+                f"from-person: camera {names[v]} sees only {int(m.sum())} of the reconstructed keypoints (expected at least 12); it shares too little of the person with the others"
+            )
         ok, rvec, tvec, inl = cv2.solvePnPRansac(
-            X[m].astype(np.float64), xy[:, v][m].astype(np.float64), np.eye(3), None,
-            reprojectionError=threshold_px / cams[v].K[0, 0], iterationsCount=500, confidence=0.999, flags=cv2.SOLVEPNP_EPNP,
+            X[m].astype(np.float64),
+            xy[:, v][m].astype(np.float64),
+            np.eye(3),
+            None,
+            reprojectionError=threshold_px / cams[v].K[0, 0],
+            iterationsCount=500,
+            confidence=0.999,
+            flags=cv2.SOLVEPNP_EPNP,
         )
         if not ok:
             raise MvcapInputError(f"from-person: could not place camera {names[v]} from the person's keypoints")
@@ -174,7 +208,9 @@ def _register_others(cams: list[Camera], names: list[str], registered: list[int]
     return X
 
 
-def _adjust(cams: list[Camera], kpw: np.ndarray, xy: np.ndarray, X: np.ndarray, fixed: int, settings: FromPersonSettings):
+def _adjust(
+    cams: list[Camera], kpw: np.ndarray, xy: np.ndarray, X: np.ndarray, fixed: int, settings: FromPersonSettings
+):
     """Step 3: bundle adjustment of every camera and 3D keypoint, twice, re-triangulating in between; camera
     ``fixed`` held. kpw: (T, V, K, 3) pixels + weight; xy: (T, V, K, 2) normalised; X: (T, K, 3) start.
     Returns (the last adjustment's result, its observations, its points' (t, k), the cameras, (T, K, 3) points)."""
@@ -229,7 +265,9 @@ def _to_world(cams: list[Camera], X: np.ndarray, pelvis: np.ndarray, kset: Keypo
     return transform_rig(cams, 1.0, Rw, -Rw @ origin)
 
 
-def calibrate_from_person(intrinsics: list[Camera], detections: dict[str, Detections], settings: FromPersonSettings = FromPersonSettings()) -> FromPersonResult:
+def calibrate_from_person(
+    intrinsics: list[Camera], detections: dict[str, Detections], settings: FromPersonSettings = FromPersonSettings()
+) -> FromPersonResult:
     """World->camera poses of every camera from one person's 2D keypoints (see the module docstring).
 
     intrinsics: the cameras (K, dist, size used; R, t ignored) with detections of the same names.
@@ -244,7 +282,9 @@ def calibrate_from_person(intrinsics: list[Camera], detections: dict[str, Detect
 
     height_m = settings.height_m
     if height_m is not None and not (STATURE_RANGE_M[0] <= height_m <= STATURE_RANGE_M[1]):
-        raise MvcapInputError(f"--height {height_m}: expected the person's stature in metres ({STATURE_RANGE_M[0]:g}-{STATURE_RANGE_M[1]:g})")
+        raise MvcapInputError(
+            f"--height {height_m}: expected the person's stature in metres ({STATURE_RANGE_M[0]:g}-{STATURE_RANGE_M[1]:g})"
+        )
     cams = [c.with_(R=np.eye(3), t=np.zeros(3)) for c in intrinsics if c.name in names]
     kset = get_keypoint_set(detections[names[0]].keypoint_set)
     kp = Observations.from_detections(detections, names).weighted()  # (T, V, K, 3)
@@ -265,8 +305,14 @@ def calibrate_from_person(intrinsics: list[Camera], detections: dict[str, Detect
     for v, n in enumerate(names):
         e = res.errors_px[obs.camera == v]
         per[n] = float(np.median(e)) if len(e) else None
-    src = f"--height {height_m:g} m" if height_m is not None else f"the body model's mean stature ({model_stature:.2f} m)"
-    rig = Rig(tuple(cams), source="<from-person>", notes=(f"extrinsics from the person's keypoints; scale from {src}; +z up from the person, floor at z = 0",))
+    src = (
+        f"--height {height_m:g} m" if height_m is not None else f"the body model's mean stature ({model_stature:.2f} m)"
+    )
+    rig = Rig(
+        tuple(cams),
+        source="<from-person>",
+        notes=(f"extrinsics from the person's keypoints; scale from {src}; +z up from the person, floor at z = 0",),
+    )
     return FromPersonResult(rig, per, src, stature, extent, (names[i], names[j]), int(len(tk)))
 
 

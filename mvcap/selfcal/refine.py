@@ -34,12 +34,23 @@ from mvcap.errors import MvcapInputError
 from mvcap.rotations import procrustes, rotation_angle_deg
 from mvcap.geometry.observations import Observations
 from mvcap.geometry.triangulation import TriangulationConfig, triangulate_sequence
-from mvcap.selfcal.common import check_motion, keypoint_observations, motion_extent, per_camera_median, rig_like, transform_rig
+from mvcap.selfcal.common import (
+    check_motion,
+    keypoint_observations,
+    motion_extent,
+    per_camera_median,
+    rig_like,
+    transform_rig,
+)
 
 
 # The keypoints refine adjusts on by default: the body's joints, whose 2D detections agree best across views
 # (face and finger landmarks carry view-dependent biases that a bundle adjustment would fold into the cameras).
-BODY_KEYPOINTS = tuple(f"{s}_{p}" for s in ("left", "right") for p in ("shoulder", "elbow", "wrist", "hip", "knee", "ankle", "heel", "foot_index"))
+BODY_KEYPOINTS = tuple(
+    f"{s}_{p}"
+    for s in ("left", "right")
+    for p in ("shoulder", "elbow", "wrist", "hip", "knee", "ankle", "heel", "foot_index")
+)
 
 
 def rig_from_run(run: str | Path) -> Rig:
@@ -74,19 +85,28 @@ class RefineResult:
     observations: int
 
     def summary(self) -> dict:
-        drop = None if not np.isfinite(self.median_before) or self.median_before == 0 else 1 - self.median_after / self.median_before
+        drop = (
+            None
+            if not np.isfinite(self.median_before) or self.median_before == 0
+            else 1 - self.median_after / self.median_before
+        )
         return {
-            "cameras": self.rig.names, "fit_frames": list(self.fit_frames), "held_out_frames": list(self.held_frames),
+            "cameras": self.rig.names,
+            "fit_frames": list(self.fit_frames),
+            "held_out_frames": list(self.held_frames),
             "held_out_median_px": {"before": self.median_before, "after": self.median_after, "drop": drop},
             "held_out_per_camera_px": {n: {"before": self.before[n], "after": self.after[n]} for n in self.rig.names},
             "fit_median_px": {"before": self.fit_before_px, "after": self.fit_after_px},
-            "motion_m": self.motion_m, "observations": self.observations,
+            "motion_m": self.motion_m,
+            "observations": self.observations,
             "moves": {n: {"centre_m": m[0], "rotation_deg": m[1]} for n, m in self.moves.items()},
         }
 
 
 def _slice(d: Detections, a: int, b: int) -> Detections:
-    return Detections(d.camera, d.keypoints[a:b], d.box[a:b], d.present[a:b], d.keypoint_set, d.times[a:b], d.person_score[a:b])
+    return Detections(
+        d.camera, d.keypoints[a:b], d.box[a:b], d.present[a:b], d.keypoint_set, d.times[a:b], d.person_score[a:b]
+    )
 
 
 def _median(e: np.ndarray) -> float:
@@ -141,7 +161,9 @@ def _check_inputs(rig: Rig, detections: dict[str, Detections], settings: RefineS
     T = detections[names[0]].n_frames
     n_fit = int(round(T * (1 - holdout)))
     if n_fit < 10:
-        raise MvcapInputError(f"refine: {n_fit} frames to adjust on (of {T}); expected at least 10: use a longer run or a smaller --holdout")
+        raise MvcapInputError(
+            f"refine: {n_fit} frames to adjust on (of {T}); expected at least 10: use a longer run or a smaller --holdout"
+        )
     return names, T, n_fit
 
 
@@ -189,11 +211,15 @@ def _fit_observations(rig: Rig, fit: dict[str, Detections], names: list[str], tr
         err0[m] = np.linalg.norm(cam.project(pts[obs.frame[m]]) - obs.uv[m], axis=1)
     obs = obs.subset(err0 < settings.outlier_px)
     if len(obs) < 50:
-        raise MvcapInputError(f"refine: only {len(obs)} keypoint observations agree with the rig within {settings.outlier_px:g} px; the calibration may be far off or the detections unusable")
+        raise MvcapInputError(
+            f"refine: only {len(obs)} keypoint observations agree with the rig within {settings.outlier_px:g} px; the calibration may be far off or the detections unusable"
+        )
     per_view = np.bincount(obs.camera, minlength=len(names))
     if (per_view < 20).any():
         few = [n for n, c in zip(names, per_view) if c < 20]
-        raise MvcapInputError(f"refine: camera(s) {', '.join(few)} have fewer than 20 usable keypoints in the fit frames; they cannot be refined")
+        raise MvcapInputError(
+            f"refine: camera(s) {', '.join(few)} have fewer than 20 usable keypoints in the fit frames; they cannot be refined"
+        )
     return obs, pts
 
 
@@ -214,7 +240,9 @@ def _check_moves(moves: dict, settings: RefineSettings, fit_median_px: float) ->
         )
 
 
-def refine_rig(rig: Rig, detections: dict[str, Detections], settings: RefineSettings = RefineSettings()) -> RefineResult:
+def refine_rig(
+    rig: Rig, detections: dict[str, Detections], settings: RefineSettings = RefineSettings()
+) -> RefineResult:
     """Refine ``rig`` on the detections (see the module docstring and :class:`RefineSettings`).
 
     detections: camera name -> Detections (T frames) of the rig's cameras. Returns a :class:`RefineResult`:
@@ -228,7 +256,9 @@ def refine_rig(rig: Rig, detections: dict[str, Detections], settings: RefineSett
     extent = motion_extent(tri.pelvis)
     check_motion(extent, settings.min_motion_m, n_fit, "calib refine")
     obs, pts = _fit_observations(rig, fit, names, tri, settings)
-    bundle = BundleSettings(intrinsics=settings.intrinsics, loss=settings.loss, f_scale_px=settings.f_scale_px, max_nfev=60)
+    bundle = BundleSettings(
+        intrinsics=settings.intrinsics, loss=settings.loss, f_scale_px=settings.f_scale_px, max_nfev=60
+    )
     res = bundle_adjust(list(rig), pts, np.zeros((1, 3)), obs, fixed_cameras=(0,), settings=bundle)
     # keep the original world frame and scale: the similarity mapping new centres onto old ones
     c_new = np.stack([c.center for c in res.cameras])
@@ -236,7 +266,9 @@ def refine_rig(rig: Rig, detections: dict[str, Detections], settings: RefineSett
     s, R, t = procrustes(c_new, c_old, scale=True)
     cams = transform_rig(list(res.cameras), float(s), R, t)
     refined = rig_like(rig, cams, f"refined on {len(obs)} keypoints of frames 0-{n_fit - 1} by 'mvcap calib refine'")
-    moves = {c.name: (float(np.linalg.norm(c.center - o.center)), rotation_angle_deg(c.R, o.R)) for c, o in zip(cams, rig)}
+    moves = {
+        c.name: (float(np.linalg.norm(c.center - o.center)), rotation_angle_deg(c.R, o.R)) for c, o in zip(cams, rig)
+    }
     _check_moves(moves, settings, float(np.median(res.errors0_px)))
     # held-out evaluation
     if n_fit < T:
@@ -247,6 +279,16 @@ def refine_rig(rig: Rig, detections: dict[str, Detections], settings: RefineSett
     e_before = triangulate_sequence(rig, held, tri_config).reproj_error_px
     e_after = triangulate_sequence(refined, held, tri_config).reproj_error_px
     return RefineResult(
-        refined, (0, n_fit), (a, b), per_camera_median(e_before, names), per_camera_median(e_after, names),
-        _median(e_before), _median(e_after), float(np.median(res.errors0_px)), float(np.median(res.errors_px)), extent, moves, len(obs),
+        refined,
+        (0, n_fit),
+        (a, b),
+        per_camera_median(e_before, names),
+        per_camera_median(e_after, names),
+        _median(e_before),
+        _median(e_after),
+        float(np.median(res.errors0_px)),
+        float(np.median(res.errors_px)),
+        extent,
+        moves,
+        len(obs),
     )

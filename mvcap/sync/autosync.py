@@ -46,8 +46,10 @@ class SyncEstimate:
     reproj_error_px: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     def as_dict(self) -> dict:
-        return {n: {"offset_s": float(o), "confidence": float(c), "coarse_s": float(k), "method": m}
-                for n, o, c, k, m in zip(self.camera_names, self.offsets, self.confidence, self.coarse, self.method)}
+        return {
+            n: {"offset_s": float(o), "confidence": float(c), "coarse_s": float(k), "method": m}
+            for n, o, c, k, m in zip(self.camera_names, self.offsets, self.confidence, self.coarse, self.method)
+        }
 
 
 def speed_signal(det: Detections, min_confidence: float = 0.3, smooth: int = 5) -> np.ndarray:
@@ -167,7 +169,11 @@ def estimate_offsets(
     dets = [detections[n] for n in names]
     T = dets[0].n_frames
     if any(d.n_frames != T for d in dets):
-        raise MvcapInputError("auto sync: cameras have different frame counts (" + ", ".join(f"{n}: {d.n_frames}" for n, d in zip(names, dets)) + ")")
+        raise MvcapInputError(
+            "auto sync: cameras have different frame counts ("
+            + ", ".join(f"{n}: {d.n_frames}" for n, d in zip(names, dets))
+            + ")"
+        )
     if fps is None:
         dt = np.diff(dets[0].times)
         if not len(dt) or not np.isfinite(dt).all() or np.median(dt) <= 0:
@@ -198,7 +204,16 @@ def estimate_offsets(
     return est
 
 
-def _refine(rig, names: list[str], dets: list[Detections], offsets: np.ndarray, ref: int, fps: float, search: OffsetSearch, min_conf: float):
+def _refine(
+    rig,
+    names: list[str],
+    dets: list[Detections],
+    offsets: np.ndarray,
+    ref: int,
+    fps: float,
+    search: OffsetSearch,
+    min_conf: float,
+):
     """Per view, choose the sub-frame offset that minimises the reprojection error
     (undistorted once; tracks shifted by interpolating normalised coordinates).
 
@@ -278,7 +293,16 @@ def save_plot(est: SyncEstimate, path: str | Path) -> Path:
         label = f"{est.camera_names[v]} vs {est.reference}: offset {est.offsets[v]:+.4f} s, confidence {est.confidence[v]:.2f}"
         cv2.putText(img, label, (m, top + 5), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 1, cv2.LINE_AA)
         for s in (lags[0], 0.0, lags[-1]):
-            cv2.putText(img, f"{s:+.2f}s", (x_of(s) - 20, top + Hrow - 12), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (80, 80, 80), 1, cv2.LINE_AA)
+            cv2.putText(
+                img,
+                f"{s:+.2f}s",
+                (x_of(s) - 20, top + Hrow - 12),
+                cv2.FONT_HERSHEY_SIMPLEX,
+                0.4,
+                (80, 80, 80),
+                1,
+                cv2.LINE_AA,
+            )
     path = Path(path)
     ok, buf = cv2.imencode(".png", img)
     if not ok:  # pragma: no cover

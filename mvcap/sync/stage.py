@@ -45,7 +45,9 @@ def camera_offsets(rig: Rig, overrides: dict[str, float]) -> np.ndarray:
     """(V,) seconds per camera: the calibration's time_offset unless overridden."""
     unknown = sorted(set(overrides) - set(rig.names))
     if unknown:
-        raise MvcapInputError(f"--offset names camera(s) {', '.join(unknown)} not in the calibration (cameras: {', '.join(rig.names)})")
+        raise MvcapInputError(
+            f"--offset names camera(s) {', '.join(unknown)} not in the calibration (cameras: {', '.join(rig.names)})"
+        )
     return np.array([overrides.get(c.name, c.time_offset) for c in rig], dtype=np.float64)
 
 
@@ -101,8 +103,13 @@ def mark_undecoded(table: SyncTable, undecoded: dict[str, list[int]]) -> SyncTab
 
 
 def auto_sync(
-    rig: Rig, videos: Sequence[Path], offsets: dict[str, float], fps: float | None, log: Log = print,
-    progress: Progress = no_progress, plot_path: Path | None = None,
+    rig: Rig,
+    videos: Sequence[Path],
+    offsets: dict[str, float],
+    fps: float | None,
+    log: Log = print,
+    progress: Progress = no_progress,
+    plot_path: Path | None = None,
 ):
     """Estimate the cameras' time offsets from the person's motion.
 
@@ -133,12 +140,20 @@ def table_from_detections(
         fps = estimate_fps(first.times) if T > 1 else 1.0
     fps = float(fps)
     table = SyncTable(
-        tuple(rig.names), first.times.copy(), np.repeat(np.arange(T)[:, None], V, 1), np.zeros((T, V)), fps, np.zeros(V), np.full(V, fps)
+        tuple(rig.names),
+        first.times.copy(),
+        np.repeat(np.arange(T)[:, None], V, 1),
+        np.zeros((T, V)),
+        fps,
+        np.zeros(V),
+        np.full(V, fps),
     )
     return mark_undecoded(table, missing) if missing else table
 
 
-def write_sync(run: RunDir, key: str, rig: Rig, videos: Sequence[Path], offsets: dict[str, float], fps: float | None, log: Log) -> SyncTable:
+def write_sync(
+    run: RunDir, key: str, rig: Rig, videos: Sequence[Path], offsets: dict[str, float], fps: float | None, log: Log
+) -> SyncTable:
     """The sync stage of a run from videos: the table (:func:`compute_sync`) into ``run``'s sync.npz, its stage
     record in run.json (frames, fps, missing frames per camera, warnings; cache ``key``), the warnings logged."""
     with run.running("sync", key, ["sync.npz"]) as info:
@@ -147,6 +162,11 @@ def write_sync(run: RunDir, key: str, rig: Rig, videos: Sequence[Path], offsets:
         table.save(run.file("sync.npz"))
         for w in warnings:
             log(f"warning: {w}")
-        info.update(frames=table.n_frames, fps=table.fps, missing={r["camera"]: r["missing"] for r in table.summary()}, warnings=warnings)
+        info.update(
+            frames=table.n_frames,
+            fps=table.fps,
+            missing={r["camera"]: r["missing"] for r in table.summary()},
+            warnings=warnings,
+        )
     log(f"sync: {table.n_frames} frames at {table.fps:.3f} fps over {len(rig)} cameras")
     return table

@@ -56,7 +56,14 @@ def board_motion(T: int, fps: float, seed: int = 0) -> tuple[np.ndarray, np.ndar
     t = np.arange(T) / fps
     dur = max(T / fps, 1e-6)
     ph = rng.uniform(0, 2 * np.pi, 4)
-    centre = np.stack([0.6 * np.sin(2 * np.pi * t / dur * 1.3 + ph[0]), 0.6 * np.sin(2 * np.pi * t / dur * 0.9 + ph[1]), 1.2 + 0.4 * np.sin(2 * np.pi * t / dur * 1.7 + ph[2])], -1)
+    centre = np.stack(
+        [
+            0.6 * np.sin(2 * np.pi * t / dur * 1.3 + ph[0]),
+            0.6 * np.sin(2 * np.pi * t / dur * 0.9 + ph[1]),
+            1.2 + 0.4 * np.sin(2 * np.pi * t / dur * 1.7 + ph[2]),
+        ],
+        -1,
+    )
     yaw = 2 * np.pi * t / dur + ph[3]
     tilt = np.radians(25) * np.sin(2 * np.pi * t / dur * 2.3)
     roll = np.radians(20) * np.sin(2 * np.pi * t / dur * 3.1 + 1.0)
@@ -87,9 +94,13 @@ class BoardRenderer:
         w, h = cam.size
         ss = self.ss = int(supersample)
         sub = (np.arange(ss) + 0.5) / ss - 0.5  # sub-pixel sample offsets (box filter over the pixel)
-        uu, vv = np.meshgrid(np.arange(w * ss, dtype=np.float64) / ss + sub[0], np.arange(h * ss, dtype=np.float64) / ss + sub[0])
+        uu, vv = np.meshgrid(
+            np.arange(w * ss, dtype=np.float64) / ss + sub[0], np.arange(h * ss, dtype=np.float64) / ss + sub[0]
+        )
         xy = cam.undistort_points(np.stack([uu, vv], -1).reshape(-1, 2), normalized=True)
-        self.rays = np.concatenate([xy, np.ones((len(xy), 1))], 1).reshape(h * ss, w * ss, 3)  # camera-frame rays per sub-pixel
+        self.rays = np.concatenate([xy, np.ones((len(xy), 1))], 1).reshape(
+            h * ss, w * ss, 3
+        )  # camera-frame rays per sub-pixel
 
     def render(self, R_wb: np.ndarray, centre_w: np.ndarray, background: np.ndarray) -> np.ndarray:
         """(H, W, 3) uint8 RGB: the board (board->world R_wb, its centre at centre_w, metres) over background;
@@ -103,8 +114,10 @@ class BoardRenderer:
         # only the rays inside the board's box in the image (its outline, margin included, sampled densely)
         mg = self.margin / self.scale
         s_ = np.linspace(0, 1, 25)
-        edge = np.concatenate([np.stack([s_ * (ex + 2 * mg) - mg, np.full_like(s_, v)], 1) for v in (-mg, ey + mg)]
-                              + [np.stack([np.full_like(s_, u), s_ * (ey + 2 * mg) - mg], 1) for u in (-mg, ex + mg)])
+        edge = np.concatenate(
+            [np.stack([s_ * (ex + 2 * mg) - mg, np.full_like(s_, v)], 1) for v in (-mg, ey + mg)]
+            + [np.stack([np.full_like(s_, u), s_ * (ey + 2 * mg) - mg], 1) for u in (-mg, ex + mg)]
+        )
         edge_c = np.concatenate([edge, np.zeros((len(edge), 1))], 1) @ R.T + t
         if (edge_c[:, 2] <= 0.05).any():
             return out  # the board crosses the camera plane: not drawn
@@ -117,7 +130,9 @@ class BoardRenderer:
             return out
         rays = self.rays[y0 * ss : y1 * ss, x0 * ss : x1 * ss].reshape(-1, 3)
         n = R[:, 2]
-        texture = self.texture if float(n @ t) > 0 else self.back  # the camera (at 0) on the printed side: -z of the board
+        texture = (
+            self.texture if float(n @ t) > 0 else self.back
+        )  # the camera (at 0) on the printed side: -z of the board
         with np.errstate(divide="ignore", invalid="ignore"):
             s = (n @ t) / (rays @ n)
             b = (rays * s[:, None] - t) @ R  # board coordinates, metres
@@ -125,7 +140,14 @@ class BoardRenderer:
         mx = np.where(ok, b[:, 0] * self.scale - 0.5 + self.margin, -1e6).astype(np.float32)
         my = np.where(ok, b[:, 1] * self.scale - 0.5 + self.margin, -1e6).astype(np.float32)
         H, W = (y1 - y0), (x1 - x0)
-        val = cv2.remap(texture, mx.reshape(H * ss, W * ss), my.reshape(H * ss, W * ss), cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=-1.0)
+        val = cv2.remap(
+            texture,
+            mx.reshape(H * ss, W * ss),
+            my.reshape(H * ss, W * ss),
+            cv2.INTER_LINEAR,
+            borderMode=cv2.BORDER_CONSTANT,
+            borderValue=-1.0,
+        )
         inside = (val >= 0).astype(np.float32).reshape(H, ss, W, ss).mean((1, 3))
         val = np.maximum(val, 0).reshape(H, ss, W, ss).mean((1, 3))
         tint = np.array([0.97, 0.97, 0.95], np.float32)
@@ -134,7 +156,12 @@ class BoardRenderer:
         return out
 
 
-def synthesize_board(out: str | Path, rig: Rig, config: BoardSynthConfig = BoardSynthConfig(), progress: Callable[[int], None] | None = None) -> dict:
+def synthesize_board(
+    out: str | Path,
+    rig: Rig,
+    config: BoardSynthConfig = BoardSynthConfig(),
+    progress: Callable[[int], None] | None = None,
+) -> dict:
     """Write OUT/CAM.mp4 (the board moving), OUT/rig.yaml (true cameras) and OUT/board.json
     (spec, fps, true board->world poses per frame); returns a summary."""
     out = Path(out)
@@ -162,14 +189,33 @@ def synthesize_board(out: str | Path, rig: Rig, config: BoardSynthConfig = Board
 
         write_video(out / f"{cam.name}.mp4", frames(), config.fps, crf=config.crf)
         seen[cam.name] = int(sum(facing))
-    save_rig(rig.__class__(tuple(c.with_(time_offset=0.0, video=f"{c.name}.mp4") for c in rig), source="<synth --board-capture>"), out / "rig.yaml")
+    save_rig(
+        rig.__class__(
+            tuple(c.with_(time_offset=0.0, video=f"{c.name}.mp4") for c in rig), source="<synth --board-capture>"
+        ),
+        out / "rig.yaml",
+    )
     ex, ey = board.extent
     origins = centres - np.einsum("tij,j->ti", Rs, np.array([ex / 2, ey / 2, 0.0]))
-    atomic_write_json(out / "board.json", {
-        "board": board.spec, "fps": config.fps, "frames": T, "frame": "board -> world: X_world = R @ X_board + t (metres)",
-        "R": Rs.tolist(), "t": origins.tolist(),
-    })
-    return {"out": str(out), "cameras": rig.names, "frames": T, "fps": config.fps, "board": board.spec, "frames_facing": seen}
+    atomic_write_json(
+        out / "board.json",
+        {
+            "board": board.spec,
+            "fps": config.fps,
+            "frames": T,
+            "frame": "board -> world: X_world = R @ X_board + t (metres)",
+            "R": Rs.tolist(),
+            "t": origins.tolist(),
+        },
+    )
+    return {
+        "out": str(out),
+        "cameras": rig.names,
+        "frames": T,
+        "fps": config.fps,
+        "board": board.spec,
+        "frames_facing": seen,
+    }
 
 
 def load_board_truth(path: str | Path) -> tuple[str, np.ndarray, np.ndarray]:

@@ -36,8 +36,14 @@ class SyntheticCapture:
     detections: dict[str, Detections]
 
 
-def place_motion(model: BodyModel, global_orient: np.ndarray, body_pose: np.ndarray, root: np.ndarray, betas: np.ndarray,
-                 origin: np.ndarray) -> BodyParams:
+def place_motion(
+    model: BodyModel,
+    global_orient: np.ndarray,
+    body_pose: np.ndarray,
+    root: np.ndarray,
+    betas: np.ndarray,
+    origin: np.ndarray,
+) -> BodyParams:
     """A model-frame motion (:mod:`mvcap.synth.motions`: (T, 3), (T, 23, 3), root path (T, 3) metres) of a
     subject of shape ``betas`` (n,) placed in the +z-up world, its root joint at ``origin + Y_UP_TO_Z_UP @ root``;
     returns the true world-frame parameters."""

@@ -36,13 +36,38 @@ from mvcap.io.video import write_video
 from mvcap.render.overlay import ColoredMesh, field_of_view, render_mesh
 from mvcap.geometry.mesh import vertex_normals
 
-SKIN, SHIRT, TROUSERS, SHOES, HAIR = (0.85, 0.66, 0.55), (0.20, 0.35, 0.70), (0.18, 0.18, 0.22), (0.45, 0.28, 0.15), (0.20, 0.13, 0.08)
+SKIN, SHIRT, TROUSERS, SHOES, HAIR = (
+    (0.85, 0.66, 0.55),
+    (0.20, 0.35, 0.70),
+    (0.18, 0.18, 0.22),
+    (0.45, 0.28, 0.15),
+    (0.20, 0.13, 0.08),
+)
 _PART_OF_JOINT = {  # SMPL joint -> clothing
-    "pelvis": TROUSERS, "left_hip": TROUSERS, "right_hip": TROUSERS, "left_knee": TROUSERS, "right_knee": TROUSERS,
-    "left_ankle": SHOES, "right_ankle": SHOES, "left_foot": SHOES, "right_foot": SHOES,
-    "spine1": SHIRT, "spine2": SHIRT, "spine3": SHIRT, "left_collar": SHIRT, "right_collar": SHIRT,
-    "left_shoulder": SHIRT, "right_shoulder": SHIRT, "left_elbow": SKIN, "right_elbow": SKIN,
-    "neck": SKIN, "head": SKIN, "left_wrist": SKIN, "right_wrist": SKIN, "left_hand": SKIN, "right_hand": SKIN,
+    "pelvis": TROUSERS,
+    "left_hip": TROUSERS,
+    "right_hip": TROUSERS,
+    "left_knee": TROUSERS,
+    "right_knee": TROUSERS,
+    "left_ankle": SHOES,
+    "right_ankle": SHOES,
+    "left_foot": SHOES,
+    "right_foot": SHOES,
+    "spine1": SHIRT,
+    "spine2": SHIRT,
+    "spine3": SHIRT,
+    "left_collar": SHIRT,
+    "right_collar": SHIRT,
+    "left_shoulder": SHIRT,
+    "right_shoulder": SHIRT,
+    "left_elbow": SKIN,
+    "right_elbow": SKIN,
+    "neck": SKIN,
+    "head": SKIN,
+    "left_wrist": SKIN,
+    "right_wrist": SKIN,
+    "left_hand": SKIN,
+    "right_hand": SKIN,
 }
 
 
@@ -88,7 +113,9 @@ def motion(config: SynthConfig, T: int) -> tuple[np.ndarray, np.ndarray, np.ndar
     return tuple(np.concatenate([g[k]] + [r[k] for r in rest]) for k in range(3))  # type: ignore[return-value]
 
 
-def clothing_colors(model: BodyModel, rng: np.random.Generator, shirt: tuple[float, float, float] = SHIRT) -> np.ndarray:
+def clothing_colors(
+    model: BodyModel, rng: np.random.Generator, shirt: tuple[float, float, float] = SHIRT
+) -> np.ndarray:
     """(N, 3) float32 RGB per vertex: clothing by skinning part (the shirt in ``shirt``), with a procedural texture."""
     w = model.lbs_weights.cpu().numpy()
     part = np.argmax(w, axis=1)
@@ -121,7 +148,12 @@ def room(extent: float = 4.5, tiles: int = 18) -> tuple[np.ndarray, np.ndarray, 
     for i in range(tiles):
         for j in range(tiles):
             c = (0.62, 0.60, 0.55) if (i + j) % 2 else (0.35, 0.33, 0.30)
-            quad(np.array([-extent + i * step, -extent + j * step, 0.0]), np.array([step, 0, 0]), np.array([0, step, 0]), c)
+            quad(
+                np.array([-extent + i * step, -extent + j * step, 0.0]),
+                np.array([step, 0, 0]),
+                np.array([0, step, 0]),
+                c,
+            )
     height, bands = 3.0, 6
     walls = [
         (np.array([-extent, extent, 0.0]), np.array([2 * extent, 0, 0])),
@@ -134,7 +166,12 @@ def room(extent: float = 4.5, tiles: int = 18) -> tuple[np.ndarray, np.ndarray, 
             for s in range(tiles):
                 shade = 0.55 + 0.08 * ((b + k) % 2) + 0.04 * ((s // 3) % 2)
                 c = (shade, shade * 0.95, shade * 0.88)
-                quad(p0 + along * s / tiles + np.array([0, 0, height * b / bands]), along / tiles, np.array([0, 0, height / bands]), c)
+                quad(
+                    p0 + along * s / tiles + np.array([0, 0, height * b / bands]),
+                    along / tiles,
+                    np.array([0, 0, height / bands]),
+                    c,
+                )
     return np.concatenate(verts), np.concatenate(faces), np.concatenate(cols).astype(np.float32)
 
 
@@ -144,7 +181,9 @@ SHIRTS = ((0.70, 0.20, 0.20), (0.20, 0.60, 0.30), (0.75, 0.65, 0.20), (0.55, 0.3
 PASS_GAP_S = 0.8
 
 
-def crossing_walks(n: int, T: int, fps: float, seconds: float) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
+def crossing_walks(
+    n: int, T: int, fps: float, seconds: float
+) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
     """n people walking straight across the room, person i towards the world direction at angle pi i / n
     from +x, each passing the room's centre at the middle of the ``seconds`` recorded plus (i - (n - 1) / 2)
     x :data:`PASS_GAP_S`: their paths cross at the centre. Walking speed is at most 1 m/s and keeps the
@@ -164,7 +203,12 @@ def crossing_walks(n: int, T: int, fps: float, seconds: float) -> list[tuple[np.
     return out
 
 
-def synthesize(out: str | Path, model: BodyModel, config: SynthConfig = SynthConfig(), progress: Callable[[int], None] | None = None) -> dict:
+def synthesize(
+    out: str | Path,
+    model: BodyModel,
+    config: SynthConfig = SynthConfig(),
+    progress: Callable[[int], None] | None = None,
+) -> dict:
     """Write the capture into ``out``; returns a summary (paths, frames, offsets).
 
     With ``config.people`` > 1 the people walk crossing paths (:func:`crossing_walks`); gt_smpl.npz is
@@ -174,7 +218,9 @@ def synthesize(out: str | Path, model: BodyModel, config: SynthConfig = SynthCon
     if config.people < 1:
         raise MvcapInputError(f"--people {config.people}: expected at least 1")
     if config.people > 1 and config.motion not in ("mix", "gait"):
-        raise MvcapInputError(f"--people {config.people} --motion {config.motion}: several people walk (leave --motion out, or give gait)")
+        raise MvcapInputError(
+            f"--people {config.people} --motion {config.motion}: several people walk (leave --motion out, or give gait)"
+        )
     out.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(config.seed)
     rig = make_rig(config)
@@ -217,7 +263,9 @@ def synthesize(out: str | Path, model: BodyModel, config: SynthConfig = SynthCon
             for t in idx:
                 V = np.concatenate([verts[t], rv])
                 n = vertex_normals(V, all_faces)
-                yield render_mesh(background, cam, ColoredMesh(V, all_faces, n, all_rgb), alpha=1.0, ambient=0.45, fov=fov)
+                yield render_mesh(
+                    background, cam, ColoredMesh(V, all_faces, n, all_rgb), alpha=1.0, ambient=0.45, fov=fov
+                )
                 if progress is not None:
                     progress(1)
 
@@ -225,16 +273,27 @@ def synthesize(out: str | Path, model: BodyModel, config: SynthConfig = SynthCon
     save_rig(rig, out / "rig.yaml")
     gt_idx = np.arange(margin, margin + T_world)  # the common timeline of the first camera's clock (offset 0)
     save_truth(out, model, rig, people, gt_idx, world_times[gt_idx], config.fps)
-    summary = {"out": str(out), "cameras": rig.names, "frames": T_world, "fps": config.fps, "offsets_s": offsets.tolist(),
-               "betas": people[0][0].betas.tolist()}
+    summary = {
+        "out": str(out),
+        "cameras": rig.names,
+        "frames": T_world,
+        "fps": config.fps,
+        "offsets_s": offsets.tolist(),
+        "betas": people[0][0].betas.tolist(),
+    }
     if config.people > 1:
-        posed = [model.posed(pp.global_orient[gt_idx], pp.body_pose[gt_idx], pp.betas, pp.transl[gt_idx], BODY25)[2] for pp, _, _ in people]
+        posed = [
+            model.posed(pp.global_orient[gt_idx], pp.body_pose[gt_idx], pp.betas, pp.transl[gt_idx], BODY25)[2]
+            for pp, _, _ in people
+        ]
         write_openpose(out / "keypoints", rig, np.stack(posed), config.fps, np.random.default_rng(config.seed + 1))
         summary.update(people=config.people, keypoints=str(out / "keypoints"))
     return summary
 
 
-def save_truth(out: Path, model: BodyModel, rig: Rig, people: list, frames: np.ndarray, times: np.ndarray, fps: float) -> None:
+def save_truth(
+    out: Path, model: BodyModel, rig: Rig, people: list, frames: np.ndarray, times: np.ndarray, fps: float
+) -> None:
     """The ground truth in smpl.npz form: person 0's as ``out/gt_smpl.npz``, with several people each one's as
     ``out/people/P/gt_smpl.npz``. people: per person (BodyParams, joints (T', J, 3), BlazePose-33 keypoints
     (T', 33, 3)) in world metres over all rendered frames; frames: (T,) the indices kept; times: (T,) seconds."""
@@ -242,12 +301,23 @@ def save_truth(out: Path, model: BodyModel, rig: Rig, people: list, frames: np.n
     for p, (params, joints, keypoints) in enumerate(people):
         kp = keypoints[frames]
         gt = SmplResult(
-            poses=params.poses[frames], trans=params.transl[frames], betas=params.betas,
-            joints=joints[frames], model_keypoints=kp,
-            keypoints3d=np.concatenate([kp, np.ones((*kp.shape[:2], 1))], -1), keypoint_set=BLAZEPOSE33.name,
-            keypoint_names=np.array(BLAZEPOSE33.names), camera_names=np.array(rig.names), frame_times=times,
-            valid=np.ones(T, bool), reproj_error_px=np.zeros((T, len(rig))), mocap_framerate=fps,
-            body_model=model.data.name, body_model_sha256=model.data.sha256, gender=model.data.gender, up_axis="+z",
+            poses=params.poses[frames],
+            trans=params.transl[frames],
+            betas=params.betas,
+            joints=joints[frames],
+            model_keypoints=kp,
+            keypoints3d=np.concatenate([kp, np.ones((*kp.shape[:2], 1))], -1),
+            keypoint_set=BLAZEPOSE33.name,
+            keypoint_names=np.array(BLAZEPOSE33.names),
+            camera_names=np.array(rig.names),
+            frame_times=times,
+            valid=np.ones(T, bool),
+            reproj_error_px=np.zeros((T, len(rig))),
+            mocap_framerate=fps,
+            body_model=model.data.name,
+            body_model_sha256=model.data.sha256,
+            gender=model.data.gender,
+            up_axis="+z",
         )
         if p == 0:
             save_smpl_npz(out / "gt_smpl.npz", gt)
@@ -256,7 +326,9 @@ def save_truth(out: Path, model: BodyModel, rig: Rig, people: list, frames: np.n
             save_smpl_npz(out / "people" / str(p) / "gt_smpl.npz", gt)
 
 
-def write_openpose(folder: Path, rig: Rig, people: np.ndarray, fps: float, rng: np.random.Generator, noise_px: float = 1.0) -> None:
+def write_openpose(
+    folder: Path, rig: Rig, people: np.ndarray, fps: float, rng: np.random.Generator, noise_px: float = 1.0
+) -> None:
     """Everyone's 2D as OpenPose BODY_25 JSON, one folder per camera (``folder/CAM/CAM_NNNNNNNNNNNN_keypoints.json``,
     as ``mvcap run --keypoints`` reads them): people (P, T, 25, 3) world metres projected with
     :func:`mvcap.synth.keypoints.project_detections` (``noise_px`` pixel noise, confidence 0.9 where seen),

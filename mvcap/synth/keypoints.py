@@ -17,13 +17,30 @@ from mvcap.skeletons import KeypointSet, get_keypoint_set
 
 # (height above ground m, lateral offset m (+ = the body's left), forward offset m) per body part
 _PARTS = {
-    "nose": (1.62, 0.0, 0.10), "eye_inner": (1.67, 0.02, 0.09), "eye": (1.67, 0.035, 0.085), "eye_outer": (1.67, 0.05, 0.08),
-    "ear": (1.64, 0.08, 0.0), "mouth": (1.57, 0.025, 0.09), "neck": (1.50, 0.0, 0.0), "upper_neck": (1.55, 0.0, 0.0),
-    "head_top": (1.78, 0.0, 0.0), "head": (1.70, 0.0, 0.0),
-    "shoulder": (1.45, 0.19, 0.0), "elbow": (1.17, 0.24, -0.02), "wrist": (0.92, 0.26, 0.02),
-    "pinky": (0.84, 0.27, 0.03), "index": (0.83, 0.25, 0.05), "thumb": (0.86, 0.23, 0.06),
-    "mid_hip": (0.95, 0.0, 0.0), "hip": (0.95, 0.11, 0.0), "knee": (0.52, 0.12, 0.04), "ankle": (0.09, 0.12, -0.02),
-    "heel": (0.04, 0.12, -0.07), "foot_index": (0.03, 0.12, 0.15), "big_toe": (0.03, 0.10, 0.16), "small_toe": (0.03, 0.15, 0.13),
+    "nose": (1.62, 0.0, 0.10),
+    "eye_inner": (1.67, 0.02, 0.09),
+    "eye": (1.67, 0.035, 0.085),
+    "eye_outer": (1.67, 0.05, 0.08),
+    "ear": (1.64, 0.08, 0.0),
+    "mouth": (1.57, 0.025, 0.09),
+    "neck": (1.50, 0.0, 0.0),
+    "upper_neck": (1.55, 0.0, 0.0),
+    "head_top": (1.78, 0.0, 0.0),
+    "head": (1.70, 0.0, 0.0),
+    "shoulder": (1.45, 0.19, 0.0),
+    "elbow": (1.17, 0.24, -0.02),
+    "wrist": (0.92, 0.26, 0.02),
+    "pinky": (0.84, 0.27, 0.03),
+    "index": (0.83, 0.25, 0.05),
+    "thumb": (0.86, 0.23, 0.06),
+    "mid_hip": (0.95, 0.0, 0.0),
+    "hip": (0.95, 0.11, 0.0),
+    "knee": (0.52, 0.12, 0.04),
+    "ankle": (0.09, 0.12, -0.02),
+    "heel": (0.04, 0.12, -0.07),
+    "foot_index": (0.03, 0.12, 0.15),
+    "big_toe": (0.03, 0.10, 0.16),
+    "small_toe": (0.03, 0.15, 0.13),
 }
 
 
@@ -34,7 +51,7 @@ def _template(kset: KeypointSet) -> np.ndarray:
         side, part = 0.0, n
         for prefix, s in (("left_", 1.0), ("right_", -1.0)):
             if n.startswith(prefix):
-                side, part = s, n[len(prefix):]
+                side, part = s, n[len(prefix) :]
         if n in ("mouth_left", "mouth_right"):
             side, part = (1.0 if n.endswith("left") else -1.0), "mouth"
         if part not in _PARTS:
@@ -44,7 +61,9 @@ def _template(kset: KeypointSet) -> np.ndarray:
     return out
 
 
-def walking_body(T: int, fps: float = 30.0, keypoint_set: str = "blazepose33", seed: int = 0, times: np.ndarray | None = None) -> np.ndarray:
+def walking_body(
+    T: int, fps: float = 30.0, keypoint_set: str = "blazepose33", seed: int = 0, times: np.ndarray | None = None
+) -> np.ndarray:
     """(T, K, 3) world keypoints of a figure walking a 1 m circle and turning, with
     swinging limbs (so keypoint speeds carry a signal for time sync). ``times``
     (seconds) overrides the sample times ``arange(T) / fps``."""
@@ -58,7 +77,11 @@ def walking_body(T: int, fps: float = 30.0, keypoint_set: str = "blazepose33", s
     root = np.stack([0.8 * np.cos(0.35 * t + phase), 0.8 * np.sin(0.5 * t + phase), 0.02 * np.sin(4 * t)], -1)
     pts = np.repeat(tpl[None], T, 0)
     # limb swing: irregular (sum of sines) so cross-correlation has one clear peak
-    swing = 0.25 * np.sin(2 * np.pi * 0.9 * t + phase) + 0.1 * np.sin(2 * np.pi * 0.37 * t + 1.0) + 0.06 * np.sin(2 * np.pi * 1.7 * t)
+    swing = (
+        0.25 * np.sin(2 * np.pi * 0.9 * t + phase)
+        + 0.1 * np.sin(2 * np.pi * 0.37 * t + 1.0)
+        + 0.06 * np.sin(2 * np.pi * 1.7 * t)
+    )
     for i, n in enumerate(kset.names):
         s = 1.0 if n.startswith("left_") else (-1.0 if n.startswith("right_") else 0.0)
         if any(p in n for p in ("wrist", "pinky", "index", "thumb", "elbow")):
@@ -120,11 +143,15 @@ def project_detections(
         if noise.swap_rate:
             swap = rng.random(T) < noise.swap_rate
             kp[swap] = kp[swap][:, kset.flip_permutation]
-        out[cam.name] = Detections(cam.name, kp, boxes_from_keypoints(kp), (kp[..., 2] > 0).any(1), kset.name, np.arange(T) / fps)
+        out[cam.name] = Detections(
+            cam.name, kp, boxes_from_keypoints(kp), (kp[..., 2] > 0).any(1), kset.name, np.arange(T) / fps
+        )
     return out
 
 
-def hide_keypoints(detections: dict[str, Detections], frames: slice | np.ndarray, keypoints: list[int]) -> dict[str, Detections]:
+def hide_keypoints(
+    detections: dict[str, Detections], frames: slice | np.ndarray, keypoints: list[int]
+) -> dict[str, Detections]:
     """The same detections with ``keypoints`` (indices into the keypoint set) at confidence 0 in ``frames`` of every
     view, as when a limb is hidden from every camera (a new dict; the inputs are not changed)."""
     out = {}

@@ -60,7 +60,9 @@ def gait_pose(phase, amp: float = 0.45, arms_down: float = 1.2) -> np.ndarray:
     return p
 
 
-def gait(T: int, fps: float, speed: float = 1.2, cadence_hz: float = 0.9, radius: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def gait(
+    T: int, fps: float, speed: float = 1.2, cadence_hz: float = 0.9, radius: float | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Walking (:func:`gait_pose`) with forward progression at ``speed`` m/s.
 
     radius: walk a circle of this radius (m) instead of a straight line.
@@ -178,7 +180,9 @@ def motion_pose(motion: str, phase: float, rng: np.random.Generator) -> np.ndarr
     return p
 
 
-def to_world(global_orient: np.ndarray, root: np.ndarray, model_to_world: np.ndarray, origin: np.ndarray, root_rest: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def to_world(
+    global_orient: np.ndarray, root: np.ndarray, model_to_world: np.ndarray, origin: np.ndarray, root_rest: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """Place a motion from the model frame into a world frame.
 
     model_to_world: (3, 3) rotation (e.g. +y up -> +z up); origin: (3,) world

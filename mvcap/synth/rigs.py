@@ -36,8 +36,16 @@ class RingLens:
     off_centre: bool = True
 
 
-def ring_rig(n: int = 4, radius: float = 4.0, height: float = 1.6, size=(1920, 1080), f: float = 1100.0, lens: RingLens = RingLens(),
-             phase: float = 0.3, stagger: float = 0.2) -> Rig:
+def ring_rig(
+    n: int = 4,
+    radius: float = 4.0,
+    height: float = 1.6,
+    size=(1920, 1080),
+    f: float = 1100.0,
+    lens: RingLens = RingLens(),
+    phase: float = 0.3,
+    stagger: float = 0.2,
+) -> Rig:
     """n cameras on a circle of ``radius`` m around the origin (+z world), the first at angle ``phase``
     (rad), every other one ``stagger`` m above ``height``, facing a point 1 m up; focal length ``f`` px;
     ``lens``: their distortion and principal points (:class:`RingLens`). The rig's source is "<ring_rig>".

@@ -88,7 +88,9 @@ class SyntheticConfig:
         for name in self.sources:
             get_keypoint_set(name)  # an unknown name is an error that lists the sets
         if not 1 <= self.min_views <= self.max_views:
-            raise MvcapInputError(f"synthetic config: views {self.min_views}..{self.max_views} (expected 1 <= min <= max)")
+            raise MvcapInputError(
+                f"synthetic config: views {self.min_views}..{self.max_views} (expected 1 <= min <= max)"
+            )
 
 
 class SyntheticSampler:
@@ -99,8 +101,14 @@ class SyntheticSampler:
         of mvcap.body.priors.JointLimitPrior.
     """
 
-    def __init__(self, body_model: torch.nn.Module, pose_limits: tuple[np.ndarray, np.ndarray, np.ndarray],
-                 config: SyntheticConfig = SyntheticConfig(), num_betas: int = 10, seed: int = 0):
+    def __init__(
+        self,
+        body_model: torch.nn.Module,
+        pose_limits: tuple[np.ndarray, np.ndarray, np.ndarray],
+        config: SyntheticConfig = SyntheticConfig(),
+        num_betas: int = 10,
+        seed: int = 0,
+    ):
         self.body = body_model
         self.lower, self.upper, self.mean = (np.asarray(a, dtype=np.float64) for a in pose_limits)
         self.config = config
@@ -144,7 +152,9 @@ class SyntheticSampler:
         for i in range(V):
             a = base + 2 * math.pi * i / V + rng.normal(0, 0.25)
             r = rng.uniform(*cfg.camera_distance_m)
-            centre = target * [1, 0, 1] + np.array([r * math.cos(a), rng.uniform(*cfg.camera_height_m), r * math.sin(a)])
+            centre = target * [1, 0, 1] + np.array(
+                [r * math.cos(a), rng.uniform(*cfg.camera_height_m), r * math.sin(a)]
+            )
             R, _ = look_at(centre, target + rng.normal(0, 0.15, 3), up=(0.0, 1.0, 0.0))
             roll = rng.normal(0, math.radians(2))
             Rz = np.array([[math.cos(roll), -math.sin(roll), 0], [math.sin(roll), math.cos(roll), 0], [0, 0, 1]])
@@ -152,8 +162,16 @@ class SyntheticSampler:
             w, h = _IMAGE_SIZES[rng.integers(len(_IMAGE_SIZES))]
             fov = math.radians(rng.uniform(*cfg.fov_deg))
             f = (max(w, h) / 2) / math.tan(fov / 2)
-            K = np.array([[f, 0, (w - 1) / 2 + rng.normal(0, 0.01 * w)], [0, f * (1 + rng.normal(0, 0.002)), (h - 1) / 2 + rng.normal(0, 0.01 * h)], [0, 0, 1]])
-            dist = np.array([rng.uniform(*cfg.k1_range), rng.uniform(-0.05, 0.05), rng.normal(0, 5e-4), rng.normal(0, 5e-4), 0.0])
+            K = np.array(
+                [
+                    [f, 0, (w - 1) / 2 + rng.normal(0, 0.01 * w)],
+                    [0, f * (1 + rng.normal(0, 0.002)), (h - 1) / 2 + rng.normal(0, 0.01 * h)],
+                    [0, 0, 1],
+                ]
+            )
+            dist = np.array(
+                [rng.uniform(*cfg.k1_range), rng.uniform(-0.05, 0.05), rng.normal(0, 5e-4), rng.normal(0, 5e-4), 0.0]
+            )
             cams.append(Camera(f"cam{i}", (w, h), K, dist, R, -R @ centre))
         return cams
 
@@ -170,9 +188,9 @@ class SyntheticSampler:
         betas = torch.tensor(np.clip(rng.normal(0, 1, (batch, self.num_betas)), -3, 3), dtype=dt)
         yaw = rng.uniform(0, 2 * math.pi, batch)
         tilt = rng.normal(0, math.radians(4), (batch, 2))
-        go_scene = axis_angle_to_matrix_np(np.stack([tilt[:, 0], np.zeros(batch), tilt[:, 1]], -1)) @ axis_angle_to_matrix_np(
-            np.stack([np.zeros(batch), yaw, np.zeros(batch)], -1)
-        )
+        go_scene = axis_angle_to_matrix_np(
+            np.stack([tilt[:, 0], np.zeros(batch), tilt[:, 1]], -1)
+        ) @ axis_angle_to_matrix_np(np.stack([np.zeros(batch), yaw, np.zeros(batch)], -1))
         go = torch.tensor(go_scene, dtype=dt)
         with torch.no_grad():
             if picks is None:
@@ -182,7 +200,9 @@ class SyntheticSampler:
                 out = self.body(go, body_pose, betas, None)
                 kp, joints = canonical_points(self.body, out.vertices, out.joints, picks), out.joints
         floor = torch.nan_to_num(kp[..., 1], nan=float("inf")).amin(1)  # lowest keypoint (a heel or toe) on the floor
-        shift = torch.tensor(np.stack([rng.uniform(-1, 1, batch), np.zeros(batch), rng.uniform(-1, 1, batch)], -1), dtype=dt)
+        shift = torch.tensor(
+            np.stack([rng.uniform(-1, 1, batch), np.zeros(batch), rng.uniform(-1, 1, batch)], -1), dtype=dt
+        )
         shift[:, 1] = -floor
         kp_s, joints_s = kp + shift[:, None], joints + shift[:, None]
         rest_pelvis = self.body.rest_joints(betas)[:, 0]
@@ -215,20 +235,44 @@ class SyntheticSampler:
         centre = kp_w[:, hips].mean(1) + torch.tensor(error, dtype=dt)
         view_valid = torch.isfinite(kp2[..., 0]).sum(-1) >= 2
         return SyntheticBatch(
-            keypoints2d=kp2, cameras=cams, image_size=size, view_valid=view_valid, center=centre,
-            world_to_canonical=torch.tensor(np.stack(w2c), dtype=dt), up_axis=names,
-            global_orient=Qt @ go, body_pose=axis_angle_to_matrix(body_pose), betas=betas,
-            transl=joints_w[:, 0] - rest_pelvis, joints3d=joints_w, keypoints3d=kp_w, motion=list(motions),
-            scene_to_world=Qt, keypoint_set=kset.name, sources=picks,
+            keypoints2d=kp2,
+            cameras=cams,
+            image_size=size,
+            view_valid=view_valid,
+            center=centre,
+            world_to_canonical=torch.tensor(np.stack(w2c), dtype=dt),
+            up_axis=names,
+            global_orient=Qt @ go,
+            body_pose=axis_angle_to_matrix(body_pose),
+            betas=betas,
+            transl=joints_w[:, 0] - rest_pelvis,
+            joints3d=joints_w,
+            keypoints3d=kp_w,
+            motion=list(motions),
+            scene_to_world=Qt,
+            keypoint_set=kset.name,
+            sources=picks,
         )
 
-    def _detections(self, uv: torch.Tensor, infront: torch.Tensor, size: torch.Tensor, kset: KeypointSet) -> torch.Tensor:
+    def _detections(
+        self, uv: torch.Tensor, infront: torch.Tensor, size: torch.Tensor, kset: KeypointSet
+    ) -> torch.Tensor:
         """Ideal projections (B, V, K, 2) of ``kset``'s keypoints -> detector-like (B, V, K, 3)."""
         rng, cfg = self.rng, self.config
         B, V, K, _ = uv.shape
-        inside = infront & (uv[..., 0] >= 0) & (uv[..., 0] <= size[..., None, 0] - 1) & (uv[..., 1] >= 0) & (uv[..., 1] <= size[..., None, 1] - 1)
+        inside = (
+            infront
+            & (uv[..., 0] >= 0)
+            & (uv[..., 0] <= size[..., None, 0] - 1)
+            & (uv[..., 1] >= 0)
+            & (uv[..., 1] <= size[..., None, 1] - 1)
+        )
         extent = torch.where(inside[..., None], uv, torch.nan)
-        span = (torch.nan_to_num(extent, nan=-1e9).amax(2) - torch.nan_to_num(extent, nan=1e9).amin(2)).amax(-1).clamp(10, 5000)  # (B, V)
+        span = (
+            (torch.nan_to_num(extent, nan=-1e9).amax(2) - torch.nan_to_num(extent, nan=1e9).amin(2))
+            .amax(-1)
+            .clamp(10, 5000)
+        )  # (B, V)
         sigma = span * torch.tensor(rng.uniform(*cfg.noise_frac, (B, V)), dtype=uv.dtype)
         occluded = torch.tensor(rng.random((B, V, K)) < cfg.occlusion_rate)
         if cfg.hard_rate > 0:  # (no extra draws otherwise: the samples of earlier configs stay the same)

@@ -17,8 +17,9 @@ from mvcap.render.overlay import ColoredMesh, render_mesh
 from mvcap.geometry.mesh import vertex_normals
 
 
-def render_crops(body: torch.nn.Module, batch: SyntheticBatch, size: int, rng: np.random.Generator,
-                 scale: float = 1.25) -> SyntheticBatch:
+def render_crops(
+    body: torch.nn.Module, batch: SyntheticBatch, size: int, rng: np.random.Generator, scale: float = 1.25
+) -> SyntheticBatch:
     """Render each sample's true body into a person crop per view: the "rendered set" of the rgb mode.
 
     body: the mvcap BodyModel that posed the batch. The mesh is z-buffered and
@@ -43,7 +44,15 @@ def render_crops(body: torch.nn.Module, batch: SyntheticBatch, size: int, rng: n
                 continue
             background = np.broadcast_to(rng.integers(0, 256, 3).astype(np.uint8), (size, size, 3)).copy()
             fisheye = batch.cameras.fisheye[v]
-            cam = Camera(f"v{v}", (size, size), K[b, v], dist[b, v][:4] if fisheye else dist[b, v], R[b, v], t[b, v], fisheye=fisheye)
+            cam = Camera(
+                f"v{v}",
+                (size, size),
+                K[b, v],
+                dist[b, v][:4] if fisheye else dist[b, v],
+                R[b, v],
+                t[b, v],
+                fisheye=fisheye,
+            )
             out[b, v] = render_mesh(background, cam, ColoredMesh(verts[b], faces, normals, colour), alpha=1.0)
     images = torch.from_numpy(out).permute(0, 1, 4, 2, 3).float() / 255.0
     return replace(batch, images=images, image_cameras=crop_cams)

@@ -100,8 +100,12 @@ class TrainConfig:
             low = 0 if name in ("steps", "warmup_steps") else 1
             if getattr(self, name) < low:
                 raise MvcapInputError(f"train config: key '{name}' = {getattr(self, name)} (expected >= {low})")
-        if self.views is not None and (not isinstance(self.views, int) or isinstance(self.views, bool) or self.views < 1):
-            raise MvcapInputError(f"train config: key 'views' = {self.views!r} (expected a number of views >= 1, or null)")
+        if self.views is not None and (
+            not isinstance(self.views, int) or isinstance(self.views, bool) or self.views < 1
+        ):
+            raise MvcapInputError(
+                f"train config: key 'views' = {self.views!r} (expected a number of views >= 1, or null)"
+            )
         if self.lr <= 0:
             raise MvcapInputError(f"train config: key 'lr' = {self.lr} (expected > 0)")
         if not 0 <= self.lr_final_factor <= 1:
@@ -135,7 +139,11 @@ def load_run_config(path: str | Path | None, overrides: list[str] = ()) -> Train
     check_sections(data, classes, source)
     parts = {}
     for name, cls in classes.items():
-        build = (lambda values, where=f"{source}, section '{name}'": EstimatorConfig.from_dict(values, where)) if cls is EstimatorConfig else None
+        build = (
+            (lambda values, where=f"{source}, section '{name}'": EstimatorConfig.from_dict(values, where))
+            if cls is EstimatorConfig
+            else None
+        )
         parts[name] = section(cls, data.get(name, {}), f"{source}, section '{name}'", build)
     return TrainingConfig(**parts)
 
@@ -170,7 +178,11 @@ def _batch_to(batch: SyntheticBatch, device: torch.device) -> SyntheticBatch:
     if device.type == "cpu":
         return batch
     moved = {
-        f.name: (getattr(batch, f.name).to(device) if isinstance(getattr(batch, f.name), torch.Tensor) else getattr(batch, f.name))
+        f.name: (
+            getattr(batch, f.name).to(device)
+            if isinstance(getattr(batch, f.name), torch.Tensor)
+            else getattr(batch, f.name)
+        )
         for f in fields(batch)
     }
     moved["cameras"] = batch.cameras.to(device=device)
@@ -229,20 +241,36 @@ class Trainer:
         self.dataset = None
         if tc.dataset is not None:
             if ec.mode != "rgb":
-                raise MvcapInputError(f"train config: dataset '{tc.dataset}' is for the rgb mode (the heatmap mode trains on synthetic samples)")
+                raise MvcapInputError(
+                    f"train config: dataset '{tc.dataset}' is for the rgb mode (the heatmap mode trains on synthetic samples)"
+                )
             from mvcap.estimator.rgb import MultiViewDataset
 
-            self.dataset = MultiViewDataset(tc.dataset, self.body, ec.keypoint_set, ec.num_betas, ec.rgb_size, ec.crop_scale,
-                                            config.synthetic.centre_noise_m, seed=tc.seed + dist.rank)
+            self.dataset = MultiViewDataset(
+                tc.dataset,
+                self.body,
+                ec.keypoint_set,
+                ec.num_betas,
+                ec.rgb_size,
+                ec.crop_scale,
+                config.synthetic.centre_noise_m,
+                seed=tc.seed + dist.rank,
+            )
         self.val: list[SyntheticBatch] = []  # one fixed batch per keypoint set the weights read
         if dist.is_main:
             if self.dataset is not None:  # an even spread of the dataset's samples
-                self.val = [self.dataset.batch(np.linspace(0, len(self.dataset) - 1, min(tc.val_size, len(self.dataset))).round())]
+                self.val = [
+                    self.dataset.batch(
+                        np.linspace(0, len(self.dataset) - 1, min(tc.val_size, len(self.dataset))).round()
+                    )
+                ]
             else:
                 for source in ec.accepted:
                     one = dataclasses.replace(synthetic, sources=(source,) if ec.canonical else (), keypoint_set=source)
                     val_sampler = SyntheticSampler(self.body, limits, one, ec.num_betas, seed=tc.seed + 1_000_003)
-                    self.val.append(self._rendered(val_sampler.sample(tc.val_size, tc.views if tc.views else 4), val_sampler.rng))
+                    self.val.append(
+                        self._rendered(val_sampler.sample(tc.val_size, tc.views if tc.views else 4), val_sampler.rng)
+                    )
 
     def _rendered(self, batch: SyntheticBatch, rng: np.random.Generator) -> SyntheticBatch:
         """Synthetic samples get their bodies rendered into crops in rgb mode."""
@@ -278,12 +306,21 @@ class Trainer:
         out, valid = network_forward(model, ec, batch, yaw)
         if batch.sources is not None:  # a batch that mixes keypoint sets: each sample's own, in the canonical order
             posed = self.body_dev(out.global_orient, out.body_pose, out.betas, out.transl)
-            posed.keypoints = canonical_points(self.body_dev, posed.vertices, posed.joints, batch.sources, fill=posed.joints[:, 0])
+            posed.keypoints = canonical_points(
+                self.body_dev, posed.vertices, posed.joints, batch.sources, fill=posed.joints[:, 0]
+            )
         else:
-            posed = self.body_dev(out.global_orient, out.body_pose, out.betas, out.transl, keypoint_set=batch.keypoint_set)
+            posed = self.body_dev(
+                out.global_orient, out.body_pose, out.betas, out.transl, keypoint_set=batch.keypoint_set
+            )
         targets = LossTargets(
-            joints3d=batch.joints3d, keypoints3d=batch.keypoints3d, keypoints2d=batch.keypoints2d,
-            cameras=batch.cameras, body_pose=batch.body_pose, global_orient=batch.global_orient, betas=batch.betas,
+            joints3d=batch.joints3d,
+            keypoints3d=batch.keypoints3d,
+            keypoints2d=batch.keypoints2d,
+            cameras=batch.cameras,
+            body_pose=batch.body_pose,
+            global_orient=batch.global_orient,
+            betas=batch.betas,
             view_valid=valid,
         )
         terms = estimator_loss(out, posed.joints, posed.keypoints, targets, self.config.loss, self.prior_dev)
@@ -312,7 +349,11 @@ class Trainer:
         if config == ours:
             self.net.load_state_dict(net.state_dict())
             return
-        if not (ours.canonical and not config.canonical and dataclasses.replace(config, keypoint_set=ours.keypoint_set, sources=ours.sources) == ours):
+        if not (
+            ours.canonical
+            and not config.canonical
+            and dataclasses.replace(config, keypoint_set=ours.keypoint_set, sources=ours.sources) == ours
+        ):
             raise MvcapInputError(f"{path}: train.init_weights has another estimator config than this run's")
         self.net.load_state_dict({**self.net.state_dict(), **canonical_state(net.state_dict(), config, ours)})
 
@@ -329,7 +370,12 @@ class Trainer:
             group["lr"] = lr * factor
         self.opt.step()
         self.step += 1
-        return {**{k: float(v.detach()) for k, v in terms.items()}, **metrics, "views": batch.cameras.num_views, "lr": lr}
+        return {
+            **{k: float(v.detach()) for k, v in terms.items()},
+            **metrics,
+            "views": batch.cameras.num_views,
+            "lr": lr,
+        }
 
     @torch.no_grad()
     def validate(self) -> dict[str, float]:
@@ -354,9 +400,13 @@ class Trainer:
 
     def state(self) -> dict[str, Any]:
         return {
-            **weights_header(self.config.estimator), "step": self.step, "model": self.net.state_dict(),
-            "optimizer": self.opt.state_dict(), "config": self.config.to_dict(),
-            "sampler_rng": self.sampler.rng.bit_generator.state, "torch_rng": torch.get_rng_state(),
+            **weights_header(self.config.estimator),
+            "step": self.step,
+            "model": self.net.state_dict(),
+            "optimizer": self.opt.state_dict(),
+            "config": self.config.to_dict(),
+            "sampler_rng": self.sampler.rng.bit_generator.state,
+            "torch_rng": torch.get_rng_state(),
         }
 
     def save(self, path: Path) -> None:
@@ -374,13 +424,19 @@ class Trainer:
                 "(it may have been crafted to run code); nothing in it was run. Start afresh with train.resume=false (--no-resume)"
             ) from None
         except Exception as e:  # noqa: BLE001 - any unreadable file is bad input here
-            raise MvcapInputError(f"{path}: cannot read the checkpoint ({type(e).__name__}: {e}); start afresh with train.resume=false") from None
+            raise MvcapInputError(
+                f"{path}: cannot read the checkpoint ({type(e).__name__}: {e}); start afresh with train.resume=false"
+            ) from None
         if not isinstance(ckpt, dict) or "model" not in ckpt or "config" not in ckpt:
             raise MvcapInputError(f"{path}: not an mvcap training checkpoint (start afresh with train.resume=false)")
         if dict(ckpt["config"]["estimator"]) != self.config.to_dict()["estimator"]:
-            raise MvcapInputError(f"{path}: the checkpoint's estimator config differs from this run's (start afresh with train.resume=false)")
+            raise MvcapInputError(
+                f"{path}: the checkpoint's estimator config differs from this run's (start afresh with train.resume=false)"
+            )
         self.net.load_state_dict(ckpt["model"])
-        self.opt.load_state_dict(ckpt["optimizer"])  # each step sets this run's rate (learning_rate), not the checkpoint's
+        self.opt.load_state_dict(
+            ckpt["optimizer"]
+        )  # each step sets this run's rate (learning_rate), not the checkpoint's
         self.step = int(ckpt["step"])
         if self.dist.is_main:
             self.sampler.rng.bit_generator.state = ckpt["sampler_rng"]
@@ -390,14 +446,20 @@ class Trainer:
 
 
 def resolve_device(device: str, dist: DistInfo = DistInfo()) -> torch.device:
-    """"cpu" / "cuda" / "cuda:N" -> a torch device; under torchrun "cuda" is cuda:LOCAL_RANK."""
+    """ "cpu" / "cuda" / "cuda:N" -> a torch device; under torchrun "cuda" is cuda:LOCAL_RANK."""
     if device == "cpu":
         return torch.device("cpu")
     if not torch.cuda.is_available():
         raise MvcapInputError(f"train device '{device}': CUDA is not available on this machine (use --device cpu)")
-    index = dist.local_rank if device == "cuda" and dist.world_size > 1 else (int(device.split(":")[1]) if ":" in device else 0)
+    index = (
+        dist.local_rank
+        if device == "cuda" and dist.world_size > 1
+        else (int(device.split(":")[1]) if ":" in device else 0)
+    )
     if index >= torch.cuda.device_count():
-        raise MvcapInputError(f"train device '{device}': cuda:{index} requested but only {torch.cuda.device_count()} GPU(s) are visible")
+        raise MvcapInputError(
+            f"train device '{device}': cuda:{index} requested but only {torch.cuda.device_count()} GPU(s) are visible"
+        )
     return torch.device("cuda", index)
 
 
@@ -412,7 +474,9 @@ def train(config: TrainingConfig, log=lambda s: print(s, file=sys.stderr)) -> Pa
 
     dist = DistInfo.from_env()
     if tdist.is_available() and tdist.is_initialized():
-        dist = DistInfo(tdist.get_rank(), tdist.get_world_size(), dist.local_rank if dist.world_size > 1 else tdist.get_rank())
+        dist = DistInfo(
+            tdist.get_rank(), tdist.get_world_size(), dist.local_rank if dist.world_size > 1 else tdist.get_rank()
+        )
     device = resolve_device(config.train.device, dist)
     joined = False
     if dist.world_size > 1 and not tdist.is_initialized():

@@ -50,8 +50,11 @@ def select_views(batch: SyntheticBatch, views: list[int]) -> SyntheticBatch:
     """The same samples seen by a subset of their views (indices into V)."""
     idx = torch.as_tensor(views, dtype=torch.long)
     sub = replace(
-        batch, keypoints2d=batch.keypoints2d[:, idx], cameras=batch.cameras.views(views),
-        image_size=batch.image_size[:, idx], view_valid=batch.view_valid[:, idx],
+        batch,
+        keypoints2d=batch.keypoints2d[:, idx],
+        cameras=batch.cameras.views(views),
+        image_size=batch.image_size[:, idx],
+        view_valid=batch.view_valid[:, idx],
     )
     if batch.images is not None:
         sub = replace(sub, images=batch.images[:, idx], image_cameras=batch.image_cameras.views(views))
@@ -59,7 +62,11 @@ def select_views(batch: SyntheticBatch, views: list[int]) -> SyntheticBatch:
 
 
 def network_forward(
-    model: torch.nn.Module, config: EstimatorConfig, batch: SyntheticBatch, yaw: torch.Tensor | None = None, bf16: bool = False
+    model: torch.nn.Module,
+    config: EstimatorConfig,
+    batch: SyntheticBatch,
+    yaw: torch.Tensor | None = None,
+    bf16: bool = False,
 ) -> tuple[EstimatorOutput, torch.Tensor]:
     """Heatmaps from the batch's 2D detections -> the network's estimate.
 
@@ -73,8 +80,12 @@ def network_forward(
         if batch.images is None or batch.image_cameras is None:
             raise MvcapInputError("the rgb-mode estimator needs person crops (images) with their cameras in the batch")
         valid = batch.view_valid
-        return model(batch.images, batch.image_cameras, batch.center, batch.world_to_canonical, valid, conf, yaw, bf16), valid
-    heat, crop_cams, present = estimator_inputs(config, batch.keypoints2d, batch.keypoint_set, batch.cameras, batch.image_size, batch.sources)
+        return model(
+            batch.images, batch.image_cameras, batch.center, batch.world_to_canonical, valid, conf, yaw, bf16
+        ), valid
+    heat, crop_cams, present = estimator_inputs(
+        config, batch.keypoints2d, batch.keypoint_set, batch.cameras, batch.image_size, batch.sources
+    )
     valid = present & batch.view_valid
     return model(heat, crop_cams, batch.center, batch.world_to_canonical, valid, conf, yaw, bf16), valid
 
@@ -164,7 +175,9 @@ def validate(
     limits = (prior.lower.numpy(), prior.upper.numpy(), prior.mean_pose.numpy())
     source = config.accepted[0] if s.source is None else get_keypoint_set(s.source).name
     if not config.reads(source):
-        raise MvcapInputError(f"validation: samples drawn for keypoint set '{source}', the weights read {', '.join(config.accepted)}")
+        raise MvcapInputError(
+            f"validation: samples drawn for keypoint set '{source}', the weights read {', '.join(config.accepted)}"
+        )
     synthetic = synthetic if synthetic is not None else SyntheticConfig()
     synthetic = replace(synthetic, keypoint_set=source, sources=(source,) if config.canonical else ())
     sampler = SyntheticSampler(body, limits, synthetic, config.num_betas, seed=s.seed)
@@ -188,7 +201,12 @@ def validate(
         done += n
         if progress is not None:
             progress(n)
-    scores = np.concatenate(errors), np.concatenate(root_errors), np.concatenate(pa_errors), np.concatenate(pelvis_errors)
+    scores = (
+        np.concatenate(errors),
+        np.concatenate(root_errors),
+        np.concatenate(pa_errors),
+        np.concatenate(pelvis_errors),
+    )
     return _result(s, source, sources, *scores)
 
 
@@ -198,11 +216,17 @@ def _check_settings(config: EstimatorConfig, s: ValidationSettings) -> None:
     if s.method not in METHODS:
         raise MvcapInputError(f"validation method '{s.method}' (expected one of {', '.join(METHODS)})")
     if config.mode != "heatmaps":
-        raise MvcapInputError(f"validation draws 2D keypoints; the weights are for mode '{config.mode}' (expected 'heatmaps')")
+        raise MvcapInputError(
+            f"validation draws 2D keypoints; the weights are for mode '{config.mode}' (expected 'heatmaps')"
+        )
     if s.samples < 1 or s.views < 1 or s.batch_size < 1:
-        raise MvcapInputError(f"validation: samples {s.samples}, views {s.views}, batch size {s.batch_size} (expected >= 1 each)")
+        raise MvcapInputError(
+            f"validation: samples {s.samples}, views {s.views}, batch size {s.batch_size} (expected >= 1 each)"
+        )
     if s.views < 2 and s.method == "multiview":
-        raise MvcapInputError("validation: the multi-view estimate needs at least 2 views (the cuboid centre is triangulated)")
+        raise MvcapInputError(
+            "validation: the multi-view estimate needs at least 2 views (the cuboid centre is triangulated)"
+        )
 
 
 def _estimate(network, config: EstimatorConfig, batch: SyntheticBatch, yaw: torch.Tensor | None, s: ValidationSettings):
@@ -222,21 +246,44 @@ def _estimate(network, config: EstimatorConfig, batch: SyntheticBatch, yaw: torc
     return go, pose, betas, pelvis
 
 
-def _result(s: ValidationSettings, source: str, sources: list[str], e: np.ndarray, root: np.ndarray, pa: np.ndarray,
-            pe: np.ndarray) -> ValidationResult:
+def _result(
+    s: ValidationSettings,
+    source: str,
+    sources: list[str],
+    e: np.ndarray,
+    root: np.ndarray,
+    pa: np.ndarray,
+    pe: np.ndarray,
+) -> ValidationResult:
     """The scores of per-sample errors (mm, (N,) each: MPJPE ``e``, root-aligned, PA-aligned, pelvis ``pe``) of the N
     samples of pose sources ``sources``."""
     groups: dict[str, list[int]] = defaultdict(list)
     for i, name in enumerate(sources):
         groups[name].append(i)
     per_source = {
-        name: {"samples": len(ix), "mpjpe_mm": float(e[ix].mean()), "root_mpjpe_mm": float(root[ix].mean()), "pa_mpjpe_mm": float(pa[ix].mean())}
+        name: {
+            "samples": len(ix),
+            "mpjpe_mm": float(e[ix].mean()),
+            "root_mpjpe_mm": float(root[ix].mean()),
+            "pa_mpjpe_mm": float(pa[ix].mean()),
+        }
         for name, ix in sorted(groups.items())
     }
     motion = np.array([name != "limits" for name in sources])
     m_e = float(e[motion].mean()) if motion.any() else float("nan")
     m_pa = float(pa[motion].mean()) if motion.any() else float("nan")
     return ValidationResult(
-        s.method, "bf16" if s.bf16 else "fp32", s.samples, s.views, s.seed, float(e.mean()), float(pa.mean()), float(pe.mean()),
-        m_e, m_pa, per_source, source, float(root.mean()),
+        s.method,
+        "bf16" if s.bf16 else "fp32",
+        s.samples,
+        s.views,
+        s.seed,
+        float(e.mean()),
+        float(pa.mean()),
+        float(pe.mean()),
+        m_e,
+        m_pa,
+        per_source,
+        source,
+        float(root.mean()),
     )

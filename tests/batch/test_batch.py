@@ -37,6 +37,7 @@ def _touch(path: Path, text: str = "x") -> Path:
 
 # --- discovery (no pipeline) -------------------------------------------------------------------------------------
 
+
 def test_session_layout_trials_participants_and_nearest_calibration(tmp_path):
     s = tmp_path / "session"
     _touch(s / "calibration" / "Calib.qca.txt")
@@ -51,7 +52,9 @@ def test_session_layout_trials_participants_and_nearest_calibration(tmp_path):
     assert res.exit_code == 0, res.output
     trials = {t["trial"]: t for t in json.loads(res.stdout)["trials"]}
     assert sorted(trials) == ["P02_walk", "P03_squat", "Trial_1"]
-    assert trials["Trial_1"]["calib"] == str(s / "calibration" / "Calib.qca.txt") and len(trials["Trial_1"]["videos"]) == 2
+    assert (
+        trials["Trial_1"]["calib"] == str(s / "calibration" / "Calib.qca.txt") and len(trials["Trial_1"]["videos"]) == 2
+    )
     assert trials["P02_walk"]["calib"] == str(s / "calibration" / "Calib.qca.txt")
     assert trials["P03_squat"]["calib"] == str(s / "P03" / "calibration" / "rig.yaml")
     assert trials["P03_squat"]["keypoints"] == str(s / "P03" / "squat" / "pose") and trials["P03_squat"]["videos"] == []
@@ -70,8 +73,11 @@ def test_manifest_rows_globs_overrides_and_errors(tmp_path):
     for cam in ("cam01", "cam02", "cam03"):
         _touch(tmp_path / "data" / "s1" / f"{cam}.mp4")
     (tmp_path / "data" / "s2" / "pose").mkdir(parents=True)
-    m = _touch(tmp_path / "study.csv", "# a comment\ntrial,videos,keypoints,calib,fps,export,person\n"
-               "S1_walk,data/s1/*.mp4,,rig.yaml,,,\nS2_squat,,data/s2/pose,rig.yaml,50,\"npz,trc\",1\n")
+    m = _touch(
+        tmp_path / "study.csv",
+        "# a comment\ntrial,videos,keypoints,calib,fps,export,person\n"
+        'S1_walk,data/s1/*.mp4,,rig.yaml,,,\nS2_squat,,data/s2/pose,rig.yaml,50,"npz,trc",1\n',
+    )
     res = runner.invoke(app, ["batch", str(m), "--list", "--json"])
     assert res.exit_code == 0, res.output
     t = json.loads(res.stdout)["trials"]
@@ -105,7 +111,9 @@ def test_output_folder_of_other_files_is_refused_unchanged(tmp_path):
     _touch(tmp_path / "s" / "calibration" / "rig.yaml")
     _touch(tmp_path / "s" / "T1" / "videos" / "cam01.mp4")
     other = _touch(tmp_path / "mine" / "thesis.tex")
-    out = subprocess.run([*MVCAP, "batch", str(tmp_path / "s"), "-o", str(other.parent)], capture_output=True, text=True)
+    out = subprocess.run(
+        [*MVCAP, "batch", str(tmp_path / "s"), "-o", str(other.parent)], capture_output=True, text=True
+    )
     assert out.returncode == 2 and "thesis.tex" in out.stderr and "nothing was changed" in out.stderr
     assert sorted(p.name for p in other.parent.iterdir()) == ["thesis.tex"]
 
@@ -113,11 +121,17 @@ def test_output_folder_of_other_files_is_refused_unchanged(tmp_path):
 def test_batch_wide_settings_are_checked_before_any_trial_runs(tmp_path):
     _touch(tmp_path / "s" / "calibration" / "rig.yaml")
     _touch(tmp_path / "s" / "T1" / "videos" / "cam01.mp4")
-    for args, words in ((["--export", "npz,fbx"], "--export fbx (exports): unknown format"), (["--fps", "0"], "--fps 0"),
-                        (["fit.iterations=-1"], "fit.iterations = -1"), (["--scheduler", "tcp://h:1", "--slurm"], "choose one of")):
+    for args, words in (
+        (["--export", "npz,fbx"], "--export fbx (exports): unknown format"),
+        (["--fps", "0"], "--fps 0"),
+        (["fit.iterations=-1"], "fit.iterations = -1"),
+        (["--scheduler", "tcp://h:1", "--slurm"], "choose one of"),
+    ):
         res = runner.invoke(app, ["batch", str(tmp_path / "s"), "-o", str(tmp_path / "out"), *args])
         assert isinstance(res.exception, MvcapInputError) and words in str(res.exception), (args, res.exception)
-    res = runner.invoke(app, ["batch", str(tmp_path / "s"), "-o", str(tmp_path / "out"), "--filter", "kalman"])  # a Literal: click's choice
+    res = runner.invoke(
+        app, ["batch", str(tmp_path / "s"), "-o", str(tmp_path / "out"), "--filter", "kalman"]
+    )  # a Literal: click's choice
     assert res.exit_code == 2 and "'kalman' is not one of" in res.output, res.output
     assert not (tmp_path / "out").exists()
 
@@ -132,13 +146,46 @@ def test_slurm_job_script_has_the_partition_cores_memory_walltime_and_gpus(tmp_p
     pytest.importorskip("dask_jobqueue", reason="the job queues need the cluster extra: pip install 'mvcap[cluster]'")
     _touch(tmp_path / "s" / "calibration" / "rig.yaml")
     _touch(tmp_path / "s" / "T1" / "videos" / "cam01.mp4")
-    args = ["batch", str(tmp_path / "s"), "-o", str(tmp_path / "out"), "--slurm", "--partition", "gpu", "--account", "lab42", "--cores", "8",
-            "--memory", "32GB", "--walltime", "04:00:00", "--gpus", "1", "--threads", "2", "--job-directive", "--constraint=avx2", "--job-script"]
+    args = [
+        "batch",
+        str(tmp_path / "s"),
+        "-o",
+        str(tmp_path / "out"),
+        "--slurm",
+        "--partition",
+        "gpu",
+        "--account",
+        "lab42",
+        "--cores",
+        "8",
+        "--memory",
+        "32GB",
+        "--walltime",
+        "04:00:00",
+        "--gpus",
+        "1",
+        "--threads",
+        "2",
+        "--job-directive",
+        "--constraint=avx2",
+        "--job-script",
+    ]
     res = runner.invoke(app, args)
     assert res.exit_code == 0, res.output
     script = res.stdout
-    for line in ("#SBATCH -p gpu", "#SBATCH -A lab42", "#SBATCH -n 1", "#SBATCH --cpus-per-task=8", "#SBATCH --mem=30G", "#SBATCH -t 04:00:00",
-                 "#SBATCH --gres=gpu:1", "#SBATCH --constraint=avx2", "export OMP_NUM_THREADS=2", "--resources cpu=8", sys.executable):
+    for line in (
+        "#SBATCH -p gpu",
+        "#SBATCH -A lab42",
+        "#SBATCH -n 1",
+        "#SBATCH --cpus-per-task=8",
+        "#SBATCH --mem=30G",
+        "#SBATCH -t 04:00:00",
+        "#SBATCH --gres=gpu:1",
+        "#SBATCH --constraint=avx2",
+        "export OMP_NUM_THREADS=2",
+        "--resources cpu=8",
+        sys.executable,
+    ):
         assert line in script, (line, script)
     assert not (tmp_path / "out").exists()  # nothing submitted, nothing written
     res = runner.invoke(app, [*args[:-1], "--pbs", "--job-script"])
@@ -146,6 +193,7 @@ def test_slurm_job_script_has_the_partition_cores_memory_walltime_and_gpus(tmp_p
 
 
 # --- end to end on tiny synthetic captures ----------------------------------------------------------------------
+
 
 @pytest.fixture(scope="module")
 def captures(tmp_path_factory):
@@ -155,12 +203,30 @@ def captures(tmp_path_factory):
     made = {}
     for seed in (3, 4):
         cap = root / f"synth{seed}"
-        res = runner.invoke(app, ["synth", str(cap), "--cameras", "3", "--seconds", "0.6", "--size", "192x144", "--seed", str(seed)])
+        res = runner.invoke(
+            app, ["synth", str(cap), "--cameras", "3", "--seconds", "0.6", "--size", "192x144", "--seed", str(seed)]
+        )
         assert res.exit_code == 0, res.output
         ref = root / f"ref{seed}"
         # with the batch's thread count (1 per trial): the fit's float sums, hence its last digits, depend on torch's threads
-        out = subprocess.run([*MVCAP, "run", *map(str, sorted(cap.glob("*.mp4"))), "--calib", str(cap / "rig.yaml"), "-o", str(ref),
-                              "--export", EXPORT, "--threads", "1"], capture_output=True, text=True, env={**os.environ, "OMP_NUM_THREADS": "1"})
+        out = subprocess.run(
+            [
+                *MVCAP,
+                "run",
+                *map(str, sorted(cap.glob("*.mp4"))),
+                "--calib",
+                str(cap / "rig.yaml"),
+                "-o",
+                str(ref),
+                "--export",
+                EXPORT,
+                "--threads",
+                "1",
+            ],
+            capture_output=True,
+            text=True,
+            env={**os.environ, "OMP_NUM_THREADS": "1"},
+        )
         assert out.returncode == 0, out.stderr[-2000:]
         made[seed] = {"dir": cap, "ref": ref}
     return made
@@ -205,8 +271,11 @@ def _csv(out: Path) -> dict[str, dict]:
 def test_local_batch_equals_mvcap_run_fails_a_broken_video_alone_and_resumes(tmp_path, captures):
     s = _session(tmp_path / "session", captures, {"walk": 3, "squat": 4, "bad": 4}, broken=("bad",))
     out = tmp_path / "study"
-    res = subprocess.run([*MVCAP, "batch", str(s), "-o", str(out), "--workers", "2", "--threads", "1", "--export", EXPORT, "--json"],
-                         capture_output=True, text=True)
+    res = subprocess.run(
+        [*MVCAP, "batch", str(s), "-o", str(out), "--workers", "2", "--threads", "1", "--export", EXPORT, "--json"],
+        capture_output=True,
+        text=True,
+    )
     assert res.returncode == 1, res.stderr[-3000:]  # one trial failed, the others ran
     summary = json.loads(res.stdout)
     assert summary["failed"] == ["P4_bad"] and summary["counts"] == {"done": 2, "skipped": 0, "failed": 1}
@@ -214,7 +283,9 @@ def test_local_batch_equals_mvcap_run_fails_a_broken_video_alone_and_resumes(tmp
     assert rows["P4_bad"]["status"] == "failed" and "cam02.mp4" in rows["P4_bad"]["error"], rows["P4_bad"]
     assert "failed: P4_bad" in res.stderr
     for tid, seed in (("P3_walk", 3), ("P4_squat", 4)):
-        assert rows[tid]["status"] == "done" and int(rows[tid]["valid_frames"]) > 0 and float(rows[tid]["stature_m"]) > 1.3
+        assert (
+            rows[tid]["status"] == "done" and int(rows[tid]["valid_frames"]) > 0 and float(rows[tid]["stature_m"]) > 1.3
+        )
         assert float(rows[tid]["reproj_px_cam01"]) < 10 and rows[tid]["report"] == f"{tid}/report.html"
         _same_arrays(out / tid, captures[seed]["ref"])
         assert "fit: " in (out / tid / "mvcap.log").read_text()  # the trial's own log
@@ -232,18 +303,41 @@ def test_local_batch_equals_mvcap_run_fails_a_broken_video_alone_and_resumes(tmp
     shutil.copy(captures[4]["dir"] / "cam02.mp4", s / "P4" / "bad" / "videos" / "cam02.mp4")  # the video is fixed
     attempt = out / ".partial" / "P4_squat.interrupted"
     videos = sorted(map(str, (s / "P4" / "squat" / "videos").glob("*.mp4")))
-    r = subprocess.run([*MVCAP, "run", *videos, "--calib", str(s / "P4" / "calibration" / "rig.yaml"), "-o", str(attempt), "--export", EXPORT,
-                        "--until", "detect", "--threads", "1"], capture_output=True, text=True)
+    r = subprocess.run(
+        [
+            *MVCAP,
+            "run",
+            *videos,
+            "--calib",
+            str(s / "P4" / "calibration" / "rig.yaml"),
+            "-o",
+            str(attempt),
+            "--export",
+            EXPORT,
+            "--until",
+            "detect",
+            "--threads",
+            "1",
+        ],
+        capture_output=True,
+        text=True,
+    )
     assert r.returncode == 0, r.stderr[-2000:]
     detected = json.loads((attempt / "run.json").read_text())["stages"]["detect"]["started"]
-    res = subprocess.run([*MVCAP, "batch", str(s), "-o", str(out), "--workers", "2", "--threads", "1", "--export", EXPORT], capture_output=True, text=True)
+    res = subprocess.run(
+        [*MVCAP, "batch", str(s), "-o", str(out), "--workers", "2", "--threads", "1", "--export", EXPORT],
+        capture_output=True,
+        text=True,
+    )
     assert res.returncode == 0, res.stderr[-3000:]
     assert "resuming 1 interrupted trial(s): P4_squat" in res.stderr
     assert "P3_walk: finished earlier, skipped" in res.stderr
     rows = _csv(out)
     assert {t: r["status"] for t, r in rows.items()} == {"P3_walk": "skipped", "P4_squat": "done", "P4_bad": "done"}
     manifest = json.loads((out / "P4_squat" / "run.json").read_text())
-    assert manifest["stages"]["detect"]["started"] == detected  # resumed: the interrupted attempt's detections were kept
+    assert (
+        manifest["stages"]["detect"]["started"] == detected
+    )  # resumed: the interrupted attempt's detections were kept
     _same_arrays(out / "P4_squat", captures[4]["ref"])
     _same_arrays(out / "P4_bad", captures[4]["ref"])
     _no_half_files(out)
@@ -288,12 +382,34 @@ def test_dask_scheduler_two_workers_one_killed_mid_batch(tmp_path, captures):
     port = _free_port()
     address = f"tcp://127.0.0.1:{port}"
     env = {**os.environ, "MVCAP_HOME": os.environ["MVCAP_HOME"]}
-    procs = [subprocess.Popen([str(bindir / "dask"), "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env, start_new_session=True)]
+    procs = [
+        subprocess.Popen(
+            [str(bindir / "dask"), "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            env=env,
+            start_new_session=True,
+        )
+    ]
     try:
         workers = [
-            subprocess.Popen([str(bindir / "dask"), "worker", address, "--nthreads", "1", "--no-nanny", "--no-dashboard", "--name", f"w{i}"],
-                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env, start_new_session=True)
+            subprocess.Popen(
+                [
+                    str(bindir / "dask"),
+                    "worker",
+                    address,
+                    "--nthreads",
+                    "1",
+                    "--no-nanny",
+                    "--no-dashboard",
+                    "--name",
+                    f"w{i}",
+                ],
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL,
+                env=env,
+                start_new_session=True,
+            )
             for i in range(2)
         ]
         procs += workers
@@ -306,13 +422,27 @@ def test_dask_scheduler_two_workers_one_killed_mid_batch(tmp_path, captures):
                 out.mkdir()
                 check_shared_filesystem(client, [Trial("x", Path("/nonexistent/rig.yaml"))], out)
             out.rmdir()
-        batch = subprocess.Popen([*MVCAP, "batch", str(s), "-o", str(out), "--scheduler", address, "--threads", "1", "--export", EXPORT],
-                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, start_new_session=True)
+        batch = subprocess.Popen(
+            [*MVCAP, "batch", str(s), "-o", str(out), "--scheduler", address, "--threads", "1", "--export", EXPORT],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            env=env,
+            start_new_session=True,
+        )
         procs.append(batch)
         # kill worker 0 while both workers are inside a trial (two attempt folders with a run.json)
-        _wait_for(lambda: batch.poll() is not None or (out / ".partial").is_dir()
-                  and len([p for p in (out / ".partial").iterdir() if (p / "run.json").is_file()]) >= 2, "two trials in progress")
-        assert batch.poll() is None, f"the batch ended before two trials were in progress: {batch.communicate()[1][-3000:]}"
+        _wait_for(
+            lambda: (
+                batch.poll() is not None
+                or (out / ".partial").is_dir()
+                and len([p for p in (out / ".partial").iterdir() if (p / "run.json").is_file()]) >= 2
+            ),
+            "two trials in progress",
+        )
+        assert batch.poll() is None, (
+            f"the batch ended before two trials were in progress: {batch.communicate()[1][-3000:]}"
+        )
         workers[0].send_signal(signal.SIGKILL)
         workers[0].wait()
         stdout, stderr = batch.communicate(timeout=1800)  # a safety net: the batch's end is the event waited for
@@ -325,7 +455,15 @@ def test_dask_scheduler_two_workers_one_killed_mid_batch(tmp_path, captures):
     assert hosts["counts"] == {"done": 4, "skipped": 0, "failed": 0}
     for tid, r in rows.items():
         _same_arrays(out / tid, captures[int(tid[1])]["ref"])
-    assert sorted(p.name for p in out.iterdir()) == ["P3_a", "P3_c", "P4_b", "P4_d", "index.html", "study.csv", "study.json"]
+    assert sorted(p.name for p in out.iterdir()) == [
+        "P3_a",
+        "P3_c",
+        "P4_b",
+        "P4_d",
+        "index.html",
+        "study.csv",
+        "study.json",
+    ]
     _no_half_files(out)
 
 
@@ -338,14 +476,28 @@ def test_pose2sim_demo_batch_session_runs_both_trials_with_its_shared_calibratio
     assert [t["trial"] for t in found] == ["Trial_1", "Trial_2"]
     assert {t["calib"] for t in found} == {str(demo / "calibration" / "Calib.qca.txt")}
     out = tmp_path / "demo"
-    r = subprocess.run([*MVCAP, "batch", str(demo), "-o", str(out), "--workers", "2", "--export", "npz", "--json"], capture_output=True, text=True)
+    r = subprocess.run(
+        [*MVCAP, "batch", str(demo), "-o", str(out), "--workers", "2", "--export", "npz", "--json"],
+        capture_output=True,
+        text=True,
+    )
     assert r.returncode == 0, r.stderr[-3000:]
     rows = _csv(out)
     t1 = rows["Trial_1"]  # one person: fitted in every frame
-    assert int(t1["valid_frames"]) == int(t1["frames"]) == 100 and float(t1["median_reproj_error_px"]) < 20 and 1.5 < float(t1["stature_m"]) < 1.9, t1
+    assert (
+        int(t1["valid_frames"]) == int(t1["frames"]) == 100
+        and float(t1["median_reproj_error_px"]) < 20
+        and 1.5 < float(t1["stature_m"]) < 1.9
+    ), t1
     # Trial_2 has two participants (and an experimenter) in view: the subject is found in every view and fitted alone
     t2 = rows["Trial_2"]
-    assert t2["status"] == "done" and int(t2["valid_frames"]) == int(t2["frames"]) == 100 and float(t2["median_reproj_error_px"]) < 20, t2
+    assert (
+        t2["status"] == "done"
+        and int(t2["valid_frames"]) == int(t2["frames"]) == 100
+        and float(t2["median_reproj_error_px"]) < 20
+    ), t2
     for tid in ("Trial_1", "Trial_2"):
-        assert json.loads((out / tid / "run.json").read_text())["inputs"]["calibration"]["path"] == str(demo / "calibration" / "Calib.qca.txt")
+        assert json.loads((out / tid / "run.json").read_text())["inputs"]["calibration"]["path"] == str(
+            demo / "calibration" / "Calib.qca.txt"
+        )
     _no_half_files(out)

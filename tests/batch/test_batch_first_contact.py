@@ -67,7 +67,9 @@ def wait_for(predicate, proc: subprocess.Popen, what: str, timeout: float = 600.
         if value:
             return value
         if proc.poll() is not None:
-            raise AssertionError(f"the process ended (exit {proc.returncode}) before {what}: {proc.stderr.read()[-3000:]}")
+            raise AssertionError(
+                f"the process ended (exit {proc.returncode}) before {what}: {proc.stderr.read()[-3000:]}"
+            )
         time.sleep(0.05)
     raise AssertionError(f"no {what} after {timeout:.0f} s")
 
@@ -81,19 +83,30 @@ def lock_record(out: Path) -> dict | None:
 
 # --- 2: one batch at a time in an output folder -----------------------------------------------------------------
 
+
 @pytest.mark.slow
 @pytest.mark.skipif(not hasattr(signal, "SIGSTOP"), reason="pauses the first batch with SIGSTOP (POSIX)")
 def test_second_batch_into_the_same_folder_is_refused_and_the_first_finishes_intact(tmp_path, keypoints):
     manifest = study(tmp_path / "s", keypoints, {"A": 3, "B": 4})
     out = tmp_path / "out"
-    first = subprocess.Popen([*MVCAP, "batch", str(manifest), "-o", str(out), *BATCH_ARGS], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    first = subprocess.Popen(
+        [*MVCAP, "batch", str(manifest), "-o", str(out), *BATCH_ARGS],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         # the event: the first batch holds the lock (its record names it); pausing it there keeps it holding the lock
         # however fast or slow this machine is (its worker goes on with the trial meanwhile)
         wait_for(lambda: (lock_record(out) or {}).get("pid") == first.pid, first, "lock file of the first batch")
         first.send_signal(signal.SIGSTOP)
         try:
-            second = subprocess.run([*MVCAP, "batch", str(manifest), "-o", str(out), *BATCH_ARGS], capture_output=True, text=True, timeout=600)
+            second = subprocess.run(
+                [*MVCAP, "batch", str(manifest), "-o", str(out), *BATCH_ARGS],
+                capture_output=True,
+                text=True,
+                timeout=600,
+            )
         finally:
             first.send_signal(signal.SIGCONT)
         msg = one_line(second.stderr)
@@ -111,10 +124,18 @@ def test_second_batch_into_the_same_folder_is_refused_and_the_first_finishes_int
     assert {t: r["status"] for t, r in rows_of(out).items()} == {"A": "done", "B": "done"}
     for tid in "AB":  # each trial's run is whole: every stage done, its result readable
         run = json.loads((out / tid / "run.json").read_text())
-        assert all(run["stages"][s]["status"] == "done" for s in ("inputs", "detect", "triangulate", "fit", "export")), run["stages"]
+        assert all(
+            run["stages"][s]["status"] == "done" for s in ("inputs", "detect", "triangulate", "fit", "export")
+        ), run["stages"]
         with np.load(out / tid / "smpl.npz", allow_pickle=False) as npz:
             assert npz["poses"].shape == (8, 72) and npz["valid"].all()
-    assert sorted(p.name for p in out.iterdir()) == ["A", "B", "index.html", "study.csv", "study.json"]  # no lock file, no .partial
+    assert sorted(p.name for p in out.iterdir()) == [
+        "A",
+        "B",
+        "index.html",
+        "study.csv",
+        "study.json",
+    ]  # no lock file, no .partial
 
 
 def test_a_summary_file_half_written_by_a_crashed_batch_does_not_lock_the_folder_out(tmp_path, capsys):
@@ -135,9 +156,17 @@ def test_a_killed_batch_leaves_no_lock_that_blocks_the_next(tmp_path, keypoints,
     out = tmp_path / "out"
     out.mkdir()
     holder = subprocess.Popen(
-        [sys.executable, "-c", "import sys, pathlib\nfrom mvcap.batch.lock import batch_lock\n"
-         "with batch_lock(pathlib.Path(sys.argv[1])):\n    print('locked', flush=True)\n    sys.stdin.read()\n", str(out)],
-        stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        [
+            sys.executable,
+            "-c",
+            "import sys, pathlib\nfrom mvcap.batch.lock import batch_lock\n"
+            "with batch_lock(pathlib.Path(sys.argv[1])):\n    print('locked', flush=True)\n    sys.stdin.read()\n",
+            str(out),
+        ],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
     )
     try:
         assert holder.stdout.readline().strip() == "locked"
@@ -158,14 +187,22 @@ def test_a_killed_batch_leaves_no_lock_that_blocks_the_next(tmp_path, keypoints,
 
 # --- 5: no formulas in study.csv -----------------------------------------------------------------------------
 
+
 def test_csv_cells_that_start_like_a_formula_are_neutralised_and_numbers_are_not():
     from mvcap.io.spreadsheet import csv_cell, csv_text
 
-    for text in ("=1+2*3", "+1+2", "-2+3", "@SUM(A1:A2)", "\t=1", "\r=1", "-x", "=HYPERLINK(\"http://e.vil\")"):
+    for text in ("=1+2*3", "+1+2", "-2+3", "@SUM(A1:A2)", "\t=1", "\r=1", "-x", '=HYPERLINK("http://e.vil")'):
         assert csv_text(text) == "'" + text
     for text in ("A", "walk_01", "", "-12.5", "+3", "1e-05", "-.5", "'=1"):
         assert csv_text(text) == text
-    assert [csv_cell(v, ".4g") for v in (-0.123456, -3, None, float("nan"), float("-inf"), True)] == ["-0.1235", "-3", "", "nan", "-inf", "True"]
+    assert [csv_cell(v, ".4g") for v in (-0.123456, -3, None, float("nan"), float("-inf"), True)] == [
+        "-0.1235",
+        "-3",
+        "",
+        "nan",
+        "-inf",
+        "True",
+    ]
 
 
 def failing_session(session: Path, names) -> Path:
@@ -193,7 +230,17 @@ def test_study_csv_has_no_formula_from_a_trial_folder_name(tmp_path, capsys):
 def test_study_csv_keeps_negative_numbers_as_numbers(tmp_path):
     from mvcap.batch.summary import write_summary
 
-    rows = [{"trial": "A", "status": "done", "seconds": 1.5, "jitter_m_s2": -0.25, "frames": -3, "reproj_px": {"cam01": -1.0}, "error": "-1+1"}]
+    rows = [
+        {
+            "trial": "A",
+            "status": "done",
+            "seconds": 1.5,
+            "jitter_m_s2": -0.25,
+            "frames": -3,
+            "reproj_px": {"cam01": -1.0},
+            "error": "-1+1",
+        }
+    ]
     write_summary(tmp_path, "s", rows, {})
     row = rows_of(tmp_path)["A"]
     assert (row["jitter_m_s2"], row["frames"], row["reproj_px_cam01"], row["error"]) == ("-0.25", "-3", "-1", "'-1+1")
@@ -201,16 +248,21 @@ def test_study_csv_keeps_negative_numbers_as_numbers(tmp_path):
 
 # --- 14: a row with more cells than the header ----------------------------------------------------------------
 
+
 def test_unquoted_list_in_a_manifest_row_is_refused_with_file_line_and_fix(tmp_path, keypoints, capsys):
     manifest = study(tmp_path / "s", keypoints, {"A": 3}, header="trial,keypoints,calib,fps,export")
     text = manifest.read_text().splitlines()
-    manifest.write_text("\n".join(["# two comment lines", "", text[0], text[1] + ",npz,trc,c3d"]) + "\n")  # the row is line 4
+    manifest.write_text(
+        "\n".join(["# two comment lines", "", text[0], text[1] + ",npz,trc,c3d"]) + "\n"
+    )  # the row is line 4
     code, _, err = run_cli(["batch", manifest, "--list"], capsys)
     msg = one_line(err)
     assert code == 2, err
     assert f"{manifest}:4: 7 cells where the header has 5" in msg and "'export'" in msg and "trc,c3d" in msg, msg
     assert 'Quote a cell that holds commas, e.g. "npz,trc,c3d"' in msg
-    manifest.write_text("\n".join([text[0], text[1] + ', "npz,trc"']) + "\n")  # quoted (after a space, as people type it): accepted
+    manifest.write_text(
+        "\n".join([text[0], text[1] + ', "npz,trc"']) + "\n"
+    )  # quoted (after a space, as people type it): accepted
     code, out, err = run_cli(["batch", manifest, "--list", "--json"], capsys)
     assert code == 0, err
     assert json.loads(out)["trials"][0]["export"] == ["npz", "trc"]
@@ -225,6 +277,7 @@ def test_manifest_line_numbers_count_comments_and_blank_lines(tmp_path, keypoint
 
 
 # --- 15: a changed keypoint folder is not "finished earlier" --------------------------------------------------
+
 
 @pytest.mark.slow
 def test_trial_whose_keypoints_changed_is_run_again_not_skipped(tmp_path, keypoints, capsys):
@@ -260,19 +313,24 @@ def test_trial_whose_keypoints_changed_is_run_again_not_skipped(tmp_path, keypoi
     code, _, err = run_cli(["batch", manifest, "-o", out, *BATCH_ARGS], capsys)
     assert code == 0 and "B: done" in err, err
     run = json.loads((out / "B" / "run.json").read_text())
-    assert run["stages"]["detect"]["started"] == detected and run["inputs"]["keypoints"]["path"] == str(tmp_path / "s" / "B_moved")
+    assert run["stages"]["detect"]["started"] == detected and run["inputs"]["keypoints"]["path"] == str(
+        tmp_path / "s" / "B_moved"
+    )
     assert "changed since the run" not in (out / "B" / "mvcap.log").read_text()
     assert np.array_equal(np.load(out / "B" / "smpl.npz")["trans"], before["B"])
 
 
 # --- internal errors that must be exit 2 -----------------------------------------------------------------------
 
+
 def test_output_folder_that_cannot_be_made_is_exit_2(tmp_path, keypoints, capsys):
     manifest = study(tmp_path / "s", keypoints, {"A": 3})
     (tmp_path / "notes.txt").write_text("mine")
     out = tmp_path / "notes.txt" / "out"  # below a file
     code, _, err = run_cli(["batch", manifest, "-o", out, *BATCH_ARGS], capsys)
-    assert code == 2 and f"{out}: cannot make the study's output folder" in one_line(err) and "choose another -o" in err, err
+    assert (
+        code == 2 and f"{out}: cannot make the study's output folder" in one_line(err) and "choose another -o" in err
+    ), err
     assert (tmp_path / "notes.txt").read_text() == "mine"
 
 
@@ -295,7 +353,11 @@ def test_trial_named_like_the_batch_summary_is_refused(tmp_path, keypoints, caps
     manifest.write_text("\n".join([header, row, row.replace("A,", "Study.CSV,", 1)]) + "\n")
     code, _, err = run_cli(["batch", manifest, "--list"], capsys)
     msg = one_line(err)
-    assert code == 2 and f"{manifest}:3: trial 'Study.CSV': the batch writes its own study.csv" in msg and "rename the trial" in msg, msg
+    assert (
+        code == 2
+        and f"{manifest}:3: trial 'Study.CSV': the batch writes its own study.csv" in msg
+        and "rename the trial" in msg
+    ), msg
     session = tmp_path / "session"
     (session / "calibration").mkdir(parents=True)
     (session / "calibration" / "rig.yaml").write_text("x")
@@ -304,7 +366,9 @@ def test_trial_named_like_the_batch_summary_is_refused(tmp_path, keypoints, caps
     assert code == 2 and f"{session / 'index.html'}: trial 'index.html'" in one_line(err), err
 
 
-@pytest.mark.parametrize("address", ["nonsense-address", "tcp://host", "tcp://host:port", "http://h:8786", "tcp://h:99999", ":8786"])
+@pytest.mark.parametrize(
+    "address", ["nonsense-address", "tcp://host", "tcp://host:port", "http://h:8786", "tcp://h:99999", ":8786"]
+)
 def test_malformed_scheduler_address_is_exit_2_naming_the_flag_and_the_form(tmp_path, keypoints, capsys, address):
     manifest = study(tmp_path / "s", keypoints, {"A": 3})
     code, _, err = run_cli(["batch", manifest, "-o", tmp_path / "out", "--scheduler", address], capsys)
@@ -316,23 +380,41 @@ def test_malformed_scheduler_address_is_exit_2_naming_the_flag_and_the_form(tmp_
 def test_scheduler_address_forms_dask_accepts_pass_the_check():
     from mvcap.batch.executors import check_scheduler_address
 
-    for address in ("tcp://127.0.0.1:8786", "10.0.0.5:8786", "tls://sched.lab.org:8786", "tcp://[::1]:8786", "ws://node-7:8786"):
+    for address in (
+        "tcp://127.0.0.1:8786",
+        "10.0.0.5:8786",
+        "tls://sched.lab.org:8786",
+        "tcp://[::1]:8786",
+        "ws://node-7:8786",
+    ):
         check_scheduler_address(address)
 
 
-@pytest.mark.parametrize("body, words", [
-    ("trial,videos,calib,\nA,x.mp4,rig.yaml,\n", [":1: unknown column(s) ''", "trailing comma"]),
-    ("trial,calib,calib\nA,rig.yaml,rig.yaml\n", [":1: column(s) calib appear twice", "keep one"]),
-    ("trial;keypoints;calib\nA;kp;rig.yaml\n", [":1: unknown column(s) 'trial;keypoints;calib'", "comma-separated"]),
-    ("trial,videos\nA,x.mp4\n", [":1: no 'calib' column"]),
-    ("trial,keypoints,calib\nA,kp,\n", [":2: calib is empty", "calibration file"]),
-    ("trial,keypoints,calib\nA,kp,nope.yaml\n", [":2: calib 'nope.yaml': no such file", "manifest's folder"]),
-    ("trial,keypoints,calib\nA,,rig.yaml\n", [":2: trial 'A' has neither videos nor keypoints", "fill its videos"]),
-    ("trial,keypoints,calib\nA,nope,rig.yaml\n", [":2: keypoints 'nope': not a folder", "OpenPose JSON or CAM.npz"]),
-    ("trial,keypoints,calib\n../" + "x" * 500 + ",kp,rig.yaml\n", [":2: trial '../xxxxxxxx", "...'", "letters, digits"]),
-    ("trial,keypoints,calib\nA,\"kp,rig.yaml\n", [":2: not a CSV row", "quotes"]),
-    ("# nothing\n\n", ["empty manifest", "header line"]),
-])
+@pytest.mark.parametrize(
+    "body, words",
+    [
+        ("trial,videos,calib,\nA,x.mp4,rig.yaml,\n", [":1: unknown column(s) ''", "trailing comma"]),
+        ("trial,calib,calib\nA,rig.yaml,rig.yaml\n", [":1: column(s) calib appear twice", "keep one"]),
+        (
+            "trial;keypoints;calib\nA;kp;rig.yaml\n",
+            [":1: unknown column(s) 'trial;keypoints;calib'", "comma-separated"],
+        ),
+        ("trial,videos\nA,x.mp4\n", [":1: no 'calib' column"]),
+        ("trial,keypoints,calib\nA,kp,\n", [":2: calib is empty", "calibration file"]),
+        ("trial,keypoints,calib\nA,kp,nope.yaml\n", [":2: calib 'nope.yaml': no such file", "manifest's folder"]),
+        ("trial,keypoints,calib\nA,,rig.yaml\n", [":2: trial 'A' has neither videos nor keypoints", "fill its videos"]),
+        (
+            "trial,keypoints,calib\nA,nope,rig.yaml\n",
+            [":2: keypoints 'nope': not a folder", "OpenPose JSON or CAM.npz"],
+        ),
+        (
+            "trial,keypoints,calib\n../" + "x" * 500 + ",kp,rig.yaml\n",
+            [":2: trial '../xxxxxxxx", "...'", "letters, digits"],
+        ),
+        ('trial,keypoints,calib\nA,"kp,rig.yaml\n', [":2: not a CSV row", "quotes"]),
+        ("# nothing\n\n", ["empty manifest", "header line"]),
+    ],
+)
 def test_manifest_errors_name_the_file_the_line_and_the_fix(tmp_path, capsys, body, words):
     (tmp_path / "kp").mkdir()
     (tmp_path / "rig.yaml").write_text("x")
@@ -348,6 +430,7 @@ def test_manifest_errors_name_the_file_the_line_and_the_fix(tmp_path, capsys, bo
 
 # --- a calibration refused in a batch: the advice it prints works there ---------------------------------------------
 
+
 def test_batch_takes_the_units_and_calib_checks_its_calibration_advice_names(tmp_path, keypoints, capsys):
     """A rig.yaml in millimetres that says nothing of its unit: each trial is refused with "pass --units mm",
     and ``mvcap batch`` takes that flag (it had neither --units nor --no-calib-checks, so the advice was false)."""
@@ -362,7 +445,9 @@ def test_batch_takes_the_units_and_calib_checks_its_calibration_advice_names(tmp
     code, _, err = run_cli(["batch", manifest, "-o", tmp_path / "out", "--estimator", "none", "--no-refine"], capsys)
     assert code == 1
     assert "--units mm" in rows_of(tmp_path / "out")["t1"]["error"]
-    code, _, err = run_cli(["batch", manifest, "-o", tmp_path / "out", "--estimator", "none", "--no-refine", "--units", "mm"], capsys)
+    code, _, err = run_cli(
+        ["batch", manifest, "-o", tmp_path / "out", "--estimator", "none", "--no-refine", "--units", "mm"], capsys
+    )
     assert code == 0, err
     assert rows_of(tmp_path / "out")["t1"]["status"] == "done"
     code, _, err = run_cli(["batch", manifest, "-o", tmp_path / "out2", "--units", "km"], capsys)

@@ -85,7 +85,9 @@ def test_matches_smplx_layer(data, tmp_path):
 
     raw = read_npz(DEFAULT_MODEL_FILE)
     rng = np.random.default_rng(0)
-    raw_pd = dict(raw, posedirs=(rng.normal(size=raw["posedirs"].shape) * 1e-3).astype(np.float32))  # exercise pose correctives too
+    raw_pd = dict(
+        raw, posedirs=(rng.normal(size=raw["posedirs"].shape) * 1e-3).astype(np.float32)
+    )  # exercise pose correctives too
     for arrays in (raw, raw_pd):
         ref = smplx.SMPL(model_path=str(DEFAULT_MODEL_FILE), data_struct=Struct(**arrays), num_betas=10).double()
         from mvcap.body.loading import model_data_from_arrays
@@ -93,8 +95,14 @@ def test_matches_smplx_layer(data, tmp_path):
         ours = BodyModel(model_data_from_arrays(arrays, "x.npz"), dtype=torch.float64)
         g = torch.Generator().manual_seed(1)
         B = 3
-        go, bp = torch.randn(B, 3, generator=g, dtype=torch.float64) * 0.5, torch.randn(B, 23, 3, generator=g, dtype=torch.float64) * 0.5
-        be, tr = torch.randn(B, 10, generator=g, dtype=torch.float64), torch.randn(B, 3, generator=g, dtype=torch.float64)
+        go, bp = (
+            torch.randn(B, 3, generator=g, dtype=torch.float64) * 0.5,
+            torch.randn(B, 23, 3, generator=g, dtype=torch.float64) * 0.5,
+        )
+        be, tr = (
+            torch.randn(B, 10, generator=g, dtype=torch.float64),
+            torch.randn(B, 3, generator=g, dtype=torch.float64),
+        )
         r = ref(global_orient=go, body_pose=bp.reshape(B, 69), betas=be, transl=tr)
         o = ours(go, bp, be, tr)
         np.testing.assert_allclose(o.vertices.numpy(), r.vertices.detach().numpy(), atol=1e-5)
@@ -105,7 +113,10 @@ def test_matches_smplx_layer(data, tmp_path):
 def test_every_keypoint_set_available_and_fast_path_equal(model, name):
     kset = get_keypoint_set(name)
     g = torch.Generator().manual_seed(2)
-    go, bp = torch.randn(2, 3, generator=g, dtype=torch.float64) * 0.3, torch.randn(2, 23, 3, generator=g, dtype=torch.float64) * 0.3
+    go, bp = (
+        torch.randn(2, 3, generator=g, dtype=torch.float64) * 0.3,
+        torch.randn(2, 23, 3, generator=g, dtype=torch.float64) * 0.3,
+    )
     be, tr = torch.randn(2, 10, generator=g, dtype=torch.float64), torch.randn(2, 3, generator=g, dtype=torch.float64)
     out = model(go, bp, be, tr, keypoint_set=kset)
     assert out.keypoints.shape == (2, len(kset), 3) and bool(out.keypoint_mask.all())
@@ -142,7 +153,11 @@ def test_official_smpl_topology_landmarks():
     table = smpl_topology_landmarks()
     reg = build_regressor(table, "body25", 6890, 24)
     names = get_keypoint_set("body25").names
-    vi = {n: reg.vertex_index[np.argmax(reg.vertex_weights[k])] for k, n in enumerate(names) if reg.vertex_weights[k].any()}
+    vi = {
+        n: reg.vertex_index[np.argmax(reg.vertex_weights[k])]
+        for k, n in enumerate(names)
+        if reg.vertex_weights[k].any()
+    }
     assert vi["nose"] == 332 and vi["left_heel"] == 3387 and vi["right_big_toe"] == 6617 and vi["left_ear"] == 583
     assert SMPL_LANDMARK_VERTICES["right_eye"] == 6260 and reg.joint_weights[names.index("left_hip"), 1] == 1.0
     assert np.allclose(reg.joint_weights[names.index("neck"), [16, 17]], 0.5)  # derived from the shoulders

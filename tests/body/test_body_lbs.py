@@ -90,7 +90,12 @@ def test_gradcheck_keypoints_path():
     d = tiny_data(V=12, n=3)
     from mvcap.body.regressors import LandmarkTable
 
-    d = BodyModelData(**{**d.__dict__, "landmarks": LandmarkTable.from_dict({"nose": ({3: 0.5, 7: 0.5}, {}), "left_hip": ({}, {1: 1.0})}, 24)})
+    d = BodyModelData(
+        **{
+            **d.__dict__,
+            "landmarks": LandmarkTable.from_dict({"nose": ({3: 0.5, 7: 0.5}, {}), "left_hip": ({}, {1: 1.0})}, 24),
+        }
+    )
     m = BodyModel(d, dtype=torch.float64)
     go, bp, be, tr = random_inputs(2, 3)
     with torch.inference_mode():  # the cached rows built here must still work with autograd later
@@ -116,7 +121,9 @@ def test_rest_pose_is_template_and_fewer_betas_allowed():
     d = tiny_data(posedirs=True)
     m = BodyModel(d, dtype=torch.float64)
     z = torch.zeros(2, 23, 3, dtype=torch.float64)
-    out = m(torch.zeros(2, 3, dtype=torch.float64), z, None, torch.tensor([[1.0, 2, 3], [0, 0, 0]], dtype=torch.float64))
+    out = m(
+        torch.zeros(2, 3, dtype=torch.float64), z, None, torch.tensor([[1.0, 2, 3], [0, 0, 0]], dtype=torch.float64)
+    )
     np.testing.assert_allclose(out.vertices[1].numpy(), d.v_template, atol=1e-12)
     np.testing.assert_allclose(out.vertices[0].numpy(), d.v_template + [1, 2, 3], atol=1e-12)
     two = m(torch.zeros(1, 3), torch.zeros(1, 23, 3), torch.tensor([[0.5, -1.0]]))

@@ -42,7 +42,11 @@ class OldCsc:
 
     def __reduce_ex__(self, proto):
         m = self.m
-        return (_newobj, (OldCsc,), {"data": m.data, "indices": m.indices, "indptr": m.indptr, "_shape": m.shape, "maxprint": 50})
+        return (
+            _newobj,
+            (OldCsc,),
+            {"data": m.data, "indices": m.indices, "indptr": m.indptr, "_shape": m.shape, "maxprint": 50},
+        )
 
 
 OldCsc.__module__, OldCsc.__qualname__ = "scipy.sparse.csc", "csc_matrix"
@@ -89,7 +93,12 @@ def official_layout_pickle(d: dict) -> bytes:
 def test_official_layout_loads_without_chumpy(tmp_path):
     d = tiny_smpl_dict()
     data = official_layout_pickle(d)
-    assert pickle.NEWOBJ in data and b"chumpy.ch\nCh" in data and b"scipy.sparse.csc\ncsc_matrix" in data and b"numpy.core.multiarray" in data
+    assert (
+        pickle.NEWOBJ in data
+        and b"chumpy.ch\nCh" in data
+        and b"scipy.sparse.csc\ncsc_matrix" in data
+        and b"numpy.core.multiarray" in data
+    )
     p = tmp_path / "SMPL_NEUTRAL.pkl"
     p.write_bytes(data)
     m = load_body_model(p)
@@ -125,7 +134,9 @@ def test_malicious_pickle_refused_not_run(tmp_path):
     evil.marker = marker
     p = tmp_path / "SMPL_NEUTRAL.pkl"
     p.write_bytes(pickle.dumps({"v_template": evil}, protocol=2))
-    with pytest.raises(MvcapInputError, match=r"SMPL_NEUTRAL\.pkl: refused to unpickle: it refers to '(posix|os|nt)\.system'"):
+    with pytest.raises(
+        MvcapInputError, match=r"SMPL_NEUTRAL\.pkl: refused to unpickle: it refers to '(posix|os|nt)\.system'"
+    ):
         load_body_model(p)
     assert not marker.exists()
     # Forbidden callables hidden behind allowed ones are refused too.

@@ -33,12 +33,16 @@ def test_joint_limits_penalise_only_outside_the_range():
     assert prior(pose(right_knee_x=-40)).item() == pytest.approx(prior(pose(left_knee_x=-40)).item())
     assert prior(pose(left_elbow_y=-120)).item() == 0.0 and prior(pose(left_elbow_y=60)).item() > 0.1
     assert prior(pose(right_elbow_y=120)).item() == 0.0 and prior(pose(right_elbow_y=-60)).item() > 0.1  # mirrored
-    assert prior(pose(left_hip_x=-100)).item() == 0.0 and prior(pose(left_hip_x=60)).item() > 0.05  # flexion fine, hyperextension not
+    assert (
+        prior(pose(left_hip_x=-100)).item() == 0.0 and prior(pose(left_hip_x=60)).item() > 0.05
+    )  # flexion fine, hyperextension not
 
 
 def test_pull_toward_mean_pose_and_gradients():
     prior = JointLimitPrior(pull_weight=0.01)
-    arms_down = pose(left_shoulder_z=-70, right_shoulder_z=70, left_elbow_y=-15, right_elbow_y=15, left_knee_x=5, right_knee_x=5)
+    arms_down = pose(
+        left_shoulder_z=-70, right_shoulder_z=70, left_elbow_y=-15, right_elbow_y=15, left_knee_x=5, right_knee_x=5
+    )
     assert prior(arms_down).item() == pytest.approx(0.0, abs=1e-12)
     assert prior(pose()).item() > 0.0
     x = (torch.randn(2, 69, dtype=torch.float64) * 1.5).requires_grad_()

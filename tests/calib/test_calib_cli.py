@@ -11,7 +11,13 @@ from mvcap.calib.io import load_rig
 
 from conftest import run_cli
 
-OUTPUTS = {"rig": "out.yaml", "toml": "out.toml", "panoptic": "out.json", "qualisys": "out.qca.txt", "easymocap": "out_em/"}
+OUTPUTS = {
+    "rig": "out.yaml",
+    "toml": "out.toml",
+    "panoptic": "out.json",
+    "qualisys": "out.qca.txt",
+    "easymocap": "out_em/",
+}
 
 
 @pytest.mark.parametrize("fmt", sorted(EXAMPLE_FILES))
@@ -45,16 +51,22 @@ def test_convert_between_every_pair(capsys, tmp_path, src, dst):
 
 
 def test_convert_with_explicit_formats(capsys, tmp_path):
-    code, _, err = run_cli(["calib", "convert", EXAMPLE_FILES["toml"], tmp_path / "x.json", "--format", "shelf", "--from", "toml"], capsys)
+    code, _, err = run_cli(
+        ["calib", "convert", EXAMPLE_FILES["toml"], tmp_path / "x.json", "--format", "shelf", "--from", "toml"], capsys
+    )
     assert code == 0, err
     assert load_rig(tmp_path / "x.json").format == "shelf"
 
 
 def test_show_flags_implausible_values(capsys, tmp_path):
     text = EXAMPLE_FILES["rig"].read_text().replace("units: m", "units: m\nnotes: in mm really")
-    text = text.replace("t: [0.0, 0.9748585065718672, 3.8130894157053894]", "t: [0.0, 974.8585065718672, 3813.0894157053894]")
+    text = text.replace(
+        "t: [0.0, 0.9748585065718672, 3.8130894157053894]", "t: [0.0, 974.8585065718672, 3813.0894157053894]"
+    )
     (tmp_path / "r.yaml").write_text(text)
-    code, out, err = run_cli(["calib", "show", tmp_path / "r.yaml"], capsys)  # shown, then refused as every command would
+    code, out, err = run_cli(
+        ["calib", "show", tmp_path / "r.yaml"], capsys
+    )  # shown, then refused as every command would
     assert code == 2 and "implausible" in out and "--units mm" in err and "--no-calib-checks" in err
     code, out, err = run_cli(["calib", "show", tmp_path / "r.yaml", "--no-calib-checks"], capsys)
     assert code == 0, err
@@ -69,7 +81,14 @@ def test_bad_input_exits_2_and_leaves_existing_output_intact(capsys, tmp_path):
     target = tmp_path / "out.json"
     target.write_text("precious")
     fisheye = tmp_path / "fish.yaml"
-    fisheye.write_text(EXAMPLE_FILES["rig"].read_text().replace("    dist: [-0.112, 0.0871, 0.00031, -0.00042, -0.0213]\n", "    dist: [0.01, 0.0, 0.0, 0.0]\n    model: fisheye\n"))
+    fisheye.write_text(
+        EXAMPLE_FILES["rig"]
+        .read_text()
+        .replace(
+            "    dist: [-0.112, 0.0871, 0.00031, -0.00042, -0.0213]\n",
+            "    dist: [0.01, 0.0, 0.0, 0.0]\n    model: fisheye\n",
+        )
+    )
     code, out, err = run_cli(["calib", "convert", fisheye, target], capsys)
     assert code == 2 and "fisheye" in err
     assert target.read_text() == "precious"

@@ -27,7 +27,15 @@ CASES = [(f"pinhole{n}", d, False) for n, d in DISTS.items()] + [("fisheye4", FI
 
 def _camera(dist, fisheye) -> Camera:
     R = cv2.Rodrigues(np.array([0.1, -0.2, 0.05]))[0]
-    return Camera("c", (1280, 720), [[900.0, 0.4, 641.0], [0, 905.0, 359.0], [0, 0, 1]], dist, R, [0.1, -0.2, 3.0], fisheye=fisheye)
+    return Camera(
+        "c",
+        (1280, 720),
+        [[900.0, 0.4, 641.0], [0, 905.0, 359.0], [0, 0, 1]],
+        dist,
+        R,
+        [0.1, -0.2, 3.0],
+        fisheye=fisheye,
+    )
 
 
 def _points(n: int = 200) -> np.ndarray:
@@ -105,5 +113,7 @@ def test_fisheye_matches_cv2_fisheye_project_points():
 def test_undistort_matches_cv2_undistort_points():
     cam = _camera(DISTS[5], False).with_(K=[[900.0, 0, 641.0], [0, 905.0, 359.0], [0, 0, 1]])
     uv = cam.project(_points())
-    ref = cv2.undistortPoints(uv[:, None], cam.K, cam.dist, criteria=(cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-15))[:, 0]
+    ref = cv2.undistortPoints(
+        uv[:, None], cam.K, cam.dist, criteria=(cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-15)
+    )[:, 0]
     np.testing.assert_allclose(cam.undistort_points(uv, normalized=True), ref, atol=1e-7, rtol=0)

@@ -16,7 +16,14 @@ from mvcap.calib.io import detect_format, load_rig, output_format_for, save_rig
 from mvcap.errors import MvcapInputError
 
 #: output name per format, and whether it carries time offsets / video names
-OUT = {"rig": "rig.yaml", "easymocap": "em", "toml": "calibration.toml", "qualisys": "c.qca.txt", "panoptic": "p.json", "shelf": "s.json"}
+OUT = {
+    "rig": "rig.yaml",
+    "easymocap": "em",
+    "toml": "calibration.toml",
+    "qualisys": "c.qca.txt",
+    "panoptic": "p.json",
+    "shelf": "s.json",
+}
 CARRIES_EXTRAS = {"rig"}
 
 
@@ -80,6 +87,7 @@ def test_output_format_from_the_name(tmp_path):
 
 # --- what each format can and cannot carry --------------------------------------
 
+
 def _special_rig(**changes) -> Rig:
     cams = [c.with_(**changes) for c in example_rig(time_offsets=False)]
     return Rig(tuple(cams))
@@ -90,7 +98,11 @@ def _special_rig(**changes) -> Rig:
 FEATURES = {
     "fisheye": ({"fisheye": True, "dist": np.array([0.03, -0.01, 0.002, -0.0004])}, "fisheye", {"rig", "toml"}),
     "fourteen_coefficients": (
-        {"dist": np.array([-0.1, 0.05, 0.001, -0.0007, -0.01, 0.02, -0.01, 0.003, 0.0008, -0.0004, 0.0006, 0.0002, 0.004, -0.003])},
+        {
+            "dist": np.array(
+                [-0.1, 0.05, 0.001, -0.0007, -0.01, 0.02, -0.01, 0.003, 0.0008, -0.0004, 0.0006, 0.0002, 0.004, -0.003]
+            )
+        },
         "distortion",
         {"rig", "toml", "easymocap", "panoptic"},
     ),
@@ -150,6 +162,7 @@ def cv_rvec(R):
 
 
 # --- units ---------------------------------------------------------------------
+
 
 def _toml_text(scale: float, metadata: str = "") -> str:
     from mvcap.calib.formats.anipose_toml import dumps
@@ -225,6 +238,7 @@ def test_shelf_voxelpose_layout_projects_like_voxelpose(tmp_path):
 
 # --- Qualisys specifics -----------------------------------------------------------
 
+
 def test_qualisys_frame_and_units_on_a_real_layout(tmp_path):
     """One camera laid out as QTM exports it: the camera must look into the capture volume."""
     xml = """<?xml version="1.0"?><calibration><cameras>
@@ -279,19 +293,48 @@ def test_rotate_image_four_turns_is_identity():
 
 # --- validation errors -----------------------------------------------------------
 
+
 @pytest.mark.parametrize(
     "edit,pattern",
     [
-        (lambda s: s.replace("K: [[1452.3", "K: [[-1452.3", 1), r"rig\.yaml: camera 'cam01' has K with focal lengths fx=-1452.3"),
-        (lambda s: s.replace("R: [[0.0, 1.0, 0.0]", "R: [[0.0, 1.2, 0.0]", 1), r"rig\.yaml: camera 'cam01' has R with det \+1\.20 \(expected \+1\)"),
-        (lambda s: re.sub(r"    R: .*\n", "    R: [[1.0, 0.5, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]\n", s, count=1), r"rig\.yaml: camera 'cam01' has R that is not orthonormal"),
-        (lambda s: s.replace("R: [[0.0, 1.0, 0.0]", "R: [[0.0, -1.0, 0.0]", 1), r"camera 'cam01' has R with det -1\.00.*transposed or mirrored"),
+        (
+            lambda s: s.replace("K: [[1452.3", "K: [[-1452.3", 1),
+            r"rig\.yaml: camera 'cam01' has K with focal lengths fx=-1452.3",
+        ),
+        (
+            lambda s: s.replace("R: [[0.0, 1.0, 0.0]", "R: [[0.0, 1.2, 0.0]", 1),
+            r"rig\.yaml: camera 'cam01' has R with det \+1\.20 \(expected \+1\)",
+        ),
+        (
+            lambda s: re.sub(
+                r"    R: .*\n", "    R: [[1.0, 0.5, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]\n", s, count=1
+            ),
+            r"rig\.yaml: camera 'cam01' has R that is not orthonormal",
+        ),
+        (
+            lambda s: s.replace("R: [[0.0, 1.0, 0.0]", "R: [[0.0, -1.0, 0.0]", 1),
+            r"camera 'cam01' has R with det -1\.00.*transposed or mirrored",
+        ),
         (lambda s: s.replace('name: "cam02"', 'name: "cam01"', 1), r"rig\.yaml: duplicate camera name 'cam01'"),
         (lambda s: s.replace("    width: 1920\n", "", 1), r"rig\.yaml: camera 'cam01': field 'width': missing"),
-        (lambda s: s.replace("    width: 1920\n", "    width: wide\n", 1), r"camera 'cam01': field 'width': expected a number, got the string 'wide'"),
-        (lambda s: s.replace("    width: 1920\n", "    width: 1920\n    colour: red\n", 1), r"camera 'cam01': unknown key 'colour'"),
-        (lambda s: s.replace("units: m\n", "units: m\nframerate: 30\n", 1), r"unknown key 'framerate' at the top level"),
-        (lambda s: s.replace("dist: [-0.112, 0.0871, 0.00031, -0.00042, -0.0213]", "dist: [-0.112, 0.0871, 0.00031]", 1), r"camera 'cam01' has 3 distortion coefficients"),
+        (
+            lambda s: s.replace("    width: 1920\n", "    width: wide\n", 1),
+            r"camera 'cam01': field 'width': expected a number, got the string 'wide'",
+        ),
+        (
+            lambda s: s.replace("    width: 1920\n", "    width: 1920\n    colour: red\n", 1),
+            r"camera 'cam01': unknown key 'colour'",
+        ),
+        (
+            lambda s: s.replace("units: m\n", "units: m\nframerate: 30\n", 1),
+            r"unknown key 'framerate' at the top level",
+        ),
+        (
+            lambda s: s.replace(
+                "dist: [-0.112, 0.0871, 0.00031, -0.00042, -0.0213]", "dist: [-0.112, 0.0871, 0.00031]", 1
+            ),
+            r"camera 'cam01' has 3 distortion coefficients",
+        ),
         (lambda s: s.replace("t: [0.0, 0.97", "t: [0.97", 1), r"field 't': expected 3 numbers, got 2"),
         (lambda s: s[: len(s) // 3] + "\n  - [", r"rig\.yaml: not valid YAML"),
     ],
@@ -316,12 +359,25 @@ def _drop_panoptic_field(path, camera: int, key: str) -> None:
 @pytest.mark.parametrize(
     "fmt,name,edit,pattern",
     [
-        ("panoptic", "p.json", lambda p: _drop_panoptic_field(p, 2, "distCoef"), r"p\.json: camera 'cam03': field 'distCoef': missing"),
-        ("toml", "c.toml", lambda p: _replace_once(p, "rotation = [", 'rotation = ["x", '),
-         r"camera 'cam01': field 'rotation': expected a number, got the string 'x'"),
+        (
+            "panoptic",
+            "p.json",
+            lambda p: _drop_panoptic_field(p, 2, "distCoef"),
+            r"p\.json: camera 'cam03': field 'distCoef': missing",
+        ),
+        (
+            "toml",
+            "c.toml",
+            lambda p: _replace_once(p, "rotation = [", 'rotation = ["x", '),
+            r"camera 'cam01': field 'rotation': expected a number, got the string 'x'",
+        ),
         ("easymocap", "em", lambda p: (p / "extri.yml").unlink(), r"extri\.yml: file not found"),
-        ("qualisys", "q.qca.txt", lambda p: _replace_once(p, 'r11="0.0"', 'r11="zero"'),
-         r"camera 'cam01': field 'transform.r11': expected a number, got 'zero'"),
+        (
+            "qualisys",
+            "q.qca.txt",
+            lambda p: _replace_once(p, 'r11="0.0"', 'r11="zero"'),
+            r"camera 'cam01': field 'transform.r11': expected a number, got 'zero'",
+        ),
     ],
 )
 def test_other_formats_name_the_field(tmp_path, fmt, name, edit, pattern):

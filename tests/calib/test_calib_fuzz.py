@@ -21,8 +21,46 @@ from mvcap.errors import MvcapInputError
 FMTS = sorted(EXAMPLE_FILES)
 SETTINGS = settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow], derandomize=True)
 
-JUNK = [None, True, False, "", "abc", "1e-5", -1, 0, 3, 1e308, -1e308, 10**400, [], {}, [[1, 2], [3]], [None] * 9, ["x"] * 3, {"a": 1}, 0.5]
-JUNK_TEXT = ['"x"', "[]", "true", "-1", "0", "1e400", "nan", "[[1, 2], [3]]", "{a = 1}", "'", "[", "!!opencv-matrix", "{rows: 3}", "null", "~", "- 1", ": :"]
+JUNK = [
+    None,
+    True,
+    False,
+    "",
+    "abc",
+    "1e-5",
+    -1,
+    0,
+    3,
+    1e308,
+    -1e308,
+    10**400,
+    [],
+    {},
+    [[1, 2], [3]],
+    [None] * 9,
+    ["x"] * 3,
+    {"a": 1},
+    0.5,
+]
+JUNK_TEXT = [
+    '"x"',
+    "[]",
+    "true",
+    "-1",
+    "0",
+    "1e400",
+    "nan",
+    "[[1, 2], [3]]",
+    "{a = 1}",
+    "'",
+    "[",
+    "!!opencv-matrix",
+    "{rows: 3}",
+    "null",
+    "~",
+    "- 1",
+    ": :",
+]
 
 
 def _check(path: Path, fmt: str) -> None:
@@ -112,7 +150,9 @@ def test_fields_deleted_or_given_wrong_types_structured(fmt, data):
 
 
 @settings(max_examples=50, deadline=None, derandomize=True)
-@given(fmt=st.sampled_from(["easymocap", "toml", "rig"]), which=st.sampled_from(["intri.yml", "extri.yml"]), data=st.data())
+@given(
+    fmt=st.sampled_from(["easymocap", "toml", "rig"]), which=st.sampled_from(["intri.yml", "extri.yml"]), data=st.data()
+)
 def test_lines_deleted_or_values_replaced_text(fmt, which, data):
     lines = _example_text(fmt, which).splitlines()
     for _ in range(data.draw(st.integers(1, 3))):
@@ -141,7 +181,9 @@ def test_qualisys_attributes_deleted_or_replaced(data):
             if data.draw(st.booleans()):
                 del el.attrib[key]
             else:
-                el.attrib[key] = data.draw(st.sampled_from(["", "abc", "nan", "inf", "-1", "0", "1e400", "90", "45", " "]))
+                el.attrib[key] = data.draw(
+                    st.sampled_from(["", "abc", "nan", "inf", "-1", "0", "1e400", "90", "45", " "])
+                )
         else:
             for parent in root.iter():
                 if el in list(parent):

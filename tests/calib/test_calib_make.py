@@ -33,8 +33,14 @@ def test_board_specs_parse_and_bad_specs_say_the_syntax():
     c = Board.parse("charuco:7x5:4cm:0.03m:4X4_50")
     assert c.dictionary == "DICT_4X4_50" and c.n_corners == 24 and abs(c.marker - 0.03) < 1e-12
     assert Board.parse(c.spec) == c
-    for bad, words in [("checker:4x7", "fields"), ("checker:4-7:60mm", "COLSxROWS"), ("checker:4x7:sixty", "not a length"),
-                       ("charuco:7x5:40mm:50mm", "smaller"), ("charuco:7x5:40mm:30mm:DICT_NOPE", "dictionary"), ("dots:4x4:1", "unknown board")]:
+    for bad, words in [
+        ("checker:4x7", "fields"),
+        ("checker:4-7:60mm", "COLSxROWS"),
+        ("checker:4x7:sixty", "not a length"),
+        ("charuco:7x5:40mm:50mm", "smaller"),
+        ("charuco:7x5:40mm:30mm:DICT_NOPE", "dictionary"),
+        ("dots:4x4:1", "unknown board"),
+    ]:
         with pytest.raises(MvcapInputError, match=words):
             Board.parse(bad)
 
@@ -45,7 +51,9 @@ def _camera(size=(320, 240), f=260.0, dist=(-0.12, 0.04, 0.001, -0.0005, 0.0)) -
     return Camera("camx", size, K, np.array(dist), np.eye(3), np.zeros(3))
 
 
-def _views(board: Board, cam: Camera, n: int, seed: int = 0, distance: float = 1.2, spread: float = 1.0) -> list[np.ndarray]:
+def _views(
+    board: Board, cam: Camera, n: int, seed: int = 0, distance: float = 1.2, spread: float = 1.0
+) -> list[np.ndarray]:
     """n images of the board at varied poses in front of the camera."""
     rng = np.random.default_rng(seed)
     r = BoardRenderer(board, cam, px_per_square=32, supersample=2)
@@ -85,7 +93,9 @@ def test_intrinsics_cli_recovers_focal_length_from_images_and_lists_misses(tmp_p
     for k, img in enumerate(_views(board, cam, 10)):
         cv2.imwrite(str(folder / f"v{k:02d}.png"), img)
     cv2.imwrite(str(folder / "blank.png"), np.full((240, 320, 3), 128, np.uint8))
-    code, out, err = run_cli(["calib", "intrinsics", folder, "--board", board.spec, "-o", tmp_path / "cam.yaml", "--json"], capsys)
+    code, out, err = run_cli(
+        ["calib", "intrinsics", folder, "--board", board.spec, "-o", tmp_path / "cam.yaml", "--json"], capsys
+    )
     assert code == 0, err
     s = json.loads(out)["cameras"][0]
     assert s["camera"] == "cam07"
@@ -103,7 +113,9 @@ def test_intrinsics_without_a_board_anywhere_or_a_wrong_spec_exit_2(tmp_path, ca
     folder.mkdir()
     for k, img in enumerate(_views(board, _camera(), 4)):
         cv2.imwrite(str(folder / f"v{k}.png"), img)
-    code, _, err = run_cli(["calib", "intrinsics", folder, "--board", "checker:7x5:40mm", "-o", tmp_path / "c.yaml"], capsys)
+    code, _, err = run_cli(
+        ["calib", "intrinsics", folder, "--board", "checker:7x5:40mm", "-o", tmp_path / "c.yaml"], capsys
+    )
     assert code == 2 and "found in 0 of 4 images" in err and "inner corners" in err
     code, _, err = run_cli(["calib", "intrinsics", folder, "--board", "checker:6x5", "-o", tmp_path / "c.yaml"], capsys)
     assert code == 2 and "checker:COLSxROWS:SQUARE" in err
@@ -116,11 +128,44 @@ def test_intrinsics_without_a_board_anywhere_or_a_wrong_spec_exit_2(tmp_path, ca
 def test_synth_board_then_extrinsics_recovers_the_rig(tmp_path, capsys):
     d = tmp_path / "cap"
     spec = "charuco:5x4:200mm:150mm:DICT_4X4_50"
-    code, out, err = run_cli(["synth", d, "--board-capture", "--board-spec", spec, "--cameras", "3", "--seconds", "3", "--fps", "4", "--size", "640x360", "--json"], capsys)
+    code, out, err = run_cli(
+        [
+            "synth",
+            d,
+            "--board-capture",
+            "--board-spec",
+            spec,
+            "--cameras",
+            "3",
+            "--seconds",
+            "3",
+            "--fps",
+            "4",
+            "--size",
+            "640x360",
+            "--json",
+        ],
+        capsys,
+    )
     assert code == 0, err
     truth = load_rig(d / "rig.yaml")
-    code, out, err = run_cli(["calib", "extrinsics", *[d / f"{n}.mp4" for n in truth.names], "--board", spec, "--intrinsics", d / "rig.yaml",
-                         "-o", d / "est.yaml", "--origin", "cam01", "--json"], capsys)
+    code, out, err = run_cli(
+        [
+            "calib",
+            "extrinsics",
+            *[d / f"{n}.mp4" for n in truth.names],
+            "--board",
+            spec,
+            "--intrinsics",
+            d / "rig.yaml",
+            "-o",
+            d / "est.yaml",
+            "--origin",
+            "cam01",
+            "--json",
+        ],
+        capsys,
+    )
     assert code == 0, err
     s = json.loads(out)
     assert s["world"] == "camera cam01" and "median px" in err
@@ -134,10 +179,26 @@ def test_synth_board_then_extrinsics_recovers_the_rig(tmp_path, capsys):
         assert rotation_angle_deg(e.R, R_rel) < 1.0  # 12 frames at 640x360 (the bench: 4-8 cameras, 1280x720)
         assert np.linalg.norm(-e.R.T @ e.t - (-R_rel.T @ t_rel)) < 0.05
     # one camera only, and a board that is not there
-    code, _, err = run_cli(["calib", "extrinsics", d / "cam01.mp4", "--board", spec, "--intrinsics", d / "rig.yaml", "-o", d / "x.yaml"], capsys)
+    code, _, err = run_cli(
+        ["calib", "extrinsics", d / "cam01.mp4", "--board", spec, "--intrinsics", d / "rig.yaml", "-o", d / "x.yaml"],
+        capsys,
+    )
     assert code == 2 and "at least 2 cameras" in err
-    code, _, err = run_cli(["calib", "extrinsics", d / "cam01.mp4", d / "cam02.mp4", "--board", "charuco:5x4:200mm:150mm:DICT_5X5_50",
-                       "--intrinsics", d / "rig.yaml", "-o", d / "x.yaml"], capsys)
+    code, _, err = run_cli(
+        [
+            "calib",
+            "extrinsics",
+            d / "cam01.mp4",
+            d / "cam02.mp4",
+            "--board",
+            "charuco:5x4:200mm:150mm:DICT_5X5_50",
+            "--intrinsics",
+            d / "rig.yaml",
+            "-o",
+            d / "x.yaml",
+        ],
+        capsys,
+    )
     assert code == 2 and "not found in any frame" in err and "dictionary" in err
 
 
@@ -155,7 +216,20 @@ def test_from_person_cli_recovers_the_rig_up_to_a_similarity(tmp_path, capsys):
     rig = ring_rig(4, radius=4.0, size=(960, 540), f=600.0)
     run_dir = _person_capture(tmp_path, rig, walking_body(120, 30.0, seed=2))
     save_rig(rig, tmp_path / "intr.yaml")
-    code, out, err = run_cli(["calib", "from-person", "--run", run_dir, "--intrinsics", tmp_path / "intr.yaml", "-o", tmp_path / "fp.yaml", "--json"], capsys)
+    code, out, err = run_cli(
+        [
+            "calib",
+            "from-person",
+            "--run",
+            run_dir,
+            "--intrinsics",
+            tmp_path / "intr.yaml",
+            "-o",
+            tmp_path / "fp.yaml",
+            "--json",
+        ],
+        capsys,
+    )
     assert code == 0, err
     est = list(load_rig(tmp_path / "fp.yaml"))
     s, R, t = procrustes(np.stack([c.center for c in est]), np.stack([c.center for c in rig]))
@@ -168,26 +242,60 @@ def test_from_person_cli_recovers_the_rig_up_to_a_similarity(tmp_path, capsys):
 
 def test_from_person_refuses_a_person_who_barely_moves_and_a_single_camera(tmp_path, capsys):
     rig = ring_rig(4, radius=4.0, size=(960, 540), f=600.0)
-    still = np.repeat(walking_body(1, 30.0, seed=2), 90, axis=0) + np.random.default_rng(0).normal(0, 0.003, (90, 33, 3))
+    still = np.repeat(walking_body(1, 30.0, seed=2), 90, axis=0) + np.random.default_rng(0).normal(
+        0, 0.003, (90, 33, 3)
+    )
     run_dir = _person_capture(tmp_path, rig, still)
     save_rig(rig, tmp_path / "intr.yaml")
-    code, _, err = run_cli(["calib", "from-person", "--run", run_dir, "--intrinsics", tmp_path / "intr.yaml", "-o", tmp_path / "fp.yaml"], capsys)
+    code, _, err = run_cli(
+        ["calib", "from-person", "--run", run_dir, "--intrinsics", tmp_path / "intr.yaml", "-o", tmp_path / "fp.yaml"],
+        capsys,
+    )
     assert code == 2 and "moves over only" in err and "walking through" in err
-    code, _, err = run_cli(["calib", "from-person", tmp_path / "cam01.mp4", "--intrinsics", tmp_path / "intr.yaml", "-o", tmp_path / "fp.yaml"], capsys)
+    code, _, err = run_cli(
+        [
+            "calib",
+            "from-person",
+            tmp_path / "cam01.mp4",
+            "--intrinsics",
+            tmp_path / "intr.yaml",
+            "-o",
+            tmp_path / "fp.yaml",
+        ],
+        capsys,
+    )
     assert code == 2 and "at least 2 cameras" in err
 
 
 def _run_with_rig(run_dir: Path, rig: Rig) -> None:
-    rec = {"calibration": {"source": "test", "format": "rig", "cameras": [
-        {"name": c.name, "size": list(c.size), "K": c.K.tolist(), "dist": c.dist.tolist(), "R": c.R.tolist(), "t": c.t.tolist(), "fisheye": False, "time_offset": 0.0}
-        for c in rig]}}
+    rec = {
+        "calibration": {
+            "source": "test",
+            "format": "rig",
+            "cameras": [
+                {
+                    "name": c.name,
+                    "size": list(c.size),
+                    "K": c.K.tolist(),
+                    "dist": c.dist.tolist(),
+                    "R": c.R.tolist(),
+                    "t": c.t.tolist(),
+                    "fisheye": False,
+                    "time_offset": 0.0,
+                }
+                for c in rig
+            ],
+        }
+    }
     (run_dir / "run.json").write_text(json.dumps(rec))
 
 
 def test_refine_cli_lowers_the_held_out_error_of_a_perturbed_rig_and_keeps_its_frame(tmp_path, capsys):
     rig = ring_rig(4, radius=4.0, size=(960, 540), f=600.0)
     run_dir = _person_capture(tmp_path, rig, walking_body(120, 30.0, seed=4), noise=0.5)
-    bumped = [c if i != 2 else c.with_(R=cv2.Rodrigues(np.array([0.0, 0.012, 0.0]))[0] @ c.R) for i, c in enumerate(rig)]
+    bumped = [
+        c if i != 2 else c.with_(R=cv2.Rodrigues(np.array([0.0, 0.012, 0.0]))[0] @ c.R) for i, c in enumerate(rig)
+    ]
     _run_with_rig(run_dir, Rig(tuple(bumped)))
     code, out, err = run_cli(["calib", "refine", run_dir, "-o", tmp_path / "ref.yaml", "--json"], capsys)
     assert code == 0, err
@@ -205,7 +313,9 @@ def test_refine_cli_lowers_the_held_out_error_of_a_perturbed_rig_and_keeps_its_f
 
 def test_refine_refuses_a_person_who_barely_moves(tmp_path, capsys):
     rig = ring_rig(4, radius=4.0, size=(960, 540), f=600.0)
-    still = np.repeat(walking_body(1, 30.0, seed=2), 60, axis=0) + np.random.default_rng(0).normal(0, 0.003, (60, 33, 3))
+    still = np.repeat(walking_body(1, 30.0, seed=2), 60, axis=0) + np.random.default_rng(0).normal(
+        0, 0.003, (60, 33, 3)
+    )
     run_dir = _person_capture(tmp_path, rig, still)
     _run_with_rig(run_dir, rig)
     code, _, err = run_cli(["calib", "refine", run_dir], capsys)
@@ -219,7 +329,21 @@ def test_intrinsics_from_a_video_keeps_a_spread_of_views(tmp_path, capsys):
     cam = _camera()
     frames = _views(board, cam, 16, seed=5)
     write_video(tmp_path / "cam3.mp4", frames, 10.0, crf=12)
-    code, out, err = run_cli(["calib", "intrinsics", tmp_path / "cam3.mp4", "--board", board.spec, "--max-frames", "8", "-o", tmp_path / "c.yaml", "--json"], capsys)
+    code, out, err = run_cli(
+        [
+            "calib",
+            "intrinsics",
+            tmp_path / "cam3.mp4",
+            "--board",
+            board.spec,
+            "--max-frames",
+            "8",
+            "-o",
+            tmp_path / "c.yaml",
+            "--json",
+        ],
+        capsys,
+    )
     assert code == 0, err
     s = json.loads(out)["cameras"][0]
     assert s["camera"] == "cam3" and s["images_used"] == 8
@@ -229,12 +353,34 @@ def test_intrinsics_from_a_video_keeps_a_spread_of_views(tmp_path, capsys):
 
 def test_fisheye_intrinsics_recover_the_focal_length(tmp_path, capsys):
     board = Board.parse("checker:6x5:40mm")
-    cam = Camera("fe", (320, 240), np.array([[150.0, 0, 160.5], [0, 150.0, 118.5], [0, 0, 1]]), np.array([0.05, -0.01, 0.002, 0.0]), np.eye(3), np.zeros(3), fisheye=True)
+    cam = Camera(
+        "fe",
+        (320, 240),
+        np.array([[150.0, 0, 160.5], [0, 150.0, 118.5], [0, 0, 1]]),
+        np.array([0.05, -0.01, 0.002, 0.0]),
+        np.eye(3),
+        np.zeros(3),
+        fisheye=True,
+    )
     folder = tmp_path / "fe"
     folder.mkdir()
     for k, img in enumerate(_views(board, cam, 12, seed=2, distance=0.6, spread=0.8)):
         cv2.imwrite(str(folder / f"v{k:02d}.png"), img)
-    code, out, err = run_cli(["calib", "intrinsics", folder, "--board", board.spec, "--model", "fisheye", "-o", tmp_path / "fe.yaml", "--json"], capsys)
+    code, out, err = run_cli(
+        [
+            "calib",
+            "intrinsics",
+            folder,
+            "--board",
+            board.spec,
+            "--model",
+            "fisheye",
+            "-o",
+            tmp_path / "fe.yaml",
+            "--json",
+        ],
+        capsys,
+    )
     assert code == 0, err
     s = json.loads(out)["cameras"][0]
     assert s["model"] == "fisheye" and len(s["dist"]) == 4
@@ -248,7 +394,19 @@ def test_intrinsics_on_pose2sim_checkerboard_photos_match_the_qualisys_calibrati
 
     calib = pose2sim_demo() / "calibration"
     ref = load_rig(calib / "Calib.qca.txt")["cam01"]
-    code, out, err = run_cli(["calib", "intrinsics", calib / "intrinsics" / "int_cam01_img", "--board", "checker:4x7:60mm", "-o", tmp_path / "i.yaml", "--json"], capsys)
+    code, out, err = run_cli(
+        [
+            "calib",
+            "intrinsics",
+            calib / "intrinsics" / "int_cam01_img",
+            "--board",
+            "checker:4x7:60mm",
+            "-o",
+            tmp_path / "i.yaml",
+            "--json",
+        ],
+        capsys,
+    )
     assert code == 0, err
     s = json.loads(out)["cameras"][0]
     assert s["camera"] == "cam01" and s["rms_px"] <= 1.0

@@ -28,7 +28,9 @@ def test_the_record_is_the_old_one_byte_for_byte_and_reads_back(rig, tmp_path):
     r = _test_rig(rig)
     rec = r.to_record()
     atomic_write_json(tmp_path / "calibration.json", rec)  # as RunDir.save writes run.json
-    assert (tmp_path / "calibration.json").read_bytes() == (GOLDEN / "rig_record.json").read_bytes()  # run.json unchanged
+    assert (tmp_path / "calibration.json").read_bytes() == (
+        GOLDEN / "rig_record.json"
+    ).read_bytes()  # run.json unchanged
     back = Rig.from_record(json.loads(json.dumps(rec)), "run.json")  # through JSON, as run.json stores it
     assert (back.source, back.format, back.names) == (r.source, r.format, r.names)
     for a, b in zip(back, r):

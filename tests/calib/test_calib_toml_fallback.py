@@ -21,7 +21,13 @@ print(rig.format, ",".join(rig.names), rig["cam01"].center.round(3).tolist())
 
 def test_toml_calibration_reads_without_tomllib_through_tomli():
     pytest.importorskip("tomli")
-    proc = subprocess.run([sys.executable, "-c", _SCRIPT, str(EXAMPLE_FILES["toml"])], capture_output=True, text=True, cwd=REPO, timeout=300)
+    proc = subprocess.run(
+        [sys.executable, "-c", _SCRIPT, str(EXAMPLE_FILES["toml"])],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        timeout=300,
+    )
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert proc.stdout.strip() == "toml cam01,cam02,cam03,cam04 [3.5, 0.0, 1.8]"
 

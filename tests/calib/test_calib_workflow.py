@@ -32,8 +32,10 @@ def _aligned_errors(est: Rig, truth: Rig) -> tuple[float, float]:
     """Largest centre distance (m) and rotation (°) of ``est`` against ``truth`` after the best similarity."""
     s, R, t = procrustes(np.stack([c.center for c in est]), np.stack([c.center for c in truth]))
     al = transform_rig(list(est), float(s), R, t)
-    return (max(float(np.linalg.norm(a.center - b.center)) for a, b in zip(al, truth)),
-            max(rotation_angle_deg(a.R, b.R) for a, b in zip(al, truth)))
+    return (
+        max(float(np.linalg.norm(a.center - b.center)) for a, b in zip(al, truth)),
+        max(rotation_angle_deg(a.R, b.R) for a, b in zip(al, truth)),
+    )
 
 
 # --------------------------------------------------------------------------- item 0: intrinsics -> extrinsics / from-person
@@ -42,7 +44,12 @@ def _aligned_errors(est: Rig, truth: Rig) -> tuple[float, float]:
 def _small_ring(n: int = 3) -> Rig:
     """n cameras, 320x240, mildly distorted, focal lengths 250-280 px, on a 4 m circle."""
     rig = ring_rig(n, radius=4.0, size=(320, 240), f=260.0)
-    return Rig(tuple(c.with_(K=c.K * np.array([[1 + 0.04 * i, 1, 1], [1, 1 + 0.04 * i, 1], [1, 1, 1]])) for i, c in enumerate(rig)))
+    return Rig(
+        tuple(
+            c.with_(K=c.K * np.array([[1 + 0.04 * i, 1, 1], [1, 1 + 0.04 * i, 1], [1, 1, 1]]))
+            for i, c in enumerate(rig)
+        )
+    )
 
 
 @pytest.mark.slow
@@ -51,7 +58,9 @@ def test_intrinsics_file_is_the_input_of_from_person_and_refused_as_a_rig(tmp_pa
     board = Board.parse("checker:6x5:40mm")
     folders = [write_board_pictures(tmp_path / f"int_{c.name}_img", board, c, 8, seed=i) for i, c in enumerate(rig)]
     # step 1, as the README gives it
-    code, out, err = run_cli(["calib", "intrinsics", *folders, "--board", board.spec, "-o", tmp_path / "intr.yaml", "--json"], capsys)
+    code, out, err = run_cli(
+        ["calib", "intrinsics", *folders, "--board", board.spec, "-o", tmp_path / "intr.yaml", "--json"], capsys
+    )
     assert code == 0, err
     assert "intrinsics_only: true" in (tmp_path / "intr.yaml").read_text()
     intr = load_rig(tmp_path / "intr.yaml", checks=False)
@@ -63,13 +72,41 @@ def test_intrinsics_file_is_the_input_of_from_person_and_refused_as_a_rig(tmp_pa
     assert "intrinsics only" in out and "distances between camera centres" not in out
     # step 2: from the person (the detections: a walk seen by the true rig)
     run_dir = tmp_path / "walk"
-    save_detections(run_dir, project_detections(rig, walking_body(120, 30.0, seed=2), noise=DetectorNoise(px=0.3), fps=30.0, seed=3))
-    code, out, err = run_cli(["calib", "from-person", "--run", run_dir, "--intrinsics", tmp_path / "intr.yaml", "-o", tmp_path / "fp.yaml", "--json"], capsys)
+    save_detections(
+        run_dir, project_detections(rig, walking_body(120, 30.0, seed=2), noise=DetectorNoise(px=0.3), fps=30.0, seed=3)
+    )
+    code, out, err = run_cli(
+        [
+            "calib",
+            "from-person",
+            "--run",
+            run_dir,
+            "--intrinsics",
+            tmp_path / "intr.yaml",
+            "-o",
+            tmp_path / "fp.yaml",
+            "--json",
+        ],
+        capsys,
+    )
     assert code == 0, err
     moved, turned = _aligned_errors(load_rig(tmp_path / "fp.yaml"), rig)
     assert moved < 0.1 and turned < 1.5, (moved, turned)
     # the file of intrinsics only is not a rig: a run refuses it, saying what to do instead (and not --units)
-    code, out, err = run_cli(["run", "--calib", tmp_path / "intr.yaml", "--keypoints", run_dir / "detections", "--fps", "30", "-o", tmp_path / "trial"], capsys)
+    code, out, err = run_cli(
+        [
+            "run",
+            "--calib",
+            tmp_path / "intr.yaml",
+            "--keypoints",
+            run_dir / "detections",
+            "--fps",
+            "30",
+            "-o",
+            tmp_path / "trial",
+        ],
+        capsys,
+    )
     assert code == 2 and "intrinsics only" in err and "mvcap calib extrinsics" in err and "--units m" not in err, err
     with pytest.raises(MvcapInputError, match="intrinsics only"):
         load_rig(tmp_path / "intr.yaml")
@@ -87,17 +124,31 @@ def test_an_intrinsics_file_in_another_format_is_recognised_by_its_cameras_at_th
     assert not load_rig(tmp_path / "intr.yaml", checks=False).has_extrinsics
     with pytest.raises(MvcapInputError) as e:
         load_rig(tmp_path / "intr.toml")
-    assert "R = I, t = 0" in str(e.value) and "calib extrinsics" in str(e.value) and "at most 0.0 mm" not in str(e.value)
+    assert (
+        "R = I, t = 0" in str(e.value) and "calib extrinsics" in str(e.value) and "at most 0.0 mm" not in str(e.value)
+    )
 
 
 def test_from_person_checks_the_focal_lengths_of_its_intrinsics_and_names_the_override(tmp_path, capsys):
     rig = _small_ring(2)
-    bad = Rig(tuple(c.with_(K=np.diag([5.0, 5.0, 1.0]) + np.array([[0, 0, 160], [0, 0, 120], [0, 0, 0]]), R=np.eye(3), t=np.zeros(3)) for c in rig),
-              intrinsics_only=True)
+    bad = Rig(
+        tuple(
+            c.with_(
+                K=np.diag([5.0, 5.0, 1.0]) + np.array([[0, 0, 160], [0, 0, 120], [0, 0, 0]]), R=np.eye(3), t=np.zeros(3)
+            )
+            for c in rig
+        ),
+        intrinsics_only=True,
+    )
     save_rig(bad, tmp_path / "intr.yaml")
     run_dir = tmp_path / "walk"
-    save_detections(run_dir, project_detections(rig, walking_body(60, 30.0, seed=2), noise=DetectorNoise(px=0.3), fps=30.0, seed=3))
-    code, _, err = run_cli(["calib", "from-person", "--run", run_dir, "--intrinsics", tmp_path / "intr.yaml", "-o", tmp_path / "fp.yaml"], capsys)
+    save_detections(
+        run_dir, project_detections(rig, walking_body(60, 30.0, seed=2), noise=DetectorNoise(px=0.3), fps=30.0, seed=3)
+    )
+    code, _, err = run_cli(
+        ["calib", "from-person", "--run", run_dir, "--intrinsics", tmp_path / "intr.yaml", "-o", tmp_path / "fp.yaml"],
+        capsys,
+    )
     assert code == 2 and "focal length" in err and "--no-calib-checks" in err and "--units" not in err, err
     code, out, _ = run_cli(["calib", "from-person", "--help"], capsys)
     assert code == 0 and "--no-calib-checks" in out
@@ -120,7 +171,9 @@ def test_load_intrinsics_takes_a_file_of_intrinsics_only_and_a_full_rig(tmp_path
 # --------------------------------------------------------------------------- item 6: symmetric boards, opaque boards
 
 
-def _board_detections(board: Board, rig: Rig, T: int = 40, relabel=None, shift: dict | None = None) -> dict[str, dict[int, BoardDetection]]:
+def _board_detections(
+    board: Board, rig: Rig, T: int = 40, relabel=None, shift: dict | None = None
+) -> dict[str, dict[int, BoardDetection]]:
     """Exact corners of the board moving as ``synth --board-capture`` moves it, per camera and frame (front face, whole
     board in the image). relabel(camera, frame, uv (N, 2)) -> uv renumbers a view; shift: camera -> frames late
     (a fraction: the corners between two frames', linearly)."""
@@ -193,7 +246,9 @@ def test_extrinsics_with_a_symmetric_checkerboard_numbered_from_either_end_recov
 def test_extrinsics_warns_when_most_views_of_a_camera_disagree_with_the_others():
     board = Board.parse("checker:4x7:150mm")
     rig = ring_rig(3, radius=3.0, size=(960, 540), f=600.0)
-    res = calibrate_extrinsics(board, list(rig), _board_detections(board, rig, T=20, shift={"cam02": 2}), origin="cam01")
+    res = calibrate_extrinsics(
+        board, list(rig), _board_detections(board, rig, T=20, shift={"cam02": 2}), origin="cam01"
+    )
     assert any(w.startswith("camera cam02:") and "sync" in w for w in res.warnings), res.warnings
     assert not any(w.startswith(("camera cam01:", "camera cam03:")) for w in res.warnings), res.warnings
 
@@ -201,17 +256,23 @@ def test_extrinsics_warns_when_most_views_of_a_camera_disagree_with_the_others()
 def test_extrinsics_warns_when_a_camera_error_is_far_above_its_corner_accuracy():
     board = Board.parse("charuco:7x5:150mm:110mm")
     rig = ring_rig(3, radius=3.0, size=(960, 540), f=600.0)
-    res = calibrate_extrinsics(board, list(rig), _board_detections(board, rig, T=20, shift={"cam02": 0.3}), origin="cam01")
+    res = calibrate_extrinsics(
+        board, list(rig), _board_detections(board, rig, T=20, shift={"cam02": 0.3}), origin="cam01"
+    )
     p = res.per_camera["cam02"]
     assert p["median_px"] > 3 * p["one_view_rms_px"] and p["median_px"] > 0.5
-    assert any(w.startswith("camera cam02: median reprojection error") and "does not explain" in w for w in res.warnings), res.warnings
+    assert any(
+        w.startswith("camera cam02: median reprojection error") and "does not explain" in w for w in res.warnings
+    ), res.warnings
     in_sync = calibrate_extrinsics(board, list(rig), _board_detections(board, rig, T=20), origin="cam01")
     assert in_sync.warnings == ()
 
 
 def test_synth_board_is_opaque_a_camera_behind_it_sees_a_blank_back():
     board = Board.parse("checker:6x5:40mm")
-    cam = Camera("c", (320, 240), np.array([[260.0, 0, 160], [0, 260.0, 120], [0, 0, 1]]), np.zeros(5), np.eye(3), np.zeros(3))
+    cam = Camera(
+        "c", (320, 240), np.array([[260.0, 0, 160], [0, 260.0, 120], [0, 0, 1]]), np.zeros(5), np.eye(3), np.zeros(3)
+    )
     r = BoardRenderer(board, cam, px_per_square=32, supersample=2)
     bg = np.full((240, 320, 3), 120, np.uint8)
     front = r.render(np.eye(3), np.array([0.0, 0.0, 0.45]), bg)
@@ -236,8 +297,21 @@ def test_a_board_length_without_a_unit_is_refused_with_the_fix(tmp_path, capsys)
     save_rig(rig, tmp_path / "rig.yaml")
     for n in rig.names:
         (tmp_path / n).mkdir()
-    code, _, err = run_cli(["calib", "extrinsics", tmp_path / "cam01", tmp_path / "cam02", "--board", "checker:7x5:100",
-                       "--intrinsics", tmp_path / "rig.yaml", "-o", tmp_path / "out.yaml"], capsys)
+    code, _, err = run_cli(
+        [
+            "calib",
+            "extrinsics",
+            tmp_path / "cam01",
+            tmp_path / "cam02",
+            "--board",
+            "checker:7x5:100",
+            "--intrinsics",
+            tmp_path / "rig.yaml",
+            "-o",
+            tmp_path / "out.yaml",
+        ],
+        capsys,
+    )
     assert code == 2 and "--board 'checker:7x5:100'" in err and "no unit" in err and "100mm" in err, err
     assert not (tmp_path / "out.yaml").exists()
 
@@ -257,10 +331,29 @@ def test_extrinsics_refuses_a_rig_kilometres_across_from_a_wrong_unit():
 def _walk_run(tmp_path: Path, seen_by: Rig, recorded: Rig) -> Path:
     """A run folder: the walk's detections as ``seen_by`` saw it, run.json recording ``recorded``."""
     run_dir = tmp_path / "run"
-    save_detections(run_dir, project_detections(seen_by, walking_body(120, 30.0, seed=4), noise=DetectorNoise(px=0.5), fps=30.0, seed=3))
-    rec = {"calibration": {"source": "test", "format": "rig", "cameras": [
-        {"name": c.name, "size": list(c.size), "K": c.K.tolist(), "dist": c.dist.tolist(), "R": c.R.tolist(), "t": c.t.tolist(),
-         "fisheye": False, "time_offset": 0.0} for c in recorded]}}
+    save_detections(
+        run_dir,
+        project_detections(seen_by, walking_body(120, 30.0, seed=4), noise=DetectorNoise(px=0.5), fps=30.0, seed=3),
+    )
+    rec = {
+        "calibration": {
+            "source": "test",
+            "format": "rig",
+            "cameras": [
+                {
+                    "name": c.name,
+                    "size": list(c.size),
+                    "K": c.K.tolist(),
+                    "dist": c.dist.tolist(),
+                    "R": c.R.tolist(),
+                    "t": c.t.tolist(),
+                    "fisheye": False,
+                    "time_offset": 0.0,
+                }
+                for c in recorded
+            ],
+        }
+    }
     (run_dir / "run.json").write_text(json.dumps(rec))
     return run_dir
 
@@ -270,10 +363,19 @@ def test_refine_refuses_a_correction_beyond_its_bound_and_writes_nothing(tmp_pat
     other = ring_rig(4, radius=4.0, size=(960, 540), f=600.0, phase=0.5, height=1.9)  # another rig
     run_dir = _walk_run(tmp_path, seen_by, other)
     code, out, err = run_cli(["calib", "refine", run_dir, "-o", tmp_path / "ref.yaml"], capsys)
-    assert code == 2 and "refused, nothing written" in err and "another rig" in err and "--max-move" in err and "--max-turn" in err, err
+    assert (
+        code == 2
+        and "refused, nothing written" in err
+        and "another rig" in err
+        and "--max-move" in err
+        and "--max-turn" in err
+    ), err
     assert "cam01 by" in err and "°" in err
     assert not (tmp_path / "ref.yaml").exists() and not (run_dir / "calib_refined.yaml").exists()
-    code, out, err = run_cli(["calib", "refine", run_dir, "-o", tmp_path / "ref.yaml", "--max-move", "1", "--max-turn", "20", "--json"], capsys)
+    code, out, err = run_cli(
+        ["calib", "refine", run_dir, "-o", tmp_path / "ref.yaml", "--max-move", "1", "--max-turn", "20", "--json"],
+        capsys,
+    )
     assert code == 0, err
     moves = json.loads(out)["moves"]
     assert max(m["rotation_deg"] for m in moves.values()) > 2.0
@@ -303,14 +405,46 @@ def test_board_workflow_as_the_readme_gives_it_on_synthetic_board_videos(tmp_pat
     spec = "charuco:5x4:200mm:150mm:DICT_4X4_50"
     board = Board.parse(spec)
     cap = tmp_path / "cap"
-    code, _, err = run_cli(["synth", cap, "--board-capture", "--board-spec", spec, "--cameras", "3", "--seconds", "3", "--fps", "4", "--size", "640x360"], capsys)
+    code, _, err = run_cli(
+        [
+            "synth",
+            cap,
+            "--board-capture",
+            "--board-spec",
+            spec,
+            "--cameras",
+            "3",
+            "--seconds",
+            "3",
+            "--fps",
+            "4",
+            "--size",
+            "640x360",
+        ],
+        capsys,
+    )
     assert code == 0, err
     truth = load_rig(cap / "rig.yaml")
     folders = [write_board_pictures(tmp_path / f"int_{c.name}_img", board, c, 10, seed=i) for i, c in enumerate(truth)]
     code, _, err = run_cli(["calib", "intrinsics", *folders, "--board", spec, "-o", tmp_path / "intr.yaml"], capsys)
     assert code == 0, err
-    code, out, err = run_cli(["calib", "extrinsics", *[cap / f"{n}.mp4" for n in truth.names], "--board", spec,
-                         "--intrinsics", tmp_path / "intr.yaml", "-o", tmp_path / "rig.yaml", "--origin", "cam01", "--json"], capsys)
+    code, out, err = run_cli(
+        [
+            "calib",
+            "extrinsics",
+            *[cap / f"{n}.mp4" for n in truth.names],
+            "--board",
+            spec,
+            "--intrinsics",
+            tmp_path / "intr.yaml",
+            "-o",
+            tmp_path / "rig.yaml",
+            "--origin",
+            "cam01",
+            "--json",
+        ],
+        capsys,
+    )
     assert code == 0, err
     summary = json.loads(out)
     assert summary["warnings"] == [], summary["warnings"]
@@ -336,7 +470,9 @@ def test_board_workflow_on_pose2sim_real_intrinsics_pictures(tmp_path, capsys):
         for k in ("01", "03", "07"):  # cam04_04 and cam02_06 show the board too obliquely to be found
             shutil.copy(src / f"{n}_{k}_int.jpg", dst)
         folders.append(dst)
-    code, out, err = run_cli(["calib", "intrinsics", *folders, "--board", "checker:4x7:60mm", "-o", tmp_path / "intr.yaml", "--json"], capsys)
+    code, out, err = run_cli(
+        ["calib", "intrinsics", *folders, "--board", "checker:4x7:60mm", "-o", tmp_path / "intr.yaml", "--json"], capsys
+    )
     assert code == 0, err
     for s in json.loads(out)["cameras"]:
         ref = qualisys[s["camera"]]
@@ -344,8 +480,14 @@ def test_board_workflow_on_pose2sim_real_intrinsics_pictures(tmp_path, capsys):
     code, out, err = run_cli(["calib", "show", tmp_path / "intr.yaml"], capsys)
     assert code == 0 and "intrinsics only" in out, out + err
     run_dir = tmp_path / "walk"
-    save_detections(run_dir, project_detections(qualisys, walking_body(120, 30.0, seed=2), noise=DetectorNoise(px=0.5), fps=30.0, seed=3))
-    code, out, err = run_cli(["calib", "from-person", "--run", run_dir, "--intrinsics", tmp_path / "intr.yaml", "-o", tmp_path / "rig.yaml"], capsys)
+    save_detections(
+        run_dir,
+        project_detections(qualisys, walking_body(120, 30.0, seed=2), noise=DetectorNoise(px=0.5), fps=30.0, seed=3),
+    )
+    code, out, err = run_cli(
+        ["calib", "from-person", "--run", run_dir, "--intrinsics", tmp_path / "intr.yaml", "-o", tmp_path / "rig.yaml"],
+        capsys,
+    )
     assert code == 0, err
     moved, turned = _aligned_errors(load_rig(tmp_path / "rig.yaml"), qualisys)
     assert moved < 0.15 and turned < 3.0, (moved, turned)
@@ -364,9 +506,18 @@ def test_calib_bad_input_names_the_flag_file_and_fix_before_any_work(tmp_path, c
     opts = ["--board", "checker:4x7:60mm", "--intrinsics", tmp_path / "rig.yaml", "-o", tmp_path / "e.yaml"]
     intr = ["calib", "intrinsics", tmp_path / "pics", "--board", "checker:4x7:60mm", "-o", tmp_path / "i.yaml"]
     cases = [
-        (["calib", "extrinsics", tmp_path / "cam01", tmp_path / "cam03.mp4", *opts], ["cam03.mp4: file or folder not found"]),
-        (["calib", "extrinsics", tmp_path / "cam01", tmp_path / "cam02", *opts, "--origin", "nowhere"], ["--origin 'nowhere'", "board, frame:N"]),
-        (["calib", "extrinsics", tmp_path / "cam01", tmp_path / "cam02", *opts, "--origin", "frame:²"], ["--origin 'frame:²'", "frame index"]),
+        (
+            ["calib", "extrinsics", tmp_path / "cam01", tmp_path / "cam03.mp4", *opts],
+            ["cam03.mp4: file or folder not found"],
+        ),
+        (
+            ["calib", "extrinsics", tmp_path / "cam01", tmp_path / "cam02", *opts, "--origin", "nowhere"],
+            ["--origin 'nowhere'", "board, frame:N"],
+        ),
+        (
+            ["calib", "extrinsics", tmp_path / "cam01", tmp_path / "cam02", *opts, "--origin", "frame:²"],
+            ["--origin 'frame:²'", "frame index"],
+        ),
         ([*intr, "--model", "weird"], ["--model 'weird'", "opencv5"]),
         ([*intr, "--name", "a/b"], ["--name 'a/b'", "without '/'"]),
     ]
@@ -395,8 +546,23 @@ def test_from_person_on_videos_takes_a_file_of_intrinsics_only(tmp_path, capsys)
     sample = Path(__file__).resolve().parents[2] / "samples" / "synth4"
     rig = load_rig(sample / "rig.yaml")
     save_rig(Rig(tuple(c.with_(R=np.eye(3), t=np.zeros(3)) for c in rig), intrinsics_only=True), tmp_path / "intr.yaml")
-    code, out, err = run_cli(["calib", "from-person", sample / "cam01.mp4", sample / "cam02.mp4", sample / "cam03.mp4",
-                         "--intrinsics", tmp_path / "intr.yaml", "-o", tmp_path / "fp.yaml", "--min-motion", "0.1", "--json"], capsys)
+    code, out, err = run_cli(
+        [
+            "calib",
+            "from-person",
+            sample / "cam01.mp4",
+            sample / "cam02.mp4",
+            sample / "cam03.mp4",
+            "--intrinsics",
+            tmp_path / "intr.yaml",
+            "-o",
+            tmp_path / "fp.yaml",
+            "--min-motion",
+            "0.1",
+            "--json",
+        ],
+        capsys,
+    )
     assert "intrinsics only" not in err and "implausible" not in err, err
     assert (tmp_path / "fp.detect" / "detections" / "cam01.npz").is_file(), err
     assert code == 0, err

@@ -32,6 +32,7 @@ def _callbacks(app: typer.Typer, path=()):
 
 def _commands():
     """(command path, click command) of every leaf command of mvcap."""
+
     def walk(cmd, path):
         if hasattr(cmd, "commands"):
             for name, sub in cmd.commands.items():
@@ -128,7 +129,9 @@ def test_an_old_spelling_out_of_option_position_or_in_another_command_is_not_ref
     code, _, err = run_cli(["render", tmp_path, "--", "--keypoints"], capsys)
     assert code == 2 and "is now" not in err, err
     # other commands keep the name, in their own meaning: run's --filter, calib extrinsics' --intrinsics
-    code, _, err = run_cli(["run", "--filter", "none", "--keypoints", tmp_path / "kp", "--calib", tmp_path / "c"], capsys)
+    code, _, err = run_cli(
+        ["run", "--filter", "none", "--keypoints", tmp_path / "kp", "--calib", tmp_path / "c"], capsys
+    )
     assert code == 2 and "is now" not in err, err
     intrinsics = ["--intrinsics", tmp_path / "i.yaml", "--board", "checker:4x7:60mm", "-o", tmp_path / "o.yaml"]
     code, _, err = run_cli(["calib", "extrinsics", tmp_path / "cam1.mp4", *intrinsics], capsys)
@@ -159,9 +162,19 @@ def test_every_setting_flag_is_an_option_with_help_and_the_runconfig_default(cap
             if command == "run":
                 assert p.opts[-1] in out, p.opts
     assert {opt.param_name(r["path"]) for r in FLAGS if "run" in r["commands"]} >= {
-        "sync_fps", "fit_filter", "estimator_weights", "exports", "until", "force", "detect_max_people", "fit_calibrate_keypoints"}
+        "sync_fps",
+        "fit_filter",
+        "estimator_weights",
+        "exports",
+        "until",
+        "force",
+        "detect_max_people",
+        "fit_calibrate_keypoints",
+    }
     callbacks = _callbacks(make_app())
-    assert max(len(inspect.signature(callbacks[c]).parameters) for c in ("run", "detect", "batch")) <= 8  # they had 32, 14 and 30
+    assert (
+        max(len(inspect.signature(callbacks[c]).parameters) for c in ("run", "detect", "batch")) <= 8
+    )  # they had 32, 14 and 30
 
 
 def test_a_choice_comes_from_the_literal_type(capsys):

@@ -58,7 +58,9 @@ def test_sync_command_gives_the_right_table(staggered_capture, capsys):
 def test_sync_offset_option_overrides_calibration(staggered_capture, capsys):
     cap = staggered_capture
     out = cap["dir"] / "s2.npz"
-    code, _, err = run_cli(["sync", *cap["videos"], "--calib", cap["calib"], "-o", out, "--offset", "cam02=0.2"], capsys)
+    code, _, err = run_cli(
+        ["sync", *cap["videos"], "--calib", cap["calib"], "-o", out, "--offset", "cam02=0.2"], capsys
+    )
     assert code == 0, err
     assert SyncTable.load(out).offsets[1] == pytest.approx(0.2)
 
@@ -73,8 +75,25 @@ def test_run_from_keypoints_writes_every_output_and_skips_on_rerun(keypoint_capt
     code, stdout, err = run_cli([*args, "--export", "npz,glb,trc,bvh,obj,easymocap", "--json"], capsys)
     assert code == 0, err
     summary = json.loads(stdout)
-    assert summary["stages"] == {"inputs": "done", "detect": "done", "triangulate": "done", "fit": "done", "export": "done", "report": "done"}
-    for name in ("smpl.npz", "body.glb", "keypoints.trc", "body.bvh", "triangulation.npz", "sync.npz", "detections/cam01.npz", "quality.json", "report.html"):
+    assert summary["stages"] == {
+        "inputs": "done",
+        "detect": "done",
+        "triangulate": "done",
+        "fit": "done",
+        "export": "done",
+        "report": "done",
+    }
+    for name in (
+        "smpl.npz",
+        "body.glb",
+        "keypoints.trc",
+        "body.bvh",
+        "triangulation.npz",
+        "sync.npz",
+        "detections/cam01.npz",
+        "quality.json",
+        "report.html",
+    ):
         assert (out / name).is_file(), name
     quality = json.loads((out / "quality.json").read_text())
     assert quality["valid_frames"] == 8 and set(quality["cameras"]) == {"cam01", "cam02", "cam03", "cam04"}
@@ -119,7 +138,9 @@ def test_run_on_videos_without_a_person_exits_2_and_keeps_earlier_stages(stagger
 
 def test_unknown_export_format_exits_2(staggered_capture, capsys):
     cap = staggered_capture
-    code, _, err = run_cli(["run", *cap["videos"], "--calib", cap["calib"], "-o", cap["dir"] / "x", "--export", "npz,fbx"], capsys)
+    code, _, err = run_cli(
+        ["run", *cap["videos"], "--calib", cap["calib"], "-o", cap["dir"] / "x", "--export", "npz,fbx"], capsys
+    )
     assert code == 2 and "fbx" in err and not (cap["dir"] / "x").exists()
 
 
@@ -127,7 +148,9 @@ def test_changed_setting_redoes_sync(staggered_capture, capsys):
     cap = staggered_capture
     out = cap["dir"] / "s.npz"
     assert run_cli(["sync", *cap["videos"], "--calib", cap["calib"], "-o", out], capsys)[0] == 0
-    code, _, err = run_cli(["sync", *cap["videos"], "--calib", cap["calib"], "-o", out, "--fps", "12.5", "--json"], capsys)
+    code, _, err = run_cli(
+        ["sync", *cap["videos"], "--calib", cap["calib"], "-o", out, "--fps", "12.5", "--json"], capsys
+    )
     assert code == 0 and SyncTable.load(out).fps == pytest.approx(12.5)
 
 
@@ -151,9 +174,13 @@ def test_bad_inputs_exit_2_with_one_paragraph(staggered_capture, capsys, tmp_pat
     cap = staggered_capture
     code, _, err = run_cli(["run", *cap["videos"], "--calib", tmp_path / "none.yaml"], capsys)
     assert code == 2 and "none.yaml" in err and "Traceback" not in err
-    code, _, err = run_cli(["run", *cap["videos"], "--calib", cap["calib"], "-o", tmp_path / "o", "--offset", "cam9=1"], capsys)
+    code, _, err = run_cli(
+        ["run", *cap["videos"], "--calib", cap["calib"], "-o", tmp_path / "o", "--offset", "cam9=1"], capsys
+    )
     assert code == 2 and "cam9" in err and not (tmp_path / "o").exists()
-    code, _, err = run_cli(["run", *cap["videos"], "--calib", cap["calib"], "-o", tmp_path / "o", "--offset", "cam01"], capsys)
+    code, _, err = run_cli(
+        ["run", *cap["videos"], "--calib", cap["calib"], "-o", tmp_path / "o", "--offset", "cam01"], capsys
+    )
     assert code == 2 and "NAME=VALUE" in err
     code, _, _ = run_cli(["run", "--calib", cap["calib"]], capsys)  # usage error: no videos
     assert code == 2
@@ -162,9 +189,22 @@ def test_bad_inputs_exit_2_with_one_paragraph(staggered_capture, capsys, tmp_pat
 def test_version_and_help(capsys):
     code, out, _ = run_cli(["--version"], capsys)
     assert code == 0 and out.startswith("mvcap ")
-    commands = [["--help"], ["run", "--help"], ["sync", "--help"], ["detect", "--help"], ["export", "--help"], ["calib", "--help"],
-                ["calib", "show", "--help"], ["calib", "convert", "--help"], ["models", "--help"], ["models", "fetch", "--help"],
-                ["models", "import", "--help"], ["models", "list", "--help"], ["body", "--help"], ["body", "show", "--help"]]
+    commands = [
+        ["--help"],
+        ["run", "--help"],
+        ["sync", "--help"],
+        ["detect", "--help"],
+        ["export", "--help"],
+        ["calib", "--help"],
+        ["calib", "show", "--help"],
+        ["calib", "convert", "--help"],
+        ["models", "--help"],
+        ["models", "fetch", "--help"],
+        ["models", "import", "--help"],
+        ["models", "list", "--help"],
+        ["body", "--help"],
+        ["body", "show", "--help"],
+    ]
     for cmd in commands:
         code, out, _ = run_cli(cmd, capsys)
         assert code == 0 and "Usage" in out, cmd
@@ -221,7 +261,10 @@ def test_sync_auto_recovers_the_sample_offsets(tmp_path, capsys):
     truth = [c.time_offset for c in load_rig(sample / "rig.yaml")]
     out = tmp_path / "auto.npz"
     zero = [a for n in ("cam02", "cam03", "cam04") for a in ("--offset", f"{n}=0")]
-    code, stdout, err = run_cli(["sync", *sorted(sample.glob("*.mp4")), "--calib", sample / "rig.yaml", *zero, "-o", out, "--auto", "--json"], capsys)
+    code, stdout, err = run_cli(
+        ["sync", *sorted(sample.glob("*.mp4")), "--calib", sample / "rig.yaml", *zero, "-o", out, "--auto", "--json"],
+        capsys,
+    )
     assert code == 0, err
     auto = json.loads(stdout)["auto"]
     assert list(auto) == ["cam01", "cam02", "cam03", "cam04"] and auto["cam01"]["method"] == "reference"
@@ -231,12 +274,31 @@ def test_sync_auto_recovers_the_sample_offsets(tmp_path, capsys):
     assert (tmp_path / "auto_auto.png").stat().st_size > 1000
     np.testing.assert_allclose(SyncTable.load(out).offsets, [auto[n]["offset_s"] for n in auto])
 
+
 def test_export_command_rewrites_from_a_finished_run_and_refuses_unfinished(keypoint_capture, capsys, tmp_path):
     import trimesh
 
     cap = keypoint_capture
     out = tmp_path / "run"
-    assert run_cli(["run", "--calib", cap["calib"], "--keypoints", cap["keypoints"], "--fps", "30", "-o", out, "--export", "npz"], capsys)[0] == 0
+    assert (
+        run_cli(
+            [
+                "run",
+                "--calib",
+                cap["calib"],
+                "--keypoints",
+                cap["keypoints"],
+                "--fps",
+                "30",
+                "-o",
+                out,
+                "--export",
+                "npz",
+            ],
+            capsys,
+        )[0]
+        == 0
+    )
     assert not (out / "body.glb").exists()
     code, stdout, err = run_cli(["export", out, "--export", "glb,trc", "--json"], capsys)
     assert code == 0, err
@@ -259,7 +321,10 @@ def test_export_command_rewrites_from_a_finished_run_and_refuses_unfinished(keyp
 
 def test_keypoints_that_are_not_a_folder_exit_2_and_write_nothing(keypoint_capture, capsys, tmp_path):
     out = tmp_path / "never"
-    code, _, err = run_cli(["run", "--calib", keypoint_capture["calib"], "--keypoints", tmp_path / "nope", "--fps", "30", "-o", out], capsys)
+    code, _, err = run_cli(
+        ["run", "--calib", keypoint_capture["calib"], "--keypoints", tmp_path / "nope", "--fps", "30", "-o", out],
+        capsys,
+    )
     assert code == 2 and "not a folder" in err and not out.exists()
 
 
@@ -308,9 +373,14 @@ def test_a_run_never_writes_through_a_linked_export_folder(keypoint_capture, cap
     (out / folder).symlink_to(outside, target_is_directory=True)
     code, _, err = run_cli([*args, "--export", f"npz,{export}"], capsys)
     assert code == 2 and f"{out / folder}: is a symbolic link" in err and "Traceback" not in err
-    code, _, err = run_cli(["export", out, "--export", export], capsys)  # mvcap export into the run folder: the same check
+    code, _, err = run_cli(
+        ["export", out, "--export", export], capsys
+    )  # mvcap export into the run folder: the same check
     assert code == 2 and f"{out / folder}: is a symbolic link" in err
-    assert sorted(p.name for p in outside.iterdir()) == ["notes.txt"] and (outside / "notes.txt").read_text() == "the other trial's\n"
+    assert (
+        sorted(p.name for p in outside.iterdir()) == ["notes.txt"]
+        and (outside / "notes.txt").read_text() == "the other trial's\n"
+    )
     assert (out / folder).is_symlink()
 
 
@@ -322,10 +392,27 @@ def test_a_one_frame_run_keeps_the_fps_given(keypoint_capture, capsys, tmp_path)
     kp = tmp_path / "one"
     for p in sorted(keypoint_capture["keypoints"].glob("*.npz")):
         d = Detections.load(p)
-        Detections(d.camera, d.keypoints[:1], d.box[:1], d.present[:1], d.keypoint_set, d.times[:1] * 0.0 + np.nan).save(kp / p.name)
+        Detections(
+            d.camera, d.keypoints[:1], d.box[:1], d.present[:1], d.keypoint_set, d.times[:1] * 0.0 + np.nan
+        ).save(kp / p.name)
     out = tmp_path / "run"
-    code, _, err = run_cli(["run", "--calib", keypoint_capture["calib"], "--keypoints", kp, "--fps", "50", "-o", out, "--no-refine",
-                            "--export", "npz,trc,bvh"], capsys)
+    code, _, err = run_cli(
+        [
+            "run",
+            "--calib",
+            keypoint_capture["calib"],
+            "--keypoints",
+            kp,
+            "--fps",
+            "50",
+            "-o",
+            out,
+            "--no-refine",
+            "--export",
+            "npz,trc,bvh",
+        ],
+        capsys,
+    )
     assert code == 0, err
     assert load_smpl_npz(out / "smpl.npz").mocap_framerate == pytest.approx(50.0)
     assert "Frame Time: 0.02000000" in (out / "body.bvh").read_text()
@@ -336,8 +423,21 @@ def test_a_one_frame_run_keeps_the_fps_given(keypoint_capture, capsys, tmp_path)
     for p in sorted(kp.glob("*.npz")):
         d = Detections.load(p)
         Detections(d.camera, d.keypoints, d.box, d.present, d.keypoint_set, np.zeros(1)).save(timed / p.name)
-    code, _, err = run_cli(["run", "--calib", keypoint_capture["calib"], "--keypoints", timed, "-o", tmp_path / "run2", "--no-refine",
-                            "--export", "npz"], capsys)
+    code, _, err = run_cli(
+        [
+            "run",
+            "--calib",
+            keypoint_capture["calib"],
+            "--keypoints",
+            timed,
+            "-o",
+            tmp_path / "run2",
+            "--no-refine",
+            "--export",
+            "npz",
+        ],
+        capsys,
+    )
     assert code == 0 and "one frame and no --fps" in " ".join(err.split()), err
 
 
@@ -356,7 +456,9 @@ def test_camera_names_that_look_like_rich_markup_are_printed_as_text(tmp_path, r
         p = tmp_path / f"v{i}.mp4"
         write_video(p, counter_frames(20), fps=25)
         maps += ["--map", f"{n}={p}"]
-    code, stdout, err = run_cli(["sync", *[tmp_path / f"v{i}.mp4" for i in range(4)], "--calib", calib, *maps,
-                                 "-o", tmp_path / "sync.npz"], capsys)
+    code, stdout, err = run_cli(
+        ["sync", *[tmp_path / f"v{i}.mp4" for i in range(4)], "--calib", calib, *maps, "-o", tmp_path / "sync.npz"],
+        capsys,
+    )
     assert code == 0, err
     assert "a[/]1" in err and "[bold]b" in err  # the tables go to stderr with the logs

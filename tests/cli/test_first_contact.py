@@ -41,7 +41,19 @@ def npz_capture(tmp_path_factory):
 
 
 def run_args(capture: Path, out: Path, *extra) -> list[str]:
-    return ["run", "--calib", str(capture / "rig.yaml"), "--keypoints", str(capture / "npz"), "--fps", "30", "--no-refine", "-o", str(out), *extra]
+    return [
+        "run",
+        "--calib",
+        str(capture / "rig.yaml"),
+        "--keypoints",
+        str(capture / "npz"),
+        "--fps",
+        "30",
+        "--no-refine",
+        "-o",
+        str(out),
+        *extra,
+    ]
 
 
 def call(args) -> tuple[int, str, str]:
@@ -56,7 +68,11 @@ def call(args) -> tuple[int, str, str]:
 
 
 def child_env(**extra) -> dict:
-    env = {k: v for k, v in os.environ.items() if k not in ("COLUMNS", "LINES", "FORCE_COLOR", "NO_COLOR", "TTY_COMPATIBLE", "TTY_INTERACTIVE")}
+    env = {
+        k: v
+        for k, v in os.environ.items()
+        if k not in ("COLUMNS", "LINES", "FORCE_COLOR", "NO_COLOR", "TTY_COMPATIBLE", "TTY_INTERACTIVE")
+    }
     return {**env, **extra}
 
 
@@ -112,13 +128,18 @@ def run_in_pty(args: list[str], env: dict) -> tuple[int, str]:
 
 # --- the terminal and logs ----------------------------------------------------------------------------------
 
+
 def test_the_fit_progress_bar_ends_complete_on_a_terminal(npz_capture, tmp_path):
     """On success the fit's bar ends at its count done (100 %, rich's finished colour), not at the share of the
     evaluation budget an early-converging fit used (it ended at 86 % in red)."""
     env = child_env(TERM="xterm-256color", COLORTERM="truecolor", COLUMNS="200")
     code, text = run_in_pty(run_args(npz_capture, tmp_path / "run"), env)
     assert code == 0, text[-3000:]
-    bars = [line for line in text.replace("\r", "\n").split("\n") if re.search(r"fitting.*\d+/\d+ evaluations", ANSI.sub("", line))]
+    bars = [
+        line
+        for line in text.replace("\r", "\n").split("\n")
+        if re.search(r"fitting.*\d+/\d+ evaluations", ANSI.sub("", line))
+    ]
     assert bars, text[-3000:]
     last = bars[-1]  # the bar as it was left on the screen
     done, total = map(int, re.findall(r"(\d+)/(\d+) evaluations", ANSI.sub("", last))[-1])
@@ -162,8 +183,11 @@ def test_litert_info_line_stays_out_of_stderr(tmp_path):
         write_video(p, [(rng.random((48, 64, 3)) * 255).astype(np.uint8) for _ in range(3)], fps=25)
         videos.append(str(p))
     save_rig(rig, tmp_path / "rig.yaml")
-    code, _, err = run_piped(["detect", *videos, "--calib", str(tmp_path / "rig.yaml"), "-o", str(tmp_path / "out")],
-                             child_env(MVCAP_HOME=home), tmp_path)
+    code, _, err = run_piped(
+        ["detect", *videos, "--calib", str(tmp_path / "rig.yaml"), "-o", str(tmp_path / "out")],
+        child_env(MVCAP_HOME=home),
+        tmp_path,
+    )
     assert code == 0, err
     assert (tmp_path / "out" / "detections").is_dir()
     assert "TensorFlow Lite" not in err and "INFO:" not in err, err
@@ -182,6 +206,7 @@ def test_litert_lines_other_than_info_still_reach_stderr(capfd):
 
 
 # --- --json and quality.json --------------------------------------------------------------------------------
+
 
 @pytest.fixture(scope="module")
 def finished(npz_capture, tmp_path_factory):
@@ -254,8 +279,18 @@ def test_swap_counts_add_up():
     groups = np.zeros((5, 2), np.uint8)
     groups[0, 0], groups[1, 0], groups[2, 1], groups[3, 1] = 1, 2, 3, 2  # legs, upper body, both, upper body
     T, V = groups.shape
-    tri = Triangulation(np.zeros((T, 3)), np.ones(T, bool), np.zeros((T, 2, 4)), np.ones((T, V)), np.full(T, V), np.zeros(T, np.uint8),
-                        groups, ("a", "b"), "blazepose33", np.arange(T) / 30.0)
+    tri = Triangulation(
+        np.zeros((T, 3)),
+        np.ones(T, bool),
+        np.zeros((T, 2, 4)),
+        np.ones((T, V)),
+        np.full(T, V),
+        np.zeros(T, np.uint8),
+        groups,
+        ("a", "b"),
+        "blazepose33",
+        np.arange(T) / 30.0,
+    )
     s = tri.summary()
     assert s["swaps_fixed"] == 4
     assert s["swaps_fixed_by_group"] == {"legs": 1, "upper_body": 2, "whole_body": 1}
@@ -266,10 +301,15 @@ def test_per_camera_swaps_add_up_to_the_total_in_a_run(finished):
     out, _ = finished
     q = json.loads((out / "quality.json").read_text())
     total = q["triangulation"]["swaps_fixed"]
-    assert sum(c["swaps_fixed"] for c in q["cameras"].values()) == total == sum(q["triangulation"]["swaps_fixed_by_group"].values())
+    assert (
+        sum(c["swaps_fixed"] for c in q["cameras"].values())
+        == total
+        == sum(q["triangulation"]["swaps_fixed_by_group"].values())
+    )
 
 
 # --- report.html on a phone ---------------------------------------------------------------------------------
+
 
 def test_report_html_fits_a_phone(finished):
     out, _ = finished
@@ -306,18 +346,26 @@ def test_report_html_has_no_horizontal_scroll_on_a_phone_in_chromium(finished, t
     html = (out / "report.html").read_text()
     probe = "<script>document.title = 'width=' + document.documentElement.scrollWidth + ' window=' + window.innerWidth;</script></body>"
     page.write_text(html.replace("</body>", probe))
-    proc = subprocess.Popen([browser, "--headless", "--no-sandbox", "--disable-gpu", "--window-size=390,844", "--dump-dom", page.as_uri()],
-                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, start_new_session=True)
+    proc = subprocess.Popen(
+        [browser, "--headless", "--no-sandbox", "--disable-gpu", "--window-size=390,844", "--dump-dom", page.as_uri()],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+        start_new_session=True,
+    )
     try:
         dom, _ = proc.communicate(timeout=CAP_S)
     finally:
         kill_group(proc)
     width = re.search(r"<title>width=(\d+) window=(\d+)</title>", dom)
     assert width, dom[:2000]
-    assert int(width[2]) <= 600 and int(width[1]) <= int(width[2]), f"the report is {width[1]} px wide in a {width[2]} px window"
+    assert int(width[2]) <= 600 and int(width[1]) <= int(width[2]), (
+        f"the report is {width[1]} px wide in a {width[2]} px window"
+    )
 
 
 # --- packaging ------------------------------------------------------------------------------------------------
+
 
 def test_wheel_carries_the_licence_and_its_metadata(tmp_path):
     """The wheel as a user installs it: the full Apache-2.0 LICENSE inside, License-Expression (PEP 639) rather
@@ -330,8 +378,23 @@ def test_wheel_carries_the_licence_and_its_metadata(tmp_path):
     for name in ("pyproject.toml", "README.md", "LICENSE"):
         shutil.copy2(REPO / name, src / name)
     shutil.copytree(REPO / "mvcap", src / "mvcap", ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
-    built = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "--no-index", ".", "-w", str(tmp_path / "dist")],
-                           cwd=src, capture_output=True, text=True)
+    built = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "wheel",
+            "--no-deps",
+            "--no-build-isolation",
+            "--no-index",
+            ".",
+            "-w",
+            str(tmp_path / "dist"),
+        ],
+        cwd=src,
+        capture_output=True,
+        text=True,
+    )
     assert built.returncode == 0, built.stdout[-3000:] + built.stderr[-3000:]
     (wheel,) = (tmp_path / "dist").glob("mvcap-*.whl")
     with zipfile.ZipFile(wheel) as z:
@@ -347,7 +410,9 @@ def test_wheel_carries_the_licence_and_its_metadata(tmp_path):
     classifiers = {line.split(": ", 1)[1] for line in meta.splitlines() if line.startswith("Classifier: ")}
     for v in ("3.10", "3.11", "3.12", "3.13"):
         assert f"Programming Language :: Python :: {v}" in classifiers
-    assert any(c.startswith("Operating System ::") for c in classifiers) and any(c.startswith("Topic :: Scientific/Engineering") for c in classifiers)
+    assert any(c.startswith("Operating System ::") for c in classifiers) and any(
+        c.startswith("Topic :: Scientific/Engineering") for c in classifiers
+    )
     assert not any(c.startswith("License ::") for c in classifiers)  # PEP 639: the expression, not a classifier
 
 
@@ -363,8 +428,14 @@ def test_readme_has_no_links_that_break_on_pypi():
 def test_fetch_script_help_prints_help_and_fetches_nothing(tmp_path):
     cache = tmp_path / "cache"
     env = child_env(MVCAP_DATA=str(cache), PIP_NO_INDEX="1")  # were it to fetch, pip would fail, offline
-    proc = subprocess.Popen([sys.executable, str(REPO / "scripts" / "fetch_pose2sim_demo.py"), "--help"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, start_new_session=True)
+    proc = subprocess.Popen(
+        [sys.executable, str(REPO / "scripts" / "fetch_pose2sim_demo.py"), "--help"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+        start_new_session=True,
+    )
     try:
         out, err = proc.communicate(timeout=CAP_S)
     finally:
@@ -372,5 +443,10 @@ def test_fetch_script_help_prints_help_and_fetches_nothing(tmp_path):
     assert proc.returncode == 0, err
     assert out.startswith("usage:") and "Pose2Sim" in out and "MVCAP_DATA" in out
     assert not cache.exists()
-    proc = subprocess.run([sys.executable, str(REPO / "scripts" / "fetch_pose2sim_demo.py"), "--bogus"], capture_output=True, text=True, env=env)
+    proc = subprocess.run(
+        [sys.executable, str(REPO / "scripts" / "fetch_pose2sim_demo.py"), "--bogus"],
+        capture_output=True,
+        text=True,
+        env=env,
+    )
     assert proc.returncode == 2 and "unrecognized arguments" in proc.stderr and not cache.exists()

@@ -68,8 +68,20 @@ def astronaut() -> np.ndarray:
     if not cached.exists():
         with tempfile.TemporaryDirectory() as tmp:
             r = subprocess.run(
-                [sys.executable, "-m", "pip", "download", "--no-deps", "--only-binary=:all:", "scikit-image==0.26.0", "-d", tmp],
-                capture_output=True, text=True, timeout=600,
+                [
+                    sys.executable,
+                    "-m",
+                    "pip",
+                    "download",
+                    "--no-deps",
+                    "--only-binary=:all:",
+                    "scikit-image==0.26.0",
+                    "-d",
+                    tmp,
+                ],
+                capture_output=True,
+                text=True,
+                timeout=600,
             )
             wheels = list(Path(tmp).glob("*.whl"))
             if r.returncode != 0 or not wheels:
@@ -103,7 +115,9 @@ def test_decode_and_weighted_nms():
         logits[idx] = s
     boxes, kps, scores = bp.decode_detections(raw, logits)
     anchors = bp.ssd_anchors()
-    np.testing.assert_allclose(boxes[100], [*(anchors[100] - [20 / 224, 30 / 224]), *(anchors[100] + [20 / 224, 30 / 224])])
+    np.testing.assert_allclose(
+        boxes[100], [*(anchors[100] - [20 / 224, 30 / 224]), *(anchors[100] + [20 / 224, 30 / 224])]
+    )
     np.testing.assert_allclose(kps[100, 1], anchors[100] + np.array([2, 3]) / 224)
     found = bp.weighted_nms(boxes, kps, scores, 0.5)
     assert len(found) == 2
@@ -297,7 +311,9 @@ def test_detect_frames_flags_a_lost_view(detector, astronaut):
         assert not dets["c"].present.any()
         assert dets["a"].keypoints.shape == (T, 33, 3) and dets["a"].keypoint_set == "blazepose33"
         msgs = lost_warnings(dets, fps=10, min_seconds=0.2)
-        assert any("'b'" in m and "frames 0-2" in m for m in msgs) and any("'c'" in m and "any of its" in m for m in msgs)
+        assert any("'b'" in m and "frames 0-2" in m for m in msgs) and any(
+            "'c'" in m and "any of its" in m for m in msgs
+        )
 
 
 def test_detect_cli_end_to_end(detector, astronaut, tmp_path, model_paths, monkeypatch, capsys):
@@ -340,7 +356,9 @@ def test_detect_cli_end_to_end(detector, astronaut, tmp_path, model_paths, monke
     # --max-people 1: the single-person tracker, the same keypoints
     code, out, err = run_cli(["detect", *vids, "--calib", calib, "-o", tmp_path / "one", "--max-people", "1"], capsys)
     assert code == 0, out + err
-    np.testing.assert_allclose(load_detections(tmp_path / "one", ["cam1"])["cam1"].keypoints, dets["cam1"].keypoints, atol=1e-3)
+    np.testing.assert_allclose(
+        load_detections(tmp_path / "one", ["cam1"])["cam1"].keypoints, dets["cam1"].keypoints, atol=1e-3
+    )
     with np.load(tmp_path / "out" / "detections" / "cam1.npz") as z:
         assert set(z.files) >= {"keypoints", "box", "present", "keypoint_set", "times"}
         assert z["box"].shape == (5, 4) and str(z["keypoint_set"]) == "blazepose33"

@@ -60,7 +60,11 @@ def test_several_people_pick_the_one_at_the_pelvis(tmp_path, ring3_rig):
     _write_openpose(tmp_path, {"cam01": dets["cam01"]}, decoy_frames={2, 5, 6}, folder_suffix="_json")
     _write_openpose(tmp_path, {k: v for k, v in dets.items() if k != "cam01"})
     imported = import_keypoints(tmp_path, ring3_rig, keypoint_set="BODY_25", fps=30)
-    assert imported.candidates is not None and imported.candidates.keypoints.shape[:3] == (10, 3, 2)  # everyone, as read
+    assert imported.candidates is not None and imported.candidates.keypoints.shape[:3] == (
+        10,
+        3,
+        2,
+    )  # everyone, as read
     # the run's one person-choice path, as for the detector's people (issue 27)
     got = one_person(imported.candidates, ring3_rig, "auto", None, {}, lambda line: None, first=imported.detections)
     np.testing.assert_allclose(got["cam01"].keypoints, dets["cam01"].keypoints, atol=1e-4)
@@ -122,7 +126,9 @@ def test_an_npz_holding_an_object_array_is_refused_naming_the_file_and_key(tmp_p
         d.save(tmp_path / f"{name}.npz")
     d = dets["cam02"]
     np.savez(tmp_path / "cam02.npz", keypoints=d.keypoints, times=np.array([{"t": 0.0}] * d.n_frames, dtype=object))
-    with pytest.raises(MvcapInputError, match=r"cam02\.npz: key 'times' holds an array that cannot be read without pickle"):
+    with pytest.raises(
+        MvcapInputError, match=r"cam02\.npz: key 'times' holds an array that cannot be read without pickle"
+    ):
         import_keypoints(tmp_path, ring3_rig)
 
 
@@ -134,7 +140,9 @@ def test_fps_that_contradicts_the_npz_times_is_refused(tmp_path, ring3_rig, fps,
     for name, d in dets.items():
         d.save(tmp_path / f"{name}.npz")
     if refused:
-        with pytest.raises(MvcapInputError, match=r"cam01\.npz: its 'times' run at 30 frames/s but --fps 60 was given.*Leave --fps out"):
+        with pytest.raises(
+            MvcapInputError, match=r"cam01\.npz: its 'times' run at 30 frames/s but --fps 60 was given.*Leave --fps out"
+        ):
             import_keypoints(tmp_path, ring3_rig, fps=fps)
     else:
         got = import_keypoints(tmp_path, ring3_rig, fps=fps).detections

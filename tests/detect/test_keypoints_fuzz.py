@@ -29,8 +29,31 @@ from conftest import call, write_openpose
 
 T = 6
 CAMS = ["cam01", "cam02", "cam03", "cam04"]
-SETTINGS = settings(max_examples=int(os.environ.get("MVCAP_FUZZ_EXAMPLES", 40)), deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture], derandomize=True)
-JUNK = [None, True, "", "abc", -1, 0, 1e308, -1e308, 10**400, [], {}, [[1, 2], [3]], [None] * 75, ["x"] * 75, {"a": 1}, float("nan"), float("inf")]
+SETTINGS = settings(
+    max_examples=int(os.environ.get("MVCAP_FUZZ_EXAMPLES", 40)),
+    deadline=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
+    derandomize=True,
+)
+JUNK = [
+    None,
+    True,
+    "",
+    "abc",
+    -1,
+    0,
+    1e308,
+    -1e308,
+    10**400,
+    [],
+    {},
+    [[1, 2], [3]],
+    [None] * 75,
+    ["x"] * 75,
+    {"a": 1},
+    float("nan"),
+    float("inf"),
+]
 
 
 @pytest.fixture(scope="module")
@@ -53,8 +76,23 @@ def _file(kp: Path, cam: str, t: int) -> Path:
 
 # one damage: (kind, camera, frame, fraction, junk value)
 damage = st.tuples(
-    st.sampled_from(["truncate", "bytes", "people", "person", "values", "cut_list", "nan_point", "delete_file", "delete_camera",
-                     "stray_file", "stray_folder", "empty_person", "rename"]),
+    st.sampled_from(
+        [
+            "truncate",
+            "bytes",
+            "people",
+            "person",
+            "values",
+            "cut_list",
+            "nan_point",
+            "delete_file",
+            "delete_camera",
+            "stray_file",
+            "stray_folder",
+            "empty_person",
+            "rename",
+        ]
+    ),
     st.sampled_from(CAMS),
     st.integers(0, T - 1),
     st.floats(0, 1),
@@ -78,7 +116,11 @@ def _apply(kp: Path, dmg) -> None:
         try:
             doc = json.loads(f.read_text())
             people = doc["people"]
-            vals = people[0].get("pose_keypoints_2d") if isinstance(people, list) and people and isinstance(people[0], dict) else None
+            vals = (
+                people[0].get("pose_keypoints_2d")
+                if isinstance(people, list) and people and isinstance(people[0], dict)
+                else None
+            )
         except (ValueError, UnicodeDecodeError, TypeError, KeyError):
             return  # an earlier damage already broke this file
         if not isinstance(vals, list):
@@ -122,7 +164,9 @@ def _check(clean, kp: Path) -> None:
 
     with tempfile.TemporaryDirectory() as d:
         out = Path(d) / "out"
-        code, stdout, err = call(["run", "--calib", clean["calib"], "--keypoints", kp, "--fps", "30", "--until", "triangulate", "-o", out])
+        code, stdout, err = call(
+            ["run", "--calib", clean["calib"], "--keypoints", kp, "--fps", "30", "--until", "triangulate", "-o", out]
+        )
         text = " ".join(err.split())
         assert code in (0, 2), err
         assert "Traceback" not in err and "internal error" not in text, err

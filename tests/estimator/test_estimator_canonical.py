@@ -45,7 +45,9 @@ def test_panoptic_like_minus_y_rig_at_varied_heights():
         h = [0.3, 1.2, 2.4][i % 3]
         centre = np.array([3.0 * np.cos(a), -h, 3.0 * np.sin(a)])
         R, t = look_at(centre, [0.0, -1.0, 0.0], up=[0.0, -1.0, 0.0])
-        cams.append(Camera(f"c{i}", (640, 480), np.array([[500, 0, 320], [0, 500, 240], [0, 0, 1.0]]), np.zeros(5), R, t))
+        cams.append(
+            Camera(f"c{i}", (640, 480), np.array([[500, 0, 320], [0, 500, 240], [0, 0, 1.0]]), np.zeros(5), R, t)
+        )
     fr = estimate_canonical_frame(cams)
     assert fr.up_axis == "-y"
     np.testing.assert_allclose(fr.up, [0, -1, 0], atol=1e-12)
@@ -79,7 +81,9 @@ def test_tilted_cameras_without_a_plane_still_find_up():
     for i, a in enumerate([0.0, 1.2]):
         centre = np.array([4 * np.cos(a), 4 * np.sin(a), 2.8])
         R, t = look_at(centre, [0.0, 0.0, 1.0])
-        cams.append(Camera(f"c{i}", (640, 480), np.array([[500, 0, 320], [0, 500, 240], [0, 0, 1.0]]), np.zeros(5), R, t))
+        cams.append(
+            Camera(f"c{i}", (640, 480), np.array([[500, 0, 320], [0, 500, 240], [0, 0, 1.0]]), np.zeros(5), R, t)
+        )
     fr = estimate_canonical_frame(cams)
     assert fr.up_axis == "+z"
     assert fr.axis_angle_deg < 25.0

@@ -15,10 +15,20 @@ import torch.multiprocessing as mp
 from mvcap.training.train import DistInfo, _train, load_run_config
 
 OVERRIDES = [
-    "estimator.encoder2d_widths=[4, 8]", "estimator.feature_channels=4", "estimator.volume_size=8",
-    "estimator.encoder3d_widths=[4, 8]", "estimator.regressor_hidden=16", "estimator.regressor_iterations=2",
-    "estimator.regressor_dropout=0.0", "synthetic.min_views=2", "synthetic.max_views=3",
-    "train.steps=3", "train.batch_size=2", "train.log_every=1", "train.checkpoint_every=3", "train.val_size=2",
+    "estimator.encoder2d_widths=[4, 8]",
+    "estimator.feature_channels=4",
+    "estimator.volume_size=8",
+    "estimator.encoder3d_widths=[4, 8]",
+    "estimator.regressor_hidden=16",
+    "estimator.regressor_iterations=2",
+    "estimator.regressor_dropout=0.0",
+    "synthetic.min_views=2",
+    "synthetic.max_views=3",
+    "train.steps=3",
+    "train.batch_size=2",
+    "train.log_every=1",
+    "train.checkpoint_every=3",
+    "train.val_size=2",
     "train.threads=1",
 ]
 
@@ -36,7 +46,10 @@ def _worker(rank: int, world: int, port: int, out: str) -> None:
         config = load_run_config(None, [*OVERRIDES, f"train.out={out}"])
         trainer = _train(config, lambda s: None, DistInfo(rank, world, rank), torch.device("cpu"))
         first = trainer.sampler.sample(1, 2).betas  # what this rank would draw next
-        torch.save({"params": trainer.net.state_dict(), "step": trainer.step, "next_betas": first}, Path(out) / f"rank{rank}.pt")
+        torch.save(
+            {"params": trainer.net.state_dict(), "step": trainer.step, "next_betas": first},
+            Path(out) / f"rank{rank}.pt",
+        )
     finally:
         dist.destroy_process_group()
 

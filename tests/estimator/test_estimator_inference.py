@@ -16,7 +16,14 @@ from mvcap.estimator.config import EstimatorConfig
 from mvcap.estimator.heatmaps import heatmap_inputs
 from mvcap.estimator.inference import estimate_sequence
 from mvcap.estimator.network import VolumetricEstimator
-from mvcap.estimator.weights import FORMAT, FORMAT_VERSION, export_weights, load_estimator, save_estimator, weights_header
+from mvcap.estimator.weights import (
+    FORMAT,
+    FORMAT_VERSION,
+    export_weights,
+    load_estimator,
+    save_estimator,
+    weights_header,
+)
 from mvcap.rotations import axis_angle_to_matrix_np
 from mvcap.geometry.triangulation import triangulate_sequence
 
@@ -56,7 +63,9 @@ def test_save_load_roundtrip(weights):
 def test_export_strips_training_state(tmp_path, weights):
     path, net, config = weights
     ckpt = tmp_path / "last.pt"
-    torch.save({**weights_header(config), "model": net.state_dict(), "step": 3, "optimizer": {"state": {}}, "config": {}}, ckpt)
+    torch.save(
+        {**weights_header(config), "model": net.state_dict(), "step": 3, "optimizer": {"state": {}}, "config": {}}, ckpt
+    )
     out = export_weights(ckpt, tmp_path / "shipped.pt")
     data = torch.load(out, weights_only=True)
     assert "optimizer" not in data and data["step"] == 3
@@ -92,7 +101,9 @@ def test_load_errors(tmp_path, weights):
     with pytest.raises(MvcapInputError, match="mode 'rgb', not 'heatmaps'"):
         load_estimator(rgb, mode="heatmaps")
     mismatch = tmp_path / "mismatch.pt"
-    torch.save({**weights_header(EstimatorConfig(**{**SMALL, "regressor_hidden": 16})), "model": net.state_dict()}, mismatch)
+    torch.save(
+        {**weights_header(EstimatorConfig(**{**SMALL, "regressor_hidden": 16})), "model": net.state_dict()}, mismatch
+    )
     with pytest.raises(MvcapInputError, match="do not fit the network"):
         load_estimator(mismatch)
 
@@ -118,14 +129,25 @@ def test_estimate_sequence_shapes_and_world_frame(weights, scene, body_model):
     heat, crop_cams, present = heatmap_inputs(kp2, cams, rig[0].size)
     fr = estimate_canonical_frame(list(rig), tri.keypoints3d, get_keypoint_set(tri.keypoint_set))
     with torch.no_grad():
-        out = net(heat, crop_cams, torch.tensor(tri.pelvis[t : t + 1], dtype=torch.float32),
-                  torch.tensor(fr.world_to_canonical, dtype=torch.float32), present, kp2[..., 2].mean(-1))
+        out = net(
+            heat,
+            crop_cams,
+            torch.tensor(tri.pelvis[t : t + 1], dtype=torch.float32),
+            torch.tensor(fr.world_to_canonical, dtype=torch.float32),
+            present,
+            kp2[..., 2].mean(-1),
+        )
     R = axis_angle_to_matrix_np(params.global_orient[t])
     np.testing.assert_allclose(R, out.global_orient[0].double().numpy(), atol=1e-4)
-    np.testing.assert_allclose(axis_angle_to_matrix_np(params.body_pose[t]), out.body_pose[0].double().numpy(), atol=1e-4)
+    np.testing.assert_allclose(
+        axis_angle_to_matrix_np(params.body_pose[t]), out.body_pose[0].double().numpy(), atol=1e-4
+    )
     # the returned world parameters put the SMPL pelvis where the network put it (world frame, metres)
     go, bp = (torch.tensor(a[None], dtype=body_model.dtype) for a in (params.global_orient[t], params.body_pose[t]))
-    beta, tr = torch.tensor(params.betas[None], dtype=body_model.dtype), torch.tensor(params.transl[t : t + 1], dtype=body_model.dtype)
+    beta, tr = (
+        torch.tensor(params.betas[None], dtype=body_model.dtype),
+        torch.tensor(params.transl[t : t + 1], dtype=body_model.dtype),
+    )
     with torch.no_grad():
         pelvis = body_model.keypoints(go, bp, beta, tr, SMPL24)[0, 0].double().numpy()
     np.testing.assert_allclose(pelvis, out.pelvis[0].double().numpy(), atol=1e-4)
@@ -163,7 +185,9 @@ def test_frames_without_pelvis_take_their_neighbours_centre(weights, scene):
     valid[:2] = False
     pelvis = tri.pelvis.copy()
     pelvis[:2] = np.nan
-    params = estimate_sequence(net, config, rig, dets, dataclasses.replace(tri, pelvis=pelvis, pelvis_valid=valid)).params
+    params = estimate_sequence(
+        net, config, rig, dets, dataclasses.replace(tri, pelvis=pelvis, pelvis_valid=valid)
+    ).params
     assert np.isfinite(params.transl).all()
     full = estimate_sequence(net, config, rig, dets, tri).params
     np.testing.assert_allclose(params.body_pose[2:], full.body_pose[2:], atol=1e-5)
@@ -199,7 +223,9 @@ def test_shipped_weights_estimate_a_capture(body_model, motion):
     params = estimate_sequence(net, config, rig, cap.detections, tri, batch_size=6).params
     f = lambda a: torch.as_tensor(np.asarray(a), dtype=torch.float32)  # noqa: E731
     T = params.transl.shape[0]
-    joints = body_model(f(params.global_orient), f(params.body_pose), f(np.repeat(params.betas[None], T, 0)), f(params.transl)).joints
+    joints = body_model(
+        f(params.global_orient), f(params.body_pose), f(np.repeat(params.betas[None], T, 0)), f(params.transl)
+    ).joints
     mpjpe = joint_errors(joints.double().numpy(), cap.joints).mean() * 1000
     assert mpjpe < 60.0, mpjpe  # measured 29 (squat) and 30 mm (gait) with the shipped weights
 

@@ -77,7 +77,9 @@ def test_estimator_loss_through_the_body_model_reaches_every_stage():
     cams = CameraBatch.from_cameras(rig, B)
     kp2_t = torch.tensor(kp2, dtype=torch.float32)
     heat, crop_cams, present = heatmap_inputs(kp2_t, cams, (640, 480))
-    cfg = EstimatorConfig(encoder2d_widths=(8, 16), feature_channels=8, encoder3d_widths=(8, 8, 16), regressor_hidden=64)
+    cfg = EstimatorConfig(
+        encoder2d_widths=(8, 16), feature_channels=8, encoder3d_widths=(8, 8, 16), regressor_hidden=64
+    )
     net = VolumetricEstimator(cfg)
     net.set_rest_pelvis_from_body_model(body)
     M = torch.tensor(estimate_canonical_frame(rig).world_to_canonical, dtype=torch.float32)
@@ -86,7 +88,9 @@ def test_estimator_loss_through_the_body_model_reaches_every_stage():
     posed = body(out.global_orient, out.body_pose, out.betas, out.transl, keypoint_set="blazepose33")
     # the body's pelvis lands where the network put it: transl is consistent with the rest pelvis
     torch.testing.assert_close(posed.joints[:, 0], out.pelvis, atol=1e-5, rtol=0)
-    targets = LossTargets(keypoints3d=torch.tensor(kp3, dtype=torch.float32), keypoints2d=kp2_t, cameras=cams, view_valid=present)
+    targets = LossTargets(
+        keypoints3d=torch.tensor(kp3, dtype=torch.float32), keypoints2d=kp2_t, cameras=cams, view_valid=present
+    )
     terms = estimator_loss(out, posed.joints, posed.keypoints, targets)
     assert set(terms) == {"keypoints3d", "reprojection", "prior", "total"}
     terms["total"].backward()

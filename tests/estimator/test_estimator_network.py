@@ -110,7 +110,9 @@ def test_aggregation_options(aggregation):
 
 def test_rgb_mode_resnet50_shapes():
     torch.manual_seed(0)
-    net = VolumetricEstimator(EstimatorConfig(mode="rgb", feature_channels=8, encoder3d_widths=(8, 8, 16), regressor_hidden=64)).eval()
+    net = VolumetricEstimator(
+        EstimatorConfig(mode="rgb", feature_channels=8, encoder3d_widths=(8, 8, 16), regressor_hidden=64)
+    ).eval()
     assert sum(p.numel() for p in net.e2d.parameters()) == 23_508_032  # torchvision's resnet50 minus fc
     rig = list(ring_rig(2, size=(640, 480), f=500.0))
     cams = CameraBatch.from_cameras(rig, 1)
@@ -119,7 +121,12 @@ def test_rgb_mode_resnet50_shapes():
     images = torch.rand(1, 2, 3, 224, 224)
     with torch.no_grad():
         feats = net.features(images)
-        out = net(images, crop_cams, torch.tensor([[0.0, 0.0, 1.0]]), torch.eye(3)[[0, 2, 1]] * torch.tensor([1.0, 1.0, -1.0])[:, None])
+        out = net(
+            images,
+            crop_cams,
+            torch.tensor([[0.0, 0.0, 1.0]]),
+            torch.eye(3)[[0, 2, 1]] * torch.tensor([1.0, 1.0, -1.0])[:, None],
+        )
     assert feats.shape == (1, 2, 8, 7, 7)
     assert out.body_pose.shape == (1, 23, 3, 3) and out.transl.shape == (1, 3)
 

@@ -47,8 +47,22 @@ def test_run_with_estimator_init(estimator_capture, capsys, tmp_path):
     from mvcap.export.smpl_npz import load_smpl_npz
 
     out = tmp_path / "run"
-    base = ["run", "--calib", estimator_capture["calib"], "--keypoints", estimator_capture["keypoints"], "--fps", "30", "-o", out, "--export", "npz"]
-    code, _, err = run_cli([*base, "--estimator", estimator_capture["dir"] / "est.pt", "--batch-size", "3", "--device", "cpu"], capsys)
+    base = [
+        "run",
+        "--calib",
+        estimator_capture["calib"],
+        "--keypoints",
+        estimator_capture["keypoints"],
+        "--fps",
+        "30",
+        "-o",
+        out,
+        "--export",
+        "npz",
+    ]
+    code, _, err = run_cli(
+        [*base, "--estimator", estimator_capture["dir"] / "est.pt", "--batch-size", "3", "--device", "cpu"], capsys
+    )
     assert code == 0, err
     assert "starting from the estimator" in err
     manifest = json.loads((out / "run.json").read_text())
@@ -72,7 +86,19 @@ def test_run_with_estimator_init(estimator_capture, capsys, tmp_path):
 )
 def test_run_with_bad_estimator_exits_2(estimator_capture, capsys, tmp_path, weights, message):
     out = tmp_path / "run"
-    args = ["run", "--calib", estimator_capture["calib"], "--keypoints", estimator_capture["keypoints"], "--fps", "30", "-o", out, "--export", "npz"]
+    args = [
+        "run",
+        "--calib",
+        estimator_capture["calib"],
+        "--keypoints",
+        estimator_capture["keypoints"],
+        "--fps",
+        "30",
+        "-o",
+        out,
+        "--export",
+        "npz",
+    ]
     code, _, err = run_cli([*args, "--estimator", estimator_capture["dir"] / weights], capsys)
     assert code == 2
     assert message in " ".join(err.split())
@@ -98,9 +124,13 @@ def test_fit_sequence_starts_from_the_given_init():
     cap = make_capture(body, rig, T=3, seed=2)
     tri = triangulate_sequence(rig, cap.detections)
     rng = np.random.default_rng(0)
-    init = BodyParams(rng.normal(0, 0.3, (3, 3)), rng.normal(0, 0.2, (3, 23, 3)), rng.normal(0, 1, 8), rng.normal(0, 0.1, (3, 3)))
+    init = BodyParams(
+        rng.normal(0, 0.3, (3, 3)), rng.normal(0, 0.2, (3, 23, 3)), rng.normal(0, 1, 8), rng.normal(0, 0.1, (3, 3))
+    )
     none = RefineConfig(iterations_3d=0, iterations=0)
-    params = fit_sequence(body, rig, cap.detections, tri, JointLimitPrior(), SequenceFitSettings(none), FitStart(init)).params
+    params = fit_sequence(
+        body, rig, cap.detections, tri, JointLimitPrior(), SequenceFitSettings(none), FitStart(init)
+    ).params
     np.testing.assert_allclose(params.body_pose, init.body_pose, atol=1e-6)
     np.testing.assert_allclose(params.transl, init.transl, atol=1e-6)
     np.testing.assert_allclose(params.betas, np.r_[init.betas, 0.0, 0.0], atol=1e-6)  # padded to 10
@@ -117,7 +147,17 @@ def test_run_estimator_only_reports_the_shipped_estimate(estimator_capture, caps
     from mvcap.eval.metrics import evaluate_joints
     from mvcap.export.smpl_npz import load_smpl_npz
 
-    base = ["run", "--calib", estimator_capture["calib"], "--keypoints", estimator_capture["keypoints"], "--fps", "30", "--export", "npz"]
+    base = [
+        "run",
+        "--calib",
+        estimator_capture["calib"],
+        "--keypoints",
+        estimator_capture["keypoints"],
+        "--fps",
+        "30",
+        "--export",
+        "npz",
+    ]
     results = {}
     for name, extra in (("fp32", []), ("bf16", ["--bf16"])):
         out = tmp_path / name
@@ -141,9 +181,23 @@ def test_shipped_weights_read_openpose_json(tmp_path, capsys):
     from mvcap.export.smpl_npz import load_smpl_npz
 
     cap = tmp_path / "cap"
-    code, _, err = run_cli(["synth", cap, "--people", "2", "--seconds", "1", "--fps", "10", "--size", "320x180", "--no-offsets"], capsys)
+    code, _, err = run_cli(
+        ["synth", cap, "--people", "2", "--seconds", "1", "--fps", "10", "--size", "320x180", "--no-offsets"], capsys
+    )
     assert code == 0, err
-    base = ["run", "--calib", cap / "rig.yaml", "--keypoints", cap / "keypoints", "--keypoint-set", "body25", "--fps", "10", "--export", "npz"]
+    base = [
+        "run",
+        "--calib",
+        cap / "rig.yaml",
+        "--keypoints",
+        cap / "keypoints",
+        "--keypoint-set",
+        "body25",
+        "--fps",
+        "10",
+        "--export",
+        "npz",
+    ]
     code, _, err = run_cli([*base, "-o", tmp_path / "fit"], capsys)
     assert code == 0, err
     fit = json.loads((tmp_path / "fit" / "run.json").read_text())["stages"]["fit"]

@@ -62,7 +62,14 @@ def test_crops_follow_their_cameras():
         u, w = (int(round(x)) for x in uv[0, v, 0].tolist())
         img[w - 1 : w + 2, u - 1 : u + 2] = 255
         images.append(img)
-    boxes = torch.tensor([[[uv[0, v, 0, 0] - 40.3, uv[0, v, 0, 1] - 25.0, uv[0, v, 0, 0] + 19.7, uv[0, v, 0, 1] + 35.0] for v in range(2)]])
+    boxes = torch.tensor(
+        [
+            [
+                [uv[0, v, 0, 0] - 40.3, uv[0, v, 0, 1] - 25.0, uv[0, v, 0, 0] + 19.7, uv[0, v, 0, 1] + 35.0]
+                for v in range(2)
+            ]
+        ]
+    )
     crops = crop_images([images], boxes, 48)
     crop_uv, _ = cams.cropped(boxes, (48, 48)).project(point)
     for v in range(2):
@@ -103,9 +110,23 @@ def test_rgb_mode_trains_on_a_tiny_rendered_set(tmp_path, body_model):
     write_dataset(tmp_path / "data", body_model, frames=4)
     out = tmp_path / "run"
     args = [
-        "train", "-", "estimator.mode=rgb", "estimator.rgb_size=64", "estimator.regressor_hidden=256",
-        f"train.dataset={tmp_path / 'data'}", "train.batch_size=4", "train.lr=1e-3", "train.log_every=1",
-        "train.checkpoint_every=24", "train.val_size=4", "--steps", "24", "--threads", "2", "-o", str(out),
+        "train",
+        "-",
+        "estimator.mode=rgb",
+        "estimator.rgb_size=64",
+        "estimator.regressor_hidden=256",
+        f"train.dataset={tmp_path / 'data'}",
+        "train.batch_size=4",
+        "train.lr=1e-3",
+        "train.log_every=1",
+        "train.checkpoint_every=24",
+        "train.val_size=4",
+        "--steps",
+        "24",
+        "--threads",
+        "2",
+        "-o",
+        str(out),
     ]
     with pytest.raises(SystemExit) as e:
         entry(args)

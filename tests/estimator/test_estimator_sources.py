@@ -81,7 +81,10 @@ def test_weights_of_one_set_carry_over_exactly(tmp_path):
     rig = ring_rig(3)
     cams = CameraBatch.from_cameras(list(rig), 2)
     rng = np.random.default_rng(0)
-    kp = torch.tensor(np.concatenate([rng.uniform(300, 900, (2, 3, 17, 2)), rng.uniform(0.5, 1, (2, 3, 17, 1))], -1), dtype=torch.float32)
+    kp = torch.tensor(
+        np.concatenate([rng.uniform(300, 900, (2, 3, 17, 2)), rng.uniform(0.5, 1, (2, 3, 17, 1))], -1),
+        dtype=torch.float32,
+    )
     centre, w2c = torch.zeros(2, 3), torch.eye(3)
     with torch.no_grad():
         a = net(*estimator_inputs(one, kp, "coco17", cams, rig[0].size)[:2], centre, w2c)
@@ -117,7 +120,9 @@ def test_sampler_draws_each_sample_with_its_own_source():
     body = BodyModel.load()
     prior = JointLimitPrior()
     limits = (prior.lower.numpy(), prior.upper.numpy(), prior.mean_pose.numpy())
-    cfg = SyntheticConfig(sources=SOURCES, hard_rate=1.0, centre_outlier_rate=1.0, centre_outlier_m=0.2, min_views=3, max_views=3)
+    cfg = SyntheticConfig(
+        sources=SOURCES, hard_rate=1.0, centre_outlier_rate=1.0, centre_outlier_m=0.2, min_views=3, max_views=3
+    )
     sampler = SyntheticSampler(body, limits, cfg, seed=0)
     seen = set()
     for _ in range(6):
@@ -139,8 +144,14 @@ def test_training_reads_every_source_and_validates_each(tmp_path):
     from mvcap.training.train import Trainer, load_run_config
 
     overrides = [f"estimator.{k}={list(v) if isinstance(v, tuple) else v}" for k, v in SMALL.items()] + [
-        "estimator.keypoint_set=canonical25", f"estimator.sources={list(SOURCES[:3])}", "estimator.align_yaw=true",
-        "train.batch_size=2", "train.val_size=2", "synthetic.max_views=3", "synthetic.hard_rate=0.5", f"train.out={tmp_path}",
+        "estimator.keypoint_set=canonical25",
+        f"estimator.sources={list(SOURCES[:3])}",
+        "estimator.align_yaw=true",
+        "train.batch_size=2",
+        "train.val_size=2",
+        "synthetic.max_views=3",
+        "synthetic.hard_rate=0.5",
+        f"train.out={tmp_path}",
     ]
     config = load_run_config(None, overrides)
     trainer = Trainer(config)

@@ -17,7 +17,9 @@ from mvcap.training.train import load_run_config, train
 
 def _sampler(body, **kw):
     p = JointLimitPrior()
-    return SyntheticSampler(body, (p.lower.numpy(), p.upper.numpy(), p.mean_pose.numpy()), SyntheticConfig(**kw), seed=3)
+    return SyntheticSampler(
+        body, (p.lower.numpy(), p.upper.numpy(), p.mean_pose.numpy()), SyntheticConfig(**kw), seed=3
+    )
 
 
 def test_samples_are_consistent_with_the_body_model_and_the_world(body_model):
@@ -56,8 +58,12 @@ def test_motions_stay_within_joint_limits(body_model):
 
 
 def test_detector_hazards_swap_and_drop(body_model):
-    ideal = _sampler(body_model, swap_rate=0.0, drop_view_rate=0.0, miss_rate=0.0, occlusion_rate=0.0, noise_frac=(0.0, 0.0))
-    swapped = _sampler(body_model, swap_rate=1.0, drop_view_rate=0.0, miss_rate=0.0, occlusion_rate=0.0, noise_frac=(0.0, 0.0))
+    ideal = _sampler(
+        body_model, swap_rate=0.0, drop_view_rate=0.0, miss_rate=0.0, occlusion_rate=0.0, noise_frac=(0.0, 0.0)
+    )
+    swapped = _sampler(
+        body_model, swap_rate=1.0, drop_view_rate=0.0, miss_rate=0.0, occlusion_rate=0.0, noise_frac=(0.0, 0.0)
+    )
     a, b = ideal.sample(2, views=3), swapped.sample(2, views=3)
     perm = ideal.kset.flip_permutation
     torch.testing.assert_close(b.keypoints2d, a.keypoints2d[:, :, perm], equal_nan=True)
@@ -67,9 +73,17 @@ def test_detector_hazards_swap_and_drop(body_model):
 
 def test_training_smoke_run_writes_checkpoints_and_resumes(tmp_path, body_model):
     over = [
-        f"train.out={tmp_path / 'run'}", "train.steps=2", "train.batch_size=2", "train.views=3", "train.log_every=1",
-        "train.checkpoint_every=2", "train.val_size=2", "estimator.encoder2d_widths=[8, 8]",
-        "estimator.feature_channels=4", "estimator.encoder3d_widths=[4, 4, 8]", "estimator.regressor_hidden=32",
+        f"train.out={tmp_path / 'run'}",
+        "train.steps=2",
+        "train.batch_size=2",
+        "train.views=3",
+        "train.log_every=1",
+        "train.checkpoint_every=2",
+        "train.val_size=2",
+        "estimator.encoder2d_widths=[8, 8]",
+        "estimator.feature_channels=4",
+        "estimator.encoder3d_widths=[4, 4, 8]",
+        "estimator.regressor_hidden=32",
     ]
     cfg = load_run_config(None, over)
     out = train(cfg, log=lambda s: None)

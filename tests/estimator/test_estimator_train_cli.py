@@ -123,7 +123,12 @@ def test_cuda_without_cuda_exits_2(tiny_config, tmp_path, capsys):
 
 def test_every_checkpoint_is_validated_even_between_log_steps(tiny_config, tmp_path, capsys):
     run = tmp_path / "run"
-    assert run_cli(["train", tiny_config, "train.log_every=5", "train.checkpoint_every=2", "--steps", "3", "-o", run], capsys)[0] == 0
+    assert (
+        run_cli(
+            ["train", tiny_config, "train.log_every=5", "train.checkpoint_every=2", "--steps", "3", "-o", run], capsys
+        )[0]
+        == 0
+    )
     recs = _records(run)
     assert [r["step"] for r in recs] == [2, 3]
     assert all("val_mpjpe_mm" in r for r in recs)

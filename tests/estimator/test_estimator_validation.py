@@ -78,7 +78,14 @@ def test_validate_command(tmp_path, capsys):
 def test_cosine_learning_rate_and_init_weights(tmp_path):
     config = load_run_config(
         "mvcap/estimator/configs/heatmaps_multi_cpu.yaml",  # the shipped weights' recipe
-        [f"train.out={tmp_path}", "train.steps=100", "train.lr=1e-3", "train.lr_final_factor=0.1", "train.val_size=2", "train.warmup_steps=0"],
+        [
+            f"train.out={tmp_path}",
+            "train.steps=100",
+            "train.lr=1e-3",
+            "train.lr_final_factor=0.1",
+            "train.val_size=2",
+            "train.warmup_steps=0",
+        ],
     )
     trainer = Trainer(config)
     assert trainer.learning_rate(0) == pytest.approx(1e-3)
@@ -88,7 +95,10 @@ def test_cosine_learning_rate_and_init_weights(tmp_path):
     shipped, _ = load_estimator("default")
     for (name, a), b in zip(trainer.net.state_dict().items(), shipped.state_dict().values()):
         assert torch.equal(a, b), name
-    mean = load_run_config("mvcap/estimator/configs/heatmaps_multi_cpu.yaml", [f"train.out={tmp_path}", "train.val_size=2", "estimator.aggregation=mean"])
+    mean = load_run_config(
+        "mvcap/estimator/configs/heatmaps_multi_cpu.yaml",
+        [f"train.out={tmp_path}", "train.val_size=2", "estimator.aggregation=mean"],
+    )
     trainer = Trainer(mean)  # the aggregation has no parameters: the softmax network's weights carry over whole
     trainer.init_from(str(DEFAULT_WEIGHTS))
     for (name, a), b in zip(trainer.net.state_dict().items(), shipped.state_dict().values()):

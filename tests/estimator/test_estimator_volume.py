@@ -261,7 +261,13 @@ def test_heatmaps_of_an_undetected_view_are_empty_and_flagged():
 
 def test_camera_batch_checks_shapes():
     with pytest.raises(MvcapInputError, match="cameras.R"):
-        CameraBatch(torch.eye(3).expand(1, 2, 3, 3), torch.eye(3).expand(1, 3, 3, 3), torch.zeros(1, 2, 3), torch.zeros(1, 2, 5), (False, False))
+        CameraBatch(
+            torch.eye(3).expand(1, 2, 3, 3),
+            torch.eye(3).expand(1, 3, 3, 3),
+            torch.zeros(1, 2, 3),
+            torch.zeros(1, 2, 5),
+            (False, False),
+        )
     cams = CameraBatch.from_cameras(ring_rig(2), dtype=DT)
     with pytest.raises(MvcapInputError, match="back_project"):
         back_project(torch.zeros(1, 3, 1, 4, 4, dtype=DT), cams, torch.zeros(1, 5, 3, dtype=DT))
@@ -277,6 +283,10 @@ def test_the_zero_promise_changes_nothing_for_back_projected_values(method):
     vals, mask = _random_volumes(seed=5)
     clean = vals.masked_fill(~mask[:, :, None], 0.0)
     conf = torch.rand(2, 3, dtype=DT)
-    torch.testing.assert_close(aggregate(clean, mask, method, conf, masked_are_zero=True), aggregate(vals, mask, method, conf))
+    torch.testing.assert_close(
+        aggregate(clean, mask, method, conf, masked_are_zero=True), aggregate(vals, mask, method, conf)
+    )
     with torch.no_grad():  # the in-place inference path
-        torch.testing.assert_close(aggregate(clean, mask, method, conf, masked_are_zero=True), aggregate(vals, mask, method, conf))
+        torch.testing.assert_close(
+            aggregate(clean, mask, method, conf, masked_are_zero=True), aggregate(vals, mask, method, conf)
+        )

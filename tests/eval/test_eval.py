@@ -15,10 +15,21 @@ from mvcap.export.smpl_npz import save_smpl_npz
 def _result(poses, joints, times, valid=None, sha="abc"):
     T = len(poses)
     return SmplResult(
-        poses=poses, trans=np.zeros((T, 3)), betas=np.zeros(10), joints=joints, model_keypoints=np.zeros((T, 1, 3)),
-        keypoints3d=np.zeros((T, 1, 4)), keypoint_set="smpl24", keypoint_names=np.array(["pelvis"]), camera_names=np.array(["c"]),
-        frame_times=times, valid=np.ones(T, bool) if valid is None else valid, reproj_error_px=np.zeros((T, 1)),
-        mocap_framerate=30.0, body_model="m", body_model_sha256=sha,
+        poses=poses,
+        trans=np.zeros((T, 3)),
+        betas=np.zeros(10),
+        joints=joints,
+        model_keypoints=np.zeros((T, 1, 3)),
+        keypoints3d=np.zeros((T, 1, 4)),
+        keypoint_set="smpl24",
+        keypoint_names=np.array(["pelvis"]),
+        camera_names=np.array(["c"]),
+        frame_times=times,
+        valid=np.ones(T, bool) if valid is None else valid,
+        reproj_error_px=np.zeros((T, 1)),
+        mocap_framerate=30.0,
+        body_model="m",
+        body_model_sha256=sha,
     )
 
 
@@ -49,7 +60,9 @@ def test_eval_command_by_hand(tmp_path, capsys):
     pred_poses[:, 3 * 4] = np.radians(5)  # 5 degrees of extra left-knee flexion
     valid = np.ones(T, bool)
     valid[2] = False
-    pred = _result(pred_poses, pred_joints, np.arange(T) / 30.0 + 0.004, valid)  # a 4 ms clock offset still pairs frames
+    pred = _result(
+        pred_poses, pred_joints, np.arange(T) / 30.0 + 0.004, valid
+    )  # a 4 ms clock offset still pairs frames
     save_smpl_npz(tmp_path / "gt.npz", gt)
     save_smpl_npz(tmp_path / "pred.npz", pred)
     with pytest.raises(SystemExit) as e:

@@ -120,7 +120,9 @@ def test_fk_of_parsed_euler_angles_matches_numpy_fk(motion, up, units):
     names = [j["name"] for j in joints]
     assert sorted(names) == sorted(SMPL24.names) and names[0] == "pelvis"
     order = [SMPL24.names.index(n) for n in names]
-    assert [names.index(SMPL24.names[m.parents[k]]) if m.parents[k] >= 0 else -1 for k in order] == [j["parent"] for j in joints]
+    assert [names.index(SMPL24.names[m.parents[k]]) if m.parents[k] >= 0 else -1 for k in order] == [
+        j["parent"] for j in joints
+    ]
     assert frame_time == pytest.approx(1 / 30, abs=1e-8)
     got_m = bvh_fk(joints, values) / (100.0 if units == "cm" else 1.0)  # file units -> m, file (Y-up) frame
     expected = posed_joints(m)[:, order] @ up_to_y_matrix(up).T
@@ -138,7 +140,9 @@ def test_layout_channels_and_end_sites(motion):
     assert leaves == sorted(["head", "left_foot", "right_foot", "left_hand", "right_hand"])
     C = up_to_y_matrix("+z")
     knee = next(j for j in joints if j["name"] == "left_knee")
-    np.testing.assert_allclose(knee["offset"], 100 * (m.joints[4] - m.joints[1]), atol=1e-6)  # centimetres, the model's Y-up rest
+    np.testing.assert_allclose(
+        knee["offset"], 100 * (m.joints[4] - m.joints[1]), atol=1e-6
+    )  # centimetres, the model's Y-up rest
     np.testing.assert_allclose(values[:, :3], 100 * (m.joints[0] + m.transl) @ C.T, atol=1e-6)
     # BVH starts with the keyword alone; 'Frames: n' and 'Frame Time: dt' exactly 2 and 3 tokens; then only rows
     lines = text.splitlines()
@@ -200,16 +204,23 @@ def test_rest_pose_is_upright_and_the_motion_unchanged_in_the_world(tmp_path, mo
     names, got = bvh_package_fk(mocap)
     order = [SMPL24.names.index(n) for n in names]
     C = up_to_y_matrix(up)
-    np.testing.assert_allclose(got, posed_joints(m)[:, order] @ C.T, atol=1e-4)  # metres (the default), world turned Y-up
+    np.testing.assert_allclose(
+        got, posed_joints(m)[:, order] @ C.T, atol=1e-4
+    )  # metres (the default), world turned Y-up
     # rest pose (every channel zero): the sum of OFFSETs from the pelvis
     rest = {}
     for name in names:
         parent = mocap.joint_parent(name)
         rest[name] = np.array(mocap.joint_offset(name)) + (rest[parent.name] if parent is not None else 0.0)
     head, pelvis, ankle = rest["head"], rest["pelvis"], rest["left_ankle"]
-    assert head[1] - pelvis[1] > 0.5 and abs(head[0] - pelvis[0]) < 0.1 and abs(head[2] - pelvis[2]) < 0.1  # head above, along +Y
+    assert (
+        head[1] - pelvis[1] > 0.5 and abs(head[0] - pelvis[0]) < 0.1 and abs(head[2] - pelvis[2]) < 0.1
+    )  # head above, along +Y
     assert pelvis[1] - ankle[1] > 0.7
-    assert abs(rest["left_wrist"][1] - rest["left_shoulder"][1]) < 0.1 and rest["left_wrist"][0] - rest["left_shoulder"][0] > 0.4  # T-pose arms
+    assert (
+        abs(rest["left_wrist"][1] - rest["left_shoulder"][1]) < 0.1
+        and rest["left_wrist"][0] - rest["left_shoulder"][0] > 0.4
+    )  # T-pose arms
 
 
 def test_default_units_are_metres(tmp_path, motion):

@@ -73,10 +73,15 @@ def test_bad_inputs(tmp_path, motion):
     with pytest.raises(MvcapInputError, match="no betas"):
         write_easymocap(tmp_path, m.skeleton())
     with pytest.raises(MvcapInputError, match="expected SMPL's 24 joints, got 23"):
-        write_easymocap(tmp_path, SkeletonMotion(m.joints[:23], m.parents[:23], m.rotvecs[:, :23], m.transl, 30.0, betas=np.zeros(10)))
+        write_easymocap(
+            tmp_path,
+            SkeletonMotion(m.joints[:23], m.parents[:23], m.rotvecs[:, :23], m.transl, 30.0, betas=np.zeros(10)),
+        )
     with pytest.raises(MvcapInputError, match="pose_size"):
         write_easymocap(tmp_path, m.skeleton(betas=np.zeros(10)), pose_size=63)
     assert not list(tmp_path.iterdir())  # nothing written
-    (tmp_path / "000000.json").write_text(json.dumps([{"id": 0, "Rh": [[0, 0, 0]], "Th": [[0, 0, 0]], "poses": [[0.1] * 72], "shapes": [[0] * 10]}]))
+    (tmp_path / "000000.json").write_text(
+        json.dumps([{"id": 0, "Rh": [[0, 0, 0]], "Th": [[0, 0, 0]], "poses": [[0.1] * 72], "shapes": [[0] * 10]}])
+    )
     with pytest.raises(MvcapInputError, match="expected zeros"):
         read_easymocap(tmp_path, np.zeros(3))

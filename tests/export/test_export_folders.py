@@ -27,8 +27,24 @@ def two_trials(keypoint_capture, tmp_path_factory):  # noqa: F811
     with pytest.raises(SystemExit) as exc:
         from mvcap.cli.main import entry
 
-        entry([str(x) for x in ["run", "--calib", cap["calib"], "--keypoints", cap["keypoints"], "--fps", "30", "-o", a,
-                                "--export", "npz,obj,easymocap"]])
+        entry(
+            [
+                str(x)
+                for x in [
+                    "run",
+                    "--calib",
+                    cap["calib"],
+                    "--keypoints",
+                    cap["keypoints"],
+                    "--fps",
+                    "30",
+                    "-o",
+                    a,
+                    "--export",
+                    "npz,obj,easymocap",
+                ]
+            ]
+        )
     assert exc.value.code == 0
     b = root / "trialB"
     shutil.copytree(a, b)
@@ -66,7 +82,10 @@ def test_re_export_replaces_this_runs_own_folder_whole(two_trials, capsys, tmp_p
     target = tmp_path / "meshes_a"
     assert run_cli(["export", a, "--export", "obj", "-o", target], capsys)[0] == 0
     first = snapshot(target)
-    assert MARKER in first and read_marker(target) == {"format": "obj", "owner": run_owner(a, json.loads((a / "run.json").read_text())["created"])}
+    assert MARKER in first and read_marker(target) == {
+        "format": "obj",
+        "owner": run_owner(a, json.loads((a / "run.json").read_text())["created"]),
+    }
     assert sorted(first) == sorted(snapshot(a / "meshes"))  # the same frames as the run's own meshes/
     (target / "000099.obj").write_text("a stale frame of an earlier fit")
     assert run_cli(["export", a, "--export", "obj", "-o", target], capsys)[0] == 0
@@ -92,6 +111,7 @@ def test_a_failed_write_keeps_the_previous_export(tmp_path):
             for k, p in enumerate(paths):
                 p.write_text(str(k))
             return paths
+
         return write
 
     target = tmp_path / "meshes"

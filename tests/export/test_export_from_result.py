@@ -40,11 +40,22 @@ def case():
     m.vertices, m.joints = v_shaped, J
     T = 3
     result = SmplResult(
-        poses=m.rotvecs.reshape(T, 72), trans=m.transl, betas=betas, joints=posed_joints(m),
-        model_keypoints=rng.normal(size=(T, 17, 3)), keypoints3d=np.concatenate([rng.normal(size=(T, 17, 3)), np.ones((T, 17, 1))], -1),
-        keypoint_set="coco17", keypoint_names=np.array(COCO17.names), camera_names=np.array(["a", "b"]),
-        frame_times=np.arange(T) / 30.0, valid=np.array([True, False, True]), reproj_error_px=np.ones((T, 2)),
-        mocap_framerate=30.0, body_model="toy", body_model_sha256="0" * 64, up_axis="+z",
+        poses=m.rotvecs.reshape(T, 72),
+        trans=m.transl,
+        betas=betas,
+        joints=posed_joints(m),
+        model_keypoints=rng.normal(size=(T, 17, 3)),
+        keypoints3d=np.concatenate([rng.normal(size=(T, 17, 3)), np.ones((T, 17, 1))], -1),
+        keypoint_set="coco17",
+        keypoint_names=np.array(COCO17.names),
+        camera_names=np.array(["a", "b"]),
+        frame_times=np.arange(T) / 30.0,
+        valid=np.array([True, False, True]),
+        reproj_error_px=np.ones((T, 2)),
+        mocap_framerate=30.0,
+        body_model="toy",
+        body_model_sha256="0" * 64,
+        up_axis="+z",
     )
     return body, result, m
 
@@ -74,7 +85,12 @@ def test_skeleton_motion_is_built_once_from_the_result(case):
     assert motion.joint_names == SMPL24.names
     np.testing.assert_allclose(motion.rest_offsets()[4], m.joints[4] - m.joints[1])
     few = SkeletonMotion(m.joints[:3], [-1, 0, 0], m.rotvecs[:, :3], m.transl, 30, up_axis="Z")
-    assert few.joint_names == ("joint_00", "joint_01", "joint_02") and few.up_axis == "+z" and few.valid.all() and few.betas is None
+    assert (
+        few.joint_names == ("joint_00", "joint_01", "joint_02")
+        and few.up_axis == "+z"
+        and few.valid.all()
+        and few.betas is None
+    )
     with pytest.raises(MvcapInputError, match="joint_names: expected 3 names, got 2"):
         SkeletonMotion(m.joints[:3], [-1, 0, 0], m.rotvecs[:, :3], m.transl, 30, joint_names=["a", "b"])
     with pytest.raises(MvcapInputError, match=r"valid: expected shape \(3\), got \(1,\)"):
@@ -83,9 +99,16 @@ def test_skeleton_motion_is_built_once_from_the_result(case):
 
 def test_every_format_writes(tmp_path, case):
     body, result, m = case
-    outs = {fmt: fn(result, body, tmp_path / name) for fmt, fn, name in (
-        ("npz", from_result.export_npz, "smpl.npz"), ("glb", from_result.export_glb, "body.glb"), ("bvh", from_result.export_bvh, "body.bvh"),
-        ("trc", from_result.export_trc, "keypoints.trc"), ("easymocap", from_result.export_easymocap, "smpl"))}
+    outs = {
+        fmt: fn(result, body, tmp_path / name)
+        for fmt, fn, name in (
+            ("npz", from_result.export_npz, "smpl.npz"),
+            ("glb", from_result.export_glb, "body.glb"),
+            ("bvh", from_result.export_bvh, "body.bvh"),
+            ("trc", from_result.export_trc, "keypoints.trc"),
+            ("easymocap", from_result.export_easymocap, "smpl"),
+        )
+    }
     assert load_smpl_npz(outs["npz"]).n_frames == 3
     assert outs["glb"].read_bytes()[:4] == b"glTF"
     assert "Frames: 3" in outs["bvh"].read_text()
@@ -145,11 +168,18 @@ def test_c3d_residuals_are_the_fits_error_per_point(tmp_path, case):
     direction = rng.normal(size=(T, K, 3))
     direction /= np.linalg.norm(direction, axis=-1, keepdims=True)
     error_mm = rng.uniform(1.0, 80.0, size=(T, K))
-    error_mm[0, :3] = [0.2, 17.6, 300.0]  # below one step: 1 (a measured point never reads as 0); 18; past the byte: 255
+    error_mm[0, :3] = [
+        0.2,
+        17.6,
+        300.0,
+    ]  # below one step: 1 (a measured point never reads as 0); 18; past the byte: 255
     quality = np.ones((T, K, 1))
     quality[2, 5] = 0.0  # keypoint 5 not triangulated in frame 2: the fit has no error to give there
     result = dataclasses.replace(
-        base, model_keypoints=tri + direction * error_mm[..., None] / 1000, keypoints3d=np.concatenate([tri, quality], -1))
+        base,
+        model_keypoints=tri + direction * error_mm[..., None] / 1000,
+        keypoints3d=np.concatenate([tri, quality], -1),
+    )
     path = from_result.export_c3d(result, None, tmp_path / "keypoints.c3d")
     expected = np.clip(np.round(error_mm), 1, 255)
     expected[2, 5] = 0.0
@@ -159,7 +189,9 @@ def test_c3d_residuals_are_the_fits_error_per_point(tmp_path, case):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # "No analog data found in file."
         with open(path, "rb") as fh:
-            got = np.stack([p[:, 3].copy() for _, p, _ in c3d.Reader(fh).read_frames()])  # (T, M) the standard's reading
+            got = np.stack(
+                [p[:, 3].copy() for _, p, _ in c3d.Reader(fh).read_frames()]
+            )  # (T, M) the standard's reading
     np.testing.assert_array_equal(got, expected)
     # ezc3d reads the same file: the positions and the invalid points (-1); it reads the valid residuals as 0,
     # its own byte order for float files (ezc3d issue 386), which the mvcap.export.c3d docstring describes
@@ -190,11 +222,22 @@ def amass_case():
     T = 3
     poses = rng.normal(scale=0.3, size=(T, 72))
     return SmplResult(
-        poses=poses, trans=rng.normal(size=(T, 3)), betas=rng.normal(size=10), joints=np.zeros((T, 24, 3)),
-        model_keypoints=np.zeros((T, 17, 3)), keypoints3d=np.zeros((T, 17, 4)), keypoint_set="coco17",
-        keypoint_names=np.array(COCO17.names), camera_names=np.array(["a"]), frame_times=np.arange(T) / 60.0,
-        valid=np.array([True, False, True]), reproj_error_px=np.ones((T, 1)), mocap_framerate=60.0, body_model="mvcap-default",
-        body_model_sha256="ab" * 32, up_axis="+z",
+        poses=poses,
+        trans=rng.normal(size=(T, 3)),
+        betas=rng.normal(size=10),
+        joints=np.zeros((T, 24, 3)),
+        model_keypoints=np.zeros((T, 17, 3)),
+        keypoints3d=np.zeros((T, 17, 4)),
+        keypoint_set="coco17",
+        keypoint_names=np.array(COCO17.names),
+        camera_names=np.array(["a"]),
+        frame_times=np.arange(T) / 60.0,
+        valid=np.array([True, False, True]),
+        reproj_error_px=np.ones((T, 1)),
+        mocap_framerate=60.0,
+        body_model="mvcap-default",
+        body_model_sha256="ab" * 32,
+        up_axis="+z",
     )
 
 
@@ -207,20 +250,42 @@ def test_amass_npz_has_amass_smplh_layout_as_its_loaders_read_it(tmp_path):
     # AMASS SMPL+H keys, shapes and dtypes
     assert bdata["poses"].shape == (T, 156) and bdata["trans"].shape == (T, 3) and bdata["dmpls"].shape == (T, 8)
     assert bdata["betas"].shape == (16,) and int(bdata["num_betas"]) == 10
-    for k in ("poses", "trans", "betas", "dmpls", "root_orient", "pose_body", "pose_hand", "global_orient", "body_pose", "transl"):
+    for k in (
+        "poses",
+        "trans",
+        "betas",
+        "dmpls",
+        "root_orient",
+        "pose_body",
+        "pose_hand",
+        "global_orient",
+        "body_pose",
+        "transl",
+    ):
         assert bdata[k].dtype == np.float32, k
-    assert bdata["mocap_framerate"].dtype == np.float64 and float(bdata["mocap_framerate"]) == 60.0 == float(bdata["mocap_frame_rate"])
+    assert bdata["mocap_framerate"].dtype == np.float64 and float(bdata["mocap_framerate"]) == 60.0 == float(
+        bdata["mocap_frame_rate"]
+    )
     assert str(bdata["gender"]) == "neutral"
     assert str(bdata["surface_model_type"]) == "smplh"
     assert str(bdata["betas_body_model"]).startswith("smpl: ") and "mvcap-default" in str(bdata["betas_body_model"])
     # human_body_prior's AMASS tutorial, as it reads a file (num_betas = 16, num_dmpls = 8)
     body_parms = {
-        "root_orient": bdata["poses"][:, :3], "pose_body": bdata["poses"][:, 3:66], "pose_hand": bdata["poses"][:, 66:],
-        "trans": bdata["trans"], "betas": np.repeat(bdata["betas"][:16][np.newaxis], repeats=len(bdata["trans"]), axis=0),
+        "root_orient": bdata["poses"][:, :3],
+        "pose_body": bdata["poses"][:, 3:66],
+        "pose_hand": bdata["poses"][:, 66:],
+        "trans": bdata["trans"],
+        "betas": np.repeat(bdata["betas"][:16][np.newaxis], repeats=len(bdata["trans"]), axis=0),
         "dmpls": bdata["dmpls"][:, :8],
     }
     assert {k: v.shape for k, v in body_parms.items()} == {
-        "root_orient": (T, 3), "pose_body": (T, 63), "pose_hand": (T, 90), "trans": (T, 3), "betas": (T, 16), "dmpls": (T, 8)}
+        "root_orient": (T, 3),
+        "pose_body": (T, 63),
+        "pose_hand": (T, 90),
+        "trans": (T, 3),
+        "betas": (T, 16),
+        "dmpls": (T, 8),
+    }
     np.testing.assert_array_equal(bdata["root_orient"], body_parms["root_orient"])
     np.testing.assert_array_equal(bdata["pose_body"], body_parms["pose_body"])
     np.testing.assert_array_equal(bdata["pose_hand"], body_parms["pose_hand"])
@@ -229,7 +294,7 @@ def test_amass_npz_has_amass_smplh_layout_as_its_loaders_read_it(tmp_path):
     hands = bdata["pose_hand"].reshape(T, 2, 15, 3)
     for side in (0, 1):
         for k in range(15):
-            want = result.poses[:, 3 * (22 + side):3 * (23 + side)] if k in (0, 3, 6, 9) else np.zeros((T, 3))
+            want = result.poses[:, 3 * (22 + side) : 3 * (23 + side)] if k in (0, 3, 6, 9) else np.zeros((T, 3))
             np.testing.assert_allclose(hands[:, side, k], want, atol=1e-6)
     np.testing.assert_allclose(bdata["body_pose"], result.body_pose, atol=1e-6)  # the fit's SMPL layout, for smplx.SMPL
     assert bdata["valid"].tolist() == [True, False, True] and str(bdata["up_axis"]) == "+z"
@@ -249,7 +314,7 @@ def smplh_from_smpl(raw: dict) -> dict:
     weights = np.zeros((N, 52))
     weights[:, :22] = raw["weights"][:, :22]
     posedirs = np.zeros((N, 3, 51 * 9))
-    posedirs[..., :21 * 9] = raw["posedirs"][..., :21 * 9]
+    posedirs[..., : 21 * 9] = raw["posedirs"][..., : 21 * 9]
     parents = list(raw["kintree_table"][0][:22])
     for side in (0, 1):
         first = 22 + 15 * side
@@ -258,12 +323,22 @@ def smplh_from_smpl(raw: dict) -> dict:
         for base in (0, 3, 6, 9):
             j = first + base
             weights[:, j] = raw["weights"][:, 22 + side] / 4
-            posedirs[..., (j - 1) * 9:j * 9] = raw["posedirs"][..., (21 + side) * 9:(22 + side) * 9] / 4
+            posedirs[..., (j - 1) * 9 : j * 9] = raw["posedirs"][..., (21 + side) * 9 : (22 + side) * 9] / 4
     kintree = np.stack([np.array(parents), np.arange(52)])
     eye, zero = np.eye(45), np.zeros(45)
-    return dict(v_template=raw["v_template"], shapedirs=raw["shapedirs"], f=raw["f"], J_regressor=J_reg, weights=weights,
-                posedirs=posedirs,
-                kintree_table=kintree, hands_componentsl=eye, hands_componentsr=eye, hands_meanl=zero, hands_meanr=zero)
+    return dict(
+        v_template=raw["v_template"],
+        shapedirs=raw["shapedirs"],
+        f=raw["f"],
+        J_regressor=J_reg,
+        weights=weights,
+        posedirs=posedirs,
+        kintree_table=kintree,
+        hands_componentsl=eye,
+        hands_componentsr=eye,
+        hands_meanl=zero,
+        hands_meanr=zero,
+    )
 
 
 def test_amass_npz_poses_smplx_smplh_as_smplx_smpl_poses_the_fit(tmp_path):
@@ -280,20 +355,44 @@ def test_amass_npz_poses_smplx_smplh_as_smplx_smpl_poses_the_fit(tmp_path):
     raw = dict(np.load(DEFAULT_MODEL_FILE, allow_pickle=False))
     t = torch.from_numpy
     smpl = smplx.SMPL(model_path=str(DEFAULT_MODEL_FILE), data_struct=Struct(**raw), num_betas=10, batch_size=3)
-    ref = smpl(global_orient=t(d["global_orient"]), body_pose=t(d["body_pose"]), transl=t(d["transl"]),
-               betas=t(d["betas"][:10])[None].expand(3, -1))
-    smplh = smplx.SMPLH(model_path=str(DEFAULT_MODEL_FILE), data_struct=Struct(**smplh_from_smpl(raw)), use_pca=False,
-                        flat_hand_mean=True, num_betas=10, batch_size=3)  # smplx keeps 10 of a 16-direction model
-    assert smplh.NUM_BODY_JOINTS * 3 == d["pose_body"].shape[1] and 2 * smplh.NUM_HAND_JOINTS * 3 == d["pose_hand"].shape[1]
-    out = smplh(global_orient=t(d["root_orient"]), body_pose=t(d["pose_body"]), left_hand_pose=t(d["pose_hand"][:, :45]),
-                right_hand_pose=t(d["pose_hand"][:, 45:]), transl=t(d["trans"]), betas=t(d["betas"][:10])[None].expand(3, -1))
+    ref = smpl(
+        global_orient=t(d["global_orient"]),
+        body_pose=t(d["body_pose"]),
+        transl=t(d["transl"]),
+        betas=t(d["betas"][:10])[None].expand(3, -1),
+    )
+    smplh = smplx.SMPLH(
+        model_path=str(DEFAULT_MODEL_FILE),
+        data_struct=Struct(**smplh_from_smpl(raw)),
+        use_pca=False,
+        flat_hand_mean=True,
+        num_betas=10,
+        batch_size=3,
+    )  # smplx keeps 10 of a 16-direction model
+    assert (
+        smplh.NUM_BODY_JOINTS * 3 == d["pose_body"].shape[1]
+        and 2 * smplh.NUM_HAND_JOINTS * 3 == d["pose_hand"].shape[1]
+    )
+    out = smplh(
+        global_orient=t(d["root_orient"]),
+        body_pose=t(d["pose_body"]),
+        left_hand_pose=t(d["pose_hand"][:, :45]),
+        right_hand_pose=t(d["pose_hand"][:, 45:]),
+        transl=t(d["trans"]),
+        betas=t(d["betas"][:10])[None].expand(3, -1),
+    )
     assert not d["betas"][10:].any()  # the zero padding to AMASS's 16
     np.testing.assert_allclose(out.vertices.detach().numpy(), ref.vertices.detach().numpy(), atol=1e-5)
     # and smplx's SMPL layer on the fit's SMPL keys is mvcap's own body model
     from mvcap.body.model import BodyModel
 
     ours = BodyModel.load(dtype=torch.float64)
-    mine = ours(t(result.global_orient.copy()), t(result.body_pose.copy()), t(np.repeat(result.betas[None], 3, 0)), t(result.trans.copy()))
+    mine = ours(
+        t(result.global_orient.copy()),
+        t(result.body_pose.copy()),
+        t(np.repeat(result.betas[None], 3, 0)),
+        t(result.trans.copy()),
+    )
     np.testing.assert_allclose(ref.joints[:, :24].detach().numpy(), mine.joints.numpy(), atol=1e-4)
 
 
@@ -311,16 +410,29 @@ def test_obj_meshes_are_y_up(tmp_path):
     poses = np.zeros((T, 72))
     poses[:, 0] = np.pi / 2  # SMPL's +y (up) turned onto the world's +z
     base = SmplResult(
-        poses=poses, trans=np.zeros((T, 3)), betas=np.zeros(10), joints=np.zeros((T, 24, 3)),
-        model_keypoints=np.zeros((T, 17, 3)), keypoints3d=np.zeros((T, 17, 4)), keypoint_set="coco17",
-        keypoint_names=np.array(COCO17.names), camera_names=np.array(["a"]), frame_times=np.arange(T) / 30.0,
-        valid=np.ones(T, bool), reproj_error_px=np.ones((T, 1)), mocap_framerate=30.0, body_model="default",
-        body_model_sha256="", up_axis="+z",
+        poses=poses,
+        trans=np.zeros((T, 3)),
+        betas=np.zeros(10),
+        joints=np.zeros((T, 24, 3)),
+        model_keypoints=np.zeros((T, 17, 3)),
+        keypoints3d=np.zeros((T, 17, 4)),
+        keypoint_set="coco17",
+        keypoint_names=np.array(COCO17.names),
+        camera_names=np.array(["a"]),
+        frame_times=np.arange(T) / 30.0,
+        valid=np.ones(T, bool),
+        reproj_error_px=np.ones((T, 1)),
+        mocap_framerate=30.0,
+        body_model="default",
+        body_model_sha256="",
+        up_axis="+z",
     )
     paths = write_posed_obj(base, model, tmp_path / "meshes")
     mesh = trimesh.load(paths[0], process=False)
     extent = mesh.vertices.max(0) - mesh.vertices.min(0)
-    assert extent[1] > 1.4 and extent[1] > 2 * min(extent[0], extent[2])  # tall along +Y (T-pose: the arms span the other way)
+    assert extent[1] > 1.4 and extent[1] > 2 * min(
+        extent[0], extent[2]
+    )  # tall along +Y (T-pose: the arms span the other way)
     head = mesh.vertices[np.argmax(mesh.vertices[:, 1])]
     assert head[1] > 0.4  # the head is up, not down
     unknown = write_posed_obj(dataclasses.replace(base, up_axis="unknown"), model, tmp_path / "raw")

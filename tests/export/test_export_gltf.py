@@ -45,7 +45,9 @@ def quat_matrix(q_xyzw: np.ndarray) -> np.ndarray:
 
 def trs(translation, rotation, scale=None) -> np.ndarray:
     M = np.eye(4)
-    M[:3, :3] = quat_matrix(rotation if rotation is not None else [0, 0, 0, 1]) @ np.diag(scale if scale is not None else [1, 1, 1])
+    M[:3, :3] = quat_matrix(rotation if rotation is not None else [0, 0, 0, 1]) @ np.diag(
+        scale if scale is not None else [1, 1, 1]
+    )
     if translation is not None:
         M[:3, 3] = translation
     return M
@@ -68,7 +70,9 @@ def skin_from_file(gltf, blob: bytes, time: float) -> np.ndarray:
         if n.matrix is not None:
             local[i] = np.array(n.matrix, dtype=np.float64).reshape(4, 4).T
         else:
-            local[i] = trs(overrides.get((i, "translation"), n.translation), overrides.get((i, "rotation"), n.rotation), n.scale)
+            local[i] = trs(
+                overrides.get((i, "translation"), n.translation), overrides.get((i, "rotation"), n.rotation), n.scale
+            )
     world: dict[int, np.ndarray] = {}
 
     def visit(i: int, parent: np.ndarray) -> None:
@@ -129,12 +133,16 @@ def test_armature_is_named_and_stands_upright_at_rest(glb_path, motion):
     ibm = accessor(gltf, blob, skin.inverseBindMatrices).astype(np.float64).reshape(-1, 4, 4).transpose(0, 2, 1)
     bind = {gltf.nodes[n].name: np.linalg.inv(ibm[k])[:3, 3] for k, n in enumerate(skin.joints)}
     head, pelvis, ankle = bind["head"], bind["pelvis"], bind["left_ankle"]
-    assert head[1] - pelvis[1] > 0.5 and np.hypot(head[0] - pelvis[0], head[2] - pelvis[2]) < 0.1  # head above, along +Y
+    assert (
+        head[1] - pelvis[1] > 0.5 and np.hypot(head[0] - pelvis[0], head[2] - pelvis[2]) < 0.1
+    )  # head above, along +Y
     assert pelvis[1] - ankle[1] > 0.7
     # the joints' own rest translations are the same upright offsets (every joint but the root, which the motion moves)
     for k, n in enumerate(skin.joints[1:], start=1):
         parent = next(p for p in skin.joints if n in (gltf.nodes[p].children or []))
-        np.testing.assert_allclose(gltf.nodes[n].translation, bind[gltf.nodes[n].name] - bind[gltf.nodes[parent].name], atol=1e-6)
+        np.testing.assert_allclose(
+            gltf.nodes[n].translation, bind[gltf.nodes[n].name] - bind[gltf.nodes[parent].name], atol=1e-6
+        )
 
 
 @pytest.mark.parametrize("up", ["+z", "-y", "+x", "unknown"])
@@ -183,9 +191,30 @@ def test_animation_layout(glb_path, motion):
     pos = accessor(gltf, blob, prim.attributes.POSITION)
     assert pa.min == pos.min(0).tolist() and pa.max == pos.max(0).tolist()
     assert [n.name for n in gltf.nodes if n.name][1:25] == [
-        "pelvis", "left_hip", "right_hip", "spine1", "left_knee", "right_knee", "spine2", "left_ankle", "right_ankle",
-        "spine3", "left_foot", "right_foot", "neck", "left_collar", "right_collar", "head",
-        "left_shoulder", "right_shoulder", "left_elbow", "right_elbow", "left_wrist", "right_wrist", "left_hand", "right_hand",
+        "pelvis",
+        "left_hip",
+        "right_hip",
+        "spine1",
+        "left_knee",
+        "right_knee",
+        "spine2",
+        "left_ankle",
+        "right_ankle",
+        "spine3",
+        "left_foot",
+        "right_foot",
+        "neck",
+        "left_collar",
+        "right_collar",
+        "head",
+        "left_shoulder",
+        "right_shoulder",
+        "left_elbow",
+        "right_elbow",
+        "left_wrist",
+        "right_wrist",
+        "left_hand",
+        "right_hand",
     ]
 
 
@@ -233,4 +262,6 @@ def test_bad_inputs_are_reported(motion):
     with pytest.raises(MvcapInputError, match="up_axis 'w'"):
         m.skeleton(up_axis="w")
     with pytest.raises(MvcapInputError, match="at least one frame"):
-        glb_bytes(SkeletonMotion(m.joints, m.parents, m.rotvecs[:0], m.transl[:0], 30.0), m.vertices, m.faces, m.weights)
+        glb_bytes(
+            SkeletonMotion(m.joints, m.parents, m.rotvecs[:0], m.transl[:0], 30.0), m.vertices, m.faces, m.weights
+        )

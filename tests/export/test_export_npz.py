@@ -63,7 +63,9 @@ def test_amass_style_reader_without_pickle(tmp_path):
     r = make_result()
     save_smpl_npz(tmp_path / "smpl.npz", r)
     with np.load(tmp_path / "smpl.npz", allow_pickle=False) as d:
-        assert set(d.files) == set(SMPL_NPZ_KEYS) | set(EVIDENCE_KEYS)  # issue 32 added joint_evidence (written, not required)
+        assert set(d.files) == set(SMPL_NPZ_KEYS) | set(
+            EVIDENCE_KEYS
+        )  # issue 32 added joint_evidence (written, not required)
         assert d["joint_evidence"].shape == (T, 24) and d["joint_evidence"].dtype == np.float32
         assert np.isnan(d["joint_evidence"][2]).all()  # frame 2 is not fitted
         assert d["poses"].shape == (T, 72) and d["trans"].shape == (T, 3)
@@ -99,7 +101,10 @@ def test_wrong_shape_says_what_was_expected(tmp_path):
     arrays = make_result().to_arrays()
     arrays["trans"] = arrays["trans"][:-1]
     np.savez(tmp_path / "bad.npz", **arrays)
-    with pytest.raises(MvcapInputError, match=r"bad\.npz: key 'trans' \(root translation.*\): expected shape \(T, 3\) with T = 5 \(from 'poses'\), got \(4, 3\)"):
+    with pytest.raises(
+        MvcapInputError,
+        match=r"bad\.npz: key 'trans' \(root translation.*\): expected shape \(T, 3\) with T = 5 \(from 'poses'\), got \(4, 3\)",
+    ):
         load_smpl_npz(tmp_path / "bad.npz")
     arrays = make_result().to_arrays()
     arrays["poses"] = np.zeros((T, 66))
@@ -131,7 +136,10 @@ def test_pickled_objects_and_edits_are_refused(tmp_path):
         ({"up_axis": "up"}, "up_axis': expected one of"),
         ({"units": "mm"}, "units': expected 'm'"),
         ({"mocap_framerate": 0.0}, "mocap_framerate': expected frames per second > 0"),
-        ({"camera_names": ["a", "b"]}, r"reproj_error_px' .*: expected shape \(T, V\) with V = 2 \(from 'camera_names'\), got \(5, 4\)"),
+        (
+            {"camera_names": ["a", "b"]},
+            r"reproj_error_px' .*: expected shape \(T, V\) with V = 2 \(from 'camera_names'\), got \(5, 4\)",
+        ),
         ({"frame_times": np.zeros(T)}, "frame_times': expected strictly increasing"),
         ({"poses": np.full((T, 72), np.nan)}, "poses' .*NaN"),
     ],

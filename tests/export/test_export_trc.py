@@ -42,7 +42,9 @@ def test_rows_have_the_width_opensim_expects():
     assert lines[5] == ""  # blank line between header and data
     for row in lines[6:]:
         assert len(opensim_tokens(row)) == 2 + 3 * len(NAMES)  # also the row whose last marker is missing
-    assert not any(line.endswith("\t") for line in lines[4:])  # Pose2Sim's TRC-to-C3D converter chokes on a trailing tab
+    assert not any(
+        line.endswith("\t") for line in lines[4:]
+    )  # Pose2Sim's TRC-to-C3D converter chokes on a trailing tab
     assert lines[7].split("\t")[-3:] == ["NaN", "NaN", "NaN"]
     labels = [t for t in lines[3].split("\t") if t]
     assert labels == ["Frame#", "Time", *NAMES]
@@ -114,17 +116,29 @@ def test_opensim_marker_names_per_set():
 
     blaze = dict(zip(BLAZEPOSE33.names, opensim_marker_names(BLAZEPOSE33.names, "blazepose33")))
     assert blaze["nose"] == "Nose" and blaze["left_shoulder"] == "LShoulder" and blaze["right_hip"] == "RHip"
-    assert blaze["left_foot_index"] == "LBigToe" and blaze["left_heel"] == "LHeel" and blaze["left_eye_inner"] == "LEyeInner"
+    assert (
+        blaze["left_foot_index"] == "LBigToe"
+        and blaze["left_heel"] == "LHeel"
+        and blaze["left_eye_inner"] == "LEyeInner"
+    )
     assert blaze["mouth_left"] == "LMouth" and blaze["right_thumb"] == "RThumb"
     b25 = dict(zip(BODY25.names, opensim_marker_names(BODY25.names, "body25")))
-    assert b25["mid_hip"] == "CHip" and b25["neck"] == "Neck" and b25["left_small_toe"] == "LSmallToe" and b25["right_big_toe"] == "RBigToe"
+    assert (
+        b25["mid_hip"] == "CHip"
+        and b25["neck"] == "Neck"
+        and b25["left_small_toe"] == "LSmallToe"
+        and b25["right_big_toe"] == "RBigToe"
+    )
     b25b = dict(zip(BODY25B.names, opensim_marker_names(BODY25B.names, "body25b")))
     assert b25b["upper_neck"] == "Neck" and b25b["head_top"] == "Head"
     assert dict(zip(HALPE26.names, opensim_marker_names(HALPE26.names, "halpe26")))["mid_hip"] == "Hip"
     assert opensim_marker_names(COCO17.names, "coco17")[:2] == ["Nose", "LEye"]
 
 
-@pytest.mark.parametrize("marker_file", ["Markers_BlazePose.xml", "Markers_Body25.xml", "Markers_Body25b.xml", "Markers_Halpe26.xml", "Markers_Coco17.xml"])
+@pytest.mark.parametrize(
+    "marker_file",
+    ["Markers_BlazePose.xml", "Markers_Body25.xml", "Markers_Body25b.xml", "Markers_Halpe26.xml", "Markers_Coco17.xml"],
+)
 def test_every_shipped_marker_is_a_keypoint_name(marker_file):
     """Each marker of mvcap's shipped OpenSim marker sets is named as the TRC names the keypoint it sits on."""
     import xml.etree.ElementTree as ET
@@ -140,7 +154,10 @@ def test_every_shipped_marker_is_a_keypoint_name(marker_file):
     assert markers and set(markers) - computed <= names
 
 
-@pytest.mark.parametrize("marker_file", ["Markers_BlazePose.xml", "Markers_Body25.xml", "Markers_Body25b.xml", "Markers_Halpe26.xml", "Markers_Coco17.xml"])
+@pytest.mark.parametrize(
+    "marker_file",
+    ["Markers_BlazePose.xml", "Markers_Body25.xml", "Markers_Body25b.xml", "Markers_Halpe26.xml", "Markers_Coco17.xml"],
+)
 def test_shipped_marker_sets_are_left_right_mirrors(marker_file):
     """Every L marker has its R twin on the mirrored body at the mirrored place (z flipped), which caught
     Pose2Sim's Markers_Coco17.xml putting RHip at the knee's location."""
@@ -149,7 +166,10 @@ def test_shipped_marker_sets_are_left_right_mirrors(marker_file):
     from mvcap.opensim.assets import ASSETS
 
     markers = {
-        m.get("name"): (m.findtext("socket_parent_frame").strip(), np.array(m.findtext("location").split(), dtype=float))
+        m.get("name"): (
+            m.findtext("socket_parent_frame").strip(),
+            np.array(m.findtext("location").split(), dtype=float),
+        )
         for m in ET.parse(ASSETS / marker_file).iter("Marker")
     }
     twins = [(n, "R" + n[1:]) for n in markers if n.startswith("L") and "R" + n[1:] in markers]

@@ -35,7 +35,9 @@ def test_noise_free_2d_converges_to_the_truth(body_model):
 
 @pytest.mark.slow
 def test_realistic_noise_stays_within_targets(body_model):
-    cap = make_capture(body_model, ring_rig(), T=16, noise=DetectorNoise(px=3.0, miss_rate=0.05, swap_rate=0.01), seed=1)
+    cap = make_capture(
+        body_model, ring_rig(), T=16, noise=DetectorNoise(px=3.0, miss_rate=0.05, swap_rate=0.01), seed=1
+    )
     res, m = _fit(body_model, cap)
     assert m["mpjpe"] < 0.025 and m["pa_mpjpe"] < 0.018, (m["mpjpe"], m["pa_mpjpe"])
 
@@ -87,9 +89,17 @@ def test_smooth_params_keeps_rotations_valid_and_reports_jitter(body_model):
 
     cap = make_capture(body_model, ring_rig(), T=20)
     p = cap.params
-    noisy = type(p)(p.global_orient + 0.02 * np.random.default_rng(1).normal(size=p.global_orient.shape), p.body_pose, p.betas, p.transl)
+    noisy = type(p)(
+        p.global_orient + 0.02 * np.random.default_rng(1).normal(size=p.global_orient.shape),
+        p.body_pose,
+        p.betas,
+        p.transl,
+    )
     sm = smooth_params(noisy, 30.0, "butterworth")
-    assert np.abs(sm.global_orient - p.global_orient)[4:-4].mean() < np.abs(noisy.global_orient - p.global_orient)[4:-4].mean()
+    assert (
+        np.abs(sm.global_orient - p.global_orient)[4:-4].mean()
+        < np.abs(noisy.global_orient - p.global_orient)[4:-4].mean()
+    )
     diff = np.abs(sm.body_pose - p.body_pose)[4:-4]  # smooth input passes nearly unchanged (edges aside;
     assert diff.mean() < 2e-3 and diff.max() < 0.03  # the knee kink of the gait is rounded off)
 
@@ -163,7 +173,8 @@ def test_keypoint_calibration_learns_a_detectors_placement_and_stays_off_without
     p = cap.params
     with torch.no_grad():
         kp, _, rot = body_model.keypoints_joints_rotations(
-            f(p.global_orient), f(p.body_pose), f(np.repeat(p.betas[None], 24, 0)), f(p.transl), BLAZEPOSE33)
+            f(p.global_orient), f(p.body_pose), f(np.repeat(p.betas[None], 24, 0)), f(p.transl), BLAZEPOSE33
+        )
     fit0 = fit_sequence(body_model, rig, cap.detections, triangulate_sequence(rig, cap.detections), load_pose_prior())
     bones = fit0.calibration.bones
     assert not fit0.calibration.applied  # the body model's own keypoints: nothing to calibrate
@@ -176,12 +187,20 @@ def test_keypoint_calibration_learns_a_detectors_placement_and_stays_off_without
         dets[cam.name] = Detections(d.camera, obs, d.box, d.present, d.keypoint_set, d.times)
     tri = triangulate_sequence(rig, dets)
     on = fit_sequence(body_model, rig, dets, tri, load_pose_prior())
-    off = fit_sequence(body_model, rig, dets, tri, load_pose_prior(), SequenceFitSettings(RefineConfig(calibrate_keypoints=False)))
+    off = fit_sequence(
+        body_model, rig, dets, tri, load_pose_prior(), SequenceFitSettings(RefineConfig(calibrate_keypoints=False))
+    )
     assert on.calibration.applied
     hips = [BLAZEPOSE33.index("left_hip"), BLAZEPOSE33.index("right_hip")]
-    assert (on.calibration.offsets[hips, 1] > 0.015).all()  # raised, as the detector has them (the prior shrinks it: 0.022 of 0.04)
-    err_on = np.linalg.norm(calibrated_keypoints(body_model, on.params, BLAZEPOSE33, on.calibration) - detector, axis=-1)[:, hips]
-    err_off = np.linalg.norm(calibrated_keypoints(body_model, off.params, BLAZEPOSE33, off.calibration) - detector, axis=-1)[:, hips]
+    assert (
+        on.calibration.offsets[hips, 1] > 0.015
+    ).all()  # raised, as the detector has them (the prior shrinks it: 0.022 of 0.04)
+    err_on = np.linalg.norm(
+        calibrated_keypoints(body_model, on.params, BLAZEPOSE33, on.calibration) - detector, axis=-1
+    )[:, hips]
+    err_off = np.linalg.norm(
+        calibrated_keypoints(body_model, off.params, BLAZEPOSE33, off.calibration) - detector, axis=-1
+    )[:, hips]
     assert err_on.mean() < 0.01 < err_off.mean()
     res = make_result(body_model, on.params, on.valid, on.reproj_error_px, tri, 30.0, "+z", on.calibration)
     assert list(res.segment_names)[:2] == ["pelvis_width", "thigh"] and res.keypoint_bones[hips[0]] == "left_hip"
@@ -206,7 +225,9 @@ def test_a_frame_with_one_hip_hidden_everywhere_is_still_fitted(body_model):
     tri = triangulate_sequence(rig, dets)
     fit = fit_sequence(body_model, rig, dets, tri, load_pose_prior())
     assert fit.valid.all()
-    m = evaluate_joints(make_result(body_model, fit.params, fit.valid, fit.reproj_error_px, tri, 30.0, "+z").joints, cap.joints)
+    m = evaluate_joints(
+        make_result(body_model, fit.params, fit.valid, fit.reproj_error_px, tri, 30.0, "+z").joints, cap.joints
+    )
     assert m["mpjpe"] < 0.03
 
 
@@ -233,12 +254,23 @@ def test_a_long_sequence_is_fitted_in_windows_as_well_as_at_once(body_model):
     assert fw.valid.all() and np.isfinite(fw.reproj_error_px).all()
     assert mw["mpjpe"] < ma["mpjpe"] + 0.003 and mw["pa_mpjpe"] < ma["pa_mpjpe"] + 0.003, (mw, ma)
     joints = body_joints(body_model, fw.params)
-    acc = np.linalg.norm(joints[2:] - 2 * joints[1:-1] + joints[:-2], axis=-1).max(-1) * 30.0**2  # (T-2,) m/s², worst joint
+    acc = (
+        np.linalg.norm(joints[2:] - 2 * joints[1:-1] + joints[:-2], axis=-1).max(-1) * 30.0**2
+    )  # (T-2,) m/s², worst joint
     seams = [s - 1 for s in (30, 40, 60, 70)]  # where a window's blend starts or ends
     assert acc[seams].max() < 2.0 * np.percentile(acc, 95), (acc[seams], np.percentile(acc, 95))
     # no longer than one window: exactly the whole-sequence fit
     short = make_capture(body_model, rig, T=12, noise=DetectorNoise(px=2.0), seed=3)
     tri = triangulate_sequence(rig, short.detections)
-    a = fit_sequence(body_model, rig, short.detections, tri, load_pose_prior(), SequenceFitSettings(replace(whole, window_frames=12, window_overlap=3)))
+    a = fit_sequence(
+        body_model,
+        rig,
+        short.detections,
+        tri,
+        load_pose_prior(),
+        SequenceFitSettings(replace(whole, window_frames=12, window_overlap=3)),
+    )
     b = fit_sequence(body_model, rig, short.detections, tri, load_pose_prior(), SequenceFitSettings(whole))
-    assert np.array_equal(a.params.poses, b.params.poses) and np.array_equal(a.reproj_error_px, b.reproj_error_px, equal_nan=True)
+    assert np.array_equal(a.params.poses, b.params.poses) and np.array_equal(
+        a.reproj_error_px, b.reproj_error_px, equal_nan=True
+    )

@@ -7,7 +7,14 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from mvcap.fit.anchor import AnchorEvidence, anchor_weights, informative_keypoints, joint_evidence, keypoint_evidence, provided_keypoints
+from mvcap.fit.anchor import (
+    AnchorEvidence,
+    anchor_weights,
+    informative_keypoints,
+    joint_evidence,
+    keypoint_evidence,
+    provided_keypoints,
+)
 from mvcap.skeletons import SMPL24, SMPL24_PARENTS
 
 
@@ -86,8 +93,18 @@ def test_the_anchor_holds_a_limb_no_camera_sees():
 
     free = fit_sequence(body, rig, dets, tri, JointLimitPrior(), SequenceFitSettings(cfg))
     sigma = np.full((8, 24), 0.02)
-    anchored = fit_sequence(body, rig, dets, tri, JointLimitPrior(), SequenceFitSettings(cfg), FitStart(cap.params, sigma))
-    off = fit_sequence(body, rig, dets, tri, JointLimitPrior(), SequenceFitSettings(replace(cfg, w_anchor=0.0)), FitStart(cap.params, sigma))
+    anchored = fit_sequence(
+        body, rig, dets, tri, JointLimitPrior(), SequenceFitSettings(cfg), FitStart(cap.params, sigma)
+    )
+    off = fit_sequence(
+        body,
+        rig,
+        dets,
+        tri,
+        JointLimitPrior(),
+        SequenceFitSettings(replace(cfg, w_anchor=0.0)),
+        FitStart(cap.params, sigma),
+    )
     # measured: 133 mm free, 34 mm anchored (the rest is the fitted shape's leg length), 42 mm without the anchor
     assert leg_error(anchored) < 0.045  # metres
     assert leg_error(anchored) < 0.4 * leg_error(free)
@@ -126,7 +143,9 @@ def test_gate_rejects_a_hidden_leg_placed_on_the_other_leg_and_keeps_an_agreeing
     provided = np.ones(len(kset.names), bool)
     seen = AnchorEvidence(evidence, bones, available, provided)
     rng = np.random.default_rng(0)
-    rotate = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])  # the estimate in another heading: aligned first
+    rotate = np.array(
+        [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]
+    )  # the estimate in another heading: aligned first
     agreeing = (cap.keypoints + rng.normal(0, 0.01, cap.keypoints.shape)) @ rotate.T + [0.3, -0.2, 0.0]
     gate = gate_estimate(agreeing, tri, seen, kset.flip_permutation, 30.0)
     assert gate.keep.all(), gate.record()
@@ -134,15 +153,19 @@ def test_gate_rejects_a_hidden_leg_placed_on_the_other_leg_and_keeps_an_agreeing
     np.testing.assert_allclose(gate.align[0], rotate.T, atol=0.02)
 
     on_other = cap.keypoints.copy()
-    on_other[span, left] = cap.keypoints[span][:, kset.flip_permutation[left]]  # the hidden left leg drawn on the right one
+    on_other[span, left] = cap.keypoints[span][
+        :, kset.flip_permutation[left]
+    ]  # the hidden left leg drawn on the right one
     gate = gate_estimate(on_other @ rotate.T, tri, seen, kset.flip_permutation, 30.0)
     leg = [SMPL24.index(n) for n in ("left_hip", "left_knee", "left_ankle", "left_foot")]
     assert not gate.keep[span][:, leg].any(), gate.record()
     assert gate.mirrored[span][:, left[:2]].all()  # the knee and the ankle lie on the seen right ones
     assert gate.keep[:, [SMPL24.index("right_hip"), SMPL24.index("right_knee"), SMPL24.index("left_shoulder")]].all()
-    assert not gate.keep[span, SMPL24.index("pelvis")].any()  # weak only by the refused knee: no anchor of the root there
+    assert not gate.keep[
+        span, SMPL24.index("pelvis")
+    ].any()  # weak only by the refused knee: no anchor of the root there
     assert not gate.keep[span, SMPL24.index("spine1")].any() and gate.keep[: span.start, SMPL24.index("spine1")].all()
-    assert gate.keep[: span.start].all() and gate.keep[span.stop:].all()  # where the leg is seen nothing is refused
+    assert gate.keep[: span.start].all() and gate.keep[span.stop :].all()  # where the leg is seen nothing is refused
     record = gate.record(np.ones_like(gate.keep))
     assert record["keypoint_frames_on_other_side"] >= 20 and record["frames_gated"] == span.stop - span.start
 
@@ -159,8 +182,12 @@ def test_gate_rejects_an_estimate_off_the_seen_track_or_off_the_visible_body():
     jumped[inside, left] += [0.0, 0.0, 0.7]  # 70 cm from where the leg was seen 5 frames before: that frame is refused
     gate = gate_estimate(jumped, tri, seen, kset.flip_permutation, 30.0)
     assert gate.jumped[inside, left].all() and not gate.keep[inside, SMPL24.index("left_hip")]
-    assert gate.keep[:inside].all() and gate.keep[inside + 1:].all()
-    jumped[span.start, left] += [0.0, 0.0, 0.5]  # at the run's first frame: the estimate lost the leg, the whole run is refused
+    assert gate.keep[:inside].all() and gate.keep[inside + 1 :].all()
+    jumped[span.start, left] += [
+        0.0,
+        0.0,
+        0.5,
+    ]  # at the run's first frame: the estimate lost the leg, the whole run is refused
     gate = gate_estimate(jumped, tri, seen, kset.flip_permutation, 30.0)
     assert gate.jumped[span][:, left].all() and not gate.keep[span, SMPL24.index("left_hip")].any()
     sigma = np.full((len(evidence), 24), 0.05)
@@ -217,7 +244,9 @@ def test_a_leg_hidden_for_a_second_is_no_worse_with_the_shipped_estimator_than_w
     body = BodyModel.load()
     rig = ring_rig(4, size=(1920, 1080), f=1400.0)
     T, span = 40, slice(10, 30)
-    cap = make_capture(body, rig, T=T, fps=20.0, motion="gait", keypoint_set="body25b", noise=DetectorNoise(px=3.0), seed=0)
+    cap = make_capture(
+        body, rig, T=T, fps=20.0, motion="gait", keypoint_set="body25b", noise=DetectorNoise(px=3.0), seed=0
+    )
     kset = get_keypoint_set("body25b")
     hidden = [kset.index(n) for n in ("left_knee", "left_ankle", "left_big_toe", "left_small_toe", "left_heel")]
     dets = hide_keypoints(cap.detections, span, hidden)
@@ -231,8 +260,19 @@ def test_a_leg_hidden_for_a_second_is_no_worse_with_the_shipped_estimator_than_w
         return float(np.linalg.norm(body_joints(body, params)[span][:, leg] - cap.joints[span][:, leg], axis=-1).mean())
 
     none = fit_sequence(body, rig, dets, tri, JointLimitPrior(), SequenceFitSettings(cfg, fps=20.0))
-    default = fit_sequence(body, rig, dets, tri, JointLimitPrior(), SequenceFitSettings(cfg, fps=20.0), FitStart(estimate.params, estimate.joint_sigma))
+    default = fit_sequence(
+        body,
+        rig,
+        dets,
+        tri,
+        JointLimitPrior(),
+        SequenceFitSettings(cfg, fps=20.0),
+        FitStart(estimate.params, estimate.joint_sigma),
+    )
     assert none.estimator_gate is None
-    assert leg_error(default.params) <= leg_error(none.params) + 0.002, (leg_error(default.params), leg_error(none.params))
+    assert leg_error(default.params) <= leg_error(none.params) + 0.002, (
+        leg_error(default.params),
+        leg_error(none.params),
+    )
     gate = default.estimator_gate
     assert gate["frames_gated"] >= 15 and gate["joint_frames_gated"] >= 4 * 15, gate

@@ -11,7 +11,15 @@ import numpy as np
 import pytest
 
 from realdata import pose2sim_demo
-from mvcap.fit.evidence import MIN_UNSEEN_FRAMES, joint_evidence, long_runs, pose_source, smpl_joint_of, unseen_joints, unseen_keypoints
+from mvcap.fit.evidence import (
+    MIN_UNSEEN_FRAMES,
+    joint_evidence,
+    long_runs,
+    pose_source,
+    smpl_joint_of,
+    unseen_joints,
+    unseen_keypoints,
+)
 from mvcap.skeletons import BODY25, SMPL24
 from conftest import run_cli
 
@@ -23,7 +31,11 @@ LEG_JOINTS = ("left_knee", "left_ankle", "left_foot")
 
 def test_keypoint_names_mark_smpl_joints():
     assert [smpl_joint_of(n) for n in LEG] == ["left_knee", "left_ankle", "left_foot", "left_foot", "left_foot"]
-    assert smpl_joint_of("right_foot_index") == "right_foot" and smpl_joint_of("nose") == "head" and smpl_joint_of("mid_hip") == "pelvis"
+    assert (
+        smpl_joint_of("right_foot_index") == "right_foot"
+        and smpl_joint_of("nose") == "head"
+        and smpl_joint_of("mid_hip") == "pelvis"
+    )
     assert smpl_joint_of("left_pinky") == "left_hand" and smpl_joint_of("upper_neck") == "neck"
 
 
@@ -32,7 +44,7 @@ def test_only_runs_of_the_bound_count_and_never_given_keypoints_are_not_unseen()
     kp = np.ones((T, K, 4))
     ki, kn, kt = BODY25.names.index("left_knee"), BODY25.names.index("right_knee"), BODY25.names.index("left_big_toe")
     kp[10:22, ki, 3] = 0  # 12 frames: unseen
-    kp[3:3 + MIN_UNSEEN_FRAMES - 1, kn, 3] = 0  # one frame short of the bound: bridged, not unseen
+    kp[3 : 3 + MIN_UNSEEN_FRAMES - 1, kn, 3] = 0  # one frame short of the bound: bridged, not unseen
     kp[:, kt, 3] = 0  # never given
     valid = np.ones(T, bool)
     u = unseen_keypoints(kp, valid)
@@ -41,7 +53,10 @@ def test_only_runs_of_the_bound_count_and_never_given_keypoints_are_not_unseen()
     assert np.flatnonzero(j.any(0)).tolist() == [SMPL24.names.index("left_knee")]
     ev = joint_evidence(kp, valid, BODY25.names)
     assert ev.dtype == np.float32 and ev.shape == (T, 24)
-    assert np.isnan(ev[10:22, SMPL24.names.index("left_knee")]).all() and np.isnan(ev[3:7, SMPL24.names.index("right_knee")]).all()
+    assert (
+        np.isnan(ev[10:22, SMPL24.names.index("left_knee")]).all()
+        and np.isnan(ev[3:7, SMPL24.names.index("right_knee")]).all()
+    )
     assert np.isfinite(ev[:, SMPL24.names.index("left_foot")]).all()  # its small toe and heel are still seen
     assert long_runs(np.array([1, 1, 0, 1, 1, 1, 1, 1], bool)).tolist() == [False] * 3 + [True] * 5
 
@@ -52,8 +67,13 @@ def test_pose_source_from_the_fit_record():
     assert pose_source({"init": "estimator", "fitted": False})[0] == "estimator"  # --estimator-only
     gate = {"joint_frames_weak": 144, "joint_frames_gated": 0}
     assert pose_source({"init": "estimator", "fitted": True, "estimator_gate": gate})[0] == "estimator"
-    assert pose_source({"init": "estimator", "fitted": True, "estimator_gate": dict(gate, joint_frames_gated=144)})[0] == "prior"
-    source, why = pose_source({"init": "estimator", "fitted": True, "estimator_gate": dict(gate, joint_frames_gated=48)})
+    assert (
+        pose_source({"init": "estimator", "fitted": True, "estimator_gate": dict(gate, joint_frames_gated=144)})[0]
+        == "prior"
+    )
+    source, why = pose_source(
+        {"init": "estimator", "fitted": True, "estimator_gate": dict(gate, joint_frames_gated=48)}
+    )
     assert source == "mixed" and "48 of 144" in why
 
 
@@ -86,19 +106,45 @@ def test_a_hidden_leg_is_reported_shaded_and_marked_in_every_export(hidden_leg_r
 
     root = hidden_leg_run
     run = root / "run"
-    code, _, err = run_cli(["run", "--calib", root / "rig.yaml", "--keypoints", root / "keypoints", "--fps", FPS, "-o", run,
-                            "--estimator", "none", "--export", "npz,trc,c3d"], capsys)
+    code, _, err = run_cli(
+        [
+            "run",
+            "--calib",
+            root / "rig.yaml",
+            "--keypoints",
+            root / "keypoints",
+            "--fps",
+            FPS,
+            "-o",
+            run,
+            "--estimator",
+            "none",
+            "--export",
+            "npz,trc,c3d",
+        ],
+        capsys,
+    )
     assert code == 0, err
     # the run log says it
-    assert re.search(r"warning: left knee, left ankle, left foot unseen \(no 2D in two views\) in frames 10–21 \(0\.40 s\): pose from prior", err), err
+    assert re.search(
+        r"warning: left knee, left ankle, left foot unseen \(no 2D in two views\) in frames 10–21 \(0\.40 s\): pose from prior",
+        err,
+    ), err
 
     q = json.loads((run / "quality.json").read_text())
     un = q["unseen"]
     assert un["min_frames"] == MIN_UNSEEN_FRAMES and un["pose_source"] == "prior"
     assert {j["joint"] for j in un["joints"]} == set(LEG_JOINTS)
     for j in un["joints"]:
-        assert j["ranges"] == [{"frames": [10, 21], "start_s": pytest.approx(10 / FPS), "end_s": pytest.approx(21 / FPS), "n_frames": 12,
-                                "duration_s": pytest.approx(0.4)}], j
+        assert j["ranges"] == [
+            {
+                "frames": [10, 21],
+                "start_s": pytest.approx(10 / FPS),
+                "end_s": pytest.approx(21 / FPS),
+                "n_frames": 12,
+                "duration_s": pytest.approx(0.4),
+            }
+        ], j
         assert j["pose_source"] == "prior"
     assert {k["keypoint"] for k in un["keypoints"]} == set(LEG)
     assert {k["marker"] for k in un["keypoints"]} == {"LKnee", "LAnkle", "LBigToe", "LSmallToe", "LHeel"}
@@ -107,7 +153,9 @@ def test_a_hidden_leg_is_reported_shaded_and_marked_in_every_export(hidden_leg_r
 
     html = (run / "report.html").read_text()
     bands = re.findall(r'<rect class="band"[^>]*><title>unseen: pose guessed: ([\d.]+) to ([\d.]+)</title>', html)
-    assert len(bands) == 3  # the hip, knee and ankle plots (the left knee, ankle and foot); not the shoulders and elbows
+    assert (
+        len(bands) == 3
+    )  # the hip, knee and ankle plots (the left knee, ankle and foot); not the shoulders and elbows
     for a, b in bands:
         assert float(a) == pytest.approx(9.5 / FPS, abs=1e-3) and float(b) == pytest.approx(21.5 / FPS, abs=1e-3)
     assert html.count(">unseen: pose guessed</text>") == 3  # the legend
@@ -133,7 +181,11 @@ def test_a_hidden_leg_is_reported_shaded_and_marked_in_every_export(hidden_leg_r
     assert ev.shape == (T, 24) and ev.dtype == np.float32
     leg = [SMPL24.names.index(j) for j in LEG_JOINTS]
     assert np.isnan(ev[HIDDEN][:, leg]).all()
-    assert np.isfinite(np.delete(ev, leg, axis=1)).all() and np.isfinite(ev[:10][:, leg]).all() and np.isfinite(ev[22:][:, leg]).all()
+    assert (
+        np.isfinite(np.delete(ev, leg, axis=1)).all()
+        and np.isfinite(ev[:10][:, leg]).all()
+        and np.isfinite(ev[22:][:, leg]).all()
+    )
 
 
 @pytest.mark.slow
@@ -146,18 +198,42 @@ def test_mvcap_opensim_leaves_unseen_markers_out_of_ik(hidden_leg_run, capsys):
 
     root = hidden_leg_run
     run = root / "run_os"
-    code, _, err = run_cli(["run", "--calib", root / "rig.yaml", "--keypoints", root / "keypoints", "--fps", FPS, "-o", run,
-                            "--estimator", "none", "--export", "npz"], capsys)
+    code, _, err = run_cli(
+        [
+            "run",
+            "--calib",
+            root / "rig.yaml",
+            "--keypoints",
+            root / "keypoints",
+            "--fps",
+            FPS,
+            "-o",
+            run,
+            "--estimator",
+            "none",
+            "--export",
+            "npz",
+        ],
+        capsys,
+    )
     assert code == 0, err
     code, stdout, err = run_cli(["opensim", run, "--max-gap", "1.0", "--json"], capsys)
     assert code == 0, err
     summary = json.loads(stdout)
     unseen = summary["gaps"]["unseen_markers"]
     assert unseen["min_frames"] == MIN_UNSEEN_FRAMES
-    assert {m["marker"] for m in unseen["markers"]} == {"LKnee", "LAnkle", "LBigToe", "LSmallToe", "LHeel"} & model_marker_names("body25")
+    assert {m["marker"] for m in unseen["markers"]} == {
+        "LKnee",
+        "LAnkle",
+        "LBigToe",
+        "LSmallToe",
+        "LHeel",
+    } & model_marker_names("body25")
     assert {"LKnee", "LAnkle"} <= {m["marker"] for m in unseen["markers"]}
     for m in unseen["markers"]:
-        assert m["frames"] == 12 and m["ranges_s"] == [[pytest.approx(10 / FPS, abs=1e-5), pytest.approx(21 / FPS, abs=1e-5)]]
+        assert m["frames"] == 12 and m["ranges_s"] == [
+            [pytest.approx(10 / FPS, abs=1e-5), pytest.approx(21 / FPS, abs=1e-5)]
+        ]
     assert "left out of IK in those frames" in err and any("left out of IK" in w for w in summary["warnings"])
     trc = read_trc(run / "opensim" / "markers.trc")
     cols = [trc.marker_names.index(m["marker"]) for m in unseen["markers"]]
@@ -183,19 +259,43 @@ def test_real_clip_with_the_left_leg_hidden_for_a_second_names_it(tmp_path, caps
 
     openpose = data_root() / "pose2sim-openpose-7b11028"
     if not openpose.is_dir():
-        pytest.skip(f"the demo's OpenPose BODY_25B JSON is not in {openpose} (bench/bench_hidden_limbs.py --real --from-git CLONE)")
+        pytest.skip(
+            f"the demo's OpenPose BODY_25B JSON is not in {openpose} (bench/bench_hidden_limbs.py --real --from-git CLONE)"
+        )
     assert WINDOW == (20, 80)
     kset = get_keypoint_set("body_25b")
     blank(openpose, tmp_path / "kp", [kset.index(n) for n in HIDDEN_LEG], WINDOW)
     run = tmp_path / "run"
-    code, _, err = run_cli(["run", "--keypoints", tmp_path / "kp", "--keypoint-set", "body_25b", "--fps", "60", "--calib",
-                            demo / "calibration" / "Calib.qca.txt", "-o", run, "--estimator", "none", "--export", "npz,c3d"], capsys)
+    code, _, err = run_cli(
+        [
+            "run",
+            "--keypoints",
+            tmp_path / "kp",
+            "--keypoint-set",
+            "body_25b",
+            "--fps",
+            "60",
+            "--calib",
+            demo / "calibration" / "Calib.qca.txt",
+            "-o",
+            run,
+            "--estimator",
+            "none",
+            "--export",
+            "npz,c3d",
+        ],
+        capsys,
+    )
     assert code == 0, err
-    assert "left knee, left ankle, left foot unseen (no 2D in two views) in frames 20–79 (1.00 s): pose from prior" in err, err
+    assert (
+        "left knee, left ankle, left foot unseen (no 2D in two views) in frames 20–79 (1.00 s): pose from prior" in err
+    ), err
     un = json.loads((run / "quality.json").read_text())["unseen"]
     leg = {j["joint"]: j for j in un["joints"] if j["joint"] in LEG_JOINTS}
     assert set(leg) == set(LEG_JOINTS)
-    assert all([r["frames"] for r in j["ranges"]] == [[20, 79]] and j["pose_source"] == "prior" for j in leg.values()), leg
+    assert all(
+        [r["frames"] for r in j["ranges"]] == [[20, 79]] and j["pose_source"] == "prior" for j in leg.values()
+    ), leg
     assert not any(j["joint"].startswith("left_") and j["joint"] not in LEG_JOINTS for j in un["joints"]), un["joints"]
     html = (run / "report.html").read_text()
     assert len(re.findall(r'<rect class="band"[^>]*><title>unseen: pose guessed: 0\.325 to 1\.325</title>', html)) == 3

@@ -21,7 +21,11 @@ def crossing_people(n: int, T: int) -> np.ndarray:
     """(n, T, K, 3): n walkers; person 0 walks +x, person 1 walks -x 0.35 m beside it (their paths cross
     at t = T/2, shoulders nearly touching), person 2 walks across both along y."""
     s = np.linspace(0, 1, T)
-    paths = [np.stack([-1.5 + 3 * s, 0 * s], -1), np.stack([1.5 - 3 * s, 0.35 + 0 * s], -1), np.stack([0.5 + 0 * s, -1.8 + 3.2 * s], -1)]
+    paths = [
+        np.stack([-1.5 + 3 * s, 0 * s], -1),
+        np.stack([1.5 - 3 * s, 0.35 + 0 * s], -1),
+        np.stack([0.5 + 0 * s, -1.8 + 3.2 * s], -1),
+    ]
     out = []
     for i in range(n):
         body = walking_body(T, FPS, seed=i)
@@ -141,8 +145,23 @@ def test_mvcap_run_on_openpose_json_with_two_people(tmp_path, capsys):
 
     def run(out, *extra):
         with pytest.raises(SystemExit) as exc:
-            entry(["run", "--keypoints", str(root), "--calib", str(tmp_path / "rig.yaml"), "--fps", str(FPS), "-o", str(out),
-                   "--export", "npz", "--no-refine", *extra])
+            entry(
+                [
+                    "run",
+                    "--keypoints",
+                    str(root),
+                    "--calib",
+                    str(tmp_path / "rig.yaml"),
+                    "--fps",
+                    str(FPS),
+                    "-o",
+                    str(out),
+                    "--export",
+                    "npz",
+                    "--no-refine",
+                    *extra,
+                ]
+            )
         err = capsys.readouterr().err
         assert exc.value.code == 0, err
         return json.loads((out / "run.json").read_text())["stages"]["detect"], load_smpl_npz(out / "smpl.npz")
@@ -152,7 +171,9 @@ def test_mvcap_run_on_openpose_json_with_two_people(tmp_path, capsys):
         names = list(res.keypoint_names)
         hips = [names.index("left_hip"), names.index("right_hip")]
         fitted = res.model_keypoints[:, hips].mean(1)  # (T, 3)
-        true = people3d[:, :, [get_keypoint_set("body25").index(n) for n in ("left_hip", "right_hip")]].mean(2)  # (2, T, 3)
+        true = people3d[:, :, [get_keypoint_set("body25").index(n) for n in ("left_hip", "right_hip")]].mean(
+            2
+        )  # (2, T, 3)
         return set(np.argmin(np.linalg.norm(true - fitted[None], axis=-1), 0).tolist())
 
     detect, res = run(tmp_path / "auto")
@@ -165,5 +186,19 @@ def test_mvcap_run_on_openpose_json_with_two_people(tmp_path, capsys):
     assert detect["person"] == {"rule": "--person", "requested": str(other), "chosen": other}
     assert who(res) == {1} and np.nanmedian(res.reproj_error_px) < 5.0
     with pytest.raises(SystemExit) as exc:
-        entry(["run", "--keypoints", str(root), "--calib", str(tmp_path / "rig.yaml"), "--fps", str(FPS), "-o", str(tmp_path / "x"), "--person", "7"])
+        entry(
+            [
+                "run",
+                "--keypoints",
+                str(root),
+                "--calib",
+                str(tmp_path / "rig.yaml"),
+                "--fps",
+                str(FPS),
+                "-o",
+                str(tmp_path / "x"),
+                "--person",
+                "7",
+            ]
+        )
     assert exc.value.code == 2 and "--person 7: no such person" in capsys.readouterr().err

@@ -144,7 +144,16 @@ def test_save_load_roundtrip(tmp_path, ring4_rig):
     out = tri.triangulate_sequence(ring4_rig, project_detections(ring4_rig, P, keypoint_set="blazepose33"))
     out.save(tmp_path / "triangulation.npz")
     back = tri.Triangulation.load(tmp_path / "triangulation.npz")
-    for k in ("pelvis", "pelvis_valid", "keypoints3d", "reproj_error_px", "views_used", "flags", "swapped", "frame_times"):
+    for k in (
+        "pelvis",
+        "pelvis_valid",
+        "keypoints3d",
+        "reproj_error_px",
+        "views_used",
+        "flags",
+        "swapped",
+        "frame_times",
+    ):
         np.testing.assert_array_equal(getattr(back, k), getattr(out, k))
     assert list(back.camera_names) == ring4_rig.names and back.keypoint_set == "blazepose33"
     with np.load(tmp_path / "triangulation.npz") as z:
@@ -223,6 +232,8 @@ def test_a_hip_unseen_in_every_view_gets_a_pelvis_from_the_other_hip_and_the_tru
     li = BLAZEPOSE33.index("left_hip")
     truth = 0.5 * (P[:, li] + P[:, ri])
     assert out.pelvis_valid.all()
-    assert (out.flags[8:22] & tri.FLAG_PELVIS_FROM_TRUNK).all() and not (out.flags[:8] & tri.FLAG_PELVIS_FROM_TRUNK).any()
+    assert (out.flags[8:22] & tri.FLAG_PELVIS_FROM_TRUNK).all() and not (
+        out.flags[:8] & tri.FLAG_PELVIS_FROM_TRUNK
+    ).any()
     assert np.linalg.norm(out.pelvis[8:22] - truth[8:22], axis=1).max() < 0.03
     assert np.isnan(out.keypoints3d[8:22, ri, :3]).all()  # the hip itself is not invented

@@ -82,7 +82,9 @@ def test_fingerprint_reuses_hash_until_file_changes(tmp_path):
     assert r2["sha256"] != r1["sha256"] and r2["size"] == 4
 
 
-@pytest.mark.parametrize("text, ok", [("0", True), ("12", True), ("²", False), ("٣", False), ("1²", False), ("", False), ("-1", False)])
+@pytest.mark.parametrize(
+    "text, ok", [("0", True), ("12", True), ("²", False), ("٣", False), ("1²", False), ("", False), ("-1", False)]
+)
 def test_a_person_id_is_ascii_digits(text, ok):
     """issue 26: str.isdigit took '²' (and Arabic-Indic digits), which then failed int() inside the run."""
     from mvcap.io.rundir import is_person_choice, is_person_id
@@ -93,7 +95,10 @@ def test_a_person_id_is_ascii_digits(text, ok):
 def test_person_superscript_exits_2(tmp_path, capsys):
     from conftest import run_cli
 
-    code, _, err = run_cli(["run", "--calib", tmp_path / "rig.yaml", "--keypoints", tmp_path, "--person", "²", "-o", tmp_path / "o"], capsys)
+    code, _, err = run_cli(
+        ["run", "--calib", tmp_path / "rig.yaml", "--keypoints", tmp_path, "--person", "²", "-o", tmp_path / "o"],
+        capsys,
+    )
     assert code == 2 and "--person ²" in err and "a whole number" in err and not (tmp_path / "o").exists()
 
 
@@ -121,7 +126,11 @@ def test_export_bookkeeping_is_the_run_dirs(tmp_path):
     run.record_export("keypoints.trc", "fit-1")
     names = ["smpl.npz", "keypoints.trc", "body.glb"]
     assert run.remove_stale_exports("fit-1", names, keep=[]) == ["body.glb"]
-    assert (run.path / "keypoints.trc").is_file() and (run.path / "smpl.npz").is_file() and not (run.path / "body.glb").exists()
+    assert (
+        (run.path / "keypoints.trc").is_file()
+        and (run.path / "smpl.npz").is_file()
+        and not (run.path / "body.glb").exists()
+    )
     assert json.loads((run.path / "run.json").read_text())["exports"] == {"keypoints.trc": {"fit_key": "fit-1"}}
     assert run.remove_stale_exports("fit-2", names, keep=[]) == ["keypoints.trc"]
     assert json.loads((run.path / "run.json").read_text())["exports"] == {} and run.export_names() == []

@@ -45,7 +45,9 @@ def test_truncated_file_yields_good_frames_and_reports_fault(tmp_path, ext, code
     reader = VideoReader(bad)
     frames = list(reader)
     assert 0 < len(frames) < 30
-    assert reader.fault is not None and f"bad.{ext}" in reader.fault and f"after frame {len(frames) - 1}" in reader.fault
+    assert (
+        reader.fault is not None and f"bad.{ext}" in reader.fault and f"after frame {len(frames) - 1}" in reader.fault
+    )
 
 
 def test_not_a_video_is_a_clean_error(tmp_path):
@@ -57,7 +59,9 @@ def test_not_a_video_is_a_clean_error(tmp_path):
         probe(tmp_path / "missing.mp4")
 
 
-def _video_with_longer_audio(path, n_frames: int = 10, fps: int = 25, audio_s: float = 1.0, vcodec: str = "libx264") -> None:
+def _video_with_longer_audio(
+    path, n_frames: int = 10, fps: int = 25, audio_s: float = 1.0, vcodec: str = "libx264"
+) -> None:
     """A video stream of n_frames beside an AAC track that lasts longer (the container's duration is the audio's)."""
     import av
 
@@ -68,13 +72,17 @@ def _video_with_longer_audio(path, n_frames: int = 10, fps: int = 25, audio_s: f
         a = out.add_stream("aac", rate=44100)
         a.layout = "mono"
         for _ in range(n_frames):
-            for p in v.encode(av.VideoFrame.from_ndarray(rng.integers(0, 255, (48, 64, 3), dtype=np.uint8), format="rgb24")):
+            for p in v.encode(
+                av.VideoFrame.from_ndarray(rng.integers(0, 255, (48, 64, 3), dtype=np.uint8), format="rgb24")
+            ):
                 out.mux(p)
         for p in v.encode():
             out.mux(p)
         samples = int(audio_s * 44100)
         for s in range(0, samples, 1024):
-            frame = av.AudioFrame.from_ndarray(np.zeros((1, min(1024, samples - s)), np.float32), format="fltp", layout="mono")
+            frame = av.AudioFrame.from_ndarray(
+                np.zeros((1, min(1024, samples - s)), np.float32), format="fltp", layout="mono"
+            )
             frame.sample_rate, frame.pts = 44100, s
             for p in a.encode(frame):
                 out.mux(p)
@@ -120,7 +128,9 @@ def test_mp4_whose_index_is_missing_says_it_looks_truncated(tmp_path):
         v = out.add_stream("libx264", rate=25)
         v.width, v.height, v.pix_fmt = 64, 48, "yuv420p"
         for _ in range(20):
-            for pk in v.encode(av.VideoFrame.from_ndarray(rng.integers(0, 255, (48, 64, 3), dtype=np.uint8), format="rgb24")):
+            for pk in v.encode(
+                av.VideoFrame.from_ndarray(rng.integers(0, 255, (48, 64, 3), dtype=np.uint8), format="rgb24")
+            ):
                 out.mux(pk)
         for pk in v.encode():
             out.mux(pk)

@@ -41,7 +41,11 @@ def test_segment_lengths_and_scale_factors():
     generic = {("LHip", "LKnee"): 0.4, ("RHip", "RKnee"): 0.4}
     bodies, per = scale_factors(root, subject, generic)
     assert per["thigh"] == pytest.approx((0.5 / 0.4 + 0.55 / 0.4) / 2)
-    assert bodies == {"femur_r": per["thigh"], "femur_l": per["thigh"], "head": per["thigh"]}  # no Nose/Neck: the median factor
+    assert bodies == {
+        "femur_r": per["thigh"],
+        "femur_l": per["thigh"],
+        "head": per["thigh"],
+    }  # no Nose/Neck: the median factor
 
 
 def test_a_measurement_that_scales_no_body_is_not_listed():
@@ -94,14 +98,18 @@ def test_output_folder_problem(tmp_path):
     assert "symbolic link" in output_folder_problem(tmp_path / "link", run)
     ours = run / "opensim"
     (ours / "joint_angles.mot").write_text("")
-    (ours / "summary.json").write_text(json.dumps({"tool": "mvcap opensim", "written": ["joint_angles.mot", "summary.json"]}))
+    (ours / "summary.json").write_text(
+        json.dumps({"tool": "mvcap opensim", "written": ["joint_angles.mot", "summary.json"]})
+    )
     assert output_folder_problem(ours, run) is None
     (ours / "notes.txt").write_text("mine")
     assert "notes.txt, which mvcap did not write" in output_folder_problem(ours, run)
     earlier = tmp_path / "earlier"  # an earlier version's output: its summary.json had no "tool"
     earlier.mkdir()
     (earlier / "ik_setup.xml").write_text("")
-    (earlier / "summary.json").write_text(json.dumps({"smpl_sha256": "0", "scale_factors": {}, "marker_error_rms_m": {}}))
+    (earlier / "summary.json").write_text(
+        json.dumps({"smpl_sha256": "0", "scale_factors": {}, "marker_error_rms_m": {}})
+    )
     assert output_folder_problem(earlier, run) is None
 
 
@@ -134,7 +142,9 @@ def test_storage_reader(tmp_path):
     from mvcap.export.mot import read_storage
 
     p = tmp_path / "a.mot"
-    p.write_text("Coordinates\nversion=1\nnRows=2\nnColumns=3\ninDegrees=yes\nendheader\ntime\tknee_angle_r\tpelvis_tx\n0\t10.5\t0.1\n0.1\t12\t0.2\n")
+    p.write_text(
+        "Coordinates\nversion=1\nnRows=2\nnColumns=3\ninDegrees=yes\nendheader\ntime\tknee_angle_r\tpelvis_tx\n0\t10.5\t0.1\n0.1\t12\t0.2\n"
+    )
     s = read_storage(p)
     assert s.in_degrees and s.labels == ("knee_angle_r", "pelvis_tx")
     np.testing.assert_allclose(s.column("knee_angle_r"), [10.5, 12])
@@ -151,8 +161,18 @@ def sample_run(tmp_path_factory):
     """`mvcap run` on the bundled sample, every lab export asked for."""
     out = tmp_path_factory.mktemp("synth4") / "trial"
     with pytest.raises(SystemExit) as exc:
-        entry(["run", *map(str, sorted(SAMPLE.glob("*.mp4"))), "--calib", str(SAMPLE / "rig.yaml"), "-o", str(out),
-               "--export", "npz,glb,trc,bvh,c3d,amass"])
+        entry(
+            [
+                "run",
+                *map(str, sorted(SAMPLE.glob("*.mp4"))),
+                "--calib",
+                str(SAMPLE / "rig.yaml"),
+                "-o",
+                str(out),
+                "--export",
+                "npz,glb,trc,bvh,c3d,amass",
+            ]
+        )
     assert exc.value.code == 0
     return out
 
@@ -171,10 +191,21 @@ def test_mvcap_opensim_on_the_bundled_sample(sample_run, capsys, tmp_path, monke
     summary = json.loads(stdout)  # stdout holds only the JSON, although OpenSim logs to stdout
     assert summary["warnings"] == [] and summary["mass_kg"] == 65.0 and 1.4 < summary["stature_m"] < 2.1
     assert all(0.7 < f < 1.4 for f in summary["scale_factors"].values())
-    assert summary["keypoint_set"] == "blazepose33" and "head" not in summary["scale_factors"]  # the setup's head measurement scales no body
+    assert (
+        summary["keypoint_set"] == "blazepose33" and "head" not in summary["scale_factors"]
+    )  # the setup's head measurement scales no body
     assert summary["gaps"]["left_out"] == [] and summary["gaps"]["interpolated"] == []
     out = run / "opensim"
-    for name in ("model_scaled.osim", "model_generic.osim", "joint_angles.mot", "marker_errors.sto", "markers.trc", "scaling_setup.xml", "ik_setup.xml", "summary.json"):
+    for name in (
+        "model_scaled.osim",
+        "model_generic.osim",
+        "joint_angles.mot",
+        "marker_errors.sto",
+        "markers.trc",
+        "scaling_setup.xml",
+        "ik_setup.xml",
+        "summary.json",
+    ):
         assert (out / name).is_file(), name
     # OpenSim opens what it wrote: the scaled model (with mvcap's marker set) and the motion
     model = osim.Model(str(out / "model_scaled.osim"))
@@ -196,9 +227,16 @@ def test_mvcap_opensim_on_the_bundled_sample(sample_run, capsys, tmp_path, monke
     worst = read_storage(out / "marker_errors.sto").column("marker_error_max")
     printed = re.search(r"max median ([\d.]+) mm, largest ([\d.]+) mm", err)
     assert printed, err
-    assert float(printed[2]) == pytest.approx(1000 * worst.max(), abs=0.051) and float(printed[1]) == pytest.approx(1000 * np.median(worst), abs=0.051)
-    assert summary["marker_error_max_m"]["max"] == pytest.approx(worst.max()) and worst.max() > summary["marker_error_rms_m"]["max"]
-    assert (out / "opensim.log").is_file() and (had_log or not stray_log.exists())  # OpenSim's log goes to RUN/opensim/, not ./
+    assert float(printed[2]) == pytest.approx(1000 * worst.max(), abs=0.051) and float(printed[1]) == pytest.approx(
+        1000 * np.median(worst), abs=0.051
+    )
+    assert (
+        summary["marker_error_max_m"]["max"] == pytest.approx(worst.max())
+        and worst.max() > summary["marker_error_rms_m"]["max"]
+    )
+    assert (out / "opensim.log").is_file() and (
+        had_log or not stray_log.exists()
+    )  # OpenSim's log goes to RUN/opensim/, not ./
 
     # the folder was made under a hidden name and renamed; its setups' paths are relative to the setup file
     for setup in ("ik_setup.xml", "scaling_setup.xml"):
@@ -281,7 +319,9 @@ def test_opensim_never_deletes_a_folder_it_did_not_make(sample_run, tmp_path, ca
     first = (out / "joint_angles.mot").stat().st_mtime_ns
     code, _, err = run_cli(["opensim", run, "--marker-filter", "none", "-o", out], capsys)
     assert code == 0, err
-    assert (out / "joint_angles.mot").stat().st_mtime_ns != first and not [p for p in tmp_path.iterdir() if p.name.startswith(".osim")]
+    assert (out / "joint_angles.mot").stat().st_mtime_ns != first and not [
+        p for p in tmp_path.iterdir() if p.name.startswith(".osim")
+    ]
     assert _tree(run) == before  # -o elsewhere: the run folder untouched (its report is only rewritten for RUN/opensim)
 
 
@@ -310,14 +350,33 @@ def test_opensim_bad_input_names_the_flag_and_the_fix(sample_run, tmp_path, caps
     for args, words in cases:
         code, _, err = run_cli(["opensim", *args], capsys)
         assert code == 2 and all(w in err for w in words), (args, err)
-    assert not (run / "opensim").exists() or json.loads((run / "opensim" / "summary.json").read_text())["tool"] == "mvcap opensim"
+    assert (
+        not (run / "opensim").exists()
+        or json.loads((run / "opensim" / "summary.json").read_text())["tool"] == "mvcap opensim"
+    )
     # a TRC whose markers the model does not have (another lab's names): OpenSim's IK crashed the process on it (signal 11)
     lines = (run / "keypoints.trc").read_text().splitlines()
     lines[3] = "\t".join(n if n in ("Frame#", "Time", "") else f"lab_{n}" for n in lines[3].split("\t"))
     (tmp_path / "foreign.trc").write_text("\n".join(lines) + "\n")
-    done = subprocess.run([sys.executable, "-m", "mvcap.cli.main", "opensim", str(run), "--trc", str(tmp_path / "foreign.trc"), "-o", str(tmp_path / "o")],
-                          capture_output=True, text=True, timeout=900)
-    assert done.returncode == 2 and "0 of its 33 markers" in done.stderr and "mvcap export RUN --export trc" in done.stderr, done.stderr[-2000:]
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "mvcap.cli.main",
+            "opensim",
+            str(run),
+            "--trc",
+            str(tmp_path / "foreign.trc"),
+            "-o",
+            str(tmp_path / "o"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
+    assert (
+        done.returncode == 2 and "0 of its 33 markers" in done.stderr and "mvcap export RUN --export trc" in done.stderr
+    ), done.stderr[-2000:]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["foreign.trc", "unfinished"]  # no output, no work folder left
 
 
@@ -379,8 +438,22 @@ def test_opensim_on_a_trial_with_gaps(tmp_path, capsys):
         dataclasses.replace(det, present=present, keypoints=kp, box=box).save(tmp_path / "keypoints" / f"{name}.npz")
     save_rig(rig, tmp_path / "rig.yaml")
     run = tmp_path / "run"
-    code, _, err = run_cli(["run", "--calib", tmp_path / "rig.yaml", "--keypoints", tmp_path / "keypoints", "--fps", "30", "-o", run,
-                            "--export", "npz,trc"], capsys)
+    code, _, err = run_cli(
+        [
+            "run",
+            "--calib",
+            tmp_path / "rig.yaml",
+            "--keypoints",
+            tmp_path / "keypoints",
+            "--fps",
+            "30",
+            "-o",
+            run,
+            "--export",
+            "npz,trc",
+        ],
+        capsys,
+    )
     assert code == 0, err
     valid = np.load(run / "smpl.npz")["valid"]
     assert not valid[8:10].any() and not valid[20:32].any() and valid[:8].all() and valid[32:].all()
@@ -388,23 +461,41 @@ def test_opensim_on_a_trial_with_gaps(tmp_path, capsys):
     code, stdout, err = run_cli(["opensim", run, "--json"], capsys)
     assert code == 0, err
     summary = json.loads(stdout)
-    assert summary["gaps"]["interpolated"] == [{"frames": 2, "from_s": pytest.approx(8 / 30, abs=1e-5), "to_s": pytest.approx(9 / 30, abs=1e-5)}]
-    assert summary["gaps"]["left_out"] == [{"frames": 12, "from_s": pytest.approx(20 / 30, abs=1e-5), "to_s": pytest.approx(31 / 30, abs=1e-5)}]
+    assert summary["gaps"]["interpolated"] == [
+        {"frames": 2, "from_s": pytest.approx(8 / 30, abs=1e-5), "to_s": pytest.approx(9 / 30, abs=1e-5)}
+    ]
+    assert summary["gaps"]["left_out"] == [
+        {"frames": 12, "from_s": pytest.approx(20 / 30, abs=1e-5), "to_s": pytest.approx(31 / 30, abs=1e-5)}
+    ]
     assert summary["frames"] == 28 and len(summary["ik_stretches_s"]) == 2
-    assert "interpolated a gap of 2 frame(s)" in err and "warning: 1 gap without markers" in err and "--max-gap 0.2 s" in err, err
+    assert (
+        "interpolated a gap of 2 frame(s)" in err
+        and "warning: 1 gap without markers" in err
+        and "--max-gap 0.2 s" in err
+    ), err
     out = run / "opensim"
     mot = read_storage(out / "joint_angles.mot")
-    np.testing.assert_allclose(mot.time, np.r_[0:20, 32:40] / 30, atol=1e-5)  # the interpolated frames in, the long gap out
+    np.testing.assert_allclose(
+        mot.time, np.r_[0:20, 32:40] / 30, atol=1e-5
+    )  # the interpolated frames in, the long gap out
     assert np.all(np.isfinite(mot.data)) and read_storage(out / "marker_errors.sto").time.size == 28
     assert np.median(read_storage(out / "marker_errors.sto").column("marker_error_RMS")) < 0.05
     trc = read_trc(out / "markers.trc")
     assert np.isnan(trc.positions[20:32]).all() and np.isfinite(trc.positions[8:10]).all()
     assert sorted(p.name for p in (out / "ik_segments").iterdir()) == [
-        "ik_setup_1.xml", "ik_setup_2.xml", "joint_angles_1.mot", "joint_angles_2.mot", "marker_errors_1.sto", "marker_errors_2.sto"]
+        "ik_setup_1.xml",
+        "ik_setup_2.xml",
+        "joint_angles_1.mot",
+        "joint_angles_2.mot",
+        "marker_errors_1.sto",
+        "marker_errors_2.sto",
+    ]
     assert "knee_angle_r" in (run / "report.html").read_text()
 
     # the run's keypoints.trc as it is: nothing interpolated, both gaps left out
-    code, stdout, err = run_cli(["opensim", run, "--trc", run / "keypoints.trc", "-o", run / "opensim_trc", "--json"], capsys)
+    code, stdout, err = run_cli(
+        ["opensim", run, "--trc", run / "keypoints.trc", "-o", run / "opensim_trc", "--json"], capsys
+    )
     assert code == 0, err
     summary = json.loads(stdout)
     assert [g["frames"] for g in summary["gaps"]["left_out"]] == [2, 12] and summary["frames"] == 26
@@ -426,25 +517,57 @@ def test_exports_of_the_bundled_sample_in_independent_readers(sample_run):
     assert y["head"] - y["pelvis"] > 0.4 and y["pelvis"] - y["left_ankle"] > 0.5
     found = _gltf_validator()
     if found is not None:  # the Khronos validator on the run's own body.glb (skipped in test_khronos_... when absent)
-        done = subprocess.run([found[0], "-e", _VALIDATE_JS, str(run / "body.glb")], env=found[1], capture_output=True, text=True, timeout=300)
+        done = subprocess.run(
+            [found[0], "-e", _VALIDATE_JS, str(run / "body.glb")],
+            env=found[1],
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
         assert done.returncode == 0 and json.loads(done.stdout)["errors"] == 0, done.stdout + done.stderr
     # mvcap export --up: another up axis turns the glTF's top node; smpl.npz is never rewritten with it
-    code = subprocess.run([sys.executable, "-m", "mvcap.cli.main", "export", str(run), "--export", "glb", "--up", "+x", "-o", str(run / "x_up.glb")],
-                          capture_output=True, text=True)
+    code = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "mvcap.cli.main",
+            "export",
+            str(run),
+            "--export",
+            "glb",
+            "--up",
+            "+x",
+            "-o",
+            str(run / "x_up.glb"),
+        ],
+        capture_output=True,
+        text=True,
+    )
     assert code.returncode == 0, code.stderr
     gx = trimesh.load(run / "x_up.glb").graph
-    assert abs(gx.get(frame_to="head")[0][1, 3] - gx.get(frame_to="pelvis")[0][1, 3]) < 0.3  # a +z body declared +x no longer stands on Y
-    refused = subprocess.run([sys.executable, "-m", "mvcap.cli.main", "export", str(run), "--export", "npz", "--up", "+x"], capture_output=True, text=True)
+    assert (
+        abs(gx.get(frame_to="head")[0][1, 3] - gx.get(frame_to="pelvis")[0][1, 3]) < 0.3
+    )  # a +z body declared +x no longer stands on Y
+    refused = subprocess.run(
+        [sys.executable, "-m", "mvcap.cli.main", "export", str(run), "--export", "npz", "--up", "+x"],
+        capture_output=True,
+        text=True,
+    )
     assert refused.returncode == 2 and "not smpl.npz" in refused.stderr
     # C3D in both readers
     ezc3d = pytest.importorskip("ezc3d", reason="ezc3d is not installed (pip install 'mvcap[c3d]')")
     e = ezc3d.c3d(str(run / "keypoints.c3d"))
-    assert "LShoulder" in e["parameters"]["POINT"]["LABELS"]["value"] and e["parameters"]["POINT"]["UNITS"]["value"] == ["mm"]
+    assert "LShoulder" in e["parameters"]["POINT"]["LABELS"]["value"] and e["parameters"]["POINT"]["UNITS"][
+        "value"
+    ] == ["mm"]
     assert e["header"]["points"]["frame_rate"] == pytest.approx(float(result["mocap_framerate"]))
     assert np.nanmax(e["data"]["points"][2]) > 1000  # mm, Z-up: a head above a metre
     # AMASS file with smplx-style float32
     amass = np.load(run / "amass.npz")
-    assert amass["poses"].dtype == np.float32 and amass["poses"].shape == (result["poses"].shape[0], 156)  # AMASS's SMPL-H layout
+    assert amass["poses"].dtype == np.float32 and amass["poses"].shape == (
+        result["poses"].shape[0],
+        156,
+    )  # AMASS's SMPL-H layout
     # BVH: the bvh package
     import bvh
 
@@ -480,7 +603,9 @@ def test_khronos_gltf_validator_reports_no_error(tmp_path):
     """The body.glb writer checked by the Khronos validator (npm gltf-validator; CI installs it into ~/.cache/mvcap-node)."""
     found = _gltf_validator()
     if found is None:
-        pytest.skip("node or the npm package gltf-validator is missing: npm install --prefix ~/.cache/mvcap-node gltf-validator")
+        pytest.skip(
+            "node or the npm package gltf-validator is missing: npm install --prefix ~/.cache/mvcap-node gltf-validator"
+        )
     node, env = found
     from motion_fixtures import toy_motion
 
@@ -505,8 +630,19 @@ def test_opensim_ik_on_pose2sim_demo_keypoints_trc(tmp_path, capsys):
 
     demo = pose2sim_demo()
     out = tmp_path / "run"
-    code, _, err = run_cli(["run", *sorted((demo / "videos").glob("*.mp4")), "--calib", demo / "calibration" / "Calib.qca.txt",
-                            "-o", out, "--export", "npz,trc"], capsys)
+    code, _, err = run_cli(
+        [
+            "run",
+            *sorted((demo / "videos").glob("*.mp4")),
+            "--calib",
+            demo / "calibration" / "Calib.qca.txt",
+            "-o",
+            out,
+            "--export",
+            "npz,trc",
+        ],
+        capsys,
+    )
     assert code == 0, err
     up = str(np.load(out / "smpl.npz")["up_axis"])
     args = [] if up != "unknown" else ["--up", "+z"]  # older runs did not find this rig's up axis
@@ -514,7 +650,9 @@ def test_opensim_ik_on_pose2sim_demo_keypoints_trc(tmp_path, capsys):
         assert run_cli(["export", out, "--export", "trc", *args], capsys)[0] == 0
     trc = read_trc(out / "keypoints.trc")
     assert {"Nose", "LShoulder", "RHip", "LBigToe", "LHeel"} <= set(trc.marker_names)
-    assert np.nanmedian(trc.positions[:, trc.marker_names.index("Nose"), 1]) > 1.3  # Y-up, metres: a standing person's nose
+    assert (
+        np.nanmedian(trc.positions[:, trc.marker_names.index("Nose"), 1]) > 1.3
+    )  # Y-up, metres: a standing person's nose
     code, stdout, err = run_cli(["opensim", out, "--trc", out / "keypoints.trc", *args, "--json"], capsys)
     assert code == 0, err
     summary = json.loads(stdout)
@@ -542,8 +680,22 @@ def test_mvcap_opensim_with_openpose_style_sets(keypoint_set, tmp_path, capsys):
         det.save(tmp_path / "keypoints" / f"{name}.npz")
     save_rig(rig, tmp_path / "rig.yaml")
     out = tmp_path / "run"
-    code, _, err = run_cli(["run", "--calib", tmp_path / "rig.yaml", "--keypoints", tmp_path / "keypoints", "--fps", "30",
-                            "-o", out, "--export", "npz,trc"], capsys)
+    code, _, err = run_cli(
+        [
+            "run",
+            "--calib",
+            tmp_path / "rig.yaml",
+            "--keypoints",
+            tmp_path / "keypoints",
+            "--fps",
+            "30",
+            "-o",
+            out,
+            "--export",
+            "npz,trc",
+        ],
+        capsys,
+    )
     assert code == 0, err
     code, stdout, err = run_cli(["opensim", out, "--marker-filter", "none", "--json"], capsys)
     assert code == 0, err

@@ -17,7 +17,9 @@ from mvcap.geometry.mesh import vertex_normals
 from mvcap.render.shading import headlight, part_colors, uniform_colors
 
 
-def camera(size=(320, 240), f=300.0, dist=(0.0, 0.0, 0.0, 0.0, 0.0), center=(3.2, 0.4, 1.1), target=(0.0, 0.0, 0.9)) -> Camera:
+def camera(
+    size=(320, 240), f=300.0, dist=(0.0, 0.0, 0.0, 0.0, 0.0), center=(3.2, 0.4, 1.1), target=(0.0, 0.0, 0.9)
+) -> Camera:
     R, t = look_at(np.array(center), np.array(target))
     w, h = size
     K = np.array([[f, 0, w / 2 - 0.5], [0, f, h / 2 - 0.5], [0, 0, 1]])
@@ -127,7 +129,9 @@ def test_triangles_behind_the_camera_are_skipped():
 
 def test_strong_distortion_puts_a_straight_line_where_project_does():
     # a thin straight ribbon near the top of a strongly distorted view
-    cam = camera(size=(320, 240), f=220.0, dist=(-0.35, 0.08, 0.0, 0.0, 0.0), center=(0.0, -3.0, 0.0), target=(0.0, 0.0, 0.0))
+    cam = camera(
+        size=(320, 240), f=220.0, dist=(-0.35, 0.08, 0.0, 0.0, 0.0), center=(0.0, -3.0, 0.0), target=(0.0, 0.0, 0.0)
+    )
     n = 60
     x = np.linspace(-1.6, 1.6, n)
     top = np.stack([x, np.zeros(n), np.full(n, 0.93)], 1)
@@ -168,7 +172,13 @@ def test_render_mesh_shades_and_blends(body):
     parts = render_mesh(img, cam, ColoredMesh(verts, faces, normals, part_colors(data.weights)), alpha=1.0)
     assert len(np.unique(parts[mask].reshape(-1, 3), axis=0)) > 20
     with pytest.raises(MvcapInputError):
-        composite(img, rasterize(cam.project(verts), cam.depth(verts), faces, cam.size), faces, uniform_colors(len(verts)), 1.5)
+        composite(
+            img,
+            rasterize(cam.project(verts), cam.depth(verts), faces, cam.size),
+            faces,
+            uniform_colors(len(verts)),
+            1.5,
+        )
 
 
 def test_keypoints_and_mosaic():
@@ -184,7 +194,9 @@ def test_keypoints_and_mosaic():
 
 def test_points_folded_back_by_the_lens_are_not_drawn():
     # k1 = -0.35 alone folds at x/z ~ 0.98: a point at x/z = 1.75 (60 degrees off axis) projects back near the centre
-    cam = camera(size=(320, 240), f=350.0, dist=(-0.35, 0.0, 0.0, 0.0, 0.0), center=(0.0, 0.0, 0.0), target=(0.0, 1.0, 0.0))
+    cam = camera(
+        size=(320, 240), f=350.0, dist=(-0.35, 0.0, 0.0, 0.0, 0.0), center=(0.0, 0.0, 0.0), target=(0.0, 1.0, 0.0)
+    )
     normals, colors, faces = np.tile([0.0, 0.0, 1.0], (3, 1)), uniform_colors(3), np.array([[0, 1, 2]])
     img = np.zeros((240, 320, 3), np.uint8)
 
@@ -203,10 +215,18 @@ def test_points_folded_back_by_the_lens_are_not_drawn():
 
 def test_blend_is_alpha_times_shaded_colour():
     cam = camera(size=(64, 48), f=50.0, center=(0.0, -5.0, 0.0), target=(0.0, 0.0, 0.0))
-    verts = np.array([[-2.0, 0.0, -2.0], [2.0, 0.0, -2.0], [0.0, 0.0, 2.0]])  # faces the camera: shade ~ 1 at the centre
+    verts = np.array(
+        [[-2.0, 0.0, -2.0], [2.0, 0.0, -2.0], [0.0, 0.0, 2.0]]
+    )  # faces the camera: shade ~ 1 at the centre
     normals = np.tile([0.0, -1.0, 0.0], (3, 1))
     img = np.full((48, 64, 3), 100, np.uint8)
-    out = render_mesh(img, cam, ColoredMesh(verts, np.array([[0, 1, 2]]), normals, uniform_colors(3, (1.0, 0.5, 0.0))), alpha=0.5, ambient=0.0)
+    out = render_mesh(
+        img,
+        cam,
+        ColoredMesh(verts, np.array([[0, 1, 2]]), normals, uniform_colors(3, (1.0, 0.5, 0.0))),
+        alpha=0.5,
+        ambient=0.0,
+    )
     c = np.round(cam.project(np.array([[0.0, 0.0, 0.0]]))[0]).astype(int)
     s = headlight(verts, normals, cam.center, ambient=0.0)  # per vertex, interpolated in the image
     shade = 0.25 * s[0] + 0.25 * s[1] + 0.5 * s[2]  # barycentrics of the origin (the triangle is parallel to the image)

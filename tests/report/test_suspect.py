@@ -60,7 +60,17 @@ def test_ratio_rule_above_the_floor():
 @pytest.mark.slow
 def test_mvcap_run_says_a_two_person_fit_is_suspect(tmp_path, capsys):
     out = tmp_path / "run"
-    args = ["run", "--keypoints", str(TWO_PEOPLE), "--calib", str(TWO_PEOPLE / "rig.yaml"), "-o", str(out), "--export", "npz"]
+    args = [
+        "run",
+        "--keypoints",
+        str(TWO_PEOPLE),
+        "--calib",
+        str(TWO_PEOPLE / "rig.yaml"),
+        "-o",
+        str(out),
+        "--export",
+        "npz",
+    ]
     with pytest.raises(SystemExit) as exc:
         entry(args)
     err = capsys.readouterr().err

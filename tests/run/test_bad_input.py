@@ -32,6 +32,7 @@ FPS_ARGS = ["--fps", "30", "--no-refine"]  # imported keypoints at 30 fps; the f
 
 # --- shared inputs, made once per module ------------------------------------------------------------------------
 
+
 @pytest.fixture(scope="module")
 def shared(tmp_path_factory):
     """A synthetic body's 2D keypoints in 4 views (CAM.npz), its rig.yaml, and OpenPose BODY_25 / BODY_25B folders."""
@@ -47,15 +48,28 @@ def shared(tmp_path_factory):
         dets = project_detections(rig, P, keypoint_set=kset)
         write_openpose(root / kset, dets)
         op[kset] = {"dir": root / kset, "points": P, "dets": dets}
-    return {"root": root, "rig": rig, "calib": root / "rig.yaml", "npz": root / "npz", "joints": cap.joints, "op": op, "runs": {}}
+    return {
+        "root": root,
+        "rig": rig,
+        "calib": root / "rig.yaml",
+        "npz": root / "npz",
+        "joints": cap.joints,
+        "op": op,
+        "runs": {},
+    }
 
 
 def tree_digest(folder: Path) -> dict[str, str]:
     """{relative path: sha256} of every file under ``folder``."""
-    return {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted(folder.rglob("*")) if p.is_file()}
+    return {
+        str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(folder.rglob("*"))
+        if p.is_file()
+    }
 
 
 # --- the workspace each case builds its inputs in -----------------------------------------------------------
+
 
 class W:
     """A case's workspace: ``tmp`` (its own folder), the shared capture, helpers that write bad inputs."""
@@ -80,7 +94,17 @@ class W:
 
     # runs
     def run_args(self, calib=None, keypoints=None, out=None, *extra) -> list:
-        return ["run", "--calib", calib or self.s["calib"], "--keypoints", keypoints or self.s["npz"], *FPS_ARGS, "-o", out or self.out, *extra]
+        return [
+            "run",
+            "--calib",
+            calib or self.s["calib"],
+            "--keypoints",
+            keypoints or self.s["npz"],
+            *FPS_ARGS,
+            "-o",
+            out or self.out,
+            *extra,
+        ]
 
     def finished_run(self, exports: str = "npz,glb,trc,bvh") -> Path:
         """A copy of a finished run of the shared capture (made once per module), guarded."""
@@ -104,7 +128,11 @@ class W:
         rng = np.random.default_rng(0)
         for cam in rig:
             p = self.tmp / "videos" / f"{cam.name}.mp4"
-            imgs = [(rng.random((48, 64, 3)) * 255).astype(np.uint8) for _ in range(frames)] if noise else counter_frames(frames)
+            imgs = (
+                [(rng.random((48, 64, 3)) * 255).astype(np.uint8) for _ in range(frames)]
+                if noise
+                else counter_frames(frames)
+            )
             write_video(p, imgs, fps=25)
             paths.append(p)
         calib = self.tmp / "circle.yaml"
@@ -113,6 +141,7 @@ class W:
 
 
 # --- the cases --------------------------------------------------------------------------------------------------
+
 
 def _scaled(k: float):
     return lambda c: c.with_(t=c.t * k)
@@ -199,7 +228,9 @@ def _check_gap(w: W, out: str, err: str) -> None:
     quality = json.loads((w.out / "quality.json").read_text())
     assert quality["cameras"]["cam01"]["missing_frames"] == 5 and quality["cameras"]["cam02"]["missing_frames"] == 0
     warnings = quality["warnings"]
-    assert any("cam01" in x and "4-8" in x for x in warnings) and any("cam03" in x and "no person" in x for x in warnings)
+    assert any("cam01" in x and "4-8" in x for x in warnings) and any(
+        "cam03" in x and "no person" in x for x in warnings
+    )
 
 
 def _truncated_camera(w: W) -> list:
@@ -244,7 +275,9 @@ def _moov_at_end_truncated(w: W) -> list:
         st = out.add_stream("libx264", rate=25)
         st.width, st.height, st.pix_fmt = 64, 48, "yuv420p"
         for _ in range(30):
-            for p in st.encode(av.VideoFrame.from_ndarray((rng.random((48, 64, 3)) * 255).astype(np.uint8), format="rgb24")):
+            for p in st.encode(
+                av.VideoFrame.from_ndarray((rng.random((48, 64, 3)) * 255).astype(np.uint8), format="rgb24")
+            ):
                 out.mux(p)
         for p in st.encode():
             out.mux(p)
@@ -256,11 +289,15 @@ def _moov_at_end_truncated(w: W) -> list:
 def _fewer_exports(w: W) -> list:
     run = w.finished_run()
     w.guarded.clear()  # this one is meant to change the folder
-    code, _, err = call(w.run_args(None, None, run, "--export", "npz"))  # the same fit: its exports are still current, kept
+    code, _, err = call(
+        w.run_args(None, None, run, "--export", "npz")
+    )  # the same fit: its exports are still current, kept
     manifest = json.loads((run / "run.json").read_text())
     assert code == 0 and "fit: unchanged" in err and (run / "body.glb").is_file()
     assert manifest["exports"]["body.glb"]["fit_key"] == manifest["stages"]["fit"]["key"]
-    return w.run_args(None, None, run, "--export", "npz", "--filter", "one-euro")  # a new fit: the old exports would be stale
+    return w.run_args(
+        None, None, run, "--export", "npz", "--filter", "one-euro"
+    )  # a new fit: the old exports would be stale
 
 
 def _check_fewer_exports(w: W, out: str, err: str) -> None:
@@ -306,7 +343,10 @@ def _make_read_only(path: Path) -> None:
     import os
 
     if os.geteuid() == 0:  # root ignores permission bits; the immutable flag stops even root
-        if shutil.which("chattr") is None or subprocess.run(["chattr", "+i", str(path)], capture_output=True).returncode != 0:
+        if (
+            shutil.which("chattr") is None
+            or subprocess.run(["chattr", "+i", str(path)], capture_output=True).returncode != 0
+        ):
             pytest.skip("running as root without chattr +i: cannot make a folder read-only")
     else:
         path.chmod(0o555)
@@ -345,7 +385,12 @@ def _unrelated_captures(w: W) -> list:
 
     run = w.finished_run("npz")
     r = load_smpl_npz(run / "smpl.npz")
-    far = replace(r, trans=r.trans + [1.5, 0.0, 0.0], joints=r.joints + [1.5, 0.0, 0.0], model_keypoints=r.model_keypoints + [1.5, 0.0, 0.0])
+    far = replace(
+        r,
+        trans=r.trans + [1.5, 0.0, 0.0],
+        joints=r.joints + [1.5, 0.0, 0.0],
+        model_keypoints=r.model_keypoints + [1.5, 0.0, 0.0],
+    )
     save_smpl_npz(w.tmp / "other.npz", far)
     return ["eval", run, w.tmp / "other.npz"]
 
@@ -363,46 +408,149 @@ class Case:
 
 CASES = [
     # 1: translations in mm in a file that says metres
-    Case("01-mm-in-a-metre-file", lambda w: w.run_args(_mm_file_saying_m(w)), 2, ("refused", "--units mm", "--no-calib-checks"), nothing_written=True),
+    Case(
+        "01-mm-in-a-metre-file",
+        lambda w: w.run_args(_mm_file_saying_m(w)),
+        2,
+        ("refused", "--units mm", "--no-calib-checks"),
+        nothing_written=True,
+    ),
     Case("01-mm-in-a-metre-file-show", lambda w: ["calib", "show", _mm_file_saying_m(w)], 2, ("--units mm",)),
     Case("01-mm-with-units-accepted", lambda w: ["calib", "show", _mm_file_saying_m(w), "--units", "mm"], 0),
     # 2: a rig 1000 times too small, and the other sanity checks
-    Case("02-rig-1000x-too-small", lambda w: w.run_args(w.rig_yaml(_scaled(1e-3))), 2, ("too close", "--units m"), nothing_written=True),
+    Case(
+        "02-rig-1000x-too-small",
+        lambda w: w.run_args(w.rig_yaml(_scaled(1e-3))),
+        2,
+        ("too close", "--units m"),
+        nothing_written=True,
+    ),
     Case("02-rig-too-small-show", lambda w: ["calib", "show", w.rig_yaml(_scaled(1e-3))], 2, ("too close",)),
-    Case("02-cameras-see-each-others-backs", lambda w: w.run_args(_opengl_axes(w)), 2, ("look away", "OpenGL", "--no-calib-checks"), nothing_written=True),
-    Case("02-focal-length-in-mm", lambda w: w.run_args(_focal_in_mm(w)), 2, ("focal length", "cam01", "1920x1080"), nothing_written=True),
-    Case("02-checks-apply-to-sync", lambda w: ["sync", *w.videos()[0], "--calib", w.rig_yaml(_scaled(1000.0), rig=circle_rig())], 2, ("--units mm",)),
-    Case("02-cameras-swapped-views-disagree", lambda w: w.run_args(_cameras_swapped(w), None, None, "--export", "npz"), 0,
-         ("views disagree", "median reprojection error"), _check_disagree, slow=True),
-    Case("02-no-frame-fits", lambda w: w.run_args(_transposed(w), None, None, "--export", "npz"), 2,
-         ("no frame that at least two views agree on", "No smpl.npz was written"), lambda w, o, e: not (w.out / "smpl.npz").exists() or pytest.fail(), slow=True),
+    Case(
+        "02-cameras-see-each-others-backs",
+        lambda w: w.run_args(_opengl_axes(w)),
+        2,
+        ("look away", "OpenGL", "--no-calib-checks"),
+        nothing_written=True,
+    ),
+    Case(
+        "02-focal-length-in-mm",
+        lambda w: w.run_args(_focal_in_mm(w)),
+        2,
+        ("focal length", "cam01", "1920x1080"),
+        nothing_written=True,
+    ),
+    Case(
+        "02-checks-apply-to-sync",
+        lambda w: ["sync", *w.videos()[0], "--calib", w.rig_yaml(_scaled(1000.0), rig=circle_rig())],
+        2,
+        ("--units mm",),
+    ),
+    Case(
+        "02-cameras-swapped-views-disagree",
+        lambda w: w.run_args(_cameras_swapped(w), None, None, "--export", "npz"),
+        0,
+        ("views disagree", "median reprojection error"),
+        _check_disagree,
+        slow=True,
+    ),
+    Case(
+        "02-no-frame-fits",
+        lambda w: w.run_args(_transposed(w), None, None, "--export", "npz"),
+        2,
+        ("no frame that at least two views agree on", "No smpl.npz was written"),
+        lambda w, o, e: not (w.out / "smpl.npz").exists() or pytest.fail(),
+        slow=True,
+    ),
     # 3: a --keypoint-set that the data contradict
-    Case("03-body25-named-on-body25b", lambda w: w.run_args(None, w.s["op"]["body25b"]["dir"], None, "--keypoint-set", "body25"), 2,
-         ("contradicts", "BODY_25B", "--keypoint-set body25b")),
+    Case(
+        "03-body25-named-on-body25b",
+        lambda w: w.run_args(None, w.s["op"]["body25b"]["dir"], None, "--keypoint-set", "body25"),
+        2,
+        ("contradicts", "BODY_25B", "--keypoint-set body25b"),
+    ),
     # 4: a gap in one camera's OpenPose files (and Pose2Sim's {} person, issue 11): paired by the frame number
-    Case("04-openpose-gap-paired-by-frame-number", _gap_in_one_camera, 0, ("cam01", "no keypoint file for 5 of 12 frames", "without keypoints"), _check_gap, slow=True),
+    Case(
+        "04-openpose-gap-paired-by-frame-number",
+        _gap_in_one_camera,
+        0,
+        ("cam01", "no keypoint file for 5 of 12 frames", "without keypoints"),
+        _check_gap,
+        slow=True,
+    ),
     # 5: one truncated camera among four: the others carry on
     Case("05-one-truncated-camera", _truncated_camera, 0, ("cam03", "ends early"), _check_truncated),
     # 6: a re-run with fewer exports removes the exports of the earlier fit
     Case("06-fewer-exports-on-rerun", _fewer_exports, 0, ("removed", "body.glb"), _check_fewer_exports, slow=True),
     # 7: another trial into an existing run folder
-    Case("07-other-trial-into-a-run-folder", _other_trial, 2, ("holds a run of other inputs", "keypoints differs", "--force"), slow=True),
+    Case(
+        "07-other-trial-into-a-run-folder",
+        _other_trial,
+        2,
+        ("holds a run of other inputs", "keypoints differs", "--force"),
+        slow=True,
+    ),
     # 8: a crafted last.pt does not run its code
-    Case("08-crafted-checkpoint", _crafted_checkpoint, 2, ("refused", "nothing in it was run"), lambda w, o, e: not (w.tmp / "pwned").exists() or pytest.fail("the pickle's code ran"),
-         slow=True),
+    Case(
+        "08-crafted-checkpoint",
+        _crafted_checkpoint,
+        2,
+        ("refused", "nothing in it was run"),
+        lambda w, o, e: not (w.tmp / "pwned").exists() or pytest.fail("the pickle's code ran"),
+        slow=True,
+    ),
     # 9: --units on every command that reads a calibration
-    Case("09-run-accepts-units", lambda w: w.run_args(_mm_file_saying_m(w), None, None, "--units", "mm", "--body-model", w.tmp / "b.pkl"), 2,
-         ("b.pkl",), nothing_written=True),  # past the calibration: the next check (the body model) speaks
-    Case("09-sync-accepts-units", lambda w: ["sync", *w.videos()[0], "--calib", w.rig_yaml(_scaled(1000.0), rig=circle_rig()), "--units", "mm", "-o", w.tmp / "s.npz"], 0),
+    Case(
+        "09-run-accepts-units",
+        lambda w: w.run_args(_mm_file_saying_m(w), None, None, "--units", "mm", "--body-model", w.tmp / "b.pkl"),
+        2,
+        ("b.pkl",),
+        nothing_written=True,
+    ),  # past the calibration: the next check (the body model) speaks
+    Case(
+        "09-sync-accepts-units",
+        lambda w: [
+            "sync",
+            *w.videos()[0],
+            "--calib",
+            w.rig_yaml(_scaled(1000.0), rig=circle_rig()),
+            "--units",
+            "mm",
+            "-o",
+            w.tmp / "s.npz",
+        ],
+        0,
+    ),
     # 10: a read-only output folder
     Case("10-read-only-run-folder", _read_only, 2, ("not writable", "earlier_run"), slow=True),
     # 11: corruption in the middle of a video: a decoding fault per camera and frame
-    Case("11-corrupt-middle-of-a-video", _corrupt_middle, 0, ("cam02", "could not be decoded"), _check_corrupt, slow=True),
+    Case(
+        "11-corrupt-middle-of-a-video", _corrupt_middle, 0, ("cam02", "could not be decoded"), _check_corrupt, slow=True
+    ),
     # 12: found before any stage runs
     Case("12-one-camera", _one_camera, 2, ("at least two",), nothing_written=True),
-    Case("12-mistyped-body-model", lambda w: w.run_args(None, None, None, "--body-model", w.tmp / "SMPL_NEUTAL.pkl"), 2, ("SMPL_NEUTAL.pkl",), nothing_written=True),
-    Case("12-mistyped-estimator", lambda w: w.run_args(None, None, None, "--estimator", w.tmp / "weigths.pt"), 2, ("weigths.pt",), nothing_written=True),
-    Case("12-malicious-body-model", _malicious_body_model, 2, ("SMPL_EVIL.pkl",), lambda w, o, e: not (w.tmp / "pwned").exists() or pytest.fail("ran"), nothing_written=True),
+    Case(
+        "12-mistyped-body-model",
+        lambda w: w.run_args(None, None, None, "--body-model", w.tmp / "SMPL_NEUTAL.pkl"),
+        2,
+        ("SMPL_NEUTAL.pkl",),
+        nothing_written=True,
+    ),
+    Case(
+        "12-mistyped-estimator",
+        lambda w: w.run_args(None, None, None, "--estimator", w.tmp / "weigths.pt"),
+        2,
+        ("weigths.pt",),
+        nothing_written=True,
+    ),
+    Case(
+        "12-malicious-body-model",
+        _malicious_body_model,
+        2,
+        ("SMPL_EVIL.pkl",),
+        lambda w, o, e: not (w.tmp / "pwned").exists() or pytest.fail("ran"),
+        nothing_written=True,
+    ),
     # 13: a damaged smpl.npz is redone, with a note
     Case("13-damaged-smpl-npz", _damaged_result, 0, ("smpl.npz is damaged",), _check_damaged, slow=True),
     # 14: render over videos that are not the run's
@@ -410,15 +558,42 @@ CASES = [
     # 15: an interrupted recording (MP4 index at the end, missing)
     Case("15-mp4-without-index", _moov_at_end_truncated, 2, ("cam01.mp4", "looks truncated")),
     # minor ones
-    Case("m-missing-keypoint-folder", _missing_keypoint_folder, 2, ("unmatched cameras: cam04", "keypoint entries"), nothing_written=True),
-    Case("m-video-not-found", lambda w: ["run", *w.videos()[0][:3], w.tmp / "videos" / "cam9.mp4", "--calib", w.tmp / "circle.yaml"], 2, ("not found", "cam9.mp4")),
+    Case(
+        "m-missing-keypoint-folder",
+        _missing_keypoint_folder,
+        2,
+        ("unmatched cameras: cam04", "keypoint entries"),
+        nothing_written=True,
+    ),
+    Case(
+        "m-video-not-found",
+        lambda w: ["run", *w.videos()[0][:3], w.tmp / "videos" / "cam9.mp4", "--calib", w.tmp / "circle.yaml"],
+        2,
+        ("not found", "cam9.mp4"),
+    ),
     Case("m-eval-given-a-video", lambda w: ["eval", *w.videos(2)[0]], 2, ("is a video", "cam01.mp4")),
     Case("m-eval-unrelated-captures", _unrelated_captures, 0, ("probably different captures",), slow=True),
-    Case("m-json-error-object", lambda w: [*w.run_args(w.tmp / "nope.yaml"), "--json"], 2, ("nope.yaml",),
-         lambda w, o, e: json.loads(o)["ok"] is False and "nope.yaml" in json.loads(o)["error"] or pytest.fail(o)),
-    Case("m-fps-0-with-keypoints", lambda w: [*w.run_args(), "--fps", "0"], 2, ("--fps 0", "positive"), nothing_written=True),
-    Case("m-fps-0-with-videos", lambda w: ["run", *w.videos()[0], "--calib", w.tmp / "circle.yaml", "--fps", "0", "-o", w.out], 2, ("--fps 0", "positive"),
-         nothing_written=True),
+    Case(
+        "m-json-error-object",
+        lambda w: [*w.run_args(w.tmp / "nope.yaml"), "--json"],
+        2,
+        ("nope.yaml",),
+        lambda w, o, e: json.loads(o)["ok"] is False and "nope.yaml" in json.loads(o)["error"] or pytest.fail(o),
+    ),
+    Case(
+        "m-fps-0-with-keypoints",
+        lambda w: [*w.run_args(), "--fps", "0"],
+        2,
+        ("--fps 0", "positive"),
+        nothing_written=True,
+    ),
+    Case(
+        "m-fps-0-with-videos",
+        lambda w: ["run", *w.videos()[0], "--calib", w.tmp / "circle.yaml", "--fps", "0", "-o", w.out],
+        2,
+        ("--fps 0", "positive"),
+        nothing_written=True,
+    ),
 ]
 
 
@@ -459,12 +634,25 @@ def test_ctrl_c_says_so(tmp_path):
     metrics = tmp_path / "t" / "metrics.jsonl"
     with open(log, "w") as fh:  # a file, not a pipe: a child that logs every step never blocks on a full pipe
         proc = subprocess.Popen(
-            [sys.executable, "-c", "from mvcap.cli.main import entry; entry()", "train", str(cfg), "-o", str(tmp_path / "t")],
-            stdout=subprocess.DEVNULL, stderr=fh, text=True, start_new_session=True,  # its own process group, killed below
+            [
+                sys.executable,
+                "-c",
+                "from mvcap.cli.main import entry; entry()",
+                "train",
+                str(cfg),
+                "-o",
+                str(tmp_path / "t"),
+            ],
+            stdout=subprocess.DEVNULL,
+            stderr=fh,
+            text=True,
+            start_new_session=True,  # its own process group, killed below
         )
         try:
-            wait_until(lambda: proc.poll() is not None or (metrics.exists() and len(metrics.read_text().splitlines()) >= 2),
-                       "the training loop to log two steps")
+            wait_until(
+                lambda: proc.poll() is not None or (metrics.exists() and len(metrics.read_text().splitlines()) >= 2),
+                "the training loop to log two steps",
+            )
             assert proc.poll() is None, f"mvcap train ended before it was interrupted: {log.read_text()}"
             proc.send_signal(signal.SIGINT)
             wait_until(lambda: proc.poll() is not None, "mvcap train to stop after SIGINT")

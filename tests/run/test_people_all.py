@@ -53,8 +53,26 @@ def _run(capture, out: Path, *extra: str, code: int = 0):
     root, rig, _ = capture
     videos = [str(root / f"{c}.mp4") for c in rig.names]
     with pytest.raises(SystemExit) as exc:
-        entry(["run", *videos, "--keypoints", str(root / "kp"), "--calib", str(root / "rig.yaml"), "--fps", str(FPS), "-o", str(out),
-               "--export", "npz,trc", "--no-refine", "--person", "all", *extra])
+        entry(
+            [
+                "run",
+                *videos,
+                "--keypoints",
+                str(root / "kp"),
+                "--calib",
+                str(root / "rig.yaml"),
+                "--fps",
+                str(FPS),
+                "-o",
+                str(out),
+                "--export",
+                "npz,trc",
+                "--no-refine",
+                "--person",
+                "all",
+                *extra,
+            ]
+        )
     assert exc.value.code == code
 
 
@@ -79,13 +97,25 @@ def test_every_person_is_written_in_a_folder_of_their_own(two_people_capture, ev
 
     _, _, people3d = two_people_capture
     manifest = json.loads((everyone / "run.json").read_text())
-    assert manifest["people"]["written"] == [0, 1] and manifest["people"]["folders"] == {"0": "people/0", "1": "people/1"}
+    assert manifest["people"]["written"] == [0, 1] and manifest["people"]["folders"] == {
+        "0": "people/0",
+        "1": "people/1",
+    }
     assert manifest["stages"]["detect"]["person"]["requested"] == "all"
     assert sorted(p.name for p in (everyone / "people").iterdir()) == ["0", "1"]  # nothing half-written beside them
     found = set()
     for pid in (0, 1):
         folder = everyone / "people" / str(pid)
-        for name in ("run.json", "sync.npz", "detections/cam01.npz", "triangulation.npz", "smpl.npz", "keypoints.trc", "quality.json", "report.html"):
+        for name in (
+            "run.json",
+            "sync.npz",
+            "detections/cam01.npz",
+            "triangulation.npz",
+            "smpl.npz",
+            "keypoints.trc",
+            "quality.json",
+            "report.html",
+        ):
             assert (folder / name).is_file(), name
         res = load_smpl_npz(folder / "smpl.npz")
         who = _true_person(res, people3d)
@@ -98,7 +128,12 @@ def test_every_person_is_written_in_a_folder_of_their_own(two_people_capture, ev
         assert json.loads((folder / "quality.json").read_text())["status"] == "ok"
     assert found == {0, 1}
     # cam02 missed person 1 for half the clip: that person's detections say so, the other's do not
-    present = {pid: json.loads((everyone / "people" / str(pid) / "run.json").read_text())["stages"]["detect"]["present"]["cam02"] for pid in (0, 1)}
+    present = {
+        pid: json.loads((everyone / "people" / str(pid) / "run.json").read_text())["stages"]["detect"]["present"][
+            "cam02"
+        ]
+        for pid in (0, 1)
+    }
     assert sorted(present.values()) == [T // 2, T]
 
 
@@ -146,9 +181,11 @@ def test_render_draws_every_person_in_their_own_colour(two_people_capture, every
     for pid in (0, 1):
         res = load_smpl_npz(everyone / "people" / str(pid) / "smpl.npz")
         names = list(res.keypoint_names)
-        torso = res.model_keypoints[0, [names.index(n) for n in ("left_hip", "right_hip", "left_shoulder", "right_shoulder")]].mean(0)
+        torso = res.model_keypoints[
+            0, [names.index(n) for n in ("left_hip", "right_hip", "left_shoulder", "right_shoulder")]
+        ].mean(0)
         u, v = np.round(cam.project(torso[None])[0]).astype(int)
-        patch = frame[v - 2:v + 3, u - 2:u + 3].reshape(-1, 3).mean(0)
+        patch = frame[v - 2 : v + 3, u - 2 : u + 3].reshape(-1, 3).mean(0)
         want = 0.4 * 60 + 0.6 * 255 * np.array(person_rgb(pid))  # alpha 0.6 over grey 60, before shading
         hue = lambda c: (c - c.mean()) / (np.linalg.norm(c - c.mean()) + 1e-9)  # noqa: E731
         assert hue(patch) @ hue(want) > 0.9, (pid, patch, want)  # that person's colour, shading aside
@@ -171,8 +208,26 @@ def test_a_person_whose_stages_fail_keeps_the_earlier_result(two_people_capture,
 
     root, rig, _ = two_people_capture
     with pytest.raises(SystemExit) as exc:
-        entry(["run", *[str(root / f"{c}.mp4") for c in rig.names], "--keypoints", str(root / "kp"), "--calib", str(root / "rig.yaml"),
-               "--fps", str(FPS), "-o", str(everyone), "--export", "npz,trc", "--no-refine", "--person", "all", "--force"])
+        entry(
+            [
+                "run",
+                *[str(root / f"{c}.mp4") for c in rig.names],
+                "--keypoints",
+                str(root / "kp"),
+                "--calib",
+                str(root / "rig.yaml"),
+                "--fps",
+                str(FPS),
+                "-o",
+                str(everyone),
+                "--export",
+                "npz,trc",
+                "--no-refine",
+                "--person",
+                "all",
+                "--force",
+            ]
+        )
     assert exc.value.code == 1
     assert _sha(people / "1" / "smpl.npz") == before["1"] and (people / "1" / "report.html").is_file()  # as it was
     assert (people / ".1.partial" / "smpl.npz").is_file()  # the new fit, kept to resume from
@@ -188,8 +243,20 @@ def test_person_all_needs_several_people_per_view(two_people_capture, tmp_path, 
 
     root, rig, _ = two_people_capture
     with pytest.raises(SystemExit) as exc:
-        entry(["run", *[str(root / f"{c}.mp4") for c in rig.names], "--calib", str(root / "rig.yaml"), "-o", str(tmp_path / "x"),
-               "--person", "all", "--max-people", "1"])
+        entry(
+            [
+                "run",
+                *[str(root / f"{c}.mp4") for c in rig.names],
+                "--calib",
+                str(root / "rig.yaml"),
+                "-o",
+                str(tmp_path / "x"),
+                "--person",
+                "all",
+                "--max-people",
+                "1",
+            ]
+        )
     assert exc.value.code == 2 and "--person all" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
 
@@ -204,16 +271,23 @@ def test_batch_runs_a_person_all_trial_one_row_per_person(two_people_capture, tm
 
     root, rig, people3d = two_people_capture
     manifest = tmp_path / "study.csv"
-    manifest.write_text(f"trial,keypoints,calib,fps,person\ntwo,{root / 'kp'},{root / 'rig.yaml'},{FPS},all\n"
-                        f"one,{root / 'kp'},{root / 'rig.yaml'},{FPS},\n")
+    manifest.write_text(
+        f"trial,keypoints,calib,fps,person\ntwo,{root / 'kp'},{root / 'rig.yaml'},{FPS},all\n"
+        f"one,{root / 'kp'},{root / 'rig.yaml'},{FPS},\n"
+    )
     out = tmp_path / "study"
     for status in ("done", "skipped"):
         with pytest.raises(SystemExit) as exc:
             entry(["batch", str(manifest), "-o", str(out), "--export", "npz", "--no-refine", "--threads", "1"])
         assert exc.value.code == 0
         rows = list(csv.DictReader((out / "study.csv").open()))
-        assert [(r["trial"], r["person"], r["status"]) for r in rows[:2]] == [("two", "0", status), ("two", "1", status)]
-        assert rows[2]["trial"] == "one" and rows[2]["person"] in ("0", "1") and rows[2]["status"] == status  # auto: the id it chose
+        assert [(r["trial"], r["person"], r["status"]) for r in rows[:2]] == [
+            ("two", "0", status),
+            ("two", "1", status),
+        ]
+        assert (
+            rows[2]["trial"] == "one" and rows[2]["person"] in ("0", "1") and rows[2]["status"] == status
+        )  # auto: the id it chose
         assert [r["run"] for r in rows] == ["two/people/0/", "two/people/1/", "one/"]
         fitted = {}
         for r in rows:
@@ -235,8 +309,25 @@ def _run_one(capture, out: Path, person: str, code: int = 0):
 
     root, rig, _ = capture
     with pytest.raises(SystemExit) as exc:
-        entry(["run", *[str(root / f"{c}.mp4") for c in rig.names], "--keypoints", str(root / "kp"), "--calib", str(root / "rig.yaml"),
-               "--fps", str(FPS), "-o", str(out), "--export", "npz,trc", "--no-refine", "--person", person])
+        entry(
+            [
+                "run",
+                *[str(root / f"{c}.mp4") for c in rig.names],
+                "--keypoints",
+                str(root / "kp"),
+                "--calib",
+                str(root / "rig.yaml"),
+                "--fps",
+                str(FPS),
+                "-o",
+                str(out),
+                "--export",
+                "npz,trc",
+                "--no-refine",
+                "--person",
+                person,
+            ]
+        )
     assert exc.value.code == code
 
 
@@ -275,7 +366,9 @@ def test_a_run_of_one_person_into_a_person_all_folder_removes_people(two_people_
     assert (out / "smpl.npz").is_file() and manifest["stages"]["fit"]["status"] == "done"
 
 
-def test_person_all_never_removes_or_writes_through_a_linked_people_folder(two_people_capture, everyone, tmp_path, capsys):
+def test_person_all_never_removes_or_writes_through_a_linked_people_folder(
+    two_people_capture, everyone, tmp_path, capsys
+):
     """issue 26: with OUT/people a symbolic link, the clean-up of people not found again rmtree'd a folder of the
     link's target, and the people were written there. Exit 2 naming the link; the target keeps what it held."""
     import shutil

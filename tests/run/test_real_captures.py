@@ -29,8 +29,21 @@ def test_panoptic_body_fitted_within_8_mm_and_no_frame_lost(tmp_path):
     from mvcap.export.smpl_npz import load_smpl_npz
 
     rig_path, kp_dir, gt, conf, fps = panoptic_capture(tmp_path, seed=0)
-    mvcap("run", "--keypoints", str(kp_dir), "--keypoint-set", "body25b", "--fps", str(fps), "--calib", str(rig_path),
-          "-o", str(tmp_path / "run"), "--export", "npz")
+    mvcap(
+        "run",
+        "--keypoints",
+        str(kp_dir),
+        "--keypoint-set",
+        "body25b",
+        "--fps",
+        str(fps),
+        "--calib",
+        str(rig_path),
+        "-o",
+        str(tmp_path / "run"),
+        "--export",
+        "npz",
+    )
     res = load_smpl_npz(tmp_path / "run" / "smpl.npz")
     names = list(PANOPTIC_TO_BODY25B.values())
     limbs = limb_indices(names)
@@ -48,8 +61,25 @@ def test_pose2sim_demo_upright_smooth_and_steady(tmp_path):
     from mvcap.export.smpl_npz import load_smpl_npz
 
     videos = sorted(str(p) for p in (demo / "videos").glob("*.mp4"))
-    out = subprocess.run([sys.executable, "-m", "mvcap.cli.main", "run", *videos, "--calib", str(demo / "calibration" / "Calib.qca.txt"),
-                          "-o", str(tmp_path / "run"), "--export", "npz", "--json", "--strict"], capture_output=True, text=True)
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "mvcap.cli.main",
+            "run",
+            *videos,
+            "--calib",
+            str(demo / "calibration" / "Calib.qca.txt"),
+            "-o",
+            str(tmp_path / "run"),
+            "--export",
+            "npz",
+            "--json",
+            "--strict",
+        ],
+        capture_output=True,
+        text=True,
+    )
     assert out.returncode == 0, out.stderr[-2000:]  # --strict: exit 3 if the result were suspect
     assert json.loads(out.stdout)["status"] == "ok" and "suspect" not in out.stderr
     assert "ends early" not in out.stderr  # cam02's audio track is longer than its video: not a fault
@@ -60,7 +90,9 @@ def test_pose2sim_demo_upright_smooth_and_steady(tmp_path):
     assert bone_length_std_mm(res.model_keypoints, res.keypoint_names) < 5.0
     manifest = json.loads((tmp_path / "run" / "run.json").read_text())
     assert manifest["stages"]["fit"]["up"]["up_axis"] == "+z" and "cues" in manifest["stages"]["fit"]["up"]
-    assert np.nanmedian(res.reproj_error_px[:, 1]) < 20.0  # cam02's swapped frames are fitted with their labels repaired
+    assert (
+        np.nanmedian(res.reproj_error_px[:, 1]) < 20.0
+    )  # cam02's swapped frames are fitted with their labels repaired
 
 
 BOXES = Path(__file__).resolve().parents[1] / "fixtures" / "pose2sim_multi" / "boxes.json"
@@ -75,9 +107,20 @@ def _who(detections, frames_boxes) -> dict:
             if not d.present[int(t)]:
                 continue
             kp = d.keypoints[int(t)]
-            torso = np.median(kp[[11, 12, 23, 24], :2][kp[[11, 12, 23, 24], 2] > 0.3], 0)  # BlazePose shoulders and hips
+            torso = np.median(
+                kp[[11, 12, 23, 24], :2][kp[[11, 12, 23, 24], 2] > 0.3], 0
+            )  # BlazePose shoulders and hips
             inside = {w: b for w, b in boxes.items() if b[0] <= torso[0] <= b[2] and b[1] <= torso[1] <= b[3]}
-            out[(t, cam)] = min(inside, key=lambda w: np.hypot(*(torso - [(inside[w][0] + inside[w][2]) / 2, (inside[w][1] + inside[w][3]) / 2]))) if inside else None
+            out[(t, cam)] = (
+                min(
+                    inside,
+                    key=lambda w: np.hypot(
+                        *(torso - [(inside[w][0] + inside[w][2]) / 2, (inside[w][1] + inside[w][3]) / 2])
+                    ),
+                )
+                if inside
+                else None
+            )
     return out
 
 
@@ -90,8 +133,21 @@ def test_pose2sim_multi_person_demo_each_participant_on_their_own(tmp_path):
 
     videos = sorted(str(p) for p in (demo / "videos").glob("*.mp4"))
     run = tmp_path / "run"
-    cmd = [sys.executable, "-m", "mvcap.cli.main", "run", *videos, "--calib", str(demo / "calibration" / "Calib.qca.txt"), "-o", str(run),
-           "--export", "npz", "--json", "--strict"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "mvcap.cli.main",
+        "run",
+        *videos,
+        "--calib",
+        str(demo / "calibration" / "Calib.qca.txt"),
+        "-o",
+        str(run),
+        "--export",
+        "npz",
+        "--json",
+        "--strict",
+    ]
     out = subprocess.run(cmd, capture_output=True, text=True)
     assert out.returncode == 0, out.stderr[-2000:]  # --strict: 3 if the fit were suspect (it was: 55-180 px, stitched)
     summary = json.loads(out.stdout)
@@ -103,7 +159,9 @@ def test_pose2sim_multi_person_demo_each_participant_on_their_own(tmp_path):
     labels = json.loads(BOXES.read_text())["frames"]
     chosen = detect["person"]["chosen"]
     seen = _who(load_detections(run, ["cam01", "cam02", "cam03", "cam04"]), labels)
-    assert len(seen) >= 10 and set(seen.values()) == {"capped"}, seen  # auto: the man in the cap, in every labelled view
+    assert len(seen) >= 10 and set(seen.values()) == {"capped"}, (
+        seen
+    )  # auto: the man in the cap, in every labelled view
     q = json.loads((run / "quality.json").read_text())
     assert q["median_reproj_error_px"] < 2.0 * q["triangulation"]["median_reproj_error_px"]
     # the other participant, from the same detections (people.npz is reused: only the choice is redone)
@@ -134,8 +192,23 @@ def test_pose2sim_multi_person_demo_everyone_in_their_own_folder_and_colour(tmp_
         videos.append(str(dst))
     calib = demo / "calibration" / "Calib.qca.txt"
     run = tmp_path / "run"
-    cmd = [sys.executable, "-m", "mvcap.cli.main", "run", *videos, "--calib", str(calib), "-o", str(run), "--export", "npz",
-           "--person", "all", "--json", "--strict"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "mvcap.cli.main",
+        "run",
+        *videos,
+        "--calib",
+        str(calib),
+        "-o",
+        str(run),
+        "--export",
+        "npz",
+        "--person",
+        "all",
+        "--json",
+        "--strict",
+    ]
     out = subprocess.run(cmd, capture_output=True, text=True)
     assert out.returncode == 0, out.stderr[-2000:]
     summary = json.loads(out.stdout)
@@ -147,7 +220,9 @@ def test_pose2sim_multi_person_demo_everyone_in_their_own_folder_and_colour(tmp_
         q = json.loads((run / "people" / str(pid) / "quality.json").read_text())
         assert q["status"] == "ok" and summary["people"][str(pid)]["status"] == "ok"
         assert q["median_reproj_error_px"] < 2.0 * q["triangulation"]["median_reproj_error_px"]
-    out = subprocess.run([sys.executable, "-m", "mvcap.cli.main", "render", str(run), "--views", "cam01"], capture_output=True, text=True)
+    out = subprocess.run(
+        [sys.executable, "-m", "mvcap.cli.main", "render", str(run), "--views", "cam01"], capture_output=True, text=True
+    )
     assert out.returncode == 0, out.stderr[-2000:]
     frame = next(iter(iter_frames(run / "overlays" / "cam01.mp4"))).image.astype(float)
     original = next(iter(iter_frames(videos[0]))).image.astype(float)
@@ -155,8 +230,12 @@ def test_pose2sim_multi_person_demo_everyone_in_their_own_folder_and_colour(tmp_
     for pid in participants:
         res = load_smpl_npz(run / "people" / str(pid) / "smpl.npz")
         names = list(res.keypoint_names)
-        torso = res.model_keypoints[0, [names.index(n) for n in ("left_hip", "right_hip", "left_shoulder", "right_shoulder")]].mean(0)
+        torso = res.model_keypoints[
+            0, [names.index(n) for n in ("left_hip", "right_hip", "left_shoulder", "right_shoulder")]
+        ].mean(0)
         u, v = np.round(cam.project(torso[None])[0]).astype(int)
-        tint = (frame[v - 3:v + 4, u - 3:u + 4] - 0.4 * original[v - 3:v + 4, u - 3:u + 4]).reshape(-1, 3).mean(0)  # the mesh's share
+        tint = (
+            (frame[v - 3 : v + 4, u - 3 : u + 4] - 0.4 * original[v - 3 : v + 4, u - 3 : u + 4]).reshape(-1, 3).mean(0)
+        )  # the mesh's share
         want = np.array(person_rgb(pid))
         assert (tint - tint.mean()) @ (want - want.mean()) > 0, (pid, tint, want)  # leaning to that person's colour

@@ -19,7 +19,9 @@ def _capture(offsets, T=240, noise=0.5):
     dets = {}
     for cam, o in zip(rig, offsets):
         P = walking_body(T, times=np.arange(T) / FPS + o, seed=7)
-        dets[cam.name] = project_detections(rig.subset([cam.name]), P, noise=DetectorNoise(px=noise), fps=FPS, seed=hash(cam.name) % 100)[cam.name]
+        dets[cam.name] = project_detections(
+            rig.subset([cam.name]), P, noise=DetectorNoise(px=noise), fps=FPS, seed=hash(cam.name) % 100
+        )[cam.name]
     return rig, dets
 
 

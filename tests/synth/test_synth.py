@@ -18,7 +18,9 @@ SAMPLE = Path(__file__).resolve().parents[2] / "samples" / "synth4"
 
 def test_synth_writes_videos_rig_and_ground_truth(tmp_path, capsys):
     out = tmp_path / "cap"
-    code, stdout, err = run_cli(["synth", out, "--cameras", "3", "--seconds", "0.4", "--size", "192x128", "--seed", "2", "--json"], capsys)
+    code, stdout, err = run_cli(
+        ["synth", out, "--cameras", "3", "--seconds", "0.4", "--size", "192x128", "--seed", "2", "--json"], capsys
+    )
     assert code == 0, err
     summary = json.loads(stdout)
     rig = load_rig(out / "rig.yaml")
@@ -40,7 +42,9 @@ def test_synth_writes_videos_rig_and_ground_truth(tmp_path, capsys):
 def test_synth_bad_options_exit_2(tmp_path, capsys):
     code, _, err = run_cli(["synth", tmp_path / "x", "--size", "big"], capsys)
     assert code == 2 and "WIDTHxHEIGHT" in err
-    code, _, err = run_cli(["synth", tmp_path / "x", "--motion", "dance", "--seconds", "0.4", "--size", "128x96"], capsys)
+    code, _, err = run_cli(
+        ["synth", tmp_path / "x", "--motion", "dance", "--seconds", "0.4", "--size", "128x96"], capsys
+    )
     assert code == 2 and "dance" in err
 
 
@@ -48,7 +52,9 @@ def test_synth_bad_options_exit_2(tmp_path, capsys):
 def test_bundled_sample_end_to_end_with_the_real_detector(tmp_path, capsys):
     """The README's main job: run on samples/synth4, then eval against its ground truth."""
     out = tmp_path / "trial"
-    code, stdout, err = run_cli(["run", *sorted(SAMPLE.glob("*.mp4")), "--calib", SAMPLE / "rig.yaml", "-o", out, "--json"], capsys)
+    code, stdout, err = run_cli(
+        ["run", *sorted(SAMPLE.glob("*.mp4")), "--calib", SAMPLE / "rig.yaml", "-o", out, "--json"], capsys
+    )
     assert code == 0, err
     for name in ("smpl.npz", "body.glb", "report.html", "quality.json"):
         assert (out / name).is_file()
@@ -75,8 +81,11 @@ def readme_sample_figures() -> dict[str, float]:
     import re
 
     text = " ".join((Path(__file__).resolve().parents[2] / "README.md").read_text(encoding="utf-8").split())
-    m = re.search(r"`mvcap eval trial01 samples/synth4/gt_smpl\.npz` gives MPJPE ([\d.]+) mm, PA-MPJPE ([\d.]+) mm and PVE ([\d.]+) mm "
-                  r"\(measured (\d{4}-\d{2}-\d{2})", text)
+    m = re.search(
+        r"`mvcap eval trial01 samples/synth4/gt_smpl\.npz` gives MPJPE ([\d.]+) mm, PA-MPJPE ([\d.]+) mm and PVE ([\d.]+) mm "
+        r"\(measured (\d{4}-\d{2}-\d{2})",
+        text,
+    )
     assert m, "README.md no longer states the bundled sample's MPJPE / PA-MPJPE / PVE in the form this test reads"
     return {"mpjpe": float(m[1]), "pa_mpjpe": float(m[2]), "pve": float(m[3])}
 
@@ -95,18 +104,42 @@ def test_synth_people_crossing_paths_are_told_apart_through_the_cli(tmp_path, ca
     from mvcap.geometry.triangulation import Triangulation
 
     cap = tmp_path / "cap"
-    code, stdout, err = run_cli(["synth", cap, "--people", "2", "--seconds", "3", "--fps", "10", "--size", "160x96", "--no-offsets", "--json"], capsys)
+    code, stdout, err = run_cli(
+        ["synth", cap, "--people", "2", "--seconds", "3", "--fps", "10", "--size", "160x96", "--no-offsets", "--json"],
+        capsys,
+    )
     assert code == 0, err
     assert json.loads(stdout)["people"] == 2
-    truth = np.stack([load_smpl_npz(cap / "people" / str(p) / "gt_smpl.npz").joints[:, 0] for p in (0, 1)])  # (2, T, 3) pelvis
+    truth = np.stack(
+        [load_smpl_npz(cap / "people" / str(p) / "gt_smpl.npz").joints[:, 0] for p in (0, 1)]
+    )  # (2, T, 3) pelvis
     T = truth.shape[1]
     apart = np.linalg.norm(truth[0] - truth[1], axis=-1)
     assert apart.min() < 0.6 and apart[0] > 1.5 and apart[-1] > 1.5  # the paths cross: 0.4 m apart at the closest
-    np.testing.assert_array_equal(load_smpl_npz(cap / "gt_smpl.npz").joints, load_smpl_npz(cap / "people" / "0" / "gt_smpl.npz").joints)
+    np.testing.assert_array_equal(
+        load_smpl_npz(cap / "gt_smpl.npz").joints, load_smpl_npz(cap / "people" / "0" / "gt_smpl.npz").joints
+    )
 
     def run(out, *extra):
-        code, _, err = run_cli(["run", "--calib", cap / "rig.yaml", "--keypoints", cap / "keypoints", "--keypoint-set", "body25", "--fps", "10",
-                                "-o", out, "--until", "triangulate", *extra], capsys)
+        code, _, err = run_cli(
+            [
+                "run",
+                "--calib",
+                cap / "rig.yaml",
+                "--keypoints",
+                cap / "keypoints",
+                "--keypoint-set",
+                "body25",
+                "--fps",
+                "10",
+                "-o",
+                out,
+                "--until",
+                "triangulate",
+                *extra,
+            ],
+            capsys,
+        )
         assert code == 0, err
         detect = json.loads((out / "run.json").read_text())["stages"]["detect"]
         pelvis = Triangulation.load(out / "triangulation.npz").pelvis  # (T, 3)

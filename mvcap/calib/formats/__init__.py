@@ -12,16 +12,31 @@ import importlib
 #: format name -> its module in this package, in the order formats are tried when recognising a file by
 #: content. The modules are imported on first use of ``FORMATS`` (name -> module), so that naming the
 #: formats (the CLI's help) loads none of them.
-_MODULES = {"easymocap": "easymocap", "qualisys": "qualisys", "panoptic": "panoptic", "shelf": "shelf", "toml": "anipose_toml", "rig": "rig_yaml"}
+_MODULES = {
+    "easymocap": "easymocap",
+    "qualisys": "qualisys",
+    "panoptic": "panoptic",
+    "shelf": "shelf",
+    "toml": "anipose_toml",
+    "rig": "rig_yaml",
+}
 FORMAT_NAMES: tuple[str, ...] = tuple(_MODULES)
 #: extra names accepted by --format / --from
 ALIASES = {
-    "yaml": "rig", "rig.yaml": "rig", "mvcap": "rig",
-    "anipose": "toml", "pose2sim": "toml", "freemocap": "toml",
-    "opencv": "easymocap", "intri": "easymocap",
-    "qca": "qualisys", "qtm": "qualisys",
-    "cmu": "panoptic", "json": "panoptic",
-    "campus": "shelf", "voxelpose": "shelf",
+    "yaml": "rig",
+    "rig.yaml": "rig",
+    "mvcap": "rig",
+    "anipose": "toml",
+    "pose2sim": "toml",
+    "freemocap": "toml",
+    "opencv": "easymocap",
+    "intri": "easymocap",
+    "qca": "qualisys",
+    "qtm": "qualisys",
+    "cmu": "panoptic",
+    "json": "panoptic",
+    "campus": "shelf",
+    "voxelpose": "shelf",
 }
 
 __all__ = ["ALIASES", "FORMATS", "FORMAT_NAMES"]

@@ -60,7 +60,9 @@ def read_text(path: str | Path) -> str:
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as e:
-        raise MvcapInputError(f"{p}: not a text file (invalid UTF-8 at byte {e.start}); expected a calibration file") from None
+        raise MvcapInputError(
+            f"{p}: not a text file (invalid UTF-8 at byte {e.start}); expected a calibration file"
+        ) from None
     if "\x00" in text:
         raise MvcapInputError(f"{p}: contains NUL bytes; expected a text calibration file")
     return text.lstrip("\ufeff")
@@ -124,7 +126,9 @@ def integer(value, where: Where, field: str) -> int:
     return int(f)
 
 
-def numbers(value, where: Where, field: str, shape: tuple[int, ...] | None = None, sizes: tuple[int, ...] | None = None) -> np.ndarray:
+def numbers(
+    value, where: Where, field: str, shape: tuple[int, ...] | None = None, sizes: tuple[int, ...] | None = None
+) -> np.ndarray:
     """Nested lists of numbers -> float64 array.
 
     ``shape``: reshape to it (any nesting with the right count is accepted,
@@ -160,7 +164,9 @@ def numbers(value, where: Where, field: str, shape: tuple[int, ...] | None = Non
     return a
 
 
-def required_numbers(mapping, key: str, where: Where, expected: str, shape: tuple[int, ...] | None = None) -> np.ndarray:
+def required_numbers(
+    mapping, key: str, where: Where, expected: str, shape: tuple[int, ...] | None = None
+) -> np.ndarray:
     """The required field ``key`` of ``mapping`` as :func:`numbers` (``expected``: what the message asks for when
     it is missing)."""
     return numbers(require(mapping, key, where, expected), where, key, shape=shape)
@@ -213,9 +219,17 @@ def make_camera(where: Where, **fields) -> Camera:
         raise MvcapInputError(f"{where.source}: {e}") from None
 
 
-def make_rig(where: Where, cameras: list[Camera], format: str, notes: list[str] | tuple[str, ...] = (), intrinsics_only: bool = False) -> Rig:
+def make_rig(
+    where: Where,
+    cameras: list[Camera],
+    format: str,
+    notes: list[str] | tuple[str, ...] = (),
+    intrinsics_only: bool = False,
+) -> Rig:
     try:
-        return Rig(tuple(cameras), source=where.source, format=format, notes=tuple(notes), intrinsics_only=intrinsics_only)
+        return Rig(
+            tuple(cameras), source=where.source, format=format, notes=tuple(notes), intrinsics_only=intrinsics_only
+        )
     except MvcapInputError as e:
         msg = str(e)
         if not msg.startswith(where.source):
@@ -251,6 +265,7 @@ def check_spread(centres_m: list[np.ndarray], where: Where, units: str, why: str
 
 # --- writing helpers -------------------------------------------------------------
 
+
 def fnum(x: float) -> str:
     """Shortest exact text for a float that YAML 1.1, TOML and JSON all read as a float."""
     x = float(x)
@@ -269,22 +284,36 @@ def fnum(x: float) -> str:
     return r
 
 
-def check_writable(rig: Rig, fmt: str, *, fisheye: bool = True, max_dist: int = 14, skew: bool = True, dist_lengths: tuple[int, ...] | None = None) -> None:
+def check_writable(
+    rig: Rig,
+    fmt: str,
+    *,
+    fisheye: bool = True,
+    max_dist: int = 14,
+    skew: bool = True,
+    dist_lengths: tuple[int, ...] | None = None,
+) -> None:
     """Refuse to write what ``fmt`` cannot carry (instead of dropping it silently)."""
     for cam in rig:
         who = f"camera '{cam.name}'"
         if cam.fisheye and not fisheye:
-            raise MvcapInputError(f"{fmt} cannot store fisheye cameras ({who}); write rig.yaml or the anipose TOML instead")
+            raise MvcapInputError(
+                f"{fmt} cannot store fisheye cameras ({who}); write rig.yaml or the anipose TOML instead"
+            )
         if cam.dist.size > max_dist and np.any(cam.dist[max_dist:] != 0):
             raise MvcapInputError(
                 f"{fmt} stores at most {max_dist} distortion coefficients but {who} has {cam.dist.size} "
                 "with non-zero higher terms; write rig.yaml instead"
             )
         if not skew and cam.K[0, 1] != 0:
-            raise MvcapInputError(f"{fmt} cannot store a skewed K ({who} has K[0,1] = {cam.K[0, 1]:g}); write rig.yaml instead")
+            raise MvcapInputError(
+                f"{fmt} cannot store a skewed K ({who} has K[0,1] = {cam.K[0, 1]:g}); write rig.yaml instead"
+            )
 
 
-def write_checked(rig: Rig, path: Path, dumps, fmt: str, *, fisheye: bool = True, max_dist: int = 14, skew: bool = True) -> list[str]:
+def write_checked(
+    rig: Rig, path: Path, dumps, fmt: str, *, fisheye: bool = True, max_dist: int = 14, skew: bool = True
+) -> list[str]:
     """Write the one file of a format: :func:`check_writable` (``fmt``, ``fisheye``, ``max_dist``, ``skew``), then
     ``dumps(rig)`` to ``path`` atomically. Returns the format's :func:`dropped_notes`."""
     from mvcap.io.atomic import atomic_write_text  # at call time, as the writers did: reading a file needs no writer
@@ -302,4 +331,3 @@ def dropped_notes(rig: Rig, fmt: str, *, time_offset: bool = False, video: bool 
     if not video and any(c.video for c in rig):
         notes.append(f"{fmt} cannot store video file names; they were dropped")
     return notes
-

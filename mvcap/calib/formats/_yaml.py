@@ -29,7 +29,9 @@ class _Loader(yaml.SafeLoader):
 
 
 # replace the float resolver (ints keep theirs: int resolution is tried first for plain digits)
-_Loader.yaml_implicit_resolvers = {k: [r for r in v if r[0] != "tag:yaml.org,2002:float"] for k, v in yaml.SafeLoader.yaml_implicit_resolvers.items()}
+_Loader.yaml_implicit_resolvers = {
+    k: [r for r in v if r[0] != "tag:yaml.org,2002:float"] for k, v in yaml.SafeLoader.yaml_implicit_resolvers.items()
+}
 _Loader.add_implicit_resolver("tag:yaml.org,2002:float", _FLOAT_12, list("-+0123456789."))
 # ints must still win for plain digit strings: re-add the int resolver after the float one
 for _first, _resolvers in list(_Loader.yaml_implicit_resolvers.items()):

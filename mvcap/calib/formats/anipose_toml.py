@@ -106,7 +106,9 @@ def read(path: Path, units: str | None = None) -> Rig:
             continue
         w0 = Where(path, f"[{key}]")
         if not isinstance(sec, dict):
-            raise w0.error(f"expected a camera table, got {type_name(sec)} (only [cam_N] tables and [metadata] are expected)")
+            raise w0.error(
+                f"expected a camera table, got {type_name(sec)} (only [cam_N] tables and [metadata] are expected)"
+            )
         raw_name = require(sec, "name", w0, "the camera name")
         is_int = isinstance(raw_name, int) and not isinstance(raw_name, bool)
         name = str(raw_name) if is_int else string(raw_name, w0, "name")

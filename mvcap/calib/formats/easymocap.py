@@ -118,7 +118,9 @@ def read(path: Path, units: str | None = None) -> Rig:
     intri = _load(intri_p)
     extri = intri if extri_p == intri_p else _load(extri_p)
     if extri is intri and not any(str(k).startswith(("T_", "R_", "Rot_")) for k in intri):
-        raise Where(path).error("has intrinsics but no extrinsics (R_x, T_x); expected intri.yml and extri.yml in one folder")
+        raise Where(path).error(
+            "has intrinsics but no extrinsics (R_x, T_x); expected intri.yml and extri.yml in one folder"
+        )
     wi, we = Where(intri_p), Where(extri_p)
     scale, u = scale_for(units, Where(path), "m")
     names = _names(intri, wi)
@@ -127,7 +129,9 @@ def read(path: Path, units: str | None = None) -> Rig:
         ci, ce = wi.cam(n), we.cam(n)
         K = _mat(intri, f"K_{n}", ci, "a 3x3 intrinsic matrix", shape=(3, 3))
         dkey = f"dist_{n}" if f"dist_{n}" in intri or f"D_{n}" not in intri else f"D_{n}"
-        dist = _mat(intri, dkey, ci, "1xN OpenCV distortion coefficients (N = 0, 4, 5, 8, 12 or 14)", sizes=(0, 4, 5, 8, 12, 14))
+        dist = _mat(
+            intri, dkey, ci, "1xN OpenCV distortion coefficients (N = 0, 4, 5, 8, 12 or 14)", sizes=(0, 4, 5, 8, 12, 14)
+        )
         size = []
         for key in (f"W_{n}", f"H_{n}"):
             v = intri.get(key)
@@ -141,7 +145,9 @@ def read(path: Path, units: str | None = None) -> Rig:
             raise ce.error(f"missing R_{n} (Rodrigues vector) and Rot_{n} (3x3 matrix); expected at least one")
         R = axis_angle_to_matrix_np(rvec) if rvec is not None else rot
         if rvec is not None and rot is not None and np.abs(R - rot).max() > 1e-4:
-            raise ce.error(f"R_{n} (Rodrigues) and Rot_{n} (matrix) disagree by {np.abs(R - rot).max():.3g}; expected the same rotation")
+            raise ce.error(
+                f"R_{n} (Rodrigues) and Rot_{n} (matrix) disagree by {np.abs(R - rot).max():.3g}; expected the same rotation"
+            )
         T = _mat(extri, f"T_{n}", ce, "a 3x1 translation in metres", shape=(3,))
         cameras.append(make_camera(wi, name=n, size=tuple(size), K=K, dist=dist, R=R, t=T * scale))
     if extri is not intri:
@@ -149,7 +155,9 @@ def read(path: Path, units: str | None = None) -> Rig:
         if missing:
             notes.append(f"{extri_p.name} lists cameras {missing} that {intri_p.name} lacks; they were ignored")
     if guessed:
-        notes.append(f"no H_x/W_x for {guessed}: image size taken as twice the principal point; check it against the videos")
+        notes.append(
+            f"no H_x/W_x for {guessed}: image size taken as twice the principal point; check it against the videos"
+        )
     if units is None:
         check_spread([c.center for c in cameras], Where(path), u, "EasyMocap files are in metres")
     return make_rig(Where(path), cameras, NAME, notes)
@@ -171,7 +179,17 @@ def dumps(rig: Rig) -> tuple[str, str]:
     intri, extri = list(head), list(head)
     for c in rig:
         intri += _matrix_block(f"K_{c.name}", c.K)
-        intri += _matrix_block(f"dist_{c.name}", c.dist.reshape(1, -1)) if c.dist.size else [f"dist_{c.name}: !!opencv-matrix", "  rows: 1", "  cols: 5", "  dt: d", "  data: [0.0, 0.0, 0.0, 0.0, 0.0]"]
+        intri += (
+            _matrix_block(f"dist_{c.name}", c.dist.reshape(1, -1))
+            if c.dist.size
+            else [
+                f"dist_{c.name}: !!opencv-matrix",
+                "  rows: 1",
+                "  cols: 5",
+                "  dt: d",
+                "  data: [0.0, 0.0, 0.0, 0.0, 0.0]",
+            ]
+        )
         intri += [f"H_{c.name}: {c.height}", f"W_{c.name}: {c.width}"]
         extri += _matrix_block(f"R_{c.name}", matrix_to_axis_angle_np(c.R).reshape(3, 1))
         extri += _matrix_block(f"Rot_{c.name}", c.R)
@@ -187,11 +205,15 @@ def write(rig: Rig, path: Path) -> list[str]:
     check_writable(rig, "EasyMocap intri.yml", fisheye=False)
     for c in rig:
         if not c.name.replace("_", "").replace("-", "").isalnum():
-            raise MvcapInputError(f"EasyMocap keys are built from camera names; camera '{c.name}' has characters that cannot be used (letters, digits, _ and - only)")
+            raise MvcapInputError(
+                f"EasyMocap keys are built from camera names; camera '{c.name}' has characters that cannot be used (letters, digits, _ and - only)"
+            )
     p = Path(path)
     folder = p.parent if p.name in ("intri.yml", "extri.yml") else p
     if folder.exists() and not folder.is_dir():
-        raise MvcapInputError(f"{folder}: exists and is not a folder (EasyMocap output is a folder with intri.yml and extri.yml)")
+        raise MvcapInputError(
+            f"{folder}: exists and is not a folder (EasyMocap output is a folder with intri.yml and extri.yml)"
+        )
     folder.mkdir(parents=True, exist_ok=True)
     intri_text, extri_text = dumps(rig)
     with atomic_path(folder / "intri.yml") as ti, atomic_path(folder / "extri.yml") as te:

@@ -174,7 +174,11 @@ def read(path: Path, units: str | None = None) -> Rig:
             raise w.error(f"image size {width:g}x{height:g} from <fov_video> is implausible (expected positive sizes)")
         K = np.array(
             [
-                [_attr(intr, "focalLengthU", w) / 64, _attr(intr, "skew", w, 0.0) / 64, _attr(intr, "centerPointU", w) / 64 - left],
+                [
+                    _attr(intr, "focalLengthU", w) / 64,
+                    _attr(intr, "skew", w, 0.0) / 64,
+                    _attr(intr, "centerPointU", w) / 64 - left,
+                ],
                 [0.0, _attr(intr, "focalLengthV", w) / 64, _attr(intr, "centerPointV", w) / 64 - top],
                 [0.0, 0.0, 1.0],
             ]
@@ -190,7 +194,9 @@ def read(path: Path, units: str | None = None) -> Rig:
         Q = np.array([[_attr(tr, f"r{i}{j}", w) for j in (1, 2, 3)] for i in (1, 2, 3)])
         centre = np.array([_attr(tr, k, w) for k in "xyz"]) * scale
         R = _FLIP @ Q
-        cam = make_camera(where, name=name, size=(int(round(width)), int(round(height))), K=K, dist=dist, R=R, t=-R @ centre)
+        cam = make_camera(
+            where, name=name, size=(int(round(width)), int(round(height))), K=K, dist=dist, R=R, t=-R @ centre
+        )
         if rot_text != "0":
             try:
                 cam = rotate_image(cam, int(rot_text) // 90)
@@ -201,12 +207,26 @@ def read(path: Path, units: str | None = None) -> Rig:
 
 
 def dumps(rig: Rig) -> str:
-    root = ET.Element("calibration", {"source": "mvcap", "created": "", "qtm-version": "none", "type": "regular", "wandLength": "none"})
+    root = ET.Element(
+        "calibration",
+        {"source": "mvcap", "created": "", "qtm-version": "none", "type": "regular", "wandLength": "none"},
+    )
     ET.SubElement(root, "results", {"std-dev": "0.", "min-max-diff": "0."})
     cams = ET.SubElement(root, "cameras")
     for c in rig:
         w, h = c.size
-        el = ET.SubElement(cams, "camera", {"active": "1", "avg-residual": "0.", "point-count": "0", "serial": c.name, "model": "none", "viewrotation": "0"})
+        el = ET.SubElement(
+            cams,
+            "camera",
+            {
+                "active": "1",
+                "avg-residual": "0.",
+                "point-count": "0",
+                "serial": c.name,
+                "model": "none",
+                "viewrotation": "0",
+            },
+        )
         bounds = {"left": "0", "top": "0", "right": str(w - 1), "bottom": str(h - 1)}
         for tag in ("fov_marker", "fov_marker_max", "fov_video", "fov_video_max"):
             ET.SubElement(el, tag, bounds)
@@ -222,11 +242,20 @@ def dumps(rig: Rig) -> str:
             "intrinsic",
             {
                 "focallength": fnum(K[0, 0] * _PIXEL_MM),
-                "sensorMinU": "0", "sensorMaxU": str(64 * w - 1), "sensorMinV": "0", "sensorMaxV": str(64 * h - 1),
-                "focalLengthU": fnum(K[0, 0] * 64), "focalLengthV": fnum(K[1, 1] * 64),
-                "centerPointU": fnum(K[0, 2] * 64), "centerPointV": fnum(K[1, 2] * 64), "skew": fnum(K[0, 1] * 64),
-                "radialDistortion1": fnum(d[0]), "radialDistortion2": fnum(d[1]), "radialDistortion3": fnum(d[4]),
-                "tangentalDistortion1": fnum(d[2]), "tangentalDistortion2": fnum(d[3]),
+                "sensorMinU": "0",
+                "sensorMaxU": str(64 * w - 1),
+                "sensorMinV": "0",
+                "sensorMaxV": str(64 * h - 1),
+                "focalLengthU": fnum(K[0, 0] * 64),
+                "focalLengthV": fnum(K[1, 1] * 64),
+                "centerPointU": fnum(K[0, 2] * 64),
+                "centerPointV": fnum(K[1, 2] * 64),
+                "skew": fnum(K[0, 1] * 64),
+                "radialDistortion1": fnum(d[0]),
+                "radialDistortion2": fnum(d[1]),
+                "radialDistortion3": fnum(d[4]),
+                "tangentalDistortion1": fnum(d[2]),
+                "tangentalDistortion2": fnum(d[3]),
             },
         )
     ET.indent(root, "  ")

@@ -129,7 +129,9 @@ def read(path: Path, units: str | None = None) -> Rig:
                 video=video,
             )
         )
-    return make_rig(where, cameras, NAME, ([notes] if notes else []) + ([override_note] if override_note else []), intrinsics_only)
+    return make_rig(
+        where, cameras, NAME, ([notes] if notes else []) + ([override_note] if override_note else []), intrinsics_only
+    )
 
 
 def _row(values) -> str:
@@ -143,7 +145,11 @@ def _q(s: str) -> str:
 
 
 def dumps(rig: Rig) -> str:
-    lines = ["# mvcap camera rig: world->camera x_cam = R @ X + t; K in pixels; OpenCV distortion order", "mvcap_rig: 1", "units: m"]
+    lines = [
+        "# mvcap camera rig: world->camera x_cam = R @ X + t; K in pixels; OpenCV distortion order",
+        "mvcap_rig: 1",
+        "units: m",
+    ]
     if rig.notes:
         lines.append("notes: " + _q("; ".join(rig.notes)))
     if rig.intrinsics_only:
@@ -171,4 +177,3 @@ def write(rig: Rig, path: Path) -> list[str]:
 
     atomic_write_text(path, dumps(rig))
     return []
-

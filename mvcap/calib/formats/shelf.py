@@ -76,8 +76,16 @@ def read(path: Path, units: str | None = None) -> Rig:
             layouts.add("voxelpose")
             K = np.array(
                 [
-                    [number(require(c, "fx", w, "the focal length in pixels"), w, "fx"), 0.0, number(require(c, "cx", w, "the principal point x"), w, "cx")],
-                    [0.0, number(require(c, "fy", w, "the focal length in pixels"), w, "fy"), number(require(c, "cy", w, "the principal point y"), w, "cy")],
+                    [
+                        number(require(c, "fx", w, "the focal length in pixels"), w, "fx"),
+                        0.0,
+                        number(require(c, "cx", w, "the principal point x"), w, "cx"),
+                    ],
+                    [
+                        0.0,
+                        number(require(c, "fy", w, "the focal length in pixels"), w, "fy"),
+                        number(require(c, "cy", w, "the principal point y"), w, "cy"),
+                    ],
                     [0.0, 0.0, 1.0],
                 ]
             )
@@ -97,7 +105,9 @@ def read(path: Path, units: str | None = None) -> Rig:
         cameras.append(cam)
         centres.append(cam.center)
     if len(layouts) > 1:
-        raise where.error("mixes the VoxelPose layout (fx, T) and the K/R/t layout; expected one layout for all cameras")
+        raise where.error(
+            "mixes the VoxelPose layout (fx, T) and the K/R/t layout; expected one layout for all cameras"
+        )
     if units is None and layouts == {"k-r-t"}:
         check_spread(centres, where, "m", "this layout does not state its units; metres assumed")
     notes = []
