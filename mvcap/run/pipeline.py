@@ -8,7 +8,7 @@ their cache keys and where their outputs go in the run directory:
 3. ``detect``: 2D keypoints per view (detections/CAM.npz), from the bundled
    detector or imported with ``--keypoints`` (several people: :mod:`mvcap.run.people`);
 4. ``triangulate``: pelvis and keypoints3d (triangulation.npz);
-5. ``fit``: the SMPL body over the whole sequence (smpl.npz; :mod:`mvcap.fit.stage`);
+5. ``fit``: the SMPL body over the whole sequence (smpl.npz; :mod:`mvcap.run.fit`, :mod:`mvcap.fit.stage`);
 6. ``export``: the other files asked for with ``--export`` (body.glb, ...);
 7. ``report``: quality.json and the self-contained report.html.
 
@@ -25,31 +25,18 @@ from typing import Callable
 
 import numpy as np
 
-from mvcap.body.priors import load_pose_prior
 from mvcap.detect.store import DETECTIONS_DIR, Detections, load_detections
 from mvcap.errors import MvcapInputError
-from mvcap.export.axes import normalize_up_axis
 from mvcap.export.folders import run_owner
 from mvcap.export.registry import EXPORT_FILES, EXPORT_FORMATS
-from mvcap.export.smpl_npz import load_smpl_npz, save_smpl_npz
-from mvcap.fit.evidence import unseen_record, unseen_warnings
-from mvcap.fit.refine import evaluation_budget
-from mvcap.fit.stage import (
-    FitStart,
-    SequenceFitSettings,
-    choose_up_axis,
-    estimator_start,
-    fit_sequence,
-    gate_warning,
-    make_result,
-)
+from mvcap.export.smpl_npz import load_smpl_npz
 from mvcap.geometry.triangulation import Triangulation, triangulate_sequence
 from mvcap.io.rundir import PEOPLE_DIR, PERSON_ALL, RunDir, key_of
 from mvcap.io.timeline import SyncTable
 from mvcap.report.html import opensim_is_stale, write_report
-from mvcap.report.suspect import check_fit
 from mvcap.run.config import RunConfig
 from mvcap.run.detect import detect_stage, import_stage
+from mvcap.run.fit import fit_stage
 from mvcap.run.inputs import check_same_trial, record_inputs, validate_run
 from mvcap.run.keys import cache_keys, fingerprints, input_records
 from mvcap.run.people import EVERYONE_DIR, PEOPLE_FILE, drop_other_mode, run_people, seed_person
@@ -73,16 +60,10 @@ class Pipeline:
             log(f"note: {self.inputs.rig.source}: {note}")
         self.run = RunDir.open(config.out)
         self.run.check_inside(self._written())  # no link out of the run folder on the way to what the run writes
-        self.body, self._weights = (
-            checked.body,
-            checked.weights,
-        )  # body: the body model (None when the run stops before the fit)
-        self._estimator = (
-            checked.estimator
-        )  # (network, EstimatorConfig) loaded once by validate_run; None: no estimator
+        self.checked = checked  # the body model (None when the run stops before the fit) and the estimator, loaded once
         self._records = input_records(config, self.run, self.inputs)
         check_same_trial(config, self.run, self._records)
-        self._prints = fingerprints(config, self.run, self._records, self.body, self._weights)
+        self._prints = fingerprints(config, self.run, self._records, checked.body, checked.weights)
         self.keys = cache_keys(config, self._prints)
 
     def _written(self) -> list[str]:
@@ -158,7 +139,8 @@ class Pipeline:
         return Triangulation.load(run.file(out))
 
     def stage_fit(self, dets: dict[str, Detections], tri: Triangulation, fps: float):
-        """The fit stage (smpl.npz): the body over the whole sequence, its up axis and the checks of the result."""
+        """The fit stage (smpl.npz; :func:`mvcap.run.fit.fit_stage`): the body over the whole sequence, its up axis
+        and the checks of the result, logged; returns the fit's SmplResult (reused or new)."""
         key, out, run = self.keys.fit, "smpl.npz", self.run
         if not self._fresh("fit", key, [out]):
             if not tri.pelvis_valid.any():
@@ -168,7 +150,7 @@ class Pipeline:
                     "nothing to fit. The detections and triangulation are kept in the run folder"
                 )
             with run.running("fit", key, [out]) as info:
-                self._fit(dets, tri, fps, info)
+                info.update(fit_stage(run, self.config, self.checked, dets, tri, fps, self.log, self.progress))
             med = info["median_reproj_error_px"]
             self.log(
                 f"fit: {info['valid']}/{info['frames']} frames, median reprojection error {med if med is not None else float('nan'):.2f} px, "
@@ -177,93 +159,6 @@ class Pipeline:
             for w in run.stage("fit").get("warnings", []):
                 self.log(f"warning: {w}")
         return load_smpl_npz(run.file(out))
-
-    def _fit(self, dets: dict[str, Detections], tri: Triangulation, fps: float, info: dict) -> None:
-        """The fit stage's work: smpl.npz written, and ``info`` (run.json's fit stage) filled."""
-        cfg, model = self.config, self.body
-        fs, only = cfg.fit, cfg.estimator.only
-        solver, refine_2d = (replace(fs.solver, iterations_3d=0), False) if only else (fs.solver, fs.refine)
-        prior = load_pose_prior(fs.pose_prior)
-        start, skipped = self._estimator_start(dets, tri) if self._estimator is not None else (None, None)
-        with self.progress("fitting", evaluation_budget(solver, refine_2d, tri.n_frames), "evaluations") as bar:
-            fit = fit_sequence(
-                model,
-                self.inputs.rig,
-                dets,
-                tri,
-                prior,
-                SequenceFitSettings(solver, refine_2d, fs.filter, fps),
-                start,
-                bar.advance,
-            )
-        valid, reproj = fit.valid, fit.reproj_error_px
-        if not np.asarray(valid).any():
-            s = tri.summary()
-            raise MvcapInputError(
-                f"{self.run.path}: the fit found no frame that at least two views agree on (the pelvis was triangulated in "
-                f"{s['pelvis_valid']}/{s['frames']} frames with a median reprojection error of "
-                f"{s['median_reproj_error_px'] or float('nan'):.1f} px); the calibration may not belong to these views. "
-                "No smpl.npz was written; the detections and triangulation are kept in the run folder"
-            )
-        up = choose_up_axis(self.inputs.rig, tri, normalize_up_axis(fs.up) if fs.up is not None else None)
-        if up.warning:
-            self.log(f"warning: {up.warning}")
-        result = make_result(model, fit.params, valid, reproj, tri, fps, up.up_axis, fit.calibration)
-        save_smpl_npz(self.run.file("smpl.npz"), result)
-        info.update(
-            valid=int(valid.sum()),
-            frames=int(len(valid)),
-            median_reproj_error_px=float(np.nanmedian(reproj)) if np.isfinite(reproj).any() else None,
-            up_axis=up.up_axis,
-            up=up.record,
-            keypoint_calibration=fit.calibration.record(),
-            refined=refine_2d,
-            filter=fs.filter,
-            jitter_m_s2=fit.jitter,
-            body_model=model.data.name,
-            init="estimator" if start is not None else "keypoints3d",
-            fitted=not only,
-        )
-        if skipped:
-            info["estimator_skipped"] = skipped
-        if fit.estimator_gate is not None:  # issue 32: where the estimate disagreed with what was seen, the fit's prior
-            info["estimator_gate"] = fit.estimator_gate
-            if gate_warning(fit.estimator_gate):
-                info.setdefault("warnings", []).append(gate_warning(fit.estimator_gate))
-        unseen = unseen_warnings(unseen_record(result, info))  # issue 32: a guessed limb is said, not hidden
-        if unseen:
-            info.setdefault("warnings", []).extend(unseen)
-        check = check_fit(reproj, tri.reproj_error_px, tri.camera_names, valid)
-        info["fit_status"] = check.status
-        if check.suspect:
-            info["fit_check"] = check.record()
-            info["warnings"] = [check.warning(), *info.get("warnings", [])]
-
-    def _estimator_start(self, dets: dict[str, Detections], tri: Triangulation) -> tuple[FitStart | None, str | None]:
-        """The learned estimator's start (and anchor) of the fit (:func:`mvcap.fit.stage.estimator_start`), logged."""
-        # function-level: a run without the estimator loads none of it (tests/test_layers.py)
-        from mvcap.estimator.inference import estimate_sequence
-        from mvcap.estimator.weights import check_keypoint_set
-
-        est = self.config.estimator
-        net, est_cfg = self._estimator
-        if (
-            str(est.weights) != "default"
-        ):  # weights asked for by name must read these keypoints; the shipped ones are skipped
-            check_keypoint_set(self._weights, est_cfg, tri.keypoint_set)
-
-        def estimate():
-            e = estimate_sequence(net, est_cfg, self.inputs.rig, dets, tri, est.batch_size, est.device, est.bf16)
-            return e.params, e.joint_sigma
-
-        start, skipped = estimator_start(est_cfg.accepted, tri.keypoint_set, est.only, estimate)
-        if start is not None:
-            self.log(
-                f"fit: starting from the estimator {est.weights}" + ("" if est.only else ", which anchors the fit")
-            )
-        else:  # the shipped weights, not asked for by name: say so and fit without them
-            self.log(f"warning: {skipped}")
-        return start, skipped
 
     def stage_export(self, result) -> list[str]:
         """The files asked for with ``--export`` besides smpl.npz, from ``result`` (the fit's SmplResult); exports of an
@@ -278,7 +173,7 @@ class Pipeline:
                 for e in wanted:  # a folder export replaces only this run's own (marked, or recorded in run.json)
                     EXPORT_FORMATS[e].write(
                         result,
-                        self.body,
+                        self.checked.body,
                         run.file(EXPORT_FILES[e]),
                         owner=owner,
                         own_folder=EXPORT_FILES[e] in run.export_names(),
