@@ -78,7 +78,7 @@ def sync(o: SyncOptions) -> None:
     """Print the sync table (output time -> each camera's frame and |Δt|) and write it."""
     from mvcap.run.inputs import load_inputs
     from mvcap.sync.stage import auto_sync, compute_sync
-    from mvcap.run.config import SyncSettings
+    from mvcap.run.sections import SyncSettings
 
     fps = o.fps
     if fps is not None and not fps > 0:

@@ -1,5 +1,7 @@
-"""The settings of ``mvcap run``: one frozen section per stage and :class:`RunConfig`, which holds them.
+"""The settings of ``mvcap run``: :class:`RunConfig`, which holds one frozen section per stage, and the layout of
+a ``--config`` file (:meth:`RunConfig.from_mapping`, :meth:`RunConfig.to_mapping`, :func:`config_keys`).
 
+The sections are :mod:`mvcap.run.sections`' (sync, fit, estimator) and the stages' own (detect, triangulate).
 The class defaults here and in the sections are the only statement of the defaults; each section checks
 itself when it is made, so a bad value raises MvcapInputError naming the flag and the config field.
 """
@@ -10,147 +12,22 @@ from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Literal, get_type_hints
 
-import numpy as np
-
+from mvcap.calib.formats._common import UNITS
 from mvcap.detect.stage import DetectConfig
 from mvcap.errors import MvcapInputError
 from mvcap.export.registry import DEFAULT_EXPORTS, EXPORTS
-from mvcap.fit.filters import FILTERS
 from mvcap.fit.refine import RefineConfig
 from mvcap.geometry.triangulation import TriangulationConfig
-from mvcap.calib.formats._common import UNITS
+from mvcap.io.config import check_sections, coerce, field_types, section
 from mvcap.io.rundir import PERSON_ALL, STAGES, is_person_choice
 from mvcap.run.flags import COMMANDS, Flag, check_choice, table_of
 from mvcap.run.flags import setting as _setting
+from mvcap.run.sections import FIT_OWN_KEYS, EstimatorSettings, FitSettings, SyncSettings, read_fit_section
 
 #: the fields of :class:`RunConfig` that say what one invocation does rather than how: a ``--config`` file
 #: holds neither, and run.json's ``config`` record neither
 ACTIONS = ("force", "until")
 _ALL = COMMANDS
-_RUN_BATCH = ("run", "batch")
-
-
-@dataclass(frozen=True)
-class SyncSettings:
-    """The sync stage's part of a run. offsets: CAM -> seconds, overriding the calibration's time offsets
-    (``--offset``); fps: output frame rate (None: the slowest camera's, or the keypoint files' times; ``--fps``)."""
-
-    offsets: dict[str, float] = _setting(
-        factory=dict, flag=Flag(shared="offset", commands=_ALL, parse="assignments:float")
-    )
-    fps: float | None = _setting(None, flag=Flag(shared="fps", commands=_ALL))
-
-    def __post_init__(self) -> None:
-        fps = self.fps
-        if fps is not None and (
-            isinstance(fps, bool) or not isinstance(fps, (int, float)) or not (np.isfinite(fps) and fps > 0)
-        ):
-            raise MvcapInputError(
-                f"--fps {fps:g} (sync.fps): expected a positive frame rate (leave --fps out for the default: the slowest camera's rate, "
-                "or the keypoint NPZ's times)"
-                if isinstance(fps, (int, float))
-                else f"sync.fps = {str(fps)[:60]}: expected a positive frame rate or null"
-            )
-        if not isinstance(self.offsets, dict):
-            raise MvcapInputError(
-                f"sync.offsets = {str(self.offsets)[:60]}: expected a mapping of camera names to seconds"
-            )
-        for cam, s in self.offsets.items():
-            if isinstance(s, bool) or not isinstance(s, (int, float)) or not np.isfinite(s):
-                raise MvcapInputError(
-                    f"--offset {str(cam)[:40]}={str(s)[:40]} (sync.offsets): expected a finite number of seconds"
-                )
-
-
-@dataclass(frozen=True)
-class EstimatorSettings:
-    """The learned estimator's part of a run. weights: its weights file (``mvcap train``; "default", the
-    default: the shipped ones), whose estimate starts the fit and anchors it where the 2D evidence is
-    weak (:mod:`mvcap.fit.anchor`); None (``--estimator none``): the body placed on the triangulated
-    keypoints and no anchor; batch_size
-    frames per forward pass on ``device`` ("cpu" or "cuda"), under bfloat16 autocast when ``bf16``;
-    only: report the estimate as it is (no fitting)."""
-
-    weights: Path | None = _setting(Path("default"), flag=Flag(shared="estimator", none="none"))
-    batch_size: int = _setting(16, flag=Flag(shared="batch_size"))
-    device: str = _setting("cpu", flag=Flag(shared="device"))
-    bf16: bool = _setting(
-        False,
-        flag=Flag("Run the estimator's CNNs under bfloat16 autocast (same accuracy, see bench/RESULTS.md).", "--bf16"),
-    )
-    only: bool = _setting(
-        False,
-        flag=Flag(
-            "Report the estimator's output as the result, without fitting: the fast path, and the way to judge the estimator on your data.",
-            "--estimator-only",
-        ),
-    )
-
-    def __post_init__(self) -> None:
-        weights = self.weights
-        if weights is not None and (not isinstance(weights, Path) or str(weights).strip().lower() == "none"):
-            object.__setattr__(self, "weights", None if str(weights).strip().lower() == "none" else Path(weights))
-        if isinstance(self.batch_size, bool) or not isinstance(self.batch_size, int) or self.batch_size < 1:
-            raise MvcapInputError(
-                f"--batch-size {self.batch_size} (estimator.batch_size): expected a whole number of frames, at least 1"
-            )
-
-
-@dataclass(frozen=True)
-class FitSettings:
-    """The fit stage's part of a run. refine: the multi-view reprojection stage (``--refine/--no-refine``;
-    off: the body fitted to the triangulated keypoints only); filter: temporal filter of the fitted body
-    (:data:`mvcap.fit.filters.FILTERS`, ``--filter``); up: the world's up axis ("+z", "-y", ...; ``--up``),
-    None: found from the data; body_model: SMPL-format model file (None: $MVCAP_BODY_MODEL, else the
-    embedded one); pose_prior: SMPLify GMM prior (None: the built-in joint limits); solver: the weights
-    and optimiser settings (:class:`mvcap.fit.refine.RefineConfig`; a ``--config`` file lists its keys in
-    the ``fit`` section beside these)."""
-
-    refine: bool = _setting(True, flag=Flag(shared="refine"))
-    filter: Literal[FILTERS] = _setting("none", flag=Flag(shared="fit_filter"))
-    up: str | None = _setting(
-        None,
-        flag=Flag(
-            "The world's up axis (+x, -x, +y, -y, +z, -z); auto: found from the cameras, the person and the floor (run.json records the evidence).",
-            "--up",
-            none="auto",
-        ),
-    )
-    body_model: Path | None = _setting(None, flag=Flag(shared="body_model"))
-    pose_prior: Path | None = _setting(
-        None, flag=Flag("SMPLify GMM pose prior (gmm_08.pkl); default: built-in joint limits.", "--pose-prior")
-    )
-    solver: RefineConfig = _setting(
-        RefineConfig(),
-        flags={
-            "calibrate_keypoints": Flag(
-                "Estimate per-keypoint offsets and segment scales of this detector on this subject (kept when they explain the 3D markedly better).",
-                "--keypoint-calibration/--no-keypoint-calibration",
-            )
-        },
-    )
-
-    def __post_init__(self) -> None:
-        check_choice(self.filter, get_type_hints(FitSettings)["filter"], "--filter", "fit.filter")
-        if self.up is not None:
-            from mvcap.export.axes import normalize_up_axis
-
-            try:
-                known = normalize_up_axis(self.up) != "unknown"
-            except MvcapInputError:
-                known = False
-            if not known:
-                raise MvcapInputError(
-                    f"--up {str(self.up)[:60]} (fit.up): expected +x, -x, +y, -y, +z or -z (or auto to find it from the data)"
-                )
-        for name in ("body_model", "pose_prior"):
-            value = getattr(self, name)
-            if value is not None and not isinstance(value, Path):
-                object.__setattr__(self, name, Path(value))
-
-
-#: the ``fit`` section of a ``--config`` file: FitSettings' own keys, then RefineConfig's (``solver``)
-_FIT_OWN_KEYS = tuple(f.name for f in fields(FitSettings) if f.name != "solver")
 
 
 @dataclass(frozen=True)
@@ -289,8 +166,6 @@ class RunConfig:
         """A RunConfig from a ``--config`` mapping (every key optional except ``calib``; defaults are this
         class's and its sections'); an unknown section or key, or a bad value, names the file, section and key.
         Paths are taken as written (relative ones from the working directory)."""
-        from mvcap.io.config import check_sections, coerce, field_types, section
-
         nested = _SECTIONS
         top = {f.name: f for f in fields(cls) if f.name not in (*nested, "fit", *ACTIONS)}
         check_sections(data, (*top, *nested, "fit"), source)
@@ -302,7 +177,7 @@ class RunConfig:
             raise MvcapInputError(f"{source}: no run folder (give 'out: FOLDER' in the file or -o)")
         for name, kind in nested.items():
             values[name] = section(kind, data.get(name) or {}, f"{source}, section '{name}'")
-        values["fit"] = _fit_section(data.get("fit") or {}, f"{source}, section 'fit'")
+        values["fit"] = read_fit_section(data.get("fit") or {}, f"{source}, section 'fit'")
         try:
             return cls(**values)
         except MvcapInputError as e:
@@ -327,26 +202,5 @@ _SECTIONS = {
 def config_keys() -> dict[str, tuple[str, ...]]:
     """{section: its keys} of a ``--config`` file (``fit``: FitSettings' own keys and RefineConfig's)."""
     keys = {name: tuple(f.name for f in fields(cls)) for name, cls in _SECTIONS.items()}
-    keys["fit"] = (*_FIT_OWN_KEYS, *(f.name for f in fields(RefineConfig)))
+    keys["fit"] = (*FIT_OWN_KEYS, *(f.name for f in fields(RefineConfig)))
     return keys
-
-
-def _fit_section(data, where: str) -> FitSettings:
-    """The ``fit`` section of a config file: FitSettings' keys and RefineConfig's side by side."""
-    from mvcap.io.config import section, short_names
-
-    if not isinstance(data, dict):
-        raise MvcapInputError(
-            f"{where}: expected a mapping of keys to values (indented 'KEY: VALUE' lines, or {{KEY: VALUE}}), got {type(data).__name__}"
-        )
-    solver_keys = {f.name for f in fields(RefineConfig)}
-    unknown = sorted(set(data) - solver_keys - set(_FIT_OWN_KEYS), key=str)
-    if unknown:
-        raise MvcapInputError(
-            f"{where}: unknown key(s) {short_names(unknown)} (expected some of: {', '.join(sorted({*solver_keys, *_FIT_OWN_KEYS}))})"
-        )
-    own = {k: v for k, v in data.items() if k in _FIT_OWN_KEYS}
-    if own.get("up") == "auto":
-        own["up"] = None
-    solver = section(RefineConfig, {k: v for k, v in data.items() if k in solver_keys}, where)
-    return section(FitSettings, own, where, build=lambda values: FitSettings(**values, solver=solver))

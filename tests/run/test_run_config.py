@@ -16,7 +16,8 @@ from mvcap.errors import MvcapInputError
 from mvcap.fit.refine import RefineConfig
 from mvcap.geometry.triangulation import TriangulationConfig
 from mvcap.run.keys import Fingerprints, cache_keys
-from mvcap.run.config import EstimatorSettings, FitSettings, RunConfig, SyncSettings
+from mvcap.run.config import RunConfig
+from mvcap.run.sections import EstimatorSettings, FitSettings, SyncSettings
 
 ROOT = Path(__file__).resolve().parents[2]
 
