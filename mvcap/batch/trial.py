@@ -100,6 +100,17 @@ def invisible(paths: list[Path]) -> list[Path]:
     return [p for p in paths if not os.path.exists(p)]
 
 
+def _check_visible(trial: Trial, out: Path) -> None:
+    """Raise MvcapInputError, naming this worker and the first paths at fault, unless this machine sees the
+    trial's inputs and the study's output folder ``out`` (a worker without the shared filesystem)."""
+    hidden = invisible([*trial.input_paths(), out])
+    if hidden:
+        raise MvcapInputError(
+            f"worker {socket.gethostname()} cannot see {', '.join(map(str, hidden[:3]))}{' ...' if len(hidden) > 3 else ''}: every worker "
+            "needs the study's inputs and the output folder at the same paths (a shared filesystem)"
+        )
+
+
 def _normalised(config: dict | None) -> dict | None:
     """A run's settings as run.json's ``config`` record holds them (:meth:`RunConfig.to_mapping`), without what
     changes no result: the run folder (a trial runs in an attempt folder, then moves) and the thread count."""
@@ -216,6 +227,21 @@ def _copy_run(seed: Path, attempt: Path) -> None:
     shutil.copytree(seed, attempt, dirs_exist_ok=True, ignore=shutil.ignore_patterns("*.part"), symlinks=True)
 
 
+def _resume(attempt: Path, resume_from: Path | None, final: Path, cfg: RunConfig, trial_id: str) -> list[str]:
+    """Seed the fresh ``attempt`` folder with the run it resumes: ``resume_from`` (an interrupted attempt) when it
+    is there, else the trial's earlier run in ``final``; its files are copied when its inputs are still those of
+    ``cfg`` (the stage cache then redoes only the stages that had not finished). Returns the notes for the
+    trial's log: when the inputs changed since, every stage runs again and the new run replaces the old one
+    (:func:`_place`)."""
+    seed = resume_from if resume_from is not None and resume_from.is_dir() else (final if final.is_dir() else None)
+    if seed is None:
+        return []
+    if same_inputs(seed, cfg):
+        _copy_run(seed, attempt)
+        return []
+    return [f"note: the inputs of trial {trial_id!r} changed since the run in {seed}; running every stage again"]
+
+
 def _place(attempt: Path, final: Path, cfg: RunConfig) -> str:
     """Rename the finished attempt into ``final``; returns "done", or "duplicate" when another worker got there first."""
     if final.exists():  # an older run of this trial (other settings or inputs): swap it out, then remove it
@@ -258,12 +284,7 @@ def run_trial(
     lines: list[str] = []  # the pipeline's log of this trial, kept in its run folder as mvcap.log
     try:
         out = settings.out
-        hidden = invisible([*trial.input_paths(), out])
-        if hidden:
-            raise MvcapInputError(
-                f"worker {row['host']} cannot see {', '.join(map(str, hidden[:3]))}{' ...' if len(hidden) > 3 else ''}: every worker "
-                "needs the study's inputs and the output folder at the same paths (a shared filesystem)"
-            )
+        _check_visible(trial, out)
         final = out / trial.id
         cfg = trial_config(trial, settings, final, threads)
         if not settings.force and is_finished(final, cfg):
@@ -275,14 +296,8 @@ def run_trial(
         (out / PARTIAL).mkdir(exist_ok=True)
         attempt = Path(tempfile.mkdtemp(prefix=f"{trial.id}.", dir=out / PARTIAL))
         os.chmod(attempt, 0o777 & ~_UMASK)  # mkdtemp makes 0700; a run folder gets the usual permissions
-        seed = resume_from if resume_from is not None and resume_from.is_dir() else (final if final.is_dir() else None)
-        if seed is not None and not settings.force:
-            if same_inputs(seed, cfg):
-                _copy_run(seed, attempt)
-            else:  # the inputs changed since: every stage again, and the new run replaces the old one (_place)
-                lines.append(
-                    f"note: the inputs of trial {trial.id!r} changed since the run in {seed}; running every stage again"
-                )
+        if not settings.force:
+            lines += _resume(attempt, resume_from, final, cfg, trial.id)
         limit_threads(threads)
         run_pipeline(replace(cfg, out=attempt), lines.append)
         atomic_write_text(attempt / LOG, "\n".join(lines) + "\n")
