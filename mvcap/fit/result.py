@@ -156,64 +156,96 @@ class SmplResult:
         return joint_evidence(self.keypoints3d, self.valid, self.keypoint_names)
 
 
+# fields stored as strings: names of keypoints, cameras, bones and segments
+_NAME_KEYS = ("keypoint_names", "camera_names", "keypoint_bones", "segment_names")
+
+
 def validate_fields(values: dict, where: str) -> dict:
-    """Check and normalise every field; ``where`` (file name or 'SmplResult') starts each message."""
+    """Check and normalise every field; ``where`` (file name or 'SmplResult') starts each message.
+
+    values: field name -> value, as :class:`SmplResult` holds them (arrays of ARRAY_KEYS and CALIBRATION_KEYS,
+    strings of STRING_KEYS, ``mocap_framerate``). Returns a copy with every array read-only (str for names,
+    bool for ``valid``, float64 otherwise) and ``mocap_framerate`` a float; raises MvcapInputError at the first
+    fault, checking in this order: the arrays, the calibration, finite values and times, strings, frame rate.
+    """
     out = dict(values)
     sizes: dict[str, tuple[int, str]] = {}  # symbol -> (size, key that fixed it)
-
-    def check(key: str, arr: np.ndarray, expected: tuple, meaning: str) -> None:
-        if arr.ndim != len(expected):
-            raise MvcapInputError(
-                f"{where}: key '{key}' ({meaning}): expected {len(expected)} dimensions {pretty_shape(expected)}, got shape {arr.shape}"
-            )
-        for axis, (e, s) in enumerate(zip(expected, arr.shape)):
-            if isinstance(e, int):
-                if e != s:
-                    raise MvcapInputError(
-                        f"{where}: key '{key}' ({meaning}): expected shape {pretty_shape(expected)}, got {arr.shape}"
-                    )
-            elif e in sizes and sizes[e][0] != s:
-                size, source = sizes[e]
-                raise MvcapInputError(
-                    f"{where}: key '{key}' ({meaning}): expected shape {pretty_shape(expected)} with {e} = {size} (from '{source}'), got {arr.shape}"
-                )
-            else:
-                sizes.setdefault(e, (s, key))
-
-    def clean(key: str, arr, expected: tuple, meaning: str) -> None:
-        """Check one array's dtype and shape, store a read-only copy in ``out``."""
-        arr = np.asarray(arr)
-        if key in ("keypoint_names", "camera_names", "keypoint_bones", "segment_names"):
-            if arr.size and arr.dtype.kind not in "US":
-                raise MvcapInputError(f"{where}: key '{key}' ({meaning}): expected strings, got dtype {arr.dtype}")
-            arr = arr.astype(np.str_)
-        elif key == "valid":
-            if arr.dtype.kind not in "biu":
-                raise MvcapInputError(f"{where}: key '{key}' ({meaning}): expected booleans, got dtype {arr.dtype}")
-            arr = arr.astype(bool)
-        else:
-            if arr.dtype.kind not in "fiu":
-                raise MvcapInputError(f"{where}: key '{key}' ({meaning}): expected numbers, got dtype {arr.dtype}")
-            arr = arr.astype(np.float64)
-        check(key, arr, expected, meaning)
-        arr = np.array(arr, copy=True)
-        arr.setflags(write=False)
-        out[key] = arr
-
     for key, (expected, meaning) in ARRAY_KEYS.items():
         if key not in values:
             raise MvcapInputError(f"{where}: missing key '{key}' ({meaning})")
-        clean(key, values[key], expected, meaning)
+        out[key] = _clean_array(values[key], f"{where}: key '{key}' ({meaning})", key, expected, sizes)
+    for key in _present_calibration_keys(values, where):
+        expected, meaning = CALIBRATION_KEYS[key]
+        out[key] = _clean_array(values[key], f"{where}: key '{key}' ({meaning})", key, expected, sizes)
+    _check_motion_values(out, where)
+    _check_string_fields(out, where)
+    out["mocap_framerate"] = _clean_framerate(out.get("mocap_framerate"), where)
+    return out
 
+
+def _clean_array(value, label: str, key: str, expected: tuple, sizes: dict[str, tuple[int, str]]) -> np.ndarray:
+    """One array field checked and normalised: a read-only copy, str for _NAME_KEYS, bool for ``valid``, float64
+    otherwise.
+
+    label: "<where>: key '<key>' (<meaning>)", the start of each message; expected: the shape with ints and
+    symbolic sizes ("T" frames, "K" keypoints, ...); sizes: symbol -> (size, key that fixed it), shared by the
+    fields of one file and filled here, so that every field agrees on T, K, V, B and S.
+    """
+    arr = np.asarray(value)
+    if key in _NAME_KEYS:
+        if arr.size and arr.dtype.kind not in "US":
+            raise MvcapInputError(f"{label}: expected strings, got dtype {arr.dtype}")
+        arr = arr.astype(np.str_)
+    elif key == "valid":
+        if arr.dtype.kind not in "biu":
+            raise MvcapInputError(f"{label}: expected booleans, got dtype {arr.dtype}")
+        arr = arr.astype(bool)
+    else:
+        if arr.dtype.kind not in "fiu":
+            raise MvcapInputError(f"{label}: expected numbers, got dtype {arr.dtype}")
+        arr = arr.astype(np.float64)
+    _check_field_shape(arr.shape, label, key, expected, sizes)
+    arr = np.array(arr, copy=True)
+    arr.setflags(write=False)
+    return arr
+
+
+def _check_field_shape(shape: tuple, label: str, key: str, expected: tuple, sizes: dict[str, tuple[int, str]]) -> None:
+    """Check an array's shape against ``expected`` (ints, or symbols whose size ``sizes`` fixes).
+
+    label: the start of each message; key: the field, recorded in ``sizes`` beside each symbol it fixes first.
+    """
+    if len(shape) != len(expected):
+        raise MvcapInputError(
+            f"{label}: expected {len(expected)} dimensions {pretty_shape(expected)}, got shape {shape}"
+        )
+    for e, s in zip(expected, shape):
+        if isinstance(e, int):
+            if e != s:
+                raise MvcapInputError(f"{label}: expected shape {pretty_shape(expected)}, got {shape}")
+        elif e in sizes and sizes[e][0] != s:
+            size, source = sizes[e]
+            raise MvcapInputError(
+                f"{label}: expected shape {pretty_shape(expected)} with {e} = {size} (from '{source}'), got {shape}"
+            )
+        else:
+            sizes.setdefault(e, (s, key))
+
+
+def _present_calibration_keys(values: dict, where: str) -> list[str]:
+    """The CALIBRATION_KEYS that ``values`` holds (not None): all of them or none, else MvcapInputError."""
     present = [k for k in CALIBRATION_KEYS if values.get(k) is not None]
     if present and len(present) != len(CALIBRATION_KEYS):
         missing = sorted(set(CALIBRATION_KEYS) - set(present))
         raise MvcapInputError(
             f"{where}: has {', '.join(present)} but not {', '.join(missing)}; the keypoint calibration needs all four"
         )
-    for key in present:
-        clean(key, values[key], *CALIBRATION_KEYS[key])
+    return present
 
+
+def _check_motion_values(out: dict, where: str) -> None:
+    """Check the cleaned motion arrays: finite poses (T, 72) radians, trans (T, 3) metres, betas (B,) and
+    frame_times (T,) seconds, the times strictly increasing."""
     for key in ("poses", "trans", "betas", "frame_times"):
         if not np.all(np.isfinite(out[key])):
             raise MvcapInputError(
@@ -222,6 +254,9 @@ def validate_fields(values: dict, where: str) -> dict:
     if out["poses"].shape[0] > 1 and np.any(np.diff(out["frame_times"]) <= 0):
         raise MvcapInputError(f"{where}: key 'frame_times': expected strictly increasing seconds")
 
+
+def _check_string_fields(out: dict, where: str) -> None:
+    """Check STRING_KEYS: each a str; gender in GENDERS, units "m" (metres), up_axis in UP_AXES."""
     for key in STRING_KEYS:
         if not isinstance(out.get(key), str):
             raise MvcapInputError(f"{where}: key '{key}': expected a string, got {type(out.get(key)).__name__}")
@@ -231,7 +266,10 @@ def validate_fields(values: dict, where: str) -> dict:
         raise MvcapInputError(f"{where}: key 'units': expected 'm' (metres), got '{out['units']}'")
     if out["up_axis"] not in UP_AXES:
         raise MvcapInputError(f"{where}: key 'up_axis': expected one of {', '.join(UP_AXES)}, got '{out['up_axis']}'")
-    fps = out.get("mocap_framerate")
+
+
+def _clean_framerate(fps, where: str) -> float:
+    """``mocap_framerate`` as a float, frames per second, finite and > 0 (else MvcapInputError)."""
     try:
         fps = float(fps)
     except (TypeError, ValueError):
@@ -240,8 +278,7 @@ def validate_fields(values: dict, where: str) -> dict:
         ) from None
     if not np.isfinite(fps) or fps <= 0:
         raise MvcapInputError(f"{where}: key 'mocap_framerate': expected frames per second > 0, got {fps}")
-    out["mocap_framerate"] = fps
-    return out
+    return fps
 
 
 def pretty_shape(expected: tuple) -> str:

@@ -189,6 +189,22 @@ class RobustResult:
     errors: np.ndarray
     n_views: np.ndarray
 
+    @classmethod
+    def unseen(cls, N: int, V: int) -> RobustResult:
+        """N invalid points in V views: NaN points and errors (N, 3), (N, V), no inliers, 0 views."""
+        nan = np.full((N, 3), np.nan)
+        return cls(nan, np.zeros(N, bool), np.zeros((N, V), bool), np.full((N, V), np.nan), np.zeros(N, np.int64))
+
+    @classmethod
+    def concatenate(cls, parts: list[RobustResult]) -> RobustResult:
+        """The results of consecutive blocks of points joined along N, in order."""
+        return cls(
+            *(
+                np.concatenate([getattr(p, k) for p in parts])
+                for k in ("points", "valid", "inliers", "errors", "n_views")
+            )
+        )
+
 
 def triangulate_robust(
     Rt: np.ndarray,
@@ -204,6 +220,10 @@ def triangulate_robust(
     xy: (N, V, 2) undistorted normalised coordinates; w: (N, V) confidences (0 = unseen).
     threshold_px: reprojection error (pixels) under which a view is an inlier.
     min_views: inlier views a valid point needs (>= 2).
+
+    Steps: the all-view DLT, kept where every observing view agrees; for the other points, the view pair
+    whose DLT explains the most views (:func:`_pair_points`, :func:`_msac_inliers`), refitted on its inliers;
+    then a final refit of every point on its inliers (:func:`_refit_on_inliers`).
     """
     Rt = np.asarray(Rt, np.float64)
     f = np.asarray(focal, np.float64).reshape(len(Rt), 2)
@@ -213,29 +233,19 @@ def triangulate_robust(
     H = max(1, min(_MAX_HYPOTHESES, V * (V - 1) // 2))
     chunk = max(1, _CHUNK_ELEMENTS // (H * V))
     if N > chunk:  # bound memory: (N, H, V) temporaries
-        parts = [
-            triangulate_robust(Rt, f, xy[s : s + chunk], w[s : s + chunk], threshold_px, min_views)
-            for s in range(0, N, chunk)
-        ]
-        return RobustResult(
-            *(
-                np.concatenate([getattr(p, k) for p in parts])
-                for k in ("points", "valid", "inliers", "errors", "n_views")
-            )
+        return RobustResult.concatenate(
+            [
+                triangulate_robust(Rt, f, xy[s : s + chunk], w[s : s + chunk], threshold_px, min_views)
+                for s in range(0, N, chunk)
+            ]
         )
     seen = (w > 0) & np.isfinite(xy).all(-1)
     w = np.where(seen, w, 0.0)
     xy = np.where(seen[..., None], xy, 0.0)
     min_views = max(2, int(min_views))
-    pairs = list(combinations(range(V), 2))
-    if len(pairs) > _MAX_HYPOTHESES:
-        rng = np.random.default_rng(0)
-        pairs = [pairs[i] for i in sorted(rng.choice(len(pairs), _MAX_HYPOTHESES, replace=False))]
+    pairs = _hypothesis_pairs(V)
     if not pairs:
-        nan = np.full((N, 3), np.nan)
-        return RobustResult(
-            nan, np.zeros(N, bool), np.zeros((N, V), bool), np.full((N, V), np.nan), np.zeros(N, np.int64)
-        )
+        return RobustResult.unseen(N, V)
     thr = float(threshold_px)
     basis = _dlt_basis(Rt)
     coeffs = _dlt_coeffs(xy, w)  # (N, V, 4)
@@ -246,25 +256,85 @@ def triangulate_robust(
         agree = np.where(seen, err < thr, True).all(-1) & np.isfinite(X_all).all(-1)
     hard = np.flatnonzero(~agree & (seen.sum(-1) >= 2))
     if len(hard):
-        i_idx = np.array([p[0] for p in pairs])
-        j_idx = np.array([p[1] for p in pairs])
-        mask = np.zeros((len(pairs), V))
-        mask[np.arange(len(pairs)), i_idx] = 1.0
-        mask[np.arange(len(pairs)), j_idx] = 1.0
         sh, xh, wh = seen[hard], xy[hard], w[hard]
-        Xh = _solve_normal(_normal_sum(coeffs[hard][:, None] * mask[None, :, :, None], basis))  # (n, H, 3)
-        pair_ok = sh[:, i_idx] & sh[:, j_idx] & np.isfinite(Xh).all(-1)
-        err_h = pixel_errors(Rt, f, Xh, xh[:, None], wh[:, None])  # (n, H, V)
-        with np.errstate(invalid="ignore"):
-            gain = np.where(err_h < thr, wh[:, None] * (1.0 - (err_h / thr) ** 2), 0.0)
-        score = np.where(pair_ok, np.nan_to_num(gain).sum(-1), -1.0)
-        best = np.argmax(score, axis=1)
-        err_b = np.take_along_axis(err_h, best[:, None, None], 1)[:, 0]  # (n, V)
-        with np.errstate(invalid="ignore"):
-            inl = sh & (err_b < thr)
+        Xh, pair_ok = _pair_points(coeffs[hard], basis, sh, pairs)
+        inl = _msac_inliers(Rt, f, Xh, xh, wh, sh, pair_ok, thr)
         Xr = dlt(Rt, xh, wh * inl)
         err[hard] = pixel_errors(Rt, f, Xr, xh, wh)
-    # Final refit of every point on its inliers, rows reweighted towards pixel error.
+    return _refit_on_inliers(Rt, f, xy, w, seen, err, thr, min_views)
+
+
+def _hypothesis_pairs(V: int) -> list[tuple[int, int]]:
+    """The view pairs (i, j), i < j, tried as hypotheses for V views: all of them, or a fixed random sample
+    (seed 0, in index order) of ``_MAX_HYPOTHESES`` when there are more; empty for V < 2."""
+    pairs = list(combinations(range(V), 2))
+    if len(pairs) > _MAX_HYPOTHESES:
+        rng = np.random.default_rng(0)
+        pairs = [pairs[i] for i in sorted(rng.choice(len(pairs), _MAX_HYPOTHESES, replace=False))]
+    return pairs
+
+
+def _pair_points(
+    coeffs: np.ndarray, basis: np.ndarray, seen: np.ndarray, pairs: list[tuple[int, int]]
+) -> tuple[np.ndarray, np.ndarray]:
+    """The DLT of n points from each of H view pairs.
+
+    coeffs: (n, V, 4) :func:`_dlt_coeffs` of the points; basis: (V, 4, 16) :func:`_dlt_basis`;
+    seen: (n, V) bool; pairs: H view pairs (i, j).
+    Returns (points (n, H, 3) metres, NaN where singular; ok (n, H) bool: both views seen and the point finite).
+    """
+    i_idx = np.array([p[0] for p in pairs])
+    j_idx = np.array([p[1] for p in pairs])
+    mask = np.zeros((len(pairs), seen.shape[1]))
+    mask[np.arange(len(pairs)), i_idx] = 1.0
+    mask[np.arange(len(pairs)), j_idx] = 1.0
+    X = _solve_normal(_normal_sum(coeffs[:, None] * mask[None, :, :, None], basis))  # (n, H, 3)
+    ok = seen[:, i_idx] & seen[:, j_idx] & np.isfinite(X).all(-1)
+    return X, ok
+
+
+def _msac_inliers(
+    Rt: np.ndarray,
+    f: np.ndarray,
+    X: np.ndarray,
+    xy: np.ndarray,
+    w: np.ndarray,
+    seen: np.ndarray,
+    ok: np.ndarray,
+    thr: float,
+) -> np.ndarray:
+    """The inlier views (n, V) bool of the best of H hypotheses per point (MSAC).
+
+    Rt: (V, 3, 4) world->camera; f: (V, 2) pixels; X: (n, H, 3) metres, the hypotheses; xy: (n, V, 2)
+    normalised; w: (n, V) confidences; seen: (n, V) bool; ok: (n, H) bool usable hypotheses; thr: pixels.
+    A hypothesis scores sum_v w (1 - (e_v / thr)²) over the views with pixel error e_v < thr; an unusable one -1.
+    """
+    err = pixel_errors(Rt, f, X, xy[:, None], w[:, None])  # (n, H, V)
+    with np.errstate(invalid="ignore"):
+        gain = np.where(err < thr, w[:, None] * (1.0 - (err / thr) ** 2), 0.0)
+    score = np.where(ok, np.nan_to_num(gain).sum(-1), -1.0)
+    best = np.argmax(score, axis=1)
+    err_best = np.take_along_axis(err, best[:, None, None], 1)[:, 0]  # (n, V)
+    with np.errstate(invalid="ignore"):
+        return seen & (err_best < thr)
+
+
+def _refit_on_inliers(
+    Rt: np.ndarray,
+    f: np.ndarray,
+    xy: np.ndarray,
+    w: np.ndarray,
+    seen: np.ndarray,
+    err: np.ndarray,
+    thr: float,
+    min_views: int,
+) -> RobustResult:
+    """The final refit of N points on their inlier views, rows reweighted towards pixel error.
+
+    Rt: (V, 3, 4) world->camera; f: (V, 2) pixels; xy: (N, V, 2) normalised; w: (N, V) confidences;
+    seen: (N, V) bool; err: (N, V) pixel errors of the current solution (inliers: seen and err < thr pixels);
+    min_views: the inlier views a valid point needs, after the refit.
+    """
     with np.errstate(invalid="ignore"):
         inl = seen & (err < thr)
     X = dlt(Rt, xy, w * inl, f)
