@@ -171,13 +171,13 @@ def opensim_section(opensim_dir, smpl_npz) -> str:
     )
 
 
-def report_html(
-    q: dict, table: SyncTable, detections: dict[str, Detections], result: SmplResult, extra_html: str = ""
-) -> str:
-    """One HTML page with inline SVG plots; no external files or scripts. ``extra_html``: sections appended (OpenSim)."""
+def _camera_plots(table: SyncTable, detections: dict[str, Detections], result: SmplResult) -> list[str]:
+    """Three inline SVG plots with one line per camera over time (s): the fitted body's median reprojection
+    error (px, ``result.reproj_error_px`` (T, V)), the detection confidence (mean over keypoints, 0-1; NaN where
+    the camera saw nobody) and the sync |Δt| between each output frame and the camera frame used (ms)."""
     t = np.asarray(result.frame_times)
     names = list(result.camera_names)
-    plots = [
+    return [
         line_plot(
             {n: (t, result.reproj_error_px[:, v]) for v, n in enumerate(names)},
             "Reprojection error of the fitted body per camera",
@@ -204,38 +204,64 @@ def report_html(
             y_floor=0.0,
         ),
     ]
+
+
+def _angle_plots(result: SmplResult, unseen: dict | None) -> list[str]:
+    """One inline SVG plot per joint (hip, knee, ankle, shoulder, elbow): the Cardan angles (degrees: flexion,
+    ab/adduction, rotation) of both sides over time (s), NaN in frames not fitted (``result.valid`` (T,) False),
+    with shaded bands where the angle is guessed (:func:`guessed_bands` of quality.json's ``unseen``)."""
+    t = np.asarray(result.frame_times)
     ang = joint_angles(np.where(result.valid[:, None], result.poses, np.nan))
-    for joint in ("hip", "knee", "ankle", "shoulder", "elbow"):
-        plots.append(
-            line_plot(
-                {
-                    f"{side} {c}": (t, ang[f"{side}_{joint}"][:, i])
-                    for side in ("left", "right")
-                    for i, c in enumerate(("flexion", "ab/adduction", "rotation"))
-                },
-                f"{joint.capitalize()} angles",
-                "time (s)",
-                "degrees",
-                bands=guessed_bands(q.get("unseen"), joint, result.mocap_framerate),
-            )
+    return [
+        line_plot(
+            {
+                f"{side} {c}": (t, ang[f"{side}_{joint}"][:, i])
+                for side in ("left", "right")
+                for i, c in enumerate(("flexion", "ab/adduction", "rotation"))
+            },
+            f"{joint.capitalize()} angles",
+            "time (s)",
+            "degrees",
+            bands=guessed_bands(unseen, joint, result.mocap_framerate),
         )
-    rows = "".join(
+        for joint in ("hip", "knee", "ankle", "shoulder", "elbow")
+    ]
+
+
+def _camera_rows(cameras: dict[str, dict]) -> str:
+    """The cameras table's HTML rows, one per camera of quality.json's ``cameras`` (frames, confidence 0-1,
+    sync offset s, max |Δt| ms, missing frames, swaps fixed, median and p95 reprojection error px; n/a: None)."""
+    return "".join(
         f"<tr><td>{escape(n)}</td><td>{c['frames_with_person']}</td><td>{_fmt(c['mean_keypoint_confidence'], '.2f')}</td>"
         f"<td>{_fmt(c['sync_offset_s'], '+.3f')}</td><td>{_fmt(c['max_sync_error_ms'], '.1f')}</td><td>{c['missing_frames']}</td>"
         f"<td>{c['swaps_fixed']}</td><td>{_fmt(c['median_reproj_error_px'], '.2f')}</td><td>{_fmt(c['p95_reproj_error_px'], '.2f')}</td></tr>"
-        for n, c in q["cameras"].items()
+        for n, c in cameras.items()
     )
+
+
+def _status_banner(q: dict) -> str:
+    """The red "Status: suspect" paragraph (the fit's and the triangulation's median reprojection errors in px,
+    the cameras at fault) when quality.json's ``status`` is "suspect"; "" otherwise."""
+    if q.get("status") != "suspect":
+        return ""
+    bad = ", ".join(escape(c) for c in q["fit_check"]["cameras"]) or "no single camera"
+    return (
+        '<p style="background:#fdd;border:2px solid #c00;padding:8px"><b>Status: suspect.</b> The fitted body does not match what '
+        f"the views agree on (median reprojection error {_fmt(q['fit_check']['fit_median_reproj_error_px'], '.1f')} px against the "
+        f"triangulation's {_fmt(q['fit_check']['triangulation_median_reproj_error_px'], '.1f')} px; cameras at fault: {bad}). "
+        "Do not use these results before checking the warnings below.</p>"
+    )
+
+
+def report_html(
+    q: dict, table: SyncTable, detections: dict[str, Detections], result: SmplResult, extra_html: str = ""
+) -> str:
+    """One HTML page with inline SVG plots; no external files or scripts. ``extra_html``: sections appended (OpenSim)."""
+    plots = _camera_plots(table, detections, result) + _angle_plots(result, q.get("unseen"))
+    rows = _camera_rows(q["cameras"])
     warnings = "".join(f"<li>{escape(w)}</li>" for w in q["warnings"]) or "<li>none</li>"
     unseen_min = (q.get("unseen") or {}).get("min_frames", MIN_UNSEEN_FRAMES)
-    status = ""
-    if q.get("status") == "suspect":
-        bad = ", ".join(escape(c) for c in q["fit_check"]["cameras"]) or "no single camera"
-        status = (
-            '<p style="background:#fdd;border:2px solid #c00;padding:8px"><b>Status: suspect.</b> The fitted body does not match what '
-            f"the views agree on (median reprojection error {_fmt(q['fit_check']['fit_median_reproj_error_px'], '.1f')} px against the "
-            f"triangulation's {_fmt(q['fit_check']['triangulation_median_reproj_error_px'], '.1f')} px; cameras at fault: {bad}). "
-            "Do not use these results before checking the warnings below.</p>"
-        )
+    status = _status_banner(q)
     return f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><meta name="viewport" content="width=device-width, initial-scale=1"><title>mvcap quality report</title>
 <style>body{{font-family:sans-serif;margin:0 auto;padding:12px;max-width:1000px}} .scroll{{overflow-x:auto}} table{{border-collapse:collapse}} td,th{{border:1px solid #ccc;padding:3px 8px;text-align:right}} td:first-child,th:first-child{{text-align:left}} svg{{display:block;margin:12px 0;width:100%;max-width:760px;height:auto}}</style>
