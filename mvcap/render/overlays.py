@@ -19,17 +19,21 @@ from typing import TYPE_CHECKING, Callable, Iterator
 import numpy as np
 import torch
 
+from mvcap.body import load_body_model
 from mvcap.calib.camera import Camera, Rig
 from mvcap.errors import MvcapInputError
+from mvcap.export.smpl_npz import load_smpl_npz
+from mvcap.io.rundir import RunDir
+from mvcap.io.timeline import SyncTable
 from mvcap.render.overlay import ColoredMesh, draw_keypoints, field_of_view, mosaic, mosaic_tile_size, render_mesh
 from mvcap.geometry.mesh import vertex_normals
 from mvcap.render.shading import part_colors, person_rgb, uniform_colors
 from mvcap.render.sink import VideoSink
+from mvcap.skeletons import get_keypoint_set
 
 if TYPE_CHECKING:
     from mvcap.body.model import BodyModelData
     from mvcap.fit.result import SmplResult
-    from mvcap.io.timeline import SyncTable
     from mvcap.io.video import VideoInfo
 
 OVERLAYS_DIR = "overlays"
@@ -148,6 +152,72 @@ class RenderSettings:
     force: bool = False
 
 
+def _chosen_views(rd: RunDir, views: tuple[str, ...] | None) -> tuple[dict[str, Camera], list[str]]:
+    """The run's cameras by name (run.json ``calibration``, in calibration order) and the names of the views to
+    draw: ``views`` (``--views``), None: every camera. A name that is no camera of the run is an error."""
+    where = str(rd.path)
+    by_name = {c.name: c for c in Rig.from_record(rd.manifest.get("calibration"), where)}
+    names = list(views) if views else list(by_name)
+    unknown = [n for n in names if n not in by_name]
+    if unknown:
+        raise MvcapInputError(f"--views {','.join(unknown)}: no such camera in {where} (cameras: {', '.join(by_name)})")
+    return by_name, names
+
+
+def _view_table(rd: RunDir, names: list[str]) -> SyncTable:
+    """The run's sync table (sync.npz: T output frames) restricted to the views ``names``, in that order: its
+    (T, V) source frames and |Δt| (s), (V,) offsets (s) and camera rates (fps) of those columns only.
+    A view without a column in sync.npz is an error (re-run)."""
+    table = SyncTable.load(rd.file("sync.npz"))
+    missing = [n for n in names if n not in table.camera_names]
+    if missing:
+        raise MvcapInputError(
+            f"{rd.file('sync.npz')}: has no column for camera(s) {', '.join(missing)}; re-run 'mvcap run --force'"
+        )
+    cols = [table.camera_names.index(n) for n in names]
+    return replace(
+        table,
+        camera_names=tuple(names),
+        source_index=table.source_index[:, cols],
+        dt=table.dt[:, cols],
+        offsets=table.offsets[cols],
+        camera_fps=table.camera_fps[cols],
+    )
+
+
+def _fit_paths(rd: RunDir, folders: dict[int, Path] | None) -> dict[int | None, Path]:
+    """{person id: its smpl.npz} to draw: ``{None: RUN/smpl.npz}`` for a run of one person (``folders`` None),
+    else every person a ``--person all`` run wrote (``folders``: :meth:`RunDir.people_folders`), in run.json's
+    order. A ``--person all`` run that wrote nobody is an error (nothing to draw)."""
+    fits = {None: rd.file("smpl.npz")} if folders is None else {pid: f / "smpl.npz" for pid, f in folders.items()}
+    if not fits:
+        raise MvcapInputError(
+            f"{rd.path}: this 'mvcap run --person all' run wrote nobody (run.json 'people'); nothing to draw"
+        )
+    return fits
+
+
+def _load_fits(paths: list[Path], body: BodyModelData, n_frames: int) -> tuple[SmplResult, ...]:
+    """The fits at ``paths`` (smpl.npz files), in that order, each checked: present, ``n_frames`` frames (the
+    sync table's T) and fitted with ``body`` (the same body model sha256, when the file records one)."""
+    results = []
+    for path in paths:
+        if not path.is_file():
+            raise MvcapInputError(f"{path}: missing (run.json lists this person's result); re-run 'mvcap run'")
+        result = load_smpl_npz(path)
+        if result.n_frames != n_frames:
+            raise MvcapInputError(
+                f"{path}: has {result.n_frames} frames but sync.npz {n_frames}; re-run 'mvcap run --force'"
+            )
+        if result.body_model_sha256 and body.sha256 != result.body_model_sha256:
+            raise MvcapInputError(
+                f"{path}: was fitted with body model '{result.body_model}' but {body.source or 'the model found now'} "
+                "has another sha256; set MVCAP_BODY_MODEL to the original model"
+            )
+        results.append(result)
+    return tuple(results)
+
+
 def prepare_render(
     run_path: str | Path, out_dir: str | Path | None = None, settings: RenderSettings = RenderSettings()
 ) -> RenderJob:
@@ -158,62 +228,19 @@ def prepare_render(
     Raises MvcapInputError for an unfinished run, unknown views, or videos that
     are not recorded (runs from imported keypoints), cannot be read or were replaced.
     """
-    from mvcap.body import load_body_model
-    from mvcap.skeletons import get_keypoint_set
-    from mvcap.export.smpl_npz import load_smpl_npz
-    from mvcap.io.rundir import RunDir
-    from mvcap.io.timeline import SyncTable
-
     run_path = Path(run_path)
     rd = RunDir.open_finished(run_path)
     rd.require("fit" if rd.people_folders() is None else "detect")
-    views, alpha = settings.views, settings.alpha
+    alpha = settings.alpha
     if not 0.0 <= alpha <= 1.0:
         raise MvcapInputError(f"--alpha {alpha}: expected a value in [0, 1]")
-    where = str(run_path)
-    by_name = {c.name: c for c in Rig.from_record(rd.manifest.get("calibration"), where)}
-    names = list(views) if views else list(by_name)
-    unknown = [n for n in names if n not in by_name]
-    if unknown:
-        raise MvcapInputError(f"--views {','.join(unknown)}: no such camera in {where} (cameras: {', '.join(by_name)})")
-    videos = view_videos(rd.manifest, names, where, settings.force)
-    table = SyncTable.load(rd.file("sync.npz"))
-    missing = [n for n in names if n not in table.camera_names]
-    if missing:
-        raise MvcapInputError(
-            f"{rd.file('sync.npz')}: has no column for camera(s) {', '.join(missing)}; re-run 'mvcap run --force'"
-        )
-    cols = [table.camera_names.index(n) for n in names]
-    sub = replace(
-        table,
-        camera_names=tuple(names),
-        source_index=table.source_index[:, cols],
-        dt=table.dt[:, cols],
-        offsets=table.offsets[cols],
-        camera_fps=table.camera_fps[cols],
-    )
+    by_name, names = _chosen_views(rd, settings.views)
+    videos = view_videos(rd.manifest, names, str(run_path), settings.force)
+    sub = _view_table(rd, names)
     folders = rd.people_folders()
-    fits = {None: rd.file("smpl.npz")} if folders is None else {pid: f / "smpl.npz" for pid, f in folders.items()}
-    if not fits:
-        raise MvcapInputError(
-            f"{where}: this 'mvcap run --person all' run wrote nobody (run.json 'people'); nothing to draw"
-        )
+    fits = _fit_paths(rd, folders)
     body = load_body_model(rd.body_model_path())
-    results = []
-    for path in fits.values():
-        if not path.is_file():
-            raise MvcapInputError(f"{path}: missing (run.json lists this person's result); re-run 'mvcap run'")
-        result = load_smpl_npz(path)
-        if result.n_frames != sub.n_frames:
-            raise MvcapInputError(
-                f"{path}: has {result.n_frames} frames but sync.npz {sub.n_frames}; re-run 'mvcap run --force'"
-            )
-        if result.body_model_sha256 and body.sha256 != result.body_model_sha256:
-            raise MvcapInputError(
-                f"{path}: was fitted with body model '{result.body_model}' but {body.source or 'the model found now'} "
-                "has another sha256; set MVCAP_BODY_MODEL to the original model"
-            )
-        results.append(result)
+    results = _load_fits(list(fits.values()), body, sub.n_frames)
     out = Path(out_dir) if out_dir is not None else run_path / OVERLAYS_DIR
     targets = {n: out / f"{n}.mp4" for n in names}
     if settings.with_mosaic:
@@ -226,7 +253,7 @@ def prepare_render(
         tuple(by_name[n] for n in names),
         tuple(videos),
         sub,
-        tuple(results),
+        results,
         people,
         body,
         targets,
