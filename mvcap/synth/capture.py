@@ -203,6 +203,92 @@ def crossing_walks(
     return out
 
 
+def _recorded_frames(config: SynthConfig, offsets: np.ndarray) -> tuple[int, int]:
+    """(T_world, margin): the frames each camera records (``config.seconds`` x ``config.fps``, at least 4) and
+    the world frames added before and after them, so that the T_world + 2 margin world frames cover every
+    camera's recording whatever its start (offsets: (V,) seconds, :attr:`mvcap.calib.camera.Camera.time_offset`)."""
+    T_world = int(round(config.seconds * config.fps))
+    if T_world < 4:
+        raise MvcapInputError(f"--seconds {config.seconds}: expected at least 4 frames at {config.fps:g} fps")
+    return T_world, int(np.ceil(np.abs(offsets).max() * config.fps)) + 1
+
+
+@dataclass(frozen=True, eq=False)
+class _Scene:
+    """What every camera draws, one coloured mesh per world frame: people_verts (T, P x V, 3) float world
+    metres, the P people's posed meshes of V vertices each; room_verts (R, 3) world metres, fixed; faces
+    (P x F + the room's, 3) int64 indices into [people_verts[t], room_verts]; rgb (P x V + R, 3) colours in [0, 1]."""
+
+    people_verts: np.ndarray
+    room_verts: np.ndarray
+    faces: np.ndarray
+    rgb: np.ndarray
+
+    def mesh(self, t: int) -> ColoredMesh:
+        """World frame ``t``'s mesh, with its vertex normals."""
+        V = np.concatenate([self.people_verts[t], self.room_verts])
+        return ColoredMesh(V, self.faces, vertex_normals(V, self.faces), self.rgb)
+
+
+def _posed_people(model: BodyModel, config: SynthConfig, rng: np.random.Generator, T: int) -> tuple[list, _Scene]:
+    """The ``config.people`` people over T world frames, each a random adult shape (betas from ``rng``) doing
+    :func:`motion` (one person) or walking across the room (:func:`crossing_walks`), dressed by
+    :func:`clothing_colors` (person 0 in :data:`SHIRT`, the others in :data:`SHIRTS`), in :func:`room`.
+    Returns per person (BodyParams, joints (T, J, 3), BlazePose-33 keypoints (T, 33, 3)) in world metres, and
+    the scene the cameras draw."""
+    walks = crossing_walks(config.people, T, config.fps, T / config.fps) if config.people > 1 else None
+    faces = model.faces.cpu().numpy().astype(np.int64)
+    people, verts, all_faces, all_rgb = [], [], [], []
+    for p in range(config.people):
+        betas = rng.normal(0, 1, 10)
+        if walks is None:
+            go, bp, root = motion(config, T)
+            origin = np.array([-0.5, 0.0, 0.0]) if config.motion in ("mix", "gait") else np.zeros(3)
+        else:
+            go, bp, root, origin = walks[p]
+        params = place_motion(model, go, bp, root, betas, origin)
+        v, joints, keypoints = model.posed(params.global_orient, bp, betas, params.transl, BLAZEPOSE33)
+        people.append((params, joints, keypoints))
+        all_faces.append(faces + p * v.shape[1])
+        all_rgb.append(clothing_colors(model, rng, SHIRT if p == 0 else SHIRTS[(p - 1) % len(SHIRTS)]))
+        verts.append(v)
+    verts = np.concatenate(verts, 1)  # (T, people x V, 3)
+    rv, rf, rc = room()
+    all_faces = np.concatenate([*all_faces, rf + verts.shape[1]])
+    all_rgb = np.concatenate([*all_rgb, rc])
+    return people, _Scene(verts, rv, all_faces, all_rgb)
+
+
+def _film(
+    out: Path,
+    rig: Rig,
+    scene: _Scene,
+    config: SynthConfig,
+    frames: tuple[int, int],
+    progress: Callable[[int], None] | None,
+) -> None:
+    """Write ``out/CAM.mp4`` per camera: T_world frames (``frames`` = (T_world, margin) of
+    :func:`_recorded_frames`) at ``config.fps`` on the camera's own clock (timestamps from 0 s), frame i showing
+    the world frame at its time plus the camera's offset (s), drawn over a sky gradient. progress: called with
+    1 per view-frame."""
+    T_world, margin = frames
+    w, h = config.size
+    sky = np.linspace(200, 150, h, dtype=np.float32)[:, None, None] * np.array([0.9, 0.95, 1.0], np.float32)
+    background = np.broadcast_to(sky, (h, w, 3)).astype(np.uint8)
+    for cam in rig:
+        fov = field_of_view(cam)
+        local = np.arange(T_world) / config.fps  # this camera's own clock
+        idx = np.rint((local + cam.time_offset) * config.fps).astype(int) + margin  # world frame it sees
+
+        def images(cam=cam, fov=fov, idx=idx):
+            for t in idx:
+                yield render_mesh(background, cam, scene.mesh(t), alpha=1.0, ambient=0.45, fov=fov)
+                if progress is not None:
+                    progress(1)
+
+        write_video(out / f"{cam.name}.mp4", images(), config.fps, crf=config.crf, timestamps=local)
+
+
 def synthesize(
     out: str | Path,
     model: BodyModel,
@@ -224,52 +310,12 @@ def synthesize(
     out.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(config.seed)
     rig = make_rig(config)
-    T_world = int(round(config.seconds * config.fps))
-    if T_world < 4:
-        raise MvcapInputError(f"--seconds {config.seconds}: expected at least 4 frames at {config.fps:g} fps")
     offsets = np.array([c.time_offset for c in rig])
-    margin = int(np.ceil(np.abs(offsets).max() * config.fps)) + 1
+    T_world, margin = _recorded_frames(config, offsets)
     T = T_world + 2 * margin  # world frames covering every camera's recording
     world_times = (np.arange(T) - margin) / config.fps
-    walks = crossing_walks(config.people, T, config.fps, T / config.fps) if config.people > 1 else None
-    faces = model.faces.cpu().numpy().astype(np.int64)
-    people, verts, all_faces, all_rgb = [], [], [], []
-    for p in range(config.people):
-        betas = rng.normal(0, 1, 10)
-        if walks is None:
-            go, bp, root = motion(config, T)
-            origin = np.array([-0.5, 0.0, 0.0]) if config.motion in ("mix", "gait") else np.zeros(3)
-        else:
-            go, bp, root, origin = walks[p]
-        params = place_motion(model, go, bp, root, betas, origin)
-        v, joints, keypoints = model.posed(params.global_orient, bp, betas, params.transl, BLAZEPOSE33)
-        people.append((params, joints, keypoints))
-        all_faces.append(faces + p * v.shape[1])
-        all_rgb.append(clothing_colors(model, rng, SHIRT if p == 0 else SHIRTS[(p - 1) % len(SHIRTS)]))
-        verts.append(v)
-    verts = np.concatenate(verts, 1)  # (T, people x V, 3)
-    rv, rf, rc = room()
-    all_faces = np.concatenate([*all_faces, rf + verts.shape[1]])
-    all_rgb = np.concatenate([*all_rgb, rc])
-    w, h = config.size
-    sky = np.linspace(200, 150, h, dtype=np.float32)[:, None, None] * np.array([0.9, 0.95, 1.0], np.float32)
-    background = np.broadcast_to(sky, (h, w, 3)).astype(np.uint8)
-    for cam in rig:
-        fov = field_of_view(cam)
-        local = np.arange(T_world) / config.fps  # this camera's own clock
-        idx = np.rint((local + cam.time_offset) * config.fps).astype(int) + margin  # world frame it sees
-
-        def frames(cam=cam, fov=fov, idx=idx):
-            for t in idx:
-                V = np.concatenate([verts[t], rv])
-                n = vertex_normals(V, all_faces)
-                yield render_mesh(
-                    background, cam, ColoredMesh(V, all_faces, n, all_rgb), alpha=1.0, ambient=0.45, fov=fov
-                )
-                if progress is not None:
-                    progress(1)
-
-        write_video(out / f"{cam.name}.mp4", frames(), config.fps, crf=config.crf, timestamps=local)
+    people, scene = _posed_people(model, config, rng, T)
+    _film(out, rig, scene, config, (T_world, margin), progress)
     save_rig(rig, out / "rig.yaml")
     gt_idx = np.arange(margin, margin + T_world)  # the common timeline of the first camera's clock (offset 0)
     save_truth(out, model, rig, people, gt_idx, world_times[gt_idx], config.fps)
