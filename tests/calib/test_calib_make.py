@@ -268,26 +268,7 @@ def test_from_person_refuses_a_person_who_barely_moves_and_a_single_camera(tmp_p
 
 
 def _run_with_rig(run_dir: Path, rig: Rig) -> None:
-    rec = {
-        "calibration": {
-            "source": "test",
-            "format": "rig",
-            "cameras": [
-                {
-                    "name": c.name,
-                    "size": list(c.size),
-                    "K": c.K.tolist(),
-                    "dist": c.dist.tolist(),
-                    "R": c.R.tolist(),
-                    "t": c.t.tolist(),
-                    "fisheye": False,
-                    "time_offset": 0.0,
-                }
-                for c in rig
-            ],
-        }
-    }
-    (run_dir / "run.json").write_text(json.dumps(rec))
+    (run_dir / "run.json").write_text(json.dumps({"calibration": rig.to_record()}))
 
 
 def test_refine_cli_lowers_the_held_out_error_of_a_perturbed_rig_and_keeps_its_frame(tmp_path, capsys):

@@ -335,26 +335,7 @@ def _walk_run(tmp_path: Path, seen_by: Rig, recorded: Rig) -> Path:
         run_dir,
         project_detections(seen_by, walking_body(120, 30.0, seed=4), noise=DetectorNoise(px=0.5), fps=30.0, seed=3),
     )
-    rec = {
-        "calibration": {
-            "source": "test",
-            "format": "rig",
-            "cameras": [
-                {
-                    "name": c.name,
-                    "size": list(c.size),
-                    "K": c.K.tolist(),
-                    "dist": c.dist.tolist(),
-                    "R": c.R.tolist(),
-                    "t": c.t.tolist(),
-                    "fisheye": False,
-                    "time_offset": 0.0,
-                }
-                for c in recorded
-            ],
-        }
-    }
-    (run_dir / "run.json").write_text(json.dumps(rec))
+    (run_dir / "run.json").write_text(json.dumps({"calibration": recorded.to_record()}))
     return run_dir
 
 
