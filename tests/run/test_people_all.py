@@ -47,7 +47,8 @@ def two_people_capture(tmp_path_factory):
     return root, rig, people3d
 
 
-def _run(capture, out: Path, *extra: str, code: int = 0):
+def _run(capture, out: Path, *extra: str, person: str = "all", code: int = 0):
+    """``mvcap run`` of the two people's trial into ``out`` with ``--person PERSON`` (default all) and ``extra``."""
     from mvcap.cli.main import entry
 
     root, rig, _ = capture
@@ -69,7 +70,7 @@ def _run(capture, out: Path, *extra: str, code: int = 0):
                 "npz,trc",
                 "--no-refine",
                 "--person",
-                "all",
+                person,
                 *extra,
             ]
         )
@@ -303,34 +304,6 @@ def test_batch_runs_a_person_all_trial_one_row_per_person(two_people_capture, tm
     assert exc.value.code == 2 and not (tmp_path / "x").exists()
 
 
-def _run_one(capture, out: Path, person: str, code: int = 0):
-    """``mvcap run`` of the same trial with ``--person PERSON`` (the single-result mode for auto or an id)."""
-    from mvcap.cli.main import entry
-
-    root, rig, _ = capture
-    with pytest.raises(SystemExit) as exc:
-        entry(
-            [
-                "run",
-                *[str(root / f"{c}.mp4") for c in rig.names],
-                "--keypoints",
-                str(root / "kp"),
-                "--calib",
-                str(root / "rig.yaml"),
-                "--fps",
-                str(FPS),
-                "-o",
-                str(out),
-                "--export",
-                "npz,trc",
-                "--no-refine",
-                "--person",
-                person,
-            ]
-        )
-    assert exc.value.code == code
-
-
 ROOT_RESULTS = ("triangulation.npz", "smpl.npz", "keypoints.trc", "quality.json", "report.html")
 
 
@@ -338,7 +311,7 @@ def test_person_all_into_a_run_of_one_person_removes_that_runs_root_results(two_
     """issue 26: the single-person run's smpl.npz and exports stayed at the root, and run.json marked them done under
     the --person all settings. They are removed (mvcap made them, from the same inputs), and the log says so."""
     out = tmp_path / "run"
-    _run_one(two_people_capture, out, "auto")
+    _run(two_people_capture, out, person="auto")
     assert all((out / n).is_file() for n in ROOT_RESULTS)
     capsys.readouterr()
     _run(two_people_capture, out)
@@ -357,7 +330,7 @@ def test_a_run_of_one_person_into_a_person_all_folder_removes_people(two_people_
     out = tmp_path / "run"
     shutil.copytree(everyone, out, symlinks=True)
     capsys.readouterr()
-    _run_one(two_people_capture, out, "1")
+    _run(two_people_capture, out, person="1")
     err = " ".join(capsys.readouterr().err.split())
     assert not (out / "people").exists() and not (out / "detections" / "people").exists()
     assert "the results of an earlier --person all run" in err
