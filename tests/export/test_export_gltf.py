@@ -15,6 +15,7 @@ from mvcap.errors import MvcapInputError
 from mvcap.export.axes import up_to_y_matrix
 from mvcap.export.gltf import glb_bytes, top_weights, write_glb
 from mvcap.export.motion import SkeletonMotion
+from mvcap.skeletons import SMPL24
 from motion_fixtures import lbs, toy_motion
 
 _NP = {5126: np.float32, 5121: np.uint8, 5123: np.uint16, 5125: np.uint32}
@@ -190,32 +191,7 @@ def test_animation_layout(glb_path, motion):
     pa = gltf.accessors[prim.attributes.POSITION]
     pos = accessor(gltf, blob, prim.attributes.POSITION)
     assert pa.min == pos.min(0).tolist() and pa.max == pos.max(0).tolist()
-    assert [n.name for n in gltf.nodes if n.name][1:25] == [
-        "pelvis",
-        "left_hip",
-        "right_hip",
-        "spine1",
-        "left_knee",
-        "right_knee",
-        "spine2",
-        "left_ankle",
-        "right_ankle",
-        "spine3",
-        "left_foot",
-        "right_foot",
-        "neck",
-        "left_collar",
-        "right_collar",
-        "head",
-        "left_shoulder",
-        "right_shoulder",
-        "left_elbow",
-        "right_elbow",
-        "left_wrist",
-        "right_wrist",
-        "left_hand",
-        "right_hand",
-    ]
+    assert [n.name for n in gltf.nodes if n.name][1:25] == list(SMPL24.names)
 
 
 def test_glb_container_layout(glb_path):
