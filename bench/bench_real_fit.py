@@ -76,6 +76,15 @@ def mvcap(*args: str) -> dict:
     return json.loads(out.stdout)
 
 
+def run_panoptic(rig_path: Path, kp_dir: Path, fps: float, out: Path, *extra: str) -> dict:
+    """``mvcap run`` on a Panoptic capture made by :func:`panoptic_capture` (its BODY_25B JSON, rig and frame rate)
+    into ``out``, smpl.npz only, with ``extra`` arguments; returns the run's --json summary."""
+    return mvcap(
+        "run", "--keypoints", str(kp_dir), "--keypoint-set", "body25b", "--fps", str(fps), "--calib", str(rig_path),
+        "-o", str(out), "--export", "npz", *extra,
+    )  # fmt: skip
+
+
 def limb_indices(names) -> list[int]:
     return [i for i, n in enumerate(names) if any(n.endswith(w) for w in LIMB_WORDS)]
 
@@ -185,21 +194,7 @@ def bench_panoptic(repeats: int) -> str:
             work = Path(tmp)
             rig_path, kp_dir, gt, conf, fps = panoptic_capture(work, seed)
             t0 = time.perf_counter()
-            mvcap(
-                "run",
-                "--keypoints",
-                str(kp_dir),
-                "--keypoint-set",
-                "body25b",
-                "--fps",
-                str(fps),
-                "--calib",
-                str(rig_path),
-                "-o",
-                str(work / "run"),
-                "--export",
-                "npz",
-            )
+            run_panoptic(rig_path, kp_dir, fps, work / "run")
             secs.append(time.perf_counter() - t0)
             rows.append(score_panoptic(work / "run", gt, conf))
     med = lambda k: float(np.median([r[k] for r in rows]))  # noqa: E731
@@ -237,23 +232,7 @@ def bench_panoptic_estimator(repeats: int) -> str:
                 rig_path, kp_dir, gt, conf, fps = panoptic_capture(work, seed, cameras)
                 for estimator in scores:
                     out = work / f"run-{estimator}"
-                    mvcap(
-                        "run",
-                        "--keypoints",
-                        str(kp_dir),
-                        "--keypoint-set",
-                        "body25b",
-                        "--fps",
-                        str(fps),
-                        "--calib",
-                        str(rig_path),
-                        "-o",
-                        str(out),
-                        "--export",
-                        "npz",
-                        "--estimator",
-                        estimator,
-                    )
+                    run_panoptic(rig_path, kp_dir, fps, out, "--estimator", estimator)
                     fit = json.loads((out / "run.json").read_text())["stages"]["fit"]
                     if fit.get("estimator_skipped"):
                         notes.add(fit["estimator_skipped"])

@@ -23,27 +23,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "bench"))
 @pytest.mark.slow
 def test_panoptic_body_fitted_within_8_mm_and_no_frame_lost(tmp_path):
     panoptic()  # skips when the data are absent
-    from bench_real_fit import PANOPTIC_TO_BODY25B, limb_indices, mvcap, panoptic_capture
+    from bench_real_fit import PANOPTIC_TO_BODY25B, limb_indices, panoptic_capture, run_panoptic
 
     from mvcap.skeletons import BODY25B
     from mvcap.export.smpl_npz import load_smpl_npz
 
     rig_path, kp_dir, gt, conf, fps = panoptic_capture(tmp_path, seed=0)
-    mvcap(
-        "run",
-        "--keypoints",
-        str(kp_dir),
-        "--keypoint-set",
-        "body25b",
-        "--fps",
-        str(fps),
-        "--calib",
-        str(rig_path),
-        "-o",
-        str(tmp_path / "run"),
-        "--export",
-        "npz",
-    )
+    run_panoptic(rig_path, kp_dir, fps, tmp_path / "run")
     res = load_smpl_npz(tmp_path / "run" / "smpl.npz")
     names = list(PANOPTIC_TO_BODY25B.values())
     limbs = limb_indices(names)
