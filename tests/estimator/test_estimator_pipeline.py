@@ -42,24 +42,17 @@ def estimator_capture(tmp_path_factory):
     return {"calib": root / "rig.yaml", "keypoints": root / "keypoints", "joints": cap.joints, "dir": root}
 
 
+def _run_args(capture) -> list:
+    """``mvcap run`` of ``capture`` (the estimator_capture fixture) at 30 frames/s, smpl.npz only; add -o and the rest."""
+    return ["run", "--calib", capture["calib"], "--keypoints", capture["keypoints"], "--fps", "30", "--export", "npz"]
+
+
 def test_run_with_estimator_init(estimator_capture, capsys, tmp_path):
     from mvcap.eval.metrics import evaluate_joints
     from mvcap.export.smpl_npz import load_smpl_npz
 
     out = tmp_path / "run"
-    base = [
-        "run",
-        "--calib",
-        estimator_capture["calib"],
-        "--keypoints",
-        estimator_capture["keypoints"],
-        "--fps",
-        "30",
-        "-o",
-        out,
-        "--export",
-        "npz",
-    ]
+    base = [*_run_args(estimator_capture), "-o", out]
     code, _, err = run_cli(
         [*base, "--estimator", estimator_capture["dir"] / "est.pt", "--batch-size", "3", "--device", "cpu"], capsys
     )
@@ -86,19 +79,7 @@ def test_run_with_estimator_init(estimator_capture, capsys, tmp_path):
 )
 def test_run_with_bad_estimator_exits_2(estimator_capture, capsys, tmp_path, weights, message):
     out = tmp_path / "run"
-    args = [
-        "run",
-        "--calib",
-        estimator_capture["calib"],
-        "--keypoints",
-        estimator_capture["keypoints"],
-        "--fps",
-        "30",
-        "-o",
-        out,
-        "--export",
-        "npz",
-    ]
+    args = [*_run_args(estimator_capture), "-o", out]
     code, _, err = run_cli([*args, "--estimator", estimator_capture["dir"] / weights], capsys)
     assert code == 2
     assert message in " ".join(err.split())
@@ -147,17 +128,7 @@ def test_run_estimator_only_reports_the_shipped_estimate(estimator_capture, caps
     from mvcap.eval.metrics import evaluate_joints
     from mvcap.export.smpl_npz import load_smpl_npz
 
-    base = [
-        "run",
-        "--calib",
-        estimator_capture["calib"],
-        "--keypoints",
-        estimator_capture["keypoints"],
-        "--fps",
-        "30",
-        "--export",
-        "npz",
-    ]
+    base = _run_args(estimator_capture)
     results = {}
     for name, extra in (("fp32", []), ("bf16", ["--bf16"])):
         out = tmp_path / name
