@@ -98,6 +98,12 @@ def hidden_leg_run(tmp_path_factory):
     return root
 
 
+def _run_args(root, run, exports: str) -> list:
+    """``mvcap run`` of the hidden-leg capture in ``root`` into ``run`` with ``--estimator none`` and ``exports``."""
+    return ["run", "--calib", root / "rig.yaml", "--keypoints", root / "keypoints", "--fps", FPS, "-o", run,
+            "--estimator", "none", "--export", exports]  # fmt: skip
+
+
 def test_a_hidden_leg_is_reported_shaded_and_marked_in_every_export(hidden_leg_run, capsys):
     import c3d as c3d_pkg
     import ezc3d
@@ -106,24 +112,7 @@ def test_a_hidden_leg_is_reported_shaded_and_marked_in_every_export(hidden_leg_r
 
     root = hidden_leg_run
     run = root / "run"
-    code, _, err = run_cli(
-        [
-            "run",
-            "--calib",
-            root / "rig.yaml",
-            "--keypoints",
-            root / "keypoints",
-            "--fps",
-            FPS,
-            "-o",
-            run,
-            "--estimator",
-            "none",
-            "--export",
-            "npz,trc,c3d",
-        ],
-        capsys,
-    )
+    code, _, err = run_cli(_run_args(root, run, "npz,trc,c3d"), capsys)
     assert code == 0, err
     # the run log says it
     assert re.search(
@@ -198,24 +187,7 @@ def test_mvcap_opensim_leaves_unseen_markers_out_of_ik(hidden_leg_run, capsys):
 
     root = hidden_leg_run
     run = root / "run_os"
-    code, _, err = run_cli(
-        [
-            "run",
-            "--calib",
-            root / "rig.yaml",
-            "--keypoints",
-            root / "keypoints",
-            "--fps",
-            FPS,
-            "-o",
-            run,
-            "--estimator",
-            "none",
-            "--export",
-            "npz",
-        ],
-        capsys,
-    )
+    code, _, err = run_cli(_run_args(root, run, "npz"), capsys)
     assert code == 0, err
     code, stdout, err = run_cli(["opensim", run, "--max-gap", "1.0", "--json"], capsys)
     assert code == 0, err
