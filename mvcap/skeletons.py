@@ -110,6 +110,11 @@ SWAP_GROUPS = ("legs", "upper_body")
 _LEG_WORDS = ("hip", "knee", "ankle", "heel", "toe", "foot")
 
 
+def _names(text: str) -> tuple[str, ...]:
+    """The names of a keypoint set written a few to a line, separated by white space, as a tuple in that order."""
+    return tuple(text.split())
+
+
 def _limbs(prefixes=("left", "right")) -> list[tuple[str, str]]:
     out = []
     for s in prefixes:
@@ -122,25 +127,19 @@ def _limbs(prefixes=("left", "right")) -> list[tuple[str, str]]:
     return out
 
 
-_COCO17_NAMES = (
-    "nose",
-    "left_eye",
-    "right_eye",
-    "left_ear",
-    "right_ear",
-    "left_shoulder",
-    "right_shoulder",
-    "left_elbow",
-    "right_elbow",
-    "left_wrist",
-    "right_wrist",
-    "left_hip",
-    "right_hip",
-    "left_knee",
-    "right_knee",
-    "left_ankle",
-    "right_ankle",
+_COCO17_NAMES = _names(
+    """
+    nose left_eye right_eye left_ear right_ear
+    left_shoulder right_shoulder left_elbow right_elbow left_wrist right_wrist
+    left_hip right_hip left_knee right_knee left_ankle right_ankle
+    """
 )
+# OpenPose's COCO-18 order: right before left, the neck second; BODY_25 puts mid_hip after the arms and adds feet
+_OPENPOSE_ARMS = _names("nose neck right_shoulder right_elbow right_wrist left_shoulder left_elbow left_wrist")
+_OPENPOSE_LEGS_FACE = _names(
+    "right_hip right_knee right_ankle left_hip left_knee left_ankle right_eye left_eye right_ear left_ear"
+)
+_OPENPOSE_FEET = _names("left_big_toe left_small_toe left_heel right_big_toe right_small_toe right_heel")
 _FACE_EDGES = [("nose", "left_eye"), ("nose", "right_eye"), ("left_eye", "left_ear"), ("right_eye", "right_ear")]
 _TORSO4 = [
     ("left_shoulder", "right_shoulder"),
@@ -154,26 +153,7 @@ COCO17 = KeypointSet("coco17", _COCO17_NAMES, tuple(_limbs() + _TORSO4 + _FACE_E
 
 OPENPOSE_COCO18 = KeypointSet(
     "openpose_coco18",
-    (
-        "nose",
-        "neck",
-        "right_shoulder",
-        "right_elbow",
-        "right_wrist",
-        "left_shoulder",
-        "left_elbow",
-        "left_wrist",
-        "right_hip",
-        "right_knee",
-        "right_ankle",
-        "left_hip",
-        "left_knee",
-        "left_ankle",
-        "right_eye",
-        "left_eye",
-        "right_ear",
-        "left_ear",
-    ),
+    _OPENPOSE_ARMS + _OPENPOSE_LEGS_FACE,
     tuple(
         _limbs()
         + [
@@ -190,33 +170,7 @@ OPENPOSE_COCO18 = KeypointSet(
 
 BODY25 = KeypointSet(
     "body25",
-    (
-        "nose",
-        "neck",
-        "right_shoulder",
-        "right_elbow",
-        "right_wrist",
-        "left_shoulder",
-        "left_elbow",
-        "left_wrist",
-        "mid_hip",
-        "right_hip",
-        "right_knee",
-        "right_ankle",
-        "left_hip",
-        "left_knee",
-        "left_ankle",
-        "right_eye",
-        "left_eye",
-        "right_ear",
-        "left_ear",
-        "left_big_toe",
-        "left_small_toe",
-        "left_heel",
-        "right_big_toe",
-        "right_small_toe",
-        "right_heel",
-    ),
+    _OPENPOSE_ARMS + ("mid_hip",) + _OPENPOSE_LEGS_FACE + _OPENPOSE_FEET,
     tuple(
         _limbs()
         + [
@@ -235,17 +189,7 @@ BODY25 = KeypointSet(
 
 BODY25B = KeypointSet(
     "body25b",
-    _COCO17_NAMES
-    + (
-        "upper_neck",
-        "head_top",
-        "left_big_toe",
-        "left_small_toe",
-        "left_heel",
-        "right_big_toe",
-        "right_small_toe",
-        "right_heel",
-    ),
+    _COCO17_NAMES + ("upper_neck", "head_top") + _OPENPOSE_FEET,
     tuple(
         _limbs()
         + _TORSO4
@@ -259,17 +203,7 @@ BODY25B = KeypointSet(
 HALPE26 = KeypointSet(
     "halpe26",
     _COCO17_NAMES
-    + (
-        "head",
-        "neck",
-        "mid_hip",
-        "left_big_toe",
-        "right_big_toe",
-        "left_small_toe",
-        "right_small_toe",
-        "left_heel",
-        "right_heel",
-    ),
+    + _names("head neck mid_hip left_big_toe right_big_toe left_small_toe right_small_toe left_heel right_heel"),
     tuple(
         _limbs()
         + _FACE_EDGES
@@ -288,40 +222,14 @@ HALPE26 = KeypointSet(
 
 BLAZEPOSE33 = KeypointSet(
     "blazepose33",
-    (
-        "nose",
-        "left_eye_inner",
-        "left_eye",
-        "left_eye_outer",
-        "right_eye_inner",
-        "right_eye",
-        "right_eye_outer",
-        "left_ear",
-        "right_ear",
-        "mouth_left",
-        "mouth_right",
-        "left_shoulder",
-        "right_shoulder",
-        "left_elbow",
-        "right_elbow",
-        "left_wrist",
-        "right_wrist",
-        "left_pinky",
-        "right_pinky",
-        "left_index",
-        "right_index",
-        "left_thumb",
-        "right_thumb",
-        "left_hip",
-        "right_hip",
-        "left_knee",
-        "right_knee",
-        "left_ankle",
-        "right_ankle",
-        "left_heel",
-        "right_heel",
-        "left_foot_index",
-        "right_foot_index",
+    _names(
+        """
+        nose left_eye_inner left_eye left_eye_outer right_eye_inner right_eye right_eye_outer left_ear right_ear
+        mouth_left mouth_right left_shoulder right_shoulder left_elbow right_elbow left_wrist right_wrist
+        left_pinky right_pinky left_index right_index left_thumb right_thumb
+        left_hip right_hip left_knee right_knee left_ankle right_ankle
+        left_heel right_heel left_foot_index right_foot_index
+        """
     ),
     tuple(
         _limbs()
@@ -342,31 +250,12 @@ BLAZEPOSE33 = KeypointSet(
 )
 
 SMPL24_PARENTS = (-1, 0, 0, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 9, 9, 12, 13, 14, 16, 17, 18, 19, 20, 21)
-_SMPL24_NAMES = (
-    "pelvis",
-    "left_hip",
-    "right_hip",
-    "spine1",
-    "left_knee",
-    "right_knee",
-    "spine2",
-    "left_ankle",
-    "right_ankle",
-    "spine3",
-    "left_foot",
-    "right_foot",
-    "neck",
-    "left_collar",
-    "right_collar",
-    "head",
-    "left_shoulder",
-    "right_shoulder",
-    "left_elbow",
-    "right_elbow",
-    "left_wrist",
-    "right_wrist",
-    "left_hand",
-    "right_hand",
+_SMPL24_NAMES = _names(
+    """
+    pelvis left_hip right_hip spine1 left_knee right_knee spine2 left_ankle right_ankle spine3
+    left_foot right_foot neck left_collar right_collar head
+    left_shoulder right_shoulder left_elbow right_elbow left_wrist right_wrist left_hand right_hand
+    """
 )
 SMPL24 = KeypointSet(
     "smpl24",
@@ -411,16 +300,7 @@ def sets_with_count(k: int) -> list[KeypointSet]:
 CANONICAL25 = KeypointSet(
     "canonical25",
     _COCO17_NAMES
-    + (
-        "left_heel",
-        "right_heel",
-        "left_big_toe",
-        "right_big_toe",
-        "left_small_toe",
-        "right_small_toe",
-        "neck",
-        "head_top",
-    ),
+    + _names("left_heel right_heel left_big_toe right_big_toe left_small_toe right_small_toe neck head_top"),
     tuple(
         _limbs()
         + _TORSO4

@@ -26,6 +26,7 @@ from mvcap.detect.blazepose import N_KEYPOINTS, BlazePose, Roi, box_iou, roi_fro
 from mvcap.detect.store import Detections, boxes_from_keypoints
 from mvcap.errors import MvcapInputError
 from mvcap.io.atomic import atomic_savez
+from mvcap.io.npz import field_arrays
 
 DUPLICATE_IOU = 0.5
 SAME_BODY = 0.15
@@ -77,15 +78,7 @@ class PeopleDetections:
         return out
 
     def save(self, path) -> None:
-        atomic_savez(
-            path,
-            keypoints=self.keypoints,
-            track=self.track,
-            score=self.score,
-            camera_names=np.array(self.camera_names),
-            keypoint_set=np.array(self.keypoint_set),
-            times=self.times,
-        )
+        atomic_savez(path, **field_arrays(self))
 
     @classmethod
     def load(cls, path) -> "PeopleDetections":

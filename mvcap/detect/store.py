@@ -26,6 +26,7 @@ import numpy as np
 
 from mvcap.errors import MvcapInputError
 from mvcap.io.atomic import atomic_savez
+from mvcap.io.npz import field_arrays
 
 DETECTIONS_DIR = "detections"
 
@@ -107,16 +108,7 @@ class Detections:
         }
 
     def save(self, path: str | Path) -> None:
-        atomic_savez(
-            path,
-            keypoints=self.keypoints,
-            box=self.box,
-            present=self.present,
-            keypoint_set=np.array(self.keypoint_set),
-            times=self.times,
-            camera=np.array(self.camera),
-            person_score=self.person_score,
-        )
+        atomic_savez(path, **field_arrays(self, "keypoints box present keypoint_set times camera person_score"))
 
     @classmethod
     def load(cls, path: str | Path, camera: str | None = None, keypoint_set: str | None = None) -> "Detections":

@@ -33,6 +33,7 @@ from mvcap.skeletons import SWAP_GROUPS, KeypointSet, get_keypoint_set
 from mvcap.errors import MvcapInputError, bounded, check_fields
 from mvcap.geometry.observations import Observations
 from mvcap.io.atomic import atomic_savez
+from mvcap.io.npz import field_arrays
 
 # Per-frame flag bits in Triangulation.flags.
 FLAG_INTERPOLATED = 1  # pelvis interpolated across a short gap
@@ -371,6 +372,14 @@ class TriangulationConfig:
         check_fields(self, "triangulate")
 
 
+#: triangulation.npz's keys in order, before ``settings`` (the repr of its sorted items); ``swapped`` is the
+#: property ``swap_groups > 0``
+_NPZ_KEYS = (
+    "pelvis pelvis_valid keypoints3d reproj_error_px views_used flags swapped swap_groups"
+    " camera_names keypoint_set frame_times"
+)
+
+
 @dataclass(frozen=True)
 class Triangulation:
     """The triangulation stage's output for T frames, V views, K keypoints.
@@ -409,21 +418,8 @@ class Triangulation:
         return self.swap_groups > 0
 
     def save(self, path: str | Path) -> None:
-        atomic_savez(
-            path,
-            pelvis=self.pelvis,
-            pelvis_valid=self.pelvis_valid,
-            keypoints3d=self.keypoints3d,
-            reproj_error_px=self.reproj_error_px,
-            views_used=self.views_used,
-            flags=self.flags,
-            swapped=self.swapped,
-            swap_groups=self.swap_groups,
-            camera_names=np.array(self.camera_names),
-            keypoint_set=np.array(self.keypoint_set),
-            frame_times=self.frame_times,
-            settings=np.array(repr(sorted(self.settings.items()))),
-        )
+        settings = np.array(repr(sorted(self.settings.items())))
+        atomic_savez(path, **field_arrays(self, _NPZ_KEYS), settings=settings)
 
     @classmethod
     def load(cls, path: str | Path) -> "Triangulation":

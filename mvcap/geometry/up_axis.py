@@ -34,19 +34,10 @@ _AXES = ("x", "y", "z")
 #: the names an up axis is recorded by (smpl.npz ``up_axis``, ``--up``); "unknown" when the data named none
 UP_AXES = ("+x", "-x", "+y", "-y", "+z", "-z", "unknown")
 _HEAD = ("head_top", "head", "nose", "left_eye", "right_eye", "left_ear", "right_ear", "upper_neck", "neck")
-_FEET = (
-    "left_ankle",
-    "right_ankle",
-    "left_heel",
-    "right_heel",
-    "left_foot_index",
-    "right_foot_index",
-    "left_big_toe",
-    "right_big_toe",
-    "left_small_toe",
-    "right_small_toe",
-    "left_foot",
-    "right_foot",
+_FEET = tuple(
+    f"{side}_{part}"
+    for part in ("ankle", "heel", "foot_index", "big_toe", "small_toe", "foot")
+    for side in ("left", "right")
 )
 
 

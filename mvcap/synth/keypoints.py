@@ -15,32 +15,37 @@ from mvcap.calib.camera import Rig
 from mvcap.detect.store import Detections, boxes_from_keypoints
 from mvcap.skeletons import KeypointSet, get_keypoint_set
 
-# (height above ground m, lateral offset m (+ = the body's left), forward offset m) per body part
+# per body part: height above ground (m), lateral offset (m, + = the body's left), forward offset (m)
+_PARTS_TABLE = """
+part         up      left    forward
+nose         1.62    0.0     0.10
+eye_inner    1.67    0.02    0.09
+eye          1.67    0.035   0.085
+eye_outer    1.67    0.05    0.08
+ear          1.64    0.08    0.0
+mouth        1.57    0.025   0.09
+neck         1.50    0.0     0.0
+upper_neck   1.55    0.0     0.0
+head_top     1.78    0.0     0.0
+head         1.70    0.0     0.0
+shoulder     1.45    0.19    0.0
+elbow        1.17    0.24   -0.02
+wrist        0.92    0.26    0.02
+pinky        0.84    0.27    0.03
+index        0.83    0.25    0.05
+thumb        0.86    0.23    0.06
+mid_hip      0.95    0.0     0.0
+hip          0.95    0.11    0.0
+knee         0.52    0.12    0.04
+ankle        0.09    0.12   -0.02
+heel         0.04    0.12   -0.07
+foot_index   0.03    0.12    0.15
+big_toe      0.03    0.10    0.16
+small_toe    0.03    0.15    0.13
+"""
 _PARTS = {
-    "nose": (1.62, 0.0, 0.10),
-    "eye_inner": (1.67, 0.02, 0.09),
-    "eye": (1.67, 0.035, 0.085),
-    "eye_outer": (1.67, 0.05, 0.08),
-    "ear": (1.64, 0.08, 0.0),
-    "mouth": (1.57, 0.025, 0.09),
-    "neck": (1.50, 0.0, 0.0),
-    "upper_neck": (1.55, 0.0, 0.0),
-    "head_top": (1.78, 0.0, 0.0),
-    "head": (1.70, 0.0, 0.0),
-    "shoulder": (1.45, 0.19, 0.0),
-    "elbow": (1.17, 0.24, -0.02),
-    "wrist": (0.92, 0.26, 0.02),
-    "pinky": (0.84, 0.27, 0.03),
-    "index": (0.83, 0.25, 0.05),
-    "thumb": (0.86, 0.23, 0.06),
-    "mid_hip": (0.95, 0.0, 0.0),
-    "hip": (0.95, 0.11, 0.0),
-    "knee": (0.52, 0.12, 0.04),
-    "ankle": (0.09, 0.12, -0.02),
-    "heel": (0.04, 0.12, -0.07),
-    "foot_index": (0.03, 0.12, 0.15),
-    "big_toe": (0.03, 0.10, 0.16),
-    "small_toe": (0.03, 0.15, 0.13),
+    row[0]: (float(row[1]), float(row[2]), float(row[3]))
+    for row in (line.split() for line in _PARTS_TABLE.strip().splitlines()[1:])
 }
 
 

@@ -313,16 +313,9 @@ class Trainer:
             posed = self.body_dev(
                 out.global_orient, out.body_pose, out.betas, out.transl, keypoint_set=batch.keypoint_set
             )
-        targets = LossTargets(
-            joints3d=batch.joints3d,
-            keypoints3d=batch.keypoints3d,
-            keypoints2d=batch.keypoints2d,
-            cameras=batch.cameras,
-            body_pose=batch.body_pose,
-            global_orient=batch.global_orient,
-            betas=batch.betas,
-            view_valid=valid,
-        )
+        # each target is the batch's field of its name, but view_valid: the views the network used
+        known = {f.name: getattr(batch, f.name) for f in fields(LossTargets) if f.name != "view_valid"}
+        targets = LossTargets(**known, view_valid=valid)
         terms = estimator_loss(out, posed.joints, posed.keypoints, targets, self.config.loss, self.prior_dev)
         mpjpe = torch.linalg.norm(posed.joints - batch.joints3d, dim=-1).mean().detach()
         pelvis = torch.linalg.norm(out.pelvis - batch.joints3d[:, 0], dim=-1).mean().detach()
