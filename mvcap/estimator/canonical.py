@@ -45,12 +45,9 @@ class CanonicalFrame:
 
 
 def estimate_canonical_frame(
-    cameras: Sequence[Camera],
-    keypoints3d: np.ndarray | None = None,
-    keypoint_set: KeypointSet | None = None,
-    tolerance_deg: float = 10.0,
-    snap: bool = True,
-) -> CanonicalFrame:
+    cameras: Sequence[Camera], keypoints3d: np.ndarray | None = None, keypoint_set: KeypointSet | None = None,
+    tolerance_deg: float = 10.0, snap: bool = True,
+) -> CanonicalFrame:  # fmt: skip
     """The canonical frame of a rig (and optionally the triangulated person): up from :func:`find_up` (the
     arguments are its own), then the heading; with ``snap`` the world's axes also give the heading."""
     cams = list(cameras)

@@ -208,12 +208,7 @@ class RobustResult:
 
 
 def triangulate_robust(
-    Rt: np.ndarray,
-    focal: np.ndarray,
-    xy: np.ndarray,
-    w: np.ndarray,
-    threshold_px: float = 20.0,
-    min_views: int = 2,
+    Rt: np.ndarray, focal: np.ndarray, xy: np.ndarray, w: np.ndarray, threshold_px: float = 20.0, min_views: int = 2
 ) -> RobustResult:
     """Triangulate N points with outlier views rejected.
 

@@ -175,6 +175,8 @@ def room(extent: float = 4.5, tiles: int = 18) -> tuple[np.ndarray, np.ndarray, 
     return np.concatenate(verts), np.concatenate(faces), np.concatenate(cols).astype(np.float32)
 
 
+#: a progress callback: called with the number of view-frames written since its last call
+Advance = Callable[[int], None]
 #: shirts of the people after the first (``--people``), so that they look different
 SHIRTS = ((0.70, 0.20, 0.20), (0.20, 0.60, 0.30), (0.75, 0.65, 0.20), (0.55, 0.30, 0.65))
 #: seconds between two walkers' passes through the room's centre (``--people``): they cross there, apart in time
@@ -265,7 +267,7 @@ def _film(
     scene: _Scene,
     config: SynthConfig,
     frames: tuple[int, int],
-    progress: Callable[[int], None] | None,
+    progress: Advance | None,
 ) -> None:
     """Write ``out/CAM.mp4`` per camera: T_world frames (``frames`` = (T_world, margin) of
     :func:`_recorded_frames`) at ``config.fps`` on the camera's own clock (timestamps from 0 s), frame i showing
@@ -290,10 +292,7 @@ def _film(
 
 
 def synthesize(
-    out: str | Path,
-    model: BodyModel,
-    config: SynthConfig = SynthConfig(),
-    progress: Callable[[int], None] | None = None,
+    out: str | Path, model: BodyModel, config: SynthConfig = SynthConfig(), progress: Advance | None = None
 ) -> dict:
     """Write the capture into ``out``; returns a summary (paths, frames, offsets).
 
