@@ -82,3 +82,27 @@ def write_board_pictures(folder: Path, board, cam: Camera, n: int, seed: int = 0
     for k, img in enumerate(board_pictures(board, cam, n, seed)):
         cv2.imwrite(str(folder / f"v{k:02d}.png"), cv2.cvtColor(img, cv2.COLOR_RGB2BGR))
     return folder
+
+
+# ``mvcap`` argument lists (as run_cli takes them) of the calibration commands the tests run again and again
+
+
+def intrinsics_args(inputs: list, board: str, out: Path, *extra) -> list:
+    """``mvcap calib intrinsics``: a folder of pictures or a video per camera, the board spec, the output file."""
+    return ["calib", "intrinsics", *inputs, "--board", board, "-o", out, *extra]
+
+
+def extrinsics_args(videos: list, board: str, intrinsics: Path, out: Path, *extra) -> list:
+    """``mvcap calib extrinsics``: a video (or folder) per camera, the board spec, the intrinsics, the output rig."""
+    return ["calib", "extrinsics", *videos, "--board", board, "--intrinsics", intrinsics, "-o", out, *extra]
+
+
+def from_person_args(inputs: list, intrinsics: Path, out: Path, *extra) -> list:
+    """``mvcap calib from-person``: ``["--run", DIR]`` or the videos, the intrinsics file, the output rig."""
+    return ["calib", "from-person", *inputs, "--intrinsics", intrinsics, "-o", out, *extra]
+
+
+def board_capture_args(folder: Path, spec: str, *extra) -> list:
+    """``mvcap synth --board-capture`` of the board ``spec``: 3 cameras, 3 s at 4 fps (12 frames), 640x360."""
+    size = ["--cameras", "3", "--seconds", "3", "--fps", "4", "--size", "640x360"]
+    return ["synth", folder, "--board-capture", "--board-spec", spec, *size, *extra]

@@ -21,6 +21,7 @@ from mvcap.errors import MvcapInputError
 from mvcap.rotations import procrustes
 from mvcap.synth.board import BoardRenderer
 from mvcap.selfcal.common import transform_rig
+from calib_fixtures import board_capture_args, extrinsics_args, from_person_args, intrinsics_args
 from conftest import run_cli
 
 
@@ -93,9 +94,7 @@ def test_intrinsics_cli_recovers_focal_length_from_images_and_lists_misses(tmp_p
     for k, img in enumerate(_views(board, cam, 10)):
         cv2.imwrite(str(folder / f"v{k:02d}.png"), img)
     cv2.imwrite(str(folder / "blank.png"), np.full((240, 320, 3), 128, np.uint8))
-    code, out, err = run_cli(
-        ["calib", "intrinsics", folder, "--board", board.spec, "-o", tmp_path / "cam.yaml", "--json"], capsys
-    )
+    code, out, err = run_cli(intrinsics_args([folder], board.spec, tmp_path / "cam.yaml", "--json"), capsys)
     assert code == 0, err
     s = json.loads(out)["cameras"][0]
     assert s["camera"] == "cam07"
@@ -113,11 +112,9 @@ def test_intrinsics_without_a_board_anywhere_or_a_wrong_spec_exit_2(tmp_path, ca
     folder.mkdir()
     for k, img in enumerate(_views(board, _camera(), 4)):
         cv2.imwrite(str(folder / f"v{k}.png"), img)
-    code, _, err = run_cli(
-        ["calib", "intrinsics", folder, "--board", "checker:7x5:40mm", "-o", tmp_path / "c.yaml"], capsys
-    )
+    code, _, err = run_cli(intrinsics_args([folder], "checker:7x5:40mm", tmp_path / "c.yaml"), capsys)
     assert code == 2 and "found in 0 of 4 images" in err and "inner corners" in err
-    code, _, err = run_cli(["calib", "intrinsics", folder, "--board", "checker:6x5", "-o", tmp_path / "c.yaml"], capsys)
+    code, _, err = run_cli(intrinsics_args([folder], "checker:6x5", tmp_path / "c.yaml"), capsys)
     assert code == 2 and "checker:COLSxROWS:SQUARE" in err
 
 
@@ -128,43 +125,12 @@ def test_intrinsics_without_a_board_anywhere_or_a_wrong_spec_exit_2(tmp_path, ca
 def test_synth_board_then_extrinsics_recovers_the_rig(tmp_path, capsys):
     d = tmp_path / "cap"
     spec = "charuco:5x4:200mm:150mm:DICT_4X4_50"
-    code, out, err = run_cli(
-        [
-            "synth",
-            d,
-            "--board-capture",
-            "--board-spec",
-            spec,
-            "--cameras",
-            "3",
-            "--seconds",
-            "3",
-            "--fps",
-            "4",
-            "--size",
-            "640x360",
-            "--json",
-        ],
-        capsys,
-    )
+    code, out, err = run_cli(board_capture_args(d, spec, "--json"), capsys)
     assert code == 0, err
     truth = load_rig(d / "rig.yaml")
+    videos = [d / f"{n}.mp4" for n in truth.names]
     code, out, err = run_cli(
-        [
-            "calib",
-            "extrinsics",
-            *[d / f"{n}.mp4" for n in truth.names],
-            "--board",
-            spec,
-            "--intrinsics",
-            d / "rig.yaml",
-            "-o",
-            d / "est.yaml",
-            "--origin",
-            "cam01",
-            "--json",
-        ],
-        capsys,
+        extrinsics_args(videos, spec, d / "rig.yaml", d / "est.yaml", "--origin", "cam01", "--json"), capsys
     )
     assert code == 0, err
     s = json.loads(out)
@@ -179,26 +145,10 @@ def test_synth_board_then_extrinsics_recovers_the_rig(tmp_path, capsys):
         assert rotation_angle_deg(e.R, R_rel) < 1.0  # 12 frames at 640x360 (the bench: 4-8 cameras, 1280x720)
         assert np.linalg.norm(-e.R.T @ e.t - (-R_rel.T @ t_rel)) < 0.05
     # one camera only, and a board that is not there
-    code, _, err = run_cli(
-        ["calib", "extrinsics", d / "cam01.mp4", "--board", spec, "--intrinsics", d / "rig.yaml", "-o", d / "x.yaml"],
-        capsys,
-    )
+    code, _, err = run_cli(extrinsics_args(videos[:1], spec, d / "rig.yaml", d / "x.yaml"), capsys)
     assert code == 2 and "at least 2 cameras" in err
-    code, _, err = run_cli(
-        [
-            "calib",
-            "extrinsics",
-            d / "cam01.mp4",
-            d / "cam02.mp4",
-            "--board",
-            "charuco:5x4:200mm:150mm:DICT_5X5_50",
-            "--intrinsics",
-            d / "rig.yaml",
-            "-o",
-            d / "x.yaml",
-        ],
-        capsys,
-    )
+    other = "charuco:5x4:200mm:150mm:DICT_5X5_50"
+    code, _, err = run_cli(extrinsics_args(videos[:2], other, d / "rig.yaml", d / "x.yaml"), capsys)
     assert code == 2 and "not found in any frame" in err and "dictionary" in err
 
 
@@ -217,18 +167,7 @@ def test_from_person_cli_recovers_the_rig_up_to_a_similarity(tmp_path, capsys):
     run_dir = _person_capture(tmp_path, rig, walking_body(120, 30.0, seed=2))
     save_rig(rig, tmp_path / "intr.yaml")
     code, out, err = run_cli(
-        [
-            "calib",
-            "from-person",
-            "--run",
-            run_dir,
-            "--intrinsics",
-            tmp_path / "intr.yaml",
-            "-o",
-            tmp_path / "fp.yaml",
-            "--json",
-        ],
-        capsys,
+        from_person_args(["--run", run_dir], tmp_path / "intr.yaml", tmp_path / "fp.yaml", "--json"), capsys
     )
     assert code == 0, err
     est = list(load_rig(tmp_path / "fp.yaml"))
@@ -247,22 +186,10 @@ def test_from_person_refuses_a_person_who_barely_moves_and_a_single_camera(tmp_p
     )
     run_dir = _person_capture(tmp_path, rig, still)
     save_rig(rig, tmp_path / "intr.yaml")
-    code, _, err = run_cli(
-        ["calib", "from-person", "--run", run_dir, "--intrinsics", tmp_path / "intr.yaml", "-o", tmp_path / "fp.yaml"],
-        capsys,
-    )
+    code, _, err = run_cli(from_person_args(["--run", run_dir], tmp_path / "intr.yaml", tmp_path / "fp.yaml"), capsys)
     assert code == 2 and "moves over only" in err and "walking through" in err
     code, _, err = run_cli(
-        [
-            "calib",
-            "from-person",
-            tmp_path / "cam01.mp4",
-            "--intrinsics",
-            tmp_path / "intr.yaml",
-            "-o",
-            tmp_path / "fp.yaml",
-        ],
-        capsys,
+        from_person_args([tmp_path / "cam01.mp4"], tmp_path / "intr.yaml", tmp_path / "fp.yaml"), capsys
     )
     assert code == 2 and "at least 2 cameras" in err
 
@@ -311,19 +238,7 @@ def test_intrinsics_from_a_video_keeps_a_spread_of_views(tmp_path, capsys):
     frames = _views(board, cam, 16, seed=5)
     write_video(tmp_path / "cam3.mp4", frames, 10.0, crf=12)
     code, out, err = run_cli(
-        [
-            "calib",
-            "intrinsics",
-            tmp_path / "cam3.mp4",
-            "--board",
-            board.spec,
-            "--max-frames",
-            "8",
-            "-o",
-            tmp_path / "c.yaml",
-            "--json",
-        ],
-        capsys,
+        intrinsics_args([tmp_path / "cam3.mp4"], board.spec, tmp_path / "c.yaml", "--max-frames", "8", "--json"), capsys
     )
     assert code == 0, err
     s = json.loads(out)["cameras"][0]
@@ -348,19 +263,7 @@ def test_fisheye_intrinsics_recover_the_focal_length(tmp_path, capsys):
     for k, img in enumerate(_views(board, cam, 12, seed=2, distance=0.6, spread=0.8)):
         cv2.imwrite(str(folder / f"v{k:02d}.png"), img)
     code, out, err = run_cli(
-        [
-            "calib",
-            "intrinsics",
-            folder,
-            "--board",
-            board.spec,
-            "--model",
-            "fisheye",
-            "-o",
-            tmp_path / "fe.yaml",
-            "--json",
-        ],
-        capsys,
+        intrinsics_args([folder], board.spec, tmp_path / "fe.yaml", "--model", "fisheye", "--json"), capsys
     )
     assert code == 0, err
     s = json.loads(out)["cameras"][0]
@@ -375,19 +278,8 @@ def test_intrinsics_on_pose2sim_checkerboard_photos_match_the_qualisys_calibrati
 
     calib = pose2sim_demo() / "calibration"
     ref = load_rig(calib / "Calib.qca.txt")["cam01"]
-    code, out, err = run_cli(
-        [
-            "calib",
-            "intrinsics",
-            calib / "intrinsics" / "int_cam01_img",
-            "--board",
-            "checker:4x7:60mm",
-            "-o",
-            tmp_path / "i.yaml",
-            "--json",
-        ],
-        capsys,
-    )
+    pictures = calib / "intrinsics" / "int_cam01_img"
+    code, out, err = run_cli(intrinsics_args([pictures], "checker:4x7:60mm", tmp_path / "i.yaml", "--json"), capsys)
     assert code == 0, err
     s = json.loads(out)["cameras"][0]
     assert s["camera"] == "cam01" and s["rms_px"] <= 1.0

@@ -12,7 +12,13 @@ import cv2
 import numpy as np
 import pytest
 
-from calib_fixtures import write_board_pictures
+from calib_fixtures import (
+    board_capture_args,
+    extrinsics_args,
+    from_person_args,
+    intrinsics_args,
+    write_board_pictures,
+)
 from mvcap.calib.boards import Board, BoardDetection
 from mvcap.rotations import rotation_angle_deg
 from mvcap.calib.camera import Camera, Rig
@@ -58,9 +64,7 @@ def test_intrinsics_file_is_the_input_of_from_person_and_refused_as_a_rig(tmp_pa
     board = Board.parse("checker:6x5:40mm")
     folders = [write_board_pictures(tmp_path / f"int_{c.name}_img", board, c, 8, seed=i) for i, c in enumerate(rig)]
     # step 1, as the README gives it
-    code, out, err = run_cli(
-        ["calib", "intrinsics", *folders, "--board", board.spec, "-o", tmp_path / "intr.yaml", "--json"], capsys
-    )
+    code, out, err = run_cli(intrinsics_args(folders, board.spec, tmp_path / "intr.yaml", "--json"), capsys)
     assert code == 0, err
     assert "intrinsics_only: true" in (tmp_path / "intr.yaml").read_text()
     intr = load_rig(tmp_path / "intr.yaml", checks=False)
@@ -76,18 +80,7 @@ def test_intrinsics_file_is_the_input_of_from_person_and_refused_as_a_rig(tmp_pa
         run_dir, project_detections(rig, walking_body(120, 30.0, seed=2), noise=DetectorNoise(px=0.3), fps=30.0, seed=3)
     )
     code, out, err = run_cli(
-        [
-            "calib",
-            "from-person",
-            "--run",
-            run_dir,
-            "--intrinsics",
-            tmp_path / "intr.yaml",
-            "-o",
-            tmp_path / "fp.yaml",
-            "--json",
-        ],
-        capsys,
+        from_person_args(["--run", run_dir], tmp_path / "intr.yaml", tmp_path / "fp.yaml", "--json"), capsys
     )
     assert code == 0, err
     moved, turned = _aligned_errors(load_rig(tmp_path / "fp.yaml"), rig)
@@ -145,10 +138,7 @@ def test_from_person_checks_the_focal_lengths_of_its_intrinsics_and_names_the_ov
     save_detections(
         run_dir, project_detections(rig, walking_body(60, 30.0, seed=2), noise=DetectorNoise(px=0.3), fps=30.0, seed=3)
     )
-    code, _, err = run_cli(
-        ["calib", "from-person", "--run", run_dir, "--intrinsics", tmp_path / "intr.yaml", "-o", tmp_path / "fp.yaml"],
-        capsys,
-    )
+    code, _, err = run_cli(from_person_args(["--run", run_dir], tmp_path / "intr.yaml", tmp_path / "fp.yaml"), capsys)
     assert code == 2 and "focal length" in err and "--no-calib-checks" in err and "--units" not in err, err
     code, out, _ = run_cli(["calib", "from-person", "--help"], capsys)
     assert code == 0 and "--no-calib-checks" in out
@@ -297,20 +287,9 @@ def test_a_board_length_without_a_unit_is_refused_with_the_fix(tmp_path, capsys)
     save_rig(rig, tmp_path / "rig.yaml")
     for n in rig.names:
         (tmp_path / n).mkdir()
+    folders = [tmp_path / "cam01", tmp_path / "cam02"]
     code, _, err = run_cli(
-        [
-            "calib",
-            "extrinsics",
-            tmp_path / "cam01",
-            tmp_path / "cam02",
-            "--board",
-            "checker:7x5:100",
-            "--intrinsics",
-            tmp_path / "rig.yaml",
-            "-o",
-            tmp_path / "out.yaml",
-        ],
-        capsys,
+        extrinsics_args(folders, "checker:7x5:100", tmp_path / "rig.yaml", tmp_path / "out.yaml"), capsys
     )
     assert code == 2 and "--board 'checker:7x5:100'" in err and "no unit" in err and "100mm" in err, err
     assert not (tmp_path / "out.yaml").exists()
@@ -386,44 +365,15 @@ def test_board_workflow_as_the_readme_gives_it_on_synthetic_board_videos(tmp_pat
     spec = "charuco:5x4:200mm:150mm:DICT_4X4_50"
     board = Board.parse(spec)
     cap = tmp_path / "cap"
-    code, _, err = run_cli(
-        [
-            "synth",
-            cap,
-            "--board-capture",
-            "--board-spec",
-            spec,
-            "--cameras",
-            "3",
-            "--seconds",
-            "3",
-            "--fps",
-            "4",
-            "--size",
-            "640x360",
-        ],
-        capsys,
-    )
+    code, _, err = run_cli(board_capture_args(cap, spec), capsys)
     assert code == 0, err
     truth = load_rig(cap / "rig.yaml")
     folders = [write_board_pictures(tmp_path / f"int_{c.name}_img", board, c, 10, seed=i) for i, c in enumerate(truth)]
-    code, _, err = run_cli(["calib", "intrinsics", *folders, "--board", spec, "-o", tmp_path / "intr.yaml"], capsys)
+    code, _, err = run_cli(intrinsics_args(folders, spec, tmp_path / "intr.yaml"), capsys)
     assert code == 0, err
+    videos = [cap / f"{n}.mp4" for n in truth.names]
     code, out, err = run_cli(
-        [
-            "calib",
-            "extrinsics",
-            *[cap / f"{n}.mp4" for n in truth.names],
-            "--board",
-            spec,
-            "--intrinsics",
-            tmp_path / "intr.yaml",
-            "-o",
-            tmp_path / "rig.yaml",
-            "--origin",
-            "cam01",
-            "--json",
-        ],
+        extrinsics_args(videos, spec, tmp_path / "intr.yaml", tmp_path / "rig.yaml", "--origin", "cam01", "--json"),
         capsys,
     )
     assert code == 0, err
@@ -451,9 +401,7 @@ def test_board_workflow_on_pose2sim_real_intrinsics_pictures(tmp_path, capsys):
         for k in ("01", "03", "07"):  # cam04_04 and cam02_06 show the board too obliquely to be found
             shutil.copy(src / f"{n}_{k}_int.jpg", dst)
         folders.append(dst)
-    code, out, err = run_cli(
-        ["calib", "intrinsics", *folders, "--board", "checker:4x7:60mm", "-o", tmp_path / "intr.yaml", "--json"], capsys
-    )
+    code, out, err = run_cli(intrinsics_args(folders, "checker:4x7:60mm", tmp_path / "intr.yaml", "--json"), capsys)
     assert code == 0, err
     for s in json.loads(out)["cameras"]:
         ref = qualisys[s["camera"]]
@@ -466,8 +414,7 @@ def test_board_workflow_on_pose2sim_real_intrinsics_pictures(tmp_path, capsys):
         project_detections(qualisys, walking_body(120, 30.0, seed=2), noise=DetectorNoise(px=0.5), fps=30.0, seed=3),
     )
     code, out, err = run_cli(
-        ["calib", "from-person", "--run", run_dir, "--intrinsics", tmp_path / "intr.yaml", "-o", tmp_path / "rig.yaml"],
-        capsys,
+        from_person_args(["--run", run_dir], tmp_path / "intr.yaml", tmp_path / "rig.yaml"), capsys
     )
     assert code == 0, err
     moved, turned = _aligned_errors(load_rig(tmp_path / "rig.yaml"), qualisys)
@@ -484,21 +431,17 @@ def test_calib_bad_input_names_the_flag_file_and_fix_before_any_work(tmp_path, c
     (tmp_path / "pics").mkdir()
     cv2.imwrite(str(tmp_path / "pics" / "a.png"), np.full((240, 320, 3), 128, np.uint8))
     (tmp_path / "cam02").mkdir()
-    opts = ["--board", "checker:4x7:60mm", "--intrinsics", tmp_path / "rig.yaml", "-o", tmp_path / "e.yaml"]
-    intr = ["calib", "intrinsics", tmp_path / "pics", "--board", "checker:4x7:60mm", "-o", tmp_path / "i.yaml"]
+    board = "checker:4x7:60mm"
+    intr = intrinsics_args([tmp_path / "pics"], board, tmp_path / "i.yaml")
+    cam01, cam02 = tmp_path / "cam01", tmp_path / "cam02"
+
+    def extr(inputs: list, *extra) -> list:
+        return extrinsics_args(inputs, board, tmp_path / "rig.yaml", tmp_path / "e.yaml", *extra)
+
     cases = [
-        (
-            ["calib", "extrinsics", tmp_path / "cam01", tmp_path / "cam03.mp4", *opts],
-            ["cam03.mp4: file or folder not found"],
-        ),
-        (
-            ["calib", "extrinsics", tmp_path / "cam01", tmp_path / "cam02", *opts, "--origin", "nowhere"],
-            ["--origin 'nowhere'", "board, frame:N"],
-        ),
-        (
-            ["calib", "extrinsics", tmp_path / "cam01", tmp_path / "cam02", *opts, "--origin", "frame:²"],
-            ["--origin 'frame:²'", "frame index"],
-        ),
+        (extr([cam01, tmp_path / "cam03.mp4"]), ["cam03.mp4: file or folder not found"]),
+        (extr([cam01, cam02], "--origin", "nowhere"), ["--origin 'nowhere'", "board, frame:N"]),
+        (extr([cam01, cam02], "--origin", "frame:²"), ["--origin 'frame:²'", "frame index"]),
         ([*intr, "--model", "weird"], ["--model 'weird'", "opencv5"]),
         ([*intr, "--name", "a/b"], ["--name 'a/b'", "without '/'"]),
     ]
@@ -527,22 +470,9 @@ def test_from_person_on_videos_takes_a_file_of_intrinsics_only(tmp_path, capsys)
     sample = Path(__file__).resolve().parents[2] / "samples" / "synth4"
     rig = load_rig(sample / "rig.yaml")
     save_rig(Rig(tuple(c.with_(R=np.eye(3), t=np.zeros(3)) for c in rig), intrinsics_only=True), tmp_path / "intr.yaml")
+    videos = [sample / f"cam0{k}.mp4" for k in (1, 2, 3)]
     code, out, err = run_cli(
-        [
-            "calib",
-            "from-person",
-            sample / "cam01.mp4",
-            sample / "cam02.mp4",
-            sample / "cam03.mp4",
-            "--intrinsics",
-            tmp_path / "intr.yaml",
-            "-o",
-            tmp_path / "fp.yaml",
-            "--min-motion",
-            "0.1",
-            "--json",
-        ],
-        capsys,
+        from_person_args(videos, tmp_path / "intr.yaml", tmp_path / "fp.yaml", "--min-motion", "0.1", "--json"), capsys
     )
     assert "intrinsics only" not in err and "implausible" not in err, err
     assert (tmp_path / "fp.detect" / "detections" / "cam01.npz").is_file(), err
