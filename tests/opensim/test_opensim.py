@@ -196,17 +196,17 @@ def test_mvcap_opensim_on_the_bundled_sample(sample_run, capsys, tmp_path, monke
     )  # the setup's head measurement scales no body
     assert summary["gaps"]["left_out"] == [] and summary["gaps"]["interpolated"] == []
     out = run / "opensim"
-    for name in (
-        "model_scaled.osim",
-        "model_generic.osim",
+    assert sorted(p.name for p in out.iterdir() if p.is_file()) == [  # all it holds (and summary.json lists)
+        "ik_setup.xml",
         "joint_angles.mot",
         "marker_errors.sto",
         "markers.trc",
+        "model_generic.osim",
+        "model_scaled.osim",
+        "opensim.log",
         "scaling_setup.xml",
-        "ik_setup.xml",
         "summary.json",
-    ):
-        assert (out / name).is_file(), name
+    ]
     # OpenSim opens what it wrote: the scaled model (with mvcap's marker set) and the motion
     model = osim.Model(str(out / "model_scaled.osim"))
     model.initSystem()
@@ -413,48 +413,43 @@ def test_opensim_refuses_an_impossible_stature(sample_run, tmp_path, capsys):
     assert not (run / "opensim").exists() and not [p for p in run.iterdir() if p.name.startswith(".opensim")]
 
 
+def _synthetic_run(folder: Path, capsys, T: int, keypoint_set: str, gaps: tuple = ()) -> Path:
+    """``mvcap run`` (exports npz, trc) on the 2D keypoints of a synthetic walk seen by ring_rig() (T frames at 30 fps,
+    1 px of noise), saved under ``folder`` with no person in any view over each [start, end) frame range of ``gaps``:
+    the run folder, folder/run."""
+    import dataclasses
+
+    from mvcap.body import BodyModel
+    from mvcap.calib.io import save_rig
+    from mvcap.synth.bodies import make_capture
+    from mvcap.synth.keypoints import DetectorNoise
+    from mvcap.synth.rigs import ring_rig
+
+    rig = ring_rig()
+    cap = make_capture(BodyModel.load(), rig, T=T, keypoint_set=keypoint_set, noise=DetectorNoise(px=1.0), seed=5)
+    for name, det in cap.detections.items():
+        present, kp, box = det.present.copy(), det.keypoints.copy(), det.box.copy()
+        for s, e in gaps:
+            present[s:e], kp[s:e], box[s:e] = False, 0, np.nan
+        dataclasses.replace(det, present=present, keypoints=kp, box=box).save(folder / "keypoints" / f"{name}.npz")
+    save_rig(rig, folder / "rig.yaml")
+    run = folder / "run"
+    argv = ["run", "--calib", folder / "rig.yaml", "--keypoints", folder / "keypoints", "--fps", "30", "-o", run]
+    code, _, err = run_cli([*argv, "--export", "npz,trc"], capsys)
+    assert code == 0, err
+    return run
+
+
 @pytest.mark.slow
 def test_opensim_on_a_trial_with_gaps(tmp_path, capsys):
     """A trial with unfitted frames inside it (no camera saw the person): a 2-frame gap is interpolated, a
     12-frame one (0.4 s, over --max-gap 0.2 s) is left out, IK runs on the two stretches, and the command says so.
     Before, IK stopped at the NaN rows and the command failed with an internal error."""
     pytest.importorskip("opensim", reason=NEEDS_OPENSIM)
-    import dataclasses
-
-    from mvcap.body import BodyModel
-    from mvcap.calib.io import save_rig
     from mvcap.export.mot import read_storage
     from mvcap.export.trc import read_trc
-    from mvcap.synth.bodies import make_capture
-    from mvcap.synth.keypoints import DetectorNoise
-    from mvcap.synth.rigs import ring_rig
 
-    rig = ring_rig()
-    cap = make_capture(BodyModel.load(), rig, T=40, keypoint_set="blazepose33", noise=DetectorNoise(px=1.0), seed=5)
-    for name, det in cap.detections.items():
-        present, kp, box = det.present.copy(), det.keypoints.copy(), det.box.copy()
-        for s, e in ((8, 10), (20, 32)):
-            present[s:e], kp[s:e], box[s:e] = False, 0, np.nan
-        dataclasses.replace(det, present=present, keypoints=kp, box=box).save(tmp_path / "keypoints" / f"{name}.npz")
-    save_rig(rig, tmp_path / "rig.yaml")
-    run = tmp_path / "run"
-    code, _, err = run_cli(
-        [
-            "run",
-            "--calib",
-            tmp_path / "rig.yaml",
-            "--keypoints",
-            tmp_path / "keypoints",
-            "--fps",
-            "30",
-            "-o",
-            run,
-            "--export",
-            "npz,trc",
-        ],
-        capsys,
-    )
-    assert code == 0, err
+    run = _synthetic_run(tmp_path, capsys, 40, "blazepose33", gaps=((8, 10), (20, 32)))
     valid = np.load(run / "smpl.npz")["valid"]
     assert not valid[8:10].any() and not valid[20:32].any() and valid[:8].all() and valid[32:].all()
 
@@ -667,36 +662,9 @@ def test_mvcap_opensim_with_openpose_style_sets(keypoint_set, tmp_path, capsys):
     """Marker sets that name markers the keypoints lack (Pose2Sim's COCO-17 set has a Neck, its BODY_25 set
     has no eyes/ears) still scale and run IK: a run from imported 2D of a synthetic walk."""
     pytest.importorskip("opensim", reason=NEEDS_OPENSIM)
-    from mvcap.body import BodyModel
-    from mvcap.calib.io import save_rig
-    from mvcap.synth.rigs import ring_rig
     from mvcap.export.mot import read_storage
-    from mvcap.synth.bodies import make_capture
-    from mvcap.synth.keypoints import DetectorNoise
 
-    rig = ring_rig()
-    cap = make_capture(BodyModel.load(), rig, T=12, keypoint_set=keypoint_set, noise=DetectorNoise(px=1.0), seed=5)
-    for name, det in cap.detections.items():
-        det.save(tmp_path / "keypoints" / f"{name}.npz")
-    save_rig(rig, tmp_path / "rig.yaml")
-    out = tmp_path / "run"
-    code, _, err = run_cli(
-        [
-            "run",
-            "--calib",
-            tmp_path / "rig.yaml",
-            "--keypoints",
-            tmp_path / "keypoints",
-            "--fps",
-            "30",
-            "-o",
-            out,
-            "--export",
-            "npz,trc",
-        ],
-        capsys,
-    )
-    assert code == 0, err
+    out = _synthetic_run(tmp_path, capsys, 12, keypoint_set)
     code, stdout, err = run_cli(["opensim", out, "--marker-filter", "none", "--json"], capsys)
     assert code == 0, err
     summary = json.loads(stdout)
