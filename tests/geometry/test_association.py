@@ -142,26 +142,11 @@ def test_mvcap_run_on_openpose_json_with_two_people(tmp_path, capsys):
     for v, cam in enumerate(rig.names):
         write_folder(root / cam, cands[v], "trial")
     save_rig(rig, tmp_path / "rig.yaml")
+    inputs = ["run", "--keypoints", str(root), "--calib", str(tmp_path / "rig.yaml"), "--fps", str(FPS)]
 
     def run(out, *extra):
         with pytest.raises(SystemExit) as exc:
-            entry(
-                [
-                    "run",
-                    "--keypoints",
-                    str(root),
-                    "--calib",
-                    str(tmp_path / "rig.yaml"),
-                    "--fps",
-                    str(FPS),
-                    "-o",
-                    str(out),
-                    "--export",
-                    "npz",
-                    "--no-refine",
-                    *extra,
-                ]
-            )
+            entry([*inputs, "-o", str(out), "--export", "npz", "--no-refine", *extra])
         err = capsys.readouterr().err
         assert exc.value.code == 0, err
         return json.loads((out / "run.json").read_text())["stages"]["detect"], load_smpl_npz(out / "smpl.npz")
@@ -186,19 +171,5 @@ def test_mvcap_run_on_openpose_json_with_two_people(tmp_path, capsys):
     assert detect["person"] == {"rule": "--person", "requested": str(other), "chosen": other}
     assert who(res) == {1} and np.nanmedian(res.reproj_error_px) < 5.0
     with pytest.raises(SystemExit) as exc:
-        entry(
-            [
-                "run",
-                "--keypoints",
-                str(root),
-                "--calib",
-                str(tmp_path / "rig.yaml"),
-                "--fps",
-                str(FPS),
-                "-o",
-                str(tmp_path / "x"),
-                "--person",
-                "7",
-            ]
-        )
+        entry([*inputs, "-o", str(tmp_path / "x"), "--person", "7"])
     assert exc.value.code == 2 and "--person 7: no such person" in capsys.readouterr().err
