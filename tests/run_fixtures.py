@@ -1,7 +1,9 @@
-"""A finished run folder made by hand (run.json, sync.npz, smpl.npz), as `mvcap run` leaves it: for the render and bad-input tests."""
+"""A finished run folder made by hand (run.json, sync.npz, smpl.npz), as `mvcap run` leaves it: for the render and bad-input tests;
+and the `mvcap run` arguments on a `mvcap synth --people` capture's 2D keypoints."""
 
 from __future__ import annotations
 
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -91,3 +93,10 @@ def make_run(tmp_path, with_videos=True, with_fit=True):
         with run.running("fit", "k", ["smpl.npz"]):
             pass
     return run.path, rig
+
+
+def synth_keypoints_run_args(cap: Path, fps: str, *extra) -> list:
+    """``mvcap run`` arguments (as run_cli takes them) on the OpenPose BODY_25 JSON that ``mvcap synth CAP --people N
+    --fps FPS`` writes (CAP/keypoints, its rig CAP/rig.yaml), then ``extra``."""
+    keypoints = ["--keypoints", cap / "keypoints", "--keypoint-set", "body25"]
+    return ["run", "--calib", cap / "rig.yaml", *keypoints, "--fps", fps, *extra]

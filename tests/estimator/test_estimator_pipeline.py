@@ -13,6 +13,7 @@ from mvcap.estimator.config import EstimatorConfig
 from mvcap.estimator.network import VolumetricEstimator
 from mvcap.estimator.weights import save_estimator
 from conftest import run_cli
+from run_fixtures import synth_keypoints_run_args
 
 SMALL = dict(encoder2d_widths=(4, 8), feature_channels=4, volume_size=8, encoder3d_widths=(4, 8), regressor_hidden=32)
 
@@ -156,19 +157,7 @@ def test_shipped_weights_read_openpose_json(tmp_path, capsys):
         ["synth", cap, "--people", "2", "--seconds", "1", "--fps", "10", "--size", "320x180", "--no-offsets"], capsys
     )
     assert code == 0, err
-    base = [
-        "run",
-        "--calib",
-        cap / "rig.yaml",
-        "--keypoints",
-        cap / "keypoints",
-        "--keypoint-set",
-        "body25",
-        "--fps",
-        "10",
-        "--export",
-        "npz",
-    ]
+    base = synth_keypoints_run_args(cap, "10", "--export", "npz")
     code, _, err = run_cli([*base, "-o", tmp_path / "fit"], capsys)
     assert code == 0, err
     fit = json.loads((tmp_path / "fit" / "run.json").read_text())["stages"]["fit"]

@@ -12,6 +12,7 @@ from mvcap.calib.io import load_rig
 from mvcap.export.smpl_npz import load_smpl_npz
 from mvcap.io.video import VideoReader, probe
 from conftest import run_cli
+from run_fixtures import synth_keypoints_run_args
 
 SAMPLE = Path(__file__).resolve().parents[2] / "samples" / "synth4"
 
@@ -121,25 +122,7 @@ def test_synth_people_crossing_paths_are_told_apart_through_the_cli(tmp_path, ca
     )
 
     def run(out, *extra):
-        code, _, err = run_cli(
-            [
-                "run",
-                "--calib",
-                cap / "rig.yaml",
-                "--keypoints",
-                cap / "keypoints",
-                "--keypoint-set",
-                "body25",
-                "--fps",
-                "10",
-                "-o",
-                out,
-                "--until",
-                "triangulate",
-                *extra,
-            ],
-            capsys,
-        )
+        code, _, err = run_cli(synth_keypoints_run_args(cap, "10", "-o", out, "--until", "triangulate", *extra), capsys)
         assert code == 0, err
         detect = json.loads((out / "run.json").read_text())["stages"]["detect"]
         pelvis = Triangulation.load(out / "triangulation.npz").pelvis  # (T, 3)
