@@ -54,6 +54,21 @@ MOTIONS = ("gait", "squat")
 SECOND_CASES = ("hidden_hip", "view_flipped", "view_lost")
 
 
+def fit_none_and_default(model, prior, estimator, rig: Rig, dets, settings: SequenceFitSettings):
+    """The pipeline after detection as ``mvcap run`` runs it, twice: from the triangulated keypoints
+    (``--estimator none``) and from the estimator's start, which then anchors the fit (the default).
+
+    estimator: (net, its config) from ``load_estimator``; dets: one Detections per camera of ``rig``.
+    Returns (none, default, estimate): the two fits and the estimate the second started from.
+    """
+    net, est_cfg = estimator
+    tri = triangulate_sequence(rig, dets)
+    none = fit_sequence(model, rig, dets, tri, prior, settings)
+    estimate = estimate_sequence(net, est_cfg, rig, dets, tri, batch_size=32)
+    default = fit_sequence(model, rig, dets, tri, prior, settings, FitStart(estimate.params, estimate.joint_sigma))
+    return none, default, estimate
+
+
 def corrupted_second(fps: float) -> slice:
     """The frames the one-second cases corrupt: ``fps`` frames from frame fps/2."""
     return slice(int(fps // 2), int(fps // 2 + fps))
@@ -112,7 +127,7 @@ def main() -> None:
     fps = 30.0
     model = BodyModel.load()
     prior = load_pose_prior()
-    net, est_cfg = load_estimator(args.weights)
+    estimator = load_estimator(args.weights)
     cfg = replace(RefineConfig(), **{k: float(v) for k, v in (a.split("=", 1) for a in args.fit)})
     cases = args.cases.split(",")
     rows, t0 = [], time.perf_counter()
@@ -132,18 +147,7 @@ def main() -> None:
                     seed=seed,
                 )
                 rig, dets = corrupt(case, rig0, cap.detections, fps, np.random.default_rng(100 + seed))
-                tri = triangulate_sequence(rig, dets)
-                a = fit_sequence(model, rig, dets, tri, prior, SequenceFitSettings(cfg, fps=fps))
-                estimate = estimate_sequence(net, est_cfg, rig, dets, tri, batch_size=32)
-                b = fit_sequence(
-                    model,
-                    rig,
-                    dets,
-                    tri,
-                    prior,
-                    SequenceFitSettings(cfg, fps=fps),
-                    FitStart(estimate.params, estimate.joint_sigma),
-                )
+                a, b, _ = fit_none_and_default(model, prior, estimator, rig, dets, SequenceFitSettings(cfg, fps=fps))
                 valid = a.valid & b.valid
                 none.append(score(model, a.params, valid, cap.joints))
                 est.append(score(model, b.params, valid, cap.joints))

@@ -197,19 +197,20 @@ def bench_synthetic(
 ) -> str:
     from mvcap.body import BodyModel
     from mvcap.body.priors import load_pose_prior
-    from mvcap.estimator.inference import estimate_sequence, load_estimator
+    from mvcap.estimator.inference import load_estimator
     from mvcap.fit.refine import RefineConfig
-    from mvcap.fit.stage import SequenceFitSettings, FitStart, body_joints, fit_sequence
-    from mvcap.geometry.triangulation import triangulate_sequence
+    from mvcap.fit.stage import SequenceFitSettings, body_joints
     from mvcap.skeletons import SMPL24, get_keypoint_set
     from mvcap.synth.bodies import make_capture
     from mvcap.synth.keypoints import DetectorNoise
     from mvcap.synth.keypoints import hide_keypoints
     from mvcap.synth.rigs import ring_rig
 
+    from bench_estimator_hard import fit_none_and_default
+
     model = BodyModel.load()
     prior = load_pose_prior()
-    net, est_cfg = load_estimator("default")
+    estimator = load_estimator("default")
     kset = get_keypoint_set("body25b")
     rows, t0 = [], time.perf_counter()
     for limb in limbs:
@@ -228,18 +229,8 @@ def bench_synthetic(
                     model, rig, T, fps, motion, "body25b", noise=DetectorNoise(px=3.0, miss_rate=0.05), seed=seed
                 )
                 dets = hide_keypoints(cap.detections, span, hide)
-                tri = triangulate_sequence(rig, dets)
-                cfg = RefineConfig()
-                a = fit_sequence(model, rig, dets, tri, prior, SequenceFitSettings(cfg, fps=fps))
-                est = estimate_sequence(net, est_cfg, rig, dets, tri, batch_size=32)
-                b = fit_sequence(
-                    model,
-                    rig,
-                    dets,
-                    tri,
-                    prior,
-                    SequenceFitSettings(cfg, fps=fps),
-                    FitStart(est.params, est.joint_sigma),
+                a, b, est = fit_none_and_default(
+                    model, prior, estimator, rig, dets, SequenceFitSettings(RefineConfig(), fps=fps)
                 )
                 truth = cap.joints[span][:, jsel]
                 for key, params in (("none", a.params), ("default", b.params), ("estimate", est.params)):
