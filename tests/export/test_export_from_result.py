@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from types import SimpleNamespace
 
@@ -18,6 +19,32 @@ from mvcap.fit.result import SmplResult
 from mvcap.export.smpl_npz import load_smpl_npz
 from mvcap.export.trc import read_trc
 from motion_fixtures import posed_joints, toy_motion
+
+
+def coco17_result(
+    poses, trans, betas, *, fps: float, valid, body_model: str, sha256: str, cameras=("a",)
+) -> SmplResult:
+    """A +z-up SmplResult with COCO17 keypoint names: poses (T, 72) axis-angle, trans (T, 3) m, betas (10,), frames
+    at ``fps``, ``valid`` (T,) bool, a 1 px error in each of ``cameras``; joints and keypoints all zero."""
+    T = len(poses)
+    return SmplResult(
+        poses=poses,
+        trans=trans,
+        betas=betas,
+        joints=np.zeros((T, 24, 3)),
+        model_keypoints=np.zeros((T, 17, 3)),
+        keypoints3d=np.zeros((T, 17, 4)),
+        keypoint_set="coco17",
+        keypoint_names=np.array(COCO17.names),
+        camera_names=np.array(cameras),
+        frame_times=np.arange(T) / fps,
+        valid=valid,
+        reproj_error_px=np.ones((T, len(cameras))),
+        mocap_framerate=fps,
+        body_model=body_model,
+        body_model_sha256=sha256,
+        up_axis="+z",
+    )
 
 
 @pytest.fixture(scope="module")
@@ -39,23 +66,20 @@ def case():
     v_shaped, J = shaped_rest(body, betas)
     m.vertices, m.joints = v_shaped, J
     T = 3
-    result = SmplResult(
-        poses=m.rotvecs.reshape(T, 72),
-        trans=m.transl,
-        betas=betas,
+    result = dataclasses.replace(
+        coco17_result(
+            m.rotvecs.reshape(T, 72),
+            m.transl,
+            betas,
+            fps=30.0,
+            valid=np.array([True, False, True]),
+            body_model="toy",
+            sha256="0" * 64,
+            cameras=("a", "b"),
+        ),
         joints=posed_joints(m),
         model_keypoints=rng.normal(size=(T, 17, 3)),
         keypoints3d=np.concatenate([rng.normal(size=(T, 17, 3)), np.ones((T, 17, 1))], -1),
-        keypoint_set="coco17",
-        keypoint_names=np.array(COCO17.names),
-        camera_names=np.array(["a", "b"]),
-        frame_times=np.arange(T) / 30.0,
-        valid=np.array([True, False, True]),
-        reproj_error_px=np.ones((T, 2)),
-        mocap_framerate=30.0,
-        body_model="toy",
-        body_model_sha256="0" * 64,
-        up_axis="+z",
     )
     return body, result, m
 
@@ -158,7 +182,6 @@ def test_c3d_residuals_are_the_fits_error_per_point(tmp_path, case):
     one, mm), 0 where it has none (no triangulated keypoint), -1 where there is no fit; read back by both readers."""
     ezc3d = pytest.importorskip("ezc3d", reason="ezc3d is not installed (pip install 'mvcap[c3d]')")
     c3d = pytest.importorskip("c3d", reason="the c3d package is not installed (pip install -e '.[test]')")
-    import dataclasses
     import warnings
 
     _, base, _ = case
@@ -221,23 +244,9 @@ def amass_case():
     rng = np.random.default_rng(11)
     T = 3
     poses = rng.normal(scale=0.3, size=(T, 72))
-    return SmplResult(
-        poses=poses,
-        trans=rng.normal(size=(T, 3)),
-        betas=rng.normal(size=10),
-        joints=np.zeros((T, 24, 3)),
-        model_keypoints=np.zeros((T, 17, 3)),
-        keypoints3d=np.zeros((T, 17, 4)),
-        keypoint_set="coco17",
-        keypoint_names=np.array(COCO17.names),
-        camera_names=np.array(["a"]),
-        frame_times=np.arange(T) / 60.0,
-        valid=np.array([True, False, True]),
-        reproj_error_px=np.ones((T, 1)),
-        mocap_framerate=60.0,
-        body_model="mvcap-default",
-        body_model_sha256="ab" * 32,
-        up_axis="+z",
+    trans, betas = rng.normal(size=(T, 3)), rng.normal(size=10)
+    return coco17_result(
+        poses, trans, betas, fps=60.0, valid=np.array([True, False, True]), body_model="mvcap-default", sha256="ab" * 32
     )
 
 
@@ -398,7 +407,6 @@ def test_amass_npz_poses_smplx_smplh_as_smplx_smpl_poses_the_fit(tmp_path):
 
 def test_obj_meshes_are_y_up(tmp_path):
     """write_posed_obj rotates the +z world into OBJ's Y-up; trimesh reads the mesh standing along +Y."""
-    import dataclasses
 
     import trimesh
 
@@ -409,23 +417,8 @@ def test_obj_meshes_are_y_up(tmp_path):
     T = 2
     poses = np.zeros((T, 72))
     poses[:, 0] = np.pi / 2  # SMPL's +y (up) turned onto the world's +z
-    base = SmplResult(
-        poses=poses,
-        trans=np.zeros((T, 3)),
-        betas=np.zeros(10),
-        joints=np.zeros((T, 24, 3)),
-        model_keypoints=np.zeros((T, 17, 3)),
-        keypoints3d=np.zeros((T, 17, 4)),
-        keypoint_set="coco17",
-        keypoint_names=np.array(COCO17.names),
-        camera_names=np.array(["a"]),
-        frame_times=np.arange(T) / 30.0,
-        valid=np.ones(T, bool),
-        reproj_error_px=np.ones((T, 1)),
-        mocap_framerate=30.0,
-        body_model="default",
-        body_model_sha256="",
-        up_axis="+z",
+    base = coco17_result(
+        poses, np.zeros((T, 3)), np.zeros(10), fps=30.0, valid=np.ones(T, bool), body_model="default", sha256=""
     )
     paths = write_posed_obj(base, model, tmp_path / "meshes")
     mesh = trimesh.load(paths[0], process=False)
