@@ -1,4 +1,6 @@
-"""A finished run folder made by hand (run.json, sync.npz, smpl.npz), as `mvcap run` leaves it: for the render and bad-input tests."""
+"""A finished run folder made by hand (run.json, sync.npz, smpl.npz), as `mvcap run` leaves it: for the render and bad-input tests;
+the arguments of `mvcap run` on conftest's keypoint_capture; and where a camera sees a run's fitted torso, for the tests
+of the overlays' colours."""
 
 from __future__ import annotations
 
@@ -10,7 +12,7 @@ from conftest import circle_rig
 from mvcap.body import BodyModel, load_body_model
 from mvcap.skeletons import get_keypoint_set
 from mvcap.fit.result import SmplResult
-from mvcap.export.smpl_npz import save_smpl_npz
+from mvcap.export.smpl_npz import load_smpl_npz, save_smpl_npz
 from mvcap.io.rundir import RunDir
 from mvcap.io.timeline import build_sync_table
 from mvcap.io.video import packet_timestamps, write_video
@@ -91,3 +93,23 @@ def make_run(tmp_path, with_videos=True, with_fit=True):
         with run.running("fit", "k", ["smpl.npz"]):
             pass
     return run.path, rig
+
+
+def keypoint_run_args(cap: dict, out, *extra) -> list[str]:
+    """``mvcap run`` of conftest's ``keypoint_capture`` (its rig.yaml and --keypoints folder, at 30 fps) into ``out``,
+    then ``extra``: the argument list, as strings, for ``run_cli`` or ``entry``."""
+    args = ["run", "--calib", cap["calib"], "--keypoints", cap["keypoints"], "--fps", "30", "-o", out, *extra]
+    return [str(a) for a in args]
+
+
+TORSO = ("left_hip", "right_hip", "left_shoulder", "right_shoulder")
+
+
+def torso_pixel(smpl_path, cam) -> tuple[int, int]:
+    """(u, v), whole pixels: where ``cam`` (a Camera) sees the torso (the mean of the hips and shoulders) of the body
+    fitted in the first frame of the smpl.npz at ``smpl_path``."""
+    res = load_smpl_npz(smpl_path)
+    names = list(res.keypoint_names)
+    torso = res.model_keypoints[0, [names.index(n) for n in TORSO]].mean(0)
+    u, v = np.round(cam.project(torso[None])[0]).astype(int)
+    return u, v

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from conftest import circle_rig, counter_frames, frame_number, run_cli
+from run_fixtures import keypoint_run_args
 from mvcap.io.timeline import SyncTable, iter_synced_frames
 from mvcap.io.video import write_video
 
@@ -71,7 +72,7 @@ def test_run_from_keypoints_writes_every_output_and_skips_on_rerun(keypoint_capt
 
     cap = keypoint_capture
     out = tmp_path / "run"
-    args = ["run", "--calib", cap["calib"], "--keypoints", cap["keypoints"], "--fps", "30", "-o", out]
+    args = keypoint_run_args(cap, out)
     code, stdout, err = run_cli([*args, "--export", "npz,glb,trc,bvh,obj,easymocap", "--json"], capsys)
     assert code == 0, err
     summary = json.loads(stdout)
@@ -280,25 +281,7 @@ def test_export_command_rewrites_from_a_finished_run_and_refuses_unfinished(keyp
 
     cap = keypoint_capture
     out = tmp_path / "run"
-    assert (
-        run_cli(
-            [
-                "run",
-                "--calib",
-                cap["calib"],
-                "--keypoints",
-                cap["keypoints"],
-                "--fps",
-                "30",
-                "-o",
-                out,
-                "--export",
-                "npz",
-            ],
-            capsys,
-        )[0]
-        == 0
-    )
+    assert run_cli(keypoint_run_args(cap, out, "--export", "npz"), capsys)[0] == 0
     assert not (out / "body.glb").exists()
     code, stdout, err = run_cli(["export", out, "--export", "glb,trc", "--json"], capsys)
     assert code == 0, err
@@ -366,7 +349,7 @@ def test_a_run_never_writes_through_a_linked_export_folder(keypoint_capture, cap
     Exit 2 naming the link; the other folder keeps exactly what it held."""
     cap = keypoint_capture
     out, outside = tmp_path / "run", tmp_path / "another_trial" / folder
-    args = ["run", "--calib", cap["calib"], "--keypoints", cap["keypoints"], "--fps", "30", "-o", out, "--no-refine"]
+    args = keypoint_run_args(cap, out, "--no-refine")
     assert run_cli([*args, "--export", "npz"], capsys)[0] == 0
     outside.mkdir(parents=True)
     (outside / "notes.txt").write_text("the other trial's\n")

@@ -11,6 +11,7 @@ import pytest
 from mvcap.errors import MvcapInputError
 from mvcap.export.folders import MARKER, read_marker, run_owner, write_folder_export
 from conftest import run_cli
+from run_fixtures import keypoint_run_args
 
 
 def snapshot(folder):
@@ -27,24 +28,7 @@ def two_trials(keypoint_capture, tmp_path_factory):  # noqa: F811
     with pytest.raises(SystemExit) as exc:
         from mvcap.cli.main import entry
 
-        entry(
-            [
-                str(x)
-                for x in [
-                    "run",
-                    "--calib",
-                    cap["calib"],
-                    "--keypoints",
-                    cap["keypoints"],
-                    "--fps",
-                    "30",
-                    "-o",
-                    a,
-                    "--export",
-                    "npz,obj,easymocap",
-                ]
-            ]
-        )
+        entry(keypoint_run_args(cap, a, "--export", "npz,obj,easymocap"))
     assert exc.value.code == 0
     b = root / "trialB"
     shutil.copytree(a, b)

@@ -18,6 +18,7 @@ from mvcap.synth.keypoints import walking_body
 from mvcap.skeletons import get_keypoint_set
 
 from conftest import views_of
+from run_fixtures import torso_pixel
 
 FPS = 30.0
 T = 20
@@ -168,7 +169,6 @@ def test_export_loops_over_everyone_and_eval_and_opensim_ask_for_one(two_people_
 
 def test_render_draws_every_person_in_their_own_colour(two_people_capture, everyone):
     from mvcap.cli.main import entry
-    from mvcap.export.smpl_npz import load_smpl_npz
     from mvcap.io.video import iter_frames
     from mvcap.render.shading import person_rgb
 
@@ -180,12 +180,7 @@ def test_render_draws_every_person_in_their_own_colour(two_people_capture, every
     assert exc.value.code == 0
     frame = next(iter(iter_frames(everyone / "overlays" / f"{cam.name}.mp4"))).image.astype(float)
     for pid in (0, 1):
-        res = load_smpl_npz(everyone / "people" / str(pid) / "smpl.npz")
-        names = list(res.keypoint_names)
-        torso = res.model_keypoints[
-            0, [names.index(n) for n in ("left_hip", "right_hip", "left_shoulder", "right_shoulder")]
-        ].mean(0)
-        u, v = np.round(cam.project(torso[None])[0]).astype(int)
+        u, v = torso_pixel(everyone / "people" / str(pid) / "smpl.npz", cam)
         patch = frame[v - 2 : v + 3, u - 2 : u + 3].reshape(-1, 3).mean(0)
         want = 0.4 * 60 + 0.6 * 255 * np.array(person_rgb(pid))  # alpha 0.6 over grey 60, before shading
         hue = lambda c: (c - c.mean()) / (np.linalg.norm(c - c.mean()) + 1e-9)  # noqa: E731
@@ -205,31 +200,7 @@ def test_a_person_whose_stages_fail_keeps_the_earlier_result(two_people_capture,
         return write(run_path, warnings)
 
     monkeypatch.setattr(driver, "write_report", fail_for_person_1)
-    from mvcap.cli.main import entry
-
-    root, rig, _ = two_people_capture
-    with pytest.raises(SystemExit) as exc:
-        entry(
-            [
-                "run",
-                *[str(root / f"{c}.mp4") for c in rig.names],
-                "--keypoints",
-                str(root / "kp"),
-                "--calib",
-                str(root / "rig.yaml"),
-                "--fps",
-                str(FPS),
-                "-o",
-                str(everyone),
-                "--export",
-                "npz,trc",
-                "--no-refine",
-                "--person",
-                "all",
-                "--force",
-            ]
-        )
-    assert exc.value.code == 1
+    _run(two_people_capture, everyone, "--force", code=1)
     assert _sha(people / "1" / "smpl.npz") == before["1"] and (people / "1" / "report.html").is_file()  # as it was
     assert (people / ".1.partial" / "smpl.npz").is_file()  # the new fit, kept to resume from
     monkeypatch.setattr(driver, "write_report", write)

@@ -16,8 +16,22 @@ import numpy as np
 import pytest
 
 from realdata import panoptic, pose2sim_demo
+from run_fixtures import torso_pixel
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "bench"))
+
+#: ``mvcap run``: its summary as JSON on stdout, and exit 3 where the result is suspect
+STRICT = ("--json", "--strict")
+
+
+def _mvcap(*args: str) -> subprocess.CompletedProcess:
+    """``mvcap ARGS`` as a child process, its stdout and stderr captured as text."""
+    return subprocess.run([sys.executable, "-m", "mvcap.cli.main", *args], capture_output=True, text=True)
+
+
+def _run(videos: list[str], calib: Path, out: Path, *extra: str) -> subprocess.CompletedProcess:
+    """``mvcap run VIDEOS --calib CALIB -o OUT --export npz EXTRA`` as a child process (:func:`_mvcap`)."""
+    return _mvcap("run", *videos, "--calib", str(calib), "-o", str(out), "--export", "npz", *extra)
 
 
 @pytest.mark.slow
@@ -47,25 +61,7 @@ def test_pose2sim_demo_upright_smooth_and_steady(tmp_path):
     from mvcap.export.smpl_npz import load_smpl_npz
 
     videos = sorted(str(p) for p in (demo / "videos").glob("*.mp4"))
-    out = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "mvcap.cli.main",
-            "run",
-            *videos,
-            "--calib",
-            str(demo / "calibration" / "Calib.qca.txt"),
-            "-o",
-            str(tmp_path / "run"),
-            "--export",
-            "npz",
-            "--json",
-            "--strict",
-        ],
-        capture_output=True,
-        text=True,
-    )
+    out = _run(videos, demo / "calibration" / "Calib.qca.txt", tmp_path / "run", *STRICT)
     assert out.returncode == 0, out.stderr[-2000:]  # --strict: exit 3 if the result were suspect
     assert json.loads(out.stdout)["status"] == "ok" and "suspect" not in out.stderr
     assert "ends early" not in out.stderr  # cam02's audio track is longer than its video: not a fault
@@ -118,23 +114,8 @@ def test_pose2sim_multi_person_demo_each_participant_on_their_own(tmp_path):
     from mvcap.detect.store import load_detections
 
     videos = sorted(str(p) for p in (demo / "videos").glob("*.mp4"))
-    run = tmp_path / "run"
-    cmd = [
-        sys.executable,
-        "-m",
-        "mvcap.cli.main",
-        "run",
-        *videos,
-        "--calib",
-        str(demo / "calibration" / "Calib.qca.txt"),
-        "-o",
-        str(run),
-        "--export",
-        "npz",
-        "--json",
-        "--strict",
-    ]
-    out = subprocess.run(cmd, capture_output=True, text=True)
+    run, calib = tmp_path / "run", demo / "calibration" / "Calib.qca.txt"
+    out = _run(videos, calib, run, *STRICT)
     assert out.returncode == 0, out.stderr[-2000:]  # --strict: 3 if the fit were suspect (it was: 55-180 px, stitched)
     summary = json.loads(out.stdout)
     assert summary["status"] == "ok"
@@ -152,7 +133,7 @@ def test_pose2sim_multi_person_demo_each_participant_on_their_own(tmp_path):
     assert q["median_reproj_error_px"] < 2.0 * q["triangulation"]["median_reproj_error_px"]
     # the other participant, from the same detections (people.npz is reused: only the choice is redone)
     other = next(p["id"] for p in participants if p["id"] != chosen)
-    out = subprocess.run(cmd[:-2] + ["--person", str(other), "--until", "triangulate"], capture_output=True, text=True)
+    out = _run(videos, calib, run, "--person", str(other), "--until", "triangulate")
     assert out.returncode == 0, out.stderr[-2000:]
     assert "reusing people.npz" in out.stderr
     seen = _who(load_detections(run, ["cam01", "cam02", "cam03", "cam04"]), labels)
@@ -165,7 +146,6 @@ def test_pose2sim_multi_person_demo_everyone_in_their_own_folder_and_colour(tmp_
     fitted on their own, not suspect), and the overlay draws each in their own colour."""
     demo = pose2sim_demo("Demo_MultiPerson")
     from mvcap.calib.io import load_rig
-    from mvcap.export.smpl_npz import load_smpl_npz
     from mvcap.io.video import iter_frames, probe, write_video
     from mvcap.render.shading import person_rgb
 
@@ -178,24 +158,7 @@ def test_pose2sim_multi_person_demo_everyone_in_their_own_folder_and_colour(tmp_
         videos.append(str(dst))
     calib = demo / "calibration" / "Calib.qca.txt"
     run = tmp_path / "run"
-    cmd = [
-        sys.executable,
-        "-m",
-        "mvcap.cli.main",
-        "run",
-        *videos,
-        "--calib",
-        str(calib),
-        "-o",
-        str(run),
-        "--export",
-        "npz",
-        "--person",
-        "all",
-        "--json",
-        "--strict",
-    ]
-    out = subprocess.run(cmd, capture_output=True, text=True)
+    out = _run(videos, calib, run, "--person", "all", *STRICT)
     assert out.returncode == 0, out.stderr[-2000:]
     summary = json.loads(out.stdout)
     manifest = json.loads((run / "run.json").read_text())
@@ -206,20 +169,13 @@ def test_pose2sim_multi_person_demo_everyone_in_their_own_folder_and_colour(tmp_
         q = json.loads((run / "people" / str(pid) / "quality.json").read_text())
         assert q["status"] == "ok" and summary["people"][str(pid)]["status"] == "ok"
         assert q["median_reproj_error_px"] < 2.0 * q["triangulation"]["median_reproj_error_px"]
-    out = subprocess.run(
-        [sys.executable, "-m", "mvcap.cli.main", "render", str(run), "--views", "cam01"], capture_output=True, text=True
-    )
+    out = _mvcap("render", str(run), "--views", "cam01")
     assert out.returncode == 0, out.stderr[-2000:]
     frame = next(iter(iter_frames(run / "overlays" / "cam01.mp4"))).image.astype(float)
     original = next(iter(iter_frames(videos[0]))).image.astype(float)
     cam = load_rig(calib)["cam01"]
     for pid in participants:
-        res = load_smpl_npz(run / "people" / str(pid) / "smpl.npz")
-        names = list(res.keypoint_names)
-        torso = res.model_keypoints[
-            0, [names.index(n) for n in ("left_hip", "right_hip", "left_shoulder", "right_shoulder")]
-        ].mean(0)
-        u, v = np.round(cam.project(torso[None])[0]).astype(int)
+        u, v = torso_pixel(run / "people" / str(pid) / "smpl.npz", cam)
         tint = (
             (frame[v - 3 : v + 4, u - 3 : u + 4] - 0.4 * original[v - 3 : v + 4, u - 3 : u + 4]).reshape(-1, 3).mean(0)
         )  # the mesh's share
