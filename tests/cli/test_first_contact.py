@@ -85,6 +85,19 @@ def kill_group(proc: subprocess.Popen) -> None:
     proc.wait()
 
 
+def run_capped(cmd: list[str], env: dict | None = None) -> tuple[int, str, str]:
+    """``cmd`` as a child in a process group of its own, stdout and stderr piped, its group killed when it ends or
+    after CAP_S: (exit code, stdout, stderr)."""
+    proc = subprocess.Popen(
+        cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, start_new_session=True
+    )
+    try:
+        out, err = proc.communicate(timeout=CAP_S)
+    finally:
+        kill_group(proc)
+    return proc.returncode, out, err
+
+
 def run_piped(args: list[str], env: dict, cwd: Path) -> tuple[int, str, str]:
     """``mvcap ARGS`` as a child with stdout and stderr to files (not a terminal): (exit code, stdout, stderr)."""
     out, err = cwd / "stdout.txt", cwd / "stderr.txt"
@@ -346,17 +359,9 @@ def test_report_html_has_no_horizontal_scroll_on_a_phone_in_chromium(finished, t
     html = (out / "report.html").read_text()
     probe = "<script>document.title = 'width=' + document.documentElement.scrollWidth + ' window=' + window.innerWidth;</script></body>"
     page.write_text(html.replace("</body>", probe))
-    proc = subprocess.Popen(
-        [browser, "--headless", "--no-sandbox", "--disable-gpu", "--window-size=390,844", "--dump-dom", page.as_uri()],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.DEVNULL,
-        text=True,
-        start_new_session=True,
+    _, dom, _ = run_capped(
+        [browser, "--headless", "--no-sandbox", "--disable-gpu", "--window-size=390,844", "--dump-dom", page.as_uri()]
     )
-    try:
-        dom, _ = proc.communicate(timeout=CAP_S)
-    finally:
-        kill_group(proc)
     width = re.search(r"<title>width=(\d+) window=(\d+)</title>", dom)
     assert width, dom[:2000]
     assert int(width[2]) <= 600 and int(width[1]) <= int(width[2]), (
@@ -428,25 +433,9 @@ def test_readme_has_no_links_that_break_on_pypi():
 def test_fetch_script_help_prints_help_and_fetches_nothing(tmp_path):
     cache = tmp_path / "cache"
     env = child_env(MVCAP_DATA=str(cache), PIP_NO_INDEX="1")  # were it to fetch, pip would fail, offline
-    proc = subprocess.Popen(
-        [sys.executable, str(REPO / "scripts" / "fetch_pose2sim_demo.py"), "--help"],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        env=env,
-        start_new_session=True,
-    )
-    try:
-        out, err = proc.communicate(timeout=CAP_S)
-    finally:
-        kill_group(proc)
-    assert proc.returncode == 0, err
+    code, out, err = run_capped([sys.executable, str(REPO / "scripts" / "fetch_pose2sim_demo.py"), "--help"], env)
+    assert code == 0, err
     assert out.startswith("usage:") and "Pose2Sim" in out and "MVCAP_DATA" in out
     assert not cache.exists()
-    proc = subprocess.run(
-        [sys.executable, str(REPO / "scripts" / "fetch_pose2sim_demo.py"), "--bogus"],
-        capture_output=True,
-        text=True,
-        env=env,
-    )
-    assert proc.returncode == 2 and "unrecognized arguments" in proc.stderr and not cache.exists()
+    code, _, err = run_capped([sys.executable, str(REPO / "scripts" / "fetch_pose2sim_demo.py"), "--bogus"], env)
+    assert code == 2 and "unrecognized arguments" in err and not cache.exists()
