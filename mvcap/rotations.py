@@ -56,55 +56,25 @@ def matrix_to_axis_angle_np(R: np.ndarray) -> np.ndarray:
     return xyz * scale
 
 
+def _quaternion_rows(m, stack):
+    """The four candidate quaternions of rotation matrices, for numpy and torch alike.
+
+    m: (..., 3, 3) array or tensor; stack: ``np.stack`` or ``torch.stack``. Returns rows (..., 4, 4), row i being
+    (w, x, y, z) scaled by 4 q_i, and diag (..., 4) = 4 q_i² (i = w, x, y, z): the row with the largest is the
+    best-conditioned one.
+    """
+    m00, m11, m22 = m[..., 0, 0], m[..., 1, 1], m[..., 2, 2]
+    tr = m00 + m11 + m22
+    dx, dy, dz = m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0], m[..., 1, 0] - m[..., 0, 1]
+    sxy, sxz, syz = m[..., 0, 1] + m[..., 1, 0], m[..., 0, 2] + m[..., 2, 0], m[..., 1, 2] + m[..., 2, 1]
+    d = (1 + tr, 1 + m00 - m11 - m22, 1 - m00 + m11 - m22, 1 - m00 - m11 + m22)
+    table = ((d[0], dx, dy, dz), (dx, d[1], sxy, sxz), (dy, sxy, d[2], syz), (dz, sxz, syz, d[3]))
+    return stack([stack(row, -1) for row in table], -2), stack(d, -1)
+
+
 def matrix_to_quaternion_np(R: np.ndarray) -> np.ndarray:
     """(..., 3, 3) -> (..., 4) unit quaternions (w, x, y, z) with w >= 0."""
-    R = np.asarray(R, dtype=np.float64)
-    m = R
-    tr = m[..., 0, 0] + m[..., 1, 1] + m[..., 2, 2]
-    cand = np.stack(
-        [
-            np.stack(
-                [1 + tr, m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0], m[..., 1, 0] - m[..., 0, 1]], -1
-            ),
-            np.stack(
-                [
-                    m[..., 2, 1] - m[..., 1, 2],
-                    1 + m[..., 0, 0] - m[..., 1, 1] - m[..., 2, 2],
-                    m[..., 0, 1] + m[..., 1, 0],
-                    m[..., 0, 2] + m[..., 2, 0],
-                ],
-                -1,
-            ),
-            np.stack(
-                [
-                    m[..., 0, 2] - m[..., 2, 0],
-                    m[..., 0, 1] + m[..., 1, 0],
-                    1 - m[..., 0, 0] + m[..., 1, 1] - m[..., 2, 2],
-                    m[..., 1, 2] + m[..., 2, 1],
-                ],
-                -1,
-            ),
-            np.stack(
-                [
-                    m[..., 1, 0] - m[..., 0, 1],
-                    m[..., 0, 2] + m[..., 2, 0],
-                    m[..., 1, 2] + m[..., 2, 1],
-                    1 - m[..., 0, 0] - m[..., 1, 1] + m[..., 2, 2],
-                ],
-                -1,
-            ),
-        ],
-        axis=-2,
-    )  # (..., 4, 4): row i is 4*q_i*q scaled; pick the best-conditioned row
-    diag = np.stack(
-        [
-            1 + tr,
-            1 + m[..., 0, 0] - m[..., 1, 1] - m[..., 2, 2],
-            1 - m[..., 0, 0] + m[..., 1, 1] - m[..., 2, 2],
-            1 - m[..., 0, 0] - m[..., 1, 1] + m[..., 2, 2],
-        ],
-        -1,
-    )
+    cand, diag = _quaternion_rows(np.asarray(R, dtype=np.float64), np.stack)
     best = np.argmax(diag, axis=-1)
     q = np.take_along_axis(cand, best[..., None, None].repeat(4, -1), axis=-2)[..., 0, :]
     q = q / np.linalg.norm(q, axis=-1, keepdims=True)
@@ -165,45 +135,7 @@ def matrix_to_axis_angle(R: torch.Tensor) -> torch.Tensor:
 
 def matrix_to_quaternion(R: torch.Tensor) -> torch.Tensor:
     """(..., 3, 3) -> (..., 4) unit quaternions (w, x, y, z), w >= 0."""
-    m = R
-    m00, m11, m22 = m[..., 0, 0], m[..., 1, 1], m[..., 2, 2]
-    tr = m00 + m11 + m22
-    rows = torch.stack(
-        [
-            torch.stack(
-                [1 + tr, m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0], m[..., 1, 0] - m[..., 0, 1]], -1
-            ),
-            torch.stack(
-                [
-                    m[..., 2, 1] - m[..., 1, 2],
-                    1 + m00 - m11 - m22,
-                    m[..., 0, 1] + m[..., 1, 0],
-                    m[..., 0, 2] + m[..., 2, 0],
-                ],
-                -1,
-            ),
-            torch.stack(
-                [
-                    m[..., 0, 2] - m[..., 2, 0],
-                    m[..., 0, 1] + m[..., 1, 0],
-                    1 - m00 + m11 - m22,
-                    m[..., 1, 2] + m[..., 2, 1],
-                ],
-                -1,
-            ),
-            torch.stack(
-                [
-                    m[..., 1, 0] - m[..., 0, 1],
-                    m[..., 0, 2] + m[..., 2, 0],
-                    m[..., 1, 2] + m[..., 2, 1],
-                    1 - m00 - m11 + m22,
-                ],
-                -1,
-            ),
-        ],
-        -2,
-    )
-    diag = torch.stack([1 + tr, 1 + m00 - m11 - m22, 1 - m00 + m11 - m22, 1 - m00 - m11 + m22], -1)
+    rows, diag = _quaternion_rows(R, torch.stack)
     best = diag.argmax(-1)
     q = torch.gather(rows, -2, best[..., None, None].expand(*best.shape, 1, 4))[..., 0, :]
     q = q / torch.linalg.norm(q, dim=-1, keepdim=True)
