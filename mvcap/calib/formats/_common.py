@@ -92,6 +92,24 @@ def require(mapping, key: str, where: Where, expected: str):
     return mapping[key]
 
 
+def read_mapping(path: str | Path, load, expected: str, empty: bool = True) -> tuple[Where, dict]:
+    """``Where(path)`` and the file's content parsed by ``load(text, where)``, which must be a mapping (``empty``:
+    may it be empty); ``expected``: what the error says the file should hold."""
+    where = Where(path)
+    doc = load(read_text(path), where)
+    if not isinstance(doc, dict) or not (empty or doc):
+        raise where.error(f"expected {expected}, got {type_name(doc)}")
+    return where, doc
+
+
+def camera_list(doc: dict, where: Where) -> list:
+    """The non-empty list under the document's ``cameras`` key."""
+    items = require(doc, "cameras", where, "a list of cameras")
+    if not isinstance(items, list) or not items:
+        raise where.error(f"expected a non-empty list of cameras, got {type_name(items)}", "cameras")
+    return items
+
+
 def number(value, where: Where, field: str) -> float:
     """A finite real number (bools and strings refused)."""
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
@@ -170,6 +188,11 @@ def required_numbers(
     """The required field ``key`` of ``mapping`` as :func:`numbers` (``expected``: what the message asks for when
     it is missing)."""
     return numbers(require(mapping, key, where, expected), where, key, shape=shape)
+
+
+def required_number(mapping, key: str, where: Where, expected: str) -> float:
+    """The required field ``key`` of ``mapping`` as :func:`number` (``expected``: as for :func:`require`)."""
+    return number(require(mapping, key, where, expected), where, key)
 
 
 def size_pair(value: np.ndarray, where: Where, field: str) -> tuple[int, int]:

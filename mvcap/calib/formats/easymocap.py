@@ -36,7 +36,7 @@ from mvcap.calib.formats._common import (
     make_camera,
     make_rig,
     numbers,
-    read_text,
+    read_mapping,
     scale_for,
     type_name,
 )
@@ -71,10 +71,7 @@ def _load(path: Path) -> dict:
     where = Where(path)
     if not path.exists():
         raise where.error("file not found (EasyMocap calibrations are an intri.yml + extri.yml pair in one folder)")
-    doc = load_yaml(read_text(path), where)
-    if not isinstance(doc, dict):
-        raise where.error(f"expected OpenCV FileStorage keys (names, K_x, ...), got {type_name(doc)}")
-    return doc
+    return read_mapping(path, load_yaml, "OpenCV FileStorage keys (names, K_x, ...)")[1]
 
 
 def _names(doc: dict, where: Where) -> list[str]:

@@ -22,9 +22,10 @@ from pathlib import Path
 from mvcap.calib.camera import Rig
 from mvcap.calib.formats._common import (
     Where,
+    camera_list,
     make_camera,
     make_rig,
-    read_text,
+    read_mapping,
     require,
     required_numbers,
     scale_for,
@@ -46,14 +47,9 @@ def sniff(text: str) -> bool:
 
 
 def read(path: Path, units: str | None = None) -> Rig:
-    where = Where(path)
-    doc = load_json(read_text(path), where)
-    if not isinstance(doc, dict):
-        raise where.error(f"expected a JSON object with a 'cameras' list, got {type_name(doc)}")
+    where, doc = read_mapping(path, load_json, "a JSON object with a 'cameras' list")
     scale, _ = scale_for(units, where, "cm")
-    items = require(doc, "cameras", where, "a list of cameras")
-    if not isinstance(items, list) or not items:
-        raise where.error(f"expected a non-empty list of cameras, got {type_name(items)}", "cameras")
+    items = camera_list(doc, where)
     for i, c in enumerate(items):
         if not isinstance(c, dict):
             raise Where(path, f"#{i + 1}").error(f"expected a camera object, got {type_name(c)}")

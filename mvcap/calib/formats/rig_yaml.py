@@ -29,12 +29,13 @@ from mvcap.calib.camera import Rig
 from mvcap.calib.formats._common import (
     UNITS,
     Where,
+    camera_list,
     fnum,
     make_camera,
     make_rig,
     number,
     numbers,
-    read_text,
+    read_mapping,
     require,
     required_numbers,
     rotation_from,
@@ -60,10 +61,7 @@ def sniff(text: str) -> bool:
 
 
 def read(path: Path, units: str | None = None) -> Rig:
-    where = Where(path)
-    doc = load_yaml(read_text(path), where)
-    if not isinstance(doc, dict):
-        raise where.error(f"expected a mapping with 'units' and 'cameras' at the top, got {type_name(doc)}")
+    where, doc = read_mapping(path, load_yaml, "a mapping with 'units' and 'cameras' at the top")
     for key in doc:
         if key not in _TOP_KEYS:
             raise where.error(f"unknown key {key!r} at the top level (expected one of {', '.join(sorted(_TOP_KEYS))})")
@@ -86,11 +84,8 @@ def read(path: Path, units: str | None = None) -> Rig:
     intrinsics_only = doc.get("intrinsics_only", False)
     if not isinstance(intrinsics_only, bool):
         raise where.error(f"expected true or false, got {type_name(intrinsics_only)}", "intrinsics_only")
-    cams = require(doc, "cameras", where, "a list of cameras")
-    if not isinstance(cams, list) or not cams:
-        raise where.error(f"expected a non-empty list of cameras, got {type_name(cams)}", "cameras")
     cameras = []
-    for i, c in enumerate(cams):
+    for i, c in enumerate(camera_list(doc, where)):
         w0 = Where(path, f"#{i + 1}")
         if not isinstance(c, dict):
             raise w0.error(f"expected a mapping of camera fields, got {type_name(c)}")

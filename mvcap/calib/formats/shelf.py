@@ -28,10 +28,9 @@ from mvcap.calib.formats._common import (
     check_spread,
     make_camera,
     make_rig,
-    number,
     numbers,
-    read_text,
-    require,
+    read_mapping,
+    required_number,
     required_numbers,
     scale_for,
     size_pair,
@@ -62,10 +61,7 @@ def _size(c: dict, K: np.ndarray, w: Where, guessed: list[str]) -> tuple[int, in
 
 
 def read(path: Path, units: str | None = None) -> Rig:
-    where = Where(path)
-    doc = load_json(read_text(path), where)
-    if not isinstance(doc, dict) or not doc:
-        raise where.error(f"expected a JSON object keyed by camera id, got {type_name(doc)}")
+    where, doc = read_mapping(path, load_json, "a JSON object keyed by camera id", empty=False)
     cameras, guessed, centres, layouts = [], [], [], set()
     for key, c in doc.items():
         w = where.cam(key)
@@ -77,14 +73,14 @@ def read(path: Path, units: str | None = None) -> Rig:
             K = np.array(
                 [
                     [
-                        number(require(c, "fx", w, "the focal length in pixels"), w, "fx"),
+                        required_number(c, "fx", w, "the focal length in pixels"),
                         0.0,
-                        number(require(c, "cx", w, "the principal point x"), w, "cx"),
+                        required_number(c, "cx", w, "the principal point x"),
                     ],
                     [
                         0.0,
-                        number(require(c, "fy", w, "the focal length in pixels"), w, "fy"),
-                        number(require(c, "cy", w, "the principal point y"), w, "cy"),
+                        required_number(c, "fy", w, "the focal length in pixels"),
+                        required_number(c, "cy", w, "the principal point y"),
                     ],
                     [0.0, 0.0, 1.0],
                 ]
