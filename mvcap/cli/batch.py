@@ -73,16 +73,11 @@ def batch(
         help="A session folder (Pose2Sim's layout: calibration/ and trial folders with videos/ or pose/) or a CSV manifest; then "
         "SECTION.KEY=VALUE overrides of any setting of the run config for every trial, values parsed as YAML (e.g. fit.iterations=50).",
     ),
-    out: Path = typer.Option(
-        Path("mvcap_study"),
-        "-o",
-        "--out",
-        help="Study folder: one run folder per trial, study.csv, study.json, index.html.",
+    out: Path = opt.out(
+        Path("mvcap_study"), "Study folder: one run folder per trial, study.csv, study.json, index.html."
     ),
-    config_file: Path = typer.Option(
-        None,
-        "--config",
-        help="Run config of every trial (YAML, as for mvcap run --config; each trial's inputs and cells replace its own); the flags and overrides given here override it.",
+    config_file: Path = opt.config(
+        "Run config of every trial (YAML, as for mvcap run --config; each trial's inputs and cells replace its own)"
     ),
     as_json: bool = opt.as_json(),
 ) -> None:

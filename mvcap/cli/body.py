@@ -19,7 +19,7 @@ app = typer.Typer(
 @app.command("show")
 def show(
     body_model: Path = opt.body_model(),
-    out: Path = typer.Option(None, "-o", "--out", help="Write the mean-shape T-pose mesh to this OBJ file."),
+    out: Path = opt.out(None, "Write the mean-shape T-pose mesh to this OBJ file."),
     json_out: bool = opt.as_json("one JSON object"),
 ) -> None:
     """Print the model's vertex and joint counts and its stature over beta_1 in [-2, 2]; optionally write a T-pose OBJ."""

@@ -263,11 +263,9 @@ class IntrinsicsOptions:
         help="Images, folders of images or videos of the board. Each folder or video is one camera (named after it); loose images are one camera.",
     )
     board: str = typer.Option(..., "--board", help=_BOARD_HELP)
-    out: Path = typer.Option(
+    out: Path = opt.out(
         ...,
-        "-o",
-        "--out",
-        help="Calibration to write (rig.yaml by default; any writable format); R = I, t = 0, marked intrinsics_only: the --intrinsics of 'calib extrinsics' and 'calib from-person'.",
+        "Calibration to write (rig.yaml by default; any writable format); R = I, t = 0, marked intrinsics_only: the --intrinsics of 'calib extrinsics' and 'calib from-person'.",
     )
     model: str = typer.Option(
         "opencv5", "--model", help="Distortion model: opencv5 (k1 k2 p1 p2 k3), opencv8 (rational) or fisheye."
@@ -396,7 +394,7 @@ def extrinsics_cmd(
     ),
     board: str = typer.Option(..., "--board", help=_BOARD_HELP),
     intrinsics: Path = opt.intrinsics(),
-    out: Path = typer.Option(..., "-o", "--out", help="Calibration to write (rig.yaml by default)."),
+    out: Path = opt.out(..., "Calibration to write (rig.yaml by default)."),
     origin: str = typer.Option(
         "board",
         "--origin",
@@ -463,6 +461,12 @@ def extrinsics_cmd(
         print_json({"output": str(out), "board": b.spec, **res.summary()})
 
 
+def _min_motion(default: float, where: str = ""):
+    """``--min-motion METRES``: the least pelvis motion (``where``: over which frames) 'calib refine' and 'calib
+    from-person' accept."""
+    return typer.Option(default, "--min-motion", help=f"Refuse when the pelvis moves less than this (metres){where}.")
+
+
 @dataclass(frozen=True)
 class RefineOptions:
     """``mvcap calib refine``'s arguments and options (each field's default is its declaration)."""
@@ -470,9 +474,7 @@ class RefineOptions:
     run: Path = typer.Argument(
         ..., help="A finished run (mvcap run or mvcap detect): RUN/run.json and RUN/detections/*.npz."
     )
-    out: Optional[Path] = typer.Option(
-        None, "-o", "--out", help="Refined calibration to write (default: RUN/calib_refined.yaml)."
-    )
+    out: Optional[Path] = opt.out(None, "Refined calibration to write (default: RUN/calib_refined.yaml).")
     refine_intrinsics: str = typer.Option(
         "none",
         "--refine-intrinsics",
@@ -486,9 +488,7 @@ class RefineOptions:
         "--joints",
         help="Keypoints to adjust on: body (shoulders, elbows, wrists, hips, knees, ankles, heels, feet), all, or comma-separated names.",
     )
-    min_motion: float = typer.Option(
-        0.25, "--min-motion", help="Refuse when the pelvis moves less than this (metres) in the fit frames."
-    )
+    min_motion: float = _min_motion(0.25, " in the fit frames")
     min_confidence: float = typer.Option(
         0.5, "--min-confidence", help="2D keypoints below this confidence are not used."
     )
@@ -569,7 +569,7 @@ class FromPersonOptions:
         None, help="One synchronised video per camera (named after the camera); or give --run."
     )
     intrinsics: Path = opt.intrinsics()
-    out: Path = typer.Option(..., "-o", "--out", help="Calibration to write (rig.yaml by default).")
+    out: Path = opt.out(..., "Calibration to write (rig.yaml by default).")
     run: Optional[Path] = typer.Option(
         None, "--run", help="Use the detections of a finished run or 'mvcap detect' folder instead of videos."
     )
@@ -579,7 +579,7 @@ class FromPersonOptions:
         help="The person's stature in metres (sets the scale; default: the body model's mean stature).",
     )
     body_model: Optional[Path] = opt.body_model(use=": the one whose mean shape gives the default proportions")
-    min_motion: float = typer.Option(0.5, "--min-motion", help="Refuse when the pelvis moves less than this (metres).")
+    min_motion: float = _min_motion(0.5)
     work: Optional[Path] = typer.Option(
         None, "--work", help="Folder for the detections of the videos (default: OUT_STEM.detect next to OUT)."
     )

@@ -20,12 +20,7 @@ def detect(
         help="One video per camera (matched to cameras by name), and SECTION.KEY=VALUE overrides of the detect and sync "
         "settings, values parsed as YAML (e.g. detect.redetect_every=10).",
     ),
-    out: Path = typer.Option(
-        ...,
-        "-o",
-        "--out",
-        help="Run directory: writes OUT/sync.npz and OUT/detections/CAM.npz (reused by 'mvcap run').",
-    ),
+    out: Path = opt.out(..., "Run directory: writes OUT/sync.npz and OUT/detections/CAM.npz (reused by 'mvcap run')."),
     as_json: bool = opt.as_json(),
 ) -> None:
     """Detect the people's 33 BlazePose keypoints in every view and frame of the synced videos; everyone's go to

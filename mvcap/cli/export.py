@@ -22,9 +22,7 @@ def export(
     bvh_units: str = typer.Option(
         "m", "--bvh-units", help="BVH units: m (default; Blender imports it life-size at scale 1) or cm."
     ),
-    out: Path = typer.Option(
-        None, "-o", "--out", help="Output path (one format only; default: the usual name inside RUN)."
-    ),
+    out: Path = opt.out(None, "Output path (one format only; default: the usual name inside RUN)."),
     as_json: bool = opt.as_json(),
 ) -> None:
     """Re-export the fitted body of RUN (smpl.npz + the body model recorded in run.json); a

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path
 
 import typer
@@ -14,14 +14,17 @@ from mvcap.opensim import MAX_GAP_S
 
 @dataclass(frozen=True)
 class OpensimOptions:
-    """``mvcap opensim``'s argument and options (each field's default is its typer declaration)."""
+    """``mvcap opensim``'s argument and options (each field's default is its typer declaration); the fields named as
+    :class:`OpensimSettings`'s are its settings."""
 
     run: Path = typer.Argument(..., help="A finished run directory (from 'mvcap run').")
-    mass: float = typer.Option(70.0, "--mass", help="The subject's mass in kg (distributed over the model's segments).")
+    mass_kg: float = typer.Option(
+        70.0, "--mass", help="The subject's mass in kg (distributed over the model's segments)."
+    )
     markers: str = typer.Option(
         "model", "--markers", help="Markers for IK: model (the fitted body's keypoints) or triangulated."
     )
-    up: str = typer.Option(
+    up_axis: str = typer.Option(
         None, "--up", help="The capture world's up axis (+x..-z), overriding the run's recorded one."
     )
     marker_filter: str = typer.Option(
@@ -29,20 +32,18 @@ class OpensimOptions:
         "--marker-filter",
         help="Low-pass the IK markers first: butterworth (zero-phase, 4th order) or none.",
     )
-    cutoff: float = typer.Option(6.0, "--cutoff", help="Butterworth cutoff in Hz.")
-    max_gap: float = typer.Option(
+    cutoff_hz: float = typer.Option(6.0, "--cutoff", help="Butterworth cutoff in Hz.")
+    max_gap_s: float = typer.Option(
         MAX_GAP_S,
         "--max-gap",
         help="Interpolate gaps (frames without markers) up to this many seconds; longer ones are left out of IK.",
     )
-    trc: Path = typer.Option(
+    trc_file: Path = typer.Option(
         None, "--trc", help="Run IK on this TRC file as it is (e.g. RUN/keypoints.trc) instead of writing one."
     )
-    out: Path = typer.Option(
+    out: Path = opt.out(
         None,
-        "-o",
-        "--out",
-        help="Output folder (default RUN/opensim): a new or empty one, or an earlier output of this command, which is replaced.",
+        "Output folder (default RUN/opensim): a new or empty one, or an earlier output of this command, which is replaced.",
     )
     as_json: bool = opt.as_json()
 
@@ -67,15 +68,7 @@ def opensim(given: OpensimOptions) -> None:
     ).is_file():  # one subject (their mass, their model): a --person all run's root is refused, naming its people
         RunDir.open(run).require_one_person("mvcap opensim")
 
-    settings = OpensimSettings(
-        mass_kg=given.mass,
-        markers=given.markers,
-        up_axis=given.up,
-        trc_file=given.trc,
-        marker_filter=given.marker_filter,
-        cutoff_hz=given.cutoff,
-        max_gap_s=given.max_gap,
-    )
+    settings = OpensimSettings(**{f.name: getattr(given, f.name) for f in fields(OpensimSettings)})
     summary = run_opensim(run, settings, out_dir=out, log=log)
     for w in summary["warnings"]:
         log(f"warning: {w}")

@@ -226,6 +226,18 @@ def device(default: str | None = "cpu", note: str = ""):
 
 
 @_shared
+def out(default, help: str):
+    """``-o/--out PATH``: where a command writes (``default``: ``...`` when it is required)."""
+    return typer.Option(default, "-o", "--out", help=help)
+
+
+@_shared
+def config(what: str):
+    """``--config FILE``: the run config (``what``), which the command's flags and overrides override."""
+    return typer.Option(None, "--config", help=f"{what}; the flags and overrides given here override it.")
+
+
+@_shared
 def as_json(what: str = "one JSON summary"):
     """``--json``."""
     return typer.Option(False, "--json", help=f"Print {what} on stdout.")

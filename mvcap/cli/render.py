@@ -16,7 +16,7 @@ class RenderOptions:
     """``mvcap render``'s argument and options (each field's default is its typer declaration)."""
 
     run: Path = typer.Argument(..., help="A finished run directory (from 'mvcap run').")
-    out: Path = typer.Option(None, "-o", "--out", help="Output folder (default: RUN/overlays).")
+    out: Path = opt.out(None, "Output folder (default: RUN/overlays).")
     views: str = typer.Option(None, "--views", help="Comma-separated camera names (default: every camera).")
     with_mosaic: bool = typer.Option(False, "--mosaic", help="Also write mosaic.mp4, a grid of all views.")
     skeleton: bool = typer.Option(False, "--skeleton", help="Draw the fitted model keypoints and their skeleton.")

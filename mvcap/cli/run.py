@@ -21,14 +21,8 @@ def run(
         help="One video per camera (matched to calibration cameras by name; optional with --keypoints), and "
         "SECTION.KEY=VALUE overrides of any setting of the run config, values parsed as YAML (e.g. fit.iterations=50).",
     ),
-    config_file: Path = typer.Option(
-        None,
-        "--config",
-        help="Run config (YAML; README 'mvcap run --config'); the flags and overrides given here override it.",
-    ),
-    out: Path = typer.Option(
-        Path("mvcap_out"), "-o", "--out", help="Run directory (created; an earlier run there is resumed)."
-    ),
+    config_file: Path = opt.config("Run config (YAML; README 'mvcap run --config')"),
+    out: Path = opt.out(Path("mvcap_out"), "Run directory (created; an earlier run there is resumed)."),
     strict: bool = typer.Option(
         False,
         "--strict",

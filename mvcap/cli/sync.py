@@ -23,9 +23,7 @@ class SyncOptions:
 
     videos: list[Path] = typer.Argument(..., help="One video per camera (matched to cameras by name).")
     calib: Path = opt.calib()
-    out: Path = typer.Option(
-        Path("sync.npz"), "-o", "--out", help="Where to write the table: a .npz file, or a folder (gets sync.npz)."
-    )
+    out: Path = opt.out(Path("sync.npz"), "Where to write the table: a .npz file, or a folder (gets sync.npz).")
     offset: list[str] = opt.offset()
     fps: float = opt.fps()
     mapping: list[str] = opt.mapping()

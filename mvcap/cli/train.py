@@ -25,9 +25,7 @@ def train(
         None,
         help="SECTION.KEY=VALUE overrides, values parsed as YAML (e.g. train.steps=2000 estimator.aggregation=mean).",
     ),
-    out: Path = typer.Option(
-        None, "-o", "--out", help="Run directory for checkpoints and metrics.jsonl (overrides train.out)."
-    ),
+    out: Path = opt.out(None, "Run directory for checkpoints and metrics.jsonl (overrides train.out)."),
     steps: int = typer.Option(None, "--steps", help="Total optimiser steps (overrides train.steps)."),
     device: str = opt.device(None, " (overrides train.device; under torchrun each process takes cuda:LOCAL_RANK)"),
     threads: int = opt.threads("train.threads, else torch's"),
