@@ -14,6 +14,7 @@ from mvcap.errors import MvcapInputError
 from mvcap.eval.angles import angle_errors
 from mvcap.eval.metrics import evaluate_joints, pve
 from mvcap.fit.result import SmplResult
+from mvcap.io.timeline import nearest_index
 
 
 def match_frames(pred: SmplResult, gt: SmplResult) -> tuple[np.ndarray, np.ndarray]:
@@ -21,9 +22,7 @@ def match_frames(pred: SmplResult, gt: SmplResult) -> tuple[np.ndarray, np.ndarr
     tp, tg = np.asarray(pred.frame_times), np.asarray(gt.frame_times)
     if not len(tp) or not len(tg):
         raise MvcapInputError("eval: a side has no frames")
-    j = np.clip(np.searchsorted(tg, tp), 1, max(len(tg) - 1, 1))
-    cand = np.stack([j - 1, np.minimum(j, len(tg) - 1)], -1)
-    best = cand[np.arange(len(tp)), np.abs(tg[cand] - tp[:, None]).argmin(-1)]
+    best = nearest_index(tg, tp)
     tol = 0.5 / max(pred.mocap_framerate, 1e-9)
     ok = (np.abs(tg[best] - tp) <= tol + 1e-9) & pred.valid & gt.valid[best]
     if not ok.any():

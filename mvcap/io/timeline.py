@@ -152,9 +152,7 @@ def build_sync_table(
     source = np.full((T, V), -1, dtype=np.int64)
     dt = np.full((T, V), np.nan)
     for v, s in enumerate(shifted):
-        j = np.clip(np.searchsorted(s, times), 1, len(s) - 1)
-        left, right = s[j - 1], s[j]
-        nearest = np.where(np.abs(times - left) <= np.abs(right - times), j - 1, j)
+        nearest = nearest_index(s, times)
         err = np.round(
             np.abs(s[nearest] - times), 9
         )  # to the nanosecond: what is left below is float noise (4e-16 s, not 0)
@@ -162,6 +160,16 @@ def build_sync_table(
         source[ok, v] = nearest[ok]
         dt[ok, v] = err[ok]
     return SyncTable(tuple(names), times, source, dt, out_fps, offsets, cam_fps)
+
+
+def nearest_index(sorted_times: np.ndarray, times: np.ndarray) -> np.ndarray:
+    """(N,) int: for each of ``times`` (N,), the index of the nearest of ``sorted_times`` (M,) (ascending, M >= 1; a tie
+    goes to the earlier)."""
+    s, t = np.asarray(sorted_times), np.asarray(times)
+    if s.size == 1:
+        return np.zeros(t.shape, dtype=np.int64)
+    j = np.clip(np.searchsorted(s, t), 1, s.size - 1)
+    return np.where(np.abs(t - s[j - 1]) <= np.abs(s[j] - t), j - 1, j)
 
 
 class SyncedFrames:
