@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import typer
@@ -75,6 +76,7 @@ def eval_(
         if data is not None and data.sha256 == p.body_model_sha256:
             model = BodyModel(data)
     report = compare(p, g, model)
+    report["opensim"] = opensim_angles(pred, gt)
     report["warnings"] = plausibility_warnings(report)
     for w in report["warnings"]:
         log(f"warning: {w}")
@@ -99,3 +101,43 @@ def eval_(
     for name, e in report["joint_angle_error_deg"].items():
         a.add_row(name, *(f"{e[c]:.1f}" for c in ("flexion", "abduction", "rotation")))
     console.print(a)
+    _print_opensim(report["opensim"])
+
+
+def _print_opensim(section: dict) -> None:
+    if section.get("note"):
+        log(section["note"])
+        return
+    o = Table(
+        title=f"OpenSim joint angles vs the truth ({section['marker_set']} markers, {section['rows_compared']} rows): "
+        f"median RMSE {section['median_rmse_deg']:.2f}° over {len(section['rmse_deg'])} coordinates, "
+        f"{section['median_rmse_main_deg']:.2f}° over the {len(section['main_coordinates'])} main ones"
+    )
+    o.add_column("coordinate")
+    o.add_column("RMSE (°)", justify="right")
+    for name, e in section["rmse_deg"].items():
+        o.add_row(name, f"{e:.2f}")
+    console.print(o)
+
+
+def opensim_angles(pred: Path, gt: Path) -> dict:
+    """eval's ``opensim`` section: the run's OpenSim angles (RUN/opensim/joint_angles.mot) against the true ones
+    (gt_joint_angles.mot beside GT's smpl.npz, from ``mvcap synth``), or ``{"note": why not}`` when either is absent."""
+    truth = (gt if gt.is_dir() else gt.parent) / "gt_joint_angles.mot"
+    angles = (pred if pred.is_dir() else pred.parent) / "opensim" / "joint_angles.mot"
+    if not truth.is_file():
+        return {
+            "note": f"no OpenSim angles compared: {truth} is absent (mvcap synth writes it when OpenSim is installed)"
+        }
+    if not angles.is_file():
+        return {"note": f"no OpenSim angles compared: {angles} is absent; run 'mvcap opensim' on the run first"}
+    from mvcap.opensim.compare import compare_angle_files
+
+    from mvcap.io.rundir import sha256_file
+
+    summary_file = angles.parent / "summary.json"
+    summary = json.loads(summary_file.read_text()) if summary_file.is_file() else {}
+    made_from = summary.get("smpl_sha256")
+    if made_from is not None and made_from != sha256_file(_smpl_path(pred)):
+        return {"note": f"no OpenSim angles compared: {angles} was made from an earlier fit; run 'mvcap opensim' again"}
+    return {"marker_set": summary.get("marker_set", "keypoints"), **compare_angle_files(angles, truth)}
