@@ -22,6 +22,12 @@ def export(
     bvh_units: str = typer.Option(
         "m", "--bvh-units", help="BVH units: m (default; Blender imports it life-size at scale 1) or cm."
     ),
+    markers: str = typer.Option(
+        "both",
+        "--markers",
+        help="Marker sets of the trc and c3d exports: anatomical (anatomical.trc/.c3d: OpenSim's LSTM markers on the body's "
+        "surface), keypoints (keypoints.trc/.c3d) or both, each in its own file.",
+    ),
     out: Path = typer.Option(
         None, "-o", "--out", help="Output path (one format only; default: the usual name inside RUN)."
     ),
@@ -29,15 +35,21 @@ def export(
 ) -> None:
     """Re-export the fitted body of RUN (smpl.npz + the body model recorded in run.json); a
     'mvcap run --person all' run: every person's, each into RUN/people/ID/."""
-    from mvcap.export.registry import EXPORTS
+    from mvcap.export.registry import EXPORTS, export_parts
     from mvcap.io.rundir import RunDir
 
     formats = [f.strip() for f in export.split(",") if f.strip()]
     unknown = [f for f in formats if f not in EXPORTS]
     if unknown or not formats:
         raise MvcapInputError(f"--export {export[:60]}: expected one or more of {', '.join(EXPORTS)}")
+    parts = [p for f in formats for p in export_parts(f, markers)]
     if out is not None and len(formats) > 1:
         raise MvcapInputError("--out names one output; give one format in --export with it")
+    if out is not None and len(parts) > 1:
+        raise MvcapInputError(
+            f"--out names one output, and --markers {markers} writes {len(parts)} ({', '.join(p.output for p in parts)}); "
+            "give --markers keypoints or --markers anatomical with it"
+        )
     if bvh_units not in ("cm", "m"):
         raise MvcapInputError(f"--bvh-units {bvh_units[:20]}: expected m or cm")
     rd = RunDir.open_finished(run)
@@ -57,26 +69,26 @@ def export(
             )
     written = []
     for one in runs:
-        written += _export_run(one, formats, up, bvh_units, out)
+        written += _export_run(one, parts, up, bvh_units, out)
     if as_json:
         print_json({"run": str(run), "written": written})
 
 
-def _export_run(rd, formats: list[str], up: str | None, bvh_units: str, out: Path | None) -> list[str]:
-    """Write ``formats`` from the finished run ``rd`` (a RunDir) into its folder (or ``out``); returns the paths."""
+def _export_run(rd, parts, up: str | None, bvh_units: str, out: Path | None) -> list[str]:
+    """Write ``parts`` (:class:`mvcap.export.registry.ExportFormat` outputs, :func:`~mvcap.export.registry.export_parts`)
+    from the finished run ``rd`` (a RunDir) into its folder (or ``out``); returns the paths."""
     import dataclasses
     import os
 
     from mvcap.body import BodyModel, load_body_model
     from mvcap.export.axes import normalize_up_axis
     from mvcap.export.folders import run_owner
-    from mvcap.export.registry import EXPORT_FILES, EXPORT_FORMATS
     from mvcap.export.smpl_npz import load_smpl_npz
 
     result = load_smpl_npz(rd.file("smpl.npz"))
     if up is not None:
         up = normalize_up_axis(up)
-        if "npz" in formats:
+        if any(p.name == "npz" for p in parts):
             raise MvcapInputError(
                 "--up changes the exports' axes, not smpl.npz (which records the fit's own up axis); leave npz out of --export"
             )
@@ -92,15 +104,15 @@ def _export_run(rd, formats: list[str], up: str | None, bvh_units: str, out: Pat
     model = BodyModel(data)
     owner = run_owner(rd.path, rd.manifest.get("created"))
     written = []
-    for f in formats:
-        target = out if out is not None else rd.file(EXPORT_FILES[f])
+    for p in parts:
+        target = out if out is not None else rd.file(p.output)
         # a folder format replaces only this run's own earlier export (its marker, or RUN/NAME recorded in run.json)
-        same = os.path.abspath(target) == os.path.abspath(rd.file(EXPORT_FILES[f]))  # no symlink followed
-        own = same and EXPORT_FILES[f] in rd.manifest.get("exports", {})
-        options = {"units": bvh_units} if f == "bvh" else {}
-        EXPORT_FORMATS[f].write(result, model, target, owner=owner, own_folder=own, **options)
-        if out is None and f != "npz":
-            rd.record_export(EXPORT_FILES[f], rd.stage_key("fit"))
+        same = os.path.abspath(target) == os.path.abspath(rd.file(p.output))  # no symlink followed
+        own = same and p.output in rd.manifest.get("exports", {})
+        options = {"units": bvh_units} if p.name == "bvh" else {}
+        p.write(result, model, target, owner=owner, own_folder=own, **options)
+        if out is None and p.name != "npz":
+            rd.record_export(p.output, rd.stage_key("fit"))
         written.append(str(target))
         log(f"export: wrote {target}")
     return written

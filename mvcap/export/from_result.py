@@ -170,6 +170,34 @@ def export_c3d(result: SmplResult, body, out_path: str | os.PathLike, source: st
     )
 
 
+def export_anatomical_trc(result: SmplResult, model, out_path: str | os.PathLike, up_axis: str | None = None) -> Path:
+    """OUT/anatomical.trc: the anatomical marker set on the fitted body's surface
+    (:func:`mvcap.body.anatomical.anatomical_markers`: Pose2Sim's LSTM markers, OpenSim's names), NaN on frames not
+    ``valid``; metres, Y-up, laid out as keypoints.trc (:func:`export_trc`). ``model``: the fit's
+    :class:`mvcap.body.BodyModel`, which poses the mesh."""
+    from mvcap.body.anatomical import anatomical_markers
+
+    names, X = anatomical_markers(model, result)
+    return write_trc(
+        out_path,
+        names,
+        X,
+        frame_times=result.frame_times,
+        fps=result.mocap_framerate,
+        up_axis=up_axis or result.up_axis,
+    )
+
+
+def export_anatomical_c3d(result: SmplResult, model, out_path: str | os.PathLike) -> Path:
+    """OUT/anatomical.c3d: the markers of :func:`export_anatomical_trc` as C3D (mm, Z-up, as keypoints.c3d:
+    :func:`export_c3d`); residuals 0 (modelled points: nothing measures them) and -1 on frames not ``valid``."""
+    from mvcap.body.anatomical import anatomical_markers
+    from mvcap.export.c3d import write_c3d
+
+    names, X = anatomical_markers(model, result)
+    return write_c3d(out_path, names, X, result.mocap_framerate, up_axis=result.up_axis)
+
+
 #: SMPL-H's 15 joints per hand (smplx's order): index1-3, middle1-3, pinky1-3, ring1-3, thumb1-3
 SMPLH_HAND_JOINTS = 15
 #: the hand joints that take SMPL's one hand joint: the first joint of the four fingers (not the thumb)

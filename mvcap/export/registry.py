@@ -13,13 +13,17 @@ import importlib
 import os
 from dataclasses import dataclass
 
+from mvcap.errors import MvcapInputError
+
 
 @dataclass(frozen=True)
 class ExportFormat:
     """name: as given to ``--export``; output: the file or folder inside the run directory;
     writer: ``"module:function"``; posed: the writer takes the posing :class:`~mvcap.body.BodyModel`
     (else its data); options: the keyword options the writer takes besides (result, body, path);
-    folder: the output is a folder of files, written whole by :func:`mvcap.export.folders.write_folder_export`."""
+    folder: the output is a folder of files, written whole by :func:`mvcap.export.folders.write_folder_export`;
+    anatomical: for a marker format (trc, c3d), the same format holding the anatomical marker set
+    (:mod:`mvcap.body.anatomical`) in a file of its own, which ``--markers`` picks (:func:`export_parts`)."""
 
     name: str
     output: str
@@ -28,6 +32,7 @@ class ExportFormat:
     posed: bool = False
     options: tuple[str, ...] = ()
     folder: bool = False
+    anatomical: "ExportFormat | None" = None
 
     def write(
         self, result, model, path: str | os.PathLike, owner: dict | None = None, own_folder: bool = False, **options
@@ -57,7 +62,14 @@ EXPORT_FORMATS: dict[str, ExportFormat] = {
         ExportFormat("npz", "smpl.npz", f"{_FROM_RESULT}:export_npz", "the result (smpl.npz keys)"),
         ExportFormat("glb", "body.glb", f"{_FROM_RESULT}:export_glb", "animated skinned mesh, Y-up"),
         ExportFormat(
-            "trc", "keypoints.trc", f"{_FROM_RESULT}:export_trc", "OpenSim markers, Y-up", options=("source",)
+            "trc",
+            "keypoints.trc",
+            f"{_FROM_RESULT}:export_trc",
+            "OpenSim markers, Y-up",
+            options=("source",),
+            anatomical=ExportFormat(
+                "trc", "anatomical.trc", f"{_FROM_RESULT}:export_anatomical_trc", "anatomical markers", posed=True
+            ),
         ),
         ExportFormat("bvh", "body.bvh", f"{_FROM_RESULT}:export_bvh", "skeleton animation, Y-up", options=("units",)),
         ExportFormat(
@@ -71,7 +83,16 @@ EXPORT_FORMATS: dict[str, ExportFormat] = {
         ExportFormat(
             "easymocap", "smpl", f"{_FROM_RESULT}:export_easymocap", "EasyMocap's output/smpl JSON", folder=True
         ),
-        ExportFormat("c3d", "keypoints.c3d", f"{_FROM_RESULT}:export_c3d", "markers, mm, Z-up", options=("source",)),
+        ExportFormat(
+            "c3d",
+            "keypoints.c3d",
+            f"{_FROM_RESULT}:export_c3d",
+            "markers, mm, Z-up",
+            options=("source",),
+            anatomical=ExportFormat(
+                "c3d", "anatomical.c3d", f"{_FROM_RESULT}:export_anatomical_c3d", "anatomical markers", posed=True
+            ),
+        ),
         ExportFormat(
             "amass", "amass.npz", f"{_FROM_RESULT}:export_amass", "AMASS's SMPL-H layout (poses (T, 156)), float32"
         ),
@@ -79,5 +100,25 @@ EXPORT_FORMATS: dict[str, ExportFormat] = {
 }
 EXPORTS: tuple[str, ...] = tuple(EXPORT_FORMATS)
 DEFAULT_EXPORTS: tuple[str, ...] = ("npz", "glb", "trc", "bvh")
-#: format name -> its output inside the run directory
+#: format name -> its output inside the run directory (a marker format's keypoint file; see :data:`EXPORT_OUTPUTS`)
 EXPORT_FILES: dict[str, str] = {f.name: f.output for f in EXPORT_FORMATS.values()}
+#: every file or folder an export may write inside the run directory (the marker formats' anatomical files too)
+EXPORT_OUTPUTS: tuple[str, ...] = tuple(
+    out for f in EXPORT_FORMATS.values() for out in (f.output, *([f.anatomical.output] if f.anatomical else []))
+)
+
+#: ``--markers``: the marker sets a TRC or C3D export holds: the anatomical set (anatomical.trc/.c3d, OpenSim's names
+#: of Pose2Sim's LSTM markers on the body's surface), the keypoints (keypoints.trc/.c3d), or both, each in its own file
+MARKER_SETS: tuple[str, ...] = ("anatomical", "keypoints", "both")
+DEFAULT_MARKERS = "both"
+
+
+def export_parts(name: str, markers: str = DEFAULT_MARKERS) -> tuple[ExportFormat, ...]:
+    """The outputs format ``name`` writes for ``--markers`` ``markers`` (:data:`MARKER_SETS`): a marker format's
+    keypoint file, its anatomical file or both (in that order); any other format's one output whatever ``markers``."""
+    if markers not in MARKER_SETS:
+        raise MvcapInputError(f"--markers {str(markers)[:40]}: expected one of {', '.join(MARKER_SETS)}")
+    fmt = EXPORT_FORMATS[name]
+    if fmt.anatomical is None or markers == "keypoints":
+        return (fmt,)
+    return (fmt.anatomical,) if markers == "anatomical" else (fmt, fmt.anatomical)

@@ -15,7 +15,7 @@ from typing import Literal, get_type_hints
 from mvcap.calib.formats._common import UNITS
 from mvcap.detect.stage import DetectConfig
 from mvcap.errors import MvcapInputError
-from mvcap.export.registry import DEFAULT_EXPORTS, EXPORTS
+from mvcap.export.registry import DEFAULT_EXPORTS, DEFAULT_MARKERS, EXPORTS, MARKER_SETS
 from mvcap.fit.refine import RefineConfig
 from mvcap.geometry.triangulation import TriangulationConfig
 from mvcap.io.config import check_sections, coerce, field_types, section
@@ -50,6 +50,9 @@ class RunConfig:
       :class:`mvcap.detect.stage.DetectConfig`, :class:`mvcap.geometry.triangulation.TriangulationConfig`,
       :class:`FitSettings`, :class:`EstimatorSettings`; weights None: no estimator).
     exports: the files written besides smpl.npz (:data:`mvcap.export.registry.EXPORTS`).
+    markers: the marker sets of the trc and c3d exports (:data:`mvcap.export.registry.MARKER_SETS`): "anatomical"
+      (anatomical.trc/.c3d: the anatomical markers on the body's surface, :mod:`mvcap.body.anatomical`), "keypoints"
+      (keypoints.trc/.c3d) or "both" (each in its own file).
     force: redo every stage, and replace a run of other inputs in ``out``.
     until: the last stage to run (None: all).
     """
@@ -76,6 +79,14 @@ class RunConfig:
     fit: FitSettings = FitSettings()
     estimator: EstimatorSettings = EstimatorSettings()
     exports: tuple[str, ...] = _setting(DEFAULT_EXPORTS, flag=Flag(shared="export", parse="csv"))
+    markers: str = _setting(
+        DEFAULT_MARKERS,
+        flag=Flag(
+            "Marker sets of the trc and c3d exports: anatomical (anatomical.trc/.c3d: OpenSim's LSTM markers on the body's "
+            "surface), keypoints (keypoints.trc/.c3d) or both, each in its own file.",
+            "--markers",
+        ),
+    )
     force: bool = _setting(
         False,
         flag=Flag(
@@ -119,6 +130,10 @@ class RunConfig:
             raise MvcapInputError(
                 f"--export {','.join(unknown)[:60]} (exports): unknown format (expected a comma-separated list of {', '.join(EXPORTS)})"
             )
+        if self.markers not in MARKER_SETS:
+            raise MvcapInputError(
+                f"--markers {str(self.markers)[:40]} (markers): expected one of {', '.join(MARKER_SETS)}"
+            )
         est = self.estimator
         if est.only and est.weights is None:
             raise MvcapInputError(
@@ -159,6 +174,7 @@ class RunConfig:
             },
             "estimator": {**asdict(self.estimator), "weights": path(self.estimator.weights)},
             "exports": list(self.exports),
+            "markers": self.markers,
         }
 
     @classmethod

@@ -106,7 +106,7 @@ def cache_keys(config: RunConfig, prints: Fingerprints, detect_key: str | None =
     if prints.body is None:
         return CacheKeys(inputs, sync, people, detect, triangulate, None, None, None)
     fit_key = key_of(_fit_parts(config, prints, triangulate))
-    export = key_of({"up": fit_key, "exports": [e for e in config.exports if e != "npz"]})
+    export = key_of({"up": fit_key, "exports": [e for e in config.exports if e != "npz"], "markers": config.markers})
     return CacheKeys(inputs, sync, people, detect, triangulate, fit_key, export, key_of({"up": fit_key}))
 
 

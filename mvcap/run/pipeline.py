@@ -28,7 +28,7 @@ import numpy as np
 from mvcap.detect.store import DETECTIONS_DIR, Detections, load_detections
 from mvcap.errors import MvcapInputError
 from mvcap.export.folders import run_owner
-from mvcap.export.registry import EXPORT_FILES, EXPORT_FORMATS
+from mvcap.export.registry import EXPORT_OUTPUTS, export_parts
 from mvcap.export.smpl_npz import load_smpl_npz
 from mvcap.geometry.triangulation import Triangulation, triangulate_sequence
 from mvcap.io.rundir import PEOPLE_DIR, PERSON_ALL, RunDir, key_of
@@ -77,7 +77,7 @@ class Pipeline:
             EVERYONE_DIR,
             "triangulation.npz",
             "smpl.npz",
-            *EXPORT_FILES.values(),
+            *EXPORT_OUTPUTS,
             *REPORT_FILES,
             PEOPLE_DIR,
         ]
@@ -161,27 +161,28 @@ class Pipeline:
         return load_smpl_npz(run.file(out))
 
     def stage_export(self, result) -> list[str]:
-        """The files asked for with ``--export`` besides smpl.npz, from ``result`` (the fit's SmplResult); exports of an
-        earlier fit that were not asked for this time are removed. Returns the names written (or reused)."""
+        """The files asked for with ``--export`` besides smpl.npz (a marker format's keypoint and/or anatomical file, as
+        ``--markers`` says: :func:`mvcap.export.registry.export_parts`), from ``result`` (the fit's SmplResult); exports
+        of an earlier fit that were not asked for this time are removed. Returns the names written (or reused)."""
         cfg, run = self.config, self.run
-        wanted = [e for e in cfg.exports if e != "npz"]
-        outputs = [EXPORT_FILES[e] for e in wanted]
+        parts = [p for e in cfg.exports if e != "npz" for p in export_parts(e, cfg.markers)]
+        outputs = [p.output for p in parts]
         key, fit_key = self.keys.export, self.keys.fit
         if not self._fresh("export", key, outputs):
             with run.running("export", key, outputs):
                 owner = run_owner(run.path, run.created)
-                for e in wanted:  # a folder export replaces only this run's own (marked, or recorded in run.json)
-                    EXPORT_FORMATS[e].write(
+                for p in parts:  # a folder export replaces only this run's own (marked, or recorded in run.json)
+                    p.write(
                         result,
                         self.checked.body,
-                        run.file(EXPORT_FILES[e]),
+                        run.file(p.output),
                         owner=owner,
-                        own_folder=EXPORT_FILES[e] in run.export_names(),
+                        own_folder=p.output in run.export_names(),
                     )
-                    run.record_export(EXPORT_FILES[e], fit_key)
+                    run.record_export(p.output, fit_key)
             if outputs:
                 self.log(f"export: wrote {', '.join(outputs)}")
-        removed = run.remove_stale_exports(fit_key, EXPORT_FILES.values(), keep=outputs)
+        removed = run.remove_stale_exports(fit_key, EXPORT_OUTPUTS, keep=outputs)
         if removed:
             self.log(
                 f"export: removed {', '.join(removed)}: made from an earlier fit and not asked for this time (--export)"
