@@ -87,6 +87,7 @@ def test_run_from_keypoints_writes_every_output_and_skips_on_rerun(keypoint_capt
         "smpl.npz",
         "body.glb",
         "keypoints.trc",
+        "anatomical.trc",
         "body.bvh",
         "triangulation.npz",
         "sync.npz",
@@ -302,7 +303,7 @@ def test_export_command_rewrites_from_a_finished_run_and_refuses_unfinished(keyp
     assert not (out / "body.glb").exists()
     code, stdout, err = run_cli(["export", out, "--export", "glb,trc", "--json"], capsys)
     assert code == 0, err
-    assert json.loads(stdout)["written"] == [str(out / "body.glb"), str(out / "keypoints.trc")]
+    assert json.loads(stdout)["written"] == [str(out / n) for n in ("body.glb", "keypoints.trc", "anatomical.trc")]
     scene = trimesh.load(out / "body.glb")
     assert sum(len(g.vertices) for g in scene.geometry.values()) > 1000
     code, _, err = run_cli(["export", out, "--export", "bvh", "-o", tmp_path / "other.bvh"], capsys)

@@ -447,7 +447,7 @@ def test_the_export_registry_names_real_writers():
     from mvcap.export.registry import DEFAULT_EXPORTS, EXPORT_FORMATS
 
     assert set(DEFAULT_EXPORTS) <= set(EXPORT_FORMATS)
-    for fmt in EXPORT_FORMATS.values():
+    for fmt in (f for top in EXPORT_FORMATS.values() for f in (top, top.anatomical) if f is not None):
         module, name = fmt.writer.split(":")
         params = inspect.signature(getattr(importlib.import_module(module), name)).parameters
         assert set(fmt.options) <= set(params), (fmt.name, fmt.options, list(params))
