@@ -58,6 +58,17 @@ def test_run_writes_both_sets_and_the_trc_reads_back(run):
     np.testing.assert_allclose([[row[m][i] for i in range(3)] for m in range(len(names))], Y[3], atol=2e-6)
 
 
+def test_frames_without_a_fit_are_nan_and_the_others_unchanged(run):
+    import dataclasses
+
+    _, result, (_, X) = run
+    valid = result.valid.copy()
+    valid[[2, 5]] = False
+    _, Y = anatomical_markers(BodyModel.load(), dataclasses.replace(result, valid=valid))
+    assert np.isnan(Y[[2, 5]]).all() and np.isfinite(Y[valid]).all()
+    np.testing.assert_allclose(Y[valid], X[valid], atol=1e-5)  # float32 posing, other batches
+
+
 def test_the_anatomical_c3d_reads_back_with_ezc3d(run):
     ezc3d = pytest.importorskip("ezc3d", reason="ezc3d is not installed (pip install 'mvcap[c3d]')")
     out, result, (names, X) = run
