@@ -250,6 +250,8 @@ class SurfaceMarkers:
     weights of those vertices, summing to 1 on surface points (0 elsewhere).
     extra_row, extra_vertex, extra_weight: (E,) the landmarks' sparse vertex terms (marker row, vertex, weight).
     joint_weights: (M, J) float64: a joint marker's one-hot row, a landmark's joint terms, 0 for surface points.
+    joints: (M,) the SMPL joints (indices) each marker's rule starts from and runs toward: where they are unseen,
+    the marker's place is a guess (:func:`mvcap.export.from_result.unseen_anatomical`).
     """
 
     names: tuple[str, ...]
@@ -262,6 +264,7 @@ class SurfaceMarkers:
     extra_vertex: np.ndarray
     extra_weight: np.ndarray
     joint_weights: np.ndarray
+    joints: tuple[tuple[int, ...], ...]
 
     def place(self, vertices: np.ndarray, joints: np.ndarray) -> np.ndarray:
         """The markers on a posed body: vertices (..., V, 3) and joints (..., J, 3) metres (any frame) ->
@@ -401,7 +404,14 @@ def build_marker_set(data) -> SurfaceMarkers:
         extra_vertex=np.asarray(verts, np.int64),
         extra_weight=np.asarray(weights, np.float64),
         joint_weights=jw,
+        joints=tuple(_rule_joints(rule, side) for _, rule, side in _MARKERS),
     )
+
+
+def _rule_joints(rule: MarkerRule, side: int) -> tuple[int, ...]:
+    """The SMPL joints (indices) a rule starts from and runs toward (a landmark's: the SMPL joint of its name)."""
+    names = [_side_joint(n, side) for n in (rule.joint, rule.toward) if n is not None]
+    return tuple(SMPL24.names.index(n) if n in SMPL24.names else SMPL_LANDMARK_JOINTS[n] for n in names)
 
 
 _CACHE: dict[int, SurfaceMarkers] = {}

@@ -170,14 +170,36 @@ def export_c3d(result: SmplResult, body, out_path: str | os.PathLike, source: st
     )
 
 
-def export_anatomical_trc(result: SmplResult, model, out_path: str | os.PathLike, up_axis: str | None = None) -> Path:
-    """OUT/anatomical.trc: the anatomical marker set on the fitted body's surface
-    (:func:`mvcap.body.anatomical.anatomical_markers`: Pose2Sim's LSTM markers, OpenSim's names), NaN on frames not
-    ``valid``; metres, Y-up, laid out as keypoints.trc (:func:`export_trc`). ``model``: the fit's
-    :class:`mvcap.body.BodyModel`, which poses the mesh."""
+def anatomical_positions(model, result: SmplResult) -> tuple[list[str], np.ndarray]:
+    """(OpenSim names (M,), positions (T, M, 3) metres, world frame) of the anatomical marker set on the fitted body
+    (:func:`mvcap.body.anatomical.anatomical_markers`: NaN on frames not ``valid``), and NaN where a marker is unseen
+    (:func:`unseen_anatomical`): what anatomical.trc and anatomical.c3d hold. ``model``: the fit's
+    :class:`mvcap.body.BodyModel`."""
     from mvcap.body.anatomical import anatomical_markers
 
     names, X = anatomical_markers(model, result)
+    return names, np.where(unseen_anatomical(model, result)[..., None], np.nan, X)
+
+
+def unseen_anatomical(model, result: SmplResult) -> np.ndarray:
+    """(T, M) bool: the anatomical markers whose place is a guess in a frame (issue 32): one of the SMPL joints its
+    rule starts from or runs toward (``SurfaceMarkers.joints``) is unseen there (:func:`unseen_markers`' joints:
+    all its keypoints without 2D in two views for at least :data:`mvcap.fit.evidence.MIN_UNSEEN_FRAMES` frames)."""
+    from mvcap.body.anatomical import anatomical_marker_set
+    from mvcap.fit.evidence import unseen_joints, unseen_keypoints
+
+    unseen = unseen_keypoints(result.keypoints3d, result.valid)
+    joints = unseen_joints(unseen, result.keypoints3d, result.valid, result.keypoint_names)  # (T, 24)
+    rules = anatomical_marker_set(model).joints
+    return np.stack([joints[:, list(js)].any(1) for js in rules], 1)
+
+
+def export_anatomical_trc(result: SmplResult, model, out_path: str | os.PathLike, up_axis: str | None = None) -> Path:
+    """OUT/anatomical.trc: the anatomical marker set on the fitted body's surface (:func:`anatomical_positions`:
+    Pose2Sim's LSTM markers in OpenSim's names, NaN on frames not ``valid`` and where a marker is unseen); metres,
+    Y-up, laid out as keypoints.trc (:func:`export_trc`). ``model``: the fit's :class:`mvcap.body.BodyModel`,
+    which poses the mesh."""
+    names, X = anatomical_positions(model, result)
     return write_trc(
         out_path,
         names,
@@ -190,11 +212,10 @@ def export_anatomical_trc(result: SmplResult, model, out_path: str | os.PathLike
 
 def export_anatomical_c3d(result: SmplResult, model, out_path: str | os.PathLike) -> Path:
     """OUT/anatomical.c3d: the markers of :func:`export_anatomical_trc` as C3D (mm, Z-up, as keypoints.c3d:
-    :func:`export_c3d`); residuals 0 (modelled points: nothing measures them) and -1 on frames not ``valid``."""
-    from mvcap.body.anatomical import anatomical_markers
+    :func:`export_c3d`); residual 0 (modelled points: nothing measures them), -1 where a marker is missing."""
     from mvcap.export.c3d import write_c3d
 
-    names, X = anatomical_markers(model, result)
+    names, X = anatomical_positions(model, result)
     return write_c3d(out_path, names, X, result.mocap_framerate, up_axis=result.up_axis)
 
 

@@ -69,6 +69,32 @@ def test_frames_without_a_fit_are_nan_and_the_others_unchanged(run):
     np.testing.assert_allclose(Y[valid], X[valid], atol=1e-5)  # float32 posing, other batches
 
 
+def test_markers_of_an_unseen_joint_are_missing_in_the_trc(run, tmp_path):
+    """issue 32: the left ankle keypoint without 2D in two views for 7 frames: the markers whose rule starts at or
+    runs toward the left ankle (malleoli, heel, 5th metatarsal, shank cluster) are missing there, the others not."""
+    import dataclasses
+
+    from mvcap.export.from_result import export_anatomical_trc, unseen_anatomical
+
+    _, result, (names, X) = run
+    kp = result.keypoints3d.copy()
+    kp[1:8, list(result.keypoint_names).index("left_ankle"), 3] = 0.0
+    hidden = dataclasses.replace(result, keypoints3d=kp)
+    model = BodyModel.load()
+    unseen = unseen_anatomical(model, hidden)
+    expected = {
+        "L_ankle_study",
+        "L_mankle_study",
+        "L_5meta_study",
+        "L_calc_study",
+        *(f"L_sh{i}_study" for i in (1, 2, 3)),
+    }
+    assert {names[m] for m in np.flatnonzero(unseen.any(0))} == expected
+    assert unseen[1:8, [names.index(n) for n in expected]].all() and not unseen[[0]].any()
+    trc = read_trc(export_anatomical_trc(hidden, model, tmp_path / "anatomical.trc"))
+    np.testing.assert_array_equal(np.isnan(trc.positions).any(-1), unseen)
+
+
 def test_the_anatomical_c3d_reads_back_with_ezc3d(run):
     ezc3d = pytest.importorskip("ezc3d", reason="ezc3d is not installed (pip install 'mvcap[c3d]')")
     out, result, (names, X) = run
