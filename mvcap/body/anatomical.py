@@ -81,16 +81,16 @@ RULES: tuple[MarkerRule, ...] = (
     _ray(
         ("r.ASIS_study", "L.ASIS_study"),
         "{s}_hip",
-        "ASIS: front of the iliac crest, above and lateral of the hip joint",
+        "ASIS: the front of the iliac crest, forward from 2.5 cm lateral of and 8.5 cm above the hip joint",
         ANT,
-        (0.045, 0.085, 0.0),
+        (0.025, 0.085, 0.0),
     ),
     _ray(
         ("r.PSIS_study", "L.PSIS_study"),
         "{s}_hip",
-        "PSIS: the sacral dimples, above and medial of the hip joint",
+        "PSIS: the sacral dimples, backward from 5.5 cm medial of and 10 cm above the hip joint",
         POST,
-        (-0.04, 0.10, 0.0),
+        (-0.055, 0.10, 0.0),
     ),
     # knee: femoral epicondyles
     _ray(_R_L("_knee_study"), "{s}_knee", "lateral femoral epicondyle: lateral from the knee joint centre", LAT),
