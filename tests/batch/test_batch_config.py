@@ -77,6 +77,7 @@ VALUES = {
     "estimator.bf16": True,
     "estimator.only": False,
     "exports": ["npz", "trc"],
+    "markers": "keypoints",
 }
 #: what each trial brings itself (its manifest row), not the batch
 PER_TRIAL = ("calib", "out", "videos", "keypoints")
