@@ -1,5 +1,5 @@
-"""Anatomical markers on the body model's surface: Pose2Sim's LSTM marker set (OpenCap's 43 markers), read off the
-mesh instead of guessed by an augmenter.
+"""Anatomical markers on the body model's surface: the markers of Pose2Sim's LSTM set (OpenCap's augmenter's) that
+Pose2Sim's LSTM IK and scaling setups use, 47 in OpenSim's names, read off the mesh instead of guessed by an augmenter.
 
 Every marker is one of three kinds:
 
