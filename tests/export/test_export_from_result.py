@@ -453,3 +453,16 @@ def test_the_export_registry_names_real_writers():
         assert set(fmt.options) <= set(params), (fmt.name, fmt.options, list(params))
     with pytest.raises(TypeError, match="unknown option"):
         EXPORT_FORMATS["glb"].write(None, None, "x.glb", units="m")
+
+
+def test_markers_pick_a_marker_formats_files_and_leave_the_others_alone():
+    from mvcap.export.registry import EXPORT_OUTPUTS, export_parts
+
+    outputs = lambda name, markers: [p.output for p in export_parts(name, markers)]  # noqa: E731
+    assert outputs("trc", "both") == ["keypoints.trc", "anatomical.trc"]
+    assert outputs("c3d", "anatomical") == ["anatomical.c3d"] and outputs("c3d", "keypoints") == ["keypoints.c3d"]
+    assert outputs("glb", "anatomical") == ["body.glb"] and outputs("obj", "both") == ["meshes"]
+    assert {"anatomical.trc", "anatomical.c3d", "keypoints.trc"} <= set(EXPORT_OUTPUTS)
+    assert all(p.posed for p in export_parts("trc", "anatomical"))  # the anatomical writers pose the mesh
+    with pytest.raises(MvcapInputError, match="--markers skin: expected one of anatomical, keypoints, both"):
+        export_parts("trc", "skin")
