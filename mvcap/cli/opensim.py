@@ -19,7 +19,15 @@ class OpensimOptions:
     run: Path = typer.Argument(..., help="A finished run directory (from 'mvcap run').")
     mass: float = typer.Option(70.0, "--mass", help="The subject's mass in kg (distributed over the model's segments).")
     markers: str = typer.Option(
-        "model", "--markers", help="Markers for IK: model (the fitted body's keypoints) or triangulated."
+        "anatomical",
+        "--markers",
+        help="Marker set for scaling and IK: anatomical (points on the fitted body's surface, OpenCap's names, placed on "
+        "the scaled model) or keypoints (the run's keypoint set).",
+    )
+    source: str = typer.Option(
+        "model",
+        "--source",
+        help="With --markers keypoints: model (the fitted body's keypoints) or triangulated.",
     )
     up: str = typer.Option(
         None, "--up", help="The capture world's up axis (+x..-z), overriding the run's recorded one."
@@ -70,6 +78,7 @@ def opensim(given: OpensimOptions) -> None:
     settings = OpensimSettings(
         mass_kg=given.mass,
         markers=given.markers,
+        source=given.source,
         up_axis=given.up,
         trc_file=given.trc,
         marker_filter=given.marker_filter,

@@ -61,7 +61,17 @@ from mvcap.export.axes import normalize_up_axis
 from mvcap.export.opensim_names import opensim_marker_names
 from mvcap.io.atomic import atomic_path, atomic_write_json, atomic_write_text, replace_dir
 from mvcap.opensim import MAX_GAP_S
-from mvcap.opensim.assets import ASSETS, IK_SETUPS, MODEL, SCALING_SETUPS, marker_set_file
+from mvcap.opensim.assets import (
+    ANATOMICAL_IK_SETUP,
+    ANATOMICAL_MARKER_SET,
+    ANATOMICAL_SCALING_SETUP,
+    ASSETS,
+    IK_SETUPS,
+    MODEL,
+    SCALING_SETUPS,
+    marker_set_file,
+)
+from mvcap.opensim.scaling import scale_factors, segment_lengths, unmeasured
 
 MAIN_COORDINATES = (
     "pelvis_tilt",
@@ -78,6 +88,10 @@ MAIN_COORDINATES = (
     "elbow_flex_r",
     "elbow_flex_l",
 )
+#: ``--markers``: the marker set IK follows (anatomical: :mod:`mvcap.body.anatomical` on the fitted body's surface,
+#: Pose2Sim's LSTM set on the model; keypoints: the run's keypoint set)
+MARKER_SETS = ("anatomical", "keypoints")
+#: ``--source``: which keypoints the keypoint set takes (the fitted body's, or the triangulated ones)
 MARKER_SOURCES = ("model", "triangulated")
 #: summary.json's signature of a folder this command made (the only kind of folder it replaces)
 TOOL = "mvcap opensim"
@@ -204,63 +218,32 @@ def _check_output_folder(out: Path, run: Path, given: bool) -> None:
         raise MvcapInputError(f"{'-o ' if given else ''}{out}: {problem}; nothing was changed")
 
 
-def segment_lengths(
-    positions: np.ndarray, names: list[str], pairs: list[tuple[str, str]]
-) -> dict[tuple[str, str], float]:
-    """Median distance (metres) over frames of each marker pair found in ``names``.
-
-    positions: (T, M, 3) metres, NaN for missing; frames where a pair is missing are skipped.
-    """
-    out = {}
-    for a, b in pairs:
-        if a in names and b in names:
-            d = np.linalg.norm(positions[:, names.index(a)] - positions[:, names.index(b)], axis=-1)
-            d = d[np.isfinite(d)]
-            if d.size:
-                out[(a, b)] = float(np.median(d))
-    return out
-
-
-def scale_factors(scaling_root: ET.Element, subject: dict, generic: dict) -> tuple[dict[str, float], dict[str, float]]:
-    """Per body (and per measurement) scale factor from the setup's measurements.
-
-    subject / generic: {(marker, marker): metres}. Returns ({body: factor}, {measurement: factor}) over the
-    measurements that scale a body (``apply`` not false, at least one BodyScale); a measurement with no
-    usable pair gets the median factor of the others.
-    """
-    per_measurement: dict[str, float | None] = {}
-    bodies: dict[str, str] = {}
-    for m in scaling_root.iter("Measurement"):
-        name = m.get("name")
-        scaled = [bs.get("name") for bs in m.iter("BodyScale")]
-        if (m.findtext("apply") or "true").strip().lower() == "false" or not scaled:
-            continue  # scales no body: a factor for it would be listed but never used
-        ratios = []
-        for pair in m.iter("MarkerPair"):
-            a, b = pair.findtext("markers").split()
-            key = (a, b) if (a, b) in subject else (b, a)
-            if key in subject and key in generic and generic[key] > 1e-6:
-                ratios.append(subject[key] / generic[key])
-        per_measurement[name] = float(np.mean(ratios)) if ratios else None
-        for b in scaled:
-            bodies[b] = name
-    known = [v for v in per_measurement.values() if v is not None]
-    if not known:
-        raise MvcapInputError("OpenSim scaling: no measurement of the setup has both markers in the run's keypoints")
-    fallback = float(np.median(known))
-    per_measurement = {k: (v if v is not None else fallback) for k, v in per_measurement.items()}
-    return {b: per_measurement[m] for b, m in bodies.items()}, per_measurement
-
-
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     """[start, stop) of each run of True in the (T,) bool ``mask``."""
     d = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
     return list(zip(np.flatnonzero(d == 1).tolist(), np.flatnonzero(d == -1).tolist()))
 
 
-def model_marker_names(kset: str) -> frozenset[str]:
-    """The names of the markers mvcap's marker set for ``kset`` puts on the model (what IK can follow)."""
+def model_marker_names(kset: str, marker_set: str = "keypoints") -> frozenset[str]:
+    """The names of the markers IK can follow: for ``marker_set`` "keypoints" those mvcap's marker set for keypoint set
+    ``kset`` puts on the model; for "anatomical" those the anatomical IK setup weighs (its IKMarkerTasks applied with a
+    weight above 0: OpenSim's IK ignores the model's other markers, here the keypoint markers scaling uses)."""
+    if marker_set == "anatomical":
+        tasks = ET.parse(ASSETS / ANATOMICAL_IK_SETUP).getroot().iter("IKMarkerTask")
+        return frozenset(
+            t.get("name")
+            for t in tasks
+            if (t.findtext("apply") or "true").strip().lower() != "false" and float(t.findtext("weight") or 0) > 0
+        )
     return frozenset(m.get("name") for m in ET.parse(ASSETS / marker_set_file(kset)).getroot().iter("Marker"))
+
+
+def setup_files(kset: str, marker_set: str) -> tuple[str, str, str]:
+    """(marker set, ScaleTool setup, InverseKinematicsTool setup) file names in ``mvcap/opensim/assets/`` for
+    ``marker_set`` ("anatomical" or "keypoints", then of keypoint set ``kset``)."""
+    if marker_set == "anatomical":
+        return ANATOMICAL_MARKER_SET, ANATOMICAL_SCALING_SETUP, ANATOMICAL_IK_SETUP
+    return marker_set_file(kset), SCALING_SETUPS[kset], IK_SETUPS[kset]
 
 
 def frames_with_markers(X: np.ndarray, names, model_markers: frozenset[str]) -> np.ndarray:
@@ -333,17 +316,21 @@ def unseen_record(names, unseen: np.ndarray, times: np.ndarray, model_markers: f
 class OpensimSettings:
     """How :func:`run_opensim` scales the model and runs IK (``mvcap opensim``'s options).
 
-    mass_kg: the subject's mass. markers: "model" (the fitted body's keypoints) or "triangulated"
-    (the triangulated keypoints) for IK; scaling always uses the fitted body. up_axis: overrides the
-    run's recorded up axis. trc_file: run IK on this TRC as it is (e.g. RUN/keypoints.trc; copied into
-    the output as markers.trc, its frames without a marker left out, never interpolated) instead.
+    mass_kg: the subject's mass. markers: the marker set, "anatomical" (the default: the fitted body's anatomical
+    markers, :func:`mvcap.body.anatomical.anatomical_markers`, on Pose2Sim's LSTM marker set, placed on the scaled
+    model from the fitted body, :mod:`mvcap.opensim.placement`) or "keypoints" (the run's keypoint set). source: for
+    the keypoint set, "model" (the fitted body's keypoints) or "triangulated" (the triangulated ones); the anatomical
+    markers are the fitted body's. Scaling always uses the fitted body. up_axis: overrides the run's recorded up
+    axis. trc_file: run IK on this TRC as it is (e.g. RUN/keypoints.trc with ``markers`` "keypoints"; copied into the
+    output as markers.trc, its frames without a marker left out, never interpolated) instead.
     marker_filter: "butterworth" (zero-phase, 4th order, ``cutoff_hz``; Pose2Sim's default before IK)
     or "none", applied to the markers written for IK (not to ``trc_file``). max_gap_s: gaps (seconds
     without a marker) up to this are interpolated in the markers written for IK; longer ones are left out.
     """
 
     mass_kg: float = 70.0
-    markers: str = "model"
+    markers: str = "anatomical"
+    source: str = "model"
     up_axis: str | None = None
     trc_file: str | os.PathLike | None = None
     marker_filter: str = "butterworth"
@@ -352,9 +339,20 @@ class OpensimSettings:
 
 
 @dataclass(frozen=True)
+class _FitMarkers:
+    """The fit's markers for IK and scaling: OpenSim ``names`` (M,), ``X`` (T, M, 3) metres, run world frame, NaN where
+    missing (unfitted, or unseen), and ``unseen`` (T, M) bool (issue 32; all False for the anatomical set)."""
+
+    names: list[str]
+    X: np.ndarray
+    unseen: np.ndarray
+
+
+@dataclass(frozen=True)
 class _Job:
     """One ``mvcap opensim`` run, checked: the run folder (a RunDir), its fit (an SmplResult), the keypoint set, the
-    capture world's up axis, the settings, the subject's stature (metres), the log, and the warnings so far (appended to)."""
+    capture world's up axis, the settings, the subject's stature (metres), the fit's markers of the marker set, the
+    log, and the warnings so far (appended to)."""
 
     rd: object
     result: object
@@ -362,8 +360,18 @@ class _Job:
     up: str
     settings: OpensimSettings
     stature: float
+    fit_markers: _FitMarkers
     log: Callable[[str], None]
     warnings: list[str]
+
+    @property
+    def anatomical(self) -> bool:
+        return self.settings.markers == "anatomical"
+
+    @property
+    def files(self) -> tuple[str, str, str]:
+        """(marker set, scaling setup, IK setup) file names in ``mvcap/opensim/assets/``."""
+        return setup_files(self.kset, self.settings.markers)
 
 
 @dataclass(frozen=True)
@@ -399,7 +407,9 @@ def run_opensim(
         warnings.append(
             "the run's up axis is unknown: markers are written unrotated and the model may not stand upright; pass --up"
         )
-    job = _Job(rd, result, result.keypoint_set, up, settings, _stature(rd, result), log, warnings)
+    body, stature = _body_and_stature(rd, result)
+    fit_markers = _fit_markers(rd, result, body, settings)
+    job = _Job(rd, result, result.keypoint_set, up, settings, stature, fit_markers, log, warnings)
     out = Path(
         os.path.abspath(out_dir if out_dir is not None else rd.file("opensim"))
     )  # absolute ("-o ." has a name), links not followed
@@ -427,11 +437,27 @@ def run_opensim(
 
 
 def _check_settings(settings: OpensimSettings) -> None:
-    """MvcapInputError naming the flag (``--markers``, ``--marker-filter``, ``--mass``, ``--max-gap``) whose value
-    cannot be used, whatever the run."""
+    """MvcapInputError naming the flag (``--markers``, ``--source``, ``--marker-filter``, ``--mass``, ``--max-gap``)
+    whose value cannot be used, whatever the run."""
     markers, mass_kg, max_gap_s = settings.markers, settings.mass_kg, settings.max_gap_s
-    if markers not in MARKER_SOURCES:
-        raise MvcapInputError(f"--markers {markers[:60]}: expected model (the fitted body's keypoints) or triangulated")
+    if markers in MARKER_SOURCES:  # what --markers meant before the anatomical set
+        raise MvcapInputError(
+            f"--markers {markers}: --markers now picks the marker set, anatomical (the default) or keypoints; the "
+            f"keypoints' source is --source: use --markers keypoints --source {markers}"
+        )
+    if markers not in MARKER_SETS:
+        raise MvcapInputError(
+            f"--markers {markers[:60]}: expected anatomical (markers on the fitted body's surface) or keypoints"
+        )
+    if settings.source not in MARKER_SOURCES:
+        raise MvcapInputError(
+            f"--source {settings.source[:60]}: expected model (the fitted body's keypoints) or triangulated"
+        )
+    if markers == "anatomical" and settings.source != "model":
+        raise MvcapInputError(
+            f"--source {settings.source}: the anatomical markers are read off the fitted body; the triangulated "
+            "keypoints go with --markers keypoints --source triangulated"
+        )
     if settings.marker_filter not in ("butterworth", "none"):
         raise MvcapInputError(f"--marker-filter {settings.marker_filter[:60]}: expected butterworth or none")
     if not np.isfinite(mass_kg) or not 10 <= mass_kg <= 500:
@@ -446,7 +472,7 @@ def _check_run_for(rd, result, settings: OpensimSettings) -> None:
     """MvcapInputError unless the run's fit (``result``, an SmplResult of ``rd``) can be scaled with ``settings``: a keypoint
     set with a marker set, a cutoff below half the run's frame rate, a ``--trc`` with the model's markers, an up axis."""
     kset, trc_file, cutoff_hz = result.keypoint_set, settings.trc_file, settings.cutoff_hz
-    if kset not in SCALING_SETUPS:
+    if settings.markers == "keypoints" and kset not in SCALING_SETUPS:
         raise MvcapInputError(
             f"{rd.file('smpl.npz')}: keypoint set '{kset}' has no OpenSim marker set in mvcap (expected one of {', '.join(SCALING_SETUPS)})"
         )
@@ -467,7 +493,13 @@ def _check_run_for(rd, result, settings: OpensimSettings) -> None:
         from mvcap.export.trc import read_trc
 
         theirs = read_trc(trc_file).marker_names
-        known = sorted(set(theirs) & model_marker_names(kset))
+        known = sorted(set(theirs) & model_marker_names(kset, settings.markers))
+        if len(known) < MIN_MARKERS and settings.markers == "anatomical":
+            raise MvcapInputError(
+                f"--trc {trc_file}: {len(known)} of its {len(theirs)} markers ({', '.join(theirs[:4])[:60]}...) are markers of the "
+                f"anatomical set IK follows (expected names such as r.ASIS_study, r_knee_study; at least {MIN_MARKERS}); for a "
+                "keypoint TRC such as RUN/keypoints.trc add --markers keypoints"
+            )
         if len(known) < MIN_MARKERS:
             raise MvcapInputError(
                 f"--trc {trc_file}: {len(known)} of its {len(theirs)} markers ({', '.join(theirs[:4])[:60]}...) are markers of the model "
@@ -483,9 +515,10 @@ def _check_run_for(rd, result, settings: OpensimSettings) -> None:
             ) from None
 
 
-def _stature(rd, result) -> float:
-    """The fitted subject's stature (metres: the rest pose's height, model frame +y up), checked: a fitted frame, the body
-    model the run was fitted with, a person's height; else MvcapInputError."""
+def _body_and_stature(rd, result):
+    """(the body model the run was fitted with, a :class:`mvcap.body.BodyModel`; the fitted subject's stature in metres:
+    the rest pose's height, model frame +y up), checked: a fitted frame, the same body model, a person's height; else
+    MvcapInputError."""
     from mvcap.body import STATURE_RANGE_M, load_body_model  # function-level: torch only once the inputs are checked
     from mvcap.export.from_result import shaped_rest
 
@@ -508,7 +541,29 @@ def _stature(rd, result) -> float:
             f"{STATURE_RANGE_M[0]:g}-{STATURE_RANGE_M[1]:g} m), so the model would be scaled to it; the rig's scale or units are "
             "probably wrong (check the calibration's units and 'mvcap calib show'), then run 'mvcap run' again"
         )
-    return stature
+    return body, stature
+
+
+def _fit_markers(rd, result, body, settings: OpensimSettings) -> _FitMarkers:
+    """The fit's markers of ``settings.markers``: the anatomical markers on the fitted body's surface
+    (:func:`mvcap.body.anatomical.anatomical_markers`; MvcapInputError from it where the body model has no rules for
+    them), or the keypoints of ``settings.source`` (:func:`mvcap.export.from_result.markers`). MvcapInputError when
+    the anatomical markers are missing in every frame."""
+    from mvcap.export.from_result import markers as marker_positions, unseen_markers
+
+    if settings.markers == "keypoints":
+        names, X = marker_positions(result, settings.source)
+        return _FitMarkers(list(names), X, unseen_markers(result, settings.source))
+    from mvcap.body.anatomical import anatomical_markers
+
+    names, X = anatomical_markers(body, result)
+    X = np.asarray(X, dtype=np.float64)
+    if not np.isfinite(X).all(-1).any():
+        raise MvcapInputError(
+            f"{rd.file('smpl.npz')}: the fitted body gives no anatomical marker in any frame, so there is nothing to "
+            f"scale the model to or follow; see {rd.file('report.html')} for why the fit failed, or try --markers keypoints"
+        )
+    return _FitMarkers(list(names), X, np.zeros(X.shape[:2], bool))
 
 
 def _move_into_place(work: Path, out: Path, run: Path, given: bool, summary: dict) -> dict:
@@ -541,13 +596,38 @@ def _merge_storage(parts: list[Path], dest: Path) -> None:
 
 
 def _scale_and_ik(osim, job: _Job, out: Path) -> dict:
-    """Write the IK markers, scale the model to the subject and run IK into ``out``; returns the summary (less
-    ``smpl_sha256``)."""
+    """Write the IK markers, scale the model to the subject (and, for the anatomical set, place its markers from the
+    fitted body) and run IK into ``out``; returns the summary (less ``smpl_sha256``)."""
+    from mvcap.opensim.placement import place_markers
+
     markers = _ik_markers(job, out)
     scaled, per_measurement = _scale_model(osim, job, out)
     stretches = _runs(markers.have)
+    _report_gaps(job, markers, stretches)
+    placement = None
+    if job.anatomical:  # a first IK with the generic model's markers poses the model; the markers are placed from it
+        first = out / "marker_placement"
+        first.mkdir()
+        _inverse_kinematics(osim, job, first, scaled, markers, stretches)
+        job.log("opensim: placing the anatomical markers on the scaled model from the fitted body (first IK's poses)")
+        moved = place_markers(osim, scaled, first / "joint_angles.mot", markers.trc, out / "model_scaled.osim")
+        placement = _placement_record(moved, first)
+        scaled = out / "model_scaled.osim"
     ik_setups = _inverse_kinematics(osim, job, out, scaled, markers, stretches)
-    return _summary(job, out, markers, per_measurement, stretches, ik_setups)
+    return _summary(job, out, markers, per_measurement, stretches, ik_setups) | {"marker_placement": placement}
+
+
+def _placement_record(moved: dict[str, float], first: Path) -> dict:
+    """summary.json's ``marker_placement``: how far (mm) placement moved the markers ({marker: m}, from
+    :func:`mvcap.opensim.placement.place_markers`) and the first IK's folder."""
+    from mvcap.export.mot import read_storage
+
+    mm = {k: round(1000 * v, 1) for k, v in moved.items()}
+    return {
+        "folder": first.name,
+        "frames": int(read_storage(first / "joint_angles.mot").time.size),
+        "moved_mm": {"median": float(np.median(list(mm.values()))), "max": max(mm.values()), "markers": mm},
+    }
 
 
 def _ik_markers(job: _Job, out: Path) -> _IkMarkers:
@@ -555,9 +635,9 @@ def _ik_markers(job: _Job, out: Path) -> _IkMarkers:
     left out), or the ``--trc`` given, copied as it is. MvcapInputError when no frame has enough of the model's markers."""
     from mvcap.export.trc import read_trc
 
-    kset, settings = job.kset, job.settings
+    settings = job.settings
     trc = out / "markers.trc"
-    model_markers = model_marker_names(kset)
+    model_markers = model_marker_names(job.kset, settings.markers)
     gaps: dict = {
         "max_interpolated_s": float(settings.max_gap_s),
         "interpolated": [],
@@ -579,7 +659,7 @@ def _ik_markers(job: _Job, out: Path) -> _IkMarkers:
             + (
                 " (give a TRC with marker rows, such as RUN/keypoints.trc)"
                 if trc_file is not None
-                else " (try --markers model)"
+                else " (try --markers keypoints --source model)"
             )
         )
     gaps["left_out"] = [_gap_record(times, s, e) for s, e in interior_gaps(have)]
@@ -587,15 +667,14 @@ def _ik_markers(job: _Job, out: Path) -> _IkMarkers:
 
 
 def _write_ik_markers(job: _Job, trc: Path, model_markers: frozenset[str], gaps: dict) -> tuple[np.ndarray, np.ndarray]:
-    """The fit's markers (``--markers``) as ``trc``: gaps up to ``--max-gap`` interpolated, the Butterworth filter, and
+    """The fit's markers (``--markers``, ``--source``) as ``trc``: gaps up to ``--max-gap`` interpolated, the Butterworth filter, and
     unseen markers missing (issue 32: guessed positions stay out of IK, weight 0). Fills ``gaps``' "interpolated",
     "marker_gaps_interpolated" and "unseen_markers"; returns (times (T,) seconds, have (T,) bool: frames with markers)."""
-    from mvcap.export.from_result import markers as marker_positions, unseen_markers
     from mvcap.export.trc import write_trc
     from mvcap.fit.filters import butterworth
 
     result, settings = job.result, job.settings
-    mnames, X = marker_positions(result, settings.markers)
+    mnames, X, unseen = job.fit_markers.names, job.fit_markers.X, job.fit_markers.unseen
     times = np.asarray(result.frame_times, dtype=np.float64)
     had = frames_with_markers(X, mnames, model_markers)
     X, gaps["marker_gaps_interpolated"] = fill_short_gaps(
@@ -603,7 +682,6 @@ def _write_ik_markers(job: _Job, trc: Path, model_markers: frozenset[str], gaps:
     )
     if settings.marker_filter == "butterworth":
         X = butterworth(X, result.mocap_framerate, settings.cutoff_hz)
-    unseen = unseen_markers(result, settings.markers)
     X = np.where(unseen[..., None], np.nan, X)
     left_out = unseen_record(mnames, unseen, times, model_markers)
     if left_out["markers"]:
@@ -623,25 +701,32 @@ def _write_ik_markers(job: _Job, trc: Path, model_markers: frozenset[str], gaps:
 
 def _scale_model(osim, job: _Job, out: Path) -> tuple[Path, dict[str, float]]:
     """Steps 2-4: the subject's segment lengths (from the fitted body) against the generic model's in its default pose
-    (written as ``out``/model_generic.osim with mvcap's marker set), and OpenSim's ScaleTool with those manual factors.
-    Returns (``out``/model_scaled.osim, {measurement: factor})."""
-    kset = job.kset
-    scaling_tree = ET.parse(ASSETS / SCALING_SETUPS[kset])
+    (written as ``out``/model_generic.osim with the marker set), and OpenSim's ScaleTool with those manual factors.
+    Returns (the scaled model: ``out``/model_scaled.osim, or for the anatomical set model_scaled_unplaced.osim, whose
+    markers :mod:`mvcap.opensim.placement` places next; {measurement: factor})."""
+    marker_file, scaling_file, _ = job.files
+    scaling_tree = ET.parse(ASSETS / scaling_file)
     root = scaling_tree.getroot()
     pairs = [tuple(p.findtext("markers").split()) for p in root.iter("MarkerPair")]
-    names = opensim_marker_names(job.result.keypoint_names, kset)
-    subject = segment_lengths(np.asarray(job.result.model_keypoints)[np.asarray(job.result.valid, bool)], names, pairs)
+    names, X = _scaling_markers(job)
+    subject = segment_lengths(X, names, pairs)
+    missing = unmeasured(root, subject) if job.anatomical else {}
+    if missing:
+        what = "; ".join(f"{m} ({', '.join(p)})" for m, p in missing.items())
+        raise MvcapInputError(
+            f"{job.rd.file('smpl.npz')}: the fitted body's anatomical markers give no distance for the scaling measurement(s) {what} "
+            "in any fitted frame, so those segments cannot be scaled; try --markers keypoints"
+        )
     model = osim.Model(str(ASSETS / MODEL))
-    model.set_MarkerSet(osim.MarkerSet(str(ASSETS / marker_set_file(kset))))
+    model.set_MarkerSet(osim.MarkerSet(str(ASSETS / marker_file)))
     state = model.initSystem()
     mset = model.getMarkerSet()
     loc = {mset.get(i).getName(): mset.get(i).getLocationInGround(state).to_numpy() for i in range(mset.getSize())}
     generic = {(a, b): float(np.linalg.norm(loc[a] - loc[b])) for a, b in pairs if a in loc and b in loc}
     factors, per_measurement = scale_factors(root, subject, generic)
-    generic_file, scaled = out / "model_generic.osim", out / "model_scaled.osim"
-    model.printToXML(
-        str(generic_file)
-    )  # the unscaled model with mvcap's markers: the scaling setup reads it, so it can be run again
+    generic_file = out / "model_generic.osim"
+    scaled = out / ("model_scaled_unplaced.osim" if job.anatomical else "model_scaled.osim")
+    model.printToXML(str(generic_file))  # the unscaled model with the marker set: the scaling setup reads it
     _set_manual_scaling(root.find("ScaleTool"), factors, job, generic_file, scaled, out)
     scaling_setup = out / "scaling_setup.xml"
     _write_xml(scaling_tree, scaling_setup)
@@ -657,10 +742,20 @@ def _scale_model(osim, job: _Job, out: Path) -> tuple[Path, dict[str, float]]:
     return scaled, per_measurement
 
 
+def _scaling_markers(job: _Job) -> tuple[list[str], np.ndarray]:
+    """The fitted body's markers scaling measures, over its fitted frames: (OpenSim names (M,), (T', M, 3) metres, NaN
+    where missing): the anatomical markers, or the fitted body's keypoints (whatever ``--source``)."""
+    valid = np.asarray(job.result.valid, bool)
+    if job.anatomical:
+        return job.fit_markers.names, job.fit_markers.X[valid]
+    names = opensim_marker_names(job.result.keypoint_names, job.kset)
+    return names, np.asarray(job.result.model_keypoints)[valid]
+
+
 def _set_manual_scaling(
     tool: ET.Element, factors: dict[str, float], job: _Job, generic_file: Path, scaled: Path, out: Path
 ) -> None:
-    """Step 4: the setup's ScaleTool element made to apply ``factors`` ({body: factor}) as manual scales only, with the
+    """Step 4: the setup's ScaleTool element made to apply ``factors`` ({body: (fx, fy, fz)}) as manual scales only, with the
     subject's mass and stature, reading ``generic_file`` and writing ``scaled`` (paths relative to ``out``); no marker
     placement, and no path of Pose2Sim's demo left in it."""
     tool.set("name", "mvcap_scaled")
@@ -675,9 +770,9 @@ def _set_manual_scaling(
     scale_set = scaler.find("ScaleSet/objects")
     for s in list(scale_set):
         scale_set.remove(s)
-    for body_name, f in factors.items():
+    for body_name, (fx, fy, fz) in factors.items():
         s = ET.SubElement(scale_set, "Scale")
-        ET.SubElement(s, "scales").text = f" {f:.6f} {f:.6f} {f:.6f}"
+        ET.SubElement(s, "scales").text = f" {fx:.6f} {fy:.6f} {fz:.6f}"
         ET.SubElement(s, "segment").text = body_name
         ET.SubElement(s, "apply").text = "true"
     for mf in tool.iter("marker_file"):
@@ -691,13 +786,9 @@ def _set_manual_scaling(
                 placer.find(tag).text = "Unassigned"
 
 
-def _inverse_kinematics(
-    osim, job: _Job, out: Path, scaled: Path, markers: _IkMarkers, stretches: list[tuple[int, int]]
-) -> list[Path]:
-    """Step 5: IK over each stretch [start, stop) of frames with markers (one unless a gap was left out; several: their
-    setups in ``out``/ik_segments/ and their .mot / .sto merged), into ``out``/joint_angles.mot and marker_errors.sto.
-    Logs the gaps and warns of those left out; returns the IK setup files written."""
-    gaps, times, max_gap_s = markers.gaps, markers.times, job.settings.max_gap_s
+def _report_gaps(job: _Job, markers: _IkMarkers, stretches: list[tuple[int, int]]) -> None:
+    """Log the gaps interpolated in the IK markers, and warn of those left out (IK then runs per stretch)."""
+    gaps, max_gap_s = markers.gaps, job.settings.max_gap_s
     for g in gaps["interpolated"]:
         job.log(
             f"opensim: interpolated a gap of {g['frames']} frame(s) without markers ({g['from_s']:.3f} to {g['to_s']:.3f} s; --max-gap {max_gap_s:g} s)"
@@ -716,12 +807,21 @@ def _inverse_kinematics(
             f"{what} left out ({why}): IK ran on {len(stretches)} stretches and joint_angles.mot has no rows for those frames "
             "(summary.json lists the gaps)"
         )
+
+
+def _inverse_kinematics(
+    osim, job: _Job, out: Path, scaled: Path, markers: _IkMarkers, stretches: list[tuple[int, int]]
+) -> list[Path]:
+    """Step 5: IK over each stretch [start, stop) of frames with markers (one unless a gap was left out; several: their
+    setups in ``out``/ik_segments/ and their .mot / .sto merged), into ``out``/joint_angles.mot and marker_errors.sto.
+    Returns the IK setup files written."""
+    times = markers.times
     setup_dir = out if len(stretches) == 1 else out / "ik_segments"
     setup_dir.mkdir(exist_ok=True)
     motions, errors, ik_setups = [], [], []
     for k, (s, e) in enumerate(stretches, 1):
         tag = "" if len(stretches) == 1 else f"_{k}"
-        ik_setup = _write_ik_setup(job.kset, setup_dir, tag, scaled, markers.trc, (times[s], times[e - 1]))
+        ik_setup = _write_ik_setup(job.files[2], setup_dir, tag, scaled, markers.trc, (times[s], times[e - 1]))
         ik_setups.append(ik_setup)
         job.log(
             f"opensim: inverse kinematics on {e - s} frames ({times[s]:.3f} to {times[e - 1]:.3f} s) of {markers.trc.name}"
@@ -745,11 +845,12 @@ def _inverse_kinematics(
 
 
 def _write_ik_setup(
-    kset: str, setup_dir: Path, tag: str, scaled: Path, trc: Path, time_range: tuple[float, float]
+    ik_file: str, setup_dir: Path, tag: str, scaled: Path, trc: Path, time_range: tuple[float, float]
 ) -> Path:
-    """``setup_dir``/ik_setup{tag}.xml: the keypoint set's IK setup following ``trc`` with the ``scaled`` model over
-    ``time_range`` (first, last frame time in seconds), writing joint_angles{tag}.mot and its marker errors beside it."""
-    ik_tree = ET.parse(ASSETS / IK_SETUPS[kset])
+    """``setup_dir``/ik_setup{tag}.xml: the marker set's IK setup (``ik_file`` in the assets) following ``trc`` with the
+    ``scaled`` model over ``time_range`` (first, last frame time in seconds), writing joint_angles{tag}.mot and its marker
+    errors beside it."""
+    ik_tree = ET.parse(ASSETS / ik_file)
     ik = ik_tree.getroot().find("InverseKinematicsTool")
     ik.set("name", f"mvcap{tag}")
     ik.find("results_directory").text = "."
@@ -781,7 +882,8 @@ def _summary(
     rms, worst = err.column("marker_error_RMS"), err.column("marker_error_max")
     return {
         "run": str(job.rd.path.resolve()),
-        "markers": settings.markers if trc_file is None else str(Path(trc_file).resolve()),
+        "marker_set": settings.markers,
+        "source": settings.source if trc_file is None else str(Path(trc_file).resolve()),
         "marker_filter": "none"
         if trc_file is not None
         else (f"butterworth {settings.cutoff_hz:g} Hz" if settings.marker_filter == "butterworth" else "none"),
@@ -803,6 +905,7 @@ def _summary(
             "trc": "markers.trc",
             "model": "model_scaled.osim",
             "generic_model": "model_generic.osim",
+            **({"unplaced_model": "model_scaled_unplaced.osim"} if job.anatomical else {}),
             "mot": "joint_angles.mot",
             "marker_errors": "marker_errors.sto",
             "scaling_setup": "scaling_setup.xml",
