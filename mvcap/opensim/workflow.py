@@ -554,9 +554,10 @@ def _fit_markers(rd, result, body, settings: OpensimSettings) -> _FitMarkers:
     if settings.markers == "keypoints":
         names, X = marker_positions(result, settings.source)
         return _FitMarkers(list(names), X, unseen_markers(result, settings.source))
+    from mvcap.body import BodyModel
     from mvcap.body.anatomical import anatomical_markers
 
-    names, X = anatomical_markers(body, result)
+    names, X = anatomical_markers(BodyModel(body), result)
     X = np.asarray(X, dtype=np.float64)
     if not np.isfinite(X).all(-1).any():
         raise MvcapInputError(

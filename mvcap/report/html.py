@@ -140,14 +140,20 @@ def opensim_section(opensim_dir, smpl_npz) -> str:
         )
     mot = read_storage(d / "joint_angles.mot")
     unit = "degrees" if mot.in_degrees else "radians"
+    made_by = _opensim_marker_set(d)
     groups = [
-        ("Hip flexion / adduction (OpenSim)", ("hip_flexion_r", "hip_flexion_l", "hip_adduction_r", "hip_adduction_l")),
-        ("Knee and ankle angles (OpenSim)", ("knee_angle_r", "knee_angle_l", "ankle_angle_r", "ankle_angle_l")),
-        ("Pelvis and trunk (OpenSim)", ("pelvis_tilt", "pelvis_list", "pelvis_rotation", "L5_S1_Flex_Ext")),
-        ("Shoulder and elbow (OpenSim)", ("arm_flex_r", "arm_flex_l", "elbow_flex_r", "elbow_flex_l")),
+        ("Hip flexion / adduction", ("hip_flexion_r", "hip_flexion_l", "hip_adduction_r", "hip_adduction_l")),
+        ("Knee and ankle angles", ("knee_angle_r", "knee_angle_l", "ankle_angle_r", "ankle_angle_l")),
+        ("Pelvis and trunk", ("pelvis_tilt", "pelvis_list", "pelvis_rotation", "L5_S1_Flex_Ext")),
+        ("Shoulder and elbow", ("arm_flex_r", "arm_flex_l", "elbow_flex_r", "elbow_flex_l")),
     ]
     plots = [
-        line_plot({c: (mot.time, mot.column(c)) for c in cols if c in mot.labels}, title, "time (s)", unit)
+        line_plot(
+            {c: (mot.time, mot.column(c)) for c in cols if c in mot.labels},
+            f"{title} (OpenSim, {made_by})",
+            "time (s)",
+            unit,
+        )
         for title, cols in groups
         if any(c in mot.labels for c in cols)
     ]
@@ -160,15 +166,34 @@ def opensim_section(opensim_dir, smpl_npz) -> str:
                     for k in ("RMS", "max")
                     if f"marker_error_{k}" in err.labels
                 },
-                "OpenSim IK marker error per frame",
+                f"OpenSim IK marker error per frame ({made_by})",
                 "time (s)",
                 "error (mm)",
             )
         )
     return (
-        "<h2>OpenSim</h2><p>Inverse kinematics of the scaled full-body model (opensim/model_scaled.osim) over the trial: "
-        "opensim/joint_angles.mot, OpenSim's coordinate names and signs.</p>" + "".join(plots)
+        "<h2>OpenSim</h2><p>Inverse kinematics of the scaled full-body model (opensim/model_scaled.osim) over the trial "
+        f"on the {made_by}: opensim/joint_angles.mot, OpenSim's coordinate names and signs.</p>" + "".join(plots)
     )
+
+
+def _opensim_marker_set(opensim_dir) -> str:
+    """Which markers made RUN/opensim/'s angles, in words, from its summary.json's ``marker_set`` (and ``source``):
+    "anatomical markers", "keypoint markers (model)" / "(triangulated)" / "(a TRC file)"; "keypoint markers" for an
+    output of an earlier version (which had only the keypoint set)."""
+    import json
+    from pathlib import Path
+
+    try:
+        summary = json.loads((Path(opensim_dir) / "summary.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        summary = {}
+    if summary.get("marker_set") == "anatomical":
+        return "anatomical markers"
+    source = summary.get("source")
+    if source in ("model", "triangulated"):
+        return f"keypoint markers ({source})"
+    return "keypoint markers" + (" (a TRC file)" if source else "")
 
 
 def _camera_plots(table: SyncTable, detections: dict[str, Detections], result: SmplResult) -> list[str]:

@@ -17,7 +17,8 @@ import numpy as np
 import pytest
 
 from mvcap.cli.main import entry
-from mvcap.opensim.workflow import fill_short_gaps, interior_gaps, output_folder_problem, scale_factors, segment_lengths
+from mvcap.opensim.scaling import scale_factors, segment_lengths, unmeasured
+from mvcap.opensim.workflow import fill_short_gaps, interior_gaps, output_folder_problem
 from conftest import run_cli
 
 SAMPLE = Path(__file__).resolve().parents[2] / "samples" / "synth4"
@@ -42,10 +43,38 @@ def test_segment_lengths_and_scale_factors():
     bodies, per = scale_factors(root, subject, generic)
     assert per["thigh"] == pytest.approx((0.5 / 0.4 + 0.55 / 0.4) / 2)
     assert bodies == {
-        "femur_r": per["thigh"],
-        "femur_l": per["thigh"],
-        "head": per["thigh"],
+        "femur_r": (per["thigh"],) * 3,
+        "femur_l": (per["thigh"],) * 3,
+        "head": (per["thigh"],) * 3,
     }  # no Nose/Neck: the median factor
+
+
+def test_scale_factors_per_axis_as_the_anatomical_setup_scales_the_pelvis():
+    """Pose2Sim's LSTM setup scales the pelvis X Y from ASIS-PSIS and Z from the hip joint centres' distance; an
+    axis no measurement names takes the mean of the others; a measurement none of whose pairs was measured is named."""
+    root = ET.fromstring(
+        "<S><Measurement name='pelvisXY'><MarkerPair><markers> rASIS rPSIS</markers></MarkerPair>"
+        "<BodyScale name='pelvis'><axes> X Y</axes></BodyScale></Measurement>"
+        "<Measurement name='pelvisZ'><MarkerPair><markers> RHJC LHJC</markers></MarkerPair>"
+        "<BodyScale name='pelvis'><axes> Z</axes></BodyScale><BodyScale name='sacrum'><axes> Z</axes></BodyScale></Measurement>"
+        "<Measurement name='foot'><MarkerPair><markers> rcalc rtoe</markers></MarkerPair><BodyScale name='calcn_r'/></Measurement></S>"
+    )
+    subject = {("rASIS", "rPSIS"): 0.18, ("RHJC", "LHJC"): 0.22}
+    generic = {("rASIS", "rPSIS"): 0.15, ("RHJC", "LHJC"): 0.2, ("rcalc", "rtoe"): 0.2}
+    bodies, per = scale_factors(root, subject, generic)
+    assert bodies["pelvis"] == pytest.approx((1.2, 1.2, 1.1)) and bodies["sacrum"] == pytest.approx((1.1,) * 3)
+    assert per["foot"] == pytest.approx(np.median([1.2, 1.1]))  # unmeasured: the median of the others
+    assert unmeasured(root, subject) == {"foot": ["rcalc-rtoe"]}
+
+
+def test_markers_model_is_refused_naming_the_new_source_option(capsys, tmp_path):
+    """--markers used to pick the keypoints' source (model|triangulated); it now picks the marker set."""
+    pytest.importorskip("opensim", reason=NEEDS_OPENSIM)
+    for old in ("model", "triangulated"):
+        code, _, err = run_cli(["opensim", tmp_path, "--markers", old], capsys)
+        assert code == 2 and f"--source {old}" in err and "anatomical" in err and "keypoints" in err, err
+    code, _, err = run_cli(["opensim", tmp_path, "--source", "triangulated"], capsys)
+    assert code == 2 and "--markers keypoints --source triangulated" in err, err
 
 
 def test_a_measurement_that_scales_no_body_is_not_listed():
@@ -186,9 +215,10 @@ def test_mvcap_opensim_on_the_bundled_sample(sample_run, capsys, tmp_path, monke
     assert json.loads((run / "quality.json").read_text())["status"] == "ok"
     stray_log = Path.cwd() / "opensim.log"
     had_log = stray_log.exists()
-    code, stdout, err = run_cli(["opensim", run, "--mass", "65", "--json"], capsys)
+    code, stdout, err = run_cli(["opensim", run, "--markers", "keypoints", "--mass", "65", "--json"], capsys)
     assert code == 0, err
     summary = json.loads(stdout)  # stdout holds only the JSON, although OpenSim logs to stdout
+    assert summary["marker_set"] == "keypoints" and summary["source"] == "model" and summary["marker_placement"] is None
     assert summary["warnings"] == [] and summary["mass_kg"] == 65.0 and 1.4 < summary["stature_m"] < 2.1
     assert all(0.7 < f < 1.4 for f in summary["scale_factors"].values())
     assert (
@@ -268,14 +298,16 @@ def test_mvcap_opensim_on_the_bundled_sample(sample_run, capsys, tmp_path, monke
     empty = run / "empty.trc"
     lines = (run / "keypoints.trc").read_text().splitlines()
     empty.write_text("\n".join(lines[:5]) + "\n")
-    code, _, err = run_cli(["opensim", run, "--trc", empty], capsys)
+    code, _, err = run_cli(["opensim", run, "--markers", "keypoints", "--trc", empty], capsys)
     empty.unlink()
     assert code == 2 and "empty.trc" in err, err
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before
     assert not [p.name for p in run.iterdir() if p.name.startswith(".opensim")]
 
     # IK on the run's own keypoints.trc, unchanged (OpenSim names, Y-up, metres)
-    code, _, err = run_cli(["opensim", run, "--trc", run / "keypoints.trc", "-o", run / "opensim_trc"], capsys)
+    code, _, err = run_cli(
+        ["opensim", run, "--markers", "keypoints", "--trc", run / "keypoints.trc", "-o", run / "opensim_trc"], capsys
+    )
     assert code == 0, err
     assert read_storage(run / "opensim_trc" / "joint_angles.mot").time.size == summary["frames"]
 
@@ -340,7 +372,10 @@ def test_opensim_bad_input_names_the_flag_and_the_fix(sample_run, tmp_path, caps
         ([unfinished], ["stage 'fit' is running", "re-run 'mvcap run'"]),
         ([run, "--mass", "5"], ["--mass 5", "kg", "--mass 70"]),
         ([run, "--mass", "nan"], ["--mass nan"]),
-        ([run, "--markers", "joints"], ["--markers joints", "model", "triangulated"]),
+        ([run, "--markers", "joints"], ["--markers joints", "anatomical", "keypoints"]),
+        ([run, "--markers", "model"], ["--markers model", "--source model", "anatomical"]),
+        ([run, "--markers", "keypoints", "--source", "joints"], ["--source joints", "model", "triangulated"]),
+        ([run, "--trc", run / "keypoints.trc"], ["keypoints.trc", "anatomical set", "--markers keypoints"]),
         ([run, "--marker-filter", "kalman"], ["--marker-filter kalman", "butterworth or none"]),
         ([run, "--cutoff", "100"], ["--cutoff 100", "12.5 Hz", "--marker-filter none"]),
         ([run, "--up", "north"], ["--up north", "+z"]),
@@ -365,6 +400,8 @@ def test_opensim_bad_input_names_the_flag_and_the_fix(sample_run, tmp_path, caps
             "mvcap.cli.main",
             "opensim",
             str(run),
+            "--markers",
+            "keypoints",
             "--trc",
             str(tmp_path / "foreign.trc"),
             "-o",
@@ -458,7 +495,7 @@ def test_opensim_on_a_trial_with_gaps(tmp_path, capsys):
     valid = np.load(run / "smpl.npz")["valid"]
     assert not valid[8:10].any() and not valid[20:32].any() and valid[:8].all() and valid[32:].all()
 
-    code, stdout, err = run_cli(["opensim", run, "--json"], capsys)
+    code, stdout, err = run_cli(["opensim", run, "--markers", "keypoints", "--json"], capsys)
     assert code == 0, err
     summary = json.loads(stdout)
     assert summary["gaps"]["interpolated"] == [
@@ -494,7 +531,8 @@ def test_opensim_on_a_trial_with_gaps(tmp_path, capsys):
 
     # the run's keypoints.trc as it is: nothing interpolated, both gaps left out
     code, stdout, err = run_cli(
-        ["opensim", run, "--trc", run / "keypoints.trc", "-o", run / "opensim_trc", "--json"], capsys
+        ["opensim", run, "--markers", "keypoints", "--trc", run / "keypoints.trc", "-o", run / "opensim_trc", "--json"],
+        capsys,
     )
     assert code == 0, err
     summary = json.loads(stdout)
@@ -653,7 +691,9 @@ def test_opensim_ik_on_pose2sim_demo_keypoints_trc(tmp_path, capsys):
     assert (
         np.nanmedian(trc.positions[:, trc.marker_names.index("Nose"), 1]) > 1.3
     )  # Y-up, metres: a standing person's nose
-    code, stdout, err = run_cli(["opensim", out, "--trc", out / "keypoints.trc", *args, "--json"], capsys)
+    code, stdout, err = run_cli(
+        ["opensim", out, "--markers", "keypoints", "--trc", out / "keypoints.trc", *args, "--json"], capsys
+    )
     assert code == 0, err
     summary = json.loads(stdout)
     assert summary["marker_error_rms_m"]["median"] < 0.05
@@ -697,9 +737,64 @@ def test_mvcap_opensim_with_openpose_style_sets(keypoint_set, tmp_path, capsys):
         capsys,
     )
     assert code == 0, err
-    code, stdout, err = run_cli(["opensim", out, "--marker-filter", "none", "--json"], capsys)
+    code, stdout, err = run_cli(["opensim", out, "--markers", "keypoints", "--marker-filter", "none", "--json"], capsys)
     assert code == 0, err
     summary = json.loads(stdout)
     assert summary["keypoint_set"] == keypoint_set and summary["frames"] == 12
     assert summary["marker_error_rms_m"]["median"] < 0.05
     assert np.all(np.isfinite(read_storage(out / "opensim" / "joint_angles.mot").data))
+
+
+def test_marker_placement_recovers_known_marker_offsets(tmp_path):
+    """Known geometry: the generic model with the anatomical (LSTM) marker set, posed in three known poses; the
+    "measured" markers sit at a known offset from the model's markers on their bodies. Placement from those poses
+    moves each marker by exactly that offset (in its body's frame), whatever the pose."""
+    osim = pytest.importorskip("opensim", reason=NEEDS_OPENSIM)
+    from mvcap.export.trc import write_trc
+    from mvcap.opensim.assets import ANATOMICAL_MARKER_SET, ASSETS, MODEL
+    from mvcap.opensim.placement import place_markers
+
+    model = osim.Model(str(ASSETS / MODEL))
+    model.set_MarkerSet(osim.MarkerSet(str(ASSETS / ANATOMICAL_MARKER_SET)))
+    state = model.initSystem()
+    model.printToXML(str(tmp_path / "generic.osim"))
+    mset, coords = model.getMarkerSet(), model.getCoordinateSet()
+    names = [mset.get(i).getName() for i in range(mset.getSize())]
+    rng = np.random.default_rng(0)
+    offsets = rng.uniform(-0.03, 0.03, (len(names), 3))  # metres, in each marker's body frame
+    poses = [
+        {"pelvis_ty": 0.9, "knee_angle_r": 40.0, "hip_flexion_r": 20.0},
+        {"pelvis_ty": 0.95, "pelvis_rotation": 30.0, "knee_angle_l": 60.0, "arm_flex_r": 45.0, "elbow_flex_r": 80.0},
+        {"pelvis_tx": 0.3, "pelvis_tilt": -10.0, "hip_adduction_l": 15.0, "ankle_angle_r": 10.0},
+    ]
+    labels = sorted({k for p in poses for k in p})
+    X = np.zeros((len(poses), len(names), 3))
+    for t, pose in enumerate(poses):
+        for label in labels:
+            c = coords.get(label)
+            v = pose.get(label, 0.0)
+            c.setValue(state, np.radians(v) if c.getMotionType() == 1 else v, False)
+        model.realizePosition(state)
+        for m, name in enumerate(names):
+            marker = mset.get(name)
+            local = marker.get_location().to_numpy() + offsets[m]
+            X[t, m] = marker.getParentFrame().findStationLocationInGround(state, osim.Vec3(*local)).to_numpy()
+    times = np.arange(len(poses)) / 30.0
+    write_trc(tmp_path / "markers.trc", names, X, frame_times=times, fps=30.0, up_axis="+y")
+    rows = "\n".join("\t".join([f"{times[t]:.9f}"] + [f"{p.get(k, 0.0):.9f}" for k in labels]) for t, p in enumerate(poses))
+    (tmp_path / "poses.mot").write_text(
+        f"Coordinates\nversion=1\nnRows={len(poses)}\nnColumns={len(labels) + 1}\ninDegrees=yes\nendheader\n"
+        + "\t".join(["time", *labels])
+        + "\n"
+        + rows
+        + "\n"
+    )
+    moved = place_markers(
+        osim, tmp_path / "generic.osim", tmp_path / "poses.mot", tmp_path / "markers.trc", tmp_path / "placed.osim"
+    )
+    assert set(moved) == set(names)
+    np.testing.assert_allclose([moved[n] for n in names], np.linalg.norm(offsets, axis=1), atol=2e-6)
+    placed = osim.Model(str(tmp_path / "placed.osim"))
+    for m, name in enumerate(names):
+        want = mset.get(name).get_location().to_numpy() + offsets[m]
+        np.testing.assert_allclose(placed.getMarkerSet().get(name).get_location().to_numpy(), want, atol=2e-6)
