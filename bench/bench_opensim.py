@@ -68,8 +68,12 @@ def main() -> None:
     up = ["--up", a.up] if a.up else []
     secs = {}
     for src in ("model", "triangulated"):
-        secs[src] = mvcap("opensim", a.run, "--markers", src, "--mass", a.mass, *up, "-o", out / src)
-    mvcap("opensim", a.run, "--trc", a.run / "keypoints.trc", *up, "-o", out / "keypoints_trc")
+        secs[src] = mvcap(
+            "opensim", a.run, "--markers", "keypoints", "--source", src, "--mass", a.mass, *up, "-o", out / src
+        )
+    mvcap(
+        "opensim", a.run, "--markers", "keypoints", "--trc", a.run / "keypoints.trc", *up, "-o", out / "keypoints_trc"
+    )
     m, t = read_storage(out / "model" / "joint_angles.mot"), read_storage(out / "triangulated" / "joint_angles.mot")
     k = read_storage(out / "keypoints_trc" / "joint_angles.mot")
     rows = []
@@ -83,7 +87,19 @@ def main() -> None:
     for other in a.others:
         o = {}
         for src in ("model", "triangulated"):
-            mvcap("opensim", other, "--markers", src, "--mass", a.mass, *up, "-o", other / "bench_opensim" / src)
+            mvcap(
+                "opensim",
+                other,
+                "--markers",
+                "keypoints",
+                "--source",
+                src,
+                "--mass",
+                a.mass,
+                *up,
+                "-o",
+                other / "bench_opensim" / src,
+            )
             o[src] = read_storage(other / "bench_opensim" / src / "joint_angles.mot")
         others.append(
             (other, medians(o["triangulated"], t), medians(o["model"], m), medians(o["model"], o["triangulated"]))

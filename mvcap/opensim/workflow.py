@@ -1,18 +1,29 @@
 """``mvcap opensim RUN``: scale a full-body OpenSim model to the fitted subject, then inverse kinematics.
 
+Two marker sets (``--markers``):
+
+* ``anatomical`` (the default): the fitted body's anatomical markers (ASIS, PSIS, femoral epicondyles, malleoli,
+  calcaneus, 5th metatarsal, toe, acromion, C7, humeral epicondyles, styloids, thigh and shank clusters, hip joint
+  centres: :func:`mvcap.body.anatomical.anatomical_markers`, points on the posed surface in every frame), on
+  Pose2Sim's copy of OpenCap's LSTM marker set, scaled with its scaling setup's marker pairs, the markers then placed
+  on the scaled model from the fitted body (:mod:`mvcap.opensim.placement`), and IK with its IK setup's weights;
+* ``keypoints``: the run's keypoint set (25-33 joint centres), the fitted body's (``--source model``) or the
+  triangulated ones (``--source triangulated``), on mvcap's marker set for that keypoint set.
+
 What it writes into ``RUN/opensim/`` (or ``out_dir``):
 
-* ``markers.trc``: the markers IK follows (the fitted body's keypoints by default,
-  or the triangulated ones), OpenSim names, metres, Y-up (:func:`mvcap.export.from_result.export_trc`);
+* ``markers.trc``: the markers IK follows, OpenSim names, metres, Y-up (as :func:`mvcap.export.trc.write_trc`);
 * ``model_scaled.osim``: Pose2Sim's full-body model (Rajagopal et al. 2016, adapted; see
-  ``mvcap/opensim/assets/README.md``) with the keypoint set's marker set, scaled to the subject
-  (``model_generic.osim``: the same before scaling, which the scaling setup reads);
+  ``mvcap/opensim/assets/README.md``) with the marker set, scaled to the subject (``model_generic.osim``: the same
+  before scaling, which the scaling setup reads). Anatomical set: ``model_scaled_unplaced.osim`` is what the
+  scaling setup writes, ``model_scaled.osim`` the same with its markers placed, and ``marker_placement/`` the
+  first IK (on the unplaced model) that placement read;
 * ``joint_angles.mot``: IK's generalised coordinates over the trial (degrees, OpenSim's names:
   ``hip_flexion_r``, ``knee_angle_l``, ...; pelvis translations in metres);
 * ``marker_errors.sto``: IK's per-frame marker errors (total squared, RMS and max, metres);
 * ``scaling_setup.xml``, ``ik_setup.xml``: the exact setups run, their paths relative to the setup file
-  (the folder can be moved), and ``summary.json`` (with the sha256 of the smpl.npz it was made from, so
-  that a report of a later fit does not show these angles, and the list of files mvcap wrote).
+  (the folder can be moved), and ``summary.json`` (``marker_set``, ``source``, with the sha256 of the smpl.npz it
+  was made from, so that a report of a later fit does not show these angles, and the list of files mvcap wrote).
 
 The folder is made under a hidden name beside it and renamed into place when IK has finished. An
 existing ``out_dir`` is replaced only when it is empty or an earlier output of this command (its
@@ -27,23 +38,25 @@ IK then runs once per stretch of frames between them (each starts from a fresh a
 the frames left out. With several stretches the per-stretch setups are in ``ik_segments/``.
 
 Unseen markers (issue 32: no 2D in two views for :data:`mvcap.fit.evidence.MIN_UNSEEN_FRAMES` or more
-frames, :func:`mvcap.export.from_result.unseen_markers`) are missing in ``markers.trc`` in those frames,
-after the gap filling and the filter, so IK gives them no weight there; the log, a warning and
-summary.json's ``gaps.unseen_markers`` say which and when.
+frames, :func:`mvcap.export.from_result.unseen_markers`; keypoint set only) are missing in ``markers.trc`` in those
+frames, after the gap filling and the filter, so IK gives them no weight there; the log, a warning and
+summary.json's ``gaps.unseen_markers`` say which and when. The anatomical markers are the fitted body's surface in
+every fitted frame: they have no unseen frames of their own.
 
-Scaling uses the fitted body, not the moving markers: every marker pair of the setup's
-measurements (shoulder-hip for the torso, hip-knee for the thigh, ...) is measured on the fitted
-body's keypoints (one shape for the whole sequence, so these lengths barely change; the median over
-the valid frames is taken), divided by the same distance on the unscaled model in its default pose, and
-applied as OpenSim "manual" scale factors (averaged over a measurement's pairs, both sides, as
-Pose2Sim does). A segment whose markers the keypoint set lacks gets the median factor. The subject's
-stature (the fitted body's rest-pose height) and mass (``mass_kg``) go into the ScaleTool, which
-distributes the mass over the segments (``preserve_mass_distribution``).
+Scaling uses the fitted body, not the moving markers: every marker pair of the setup's measurements
+(:mod:`mvcap.opensim.scaling`; shoulder-hip for the torso, hip-knee for the thigh, ...) is measured on the fitted
+body's markers (its keypoints, or its anatomical markers: one shape for the whole sequence, so these lengths barely
+change; the median over the valid frames is taken, so one fitted frame is enough), divided by the same distance on
+the unscaled model in its default pose, and applied as OpenSim "manual" scale factors (averaged over a measurement's
+pairs, both sides, as Pose2Sim does; per axis where the setup scales a body per axis). A segment whose markers the
+keypoint set lacks gets the median factor; with the anatomical set every measurement must be measured (else
+MvcapInputError: the markers are hidden in every frame). The subject's stature (the fitted body's rest-pose height)
+and mass (``mass_kg``) go into the ScaleTool, which distributes the mass over the segments
+(``preserve_mass_distribution``).
 """
 
 from __future__ import annotations
 
-import json
 import os
 import shutil
 import sys
@@ -59,7 +72,7 @@ import numpy as np
 from mvcap.errors import MvcapInputError
 from mvcap.export.axes import normalize_up_axis
 from mvcap.export.opensim_names import opensim_marker_names
-from mvcap.io.atomic import atomic_path, atomic_write_json, atomic_write_text, replace_dir
+from mvcap.io.atomic import atomic_path, atomic_write_text
 from mvcap.opensim import MAX_GAP_S
 from mvcap.opensim.assets import (
     ANATOMICAL_IK_SETUP,
@@ -70,6 +83,16 @@ from mvcap.opensim.assets import (
     MODEL,
     SCALING_SETUPS,
     marker_set_file,
+)
+from mvcap.opensim.folder import check_output_folder, move_into_place
+from mvcap.opensim.gaps import (
+    MIN_MARKERS,
+    fill_short_gaps,
+    frames_with_markers,
+    gap_record,
+    interior_gaps,
+    runs_of,
+    unseen_record,
 )
 from mvcap.opensim.scaling import scale_factors, segment_lengths, unmeasured
 
@@ -93,23 +116,6 @@ MAIN_COORDINATES = (
 MARKER_SETS = ("anatomical", "keypoints")
 #: ``--source``: which keypoints the keypoint set takes (the fitted body's, or the triangulated ones)
 MARKER_SOURCES = ("model", "triangulated")
-#: summary.json's signature of a folder this command made (the only kind of folder it replaces)
-TOOL = "mvcap opensim"
-#: what summary.json-less earlier versions of this command wrote (recognised as theirs to replace)
-#: a frame with fewer of the model's markers than this is a gap: IK cannot place even the pelvis from fewer
-MIN_MARKERS = 3
-_EARLIER_FILES = frozenset(
-    {
-        "model_scaled.osim",
-        "joint_angles.mot",
-        "marker_errors.sto",
-        "markers.trc",
-        "scaling_setup.xml",
-        "ik_setup.xml",
-        "summary.json",
-        "opensim.log",
-    }
-)
 
 
 def import_opensim():
@@ -170,60 +176,6 @@ def _relative(path: Path, setup_dir: Path) -> str:
         return str(Path(path).resolve())
 
 
-def output_folder_problem(out: Path, run: Path) -> str | None:
-    """Why ``out`` must not be replaced by a new output of this command, or None when it may be (it does
-    not exist, is an empty folder, or is an earlier output of this command: its summary.json names
-    :data:`TOOL`, or it is the file set earlier versions wrote, and nothing else is in it)."""
-    if out.is_symlink():
-        return "is a symbolic link; mvcap does not write through links: give a real folder"
-    if not out.exists():
-        return None
-    if not out.is_dir():
-        return "is a file, not a folder"
-    run_r, out_r = run.resolve(), out.resolve()
-    if out_r == run_r or out_r in run_r.parents:
-        where = "is the run folder itself" if out_r == run_r else f"holds the run folder {run}"
-        return f"{where}; mvcap opensim writes a folder of its own: choose a new one such as {run / 'opensim'} (the default)"
-    entries = sorted(p.name for p in out.iterdir())
-    if not entries:
-        return None
-    try:
-        summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        summary = None
-    if isinstance(summary, dict) and summary.get("tool") == TOOL and isinstance(summary.get("written"), list):
-        ours = set(summary["written"])
-    elif isinstance(summary, dict) and {"smpl_sha256", "scale_factors", "marker_error_rms_m"} <= summary.keys():
-        ours = _EARLIER_FILES  # written by an earlier mvcap opensim, before summary.json listed its files
-    else:
-        shown = ", ".join(entries[:3]) + (f" and {len(entries) - 3} more" if len(entries) > 3 else "")
-        return (
-            f"is not empty ({shown}) and is not an output of mvcap opensim (no summary.json of it); mvcap never deletes a folder "
-            "it did not make: give a new or empty folder with -o"
-        )
-    foreign = [e for e in entries if e not in ours]
-    if foreign:
-        shown = ", ".join(foreign[:3]) + (f" and {len(foreign) - 3} more" if len(foreign) > 3 else "")
-        return (
-            f"is an earlier output of mvcap opensim but also holds {shown}, which mvcap did not write; move those out "
-            "or give another folder with -o (replacing the folder would delete them)"
-        )
-    return None
-
-
-def _check_output_folder(out: Path, run: Path, given: bool) -> None:
-    """MvcapInputError unless ``out`` may be replaced; ``given``: it came from ``-o`` (else it is RUN/opensim)."""
-    problem = output_folder_problem(out, run)
-    if problem is not None:
-        raise MvcapInputError(f"{'-o ' if given else ''}{out}: {problem}; nothing was changed")
-
-
-def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
-    """[start, stop) of each run of True in the (T,) bool ``mask``."""
-    d = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
-    return list(zip(np.flatnonzero(d == 1).tolist(), np.flatnonzero(d == -1).tolist()))
-
-
 def model_marker_names(kset: str, marker_set: str = "keypoints") -> frozenset[str]:
     """The names of the markers IK can follow: for ``marker_set`` "keypoints" those mvcap's marker set for keypoint set
     ``kset`` puts on the model; for "anatomical" those the anatomical IK setup weighs (its IKMarkerTasks applied with a
@@ -244,72 +196,6 @@ def setup_files(kset: str, marker_set: str) -> tuple[str, str, str]:
     if marker_set == "anatomical":
         return ANATOMICAL_MARKER_SET, ANATOMICAL_SCALING_SETUP, ANATOMICAL_IK_SETUP
     return marker_set_file(kset), SCALING_SETUPS[kset], IK_SETUPS[kset]
-
-
-def frames_with_markers(X: np.ndarray, names, model_markers: frozenset[str]) -> np.ndarray:
-    """(T,) bool: the frames of X (T, M, 3; NaN where missing; M ``names``) with at least :data:`MIN_MARKERS`
-    of the model's markers."""
-    cols = [i for i, n in enumerate(names) if n in model_markers]
-    return np.isfinite(X[:, cols]).all(-1).sum(-1) >= MIN_MARKERS
-
-
-def interior_gaps(have: np.ndarray) -> list[tuple[int, int]]:
-    """[start, stop) of each run of frames without markers between the first and the last frame with one.
-
-    have: (T,) bool, a frame has markers (:func:`frames_with_markers`)."""
-    idx = np.flatnonzero(have)
-    if idx.size == 0:
-        return []
-    inside = ~have.copy()
-    inside[: idx[0]] = False
-    inside[idx[-1] + 1 :] = False
-    return _runs(inside)
-
-
-def fill_short_gaps(X: np.ndarray, times: np.ndarray, max_frames: int) -> tuple[np.ndarray, int]:
-    """Linear interpolation in time of each marker's gaps of at most ``max_frames`` frames with a frame
-    on both sides (gaps at the start and end of a marker's data are left NaN).
-
-    X: (T, M, 3) positions, NaN where missing. times: (T,) seconds. Returns (X filled, number of marker gaps filled).
-    """
-    X = np.array(X, dtype=np.float64, copy=True)
-    filled = 0
-    if max_frames < 1:
-        return X, 0
-    for m in range(X.shape[1]):
-        ok = np.isfinite(X[:, m]).all(-1)
-        for s, e in interior_gaps(ok):
-            if e - s <= max_frames:
-                w = ((times[s:e] - times[s - 1]) / (times[e] - times[s - 1]))[:, None]
-                X[s:e, m] = (1 - w) * X[s - 1, m] + w * X[e, m]
-                filled += 1
-    return X, filled
-
-
-def _gap_record(times: np.ndarray, s: int, e: int) -> dict:
-    """A gap [s, e) as summary.json lists it: its number of frames and the times of its first and last frame (seconds)."""
-    return {"frames": int(e - s), "from_s": round(float(times[s]), 6), "to_s": round(float(times[e - 1]), 6)}
-
-
-def unseen_record(names, unseen: np.ndarray, times: np.ndarray, model_markers: frozenset[str]) -> dict:
-    """summary.json's ``gaps.unseen_markers``: the model's markers left out of IK where they were unseen
-    (``unseen`` (T, M) bool, :func:`mvcap.export.from_result.unseen_markers`): per marker its number of frames and
-    the [from_s, to_s] times of each run."""
-    from mvcap.fit.evidence import MIN_UNSEEN_FRAMES
-
-    out = []
-    for m, name in enumerate(names):
-        if name in model_markers and unseen[:, m].any():
-            out.append(
-                {
-                    "marker": str(name),
-                    "frames": int(unseen[:, m].sum()),
-                    "ranges_s": [
-                        [round(float(times[s]), 6), round(float(times[e - 1]), 6)] for s, e in _runs(unseen[:, m])
-                    ],
-                }
-            )
-    return {"min_frames": MIN_UNSEEN_FRAMES, "markers": out}
 
 
 @dataclass(frozen=True)
@@ -413,7 +299,7 @@ def run_opensim(
     out = Path(
         os.path.abspath(out_dir if out_dir is not None else rd.file("opensim"))
     )  # absolute ("-o ." has a name), links not followed
-    _check_output_folder(out, rd.path, out_dir is not None)
+    check_output_folder(out, rd.path, out_dir is not None)
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -430,7 +316,7 @@ def run_opensim(
         with _opensim_output_to_stderr(work / "opensim.log") as osim:
             summary = _scale_and_ik(osim, job, work)
         summary["smpl_sha256"] = sha256_file(rd.file("smpl.npz"))
-        return _move_into_place(work, out, rd.path, out_dir is not None, summary)
+        return move_into_place(work, out, rd.path, out_dir is not None, summary)
     except BaseException:
         shutil.rmtree(work, ignore_errors=True)
         raise
@@ -567,19 +453,6 @@ def _fit_markers(rd, result, body, settings: OpensimSettings) -> _FitMarkers:
     return _FitMarkers(list(names), X, np.zeros(X.shape[:2], bool))
 
 
-def _move_into_place(work: Path, out: Path, run: Path, given: bool, summary: dict) -> dict:
-    """Write summary.json (listing every file written) into the finished ``work`` folder and rename it to
-    ``out``: an earlier output there is replaced only now, and only if it is still one of this command's."""
-    from mvcap import __version__
-
-    written = sorted({p.name for p in work.iterdir()} | {"summary.json"})
-    summary = {"tool": TOOL, "mvcap_version": __version__, **summary, "folder": str(out.resolve()), "written": written}
-    atomic_write_json(work / "summary.json", summary)
-    _check_output_folder(out, run, given)  # again: it may have changed during IK
-    replace_dir(work, out)
-    return summary
-
-
 def _merge_storage(parts: list[Path], dest: Path) -> None:
     """Concatenate OpenSim storage files of the same columns (IK's .mot / .sto of consecutive stretches)
     into ``dest``, the first file's header with the total ``nRows``."""
@@ -603,7 +476,7 @@ def _scale_and_ik(osim, job: _Job, out: Path) -> dict:
 
     markers = _ik_markers(job, out)
     scaled, per_measurement = _scale_model(osim, job, out)
-    stretches = _runs(markers.have)
+    stretches = runs_of(markers.have)
     _report_gaps(job, markers, stretches)
     placement = None
     if job.anatomical:  # a first IK with the generic model's markers poses the model; the markers are placed from it
@@ -663,7 +536,7 @@ def _ik_markers(job: _Job, out: Path) -> _IkMarkers:
                 else " (try --markers keypoints --source model)"
             )
         )
-    gaps["left_out"] = [_gap_record(times, s, e) for s, e in interior_gaps(have)]
+    gaps["left_out"] = [gap_record(times, s, e) for s, e in interior_gaps(have)]
     return _IkMarkers(trc, times, have, gaps)
 
 
@@ -695,7 +568,7 @@ def _write_ik_markers(job: _Job, trc: Path, model_markers: frozenset[str], gaps:
         job.log(f"opensim: {msg}")
         job.warnings.append(msg)
     have = frames_with_markers(X, mnames, model_markers)
-    gaps["interpolated"] = [_gap_record(times, s, e) for s, e in interior_gaps(had) if have[s:e].all()]
+    gaps["interpolated"] = [gap_record(times, s, e) for s, e in interior_gaps(had) if have[s:e].all()]
     write_trc(trc, mnames, X, frame_times=times, fps=result.mocap_framerate, up_axis=job.up)
     return times, have
 

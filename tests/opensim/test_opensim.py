@@ -18,7 +18,8 @@ import pytest
 
 from mvcap.cli.main import entry
 from mvcap.opensim.scaling import scale_factors, segment_lengths, unmeasured
-from mvcap.opensim.workflow import fill_short_gaps, interior_gaps, output_folder_problem
+from mvcap.opensim.gaps import fill_short_gaps, interior_gaps
+from mvcap.opensim.folder import output_folder_problem
 from conftest import run_cli
 
 SAMPLE = Path(__file__).resolve().parents[2] / "samples" / "synth4"
@@ -88,7 +89,7 @@ def test_a_measurement_that_scales_no_body_is_not_listed():
     subject = {("LHip", "LKnee"): 0.5, ("LEye", "REye"): 0.05, ("LShoulder", "LElbow"): 0.3}
     generic = {("LHip", "LKnee"): 0.4, ("LEye", "REye"): 0.06, ("LShoulder", "LElbow"): 0.3}
     bodies, per = scale_factors(root, subject, generic)
-    assert per == {"thigh": pytest.approx(1.25)} and bodies == {"femur_l": pytest.approx(1.25)}
+    assert per == {"thigh": pytest.approx(1.25)} and bodies == {"femur_l": pytest.approx((1.25,) * 3)}
 
 
 def test_short_gaps_are_interpolated_and_long_ones_left():
@@ -310,6 +311,65 @@ def test_mvcap_opensim_on_the_bundled_sample(sample_run, capsys, tmp_path, monke
     )
     assert code == 0, err
     assert read_storage(run / "opensim_trc" / "joint_angles.mot").time.size == summary["frames"]
+
+
+@pytest.mark.slow
+def test_mvcap_opensim_on_anatomical_markers_by_default(sample_run, capsys, tmp_path):
+    """The default marker set: the fitted body's anatomical markers, Pose2Sim's LSTM set placed on the scaled model,
+    IK with the LSTM setup's weights; placement brings the IK marker error well below the keypoint set's."""
+    osim = pytest.importorskip("opensim", reason=NEEDS_OPENSIM)
+    from mvcap.body.anatomical import ANATOMICAL_MARKERS
+    from mvcap.export.mot import read_storage
+    from mvcap.export.trc import read_trc
+
+    run = sample_run
+    out = tmp_path / "anatomical"
+    code, stdout, err = run_cli(["opensim", run, "--mass", "65", "-o", out, "--json"], capsys)
+    assert code == 0, err
+    summary = json.loads(stdout)
+    assert summary["marker_set"] == "anatomical" and summary["source"] == "model" and summary["warnings"] == []
+    assert all(0.6 < f < 1.6 for f in summary["scale_factors"].values()) and {"pelvisZ", "torsoZ"} <= set(
+        summary["scale_factors"]
+    )
+    mot = read_storage(out / "joint_angles.mot")
+    rotational = [c for c in mot.labels if c not in ("pelvis_tx", "pelvis_ty", "pelvis_tz")]
+    assert len(rotational) == 37 and mot.in_degrees and np.all(np.isfinite(mot.data))
+    assert mot.time.size == summary["frames"] >= 90 and mot.column("knee_angle_r").max() > 40  # the sample squats
+    trc = read_trc(out / "markers.trc")
+    assert set(trc.marker_names) == set(ANATOMICAL_MARKERS)
+    # the model IK follows: the LSTM set, placed; the first IK (generic marker spots) is kept beside it
+    placed, unplaced = (osim.Model(str(out / f)) for f in ("model_scaled.osim", "model_scaled_unplaced.osim"))
+    assert placed.getMarkerSet().contains("r_thigh1_study") and placed.getMarkerSet().getSize() == 56
+    place = summary["marker_placement"]
+    assert place["frames"] == summary["frames"] and 0 < place["moved_mm"]["median"] < 60
+    rms = read_storage(out / "marker_errors.sto").column("marker_error_RMS")
+    first = read_storage(out / "marker_placement" / "marker_errors.sto").column("marker_error_RMS")
+    assert np.median(rms) < 0.012 and np.median(rms) < 0.5 * np.median(first), (np.median(rms), np.median(first))
+    assert summary["marker_error_rms_m"]["median"] == pytest.approx(np.median(rms))
+    assert ik_marker_task_weight(out / "ik_setup.xml", "r_calc_study") == 60  # the LSTM IK setup's weights
+    assert set(summary["written"]) == {p.name for p in out.iterdir()} and unplaced.getMarkerSet().getSize() == 56
+
+
+def ik_marker_task_weight(setup: Path, marker: str) -> float:
+    """The weight of ``marker``'s IKMarkerTask in an IK setup file."""
+    task = next(t for t in ET.parse(setup).getroot().iter("IKMarkerTask") if t.get("name") == marker)
+    return float(task.findtext("weight"))
+
+
+@pytest.mark.slow
+def test_the_report_names_the_marker_set_of_its_angles(sample_run, capsys, tmp_path):
+    """RUN/report.html's OpenSim plots say which marker set made them."""
+    pytest.importorskip("opensim", reason=NEEDS_OPENSIM)
+    run = tmp_path / "run"
+    shutil.copytree(sample_run, run, ignore=shutil.ignore_patterns("opensim*"))
+    assert run_cli(["opensim", run], capsys)[0] == 0
+    html = (run / "report.html").read_text()
+    assert (
+        "Knee and ankle angles (OpenSim, anatomical markers)" in html
+        and "IK marker error per frame (anatomical" in html
+    )
+    assert run_cli(["opensim", run, "--markers", "keypoints", "--source", "triangulated"], capsys)[0] == 0
+    assert "Knee and ankle angles (OpenSim, keypoint markers (triangulated))" in (run / "report.html").read_text()
 
 
 def _tree(folder: Path) -> dict[str, bytes]:
@@ -781,7 +841,9 @@ def test_marker_placement_recovers_known_marker_offsets(tmp_path):
             X[t, m] = marker.getParentFrame().findStationLocationInGround(state, osim.Vec3(*local)).to_numpy()
     times = np.arange(len(poses)) / 30.0
     write_trc(tmp_path / "markers.trc", names, X, frame_times=times, fps=30.0, up_axis="+y")
-    rows = "\n".join("\t".join([f"{times[t]:.9f}"] + [f"{p.get(k, 0.0):.9f}" for k in labels]) for t, p in enumerate(poses))
+    rows = "\n".join(
+        "\t".join([f"{times[t]:.9f}"] + [f"{p.get(k, 0.0):.9f}" for k in labels]) for t, p in enumerate(poses)
+    )
     (tmp_path / "poses.mot").write_text(
         f"Coordinates\nversion=1\nnRows={len(poses)}\nnColumns={len(labels) + 1}\ninDegrees=yes\nendheader\n"
         + "\t".join(["time", *labels])
