@@ -814,6 +814,7 @@ def test_marker_placement_recovers_known_marker_offsets(tmp_path):
     from mvcap.opensim.assets import ANATOMICAL_MARKER_SET, ASSETS, MODEL
     from mvcap.opensim.placement import place_markers
 
+    osim.Logger.removeFileSink()  # OpenSim's default log file opens in the folder of the first model it loads: the assets
     model = osim.Model(str(ASSETS / MODEL))
     model.set_MarkerSet(osim.MarkerSet(str(ASSETS / ANATOMICAL_MARKER_SET)))
     state = model.initSystem()
