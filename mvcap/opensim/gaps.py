@@ -79,3 +79,42 @@ def unseen_record(names, unseen: np.ndarray, times: np.ndarray, model_markers: f
                 }
             )
     return {"min_frames": MIN_UNSEEN_FRAMES, "markers": out}
+
+
+#: the keypoints (OpenSim names less the side letter) whose pose places each anatomical marker (its name less side
+#: and "_study"); the trunk's markers (ASIS, PSIS, hip joint centres, C7) follow the pelvis and torso, never unseen
+_ANATOMICAL_KEYPOINTS = {
+    "knee": ("Knee",),
+    "mknee": ("Knee",),
+    "thigh": ("Knee",),
+    "sh": ("Knee", "Ankle"),
+    "ankle": ("Ankle",),
+    "mankle": ("Ankle",),
+    "calc": ("Ankle", "Heel"),
+    "toe": ("BigToe",),
+    "5meta": ("SmallToe", "BigToe"),
+    "shoulder": ("Shoulder",),
+    "lelbow": ("Elbow",),
+    "melbow": ("Elbow",),
+    "lwrist": ("Wrist",),
+    "mwrist": ("Wrist",),
+}
+
+
+def anatomical_unseen(names, keypoint_names, keypoints_unseen: np.ndarray) -> np.ndarray:
+    """(T, M) bool: the anatomical markers ``names`` (M,) that are unseen in a frame: one of the keypoints placing
+    them (:data:`_ANATOMICAL_KEYPOINTS`, same side; those of the run's keypoint set) is unseen there
+    (``keypoints_unseen`` (T, K) bool over ``keypoint_names``, OpenSim names, :func:`mvcap.export.from_result.unseen_markers`).
+    The keypoint markers among them (``RElbow``, ...) are unseen with their keypoint."""
+    kp = {n: i for i, n in enumerate(keypoint_names)}
+    out = np.zeros((keypoints_unseen.shape[0], len(names)), bool)
+    for m, name in enumerate(names):
+        if name in kp:
+            out[:, m] = keypoints_unseen[:, kp[name]]
+            continue
+        side = "R" if name[0] in "rR" else "L"
+        part = name.removesuffix("_study")[2:].rstrip("0123456789")
+        cols = [kp[side + k] for k in _ANATOMICAL_KEYPOINTS.get(part, ()) if side + k in kp]
+        if cols:
+            out[:, m] = keypoints_unseen[:, cols].any(-1)
+    return out

@@ -38,10 +38,10 @@ IK then runs once per stretch of frames between them (each starts from a fresh a
 the frames left out. With several stretches the per-stretch setups are in ``ik_segments/``.
 
 Unseen markers (issue 32: no 2D in two views for :data:`mvcap.fit.evidence.MIN_UNSEEN_FRAMES` or more
-frames, :func:`mvcap.export.from_result.unseen_markers`; keypoint set only) are missing in ``markers.trc`` in those
-frames, after the gap filling and the filter, so IK gives them no weight there; the log, a warning and
-summary.json's ``gaps.unseen_markers`` say which and when. The anatomical markers are the fitted body's surface in
-every fitted frame: they have no unseen frames of their own.
+frames, :func:`mvcap.export.from_result.unseen_markers`; an anatomical marker is unseen where a keypoint that
+places it is, :func:`mvcap.opensim.gaps.anatomical_unseen`) are missing in ``markers.trc`` in those frames, after
+the gap filling and the filter, so IK gives them no weight there; the log, a warning and summary.json's
+``gaps.unseen_markers`` say which and when.
 
 Scaling uses the fitted body, not the moving markers: every marker pair of the setup's measurements
 (:mod:`mvcap.opensim.scaling`; shoulder-hip for the torso, hip-knee for the thigh, ...) is measured on the fitted
@@ -87,6 +87,7 @@ from mvcap.opensim.assets import (
 from mvcap.opensim.folder import check_output_folder, move_into_place
 from mvcap.opensim.gaps import (
     MIN_MARKERS,
+    anatomical_unseen,
     fill_short_gaps,
     frames_with_markers,
     gap_record,
@@ -227,7 +228,8 @@ class OpensimSettings:
 @dataclass(frozen=True)
 class _FitMarkers:
     """The fit's markers for IK and scaling: OpenSim ``names`` (M,), ``X`` (T, M, 3) metres, run world frame, NaN where
-    missing (unfitted, or unseen), and ``unseen`` (T, M) bool (issue 32; all False for the anatomical set)."""
+    missing (unfitted; unseen too for the keypoint set), and ``unseen`` (T, M) bool (issue 32; for the anatomical set
+    :func:`mvcap.opensim.gaps.anatomical_unseen`), which IK leaves out."""
 
     names: list[str]
     X: np.ndarray
@@ -445,12 +447,14 @@ def _fit_markers(rd, result, body, settings: OpensimSettings) -> _FitMarkers:
 
     names, X = anatomical_markers(BodyModel(body), result)
     X = np.asarray(X, dtype=np.float64)
+    kp_names = opensim_marker_names(result.keypoint_names, result.keypoint_set)
+    unseen = anatomical_unseen(names, list(kp_names), unseen_markers(result, "model"))
     if not np.isfinite(X).all(-1).any():
         raise MvcapInputError(
             f"{rd.file('smpl.npz')}: the fitted body gives no anatomical marker in any frame, so there is nothing to "
             f"scale the model to or follow; see {rd.file('report.html')} for why the fit failed, or try --markers keypoints"
         )
-    return _FitMarkers(list(names), X, np.zeros(X.shape[:2], bool))
+    return _FitMarkers(list(names), X, unseen)  # unseen left in X: scaling measures the shape, IK leaves them out
 
 
 def _merge_storage(parts: list[Path], dest: Path) -> None:

@@ -189,7 +189,7 @@ def test_mvcap_opensim_leaves_unseen_markers_out_of_ik(hidden_leg_run, capsys):
     run = root / "run_os"
     code, _, err = run_cli(_run_args(root, run, "npz"), capsys)
     assert code == 0, err
-    code, stdout, err = run_cli(["opensim", run, "--max-gap", "1.0", "--json"], capsys)
+    code, stdout, err = run_cli(["opensim", run, "--markers", "keypoints", "--max-gap", "1.0", "--json"], capsys)
     assert code == 0, err
     summary = json.loads(stdout)
     unseen = summary["gaps"]["unseen_markers"]
@@ -211,6 +211,18 @@ def test_mvcap_opensim_leaves_unseen_markers_out_of_ik(hidden_leg_run, capsys):
     cols = [trc.marker_names.index(m["marker"]) for m in unseen["markers"]]
     assert np.isnan(trc.positions[HIDDEN][:, cols]).all() and np.isfinite(trc.positions[:10][:, cols]).all()
     assert summary["frames"] == T  # every frame still has the other markers: IK ran on all of them
+    # the anatomical set (the default): the hidden leg's surface markers are unseen with its knee and ankle
+    code, stdout, err = run_cli(["opensim", run, "--max-gap", "1.0", "-o", run / "opensim_anat", "--json"], capsys)
+    assert code == 0, err
+    anat = json.loads(stdout)["gaps"]["unseen_markers"]["markers"]
+    leg = {f"L_{p}_study" for p in ("knee", "mknee", "ankle", "mankle", "calc", "toe", "5meta", "thigh1", "sh3")}
+    assert leg <= {m["marker"] for m in anat} and not {"r_knee_study", "L.ASIS_study", "LHJC_study"} & {
+        m["marker"] for m in anat
+    }
+    assert all(m["frames"] == 12 for m in anat)
+    trc = read_trc(run / "opensim_anat" / "markers.trc")
+    cols = [trc.marker_names.index(m) for m in sorted(leg)]
+    assert np.isnan(trc.positions[HIDDEN][:, cols]).all() and np.isfinite(trc.positions[:10][:, cols]).all()
 
 
 @pytest.mark.slow
