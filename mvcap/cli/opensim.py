@@ -59,6 +59,8 @@ class OpensimOptions:
 def opensim(given: OpensimOptions) -> None:
     """Scale OpenSim's full-body model to the fitted subject and run inverse kinematics over the trial.
 
+    Markers: the fitted body's anatomical markers by default (OpenCap's names, placed on the scaled model from the
+    fitted body), or --markers keypoints (--source model|triangulated).
     Writes RUN/opensim/: model_scaled.osim (and model_generic.osim), joint_angles.mot (degrees), marker_errors.sto,
     markers.trc, the setups used (paths relative to them) and summary.json; adds the joint-angle plots to RUN/report.html.
     Gaps up to --max-gap are interpolated, longer ones left out (IK per stretch). An existing -o folder is replaced
