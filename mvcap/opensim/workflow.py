@@ -39,7 +39,7 @@ the frames left out. With several stretches the per-stretch setups are in ``ik_s
 
 Unseen markers (issue 32: no 2D in two views for :data:`mvcap.fit.evidence.MIN_UNSEEN_FRAMES` or more
 frames, :func:`mvcap.export.from_result.unseen_markers`; an anatomical marker is unseen where a keypoint that
-places it is, :func:`mvcap.opensim.gaps.anatomical_unseen`) are missing in ``markers.trc`` in those frames, after
+places it is, :func:`mvcap.export.from_result.unseen_anatomical`) are missing in ``markers.trc`` in those frames, after
 the gap filling and the filter, so IK gives them no weight there; the log, a warning and summary.json's
 ``gaps.unseen_markers`` say which and when.
 
@@ -87,7 +87,6 @@ from mvcap.opensim.assets import (
 from mvcap.opensim.folder import check_output_folder, move_into_place
 from mvcap.opensim.gaps import (
     MIN_MARKERS,
-    anatomical_unseen,
     fill_short_gaps,
     frames_with_markers,
     gap_record,
@@ -229,7 +228,7 @@ class OpensimSettings:
 class _FitMarkers:
     """The fit's markers for IK and scaling: OpenSim ``names`` (M,), ``X`` (T, M, 3) metres, run world frame, NaN where
     missing (unfitted; unseen too for the keypoint set), and ``unseen`` (T, M) bool (issue 32; for the anatomical set
-    :func:`mvcap.opensim.gaps.anatomical_unseen`), which IK leaves out."""
+    :func:`mvcap.export.from_result.unseen_anatomical`), which IK leaves out."""
 
     names: list[str]
     X: np.ndarray
@@ -444,11 +443,12 @@ def _fit_markers(rd, result, body, settings: OpensimSettings) -> _FitMarkers:
         return _FitMarkers(list(names), X, unseen_markers(result, settings.source))
     from mvcap.body import BodyModel
     from mvcap.body.anatomical import anatomical_markers
+    from mvcap.export.from_result import unseen_anatomical
 
-    names, X = anatomical_markers(BodyModel(body), result)
+    model = BodyModel(body)
+    names, X = anatomical_markers(model, result)
     X = np.asarray(X, dtype=np.float64)
-    kp_names = opensim_marker_names(result.keypoint_names, result.keypoint_set)
-    unseen = anatomical_unseen(names, list(kp_names), unseen_markers(result, "model"))
+    unseen = unseen_anatomical(model, result)  # as anatomical.trc leaves them out
     if not np.isfinite(X).all(-1).any():
         raise MvcapInputError(
             f"{rd.file('smpl.npz')}: the fitted body gives no anatomical marker in any frame, so there is nothing to "
