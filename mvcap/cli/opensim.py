@@ -22,7 +22,15 @@ class OpensimOptions:
         70.0, "--mass", help="The subject's mass in kg (distributed over the model's segments)."
     )
     markers: str = typer.Option(
-        "model", "--markers", help="Markers for IK: model (the fitted body's keypoints) or triangulated."
+        "anatomical",
+        "--markers",
+        help="Marker set for scaling and IK: anatomical (points on the fitted body's surface, OpenCap's names, placed on "
+        "the scaled model) or keypoints (the run's keypoint set).",
+    )
+    source: str = typer.Option(
+        "model",
+        "--source",
+        help="With --markers keypoints: model (the fitted body's keypoints) or triangulated.",
     )
     up_axis: str = typer.Option(
         None, "--up", help="The capture world's up axis (+x..-z), overriding the run's recorded one."
@@ -52,6 +60,8 @@ class OpensimOptions:
 def opensim(given: OpensimOptions) -> None:
     """Scale OpenSim's full-body model to the fitted subject and run inverse kinematics over the trial.
 
+    Markers: the fitted body's anatomical markers by default (OpenCap's names, placed on the scaled model from the
+    fitted body), or --markers keypoints (--source model|triangulated).
     Writes RUN/opensim/: model_scaled.osim (and model_generic.osim), joint_angles.mot (degrees), marker_errors.sto,
     markers.trc, the setups used (paths relative to them) and summary.json; adds the joint-angle plots to RUN/report.html.
     Gaps up to --max-gap are interpolated, longer ones left out (IK per stretch). An existing -o folder is replaced
