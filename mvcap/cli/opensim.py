@@ -17,7 +17,10 @@ class OpensimOptions:
     """``mvcap opensim``'s argument and options (each field's default is its typer declaration); the fields named as
     :class:`OpensimSettings`'s are its settings."""
 
-    run: Path = typer.Argument(..., help="A finished run directory (from 'mvcap run').")
+    run: Path = typer.Argument(
+        ...,
+        help="A finished run directory (from 'mvcap run'), or a smpl.npz by itself (e.g. 'mvcap synth''s gt_smpl.npz).",
+    )
     mass_kg: float = typer.Option(
         70.0, "--mass", help="The subject's mass in kg (distributed over the model's segments)."
     )
@@ -53,6 +56,9 @@ class OpensimOptions:
         None,
         "Output folder (default RUN/opensim): a new or empty one, or an earlier output of this command, which is replaced.",
     )
+    body_model: Path = opt.body_model(
+        use=": with a smpl.npz given by itself, the model that poses it (a run records its own)"
+    )
     as_json: bool = opt.as_json()
 
 
@@ -62,6 +68,7 @@ def opensim(given: OpensimOptions) -> None:
 
     Markers: the fitted body's anatomical markers by default (OpenCap's names, placed on the scaled model from the
     fitted body), or --markers keypoints (--source model|triangulated).
+    RUN may also be a smpl.npz by itself (e.g. mvcap synth's gt_smpl.npz; default -o: FOLDER/STEM_opensim).
     Writes RUN/opensim/: model_scaled.osim (and model_generic.osim), joint_angles.mot (degrees), marker_errors.sto,
     markers.trc, the setups used (paths relative to them) and summary.json; adds the joint-angle plots to RUN/report.html.
     Gaps up to --max-gap are interpolated, longer ones left out (IK per stretch). An existing -o folder is replaced
@@ -79,7 +86,7 @@ def opensim(given: OpensimOptions) -> None:
         RunDir.open(run).require_one_person("mvcap opensim")
 
     settings = OpensimSettings(**{f.name: getattr(given, f.name) for f in fields(OpensimSettings)})
-    summary = run_opensim(run, settings, out_dir=out, log=log)
+    summary = run_opensim(run, settings, out_dir=out, log=log, body_model=given.body_model)
     for w in summary["warnings"]:
         log(f"warning: {w}")
     rms, worst = summary["marker_error_rms_m"], summary["marker_error_max_m"]
@@ -87,7 +94,7 @@ def opensim(given: OpensimOptions) -> None:
         f"opensim: {summary['frames']} frames; IK marker error per frame (the report's curves): RMS median {1000 * rms['median']:.1f} mm, "
         f"max median {1000 * worst['median']:.1f} mm, largest {1000 * worst['max']:.1f} mm; wrote {Path(summary['folder']) / summary['files']['mot']}"
     )
-    if out is None:
+    if out is None and run.is_dir():
         summary["report"] = add_opensim_to_report(run)
     if given.as_json:
         print_json(summary)

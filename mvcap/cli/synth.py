@@ -43,6 +43,12 @@ class SynthOptions:
         "--board-spec",
         help="The board --board-capture renders (see 'mvcap calib intrinsics --help').",
     )
+    gt_angles: bool = typer.Option(
+        True,
+        "--gt-angles/--no-gt-angles",
+        help="Also write the true joint angles in OpenSim's coordinates: the true body's anatomical markers through "
+        "mvcap opensim's scaling and IK (gt_opensim/, gt_joint_angles.mot; needs OpenSim, else a note).",
+    )
     as_json: bool = opt.as_json()
 
 
@@ -88,5 +94,21 @@ def synth(given: SynthOptions) -> None:
         summary = synthesize(out, model, config, bar.advance)
     who = f" of {given.people} people (their 2D in {summary['keypoints']})" if given.people > 1 else ""
     log(f"wrote {summary['frames']} frames x {cameras} cameras{who} to {out}")
+    if given.gt_angles:
+        summary["gt_angles"] = _true_angles(out, given.body_model)
     if given.as_json:
         print_json(summary)
+
+
+def _true_angles(out: Path, body_model: Path | None) -> str | None:
+    """Write OUT/gt_opensim/ and OUT/gt_joint_angles.mot (:mod:`mvcap.synth.truth`); None, with a note, without OpenSim."""
+    from mvcap.synth.truth import GT_ANGLES, opensim_missing, write_true_angles
+
+    why = opensim_missing()
+    if why is not None:
+        log(f"note: {GT_ANGLES} not written: {why}")
+        return None
+    log("opensim: the true joint angles (the true body's anatomical markers through mvcap opensim's scaling and IK)")
+    written = write_true_angles(out, body_model, log)
+    log(f"wrote {written['gt_angles']} ({written['frames']} frames) and {written['gt_opensim']}/")
+    return written["gt_angles"]

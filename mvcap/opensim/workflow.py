@@ -237,11 +237,11 @@ class _FitMarkers:
 
 @dataclass(frozen=True)
 class _Job:
-    """One ``mvcap opensim`` run, checked: the run folder (a RunDir), its fit (an SmplResult), the keypoint set, the
+    """One ``mvcap opensim`` run, checked: where the fit comes from (a :class:`FitSource`), the fit (an SmplResult), the keypoint set, the
     capture world's up axis, the settings, the subject's stature (metres), the fit's markers of the marker set, the
     log, and the warnings so far (appended to)."""
 
-    rd: object
+    src: FitSource
     result: object
     kset: str
     up: str
@@ -272,35 +272,66 @@ class _IkMarkers:
     gaps: dict
 
 
+@dataclass(frozen=True)
+class FitSource:
+    """Where the fit comes from: a finished run folder (``folder``, its ``smpl`` = smpl.npz, its report and the body
+    model its run.json records), or a smpl.npz by itself (e.g. ``mvcap synth``'s gt_smpl.npz: ``folder`` is the file's
+    folder, ``body_model`` the one given, else $MVCAP_BODY_MODEL or the embedded one)."""
+
+    folder: Path
+    smpl: Path
+    body_model: str | None
+    is_run: bool
+
+    def file(self, name: str) -> Path:
+        return self.folder / name
+
+    @property
+    def default_out(self) -> Path:
+        """RUN/opensim, or FOLDER/STEM_opensim beside a smpl.npz given by itself."""
+        return self.file("opensim") if self.is_run else self.file(f"{self.smpl.stem}_opensim")
+
+
+def open_fit_source(path: Path, body_model: str | os.PathLike | None = None) -> FitSource:
+    """The :class:`FitSource` at ``path``: a finished run folder (MvcapInputError naming the stage it lacks) or an .npz
+    file (``body_model`` is for this case only)."""
+    from mvcap.io.rundir import RunDir
+
+    if path.is_file() and path.suffix == ".npz":
+        return FitSource(path.parent, path, None if body_model is None else str(body_model), is_run=False)
+    rd = RunDir.open_finished(path, "fit")
+    return FitSource(rd.path, rd.file("smpl.npz"), rd.body_model_path(), is_run=True)
+
+
 def run_opensim(
     run_dir: str | os.PathLike,
     settings: OpensimSettings = OpensimSettings(),
     out_dir: str | os.PathLike | None = None,
     log=lambda msg: None,
+    body_model: str | os.PathLike | None = None,
 ) -> dict:
-    """Scale + IK on a finished run (see the module docstring and :class:`OpensimSettings`) into ``out_dir``
-    (default RUN/opensim). Returns the summary (also in summary.json)."""
+    """Scale + IK on a finished run, or on a smpl.npz given by itself (see :class:`FitSource`; ``body_model`` poses it),
+    as the module docstring and :class:`OpensimSettings` say, into ``out_dir`` (default :attr:`FitSource.default_out`).
+    Returns the summary (also in summary.json)."""
     from mvcap.export.smpl_npz import load_smpl_npz  # function-level: `mvcap opensim --help` loads no torch
-    from mvcap.io.rundir import RunDir, sha256_file
+    from mvcap.io.rundir import sha256_file
 
     import_opensim()
     _check_settings(settings)
-    rd = RunDir.open_finished(Path(run_dir), "fit")
-    result = load_smpl_npz(rd.file("smpl.npz"))
-    _check_run_for(rd, result, settings)
+    src = open_fit_source(Path(run_dir), body_model)
+    result = load_smpl_npz(src.smpl)
+    _check_run_for(src, result, settings)
     up = normalize_up_axis(settings.up_axis if settings.up_axis is not None else result.up_axis)
     warnings = []
     if up == "unknown":
         warnings.append(
             "the run's up axis is unknown: markers are written unrotated and the model may not stand upright; pass --up"
         )
-    body, stature = _body_and_stature(rd, result)
-    fit_markers = _fit_markers(rd, result, body, settings)
-    job = _Job(rd, result, result.keypoint_set, up, settings, stature, fit_markers, log, warnings)
-    out = Path(
-        os.path.abspath(out_dir if out_dir is not None else rd.file("opensim"))
-    )  # absolute ("-o ." has a name), links not followed
-    check_output_folder(out, rd.path, out_dir is not None)
+    body, stature = _body_and_stature(src, result)
+    fit_markers = _fit_markers(src, result, body, settings)
+    job = _Job(src, result, result.keypoint_set, up, settings, stature, fit_markers, log, warnings)
+    out = Path(os.path.abspath(out_dir if out_dir is not None else src.default_out))  # absolute, links not followed
+    check_output_folder(out, src.folder, out_dir is not None)
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -316,8 +347,8 @@ def run_opensim(
         os.chmod(work, 0o777 & ~mask)  # mkdtemp makes 0700: give the folder the usual permissions
         with _opensim_output_to_stderr(work / "opensim.log") as osim:
             summary = _scale_and_ik(osim, job, work)
-        summary["smpl_sha256"] = sha256_file(rd.file("smpl.npz"))
-        return move_into_place(work, out, rd.path, out_dir is not None, summary)
+        summary["smpl_sha256"] = sha256_file(src.smpl)
+        return move_into_place(work, out, src.folder, out_dir is not None, summary)
     except BaseException:
         shutil.rmtree(work, ignore_errors=True)
         raise
@@ -355,13 +386,13 @@ def _check_settings(settings: OpensimSettings) -> None:
         )
 
 
-def _check_run_for(rd, result, settings: OpensimSettings) -> None:
-    """MvcapInputError unless the run's fit (``result``, an SmplResult of ``rd``) can be scaled with ``settings``: a keypoint
+def _check_run_for(src: FitSource, result, settings: OpensimSettings) -> None:
+    """MvcapInputError unless the run's fit (``result``, the SmplResult of ``src``) can be scaled with ``settings``: a keypoint
     set with a marker set, a cutoff below half the run's frame rate, a ``--trc`` with the model's markers, an up axis."""
     kset, trc_file, cutoff_hz = result.keypoint_set, settings.trc_file, settings.cutoff_hz
     if settings.markers == "keypoints" and kset not in SCALING_SETUPS:
         raise MvcapInputError(
-            f"{rd.file('smpl.npz')}: keypoint set '{kset}' has no OpenSim marker set in mvcap (expected one of {', '.join(SCALING_SETUPS)})"
+            f"{src.smpl}: keypoint set '{kset}' has no OpenSim marker set in mvcap (expected one of {', '.join(SCALING_SETUPS)})"
         )
     if (
         settings.marker_filter == "butterworth"
@@ -374,7 +405,7 @@ def _check_run_for(rd, result, settings: OpensimSettings) -> None:
         )
     if trc_file is not None and not Path(trc_file).is_file():
         raise MvcapInputError(
-            f"--trc {trc_file}: no such file; give a TRC file such as {rd.file('keypoints.trc')} (mvcap export RUN --export trc writes it)"
+            f"--trc {trc_file}: no such file; give a TRC file such as {src.file('keypoints.trc')} (mvcap export RUN --export trc writes it)"
         )
     if trc_file is not None:
         from mvcap.export.trc import read_trc
@@ -402,7 +433,7 @@ def _check_run_for(rd, result, settings: OpensimSettings) -> None:
             ) from None
 
 
-def _body_and_stature(rd, result):
+def _body_and_stature(src: FitSource, result):
     """(the body model the run was fitted with, a :class:`mvcap.body.BodyModel`; the fitted subject's stature in metres:
     the rest pose's height, model frame +y up), checked: a fitted frame, the same body model, a person's height; else
     MvcapInputError."""
@@ -412,26 +443,26 @@ def _body_and_stature(rd, result):
     valid = np.asarray(result.valid, bool)
     if valid.sum() < 1:
         raise MvcapInputError(
-            f"{rd.file('smpl.npz')}: no fitted frame to scale the model to; see {rd.file('report.html')} for why the fit failed"
+            f"{src.smpl}: no fitted frame to scale the model to; see {src.file('report.html')} for why the fit failed"
         )
-    body = load_body_model(rd.body_model_path())
+    body = load_body_model(src.body_model)
     if result.body_model_sha256 and body.sha256 != result.body_model_sha256:
         raise MvcapInputError(
-            f"{rd.file('smpl.npz')}: was fitted with body model '{result.body_model}' but {body.source or 'the model found now'} differs "
+            f"{src.smpl}: was fitted with body model '{result.body_model}' but {body.source or 'the model found now'} differs "
             "(sha256); set --body-model/MVCAP_BODY_MODEL to the original model"
         )
     v_shaped, _ = shaped_rest(body, result.betas)
     stature = float(v_shaped[:, 1].max() - v_shaped[:, 1].min())  # rest pose, model frame (+y up)
     if not STATURE_RANGE_M[0] <= stature <= STATURE_RANGE_M[1]:
         raise MvcapInputError(
-            f"{rd.file('smpl.npz')}: the fitted body is {stature:.2f} m tall (expected a person's stature, "
+            f"{src.smpl}: the fitted body is {stature:.2f} m tall (expected a person's stature, "
             f"{STATURE_RANGE_M[0]:g}-{STATURE_RANGE_M[1]:g} m), so the model would be scaled to it; the rig's scale or units are "
             "probably wrong (check the calibration's units and 'mvcap calib show'), then run 'mvcap run' again"
         )
     return body, stature
 
 
-def _fit_markers(rd, result, body, settings: OpensimSettings) -> _FitMarkers:
+def _fit_markers(src: FitSource, result, body, settings: OpensimSettings) -> _FitMarkers:
     """The fit's markers of ``settings.markers``: the anatomical markers on the fitted body's surface
     (:func:`mvcap.body.anatomical.anatomical_markers`; MvcapInputError from it where the body model has no rules for
     them), or the keypoints of ``settings.source`` (:func:`mvcap.export.from_result.markers`). MvcapInputError when
@@ -451,8 +482,8 @@ def _fit_markers(rd, result, body, settings: OpensimSettings) -> _FitMarkers:
     unseen = unseen_anatomical(model, result)  # as anatomical.trc leaves them out
     if not np.isfinite(X).all(-1).any():
         raise MvcapInputError(
-            f"{rd.file('smpl.npz')}: the fitted body gives no anatomical marker in any frame, so there is nothing to "
-            f"scale the model to or follow; see {rd.file('report.html')} for why the fit failed, or try --markers keypoints"
+            f"{src.smpl}: the fitted body gives no anatomical marker in any frame, so there is nothing to "
+            f"scale the model to or follow; see {src.file('report.html')} for why the fit failed, or try --markers keypoints"
         )
     return _FitMarkers(list(names), X, unseen)  # unseen left in X: scaling measures the shape, IK leaves them out
 
@@ -532,7 +563,7 @@ def _ik_markers(job: _Job, out: Path) -> _IkMarkers:
     if not have.any():
         trc_file = settings.trc_file
         raise MvcapInputError(
-            f"{trc_file if trc_file is not None else job.rd.file('smpl.npz')}: no frame with {MIN_MARKERS} or more of the model's markers; nothing for "
+            f"{trc_file if trc_file is not None else job.src.smpl}: no frame with {MIN_MARKERS} or more of the model's markers; nothing for "
             "inverse kinematics"
             + (
                 " (give a TRC with marker rows, such as RUN/keypoints.trc)"
@@ -592,7 +623,7 @@ def _scale_model(osim, job: _Job, out: Path) -> tuple[Path, dict[str, float]]:
     if missing:
         what = "; ".join(f"{m} ({', '.join(p)})" for m, p in missing.items())
         raise MvcapInputError(
-            f"{job.rd.file('smpl.npz')}: the fitted body's anatomical markers give no distance for the scaling measurement(s) {what} "
+            f"{job.src.smpl}: the fitted body's anatomical markers give no distance for the scaling measurement(s) {what} "
             "in any fitted frame, so those segments cannot be scaled; try --markers keypoints"
         )
     model = osim.Model(str(ASSETS / MODEL))
@@ -759,7 +790,7 @@ def _summary(
     err = read_storage(out / "marker_errors.sto")
     rms, worst = err.column("marker_error_RMS"), err.column("marker_error_max")
     return {
-        "run": str(job.rd.path.resolve()),
+        "run": str(job.src.folder.resolve()) if job.src.is_run else str(job.src.smpl.resolve()),
         "marker_set": settings.markers,
         "source": settings.source if trc_file is None else str(Path(trc_file).resolve()),
         "marker_filter": "none"

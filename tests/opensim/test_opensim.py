@@ -357,8 +357,9 @@ def ik_marker_task_weight(setup: Path, marker: str) -> float:
 
 
 @pytest.mark.slow
-def test_the_report_names_the_marker_set_of_its_angles(sample_run, capsys, tmp_path):
-    """RUN/report.html's OpenSim plots say which marker set made them."""
+def test_the_report_names_the_marker_set_and_eval_scores_the_angles_against_the_truth(sample_run, capsys, tmp_path):
+    """RUN/report.html's OpenSim plots say which marker set made them; mvcap eval compares RUN/opensim's angles with
+    the bundled sample's true ones (samples/synth4/gt_joint_angles.mot, from mvcap.synth.truth), row by row in time."""
     pytest.importorskip("opensim", reason=NEEDS_OPENSIM)
     run = tmp_path / "run"
     shutil.copytree(sample_run, run, ignore=shutil.ignore_patterns("opensim*"))
@@ -368,6 +369,14 @@ def test_the_report_names_the_marker_set_of_its_angles(sample_run, capsys, tmp_p
         "Knee and ankle angles (OpenSim, anatomical markers)" in html
         and "IK marker error per frame (anatomical" in html
     )
+    code, stdout, err = run_cli(["eval", run, SAMPLE / "gt_smpl.npz", "--json"], capsys)
+    assert code == 0, err
+    angles = json.loads(stdout)["opensim"]
+    assert angles["marker_set"] == "anatomical" and len(angles["rmse_deg"]) == 37 and angles["rows_compared"] >= 90
+    assert "pelvis_tx" not in angles["rmse_deg"] and len(angles["main_coordinates"]) == 13
+    # a fit of 28 mm MPJPE: a few degrees; misaligned rows or radians would give tens
+    assert 0.5 < angles["median_rmse_deg"] < 8 and 1 < angles["median_rmse_main_deg"] < 10, angles
+    assert angles["rmse_deg"]["knee_angle_r"] < 12
     assert run_cli(["opensim", run, "--markers", "keypoints", "--source", "triangulated"], capsys)[0] == 0
     assert "Knee and ankle angles (OpenSim, keypoint markers (triangulated))" in (run / "report.html").read_text()
 

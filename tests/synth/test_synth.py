@@ -8,7 +8,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from mvcap.body.anatomical import ANATOMICAL_MARKERS
 from mvcap.calib.io import load_rig
+from mvcap.export.mot import read_storage
+from mvcap.export.trc import read_trc
 from mvcap.export.smpl_npz import load_smpl_npz
 from mvcap.io.video import VideoReader, probe
 from conftest import run_cli
@@ -38,6 +41,24 @@ def test_synth_writes_videos_rig_and_ground_truth(tmp_path, capsys):
         u, v = np.round(cam.project(gt.joints[0, 0])).astype(int)
         patch = frame[max(v - 3, 0) : v + 4, max(u - 3, 0) : u + 4].astype(float)
         assert np.abs(patch[..., 2] - patch[..., 0]).mean() > 10 or patch.mean() < 90  # blue shirt or dark trousers
+    # the true joint angles in OpenSim's coordinates: the true body's anatomical markers through mvcap opensim
+    assert summary["gt_angles"] == str(out / "gt_joint_angles.mot")
+    angles = read_storage(out / "gt_joint_angles.mot")
+    assert angles.time.size == 10 and angles.in_degrees and np.isfinite(angles.data).all()
+    assert (out / "gt_joint_angles.mot").read_bytes() == (out / "gt_opensim" / "joint_angles.mot").read_bytes()
+    assert set(read_trc(out / "gt_opensim" / "markers.trc").marker_names) == set(ANATOMICAL_MARKERS)
+    osim_summary = json.loads((out / "gt_opensim" / "summary.json").read_text())
+    assert osim_summary["marker_set"] == "anatomical" and osim_summary["run"] == str((out / "gt_smpl.npz").resolve())
+
+
+def test_synth_without_the_true_angles(tmp_path, capsys):
+    out = tmp_path / "cap"
+    code, stdout, err = run_cli(
+        ["synth", out, "--cameras", "2", "--seconds", "0.2", "--size", "128x96", "--no-gt-angles", "--json"], capsys
+    )
+    assert code == 0, err
+    assert json.loads(stdout).get("gt_angles") is None
+    assert not (out / "gt_joint_angles.mot").exists() and not (out / "gt_opensim").exists()
 
 
 def test_synth_bad_options_exit_2(tmp_path, capsys):

@@ -1,0 +1,44 @@
+"""The true joint angles of a synthetic capture in OpenSim's coordinates (issue 28).
+
+``mvcap synth`` knows the true body (``gt_smpl.npz``). Its anatomical markers go through exactly the scaling,
+marker placement and IK that ``mvcap opensim`` runs on a fitted body (:func:`mvcap.opensim.workflow.run_opensim`
+with its default settings), so a run's ``opensim/joint_angles.mot`` and the truth differ only by what the fit got
+wrong. Written into the capture folder:
+
+* ``gt_opensim/``: that ``mvcap opensim`` output of the truth: ``markers.trc`` the true anatomical markers,
+  ``model_scaled.osim`` the true model, ``joint_angles.mot`` the true angles (degrees);
+* ``gt_joint_angles.mot``: a copy of those angles beside ``gt_smpl.npz``, which ``mvcap eval RUN GT`` compares
+  with ``RUN/opensim/joint_angles.mot``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Callable
+
+from mvcap.errors import MvcapInputError
+from mvcap.io.atomic import atomic_write_text
+from mvcap.opensim.workflow import OpensimSettings, import_opensim, run_opensim
+
+GT_ANGLES = "gt_joint_angles.mot"
+GT_OPENSIM = "gt_opensim"
+
+
+def opensim_missing() -> str | None:
+    """Why the true angles cannot be written here (OpenSim is not installed), or None."""
+    try:
+        import_opensim()
+    except MvcapInputError as exc:  # the install hint
+        return str(exc)
+    return None
+
+
+def write_true_angles(out: Path, body_model: str | Path | None = None, log: Callable[[str], None] = print) -> dict:
+    """``out``/gt_opensim/ and ``out``/gt_joint_angles.mot from ``out``/gt_smpl.npz (posed by ``body_model``, the one
+    the capture was made with). Returns ``{"gt_angles": path, "gt_opensim": folder, "frames": rows}``."""
+    summary = run_opensim(
+        out / "gt_smpl.npz", OpensimSettings(), out_dir=out / GT_OPENSIM, log=log, body_model=body_model
+    )
+    mot = Path(summary["folder"]) / summary["files"]["mot"]
+    atomic_write_text(out / GT_ANGLES, mot.read_text(encoding="utf-8"))
+    return {"gt_angles": str(out / GT_ANGLES), "gt_opensim": str(out / GT_OPENSIM), "frames": summary["frames"]}
