@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from datetime import datetime, timezone
 from html import escape
+from pathlib import Path
 
 import numpy as np
 
@@ -123,11 +124,24 @@ def opensim_is_stale(opensim_dir, smpl_npz) -> bool:
     return made_from != sha256_file(smpl_npz)
 
 
-def opensim_section(opensim_dir, smpl_npz) -> str:
-    """The report's OpenSim section from RUN/opensim/ (joint_angles.mot, marker_errors.sto), "" when absent,
-    or a note in its place when the folder is from an earlier fit than ``smpl_npz``."""
-    from pathlib import Path
+def true_angles(run) -> Path | None:
+    """The true joint angles of a synthetic capture run: gt_joint_angles.mot (``mvcap synth``, the anatomical set's
+    truth) beside the run's calibration file (run.json ``inputs.calibration``), or None."""
+    import json
 
+    try:
+        manifest = json.loads((Path(run) / "run.json").read_text(encoding="utf-8"))
+        calib = Path(manifest["inputs"]["calibration"]["path"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    truth = calib.parent / "gt_joint_angles.mot"
+    return truth if truth.is_file() else None
+
+
+def opensim_section(opensim_dir, smpl_npz, truth: Path | None = None) -> str:
+    """The report's OpenSim section from RUN/opensim/ (joint_angles.mot, marker_errors.sto), "" when absent,
+    or a note in its place when the folder is from an earlier fit than ``smpl_npz``. ``truth``: a
+    gt_joint_angles.mot (:func:`true_angles`) drawn beside the anatomical set's angles, each curve's "(truth)"."""
     from mvcap.export.mot import read_storage
 
     d = Path(opensim_dir)
@@ -147,10 +161,12 @@ def opensim_section(opensim_dir, smpl_npz) -> str:
         ("Pelvis and trunk", ("pelvis_tilt", "pelvis_list", "pelvis_rotation", "L5_S1_Flex_Ext")),
         ("Shoulder and elbow", ("arm_flex_r", "arm_flex_l", "elbow_flex_r", "elbow_flex_l")),
     ]
+    gt = read_storage(truth) if truth is not None and made_by == "anatomical markers" else None
     plots = [
         line_plot(
-            {c: (mot.time, mot.column(c)) for c in cols if c in mot.labels},
-            f"{title} (OpenSim, {made_by})",
+            {c: (mot.time, mot.column(c)) for c in cols if c in mot.labels}
+            | ({f"{c} (truth)": (gt.time, gt.column(c)) for c in cols if c in gt.labels} if gt is not None else {}),
+            f"{title} (OpenSim, {made_by}{', beside the truth' if gt is not None else ''})",
             "time (s)",
             unit,
         )
@@ -173,7 +189,14 @@ def opensim_section(opensim_dir, smpl_npz) -> str:
         )
     return (
         "<h2>OpenSim</h2><p>Inverse kinematics of the scaled full-body model (opensim/model_scaled.osim) over the trial "
-        f"on the {made_by}: opensim/joint_angles.mot, OpenSim's coordinate names and signs.</p>" + "".join(plots)
+        f"on the {made_by}: opensim/joint_angles.mot, OpenSim's coordinate names and signs."
+        + (
+            f" The true angles of this synthetic capture ({escape(str(truth))}) are drawn beside them."
+            if gt is not None
+            else ""
+        )
+        + "</p>"
+        + "".join(plots)
     )
 
 
@@ -381,7 +404,7 @@ def write_report(run_path, warnings: list[str]) -> tuple[str, str]:
     atomic_write_json(run / "quality.json", q)
     atomic_write_text(
         run / "report.html",
-        report_html(q, table, detections, result, opensim_section(run / "opensim", run / "smpl.npz")),
+        report_html(q, table, detections, result, opensim_section(run / "opensim", run / "smpl.npz", true_angles(run))),
     )
     return str(run / "quality.json"), str(run / "report.html")
 

@@ -366,9 +366,11 @@ def test_the_report_names_the_marker_set_and_eval_scores_the_angles_against_the_
     assert run_cli(["opensim", run], capsys)[0] == 0
     html = (run / "report.html").read_text()
     assert (
-        "Knee and ankle angles (OpenSim, anatomical markers)" in html
+        "Knee and ankle angles (OpenSim, anatomical markers, beside the truth)" in html
         and "IK marker error per frame (anatomical" in html
     )
+    # the sample's true angles (beside its rig.yaml, which the run was calibrated with) are drawn beside the fitted ones
+    assert "knee_angle_r (truth)" in html and str(SAMPLE / "gt_joint_angles.mot") in html
     code, stdout, err = run_cli(["eval", run, SAMPLE / "gt_smpl.npz", "--json"], capsys)
     assert code == 0, err
     angles = json.loads(stdout)["opensim"]
@@ -378,7 +380,8 @@ def test_the_report_names_the_marker_set_and_eval_scores_the_angles_against_the_
     assert 0.5 < angles["median_rmse_deg"] < 8 and 1 < angles["median_rmse_main_deg"] < 10, angles
     assert angles["rmse_deg"]["knee_angle_r"] < 12
     assert run_cli(["opensim", run, "--markers", "keypoints", "--source", "triangulated"], capsys)[0] == 0
-    assert "Knee and ankle angles (OpenSim, keypoint markers (triangulated))" in (run / "report.html").read_text()
+    html = (run / "report.html").read_text()
+    assert "Knee and ankle angles (OpenSim, keypoint markers (triangulated))" in html and "(truth)" not in html
 
 
 def _tree(folder: Path) -> dict[str, bytes]:
