@@ -101,15 +101,7 @@ def export_trc(
     Markers are named in the OpenSim / Pose2Sim convention
     (:mod:`mvcap.export.opensim_names`: ``LHip``, ``RBigToe``, ...), metres, Y-up.
     """
-    names, X = markers(result, source)
-    return write_trc(
-        out_path,
-        names,
-        X,
-        frame_times=result.frame_times,
-        fps=result.mocap_framerate,
-        up_axis=up_axis or result.up_axis,
-    )
+    return _result_trc(result, *markers(result, source), out_path, up_axis)
 
 
 def markers(result: SmplResult, source: str = "model") -> tuple[list[str], np.ndarray]:
@@ -199,7 +191,12 @@ def export_anatomical_trc(result: SmplResult, model, out_path: str | os.PathLike
     Pose2Sim's LSTM markers in OpenSim's names, NaN on frames not ``valid`` and where a marker is unseen); metres,
     Y-up, laid out as keypoints.trc (:func:`export_trc`). ``model``: the fit's :class:`mvcap.body.BodyModel`,
     which poses the mesh."""
-    names, X = anatomical_positions(model, result)
+    return _result_trc(result, *anatomical_positions(model, result), out_path, up_axis)
+
+
+def _result_trc(result: SmplResult, names, X: np.ndarray, out_path, up_axis: str | None) -> Path:
+    """Write markers ``names`` (M,), ``X`` (T, M, 3) metres of ``result``'s frames as a TRC (its times and frame rate;
+    ``up_axis`` or the result's rotated to Y-up)."""
     return write_trc(
         out_path,
         names,

@@ -56,21 +56,30 @@ class ExportFormat:
 
 
 _FROM_RESULT = "mvcap.export.from_result"
+
+
+def _marker_format(name: str, description: str) -> ExportFormat:
+    """A marker format (trc, c3d): keypoints.NAME by ``export_NAME``, with its anatomical twin anatomical.NAME by
+    ``export_anatomical_NAME`` (which poses the mesh)."""
+    anatomical = ExportFormat(
+        name, f"anatomical.{name}", f"{_FROM_RESULT}:export_anatomical_{name}", "anatomical markers", posed=True
+    )
+    return ExportFormat(
+        name,
+        f"keypoints.{name}",
+        f"{_FROM_RESULT}:export_{name}",
+        description,
+        options=("source",),
+        anatomical=anatomical,
+    )
+
+
 EXPORT_FORMATS: dict[str, ExportFormat] = {
     f.name: f
     for f in (
         ExportFormat("npz", "smpl.npz", f"{_FROM_RESULT}:export_npz", "the result (smpl.npz keys)"),
         ExportFormat("glb", "body.glb", f"{_FROM_RESULT}:export_glb", "animated skinned mesh, Y-up"),
-        ExportFormat(
-            "trc",
-            "keypoints.trc",
-            f"{_FROM_RESULT}:export_trc",
-            "OpenSim markers, Y-up",
-            options=("source",),
-            anatomical=ExportFormat(
-                "trc", "anatomical.trc", f"{_FROM_RESULT}:export_anatomical_trc", "anatomical markers", posed=True
-            ),
-        ),
+        _marker_format("trc", "OpenSim markers, Y-up"),
         ExportFormat("bvh", "body.bvh", f"{_FROM_RESULT}:export_bvh", "skeleton animation, Y-up", options=("units",)),
         ExportFormat(
             "obj",
@@ -83,16 +92,7 @@ EXPORT_FORMATS: dict[str, ExportFormat] = {
         ExportFormat(
             "easymocap", "smpl", f"{_FROM_RESULT}:export_easymocap", "EasyMocap's output/smpl JSON", folder=True
         ),
-        ExportFormat(
-            "c3d",
-            "keypoints.c3d",
-            f"{_FROM_RESULT}:export_c3d",
-            "markers, mm, Z-up",
-            options=("source",),
-            anatomical=ExportFormat(
-                "c3d", "anatomical.c3d", f"{_FROM_RESULT}:export_anatomical_c3d", "anatomical markers", posed=True
-            ),
-        ),
+        _marker_format("c3d", "markers, mm, Z-up"),
         ExportFormat(
             "amass", "amass.npz", f"{_FROM_RESULT}:export_amass", "AMASS's SMPL-H layout (poses (T, 156)), float32"
         ),
