@@ -13,6 +13,7 @@ wrong. Written into the capture folder:
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 from typing import Callable
 
@@ -33,12 +34,33 @@ def opensim_missing() -> str | None:
     return None
 
 
+def truth_settings(fps: float) -> OpensimSettings:
+    """``mvcap opensim``'s default settings, but without the marker filter where its cutoff is not below half the
+    capture's frame rate ``fps`` (a run of such a capture needs ``--marker-filter none`` too, the same setting)."""
+    settings = OpensimSettings()
+    if settings.cutoff_hz < fps / 2:
+        return settings
+    return replace(settings, marker_filter="none")
+
+
 def write_true_angles(out: Path, body_model: str | Path | None = None, log: Callable[[str], None] = print) -> dict:
     """``out``/gt_opensim/ and ``out``/gt_joint_angles.mot from ``out``/gt_smpl.npz (posed by ``body_model``, the one
-    the capture was made with). Returns ``{"gt_angles": path, "gt_opensim": folder, "frames": rows}``."""
-    summary = run_opensim(
-        out / "gt_smpl.npz", OpensimSettings(), out_dir=out / GT_OPENSIM, log=log, body_model=body_model
-    )
+    the capture was made with), with :func:`truth_settings`. Returns ``{"gt_angles": path, "gt_opensim": folder,
+    "frames": rows, "marker_filter": the filter used}``."""
+    from mvcap.export.smpl_npz import load_smpl_npz  # torch only once the capture is written
+
+    settings = truth_settings(load_smpl_npz(out / "gt_smpl.npz").mocap_framerate)
+    if settings.marker_filter == "none":
+        log(
+            f"note: the true angles are computed without the {OpensimSettings().cutoff_hz:g} Hz marker filter (at or "
+            "above half the capture's frame rate); compare them with a run's 'mvcap opensim RUN --marker-filter none'"
+        )
+    summary = run_opensim(out / "gt_smpl.npz", settings, out_dir=out / GT_OPENSIM, log=log, body_model=body_model)
     mot = Path(summary["folder"]) / summary["files"]["mot"]
     atomic_write_text(out / GT_ANGLES, mot.read_text(encoding="utf-8"))
-    return {"gt_angles": str(out / GT_ANGLES), "gt_opensim": str(out / GT_OPENSIM), "frames": summary["frames"]}
+    return {
+        "gt_angles": str(out / GT_ANGLES),
+        "gt_opensim": str(out / GT_OPENSIM),
+        "frames": summary["frames"],
+        "marker_filter": settings.marker_filter,
+    }

@@ -158,3 +158,10 @@ def test_synth_people_crossing_paths_are_told_apart_through_the_cli(tmp_path, ca
     detect, who_other, error = run(tmp_path / "other", "--person", str(other))
     assert detect["person"]["chosen"] == other
     assert len(set(who_other.tolist())) == 1 and who_other[0] != who[0] and error.max() < 0.1
+
+
+def test_the_true_angles_skip_the_marker_filter_where_its_cutoff_is_not_below_half_the_frame_rate():
+    from mvcap.synth.truth import truth_settings
+
+    assert truth_settings(25.0).marker_filter == "butterworth" and truth_settings(25.0).cutoff_hz == 6.0
+    assert truth_settings(12.0).marker_filter == "none" and truth_settings(10.0).marker_filter == "none"
