@@ -78,7 +78,8 @@ class RefineConfig:
     keypoints markedly better: when it lowers the RMS 3D residual of the first stage by at least
     calibration_min_gain_mm; otherwise the body model's own keypoints are used (a
     detector that already places its keypoints like the body model gains nothing from it, and the
-    freedom would only trade against β).
+    freedom would only trade against β). That trial fits at most calibration_trial_frames frames, evenly
+    strided (0: every frame); when it keeps the calibration, the first stage then fits it on every frame.
     w_anchor: weight of the learned estimator's pose as a per-frame prior when the fit starts from it
     (:mod:`mvcap.fit.anchor`; 0: none), per squared Frobenius distance of a rotation with no 2D
     evidence; anchor_floor: the share of it kept where the evidence is full; anchor_sigma_ref_m: the
@@ -105,6 +106,7 @@ class RefineConfig:
     segment_scale_sd: float = 0.05
     w_calibration: float = 10.0
     calibration_min_gain_mm: float = 5.0
+    calibration_trial_frames: int = 30
     w_anchor: float = 20.0
     anchor_floor: float = 0.0
     anchor_sigma_ref_m: float = 0.05
@@ -138,7 +140,7 @@ class RefineConfig:
             check_number(f"fit.{name}", getattr(self, name), minimum=0)
         check_number("fit.min_confidence", self.min_confidence, minimum=0, maximum=1)
         check_number("fit.anchor_floor", self.anchor_floor, minimum=0, maximum=1)
-        for name in ("min_view_keypoints", "iterations_3d", "iterations"):
+        for name in ("min_view_keypoints", "iterations_3d", "iterations", "calibration_trial_frames"):
             check_number(f"fit.{name}", getattr(self, name), minimum=0, integer=True)
         if self.optimizer not in ("lbfgs", "adam"):
             raise MvcapInputError(f"fit.optimizer = {self.optimizer!r}: expected lbfgs or adam")
@@ -327,11 +329,12 @@ def acceleration_penalty(points: torch.Tensor, fps: float) -> torch.Tensor:
 
 
 def evaluation_budget(config: RefineConfig, refine_2d: bool = True, n_frames: int | None = None) -> int:
-    """Loss evaluations a whole :func:`refine` may spend (for progress bars): the 3D stage, twice when the
-    keypoint calibration is tried, then the multi-view stage; with ``n_frames`` longer than a window, that
-    of :func:`refine_in_windows` (the first window's, then the others' without the calibration's trial)."""
+    """Loss evaluations a whole :func:`refine` may spend at most (for progress bars): the 3D stage, three times
+    when the keypoint calibration is tried (its trial, then, when kept, the stage with it), then the multi-view
+    stage; with ``n_frames`` longer than a window, that of :func:`refine_in_windows` (the first window's, then the
+    others' without the calibration's trial)."""
     stage_2d = max_evaluations(config.iterations) if refine_2d else 0
-    first = max_evaluations(config.iterations_3d) * (2 if config.calibrate_keypoints else 1) + stage_2d
+    first = max_evaluations(config.iterations_3d) * (3 if config.calibrate_keypoints else 1) + stage_2d
     n = len(window_starts(n_frames, config)) if n_frames is not None else 1
     return first + (n - 1) * (max_evaluations(config.iterations_3d) + stage_2d)
 
@@ -465,30 +468,79 @@ class _Objective:
         return loss
 
 
-def _fit_3d(P: _Problem, objective: _Objective, on_step=None) -> None:
-    """The first stage: fit to the triangulated keypoints; where β is fitted, then the same with the keypoint
-    calibration, kept only when it lowers the RMS 3D residual by ``calibration_min_gain_mm`` (else undone)."""
+def _fit_3d(P: _Problem, objective: _Objective, problem: RefineProblem, on_step=None) -> None:
+    """The first stage: fit to the triangulated keypoints; where β is fitted, then the keypoint calibration's trial
+    (:func:`_calibration_trial`) and, when it is kept, the same fit with the calibration on every frame."""
     config = objective.config
     wanted = P.calibrate and P.shape is None  # the calibration is tried where β is fitted
     P.calibrate = P.calibrate and P.shape is not None
     _minimise(P.variables, objective.loss_3d, config, config.iterations_3d, on_step)
     if not wanted:
         return
+    trial = _calibration_trial(P, objective, problem, on_step)
+    if trial is None:
+        return
+    whole = trial.go.shape[0] == P.go.shape[0]  # the trial fitted every frame: its fit is the stage's
     with torch.no_grad():
         before = float(objective.term_3d(P.keypoints_and_joints()[0]))
-        saved = [v.detach().clone() for v in P.variables]
-    P.calibrate = True
+        P.calibrate = True
+        pairs = zip(P.variables, trial.variables) if whole else zip(P.variables[3:], trial.variables[3:])
+        for v, s in pairs:  # all of it, or a warm start from the trial's shape and calibration
+            v.copy_(s)
+    if whole:
+        return
     _minimise(P.variables, objective.loss_3d, config, config.iterations_3d, on_step)
     with torch.no_grad():
         after = float(objective.term_3d(P.keypoints_and_joints()[0]))
     P.calibration_rms_mm = (1000 * before**0.5, 1000 * after**0.5)
+
+
+def trial_frames(n_frames: int, config: RefineConfig) -> np.ndarray:
+    """Indices of the frames the keypoint calibration's trial fits: every s-th frame, s the smallest stride that
+    leaves at most ``config.calibration_trial_frames`` of the ``n_frames`` (all of them when that is 0 or more)."""
+    n = config.calibration_trial_frames
+    stride = 1 if n <= 0 or n_frames <= n else -(-n_frames // n)
+    return np.arange(0, n_frames, stride)
+
+
+def _calibration_trial(P: _Problem, objective: _Objective, problem: RefineProblem, on_step=None) -> _Problem | None:
+    """The keypoint calibration's trial after the first stage's fit without it: the same fit with it, from there,
+    on the frames of :func:`trial_frames` (a sub-sequence at ``fps / stride``). Kept when it lowers their RMS 3D
+    residual by ``calibration_min_gain_mm``: -> the trial's fitted problem (its β, offsets and log-scales to start
+    from on every frame; on every frame, the stage's fit itself); None otherwise (``P`` keeps the body model's own
+    keypoints). ``P.calibration_rms_mm`` gets the trial's RMS residuals (mm) without and with it, on its frames."""
+    config, T = objective.config, P.go.shape[0]
+    idx = trial_frames(T, config)
+    stride = int(idx[1] - idx[0]) if len(idx) > 1 else 1
+    sub = replace(
+        problem,
+        keypoints2d=problem.keypoints2d[idx],
+        keypoints3d=problem.keypoints3d[idx],
+        fps=problem.fps / stride,
+    )
+    with torch.no_grad():
+        start = BodyParams(
+            P.go.detach()[idx].double().numpy(),
+            P.bp.detach()[idx].double().numpy().reshape(len(idx), -1, 3),
+            P.betas.detach().double().numpy(),
+            P.tr.detach()[idx].double().numpy(),
+        )
+    anchor = objective.anchor
+    if anchor is not None:
+        anchor = replace(anchor, rotations=anchor.rotations[idx], weights=anchor.weights[idx])
+    Q = _Problem(sub, start, P.go.dtype)
+    trial = _Objective(Q, sub, anchor)
+    Q.calibrate = False
+    with torch.no_grad():
+        before = float(trial.term_3d(Q.keypoints_and_joints()[0]))
+    Q.calibrate = True
+    _minimise(Q.variables, trial.loss_3d, config, config.iterations_3d, on_step)
+    with torch.no_grad():
+        after = float(trial.term_3d(Q.keypoints_and_joints()[0]))
+    P.calibration_rms_mm = (1000 * before**0.5, 1000 * after**0.5)
     if P.calibration_rms_mm[0] - P.calibration_rms_mm[1] < config.calibration_min_gain_mm:
-        P.calibrate = False
-        with torch.no_grad():
-            for v, s in zip(P.variables, saved):
-                v.copy_(s)
-            P.offsets.zero_()
-            P.log_scales.zero_()
+        return None
+    return Q
 
 
 def refine(
@@ -510,7 +562,7 @@ def refine(
     P = _Problem(problem, init, torch.float32, shape)
     objective = _Objective(P, problem, anchor)
     if objective.kp3 is not None and config.iterations_3d > 0:
-        _fit_3d(P, objective, on_step)
+        _fit_3d(P, objective, problem, on_step)
     if config.iterations > 0:
         _minimise(P.variables, objective.full_loss, config, config.iterations, on_step)
     T = init.n_frames

@@ -13,6 +13,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from mvcap.body.model import BodyModel
+from mvcap.fit.refine import RefineConfig
 from mvcap.io.rundir import RunDir, key_of
 from mvcap.run.config import RunConfig
 from mvcap.run.inputs import Inputs
@@ -110,6 +111,15 @@ def cache_keys(config: RunConfig, prints: Fingerprints, detect_key: str | None =
     return CacheKeys(inputs, sync, people, detect, triangulate, fit_key, export, key_of({"up": fit_key}))
 
 
+def _solver_parts(solver: RefineConfig) -> dict:
+    """The fit's solver settings in its key: every field, less those added after runs were made while at their
+    default (``calibration_trial_frames``, issue 29), so that those runs stay cached."""
+    parts = asdict(solver)
+    if parts["calibration_trial_frames"] == RefineConfig.calibration_trial_frames:
+        del parts["calibration_trial_frames"]
+    return parts
+
+
 def _fit_parts(config: RunConfig, prints: Fingerprints, triangulate: str) -> dict:
     """What the fit's key covers: the triangulation's key, the body model, prior and estimator weights (sha256), and the fit's settings."""
     fit = config.fit
@@ -118,7 +128,7 @@ def _fit_parts(config: RunConfig, prints: Fingerprints, triangulate: str) -> dic
         "body": prints.body,
         "prior": prints.prior,
         "refine": fit.refine,
-        "fit": asdict(fit.solver),
+        "fit": _solver_parts(fit.solver),
         "filter": fit.filter,
     }
     if fit.up is not None:

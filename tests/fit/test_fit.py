@@ -9,6 +9,7 @@ import torch
 from mvcap.body.priors import load_pose_prior
 from mvcap.synth.rigs import ring_rig
 from mvcap.eval.metrics import evaluate_joints
+from mvcap.errors import MvcapInputError
 from mvcap.fit.refine import RefineConfig
 from mvcap.fit.stage import SequenceFitSettings, fit_sequence, make_result
 from mvcap.synth.bodies import make_capture
@@ -192,6 +193,14 @@ def test_keypoint_calibration_learns_a_detectors_placement_and_stays_off_without
     )
     assert on.calibration.applied
     hips = [BLAZEPOSE33.index("left_hip"), BLAZEPOSE33.index("right_hip")]
+    strided = SequenceFitSettings(RefineConfig(calibration_trial_frames=12))  # the trial on every 2nd frame
+    sub = fit_sequence(body_model, rig, dets, tri, load_pose_prior(), strided)
+    assert sub.calibration.applied  # the same decision, and the same calibration once fitted on every frame
+    np.testing.assert_allclose(sub.calibration.offsets[hips], on.calibration.offsets[hips], atol=0.003)
+    unbiased = fit_sequence(
+        body_model, rig, cap.detections, triangulate_sequence(rig, cap.detections), load_pose_prior(), strided
+    )
+    assert not unbiased.calibration.applied
     assert (
         on.calibration.offsets[hips, 1] > 0.015
     ).all()  # raised, as the detector has them (the prior shrinks it: 0.022 of 0.04)
@@ -274,3 +283,14 @@ def test_a_long_sequence_is_fitted_in_windows_as_well_as_at_once(body_model):
     assert np.array_equal(a.params.poses, b.params.poses) and np.array_equal(
         a.reproj_error_px, b.reproj_error_px, equal_nan=True
     )
+
+
+def test_the_calibration_trial_fits_evenly_strided_frames():
+    from mvcap.fit.refine import trial_frames
+
+    assert trial_frames(24, RefineConfig(calibration_trial_frames=8)).tolist() == list(range(0, 24, 3))
+    assert trial_frames(100, RefineConfig(calibration_trial_frames=30)).tolist() == list(range(0, 100, 4))
+    assert len(trial_frames(20, RefineConfig(calibration_trial_frames=30))) == 20  # fewer frames: all of them
+    assert len(trial_frames(300, RefineConfig(calibration_trial_frames=0))) == 300  # 0: every frame
+    with pytest.raises(MvcapInputError, match="calibration_trial_frames"):
+        RefineConfig(calibration_trial_frames=-1)
