@@ -59,6 +59,7 @@ VALUES = {
     "fit.segment_scale_sd": 0.04,
     "fit.w_calibration": 9.0,
     "fit.calibration_min_gain_mm": 4.0,
+    "fit.calibration_trial_frames": 6,
     "fit.w_anchor": 10.0,
     "fit.anchor_floor": 0.1,
     "fit.anchor_sigma_ref_m": 0.04,
