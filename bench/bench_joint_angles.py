@@ -25,6 +25,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import header  # noqa: E402
 
 from mvcap.export.mot import read_storage  # noqa: E402
+from mvcap.opensim import GT_ANGLES  # noqa: E402
 from mvcap.opensim.compare import coordinate_errors  # noqa: E402
 
 SAMPLE = Path(__file__).resolve().parents[1] / "samples" / "synth4"
@@ -39,7 +40,7 @@ def mvcap(*args) -> None:
 def capture(work: Path, seed: int | None, seconds: float) -> Path:
     """The capture folder: a copy of the bundled sample (seed None), or a new ``mvcap synth`` capture."""
     cap = work / ("sample" if seed is None else f"seed{seed}")
-    if not (cap / "gt_joint_angles.mot").is_file():
+    if not (cap / GT_ANGLES).is_file():
         shutil.rmtree(cap, ignore_errors=True)
         if seed is None:
             shutil.copytree(SAMPLE, cap)
@@ -53,7 +54,7 @@ def score(cap: Path) -> dict[str, dict]:
     run = cap / "run"
     if not (run / "smpl.npz").is_file():
         mvcap("run", *sorted(cap.glob("*.mp4")), "--calib", cap / "rig.yaml", "-o", run)
-    truth = {"anatomical": cap / "gt_joint_angles.mot", "keypoints": cap / "gt_opensim_keypoints" / "joint_angles.mot"}
+    truth = {"anatomical": cap / GT_ANGLES, "keypoints": cap / "gt_opensim_keypoints" / "joint_angles.mot"}
     if not truth["keypoints"].is_file():
         mvcap("opensim", cap / "gt_smpl.npz", "--markers", "keypoints", "-o", truth["keypoints"].parent)
     out = {}

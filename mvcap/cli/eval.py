@@ -122,8 +122,11 @@ def _print_opensim(section: dict) -> None:
 
 def opensim_angles(pred: Path, gt: Path) -> dict:
     """eval's ``opensim`` section: the run's OpenSim angles (RUN/opensim/joint_angles.mot) against the true ones
-    (gt_joint_angles.mot beside GT's smpl.npz, from ``mvcap synth``), or ``{"note": why not}`` when either is absent."""
-    truth = (gt if gt.is_dir() else gt.parent) / "gt_joint_angles.mot"
+    (gt_joint_angles.mot beside GT's smpl.npz, from ``mvcap synth``), or ``{"note": why not}`` when either is absent
+    or the angles are of an earlier fit (:func:`mvcap.report.html.opensim_is_stale`, as the report decides it)."""
+    from mvcap.opensim import GT_ANGLES
+
+    truth = (gt if gt.is_dir() else gt.parent) / GT_ANGLES
     angles = (pred if pred.is_dir() else pred.parent) / "opensim" / "joint_angles.mot"
     if not truth.is_file():
         return {
@@ -132,12 +135,9 @@ def opensim_angles(pred: Path, gt: Path) -> dict:
     if not angles.is_file():
         return {"note": f"no OpenSim angles compared: {angles} is absent; run 'mvcap opensim' on the run first"}
     from mvcap.opensim.compare import compare_angle_files
+    from mvcap.report.html import opensim_is_stale
 
-    from mvcap.io.rundir import sha256_file
-
-    summary_file = angles.parent / "summary.json"
-    summary = json.loads(summary_file.read_text()) if summary_file.is_file() else {}
-    made_from = summary.get("smpl_sha256")
-    if made_from is not None and made_from != sha256_file(_smpl_path(pred)):
+    if opensim_is_stale(angles.parent, _smpl_path(pred)):
         return {"note": f"no OpenSim angles compared: {angles} was made from an earlier fit; run 'mvcap opensim' again"}
+    summary = json.loads((angles.parent / "summary.json").read_text(encoding="utf-8"))
     return {"marker_set": summary.get("marker_set", "keypoints"), **compare_angle_files(angles, truth)}

@@ -102,7 +102,8 @@ def synth(given: SynthOptions) -> None:
 
 def _true_angles(out: Path, body_model: Path | None) -> str | None:
     """Write OUT/gt_opensim/ and OUT/gt_joint_angles.mot (:mod:`mvcap.synth.truth`); None, with a note, without OpenSim."""
-    from mvcap.synth.truth import GT_ANGLES, opensim_missing, write_true_angles
+    from mvcap.opensim import GT_ANGLES
+    from mvcap.synth.truth import opensim_missing, write_true_angles
 
     why = opensim_missing()
     if why is not None:

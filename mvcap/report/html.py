@@ -24,6 +24,7 @@ from mvcap.fit.result import SmplResult
 from mvcap.fit.filters import jitter
 from mvcap.geometry.triangulation import Triangulation
 from mvcap.io.timeline import SyncTable
+from mvcap.opensim import GT_ANGLES
 
 
 def _f(x) -> float | None:
@@ -112,7 +113,6 @@ def opensim_is_stale(opensim_dir, smpl_npz) -> bool:
     """Whether RUN/opensim/ was made from another fit than ``smpl_npz`` (its summary.json records the
     sha256 of the smpl.npz it scaled the model to; a folder without that record counts as stale)."""
     import json
-    from pathlib import Path
 
     from mvcap.io.rundir import sha256_file
 
@@ -124,17 +124,13 @@ def opensim_is_stale(opensim_dir, smpl_npz) -> bool:
     return made_from != sha256_file(smpl_npz)
 
 
-def true_angles(run) -> Path | None:
+def true_angles(manifest: dict) -> Path | None:
     """The true joint angles of a synthetic capture run: gt_joint_angles.mot (``mvcap synth``, the anatomical set's
-    truth) beside the run's calibration file (run.json ``inputs.calibration``), or None."""
-    import json
-
-    try:
-        manifest = json.loads((Path(run) / "run.json").read_text(encoding="utf-8"))
-        calib = Path(manifest["inputs"]["calibration"]["path"])
-    except (OSError, ValueError, KeyError, TypeError):
+    truth) beside the calibration file the run recorded (run.json ``inputs.calibration``), or None."""
+    record = (manifest.get("inputs") or {}).get("calibration")
+    if not isinstance(record, dict) or not isinstance(record.get("path"), str):
         return None
-    truth = calib.parent / "gt_joint_angles.mot"
+    truth = Path(record["path"]).parent / GT_ANGLES
     return truth if truth.is_file() else None
 
 
@@ -205,7 +201,6 @@ def _opensim_marker_set(opensim_dir) -> str:
     "anatomical markers", "keypoint markers (model)" / "(triangulated)" / "(a TRC file)"; "keypoint markers" for an
     output of an earlier version (which had only the keypoint set)."""
     import json
-    from pathlib import Path
 
     try:
         summary = json.loads((Path(opensim_dir) / "summary.json").read_text(encoding="utf-8"))
@@ -360,27 +355,19 @@ def _fmt(x, spec: str) -> str:
     return "n/a" if x is None else format(x, spec)
 
 
-def _stature(run, result: SmplResult) -> float:
+def _stature(manifest: dict, result: SmplResult) -> float:
     """The fitted body's stature (m): the rest-pose height of its betas with the run's body model (run.json's
     ``config.fit.body_model``; None there: the default model), as ``mvcap opensim`` and ``mvcap batch`` measure it."""
-    import json
-
     from mvcap.body import BodyModel
     from mvcap.io.rundir import config_value
 
-    manifest = json.loads((run / "run.json").read_text(encoding="utf-8"))
     model = BodyModel.load(config_value(manifest, "fit", "body_model"))
     return float(model.stature(np.asarray(result.betas, np.float32)[None])[0])
 
 
-def _fit_record(run) -> dict | None:
+def _fit_record(manifest: dict) -> dict | None:
     """run.json's fit stage record (``init``, ``fitted``, ``estimator_gate``, ...), None when absent."""
-    import json
-
-    try:
-        rec = json.loads((run / "run.json").read_text(encoding="utf-8")).get("stages", {}).get("fit")
-    except (OSError, ValueError):
-        return None
+    rec = manifest.get("stages", {}).get("fit")
     return rec if isinstance(rec, dict) else None
 
 
@@ -389,7 +376,7 @@ def write_report(run_path, warnings: list[str]) -> tuple[str, str]:
 
     Returns the two paths. Needs sync.npz, detections/, triangulation.npz and smpl.npz.
     """
-    from pathlib import Path
+    import json
 
     from mvcap.detect.store import load_detections
     from mvcap.export.smpl_npz import load_smpl_npz
@@ -400,19 +387,17 @@ def write_report(run_path, warnings: list[str]) -> tuple[str, str]:
     table = SyncTable.load(run / "sync.npz")
     detections = load_detections(run, list(result.camera_names))
     tri = Triangulation.load(run / "triangulation.npz")
-    q = quality(table, detections, tri, result, warnings, _stature(run, result), _fit_record(run))
+    manifest = json.loads((run / "run.json").read_text(encoding="utf-8"))
+    q = quality(table, detections, tri, result, warnings, _stature(manifest, result), _fit_record(manifest))
     atomic_write_json(run / "quality.json", q)
-    atomic_write_text(
-        run / "report.html",
-        report_html(q, table, detections, result, opensim_section(run / "opensim", run / "smpl.npz", true_angles(run))),
-    )
+    opensim = opensim_section(run / "opensim", run / "smpl.npz", true_angles(manifest))
+    atomic_write_text(run / "report.html", report_html(q, table, detections, result, opensim))
     return str(run / "quality.json"), str(run / "report.html")
 
 
 def add_opensim_to_report(run_path) -> str:
     """Rewrite RUN/report.html (and quality.json) with the OpenSim section, keeping the run's warnings."""
     import json
-    from pathlib import Path
 
     run = Path(run_path)
     warnings = []

@@ -19,9 +19,9 @@ from typing import Callable
 
 from mvcap.errors import MvcapInputError
 from mvcap.io.atomic import atomic_write_text
+from mvcap.opensim import GT_ANGLES
 from mvcap.opensim.workflow import OpensimSettings, import_opensim, run_opensim
 
-GT_ANGLES = "gt_joint_angles.mot"
 GT_OPENSIM = "gt_opensim"
 
 
