@@ -21,6 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
+from mvcap.io.timeline import nearest_index
+
 #: the most IK frames placement reads (evenly spread over the trial): the median is settled long before
 MAX_PLACEMENT_FRAMES = 200
 _ROTATIONAL = 1  # OpenSim's Coordinate::MotionType Rotational
@@ -38,7 +40,7 @@ def place_markers(osim, model_file: Path, motion_file: Path, trc_file: Path, out
     state = model.initSystem()
     mot, trc = read_storage(motion_file), read_trc(trc_file)
     rows = np.unique(np.linspace(0, mot.time.size - 1, min(mot.time.size, MAX_PLACEMENT_FRAMES)).round().astype(int))
-    frames = np.abs(trc.times[None, :] - mot.time[rows, None]).argmin(1)  # the TRC frame of each IK row
+    frames = nearest_index(trc.times, mot.time[rows])  # the TRC frame of each IK row
     mset, ground = model.getMarkerSet(), model.getGround()
     cols = {
         mset.get(i).getName(): trc.marker_names.index(mset.get(i).getName())
