@@ -480,15 +480,16 @@ def _fit_3d(P: _Problem, objective: _Objective, problem: RefineProblem, on_step=
     trial = _calibration_trial(P, objective, problem, on_step)
     if trial is None:
         return
-    whole = trial.go.shape[0] == P.go.shape[0]  # the trial fitted every frame: its fit is the stage's
     with torch.no_grad():
+        if trial.go.shape[0] == P.go.shape[0]:  # the trial fitted every frame: its fit is the stage's
+            P.calibrate = True
+            for v, s in zip(P.variables, trial.variables):
+                v.copy_(s)
+            return
         before = float(objective.term_3d(P.keypoints_and_joints()[0]))
         P.calibrate = True
-        pairs = zip(P.variables, trial.variables) if whole else zip(P.variables[3:], trial.variables[3:])
-        for v, s in pairs:  # all of it, or a warm start from the trial's shape and calibration
-            v.copy_(s)
-    if whole:
-        return
+        for v, s in zip((P.betas, P.offsets, P.log_scales), (trial.betas, trial.offsets, trial.log_scales)):
+            v.copy_(s)  # a warm start from the trial's shape and calibration, shared by every frame
     _minimise(P.variables, objective.loss_3d, config, config.iterations_3d, on_step)
     with torch.no_grad():
         after = float(objective.term_3d(P.keypoints_and_joints()[0]))
