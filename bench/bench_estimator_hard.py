@@ -39,9 +39,9 @@ from mvcap.body import BodyModel  # noqa: E402
 from mvcap.body.priors import load_pose_prior  # noqa: E402
 from mvcap.calib.camera import Rig  # noqa: E402
 from mvcap.synth.rigs import ring_rig  # noqa: E402
-from mvcap.estimator.inference import estimate_sequence, load_estimator  # noqa: E402
+from mvcap.estimator.inference import InferenceSettings, estimate_sequence, load_estimator  # noqa: E402
 from mvcap.fit.refine import RefineConfig  # noqa: E402
-from mvcap.fit.stage import SequenceFitSettings, FitStart, body_joints, fit_sequence  # noqa: E402
+from mvcap.fit.stage import SequenceFitSettings, FitStart, body_joints, estimator_frames, fit_sequence  # noqa: E402
 from mvcap.synth.bodies import make_capture  # noqa: E402
 from mvcap.synth.keypoints import DetectorNoise  # noqa: E402
 from mvcap.geometry.triangulation import triangulate_sequence  # noqa: E402
@@ -59,14 +59,19 @@ def fit_none_and_default(model, prior, estimator, rig: Rig, dets, settings: Sequ
     (``--estimator none``) and from the estimator's start, which then anchors the fit (the default).
 
     estimator: (net, its config) from ``load_estimator``; dets: one Detections per camera of ``rig``.
-    Returns (none, default, estimate): the two fits and the estimate the second started from.
+    Returns (none, default, estimate): the two fits and the estimate the second started from. As in the run, the
+    estimator runs only on the frames where its output has weight (``estimator_frames``; NaN elsewhere); where
+    there are none, the default is the first fit and the estimate None.
     """
     net, est_cfg = estimator
     tri = triangulate_sequence(rig, dets)
     none = fit_sequence(model, rig, dets, tri, prior, settings)
-    estimate = estimate_sequence(net, est_cfg, rig, dets, tri, batch_size=32)
-    default = fit_sequence(model, rig, dets, tri, prior, settings, FitStart(estimate.params, estimate.joint_sigma))
-    return none, default, estimate
+    frames = estimator_frames(model, rig, dets, tri, settings.solver, settings.fps)
+    if not frames.any():
+        return none, none, None
+    e = estimate_sequence(net, est_cfg, rig, dets, tri, InferenceSettings(batch_size=32), frames)
+    default = fit_sequence(model, rig, dets, tri, prior, settings, FitStart(e.params, e.joint_sigma, e.estimated))
+    return none, default, e
 
 
 def corrupted_second(fps: float) -> slice:

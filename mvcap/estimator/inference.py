@@ -29,7 +29,7 @@ from mvcap.geometry.observations import Observations
 from mvcap.rotations import matrix_to_axis_angle
 from mvcap.geometry.triangulation import Triangulation
 
-__all__ = ["Estimate", "estimate_sequence", "load_estimator", "robust_centres"]
+__all__ = ["Estimate", "InferenceSettings", "estimate_sequence", "load_estimator", "robust_centres"]
 
 
 def _stack_detections(rig: Rig, detections: dict[str, Detections], keypoint_set: str) -> np.ndarray:
@@ -85,11 +85,23 @@ class Estimate:
     params: world-frame :class:`BodyParams` (see :func:`estimate_sequence`).
     joint_sigma: (T, 24) the network's own expected error of each SMPL joint, metres.
     centres: (T, 3) the cuboid centres used, metres.
+    estimated: (T,) bool, the frames estimated (params and joint_sigma are NaN in the others).
     """
 
     params: BodyParams
     joint_sigma: np.ndarray
     centres: np.ndarray
+    estimated: np.ndarray
+
+
+@dataclass(frozen=True)
+class InferenceSettings:
+    """How :func:`estimate_sequence` runs the network: ``batch_size`` frames per forward pass, on ``device``
+    ("cpu" or "cuda"), with ``bf16`` the CNNs under bfloat16 autocast."""
+
+    batch_size: int = 16
+    device: str | torch.device = "cpu"
+    bf16: bool = False
 
 
 def _device(device: str | torch.device) -> torch.device:
@@ -111,36 +123,41 @@ def estimate_sequence(
     rig: Rig,
     detections: dict[str, Detections],
     triangulation: Triangulation,
-    batch_size: int = 16,
-    device: str | torch.device = "cpu",
-    bf16: bool = False,
+    settings: InferenceSettings = InferenceSettings(),
+    frames: np.ndarray | None = None,
 ) -> Estimate:
-    """Estimate SMPL parameters for every frame of a synchronised sequence.
+    """Estimate SMPL parameters for the frames of a synchronised sequence (every frame, or those of ``frames``).
 
     network, config: from :func:`load_estimator` (mode "heatmaps"; the "rgb" mode needs images).
     rig: the V calibrated cameras; detections: camera name -> its synchronised 2D keypoints (T frames).
     triangulation: the triangulation stage's output for the same T frames (pelvis, keypoints3d).
-    batch_size: frames per forward pass; device: "cpu" or "cuda"; bf16: bfloat16 autocast of the CNNs.
+    settings: how the network runs (:class:`InferenceSettings`).
+    frames: (T,) bool, the frames to estimate (None: all; frames are independent, so a frame's estimate does not
+    depend on which others are estimated, but for the shape's median).
     The detections may be of any keypoint set the weights read (``config.accepted``).
     Returns an :class:`Estimate` whose params are world-frame: global_orient (T, 3), body_pose (T, 23, 3)
-    axis-angle, betas (num_betas,) (the median over frames with a triangulated pelvis), transl (T, 3)
-    metres for those betas. The cuboid is centred by :func:`robust_centres`; frames without a
+    axis-angle, betas (num_betas,) (the median over the estimated frames with a triangulated pelvis, or over
+    the estimated frames when none has one), transl (T, 3) metres for those betas; NaN in the frames not
+    estimated. The cuboid is centred by :func:`robust_centres` (from every frame); frames without a
     triangulated pelvis are estimated around the centre interpolated from their neighbours.
     """
     source = triangulation.keypoint_set
+    batch_size, bf16 = settings.batch_size, settings.bf16
     kp2d, ok = _checked_inputs(config, rig, detections, triangulation, batch_size)
     centre = robust_centres(np.asarray(triangulation.pelvis, np.float64), ok)
     w2c, yaw_all = _cuboid_frame(config, rig, triangulation)
-    device = _device(device)
+    device = _device(settings.device)
     dt = torch.float32
     network = network.to(device).eval()
     sizes = torch.tensor([cam.size for cam in rig], dtype=dt)  # (V, 2)
     w2c_t = torch.tensor(w2c, dtype=dt, device=device)
     T = triangulation.n_frames
+    chosen = np.ones(T, bool) if frames is None else _chosen_frames(frames, T)
+    index = np.flatnonzero(chosen)
     rots, betas, pelvis, sigmas = [], [], [], []
-    for start in range(0, T, int(batch_size)):
-        sl = slice(start, min(start + int(batch_size), T))
-        B = sl.stop - sl.start
+    for start in range(0, len(index), int(batch_size)):
+        sl = index[start : start + int(batch_size)]
+        B = len(sl)
         cams = CameraBatch.from_cameras(list(rig), B, dtype=dt)
         kp = torch.tensor(kp2d[sl], dtype=dt)
         heat, crop_cams, present = estimator_inputs(config, kp, source, cams, sizes.expand(B, -1, -1))
@@ -160,14 +177,29 @@ def estimate_sequence(
         betas.append(out.betas.double().cpu())
         pelvis.append(out.pelvis.double().cpu())
         sigmas.append(out.joint_sigma.double().cpu())
-    rot = torch.cat(rots)  # (T, 24, 3, 3)
-    aa = matrix_to_axis_angle(rot.reshape(-1, 3, 3)).reshape(T, 24, 3).numpy()
+    n = len(index)
+    aa = np.full((T, 24, 3), np.nan)
+    aa[index] = matrix_to_axis_angle(torch.cat(rots).reshape(-1, 3, 3)).reshape(n, 24, 3).numpy()
     beta_all = torch.cat(betas).numpy()
-    shape = np.median(beta_all[ok], axis=0)
+    shape = np.median(beta_all[ok[index]] if ok[index].any() else beta_all, axis=0)
     rest = network.rest_pelvis_at(torch.tensor(shape)).numpy()
-    transl = torch.cat(pelvis).numpy() - rest
+    transl = np.full((T, 3), np.nan)
+    transl[index] = torch.cat(pelvis).numpy() - rest
+    sigma = np.full((T, sigmas[0].shape[1]), np.nan)
+    sigma[index] = torch.cat(sigmas).numpy()
     params = BodyParams(global_orient=aa[:, 0].copy(), body_pose=aa[:, 1:].copy(), betas=shape, transl=transl)
-    return Estimate(params, torch.cat(sigmas).numpy(), centre)
+    return Estimate(params, sigma, centre, chosen)
+
+
+def _chosen_frames(frames: np.ndarray, T: int) -> np.ndarray:
+    """``frames`` checked: (T,) bool with at least one frame (MvcapInputError otherwise)."""
+    chosen = np.asarray(frames, bool)
+    if chosen.shape != (T,) or not chosen.any():
+        raise MvcapInputError(
+            f"estimate_sequence: frames must be a (T,) = ({T},) mask with at least one frame, got shape "
+            f"{chosen.shape} with {int(chosen.sum())} frame(s)"
+        )
+    return chosen
 
 
 def _checked_inputs(

@@ -235,6 +235,19 @@ class AnchorGate:
         trusted = 1.0 - float((self.mirrored | self.jumped)[self.hidden].mean()) if self.hidden.any() else 1.0
         return agree * trusted if agree > 0.5 and trusted > 0.5 else 0.0
 
+    def restricted(self, frames: np.ndarray) -> "AnchorGate":
+        """This gate with the frames outside ``frames`` ((T,) bool) unchecked: kept, unaligned, no test failed."""
+        on = np.asarray(frames, bool)
+        return AnchorGate(
+            self.keep | ~on[:, None],
+            np.where(on[:, None, None], self.align, np.eye(3)),
+            np.where(on, self.visible_rms_m, np.nan),
+            self.disagree & on,
+            self.mirrored & on[:, None],
+            self.jumped & on[:, None],
+            self.hidden & on[:, None],
+        )
+
     def record(self, weak: np.ndarray | None = None) -> dict:
         """Counts for run.json: frames checked and failing each test; with ``weak`` ((T, 24) bool, the joints the
         estimate would have posed), the joint-frames gated among them."""

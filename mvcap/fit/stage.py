@@ -30,6 +30,7 @@ from mvcap.fit.filters import butterworth, jitter, smooth_params
 from mvcap.fit.anchor import (
     AnchorEvidence,
     AnchorGate,
+    GateSettings,
     PoseAnchor,
     anchor_weights,
     blend_start,
@@ -107,10 +108,13 @@ class FitStart:
     params: starting parameters for the T frames (e.g. the estimator's). joint_sigma: (T, 24) the estimator's
     expected joint errors, metres: with it, ``params`` is also the fit's per-frame anchor (:func:`estimator_anchor`),
     and both the start and the anchor only where the estimate agrees with what was seen; None: only a start.
+    estimated: (T,) bool, the frames the estimate covers (:func:`estimator_frames`; params and joint_sigma are NaN
+    elsewhere, where the fit starts from the triangulated keypoints, as it does there with the estimate); None: all.
     """
 
     params: BodyParams
     joint_sigma: np.ndarray | None = None
+    estimated: np.ndarray | None = None
 
 
 def fit_sequence(
@@ -148,12 +152,8 @@ def fit_sequence(
     if (
         start is not None and start.joint_sigma is not None
     ):  # the estimator's: a start where the evidence is weak, and the anchor
-        estimate = start.params
-        keypoints = keypoint_evidence(kp2d, config.min_confidence)
-        available = np.asarray(model.regressor(kset).available, bool)
-        evidence = AnchorEvidence(
-            keypoints, model_keypoint_bones(model, kset), available, provided_keypoints(keypoints), model.parents
-        )
+        estimate, sigma = _filled_estimate(start, init)
+        evidence = _anchor_evidence(model, kset, kp2d, config.min_confidence)
         est_betas = _padded_betas(estimate.betas)
         shift = model.rest_joints(torch.tensor(est_betas[None], dtype=model.dtype))[0, 0].double().numpy() - rest[0]
         est_keypoints = _model_keypoints(model, replace(estimate, betas=est_betas), kset)
@@ -163,15 +163,17 @@ def fit_sequence(
             evidence,
             kset.flip_permutation,
             fps,
-            np.asarray(start.joint_sigma, np.float64),
+            sigma,
         )
+        if start.estimated is not None:  # the frames not estimated are not checked
+            gate = gate.restricted(start.estimated)
         strength = evidence.joints()
         init, start_rot = blend_start(
             init, estimate, strength, tri.pelvis_valid, shift, keep=gate.keep, align=gate.align
         )
         gate_record = gate.record(strength < 1.0)
         if config.w_anchor > 0:
-            anchor = estimator_anchor(start, evidence, config, gate, start_rot)
+            anchor = estimator_anchor(FitStart(estimate, sigma), evidence, config, gate, start_rot)
             if (
                 not anchor.weights.any() and anchor.betas_weight == 0
             ):  # every joint seen well: the term is 0, skip its cost
@@ -193,6 +195,57 @@ def fit_sequence(
         err = np.linalg.norm(uv - kp2d[..., :2], axis=-1)
         reproj = np.where(valid[:, None], median_error_per_view(err, kp2d[..., 2] >= config.min_confidence), np.nan)
     return SequenceFit(params, valid, reproj, jit, calibration, gate_record)
+
+
+def _anchor_evidence(model: BodyModel, kset: KeypointSet, kp2d: np.ndarray, min_confidence: float) -> AnchorEvidence:
+    """What the 2D ((T, V, K, 3), :func:`stack_keypoints`) shows of ``kset``'s keypoints, for the anchor and the gate."""
+    keypoints = keypoint_evidence(kp2d, min_confidence)
+    available = np.asarray(model.regressor(kset).available, bool)
+    return AnchorEvidence(
+        keypoints, model_keypoint_bones(model, kset), available, provided_keypoints(keypoints), model.parents
+    )
+
+
+def estimator_frames(
+    model: BodyModel, rig: Rig, detections: dict[str, Detections], tri: Triangulation, config: RefineConfig, fps: float
+) -> np.ndarray:
+    """(T,) bool: the frames whose estimate the fit of ``tri`` (with ``config``, at ``fps`` frames/s) can use.
+
+    The estimate starts and anchors a joint only where its 2D evidence is not full (:mod:`mvcap.fit.anchor`: the
+    anchor's weight is 0 where every keypoint on the bones a rotation turns is seen by two views, unless
+    ``config.anchor_floor`` > 0), and places the body where the pelvis is not triangulated. So it is needed in the
+    frames where a keypoint the capture gives is not seen by two views, a joint's evidence is not full, or the pelvis
+    is missing, and in the frames within :attr:`GateSettings.neighbours_s` (and one frame) of them, against which
+    the gate checks a hidden run. Every frame when ``config.anchor_floor`` > 0 and ``config.w_anchor`` > 0."""
+    T = tri.n_frames
+    if config.anchor_floor > 0 and config.w_anchor > 0:
+        return np.ones(T, bool)
+    kset = get_keypoint_set(tri.keypoint_set)
+    evidence = _anchor_evidence(model, kset, stack_keypoints(rig, detections, tri), config.min_confidence)
+    hidden = ((evidence.keypoints < 1.0) & evidence.given[None]).any(1)
+    weak = hidden | (evidence.joints() < 1.0).any(1) | ~np.asarray(tri.pelvis_valid, bool)
+    reach = int(np.ceil(GateSettings().neighbours_s * fps)) + 1
+    count = np.concatenate([[0], np.cumsum(weak)])  # weak frames before each frame
+    t = np.arange(T)
+    return count[np.minimum(t + reach + 1, T)] > count[np.maximum(t - reach, 0)]
+
+
+def _filled_estimate(start: FitStart, init: BodyParams) -> tuple[BodyParams, np.ndarray]:
+    """The estimate of ``start`` and its (T, 24) expected joint errors (metres), with the frames it does not cover
+    (``start.estimated``) taken from ``init`` (the start on the triangulated keypoints) and the median error: the
+    gate, the start and the anchor then leave those frames as without the estimate (their evidence is full)."""
+    est, sigma = start.params, np.asarray(start.joint_sigma, np.float64)
+    if start.estimated is None or np.all(start.estimated):
+        return est, sigma
+    on = np.asarray(start.estimated, bool)
+    filled = replace(
+        est,
+        global_orient=np.where(on[:, None], est.global_orient, init.global_orient),
+        body_pose=np.where(on[:, None, None], est.body_pose, init.body_pose),
+        transl=np.where(on[:, None], est.transl, init.transl),
+    )
+    off = ~on
+    return filled, np.where(off[:, None], np.nanmedian(sigma[~off], axis=0), sigma)
 
 
 def _padded_betas(betas: np.ndarray) -> np.ndarray:
@@ -386,16 +439,16 @@ def make_result(
 
 
 def estimator_start(
-    accepted: tuple[str, ...], keypoint_set: str, only: bool, estimate: Callable[[], tuple[BodyParams, np.ndarray]]
+    accepted: tuple[str, ...], keypoint_set: str, only: bool, estimate: Callable[[], FitStart]
 ) -> tuple[FitStart | None, str | None]:
     """The fit's start from the estimator whose weights read the keypoint sets ``accepted``, on keypoints of
-    ``keypoint_set``: (the start, None), the start from ``estimate()`` (-> (params, joint_sigma), run only when
-    the weights read them; with ``only``, ``--estimator-only``, no anchor: the estimate is the result), or, for
-    the shipped weights not asked for by name, (None, why the fit starts from the triangulated keypoints instead).
+    ``keypoint_set``: (the start, None), the start ``estimate()`` (run only when the weights read them; with
+    ``only``, ``--estimator-only``, no anchor: the estimate is the result), or, for the shipped weights not asked
+    for by name, (None, why the fit starts from the triangulated keypoints instead).
     With ``only``, weights that cannot read the keypoints raise MvcapInputError."""
     if keypoint_set in accepted:
-        params, joint_sigma = estimate()
-        return FitStart(params, None if only else joint_sigma), None
+        start = estimate()
+        return (replace(start, joint_sigma=None) if only else start), None
     if only:
         raise MvcapInputError(
             f"--estimator-only: the shipped estimator reads {', '.join(accepted)}, not these '{keypoint_set}' keypoints"

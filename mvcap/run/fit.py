@@ -25,6 +25,7 @@ from mvcap.fit.stage import (
     FitStart,
     SequenceFitSettings,
     choose_up_axis,
+    estimator_frames,
     estimator_start,
     fit_sequence,
     gate_warning,
@@ -58,8 +59,8 @@ def fit_stage(
     fs, only = config.fit, config.estimator.only
     solver, refine_2d = (replace(fs.solver, iterations_3d=0), False) if only else (fs.solver, fs.refine)
     prior = load_pose_prior(fs.pose_prior)
-    start, skipped = (
-        _estimator_start(config, checked, dets, tri, log) if checked.estimator is not None else (None, None)
+    start, skipped, estimated = (
+        _estimator_start(config, checked, dets, tri, fps, log) if checked.estimator is not None else (None, None, None)
     )
     with progress("fitting", evaluation_budget(solver, refine_2d, tri.n_frames), "evaluations") as bar:
         fit = fit_sequence(
@@ -100,6 +101,8 @@ def fit_stage(
         "init": "estimator" if start is not None else "keypoints3d",
         "fitted": not only,
     }
+    if estimated is not None:  # issue 29: the frames the estimator ran on (0: its output would have had no weight)
+        record["estimator_frames"] = estimated
     if skipped:
         record["estimator_skipped"] = skipped
     if fit.estimator_gate is not None:  # issue 32: where the estimate disagreed with what was seen, the fit's prior
@@ -118,12 +121,14 @@ def fit_stage(
 
 
 def _estimator_start(
-    config: RunConfig, checked: Validated, dets: dict[str, Detections], tri: Triangulation, log: Log
-) -> tuple[FitStart | None, str | None]:
-    """The learned estimator's start (and anchor) of the fit (:func:`mvcap.fit.stage.estimator_start`), logged;
-    the second value says why the shipped weights were skipped (None: not skipped)."""
+    config: RunConfig, checked: Validated, dets: dict[str, Detections], tri: Triangulation, fps: float, log: Log
+) -> tuple[FitStart | None, str | None, int]:
+    """The learned estimator's start (and anchor) of the fit (:func:`mvcap.fit.stage.estimator_start`), logged, run
+    only on the frames where its output has weight (:func:`mvcap.fit.stage.estimator_frames`; every frame with
+    ``--estimator-only``); the second value says why the shipped weights were skipped (None: not skipped), the
+    third on how many frames the estimator ran."""
     # function-level: a run without the estimator loads none of it (tests/test_layers.py)
-    from mvcap.estimator.inference import estimate_sequence
+    from mvcap.estimator.inference import InferenceSettings, estimate_sequence
     from mvcap.estimator.weights import check_keypoint_set
 
     est = config.estimator
@@ -133,13 +138,29 @@ def _estimator_start(
     ):  # weights asked for by name must read these keypoints; the shipped ones are skipped
         check_keypoint_set(checked.weights, est_cfg, tri.keypoint_set)
 
-    def estimate():
-        e = estimate_sequence(net, est_cfg, checked.inputs.rig, dets, tri, est.batch_size, est.device, est.bf16)
-        return e.params, e.joint_sigma
+    rig = checked.inputs.rig
+    frames = None if est.only else estimator_frames(checked.body, rig, dets, tri, config.fit.solver, fps)
+    if frames is not None and not frames.any() and est_cfg.reads(tri.keypoint_set):
+        log(
+            "fit: every keypoint is seen by two views in every frame, where the estimator's output has no weight: "
+            "it was not run (the fit starts from the triangulated keypoints)"
+        )
+        return None, None, 0
+
+    def estimate() -> FitStart:
+        e = estimate_sequence(
+            net, est_cfg, rig, dets, tri, InferenceSettings(est.batch_size, est.device, est.bf16), frames
+        )
+        return FitStart(e.params, e.joint_sigma, e.estimated)
 
     start, skipped = estimator_start(est_cfg.accepted, tri.keypoint_set, est.only, estimate)
     if start is not None:
-        log(f"fit: starting from the estimator {est.weights}" + ("" if est.only else ", which anchors the fit"))
-    else:  # the shipped weights, not asked for by name: say so and fit without them
-        log(f"warning: {skipped}")
-    return start, skipped
+        n = int(np.sum(start.estimated))
+        log(
+            f"fit: starting from the estimator {est.weights}"
+            + ("" if est.only else ", which anchors the fit")
+            + (f" (run on the {n}/{tri.n_frames} frames where its output has weight)" if n < tri.n_frames else "")
+        )
+        return start, skipped, n
+    log(f"warning: {skipped}")  # the shipped weights, not asked for by name: say so and fit without them
+    return start, skipped, 0

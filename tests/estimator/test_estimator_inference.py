@@ -14,7 +14,7 @@ from mvcap.calib.camera_batch import CameraBatch
 from mvcap.estimator.canonical import estimate_canonical_frame
 from mvcap.estimator.config import EstimatorConfig
 from mvcap.estimator.heatmaps import heatmap_inputs
-from mvcap.estimator.inference import estimate_sequence
+from mvcap.estimator.inference import InferenceSettings, estimate_sequence
 from mvcap.estimator.network import VolumetricEstimator
 from mvcap.estimator.weights import (
     FORMAT,
@@ -114,7 +114,7 @@ def test_estimate_sequence_shapes_and_world_frame(weights, scene, body_model):
     rig, points, dets, tri = scene
     T = tri.n_frames
     assert tri.pelvis_valid.all()
-    estimate = estimate_sequence(net, config, rig, dets, tri, batch_size=2, device="cpu")
+    estimate = estimate_sequence(net, config, rig, dets, tri, InferenceSettings(batch_size=2))
     params = estimate.params
     assert estimate.joint_sigma.shape == (T, 24) and (estimate.joint_sigma > 0).all()
     np.testing.assert_allclose(estimate.centres, tri.pelvis)  # a clean pelvis is the centre as it is
@@ -152,8 +152,17 @@ def test_estimate_sequence_shapes_and_world_frame(weights, scene, body_model):
         pelvis = body_model.keypoints(go, bp, beta, tr, SMPL24)[0, 0].double().numpy()
     np.testing.assert_allclose(pelvis, out.pelvis[0].double().numpy(), atol=1e-4)
     # the batch size does not change the answer
-    again = estimate_sequence(net, config, rig, dets, tri, batch_size=5).params
+    again = estimate_sequence(net, config, rig, dets, tri, InferenceSettings(batch_size=5)).params
     np.testing.assert_allclose(again.body_pose, params.body_pose, atol=1e-5)
+    # some frames only (issue 29): the same estimate there, NaN elsewhere, the mask returned
+    frames = np.isin(np.arange(T), [1, T - 1])
+    part = estimate_sequence(net, config, rig, dets, tri, InferenceSettings(batch_size=5), frames)
+    np.testing.assert_array_equal(part.estimated, frames)
+    np.testing.assert_allclose(part.params.body_pose[frames], params.body_pose[frames], atol=1e-5)
+    np.testing.assert_allclose(part.joint_sigma[frames], estimate.joint_sigma[frames], atol=1e-5)
+    assert np.isnan(part.params.body_pose[~frames]).all() and np.isnan(part.params.transl[~frames]).all()
+    assert np.isnan(part.joint_sigma[~frames]).all() and np.isfinite(part.params.betas).all()
+    assert estimate.estimated.all()
 
 
 def test_estimate_sequence_errors(weights, scene):
@@ -172,7 +181,10 @@ def test_estimate_sequence_errors(weights, scene):
     with pytest.raises(MvcapInputError, match="no frame has a triangulated pelvis"):
         estimate_sequence(net, config, rig, dets, none)
     with pytest.raises(MvcapInputError, match="batch_size"):
-        estimate_sequence(net, config, rig, dets, tri, batch_size=0)
+        estimate_sequence(net, config, rig, dets, tri, InferenceSettings(batch_size=0))
+    for frames in (np.zeros(tri.n_frames, bool), np.ones(tri.n_frames + 1, bool)):
+        with pytest.raises(MvcapInputError, match="frames must be a"):
+            estimate_sequence(net, config, rig, dets, tri, InferenceSettings(), frames)
 
 
 def test_frames_without_pelvis_take_their_neighbours_centre(weights, scene):
@@ -220,7 +232,7 @@ def test_shipped_weights_estimate_a_capture(body_model, motion):
     cap = make_capture(body_model, rig, 12, motion=motion, noise=DetectorNoise(px=2.0), seed=3)
     tri = triangulate_sequence(rig, cap.detections)
     net, config = load_estimator("default")
-    params = estimate_sequence(net, config, rig, cap.detections, tri, batch_size=6).params
+    params = estimate_sequence(net, config, rig, cap.detections, tri, InferenceSettings(batch_size=6)).params
     f = lambda a: torch.as_tensor(np.asarray(a), dtype=torch.float32)  # noqa: E731
     T = params.transl.shape[0]
     joints = body_model(

@@ -12,6 +12,7 @@ from mvcap.errors import MvcapInputError
 from mvcap.estimator.config import EstimatorConfig
 from mvcap.estimator.network import VolumetricEstimator
 from mvcap.estimator.weights import save_estimator
+from mvcap.skeletons import get_keypoint_set
 from conftest import run_cli
 from run_fixtures import synth_keypoints_run_args
 
@@ -30,7 +31,10 @@ def estimator_capture(tmp_path_factory):
     body = BodyModel.load()
     rig = ring_rig()
     cap = make_capture(body, rig, T=4, noise=DetectorNoise(px=1.0), seed=5)
-    for name, det in cap.detections.items():
+    wrist = get_keypoint_set("blazepose33").index("left_wrist")
+    for i, (name, det) in enumerate(cap.detections.items()):
+        if i > 0:  # the left wrist seen by one view in frame 1: the estimator's output has weight (issue 29)
+            det.keypoints[1, wrist, 2] = 0.0
         det.save(root / "keypoints" / f"{name}.npz")
     save_rig(rig, root / "rig.yaml")
     torch.manual_seed(0)
@@ -60,7 +64,7 @@ def test_run_with_estimator_init(estimator_capture, capsys, tmp_path):
     assert code == 0, err
     assert "starting from the estimator" in err
     manifest = json.loads((out / "run.json").read_text())
-    assert manifest["stages"]["fit"]["init"] == "estimator"
+    assert manifest["stages"]["fit"]["init"] == "estimator" and manifest["stages"]["fit"]["estimator_frames"] == 4
     assert len(manifest["inputs"]["estimator"]["sha256"]) == 64
     assert manifest["config"]["estimator"]["weights"].endswith("est.pt")
     result = load_smpl_npz(out / "smpl.npz")
@@ -161,7 +165,10 @@ def test_shipped_weights_read_openpose_json(tmp_path, capsys):
     code, _, err = run_cli([*base, "-o", tmp_path / "fit"], capsys)
     assert code == 0, err
     fit = json.loads((tmp_path / "fit" / "run.json").read_text())["stages"]["fit"]
-    assert fit["init"] == "estimator" and "estimator_skipped" not in fit and "shipped estimator reads" not in err
+    # the weights read BODY_25 (not skipped: no warning); every keypoint is seen by two views here, so the estimator's
+    # output would have no weight and it is not run (issue 29), and the fit starts from the keypoints
+    assert "estimator_skipped" not in fit and "shipped estimator reads" not in err
+    assert fit["estimator_frames"] == 0 and fit["init"] == "keypoints3d" and "it was not run" in err
     code, _, err = run_cli([*base, "-o", tmp_path / "alone", "--estimator-only"], capsys)
     assert code == 0, err
     estimate = load_smpl_npz(tmp_path / "alone" / "smpl.npz").joints

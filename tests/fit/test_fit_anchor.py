@@ -231,7 +231,7 @@ def test_a_leg_hidden_for_a_second_is_no_worse_with_the_shipped_estimator_than_w
     gate refuses it, so the default's hidden joints are no worse than `--estimator none`'s, and the fit says so."""
     from mvcap.body import BodyModel
     from mvcap.body.priors import JointLimitPrior
-    from mvcap.estimator.inference import estimate_sequence, load_estimator
+    from mvcap.estimator.inference import InferenceSettings, estimate_sequence, load_estimator
     from mvcap.fit.refine import RefineConfig
     from mvcap.fit.stage import SequenceFitSettings, FitStart, body_joints, fit_sequence
     from mvcap.geometry.triangulation import triangulate_sequence
@@ -253,7 +253,7 @@ def test_a_leg_hidden_for_a_second_is_no_worse_with_the_shipped_estimator_than_w
     tri = triangulate_sequence(rig, dets)
     cfg = RefineConfig(iterations_3d=15, iterations=30)
     net, est_cfg = load_estimator("default")
-    estimate = estimate_sequence(net, est_cfg, rig, dets, tri, batch_size=40)
+    estimate = estimate_sequence(net, est_cfg, rig, dets, tri, InferenceSettings(batch_size=40))
     leg = [SMPL24.index(n) for n in ("left_knee", "left_ankle", "left_foot")]
 
     def leg_error(params) -> float:
