@@ -15,6 +15,7 @@ from rich.markup import escape
 
 from mvcap.cli.common import STATE, console, print_json
 from mvcap.errors import MvcapInputError
+from mvcap.io.threads import set_openmp_wait_policy
 
 #: OSErrors from the machine rather than from mvcap: no permission, read-only, disk or quota full
 _ENVIRONMENT_ERRNOS = {errno.EACCES, errno.EPERM, errno.EROFS, errno.ENOSPC, errno.EDQUOT}
@@ -155,6 +156,7 @@ def entry(argv: list[str] | None = None) -> None:
     internal error, exit 1.
     """
     argv = sys.argv[1:] if argv is None else argv
+    set_openmp_wait_policy()  # before any command imports torch
     STATE["debug"] = "--debug" in argv
     message = None  # the error, for --json
     try:
