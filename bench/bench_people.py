@@ -7,10 +7,14 @@ looped back and forth (so the motion has no jump) into an N-frame H.264 video, c
 ~/.cache/mvcap-data/loops/. For Demo_SinglePerson (one person) and Demo_MultiPerson (two participants and an
 experimenter) it prints, on the same machine in the same run:
 
-- the decode-only rate of the four streams (mvcap's synced decoding, no detection): the baseline;
+- the reference (issue 29): the bare PyAV decode of the four streams to full-frame RGB24, one stream after the
+  other, as four-view frames per second; it does not change when mvcap's own decoding does. Beside it the
+  floor, the same decode without the colour conversion, and mvcap's synced decoding alone;
 - the whole `mvcap run` (sync, detection of every person, association, triangulation, fit, exports, report),
   median wall time over ``--runs`` runs in fresh output folders, as four-view frames per second, and its ratio
-  to the decode-only rate;
+  to the reference; with ``--baseline TREE`` (a checkout of older mvcap code), the same runs of that code,
+  alternating with today's, so that both see the same load;
+- with ``--short``, the same on the original 100-frame single-person clip, with the fit stage's share of the run;
 - the peak resident memory of `mvcap run` at each of ``--memory-frames`` lengths.
 """
 
@@ -18,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -53,6 +58,25 @@ def looped(demo: str, frames: int) -> Path:
     return out
 
 
+def reference_rates(folder: Path) -> tuple[float, float]:
+    """(RGB24, no conversion): four-view frames per second of the bare PyAV decode of ``folder``'s cam*.mp4, one
+    stream after the other, to full-frame RGB24 arrays, and of the same decode without the colour conversion."""
+    import av
+
+    videos = sorted(folder.glob("cam*.mp4"))
+    rates = []
+    for convert in (True, False):
+        t0, n = time.perf_counter(), 0
+        for video in videos:
+            with av.open(str(video)) as container:
+                for frame in container.decode(video=0):
+                    if convert:
+                        frame.to_ndarray(format="rgb24")
+                    n += 1
+        rates.append(n / len(videos) / (time.perf_counter() - t0))
+    return rates[0], rates[1]
+
+
 def decode_rate(folder: Path, calib: Path) -> float:
     """Four-view frames per second of mvcap's synced decoding alone."""
     from mvcap.calib.io import load_rig
@@ -67,8 +91,9 @@ def decode_rate(folder: Path, calib: Path) -> float:
     return n / (time.perf_counter() - t0)
 
 
-def run_once(folder: Path, calib: Path, out: Path) -> tuple[float, float, dict]:
-    """(seconds, peak RSS in GB, summary) of one `mvcap run` in a child process."""
+def run_once(folder: Path, calib: Path, out: Path, tree: Path | None = None) -> tuple[float, float, dict]:
+    """(seconds, peak RSS in GB, summary) of one `mvcap run` in a child process (of the mvcap code in ``tree``, a
+    checkout, when given; else the installed one)."""
     videos = sorted(str(v) for v in folder.glob("cam*.mp4"))
     # VmHWM, the peak of this process's own memory (ru_maxrss would also count the parent's at the fork)
     cmd = [
@@ -86,13 +111,41 @@ def run_once(folder: Path, calib: Path, out: Path) -> tuple[float, float, dict]:
         str(out),
         "--json",
     ]
+    env = None if tree is None else {**os.environ, "PYTHONPATH": str(tree)}
     t0 = time.perf_counter()
-    p = subprocess.run(cmd, capture_output=True, text=True)
+    p = subprocess.run(cmd, capture_output=True, text=True, env=env)
     secs = time.perf_counter() - t0
     if p.returncode != 0:
         raise SystemExit(f"mvcap run failed ({p.returncode}): {p.stderr[-2000:]}")
     rss_kb = max(int(line.split()[1]) for line in p.stderr.splitlines() if line.startswith("MAXRSS"))
     return secs, rss_kb / 1024**2, json.loads(p.stdout)
+
+
+def speed_rows(demo: str, folder: Path, calib: Path, frames: int, runs: int, baseline: Path | None, tmp: Path):
+    """The speed table's rows for one clip: the reference decodes, then today's code (and the baseline's), alternating."""
+    ref, floor = reference_rates(folder)
+    synced = decode_rate(folder, calib)
+    print(f"| {demo} | {frames} | reference (PyAV to RGB24) | {ref:.1f} | | | 1.000 | |")
+    print(f"| {demo} | {frames} | floor (PyAV, no conversion) | {floor:.1f} | | | {floor / ref:.3f} | |")
+    print(f"| {demo} | {frames} | mvcap's synced decoding alone | {synced:.1f} | | | {synced / ref:.3f} | |")
+    trees = {"today": None} if baseline is None else {"today": None, f"baseline ({baseline.name})": baseline}
+    times: dict[str, list[float]] = {k: [] for k in trees}
+    fit_share: dict[str, list[float]] = {k: [] for k in trees}
+    for r in range(runs):
+        for label, tree in trees.items():
+            out = tmp / f"{demo}_{frames}_{label.split()[0]}_{r}"
+            secs, _, _ = run_once(folder, calib, out, tree)
+            times[label].append(secs)
+            stages = json.loads((out / "run.json").read_text())["stages"]
+            fit_share[label].append(stages["fit"]["seconds"] / secs)
+    for label in trees:
+        med = float(np.median(times[label]))
+        share = float(np.median(fit_share[label]))
+        print(
+            f"| {demo} | {frames} | whole `mvcap run`, {label} | {frames / med:.1f} | {med:.1f} | {100 * share:.0f} % | "
+            f"{frames / med / ref:.3f} | {', '.join(f'{t:.1f}' for t in times[label])} |"
+        )
+    return times
 
 
 def main() -> None:
@@ -104,37 +157,33 @@ def main() -> None:
     ap.add_argument("--frames", type=int, default=600)
     ap.add_argument("--memory-frames", type=int, nargs="*", default=[100, 1000])
     ap.add_argument("--runs", type=int, default=3)
+    ap.add_argument("--baseline", type=Path, default=None, help="a checkout of older mvcap code, run alternately")
+    ap.add_argument("--short", action="store_true", help="also the original 100-frame single-person clip")
+    ap.add_argument("--clips", nargs="*", default=["Demo_SinglePerson", "Demo_MultiPerson"])
     a = ap.parse_args()
     print(
         header(
-            "Whole `mvcap run` on looped real 4 x 1080p clips: speed and memory (issue 12)",
-            f"python bench/bench_people.py --frames {a.frames} --memory-frames {' '.join(map(str, a.memory_frames))} --runs {a.runs}",
+            "Whole `mvcap run` on real 4 x 1080p clips against the bare decode: speed and memory (issues 12, 29)",
+            "python bench/bench_people.py " + " ".join(sys.argv[1:]),
         )
     )
-    print(f"- load average at the start: {' '.join(f'{x:.2f}' for x in __import__('os').getloadavg())}\n")
+    print(f"- load average at the start: {' '.join(f'{x:.2f}' for x in os.getloadavg())}\n")
     print(
-        "| clip | frames | decode only (frames/s) | whole run, median (s) | whole run (frames/s) | ratio to decode | people found | runs (s) |"
+        "| clip | frames | what | four-view frames/s | median (s) | fit stage's share | ratio to the reference | runs (s) |"
     )
     print("|---|---|---|---|---|---|---|---|")
     with tempfile.TemporaryDirectory() as tmp:
-        for demo in ("Demo_SinglePerson", "Demo_MultiPerson"):
+        if a.short:
+            demo = "Demo_SinglePerson"
             calib = POSE2SIM_ROOT / demo / "calibration" / "Calib.qca.txt"
-            folder = looped(demo, a.frames)
-            dec = decode_rate(folder, calib)
-            times = []
-            for r in range(a.runs):
-                secs, _, summary = run_once(folder, calib, Path(tmp) / f"{demo}_{r}")
-                times.append(secs)
-            people = json.loads((Path(tmp) / f"{demo}_0" / "run.json").read_text())["stages"]["detect"].get(
-                "people", []
-            )
-            med = float(np.median(times))
-            fps = a.frames / med
-            print(
-                f"| {demo} | {a.frames} | {dec:.1f} | {med:.1f} | {fps:.1f} | {fps / dec:.3f} | {len(people)} | {', '.join(f'{t:.1f}' for t in times)} |"
-            )
-        print("\n| clip | frames | peak RSS of `mvcap run` (GB) |\n|---|---|---|")
-        for demo in ("Demo_SinglePerson", "Demo_MultiPerson"):
+            speed_rows(demo, POSE2SIM_ROOT / demo / "videos", calib, 100, a.runs, a.baseline, Path(tmp))
+        for demo in a.clips if a.frames else ():
+            calib = POSE2SIM_ROOT / demo / "calibration" / "Calib.qca.txt"
+            speed_rows(demo, looped(demo, a.frames), calib, a.frames, a.runs, a.baseline, Path(tmp))
+        print(f"- load average at the end: {' '.join(f'{x:.2f}' for x in os.getloadavg())}\n")
+        if a.memory_frames:
+            print("\n| clip | frames | peak RSS of `mvcap run` (GB) |\n|---|---|---|")
+        for demo in a.clips if a.memory_frames else ():
             calib = POSE2SIM_ROOT / demo / "calibration" / "Calib.qca.txt"
             for n in a.memory_frames:
                 _, gb, _ = run_once(looped(demo, n), calib, Path(tmp) / f"mem_{demo}_{n}")
