@@ -43,6 +43,7 @@ import cv2
 import numpy as np
 
 from mvcap.errors import MvcapInputError
+from mvcap.io.planar import Yuv420Frame, warp_rgb
 
 DETECTOR_SIZE = 224
 LANDMARK_SIZE = 256
@@ -404,8 +405,8 @@ class BlazePose:
         self.refine = bool(refine)
 
     # -- stage 1: person detector
-    def find_people(self, images: list[np.ndarray]) -> list[list[tuple[float, np.ndarray, np.ndarray]]]:
-        """Run the person detector on each (H, W, 3) uint8 RGB image.
+    def find_people(self, images: list[np.ndarray | Yuv420Frame]) -> list[list[tuple[float, np.ndarray, np.ndarray]]]:
+        """Run the person detector on each (H, W, 3) uint8 RGB image (or :class:`mvcap.io.planar.Yuv420Frame`).
 
         Returns per image a list of (score, box (4,), keypoints (4, 2)) in
         continuous image pixels, best first.
@@ -417,14 +418,7 @@ class BlazePose:
         for i, img in enumerate(images):
             h, w = img.shape[:2]
             M, g = letterbox_matrix(w, h)
-            lb = cv2.warpAffine(
-                img,
-                M,
-                (DETECTOR_SIZE, DETECTOR_SIZE),
-                flags=cv2.INTER_LINEAR,
-                borderMode=cv2.BORDER_CONSTANT,
-                borderValue=0,
-            )
+            lb = warp_rgb(img, M, (DETECTOR_SIZE, DETECTOR_SIZE), cv2.INTER_LINEAR, cv2.BORDER_CONSTANT)
             np.multiply(lb, 2.0 / 255.0, out=batch[i], casting="unsafe")
             batch[i] -= 1.0
             geo.append(g)
@@ -437,12 +431,12 @@ class BlazePose:
             out.append([(s, np.concatenate([conv(b[:2]), conv(b[2:])]), conv(k)) for s, b, k in found])
         return out
 
-    def detect_rois(self, images: list[np.ndarray]) -> list[Roi | None]:
+    def detect_rois(self, images: list[np.ndarray | Yuv420Frame]) -> list[Roi | None]:
         """Person detector -> the best person's ROI per image (None if nobody)."""
         return [roi_from_alignment(p[0][2][0], p[0][2][1]) if p else None for p in self.find_people(images)]
 
     # -- stage 2: landmarks
-    def landmarks(self, images: list[np.ndarray], rois: list[Roi]) -> list[tuple[np.ndarray, float]]:
+    def landmarks(self, images: list[np.ndarray | Yuv420Frame], rois: list[Roi]) -> list[tuple[np.ndarray, float]]:
         """Run the landmark model on each image's ROI crop.
 
         Returns per image (lm (39, 5) with x, y in continuous image pixels, z,
@@ -452,12 +446,12 @@ class BlazePose:
             return []
         batch = np.empty((len(images), LANDMARK_SIZE, LANDMARK_SIZE, 3), np.float32)
         for i, (img, roi) in enumerate(zip(images, rois)):
-            crop = cv2.warpAffine(
+            crop = warp_rgb(
                 img,
                 crop_matrix(roi),
                 (LANDMARK_SIZE, LANDMARK_SIZE),
-                flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
-                borderMode=cv2.BORDER_REPLICATE,
+                cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+                cv2.BORDER_REPLICATE,
             )
             np.multiply(crop, 1.0 / 255.0, out=batch[i], casting="unsafe")
         outs = self.landmarker.run(batch, [0, 1, 3] if self.refine else [0, 1])
@@ -489,7 +483,9 @@ class BlazePose:
         return PoseResult(kp, box, True, score, roi, detected, nxt if nxt.size > 8 else None)
 
     # -- both, with tracking
-    def process(self, images: list[np.ndarray | None], rois: list[Roi | None] | None = None) -> list[PoseResult]:
+    def process(
+        self, images: list[np.ndarray | Yuv420Frame | None], rois: list[Roi | None] | None = None
+    ) -> list[PoseResult]:
         """One frame of V views. ``rois`` are the crops tracked from the previous
         frame (None: run the person detector). A tracked crop whose presence
         score falls below the threshold is re-detected in the same frame.

@@ -164,7 +164,7 @@ def detect_videos(
     """
     if detector is None:
         detector = BlazePose(ensure_models(log))
-    frames = iter_synced_frames(video_paths, table)
+    frames = iter_synced_frames(video_paths, table, planar=True)  # the models see crops only
     on_frame = (lambda t: progress.advance(1)) if progress is not None else None
     dets = detect_frames(
         frames,

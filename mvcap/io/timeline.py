@@ -174,39 +174,45 @@ def nearest_index(sorted_times: np.ndarray, times: np.ndarray) -> np.ndarray:
 
 class SyncedFrames:
     """The synced frames of one video per camera, to iterate once: ``(t, images)`` for every output frame of
-    ``table``, one (H, W, 3) uint8 RGB image or None per camera (None where the table has -1 or decoding
-    stopped early). What decoding lost is read from the object, during or after the iteration:
+    ``table``, one (H, W, 3) uint8 RGB image (with ``planar``, a :class:`mvcap.io.planar.Yuv420Frame` where the
+    stream allows it) or None per camera (None where the table has -1 or decoding stopped early). What decoding
+    lost is read from the object, during or after the iteration:
 
     faults: the decoders' messages (file name and frame numbers).
     undecoded: {camera: output frames whose source frame could not be decoded} (the table's -1 not counted).
     """
 
-    def __init__(self, video_paths: Sequence[str | Path], table: SyncTable, queue_size: int = 8) -> None:
+    def __init__(
+        self, video_paths: Sequence[str | Path], table: SyncTable, queue_size: int = 8, planar: bool = False
+    ) -> None:
         if len(video_paths) != len(table.camera_names):
             raise MvcapInputError(
                 f"got {len(video_paths)} videos for a sync table of {len(table.camera_names)} cameras"
             )
-        self.video_paths, self.table, self.queue_size = list(video_paths), table, queue_size
+        self.video_paths, self.table, self.queue_size, self.planar = list(video_paths), table, queue_size, planar
         self.faults: list[str] = []
         self.undecoded: dict[str, list[int]] = {n: [] for n in table.camera_names}
 
     def __iter__(self) -> Iterator[tuple[int, list[np.ndarray | None]]]:
         names, source = self.table.camera_names, self.table.source_index
-        for t, images in _decode_synced(self.video_paths, self.table, self.queue_size, self.faults):
+        for t, images in _decode_synced(self.video_paths, self.table, self.queue_size, self.faults, self.planar):
             for v, img in enumerate(images):
                 if img is None and source[t, v] >= 0:
                     self.undecoded[names[v]].append(t)
             yield t, images
 
 
-def iter_synced_frames(video_paths: Sequence[str | Path], table: SyncTable, queue_size: int = 8) -> SyncedFrames:
+def iter_synced_frames(
+    video_paths: Sequence[str | Path], table: SyncTable, queue_size: int = 8, planar: bool = False
+) -> SyncedFrames:
     """The synced frames of the videos (:class:`SyncedFrames`: iterate it for ``(t, images)``; its ``faults`` and
-    ``undecoded`` say what decoding lost)."""
-    return SyncedFrames(video_paths, table, queue_size)
+    ``undecoded`` say what decoding lost). With ``planar``, the images are :class:`mvcap.io.planar.Yuv420Frame`
+    where the stream allows it (for consumers that only warp small crops out of them: the detector)."""
+    return SyncedFrames(video_paths, table, queue_size, planar)
 
 
 def _decode_synced(
-    video_paths: Sequence[str | Path], table: SyncTable, queue_size: int, fault_list: list[str]
+    video_paths: Sequence[str | Path], table: SyncTable, queue_size: int, fault_list: list[str], planar: bool = False
 ) -> Iterator[tuple[int, list[np.ndarray | None]]]:
     """Yield ``(t, images)`` for every output frame (see :class:`SyncedFrames`).
 
@@ -234,7 +240,7 @@ def _decode_synced(
         wanted = table.source_index[:, v]
         needed = set(int(i) for i in wanted[wanted >= 0])
         last_needed = max(needed) if needed else -1
-        reader = VideoReader(video_paths[v])
+        reader = VideoReader(video_paths[v], planar=planar)
         try:
             for frame in reader:
                 if stop.is_set() or frame.index > last_needed:

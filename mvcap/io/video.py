@@ -19,6 +19,7 @@ import av
 import numpy as np
 
 from mvcap.errors import MvcapInputError
+from mvcap.io.planar import Yuv420Frame
 
 
 @dataclass(frozen=True)
@@ -45,11 +46,32 @@ class VideoInfo:
 
 @dataclass(frozen=True)
 class Frame:
-    """One decoded frame. index: position in presentation order; time: seconds; image: (H, W, 3) uint8 RGB."""
+    """One decoded frame. index: position in presentation order; time: seconds; image: (H, W, 3) uint8 RGB, or,
+    from a planar :class:`VideoReader`, a :class:`mvcap.io.planar.Yuv420Frame` where the stream allows it."""
 
     index: int
     time: float
-    image: np.ndarray
+    image: np.ndarray | Yuv420Frame
+
+
+#: AVColorSpace values read as BT.601 (unspecified, BT.470BG, SMPTE 170M) and AVColorRange values read as limited
+#: range (unspecified, MPEG): the streams whose YUV :class:`mvcap.io.planar.Yuv420Frame` converts as FFmpeg does
+_BT601_SPACES = (2, 5, 6)
+_LIMITED_RANGES = (0, 1)
+
+
+def planar_image(frame: av.VideoFrame) -> np.ndarray | Yuv420Frame:
+    """``frame`` as a :class:`mvcap.io.planar.Yuv420Frame` when it is 8-bit limited-range BT.601 YUV 4:2:0 of even
+    size (what cameras' H.264 gives), else as (H, W, 3) uint8 RGB (FFmpeg's conversion, as without ``planar``)."""
+    if (
+        frame.format.name == "yuv420p"
+        and frame.colorspace in _BT601_SPACES
+        and frame.color_range in _LIMITED_RANGES
+        and frame.width % 2 == 0
+        and frame.height % 2 == 0
+    ):
+        return Yuv420Frame(frame.to_ndarray(format="yuv420p"))
+    return frame.to_ndarray(format="rgb24")
 
 
 def _open(path: str | Path) -> av.container.InputContainer:
@@ -189,12 +211,14 @@ class VideoReader:
     (corruption in the middle of a file) is skipped and decoding carries on with
     the next; a file that ends early stops the stream. After iteration,
     :attr:`faults` lists the messages (file name and frame numbers) and
-    :attr:`fault` joins them (None when the file decoded cleanly).
+    :attr:`fault` joins them (None when the file decoded cleanly). With ``planar``,
+    frames stay in the decoder's YUV where the stream allows it (:func:`planar_image`).
     """
 
-    def __init__(self, path: str | Path, threads: int = 0) -> None:
+    def __init__(self, path: str | Path, threads: int = 0, planar: bool = False) -> None:
         self.path = str(path)
         self.threads = threads
+        self.planar = planar
         self.faults: list[str] = []
 
     @property
@@ -246,7 +270,8 @@ class VideoReader:
                         continue  # unknown or duplicated timestamp: keep the first frame only
                     last = index
                     yielded.add(index)
-                    yield Frame(index, float((table[index] - table[0]) * tb), frame.to_ndarray(format="rgb24"))
+                    image = planar_image(frame) if self.planar else frame.to_ndarray(format="rgb24")
+                    yield Frame(index, float((table[index] - table[0]) * tb), image)
             lost = [i for i in range(last + 1) if i not in yielded]  # exact, whatever the decoder's frame delay
             if bad_packets or lost:
                 lost = lost or sorted(set(bad_packets))

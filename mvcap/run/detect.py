@@ -92,7 +92,7 @@ def detect_stage(
                 bar.advance(table.n_frames)
             else:
                 detector = BlazePose(ensure_models(log), d.num_threads, d.detection_threshold, d.presence_threshold)
-                frames = iter_synced_frames(inputs.videos, table)
+                frames = iter_synced_frames(inputs.videos, table, planar=True)  # the models see crops only
                 on_frame = lambda t: bar.advance(1)  # noqa: E731
                 if d.max_people > 1:
                     people_dets = detect_people_frames(
