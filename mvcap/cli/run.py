@@ -35,6 +35,7 @@ def run(
     Exit codes: 0 done; 2 bad input (nothing lost); 3 with --strict, done but the fitted body is
     suspect (its reprojection error is far above the triangulation's: see quality.json).
     """
+    log("run: loading the models and checking the inputs")  # issue 29: a few seconds that were silent
     from mvcap.run.pipeline import run_pipeline
 
     config = run_config(ctx, "run", config_file, videos, out)

@@ -62,6 +62,7 @@ def test_run_with_estimator_init(estimator_capture, capsys, tmp_path):
         [*base, "--estimator", estimator_capture["dir"] / "est.pt", "--batch-size", "3", "--device", "cpu"], capsys
     )
     assert code == 0, err
+    assert err.splitlines()[0] == "run: loading the models and checking the inputs"  # no silent start (issue 29)
     assert "starting from the estimator" in err
     manifest = json.loads((out / "run.json").read_text())
     assert manifest["stages"]["fit"]["init"] == "estimator" and manifest["stages"]["fit"]["estimator_frames"] == 4
