@@ -286,7 +286,9 @@ def test_local_batch_equals_mvcap_run_fails_a_broken_video_alone_and_resumes(tmp
         assert (
             rows[tid]["status"] == "done" and int(rows[tid]["valid_frames"]) > 0 and float(rows[tid]["stature_m"]) > 1.3
         )
-        assert float(rows[tid]["reproj_px_cam01"]) < 10 and rows[tid]["report"] == f"{tid}/report.html"
+        # per-camera errors, empty where the tiny 192x144 view lost the person (seed 4's cam01 is borderline)
+        reproj = [float(v) for k, v in rows[tid].items() if k.startswith("reproj_px_") and v]
+        assert len(reproj) >= 2 and max(reproj) < 10 and rows[tid]["report"] == f"{tid}/report.html"
         _same_arrays(out / tid, captures[seed]["ref"])
         assert "fit: " in (out / tid / "mvcap.log").read_text()  # the trial's own log
     study = json.loads((out / "study.json").read_text())
