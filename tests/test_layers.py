@@ -27,6 +27,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("fit", "estimator", "sync", "selfcal"),
     ("export",),
     ("eval", "render", "opensim"),
+    ("gait",),  # gait analysis: over export (smpl.npz, .mot), body (the feet) and eval (SMPL's angles)
     ("report",),  # quality.json, report.html and the suspect-result checks: over eval, export and fit
     ("synth",),  # synthetic data for tests, benchmarks, mvcap synth and training
     ("run",),  # mvcap run: its settings and the driver that joins the stages

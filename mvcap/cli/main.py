@@ -37,6 +37,7 @@ _COMMANDS = [
     ("mvcap.cli.train", "validate", "command", "validate"),
     ("mvcap.cli.render", "render", "command", "render"),
     ("mvcap.cli.opensim", "opensim", "command", "opensim"),
+    ("mvcap.cli.gait", "gait", "command", "gait"),
 ]
 
 

@@ -21,7 +21,16 @@ class SynthOptions:
     seconds: float = typer.Option(4.0, "--seconds", help="Length of the capture.")
     fps: float = opt.fps("25", "Frame rate of every camera", 25.0)
     size: str = typer.Option("640x360", "--size", help="Image size WIDTHxHEIGHT.")
-    motion: str = typer.Option("mix", "--motion", help="mix (walk, squat, arm raise), gait, squat or arm_raise.")
+    motion: str = typer.Option(
+        "mix",
+        "--motion",
+        help="mix (walk, squat, arm raise), walk (a straight walk with its true contacts and gait events: "
+        "gt_gait.npz, gt_events.csv, for mvcap gait and mvcap eval), gait (in a circle), squat or arm_raise.",
+    )
+    walk_speed: float = typer.Option(1.0, "--walk-speed", min=0.3, max=2.0, help="--motion walk: speed, m/s.")
+    cadence: float = typer.Option(
+        105.0, "--cadence", min=60.0, max=150.0, help="--motion walk: cadence, steps per minute."
+    )
     offsets: bool = typer.Option(
         True, "--offsets/--no-offsets", help="Cameras start recording at different times (recorded in rig.yaml)."
     )
@@ -74,7 +83,11 @@ def synth(given: SynthOptions) -> None:
         offsets=given.offsets,
         seed=given.seed,
         people=given.people,
+        walk_speed=given.walk_speed,
+        cadence=given.cadence,
     )
+    if given.motion == "walk" and seconds * given.cadence / 60 < 6:
+        log(f"note: {seconds:g} s at {given.cadence:g} steps/min is fewer than 6 steps (a gait trial has at least 6)")
     if given.board_capture:
         from mvcap.synth.board import BoardSynthConfig, synthesize_board
 
@@ -94,6 +107,8 @@ def synth(given: SynthOptions) -> None:
         summary = synthesize(out, model, config, bar.advance)
     who = f" of {given.people} people (their 2D in {summary['keypoints']})" if given.people > 1 else ""
     log(f"wrote {summary['frames']} frames x {cameras} cameras{who} to {out}")
+    if "gait_truth" in summary:
+        log(f"wrote the true contacts and {summary['gait_truth']['events']} gait events: gt_gait.npz, gt_events.csv")
     if given.gt_angles:
         summary["gt_angles"] = _true_angles(out, given.body_model)
     if given.as_json:

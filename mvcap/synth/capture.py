@@ -23,6 +23,8 @@ from mvcap.body import BodyModel
 from mvcap.rotations import axis_angle_to_matrix_np, matrix_to_axis_angle_np
 from mvcap.synth.keypoints import DetectorNoise, project_detections
 from mvcap.synth.motions import SEQUENCES, gait
+from mvcap.synth.walk import CADENCE_STEPS_MIN, SPEED_M_S, save_gait_truth, walk
+from mvcap.body.feet import contact_points
 from mvcap.calib.camera import Rig
 from mvcap.calib.io import save_rig
 from mvcap.synth.rigs import room_rig
@@ -76,7 +78,8 @@ class SynthConfig:
     """cameras: count on a 3.6 m circle; seconds, fps: length; size: (width, height) px;
     motion: a name of :data:`mvcap.synth.motions.SEQUENCES` or "mix" (gait, then squat, then arm raise);
     offsets: whether the cameras start at different times; seed: shape, rig jitter and texture;
-    people: how many people (more than one: walkers crossing paths, :func:`crossing_walks`)."""
+    people: how many people (more than one: walkers crossing paths, :func:`crossing_walks`);
+    walk_speed (m/s), cadence (steps/min): the straight walk of ``motion`` "walk" (:mod:`mvcap.synth.walk`)."""
 
     cameras: int = 4
     seconds: float = 4.0
@@ -87,6 +90,8 @@ class SynthConfig:
     seed: int = 0
     crf: int = 26
     people: int = 1
+    walk_speed: float = SPEED_M_S
+    cadence: float = CADENCE_STEPS_MIN
 
 
 def make_rig(config: SynthConfig) -> Rig:
@@ -98,7 +103,7 @@ def motion(config: SynthConfig, T: int) -> tuple[np.ndarray, np.ndarray, np.ndar
     """(global_orient (T, 3), body_pose (T, 23, 3), root (T, 3)) in the model frame."""
     if config.motion != "mix":
         if config.motion not in SEQUENCES:
-            raise MvcapInputError(f"--motion {config.motion}: expected one of mix, {', '.join(SEQUENCES)}")
+            raise MvcapInputError(f"--motion {config.motion}: expected one of mix, walk, {', '.join(SEQUENCES)}")
         fn = SEQUENCES[config.motion]
         return fn(T, config.fps, **({"radius": 1.0} if config.motion == "gait" else {}))
     parts = [T // 2, T // 4, T - T // 2 - T // 4]
@@ -243,7 +248,10 @@ def _posed_people(model: BodyModel, config: SynthConfig, rng: np.random.Generato
     people, verts, all_faces, all_rgb = [], [], [], []
     for p in range(config.people):
         betas = rng.normal(0, 1, 10)
-        if walks is None:
+        if config.motion == "walk":  # moved by its feet, so the body's shape is needed
+            go, bp, root = walk(model, betas, T, config.fps, config.walk_speed, config.cadence)
+            origin = np.array([0.0, config.walk_speed * T / config.fps / 2, 0.0])  # centred: from +y to -y
+        elif walks is None:
             go, bp, root = motion(config, T)
             origin = np.array([-0.5, 0.0, 0.0]) if config.motion in ("mix", "gait") else np.zeros(3)
         else:
@@ -326,6 +334,11 @@ def synthesize(
         "offsets_s": offsets.tolist(),
         "betas": people[0][0].betas.tolist(),
     }
+    if config.motion == "walk":
+        pp = people[0][0]
+        points = contact_points(model, pp.global_orient[gt_idx], pp.body_pose[gt_idx], pp.betas, pp.transl[gt_idx])
+        walk_settings = {"speed": config.walk_speed, "cadence": config.cadence}
+        summary["gait_truth"] = save_gait_truth(out, points, world_times[gt_idx], walk_settings)
     if config.people > 1:
         posed = [
             model.posed(pp.global_orient[gt_idx], pp.body_pose[gt_idx], pp.betas, pp.transl[gt_idx], BODY25)[2]
