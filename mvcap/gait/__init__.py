@@ -18,3 +18,6 @@ metrics. mvcap has the whole body and the floor in 3D, so contact is the foot's 
 which is what those rules approximate, and the parameters are their textbook definitions (Perry & Burnfield;
 Robinson's symmetry index), a few lines each, on numpy.
 """
+
+#: the files a synthetic walk's truth is written to beside gt_smpl.npz (:mod:`mvcap.synth.walk`)
+GT_GAIT, GT_EVENTS = "gt_gait.npz", "gt_events.csv"

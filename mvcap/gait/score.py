@@ -126,7 +126,7 @@ def feet_on_floor(points: np.ndarray, times: np.ndarray, contact: np.ndarray, up
 
 def truth_folder(gt: Path) -> Path | None:
     """The capture folder of ``gt`` (a gt_smpl.npz or its folder) when it holds a walk's gait truth, else None."""
-    from mvcap.synth.walk import GT_EVENTS, GT_GAIT
+    from mvcap.gait import GT_EVENTS, GT_GAIT
 
     folder = gt if gt.is_dir() else gt.parent
     return folder if (folder / GT_GAIT).is_file() and (folder / GT_EVENTS).is_file() else None
@@ -137,7 +137,7 @@ def score_gait(analysis, points: np.ndarray, fps: float, folder: Path) -> dict:
     :class:`mvcap.gait.analysis.GaitAnalysis` with its (T, 4, 3) fitted contact points ``points``) against the truth
     in the capture ``folder``. Run frames are paired with true ones by time (nearest within half a frame)."""
     from mvcap.export.smpl_npz import load_smpl_npz
-    from mvcap.synth.walk import GT_EVENTS, GT_GAIT
+    from mvcap.gait import GT_EVENTS, GT_GAIT
 
     with np.load(folder / GT_GAIT, allow_pickle=False) as npz:
         gt = {k: npz[k] for k in npz.files}

@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from mvcap.body.feet import CONTACT_POINTS, contact_vertices
+from mvcap.gait import GT_EVENTS, GT_GAIT
 from mvcap.gait.contacts import events
 from mvcap.io.atomic import atomic_savez, atomic_write_text
 from mvcap.synth.motions import J, gait_pose
@@ -35,7 +36,7 @@ from mvcap.synth.motions import J, gait_pose
 CONTACT_HEIGHT_M = 0.01
 #: the walk's defaults: metres per second and steps per minute
 SPEED_M_S, CADENCE_STEPS_MIN = 1.0, 105.0
-GT_GAIT, GT_EVENTS = "gt_gait.npz", "gt_events.csv"
+
 
 # (percent of the gait cycle, degrees) of normal walking, heel strike at 0 %
 _HIP_FLEXION = ((0, 30), (10, 27), (30, 10), (50, -8), (60, -4), (75, 16), (88, 32))
@@ -141,7 +142,7 @@ def save_gait_truth(out: Path, points: np.ndarray, times: np.ndarray, walk_setti
     ``cadence_steps_min`` 0-d: the walk's settings) and ``out``/gt_events.csv (``time_s,frame,side,event``).
     Returns a summary (paths, event count)."""
     contact = true_contacts(points)
-    events = true_events(contact)
+    found = true_events(contact)
     atomic_savez(
         out / GT_GAIT,
         points=points,
@@ -153,6 +154,6 @@ def save_gait_truth(out: Path, points: np.ndarray, times: np.ndarray, walk_setti
         speed_m_s=np.float64(walk_settings["speed"]),
         cadence_steps_min=np.float64(walk_settings["cadence"]),
     )
-    rows = ["time_s,frame,side,event"] + [f"{times[t]:.6f},{t},{s},{e}" for t, s, e in events]
+    rows = ["time_s,frame,side,event"] + [f"{times[t]:.6f},{t},{s},{e}" for t, s, e in found]
     atomic_write_text(out / GT_EVENTS, "\n".join(rows) + "\n")
-    return {"gt_gait": str(out / GT_GAIT), "gt_events": str(out / GT_EVENTS), "events": len(events)}
+    return {"gt_gait": str(out / GT_GAIT), "gt_events": str(out / GT_EVENTS), "events": len(found)}
