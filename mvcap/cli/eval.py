@@ -77,6 +77,7 @@ def eval_(
             model = BodyModel(data)
     report = compare(p, g, model)
     report["opensim"] = opensim_angles(pred, gt)
+    report["gait"] = gait_scores(pred, gt, body_model)
     report["warnings"] = plausibility_warnings(report)
     for w in report["warnings"]:
         log(f"warning: {w}")
@@ -102,6 +103,7 @@ def eval_(
         a.add_row(name, *(f"{e[c]:.1f}" for c in ("flexion", "abduction", "rotation")))
     console.print(a)
     _print_opensim(report["opensim"])
+    _print_gait(report["gait"])
 
 
 def _print_opensim(section: dict) -> None:
@@ -141,3 +143,57 @@ def opensim_angles(pred: Path, gt: Path) -> dict:
         return {"note": f"no OpenSim angles compared: {angles} was made from an earlier fit; run 'mvcap opensim' again"}
     summary = json.loads((angles.parent / "summary.json").read_text(encoding="utf-8"))
     return {"marker_set": summary.get("marker_set", "keypoints"), **compare_angle_files(angles, truth)}
+
+
+def gait_scores(pred: Path, gt: Path, body_model: Path | None) -> dict:
+    """eval's ``gait`` section (:func:`mvcap.gait.score.score_gait`): the run's gait events, parameters and feet on
+    the floor against a synthetic walk's truth (gt_gait.npz, gt_events.csv beside GT), or ``{"note": why not}``."""
+    from mvcap.gait.score import truth_folder
+
+    folder = truth_folder(gt)
+    if folder is None:
+        return {"note": "no gait scored: GT's folder has no gt_gait.npz / gt_events.csv (mvcap synth --motion walk)"}
+    from mvcap.body import BodyModel
+    from mvcap.body.feet import contact_points
+    from mvcap.export.smpl_npz import load_smpl_npz
+    from mvcap.gait.analysis import NotAWalk, analyse_result
+    from mvcap.gait.score import score_gait
+
+    smpl = _smpl_path(pred)
+    if pred.is_dir():
+        from mvcap.io.rundir import RunDir
+
+        body_model = RunDir.open_finished(pred, "fit").body_model_path()
+    result, model = load_smpl_npz(smpl), BodyModel.load(body_model)
+    try:
+        analysis = analyse_result(result, model, pred if pred.is_dir() else None, smpl)
+    except NotAWalk as exc:
+        return {"note": f"no gait scored: {exc}"}
+    points = contact_points(model, result.global_orient, result.body_pose, result.betas, result.transl)
+    return score_gait(analysis, points, result.mocap_framerate, folder)
+
+
+def _print_gait(section: dict) -> None:
+    if section.get("note"):
+        log(section["note"])
+        return
+    t = Table(title=f"gait against the truth ({section['trial']}): events, run minus truth, frames")
+    for col in ("event", "median |error|", "p95 |error|", "paired", "missed", "extra"):
+        t.add_column(col, justify="left" if col == "event" else "right")
+    for kind, e in section["events"].items():
+        med, p95 = e["median_abs_frames"], e["p95_abs_frames"]
+        cells = ["n/a" if v is None else f"{v:.1f}" for v in (med, p95)]
+        t.add_row(kind, *cells, str(e["paired"]), str(e["missed"]), str(e["extra"]))
+    console.print(t)
+    p = Table(title="gait parameters (both sides): run, truth, error")
+    for col in ("parameter", "run", "truth", "error", "unit"):
+        p.add_column(col, justify="left" if col in ("parameter", "unit") else "right")
+    for name, v in section["parameters"].items():
+        p.add_row(name, *("n/a" if v[k] is None else f"{v[k]:.4g}" for k in ("run", "truth", "error")), v["unit"])
+    console.print(p)
+    f = section["feet_on_floor"]
+    if f["samples"]:
+        log(
+            f"feet on the floor in true stance: contact point height median {100 * f['height_median_m']:.2f} cm, "
+            f"slide median {100 * f['slide_median_m_s']:.2f} cm/s ({f['samples']} point-frames)"
+        )

@@ -29,7 +29,7 @@ import numpy as np
 
 from mvcap.errors import MvcapInputError
 from mvcap.gait.contacts import ContactSettings, Contacts, detect_contacts, events
-from mvcap.gait.cycles import TREADMILL_MAX_M_S, Cycle, Kinematics, find_cycles, summarise
+from mvcap.gait.cycles import TREADMILL_MAX_M_S, Cycle, Kinematics, find_cycles, summarise, trial_rates
 from mvcap.gait.floor import Floor, estimate_floor
 
 #: a walk has at least this many heel strikes of each foot (one complete cycle each)
@@ -86,9 +86,9 @@ def facing(global_orient: np.ndarray) -> np.ndarray:
 
 def gait_from_points(
     points: np.ndarray, kin: Kinematics, fps: float, settings: ContactSettings = ContactSettings()
-) -> tuple[Floor, Contacts, list, bool, list[Cycle]]:
-    """Floor, contacts, events, treadmill and cycles of (T, 4, 3) contact points (NaN where not fitted); ``kin`` is
-    completed with the floor's up and the ground velocity. NotAWalk when there is no cycle."""
+) -> tuple[Floor, Contacts, list, bool, list[Cycle], list[dict]]:
+    """Floor, contacts, events, treadmill, cycles and parameters.csv's rows of (T, 4, 3) contact points (NaN where
+    not fitted); ``kin`` is completed with the floor's up and the ground velocity. NotAWalk when there is no cycle."""
     floor = estimate_floor(points, kin.up)
     contacts = detect_contacts(points, floor, fps, settings)
     found = events(contacts.feet)
@@ -105,7 +105,8 @@ def gait_from_points(
     cycles = find_cycles(kin, found, treadmill)
     if not any(c.values for c in cycles):
         raise NotAWalk(f"not a walk: {len(found)} gait events but no complete cycle; no gait parameters written")
-    return floor, contacts, found, treadmill, cycles
+    rows = summarise(cycles, trial_rates(kin, found, cycles, treadmill))
+    return floor, contacts, found, treadmill, cycles, rows
 
 
 def analyse_result(result, model, run: Path | None = None, smpl_npz: Path | None = None) -> GaitAnalysis:
@@ -121,7 +122,7 @@ def analyse_result(result, model, run: Path | None = None, smpl_npz: Path | None
     up = up_vector(result.up_axis, joints[valid])
     times = np.asarray(result.frame_times, np.float64)
     kin = Kinematics(times, points[:, [0, 2]], joints[:, 0], facing(result.global_orient), valid, up, np.zeros(3))
-    floor, contacts, found, treadmill, cycles = gait_from_points(points, kin, result.mocap_framerate)
+    floor, contacts, found, treadmill, cycles, rows = gait_from_points(points, kin, result.mocap_framerate)
     angle_times, source = times, "smpl"
     angles = curves.smpl_angles(np.asarray(result.poses))
     osim = curves.opensim_angles(run, smpl_npz) if run is not None and smpl_npz is not None else None
@@ -139,7 +140,7 @@ def analyse_result(result, model, run: Path | None = None, smpl_npz: Path | None
         contacts,
         found,
         cycles,
-        summarise(cycles),
+        rows,
         treadmill,
         curves.cycle_curves(angle_times, angles, times, cycles),
         source,

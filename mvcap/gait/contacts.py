@@ -7,8 +7,8 @@ frame when it is low and still, with hysteresis:
   the frames where it is the lowest of the four points, so on the floor: a fitted point that sits a centimetre
   through the floor in every stance is still found) is under ``height_on_m`` to enter contact, over
   ``height_off_m`` to leave it;
-* still: its speed relative to the ground is under ``speed_on_m_s`` to enter, over ``speed_off_m_s`` to leave. The
-  ground's velocity is the median velocity of each frame's lowest point along the floor: zero overground, the belt's
+* still: its speed relative to the ground is under ``speed_on_m_s`` to enter (leaving is by height alone: at toe
+  off the forefoot speeds up before it rises, and a speed limit ends the contact frames early). The ground's velocity is the median velocity of each frame's lowest point along the floor: zero overground, the belt's
   on a treadmill, where a stance foot moves back with the belt (this is what makes one rule serve both);
 * speeds come from a Savitzky-Golay derivative over ``smooth_s`` (2nd order).
 
@@ -31,10 +31,9 @@ EVENTS = ("heel_strike", "toe_off")
 class ContactSettings:
     """Thresholds of the module docstring: metres, metres per second, seconds."""
 
-    height_on_m: float = 0.025
-    height_off_m: float = 0.04
+    height_on_m: float = 0.015
+    height_off_m: float = 0.02
     speed_on_m_s: float = 0.5
-    speed_off_m_s: float = 0.8
     smooth_s: float = 0.1
     min_phase_s: float = 0.1
 
@@ -110,7 +109,7 @@ def detect_contacts(points: np.ndarray, floor, fps: float, settings: ContactSett
     contact = np.zeros(height.shape, bool)
     for k in range(4):
         on = (rel[:, k] < settings.height_on_m) & (speed[:, k] < settings.speed_on_m_s) & ok[:, k]
-        off = (rel[:, k] > settings.height_off_m) | (speed[:, k] > settings.speed_off_m_s) | ~ok[:, k]
+        off = (rel[:, k] > settings.height_off_m) | ~ok[:, k]
         contact[:, k] = _hysteresis(on, off)
     min_frames = max(1, int(round(settings.min_phase_s * fps)))
     feet = np.stack([merge_short(contact[:, 2 * f : 2 * f + 2].any(1), min_frames) for f in (0, 1)], 1)

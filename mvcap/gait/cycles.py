@@ -11,12 +11,18 @@ strikes HS_S and HS_S', the other foot O, ``d`` the walking direction along the 
 across it:
 
 * stride time HS_S -> HS_S'; step time of S: HS_O -> HS_S'; cadence of S: 60 / its step time (steps/min);
-* step length of S: (heel_S - heel_O) . d at HS_S'; step width: |(heel_S - heel_O) . l| at HS_S';
-* stride length: overground, heel_S(HS_S') - heel_S(HS_S) along d; on a treadmill (the foot lands where it landed
-  before) the two step lengths of the cycle added; gait speed: stride length / stride time;
+* footprints: a heel where its foot strikes; on a treadmill a footprint moves with the belt (the ground velocity
+  of :mod:`mvcap.gait.contacts`) until the next strike, overground it stays;
+* step length of S: (heel_S(HS_S') - footprint_O) . d, step width: |(heel_S(HS_S') - footprint_O) . l|, the
+  other foot's footprint of HS_O carried to HS_S';
+* stride length: (heel_S(HS_S') - footprint_S) . d, its footprint of HS_S carried to HS_S'; gait speed: stride
+  length / stride time (on a treadmill: the speed relative to the belt);
 * stance: HS_S -> TO_S in % of the stride, swing 100 - stance, double support: (HS_S -> TO_O) + (HS_O -> TO_S),
   each at least 0;
-* symmetry index of a parameter: 100 (L - R) / ((L + R) / 2) from the sides' means (0: symmetric).
+* symmetry index of a parameter: 100 (L - R) / ((L + R) / 2) from the sides' means (0: symmetric);
+* over both sides (side "both"), cadence and gait speed are the trial's (:func:`trial_rates`): the heel strikes
+  counted from the first to the last, and the pelvis's advance over that time (overground); a frame's error at
+  either end then weighs one part in the whole span rather than one in a step.
 
 The trial is a treadmill trial when the pelvis advances at under :data:`TREADMILL_MAX_M_S` on average; then ``d``
 is against the belt's velocity (the ground velocity of :mod:`mvcap.gait.contacts`), else the pelvis's displacement
@@ -102,14 +108,24 @@ def _heading_change_deg(k: Kinematics, a: int, b: int) -> float:
 
 
 def _complete(events: list, side: str, a: int, b: int) -> bool:
-    """Whether the events strictly between frames a and b are the other's toe off, then the other's heel strike and
-    ``side``'s toe off in either order (a frame with both feet off the floor gives no double support, not a lost
-    cycle); the other's toe off may share frame a."""
+    """Whether the cycle a -> b of ``side`` holds one heel strike of the other foot and, after the other's toe off,
+    one toe off of ``side`` (either order: a frame with both feet off the floor gives no double support, not a lost
+    cycle). The other's toe off is inside the cycle before its heel strike, or, after a flight, the last event of
+    that foot before a."""
     other = "right" if side == "left" else "left"
-    inside = [(s, e) for t, s, e in events if a < t < b or (t == a and s == other and e == "toe_off")]
-    return inside[:1] == [(other, "toe_off")] and sorted(inside[1:]) == sorted(
-        [(other, "heel_strike"), (side, "toe_off")]
-    )
+    inside = [(t, s, e) for t, s, e in events if a < t < b or (t == a and s == other and e == "toe_off")]
+    hs_o = [t for t, s, e in inside if s == other and e == "heel_strike"]
+    to_o = [t for t, s, e in inside if s == other and e == "toe_off"]
+    if len(hs_o) != 1 or [e for _, s, e in inside if s == side] != ["toe_off"] or len(to_o) > 1:
+        return False
+    if to_o:
+        return to_o[0] <= hs_o[0]
+    before = [e for t, s, e in events if s == other and t < a]
+    return bool(before) and before[-1] == "toe_off"
+
+
+def _last_before(events: list, side: str, kind: str, b: int) -> int:
+    return max(t for t, s, e in events if t <= b and s == side and e == kind)
 
 
 def _event_after(events: list, side: str, kind: str, a: int) -> int:
@@ -120,8 +136,9 @@ def _values(k: Kinematics, events: list, side: str, a: int, b: int, treadmill: b
     """The parameters of :data:`PARAMETERS` of the complete cycle a -> b of ``side``."""
     f, o = SIDES.index(side), 1 - SIDES.index(side)
     other = SIDES[o]
-    to_o, hs_o = _event_after(events, other, "toe_off", a), _event_after(events, other, "heel_strike", a)
-    to_s = _event_after(events, side, "toe_off", to_o)
+    hs_o = _event_after(events, other, "heel_strike", a + 1)
+    to_o = _last_before(events, other, "toe_off", hs_o)
+    to_s = _event_after(events, side, "toe_off", a + 1)
     t = k.times
     if treadmill and np.linalg.norm(k.flat(k.ground_velocity)) > 0.1:
         d = _unit(-k.flat(k.ground_velocity))
@@ -130,9 +147,10 @@ def _values(k: Kinematics, events: list, side: str, a: int, b: int, treadmill: b
     else:
         d = _unit(k.flat(k.pelvis[b] - k.pelvis[a]))
     lat = np.cross(k.up, d)
-    step_len = float((k.heels[b, f] - k.heels[b, o]) @ d)
-    other_step = float((k.heels[hs_o, o] - k.heels[hs_o, f]) @ d)
-    stride_len = step_len + other_step if treadmill else float((k.heels[b, f] - k.heels[a, f]) @ d)
+    g = k.flat(k.ground_velocity) if treadmill else np.zeros(3)  # footprints move with a belt
+    step = k.heels[b, f] - (k.heels[hs_o, o] + g * (t[b] - t[hs_o]))
+    stride_len = float((k.heels[b, f] - (k.heels[a, f] + g * (t[b] - t[a]))) @ d)
+    step_len = float(step @ d)
     stride = t[b] - t[a]
     stance = 100 * (t[to_s] - t[a]) / stride
     return {
@@ -142,7 +160,7 @@ def _values(k: Kinematics, events: list, side: str, a: int, b: int, treadmill: b
         "step_time": t[b] - t[hs_o],
         "stride_length": stride_len,
         "step_length": step_len,
-        "step_width": abs(float((k.heels[b, f] - k.heels[b, o]) @ lat)),
+        "step_width": abs(float(step @ lat)),
         "stance": stance,
         "swing": 100 - stance,
         "double_support": 100 * (max(0.0, t[to_o] - t[a]) + max(0.0, t[to_s] - t[hs_o])) / stride,
@@ -170,14 +188,35 @@ def find_cycles(k: Kinematics, events: list, treadmill: bool) -> list[Cycle]:
     return sorted(out, key=lambda c: (c.start, c.side))
 
 
-def summarise(cycles: list[Cycle]) -> list[dict]:
+def trial_rates(k: Kinematics, events: list, cycles: list[Cycle], treadmill: bool) -> dict:
+    """{"cadence": steps/min, "gait_speed": m/s} of the trial over the span of the included cycles: the heel strikes
+    in it (both feet) per minute, and the pelvis's advance along the floor over it (overground) or the included
+    cycles' mean (treadmill); {} without an included cycle."""
+    inc = [c for c in cycles if c.included]
+    if not inc:
+        return {}
+    a, b = min(c.start for c in inc), max(c.end for c in inc)
+    strikes = [t for t, _, e in events if e == "heel_strike" and a <= t <= b]
+    span = k.times[b] - k.times[a]
+    out = {"cadence": 60.0 * (len(strikes) - 1) / span}
+    if treadmill:
+        out["gait_speed"] = float(np.mean([c.values["gait_speed"] for c in inc]))
+    else:
+        out["gait_speed"] = float(np.linalg.norm(k.flat(k.pelvis[b] - k.pelvis[a])) / span)
+    return out
+
+
+def summarise(cycles: list[Cycle], rates: dict | None = None) -> list[dict]:
     """Rows of parameters.csv: {parameter, side (left | right | both), mean, sd, n, unit} over the included cycles,
-    then the symmetry indices (side "both", unit "%"). mean and sd are NaN without cycles (sd with one)."""
+    then the symmetry indices (side "both", unit "%"). mean and sd are NaN without cycles (sd with one). rates:
+    :func:`trial_rates`, the side "both" values of cadence and gait speed (their sd is then the cycles')."""
     rows = []
     for name, unit in PARAMETERS:
         for side in (*SIDES, "both"):
             v = np.array([c.values[name] for c in cycles if c.included and side in (c.side, "both")])
             rows.append(_row(name, side, v, unit))
+            if side == "both" and rates and name in rates:
+                rows[-1]["mean"] = rates[name]
     means = {(r["parameter"], r["side"]): r["mean"] for r in rows}
     for name in SYMMETRY:
         left, right = means[(name, "left")], means[(name, "right")]

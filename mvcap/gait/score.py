@@ -1,7 +1,7 @@
 """A gait analysis against a synthetic walk's truth (``mvcap synth --motion walk``: gt_gait.npz, gt_events.csv,
 gt_smpl.npz), for ``mvcap eval``.
 
-* events: each true event is paired with the run's nearest event of the same foot and kind within
+* events: each true event inside the run's timeline (after its first frame, before its last) is paired with the run's nearest event of the same foot and kind within
   :data:`MATCH_S`; errors are run minus truth in frames of the run (signed; the median and 95th percentile of their
   absolute values are reported), unpaired ones are counted as missed (truth) or extra (run);
 * parameters: the truth's are the same definitions (:mod:`mvcap.gait.cycles`) on the true contact points, true
@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from mvcap.errors import MvcapInputError
-from mvcap.gait.cycles import PARAMETERS, Kinematics, find_cycles, summarise
+from mvcap.gait.cycles import PARAMETERS, Kinematics, find_cycles, summarise, trial_rates
 
 #: a run's event further than this from a true one (seconds) is not its estimate
 MATCH_S = 0.15
@@ -84,7 +84,8 @@ def true_parameters(gt_gait: dict, gt_smpl, true_events: list) -> list[dict]:
         np.asarray(gt_gait["up"]),
         np.zeros(3),
     )
-    return summarise(find_cycles(kin, true_events, treadmill=False))
+    cycles = find_cycles(kin, true_events, treadmill=False)
+    return summarise(cycles, trial_rates(kin, true_events, cycles, treadmill=False))
 
 
 def score_parameters(pred_rows: list[dict], true_rows: list[dict]) -> dict:
@@ -149,8 +150,9 @@ def score_gait(analysis, points: np.ndarray, fps: float, folder: Path) -> dict:
     idx = np.rint((analysis.times - true_times[0]) * fps).astype(int)
     paired = (idx >= 0) & (idx < len(true_times))
     paired[paired] &= np.abs(true_times[idx[paired]] - analysis.times[paired]) <= 0.5 / fps
+    seen = [e for e in truth if analysis.times[0] < e[0] < analysis.times[-1]]  # the run's timeline can show them
     return {
-        "events": score_events(pred, truth, fps),
+        "events": score_events(pred, seen, fps),
         "parameters": score_parameters(analysis.rows, true_parameters(gt, gt_smpl, true_frames)),
         "feet_on_floor": feet_on_floor(
             points[paired], analysis.times[paired], gt["contact"][idx[paired]], gt["up"], fps

@@ -8,12 +8,13 @@ a cycle after the left, the arms and trunk as :func:`mvcap.synth.motions.gait_po
 it is *moved by the feet*:
 
 * forward: each frame the root advances by as much as the stance foot's contact point (heel, then forefoot: the
-  lower of the two, :mod:`mvcap.body.feet`) would slide back, so the stance foot stays put; the stance foot is the
+  lower of the two, :mod:`mvcap.body.feet`) would slide back (and sideways), so the stance foot stays put; the stance foot is the
   lower foot, so the weight passes from one foot to the other at the heel strike (double support is short: the
   textbook angles do not close the chain of both legs on the floor, and the trailing foot would slide);
 * up: the lowest contact point of either foot is on the floor (y = 0 in the model frame, z = 0 in the world).
 
-The walking speed is then the hip amplitude's: the hip, knee and ankle curves are scaled about their means until
+The hips are adducted so that the heels are :data:`STEP_WIDTH_M` apart (the default body stands with its feet
+about 37 cm apart). The walking speed is then the hip amplitude's: the hip, knee and ankle curves are scaled about their means until
 the step length is ``speed / cadence`` (a few fixed-point iterations). The capture's truth is its feet against
 its floor (z = 0, +z up): a contact point touches where it is within :data:`CONTACT_HEIGHT_M` of the floor, a
 foot where either of its points does; heel strike is a foot's first frame of contact, toe off its first frame
@@ -34,8 +35,8 @@ from mvcap.synth.motions import J, gait_pose
 
 #: a true contact: a contact point within this height of the floor (metres)
 CONTACT_HEIGHT_M = 0.01
-#: the walk's defaults: metres per second and steps per minute
-SPEED_M_S, CADENCE_STEPS_MIN = 1.0, 105.0
+#: the walk's defaults: metres per second and steps per minute; the heels' distance across the walk (m)
+SPEED_M_S, CADENCE_STEPS_MIN, STEP_WIDTH_M = 1.0, 105.0, 0.12
 
 
 # (percent of the gait cycle, degrees) of normal walking, heel strike at 0 %
@@ -62,11 +63,12 @@ def _fourier(knots, harmonics: int = 5):
 _CURVES = {"hip": _fourier(_HIP_FLEXION), "knee": _fourier(_KNEE_FLEXION), "ankle": _fourier(_ANKLE_DORSIFLEXION)}
 
 
-def walk_pose(phase, scale: float = 1.0) -> np.ndarray:
+def walk_pose(phase, scale: float = 1.0, adduction: float = 0.0) -> np.ndarray:
     """(..., 23, 3) axis-angle body pose of walking at ``phase`` (cycles, the left heel strike at 0): the leg
     curves of the module docstring scaled by ``scale`` about their means (a longer or shorter step), the right
-    leg half a cycle later; arms and trunk of :func:`mvcap.synth.motions.gait_pose` (opposite to the legs).
-    SMPL's axes: hip flexion -x, knee flexion +x, ankle dorsiflexion -x."""
+    leg half a cycle later, both hips adducted by ``adduction`` (rad; the ankles turned back by as much, soles
+    flat); arms and trunk of :func:`mvcap.synth.motions.gait_pose` (opposite to the legs). SMPL's axes: hip
+    flexion -x, knee flexion +x, ankle dorsiflexion -x, left hip adduction -z (the right's mirrored)."""
     ph = np.asarray(phase, np.float64)
     p = gait_pose(ph + 0.35)  # its left hip flexes most at 0.25: ours at about 0.9
     grid = np.linspace(0, 1, 200, endpoint=False)
@@ -76,7 +78,22 @@ def walk_pose(phase, scale: float = 1.0) -> np.ndarray:
             mean = curve(grid).mean()
             p[..., J[f"{side}_{joint}"], :] = 0.0
             p[..., J[f"{side}_{joint}"], 0] = sign * (mean + scale * (curve(ph - shift) - mean))
+        mirror = 1.0 if side == "left" else -1.0
+        p[..., J[f"{side}_hip"], 2] = -mirror * adduction
+        p[..., J[f"{side}_ankle"], 2] = mirror * adduction
     return p
+
+
+def hip_adduction(model, betas: np.ndarray, step_width: float = STEP_WIDTH_M) -> float:
+    """The hip adduction (rad, both sides) that puts the heels ``step_width`` m apart in the rest pose of the body
+    of shape ``betas``: a rotation of the leg about the hip joint in the frontal plane."""
+    rest = model.rest_vertices(np.asarray(betas)[None])[0].double().cpu().numpy()
+    hip = model.rest_joints(np.asarray(betas)[None])[0, J["left_hip"] + 1].double().cpu().numpy()
+    heel = rest[contact_vertices(model)[0]]
+    dx, dy = heel[0] - hip[0], heel[1] - hip[1]  # the left leg: +x out, -y down
+    a = np.linspace(0.0, 0.4, 801)
+    x = hip[0] + dx * np.cos(a) + dy * np.sin(a)
+    return float(a[np.argmin(np.abs(x - step_width / 2))])
 
 
 def _foot_locked_root(points: np.ndarray) -> np.ndarray:
@@ -88,10 +105,10 @@ def _foot_locked_root(points: np.ndarray) -> np.ndarray:
     foot = np.argmin(feet[..., 1].min(2), 1)
     which = np.argmin(feet[np.arange(T), foot, :, 1], 1)
     k = 2 * foot + which
-    dz = np.zeros(T)
-    dz[1:] = points[np.arange(1, T), k[1:], 2] - points[np.arange(T - 1), k[1:], 2]  # that point's move, root fixed
-    root = np.zeros((T, 3))
-    root[:, 2] = -np.cumsum(dz)
+    move = np.zeros((T, 3))
+    move[1:] = points[np.arange(1, T), k[1:]] - points[np.arange(T - 1), k[1:]]  # that point's move, root fixed
+    root = -np.cumsum(move, 0)
+    root[:, 0] -= root[0, 0]
     root[:, 1] = -points[..., 1].min(1)
     return root
 
@@ -105,13 +122,13 @@ def walk(model, betas: np.ndarray, T: int, fps: float, speed: float = SPEED_M_S,
     step = speed / (cadence / 60.0)  # metres
     probe_T = int(np.ceil(fps * 120.0 / cadence)) + 1  # one cycle, to find the scale
     probe_phase = phase[:probe_T] if T >= probe_T else cadence / 120.0 * np.arange(probe_T) / fps
-    scale = 1.0
+    scale, adduction = 1.0, hip_adduction(model, betas)
     for _ in range(4):
-        pts = _posed_points(model, walk_pose(probe_phase, scale), betas, idx)
+        pts = _posed_points(model, walk_pose(probe_phase, scale, adduction), betas, idx)
         root = _foot_locked_root(pts)
         got = (root[-1, 2] - root[0, 2]) / (probe_phase[-1] - probe_phase[0]) / 2.0  # metres per step
         scale *= step / max(got, 1e-3)
-    body_pose = walk_pose(phase, scale)
+    body_pose = walk_pose(phase, scale, adduction)
     root = _foot_locked_root(_posed_points(model, body_pose, betas, idx))
     return np.zeros((T, 3)), body_pose, root
 
