@@ -37,6 +37,10 @@ def gait(given: GaitOptions) -> None:
         RunDir.open(given.run).require_one_person("mvcap gait")
     analysis, folder = analyse_run(given.run, given.body_model)
     out = write_gait(analysis, folder)
+    if (folder / "run.json").is_file() and (folder / "report.html").is_file():
+        from mvcap.report.html import add_opensim_to_report  # rewrites the report with its OpenSim and gait sections
+
+        log(f"report: added the gait section to {add_opensim_to_report(folder)}")
     for note in analysis.notes:
         log(f"note: {note}")
     included = sum(c.included for c in analysis.cycles)

@@ -216,9 +216,11 @@ def cycles_arrays(analysis: GaitAnalysis) -> dict:
     return {**out, **{f"angle_{k}": v for k, v in analysis.curves.items()}}
 
 
-def summary(analysis: GaitAnalysis) -> dict:
+def summary(analysis: GaitAnalysis, smpl_sha256: str | None = None) -> dict:
+    """summary.json's object; ``smpl_sha256``: of the smpl.npz analysed (the report shows gait/ only for that fit)."""
     included = [c for c in analysis.cycles if c.included]
     return {
+        "smpl_sha256": smpl_sha256,
         "trial": analysis.trial,
         "floor": analysis.floor.to_dict(),
         "ground_velocity_m_s": [float(v) for v in analysis.contacts.ground_velocity],
@@ -230,16 +232,21 @@ def summary(analysis: GaitAnalysis) -> dict:
 
 
 def write_gait(analysis: GaitAnalysis, folder: Path) -> Path:
-    """Write ``folder``/gait/ (the module docstring's files) by a new folder swapped in; returns its path."""
-    from mvcap.io.atomic import replace_dir
-    from mvcap.io.atomic import atomic_write_json
+    """Write ``folder``/gait/ (the module docstring's files) by a new folder swapped in; returns its path. summary.json
+    records the sha256 of ``folder``/smpl.npz when there is one (a run folder)."""
+    import os
+
+    from mvcap.io.atomic import atomic_write_json, replace_dir
+    from mvcap.io.rundir import sha256_file
 
     folder = Path(folder)
+    smpl = folder / "smpl.npz"
     final = folder / GAIT_DIR
     work = Path(tempfile.mkdtemp(prefix=f".{GAIT_DIR}.", dir=folder))
+    os.chmod(work, 0o755)  # mkdtemp's 0700 would stay on gait/
     (work / "events.csv").write_text(events_csv(analysis), encoding="utf-8")
     (work / "parameters.csv").write_text(parameters_csv(analysis), encoding="utf-8")
     np.savez_compressed(work / "cycles.npz", **cycles_arrays(analysis))
-    atomic_write_json(work / "summary.json", summary(analysis))
+    atomic_write_json(work / "summary.json", summary(analysis, sha256_file(smpl) if smpl.is_file() else None))
     replace_dir(work, final)
     return final

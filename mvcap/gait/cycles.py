@@ -108,18 +108,22 @@ def _heading_change_deg(k: Kinematics, a: int, b: int) -> float:
 
 
 def _complete(events: list, side: str, a: int, b: int) -> bool:
-    """Whether the cycle a -> b of ``side`` holds one heel strike of the other foot and, after the other's toe off,
-    one toe off of ``side`` (either order: a frame with both feet off the floor gives no double support, not a lost
-    cycle). The other's toe off is inside the cycle before its heel strike, or, after a flight, the last event of
-    that foot before a."""
+    """Whether the cycle a -> b of ``side`` holds one heel strike of the other foot and one toe off of ``side``
+    after the other's toe off. A frame with both feet off the floor (the synthetic walk's double support is short,
+    a frame's error can swap two events) gives no double support, not a lost cycle: the other's toe off may then
+    be its last event before a, and its next toe off may come before b, after ``side``'s."""
     other = "right" if side == "left" else "left"
     inside = [(t, s, e) for t, s, e in events if a < t < b or (t == a and s == other and e == "toe_off")]
     hs_o = [t for t, s, e in inside if s == other and e == "heel_strike"]
-    to_o = [t for t, s, e in inside if s == other and e == "toe_off"]
-    if len(hs_o) != 1 or [e for _, s, e in inside if s == side] != ["toe_off"] or len(to_o) > 1:
+    to_s = [t for t, s, e in inside if s == side]
+    if len(hs_o) != 1 or len(to_s) != 1 or [e for t, s, e in inside if s == side] != ["toe_off"]:
         return False
-    if to_o:
-        return to_o[0] <= hs_o[0]
+    early = [t for t, s, e in inside if s == other and e == "toe_off" and t <= hs_o[0]]
+    late = [t for t, s, e in inside if s == other and e == "toe_off" and t > hs_o[0]]
+    if len(early) > 1 or len(late) > 1 or (late and late[0] < to_s[0]):
+        return False
+    if early:
+        return True
     before = [e for t, s, e in events if s == other and t < a]
     return bool(before) and before[-1] == "toe_off"
 

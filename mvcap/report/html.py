@@ -381,6 +381,7 @@ def write_report(run_path, warnings: list[str]) -> tuple[str, str]:
     from mvcap.detect.store import load_detections
     from mvcap.export.smpl_npz import load_smpl_npz
     from mvcap.io.atomic import atomic_write_json, atomic_write_text
+    from mvcap.report.gait import gait_section
 
     run = Path(run_path)
     result = load_smpl_npz(run / "smpl.npz")
@@ -391,7 +392,8 @@ def write_report(run_path, warnings: list[str]) -> tuple[str, str]:
     q = quality(table, detections, tri, result, warnings, _stature(manifest, result), _fit_record(manifest))
     atomic_write_json(run / "quality.json", q)
     opensim = opensim_section(run / "opensim", run / "smpl.npz", true_angles(manifest))
-    atomic_write_text(run / "report.html", report_html(q, table, detections, result, opensim))
+    gait = gait_section(run)  # "" until mvcap gait has written RUN/gait/
+    atomic_write_text(run / "report.html", report_html(q, table, detections, result, opensim + gait))
     return str(run / "quality.json"), str(run / "report.html")
 
 

@@ -180,3 +180,44 @@ def test_write_gait_replaces_the_folder_whole(tmp_path, body_model, walking):
         "summary.json",
     ]
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".gait")]
+
+
+def test_the_report_shows_gait_with_units_only_for_the_fit_it_was_made_from(tmp_path, body_model, walking):
+    from mvcap.export.smpl_npz import load_smpl_npz
+    from mvcap.report.gait import gait_section
+
+    assert gait_section(tmp_path) == ""  # no gait/: no section (a run that is not a walk, or mvcap gait not run)
+    smpl = _truth_npz(tmp_path, body_model, walking[0], "smpl.npz")
+    write_gait(analyse_result(load_smpl_npz(smpl), body_model), tmp_path)
+    html = gait_section(tmp_path)
+    assert "<h2>Gait</h2>" in html and "overground walk" in html
+    assert "steps/min" in html and "m/s" in html and "% cycle" in html and " ± " in html
+    assert html.count("<svg") == 3 and "% of the gait cycle" in html
+    smpl.write_bytes(smpl.read_bytes() + b"\0")  # another fit
+    assert "from an earlier fit" in gait_section(tmp_path)
+
+
+@pytest.mark.slow
+def test_a_synthetic_walk_through_run_gait_and_eval(tmp_path, capsys):
+    """mvcap synth --motion walk (4 cameras, 60 fps, 320x240, 2.5 s at 120 steps/min: five steps), mvcap run with the
+    bundled detector, mvcap gait (events, parameters, cycles; the report's gait section) and mvcap eval's gait
+    scores against the truth."""
+    import json
+
+    cap, run = tmp_path / "cap", tmp_path / "run"
+    args = ["synth", cap, "--motion", "walk", "--seconds", "2.5", "--fps", "60", "--size", "320x240", "--cadence"]
+    code, _, err = run_cli([*args, "120", "--no-gt-angles", "--seed", "1"], capsys)
+    assert code == 0, err
+    assert (cap / "gt_gait.npz").is_file() and len((cap / "gt_events.csv").read_text().splitlines()) > 8
+    code, _, err = run_cli(["run", *sorted(cap.glob("cam*.mp4")), "--calib", cap / "rig.yaml", "-o", run], capsys)
+    assert code == 0, err
+    code, _, err = run_cli(["gait", run], capsys)
+    assert code == 0, err
+    assert {p.name for p in (run / "gait").iterdir()} >= {"events.csv", "parameters.csv", "cycles.npz"}
+    assert "<h2>Gait</h2>" in (run / "report.html").read_text()
+    code, out, err = run_cli(["eval", run, cap / "gt_smpl.npz", "--json"], capsys)
+    assert code == 0, err
+    gait = json.loads(out)["gait"]
+    assert gait["events"]["heel_strike"]["paired"] >= 3 and gait["events"]["heel_strike"]["median_abs_frames"] <= 3
+    assert abs(gait["parameters"]["stride_length"]["error"]) < 0.05
+    assert abs(gait["parameters"]["cadence"]["error"]) < 6
