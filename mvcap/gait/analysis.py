@@ -13,7 +13,8 @@ for the old one):
 * ``summary.json``: the trial (overground / treadmill), the floor, the angle source, counts and notes (the cycles
   left out and why).
 
-A trial that is not a walk (fewer than :data:`MIN_STRIKES` heel strikes of a foot, or no complete cycle) raises
+A trial that is not a walk (fewer than :data:`MIN_STRIKES` heel strikes of a foot, or no complete cycle of straight
+walking: every cycle is partial, a turn or over frames without a fit) raises
 :class:`NotAWalk` (a :class:`~mvcap.errors.MvcapInputError`: exit 2) and writes nothing: no invented numbers.
 """
 
@@ -103,8 +104,12 @@ def gait_from_points(
     )
     treadmill = kin.pelvis_speed() < TREADMILL_MAX_M_S
     cycles = find_cycles(kin, found, treadmill)
-    if not any(c.values for c in cycles):
-        raise NotAWalk(f"not a walk: {len(found)} gait events but no complete cycle; no gait parameters written")
+    if not any(c.included for c in cycles):
+        why = "; ".join(f"{c.side} {c.start}-{c.end}: {c.reason}" for c in cycles) or "none complete"
+        raise NotAWalk(
+            f"not a walk to measure: {len(found)} gait events, no cycle of straight walking ({why}); "
+            "no gait parameters written"
+        )
     rows = summarise(cycles, trial_rates(kin, found, cycles, treadmill))
     return floor, contacts, found, treadmill, cycles, rows
 
