@@ -29,9 +29,11 @@ EVENTS = ("heel_strike", "toe_off")
 
 @dataclass(frozen=True)
 class ContactSettings:
-    """Thresholds of the module docstring: metres, metres per second, seconds."""
+    """Thresholds of the module docstring: metres, metres per second, seconds. Chosen on five synthetic walks
+    (``mvcap synth --motion walk``, seeds 1-5, fitted by ``mvcap run``) from a grid of 60: heights 0.8-2 cm,
+    bands 0.5-1 cm, speeds 0.3-1 m/s, smoothing 67-100 ms (bench/RESULTS.md, issue 30)."""
 
-    height_on_m: float = 0.015
+    height_on_m: float = 0.01
     height_off_m: float = 0.02
     speed_on_m_s: float = 0.5
     smooth_s: float = 0.1

@@ -20,9 +20,9 @@ across it:
 * stance: HS_S -> TO_S in % of the stride, swing 100 - stance, double support: (HS_S -> TO_O) + (HS_O -> TO_S),
   each at least 0;
 * symmetry index of a parameter: 100 (L - R) / ((L + R) / 2) from the sides' means (0: symmetric);
-* over both sides (side "both"), cadence and gait speed are the trial's (:func:`trial_rates`): the heel strikes
-  counted from the first to the last, and the pelvis's advance over that time (overground); a frame's error at
-  either end then weighs one part in the whole span rather than one in a step.
+* over both sides (side "both"), cadence and gait speed are the trial's (:func:`trial_rates`): from the heel
+  strikes' times over the included cycles (a straight-line fit against their count), and the pelvis's advance over
+  that time (overground); an event's error then weighs one part in the whole span rather than one in a step.
 
 The trial is a treadmill trial when the pelvis advances at under :data:`TREADMILL_MAX_M_S` on average; then ``d``
 is against the belt's velocity (the ground velocity of :mod:`mvcap.gait.contacts`), else the pelvis's displacement
@@ -193,16 +193,18 @@ def find_cycles(k: Kinematics, events: list, treadmill: bool) -> list[Cycle]:
 
 
 def trial_rates(k: Kinematics, events: list, cycles: list[Cycle], treadmill: bool) -> dict:
-    """{"cadence": steps/min, "gait_speed": m/s} of the trial over the span of the included cycles: the heel strikes
-    in it (both feet) per minute, and the pelvis's advance along the floor over it (overground) or the included
-    cycles' mean (treadmill); {} without an included cycle."""
+    """{"cadence": steps/min, "gait_speed": m/s} of the trial over the span of the included cycles: 60 over the
+    least-squares step time of the heel strikes in it (both feet; their times against their count), and the
+    pelvis's advance along the floor over it (overground) or the included cycles' mean (treadmill); {} without an
+    included cycle."""
     inc = [c for c in cycles if c.included]
     if not inc:
         return {}
     a, b = min(c.start for c in inc), max(c.end for c in inc)
     strikes = [t for t, _, e in events if e == "heel_strike" and a <= t <= b]
     span = k.times[b] - k.times[a]
-    out = {"cadence": 60.0 * (len(strikes) - 1) / span}
+    slope = np.polyfit(np.arange(len(strikes)), k.times[strikes], 1)[0]  # seconds per step, every strike weighing
+    out = {"cadence": 60.0 / slope}
     if treadmill:
         out["gait_speed"] = float(np.mean([c.values["gait_speed"] for c in inc]))
     else:

@@ -199,13 +199,13 @@ def test_the_report_shows_gait_with_units_only_for_the_fit_it_was_made_from(tmp_
 
 @pytest.mark.slow
 def test_a_synthetic_walk_through_run_gait_and_eval(tmp_path, capsys):
-    """mvcap synth --motion walk (4 cameras, 60 fps, 320x240, 2.5 s at 120 steps/min: five steps), mvcap run with the
+    """mvcap synth --motion walk (4 cameras, 60 fps, 400x240, 3 s at 120 steps/min: six steps), mvcap run with the
     bundled detector, mvcap gait (events, parameters, cycles; the report's gait section) and mvcap eval's gait
     scores against the truth."""
     import json
 
     cap, run = tmp_path / "cap", tmp_path / "run"
-    args = ["synth", cap, "--motion", "walk", "--seconds", "2.5", "--fps", "60", "--size", "320x240", "--cadence"]
+    args = ["synth", cap, "--motion", "walk", "--seconds", "3", "--fps", "60", "--size", "400x240", "--cadence"]
     code, _, err = run_cli([*args, "120", "--no-gt-angles", "--seed", "1"], capsys)
     assert code == 0, err
     assert (cap / "gt_gait.npz").is_file() and len((cap / "gt_events.csv").read_text().splitlines()) > 8
