@@ -66,8 +66,8 @@ def _meaning(p) -> tuple:
 
 def test_every_command_is_walked():
     paths = {path for path, _ in _commands()}
-    assert {"run", "export", "opensim", "synth", "validate", "render", "calib refine", "body show"} <= paths
-    assert len(paths) == 21
+    assert {"run", "export", "opensim", "synth", "validate", "render", "calib refine", "body show", "gait"} <= paths
+    assert len(paths) == 22
 
 
 def test_every_option_name_has_one_meaning():
@@ -85,13 +85,14 @@ def test_every_option_name_has_one_meaning():
 
 
 def test_the_json_units_checks_and_body_model_flags_come_from_options_py():
-    """16 of 21 commands defined their own --json; now every command's comes from opt.as_json (and likewise)."""
+    """16 of 21 commands defined their own --json; now every command's (22 with mvcap gait) comes from opt.as_json (and
+    likewise)."""
     shared = {"--json": "as_json", "--units": "units", "--calib-checks": "calib_checks", "--body-model": "body_model"}
     by_name = _options()
     for name, factory in shared.items():
         for path, _, made_by in by_name[name]:
             assert made_by == factory, f"{path}: {name}"
-    assert len(by_name["--json"]) == 21
+    assert len(by_name["--json"]) == 22
 
 
 def test_the_renamed_flag_table_agrees_with_the_commands():
