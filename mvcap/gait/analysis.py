@@ -10,8 +10,8 @@ for the old one):
   comment lines, so a spreadsheet opens it as it is;
 * ``cycles.npz``: every cycle (side, heel-strike frames, included, reason, its parameters), the per-frame contacts
   and the floor, and the angle curves of :func:`mvcap.gait.curves.cycle_curves` with ``percent`` (101,);
-* ``summary.json``: the trial (overground / treadmill), the floor, the angle source, counts and notes (the cycles
-  left out and why).
+* ``summary.json``: the trial (overground / treadmill), the floor, the feet on it in stance
+  (:meth:`GaitAnalysis.feet_on_floor`), the angle source, counts and notes (the cycles left out and why).
 
 A trial that is not a walk (fewer than :data:`MIN_STRIKES` heel strikes of a foot, or no complete cycle of straight
 walking: every cycle is partial, a turn or over frames without a fit) raises
@@ -61,6 +61,19 @@ class GaitAnalysis:
     @property
     def trial(self) -> str:
         return "treadmill" if self.treadmill else "overground"
+
+    def feet_on_floor(self) -> dict:
+        """Over the contact points' frames of contact: the median of |height| above the estimated floor (m) and of
+        the slide along it relative to the ground (m/s; a still stance foot has 0), and how many point-frames."""
+        c = self.contacts
+        on = c.points & np.isfinite(c.height_m)
+        if not on.any():
+            return {"height_median_m": None, "slide_median_m_s": None, "samples": 0}
+        return {
+            "height_median_m": float(np.median(np.abs(c.height_m[on]))),
+            "slide_median_m_s": float(np.median(c.slide_m_s[on])),
+            "samples": int(on.sum()),
+        }
 
 
 def up_vector(up_axis: str, joints: np.ndarray) -> np.ndarray:
@@ -230,6 +243,7 @@ def summary(analysis: GaitAnalysis, smpl_sha256: str | None = None) -> dict:
         "floor": analysis.floor.to_dict(),
         "ground_velocity_m_s": [float(v) for v in analysis.contacts.ground_velocity],
         "angle_source": analysis.angle_source,
+        "feet_on_floor": analysis.feet_on_floor(),
         "events": len(analysis.events),
         "cycles": {"found": len(analysis.cycles), "included": len(included)},
         "notes": analysis.notes,

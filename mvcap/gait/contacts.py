@@ -43,14 +43,16 @@ class ContactSettings:
 @dataclass(frozen=True, eq=False)
 class Contacts:
     """points: (T, 4) bool contact of each contact point; feet: (T, 2) bool, left and right; height_m: (T, 4) metres
-    above the floor; speed_m_s: (T, 4) relative to the ground; ground_velocity: (3,) m/s world (the belt's on a
-    treadmill, about 0 overground)."""
+    above the floor; speed_m_s: (T, 4) relative to the ground (smoothed, :func:`velocities`); ground_velocity: (3,)
+    m/s world (the belt's on a treadmill, about 0 overground); slide_m_s: (T, 4) speed along the floor relative to
+    the ground from plain central differences (no smoothing to spread a swing's speed into the stance frames)."""
 
     points: np.ndarray
     feet: np.ndarray
     height_m: np.ndarray
     speed_m_s: np.ndarray
     ground_velocity: np.ndarray
+    slide_m_s: np.ndarray
 
 
 def velocities(points: np.ndarray, fps: float, smooth_s: float) -> np.ndarray:
@@ -115,7 +117,10 @@ def detect_contacts(points: np.ndarray, floor, fps: float, settings: ContactSett
         contact[:, k] = _hysteresis(on, off)
     min_frames = max(1, int(round(settings.min_phase_s * fps)))
     feet = np.stack([merge_short(contact[:, 2 * f : 2 * f + 2].any(1), min_frames) for f in (0, 1)], 1)
-    return Contacts(contact, feet, np.where(ok, height, np.nan), np.where(ok, speed, np.nan), ground)
+    raw = np.gradient(filled, axis=0) * fps - ground
+    slide = np.linalg.norm(raw - (raw @ floor.up)[..., None] * floor.up, axis=-1)
+    nan = lambda a: np.where(ok, a, np.nan)  # noqa: E731
+    return Contacts(contact, feet, nan(height), nan(speed), ground, nan(slide))
 
 
 def events(feet: np.ndarray) -> list[tuple[int, str, str]]:

@@ -107,14 +107,13 @@ def score_parameters(pred_rows: list[dict], true_rows: list[dict]) -> dict:
 
 
 def feet_on_floor(points: np.ndarray, times: np.ndarray, contact: np.ndarray, up: np.ndarray, fps: float) -> dict:
-    """Median |height| (m) above the floor {up . x = 0} and median speed along it (m/s) of the (T, 4, 3) fitted
-    contact points over the frames (T, 4) ``contact`` says they touch (NaN points left out)."""
-    from mvcap.gait.contacts import velocities
-
+    """Median |height| (m) above the floor {up . x = 0} and median speed along it (m/s, central differences) of the
+    (T, 4, 3) fitted contact points over the frames (T, 4) ``contact`` says they touch (NaN points left out; the
+    frames are consecutive ones of the run)."""
     pts = np.asarray(points, np.float64)
     ok = np.isfinite(pts).all(2) & np.asarray(contact, bool)
     filled = np.where(np.isfinite(pts), pts, 0.0)
-    vel = velocities(filled, fps, 0.1)
+    vel = np.gradient(filled, axis=0) * fps  # plain central differences, as Contacts.slide_m_s
     flat = vel - (vel @ up)[..., None] * up
     if not ok.any():
         return {"height_median_m": None, "slide_median_m_s": None, "samples": 0}

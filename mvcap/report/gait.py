@@ -77,11 +77,18 @@ def gait_section(run: str | Path) -> str:
         rows = list(csv.DictReader(fh))
     notes = "".join(f"<li>{escape(n)}</li>" for n in summary.get("notes", [])) or "<li>none</li>"
     cycles = summary.get("cycles", {})
+    feet = summary.get("feet_on_floor") or {}
+    stance = (
+        f" In stance the contact points are {100 * feet['height_median_m']:.1f} cm from the floor and slide at "
+        f"{100 * feet['slide_median_m_s']:.1f} cm/s (medians)."
+        if feet.get("samples")
+        else ""
+    )
     return (
         f"<h2>Gait</h2><p>{escape(summary['trial'])} walk: {summary['events']} gait events, "
         f"{cycles.get('included', 0)} of {cycles.get('found', 0)} cycles in the averages (mean ± SD over them; "
         "cadence and gait speed over both sides are the trial's); files in gait/ (events.csv, parameters.csv, "
-        f"cycles.npz); joint angles: {escape(summary['angle_source'])}.</p>"
+        f"cycles.npz); joint angles: {escape(summary['angle_source'])}.{stance}</p>"
         + _table(rows)
         + f"<p>Notes:</p><ul>{notes}</ul>"
         + "".join(_plots(d / "cycles.npz"))

@@ -193,6 +193,7 @@ def test_the_report_shows_gait_with_units_only_for_the_fit_it_was_made_from(tmp_
     assert "<h2>Gait</h2>" in html and "overground walk" in html
     assert "steps/min" in html and "m/s" in html and "% cycle" in html and " ± " in html
     assert html.count("<svg") == 3 and "% of the gait cycle" in html
+    assert "In stance the contact points are 0.0 cm from the floor and slide at 0.0 cm/s" in html  # the true feet
     smpl.write_bytes(smpl.read_bytes() + b"\0")  # another fit
     assert "from an earlier fit" in gait_section(tmp_path)
 
