@@ -24,9 +24,10 @@ CURVES = (
 
 
 def _cell(row: dict | None) -> str:
+    """A parameters.csv row's "mean ± SD" (3 and 2 significant digits), "" without a value."""
     if row is None or not row["mean"]:
         return ""
-    return escape(row["mean"] + (f" ± {row['sd']}" if row["sd"] else ""))
+    return escape(f"{float(row['mean']):.3g}" + (f" ± {float(row['sd']):.2g}" if row["sd"] else ""))
 
 
 def _table(rows: list[dict]) -> str:
