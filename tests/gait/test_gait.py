@@ -222,3 +222,29 @@ def test_a_synthetic_walk_through_run_gait_and_eval(tmp_path, capsys):
     assert gait["events"]["heel_strike"]["paired"] >= 3 and gait["events"]["heel_strike"]["median_abs_frames"] <= 3
     assert abs(gait["parameters"]["stride_length"]["error"]) < 0.05
     assert abs(gait["parameters"]["cadence"]["error"]) < 6
+
+
+def test_the_curves_are_opensims_when_opensim_ran_on_this_fit_else_smpls(tmp_path, body_model, walking):
+    """RUN/opensim/joint_angles.mot (here a knee flexing 0-60 degrees once a second) is used when its summary.json
+    names this smpl.npz's sha256; of another fit, SMPL's own angles are."""
+    import json
+
+    from mvcap.export.smpl_npz import load_smpl_npz
+    from mvcap.io.rundir import sha256_file
+
+    smpl = _truth_npz(tmp_path, body_model, walking[0], "smpl.npz")
+    result = load_smpl_npz(smpl)
+    t = np.asarray(result.frame_times)
+    knee = 30 - 30 * np.cos(2 * np.pi * t)
+    (tmp_path / "opensim").mkdir()
+    rows = "\n".join(f"{a:.6f}\t{k:.6f}\t{k:.6f}" for a, k in zip(t, knee))
+    head = "joint_angles\nversion=1\nnRows={}\nnColumns=3\ninDegrees=yes\nendheader\ntime\tknee_angle_l\tknee_angle_r\n"
+    (tmp_path / "opensim" / "joint_angles.mot").write_text(head.format(len(t)) + rows + "\n")
+    summary = tmp_path / "opensim" / "summary.json"
+    summary.write_text(json.dumps({"smpl_sha256": sha256_file(smpl)}))
+    analysis = analyse_result(result, body_model, tmp_path, smpl)
+    assert analysis.angle_source == "opensim" and set(analysis.curves) >= {"left_knee_angle", "right_knee_angle_mean"}
+    assert np.nanmax(analysis.curves["left_knee_angle"]) <= 60 + 1e-6
+    summary.write_text(json.dumps({"smpl_sha256": "0" * 64}))  # made from another fit
+    analysis = analyse_result(result, body_model, tmp_path, smpl)
+    assert analysis.angle_source == "smpl" and "left_knee_flexion" in analysis.curves
