@@ -125,7 +125,7 @@ def _print_opensim(section: dict) -> None:
 def opensim_angles(pred: Path, gt: Path) -> dict:
     """eval's ``opensim`` section: the run's OpenSim angles (RUN/opensim/joint_angles.mot) against the true ones
     (gt_joint_angles.mot beside GT's smpl.npz, from ``mvcap synth``), or ``{"note": why not}`` when either is absent
-    or the angles are of an earlier fit (:func:`mvcap.report.html.opensim_is_stale`, as the report decides it)."""
+    or the angles are of an earlier fit (:func:`mvcap.opensim.folder.opensim_is_stale`, as the report decides it)."""
     from mvcap.opensim import GT_ANGLES
 
     truth = (gt if gt.is_dir() else gt.parent) / GT_ANGLES
@@ -137,7 +137,7 @@ def opensim_angles(pred: Path, gt: Path) -> dict:
     if not angles.is_file():
         return {"note": f"no OpenSim angles compared: {angles} is absent; run 'mvcap opensim' on the run first"}
     from mvcap.opensim.compare import compare_angle_files
-    from mvcap.report.html import opensim_is_stale
+    from mvcap.opensim.folder import opensim_is_stale
 
     if opensim_is_stale(angles.parent, _smpl_path(pred)):
         return {"note": f"no OpenSim angles compared: {angles} was made from an earlier fit; run 'mvcap opensim' again"}

@@ -8,14 +8,13 @@ curve of a cycle is that side's joint over that side's cycle (the left knee over
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 
 from mvcap.eval.angles import joint_angles
 from mvcap.export.mot import read_storage
-from mvcap.io.rundir import sha256_file
+from mvcap.opensim.folder import opensim_is_stale
 
 #: samples per normalised cycle (0, 1, ..., 100 %)
 SAMPLES = 101
@@ -36,11 +35,7 @@ def opensim_angles(run: Path, smpl_npz: Path) -> tuple[np.ndarray, dict] | None:
     from ``smpl_npz``; None otherwise."""
     folder = Path(run) / "opensim"
     mot = folder / "joint_angles.mot"
-    try:
-        made_from = json.loads((folder / "summary.json").read_text(encoding="utf-8")).get("smpl_sha256")
-    except (OSError, ValueError):
-        return None
-    if not mot.is_file() or made_from != sha256_file(smpl_npz):
+    if not mot.is_file() or opensim_is_stale(folder, smpl_npz):
         return None
     table = read_storage(mot)
     scale = 1.0 if table.in_degrees else 180.0 / np.pi

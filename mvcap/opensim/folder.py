@@ -1,5 +1,6 @@
 """The output folder of ``mvcap opensim``: which folders it may replace (only its own earlier outputs, or empty or new
-ones), and the finished work folder renamed into place with summary.json listing every file it holds."""
+ones), the finished work folder renamed into place with summary.json listing every file it holds, and whether a
+folder was made from a given fit (:func:`opensim_is_stale`: the report, eval and the gait analysis ask it)."""
 
 from __future__ import annotations
 
@@ -85,3 +86,16 @@ def move_into_place(work: Path, out: Path, run: Path, given: bool, summary: dict
     check_output_folder(out, run, given)  # again: it may have changed during IK
     replace_dir(work, out)
     return summary
+
+
+def opensim_is_stale(opensim_dir, smpl_npz) -> bool:
+    """Whether RUN/opensim/ was made from another fit than ``smpl_npz`` (its summary.json records the
+    sha256 of the smpl.npz it scaled the model to; a folder without that record counts as stale)."""
+    from mvcap.io.rundir import sha256_file
+
+    summary = Path(opensim_dir) / "summary.json"
+    try:
+        made_from = json.loads(summary.read_text(encoding="utf-8")).get("smpl_sha256")
+    except (OSError, ValueError):
+        return True
+    return made_from != sha256_file(smpl_npz)

@@ -25,6 +25,7 @@ from mvcap.fit.filters import jitter
 from mvcap.geometry.triangulation import Triangulation
 from mvcap.io.timeline import SyncTable
 from mvcap.opensim import GT_ANGLES
+from mvcap.opensim.folder import opensim_is_stale
 
 
 def _f(x) -> float | None:
@@ -107,21 +108,6 @@ def quality(
         "unseen": unseen,
         "warnings": list(warnings),
     }
-
-
-def opensim_is_stale(opensim_dir, smpl_npz) -> bool:
-    """Whether RUN/opensim/ was made from another fit than ``smpl_npz`` (its summary.json records the
-    sha256 of the smpl.npz it scaled the model to; a folder without that record counts as stale)."""
-    import json
-
-    from mvcap.io.rundir import sha256_file
-
-    summary = Path(opensim_dir) / "summary.json"
-    try:
-        made_from = json.loads(summary.read_text(encoding="utf-8")).get("smpl_sha256")
-    except (OSError, ValueError):
-        return True
-    return made_from != sha256_file(smpl_npz)
 
 
 def true_angles(manifest: dict) -> Path | None:

@@ -33,7 +33,8 @@ from mvcap.export.smpl_npz import load_smpl_npz
 from mvcap.geometry.triangulation import Triangulation, triangulate_sequence
 from mvcap.io.rundir import PEOPLE_DIR, PERSON_ALL, RunDir, key_of
 from mvcap.io.timeline import SyncTable
-from mvcap.report.html import opensim_is_stale, write_report
+from mvcap.opensim.folder import opensim_is_stale
+from mvcap.report.html import write_report
 from mvcap.run.config import RunConfig
 from mvcap.run.detect import detect_stage, import_stage
 from mvcap.run.fit import fit_stage

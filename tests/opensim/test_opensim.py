@@ -150,7 +150,8 @@ def test_without_opensim_the_command_says_how_to_install(monkeypatch, capsys, tm
 
 
 def test_report_leaves_out_opensim_angles_of_an_earlier_fit(tmp_path):
-    from mvcap.report.html import opensim_is_stale, opensim_section
+    from mvcap.opensim.folder import opensim_is_stale
+    from mvcap.report.html import opensim_section
     from mvcap.io.rundir import sha256_file
 
     smpl = tmp_path / "smpl.npz"
