@@ -99,7 +99,12 @@ def run_batch(
     (``failed``: the ids of the failed trials). ``progress(description, total, unit)`` as in :mod:`mvcap.cli.common`.
 
     The output folder is locked for the whole batch (:func:`mvcap.batch.lock.batch_lock`): a second batch into
-    it is refused (MvcapInputError) before it reads or changes anything there."""
+    it is refused (MvcapInputError) before it reads or changes anything there. A job queue is checked first
+    (:func:`mvcap.batch.executors.check_job_queue`: its interface, SLURM's controller and partition)."""
+    from mvcap.batch.executors import check_job_queue
+
+    if executor.queue is not None:
+        check_job_queue(executor.queue)
     out = settings.out
     check_out_folder(out)
     try:

@@ -9,7 +9,11 @@ from __future__ import annotations
 
 import os
 import re
+import shutil
+import socket
+import subprocess
 import sys
+import time
 import uuid
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
@@ -188,11 +192,14 @@ def run_dask(
     resume: dict[str, Path],
     on_result: OnResult,
     resources: dict | None = None,
+    watch: "JobWatch | None" = None,
 ) -> None:
     """Submit every trial to the Dask cluster of ``client``; a trial whose worker dies is rerun elsewhere by the
     scheduler (up to its ``allowed-failures``), then recorded as failed.
 
     resources: Dask resources each trial asks for (the job queues: {"cpu": threads}).
+    watch: the job queue's jobs (:class:`JobWatch`): checked every few seconds while trials run; when no job is
+    left to run them, the trials not yet returned fail with its reason; it also explains a lost worker.
     """
     distributed = _import_distributed()
     batch = uuid.uuid4().hex[:8]
@@ -209,14 +216,26 @@ def run_dask(
             resources=resources,
         )
         futures[f.key] = (f, t)
+    pending = dict(futures)
+    done = distributed.as_completed([f for f, _ in futures.values()])
     try:
-        for f in distributed.as_completed([f for f, _ in futures.values()]):
-            trial = futures[f.key][1]
-            try:
-                result = f.result()
-            except Exception as e:  # noqa: BLE001 - KilledWorker, a lost scheduler: that trial fails, the others carry on
-                result = _failed(trial, f"{type(e).__name__}: {e}; run the batch again to resume it")
-            on_result(result)
+        while pending:
+            for f in done.next_batch(block=False) if done.has_ready() else ():
+                trial = pending.pop(f.key)[1]
+                try:
+                    result = f.result()
+                except Exception as e:  # noqa: BLE001 - KilledWorker, a lost scheduler: that trial fails, the others carry on
+                    why = watch.explain(e) if watch is not None else f"{type(e).__name__}: {e}"
+                    result = _failed(trial, f"{why}; run the batch again to resume it")
+                on_result(result)
+            gone = watch.no_job_left() if watch is not None and pending else None
+            if gone:
+                client.cancel([f for f, _ in pending.values()])
+                for _, trial in sorted(pending.values(), key=lambda ft: ft[1].id):
+                    on_result(_failed(trial, f"not run: {gone}; run the batch again to run it"))
+                pending.clear()
+            elif pending and not done.has_ready():
+                time.sleep(0.2)
     except KeyboardInterrupt:
         client.cancel([f for f, _ in futures.values()])
         raise
@@ -225,7 +244,9 @@ def run_dask(
 @dataclass(frozen=True)
 class JobQueueSettings:
     """One batch job of a job queue (dask-jobqueue): ``cores`` and ``memory`` ("16GB") per job, ``walltime``
-    ("02:00:00"), ``queue`` (SLURM partition), ``gpus`` per job, ``jobs`` to start, extra scheduler directives."""
+    ("02:00:00"), ``queue`` (SLURM partition), ``gpus`` per job, ``jobs`` to start, extra scheduler directives,
+    ``interface``: the network interface (``ib0``, ``eth0``, ``lo``) the scheduler listens on and the workers
+    connect through (None: Dask's choice, the address of this machine's default route)."""
 
     kind: str = "slurm"
     queue: str | None = None
@@ -236,6 +257,73 @@ class JobQueueSettings:
     jobs: int = 1
     account: str | None = None
     directives: tuple[str, ...] = ()
+    interface: str | None = None
+
+
+def check_interface(name: str) -> None:
+    """Raise MvcapInputError naming ``--interface`` unless this machine has a network interface ``name`` with an
+    IPv4 address (the scheduler listens there); the message lists the interfaces it has."""
+    import psutil
+
+    found = {
+        nic: [a.address for a in addrs if a.family == socket.AF_INET] for nic, addrs in psutil.net_if_addrs().items()
+    }
+    if found.get(name):
+        return
+    have = ", ".join(f"{nic} {' '.join(ips)}" for nic, ips in sorted(found.items()) if ips) or "none with IPv4"
+    why = "has no IPv4 address" if name in found else "is not a network interface of this machine"
+    raise MvcapInputError(
+        f"--interface {name!r}: {why} (it has: {have}); give the interface the compute nodes reach this machine "
+        "through (ip -br addr lists them; InfiniBand is often ib0)"
+    )
+
+
+def _sinfo_partitions() -> dict[str, tuple[bool, str]]:
+    """{partition: (is the default, availability "up"/"down"/...)} from ``sinfo``; MvcapInputError when SLURM does not answer."""
+    if shutil.which("sinfo") is None:
+        raise MvcapInputError(
+            "--slurm: there is no sinfo on this machine (SLURM's commands); run mvcap batch --slurm on a login node "
+            "of the cluster, or add --job-script to print the job it would submit; nothing was submitted"
+        )
+    try:
+        r = subprocess.run(["sinfo", "-h", "-o", "%P %a"], capture_output=True, text=True, timeout=60)
+    except subprocess.TimeoutExpired:
+        r = subprocess.CompletedProcess(["sinfo"], 1, "", "no answer within 60 s")
+    if r.returncode != 0:
+        said = (r.stderr.strip().splitlines() or ["no message"])[-1]
+        raise MvcapInputError(
+            f"--slurm: SLURM does not answer (sinfo: {said}); check that its controller runs (scontrol ping); "
+            "nothing was submitted"
+        )
+    parts = {}
+    for line in r.stdout.split("\n"):
+        if line.strip():
+            name, avail = line.split()[:2]
+            parts[name.rstrip("*")] = (name.endswith("*"), avail)
+    return parts
+
+
+def check_job_queue(q: JobQueueSettings) -> None:
+    """Before anything is submitted: ``--interface`` exists here and, for SLURM, the controller answers and
+    ``--partition`` (or the default partition) exists and is up. Raises MvcapInputError saying which and why.
+    (PBS and LSF are not checked: their jobs are only generated, never tried against a real scheduler.)"""
+    if q.interface is not None:
+        check_interface(q.interface)
+    if q.kind != "slurm":
+        return
+    parts = _sinfo_partitions()
+    shown = ", ".join(f"{p} (default)" if d else p for p, (d, _) in sorted(parts.items())) or "none"
+    if q.queue is not None and q.queue not in parts:
+        raise MvcapInputError(
+            f"--partition {q.queue!r}: SLURM has no such partition (it has: {shown}); nothing was submitted"
+        )
+    name = q.queue or next((p for p, (d, _) in parts.items() if d), None)
+    if name is None:
+        raise MvcapInputError(f"--slurm: SLURM has no default partition; give --partition (one of: {shown})")
+    if parts[name][1] != "up":
+        raise MvcapInputError(
+            f"--partition {name!r}: the partition is {parts[name][1]}, not up (sinfo); nothing was submitted"
+        )
 
 
 def _gpu_directives(kind: str, gpus: int) -> list[str]:
@@ -271,22 +359,140 @@ def jobqueue_cluster(q: JobQueueSettings, threads: int):
             job_script_prologue=env,
             worker_extra_args=["--resources", f"cpu={q.cores}"],
             python=sys.executable,
+            interface=q.interface,
         )
     except ValueError as e:
         raise MvcapInputError(f"--{q.kind}: {e}") from None
 
 
+#: Dask settings of a job queue's scheduler: a trial is tried on at most 3 workers (its worker's job may be
+#: cancelled or reach its walltime, or the trial may exceed the job's memory); a lost worker's job is
+#: forgotten after 1 s, so that :class:`JobWatch` submits its replacement at once
+_JOBQUEUE_DASK = {"distributed.scheduler.allowed-failures": 2, "distributed.deploy.lost-worker-timeout": "1s"}
+
+
+def _job_states(user: str) -> dict[str, str]:
+    """{job id: state} of ``user``'s jobs that SLURM lists (squeue: pending, running, completing); {} when it does not answer."""
+    try:
+        r = subprocess.run(["squeue", "-h", "-u", user, "-o", "%i %T"], capture_output=True, text=True, timeout=60)
+    except (OSError, subprocess.TimeoutExpired):
+        return {}
+    return dict(line.split()[:2] for line in r.stdout.splitlines() if len(line.split()) >= 2)
+
+
+def _end_state(job_id: str) -> str:
+    """How a job that squeue no longer lists ended: its JobState (CANCELLED, TIMEOUT, OUT_OF_MEMORY, ...) from
+    ``scontrol show job`` while the controller remembers it, else "ended"."""
+    try:
+        r = subprocess.run(["scontrol", "show", "job", "-o", job_id], capture_output=True, text=True, timeout=60)
+    except (OSError, subprocess.TimeoutExpired):
+        return "ended"
+    m = re.search(r"JobState=(\S+)", r.stdout)
+    return m.group(1) if m else "ended"
+
+
+class JobWatch:
+    """The batch's SLURM jobs while the trials run: a job that ends (scancel, its walltime, a node lost) is
+    replaced by a new one; a job that ends before its Dask worker connected is replaced at most ``--jobs`` times
+    in all (a job that cannot start a worker would be submitted forever). When no job is left, the trials that
+    are still waiting fail (:meth:`no_job_left`). Lost workers are explained from the jobs' end states and the
+    Dask nannies' memory kills (:meth:`explain`). Only SLURM is watched (squeue, scontrol)."""
+
+    def __init__(self, cluster, client, q: JobQueueSettings, log, every_s: float = 2.0):
+        import getpass
+
+        self.cluster, self.client, self.q, self.log, self.every_s = cluster, client, q, log, every_s
+        self.user = getpass.getuser()
+        self.ended: dict[str, str] = {}  # job id -> how it ended
+        self.job_of: dict[str, str] = {}  # a worker's address -> its job id
+        self.never_connected = 0
+        self.last = 0.0
+
+    def _note_workers(self) -> set[str]:
+        """Record each connected worker's job; returns the job ids that have a connected worker."""
+        names = {w.get("name"): addr for addr, w in self.client.scheduler_info(n_workers=-1)["workers"].items()}
+        for name, job in list(self.cluster.workers.items()):
+            if name in names and getattr(job, "job_id", None):
+                self.job_of[names[name]] = job.job_id
+        return set(self.job_of.values())
+
+    def no_job_left(self) -> str | None:
+        """Check the jobs (every ``every_s``); replace the ended ones; a reason when none is left and none may be submitted."""
+        if self.q.kind != "slurm" or time.monotonic() - self.last < self.every_s:
+            return None
+        self.last = time.monotonic()
+        connected = self._note_workers()
+        live = _job_states(self.user)
+        jobs = {name: getattr(job, "job_id", None) for name, job in list(self.cluster.workers.items())}
+        gone = {name: jid for name, jid in jobs.items() if jid and jid not in live}
+        for name, jid in gone.items():
+            self.ended[jid] = _end_state(jid)
+            self.cluster.workers.pop(name, None)
+            self.cluster.worker_spec.pop(name, None)
+            self.never_connected += jid not in connected
+        if gone and self.never_connected <= self.q.jobs:
+            self.cluster.scale(jobs=self.q.jobs)
+            ended = ", ".join(f"job {j} {self.ended[j]}" for j in gone.values())
+            self.log(f"slurm: {ended}; submitted {len(gone)} job(s) in their place")
+            return None
+        if self.cluster.workers:  # jobs pending, running, or being submitted
+            return None
+        ended = ", ".join(f"job {j}: {st}" for j, st in sorted(self.ended.items()))
+        return (
+            f"every SLURM job of the batch ended ({ended}) and no more were submitted ({self.never_connected} ended "
+            "before their Dask worker started: see their slurm-JOBID.out)"
+        )
+
+    def explain(self, error: Exception) -> str:
+        """What a trial's lost worker means: "out of memory" (the Dask nanny's memory kill, or SLURM's), its job's end, or the error."""
+        text = f"{type(error).__name__}: {error}"
+        last = getattr(getattr(error, "last_worker", None), "address", None)
+        if last is None:
+            return text
+        job = self.job_of.get(last)
+        on = f"the worker of SLURM job {job}" if job else f"the worker {last}"
+        try:
+            killed = [e for _, e in self.client.get_events("worker-restart-memory") if e.get("worker") == last]
+        except Exception:  # noqa: BLE001 - no events from a scheduler that is going: the plain error
+            killed = []
+        if killed or self.ended.get(job) == "OUT_OF_MEMORY":
+            rss = f", {killed[-1]['rss'] / 1e9:.2f} GB" if killed and "rss" in killed[-1] else ""
+            return (
+                f"out of memory: {on} exceeded the job's memory ({self.q.memory}, --memory{rss}) while running this "
+                "trial, on each of its tries; give the jobs more --memory, or run fewer trials at once in a job "
+                "(more --threads or fewer --cores)"
+            )
+        if job in self.ended:
+            return f"lost: {on} ended ({self.ended[job]}) while running this trial, on each of its tries ({text})"
+        return text
+
+
 def run_jobqueue(
     q: JobQueueSettings, trials: list[Trial], settings: BatchSettings, resume: dict[str, Path], on_result: OnResult, log
 ) -> None:
-    """Start ``q.jobs`` batch jobs, run the trials on their workers, and stop the jobs at the end."""
+    """Start ``q.jobs`` batch jobs, run the trials on their workers (:class:`JobWatch` replaces the jobs that end
+    early), and stop the jobs at the end."""
+    import dask
+
     distributed = _import_distributed()
     threads = settings.threads or 1
-    cluster = jobqueue_cluster(q, threads)
-    try:
-        cluster.scale(jobs=q.jobs)
-        log(f"{q.kind}: submitted {q.jobs} job(s) of {q.cores} cores; the scheduler is at {cluster.scheduler_address}")
-        with distributed.Client(cluster) as client:
-            run_dask(client, trials, replace(settings, threads=threads), resume, on_result, resources={"cpu": threads})
-    finally:
-        cluster.close()
+    with dask.config.set(_JOBQUEUE_DASK):
+        cluster = jobqueue_cluster(q, threads)
+        try:
+            cluster.scale(jobs=q.jobs)
+            log(
+                f"{q.kind}: submitted {q.jobs} job(s) of {q.cores} cores; the scheduler is at {cluster.scheduler_address}"
+            )
+            with distributed.Client(cluster) as client:
+                watch = JobWatch(cluster, client, q, log)
+                run_dask(
+                    client,
+                    trials,
+                    replace(settings, threads=threads),
+                    resume,
+                    on_result,
+                    resources={"cpu": threads},
+                    watch=watch,
+                )
+        finally:
+            cluster.close()

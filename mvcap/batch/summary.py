@@ -83,7 +83,7 @@ def summary_rows(out: Path, results: list[dict]) -> list[dict]:
     for r in results:
         row = {"trial": r["trial"], "status": r["status"], "seconds": r.get("seconds"), "error": r.get("error")}
         row.update(
-            {k: r[k] for k in ("host", "pid", "threads", "started", "finished") if k in r}
+            {k: r[k] for k in ("host", "pid", "threads", "started", "finished", "slurm_job_id", "slurm_node") if k in r}
         )  # where and when it ran (study.json)
         run = out / r["trial"]
         people = _people_of(run) if r["status"] in ("done", "skipped") else None

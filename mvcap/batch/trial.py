@@ -260,6 +260,14 @@ def _place(attempt: Path, final: Path, cfg: RunConfig) -> str:
     return "done"
 
 
+def slurm_job() -> dict[str, str]:
+    """{"slurm_job_id", "slurm_node"} of the SLURM job this process runs in (its environment), {} outside one."""
+    job = os.environ.get("SLURM_JOB_ID")
+    if not job:
+        return {}
+    return {"slurm_job_id": job, "slurm_node": os.environ.get("SLURMD_NODENAME") or socket.gethostname()}
+
+
 def run_trial(
     trial: Trial, settings: BatchSettings, threads: int | None = None, resume_from: Path | None = None
 ) -> dict:
@@ -269,7 +277,8 @@ def run_trial(
     resume_from: an attempt folder left by an interrupted run of this trial, to resume from.
     Returns {"trial", "status" ("done", "skipped" or "failed"), "seconds" (this task's wall time),
     "error" (failed), "partial" (the attempt folder kept for a failed trial), "host", "pid", "threads",
-    "started", "finished" (Unix times, s)}.
+    "started", "finished" (Unix times, s), and in a SLURM job "slurm_job_id" and "slurm_node" (its
+    SLURM_JOB_ID and SLURMD_NODENAME)}.
     """
     t0 = time.perf_counter()
     threads = threads or settings.threads or threads_here()
@@ -279,6 +288,7 @@ def run_trial(
         "pid": os.getpid(),
         "threads": threads,
         "started": time.time(),
+        **slurm_job(),
     }
     attempt = None
     lines: list[str] = []  # the pipeline's log of this trial, kept in its run folder as mvcap.log

@@ -48,6 +48,14 @@ _EXECUTOR_OPTIONS = {
         ),
     ),
     "jobs": (int, typer.Option(1, "--jobs", min=1, help="Jobs to start.")),
+    "interface": (
+        str,
+        typer.Option(
+            None,
+            "--interface",
+            help="Network interface of the job queue's scheduler and workers (e.g. ib0, eth0; lo for one machine): the one the compute nodes reach this machine through.",
+        ),
+    ),
     "directive": (
         list[str],
         typer.Option(
@@ -153,6 +161,8 @@ def _job_queue(p: dict):
         raise MvcapInputError("--job-script prints the job of --slurm, --pbs or --lsf: give one of them")
     if p["scheduler"] is not None:
         check_scheduler_address(p["scheduler"])
+    if p["interface"] is not None and not kinds:
+        raise MvcapInputError("--interface is the network of --slurm, --pbs or --lsf's scheduler: give one of them")
     if not kinds:
         return None
     return JobQueueSettings(
@@ -165,6 +175,7 @@ def _job_queue(p: dict):
         jobs=p["jobs"],
         account=p["account"],
         directives=tuple(p["directive"] or ()),
+        interface=p["interface"],
     )
 
 
