@@ -159,3 +159,20 @@ def keypoint_capture(tmp_path_factory):
     root = tmp_path_factory.mktemp("kpcap")
     cap = write_keypoint_capture(root, "keypoints")
     return {"calib": root / "rig.yaml", "keypoints": root / "keypoints", "joints": cap.joints, "dir": root}
+
+
+@pytest.fixture
+def slurm():
+    """The local SLURM cluster (``bash scripts/slurm_local.sh start``) for a test marked ``slurm``: a
+    :class:`slurm_fixtures.Slurm`; skipped, saying why, without one. The jobs that appeared while the test ran
+    are cancelled afterwards."""
+    from slurm_fixtures import Slurm, not_up
+
+    reason = not_up()
+    if reason:
+        pytest.skip(reason)
+    s = Slurm()
+    try:
+        yield s
+    finally:
+        s.cancel_all()

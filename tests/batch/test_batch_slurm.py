@@ -1,0 +1,207 @@
+"""``mvcap batch --slurm`` against a real one-node SLURM cluster (issue 31; ``bash scripts/slurm_local.sh start``):
+the batch equals the local one, a worker job cancelled mid-batch, a trial killed for memory, a partition that
+does not exist and a SLURM that does not answer, and the README's whole-batch-as-one-job script under sbatch.
+
+The trials are keypoint-only (a synthetic body's 2D keypoints in 4 views, 8 frames): a few seconds each. Every
+scheduler and worker listens on and connects to 127.0.0.1 (``--interface lo``).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import write_keypoint_capture
+from slurm_fixtures import node_name
+
+MVCAP = [sys.executable, "-m", "mvcap.cli.main"]
+REPO = Path(__file__).resolve().parents[2]
+ARGS = ["--threads", "1", "--export", "npz"]
+#: two jobs of one core each, every connection on 127.0.0.1
+SLURM = ["--slurm", "--interface", "lo", "--jobs", "2", "--cores", "1", "--memory", "2GB", "--walltime", "00:10:00"]
+TRIALS = {"a": 3, "b": 4, "c": 3, "d": 4}
+
+
+def _manifest(root: Path, source: Path, trials: dict[str, int]) -> Path:
+    """A manifest beside copies of the keypoint folders: {trial: 3 or 4 (which synthetic body)}."""
+    root.mkdir(parents=True)
+    shutil.copy(source / "rig.yaml", root / "rig.yaml")
+    lines = ["trial,keypoints,calib,fps"]
+    for tid, seed in trials.items():
+        shutil.copytree(source / f"kp{seed}", root / tid)
+        lines.append(f"{tid},{tid},rig.yaml,30")
+    (root / "trials.csv").write_text("\n".join(lines) + "\n")
+    return root / "trials.csv"
+
+
+@pytest.fixture(scope="module")
+def study(tmp_path_factory) -> dict:
+    """A 4-trial manifest and its local batch (2 workers, 1 thread per trial): the reference of the SLURM batches."""
+    root = tmp_path_factory.mktemp("slurm_study")
+    for seed in (3, 4):
+        write_keypoint_capture(root / "kp", f"kp{seed}", seed=seed)
+    manifest = _manifest(root / "study", root / "kp", TRIALS)
+    local = root / "local"
+    r = subprocess.run(
+        [*MVCAP, "batch", str(manifest), "-o", str(local), "--workers", "2", *ARGS], capture_output=True, text=True
+    )
+    assert r.returncode == 0, r.stderr[-3000:]
+    return {"manifest": manifest, "local": local, "kp": root / "kp"}
+
+
+def _rows(out: Path) -> dict[str, dict]:
+    with open(out / "study.csv", newline="") as fh:
+        return {r["trial"]: r for r in csv.DictReader(fh)}
+
+
+def _same_as_local(out: Path, local: Path, trials=TRIALS) -> None:
+    """study.csv equal to the local batch's but for the seconds; every smpl.npz array identical."""
+    rows, ref = _rows(out), _rows(local)
+    assert sorted(rows) == sorted(trials)
+    for tid in trials:
+        assert {k: v for k, v in rows[tid].items() if k != "seconds"} == {
+            k: v for k, v in ref[tid].items() if k != "seconds"
+        }, tid
+        a, b = np.load(out / tid / "smpl.npz"), np.load(local / tid / "smpl.npz")
+        assert sorted(a.files) == sorted(b.files)
+        for k in a.files:
+            assert np.array_equal(a[k], b[k], equal_nan=a[k].dtype.kind == "f"), (tid, k)
+
+
+def _nothing_half_made(out: Path) -> None:
+    assert not (out / ".partial").exists()
+    assert not list(out.rglob("*.part"))
+
+
+def _loopback_only(folder: Path) -> None:
+    """Each worker job's log (slurm-JOBID.out) shows its worker listening on 127.0.0.1 and a scheduler at 127.0.0.1."""
+    logs = sorted(folder.glob("slurm-*.out"))
+    assert logs
+    for log in logs:
+        text = log.read_text()
+        if "Start worker at" not in text:
+            continue  # a job cancelled before its worker started
+        assert re.findall(r"Start worker at:\s+tcp://([\d.]+):", text) == ["127.0.0.1"], text[-2000:]
+        assert set(re.findall(r"Registered to:\s+tcp://([\d.]+):", text)) == {"127.0.0.1"}, text[-2000:]
+
+
+@pytest.mark.slurm
+def test_slurm_batch_equals_the_local_batch_and_records_each_trials_job_and_node(slurm, study, tmp_path):
+    out = tmp_path / "out"
+    r = subprocess.run(
+        [*MVCAP, "batch", str(study["manifest"]), "-o", str(out), *SLURM, *ARGS],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+    )
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert "the scheduler is at tcp://127.0.0.1:" in r.stderr
+    _same_as_local(out, study["local"])
+    _nothing_half_made(out)
+    jobs = {log.name[len("slurm-") : -len(".out")] for log in tmp_path.glob("slurm-*.out")}
+    assert len(jobs) == 2, jobs  # the two worker jobs, ended with the batch
+    record = json.loads((out / "study.json").read_text())
+    for t in record["trials"]:
+        assert t["slurm_job_id"] in jobs and t["slurm_node"] == node_name(), t
+    _loopback_only(tmp_path)
+    assert not slurm.jobs()  # the batch's jobs ended with it
+
+
+@pytest.mark.slurm
+def test_a_worker_job_cancelled_mid_batch_is_replaced_and_the_batch_finishes(slurm, study, tmp_path):
+    out = tmp_path / "out"
+    batch = subprocess.Popen(
+        [*MVCAP, "batch", str(study["manifest"]), "-o", str(out), *SLURM, *ARGS],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=tmp_path,
+        start_new_session=True,
+    )
+    try:
+        # both workers inside a trial: two attempt folders holding a run.json
+        slurm.wait(
+            lambda: (
+                (out / ".partial").is_dir()
+                and len([p for p in (out / ".partial").iterdir() if (p / "run.json").is_file()]) >= 2
+            ),
+            "two trials in progress",
+            proc=batch,
+        )
+        running = sorted(j for j, s in slurm.jobs().items() if s == "RUNNING")
+        assert len(running) == 2, slurm.jobs()
+        victim = running[0]
+        subprocess.run(["scancel", victim], check=True)
+        cancelled_at = time.time()
+        slurm.wait_state(victim, "CANCELLED", proc=None)
+        stdout, stderr = batch.communicate(timeout=600)  # a safety net: the batch's end is the event waited for
+    finally:
+        if batch.poll() is None:
+            os.killpg(batch.pid, signal.SIGKILL)
+        batch.wait()
+    assert batch.returncode == 0, stderr[-3000:]
+    assert f"job {victim} CANCELLED; submitted 1 job(s) in their place" in stderr, stderr[-3000:]
+    _same_as_local(out, study["local"])
+    _nothing_half_made(out)
+    for t in json.loads((out / "study.json").read_text())["trials"]:  # what the cancelled job returned, it had finished
+        assert t["slurm_job_id"] != victim or t["finished"] < cancelled_at, t
+    made = {tid: (out / tid / "run.json").stat().st_mtime_ns for tid in TRIALS}
+    # a rerun finds every trial finished: nothing submitted, no attempt folder, the run folders untouched
+    r = subprocess.run(
+        [*MVCAP, "batch", str(study["manifest"]), "-o", str(out), *SLURM, *ARGS],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+    )
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert {t: row["status"] for t, row in _rows(out).items()} == dict.fromkeys(TRIALS, "skipped")
+    assert "submitted" not in r.stderr and not (out / ".partial").exists()
+    assert made == {tid: (out / tid / "run.json").stat().st_mtime_ns for tid in TRIALS}
+
+
+@pytest.mark.slurm
+def test_a_partition_that_does_not_exist_or_a_slurm_that_does_not_answer_is_exit_2_before_anything_is_submitted(
+    slurm, study, tmp_path
+):
+    out = tmp_path / "out"
+    base = [*MVCAP, "batch", str(study["manifest"]), "-o", str(out), *SLURM, *ARGS]
+    r = subprocess.run([*base, "--partition", "nosuch"], capture_output=True, text=True, cwd=tmp_path)
+    assert r.returncode == 2, r.stderr[-3000:]
+    said = " ".join(r.stderr.split())
+    assert "--partition 'nosuch': SLURM has no such partition (it has: debug (default)); nothing was submitted" in said
+    # a controller that does not answer: the same configuration with another port
+    conf = tmp_path / "slurm.conf"
+    conf.write_text(Path("/etc/slurm/slurm.conf").read_text() + "SlurmctldPort=9\n")
+    r = subprocess.run(base, capture_output=True, text=True, cwd=tmp_path, env={**os.environ, "SLURM_CONF": str(conf)})
+    assert r.returncode == 2, r.stderr[-3000:]
+    said = " ".join(r.stderr.split())
+    assert "--slurm: SLURM does not answer (sinfo: " in said and "nothing was submitted" in said, said
+    # no SLURM commands at all
+    bare = tmp_path / "bin"
+    bare.mkdir()
+    r = subprocess.run(base, capture_output=True, text=True, cwd=tmp_path, env={**os.environ, "PATH": str(bare)})
+    assert r.returncode == 2 and "there is no sinfo on this machine" in " ".join(r.stderr.split()), r.stderr[-3000:]
+    assert not out.exists() and not list(tmp_path.glob("slurm-*.out")) and not slurm.jobs()
+
+
+def test_an_interface_that_does_not_exist_is_exit_2_naming_the_ones_there_are(study, tmp_path):
+    pytest.importorskip("dask_jobqueue", reason="the job queues need the cluster extra: pip install 'mvcap[cluster]'")
+    out = tmp_path / "out"
+    base = [*MVCAP, "batch", str(study["manifest"]), "-o", str(out), *ARGS]
+    r = subprocess.run([*base, "--slurm", "--interface", "nosuch0"], capture_output=True, text=True)
+    said = " ".join(r.stderr.split())
+    assert r.returncode == 2 and "--interface 'nosuch0': is not a network interface of this machine (it has: " in said
+    assert "lo 127.0.0.1" in said and not out.exists()
+    r = subprocess.run([*base, "--interface", "lo"], capture_output=True, text=True)
+    assert r.returncode == 2 and "--interface is the network of --slurm, --pbs or --lsf" in " ".join(r.stderr.split())

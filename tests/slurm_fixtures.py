@@ -1,0 +1,90 @@
+"""The local SLURM cluster (``bash scripts/slurm_local.sh start``) for the tests marked ``slurm``.
+
+:func:`not_up` says why the tests cannot run here; conftest's ``slurm`` fixture skips with it, else yields a
+:class:`Slurm` that waits for job states (squeue, then scontrol; events, not sleeps) and cancels, in a
+``finally``, every job that appeared while the test ran (the test's own and those ``mvcap batch`` submitted),
+waiting until they are gone so that the next test finds the node free.
+"""
+
+from __future__ import annotations
+
+import getpass
+import re
+import shutil
+import socket
+import subprocess
+import time
+
+#: node states in which the node takes jobs
+UP = ("idle", "mixed", "allocated", "completing")
+#: a safety net only: far above what a busy machine needs for a tiny job's state to change
+CAP_S = 600.0
+
+
+def _run(*cmd: str) -> subprocess.CompletedProcess:
+    return subprocess.run(list(cmd), capture_output=True, text=True, timeout=120)
+
+
+def not_up() -> str | None:
+    """Why the slurm tests cannot run here (None when they can)."""
+    if shutil.which("sinfo") is None:
+        return "no sinfo: SLURM is not installed here (bash scripts/slurm_local.sh start installs and starts a one-node cluster)"
+    r = _run("sinfo", "-h", "-o", "%T")
+    if r.returncode != 0:
+        return f"SLURM does not answer ({r.stderr.strip()[-200:]}); start it with bash scripts/slurm_local.sh start"
+    states = r.stdout.split()
+    if not any(s.rstrip("*~#") in UP for s in states):
+        return f"no SLURM node takes jobs (sinfo: {' '.join(states) or 'no node'}); bash scripts/slurm_local.sh start"
+    return None
+
+
+def node_name() -> str:
+    return socket.gethostname().split(".")[0]
+
+
+class Slurm:
+    """This user's jobs, less those that existed when the test started."""
+
+    def __init__(self):
+        self.user = getpass.getuser()
+        self.before = set(self.listed())
+
+    def listed(self) -> dict[str, str]:
+        """{job id: state} of every job of this user that squeue lists (pending, running, completing)."""
+        r = _run("squeue", "-h", "-u", self.user, "-o", "%i %T")
+        return dict(line.split()[:2] for line in r.stdout.splitlines() if line.strip())
+
+    def jobs(self) -> dict[str, str]:
+        """{job id: state} of the jobs submitted since the test started that squeue still lists."""
+        return {j: s for j, s in self.listed().items() if j not in self.before}
+
+    def state(self, job: str) -> str:
+        """The job's state: squeue's while it lists the job, then scontrol's JobState (CANCELLED, TIMEOUT, ...)."""
+        listed = self.listed()
+        if job in listed:
+            return listed[job]
+        m = re.search(r"JobState=(\S+)", _run("scontrol", "show", "job", "-o", job).stdout)
+        return m.group(1) if m else "GONE"
+
+    def wait(self, predicate, what: str, cap_s: float = CAP_S, proc: subprocess.Popen | None = None):
+        """Poll ``predicate()`` until it is true; fails at once when ``proc`` ends first."""
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < cap_s:
+            value = predicate()
+            if value:
+                return value
+            if proc is not None and proc.poll() is not None:
+                raise AssertionError(f"the process ended (exit {proc.returncode}) before {what}")
+            time.sleep(0.2)
+        raise AssertionError(f"no sign of {what} after {cap_s:.0f} s")
+
+    def wait_state(self, job: str, *states: str, proc: subprocess.Popen | None = None) -> str:
+        """Wait until ``job`` is in one of ``states`` (e.g. "RUNNING"); returns the state."""
+        return self.wait(lambda: (s := self.state(job)) in states and s, f"job {job} in {states}", proc=proc)
+
+    def cancel_all(self) -> None:
+        """scancel every job submitted since the test started, and wait until squeue no longer lists them."""
+        mine = list(self.jobs())
+        if mine:
+            _run("scancel", *mine)
+            self.wait(lambda: not set(mine) & set(self.listed()), f"jobs {mine} gone")
