@@ -66,12 +66,14 @@ def _rows(out: Path) -> dict[str, dict]:
 
 
 def _same_as_local(out: Path, local: Path, trials=TRIALS) -> None:
-    """study.csv equal to the local batch's but for the seconds; every smpl.npz array identical."""
+    """study.csv equal to the local batch's but for the seconds and the status (done or skipped); every smpl.npz
+    array identical."""
     rows, ref = _rows(out), _rows(local)
     assert sorted(rows) == sorted(trials)
     for tid in trials:
-        assert {k: v for k, v in rows[tid].items() if k != "seconds"} == {
-            k: v for k, v in ref[tid].items() if k != "seconds"
+        assert rows[tid]["status"] in ("done", "skipped")
+        assert {k: v for k, v in rows[tid].items() if k not in ("seconds", "status")} == {
+            k: v for k, v in ref[tid].items() if k not in ("seconds", "status")
         }, tid
         a, b = np.load(out / tid / "smpl.npz"), np.load(local / tid / "smpl.npz")
         assert sorted(a.files) == sorted(b.files)
@@ -108,6 +110,7 @@ def test_slurm_batch_equals_the_local_batch_and_records_each_trials_job_and_node
     assert r.returncode == 0, r.stderr[-3000:]
     assert "the scheduler is at tcp://127.0.0.1:" in r.stderr
     _same_as_local(out, study["local"])
+    assert {t: row["status"] for t, row in _rows(out).items()} == dict.fromkeys(TRIALS, "done")
     _nothing_half_made(out)
     jobs = {log.name[len("slurm-") : -len(".out")] for log in tmp_path.glob("slurm-*.out")}
     assert len(jobs) == 2, jobs  # the two worker jobs, ended with the batch
@@ -205,3 +208,100 @@ def test_an_interface_that_does_not_exist_is_exit_2_naming_the_ones_there_are(st
     assert "lo 127.0.0.1" in said and not out.exists()
     r = subprocess.run([*base, "--interface", "lo"], capture_output=True, text=True)
     assert r.returncode == 2 and "--interface is the network of --slurm, --pbs or --lsf" in " ".join(r.stderr.split())
+
+
+# --- the whole batch as one job (the README's job script) -------------------------------------------------------
+
+JOB_SCRIPT = REPO / "docs" / "slurm" / "study.sh"
+
+
+def test_the_readme_shows_the_job_script_the_tests_submit():
+    script = JOB_SCRIPT.read_text()
+    assert f"```bash\n{script}```" in (REPO / "README.md").read_text(), (
+        "README.md's SLURM section must hold docs/slurm/study.sh verbatim, in a ```bash block"
+    )
+
+
+def _submit(script: Path, folder: Path, env: dict, *options: str) -> str:
+    """sbatch ``script`` on the local one-node cluster (its directives for a big cluster overridden by ``options``);
+    returns the job id."""
+    r = subprocess.run(
+        [
+            "sbatch",
+            "--parsable",
+            "--partition=debug",
+            "--nodes=1",
+            "--cpus-per-task=2",
+            "--mem=4G",
+            f"--output={folder}/job-%j.log",
+            *options,
+            str(script),
+        ],
+        capture_output=True,
+        text=True,
+        env=env,
+        check=True,
+    )
+    return r.stdout.strip().split(";")[0]
+
+
+def _freeze(job: str) -> int:
+    """SIGSTOP every process of the job (the batch, its scheduler and workers): the job makes no more progress."""
+    import psutil
+
+    stopped = 0
+    for p in psutil.process_iter():
+        try:
+            if p.environ().get("SLURM_JOB_ID") == job and "slurmstepd" not in p.name():
+                p.send_signal(signal.SIGSTOP)
+                stopped += 1
+        except (psutil.NoSuchProcess, psutil.AccessDenied):
+            pass
+    return stopped
+
+
+@pytest.mark.slurm
+@pytest.mark.slow
+def test_the_readme_job_script_runs_the_batch_in_one_job_and_a_rerun_after_its_walltime_resumes_it(
+    slurm, study, tmp_path
+):
+    """The job script is submitted as written (sbatch's options replace its directives for a big cluster; the
+    paths come from the environment). The first job reaches its walltime (1 minute) mid-batch, frozen after its
+    first trial; the finished trials are whole run folders; the same script submitted again skips them and
+    resumes the rest."""
+    out = tmp_path / "out"
+    env = {
+        **os.environ,
+        "STUDY": str(study["manifest"]),
+        "OUT": str(out),
+        "IFACE": "lo",
+        "VENV": sys.prefix,
+    }
+    first = _submit(JOB_SCRIPT, tmp_path, env, "--time=1")
+    slurm.wait(
+        lambda: (
+            any((out / t / "run.json").is_file() for t in TRIALS)
+            and (out / ".partial").is_dir()
+            and any((p / "run.json").is_file() for p in (out / ".partial").iterdir())
+        ),
+        "a trial finished and another in progress",
+    )
+    assert _freeze(first) >= 3  # the script, mvcap batch, the scheduler, the worker
+    assert slurm.wait_state(first, "TIMEOUT", "FAILED", "COMPLETED", "CANCELLED") == "TIMEOUT"
+    finished = {t: (out / t / "run.json").stat().st_mtime_ns for t in TRIALS if (out / t).exists()}
+    assert finished and len(finished) < len(TRIALS)
+    for t in finished:  # a run folder is whole or absent
+        assert (out / t / "report.html").is_file() and (out / t / "smpl.npz").is_file()
+    second = _submit(JOB_SCRIPT, tmp_path, env, "--time=10", "--wait")
+    log = (tmp_path / f"job-{second}.log").read_text()
+    assert slurm.state(second) == "COMPLETED", log[-3000:]
+    assert "resuming 1 interrupted trial(s)" in log or "resuming 2 interrupted trial(s)" in log, log[-3000:]
+    _same_as_local(out, study["local"])
+    _nothing_half_made(out)
+    rows = _rows(out)
+    assert {t for t, r in rows.items() if r["status"] == "skipped"} == set(finished)
+    assert finished == {t: (out / t / "run.json").stat().st_mtime_ns for t in finished}
+    record = json.loads((out / "study.json").read_text())
+    made = [t for t in record["trials"] if t["status"] == "done"]
+    assert made and all(t["slurm_job_id"] == second and t["slurm_node"] == node_name() for t in made)
+    assert sorted(p.name for p in out.iterdir()) == [*sorted(TRIALS), "index.html", "study.csv", "study.json"]
