@@ -185,6 +185,16 @@ def check_shared_filesystem(client, trials: list[Trial], out: Path, wait_s: floa
     return len(reports)
 
 
+def _slots(client, resources: dict | None) -> int:
+    """Trials the connected workers can run at once: their threads, or with ``resources`` ({"cpu": threads}) their
+    "cpu" resource over a trial's; at least 1 (a trial waits for the first worker)."""
+    per = (resources or {}).get("cpu")
+    total = 0
+    for w in client.scheduler_info(n_workers=-1)["workers"].values():
+        total += int(w.get("resources", {}).get("cpu", 0)) // per if per else int(w.get("nthreads", 1))
+    return max(1, total)
+
+
 def run_dask(
     client,
     trials: list[Trial],
@@ -194,51 +204,57 @@ def run_dask(
     resources: dict | None = None,
     watch: "JobWatch | None" = None,
 ) -> None:
-    """Submit every trial to the Dask cluster of ``client``; a trial whose worker dies is rerun elsewhere by the
+    """Run every trial on the Dask cluster of ``client``; a trial whose worker dies is rerun elsewhere by the
     scheduler (up to its ``allowed-failures``), then recorded as failed.
 
+    Trials are handed to the scheduler only as the workers have room for them (:func:`_slots`): a worker
+    holds only the trials it runs, so one that dies (killed for memory by a trial, its job cancelled) counts
+    against those trials only, never against trials that merely waited there.
     resources: Dask resources each trial asks for (the job queues: {"cpu": threads}).
     watch: the job queue's jobs (:class:`JobWatch`): checked every few seconds while trials run; when no job is
     left to run them, the trials not yet returned fail with its reason; it also explains a lost worker.
     """
     distributed = _import_distributed()
     batch = uuid.uuid4().hex[:8]
-    futures = {}
-    for t in trials:
-        f = client.submit(
-            run_trial,
-            t,
-            settings,
-            settings.threads,
-            resume.get(t.id),
-            key=f"mvcap-trial-{t.id}-{batch}",
-            pure=False,
-            resources=resources,
-        )
-        futures[f.key] = (f, t)
-    pending = dict(futures)
-    done = distributed.as_completed([f for f, _ in futures.values()])
+    waiting = list(trials)
+    pending: dict = {}  # key -> (future, trial)
+    done = distributed.as_completed()
     try:
-        while pending:
+        while waiting or pending:
+            while waiting and len(pending) < _slots(client, resources):
+                t = waiting.pop(0)
+                f = client.submit(
+                    run_trial,
+                    *(t, settings, settings.threads, resume.get(t.id)),
+                    key=f"mvcap-trial-{t.id}-{batch}",
+                    pure=False,
+                    resources=resources,
+                )
+                pending[f.key] = (f, t)
+                done.add(f)
             for f in done.next_batch(block=False) if done.has_ready() else ():
-                trial = pending.pop(f.key)[1]
-                try:
-                    result = f.result()
-                except Exception as e:  # noqa: BLE001 - KilledWorker, a lost scheduler: that trial fails, the others carry on
-                    why = watch.explain(e) if watch is not None else f"{type(e).__name__}: {e}"
-                    result = _failed(trial, f"{why}; run the batch again to resume it")
-                on_result(result)
-            gone = watch.no_job_left() if watch is not None and pending else None
+                on_result(_result_of(f, pending.pop(f.key)[1], watch))
+            gone = watch.no_job_left() if watch is not None else None
             if gone:
                 client.cancel([f for f, _ in pending.values()])
-                for _, trial in sorted(pending.values(), key=lambda ft: ft[1].id):
+                for trial in sorted([t for _, t in pending.values()] + waiting, key=lambda t: t.id):
                     on_result(_failed(trial, f"not run: {gone}; run the batch again to run it"))
                 pending.clear()
-            elif pending and not done.has_ready():
+                waiting.clear()
+            elif not done.has_ready():
                 time.sleep(0.2)
     except KeyboardInterrupt:
-        client.cancel([f for f, _ in futures.values()])
+        client.cancel([f for f, _ in pending.values()])
         raise
+
+
+def _result_of(future, trial: Trial, watch: "JobWatch | None") -> dict:
+    """The trial's record from its finished future; a lost worker (KilledWorker) or scheduler: failed, explained."""
+    try:
+        return future.result()
+    except Exception as e:  # noqa: BLE001 - KilledWorker, a lost scheduler: that trial fails, the others carry on
+        why = watch.explain(e) if watch is not None else f"{type(e).__name__}: {e}"
+        return _failed(trial, f"{why}; run the batch again to resume it")
 
 
 @dataclass(frozen=True)
@@ -366,9 +382,10 @@ def jobqueue_cluster(q: JobQueueSettings, threads: int):
 
 
 #: Dask settings of a job queue's scheduler: a trial is tried on at most 3 workers (its worker's job may be
-#: cancelled or reach its walltime, or the trial may exceed the job's memory); a lost worker's job is
-#: forgotten after 1 s, so that :class:`JobWatch` submits its replacement at once
-_JOBQUEUE_DASK = {"distributed.scheduler.allowed-failures": 2, "distributed.deploy.lost-worker-timeout": "1s"}
+#: cancelled or reach its walltime, or the trial may exceed the job's memory); a worker that is lost does not
+#: get its job cancelled by dask-jobqueue (its nanny restarts it, as after a memory kill): :class:`JobWatch`
+#: replaces the jobs that end
+_JOBQUEUE_DASK = {"distributed.scheduler.allowed-failures": 2, "distributed.deploy.lost-worker-timeout": "24h"}
 
 
 def _job_states(user: str) -> dict[str, str]:

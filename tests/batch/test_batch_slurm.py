@@ -66,10 +66,10 @@ def _rows(out: Path) -> dict[str, dict]:
 
 
 def _same_as_local(out: Path, local: Path, trials=TRIALS) -> None:
-    """study.csv equal to the local batch's but for the seconds and the status (done or skipped); every smpl.npz
-    array identical."""
+    """study.csv's rows of ``trials`` equal to the local batch's but for the seconds and the status (done or
+    skipped); every smpl.npz array identical."""
     rows, ref = _rows(out), _rows(local)
-    assert sorted(rows) == sorted(trials)
+    assert set(trials) <= set(rows), sorted(rows)
     for tid in trials:
         assert rows[tid]["status"] in ("done", "skipped")
         assert {k: v for k, v in rows[tid].items() if k not in ("seconds", "status")} == {
@@ -171,6 +171,54 @@ def test_a_worker_job_cancelled_mid_batch_is_replaced_and_the_batch_finishes(slu
     assert {t: row["status"] for t, row in _rows(out).items()} == dict.fromkeys(TRIALS, "skipped")
     assert "submitted" not in r.stderr and not (out / ".partial").exists()
     assert made == {tid: (out / tid / "run.json").stat().st_mtime_ns for tid in TRIALS}
+
+
+def _big_estimator(path: Path) -> Path:
+    """An (untrained) estimator of 128 voxels a side: its forward pass on a trial's 8 frames needs about 4 GB."""
+    import torch
+
+    from mvcap.body import BodyModel
+    from mvcap.estimator.config import EstimatorConfig
+    from mvcap.estimator.network import VolumetricEstimator
+    from mvcap.estimator.weights import save_estimator
+
+    torch.manual_seed(0)
+    config = EstimatorConfig(
+        encoder2d_widths=(4, 8), feature_channels=4, volume_size=128, encoder3d_widths=(4,) * 7, regressor_hidden=32
+    )
+    net = VolumetricEstimator(config)
+    net.set_rest_pelvis_from_body_model(BodyModel.load())
+    save_estimator(path, net, config)
+    return path
+
+
+@pytest.mark.slurm
+@pytest.mark.slow
+def test_a_trial_killed_for_memory_is_failed_out_of_memory_and_the_others_finish(slurm, study, tmp_path):
+    """Jobs of 2 GB (--memory: SLURM's --mem and the Dask worker's limit); one trial's estimator needs about 4 GB."""
+    root = tmp_path / "study"
+    manifest = _manifest(root, study["kp"], TRIALS)
+    weights = _big_estimator(root / "big.pt")
+    shutil.copytree(study["kp"] / "kp3", root / "big")
+    lines = manifest.read_text().splitlines()
+    lines = [lines[0] + ",estimator.weights", *(f"{x}," for x in lines[1:]), f"big,big,rig.yaml,30,{weights}"]
+    manifest.write_text("\n".join(lines) + "\n")
+    out = tmp_path / "out"
+    r = subprocess.run(
+        [*MVCAP, "batch", str(manifest), "-o", str(out), *SLURM, *ARGS], capture_output=True, text=True, cwd=tmp_path
+    )
+    assert r.returncode == 1, r.stderr[-3000:]
+    rows = _rows(out)
+    assert rows["big"]["status"] == "failed", rows["big"]
+    assert rows["big"]["error"].startswith("out of memory: the worker of SLURM job "), rows["big"]["error"]
+    assert "exceeded the job's memory (2GB, --memory" in rows["big"]["error"]
+    assert "Traceback" not in r.stderr and "failed: big: out of memory" in " ".join(r.stderr.split())
+    del rows["big"]
+    _same_as_local(out, study["local"])
+    assert {t: row["status"] for t, row in rows.items()} == dict.fromkeys(TRIALS, "done")
+    assert not (out / "big").exists() and not list(out.rglob("*.part"))
+    # the failed trial's newest attempt is kept (to inspect or resume); no attempt of a finished trial is left
+    assert [p.name.rsplit(".", 1)[0] for p in (out / ".partial").iterdir()] == ["big"]
 
 
 @pytest.mark.slurm
