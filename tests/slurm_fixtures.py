@@ -21,8 +21,12 @@ UP = ("idle", "mixed", "allocated", "completing")
 CAP_S = 600.0
 
 
+#: SLURM's commands where they are now (a test may change PATH)
+_BIN = {c: shutil.which(c) or c for c in ("sinfo", "squeue", "scontrol", "scancel")}
+
+
 def _run(*cmd: str) -> subprocess.CompletedProcess:
-    return subprocess.run(list(cmd), capture_output=True, text=True, timeout=120)
+    return subprocess.run([_BIN.get(cmd[0], cmd[0]), *cmd[1:]], capture_output=True, text=True, timeout=120)
 
 
 def not_up() -> str | None:

@@ -484,6 +484,28 @@ class JobWatch:
         return text
 
 
+def check_job_script(cluster, kind: str) -> None:
+    """SLURM: ``sbatch --test-only`` of the cluster's job script (nothing is submitted); MvcapInputError with
+    sbatch's reason when SLURM would refuse the job (a --gpus the nodes lack, a bad --job-directive, --account)."""
+    import tempfile
+
+    if kind != "slurm":
+        return
+    with tempfile.NamedTemporaryFile("w", suffix=".sh", prefix="mvcap-job-") as fh:
+        fh.write(cluster.job_script())
+        fh.flush()
+        try:
+            r = subprocess.run(["sbatch", "--test-only", fh.name], capture_output=True, text=True, timeout=60)
+        except subprocess.TimeoutExpired:
+            r = subprocess.CompletedProcess(["sbatch"], 1, "", "no answer within 60 s")
+    if r.returncode != 0:
+        said = " ".join(line.strip() for line in r.stderr.strip().splitlines()[-2:]) or f"exit {r.returncode}"
+        raise MvcapInputError(
+            f"--slurm: SLURM refuses the job (sbatch --test-only: {said}); see the job with --job-script; "
+            "nothing was submitted"
+        )
+
+
 def run_jobqueue(
     q: JobQueueSettings, trials: list[Trial], settings: BatchSettings, resume: dict[str, Path], on_result: OnResult, log
 ) -> None:
@@ -496,6 +518,7 @@ def run_jobqueue(
     with dask.config.set(_JOBQUEUE_DASK):
         cluster = jobqueue_cluster(q, threads)
         try:
+            check_job_script(cluster, q.kind)
             cluster.scale(jobs=q.jobs)
             log(
                 f"{q.kind}: submitted {q.jobs} job(s) of {q.cores} cores; the scheduler is at {cluster.scheduler_address}"

@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import write_keypoint_capture
+from conftest import call, write_keypoint_capture
 from slurm_fixtures import node_name
 
 MVCAP = [sys.executable, "-m", "mvcap.cli.main"]
@@ -222,40 +222,48 @@ def test_a_trial_killed_for_memory_is_failed_out_of_memory_and_the_others_finish
 
 
 @pytest.mark.slurm
-def test_a_partition_that_does_not_exist_or_a_slurm_that_does_not_answer_is_exit_2_before_anything_is_submitted(
-    slurm, study, tmp_path
+def test_a_partition_that_does_not_exist_a_job_slurm_refuses_or_a_slurm_that_does_not_answer_is_exit_2(
+    slurm, study, tmp_path, monkeypatch
 ):
+    """Each refused before anything is submitted: no job, no job log, no trial's folder."""
     out = tmp_path / "out"
-    base = [*MVCAP, "batch", str(study["manifest"]), "-o", str(out), *SLURM, *ARGS]
-    r = subprocess.run([*base, "--partition", "nosuch"], capture_output=True, text=True, cwd=tmp_path)
-    assert r.returncode == 2, r.stderr[-3000:]
-    said = " ".join(r.stderr.split())
+    monkeypatch.chdir(tmp_path)  # where a job's slurm-JOBID.out would go
+    base = ["batch", study["manifest"], "-o", out, *SLURM, *ARGS]
+
+    def refused(*extra: str) -> str:
+        code, _, err = call([*base, *extra])
+        assert code == 2, err[-3000:]
+        assert not list(tmp_path.glob("slurm-*.out")) and not slurm.jobs()
+        assert not out.exists() or not any(out.iterdir())
+        return " ".join(err.split())
+
+    said = refused("--partition", "nosuch")
     assert "--partition 'nosuch': SLURM has no such partition (it has: debug (default)); nothing was submitted" in said
+    said = refused("--gpus", "1")  # the node has none: sbatch --test-only says so
+    assert "--slurm: SLURM refuses the job (sbatch --test-only: sbatch: error: Invalid generic resource" in said, said
+    assert "nothing was submitted" in said
     # a controller that does not answer: the same configuration with another port
     conf = tmp_path / "slurm.conf"
     conf.write_text(Path("/etc/slurm/slurm.conf").read_text() + "SlurmctldPort=9\n")
-    r = subprocess.run(base, capture_output=True, text=True, cwd=tmp_path, env={**os.environ, "SLURM_CONF": str(conf)})
-    assert r.returncode == 2, r.stderr[-3000:]
-    said = " ".join(r.stderr.split())
+    monkeypatch.setenv("SLURM_CONF", str(conf))
+    said = refused()
     assert "--slurm: SLURM does not answer (sinfo: " in said and "nothing was submitted" in said, said
+    monkeypatch.delenv("SLURM_CONF")
     # no SLURM commands at all
-    bare = tmp_path / "bin"
-    bare.mkdir()
-    r = subprocess.run(base, capture_output=True, text=True, cwd=tmp_path, env={**os.environ, "PATH": str(bare)})
-    assert r.returncode == 2 and "there is no sinfo on this machine" in " ".join(r.stderr.split()), r.stderr[-3000:]
-    assert not out.exists() and not list(tmp_path.glob("slurm-*.out")) and not slurm.jobs()
+    monkeypatch.setenv("PATH", str(tmp_path / "bin"))
+    assert "there is no sinfo on this machine" in refused()
 
 
 def test_an_interface_that_does_not_exist_is_exit_2_naming_the_ones_there_are(study, tmp_path):
     pytest.importorskip("dask_jobqueue", reason="the job queues need the cluster extra: pip install 'mvcap[cluster]'")
     out = tmp_path / "out"
-    base = [*MVCAP, "batch", str(study["manifest"]), "-o", str(out), *ARGS]
-    r = subprocess.run([*base, "--slurm", "--interface", "nosuch0"], capture_output=True, text=True)
-    said = " ".join(r.stderr.split())
-    assert r.returncode == 2 and "--interface 'nosuch0': is not a network interface of this machine (it has: " in said
+    base = ["batch", study["manifest"], "-o", out, *ARGS]
+    code, _, err = call([*base, "--slurm", "--interface", "nosuch0"])
+    said = " ".join(err.split())
+    assert code == 2 and "--interface 'nosuch0': is not a network interface of this machine (it has: " in said
     assert "lo 127.0.0.1" in said and not out.exists()
-    r = subprocess.run([*base, "--interface", "lo"], capture_output=True, text=True)
-    assert r.returncode == 2 and "--interface is the network of --slurm, --pbs or --lsf" in " ".join(r.stderr.split())
+    code, _, err = call([*base, "--interface", "lo"])
+    assert code == 2 and "--interface is the network of --slurm, --pbs or --lsf" in " ".join(err.split())
 
 
 # --- the whole batch as one job (the README's job script) -------------------------------------------------------
