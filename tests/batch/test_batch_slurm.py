@@ -173,6 +173,55 @@ def test_a_worker_job_cancelled_mid_batch_is_replaced_and_the_batch_finishes(slu
     assert made == {tid: (out / tid / "run.json").stat().st_mtime_ns for tid in TRIALS}
 
 
+@pytest.mark.slurm
+def test_when_every_job_is_cancelled_before_its_worker_starts_the_batch_exits_1_naming_the_trials_and_a_rerun_runs_them(
+    slurm, study, tmp_path
+):
+    """One job, held (never started); each job the batch submits is cancelled: the batch replaces it once
+    (--jobs), then fails the trials that did not run, naming them; nothing else is written. A rerun runs them."""
+    two = {"a": 3, "b": 4}
+    manifest = _manifest(tmp_path / "study", study["kp"], two)
+    out = tmp_path / "out"
+    one_job = [*SLURM[: SLURM.index("--jobs")], "--jobs", "1", *SLURM[SLURM.index("--cores") :]]
+    batch = subprocess.Popen(
+        [*MVCAP, "batch", str(manifest), "-o", str(out), *one_job, "--job-directive=--hold", *ARGS],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=tmp_path,
+        start_new_session=True,
+    )
+    cancelled: set[str] = set()
+    try:
+
+        def cancel_new() -> bool:  # every job as it appears (held: pending, its worker never starts)
+            for job in set(slurm.jobs()) - cancelled:
+                subprocess.run(["scancel", job], check=True)
+                cancelled.add(job)
+            return batch.poll() is not None
+
+        slurm.wait(cancel_new, "the batch's end")
+        stdout, stderr = batch.communicate(timeout=600)
+    finally:
+        if batch.poll() is None:
+            os.killpg(batch.pid, signal.SIGKILL)
+        batch.wait()
+    assert batch.returncode == 1, stderr[-3000:]
+    assert len(cancelled) == 2, cancelled  # the job and its one replacement
+    said = " ".join(stderr.split())
+    for tid in two:
+        assert f"failed: {tid}: not run: every SLURM job of the batch ended (" in said, said[-3000:]
+    assert all(f"job {j}: CANCELLED" in said for j in cancelled), said[-3000:]
+    assert sorted(p.name for p in out.iterdir()) == ["index.html", "study.csv", "study.json"]
+    r = subprocess.run(
+        [*MVCAP, "batch", str(manifest), "-o", str(out), *SLURM, *ARGS], capture_output=True, text=True, cwd=tmp_path
+    )
+    assert r.returncode == 0, r.stderr[-3000:]
+    _same_as_local(out, study["local"], two)
+    assert {t: row["status"] for t, row in _rows(out).items()} == dict.fromkeys(two, "done")
+    _nothing_half_made(out)
+
+
 def _big_estimator(path: Path) -> Path:
     """An (untrained) estimator of 128 voxels a side: its forward pass on a trial's 8 frames needs about 4 GB."""
     import torch
