@@ -276,6 +276,22 @@ class JobQueueSettings:
     interface: str | None = None
 
 
+#: the workers' HTTP server (their dashboard, metrics and health) on their node's loopback only, under an
+#: interface (Dask would serve it on every address of the node, whatever the interface)
+_WORKER_HTTP = ["--dashboard-address", "127.0.0.1:0"]
+
+
+def _dashboard_on(interface: str | None) -> dict:
+    """The scheduler's options for ``interface``: its dashboard there too (port 8787, else a free one), not on
+    every address of this machine; {} (dask-jobqueue's defaults) without an interface."""
+    if interface is None:
+        return {}
+    import psutil
+
+    ip = next(a.address for a in psutil.net_if_addrs()[interface] if a.family == socket.AF_INET)
+    return {"dashboard_address": f"{ip}:8787"}
+
+
 def check_interface(name: str) -> None:
     """Raise MvcapInputError naming ``--interface`` unless this machine has a network interface ``name`` with an
     IPv4 address (the scheduler listens there); the message lists the interfaces it has."""
@@ -373,9 +389,10 @@ def jobqueue_cluster(q: JobQueueSettings, threads: int):
             walltime=q.walltime,
             job_extra_directives=[*_gpu_directives(q.kind, q.gpus), *q.directives],
             job_script_prologue=env,
-            worker_extra_args=["--resources", f"cpu={q.cores}"],
+            worker_extra_args=["--resources", f"cpu={q.cores}", *(_WORKER_HTTP if q.interface else [])],
             python=sys.executable,
             interface=q.interface,
+            scheduler_options=_dashboard_on(q.interface),
         )
     except ValueError as e:
         raise MvcapInputError(f"--{q.kind}: {e}") from None
@@ -522,6 +539,7 @@ def run_jobqueue(
             cluster.scale(jobs=q.jobs)
             log(
                 f"{q.kind}: submitted {q.jobs} job(s) of {q.cores} cores; the scheduler is at {cluster.scheduler_address}"
+                f", its dashboard at {cluster.dashboard_link}"
             )
             with distributed.Client(cluster) as client:
                 watch = JobWatch(cluster, client, q, log)

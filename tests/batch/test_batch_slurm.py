@@ -98,6 +98,21 @@ def _loopback_only(folder: Path) -> None:
         assert set(re.findall(r"Registered to:\s+tcp://([\d.]+):", text)) == {"127.0.0.1"}, text[-2000:]
 
 
+def _listening(batch: subprocess.Popen, jobs) -> set[str]:
+    """The addresses on which the batch (its process and children) and its jobs' processes listen."""
+    import psutil
+
+    def job_of(p) -> str | None:
+        try:
+            return p.environ().get("SLURM_JOB_ID")
+        except psutil.Error:
+            return None
+
+    procs = [psutil.Process(batch.pid), *psutil.Process(batch.pid).children(recursive=True)]
+    pids = {p.pid for p in procs} | {p.pid for p in psutil.process_iter() if job_of(p) in jobs}
+    return {c.laddr.ip for c in psutil.net_connections("inet") if c.status == "LISTEN" and c.pid in pids}
+
+
 @pytest.mark.slurm
 def test_slurm_batch_equals_the_local_batch_and_records_each_trials_job_and_node(slurm, study, tmp_path):
     out = tmp_path / "out"
@@ -144,6 +159,7 @@ def test_a_worker_job_cancelled_mid_batch_is_replaced_and_the_batch_finishes(slu
         )
         running = sorted(j for j, s in slurm.jobs().items() if s == "RUNNING")
         assert len(running) == 2, slurm.jobs()
+        assert _listening(batch, running) == {"127.0.0.1"}  # the scheduler, its dashboard, the nannies, the workers
         victim = running[0]
         subprocess.run(["scancel", victim], check=True)
         cancelled_at = time.time()
