@@ -337,8 +337,11 @@ JOB_SCRIPT = REPO / "docs" / "slurm" / "study.sh"
 
 
 def test_the_readme_shows_the_job_script_the_tests_submit():
-    script = JOB_SCRIPT.read_text()
-    assert f"```bash\n{script}```" in (REPO / "README.md").read_text(), (
+    """README.md's SLURM section holds docs/slurm/study.sh verbatim in a ```bash block (indented alike, as in a list item)."""
+    import textwrap
+
+    blocks = re.findall(r"^( *)```bash\n(.*?)^\1```", (REPO / "README.md").read_text(), re.M | re.S)
+    assert JOB_SCRIPT.read_text() in [textwrap.dedent(body) for _, body in blocks], (
         "README.md's SLURM section must hold docs/slurm/study.sh verbatim, in a ```bash block"
     )
 
