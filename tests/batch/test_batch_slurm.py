@@ -319,10 +319,11 @@ def test_a_partition_that_does_not_exist_a_job_slurm_refuses_or_a_slurm_that_doe
     assert "there is no sinfo on this machine" in refused()
 
 
-def test_an_interface_that_does_not_exist_is_exit_2_naming_the_ones_there_are(study, tmp_path):
+def test_an_interface_that_does_not_exist_is_exit_2_naming_the_ones_there_are(tmp_path):
     pytest.importorskip("dask_jobqueue", reason="the job queues need the cluster extra: pip install 'mvcap[cluster]'")
+    write_keypoint_capture(tmp_path / "kp", "kp3", seed=3)
     out = tmp_path / "out"
-    base = ["batch", study["manifest"], "-o", out, *ARGS]
+    base = ["batch", _manifest(tmp_path / "study", tmp_path / "kp", {"a": 3}), "-o", out, *ARGS]
     code, _, err = call([*base, "--slurm", "--interface", "nosuch0"])
     said = " ".join(err.split())
     assert code == 2 and "--interface 'nosuch0': is not a network interface of this machine (it has: " in said
