@@ -185,12 +185,20 @@ def check_shared_filesystem(client, trials: list[Trial], out: Path, wait_s: floa
     return len(reports)
 
 
+def workers_of(client) -> dict[str, dict]:
+    """{address: worker info} of every connected worker (Dask 2025 and later list only the first few unless asked for all)."""
+    try:
+        return client.scheduler_info(n_workers=-1)["workers"]
+    except TypeError:  # an older distributed: it lists them all
+        return client.scheduler_info()["workers"]
+
+
 def _slots(client, resources: dict | None) -> int:
     """Trials the connected workers can run at once: their threads, or with ``resources`` ({"cpu": threads}) their
     "cpu" resource over a trial's; at least 1 (a trial waits for the first worker)."""
     per = (resources or {}).get("cpu")
     total = 0
-    for w in client.scheduler_info(n_workers=-1)["workers"].values():
+    for w in workers_of(client).values():
         total += int(w.get("resources", {}).get("cpu", 0)) // per if per else int(w.get("nthreads", 1))
     return max(1, total)
 
@@ -444,7 +452,7 @@ class JobWatch:
 
     def _note_workers(self) -> set[str]:
         """Record each connected worker's job; returns the job ids that have a connected worker."""
-        names = {w.get("name"): addr for addr, w in self.client.scheduler_info(n_workers=-1)["workers"].items()}
+        names = {w.get("name"): addr for addr, w in workers_of(self.client).items()}
         for name, job in list(self.cluster.workers.items()):
             if name in names and getattr(job, "job_id", None):
                 self.job_of[names[name]] = job.job_id
