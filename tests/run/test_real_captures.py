@@ -126,9 +126,11 @@ def test_pose2sim_multi_person_demo_each_participant_on_their_own(tmp_path):
     labels = json.loads(BOXES.read_text())["frames"]
     chosen = detect["person"]["chosen"]
     seen = _who(load_detections(run, ["cam01", "cam02", "cam03", "cam04"]), labels)
-    assert len(seen) >= 10 and set(seen.values()) == {"capped"}, (
-        seen
-    )  # auto: the man in the cap, in every labelled view
+    # auto: the man in the cap in every labelled view-frame he is detected in (no identity switch), and detected in
+    # 9 or more of the 12: cam03 loses him behind the other participant for a stretch whose length moves by a few
+    # frames with the pixels (10 with FFmpeg's RGB, 9 with the planar decoding; the two-person slots of cam03 are
+    # 93 / 91 / 95-96 with RGB / planar / RGB with ±1 level of noise, issue 29)
+    assert len(seen) >= 9 and set(seen.values()) == {"capped"}, seen
     q = json.loads((run / "quality.json").read_text())
     assert q["median_reproj_error_px"] < 2.0 * q["triangulation"]["median_reproj_error_px"]
     # the other participant, from the same detections (people.npz is reused: only the choice is redone)
