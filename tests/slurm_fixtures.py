@@ -8,12 +8,16 @@ waiting until they are gone so that the next test finds the node free.
 
 from __future__ import annotations
 
+import csv
 import getpass
 import re
 import shutil
 import socket
 import subprocess
 import time
+from pathlib import Path
+
+import numpy as np
 
 #: node states in which the node takes jobs
 UP = ("idle", "mixed", "allocated", "completing")
@@ -92,3 +96,25 @@ class Slurm:
         if mine:
             _run("scancel", *mine)
             self.wait(lambda: not set(mine) & set(self.listed()), f"jobs {mine} gone")
+
+
+def study_rows(out: Path) -> dict[str, dict]:
+    """{trial: its study.csv row} of the batch folder ``out``."""
+    with open(out / "study.csv", newline="") as fh:
+        return {r["trial"]: r for r in csv.DictReader(fh)}
+
+
+def same_as_local(out: Path, local: Path, trials) -> None:
+    """study.csv's rows of ``trials`` equal to the local batch's but for the seconds and the status (done or
+    skipped); every smpl.npz array identical."""
+    rows, ref = study_rows(out), study_rows(local)
+    assert set(trials) <= set(rows), sorted(rows)
+    for tid in trials:
+        assert rows[tid]["status"] in ("done", "skipped")
+        assert {k: v for k, v in rows[tid].items() if k not in ("seconds", "status")} == {
+            k: v for k, v in ref[tid].items() if k not in ("seconds", "status")
+        }, tid
+        a, b = np.load(out / tid / "smpl.npz"), np.load(local / tid / "smpl.npz")
+        assert sorted(a.files) == sorted(b.files)
+        for k in a.files:
+            assert np.array_equal(a[k], b[k], equal_nan=a[k].dtype.kind == "f"), (tid, k)

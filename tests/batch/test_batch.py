@@ -469,21 +469,30 @@ def test_dask_scheduler_two_workers_one_killed_mid_batch(tmp_path, captures):
     _no_half_files(out)
 
 
-@pytest.mark.slow
-def test_pose2sim_demo_batch_session_runs_both_trials_with_its_shared_calibration(tmp_path):
+#: Pose2Sim's Demo_Batch as the batch tests run it: smpl.npz only, one torch and detector thread per trial
+DEMO_BATCH_ARGS = ["--export", "npz", "--threads", "1", "--json"]
+
+
+@pytest.fixture(scope="module")
+def demo_batch(tmp_path_factory) -> tuple[Path, Path]:
+    """(Pose2Sim's Demo_Batch session, its local batch on 2 workers): skipped, saying why, without the demo."""
     demo = pose2sim_demo("Demo_Batch")
+    out = tmp_path_factory.mktemp("demo_batch") / "local"
+    r = subprocess.run(
+        [*MVCAP, "batch", str(demo), "-o", str(out), "--workers", "2", *DEMO_BATCH_ARGS], capture_output=True, text=True
+    )
+    assert r.returncode == 0, r.stderr[-3000:]
+    return demo, out
+
+
+@pytest.mark.slow
+def test_pose2sim_demo_batch_session_runs_both_trials_with_its_shared_calibration(demo_batch):
+    demo, out = demo_batch
     res = runner.invoke(app, ["batch", str(demo), "--list", "--json"])
     assert res.exit_code == 0, res.output
     found = json.loads(res.stdout)["trials"]
     assert [t["trial"] for t in found] == ["Trial_1", "Trial_2"]
     assert {t["calib"] for t in found} == {str(demo / "calibration" / "Calib.qca.txt")}
-    out = tmp_path / "demo"
-    r = subprocess.run(
-        [*MVCAP, "batch", str(demo), "-o", str(out), "--workers", "2", "--export", "npz", "--json"],
-        capture_output=True,
-        text=True,
-    )
-    assert r.returncode == 0, r.stderr[-3000:]
     rows = _csv(out)
     t1 = rows["Trial_1"]  # one person: fitted in every frame
     assert (
@@ -502,4 +511,29 @@ def test_pose2sim_demo_batch_session_runs_both_trials_with_its_shared_calibratio
         assert json.loads((out / tid / "run.json").read_text())["inputs"]["calibration"]["path"] == str(
             demo / "calibration" / "Calib.qca.txt"
         )
+    _no_half_files(out)
+
+
+@pytest.mark.slurm
+@pytest.mark.slow
+def test_pose2sim_demo_batch_on_slurm_equals_the_local_batch(slurm, demo_batch, tmp_path):
+    """Issue 31: the real demo session through `mvcap batch --slurm` (2 jobs of 1 core, every connection on
+    127.0.0.1): study.csv and every smpl.npz array as the local batch's with the same threads, each trial's job and
+    node recorded."""
+    from slurm_fixtures import node_name, same_as_local
+
+    demo, local = demo_batch
+    out = tmp_path / "slurm"
+    jobs = ["--slurm", "--interface", "lo", "--jobs", "2", "--cores", "1", "--memory", "3GB", "--walltime", "00:20:00"]
+    r = subprocess.run(
+        [*MVCAP, "batch", str(demo), "-o", str(out), *jobs, *DEMO_BATCH_ARGS],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+    )
+    assert r.returncode == 0, r.stderr[-3000:]
+    same_as_local(out, local, ["Trial_1", "Trial_2"])
+    record = json.loads((out / "study.json").read_text())
+    assert {t["trial"] for t in record["trials"]} == {"Trial_1", "Trial_2"}
+    assert all(t["slurm_job_id"] and t["slurm_node"] == node_name() for t in record["trials"]), record["trials"]
     _no_half_files(out)

@@ -8,7 +8,6 @@ scheduler and worker listens on and connects to 127.0.0.1 (``--interface lo``).
 
 from __future__ import annotations
 
-import csv
 import json
 import os
 import re
@@ -19,11 +18,10 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from conftest import call, write_keypoint_capture
-from slurm_fixtures import node_name
+from slurm_fixtures import node_name, same_as_local, study_rows
 
 MVCAP = [sys.executable, "-m", "mvcap.cli.main"]
 REPO = Path(__file__).resolve().parents[2]
@@ -58,27 +56,6 @@ def study(tmp_path_factory) -> dict:
     )
     assert r.returncode == 0, r.stderr[-3000:]
     return {"manifest": manifest, "local": local, "kp": root / "kp"}
-
-
-def _rows(out: Path) -> dict[str, dict]:
-    with open(out / "study.csv", newline="") as fh:
-        return {r["trial"]: r for r in csv.DictReader(fh)}
-
-
-def _same_as_local(out: Path, local: Path, trials=TRIALS) -> None:
-    """study.csv's rows of ``trials`` equal to the local batch's but for the seconds and the status (done or
-    skipped); every smpl.npz array identical."""
-    rows, ref = _rows(out), _rows(local)
-    assert set(trials) <= set(rows), sorted(rows)
-    for tid in trials:
-        assert rows[tid]["status"] in ("done", "skipped")
-        assert {k: v for k, v in rows[tid].items() if k not in ("seconds", "status")} == {
-            k: v for k, v in ref[tid].items() if k not in ("seconds", "status")
-        }, tid
-        a, b = np.load(out / tid / "smpl.npz"), np.load(local / tid / "smpl.npz")
-        assert sorted(a.files) == sorted(b.files)
-        for k in a.files:
-            assert np.array_equal(a[k], b[k], equal_nan=a[k].dtype.kind == "f"), (tid, k)
 
 
 def _nothing_half_made(out: Path) -> None:
@@ -124,8 +101,8 @@ def test_slurm_batch_equals_the_local_batch_and_records_each_trials_job_and_node
     )
     assert r.returncode == 0, r.stderr[-3000:]
     assert "the scheduler is at tcp://127.0.0.1:" in r.stderr
-    _same_as_local(out, study["local"])
-    assert {t: row["status"] for t, row in _rows(out).items()} == dict.fromkeys(TRIALS, "done")
+    same_as_local(out, study["local"], TRIALS)
+    assert {t: row["status"] for t, row in study_rows(out).items()} == dict.fromkeys(TRIALS, "done")
     _nothing_half_made(out)
     jobs = {log.name[len("slurm-") : -len(".out")] for log in tmp_path.glob("slurm-*.out")}
     assert len(jobs) == 2, jobs  # the two worker jobs, ended with the batch
@@ -171,7 +148,7 @@ def test_a_worker_job_cancelled_mid_batch_is_replaced_and_the_batch_finishes(slu
         batch.wait()
     assert batch.returncode == 0, stderr[-3000:]
     assert f"job {victim} CANCELLED; submitted 1 job(s) in their place" in stderr, stderr[-3000:]
-    _same_as_local(out, study["local"])
+    same_as_local(out, study["local"], TRIALS)
     _nothing_half_made(out)
     for t in json.loads((out / "study.json").read_text())["trials"]:  # what the cancelled job returned, it had finished
         assert t["slurm_job_id"] != victim or t["finished"] < cancelled_at, t
@@ -184,7 +161,7 @@ def test_a_worker_job_cancelled_mid_batch_is_replaced_and_the_batch_finishes(slu
         cwd=tmp_path,
     )
     assert r.returncode == 0, r.stderr[-3000:]
-    assert {t: row["status"] for t, row in _rows(out).items()} == dict.fromkeys(TRIALS, "skipped")
+    assert {t: row["status"] for t, row in study_rows(out).items()} == dict.fromkeys(TRIALS, "skipped")
     assert "submitted" not in r.stderr and not (out / ".partial").exists()
     assert made == {tid: (out / tid / "run.json").stat().st_mtime_ns for tid in TRIALS}
 
@@ -233,8 +210,8 @@ def test_when_every_job_is_cancelled_before_its_worker_starts_the_batch_exits_1_
         [*MVCAP, "batch", str(manifest), "-o", str(out), *SLURM, *ARGS], capture_output=True, text=True, cwd=tmp_path
     )
     assert r.returncode == 0, r.stderr[-3000:]
-    _same_as_local(out, study["local"], two)
-    assert {t: row["status"] for t, row in _rows(out).items()} == dict.fromkeys(two, "done")
+    same_as_local(out, study["local"], two)
+    assert {t: row["status"] for t, row in study_rows(out).items()} == dict.fromkeys(two, "done")
     _nothing_half_made(out)
 
 
@@ -273,13 +250,13 @@ def test_a_trial_killed_for_memory_is_failed_out_of_memory_and_the_others_finish
         [*MVCAP, "batch", str(manifest), "-o", str(out), *SLURM, *ARGS], capture_output=True, text=True, cwd=tmp_path
     )
     assert r.returncode == 1, r.stderr[-3000:]
-    rows = _rows(out)
+    rows = study_rows(out)
     assert rows["big"]["status"] == "failed", rows["big"]
     assert rows["big"]["error"].startswith("out of memory: the worker of SLURM job "), rows["big"]["error"]
     assert "exceeded the job's memory (2GB, --memory" in rows["big"]["error"]
     assert "Traceback" not in r.stderr and "failed: big: out of memory" in " ".join(r.stderr.split())
     del rows["big"]
-    _same_as_local(out, study["local"])
+    same_as_local(out, study["local"], TRIALS)
     assert {t: row["status"] for t, row in rows.items()} == dict.fromkeys(TRIALS, "done")
     assert not (out / "big").exists() and not list(out.rglob("*.part"))
     # the failed trial's newest attempt is kept (to inspect or resume); no attempt of a finished trial is left
@@ -421,9 +398,9 @@ def test_the_readme_job_script_runs_the_batch_in_one_job_and_a_rerun_after_its_w
     log = (tmp_path / f"job-{second}.log").read_text()
     assert slurm.state(second) == "COMPLETED", log[-3000:]
     assert "resuming 1 interrupted trial(s)" in log or "resuming 2 interrupted trial(s)" in log, log[-3000:]
-    _same_as_local(out, study["local"])
+    same_as_local(out, study["local"], TRIALS)
     _nothing_half_made(out)
-    rows = _rows(out)
+    rows = study_rows(out)
     assert {t for t, r in rows.items() if r["status"] == "skipped"} == set(finished)
     assert finished == {t: (out / t / "run.json").stat().st_mtime_ns for t in finished}
     record = json.loads((out / "study.json").read_text())
