@@ -243,7 +243,13 @@ def test_a_trial_killed_for_memory_is_failed_out_of_memory_and_the_others_finish
     weights = _big_estimator(root / "big.pt")
     shutil.copytree(study["kp"] / "kp3", root / "big")
     lines = manifest.read_text().splitlines()
-    lines = [lines[0] + ",estimator.weights", *(f"{x}," for x in lines[1:]), f"big,big,rig.yaml,30,{weights}"]
+    # estimator.only: on this clean capture the estimator's output has weight in no frame, so the fit would not run
+    # it (issue 29); alone, it runs on every frame
+    lines = [
+        lines[0] + ",estimator.weights,estimator.only",
+        *(f"{x},," for x in lines[1:]),
+        f"big,big,rig.yaml,30,{weights},true",
+    ]
     manifest.write_text("\n".join(lines) + "\n")
     out = tmp_path / "out"
     r = subprocess.run(
