@@ -176,3 +176,25 @@ def slurm():
         yield s
     finally:
         s.cancel_all()
+
+
+def tiny_training(steps: int, checkpoint_every: int) -> list[str]:
+    """``mvcap train`` overrides of a tiny estimator (8³ voxels, widths 4-8) trained for ``steps`` steps of 2
+    synthetic samples with 2-3 views, on 1 thread, logging every step and checkpointing every ``checkpoint_every``."""
+    return [
+        "estimator.encoder2d_widths=[4, 8]",
+        "estimator.feature_channels=4",
+        "estimator.volume_size=8",
+        "estimator.encoder3d_widths=[4, 8]",
+        "estimator.regressor_hidden=16",
+        "estimator.regressor_iterations=2",
+        "estimator.regressor_dropout=0.0",
+        "synthetic.min_views=2",
+        "synthetic.max_views=3",
+        f"train.steps={steps}",
+        "train.batch_size=2",
+        "train.log_every=1",
+        f"train.checkpoint_every={checkpoint_every}",
+        "train.val_size=2",
+        "train.threads=1",
+    ]

@@ -12,6 +12,7 @@ import csv
 import getpass
 import re
 import shutil
+import signal
 import socket
 import subprocess
 import time
@@ -118,3 +119,19 @@ def same_as_local(out: Path, local: Path, trials) -> None:
         assert sorted(a.files) == sorted(b.files)
         for k in a.files:
             assert np.array_equal(a[k], b[k], equal_nan=a[k].dtype.kind == "f"), (tid, k)
+
+
+def freeze_job(job: str) -> int:
+    """SIGSTOP every process of SLURM job ``job`` but slurmstepd (the batch or trainers and their children): the
+    job makes no more progress, as if stuck, until its walltime or a requeue. Returns how many were stopped."""
+    import psutil
+
+    stopped = 0
+    for p in psutil.process_iter():
+        try:
+            if p.environ().get("SLURM_JOB_ID") == job and "slurmstepd" not in p.name():
+                p.send_signal(signal.SIGSTOP)
+                stopped += 1
+        except (psutil.NoSuchProcess, psutil.AccessDenied):
+            pass
+    return stopped

@@ -21,7 +21,7 @@ from pathlib import Path
 import pytest
 
 from conftest import call, write_keypoint_capture
-from slurm_fixtures import node_name, same_as_local, study_rows
+from slurm_fixtures import freeze_job, node_name, same_as_local, study_rows
 
 MVCAP = [sys.executable, "-m", "mvcap.cli.main"]
 REPO = Path(__file__).resolve().parents[2]
@@ -56,6 +56,14 @@ def study(tmp_path_factory) -> dict:
     )
     assert r.returncode == 0, r.stderr[-3000:]
     return {"manifest": manifest, "local": local, "kp": root / "kp"}
+
+
+def _slurm_batch(manifest: Path, out: Path, cwd: Path) -> subprocess.CompletedProcess:
+    """``mvcap batch MANIFEST -o OUT`` on the local SLURM (:data:`SLURM`, :data:`ARGS`), started in ``cwd`` (where the
+    jobs' slurm-JOBID.out logs land)."""
+    return subprocess.run(
+        [*MVCAP, "batch", str(manifest), "-o", str(out), *SLURM, *ARGS], capture_output=True, text=True, cwd=cwd
+    )
 
 
 def _nothing_half_made(out: Path) -> None:
@@ -93,12 +101,7 @@ def _listening(batch: subprocess.Popen, jobs) -> set[str]:
 @pytest.mark.slurm
 def test_slurm_batch_equals_the_local_batch_and_records_each_trials_job_and_node(slurm, study, tmp_path):
     out = tmp_path / "out"
-    r = subprocess.run(
-        [*MVCAP, "batch", str(study["manifest"]), "-o", str(out), *SLURM, *ARGS],
-        capture_output=True,
-        text=True,
-        cwd=tmp_path,
-    )
+    r = _slurm_batch(study["manifest"], out, tmp_path)
     assert r.returncode == 0, r.stderr[-3000:]
     assert "the scheduler is at tcp://127.0.0.1:" in r.stderr
     same_as_local(out, study["local"], TRIALS)
@@ -154,12 +157,7 @@ def test_a_worker_job_cancelled_mid_batch_is_replaced_and_the_batch_finishes(slu
         assert t["slurm_job_id"] != victim or t["finished"] < cancelled_at, t
     made = {tid: (out / tid / "run.json").stat().st_mtime_ns for tid in TRIALS}
     # a rerun finds every trial finished: nothing submitted, no attempt folder, the run folders untouched
-    r = subprocess.run(
-        [*MVCAP, "batch", str(study["manifest"]), "-o", str(out), *SLURM, *ARGS],
-        capture_output=True,
-        text=True,
-        cwd=tmp_path,
-    )
+    r = _slurm_batch(study["manifest"], out, tmp_path)
     assert r.returncode == 0, r.stderr[-3000:]
     assert {t: row["status"] for t, row in study_rows(out).items()} == dict.fromkeys(TRIALS, "skipped")
     assert "submitted" not in r.stderr and not (out / ".partial").exists()
@@ -206,9 +204,7 @@ def test_when_every_job_is_cancelled_before_its_worker_starts_the_batch_exits_1_
         assert f"failed: {tid}: not run: every SLURM job of the batch ended (" in said, said[-3000:]
     assert all(f"job {j}: CANCELLED" in said for j in cancelled), said[-3000:]
     assert sorted(p.name for p in out.iterdir()) == ["index.html", "study.csv", "study.json"]
-    r = subprocess.run(
-        [*MVCAP, "batch", str(manifest), "-o", str(out), *SLURM, *ARGS], capture_output=True, text=True, cwd=tmp_path
-    )
+    r = _slurm_batch(manifest, out, tmp_path)
     assert r.returncode == 0, r.stderr[-3000:]
     same_as_local(out, study["local"], two)
     assert {t: row["status"] for t, row in study_rows(out).items()} == dict.fromkeys(two, "done")
@@ -252,9 +248,7 @@ def test_a_trial_killed_for_memory_is_failed_out_of_memory_and_the_others_finish
     ]
     manifest.write_text("\n".join(lines) + "\n")
     out = tmp_path / "out"
-    r = subprocess.run(
-        [*MVCAP, "batch", str(manifest), "-o", str(out), *SLURM, *ARGS], capture_output=True, text=True, cwd=tmp_path
-    )
+    r = _slurm_batch(manifest, out, tmp_path)
     assert r.returncode == 1, r.stderr[-3000:]
     rows = study_rows(out)
     assert rows["big"]["status"] == "failed", rows["big"]
@@ -353,21 +347,6 @@ def _submit(script: Path, folder: Path, env: dict, *options: str) -> str:
     return r.stdout.strip().split(";")[0]
 
 
-def _freeze(job: str) -> int:
-    """SIGSTOP every process of the job (the batch, its scheduler and workers): the job makes no more progress."""
-    import psutil
-
-    stopped = 0
-    for p in psutil.process_iter():
-        try:
-            if p.environ().get("SLURM_JOB_ID") == job and "slurmstepd" not in p.name():
-                p.send_signal(signal.SIGSTOP)
-                stopped += 1
-        except (psutil.NoSuchProcess, psutil.AccessDenied):
-            pass
-    return stopped
-
-
 @pytest.mark.slurm
 @pytest.mark.slow
 def test_the_readme_job_script_runs_the_batch_in_one_job_and_a_rerun_after_its_walltime_resumes_it(
@@ -394,7 +373,7 @@ def test_the_readme_job_script_runs_the_batch_in_one_job_and_a_rerun_after_its_w
         ),
         "a trial finished and another in progress",
     )
-    assert _freeze(first) >= 3  # the script, mvcap batch, the scheduler, the worker
+    assert freeze_job(first) >= 3  # the script, mvcap batch, the scheduler, the worker
     assert slurm.wait_state(first, "TIMEOUT", "FAILED", "COMPLETED", "CANCELLED") == "TIMEOUT"
     finished = {t: (out / t / "run.json").stat().st_mtime_ns for t in TRIALS if (out / t).exists()}
     assert finished and len(finished) < len(TRIALS)

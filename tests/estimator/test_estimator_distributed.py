@@ -12,25 +12,10 @@ import torch
 import torch.distributed as dist
 import torch.multiprocessing as mp
 
+from conftest import tiny_training
 from mvcap.training.train import DistInfo, _train, load_run_config
 
-OVERRIDES = [
-    "estimator.encoder2d_widths=[4, 8]",
-    "estimator.feature_channels=4",
-    "estimator.volume_size=8",
-    "estimator.encoder3d_widths=[4, 8]",
-    "estimator.regressor_hidden=16",
-    "estimator.regressor_iterations=2",
-    "estimator.regressor_dropout=0.0",
-    "synthetic.min_views=2",
-    "synthetic.max_views=3",
-    "train.steps=3",
-    "train.batch_size=2",
-    "train.log_every=1",
-    "train.checkpoint_every=3",
-    "train.val_size=2",
-    "train.threads=1",
-]
+OVERRIDES = tiny_training(steps=3, checkpoint_every=3)
 
 
 def _free_port() -> int:

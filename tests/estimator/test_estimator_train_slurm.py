@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import json
 import re
-import signal
 import socket
 import subprocess
 import sys
@@ -16,24 +15,11 @@ from pathlib import Path
 import pytest
 import torch
 
+from conftest import tiny_training
+from slurm_fixtures import freeze_job
+
 #: a tiny estimator and its training (as in test_estimator_distributed), 20 steps, a checkpoint every 5
-OVERRIDES = [
-    "estimator.encoder2d_widths=[4, 8]",
-    "estimator.feature_channels=4",
-    "estimator.volume_size=8",
-    "estimator.encoder3d_widths=[4, 8]",
-    "estimator.regressor_hidden=16",
-    "estimator.regressor_iterations=2",
-    "estimator.regressor_dropout=0.0",
-    "synthetic.min_views=2",
-    "synthetic.max_views=3",
-    "train.steps=20",
-    "train.batch_size=2",
-    "train.log_every=1",
-    "train.checkpoint_every=5",
-    "train.val_size=2",
-    "train.threads=1",
-]
+OVERRIDES = tiny_training(steps=20, checkpoint_every=5)
 
 #: the job: the README's training job on one node of 2 CPUs (gloo instead of NCCL, 2 processes instead of 4 GPUs)
 SCRIPT = """#!/bin/bash
@@ -57,21 +43,6 @@ def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
-
-
-def _freeze(job: str) -> int:
-    """SIGSTOP every process of the job (srun's step, torchrun, the trainers): it makes no more progress."""
-    import psutil
-
-    stopped = 0
-    for p in psutil.process_iter():
-        try:
-            if p.environ().get("SLURM_JOB_ID") == job and "slurmstepd" not in p.name():
-                p.send_signal(signal.SIGSTOP)
-                stopped += 1
-        except (psutil.NoSuchProcess, psutil.AccessDenied):
-            pass
-    return stopped
 
 
 @pytest.mark.slurm
@@ -98,7 +69,7 @@ def test_srun_torchrun_trains_two_processes_and_a_requeued_job_resumes_from_its_
     # the first checkpoint (last.pt is written atomically): freeze the job there, then requeue it
     slurm.wait(lambda: (out / "last.pt").is_file() or slurm.state(job) not in ("PENDING", "RUNNING"), "last.pt")
     assert (out / "last.pt").is_file(), log.read_text()[-3000:]
-    assert _freeze(job) >= 3  # torchrun and its two trainers
+    assert freeze_job(job) >= 3  # torchrun and its two trainers
     at = torch.load(out / "last.pt", weights_only=True)["step"]
     assert at in (5, 10, 15), at  # frozen before the end
     subprocess.run(["scontrol", "requeue", job], check=True)
