@@ -244,8 +244,7 @@ def _filled_estimate(start: FitStart, init: BodyParams) -> tuple[BodyParams, np.
         body_pose=np.where(on[:, None, None], est.body_pose, init.body_pose),
         transl=np.where(on[:, None], est.transl, init.transl),
     )
-    off = ~on
-    return filled, np.where(off[:, None], np.nanmedian(sigma[~off], axis=0), sigma)
+    return filled, np.where(on[:, None], sigma, np.nanmedian(sigma[on], axis=0))
 
 
 def _padded_betas(betas: np.ndarray) -> np.ndarray:

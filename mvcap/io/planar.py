@@ -3,7 +3,8 @@
 A 1080p H.264 stream decodes to YUV 4:2:0; turning every frame into full-frame RGB costs more than a third of the
 decode, yet the detector sees only a 224×224 letterbox of the frame and the landmark model 256×256 crops. A
 :class:`Yuv420Frame` holds the three planes as the decoder gave them, and :meth:`Yuv420Frame.warp` resamples
-each plane with the same affine map (the chroma planes at half resolution) and converts the small result to RGB.
+each plane straight to the output's size with the same affine map (the half-resolution chroma planes through it
+between their own pixel centres) and converts the small result to RGB.
 It reads as limited-range BT.601, which is what FFmpeg's own conversion to RGB24 assumes for the untagged streams
 that cameras write; :func:`mvcap.io.video.planar_image` keeps every other pixel format (full-range "yuvj420p",
 4:2:2, 10-bit, tagged BT.709, odd sizes) as full RGB, so the answer never depends on a guess.
